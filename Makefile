@@ -1,0 +1,30 @@
+# Quick start: `make verify` (main job) and `make test` (test suite). Both create .venv when missing.
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+PVFC   := $(VENV)/bin/pvfc
+OUT    ?= build
+
+.PHONY: venv verify test generate clean
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $@
+
+venv: $(VENV)/.installed
+
+# Regenerate the committed C controllers (generated/<robot>/) from their specs.
+generate: venv
+	$(PVFC) generate --robot seed --out generated/seed
+	$(PVFC) generate --robot arm3c8 --out generated/arm3c8
+
+verify: venv
+	$(PVFC) generate --robot seed --out $(OUT)/generated/seed
+
+test: venv
+	$(PY) -m pytest -q
+
+clean:
+	rm -rf $(OUT) .pytest_cache

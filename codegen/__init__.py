@@ -1,0 +1,1 @@
+"""CasADi Functions -> C sources with a stable API."""

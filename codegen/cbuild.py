@@ -1,0 +1,126 @@
+"""Compile generated C and load it through ctypes (tests, `pvfc generate`'s check, the bench)."""
+from __future__ import annotations
+
+import ctypes
+import shutil
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pvfc.modeling.spec import RobotSpec
+from pvfc.modeling.variables import parameter_variables
+
+STRICT_FLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror")
+
+
+class BuildError(RuntimeError):
+    pass
+
+
+@dataclass(frozen=True)
+class BuildOptions:
+    cc: str = "cc"
+    opt: str = "-O2"
+    use_float: bool = False
+    extra: tuple[str, ...] = ()
+
+
+def find_compiler(cc: str) -> str:
+    path = shutil.which(cc)
+    if path is None:
+        raise BuildError(f"C compiler {cc!r} not found on PATH (install gcc, or set --cc)")
+    return path
+
+
+def build_shared(spec: RobotSpec, src_dir: Path, out: Path, options: BuildOptions = BuildOptions()) -> Path:
+    """Build generated/<robot>/*.c into a shared library with the strict warning set."""
+    cc = find_compiler(options.cc)
+    sources = sorted(str(p) for p in Path(src_dir).glob(f"{spec.name}_*.c"))
+    if not sources:
+        raise BuildError(f"no generated C sources for {spec.name!r} in {src_dir}")
+    defines = [f"-D{spec.name.upper()}_USE_FLOAT"] if options.use_float else []
+    cmd = [cc, *STRICT_FLAGS, options.opt, "-fPIC", "-shared", *defines, *options.extra,
+           f"-I{src_dir}", *sources, "-o", str(out), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=src_dir)
+    if proc.returncode != 0:
+        raise BuildError(f"compiling {spec.name} failed ({' '.join(cmd)}):\n{proc.stderr}")
+    if proc.stderr.strip():
+        raise BuildError(f"compiler printed diagnostics for {spec.name}:\n{proc.stderr}")
+    return out
+
+
+class CController:
+    """ctypes view of <robot>_pvfc_init / _step; struct layouts come from the variable list."""
+
+    def __init__(self, spec: RobotSpec, library: Path, use_float: bool = False):
+        self.spec = spec
+        self.lib = ctypes.CDLL(str(library))
+        real = ctypes.c_float if use_float else ctypes.c_double
+        self.real = real
+        self.dtype = np.float32 if use_float else np.float64
+        m, n, k = spec.nq, spec.nt, spec.nf
+        fields = []
+        for v in parameter_variables(spec):
+            ctype = ctypes.c_int if v.integer else real
+            fields.append((v.name, ctype * v.size if v.size > 1 else ctype))
+        self.Params = type("Params", (ctypes.Structure,), {"_fields_": fields})
+        self.State = type("State", (ctypes.Structure,), {"_fields_": [("qf", real * k), ("T_hold", real * n)]})
+        self.Output = type("Output", (ctypes.Structure,), {"_fields_": [
+            ("T", real * n), ("tau", real * m), ("gamma", real), ("gamma_min", real), ("gamma_max", real),
+            ("gamma_paper", real * 2), ("gamma_ball", real * 2), ("E_aug", real), ("E_field", real),
+            ("status", ctypes.c_uint)]})
+        name = spec.name
+        self._default = getattr(self.lib, f"{name}_params_default")
+        self._default.argtypes = [ctypes.POINTER(self.Params)]
+        self._default.restype = None
+        self._init = getattr(self.lib, f"{name}_pvfc_init")
+        self._init.argtypes = [ctypes.POINTER(self.State), ctypes.POINTER(self.Params),
+                               ctypes.POINTER(real), ctypes.POINTER(real)]
+        self._init.restype = ctypes.c_uint
+        self._step = getattr(self.lib, f"{name}_pvfc_step")
+        self._step.argtypes = [ctypes.POINTER(self.State), ctypes.POINTER(self.Params),
+                               ctypes.POINTER(real), ctypes.POINTER(real), real, ctypes.POINTER(self.Output)]
+        self._step.restype = ctypes.c_uint
+        self.params = self.default_params()
+        self.state = self.State()
+        self.output = self.Output()
+
+    def default_params(self):
+        p = self.Params()
+        self._default(ctypes.byref(p))
+        return p
+
+    def set_parameter_vector(self, p_vec) -> None:
+        """Fill self.params from a packed CasADi parameter vector."""
+        i = 0
+        for v in parameter_variables(self.spec):
+            if v.size > 1:
+                arr = getattr(self.params, v.name)
+                for j in range(v.size):
+                    arr[j] = float(p_vec[i + j])
+            else:
+                setattr(self.params, v.name, int(round(p_vec[i])) if v.integer else float(p_vec[i]))
+            i += v.size
+
+    def _vec(self, x):
+        arr = np.ascontiguousarray(x, dtype=self.dtype)
+        return arr, arr.ctypes.data_as(ctypes.POINTER(self.real))
+
+    def init(self, q, dq) -> int:
+        (qa, qp), (da, dp) = self._vec(q), self._vec(dq)
+        return int(self._init(ctypes.byref(self.state), ctypes.byref(self.params), qp, dp))
+
+    def step(self, q, dq, h: float) -> int:
+        (qa, qp), (da, dp) = self._vec(q), self._vec(dq)
+        return int(self._step(ctypes.byref(self.state), ctypes.byref(self.params), qp, dp, h,
+                              ctypes.byref(self.output)))
+
+    @property
+    def qf(self) -> np.ndarray:
+        return np.array(self.state.qf[:], dtype=float)
+
+    @property
+    def T(self) -> np.ndarray:
+        return np.array(self.output.T[:], dtype=float)

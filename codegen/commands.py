@@ -1,0 +1,60 @@
+"""`pvfc generate`: write the C controller of a robot and check that it compiles cleanly."""
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from pvfc.codegen.cbuild import BuildError, BuildOptions, CController, build_shared
+from pvfc.codegen.generate import render_controller, write_files
+from pvfc.modeling.checks import design_report
+from pvfc.modeling.controller import Controller
+from pvfc.modeling.spec import load_spec
+from pvfc.modeling.start import start_configuration
+from pvfc.modeling.variables import parameter_vector_default
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", type=Path, default=None,
+                   help="output directory (default: generated/<robot>)")
+    p.add_argument("--no-check", action="store_true", help="skip the compile-and-compare check")
+    p.add_argument("--cc", default="cc", help="C compiler for the check (default: cc)")
+
+
+def compile_check(spec, controller: Controller, out: Path, cc: str) -> str:
+    """Compile with the strict flags (double and float), run one sample, compare with CasADi."""
+    with tempfile.TemporaryDirectory() as tmp:
+        lib = build_shared(spec, out, Path(tmp) / "libctl.so", BuildOptions(cc=cc))
+        build_shared(spec, out, Path(tmp) / "libctl_f.so", BuildOptions(cc=cc, use_float=True))
+        c = CController(spec, lib)
+        q = start_configuration(spec)
+        dq = np.full(spec.nq, 0.1)
+        p = np.array(parameter_vector_default(spec))
+        c.init(q, dq)
+        qf = c.qf
+        c.step(q, dq, spec.controller.period)
+        ref = controller.step(q, dq, qf, np.zeros(spec.nt), spec.controller.period, p)
+        err = float(np.max(np.abs(c.T - np.array(ref[0]).ravel())))
+    return f"compile check: -std=c99 -pedantic -Wall -Wextra -Werror clean (double and float); " \
+           f"C vs CasADi max |dT| at the start = {err:.3g} N"
+
+
+def run(args: argparse.Namespace) -> int:
+    spec = load_spec(args.robot)
+    controller = Controller(spec)
+    report = design_report(spec, controller)
+    print(report.text())
+    report.raise_if_failed()
+    out = args.out or Path("generated") / spec.name
+    paths = write_files(render_controller(spec, controller), out)
+    print(f"wrote {len(paths)} files to {out}: {', '.join(p.name for p in paths)}")
+    print(f"{controller.step.name()}: {controller.step.n_instructions()} scalar instructions")
+    if not args.no_check:
+        try:
+            print(compile_check(spec, controller, out, args.cc))
+        except BuildError as exc:
+            print(f"compile check FAILED: {exc}")
+            return 1
+    return 0

@@ -1,0 +1,1 @@
+"""CasADi models: robot, cables, fields, PVFC law, tension distribution, controller, plant."""

@@ -1,0 +1,181 @@
+"""Design-time checks of a spec (DESIGN.md section 3 and issue 2).
+
+- Ebar: on the task path and at every start point, Ebar must exceed V^T M V / 2, else the flywheel
+  field rho_f is imaginary there. Reports the margin and the band around the path in which it holds.
+- Wrench closure: along the task path, A(q) must have full row rank and a strictly positive
+  null-space vector (the cables can hold any wrench with enough pretension). Reports where it fails,
+  the smallest singular value of A, and the zero-wrench tension-distribution margin.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import linprog
+
+from .controller import Controller
+from .fields import field_class
+from .spec import RobotSpec, SpecError
+from .start import start_configuration
+from .variables import parameter_vector_default
+
+
+class DesignError(SpecError):
+    """The spec is well-formed but the design does not work (Ebar too small, no wrench closure)."""
+
+
+def _ik_track(fk, jac, q0: np.ndarray, targets: np.ndarray, iters: int = 30) -> np.ndarray:
+    """Follow `targets` by damped least-squares continuation from q0 (keeps the start's IK branch)."""
+    qs, q = [], np.array(q0, dtype=float)
+    for target in targets:
+        for _ in range(iters):
+            err = target - np.array(fk(q)).ravel()
+            if np.linalg.norm(err) < 1e-12:
+                break
+            J = np.array(jac(q))
+            q = q + J.T @ np.linalg.solve(J @ J.T + 1e-12 * np.eye(2), err)
+        qs.append(q.copy())
+    return np.array(qs)
+
+
+def closure_lp(A: np.ndarray, T_min: np.ndarray, T_max: np.ndarray) -> tuple[float, float]:
+    """(closure, margin): closure = max t with A T = 0, T >= t, sum T = n (> 0 iff a positive null
+    vector exists); margin = max s with A T = 0, T_min + s <= T <= T_max - s (N)."""
+    m, n = A.shape
+    # variables [T (n), t]; minimise -t
+    c = np.zeros(n + 1)
+    c[-1] = -1.0
+    A_eq = np.block([[A, np.zeros((m, 1))], [np.ones((1, n)), np.zeros((1, 1))]])
+    b_eq = np.concatenate([np.zeros(m), [float(n)]])
+    A_ub = np.hstack([-np.eye(n), np.ones((n, 1))])
+    res = linprog(c, A_ub=A_ub, b_ub=np.zeros(n), A_eq=A_eq, b_eq=b_eq,
+                  bounds=[(None, None)] * n + [(None, 1.0)], method="highs")
+    closure = -res.fun if res.status == 0 else -np.inf
+    A_ub2 = np.vstack([np.hstack([-np.eye(n), np.ones((n, 1))]), np.hstack([np.eye(n), np.ones((n, 1))])])
+    b_ub2 = np.concatenate([-T_min, T_max])
+    res2 = linprog(c, A_ub=A_ub2, b_ub=b_ub2, A_eq=np.hstack([A, np.zeros((m, 1))]), b_eq=np.zeros(m),
+                   bounds=[(None, None)] * (n + 1), method="highs")
+    margin = -res2.fun if res2.status == 0 else -np.inf
+    return float(closure), float(margin)
+
+
+@dataclass
+class DesignReport:
+    spec: RobotSpec
+    Ebar: float
+    path_energy_max: float
+    path_energy_argmax: tuple[float, float]
+    band_inner: float   # Ebar holds from this far inside the path...
+    band_outer: float   # ...to this far outside it, all around
+    start_energies: list[tuple[str, tuple[float, float], float]]
+    sigma_min: float
+    closure_min: float
+    margin_min: float
+    closure_fail: list[tuple[float, float]] = field(default_factory=list)
+    errors: list[str] = field(default_factory=list)
+
+    def text(self) -> str:
+        lines = [
+            f"design check of {self.spec.name} ({self.spec.source}):",
+            f"  Ebar = {self.Ebar:g} J; field energy V^T M V/2 on the path: max {self.path_energy_max:.4f} J "
+            f"at ({self.path_energy_argmax[0]:.3f}, {self.path_energy_argmax[1]:.3f}) m, "
+            f"margin {self.Ebar - self.path_energy_max:.4f} J",
+            f"  Ebar holds in the band from {self.band_inner:.3f} m inside to {self.band_outer:.3f} m "
+            f"outside the path",
+        ]
+        for label, pos, e in self.start_energies:
+            lines.append(f"  start {label} at ({pos[0]:.3f}, {pos[1]:.3f}) m: field energy {e:.4f} J, "
+                         f"margin {self.Ebar - e:.4f} J")
+        lines.append(f"  along the path: smallest singular value of A {self.sigma_min:.3f}, "
+                     f"wrench-closure measure {self.closure_min:.3f} N, "
+                     f"zero-wrench tension margin {self.margin_min:.3f} N")
+        lines += [f"  ERROR: {e}" for e in self.errors]
+        return "\n".join(lines)
+
+    def raise_if_failed(self) -> None:
+        if self.errors:
+            raise DesignError(f"{self.spec.source}: design check failed:\n  " + "\n  ".join(self.errors))
+
+
+def design_report(spec: RobotSpec, controller: Controller | None = None, *,
+                  starts: list[tuple[str, np.ndarray]] | None = None,
+                  path_samples: int = 360, closure_samples: int = 90) -> DesignReport:
+    """Check the spec's Ebar and wrench closure. `starts` are (label, q) pairs; default: the spec's start."""
+    controller = controller or Controller(spec)
+    fns = controller.model.functions()
+    fk, jac, structure = fns["fk"], fns["jacobian"], fns["structure"]
+    fieldf = controller.field_function
+    p = np.array(parameter_vector_default(spec))
+    Ebar = spec.controller.Ebar
+    fcls = field_class(spec.field.kind)
+    values = dict(spec.field.params)
+
+    q_start = start_configuration(spec)
+    starts = starts if starts is not None else [("spec", q_start)]
+    path = fcls.path_points(values, path_samples)
+    # walk from the start to the nearest path point, then along the path, so the IK stays on its branch
+    x0 = np.array(fk(q_start)).ravel()
+    i0 = int(np.argmin(np.linalg.norm(path - x0, axis=1)))
+    path = np.roll(path, -i0, axis=0)
+    approach = x0 + np.linspace(0, 1, 20)[:, None] * (path[0] - x0)
+    qs = _ik_track(fk, jac, q_start, np.vstack([approach, path]))[len(approach):]
+    reached = np.array([np.linalg.norm(np.array(fk(q)).ravel() - x) for q, x in zip(qs, path)])
+
+    errors: list[str] = []
+    if reached.max() > 1e-6:
+        bad = path[int(np.argmax(reached))]
+        errors.append(f"the task path leaves the workspace near ({bad[0]:.3f}, {bad[1]:.3f}) m")
+
+    energies = np.array([float(fieldf(q, p)[2]) for q in qs])
+    imax = int(np.argmax(energies))
+    if energies[imax] >= Ebar:
+        errors.append(f"controller.Ebar = {Ebar:g} J is not above the field energy V^T M V/2 = "
+                      f"{energies[imax]:.4f} J on the path at ({path[imax][0]:.3f}, {path[imax][1]:.3f}) m; "
+                      f"raise Ebar or lower field.speed")
+
+    # band scan: along the normal from each path point, how far does Ebar > V^T M V / 2 extend?
+    step, reach = 0.005, 0.5
+    inner, outer = reach, reach
+    for idx in range(0, path_samples, max(1, path_samples // 72)):
+        for sign in (-1.0, 1.0):
+            q = qs[idx]
+            extent = 0.0
+            for s in np.arange(step, reach + step / 2, step):
+                target = fcls.path_offset(values, path[idx], sign * s)
+                q = _ik_track(fk, jac, q, target[None, :], iters=20)[0]
+                ok = np.linalg.norm(np.array(fk(q)).ravel() - target) < 1e-6 and float(fieldf(q, p)[2]) < Ebar
+                if not ok:
+                    break
+                extent = s
+            if sign < 0:
+                inner = min(inner, extent)
+            else:
+                outer = min(outer, extent)
+
+    start_energies = []
+    for label, q in starts:
+        e = float(fieldf(q, p)[2])
+        pos = tuple(float(v) for v in np.array(fk(q)).ravel())
+        start_energies.append((label, pos, e))
+        if e >= Ebar:
+            errors.append(f"start {label} at ({pos[0]:.3f}, {pos[1]:.3f}) m: controller.Ebar = {Ebar:g} J is not "
+                          f"above the field energy {e:.4f} J there")
+
+    T_min, T_max = np.array(spec.T_min), np.array(spec.T_max)
+    sig, clo, mar, fails = np.inf, np.inf, np.inf, []
+    for idx in np.linspace(0, path_samples - 1, closure_samples).astype(int):
+        A = np.array(structure(qs[idx]))
+        s_min = float(np.linalg.svd(A, compute_uv=False)[-1])
+        closure, margin = closure_lp(A, T_min, T_max)
+        sig, clo, mar = min(sig, s_min), min(clo, closure), min(mar, margin)
+        if s_min < 1e-6 or closure <= 1e-9:
+            fails.append(tuple(path[idx]))
+    if fails:
+        where = ", ".join(f"({x:.3f}, {y:.3f})" for x, y in fails[:5])
+        errors.append(f"wrench closure is lost on the task path at {len(fails)} of {closure_samples} sampled "
+                      f"points, e.g. {where} m: move the cable anchors ([[cable]] anchor) or the path ([field])")
+
+    return DesignReport(spec=spec, Ebar=Ebar, path_energy_max=float(energies[imax]),
+                        path_energy_argmax=(float(path[imax][0]), float(path[imax][1])),
+                        band_inner=inner, band_outer=outer, start_energies=start_energies,
+                        sigma_min=sig, closure_min=clo, margin_min=mar, closure_fail=fails, errors=errors)

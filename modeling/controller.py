@@ -1,0 +1,204 @@
+"""The discrete-time PVFC controller as CasADi Functions (DESIGN.md sections 3-5).
+
+`step(q, dq, qf, T_hold, h, p)` computes one sample: the tensions for [t, t+h], the gamma intervals,
+the status flags, and the flywheel velocity at t+h (explicit Euler). `init(q, dq, p)` sets the
+flywheel so that the augmented kinetic energy equals Ebar. Tunable parameters are the vector `p`
+(layout: modeling.variables.parameter_variables), so one build of the generated C serves them all.
+All safety logic lives here, so the C code, the FMU and the Python runtime share it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import casadi as ca
+
+from . import tension as tn
+from .fields import field_class
+from .pvfc_law import pvfc_terms
+from .robot import RobotModel
+from .spec import RobotSpec
+from .variables import (BAD_SAMPLE_MASK, GAMMA_UNBOUNDED, STATUS_EBAR_TOO_SMALL, STATUS_GAMMA_SATURATED,
+                        STATUS_INVALID_INPUT, STATUS_LIMITS_VIOLATED, STATUS_SINGULAR,
+                        STATUS_TENSION_CLIPPED, parameter_size, parameter_variables)
+
+# Finite-check threshold: representable in float as well as double, so the same generated C
+# detects Inf in both precisions (a float literal 1.8e308 would itself be Inf). No physical input
+# of a cable robot comes near it.
+_FINITE_MAX = 1e38
+
+STEP_INPUTS = ("q", "dq", "qf", "T_hold", "h", "p")
+STEP_OUTPUTS = ("T", "tau", "gamma", "gamma_min", "gamma_max", "E_aug", "status", "qf_next",
+                "gamma_paper", "gamma_ball", "E_field")
+INIT_INPUTS = ("q", "dq", "p")
+INIT_OUTPUTS = ("qf", "status", "E_aug")
+
+
+@dataclass(frozen=True)
+class ControllerOptions:
+    # A is treated as rank-deficient below this value of det(A A^T) / (tr(A A^T)/m)^m.
+    singular_tol: float = 1e-8
+    # J is treated as singular (field not mappable to joint space) below det(J J^T)/(tr(J J^T)/2)^2.
+    jacobian_tol: float = 1e-6
+    # Tension excess (N) beyond the box that counts as a violation rather than round-off.
+    clip_tol: float = 1e-9
+
+
+def _all(conditions: list[ca.SX]) -> ca.SX:
+    out = ca.SX(1)
+    for c in conditions:
+        out = ca.logic_and(out, c)
+    return out
+
+
+def all_finite(x: ca.SX) -> ca.SX:
+    # Element by element on purpose: fmax/mmax ignore NaN in C99, a comparison does not.
+    return _all([ca.fabs(x[i]) <= _FINITE_MAX for i in range(x.numel())])
+
+
+def _clip(x: ca.SX, lo: ca.SX, hi: ca.SX) -> ca.SX:
+    return ca.fmin(ca.fmax(x, lo), hi)
+
+
+def unpack_parameters(spec: RobotSpec, p: ca.SX) -> dict[str, ca.SX]:
+    out, i = {}, 0
+    for v in parameter_variables(spec):
+        out[v.name] = p[i] if v.size == 1 else p[i:i + v.size]
+        i += v.size
+    return out
+
+
+class Controller:
+    def __init__(self, spec: RobotSpec, options: ControllerOptions = ControllerOptions()):
+        self.spec = spec
+        self.options = options
+        self.model = RobotModel(spec)
+
+    @cached_property
+    def step(self) -> ca.Function:
+        spec, opt, model = self.spec, self.options, self.model
+        m, n, k = spec.nq, spec.nt, spec.nf
+        q, dq = model.q, model.dq
+        qf = ca.SX.sym("qf", k)
+        T_hold = ca.SX.sym("T_hold", n)
+        h = ca.SX.sym("h")
+        p = ca.SX.sym("p", parameter_size(spec))
+        par = unpack_parameters(spec, p)
+        T_min, T_max = par["T_min"], par["T_max"]
+        T0 = (T_min + T_max) / 2.0
+        half = (T_max - T_min) / 2.0
+
+        # --- input validation -----------------------------------------------------------------
+        finite_in = all_finite(ca.vertcat(q, dq, qf, h, p))
+        limits_ok = _all([T_max[i] > T_min[i] for i in range(n)])
+        params_ok = _all([par["m_f"] > 0, par["Ebar"] > 0, h >= 0, limits_ok,
+                          field_class(spec.field.kind).parameters_valid(par)])
+        valid_in = ca.logic_and(finite_in, params_ok)
+
+        # --- law and tensions -----------------------------------------------------------------
+        law = pvfc_terms(model, qf, par)
+        A = model.A
+        tt = tn.tension_terms(A, law.tau_G[:m], law.tau_R[:m], T0)
+        singular = ca.logic_or(tt.rank_measure < opt.singular_tol, law.jac_measure < opt.jacobian_tol)
+        r = tn.inscribed_radius(T_min, T_max)
+        paper = tn.paper_interval(tt.a, tt.b, T0, r)
+        ball = tn.ball_interval(tt.a, tt.b, T0, r)
+        box = tn.box_interval(tt.a, tt.b, T_min, T_max)
+
+        gamma_nom = par["gamma_nominal"]
+        adaptive = par["gamma_mode"] > 0.5
+        lo_plus = ca.fmax(box.lo, 0.0)
+        feasible = lo_plus <= box.hi
+        gamma_adapt = ca.if_else(feasible, ca.fmin(ca.fmax(gamma_nom, lo_plus), box.hi),
+                                 tn.minimax_gamma(tt.a, tt.b, T0, half))
+        gamma = ca.if_else(adaptive, gamma_adapt, gamma_nom)
+        T_law = tt.a + gamma * tt.b
+        T_clip = _clip(T_law, T_min, T_max)
+        excess = ca.mmax(ca.fabs(T_law - T_clip))
+        outside = excess > opt.clip_tol
+
+        bad = ca.logic_or(ca.logic_or(ca.logic_not(valid_in), singular),
+                          ca.logic_or(ca.logic_not(law.ebar_ok), ca.logic_not(all_finite(T_law))))
+
+        # --- safe tension for bad samples -----------------------------------------------------
+        # Preferred: T0 projected onto the null space of A (zero joint torque), clipped into the box.
+        # Where A is unusable: the last valid tension (clipped), else T0, else 0 when even the limits are bad.
+        T_null = _clip(T0 - tt.A_pinv @ (A @ T0), T_min, T_max)
+        A_usable = _all([valid_in, ca.logic_not(singular), all_finite(T_null)])
+        hold_ok = all_finite(T_hold)
+        T_fallback = ca.if_else(all_finite(ca.vertcat(T_min, T_max)),
+                                _clip(ca.if_else(hold_ok, T_hold, T0), T_min, T_max),
+                                ca.if_else(hold_ok, T_hold, ca.DM.zeros(n)))
+        T_safe = ca.if_else(A_usable, T_null, T_fallback)
+
+        T_good = ca.if_else(adaptive, T_clip, T_law)
+        T_out = ca.if_else(bad, T_safe, T_good)
+        tau_raw = A @ T_out
+        tau_out = ca.if_else(all_finite(tau_raw), tau_raw, ca.DM.zeros(m))
+
+        def flag(cond: ca.SX, bit: int) -> ca.SX:
+            return ca.if_else(cond, float(bit), 0.0)
+
+        good = ca.logic_not(bad)
+        status = (flag(ca.logic_and(good, ca.logic_and(adaptive, gamma != gamma_nom)), STATUS_GAMMA_SATURATED)
+                  + flag(ca.logic_and(good, ca.logic_and(adaptive, outside)), STATUS_TENSION_CLIPPED)
+                  + flag(ca.logic_or(ca.logic_not(valid_in), ca.logic_and(ca.logic_not(singular),
+                                                                        ca.logic_not(all_finite(T_law)))),
+                         STATUS_INVALID_INPUT)
+                  + flag(ca.logic_and(valid_in, singular), STATUS_SINGULAR)
+                  + flag(_all([valid_in, ca.logic_not(singular), ca.logic_not(law.ebar_ok)]),
+                         STATUS_EBAR_TOO_SMALL)
+                  + flag(ca.logic_and(good, ca.logic_and(ca.logic_not(adaptive), outside)),
+                         STATUS_LIMITS_VIOLATED))
+
+        empty = tn.Interval.empty()
+        box_out = box.select(good, empty)
+        paper_out = paper.select(good, empty)
+        ball_out = ball.select(good, empty)
+        gamma_out = ca.if_else(good, gamma, ca.if_else(ca.fabs(gamma_nom) <= GAMMA_UNBOUNDED, gamma_nom, 0.0))
+        E_aug = ca.if_else(all_finite(law.E_aug), law.E_aug, 0.0)
+        E_field = ca.if_else(all_finite(law.E_field), law.E_field, 0.0)
+
+        # Explicit Euler on the flywheel with the gamma actually used; bad samples hold it.
+        tau_f = law.tau_G[m:] + gamma * law.tau_R[m:]
+        qf_euler = qf + h * tau_f / par["m_f"]
+        qf_hold = ca.if_else(all_finite(qf), qf, ca.DM.zeros(k))
+        qf_next = ca.if_else(ca.logic_and(good, all_finite(qf_euler)), qf_euler, qf_hold)
+
+        outputs = [T_out, tau_out, gamma_out, box_out.lo, box_out.hi, E_aug, status, qf_next,
+                   ca.vertcat(paper_out.lo, paper_out.hi), ca.vertcat(ball_out.lo, ball_out.hi), E_field]
+        return ca.Function(f"{spec.name}_pvfc_step_raw", [q, dq, qf, T_hold, h, p], outputs,
+                           list(STEP_INPUTS), list(STEP_OUTPUTS))
+
+    @cached_property
+    def init(self) -> ca.Function:
+        spec, model = self.spec, self.model
+        k = spec.nf
+        q, dq = model.q, model.dq
+        p = ca.SX.sym("p", parameter_size(spec))
+        par = unpack_parameters(spec, p)
+        valid = _all([all_finite(ca.vertcat(q, dq, p)), par["m_f"] > 0, par["Ebar"] > 0])
+        ke = model.kinetic_energy()
+        slack = par["Ebar"] - ke
+        enough = slack > 0
+        speed = ca.sqrt(ca.fmax(slack, 0.0) * 2.0 / (par["m_f"] * k))
+        qf = ca.if_else(ca.logic_and(valid, enough), speed * ca.DM.ones(k), ca.DM.zeros(k))
+        status = (ca.if_else(valid, 0.0, float(STATUS_INVALID_INPUT))
+                  + ca.if_else(ca.logic_and(valid, ca.logic_not(enough)), float(STATUS_EBAR_TOO_SMALL), 0.0))
+        E_aug = ca.if_else(valid, ke + 0.5 * par["m_f"] * ca.dot(qf, qf), 0.0)
+        return ca.Function(f"{spec.name}_pvfc_init_raw", [q, dq, p], [qf, status, E_aug],
+                           list(INIT_INPUTS), list(INIT_OUTPUTS))
+
+    @cached_property
+    def field_function(self) -> ca.Function:
+        """Joint-space field V(q), task field V_xy(x) and V^T M V / 2, for checks and metrics."""
+        spec, model = self.spec, self.model
+        p = ca.SX.sym("p", parameter_size(spec))
+        par = unpack_parameters(spec, p)
+        law = pvfc_terms(model, ca.SX.zeros(spec.nf), par)
+        V_xy = field_class(spec.field.kind).velocity(model.x, par)
+        return ca.Function(f"{spec.name}_field", [model.q, p], [law.V, V_xy, law.E_field],
+                           ["q", "p"], ["V", "V_xy", "E_field"])
+
+
+__all__ = ["Controller", "ControllerOptions", "BAD_SAMPLE_MASK", "STEP_INPUTS", "STEP_OUTPUTS"]

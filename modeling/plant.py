@@ -1,0 +1,75 @@
+"""The plant: cable robot dynamics (1) with an optional compliant wall (DESIGN.md section 6).
+
+M(q) q'' + C(q, q') q' = A(q) T + J(q)^T f_wall, integrated by fixed-step RK4 with T held (ZOH).
+The wall is the half-plane boundary n.x = offset (n a unit normal pointing into free space);
+penetration delta = offset - n.x > 0 gives a force max(0, k_e delta - d_e delta') along n.
+"""
+from __future__ import annotations
+
+from functools import cached_property
+
+import casadi as ca
+
+from .robot import RobotModel
+
+WALL_PARAMS = ("wall_enabled", "wall_nx", "wall_ny", "wall_offset", "wall_k", "wall_d")
+
+
+class Plant:
+    def __init__(self, model: RobotModel):
+        self.model = model
+        spec = model.spec
+        self.T = ca.SX.sym("T", spec.nt)
+        self.wall = ca.SX.sym("wall", len(WALL_PARAMS))
+
+    def _wall_terms(self, q_x: ca.SX, xdot: ca.SX) -> tuple[ca.SX, ca.SX]:
+        w = dict(zip(WALL_PARAMS, ca.vertsplit(self.wall)))
+        normal = ca.vertcat(w["wall_nx"], w["wall_ny"])
+        normal = normal / ca.sqrt(ca.sumsqr(normal))
+        delta = w["wall_offset"] - ca.dot(normal, q_x)
+        ddelta = -ca.dot(normal, xdot)
+        on = ca.logic_and(w["wall_enabled"] > 0.5, delta > 0)
+        force = ca.if_else(on, ca.fmax(0.0, w["wall_k"] * delta - w["wall_d"] * ddelta), 0.0) * normal
+        potential = ca.if_else(on, 0.5 * w["wall_k"] * delta * delta, 0.0)
+        return force, potential
+
+    @cached_property
+    def dynamics(self) -> ca.Function:
+        """(q, dq, T, wall) -> (ddq, f_wall, wall potential)."""
+        m = self.model
+        xdot = m.J @ m.dq
+        force, potential = self._wall_terms(m.x, xdot)
+        rhs = m.A @ self.T + m.J.T @ force - m.C @ m.dq
+        ddq = ca.solve(m.M, rhs)
+        return ca.Function(f"{m.spec.name}_plant_dynamics", [m.q, m.dq, self.T, self.wall],
+                           [ddq, force, potential], ["q", "dq", "T", "wall"], ["ddq", "f_wall", "E_wall"])
+
+    @cached_property
+    def energy(self) -> ca.Function:
+        """(q, dq, wall) -> (robot kinetic energy, wall potential energy)."""
+        m = self.model
+        _, potential = self._wall_terms(m.x, m.J @ m.dq)
+        return ca.Function(f"{m.spec.name}_plant_energy", [m.q, m.dq, self.wall],
+                           [m.kinetic_energy(), potential], ["q", "dq", "wall"], ["E_robot", "E_wall"])
+
+    def rk4_step(self, substeps: int = 1) -> ca.Function:
+        """(q, dq, T, h, wall) -> (q, dq) after h, in `substeps` RK4 steps, T held."""
+        m = self.model
+        n_q = m.spec.nq
+        q0, dq0 = ca.SX.sym("q", n_q), ca.SX.sym("dq", n_q)
+        h = ca.SX.sym("h")
+        f = self.dynamics
+
+        def deriv(x):
+            return ca.vertcat(x[n_q:], f(x[:n_q], x[n_q:], self.T, self.wall)[0])
+
+        x = ca.vertcat(q0, dq0)
+        dt = h / substeps
+        for _ in range(substeps):
+            k1 = deriv(x)
+            k2 = deriv(x + dt / 2 * k1)
+            k3 = deriv(x + dt / 2 * k2)
+            k4 = deriv(x + dt * k3)
+            x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return ca.Function(f"{m.spec.name}_plant_rk4", [q0, dq0, self.T, h, self.wall],
+                           [x[:n_q], x[n_q:]], ["q", "dq", "T", "h", "wall"], ["q_next", "dq_next"])

@@ -1,0 +1,91 @@
+"""Augmented system and the PVFC coupling law (DESIGN.md section 3; paper eqs. 14-21)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from .fields import field_class
+from .robot import RobotModel
+
+_SING_EPS = 1e-30  # also representable in float
+
+
+@dataclass(frozen=True)
+class LawTerms:
+    V: ca.SX          # joint-space desired velocity (m)
+    Vbar: ca.SX       # augmented desired velocity (n)
+    E_field: ca.SX    # V^T M V / 2
+    rho_f: ca.SX      # flywheel field speed (clamped at 0 when Ebar is too small)
+    ebar_ok: ca.SX    # 1 where Ebar > V^T M V / 2
+    tau_G: ca.SX      # G qbar'  (n)
+    tau_R: ca.SX      # R qbar'  (n)
+    E_aug: ca.SX      # qbar'^T Mbar qbar' / 2
+    jac_measure: ca.SX  # det(J J^T) / (tr(J J^T)/2)^2, 0 at a kinematic singularity
+
+
+def joint_field(model: RobotModel, V_xy: ca.SX) -> ca.SX:
+    """Map the task-space field into joint space: J^-1 V_xy, or the inertia-weighted
+    (kinetic-energy-minimising) pseudo-inverse M^-1 J^T (J M^-1 J^T)^-1 V_xy for m > 2."""
+    J = model.J
+    if model.spec.nq == 2:
+        return ca.solve(J, V_xy)
+    Minv_Jt = ca.solve(model.M, J.T)
+    return Minv_Jt @ ca.solve(J @ Minv_Jt, V_xy)
+
+
+def pvfc_terms(model: RobotModel, qf_dot: ca.SX, p: dict[str, ca.SX]) -> LawTerms:
+    spec = model.spec
+    m, k = spec.nq, spec.nf
+    fcls = field_class(spec.field.kind)
+    V_xy = fcls.velocity(model.x, p)
+    V = joint_field(model, V_xy)
+
+    M = model.M
+    E_field = 0.5 * ca.dot(V, M @ V)
+    slack = p["Ebar"] - E_field
+    ebar_ok = slack > 0
+    # The factor k is missing in the paper's (19); with it Vbar^T Mbar Vbar / 2 = Ebar exactly.
+    rho_f = ca.sqrt(ca.fmax(slack, 0) * 2.0 / (p["m_f"] * k))
+    Vbar = ca.vertcat(V, rho_f * ca.DM.ones(k))
+
+    # dVbar/dt = (dVbar/dq) q': the field is time-invariant and does not depend on the flywheel.
+    dVbar = ca.jacobian(Vbar, model.q) @ model.dq
+
+    qbar_dot = ca.vertcat(model.dq, qf_dot)
+    Mbar_blocks = (M, p["m_f"])
+
+    def mbar(v: ca.SX) -> ca.SX:
+        return ca.vertcat(Mbar_blocks[0] @ v[:m], Mbar_blocks[1] * v[m:])
+
+    p_mom = mbar(qbar_dot)                               # p = Mbar qbar'
+    P = mbar(Vbar)                                       # P = Mbar Vbar
+    w = mbar(dVbar) + ca.vertcat(model.C @ V, ca.DM.zeros(k))  # w = Mbar dVbar/dt + Cbar Vbar
+
+    # G qbar' and R qbar' without forming the n x n skew matrices.
+    P_qd, w_qd, p_qd = ca.dot(P, qbar_dot), ca.dot(w, qbar_dot), ca.dot(p_mom, qbar_dot)
+    tau_G = (w * P_qd - P * w_qd) / (2.0 * p["Ebar"])
+    tau_R = P * p_qd - p_mom * P_qd
+
+    JJt = model.J @ model.J.T
+    tr = ca.trace(JJt) / 2.0
+    jac_measure = ca.det(JJt) / ca.fmax(tr * tr, _SING_EPS)
+
+    E_aug = 0.5 * ca.dot(qbar_dot, p_mom)
+    return LawTerms(V=V, Vbar=Vbar, E_field=E_field, rho_f=rho_f, ebar_ok=ebar_ok,
+                    tau_G=tau_G, tau_R=tau_R, E_aug=E_aug, jac_measure=jac_measure)
+
+
+def skew_matrices(model: RobotModel, qf_dot: ca.SX, p: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """G and R of eq. (21) as explicit matrices; used by tests to check they are skew."""
+    k = model.spec.nf
+    t = pvfc_terms(model, qf_dot, p)
+    Mbar = ca.diagcat(model.M, p["m_f"] * ca.DM.eye(k))
+    qbar_dot = ca.vertcat(model.dq, qf_dot)
+    dVbar = ca.jacobian(t.Vbar, model.q) @ model.dq
+    P = Mbar @ t.Vbar
+    pm = Mbar @ qbar_dot
+    w = Mbar @ dVbar + ca.vertcat(model.C @ t.V, ca.DM.zeros(k))
+    G = (w @ P.T - P @ w.T) / (2.0 * p["Ebar"])
+    R = P @ pm.T - pm @ P.T
+    return G, R

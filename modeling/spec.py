@@ -1,0 +1,270 @@
+"""Robot specification: a TOML file, validated on load into frozen dataclasses.
+
+Every error names the file, the TOML key (with its index for arrays of tables) and the value.
+"""
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+GAMMA_MODES = ("fixed", "adaptive")
+ELBOW_SIGNS = ("positive", "negative")
+
+
+class SpecError(ValueError):
+    """A robot specification that cannot be used; the message names the key and the value."""
+
+
+@dataclass(frozen=True)
+class Link:
+    length: float
+    mass: float
+    com: float
+    inertia: float
+
+
+@dataclass(frozen=True)
+class Cable:
+    anchor: tuple[float, float]
+    link: int  # 1-based, as in the TOML file
+    attach: float
+
+
+@dataclass(frozen=True)
+class FieldSpec:
+    kind: str
+    params: tuple[tuple[str, float], ...]  # flattened (name, value) in the field's own order
+
+    def value(self, name: str) -> float:
+        return dict(self.params)[name]
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    m_f: float
+    Ebar: float
+    gamma: float
+    gamma_mode: str
+    period: float
+
+
+@dataclass(frozen=True)
+class StartSpec:
+    q: tuple[float, ...] | None
+    position: tuple[float, float] | None
+    elbow: str
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    name: str
+    description: str
+    links: tuple[Link, ...]
+    cables: tuple[Cable, ...]
+    T_min: tuple[float, ...]
+    T_max: tuple[float, ...]
+    field: FieldSpec
+    controller: ControllerSpec
+    start: StartSpec
+    source: str  # file name the spec came from, used in provenance headers
+
+    @property
+    def nq(self) -> int:
+        return len(self.links)
+
+    @property
+    def nt(self) -> int:
+        return len(self.cables)
+
+    @property
+    def nf(self) -> int:
+        return self.nt - self.nq
+
+
+class _Reader:
+    """Typed access to one TOML table that remembers where it is, for error messages."""
+
+    def __init__(self, source: str, where: str, table: Any):
+        self.source = source
+        self.where = where
+        if not isinstance(table, dict):
+            self.fail(f"must be a table, got {table!r}")
+        self.table = table
+        self.used: set[str] = set()
+
+    def key(self, name: str) -> str:
+        return f"{self.where}.{name}" if self.where else name
+
+    def fail(self, message: str, name: str | None = None) -> None:
+        where = self.key(name) if name is not None else (self.where or "<top level>")
+        raise SpecError(f"{self.source}: {where}: {message}")
+
+    def raw(self, name: str, default: Any = ...) -> Any:
+        self.used.add(name)
+        if name not in self.table:
+            if default is ...:
+                self.fail("missing required key", name)
+            return default
+        return self.table[name]
+
+    def number(self, name: str, default: Any = ..., *, low: float | None = None,
+               low_open: bool = False, high: float | None = None) -> float:
+        value = self.raw(name, default)
+        return self._check_number(name, value, low, low_open, high)
+
+    def _check_number(self, name: str, value: Any, low, low_open, high) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(f"must be a number, got {value!r}", name)
+        value = float(value)
+        if not math.isfinite(value):
+            self.fail(f"must be finite, got {value!r}", name)
+        if low is not None and (value < low or (low_open and value == low)):
+            self.fail(f"must be {'>' if low_open else '>='} {low:g}, got {value:g}", name)
+        if high is not None and value > high:
+            self.fail(f"must be <= {high:g}, got {value:g}", name)
+        return value
+
+    def vector(self, name: str, size: int | None, default: Any = ...) -> tuple[float, ...]:
+        value = self.raw(name, default)
+        if value is None:
+            return None  # type: ignore[return-value]
+        if not isinstance(value, list):
+            self.fail(f"must be a list of numbers, got {value!r}", name)
+        if size is not None and len(value) != size:
+            self.fail(f"must have {size} entries, got {len(value)} ({value!r})", name)
+        return tuple(self._check_number(f"{name}[{i}]", v, None, False, None) for i, v in enumerate(value))
+
+    def string(self, name: str, default: Any = ..., choices: tuple[str, ...] | None = None) -> str:
+        value = self.raw(name, default)
+        if not isinstance(value, str):
+            self.fail(f"must be a string, got {value!r}", name)
+        if choices is not None and value not in choices:
+            self.fail(f"must be one of {', '.join(choices)}; got {value!r}", name)
+        return value
+
+    def finish(self) -> None:
+        unknown = sorted(set(self.table) - self.used)
+        if unknown:
+            self.fail(f"unknown key(s) {', '.join(unknown)} (typo?)")
+
+
+def _tables(reader: _Reader, name: str) -> list[_Reader]:
+    value = reader.raw(name)
+    if not isinstance(value, list) or not value:
+        reader.fail("must be a non-empty array of tables ([[%s]])" % name, name)
+    return [_Reader(reader.source, f"{name}[{i + 1}]", t) for i, t in enumerate(value)]
+
+
+def _limits(reader: _Reader, name: str, n: int) -> tuple[float, ...]:
+    value = reader.raw(name)
+    if isinstance(value, list):
+        return reader.vector(name, n)
+    return (reader.number(name),) * n
+
+
+def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
+    """Validate a parsed TOML document and return the robot it describes."""
+    from .fields import field_kinds  # local import: fields depends on casadi, spec must not
+
+    top = _Reader(source, "", data)
+    name = top.string("name")
+    if not re.fullmatch(r"[a-z][a-z0-9_]{0,31}", name):
+        top.fail(f"must be a lowercase C identifier (it prefixes the generated C symbols), got {name!r}", "name")
+    description = top.string("description", "")
+
+    links = []
+    for r in _tables(top, "link"):
+        length = r.number("length", low=0.0, low_open=True)
+        link = Link(length=length, mass=r.number("mass", low=0.0, low_open=True),
+                    com=r.number("com", low=0.0, high=length),
+                    inertia=r.number("inertia", low=0.0))
+        r.finish()
+        links.append(link)
+    if len(links) < 2:
+        top.fail(f"needs at least 2 links for a planar end-effector task, got {len(links)}", "link")
+
+    cables = []
+    for r in _tables(top, "cable"):
+        anchor = r.vector("anchor", 2)
+        link_index = r.raw("link")
+        if isinstance(link_index, bool) or not isinstance(link_index, int) or not 1 <= link_index <= len(links):
+            r.fail(f"must be an integer between 1 and {len(links)} (the number of links), got {link_index!r}", "link")
+        attach = r.number("attach", low=0.0, high=links[link_index - 1].length)
+        r.finish()
+        cables.append(Cable(anchor=(anchor[0], anchor[1]), link=link_index, attach=attach))
+    if len(cables) <= len(links):
+        top.fail(f"needs more cables than links (redundant actuation), got {len(cables)} cables "
+                 f"for {len(links)} links", "cable")
+
+    lim = _Reader(source, "limits", top.raw("limits"))
+    n = len(cables)
+    T_min = _limits(lim, "T_min", n)
+    T_max = _limits(lim, "T_max", n)
+    lim.finish()
+    for i, (lo, hi) in enumerate(zip(T_min, T_max)):
+        if lo < 0.0:
+            lim.fail(f"cable {i + 1}: a cable cannot push, T_min must be >= 0, got {lo:g}", "T_min")
+        if not lo < hi:
+            lim.fail(f"cable {i + 1}: T_max = {hi:g} must exceed T_min = {lo:g}", "T_max")
+
+    fr = _Reader(source, "field", top.raw("field"))
+    kinds = field_kinds()
+    kind = fr.string("kind", choices=tuple(sorted(kinds)))
+    field = FieldSpec(kind=kind, params=kinds[kind].read_params(fr))
+    fr.finish()
+
+    cr = _Reader(source, "controller", top.raw("controller"))
+    controller = ControllerSpec(
+        m_f=cr.number("m_f", low=0.0, low_open=True),
+        Ebar=cr.number("Ebar", low=0.0, low_open=True),
+        gamma=cr.number("gamma", low=0.0),
+        gamma_mode=cr.string("gamma_mode", "fixed", GAMMA_MODES),
+        period=cr.number("period", low=0.0, low_open=True, high=1.0),
+    )
+    cr.finish()
+
+    sr = _Reader(source, "start", top.raw("start"))
+    q = sr.vector("q", len(links), None)
+    position = sr.vector("position", 2, None)
+    elbow = sr.string("elbow", "positive", ELBOW_SIGNS)
+    if (q is None) == (position is None):
+        sr.fail("give exactly one of q (joint angles) or position (end-effector x, y)")
+    sr.finish()
+    top.finish()
+    return RobotSpec(name=name, description=description, links=tuple(links), cables=tuple(cables),
+                     T_min=T_min, T_max=T_max, field=field, controller=controller,
+                     start=StartSpec(q=q, position=position, elbow=elbow), source=source)
+
+
+BUILTIN_ROBOTS = ("seed", "arm3c8")
+
+
+def load_spec(path: str | Path | None = None) -> RobotSpec:
+    """Load a robot spec from a TOML file, or a built-in robot by name; None means the seed robot."""
+    if path is None or str(path) in BUILTIN_ROBOTS:
+        fname = f"{path or 'seed'}.toml"
+        ref = resources.files("pvfc.robots").joinpath(fname)
+        text, source = ref.read_text(encoding="utf-8"), fname
+    else:
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise SpecError(f"{p}: cannot read robot spec: {exc.strerror}") from exc
+        source = p.name
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"{source}: not valid TOML: {exc}") from exc
+    return parse_spec(data, source)
+
+
+def builtin_spec_path(name: str) -> Path:
+    """Path of a robot spec shipped with pvfc (seed, arm3c8, ...)."""
+    ref = resources.files("pvfc.robots").joinpath(f"{name}.toml")
+    return Path(str(ref))
