@@ -37,7 +37,8 @@ def find_compiler(cc: str) -> str:
 def build_shared(spec: RobotSpec, src_dir: Path, out: Path, options: BuildOptions = BuildOptions()) -> Path:
     """Build generated/<robot>/*.c into a shared library with the strict warning set."""
     cc = find_compiler(options.cc)
-    sources = sorted(str(p) for p in Path(src_dir).glob(f"{spec.name}_*.c"))
+    src_dir = Path(src_dir).resolve()
+    sources = sorted(str(p) for p in src_dir.glob(f"{spec.name}_*.c"))
     if not sources:
         raise BuildError(f"no generated C sources for {spec.name!r} in {src_dir}")
     defines = [f"-D{spec.name.upper()}_USE_FLOAT"] if options.use_float else []
