@@ -142,8 +142,8 @@ class Controller:
         good = ca.logic_not(bad)
         status = (flag(ca.logic_and(good, ca.logic_and(adaptive, gamma != gamma_nom)), STATUS_GAMMA_SATURATED)
                   + flag(ca.logic_and(good, ca.logic_and(adaptive, outside)), STATUS_TENSION_CLIPPED)
-                  + flag(ca.logic_or(ca.logic_not(valid_in), ca.logic_and(ca.logic_not(singular),
-                                                                        ca.logic_not(all_finite(T_law)))),
+                  + flag(ca.logic_or(ca.logic_not(valid_in),
+                                     _all([ca.logic_not(singular), law.ebar_ok, ca.logic_not(all_finite(T_law))])),
                          STATUS_INVALID_INPUT)
                   + flag(ca.logic_and(valid_in, singular), STATUS_SINGULAR)
                   + flag(_all([valid_in, ca.logic_not(singular), ca.logic_not(law.ebar_ok)]),

@@ -13379,6 +13379,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a015=(a015+a160);
   a160=(!a002);
   a170=(!a089);
+  a170=(a000&&a170);
+  a170=(a170&&a155);
   a152=casadi_fabs(a152);
   a152=(a152<=a003);
   a152=(a000&&a152);

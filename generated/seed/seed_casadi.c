@@ -5809,6 +5809,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a012=(a012+a123);
   a123=(!a002);
   a092=(!a065);
+  a092=(a000&&a092);
+  a092=(a092&&a088);
   a068=casadi_fabs(a068);
   a068=(a068<=a003);
   a068=(a000&&a068);

@@ -1,0 +1,66 @@
+"""Shared fixtures: specs, CasADi controllers and compiled C, built once per session."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pvfc.codegen.cbuild import BuildOptions, CController, build_shared
+from pvfc.codegen.generate import render_controller, write_files
+from pvfc.modeling.controller import Controller
+from pvfc.modeling.spec import load_spec
+from pvfc.modeling.variables import parameter_vector_default
+
+ROBOTS = ("seed", "arm3c8")
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def specs():
+    return {name: load_spec(name) for name in ROBOTS}
+
+
+@pytest.fixture(scope="session")
+def controllers(specs):
+    return {name: Controller(spec) for name, spec in specs.items()}
+
+
+@pytest.fixture(scope="session")
+def seed_spec(specs):
+    return specs["seed"]
+
+
+@pytest.fixture(scope="session")
+def seed_controller(controllers):
+    return controllers["seed"]
+
+
+@pytest.fixture(scope="session")
+def c_libraries(tmp_path_factory, specs, controllers):
+    """{(robot, precision): path of the shared library built from freshly rendered sources}."""
+    libs = {}
+    for name, spec in specs.items():
+        src = tmp_path_factory.mktemp(f"gen_{name}")
+        write_files(render_controller(spec, controllers[name]), src)
+        libs[(name, "double")] = build_shared(spec, src, src / "libctl.so")
+        libs[(name, "float")] = build_shared(spec, src, src / "libctl_f.so", BuildOptions(use_float=True))
+        libs[(name, "src")] = src
+    return libs
+
+
+def random_states(spec, rng: np.random.Generator, count: int, *, speed: float = 1.0):
+    """Seeded random (q, dq, qf, p) around the spec's workspace: angles anywhere, moderate speeds,
+    parameters perturbed around their defaults (gamma both signs of mode)."""
+    p0 = np.array(parameter_vector_default(spec))
+    out = []
+    for _ in range(count):
+        q = rng.uniform(-np.pi, np.pi, spec.nq)
+        dq = rng.normal(0.0, speed, spec.nq)
+        qf = rng.normal(0.5, 0.3, spec.nf)
+        p = p0.copy()
+        p[0] = rng.uniform(0.0, 6.0)          # gamma_nominal
+        p[1] = float(rng.integers(0, 2))      # gamma_mode
+        p[2] = p0[2] * rng.uniform(0.8, 3.0)  # Ebar
+        out.append((q, dq, qf, p))
+    return out
