@@ -1,0 +1,209 @@
+"""Properties of the PVFC law and of the tension distribution, on seeded random states."""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from pvfc.modeling import tension as tn
+from pvfc.modeling.controller import unpack_parameters
+from pvfc.modeling.pvfc_law import pvfc_terms, skew_matrices
+from pvfc.modeling.variables import (STATUS_GAMMA_SATURATED, STATUS_LIMITS_VIOLATED, STATUS_TENSION_CLIPPED,
+                                     parameter_size)
+
+from conftest import ROBOTS, random_states
+
+GOOD_MASK = 4 | 8 | 16
+
+
+def law_function(controller):
+    spec, model = controller.spec, controller.model
+    qf = ca.SX.sym("qf", spec.nf)
+    p = ca.SX.sym("p", parameter_size(spec))
+    par = unpack_parameters(spec, p)
+    t = pvfc_terms(model, qf, par)
+    G, R = skew_matrices(model, qf, par)
+    Mbar = ca.diagcat(model.M, par["m_f"] * ca.DM.eye(spec.nf))
+    return ca.Function("law", [model.q, model.dq, qf, p],
+                       [t.tau_G, t.tau_R, t.Vbar, Mbar, G, R, model.A, t.ebar_ok])
+
+
+def step(controller, q, dq, qf, p, T_hold=None):
+    spec = controller.spec
+    T_hold = np.zeros(spec.nt) if T_hold is None else T_hold
+    out = controller.step(q, dq, qf, T_hold, 1e-3, p)
+    return {k: np.array(v).ravel() for k, v in zip(controller.step.name_out(), out)}
+
+
+@pytest.fixture(scope="module")
+def laws(controllers):
+    return {name: law_function(c) for name, c in controllers.items()}
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_law_injects_no_energy_for_any_gamma(robot, specs, laws):
+    spec, law = specs[robot], laws[robot]
+    rng = np.random.default_rng(1)
+    checked = 0
+    for q, dq, qf, p in random_states(spec, rng, 400, speed=2.0):
+        tau_G, tau_R, Vbar, Mbar, G, R, _, ok = (np.array(v) for v in law(q, dq, qf, p))
+        if not ok.item():
+            continue  # Ebar below the field energy: rho_f has no derivative there (status 16)
+        checked += 1
+        qbar = np.concatenate([dq, qf])
+        np.testing.assert_allclose(G, -G.T, atol=1e-12 * max(1, np.abs(G).max()))
+        np.testing.assert_allclose(R, -R.T, atol=1e-12 * max(1, np.abs(R).max()))
+        np.testing.assert_allclose(G @ qbar, tau_G.ravel(), rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(R @ qbar, tau_R.ravel(), rtol=1e-10, atol=1e-10)
+        for gamma in (0.0, 1.0, 5.0, rng.uniform(-10, 10)):
+            taubar = (tau_G + gamma * tau_R).ravel()
+            scale = np.linalg.norm(qbar) * np.linalg.norm(taubar) + 1e-300
+            assert abs(qbar @ taubar) <= 1e-12 * scale
+    assert checked > 50
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_flywheel_field_carries_the_rest_of_ebar(robot, specs, laws):
+    spec, law = specs[robot], laws[robot]
+    rng = np.random.default_rng(2)
+    checked = 0
+    for q, dq, qf, p in random_states(spec, rng, 300):
+        _, _, Vbar, Mbar, _, _, _, ok = (np.array(v) for v in law(q, dq, qf, p))
+        if ok.item():
+            Vbar = Vbar.ravel()
+            assert 0.5 * Vbar @ Mbar @ Vbar == pytest.approx(p[2], rel=1e-12)
+            checked += 1
+    assert checked > 50
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_tensions_realise_the_law_torque(robot, specs, controllers, laws):
+    spec, ctl, law = specs[robot], controllers[robot], laws[robot]
+    rng = np.random.default_rng(3)
+    checked = 0
+    for q, dq, qf, p in random_states(spec, rng, 300):
+        p = p.copy()
+        p[1] = 0.0  # fixed mode: T = a + gamma b, unclipped
+        out = step(ctl, q, dq, qf, p)
+        if int(out["status"][0]) & GOOD_MASK:
+            continue
+        tau_G, tau_R, _, _, _, _, A, _ = (np.array(v) for v in law(q, dq, qf, p))
+        tau_m = (tau_G + p[0] * tau_R).ravel()[: spec.nq]
+        np.testing.assert_allclose(np.array(A) @ out["T"], tau_m, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(out["tau"], tau_m, rtol=1e-9, atol=1e-9)
+        checked += 1
+    assert checked > 50
+
+
+def _T_at(ctl, q, dq, qf, p, gamma):
+    p = p.copy()
+    p[0], p[1] = gamma, 0.0
+    return step(ctl, q, dq, qf, p)["T"]
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_gamma_intervals(robot, specs, controllers):
+    spec, ctl = specs[robot], controllers[robot]
+    T_min, T_max = np.array(spec.T_min), np.array(spec.T_max)
+    T0, r = (T_min + T_max) / 2, np.min(T_max - T_min) / 2
+    rng = np.random.default_rng(4)
+    nonempty = 0
+    for q, dq, qf, p in random_states(spec, rng, 250, speed=0.5):
+        out = step(ctl, q, dq, qf, p)
+        if int(out["status"][0]) & GOOD_MASK:
+            continue
+        lo, hi = out["gamma_min"][0], out["gamma_max"][0]
+        (plo, phi), (blo, bhi) = out["gamma_paper"], out["gamma_ball"]
+        if lo <= hi:
+            nonempty += 1
+            lo_c = lo if lo > -1e29 else min(hi, 0.0) - 50.0  # finite stand-ins for unbounded ends
+            hi_c = hi if hi < 1e29 else max(lo_c, 0.0) + 50.0
+            for g in np.linspace(lo_c, hi_c, 7):
+                T = _T_at(ctl, q, dq, qf, p, g)
+                assert np.all(T >= T_min - 1e-9) and np.all(T <= T_max + 1e-9), (g, T)
+            # the box interval is exact: just outside it some cable leaves the box
+            for g, side in ((lo, -1), (hi, 1)):
+                if abs(g) < 1e29:
+                    T = _T_at(ctl, q, dq, qf, p, g + side * 1e-6 * max(1, abs(g)))
+                    assert np.any(T < T_min - 1e-12) or np.any(T > T_max + 1e-12)
+        if blo <= bhi:
+            # exact ball: inside it |T - T0| <= r, and the ball lies inside the box interval
+            for g in np.linspace(blo, bhi, 5):
+                assert np.linalg.norm(_T_at(ctl, q, dq, qf, p, g) - T0) <= r * (1 + 1e-9)
+            assert lo <= blo + 1e-9 and bhi <= hi + 1e-9
+            # the paper's (34) is only necessary: it contains the ball's non-negative part
+            if bhi >= 0:
+                assert plo <= max(blo, 0) + 1e-9 and bhi <= phi + 1e-9
+    assert nonempty > 30
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_adaptive_mode_never_leaves_the_box_silently(robot, specs, controllers):
+    spec, ctl = specs[robot], controllers[robot]
+    T_min, T_max = np.array(spec.T_min), np.array(spec.T_max)
+    rng = np.random.default_rng(5)
+    seen = set()
+    for q, dq, qf, p in random_states(spec, rng, 300, speed=3.0):
+        p = p.copy()
+        p[1] = 1.0
+        out = step(ctl, q, dq, qf, p)
+        status = int(out["status"][0])
+        T = out["T"]
+        assert np.all(T >= T_min) and np.all(T <= T_max)  # clipped or exact: always in the box
+        if status & GOOD_MASK:
+            continue
+        seen.add(status)
+        g, lo, hi = out["gamma"][0], out["gamma_min"][0], out["gamma_max"][0]
+        if not status & STATUS_TENSION_CLIPPED:
+            # not flagged: the law's own tension, with a gamma inside the box interval
+            assert lo - 1e-9 <= g <= hi + 1e-9
+            np.testing.assert_allclose(T, _T_at(ctl, q, dq, qf, p, g), atol=1e-9)
+        if g != p[0]:
+            assert status & STATUS_GAMMA_SATURATED
+        assert not status & STATUS_LIMITS_VIOLATED
+    assert any(s & STATUS_TENSION_CLIPPED for s in seen) and 0 in seen, seen
+
+
+def test_minimax_gamma_when_the_box_interval_is_empty(seed_controller):
+    """Where no gamma keeps the box, adaptive gamma minimises the worst violation (brute force check)."""
+    ctl = seed_controller
+    spec = ctl.spec
+    T_min, T_max = np.array(spec.T_min), np.array(spec.T_max)
+    rng = np.random.default_rng(6)
+    found = 0
+    for q, dq, qf, p in random_states(spec, rng, 400, speed=3.0):
+        p = p.copy()
+        p[1] = 1.0
+        out = step(ctl, q, dq, qf, p)
+        if int(out["status"][0]) & GOOD_MASK or out["gamma_min"][0] <= out["gamma_max"][0]:
+            continue
+        found += 1
+
+        def worst(g):
+            T = _T_at(ctl, q, dq, qf, p, g)
+            return np.max(np.maximum(T_min - T, T - T_max))
+
+        g_star = out["gamma"][0]
+        assert g_star >= 0
+        grid = np.concatenate([np.linspace(0, 3 * max(1.0, g_star), 301)])
+        assert worst(g_star) <= min(worst(g) for g in grid) + 1e-9
+        if found >= 8:
+            break
+    assert found >= 3
+
+
+def test_interval_functions_on_a_hand_made_case():
+    """Two cables, limits [0, 2] (T0 = 1, r = 1): a = (1, 1), b = (1, -2)."""
+    a, b = ca.DM([1.0, 1.0]), ca.DM([1.0, -2.0])
+    T_min, T_max = ca.DM([0.0, 0.0]), ca.DM([2.0, 2.0])
+    T0 = (T_min + T_max) / 2
+    box = tn.box_interval(a, b, T_min, T_max)
+    # cable 1: -1 <= g <= 1; cable 2: -0.5 <= g <= 0.5
+    assert float(box.lo) == -0.5 and float(box.hi) == 0.5
+    ball = tn.ball_interval(a, b, T0, ca.DM(1.0))
+    # |g b| <= 1  ->  |g| <= 1/sqrt(5)
+    assert float(ball.lo) == pytest.approx(-1 / np.sqrt(5)) and float(ball.hi) == pytest.approx(1 / np.sqrt(5))
+    paper = tn.paper_interval(a, b, T0, ca.DM(1.0))
+    assert float(paper.lo) == pytest.approx(-1 / np.sqrt(5)) and float(paper.hi) == pytest.approx(1 / np.sqrt(5))
+    empty = tn.box_interval(ca.DM([3.0, 1.0]), ca.DM([0.0, 1.0]), T_min, T_max)
+    assert float(empty.lo) > float(empty.hi)
