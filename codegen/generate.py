@@ -68,7 +68,8 @@ def _param_views(spec: RobotSpec) -> list[ParamView]:
 _UNUSED_FIXES = (
     # CasADi's kernels and release hooks take arguments they may not use (casadi/casadi#1875);
     # marking them keeps the output clean under -Wextra -Werror without disabling the warning.
-    (re.compile(r"(casadi_int\* iw, casadi_real\* w, int mem\) \{\n)"), r"\1  (void)iw; (void)w; (void)mem;\n"),
+    (re.compile(r"(casadi_int\* iw, casadi_real\* w, int mem\) \{\n)"),
+     r"\1  (void)arg; (void)res; (void)iw; (void)w; (void)mem;\n"),
     (re.compile(r"(_release\(int mem\) \{\n)"), r"\1  (void)mem;\n"),
 )
 

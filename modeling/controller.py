@@ -124,7 +124,8 @@ class Controller:
         # Preferred: T0 projected onto the null space of A (zero joint torque), clipped into the box.
         # Where A is unusable: the last valid tension (clipped), else T0, else 0 when even the limits are bad.
         T_null = _clip(T0 - tt.A_pinv @ (A @ T0), T_min, T_max)
-        A_usable = _all([valid_in, ca.logic_not(singular), all_finite(T_null)])
+        # A depends on q only: a NaN velocity still leaves it usable.
+        A_usable = _all([all_finite(ca.vertcat(q, p)), params_ok, ca.logic_not(singular), all_finite(T_null)])
         hold_ok = all_finite(T_hold)
         T_fallback = ca.if_else(all_finite(ca.vertcat(T_min, T_max)),
                                 _clip(ca.if_else(hold_ok, T_hold, T0), T_min, T_max),
