@@ -2,7 +2,9 @@
 
 M(q) q'' + C(q, q') q' = A(q) T + J(q)^T f_wall, integrated by fixed-step RK4 with T held (ZOH).
 The wall is the half-plane boundary n.x = offset (n a unit normal pointing into free space);
-penetration delta = offset - n.x > 0 gives a force max(0, k_e delta - d_e delta') along n.
+penetration delta = offset - n.x > 0 gives a force max(0, k_e delta + d_e delta') along n. The damper
+resists the penetration rate (delta' > 0 going in): with `- d_e delta'`, as DESIGN.md section 6 reads
+when delta is the penetration, the damper would push the arm out on the way back and inject energy.
 """
 from __future__ import annotations
 
@@ -29,7 +31,7 @@ class Plant:
         delta = w["wall_offset"] - ca.dot(normal, q_x)
         ddelta = -ca.dot(normal, xdot)
         on = ca.logic_and(w["wall_enabled"] > 0.5, delta > 0)
-        force = ca.if_else(on, ca.fmax(0.0, w["wall_k"] * delta - w["wall_d"] * ddelta), 0.0) * normal
+        force = ca.if_else(on, ca.fmax(0.0, w["wall_k"] * delta + w["wall_d"] * ddelta), 0.0) * normal
         potential = ca.if_else(on, 0.5 * w["wall_k"] * delta * delta, 0.0)
         return force, potential
 
