@@ -1,0 +1,269 @@
+"""Verification scenarios: TOML files next to the robot spec (robots/<robot>_scenarios.toml).
+
+A scenario overrides controller parameters, picks a start, optionally adds the compliant wall of
+DESIGN.md section 6, and lists the verdicts it is expected to reach. Errors name the file and the key,
+like the robot spec's.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pvfc.modeling.spec import RobotSpec, SpecError, _Reader
+from pvfc.modeling.start import start_configuration
+from pvfc.modeling.variables import parameter_variables, parameter_vector_default
+
+from .verdicts import VERDICTS
+
+
+@dataclass(frozen=True)
+class Wall:
+    """Contact where a x + b y < c (line = [a, b, c]); stiffness k [N/m], damping d [N s/m]."""
+    line: tuple[float, float, float]
+    k: float
+    d: float
+
+    def vector(self) -> np.ndarray:
+        """The plant's wall parameters (modeling.plant.WALL_PARAMS)."""
+        a, b, c = self.line
+        return np.array([1.0, a, b, c / math.hypot(a, b), self.k, self.d])
+
+
+NO_WALL = np.zeros(6)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    duration: float                     # s
+    period: float                       # s, the control period h
+    parameters: tuple[tuple[str, Any], ...]   # overrides of the controller parameters, by name
+    start_position: tuple[float, float] | None
+    start_q: tuple[float, ...] | None
+    start_dq: tuple[float, ...] | None
+    wall: Wall | None
+    plant_substeps: int
+    expect: tuple[str, ...]
+    tolerances: tuple[tuple[str, float], ...] = field(default=())
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration / self.period))
+
+    def tolerance(self, name: str) -> float:
+        return dict(self.tolerances).get(name, DEFAULT_TOLERANCES[name])
+
+    def wall_vector(self) -> np.ndarray:
+        return self.wall.vector() if self.wall else NO_WALL.copy()
+
+    def parameter_vector(self, spec: RobotSpec) -> np.ndarray:
+        p = np.array(parameter_vector_default(spec), dtype=float)
+        over = dict(self.parameters)
+        i = 0
+        for v in parameter_variables(spec):
+            if v.name in over:
+                p[i:i + v.size] = over[v.name]
+            i += v.size
+        return p
+
+    def initial_state(self, spec: RobotSpec) -> tuple[np.ndarray, np.ndarray]:
+        if self.start_q is not None:
+            q = np.array(self.start_q, dtype=float)
+        else:
+            q = start_configuration(spec, self.start_position, where=f"scenario.{self.name}.start.position")
+        dq = np.array(self.start_dq, dtype=float) if self.start_dq is not None else np.zeros(spec.nq)
+        return q, dq
+
+    def with_changes(self, **changes: Any) -> "Scenario":
+        return replace(self, **changes)
+
+
+DEFAULT_TOLERANCES = {
+    "passivity": 2e-3,   # J: largest allowed rise of the stored energy above its start ("passive")
+    "tracking": 5e-3,    # m: final distance to the path ("tracks the path")
+    "energy_drift": 1e-2,  # J: |E_final - E_initial| ("energy conserved")
+}
+
+_SCENARIO_KEYS = ("description", "duration", "period", "parameters", "start", "wall", "plant_substeps",
+                  "expect", "tolerances")
+
+
+def _parameters(r: _Reader, spec: RobotSpec) -> tuple[tuple[str, Any], ...]:
+    table = r.raw("parameters", {})
+    pr = _Reader(r.source, r.key("parameters"), table)
+    out = []
+    variables = {v.name: v for v in parameter_variables(spec)}
+    for name in table:
+        if name not in variables:
+            pr.fail(f"unknown controller parameter; known: {', '.join(variables)}", name)
+        v = variables[name]
+        if name == "gamma_mode" and isinstance(table[name], str):
+            mode = pr.string(name, choices=("fixed", "adaptive"))
+            out.append((name, 0.0 if mode == "fixed" else 1.0))
+        elif v.size > 1 and isinstance(table[name], list):
+            out.append((name, pr.vector(name, v.size)))
+        else:
+            value = pr.number(name)
+            if v.integer and value != int(value):
+                pr.fail(f"must be an integer, got {value:g}", name)
+            out.append((name, value))
+    pr.finish()
+    return tuple(out)
+
+
+def _wall(r: _Reader) -> Wall | None:
+    table = r.raw("wall", None)
+    if table is None:
+        return None
+    wr = _Reader(r.source, r.key("wall"), table)
+    line = wr.vector("line", 3)
+    if math.hypot(line[0], line[1]) == 0.0:
+        wr.fail(f"a x + b y = c needs (a, b) != (0, 0), got {list(line)}", "line")
+    wall = Wall(line=line, k=wr.number("k", low=0.0), d=wr.number("d", low=0.0))
+    wr.finish()
+    return wall
+
+
+def parse_scenario(name: str, table: Any, spec: RobotSpec, source: str, defaults: dict[str, Any]) -> Scenario:
+    r = _Reader(source, f"scenario.{name}", table)
+    merged = {**defaults, **r.table}
+    r.table = merged
+    duration = r.number("duration", low=0.0, low_open=True)
+    period = r.number("period", spec.controller.period, low=0.0, low_open=True, high=1.0)
+    if abs(duration / period - round(duration / period)) > 1e-9 * duration / period:
+        r.fail(f"duration {duration:g} s is not a whole number of periods of {period:g} s", "duration")
+    sr = _Reader(source, r.key("start"), r.raw("start", {}))
+    position = sr.vector("position", 2, None)
+    q = sr.vector("q", spec.nq, None)
+    dq = sr.vector("dq", spec.nq, None)
+    if position is not None and q is not None:
+        sr.fail("give at most one of position and q")
+    sr.finish()
+    substeps = r.raw("plant_substeps", 1)
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+        r.fail(f"must be a positive integer, got {substeps!r}", "plant_substeps")
+    expect = r.raw("expect")
+    if not isinstance(expect, list) or not expect or not all(isinstance(e, str) for e in expect):
+        r.fail(f"must be a non-empty list of verdict names, got {expect!r}", "expect")
+    for e in expect:
+        if e not in VERDICTS:
+            r.fail(f"unknown verdict {e!r}; known: {', '.join(repr(v) for v in VERDICTS)}", "expect")
+    tr = _Reader(source, r.key("tolerances"), r.raw("tolerances", {}))
+    tolerances = tuple((t, tr.number(t, low=0.0)) for t in tr.table if t in DEFAULT_TOLERANCES)
+    unknown = [t for t in tr.table if t not in DEFAULT_TOLERANCES]
+    if unknown:
+        tr.fail(f"unknown tolerance(s) {', '.join(unknown)}; known: {', '.join(DEFAULT_TOLERANCES)}")
+    scenario = Scenario(
+        name=name, description=r.string("description", ""), duration=duration, period=period,
+        parameters=_parameters(r, spec), start_position=position, start_q=q, start_dq=dq, wall=_wall(r),
+        plant_substeps=substeps, expect=tuple(expect), tolerances=tolerances)
+    r.finish()
+    scenario.initial_state(spec)  # IK errors surface at load time, naming the key
+    return scenario
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """Monte-Carlo ranges (uniform) around a base scenario; see sweep.py."""
+    base: str
+    gamma: tuple[float, float]
+    wall_k: tuple[float, float]
+    wall_d: tuple[float, float]
+    start_jitter: float  # m: start drawn uniformly in a disc of this radius around the base start
+
+
+def _sweep(table: Any, source: str, names: list[str]) -> SweepSpec | None:
+    if table is None:
+        return None
+    r = _Reader(source, "sweep", table)
+    base = r.string("base", names[0])
+    if base not in names:
+        r.fail(f"no scenario {base!r} in this file; scenarios: {', '.join(names)}", "base")
+
+    def pair(key: str, default: tuple[float, float]) -> tuple[float, float]:
+        lo, hi = r.vector(key, 2, list(default))
+        if not 0.0 <= lo <= hi:
+            r.fail(f"must be [low, high] with 0 <= low <= high, got {[lo, hi]}", key)
+        return lo, hi
+
+    out = SweepSpec(base=base, gamma=pair("gamma", (0.5, 1.5)), wall_k=pair("wall_k", (50.0, 200.0)),
+                    wall_d=pair("wall_d", (5.0, 40.0)), start_jitter=r.number("start_jitter", 0.03, low=0.0))
+    r.finish()
+    return out
+
+
+@dataclass(frozen=True)
+class ScenarioFile:
+    source: str
+    scenarios: tuple[Scenario, ...]
+    sweep: SweepSpec | None
+
+    def names(self) -> list[str]:
+        return [s.name for s in self.scenarios]
+
+    def select(self, names: list[str] | None) -> list[Scenario]:
+        if not names:
+            return list(self.scenarios)
+        by_name = {s.name: s for s in self.scenarios}
+        missing = [n for n in names if n not in by_name]
+        if missing:
+            raise SpecError(f"{self.source}: no scenario {', '.join(map(repr, missing))}; "
+                            f"available: {', '.join(self.names())}")
+        return [by_name[n] for n in names]
+
+
+def parse_scenarios(data: dict[str, Any], spec: RobotSpec, source: str) -> ScenarioFile:
+    top = _Reader(source, "", data)
+    robot = top.string("robot")
+    if robot != spec.name:
+        top.fail(f"this file is for robot {robot!r}, the spec is {spec.name!r}", "robot")
+    defaults = top.raw("defaults", {})
+    dr = _Reader(source, "defaults", defaults)
+    for key in defaults:
+        if key not in _SCENARIO_KEYS:
+            dr.fail(f"unknown key; known: {', '.join(_SCENARIO_KEYS)}", key)
+    table = top.raw("scenario")
+    if not isinstance(table, dict) or not table:
+        top.fail("must hold at least one [scenario.<name>] table", "scenario")
+    scenarios = tuple(parse_scenario(name, t, spec, source, defaults) for name, t in table.items())
+    sweep = _sweep(top.raw("sweep", None), source, [s.name for s in scenarios])
+    top.finish()
+    return ScenarioFile(source=source, scenarios=scenarios, sweep=sweep)
+
+
+def default_scenario_path(spec: RobotSpec, robot_arg: str | None) -> Path | None:
+    """<robot>_scenarios.toml next to the spec file, or shipped with pvfc for a built-in robot."""
+    if robot_arg is None or not str(robot_arg).endswith(".toml"):
+        ref = resources.files("pvfc.robots").joinpath(f"{spec.name}_scenarios.toml")
+        path = Path(str(ref))
+    else:
+        spec_path = Path(robot_arg)
+        path = spec_path.with_name(f"{spec_path.stem}_scenarios.toml")
+    return path if path.is_file() else None
+
+
+def load_scenarios(spec: RobotSpec, path: Path | None) -> ScenarioFile:
+    if path is None:
+        # No scenario file: one run of the spec as written, expected to keep the tensions inside.
+        s = Scenario(name=f"{spec.name}_default", description="the spec's own parameters and start",
+                     duration=10.0, period=spec.controller.period, parameters=(), start_position=None,
+                     start_q=None, start_dq=None, wall=None, plant_substeps=1,
+                     expect=("tensions inside limits",))
+        return ScenarioFile(source="<spec defaults>", scenarios=(s,), sweep=None)
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise SpecError(f"{path}: cannot read scenarios: {exc.strerror}") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"{path.name}: not valid TOML: {exc}") from exc
+    return parse_scenarios(data, spec, path.name)

@@ -1,0 +1,72 @@
+"""Named verdicts a scenario can expect; each is a check on the scenario's metrics (metrics.py keys)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Mapping
+
+
+@dataclass(frozen=True)
+class Verdict:
+    name: str
+    meaning: str
+    check: Callable[[Mapping[str, float], Callable[[str], float]], tuple[bool, str]]
+
+
+def _inside(m, tol):
+    n = int(m["tension_violations"])
+    return n == 0, f"{n} samples outside, T in [{m['tension_min']:.4g}, {m['tension_max']:.4g}] N"
+
+
+def _violates_at_start(m, tol):
+    ok = bool(m["tension_violates_at_start"])
+    return ok, (f"outside at t = 0 (max excess {m['tension_excess_at_start']:.4g} N)" if ok
+                else "inside the limits at t = 0")
+
+
+def _passive(m, tol):
+    rise, lim = m["passivity_margin"], tol("passivity")
+    drop = m["energy_initial"] - m["energy_final"]
+    ok = rise <= lim and drop > 0
+    return ok, f"stored energy rises at most {rise:.3g} J (allowed {lim:.3g}), ends {drop:.3g} J below the start"
+
+
+def _tracks(m, tol):
+    e, lim = m["tracking_error_final"], tol("tracking")
+    return e <= lim, f"final distance to the path {e:.3g} m (allowed {lim:.3g})"
+
+
+def _conserved(m, tol):
+    drift, lim = m["energy_final"] - m["energy_initial"], tol("energy_drift")
+    return abs(drift) <= lim, f"stored energy drifts by {drift:+.3g} J (allowed +-{lim:.3g})"
+
+
+def _adapted(m, tol):
+    n = int(m["gamma_saturated_samples"])
+    return n > 0, f"gamma moved off gamma_nominal in {n} samples"
+
+
+def _no_bad(m, tol):
+    n = int(m["bad_samples"])
+    return n == 0, f"{n} bad samples (invalid input, singular A or Ebar too small)"
+
+
+VERDICTS: dict[str, Verdict] = {v.name: v for v in (
+    Verdict("tensions inside limits", "no sample has a cable outside [T_min, T_max]", _inside),
+    Verdict("violates at t = 0", "the first sample already has a cable outside its limits", _violates_at_start),
+    Verdict("passive", "stored energy never rises above its start by more than the passivity tolerance, "
+            "and ends below it", _passive),
+    Verdict("tracks the path", "final end-effector distance to the path within the tracking tolerance", _tracks),
+    Verdict("energy conserved", "|stored energy final - initial| within the energy-drift tolerance", _conserved),
+    Verdict("gamma adapted", "adaptive mode moved gamma off gamma_nominal at least once", _adapted),
+    Verdict("no bad samples", "no sample flagged invalid input, singular A or Ebar too small", _no_bad),
+)}
+
+
+def evaluate(expect: tuple[str, ...], metrics: Mapping[str, float],
+             tolerance: Callable[[str], float]) -> list[dict]:
+    """One row per expected verdict: name, ok, detail."""
+    rows = []
+    for name in expect:
+        ok, detail = VERDICTS[name].check(metrics, tolerance)
+        rows.append({"verdict": name, "ok": bool(ok), "detail": detail})
+    return rows
