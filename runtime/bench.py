@@ -1,11 +1,300 @@
-"""Placeholder until this subcommand lands (see the open issues)."""
+"""`pvfc bench`: speed and size of the generated controller, all on one recorded seed run.
+
+Figures (bench.json, plus a table on stdout):
+- c_step_ns: median per-step time of the generated C (x86, -O2) in a C timing harness (bench_c/pvfc_timing.c),
+  batches of 1000 steps timed with CLOCK_MONOTONIC after a warm-up pass;
+- casadi_python_step_ns: the same controller as a CasADi Function called from Python, median per call;
+- qp_step_ns: the tension problem min |T - T0|^2 s.t. A T = tau_m, T_min <= T <= T_max solved per sample by
+  quadprog through qpsolvers (A and tau_m handed to it, so the QP figure leaves out their cost), with its
+  agreement with the closed form on the samples where the closed form is inside the box (there, being the
+  minimum-norm solution of A T = tau_m, it is the QP optimum);
+- callgrind_instructions_per_step: valgrind's instruction count, (Ir(n2) - Ir(n1)) / (n2 - n1);
+- real_time_factor: the co-simulation master of `pvfc verify` on the spec's first scenario, and the
+  Python loop (ctypes controller + CasADi RK4 plant) that recorded the states;
+- cortex_m4: sizes and step stack of the firmware image (double and float), from pvfc.runtime.embedded;
+- armhf: the replay under qemu-arm against the host build (double) and the float error.
+Benchmarks are measurements, not tests: nothing here asserts a duration.
+"""
+from __future__ import annotations
+
+import json
+import platform
+import re
+import subprocess
 import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pvfc import __version__
+from pvfc.modeling.controller import Controller
+from pvfc.modeling.robot import RobotModel
+from pvfc.modeling.spec import RobotSpec, load_spec
+from pvfc.modeling.variables import BAD_SAMPLE_MASK, parameter_vector_default
+from pvfc.runtime import embedded
+from pvfc.runtime.bench_trajectory import Trajectory, host_library, record_closed_loop, write_states
+from pvfc.runtime.embedded_build import (HOST, BuildRequest, EmbeddedError, bench_c_files, build,
+                                         require_tool, robot_defines)
+from pvfc.runtime.embedded_build import run as run_tool
+
+TIMING_FILES = ["pvfc_robot.h", "pvfc_states.h", "pvfc_timing.c"]
+C_BATCH = 1000
+C_TARGET_NS = 1000.0        # issue 5: c_step_ns <= 1000 on this machine
+QP_RATIO_TARGET = 20.0      # ... and >= 20x below qp_step_ns
 
 
-def add_arguments(p):
-    p.add_argument("--out", default=None)
+def add_arguments(p) -> None:
+    p.add_argument("--out", default="build/bench", help="output directory for bench.json (default: build/bench)")
+    p.add_argument("--steps", type=int, default=200_000,
+                   help="timed C steps (>= 1e5 for the reported figure; default 200000)")
+    p.add_argument("--duration", type=float, default=10.0, help="length of the recorded run [s] (default 10)")
+    p.add_argument("--samples", type=int, default=None,
+                   help="recorded samples used by the Python and QP timings (default: all)")
+    p.add_argument("--no-cross", action="store_true", help="skip the Cortex-M4 and armhf builds")
+    p.add_argument("--no-callgrind", action="store_true", help="skip the valgrind instruction count")
+    p.add_argument("--no-master", action="store_true", help="skip the `pvfc verify` master's real-time factor")
 
 
-def run(args):
-    print(f"pvfc {args.command}: not implemented yet", file=sys.stderr)
-    return 2
+# --- C timing harness ------------------------------------------------------------------------------
+
+def timing_harness(spec: RobotSpec, files: dict[str, str], cache_dir: Path | None = None) -> Path:
+    req = BuildRequest(HOST, tuple(sorted({**files, **bench_c_files(TIMING_FILES)}.items())),
+                       robot_defines(spec.name), link="pvfc_timing")
+    return build(req, cache_dir).executable
+
+
+def c_step_timing(harness: Path, states: Path, steps: int, h: float) -> dict:
+    out = run_tool([str(harness), str(states), str(steps), repr(h), str(C_BATCH)], what="C timing harness")
+    fields = dict(zip(out.split()[::2], out.split()[1::2]))
+    return {"c_step_ns": float(fields["median_ns"]), "c_step_min_ns": float(fields["min_ns"]),
+            "c_step_max_ns": float(fields["max_ns"]), "c_steps": int(fields["steps"]),
+            "c_batches": int(fields["batches"]), "c_batch": C_BATCH}
+
+
+def callgrind_instructions(harness: Path, states: Path, h: float, n1: int = 1000, n2: int = 3000) -> dict:
+    """Instructions per step: the difference of two callgrind runs cancels start-up and file reading."""
+    valgrind = require_tool("valgrind")
+    counts = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in (n1, n2):
+            out_file = Path(tmp, f"callgrind.{n}")
+            run_tool([valgrind, "--tool=callgrind", f"--callgrind-out-file={out_file}", str(harness), str(states),
+                 str(n), repr(h), "count"], what="valgrind --tool=callgrind")
+            m = re.search(r"^(?:summary|totals):\s+(\d+)", out_file.read_text(), re.MULTILINE)
+            if not m:
+                raise EmbeddedError(f"no instruction total in {out_file}")
+            counts.append(int(m.group(1)))
+    return {"callgrind_instructions_per_step": (counts[1] - counts[0]) / (n2 - n1),
+            "callgrind_runs": {str(n1): counts[0], str(n2): counts[1]}}
+
+
+# --- CasADi from Python ----------------------------------------------------------------------------
+
+def casadi_python_timing(spec: RobotSpec, traj: Trajectory) -> dict:
+    """Per-call time of Controller.step (CasADi SX Function, virtual machine) called from Python."""
+    ctl = Controller(spec)
+    step, init = ctl.step, ctl.init
+    p = np.asarray(parameter_vector_default(spec), dtype=float)
+    h = traj.h
+    qf = np.asarray(init(traj.q[0], traj.dq[0], p)[0]).ravel()
+    T_hold = (np.asarray(spec.T_min, dtype=float) + np.asarray(spec.T_max, dtype=float)) / 2
+    times, T = np.empty(traj.samples), np.empty((traj.samples, spec.nt))
+    clock = time.perf_counter_ns
+    for k in range(traj.samples):
+        q, dq = traj.q[k], traj.dq[k]
+        t0 = clock()
+        res = step(q, dq, qf, T_hold, h, p)
+        times[k] = clock() - t0
+        T[k] = np.asarray(res[0]).ravel()
+        qf = np.asarray(res[7]).ravel()
+        if int(float(res[6])) & BAD_SAMPLE_MASK == 0:
+            T_hold = T[k]
+    return {"casadi_python_step_ns": float(np.median(times)), "casadi_python_samples": traj.samples,
+            "casadi_vs_c_max_abs_T": float(np.max(np.abs(T - traj.T)))}
+
+
+# --- the QP baseline -------------------------------------------------------------------------------
+
+def qp_timing(spec: RobotSpec, traj: Trajectory) -> dict:
+    """min 1/2 |T - T0|^2 s.t. A(q) T = tau_m, T_min <= T <= T_max, per sample, quadprog via qpsolvers."""
+    import quadprog
+    from qpsolvers import solve_qp
+
+    structure = RobotModel(spec).functions()["structure"]
+    T_min, T_max = np.asarray(spec.T_min, dtype=float), np.asarray(spec.T_max, dtype=float)
+    T0 = (T_min + T_max) / 2
+    n = spec.nt
+    P = np.eye(n)
+    times, direct_times = np.empty(traj.samples), np.empty(traj.samples)
+    T_qp = np.full((traj.samples, n), np.nan)
+    clock = time.perf_counter_ns
+    for k in range(traj.samples):
+        A = np.asarray(structure(traj.q[k]))
+        # tau_m = A T of the closed form: exact in fixed mode when nothing was clipped (status 0).
+        tau = A @ traj.T[k]
+        t0 = clock()
+        sol = solve_qp(P, -T0, A=A, b=tau, lb=T_min, ub=T_max, solver="quadprog")
+        times[k] = clock() - t0
+        if sol is not None:
+            T_qp[k] = sol
+        # The same problem straight into quadprog (equalities first, then the box as C^T x >= b).
+        C = np.vstack([A, np.eye(n), -np.eye(n)]).T
+        b = np.concatenate([tau, T_min, -T_max])
+        t0 = clock()
+        try:
+            quadprog.solve_qp(P, T0, C, b, A.shape[0])
+        except ValueError:      # quadprog's "constraints are inconsistent": no feasible T here
+            pass
+        direct_times[k] = clock() - t0
+    inside = np.all((traj.T >= T_min) & (traj.T <= T_max), axis=1) & (traj.status == 0)
+    solved = ~np.isnan(T_qp[:, 0])
+    both = inside & solved
+    agree = float(np.max(np.abs(T_qp[both] - traj.T[both]))) if both.any() else None
+    return {"qp_step_ns": float(np.median(times)), "qp_quadprog_direct_ns": float(np.median(direct_times)),
+            "qp_solver": "quadprog via qpsolvers", "qp_samples": traj.samples,
+            "qp_solved": int(solved.sum()), "closed_form_inside_box": int(inside.sum()),
+            "qp_vs_closed_form_max_abs_T": agree}
+
+
+# --- real-time factors -------------------------------------------------------------------------------
+
+def master_real_time_factor(spec: RobotSpec, robot_arg: str | None, build_dir: Path) -> dict:
+    """The `pvfc verify` co-simulation master (C controller + compiled plant) on the spec's first scenario."""
+    from pvfc.runtime.run import RunOptions, Runner
+    from pvfc.runtime.scenario import default_scenario_path, load_scenarios
+
+    scenario = load_scenarios(spec, default_scenario_path(spec, robot_arg)).scenarios[0]
+    trace = Runner(spec, RunOptions(build_dir=build_dir)).simulate(scenario)
+    return {"scenario": scenario.name, "duration_s": scenario.duration, "wall_time_s": trace.wall_time,
+            "real_time_factor": scenario.duration / trace.wall_time,
+            "loop": "pvfc verify master: C controller (ctypes) + compiled C RK4 plant"}
+
+
+# --- report -----------------------------------------------------------------------------------------
+
+def _fmt(x, unit: str = "", digits: int = 1) -> str:
+    if x is None:
+        return "n/a"
+    if isinstance(x, float):
+        return f"{x:,.{digits}f}{unit}"
+    return f"{x}{unit}"
+
+
+def _sci(x, unit: str = "") -> str:
+    return "n/a" if x is None else f"{x:.1e}{unit}"
+
+
+def format_table(r: dict) -> str:
+    rows = [
+        ("C step (x86 -O2, median)", _fmt(r["c_step_ns"], " ns"), f"target <= {C_TARGET_NS:.0f} ns"),
+        ("CasADi Function from Python", _fmt(r["casadi_python_step_ns"], " ns"),
+         f"{_fmt(r['ratios']['casadi_over_c'], 'x')} the C step"),
+        ("QP per step (quadprog/qpsolvers)", _fmt(r["qp_step_ns"], " ns"),
+         f"{_fmt(r['ratios']['qp_over_c'], 'x')} the C step (target >= {QP_RATIO_TARGET:.0f}x)"),
+        ("QP, quadprog called directly", _fmt(r["qp_quadprog_direct_ns"], " ns"),
+         f"{_fmt(r['ratios']['qp_direct_over_c'], 'x')} the C step"),
+        ("QP vs closed form (inside box)", _sci(r["qp_vs_closed_form_max_abs_T"], " N"),
+         f"max |dT| on {r['closed_form_inside_box']} of {r['qp_samples']} samples"),
+        ("callgrind instructions / step", _fmt(r["callgrind_instructions_per_step"], "", 0), "deterministic"),
+    ]
+    for key, label in (("master", "RTF, pvfc verify master"), ("own_loop", "RTF, Python loop + CasADi plant")):
+        rtf = r["real_time_factor"].get(key) or {}
+        rows.append((label, _fmt(rtf.get("real_time_factor"), "x"), rtf.get("error", rtf.get("loop", ""))[:60]))
+    for prec in ("double", "float"):
+        m4 = (r["cortex_m4"] or {}).get(prec) or {}
+        if "text" in m4:
+            rows.append((f"Cortex-M4F {prec}: text/data/bss",
+                         f"{m4['text']}/{m4['data']}/{m4['bss']} B",
+                         f"text budget {m4['text_budget']} B: {'ok' if m4['text_within_budget'] else 'OVER'}"))
+            rows.append((f"Cortex-M4F {prec}: step stack", f"{m4['stack_step']} B",
+                         f"generated {m4['stack']['generated_code']} + library {m4['stack']['library']}; "
+                         f"budget {m4['stack_budget']} B: {'ok' if m4['stack_within_budget'] else 'OVER'}"))
+        else:
+            rows.append((f"Cortex-M4F {prec}", "n/a", (m4.get("error") or "skipped").splitlines()[0][:60]))
+    arm = r["armhf"] or {}
+    if "armhf_double_vs_host_max_abs_T" in arm:
+        rows.append(("armhf (qemu) double vs x86", f"{arm['armhf_double_vs_host_max_abs_T']:.1e} N",
+                     f"max |dT| over {arm['samples']} samples"))
+        rows.append(("float vs double (armhf)", f"{arm['float_vs_double_max_abs_T']:.1e} N",
+                     f"max |dT|; rms {arm['float_vs_double_rms_T']:.1e} N"))
+    width = max(len(a) for a, _, _ in rows)
+    vwidth = max(len(b) for _, b, _ in rows)
+    lines = [f"pvfc bench: {r['robot']} ({r['samples']} recorded samples, h = {r['h']} s)"]
+    lines += [f"  {a:<{width}}  {b:>{vwidth}}  {c}" for a, b, c in rows]
+    return "\n".join(lines)
+
+
+def _try(fn, *args) -> dict:
+    try:
+        return fn(*args)
+    except EmbeddedError as exc:
+        return {"error": str(exc)[:2000]}
+
+
+def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float = 10.0, samples: int | None = None,
+              cross: bool = True, callgrind: bool = True, master: bool = True, robot_arg: str | None = None,
+              cache_dir: Path | None = None) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    files = embedded.controller_files(spec)
+    lib = host_library(spec, files, cache_dir)
+    traj = record_closed_loop(spec, lib, duration)
+    states = write_states(out / f"{spec.name}_states.bin", traj)
+    sub = traj if samples is None else traj.head(min(samples, traj.samples))
+    h = traj.h
+
+    harness = timing_harness(spec, files, cache_dir)
+    result: dict = {"pvfc_version": __version__, "robot": spec.name, "h": h, "samples": traj.samples,
+                    "states_file": states.name, "machine": platform.machine(), "python": platform.python_version()}
+    result.update(c_step_timing(harness, states, steps, h))
+    result.update(casadi_python_timing(spec, sub))
+    result.update(qp_timing(spec, sub))
+    cg = _try(callgrind_instructions, harness, states, h) if callgrind else {"error": "skipped (--no-callgrind)"}
+    result["callgrind_instructions_per_step"] = cg.get("callgrind_instructions_per_step")
+    result["callgrind"] = cg
+
+    rtf = {"own_loop": {"duration_s": duration, "wall_time_s": traj.loop_seconds,
+                        "real_time_factor": duration / traj.loop_seconds,
+                        "loop": "Python loop: C controller (ctypes) + CasADi RK4 plant (records the states)"}}
+    if master:
+        try:
+            rtf["master"] = master_real_time_factor(spec, robot_arg, out / "_build")
+        except (ImportError, RuntimeError, OSError, ValueError) as exc:
+            rtf["master"] = {"error": f"pvfc verify master unavailable: {exc}"}
+    else:
+        rtf["master"] = {"error": "skipped (--no-master)"}
+    result["real_time_factor"] = rtf
+
+    if cross:
+        result["cortex_m4"] = {("float" if f else "double"): _try(embedded.m4_report, spec, files, f, cache_dir)
+                               for f in (False, True)}
+        result["armhf"] = _try(embedded.compare_replays, spec, files, traj, cache_dir)
+    else:
+        result["cortex_m4"] = {"double": {"error": "skipped (--no-cross)"}, "float": {"error": "skipped (--no-cross)"}}
+        result["armhf"] = {"error": "skipped (--no-cross)"}
+
+    c = result["c_step_ns"]
+    result["ratios"] = {"qp_over_c": result["qp_step_ns"] / c, "qp_direct_over_c": result["qp_quadprog_direct_ns"] / c,
+                        "casadi_over_c": result["casadi_python_step_ns"] / c}
+    result["targets"] = {"c_step_ns_le_1000": c <= C_TARGET_NS,
+                         "qp_over_c_ge_20": result["ratios"]["qp_over_c"] >= QP_RATIO_TARGET}
+    (out / "bench.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    return result
+
+
+def run(args) -> int:
+    spec = load_spec(args.robot)
+    if args.steps < C_BATCH:
+        print(f"pvfc bench: --steps must be at least {C_BATCH}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    try:
+        result = run_bench(spec, out, args.steps, args.duration, args.samples, not args.no_cross,
+                           not args.no_callgrind, not args.no_master, args.robot)
+    except (EmbeddedError, subprocess.CalledProcessError) as exc:
+        print(f"pvfc bench: error: {exc}", file=sys.stderr)
+        return 1
+    print(format_table(result))
+    print(f"wrote {out / 'bench.json'}")
+    return 0

@@ -1,0 +1,87 @@
+/* Bare-metal Cortex-M4F board for the firmware example: vector table, reset handler, SysTick tick,
+ * and register stubs standing in for the encoder interface and the cable motor drivers.
+ * Addresses follow cortex_m4.ld (an STM32F4-class part: 1 MiB flash, 128 KiB RAM). */
+#include "board.h"
+#include "firmware.h"
+
+/* --- Cortex-M4 core registers (ARMv7-M architecture reference manual) ---------------------- */
+#define SYST_CSR (*(volatile unsigned long *)0xE000E010u)
+#define SYST_RVR (*(volatile unsigned long *)0xE000E014u)
+#define SYST_CVR (*(volatile unsigned long *)0xE000E018u)
+#define SCB_CPACR (*(volatile unsigned long *)0xE000ED88u)
+
+/* Core clock assumed by the SysTick reload (16 MHz: the internal oscillator after reset). */
+#define BOARD_CORE_HZ 16000000ul
+
+/* Stand-ins for peripherals: on a real board these are encoder/ADC and PWM/CAN driver registers. */
+static volatile seed_real encoder_q[SEED_NQ] = {(seed_real)0.275412, (seed_real)1.1601192};
+static volatile seed_real encoder_dq[SEED_NQ];
+static volatile seed_real motor_tension[SEED_NT];
+static volatile unsigned int motor_status;
+static volatile unsigned long ticks;
+
+void SysTick_Handler(void) { ticks++; }
+
+void board_init(unsigned long period_us) {
+    SYST_RVR = BOARD_CORE_HZ / 1000000ul * period_us - 1ul;
+    SYST_CVR = 0u;
+    SYST_CSR = 7u; /* core clock, interrupt, enable */
+}
+
+void board_wait_tick(void) {
+    unsigned long seen = ticks;
+    while (ticks == seen) __asm__ volatile("wfi");
+}
+
+void board_read_joints(seed_real q[SEED_NQ], seed_real dq[SEED_NQ]) {
+    int i;
+    for (i = 0; i < SEED_NQ; ++i) {
+        q[i] = encoder_q[i];
+        dq[i] = encoder_dq[i];
+    }
+}
+
+void board_write_tensions(const seed_real T[SEED_NT], unsigned int status) {
+    int i;
+    for (i = 0; i < SEED_NT; ++i) motor_tension[i] = T[i];
+    motor_status = status;
+}
+
+int board_should_stop(unsigned long iteration) {
+    (void)iteration;
+    return 0;
+}
+
+/* --- start-up -------------------------------------------------------------------------------- */
+extern unsigned long _sidata, _sdata, _edata, _sbss, _ebss, _estack;
+int main(void);
+void Reset_Handler(void);
+void Default_Handler(void);
+
+void Default_Handler(void) {
+    for (;;) {
+    }
+}
+
+void Reset_Handler(void) {
+    unsigned long *src = &_sidata, *dst = &_sdata;
+    while (dst < &_edata) *dst++ = *src++;
+    for (dst = &_sbss; dst < &_ebss;) *dst++ = 0ul;
+    SCB_CPACR |= 0xFul << 20; /* full access to the FPU (CP10, CP11) before any float instruction */
+    __asm__ volatile("dsb\n\tisb");
+    (void)main();
+    for (;;) {
+    }
+}
+
+int main(void) {
+    (void)firmware_run();
+    return 0;
+}
+
+/* Vector table: initial stack pointer, then the exception handlers (ARMv7-M, 16 core entries). */
+typedef void (*board_vector)(void);
+__attribute__((section(".isr_vector"), used)) static const board_vector vectors[16] = {
+    (board_vector)(unsigned long)&_estack, Reset_Handler, Default_Handler, Default_Handler,
+    Default_Handler, Default_Handler, Default_Handler, 0, 0, 0, 0, Default_Handler, Default_Handler, 0,
+    Default_Handler, SysTick_Handler};

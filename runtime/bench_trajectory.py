@@ -1,0 +1,114 @@
+"""The recorded seed run every embedded check and benchmark figure is measured on.
+
+An x86 closed loop (the generated C controller through ctypes + the CasADi RK4 plant, spec defaults:
+for the seed robot gamma = 1, fixed mode, no wall) from the spec's start at rest. Its (q, dq) at every
+sample are written as binary64 rows, the input format of the C drivers in bench_c/.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pvfc.codegen.cbuild import BuildOptions, CController, build_shared
+from pvfc.modeling.plant import WALL_PARAMS, Plant
+from pvfc.modeling.robot import RobotModel
+from pvfc.modeling.spec import RobotSpec
+from pvfc.modeling.start import start_configuration
+from pvfc.runtime.embedded_build import default_cache_dir
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    h: float
+    q: np.ndarray        # (N, m) at each sample, before the step
+    dq: np.ndarray       # (N, m)
+    T: np.ndarray        # (N, n) tensions the controller returned
+    tau: np.ndarray      # (N, m) = A T
+    gamma: np.ndarray    # (N,)
+    status: np.ndarray   # (N,) status bits
+    loop_seconds: float  # wall time of the closed loop (controller + plant), for the real-time factor
+
+    @property
+    def samples(self) -> int:
+        return len(self.q)
+
+    def states(self) -> np.ndarray:
+        return np.ascontiguousarray(np.hstack([self.q, self.dq]), dtype="<f8")
+
+    def head(self, n: int) -> "Trajectory":
+        return Trajectory(self.h, self.q[:n], self.dq[:n], self.T[:n], self.tau[:n], self.gamma[:n],
+                          self.status[:n], self.loop_seconds * n / max(self.samples, 1))
+
+
+def host_library(spec: RobotSpec, files: dict[str, str], cache_dir: Path | None = None) -> Path:
+    """The controller as a host shared library (cbuild's strict build), cached by its sources."""
+    cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    digest = hashlib.sha256(repr(sorted(files.items())).encode()).hexdigest()[:20]
+    lib = cache_dir / f"host-so-{digest}" / f"lib{spec.name}_pvfc.so"
+    if not lib.exists():
+        lib.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
+            for name, text in files.items():
+                Path(tmp, name).write_text(text, encoding="utf-8")
+            tmp_lib = Path(tmp, lib.name)
+            build_shared(spec, Path(tmp), tmp_lib, BuildOptions())
+            os.replace(tmp_lib, lib)
+    return lib
+
+
+def record_closed_loop(spec: RobotSpec, library: Path, duration: float = 10.0,
+                       wall: np.ndarray | None = None) -> Trajectory:
+    """Run the closed loop for `duration` seconds at the spec's period; record every sample."""
+    h = float(spec.controller.period)
+    n_steps = int(round(duration / h))
+    m, n = spec.nq, spec.nt
+    ctl = CController(spec, library)
+    plant = Plant(RobotModel(spec)).rk4_step(1)
+    wall_vec = np.zeros(len(WALL_PARAMS)) if wall is None else np.asarray(wall, dtype=float)
+    q = np.asarray(start_configuration(spec), dtype=float)
+    dq = np.zeros(m)
+    Q, DQ = np.empty((n_steps, m)), np.empty((n_steps, m))
+    T, TAU = np.empty((n_steps, n)), np.empty((n_steps, m))
+    G, S = np.empty(n_steps), np.empty(n_steps, dtype=np.int64)
+    t0 = time.perf_counter()
+    ctl.init(q, dq)
+    for k in range(n_steps):
+        Q[k], DQ[k] = q, dq
+        S[k] = ctl.step(q, dq, h)
+        T[k] = ctl.output.T[:]
+        TAU[k] = ctl.output.tau[:]
+        G[k] = ctl.output.gamma
+        q_next, dq_next = plant(q, dq, T[k], h, wall_vec)
+        q, dq = np.asarray(q_next).ravel(), np.asarray(dq_next).ravel()
+    loop_seconds = time.perf_counter() - t0
+    return Trajectory(h, Q, DQ, T, TAU, G, S, loop_seconds)
+
+
+def write_states(path: Path, traj: Trajectory) -> Path:
+    traj.states().tofile(path)
+    return path
+
+
+@dataclass(frozen=True)
+class Replay:
+    T: np.ndarray
+    tau: np.ndarray
+    gamma: np.ndarray
+    status: np.ndarray
+
+
+def read_replay(path: Path, spec: RobotSpec) -> Replay:
+    """Parse a pvfc_replay output file: rows of T[n], tau[m], gamma, status (binary64)."""
+    m, n = spec.nq, spec.nt
+    data = np.fromfile(path, dtype="<f8")
+    width = n + m + 2
+    if data.size % width:
+        raise ValueError(f"{path}: {data.size} doubles is not a whole number of {width}-wide rows")
+    data = data.reshape(-1, width)
+    return Replay(data[:, :n], data[:, n:n + m], data[:, n + m], data[:, n + m + 1].astype(np.int64))
