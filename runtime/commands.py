@@ -1,11 +1,149 @@
-"""Placeholder until this subcommand lands (see the open issues)."""
+"""`pvfc verify`: co-simulate the controller against the plant in every scenario, check the verdicts,
+write summary.json, one CSV per scenario, PNG plots and report.md. Exit status 1 when a scenario
+misses its expected verdict (so users can gate their CI on it), 2 on a bad spec or scenario file."""
+from __future__ import annotations
+
+import argparse
+import json
+import os
 import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from pvfc.modeling.spec import SpecError, load_spec
+
+from .run import BACKENDS, PLANTS, RunOptions, Runner
+from .scenario import default_scenario_path, load_scenarios
+from .verdicts import VERDICTS
+
+DEFAULT_OUT = Path("build/verify")
 
 
-def add_arguments(p):
-    p.add_argument("--out", default=None)
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output directory (default: {DEFAULT_OUT})")
+    p.add_argument("--scenarios", type=Path, default=None, metavar="FILE",
+                   help="scenario file (default: <robot>_scenarios.toml next to the spec)")
+    p.add_argument("--scenario", action="append", default=None, metavar="NAME",
+                   help="run only this scenario (repeatable; default: all of the file)")
+    p.add_argument("--backend", choices=BACKENDS, default="c",
+                   help="controller: generated C through ctypes (c) or the controller FMU through fmpy (fmu)")
+    p.add_argument("--plant", choices=PLANTS, default="c",
+                   help="plant RK4 step: compiled C (c, fast) or CasADi in process (casadi)")
+    p.add_argument("--fmu", type=Path, default=None, metavar="FILE",
+                   help="controller FMU for --backend fmu (default: built from the spec)")
+    p.add_argument("--sweep", type=int, default=0, metavar="N",
+                   help="also run N Monte-Carlo runs around the scenario file's [sweep] base")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sweep (default 0)")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="worker processes for the sweep (default: CPU count; 1 = serial)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--quiet", action="store_true", help="no progress bars or table (CI)")
+    p.add_argument("--list", action="store_true", help="list the scenarios and the known verdicts, then exit")
+    p.add_argument("--build-dir", type=Path, default=None,
+                   help="where compiled libraries are cached (default: OUT/_build)")
+    p.add_argument("--cc", default="cc", help="C compiler (default: cc)")
 
 
-def run(args):
-    print(f"pvfc {args.command}: not implemented yet", file=sys.stderr)
-    return 2
+def _progress(total: int, desc: str, quiet: bool):
+    from tqdm import tqdm
+
+    # delay: only runs longer than a second show a bar
+    return tqdm(total=total, desc=desc, unit="step", unit_scale=True, delay=1.0, disable=quiet,
+                leave=False, file=sys.stderr)
+
+
+def table_text(data: dict) -> str:
+    head = (f"{'scenario':<24} {'T min':>8} {'T max':>8} {'viol.':>6} {'E init':>10} {'E max':>10} "
+            f"{'E final':>10} {'rise':>9} {'track.':>9}  verdict")
+    rows = [head, "-" * len(head)]
+    for name, s in data["scenarios"].items():
+        rows.append(f"{name:<24} {s['tension_min']:8.4f} {s['tension_max']:8.4f} {s['tension_violations']:6d} "
+                    f"{s['energy_initial']:10.6f} {s['energy_max']:10.6f} {s['energy_final']:10.6f} "
+                    f"{s['passivity_margin']:9.2e} {s['tracking_error_final']:9.2e}  "
+                    f"{'pass' if s['passed'] else 'FAIL'} ({', '.join(s['expect'])})")
+    return "\n".join(rows)
+
+
+def _list(sf) -> int:
+    print(f"scenarios in {sf.source}:")
+    for s in sf.scenarios:
+        print(f"  {s.name}: {s.description}\n      expect: {', '.join(s.expect)}")
+    print("verdicts:")
+    for v in VERDICTS.values():
+        print(f"  {v.name!r}: {v.meaning}")
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    from . import outputs
+    from .plots import plot_run
+
+    spec = load_spec(args.robot)
+    path = args.scenarios or default_scenario_path(spec, args.robot)
+    sf = load_scenarios(spec, path)
+    if args.list:
+        return _list(sf)
+    selected = sf.select(args.scenario)
+    if args.sweep < 0:
+        raise SpecError(f"--sweep must be >= 0, got {args.sweep}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    options = RunOptions(backend=args.backend, plant=args.plant, build_dir=(args.build_dir or out / "_build").resolve(),
+                         cc=args.cc, fmu_path=args.fmu)
+    runner = Runner(spec, options)
+    results, plots, timing = [], {}, {}
+    for sc in selected:
+        with _progress(sc.n_steps, sc.name, args.quiet) as bar:
+            res = runner.run(sc, bar.update)
+        results.append(res)
+        timing[sc.name] = {"wall_time": res.metrics["wall_time"], "real_time_factor": res.metrics["real_time_factor"],
+                           "simulated": sc.duration}
+        (out / f"{sc.name}.csv").write_text(outputs.csv_text(spec, res), encoding="utf-8")
+        if not args.no_plots:
+            T_min, T_max = runner.analyzer.limits(res.trace.p)
+            plots[sc.name] = plot_run(spec, sc.name, res.signals, res.trace.p, res.trace.wall, T_min, T_max, out)
+
+    sweep_data = None
+    if args.sweep:
+        sweep_data = _run_sweep(spec, sf, selected, options, args)
+
+    data = outputs.summary(spec, results, args.backend, args.plant, sf.source, sweep_data)
+    (out / "summary.json").write_text(outputs.summary_text(data), encoding="utf-8")
+    (out / "report.md").write_text(outputs.render_report(spec, data, plots, out), encoding="utf-8")
+    (out / "timing.json").write_text(json.dumps({"backend": args.backend, "plant": args.plant,
+                                                 "scenarios": timing}, indent=2) + "\n", encoding="utf-8")
+    if not args.quiet:
+        print(table_text(data))
+        for name, tm in timing.items():
+            print(f"{name}: {tm['simulated']:g} s simulated in {tm['wall_time']:.3f} s of loop wall time "
+                  f"({tm['real_time_factor']:.0f}x real time, {args.backend} controller, {args.plant} plant)")
+        if sweep_data:
+            print(f"sweep: {sweep_data['runs']} runs around {sweep_data['base']}, "
+                  f"{sweep_data['failed']} missed its verdicts; worst cases in summary.json")
+    print(f"wrote {out / 'summary.json'}, {out / 'report.md'} ({len(results)} scenarios): "
+          f"{'all at their expected verdicts' if data['all_passed'] else 'SOME SCENARIOS MISSED THEIR VERDICTS'}")
+    failed = [name for name, s in data["scenarios"].items() if not s["passed"]]
+    if failed:
+        for name in failed:
+            for v in data["scenarios"][name]["verdicts"]:
+                if not v["ok"]:
+                    print(f"pvfc verify: {name}: expected {v['verdict']!r}: {v['detail']}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _run_sweep(spec, sf, selected, options, args) -> dict:
+    from . import sweep as sw
+
+    if sf.sweep is None:
+        raise SpecError(f"{sf.source}: --sweep needs a [sweep] table in the scenario file")
+    base = sf.select([sf.sweep.base])[0]
+    tasks = sw.plan(spec, base, sf.sweep, args.sweep, args.seed, options)
+    jobs = args.jobs or os.cpu_count() or 1
+    with _progress(len(tasks), "sweep", args.quiet) as bar:
+        if jobs == 1:
+            results = sw.execute(tasks, None, bar.update)
+        else:
+            with ProcessPoolExecutor(max_workers=jobs) as pool:
+                results = sw.execute(tasks, pool, bar.update)
+    return sw.sweep_summary(base, sf.sweep, args.seed, results)

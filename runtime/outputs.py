@@ -1,0 +1,153 @@
+"""What `pvfc verify` writes: summary.json, <scenario>.csv and report.md (rendering returns strings).
+
+No timings in these files (they go to timing.json), so the same run writes the same bytes.
+"""
+from __future__ import annotations
+
+import io
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import jinja2
+import numpy as np
+
+from pvfc.codegen.generate import banner
+from pvfc.modeling.spec import RobotSpec
+
+from .run import ScenarioResult
+
+# Keys DESIGN.md section 7 promises in summary.json, first in every scenario entry.
+SUMMARY_KEYS = ("tension_min", "tension_max", "tension_violations", "energy_initial", "energy_max",
+                "energy_final", "tracking_error_final", "passed")
+TIMING_KEYS = ("wall_time", "real_time_factor")
+
+
+def template_env() -> jinja2.Environment:
+    return jinja2.Environment(loader=jinja2.PackageLoader("pvfc.runtime", "templates"),
+                              trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True,
+                              undefined=jinja2.StrictUndefined)
+
+
+def csv_columns(spec: RobotSpec) -> list[str]:
+    m, n = spec.nq, spec.nt
+    return (["t"] + [f"q{i + 1}" for i in range(m)] + [f"dq{i + 1}" for i in range(m)] + ["x", "y"]
+            + [f"T{i + 1}" for i in range(n)]
+            + ["gamma", "gamma_min", "gamma_max", "gamma_paper_lo", "gamma_paper_hi", "gamma_ball_lo",
+               "gamma_ball_hi", "E_robot", "E_flywheel", "E_wall", "E_stored", "E_aug", "path_distance",
+               "alignment", "status"])
+
+
+def csv_text(spec: RobotSpec, result: ScenarioResult) -> str:
+    s = result.signals
+    cols = [s["t"][:, None], s["q"], s["dq"], s["x"][:, None], s["y"][:, None], s["T"],
+            s["gamma"][:, None], s["gamma_min"][:, None], s["gamma_max"][:, None], s["gamma_paper"],
+            s["gamma_ball"], s["E_robot"][:, None], s["E_flywheel"][:, None], s["E_wall"][:, None],
+            s["E_stored"][:, None], s["E_aug"][:, None], s["path_distance"][:, None],
+            s["alignment"][:, None], s["status"][:, None].astype(float)]
+    table = np.hstack(cols)
+    buf = io.StringIO()
+    buf.write(f"# {banner(spec)}; scenario {result.scenario.name}\n")
+    buf.write(",".join(csv_columns(spec)) + "\n")
+    fmt = ["%.10g"] * (table.shape[1] - 1) + ["%d"]
+    np.savetxt(buf, table, fmt=fmt, delimiter=",")
+    return buf.getvalue()
+
+
+def _clean(value: Any) -> Any:
+    """JSON-safe: NaN/Inf -> None, numpy scalars -> Python."""
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    return value
+
+
+def scenario_entry(result: ScenarioResult) -> dict[str, Any]:
+    m = {k: v for k, v in result.metrics.items() if k not in TIMING_KEYS}
+    entry = {k: m[k] for k in SUMMARY_KEYS if k in m}
+    entry["passed"] = result.passed
+    entry["description"] = result.scenario.description
+    entry["expect"] = list(result.scenario.expect)
+    entry["verdicts"] = result.verdicts
+    entry["tolerances"] = {name: result.scenario.tolerance(name) for name in
+                           ("passivity", "tracking", "energy_drift")}
+    entry["duration"] = result.scenario.duration
+    entry["period"] = result.scenario.period
+    entry["init_status"] = result.trace.init_status
+    entry.update({k: v for k, v in m.items() if k not in entry})
+    return entry
+
+
+def summary(spec: RobotSpec, results: list[ScenarioResult], backend: str, plant: str, source: str,
+            sweep: dict | None = None) -> dict[str, Any]:
+    out = {
+        "generator": banner(spec), "robot": spec.name, "backend": backend, "plant": plant,
+        "scenario_file": source, "all_passed": all(r.passed for r in results),
+        "scenarios": {r.scenario.name: scenario_entry(r) for r in results},
+    }
+    if sweep is not None:
+        out["sweep"] = sweep
+    return _clean(out)
+
+
+def summary_text(data: dict[str, Any]) -> str:
+    return json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n"
+
+
+class _ScenarioView:
+    def __init__(self, name: str, entry: dict, plots: dict[str, Path], out_dir: Path):
+        self.name = name
+        self.m = _Attr(entry)
+        self.description = entry["description"]
+        self.expect = entry["expect"]
+        self.passed = entry["passed"]
+        self.verdicts = entry["verdicts"]
+        self.plots = [(k, Path(p).relative_to(out_dir).as_posix() if Path(p).is_absolute() else Path(p).name)
+                      for k, p in plots.items()]
+
+    @staticmethod
+    def interval(iv) -> str:
+        lo, hi = (math.nan if v is None else v for v in iv)
+        if lo > hi:
+            return "empty"
+        fmt = (lambda v: "-inf" if v <= -1e29 else "+inf" if v >= 1e29 else f"{v:.4g}")
+        return f"[{fmt(lo)}, {fmt(hi)}]"
+
+    @staticmethod
+    def number(v) -> str:
+        return "n/a" if v is None else f"{v:.6f}"
+
+
+class _Attr:
+    def __init__(self, d: dict):
+        self._d = d
+
+    def __getattr__(self, name: str):
+        try:
+            return self._d[name]
+        except KeyError as exc:
+            raise AttributeError(name) from exc
+
+
+def render_report(spec: RobotSpec, data: dict[str, Any], plots: dict[str, dict[str, Path]], out_dir: Path) -> str:
+    out_dir = Path(out_dir).resolve()
+    views = [_ScenarioView(name, entry, {k: Path(p).resolve() for k, p in plots.get(name, {}).items()}, out_dir)
+             for name, entry in data["scenarios"].items()]
+    sweep = data.get("sweep")
+    sweep_view = None
+    if sweep is not None:
+        sweep_view = dict(sweep)
+        sweep_view["worst_rows"] = [dict(metric=k, **v) for k, v in sweep["worst"].items()
+                                    if v.get("value") is not None]
+    return template_env().get_template("report.md.j2").render(
+        banner=data["generator"], robot=spec.name, description=spec.description, backend=data["backend"],
+        plant=data["plant"], scenario_source=data["scenario_file"], scenarios=views,
+        all_passed=data["all_passed"], sweep=sweep_view)

@@ -1,0 +1,156 @@
+"""PNG plots of one run, mirroring the paper's figures (matplotlib, Agg: no display needed).
+
+- path: end-effector trajectory over the task-space field and the circle (Fig. 5-6; with the wall, Fig. 11);
+- gamma: the three gamma intervals over time and the gamma used (Fig. 7-8);
+- tensions: every cable tension with its limits (Fig. 9-10; with the wall, Fig. 12);
+- energy: robot, flywheel, wall and stored energy (Fig. 13).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import casadi as ca
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402  (after the backend choice)
+import numpy as np  # noqa: E402
+
+from pvfc.modeling.controller import unpack_parameters  # noqa: E402
+from pvfc.modeling.fields import field_class  # noqa: E402
+from pvfc.modeling.spec import RobotSpec  # noqa: E402
+from pvfc.modeling.variables import GAMMA_UNBOUNDED, parameter_size  # noqa: E402
+
+# No 'Software' or date metadata, so the same run writes the same bytes.
+_PNG_META = {"Software": None}
+PLOT_KINDS = ("path", "gamma", "tensions", "energy")
+
+
+def task_field(spec: RobotSpec) -> ca.Function:
+    """(x[2], p) -> V_xy: the task-space field, for the quiver plot."""
+    x = ca.SX.sym("x", 2)
+    p = ca.SX.sym("p", parameter_size(spec))
+    v = field_class(spec.field.kind).velocity(x, unpack_parameters(spec, p))
+    return ca.Function("task_field", [x, p], [v])
+
+
+def _save(fig, path: Path) -> Path:
+    fig.savefig(path, dpi=110, metadata=_PNG_META)
+    plt.close(fig)
+    return path
+
+
+def plot_path(spec: RobotSpec, sig, p, wall, title: str, path: Path) -> Path:
+    fig, ax = plt.subplots(figsize=(6, 5.6))
+    x, y = sig["x"], sig["y"]
+    path_pts = field_class(spec.field.kind).path_points(
+        {v: float(np.asarray(p)[i]) for i, v in _field_indices(spec)}, 400)
+    pad = 0.25
+    lo = np.minimum(path_pts.min(axis=0), [x.min(), y.min()]) - pad
+    hi = np.maximum(path_pts.max(axis=0), [x.max(), y.max()]) + pad
+    gx, gy = np.meshgrid(np.linspace(lo[0], hi[0], 21), np.linspace(lo[1], hi[1], 21))
+    pts = np.vstack([gx.ravel(), gy.ravel()])
+    V = np.array(task_field(spec).map(pts.shape[1])(pts, p))
+    ax.quiver(gx, gy, V[0].reshape(gx.shape), V[1].reshape(gx.shape), color="0.6", width=0.003)
+    closed = np.vstack([path_pts, path_pts[:1]])
+    ax.plot(closed[:, 0], closed[:, 1], "k--", lw=1, label="desired path")
+    ax.plot(x, y, "C0", lw=1.5, label="end effector")
+    ax.plot(x[0], y[0], "o", color="C2", label="start")
+    ax.plot(x[-1], y[-1], "s", color="C3", label="end")
+    if wall[0] > 0.5:
+        nx, ny, off = wall[1], wall[2], wall[3]
+        n = np.array([nx, ny]) / np.hypot(nx, ny)
+        t = np.array([-n[1], n[0]])
+        base = n * off
+        s = np.linspace(-3, 3, 2)
+        ax.plot(base[0] + s * t[0], base[1] + s * t[1], color="C1", lw=2, label="wall")
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title)
+    ax.legend(loc="upper left", fontsize=8)
+    return _save(fig, path)
+
+
+def _field_indices(spec: RobotSpec):
+    from .analysis import parameter_slices
+
+    sl = parameter_slices(spec)
+    return [(sl[fp.name].start, fp.name) for fp in field_class(spec.field.kind).params]
+
+
+def _finite(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a[np.abs(a) >= GAMMA_UNBOUNDED * 0.5] = np.nan
+    return a
+
+
+def plot_gamma(sig, title: str, path: Path) -> Path:
+    t = sig["t"]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    lo, hi = _finite(sig["gamma_min"]), _finite(sig["gamma_max"])
+    ax.fill_between(t, np.nan_to_num(lo, nan=-1e3), np.nan_to_num(hi, nan=1e3), where=lo <= hi,
+                    color="C0", alpha=0.15, label="exact box interval")
+    ax.plot(t, lo, "C0", lw=1)
+    ax.plot(t, hi, "C0", lw=1)
+    for key, color, label in (("gamma_ball", "C2", "inscribed-ball interval"),
+                              ("gamma_paper", "C3", "paper's eq. (34) interval")):
+        g = _finite(sig[key])
+        ax.plot(t, g[:, 0], color=color, lw=1, ls="--", label=label)
+        ax.plot(t, g[:, 1], color=color, lw=1, ls="--")
+    ax.plot(t, sig["gamma"], "k", lw=1.5, label="gamma used")
+    # The intervals widen by orders of magnitude once q' aligns with V (R qbar' -> 0): symlog keeps
+    # both the start (where gamma = 5 leaves the box) and the converged phase readable.
+    ax.set_yscale("symlog", linthresh=10.0)
+    ax.set_ylim(-1e3, 1e3)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("gamma")
+    ax.set_title(title)
+    ax.legend(fontsize=8, loc="upper right")
+    return _save(fig, path)
+
+
+def plot_tensions(sig, T_min, T_max, title: str, path: Path) -> Path:
+    t, T = sig["t"], sig["T"]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for i in range(T.shape[1]):
+        ax.plot(t, T[:, i], lw=1, label=f"T{i + 1}")
+    for value, name in ((np.min(T_min), "T_min"), (np.max(T_max), "T_max")):
+        ax.axhline(value, color="k", ls="--", lw=1)
+        ax.annotate(name, (t[-1], value), fontsize=8, ha="right", va="bottom")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("tension [N]")
+    ax.set_title(title)
+    ax.legend(fontsize=8, ncol=min(T.shape[1], 4), loc="best")
+    return _save(fig, path)
+
+
+def plot_energy(sig, title: str, path: Path) -> Path:
+    t = sig["t"]
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True, height_ratios=(2, 1))
+    ax.plot(t, sig["E_robot"], label="robot kinetic")
+    ax.plot(t, sig["E_flywheel"], label="flywheel m_f |q_f'|^2 / 2")
+    ax.plot(t, sig["E_wall"], label="wall potential")
+    ax.plot(t, sig["E_stored"], "k", lw=1.5, label="stored total")
+    ax.set_ylabel("energy [J]")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    rise = sig["E_stored"] - sig["E_stored"][0]
+    ax2.plot(t, rise * 1e3, "k", lw=1)
+    ax2.axhline(0.0, color="0.5", lw=0.8)
+    ax2.set_ylabel("stored - initial [mJ]")
+    ax2.set_xlabel("t [s]")
+    return _save(fig, path)
+
+
+def plot_run(spec: RobotSpec, name: str, sig, p, wall, T_min, T_max, out_dir: Path) -> dict[str, Path]:
+    out_dir = Path(out_dir)
+    return {
+        "path": plot_path(spec, sig, p, wall, f"{name}: end-effector path over the field",
+                          out_dir / f"{name}_path.png"),
+        "gamma": plot_gamma(sig, f"{name}: gamma intervals", out_dir / f"{name}_gamma.png"),
+        "tensions": plot_tensions(sig, T_min, T_max, f"{name}: cable tensions", out_dir / f"{name}_tensions.png"),
+        "energy": plot_energy(sig, f"{name}: energies", out_dir / f"{name}_energy.png"),
+    }
