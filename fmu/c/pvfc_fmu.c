@@ -1,0 +1,354 @@
+/*
+ * pvfc FMU core: state machine, get/set by value reference, doStep, logging, FMU state.
+ * Hand-written, shared by every pvfc FMU; see pvfc_fmu.h.
+ *
+ * Misuse never crashes and never half-applies a call: every argument is checked first,
+ * the call is refused with PF_ERROR and a logged message that names the function, the
+ * value reference and the reason, and the instance is left as it was.
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "pvfc_fmu.h"
+
+const char *const pf_log_category_names[LOG_N_CATEGORIES] = {"logEvents", "logStatusWarning", "logStatusError"};
+
+static const char *const mode_names[] = {"instantiated", "initialization mode", "step mode", "terminated",
+                                         "error"};
+
+static const char *mode_name(unsigned int mode) {
+    unsigned int i;
+    for (i = 0; i < 5; ++i) {
+        if (mode == (1u << i)) return mode_names[i];
+    }
+    return "unknown";
+}
+
+void pf_log(ModelInstance *inst, PfStatus status, LogCategory cat, const char *fmt, ...) {
+    char buf[512];
+    va_list ap;
+    if (!inst || !inst->forward) return;
+    /* Errors always reach the importer; the categories filter the rest. */
+    if (status < PF_ERROR && !(inst->logging_on && inst->log_categories[cat])) return;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    inst->forward(inst, status, pf_log_category_names[cat], buf);
+}
+
+void pf_init_instance(ModelInstance *inst, const char *name, int logging_on) {
+    int i;
+    memset(inst, 0, sizeof *inst);
+    strncpy(inst->name, name ? name : "", sizeof inst->name - 1);
+    inst->logging_on = logging_on;
+    for (i = 0; i < LOG_N_CATEGORIES; ++i) inst->log_categories[i] = 1;
+    pf_reset(inst);
+}
+
+void pf_set_debug_logging(ModelInstance *inst, int logging_on, size_t n, const char *const categories[],
+                          PfStatus *status) {
+    size_t i;
+    int c;
+    *status = PF_OK;
+    inst->logging_on = logging_on;
+    if (n == 0) {
+        for (c = 0; c < LOG_N_CATEGORIES; ++c) inst->log_categories[c] = 1;
+        return;
+    }
+    if (!categories) {
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "setDebugLogging: categories is NULL but nCategories = %lu",
+               (unsigned long)n);
+        *status = PF_ERROR;
+        return;
+    }
+    for (c = 0; c < LOG_N_CATEGORIES; ++c) inst->log_categories[c] = 0;
+    for (i = 0; i < n; ++i) {
+        int found = 0;
+        for (c = 0; c < LOG_N_CATEGORIES; ++c) {
+            if (categories[i] && strcmp(categories[i], pf_log_category_names[c]) == 0) {
+                inst->log_categories[c] = 1;
+                found = 1;
+            }
+        }
+        if (!found) {
+            pf_log(inst, PF_ERROR, LOG_STATUS_ERROR,
+                   "setDebugLogging: unknown log category \"%s\" (known: logEvents, logStatusWarning, "
+                   "logStatusError)", categories[i] ? categories[i] : "(null)");
+            *status = PF_ERROR;
+        }
+    }
+}
+
+PfStatus pf_check_mode(ModelInstance *inst, const char *fn, unsigned int allowed) {
+    if (inst->s.mode & allowed) return PF_OK;
+    pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: not allowed in %s", fn, mode_name(inst->s.mode));
+    return PF_ERROR;
+}
+
+static double *real_at(ModelInstance *inst, const VariableInfo *v) {
+    return (double *)((char *)&inst->s.data + v->offset);
+}
+
+static int *int_at(ModelInstance *inst, const VariableInfo *v) {
+    return (int *)((char *)&inst->s.data + v->offset);
+}
+
+static const char *type_name(VarType t) {
+    return t == VT_REAL ? "Real/Float64" : (t == VT_INTEGER ? "Integer/Int32" : "Boolean");
+}
+
+/* Look up vr and check that it has the type the caller asked for. */
+static const VariableInfo *lookup(ModelInstance *inst, const char *fn, unsigned int vr, VarType type) {
+    const VariableInfo *v;
+    if (vr >= N_VARIABLES) {
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: unknown value reference %u (this FMU has 0..%d)", fn, vr,
+               N_VARIABLES - 1);
+        return NULL;
+    }
+    v = &model_variables[vr];
+    if (v->type != type) {
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: variable %s (value reference %u) is %s, not %s", fn,
+               v->name, vr, type_name(v->type), type_name(type));
+        return NULL;
+    }
+    return v;
+}
+
+static PfStatus check_array(ModelInstance *inst, const char *fn, const void *vr, size_t n, const void *values) {
+    if (n > 0 && (!vr || !values)) {
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: NULL value reference or value array", fn);
+        return PF_ERROR;
+    }
+    return PF_OK;
+}
+
+#define GET_MODES (MODE_INIT | MODE_STEP | MODE_TERMINATED | MODE_ERROR)
+
+static void refresh(ModelInstance *inst) {
+    if (!inst->s.dirty) return;
+    if (!inst->s.initialized) model_initialize(inst);  /* initialization mode: what exit would give */
+    model_evaluate(inst);
+    inst->s.dirty = 0;
+}
+
+static PfStatus get_checks(ModelInstance *inst, const char *fn, VarType type, const unsigned int vr[], size_t n,
+                           const void *values) {
+    size_t i;
+    if (pf_check_mode(inst, fn, GET_MODES) != PF_OK) return PF_ERROR;
+    if (check_array(inst, fn, vr, n, values) != PF_OK) return PF_ERROR;
+    for (i = 0; i < n; ++i) {
+        if (!lookup(inst, fn, vr[i], type)) return PF_ERROR;
+    }
+    return PF_OK;
+}
+
+PfStatus pf_get_real(ModelInstance *inst, const char *fn, const unsigned int vr[], size_t n, double values[]) {
+    size_t i;
+    if (get_checks(inst, fn, VT_REAL, vr, n, values) != PF_OK) return PF_ERROR;
+    refresh(inst);
+    for (i = 0; i < n; ++i) {
+        const VariableInfo *v = &model_variables[vr[i]];
+        values[i] = v->causality == CA_INDEPENDENT ? inst->s.time : *real_at(inst, v);
+    }
+    return PF_OK;
+}
+
+PfStatus pf_get_int(ModelInstance *inst, const char *fn, VarType type, const unsigned int vr[], size_t n,
+                    int values[]) {
+    size_t i;
+    if (get_checks(inst, fn, type, vr, n, values) != PF_OK) return PF_ERROR;
+    refresh(inst);
+    for (i = 0; i < n; ++i) values[i] = *int_at(inst, &model_variables[vr[i]]);
+    return PF_OK;
+}
+
+PfStatus pf_refuse_type(ModelInstance *inst, const char *fn, const unsigned int vr[], size_t n) {
+    if (n == 0) return PF_OK;
+    if (vr && vr[0] < N_VARIABLES) {
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: variable %s (value reference %u) is %s; this FMU has no "
+               "variables of this type", fn, model_variables[vr[0]].name, vr[0],
+               type_name(model_variables[vr[0]].type));
+    } else {
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: this FMU has no variables of this type", fn);
+    }
+    return PF_ERROR;
+}
+
+/* May v be set in the current mode? */
+static PfStatus settable(ModelInstance *inst, const char *fn, const VariableInfo *v, unsigned int vr) {
+    unsigned int allowed;
+    if (v->causality == CA_OUTPUT || v->causality == CA_INDEPENDENT) {
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: variable %s (value reference %u) is %s and cannot be set",
+               fn, v->name, vr, v->causality == CA_OUTPUT ? "an output" : "the independent variable");
+        return PF_ERROR;
+    }
+    if (v->causality == CA_INPUT || v->variability == VA_TUNABLE) {
+        allowed = MODE_INSTANTIATED | MODE_INIT | MODE_STEP;
+    } else {
+        allowed = MODE_INSTANTIATED | MODE_INIT;
+    }
+    if (!(inst->s.mode & allowed)) {
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: %s %s (value reference %u) cannot be set in %s", fn,
+               v->causality == CA_INPUT ? "input" : (v->variability == VA_FIXED ? "fixed parameter" : "parameter"),
+               v->name, vr, mode_name(inst->s.mode));
+        return PF_ERROR;
+    }
+    return PF_OK;
+}
+
+PfStatus pf_set_real(ModelInstance *inst, const char *fn, const unsigned int vr[], size_t n,
+                     const double values[]) {
+    size_t i;
+    PfStatus status = PF_OK;
+    if (pf_check_mode(inst, fn, MODE_INSTANTIATED | MODE_INIT | MODE_STEP) != PF_OK) return PF_ERROR;
+    if (check_array(inst, fn, vr, n, values) != PF_OK) return PF_ERROR;
+    for (i = 0; i < n; ++i) {
+        const VariableInfo *v = lookup(inst, fn, vr[i], VT_REAL);
+        if (!v || settable(inst, fn, v, vr[i]) != PF_OK) return PF_ERROR;
+        if (!isfinite(values[i]) && v->causality == CA_PARAMETER) {
+            pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: parameter %s (value reference %u) must be finite, got %g",
+                   fn, v->name, vr[i], values[i]);
+            return PF_ERROR;
+        }
+    }
+    for (i = 0; i < n; ++i) {
+        const VariableInfo *v = &model_variables[vr[i]];
+        if (!isfinite(values[i])) {
+            /* Accepted on purpose: the model answers a bad sample with its safe reaction. */
+            pf_log(inst, PF_WARNING, LOG_STATUS_WARNING, "%s: input %s (value reference %u) = %g is not finite",
+                   fn, v->name, vr[i], values[i]);
+            status = PF_WARNING;
+        }
+        *real_at(inst, v) = values[i];
+        model_after_set(inst, v);
+    }
+    if (n > 0) inst->s.dirty = 1;
+    return status;
+}
+
+PfStatus pf_set_int(ModelInstance *inst, const char *fn, VarType type, const unsigned int vr[], size_t n,
+                    const int values[]) {
+    size_t i;
+    if (pf_check_mode(inst, fn, MODE_INSTANTIATED | MODE_INIT | MODE_STEP) != PF_OK) return PF_ERROR;
+    if (check_array(inst, fn, vr, n, values) != PF_OK) return PF_ERROR;
+    for (i = 0; i < n; ++i) {
+        const VariableInfo *v = lookup(inst, fn, vr[i], type);
+        if (!v || settable(inst, fn, v, vr[i]) != PF_OK) return PF_ERROR;
+        if (v->has_range && (values[i] < v->min || values[i] > v->max)) {
+            pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: %s (value reference %u) must be in [%g, %g], got %d", fn,
+                   v->name, vr[i], v->min, v->max, values[i]);
+            return PF_ERROR;
+        }
+    }
+    for (i = 0; i < n; ++i) {
+        const VariableInfo *v = &model_variables[vr[i]];
+        *int_at(inst, v) = type == VT_BOOLEAN ? (values[i] != 0) : values[i];
+        model_after_set(inst, v);
+    }
+    if (n > 0) inst->s.dirty = 1;
+    return PF_OK;
+}
+
+PfStatus pf_enter_init(ModelInstance *inst, const char *fn, double start_time) {
+    if (pf_check_mode(inst, fn, MODE_INSTANTIATED) != PF_OK) return PF_ERROR;
+    if (!isfinite(start_time)) {
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: start time must be finite, got %g", fn, start_time);
+        return PF_ERROR;
+    }
+    inst->s.time = start_time;
+    inst->s.mode = MODE_INIT;
+    inst->s.dirty = 1;
+    return PF_OK;
+}
+
+PfStatus pf_exit_init(ModelInstance *inst, const char *fn) {
+    if (pf_check_mode(inst, fn, MODE_INIT) != PF_OK) return PF_ERROR;
+    model_initialize(inst);
+    inst->s.initialized = 1;
+    inst->s.mode = MODE_STEP;
+    inst->s.dirty = 1;
+    pf_log(inst, PF_OK, LOG_EVENTS, "%s: initialized at t = %g", fn, inst->s.time);
+    return PF_OK;
+}
+
+PfStatus pf_do_step(ModelInstance *inst, const char *fn, double t, double h) {
+    PfStatus status;
+    double tol;
+    if (pf_check_mode(inst, fn, MODE_STEP) != PF_OK) return PF_ERROR;
+    if (!(isfinite(h) && h > 0.0)) {
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: communication step size must be positive and finite, got %g",
+               fn, h);
+        return PF_ERROR;
+    }
+    tol = 1e-9 * (fabs(inst->s.time) > 1.0 ? fabs(inst->s.time) : 1.0);
+    if (!(isfinite(t) && fabs(t - inst->s.time) <= tol)) {
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: current communication point %.17g does not match the FMU "
+               "time %.17g", fn, t, inst->s.time);
+        return PF_ERROR;
+    }
+    status = model_do_step(inst, h);
+    if (status <= PF_WARNING) {
+        inst->s.time = t + h;
+        inst->s.dirty = 1;
+    }
+    return status;
+}
+
+PfStatus pf_terminate(ModelInstance *inst, const char *fn) {
+    if (pf_check_mode(inst, fn, MODE_INIT | MODE_STEP | MODE_ERROR) != PF_OK) return PF_ERROR;
+    inst->s.mode = MODE_TERMINATED;
+    return PF_OK;
+}
+
+void pf_reset(ModelInstance *inst) {
+    memset(&inst->s, 0, sizeof inst->s);
+    model_defaults(&inst->s.data);
+    inst->s.mode = MODE_INSTANTIATED;
+    inst->s.time = 0.0;
+    inst->s.dirty = 1;
+    inst->s.initialized = 0;
+}
+
+/* ---- serialized FMU state ------------------------------------------------------------- */
+#define PF_MAGIC "PVFCFMU1"
+#define PF_TOKEN_LEN 64
+
+typedef struct {
+    char magic[8];
+    char token[PF_TOKEN_LEN];
+    unsigned long size;
+} SerialHeader;
+
+size_t pf_serialized_size(void) { return sizeof(SerialHeader) + sizeof(InstanceState); }
+
+void pf_serialize(const InstanceState *st, unsigned char *buf) {
+    SerialHeader h;
+    memset(&h, 0, sizeof h);
+    memcpy(h.magic, PF_MAGIC, 8);
+    strncpy(h.token, INSTANTIATION_TOKEN, PF_TOKEN_LEN - 1);
+    h.size = (unsigned long)sizeof(InstanceState);
+    memcpy(buf, &h, sizeof h);
+    memcpy(buf + sizeof h, st, sizeof *st);
+}
+
+PfStatus pf_deserialize(ModelInstance *inst, const char *fn, const unsigned char *buf, size_t size,
+                        InstanceState *out) {
+    SerialHeader h;
+    if (!buf || size != pf_serialized_size()) {
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: serialized state has %lu bytes, expected %lu", fn,
+               (unsigned long)size, (unsigned long)pf_serialized_size());
+        return PF_ERROR;
+    }
+    memcpy(&h, buf, sizeof h);
+    h.token[PF_TOKEN_LEN - 1] = '\0';
+    if (memcmp(h.magic, PF_MAGIC, 8) != 0 || strcmp(h.token, INSTANTIATION_TOKEN) != 0 ||
+        h.size != (unsigned long)sizeof(InstanceState)) {
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: serialized state was not made by this FMU (%s)", fn,
+               INSTANTIATION_TOKEN);
+        return PF_ERROR;
+    }
+    memcpy(out, buf + sizeof h, sizeof *out);
+    return PF_OK;
+}
