@@ -51,7 +51,7 @@ class Analyzer:
                            [model.x, E_robot, E_fly, E_wall, V, d])
 
     def replay_flywheel(self, q: np.ndarray, dq: np.ndarray, p: np.ndarray, h: float) -> dict[str, np.ndarray]:
-        """qf, gamma_paper, gamma_ball at every sample, by the CasADi step on the recorded q, dq."""
+        """qf, gamma_paper, gamma_ball, E_field at every sample, by the CasADi step on the recorded q, dq."""
         spec = self.spec
         step, init = self.controller.step, self.controller.init
         n = q.shape[0]
@@ -59,18 +59,19 @@ class Analyzer:
         p_s = ca.SX.sym("p", parameter_size(spec))
         # T_hold only feeds the safe tension of bad samples; neither qf nor the intervals depend on it.
         out = step(q_s, dq_s, qf_s, ca.DM.zeros(spec.nt), h, p_s)
-        f = ca.Function("replay", [qf_s, q_s, dq_s, p_s], [out[7], out[8], out[9]])
+        f = ca.Function("replay", [qf_s, q_s, dq_s, p_s], [out[7], out[8], out[9], out[10]])
         acc = f.mapaccum("replay_acc", n)
         qf0 = np.array(init(q[0], dq[0], p)[0]).ravel()
         res = acc(qf0, q.T, dq.T, np.tile(np.asarray(p)[:, None], (1, n)))
         qf_next = np.array(res[0]).T
         return {"qf": np.vstack([qf0[None, :], qf_next[:-1]]),
-                "gamma_paper": np.array(res[1]).T, "gamma_ball": np.array(res[2]).T}
+                "gamma_paper": np.array(res[1]).T, "gamma_ball": np.array(res[2]).T,
+                "E_field": np.array(res[3]).ravel()}
 
     def signals(self, trace: Trace) -> dict[str, np.ndarray]:
         """All per-sample signals of a trace (arrays with one row per sample)."""
         out = dict(trace.outputs)
-        if "qf" not in out or "gamma_paper" not in out:
+        if any(key not in out for key in ("qf", "gamma_paper", "gamma_ball", "E_field")):
             for key, value in self.replay_flywheel(trace.q, trace.dq, trace.p, trace.h).items():
                 out.setdefault(key, value)
         n = trace.t.size

@@ -78,6 +78,8 @@ class Scenario:
             q = np.array(self.start_q, dtype=float)
         else:
             q = start_configuration(spec, self.start_position, where=f"scenario.{self.name}.start.position")
+        if not np.all(np.isfinite(q)):
+            raise SpecError(f"scenario.{self.name}.start: non-finite joint angles {list(q)}")
         dq = np.array(self.start_dq, dtype=float) if self.start_dq is not None else np.zeros(spec.nq)
         return q, dq
 
@@ -165,7 +167,11 @@ def parse_scenario(name: str, table: Any, spec: RobotSpec, source: str, defaults
         parameters=_parameters(r, spec), start_position=position, start_q=q, start_dq=dq, wall=_wall(r),
         plant_substeps=substeps, expect=tuple(expect), tolerances=tolerances)
     r.finish()
-    scenario.initial_state(spec)  # IK errors surface at load time, naming the key
+    try:
+        scenario.initial_state(spec)  # IK errors surface at load time, naming the file and the key
+    except SpecError as exc:
+        text = str(exc).removeprefix(f"{spec.source}: ")
+        raise SpecError(f"{source}: {text}") from exc
     return scenario
 
 

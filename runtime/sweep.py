@@ -104,7 +104,9 @@ def run_task(task: SweepTask) -> dict:
     res = runner.run(task.scenario)
     s = task.scenario
     params = dict(s.parameters)
-    m = {k: v for k, v in res.metrics.items() if k not in ("wall_time", "real_time_factor")}
+    # NaN -> None: results compare equal across executors and go to JSON as they are
+    m = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in res.metrics.items()
+         if k not in ("wall_time", "real_time_factor")}
     m["energy_change"] = m["energy_final"] - m["energy_initial"]
     return {
         "index": task.index, "seed": task.seed, "passed": res.passed,
