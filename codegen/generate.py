@@ -80,6 +80,18 @@ def _mark_unused(source: str) -> str:
     return source
 
 
+_MATH_CALL = re.compile(r"(?<![\w.])(sqrt|sin|cos|tan|asin|acos|atan|atan2|sinh|cosh|tanh|exp|log|pow|fabs|"
+                        r"fmax|fmin|floor|ceil|fmod|erf|hypot)\(")
+
+
+def _precision_neutral_math(source: str, prefix: str) -> str:
+    """Route libm calls through <PREFIX>_MATH(f), which is f (double) or f##f (float, e.g. sqrtf).
+
+    <tgmath.h> would do this too, but newlib (Cortex-M) lacks the complex long-double functions it
+    references, so the mapping is made explicit instead."""
+    return _MATH_CALL.sub(lambda m: f"{prefix}_MATH({m.group(1)})(", source)
+
+
 def casadi_sources(functions: list[ca.Function], basename: str) -> tuple[str, str]:
     """C source and header of CasADi's code generator for `functions`, as strings."""
     cg = ca.CodeGenerator(f"{basename}.c", {"casadi_int": "int", "with_header": True, "verbose": False})
@@ -100,6 +112,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     kernels = [step, init, model_fns["structure"], model_fns["fk"]]
     top = f"/* {banner(spec)} */\n#include \"{name}_pvfc_config.h\"\n"
     source, header = casadi_sources(kernels, f"{name}_casadi")
+    source = _precision_neutral_math(source, name.upper())
     ctx = dict(
         banner=banner(spec), name=name, NAME=name.upper(), description=spec.description,
         source=spec.source, nq=spec.nq, nt=spec.nt, nf=spec.nf, np=parameter_size(spec),

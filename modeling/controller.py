@@ -110,7 +110,7 @@ class Controller:
         lo_plus = ca.fmax(box.lo, 0.0)
         feasible = lo_plus <= box.hi
         gamma_adapt = ca.if_else(feasible, ca.fmin(ca.fmax(gamma_nom, lo_plus), box.hi),
-                                 tn.minimax_gamma(tt.a, tt.b, T0, half))
+                                 tn.minimax_gamma(tt.a, tt.b, T0, half, gamma_nom))
         gamma = ca.if_else(adaptive, gamma_adapt, gamma_nom)
         T_law = tt.a + gamma * tt.b
         T_clip = _clip(T_law, T_min, T_max)
@@ -168,8 +168,9 @@ class Controller:
 
         outputs = [T_out, tau_out, gamma_out, box_out.lo, box_out.hi, E_aug, status, qf_next,
                    ca.vertcat(paper_out.lo, paper_out.hi), ca.vertcat(ball_out.lo, ball_out.hi), E_field]
+        # cse: the model builds sin(q_i), M(q), ... in several places; sharing them shrinks the kernel ~17%
         return ca.Function(f"{spec.name}_pvfc_step_raw", [q, dq, qf, T_hold, h, p], outputs,
-                           list(STEP_INPUTS), list(STEP_OUTPUTS))
+                           list(STEP_INPUTS), list(STEP_OUTPUTS), {"cse": True})
 
     @cached_property
     def init(self) -> ca.Function:
@@ -188,7 +189,7 @@ class Controller:
                   + ca.if_else(ca.logic_and(valid, ca.logic_not(enough)), float(STATUS_EBAR_TOO_SMALL), 0.0))
         E_aug = ca.if_else(valid, ke + 0.5 * par["m_f"] * ca.dot(qf, qf), 0.0)
         return ca.Function(f"{spec.name}_pvfc_init_raw", [q, dq, p], [qf, status, E_aug],
-                           list(INIT_INPUTS), list(INIT_OUTPUTS))
+                           list(INIT_INPUTS), list(INIT_OUTPUTS), {"cse": True})
 
     @cached_property
     def field_function(self) -> ca.Function:

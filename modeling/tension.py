@@ -110,34 +110,32 @@ def box_interval(a: ca.SX, b: ca.SX, T_min: ca.SX, T_max: ca.SX) -> Interval:
     return Interval(_clamp_big(lo), _clamp_big(hi))
 
 
-def worst_violation(a: ca.SX, b: ca.SX, T0: ca.SX, half: ca.SX, gamma: ca.SX) -> ca.SX:
-    """max_i (|a_i + gamma b_i - T0_i| - half_i): <= 0 exactly when T(gamma) is in the box."""
-    return ca.mmax(ca.fabs(a + gamma * b - T0) - half)
+def minimax_gamma(a: ca.SX, b: ca.SX, T0: ca.SX, half: ca.SX, fallback: ca.SX) -> ca.SX:
+    """The gamma >= 0 minimising the largest limit violation f(gamma) = max_i |a_i - T0_i + gamma b_i| - half_i.
 
-
-def minimax_gamma(a: ca.SX, b: ca.SX, T0: ca.SX, half: ca.SX) -> ca.SX:
-    """The gamma >= 0 minimising the largest limit violation.
-
-    f(gamma) = max over the 2n lines +-(a_i - T0_i + gamma b_i) - half_i is convex and piecewise linear,
-    so its minimum over [0, inf) lies at 0 or where two of the lines cross: evaluate those candidates."""
+    Cable i contributes one rising line u_i + |b_i| gamma and one falling line v_i - |b_i| gamma
+    (u_i, v_i = +-sign(b_i) d_i - half_i). f is the upper envelope of the rising maximum U and the
+    falling maximum D, so its minimiser is where U meets D: U >= D exactly from
+    gamma_x = min_i max_j (v_j - u_i) / (|b_i| + |b_j|) on. Clamped at 0; cables with b_i = 0 only
+    lift the floor and do not move the minimiser. O(n^2) and exact, no search."""
     n = a.shape[0]
-    slopes, intercepts = [], []
+    active = [ca.fabs(b[i]) > _TINY for i in range(n)]
+    u, v, s = [], [], []
     for i in range(n):
         d = a[i] - T0[i]
-        slopes += [b[i], -b[i]]
-        intercepts += [d - half[i], -d - half[i]]
-    candidates = [ca.SX(0)]
-    for j in range(2 * n):
-        for l in range(j + 1, 2 * n):
-            ds = slopes[j] - slopes[l]
-            ok = ca.fabs(ds) > _TINY
-            g = (intercepts[l] - intercepts[j]) / ca.if_else(ok, ds, 1.0)
-            candidates.append(ca.if_else(ok, ca.fmin(ca.fmax(g, 0.0), BIG), 0.0))
-    best_g = candidates[0]
-    best_f = worst_violation(a, b, T0, half, best_g)
-    for g in candidates[1:]:
-        f = worst_violation(a, b, T0, half, g)
-        better = f < best_f
-        best_g = ca.if_else(better, g, best_g)
-        best_f = ca.fmin(f, best_f)
-    return best_g
+        sgn = ca.if_else(b[i] >= 0, 1.0, -1.0)
+        u.append(ca.if_else(active[i], sgn * d - half[i], -BIG))
+        v.append(ca.if_else(active[i], -sgn * d - half[i], -BIG))
+        s.append(ca.fabs(b[i]))
+    # Inactive lines sit at -BIG: as j they give hugely negative crossings (never the max), as i
+    # hugely positive ones (never the min), so no per-pair branch is needed.
+    gamma_x = ca.SX(BIG)
+    for i in range(n):
+        worst_j = ca.SX(-BIG)
+        for j in range(n):
+            worst_j = ca.fmax(worst_j, (v[j] - u[i]) / ca.fmax(s[i] + s[j], _TINY))
+        gamma_x = ca.fmin(gamma_x, ca.if_else(active[i], worst_j, BIG))
+    any_active = active[0]
+    for c in active[1:]:
+        any_active = ca.logic_or(any_active, c)
+    return ca.if_else(any_active, ca.fmin(ca.fmax(gamma_x, 0.0), BIG), ca.fmax(fallback, 0.0))

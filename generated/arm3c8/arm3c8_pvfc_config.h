@@ -4,14 +4,17 @@
 #ifndef ARM3C8_PVFC_CONFIG_H
 #define ARM3C8_PVFC_CONFIG_H
 
+#include <math.h>
+
 #ifdef ARM3C8_USE_FLOAT
 typedef float arm3c8_real;
 #define casadi_real float
-/* type-generic math so that sqrt, fabs, fmax... resolve to their float versions */
-#include <tgmath.h>
+/* sqrt -> sqrtf, fabs -> fabsf, ...: single-precision libm, no silent promotion to double */
+#define ARM3C8_MATH(fn) fn##f
 #else
 typedef double arm3c8_real;
 #define casadi_real double
+#define ARM3C8_MATH(fn) fn
 #endif
 #define casadi_int int
 

@@ -4,14 +4,17 @@
 #ifndef SEED_PVFC_CONFIG_H
 #define SEED_PVFC_CONFIG_H
 
+#include <math.h>
+
 #ifdef SEED_USE_FLOAT
 typedef float seed_real;
 #define casadi_real float
-/* type-generic math so that sqrt, fabs, fmax... resolve to their float versions */
-#include <tgmath.h>
+/* sqrt -> sqrtf, fabs -> fabsf, ...: single-precision libm, no silent promotion to double */
+#define SEED_MATH(fn) fn##f
 #else
 typedef double seed_real;
 #define casadi_real double
+#define SEED_MATH(fn) fn
 #endif
 #define casadi_int int
 
