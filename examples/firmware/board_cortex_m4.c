@@ -64,7 +64,10 @@ void Default_Handler(void) {
 }
 
 void Reset_Handler(void) {
-    unsigned long *src = &_sidata, *dst = &_sdata;
+    /* volatile: keeps GCC from turning these loops into memcpy/memset calls, which would link
+     * newlib's versions (~470 B of flash) for a copy done once at reset. */
+    const unsigned long *src = &_sidata;
+    volatile unsigned long *dst = &_sdata;
     while (dst < &_edata) *dst++ = *src++;
     for (dst = &_sbss; dst < &_ebss;) *dst++ = 0ul;
     SCB_CPACR |= 0xFul << 20; /* full access to the FPU (CP10, CP11) before any float instruction */

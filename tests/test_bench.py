@@ -1,0 +1,58 @@
+"""`pvfc bench` end to end with a reduced step count: bench.json carries every figure of issue 5.
+
+Durations are recorded, never asserted; what is asserted are correctness properties the bench reports
+(QP optimum = closed form inside the box, CasADi = C) and the presence and type of every key.
+"""
+from __future__ import annotations
+
+import json
+import math
+import shutil
+
+import pytest
+
+from pvfc.cli import main
+
+CROSS_TOOLS = ("arm-none-eabi-gcc", "arm-linux-gnueabihf-gcc", "qemu-arm", "valgrind", "cc")
+
+
+@pytest.fixture(scope="module")
+def bench(tmp_path_factory):
+    missing = [t for t in CROSS_TOOLS if shutil.which(t) is None]
+    if missing:
+        pytest.skip(f"{', '.join(missing)} not installed (.ci/run installs them)")
+    out = tmp_path_factory.mktemp("bench")
+    assert main(["bench", "--out", str(out), "--steps", "20000", "--duration", "1", "--samples", "300"]) == 0
+    return json.loads((out / "bench.json").read_text())
+
+
+def positive(x) -> bool:
+    return isinstance(x, (int, float)) and math.isfinite(x) and x > 0
+
+
+def test_bench_json_has_every_figure(bench):
+    for key in ("c_step_ns", "casadi_python_step_ns", "qp_step_ns", "qp_quadprog_direct_ns",
+                "callgrind_instructions_per_step"):
+        assert positive(bench[key]), key
+    assert bench["c_steps"] == 20000 and bench["samples"] == 1000
+    assert set(bench["ratios"]) == {"qp_over_c", "qp_direct_over_c", "casadi_over_c"}
+    assert all(positive(v) for v in bench["ratios"].values())
+    for loop in ("master", "own_loop"):
+        assert positive(bench["real_time_factor"][loop]["real_time_factor"]), bench["real_time_factor"][loop]
+    for prec in ("double", "float"):
+        m4 = bench["cortex_m4"][prec]
+        assert all(positive(m4[k]) for k in ("text", "data", "bss", "stack_step")), m4
+    assert bench["armhf"]["armhf_double_vs_host_max_abs_T"] <= 1e-12
+    assert set(bench["targets"]) == {"c_step_ns_le_1000", "qp_over_c_ge_20"}
+
+
+def test_bench_solutions_agree(bench):
+    # Inside the box the closed form is the minimum-norm solution of A T = tau_m, hence the QP optimum.
+    assert bench["closed_form_inside_box"] > 0 and bench["qp_solved"] == bench["qp_samples"] == 300
+    assert bench["qp_vs_closed_form_max_abs_T"] <= 1e-8
+    assert bench["casadi_vs_c_max_abs_T"] <= 1e-12
+
+
+def test_callgrind_counts_grow_with_steps(bench):
+    runs = bench["callgrind"]["callgrind_runs"]
+    assert runs["3000"] > runs["1000"] > 0

@@ -1,0 +1,120 @@
+"""Embedded proof: Cortex-M4F images (warning-free, no heap/stdio, budget), armhf replay under qemu-arm
+against the host build, float error, and the firmware example on both targets.
+
+Cross tools are installed by .ci/run; without them these tests skip with the missing tool's name.
+"""
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+from pvfc.codegen.cbuild import CController
+from pvfc.codegen.generate import render_controller
+from pvfc.modeling.start import start_configuration
+from pvfc.runtime import embedded
+from pvfc.runtime.bench_trajectory import host_library, record_closed_loop
+from pvfc.runtime.embedded_build import CORTEX_M4, BuildRequest, build
+
+
+def need(*tools: str) -> None:
+    missing = [t for t in tools if shutil.which(t) is None]
+    if missing:
+        pytest.skip(f"{', '.join(missing)} not installed (.ci/run installs the cross toolchains and qemu-user)")
+
+
+@pytest.fixture(scope="module")
+def files(seed_spec, seed_controller):
+    return {k: v for k, v in render_controller(seed_spec, seed_controller).items() if k.endswith((".c", ".h"))}
+
+
+def m4(seed_spec, files, use_float: bool) -> dict:
+    need("arm-none-eabi-gcc")
+    return embedded.m4_report(seed_spec, files, use_float)
+
+
+@pytest.mark.parametrize("use_float", [False, True], ids=["double", "float"])
+def test_cortex_m4_image_is_clean(seed_spec, files, use_float):
+    """Warning-free under -Wall -Wextra -Werror -pedantic (any diagnostic fails the build), linked, no heap/stdio."""
+    r = m4(seed_spec, files, use_float)
+    assert r["forbidden_symbols"] == []
+    assert r["stack"]["dynamic"] == []
+    assert r["stack"]["chain"][0]["function"] == "seed_pvfc_step"
+    # The .su share must include at least the step kernel's own frame.
+    assert r["stack"]["generated_code"] >= r["stack"]["chain"][0]["bytes"] > 0
+    assert r["text"] > r["controller_objects_text"] // 2 > 0
+
+
+# Measured, reported in bench.json and to the lead: the double build is soft-float on an FPv4-SP core.
+# strict: when the kernels shrink under the budget, this turns into a failure that asks to drop the mark.
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="double on Cortex-M4F is soft-float: ~52 KB text, ~2.6 KB step stack")
+def test_cortex_m4_double_within_budget(seed_spec, files):
+    r = m4(seed_spec, files, False)
+    assert r["text"] <= embedded.TEXT_BUDGET and r["stack_step"] <= embedded.STACK_BUDGET
+
+
+def test_cortex_m4_float_within_budget(seed_spec, files):
+    r = m4(seed_spec, files, True)
+    assert r["text"] <= embedded.TEXT_BUDGET
+    assert r["stack_step"] <= embedded.STACK_BUDGET
+
+
+def test_forbidden_symbol_check_finds_heap_and_stdio(tmp_path):
+    """The check itself can fail: an object calling malloc and printf is flagged."""
+    need("arm-none-eabi-gcc")
+    src = "#include <stdio.h>\n#include <stdlib.h>\nint f(void);\nint f(void) {\n" \
+          "    char *p = malloc(4);\n    printf(\"%p\\n\", (void *)p);\n    free(p);\n    return 0;\n}\n"
+    res = build(BuildRequest(CORTEX_M4, (("bad.c", src),)), tmp_path)
+    assert {"malloc", "printf", "free"} <= set(embedded.forbidden_symbols(CORTEX_M4, res.objects["bad.c"]))
+
+
+@pytest.fixture(scope="module")
+def short_run(seed_spec, files, tmp_path_factory):
+    lib = host_library(seed_spec, files, tmp_path_factory.mktemp("lib"))
+    return record_closed_loop(seed_spec, lib, duration=0.3)
+
+
+@pytest.fixture(scope="module")
+def replays(seed_spec, files, short_run):
+    need("arm-linux-gnueabihf-gcc", "qemu-arm", "cc")
+    return embedded.compare_replays(seed_spec, files, short_run)
+
+
+def test_armhf_double_equals_host(replays, short_run):
+    assert replays["samples"] == short_run.samples == 300
+    assert replays["host_vs_ctypes_max_abs_T"] <= 1e-12
+    assert replays["armhf_double_vs_host_max_abs_T"] <= 1e-12
+    assert replays["armhf_double_vs_host_max_abs_tau"] <= 1e-12
+    assert replays["armhf_double_status_equal"]
+
+
+def test_float_error_against_double(replays):
+    assert replays["float_status_equal"]
+    # Single precision must differ (else the float build did not take effect) but stay under 1 mN.
+    assert 0 < replays["float_vs_double_max_abs_T"] <= 1e-3
+
+
+def test_firmware_runs_under_qemu(seed_spec, files, tmp_path):
+    """The firmware example for armhf Linux, 5 ticks: the tensions it writes equal the host controller's."""
+    need("arm-linux-gnueabihf-gcc", "qemu-arm")
+    out = embedded.run_firmware_linux(seed_spec, files, iterations=5)
+    lines = [line.split() for line in out.splitlines() if line.startswith("status")]
+    assert len(lines) == 5 and out.splitlines()[-1] == "iterations 5 status_seen 0"
+    ctl = CController(seed_spec, host_library(seed_spec, files, tmp_path))
+    # The stub sensors of board_linux.c: the seed start pose (to 7 digits), at rest.
+    q0, dq0 = np.array([0.275412, 1.1601192]), np.zeros(seed_spec.nq)
+    np.testing.assert_allclose(q0, start_configuration(seed_spec), atol=1e-6)
+    ctl.init(q0, dq0)
+    for fields in lines:
+        assert ctl.step(q0, dq0, seed_spec.controller.period) == int(fields[1]) == 0
+        np.testing.assert_allclose([float(x) for x in fields[3:]], ctl.T, atol=1e-6)
+
+
+def test_firmware_builds_for_both_targets(seed_spec, files):
+    need("arm-none-eabi-gcc", "arm-linux-gnueabihf-gcc")
+    for target in (embedded.CORTEX_M4, embedded.ARMHF_LINUX):
+        res = embedded.build_firmware(seed_spec, files, target, use_float=False)
+        assert res.executable.stat().st_size > 0
+        assert embedded.symbols(target, res.executable) >= {"firmware_run", "seed_pvfc_step", "seed_pvfc_init"}
