@@ -53,10 +53,9 @@ def pvfc_terms(model: RobotModel, qf_dot: ca.SX, p: dict[str, ca.SX]) -> LawTerm
     dVbar = ca.jacobian(Vbar, model.q) @ model.dq
 
     qbar_dot = ca.vertcat(model.dq, qf_dot)
-    Mbar_blocks = (M, p["m_f"])
 
-    def mbar(v: ca.SX) -> ca.SX:
-        return ca.vertcat(Mbar_blocks[0] @ v[:m], Mbar_blocks[1] * v[m:])
+    def mbar(v: ca.SX) -> ca.SX:  # Mbar v with Mbar = diag(M, m_f I_k), without forming Mbar
+        return ca.vertcat(M @ v[:m], p["m_f"] * v[m:])
 
     p_mom = mbar(qbar_dot)                               # p = Mbar qbar'
     P = mbar(Vbar)                                       # P = Mbar Vbar

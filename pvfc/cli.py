@@ -19,7 +19,8 @@ COMMANDS = {
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str]) -> argparse.ArgumentParser:
+    """Only the module of the command being run is imported (its options are its own business)."""
     parser = argparse.ArgumentParser(prog="pvfc", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"pvfc {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -28,14 +29,16 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--robot", default=None, metavar="SPEC",
                        help="robot spec: a TOML file or a built-in name (seed, arm3c8); default: seed")
         p.set_defaults(_module=module)
-        importlib.import_module(module).add_arguments(p)
+        if name in argv:
+            importlib.import_module(module).add_arguments(p)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     from pvfc.modeling.spec import SpecError
 
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    args = build_parser(argv).parse_args(argv)
     try:
         return int(importlib.import_module(args._module).run(args) or 0)
     except SpecError as exc:
