@@ -1,0 +1,37 @@
+"""`pvfc generate` end to end, and its error reporting."""
+from __future__ import annotations
+
+import tomllib
+
+from pvfc.cli import main
+from pvfc.modeling.spec import builtin_spec_path
+
+from conftest import REPO
+
+
+def test_generate_writes_committed_files_and_passes_its_check(tmp_path, capsys):
+    assert main(["generate", "--robot", "seed", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "compile check: -std=c99 -pedantic -Wall -Wextra -Werror clean" in out
+    assert "margin" in out
+    for path in (REPO / "generated" / "seed").iterdir():
+        assert (tmp_path / path.name).read_bytes() == path.read_bytes()
+
+
+def test_generate_reports_a_bad_spec_by_key(tmp_path, capsys):
+    text = builtin_spec_path("seed").read_text().replace("mass = 1.0", "mass = -2.0", 1)
+    spec = tmp_path / "bad.toml"
+    spec.write_text(text)
+    assert main(["generate", "--robot", str(spec), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "bad.toml: link[1].mass: must be > 0, got -2" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_generate_refuses_a_design_with_too_little_ebar(tmp_path, capsys):
+    data = builtin_spec_path("seed").read_text().replace("Ebar = 1.0", "Ebar = 0.4")
+    assert tomllib.loads(data)["controller"]["Ebar"] == 0.4
+    spec = tmp_path / "low.toml"
+    spec.write_text(data)
+    assert main(["generate", "--robot", str(spec), "--out", str(tmp_path / "out")]) == 2
+    assert "controller.Ebar = 0.4 J is not above" in capsys.readouterr().err
