@@ -199,9 +199,10 @@ def format_table(r: dict) -> str:
          f"max |dT| on {r['closed_form_inside_box']} of {r['qp_samples']} samples"),
         ("callgrind instructions / step", _fmt(r["callgrind_instructions_per_step"], "", 0), "deterministic"),
     ]
-    for key, label in (("master", "RTF, pvfc verify master"), ("own_loop", "RTF, Python loop + CasADi plant")):
+    for key, label in (("master", "RTF, pvfc verify master (C plant)"), ("own_loop", "RTF, ctypes C + CasADi RK4 loop")):
         rtf = r["real_time_factor"].get(key) or {}
-        rows.append((label, _fmt(rtf.get("real_time_factor"), "x"), rtf.get("error", rtf.get("loop", ""))[:60]))
+        note = rtf.get("error") or f"{rtf.get('duration_s')} s simulated in {rtf.get('wall_time_s', 0):.2f} s"
+        rows.append((label, _fmt(rtf.get("real_time_factor"), "x"), note[:70]))
     for prec in ("double", "float"):
         m4 = (r["cortex_m4"] or {}).get(prec) or {}
         if "text" in m4:

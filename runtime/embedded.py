@@ -114,7 +114,10 @@ def read_stack_usage(su_files: list[Path]) -> dict[str, tuple[int, str]]:
 
 
 _FUNC = re.compile(r"^([0-9a-f]+) <([^>]+)>:$")
-_CALL = re.compile(r"\s(?:bl|blx|b|b\.w)\s+[0-9a-f]+ <([^>+]+)>$")
+# Any branch (bl, b, b.w, beq.w...) to the start of another function is a call or a tail call.
+_CALL = re.compile(r"\sb[a-z]*(?:\.[wn])?\s+[0-9a-f]+ <([^>+]+)>$")
+_INDIRECT = re.compile(r"\sblx\s+r\d+")
+_STR_PUSH = re.compile(r"\sstr(?:\.w)?\s+\w+,\s*\[sp,\s*#-(\d+)\]!")
 _PUSH = re.compile(r"\s(push|stmdb|vpush)(?:\.w)?\s+(?:sp!,\s*)?\{([^}]*)\}")
 _SUB_SP = re.compile(r"\s(?:sub|subw|sub\.w)\s+sp,\s*(?:sp,\s*)?#(\d+)")
 
@@ -130,6 +133,9 @@ def _reg_bytes(regs: str) -> int:
         elif part:
             total += width
     return total
+
+
+INDIRECT_CALL = "<indirect call>"
 
 
 def disassembly_frames(target: Target, elf: Path) -> tuple[dict[str, int], dict[str, set[str]]]:
@@ -149,8 +155,10 @@ def disassembly_frames(target: Target, elf: Path) -> tuple[dict[str, int], dict[
             continue
         if (p := _PUSH.search(line)):
             frames[current] += _reg_bytes(p.group(2))
-        elif (s := _SUB_SP.search(line)):
+        elif (s := _SUB_SP.search(line)) or (s := _STR_PUSH.search(line)):
             frames[current] += int(s.group(1))
+        if _INDIRECT.search(line):
+            calls[current].add(INDIRECT_CALL)
         if (c := _CALL.search(line)) and _base(c.group(1)) != current:
             calls[current].add(_base(c.group(1)))
     return frames, calls
@@ -189,6 +197,8 @@ def step_stack(target: Target, result: BuildResult, robot: str) -> StackReport:
         size, source = frame(fn)
         best: tuple[int, tuple] = (0, ())
         for callee in sorted(calls.get(fn, ())):
+            if callee == INDIRECT_CALL:     # a function pointer: the static bound does not cover it
+                raise EmbeddedError(f"{fn} makes an indirect call: no static stack bound")
             if callee in path:          # recursion would make the bound infinite: none in this code
                 raise EmbeddedError(f"recursive call {fn} -> {callee}: no static stack bound")
             cand = deepest(callee, path | {callee})
