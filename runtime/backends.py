@@ -16,7 +16,10 @@ import numpy as np
 
 from pvfc.codegen.cbuild import CController
 from pvfc.modeling.spec import RobotSpec
-from pvfc.modeling.variables import output_variables, parameter_variables
+from pvfc.modeling.variables import (STATUS_EBAR_TOO_SMALL, STATUS_INVALID_INPUT, output_variables,
+                                     parameter_variables)
+
+from .fmi import FmuInstance
 
 # Keys every backend returns from finish(); optional: qf (k), gamma_paper (2), gamma_ball (2).
 RECORD_KEYS = ("T", "tau", "gamma", "gamma_min", "gamma_max", "E_aug", "status")
@@ -125,102 +128,74 @@ class FMUBackend(ControllerBackend):
 
     name = "fmu"
 
-    def __init__(self, spec: RobotSpec, fmu_path: Path, unpack_dir: Path | None = None):
-        from fmpy import extract, read_model_description
-        from fmpy.fmi2 import FMU2Slave
-
+    def __init__(self, spec: RobotSpec, fmu_path: Path):
         self.spec = spec
-        self.path = Path(fmu_path)
-        md = read_model_description(str(self.path))
-        if md.coSimulation is None:
-            raise BackendError(f"{self.path}: not a Co-Simulation FMU")
-        self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        self._types = {v.name: v.type for v in md.modelVariables}
         m = spec.nq
-        inputs = [f"q{i + 1}" for i in range(m)] + [f"dq{i + 1}" for i in range(m)]
-        reals = [v.name for v in output_variables(spec) if not v.integer]
-        missing = [name for name in inputs + reals + ["status"] if name not in self.vr]
-        if missing:
-            raise BackendError(f"{self.path}: modelDescription.xml lacks variable(s) {', '.join(missing)}")
-        self._unzip = extract(str(self.path), unzipdir=str(unpack_dir) if unpack_dir else None)
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzip,
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=spec.name)
-        self.fmu.instantiate()
-        self._instantiated = True
-        self._real_names = reals
-        VR = ctypes.c_uint
-        self._vr_in = (VR * len(inputs))(*[self.vr[n] for n in inputs])
-        self._vr_out = (VR * len(reals))(*[self.vr[n] for n in reals])
-        self._vr_status = (VR * 1)(self.vr["status"])
-        self._out = np.zeros(len(reals))
+        self._inputs = [f"q{i + 1}" for i in range(m)] + [f"dq{i + 1}" for i in range(m)]
+        self._real_names = [v.name for v in output_variables(spec) if not v.integer]
+        self.fmi = FmuInstance(fmu_path, spec.name, self._inputs + self._real_names + ["status"])
+        self._vr_in = self.fmi.refs(self._inputs)
+        self._vr_out = self.fmi.refs(self._real_names)
+        self._vr_status = self.fmi.refs(["status"])
+        self._out = np.zeros(len(self._real_names))
         self._status = np.zeros(1, dtype=np.int32)
-        f = self.fmu._functions
-        self._set_real, self._get_real = f["fmi2SetReal"], f["fmi2GetReal"]
-        self._get_int, self._do_step = f["fmi2GetInteger"], f["fmi2DoStep"]
-
-    def _check(self, what: str, status: int) -> None:
-        if status > 1:  # fmi2Warning
-            raise BackendError(f"{self.path.name}: {what} returned FMI status {status}")
 
     def _set_parameters(self, p: np.ndarray) -> None:
+        vr = self.fmi.vr
         i = 0
         for v in parameter_variables(self.spec):
             chunk = [float(x) for x in p[i:i + v.size]]
             i += v.size
-            names = [v.name] if v.size == 1 else [f"{v.name}{j + 1}" for j in range(v.size)]
-            if v.size > 1 and names[0] not in self.vr and v.name in self.vr:
+            if v.size > 1 and v.name in vr:
+                # the FMU has one scalar per per-cable parameter, broadcast to every cable
                 if len(set(chunk)) != 1:
-                    raise BackendError(f"{self.path.name}: parameter {v.name} is one scalar in the FMU; "
-                                       f"per-cable values {chunk} cannot be set")
-                names, chunk = [v.name], chunk[:1]
-            for name, value in zip(names, chunk):
-                if name not in self.vr:
-                    raise BackendError(f"{self.path.name}: no parameter {name!r} in modelDescription.xml")
-                if self._types[name] in ("Integer", "Enumeration"):
-                    self.fmu.setInteger([self.vr[name]], [int(round(value))])
-                elif self._types[name] == "Boolean":
-                    self.fmu.setBoolean([self.vr[name]], [value > 0.5])
-                else:
-                    self.fmu.setReal([self.vr[name]], [value])
+                    raise BackendError(f"{self.fmi.path.name}: parameter {v.name} is one scalar in the FMU; "
+                                       f"per-cable values {chunk} cannot be set (use --backend c)")
+                self.fmi.set_value(v.name, chunk[0])
+            elif v.size > 1:
+                for j, value in enumerate(chunk):
+                    self.fmi.set_value(f"{v.name}{j + 1}", value)
+            else:
+                self.fmi.set_value(v.name, chunk[0])
 
     def start(self, x, p, h, n_samples):
-        fmu = self.fmu
-        fmu.setupExperiment(startTime=0.0)
+        fmi = self.fmi
+        fmi.fmu.setupExperiment(startTime=0.0)
         self._set_parameters(np.asarray(p, dtype=float))
         self._x = x
-        m = self.spec.nq
-        fmu.enterInitializationMode()
+        self._n_in, self._n_out = len(self._inputs), len(self._real_names)
         self._x_ptr = ctypes.cast(_address(x), ctypes.POINTER(ctypes.c_double))
-        self._check("fmi2SetReal", self._set_real(fmu.component, self._vr_in, 2 * m, self._x_ptr))
-        fmu.exitInitializationMode()
         self._out_ptr = ctypes.cast(_address(self._out), ctypes.POINTER(ctypes.c_double))
         self._status_ptr = ctypes.cast(_address(self._status), ctypes.POINTER(ctypes.c_int))
-        self._rec = np.zeros((n_samples, len(self._real_names)))
+        fmi.fmu.enterInitializationMode()
+        fmi.check("fmi2SetReal", fmi.set_real(fmi.component, self._vr_in, self._n_in, self._x_ptr))
+        fmi.fmu.exitInitializationMode()
+        self._rec = np.zeros((n_samples, self._n_out))
         self._srec = np.zeros(n_samples, dtype=np.int32)
-        self._row = 8 * len(self._real_names)
-        self._n_in = 2 * m
-        self._n_out = len(self._real_names)
-        self._get_int(fmu.component, self._vr_status, 1, self._status_ptr)
-        return int(self._status[0])
+        self._row = 8 * self._n_out
+        fmi.get_integer(fmi.component, self._vr_status, 1, self._status_ptr)
+        # the FMU reports its first sample's status; keep the bits an init can set, as the C init returns
+        return int(self._status[0]) & (STATUS_INVALID_INPUT | STATUS_EBAR_TOO_SMALL)
 
     @property
     def T_address(self):
         return _address(self._out)  # T1..Tn come first in the output list
 
     def sample(self, k):
-        c = self.fmu.component
-        s = self._set_real(c, self._vr_in, self._n_in, self._x_ptr)
-        s |= self._get_real(c, self._vr_out, self._n_out, self._out_ptr)
-        s |= self._get_int(c, self._vr_status, 1, self._status_ptr)
+        fmi = self.fmi
+        c = fmi.component
+        s = fmi.set_real(c, self._vr_in, self._n_in, self._x_ptr)
+        s |= fmi.get_real(c, self._vr_out, self._n_out, self._out_ptr)
+        s |= fmi.get_integer(c, self._vr_status, 1, self._status_ptr)
         if s > 1:
-            self._check(f"setting inputs / reading outputs at sample {k}", s)
+            fmi.check(f"setting inputs / reading outputs at sample {k}", s)
         ctypes.memmove(_address(self._rec) + k * self._row, self._out_ptr, self._row)
         self._srec[k] = self._status[0]
 
     def advance(self, t, h):
-        s = self._do_step(self.fmu.component, t, h, 1)
+        s = self.fmi.do_step(self.fmi.component, t, h, 1)
         if s > 1:
-            self._check(f"fmi2DoStep at t = {t:g}", s)
+            self.fmi.check(f"fmi2DoStep at t = {t:g}", s)
 
     def finish(self):
         n, m = self.spec.nt, self.spec.nq
@@ -232,12 +207,4 @@ class FMUBackend(ControllerBackend):
         return out
 
     def close(self):
-        import shutil
-
-        if self._instantiated:
-            try:
-                self.fmu.terminate()
-            finally:
-                self.fmu.freeInstance()
-                self._instantiated = False
-        shutil.rmtree(self._unzip, ignore_errors=True)
+        self.fmi.close()

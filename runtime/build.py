@@ -79,3 +79,20 @@ def plant_library(spec: RobotSpec, build_dir: Path, options: PlantOptions = Plan
         return build_shared(spec, src, tmp / name, BuildOptions(cc=cc))
 
     return _atomic_build(build_dir, name, make)
+
+
+def fmu_archive(spec: RobotSpec, build_dir: Path, plant: bool = False, cc: str = "cc") -> Path:
+    """The controller (or plant) FMI 2.0 Co-Simulation FMU of `spec`, built by pvfc.fmu.build.build_fmu."""
+    try:
+        from pvfc.fmu.build import FmuBuildOptions, build_fmu, fmu_filename
+        from pvfc.fmu.render import render_fmu
+    except ImportError as exc:
+        raise RuntimeError("the FMU backend needs pvfc.fmu.build.build_fmu, which is not available "
+                           "in this installation; use --backend c") from exc
+    files = render_fmu(spec, 2, plant)
+    name = f"{_key(files, cc)}_{fmu_filename(spec, 2, plant)}"
+
+    def make(tmp: Path) -> Path:
+        return Path(build_fmu(spec, tmp, fmi_version=2, plant=plant, options=FmuBuildOptions(cc=cc)))
+
+    return _atomic_build(build_dir, name, make)

@@ -25,10 +25,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="scenario file (default: <robot>_scenarios.toml next to the spec)")
     p.add_argument("--scenario", action="append", default=None, metavar="NAME",
                    help="run only this scenario (repeatable; default: all of the file)")
-    p.add_argument("--backend", choices=BACKENDS, default="c",
-                   help="controller: generated C through ctypes (c) or the controller FMU through fmpy (fmu)")
+    p.add_argument("--backend", choices=BACKENDS, default="fmu",
+                   help="controller: the controller FMU through fmpy (fmu, the default) or the generated C "
+                        "through ctypes (c)")
     p.add_argument("--plant", choices=PLANTS, default="c",
-                   help="plant RK4 step: compiled C (c, fast) or CasADi in process (casadi)")
+                   help="plant RK4 step: compiled C (c, the default), CasADi in process (casadi) or the plant "
+                        "FMU (fmu)")
     p.add_argument("--fmu", type=Path, default=None, metavar="FILE",
                    help="controller FMU for --backend fmu (default: built from the spec)")
     p.add_argument("--sweep", type=int, default=0, metavar="N",

@@ -16,6 +16,7 @@ from pvfc.modeling.robot import RobotModel
 from pvfc.modeling.spec import RobotSpec
 
 from .build import plant_function_name
+from .fmi import FmuInstance
 
 
 class PlantStepper(ABC):
@@ -28,6 +29,9 @@ class PlantStepper(ABC):
     @abstractmethod
     def step(self) -> None:
         """x <- state after h with the tensions held."""
+
+    def close(self) -> None:
+        pass
 
 
 class CompiledPlant(PlantStepper):
@@ -93,3 +97,49 @@ class CasadiPlant(PlantStepper):
         q, dq = self.fn(x[:m], x[m:], self._T, self._h, self._wall)
         x[:m] = np.asarray(q).ravel()
         x[m:] = np.asarray(dq).ravel()
+
+
+class FMUPlant(PlantStepper):
+    """The plant FMU of pvfc.fmu (inputs T, outputs q, dq; wall and start state as parameters)."""
+
+    name = "fmu"
+    WALL_NAMES = ("wall_enabled", "wall_nx", "wall_ny", "wall_offset", "k_e", "d_e")
+
+    def __init__(self, spec: RobotSpec, fmu_path: Path, substeps: int = 1):
+        self.spec = spec
+        m, n = spec.nq, spec.nt
+        self._in = [f"T{i + 1}" for i in range(n)]
+        self._out = [f"q{i + 1}" for i in range(m)] + [f"dq{i + 1}" for i in range(m)]
+        self.fmi = FmuInstance(fmu_path, f"{spec.name}_plant", self._in + self._out + list(self.WALL_NAMES))
+        self.substeps = substeps
+
+    def start(self, x, T_address, h, wall):
+        fmi, m = self.fmi, self.spec.nq
+        fmi.fmu.setupExperiment(startTime=0.0)
+        for name, value in zip(self.WALL_NAMES, wall):
+            fmi.set_value(name, value)
+        for i in range(m):
+            fmi.set_value(f"q0_{i + 1}", x[i])
+            fmi.set_value(f"dq0_{i + 1}", x[m + i])
+        fmi.set_value("substeps", self.substeps)
+        fmi.fmu.enterInitializationMode()
+        fmi.fmu.exitInitializationMode()
+        self._x, self._h, self._k = x, float(h), 0
+        self._vr_in, self._vr_out = fmi.refs(self._in), fmi.refs(self._out)
+        dptr = ctypes.POINTER(ctypes.c_double)
+        self._T_ptr = ctypes.cast(T_address, dptr)
+        self._x_ptr = ctypes.cast(x.ctypes.data, dptr)
+        self._n_in, self._n_out = len(self._in), len(self._out)
+
+    def step(self):
+        fmi = self.fmi
+        c = fmi.component
+        s = fmi.set_real(c, self._vr_in, self._n_in, self._T_ptr)
+        s |= fmi.do_step(c, self._k * self._h, self._h, 1)
+        s |= fmi.get_real(c, self._vr_out, self._n_out, self._x_ptr)
+        if s > 1:
+            fmi.check(f"plant step {self._k}", s)
+        self._k += 1
+
+    def close(self):
+        self.fmi.close()

@@ -10,21 +10,21 @@ from pvfc.modeling.spec import RobotSpec
 
 from .analysis import Analyzer
 from .backends import CBackend, ControllerBackend, FMUBackend
-from .build import PlantOptions, controller_library, plant_library
+from .build import PlantOptions, controller_library, fmu_archive, plant_library
 from .master import Trace, run_loop
 from .metrics import compute_metrics
-from .plants import CasadiPlant, CompiledPlant, PlantStepper
+from .plants import CasadiPlant, CompiledPlant, FMUPlant, PlantStepper
 from .scenario import Scenario
 from .verdicts import evaluate
 
 BACKENDS = ("c", "fmu")
-PLANTS = ("c", "casadi")
+PLANTS = ("c", "casadi", "fmu")
 
 
 @dataclass(frozen=True)
 class RunOptions:
     backend: str = "c"          # controller: generated C through ctypes, or the controller FMU through fmpy
-    plant: str = "c"            # plant RK4: compiled C (fast) or CasADi in process
+    plant: str = "c"            # plant RK4: compiled C (fast), CasADi in process, or the plant FMU
     build_dir: Path = Path("build/verify/_build")
     cc: str = "cc"
     fmu_path: Path | None = None  # controller FMU; built into build_dir when None
@@ -43,16 +43,6 @@ class ScenarioResult:
         return all(v["ok"] for v in self.verdicts)
 
 
-def controller_fmu(spec: RobotSpec, build_dir: Path) -> Path:
-    """The controller FMU of `spec`, built by pvfc.fmu.build.build_fmu into build_dir/fmu."""
-    try:
-        from pvfc.fmu.build import build_fmu
-    except ImportError as exc:
-        raise RuntimeError("the FMU backend needs pvfc.fmu.build.build_fmu, which is not available "
-                           "in this installation; use --backend c") from exc
-    return Path(build_fmu(spec, Path(build_dir) / "fmu", fmi_version=2, plant=False))
-
-
 class Runner:
     """Builds the libraries of one spec once and runs any number of scenarios with them."""
 
@@ -67,12 +57,13 @@ class Runner:
         self._controller_lib: Path | None = None
         self._fmu: Path | None = options.fmu_path
         self._plant_libs: dict[int, Path] = {}
+        self._plant_fmu: Path | None = None
 
     def controller_backend(self) -> ControllerBackend:
         o = self.options
         if o.backend == "fmu":
             if self._fmu is None:
-                self._fmu = controller_fmu(self.spec, o.build_dir)
+                self._fmu = fmu_archive(self.spec, o.build_dir, plant=False, cc=o.cc)
             return FMUBackend(self.spec, self._fmu)
         if self._controller_lib is None:
             self._controller_lib = controller_library(self.spec, o.build_dir, o.cc)
@@ -82,6 +73,10 @@ class Runner:
         o = self.options
         if o.plant == "casadi":
             return CasadiPlant(self.spec, substeps, self.analyzer.controller.model)
+        if o.plant == "fmu":
+            if self._plant_fmu is None:
+                self._plant_fmu = fmu_archive(self.spec, o.build_dir, plant=True, cc=o.cc)
+            return FMUPlant(self.spec, self._plant_fmu, substeps)
         if substeps not in self._plant_libs:
             self._plant_libs[substeps] = plant_library(self.spec, o.build_dir, PlantOptions(substeps), o.cc)
         return CompiledPlant(self.spec, self._plant_libs[substeps])
@@ -89,12 +84,13 @@ class Runner:
     def simulate(self, scenario: Scenario, progress=None) -> Trace:
         q0, dq0 = scenario.initial_state(self.spec)
         backend = self.controller_backend()
+        plant = self.plant_stepper(scenario.plant_substeps)
         try:
-            return run_loop(backend, self.plant_stepper(scenario.plant_substeps), q0, dq0,
-                            scenario.parameter_vector(self.spec), scenario.period, scenario.n_steps,
-                            scenario.wall_vector(), progress)
+            return run_loop(backend, plant, q0, dq0, scenario.parameter_vector(self.spec), scenario.period,
+                            scenario.n_steps, scenario.wall_vector(), progress)
         finally:
             backend.close()
+            plant.close()
 
     def evaluate(self, scenario: Scenario, trace: Trace) -> ScenarioResult:
         a = self.analyzer
