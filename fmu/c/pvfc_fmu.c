@@ -47,38 +47,37 @@ void pf_init_instance(ModelInstance *inst, const char *name, int logging_on) {
     pf_reset(inst);
 }
 
+static int category_index(const char *name) {
+    int c;
+    for (c = 0; c < LOG_N_CATEGORIES; ++c) {
+        if (name && strcmp(name, pf_log_category_names[c]) == 0) return c;
+    }
+    return -1;
+}
+
 void pf_set_debug_logging(ModelInstance *inst, int logging_on, size_t n, const char *const categories[],
                           PfStatus *status) {
     size_t i;
     int c;
     *status = PF_OK;
-    inst->logging_on = logging_on;
-    if (n == 0) {
-        for (c = 0; c < LOG_N_CATEGORIES; ++c) inst->log_categories[c] = 1;
-        return;
-    }
-    if (!categories) {
+    if (n > 0 && !categories) {
         pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "setDebugLogging: categories is NULL but nCategories = %lu",
                (unsigned long)n);
         *status = PF_ERROR;
         return;
     }
-    for (c = 0; c < LOG_N_CATEGORIES; ++c) inst->log_categories[c] = 0;
-    for (i = 0; i < n; ++i) {
-        int found = 0;
-        for (c = 0; c < LOG_N_CATEGORIES; ++c) {
-            if (categories[i] && strcmp(categories[i], pf_log_category_names[c]) == 0) {
-                inst->log_categories[c] = 1;
-                found = 1;
-            }
-        }
-        if (!found) {
+    for (i = 0; i < n; ++i) {  /* all names first: a refused call changes nothing */
+        if (category_index(categories[i]) < 0) {
             pf_log(inst, PF_ERROR, LOG_STATUS_ERROR,
                    "setDebugLogging: unknown log category \"%s\" (known: logEvents, logStatusWarning, "
                    "logStatusError)", categories[i] ? categories[i] : "(null)");
             *status = PF_ERROR;
+            return;
         }
     }
+    inst->logging_on = logging_on;
+    for (c = 0; c < LOG_N_CATEGORIES; ++c) inst->log_categories[c] = n == 0;
+    for (i = 0; i < n; ++i) inst->log_categories[category_index(categories[i])] = 1;
 }
 
 PfStatus pf_check_mode(ModelInstance *inst, const char *fn, unsigned int allowed) {
