@@ -303,7 +303,9 @@ def main(argv: list[str] | None = None) -> int:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         (out / "embedded.json").write_text(json.dumps(report, indent=2) + "\n")
-    return 0 if all("error" not in r for r in report.values()) else 1
+    # Heap or stdio in the image is a hard failure; the budget is reported (the double build exceeds it).
+    bad = [k for k, r in report.items() if "error" in r or r["forbidden_symbols"]]
+    return 1 if bad else 0
 
 
 if __name__ == "__main__":

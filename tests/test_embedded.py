@@ -118,3 +118,15 @@ def test_firmware_builds_for_both_targets(seed_spec, files):
         res = embedded.build_firmware(seed_spec, files, target, use_float=False)
         assert res.executable.stat().st_size > 0
         assert embedded.symbols(target, res.executable) >= {"firmware_run", "seed_pvfc_step", "seed_pvfc_init"}
+
+
+def test_disassembly_frames_agree_with_gcc_stack_usage(seed_spec, files):
+    """Library frames come from the prologues in the disassembly; on our own code, where gcc's .su
+    files give the exact figure, that method must reproduce it function by function."""
+    need("arm-none-eabi-gcc")
+    fw = embedded.build_firmware(seed_spec, files, CORTEX_M4, use_float=True)
+    su = embedded.read_stack_usage(fw.stack_files())
+    frames, _ = embedded.disassembly_frames(CORTEX_M4, fw.executable)
+    common = {f for f in su if f in frames}
+    assert {"seed_pvfc_step", "seed_pvfc_init", "firmware_run"} <= common
+    assert {f: frames[f] for f in common} == {f: su[f][0] for f in common}
