@@ -119,8 +119,11 @@ def casadi_python_timing(spec: RobotSpec, traj: Trajectory) -> dict:
 
 def qp_timing(spec: RobotSpec, traj: Trajectory) -> dict:
     """min 1/2 |T - T0|^2 s.t. A(q) T = tau_m, T_min <= T <= T_max, per sample, quadprog via qpsolvers."""
-    import quadprog
-    from qpsolvers import solve_qp
+    try:
+        import quadprog
+        from qpsolvers import solve_qp
+    except ImportError as exc:
+        raise EmbeddedError(f"the QP baseline needs qpsolvers and quadprog (pip install 'pvfc[bench]'): {exc}") from exc
 
     structure = RobotModel(spec).functions()["structure"]
     T_min, T_max = np.asarray(spec.T_min, dtype=float), np.asarray(spec.T_max, dtype=float)
