@@ -9,8 +9,9 @@ Figures (bench.json, plus a table on stdout):
   agreement with the closed form on the samples where the closed form is inside the box (there, being the
   minimum-norm solution of A T = tau_m, it is the QP optimum);
 - callgrind_instructions_per_step: valgrind's instruction count, (Ir(n2) - Ir(n1)) / (n2 - n1);
-- real_time_factor: the co-simulation master of `pvfc verify` on the spec's first scenario, and the
-  Python loop (ctypes controller + CasADi RK4 plant) that recorded the states;
+- real_time_factor: the co-simulation master of `pvfc verify` on the spec's first scenario (its default
+  controller FMU, and the generated C through ctypes; compiled C plant), and the Python loop (ctypes
+  controller + CasADi RK4 plant) that recorded the states;
 - cortex_m4: sizes and step stack of the firmware image (double and float), from pvfc.runtime.embedded;
 - armhf: the replay under qemu-arm against the host build (double) and the float error.
 Benchmarks are measurements, not tests: nothing here asserts a duration.
@@ -163,16 +164,17 @@ def qp_timing(spec: RobotSpec, traj: Trajectory) -> dict:
 
 # --- real-time factors -------------------------------------------------------------------------------
 
-def master_real_time_factor(spec: RobotSpec, robot_arg: str | None, build_dir: Path) -> dict:
-    """The `pvfc verify` co-simulation master (C controller + compiled plant) on the spec's first scenario."""
+def master_real_time_factor(spec: RobotSpec, robot_arg: str | None, build_dir: Path, backend: str) -> dict:
+    """The `pvfc verify` co-simulation master on the spec's first scenario, compiled C plant;
+    backend "fmu" is what `pvfc verify` runs by default, "c" the generated C through ctypes."""
     from pvfc.runtime.run import RunOptions, Runner
     from pvfc.runtime.scenario import default_scenario_path, load_scenarios
 
     scenario = load_scenarios(spec, default_scenario_path(spec, robot_arg)).scenarios[0]
-    trace = Runner(spec, RunOptions(build_dir=build_dir)).simulate(scenario)
+    trace = Runner(spec, RunOptions(backend=backend, plant="c", build_dir=build_dir)).simulate(scenario)
     return {"scenario": scenario.name, "duration_s": scenario.duration, "wall_time_s": trace.wall_time,
-            "real_time_factor": scenario.duration / trace.wall_time,
-            "loop": "pvfc verify master: C controller (ctypes) + compiled C RK4 plant"}
+            "real_time_factor": scenario.duration / trace.wall_time, "backend": backend, "plant": "c",
+            "loop": f"pvfc verify master: {backend} controller + compiled C RK4 plant"}
 
 
 # --- report -----------------------------------------------------------------------------------------
@@ -202,7 +204,8 @@ def format_table(r: dict) -> str:
          f"max |dT| on {r['closed_form_inside_box']} of {r['qp_samples']} samples"),
         ("callgrind instructions / step", _fmt(r["callgrind_instructions_per_step"], "", 0), "deterministic"),
     ]
-    for key, label in (("master", "RTF, pvfc verify master (C plant)"), ("own_loop", "RTF, ctypes C + CasADi RK4 loop")):
+    for key, label in (("master", "RTF, pvfc verify (FMU ctl, C plant)"), ("master_c", "RTF, verify master (C ctl, C plant)"),
+                       ("own_loop", "RTF, ctypes C + CasADi RK4 loop")):
         rtf = r["real_time_factor"].get(key) or {}
         note = rtf.get("error") or f"{rtf.get('duration_s')} s simulated in {rtf.get('wall_time_s', 0):.2f} s"
         rows.append((label, _fmt(rtf.get("real_time_factor"), "x"), note[:70]))
@@ -261,13 +264,14 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
     rtf = {"own_loop": {"duration_s": duration, "wall_time_s": traj.loop_seconds,
                         "real_time_factor": duration / traj.loop_seconds,
                         "loop": "Python loop: C controller (ctypes) + CasADi RK4 plant (records the states)"}}
-    if master:
+    for key, backend in (("master", "fmu"), ("master_c", "c")):
+        if not master:
+            rtf[key] = {"error": "skipped (--no-master)"}
+            continue
         try:
-            rtf["master"] = master_real_time_factor(spec, robot_arg, out / "_build")
+            rtf[key] = master_real_time_factor(spec, robot_arg, out / "_build", backend)
         except (ImportError, RuntimeError, OSError, ValueError) as exc:
-            rtf["master"] = {"error": f"pvfc verify master unavailable: {exc}"}
-    else:
-        rtf["master"] = {"error": "skipped (--no-master)"}
+            rtf[key] = {"error": f"pvfc verify master ({backend} backend) unavailable: {exc}"}
     result["real_time_factor"] = rtf
 
     if cross:

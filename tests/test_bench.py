@@ -37,7 +37,7 @@ def test_bench_json_has_every_figure(bench):
     assert bench["c_steps"] == 20000 and bench["samples"] == 1000
     assert set(bench["ratios"]) == {"qp_over_c", "qp_direct_over_c", "casadi_over_c"}
     assert all(positive(v) for v in bench["ratios"].values())
-    for loop in ("master", "own_loop"):
+    for loop in ("master", "master_c", "own_loop"):
         assert positive(bench["real_time_factor"][loop]["real_time_factor"]), bench["real_time_factor"][loop]
     for prec in ("double", "float"):
         m4 = bench["cortex_m4"][prec]
