@@ -170,6 +170,7 @@ class FMUBackend(ControllerBackend):
         fmi.fmu.enterInitializationMode()
         fmi.check("fmi2SetReal", fmi.set_real(fmi.component, self._vr_in, self._n_in, self._x_ptr))
         fmi.fmu.exitInitializationMode()
+        fmi.initialized = True
         self._rec = np.zeros((n_samples, self._n_out))
         self._srec = np.zeros(n_samples, dtype=np.int32)
         self._row = 8 * self._n_out

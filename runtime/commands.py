@@ -93,6 +93,7 @@ def run(args: argparse.Namespace) -> int:
     options = RunOptions(backend=args.backend, plant=args.plant, build_dir=(args.build_dir or out / "_build").resolve(),
                          cc=args.cc, fmu_path=args.fmu)
     runner = Runner(spec, options)
+    runner.prepare(selected)
     results, plots, timing = [], {}, {}
     for sc in selected:
         with _progress(sc.n_steps, sc.name, args.quiet) as bar:

@@ -29,6 +29,7 @@ class FmuInstance:
                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
         self.fmu.instantiate()
         self._live = True
+        self.initialized = False  # set by the user after exitInitializationMode; terminate only then
         f = self.fmu._functions  # raw ctypes functions: no per-call list building in the hot loop
         self.set_real, self.get_real = f["fmi2SetReal"], f["fmi2GetReal"]
         self.get_integer, self.do_step = f["fmi2GetInteger"], f["fmi2DoStep"]
@@ -56,7 +57,8 @@ class FmuInstance:
         if self._live:
             self._live = False
             try:
-                self.fmu.terminate()
+                if self.initialized:
+                    self.fmu.terminate()
             finally:
                 self.fmu.freeInstance()
                 shutil.rmtree(self._unzip, ignore_errors=True)

@@ -124,6 +124,7 @@ class FMUPlant(PlantStepper):
         fmi.set_value("substeps", self.substeps)
         fmi.fmu.enterInitializationMode()
         fmi.fmu.exitInitializationMode()
+        fmi.initialized = True
         self._x, self._h, self._k = x, float(h), 0
         self._vr_in, self._vr_out = fmi.refs(self._in), fmi.refs(self._out)
         dptr = ctypes.POINTER(ctypes.c_double)

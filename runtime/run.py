@@ -81,6 +81,12 @@ class Runner:
             self._plant_libs[substeps] = plant_library(self.spec, o.build_dir, PlantOptions(substeps), o.cc)
         return CompiledPlant(self.spec, self._plant_libs[substeps])
 
+    def prepare(self, scenarios: list[Scenario]) -> None:
+        """Build (or find in the cache) every library and FMU the scenarios need, before timing anything."""
+        self.controller_backend().close()
+        for substeps in sorted({s.plant_substeps for s in scenarios}):
+            self.plant_stepper(substeps).close()
+
     def simulate(self, scenario: Scenario, progress=None) -> Trace:
         q0, dq0 = scenario.initial_state(self.spec)
         backend = self.controller_backend()

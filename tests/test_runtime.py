@@ -289,3 +289,13 @@ def test_sweep_on_a_process_pool_equals_serial(seed_spec, seed_scenarios, seed_r
     again = sw.draw_scenario(seed_spec, base, seed_scenarios.sweep, serial[1]["seed"])
     assert dict(again.parameters)["gamma_nominal"] == serial[1]["gamma"]
     assert list(again.start_position) == serial[1]["start_position"]
+
+
+def test_arm3c8_scenarios_reach_their_verdicts(specs, runtime_build_dir):
+    spec = specs["arm3c8"]
+    sf = load_scenarios(spec, default_scenario_path(spec, None))
+    assert sf.names() == ["arm3c8_gamma1", "arm3c8_wall", "arm3c8_adaptive_gamma5"]
+    runner = Runner(spec, RunOptions(build_dir=runtime_build_dir))
+    for s in sf.scenarios:
+        res = runner.run(s)
+        assert res.passed, (s.name, res.verdicts)
