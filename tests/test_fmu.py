@@ -303,10 +303,7 @@ def test_closed_loop_with_plant_fmu_and_tension_limits(spec, fmus, c_library, rk
 def test_plant_fmu_matches_casadi_rk4(spec, fmus, rk4, version):
     plant = Slave(fmus[(True, version)], "plant")
     plant.start(reals={"k_e": 100.0})
-    if version == 2:
-        plant.fmu.setBoolean([plant.vr["wall_enabled"]], [True])
-    else:
-        plant.fmu.setBoolean([plant.vr["wall_enabled"]], [True])
+    plant.fmu.setBoolean([plant.vr["wall_enabled"]], [True])  # tunable: settable in step mode
     h = spec.controller.period
     rng = np.random.default_rng(1)
     q, dq = start_configuration(spec), np.zeros(spec.nq)
@@ -550,7 +547,7 @@ def test_misuse_is_answered_with_status_and_message(spec, fmus, version):
     T = s.get_real(*tension_names(spec))
     assert s.get_int("status")[0] & STATUS_INVALID_INPUT
     assert np.all(np.isfinite(T)) and T.min() >= 0.0 and T.max() <= 5.0
-    assert _logged(s, WARNING, "status 4", "safe tension")
+    assert _logged(s, WARNING, "status 4", "bad sample", "safe tension held")
     e_before = s.get_real("E_aug")[0]
     f.doStep(1e-3, 1e-3)  # the flywheel is held on a bad sample
     assert np.isfinite(s.get_real("E_aug")[0]) and np.isfinite(e_before)

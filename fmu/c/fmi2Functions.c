@@ -31,7 +31,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
                                const fmi2String categories[]) {
     PfStatus status;
     REQUIRE_INSTANCE();
-    pf_set_debug_logging(INST, loggingOn != fmi2False, nCategories, categories, &status);
+    pf_set_debug_logging(INST, "fmi2SetDebugLogging", loggingOn != fmi2False, nCategories, categories, &status);
     return (fmi2Status)status;
 }
 

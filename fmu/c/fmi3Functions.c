@@ -38,7 +38,7 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
                                const fmi3String categories[]) {
     PfStatus status;
     REQUIRE_INSTANCE();
-    pf_set_debug_logging(INST, loggingOn, nCategories, categories, &status);
+    pf_set_debug_logging(INST, "fmi3SetDebugLogging", loggingOn, nCategories, categories, &status);
     return (fmi3Status)status;
 }
 

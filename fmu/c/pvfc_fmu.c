@@ -55,13 +55,13 @@ static int category_index(const char *name) {
     return -1;
 }
 
-void pf_set_debug_logging(ModelInstance *inst, int logging_on, size_t n, const char *const categories[],
-                          PfStatus *status) {
+void pf_set_debug_logging(ModelInstance *inst, const char *fn, int logging_on, size_t n,
+                          const char *const categories[], PfStatus *status) {
     size_t i;
     int c;
     *status = PF_OK;
     if (n > 0 && !categories) {
-        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "setDebugLogging: categories is NULL but nCategories = %lu",
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: categories is NULL but nCategories = %lu", fn,
                (unsigned long)n);
         *status = PF_ERROR;
         return;
@@ -69,8 +69,8 @@ void pf_set_debug_logging(ModelInstance *inst, int logging_on, size_t n, const c
     for (i = 0; i < n; ++i) {  /* all names first: a refused call changes nothing */
         if (category_index(categories[i]) < 0) {
             pf_log(inst, PF_ERROR, LOG_STATUS_ERROR,
-                   "setDebugLogging: unknown log category \"%s\" (known: logEvents, logStatusWarning, "
-                   "logStatusError)", categories[i] ? categories[i] : "(null)");
+                   "%s: unknown log category \"%s\" (known: logEvents, logStatusWarning, "
+                   "logStatusError)", fn, categories[i] ? categories[i] : "(null)");
             *status = PF_ERROR;
             return;
         }

@@ -87,8 +87,8 @@ void pf_log(ModelInstance *inst, PfStatus status, LogCategory cat, const char *f
 #endif
     ;
 void pf_init_instance(ModelInstance *inst, const char *name, int logging_on);
-void pf_set_debug_logging(ModelInstance *inst, int logging_on, size_t n, const char *const categories[],
-                          PfStatus *status);
+void pf_set_debug_logging(ModelInstance *inst, const char *fn, int logging_on, size_t n,
+                          const char *const categories[], PfStatus *status);
 PfStatus pf_check_mode(ModelInstance *inst, const char *fn, unsigned int allowed);
 
 PfStatus pf_get_real(ModelInstance *inst, const char *fn, const unsigned int vr[], size_t n, double values[]);
