@@ -32,8 +32,10 @@ STACK_BUDGET = 2 * 1024    # bytes of stack for one step, worst call path
 
 FIRMWARE_DIR = Path(__file__).resolve().parents[1] / "examples" / "firmware"
 FIRMWARE_COMMON = ["firmware.c", "firmware.h", "board.h"]
-FIRMWARE_BOARD = {CORTEX_M4.name: ["board_cortex_m4.c", "cortex_m4.ld"], ARMHF_LINUX.name: ["board_linux.c"],
+M4_STARTUP = ["startup_cortex_m4.c", "cortex_m4.ld"]
+FIRMWARE_BOARD = {CORTEX_M4.name: ["board_cortex_m4.c", *M4_STARTUP], ARMHF_LINUX.name: ["board_linux.c"],
                   HOST.name: ["board_linux.c"]}
+M4_IMAGE_FILES = ["pvfc_robot.h", "m4_image.c"]
 REPLAY_FILES = ["pvfc_robot.h", "pvfc_states.h", "pvfc_replay.c"]
 
 # Symbols that mean the image pulls in the heap or stdio (newlib names included: _*_r, _sbrk...).
@@ -50,10 +52,14 @@ def controller_files(spec: RobotSpec) -> dict[str, str]:
     return {k: v for k, v in render_controller(spec).items() if k.endswith((".c", ".h"))}
 
 
-def firmware_files(target: Target) -> dict[str, str]:
+def _example_files(names: list[str]) -> dict[str, str]:
     if not FIRMWARE_DIR.is_dir():
         raise EmbeddedError(f"firmware example not found at {FIRMWARE_DIR} (run from a source checkout)")
-    return read_files(FIRMWARE_DIR, FIRMWARE_COMMON + FIRMWARE_BOARD[target.name])
+    return read_files(FIRMWARE_DIR, names)
+
+
+def firmware_files(target: Target) -> dict[str, str]:
+    return _example_files(FIRMWARE_COMMON + FIRMWARE_BOARD[target.name])
 
 
 def build_firmware(spec: RobotSpec, files: dict[str, str], target: Target, use_float: bool,
@@ -65,6 +71,19 @@ def build_firmware(spec: RobotSpec, files: dict[str, str], target: Target, use_f
     req = BuildRequest(target, tuple(sorted({**files, **firmware_files(target)}.items())),
                        float_define(spec.name, use_float), link="firmware.elf", link_flags=extra)
     return build(req, cache_dir)
+
+
+def build_m4_image(spec: RobotSpec, files: dict[str, str], use_float: bool,
+                   cache_dir: Path | None = None) -> tuple[BuildResult, str]:
+    """The Cortex-M4 image sizes are measured on: the firmware example for seed, else a minimal
+    init + step loop (bench_c/m4_image.c) on the same start-up code and memory map."""
+    if spec.name == "seed":
+        return build_firmware(spec, files, CORTEX_M4, use_float, cache_dir), "examples/firmware"
+    sources = {**files, **bench_c_files(M4_IMAGE_FILES), **_example_files(M4_STARTUP)}
+    req = BuildRequest(CORTEX_M4, tuple(sorted(sources.items())),
+                       (*robot_defines(spec.name), *float_define(spec.name, use_float)), link="firmware.elf",
+                       link_flags=("-T", "cortex_m4.ld"))
+    return build(req, cache_dir), "runtime/bench_c/m4_image.c + examples/firmware start-up"
 
 
 def build_replay(spec: RobotSpec, files: dict[str, str], target: Target, use_float: bool,
@@ -218,12 +237,13 @@ def step_stack(target: Target, result: BuildResult, robot: str) -> StackReport:
 
 def m4_report(spec: RobotSpec, files: dict[str, str], use_float: bool, cache_dir: Path | None = None) -> dict:
     """Sizes, stack and forbidden symbols of the Cortex-M4 firmware image of one precision."""
-    fw = build_firmware(spec, files, CORTEX_M4, use_float, cache_dir)
+    fw, image = build_m4_image(spec, files, use_float, cache_dir)
     size = image_size(CORTEX_M4, fw.executable)
     stack = step_stack(CORTEX_M4, fw, spec.name)
     kernel_text = sum(image_size(CORTEX_M4, fw.objects[n])["text"] for n in files if n.endswith(".c"))
     return {
         "precision": "float" if use_float else "double",
+        "image": image,
         **size,
         "controller_objects_text": kernel_text,
         "stack_step": stack.total,

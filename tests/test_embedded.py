@@ -130,3 +130,14 @@ def test_disassembly_frames_agree_with_gcc_stack_usage(seed_spec, files):
     common = {f for f in su if f in frames}
     assert {"seed_pvfc_step", "seed_pvfc_init", "firmware_run"} <= common
     assert {f: frames[f] for f in common} == {f: su[f][0] for f in common}
+
+
+def test_cortex_m4_minimal_image_for_another_robot(specs, controllers):
+    """Robots other than seed get a minimal init + step image on the same start-up: also clean."""
+    need("arm-none-eabi-gcc")
+    spec = specs["arm3c8"]
+    files = {k: v for k, v in render_controller(spec, controllers["arm3c8"]).items() if k.endswith((".c", ".h"))}
+    r = embedded.m4_report(spec, files, use_float=True)
+    assert r["image"].startswith("runtime/bench_c/m4_image.c")
+    assert r["forbidden_symbols"] == [] and r["stack"]["dynamic"] == []
+    assert r["stack"]["chain"][0]["function"] == "arm3c8_pvfc_step"

@@ -1,6 +1,5 @@
-/* Bare-metal Cortex-M4F board for the firmware example: vector table, reset handler, SysTick tick,
- * and register stubs standing in for the encoder interface and the cable motor drivers.
- * Addresses follow cortex_m4.ld (an STM32F4-class part: 1 MiB flash, 128 KiB RAM). */
+/* Bare-metal Cortex-M4F board for the firmware example: SysTick tick and register stubs standing in
+ * for the encoder interface and the cable motor drivers (start-up code: startup_cortex_m4.c). */
 #include "board.h"
 #include "firmware.h"
 
@@ -8,7 +7,6 @@
 #define SYST_CSR (*(volatile unsigned long *)0xE000E010u)
 #define SYST_RVR (*(volatile unsigned long *)0xE000E014u)
 #define SYST_CVR (*(volatile unsigned long *)0xE000E018u)
-#define SCB_CPACR (*(volatile unsigned long *)0xE000ED88u)
 
 /* Core clock assumed by the SysTick reload (16 MHz: the internal oscillator after reset). */
 #define BOARD_CORE_HZ 16000000ul
@@ -20,6 +18,7 @@ static volatile seed_real motor_tension[SEED_NT];
 static volatile unsigned int motor_status;
 static volatile unsigned long ticks;
 
+void SysTick_Handler(void);
 void SysTick_Handler(void) { ticks++; }
 
 void board_init(unsigned long period_us) {
@@ -52,39 +51,7 @@ int board_should_stop(unsigned long iteration) {
     return 0;
 }
 
-/* --- start-up -------------------------------------------------------------------------------- */
-extern unsigned long _sidata, _sdata, _edata, _sbss, _ebss, _estack;
-int main(void);
-void Reset_Handler(void);
-void Default_Handler(void);
-
-void Default_Handler(void) {
-    for (;;) {
-    }
-}
-
-void Reset_Handler(void) {
-    /* volatile: keeps GCC from turning these loops into memcpy/memset calls, which would link
-     * newlib's versions (~470 B of flash) for a copy done once at reset. */
-    const unsigned long *src = &_sidata;
-    volatile unsigned long *dst = &_sdata;
-    while (dst < &_edata) *dst++ = *src++;
-    for (dst = &_sbss; dst < &_ebss;) *dst++ = 0ul;
-    SCB_CPACR |= 0xFul << 20; /* full access to the FPU (CP10, CP11) before any float instruction */
-    __asm__ volatile("dsb\n\tisb");
-    (void)main();
-    for (;;) {
-    }
-}
-
 int main(void) {
     (void)firmware_run();
     return 0;
 }
-
-/* Vector table: initial stack pointer, then the exception handlers (ARMv7-M, 16 core entries). */
-typedef void (*board_vector)(void);
-__attribute__((section(".isr_vector"), used)) static const board_vector vectors[16] = {
-    (board_vector)(unsigned long)&_estack, Reset_Handler, Default_Handler, Default_Handler,
-    Default_Handler, Default_Handler, Default_Handler, 0, 0, 0, 0, Default_Handler, Default_Handler, 0,
-    Default_Handler, SysTick_Handler};
