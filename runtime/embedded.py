@@ -128,7 +128,10 @@ def read_stack_usage(su_files: list[Path]) -> dict[str, tuple[int, str]]:
     for path in su_files:
         for line in path.read_text().splitlines():
             loc, size, qualifier = line.rsplit("\t", 2)
-            usage[_base(loc.rsplit(":", 1)[-1])] = (int(size), qualifier)
+            name = _base(loc.rsplit(":", 1)[-1])
+            # f0 and its clone f0.constprop share a base name: keep the larger frame (an upper bound).
+            if name not in usage or int(size) > usage[name][0]:
+                usage[name] = (int(size), qualifier)
     return usage
 
 
