@@ -326,6 +326,7 @@ def test_plant_fmu_matches_casadi_rk4(spec, fmus, rk4, version):
 
 # ---- rebuilding from the sources ------------------------------------------------------------
 
+@pytest.mark.skipif(shutil.which("cmake") is None, reason="fmpy.build needs cmake (.ci/run installs it)")
 @pytest.mark.parametrize("plant", [False, True], ids=["controller", "plant"])
 @pytest.mark.parametrize("version", [2, 3])
 def test_source_only_fmu_rebuilds_with_fmpy(spec, fmus, tmp_path, plant, version):
