@@ -22,6 +22,8 @@ generate: venv
 
 verify: venv
 	$(PVFC) generate --robot seed --out $(OUT)/generated/seed
+	$(PVFC) fmu --robot seed --out $(OUT)/fmu/seed
+	$(PVFC) fmu --robot seed --plant --out $(OUT)/fmu/seed
 
 test: venv
 	$(PY) -m pytest -q
