@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 PVFC   := $(VENV)/bin/pvfc
 OUT    ?= build
 
-.PHONY: venv verify test generate clean
+.PHONY: venv verify test generate bench embedded clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,12 @@ verify: venv
 
 test: venv
 	$(PY) -m pytest -q
+
+bench: venv
+	$(PVFC) bench --out $(OUT)/bench
+
+embedded: venv
+	$(PY) -m pvfc.runtime.embedded --out $(OUT)/embedded
 
 clean:
 	rm -rf $(OUT) .pytest_cache
