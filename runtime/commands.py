@@ -77,6 +77,19 @@ def _list(sf) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    from pvfc.codegen.cbuild import BuildError
+
+    from .backends import BackendError
+    from .fmi import FmiError
+
+    try:
+        return _run(args)
+    except (BackendError, FmiError, BuildError) as exc:
+        print(f"pvfc verify: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args: argparse.Namespace) -> int:
     from . import outputs
     from .plots import plot_run
 
