@@ -36,6 +36,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sweep", type=int, default=0, metavar="N",
                    help="also run N Monte-Carlo runs around the scenario file's [sweep] base")
     p.add_argument("--seed", type=int, default=0, help="seed of the sweep (default 0)")
+    p.add_argument("--sweep-run", type=int, action="append", default=None, metavar="RUN_SEED",
+                   help="rerun one sweep run from its seed (as listed in summary.json) with full outputs")
     p.add_argument("--jobs", type=int, default=None,
                    help="worker processes for the sweep (default: CPU count; 1 = serial)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
@@ -99,6 +101,15 @@ def _run(args: argparse.Namespace) -> int:
     if args.list:
         return _list(sf)
     selected = sf.select(args.scenario)
+    if args.sweep_run:
+        from . import sweep as sw
+
+        if sf.sweep is None:
+            raise SpecError(f"{sf.source}: --sweep-run needs a [sweep] table in the scenario file")
+        base = sf.select([sf.sweep.base])[0]
+        check = sw.field_energy_check(spec, base)
+        runs = [sw.draw_scenario(spec, base, sf.sweep, seed, check) for seed in args.sweep_run]
+        selected = (selected if args.scenario else []) + runs
     if args.sweep < 0:
         raise SpecError(f"--sweep must be >= 0, got {args.sweep}")
     out = Path(args.out)

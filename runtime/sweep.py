@@ -75,16 +75,18 @@ def draw_scenario(spec: RobotSpec, base: Scenario, sweep: SweepSpec, seed: int, 
     return candidate.with_changes(name=f"{base.name}_sweep{seed}", parameters=tuple(params.items()), wall=wall)
 
 
-def plan(spec: RobotSpec, base: Scenario, sweep: SweepSpec, runs: int, sweep_seed: int,
-         options: RunOptions) -> list[SweepTask]:
+def field_energy_check(spec: RobotSpec, base: Scenario):
+    """q -> V^T M V / 2 with the base scenario's parameters (for draw_scenario's start check)."""
     from pvfc.modeling.controller import Controller
 
     p = base.parameter_vector(spec)
     field = Controller(spec).field_function
+    return lambda q: float(field(q, p)[2])
 
-    def field_energy(q):
-        return float(field(q, p)[2])
 
+def plan(spec: RobotSpec, base: Scenario, sweep: SweepSpec, runs: int, sweep_seed: int,
+         options: RunOptions) -> list[SweepTask]:
+    field_energy = field_energy_check(spec, base)
     tasks = []
     for i in range(runs):
         seed = run_seed(sweep_seed, i)

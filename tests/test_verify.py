@@ -117,3 +117,10 @@ def test_sweep_through_the_cli_reports_worst_cases_with_seeds(tmp_path, runtime_
     assert sweep["worst"]["tension_max"]["seed"] in seeds
     assert sweep["worst"]["tension_max"]["value"] == max(r["metrics"]["tension_max"] for r in sweep["runs_detail"])
     assert "## Monte-Carlo sweep" in (out / "report.md").read_text()
+    # the worst run, rerun alone from its seed, gives the same number
+    seed = sweep["worst"]["tension_max"]["seed"]
+    again = tmp_path / "again"
+    assert _verify(again, runtime_build_dir, "--scenarios", str(path), "--backend", "c", "--no-plots",
+                   "--sweep-run", str(seed)) == 0
+    (entry,) = json.loads((again / "summary.json").read_text())["scenarios"].values()
+    assert entry["tension_max"] == sweep["worst"]["tension_max"]["value"]
