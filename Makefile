@@ -24,6 +24,9 @@ verify: venv
 	$(PVFC) generate --robot seed --out $(OUT)/generated/seed
 	$(PVFC) fmu --robot seed --out $(OUT)/fmu/seed
 	$(PVFC) fmu --robot seed --plant --out $(OUT)/fmu/seed
+	$(PVFC) verify --robot seed --out $(OUT)/verify --fmu $(OUT)/fmu/seed/seed_fmi2.fmu --quiet
+	$(PVFC) verify --robot seed --out $(OUT)/verify-sweep --scenario seed_wall --sweep 32 --seed 0 --no-plots --quiet
+	$(PVFC) bench --out $(OUT)/bench
 
 test: venv
 	$(PY) -m pytest -q
