@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
+import itertools
 import math
 import shutil
 import zipfile
@@ -67,6 +68,21 @@ def rk4(spec):
 
 # ---- a thin FMI 2 / FMI 3 wrapper with a log recorder -----------------------------------------
 
+# fmpy's FMI 2 logger proxy (which formats the variadic arguments) keeps ONE global target: the logger
+# of the last addLoggerProxy call receives every instance's messages, and a collected Python callback
+# would be called after it is freed. So one module-lifetime logger dispatches by instance name.
+_MESSAGES: dict[str, list[tuple[int, str, str]]] = {}
+
+
+def _dispatch(env, instance, status, category, message):
+    name = instance.decode() if instance else "?"
+    _MESSAGES.setdefault(name, []).append((status, category.decode(), message.decode()))
+
+
+_LOGGER2 = fmi2CallbackLoggerTYPE(_dispatch)
+_COUNT = itertools.count()
+
+
 class Slave:
     """One instance of an FMU through fmpy, with the same calls for FMI 2 and 3."""
 
@@ -75,18 +91,16 @@ class Slave:
         self.version = 2 if self.md.fmiVersion == "2.0" else 3
         self.dir = unzipdir or extract(str(path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.messages: list[tuple[int, str, str]] = []
+        name = f"{name}#{next(_COUNT)}"  # unique, so the dispatcher finds this instance's messages
+        self.messages: list[tuple[int, str, str]] = _MESSAGES.setdefault(name, [])
         cls = FMU2Slave if self.version == 2 else FMU3Slave
         self.fmu = cls(guid=self.md.guid, unzipDirectory=self.dir,
                        modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         if self.version == 2:
             from fmpy.logging import addLoggerProxy
 
-            def logger(env, instance, status, category, message):
-                self.messages.append((status, category.decode(), message.decode()))
-
             cb = fmi2CallbackFunctions()
-            cb.logger = fmi2CallbackLoggerTYPE(logger)
+            cb.logger = _LOGGER2
             cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
             cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
             addLoggerProxy(ctypes.byref(cb))
