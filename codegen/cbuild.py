@@ -37,7 +37,7 @@ def find_compiler(cc: str) -> str:
 def build_shared(spec: RobotSpec, src_dir: Path, out: Path, options: BuildOptions = BuildOptions()) -> Path:
     """Build generated/<robot>/*.c into a shared library with the strict warning set."""
     cc = find_compiler(options.cc)
-    src_dir = Path(src_dir).resolve()
+    src_dir, out = Path(src_dir).resolve(), Path(out).resolve()  # the compiler runs in src_dir
     sources = sorted(str(p) for p in src_dir.glob(f"{spec.name}_*.c"))
     if not sources:
         raise BuildError(f"no generated C sources for {spec.name!r} in {src_dir}")

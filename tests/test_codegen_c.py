@@ -146,3 +146,15 @@ def test_null_pointers_are_refused(seed_spec, c_libraries):
     assert c._init(None, None, None, None) == 4
     p = parameter_vector_default(seed_spec)
     assert len(p) == 4 + 2 * seed_spec.nt + 5
+
+
+def test_build_accepts_relative_paths(tmp_path, monkeypatch, seed_spec, seed_controller):
+    from pvfc.codegen.cbuild import build_shared
+    from pvfc.codegen.generate import write_files
+
+    monkeypatch.chdir(tmp_path)
+    write_files(render_controller(seed_spec, seed_controller), tmp_path / "src")
+    (tmp_path / "out").mkdir()
+    lib = build_shared(seed_spec, "src", "out/libctl.so")
+    assert lib.is_absolute() and lib.exists()
+    assert CController(seed_spec, lib).init(start_configuration(seed_spec), np.zeros(2)) == 0
