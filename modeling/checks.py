@@ -17,7 +17,7 @@ from .controller import Controller
 from .fields import field_class
 from .spec import RobotSpec, SpecError
 from .start import start_configuration
-from .variables import parameter_vector_default
+from .variables import parameter_index, parameter_vector_default
 
 
 class DesignError(SpecError):
@@ -98,9 +98,10 @@ class DesignReport:
 
 
 def design_report(spec: RobotSpec, controller: Controller | None = None, *,
-                  starts: list[tuple[str, np.ndarray]] | None = None,
+                  starts: list[tuple] | None = None,
                   path_samples: int = 360, closure_samples: int = 90) -> DesignReport:
-    """Check the spec's Ebar and wrench closure. `starts` are (label, q) pairs; default: the spec's start."""
+    """Check the spec's Ebar and wrench closure. `starts` are (label, q) or (label, q, p) with p a
+    parameter vector whose Ebar and field apply at that start (a scenario's); default: the spec's start."""
     controller = controller or Controller(spec)
     fns = controller.model.functions()
     fk, jac, structure = fns["fk"], fns["jacobian"], fns["structure"]
@@ -153,12 +154,15 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
                 outer = min(outer, extent)
 
     start_energies = []
-    for label, q in starts:
-        e = float(fieldf(q, p)[2])
+    i_ebar = parameter_index(spec, "Ebar")
+    for label, q, *rest in starts:
+        p_start = np.asarray(rest[0], dtype=float) if rest else p
+        ebar_start = float(p_start[i_ebar])
+        e = float(fieldf(q, p_start)[2])
         pos = tuple(float(v) for v in np.array(fk(q)).ravel())
         start_energies.append((label, pos, e))
-        if e >= Ebar:
-            errors.append(f"start {label} at ({pos[0]:.3f}, {pos[1]:.3f}) m: controller.Ebar = {Ebar:g} J is not "
+        if e >= ebar_start:
+            errors.append(f"start {label} at ({pos[0]:.3f}, {pos[1]:.3f}) m: Ebar = {ebar_start:g} J is not "
                           f"above the field energy {e:.4f} J there")
 
     T_min, T_max = np.array(spec.T_min), np.array(spec.T_max)

@@ -75,6 +75,16 @@ def parameter_vector_default(spec: RobotSpec) -> list[float]:
     return out
 
 
+def parameter_index(spec: RobotSpec, name: str) -> int:
+    """Position of parameter `name` (its first entry) in the packed parameter vector."""
+    i = 0
+    for v in parameter_variables(spec):
+        if v.name == name:
+            return i
+        i += v.size
+    raise KeyError(f"no parameter {name!r} for robot {spec.name!r}")
+
+
 def parameter_size(spec: RobotSpec) -> int:
     return sum(v.size for v in parameter_variables(spec))
 

@@ -91,6 +91,17 @@ def run(args: argparse.Namespace) -> int:
         return 2
 
 
+def _design_check(spec, scenarios, quiet: bool) -> None:
+    """DESIGN.md section 3: refuse an Ebar at or below the field energy on the path or at a scenario's start."""
+    from pvfc.modeling.checks import design_report
+
+    starts = [(sc.name, sc.initial_state(spec)[0], sc.parameter_vector(spec)) for sc in scenarios]
+    report = design_report(spec, starts=starts)
+    if not quiet:
+        print(report.text())
+    report.raise_if_failed()
+
+
 def _run(args: argparse.Namespace) -> int:
     from . import outputs
     from .plots import plot_run
@@ -112,6 +123,7 @@ def _run(args: argparse.Namespace) -> int:
         selected = (selected if args.scenario else []) + runs
     if args.sweep < 0:
         raise SpecError(f"--sweep must be >= 0, got {args.sweep}")
+    _design_check(spec, selected, args.quiet)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     options = RunOptions(backend=args.backend, plant=args.plant, build_dir=(args.build_dir or out / "_build").resolve(),

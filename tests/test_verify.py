@@ -124,3 +124,16 @@ def test_sweep_through_the_cli_reports_worst_cases_with_seeds(tmp_path, runtime_
                    "--sweep-run", str(seed)) == 0
     (entry,) = json.loads((again / "summary.json").read_text())["scenarios"].values()
     assert entry["tension_max"] == sweep["worst"]["tension_max"]["value"]
+
+
+def test_a_scenario_start_where_ebar_does_not_hold_is_refused(tmp_path, runtime_build_dir, capsys):
+    """DESIGN.md section 3: Ebar must exceed V^T M V / 2 at each scenario's start (here 0.2 m outside
+    the circle, beyond the band where Ebar = 1 J holds), with a clear error naming the scenario."""
+    path = tmp_path / "far_scenarios.toml"
+    path.write_text('robot = "seed"\n\n[scenario.far_start]\nduration = 0.1\n'
+                    'start = { position = [1.2162, 1.4808] }\nexpect = ["no bad samples"]\n', encoding="utf-8")
+    rc = _verify(tmp_path / "out", runtime_build_dir, "--scenarios", str(path), "--backend", "c")
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "start far_start at (1.216, 1.481) m: Ebar = 1 J is not above the field energy" in err
+    assert not (tmp_path / "out" / "summary.json").exists()
