@@ -34,22 +34,30 @@ def find_compiler(cc: str) -> str:
     return path
 
 
+def compile_shared(sources: list[str], out: Path, cwd: Path, what: str, options: BuildOptions = BuildOptions(),
+                   flags: tuple[str, ...] = ()) -> Path:
+    """Compile `sources` (relative to cwd, or absolute) into the shared library `out` with the strict
+    warning set; any diagnostic at all is an error, reported with the command and the compiler's text."""
+    cc = find_compiler(options.cc)
+    out = Path(out).resolve()  # the compiler runs in cwd
+    cmd = [cc, *STRICT_FLAGS, options.opt, "-fPIC", "-shared", *flags, *options.extra, *sources,
+           "-o", str(out), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
+    if proc.returncode != 0:
+        raise BuildError(f"compiling {what} failed ({' '.join(cmd)}):\n{proc.stderr}")
+    if proc.stderr.strip():
+        raise BuildError(f"compiler printed diagnostics for {what}:\n{proc.stderr}")
+    return out
+
+
 def build_shared(spec: RobotSpec, src_dir: Path, out: Path, options: BuildOptions = BuildOptions()) -> Path:
     """Build generated/<robot>/*.c into a shared library with the strict warning set."""
-    cc = find_compiler(options.cc)
-    src_dir, out = Path(src_dir).resolve(), Path(out).resolve()  # the compiler runs in src_dir
+    src_dir = Path(src_dir).resolve()
     sources = sorted(str(p) for p in src_dir.glob(f"{spec.name}_*.c"))
     if not sources:
         raise BuildError(f"no generated C sources for {spec.name!r} in {src_dir}")
-    defines = [f"-D{spec.name.upper()}_USE_FLOAT"] if options.use_float else []
-    cmd = [cc, *STRICT_FLAGS, options.opt, "-fPIC", "-shared", *defines, *options.extra,
-           f"-I{src_dir}", *sources, "-o", str(out), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=src_dir)
-    if proc.returncode != 0:
-        raise BuildError(f"compiling {spec.name} failed ({' '.join(cmd)}):\n{proc.stderr}")
-    if proc.stderr.strip():
-        raise BuildError(f"compiler printed diagnostics for {spec.name}:\n{proc.stderr}")
-    return out
+    defines = (f"-D{spec.name.upper()}_USE_FLOAT",) if options.use_float else ()
+    return compile_shared(sources, out, src_dir, spec.name, options, (*defines, f"-I{src_dir}"))
 
 
 class CController:

@@ -9,13 +9,12 @@ with its own copy of the headers). The archive is byte-identical for the same in
 from __future__ import annotations
 
 import os
-import subprocess
 import tempfile
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from pvfc.codegen.cbuild import STRICT_FLAGS, BuildError, find_compiler
+from pvfc.codegen.cbuild import BuildError, BuildOptions, compile_shared
 from pvfc.modeling.spec import RobotSpec
 
 from .render import FmuKind, render_fmu
@@ -58,19 +57,12 @@ def fmu_filename(spec: RobotSpec, fmi_version: int, plant: bool = False) -> str:
 
 def compile_binary(source_dir: Path, out: Path, options: FmuBuildOptions = FmuBuildOptions()) -> Path:
     """All .c files of source_dir -> shared library `out`, strict warnings, FMI headers from fmpy."""
-    cc = find_compiler(options.cc)
     sources = sorted(p.name for p in source_dir.glob("*.c"))
     if not sources:
         raise BuildError(f"no C sources in {source_dir}")
     out.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [cc, *STRICT_FLAGS, options.opt, "-fPIC", "-shared", f"-I{fmi_headers_dir()}", "-I.", *sources,
-           "-o", str(out.resolve()), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=source_dir)
-    if proc.returncode != 0:
-        raise BuildError(f"compiling the FMU in {source_dir} failed ({' '.join(cmd)}):\n{proc.stderr}")
-    if proc.stderr.strip():
-        raise BuildError(f"compiler printed diagnostics for the FMU in {source_dir}:\n{proc.stderr}")
-    return out
+    return compile_shared(sources, out, source_dir, f"the FMU in {source_dir}",
+                          BuildOptions(cc=options.cc, opt=options.opt), (f"-I{fmi_headers_dir()}", "-I."))
 
 
 def write_zip(root: Path, target: Path) -> Path:
