@@ -94,12 +94,20 @@ def controller_variables(spec: RobotSpec) -> tuple[FmuVariable, ...]:
             member, typ, var = f"out.{v.name}", "Real", "continuous"
         _add(out, name=v.name, type=typ, causality="output", variability=var, unit=v.unit,
              description=v.description, start=None, field=member)
+    limits = {"T_min": spec.T_min, "T_max": spec.T_max}
     for v in parameter_variables(spec):
         variability = "fixed" if v.name in FIXED_CONTROLLER_PARAMETERS else "tunable"
+        if v.size > 1 and len(set(limits[v.name])) > 1:
+            # Per-cable limits in the spec: one FMU parameter per cable (T_min1..T_minn), so that
+            # setting every parameter to its start value, as importers do, changes nothing.
+            for i, value in enumerate(limits[v.name]):
+                _add(out, name=f"{v.name}{i + 1}", type="Real", causality="parameter", variability=variability,
+                     unit=v.unit, description=f"{v.description}, cable {i + 1}", start=float(value),
+                     field=f"par.{v.name}[{i}]")
+            continue
         if v.size > 1:
-            # One FMU scalar per limit, broadcast to every cable when set (model_after_set).
-            member = v.name
-            desc = f"{v.description}, every cable (setting it overrides the per-cable limits of {spec.source})"
+            # DESIGN.md section 7: one FMU scalar per limit, broadcast to every cable when set.
+            member, desc = v.name, f"{v.description}, every cable"
         else:
             member, desc = f"par.{v.name}", v.description
         if v.integer:

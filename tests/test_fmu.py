@@ -519,6 +519,10 @@ def test_misuse_is_answered_with_status_and_message(spec, fmus, version):
     assert _logged(s, ERROR, "DoStep", "not allowed in instantiated")
     assert s.status_of(lambda: get_real([s.vr["T1"]])) == ERROR
     s.start()
+    md_vars = [v for v in s.md.modelVariables if v.causality in ("parameter", "output")]
+    reals = [v.name for v in md_vars if v.type in ("Real", "Float64")]
+    ints = [v.name for v in md_vars if v.type in ("Integer", "Int32")]
+    snapshot = (s.get_real(*reals), s.get_int(*ints))
     # unknown value reference
     assert s.status_of(lambda: get_real([9999])) == ERROR
     assert _logged(s, ERROR, "unknown value reference 9999")
@@ -544,14 +548,16 @@ def test_misuse_is_answered_with_status_and_message(spec, fmus, version):
     assert _logged(s, ERROR, "step size must be positive")
     assert s.status_of(lambda: f.doStep(5.0, 1e-3)) == ERROR
     assert _logged(s, ERROR, "does not match the FMU time")
-    # none of the refused calls changed anything: the instance still works
-    before = s.get_real(*tension_names(spec), "E_aug")
+    # none of the refused calls changed any parameter or output, and the instance still works
+    np.testing.assert_array_equal(s.get_real(*reals), snapshot[0])
+    assert s.get_int(*ints) == snapshot[1]
     f.doStep(0.0, 1e-3)
     assert s.get_real("time")[0] == pytest.approx(1e-3)
-    assert np.all(np.isfinite(before))
 
     # NaN input: accepted with a warning; status 4 and a safe tension inside the box
     vr_q1 = s.vr["q1"]
+    s.set_real({"dq1": 0.3, "dq2": -0.2})  # moving, so that a flywheel update would show in E_aug
+    e_valid = s.get_real("E_aug")[0]
     if version == 2:
         status = f.fmi2SetReal(f.component, (ctypes.c_uint * 1)(vr_q1), 1, (ctypes.c_double * 1)(float("nan")))
     else:
@@ -563,12 +569,14 @@ def test_misuse_is_answered_with_status_and_message(spec, fmus, version):
     assert s.get_int("status")[0] & STATUS_INVALID_INPUT
     assert np.all(np.isfinite(T)) and T.min() >= 0.0 and T.max() <= 5.0
     assert _logged(s, WARNING, "status 4", "bad sample", "safe tension held")
-    e_before = s.get_real("E_aug")[0]
     f.doStep(1e-3, 1e-3)  # the flywheel is held on a bad sample
-    assert np.isfinite(s.get_real("E_aug")[0]) and np.isfinite(e_before)
-    # back to a valid input: a normal sample again
+    assert np.isfinite(s.get_real("E_aug")[0])
+    # back to the valid input: a normal sample again, with exactly the energy of before the bad one
     s.set_real({"q1": float(start_configuration(spec)[0])})
     assert s.get_int("status")[0] & STATUS_INVALID_INPUT == 0
+    assert s.get_real("E_aug")[0] == e_valid
+    f.doStep(2e-3, 1e-3)  # whereas a valid step does move the flywheel
+    assert s.get_real("E_aug")[0] != e_valid
     s.free()
 
 
@@ -627,3 +635,125 @@ def test_arm3c8_fmus_validate_and_run(tmp_path):
     T = ctl.get_real(*tension_names(spec))
     assert T.shape == (8,) and np.all(np.isfinite(T))
     ctl.free()
+
+
+# ---- fixes from review: corrupt states, calls in the wrong mode, NULL arrays, per-cable limits ----
+
+def _serialize(s: Slave) -> bytes:
+    if s.version == 2:
+        return bytes(s.fmu.serializeFMUstate(s.fmu.getFMUstate()))
+    return bytes(s.fmu.serializeFMUState(s.fmu.getFMUState()))
+
+
+def _deserialize_status(s: Slave, blob: bytes) -> int:
+    call = (lambda: s.fmu.deSerializeFMUstate(blob)) if s.version == 2 else (lambda: s.fmu.deserializeFMUState(blob))
+    return s.status_of(call)
+
+
+def _first_difference(a: bytes, b: bytes) -> int:
+    return next(i for i, (x, y) in enumerate(zip(a, b)) if x != y)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_state_blob_with_a_valid_header_but_corrupt_content_is_refused(spec, fmus, version):
+    s = Slave(fmus[(False, version)], "corrupt")
+    if version == 2:
+        s.fmu.setupExperiment(startTime=0.0)
+        s.fmu.enterInitializationMode()
+    else:
+        s.fmu.enterInitializationMode(startTime=0.0)
+    in_init = _serialize(s)
+    s.fmu.exitInitializationMode()
+    in_step = _serialize(s)
+    # the mode field is where the two blobs first differ (INIT = 2, STEP = 4): both bits at once is corrupt
+    i = _first_difference(in_init, in_step)
+    assert (in_init[i], in_step[i]) == (2, 4)
+    assert _deserialize_status(s, in_step) == OK  # the untouched blob is fine
+    crafted = bytearray(in_step)
+    crafted[i] = 6
+    assert _deserialize_status(s, bytes(crafted)) == ERROR
+    assert _logged(s, ERROR, "serialized state is corrupt", "mode 6")
+    # an integer parameter out of its range
+    s.set_int({"gamma_mode": 1})
+    mode1 = _serialize(s)
+    j = _first_difference(in_step, mode1)
+    crafted = bytearray(mode1)
+    crafted[j] = 7
+    assert _deserialize_status(s, bytes(crafted)) == ERROR
+    assert _logged(s, ERROR, "serialized state is corrupt", "gamma_mode = 7")
+    s.free()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_terminate_is_refused_before_the_first_step(fmus, version):
+    s = Slave(fmus[(False, version)], "early")
+    if version == 2:
+        s.fmu.setupExperiment(startTime=0.0)
+        s.fmu.enterInitializationMode()
+    else:
+        s.fmu.enterInitializationMode(startTime=0.0)
+    assert s.status_of(lambda: s.fmu.terminate()) == ERROR
+    assert _logged(s, ERROR, "erminate", "not allowed in initialization")
+    s.fmu.exitInitializationMode()
+    assert s.status_of(lambda: s.fmu.terminate()) == OK
+    s.free()
+
+
+def test_setup_experiment_refuses_a_nan_start_time(fmus):
+    s = Slave(fmus[(False, 2)], "nan_start")
+    f = s.fmu
+    assert s.status_of(lambda: f.setupExperiment(startTime=float("nan"))) == ERROR
+    assert _logged(s, ERROR, "fmi2SetupExperiment", "must be finite")
+    assert s.status_of(lambda: f.setupExperiment(startTime=1.0, stopTime=0.5)) == ERROR  # stop before start
+    assert s.status_of(lambda: f.setupExperiment(startTime=0.0, stopTime=10.0)) == OK
+    s.free()
+
+
+def test_fmi3_get_boolean_with_null_values_is_an_error_not_a_crash(fmus):
+    s = Slave(fmus[(True, 3)], "nullbool")
+    s.start()
+    f = s.fmu
+    vr = (ctypes.c_uint32 * 1)(s.vr["wall_enabled"])
+    assert s.status_of(lambda: f.fmi3GetBoolean(f.component, vr, 1, None, 1)) == ERROR
+    assert _logged(s, ERROR, "fmi3GetBoolean", "NULL")
+    s.free()
+
+
+def test_per_cable_limits_get_one_parameter_per_cable(spec, tmp_path, c_library):
+    """A spec with per-cable limits: the FMU exposes T_min1..n / T_max1..n (not one scalar that would
+    overwrite the others), setting every parameter to its start value changes nothing, and the
+    tensions equal the C controller with the same limits."""
+    T_min = (0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+    T_max = (3.0, 5.0, 5.0, 5.0, 5.0, 5.0)
+    limited = dataclasses.replace(spec, T_min=T_min, T_max=T_max)
+    path = build_fmu(limited, tmp_path, fmi_version=2)
+    md = read_model_description(str(path))
+    names = {v.name: v for v in md.modelVariables}
+    assert "T_min" not in names and "T_max" not in names
+    assert validate_fmu(str(path)) == []
+    assert [float(names[f"T_max{i + 1}"].start) for i in range(6)] == list(T_max)
+    q0 = start_configuration(spec)
+    inputs = dict(zip(joint_names(spec), [*q0, 0.1, -0.1]))
+
+    def tensions(set_starts: bool) -> np.ndarray:
+        s = Slave(path, "limits")
+        s.fmu.setupExperiment(startTime=0.0)
+        s.fmu.enterInitializationMode()
+        if set_starts:
+            s.set_real({v.name: float(v.start) for v in md.modelVariables
+                        if v.causality == "parameter" and v.type == "Real"})
+        s.set_real(inputs)
+        s.fmu.exitInitializationMode()
+        T = s.get_real(*tension_names(spec))
+        s.free()
+        return T
+
+    T = tensions(False)
+    np.testing.assert_array_equal(tensions(True), T)
+    src = tmp_path / "c"
+    write_files(render_controller(limited), src)
+    c = CController(limited, build_shared(limited, src, src / "lib.so"))
+    c.init(q0, np.array([0.1, -0.1]))
+    c.step(q0, np.array([0.1, -0.1]), spec.controller.period)
+    np.testing.assert_allclose(T, c.T, rtol=1e-12, atol=1e-12)
+    assert T[0] <= 3.0 + 1e-12 or c.output.status & 32

@@ -3,6 +3,7 @@
  * Hand-written and robot-independent; compiled against the FMI 2 headers of the importer
  * (fmpy ships them). Model Exchange entry points exist only to answer with an error.
  */
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -11,6 +12,25 @@
 
 #define INST ((ModelInstance *)c)
 #define REQUIRE_INSTANCE() do { if (!c) return fmi2Error; } while (0)
+
+/* The importer's callbacks are copied into the instance: FMI 2 leaves their lifetime open and some
+ * importers pass a temporary struct. */
+typedef struct {
+    ModelInstance inst;  /* first, so the fmi2Component is both */
+    fmi2CallbackFunctions cb;
+} Instance2;
+
+/* Memory comes from the importer only when it supplies both callbacks, else from calloc/free. */
+static int importer_memory(const fmi2CallbackFunctions *f) { return f->allocateMemory && f->freeMemory; }
+
+static void *alloc2(const fmi2CallbackFunctions *f, size_t size) {
+    return importer_memory(f) ? f->allocateMemory(1, size) : calloc(1, size);
+}
+
+static void free2(const fmi2CallbackFunctions *f, void *p) {
+    if (importer_memory(f)) f->freeMemory(p);
+    else free(p);
+}
 
 static void forward2(ModelInstance *inst, PfStatus status, const char *category, const char *message) {
     const fmi2CallbackFunctions *f = (const fmi2CallbackFunctions *)inst->env;
@@ -38,6 +58,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
+    Instance2 *wrapper;
     ModelInstance *inst;
     (void)fmuResourceLocation;
     (void)visible;
@@ -61,28 +82,33 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmuGUID ? fmuGUID : "(null)", INSTANTIATION_TOKEN);
         return NULL;
     }
-    inst = functions->allocateMemory ? (ModelInstance *)functions->allocateMemory(1, sizeof(ModelInstance))
-                                     : (ModelInstance *)calloc(1, sizeof(ModelInstance));
-    if (!inst) return NULL;
+    wrapper = (Instance2 *)alloc2(functions, sizeof *wrapper);
+    if (!wrapper) return NULL;
+    wrapper->cb = *functions;
+    inst = &wrapper->inst;
     pf_init_instance(inst, instanceName, loggingOn != fmi2False);
-    inst->env = (void *)functions;
+    inst->env = &wrapper->cb;
     inst->forward = forward2;
     return inst;
 }
 
 void fmi2FreeInstance(fmi2Component c) {
-    const fmi2CallbackFunctions *f;
+    fmi2CallbackFunctions cb;
     if (!c) return;
-    f = (const fmi2CallbackFunctions *)INST->env;
-    if (f && f->allocateMemory && f->freeMemory) f->freeMemory(c);
-    else free(c);
+    cb = ((Instance2 *)c)->cb;  /* copied out: it lives inside the block being freed */
+    free2(&cb, c);
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
-    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+    (void)toleranceDefined; (void)tolerance;
     REQUIRE_INSTANCE();
     if (pf_check_mode(INST, "fmi2SetupExperiment", MODE_INSTANTIATED) != PF_OK) return fmi2Error;
+    if (!isfinite(startTime) || (stopTimeDefined && !(stopTime >= startTime))) {
+        pf_log(INST, PF_ERROR, LOG_STATUS_ERROR, "fmi2SetupExperiment: start time %g (stop time %g) must be "
+               "finite, with the stop time not before it", startTime, stopTimeDefined ? stopTime : startTime);
+        return fmi2Error;
+    }
     INST->s.time = startTime;
     return fmi2OK;
 }
@@ -163,8 +189,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     f = (const fmi2CallbackFunctions *)INST->env;
     snap = (InstanceState *)*FMUstate;
     if (!snap) {
-        snap = f->allocateMemory ? (InstanceState *)f->allocateMemory(1, sizeof *snap)
-                                 : (InstanceState *)calloc(1, sizeof *snap);
+        snap = (InstanceState *)alloc2(f, sizeof *snap);
         if (!snap) {
             pf_log(INST, PF_ERROR, LOG_STATUS_ERROR, "fmi2GetFMUstate: out of memory");
             return fmi2Error;
@@ -181,6 +206,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
         pf_log(INST, PF_ERROR, LOG_STATUS_ERROR, "fmi2SetFMUstate: FMUstate is NULL");
         return fmi2Error;
     }
+    if (pf_check_state(INST, "fmi2SetFMUstate", (const InstanceState *)FMUstate) != PF_OK) return fmi2Error;
     INST->s = *(const InstanceState *)FMUstate;
     return fmi2OK;
 }
@@ -190,8 +216,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     REQUIRE_INSTANCE();
     if (!FMUstate || !*FMUstate) return fmi2OK;
     f = (const fmi2CallbackFunctions *)INST->env;
-    if (f->allocateMemory && f->freeMemory) f->freeMemory(*FMUstate);
-    else free(*FMUstate);
+    free2(f, *FMUstate);
     *FMUstate = NULL;
     return fmi2OK;
 }

@@ -25,6 +25,12 @@ static fmi3Status unsupported(fmi3Instance instance, const char *fn) {
     return fmi3Error;
 }
 
+static fmi3Status null_values(fmi3Instance instance, const char *fn) {
+    REQUIRE_INSTANCE();
+    pf_log(INST, PF_ERROR, LOG_STATUS_ERROR, "%s: NULL value reference or values array", fn);
+    return fmi3Error;
+}
+
 static fmi3Status check_counts(fmi3Instance instance, const char *fn, size_t nvr, size_t nValues) {
     if (nvr == nValues) return fmi3OK;
     pf_log(INST, PF_ERROR, LOG_STATUS_ERROR, "%s: %lu value references but %lu values (all variables are scalars)",
@@ -170,6 +176,8 @@ fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueR
     REQUIRE_INSTANCE();
     if (check_counts(instance, "fmi3GetBoolean", nValueReferences, nValues) != fmi3OK) return fmi3Error;
     if (nValueReferences > MAX_BATCH) return unsupported(instance, "fmi3GetBoolean (more than 1024 values)");
+    /* values is only written below, after pf_get_int filled the local buffer: check it here */
+    if (nValueReferences > 0 && (!values || !valueReferences)) return null_values(instance, "fmi3GetBoolean");
     status = pf_get_int(INST, "fmi3GetBoolean", VT_BOOLEAN, valueReferences, nValueReferences, buf);
     if (status == PF_OK) {
         for (i = 0; i < nValueReferences; ++i) values[i] = buf[i] != 0;
@@ -184,7 +192,7 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueR
     REQUIRE_INSTANCE();
     if (check_counts(instance, "fmi3SetBoolean", nValueReferences, nValues) != fmi3OK) return fmi3Error;
     if (nValueReferences > MAX_BATCH) return unsupported(instance, "fmi3SetBoolean (more than 1024 values)");
-    if (nValueReferences > 0 && !values) return unsupported(instance, "fmi3SetBoolean (NULL values)");
+    if (nValueReferences > 0 && (!values || !valueReferences)) return null_values(instance, "fmi3SetBoolean");
     for (i = 0; i < nValueReferences; ++i) buf[i] = values[i] ? 1 : 0;
     return (fmi3Status)pf_set_int(INST, "fmi3SetBoolean", VT_BOOLEAN, valueReferences, nValueReferences, buf);
 }
@@ -286,7 +294,8 @@ fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
     REQUIRE_INSTANCE();
-    if (!FMUState) return unsupported(instance, "fmi3SetFMUState (FMUState is NULL)");
+    if (!FMUState) return null_values(instance, "fmi3SetFMUState (FMUState)");
+    if (pf_check_state(INST, "fmi3SetFMUState", (const InstanceState *)FMUState) != PF_OK) return fmi3Error;
     INST->s = *(const InstanceState *)FMUState;
     return fmi3OK;
 }

@@ -296,7 +296,8 @@ PfStatus pf_do_step(ModelInstance *inst, const char *fn, double t, double h) {
 }
 
 PfStatus pf_terminate(ModelInstance *inst, const char *fn) {
-    if (pf_check_mode(inst, fn, MODE_INIT | MODE_STEP | MODE_ERROR) != PF_OK) return PF_ERROR;
+    /* FMI 2 and 3 allow terminate after the first step only (stepComplete / Step Mode) */
+    if (pf_check_mode(inst, fn, MODE_STEP) != PF_OK) return PF_ERROR;
     inst->s.mode = MODE_TERMINATED;
     return PF_OK;
 }
@@ -349,5 +350,39 @@ PfStatus pf_deserialize(ModelInstance *inst, const char *fn, const unsigned char
         return PF_ERROR;
     }
     memcpy(out, buf + sizeof h, sizeof *out);
+    return pf_check_state(inst, fn, out);
+}
+
+/* A state from outside (a deserialized buffer) must be one this FMU could have reached itself:
+ * one mode, flags 0/1, a finite time, finite Real parameters and every ranged integer in range. */
+PfStatus pf_check_state(ModelInstance *inst, const char *fn, const InstanceState *st) {
+    size_t i;
+    const unsigned int m = st->mode;
+    if (!(m == MODE_INSTANTIATED || m == MODE_INIT || m == MODE_STEP || m == MODE_TERMINATED) ||
+        (st->dirty != 0 && st->dirty != 1) || (st->initialized != 0 && st->initialized != 1) ||
+        !isfinite(st->time)) {
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: serialized state is corrupt (mode %u, time %g)", fn, m,
+               st->time);
+        return PF_ERROR;
+    }
+    for (i = 1; i < N_VARIABLES; ++i) {
+        const VariableInfo *v = &model_variables[i];
+        const char *at = (const char *)&st->data + v->offset;
+        if (v->type == VT_REAL && v->causality == CA_PARAMETER) {
+            double x;
+            memcpy(&x, at, sizeof x);
+            if (!isfinite(x)) {
+                pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: serialized state is corrupt (%s = %g)", fn, v->name, x);
+                return PF_ERROR;
+            }
+        } else if (v->type != VT_REAL && v->has_range) {
+            int k;
+            memcpy(&k, at, sizeof k);
+            if (k < v->min || k > v->max) {
+                pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: serialized state is corrupt (%s = %d)", fn, v->name, k);
+                return PF_ERROR;
+            }
+        }
+    }
     return PF_OK;
 }

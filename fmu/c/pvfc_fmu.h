@@ -109,6 +109,7 @@ void pf_reset(ModelInstance *inst);
 /* Serialized state: a header (magic, size, token) followed by InstanceState. */
 size_t pf_serialized_size(void);
 void pf_serialize(const InstanceState *st, unsigned char *buf);
+PfStatus pf_check_state(ModelInstance *inst, const char *fn, const InstanceState *st);
 PfStatus pf_deserialize(ModelInstance *inst, const char *fn, const unsigned char *buf, size_t size,
                         InstanceState *out);
 
