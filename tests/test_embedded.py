@@ -141,3 +141,22 @@ def test_cortex_m4_minimal_image_for_another_robot(specs, controllers):
     assert r["image"].startswith("runtime/bench_c/m4_image.c")
     assert r["forbidden_symbols"] == [] and r["stack"]["dynamic"] == []
     assert r["stack"]["chain"][0]["function"] == "arm3c8_pvfc_step"
+
+
+def test_heap_use_in_the_linked_image_is_reported(seed_spec, files):
+    """The forbidden-symbol check runs on the linked image: a controller that allocates (with a board
+    providing _sbrk, so that it links at all) is reported, malloc, free and the heap hooks by name."""
+    need("arm-none-eabi-gcc")
+    src = files["seed_pvfc.c"]
+    hook = "    seed_pack(par, p);\n    arg[0] = q; arg[1] = dq; arg[2] = st->qf;"
+    assert hook in src
+    leaky = dict(files)
+    leaky["seed_pvfc.c"] = (src.replace('#include "seed_pvfc.h"',
+                                        '#include <stdlib.h>\n#include "seed_pvfc.h"\nvoid *volatile seed_leak;', 1)
+                            .replace(hook, "    seed_leak = malloc(16);  /* volatile: not optimised away */\n" + hook, 1))
+    leaky["heap_stub.c"] = ("#include <stddef.h>\nvoid *_sbrk(ptrdiff_t incr);\nstatic char heap[1024];\n"
+                            "static size_t used;\nvoid *_sbrk(ptrdiff_t incr) { void *p = heap + used; "
+                            "used += (size_t)incr; return p; }\n")
+    report = embedded.m4_report(seed_spec, leaky, use_float=True)
+    assert {"malloc", "_sbrk"} <= set(report["forbidden_symbols"])
+    assert embedded.m4_report(seed_spec, files, use_float=True)["forbidden_symbols"] == []
