@@ -80,8 +80,8 @@ class Analyzer:
                                                                       trace.p, trace.wall))
         dq = trace.dq
         V = V.T
-        norm = np.linalg.norm(dq, axis=1) * np.linalg.norm(V, axis=1)
-        with np.errstate(invalid="ignore", divide="ignore"):
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # a diverged run: inf and NaN
+            norm = np.linalg.norm(dq, axis=1) * np.linalg.norm(V, axis=1)
             cos = np.where(norm > 1e-12, np.sum(dq * V, axis=1) / np.where(norm > 0, norm, 1.0), np.nan)
         sig = {
             "t": trace.t, "q": trace.q, "dq": dq, "x": x[0], "y": x[1],

@@ -15,7 +15,7 @@ LIMIT_TOL = 1e-9
 def tension_metrics(t: np.ndarray, T: np.ndarray, T_min: np.ndarray, T_max: np.ndarray,
                     tol: float = LIMIT_TOL) -> dict[str, float]:
     excess = np.maximum(np.asarray(T_min)[None, :] - T, T - np.asarray(T_max)[None, :]).max(axis=1)
-    outside = excess > tol
+    outside = ~(excess <= tol)  # a NaN tension (diverged run) counts as outside
     first = float(t[np.argmax(outside)]) if outside.any() else math.nan
     return {
         "tension_min": float(T.min()), "tension_max": float(T.max()),
@@ -40,7 +40,9 @@ def energy_metrics(t: np.ndarray, E: np.ndarray) -> dict[str, float]:
 
 def last_revolution(x: np.ndarray, y: np.ndarray, center: tuple[float, float]) -> tuple[np.ndarray, bool]:
     """Mask of the samples within the last full turn around `center` (all samples, False, if the path
-    never completes one)."""
+    never completes one, or if any position is not finite: a diverged run has no revolution to measure)."""
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        return np.ones(x.size, dtype=bool), False
     phi = np.unwrap(np.arctan2(y - center[1], x - center[0]))
     travel = np.abs(phi - phi[-1])
     if travel.max() < 2.0 * math.pi:

@@ -24,10 +24,19 @@ SUMMARY_KEYS = ("tension_min", "tension_max", "tension_violations", "energy_init
 TIMING_KEYS = ("wall_time", "real_time_factor")
 
 
+def number_text(value: Any, fmt: str) -> str:
+    """`fmt % value`, or "n/a" for a metric a diverged run left undefined (None in summary.json, or NaN)."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "n/a"
+    return fmt % value
+
+
 def template_env() -> jinja2.Environment:
-    return jinja2.Environment(loader=jinja2.PackageLoader("pvfc.runtime", "templates"),
-                              trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True,
-                              undefined=jinja2.StrictUndefined)
+    env = jinja2.Environment(loader=jinja2.PackageLoader("pvfc.runtime", "templates"),
+                             trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True,
+                             undefined=jinja2.StrictUndefined)
+    env.filters["num"] = number_text
+    return env
 
 
 def csv_columns(spec: RobotSpec) -> list[str]:
@@ -116,6 +125,8 @@ class _ScenarioView:
     @staticmethod
     def interval(iv) -> str:
         lo, hi = (math.nan if v is None else v for v in iv)
+        if math.isnan(lo) or math.isnan(hi):
+            return "n/a"
         if lo > hi:
             return "empty"
         fmt = (lambda v: "-inf" if v <= -1e29 else "+inf" if v >= 1e29 else f"{v:.4g}")
@@ -123,7 +134,7 @@ class _ScenarioView:
 
     @staticmethod
     def number(v) -> str:
-        return "n/a" if v is None else f"{v:.6f}"
+        return number_text(v, "%.6f")
 
 
 class _Attr:

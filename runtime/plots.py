@@ -46,8 +46,10 @@ def plot_path(spec: RobotSpec, sig, p, wall, title: str, path: Path) -> Path:
     path_pts = field_class(spec.field.kind).path_points(
         {v: float(np.asarray(p)[i]) for i, v in _field_indices(spec)}, 400)
     pad = 0.25
-    lo = np.minimum(path_pts.min(axis=0), [x.min(), y.min()]) - pad
-    hi = np.maximum(path_pts.max(axis=0), [x.max(), y.max()]) + pad
+    # limits from the finite samples only: a diverged run ends in NaN, which matplotlib refuses as a limit
+    finite = np.isfinite(x) & np.isfinite(y)
+    pts = np.vstack([path_pts, np.column_stack([x[finite], y[finite]])])
+    lo, hi = pts.min(axis=0) - pad, pts.max(axis=0) + pad
     gx, gy = np.meshgrid(np.linspace(lo[0], hi[0], 21), np.linspace(lo[1], hi[1], 21))
     pts = np.vstack([gx.ravel(), gy.ravel()])
     V = np.array(task_field(spec).map(pts.shape[1])(pts, p))
