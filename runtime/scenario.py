@@ -93,6 +93,9 @@ DEFAULT_TOLERANCES = {
     "energy_drift": 1e-2,  # J: |E_final - E_initial| ("energy conserved")
 }
 
+MAX_SAMPLES = 1e8    # periods per scenario (the master holds ~ 100 bytes per sample in memory)
+MAX_SUBSTEPS = 1000  # RK4 substeps of the plant per control period
+
 _SCENARIO_KEYS = ("description", "duration", "period", "parameters", "start", "wall", "plant_substeps",
                   "expect", "tolerances")
 
@@ -117,7 +120,38 @@ def _parameters(r: _Reader, spec: RobotSpec) -> tuple[tuple[str, Any], ...]:
                 pr.fail(f"must be an integer, got {value:g}", name)
             out.append((name, value))
     pr.finish()
+    _check_parameters(pr, spec, dict(out))
     return tuple(out)
+
+
+def _check_parameters(pr: _Reader, spec: RobotSpec, over: dict[str, Any]) -> None:
+    """The range checks of the robot spec (modeling.spec.parse_spec), on the overridden values: a scenario
+    must not run a controller the spec would have refused."""
+    from pvfc.modeling.fields import field_kinds
+
+    def positive(name: str) -> None:
+        if name in over and not over[name] > 0.0:
+            pr.fail(f"must be > 0, got {over[name]:g}", name)
+
+    for name in ("m_f", "Ebar", "sigma", "speed", *field_kinds()[spec.field.kind].positive):
+        positive(name)
+    if "gamma_nominal" in over and over["gamma_nominal"] < 0.0:
+        pr.fail(f"must be >= 0, got {over['gamma_nominal']:g}", "gamma_nominal")
+    if "gamma_mode" in over and over["gamma_mode"] not in (0.0, 1.0):
+        pr.fail(f"must be fixed or adaptive (0 or 1), got {over['gamma_mode']:g}", "gamma_mode")
+    n = spec.nt
+
+    def per_cable(name: str, default: tuple[float, ...]) -> list[float]:
+        value = over.get(name, default)
+        return [float(v) for v in value] if isinstance(value, (list, tuple)) else [float(value)] * n
+
+    lo, hi = per_cable("T_min", spec.T_min), per_cable("T_max", spec.T_max)
+    for i in range(n):
+        if lo[i] < 0.0:
+            pr.fail(f"cable {i + 1}: a cable cannot push, T_min must be >= 0, got {lo[i]:g}", "T_min")
+        if not lo[i] < hi[i]:
+            key = "T_max" if "T_max" in over else "T_min"
+            pr.fail(f"cable {i + 1}: T_max = {hi[i]:g} must exceed T_min = {lo[i]:g}", key)
 
 
 def _wall(r: _Reader) -> Wall | None:
@@ -141,6 +175,10 @@ def parse_scenario(name: str, table: Any, spec: RobotSpec, source: str, defaults
     period = r.number("period", spec.controller.period, low=0.0, low_open=True, high=1.0)
     if abs(duration / period - round(duration / period)) > 1e-9 * duration / period:
         r.fail(f"duration {duration:g} s is not a whole number of periods of {period:g} s", "duration")
+    if duration / period > MAX_SAMPLES:
+        # the master preallocates every sample's state and outputs
+        r.fail(f"duration {duration:g} s is {duration / period:.3g} periods of {period:g} s; at most "
+               f"{MAX_SAMPLES:.0e} are allowed", "duration")
     sr = _Reader(source, r.key("start"), r.raw("start", {}))
     position = sr.vector("position", 2, None)
     q = sr.vector("q", spec.nq, None)
@@ -149,8 +187,9 @@ def parse_scenario(name: str, table: Any, spec: RobotSpec, source: str, defaults
         sr.fail("give at most one of position and q")
     sr.finish()
     substeps = r.raw("plant_substeps", 1)
-    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-        r.fail(f"must be a positive integer, got {substeps!r}", "plant_substeps")
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or not 1 <= substeps <= MAX_SUBSTEPS:
+        # the plant's CasADi RK4 step is unrolled substeps times: 10^5 takes CasADi many minutes
+        r.fail(f"must be an integer from 1 to {MAX_SUBSTEPS}, got {substeps!r}", "plant_substeps")
     expect = r.raw("expect")
     if not isinstance(expect, list) or not expect or not all(isinstance(e, str) for e in expect):
         r.fail(f"must be a non-empty list of verdict names, got {expect!r}", "expect")
@@ -217,6 +256,7 @@ class ScenarioFile:
     def select(self, names: list[str] | None) -> list[Scenario]:
         if not names:
             return list(self.scenarios)
+        names = list(dict.fromkeys(names))  # --scenario X --scenario X: run X once (one summary entry)
         by_name = {s.name: s for s in self.scenarios}
         missing = [n for n in names if n not in by_name]
         if missing:
@@ -257,11 +297,12 @@ def default_scenario_path(spec: RobotSpec, robot_arg: str | None) -> Path | None
 
 def load_scenarios(spec: RobotSpec, path: Path | None) -> ScenarioFile:
     if path is None:
-        # No scenario file: one run of the spec as written, expected to keep the tensions inside.
+        # No scenario file: one run of the spec as written, expected to keep the tensions inside
+        # without falling back to the safe tensions of a bad sample.
         s = Scenario(name=f"{spec.name}_default", description="the spec's own parameters and start",
                      duration=10.0, period=spec.controller.period, parameters=(), start_position=None,
                      start_q=None, start_dq=None, wall=None, plant_substeps=1,
-                     expect=("tensions inside limits",))
+                     expect=("tensions inside limits", "no bad samples"))
         return ScenarioFile(source="<spec defaults>", scenarios=(s,), sweep=None)
     path = Path(path)
     try:

@@ -13,8 +13,10 @@ class Verdict:
 
 
 def _inside(m, tol):
-    n = int(m["tension_violations"])
-    return n == 0, f"{n} samples outside, T in [{m['tension_min']:.4g}, {m['tension_max']:.4g}] N"
+    # a bad sample's tension is the safe fallback, inside the box by construction: it proves nothing
+    n, bad = int(m["tension_violations"]), int(m["bad_samples"])
+    return n == 0 and bad == 0, (f"{n} samples outside, T in [{m['tension_min']:.4g}, {m['tension_max']:.4g}] N; "
+                                 f"{bad} bad samples (fallback tensions, must be 0)")
 
 
 def _violates_at_start(m, tol):
@@ -32,7 +34,11 @@ def _passive(m, tol):
 
 def _tracks(m, tol):
     e, lim = m["tracking_error_final"], tol("tracking")
-    return e <= lim, f"final distance to the path {e:.3g} m (allowed {lim:.3g})"
+    if not m.get("completed_revolution", False):
+        return e <= lim, f"final distance to the path {e:.3g} m (allowed {lim:.3g}); no full revolution"
+    rms = m["tracking_error_rms_last_revolution"]
+    return e <= lim and rms <= lim, (f"final distance to the path {e:.3g} m, RMS over the last revolution "
+                                     f"{rms:.3g} m (allowed {lim:.3g})")
 
 
 def _conserved(m, tol):
@@ -51,11 +57,13 @@ def _no_bad(m, tol):
 
 
 VERDICTS: dict[str, Verdict] = {v.name: v for v in (
-    Verdict("tensions inside limits", "no sample has a cable outside [T_min, T_max]", _inside),
+    Verdict("tensions inside limits", "no sample has a cable outside [T_min, T_max], and no bad sample "
+            "(whose fallback tensions are inside by construction)", _inside),
     Verdict("violates at t = 0", "the first sample already has a cable outside its limits", _violates_at_start),
     Verdict("passive", "stored energy never rises above its start by more than the passivity tolerance, "
             "and ends below it", _passive),
-    Verdict("tracks the path", "final end-effector distance to the path within the tracking tolerance", _tracks),
+    Verdict("tracks the path", "final end-effector distance to the path, and its RMS over the last revolution "
+            "when one was completed, within the tracking tolerance", _tracks),
     Verdict("energy conserved", "|stored energy final - initial| within the energy-drift tolerance", _conserved),
     Verdict("gamma adapted", "adaptive mode moved gamma off gamma_nominal at least once", _adapted),
     Verdict("no bad samples", "no sample flagged invalid input, singular A or Ebar too small", _no_bad),
