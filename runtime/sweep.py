@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pvfc.modeling.spec import RobotSpec
+from pvfc.modeling.spec import RobotSpec, SpecError
 
 from .run import RunOptions, Runner
 from .scenario import Scenario, SweepSpec, Wall
@@ -41,17 +41,37 @@ def run_seed(sweep_seed: int, index: int) -> int:
     return int(np.random.SeedSequence([sweep_seed, index]).generate_state(1, dtype=np.uint32)[0])
 
 
+def _start_near(spec: RobotSpec, fns: dict, q0: np.ndarray, pos: tuple[float, float]) -> np.ndarray | None:
+    """Joint angles with the end effector at `pos`, or None when `pos` is out of reach. Two links: the
+    closed form on the spec's elbow branch; more: damped least squares from the base start q0 (keeps
+    its branch of the redundant arm)."""
+    from pvfc.modeling.checks import _ik_track
+    from pvfc.modeling.start import two_link_ik
+
+    if spec.nq == 2:
+        try:
+            return two_link_ik(spec.links[0].length, spec.links[1].length, pos[0], pos[1], spec.start.elbow)
+        except ValueError:  # out of reach
+            return None
+    x0 = np.array(fns["fk"](q0)).ravel()
+    targets = x0 + np.linspace(0.0, 1.0, 5)[1:, None] * (np.asarray(pos) - x0)
+    q = _ik_track(fns["fk"], fns["jacobian"], q0, targets)[-1]
+    reached = np.linalg.norm(np.array(fns["fk"](q)).ravel() - np.asarray(pos))
+    return q if reached < 1e-9 and np.all(np.isfinite(q)) else None
+
+
 def draw_scenario(spec: RobotSpec, base: Scenario, sweep: SweepSpec, seed: int, field_energy=None) -> Scenario:
     """The base scenario with gamma, wall k, d and the start drawn from `seed`.
 
     Starts where V^T M V / 2 >= Ebar (no valid flywheel, DESIGN.md section 3) or out of reach are
-    redrawn; `field_energy(q) -> float` does that check when given."""
+    redrawn; `field_energy(q) -> float` does that check when given. SpecError when 100 draws find no
+    admissible start."""
     from pvfc.modeling.robot import RobotModel
 
     rng = np.random.default_rng(seed)
     q0, _ = base.initial_state(spec)
-    fk = RobotModel(spec).functions()["fk"]
-    x0 = np.array(fk(q0)).ravel()
+    fns = RobotModel(spec).functions()
+    x0 = np.array(fns["fk"](q0)).ravel()
     gamma = float(rng.uniform(*sweep.gamma))
     k = float(rng.uniform(*sweep.wall_k))
     d = float(rng.uniform(*sweep.wall_d))
@@ -60,15 +80,18 @@ def draw_scenario(spec: RobotSpec, base: Scenario, sweep: SweepSpec, seed: int, 
         r = sweep.start_jitter * math.sqrt(rng.uniform())
         phi = rng.uniform(0.0, 2.0 * math.pi)
         pos = (float(x0[0] + r * math.cos(phi)), float(x0[1] + r * math.sin(phi)))
-        candidate = base.with_changes(start_position=pos, start_q=None)
-        try:
-            q, _ = candidate.initial_state(spec)
-        except ValueError:
+        q = _start_near(spec, fns, q0, pos)
+        if q is None:
             continue
         if field_energy is None or field_energy(q) < ebar:
             break
     else:
-        raise ValueError(f"sweep seed {seed}: no admissible start within {sweep.start_jitter} m of {list(x0)}")
+        raise SpecError(f"sweep around {base.name}, run seed {seed}: no admissible start (in reach, field energy "
+                        f"below Ebar = {ebar:g} J) in 100 draws within {sweep.start_jitter:g} m of "
+                        f"({x0[0]:.4g}, {x0[1]:.4g}) m; lower sweep.start_jitter")
+    # two links: the start is the position (IK at run time, as in a scenario file); more: the joint angles
+    # found here, with the drawn position kept for the record
+    candidate = base.with_changes(start_position=pos, start_q=None if spec.nq == 2 else tuple(float(v) for v in q))
     params = dict(base.parameters)
     params["gamma_nominal"] = gamma
     wall = Wall(line=base.wall.line, k=k, d=d) if base.wall is not None else None
@@ -106,10 +129,10 @@ def run_task(task: SweepTask) -> dict:
     res = runner.run(task.scenario)
     s = task.scenario
     params = dict(s.parameters)
-    # NaN -> None: results compare equal across executors and go to JSON as they are
-    m = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in res.metrics.items()
-         if k not in ("wall_time", "real_time_factor")}
+    m = {k: v for k, v in res.metrics.items() if k not in ("wall_time", "real_time_factor")}
     m["energy_change"] = m["energy_final"] - m["energy_initial"]
+    # NaN/Inf -> None: results compare equal across executors and go to JSON as they are
+    m = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in m.items()}
     return {
         "index": task.index, "seed": task.seed, "passed": res.passed,
         "failed_verdicts": [v["verdict"] for v in res.verdicts if not v["ok"]],
