@@ -9,6 +9,7 @@ preallocated ctypes calls and memmoves, no Python-level array building.
 from __future__ import annotations
 
 import ctypes
+import re
 from abc import ABC, abstractmethod
 from pathlib import Path
 
@@ -133,12 +134,31 @@ class FMUBackend(ControllerBackend):
         m = spec.nq
         self._inputs = [f"q{i + 1}" for i in range(m)] + [f"dq{i + 1}" for i in range(m)]
         self._real_names = [v.name for v in output_variables(spec) if not v.integer]
-        self.fmi = FmuInstance(fmu_path, spec.name, self._inputs + self._real_names + ["status"])
+        self.fmi = FmuInstance(fmu_path, spec.name, self._inputs + self._real_names + ["status"], self._check_robot)
         self._vr_in = self.fmi.refs(self._inputs)
         self._vr_out = self.fmi.refs(self._real_names)
         self._vr_status = self.fmi.refs(["status"])
         self._out = np.zeros(len(self._real_names))
         self._status = np.zeros(1, dtype=np.int32)
+
+    def _check_robot(self, fmi: FmuInstance) -> None:
+        """The FMU must be this spec's controller: the names it needs exist in a superset too (an arm3c8
+        FMU has q1, q2, T1..T6), so compare the model and the counts of joint inputs and tension outputs."""
+        spec = self.spec
+        expected = f"{spec.name}_pvfc"  # pvfc.fmu's controller modelIdentifier
+        if fmi.model_identifier != expected:
+            raise BackendError(f"{fmi.path}: FMU model {fmi.model_identifier!r} ({fmi.model_name}) is not the "
+                               f"controller of robot {spec.name!r} (modelIdentifier {expected!r})")
+
+        def count(pattern: str, causality: str) -> int:
+            return sum(1 for name, c in fmi.causality.items() if c == causality and re.fullmatch(pattern, name))
+
+        counts = {"q inputs": (count(r"q\d+", "input"), spec.nq), "dq inputs": (count(r"dq\d+", "input"), spec.nq),
+                  "T outputs": (count(r"T\d+", "output"), spec.nt)}
+        wrong = [f"{k} {got} (expected {want})" for k, (got, want) in counts.items() if got != want]
+        if wrong:
+            raise BackendError(f"{fmi.path}: FMU does not match robot {spec.name!r} ({spec.nq} joints, "
+                               f"{spec.nt} cables): {', '.join(wrong)}")
 
     def _set_parameters(self, p: np.ndarray) -> None:
         vr = self.fmi.vr

@@ -3,7 +3,9 @@ from __future__ import annotations
 
 import ctypes
 import shutil
+import zipfile
 from pathlib import Path
+from typing import Callable
 
 
 class FmiError(RuntimeError):
@@ -11,19 +13,31 @@ class FmiError(RuntimeError):
 
 
 class FmuInstance:
-    def __init__(self, fmu_path: Path, instance_name: str, required: list[str]):
+    def __init__(self, fmu_path: Path, instance_name: str, required: list[str],
+                 model_check: Callable[["FmuInstance"], None] | None = None):
+        """`model_check(self)` runs on the model description, before anything is unzipped or loaded."""
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
 
         self.path = Path(fmu_path)
-        md = read_model_description(str(self.path))
+        if not self.path.is_file():
+            raise FmiError(f"{self.path}: no such FMU file")
+        try:
+            md = read_model_description(str(self.path))
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:  # not a zip, no or broken modelDescription.xml
+            raise FmiError(f"{self.path}: not a readable FMU: {exc}") from exc
         if md.coSimulation is None:
             raise FmiError(f"{self.path}: not a Co-Simulation FMU")
+        self.model_name = md.modelName
+        self.model_identifier = md.coSimulation.modelIdentifier
+        self.causality = {v.name: v.causality for v in md.modelVariables}
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
         self.types = {v.name: v.type for v in md.modelVariables}
         missing = [name for name in required if name not in self.vr]
         if missing:
             raise FmiError(f"{self.path}: modelDescription.xml lacks variable(s) {', '.join(missing)}")
+        if model_check is not None:
+            model_check(self)
         self._unzip = extract(str(self.path))
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzip,
                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
