@@ -19,6 +19,7 @@ Benchmarks are measurements, not tests: nothing here asserts a duration.
 from __future__ import annotations
 
 import json
+import math
 import platform
 import re
 import subprocess
@@ -32,7 +33,7 @@ import numpy as np
 from pvfc import __version__
 from pvfc.modeling.controller import Controller
 from pvfc.modeling.robot import RobotModel
-from pvfc.modeling.spec import RobotSpec, load_spec
+from pvfc.modeling.spec import RobotSpec, SpecError, load_spec
 from pvfc.modeling.variables import BAD_SAMPLE_MASK, parameter_vector_default
 from pvfc.runtime import embedded
 from pvfc.runtime.bench_trajectory import Trajectory, host_library, record_closed_loop, write_states
@@ -291,11 +292,26 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
     return result
 
 
+MAX_RECORDED_SAMPLES = 10_000_000  # the recorded run is held in memory, several arrays per sample
+
+
+def check_options(spec: RobotSpec, steps: int, duration: float, samples: int | None) -> None:
+    """Refuse bad option values before any work (SpecError: exit status 2, naming the option and the value)."""
+    if steps < C_BATCH:
+        raise SpecError(f"--steps must be at least {C_BATCH} (one timed batch), got {steps}")
+    h = float(spec.controller.period)
+    if not (math.isfinite(duration) and duration >= h):
+        raise SpecError(f"--duration must be at least one control period ({h:g} s), got {duration:g}")
+    if duration / h > MAX_RECORDED_SAMPLES:
+        raise SpecError(f"--duration {duration:g} s is {duration / h:.3g} periods of {h:g} s; at most "
+                        f"{MAX_RECORDED_SAMPLES:.0e} are recorded")
+    if samples is not None and samples < 1:
+        raise SpecError(f"--samples must be >= 1 (or left out for all), got {samples}")
+
+
 def run(args) -> int:
     spec = load_spec(args.robot)
-    if args.steps < C_BATCH:
-        print(f"pvfc bench: --steps must be at least {C_BATCH}", file=sys.stderr)
-        return 2
+    check_options(spec, args.steps, args.duration, args.samples)
     out = Path(args.out)
     try:
         result = run_bench(spec, out, args.steps, args.duration, args.samples, not args.no_cross,

@@ -60,10 +60,16 @@ def table_text(data: dict) -> str:
     head = (f"{'scenario':<24} {'T min':>8} {'T max':>8} {'viol.':>6} {'E init':>10} {'E max':>10} "
             f"{'E final':>10} {'rise':>9} {'track.':>9}  verdict")
     rows = [head, "-" * len(head)]
+    def f(s: dict, key: str, fmt: str) -> str:
+        # metrics of a diverged run are None in summary.json
+        width = int(fmt.split(".")[0])
+        return format(s[key], fmt) if s[key] is not None else f"{'n/a':>{width}}"
+
     for name, s in data["scenarios"].items():
-        rows.append(f"{name:<24} {s['tension_min']:8.4f} {s['tension_max']:8.4f} {s['tension_violations']:6d} "
-                    f"{s['energy_initial']:10.6f} {s['energy_max']:10.6f} {s['energy_final']:10.6f} "
-                    f"{s['passivity_margin']:9.2e} {s['tracking_error_final']:9.2e}  "
+        rows.append(f"{name:<24} {f(s, 'tension_min', '8.4f')} {f(s, 'tension_max', '8.4f')} "
+                    f"{s['tension_violations']:6d} "
+                    f"{f(s, 'energy_initial', '10.6f')} {f(s, 'energy_max', '10.6f')} {f(s, 'energy_final', '10.6f')} "
+                    f"{f(s, 'passivity_margin', '9.2e')} {f(s, 'tracking_error_final', '9.2e')}  "
                     f"{'pass' if s['passed'] else 'FAIL'} ({', '.join(s['expect'])})")
     return "\n".join(rows)
 
@@ -102,10 +108,29 @@ def _design_check(spec, scenarios, quiet: bool) -> None:
     report.raise_if_failed()
 
 
+def check_options(args: argparse.Namespace) -> None:
+    """Refuse bad option values before any work (SpecError: exit status 2 with the option and the value)."""
+    if args.sweep < 0:
+        raise SpecError(f"--sweep must be >= 0, got {args.sweep}")
+    if args.seed < 0:
+        raise SpecError(f"--seed must be >= 0 (a numpy SeedSequence entropy), got {args.seed}")
+    for seed in args.sweep_run or ():
+        if seed < 0:
+            raise SpecError(f"--sweep-run must be a run seed >= 0 as listed in summary.json, got {seed}")
+    if args.jobs is not None and args.jobs < 1:
+        raise SpecError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.fmu is not None:
+        if args.backend != "fmu":
+            raise SpecError(f"--fmu {args.fmu} needs --backend fmu, got --backend {args.backend}")
+        if not Path(args.fmu).is_file():
+            raise SpecError(f"--fmu {args.fmu}: no such file")
+
+
 def _run(args: argparse.Namespace) -> int:
     from . import outputs
     from .plots import plot_run
 
+    check_options(args)
     spec = load_spec(args.robot)
     path = args.scenarios or default_scenario_path(spec, args.robot)
     sf = load_scenarios(spec, path)
@@ -121,8 +146,6 @@ def _run(args: argparse.Namespace) -> int:
         check = sw.field_energy_check(spec, base)
         runs = [sw.draw_scenario(spec, base, sf.sweep, seed, check) for seed in args.sweep_run]
         selected = (selected if args.scenario else []) + runs
-    if args.sweep < 0:
-        raise SpecError(f"--sweep must be >= 0, got {args.sweep}")
     _design_check(spec, selected, args.quiet)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
