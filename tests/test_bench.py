@@ -56,3 +56,18 @@ def test_bench_solutions_agree(bench):
 def test_callgrind_counts_grow_with_steps(bench):
     runs = bench["callgrind"]["callgrind_runs"]
     assert runs["3000"] > runs["1000"] > 0
+
+
+@pytest.mark.parametrize("options, message", [
+    (["--samples", "0"], "--samples must be >= 1"),
+    (["--samples", "-3"], "--samples must be >= 1"),
+    (["--steps", "10"], "--steps must be at least 1000"),
+    (["--duration", "0"], "--duration must be at least one control period"),
+    (["--duration", "nan"], "--duration must be at least one control period"),
+    (["--duration", "1e12"], "--duration 1e+12 s is 1e+15 periods"),
+])
+def test_bad_option_values_give_exit_status_2_before_any_work(tmp_path, capsys, options, message):
+    out = tmp_path / "bench"
+    assert main(["bench", "--out", str(out), "--no-cross", "--no-callgrind", "--no-master", *options]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()

@@ -3,6 +3,7 @@ with known answers, every seed scenario at its verdict, scenario-file validation
 from __future__ import annotations
 
 import math
+import zipfile
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
@@ -151,6 +152,25 @@ def test_tracking_error_over_the_last_revolution():
     assert not short["completed_revolution"] and short["tracking_error_rms_last_revolution"] == pytest.approx(0.05)
 
 
+def test_metrics_of_a_diverged_trace_are_nan_not_a_crash():
+    # the end effector goes to NaN half way round: no revolution to measure, tracking NaN, NaN tensions outside
+    t = np.linspace(0.0, 9.0, 901)
+    phi = -2.0 * np.pi * 1.5 * t / 9.0
+    x, y = 0.8 + 0.5 * np.cos(phi), 0.8 + 0.5 * np.sin(phi)
+    x[700:], y[700:] = np.nan, np.nan
+    mask, full = mt.last_revolution(x, y, (0.8, 0.8))
+    assert not full and mask.all()
+    m = mt.tracking_metrics(t, x, y, np.where(np.isfinite(x), 0.0, np.nan), (0.8, 0.8))
+    assert math.isnan(m["tracking_error_final"]) and math.isnan(m["tracking_error_rms_last_revolution"])
+    T = np.full((4, 2), 1.0)
+    T[2, 1] = np.nan
+    assert mt.tension_metrics(t[:4], T, np.zeros(2), np.full(2, 5.0))["tension_violations"] == 1
+    tol = {"passivity": 2e-3, "tracking": 5e-3, "energy_drift": 1e-2}.__getitem__
+    nan_metrics = dict(tracking_error_final=math.nan, completed_revolution=False, passivity_margin=math.nan,
+                       energy_initial=1.0, energy_final=math.nan)
+    assert not any(r["ok"] for r in evaluate(("tracks the path", "passive", "energy conserved"), nan_metrics, tol))
+
+
 def test_alignment_metrics_ignore_samples_at_rest():
     cos = np.array([np.nan, 1.0 / math.sqrt(2.0), 1.0, 0.5])
     m = mt.alignment_metrics(cos, np.ones(4, dtype=bool))
@@ -188,6 +208,35 @@ def test_verdicts_on_metric_values():
     # passive needs both: no rise beyond the tolerance and an end below the start
     assert not evaluate(("passive",), {**base, "energy_final": 1.0001}, tol)[0]["ok"]
     assert not evaluate(("passive",), {**base, "passivity_margin": 0.0021}, tol)[0]["ok"]
+
+
+def test_tensions_inside_needs_no_bad_samples_and_tracking_the_last_revolution():
+    tol = {"passivity": 2e-3, "tracking": 5e-3, "energy_drift": 1e-2}.__getitem__
+    base = dict(tension_violations=0, tension_min=0.0, tension_max=1.0, bad_samples=0,
+                tracking_error_final=1e-4, completed_revolution=True, tracking_error_rms_last_revolution=1e-3)
+    check = lambda name, **m: evaluate((name,), {**base, **m}, tol)[0]  # noqa: E731
+    assert check("tensions inside limits")["ok"]
+    # a bad sample's fallback tension is inside the box by construction: no evidence of the limits holding
+    row = check("tensions inside limits", bad_samples=3)
+    assert not row["ok"] and "3 bad samples" in row["detail"]
+    # ending on the path is not enough when the last revolution strayed from it
+    assert not check("tracks the path", tracking_error_rms_last_revolution=0.02)["ok"]
+    assert check("tracks the path", tracking_error_rms_last_revolution=0.02, completed_revolution=False)["ok"]
+
+
+def test_all_bad_samples_do_not_count_as_tensions_inside(seed_spec, seed_runner, seed_scenarios):
+    """A negative radius (refused in scenario files, built here directly) makes every sample a bad
+    sample whose fallback tensions are inside the box: the verdict must still fail."""
+    sc = seed_scenarios.select(["seed_gamma1"])[0].with_changes(
+        duration=0.2, parameters=(("radius", -0.5),), expect=("tensions inside limits",))
+    res = seed_runner.run(sc)
+    assert res.metrics["tension_violations"] == 0 and res.metrics["bad_samples"] == sc.n_steps + 1
+    assert not res.passed
+
+
+def test_default_scenario_expects_no_bad_samples(seed_spec):
+    (s,) = load_scenarios(seed_spec, None).scenarios
+    assert s.expect == ("tensions inside limits", "no bad samples")
 
 
 # --- the seed scenarios, 10 s each -------------------------------------------------------------
@@ -248,10 +297,31 @@ def _doc(**scenario):
     ({"plant_substeps": 0}, "scenario.s.plant_substeps"),
     ({"tolerances": {"pasivity": 1e-3}}, "scenario.s.tolerances"),
     ({"colour": "red"}, "scenario.s"),
+    # the spec's own range checks, on the overridden parameters
+    ({"parameters": {"m_f": 0.0}}, "scenario.s.parameters.m_f"),
+    ({"parameters": {"m_f": -1.0}}, "scenario.s.parameters.m_f"),
+    ({"parameters": {"Ebar": 0.0}}, "scenario.s.parameters.Ebar"),
+    ({"parameters": {"gamma_nominal": -1.0}}, "scenario.s.parameters.gamma_nominal"),
+    ({"parameters": {"gamma_mode": 2}}, "scenario.s.parameters.gamma_mode"),
+    ({"parameters": {"T_min": -0.5}}, "scenario.s.parameters.T_min"),
+    ({"parameters": {"T_min": 6.0}}, "scenario.s.parameters.T_min"),  # above the spec's T_max = 5
+    ({"parameters": {"T_min": 1.0, "T_max": [5.0, 5.0, 0.5, 5.0, 5.0, 5.0]}}, "scenario.s.parameters.T_max"),
+    ({"parameters": {"radius": -0.5}}, "scenario.s.parameters.radius"),
+    ({"parameters": {"sigma": 0.0}}, "scenario.s.parameters.sigma"),
+    ({"parameters": {"speed": 0.0}}, "scenario.s.parameters.speed"),
+    # sizes that would exhaust memory or make CasADi unroll for minutes
+    ({"duration": 1e6}, "scenario.s.duration"),
+    ({"plant_substeps": 100000}, "scenario.s.plant_substeps"),
 ])
 def test_scenario_errors_name_the_key(seed_spec, change, key):
     with pytest.raises(SpecError, match=f"x.toml: {key.replace('.', '[.]')}"):
         parse_scenarios(_doc(**change), seed_spec, "x.toml")
+
+
+def test_overrides_inside_the_ranges_are_accepted(seed_spec):
+    params = {"m_f": 0.5, "Ebar": 2.0, "gamma_mode": 1, "T_min": 0.5, "T_max": [4.0] * 6, "radius": 0.4}
+    sf = parse_scenarios(_doc(parameters=params, plant_substeps=1000), seed_spec, "x.toml")
+    assert dict(sf.scenarios[0].parameters)["T_max"] == (4.0,) * 6
 
 
 def test_scenario_file_for_another_robot_is_refused(seed_spec):
@@ -266,6 +336,9 @@ def test_seed_scenarios_ship_the_four_of_the_issue(seed_scenarios):
     assert all(s.duration == 10.0 for s in seed_scenarios.scenarios)
     with pytest.raises(SpecError, match="no scenario 'nope'"):
         seed_scenarios.select(["nope"])
+    # a repeated name runs once (summary.json has one entry per name), in the order first given
+    picked = seed_scenarios.select(["seed_wall", "seed_gamma1", "seed_wall"])
+    assert [s.name for s in picked] == ["seed_wall", "seed_gamma1"]
 
 
 # --- sweep -----------------------------------------------------------------------------------------
@@ -298,3 +371,45 @@ def test_arm3c8_scenarios_reach_their_verdicts(specs, runtime_build_dir):
     for s in sf.scenarios:
         res = runner.run(s)
         assert res.passed, (s.name, res.verdicts)
+
+
+def test_sweep_of_a_redundant_arm_draws_starts_by_inverse_kinematics(specs):
+    spec = specs["arm3c8"]
+    sf = load_scenarios(spec, default_scenario_path(spec, None))
+    base = sf.select([sf.sweep.base])[0]
+    fk = robot_model(spec).functions()["fk"]
+    q0, _ = base.initial_state(spec)
+    x0 = np.array(fk(q0)).ravel()
+    for seed in (1, 2, 3):
+        s = sw.draw_scenario(spec, base, sf.sweep, seed)
+        q, _ = s.initial_state(spec)
+        assert np.linalg.norm(np.array(fk(q)).ravel() - s.start_position) < 1e-9  # q puts the end effector there
+        assert np.linalg.norm(np.asarray(s.start_position) - x0) <= sf.sweep.start_jitter + 1e-12
+        assert np.linalg.norm(q - q0) < 0.5  # the base start's branch, not another IK solution
+    with pytest.raises(SpecError, match="no admissible start"):
+        sw.draw_scenario(spec, base, sf.sweep, 1, field_energy=lambda q: math.inf)
+
+
+def test_fmu_of_another_robot_is_refused(specs, runtime_build_dir):
+    """An arm3c8 FMU has every variable the seed needs (q1, q2, T1..T6 ...): the model must be checked."""
+    pytest.importorskip("pvfc.fmu.build", reason="FMU export not available")
+    from pvfc.runtime.backends import BackendError, FMUBackend
+    from pvfc.runtime.build import fmu_archive
+    from pvfc.runtime.fmi import FmiError
+
+    arm_fmu = fmu_archive(specs["arm3c8"], runtime_build_dir, plant=False)
+    with pytest.raises(BackendError, match="'arm3c8_pvfc'.*not the controller of robot 'seed'"):
+        FMUBackend(specs["seed"], arm_fmu)
+    FMUBackend(specs["arm3c8"], arm_fmu).close()  # its own robot's is accepted
+    # renamed to the seed's identifier, it still has 3 joints and 8 cables
+    renamed = runtime_build_dir / "renamed_arm3c8.fmu"
+    with zipfile.ZipFile(arm_fmu) as src, zipfile.ZipFile(renamed, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                data = data.replace(b'modelIdentifier="arm3c8_pvfc"', b'modelIdentifier="seed_pvfc"')
+            dst.writestr(item, data)
+    with pytest.raises(BackendError, match=r"q inputs 3 \(expected 2\).*T outputs 8 \(expected 6\)"):
+        FMUBackend(specs["seed"], renamed)
+    with pytest.raises(FmiError, match="no such FMU file"):
+        FMUBackend(specs["seed"], runtime_build_dir / "missing.fmu")

@@ -137,3 +137,74 @@ def test_a_scenario_start_where_ebar_does_not_hold_is_refused(tmp_path, runtime_
     err = capsys.readouterr().err
     assert "start far_start at (1.216, 1.481) m: Ebar = 1 J is not above the field energy" in err
     assert not (tmp_path / "out" / "summary.json").exists()
+
+
+def test_a_diverging_plant_fails_its_verdicts_with_a_summary(tmp_path, runtime_build_dir, capsys):
+    """A wall of k = 1e9 N/m with the 1 ms RK4 blows the plant up (NaN positions): the run must end in
+    failed verdicts, null metrics in summary.json and "n/a" in the report and the table, not a traceback."""
+    path = tmp_path / "stiff_scenarios.toml"
+    path.write_text('robot = "seed"\n\n[scenario.stiff]\nduration = 4.0\n'
+                    'wall = { line = [1.0, 1.0, 1.0], k = 1e9, d = 0.0 }\n'
+                    'expect = ["tensions inside limits", "passive", "tracks the path"]\n', encoding="utf-8")
+    out = tmp_path / "out"
+    rc = main(["verify", "--out", str(out), "--build-dir", str(runtime_build_dir), "--scenarios", str(path),
+               "--backend", "c"])
+    assert rc == 1
+    entry = json.loads((out / "summary.json").read_text())["scenarios"]["stiff"]
+    assert not entry["passed"] and not any(v["ok"] for v in entry["verdicts"])
+    assert entry["tracking_error_final"] is None and entry["energy_final"] is None
+    assert entry["completed_revolution"] is False
+    report = (out / "report.md").read_text()
+    assert "| **FAIL** |" in report and "n/a m at the end" in report
+    assert (out / "stiff_path.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    (row,) = [line for line in capsys.readouterr().out.splitlines() if line.startswith("stiff ")]
+    assert "n/a" in row and "FAIL" in row
+
+
+def test_sweep_of_the_redundant_arm_runs(tmp_path, runtime_build_dir):
+    """arm3c8 has 3 joints: its sweep starts come from damped least squares, not the 2-link IK."""
+    path = tmp_path / "arm_scenarios.toml"
+    path.write_text('robot = "arm3c8"\n\n[scenario.short]\nduration = 0.2\n'
+                    'wall = { line = [1.0, 1.0, 1.3], k = 100.0, d = 20.0 }\n'
+                    'expect = ["tensions inside limits", "no bad samples"]\n\n'
+                    '[sweep]\nstart_jitter = 0.02\n', encoding="utf-8")
+    out = tmp_path / "out"
+    rc = _verify(out, runtime_build_dir, "--robot", "arm3c8", "--scenarios", str(path), "--backend", "c",
+                 "--no-plots", "--sweep", "2", "--jobs", "1")
+    assert rc == 0
+    sweep = json.loads((out / "summary.json").read_text())["sweep"]
+    assert sweep["runs"] == 2 and sweep["failed"] == 0
+    assert len({tuple(r["start_position"]) for r in sweep["runs_detail"]}) == 2
+
+
+def test_sweep_without_an_admissible_start_is_an_error(tmp_path, runtime_build_dir, capsys):
+    # within 1 mm of a start 0.2 m outside the circle, Ebar = 1 J is below the field energy everywhere
+    path = tmp_path / "far_scenarios.toml"
+    path.write_text('robot = "seed"\n\n[scenario.far]\nduration = 0.1\nstart = { position = [1.2162, 1.4808] }\n'
+                    'expect = ["no bad samples"]\n\n[sweep]\nstart_jitter = 0.001\n', encoding="utf-8")
+    rc = _verify(tmp_path / "out", runtime_build_dir, "--scenarios", str(path), "--backend", "c", "--no-plots",
+                 "--sweep-run", "5")
+    assert rc == 2
+    assert "sweep around far, run seed 5: no admissible start" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("options, message", [
+    (["--sweep", "1", "--jobs", "-1"], "--jobs must be >= 1, got -1"),
+    (["--sweep", "1", "--seed", "-1"], "--seed must be >= 0"),
+    (["--sweep-run", "-3"], "--sweep-run must be a run seed >= 0"),
+    (["--backend", "fmu", "--fmu", "/nonexistent.fmu"], "--fmu /nonexistent.fmu: no such file"),
+    (["--sweep", "-2"], "--sweep must be >= 0, got -2"),
+])
+def test_bad_option_values_give_exit_status_2_before_any_run(tmp_path, runtime_build_dir, capsys, options, message):
+    path = _scenarios(tmp_path)
+    assert _verify(tmp_path / "out", runtime_build_dir, "--scenarios", str(path), *options) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_repeated_scenario_runs_once(tmp_path, runtime_build_dir):
+    path = _scenarios(tmp_path)
+    out = tmp_path / "out"
+    assert _verify(out, runtime_build_dir, "--scenarios", str(path), "--backend", "c", "--no-plots",
+                   "--scenario", "short_gamma5", "--scenario", "short_gamma5") == 0
+    assert list(json.loads((out / "summary.json").read_text())["scenarios"]) == ["short_gamma5"]
