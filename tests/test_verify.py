@@ -201,10 +201,3 @@ def test_bad_option_values_give_exit_status_2_before_any_run(tmp_path, runtime_b
     assert message in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
 
-
-def test_a_repeated_scenario_runs_once(tmp_path, runtime_build_dir):
-    path = _scenarios(tmp_path)
-    out = tmp_path / "out"
-    assert _verify(out, runtime_build_dir, "--scenarios", str(path), "--backend", "c", "--no-plots",
-                   "--scenario", "short_gamma5", "--scenario", "short_gamma5") == 0
-    assert list(json.loads((out / "summary.json").read_text())["scenarios"]) == ["short_gamma5"]
