@@ -24,7 +24,7 @@ class FmuInstance:
             raise FmiError(f"{self.path}: no such FMU file")
         try:
             md = read_model_description(str(self.path))
-        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:  # not a zip, no or broken modelDescription.xml
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:  # not a zip, bad modelDescription.xml
             raise FmiError(f"{self.path}: not a readable FMU: {exc}") from exc
         if md.coSimulation is None:
             raise FmiError(f"{self.path}: not a Co-Simulation FMU")
