@@ -244,6 +244,7 @@ def _try(fn, *args) -> dict:
 def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float = 10.0, samples: int | None = None,
               cross: bool = True, callgrind: bool = True, master: bool = True, robot_arg: str | None = None,
               cache_dir: Path | None = None) -> dict:
+    check_options(spec, steps, duration, samples)
     out.mkdir(parents=True, exist_ok=True)
     files = embedded.controller_files(spec)
     lib = host_library(spec, files, cache_dir)
@@ -311,7 +312,6 @@ def check_options(spec: RobotSpec, steps: int, duration: float, samples: int | N
 
 def run(args) -> int:
     spec = load_spec(args.robot)
-    check_options(spec, args.steps, args.duration, args.samples)
     out = Path(args.out)
     try:
         result = run_bench(spec, out, args.steps, args.duration, args.samples, not args.no_cross,
