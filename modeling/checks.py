@@ -24,7 +24,7 @@ class DesignError(SpecError):
     """The spec is well-formed but the design does not work (Ebar too small, no wrench closure)."""
 
 
-def _ik_track(fk, jac, q0: np.ndarray, targets: np.ndarray, iters: int = 30) -> np.ndarray:
+def ik_track(fk, jac, q0: np.ndarray, targets: np.ndarray, iters: int = 30) -> np.ndarray:
     """Follow `targets` by damped least-squares continuation from q0 (keeps the start's IK branch)."""
     qs, q = [], np.array(q0, dtype=float)
     for target in targets:
@@ -119,7 +119,7 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
     i0 = int(np.argmin(np.linalg.norm(path - x0, axis=1)))
     path = np.roll(path, -i0, axis=0)
     approach = x0 + np.linspace(0, 1, 20)[:, None] * (path[0] - x0)
-    qs = _ik_track(fk, jac, q_start, np.vstack([approach, path]))[len(approach):]
+    qs = ik_track(fk, jac, q_start, np.vstack([approach, path]))[len(approach):]
     reached = np.array([np.linalg.norm(np.array(fk(q)).ravel() - x) for q, x in zip(qs, path)])
 
     errors: list[str] = []
@@ -143,7 +143,7 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
             extent = 0.0
             for s in np.arange(step, reach + step / 2, step):
                 target = fcls.path_offset(values, path[idx], sign * s)
-                q = _ik_track(fk, jac, q, target[None, :], iters=20)[0]
+                q = ik_track(fk, jac, q, target[None, :], iters=20)[0]
                 ok = np.linalg.norm(np.array(fk(q)).ravel() - target) < 1e-6 and float(fieldf(q, p)[2]) < Ebar
                 if not ok:
                     break

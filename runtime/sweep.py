@@ -45,7 +45,7 @@ def _start_near(spec: RobotSpec, fns: dict, q0: np.ndarray, pos: tuple[float, fl
     """Joint angles with the end effector at `pos`, or None when `pos` is out of reach. Two links: the
     closed form on the spec's elbow branch; more: damped least squares from the base start q0 (keeps
     its branch of the redundant arm)."""
-    from pvfc.modeling.checks import _ik_track
+    from pvfc.modeling.checks import ik_track
     from pvfc.modeling.start import two_link_ik
 
     if spec.nq == 2:
@@ -55,7 +55,7 @@ def _start_near(spec: RobotSpec, fns: dict, q0: np.ndarray, pos: tuple[float, fl
             return None
     x0 = np.array(fns["fk"](q0)).ravel()
     targets = x0 + np.linspace(0.0, 1.0, 5)[1:, None] * (np.asarray(pos) - x0)
-    q = _ik_track(fns["fk"], fns["jacobian"], q0, targets)[-1]
+    q = ik_track(fns["fk"], fns["jacobian"], q0, targets)[-1]
     reached = np.linalg.norm(np.array(fns["fk"](q)).ravel() - np.asarray(pos))
     return q if reached < 1e-9 and np.all(np.isfinite(q)) else None
 
