@@ -280,7 +280,7 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
     InstanceState *snap;
     REQUIRE_INSTANCE();
-    if (!FMUState) return unsupported(instance, "fmi3GetFMUState (FMUState is NULL)");
+    if (!FMUState) return null_values(instance, "fmi3GetFMUState (FMUState)");
     snap = (InstanceState *)*FMUState;
     if (!snap) snap = (InstanceState *)calloc(1, sizeof *snap);
     if (!snap) {
