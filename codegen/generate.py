@@ -141,7 +141,3 @@ def write_files(files: dict[str, str], out_dir: Path) -> list[Path]:
         paths.append(path)
     return paths
 
-
-def c_sources(files: dict[str, str] | list[Path]) -> list[str]:
-    names = files.keys() if isinstance(files, dict) else [p.name for p in files]
-    return sorted(n for n in names if n.endswith(".c"))
