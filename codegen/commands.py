@@ -23,22 +23,35 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cc", default="cc", help="C compiler for the check (default: cc)")
 
 
+# What the compile check accepts: double must reproduce CasADi to round-off; float to well below
+# the resolution of a cable tension sensor.
+DOUBLE_TOL = 1e-9
+FLOAT_TOL = 1e-3
+
+
 def compile_check(spec, controller: Controller, out: Path, cc: str) -> str:
-    """Compile with the strict flags (double and float), run one sample, compare with CasADi."""
+    """Compile with the strict flags (double and float), run one sample of each, compare with CasADi.
+    Raises BuildError when either build disagrees."""
+    q = start_configuration(spec)
+    dq = np.full(spec.nq, 0.1)
+    p = np.array(parameter_vector_default(spec))
+    h = spec.controller.period
+    errors = {}
     with tempfile.TemporaryDirectory() as tmp:
-        lib = build_shared(spec, out, Path(tmp) / "libctl.so", BuildOptions(cc=cc))
-        build_shared(spec, out, Path(tmp) / "libctl_f.so", BuildOptions(cc=cc, use_float=True))
-        c = CController(spec, lib)
-        q = start_configuration(spec)
-        dq = np.full(spec.nq, 0.1)
-        p = np.array(parameter_vector_default(spec))
-        c.init(q, dq)
-        qf = c.qf
-        c.step(q, dq, spec.controller.period)
-        ref = controller.step(q, dq, qf, np.zeros(spec.nt), spec.controller.period, p)
-        err = float(np.max(np.abs(c.T - np.array(ref[0]).ravel())))
-    return f"compile check: -std=c99 -pedantic -Wall -Wextra -Werror clean (double and float); " \
-           f"C vs CasADi max |dT| at the start = {err:.3g} N"
+        for label, use_float in (("double", False), ("float", True)):
+            lib = build_shared(spec, out, Path(tmp) / f"libctl_{label}.so", BuildOptions(cc=cc, use_float=use_float))
+            c = CController(spec, lib, use_float=use_float)
+            c.init(q, dq)
+            qf = c.qf
+            c.step(q, dq, h)
+            ref = controller.step(q, dq, qf, np.zeros(spec.nt), h, p)
+            errors[label] = float(np.max(np.abs(c.T - np.array(ref[0]).ravel())))
+    if not errors["double"] <= DOUBLE_TOL or not errors["float"] <= FLOAT_TOL:
+        raise BuildError(f"the compiled controller disagrees with CasADi at the start: max |dT| = "
+                         f"{errors['double']:.3g} N (double, allowed {DOUBLE_TOL:g}), {errors['float']:.3g} N "
+                         f"(float, allowed {FLOAT_TOL:g})")
+    return (f"compile check: -std=c99 -pedantic -Wall -Wextra -Werror clean (double and float); "
+            f"C vs CasADi max |dT| at the start = {errors['double']:.3g} N (double), {errors['float']:.3g} N (float)")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -128,8 +128,13 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
         errors.append(f"the task path leaves the workspace near ({bad[0]:.3f}, {bad[1]:.3f}) m")
 
     energies = np.array([float(fieldf(q, p)[2]) for q in qs])
+    if not np.all(np.isfinite(energies)):
+        bad = path[int(np.argmax(~np.isfinite(energies)))]
+        errors.append(f"the field energy V^T M V/2 is not finite on the path near ({bad[0]:.3f}, {bad[1]:.3f}) m "
+                      f"(singular J or M there)")
+        energies = np.where(np.isfinite(energies), energies, np.inf)
     imax = int(np.argmax(energies))
-    if energies[imax] >= Ebar:
+    if np.isfinite(energies[imax]) and energies[imax] >= Ebar:
         errors.append(f"controller.Ebar = {Ebar:g} J is not above the field energy V^T M V/2 = "
                       f"{energies[imax]:.4f} J on the path at ({path[imax][0]:.3f}, {path[imax][1]:.3f}) m; "
                       f"raise Ebar or lower field.speed")
@@ -161,7 +166,7 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
         e = float(fieldf(q, p_start)[2])
         pos = tuple(float(v) for v in np.array(fk(q)).ravel())
         start_energies.append((label, pos, e))
-        if e >= ebar_start:
+        if not e < ebar_start:  # also catches a NaN energy
             errors.append(f"start {label} at ({pos[0]:.3f}, {pos[1]:.3f}) m: Ebar = {ebar_start:g} J is not "
                           f"above the field energy {e:.4f} J there")
 
@@ -169,6 +174,9 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
     sig, clo, mar, fails = np.inf, np.inf, np.inf, []
     for idx in np.linspace(0, path_samples - 1, closure_samples).astype(int):
         A = np.array(structure(qs[idx]))
+        if not np.all(np.isfinite(A)):  # a cable of zero length: its direction is undefined
+            fails.append(tuple(path[idx]))
+            continue
         s_min = float(np.linalg.svd(A, compute_uv=False)[-1])
         closure, margin = closure_lp(A, T_min, T_max)
         sig, clo, mar = min(sig, s_min), min(clo, closure), min(mar, margin)

@@ -40,7 +40,7 @@ class ControllerOptions:
     singular_tol: float = 1e-8
     # J is treated as singular (field not mappable to joint space) below det(J J^T)/(tr(J J^T)/2)^2.
     jacobian_tol: float = 1e-6
-    # Tension excess (N) beyond the box that counts as a violation rather than round-off.
+    # Tension excess (N) beyond the box that counts as a violation rather than round-off (fixed mode, bit 32).
     clip_tol: float = 1e-9
 
 
@@ -124,8 +124,9 @@ class Controller:
         # Preferred: T0 projected onto the null space of A (zero joint torque), clipped into the box.
         # Where A is unusable: the last valid tension (clipped), else T0, else 0 when even the limits are bad.
         T_null = _clip(T0 - tt.A_pinv @ (A @ T0), T_min, T_max)
-        # A depends on q only: a NaN velocity still leaves it usable.
-        A_usable = _all([all_finite(ca.vertcat(q, p)), params_ok, ca.logic_not(singular), all_finite(T_null)])
+        # A depends on q only: a NaN velocity, a bad field parameter or a singular J leave it usable.
+        A_usable = _all([all_finite(ca.vertcat(q, T_min, T_max)), limits_ok, tt.rank_measure >= opt.singular_tol,
+                         all_finite(T_null)])
         hold_ok = all_finite(T_hold)
         T_fallback = ca.if_else(all_finite(ca.vertcat(T_min, T_max)),
                                 _clip(ca.if_else(hold_ok, T_hold, T0), T_min, T_max),
@@ -141,8 +142,11 @@ class Controller:
             return ca.if_else(cond, float(bit), 0.0)
 
         good = ca.logic_not(bad)
-        status = (flag(ca.logic_and(good, ca.logic_and(adaptive, gamma != gamma_nom)), STATUS_GAMMA_SATURATED)
-                  + flag(ca.logic_and(good, ca.logic_and(adaptive, outside)), STATUS_TENSION_CLIPPED)
+        # Saturation and clipping follow from the interval, not from comparing numbers: where the box
+        # interval is not empty the clip only removes round-off (about 5e-7 N in float at a box edge).
+        infeasible = ca.logic_not(feasible)
+        status = (flag(_all([good, adaptive, ca.logic_or(gamma != gamma_nom, infeasible)]), STATUS_GAMMA_SATURATED)
+                  + flag(_all([good, adaptive, infeasible]), STATUS_TENSION_CLIPPED)
                   + flag(ca.logic_or(ca.logic_not(valid_in),
                                      _all([ca.logic_not(singular), law.ebar_ok, ca.logic_not(all_finite(T_law))])),
                          STATUS_INVALID_INPUT)
@@ -184,6 +188,8 @@ class Controller:
         slack = par["Ebar"] - ke
         enough = slack > 0
         speed = ca.sqrt(ca.fmax(slack, 0.0) * 2.0 / (par["m_f"] * k))
+        # an overflowing speed (absurd m_f or Ebar) is an invalid input too, never a non-finite state
+        valid = ca.logic_and(valid, all_finite(ca.vertcat(speed, ke)))
         qf = ca.if_else(ca.logic_and(valid, enough), speed * ca.DM.ones(k), ca.DM.zeros(k))
         status = (ca.if_else(valid, 0.0, float(STATUS_INVALID_INPUT))
                   + ca.if_else(ca.logic_and(valid, ca.logic_not(enough)), float(STATUS_EBAR_TOO_SMALL), 0.0))

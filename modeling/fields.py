@@ -144,11 +144,15 @@ class EllipseField(LevelSetField):
 
     @classmethod
     def geometry(cls, x, p):
-        e = x - ca.vertcat(p["center_x"], p["center_y"])
+        # The normal is a derivative, so CasADi makes it: on a plain symbol (x itself is an expression
+        # in q), then substituted.
+        xs = ca.SX.sym("x_task", 2)
+        e = xs - ca.vertcat(p["center_x"], p["center_y"])
         phi = ca.sqrt((e[0] / p["radius_x"]) ** 2 + (e[1] / p["radius_y"]) ** 2 + _RHO_EPS2) - 1.0
-        grad = ca.gradient(phi, x)  # symbolic: the normal is a derivative, so CasADi makes it
+        grad = ca.gradient(phi, xs)
         norm = ca.sqrt(ca.sumsqr(grad))
-        return phi / norm, grad / norm
+        d, n = ca.substitute([phi / norm, grad / norm], [xs], [x])
+        return d, n
 
     @classmethod
     def path_points(cls, values, count):

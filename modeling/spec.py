@@ -176,6 +176,8 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
     if not re.fullmatch(r"[a-z][a-z0-9_]{0,31}", name):
         top.fail(f"must be a lowercase C identifier (it prefixes the generated C symbols), got {name!r}", "name")
     description = top.string("description", "")
+    if "*/" in description or any(ord(ch) < 32 for ch in description):
+        top.fail(f"must be one line without '*/' (it goes into C comments), got {description!r}", "description")
 
     links = []
     for r in _tables(top, "link"):
@@ -183,6 +185,9 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
         link = Link(length=length, mass=r.number("mass", low=0.0, low_open=True),
                     com=r.number("com", low=0.0, high=length),
                     inertia=r.number("inertia", low=0.0))
+        if link.inertia + link.mass * link.com ** 2 <= 0.0:
+            # the link would add no inertia about its own joint: M(q) singular
+            r.fail("a point mass at the joint (com = 0) needs inertia > 0, else M(q) is singular", "inertia")
         r.finish()
         links.append(link)
     if len(links) < 2:

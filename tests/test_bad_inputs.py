@@ -62,6 +62,8 @@ def test_bad_parameters_are_invalid_input(ctl, seed_spec, field, value):
     status = ctl.step(start_configuration(seed_spec), np.zeros(2), 1e-3)
     assert status & STATUS_INVALID_INPUT
     assert _all_finite(ctl) and _in_box(ctl, seed_spec)
+    # q and the limits are fine, so A is usable: zero joint torque rather than the last tension
+    np.testing.assert_allclose(ctl.output.tau[:], 0.0, atol=1e-12)
 
 
 def test_inverted_limits_and_negative_period_are_invalid(ctl, seed_spec):
@@ -85,6 +87,8 @@ def test_kinematic_singularity_is_flagged(ctl, seed_spec):
     status = ctl.step(np.array([0.7, 0.0]), np.zeros(2), 1e-3)
     assert status == STATUS_SINGULAR
     assert _all_finite(ctl) and _in_box(ctl, seed_spec)
+    # A itself has full rank there: the safe tension is the zero-torque one
+    np.testing.assert_allclose(ctl.output.tau[:], 0.0, atol=1e-12)
 
 
 def test_rank_deficient_structure_matrix_is_flagged(tmp_path, seed_spec):
@@ -108,6 +112,13 @@ def test_ebar_too_small_holds_zero_torque_tension(ctl, seed_spec):
     assert _all_finite(ctl) and _in_box(ctl, seed_spec)
     np.testing.assert_allclose(ctl.output.tau[:], 0.0, atol=1e-12)
     assert ctl.output.E_field > 0.2
+
+
+def test_init_never_leaves_a_non_finite_flywheel(ctl, seed_spec):
+    # sqrt(2 (Ebar - KE) / (m_f k)) overflows for a denormal m_f: an invalid input, flywheel at rest
+    ctl.params.m_f = 1e-320
+    assert ctl.init(start_configuration(seed_spec), np.zeros(2)) == STATUS_INVALID_INPUT
+    np.testing.assert_array_equal(ctl.qf, 0.0)
 
 
 def test_init_reports_ebar_too_small_and_invalid(ctl, seed_spec):

@@ -35,3 +35,11 @@ def test_generate_refuses_a_design_with_too_little_ebar(tmp_path, capsys):
     spec.write_text(data)
     assert main(["generate", "--robot", str(spec), "--out", str(tmp_path / "out")]) == 2
     assert "controller.Ebar = 0.4 J is not above" in capsys.readouterr().err
+
+
+def test_the_compile_check_fails_when_c_and_casadi_disagree(tmp_path, capsys, monkeypatch):
+    import pvfc.codegen.commands as commands
+
+    monkeypatch.setattr(commands, "DOUBLE_TOL", -1.0)  # nothing can be that close: the check must say no
+    assert main(["generate", "--robot", "seed", "--out", str(tmp_path)]) == 1
+    assert "compile check FAILED" in capsys.readouterr().out

@@ -185,6 +185,10 @@ def test_minimax_gamma_when_the_box_interval_is_empty(seed_controller):
 
         g_star = out["gamma"][0]
         assert g_star >= 0
+        assert int(out["status"][0]) == STATUS_GAMMA_SATURATED | STATUS_TENSION_CLIPPED
+        p0 = p.copy()
+        p0[0] = 0.0  # even when gamma* happens to equal gamma_nominal, the saturation is flagged
+        assert int(step(ctl, q, dq, qf, p0)["status"][0]) & STATUS_GAMMA_SATURATED
         grid = np.concatenate([np.linspace(0, 3 * max(1.0, g_star), 301)])
         assert worst(g_star) <= min(worst(g) for g in grid) + 1e-9
         if found >= 8:

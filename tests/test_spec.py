@@ -56,6 +56,9 @@ def test_seed_spec_loads_as_design_md_says():
     (("link", 0, "com"), 1.5, ("link[1].com", "<= 1", "1.5")),
     (("link", 0, "inertia"), float("nan"), ("link[1].inertia", "finite")),
     (("link", 0, "colour"), "red", ("link[1]", "unknown key", "colour")),
+    (("link", 1, "com"), 0.0, None),  # replaced below: com = 0 alone is fine
+    (("description",), "arm */ #error boom /* x", ("description", "'*/'")),
+    (("description",), "two\nlines", ("description", "one line")),
     (("cable", 2, "link"), 3, ("cable[3].link", "between 1 and 2", "3")),
     (("cable", 2, "link"), 1.5, ("cable[3].link", "integer", "1.5")),
     (("cable", 0, "anchor"), [1.0], ("cable[1].anchor", "2 entries", "[1.0]")),
@@ -78,7 +81,12 @@ def test_seed_spec_loads_as_design_md_says():
     (("typo_table",), {}, ("unknown key", "typo_table")),
 ])
 def test_each_mistake_names_key_and_value(seed_data, path, value, needles):
-    _fails(_with(seed_data, path, value), *needles)
+    data = _with(seed_data, path, value)
+    if needles is None:  # accepted as it is, but not together with inertia = 0: M(q) would be singular
+        parse_spec(data, "test.toml")
+        data["link"][1]["inertia"] = 0.0
+        needles = ("link[2].inertia", "M(q) is singular")
+    _fails(data, *needles)
 
 
 def test_too_few_cables_or_links(seed_data):
