@@ -167,9 +167,17 @@ def _wall(r: _Reader) -> Wall | None:
     return wall
 
 
+# [defaults] tables merged entry by entry with a scenario's own; the others (start, wall) are replaced
+# whole, since their entries only make sense together.
+_MERGED_TABLES = ("parameters", "tolerances")
+
+
 def parse_scenario(name: str, table: Any, spec: RobotSpec, source: str, defaults: dict[str, Any]) -> Scenario:
     r = _Reader(source, f"scenario.{name}", table)
     merged = {**defaults, **r.table}
+    for key in _MERGED_TABLES:  # key by key, so a scenario can change one parameter of the defaults
+        if isinstance(defaults.get(key), dict) and isinstance(r.table.get(key), dict):
+            merged[key] = {**defaults[key], **r.table[key]}
     r.table = merged
     duration = r.number("duration", low=0.0, low_open=True)
     period = r.number("period", spec.controller.period, low=0.0, low_open=True, high=1.0)

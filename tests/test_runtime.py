@@ -413,3 +413,16 @@ def test_fmu_of_another_robot_is_refused(specs, runtime_build_dir):
         FMUBackend(specs["seed"], renamed)
     with pytest.raises(FmiError, match="no such FMU file"):
         FMUBackend(specs["seed"], runtime_build_dir / "missing.fmu")
+
+
+def test_defaults_parameters_merge_entry_by_entry(seed_spec):
+    data = {"robot": "seed",
+            "defaults": {"duration": 0.1, "parameters": {"gamma_nominal": 2.0, "Ebar": 1.2},
+                         "tolerances": {"passivity": 1e-3}},
+            "scenario": {"a": {"parameters": {"gamma_nominal": 3.0}, "expect": ["no bad samples"]},
+                         "b": {"expect": ["no bad samples"]}}}
+    sf = parse_scenarios(data, seed_spec, "t.toml")
+    a, b = sf.select(["a"])[0], sf.select(["b"])[0]
+    assert dict(a.parameters) == {"gamma_nominal": 3.0, "Ebar": 1.2}  # Ebar kept from the defaults
+    assert dict(b.parameters) == {"gamma_nominal": 2.0, "Ebar": 1.2}
+    assert a.tolerance("passivity") == 1e-3
