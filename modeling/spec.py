@@ -167,6 +167,15 @@ def _limits(reader: _Reader, name: str, n: int) -> tuple[float, ...]:
     return (reader.number(name),) * n
 
 
+def check_limits(reader: _Reader, T_min, T_max, order_key: str = "T_max") -> None:
+    """Per cable: 0 <= T_min < T_max. `order_key` is the key blamed when the two are in the wrong order."""
+    for i, (lo, hi) in enumerate(zip(T_min, T_max)):
+        if lo < 0.0:
+            reader.fail(f"cable {i + 1}: a cable cannot push, T_min must be >= 0, got {lo:g}", "T_min")
+        if not lo < hi:
+            reader.fail(f"cable {i + 1}: T_max = {hi:g} must exceed T_min = {lo:g}", order_key)
+
+
 def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
     """Validate a parsed TOML document and return the robot it describes."""
     from .fields import field_kinds  # local import: fields depends on casadi, spec must not
@@ -211,11 +220,7 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
     T_min = _limits(lim, "T_min", n)
     T_max = _limits(lim, "T_max", n)
     lim.finish()
-    for i, (lo, hi) in enumerate(zip(T_min, T_max)):
-        if lo < 0.0:
-            lim.fail(f"cable {i + 1}: a cable cannot push, T_min must be >= 0, got {lo:g}", "T_min")
-        if not lo < hi:
-            lim.fail(f"cable {i + 1}: T_max = {hi:g} must exceed T_min = {lo:g}", "T_max")
+    check_limits(lim, T_min, T_max)
 
     fr = _Reader(source, "field", top.raw("field"))
     kinds = field_kinds()

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from pvfc.modeling.spec import RobotSpec, SpecError, _Reader
+from pvfc.modeling.spec import RobotSpec, SpecError, _Reader, check_limits
 from pvfc.modeling.start import start_configuration
 from pvfc.modeling.variables import parameter_variables, parameter_vector_default
 
@@ -145,13 +145,8 @@ def _check_parameters(pr: _Reader, spec: RobotSpec, over: dict[str, Any]) -> Non
         value = over.get(name, default)
         return [float(v) for v in value] if isinstance(value, (list, tuple)) else [float(value)] * n
 
-    lo, hi = per_cable("T_min", spec.T_min), per_cable("T_max", spec.T_max)
-    for i in range(n):
-        if lo[i] < 0.0:
-            pr.fail(f"cable {i + 1}: a cable cannot push, T_min must be >= 0, got {lo[i]:g}", "T_min")
-        if not lo[i] < hi[i]:
-            key = "T_max" if "T_max" in over else "T_min"
-            pr.fail(f"cable {i + 1}: T_max = {hi[i]:g} must exceed T_min = {lo[i]:g}", key)
+    check_limits(pr, per_cable("T_min", spec.T_min), per_cable("T_max", spec.T_max),
+                 "T_max" if "T_max" in over else "T_min")
 
 
 def _wall(r: _Reader) -> Wall | None:
