@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from pvfc.modeling.spec import RobotSpec
-from pvfc.modeling.variables import parameter_variables
+from pvfc.modeling.variables import parameter_slices, parameter_variables
 
 STRICT_FLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror")
 
@@ -103,15 +103,13 @@ class CController:
 
     def set_parameter_vector(self, p_vec) -> None:
         """Fill self.params from a packed CasADi parameter vector."""
-        i = 0
+        slices = parameter_slices(self.spec)
         for v in parameter_variables(self.spec):
+            chunk = p_vec[slices[v.name]]
             if v.size > 1:
-                arr = getattr(self.params, v.name)
-                for j in range(v.size):
-                    arr[j] = float(p_vec[i + j])
+                getattr(self.params, v.name)[:] = [float(x) for x in chunk]
             else:
-                setattr(self.params, v.name, int(round(p_vec[i])) if v.integer else float(p_vec[i]))
-            i += v.size
+                setattr(self.params, v.name, int(round(chunk[0])) if v.integer else float(chunk[0]))
 
     def _vec(self, x):
         arr = np.ascontiguousarray(x, dtype=self.dtype)

@@ -20,7 +20,7 @@ from .robot import RobotModel
 from .spec import RobotSpec
 from .variables import (BAD_SAMPLE_MASK, GAMMA_UNBOUNDED, STATUS_EBAR_TOO_SMALL, STATUS_GAMMA_SATURATED,
                         STATUS_INVALID_INPUT, STATUS_LIMITS_VIOLATED, STATUS_SINGULAR,
-                        STATUS_TENSION_CLIPPED, parameter_size, parameter_variables)
+                        STATUS_TENSION_CLIPPED, parameter_size, parameter_slices)
 
 # Finite-check threshold: representable in float as well as double, so the same generated C
 # detects Inf in both precisions (a float literal 1.8e308 would itself be Inf). No physical input
@@ -61,11 +61,8 @@ def _clip(x: ca.SX, lo: ca.SX, hi: ca.SX) -> ca.SX:
 
 
 def unpack_parameters(spec: RobotSpec, p: ca.SX) -> dict[str, ca.SX]:
-    out, i = {}, 0
-    for v in parameter_variables(spec):
-        out[v.name] = p[i] if v.size == 1 else p[i:i + v.size]
-        i += v.size
-    return out
+    return {name: p[sl.start] if sl.stop - sl.start == 1 else p[sl]
+            for name, sl in parameter_slices(spec).items()}
 
 
 class Controller:

@@ -75,14 +75,21 @@ def parameter_vector_default(spec: RobotSpec) -> list[float]:
     return out
 
 
+def parameter_slices(spec: RobotSpec) -> dict[str, slice]:
+    """Where each parameter sits in the packed parameter vector, in the list's order."""
+    out, i = {}, 0
+    for v in parameter_variables(spec):
+        out[v.name] = slice(i, i + v.size)
+        i += v.size
+    return out
+
+
 def parameter_index(spec: RobotSpec, name: str) -> int:
     """Position of parameter `name` (its first entry) in the packed parameter vector."""
-    i = 0
-    for v in parameter_variables(spec):
-        if v.name == name:
-            return i
-        i += v.size
-    raise KeyError(f"no parameter {name!r} for robot {spec.name!r}")
+    try:
+        return parameter_slices(spec)[name].start
+    except KeyError as exc:
+        raise KeyError(f"no parameter {name!r} for robot {spec.name!r}") from exc
 
 
 def parameter_size(spec: RobotSpec) -> int:

@@ -16,17 +16,9 @@ from pvfc.modeling.controller import Controller, unpack_parameters
 from pvfc.modeling.fields import field_class
 from pvfc.modeling.plant import Plant
 from pvfc.modeling.spec import RobotSpec
-from pvfc.modeling.variables import parameter_size, parameter_variables
+from pvfc.modeling.variables import parameter_size, parameter_slices
 
 from .master import Trace
-
-
-def parameter_slices(spec: RobotSpec) -> dict[str, slice]:
-    out, i = {}, 0
-    for v in parameter_variables(spec):
-        out[v.name] = slice(i, i + v.size)
-        i += v.size
-    return out
 
 
 class Analyzer:

@@ -18,7 +18,7 @@ import numpy as np
 from pvfc.codegen.cbuild import CController
 from pvfc.modeling.spec import RobotSpec
 from pvfc.modeling.variables import (STATUS_EBAR_TOO_SMALL, STATUS_INVALID_INPUT, output_variables,
-                                     parameter_variables)
+                                     parameter_slices, parameter_variables)
 
 from .fmi import FmuInstance
 
@@ -162,10 +162,9 @@ class FMUBackend(ControllerBackend):
 
     def _set_parameters(self, p: np.ndarray) -> None:
         vr = self.fmi.vr
-        i = 0
+        slices = parameter_slices(self.spec)
         for v in parameter_variables(self.spec):
-            chunk = [float(x) for x in p[i:i + v.size]]
-            i += v.size
+            chunk = [float(x) for x in p[slices[v.name]]]
             if v.size > 1 and v.name in vr:
                 # the FMU has one scalar per per-cable parameter, broadcast to every cable
                 if len(set(chunk)) != 1:

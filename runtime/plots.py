@@ -77,7 +77,7 @@ def plot_path(spec: RobotSpec, sig, p, wall, title: str, path: Path) -> Path:
 
 
 def _field_indices(spec: RobotSpec):
-    from .analysis import parameter_slices
+    from pvfc.modeling.variables import parameter_slices
 
     sl = parameter_slices(spec)
     return [(sl[fp.name].start, fp.name) for fp in field_class(spec.field.kind).params]

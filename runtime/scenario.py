@@ -17,7 +17,7 @@ import numpy as np
 
 from pvfc.modeling.spec import RobotSpec, SpecError, _Reader, check_limits
 from pvfc.modeling.start import start_configuration
-from pvfc.modeling.variables import parameter_variables, parameter_vector_default
+from pvfc.modeling.variables import parameter_slices, parameter_variables, parameter_vector_default
 
 from .verdicts import VERDICTS
 
@@ -65,12 +65,9 @@ class Scenario:
 
     def parameter_vector(self, spec: RobotSpec) -> np.ndarray:
         p = np.array(parameter_vector_default(spec), dtype=float)
-        over = dict(self.parameters)
-        i = 0
-        for v in parameter_variables(spec):
-            if v.name in over:
-                p[i:i + v.size] = over[v.name]
-            i += v.size
+        slices = parameter_slices(spec)
+        for name, value in self.parameters:
+            p[slices[name]] = value
         return p
 
     def initial_state(self, spec: RobotSpec) -> tuple[np.ndarray, np.ndarray]:
