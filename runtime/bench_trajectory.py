@@ -9,18 +9,20 @@ from __future__ import annotations
 import hashlib
 import os
 import tempfile
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from pvfc.codegen.cbuild import BuildOptions, CController, build_shared
-from pvfc.modeling.plant import WALL_PARAMS, Plant
-from pvfc.modeling.robot import RobotModel
+from pvfc.codegen.cbuild import BuildOptions, build_shared
+from pvfc.modeling.plant import WALL_PARAMS
 from pvfc.modeling.spec import RobotSpec
 from pvfc.modeling.start import start_configuration
+from pvfc.modeling.variables import parameter_vector_default
+from pvfc.runtime.backends import CBackend
 from pvfc.runtime.embedded_build import default_cache_dir
+from pvfc.runtime.master import run_loop
+from pvfc.runtime.plants import CasadiPlant
 
 
 @dataclass(frozen=True)
@@ -64,30 +66,17 @@ def host_library(spec: RobotSpec, files: dict[str, str], cache_dir: Path | None 
 
 def record_closed_loop(spec: RobotSpec, library: Path, duration: float = 10.0,
                        wall: np.ndarray | None = None) -> Trajectory:
-    """Run the closed loop for `duration` seconds at the spec's period; record every sample."""
+    """Run the closed loop for `duration` seconds at the spec's period through the verify master
+    (C controller `library`, CasADi RK4 plant); record every sample."""
     h = float(spec.controller.period)
     n_steps = int(round(duration / h))
-    m, n = spec.nq, spec.nt
-    ctl = CController(spec, library)
-    plant = Plant(RobotModel(spec)).rk4_step(1)
     wall_vec = np.zeros(len(WALL_PARAMS)) if wall is None else np.asarray(wall, dtype=float)
-    q = np.asarray(start_configuration(spec), dtype=float)
-    dq = np.zeros(m)
-    Q, DQ = np.empty((n_steps, m)), np.empty((n_steps, m))
-    T, TAU = np.empty((n_steps, n)), np.empty((n_steps, m))
-    G, S = np.empty(n_steps), np.empty(n_steps, dtype=np.int64)
-    t0 = time.perf_counter()
-    ctl.init(q, dq)
-    for k in range(n_steps):
-        Q[k], DQ[k] = q, dq
-        S[k] = ctl.step(q, dq, h)
-        T[k] = ctl.output.T[:]
-        TAU[k] = ctl.output.tau[:]
-        G[k] = ctl.output.gamma
-        q_next, dq_next = plant(q, dq, T[k], h, wall_vec)
-        q, dq = np.asarray(q_next).ravel(), np.asarray(dq_next).ravel()
-    loop_seconds = time.perf_counter() - t0
-    return Trajectory(h, Q, DQ, T, TAU, G, S, loop_seconds)
+    trace = run_loop(CBackend(spec, library), CasadiPlant(spec), start_configuration(spec), np.zeros(spec.nq),
+                     parameter_vector_default(spec), h, n_steps, wall_vec)
+    out = trace.outputs
+    # the master records the sample after the last step too; the trajectory stops at the last step
+    return Trajectory(h, trace.q[:n_steps], trace.dq[:n_steps], out["T"][:n_steps], out["tau"][:n_steps],
+                      out["gamma"][:n_steps], out["status"][:n_steps].astype(np.int64), trace.wall_time)
 
 
 def write_states(path: Path, traj: Trajectory) -> Path:
