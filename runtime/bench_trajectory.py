@@ -6,20 +6,17 @@ sample are written as binary64 rows, the input format of the C drivers in bench_
 """
 from __future__ import annotations
 
-import hashlib
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from pvfc.codegen.cbuild import BuildOptions, build_shared
 from pvfc.modeling.plant import WALL_PARAMS
 from pvfc.modeling.spec import RobotSpec
 from pvfc.modeling.start import start_configuration
 from pvfc.modeling.variables import parameter_vector_default
 from pvfc.runtime.backends import CBackend
+from pvfc.runtime.build import cached_library
 from pvfc.runtime.embedded_build import default_cache_dir
 from pvfc.runtime.master import run_loop
 from pvfc.runtime.plants import CasadiPlant
@@ -50,18 +47,7 @@ class Trajectory:
 
 def host_library(spec: RobotSpec, files: dict[str, str], cache_dir: Path | None = None) -> Path:
     """The controller as a host shared library (cbuild's strict build), cached by its sources."""
-    cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    digest = hashlib.sha256(repr(sorted(files.items())).encode()).hexdigest()[:20]
-    lib = cache_dir / f"host-so-{digest}" / f"lib{spec.name}_pvfc.so"
-    if not lib.exists():
-        lib.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
-            for name, text in files.items():
-                Path(tmp, name).write_text(text, encoding="utf-8")
-            tmp_lib = Path(tmp, lib.name)
-            build_shared(spec, Path(tmp), tmp_lib, BuildOptions())
-            os.replace(tmp_lib, lib)
-    return lib
+    return cached_library(spec, Path(cache_dir) if cache_dir is not None else default_cache_dir(), files, "pvfc")
 
 
 def record_closed_loop(spec: RobotSpec, library: Path, duration: float = 10.0,

@@ -48,7 +48,7 @@ def _atomic_build(build_dir: Path, name: str, make) -> Path:
     return target
 
 
-def _library(spec: RobotSpec, build_dir: Path, files: dict[str, str], stem: str, cc: str) -> Path:
+def cached_library(spec: RobotSpec, build_dir: Path, files: dict[str, str], stem: str, cc: str = "cc") -> Path:
     """Shared library built from rendered `files`, cached in build_dir under a hash of their content."""
     name = f"lib{spec.name}_{stem}_{_key(files, cc)}.so"
 
@@ -62,7 +62,7 @@ def _library(spec: RobotSpec, build_dir: Path, files: dict[str, str], stem: str,
 
 def controller_library(spec: RobotSpec, build_dir: Path, cc: str = "cc") -> Path:
     """Shared library of the generated C controller of `spec` (rendered fresh from the spec)."""
-    return _library(spec, build_dir, render_controller(spec, Controller(spec)), "pvfc", cc)
+    return cached_library(spec, build_dir, render_controller(spec, Controller(spec)), "pvfc", cc)
 
 
 def plant_function_name(spec: RobotSpec) -> str:
@@ -75,7 +75,7 @@ def plant_library(spec: RobotSpec, build_dir: Path, options: PlantOptions = Plan
     fn = Plant(RobotModel(spec)).rk4_step(options.substeps)
     source, header = casadi_sources([fn], f"{spec.name}_plant")
     files = {f"{spec.name}_plant.c": f"/* {banner(spec)} */\n" + source, f"{spec.name}_plant.h": header}
-    return _library(spec, build_dir, files, "plant", cc)
+    return cached_library(spec, build_dir, files, "plant", cc)
 
 
 def fmu_archive(spec: RobotSpec, build_dir: Path, plant: bool = False, cc: str = "cc") -> Path:
