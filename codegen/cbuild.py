@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pvfc.modeling import interface as itf
 from pvfc.modeling.spec import RobotSpec
 from pvfc.modeling.variables import parameter_slices, parameter_variables
 
@@ -69,17 +70,18 @@ class CController:
         real = ctypes.c_float if use_float else ctypes.c_double
         self.real = real
         self.dtype = np.float32 if use_float else np.float64
-        m, n, k = spec.nq, spec.nt, spec.nf
         fields = []
         for v in parameter_variables(spec):
             ctype = ctypes.c_int if v.integer else real
             fields.append((v.name, ctype * v.size if v.size > 1 else ctype))
         self.Params = type("Params", (ctypes.Structure,), {"_fields_": fields})
-        self.State = type("State", (ctypes.Structure,), {"_fields_": [("qf", real * k), ("T_hold", real * n)]})
-        self.Output = type("Output", (ctypes.Structure,), {"_fields_": [
-            ("T", real * n), ("tau", real * m), ("gamma", real), ("gamma_min", real), ("gamma_max", real),
-            ("gamma_paper", real * 2), ("gamma_ball", real * 2), ("E_aug", real), ("E_field", real),
-            ("status", ctypes.c_uint)]})
+        def ctype(port: itf.Port):
+            base = ctypes.c_uint if port.flags else real
+            return base if port.scalar else base * port.dim(spec)
+
+        self.State = type("State", (ctypes.Structure,), {"_fields_": [(p.name, ctype(p)) for p in itf.STATE]})
+        self.Output = type("Output", (ctypes.Structure,),
+                           {"_fields_": [(p.name, ctype(p)) for p in itf.output_ports()]})
         name = spec.name
         self._default = getattr(self.lib, f"{name}_params_default")
         self._default.argtypes = [ctypes.POINTER(self.Params)]

@@ -10,6 +10,7 @@ import numpy as np
 from pvfc.codegen.cbuild import BuildError, BuildOptions, CController, build_shared
 from pvfc.codegen.generate import render_controller, write_files
 from pvfc.modeling.checks import design_report
+from pvfc.modeling import interface as itf
 from pvfc.modeling.controller import Controller
 from pvfc.modeling.spec import load_spec
 from pvfc.modeling.start import start_configuration
@@ -42,10 +43,12 @@ def compile_check(spec, controller: Controller, out: Path, cc: str) -> str:
             lib = build_shared(spec, out, Path(tmp) / f"libctl_{label}.so", BuildOptions(cc=cc, use_float=use_float))
             c = CController(spec, lib, use_float=use_float)
             c.init(q, dq)
-            qf = c.qf
+            # the reference starts from the C controller's own state (flywheel, books, held tension)
+            state = {port.name: np.array(getattr(c.state, port.state), dtype=float)
+                     for port in itf.STEP_INPUTS if port.state}
             c.step(q, dq, h)
-            ref = controller.step(q, dq, qf, np.zeros(spec.nt), h, p)
-            errors[label] = float(np.max(np.abs(c.T - np.array(ref[0]).ravel())))
+            ref = controller.step(q=q, dq=dq, h=h, p=p, **state)
+            errors[label] = float(np.max(np.abs(c.T - np.array(ref["T"]).ravel())))
     if not errors["double"] <= DOUBLE_TOL or not errors["float"] <= FLOAT_TOL:
         raise BuildError(f"the compiled controller disagrees with CasADi at the start: max |dT| = "
                          f"{errors['double']:.3g} N (double, allowed {DOUBLE_TOL:g}), {errors['float']:.3g} N "

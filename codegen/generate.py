@@ -15,6 +15,7 @@ import casadi as ca
 import jinja2
 
 from pvfc import __version__
+from pvfc.modeling import interface as itf
 from pvfc.modeling.controller import Controller
 from pvfc.modeling.spec import RobotSpec
 from pvfc.modeling.variables import (BAD_SAMPLE_MASK, GAMMA_UNBOUNDED, STATUS_BITS, input_variables,
@@ -105,6 +106,61 @@ def casadi_sources(functions: list[ca.Function], basename: str) -> tuple[str, st
     return source, header
 
 
+@dataclass(frozen=True)
+class Member:
+    decl: str
+    unit: str
+    description: str
+
+
+@dataclass(frozen=True)
+class Temp:
+    decl: str    # C declaration of the temporary the kernel writes a next-state port into
+    var: str
+    state: str   # state member it is copied into
+    size: str
+    macro: str
+
+
+def _macro(NAME: str, size: str) -> str:
+    return f"{NAME}_{size.upper()}" if size in ("nq", "nt", "nf", "np") else size
+
+
+def _member(name: str, port: itf.Port, as_name: str | None = None) -> Member:
+    field = as_name or port.name
+    ctype = "unsigned int" if port.flags else f"{name}_real"
+    dims = "" if port.scalar else f"[{_macro(name.upper(), port.size)}]"
+    return Member(f"{ctype} {field}{dims}", port.unit, port.description)
+
+
+def c_interface(name: str) -> dict[str, list]:
+    """The C side of modeling.interface: struct members and the kernels' arg/res wiring."""
+    NAME = name.upper()
+    direct = {"q": "q", "dq": "dq", "h": "&h", "p": "p"}
+
+    def ref(prefix: str, member: str, port: itf.Port) -> str:
+        return f"&{prefix}{member}" if port.scalar else f"{prefix}{member}"
+
+    step_args = [ref("st->", p.state, p) if p.state else direct[p.name] for p in itf.STEP_INPUTS]
+    temps, step_res = [], []
+    for p in itf.STEP_OUTPUTS:
+        if p.flags:
+            step_res.append("&status")
+        elif p.state:
+            var = f"next_{p.state}"
+            macro = _macro(NAME, p.size)
+            temps.append(Temp(var if p.scalar else f"{var}[{macro}]", var, p.state, p.size, macro))
+            step_res.append(f"&{var}" if p.scalar else var)
+        else:
+            step_res.append(ref("out->", p.name, p))
+    init_args = [direct[p.name] for p in itf.INIT_INPUTS]
+    init_res = ["&status" if p.flags else ref("st->", p.state, p) if p.state else f"&{p.name}"
+                for p in itf.INIT_OUTPUTS]
+    return dict(state_members=[_member(name, p) for p in itf.STATE],
+                output_members=[_member(name, p) for p in itf.output_ports()],
+                step_args=step_args, step_res=step_res, step_temps=temps, init_args=init_args, init_res=init_res)
+
+
 def render_controller(spec: RobotSpec, controller: Controller | None = None) -> dict[str, str]:
     controller = controller or Controller(spec)
     name = spec.name
@@ -120,7 +176,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         spec_hash=spec_hash(spec), unbounded=f"{GAMMA_UNBOUNDED:.0e}", status_bits=STATUS_BITS,
         bad_mask=BAD_SAMPLE_MASK, params=_param_views(spec), step=step.name(), init=init.name(),
         inputs=input_variables(spec), outputs=output_variables(spec),
-        n_instructions=step.n_instructions(),
+        n_instructions=step.n_instructions(), **c_interface(name),
     )
     env = template_env()
     return {

@@ -90,6 +90,8 @@ def controller_variables(spec: RobotSpec) -> tuple[FmuVariable, ...]:
             member, typ, var = f"out.T[{i}]", "Real", "continuous"
         elif i < n + m:
             member, typ, var = f"out.tau[{i - n}]", "Real", "continuous"
+        elif v.name.endswith(("_lo", "_hi")):  # the two ends of an interval: out.gamma_paper[0], [1]
+            member, typ, var = f"out.{v.name[:-3]}[{int(v.name.endswith('_hi'))}]", "Real", "continuous"
         else:
             member, typ, var = f"out.{v.name}", "Real", "continuous"
         _add(out, name=v.name, type=typ, causality="output", variability=var, unit=v.unit,
@@ -125,7 +127,7 @@ def controller_variables(spec: RobotSpec) -> tuple[FmuVariable, ...]:
 WALL_DEFAULTS = {"wall_enabled": False, "wall_nx": 1.0, "wall_ny": 1.0, "wall_offset": 1.0 / math.sqrt(2.0),
                  "k_e": 100.0, "d_e": 20.0}
 WALL_DESCRIPTIONS = {
-    "wall_enabled": ("", "compliant wall on (DESIGN.md section 6)"),
+    "wall_enabled": ("", "compliant wall on"),
     "wall_nx": ("1", "wall normal, x (into free space; normalised inside)"),
     "wall_ny": ("1", "wall normal, y"),
     "wall_offset": ("m", "wall line n.x = offset, n the unit normal (x + y = 1: 1/sqrt(2))"),

@@ -13,6 +13,9 @@ from pathlib import Path
 from typing import Any
 
 GAMMA_MODES = ("fixed", "adaptive")
+# Flywheel update between samples: "energy" books the cables' work exactly (the default), "euler" is the
+# paper's explicit Euler step.
+FLYWHEEL_UPDATES = ("energy", "euler")
 ELBOW_SIGNS = ("positive", "negative")
 
 
@@ -51,6 +54,8 @@ class ControllerSpec:
     gamma: float
     gamma_mode: str
     period: float
+    energy_guard: bool = True        # cap the augmented energy at Ebar at every sample
+    flywheel_update: str = "energy"  # one of FLYWHEEL_UPDATES
 
 
 @dataclass(frozen=True)
@@ -147,6 +152,12 @@ class _Reader:
             self.fail(f"must be one of {', '.join(choices)}; got {value!r}", name)
         return value
 
+    def boolean(self, name: str, default: Any = ...) -> bool:
+        value = self.raw(name, default)
+        if not isinstance(value, bool):
+            self.fail(f"must be true or false, got {value!r}", name)
+        return value
+
     def finish(self) -> None:
         unknown = sorted(set(self.table) - self.used)
         if unknown:
@@ -235,6 +246,8 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
         gamma=cr.number("gamma", low=0.0),
         gamma_mode=cr.string("gamma_mode", "fixed", GAMMA_MODES),
         period=cr.number("period", low=0.0, low_open=True, high=1.0),
+        energy_guard=cr.boolean("energy_guard", True),
+        flywheel_update=cr.string("flywheel_update", "energy", FLYWHEEL_UPDATES),
     )
     cr.finish()
 

@@ -18,6 +18,7 @@ STATUS_INVALID_INPUT = 4
 STATUS_SINGULAR = 8
 STATUS_EBAR_TOO_SMALL = 16
 STATUS_LIMITS_VIOLATED = 32  # fixed mode only: the law's tension leaves the box and is delivered unclipped
+STATUS_ENERGY_EXCESS = 64    # the flywheel alone could not absorb the energy to remove: it was emptied
 
 STATUS_BITS = (
     (STATUS_GAMMA_SATURATED, "GAMMA_SATURATED", "adaptive mode moved gamma off gamma_nominal"),
@@ -26,6 +27,8 @@ STATUS_BITS = (
     (STATUS_SINGULAR, "SINGULAR", "structure matrix A (or task Jacobian J) rank-deficient; safe tension held"),
     (STATUS_EBAR_TOO_SMALL, "EBAR_TOO_SMALL", "Ebar <= V^T M V / 2 here; safe tension held"),
     (STATUS_LIMITS_VIOLATED, "LIMITS_VIOLATED", "fixed mode: T outside [T_min, T_max] (delivered as computed)"),
+    (STATUS_ENERGY_EXCESS, "ENERGY_EXCESS", "the robot alone holds more energy than the guard allows (or than the "
+     "cables' work left in the flywheel); the flywheel was emptied, the law still runs"),
 )
 BAD_SAMPLE_MASK = STATUS_INVALID_INPUT | STATUS_SINGULAR | STATUS_EBAR_TOO_SMALL
 
@@ -55,6 +58,12 @@ def parameter_variables(spec: RobotSpec) -> tuple[Variable, ...]:
         Variable("m_f", 1, "kg", "flywheel inertia per axis", c.m_f),
         Variable("T_min", n, "N", "lower cable tension limit", spec.T_min[0]),
         Variable("T_max", n, "N", "upper cable tension limit", spec.T_max[0]),
+        Variable("energy_guard", 1, "", "1: the augmented energy at every sample is capped at Ebar (energy above "
+                 "it is taken out of the flywheel); 0: no cap (the paper's law)", 1.0 if c.energy_guard else 0.0,
+                 integer=True),
+        Variable("flywheel_update", 1, "", "1: the flywheel books the work the cables did on the robot since the "
+                 "previous sample (energy-consistent); 0: explicit Euler (the paper's)",
+                 1.0 if c.flywheel_update == "energy" else 0.0, integer=True),
     ]
     fcls = field_class(spec.field.kind)
     values = dict(spec.field.params)
@@ -110,7 +119,15 @@ def output_variables(spec: RobotSpec) -> tuple[Variable, ...]:
         + [Variable("gamma", 1, "1", "gamma used in this sample"),
            Variable("gamma_min", 1, "1", "lower end of the exact box interval (-1e30: unbounded)"),
            Variable("gamma_max", 1, "1", "upper end of the exact box interval (+1e30: unbounded)"),
-           Variable("E_aug", 1, "J", "augmented kinetic energy (robot + flywheel)"),
+           Variable("E_aug", 1, "J", "augmented kinetic energy (robot + flywheel) after the energy guard"),
            Variable("status", 1, "", "bit flags: 1 gamma saturated, 2 tension clipped, 4 invalid input, "
-                    "8 singular A, 16 Ebar too small, 32 limits violated (fixed mode)", integer=True)]
+                    "8 singular A, 16 Ebar too small, 32 limits violated (fixed mode), 64 energy excess",
+                    integer=True),
+           Variable("E_flywheel", 1, "J", "flywheel energy after the energy guard"),
+           Variable("E_removed", 1, "J", "energy the guard took out of the flywheel at this sample"),
+           Variable("E_field", 1, "J", "V^T M V / 2 at the sample (must stay below Ebar)"),
+           Variable("gamma_paper_lo", 1, "1", "the paper's eq. (34) interval, lower end (necessary only)"),
+           Variable("gamma_paper_hi", 1, "1", "the paper's eq. (34) interval, upper end"),
+           Variable("gamma_ball_lo", 1, "1", "exact interval of the inscribed ball, lower end"),
+           Variable("gamma_ball_hi", 1, "1", "exact interval of the inscribed ball, upper end")]
     )

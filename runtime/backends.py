@@ -16,14 +16,15 @@ from pathlib import Path
 import numpy as np
 
 from pvfc.codegen.cbuild import CController
+from pvfc.modeling import interface as itf
 from pvfc.modeling.spec import RobotSpec
 from pvfc.modeling.variables import (STATUS_EBAR_TOO_SMALL, STATUS_INVALID_INPUT, output_variables,
                                      parameter_slices, parameter_variables)
 
 from .fmi import FmuInstance
 
-# Keys every backend returns from finish(); optional: qf (k), gamma_paper (2), gamma_ball (2).
-RECORD_KEYS = ("T", "tau", "gamma", "gamma_min", "gamma_max", "E_aug", "status")
+# Keys every backend returns from finish(): the output ports of modeling.interface.
+RECORD_KEYS = tuple(p.name for p in itf.output_ports())
 
 
 class BackendError(RuntimeError):
@@ -75,15 +76,11 @@ class CBackend(ControllerBackend):
         self.ctl = CController(spec, Path(library))
         if self.ctl.real is not ctypes.c_double:
             raise BackendError("the C backend records in double precision; build without USE_FLOAT")
-        out_t = self.ctl.Output
-        n, m, k = spec.nt, spec.nq, spec.nf
-        self._out_dtype = np.dtype([("T", "f8", (n,)), ("tau", "f8", (m,)), ("gamma", "f8"), ("gamma_min", "f8"),
-                                    ("gamma_max", "f8"), ("gamma_paper", "f8", (2,)), ("gamma_ball", "f8", (2,)),
-                                    ("E_aug", "f8"), ("E_field", "f8"), ("status", "u4")], align=True)
-        if self._out_dtype.itemsize != ctypes.sizeof(out_t):
+        # one record row per sample is a byte copy of the C output struct; numpy reads its layout from ctypes
+        self._out_dtype = np.dtype(self.ctl.Output)
+        if self._out_dtype.itemsize != ctypes.sizeof(self.ctl.Output):
             raise BackendError(f"output struct layout mismatch: numpy {self._out_dtype.itemsize} bytes, "
-                               f"ctypes {ctypes.sizeof(out_t)} bytes")
-        self._qf_bytes = 8 * k
+                               f"ctypes {ctypes.sizeof(self.ctl.Output)} bytes")
 
     def start(self, x, p, h, n_samples):
         m = self.spec.nq
@@ -97,10 +94,8 @@ class CBackend(ControllerBackend):
         self._args = (ctypes.byref(c.state), ctypes.byref(c.params), self._q_ptr, self._dq_ptr, self._h,
                       ctypes.byref(c.output))
         self._out_rec = np.zeros(n_samples, dtype=self._out_dtype)
-        self._qf_rec = np.zeros((n_samples, self.spec.nf))
         self._out_addr = ctypes.addressof(c.output)
         self._out_size = self._out_dtype.itemsize
-        self._state_addr = ctypes.addressof(c.state)  # qf is the first member of the state struct
         return int(c._init(ctypes.byref(c.state), ctypes.byref(c.params), self._q_ptr, self._dq_ptr))
 
     @property
@@ -108,7 +103,6 @@ class CBackend(ControllerBackend):
         return ctypes.addressof(self.ctl.output)  # T is the first member of the output struct
 
     def sample(self, k):
-        ctypes.memmove(_address(self._qf_rec) + k * self._qf_bytes, self._state_addr, self._qf_bytes)
         self.ctl._step(*self._args)
         ctypes.memmove(_address(self._out_rec) + k * self._out_size, self._out_addr, self._out_size)
 
@@ -120,7 +114,6 @@ class CBackend(ControllerBackend):
         rec = self._out_rec
         out = {name: np.array(rec[name], dtype=float) for name in rec.dtype.names}
         out["status"] = rec["status"].astype(np.int64)
-        out["qf"] = self._qf_rec.copy()
         return out
 
 
@@ -220,9 +213,15 @@ class FMUBackend(ControllerBackend):
     def finish(self):
         n, m = self.spec.nt, self.spec.nq
         rec = self._rec
+        col = {name: j for j, name in enumerate(self._real_names)}
         out = {"T": rec[:, :n].copy(), "tau": rec[:, n:n + m].copy()}
-        for j, name in enumerate(("gamma", "gamma_min", "gamma_max", "E_aug")):
-            out[name] = rec[:, n + m + j].copy()
+        for port in itf.output_ports():
+            if port.name in ("T", "tau") or port.flags:
+                continue
+            if port.size == "2":  # an interval: two FMU scalars <name>_lo, <name>_hi
+                out[port.name] = rec[:, [col[f"{port.name}_lo"], col[f"{port.name}_hi"]]].copy()
+            else:
+                out[port.name] = rec[:, col[port.name]].copy()
         out["status"] = self._srec.astype(np.int64)
         return out
 

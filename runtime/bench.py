@@ -100,19 +100,20 @@ def casadi_python_timing(spec: RobotSpec, traj: Trajectory) -> dict:
     step, init = ctl.step, ctl.init
     p = np.asarray(parameter_vector_default(spec), dtype=float)
     h = traj.h
-    qf = np.asarray(init(traj.q[0], traj.dq[0], p)[0]).ravel()
-    T_hold = (np.asarray(spec.T_min, dtype=float) + np.asarray(spec.T_max, dtype=float)) / 2
+    start = init(q=traj.q[0], dq=traj.dq[0], p=p)
+    state = {"qf": start["qf"], "Ef": start["Ef"], "l_prev": start["l_prev"],
+             "T_hold": (np.asarray(spec.T_min, dtype=float) + np.asarray(spec.T_max, dtype=float)) / 2}
     times, T = np.empty(traj.samples), np.empty((traj.samples, spec.nt))
     clock = time.perf_counter_ns
     for k in range(traj.samples):
         q, dq = traj.q[k], traj.dq[k]
         t0 = clock()
-        res = step(q, dq, qf, T_hold, h, p)
+        res = step(q=q, dq=dq, h=h, p=p, **state)
         times[k] = clock() - t0
-        T[k] = np.asarray(res[0]).ravel()
-        qf = np.asarray(res[7]).ravel()
-        if int(float(res[6])) & BAD_SAMPLE_MASK == 0:
-            T_hold = T[k]
+        T[k] = np.asarray(res["T"]).ravel()
+        state.update(qf=res["qf_next"], Ef=res["Ef_next"], l_prev=res["l_next"])
+        if int(float(res["status"])) & BAD_SAMPLE_MASK == 0:
+            state["T_hold"] = T[k]
     return {"casadi_python_step_ns": float(np.median(times)), "casadi_python_samples": traj.samples,
             "casadi_vs_c_max_abs_T": float(np.max(np.abs(T - traj.T)))}
 

@@ -10,7 +10,7 @@ from pvfc.codegen.cbuild import BuildOptions, CController, build_shared
 from pvfc.codegen.generate import render_controller, write_files
 from pvfc.modeling.controller import Controller
 from pvfc.modeling.spec import load_spec
-from pvfc.modeling.variables import parameter_vector_default
+from pvfc.modeling.variables import parameter_slices, parameter_vector_default
 
 ROBOTS = ("seed", "arm3c8")
 REPO = Path(__file__).resolve().parents[1]
@@ -53,6 +53,7 @@ def random_states(spec, rng: np.random.Generator, count: int, *, speed: float = 
     """Seeded random (q, dq, qf, p) around the spec's workspace: angles anywhere, moderate speeds,
     parameters perturbed around their defaults (gamma both signs of mode)."""
     p0 = np.array(parameter_vector_default(spec))
+    slices = parameter_slices(spec)
     out = []
     for _ in range(count):
         q = rng.uniform(-np.pi, np.pi, spec.nq)
@@ -62,5 +63,7 @@ def random_states(spec, rng: np.random.Generator, count: int, *, speed: float = 
         p[0] = rng.uniform(0.0, 6.0)          # gamma_nominal
         p[1] = float(rng.integers(0, 2))      # gamma_mode
         p[2] = p0[2] * rng.uniform(0.8, 3.0)  # Ebar
+        p[slices["energy_guard"]] = float(rng.integers(0, 2))
+        p[slices["flywheel_update"]] = float(rng.integers(0, 2))
         out.append((q, dq, qf, p))
     return out

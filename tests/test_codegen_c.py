@@ -10,49 +10,60 @@ import pytest
 from pvfc.codegen.cbuild import CController
 from pvfc.codegen.generate import render_controller
 from pvfc.modeling.start import start_configuration
-from pvfc.modeling.variables import parameter_vector_default
+from pvfc.modeling import interface as itf
+from pvfc.modeling.variables import parameter_slices, parameter_vector_default
 
 from conftest import REPO, ROBOTS, random_states
 
 
-def _reference(controller, q, dq, qf, T_hold, h, p):
-    out = controller.step(q, dq, qf, T_hold, h, p)
-    return {name: np.array(v).ravel() for name, v in zip(controller.step.name_out(), out)}
+def _reference(controller, **inputs):
+    out = controller.step(**inputs)
+    return {name: np.array(v).ravel() for name, v in out.items()}
 
 
 def _c_outputs(c: CController) -> dict[str, np.ndarray]:
-    o = c.output
-    return {"T": np.array(o.T[:]), "tau": np.array(o.tau[:]), "gamma": np.array([o.gamma]),
-            "gamma_min": np.array([o.gamma_min]), "gamma_max": np.array([o.gamma_max]),
-            "E_aug": np.array([o.E_aug]), "status": np.array([float(o.status)]),
-            "gamma_paper": np.array(o.gamma_paper[:]), "gamma_ball": np.array(o.gamma_ball[:]),
-            "E_field": np.array([o.E_field])}
+    """Every member of the C output struct and state, by its interface name (state under its next-port name)."""
+    got = {p.name: np.array(getattr(c.output, p.name), dtype=float).ravel() for p in itf.output_ports()}
+    for p in itf.STEP_OUTPUTS:
+        if p.state:
+            got[p.name] = np.array(getattr(c.state, p.state), dtype=float).ravel()
+    return got
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_c_step_equals_casadi_on_random_states(robot, specs, controllers, c_libraries):
     spec, ctl = specs[robot], controllers[robot]
     c = CController(spec, c_libraries[(robot, "double")])
+    lengths = ctl.model.functions()["lengths"]
+    slices = parameter_slices(spec)
     rng = np.random.default_rng(20261213)
-    worst, statuses = 0.0, set()
+    worst, statuses, modes = 0.0, set(), set()
     states = random_states(spec, rng, 1200)
     for q, dq, qf, p in states:
         T_hold = rng.uniform(0.0, 5.0, spec.nt)
+        # books: the previous sample a little way back along dq, or none (Ef < 0)
+        l_prev = np.array(lengths(q - 1e-3 * dq)).ravel()
+        Ef = float(rng.choice([-1.0, rng.uniform(0.0, 2.0)]))
         h = 1e-3
         c.set_parameter_vector(p)
         c.state.qf[:] = list(qf)
+        c.state.Ef = Ef
+        c.state.l_prev[:] = list(l_prev)
         c.state.T_hold[:] = list(T_hold)
         c.step(q, dq, h)
-        ref = _reference(ctl, q, dq, qf, T_hold, h, p)
+        ref = _reference(ctl, q=q, dq=dq, qf=qf, Ef=Ef, l_prev=l_prev, T_hold=T_hold, h=h, p=p)
         got = _c_outputs(c)
+        assert set(got) == set(ref)
         for key, value in got.items():
             err = np.max(np.abs(value - ref[key]) / np.maximum(1.0, np.abs(ref[key])))
             worst = max(worst, float(err))
-        np.testing.assert_allclose(c.qf, ref["qf_next"], rtol=1e-12, atol=1e-12)
         statuses.add(int(got["status"][0]))
+        modes.add((int(p[slices["energy_guard"]][0]), int(p[slices["flywheel_update"]][0])))
     assert worst <= 1e-12, f"max relative C-vs-CasADi error {worst:.3g}"
-    # the random set must exercise the ordinary path and at least one flagged path
-    assert 0 in statuses and len(statuses) > 1, statuses
+    # the random set must exercise the ordinary path, flagged paths (64: the guard emptied the flywheel)
+    # and every combination of the guard and the flywheel update
+    assert 0 in statuses and len(statuses) > 1 and any(s & 64 for s in statuses), statuses
+    assert modes == {(0, 0), (0, 1), (1, 0), (1, 1)}, modes
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
@@ -63,9 +74,11 @@ def test_c_init_equals_casadi(robot, specs, controllers, c_libraries):
     for q, dq, _, p in random_states(spec, rng, 200, speed=0.3):
         c.set_parameter_vector(p)
         status = c.init(q, dq)
-        qf, st, _ = (np.array(v).ravel() for v in ctl.init(q, dq, p))
-        assert status == int(st[0])
-        np.testing.assert_allclose(c.qf, qf, rtol=1e-12, atol=1e-14)
+        ref = {k: np.array(v).ravel() for k, v in ctl.init(q=q, dq=dq, p=p).items()}
+        assert status == int(ref["status"][0])
+        np.testing.assert_allclose(c.qf, ref["qf"], rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose([c.state.Ef], ref["Ef"], rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(c.state.l_prev[:], ref["l_prev"], rtol=1e-12, atol=1e-14)
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
@@ -145,7 +158,7 @@ def test_null_pointers_are_refused(seed_spec, c_libraries):
     assert status == 4
     assert c._init(None, None, None, None) == 4
     p = parameter_vector_default(seed_spec)
-    assert len(p) == 4 + 2 * seed_spec.nt + 5
+    assert len(p) == 4 + 2 * seed_spec.nt + 2 + 5
 
 
 def test_build_accepts_relative_paths(tmp_path, monkeypatch, seed_spec, seed_controller):

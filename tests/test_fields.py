@@ -62,10 +62,10 @@ def test_ellipse_robot_passes_the_design_check_and_its_c_equals_casadi(ellipse_s
     dq = np.array([0.1, -0.05])
     p = np.array(parameter_vector_default(ellipse_spec))
     c.init(q, dq)
-    qf = c.qf
+    state = {"qf": c.qf, "Ef": c.state.Ef, "l_prev": np.array(c.state.l_prev[:]), "T_hold": np.array(c.state.T_hold[:])}
     c.step(q, dq, 1e-3)
-    ref = ctl.step(q, dq, qf, np.zeros(6), 1e-3, p)
-    np.testing.assert_array_equal(c.T, np.array(ref[0]).ravel())
+    ref = ctl.step(q=q, dq=dq, h=1e-3, p=p, **state)
+    np.testing.assert_array_equal(c.T, np.array(ref["T"]).ravel())
 
 
 def test_float_and_double_agree_on_status_in_adaptive_mode(seed_spec, c_libraries):

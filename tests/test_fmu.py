@@ -236,9 +236,11 @@ def test_controller_variables_as_design_section_7(spec, fmus, version):
     params = [v.name for v in md.modelVariables if v.causality == "parameter"]
     assert inputs == ["q1", "q2", "dq1", "dq2"]
     assert outputs == ["T1", "T2", "T3", "T4", "T5", "T6", "tau1", "tau2", "gamma", "gamma_min", "gamma_max",
-                       "E_aug", "status"]
-    assert params == ["gamma_nominal", "gamma_mode", "Ebar", "m_f", "T_min", "T_max", "center_x", "center_y",
-                      "radius", "sigma", "speed"]
+                       "E_aug", "status", "E_flywheel", "E_removed", "E_field", "gamma_paper_lo", "gamma_paper_hi",
+                       "gamma_ball_lo", "gamma_ball_hi"]
+    assert params == ["gamma_nominal", "gamma_mode", "Ebar", "m_f", "T_min", "T_max", "energy_guard",
+                      "flywheel_update", "center_x", "center_y", "radius", "sigma", "speed"]
+    assert by_name["energy_guard"].start in ("1", 1) and by_name["flywheel_update"].start in ("1", 1)
     units = {n: by_name[n].unit for n in ("q1", "dq1", "T1", "tau1", "E_aug", "Ebar", "m_f", "radius")}
     assert units == {"q1": "rad", "dq1": "rad/s", "T1": "N", "tau1": "N.m", "E_aug": "J", "Ebar": "J",
                      "m_f": "kg", "radius": "m"}
@@ -470,7 +472,8 @@ def test_reset_returns_to_a_fresh_instance(spec, fmus, version):
     inputs = dict(zip(joint_names(spec), [*start_configuration(spec), 0.1, 0.2]))
     s.start(reals=inputs)
     fresh = s.get_real(*tension_names(spec), "E_aug")
-    for k in range(10):
+    for k in range(10):  # the arm moves: the flywheel books the cables' work
+        s.set_real({"q1": inputs["q1"] + 1e-3 * (k + 1)})
         s.do_step(k * 1e-3, 1e-3)
     assert not np.array_equal(s.get_real(*tension_names(spec), "E_aug"), fresh)
     s.fmu.reset()
@@ -492,8 +495,7 @@ def test_outputs_follow_inputs_lazily_without_advancing(spec, fmus, c_library, v
         T = s.get_real(*tension_names(spec))
         assert np.array_equal(T, s.get_real(*tension_names(spec)))
         probe = CController(spec, c_library)
-        probe.state.qf[:] = c.state.qf[:]
-        probe.state.T_hold[:] = c.state.T_hold[:]
+        ctypes.memmove(ctypes.byref(probe.state), ctypes.byref(c.state), ctypes.sizeof(c.state))
         probe.step(q0, [trial, 0.0], 0.0)
         assert np.array_equal(T, probe.T)
     s.free()
@@ -575,8 +577,13 @@ def test_misuse_is_answered_with_status_and_message(spec, fmus, version):
     s.set_real({"q1": float(start_configuration(spec)[0])})
     assert s.get_int("status")[0] & STATUS_INVALID_INPUT == 0
     assert s.get_real("E_aug")[0] == e_valid
-    f.doStep(2e-3, 1e-3)  # whereas a valid step does move the flywheel
-    assert s.get_real("E_aug")[0] != e_valid
+    # whereas a valid step does move the flywheel: the books take the cables' work on the moving arm
+    s.set_real({"q1": float(start_configuration(spec)[0]) + 3e-4, "q2": float(start_configuration(spec)[1]) - 2e-4})
+    e_moved = s.get_real("E_aug")[0]
+    fly = s.get_real("E_flywheel")[0]
+    f.doStep(2e-3, 1e-3)
+    s.set_real({"q2": float(start_configuration(spec)[1]) + 4e-4})
+    assert s.get_real("E_flywheel")[0] != fly and s.get_real("E_aug")[0] <= e_moved  # the guard caps E_aug
     s.free()
 
 

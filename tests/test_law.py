@@ -9,7 +9,7 @@ from pvfc.modeling import tension as tn
 from pvfc.modeling.controller import unpack_parameters
 from pvfc.modeling.pvfc_law import pvfc_terms, skew_matrices
 from pvfc.modeling.variables import (STATUS_GAMMA_SATURATED, STATUS_LIMITS_VIOLATED, STATUS_TENSION_CLIPPED,
-                                     parameter_size)
+                                     parameter_size, parameter_slices)
 
 from conftest import ROBOTS, random_states
 
@@ -29,10 +29,15 @@ def law_function(controller):
 
 
 def step(controller, q, dq, qf, p, T_hold=None):
+    """One sample of the paper's law on exactly this flywheel: no energy guard, no energy books."""
     spec = controller.spec
+    p = np.array(p, dtype=float)
+    slices = parameter_slices(spec)
+    p[slices["energy_guard"]] = 0.0
+    p[slices["flywheel_update"]] = 0.0
     T_hold = np.zeros(spec.nt) if T_hold is None else T_hold
-    out = controller.step(q, dq, qf, T_hold, 1e-3, p)
-    return {k: np.array(v).ravel() for k, v in zip(controller.step.name_out(), out)}
+    out = controller.step(q=q, dq=dq, qf=qf, Ef=-1.0, l_prev=np.zeros(spec.nt), T_hold=T_hold, h=1e-3, p=p)
+    return {k: np.array(v).ravel() for k, v in out.items()}
 
 
 @pytest.fixture(scope="module")

@@ -14,6 +14,7 @@ from pvfc.modeling.plant import Plant
 from pvfc.modeling.spec import SpecError
 from pvfc.runtime import metrics as mt
 from pvfc.runtime import sweep as sw
+from pvfc.runtime.backends import RECORD_KEYS
 from pvfc.runtime.run import RunOptions, Runner
 from pvfc.runtime.scenario import default_scenario_path, load_scenarios, parse_scenarios
 from pvfc.runtime.verdicts import VERDICTS, evaluate
@@ -100,10 +101,8 @@ def test_fmu_backend_equals_c_backend(seed_spec, seed_scenarios, runtime_build_d
     f = Runner(seed_spec, RunOptions(build_dir=runtime_build_dir, backend="fmu"))
     rc, rf = c.run(sc), f.run(sc)
     assert np.max(np.abs(rc.trace.q - rf.trace.q)) < 1e-12
-    for key in ("T", "tau", "gamma", "gamma_min", "gamma_max", "E_aug", "status"):
-        assert np.allclose(rc.signals[key], rf.signals[key], rtol=0, atol=1e-9), key
-    # the FMU has no qf / paper / ball outputs: the CasADi replay must give the C values
-    for key in ("qf", "gamma_paper", "gamma_ball", "E_stored"):
+    # every output port of the C struct reaches the FMU's outputs, with the same values
+    for key in (*RECORD_KEYS, "E_stored"):
         assert np.allclose(rc.signals[key], rf.signals[key], rtol=0, atol=1e-9), key
 
 

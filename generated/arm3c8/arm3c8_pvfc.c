@@ -30,6 +30,8 @@ void arm3c8_params_default(arm3c8_params *par) {
     par->T_max[5] = 8.0;
     par->T_max[6] = 8.0;
     par->T_max[7] = 8.0;
+    par->energy_guard = 1;
+    par->flywheel_update = 1;
     par->center_x = 0.8;
     par->center_y = 0.8;
     par->radius = 0.25;
@@ -46,6 +48,8 @@ static void arm3c8_pack(const arm3c8_params *par, casadi_real p[ARM3C8_NP]) {
     p[k++] = (casadi_real)par->m_f;
     for (i = 0; i < ARM3C8_NT; ++i) p[k++] = (casadi_real)par->T_min[i];
     for (i = 0; i < ARM3C8_NT; ++i) p[k++] = (casadi_real)par->T_max[i];
+    p[k++] = (casadi_real)par->energy_guard;
+    p[k++] = (casadi_real)par->flywheel_update;
     p[k++] = (casadi_real)par->center_x;
     p[k++] = (casadi_real)par->center_y;
     p[k++] = (casadi_real)par->radius;
@@ -56,16 +60,23 @@ static void arm3c8_pack(const arm3c8_params *par, casadi_real p[ARM3C8_NP]) {
 
 unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
                                   const arm3c8_real q[ARM3C8_NQ], const arm3c8_real dq[ARM3C8_NQ]) {
-    casadi_real p[ARM3C8_NP], status = 0, energy = 0, w[ARM3C8_INIT_W];
+    casadi_real p[ARM3C8_NP], status = 0, E_aug = 0, w[ARM3C8_INIT_W];
     casadi_int iw[ARM3C8_INIT_IW];
     const casadi_real *arg[arm3c8_pvfc_init_raw_SZ_ARG];
     casadi_real *res[arm3c8_pvfc_init_raw_SZ_RES];
     int i;
     if (!st || !par || !q || !dq) return ARM3C8_STATUS_INVALID_INPUT;
     arm3c8_pack(par, p);
-    arg[0] = q; arg[1] = dq; arg[2] = p;
-    res[0] = st->qf; res[1] = &status; res[2] = &energy;
+    arg[0] = q;
+    arg[1] = dq;
+    arg[2] = p;
+    res[0] = st->qf;
+    res[1] = &st->Ef;
+    res[2] = st->l_prev;
+    res[3] = &status;
+    res[4] = &E_aug;
     arm3c8_pvfc_init_raw(arg, res, iw, w, 0);
+    (void)E_aug;
     /* Before the first valid sample, the tension to hold is the middle of the box. */
     for (i = 0; i < ARM3C8_NT; ++i) st->T_hold[i] = (par->T_min[i] + par->T_max[i]) / 2;
     return (unsigned int)status;
@@ -74,20 +85,45 @@ unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
 unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
                                   const arm3c8_real q[ARM3C8_NQ], const arm3c8_real dq[ARM3C8_NQ],
                                   arm3c8_real h, arm3c8_output *out) {
-    casadi_real p[ARM3C8_NP], status = 0, qf_next[ARM3C8_NF], w[ARM3C8_STEP_W];
+    casadi_real p[ARM3C8_NP], status = 0, w[ARM3C8_STEP_W];
+    casadi_real next_qf[ARM3C8_NF];
+    casadi_real next_Ef;
+    casadi_real next_l_prev[ARM3C8_NT];
     casadi_int iw[ARM3C8_STEP_IW];
     const casadi_real *arg[arm3c8_pvfc_step_raw_SZ_ARG];
     casadi_real *res[arm3c8_pvfc_step_raw_SZ_RES];
     int i;
     if (!st || !par || !q || !dq || !out) return ARM3C8_STATUS_INVALID_INPUT;
     arm3c8_pack(par, p);
-    arg[0] = q; arg[1] = dq; arg[2] = st->qf; arg[3] = st->T_hold; arg[4] = &h; arg[5] = p;
-    res[0] = out->T; res[1] = out->tau; res[2] = &out->gamma; res[3] = &out->gamma_min;
-    res[4] = &out->gamma_max; res[5] = &out->E_aug; res[6] = &status; res[7] = qf_next;
-    res[8] = out->gamma_paper; res[9] = out->gamma_ball; res[10] = &out->E_field;
+    arg[0] = q;
+    arg[1] = dq;
+    arg[2] = st->qf;
+    arg[3] = &st->Ef;
+    arg[4] = st->l_prev;
+    arg[5] = st->T_hold;
+    arg[6] = &h;
+    arg[7] = p;
+    res[0] = out->T;
+    res[1] = out->tau;
+    res[2] = &out->gamma;
+    res[3] = &out->gamma_min;
+    res[4] = &out->gamma_max;
+    res[5] = out->gamma_paper;
+    res[6] = out->gamma_ball;
+    res[7] = &out->E_aug;
+    res[8] = &out->E_field;
+    res[9] = &out->E_flywheel;
+    res[10] = &out->E_removed;
+    res[11] = &status;
+    res[12] = next_qf;
+    res[13] = &next_Ef;
+    res[14] = next_l_prev;
     arm3c8_pvfc_step_raw(arg, res, iw, w, 0);
     out->status = (unsigned int)status;
-    for (i = 0; i < ARM3C8_NF; ++i) st->qf[i] = qf_next[i];
+    /* the state is written only now: the kernel reads it until it returns */
+    for (i = 0; i < ARM3C8_NF; ++i) st->qf[i] = next_qf[i];
+    st->Ef = next_Ef;
+    for (i = 0; i < ARM3C8_NT; ++i) st->l_prev[i] = next_l_prev[i];
     if ((out->status & ARM3C8_STATUS_BAD_SAMPLE) == 0u) {
         for (i = 0; i < ARM3C8_NT; ++i) st->T_hold[i] = out->T[i];
     }

@@ -23,8 +23,8 @@ extern "C" {
 #define ARM3C8_NQ 3  /* joints */
 #define ARM3C8_NT 8  /* cables */
 #define ARM3C8_NF 5  /* flywheel axes = NT - NQ */
-#define ARM3C8_NP 25  /* entries of the packed parameter vector */
-#define ARM3C8_SPEC_HASH "c0d147ad7a3d63fcd6e35bd411e820a2"
+#define ARM3C8_NP 27  /* entries of the packed parameter vector */
+#define ARM3C8_SPEC_HASH "ff0a7d2985a12baf77f1acc8ec81b594"
 #define ARM3C8_GAMMA_UNBOUNDED 1e+30
 
 /* status bits returned by arm3c8_pvfc_init / arm3c8_pvfc_step */
@@ -34,6 +34,7 @@ extern "C" {
 #define ARM3C8_STATUS_SINGULAR 8u  /* structure matrix A (or task Jacobian J) rank-deficient; safe tension held */
 #define ARM3C8_STATUS_EBAR_TOO_SMALL 16u  /* Ebar <= V^T M V / 2 here; safe tension held */
 #define ARM3C8_STATUS_LIMITS_VIOLATED 32u  /* fixed mode: T outside [T_min, T_max] (delivered as computed) */
+#define ARM3C8_STATUS_ENERGY_EXCESS 64u  /* the robot alone holds more energy than the guard allows (or than the cables' work left in the flywheel); the flywheel was emptied, the law still runs */
 #define ARM3C8_STATUS_BAD_SAMPLE 28u  /* any of these: a safe tension was held */
 
 /* Tunable parameters; arm3c8_params_default fills them from arm3c8.toml. */
@@ -44,6 +45,8 @@ arm3c8_real Ebar;  /* augmented kinetic energy Ebar [J] */
 arm3c8_real m_f;  /* flywheel inertia per axis [kg] */
 arm3c8_real T_min[ARM3C8_NT];  /* lower cable tension limit [N] */
 arm3c8_real T_max[ARM3C8_NT];  /* upper cable tension limit [N] */
+int energy_guard;  /* 1: the augmented energy at every sample is capped at Ebar (energy above it is taken out of the flywheel); 0: no cap (the paper's law) */
+int flywheel_update;  /* 1: the flywheel books the work the cables did on the robot since the previous sample (energy-consistent); 0: explicit Euler (the paper's) */
 arm3c8_real center_x;  /* circle centre, x [m] */
 arm3c8_real center_y;  /* circle centre, y [m] */
 arm3c8_real radius;  /* circle radius R [m] */
@@ -51,24 +54,28 @@ arm3c8_real sigma;  /* width of the attraction band [m] */
 arm3c8_real speed;  /* speed factor s (1 = the paper) [1] */
 } arm3c8_params;
 
-/* Controller state, owned by the caller. */
+/* Controller state, owned by the caller (set by arm3c8_pvfc_init, advanced by arm3c8_pvfc_step). */
 typedef struct {
-    arm3c8_real qf[ARM3C8_NF];      /* flywheel velocity [rad/s] */
-    arm3c8_real T_hold[ARM3C8_NT];  /* last valid tension, held on bad samples [N] */
+    arm3c8_real qf[ARM3C8_NF];  /* flywheel velocity [rad/s] */
+    arm3c8_real Ef;  /* flywheel energy booked at the previous sample; < 0: none (restart the books) [J] */
+    arm3c8_real l_prev[ARM3C8_NT];  /* cable lengths at the previous sample [m] */
+    arm3c8_real T_hold[ARM3C8_NT];  /* last valid tension: held on bad samples, applied since the previous sample [N] */
 } arm3c8_state;
 
 /* Outputs of one sample, valid for [t, t+h]. Every field is always finite. */
 typedef struct {
-    arm3c8_real T[ARM3C8_NT];     /* cable tensions [N] */
-    arm3c8_real tau[ARM3C8_NQ];   /* joint torques A T [N m] */
-    arm3c8_real gamma;             /* gamma used */
-    arm3c8_real gamma_min;         /* exact box interval; gamma_min > gamma_max: empty; +-1e+30: unbounded */
-    arm3c8_real gamma_max;
-    arm3c8_real gamma_paper[2];    /* the paper's eq. (34) interval (necessary only) */
-    arm3c8_real gamma_ball[2];     /* exact interval of the inscribed ball, eq. (27) */
-    arm3c8_real E_aug;             /* augmented kinetic energy at the sample [J] */
-    arm3c8_real E_field;           /* V^T M V / 2 at the sample; must stay below Ebar [J] */
-    unsigned int status;            /* ARM3C8_STATUS_* bits */
+    arm3c8_real T[ARM3C8_NT];  /* cable tensions for [t, t+h] [N] */
+    arm3c8_real tau[ARM3C8_NQ];  /* joint torques A T [N.m] */
+    arm3c8_real gamma;  /* gamma used [1] */
+    arm3c8_real gamma_min;  /* exact box interval, lower end (-1e30: unbounded; > gamma_max: empty) [1] */
+    arm3c8_real gamma_max;  /* exact box interval, upper end (+1e30: unbounded) [1] */
+    arm3c8_real gamma_paper[2];  /* the paper's eq. (34) interval [lo, hi] (a necessary condition only) [1] */
+    arm3c8_real gamma_ball[2];  /* exact interval of the inscribed ball, eq. (27) [lo, hi] [1] */
+    arm3c8_real E_aug;  /* augmented kinetic energy at the sample, after the energy guard [J] */
+    arm3c8_real E_field;  /* V^T M V / 2 at the sample; must stay below Ebar [J] */
+    arm3c8_real E_flywheel;  /* flywheel energy at the sample, after the energy guard [J] */
+    arm3c8_real E_removed;  /* energy the guard took out of the flywheel at this sample (>= 0) [J] */
+    unsigned int status;  /* status bits */
 } arm3c8_output;
 
 /* Parameters of arm3c8.toml. */
@@ -79,7 +86,8 @@ void arm3c8_params_default(arm3c8_params *par);
 unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
                                   const arm3c8_real q[ARM3C8_NQ], const arm3c8_real dq[ARM3C8_NQ]);
 
-/* One sample at period h: tensions for [t, t+h], then the flywheel is advanced to t+h (explicit Euler).
+/* One sample at period h: the flywheel's energy books and guard, tensions for [t, t+h], then the flywheel
+ * state for t+h (see API.md: energy_guard, flywheel_update).
  * Returns out->status. A NULL pointer returns ARM3C8_STATUS_INVALID_INPUT and writes nothing. */
 unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
                                   const arm3c8_real q[ARM3C8_NQ], const arm3c8_real dq[ARM3C8_NQ],

@@ -23,8 +23,8 @@ extern "C" {
 #define SEED_NQ 2  /* joints */
 #define SEED_NT 6  /* cables */
 #define SEED_NF 4  /* flywheel axes = NT - NQ */
-#define SEED_NP 21  /* entries of the packed parameter vector */
-#define SEED_SPEC_HASH "841c43d94acba1b3ca4c0dc81641848d"
+#define SEED_NP 23  /* entries of the packed parameter vector */
+#define SEED_SPEC_HASH "a86ec0661e8d271fb18a71e009d5409d"
 #define SEED_GAMMA_UNBOUNDED 1e+30
 
 /* status bits returned by seed_pvfc_init / seed_pvfc_step */
@@ -34,6 +34,7 @@ extern "C" {
 #define SEED_STATUS_SINGULAR 8u  /* structure matrix A (or task Jacobian J) rank-deficient; safe tension held */
 #define SEED_STATUS_EBAR_TOO_SMALL 16u  /* Ebar <= V^T M V / 2 here; safe tension held */
 #define SEED_STATUS_LIMITS_VIOLATED 32u  /* fixed mode: T outside [T_min, T_max] (delivered as computed) */
+#define SEED_STATUS_ENERGY_EXCESS 64u  /* the robot alone holds more energy than the guard allows (or than the cables' work left in the flywheel); the flywheel was emptied, the law still runs */
 #define SEED_STATUS_BAD_SAMPLE 28u  /* any of these: a safe tension was held */
 
 /* Tunable parameters; seed_params_default fills them from seed.toml. */
@@ -44,6 +45,8 @@ seed_real Ebar;  /* augmented kinetic energy Ebar [J] */
 seed_real m_f;  /* flywheel inertia per axis [kg] */
 seed_real T_min[SEED_NT];  /* lower cable tension limit [N] */
 seed_real T_max[SEED_NT];  /* upper cable tension limit [N] */
+int energy_guard;  /* 1: the augmented energy at every sample is capped at Ebar (energy above it is taken out of the flywheel); 0: no cap (the paper's law) */
+int flywheel_update;  /* 1: the flywheel books the work the cables did on the robot since the previous sample (energy-consistent); 0: explicit Euler (the paper's) */
 seed_real center_x;  /* circle centre, x [m] */
 seed_real center_y;  /* circle centre, y [m] */
 seed_real radius;  /* circle radius R [m] */
@@ -51,24 +54,28 @@ seed_real sigma;  /* width of the attraction band [m] */
 seed_real speed;  /* speed factor s (1 = the paper) [1] */
 } seed_params;
 
-/* Controller state, owned by the caller. */
+/* Controller state, owned by the caller (set by seed_pvfc_init, advanced by seed_pvfc_step). */
 typedef struct {
-    seed_real qf[SEED_NF];      /* flywheel velocity [rad/s] */
-    seed_real T_hold[SEED_NT];  /* last valid tension, held on bad samples [N] */
+    seed_real qf[SEED_NF];  /* flywheel velocity [rad/s] */
+    seed_real Ef;  /* flywheel energy booked at the previous sample; < 0: none (restart the books) [J] */
+    seed_real l_prev[SEED_NT];  /* cable lengths at the previous sample [m] */
+    seed_real T_hold[SEED_NT];  /* last valid tension: held on bad samples, applied since the previous sample [N] */
 } seed_state;
 
 /* Outputs of one sample, valid for [t, t+h]. Every field is always finite. */
 typedef struct {
-    seed_real T[SEED_NT];     /* cable tensions [N] */
-    seed_real tau[SEED_NQ];   /* joint torques A T [N m] */
-    seed_real gamma;             /* gamma used */
-    seed_real gamma_min;         /* exact box interval; gamma_min > gamma_max: empty; +-1e+30: unbounded */
-    seed_real gamma_max;
-    seed_real gamma_paper[2];    /* the paper's eq. (34) interval (necessary only) */
-    seed_real gamma_ball[2];     /* exact interval of the inscribed ball, eq. (27) */
-    seed_real E_aug;             /* augmented kinetic energy at the sample [J] */
-    seed_real E_field;           /* V^T M V / 2 at the sample; must stay below Ebar [J] */
-    unsigned int status;            /* SEED_STATUS_* bits */
+    seed_real T[SEED_NT];  /* cable tensions for [t, t+h] [N] */
+    seed_real tau[SEED_NQ];  /* joint torques A T [N.m] */
+    seed_real gamma;  /* gamma used [1] */
+    seed_real gamma_min;  /* exact box interval, lower end (-1e30: unbounded; > gamma_max: empty) [1] */
+    seed_real gamma_max;  /* exact box interval, upper end (+1e30: unbounded) [1] */
+    seed_real gamma_paper[2];  /* the paper's eq. (34) interval [lo, hi] (a necessary condition only) [1] */
+    seed_real gamma_ball[2];  /* exact interval of the inscribed ball, eq. (27) [lo, hi] [1] */
+    seed_real E_aug;  /* augmented kinetic energy at the sample, after the energy guard [J] */
+    seed_real E_field;  /* V^T M V / 2 at the sample; must stay below Ebar [J] */
+    seed_real E_flywheel;  /* flywheel energy at the sample, after the energy guard [J] */
+    seed_real E_removed;  /* energy the guard took out of the flywheel at this sample (>= 0) [J] */
+    unsigned int status;  /* status bits */
 } seed_output;
 
 /* Parameters of seed.toml. */
@@ -79,7 +86,8 @@ void seed_params_default(seed_params *par);
 unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
                                   const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ]);
 
-/* One sample at period h: tensions for [t, t+h], then the flywheel is advanced to t+h (explicit Euler).
+/* One sample at period h: the flywheel's energy books and guard, tensions for [t, t+h], then the flywheel
+ * state for t+h (see API.md: energy_guard, flywheel_update).
  * Returns out->status. A NULL pointer returns SEED_STATUS_INVALID_INPUT and writes nothing. */
 unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
                                   const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],

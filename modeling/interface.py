@@ -1,0 +1,100 @@
+"""The controller's interface table: the ports of the step and init Functions and of the C state.
+
+The CasADi Functions' port names and order, the C structs (`<robot>_state`, `<robot>_output`), the
+`arg[i]` / `res[i]` wiring of the C API, the ctypes mirrors and the runtime's records are all derived
+from these tuples, so a port added or moved here reaches every layer. Python callers use names.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .spec import RobotSpec
+
+
+@dataclass(frozen=True)
+class Port:
+    name: str
+    size: str            # "nq", "nt", "nf", "np" or a literal count such as "1", "2"
+    unit: str
+    description: str
+    state: str = ""      # the state member this port reads (inputs) or writes (outputs), if any
+    flags: bool = False  # bit flags: an unsigned int in C, a float in CasADi
+
+    def dim(self, spec: RobotSpec) -> int:
+        sizes = {"nq": spec.nq, "nt": spec.nt, "nf": spec.nf}
+        if self.size == "np":
+            from .variables import parameter_size
+            return parameter_size(spec)
+        return sizes[self.size] if self.size in sizes else int(self.size)
+
+    @property
+    def scalar(self) -> bool:
+        return self.size == "1"
+
+
+# Controller state, owned by the caller of the C API (one member per port, in this order).
+STATE = (
+    Port("qf", "nf", "rad/s", "flywheel velocity"),
+    Port("Ef", "1", "J", "flywheel energy booked at the previous sample; < 0: none (restart the books)"),
+    Port("l_prev", "nt", "m", "cable lengths at the previous sample"),
+    Port("T_hold", "nt", "N", "last valid tension: held on bad samples, applied since the previous sample"),
+)
+
+STEP_INPUTS = (
+    Port("q", "nq", "rad", "measured joint angles (relative)"),
+    Port("dq", "nq", "rad/s", "measured joint velocities"),
+    Port("qf", "nf", "rad/s", "flywheel velocity predicted for this sample", state="qf"),
+    Port("Ef", "1", "J", "flywheel energy after the previous sample's guard (< 0: unknown)", state="Ef"),
+    Port("l_prev", "nt", "m", "cable lengths at the previous sample", state="l_prev"),
+    Port("T_hold", "nt", "N", "tension applied since the previous sample", state="T_hold"),
+    Port("h", "1", "s", "control period to the next sample"),
+    Port("p", "np", "", "packed parameter vector"),
+)
+
+STEP_OUTPUTS = (
+    Port("T", "nt", "N", "cable tensions for [t, t+h]"),
+    Port("tau", "nq", "N.m", "joint torques A T"),
+    Port("gamma", "1", "1", "gamma used"),
+    Port("gamma_min", "1", "1", "exact box interval, lower end (-1e30: unbounded; > gamma_max: empty)"),
+    Port("gamma_max", "1", "1", "exact box interval, upper end (+1e30: unbounded)"),
+    Port("gamma_paper", "2", "1", "the paper's eq. (34) interval [lo, hi] (a necessary condition only)"),
+    Port("gamma_ball", "2", "1", "exact interval of the inscribed ball, eq. (27) [lo, hi]"),
+    Port("E_aug", "1", "J", "augmented kinetic energy at the sample, after the energy guard"),
+    Port("E_field", "1", "J", "V^T M V / 2 at the sample; must stay below Ebar"),
+    Port("E_flywheel", "1", "J", "flywheel energy at the sample, after the energy guard"),
+    Port("E_removed", "1", "J", "energy the guard took out of the flywheel at this sample (>= 0)"),
+    Port("status", "1", "", "status bits", flags=True),
+    Port("qf_next", "nf", "rad/s", "flywheel velocity predicted for the next sample", state="qf"),
+    Port("Ef_next", "1", "J", "flywheel energy booked for the next sample (< 0: none)", state="Ef"),
+    Port("l_next", "nt", "m", "cable lengths at this sample", state="l_prev"),
+)
+
+INIT_INPUTS = (
+    Port("q", "nq", "rad", "joint angles at the start"),
+    Port("dq", "nq", "rad/s", "joint velocities at the start"),
+    Port("p", "np", "", "packed parameter vector"),
+)
+
+INIT_OUTPUTS = (
+    Port("qf", "nf", "rad/s", "flywheel velocity", state="qf"),
+    Port("Ef", "1", "J", "flywheel energy", state="Ef"),
+    Port("l_prev", "nt", "m", "cable lengths at the start", state="l_prev"),
+    Port("status", "1", "", "status bits", flags=True),
+    Port("E_aug", "1", "J", "augmented kinetic energy at the start"),
+)
+
+
+def names(ports: tuple[Port, ...]) -> list[str]:
+    return [p.name for p in ports]
+
+
+def output_ports() -> tuple[Port, ...]:
+    """The members of the C output struct: step outputs that are not state."""
+    return tuple(p for p in STEP_OUTPUTS if not p.state)
+
+
+def index(ports: tuple[Port, ...], name: str) -> int:
+    for i, p in enumerate(ports):
+        if p.name == name:
+            return i
+    raise KeyError(f"no port {name!r}; ports: {', '.join(names(ports))}")
