@@ -6,6 +6,7 @@ call per chunk, not one per sample). The flywheel energy is the controller's own
 from __future__ import annotations
 
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -17,7 +18,11 @@ from pvfc.modeling.robot import RobotModel
 from pvfc.modeling.spec import RobotSpec
 from pvfc.modeling.variables import parameter_size, parameter_slices
 
-from .master import Trace
+if TYPE_CHECKING:
+    from .master import Trace
+
+# The C master records these per sample from the compiled signal function, in this order.
+SIGNAL_LAYOUT = (("x", 2), ("E_robot", 1), ("E_wall", 1), ("V", "nq"), ("path_distance", 1))
 
 
 class Analyzer:
@@ -42,9 +47,11 @@ class Analyzer:
         energy = plant.energy(model.q, model.dq, plant.wall)
         V = self.controller.field_function(model.q, p)[0]
         d, _ = field_class(spec.field.kind).geometry(model.x, par)
-        return ca.Function("signals", [model.q, model.dq, p, plant.wall], [model.x, energy[0], energy[1], V, d])
+        return ca.Function(f"{spec.name}_bench_signals", [model.q, model.dq, p, plant.wall],
+                           [model.x, energy[0], energy[1], V, d], ["q", "dq", "p", "wall"],
+                           ["x", "E_robot", "E_wall", "V", "path_distance"])
 
-    def signals(self, trace: Trace) -> dict[str, np.ndarray]:
+    def signals(self, trace: "Trace") -> dict[str, np.ndarray]:
         """All per-sample signals of a trace (arrays with one row per sample)."""
         return self.chunk_signals(trace.t, trace.q, trace.dq, trace.outputs, trace.p, trace.wall)
 
@@ -53,15 +60,19 @@ class Analyzer:
         """Signals of consecutive samples (a whole run, or one chunk of a long one)."""
         f = self.signal_function.map(t.size)
         x, E_robot, E_wall, V, d = (np.array(v) for v in f(q.T, dq.T, p, wall))
-        V = V.T
+        return self.assemble(t, q, dq, outputs, x.T, E_robot.ravel(), E_wall.ravel(), V.T, d.ravel())
+
+    @staticmethod
+    def assemble(t, q, dq, outputs, x, E_robot, E_wall, V, d) -> dict[str, np.ndarray]:
+        """The signal dict from the per-sample values of the signal function (x: rows of (x, y))."""
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # a diverged run: inf and NaN
             norm = np.linalg.norm(dq, axis=1) * np.linalg.norm(V, axis=1)
             cos = np.where(norm > 1e-12, np.sum(dq * V, axis=1) / np.where(norm > 0, norm, 1.0), np.nan)
         E_fly = outputs["E_flywheel"]
         sig = {
-            "t": t, "q": q, "dq": dq, "x": x[0], "y": x[1],
-            "E_robot": E_robot.ravel(), "E_flywheel": E_fly, "E_wall": E_wall.ravel(),
-            "E_stored": E_robot.ravel() + E_fly + E_wall.ravel(),
+            "t": t, "q": q, "dq": dq, "x": x[:, 0], "y": x[:, 1],
+            "E_robot": E_robot, "E_flywheel": E_fly, "E_wall": E_wall,
+            "E_stored": E_robot + E_fly + E_wall,
             "V": V, "path_distance": d.ravel(), "alignment": cos,
         }
         for key, value in outputs.items():

@@ -41,8 +41,8 @@ class ControllerBackend(ABC):
     name: str = "?"
 
     @abstractmethod
-    def start(self, x: np.ndarray, p: np.ndarray, h: float, n_samples: int) -> int:
-        """Set the parameters p, initialise at x = [q; dq]; allocate n_samples record rows; return init status."""
+    def start(self, x: np.ndarray, p: np.ndarray, h: float, rows: int) -> int:
+        """Set the parameters p, initialise at x = [q; dq]; allocate `rows` record rows; return init status."""
 
     @property
     @abstractmethod
@@ -50,16 +50,20 @@ class ControllerBackend(ABC):
         """Address of the n tensions produced by the last `sample` (stable for the whole run)."""
 
     @abstractmethod
-    def sample(self, k: int) -> None:
-        """Inputs q, dq from x at t_k, outputs for [t_k, t_k + h], recorded as row k."""
+    def sample(self, row: int) -> None:
+        """Inputs q, dq from x at t_k, outputs for [t_k, t_k + h], recorded as record row `row`."""
 
     @abstractmethod
     def advance(self, t: float, h: float) -> None:
         """Step the controller over [t, t+h] with the inputs of the last sample held."""
 
     @abstractmethod
-    def finish(self) -> dict[str, np.ndarray]:
-        """Recorded outputs, arrays with one row per sample (RECORD_KEYS, plus what the backend has)."""
+    def take(self, n: int) -> dict[str, np.ndarray]:
+        """The first n record rows, decoded: arrays with one row per sample, keyed by RECORD_KEYS."""
+
+    @abstractmethod
+    def c_binding(self) -> dict:
+        """What runtime.cloop's C master needs to drive this controller (function pointers, buffers)."""
 
     def close(self) -> None:
         pass
@@ -82,7 +86,7 @@ class CBackend(ControllerBackend):
             raise BackendError(f"output struct layout mismatch: numpy {self._out_dtype.itemsize} bytes, "
                                f"ctypes {ctypes.sizeof(self.ctl.Output)} bytes")
 
-    def start(self, x, p, h, n_samples):
+    def start(self, x, p, h, rows):
         m = self.spec.nq
         c = self.ctl
         c.set_parameter_vector(p)
@@ -93,7 +97,7 @@ class CBackend(ControllerBackend):
         self._h = float(h)
         self._args = (ctypes.byref(c.state), ctypes.byref(c.params), self._q_ptr, self._dq_ptr, self._h,
                       ctypes.byref(c.output))
-        self._out_rec = np.zeros(n_samples, dtype=self._out_dtype)
+        self._out_rec = np.zeros(rows, dtype=self._out_dtype)
         self._out_addr = ctypes.addressof(c.output)
         self._out_size = self._out_dtype.itemsize
         return int(c._init(ctypes.byref(c.state), ctypes.byref(c.params), self._q_ptr, self._dq_ptr))
@@ -102,19 +106,25 @@ class CBackend(ControllerBackend):
     def T_address(self):
         return ctypes.addressof(self.ctl.output)  # T is the first member of the output struct
 
-    def sample(self, k):
+    def sample(self, row):
         self.ctl._step(*self._args)
-        ctypes.memmove(_address(self._out_rec) + k * self._out_size, self._out_addr, self._out_size)
+        ctypes.memmove(_address(self._out_rec) + row * self._out_size, self._out_addr, self._out_size)
 
     def advance(self, t, h):
         if h != self._h:
             raise BackendError(f"the C backend was started with h = {self._h}, asked to advance by {h}")
 
-    def finish(self):
-        rec = self._out_rec
+    def take(self, n):
+        rec = self._out_rec[:n]
         out = {name: np.array(rec[name], dtype=float) for name in rec.dtype.names}
         out["status"] = rec["status"].astype(np.int64)
         return out
+
+    def c_binding(self):
+        c = self.ctl
+        return {"kind": 0, "step": ctypes.cast(c._step, ctypes.c_void_p).value, "st": ctypes.addressof(c.state),
+                "par": ctypes.addressof(c.params), "out": ctypes.addressof(c.output), "out_size": self._out_size,
+                "rec_out": _address(self._out_rec), "rec_status": 0}
 
 
 class FMUBackend(ControllerBackend):
@@ -170,7 +180,7 @@ class FMUBackend(ControllerBackend):
             else:
                 self.fmi.set_value(v.name, chunk[0])
 
-    def start(self, x, p, h, n_samples):
+    def start(self, x, p, h, rows):
         fmi = self.fmi
         fmi.fmu.setupExperiment(startTime=0.0)
         self._set_parameters(np.asarray(p, dtype=float))
@@ -183,8 +193,8 @@ class FMUBackend(ControllerBackend):
         fmi.check("fmi2SetReal", fmi.set_real(fmi.component, self._vr_in, self._n_in, self._x_ptr))
         fmi.fmu.exitInitializationMode()
         fmi.initialized = True
-        self._rec = np.zeros((n_samples, self._n_out))
-        self._srec = np.zeros(n_samples, dtype=np.int32)
+        self._rec = np.zeros((rows, self._n_out))
+        self._srec = np.zeros(rows, dtype=np.int32)
         self._row = 8 * self._n_out
         fmi.get_integer(fmi.component, self._vr_status, 1, self._status_ptr)
         # the FMU reports its first sample's status; keep the bits an init can set, as the C init returns
@@ -194,25 +204,25 @@ class FMUBackend(ControllerBackend):
     def T_address(self):
         return _address(self._out)  # T1..Tn come first in the output list
 
-    def sample(self, k):
+    def sample(self, row):
         fmi = self.fmi
         c = fmi.component
         s = fmi.set_real(c, self._vr_in, self._n_in, self._x_ptr)
         s |= fmi.get_real(c, self._vr_out, self._n_out, self._out_ptr)
         s |= fmi.get_integer(c, self._vr_status, 1, self._status_ptr)
         if s > 1:
-            fmi.check(f"setting inputs / reading outputs at sample {k}", s)
-        ctypes.memmove(_address(self._rec) + k * self._row, self._out_ptr, self._row)
-        self._srec[k] = self._status[0]
+            fmi.check("setting inputs / reading outputs", s)
+        ctypes.memmove(_address(self._rec) + row * self._row, self._out_ptr, self._row)
+        self._srec[row] = self._status[0]
 
     def advance(self, t, h):
         s = self.fmi.do_step(self.fmi.component, t, h, 1)
         if s > 1:
             self.fmi.check(f"fmi2DoStep at t = {t:g}", s)
 
-    def finish(self):
+    def take(self, n_rows):
         n, m = self.spec.nt, self.spec.nq
-        rec = self._rec
+        rec = self._rec[:n_rows]
         col = {name: j for j, name in enumerate(self._real_names)}
         out = {"T": rec[:, :n].copy(), "tau": rec[:, n:n + m].copy()}
         for port in itf.output_ports():
@@ -222,8 +232,21 @@ class FMUBackend(ControllerBackend):
                 out[port.name] = rec[:, [col[f"{port.name}_lo"], col[f"{port.name}_hi"]]].copy()
             else:
                 out[port.name] = rec[:, col[port.name]].copy()
-        out["status"] = self._srec.astype(np.int64)
+        out["status"] = self._srec[:n_rows].astype(np.int64)
         return out
+
+    def c_binding(self):
+        fmi = self.fmi
+
+        def fn(f) -> int:
+            return ctypes.cast(f, ctypes.c_void_p).value
+
+        return {"kind": 1, "component": fmi.component.value if hasattr(fmi.component, "value") else fmi.component,
+                "set_real": fn(fmi.set_real), "get_real": fn(fmi.get_real), "get_integer": fn(fmi.get_integer),
+                "do_step": fn(fmi.do_step), "vr_in": ctypes.addressof(self._vr_in),
+                "vr_out": ctypes.addressof(self._vr_out), "n_out": self._n_out,
+                "vr_status": ctypes.addressof(self._vr_status), "fmi_out": _address(self._out),
+                "rec_out": _address(self._rec), "rec_status": _address(self._srec)}
 
     def close(self):
         self.fmi.close()

@@ -1,19 +1,26 @@
-"""Compile the generated controller C and a C plant step into a build directory, once per content.
+"""Compile the generated controller C, the C plant step and the bench's C loop into a build directory,
+once per content.
 
-Libraries are named by a hash of their rendered C sources (and the compiler), so a build directory
-can be shared by a process pool, reused across runs, and never serves a stale library: any change in
-the spec, modeling/ or the code generators changes the sources, hence the name. Writes go to a temporary name first and are renamed into place, so two
-processes building the same library at once do not see half-written files.
+Libraries are named by a hash of their C sources, the compiler's resolved path and version and the
+flags, so a build directory can be shared by a process pool, reused across runs, and never serves a
+stale library: any change in the spec, modeling/, the code generators, the compiler or the flags changes
+the name. Writes go to a temporary name first and are renamed into place, so two processes building the
+same library at once do not see half-written files.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
+import subprocess
 import tempfile
 from dataclasses import dataclass
+from importlib.resources import files as package_files
 from pathlib import Path
 
-from pvfc.codegen.cbuild import BuildOptions, build_shared
+import casadi as ca
+
+from pvfc.codegen.cbuild import STRICT_FLAGS, BuildOptions, build_shared, compile_shared, find_compiler
 from pvfc.codegen.generate import banner, casadi_sources, render_controller, write_files
 from pvfc.modeling.controller import Controller
 from pvfc.modeling.plant import Plant
@@ -48,9 +55,22 @@ def _atomic_build(build_dir: Path, name: str, make) -> Path:
     return target
 
 
+@functools.lru_cache(maxsize=None)
+def compiler_identity(cc: str) -> str:
+    """The compiler's resolved path and its --version text: part of every library's cache key."""
+    path = find_compiler(cc)
+    version = subprocess.run([path, "--version"], capture_output=True, text=True, check=False).stdout
+    return f"{path}\n{version}"
+
+
+def build_key(files: dict[str, str], options: BuildOptions, *parts: object) -> str:
+    return _key(files, compiler_identity(options.cc), *STRICT_FLAGS, options.opt, options.use_float,
+                *options.extra, *parts)
+
+
 def cached_library(spec: RobotSpec, build_dir: Path, files: dict[str, str], stem: str, cc: str = "cc") -> Path:
-    """Shared library built from rendered `files`, cached in build_dir under a hash of their content."""
-    name = f"lib{spec.name}_{stem}_{_key(files, cc)}.so"
+    """Shared library built from rendered `files`, cached in build_dir under build_key."""
+    name = f"lib{spec.name}_{stem}_{build_key(files, BuildOptions(cc=cc))}.so"
 
     def make(tmp: Path) -> Path:
         src = tmp / "src"
@@ -69,13 +89,48 @@ def plant_function_name(spec: RobotSpec) -> str:
     return f"{spec.name}_plant_rk4"
 
 
+def signals_function_name(spec: RobotSpec) -> str:
+    return f"{spec.name}_bench_signals"
+
+
 def plant_library(spec: RobotSpec, build_dir: Path, options: PlantOptions = PlantOptions(),
-                  cc: str = "cc") -> Path:
-    """Shared library exporting `<robot>_plant_rk4` (CasADi calling convention), from modeling.plant."""
-    fn = Plant(RobotModel(spec)).rk4_step(options.substeps)
-    source, header = casadi_sources([fn], f"{spec.name}_plant")
+                  cc: str = "cc", plant_spec: RobotSpec | None = None) -> Path:
+    """Shared library exporting `<robot>_plant_rk4` and `<robot>_bench_signals` (CasADi calling convention):
+    the RK4 step of `plant_spec` (default: the controller's robot; another one for model mismatch) and the
+    derived signals of runtime.analysis at the plant's true state."""
+    from .analysis import Analyzer
+
+    fn = Plant(RobotModel(plant_spec or spec)).rk4_step(options.substeps)
+    signals = Analyzer(spec, plant_spec=plant_spec).signal_function
+    source, header = casadi_sources([_renamed(fn, plant_function_name(spec)), signals], f"{spec.name}_plant")
     files = {f"{spec.name}_plant.c": f"/* {banner(spec)} */\n" + source, f"{spec.name}_plant.h": header}
     return cached_library(spec, build_dir, files, "plant", cc)
+
+
+def _renamed(fn, name: str):
+    """The plant of a mismatched robot keeps the controller robot's function names."""
+    if fn.name() == name:
+        return fn
+    sx_in = fn.sx_in()
+    return ca.Function(name, sx_in, fn.call(sx_in), fn.name_in(), fn.name_out())
+
+
+BENCH_C_SOURCES = ("pvfc_master.c", "pvfc_io.c", "pvfc_io.h")
+
+
+def bench_library(build_dir: Path, cc: str = "cc") -> Path:
+    """libpvfc_bench_<key>.so: the C master loop with the sensing/actuation model (robot-independent)."""
+    root = package_files("pvfc.runtime") / "bench_c"
+    sources = {name: (root / name).read_text() for name in BENCH_C_SOURCES}
+    options = BuildOptions(cc=cc)
+    name = f"libpvfc_bench_{build_key(sources, options)}.so"
+
+    def make(tmp: Path) -> Path:
+        write_files(sources, tmp)
+        return compile_shared([s for s in BENCH_C_SOURCES if s.endswith(".c")], tmp / name, tmp, "the bench loop",
+                              options)
+
+    return _atomic_build(build_dir, name, make)
 
 
 def fmu_archive(spec: RobotSpec, build_dir: Path, plant: bool = False, cc: str = "cc") -> Path:

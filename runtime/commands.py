@@ -41,6 +41,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--jobs", type=int, default=None,
                    help="worker processes for the sweep (default: CPU count; 1 = serial)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--csv-every", type=int, default=None, metavar="N",
+                   help="keep every N-th sample for the CSV and the plots (default: every sample up to "
+                        "20,001 samples, then thinned to about 20,000 rows; metrics always use every sample)")
+    p.add_argument("--no-csv", action="store_true", help="write no <scenario>.csv")
     p.add_argument("--quiet", action="store_true", help="no progress bars or table (CI)")
     p.add_argument("--list", action="store_true", help="list the scenarios and the known verdicts, then exit")
     p.add_argument("--build-dir", type=Path, default=None,
@@ -119,6 +123,8 @@ def check_options(args: argparse.Namespace) -> None:
             raise SpecError(f"--sweep-run must be a run seed >= 0 as listed in summary.json, got {seed}")
     if args.jobs is not None and args.jobs < 1:
         raise SpecError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.csv_every is not None and args.csv_every < 1:
+        raise SpecError(f"--csv-every must be >= 1, got {args.csv_every}")
     if args.fmu is not None:
         if args.backend != "fmu":
             raise SpecError(f"--fmu {args.fmu} needs --backend fmu, got --backend {args.backend}")
@@ -128,7 +134,7 @@ def check_options(args: argparse.Namespace) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from . import outputs
-    from .plots import plot_run
+    from .plots import plot_energy_drift, plot_run
 
     check_options(args)
     spec = load_spec(args.robot)
@@ -150,7 +156,7 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     options = RunOptions(backend=args.backend, plant=args.plant, build_dir=(args.build_dir or out / "_build").resolve(),
-                         cc=args.cc, fmu_path=args.fmu)
+                         cc=args.cc, fmu_path=args.fmu, record_every=args.csv_every)
     runner = Runner(spec, options)
     runner.prepare(selected)
     results, plots, timing = [], {}, {}
@@ -160,10 +166,17 @@ def _run(args: argparse.Namespace) -> int:
         results.append(res)
         timing[sc.name] = {"wall_time": res.metrics["wall_time"], "real_time_factor": res.metrics["real_time_factor"],
                            "simulated": sc.duration}
-        (out / f"{sc.name}.csv").write_text(outputs.csv_text(spec, res), encoding="utf-8")
+        if not args.no_csv:
+            (out / f"{sc.name}.csv").write_text(outputs.csv_text(spec, res), encoding="utf-8")
         if not args.no_plots:
-            T_min, T_max = runner.analyzer.limits(res.trace.p)
-            plots[sc.name] = plot_run(spec, sc.name, res.signals, res.trace.p, res.trace.wall, T_min, T_max, out)
+            T_min, T_max = runner.analyzer.limits(res.p)
+            plots[sc.name] = plot_run(spec, sc.name, res.signals, res.p, res.wall, T_min, T_max, out)
+        # the kept samples are written: keep only what the cross-scenario energy plot needs
+        res.signals = {key: res.signals[key] for key in ("t", "E_stored", "E_removed_total")}
+    if not args.no_plots:
+        drift = plot_energy_drift(spec, results, out)
+        if drift is not None:
+            plots["energy drift"] = {"energy drift, books and guard on vs off": drift}
 
     sweep_data = None
     if args.sweep:

@@ -44,8 +44,8 @@ def csv_columns(spec: RobotSpec) -> list[str]:
     return (["t"] + [f"q{i + 1}" for i in range(m)] + [f"dq{i + 1}" for i in range(m)] + ["x", "y"]
             + [f"T{i + 1}" for i in range(n)]
             + ["gamma", "gamma_min", "gamma_max", "gamma_paper_lo", "gamma_paper_hi", "gamma_ball_lo",
-               "gamma_ball_hi", "E_robot", "E_flywheel", "E_wall", "E_stored", "E_aug", "path_distance",
-               "alignment", "status"])
+               "gamma_ball_hi", "E_robot", "E_flywheel", "E_wall", "E_stored", "E_aug", "E_removed",
+               "E_removed_total", "path_distance", "alignment", "status"])
 
 
 def csv_text(spec: RobotSpec, result: ScenarioResult) -> str:
@@ -53,11 +53,13 @@ def csv_text(spec: RobotSpec, result: ScenarioResult) -> str:
     cols = [s["t"][:, None], s["q"], s["dq"], s["x"][:, None], s["y"][:, None], s["T"],
             s["gamma"][:, None], s["gamma_min"][:, None], s["gamma_max"][:, None], s["gamma_paper"],
             s["gamma_ball"], s["E_robot"][:, None], s["E_flywheel"][:, None], s["E_wall"][:, None],
-            s["E_stored"][:, None], s["E_aug"][:, None], s["path_distance"][:, None],
+            s["E_stored"][:, None], s["E_aug"][:, None], s["E_removed"][:, None], s["E_removed_total"][:, None],
+            s["path_distance"][:, None],
             s["alignment"][:, None], s["status"][:, None].astype(float)]
     table = np.hstack(cols)
     buf = io.StringIO()
-    buf.write(f"# {banner(spec)}; scenario {result.scenario.name}\n")
+    every = f"; every {result.record_every}th sample" if result.record_every > 1 else ""
+    buf.write(f"# {banner(spec)}; scenario {result.scenario.name}{every}\n")
     buf.write(",".join(csv_columns(spec)) + "\n")
     fmt = ["%.10g"] * (table.shape[1] - 1) + ["%d"]
     np.savetxt(buf, table, fmt=fmt, delimiter=",")
@@ -87,10 +89,11 @@ def scenario_entry(result: ScenarioResult) -> dict[str, Any]:
     entry["expect"] = list(result.scenario.expect)
     entry["verdicts"] = result.verdicts
     entry["tolerances"] = {name: result.scenario.tolerance(name) for name in
-                           ("passivity", "tracking", "energy_drift")}
+                           ("passivity", "tracking", "energy_drift", "energy_growth")}
+    entry["record_every"] = result.record_every
     entry["duration"] = result.scenario.duration
     entry["period"] = result.scenario.period
-    entry["init_status"] = result.trace.init_status
+    entry["init_status"] = result.init_status
     entry.update({k: v for k, v in m.items() if k not in entry})
     return entry
 
@@ -119,6 +122,7 @@ class _ScenarioView:
         self.expect = entry["expect"]
         self.passed = entry["passed"]
         self.verdicts = entry["verdicts"]
+        self.record_every = entry.get("record_every", 1)
         self.plots = [(k, Path(p).relative_to(out_dir).as_posix() if Path(p).is_absolute() else Path(p).name)
                       for k, p in plots.items()]
 
@@ -158,7 +162,9 @@ def render_report(spec: RobotSpec, data: dict[str, Any], plots: dict[str, dict[s
         sweep_view = dict(sweep)
         sweep_view["worst_rows"] = [dict(metric=k, **v) for k, v in sweep["worst"].items()
                                     if v.get("value") is not None]
+    drift = plots.get("energy drift", {})
+    drift_plot = Path(next(iter(drift.values()))).name if drift else None
     return template_env().get_template("report.md.j2").render(
         banner=data["generator"], robot=spec.name, description=spec.description, backend=data["backend"],
         plant=data["plant"], scenario_source=data["scenario_file"], scenarios=views,
-        all_passed=data["all_passed"], sweep=sweep_view)
+        all_passed=data["all_passed"], sweep=sweep_view, drift_plot=drift_plot)

@@ -156,3 +156,30 @@ def plot_run(spec: RobotSpec, name: str, sig, p, wall, T_min, T_max, out_dir: Pa
         "tensions": plot_tensions(sig, T_min, T_max, f"{name}: cable tensions", out_dir / f"{name}_tensions.png"),
         "energy": plot_energy(sig, f"{name}: energies", out_dir / f"{name}_energy.png"),
     }
+
+
+# Runs at least this long get the energy-drift comparison.
+LONG_RUN = 300.0
+
+
+def plot_energy_drift(spec: RobotSpec, results, out_dir: Path) -> Path | None:
+    """|E(t) - E(0)| of the stored energy on a log scale, and the energy the guard removed, for every long
+    run: the paper's discrete law drifts, the energy books and guard hold it (one figure for all)."""
+    long_runs = [r for r in results if r.scenario.duration >= LONG_RUN]
+    if not long_runs:
+        return None
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(8, 6.4), sharex=True)
+    for i, r in enumerate(long_runs):
+        t, E = r.signals["t"], r.signals["E_stored"]
+        drift = np.abs(E - E[0])
+        ax.semilogy(t, np.maximum(drift, 1e-16), color=f"C{i}", lw=1, label=r.scenario.name)
+        bx.plot(t, r.signals["E_removed_total"], color=f"C{i}", lw=1, label=r.scenario.name)
+    ax.set_ylabel("|E(t) - E(0)| [J]")
+    ax.set_title(f"{spec.name}: stored energy drift (floor 1e-16 J)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    bx.set_ylabel("removed by the guard [J]")
+    bx.set_xlabel("t [s]")
+    bx.grid(True, alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, Path(out_dir) / "energy_drift.png")

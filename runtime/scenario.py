@@ -1,8 +1,9 @@
 """Verification scenarios: TOML files next to the robot spec (robots/<robot>_scenarios.toml).
 
-A scenario overrides controller parameters, picks a start, optionally adds the compliant wall of
-DESIGN.md section 6, and lists the verdicts it is expected to reach. Errors name the file and the key,
-like the robot spec's.
+A scenario overrides controller parameters, picks a start, optionally adds a compliant wall, a sensing and
+actuation model (encoder quantisation, noise, computation delay, tension noise and lag) and a plant whose
+links differ from the controller's model, and lists the verdicts it is expected to reach. Errors name the
+file and the key, like the robot spec's.
 """
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from pvfc.modeling.spec import RobotSpec, SpecError, _Reader, check_limits
 from pvfc.modeling.start import start_configuration
 from pvfc.modeling.variables import parameter_slices, parameter_variables, parameter_vector_default
 
+from .sensing import MAX_DELAY, Actuation, Sensing
 from .verdicts import VERDICTS
 
 
@@ -39,6 +41,18 @@ NO_WALL = np.zeros(6)
 
 
 @dataclass(frozen=True)
+class PlantMismatch:
+    """The plant's links differ from the controller's model: mass and inertia scaled per link."""
+    mass_scale: tuple[float, ...]
+    inertia_scale: tuple[float, ...]
+
+    def apply(self, spec: RobotSpec) -> RobotSpec:
+        links = tuple(replace(link, mass=link.mass * ms, inertia=link.inertia * js)
+                      for link, ms, js in zip(spec.links, self.mass_scale, self.inertia_scale))
+        return replace(spec, links=links)
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     description: str
@@ -52,6 +66,17 @@ class Scenario:
     plant_substeps: int
     expect: tuple[str, ...]
     tolerances: tuple[tuple[str, float], ...] = field(default=())
+    sensing: Sensing = Sensing()
+    actuation: Actuation = Actuation()
+    mismatch: PlantMismatch | None = None
+    seed: int = 0                       # of the sensing and actuation noise
+
+    @property
+    def ideal_io(self) -> bool:
+        return self.sensing.ideal and self.actuation.ideal
+
+    def plant_spec(self, spec: RobotSpec) -> RobotSpec:
+        return self.mismatch.apply(spec) if self.mismatch else spec
 
     @property
     def n_steps(self) -> int:
@@ -85,7 +110,9 @@ class Scenario:
 
 
 DEFAULT_TOLERANCES = {
-    "passivity": 2e-3,   # J: largest allowed rise of the stored energy above its start ("passive")
+    "passivity": 1e-6,   # J: largest allowed rise of the stored energy above its start, and above its running
+                         # minimum after a wall contact ("passive")
+    "energy_growth": 1e-3,  # J: max over the last minute above the max over the first ("no energy growth")
     "tracking": 5e-3,    # m: final distance to the path ("tracks the path")
     "energy_drift": 1e-2,  # J: |E_final - E_initial| ("energy conserved")
 }
@@ -94,7 +121,7 @@ MAX_SAMPLES = 1e8    # periods per scenario (the master holds ~ 100 bytes per sa
 MAX_SUBSTEPS = 1000  # RK4 substeps of the plant per control period
 
 _SCENARIO_KEYS = ("description", "duration", "period", "parameters", "start", "wall", "plant_substeps",
-                  "expect", "tolerances")
+                  "expect", "tolerances", "sensing", "actuation", "plant", "seed")
 
 
 def _parameters(r: _Reader, spec: RobotSpec) -> tuple[tuple[str, Any], ...]:
@@ -159,9 +186,49 @@ def _wall(r: _Reader) -> Wall | None:
     return wall
 
 
+def _sensing(r: _Reader) -> Sensing:
+    sr = _Reader(r.source, r.key("sensing"), r.raw("sensing", {}))
+    delay = sr.raw("delay", 0)
+    if isinstance(delay, bool) or not isinstance(delay, int) or not 0 <= delay <= MAX_DELAY:
+        sr.fail(f"must be a whole number of periods from 0 to {MAX_DELAY}, got {delay!r}", "delay")
+    out = Sensing(counts_per_rev=sr.number("counts_per_rev", 0.0, low=0.0), sigma_q=sr.number("sigma_q", 0.0, low=0.0),
+                  sigma_dq=sr.number("sigma_dq", 0.0, low=0.0),
+                  velocity_bandwidth=sr.number("velocity_bandwidth", 50.0, low=0.0, low_open=True), delay=delay)
+    sr.finish()
+    return out
+
+
+def _actuation(r: _Reader) -> Actuation:
+    ar = _Reader(r.source, r.key("actuation"), r.raw("actuation", {}))
+    out = Actuation(sigma_T=ar.number("sigma_T", 0.0, low=0.0), lag=ar.number("lag", 0.0, low=0.0))
+    ar.finish()
+    return out
+
+
+def _mismatch(r: _Reader, spec: RobotSpec) -> PlantMismatch | None:
+    table = r.raw("plant", None)
+    if table is None:
+        return None
+    pr = _Reader(r.source, r.key("plant"), table)
+    m = spec.nq
+    ones = [1.0] * m
+
+    def scales(key: str) -> tuple[float, ...]:
+        values = pr.vector(key, m, ones)
+        for i, v in enumerate(values):
+            if not 0.1 <= v <= 10.0:
+                pr.fail(f"entry {i + 1} must be in [0.1, 10] (a factor on the controller's link {i + 1}), got {v:g}",
+                        key)
+        return values
+
+    out = PlantMismatch(mass_scale=scales("mass_scale"), inertia_scale=scales("inertia_scale"))
+    pr.finish()
+    return out
+
+
 # [defaults] tables merged entry by entry with a scenario's own; the others (start, wall) are replaced
 # whole, since their entries only make sense together.
-_MERGED_TABLES = ("parameters", "tolerances")
+_MERGED_TABLES = ("parameters", "tolerances", "sensing", "actuation")
 
 
 def parse_scenario(name: str, table: Any, spec: RobotSpec, source: str, defaults: dict[str, Any]) -> Scenario:
@@ -201,10 +268,14 @@ def parse_scenario(name: str, table: Any, spec: RobotSpec, source: str, defaults
     unknown = [t for t in tr.table if t not in DEFAULT_TOLERANCES]
     if unknown:
         tr.fail(f"unknown tolerance(s) {', '.join(unknown)}; known: {', '.join(DEFAULT_TOLERANCES)}")
+    seed = r.raw("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+        r.fail(f"must be a non-negative integer, got {seed!r}", "seed")
     scenario = Scenario(
         name=name, description=r.string("description", ""), duration=duration, period=period,
         parameters=_parameters(r, spec), start_position=position, start_q=q, start_dq=dq, wall=_wall(r),
-        plant_substeps=substeps, expect=tuple(expect), tolerances=tolerances)
+        plant_substeps=substeps, expect=tuple(expect), tolerances=tolerances, sensing=_sensing(r),
+        actuation=_actuation(r), mismatch=_mismatch(r, spec), seed=seed)
     r.finish()
     try:
         scenario.initial_state(spec)  # IK errors surface at load time, naming the file and the key

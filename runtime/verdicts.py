@@ -1,6 +1,7 @@
 """Named verdicts a scenario can expect; each is a check on the scenario's metrics (metrics.py keys)."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable, Mapping
 
@@ -27,9 +28,28 @@ def _violates_at_start(m, tol):
 
 def _passive(m, tol):
     rise, lim = m["passivity_margin"], tol("passivity")
+    contact = m.get("first_contact_time")
+    if contact is None or not math.isfinite(contact):
+        return rise <= lim, f"stored energy rises at most {rise:.3g} J above its start (allowed {lim:.3g}); no contact"
+    after = m["energy_rise_after_contact"]
     drop = m["energy_initial"] - m["energy_final"]
-    ok = rise <= lim and drop > 0
-    return ok, f"stored energy rises at most {rise:.3g} J (allowed {lim:.3g}), ends {drop:.3g} J below the start"
+    ok = rise <= lim and after <= lim and drop > 0
+    return ok, (f"stored energy rises at most {rise:.3g} J above its start and {after:.3g} J above its running "
+                f"minimum after the first contact at t = {contact:.3g} s (allowed {lim:.3g}); ends {drop:.3g} J "
+                f"below the start")
+
+
+def _gains_energy(m, tol):
+    rise, lim = m["passivity_margin"], tol("passivity")
+    if rise is None or not math.isfinite(rise):
+        return True, "the stored energy grew without bound: the run diverged"
+    return rise > lim, f"stored energy rises {rise:.3g} J above its start (the passivity tolerance is {lim:.3g})"
+
+
+def _no_growth(m, tol):
+    g, lim = m["energy_growth"], tol("energy_growth")
+    return g <= lim, (f"max stored energy over the last window {m['energy_window_last_max']:.9g} J, over the first "
+                      f"{m['energy_window_first_max']:.9g} J: growth {g:+.3g} J (allowed {lim:.3g})")
 
 
 def _tracks(m, tol):
@@ -60,8 +80,13 @@ VERDICTS: dict[str, Verdict] = {v.name: v for v in (
     Verdict("tensions inside limits", "no sample has a cable outside [T_min, T_max], and no bad sample "
             "(whose fallback tensions are inside by construction)", _inside),
     Verdict("violates at t = 0", "the first sample already has a cable outside its limits", _violates_at_start),
-    Verdict("passive", "stored energy never rises above its start by more than the passivity tolerance, "
-            "and ends below it", _passive),
+    Verdict("passive", "the plant's true stored energy (robot kinetic + flywheel + wall potential) never rises "
+            "above its start by more than the passivity tolerance at any sample; after a wall contact, never "
+            "above its running minimum by more than the tolerance, and it ends below its start", _passive),
+    Verdict("no energy growth", "the maximum stored energy over the last minute is not above its maximum over "
+            "the first minute by more than the energy-growth tolerance", _no_growth),
+    Verdict("gains energy", "the stored energy rises above its start by more than the passivity tolerance "
+            "(what a run without the energy books and guard shows)", _gains_energy),
     Verdict("tracks the path", "final end-effector distance to the path, and its RMS over the last revolution "
             "when one was completed, within the tracking tolerance", _tracks),
     Verdict("energy conserved", "|stored energy final - initial| within the energy-drift tolerance", _conserved),

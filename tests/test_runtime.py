@@ -100,7 +100,7 @@ def test_fmu_backend_equals_c_backend(seed_spec, seed_scenarios, runtime_build_d
     c = Runner(seed_spec, RunOptions(build_dir=runtime_build_dir))
     f = Runner(seed_spec, RunOptions(build_dir=runtime_build_dir, backend="fmu"))
     rc, rf = c.run(sc), f.run(sc)
-    assert np.max(np.abs(rc.trace.q - rf.trace.q)) < 1e-12
+    assert np.max(np.abs(rc.signals["q"] - rf.signals["q"])) < 1e-12
     # every output port of the C struct reaches the FMU's outputs, with the same values
     for key in (*RECORD_KEYS, "E_stored"):
         assert np.allclose(rc.signals[key], rf.signals[key], rtol=0, atol=1e-9), key
@@ -198,15 +198,26 @@ def test_verdicts_on_metric_values():
     base = dict(tension_violations=0, tension_min=0.1, tension_max=4.0, energy_initial=1.0, energy_max=1.001,
                 energy_final=0.995, passivity_margin=0.001, tracking_error_final=1e-4,
                 tension_violates_at_start=False, tension_excess_at_start=0.0, gamma_saturated_samples=0,
-                bad_samples=0)
-    tol = {"passivity": 2e-3, "tracking": 5e-3, "energy_drift": 1e-2}.__getitem__
+                bad_samples=0, first_contact_time=math.nan, energy_rise_after_contact=0.0, energy_growth=-1e-4,
+                energy_window_first_max=1.001, energy_window_last_max=1.0009)
+    tol = {"passivity": 2e-3, "tracking": 5e-3, "energy_drift": 1e-2, "energy_growth": 1e-3}.__getitem__
     names = tuple(VERDICTS)
     ok = {r["verdict"]: r["ok"] for r in evaluate(names, base, tol)}
     assert ok == {"tensions inside limits": True, "violates at t = 0": False, "passive": True,
-                  "tracks the path": True, "energy conserved": True, "gamma adapted": False, "no bad samples": True}
-    # passive needs both: no rise beyond the tolerance and an end below the start
-    assert not evaluate(("passive",), {**base, "energy_final": 1.0001}, tol)[0]["ok"]
-    assert not evaluate(("passive",), {**base, "passivity_margin": 0.0021}, tol)[0]["ok"]
+                  "no energy growth": True, "gains energy": False, "tracks the path": True, "energy conserved": True,
+                  "gamma adapted": False, "no bad samples": True}
+    check = lambda name, **m: evaluate((name,), {**base, **m}, tol)[0]["ok"]  # noqa: E731
+    # passive: no rise beyond the tolerance at any sample
+    assert not check("passive", passivity_margin=0.0021)
+    assert check("passive", energy_final=1.0001)  # without contact it may end where it started
+    # with a wall contact: never above the running minimum after it, and an end below the start
+    contact = dict(first_contact_time=3.4, energy_rise_after_contact=1e-3)
+    assert check("passive", **contact)
+    assert not check("passive", **{**contact, "energy_rise_after_contact": 2.1e-3})
+    assert not check("passive", **{**contact, "energy_final": 1.0001})
+    assert not check("no energy growth", energy_growth=1.1e-3)
+    assert check("gains energy", passivity_margin=0.0021)
+    assert check("gains energy", passivity_margin=math.nan)  # a diverged run gained energy without bound
 
 
 def test_tensions_inside_needs_no_bad_samples_and_tracking_the_last_revolution():
@@ -244,7 +255,7 @@ def test_default_scenario_expects_no_bad_samples(seed_spec):
 def test_seed_scenario_reaches_its_expected_verdict(seed_results, name):
     res = seed_results[name]
     assert res.passed, res.verdicts
-    assert res.trace.t[-1] == pytest.approx(10.0)
+    assert res.signals["t"][-1] == pytest.approx(10.0)
 
 
 def test_seed_numbers_of_the_issue(seed_results):
@@ -332,7 +343,7 @@ def test_seed_scenarios_ship_the_four_of_the_issue(seed_scenarios):
     assert seed_scenarios.names()[:4] == ["seed_gamma1", "seed_gamma5", "seed_wall", "seed_adaptive_gamma5"]
     wall = seed_scenarios.select(["seed_wall"])[0]
     assert np.allclose(wall.wall_vector(), [1.0, 1.0, 1.0, 1.0 / math.sqrt(2.0), 100.0, 20.0])
-    assert all(s.duration == 10.0 for s in seed_scenarios.scenarios)
+    assert all(s.duration == 10.0 for s in seed_scenarios.scenarios[:4])
     with pytest.raises(SpecError, match="no scenario 'nope'"):
         seed_scenarios.select(["nope"])
     # a repeated name runs once (summary.json has one entry per name), in the order first given
