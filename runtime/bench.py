@@ -22,6 +22,7 @@ import json
 import math
 import platform
 import re
+import resource
 import subprocess
 import sys
 import tempfile
@@ -167,16 +168,45 @@ def qp_timing(spec: RobotSpec, traj: Trajectory) -> dict:
 # --- real-time factors -------------------------------------------------------------------------------
 
 def master_real_time_factor(spec: RobotSpec, robot_arg: str | None, build_dir: Path, backend: str) -> dict:
-    """The `pvfc verify` co-simulation master on the spec's first scenario, compiled C plant;
-    backend "fmu" is what `pvfc verify` runs by default, "c" the generated C through ctypes."""
+    """The `pvfc verify` co-simulation master (streamed, C loop) on the spec's first scenario, compiled C
+    plant; backend "fmu" is what `pvfc verify` runs by default, "c" the generated C."""
     from pvfc.runtime.run import RunOptions, Runner
     from pvfc.runtime.scenario import default_scenario_path, load_scenarios
 
     scenario = load_scenarios(spec, default_scenario_path(spec, robot_arg)).scenarios[0]
-    trace = Runner(spec, RunOptions(backend=backend, plant="c", build_dir=build_dir)).simulate(scenario)
-    return {"scenario": scenario.name, "duration_s": scenario.duration, "wall_time_s": trace.wall_time,
-            "real_time_factor": scenario.duration / trace.wall_time, "backend": backend, "plant": "c",
+    runner = Runner(spec, RunOptions(backend=backend, plant="c", build_dir=build_dir))
+    runner.prepare([scenario])
+    wall = runner.run(scenario).metrics["wall_time"]
+    return {"scenario": scenario.name, "duration_s": scenario.duration, "wall_time_s": wall,
+            "real_time_factor": scenario.duration / wall, "backend": backend, "plant": "c",
             "loop": f"pvfc verify master: {backend} controller + compiled C RK4 plant"}
+
+
+def long_run(spec: RobotSpec, robot_arg: str | None, build_dir: Path) -> dict:
+    """`pvfc verify` on the spec's longest scenario, in a child process: wall time and peak resident memory
+    of the whole command (plots and CSV included), as a user runs it."""
+    from pvfc.runtime.scenario import default_scenario_path, load_scenarios
+
+    path = default_scenario_path(spec, robot_arg)
+    scenarios = load_scenarios(spec, path).scenarios
+    scenario = max(scenarios, key=lambda s: s.duration)
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "pvfc.cli", "verify", "--robot", robot_arg or spec.name, "--scenario",
+               scenario.name, "--out", str(Path(tmp) / "out"), "--build-dir", str(build_dir), "--quiet"]
+        if path is not None:
+            cmd += ["--scenarios", str(path)]
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        wall = time.perf_counter() - t0
+        timing = json.loads((Path(tmp) / "out" / "timing.json").read_text()) if proc.returncode in (0, 1) else {}
+    if proc.returncode not in (0, 1):
+        return {"error": f"pvfc verify exited {proc.returncode}: {proc.stderr[-500:]}"}
+    loop = timing.get("scenarios", {}).get(scenario.name, {})
+    # ru_maxrss of the children: kilobytes on Linux; the largest child so far, and the bench starts none bigger
+    rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    return {"scenario": scenario.name, "duration_s": scenario.duration, "command_wall_time_s": wall,
+            "loop_wall_time_s": loop.get("wall_time"), "real_time_factor": scenario.duration / wall,
+            "peak_rss_mb": rss, "backend": "fmu", "plant": "c", "verdicts_met": proc.returncode == 0}
 
 
 # --- report -----------------------------------------------------------------------------------------
@@ -228,6 +258,11 @@ def format_table(r: dict) -> str:
                      f"max |dT| over {arm['samples']} samples"))
         rows.append(("float vs double (armhf)", f"{arm['float_vs_double_max_abs_T']:.1e} N",
                      f"max |dT|; rms {arm['float_vs_double_rms_T']:.1e} N"))
+    lr = r.get("verify_long_run") or {}
+    if "peak_rss_mb" in lr:
+        rows.append((f"pvfc verify {lr['scenario']}", f"{lr['command_wall_time_s']:.1f} s",
+                     f"{lr['duration_s']:g} s simulated, {lr['real_time_factor']:.0f}x real time, "
+                     f"peak RSS {lr['peak_rss_mb']:.0f} MB (whole command)"))
     width = max(len(a) for a, _, _ in rows)
     vwidth = max(len(b) for _, b, _ in rows)
     lines = [f"pvfc bench: {r['robot']} ({r['samples']} recorded samples, h = {r['h']} s)"]
@@ -276,6 +311,8 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
         except (ImportError, RuntimeError, OSError, ValueError) as exc:
             rtf[key] = {"error": f"pvfc verify master ({backend} backend) unavailable: {exc}"}
     result["real_time_factor"] = rtf
+    result["verify_long_run"] = (long_run(spec, robot_arg, out / "_build") if master
+                                 else {"error": "skipped (--no-master)"})
 
     if cross:
         result["cortex_m4"] = {("float" if f else "double"): _try(embedded.m4_report, spec, files, f, cache_dir)

@@ -175,8 +175,8 @@ def _run(args: argparse.Namespace) -> int:
         res.signals = {key: res.signals[key] for key in ("t", "E_stored", "E_removed_total")}
     if not args.no_plots:
         drift = plot_energy_drift(spec, results, out)
-        if drift is not None:
-            plots["energy drift"] = {"energy drift, books and guard on vs off": drift}
+        if drift:
+            plots["energy drift"] = drift
 
     sweep_data = None
     if args.sweep:

@@ -162,9 +162,8 @@ def render_report(spec: RobotSpec, data: dict[str, Any], plots: dict[str, dict[s
         sweep_view = dict(sweep)
         sweep_view["worst_rows"] = [dict(metric=k, **v) for k, v in sweep["worst"].items()
                                     if v.get("value") is not None]
-    drift = plots.get("energy drift", {})
-    drift_plot = Path(next(iter(drift.values()))).name if drift else None
+    drift_plots = [(kind, Path(p).name) for kind, p in plots.get("energy drift", {}).items()]
     return template_env().get_template("report.md.j2").render(
         banner=data["generator"], robot=spec.name, description=spec.description, backend=data["backend"],
         plant=data["plant"], scenario_source=data["scenario_file"], scenarios=views,
-        all_passed=data["all_passed"], sweep=sweep_view, drift_plot=drift_plot)
+        all_passed=data["all_passed"], sweep=sweep_view, drift_plots=drift_plots)

@@ -7,6 +7,7 @@
 """
 from __future__ import annotations
 
+import gc
 from pathlib import Path
 
 import casadi as ca
@@ -37,6 +38,7 @@ def task_field(spec: RobotSpec) -> ca.Function:
 def _save(fig, path: Path) -> Path:
     fig.savefig(path, dpi=110, metadata=_PNG_META)
     plt.close(fig)
+    gc.collect()  # figures hold reference cycles: without this a 13-scenario report grows by ~100 MB
     return path
 
 
@@ -162,24 +164,36 @@ def plot_run(spec: RobotSpec, name: str, sig, p, wall, T_min, T_max, out_dir: Pa
 LONG_RUN = 300.0
 
 
-def plot_energy_drift(spec: RobotSpec, results, out_dir: Path) -> Path | None:
-    """|E(t) - E(0)| of the stored energy on a log scale, and the energy the guard removed, for every long
-    run: the paper's discrete law drifts, the energy books and guard hold it (one figure for all)."""
+def plot_energy_drift(spec: RobotSpec, results, out_dir: Path) -> dict[str, Path]:
+    """For the long runs: |E(t) - E(0)| of the stored energy on a log scale for those with ideal sensors and no
+    wall (the paper's discrete law drifts, the energy books and guard do not), and the energy the guard
+    removed over time for all of them."""
     long_runs = [r for r in results if r.scenario.duration >= LONG_RUN]
-    if not long_runs:
-        return None
-    fig, (ax, bx) = plt.subplots(2, 1, figsize=(8, 6.4), sharex=True)
-    for i, r in enumerate(long_runs):
-        t, E = r.signals["t"], r.signals["E_stored"]
-        drift = np.abs(E - E[0])
-        ax.semilogy(t, np.maximum(drift, 1e-16), color=f"C{i}", lw=1, label=r.scenario.name)
-        bx.plot(t, r.signals["E_removed_total"], color=f"C{i}", lw=1, label=r.scenario.name)
-    ax.set_ylabel("|E(t) - E(0)| [J]")
-    ax.set_title(f"{spec.name}: stored energy drift (floor 1e-16 J)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
-    bx.set_ylabel("removed by the guard [J]")
-    bx.set_xlabel("t [s]")
-    bx.grid(True, alpha=0.3)
-    fig.tight_layout()
-    return _save(fig, Path(out_dir) / "energy_drift.png")
+    ideal = [r for r in long_runs if r.scenario.wall is None and r.scenario.ideal_io and r.scenario.mismatch is None]
+    out: dict[str, Path] = {}
+    floor = 1e-16
+    if ideal:
+        fig, ax = plt.subplots(figsize=(8, 4.2))
+        for i, r in enumerate(ideal):
+            t, E = r.signals["t"], r.signals["E_stored"]
+            ax.semilogy(t, np.maximum(np.abs(E - E[0]), floor), color=f"C{i}", lw=1, label=r.scenario.name)
+        ax.set_ylabel("|E(t) - E(0)| [J]")
+        ax.set_xlabel("t [s]")
+        ax.set_title(f"{spec.name}: drift of the stored energy, ideal sensors (floor {floor:g} J)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8, loc="center right")
+        fig.tight_layout()
+        out["stored energy drift"] = _save(fig, Path(out_dir) / "energy_drift.png")
+    if long_runs:
+        fig, ax = plt.subplots(figsize=(8, 4.2))
+        for i, r in enumerate(long_runs):
+            ax.semilogy(r.signals["t"], np.maximum(r.signals["E_removed_total"], floor), color=f"C{i % 10}",
+                        lw=1, label=r.scenario.name)
+        ax.set_ylabel("energy removed by the guard, total [J]")
+        ax.set_xlabel("t [s]")
+        ax.set_title(f"{spec.name}: what the energy guard took out (floor {floor:g} J)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+        fig.tight_layout()
+        out["energy removed by the guard"] = _save(fig, Path(out_dir) / "energy_removed.png")
+    return out

@@ -163,6 +163,9 @@ def _check_parameters(pr: _Reader, spec: RobotSpec, over: dict[str, Any]) -> Non
         pr.fail(f"must be >= 0, got {over['gamma_nominal']:g}", "gamma_nominal")
     if "gamma_mode" in over and over["gamma_mode"] not in (0.0, 1.0):
         pr.fail(f"must be fixed or adaptive (0 or 1), got {over['gamma_mode']:g}", "gamma_mode")
+    for switch in ("energy_guard", "flywheel_update"):
+        if switch in over and over[switch] not in (0.0, 1.0):
+            pr.fail(f"must be 0 (off) or 1 (on), got {over[switch]:g}", switch)
     n = spec.nt
 
     def per_cable(name: str, default: tuple[float, ...]) -> list[float]:

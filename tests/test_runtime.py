@@ -40,8 +40,8 @@ def seed_runner(seed_spec, runtime_build_dir):
 
 @pytest.fixture(scope="session")
 def seed_results(seed_runner, seed_scenarios):
-    """The full 10 s seed scenarios, once per session."""
-    return {s.name: seed_runner.run(s) for s in seed_scenarios.scenarios}
+    """The full 10 s seed scenarios (the long ones are tests/test_passivity.py's), once per session."""
+    return {s.name: seed_runner.run(s) for s in seed_scenarios.scenarios if s.duration <= 10.0}
 
 
 # --- the master against a closed loop written here ---------------------------------------------
