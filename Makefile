@@ -35,7 +35,7 @@ bench: venv
 	$(PVFC) bench --out $(OUT)/bench
 
 embedded: venv
-	$(PY) -m pvfc.runtime.embedded --out $(OUT)/embedded
+	$(PVFC) embedded --out $(OUT)/embedded
 
 clean:
 	rm -rf $(OUT) .pytest_cache

@@ -1,7 +1,14 @@
-"""`pvfc` command line: generate, fmu, verify, bench.
+"""`pvfc` command line: generate, fmu, verify, bench, embedded.
 
 Each subcommand lives in its own module with `add_arguments(parser)` and `run(args) -> int`,
 imported only when used so that `pvfc generate` does not pay for matplotlib or fmpy.
+
+Exit status, the same for every subcommand:
+  0  done, and every check the command makes passed;
+  1  the command ran but its check failed (verify: a scenario missed its expected verdicts; generate: the
+     compiled controller disagrees with CasADi; embedded: an image failed to build or allocates);
+  2  the command could not run: a bad spec, scenario file or option, a missing tool, a compiler or FMU
+     build error, an unreadable FMU.
 """
 from __future__ import annotations
 
@@ -15,8 +22,24 @@ COMMANDS = {
     "generate": ("pvfc.codegen.commands", "generate the C controller (CasADi kernels + API) into --out"),
     "fmu": ("pvfc.fmu.commands", "export the controller (or --plant) as FMI 2.0 / 3.0 Co-Simulation FMUs"),
     "verify": ("pvfc.runtime.commands", "run the verification bench: co-simulation, metrics, plots, report"),
-    "bench": ("pvfc.runtime.bench", "measure speed and size, write bench.json"),
+    "bench": ("pvfc.bench.bench", "measure speed and size, write bench.json"),
+    "embedded": ("pvfc.bench.embedded", "build the Cortex-M4F firmware images: sizes, step stack, heap/stdio check"),
 }
+
+EXIT_OK, EXIT_CHECK_FAILED, EXIT_CANNOT_RUN = 0, 1, 2
+
+
+def _cannot_run_errors() -> tuple[type[BaseException], ...]:
+    """Errors that mean 'could not run' (exit 2), from the modules that define them."""
+    from pvfc.codegen.cbuild import BuildError
+    from pvfc.modeling.spec import SpecError
+
+    errors: list[type[BaseException]] = [SpecError, BuildError]
+    for module, names in (("pvfc.runtime.backends", ("BackendError",)), ("pvfc.runtime.fmi", ("FmiError",)),
+                          ("pvfc.bench.embedded_build", ("ToolMissing",))):
+        mod = importlib.import_module(module)
+        errors += [getattr(mod, n) for n in names]
+    return tuple(errors)
 
 
 def build_parser(argv: list[str]) -> argparse.ArgumentParser:
@@ -35,15 +58,14 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from pvfc.modeling.spec import SpecError
-
     argv = sys.argv[1:] if argv is None else argv
     args = build_parser(argv).parse_args(argv)
+    module = importlib.import_module(args._module)
     try:
-        return int(importlib.import_module(args._module).run(args) or 0)
-    except SpecError as exc:
+        return int(module.run(args) or 0)
+    except _cannot_run_errors() as exc:
         print(f"pvfc {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_CANNOT_RUN
 
 
 if __name__ == "__main__":

@@ -1,26 +1,18 @@
-"""Compile the generated controller C, the C plant step and the bench's C loop into a build directory,
-once per content.
-
-Libraries are named by a hash of their C sources, the compiler's resolved path and version and the
-flags, so a build directory can be shared by a process pool, reused across runs, and never serves a
-stale library: any change in the spec, modeling/, the code generators, the compiler or the flags changes
-the name. Writes go to a temporary name first and are renamed into place, so two processes building the
-same library at once do not see half-written files.
+"""Compile the generated controller C, the C plant step, the bench's C loop and the FMUs, once per content,
+into the build cache (pvfc.buildcache: keyed on the sources, the compiler's path and version and the flags).
 """
 from __future__ import annotations
 
-import functools
-import hashlib
 import os
-import subprocess
-import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib.resources import files as package_files
 from pathlib import Path
 
 import casadi as ca
 
-from pvfc.codegen.cbuild import STRICT_FLAGS, BuildOptions, build_shared, compile_shared, find_compiler
+from pvfc.buildcache import cache_key, cached_directory, compiler_identity
+from pvfc.codegen.cbuild import STRICT_FLAGS, BuildOptions, build_shared, compile_shared
 from pvfc.codegen.generate import banner, casadi_sources, render_controller, write_files
 from pvfc.modeling.controller import Controller
 from pvfc.modeling.plant import Plant
@@ -28,44 +20,25 @@ from pvfc.modeling.robot import RobotModel
 from pvfc.modeling.spec import RobotSpec
 
 
+def build_key(files: dict[str, str], options: BuildOptions, *parts: object) -> str:
+    return cache_key(files, compiler_identity(options.cc), STRICT_FLAGS, options.opt, options.use_float,
+                     options.extra, *parts)
+
+
+def _atomic_build(build_dir: Path, name: str, make: Callable[[Path], Path]) -> Path:
+    """The file `name`, built by make(work_dir) -> its path, in a cache entry of its own."""
+    def into(work: Path) -> None:
+        built = make(work)
+        if built.resolve() != (work / name).resolve():
+            os.replace(built, work / name)
+
+    return cached_directory(build_dir, f"{name}.d", into) / name
+
+
 @dataclass(frozen=True)
 class PlantOptions:
     # RK4 steps per control period; the plant is smooth except at wall contact.
     substeps: int = 1
-
-
-def _key(files: dict[str, str], *parts: object) -> str:
-    h = hashlib.sha256()
-    for name in sorted(files):
-        h.update(name.encode() + b"\0" + files[name].encode() + b"\0")
-    h.update("\n".join(str(p) for p in parts).encode())
-    return h.hexdigest()[:16]
-
-
-def _atomic_build(build_dir: Path, name: str, make) -> Path:
-    """Build `name` in build_dir with make(tmp_dir) -> path of the built file, unless it exists."""
-    build_dir = Path(build_dir)
-    target = build_dir / name
-    if target.exists():
-        return target
-    build_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=build_dir, prefix=".build-") as tmp:
-        built = make(Path(tmp))
-        os.replace(built, target)
-    return target
-
-
-@functools.lru_cache(maxsize=None)
-def compiler_identity(cc: str) -> str:
-    """The compiler's resolved path and its --version text: part of every library's cache key."""
-    path = find_compiler(cc)
-    version = subprocess.run([path, "--version"], capture_output=True, text=True, check=False).stdout
-    return f"{path}\n{version}"
-
-
-def build_key(files: dict[str, str], options: BuildOptions, *parts: object) -> str:
-    return _key(files, compiler_identity(options.cc), *STRICT_FLAGS, options.opt, options.use_float,
-                *options.extra, *parts)
 
 
 def cached_library(spec: RobotSpec, build_dir: Path, files: dict[str, str], stem: str, cc: str = "cc") -> Path:
@@ -120,7 +93,7 @@ BENCH_C_SOURCES = ("pvfc_master.c", "pvfc_io.c", "pvfc_io.h")
 
 def bench_library(build_dir: Path, cc: str = "cc") -> Path:
     """libpvfc_bench_<key>.so: the C master loop with the sensing/actuation model (robot-independent)."""
-    root = package_files("pvfc.runtime") / "bench_c"
+    root = package_files("pvfc.runtime") / "c"
     sources = {name: (root / name).read_text() for name in BENCH_C_SOURCES}
     options = BuildOptions(cc=cc)
     name = f"libpvfc_bench_{build_key(sources, options)}.so"
@@ -142,7 +115,11 @@ def fmu_archive(spec: RobotSpec, build_dir: Path, plant: bool = False, cc: str =
         raise RuntimeError("the FMU backend needs pvfc.fmu.build.build_fmu, which is not available "
                            "in this installation; use --backend c") from exc
     files = render_fmu(spec, 2, plant)
-    name = f"{_key(files, cc)}_{fmu_filename(spec, 2, plant)}"
+    import pvfc.fmu.build as fmu_build
+
+    # the FMU's flags live in pvfc.fmu.build: its text is part of the key
+    name = f"{build_key(files, BuildOptions(cc=cc), Path(fmu_build.__file__).read_text())}_" \
+           f"{fmu_filename(spec, 2, plant)}"
 
     def make(tmp: Path) -> Path:
         return Path(build_fmu(spec, tmp, fmi_version=2, plant=plant, options=FmuBuildOptions(cc=cc)))

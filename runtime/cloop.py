@@ -1,4 +1,4 @@
-"""The C master loop (bench_c/pvfc_master.c) as a chunk stepper: same order and numbers as master.PyLoop
+"""The C master loop (runtime/c/pvfc_master.c) as a chunk stepper: same order and numbers as master.PyLoop
 with the compiled plant, without a Python iteration per sample."""
 from __future__ import annotations
 

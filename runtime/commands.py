@@ -10,6 +10,7 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from pvfc.buildcache import default_cache_dir
 from pvfc.modeling.spec import SpecError, load_spec
 
 from .run import BACKENDS, PLANTS, RunOptions, Runner
@@ -48,7 +49,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bars or table (CI)")
     p.add_argument("--list", action="store_true", help="list the scenarios and the known verdicts, then exit")
     p.add_argument("--build-dir", type=Path, default=None,
-                   help="where compiled libraries are cached (default: OUT/_build)")
+                   help="the build cache (default: $PVFC_BUILD_CACHE, else ~/.cache/pvfc)")
     p.add_argument("--cc", default="cc", help="C compiler (default: cc)")
 
 
@@ -155,7 +156,7 @@ def _run(args: argparse.Namespace) -> int:
     _design_check(spec, selected, args.quiet)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    options = RunOptions(backend=args.backend, plant=args.plant, build_dir=(args.build_dir or out / "_build").resolve(),
+    options = RunOptions(backend=args.backend, plant=args.plant, build_dir=(args.build_dir or default_cache_dir()).resolve(),
                          cc=args.cc, fmu_path=args.fmu, record_every=args.csv_every)
     runner = Runner(spec, options)
     runner.prepare(selected)

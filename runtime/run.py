@@ -2,11 +2,12 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from pvfc.buildcache import default_cache_dir
 from pvfc.modeling.spec import RobotSpec, SpecError
 
 from .analysis import Analyzer
@@ -29,7 +30,7 @@ PLANTS = ("c", "casadi", "fmu")
 class RunOptions:
     backend: str = "c"          # controller: generated C through ctypes, or the controller FMU through fmpy
     plant: str = "c"            # plant RK4: compiled C (fast), CasADi in process, or the plant FMU
-    build_dir: Path = Path("build/verify/_build")
+    build_dir: Path = field(default_factory=default_cache_dir)  # the build cache
     cc: str = "cc"
     fmu_path: Path | None = None  # controller FMU; built into build_dir when None
     record_every: int | None = None  # keep every N-th sample for CSV and plots (None: auto, see record_stride)

@@ -1,23 +1,21 @@
 """Sensing/actuation model of the verification bench: encoder quantisation, an alpha-beta velocity
 estimator, measurement noise, a computation delay, actuator lag and tension noise.
 
-The hot loop is C (bench_c/pvfc_io.c, semantics in pvfc_io.h); this module holds the configuration
+The hot loop is C (runtime/c/pvfc_io.c, semantics in pvfc_io.h); this module holds the configuration
 dataclasses, builds the library and wraps one model instance through ctypes.
 """
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import math
-import subprocess
 from dataclasses import dataclass
 from importlib.resources import files
 from pathlib import Path
 
 import numpy as np
 
-from pvfc.codegen.cbuild import BuildOptions, compile_shared, find_compiler
-from pvfc.runtime.build import _atomic_build
+from pvfc.codegen.cbuild import BuildOptions, compile_shared
+from pvfc.runtime.build import _atomic_build, build_key
 
 # mirror pvfc_io.h
 MAX_NQ, MAX_NT, MAX_DELAY = 8, 16, 8
@@ -94,25 +92,20 @@ class PvfcIo(ctypes.Structure):
 
 def c_sources() -> dict[str, str]:
     """The C files of the model, by name (read through the package, so installed copies work too)."""
-    root = files("pvfc.runtime") / "bench_c"
+    root = files("pvfc.runtime") / "c"
     return {name: (root / name).read_text() for name in C_SOURCES}
 
 
 def io_library(build_dir: Path, cc: str = "cc") -> Path:
-    """libpvfc_io_<hash>.so in build_dir, built unless present; the hash covers sources and compiler."""
+    """libpvfc_io_<key>.so in the build cache, built unless present."""
     sources = c_sources()
-    compiler = find_compiler(cc)
-    version = subprocess.run([compiler, "--version"], capture_output=True, text=True).stdout
-    digest = hashlib.sha256()
-    for name in C_SOURCES:
-        digest.update(name.encode() + b"\0" + sources[name].encode() + b"\0")
-    digest.update(compiler.encode() + b"\0" + version.encode())
-    name = f"libpvfc_io_{digest.hexdigest()[:16]}.so"
+    options = BuildOptions(cc=cc)
+    name = f"libpvfc_io_{build_key(sources, options)}.so"
 
     def make(tmp: Path) -> Path:
         for file, text in sources.items():
             (tmp / file).write_text(text)
-        return compile_shared(["pvfc_io.c"], tmp / name, tmp, "pvfc_io", BuildOptions(cc=cc))
+        return compile_shared(["pvfc_io.c"], tmp / name, tmp, "pvfc_io", options)
 
     return _atomic_build(build_dir, name, make)
 

@@ -13,9 +13,9 @@ import pytest
 from pvfc.codegen.cbuild import CController
 from pvfc.codegen.generate import render_controller
 from pvfc.modeling.start import start_configuration
-from pvfc.runtime import embedded
-from pvfc.runtime.bench_trajectory import host_library, record_closed_loop
-from pvfc.runtime.embedded_build import CORTEX_M4, BuildRequest, build
+from pvfc.bench import embedded
+from pvfc.bench.bench_trajectory import host_library, record_closed_loop
+from pvfc.bench.embedded_build import CORTEX_M4, BuildRequest, build
 
 
 def need(*tools: str) -> None:
@@ -138,7 +138,7 @@ def test_cortex_m4_minimal_image_for_another_robot(specs, controllers):
     spec = specs["arm3c8"]
     files = {k: v for k, v in render_controller(spec, controllers["arm3c8"]).items() if k.endswith((".c", ".h"))}
     r = embedded.m4_report(spec, files, use_float=True)
-    assert r["image"].startswith("runtime/bench_c/m4_image.c")
+    assert r["image"].startswith("bench/c/m4_image.c")
     assert r["forbidden_symbols"] == [] and r["stack"]["dynamic"] == []
     assert r["stack"]["chain"][0]["function"] == "arm3c8_pvfc_step"
 

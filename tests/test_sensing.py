@@ -1,4 +1,4 @@
-"""The C sensing/actuation model (runtime/bench_c/pvfc_io.c) against independent numpy references."""
+"""The C sensing/actuation model (runtime/c/pvfc_io.c) against independent numpy references."""
 from __future__ import annotations
 
 import ctypes
@@ -150,8 +150,8 @@ def test_header_limits_match_python():
 
 
 def test_library_is_cached(lib, tmp_path_factory):
-    assert re.fullmatch(r"libpvfc_io_[0-9a-f]{16}\.so", lib.name)
-    assert io_library(lib.parent) == lib
+    assert re.fullmatch(r"libpvfc_io_[0-9a-f]{20}\.so", lib.name)
+    assert io_library(lib.parent.parent) == lib  # the cache entry is a directory of its own
 
 
 def test_everything_off_is_a_bit_exact_copy(lib):

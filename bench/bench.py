@@ -1,7 +1,7 @@
 """`pvfc bench`: speed and size of the generated controller, all on one recorded seed run.
 
 Figures (bench.json, plus a table on stdout):
-- c_step_ns: median per-step time of the generated C (x86, -O2) in a C timing harness (bench_c/pvfc_timing.c),
+- c_step_ns: median per-step time of the generated C (x86, -O2) in a C timing harness (bench/c/pvfc_timing.c),
   batches of 1000 steps timed with CLOCK_MONOTONIC after a warm-up pass;
 - casadi_python_step_ns: the same controller as a CasADi Function called from Python, median per call;
 - qp_step_ns: the tension problem min |T - T0|^2 s.t. A T = tau_m, T_min <= T <= T_max solved per sample by
@@ -12,7 +12,7 @@ Figures (bench.json, plus a table on stdout):
 - real_time_factor: the co-simulation master of `pvfc verify` on the spec's first scenario (its default
   controller FMU, and the generated C through ctypes; compiled C plant), and the Python loop (ctypes
   controller + CasADi RK4 plant) that recorded the states;
-- cortex_m4: sizes and step stack of the firmware image (double and float), from pvfc.runtime.embedded;
+- cortex_m4: sizes and step stack of the firmware image (double and float), from pvfc.bench.embedded;
 - armhf: the replay under qemu-arm against the host build (double) and the float error.
 Benchmarks are measurements, not tests: nothing here asserts a duration.
 """
@@ -32,15 +32,16 @@ from pathlib import Path
 import numpy as np
 
 from pvfc import __version__
+from pvfc.buildcache import default_cache_dir
 from pvfc.modeling.controller import Controller
 from pvfc.modeling.robot import RobotModel
 from pvfc.modeling.spec import RobotSpec, SpecError, load_spec
 from pvfc.modeling.variables import BAD_SAMPLE_MASK, parameter_vector_default
-from pvfc.runtime import embedded
-from pvfc.runtime.bench_trajectory import Trajectory, host_library, record_closed_loop, write_states
-from pvfc.runtime.embedded_build import (HOST, BuildRequest, EmbeddedError, bench_c_files, build,
+from pvfc.bench import embedded
+from pvfc.bench.bench_trajectory import Trajectory, host_library, record_closed_loop, write_states
+from pvfc.bench.embedded_build import (HOST, BuildRequest, EmbeddedError, bench_c_files, build,
                                          require_tool, robot_defines)
-from pvfc.runtime.embedded_build import run as run_tool
+from pvfc.bench.embedded_build import run as run_tool
 
 TIMING_FILES = ["pvfc_robot.h", "pvfc_states.h", "pvfc_timing.c"]
 C_BATCH = 1000
@@ -307,11 +308,11 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
             rtf[key] = {"error": "skipped (--no-master)"}
             continue
         try:
-            rtf[key] = master_real_time_factor(spec, robot_arg, out / "_build", backend)
+            rtf[key] = master_real_time_factor(spec, robot_arg, cache_dir or default_cache_dir(), backend)
         except (ImportError, RuntimeError, OSError, ValueError) as exc:
             rtf[key] = {"error": f"pvfc verify master ({backend} backend) unavailable: {exc}"}
     result["real_time_factor"] = rtf
-    result["verify_long_run"] = (long_run(spec, robot_arg, out / "_build") if master
+    result["verify_long_run"] = (long_run(spec, robot_arg, cache_dir or default_cache_dir()) if master
                                  else {"error": "skipped (--no-master)"})
 
     if cross:

@@ -1,29 +1,25 @@
 """Cross builds of the generated controller: toolchains, strict flags, a content-addressed build cache.
 
 A build is a flat set of files (generated controller + drivers, as {name: text}) compiled with one
-target's compiler and optionally linked. Its directory is named by a hash of every input (texts,
-flags, compiler path and version), so repeated builds (tests, `pvfc bench`) reuse it and never serve a
-stale one; it is built under a temporary name and renamed into place, so concurrent builders are safe.
+target's compiler and optionally linked, in an entry of pvfc.buildcache (keyed on every input: texts,
+flags, compiler path and version).
 """
 from __future__ import annotations
 
-import hashlib
-import os
 import shutil
 import subprocess
-import tempfile
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 
+from pvfc.buildcache import cache_key, cached_directory, compiler_identity, default_cache_dir
 from pvfc.codegen.cbuild import STRICT_FLAGS
 
-# The embedded flag set of the issue: strict C99, -O2, per-function sections for --gc-sections and
+# The embedded flag set: strict C99, -O2, per-function sections for --gc-sections and
 # per-function stack figures (.su files).
 COMMON_FLAGS = (*STRICT_FLAGS, "-O2", "-fstack-usage", "-ffunction-sections", "-fdata-sections")
 CORTEX_M4_FLAGS = ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16")
 
-BENCH_C_DIR = Path(__file__).resolve().parent / "bench_c"
+BENCH_C_DIR = Path(__file__).resolve().parent / "c"
 
 
 class EmbeddedError(RuntimeError):
@@ -65,18 +61,6 @@ def require_tool(name: str) -> str:
     return path
 
 
-@lru_cache(maxsize=None)
-def _tool_version(path: str) -> str:
-    proc = subprocess.run([path, "--version"], capture_output=True, text=True, check=False)
-    return proc.stdout.splitlines()[0] if proc.stdout else ""
-
-
-def default_cache_dir() -> Path:
-    """Shared per-user build cache; PVFC_BUILD_CACHE overrides it."""
-    env = os.environ.get("PVFC_BUILD_CACHE")
-    if env:
-        return Path(env)
-    return Path(tempfile.gettempdir()) / f"pvfc-embedded-{os.getuid()}"
 
 
 @dataclass(frozen=True)
@@ -92,13 +76,8 @@ class BuildRequest:
         return sorted(name for name, _ in self.files if name.endswith(".c"))
 
     def key(self, cc_path: str) -> str:
-        h = hashlib.sha256()
-        for part in (self.target, cc_path, _tool_version(cc_path), COMMON_FLAGS, self.defines, self.link,
-                     self.link_flags):
-            h.update(repr(part).encode())
-        for name, text in sorted(self.files):
-            h.update(name.encode() + b"\0" + text.encode() + b"\0")
-        return h.hexdigest()[:20]
+        return cache_key(dict(self.files), self.target, compiler_identity(cc_path), COMMON_FLAGS, self.defines,
+                         self.link, self.link_flags)
 
 
 @dataclass(frozen=True)
@@ -142,21 +121,7 @@ def build(req: BuildRequest, cache_dir: Path | None = None) -> BuildResult:
     """Compile (and link) `req` in its cache directory, building it first if it is not there."""
     cc = require_tool(req.target.cc)
     cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    cache_dir.mkdir(parents=True, exist_ok=True)
-    final = cache_dir / f"{req.target.name}-{req.key(cc)}"
-    if not (final / ".complete").exists():
-        work = Path(tempfile.mkdtemp(prefix=".build-", dir=cache_dir))
-        try:
-            _compile_into(req, cc, work)
-            (work / ".complete").write_text("ok\n")
-            try:
-                os.rename(work, final)
-            except OSError:
-                if not (final / ".complete").exists():   # not a concurrent twin: a real failure
-                    raise
-        finally:
-            if work.exists():
-                shutil.rmtree(work, ignore_errors=True)
+    final = cached_directory(cache_dir, f"{req.target.name}-{req.key(cc)}", lambda work: _compile_into(req, cc, work))
     objects = {n: final / Path(n).with_suffix(".o").name for n in req.c_files}
     return BuildResult(final, objects, final / req.link if req.link else None)
 
@@ -166,7 +131,7 @@ def bench_c_files(names: list[str]) -> dict[str, str]:
 
 
 def robot_defines(robot: str) -> tuple[str, ...]:
-    """Macros through which the drivers in bench_c name the robot's generated API."""
+    """Macros through which the drivers in bench/c name the robot's generated API."""
     return (f"-DPVFC_ROBOT={robot}", f"-DPVFC_ROBOT_UPPER={robot.upper()}", f'-DPVFC_HEADER="{robot}_pvfc.h"')
 
 

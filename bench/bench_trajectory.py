@@ -2,7 +2,7 @@
 
 An x86 closed loop (the generated C controller through ctypes + the CasADi RK4 plant, spec defaults:
 for the seed robot gamma = 1, fixed mode, no wall) from the spec's start at rest. Its (q, dq) at every
-sample are written as binary64 rows, the input format of the C drivers in bench_c/.
+sample are written as binary64 rows, the input format of the C drivers in bench/c/.
 """
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from pvfc.modeling.start import start_configuration
 from pvfc.modeling.variables import parameter_vector_default
 from pvfc.runtime.backends import CBackend
 from pvfc.runtime.build import cached_library
-from pvfc.runtime.embedded_build import default_cache_dir
+from pvfc.buildcache import default_cache_dir
 from pvfc.runtime.master import run_loop
 from pvfc.runtime.plants import CasadiPlant
 

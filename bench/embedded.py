@@ -1,12 +1,12 @@
 """Embedded deployment proof: the generated controller cross-built for a Cortex-M4F and for armhf Linux.
 
-- Cortex-M4F (arm-none-eabi-gcc, hard float, FPv4-SP): the firmware example (examples/firmware) linked
+- Cortex-M4F (arm-none-eabi-gcc, hard float, FPv4-SP): the firmware example (shipped in the package: pvfc.bench, firmware/) linked
   into a bare-metal image, double and float builds; text/data/bss, the step's worst-case stack, and a
   check that no heap or stdio symbol is in the image.
 - armhf Linux (arm-linux-gnueabihf-gcc -static, run under qemu-arm): the recorded seed states replayed
   through the controller, compared with the same replay built for the host.
 
-`python -m pvfc.runtime.embedded [--robot SPEC] [--out DIR]` prints the sizes and writes embedded.json.
+`pvfc embedded [--robot SPEC] [--out DIR]` prints the sizes and writes embedded.json.
 """
 from __future__ import annotations
 
@@ -16,21 +16,22 @@ import re
 import sys
 import tempfile
 from dataclasses import dataclass
+from importlib.resources import files as package_files
 from pathlib import Path
 
 import numpy as np
 
 from pvfc.codegen.generate import render_controller
 from pvfc.modeling.spec import RobotSpec, load_spec
-from pvfc.runtime.bench_trajectory import Trajectory, read_replay, write_states
-from pvfc.runtime.embedded_build import (ARMHF_LINUX, CORTEX_M4, HOST, BuildRequest, BuildResult, EmbeddedError,
+from pvfc.bench.bench_trajectory import Trajectory, read_replay, write_states
+from pvfc.bench.embedded_build import (ARMHF_LINUX, CORTEX_M4, HOST, BuildRequest, BuildResult, EmbeddedError,
                                          Target, bench_c_files, build, float_define, read_files, require_tool,
                                          robot_defines, run)
 
 TEXT_BUDGET = 32 * 1024    # bytes of flash for the Cortex-M4 image
 STACK_BUDGET = 2 * 1024    # bytes of stack for one step, worst call path
 
-FIRMWARE_DIR = Path(__file__).resolve().parents[1] / "examples" / "firmware"
+FIRMWARE_DIR = Path(str(package_files("pvfc.bench") / "firmware"))
 FIRMWARE_COMMON = ["firmware.c", "firmware.h", "board.h"]
 M4_STARTUP = ["startup_cortex_m4.c", "cortex_m4.ld"]
 FIRMWARE_BOARD = {CORTEX_M4.name: ["board_cortex_m4.c", *M4_STARTUP], ARMHF_LINUX.name: ["board_linux.c"],
@@ -54,7 +55,7 @@ def controller_files(spec: RobotSpec) -> dict[str, str]:
 
 def _example_files(names: list[str]) -> dict[str, str]:
     if not FIRMWARE_DIR.is_dir():
-        raise EmbeddedError(f"firmware example not found at {FIRMWARE_DIR} (run from a source checkout)")
+        raise EmbeddedError(f"firmware example not found at {FIRMWARE_DIR} (a broken installation: it is package data)")
     return read_files(FIRMWARE_DIR, names)
 
 
@@ -76,14 +77,14 @@ def build_firmware(spec: RobotSpec, files: dict[str, str], target: Target, use_f
 def build_m4_image(spec: RobotSpec, files: dict[str, str], use_float: bool,
                    cache_dir: Path | None = None) -> tuple[BuildResult, str]:
     """The Cortex-M4 image sizes are measured on: the firmware example for seed, else a minimal
-    init + step loop (bench_c/m4_image.c) on the same start-up code and memory map."""
+    init + step loop (bench/c/m4_image.c) on the same start-up code and memory map."""
     if spec.name == "seed":
-        return build_firmware(spec, files, CORTEX_M4, use_float, cache_dir), "examples/firmware"
+        return build_firmware(spec, files, CORTEX_M4, use_float, cache_dir), "bench/firmware"
     sources = {**files, **bench_c_files(M4_IMAGE_FILES), **_example_files(M4_STARTUP)}
     req = BuildRequest(CORTEX_M4, tuple(sorted(sources.items())),
                        (*robot_defines(spec.name), *float_define(spec.name, use_float)), link="firmware.elf",
                        link_flags=("-T", "cortex_m4.ld"))
-    return build(req, cache_dir), "runtime/bench_c/m4_image.c + examples/firmware start-up"
+    return build(req, cache_dir), "bench/c/m4_image.c + bench/firmware start-up"
 
 
 def build_replay(spec: RobotSpec, files: dict[str, str], target: Target, use_float: bool,
@@ -306,11 +307,12 @@ def format_m4(report: dict) -> str:
             f"heap/stdio symbols: {', '.join(report['forbidden_symbols']) or 'none'}")
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m pvfc.runtime.embedded", description=__doc__.splitlines()[0])
-    parser.add_argument("--robot", default=None)
-    parser.add_argument("--out", default=None, help="write embedded.json here")
-    args = parser.parse_args(argv)
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", type=Path, default=None, help="write embedded.json here")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Exit status 0: both images built without heap or stdio; 1: a build failed or the image allocates."""
     spec = load_spec(args.robot)
     files = controller_files(spec)
     report = {}
@@ -329,6 +331,13 @@ def main(argv: list[str] | None = None) -> int:
     # Heap or stdio in the image is a hard failure; the budget is reported (the double build exceeds it).
     bad = [k for k, r in report.items() if "error" in r or r["forbidden_symbols"]]
     return 1 if bad else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="pvfc embedded", description=__doc__.splitlines()[0])
+    parser.add_argument("--robot", default=None)
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
 
 
 if __name__ == "__main__":

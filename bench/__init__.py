@@ -1,0 +1,1 @@
+"""Benchmarks and embedded builds of the generated controller: `pvfc bench`, `pvfc embedded`."""
