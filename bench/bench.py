@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from pvfc import __version__
+from pvfc.paths import output_dir
 from pvfc.buildcache import default_cache_dir
 from pvfc.modeling.controller import Controller
 from pvfc.modeling.robot import RobotModel
@@ -282,7 +283,7 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
               cross: bool = True, callgrind: bool = True, master: bool = True, robot_arg: str | None = None,
               cache_dir: Path | None = None) -> dict:
     check_options(spec, steps, duration, samples)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_dir(out, "--out")
     files = embedded.controller_files(spec)
     lib = host_library(spec, files, cache_dir)
     traj = record_closed_loop(spec, lib, duration)

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from pvfc.codegen.generate import render_controller
+from pvfc.paths import output_dir
 from pvfc.modeling.spec import RobotSpec, load_spec
 from pvfc.bench.bench_trajectory import Trajectory, read_replay, write_states
 from pvfc.bench.embedded_build import (ARMHF_LINUX, CORTEX_M4, HOST, BuildRequest, BuildResult, EmbeddedError,
@@ -325,8 +326,7 @@ def run(args: argparse.Namespace) -> int:
             report[key] = {"error": str(exc)}
             print(f"Cortex-M4F {key}: build failed:\n{exc}", file=sys.stderr)
     if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
+        out = output_dir(args.out, "--out")
         (out / "embedded.json").write_text(json.dumps(report, indent=2) + "\n")
     # Heap or stdio in the image is a hard failure; the budget is reported (the double build exceeds it).
     bad = [k for k, r in report.items() if "error" in r or r["forbidden_symbols"]]

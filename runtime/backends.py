@@ -128,7 +128,7 @@ class CBackend(ControllerBackend):
 
 
 class FMUBackend(ControllerBackend):
-    """The controller FMU (FMI 2.0 Co-Simulation) through fmpy's raw FMI calls."""
+    """The controller FMU (FMI 2.0 or 3.0 Co-Simulation) through its raw FMI calls (runtime.fmi)."""
 
     name = "fmu"
 
@@ -182,17 +182,15 @@ class FMUBackend(ControllerBackend):
 
     def start(self, x, p, h, rows):
         fmi = self.fmi
-        fmi.fmu.setupExperiment(startTime=0.0)
         self._set_parameters(np.asarray(p, dtype=float))
         self._x = x
         self._n_in, self._n_out = len(self._inputs), len(self._real_names)
         self._x_ptr = ctypes.cast(_address(x), ctypes.POINTER(ctypes.c_double))
         self._out_ptr = ctypes.cast(_address(self._out), ctypes.POINTER(ctypes.c_double))
         self._status_ptr = ctypes.cast(_address(self._status), ctypes.POINTER(ctypes.c_int))
-        fmi.fmu.enterInitializationMode()
-        fmi.check("fmi2SetReal", fmi.set_real(fmi.component, self._vr_in, self._n_in, self._x_ptr))
-        fmi.fmu.exitInitializationMode()
-        fmi.initialized = True
+        fmi.enter_initialization(0.0)
+        fmi.check("setting the start inputs", fmi.set_real(fmi.component, self._vr_in, self._n_in, self._x_ptr))
+        fmi.exit_initialization()
         self._rec = np.zeros((rows, self._n_out))
         self._srec = np.zeros(rows, dtype=np.int32)
         self._row = 8 * self._n_out
@@ -216,9 +214,9 @@ class FMUBackend(ControllerBackend):
         self._srec[row] = self._status[0]
 
     def advance(self, t, h):
-        s = self.fmi.do_step(self.fmi.component, t, h, 1)
+        s = self.fmi.do_step(self.fmi.component, t, h)
         if s > 1:
-            self.fmi.check(f"fmi2DoStep at t = {t:g}", s)
+            self.fmi.check(f"doStep at t = {t:g}", s)
 
     def take(self, n_rows):
         n, m = self.spec.nt, self.spec.nq
@@ -237,13 +235,9 @@ class FMUBackend(ControllerBackend):
 
     def c_binding(self):
         fmi = self.fmi
-
-        def fn(f) -> int:
-            return ctypes.cast(f, ctypes.c_void_p).value
-
-        return {"kind": 1, "component": fmi.component.value if hasattr(fmi.component, "value") else fmi.component,
-                "set_real": fn(fmi.set_real), "get_real": fn(fmi.get_real), "get_integer": fn(fmi.get_integer),
-                "do_step": fn(fmi.do_step), "vr_in": ctypes.addressof(self._vr_in),
+        component = fmi.component.value if hasattr(fmi.component, "value") else fmi.component
+        return {"kind": fmi.version - 1,  # the C master's PM_KIND_FMI2 (1) or PM_KIND_FMI3 (2)
+                "component": component, **fmi.function_addresses(), "vr_in": ctypes.addressof(self._vr_in),
                 "vr_out": ctypes.addressof(self._vr_out), "n_out": self._n_out,
                 "vr_status": ctypes.addressof(self._vr_status), "fmi_out": _address(self._out),
                 "rec_out": _address(self._rec), "rec_status": _address(self._srec)}

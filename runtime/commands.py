@@ -11,6 +11,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from pvfc.buildcache import default_cache_dir
+from pvfc.paths import output_dir
 from pvfc.modeling.spec import SpecError, load_spec
 
 from .run import BACKENDS, PLANTS, RunOptions, Runner
@@ -154,9 +155,9 @@ def _run(args: argparse.Namespace) -> int:
         runs = [sw.draw_scenario(spec, base, sf.sweep, seed, check) for seed in args.sweep_run]
         selected = (selected if args.scenario else []) + runs
     _design_check(spec, selected, args.quiet)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    options = RunOptions(backend=args.backend, plant=args.plant, build_dir=(args.build_dir or default_cache_dir()).resolve(),
+    out = output_dir(args.out, "--out")
+    build_dir = output_dir(args.build_dir, "--build-dir") if args.build_dir else default_cache_dir()
+    options = RunOptions(backend=args.backend, plant=args.plant, build_dir=build_dir.resolve(),
                          cc=args.cc, fmu_path=args.fmu, record_every=args.csv_every)
     runner = Runner(spec, options)
     runner.prepare(selected)

@@ -115,16 +115,14 @@ class FMUPlant(PlantStepper):
 
     def start(self, x, T_address, h, wall):
         fmi, m = self.fmi, self.spec.nq
-        fmi.fmu.setupExperiment(startTime=0.0)
         for name, value in zip(self.WALL_NAMES, wall):
             fmi.set_value(name, value)
         for i in range(m):
             fmi.set_value(f"q0_{i + 1}", x[i])
             fmi.set_value(f"dq0_{i + 1}", x[m + i])
         fmi.set_value("substeps", self.substeps)
-        fmi.fmu.enterInitializationMode()
-        fmi.fmu.exitInitializationMode()
-        fmi.initialized = True
+        fmi.enter_initialization(0.0)
+        fmi.exit_initialization()
         self._x, self._h, self._k = x, float(h), 0
         self._vr_in, self._vr_out = fmi.refs(self._in), fmi.refs(self._out)
         dptr = ctypes.POINTER(ctypes.c_double)
@@ -136,7 +134,7 @@ class FMUPlant(PlantStepper):
         fmi = self.fmi
         c = fmi.component
         s = fmi.set_real(c, self._vr_in, self._n_in, self._T_ptr)
-        s |= fmi.do_step(c, self._k * self._h, self._h, 1)
+        s |= fmi.do_step(c, self._k * self._h, self._h)
         s |= fmi.get_real(c, self._vr_out, self._n_out, self._x_ptr)
         if s > 1:
             fmi.check(f"plant step {self._k}", s)

@@ -8,6 +8,7 @@ file and the key, like the robot spec's.
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field, replace
 from importlib import resources
@@ -16,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from pvfc.modeling.spec import RobotSpec, SpecError, _Reader, check_limits
+from pvfc.modeling.spec import ELBOW_SIGNS, RobotSpec, SpecError, _Reader, check_limits
 from pvfc.modeling.start import start_configuration
 from pvfc.modeling.variables import parameter_slices, parameter_variables, parameter_vector_default
 
@@ -66,6 +67,7 @@ class Scenario:
     plant_substeps: int
     expect: tuple[str, ...]
     tolerances: tuple[tuple[str, float], ...] = field(default=())
+    start_elbow: str | None = None      # IK branch of start_position (default: the spec's)
     sensing: Sensing = Sensing()
     actuation: Actuation = Actuation()
     mismatch: PlantMismatch | None = None
@@ -99,7 +101,8 @@ class Scenario:
         if self.start_q is not None:
             q = np.array(self.start_q, dtype=float)
         else:
-            q = start_configuration(spec, self.start_position, where=f"scenario.{self.name}.start.position")
+            q = start_configuration(spec, self.start_position, self.start_elbow,
+                                    where=f"scenario.{self.name}.start.position")
         if not np.all(np.isfinite(q)):
             raise SpecError(f"scenario.{self.name}.start: non-finite joint angles {list(q)}")
         dq = np.array(self.start_dq, dtype=float) if self.start_dq is not None else np.zeros(spec.nq)
@@ -234,8 +237,23 @@ def _mismatch(r: _Reader, spec: RobotSpec) -> PlantMismatch | None:
 _MERGED_TABLES = ("parameters", "tolerances", "sensing", "actuation")
 
 
+# Scenario names become file names (<name>.csv, <name>_*.png): identifier-like only.
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.-]{0,99}")
+
+
+def check_name(name: str, source: str) -> None:
+    if not isinstance(name, str) or not _NAME.fullmatch(name) or ".." in name:
+        shown = repr(name) if len(repr(name)) <= 60 else repr(name)[:57] + "..."
+        raise SpecError(f"{source}: scenario name {shown}: use 1 to 100 letters, digits, '_', '-' or '.', "
+                        f"starting with a letter or '_' (it names the output files)")
+
+
 def parse_scenario(name: str, table: Any, spec: RobotSpec, source: str, defaults: dict[str, Any]) -> Scenario:
+    check_name(name, source)
     r = _Reader(source, f"scenario.{name}", table)
+    unknown = [key for key in r.table if key not in _SCENARIO_KEYS]
+    if unknown:  # before any missing key: a misspelt `durration` is reported as such
+        r.fail(f"unknown key(s) {', '.join(map(repr, unknown))}; known: {', '.join(_SCENARIO_KEYS)}")
     merged = {**defaults, **r.table}
     for key in _MERGED_TABLES:  # key by key, so a scenario can change one parameter of the defaults
         if isinstance(defaults.get(key), dict) and isinstance(r.table.get(key), dict):
@@ -243,6 +261,9 @@ def parse_scenario(name: str, table: Any, spec: RobotSpec, source: str, defaults
     r.table = merged
     duration = r.number("duration", low=0.0, low_open=True)
     period = r.number("period", spec.controller.period, low=0.0, low_open=True, high=1.0)
+    if not duration / period <= MAX_SAMPLES:  # also catches an overflow to inf (duration = 1e306)
+        r.fail(f"duration {duration:g} s is {duration / period:.3g} periods of {period:g} s; at most "
+               f"{MAX_SAMPLES:.0e} are allowed", "duration")
     if abs(duration / period - round(duration / period)) > 1e-9 * duration / period:
         r.fail(f"duration {duration:g} s is not a whole number of periods of {period:g} s", "duration")
     if duration / period > MAX_SAMPLES:
@@ -253,16 +274,19 @@ def parse_scenario(name: str, table: Any, spec: RobotSpec, source: str, defaults
     position = sr.vector("position", 2, None)
     q = sr.vector("q", spec.nq, None)
     dq = sr.vector("dq", spec.nq, None)
+    elbow = sr.string("elbow", None, ELBOW_SIGNS) if sr.table.get("elbow") is not None else None
     if position is not None and q is not None:
         sr.fail("give at most one of position and q")
+    if elbow is not None and q is not None:
+        sr.fail("elbow chooses the inverse-kinematics branch of a start position; with q it means nothing")
     sr.finish()
     substeps = r.raw("plant_substeps", 1)
     if isinstance(substeps, bool) or not isinstance(substeps, int) or not 1 <= substeps <= MAX_SUBSTEPS:
         # the plant's CasADi RK4 step is unrolled substeps times: 10^5 takes CasADi many minutes
         r.fail(f"must be an integer from 1 to {MAX_SUBSTEPS}, got {substeps!r}", "plant_substeps")
-    expect = r.raw("expect")
-    if not isinstance(expect, list) or not expect or not all(isinstance(e, str) for e in expect):
-        r.fail(f"must be a non-empty list of verdict names, got {expect!r}", "expect")
+    expect = r.raw("expect", [])  # empty: an exploratory run, metrics and plots only
+    if not isinstance(expect, list) or not all(isinstance(e, str) for e in expect):
+        r.fail(f"must be a list of verdict names, got {expect!r}", "expect")
     for e in expect:
         if e not in VERDICTS:
             r.fail(f"unknown verdict {e!r}; known: {', '.join(repr(v) for v in VERDICTS)}", "expect")
@@ -276,7 +300,8 @@ def parse_scenario(name: str, table: Any, spec: RobotSpec, source: str, defaults
         r.fail(f"must be a non-negative integer, got {seed!r}", "seed")
     scenario = Scenario(
         name=name, description=r.string("description", ""), duration=duration, period=period,
-        parameters=_parameters(r, spec), start_position=position, start_q=q, start_dq=dq, wall=_wall(r),
+        parameters=_parameters(r, spec), start_position=position, start_q=q, start_dq=dq, start_elbow=elbow,
+        wall=_wall(r),
         plant_substeps=substeps, expect=tuple(expect), tolerances=tolerances, sensing=_sensing(r),
         actuation=_actuation(r), mismatch=_mismatch(r, spec), seed=seed)
     r.finish()
@@ -349,6 +374,9 @@ def parse_scenarios(data: dict[str, Any], spec: RobotSpec, source: str) -> Scena
     for key in defaults:
         if key not in _SCENARIO_KEYS:
             dr.fail(f"unknown key; known: {', '.join(_SCENARIO_KEYS)}", key)
+    for key in (*_MERGED_TABLES, "start", "wall", "plant"):
+        if key in defaults and not isinstance(defaults[key], dict):
+            dr.fail(f"must be a table, got {defaults[key]!r}", key)
     table = top.raw("scenario")
     if not isinstance(table, dict) or not table:
         top.fail("must hold at least one [scenario.<name>] table", "scenario")
@@ -380,11 +408,15 @@ def load_scenarios(spec: RobotSpec, path: Path | None) -> ScenarioFile:
         return ScenarioFile(source="<spec defaults>", scenarios=(s,), sweep=None)
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a UTF-8 byte-order mark is fine
     except OSError as exc:
         raise SpecError(f"{path}: cannot read scenarios: {exc.strerror}") from exc
+    except UnicodeDecodeError as exc:
+        raise SpecError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"{path.name}: not valid TOML: {exc}") from exc
+    except RecursionError as exc:
+        raise SpecError(f"{path.name}: not valid TOML: nested too deeply") from exc
     return parse_scenarios(data, spec, path.name)

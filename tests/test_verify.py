@@ -201,3 +201,68 @@ def test_bad_option_values_give_exit_status_2_before_any_run(tmp_path, runtime_b
     assert message in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
 
+
+
+@pytest.mark.parametrize("version, source_only", [(3, False), (2, True), (3, True)])
+def test_verify_takes_fmi3_and_source_only_fmus(tmp_path, runtime_build_dir, seed_spec, version, source_only):
+    """The controller FMU of either FMI version, also without a binary (built with fmpy's CMake build
+    first), gives the numbers of the generated C."""
+    pytest.importorskip("pvfc.fmu.build", reason="FMU export not available")
+    import shutil
+
+    from pvfc.fmu.build import FmuBuildOptions, build_fmu
+
+    if source_only and shutil.which("cmake") is None:
+        pytest.skip("cmake not installed (.ci/run installs it)")
+    fmu = build_fmu(seed_spec, tmp_path / "fmu", fmi_version=version,
+                    options=FmuBuildOptions(with_binary=not source_only))
+    scenarios = _scenarios(tmp_path)
+    out_fmu, out_c = tmp_path / "fmu_out", tmp_path / "c_out"
+    assert _verify(out_fmu, runtime_build_dir, "--fmu", str(fmu), "--scenarios", str(scenarios), "--no-plots") == 0
+    assert _verify(out_c, runtime_build_dir, "--backend", "c", "--scenarios", str(scenarios), "--no-plots") == 0
+    a = json.loads((out_fmu / "summary.json").read_text())["scenarios"]
+    b = json.loads((out_c / "summary.json").read_text())["scenarios"]
+    for name in a:
+        for key in ("tension_min", "tension_max", "energy_final", "tracking_error_final"):
+            assert a[name][key] == pytest.approx(b[name][key], rel=0, abs=1e-12), (name, key)
+
+
+@pytest.mark.parametrize("out", ["/dev/null", "/etc/hostname/sub"])
+def test_verify_refuses_an_output_that_is_not_a_directory(out, runtime_build_dir, capsys):
+    assert main(["verify", "--out", out, "--scenario", "seed_gamma1", "--quiet"]) == 2
+    assert "--out" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["../../x", "/abs", "a/b", "", "x" * 256, "a\x00b"])
+def test_scenario_names_are_identifiers_and_nothing_is_written(tmp_path, runtime_build_dir, name, capsys):
+    import json as _json
+
+    path = tmp_path / "bad_scenarios.toml"
+    path.write_text(f'robot = "seed"\n[scenario.{_json.dumps(name)}]\nduration = 0.01\n', encoding="utf-8")
+    out = tmp_path / "deep" / "out"
+    assert _verify(out, runtime_build_dir, "--scenarios", str(path)) == 2
+    assert "scenario name" in capsys.readouterr().err
+    assert not out.exists() and not (tmp_path / "x.csv").exists()
+
+
+@pytest.mark.parametrize("text, message", [
+    (b'\xff\xfe robot = "seed"', "not UTF-8"),
+    (b"a = " + b"[" * 5000, "nested too deeply"),
+    ('robot = "seed"\n[scenario.a]\nduration = 1e306\n'.encode(), "periods"),
+    ('robot = "seed"\n[defaults]\nparameters = 5\n[scenario.a]\nduration = 1.0\n'.encode(), "defaults.parameters"),
+    ('robot = "seed"\n[scenario.a]\ndurration = 1.0\n'.encode(), "unknown key.*durration"),
+])
+def test_bad_scenario_files_give_messages_not_tracebacks(tmp_path, runtime_build_dir, text, message, capsys):
+    import re
+
+    path = tmp_path / "bad_scenarios.toml"
+    path.write_bytes(text)
+    assert _verify(tmp_path / "out", runtime_build_dir, "--scenarios", str(path)) == 2
+    assert re.search(message, capsys.readouterr().err)
+
+
+def test_bom_elbow_and_empty_expect_are_accepted(tmp_path, runtime_build_dir):
+    path = tmp_path / "ok_scenarios.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + b'robot = "seed"\n[scenario.explore]\nduration = 0.05\n'
+                     b'start = { position = [1.097166268227477, 1.2628090416443432], elbow = "positive" }\n')
+    assert _verify(tmp_path / "out", runtime_build_dir, "--scenarios", str(path), "--no-plots") == 0

@@ -14,6 +14,7 @@
 
 #include "pvfc_io.h"
 
+typedef void (*pm_fn)(void);  /* any entry point; called through its version's type */
 typedef int (*pm_casadi_fn)(const double **arg, double **res, int *iw, double *w, int mem);
 typedef unsigned int (*pm_step_fn)(void *st, const void *par, const double *q, const double *dq, double h,
                                    void *out);
@@ -21,11 +22,17 @@ typedef int (*pm_fmi2_set_real)(void *c, const unsigned int *vr, size_t n, const
 typedef int (*pm_fmi2_get_real)(void *c, const unsigned int *vr, size_t n, double *value);
 typedef int (*pm_fmi2_get_integer)(void *c, const unsigned int *vr, size_t n, int *value);
 typedef int (*pm_fmi2_do_step)(void *c, double t, double h, int no_prior);
+typedef int (*pm_fmi3_set_float64)(void *c, const unsigned int *vr, size_t n, const double *value, size_t nv);
+typedef int (*pm_fmi3_get_float64)(void *c, const unsigned int *vr, size_t n, double *value, size_t nv);
+typedef int (*pm_fmi3_get_int32)(void *c, const unsigned int *vr, size_t n, int *value, size_t nv);
+typedef int (*pm_fmi3_do_step)(void *c, double t, double h, _Bool no_prior, _Bool *event, _Bool *terminate,
+                               _Bool *early_return, double *last_time);
 
 #define PM_MAX_X (2 * PVFC_IO_MAX_NQ)
 #define PM_MAX_ARG 8
 #define PM_KIND_C 0
 #define PM_KIND_FMI2 1
+#define PM_KIND_FMI3 2
 
 typedef struct {
     int nq, nt;
@@ -48,11 +55,11 @@ typedef struct {
     const void *par;
     void *out;                 /* kind C: the output struct, T first */
     size_t out_size;
-    void *component;           /* kind FMI2 */
-    pm_fmi2_set_real set_real;
-    pm_fmi2_get_real get_real;
-    pm_fmi2_get_integer get_integer;
-    pm_fmi2_do_step do_step;
+    void *component;           /* kinds FMI2, FMI3: the entry points of that version */
+    pm_fn set_real;
+    pm_fn get_real;
+    pm_fn get_integer;
+    pm_fn do_step;
     const unsigned int *vr_in;   /* q1..qm, dq1..dqm */
     const unsigned int *vr_out;  /* real outputs, T1..Tn first */
     size_t n_out;
@@ -101,10 +108,16 @@ static int pm_sample(pm_loop *L, const pm_records *r, long row, double *x_meas, 
         *T_cmd = (const double *)L->out;
         if (r->out) memcpy(r->out + (size_t)row * L->out_size, L->out, L->out_size);
     } else {
-        int s = L->set_real(L->component, L->vr_in, (size_t)nx, x_meas);
-        int s2 = L->get_real(L->component, L->vr_out, L->n_out, L->fmi_out);
-        int status = 0;
-        int s3 = L->get_integer(L->component, L->vr_status, 1, &status);
+        int s, s2, s3, status = 0;
+        if (L->kind == PM_KIND_FMI2) {
+            s = ((pm_fmi2_set_real)L->set_real)(L->component, L->vr_in, (size_t)nx, x_meas);
+            s2 = ((pm_fmi2_get_real)L->get_real)(L->component, L->vr_out, L->n_out, L->fmi_out);
+            s3 = ((pm_fmi2_get_integer)L->get_integer)(L->component, L->vr_status, 1, &status);
+        } else {
+            s = ((pm_fmi3_set_float64)L->set_real)(L->component, L->vr_in, (size_t)nx, x_meas, (size_t)nx);
+            s2 = ((pm_fmi3_get_float64)L->get_real)(L->component, L->vr_out, L->n_out, L->fmi_out, L->n_out);
+            s3 = ((pm_fmi3_get_int32)L->get_integer)(L->component, L->vr_status, 1, &status, 1);
+        }
         if (s > 1 || s2 > 1 || s3 > 1) return pm_fail(L, s > 1 ? s : (s2 > 1 ? s2 : s3));
         *T_cmd = L->fmi_out;
         if (r->out) memcpy(r->out + (size_t)row * L->n_out * sizeof(double), L->fmi_out, L->n_out * sizeof(double));
@@ -146,8 +159,13 @@ int pm_run(pm_loop *L, const pm_records *r, long n, int last) {
         if (L->plant(arg, res, L->plant_iw, L->plant_w, 0)) return pm_fail(L, -3);
         memcpy(L->x, x_next, sizeof(double) * (size_t)nx);
         if (L->kind == PM_KIND_FMI2) {
-            int sd = L->do_step(L->component, t, L->h, 1);
+            int sd = ((pm_fmi2_do_step)L->do_step)(L->component, t, L->h, 1);
             if (sd > 1) return pm_fail(L, sd);
+        } else if (L->kind == PM_KIND_FMI3) {
+            _Bool event = 0, terminate = 0, early = 0;
+            double last = 0.0;
+            int sd = ((pm_fmi3_do_step)L->do_step)(L->component, t, L->h, 1, &event, &terminate, &early, &last);
+            if (sd > 1 || terminate) return pm_fail(L, sd > 1 ? sd : 4);
         }
         L->k += 1;
     }
