@@ -4,13 +4,17 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 PVFC   := $(VENV)/bin/pvfc
 OUT    ?= build
+# Python code checked by the linter and the type checker
+LINTED := modeling codegen runtime bench fmu pvfc tests
+TYPED  := modeling codegen
 
-.PHONY: venv verify test generate bench embedded clean
+.PHONY: venv verify test test-fast lint typecheck generate bench embedded lock clean
 
-$(VENV)/.installed: pyproject.toml
+# constraints.txt pins every dependency: the committed generated/ depends on CasADi's code generator.
+$(VENV)/.installed: pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test,bench]'
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[test,bench]'
 	touch $@
 
 venv: $(VENV)/.installed
@@ -28,14 +32,29 @@ verify: venv
 	$(PVFC) verify --robot seed --out $(OUT)/verify-sweep --scenario seed_wall --sweep 32 --seed 0 --no-plots --quiet
 	$(PVFC) bench --out $(OUT)/bench
 
-test: venv
+lint: venv
+	$(VENV)/bin/ruff check $(LINTED)
+
+typecheck: venv
+	$(VENV)/bin/mypy $(TYPED)
+
+test: venv lint typecheck
 	$(PY) -m pytest -q
+
+# Everything but the tests marked slow (long runs, FMU and cross builds): under 30 s.
+test-fast: venv
+	$(PY) -m pytest -q -m "not slow"
 
 bench: venv
 	$(PVFC) bench --out $(OUT)/bench
 
 embedded: venv
 	$(PVFC) embedded --out $(OUT)/embedded
+
+# Re-pin the dependencies to what is installed in .venv.
+lock: venv
+	{ sed -n '1,3p' constraints.txt; $(PY) -m pip freeze --exclude-editable | grep -v '^pvfc'; } > constraints.txt.new
+	mv constraints.txt.new constraints.txt
 
 clean:
 	rm -rf $(OUT) .pytest_cache

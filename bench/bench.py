@@ -32,17 +32,24 @@ from pathlib import Path
 import numpy as np
 
 from pvfc import __version__
-from pvfc.paths import output_dir
+from pvfc.bench import embedded
+from pvfc.bench.bench_trajectory import Trajectory, host_library, record_closed_loop, write_states
+from pvfc.bench.embedded_build import (
+    HOST,
+    BuildRequest,
+    EmbeddedError,
+    bench_c_files,
+    build,
+    require_tool,
+    robot_defines,
+)
+from pvfc.bench.embedded_build import run as run_tool
 from pvfc.buildcache import default_cache_dir
 from pvfc.modeling.controller import Controller
 from pvfc.modeling.robot import RobotModel
 from pvfc.modeling.spec import RobotSpec, SpecError, load_spec
 from pvfc.modeling.variables import BAD_SAMPLE_MASK, parameter_vector_default
-from pvfc.bench import embedded
-from pvfc.bench.bench_trajectory import Trajectory, host_library, record_closed_loop, write_states
-from pvfc.bench.embedded_build import (HOST, BuildRequest, EmbeddedError, bench_c_files, build,
-                                         require_tool, robot_defines)
-from pvfc.bench.embedded_build import run as run_tool
+from pvfc.paths import output_dir
 
 TIMING_FILES = ["pvfc_robot.h", "pvfc_states.h", "pvfc_timing.c"]
 C_BATCH = 1000
@@ -172,7 +179,7 @@ def qp_timing(spec: RobotSpec, traj: Trajectory) -> dict:
 def master_real_time_factor(spec: RobotSpec, robot_arg: str | None, build_dir: Path, backend: str) -> dict:
     """The `pvfc verify` co-simulation master (streamed, C loop) on the spec's first scenario, compiled C
     plant; backend "fmu" is what `pvfc verify` runs by default, "c" the generated C."""
-    from pvfc.runtime.run import RunOptions, Runner
+    from pvfc.runtime.run import Runner, RunOptions
     from pvfc.runtime.scenario import default_scenario_path, load_scenarios
 
     scenario = load_scenarios(spec, default_scenario_path(spec, robot_arg)).scenarios[0]
@@ -238,7 +245,8 @@ def format_table(r: dict) -> str:
          f"max |dT| on {r['closed_form_inside_box']} of {r['qp_samples']} samples"),
         ("callgrind instructions / step", _fmt(r["callgrind_instructions_per_step"], "", 0), "deterministic"),
     ]
-    for key, label in (("master", "RTF, pvfc verify (FMU ctl, C plant)"), ("master_c", "RTF, verify master (C ctl, C plant)"),
+    for key, label in (("master", "RTF, pvfc verify (FMU ctl, C plant)"),
+                       ("master_c", "RTF, verify master (C ctl, C plant)"),
                        ("own_loop", "RTF, ctypes C + CasADi RK4 loop")):
         rtf = r["real_time_factor"].get(key) or {}
         note = rtf.get("error") or f"{rtf.get('duration_s')} s simulated in {rtf.get('wall_time_s', 0):.2f} s"

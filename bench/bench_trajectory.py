@@ -11,13 +11,13 @@ from pathlib import Path
 
 import numpy as np
 
+from pvfc.buildcache import default_cache_dir
 from pvfc.modeling.plant import WALL_PARAMS
 from pvfc.modeling.spec import RobotSpec
 from pvfc.modeling.start import start_configuration
 from pvfc.modeling.variables import parameter_vector_default
 from pvfc.runtime.backends import CBackend
 from pvfc.runtime.build import cached_library
-from pvfc.buildcache import default_cache_dir
 from pvfc.runtime.master import run_loop
 from pvfc.runtime.plants import CasadiPlant
 

@@ -1,6 +1,7 @@
 """Embedded deployment proof: the generated controller cross-built for a Cortex-M4F and for armhf Linux.
 
-- Cortex-M4F (arm-none-eabi-gcc, hard float, FPv4-SP): the firmware example (shipped in the package: pvfc.bench, firmware/) linked
+- Cortex-M4F (arm-none-eabi-gcc, hard float, FPv4-SP): the firmware example (package data, bench/firmware)
+  linked
   into a bare-metal image, double and float builds; text/data/bss, the step's worst-case stack, and a
   check that no heap or stdio symbol is in the image.
 - armhf Linux (arm-linux-gnueabihf-gcc -static, run under qemu-arm): the recorded seed states replayed
@@ -21,13 +22,26 @@ from pathlib import Path
 
 import numpy as np
 
-from pvfc.codegen.generate import render_controller
-from pvfc.paths import output_dir
-from pvfc.modeling.spec import RobotSpec, load_spec
 from pvfc.bench.bench_trajectory import Trajectory, read_replay, write_states
-from pvfc.bench.embedded_build import (ARMHF_LINUX, CORTEX_M4, HOST, BuildRequest, BuildResult, EmbeddedError,
-                                         Target, bench_c_files, build, float_define, read_files, require_tool,
-                                         robot_defines, run)
+from pvfc.bench.embedded_build import (
+    ARMHF_LINUX,
+    CORTEX_M4,
+    HOST,
+    BuildRequest,
+    BuildResult,
+    EmbeddedError,
+    Target,
+    bench_c_files,
+    build,
+    float_define,
+    read_files,
+    require_tool,
+    robot_defines,
+)
+from pvfc.bench.embedded_build import run as run_tool
+from pvfc.codegen.generate import render_controller
+from pvfc.modeling.spec import RobotSpec, load_spec
+from pvfc.paths import output_dir
 
 TEXT_BUDGET = 32 * 1024    # bytes of flash for the Cortex-M4 image
 STACK_BUDGET = 2 * 1024    # bytes of stack for one step, worst call path
@@ -104,14 +118,14 @@ def build_objects(spec: RobotSpec, files: dict[str, str], target: Target, use_fl
 
 def image_size(target: Target, path: Path) -> dict[str, int]:
     """Berkeley text/data/bss of an ELF image (text includes read-only data and the vector table)."""
-    out = run([target.tool("size"), str(path)], what="size")
+    out = run_tool([target.tool("size"), str(path)], what="size")
     fields = out.splitlines()[1].split()
     return {"text": int(fields[0]), "data": int(fields[1]), "bss": int(fields[2])}
 
 
 def symbols(target: Target, path: Path) -> set[str]:
     """Every symbol name nm lists, defined or undefined."""
-    out = run([target.tool("nm"), str(path)], what="nm")
+    out = run_tool([target.tool("nm"), str(path)], what="nm")
     return {line.split()[-1] for line in out.splitlines() if line.strip() and not line.endswith(":")}
 
 
@@ -164,7 +178,7 @@ INDIRECT_CALL = "<indirect call>"
 
 def disassembly_frames(target: Target, elf: Path) -> tuple[dict[str, int], dict[str, set[str]]]:
     """Per-function frame bytes (all push/vpush/sub sp in the body: an upper bound) and direct callees."""
-    out = run([target.tool("objdump"), "-d", "--no-show-raw-insn", str(elf)], what="objdump")
+    out = run_tool([target.tool("objdump"), "-d", "--no-show-raw-insn", str(elf)], what="objdump")
     frames: dict[str, int] = {}
     calls: dict[str, set[str]] = {}
     current = None
@@ -268,7 +282,7 @@ def replay(spec: RobotSpec, files: dict[str, str], target: Target, use_float: bo
     """Run the replay driver built for `target` (under its emulator) on a state file; parse its output."""
     exe = build_replay(spec, files, target, use_float, cache_dir).executable
     runner = [require_tool(r) for r in target.runner]
-    run([*runner, str(exe), str(states), str(out), repr(float(spec.controller.period))],
+    run_tool([*runner, str(exe), str(states), str(out), repr(float(spec.controller.period))],
         what=f"replay on {target.name}")
     return read_replay(out, spec)
 
@@ -297,7 +311,7 @@ def run_firmware_linux(spec: RobotSpec, files: dict[str, str], iterations: int =
                        cache_dir: Path | None = None) -> str:
     """The firmware example built for armhf Linux, run under qemu-arm for a few ticks; its stdout."""
     exe = build_firmware(spec, files, ARMHF_LINUX, use_float, cache_dir).executable
-    return run([require_tool("qemu-arm"), str(exe), str(iterations)], what="firmware under qemu-arm")
+    return run_tool([require_tool("qemu-arm"), str(exe), str(iterations)], what="firmware under qemu-arm")
 
 
 def format_m4(report: dict) -> str:

@@ -34,7 +34,7 @@ def default_cache_dir() -> Path:
     return Path(base) / "pvfc"
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def compiler_identity(cc: str) -> str:
     """Resolved path and full `--version` text of a compiler (or any tool): part of every cache key."""
     path = shutil.which(cc)

@@ -105,9 +105,10 @@ class CLoop:
             raise CLoopError(f"chunks must be consecutive: asked for sample {k0}, the loop is at {self.L.k}")
         rc = self.lib.pm_run(ctypes.byref(self.L), ctypes.byref(self.R), n, int(last))
         if rc:
-            raise CLoopError(f"the C master stopped at sample {self.L.failed_at} (t = {self.L.failed_at * self.h:g} s): "
-                             + ("an FMI call returned status %d" % rc if rc > 0 else
-                                {-2: "the signal function failed", -3: "the plant step failed"}.get(rc, f"error {rc}")))
+            what = (f"an FMI call returned status {rc}" if rc > 0 else
+                    {-2: "the signal function failed", -3: "the plant step failed"}.get(rc, f"error {rc}"))
+            raise CLoopError(f"the C master stopped at sample {self.L.failed_at} "
+                             f"(t = {self.L.failed_at * self.h:g} s): {what}")
         m = self.spec.nq
         x = self.x_rec[:n]
         sig = self.sig_rec[:n]

@@ -11,10 +11,10 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from pvfc.buildcache import default_cache_dir
-from pvfc.paths import output_dir
 from pvfc.modeling.spec import SpecError, load_spec
+from pvfc.paths import output_dir
 
-from .run import BACKENDS, PLANTS, RunOptions, Runner
+from .run import BACKENDS, PLANTS, Runner, RunOptions
 from .scenario import default_scenario_path, load_scenarios
 from .verdicts import VERDICTS
 

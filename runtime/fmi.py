@@ -11,8 +11,8 @@ from __future__ import annotations
 import ctypes
 import shutil
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 _c_uint_p = ctypes.POINTER(ctypes.c_uint)
 _c_double_p = ctypes.POINTER(ctypes.c_double)

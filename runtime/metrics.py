@@ -10,8 +10,16 @@ import math
 
 import numpy as np
 
-from .streaming import (LIMIT_TOL, EnergyStats, GammaStats, StreamingMetrics, TensionStats, alignment_metrics,
-                        last_revolution, revolution_tracking)
+from .streaming import (
+    LIMIT_TOL,
+    EnergyStats,
+    GammaStats,
+    StreamingMetrics,
+    TensionStats,
+    alignment_metrics,
+    last_revolution,
+    revolution_tracking,
+)
 
 __all__ = ["LIMIT_TOL", "compute_metrics", "tension_metrics", "energy_metrics", "last_revolution",
            "tracking_metrics", "alignment_metrics", "gamma_metrics"]

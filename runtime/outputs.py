@@ -14,6 +14,7 @@ import jinja2
 import numpy as np
 
 from pvfc.codegen.generate import banner
+from pvfc.modeling import interface as itf
 from pvfc.modeling.spec import RobotSpec
 
 from .run import ScenarioResult
@@ -39,24 +40,38 @@ def template_env() -> jinja2.Environment:
     return env
 
 
+# Signals of a run that are not controller outputs (runtime.analysis and the collector), in CSV order.
+DERIVED_COLUMNS = (("x", "1", "m"), ("y", "1", "m"), ("E_robot", "1", "J"), ("E_wall", "1", "J"),
+                   ("E_stored", "1", "J"), ("E_removed_total", "1", "J"), ("path_distance", "1", "m"),
+                   ("alignment", "1", "1"))
+
+
+def _names(name: str, width: int) -> list[str]:
+    if width == 1:
+        return [name]
+    if width == 2 and name.startswith("gamma_"):  # an interval
+        return [f"{name}_lo", f"{name}_hi"]
+    return [f"{name}{i + 1}" for i in range(width)]
+
+
+def csv_layout(spec: RobotSpec) -> list[tuple[str, int]]:
+    """(signal, width) per CSV block: time, the joint state, every controller output port of
+    modeling.interface (status last), then the derived signals."""
+    dims = {"1": 1, "2": 2, "nq": spec.nq, "nt": spec.nt, "nf": spec.nf}
+    ports = [p for p in itf.output_ports() if not p.flags]
+    flags = [p for p in itf.output_ports() if p.flags]
+    return ([("t", 1), ("q", spec.nq), ("dq", spec.nq)] + [(p.name, dims[p.size]) for p in ports]
+            + [(name, dims[size]) for name, size, _ in DERIVED_COLUMNS] + [(p.name, 1) for p in flags])
+
+
 def csv_columns(spec: RobotSpec) -> list[str]:
-    m, n = spec.nq, spec.nt
-    return (["t"] + [f"q{i + 1}" for i in range(m)] + [f"dq{i + 1}" for i in range(m)] + ["x", "y"]
-            + [f"T{i + 1}" for i in range(n)]
-            + ["gamma", "gamma_min", "gamma_max", "gamma_paper_lo", "gamma_paper_hi", "gamma_ball_lo",
-               "gamma_ball_hi", "E_robot", "E_flywheel", "E_wall", "E_stored", "E_aug", "E_removed",
-               "E_removed_total", "path_distance", "alignment", "status"])
+    return [col for name, width in csv_layout(spec) for col in _names(name, width)]
 
 
 def csv_text(spec: RobotSpec, result: ScenarioResult) -> str:
     s = result.signals
-    cols = [s["t"][:, None], s["q"], s["dq"], s["x"][:, None], s["y"][:, None], s["T"],
-            s["gamma"][:, None], s["gamma_min"][:, None], s["gamma_max"][:, None], s["gamma_paper"],
-            s["gamma_ball"], s["E_robot"][:, None], s["E_flywheel"][:, None], s["E_wall"][:, None],
-            s["E_stored"][:, None], s["E_aug"][:, None], s["E_removed"][:, None], s["E_removed_total"][:, None],
-            s["path_distance"][:, None],
-            s["alignment"][:, None], s["status"][:, None].astype(float)]
-    table = np.hstack(cols)
+    layout = csv_layout(spec)
+    table = np.hstack([np.asarray(s[name], dtype=float).reshape(len(s["t"]), width) for name, width in layout])
     buf = io.StringIO()
     every = f"; every {result.record_every}th sample" if result.record_every > 1 else ""
     buf.write(f"# {banner(spec)}; scenario {result.scenario.name}{every}\n")
@@ -133,7 +148,9 @@ class _ScenarioView:
             return "n/a"
         if lo > hi:
             return "empty"
-        fmt = (lambda v: "-inf" if v <= -1e29 else "+inf" if v >= 1e29 else f"{v:.4g}")
+        def fmt(v: float) -> str:
+            return "-inf" if v <= -1e29 else "+inf" if v >= 1e29 else f"{v:.4g}"
+
         return f"[{fmt(lo)}, {fmt(hi)}]"
 
     @staticmethod

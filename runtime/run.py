@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from pvfc.buildcache import default_cache_dir
+from pvfc.modeling import interface as itf
 from pvfc.modeling.spec import RobotSpec, SpecError
 
 from .analysis import Analyzer
@@ -63,10 +64,10 @@ class ScenarioResult:
         return all(v["ok"] for v in self.verdicts)
 
 
-# Signals kept for CSV and plots; the rest of a chunk is only reduced into the metrics.
-KEPT = ("t", "q", "dq", "x", "y", "T", "tau", "gamma", "gamma_min", "gamma_max", "gamma_paper", "gamma_ball",
-        "E_robot", "E_flywheel", "E_wall", "E_stored", "E_aug", "E_field", "E_removed", "E_removed_total",
-        "path_distance", "alignment", "V", "status", "q_meas", "dq_meas")
+# Signals kept for CSV and plots (every controller output port, the derived signals, what the sensors
+# gave); the rest of a chunk is only reduced into the metrics.
+KEPT = ("t", "q", "dq", *(p.name for p in itf.output_ports()), "x", "y", "E_robot", "E_wall", "E_stored",
+        "E_removed_total", "path_distance", "alignment", "V", "q_meas", "dq_meas")
 
 
 class Collector:

@@ -15,7 +15,7 @@ import numpy as np
 
 from pvfc.modeling.spec import RobotSpec, SpecError
 
-from .run import RunOptions, Runner
+from .run import Runner, RunOptions
 from .scenario import Scenario, SweepSpec, Wall
 
 # Worst case of each metric: the largest value ("max") or the smallest ("min").

@@ -10,12 +10,12 @@ import shutil
 import numpy as np
 import pytest
 
-from pvfc.codegen.cbuild import CController
-from pvfc.codegen.generate import render_controller
-from pvfc.modeling.start import start_configuration
 from pvfc.bench import embedded
 from pvfc.bench.bench_trajectory import host_library, record_closed_loop
 from pvfc.bench.embedded_build import CORTEX_M4, BuildRequest, build
+from pvfc.codegen.cbuild import CController
+from pvfc.codegen.generate import render_controller
+from pvfc.modeling.start import start_configuration
 
 
 def need(*tools: str) -> None:
@@ -153,7 +153,8 @@ def test_heap_use_in_the_linked_image_is_reported(seed_spec, files):
     leaky = dict(files)
     leaky["seed_pvfc.c"] = (src.replace('#include "seed_pvfc.h"',
                                         '#include <stdlib.h>\n#include "seed_pvfc.h"\nvoid *volatile seed_leak;', 1)
-                            .replace(hook, "    seed_leak = malloc(16);  /* volatile: not optimised away */\n" + hook, 1))
+                            .replace(hook, "    seed_leak = malloc(16);  /* volatile: not optimised away */\n"
+                                     + hook, 1))
     leaky["heap_stub.c"] = ("#include <stddef.h>\nvoid *_sbrk(ptrdiff_t incr);\nstatic char heap[1024];\n"
                             "static size_t used;\nvoid *_sbrk(ptrdiff_t incr) { void *p = heap + used; "
                             "used += (size_t)incr; return p; }\n")

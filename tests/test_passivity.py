@@ -5,16 +5,20 @@ import math
 
 import numpy as np
 import pytest
+from conftest import ROBOTS, random_states
 
 from pvfc.modeling.pvfc_law import pvfc_terms
 from pvfc.modeling.spec import SpecError
 from pvfc.modeling.start import start_configuration
-from pvfc.modeling.variables import (BAD_SAMPLE_MASK, STATUS_ENERGY_EXCESS, STATUS_TENSION_CLIPPED,
-                                     parameter_slices, parameter_vector_default)
-from pvfc.runtime.run import RunOptions, Runner
+from pvfc.modeling.variables import (
+    BAD_SAMPLE_MASK,
+    STATUS_ENERGY_EXCESS,
+    STATUS_TENSION_CLIPPED,
+    parameter_slices,
+    parameter_vector_default,
+)
+from pvfc.runtime.run import Runner, RunOptions
 from pvfc.runtime.scenario import default_scenario_path, load_scenarios, parse_scenarios
-
-from conftest import ROBOTS, random_states
 
 
 def _step(ctl, **inputs):

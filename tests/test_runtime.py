@@ -15,7 +15,7 @@ from pvfc.modeling.spec import SpecError
 from pvfc.runtime import metrics as mt
 from pvfc.runtime import sweep as sw
 from pvfc.runtime.backends import RECORD_KEYS
-from pvfc.runtime.run import RunOptions, Runner
+from pvfc.runtime.run import Runner, RunOptions
 from pvfc.runtime.scenario import default_scenario_path, load_scenarios, parse_scenarios
 from pvfc.runtime.verdicts import VERDICTS, evaluate
 

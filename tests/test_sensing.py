@@ -9,8 +9,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pvfc.runtime.sensing import (MAX_DELAY, MAX_NQ, MAX_NT, Actuation, IoModel, PvfcIo, Sensing, c_sources,
-                                  io_library, load_io_library)
+from pvfc.runtime.sensing import (
+    MAX_DELAY,
+    MAX_NQ,
+    MAX_NT,
+    Actuation,
+    IoModel,
+    PvfcIo,
+    Sensing,
+    c_sources,
+    io_library,
+    load_io_library,
+)
 
 H = 1e-3
 

@@ -248,9 +248,9 @@ def test_scenario_names_are_identifiers_and_nothing_is_written(tmp_path, runtime
 @pytest.mark.parametrize("text, message", [
     (b'\xff\xfe robot = "seed"', "not UTF-8"),
     (b"a = " + b"[" * 5000, "nested too deeply"),
-    ('robot = "seed"\n[scenario.a]\nduration = 1e306\n'.encode(), "periods"),
-    ('robot = "seed"\n[defaults]\nparameters = 5\n[scenario.a]\nduration = 1.0\n'.encode(), "defaults.parameters"),
-    ('robot = "seed"\n[scenario.a]\ndurration = 1.0\n'.encode(), "unknown key.*durration"),
+    (b'robot = "seed"\n[scenario.a]\nduration = 1e306\n', "periods"),
+    (b'robot = "seed"\n[defaults]\nparameters = 5\n[scenario.a]\nduration = 1.0\n', "defaults.parameters"),
+    (b'robot = "seed"\n[scenario.a]\ndurration = 1.0\n', "unknown key.*durration"),
 ])
 def test_bad_scenario_files_give_messages_not_tracebacks(tmp_path, runtime_build_dir, text, message, capsys):
     import re
