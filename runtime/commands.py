@@ -42,7 +42,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="rerun one sweep run from its seed (as listed in summary.json) with full outputs")
     p.add_argument("--jobs", type=int, default=None,
                    help="worker processes for the sweep (default: CPU count; 1 = serial)")
-    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--no-plots", action="store_true", help="skip the plots")
+    p.add_argument("--plot-format", choices=("png", "svg", "pdf"), default="png",
+                   help="file format of the plots (default: png)")
     p.add_argument("--csv-every", type=int, default=None, metavar="N",
                    help="keep every N-th sample for the CSV and the plots (default: every sample up to "
                         "20,001 samples, then thinned to about 20,000 rows; metrics always use every sample)")
@@ -54,11 +56,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cc", default="cc", help="C compiler (default: cc)")
 
 
-def _progress(total: int, desc: str, quiet: bool):
+def _progress(total: int, desc: str, quiet: bool, unit: str = "step"):
     from tqdm import tqdm
 
-    # delay: only runs longer than a second show a bar
-    return tqdm(total=total, desc=desc, unit="step", unit_scale=True, delay=1.0, disable=quiet,
+    # delay: only runs longer than a second show a bar; runs of a sweep are counted in whole numbers
+    return tqdm(total=total, desc=desc, unit=unit, unit_scale=unit == "step", delay=1.0, disable=quiet,
                 leave=False, file=sys.stderr)
 
 
@@ -136,7 +138,7 @@ def check_options(args: argparse.Namespace) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from . import outputs
-    from .plots import plot_energy_drift, plot_run
+    from .plots import plot_energy_drift, plot_run, plot_sweep
 
     check_options(args)
     spec = load_spec(args.robot)
@@ -172,17 +174,23 @@ def _run(args: argparse.Namespace) -> int:
             (out / f"{sc.name}.csv").write_text(outputs.csv_text(spec, res), encoding="utf-8")
         if not args.no_plots:
             T_min, T_max = runner.analyzer.limits(res.p)
-            plots[sc.name] = plot_run(spec, sc.name, res.signals, res.p, res.wall, T_min, T_max, out)
+            plots[sc.name] = plot_run(spec, sc.name, res.signals, res.p, res.wall, T_min, T_max, out,
+                                      args.plot_format)
         # the kept samples are written: keep only what the cross-scenario energy plot needs
         res.signals = {key: res.signals[key] for key in ("t", "E_stored", "E_removed_total")}
     if not args.no_plots:
-        drift = plot_energy_drift(spec, results, out)
+        drift = plot_energy_drift(spec, results, out, args.plot_format)
         if drift:
             plots["energy drift"] = drift
 
     sweep_data = None
     if args.sweep:
         sweep_data = _run_sweep(spec, sf, selected, options, args)
+        if not args.no_plots:
+            sweep_plot = plot_sweep(sweep_data, float(min(spec.T_min)), float(max(spec.T_max)), out,
+                                    args.plot_format)
+            if sweep_plot is not None:
+                plots["sweep"] = {"sweep": sweep_plot}
 
     data = outputs.summary(spec, results, args.backend, args.plant, sf.source, sweep_data)
     (out / "summary.json").write_text(outputs.summary_text(data), encoding="utf-8")
@@ -217,7 +225,7 @@ def _run_sweep(spec, sf, selected, options, args) -> dict:
     base = sf.select([sf.sweep.base])[0]
     tasks = sw.plan(spec, base, sf.sweep, args.sweep, args.seed, options)
     jobs = args.jobs or os.cpu_count() or 1
-    with _progress(len(tasks), "sweep", args.quiet) as bar:
+    with _progress(len(tasks), "sweep", args.quiet, unit="run") as bar:
         if jobs == 1:
             results = sw.execute(tasks, None, bar.update)
         else:

@@ -180,7 +180,8 @@ def render_report(spec: RobotSpec, data: dict[str, Any], plots: dict[str, dict[s
         sweep_view["worst_rows"] = [dict(metric=k, **v) for k, v in sweep["worst"].items()
                                     if v.get("value") is not None]
     drift_plots = [(kind, Path(p).name) for kind, p in plots.get("energy drift", {}).items()]
+    sweep_plot = Path(plots["sweep"]["sweep"]).name if "sweep" in plots else None
     return template_env().get_template("report.md.j2").render(
         banner=data["generator"], robot=spec.name, description=spec.description, backend=data["backend"],
         plant=data["plant"], scenario_source=data["scenario_file"], scenarios=views,
-        all_passed=data["all_passed"], sweep=sweep_view, drift_plots=drift_plots)
+        all_passed=data["all_passed"], sweep=sweep_view, drift_plots=drift_plots, sweep_plot=sweep_plot)

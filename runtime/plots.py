@@ -22,9 +22,13 @@ from pvfc.modeling.fields import field_class  # noqa: E402
 from pvfc.modeling.spec import RobotSpec  # noqa: E402
 from pvfc.modeling.variables import GAMMA_UNBOUNDED, parameter_size  # noqa: E402
 
-# No 'Software' or date metadata, so the same run writes the same bytes.
-_PNG_META = {"Software": None}
+# No software, date or random ids in the files, so the same run writes the same bytes.
+PLOT_FORMATS = ("png", "svg", "pdf")
+_METADATA = {"png": {"Software": None}, "svg": {"Date": None, "Creator": None},
+             "pdf": {"CreationDate": None, "ModDate": None, "Producer": None, "Creator": None}}
+matplotlib.rcParams["svg.hashsalt"] = "pvfc"
 PLOT_KINDS = ("path", "gamma", "tensions", "energy")
+ZOOM = 0.1  # s: the gamma plot's first panel, where gamma = 5 leaves the box and adaptive gamma clamps
 
 
 def task_field(spec: RobotSpec) -> ca.Function:
@@ -36,7 +40,7 @@ def task_field(spec: RobotSpec) -> ca.Function:
 
 
 def _save(fig, path: Path) -> Path:
-    fig.savefig(path, dpi=110, metadata=_PNG_META)
+    fig.savefig(path, dpi=110, metadata=_METADATA[path.suffix.lstrip(".")])
     plt.close(fig)
     gc.collect()  # figures hold reference cycles: without this a 13-scenario report grows by ~100 MB
     return path
@@ -91,34 +95,57 @@ def _finite(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def plot_gamma(sig, title: str, path: Path) -> Path:
-    t = sig["t"]
-    fig, ax = plt.subplots(figsize=(7, 4))
-    lo, hi = _finite(sig["gamma_min"]), _finite(sig["gamma_max"])
-    ax.fill_between(t, np.nan_to_num(lo, nan=-1e3), np.nan_to_num(hi, nan=1e3), where=lo <= hi,
+def _gamma_panel(ax, sig, mask, log: bool) -> None:
+    t = sig["t"][mask]
+    lo, hi = _finite(sig["gamma_min"][mask]), _finite(sig["gamma_max"][mask])
+    big = 1e3 if log else 1e6
+    ax.fill_between(t, np.nan_to_num(lo, nan=-big), np.nan_to_num(hi, nan=big), where=lo <= hi,
                     color="C0", alpha=0.15, label="exact box interval")
     ax.plot(t, lo, "C0", lw=1)
     ax.plot(t, hi, "C0", lw=1)
-    for key, color, label in (("gamma_ball", "C2", "inscribed-ball interval"),
-                              ("gamma_paper", "C3", "paper's eq. (34) interval")):
-        g = _finite(sig[key])
-        ax.plot(t, g[:, 0], color=color, lw=1, ls="--", label=label)
-        ax.plot(t, g[:, 1], color=color, lw=1, ls="--")
-    ax.plot(t, sig["gamma"], "k", lw=1.5, label="gamma used")
-    # The intervals widen by orders of magnitude once q' aligns with V (R qbar' -> 0): symlog keeps
-    # both the start (where gamma = 5 leaves the box) and the converged phase readable.
-    ax.set_yscale("symlog", linthresh=10.0)
-    ax.set_ylim(-1e3, 1e3)
+    for key, color, style, label in (("gamma_ball", "C2", "--", "inscribed-ball interval"),
+                                     ("gamma_paper", "C3", ":", "paper's eq. (34) interval")):
+        g = _finite(sig[key][mask])
+        ax.plot(t, g[:, 0], color=color, lw=1.4, ls=style, label=label)
+        ax.plot(t, g[:, 1], color=color, lw=1.4, ls=style)
+    ax.plot(t, sig["gamma"][mask], "k", lw=1.5, label="gamma used")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("gamma")
-    ax.set_title(title)
-    ax.legend(fontsize=8, loc="upper right")
+    if log:
+        # The intervals widen by orders of magnitude once q' aligns with V (R qbar' -> 0): symlog keeps
+        # both the start and the converged phase readable.
+        ax.set_yscale("symlog", linthresh=10.0)
+        ax.set_ylim(-1e3, 1e3)
+
+
+def plot_gamma(sig, title: str, path: Path) -> Path:
+    """Left: the first 0.1 s on a linear scale (the paper's point: gamma = 5 is outside the box at the
+    start, the adaptive gain is clamped into it, the ball interval inside the box, eq. (34) around it);
+    right: the whole run."""
+    t = sig["t"]
+    fig, (zx, ax) = plt.subplots(1, 2, figsize=(11, 4), width_ratios=(1, 1.4))
+    head = t <= t[0] + ZOOM
+    _gamma_panel(zx, sig, head, log=False)
+    g_used = sig["gamma"][head]
+    box = np.concatenate([_finite(sig["gamma_min"][head]), _finite(sig["gamma_max"][head]), g_used])
+    box = box[np.isfinite(box)]
+    if box.size:
+        lo, hi = float(box.min()), float(box.max())
+        pad = 0.15 * max(hi - lo, 1.0)
+        zx.set_ylim(lo - pad, hi + pad)
+    zx.set_title(f"first {ZOOM:g} s")
+    _gamma_panel(ax, sig, np.ones(t.size, dtype=bool), log=True)
+    ax.set_title("whole run (symlog)")
+    fig.suptitle(title)
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=8, loc="lower center", ncol=4, frameon=False)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
     return _save(fig, path)
 
 
 def plot_tensions(sig, T_min, T_max, title: str, path: Path) -> Path:
     t, T = sig["t"], sig["T"]
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = plt.subplots(figsize=(8, 4))
     for i in range(T.shape[1]):
         ax.plot(t, T[:, i], lw=1, label=f"T{i + 1}")
     for value, name in ((np.min(T_min), "T_min"), (np.max(T_max), "T_max")):
@@ -127,7 +154,9 @@ def plot_tensions(sig, T_min, T_max, title: str, path: Path) -> Path:
     ax.set_xlabel("t [s]")
     ax.set_ylabel("tension [N]")
     ax.set_title(title)
-    ax.legend(fontsize=8, ncol=min(T.shape[1], 4), loc="best")
+    # outside the axes: a legend never hides a limit line
+    ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
+    fig.tight_layout()
     return _save(fig, path)
 
 
@@ -149,14 +178,16 @@ def plot_energy(sig, title: str, path: Path) -> Path:
     return _save(fig, path)
 
 
-def plot_run(spec: RobotSpec, name: str, sig, p, wall, T_min, T_max, out_dir: Path) -> dict[str, Path]:
+def plot_run(spec: RobotSpec, name: str, sig, p, wall, T_min, T_max, out_dir: Path,
+             fmt: str = "png") -> dict[str, Path]:
     out_dir = Path(out_dir)
     return {
         "path": plot_path(spec, sig, p, wall, f"{name}: end-effector path over the field",
-                          out_dir / f"{name}_path.png"),
-        "gamma": plot_gamma(sig, f"{name}: gamma intervals", out_dir / f"{name}_gamma.png"),
-        "tensions": plot_tensions(sig, T_min, T_max, f"{name}: cable tensions", out_dir / f"{name}_tensions.png"),
-        "energy": plot_energy(sig, f"{name}: energies", out_dir / f"{name}_energy.png"),
+                          out_dir / f"{name}_path.{fmt}"),
+        "gamma": plot_gamma(sig, f"{name}: gamma intervals", out_dir / f"{name}_gamma.{fmt}"),
+        "tensions": plot_tensions(sig, T_min, T_max, f"{name}: cable tensions",
+                                  out_dir / f"{name}_tensions.{fmt}"),
+        "energy": plot_energy(sig, f"{name}: energies", out_dir / f"{name}_energy.{fmt}"),
     }
 
 
@@ -164,7 +195,7 @@ def plot_run(spec: RobotSpec, name: str, sig, p, wall, T_min, T_max, out_dir: Pa
 LONG_RUN = 300.0
 
 
-def plot_energy_drift(spec: RobotSpec, results, out_dir: Path) -> dict[str, Path]:
+def plot_energy_drift(spec: RobotSpec, results, out_dir: Path, fmt: str = "png") -> dict[str, Path]:
     """For the long runs: |E(t) - E(0)| of the stored energy on a log scale for those with ideal sensors and no
     wall (the paper's discrete law drifts, the energy books and guard do not), and the energy the guard
     removed over time for all of them."""
@@ -183,7 +214,7 @@ def plot_energy_drift(spec: RobotSpec, results, out_dir: Path) -> dict[str, Path
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8, loc="center right")
         fig.tight_layout()
-        out["stored energy drift"] = _save(fig, Path(out_dir) / "energy_drift.png")
+        out["stored energy drift"] = _save(fig, Path(out_dir) / f"energy_drift.{fmt}")
     if long_runs:
         fig, ax = plt.subplots(figsize=(8, 4.2))
         for i, r in enumerate(long_runs):
@@ -195,5 +226,49 @@ def plot_energy_drift(spec: RobotSpec, results, out_dir: Path) -> dict[str, Path
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
         fig.tight_layout()
-        out["energy removed by the guard"] = _save(fig, Path(out_dir) / "energy_removed.png")
+        out["energy removed by the guard"] = _save(fig, Path(out_dir) / f"energy_removed.{fmt}")
     return out
+
+
+# Sweep plot: worst-case metrics of every run against each swept parameter.
+SWEEP_METRICS = (("tension_min", "T min [N]"), ("tension_max", "T max [N]"),
+                 ("passivity_margin", "largest energy rise [J]"),
+                 ("tracking_error_rms_last_revolution", "RMS tracking, last rev. [m]"))
+SWEEP_PARAMS = (("gamma", "gamma"), ("wall_k", "wall k [N/m]"), ("wall_d", "wall d [N s/m]"),
+                ("start_offset", "start offset [m]"))
+
+
+def plot_sweep(sweep: dict, T_min: float, T_max: float, out_dir: Path, fmt: str = "png") -> Path | None:
+    runs = sweep.get("runs_detail") or []
+    if not runs:
+        return None
+    starts = np.array([r["start_position"] for r in runs], dtype=float)
+    centre = starts.mean(axis=0)
+    columns = {"gamma": [r["gamma"] for r in runs], "wall_k": [r["wall_k"] for r in runs],
+               "wall_d": [r["wall_d"] for r in runs], "start_offset": list(np.linalg.norm(starts - centre, axis=1))}
+    params = [(k, label) for k, label in SWEEP_PARAMS if all(v is not None for v in columns[k])]
+    fig, axes = plt.subplots(len(SWEEP_METRICS), len(params), figsize=(3.1 * len(params), 2.4 * len(SWEEP_METRICS)),
+                             squeeze=False, sharex="col")
+    failed = np.array([not r["passed"] for r in runs])
+    for i, (metric, mlabel) in enumerate(SWEEP_METRICS):
+        y = np.array([np.nan if r["metrics"].get(metric) is None else r["metrics"][metric] for r in runs])
+        for j, (key, plabel) in enumerate(params):
+            ax = axes[i][j]
+            x = np.array(columns[key], dtype=float)
+            ax.scatter(x[~failed], y[~failed], s=12, color="C0", label="met its verdicts")
+            if failed.any():
+                ax.scatter(x[failed], y[failed], s=18, color="C3", marker="x", label="missed")
+            if metric == "tension_min":
+                ax.axhline(T_min, color="k", ls="--", lw=0.8)
+            if metric == "tension_max":
+                ax.axhline(T_max, color="k", ls="--", lw=0.8)
+            if j == 0:
+                ax.set_ylabel(mlabel, fontsize=8)
+            if i == len(SWEEP_METRICS) - 1:
+                ax.set_xlabel(plabel, fontsize=8)
+            ax.tick_params(labelsize=7)
+            ax.grid(True, alpha=0.3)
+    fig.suptitle(f"sweep around {sweep['base']}: {sweep['runs']} runs (seed {sweep['seed']}), "
+                 f"{sweep['failed']} missed their verdicts", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, Path(out_dir) / f"sweep.{fmt}")

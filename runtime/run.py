@@ -38,8 +38,10 @@ class RunOptions:
     chunk: int = 20000          # samples per chunk of a streamed run
 
 
-# A run keeps every sample for its CSV and plots up to this many samples, then every N-th.
+# A run keeps every sample for its CSV and plots up to this many samples, then every N-th (and every sample
+# of its first HEAD_SECONDS).
 RECORD_LIMIT = 20001
+HEAD_SECONDS = 0.1
 
 
 def record_stride(n_samples: int, record_every: int | None) -> int:
@@ -51,7 +53,7 @@ def record_stride(n_samples: int, record_every: int | None) -> int:
 @dataclass
 class ScenarioResult:
     scenario: Scenario
-    signals: dict[str, np.ndarray]   # every record_every-th sample (and the last)
+    signals: dict[str, np.ndarray]   # every record_every-th sample, every sample of the first 0.1 s, the last
     metrics: dict
     verdicts: list[dict]
     p: np.ndarray
@@ -93,7 +95,8 @@ class Collector:
             sig["q_meas"], sig["dq_meas"] = chunk.q_meas, chunk.dq_meas
         self.metrics.update(sig)
         k = chunk.k0 + np.arange(chunk.t.size)
-        keep = (k % self.stride == 0) | (k == self.n_samples - 1)
+        # every stride-th sample, the last, and every sample of the start (the gamma plot's zoom)
+        keep = (k % self.stride == 0) | (k == self.n_samples - 1) | (chunk.t <= HEAD_SECONDS + 1e-12)
         self.parts.append({key: sig[key][keep] for key in KEPT if key in sig})
 
     def signals(self) -> dict[str, np.ndarray]:

@@ -200,9 +200,11 @@ def test_thinned_records_keep_the_metrics_exact(seed_spec, tmp_path_factory, sce
     full = Runner(seed_spec, RunOptions(build_dir=path, chunk=700)).run(sc)
     thin = Runner(seed_spec, RunOptions(build_dir=path, record_every=7, chunk=1000)).run(sc)
     assert thin.record_every == 7
-    assert thin.signals["t"].size == len(range(0, sc.n_steps + 1, 7)) + 1  # and the final sample
+    # every 7th sample, every sample of the first 0.1 s (the gamma plot's zoom) and the final one
+    kept = sorted(set(range(0, sc.n_steps + 1, 7)) | set(range(0, 101)) | {sc.n_steps})
+    assert thin.signals["t"].size == len(kept)
     assert thin.signals["t"][-1] == pytest.approx(3.0)
-    np.testing.assert_array_equal(thin.signals["T"], full.signals["T"][np.r_[0:sc.n_steps + 1:7, sc.n_steps]])
+    np.testing.assert_array_equal(thin.signals["T"], full.signals["T"][kept])
     for key, value in full.metrics.items():
         if key in ("wall_time", "real_time_factor"):
             continue
