@@ -23,6 +23,7 @@ COMMANDS = {
     "fmu": ("pvfc.fmu.commands", "export the controller (or --plant) as FMI 2.0 / 3.0 Co-Simulation FMUs"),
     "verify": ("pvfc.runtime.commands", "run the verification bench: co-simulation, metrics, plots, report"),
     "bench": ("pvfc.bench.bench", "measure speed and size, write bench.json"),
+    "workspace": ("pvfc.workspace", "map wrench closure over the task plane and the gamma range along the path"),
     "embedded": ("pvfc.bench.embedded", "build the Cortex-M4F firmware images: sizes, step stack, heap/stdio check"),
 }
 
