@@ -11,10 +11,23 @@ from __future__ import annotations
 from functools import cached_property
 
 import casadi as ca
+import numpy as np
 
 from .robot import RobotModel
 
 WALL_PARAMS = ("wall_enabled", "wall_nx", "wall_ny", "wall_offset", "wall_k", "wall_d")
+
+
+def wall_vector(enabled: bool, normal: tuple[float, float], offset: float, k: float, d: float) -> np.ndarray:
+    """The plant's wall parameter vector, in the order of WALL_PARAMS (callers use names, not indices)."""
+    values = {"wall_enabled": 1.0 if enabled else 0.0, "wall_nx": normal[0], "wall_ny": normal[1],
+              "wall_offset": offset, "wall_k": k, "wall_d": d}
+    return np.array([float(values[name]) for name in WALL_PARAMS])
+
+
+def wall_values(vector) -> dict[str, float]:
+    """WALL_PARAMS name -> value of a wall parameter vector."""
+    return {name: float(v) for name, v in zip(WALL_PARAMS, vector, strict=True)}
 
 
 class Plant:

@@ -3,9 +3,9 @@ tensions in their box along the path. What a designer needs in order to move anc
 fails (`pvfc workspace`).
 
 - Over a grid of end-effector positions (2 links: the spec's elbow branch in closed form; more links:
-  damped least squares from the neighbouring point): the zero-wrench tension margin, i.e. the largest s with a tension T in
-  [T_min + s, T_max - s] and A(q) T = 0 (> 0: wrench closure with room to spare; the design check's
-  figure), and the smallest singular value of A.
+  damped least squares from the neighbouring point): the zero-wrench tension margin, i.e. the largest s
+  with a tension T in [T_min + s, T_max - s] and A(q) T = 0 (> 0: wrench closure with room to spare; the
+  design check's figure), and the smallest singular value of A.
 - Along the path, starting at rest (q' = 0, all of Ebar in the flywheel: the state of a start, where the
   coupling term is largest; once converged, q' = V(q) makes R qbar' = 0 and every gamma gives the same
   tensions): the exact box interval of gamma, whose intersection over the path is the fixed gain that keeps

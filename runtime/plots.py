@@ -19,6 +19,7 @@ import numpy as np  # noqa: E402
 
 from pvfc.modeling.controller import unpack_parameters  # noqa: E402
 from pvfc.modeling.fields import field_class  # noqa: E402
+from pvfc.modeling.plant import wall_values  # noqa: E402
 from pvfc.modeling.spec import RobotSpec  # noqa: E402
 from pvfc.modeling.variables import GAMMA_UNBOUNDED, parameter_size  # noqa: E402
 
@@ -65,8 +66,9 @@ def plot_path(spec: RobotSpec, sig, p, wall, title: str, path: Path) -> Path:
     ax.plot(x, y, "C0", lw=1.5, label="end effector")
     ax.plot(x[0], y[0], "o", color="C2", label="start")
     ax.plot(x[-1], y[-1], "s", color="C3", label="end")
-    if wall[0] > 0.5:
-        nx, ny, off = wall[1], wall[2], wall[3]
+    w = wall_values(wall)
+    if w["wall_enabled"] > 0.5:
+        nx, ny, off = w["wall_nx"], w["wall_ny"], w["wall_offset"]
         n = np.array([nx, ny]) / np.hypot(nx, ny)
         t = np.array([-n[1], n[0]])
         base = n * off

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from pvfc.modeling.plant import wall_vector
 from pvfc.modeling.spec import ELBOW_SIGNS, RobotSpec, SpecError, _Reader, check_limits
 from pvfc.modeling.start import start_configuration
 from pvfc.modeling.variables import parameter_slices, parameter_variables, parameter_vector_default
@@ -35,10 +36,10 @@ class Wall:
     def vector(self) -> np.ndarray:
         """The plant's wall parameters (modeling.plant.WALL_PARAMS)."""
         a, b, c = self.line
-        return np.array([1.0, a, b, c / math.hypot(a, b), self.k, self.d])
+        return wall_vector(True, (a, b), c / math.hypot(a, b), self.k, self.d)
 
 
-NO_WALL = np.zeros(6)
+NO_WALL = wall_vector(False, (0.0, 0.0), 0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
