@@ -16,7 +16,7 @@ from pvfc.codegen.cbuild import STRICT_FLAGS
 
 # The embedded flag set: strict C99, -O2, per-function sections for --gc-sections and
 # per-function stack figures (.su files).
-COMMON_FLAGS = (*STRICT_FLAGS, "-O2", "-fstack-usage", "-ffunction-sections", "-fdata-sections")
+COMMON_FLAGS = (*STRICT_FLAGS, "-fstack-usage", "-ffunction-sections", "-fdata-sections")
 CORTEX_M4_FLAGS = ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16")
 
 BENCH_C_DIR = Path(__file__).resolve().parent / "c"
@@ -39,6 +39,7 @@ class Target:
     libs: tuple[str, ...] = ("-lm",)
     binutils_prefix: str = ""      # e.g. "arm-none-eabi-" for size/nm/objdump
     runner: tuple[str, ...] = ()   # emulator prefix for running executables (qemu-arm)
+    opt: str = "-O2"               # -Os for flash-bound microcontrollers
 
     def tool(self, name: str) -> str:
         return require_tool(self.binutils_prefix + name)
@@ -47,7 +48,7 @@ class Target:
 # Bare metal: no start files (the firmware brings its vector table), newlib nano for libm's needs.
 CORTEX_M4 = Target("cortex-m4", "arm-none-eabi-gcc", CORTEX_M4_FLAGS,
                    ("-nostartfiles", "--specs=nano.specs", "-Wl,--gc-sections"),
-                   ("-lm",), "arm-none-eabi-")
+                   ("-lm",), "arm-none-eabi-", opt="-Os")
 # armhf Linux, static so that qemu-arm runs it without an ARM sysroot.
 ARMHF_LINUX = Target("armhf-linux", "arm-linux-gnueabihf-gcc", (), ("-static",), ("-lm",),
                      "arm-linux-gnueabihf-", ("qemu-arm",))
@@ -109,7 +110,7 @@ def _compile_into(req: BuildRequest, cc: str, work: Path) -> None:
         (work / name).write_text(text, encoding="utf-8")
     for name in req.c_files:
         obj = Path(name).with_suffix(".o").name
-        _run([cc, *req.target.arch_flags, *COMMON_FLAGS, *req.defines, "-I.", "-c", name, "-o", obj],
+        _run([cc, *req.target.arch_flags, *COMMON_FLAGS, req.target.opt, *req.defines, "-I.", "-c", name, "-o", obj],
              work, f"compiling {name} for {req.target.name}")
     if req.link:
         objs = [Path(n).with_suffix(".o").name for n in req.c_files]

@@ -164,8 +164,9 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
         p_start = np.asarray(rest[0], dtype=float) if rest else p
         ebar_start = float(p_start[i_ebar])
         e = float(fieldf(q, p_start)[2])
-        pos = tuple(float(v) for v in np.array(fk(q)).ravel())
-        start_energies.append((label, pos, e))
+        x_start, y_start = (float(v) for v in np.array(fk(q)).ravel())
+        pos = (x_start, y_start)
+        start_energies.append((str(label), pos, e))
         if not e < ebar_start:  # also catches a NaN energy
             errors.append(f"start {label} at ({pos[0]:.3f}, {pos[1]:.3f}) m: Ebar = {ebar_start:g} J is not "
                           f"above the field energy {e:.4f} J there")

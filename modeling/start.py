@@ -24,6 +24,8 @@ def start_configuration(spec: RobotSpec, position: tuple[float, float] | None = 
     if position is None and spec.start.q is not None:
         return np.array(spec.start.q, dtype=float)
     pos = position if position is not None else spec.start.position
+    if pos is None:  # the spec parser requires q or position; a hand-built spec may have neither
+        raise SpecError(f"{spec.source}: {where}: the spec gives neither start.q nor start.position")
     if spec.nq != 2:
         raise SpecError(f"{spec.source}: {where}: a start position needs inverse kinematics, available for "
                         f"2 links only; this robot has {spec.nq}: give start.q instead")

@@ -89,10 +89,11 @@ def workspace_map(spec: RobotSpec, controller: Controller | None = None, grid: i
     for i, y in enumerate(ys):
         q = q0.copy()
         for j, x in enumerate(xs):
-            q = _solve(spec, fk, jac, q, x, y)
-            if q is None:
+            solved = _solve(spec, fk, jac, q, x, y)
+            if solved is None:
                 q = q0.copy()
                 continue  # out of reach: left blank
+            q = solved
             margin[i, j], sigma[i, j] = _margins(structure, q, T_min, T_max)
 
     qs = ik_track(fk, jac, q0, np.vstack([np.linspace(x_start, path[0], 20), path]))[20:]
