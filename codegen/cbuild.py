@@ -72,9 +72,10 @@ class CController:
         self.dtype = np.float32 if use_float else np.float64
         fields = []
         for v in parameter_variables(spec):
-            ctype = ctypes.c_int if v.integer else real
-            fields.append((v.name, ctype * v.size if v.size > 1 else ctype))
+            base = ctypes.c_int if v.integer else real
+            fields.append((v.name, base * v.size if v.size > 1 else base))
         self.Params = type("Params", (ctypes.Structure,), {"_fields_": fields})
+
         def ctype(port: itf.Port):
             base = ctypes.c_uint if port.flags else real
             return base if port.scalar else base * port.dim(spec)
@@ -118,11 +119,11 @@ class CController:
         return arr, arr.ctypes.data_as(ctypes.POINTER(self.real))
 
     def init(self, q, dq) -> int:
-        (qa, qp), (da, dp) = self._vec(q), self._vec(dq)
+        (_qa, qp), (_da, dp) = self._vec(q), self._vec(dq)  # the arrays stay alive through the call
         return int(self._init(ctypes.byref(self.state), ctypes.byref(self.params), qp, dp))
 
     def step(self, q, dq, h: float) -> int:
-        (qa, qp), (da, dp) = self._vec(q), self._vec(dq)
+        (_qa, qp), (_da, dp) = self._vec(q), self._vec(dq)  # the arrays stay alive through the call
         return int(self._step(ctypes.byref(self.state), ctypes.byref(self.params), qp, dp, h,
                               ctypes.byref(self.output)))
 

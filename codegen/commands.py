@@ -9,8 +9,8 @@ import numpy as np
 
 from pvfc.codegen.cbuild import BuildError, BuildOptions, CController, build_shared
 from pvfc.codegen.generate import render_controller, write_files
-from pvfc.modeling.checks import design_report
 from pvfc.modeling import interface as itf
+from pvfc.modeling.checks import design_report
 from pvfc.modeling.controller import Controller
 from pvfc.modeling.spec import load_spec
 from pvfc.modeling.start import start_configuration

@@ -18,9 +18,20 @@ from pvfc import __version__
 from pvfc.modeling import interface as itf
 from pvfc.modeling.controller import Controller
 from pvfc.modeling.spec import RobotSpec
-from pvfc.modeling.variables import (BAD_SAMPLE_MASK, GAMMA_UNBOUNDED, STATUS_BITS, input_variables,
-                                     output_variables, parameter_size, parameter_variables,
-                                     parameter_vector_default)
+from pvfc.modeling.variables import (
+    BAD_SAMPLE_MASK,
+    FLYWHEEL_ENERGY_FACTOR,
+    GAMMA_UNBOUNDED,
+    H_MAX_FACTOR,
+    OUTPUT_MAX,
+    STATUS_BITS,
+    TENSION_MAX,
+    input_variables,
+    output_variables,
+    parameter_size,
+    parameter_variables,
+    parameter_vector_default,
+)
 
 
 @dataclass(frozen=True)
@@ -31,6 +42,8 @@ class ParamView:
     description: str
     integer: bool
     values: tuple[str, ...]
+    min: str
+    max: str
 
 
 def _c_number(x: float, integer: bool = False) -> str:
@@ -63,7 +76,8 @@ def _param_views(spec: RobotSpec) -> list[ParamView]:
         chunk = values[i:i + v.size]
         i += v.size
         views.append(ParamView(v.name, v.size, v.unit, v.description, v.integer,
-                               tuple(_c_number(x, v.integer) for x in chunk)))
+                               tuple(_c_number(x, v.integer) for x in chunk),
+                               f"{v.min:g}", f"{v.max:g}"))
     return views
 
 
@@ -174,6 +188,9 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         banner=banner(spec), name=name, NAME=name.upper(), description=spec.description,
         source=spec.source, nq=spec.nq, nt=spec.nt, nf=spec.nf, np=parameter_size(spec),
         spec_hash=spec_hash(spec), unbounded=f"{GAMMA_UNBOUNDED:.0e}", status_bits=STATUS_BITS,
+        output_max=f"{OUTPUT_MAX:.0e}", tension_max=f"{TENSION_MAX:.0e}",
+        flywheel_factor=f"{FLYWHEEL_ENERGY_FACTOR:.0e}",
+        h_max_factor=f"{H_MAX_FACTOR:g}",
         bad_mask=BAD_SAMPLE_MASK, params=_param_views(spec), step=step.name(), init=init.name(),
         inputs=input_variables(spec), outputs=output_variables(spec),
         n_instructions=step.n_instructions(), **c_interface(name),

@@ -20,6 +20,11 @@ from pvfc.modeling.spec import RobotSpec
 from .render import FmuKind, render_fmu
 
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # fixed timestamps: reproducible archives
+# Compiler flags of the packaged binaries: only the fmi2* / fmi3* entry points (FMI2_Export / FMI3_Export,
+# default visibility) are exported; the CasADi kernels (CASADI_SYMBOL_EXPORT emptied) and the generated
+# controller API stay inside the binary. The shared FMI layer hides its own symbols in the sources too
+# (pvfc_fmu.h), so an importer's build from sources/ cannot clash either.
+HIDDEN_SYMBOL_FLAGS = ("-fvisibility=hidden", "-DCASADI_SYMBOL_EXPORT=")
 
 
 @dataclass(frozen=True)
@@ -62,7 +67,8 @@ def compile_binary(source_dir: Path, out: Path, options: FmuBuildOptions = FmuBu
         raise BuildError(f"no C sources in {source_dir}")
     out.parent.mkdir(parents=True, exist_ok=True)
     return compile_shared(sources, out, source_dir, f"the FMU in {source_dir}",
-                          BuildOptions(cc=options.cc, opt=options.opt), (f"-I{fmi_headers_dir()}", "-I."))
+                          BuildOptions(cc=options.cc, opt=options.opt),
+                          (*HIDDEN_SYMBOL_FLAGS, f"-I{fmi_headers_dir()}", "-I."))
 
 
 def write_zip(root: Path, target: Path) -> Path:

@@ -12,19 +12,21 @@ from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
 
+import casadi as ca
 import jinja2
 
 from pvfc import __version__
 from pvfc.codegen.generate import banner, casadi_sources, render_controller, spec_hash
+from pvfc.modeling import interface as itf
 from pvfc.modeling.plant import WALL_PARAMS, Plant
 from pvfc.modeling.robot import RobotModel
 from pvfc.modeling.spec import RobotSpec
-from pvfc.modeling.variables import STATUS_BITS
+from pvfc.modeling.variables import STATUS_ALL_BITS, STATUS_BITS
 
-from .variables import FmuVariable, controller_variables, plant_variables, used_units
+from .variables import ENUMERATIONS, FmuVariable, controller_variables, plant_variables, used_units
 
 # Bump when the FMU's C layer or layout changes in a way that makes old states/binaries incompatible.
-FMU_FORMAT_VERSION = "1"
+FMU_FORMAT_VERSION = "2"
 SHARED_C = ("pvfc_fmu.h", "pvfc_fmu.c")
 FMI_LAYER = {2: "fmi2Functions.c", 3: "fmi3Functions.c"}
 LOG_CATEGORIES = (
@@ -32,8 +34,11 @@ LOG_CATEGORIES = (
     ("logStatusWarning", "non-finite inputs and bad samples (a safe tension is held)"),
     ("logStatusError", "refused calls: unknown value reference, wrong type, wrong state, bad argument"),
 )
-FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "Enumeration": "Enumeration"}
 SIM_SECONDS = 10.0  # DESIGN.md section 6: each seed scenario runs 10 s
+# DefaultExperiment tolerance: the FMUs step with fixed-step methods (the controller is discrete, the plant
+# fixed-step RK4), so it only tells an importer's own error control what relative accuracy is meant.
+DEFAULT_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -77,7 +82,9 @@ def _plant_sources(spec: RobotSpec) -> tuple[tuple[str, str], ...]:
     model = RobotModel(spec)
     plant = Plant(model)
     base = f"{spec.name}_plant_casadi"
-    source, header = casadi_sources([plant.rk4_step(1), plant.energy, model.functions()["fk"]], base)
+    # the plant's own name for the forward kinematics: the controller FMU has <robot>_forward_kinematics
+    fk = ca.Function(f"{spec.name}_plant_forward_kinematics", [model.q], [model.x], ["q"], ["x"])
+    source, header = casadi_sources([plant.rk4_step(1), plant.energy, fk], base)
     top = f"/* {banner(spec)} */\n"
     return ((f"{base}.c", top + source), (f"{base}.h", top + header))
 
@@ -88,6 +95,16 @@ def _context(spec: RobotSpec, variables: tuple[FmuVariable, ...], plant: bool) -
     outputs = [v for v in variables if v.causality == "output"]
     # Controller outputs are direct feedthrough of every input; plant outputs depend on no input.
     deps = [] if plant else inputs
+    used = {v.declared_type for v in variables if v.declared_type}
+    enum_types = [t for t in ENUMERATIONS.values() if t[0] in used]
+    by_name = {v.name: v for v in variables}
+    array_params = []
+    if not plant:
+        for name in ("T_min", "T_max"):
+            array_params.append(dict(name=name, reduce="largest" if name == "T_min" else "smallest",
+                                     first=f"{name}1", last=f"{name}{spec.nt}"))
+            assert by_name[name].field == name and by_name[f"{name}1"].field == f"par.{name}[0]"
+    out_members = [(p.name, 0 if p.scalar else p.dim(spec)) for p in itf.output_ports() if not p.flags]
     return dict(
         banner=banner(spec), version=__version__, name=spec.name, NAME=spec.name.upper(),
         nq=spec.nq, nt=spec.nt, model_identifier=kind.model_identifier(spec),
@@ -98,8 +115,9 @@ def _context(spec: RobotSpec, variables: tuple[FmuVariable, ...], plant: bool) -
         dependency_indices=[v.vr + 1 for v in deps], dependency_vrs=[v.vr for v in deps],
         units=used_units(variables), log_categories=LOG_CATEGORIES, fmi3_types=FMI3_TYPES,
         stop_time=repr(SIM_SECONDS), step_size=repr(spec.controller.period), status_bits=STATUS_BITS,
-        array_params=[v.name for v in variables if v.causality == "parameter" and not v.field.startswith("par.")
-                      and not plant],
+        status_all_bits=STATUS_ALL_BITS, tolerance=repr(DEFAULT_TOLERANCE), enum_types=enum_types,
+        array_params=array_params, out_members=out_members,
+        state_scalars=[p.name for p in itf.STATE if p.scalar],
     )
 
 
@@ -114,7 +132,7 @@ def render_fmu(spec: RobotSpec, fmi_version: int = 2, plant: bool = False) -> di
         ctx = _context(spec, variables, plant=True)
         base = f"{spec.name}_plant_casadi"
         ctx.update(casadi_base=base, rk4=f"{spec.name}_plant_rk4", energy=f"{spec.name}_plant_energy",
-                   fk=f"{spec.name}_forward_kinematics", n_wall=len(WALL_PARAMS))
+                   fk=f"{spec.name}_plant_forward_kinematics", n_wall=len(WALL_PARAMS))
         model_h, model_c = "plant_model.h.j2", "plant_model.c.j2"
     else:
         variables = controller_variables(spec)

@@ -6,9 +6,11 @@ the list; 0 is the independent variable `time`.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
+import numpy as np
+
+from pvfc.modeling.fields import field_class
 from pvfc.modeling.plant import WALL_PARAMS
 from pvfc.modeling.spec import RobotSpec
 from pvfc.modeling.start import start_configuration
@@ -34,6 +36,18 @@ UNITS: dict[str, dict[str, int]] = {
 }
 
 
+# Enumeration types of the switch parameters (FMI 2 <SimpleType><Enumeration>, FMI 3 <EnumerationType>):
+# parameter name -> (type name, ((item, value, description), ...)). Values are the C parameter's.
+ENUMERATIONS: dict[str, tuple[str, tuple[tuple[str, int, str], ...]]] = {
+    "gamma_mode": ("GammaMode", (("fixed", 0, "gamma = gamma_nominal (the paper)"),
+                                 ("adaptive", 1, "gamma clamped into the box interval"))),
+    "energy_guard": ("EnergyGuard", (("off", 0, "no cap on the augmented energy (the paper)"),
+                                     ("on", 1, "augmented energy capped at Ebar at every sample"))),
+    "flywheel_update": ("FlywheelUpdate", (("euler", 0, "explicit Euler (the paper)"),
+                                           ("energy", 1, "the flywheel books the cables' work"))),
+}
+
+
 class FmuVariableError(ValueError):
     pass
 
@@ -42,23 +56,47 @@ class FmuVariableError(ValueError):
 class FmuVariable:
     vr: int
     name: str
-    type: str          # "Real" | "Integer" | "Boolean"
+    type: str          # "Real" | "Integer" | "Boolean" | "Enumeration"
     causality: str     # "independent" | "parameter" | "input" | "output"
     variability: str   # "continuous" | "discrete" | "fixed" | "tunable"
     unit: str          # "" when dimensionless by nature (flags, counts)
     description: str
     start: float | int | bool | None
     field: str         # ModelData member holding the value ("" for time)
-    min: int | None = None
-    max: int | None = None
+    min: float | int | None = None  # valid range (parameters): in modelDescription.xml, checked when set
+    max: float | int | None = None
+    declared_type: str = ""         # Enumeration: its type in ENUMERATIONS
 
     @property
     def start_xml(self) -> str:
         if self.type == "Boolean":
             return "true" if self.start else "false"
-        if self.type == "Integer":
+        if self.type in ("Integer", "Enumeration"):
             return str(int(self.start))
         return repr(float(self.start))
+
+    def _xml_number(self, x: float | int) -> str:
+        return str(int(x)) if self.type in ("Integer", "Enumeration") else repr(float(x))
+
+    @property
+    def min_c(self) -> str:
+        return "0.0" if self.min is None else repr(float(self.min))
+
+    @property
+    def max_c(self) -> str:
+        return "0.0" if self.max is None else repr(float(self.max))
+
+    @property
+    def min_xml(self) -> str:
+        return self._xml_number(self.min)
+
+    @property
+    def max_xml(self) -> str:
+        return self._xml_number(self.max)
+
+
+def enumeration_types() -> list[tuple[str, tuple[tuple[str, int, str], ...]]]:
+    return list(ENUMERATIONS.values())
 
 
 def _add(out: list[FmuVariable], **kw) -> None:
@@ -97,43 +135,70 @@ def controller_variables(spec: RobotSpec) -> tuple[FmuVariable, ...]:
         _add(out, name=v.name, type=typ, causality="output", variability=var, unit=v.unit,
              description=v.description, start=None, field=member)
     limits = {"T_min": spec.T_min, "T_max": spec.T_max}
+    # T_min / T_max are always one FMU scalar each, broadcast to every cable when set (DESIGN.md section 7);
+    # the per-cable limits T_min1..n / T_max1..n follow the other parameters. The scalar reads the
+    # tightest per-cable value (largest T_min_i, smallest T_max_i), and setting it to the value it reads
+    # changes nothing, so that setting every parameter to its start value, as importers do, in any order,
+    # leaves per-cable limits of the spec as they are.
+    tightest = {"T_min": max, "T_max": min}
+    per_cable = []
     for v in parameter_variables(spec):
         variability = "fixed" if v.name in FIXED_CONTROLLER_PARAMETERS else "tunable"
-        if v.size > 1 and len(set(limits[v.name])) > 1:
-            # Per-cable limits in the spec: one FMU parameter per cable (T_min1..T_minn), so that
-            # setting every parameter to its start value, as importers do, changes nothing.
-            for i, value in enumerate(limits[v.name]):
-                _add(out, name=f"{v.name}{i + 1}", type="Real", causality="parameter", variability=variability,
-                     unit=v.unit, description=f"{v.description}, cable {i + 1}", start=float(value),
-                     field=f"par.{v.name}[{i}]")
-            continue
         if v.size > 1:
-            # DESIGN.md section 7: one FMU scalar per limit, broadcast to every cable when set.
-            member, desc = v.name, f"{v.description}, every cable"
-        else:
-            member, desc = f"par.{v.name}", v.description
-        if v.integer:
-            _add(out, name=v.name, type="Integer", causality="parameter", variability=variability, unit="",
-                 description=desc, start=int(round(v.default)), field=member, min=0, max=1)
+            reads = "largest" if v.name == "T_min" else "smallest"
+            _add(out, name=v.name, type="Real", causality="parameter", variability=variability, unit=v.unit,
+                 description=f"{v.description}, every cable: setting it sets {v.name}1..{spec.nt} (unless it is set "
+                             f"to the value it reads); it reads the {reads} of them",
+                 start=float(tightest[v.name](limits[v.name])), field=v.name, min=v.min, max=v.max)
+            per_cable.append(v)
+        elif v.name in ENUMERATIONS:
+            type_name, items = ENUMERATIONS[v.name]
+            desc = f"{v.description}: " + ", ".join(f"{value} {item}" for item, value, _ in items)
+            _add(out, name=v.name, type="Enumeration", causality="parameter", variability=variability, unit="",
+                 description=desc, start=int(round(v.default)), field=f"par.{v.name}",
+                 min=int(v.min), max=int(v.max), declared_type=type_name)
         else:
             _add(out, name=v.name, type="Real", causality="parameter", variability=variability, unit=v.unit,
-                 description=desc, start=float(v.default), field=member)
+                 description=v.description, start=float(v.default), field=f"par.{v.name}", min=v.min, max=v.max)
+    for v in per_cable:
+        variability = "fixed" if v.name in FIXED_CONTROLLER_PARAMETERS else "tunable"
+        for i, value in enumerate(limits[v.name]):
+            _add(out, name=f"{v.name}{i + 1}", type="Real", causality="parameter", variability=variability,
+                 unit=v.unit, description=f"{v.description}, cable {i + 1}", start=float(value),
+                 field=f"par.{v.name}[{i}]", min=v.min, max=v.max)
     result = tuple(out)
     check_units(result)
     return result
 
 
-# Seed wall of DESIGN.md section 6: the line x + y = 1, free space where x + y > 1.
-WALL_DEFAULTS = {"wall_enabled": False, "wall_nx": 1.0, "wall_ny": 1.0, "wall_offset": 1.0 / math.sqrt(2.0),
-                 "k_e": 100.0, "d_e": 20.0}
 WALL_DESCRIPTIONS = {
     "wall_enabled": ("", "compliant wall on"),
     "wall_nx": ("1", "wall normal, x (into free space; normalised inside)"),
     "wall_ny": ("1", "wall normal, y"),
-    "wall_offset": ("m", "wall line n.x = offset, n the unit normal (x + y = 1: 1/sqrt(2))"),
+    "wall_offset": ("m", "wall line n.x = offset, n the unit normal"),
     "k_e": ("N/m", "wall stiffness k_e"),
     "d_e": ("N.s/m", "wall damping d_e"),
 }
+WALL_STIFFNESS, WALL_DAMPING = 100.0, 20.0
+PLANT_PARAMETER_RANGES = {"k_e": (0.0, 1e9), "d_e": (0.0, 1e9)}
+
+
+def wall_defaults(spec: RobotSpec) -> dict[str, float | bool]:
+    """The plant FMU's default wall for this robot's own workspace: the line tangent to the task path on the
+    side of the robot's base (joint 1, the origin), normal along base -> path centre, free space on the
+    path's side. Enabled, it touches the path without cutting into it: contact only where the arm strays
+    towards the base. Off by default."""
+    fcls = field_class(spec.field.kind)
+    values = dict(spec.field.params)
+    centre = np.array([values["center_x"], values["center_y"]])
+    dist = float(np.hypot(*centre))
+    normal = centre / dist if dist > 0.0 else np.array([1.0, 0.0])
+    points = fcls.path_points(values, 20000)
+    offset = float(np.min(points @ normal))  # support line of the sampled path (sampling error < 2e-8 R)
+    return {"wall_enabled": False, "wall_nx": float(normal[0]), "wall_ny": float(normal[1]),
+            "wall_offset": offset, "k_e": WALL_STIFFNESS, "d_e": WALL_DAMPING}
+
+
 # FMU names of the CasADi wall vector entries, in the order of pvfc.modeling.plant.WALL_PARAMS.
 WALL_FMU_NAMES = ("wall_enabled", "wall_nx", "wall_ny", "wall_offset", "k_e", "d_e")
 assert len(WALL_FMU_NAMES) == len(WALL_PARAMS)
@@ -162,14 +227,21 @@ def plant_variables(spec: RobotSpec) -> tuple[FmuVariable, ...]:
          description="kinetic energy of the robot", start=None, field="E_robot")
     _add(out, name="E_wall", type="Real", causality="output", variability="continuous", unit="J",
          description="potential energy stored in the wall", start=None, field="E_wall")
+    defaults = wall_defaults(spec)
+    placement = (f" (default: the line tangent to the task path of {spec.source} on the side of the base, normal "
+                 f"along base -> path centre: {defaults['wall_nx']:.6g} x + {defaults['wall_ny']:.6g} y = "
+                 f"{defaults['wall_offset']:.6g})")
     for name in WALL_FMU_NAMES:
         unit, desc = WALL_DESCRIPTIONS[name]
+        if name in ("wall_nx", "wall_ny", "wall_offset"):
+            desc += placement
         if name == "wall_enabled":
             _add(out, name=name, type="Boolean", causality="parameter", variability="tunable", unit="",
-                 description=desc, start=WALL_DEFAULTS[name], field=name)
+                 description=desc, start=defaults[name], field=name)
         else:
+            lo, hi = PLANT_PARAMETER_RANGES.get(name, (None, None))
             _add(out, name=name, type="Real", causality="parameter", variability="tunable", unit=unit,
-                 description=desc, start=WALL_DEFAULTS[name], field=name)
+                 description=desc, start=defaults[name], field=name, min=lo, max=hi)
     q0 = start_configuration(spec)
     for i in range(m):
         _add(out, name=f"q0_{i + 1}", type="Real", causality="parameter", variability="fixed", unit="rad",

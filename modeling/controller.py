@@ -14,6 +14,12 @@ gains O(h^2) energy per sample. Two mechanisms, each a parameter, remove it:
   inertia) and sets the flywheel energy to its previous value minus W, keeping the Euler direction;
 - `energy_guard` = 1 then caps the measured augmented energy at Ebar, taking any excess out of the
   flywheel before the law is evaluated.
+
+A bad sample never damages the state: every parameter is checked against its range
+(modeling.variables.parameter_range), h against [0, h_max], the state for plausibility (a flywheel above
+FLYWHEEL_ENERGY_FACTOR x Ebar is absurd), and a sample whose law would produce an absurd tension, torque or
+next flywheel state is refused like a non-finite input: INVALID_INPUT, a safe tension inside the box, the
+flywheel held.
 """
 from __future__ import annotations
 
@@ -28,14 +34,31 @@ from .fields import field_class
 from .pvfc_law import pvfc_terms
 from .robot import RobotModel
 from .spec import RobotSpec
-from .variables import (BAD_SAMPLE_MASK, GAMMA_UNBOUNDED, STATUS_EBAR_TOO_SMALL, STATUS_ENERGY_EXCESS,
-                        STATUS_GAMMA_SATURATED, STATUS_INVALID_INPUT, STATUS_LIMITS_VIOLATED, STATUS_SINGULAR,
-                        STATUS_TENSION_CLIPPED, parameter_size, parameter_slices)
+from .variables import (
+    BAD_SAMPLE_MASK,
+    CLIP_TOL,
+    CLIP_TOL_REL,
+    FLYWHEEL_ENERGY_FACTOR,
+    GAMMA_UNBOUNDED,
+    OUTPUT_MAX,
+    STATUS_EBAR_TOO_SMALL,
+    STATUS_ENERGY_EXCESS,
+    STATUS_GAMMA_SATURATED,
+    STATUS_INVALID_INPUT,
+    STATUS_LIMITS_VIOLATED,
+    STATUS_SINGULAR,
+    STATUS_TENSION_CLIPPED,
+    TENSION_MAX,
+    parameter_range,
+    parameter_size,
+    parameter_slices,
+    parameter_variables,
+)
 
 # Finite-check threshold: representable in float as well as double, so the same generated C
 # detects Inf in both precisions (a float literal 1.8e308 would itself be Inf). No physical input
 # of a cable robot comes near it.
-_FINITE_MAX = 1e38
+_FINITE_MAX = OUTPUT_MAX
 # Below this flywheel energy [J] its direction is unknown: a refilled flywheel spins along Vbar's (1, ..., 1).
 _TINY_ENERGY = 1e-30
 
@@ -51,20 +74,35 @@ class ControllerOptions:
     singular_tol: float = 1e-8
     # J is treated as singular (field not mappable to joint space) below det(J J^T)/(tr(J J^T)/2)^2.
     jacobian_tol: float = 1e-6
-    # Tension excess (N) beyond the box that counts as a violation rather than round-off (fixed mode, bit 32).
-    clip_tol: float = 1e-9
+    # Tension excess beyond the box that counts as a violation rather than round-off (fixed mode, bit 32):
+    # per cable min(clip_tol, clip_tol_rel * (T_max_i - T_min_i)), so a tiny box is still checked.
+    clip_tol: float = CLIP_TOL
+    clip_tol_rel: float = CLIP_TOL_REL
 
 
 def _all(conditions: list[ca.SX]) -> ca.SX:
+    """Logical and of 0/1 conditions as a product: exact, and in C one multiplication each instead of a
+    branching && (the parameter range checks alone are about a hundred of them)."""
     out = ca.SX(1)
     for c in conditions:
-        out = ca.logic_and(out, c)
+        out = out * c
     return out
 
 
 def all_finite(x: ca.SX) -> ca.SX:
     # Element by element on purpose: fmax/mmax ignore NaN in C99, a comparison does not.
     return _all([ca.fabs(x[i]) <= _FINITE_MAX for i in range(x.numel())])
+
+
+def all_within(x: ca.SX, bound: float) -> ca.SX:
+    """1 where every |x_i| <= bound (NaN: 0)."""
+    return _all([ca.fabs(x[i]) <= bound for i in range(x.numel())])
+
+
+def saturate(x: ca.SX) -> ca.SX:
+    """x clamped to [-OUTPUT_MAX, OUTPUT_MAX] element by element, NaN -> 0: an output is always a number."""
+    return ca.if_else(ca.fabs(x) <= _FINITE_MAX, x,
+                      ca.if_else(x > _FINITE_MAX, _FINITE_MAX, ca.if_else(x < -_FINITE_MAX, -_FINITE_MAX, 0.0)))
 
 
 def _clip(x: ca.SX, lo: ca.SX, hi: ca.SX) -> ca.SX:
@@ -74,6 +112,50 @@ def _clip(x: ca.SX, lo: ca.SX, hi: ca.SX) -> ca.SX:
 def unpack_parameters(spec: RobotSpec, p: ca.SX) -> dict[str, ca.SX]:
     return {name: p[sl.start] if sl.stop - sl.start == 1 else p[sl]
             for name, sl in parameter_slices(spec).items()}
+
+
+def _in_range(x: ca.SX, lo: float, hi: float) -> ca.SX:
+    return _all([x >= lo, x <= hi])  # NaN: 0
+
+
+@dataclass(frozen=True)
+class ParameterChecks:
+    ok: ca.SX          # every parameter in its range, T_min < T_max per cable, the field usable
+    energy_ok: ca.SX   # m_f and Ebar in range (flywheel energies can be judged)
+    limits_ok: ca.SX   # the box: every T_min_i, T_max_i in range and T_min_i < T_max_i
+    lo: ca.SX          # the box a safe tension stays in: [T_min, T_max] when limits_ok, else the part of it
+    hi: ca.SX          # that is known (T_min_i if in range, else 0; T_max_i if in range and above, else lo_i)
+
+
+def parameter_checks(spec: RobotSpec, p: ca.SX) -> ParameterChecks:
+    par = unpack_parameters(spec, p)
+    slices = parameter_slices(spec)
+    in_range = {}
+    for v in parameter_variables(spec):
+        sl = slices[v.name]
+        vmin, vmax = parameter_range(v.name)
+        in_range[v.name] = [_in_range(p[i], vmin, vmax) for i in range(sl.start, sl.stop)]
+    n = spec.nt
+    T_min, T_max = par["T_min"], par["T_max"]
+    lo = ca.vertcat(*[ca.if_else(in_range["T_min"][i], T_min[i], 0.0) for i in range(n)])
+    hi_ok = [_all([in_range["T_max"][i], T_max[i] > lo[i]]) for i in range(n)]
+    hi = ca.vertcat(*[ca.if_else(hi_ok[i], T_max[i], lo[i]) for i in range(n)])
+    limits_ok = _all([c for i in range(n) for c in (in_range["T_min"][i], hi_ok[i])])
+    ok = _all([c for cs in in_range.values() for c in cs]
+              + [limits_ok, field_class(spec.field.kind).parameters_valid(par)])
+    energy_ok = _all(in_range["m_f"] + in_range["Ebar"])
+    return ParameterChecks(ok=ok, energy_ok=energy_ok, limits_ok=limits_ok, lo=lo, hi=hi)
+
+
+def flywheel_energy(par: dict[str, ca.SX], qf: ca.SX) -> ca.SX:
+    return 0.5 * par["m_f"] * ca.dot(qf, qf)
+
+
+def flywheel_plausible(par: dict[str, ca.SX], qf: ca.SX, energy_ok: ca.SX) -> ca.SX:
+    """1 for a finite flywheel velocity holding at most FLYWHEEL_ENERGY_FACTOR x Ebar (judged only when m_f
+    and Ebar are valid; a NaN or an overflow to Inf fails)."""
+    bounded = flywheel_energy(par, qf) <= FLYWHEEL_ENERGY_FACTOR * par["Ebar"]
+    return ca.logic_and(all_finite(qf), ca.logic_or(ca.logic_not(energy_ok), bounded))
 
 
 @dataclass(frozen=True)
@@ -87,16 +169,18 @@ class EnergyBooks:
 def energy_books(model: RobotModel, par: dict[str, ca.SX], qf: ca.SX, Ef: ca.SX, l_prev: ca.SX,
                  T_hold: ca.SX) -> EnergyBooks:
     """Flywheel correction at a sample, before the law (module docstring). With both switches off the
-    flywheel passes through untouched, so the law is the paper's bit for bit."""
+    flywheel passes through untouched, so the law is the paper's bit for bit. Books that cannot be
+    trusted (Ef < 0 or absurd, a non-finite length, a held tension beyond TENSION_MAX) restart from the
+    flywheel's own energy."""
     k = model.spec.nf
     m_f, Ebar = par["m_f"], par["Ebar"]
     guard_on = par["energy_guard"] > 0.5
-    E_pred = 0.5 * m_f * ca.dot(qf, qf)
+    E_pred = flywheel_energy(par, qf)
     # Work of the tensions held since the previous sample: the power T^T A^T q' = -T^T dl/dt integrates
     # to -T^T (l(q) - l_prev) for constant T. Mass errors do not enter; encoder noise enters only through l.
     work = -ca.dot(T_hold, model.lengths - l_prev)
-    books_ok = _all([par["flywheel_update"] > 0.5, Ef >= 0.0,
-                     all_finite(ca.vertcat(Ef, l_prev, T_hold, model.q, work))])
+    books_ok = _all([par["flywheel_update"] > 0.5, Ef >= 0.0, Ef <= FLYWHEEL_ENERGY_FACTOR * Ebar,
+                     all_within(T_hold, TENSION_MAX), all_finite(ca.vertcat(l_prev, model.q, work))])
     E_booked = ca.if_else(books_ok, Ef - work, E_pred)
     short = ca.logic_and(books_ok, E_booked < 0.0)   # the cables gave the robot more than the flywheel held
     E_target = ca.fmax(E_booked, 0.0)
@@ -106,7 +190,7 @@ def energy_books(model: RobotModel, par: dict[str, ca.SX], qf: ca.SX, Ef: ca.SX,
     scaled = ca.if_else(E_pred > _TINY_ENERGY, qf * ca.sqrt(E_guarded / ca.fmax(E_pred, _TINY_ENERGY)),
                         ca.sqrt(2.0 * E_guarded / (m_f * k)) * ca.DM.ones(k))
     qf_used = ca.if_else(ca.logic_or(books_ok, guard_on), scaled, qf)
-    return EnergyBooks(qf=qf_used, E_flywheel=0.5 * m_f * ca.dot(qf_used, qf_used),
+    return EnergyBooks(qf=qf_used, E_flywheel=flywheel_energy(par, qf_used),
                        removed=E_target - E_guarded, excess=ca.logic_or(short, too_much))
 
 
@@ -128,16 +212,15 @@ class Controller:
         sym = self._symbols(itf.STEP_INPUTS)
         q, dq, qf, T_hold, h, p = (sym[x] for x in ("q", "dq", "qf", "T_hold", "h", "p"))
         par = unpack_parameters(spec, p)
+        chk = parameter_checks(spec, p)
         T_min, T_max = par["T_min"], par["T_max"]
         T0 = (T_min + T_max) / 2.0
         half = (T_max - T_min) / 2.0
 
         # --- input validation -----------------------------------------------------------------
-        finite_in = all_finite(ca.vertcat(q, dq, qf, h, p))
-        limits_ok = _all([T_max[i] > T_min[i] for i in range(n)])
-        params_ok = _all([par["m_f"] > 0, par["Ebar"] > 0, h >= 0, limits_ok,
-                          field_class(spec.field.kind).parameters_valid(par)])
-        valid_in = ca.logic_and(finite_in, params_ok)
+        qf_ok = flywheel_plausible(par, qf, chk.energy_ok)
+        valid_in = _all([all_finite(ca.vertcat(q, dq)), all_finite(model.kinetic_energy()), qf_ok,
+                         h >= 0, h <= par["h_max"], chk.ok, sym["ready"] > 0.5])
 
         # --- energy books and guard, then the law with the corrected flywheel ---------------------
         books = energy_books(model, par, qf, sym["Ef"], sym["l_prev"], T_hold)
@@ -159,30 +242,38 @@ class Controller:
         gamma = ca.if_else(adaptive, gamma_adapt, gamma_nom)
         T_law = tt.a + gamma * tt.b
         T_clip = _clip(T_law, T_min, T_max)
-        excess = ca.mmax(ca.fabs(T_law - T_clip))
-        outside = excess > opt.clip_tol
+        tol = ca.fmin(opt.clip_tol, opt.clip_tol_rel * (T_max - T_min))
+        outside = ca.mmax(ca.fabs(T_law - T_clip) - tol) > 0.0
+        T_good = ca.if_else(adaptive, T_clip, T_law)
 
-        bad = ca.logic_or(ca.logic_or(ca.logic_not(valid_in), singular),
-                          ca.logic_or(ca.logic_not(law.ebar_ok), ca.logic_not(all_finite(T_law))))
-        good = ca.logic_not(bad)
+        # Explicit Euler on the flywheel with the gamma actually used (the books keep only its direction).
+        tau_f = law.tau_G[m:] + gamma * law.tau_R[m:]
+        qf_euler = books.qf + h * tau_f / par["m_f"]
+
+        # A sample whose law gives an absurd tension, torque or flywheel is refused like a bad input.
+        law_ok = ca.logic_and(ca.logic_not(singular), law.ebar_ok)
+        outputs_ok = _all([all_finite(T_law), all_within(T_good, TENSION_MAX), all_finite(A @ T_good),
+                           flywheel_plausible(par, books.qf, chk.energy_ok),
+                           flywheel_plausible(par, qf_euler, chk.energy_ok)])
+        good = _all([valid_in, law_ok, outputs_ok])
+        bad = ca.logic_not(good)
 
         # --- safe tension for bad samples -----------------------------------------------------
         # Preferred: T0 projected onto the null space of A (zero joint torque), clipped into the box.
-        # Where A is unusable: the last valid tension (clipped), else T0, else 0 when even the limits are bad.
-        T_null = _clip(T0 - tt.A_pinv @ (A @ T0), T_min, T_max)
+        # Where A is unusable: the last valid tension, else the middle of the box, clipped into the box.
+        # With invalid limits the box is the part of them that is valid (parameter_checks): never below a
+        # valid T_min, never above a valid T_max, never negative.
+        lo, hi = chk.lo, chk.hi
+        T_null = _clip(T0 - tt.A_pinv @ (A @ T0), lo, hi)
         # A depends on q only: a NaN velocity, a bad field parameter or a singular J leave it usable.
-        A_usable = _all([all_finite(ca.vertcat(q, T_min, T_max)), limits_ok, tt.rank_measure >= opt.singular_tol,
-                         all_finite(T_null)])
-        hold_ok = all_finite(T_hold)
-        T_fallback = ca.if_else(all_finite(ca.vertcat(T_min, T_max)),
-                                _clip(ca.if_else(hold_ok, T_hold, T0), T_min, T_max),
-                                ca.if_else(hold_ok, T_hold, ca.DM.zeros(n)))
+        A_usable = _all([all_finite(q), chk.limits_ok, tt.rank_measure >= opt.singular_tol, all_finite(T_null)])
+        hold_ok = all_within(T_hold, TENSION_MAX)
+        T_fallback = _clip(ca.if_else(hold_ok, T_hold, (lo + hi) / 2.0), lo, hi)
         T_safe = ca.if_else(A_usable, T_null, T_fallback)
 
-        T_good = ca.if_else(adaptive, T_clip, T_law)
         T_out = ca.if_else(bad, T_safe, T_good)
         tau_raw = A @ T_out
-        tau_out = ca.if_else(all_finite(tau_raw), tau_raw, ca.DM.zeros(m))
+        tau_out = saturate(tau_raw)
 
         def flag(cond: ca.SX, bit: int) -> ca.SX:
             return ca.if_else(cond, float(bit), 0.0)
@@ -190,11 +281,11 @@ class Controller:
         # Saturation and clipping follow from the interval, not from comparing numbers: where the box
         # interval is not empty the clip only removes round-off (about 5e-7 N in float at a box edge).
         infeasible = ca.logic_not(feasible)
+        invalid = ca.logic_or(ca.logic_or(ca.logic_not(valid_in), ca.logic_and(law_ok, ca.logic_not(outputs_ok))),
+                              ca.logic_not(all_finite(tau_raw)))
         status = (flag(_all([good, adaptive, ca.logic_or(gamma != gamma_nom, infeasible)]), STATUS_GAMMA_SATURATED)
                   + flag(_all([good, adaptive, infeasible]), STATUS_TENSION_CLIPPED)
-                  + flag(ca.logic_or(ca.logic_not(valid_in),
-                                     _all([ca.logic_not(singular), law.ebar_ok, ca.logic_not(all_finite(T_law))])),
-                         STATUS_INVALID_INPUT)
+                  + flag(invalid, STATUS_INVALID_INPUT)
                   + flag(ca.logic_and(valid_in, singular), STATUS_SINGULAR)
                   + flag(_all([valid_in, ca.logic_not(singular), ca.logic_not(law.ebar_ok)]),
                          STATUS_EBAR_TOO_SMALL)
@@ -208,16 +299,10 @@ class Controller:
         ball_out = ball.select(good, empty)
         gamma_out = ca.if_else(good, gamma, ca.if_else(ca.fabs(gamma_nom) <= GAMMA_UNBOUNDED, gamma_nom, 0.0))
 
-        def finite_or_zero(x: ca.SX) -> ca.SX:
-            return ca.if_else(all_finite(x), x, 0.0)
-
-        # Explicit Euler on the flywheel with the gamma actually used; bad samples hold it and restart the books.
-        tau_f = law.tau_G[m:] + gamma * law.tau_R[m:]
-        qf_euler = books.qf + h * tau_f / par["m_f"]
-        qf_hold = ca.if_else(all_finite(qf), qf, ca.DM.zeros(k))
-        qf_next = ca.if_else(ca.logic_and(good, all_finite(qf_euler)), qf_euler, qf_hold)
-        E_fly = finite_or_zero(books.E_flywheel)
-        Ef_next = ca.if_else(ca.logic_and(good, all_finite(books.E_flywheel)), books.E_flywheel, -1.0)
+        # Bad samples hold the flywheel (an implausible one is emptied) and restart the books.
+        qf_hold = ca.if_else(qf_ok, qf, ca.DM.zeros(k))
+        qf_next = ca.if_else(good, qf_euler, qf_hold)
+        Ef_next = ca.if_else(good, books.E_flywheel, -1.0)
         l_prev = sym["l_prev"]
         l_next = ca.if_else(all_finite(model.lengths), model.lengths,
                             ca.if_else(all_finite(l_prev), l_prev, ca.DM.zeros(n)))
@@ -225,14 +310,15 @@ class Controller:
         values = {
             "T": T_out, "tau": tau_out, "gamma": gamma_out, "gamma_min": box_out.lo, "gamma_max": box_out.hi,
             "gamma_paper": ca.vertcat(paper_out.lo, paper_out.hi), "gamma_ball": ca.vertcat(ball_out.lo, ball_out.hi),
-            "E_aug": finite_or_zero(law.E_aug), "E_field": finite_or_zero(law.E_field),
-            "E_flywheel": ca.if_else(good, E_fly, finite_or_zero(0.5 * par["m_f"] * ca.dot(qf_hold, qf_hold))),
-            "E_removed": ca.if_else(good, finite_or_zero(books.removed), 0.0),
+            "E_aug": saturate(law.E_aug), "E_field": saturate(law.E_field),
+            "E_flywheel": saturate(ca.if_else(good, books.E_flywheel, flywheel_energy(par, qf_hold))),
+            "E_removed": ca.if_else(good, saturate(books.removed), 0.0),
             "status": status, "qf_next": qf_next, "Ef_next": Ef_next, "l_next": l_next,
         }
         # cse: the model builds sin(q_i), M(q), ... in several places; sharing them shrinks the kernel ~17%
         return ca.Function(f"{spec.name}_pvfc_step_raw", [sym[x] for x in STEP_INPUTS],
-                           [values[x] for x in STEP_OUTPUTS], list(STEP_INPUTS), list(STEP_OUTPUTS), {"cse": True})
+                           [values[x] for x in STEP_OUTPUTS], list(STEP_INPUTS), list(STEP_OUTPUTS),
+                           {"cse": True, "default_in": [port.default for port in itf.STEP_INPUTS]})
 
     @cached_property
     def init(self) -> ca.Function:
@@ -241,21 +327,22 @@ class Controller:
         sym = self._symbols(itf.INIT_INPUTS)
         q, dq, p = sym["q"], sym["dq"], sym["p"]
         par = unpack_parameters(spec, p)
-        valid = _all([all_finite(ca.vertcat(q, dq, p)), par["m_f"] > 0, par["Ebar"] > 0])
+        chk = parameter_checks(spec, p)
         ke = model.kinetic_energy()
         slack = par["Ebar"] - ke
         enough = slack > 0
         speed = ca.sqrt(ca.fmax(slack, 0.0) * 2.0 / (par["m_f"] * k))
-        # an overflowing speed (absurd m_f or Ebar) is an invalid input too, never a non-finite state
-        valid = ca.logic_and(valid, all_finite(ca.vertcat(speed, ke)))
+        # an overflowing speed or energy is an invalid input too, never a non-finite state
+        valid = _all([all_finite(ca.vertcat(q, dq)), chk.ok, all_finite(ca.vertcat(speed, ke))])
         qf = ca.if_else(ca.logic_and(valid, enough), speed * ca.DM.ones(k), ca.DM.zeros(k))
-        E_fly = 0.5 * par["m_f"] * ca.dot(qf, qf)
+        E_fly = flywheel_energy(par, qf)
         status = (ca.if_else(valid, 0.0, float(STATUS_INVALID_INPUT))
                   + ca.if_else(ca.logic_and(valid, ca.logic_not(enough)), float(STATUS_EBAR_TOO_SMALL), 0.0))
         values = {
             "qf": qf, "Ef": ca.if_else(valid, E_fly, -1.0),
             "l_prev": ca.if_else(all_finite(model.lengths), model.lengths, ca.DM.zeros(n)),
-            "status": status, "E_aug": ca.if_else(valid, ke + E_fly, 0.0),
+            "T_hold": (chk.lo + chk.hi) / 2.0, "ready": ca.if_else(valid, 1.0, 0.0),
+            "status": status, "E_aug": ca.if_else(valid, saturate(ke + E_fly), 0.0),
         }
         return ca.Function(f"{spec.name}_pvfc_init_raw", [sym[x] for x in INIT_INPUTS],
                            [values[x] for x in INIT_OUTPUTS], list(INIT_INPUTS), list(INIT_OUTPUTS), {"cse": True})

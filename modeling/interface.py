@@ -19,6 +19,7 @@ class Port:
     description: str
     state: str = ""      # the state member this port reads (inputs) or writes (outputs), if any
     flags: bool = False  # bit flags: an unsigned int in C, a float in CasADi
+    default: float = 0.0  # value a CasADi call by name gets when the caller leaves the input out
 
     def dim(self, spec: RobotSpec) -> int:
         sizes = {"nq": spec.nq, "nt": spec.nt, "nf": spec.nf}
@@ -38,6 +39,8 @@ STATE = (
     Port("Ef", "1", "J", "flywheel energy booked at the previous sample; < 0: none (restart the books)"),
     Port("l_prev", "nt", "m", "cable lengths at the previous sample"),
     Port("T_hold", "nt", "N", "last valid tension: held on bad samples, applied since the previous sample"),
+    Port("ready", "1", "", "1 after an init that succeeded; 0 before (a zeroed state) or after a failed init: "
+         "every step is then INVALID_INPUT and holds a safe tension"),
 )
 
 STEP_INPUTS = (
@@ -47,7 +50,8 @@ STEP_INPUTS = (
     Port("Ef", "1", "J", "flywheel energy after the previous sample's guard (< 0: unknown)", state="Ef"),
     Port("l_prev", "nt", "m", "cable lengths at the previous sample", state="l_prev"),
     Port("T_hold", "nt", "N", "tension applied since the previous sample", state="T_hold"),
-    Port("h", "1", "s", "control period to the next sample"),
+    Port("ready", "1", "", "1: initialised (0: the sample is INVALID_INPUT)", state="ready", default=1.0),
+    Port("h", "1", "s", "control period to the next sample (valid: 0 <= h <= h_max)"),
     Port("p", "np", "", "packed parameter vector"),
 )
 
@@ -79,6 +83,8 @@ INIT_OUTPUTS = (
     Port("qf", "nf", "rad/s", "flywheel velocity", state="qf"),
     Port("Ef", "1", "J", "flywheel energy", state="Ef"),
     Port("l_prev", "nt", "m", "cable lengths at the start", state="l_prev"),
+    Port("T_hold", "nt", "N", "tension held until the first valid sample: the middle of the box", state="T_hold"),
+    Port("ready", "1", "", "1 when the init succeeded (no INVALID_INPUT), else 0", state="ready"),
     Port("status", "1", "", "status bits", flags=True),
     Port("E_aug", "1", "J", "augmented kinetic energy at the start"),
 )

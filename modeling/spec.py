@@ -167,7 +167,7 @@ class _Reader:
 def _tables(reader: _Reader, name: str) -> list[_Reader]:
     value = reader.raw(name)
     if not isinstance(value, list) or not value:
-        reader.fail("must be a non-empty array of tables ([[%s]])" % name, name)
+        reader.fail(f"must be a non-empty array of tables ([[{name}]])", name)
     return [_Reader(reader.source, f"{name}[{i + 1}]", t) for i, t in enumerate(value)]
 
 
@@ -185,6 +185,30 @@ def check_limits(reader: _Reader, T_min, T_max, order_key: str = "T_max") -> Non
             reader.fail(f"cable {i + 1}: a cable cannot push, T_min must be >= 0, got {lo:g}", "T_min")
         if not lo < hi:
             reader.fail(f"cable {i + 1}: T_max = {hi:g} must exceed T_min = {lo:g}", order_key)
+
+
+def _check_ranges(lim: _Reader, fr: _Reader, cr: _Reader, T_min, T_max, field: FieldSpec,
+                  controller: ControllerSpec) -> None:
+    """Every value that becomes a controller parameter must be in that parameter's range
+    (modeling.variables.parameter_range): the table the FMU and the C step check too."""
+    from .variables import H_MAX_FACTOR, parameter_error  # local import: variables depends on casadi
+
+    def check(reader: _Reader, key: str, name: str, value: float, what: str = "") -> None:
+        problem = parameter_error(name, value)
+        if problem is not None:
+            reader.fail(f"{what}{problem}", key)
+
+    for name, values in (("T_min", T_min), ("T_max", T_max)):
+        for i, value in enumerate(values):
+            check(lim, name, name, value, f"cable {i + 1}: " if len(set(values)) > 1 else "")
+    for name, value in field.params:
+        key = "center" if name in ("center_x", "center_y") else name
+        check(fr, key, name, value, f"{name}: " if key != name else "")
+    check(cr, "gamma", "gamma_nominal", controller.gamma)
+    check(cr, "Ebar", "Ebar", controller.Ebar)
+    check(cr, "m_f", "m_f", controller.m_f)
+    check(cr, "period", "h_max", H_MAX_FACTOR * controller.period,
+          f"{H_MAX_FACTOR:g} x period (the default h_max) ")
 
 
 def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
@@ -250,6 +274,7 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
         flywheel_update=cr.string("flywheel_update", "energy", FLYWHEEL_UPDATES),
     )
     cr.finish()
+    _check_ranges(lim, fr, cr, T_min, T_max, field, controller)
 
     sr = _Reader(source, "start", top.raw("start"))
     q = sr.vector("q", len(links), None)
@@ -261,7 +286,8 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
     top.finish()
     return RobotSpec(name=name, description=description, links=tuple(links), cables=tuple(cables),
                      T_min=T_min, T_max=T_max, field=field, controller=controller,
-                     start=StartSpec(q=q, position=position, elbow=elbow), source=source)
+                     start=StartSpec(q=q, position=None if position is None else (position[0], position[1]),
+                                     elbow=elbow), source=source)
 
 
 BUILTIN_ROBOTS = ("seed", "arm3c8")

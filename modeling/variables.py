@@ -3,15 +3,19 @@
 The C parameter struct, the CasADi parameter vector, the FMU value references and
 modelDescription.xml, and the generated API docs are all rendered from `controller_variables`,
 so they cannot drift apart.
+
+Every tunable parameter has one valid range, [min, max] inclusive (`parameter_range`): the spec parser
+(modeling.spec), the FMU (min/max in modelDescription.xml, checked by setReal/setFloat64 and on restored
+states) and the C step (status INVALID_INPUT, safe tension held) check exactly these numbers.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .fields import field_class
+from .fields import field_class, field_kinds
 from .spec import RobotSpec
 
-# Status bits of the step function (DESIGN.md section 7, plus 32).
+# Status bits of the step function (DESIGN.md section 7, plus 32 and 64).
 STATUS_GAMMA_SATURATED = 1
 STATUS_TENSION_CLIPPED = 2
 STATUS_INVALID_INPUT = 4
@@ -20,20 +24,95 @@ STATUS_EBAR_TOO_SMALL = 16
 STATUS_LIMITS_VIOLATED = 32  # fixed mode only: the law's tension leaves the box and is delivered unclipped
 STATUS_ENERGY_EXCESS = 64    # the flywheel alone could not absorb the energy to remove: it was emptied
 
+# Fixed mode counts a tension as outside the box (bit 32) when it leaves [T_min_i, T_max_i] by more than
+# min(CLIP_TOL, CLIP_TOL_REL * (T_max_i - T_min_i)): round-off on a box of ordinary width, a fixed small
+# share of a tiny one (so that a box narrower than 1e-9 N still reports a violation).
+CLIP_TOL = 1e-9        # N
+CLIP_TOL_REL = 1e-6    # of the box width
+
 STATUS_BITS = (
     (STATUS_GAMMA_SATURATED, "GAMMA_SATURATED", "adaptive mode moved gamma off gamma_nominal"),
     (STATUS_TENSION_CLIPPED, "TENSION_CLIPPED", "no gamma >= 0 keeps the box; T was clipped into it"),
-    (STATUS_INVALID_INPUT, "INVALID_INPUT", "NaN/Inf input or state, or a parameter out of range; safe tension held"),
+    (STATUS_INVALID_INPUT, "INVALID_INPUT", "NaN/Inf or absurd input or state, a parameter out of its range, "
+     "h outside [0, h_max], not initialised, or an output that would not be representable; safe tension held, "
+     "flywheel held"),
     (STATUS_SINGULAR, "SINGULAR", "structure matrix A (or task Jacobian J) rank-deficient; safe tension held"),
     (STATUS_EBAR_TOO_SMALL, "EBAR_TOO_SMALL", "Ebar <= V^T M V / 2 here; safe tension held"),
-    (STATUS_LIMITS_VIOLATED, "LIMITS_VIOLATED", "fixed mode: T outside [T_min, T_max] (delivered as computed)"),
+    (STATUS_LIMITS_VIOLATED, "LIMITS_VIOLATED", "fixed mode: T outside [T_min, T_max] by more than "
+     f"min({CLIP_TOL:g} N, {CLIP_TOL_REL:g} x the box width) (delivered as computed)"),
     (STATUS_ENERGY_EXCESS, "ENERGY_EXCESS", "the robot alone holds more energy than the guard allows (or than the "
      "cables' work left in the flywheel); the flywheel was emptied, the law still runs"),
 )
 BAD_SAMPLE_MASK = STATUS_INVALID_INPUT | STATUS_SINGULAR | STATUS_EBAR_TOO_SMALL
+STATUS_ALL_BITS = sum(bit for bit, _, _ in STATUS_BITS)
+
+
+def status_description() -> str:
+    """The status output as a bit field, for the FMU's variable description and the docs."""
+    return ("bit field, the sum of the set bits: "
+            + "; ".join(f"{bit} {label}: {text}" for bit, label, text in STATUS_BITS)
+            + f"; any of {' or '.join(str(b) for b, _, _ in STATUS_BITS if b & BAD_SAMPLE_MASK)}: a bad sample, "
+            "a safe tension was held")
+
 
 # Sentinel for an unbounded end of a gamma interval: outputs stay finite.
 GAMMA_UNBOUNDED = 1e30
+
+# Largest magnitude the step treats as a number (Inf, NaN and anything above are invalid): representable
+# in float as well as double, so that the same generated C detects Inf in both precisions. Outputs that
+# would exceed it are saturated here (NaN: 0) and flagged INVALID_INPUT unless the sample is already flagged
+# SINGULAR or EBAR_TOO_SMALL (where the law, and E_field, are not defined).
+OUTPUT_MAX = 1e38
+# Largest cable tension magnitude any limit can describe [N] (the upper end of T_min's and T_max's range).
+# A law tension beyond it (fixed mode, absurd gamma) is refused like a non-finite one.
+TENSION_MAX = 1e6
+# A flywheel holding more than this many times Ebar is absurd (the guard keeps it <= Ebar; without the guard
+# it only drifts by the O(h^2) Euler error): such a state is invalid, a step that would produce one is refused.
+FLYWHEEL_ENERGY_FACTOR = 1e6
+# Default upper end of the valid step size: h_max = H_MAX_FACTOR x the spec's period. A sample asked to
+# hold its tensions longer is flagged INVALID_INPUT with a safe tension, and the flywheel is held.
+H_MAX_FACTOR = 10.0
+
+# [min, max] of every parameter, by name. Field parameters not listed here get FIELD_POSITIVE_RANGE when
+# the field requires them > 0 (and for sigma), FIELD_COORDINATE_RANGE otherwise.
+FIELD_COORDINATE_RANGE = (-1e6, 1e6)
+FIELD_POSITIVE_RANGE = (1e-9, 1e6)
+PARAMETER_RANGES: dict[str, tuple[float, float]] = {
+    "gamma_nominal": (0.0, 1e6),
+    "gamma_mode": (0.0, 1.0),
+    "Ebar": (1e-9, 1e9),
+    "m_f": (1e-6, 1e6),
+    "T_min": (0.0, TENSION_MAX),
+    "T_max": (0.0, TENSION_MAX),
+    "energy_guard": (0.0, 1.0),
+    "flywheel_update": (0.0, 1.0),
+    "h_max": (1e-9, 10.0),
+    "center_x": FIELD_COORDINATE_RANGE,
+    "center_y": FIELD_COORDINATE_RANGE,
+    "sigma": FIELD_POSITIVE_RANGE,
+    "speed": (1e-6, 1e3),
+}
+
+
+def parameter_range(name: str) -> tuple[float, float]:
+    """Valid range [min, max] (inclusive) of controller parameter `name`, whatever the robot.
+
+    Per-cable limits: the range of each entry; T_min_i < T_max_i is required besides (check_limits)."""
+    if name in PARAMETER_RANGES:
+        return PARAMETER_RANGES[name]
+    for cls in field_kinds().values():
+        if any(fp.name == name for fp in cls.params):
+            return FIELD_POSITIVE_RANGE if name in cls.positive else FIELD_COORDINATE_RANGE
+    raise KeyError(f"no controller parameter {name!r}")
+
+
+def parameter_error(name: str, value: float) -> str | None:
+    """None when `value` is in the range of parameter `name`, else the reason (for error messages)."""
+    lo, hi = parameter_range(name)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not lo <= float(value) <= hi:
+        shown = f"{value:g}" if isinstance(value, (int, float)) and not isinstance(value, bool) else repr(value)
+        return f"must be in [{lo:g}, {hi:g}], got {shown}"
+    return None
 
 
 @dataclass(frozen=True)
@@ -44,6 +123,13 @@ class Variable:
     description: str
     default: float = 0.0
     integer: bool = False
+    min: float | None = None  # valid range of a parameter (None for inputs and outputs)
+    max: float | None = None
+
+
+def _parameter(name: str, size: int, unit: str, description: str, default: float, integer: bool = False) -> Variable:
+    lo, hi = parameter_range(name)
+    return Variable(name, size, unit, description, default, integer, lo, hi)
 
 
 def parameter_variables(spec: RobotSpec) -> tuple[Variable, ...]:
@@ -51,23 +137,26 @@ def parameter_variables(spec: RobotSpec) -> tuple[Variable, ...]:
     c = spec.controller
     n = spec.nt
     common = [
-        Variable("gamma_nominal", 1, "1", "nominal coupling gain gamma", c.gamma),
-        Variable("gamma_mode", 1, "", "0 fixed (the paper), 1 adaptive (clamped into the box interval)",
-                 0.0 if c.gamma_mode == "fixed" else 1.0, integer=True),
-        Variable("Ebar", 1, "J", "augmented kinetic energy Ebar", c.Ebar),
-        Variable("m_f", 1, "kg", "flywheel inertia per axis", c.m_f),
-        Variable("T_min", n, "N", "lower cable tension limit", spec.T_min[0]),
-        Variable("T_max", n, "N", "upper cable tension limit", spec.T_max[0]),
-        Variable("energy_guard", 1, "", "1: the augmented energy at every sample is capped at Ebar (energy above "
-                 "it is taken out of the flywheel); 0: no cap (the paper's law)", 1.0 if c.energy_guard else 0.0,
-                 integer=True),
-        Variable("flywheel_update", 1, "", "1: the flywheel books the work the cables did on the robot since the "
-                 "previous sample (energy-consistent); 0: explicit Euler (the paper's)",
-                 1.0 if c.flywheel_update == "energy" else 0.0, integer=True),
+        _parameter("gamma_nominal", 1, "1", "nominal coupling gain gamma", c.gamma),
+        _parameter("gamma_mode", 1, "", "0 fixed (the paper), 1 adaptive (clamped into the box interval)",
+                   0.0 if c.gamma_mode == "fixed" else 1.0, integer=True),
+        _parameter("Ebar", 1, "J", "augmented kinetic energy Ebar", c.Ebar),
+        _parameter("m_f", 1, "kg", "flywheel inertia per axis", c.m_f),
+        _parameter("T_min", n, "N", "lower cable tension limit", spec.T_min[0]),
+        _parameter("T_max", n, "N", "upper cable tension limit", spec.T_max[0]),
+        _parameter("energy_guard", 1, "", "1: the augmented energy at every sample is capped at Ebar (energy above "
+                   "it is taken out of the flywheel); 0: no cap (the paper's law)", 1.0 if c.energy_guard else 0.0,
+                   integer=True),
+        _parameter("flywheel_update", 1, "", "1: the flywheel books the work the cables did on the robot since the "
+                   "previous sample (energy-consistent); 0: explicit Euler (the paper's)",
+                   1.0 if c.flywheel_update == "energy" else 0.0, integer=True),
+        _parameter("h_max", 1, "s", f"largest valid step size h (default {H_MAX_FACTOR:g} x the spec's period): "
+                   "a sample with h outside [0, h_max] is flagged INVALID_INPUT, holds a safe tension and the "
+                   "flywheel", H_MAX_FACTOR * c.period),
     ]
     fcls = field_class(spec.field.kind)
     values = dict(spec.field.params)
-    common += [Variable(fp.name, 1, fp.unit, fp.description, values[fp.name]) for fp in fcls.params]
+    common += [_parameter(fp.name, 1, fp.unit, fp.description, values[fp.name]) for fp in fcls.params]
     return tuple(common)
 
 
@@ -120,9 +209,7 @@ def output_variables(spec: RobotSpec) -> tuple[Variable, ...]:
            Variable("gamma_min", 1, "1", "lower end of the exact box interval (-1e30: unbounded)"),
            Variable("gamma_max", 1, "1", "upper end of the exact box interval (+1e30: unbounded)"),
            Variable("E_aug", 1, "J", "augmented kinetic energy (robot + flywheel) after the energy guard"),
-           Variable("status", 1, "", "bit flags: 1 gamma saturated, 2 tension clipped, 4 invalid input, "
-                    "8 singular A, 16 Ebar too small, 32 limits violated (fixed mode), 64 energy excess",
-                    integer=True),
+           Variable("status", 1, "", status_description(), integer=True),
            Variable("E_flywheel", 1, "J", "flywheel energy after the energy guard"),
            Variable("E_removed", 1, "J", "energy the guard took out of the flywheel at this sample"),
            Variable("E_field", 1, "J", "V^T M V / 2 at the sample (must stay below Ebar)"),

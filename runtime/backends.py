@@ -169,21 +169,22 @@ class FMUBackend(ControllerBackend):
                                f"{spec.nt} cables): {', '.join(wrong)}")
 
     def _set_parameters(self, p: np.ndarray) -> None:
+        """Every parameter by name; per-cable limits through the FMU's T_min1..n / T_max1..n (the scalar
+        T_min / T_max sets every cable)."""
         vr = self.fmi.vr
         slices = parameter_slices(self.spec)
         for v in parameter_variables(self.spec):
             chunk = [float(x) for x in p[slices[v.name]]]
-            if v.size > 1 and v.name in vr:
-                # the FMU has one scalar per per-cable parameter, broadcast to every cable
-                if len(set(chunk)) != 1:
-                    raise BackendError(f"{self.fmi.path.name}: parameter {v.name} is one scalar in the FMU; "
-                                       f"per-cable values {chunk} cannot be set (use --backend c)")
+            if v.size == 1:
                 self.fmi.set_value(v.name, chunk[0])
-            elif v.size > 1:
+            elif all(f"{v.name}{j + 1}" in vr for j in range(v.size)):
                 for j, value in enumerate(chunk):
                     self.fmi.set_value(f"{v.name}{j + 1}", value)
-            else:
+            elif len(set(chunk)) == 1:
                 self.fmi.set_value(v.name, chunk[0])
+            else:
+                raise BackendError(f"{self.fmi.path.name}: parameter {v.name} is one scalar in this FMU; "
+                                   f"per-cable values {chunk} cannot be set (use --backend c)")
 
     def start(self, x, p, h, rows):
         fmi = self.fmi

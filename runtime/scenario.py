@@ -20,7 +20,7 @@ import numpy as np
 from pvfc.modeling.plant import wall_vector
 from pvfc.modeling.spec import ELBOW_SIGNS, RobotSpec, SpecError, _Reader, check_limits
 from pvfc.modeling.start import start_configuration
-from pvfc.modeling.variables import parameter_slices, parameter_variables, parameter_vector_default
+from pvfc.modeling.variables import parameter_error, parameter_slices, parameter_variables, parameter_vector_default
 
 from .sensing import MAX_DELAY, Actuation, Sensing
 from .verdicts import VERDICTS
@@ -153,23 +153,22 @@ def _parameters(r: _Reader, spec: RobotSpec) -> tuple[tuple[str, Any], ...]:
 
 
 def _check_parameters(pr: _Reader, spec: RobotSpec, over: dict[str, Any]) -> None:
-    """The range checks of the robot spec (modeling.spec.parse_spec), on the overridden values: a scenario
-    must not run a controller the spec would have refused."""
+    """The one valid range of every parameter (modeling.variables.parameter_range, the same the spec
+    parser, the FMU and the C step check), on the overridden values: a scenario must not run a controller
+    the spec would have refused."""
     from pvfc.modeling.fields import field_kinds
 
-    def positive(name: str) -> None:
+    for name, value in over.items():
+        for v in (value if isinstance(value, (list, tuple)) else [value]):
+            reason = parameter_error(name, v)
+            if reason is not None:
+                pr.fail(reason, name)
+    for name in ("m_f", "Ebar", "sigma", "speed", *field_kinds()[spec.field.kind].positive):
         if name in over and not over[name] > 0.0:
             pr.fail(f"must be > 0, got {over[name]:g}", name)
-
-    for name in ("m_f", "Ebar", "sigma", "speed", *field_kinds()[spec.field.kind].positive):
-        positive(name)
-    if "gamma_nominal" in over and over["gamma_nominal"] < 0.0:
-        pr.fail(f"must be >= 0, got {over['gamma_nominal']:g}", "gamma_nominal")
-    if "gamma_mode" in over and over["gamma_mode"] not in (0.0, 1.0):
-        pr.fail(f"must be fixed or adaptive (0 or 1), got {over['gamma_mode']:g}", "gamma_mode")
-    for switch in ("energy_guard", "flywheel_update"):
+    for switch in ("gamma_mode", "energy_guard", "flywheel_update"):
         if switch in over and over[switch] not in (0.0, 1.0):
-            pr.fail(f"must be 0 (off) or 1 (on), got {over[switch]:g}", switch)
+            pr.fail(f"must be 0 or 1, got {over[switch]:g}", switch)
     n = spec.nt
 
     def per_cable(name: str, default: tuple[float, ...]) -> list[float]:
@@ -296,12 +295,18 @@ def parse_scenario(name: str, table: Any, spec: RobotSpec, source: str, defaults
     unknown = [t for t in tr.table if t not in DEFAULT_TOLERANCES]
     if unknown:
         tr.fail(f"unknown tolerance(s) {', '.join(unknown)}; known: {', '.join(DEFAULT_TOLERANCES)}")
+    parameters = _parameters(r, spec)
     seed = r.raw("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
         r.fail(f"must be a non-negative integer, got {seed!r}", "seed")
+    defaults_p = parameter_vector_default(spec)
+    h_max = float(dict(parameters).get("h_max", defaults_p[parameter_slices(spec)["h_max"].start]))
+    if period > h_max:
+        r.fail(f"period {period:g} s is above the controller's largest valid step h_max = {h_max:g} s: every "
+               f"sample would be refused; set parameters.h_max", "period")
     scenario = Scenario(
         name=name, description=r.string("description", ""), duration=duration, period=period,
-        parameters=_parameters(r, spec), start_position=position, start_q=q, start_dq=dq, start_elbow=elbow,
+        parameters=parameters, start_position=position, start_q=q, start_dq=dq, start_elbow=elbow,
         wall=_wall(r),
         plant_substeps=substeps, expect=tuple(expect), tolerances=tolerances, sensing=_sensing(r),
         actuation=_actuation(r), mismatch=_mismatch(r, spec), seed=seed)

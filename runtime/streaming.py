@@ -23,15 +23,18 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from pvfc.modeling.variables import BAD_SAMPLE_MASK, STATUS_GAMMA_SATURATED, STATUS_TENSION_CLIPPED
+from pvfc.modeling.variables import (
+    BAD_SAMPLE_MASK,
+    CLIP_TOL,
+    CLIP_TOL_REL,
+    STATUS_ENERGY_EXCESS,
+    STATUS_GAMMA_SATURATED,
+    STATUS_TENSION_CLIPPED,
+)
 
-try:  # the energy guard's status bit; modeling/variables.py is its home once it defines it
-    from pvfc.modeling.variables import STATUS_ENERGY_EXCESS
-except ImportError:
-    STATUS_ENERGY_EXCESS = 64
-
-# Tension excess (N) that counts as outside the limits rather than round-off; matches the controller's clip_tol.
-LIMIT_TOL = 1e-9
+# Tension excess (N) that counts as outside the limits rather than round-off: the controller's own
+# per-cable tolerance, min(CLIP_TOL, CLIP_TOL_REL x (T_max_i - T_min_i)) (status bit 32).
+LIMIT_TOL = CLIP_TOL
 
 # Chunk keys; E_removed is optional (absent means zeros).
 REQUIRED_KEYS = ("t", "T", "E_stored", "E_aug", "E_wall", "x", "y", "path_distance", "alignment", "gamma",
@@ -105,14 +108,16 @@ class TensionStats:
     outside), the first such time, and the excess at sample 0 and at its max."""
 
     def __init__(self, T_min, T_max, tol: float = LIMIT_TOL):
-        self.lo, self.hi, self.tol = np.asarray(T_min)[None, :], np.asarray(T_max)[None, :], tol
+        self.lo, self.hi = np.asarray(T_min, dtype=float)[None, :], np.asarray(T_max, dtype=float)[None, :]
+        self.tol = np.minimum(tol, CLIP_TOL_REL * (self.hi - self.lo))  # per cable, as the controller's
         self.min = self.max = self.excess_max = None
         self.excess0 = self.outside0 = None
         self.violations, self.first_violation = 0, math.nan
 
     def update(self, t: np.ndarray, T: np.ndarray) -> None:
-        excess = np.maximum(self.lo - T, T - self.hi).max(axis=1)
-        outside = ~(excess <= self.tol)  # a NaN tension (diverged run) counts as outside
+        over = np.maximum(self.lo - T, T - self.hi)
+        excess = over.max(axis=1)
+        outside = ~np.all(over <= self.tol, axis=1)  # a NaN tension (diverged run) counts as outside
         if self.excess0 is None:
             self.excess0, self.outside0 = excess[0], bool(outside[0])
         self.min, self.max = _min(self.min, T.min()), _max(self.max, T.max())

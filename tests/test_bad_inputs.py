@@ -10,8 +10,14 @@ from pvfc.codegen.cbuild import CController, build_shared
 from pvfc.codegen.generate import render_controller, write_files
 from pvfc.modeling.spec import Cable
 from pvfc.modeling.start import start_configuration
-from pvfc.modeling.variables import (STATUS_EBAR_TOO_SMALL, STATUS_GAMMA_SATURATED, STATUS_INVALID_INPUT,
-                                     STATUS_LIMITS_VIOLATED, STATUS_SINGULAR, STATUS_TENSION_CLIPPED)
+from pvfc.modeling.variables import (
+    STATUS_EBAR_TOO_SMALL,
+    STATUS_GAMMA_SATURATED,
+    STATUS_INVALID_INPUT,
+    STATUS_LIMITS_VIOLATED,
+    STATUS_SINGULAR,
+    STATUS_TENSION_CLIPPED,
+)
 
 
 @pytest.fixture()

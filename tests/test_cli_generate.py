@@ -3,10 +3,10 @@ from __future__ import annotations
 
 import tomllib
 
+from conftest import REPO
+
 from pvfc.cli import main
 from pvfc.modeling.spec import builtin_spec_path
-
-from conftest import REPO
 
 
 def test_generate_writes_committed_files_and_passes_its_check(tmp_path, capsys):

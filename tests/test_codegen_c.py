@@ -6,14 +6,13 @@ import subprocess
 
 import numpy as np
 import pytest
+from conftest import REPO, ROBOTS, random_states
 
 from pvfc.codegen.cbuild import CController
 from pvfc.codegen.generate import render_controller
-from pvfc.modeling.start import start_configuration
 from pvfc.modeling import interface as itf
+from pvfc.modeling.start import start_configuration
 from pvfc.modeling.variables import parameter_slices, parameter_vector_default
-
-from conftest import REPO, ROBOTS, random_states
 
 
 def _reference(controller, **inputs):
@@ -50,6 +49,7 @@ def test_c_step_equals_casadi_on_random_states(robot, specs, controllers, c_libr
         c.state.Ef = Ef
         c.state.l_prev[:] = list(l_prev)
         c.state.T_hold[:] = list(T_hold)
+        c.state.ready = 1.0  # set by hand, not by init: mark it initialised (the reference's default)
         c.step(q, dq, h)
         ref = _reference(ctl, q=q, dq=dq, qf=qf, Ef=Ef, l_prev=l_prev, T_hold=T_hold, h=h, p=p)
         got = _c_outputs(c)
@@ -158,7 +158,7 @@ def test_null_pointers_are_refused(seed_spec, c_libraries):
     assert status == 4
     assert c._init(None, None, None, None) == 4
     p = parameter_vector_default(seed_spec)
-    assert len(p) == 4 + 2 * seed_spec.nt + 2 + 5
+    assert len(p) == 4 + 2 * seed_spec.nt + 3 + 5  # ... energy_guard, flywheel_update, h_max, the field's 5
 
 
 def test_build_accepts_relative_paths(tmp_path, monkeypatch, seed_spec, seed_controller):

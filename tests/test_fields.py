@@ -7,7 +7,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from pvfc.codegen.cbuild import BuildOptions, CController, build_shared
+from pvfc.codegen.cbuild import CController, build_shared
 from pvfc.codegen.generate import render_controller, write_files
 from pvfc.modeling.checks import design_report
 from pvfc.modeling.controller import Controller, unpack_parameters
@@ -107,7 +107,9 @@ def test_w_matches_finite_differences_of_the_field(seed_spec, seed_controller):
         qfv = rng.normal(0.7, 0.05, k)
         Vbar, tau_G = (np.array(v).ravel() for v in law(q, dq, qfv, pv))
         eps = 1e-6
-        dV = (np.array(law(q + eps * dq, dq, qfv, pv)[0]).ravel() - np.array(law(q - eps * dq, dq, qfv, pv)[0]).ravel()) / (2 * eps)
+        ahead = np.array(law(q + eps * dq, dq, qfv, pv)[0]).ravel()
+        behind = np.array(law(q - eps * dq, dq, qfv, pv)[0]).ravel()
+        dV = (ahead - behind) / (2 * eps)
         M = np.array(fns["mass"](q))
         C = np.array(fns["coriolis"](q, dq))
         Mbar = np.block([[M, np.zeros((2, k))], [np.zeros((k, 2)), np.eye(k)]])

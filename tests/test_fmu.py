@@ -19,8 +19,15 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.build import build_platform_binary
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
+from fmpy.fmi2 import (
+    FMU2Slave,
+    calloc,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    free,
+)
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
@@ -135,12 +142,21 @@ class Slave:
         f = self.fmu.getReal if self.version == 2 else self.fmu.getFloat64
         return np.array(f(self.vrs(*names)))
 
+    def _int_functions(self, names):
+        """FMI 2: Integer and Enumeration through the Integer functions; FMI 3: Int32, or Int64 for Enumeration."""
+        if self.version == 2:
+            return self.fmu.setInteger, self.fmu.getInteger
+        types = {v.name: v.type for v in self.md.modelVariables}
+        if all(types[n] == "Enumeration" for n in names):
+            return self.fmu.setInt64, self.fmu.getInt64
+        return self.fmu.setInt32, self.fmu.getInt32
+
     def set_int(self, values: dict[str, int]):
-        f = self.fmu.setInteger if self.version == 2 else self.fmu.setInt32
+        f = self._int_functions(list(values))[0]
         f(self.vrs(*values), list(values.values()))
 
     def get_int(self, *names) -> list[int]:
-        f = self.fmu.getInteger if self.version == 2 else self.fmu.getInt32
+        f = self._int_functions(names)[1]
         return list(f(self.vrs(*names)))
 
     def do_step(self, t: float, h: float):
@@ -238,14 +254,17 @@ def test_controller_variables_as_design_section_7(spec, fmus, version):
     assert outputs == ["T1", "T2", "T3", "T4", "T5", "T6", "tau1", "tau2", "gamma", "gamma_min", "gamma_max",
                        "E_aug", "status", "E_flywheel", "E_removed", "E_field", "gamma_paper_lo", "gamma_paper_hi",
                        "gamma_ball_lo", "gamma_ball_hi"]
+    # T_min / T_max: the broadcast scalars, always; the per-cable limits after the other parameters
     assert params == ["gamma_nominal", "gamma_mode", "Ebar", "m_f", "T_min", "T_max", "energy_guard",
-                      "flywheel_update", "center_x", "center_y", "radius", "sigma", "speed"]
+                      "flywheel_update", "h_max", "center_x", "center_y", "radius", "sigma", "speed",
+                      *[f"T_min{i}" for i in range(1, 7)], *[f"T_max{i}" for i in range(1, 7)]]
     assert by_name["energy_guard"].start in ("1", 1) and by_name["flywheel_update"].start in ("1", 1)
     units = {n: by_name[n].unit for n in ("q1", "dq1", "T1", "tau1", "E_aug", "Ebar", "m_f", "radius")}
     assert units == {"q1": "rad", "dq1": "rad/s", "T1": "N", "tau1": "N.m", "E_aug": "J", "Ebar": "J",
                      "m_f": "kg", "radius": "m"}
     integer = "Integer" if version == 2 else "Int32"
-    assert by_name["status"].type == integer and by_name["gamma_mode"].type == integer
+    assert by_name["status"].type == integer
+    assert {by_name[n].type for n in ("gamma_mode", "energy_guard", "flywheel_update")} == {"Enumeration"}
     assert by_name["Ebar"].variability == "fixed" and by_name["gamma_nominal"].variability == "tunable"
     q0 = start_configuration(spec)
     assert float(by_name["q1"].start) == pytest.approx(q0[0], abs=1e-15)
@@ -318,7 +337,8 @@ def test_closed_loop_with_plant_fmu_and_tension_limits(spec, fmus, c_library, rk
 @pytest.mark.parametrize("version", [2, 3])
 def test_plant_fmu_matches_casadi_rk4(spec, fmus, rk4, version):
     plant = Slave(fmus[(True, version)], "plant")
-    plant.start(reals={"k_e": 100.0})
+    # the seed wall x + y = 1 (the FMU's default wall is tangent to the task path instead)
+    plant.start(reals={"wall_nx": 1.0, "wall_ny": 1.0, "wall_offset": 1.0 / math.sqrt(2.0), "k_e": 100.0})
     plant.fmu.setBoolean([plant.vr["wall_enabled"]], [True])  # tunable: settable in step mode
     h = spec.controller.period
     rng = np.random.default_rng(1)
@@ -514,7 +534,7 @@ def test_misuse_is_answered_with_status_and_message(spec, fmus, version):
     get_real = f.getReal if version == 2 else f.getFloat64
     set_real = f.setReal if version == 2 else f.setFloat64
     get_int = f.getInteger if version == 2 else f.getInt32
-    set_int = f.setInteger if version == 2 else f.setInt32
+    set_enum = f.setInteger if version == 2 else f.setInt64  # FMI 3 Enumeration: Int64 (was set_int: Int32)
 
     # wrong state: doStep and reading outputs before initialization
     assert s.status_of(lambda: f.doStep(0.0, 1e-3)) == ERROR
@@ -524,7 +544,8 @@ def test_misuse_is_answered_with_status_and_message(spec, fmus, version):
     md_vars = [v for v in s.md.modelVariables if v.causality in ("parameter", "output")]
     reals = [v.name for v in md_vars if v.type in ("Real", "Float64")]
     ints = [v.name for v in md_vars if v.type in ("Integer", "Int32")]
-    snapshot = (s.get_real(*reals), s.get_int(*ints))
+    enums = [v.name for v in md_vars if v.type == "Enumeration"]
+    snapshot = (s.get_real(*reals), s.get_int(*ints), s.get_int(*enums))
     # unknown value reference
     assert s.status_of(lambda: get_real([9999])) == ERROR
     assert _logged(s, ERROR, "unknown value reference 9999")
@@ -540,7 +561,7 @@ def test_misuse_is_answered_with_status_and_message(spec, fmus, version):
     assert s.status_of(lambda: set_real([s.vr["Ebar"]], [2.0])) == ERROR
     assert _logged(s, ERROR, "fixed parameter Ebar", "step mode")
     # refused values
-    assert s.status_of(lambda: set_int([s.vr["gamma_mode"]], [7])) == ERROR
+    assert s.status_of(lambda: set_enum([s.vr["gamma_mode"]], [7])) == ERROR
     assert _logged(s, ERROR, "gamma_mode", "must be in [0, 1]")
     assert s.status_of(lambda: set_real([s.vr["sigma"]], [float("nan")])) == ERROR
     assert _logged(s, ERROR, "parameter sigma", "must be finite")
@@ -552,7 +573,7 @@ def test_misuse_is_answered_with_status_and_message(spec, fmus, version):
     assert _logged(s, ERROR, "does not match the FMU time")
     # none of the refused calls changed any parameter or output, and the instance still works
     np.testing.assert_array_equal(s.get_real(*reals), snapshot[0])
-    assert s.get_int(*ints) == snapshot[1]
+    assert s.get_int(*ints) == snapshot[1] and s.get_int(*enums) == snapshot[2]
     f.doStep(0.0, 1e-3)
     assert s.get_real("time")[0] == pytest.approx(1e-3)
 
@@ -727,16 +748,16 @@ def test_fmi3_get_boolean_with_null_values_is_an_error_not_a_crash(fmus):
 
 
 def test_per_cable_limits_get_one_parameter_per_cable(spec, tmp_path, c_library):
-    """A spec with per-cable limits: the FMU exposes T_min1..n / T_max1..n (not one scalar that would
-    overwrite the others), setting every parameter to its start value changes nothing, and the
-    tensions equal the C controller with the same limits."""
+    """A spec with per-cable limits: the FMU exposes T_min1..n / T_max1..n beside the broadcast scalars
+    T_min / T_max (which read the tightest cable), setting every parameter to its start value changes
+    nothing, and the tensions equal the C controller with the same limits."""
     T_min = (0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
     T_max = (3.0, 5.0, 5.0, 5.0, 5.0, 5.0)
     limited = dataclasses.replace(spec, T_min=T_min, T_max=T_max)
     path = build_fmu(limited, tmp_path, fmi_version=2)
     md = read_model_description(str(path))
     names = {v.name: v for v in md.modelVariables}
-    assert "T_min" not in names and "T_max" not in names
+    assert float(names["T_min"].start) == 1.0 and float(names["T_max"].start) == 3.0  # the tightest cable
     assert validate_fmu(str(path)) == []
     assert [float(names[f"T_max{i + 1}"].start) for i in range(6)] == list(T_max)
     q0 = start_configuration(spec)

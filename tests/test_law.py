@@ -4,14 +4,18 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
+from conftest import ROBOTS, random_states
 
 from pvfc.modeling import tension as tn
 from pvfc.modeling.controller import unpack_parameters
 from pvfc.modeling.pvfc_law import pvfc_terms, skew_matrices
-from pvfc.modeling.variables import (STATUS_GAMMA_SATURATED, STATUS_LIMITS_VIOLATED, STATUS_TENSION_CLIPPED,
-                                     parameter_size, parameter_slices)
-
-from conftest import ROBOTS, random_states
+from pvfc.modeling.variables import (
+    STATUS_GAMMA_SATURATED,
+    STATUS_LIMITS_VIOLATED,
+    STATUS_TENSION_CLIPPED,
+    parameter_size,
+    parameter_slices,
+)
 
 GOOD_MASK = 4 | 8 | 16
 
@@ -101,9 +105,17 @@ def test_tensions_realise_the_law_torque(robot, specs, controllers, laws):
 
 
 def _T_at(ctl, q, dq, qf, p, gamma):
-    p = p.copy()
-    p[0], p[1] = gamma, 0.0
-    return step(ctl, q, dq, qf, p)["T"]
+    """Fixed-mode T(gamma) = a + gamma b. gamma_nominal < 0 is outside its range (the step refuses it), so
+    negative gammas are reached along the line through T(0) and T(1)."""
+    def at(g):
+        pg = p.copy()
+        pg[0], pg[1] = g, 0.0
+        return step(ctl, q, dq, qf, pg)["T"]
+
+    if gamma >= 0.0:
+        return at(gamma)
+    T0 = at(0.0)
+    return T0 + gamma * (at(1.0) - T0)
 
 
 @pytest.mark.parametrize("robot", ROBOTS)

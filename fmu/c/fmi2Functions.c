@@ -87,6 +87,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     wrapper->cb = *functions;
     inst = &wrapper->inst;
     pf_init_instance(inst, instanceName, loggingOn != fmi2False);
+    inst->enum_as_integer = 1;  /* FMI 2 reads and writes Enumeration variables as Integer */
     inst->env = &wrapper->cb;
     inst->forward = forward2;
     return inst;
@@ -178,26 +179,29 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 /* ---- FMU state ------------------------------------------------------------------------- */
 
+/* *FMUstate (allocated when NULL) := st. Static, so that fmi2DeSerializeFMUstate never calls another FMU's
+ * fmi2GetFMUstate when several are loaded into one process. */
+static fmi2Status store_state(ModelInstance *inst, const char *fn, const InstanceState *st, fmi2FMUstate *FMUstate) {
+    InstanceState *snap = (InstanceState *)*FMUstate;
+    if (!snap) {
+        snap = (InstanceState *)alloc2((const fmi2CallbackFunctions *)inst->env, sizeof *snap);
+        if (!snap) {
+            pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: out of memory", fn);
+            return fmi2Error;
+        }
+    }
+    *snap = *st;
+    *FMUstate = snap;
+    return fmi2OK;
+}
+
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
-    InstanceState *snap;
-    const fmi2CallbackFunctions *f;
     REQUIRE_INSTANCE();
     if (!FMUstate) {
         pf_log(INST, PF_ERROR, LOG_STATUS_ERROR, "fmi2GetFMUstate: FMUstate is NULL");
         return fmi2Error;
     }
-    f = (const fmi2CallbackFunctions *)INST->env;
-    snap = (InstanceState *)*FMUstate;
-    if (!snap) {
-        snap = (InstanceState *)alloc2(f, sizeof *snap);
-        if (!snap) {
-            pf_log(INST, PF_ERROR, LOG_STATUS_ERROR, "fmi2GetFMUstate: out of memory");
-            return fmi2Error;
-        }
-    }
-    *snap = INST->s;
-    *FMUstate = snap;
-    return fmi2OK;
+    return store_state(INST, "fmi2GetFMUstate", &INST->s, FMUstate);
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
@@ -224,7 +228,10 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     (void)FMUstate;
     REQUIRE_INSTANCE();
-    if (!size) return fmi2Error;
+    if (!size) {
+        pf_log(INST, PF_ERROR, LOG_STATUS_ERROR, "fmi2SerializedFMUstateSize: size is NULL");
+        return fmi2Error;
+    }
     *size = pf_serialized_size();
     return fmi2OK;
 }
@@ -243,16 +250,15 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate) {
     InstanceState tmp;
-    fmi2Status status;
     REQUIRE_INSTANCE();
-    if (!FMUstate) return fmi2Error;
+    if (!FMUstate) {
+        pf_log(INST, PF_ERROR, LOG_STATUS_ERROR, "fmi2DeSerializeFMUstate: FMUstate is NULL");
+        return fmi2Error;
+    }
     if (pf_deserialize(INST, "fmi2DeSerializeFMUstate", (const unsigned char *)serializedState, size, &tmp) !=
         PF_OK)
         return fmi2Error;
-    status = fmi2GetFMUstate(c, FMUstate);  /* allocates (or reuses) the target */
-    if (status != fmi2OK) return status;
-    *(InstanceState *)*FMUstate = tmp;
-    return fmi2OK;
+    return store_state(INST, "fmi2DeSerializeFMUstate", &tmp, FMUstate);  /* allocates (or reuses) the target */
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,

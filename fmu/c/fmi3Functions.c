@@ -197,6 +197,38 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueR
     return (fmi3Status)pf_set_int(INST, "fmi3SetBoolean", VT_BOOLEAN, valueReferences, nValueReferences, buf);
 }
 
+/* Int64: the Enumeration variables (ints in ModelData), through a stack buffer like Boolean. */
+fmi3Status fmi3GetInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                        size_t nValueReferences, fmi3Int64 values[], size_t nValues) {
+    int buf[MAX_BATCH];
+    size_t i;
+    PfStatus status;
+    REQUIRE_INSTANCE();
+    if (check_counts(instance, "fmi3GetInt64", nValueReferences, nValues) != fmi3OK) return fmi3Error;
+    if (nValueReferences > MAX_BATCH) return unsupported(instance, "fmi3GetInt64 (more than 1024 values)");
+    if (nValueReferences > 0 && (!values || !valueReferences)) return null_values(instance, "fmi3GetInt64");
+    status = pf_get_int(INST, "fmi3GetInt64", VT_ENUMERATION, valueReferences, nValueReferences, buf);
+    if (status == PF_OK) {
+        for (i = 0; i < nValueReferences; ++i) values[i] = buf[i];
+    }
+    return (fmi3Status)status;
+}
+
+fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                        size_t nValueReferences, const fmi3Int64 values[], size_t nValues) {
+    int buf[MAX_BATCH];
+    size_t i;
+    REQUIRE_INSTANCE();
+    if (check_counts(instance, "fmi3SetInt64", nValueReferences, nValues) != fmi3OK) return fmi3Error;
+    if (nValueReferences > MAX_BATCH) return unsupported(instance, "fmi3SetInt64 (more than 1024 values)");
+    if (nValueReferences > 0 && (!values || !valueReferences)) return null_values(instance, "fmi3SetInt64");
+    for (i = 0; i < nValueReferences; ++i) {
+        /* every enumeration here has small values: anything beyond int is out of range anyway */
+        buf[i] = values[i] > 1000000 ? 1000000 : (values[i] < -1000000 ? -1000000 : (int)values[i]);
+    }
+    return (fmi3Status)pf_set_int(INST, "fmi3SetInt64", VT_ENUMERATION, valueReferences, nValueReferences, buf);
+}
+
 /* Types this FMU has no variables of: any non-empty request names the variable and its real type. */
 #define REFUSE_GET(fname, T)                                                                            \
     fmi3Status fname(fmi3Instance instance, const fmi3ValueReference valueReferences[],                 \
@@ -219,7 +251,6 @@ REFUSE_GET(fmi3GetUInt8, fmi3UInt8)
 REFUSE_GET(fmi3GetInt16, fmi3Int16)
 REFUSE_GET(fmi3GetUInt16, fmi3UInt16)
 REFUSE_GET(fmi3GetUInt32, fmi3UInt32)
-REFUSE_GET(fmi3GetInt64, fmi3Int64)
 REFUSE_GET(fmi3GetUInt64, fmi3UInt64)
 REFUSE_GET(fmi3GetString, fmi3String)
 REFUSE_SET(fmi3SetFloat32, fmi3Float32)
@@ -228,7 +259,6 @@ REFUSE_SET(fmi3SetUInt8, fmi3UInt8)
 REFUSE_SET(fmi3SetInt16, fmi3Int16)
 REFUSE_SET(fmi3SetUInt16, fmi3UInt16)
 REFUSE_SET(fmi3SetUInt32, fmi3UInt32)
-REFUSE_SET(fmi3SetInt64, fmi3Int64)
 REFUSE_SET(fmi3SetUInt64, fmi3UInt64)
 REFUSE_SET(fmi3SetString, fmi3String)
 
@@ -277,24 +307,35 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
 
 /* ---- FMU state ------------------------------------------------------------------------------ */
 
-fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
-    InstanceState *snap;
-    REQUIRE_INSTANCE();
-    if (!FMUState) return null_values(instance, "fmi3GetFMUState (FMUState)");
-    snap = (InstanceState *)*FMUState;
+/* *FMUState (allocated when NULL) := st. Static, so that fmi3DeserializeFMUState never calls another FMU's
+ * fmi3GetFMUState when several are loaded into one process. */
+static fmi3Status store_state(ModelInstance *inst, const char *fn, const InstanceState *st, fmi3FMUState *FMUState) {
+    InstanceState *snap = (InstanceState *)*FMUState;
     if (!snap) snap = (InstanceState *)calloc(1, sizeof *snap);
     if (!snap) {
-        pf_log(INST, PF_ERROR, LOG_STATUS_ERROR, "fmi3GetFMUState: out of memory");
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: out of memory", fn);
         return fmi3Error;
     }
-    *snap = INST->s;
+    *snap = *st;
     *FMUState = snap;
     return fmi3OK;
 }
 
+fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
+    REQUIRE_INSTANCE();
+    if (!FMUState) {
+        pf_log(INST, PF_ERROR, LOG_STATUS_ERROR, "fmi3GetFMUState: FMUState is NULL");
+        return fmi3Error;
+    }
+    return store_state(INST, "fmi3GetFMUState", &INST->s, FMUState);
+}
+
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
     REQUIRE_INSTANCE();
-    if (!FMUState) return null_values(instance, "fmi3SetFMUState (FMUState)");
+    if (!FMUState) {
+        pf_log(INST, PF_ERROR, LOG_STATUS_ERROR, "fmi3SetFMUState: FMUState is NULL");
+        return fmi3Error;
+    }
     if (pf_check_state(INST, "fmi3SetFMUState", (const InstanceState *)FMUState) != PF_OK) return fmi3Error;
     INST->s = *(const InstanceState *)FMUState;
     return fmi3OK;
@@ -311,7 +352,10 @@ fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size) {
     (void)FMUState;
     REQUIRE_INSTANCE();
-    if (!size) return fmi3Error;
+    if (!size) {
+        pf_log(INST, PF_ERROR, LOG_STATUS_ERROR, "fmi3SerializedFMUStateSize: size is NULL");
+        return fmi3Error;
+    }
     *size = pf_serialized_size();
     return fmi3OK;
 }
@@ -331,14 +375,13 @@ fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, f
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
                                    fmi3FMUState *FMUState) {
     InstanceState tmp;
-    fmi3Status status;
     REQUIRE_INSTANCE();
-    if (!FMUState) return fmi3Error;
+    if (!FMUState) {
+        pf_log(INST, PF_ERROR, LOG_STATUS_ERROR, "fmi3DeserializeFMUState: FMUState is NULL");
+        return fmi3Error;
+    }
     if (pf_deserialize(INST, "fmi3DeserializeFMUState", serializedState, size, &tmp) != PF_OK) return fmi3Error;
-    status = fmi3GetFMUState(instance, FMUState);
-    if (status != fmi3OK) return status;
-    *(InstanceState *)*FMUState = tmp;
-    return fmi3OK;
+    return store_state(INST, "fmi3DeserializeFMUState", &tmp, FMUState);
 }
 
 /* ---- not provided ----------------------------------------------------------------------------- */
@@ -478,14 +521,20 @@ fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 
 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
     REQUIRE_INSTANCE();
-    if (!nEventIndicators) return fmi3Error;
+    if (!nEventIndicators) {
+        pf_log(INST, PF_ERROR, LOG_STATUS_ERROR, "fmi3GetNumberOfEventIndicators: nEventIndicators is NULL");
+        return fmi3Error;
+    }
     *nEventIndicators = 0;
     return fmi3OK;
 }
 
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates) {
     REQUIRE_INSTANCE();
-    if (!nContinuousStates) return fmi3Error;
+    if (!nContinuousStates) {
+        pf_log(INST, PF_ERROR, LOG_STATUS_ERROR, "fmi3GetNumberOfContinuousStates: nContinuousStates is NULL");
+        return fmi3Error;
+    }
     *nContinuousStates = 0;
     return fmi3OK;
 }

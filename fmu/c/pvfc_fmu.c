@@ -8,6 +8,7 @@
  */
 #include <math.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -95,7 +96,16 @@ static int *int_at(ModelInstance *inst, const VariableInfo *v) {
 }
 
 static const char *type_name(VarType t) {
-    return t == VT_REAL ? "Real/Float64" : (t == VT_INTEGER ? "Integer/Int32" : "Boolean");
+    switch (t) {
+    case VT_REAL: return "Real/Float64";
+    case VT_INTEGER: return "Integer/Int32";
+    case VT_BOOLEAN: return "Boolean";
+    default: return "Enumeration (FMI 2: Integer, FMI 3: Int64)";
+    }
+}
+
+static int type_matches(const ModelInstance *inst, VarType have, VarType want) {
+    return have == want || (want == VT_INTEGER && have == VT_ENUMERATION && inst->enum_as_integer);
 }
 
 /* Look up vr and check that it has the type the caller asked for. */
@@ -107,7 +117,7 @@ static const VariableInfo *lookup(ModelInstance *inst, const char *fn, unsigned 
         return NULL;
     }
     v = &model_variables[vr];
-    if (v->type != type) {
+    if (!type_matches(inst, v->type, type)) {
         pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: variable %s (value reference %u) is %s, not %s", fn,
                v->name, vr, type_name(v->type), type_name(type));
         return NULL;
@@ -127,7 +137,7 @@ static PfStatus check_array(ModelInstance *inst, const char *fn, const void *vr,
 
 static void refresh(ModelInstance *inst) {
     if (!inst->s.dirty) return;
-    if (!inst->s.initialized) model_initialize(inst);  /* initialization mode: what exit would give */
+    if (!inst->s.initialized) (void)model_initialize(inst, NULL);  /* initialization mode: what exit would give */
     model_evaluate(inst);
     inst->s.dirty = 0;
 }
@@ -211,6 +221,11 @@ PfStatus pf_set_real(ModelInstance *inst, const char *fn, const unsigned int vr[
                    fn, v->name, vr[i], values[i]);
             return PF_ERROR;
         }
+        if (v->has_range && v->causality == CA_PARAMETER && !(values[i] >= v->min && values[i] <= v->max)) {
+            pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: parameter %s (value reference %u) must be in [%g, %g], "
+                   "got %g", fn, v->name, vr[i], v->min, v->max, values[i]);
+            return PF_ERROR;
+        }
     }
     for (i = 0; i < n; ++i) {
         const VariableInfo *v = &model_variables[vr[i]];
@@ -263,13 +278,21 @@ PfStatus pf_enter_init(ModelInstance *inst, const char *fn, double start_time) {
 }
 
 PfStatus pf_exit_init(ModelInstance *inst, const char *fn) {
+    PfStatus status;
     if (pf_check_mode(inst, fn, MODE_INIT) != PF_OK) return PF_ERROR;
-    model_initialize(inst);
+    status = model_initialize(inst, fn);
     inst->s.initialized = 1;
-    inst->s.mode = MODE_STEP;
     inst->s.dirty = 1;
+    if (status >= PF_ERROR) {
+        /* FMI: after Error only getters (to inspect), reset and free are allowed */
+        inst->s.mode = MODE_ERROR;
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: initialization failed at t = %g; reset or free the instance",
+               fn, inst->s.time);
+        return PF_ERROR;
+    }
+    inst->s.mode = MODE_STEP;
     pf_log(inst, PF_OK, LOG_EVENTS, "%s: initialized at t = %g", fn, inst->s.time);
-    return PF_OK;
+    return status;
 }
 
 PfStatus pf_do_step(ModelInstance *inst, const char *fn, double t, double h) {
@@ -285,6 +308,11 @@ PfStatus pf_do_step(ModelInstance *inst, const char *fn, double t, double h) {
     if (!(isfinite(t) && fabs(t - inst->s.time) <= tol)) {
         pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: current communication point %.17g does not match the FMU "
                "time %.17g", fn, t, inst->s.time);
+        return PF_ERROR;
+    }
+    if (!isfinite(t + h)) {
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: the step would end at t + h = %g, which is not finite "
+               "(t = %.17g, h = %.17g)", fn, t + h, t, h);
         return PF_ERROR;
     }
     status = model_do_step(inst, h);
@@ -312,7 +340,10 @@ void pf_reset(ModelInstance *inst) {
 }
 
 /* ---- serialized FMU state ------------------------------------------------------------- */
-#define PF_MAGIC "PVFCFMU1"
+/* Layout: SerialHeader, InstanceState, then a 64-bit FNV-1a checksum over both. A blob is accepted only when
+ * the header names this FMU, every field is one the FMU can reach (pf_check_state, which names the field
+ * that is not) and the checksum matches (the blob was not changed after serialization). */
+#define PF_MAGIC "PVFCFMU2"
 #define PF_TOKEN_LEN 64
 
 typedef struct {
@@ -321,7 +352,31 @@ typedef struct {
     unsigned long size;
 } SerialHeader;
 
-size_t pf_serialized_size(void) { return sizeof(SerialHeader) + sizeof(InstanceState); }
+static uint64_t checksum(const unsigned char *p, size_t n) {
+    uint64_t h = 14695981039346656037u;  /* FNV-1a, 64 bit */
+    size_t i;
+    for (i = 0; i < n; ++i) {
+        h ^= p[i];
+        h *= 1099511628211u;
+    }
+    return h;
+}
+
+static void put_u64(unsigned char *p, uint64_t x) {
+    int i;
+    for (i = 0; i < 8; ++i) p[i] = (unsigned char)(x >> (8 * i));
+}
+
+static uint64_t get_u64(const unsigned char *p) {
+    uint64_t x = 0;
+    int i;
+    for (i = 7; i >= 0; --i) x = (x << 8) | p[i];
+    return x;
+}
+
+#define PF_PAYLOAD (sizeof(SerialHeader) + sizeof(InstanceState))
+
+size_t pf_serialized_size(void) { return PF_PAYLOAD + 8; }
 
 void pf_serialize(const InstanceState *st, unsigned char *buf) {
     SerialHeader h;
@@ -331,12 +386,18 @@ void pf_serialize(const InstanceState *st, unsigned char *buf) {
     h.size = (unsigned long)sizeof(InstanceState);
     memcpy(buf, &h, sizeof h);
     memcpy(buf + sizeof h, st, sizeof *st);
+    put_u64(buf + PF_PAYLOAD, checksum(buf, PF_PAYLOAD));
 }
 
 PfStatus pf_deserialize(ModelInstance *inst, const char *fn, const unsigned char *buf, size_t size,
                         InstanceState *out) {
     SerialHeader h;
-    if (!buf || size != pf_serialized_size()) {
+    InstanceState tmp;
+    if (!buf) {
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: serializedState is NULL", fn);
+        return PF_ERROR;
+    }
+    if (size != pf_serialized_size()) {
         pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: serialized state has %lu bytes, expected %lu", fn,
                (unsigned long)size, (unsigned long)pf_serialized_size());
         return PF_ERROR;
@@ -349,12 +410,21 @@ PfStatus pf_deserialize(ModelInstance *inst, const char *fn, const unsigned char
                INSTANTIATION_TOKEN);
         return PF_ERROR;
     }
-    memcpy(out, buf + sizeof h, sizeof *out);
-    return pf_check_state(inst, fn, out);
+    memcpy(&tmp, buf + sizeof h, sizeof tmp);
+    if (pf_check_state(inst, fn, &tmp) != PF_OK) return PF_ERROR;
+    if (get_u64(buf + PF_PAYLOAD) != checksum(buf, PF_PAYLOAD)) {
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: serialized state is corrupt (checksum mismatch: it was "
+               "changed after serialization)", fn);
+        return PF_ERROR;
+    }
+    *out = tmp;
+    return PF_OK;
 }
 
-/* A state from outside (a deserialized buffer) must be one this FMU could have reached itself:
- * one mode, flags 0/1, a finite time, finite Real parameters and every ranged integer in range. */
+/* A state from outside (a deserialized buffer, an FMU state pointer) must be one this FMU could have reached
+ * itself: one mode, flags 0/1, a finite time, every parameter finite and in its range, Booleans 0/1, and
+ * whatever the model checks (model_check_state: its internal state and cached outputs). Inputs may be
+ * anything: a non-finite input is accepted (with a warning) and answered by the model. */
 PfStatus pf_check_state(ModelInstance *inst, const char *fn, const InstanceState *st) {
     size_t i;
     const unsigned int m = st->mode;
@@ -368,21 +438,22 @@ PfStatus pf_check_state(ModelInstance *inst, const char *fn, const InstanceState
     for (i = 1; i < N_VARIABLES; ++i) {
         const VariableInfo *v = &model_variables[i];
         const char *at = (const char *)&st->data + v->offset;
-        if (v->type == VT_REAL && v->causality == CA_PARAMETER) {
+        if (v->causality != CA_PARAMETER) continue;
+        if (v->type == VT_REAL) {
             double x;
             memcpy(&x, at, sizeof x);
-            if (!isfinite(x)) {
+            if (!isfinite(x) || (v->has_range && !(x >= v->min && x <= v->max))) {
                 pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: serialized state is corrupt (%s = %g)", fn, v->name, x);
                 return PF_ERROR;
             }
-        } else if (v->type != VT_REAL && v->has_range) {
+        } else {
             int k;
             memcpy(&k, at, sizeof k);
-            if (k < v->min || k > v->max) {
+            if ((v->has_range && (k < v->min || k > v->max)) || (v->type == VT_BOOLEAN && k != 0 && k != 1)) {
                 pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: serialized state is corrupt (%s = %d)", fn, v->name, k);
                 return PF_ERROR;
             }
         }
     }
-    return PF_OK;
+    return model_check_state(inst, fn, &st->data);
 }

@@ -28,6 +28,7 @@ void seed_params_default(seed_params *par) {
     par->T_max[5] = 5.0;
     par->energy_guard = 1;
     par->flywheel_update = 1;
+    par->h_max = 0.01;
     par->center_x = 0.8;
     par->center_y = 0.8;
     par->radius = 0.5;
@@ -46,6 +47,7 @@ static void seed_pack(const seed_params *par, casadi_real p[SEED_NP]) {
     for (i = 0; i < SEED_NT; ++i) p[k++] = (casadi_real)par->T_max[i];
     p[k++] = (casadi_real)par->energy_guard;
     p[k++] = (casadi_real)par->flywheel_update;
+    p[k++] = (casadi_real)par->h_max;
     p[k++] = (casadi_real)par->center_x;
     p[k++] = (casadi_real)par->center_y;
     p[k++] = (casadi_real)par->radius;
@@ -60,7 +62,6 @@ unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
     casadi_int iw[SEED_INIT_IW];
     const casadi_real *arg[seed_pvfc_init_raw_SZ_ARG];
     casadi_real *res[seed_pvfc_init_raw_SZ_RES];
-    int i;
     if (!st || !par || !q || !dq) return SEED_STATUS_INVALID_INPUT;
     seed_pack(par, p);
     arg[0] = q;
@@ -69,12 +70,13 @@ unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
     res[0] = st->qf;
     res[1] = &st->Ef;
     res[2] = st->l_prev;
-    res[3] = &status;
-    res[4] = &E_aug;
+    res[3] = st->T_hold;
+    res[4] = &st->ready;
+    res[5] = &status;
+    res[6] = &E_aug;
+    /* also sets the tension to hold before the first valid sample (the middle of the box) and st->ready */
     seed_pvfc_init_raw(arg, res, iw, w, 0);
     (void)E_aug;
-    /* Before the first valid sample, the tension to hold is the middle of the box. */
-    for (i = 0; i < SEED_NT; ++i) st->T_hold[i] = (par->T_min[i] + par->T_max[i]) / 2;
     return (unsigned int)status;
 }
 
@@ -97,8 +99,9 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     arg[3] = &st->Ef;
     arg[4] = st->l_prev;
     arg[5] = st->T_hold;
-    arg[6] = &h;
-    arg[7] = p;
+    arg[6] = &st->ready;
+    arg[7] = &h;
+    arg[8] = p;
     res[0] = out->T;
     res[1] = out->tau;
     res[2] = &out->gamma;

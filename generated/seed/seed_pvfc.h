@@ -23,35 +23,40 @@ extern "C" {
 #define SEED_NQ 2  /* joints */
 #define SEED_NT 6  /* cables */
 #define SEED_NF 4  /* flywheel axes = NT - NQ */
-#define SEED_NP 23  /* entries of the packed parameter vector */
+#define SEED_NP 24  /* entries of the packed parameter vector */
 #define SEED_SPEC_HASH "a86ec0661e8d271fb18a71e009d5409d"
 #define SEED_GAMMA_UNBOUNDED 1e+30
+#define SEED_OUTPUT_MAX 1e+38  /* |outputs| never exceed it (saturated, flagged INVALID_INPUT) */
+#define SEED_TENSION_MAX 1e+06  /* [N] no limit, held or delivered tension beyond it is valid */
+#define SEED_FLYWHEEL_ENERGY_FACTOR 1e+06  /* a flywheel above this x Ebar is invalid */
 
 /* status bits returned by seed_pvfc_init / seed_pvfc_step */
 #define SEED_STATUS_GAMMA_SATURATED 1u  /* adaptive mode moved gamma off gamma_nominal */
 #define SEED_STATUS_TENSION_CLIPPED 2u  /* no gamma >= 0 keeps the box; T was clipped into it */
-#define SEED_STATUS_INVALID_INPUT 4u  /* NaN/Inf input or state, or a parameter out of range; safe tension held */
+#define SEED_STATUS_INVALID_INPUT 4u  /* NaN/Inf or absurd input or state, a parameter out of its range, h outside [0, h_max], not initialised, or an output that would not be representable; safe tension held, flywheel held */
 #define SEED_STATUS_SINGULAR 8u  /* structure matrix A (or task Jacobian J) rank-deficient; safe tension held */
 #define SEED_STATUS_EBAR_TOO_SMALL 16u  /* Ebar <= V^T M V / 2 here; safe tension held */
-#define SEED_STATUS_LIMITS_VIOLATED 32u  /* fixed mode: T outside [T_min, T_max] (delivered as computed) */
+#define SEED_STATUS_LIMITS_VIOLATED 32u  /* fixed mode: T outside [T_min, T_max] by more than min(1e-09 N, 1e-06 x the box width) (delivered as computed) */
 #define SEED_STATUS_ENERGY_EXCESS 64u  /* the robot alone holds more energy than the guard allows (or than the cables' work left in the flywheel); the flywheel was emptied, the law still runs */
 #define SEED_STATUS_BAD_SAMPLE 28u  /* any of these: a safe tension was held */
 
-/* Tunable parameters; seed_params_default fills them from seed.toml. */
+/* Tunable parameters; seed_params_default fills them from seed.toml. Each must lie in its valid
+ * range [min, max] (and T_min[i] < T_max[i]), else every sample is INVALID_INPUT with a safe tension. */
 typedef struct {
-seed_real gamma_nominal;  /* nominal coupling gain gamma [1] */
-int gamma_mode;  /* 0 fixed (the paper), 1 adaptive (clamped into the box interval) */
-seed_real Ebar;  /* augmented kinetic energy Ebar [J] */
-seed_real m_f;  /* flywheel inertia per axis [kg] */
-seed_real T_min[SEED_NT];  /* lower cable tension limit [N] */
-seed_real T_max[SEED_NT];  /* upper cable tension limit [N] */
-int energy_guard;  /* 1: the augmented energy at every sample is capped at Ebar (energy above it is taken out of the flywheel); 0: no cap (the paper's law) */
-int flywheel_update;  /* 1: the flywheel books the work the cables did on the robot since the previous sample (energy-consistent); 0: explicit Euler (the paper's) */
-seed_real center_x;  /* circle centre, x [m] */
-seed_real center_y;  /* circle centre, y [m] */
-seed_real radius;  /* circle radius R [m] */
-seed_real sigma;  /* width of the attraction band [m] */
-seed_real speed;  /* speed factor s (1 = the paper) [1] */
+    seed_real gamma_nominal;  /* nominal coupling gain gamma [1]; valid [0, 1e+06] */
+    int gamma_mode;  /* 0 fixed (the paper), 1 adaptive (clamped into the box interval); valid [0, 1] */
+    seed_real Ebar;  /* augmented kinetic energy Ebar [J]; valid [1e-09, 1e+09] */
+    seed_real m_f;  /* flywheel inertia per axis [kg]; valid [1e-06, 1e+06] */
+    seed_real T_min[SEED_NT];  /* lower cable tension limit [N]; valid [0, 1e+06] */
+    seed_real T_max[SEED_NT];  /* upper cable tension limit [N]; valid [0, 1e+06] */
+    int energy_guard;  /* 1: the augmented energy at every sample is capped at Ebar (energy above it is taken out of the flywheel); 0: no cap (the paper's law); valid [0, 1] */
+    int flywheel_update;  /* 1: the flywheel books the work the cables did on the robot since the previous sample (energy-consistent); 0: explicit Euler (the paper's); valid [0, 1] */
+    seed_real h_max;  /* largest valid step size h (default 10 x the spec's period): a sample with h outside [0, h_max] is flagged INVALID_INPUT, holds a safe tension and the flywheel [s]; valid [1e-09, 10] */
+    seed_real center_x;  /* circle centre, x [m]; valid [-1e+06, 1e+06] */
+    seed_real center_y;  /* circle centre, y [m]; valid [-1e+06, 1e+06] */
+    seed_real radius;  /* circle radius R [m]; valid [1e-09, 1e+06] */
+    seed_real sigma;  /* width of the attraction band [m]; valid [1e-09, 1e+06] */
+    seed_real speed;  /* speed factor s (1 = the paper) [1]; valid [1e-06, 1000] */
 } seed_params;
 
 /* Controller state, owned by the caller (set by seed_pvfc_init, advanced by seed_pvfc_step). */
@@ -60,9 +65,12 @@ typedef struct {
     seed_real Ef;  /* flywheel energy booked at the previous sample; < 0: none (restart the books) [J] */
     seed_real l_prev[SEED_NT];  /* cable lengths at the previous sample [m] */
     seed_real T_hold[SEED_NT];  /* last valid tension: held on bad samples, applied since the previous sample [N] */
+    seed_real ready;  /* 1 after an init that succeeded; 0 before (a zeroed state) or after a failed init: every step is then INVALID_INPUT and holds a safe tension */
 } seed_state;
 
-/* Outputs of one sample, valid for [t, t+h]. Every field is always finite. */
+/* Outputs of one sample, valid for [t, t+h]. Every field is always finite, at most SEED_OUTPUT_MAX in
+ * magnitude (a value that would not be is saturated there, NaN as 0, and the sample flagged INVALID_INPUT
+ * unless it is SINGULAR or EBAR_TOO_SMALL, where E_field is not defined). */
 typedef struct {
     seed_real T[SEED_NT];  /* cable tensions for [t, t+h] [N] */
     seed_real tau[SEED_NQ];  /* joint torques A T [N.m] */
@@ -81,13 +89,16 @@ typedef struct {
 /* Parameters of seed.toml. */
 void seed_params_default(seed_params *par);
 
-/* Set the flywheel from q, dq so that the augmented kinetic energy equals Ebar.
- * Returns status bits (INVALID_INPUT, EBAR_TOO_SMALL: the flywheel is then set to rest). */
+/* Set the flywheel from q, dq so that the augmented kinetic energy equals Ebar, and hold the middle of the
+ * box until the first valid sample. Returns status bits: EBAR_TOO_SMALL (the flywheel is set to rest) or
+ * INVALID_INPUT (the flywheel is set to rest and st->ready to 0: every step is then INVALID_INPUT with a
+ * safe tension until an init succeeds). */
 unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
                                   const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ]);
 
 /* One sample at period h: the flywheel's energy books and guard, tensions for [t, t+h], then the flywheel
- * state for t+h (see API.md: energy_guard, flywheel_update).
+ * state for t+h (see API.md: energy_guard, flywheel_update). Valid: 0 <= h <= par->h_max; outside, as for
+ * any bad sample, a safe tension inside the box is returned and the flywheel is held.
  * Returns out->status. A NULL pointer returns SEED_STATUS_INVALID_INPUT and writes nothing. */
 unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
                                   const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],
