@@ -13,7 +13,10 @@ Figures (bench.json, plus a table on stdout):
   controller FMU, and the generated C through ctypes; compiled C plant), and the Python loop (ctypes
   controller + CasADi RK4 plant) that recorded the states;
 - cortex_m4: sizes and step stack of the firmware image (double and float), from pvfc.bench.embedded;
-- armhf: the replay under qemu-arm against the host build (double) and the float error.
+- armhf: the replay under qemu-arm against the host build (double) and the float error;
+- qemu_mps2_an386_cortex_m4: the replay as bare-metal firmware on an emulated Cortex-M4 (qemu-system-arm
+  -M mps2-an386), float and double: instructions per step counted by the emulator (-icount) and max |dT|
+  against the x86 build of the same precision (pvfc.bench.embedded.m4_emulation).
 Benchmarks are measurements, not tests: nothing here asserts a duration.
 """
 from __future__ import annotations
@@ -232,6 +235,23 @@ def _sci(x, unit: str = "") -> str:
     return "n/a" if x is None else f"{x:.1e}{unit}"
 
 
+def emulation_rows(emu: dict) -> list[tuple[str, str, str]]:
+    """Rows of the emulated Cortex-M4 replay (m4_emulation's dict, or {"error": ...})."""
+    rows = []
+    for prec in ("float", "double"):
+        label = f"Cortex-M4 (QEMU mps2-an386) {prec}"
+        entry = emu.get(prec) or {}
+        if "instructions_per_step" not in entry:
+            why = entry.get("error") or emu.get("error") or "skipped"
+            rows.append((label, "n/a", why.splitlines()[0][:70]))
+            continue
+        note = f"per step (icount); max |dT| vs x86 {prec} {entry['max_abs_dT_vs_x86']:.1e} N"
+        if "same_libm" in entry:
+            note += f" (same libm: {entry['same_libm']['max_abs_dT_vs_x86']:.1e} N)"
+        rows.append((label, f"{entry['instructions_per_step']:,.0f} instr", note))
+    return rows
+
+
 def format_table(r: dict) -> str:
     rows = [
         ("C step (x86 -O2, median)", _fmt(r["c_step_ns"], " ns"), f"target <= {C_TARGET_NS:.0f} ns"),
@@ -268,6 +288,7 @@ def format_table(r: dict) -> str:
                      f"max |dT| over {arm['samples']} samples"))
         rows.append(("float vs double (armhf)", f"{arm['float_vs_double_max_abs_T']:.1e} N",
                      f"max |dT|; rms {arm['float_vs_double_rms_T']:.1e} N"))
+    rows += emulation_rows(r.get(embedded.EMULATION_KEY) or {})
     lr = r.get("verify_long_run") or {}
     if "peak_rss_mb" in lr:
         rows.append((f"pvfc verify {lr['scenario']}", f"{lr['command_wall_time_s']:.1f} s",
@@ -285,6 +306,15 @@ def _try(fn, *args) -> dict:
         return fn(*args)
     except EmbeddedError as exc:
         return {"error": str(exc)[:2000]}
+
+
+def emulation_report(spec: RobotSpec, files: dict[str, str], traj: Trajectory, cache_dir: Path | None = None,
+                     cross: bool = True) -> dict:
+    """The bench.json entry of the emulated Cortex-M4 replay; {"error": ...} without qemu-system-arm (or
+    the cross compiler), on a failed run, or with --no-cross."""
+    if not cross:
+        return {"error": "skipped (--no-cross)"}
+    return _try(embedded.m4_emulation, spec, files, traj, cache_dir)
 
 
 def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float = 10.0, samples: int | None = None,
@@ -331,6 +361,7 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
     else:
         result["cortex_m4"] = {"double": {"error": "skipped (--no-cross)"}, "float": {"error": "skipped (--no-cross)"}}
         result["armhf"] = {"error": "skipped (--no-cross)"}
+    result[embedded.EMULATION_KEY] = emulation_report(spec, files, traj, cache_dir, cross)
 
     c = result["c_step_ns"]
     result["ratios"] = {"qp_over_c": result["qp_step_ns"] / c, "qp_direct_over_c": result["qp_quadprog_direct_ns"] / c,

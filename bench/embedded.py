@@ -6,6 +6,10 @@
   check that no heap or stdio symbol is in the image.
 - armhf Linux (arm-linux-gnueabihf-gcc -static, run under qemu-arm): the recorded seed states replayed
   through the controller, compared with the same replay built for the host.
+- Cortex-M4 emulated (qemu-system-arm -M mps2-an386: Cortex-M4 + FPU, bare metal): the same replay as a
+  firmware image (bench/c/m4_qemu_replay.c on the board support bench/c/mps2_an386.c, semihosting for the
+  host files), compared with the x86 build of the same precision, and its instructions per step counted
+  by the emulator (-icount shift=0 and the board's timer; see m4_emulation).
 
 `pvfc embedded [--robot SPEC] [--out DIR]` prints the sizes and writes embedded.json.
 """
@@ -14,8 +18,10 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import subprocess
 import sys
 import tempfile
+import time
 from dataclasses import dataclass
 from importlib.resources import files as package_files
 from pathlib import Path
@@ -31,6 +37,7 @@ from pvfc.bench.embedded_build import (
     BuildResult,
     EmbeddedError,
     Target,
+    ToolMissing,
     bench_c_files,
     build,
     float_define,
@@ -53,6 +60,8 @@ FIRMWARE_BOARD = {CORTEX_M4.name: ["board_cortex_m4.c", *M4_STARTUP], ARMHF_LINU
                   HOST.name: ["board_linux.c"]}
 M4_IMAGE_FILES = ["pvfc_robot.h", "m4_image.c"]
 REPLAY_FILES = ["pvfc_robot.h", "pvfc_states.h", "pvfc_replay.c"]
+# sinf, cosf, expf... evaluated in double and rounded: the same single-precision libm on every target
+LIBM_DOUBLE = ("pvfc_libm_double.c",)
 
 # Symbols that mean the image pulls in the heap or stdio (newlib names included: _*_r, _sbrk...).
 FORBIDDEN_SYMBOLS = frozenset({
@@ -103,8 +112,9 @@ def build_m4_image(spec: RobotSpec, files: dict[str, str], use_float: bool,
 
 
 def build_replay(spec: RobotSpec, files: dict[str, str], target: Target, use_float: bool,
-                 cache_dir: Path | None = None) -> BuildResult:
-    req = BuildRequest(target, tuple(sorted({**files, **bench_c_files(REPLAY_FILES)}.items())),
+                 cache_dir: Path | None = None, extra: tuple[str, ...] = ()) -> BuildResult:
+    """bench/c/pvfc_replay.c + the controller (+ `extra` bench/c files, e.g. LIBM_DOUBLE) for `target`."""
+    req = BuildRequest(target, tuple(sorted({**files, **bench_c_files([*REPLAY_FILES, *extra])}.items())),
                        (*robot_defines(spec.name), *float_define(spec.name, use_float)), link="pvfc_replay")
     return build(req, cache_dir)
 
@@ -278,9 +288,9 @@ def m4_report(spec: RobotSpec, files: dict[str, str], use_float: bool, cache_dir
 # --- replay and comparison ---------------------------------------------------------------------------
 
 def replay(spec: RobotSpec, files: dict[str, str], target: Target, use_float: bool, states: Path, out: Path,
-           cache_dir: Path | None = None):
+           cache_dir: Path | None = None, extra: tuple[str, ...] = ()):
     """Run the replay driver built for `target` (under its emulator) on a state file; parse its output."""
-    exe = build_replay(spec, files, target, use_float, cache_dir).executable
+    exe = build_replay(spec, files, target, use_float, cache_dir, extra).executable
     runner = [require_tool(r) for r in target.runner]
     run_tool([*runner, str(exe), str(states), str(out), repr(float(spec.controller.period))],
         what=f"replay on {target.name}")
@@ -306,6 +316,226 @@ def compare_replays(spec: RobotSpec, files: dict[str, str], traj: Trajectory, ca
         "float_status_equal": bool(np.array_equal(arm_f.status, host.status)),
     }
 
+
+# --- the replay on an emulated Cortex-M4 (QEMU mps2-an386) -----------------------------------------
+
+QEMU_SYSTEM_ARM = "qemu-system-arm"
+QEMU_MACHINE = "mps2-an386"           # ARM MPS2 + AN386 FPGA image: Cortex-M4 with FPv4-SP
+QEMU_TIMEOUT_S = 300.0
+EMULATION_KEY = "qemu_mps2_an386_cortex_m4"   # the key of bench.json
+M4_QEMU_BOARD = ["mps2_an386.h", "mps2_an386.c", "mps2_an386.ld"]
+M4_QEMU_REPLAY = ["pvfc_robot.h", "m4_qemu_replay.c"]
+ICOUNT_SHIFT = 0                      # -icount shift=0: one guest instruction = 2**0 ns of virtual time
+# Exit status of the board support (mps2_an386.h), for the error message.
+MPS2_EXIT_MEANING = {2: "bad semihosting command line", 3: "a host file could not be opened",
+                     4: "the state file is empty or not a whole number of rows", 5: "short read or write",
+                     9: "fault exception (HardFault, BusFault...)"}
+EMULATION_METHOD = (
+    "qemu-system-arm -M mps2-an386 -icount shift=0 (every guest instruction advances virtual time by 1 ns); "
+    "the CMSDK APB timer 0 (25 MHz of virtual time: 40 instructions per tick) is read before and after each "
+    "chunk's step loop, with no semihosting inside it; the same loop without the step call is timed the same "
+    "way and subtracted; instructions per step = (step ticks - loop ticks) * 40 / samples, so it includes the "
+    "call and its argument set-up; a calibration loop of known length (2 instructions x 1e6) checks the 40. "
+    "Debian's QEMU 7.2 ships no TCG plugins (no libinsn.so), hence the timer.")
+
+
+def require_qemu_system() -> str:
+    try:
+        return require_tool(QEMU_SYSTEM_ARM)
+    except ToolMissing:
+        raise ToolMissing(f"{QEMU_SYSTEM_ARM} not found on PATH: the Cortex-M4 emulation needs QEMU's system "
+                          f"emulator (Debian package qemu-system-arm, installed by .ci/run)") from None
+
+
+def qemu_version(qemu: str | None = None) -> str:
+    """First line of `qemu-system-arm --version`, e.g. 'QEMU emulator version 7.2.22 (Debian ...)'."""
+    out = run_tool([qemu or require_qemu_system(), "--version"], what="qemu-system-arm --version")
+    return out.splitlines()[0].strip() if out.strip() else "unknown"
+
+
+def build_m4_qemu_image(sources: dict[str, str], defines: tuple[str, ...] = (), cache_dir: Path | None = None,
+                        name: str = "image.elf") -> BuildResult:
+    """A program (its own `int main(void)`) linked on the mps2-an386 board support: start-up with the FPU on,
+    faults that end the emulation, semihosting I/O, the timer; main's return value is QEMU's exit status."""
+    req = BuildRequest(CORTEX_M4, tuple(sorted({**sources, **bench_c_files(M4_QEMU_BOARD)}.items())), defines,
+                       link=name, link_flags=("-T", "mps2_an386.ld"))
+    return build(req, cache_dir)
+
+
+def build_m4_qemu_replay(spec: RobotSpec, files: dict[str, str], use_float: bool,
+                         cache_dir: Path | None = None, extra: tuple[str, ...] = ()) -> BuildResult:
+    """bench/c/m4_qemu_replay.c + the controller (+ `extra` bench/c files), for any robot (the period is
+    compiled in)."""
+    defines = (*robot_defines(spec.name), *float_define(spec.name, use_float),
+               f"-DPVFC_REPLAY_H={float(spec.controller.period)!r}")
+    return build_m4_qemu_image({**files, **bench_c_files([*M4_QEMU_REPLAY, *extra])}, defines, cache_dir,
+                               "m4_qemu_replay.elf")
+
+
+def qemu_command(image: Path, args: list[str], qemu: str | None = None) -> list[str]:
+    # The semihosting command line is IMAGE ARGS...; a comma inside an option value is written ",,".
+    semi = ",".join(["enable=on", "target=native",
+                     *(f"arg={a.replace(',', ',,')}" for a in [Path(image).name, *args])])
+    return [qemu or require_qemu_system(), "-M", QEMU_MACHINE, "-nographic", "-monitor", "none",
+            "-semihosting-config", semi, "-icount", f"shift={ICOUNT_SHIFT}", "-kernel", str(image)]
+
+
+def run_m4_qemu(image: Path, args: list[str], cwd: Path, timeout: float = QEMU_TIMEOUT_S) -> tuple[str, float]:
+    """Run a bare-metal image on qemu-system-arm -M mps2-an386 with semihosting (host files relative to
+    `cwd`); returns (the console output, wall seconds). EmbeddedError when QEMU fails, the image exits
+    non-zero (its message and what the status means) or it does not stop within `timeout` seconds."""
+    cmd = qemu_command(image, args)
+    t0 = time.perf_counter()
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=timeout,
+                              stdin=subprocess.DEVNULL, check=False)
+    except subprocess.TimeoutExpired as exc:
+        tail = (exc.stderr or b"")[-2000:]
+        tail = tail.decode(errors="replace") if isinstance(tail, bytes) else tail
+        raise EmbeddedError(f"{Path(image).name} on {QEMU_SYSTEM_ARM} -M {QEMU_MACHINE} did not stop within "
+                            f"{timeout:g} s (a hung image: no semihosting exit): {' '.join(cmd)}\n{tail}") from None
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        if proc.returncode < 0:
+            meaning = f"killed by signal {-proc.returncode}"
+        else:
+            meaning = MPS2_EXIT_MEANING.get(proc.returncode, "the image's own exit status, or QEMU's error")
+        raise EmbeddedError(f"{Path(image).name} on {QEMU_SYSTEM_ARM} -M {QEMU_MACHINE} exited "
+                            f"{proc.returncode} ({meaning}): {' '.join(cmd)}\n"
+                            f"{proc.stdout[-2000:]}{proc.stderr[-2000:]}")
+    return proc.stdout + proc.stderr, wall
+
+
+M4_REPORT_KEYS = ("samples", "chunks", "step_ticks", "loop_ticks", "timer_hz", "calibration_loops",
+                  "calibration_ticks", "status_seen", "real_bytes")
+
+
+def read_m4_report(path: Path) -> dict[str, int]:
+    """The image's REPORT.txt: one line of "key value" pairs (unsigned integers), every M4_REPORT_KEYS."""
+    try:
+        words = path.read_text().split()
+    except OSError as exc:
+        raise EmbeddedError(f"the emulated replay wrote no report: {exc}") from None
+    try:
+        if len(words) % 2:
+            raise ValueError("odd number of words")
+        report = {k: int(v) for k, v in zip(words[::2], words[1::2])}
+    except ValueError as exc:
+        raise EmbeddedError(f"{path}: not a line of key value pairs ({exc}): {' '.join(words)[:200]!r}") from None
+    missing = [k for k in M4_REPORT_KEYS if k not in report]
+    if missing or report["samples"] <= 0 or report["calibration_ticks"] <= 0 or report["timer_hz"] <= 0:
+        raise EmbeddedError(f"{path}: incomplete report (missing {missing}): {' '.join(words)[:200]!r}")
+    return report
+
+
+def emulated_replay(spec: RobotSpec, files: dict[str, str], use_float: bool, states: Path, work: Path,
+                    cache_dir: Path | None = None, timeout: float = QEMU_TIMEOUT_S,
+                    extra: tuple[str, ...] = ()) -> dict:
+    """The replay image on the emulated Cortex-M4: its output (read_replay), the instruction counts, the run.
+    `states` must be in `work`, where the image's output and report are written."""
+    fw = build_m4_qemu_replay(spec, files, use_float, cache_dir, extra)
+    tag = ("float" if use_float else "double") + ("_libm_double" if extra else "")
+    out, report = f"m4_{tag}.bin", f"m4_{tag}.txt"
+    work = Path(work)
+    if Path(states).parent.resolve() != work.resolve():
+        raise EmbeddedError(f"the state file must be in the emulation's directory {work}, not {states}")
+    _, wall = run_m4_qemu(fw.executable, [Path(states).name, out, report], work, timeout)
+    rep = read_m4_report(work / report)
+    n = rep["samples"]
+    expected_bytes = 4 if use_float else 8
+    if rep.get("real_bytes") != expected_bytes:
+        raise EmbeddedError(f"the {tag} image computes in {rep.get('real_bytes')}-byte reals")
+    per_tick = 1e9 / (rep["timer_hz"] * 2 ** ICOUNT_SHIFT)
+    calibrated = 2 * rep["calibration_loops"] / rep["calibration_ticks"]
+    # Off by more than the timer reads around the calibration loop: -icount is not in effect.
+    if abs(calibrated - per_tick) > 0.01 * per_tick:
+        raise EmbeddedError(f"calibration: {calibrated:.3f} instructions per timer tick, expected {per_tick:g} "
+                            f"(is -icount shift={ICOUNT_SHIFT} in effect?)")
+    try:
+        result = read_replay(work / out, spec)
+    except (OSError, ValueError) as exc:
+        raise EmbeddedError(f"the emulated {tag} replay's output: {exc}") from None
+    if result.T.shape[0] != n:
+        raise EmbeddedError(f"the emulated {tag} replay reports {n} samples but wrote {result.T.shape[0]} rows")
+    size = image_size(CORTEX_M4, fw.executable)
+    return {
+        "replay": result,
+        "samples": n,
+        "instructions_per_step": (rep["step_ticks"] - rep["loop_ticks"]) * per_tick / n,
+        "instructions_per_step_with_loop": rep["step_ticks"] * per_tick / n,
+        "loop_overhead_per_step": rep["loop_ticks"] * per_tick / n,
+        # each chunk's two timed loops are read to a tick: the per-step figure is exact to this
+        "resolution_per_step": 2 * rep["chunks"] * per_tick / n,
+        "step_ticks": rep["step_ticks"], "loop_ticks": rep["loop_ticks"], "chunks": rep["chunks"],
+        "instructions_per_tick": per_tick, "calibration_instructions_per_tick": calibrated,
+        "status_seen": rep["status_seen"],
+        "image": {**size, "elf": fw.executable.name},
+        "emulation_wall_s": wall,
+    }
+
+
+def agreement(m4, host, use_float: bool) -> dict:
+    """How far an emulated replay is from the x86 one (both read_replay results)."""
+    if m4.T.shape != host.T.shape:
+        raise EmbeddedError(f"the emulated replay wrote {m4.T.shape[0]} rows, the x86 one {host.T.shape[0]}")
+    dT = np.abs(m4.T - host.T)
+    out = {"max_abs_dT_vs_x86": float(np.max(dT)),
+           "max_abs_dtau_vs_x86": float(np.max(np.abs(m4.tau - host.tau))),
+           "samples_T_bit_identical": int(np.sum(np.all(m4.T == host.T, axis=1))),
+           "status_equal_x86": bool(np.array_equal(m4.status, host.status))}
+    if use_float:   # in units in the last place of the x86 tension
+        ulp = np.spacing(np.abs(host.T).astype(np.float32)).astype(np.float64)
+        out["max_dT_in_float_ulps"] = float(np.max(dT / ulp))
+    return out
+
+
+def m4_emulation(spec: RobotSpec, files: dict[str, str], traj: Trajectory, cache_dir: Path | None = None,
+                 precisions: tuple[str, ...] = ("float", "double"), timeout: float = QEMU_TIMEOUT_S) -> dict:
+    """The recorded states replayed on an emulated Cortex-M4 (QEMU mps2-an386), float (on the FPU) and double
+    (soft-float: over the 32 KiB flash budget of a real part, but the emulator's 4 MiB hold it), each compared
+    with the x86 build of the same replay and precision (bench/c/pvfc_replay.c), with the instructions per
+    step the emulator counts (EMULATION_METHOD).
+
+    The float builds use each target's libm (newlib's sinf/cosf/expf are off by an ulp more often than
+    glibc's), so they differ in the last bits; the float replay is therefore also run with one libm on both
+    sides (LIBM_DOUBLE, "same_libm"), where any difference left is the controller's arithmetic.
+    The float run is the required one: its failure raises; a failed double run is reported as an error."""
+    qemu = require_qemu_system()
+    result: dict = {"emulator": f"{QEMU_SYSTEM_ARM} -M {QEMU_MACHINE} (Cortex-M4 + FPv4-SP, bare metal)",
+                    "qemu": qemu_version(qemu), "samples": traj.samples, "method": EMULATION_METHOD}
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        states = write_states(work / "states.bin", traj)
+        hosts, m4s = {}, {}
+        for prec in precisions:
+            use_float = prec == "float"
+            hosts[prec] = replay(spec, files, HOST, use_float, states, work / f"host_{prec}.bin", cache_dir)
+            try:
+                run = emulated_replay(spec, files, use_float, states, work, cache_dir, timeout)
+            except EmbeddedError as exc:
+                if use_float:
+                    raise
+                result[prec] = {"error": str(exc)[:2000]}
+                result[f"instructions_per_step_{prec}"] = result[f"max_abs_dT_vs_x86_{prec}"] = None
+                continue
+            m4s[prec] = run.pop("replay")
+            result[prec] = entry = {**run, **agreement(m4s[prec], hosts[prec], use_float)}
+            result[f"instructions_per_step_{prec}"] = entry["instructions_per_step"]
+            result[f"max_abs_dT_vs_x86_{prec}"] = entry["max_abs_dT_vs_x86"]
+            result[f"emulation_wall_s_{prec}"] = entry["emulation_wall_s"]
+        if "float" in m4s:
+            host = replay(spec, files, HOST, True, states, work / "host_float_libm_double.bin", cache_dir,
+                          LIBM_DOUBLE)
+            run = emulated_replay(spec, files, True, states, work, cache_dir, timeout, LIBM_DOUBLE)
+            same = {"libm": "sinf, cosf, sincosf, expf... as (float)f((double)x) on both targets "
+                            "(bench/c/pvfc_libm_double.c)",
+                    **agreement(run["replay"], host, True), "emulation_wall_s": run["emulation_wall_s"]}
+            result["float"]["same_libm"] = same
+            result["max_abs_dT_vs_x86_float_same_libm"] = same["max_abs_dT_vs_x86"]
+            if "double" in hosts:   # the float build's precision cost on the target
+                result["float"]["max_abs_dT_vs_x86_double"] = float(np.max(np.abs(m4s["float"].T
+                                                                                  - hosts["double"].T)))
+    return result
 
 def run_firmware_linux(spec: RobotSpec, files: dict[str, str], iterations: int = 5, use_float: bool = False,
                        cache_dir: Path | None = None) -> str:
