@@ -120,18 +120,11 @@ def controller_variables(spec: RobotSpec) -> tuple[FmuVariable, ...]:
         start = float(q0[idx]) if i < m else 0.0
         _add(out, name=v.name, type="Real", causality="input", variability="continuous", unit=v.unit,
              description=v.description, start=start, field=member)
-    n = spec.nt
-    for i, v in enumerate(output_variables(spec)):
-        if v.name == "status":
+    for v in output_variables(spec):
+        if v.integer:  # the status bits: an Integer output next to the C struct's unsigned int
             member, typ, var = "status", "Integer", "discrete"
-        elif i < n:
-            member, typ, var = f"out.T[{i}]", "Real", "continuous"
-        elif i < n + m:
-            member, typ, var = f"out.tau[{i - n}]", "Real", "continuous"
-        elif v.name.endswith(("_lo", "_hi")):  # the two ends of an interval: out.gamma_paper[0], [1]
-            member, typ, var = f"out.{v.name[:-3]}[{int(v.name.endswith('_hi'))}]", "Real", "continuous"
         else:
-            member, typ, var = f"out.{v.name}", "Real", "continuous"
+            member, typ, var = f"out.{v.member}", "Real", "continuous"
         _add(out, name=v.name, type=typ, causality="output", variability=var, unit=v.unit,
              description=v.description, start=None, field=member)
     limits = {"T_min": spec.T_min, "T_max": spec.T_max}

@@ -315,10 +315,23 @@ class Controller:
             "E_removed": ca.if_else(good, saturate(books.removed), 0.0),
             "status": status, "qf_next": qf_next, "Ef_next": Ef_next, "l_next": l_next,
         }
+        values.update(self.extra_step_values(law, books, values))
+        # the port table is read here, not at import: a port added to it reaches the Function (and every
+        # layer rendered from the Function and the table)
+        inputs, outputs = itf.names(itf.STEP_INPUTS), itf.names(itf.STEP_OUTPUTS)
+        missing = [name for name in outputs if name not in values]
+        if missing:
+            raise KeyError(f"step output port(s) {', '.join(missing)} of modeling.interface have no value in "
+                           f"Controller.step (extra_step_values)")
         # cse: the model builds sin(q_i), M(q), ... in several places; sharing them shrinks the kernel ~17%
-        return ca.Function(f"{spec.name}_pvfc_step_raw", [sym[x] for x in STEP_INPUTS],
-                           [values[x] for x in STEP_OUTPUTS], list(STEP_INPUTS), list(STEP_OUTPUTS),
+        return ca.Function(f"{spec.name}_pvfc_step_raw", [sym[x] for x in inputs],
+                           [values[x] for x in outputs], inputs, outputs,
                            {"cse": True, "default_in": [port.default for port in itf.STEP_INPUTS]})
+
+    def extra_step_values(self, law, books, values: dict[str, ca.SX]) -> dict[str, ca.SX]:
+        """Values of step output ports beyond the built-in ones (none): a subclass that adds a port to the
+        interface table gives its expression here."""
+        return {}
 
     @cached_property
     def init(self) -> ca.Function:
@@ -344,8 +357,9 @@ class Controller:
             "T_hold": (chk.lo + chk.hi) / 2.0, "ready": ca.if_else(valid, 1.0, 0.0),
             "status": status, "E_aug": ca.if_else(valid, saturate(ke + E_fly), 0.0),
         }
-        return ca.Function(f"{spec.name}_pvfc_init_raw", [sym[x] for x in INIT_INPUTS],
-                           [values[x] for x in INIT_OUTPUTS], list(INIT_INPUTS), list(INIT_OUTPUTS), {"cse": True})
+        inputs, outputs = itf.names(itf.INIT_INPUTS), itf.names(itf.INIT_OUTPUTS)
+        return ca.Function(f"{spec.name}_pvfc_init_raw", [sym[x] for x in inputs],
+                           [values[x] for x in outputs], inputs, outputs, {"cse": True})
 
     @cached_property
     def field_function(self) -> ca.Function:

@@ -125,6 +125,7 @@ class Variable:
     integer: bool = False
     min: float | None = None  # valid range of a parameter (None for inputs and outputs)
     max: float | None = None
+    member: str = ""          # outputs: the C output-struct member holding the value (e.g. "T[2]")
 
 
 def _parameter(name: str, size: int, unit: str, description: str, default: float, integer: bool = False) -> Variable:
@@ -201,20 +202,23 @@ def input_variables(spec: RobotSpec) -> tuple[Variable, ...]:
 
 
 def output_variables(spec: RobotSpec) -> tuple[Variable, ...]:
-    n, m = spec.nt, spec.nq
-    return tuple(
-        [Variable(f"T{i + 1}", 1, "N", f"tension of cable {i + 1}") for i in range(n)]
-        + [Variable(f"tau{i + 1}", 1, "N.m", f"joint torque {i + 1} (= A T)") for i in range(m)]
-        + [Variable("gamma", 1, "1", "gamma used in this sample"),
-           Variable("gamma_min", 1, "1", "lower end of the exact box interval (-1e30: unbounded)"),
-           Variable("gamma_max", 1, "1", "upper end of the exact box interval (+1e30: unbounded)"),
-           Variable("E_aug", 1, "J", "augmented kinetic energy (robot + flywheel) after the energy guard"),
-           Variable("status", 1, "", status_description(), integer=True),
-           Variable("E_flywheel", 1, "J", "flywheel energy after the energy guard"),
-           Variable("E_removed", 1, "J", "energy the guard took out of the flywheel at this sample"),
-           Variable("E_field", 1, "J", "V^T M V / 2 at the sample (must stay below Ebar)"),
-           Variable("gamma_paper_lo", 1, "1", "the paper's eq. (34) interval, lower end (necessary only)"),
-           Variable("gamma_paper_hi", 1, "1", "the paper's eq. (34) interval, upper end"),
-           Variable("gamma_ball_lo", 1, "1", "exact interval of the inscribed ball, lower end"),
-           Variable("gamma_ball_hi", 1, "1", "exact interval of the inscribed ball, upper end")]
-    )
+    """One scalar per entry of every output port of modeling.interface (the FMU's outputs, in the port
+    table's order): arrays as T1..Tn, tau1..taum; intervals as <name>_lo, <name>_hi."""
+    from . import interface as itf
+
+    out: list[Variable] = []
+    for port in itf.output_ports():
+        width = port.dim(spec)
+        if port.flags:
+            out.append(Variable(port.name, 1, "", status_description(), integer=True, member=port.name))
+        elif width == 1:
+            out.append(Variable(port.name, 1, port.unit, port.description, member=port.name))
+        elif port.size == "2":
+            for end, label in ((0, "lo"), (1, "hi")):
+                out.append(Variable(f"{port.name}_{label}", 1, port.unit, f"{port.description}, {label} end",
+                                    member=f"{port.name}[{end}]"))
+        else:
+            element = {"nt": "cable", "nq": "joint", "nf": "flywheel axis"}[port.size]
+            out += [Variable(f"{port.name}{i + 1}", 1, port.unit, f"{port.description}, {element} {i + 1}",
+                             member=f"{port.name}[{i}]") for i in range(width)]
+    return tuple(out)

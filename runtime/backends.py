@@ -28,8 +28,12 @@ from pvfc.modeling.variables import (
 
 from .fmi import FmuInstance
 
-# Keys every backend returns from finish(): the output ports of modeling.interface.
-RECORD_KEYS = tuple(p.name for p in itf.output_ports())
+def record_keys() -> tuple[str, ...]:
+    """Keys every backend's take() returns: the output ports of modeling.interface."""
+    return tuple(p.name for p in itf.output_ports())
+
+
+RECORD_KEYS = record_keys()
 
 
 class BackendError(RuntimeError):

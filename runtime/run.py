@@ -68,8 +68,9 @@ class ScenarioResult:
 
 # Signals kept for CSV and plots (every controller output port, the derived signals, what the sensors
 # gave); the rest of a chunk is only reduced into the metrics.
-KEPT = ("t", "q", "dq", *(p.name for p in itf.output_ports()), "x", "y", "E_robot", "E_wall", "E_stored",
-        "E_removed_total", "path_distance", "alignment", "V", "q_meas", "dq_meas")
+def kept_signals() -> tuple[str, ...]:
+    return ("t", "q", "dq", *(p.name for p in itf.output_ports()), "x", "y", "E_robot", "E_wall", "E_stored",
+            "E_removed_total", "path_distance", "alignment", "V", "q_meas", "dq_meas")
 
 
 class Collector:
@@ -97,7 +98,7 @@ class Collector:
         k = chunk.k0 + np.arange(chunk.t.size)
         # every stride-th sample, the last, and every sample of the start (the gamma plot's zoom)
         keep = (k % self.stride == 0) | (k == self.n_samples - 1) | (chunk.t <= HEAD_SECONDS + 1e-12)
-        self.parts.append({key: sig[key][keep] for key in KEPT if key in sig})
+        self.parts.append({key: sig[key][keep] for key in kept_signals() if key in sig})
 
     def signals(self) -> dict[str, np.ndarray]:
         return {key: np.concatenate([part[key] for part in self.parts]) for key in self.parts[0]}
