@@ -28,6 +28,7 @@ from pvfc.modeling.variables import (
 
 from .fmi import FmuInstance
 
+
 def record_keys() -> tuple[str, ...]:
     """Keys every backend's take() returns: the output ports of modeling.interface."""
     return tuple(p.name for p in itf.output_ports())

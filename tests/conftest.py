@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pvfc.codegen.cbuild import BuildOptions, CController, build_shared
+from pvfc.codegen.cbuild import BuildOptions, build_shared
 from pvfc.codegen.generate import render_controller, write_files
 from pvfc.modeling.controller import Controller
 from pvfc.modeling.spec import load_spec

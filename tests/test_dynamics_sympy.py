@@ -4,10 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import sympy as sp
+from conftest import ROBOTS
 
 from pvfc.modeling.robot import RobotModel
-
-from conftest import ROBOTS
 
 
 def sympy_model(spec):
