@@ -160,16 +160,25 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
 
     start_energies = []
     i_ebar = parameter_index(spec, "Ebar")
+    lengths = fns["lengths"]
     for label, q, *rest in starts:
+        l_start = np.array(lengths(q)).ravel()
+        for i in np.nonzero(~(l_start > 1e-6))[0]:  # also NaN
+            errors.append(f"start {label}: cable {i + 1} ([[cable]] {i + 1}, anchor {list(spec.cables[i].anchor)}) "
+                          f"has length {l_start[i]:.3g} m there: its direction, hence the structure matrix, is "
+                          f"undefined; move the anchor or the start")
         p_start = np.asarray(rest[0], dtype=float) if rest else p
         ebar_start = float(p_start[i_ebar])
         e = float(fieldf(q, p_start)[2])
         x_start, y_start = (float(v) for v in np.array(fk(q)).ravel())
         pos = (x_start, y_start)
         start_energies.append((str(label), pos, e))
-        if not e < ebar_start:  # also catches a NaN energy
-            errors.append(f"start {label} at ({pos[0]:.3f}, {pos[1]:.3f}) m: Ebar = {ebar_start:g} J is not "
-                          f"above the field energy {e:.4f} J there")
+        if not np.isfinite(e):
+            errors.append(f"start {label} at ({pos[0]:.4g}, {pos[1]:.4g}) m: the field energy V^T M V/2 is not "
+                          f"defined there (a singular task Jacobian, or the field's centre out of range)")
+        elif not e < ebar_start:
+            errors.append(f"start {label} at ({pos[0]:.4g}, {pos[1]:.4g}) m: Ebar = {ebar_start:g} J is not "
+                          f"above the field energy {e:.4g} J there")
 
     T_min, T_max = np.array(spec.T_min), np.array(spec.T_max)
     sig, clo, mar, fails = np.inf, np.inf, np.inf, []

@@ -225,10 +225,11 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
 
     links = []
     for r in _tables(top, "link"):
-        length = r.number("length", low=0.0, low_open=True)
-        link = Link(length=length, mass=r.number("mass", low=0.0, low_open=True),
+        # physical ranges: a cable robot's links, from millimetres and grams to a hundred metres and tonnes
+        length = r.number("length", low=1e-3, high=1e2)
+        link = Link(length=length, mass=r.number("mass", low=1e-3, high=1e4),
                     com=r.number("com", low=0.0, high=length),
-                    inertia=r.number("inertia", low=0.0))
+                    inertia=r.number("inertia", low=0.0, high=1e5))
         if link.inertia + link.mass * link.com ** 2 <= 0.0:
             # the link would add no inertia about its own joint: M(q) singular
             r.fail("a point mass at the joint (com = 0) needs inertia > 0, else M(q) is singular", "inertia")
@@ -244,6 +245,14 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
         if isinstance(link_index, bool) or not isinstance(link_index, int) or not 1 <= link_index <= len(links):
             r.fail(f"must be an integer between 1 and {len(links)} (the number of links), got {link_index!r}", "link")
         attach = r.number("attach", low=0.0, high=links[link_index - 1].length)
+        if max(abs(anchor[0]), abs(anchor[1])) > 1e3:
+            r.fail(f"must be within 1000 m of the base joint, got {list(anchor)}", "anchor")
+        if link_index == 1 and attach == 0.0:
+            r.fail("a cable attached at the base joint has no moment arm about any joint: it can pull but never "
+                   "move the arm; attach it further along the link", "attach")
+        if link_index == 1 and anchor == (0.0, 0.0):
+            r.fail("a cable on link 1 anchored at the base joint pulls along the link: it has no moment arm "
+                   "about any joint; move the anchor", "anchor")
         r.finish()
         cables.append(Cable(anchor=(anchor[0], anchor[1]), link=link_index, attach=attach))
     if len(cables) <= len(links):
@@ -269,7 +278,9 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
         Ebar=cr.number("Ebar", low=0.0, low_open=True),
         gamma=cr.number("gamma", low=0.0),
         gamma_mode=cr.string("gamma_mode", "fixed", GAMMA_MODES),
-        period=cr.number("period", low=0.0, low_open=True, high=1.0),
+        # sampled-data PVFC: the error the energy books and guard remove grows with h; a cable robot's
+        # control loop runs from 10 kHz to 10 Hz
+        period=cr.number("period", low=1e-4, high=0.1),
         energy_guard=cr.boolean("energy_guard", True),
         flywheel_update=cr.string("flywheel_update", "energy", FLYWHEEL_UPDATES),
     )
@@ -302,14 +313,18 @@ def load_spec(path: str | Path | None = None) -> RobotSpec:
     else:
         p = Path(path)
         try:
-            text = p.read_text(encoding="utf-8")
+            text = p.read_text(encoding="utf-8-sig")  # a UTF-8 byte-order mark is fine
         except OSError as exc:
             raise SpecError(f"{p}: cannot read robot spec: {exc.strerror}") from exc
+        except UnicodeDecodeError as exc:
+            raise SpecError(f"{p}: not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
         source = p.name
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"{source}: not valid TOML: {exc}") from exc
+    except RecursionError as exc:
+        raise SpecError(f"{source}: not valid TOML: nested too deeply") from exc
     return parse_spec(data, source)
 
 

@@ -24,7 +24,7 @@ def test_generate_reports_a_bad_spec_by_key(tmp_path, capsys):
     spec.write_text(text)
     assert main(["generate", "--robot", str(spec), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
-    assert "bad.toml: link[1].mass: must be > 0, got -2" in err
+    assert "bad.toml: link[1].mass: must be >= 0.001, got -2" in err
     assert not (tmp_path / "out").exists()
 
 

@@ -51,7 +51,7 @@ def test_seed_spec_loads_as_design_md_says():
 @pytest.mark.parametrize("path,value,needles", [
     (("name",), "Seed-Robot", ("name", "C identifier", "Seed-Robot")),
     (("name",), _DELETE, ("name", "missing")),
-    (("link", 0, "mass"), -1.0, ("link[1].mass", "> 0", "-1")),
+    (("link", 0, "mass"), -1.0, ("link[1].mass", ">= 0.001", "-1")),
     (("link", 1, "length"), "long", ("link[2].length", "number", "long")),
     (("link", 0, "com"), 1.5, ("link[1].com", "<= 1", "1.5")),
     (("link", 0, "inertia"), float("nan"), ("link[1].inertia", "finite")),
@@ -73,7 +73,7 @@ def test_seed_spec_loads_as_design_md_says():
     (("field", "centre"), [0, 0], ("field", "unknown key", "centre")),
     (("controller", "gamma_mode"), "auto", ("controller.gamma_mode", "fixed", "adaptive", "auto")),
     (("controller", "Ebar"), 0, ("controller.Ebar", "> 0")),
-    (("controller", "period"), 2.0, ("controller.period", "<= 1")),
+    (("controller", "period"), 2.0, ("controller.period", "<= 0.1")),
     (("controller", "gamma"), True, ("controller.gamma", "number", "True")),
     (("start", "q"), [0.1, 0.2], ("start", "exactly one of q")),
     (("start", "elbow"), "up", ("start.elbow", "positive", "negative", "up")),
