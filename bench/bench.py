@@ -56,7 +56,7 @@ from pvfc.paths import output_dir
 
 TIMING_FILES = ["pvfc_robot.h", "pvfc_states.h", "pvfc_timing.c"]
 C_BATCH = 1000
-C_TARGET_NS = 1000.0        # issue 5: c_step_ns <= 1000 on this machine
+C_TARGET_NS = 1000.0        # target: c_step_ns <= 1000 on this machine
 QP_RATIO_TARGET = 20.0      # ... and >= 20x below qp_step_ns
 
 

@@ -35,7 +35,7 @@ LOG_CATEGORIES = (
     ("logStatusError", "refused calls: unknown value reference, wrong type, wrong state, bad argument"),
 )
 FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "Enumeration": "Enumeration"}
-SIM_SECONDS = 10.0  # DESIGN.md section 6: each seed scenario runs 10 s
+SIM_SECONDS = 10.0  # the seed scenarios run 10 s
 # DefaultExperiment tolerance: the FMUs step with fixed-step methods (the controller is discrete, the plant
 # fixed-step RK4), so it only tells an importer's own error control what relative accuracy is meant.
 DEFAULT_TOLERANCE = 1e-6

@@ -109,7 +109,7 @@ def _time(out: list[FmuVariable]) -> None:
 
 
 def controller_variables(spec: RobotSpec) -> tuple[FmuVariable, ...]:
-    """time, inputs q, dq, the outputs of DESIGN.md section 7, then the parameters."""
+    """time, inputs q, dq, the outputs (modeling.interface), then the parameters."""
     out: list[FmuVariable] = []
     _time(out)
     m = spec.nq
@@ -128,7 +128,7 @@ def controller_variables(spec: RobotSpec) -> tuple[FmuVariable, ...]:
         _add(out, name=v.name, type=typ, causality="output", variability=var, unit=v.unit,
              description=v.description, start=None, field=member)
     limits = {"T_min": spec.T_min, "T_max": spec.T_max}
-    # T_min / T_max are always one FMU scalar each, broadcast to every cable when set (DESIGN.md section 7);
+    # T_min / T_max are always one FMU scalar each, broadcast to every cable when set;
     # the per-cable limits T_min1..n / T_max1..n follow the other parameters. The scalar reads the
     # tightest per-cable value (largest T_min_i, smallest T_max_i), and setting it to the value it reads
     # changes nothing, so that setting every parameter to its start value, as importers do, in any order,

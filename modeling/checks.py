@@ -1,4 +1,4 @@
-"""Design-time checks of a spec (DESIGN.md section 3 and issue 2).
+"""Design-time checks of a spec.
 
 - Ebar: on the task path and at every start point, Ebar must exceed V^T M V / 2, else the flywheel
   field rho_f is imaginary there. Reports the margin and the band around the path in which it holds.
@@ -8,6 +8,7 @@
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -67,12 +68,13 @@ class DesignReport:
     path_energy_argmax: tuple[float, float]
     band_inner: float   # Ebar holds from this far inside the path...
     band_outer: float   # ...to this far outside it, all around
-    start_energies: list[tuple[str, tuple[float, float], float]]
+    start_energies: list[tuple[str, tuple[float, float], float, float]]  # label, position, field energy, Ebar
     sigma_min: float
     closure_min: float
     margin_min: float
     closure_fail: list[tuple[float, float]] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
 
     def text(self) -> str:
         lines = [
@@ -83,12 +85,13 @@ class DesignReport:
             f"  Ebar holds in the band from {self.band_inner:.3f} m inside to {self.band_outer:.3f} m "
             f"outside the path",
         ]
-        for label, pos, e in self.start_energies:
+        for label, pos, e, ebar in self.start_energies:
             lines.append(f"  start {label} at ({pos[0]:.3f}, {pos[1]:.3f}) m: field energy {e:.4f} J, "
-                         f"margin {self.Ebar - e:.4f} J")
+                         f"margin {ebar - e:.4f} J" + (f" (Ebar {ebar:g} J)" if ebar != self.Ebar else ""))
         lines.append(f"  along the path: smallest singular value of A {self.sigma_min:.3f}, "
-                     f"wrench-closure measure {self.closure_min:.3f} N, "
-                     f"zero-wrench tension margin {self.margin_min:.3f} N")
+                     f"wrench-closure measure {self.closure_min + 0.0:.3f} N, "  # + 0.0: no '-0.000'
+                     f"zero-wrench tension margin {self.margin_min + 0.0:.3f} N")
+        lines += [f"  WARNING: {w}" for w in self.warnings]
         lines += [f"  ERROR: {e}" for e in self.errors]
         return "\n".join(lines)
 
@@ -172,7 +175,7 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
         e = float(fieldf(q, p_start)[2])
         x_start, y_start = (float(v) for v in np.array(fk(q)).ravel())
         pos = (x_start, y_start)
-        start_energies.append((str(label), pos, e))
+        start_energies.append((str(label), pos, e, ebar_start))
         if not np.isfinite(e):
             errors.append(f"start {label} at ({pos[0]:.4g}, {pos[1]:.4g}) m: the field energy V^T M V/2 is not "
                           f"defined there (a singular task Jacobian, or the field's centre out of range)")
@@ -182,6 +185,7 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
 
     T_min, T_max = np.array(spec.T_min), np.array(spec.T_max)
     sig, clo, mar, fails = np.inf, np.inf, np.inf, []
+    mar_at = (math.nan, math.nan)
     for idx in np.linspace(0, path_samples - 1, closure_samples).astype(int):
         A = np.array(structure(qs[idx]))
         if not np.all(np.isfinite(A)):  # a cable of zero length: its direction is undefined
@@ -189,6 +193,8 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
             continue
         s_min = float(np.linalg.svd(A, compute_uv=False)[-1])
         closure, margin = closure_lp(A, T_min, T_max)
+        if margin < mar:
+            mar_at = (float(path[idx][0]), float(path[idx][1]))
         sig, clo, mar = min(sig, s_min), min(clo, closure), min(mar, margin)
         if s_min < 1e-6 or closure <= 1e-9:
             fails.append(tuple(path[idx]))
@@ -197,7 +203,13 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
         errors.append(f"wrench closure is lost on the task path at {len(fails)} of {closure_samples} sampled "
                       f"points, e.g. {where} m: move the cable anchors ([[cable]] anchor) or the path ([field])")
 
+    warnings: list[str] = []
+    if not fails and mar < 0.0:
+        warnings.append(f"the zero-wrench tension margin is negative ({mar:.3g} N) near ({mar_at[0]:.3f}, "
+                        f"{mar_at[1]:.3f}) m: no tension inside [T_min, T_max] holds the arm at rest there, so "
+                        f"expect tensions outside the limits; `pvfc workspace` maps where the margin is positive")
     return DesignReport(spec=spec, Ebar=Ebar, path_energy_max=float(energies[imax]),
                         path_energy_argmax=(float(path[imax][0]), float(path[imax][1])),
                         band_inner=inner, band_outer=outer, start_energies=start_energies,
-                        sigma_min=sig, closure_min=clo, margin_min=mar, closure_fail=fails, errors=errors)
+                        sigma_min=sig, closure_min=clo, margin_min=mar, closure_fail=fails, errors=errors,
+                        warnings=warnings)

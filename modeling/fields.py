@@ -1,4 +1,4 @@
-"""Desired task-space velocity fields (DESIGN.md section 2), pluggable by `[field] kind`.
+"""Desired task-space velocity fields (docs/method.md), pluggable by `[field] kind`.
 
 A field maps the end-effector position x and its parameters to a desired planar velocity.
 All fields here are built from a closed curve given as a level set: a signed distance d(x)

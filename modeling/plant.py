@@ -1,9 +1,9 @@
-"""The plant: cable robot dynamics (1) with an optional compliant wall (DESIGN.md section 6).
+"""The plant: cable robot dynamics (1) with an optional compliant wall.
 
 M(q) q'' + C(q, q') q' = A(q) T + J(q)^T f_wall, integrated by fixed-step RK4 with T held (ZOH).
 The wall is the half-plane boundary n.x = offset (n a unit normal pointing into free space);
 penetration delta = offset - n.x > 0 gives a force max(0, k_e delta + d_e delta') along n. The damper
-resists the penetration rate (delta' > 0 going in): with `- d_e delta'`, as DESIGN.md section 6 reads
+resists the penetration rate (delta' > 0 going in): with `- d_e delta'`, as it is sometimes written
 when delta is the penetration, the damper would push the arm out on the way back and inject energy.
 """
 from __future__ import annotations

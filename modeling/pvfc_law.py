@@ -1,4 +1,4 @@
-"""Augmented system and the PVFC coupling law (DESIGN.md section 3; paper eqs. 14-21)."""
+"""Augmented system and the PVFC coupling law (docs/method.md; paper eqs. 14-21)."""
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -1,4 +1,4 @@
-"""Planar serial arm with cables: kinematics, Lagrangian dynamics, structure matrix (DESIGN.md section 1).
+"""Planar serial arm with cables: kinematics, Lagrangian dynamics, structure matrix (docs/method.md).
 
 Everything that is a derivative (Jacobians, dM/dq for the Christoffel symbols, dl/dq for the structure
 matrix) is produced by CasADi from the position-level model; nothing is differentiated by hand.

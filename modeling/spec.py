@@ -280,7 +280,7 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
         gamma_mode=cr.string("gamma_mode", "fixed", GAMMA_MODES),
         # sampled-data PVFC: the error the energy books and guard remove grows with h; a cable robot's
         # control loop runs from 10 kHz to 10 Hz
-        period=cr.number("period", low=1e-4, high=0.1),
+        period=cr.number("period", low=0.0, low_open=True, high=0.1),
         energy_guard=cr.boolean("energy_guard", True),
         flywheel_update=cr.string("flywheel_update", "energy", FLYWHEEL_UPDATES),
     )

@@ -1,4 +1,4 @@
-"""Tension distribution and the gamma intervals (DESIGN.md section 4; paper eqs. 22-34).
+"""Tension distribution and the gamma intervals (docs/method.md; paper eqs. 22-34).
 
 T(gamma) = a + gamma b with a = T0 + A^+ (tau_Gm - A T0), b = A^+ tau_Rm: the K-free closed form of
 (28)-(31), so A T = tau_m exactly and no division by entries of tau_nm that pass through zero.

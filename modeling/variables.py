@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from .fields import field_class, field_kinds
 from .spec import RobotSpec
 
-# Status bits of the step function (DESIGN.md section 7, plus 32 and 64).
+# Status bits of the step function (docs/method.md).
 STATUS_GAMMA_SATURATED = 1
 STATUS_TENSION_CLIPPED = 2
 STATUS_INVALID_INPUT = 4

@@ -1,6 +1,6 @@
 """Controller backends for the co-simulation master: the generated C (ctypes) and the controller FMU (fmpy).
 
-A backend sees the master's state buffer x = [q; dq] (fixed for a run) and follows DESIGN.md section 7:
+A backend sees the master's state buffer x = [q; dq] (fixed for a run) and follows the master-loop order of docs/fmu.md:
 `sample(k, t)` sets the inputs q, dq at t and makes the tensions for [t, t+h] available at `T_address`
 (n doubles, read by the plant), recording the outputs as row k; `advance(t, h)` then steps the controller
 over [t, t+h]. The loop is the hot path (10^4 samples per scenario), so the per-sample work is

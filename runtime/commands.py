@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _design_check(spec, scenarios, quiet: bool) -> None:
-    """DESIGN.md section 3: refuse an Ebar at or below the field energy on the path or at a scenario's start."""
+    """Refuse an Ebar at or below the field energy on the path or at a scenario's start."""
     from pvfc.modeling.checks import design_report
 
     starts = [(sc.name, sc.initial_state(spec)[0], sc.parameter_vector(spec)) for sc in scenarios]

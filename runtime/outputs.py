@@ -19,7 +19,7 @@ from pvfc.modeling.spec import RobotSpec
 
 from .run import ScenarioResult
 
-# Keys DESIGN.md section 7 promises in summary.json, first in every scenario entry.
+# Keys summary.json promises (docs/verify.md), first in every scenario entry.
 SUMMARY_KEYS = ("tension_min", "tension_max", "tension_violations", "energy_initial", "energy_max",
                 "energy_final", "tracking_error_final", "passed")
 TIMING_KEYS = ("wall_time", "real_time_factor")

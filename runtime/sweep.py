@@ -63,7 +63,7 @@ def _start_near(spec: RobotSpec, fns: dict, q0: np.ndarray, pos: tuple[float, fl
 def draw_scenario(spec: RobotSpec, base: Scenario, sweep: SweepSpec, seed: int, field_energy=None) -> Scenario:
     """The base scenario with gamma, wall k, d and the start drawn from `seed`.
 
-    Starts where V^T M V / 2 >= Ebar (no valid flywheel, DESIGN.md section 3) or out of reach are
+    Starts where V^T M V / 2 >= Ebar (no valid flywheel field) or out of reach are
     redrawn; `field_energy(q) -> float` does that check when given. SpecError when 100 draws find no
     admissible start."""
     from pvfc.modeling.robot import RobotModel

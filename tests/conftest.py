@@ -78,7 +78,7 @@ _SLOW_TESTS = {"test_guarded_run_never_exceeds_ebar_and_the_papers_law_gains_ene
                "test_ellipse_robot_passes_the_design_check_and_its_c_equals_casadi",
                "test_arm3c8_scenarios_reach_their_verdicts", "test_fmu_of_another_robot_is_refused",
                "test_fmu_backend_equals_c_backend", "test_start_outside_the_band_is_refused",
-               "test_seed_design_numbers_match_design_md", "test_lost_wrench_closure_is_reported_with_where"}
+               "test_seed_design_numbers", "test_lost_wrench_closure_is_reported_with_where"}
 
 
 def pytest_collection_modifyitems(config, items):

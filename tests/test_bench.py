@@ -1,4 +1,4 @@
-"""`pvfc bench` end to end with a reduced step count: bench.json carries every figure of issue 5.
+"""`pvfc bench` end to end with a reduced step count: bench.json carries every figure it promises.
 
 Durations are recorded, never asserted; what is asserted are correctness properties the bench reports
 (QP optimum = closed form inside the box, CasADi = C) and the presence and type of every key.

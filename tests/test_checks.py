@@ -12,7 +12,7 @@ from pvfc.modeling.checks import DesignError, closure_lp, design_report
 from pvfc.modeling.spec import builtin_spec_path, parse_spec
 
 
-def test_seed_design_numbers_match_design_md(seed_spec, seed_controller):
+def test_seed_design_numbers(seed_spec, seed_controller):
     r = design_report(seed_spec, seed_controller)
     assert not r.errors
     assert r.path_energy_max == pytest.approx(0.63, abs=0.01)     # "max 0.63 J on the circle"

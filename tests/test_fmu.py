@@ -200,7 +200,7 @@ def c_reference(spec, library, rk4, steps, gamma=1.0, wall=NO_WALL):
 
 
 def fmu_closed_loop(spec, ctl: Slave, steps, rk4=None, plant: Slave | None = None, gamma=1.0, wall=NO_WALL):
-    """The master of DESIGN.md section 7: set q, dq at t, read T, step the plant, step the controller."""
+    """The master-loop order: set q, dq at t, read T, step the plant, step the controller."""
     h = spec.controller.period
     q, dq = start_configuration(spec), np.zeros(spec.nq)
     ctl.start(reals={"gamma_nominal": gamma, **dict(zip(joint_names(spec), [*q, *dq]))})

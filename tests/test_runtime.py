@@ -47,7 +47,7 @@ def seed_results(seed_runner, seed_scenarios):
 # --- the master against a closed loop written here ---------------------------------------------
 
 def direct_loop(spec, lib, p, q0, wall, h, steps):
-    """CController + the CasADi RK4 step, in the order of DESIGN.md section 7."""
+    """CController + the CasADi RK4 step, in the master-loop order."""
     c = CController(spec, lib)
     c.set_parameter_vector(p)
     rk4 = Plant(robot_model(spec)).rk4_step(1)

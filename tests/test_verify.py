@@ -127,7 +127,7 @@ def test_sweep_through_the_cli_reports_worst_cases_with_seeds(tmp_path, runtime_
 
 
 def test_a_scenario_start_where_ebar_does_not_hold_is_refused(tmp_path, runtime_build_dir, capsys):
-    """DESIGN.md section 3: Ebar must exceed V^T M V / 2 at each scenario's start (here 0.2 m outside
+    """Ebar must exceed V^T M V / 2 at each scenario's start (here 0.2 m outside
     the circle, beyond the band where Ebar = 1 J holds), with a clear error naming the scenario."""
     path = tmp_path / "far_scenarios.toml"
     path.write_text('robot = "seed"\n\n[scenario.far_start]\nduration = 0.1\n'
