@@ -72,13 +72,16 @@ def random_states(spec, rng: np.random.Generator, count: int, *, speed: float = 
 # `make test-fast` (-m "not slow") skips these: modules that build FMUs, firmware images or run the CLI end to
 # end, and single tests of more than about a second (long closed-loop runs, whole design checks).
 _SLOW_MODULES = {"test_fmu.py", "test_fmu_cli.py", "test_verify.py", "test_embedded.py", "test_bench.py",
-                 "test_cli_generate.py", "test_hardening.py"}
+                 "test_cli_generate.py", "test_hardening.py", "test_workspace.py", "test_m4_emulation.py"}
 _SLOW_TESTS = {"test_guarded_run_never_exceeds_ebar_and_the_papers_law_gains_energy",
                "test_wall_run_stays_below_its_running_minimum", "test_realistic_runs_do_not_gain_energy",
                "test_ellipse_robot_passes_the_design_check_and_its_c_equals_casadi",
                "test_arm3c8_scenarios_reach_their_verdicts", "test_fmu_of_another_robot_is_refused",
                "test_fmu_backend_equals_c_backend", "test_start_outside_the_band_is_refused",
-               "test_seed_design_numbers", "test_lost_wrench_closure_is_reported_with_where"}
+               "test_seed_design_numbers", "test_lost_wrench_closure_is_reported_with_where",
+               "test_a_cable_of_zero_length_at_the_start_is_refused_by_the_design_check",
+               "test_a_start_at_a_singularity_says_so", "test_c_master_equals_the_python_loop_with_sensors",
+               "test_tutorial_robot_passes_its_design_check", "test_a_new_port_reaches_every_layer"}
 
 
 def pytest_collection_modifyitems(config, items):
