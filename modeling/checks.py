@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import casadi as ca
 import numpy as np
 from scipy.optimize import linprog
 
@@ -100,37 +101,38 @@ class DesignReport:
             raise DesignError(f"{self.spec.source}: design check failed:\n  " + "\n  ".join(self.errors))
 
 
-def design_report(spec: RobotSpec, controller: Controller | None = None, *,
-                  starts: list[tuple] | None = None,
-                  path_samples: int = 360, closure_samples: int = 90) -> DesignReport:
-    """Check the spec's Ebar and wrench closure. `starts` are (label, q) or (label, q, p) with p a
-    parameter vector whose Ebar and field apply at that start (a scenario's); default: the spec's start."""
-    controller = controller or Controller(spec)
-    fns = controller.model.functions()
-    fk, jac, structure = fns["fk"], fns["jacobian"], fns["structure"]
-    fieldf = controller.field_function
-    p = np.array(parameter_vector_default(spec))
-    Ebar = spec.controller.Ebar
-    fcls = field_class(spec.field.kind)
-    values = dict(spec.field.params)
+@dataclass
+class _Context:
+    """What every step of the design check shares: the model's functions and the path it walks."""
+    spec: RobotSpec
+    fns: dict
+    field: ca.Function     # Controller.field_function
+    p: np.ndarray          # the spec's parameter vector
+    path: np.ndarray       # (k, 2) path points, starting nearest the start
+    qs: np.ndarray         # (k, nq) configurations on the path, on the start's IK branch
 
+
+def _walk_path(spec: RobotSpec, controller: Controller, path_samples: int) -> _Context:
+    fns = controller.model.functions()
+    fk, jac = fns["fk"], fns["jacobian"]
     q_start = start_configuration(spec)
-    starts = starts if starts is not None else [("spec", q_start)]
-    path = fcls.path_points(values, path_samples)
+    path = field_class(spec.field.kind).path_points(dict(spec.field.params), path_samples)
     # walk from the start to the nearest path point, then along the path, so the IK stays on its branch
     x0 = np.array(fk(q_start)).ravel()
-    i0 = int(np.argmin(np.linalg.norm(path - x0, axis=1)))
-    path = np.roll(path, -i0, axis=0)
+    path = np.roll(path, -int(np.argmin(np.linalg.norm(path - x0, axis=1))), axis=0)
     approach = x0 + np.linspace(0, 1, 20)[:, None] * (path[0] - x0)
     qs = ik_track(fk, jac, q_start, np.vstack([approach, path]))[len(approach):]
-    reached = np.array([np.linalg.norm(np.array(fk(q)).ravel() - x) for q, x in zip(qs, path)])
+    return _Context(spec, fns, controller.field_function, np.array(parameter_vector_default(spec)), path, qs)
 
-    errors: list[str] = []
+
+def _path_energy(ctx: _Context, errors: list[str]) -> tuple[np.ndarray, int]:
+    """The path must stay in reach, and Ebar above V^T M V / 2 all along it."""
+    fk, path, Ebar = ctx.fns["fk"], ctx.path, ctx.spec.controller.Ebar
+    reached = np.array([np.linalg.norm(np.array(fk(q)).ravel() - x) for q, x in zip(ctx.qs, path)])
     if reached.max() > 1e-6:
         bad = path[int(np.argmax(reached))]
         errors.append(f"the task path leaves the workspace near ({bad[0]:.3f}, {bad[1]:.3f}) m")
-
-    energies = np.array([float(fieldf(q, p)[2]) for q in qs])
+    energies = np.array([float(ctx.field(q, ctx.p)[2]) for q in ctx.qs])
     if not np.all(np.isfinite(energies)):
         bad = path[int(np.argmax(~np.isfinite(energies)))]
         errors.append(f"the field energy V^T M V/2 is not finite on the path near ({bad[0]:.3f}, {bad[1]:.3f}) m "
@@ -141,18 +143,24 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
         errors.append(f"controller.Ebar = {Ebar:g} J is not above the field energy V^T M V/2 = "
                       f"{energies[imax]:.4f} J on the path at ({path[imax][0]:.3f}, {path[imax][1]:.3f}) m; "
                       f"raise Ebar or lower field.speed")
+    return energies, imax
 
-    # band scan: along the normal from each path point, how far does Ebar > V^T M V / 2 extend?
+
+def _ebar_band(ctx: _Context, path_samples: int) -> tuple[float, float]:
+    """Along the normal from each path point, how far inside and outside Ebar > V^T M V / 2 extends."""
+    fk, jac = ctx.fns["fk"], ctx.fns["jacobian"]
+    fcls, values, Ebar = field_class(ctx.spec.field.kind), dict(ctx.spec.field.params), ctx.spec.controller.Ebar
     step, reach = 0.005, 0.5
     inner, outer = reach, reach
     for idx in range(0, path_samples, max(1, path_samples // 72)):
         for sign in (-1.0, 1.0):
-            q = qs[idx]
+            q = ctx.qs[idx]
             extent = 0.0
             for s in np.arange(step, reach + step / 2, step):
-                target = fcls.path_offset(values, path[idx], sign * s)
+                target = fcls.path_offset(values, ctx.path[idx], sign * s)
                 q = ik_track(fk, jac, q, target[None, :], iters=20)[0]
-                ok = np.linalg.norm(np.array(fk(q)).ravel() - target) < 1e-6 and float(fieldf(q, p)[2]) < Ebar
+                ok = (np.linalg.norm(np.array(fk(q)).ravel() - target) < 1e-6
+                      and float(ctx.field(q, ctx.p)[2]) < Ebar)
                 if not ok:
                     break
                 extent = s
@@ -160,56 +168,93 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
                 inner = min(inner, extent)
             else:
                 outer = min(outer, extent)
+    return inner, outer
 
-    start_energies = []
+
+StartEnergy = tuple[str, tuple[float, float], float, float]  # label, position, field energy, Ebar
+
+
+def _starts(ctx: _Context, starts: list[tuple], errors: list[str]) -> list[StartEnergy]:
+    """Each start: every cable of positive length, and its own Ebar above the field energy there."""
+    spec, fk, lengths = ctx.spec, ctx.fns["fk"], ctx.fns["lengths"]
     i_ebar = parameter_index(spec, "Ebar")
-    lengths = fns["lengths"]
+    out = []
     for label, q, *rest in starts:
         l_start = np.array(lengths(q)).ravel()
         for i in np.nonzero(~(l_start > 1e-6))[0]:  # also NaN
             errors.append(f"start {label}: cable {i + 1} ([[cable]] {i + 1}, anchor {list(spec.cables[i].anchor)}) "
                           f"has length {l_start[i]:.3g} m there: its direction, hence the structure matrix, is "
                           f"undefined; move the anchor or the start")
-        p_start = np.asarray(rest[0], dtype=float) if rest else p
+        p_start = np.asarray(rest[0], dtype=float) if rest else ctx.p
         ebar_start = float(p_start[i_ebar])
-        e = float(fieldf(q, p_start)[2])
+        e = float(ctx.field(q, p_start)[2])
         x_start, y_start = (float(v) for v in np.array(fk(q)).ravel())
         pos = (x_start, y_start)
-        start_energies.append((str(label), pos, e, ebar_start))
+        out.append((str(label), pos, e, ebar_start))
         if not np.isfinite(e):
             errors.append(f"start {label} at ({pos[0]:.4g}, {pos[1]:.4g}) m: the field energy V^T M V/2 is not "
                           f"defined there (a singular task Jacobian, or the field's centre out of range)")
         elif not e < ebar_start:
             errors.append(f"start {label} at ({pos[0]:.4g}, {pos[1]:.4g}) m: Ebar = {ebar_start:g} J is not "
                           f"above the field energy {e:.4g} J there")
+    return out
 
-    T_min, T_max = np.array(spec.T_min), np.array(spec.T_max)
+
+@dataclass
+class _Closure:
+    sigma_min: float
+    closure_min: float
+    margin_min: float
+    margin_at: tuple[float, float]
+    fails: list[tuple[float, float]]
+
+
+def _closure(ctx: _Context, path_samples: int, closure_samples: int) -> _Closure:
+    """Along the path: A of full rank with a strictly positive null-space vector, and the zero-wrench margin."""
+    structure = ctx.fns["structure"]
+    T_min, T_max = np.array(ctx.spec.T_min), np.array(ctx.spec.T_max)
     sig, clo, mar, fails = np.inf, np.inf, np.inf, []
     mar_at = (math.nan, math.nan)
     for idx in np.linspace(0, path_samples - 1, closure_samples).astype(int):
-        A = np.array(structure(qs[idx]))
+        A = np.array(structure(ctx.qs[idx]))
         if not np.all(np.isfinite(A)):  # a cable of zero length: its direction is undefined
-            fails.append(tuple(path[idx]))
+            fails.append(tuple(ctx.path[idx]))
             continue
         s_min = float(np.linalg.svd(A, compute_uv=False)[-1])
         closure, margin = closure_lp(A, T_min, T_max)
         if margin < mar:
-            mar_at = (float(path[idx][0]), float(path[idx][1]))
+            mar_at = (float(ctx.path[idx][0]), float(ctx.path[idx][1]))
         sig, clo, mar = min(sig, s_min), min(clo, closure), min(mar, margin)
         if s_min < 1e-6 or closure <= 1e-9:
-            fails.append(tuple(path[idx]))
-    if fails:
-        where = ", ".join(f"({x:.3f}, {y:.3f})" for x, y in fails[:5])
-        errors.append(f"wrench closure is lost on the task path at {len(fails)} of {closure_samples} sampled "
-                      f"points, e.g. {where} m: move the cable anchors ([[cable]] anchor) or the path ([field])")
+            fails.append(tuple(ctx.path[idx]))
+    return _Closure(sig, clo, mar, mar_at, fails)
 
+
+def design_report(spec: RobotSpec, controller: Controller | None = None, *,
+                  starts: list[tuple] | None = None,
+                  path_samples: int = 360, closure_samples: int = 90) -> DesignReport:
+    """Check the spec's Ebar and wrench closure. `starts` are (label, q) or (label, q, p) with p a
+    parameter vector whose Ebar and field apply at that start (a scenario's); default: the spec's start."""
+    controller = controller or Controller(spec)
+    ctx = _walk_path(spec, controller, path_samples)
+    errors: list[str] = []
+    energies, imax = _path_energy(ctx, errors)
+    inner, outer = _ebar_band(ctx, path_samples)
+    start_energies = _starts(ctx, starts if starts is not None else [("spec", start_configuration(spec))], errors)
+    cl = _closure(ctx, path_samples, closure_samples)
+    if cl.fails:
+        where = ", ".join(f"({x:.3f}, {y:.3f})" for x, y in cl.fails[:5])
+        errors.append(f"wrench closure is lost on the task path at {len(cl.fails)} of {closure_samples} sampled "
+                      f"points, e.g. {where} m: move the cable anchors ([[cable]] anchor) or the path ([field])")
     warnings: list[str] = []
-    if not fails and mar < 0.0:
-        warnings.append(f"the zero-wrench tension margin is negative ({mar:.3g} N) near ({mar_at[0]:.3f}, "
-                        f"{mar_at[1]:.3f}) m: no tension inside [T_min, T_max] holds the arm at rest there, so "
-                        f"expect tensions outside the limits; `pvfc workspace` maps where the margin is positive")
-    return DesignReport(spec=spec, Ebar=Ebar, path_energy_max=float(energies[imax]),
+    if not cl.fails and cl.margin_min < 0.0:
+        warnings.append(f"the zero-wrench tension margin is negative ({cl.margin_min:.3g} N) near "
+                        f"({cl.margin_at[0]:.3f}, {cl.margin_at[1]:.3f}) m: no tension inside [T_min, T_max] holds "
+                        f"the arm at rest there, so expect tensions outside the limits; `pvfc workspace` maps "
+                        f"where the margin is positive")
+    path = ctx.path
+    return DesignReport(spec=spec, Ebar=spec.controller.Ebar, path_energy_max=float(energies[imax]),
                         path_energy_argmax=(float(path[imax][0]), float(path[imax][1])),
                         band_inner=inner, band_outer=outer, start_energies=start_energies,
-                        sigma_min=sig, closure_min=clo, margin_min=mar, closure_fail=fails, errors=errors,
-                        warnings=warnings)
+                        sigma_min=cl.sigma_min, closure_min=cl.closure_min, margin_min=cl.margin_min,
+                        closure_fail=cl.fails, errors=errors, warnings=warnings)

@@ -211,18 +211,17 @@ def _check_ranges(lim: _Reader, fr: _Reader, cr: _Reader, T_min, T_max, field: F
           f"{H_MAX_FACTOR:g} x period (the default h_max) ")
 
 
-def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
-    """Validate a parsed TOML document and return the robot it describes."""
-    from .fields import field_kinds  # local import: fields depends on casadi, spec must not
-
-    top = _Reader(source, "", data)
+def _identity(top: _Reader) -> tuple[str, str]:
     name = top.string("name")
     if not re.fullmatch(r"[a-z][a-z0-9_]{0,31}", name):
         top.fail(f"must be a lowercase C identifier (it prefixes the generated C symbols), got {name!r}", "name")
     description = top.string("description", "")
     if "*/" in description or any(ord(ch) < 32 for ch in description):
         top.fail(f"must be one line without '*/' (it goes into C comments), got {description!r}", "description")
+    return name, description
 
+
+def _links(top: _Reader) -> list[Link]:
     links = []
     for r in _tables(top, "link"):
         # physical ranges: a cable robot's links, from millimetres and grams to a hundred metres and tonnes
@@ -237,7 +236,10 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
         links.append(link)
     if len(links) < 2:
         top.fail(f"needs at least 2 links for a planar end-effector task, got {len(links)}", "link")
+    return links
 
+
+def _cables(top: _Reader, links: list[Link]) -> list[Cable]:
     cables = []
     for r in _tables(top, "cable"):
         anchor = r.vector("anchor", 2)
@@ -258,21 +260,20 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
     if len(cables) <= len(links):
         top.fail(f"needs more cables than links (redundant actuation), got {len(cables)} cables "
                  f"for {len(links)} links", "cable")
+    return cables
 
-    lim = _Reader(source, "limits", top.raw("limits"))
-    n = len(cables)
-    T_min = _limits(lim, "T_min", n)
-    T_max = _limits(lim, "T_max", n)
-    lim.finish()
-    check_limits(lim, T_min, T_max)
 
-    fr = _Reader(source, "field", top.raw("field"))
+def _field(fr: _Reader) -> FieldSpec:
+    from .fields import field_kinds  # local import: fields depends on casadi, spec must not
+
     kinds = field_kinds()
     kind = fr.string("kind", choices=tuple(sorted(kinds)))
     field = FieldSpec(kind=kind, params=kinds[kind].read_params(fr))
     fr.finish()
+    return field
 
-    cr = _Reader(source, "controller", top.raw("controller"))
+
+def _controller(cr: _Reader) -> ControllerSpec:
     controller = ControllerSpec(
         m_f=cr.number("m_f", low=0.0, low_open=True),
         Ebar=cr.number("Ebar", low=0.0, low_open=True),
@@ -285,20 +286,40 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
         flywheel_update=cr.string("flywheel_update", "energy", FLYWHEEL_UPDATES),
     )
     cr.finish()
-    _check_ranges(lim, fr, cr, T_min, T_max, field, controller)
+    return controller
 
-    sr = _Reader(source, "start", top.raw("start"))
-    q = sr.vector("q", len(links), None)
+
+def _start(sr: _Reader, n_links: int) -> StartSpec:
+    q = sr.vector("q", n_links, None)
     position = sr.vector("position", 2, None)
     elbow = sr.string("elbow", "positive", ELBOW_SIGNS)
     if (q is None) == (position is None):
         sr.fail("give exactly one of q (joint angles) or position (end-effector x, y)")
     sr.finish()
+    return StartSpec(q=q, position=None if position is None else (position[0], position[1]), elbow=elbow)
+
+
+def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
+    """Validate a parsed TOML document and return the robot it describes: its name, links, cables, limits,
+    field, controller and start, each table checked where it is read, then every parameter against its
+    one valid range."""
+    top = _Reader(source, "", data)
+    name, description = _identity(top)
+    links = _links(top)
+    cables = _cables(top, links)
+    lim = _Reader(source, "limits", top.raw("limits"))
+    T_min, T_max = _limits(lim, "T_min", len(cables)), _limits(lim, "T_max", len(cables))
+    lim.finish()
+    check_limits(lim, T_min, T_max)
+    fr = _Reader(source, "field", top.raw("field"))
+    field = _field(fr)
+    cr = _Reader(source, "controller", top.raw("controller"))
+    controller = _controller(cr)
+    _check_ranges(lim, fr, cr, T_min, T_max, field, controller)
+    start = _start(_Reader(source, "start", top.raw("start")), len(links))
     top.finish()
     return RobotSpec(name=name, description=description, links=tuple(links), cables=tuple(cables),
-                     T_min=T_min, T_max=T_max, field=field, controller=controller,
-                     start=StartSpec(q=q, position=None if position is None else (position[0], position[1]),
-                                     elbow=elbow), source=source)
+                     T_min=T_min, T_max=T_max, field=field, controller=controller, start=start, source=source)
 
 
 BUILTIN_ROBOTS = ("seed", "arm3c8")
