@@ -105,14 +105,19 @@ def run(args: argparse.Namespace) -> int:
         return 2
 
 
-def _design_check(spec, scenarios, quiet: bool) -> None:
-    """Refuse an Ebar at or below the field energy on the path or at a scenario's start."""
-    from pvfc.modeling.checks import design_report
+def _design_check(spec, scenarios, quiet: bool, source: str) -> None:
+    """Refuse an Ebar at or below the field energy on the path or at a scenario's start. An error at a
+    scenario's start names the scenario and its file (its overrides are at fault), one on the path the spec."""
+    from pvfc.modeling.checks import DesignError, design_report
 
     starts = [(sc.name, sc.initial_state(spec)[0], sc.parameter_vector(spec)) for sc in scenarios]
     report = design_report(spec, starts=starts)
     if not quiet:
         print(report.text())
+    names = {sc.name for sc in scenarios}
+    at_start = [e for e in report.errors if e.split(" ")[:1] == ["start"] and e.split(" ")[1] in names]
+    if at_start and len(at_start) == len(report.errors):
+        raise DesignError(f"{source}: " + "; ".join(f"scenario.{e.split(' ')[1]}: {e}" for e in at_start))
     report.raise_if_failed()
 
 
@@ -156,7 +161,7 @@ def _run(args: argparse.Namespace) -> int:
         check = sw.field_energy_check(spec, base)
         runs = [sw.draw_scenario(spec, base, sf.sweep, seed, check) for seed in args.sweep_run]
         selected = (selected if args.scenario else []) + runs
-    _design_check(spec, selected, args.quiet)
+    _design_check(spec, selected, args.quiet, sf.source)
     out = output_dir(args.out, "--out")
     build_dir = output_dir(args.build_dir, "--build-dir") if args.build_dir else default_cache_dir()
     options = RunOptions(backend=args.backend, plant=args.plant, build_dir=build_dir.resolve(),

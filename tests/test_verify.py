@@ -266,3 +266,12 @@ def test_bom_elbow_and_empty_expect_are_accepted(tmp_path, runtime_build_dir):
     path.write_bytes(b"\xef\xbb\xbf" + b'robot = "seed"\n[scenario.explore]\nduration = 0.05\n'
                      b'start = { position = [1.097166268227477, 1.2628090416443432], elbow = "positive" }\n')
     assert _verify(tmp_path / "out", runtime_build_dir, "--scenarios", str(path), "--no-plots") == 0
+
+
+def test_an_override_that_fails_the_design_check_names_the_scenario(tmp_path, runtime_build_dir, capsys):
+    path = tmp_path / "fast_scenarios.toml"
+    path.write_text('robot = "seed"\n[scenario.too_fast]\nduration = 0.1\nparameters = { speed = 5.0 }\n',
+                    encoding="utf-8")
+    assert _verify(tmp_path / "out", runtime_build_dir, "--scenarios", str(path)) == 2
+    err = capsys.readouterr().err
+    assert "fast_scenarios.toml: scenario.too_fast:" in err and "seed.toml" not in err
