@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pvfc.modeling import interface as itf
 from pvfc.modeling.fields import field_class
 from pvfc.modeling.plant import WALL_PARAMS
 from pvfc.modeling.spec import RobotSpec
@@ -164,14 +165,7 @@ def controller_variables(spec: RobotSpec) -> tuple[FmuVariable, ...]:
     return result
 
 
-WALL_DESCRIPTIONS = {
-    "wall_enabled": ("", "compliant wall on"),
-    "wall_nx": ("1", "wall normal, x (into free space; normalised inside)"),
-    "wall_ny": ("1", "wall normal, y"),
-    "wall_offset": ("m", "wall line n.x = offset, n the unit normal"),
-    "k_e": ("N/m", "wall stiffness k_e"),
-    "d_e": ("N.s/m", "wall damping d_e"),
-}
+WALL_DESCRIPTIONS = {itf.fmu_name(p): (p.unit, p.description) for p in itf.WALL}
 WALL_STIFFNESS, WALL_DAMPING = 100.0, 20.0
 PLANT_PARAMETER_RANGES = {"k_e": (0.0, 1e9), "d_e": (0.0, 1e9)}
 
@@ -193,7 +187,7 @@ def wall_defaults(spec: RobotSpec) -> dict[str, float | bool]:
 
 
 # FMU names of the CasADi wall vector entries, in the order of pvfc.modeling.plant.WALL_PARAMS.
-WALL_FMU_NAMES = ("wall_enabled", "wall_nx", "wall_ny", "wall_offset", "k_e", "d_e")
+WALL_FMU_NAMES = tuple(itf.fmu_name(p) for p in itf.WALL)
 assert len(WALL_FMU_NAMES) == len(WALL_PARAMS)
 
 PLANT_MAX_SUBSTEPS = 100000
@@ -203,23 +197,17 @@ def plant_variables(spec: RobotSpec) -> tuple[FmuVariable, ...]:
     """time, inputs T, outputs q, dq, x, y, energies, then wall and start-state parameters."""
     out: list[FmuVariable] = []
     _time(out)
-    m, n = spec.nq, spec.nt
-    for i in range(n):
-        _add(out, name=f"T{i + 1}", type="Real", causality="input", variability="continuous", unit="N",
-             description=f"tension of cable {i + 1} (held over the step)", start=0.0, field=f"T[{i}]")
-    for i in range(m):
-        _add(out, name=f"q{i + 1}", type="Real", causality="output", variability="continuous", unit="rad",
-             description=f"joint angle {i + 1} (relative)", start=None, field=f"q[{i}]")
-    for i in range(m):
-        _add(out, name=f"dq{i + 1}", type="Real", causality="output", variability="continuous", unit="rad/s",
-             description=f"joint velocity {i + 1}", start=None, field=f"dq[{i}]")
-    for axis in ("x", "y"):
-        _add(out, name=axis, type="Real", causality="output", variability="continuous", unit="m",
-             description=f"end-effector position, {axis}", start=None, field=axis)
-    _add(out, name="E_robot", type="Real", causality="output", variability="continuous", unit="J",
-         description="kinetic energy of the robot", start=None, field="E_robot")
-    _add(out, name="E_wall", type="Real", causality="output", variability="continuous", unit="J",
-         description="potential energy stored in the wall", start=None, field="E_wall")
+    m = spec.nq
+    # inputs and outputs from the plant's port table: arrays as <name>1..n (C member <name>[i])
+    for causality, ports in (("input", itf.PLANT_INPUTS), ("output", itf.PLANT_OUTPUTS)):
+        for port in ports:
+            width = port.dim(spec)
+            element = {"nt": "cable", "nq": "joint"}.get(port.size, "")
+            for i in range(width):
+                name, field = (port.name, port.name) if width == 1 else (f"{port.name}{i + 1}", f"{port.name}[{i}]")
+                desc = port.description if width == 1 else f"{port.description}, {element} {i + 1}"
+                _add(out, name=name, type="Real", causality=causality, variability="continuous", unit=port.unit,
+                     description=desc, start=0.0 if causality == "input" else None, field=field)
     defaults = wall_defaults(spec)
     placement = (f" (default: the line tangent to the task path of {spec.source} on the side of the base, normal "
                  f"along base -> path centre: {defaults['wall_nx']:.6g} x + {defaults['wall_ny']:.6g} y = "

@@ -1,4 +1,5 @@
-"""The controller's interface table: the ports of the step and init Functions and of the C state.
+"""The interface table: the ports of the controller's step and init Functions and of its C state, of the
+plant, and of the wall.
 
 The CasADi Functions' port names and order, the C structs (`<robot>_state`, `<robot>_output`), the
 `arg[i]` / `res[i]` wiring of the C API, the ctypes mirrors and the runtime's records are all derived
@@ -19,6 +20,7 @@ class Port:
     description: str
     state: str = ""      # the state member this port reads (inputs) or writes (outputs), if any
     flags: bool = False  # bit flags: an unsigned int in C, a float in CasADi
+    fmu: str = ""        # the FMU variable's name where it differs from `name`
     default: float = 0.0  # value a CasADi call by name gets when the caller leaves the input out
 
     def dim(self, spec: RobotSpec) -> int:
@@ -88,6 +90,36 @@ INIT_OUTPUTS = (
     Port("status", "1", "", "status bits", flags=True),
     Port("E_aug", "1", "J", "augmented kinetic energy at the start"),
 )
+
+
+# The plant (modeling.plant; the plant FMU; the verification bench's C plant): per communication step the
+# tensions are held, the state advances, and these are read.
+PLANT_INPUTS = (
+    Port("T", "nt", "N", "tension held over the step"),
+)
+
+PLANT_OUTPUTS = (
+    Port("q", "nq", "rad", "joint angle (relative)"),
+    Port("dq", "nq", "rad/s", "joint velocity"),
+    Port("x", "1", "m", "end-effector position, x"),
+    Port("y", "1", "m", "end-effector position, y"),
+    Port("E_robot", "1", "J", "kinetic energy of the robot"),
+    Port("E_wall", "1", "J", "potential energy stored in the wall"),
+)
+
+# The compliant wall: the plant's wall parameter vector, in this order (modeling.plant.wall_vector).
+WALL = (
+    Port("wall_enabled", "1", "", "compliant wall on"),
+    Port("wall_nx", "1", "1", "wall normal, x (into free space; normalised inside)"),
+    Port("wall_ny", "1", "1", "wall normal, y"),
+    Port("wall_offset", "1", "m", "wall line n.x = offset, n the unit normal"),
+    Port("wall_k", "1", "N/m", "wall stiffness k_e", fmu="k_e"),
+    Port("wall_d", "1", "N.s/m", "wall damping d_e", fmu="d_e"),
+)
+
+
+def fmu_name(port: Port) -> str:
+    return port.fmu or port.name
 
 
 def names(ports: tuple[Port, ...]) -> list[str]:

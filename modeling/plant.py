@@ -13,9 +13,10 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
+from . import interface as itf
 from .robot import RobotModel
 
-WALL_PARAMS = ("wall_enabled", "wall_nx", "wall_ny", "wall_offset", "wall_k", "wall_d")
+WALL_PARAMS = tuple(itf.names(itf.WALL))
 
 
 def wall_vector(enabled: bool, normal: tuple[float, float], offset: float, k: float, d: float) -> np.ndarray:

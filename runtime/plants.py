@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pvfc.modeling import interface as itf
 from pvfc.modeling.plant import Plant
 from pvfc.modeling.robot import RobotModel
 from pvfc.modeling.spec import RobotSpec
@@ -103,13 +104,13 @@ class FMUPlant(PlantStepper):
     """The plant FMU of pvfc.fmu (inputs T, outputs q, dq; wall and start state as parameters)."""
 
     name = "fmu"
-    WALL_NAMES = ("wall_enabled", "wall_nx", "wall_ny", "wall_offset", "k_e", "d_e")
+    WALL_NAMES = tuple(itf.fmu_name(p) for p in itf.WALL)
 
     def __init__(self, spec: RobotSpec, fmu_path: Path, substeps: int = 1):
         self.spec = spec
-        m, n = spec.nq, spec.nt
-        self._in = [f"T{i + 1}" for i in range(n)]
-        self._out = [f"q{i + 1}" for i in range(m)] + [f"dq{i + 1}" for i in range(m)]
+        # the tensions in, the joint state out: the plant's ports by name (modeling.interface)
+        self._in = [f"{p.name}{i + 1}" for p in itf.PLANT_INPUTS for i in range(p.dim(spec))]
+        self._out = [f"{p.name}{i + 1}" for p in itf.PLANT_OUTPUTS if p.name in ("q", "dq") for i in range(p.dim(spec))]
         self.fmi = FmuInstance(fmu_path, f"{spec.name}_plant", self._in + self._out + list(self.WALL_NAMES))
         self.substeps = substeps
 

@@ -67,3 +67,23 @@ def test_a_port_without_a_value_is_refused(monkeypatch, seed_spec):
     monkeypatch.setattr(itf, "STEP_OUTPUTS", (*itf.STEP_OUTPUTS, EXTRA))
     with pytest.raises(KeyError, match="E_twice"):
         Controller(seed_spec).step  # noqa: B018
+
+
+def test_the_plant_and_wall_tables_drive_the_plant_fmu_and_the_wall_vector(seed_spec):
+    from pvfc.fmu.variables import WALL_FMU_NAMES, plant_variables
+    from pvfc.modeling.plant import WALL_PARAMS, wall_values
+    from pvfc.runtime.scenario import Wall
+
+    v = plant_variables(seed_spec)
+    expanded = {"input": [], "output": []}
+    for causality, ports in (("input", itf.PLANT_INPUTS), ("output", itf.PLANT_OUTPUTS)):
+        for p in ports:
+            n = p.dim(seed_spec)
+            expanded[causality] += [p.name] if n == 1 else [f"{p.name}{i + 1}" for i in range(n)]
+    assert [x.name for x in v if x.causality == "input"] == expanded["input"]
+    assert [x.name for x in v if x.causality == "output"] == expanded["output"]
+    assert list(WALL_PARAMS) == itf.names(itf.WALL)
+    assert list(WALL_FMU_NAMES) == [itf.fmu_name(p) for p in itf.WALL]
+    assert [x.name for x in v if x.name in WALL_FMU_NAMES] == list(WALL_FMU_NAMES)
+    w = wall_values(Wall(line=(1.0, 1.0, 1.0), k=100.0, d=20.0).vector())
+    assert (w["wall_k"], w["wall_d"], w["wall_enabled"]) == (100.0, 20.0, 1.0)
