@@ -194,6 +194,65 @@ def energy_books(model: RobotModel, par: dict[str, ca.SX], qf: ca.SX, Ef: ca.SX,
                        removed=E_target - E_guarded, excess=ca.logic_or(short, too_much))
 
 
+@dataclass(frozen=True)
+class GammaChoice:
+    nominal: ca.SX
+    adaptive: ca.SX     # 1 in adaptive mode
+    feasible: ca.SX     # 1 where some gamma >= 0 keeps every tension in the box
+    gamma: ca.SX        # the gamma used
+    T_law: ca.SX        # a + gamma b
+    T_good: ca.SX       # what a good sample delivers: T_law, clipped into the box in adaptive mode
+    outside: ca.SX      # 1 where T_law leaves the box by more than the tolerance (fixed mode: bit 32)
+
+
+def _choose_gamma(par: dict[str, ca.SX], tt, box, T0: ca.SX, half: ca.SX, opt: ControllerOptions) -> GammaChoice:
+    """Fixed mode: gamma_nominal. Adaptive: gamma_nominal clamped into the box interval intersected with
+    [0, inf), or where that is empty the minimax gamma, the tension then clipped into the box."""
+    T_min, T_max = par["T_min"], par["T_max"]
+    gamma_nom = par["gamma_nominal"]
+    adaptive = par["gamma_mode"] > 0.5
+    lo_plus = ca.fmax(box.lo, 0.0)
+    feasible = lo_plus <= box.hi
+    gamma_adapt = ca.if_else(feasible, ca.fmin(ca.fmax(gamma_nom, lo_plus), box.hi),
+                             tn.minimax_gamma(tt.a, tt.b, T0, half, gamma_nom))
+    gamma = ca.if_else(adaptive, gamma_adapt, gamma_nom)
+    T_law = tt.a + gamma * tt.b
+    T_clip = _clip(T_law, T_min, T_max)
+    tol = ca.fmin(opt.clip_tol, opt.clip_tol_rel * (T_max - T_min))
+    outside = ca.mmax(ca.fabs(T_law - T_clip) - tol) > 0.0
+    return GammaChoice(gamma_nom, adaptive, feasible, gamma, T_law, ca.if_else(adaptive, T_clip, T_law), outside)
+
+
+def _safe_tension(A: ca.SX, tt, chk, q: ca.SX, T0: ca.SX, T_hold: ca.SX, opt: ControllerOptions) -> ca.SX:
+    """The tension of a bad sample. Preferred: T0 projected onto the null space of A (zero joint torque),
+    clipped into the box. Where A is unusable: the last valid tension, else the middle of the box, clipped.
+    With invalid limits the box is the part of them that is valid (parameter_checks): never below a valid
+    T_min, never above a valid T_max, never negative."""
+    lo, hi = chk.lo, chk.hi
+    T_null = _clip(T0 - tt.A_pinv @ (A @ T0), lo, hi)
+    # A depends on q only: a NaN velocity, a bad field parameter or a singular J leave it usable.
+    A_usable = _all([all_finite(q), chk.limits_ok, tt.rank_measure >= opt.singular_tol, all_finite(T_null)])
+    hold_ok = all_within(T_hold, TENSION_MAX)
+    T_fallback = _clip(ca.if_else(hold_ok, T_hold, (lo + hi) / 2.0), lo, hi)
+    return ca.if_else(A_usable, T_null, T_fallback)
+
+
+def _status_bits(*, good, g: GammaChoice, invalid, valid_in, singular, ebar_ok, energy_excess) -> ca.SX:
+    """The status word. Saturation and clipping follow from the interval, not from comparing numbers: where
+    the box interval is not empty the clip only removes round-off (about 5e-7 N in float at a box edge)."""
+    def flag(cond: ca.SX, bit: int) -> ca.SX:
+        return ca.if_else(cond, float(bit), 0.0)
+
+    infeasible = ca.logic_not(g.feasible)
+    return (flag(_all([good, g.adaptive, ca.logic_or(g.gamma != g.nominal, infeasible)]), STATUS_GAMMA_SATURATED)
+            + flag(_all([good, g.adaptive, infeasible]), STATUS_TENSION_CLIPPED)
+            + flag(invalid, STATUS_INVALID_INPUT)
+            + flag(ca.logic_and(valid_in, singular), STATUS_SINGULAR)
+            + flag(_all([valid_in, ca.logic_not(singular), ca.logic_not(ebar_ok)]), STATUS_EBAR_TOO_SMALL)
+            + flag(ca.logic_and(good, ca.logic_and(ca.logic_not(g.adaptive), g.outside)), STATUS_LIMITS_VIOLATED)
+            + flag(ca.logic_and(good, energy_excess), STATUS_ENERGY_EXCESS))
+
+
 class Controller:
     def __init__(self, spec: RobotSpec, options: ControllerOptions = ControllerOptions()):
         self.spec = spec
@@ -233,18 +292,8 @@ class Controller:
         ball = tn.ball_interval(tt.a, tt.b, T0, r)
         box = tn.box_interval(tt.a, tt.b, T_min, T_max)
 
-        gamma_nom = par["gamma_nominal"]
-        adaptive = par["gamma_mode"] > 0.5
-        lo_plus = ca.fmax(box.lo, 0.0)
-        feasible = lo_plus <= box.hi
-        gamma_adapt = ca.if_else(feasible, ca.fmin(ca.fmax(gamma_nom, lo_plus), box.hi),
-                                 tn.minimax_gamma(tt.a, tt.b, T0, half, gamma_nom))
-        gamma = ca.if_else(adaptive, gamma_adapt, gamma_nom)
-        T_law = tt.a + gamma * tt.b
-        T_clip = _clip(T_law, T_min, T_max)
-        tol = ca.fmin(opt.clip_tol, opt.clip_tol_rel * (T_max - T_min))
-        outside = ca.mmax(ca.fabs(T_law - T_clip) - tol) > 0.0
-        T_good = ca.if_else(adaptive, T_clip, T_law)
+        g = _choose_gamma(par, tt, box, T0, half, opt)
+        gamma_nom, gamma, T_law, T_good = g.nominal, g.gamma, g.T_law, g.T_good
 
         # Explicit Euler on the flywheel with the gamma actually used (the books keep only its direction).
         tau_f = law.tau_G[m:] + gamma * law.tau_R[m:]
@@ -263,35 +312,16 @@ class Controller:
         # Where A is unusable: the last valid tension, else the middle of the box, clipped into the box.
         # With invalid limits the box is the part of them that is valid (parameter_checks): never below a
         # valid T_min, never above a valid T_max, never negative.
-        lo, hi = chk.lo, chk.hi
-        T_null = _clip(T0 - tt.A_pinv @ (A @ T0), lo, hi)
-        # A depends on q only: a NaN velocity, a bad field parameter or a singular J leave it usable.
-        A_usable = _all([all_finite(q), chk.limits_ok, tt.rank_measure >= opt.singular_tol, all_finite(T_null)])
-        hold_ok = all_within(T_hold, TENSION_MAX)
-        T_fallback = _clip(ca.if_else(hold_ok, T_hold, (lo + hi) / 2.0), lo, hi)
-        T_safe = ca.if_else(A_usable, T_null, T_fallback)
+        T_safe = _safe_tension(A, tt, chk, q, T0, T_hold, opt)
 
         T_out = ca.if_else(bad, T_safe, T_good)
         tau_raw = A @ T_out
         tau_out = saturate(tau_raw)
 
-        def flag(cond: ca.SX, bit: int) -> ca.SX:
-            return ca.if_else(cond, float(bit), 0.0)
-
-        # Saturation and clipping follow from the interval, not from comparing numbers: where the box
-        # interval is not empty the clip only removes round-off (about 5e-7 N in float at a box edge).
-        infeasible = ca.logic_not(feasible)
         invalid = ca.logic_or(ca.logic_or(ca.logic_not(valid_in), ca.logic_and(law_ok, ca.logic_not(outputs_ok))),
                               ca.logic_not(all_finite(tau_raw)))
-        status = (flag(_all([good, adaptive, ca.logic_or(gamma != gamma_nom, infeasible)]), STATUS_GAMMA_SATURATED)
-                  + flag(_all([good, adaptive, infeasible]), STATUS_TENSION_CLIPPED)
-                  + flag(invalid, STATUS_INVALID_INPUT)
-                  + flag(ca.logic_and(valid_in, singular), STATUS_SINGULAR)
-                  + flag(_all([valid_in, ca.logic_not(singular), ca.logic_not(law.ebar_ok)]),
-                         STATUS_EBAR_TOO_SMALL)
-                  + flag(ca.logic_and(good, ca.logic_and(ca.logic_not(adaptive), outside)),
-                         STATUS_LIMITS_VIOLATED)
-                  + flag(ca.logic_and(good, books.excess), STATUS_ENERGY_EXCESS))
+        status = _status_bits(good=good, g=g, invalid=invalid, valid_in=valid_in, singular=singular,
+                              ebar_ok=law.ebar_ok, energy_excess=books.excess)
 
         empty = tn.Interval.empty()
         box_out = box.select(good, empty)
