@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 from pathlib import Path
 
@@ -15,6 +16,7 @@ from pvfc.modeling.controller import Controller
 from pvfc.modeling.spec import load_spec
 from pvfc.modeling.start import start_configuration
 from pvfc.modeling.variables import parameter_vector_default
+from pvfc.paths import output_dir
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -28,6 +30,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 # the resolution of a cable tension sensor.
 DOUBLE_TOL = 1e-9
 FLOAT_TOL = 1e-3
+
+
+class CompileCheckMismatch(BuildError):
+    """The controller compiled, but its numbers differ from CasADi's: the check failed (exit 1)."""
 
 
 def compile_check(spec, controller: Controller, out: Path, cc: str) -> str:
@@ -50,7 +56,7 @@ def compile_check(spec, controller: Controller, out: Path, cc: str) -> str:
             ref = controller.step(q=q, dq=dq, h=h, p=p, **state)
             errors[label] = float(np.max(np.abs(c.T - np.array(ref["T"]).ravel())))
     if not errors["double"] <= DOUBLE_TOL or not errors["float"] <= FLOAT_TOL:
-        raise BuildError(f"the compiled controller disagrees with CasADi at the start: max |dT| = "
+        raise CompileCheckMismatch(f"the compiled controller disagrees with CasADi at the start: max |dT| = "
                          f"{errors['double']:.3g} N (double, allowed {DOUBLE_TOL:g}), {errors['float']:.3g} N "
                          f"(float, allowed {FLOAT_TOL:g})")
     return (f"compile check: -std=c99 -pedantic -Wall -Wextra -Werror clean (double and float); "
@@ -63,14 +69,17 @@ def run(args: argparse.Namespace) -> int:
     report = design_report(spec, controller)
     print(report.text())
     report.raise_if_failed()
-    out = args.out or Path("generated") / spec.name
+    out = output_dir(args.out or Path("generated") / spec.name, "--out")
     paths = write_files(render_controller(spec, controller), out)
     print(f"wrote {len(paths)} files to {out}: {', '.join(p.name for p in paths)}")
     print(f"{controller.step.name()}: {controller.step.n_instructions()} scalar instructions")
     if not args.no_check:
         try:
             print(compile_check(spec, controller, out, args.cc))
-        except BuildError as exc:
+        except CompileCheckMismatch as exc:
             print(f"compile check FAILED: {exc}")
             return 1
+        except BuildError as exc:  # the compiler refused the sources: could not run the check (exit 2)
+            print(f"pvfc generate: error: compile check could not build the controller: {exc}", file=sys.stderr)
+            return 2
     return 0

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from pvfc.codegen.cbuild import BuildError
 from pvfc.modeling.spec import load_spec
+from pvfc.paths import output_dir
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -32,16 +33,16 @@ def run(args: argparse.Namespace) -> int:
     from .build import FmuBuildOptions, build_fmu
 
     spec = load_spec(args.robot)
-    out = Path(args.out) if args.out else Path("build") / "fmu" / spec.name
+    out = output_dir(args.out if args.out else Path("build") / "fmu" / spec.name, "--out")
     versions = (2, 3) if args.fmi_version == "both" else (int(args.fmi_version),)
     options = FmuBuildOptions(cc=args.cc, with_binary=not args.source_only)
     failed = False
     for version in versions:
         try:
             path = build_fmu(spec, out, fmi_version=version, plant=args.plant, options=options)
-        except BuildError as exc:
+        except BuildError as exc:  # the FMU could not be built: exit 2 (pvfc.cli)
             print(f"pvfc fmu: error: {exc}", file=sys.stderr)
-            return 1
+            return 2
         problems = [] if args.no_validate else validate_fmu(str(path))
         for problem in problems:
             print(f"pvfc fmu: {path}: {problem}", file=sys.stderr)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import tomllib
 
+import pytest
 from conftest import REPO
 
 from pvfc.cli import main
@@ -43,3 +44,18 @@ def test_the_compile_check_fails_when_c_and_casadi_disagree(tmp_path, capsys, mo
     monkeypatch.setattr(commands, "DOUBLE_TOL", -1.0)  # nothing can be that close: the check must say no
     assert main(["generate", "--robot", "seed", "--out", str(tmp_path)]) == 1
     assert "compile check FAILED" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("command", ["generate", "fmu"])
+def test_an_output_that_is_not_a_directory_exits_2(command, capsys):
+    assert main([command, "--out", "/dev/null"]) == 2
+    assert "--out /dev/null: exists and is not a directory" in capsys.readouterr().err
+
+
+def test_a_compiler_that_fails_exits_2_not_1(tmp_path, capsys):
+    """A build error means the check could not run (2); only C disagreeing with CasADi fails it (1)."""
+    fake = tmp_path / "cc"
+    fake.write_text("#!/bin/sh\necho 'no compiler here' >&2\nexit 1\n")
+    fake.chmod(0o755)
+    assert main(["generate", "--out", str(tmp_path / "out"), "--cc", str(fake)]) == 2
+    assert "could not build" in capsys.readouterr().err
