@@ -100,6 +100,22 @@ _MATH_CALL = re.compile(r"(?<![\w.])(sqrt|sin|cos|tan|asin|acos|atan|atan2|sinh|
                         r"fmax|fmin|floor|ceil|fmod|erf|hypot)\(")
 
 
+_FLOAT_LITERAL = re.compile(r"(?<![\w.])(\d+\.\d*(?:[eE][-+]?\d+)?)(?![\w.])")
+_COMMENT = re.compile(r"/\*.*?\*/|//[^\n]*", re.S)
+
+
+def _precision_neutral_literals(source: str, prefix: str) -> str:
+    """Wrap the floating literals of the code (not of its comments) in <PREFIX>_REAL(x): x, or xf in float
+    builds, so that single precision never promotes to double."""
+    out, last = [], 0
+    for m in _COMMENT.finditer(source):
+        out.append(_FLOAT_LITERAL.sub(lambda n: f"{prefix}_REAL({n.group(1)})", source[last:m.start()]))
+        out.append(m.group(0))
+        last = m.end()
+    out.append(_FLOAT_LITERAL.sub(lambda n: f"{prefix}_REAL({n.group(1)})", source[last:]))
+    return "".join(out)
+
+
 def _precision_neutral_math(source: str, prefix: str) -> str:
     """Route libm calls through <PREFIX>_MATH(f), which is f (double) or f##f (float, e.g. sqrtf).
 
@@ -181,9 +197,9 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     step, init = controller.step, controller.init
     model_fns = controller.model.functions()
     kernels = [step, init, model_fns["structure"], model_fns["fk"]]
-    top = f"/* {banner(spec)} */\n#include \"{name}_pvfc_config.h\"\n"
+    top = f"/* {banner(spec)} */\n#define {name.upper()}_INTERNAL\n#include \"{name}_pvfc_config.h\"\n"
     source, header = casadi_sources(kernels, f"{name}_casadi")
-    source = _precision_neutral_math(source, name.upper())
+    source = _precision_neutral_literals(_precision_neutral_math(source, name.upper()), name.upper())
     ctx = dict(
         banner=banner(spec), name=name, NAME=name.upper(), description=spec.description,
         source=spec.source, nq=spec.nq, nt=spec.nt, nf=spec.nf, np=parameter_size(spec),

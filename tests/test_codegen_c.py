@@ -171,3 +171,38 @@ def test_build_accepts_relative_paths(tmp_path, monkeypatch, seed_spec, seed_con
     lib = build_shared(seed_spec, "src", "out/libctl.so")
     assert lib.is_absolute() and lib.exists()
     assert CController(seed_spec, lib).init(start_configuration(seed_spec), np.zeros(2)) == 0
+
+
+HYGIENE = ("-Wdouble-promotion", "-Wconversion", "-Wshadow", "-Wcast-qual")
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_generated_c_is_clean_under_the_embedded_warning_set(robot, precision, c_libraries, tmp_path):
+    """Float literals in float builds: nothing promotes to double, no implicit narrowing, no shadowing."""
+    from pvfc.codegen.cbuild import STRICT_FLAGS
+
+    src = c_libraries[(robot, "src")]
+    defines = [f"-D{robot.upper()}_USE_FLOAT"] if precision == "float" else []
+    for name in (f"{robot}_pvfc.c", f"{robot}_casadi.c"):
+        proc = subprocess.run(["cc", *STRICT_FLAGS, *HYGIENE, *defines, "-c", str(src / name), "-o",
+                               str(tmp_path / "x.o")], capture_output=True, text=True, check=False)
+        assert proc.returncode == 0 and not proc.stderr.strip(), proc.stderr[:2000]
+
+
+def test_two_robots_in_one_translation_unit(c_libraries, tmp_path):
+    """The public headers define only <robot>_-prefixed names: two controllers share a source file."""
+    from pvfc.codegen.cbuild import STRICT_FLAGS
+
+    main_c = tmp_path / "both.c"
+    main_c.write_text('#include "seed_pvfc.h"\n#include "arm3c8_pvfc.h"\n'
+                      "int main(void) {\n    seed_params a;\n    arm3c8_params b;\n"
+                      "    seed_params_default(&a);\n    arm3c8_params_default(&b);\n"
+                      "    return (SEED_NT == 6 && ARM3C8_NT == 8 && a.Ebar > 0 && b.Ebar > 0) ? 0 : 1;\n}\n")
+    sources = [str(main_c)] + [str(p) for robot in ("seed", "arm3c8") for p in c_libraries[(robot, "src")].glob("*.c")]
+    includes = [f"-I{c_libraries[(robot, 'src')]}" for robot in ("seed", "arm3c8")]
+    exe = tmp_path / "both"
+    proc = subprocess.run(["cc", *STRICT_FLAGS, *HYGIENE, *includes, *sources, "-o", str(exe), "-lm"],
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode == 0 and not proc.stderr.strip(), proc.stderr[:2000]
+    assert subprocess.run([str(exe)], check=False).returncode == 0

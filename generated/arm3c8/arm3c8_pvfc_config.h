@@ -8,14 +8,25 @@
 
 #ifdef ARM3C8_USE_FLOAT
 typedef float arm3c8_real;
-#define casadi_real float
 /* sqrt -> sqrtf, fabs -> fabsf, ...: single-precision libm, no silent promotion to double */
 #define ARM3C8_MATH(fn) fn##f
+/* 0.5 -> 0.5f: literals of the working precision (clean under -Wdouble-promotion -Wfloat-conversion) */
+#define ARM3C8_REAL(x) x##f
 #else
 typedef double arm3c8_real;
-#define casadi_real double
 #define ARM3C8_MATH(fn) fn
+#define ARM3C8_REAL(x) x
+#endif
+
+/* CasADi's type names, for the generated sources only (ARM3C8_INTERNAL is defined at their top): a
+ * program may include the headers of several controllers, of other robots, in one translation unit. */
+#ifdef ARM3C8_INTERNAL
+#ifdef ARM3C8_USE_FLOAT
+#define casadi_real float
+#else
+#define casadi_real double
 #endif
 #define casadi_int int
+#endif
 
 #endif /* ARM3C8_PVFC_CONFIG_H */

@@ -8,14 +8,25 @@
 
 #ifdef SEED_USE_FLOAT
 typedef float seed_real;
-#define casadi_real float
 /* sqrt -> sqrtf, fabs -> fabsf, ...: single-precision libm, no silent promotion to double */
 #define SEED_MATH(fn) fn##f
+/* 0.5 -> 0.5f: literals of the working precision (clean under -Wdouble-promotion -Wfloat-conversion) */
+#define SEED_REAL(x) x##f
 #else
 typedef double seed_real;
-#define casadi_real double
 #define SEED_MATH(fn) fn
+#define SEED_REAL(x) x
+#endif
+
+/* CasADi's type names, for the generated sources only (SEED_INTERNAL is defined at their top): a
+ * program may include the headers of several controllers, of other robots, in one translation unit. */
+#ifdef SEED_INTERNAL
+#ifdef SEED_USE_FLOAT
+#define casadi_real float
+#else
+#define casadi_real double
 #endif
 #define casadi_int int
+#endif
 
 #endif /* SEED_PVFC_CONFIG_H */
