@@ -253,6 +253,38 @@ def _status_bits(*, good, g: GammaChoice, invalid, valid_in, singular, ebar_ok, 
             + flag(ca.logic_and(good, energy_excess), STATUS_ENERGY_EXCESS))
 
 
+def _gamma_intervals(tt, T0: ca.SX, T_min: ca.SX, T_max: ca.SX):
+    """The paper's eq. (34) interval, the exact inscribed-ball interval and the exact box interval."""
+    r = tn.inscribed_radius(T_min, T_max)
+    return (tn.paper_interval(tt.a, tt.b, T0, r), tn.ball_interval(tt.a, tt.b, T0, r),
+            tn.box_interval(tt.a, tt.b, T_min, T_max))
+
+
+def _next_state(model: RobotModel, good, qf_ok, qf, qf_euler, books: EnergyBooks, l_prev):
+    """(qf held on a bad sample, qf, Ef and l_prev for the next sample). Bad samples hold the flywheel (an
+    implausible one is emptied) and restart the books."""
+    qf_hold = ca.if_else(qf_ok, qf, ca.DM.zeros(model.spec.nf))
+    l_next = ca.if_else(all_finite(model.lengths), model.lengths,
+                        ca.if_else(all_finite(l_prev), l_prev, ca.DM.zeros(model.spec.nt)))
+    return (qf_hold, ca.if_else(good, qf_euler, qf_hold), ca.if_else(good, books.E_flywheel, -1.0), l_next)
+
+
+def _port_function(name: str, in_ports, out_ports, sym: dict[str, ca.SX], values: dict[str, ca.SX],
+                   defaults: bool = False) -> ca.Function:
+    """The CasADi Function of a port table. The table is read here, not at import: a port added to it
+    reaches the Function, and every layer rendered from the Function and the table."""
+    inputs, outputs = itf.names(in_ports), itf.names(out_ports)
+    missing = [x for x in outputs if x not in values]
+    if missing:
+        raise KeyError(f"output port(s) {', '.join(missing)} of modeling.interface have no value in {name} "
+                       f"(Controller.extra_step_values)")
+    # cse: the model builds sin(q_i), M(q), ... in several places; sharing them shrinks the kernel ~17%
+    opts: dict = {"cse": True}
+    if defaults:
+        opts["default_in"] = [port.default for port in in_ports]
+    return ca.Function(name, [sym[x] for x in inputs], [values[x] for x in outputs], inputs, outputs, opts)
+
+
 class Controller:
     def __init__(self, spec: RobotSpec, options: ControllerOptions = ControllerOptions()):
         self.spec = spec
@@ -267,7 +299,7 @@ class Controller:
     @cached_property
     def step(self) -> ca.Function:
         spec, opt, model = self.spec, self.options, self.model
-        m, n, k = spec.nq, spec.nt, spec.nf
+        m = spec.nq
         sym = self._symbols(itf.STEP_INPUTS)
         q, dq, qf, T_hold, h, p = (sym[x] for x in ("q", "dq", "qf", "T_hold", "h", "p"))
         par = unpack_parameters(spec, p)
@@ -287,10 +319,7 @@ class Controller:
         A = model.A
         tt = tn.tension_terms(A, law.tau_G[:m], law.tau_R[:m], T0)
         singular = ca.logic_or(tt.rank_measure < opt.singular_tol, law.jac_measure < opt.jacobian_tol)
-        r = tn.inscribed_radius(T_min, T_max)
-        paper = tn.paper_interval(tt.a, tt.b, T0, r)
-        ball = tn.ball_interval(tt.a, tt.b, T0, r)
-        box = tn.box_interval(tt.a, tt.b, T_min, T_max)
+        paper, ball, box = _gamma_intervals(tt, T0, T_min, T_max)
 
         g = _choose_gamma(par, tt, box, T0, half, opt)
         gamma_nom, gamma, T_law, T_good = g.nominal, g.gamma, g.T_law, g.T_good
@@ -307,14 +336,8 @@ class Controller:
         good = _all([valid_in, law_ok, outputs_ok])
         bad = ca.logic_not(good)
 
-        # --- safe tension for bad samples -----------------------------------------------------
-        # Preferred: T0 projected onto the null space of A (zero joint torque), clipped into the box.
-        # Where A is unusable: the last valid tension, else the middle of the box, clipped into the box.
-        # With invalid limits the box is the part of them that is valid (parameter_checks): never below a
-        # valid T_min, never above a valid T_max, never negative.
-        T_safe = _safe_tension(A, tt, chk, q, T0, T_hold, opt)
-
-        T_out = ca.if_else(bad, T_safe, T_good)
+        # --- what the sample delivers: the law's tension, or a safe one ---------------------------
+        T_out = ca.if_else(bad, _safe_tension(A, tt, chk, q, T0, T_hold, opt), T_good)
         tau_raw = A @ T_out
         tau_out = saturate(tau_raw)
 
@@ -329,13 +352,7 @@ class Controller:
         ball_out = ball.select(good, empty)
         gamma_out = ca.if_else(good, gamma, ca.if_else(ca.fabs(gamma_nom) <= GAMMA_UNBOUNDED, gamma_nom, 0.0))
 
-        # Bad samples hold the flywheel (an implausible one is emptied) and restart the books.
-        qf_hold = ca.if_else(qf_ok, qf, ca.DM.zeros(k))
-        qf_next = ca.if_else(good, qf_euler, qf_hold)
-        Ef_next = ca.if_else(good, books.E_flywheel, -1.0)
-        l_prev = sym["l_prev"]
-        l_next = ca.if_else(all_finite(model.lengths), model.lengths,
-                            ca.if_else(all_finite(l_prev), l_prev, ca.DM.zeros(n)))
+        qf_hold, qf_next, Ef_next, l_next = _next_state(model, good, qf_ok, qf, qf_euler, books, sym["l_prev"])
 
         values = {
             "T": T_out, "tau": tau_out, "gamma": gamma_out, "gamma_min": box_out.lo, "gamma_max": box_out.hi,
@@ -346,17 +363,8 @@ class Controller:
             "status": status, "qf_next": qf_next, "Ef_next": Ef_next, "l_next": l_next,
         }
         values.update(self.extra_step_values(law, books, values))
-        # the port table is read here, not at import: a port added to it reaches the Function (and every
-        # layer rendered from the Function and the table)
-        inputs, outputs = itf.names(itf.STEP_INPUTS), itf.names(itf.STEP_OUTPUTS)
-        missing = [name for name in outputs if name not in values]
-        if missing:
-            raise KeyError(f"step output port(s) {', '.join(missing)} of modeling.interface have no value in "
-                           f"Controller.step (extra_step_values)")
-        # cse: the model builds sin(q_i), M(q), ... in several places; sharing them shrinks the kernel ~17%
-        return ca.Function(f"{spec.name}_pvfc_step_raw", [sym[x] for x in inputs],
-                           [values[x] for x in outputs], inputs, outputs,
-                           {"cse": True, "default_in": [port.default for port in itf.STEP_INPUTS]})
+        return _port_function(f"{spec.name}_pvfc_step_raw", itf.STEP_INPUTS, itf.STEP_OUTPUTS, sym, values,
+                              defaults=True)
 
     def extra_step_values(self, law, books, values: dict[str, ca.SX]) -> dict[str, ca.SX]:
         """Values of step output ports beyond the built-in ones (none): a subclass that adds a port to the
@@ -387,9 +395,7 @@ class Controller:
             "T_hold": (chk.lo + chk.hi) / 2.0, "ready": ca.if_else(valid, 1.0, 0.0),
             "status": status, "E_aug": ca.if_else(valid, saturate(ke + E_fly), 0.0),
         }
-        inputs, outputs = itf.names(itf.INIT_INPUTS), itf.names(itf.INIT_OUTPUTS)
-        return ca.Function(f"{spec.name}_pvfc_init_raw", [sym[x] for x in inputs],
-                           [values[x] for x in outputs], inputs, outputs, {"cse": True})
+        return _port_function(f"{spec.name}_pvfc_init_raw", itf.INIT_INPUTS, itf.INIT_OUTPUTS, sym, values)
 
     @cached_property
     def field_function(self) -> ca.Function:
