@@ -41,6 +41,7 @@ from pvfc.bench.embedded_build import (
     HOST,
     BuildRequest,
     EmbeddedError,
+    ToolMissing,
     bench_c_files,
     build,
     require_tool,
@@ -395,6 +396,8 @@ def run(args) -> int:
     try:
         result = run_bench(spec, out, args.steps, args.duration, args.samples, not args.no_cross,
                            not args.no_callgrind, not args.no_master, args.robot)
+    except ToolMissing:
+        raise  # a missing tool: the bench could not run (exit 2, pvfc.cli)
     except (EmbeddedError, subprocess.CalledProcessError) as exc:
         print(f"pvfc bench: error: {exc}", file=sys.stderr)
         return 1

@@ -557,7 +557,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Exit status 0: both images built without heap or stdio; 1: a build failed or the image allocates."""
+    """Exit status 0: both images built without heap or stdio; 1: a build failed or the image allocates;
+    2 (pvfc.cli): the cross toolchain is missing, nothing could be built."""
     spec = load_spec(args.robot)
     files = controller_files(spec)
     report = {}
@@ -566,6 +567,8 @@ def run(args: argparse.Namespace) -> int:
         try:
             report[key] = m4_report(spec, files, use_float)
             print(format_m4(report[key]))
+        except ToolMissing:
+            raise
         except EmbeddedError as exc:
             report[key] = {"error": str(exc)}
             print(f"Cortex-M4F {key}: build failed:\n{exc}", file=sys.stderr)

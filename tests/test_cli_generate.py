@@ -59,3 +59,12 @@ def test_a_compiler_that_fails_exits_2_not_1(tmp_path, capsys):
     fake.chmod(0o755)
     assert main(["generate", "--out", str(tmp_path / "out"), "--cc", str(fake)]) == 2
     assert "could not build" in capsys.readouterr().err
+
+
+def test_a_missing_compiler_or_toolchain_exits_2_in_every_command(tmp_path, monkeypatch, capsys):
+    assert main(["verify", "--backend", "c", "--cc", "no-such-cc", "--scenario", "seed_gamma1", "--quiet",
+                 "--out", str(tmp_path / "v"), "--build-dir", str(tmp_path / "b")]) == 2
+    assert "not found" in capsys.readouterr().err
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))  # no cross toolchain
+    assert main(["embedded"]) == 2
+    assert "not found on PATH" in capsys.readouterr().err
