@@ -34,7 +34,7 @@ class PmLoop(ctypes.Structure):
 
 
 class PmRecords(ctypes.Structure):
-    _fields_ = [("x", _vp), ("xm", _vp), ("sig", _vp), ("T", _vp), ("out", _vp), ("status", _vp)]
+    _fields_ = [("x", _vp), ("xm", _vp), ("sig", _vp), ("out", _vp), ("status", _vp)]
 
 
 class CLoopError(RuntimeError):
@@ -97,7 +97,7 @@ class CLoop:
         self.xm_rec = np.zeros((rows, 2 * m)) if io else None
         self.sig_rec = np.zeros((rows, self.n_sig))
         self.R = PmRecords(x=self.x_rec.ctypes.data, xm=self.xm_rec.ctypes.data if io else None,
-                           sig=self.sig_rec.ctypes.data, T=None, out=binding["rec_out"],
+                           sig=self.sig_rec.ctypes.data, out=binding["rec_out"],
                            status=binding["rec_status"] or None)
 
     def run(self, k0: int, n: int, last: bool) -> Chunk:

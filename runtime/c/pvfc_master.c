@@ -77,10 +77,10 @@ typedef struct {
 } pm_loop;
 
 /* Records, one row per sample (NULL to skip): rec_x 2 nq doubles (true state), rec_xm 2 nq (measured),
- * rec_out out_size bytes (kind C) or n_out doubles (FMI2), rec_status one int (FMI2),
- * rec_sig n_sig doubles, rec_T nt doubles (applied tension). */
+ * rec_out out_size bytes (kind C) or n_out doubles (an FMU), rec_status one int (an FMU),
+ * rec_sig n_sig doubles. */
 typedef struct {
-    double *x, *xm, *sig, *T;
+    double *x, *xm, *sig;
     unsigned char *out;
     int *status;
 } pm_records;
@@ -153,7 +153,6 @@ int pm_run(pm_loop *L, const pm_records *r, long n, int last) {
         } else {
             memcpy(T_app, T_cmd, sizeof(double) * (size_t)L->nt);
         }
-        if (r->T) memcpy(r->T + (size_t)row * (size_t)L->nt, T_app, sizeof(double) * (size_t)L->nt);
         arg[0] = L->x; arg[1] = L->x + nq; arg[2] = T_app; arg[3] = &L->h; arg[4] = L->wall;
         res[0] = x_next; res[1] = x_next + nq;
         if (L->plant(arg, res, L->plant_iw, L->plant_w, 0)) return pm_fail(L, -3);
