@@ -37,6 +37,32 @@ def seed_controller(controllers):
 
 
 @pytest.fixture(scope="session")
+def seed_fmus(seed_spec, tmp_path_factory):
+    """{(plant, fmi_version): path} of the seed's four FMUs, built once for the FMU test modules."""
+    from pvfc.fmu.build import build_fmu
+
+    out = tmp_path_factory.mktemp("seed_fmus")
+    return {(plant, v): build_fmu(seed_spec, out, fmi_version=v, plant=plant) for plant in (False, True)
+            for v in (2, 3)}
+
+
+@pytest.fixture(scope="session")
+def seed_sources(seed_spec, seed_controller):
+    """The seed controller's generated C sources and headers, {name: text}."""
+    return {k: v for k, v in render_controller(seed_spec, seed_controller).items() if k.endswith((".c", ".h"))}
+
+
+def need(*tools: str) -> None:
+    """Skip unless every tool is on PATH (.ci/run installs the cross toolchains, qemu and valgrind)."""
+    import shutil
+
+    missing = [t for t in tools if shutil.which(t) is None]
+    if missing:
+        pytest.skip(f"{', '.join(missing)} not installed (.ci/run installs the cross toolchains, qemu-user and "
+                    f"qemu-system-arm)")
+
+
+@pytest.fixture(scope="session")
 def c_libraries(tmp_path_factory, specs, controllers):
     """{(robot, precision): path of the shared library built from freshly rendered sources}."""
     libs = {}

@@ -5,10 +5,9 @@ Cross tools are installed by .ci/run; without them these tests skip with the mis
 """
 from __future__ import annotations
 
-import shutil
-
 import numpy as np
 import pytest
+from conftest import need
 
 from pvfc.bench import embedded
 from pvfc.bench.bench_trajectory import host_library, record_closed_loop
@@ -18,15 +17,9 @@ from pvfc.codegen.generate import render_controller
 from pvfc.modeling.start import start_configuration
 
 
-def need(*tools: str) -> None:
-    missing = [t for t in tools if shutil.which(t) is None]
-    if missing:
-        pytest.skip(f"{', '.join(missing)} not installed (.ci/run installs the cross toolchains and qemu-user)")
-
-
 @pytest.fixture(scope="module")
-def files(seed_spec, seed_controller):
-    return {k: v for k, v in render_controller(seed_spec, seed_controller).items() if k.endswith((".c", ".h"))}
+def files(seed_sources):
+    return seed_sources
 
 
 def m4(seed_spec, files, use_float: bool) -> dict:

@@ -63,9 +63,8 @@ def spec():
 
 
 @pytest.fixture(scope="module")
-def fmus(spec, tmp_path_factory):
-    out = tmp_path_factory.mktemp("hardening_fmus")
-    return {(plant, v): build_fmu(spec, out, fmi_version=v, plant=plant) for plant in (False, True) for v in (2, 3)}
+def fmus(seed_fmus):
+    return seed_fmus  # built once for both FMU modules (conftest)
 
 
 @pytest.fixture(scope="module")

@@ -8,10 +8,10 @@ an image skip with the missing tool's name.
 from __future__ import annotations
 
 import json
-import shutil
 
 import numpy as np
 import pytest
+from conftest import need
 
 from pvfc.bench import bench, embedded
 from pvfc.bench.bench_trajectory import host_library, record_closed_loop, write_states
@@ -23,15 +23,9 @@ TOOLS = ("qemu-system-arm", "arm-none-eabi-gcc", "cc")
 pytestmark = pytest.mark.slow
 
 
-def need(*tools: str) -> None:
-    missing = [t for t in tools if shutil.which(t) is None]
-    if missing:
-        pytest.skip(f"{', '.join(missing)} not installed (.ci/run installs qemu-system-arm and the cross toolchains)")
-
-
 @pytest.fixture(scope="module")
-def files(seed_spec, seed_controller):
-    return {k: v for k, v in render_controller(seed_spec, seed_controller).items() if k.endswith((".c", ".h"))}
+def files(seed_sources):
+    return seed_sources
 
 
 @pytest.fixture(scope="module")
