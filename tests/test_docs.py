@@ -148,8 +148,12 @@ def test_toml_examples_exist():
 @pytest.mark.parametrize("page", DOCS, ids=lambda p: p.name)
 def test_no_references_outside_the_repository(page: Path):
     text = page.read_text(encoding="utf-8")
-    for word in ("DESIGN.md", "shared folder"):
-        assert word.lower() not in text.lower(), f"{page.name} mentions {word!r}"
+    assert "shared folder" not in text.lower(), f"{page.name} mentions a shared folder users do not have"
+    # every Markdown file a page names, linked or not, is one of the repository's or one pvfc writes
+    ours = {p.name for p in ROOT.rglob("*.md") if ".venv" not in p.parts and "build" not in p.parts}
+    ours |= {"report.md"}  # pvfc verify's report
+    named = set(re.findall(r"[\w.-]+\.md\b", text))
+    assert named <= ours, f"{page.name} names files the repository does not hold: {sorted(named - ours)}"
     issues = re.findall(r"(?<![\w&/])#\d+\b", text)
     assert not issues, f"{page.name}: issue references {issues}"
 
