@@ -50,7 +50,7 @@ from pvfc.bench.embedded_build import (
 from pvfc.bench.embedded_build import run as run_tool
 from pvfc.buildcache import default_cache_dir
 from pvfc.modeling.controller import Controller
-from pvfc.modeling.robot import RobotModel
+from pvfc.modeling.robot import robot_model
 from pvfc.modeling.spec import RobotSpec, SpecError, load_spec
 from pvfc.modeling.variables import BAD_SAMPLE_MASK, parameter_vector_default
 from pvfc.paths import output_dir
@@ -142,7 +142,7 @@ def qp_timing(spec: RobotSpec, traj: Trajectory) -> dict:
     except ImportError as exc:
         raise EmbeddedError(f"the QP baseline needs qpsolvers and quadprog (pip install 'pvfc[bench]'): {exc}") from exc
 
-    structure = RobotModel(spec).functions()["structure"]
+    structure = robot_model(spec).functions()["structure"]
     T_min, T_max = np.asarray(spec.T_min, dtype=float), np.asarray(spec.T_max, dtype=float)
     T0 = (T_min + T_max) / 2
     n = spec.nt

@@ -19,7 +19,7 @@ from pvfc import __version__
 from pvfc.codegen.generate import banner, casadi_sources, render_controller, spec_hash
 from pvfc.modeling import interface as itf
 from pvfc.modeling.plant import WALL_PARAMS, Plant
-from pvfc.modeling.robot import RobotModel
+from pvfc.modeling.robot import robot_model
 from pvfc.modeling.spec import RobotSpec
 from pvfc.modeling.variables import STATUS_ALL_BITS, STATUS_BITS
 
@@ -79,7 +79,7 @@ def _controller_sources(spec: RobotSpec) -> tuple[tuple[str, str], ...]:
 
 @lru_cache(maxsize=8)
 def _plant_sources(spec: RobotSpec) -> tuple[tuple[str, str], ...]:
-    model = RobotModel(spec)
+    model = robot_model(spec)
     plant = Plant(model)
     base = f"{spec.name}_plant_casadi"
     # the plant's own name for the forward kinematics: the controller FMU has <robot>_forward_kinematics

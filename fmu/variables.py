@@ -29,6 +29,7 @@ UNITS: dict[str, dict[str, int]] = {
     "kg": {"kg": 1},
     "rad": {"rad": 1},
     "rad/s": {"rad": 1, "s": -1},
+    "m/s": {"m": 1, "s": -1},
     "N": {"kg": 1, "m": 1, "s": -2},
     "N.m": {"kg": 1, "m": 2, "s": -2},
     "J": {"kg": 1, "m": 2, "s": -2},
@@ -180,7 +181,7 @@ def wall_defaults(spec: RobotSpec) -> dict[str, float | bool]:
     centre = np.array([values["center_x"], values["center_y"]])
     dist = float(np.hypot(*centre))
     normal = centre / dist if dist > 0.0 else np.array([1.0, 0.0])
-    points = fcls.path_points(values, 20000)
+    points = fcls.path_points(values, 20000)[:, :2]  # the wall is vertical: x, y
     offset = float(np.min(points @ normal))  # support line of the sampled path (sampling error < 2e-8 R)
     return {"wall_enabled": False, "wall_nx": float(normal[0]), "wall_ny": float(normal[1]),
             "wall_offset": offset, "k_e": WALL_STIFFNESS, "d_e": WALL_DAMPING}
@@ -206,7 +207,8 @@ def plant_variables(spec: RobotSpec) -> tuple[FmuVariable, ...]:
             for i in range(width):
                 name, field = (port.name, port.name) if width == 1 else (f"{port.name}{i + 1}", f"{port.name}[{i}]")
                 desc = port.description if width == 1 else f"{port.description}, {element} {i + 1}"
-                _add(out, name=name, type="Real", causality=causality, variability="continuous", unit=port.unit,
+                _add(out, name=name, type="Real", causality=causality, variability="continuous",
+                     unit=itf.element_unit(spec, port, i),
                      description=desc, start=0.0 if causality == "input" else None, field=field)
     defaults = wall_defaults(spec)
     placement = (f" (default: the line tangent to the task path of {spec.source} on the side of the base, normal "

@@ -5,6 +5,11 @@
 - Wrench closure: along the task path, A(q) must have full row rank and a strictly positive
   null-space vector (the cables can hold any wrench with enough pretension). Reports where it fails,
   the smallest singular value of A, and the zero-wrench tension-distribution margin.
+- Wrench feasibility: along the path, some tension inside [T_min, T_max] must deliver gravity plus the
+  field's dynamic load (the generalised force that follows the field exactly, Controller.load_function).
+  Reports the margin (how far inside the box the best such tension stays) and where it is smallest.
+- Cable interference (a warning): the straight cable segments, anchor to attachment, must stay apart
+  along the path (planar robots: not cross).
 """
 from __future__ import annotations
 
@@ -18,12 +23,47 @@ from scipy.optimize import linprog
 from .controller import Controller
 from .fields import field_class
 from .spec import RobotSpec, SpecError
-from .start import start_configuration
+from .start import orientation_target, start_configuration
 from .variables import parameter_index, parameter_vector_default
 
 
 class DesignError(SpecError):
     """The spec is well-formed but the design does not work (Ebar too small, no wrench closure)."""
+
+
+# Cable segments closer than this along the path are reported as interfering [m].
+CABLE_CLEARANCE = 0.005
+
+
+def _fmt(point) -> str:
+    return "(" + ", ".join(f"{float(v):.3f}" for v in point) + ")"
+
+
+def segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> float:
+    """Shortest distance between the segments p0-p1 and q0-q1 (2-D or 3-D)."""
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a, e, f = float(d1 @ d1), float(d2 @ d2), float(d2 @ r)
+    c, b = float(d1 @ r), float(d1 @ d2)
+    denom = a * e - b * b
+    s = np.clip((b * f - c * e) / denom, 0.0, 1.0) if denom > 1e-18 * a * e and a > 0 else 0.0
+    t = (b * s + f) / e if e > 0 else 0.0
+    if t < 0.0 or t > 1.0:
+        t = float(np.clip(t, 0.0, 1.0))
+        s = float(np.clip((b * t - c) / a, 0.0, 1.0)) if a > 0 else 0.0
+    return float(np.linalg.norm(p0 + s * d1 - (q0 + t * d2)))
+
+
+def wrench_lp(A: np.ndarray, tau: np.ndarray, T_min: np.ndarray, T_max: np.ndarray) -> float:
+    """max s with A T = tau, T_min + s <= T <= T_max - s [N]; negative: the load is outside the box's image
+    (then -s is how far the best tension must leave the box); -inf if A T = tau has no solution at all."""
+    m, n = A.shape
+    c = np.zeros(n + 1)
+    c[-1] = -1.0
+    A_ub = np.vstack([np.hstack([-np.eye(n), np.ones((n, 1))]), np.hstack([np.eye(n), np.ones((n, 1))])])
+    b_ub = np.concatenate([-T_min, T_max])
+    res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=np.hstack([A, np.zeros((m, 1))]), b_eq=tau,
+                  bounds=[(None, None)] * (n + 1), method="highs")
+    return float(-res.fun) if res.status == 0 else -math.inf
 
 
 def ik_track(fk, jac, q0: np.ndarray, targets: np.ndarray, iters: int = 30) -> np.ndarray:
@@ -66,14 +106,17 @@ class DesignReport:
     spec: RobotSpec
     Ebar: float
     path_energy_max: float
-    path_energy_argmax: tuple[float, float]
+    path_energy_argmax: tuple[float, ...]
     band_inner: float   # Ebar holds from this far inside the path...
     band_outer: float   # ...to this far outside it, all around
-    start_energies: list[tuple[str, tuple[float, float], float, float]]  # label, position, field energy, Ebar
+    start_energies: list[tuple[str, tuple[float, ...], float, float]]  # label, position, field energy, Ebar
     sigma_min: float
     closure_min: float
     margin_min: float
-    closure_fail: list[tuple[float, float]] = field(default_factory=list)
+    closure_fail: list[tuple[float, ...]] = field(default_factory=list)
+    wrench_margin_min: float = math.nan    # gravity plus the field's load: smallest margin along the path [N]
+    wrench_margin_at: tuple[float, ...] = ()
+    interference: list[tuple[int, int, float, tuple[float, ...]]] = field(default_factory=list)  # i, j, distance, where
     errors: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
 
@@ -81,17 +124,20 @@ class DesignReport:
         lines = [
             f"design check of {self.spec.name} ({self.spec.source}):",
             f"  Ebar = {self.Ebar:g} J; field energy V^T M V/2 on the path: max {self.path_energy_max:.4f} J "
-            f"at ({self.path_energy_argmax[0]:.3f}, {self.path_energy_argmax[1]:.3f}) m, "
+            f"at {_fmt(self.path_energy_argmax)} m, "
             f"margin {self.Ebar - self.path_energy_max:.4f} J",
             f"  Ebar holds in the band from {self.band_inner:.3f} m inside to {self.band_outer:.3f} m "
             f"outside the path",
         ]
         for label, pos, e, ebar in self.start_energies:
-            lines.append(f"  start {label} at ({pos[0]:.3f}, {pos[1]:.3f}) m: field energy {e:.4f} J, "
+            lines.append(f"  start {label} at {_fmt(pos)} m: field energy {e:.4f} J, "
                          f"margin {ebar - e:.4f} J" + (f" (Ebar {ebar:g} J)" if ebar != self.Ebar else ""))
         lines.append(f"  along the path: smallest singular value of A {self.sigma_min:.3f}, "
                      f"wrench-closure measure {self.closure_min + 0.0:.3f} N, "  # + 0.0: no '-0.000'
                      f"zero-wrench tension margin {self.margin_min + 0.0:.3f} N")
+        if self.wrench_margin_at:
+            lines.append(f"  wrench feasibility (gravity + the field's load) along the path: tension margin "
+                         f"{self.wrench_margin_min + 0.0:.3f} N, smallest at {_fmt(self.wrench_margin_at)} m")
         lines += [f"  WARNING: {w}" for w in self.warnings]
         lines += [f"  ERROR: {e}" for e in self.errors]
         return "\n".join(lines)
@@ -117,12 +163,24 @@ def _walk_path(spec: RobotSpec, controller: Controller, path_samples: int) -> _C
     fk, jac = fns["fk"], fns["jacobian"]
     q_start = start_configuration(spec)
     path = field_class(spec.field.kind).path_points(dict(spec.field.params), path_samples)
-    # walk from the start to the nearest path point, then along the path, so the IK stays on its branch
     x0 = np.array(fk(q_start)).ravel()
     path = np.roll(path, -int(np.argmin(np.linalg.norm(path - x0, axis=1))), axis=0)
-    approach = x0 + np.linspace(0, 1, 20)[:, None] * (path[0] - x0)
-    qs = ik_track(fk, jac, q_start, np.vstack([approach, path]))[len(approach):]
+    if spec.parallel:  # the path is in the coordinates themselves, at the orientation target
+        rest = orientation_target(spec)
+        qs = np.array([np.concatenate([x, rest]) for x in path])
+    else:
+        # walk from the start to the nearest path point, then along the path, so the IK stays on its branch
+        approach = x0 + np.linspace(0, 1, 20)[:, None] * (path[0] - x0)
+        qs = ik_track(fk, jac, q_start, np.vstack([approach, path]))[len(approach):]
     return _Context(spec, fns, controller.field_function, np.array(parameter_vector_default(spec)), path, qs)
+
+
+def _configuration(ctx: _Context, q_near: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """The configuration whose task point is `target`: by IK from q_near (serial), at the orientation
+    target (parallel)."""
+    if ctx.spec.parallel:
+        return np.concatenate([target, orientation_target(ctx.spec)])
+    return ik_track(ctx.fns["fk"], ctx.fns["jacobian"], q_near, target[None, :], iters=20)[0]
 
 
 def _path_energy(ctx: _Context, errors: list[str]) -> tuple[np.ndarray, int]:
@@ -131,24 +189,24 @@ def _path_energy(ctx: _Context, errors: list[str]) -> tuple[np.ndarray, int]:
     reached = np.array([np.linalg.norm(np.array(fk(q)).ravel() - x) for q, x in zip(ctx.qs, path)])
     if reached.max() > 1e-6:
         bad = path[int(np.argmax(reached))]
-        errors.append(f"the task path leaves the workspace near ({bad[0]:.3f}, {bad[1]:.3f}) m")
+        errors.append(f"the task path leaves the workspace near {_fmt(bad)} m")
     energies = np.array([float(ctx.field(q, ctx.p)[2]) for q in ctx.qs])
     if not np.all(np.isfinite(energies)):
         bad = path[int(np.argmax(~np.isfinite(energies)))]
-        errors.append(f"the field energy V^T M V/2 is not finite on the path near ({bad[0]:.3f}, {bad[1]:.3f}) m "
+        errors.append(f"the field energy V^T M V/2 is not finite on the path near {_fmt(bad)} m "
                       f"(singular J or M there)")
         energies = np.where(np.isfinite(energies), energies, np.inf)
     imax = int(np.argmax(energies))
     if np.isfinite(energies[imax]) and energies[imax] >= Ebar:
         errors.append(f"controller.Ebar = {Ebar:g} J is not above the field energy V^T M V/2 = "
-                      f"{energies[imax]:.4f} J on the path at ({path[imax][0]:.3f}, {path[imax][1]:.3f}) m; "
+                      f"{energies[imax]:.4f} J on the path at {_fmt(path[imax])} m; "
                       f"raise Ebar or lower field.speed")
     return energies, imax
 
 
 def _ebar_band(ctx: _Context, path_samples: int) -> tuple[float, float]:
     """Along the normal from each path point, how far inside and outside Ebar > V^T M V / 2 extends."""
-    fk, jac = ctx.fns["fk"], ctx.fns["jacobian"]
+    fk = ctx.fns["fk"]
     fcls, values, Ebar = field_class(ctx.spec.field.kind), dict(ctx.spec.field.params), ctx.spec.controller.Ebar
     step, reach = 0.005, 0.5
     inner, outer = reach, reach
@@ -158,7 +216,7 @@ def _ebar_band(ctx: _Context, path_samples: int) -> tuple[float, float]:
             extent = 0.0
             for s in np.arange(step, reach + step / 2, step):
                 target = fcls.path_offset(values, ctx.path[idx], sign * s)
-                q = ik_track(fk, jac, q, target[None, :], iters=20)[0]
+                q = _configuration(ctx, q, target)
                 ok = (np.linalg.norm(np.array(fk(q)).ravel() - target) < 1e-6
                       and float(ctx.field(q, ctx.p)[2]) < Ebar)
                 if not ok:
@@ -171,7 +229,7 @@ def _ebar_band(ctx: _Context, path_samples: int) -> tuple[float, float]:
     return inner, outer
 
 
-StartEnergy = tuple[str, tuple[float, float], float, float]  # label, position, field energy, Ebar
+StartEnergy = tuple[str, tuple[float, ...], float, float]  # label, position, field energy, Ebar
 
 
 def _starts(ctx: _Context, starts: list[tuple], errors: list[str]) -> list[StartEnergy]:
@@ -188,14 +246,13 @@ def _starts(ctx: _Context, starts: list[tuple], errors: list[str]) -> list[Start
         p_start = np.asarray(rest[0], dtype=float) if rest else ctx.p
         ebar_start = float(p_start[i_ebar])
         e = float(ctx.field(q, p_start)[2])
-        x_start, y_start = (float(v) for v in np.array(fk(q)).ravel())
-        pos = (x_start, y_start)
+        pos = tuple(float(v) for v in np.array(fk(q)).ravel())
         out.append((str(label), pos, e, ebar_start))
         if not np.isfinite(e):
-            errors.append(f"start {label} at ({pos[0]:.4g}, {pos[1]:.4g}) m: the field energy V^T M V/2 is not "
+            errors.append(f"start {label} at {_fmt(pos)} m: the field energy V^T M V/2 is not "
                           f"defined there (a singular task Jacobian, or the field's centre out of range)")
         elif not e < ebar_start:
-            errors.append(f"start {label} at ({pos[0]:.4g}, {pos[1]:.4g}) m: Ebar = {ebar_start:g} J is not "
+            errors.append(f"start {label} at {_fmt(pos)} m: Ebar = {ebar_start:g} J is not "
                           f"above the field energy {e:.4g} J there")
     return out
 
@@ -205,8 +262,8 @@ class _Closure:
     sigma_min: float
     closure_min: float
     margin_min: float
-    margin_at: tuple[float, float]
-    fails: list[tuple[float, float]]
+    margin_at: tuple[float, ...]
+    fails: list[tuple[float, ...]]
 
 
 def _closure(ctx: _Context, path_samples: int, closure_samples: int) -> _Closure:
@@ -214,7 +271,7 @@ def _closure(ctx: _Context, path_samples: int, closure_samples: int) -> _Closure
     structure = ctx.fns["structure"]
     T_min, T_max = np.array(ctx.spec.T_min), np.array(ctx.spec.T_max)
     sig, clo, mar, fails = np.inf, np.inf, np.inf, []
-    mar_at = (math.nan, math.nan)
+    mar_at: tuple[float, ...] = (math.nan, math.nan)
     for idx in np.linspace(0, path_samples - 1, closure_samples).astype(int):
         A = np.array(structure(ctx.qs[idx]))
         if not np.all(np.isfinite(A)):  # a cable of zero length: its direction is undefined
@@ -223,18 +280,55 @@ def _closure(ctx: _Context, path_samples: int, closure_samples: int) -> _Closure
         s_min = float(np.linalg.svd(A, compute_uv=False)[-1])
         closure, margin = closure_lp(A, T_min, T_max)
         if margin < mar:
-            mar_at = (float(ctx.path[idx][0]), float(ctx.path[idx][1]))
+            mar_at = tuple(float(v) for v in ctx.path[idx])
         sig, clo, mar = min(sig, s_min), min(clo, closure), min(mar, margin)
         if s_min < 1e-6 or closure <= 1e-9:
             fails.append(tuple(ctx.path[idx]))
     return _Closure(sig, clo, mar, mar_at, fails)
 
 
+def _wrench(ctx: _Context, controller: Controller, samples: int) -> tuple[float, tuple[float, ...]]:
+    """Smallest margin along the path of a tension in the box that delivers gravity plus the field's load."""
+    structure, load = ctx.fns["structure"], controller.load_function
+    T_min, T_max = np.array(ctx.spec.T_min), np.array(ctx.spec.T_max)
+    worst, at = math.inf, tuple[float, ...]()
+    for idx in np.linspace(0, len(ctx.qs) - 1, samples).astype(int):
+        A = np.array(structure(ctx.qs[idx]))
+        tau = np.array(load(ctx.qs[idx], ctx.p)).ravel()
+        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(tau))):
+            continue  # reported by the closure and energy checks
+        margin = wrench_lp(A, tau, T_min, T_max)
+        if margin < worst:
+            worst, at = margin, tuple(float(v) for v in ctx.path[idx])
+    return worst, at
+
+
+def _interference(ctx: _Context, samples: int) -> list[tuple[int, int, float, tuple[float, ...]]]:
+    """Pairs of cables whose segments come closer than CABLE_CLEARANCE on the path (shared end points,
+    where cables meet by design, do not count)."""
+    points, spec = ctx.fns["attachments"], ctx.spec
+    anchors = [np.array(c.anchor, dtype=float) for c in spec.cables]
+    n = spec.nt
+    closest: dict[tuple[int, int], tuple[float, tuple[float, ...]]] = {}
+    for idx in np.linspace(0, len(ctx.qs) - 1, samples).astype(int):
+        P = np.array(points(ctx.qs[idx]))
+        for i in range(n):
+            for j in range(i + 1, n):
+                ends = (anchors[i], P[:, i], anchors[j], P[:, j])
+                if any(np.linalg.norm(a - b) < 1e-9 for a in ends[:2] for b in ends[2:]):
+                    continue
+                d = segment_distance(*ends)
+                if d < closest.get((i, j), (math.inf,))[0]:
+                    closest[(i, j)] = (d, tuple(float(v) for v in ctx.path[idx]))
+    return [(i, j, d, at) for (i, j), (d, at) in sorted(closest.items()) if d < CABLE_CLEARANCE]
+
+
 def design_report(spec: RobotSpec, controller: Controller | None = None, *,
                   starts: list[tuple] | None = None,
                   path_samples: int = 360, closure_samples: int = 90) -> DesignReport:
-    """Check the spec's Ebar and wrench closure. `starts` are (label, q) or (label, q, p) with p a
-    parameter vector whose Ebar and field apply at that start (a scenario's); default: the spec's start."""
+    """Check the spec's Ebar, wrench closure, wrench feasibility and cable interference. `starts` are
+    (label, q) or (label, q, p) with p a parameter vector whose Ebar and field apply at that start (a
+    scenario's); default: the spec's start."""
     controller = controller or Controller(spec)
     ctx = _walk_path(spec, controller, path_samples)
     errors: list[str] = []
@@ -243,18 +337,34 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
     start_energies = _starts(ctx, starts if starts is not None else [("spec", start_configuration(spec))], errors)
     cl = _closure(ctx, path_samples, closure_samples)
     if cl.fails:
-        where = ", ".join(f"({x:.3f}, {y:.3f})" for x, y in cl.fails[:5])
+        where = ", ".join(_fmt(x) for x in cl.fails[:5])
         errors.append(f"wrench closure is lost on the task path at {len(cl.fails)} of {closure_samples} sampled "
                       f"points, e.g. {where} m: move the cable anchors ([[cable]] anchor) or the path ([field])")
+    wrench_min, wrench_at = _wrench(ctx, controller, closure_samples)
+    if not cl.fails and wrench_min < 0.0:
+        errors.append(f"no tension inside [T_min, T_max] delivers gravity plus the field's load near "
+                      f"{_fmt(wrench_at)} m (the best one leaves the box by {-wrench_min:.3g} N): raise "
+                      f"limits.T_max, lower field.speed, or move the path ([field] center) or the anchors")
     warnings: list[str] = []
     if not cl.fails and cl.margin_min < 0.0:
         warnings.append(f"the zero-wrench tension margin is negative ({cl.margin_min:.3g} N) near "
-                        f"({cl.margin_at[0]:.3f}, {cl.margin_at[1]:.3f}) m: no tension inside [T_min, T_max] holds "
-                        f"the arm at rest there, so expect tensions outside the limits; `pvfc workspace` maps "
-                        f"where the margin is positive")
+                        f"{_fmt(cl.margin_at)} m: no tension inside [T_min, T_max] holds "
+                        f"the robot at rest there without gravity, so expect tensions outside the limits; "
+                        f"`pvfc workspace` maps where the margin is positive")
+    interference = _interference(ctx, closure_samples)
+    crossing = [f"{i + 1}-{j + 1}" for i, j, d, _ in interference if d < 1e-9]
+    if crossing and spec.space == 2:
+        # in a plane, crossing cables must run in separate layers: one line, not one per pair
+        warnings.append(f"cable pairs {', '.join(crossing)} cross on the path (numbers as in [[cable]]): in a "
+                        f"plane they must run in separate layers, or they rub")
+    for i, j, d, at in interference:
+        if not (d < 1e-9 and spec.space == 2):
+            warnings.append(f"cables {i + 1} and {j + 1} ([[cable]] {i + 1} and {j + 1}) come {d:.3g} m close on "
+                            f"the path near {_fmt(at)} m: they may rub or wrap; move an anchor or an attachment")
     path = ctx.path
     return DesignReport(spec=spec, Ebar=spec.controller.Ebar, path_energy_max=float(energies[imax]),
-                        path_energy_argmax=(float(path[imax][0]), float(path[imax][1])),
+                        path_energy_argmax=tuple(float(v) for v in path[imax]),
                         band_inner=inner, band_outer=outer, start_energies=start_energies,
                         sigma_min=cl.sigma_min, closure_min=cl.closure_min, margin_min=cl.margin_min,
-                        closure_fail=cl.fails, errors=errors, warnings=warnings)
+                        closure_fail=cl.fails, errors=errors, warnings=warnings,
+                        wrench_margin_min=wrench_min, wrench_margin_at=wrench_at, interference=interference)

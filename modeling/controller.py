@@ -32,7 +32,7 @@ from . import interface as itf
 from . import tension as tn
 from .fields import field_class
 from .pvfc_law import pvfc_terms
-from .robot import RobotModel
+from .robot import RobotModel, robot_model
 from .spec import RobotSpec
 from .variables import (
     BAD_SAMPLE_MASK,
@@ -167,7 +167,7 @@ class EnergyBooks:
 
 
 def energy_books(model: RobotModel, par: dict[str, ca.SX], qf: ca.SX, Ef: ca.SX, l_prev: ca.SX,
-                 T_hold: ca.SX) -> EnergyBooks:
+                 T_hold: ca.SX, U_prev: ca.SX | None = None) -> EnergyBooks:
     """Flywheel correction at a sample, before the law (module docstring). With both switches off the
     flywheel passes through untouched, so the law is the paper's bit for bit. Books that cannot be
     trusted (Ef < 0 or absurd, a non-finite length, a held tension beyond TENSION_MAX) restart from the
@@ -179,6 +179,9 @@ def energy_books(model: RobotModel, par: dict[str, ca.SX], qf: ca.SX, Ef: ca.SX,
     # Work of the tensions held since the previous sample: the power T^T A^T q' = -T^T dl/dt integrates
     # to -T^T (l(q) - l_prev) for constant T. Mass errors do not enter; encoder noise enters only through l.
     work = -ca.dot(T_hold, model.lengths - l_prev)
+    if model.spec.has_gravity and U_prev is not None:
+        # gravity did -(U(q) - U_prev) on the robot; the law compensates it, so the flywheel is owed it back
+        work = work - (model.U - U_prev)
     books_ok = _all([par["flywheel_update"] > 0.5, Ef >= 0.0, Ef <= FLYWHEEL_ENERGY_FACTOR * Ebar,
                      all_within(T_hold, TENSION_MAX), all_finite(ca.vertcat(l_prev, model.q, work))])
     E_booked = ca.if_else(books_ok, Ef - work, E_pred)
@@ -223,13 +226,18 @@ def _choose_gamma(par: dict[str, ca.SX], tt, box, T0: ca.SX, half: ca.SX, opt: C
     return GammaChoice(gamma_nom, adaptive, feasible, gamma, T_law, ca.if_else(adaptive, T_clip, T_law), outside)
 
 
-def _safe_tension(A: ca.SX, tt, chk, q: ca.SX, T0: ca.SX, T_hold: ca.SX, opt: ControllerOptions) -> ca.SX:
-    """The tension of a bad sample. Preferred: T0 projected onto the null space of A (zero joint torque),
-    clipped into the box. Where A is unusable: the last valid tension, else the middle of the box, clipped.
+def _safe_tension(A: ca.SX, tt, chk, q: ca.SX, T0: ca.SX, T_hold: ca.SX, opt: ControllerOptions,
+                  gravity: ca.SX | None = None) -> ca.SX:
+    """The tension of a bad sample. Preferred: T0 projected onto the null space of A (zero joint torque;
+    under gravity, the tension closest to T0 that holds the robot's weight, A T = g), clipped into the box.
+    Where A is unusable: the last valid tension, else the middle of the box, clipped.
     With invalid limits the box is the part of them that is valid (parameter_checks): never below a valid
     T_min, never above a valid T_max, never negative."""
     lo, hi = chk.lo, chk.hi
-    T_null = _clip(T0 - tt.A_pinv @ (A @ T0), lo, hi)
+    if gravity is None:
+        T_null = _clip(T0 - tt.A_pinv @ (A @ T0), lo, hi)
+    else:
+        T_null = _clip(T0 + tt.A_pinv @ (gravity - A @ T0), lo, hi)
     # A depends on q only: a NaN velocity, a bad field parameter or a singular J leave it usable.
     A_usable = _all([all_finite(q), chk.limits_ok, tt.rank_measure >= opt.singular_tol, all_finite(T_null)])
     hold_ok = all_within(T_hold, TENSION_MAX)
@@ -262,7 +270,8 @@ def _gamma_intervals(tt, T0: ca.SX, T_min: ca.SX, T_max: ca.SX):
 
 def _next_state(model: RobotModel, good, qf_ok, qf, qf_euler, books: EnergyBooks, l_prev):
     """(qf held on a bad sample, qf, Ef and l_prev for the next sample). Bad samples hold the flywheel (an
-    implausible one is emptied) and restart the books."""
+    implausible one is emptied) and restart the books (the potential energy U_next follows l_next: model.U
+    where finite, else 0)."""
     qf_hold = ca.if_else(qf_ok, qf, ca.DM.zeros(model.spec.nf))
     l_next = ca.if_else(all_finite(model.lengths), model.lengths,
                         ca.if_else(all_finite(l_prev), l_prev, ca.DM.zeros(model.spec.nt)))
@@ -289,7 +298,7 @@ class Controller:
     def __init__(self, spec: RobotSpec, options: ControllerOptions = ControllerOptions()):
         self.spec = spec
         self.options = options
-        self.model = RobotModel(spec)
+        self.model = robot_model(spec)
 
     def _symbols(self, ports: tuple[itf.Port, ...]) -> dict[str, ca.SX]:
         model = self.model
@@ -314,10 +323,13 @@ class Controller:
                          h >= 0, h <= par["h_max"], chk.ok, sym["ready"] > 0.5])
 
         # --- energy books and guard, then the law with the corrected flywheel ---------------------
-        books = energy_books(model, par, qf, sym["Ef"], sym["l_prev"], T_hold)
+        books = energy_books(model, par, qf, sym["Ef"], sym["l_prev"], T_hold, sym["U_prev"])
         law = pvfc_terms(model, books.qf, par)
         A = model.A
-        tt = tn.tension_terms(A, law.tau_G[:m], law.tau_R[:m], T0)
+        # under gravity the cables also carry the robot's weight: A T = tau_m + g (zero g: the expressions
+        # of the zero-gravity law, unchanged)
+        gravity = model.g if spec.has_gravity else None
+        tt = tn.tension_terms(A, law.tau_G[:m] if gravity is None else law.tau_G[:m] + gravity, law.tau_R[:m], T0)
         singular = ca.logic_or(tt.rank_measure < opt.singular_tol, law.jac_measure < opt.jacobian_tol)
         paper, ball, box = _gamma_intervals(tt, T0, T_min, T_max)
 
@@ -337,7 +349,7 @@ class Controller:
         bad = ca.logic_not(good)
 
         # --- what the sample delivers: the law's tension, or a safe one ---------------------------
-        T_out = ca.if_else(bad, _safe_tension(A, tt, chk, q, T0, T_hold, opt), T_good)
+        T_out = ca.if_else(bad, _safe_tension(A, tt, chk, q, T0, T_hold, opt, gravity), T_good)
         tau_raw = A @ T_out
         tau_out = saturate(tau_raw)
 
@@ -361,10 +373,17 @@ class Controller:
             "E_flywheel": saturate(ca.if_else(good, books.E_flywheel, flywheel_energy(par, qf_hold))),
             "E_removed": ca.if_else(good, saturate(books.removed), 0.0),
             "status": status, "qf_next": qf_next, "Ef_next": Ef_next, "l_next": l_next,
+            "U_next": self._potential_now(),
         }
         values.update(self.extra_step_values(law, books, values))
         return _port_function(f"{spec.name}_pvfc_step_raw", itf.STEP_INPUTS, itf.STEP_OUTPUTS, sym, values,
                               defaults=True)
+
+    def _potential_now(self) -> ca.SX:
+        """The robot's potential energy for the books of the next sample (0 where not finite: a bad sample
+        restarts the books anyway)."""
+        U = self.model.U
+        return ca.if_else(all_finite(U), U, 0.0) if self.spec.has_gravity else ca.SX(0.0)
 
     def extra_step_values(self, law, books, values: dict[str, ca.SX]) -> dict[str, ca.SX]:
         """Values of step output ports beyond the built-in ones (none): a subclass that adds a port to the
@@ -392,6 +411,7 @@ class Controller:
         values = {
             "qf": qf, "Ef": ca.if_else(valid, E_fly, -1.0),
             "l_prev": ca.if_else(all_finite(model.lengths), model.lengths, ca.DM.zeros(n)),
+            "U_prev": self._potential_now(),
             "T_hold": (chk.lo + chk.hi) / 2.0, "ready": ca.if_else(valid, 1.0, 0.0),
             "status": status, "E_aug": ca.if_else(valid, saturate(ke + E_fly), 0.0),
         }
@@ -404,9 +424,23 @@ class Controller:
         p = ca.SX.sym("p", parameter_size(spec))
         par = unpack_parameters(spec, p)
         law = pvfc_terms(model, ca.SX.zeros(spec.nf), par)
-        V_xy = field_class(spec.field.kind).velocity(model.x, par)
+        V_xy = field_class(spec.field.kind).velocity(model.x, par) if not spec.parallel else law.V[:spec.space]
         return ca.Function(f"{spec.name}_field", [model.q, p], [law.V, V_xy, law.E_field],
                            ["q", "p"], ["V", "V_xy", "E_field"])
+
+    @cached_property
+    def load_function(self) -> ca.Function:
+        """(q, p) -> the generalised force the cables must deliver to follow the field exactly (q' = V,
+        q_f' = rho_f (1, ..., 1)): the law's G term plus gravity (R vanishes there). For the design check."""
+        spec, model = self.spec, self.model
+        m, k = spec.nq, spec.nf
+        p = ca.SX.sym("p", parameter_size(spec))
+        par = unpack_parameters(spec, p)
+        qf = ca.SX.sym("qf", k)
+        law = pvfc_terms(model, qf, par)
+        load = law.tau_G[:m] + model.g
+        on_field = ca.substitute([load], [model.dq, qf], [law.V, law.rho_f * ca.DM.ones(k)])[0]
+        return ca.Function(f"{spec.name}_field_load", [model.q, p], [on_field], ["q", "p"], ["tau"])
 
 
 __all__ = ["Controller", "ControllerOptions", "BAD_SAMPLE_MASK", "STEP_INPUTS", "STEP_OUTPUTS"]

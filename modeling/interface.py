@@ -40,17 +40,19 @@ STATE = (
     Port("qf", "nf", "rad/s", "flywheel velocity"),
     Port("Ef", "1", "J", "flywheel energy booked at the previous sample; < 0: none (restart the books)"),
     Port("l_prev", "nt", "m", "cable lengths at the previous sample"),
+    Port("U_prev", "1", "J", "potential energy of the robot in gravity at the previous sample (0 without gravity)"),
     Port("T_hold", "nt", "N", "last valid tension: held on bad samples, applied since the previous sample"),
     Port("ready", "1", "", "1 after an init that succeeded; 0 before (a zeroed state) or after a failed init: "
          "every step is then INVALID_INPUT and holds a safe tension"),
 )
 
 STEP_INPUTS = (
-    Port("q", "nq", "rad", "measured joint angles (relative)"),
-    Port("dq", "nq", "rad/s", "measured joint velocities"),
+    Port("q", "nq", "rad", "measured joint angles (relative), or a parallel robot's coordinates"),
+    Port("dq", "nq", "rad/s", "measured joint velocities (coordinate rates)"),
     Port("qf", "nf", "rad/s", "flywheel velocity predicted for this sample", state="qf"),
     Port("Ef", "1", "J", "flywheel energy after the previous sample's guard (< 0: unknown)", state="Ef"),
     Port("l_prev", "nt", "m", "cable lengths at the previous sample", state="l_prev"),
+    Port("U_prev", "1", "J", "potential energy at the previous sample", state="U_prev"),
     Port("T_hold", "nt", "N", "tension applied since the previous sample", state="T_hold"),
     Port("ready", "1", "", "1: initialised (0: the sample is INVALID_INPUT)", state="ready", default=1.0),
     Port("h", "1", "s", "control period to the next sample (valid: 0 <= h <= h_max)"),
@@ -73,6 +75,7 @@ STEP_OUTPUTS = (
     Port("qf_next", "nf", "rad/s", "flywheel velocity predicted for the next sample", state="qf"),
     Port("Ef_next", "1", "J", "flywheel energy booked for the next sample (< 0: none)", state="Ef"),
     Port("l_next", "nt", "m", "cable lengths at this sample", state="l_prev"),
+    Port("U_next", "1", "J", "potential energy at this sample", state="U_prev"),
 )
 
 INIT_INPUTS = (
@@ -85,6 +88,7 @@ INIT_OUTPUTS = (
     Port("qf", "nf", "rad/s", "flywheel velocity", state="qf"),
     Port("Ef", "1", "J", "flywheel energy", state="Ef"),
     Port("l_prev", "nt", "m", "cable lengths at the start", state="l_prev"),
+    Port("U_prev", "1", "J", "potential energy at the start", state="U_prev"),
     Port("T_hold", "nt", "N", "tension held until the first valid sample: the middle of the box", state="T_hold"),
     Port("ready", "1", "", "1 when the init succeeded (no INVALID_INPUT), else 0", state="ready"),
     Port("status", "1", "", "status bits", flags=True),
@@ -116,6 +120,17 @@ WALL = (
     Port("wall_k", "1", "N/m", "wall stiffness k_e", fmu="k_e"),
     Port("wall_d", "1", "N.s/m", "wall damping d_e", fmu="d_e"),
 )
+
+
+def element_unit(spec: RobotSpec, port: Port, i: int) -> str:
+    """The unit of entry i of a port: a port of joint size follows the robot's coordinates (a platform's
+    positions are in m, its forces in N; its angles in rad, its torques in N.m)."""
+    if port.size != "nq" or not spec.parallel:
+        return port.unit
+    from .spec import coordinates
+
+    linear = coordinates(spec)[i][1] == "m"
+    return {"rad": "m", "rad/s": "m/s", "N.m": "N"}.get(port.unit, port.unit) if linear else port.unit
 
 
 def fmu_name(port: Port) -> str:

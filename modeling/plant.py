@@ -1,6 +1,8 @@
 """The plant: cable robot dynamics (1) with an optional compliant wall.
 
-M(q) q'' + C(q, q') q' = A(q) T + J(q)^T f_wall, integrated by fixed-step RK4 with T held (ZOH).
+M(q) q'' + C(q, q') q' + g(q) = A(q) T + J(q)^T f_wall, integrated by fixed-step RK4 with T held (ZOH); g is
+gravity's generalised force (zero for the seed's horizontal plane). The wall acts on the task point's x, y
+(for a spatial robot: a vertical wall).
 The wall is the half-plane boundary n.x = offset (n a unit normal pointing into free space);
 penetration delta = offset - n.x > 0 gives a force max(0, k_e delta + d_e delta') along n. The damper
 resists the penetration rate (delta' > 0 going in): with `- d_e delta'`, as it is sometimes written
@@ -39,6 +41,9 @@ class Plant:
         self.wall = ca.SX.sym("wall", len(WALL_PARAMS))
 
     def _wall_terms(self, q_x: ca.SX, xdot: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """(force on the task point, in its space; wall potential)."""
+        space = q_x.shape[0]
+        q_x, xdot = q_x[:2], xdot[:2]
         w = dict(zip(WALL_PARAMS, ca.vertsplit(self.wall)))
         normal = ca.vertcat(w["wall_nx"], w["wall_ny"])
         normal = normal / ca.sqrt(ca.sumsqr(normal))
@@ -47,6 +52,8 @@ class Plant:
         on = ca.logic_and(w["wall_enabled"] > 0.5, delta > 0)
         force = ca.if_else(on, ca.fmax(0.0, w["wall_k"] * delta + w["wall_d"] * ddelta), 0.0) * normal
         potential = ca.if_else(on, 0.5 * w["wall_k"] * delta * delta, 0.0)
+        if space == 3:
+            force = ca.vertcat(force, 0.0)
         return force, potential
 
     @cached_property
@@ -56,6 +63,8 @@ class Plant:
         xdot = m.J @ m.dq
         force, potential = self._wall_terms(m.x, xdot)
         rhs = m.A @ self.T + m.J.T @ force - m.C @ m.dq
+        if m.spec.has_gravity:
+            rhs = rhs - m.g
         ddq = ca.solve(m.M, rhs)
         return ca.Function(f"{m.spec.name}_plant_dynamics", [m.q, m.dq, self.T, self.wall],
                            [ddq, force, potential], ["q", "dq", "T", "wall"], ["ddq", "f_wall", "E_wall"])

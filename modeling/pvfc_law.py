@@ -5,10 +5,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from .fields import field_class
 from .robot import RobotModel
-
-_SING_EPS = 1e-30  # also representable in float
 
 
 @dataclass(frozen=True)
@@ -21,25 +18,13 @@ class LawTerms:
     tau_G: ca.SX      # G qbar'  (n)
     tau_R: ca.SX      # R qbar'  (n)
     E_aug: ca.SX      # qbar'^T Mbar qbar' / 2
-    jac_measure: ca.SX  # det(J J^T) / (tr(J J^T)/2)^2, 0 at a kinematic singularity
-
-
-def joint_field(model: RobotModel, V_xy: ca.SX) -> ca.SX:
-    """Map the task-space field into joint space: J^-1 V_xy, or the inertia-weighted
-    (kinetic-energy-minimising) pseudo-inverse M^-1 J^T (J M^-1 J^T)^-1 V_xy for m > 2."""
-    J = model.J
-    if model.spec.nq == 2:
-        return ca.solve(J, V_xy)
-    Minv_Jt = ca.solve(model.M, J.T)
-    return Minv_Jt @ ca.solve(J @ Minv_Jt, V_xy)
+    jac_measure: ca.SX  # RobotModel.singularity_measure: 0 where the coordinates or J are singular
 
 
 def pvfc_terms(model: RobotModel, qf_dot: ca.SX, p: dict[str, ca.SX]) -> LawTerms:
     spec = model.spec
     m, k = spec.nq, spec.nf
-    fcls = field_class(spec.field.kind)
-    V_xy = fcls.velocity(model.x, p)
-    V = joint_field(model, V_xy)
+    V = model.field_velocity(p)
 
     M = model.M
     E_field = 0.5 * ca.dot(V, M @ V)
@@ -66,9 +51,7 @@ def pvfc_terms(model: RobotModel, qf_dot: ca.SX, p: dict[str, ca.SX]) -> LawTerm
     tau_G = (w * P_qd - P * w_qd) / (2.0 * p["Ebar"])
     tau_R = P * p_qd - p_mom * P_qd
 
-    JJt = model.J @ model.J.T
-    tr = ca.trace(JJt) / 2.0
-    jac_measure = ca.det(JJt) / ca.fmax(tr * tr, _SING_EPS)
+    jac_measure = model.singularity_measure()
 
     E_aug = 0.5 * ca.dot(qbar_dot, p_mom)
     return LawTerms(V=V, Vbar=Vbar, E_field=E_field, rho_f=rho_f, ebar_ok=ebar_ok,

@@ -17,6 +17,15 @@ GAMMA_MODES = ("fixed", "adaptive")
 # paper's explicit Euler step.
 FLYWHEEL_UPDATES = ("energy", "euler")
 ELBOW_SIGNS = ("positive", "negative")
+# Robot kinds (docs/spec.md): the planar serial arm, and parallel robots whose end effector is one body.
+ROBOT_KINDS = ("serial", "point_mass", "planar_platform", "spatial_platform")
+PARALLEL_DOF = {"point_mass": 2, "planar_platform": 3, "spatial_platform": 6}
+# Dimension of the space the robot moves in (positions, anchors, gravity).
+KIND_SPACE = {"serial": 2, "point_mass": 2, "planar_platform": 2, "spatial_platform": 3}
+# Orientation coordinates after the position ones: theta (planar), XYZ Euler angles alpha, beta, gamma (spatial).
+ORIENTATION_DOF = {"serial": 0, "point_mass": 0, "planar_platform": 1, "spatial_platform": 3}
+# XYZ Euler angles are singular at beta = +-pi/2; a start or orientation target with |beta| above this is refused.
+EULER_BETA_MAX = 1.3  # rad, about 74.5 degrees
 
 
 class SpecError(ValueError):
@@ -32,10 +41,19 @@ class Link:
 
 
 @dataclass(frozen=True)
+class Body:
+    """The moving body of a parallel robot."""
+    mass: float
+    inertia: tuple[float, ...]  # (): point mass; (Izz,): planar; (Ixx, Iyy, Izz, Ixy, Ixz, Iyz): spatial, about the COM
+    com: tuple[float, ...]      # COM in the body frame, relative to the reference point
+
+
+@dataclass(frozen=True)
 class Cable:
-    anchor: tuple[float, float]
-    link: int  # 1-based, as in the TOML file
-    attach: float
+    anchor: tuple[float, ...]
+    link: int = 0      # serial arm: 1-based link index, as in the TOML file
+    attach: float = 0.0  # serial arm: distance along the link from its proximal joint
+    point: tuple[float, ...] = ()  # platforms: attachment point in the body frame
 
 
 @dataclass(frozen=True)
@@ -61,7 +79,7 @@ class ControllerSpec:
 @dataclass(frozen=True)
 class StartSpec:
     q: tuple[float, ...] | None
-    position: tuple[float, float] | None
+    position: tuple[float, ...] | None  # serial: end effector (x, y); parallel: the reference point
     elbow: str
 
 
@@ -77,10 +95,26 @@ class RobotSpec:
     controller: ControllerSpec
     start: StartSpec
     source: str  # file name the spec came from, used in provenance headers
+    kind: str = "serial"  # one of ROBOT_KINDS
+    gravity: tuple[float, ...] = (0.0, 0.0)  # m/s^2, in the robot's space (KIND_SPACE entries)
+    body: Body | None = None  # parallel kinds
 
     @property
     def nq(self) -> int:
-        return len(self.links)
+        return len(self.links) if self.kind == "serial" else PARALLEL_DOF[self.kind]
+
+    @property
+    def space(self) -> int:
+        """Dimension of the robot's space: 2 (planar kinds) or 3."""
+        return KIND_SPACE[self.kind]
+
+    @property
+    def parallel(self) -> bool:
+        return self.kind != "serial"
+
+    @property
+    def has_gravity(self) -> bool:
+        return any(g != 0.0 for g in self.gravity)
 
     @property
     def nt(self) -> int:
@@ -89,6 +123,22 @@ class RobotSpec:
     @property
     def nf(self) -> int:
         return self.nt - self.nq
+
+
+_PARALLEL_COORDINATES = {
+    "point_mass": (("x", "m"), ("y", "m")),
+    "planar_platform": (("x", "m"), ("y", "m"), ("platform angle theta", "rad")),
+    "spatial_platform": (("x", "m"), ("y", "m"), ("z", "m"), ("XYZ Euler angle alpha", "rad"),
+                         ("XYZ Euler angle beta", "rad"), ("XYZ Euler angle gamma", "rad")),
+}
+
+
+def coordinates(spec: RobotSpec) -> tuple[tuple[str, str], ...]:
+    """(description, unit) of each generalised coordinate q_i."""
+    if spec.kind == "serial":
+        return tuple((f"joint angle {i + 1} (relative)", "rad") for i in range(spec.nq))
+    return tuple((f"{text} of the reference point" if unit == "m" else text, unit)
+                 for text, unit in _PARALLEL_COORDINATES[spec.kind])
 
 
 class _Reader:
@@ -201,8 +251,10 @@ def _check_ranges(lim: _Reader, fr: _Reader, cr: _Reader, T_min, T_max, field: F
     for name, values in (("T_min", T_min), ("T_max", T_max)):
         for i, value in enumerate(values):
             check(lim, name, name, value, f"cable {i + 1}: " if len(set(values)) > 1 else "")
+    from .fields import spec_key
+
     for name, value in field.params:
-        key = "center" if name in ("center_x", "center_y") else name
+        key = spec_key(name)
         check(fr, key, name, value, f"{name}: " if key != name else "")
     check(cr, "gamma", "gamma_nominal", controller.gamma)
     check(cr, "Ebar", "Ebar", controller.Ebar)
@@ -263,12 +315,16 @@ def _cables(top: _Reader, links: list[Link]) -> list[Cable]:
     return cables
 
 
-def _field(fr: _Reader) -> FieldSpec:
-    from .fields import field_kinds  # local import: fields depends on casadi, spec must not
+def _field(fr: _Reader, kind: str = "serial") -> FieldSpec:
+    from .fields import field_kinds, read_orientation  # local import: fields depends on casadi, spec must not
 
     kinds = field_kinds()
-    kind = fr.string("kind", choices=tuple(sorted(kinds)))
-    field = FieldSpec(kind=kind, params=kinds[kind].read_params(fr))
+    name = fr.string("kind", choices=tuple(sorted(kinds)))
+    space = KIND_SPACE[kind]
+    if space not in kinds[name].spaces:
+        fr.fail(f"a {name} is a planar path; a {kind} moves in space: use kind = \"circle\" (with a normal)", "kind")
+    params = kinds[name].read_params(fr, space) + read_orientation(fr, kind)
+    field = FieldSpec(kind=name, params=params)
     fr.finish()
     return field
 
@@ -289,14 +345,84 @@ def _controller(cr: _Reader) -> ControllerSpec:
     return controller
 
 
-def _start(sr: _Reader, n_links: int) -> StartSpec:
-    q = sr.vector("q", n_links, None)
-    position = sr.vector("position", 2, None)
-    elbow = sr.string("elbow", "positive", ELBOW_SIGNS)
+def _start(sr: _Reader, nq: int, space: int, kind: str) -> StartSpec:
+    q = sr.vector("q", nq, None)
+    position = sr.vector("position", space, None)
+    elbow = sr.string("elbow", "positive", ELBOW_SIGNS) if kind == "serial" else "positive"
     if (q is None) == (position is None):
-        sr.fail("give exactly one of q (joint angles) or position (end-effector x, y)")
+        what = "joint angles" if kind == "serial" else "generalised coordinates"
+        point = "end effector" if kind == "serial" else "reference point"
+        sr.fail(f"give exactly one of q ({what}) or position (of the {point})")
+    if kind == "spatial_platform" and q is not None and abs(q[4]) > EULER_BETA_MAX:
+        sr.fail(f"beta = q[5] = {q[4]:g} rad is within {math.pi / 2 - EULER_BETA_MAX:.2f} rad of the XYZ Euler "
+                f"angles' singularity at +-pi/2 (|beta| <= {EULER_BETA_MAX:g} rad)", "q")
     sr.finish()
-    return StartSpec(q=q, position=None if position is None else (position[0], position[1]), elbow=elbow)
+    return StartSpec(q=q, position=position, elbow=elbow)
+
+
+def _kind(top: _Reader) -> tuple[str, tuple[float, ...]]:
+    kind = top.string("kind", "serial", ROBOT_KINDS)
+    space = KIND_SPACE[kind]
+    gravity = top.vector("gravity", space, [0.0] * space)
+    if math.sqrt(sum(g * g for g in gravity)) > 1e3:
+        top.fail(f"must be at most 1000 m/s^2 in magnitude, got {list(gravity)}", "gravity")
+    return kind, tuple(gravity)
+
+
+def _inertia_tensor(values: tuple[float, ...]) -> list[list[float]]:
+    """[[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]] from (Ixx, Iyy, Izz[, Ixy, Ixz, Iyz])."""
+    ixx, iyy, izz = values[:3]
+    ixy, ixz, iyz = values[3:] if len(values) == 6 else (0.0, 0.0, 0.0)
+    return [[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]
+
+
+def _positive_definite(matrix: list[list[float]]) -> bool:
+    """Sylvester's criterion on a symmetric 3 x 3 matrix."""
+    (a, b, c), (_, d, e), (_, _, f) = matrix
+    return a > 0.0 and a * d - b * b > 0.0 and (a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d)) > 0.0
+
+
+def _body(top: _Reader, kind: str) -> Body:
+    br = _Reader(top.source, "body", top.raw("body"))
+    mass = br.number("mass", low=1e-3, high=1e5)
+    space = KIND_SPACE[kind]
+    inertia: tuple[float, ...] = ()
+    com: tuple[float, ...] = ()
+    if kind == "planar_platform":
+        inertia = (br.number("inertia", low=0.0, low_open=True, high=1e5),)
+    elif kind == "spatial_platform":
+        value = br.raw("inertia")
+        size = len(value) if isinstance(value, list) and len(value) in (3, 6) else 3
+        inertia = br.vector("inertia", size)
+        if not _positive_definite(_inertia_tensor(inertia)) or max(abs(v) for v in inertia) > 1e5:
+            br.fail(f"must be a positive definite inertia tensor about the COM (Ixx, Iyy, Izz[, Ixy, Ixz, Iyz], "
+                    f"entries at most 1e5 kg m^2), got {list(inertia)}", "inertia")
+    if kind != "point_mass":
+        com = br.vector("com", space, [0.0] * space)
+        if math.sqrt(sum(c * c for c in com)) > 1e2:
+            br.fail(f"must be within 100 m of the reference point, got {list(com)}", "com")
+    br.finish()
+    return Body(mass=mass, inertia=tuple(inertia), com=tuple(com))
+
+
+def _parallel_cables(top: _Reader, kind: str) -> list[Cable]:
+    space, nq = KIND_SPACE[kind], PARALLEL_DOF[kind]
+    cables = []
+    for r in _tables(top, "cable"):
+        anchor = r.vector("anchor", space)
+        if max(abs(a) for a in anchor) > 1e3:
+            r.fail(f"must be within 1000 m of the origin, got {list(anchor)}", "anchor")
+        point: tuple[float, ...] = ()
+        if kind != "point_mass":
+            point = r.vector("attach", space)
+            if math.sqrt(sum(c * c for c in point)) > 1e2:
+                r.fail(f"must be within 100 m of the platform's reference point, got {list(point)}", "attach")
+        r.finish()
+        cables.append(Cable(anchor=tuple(anchor), point=tuple(point)))
+    if len(cables) <= nq:
+        top.fail(f"a {kind} has {nq} degrees of freedom and needs more cables than that (redundant actuation), "
+                 f"got {len(cables)}", "cable")
+    return cables
 
 
 def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
@@ -305,24 +431,32 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>") -> RobotSpec:
     one valid range."""
     top = _Reader(source, "", data)
     name, description = _identity(top)
-    links = _links(top)
-    cables = _cables(top, links)
+    kind, gravity = _kind(top)
+    body = None
+    if kind == "serial":
+        links = _links(top)
+        cables = _cables(top, links)
+    else:
+        links, body = [], _body(top, kind)
+        cables = _parallel_cables(top, kind)
     lim = _Reader(source, "limits", top.raw("limits"))
     T_min, T_max = _limits(lim, "T_min", len(cables)), _limits(lim, "T_max", len(cables))
     lim.finish()
     check_limits(lim, T_min, T_max)
     fr = _Reader(source, "field", top.raw("field"))
-    field = _field(fr)
+    field = _field(fr, kind)
     cr = _Reader(source, "controller", top.raw("controller"))
     controller = _controller(cr)
     _check_ranges(lim, fr, cr, T_min, T_max, field, controller)
-    start = _start(_Reader(source, "start", top.raw("start")), len(links))
+    nq = len(links) if kind == "serial" else PARALLEL_DOF[kind]
+    start = _start(_Reader(source, "start", top.raw("start")), nq, KIND_SPACE[kind], kind)
     top.finish()
     return RobotSpec(name=name, description=description, links=tuple(links), cables=tuple(cables),
-                     T_min=T_min, T_max=T_max, field=field, controller=controller, start=start, source=source)
+                     T_min=T_min, T_max=T_max, field=field, controller=controller, start=start, source=source,
+                     kind=kind, gravity=gravity, body=body)
 
 
-BUILTIN_ROBOTS = ("seed", "arm3c8")
+BUILTIN_ROBOTS = ("seed", "arm3c8", "pointmass4", "planar4", "spatial8")
 
 
 def load_spec(path: str | Path | None = None) -> RobotSpec:

@@ -18,14 +18,28 @@ def two_link_ik(l1: float, l2: float, x: float, y: float, elbow: str) -> np.ndar
     return np.array([q1, q2])
 
 
-def start_configuration(spec: RobotSpec, position: tuple[float, float] | None = None,
+def orientation_target(spec: RobotSpec) -> np.ndarray:
+    """A platform's orientation target from [field] (empty for the other kinds)."""
+    from .fields import ORIENTATION_PARAMS
+
+    values = dict(spec.field.params)
+    return np.array([values[fp.name] for fp in ORIENTATION_PARAMS.get(spec.kind, ())], dtype=float)
+
+
+def start_configuration(spec: RobotSpec, position: tuple[float, ...] | None = None,
                         elbow: str | None = None, where: str = "start.position") -> np.ndarray:
-    """Joint angles of the spec's start (or of `position`, with the spec's elbow branch)."""
+    """Coordinates of the spec's start (or of `position`: the serial arm's end effector, with the spec's
+    elbow branch; a parallel robot's reference point, at the field's orientation target)."""
     if position is None and spec.start.q is not None:
         return np.array(spec.start.q, dtype=float)
     pos = position if position is not None else spec.start.position
     if pos is None:  # the spec parser requires q or position; a hand-built spec may have neither
         raise SpecError(f"{spec.source}: {where}: the spec gives neither start.q nor start.position")
+    if spec.parallel:
+        if len(pos) != spec.space:
+            raise SpecError(f"{spec.source}: {where} = {list(pos)}: needs {spec.space} entries (x, y"
+                            f"{', z' if spec.space == 3 else ''})")
+        return np.concatenate([np.asarray(pos, dtype=float), orientation_target(spec)])
     if spec.nq != 2:
         raise SpecError(f"{spec.source}: {where}: a start position needs inverse kinematics, available for "
                         f"2 links only; this robot has {spec.nq}: give start.q instead")

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .fields import field_class, field_kinds
-from .spec import RobotSpec
+from .fields import all_field_params, field_params
+from .spec import EULER_BETA_MAX, RobotSpec, coordinates
 
 # Status bits of the step function (docs/method.md).
 STATUS_GAMMA_SATURATED = 1
@@ -91,6 +91,12 @@ PARAMETER_RANGES: dict[str, tuple[float, float]] = {
     "center_y": FIELD_COORDINATE_RANGE,
     "sigma": FIELD_POSITIVE_RANGE,
     "speed": (1e-6, 1e3),
+    "theta_target": (-1e3, 1e3),
+    "alpha_target": (-1e3, 1e3),
+    # XYZ Euler angles are singular at beta = +-pi/2: a target near it is refused at run time too
+    "beta_target": (-EULER_BETA_MAX, EULER_BETA_MAX),
+    "gamma_target": (-1e3, 1e3),
+    "sigma_rot": FIELD_POSITIVE_RANGE,
 }
 
 
@@ -100,9 +106,11 @@ def parameter_range(name: str) -> tuple[float, float]:
     Per-cable limits: the range of each entry; T_min_i < T_max_i is required besides (check_limits)."""
     if name in PARAMETER_RANGES:
         return PARAMETER_RANGES[name]
-    for cls in field_kinds().values():
-        if any(fp.name == name for fp in cls.params):
-            return FIELD_POSITIVE_RANGE if name in cls.positive else FIELD_COORDINATE_RANGE
+    from .fields import field_kinds
+
+    if name in all_field_params():
+        positive = any(name in cls.positive for cls in field_kinds().values())
+        return FIELD_POSITIVE_RANGE if positive else FIELD_COORDINATE_RANGE
     raise KeyError(f"no controller parameter {name!r}")
 
 
@@ -155,9 +163,8 @@ def parameter_variables(spec: RobotSpec) -> tuple[Variable, ...]:
                    "a sample with h outside [0, h_max] is flagged INVALID_INPUT, holds a safe tension and the "
                    "flywheel", H_MAX_FACTOR * c.period),
     ]
-    fcls = field_class(spec.field.kind)
     values = dict(spec.field.params)
-    common += [_parameter(fp.name, 1, fp.unit, fp.description, values[fp.name]) for fp in fcls.params]
+    common += [_parameter(fp.name, 1, fp.unit, fp.description, values[fp.name]) for fp in field_params(spec)]
     return tuple(common)
 
 
@@ -196,9 +203,10 @@ def parameter_size(spec: RobotSpec) -> int:
 
 
 def input_variables(spec: RobotSpec) -> tuple[Variable, ...]:
-    m = spec.nq
-    return tuple([Variable(f"q{i + 1}", 1, "rad", f"joint angle {i + 1} (relative)") for i in range(m)]
-                 + [Variable(f"dq{i + 1}", 1, "rad/s", f"joint velocity {i + 1}") for i in range(m)])
+    coords = coordinates(spec)
+    return tuple([Variable(f"q{i + 1}", 1, unit, text) for i, (text, unit) in enumerate(coords)]
+                 + [Variable(f"dq{i + 1}", 1, f"{unit}/s", f"joint velocity {i + 1}" if spec.kind == "serial"
+                             else f"rate of {text}") for i, (text, unit) in enumerate(coords)])
 
 
 def output_variables(spec: RobotSpec) -> tuple[Variable, ...]:
@@ -219,6 +227,7 @@ def output_variables(spec: RobotSpec) -> tuple[Variable, ...]:
                                     member=f"{port.name}[{end}]"))
         else:
             element = {"nt": "cable", "nq": "joint", "nf": "flywheel axis"}[port.size]
-            out += [Variable(f"{port.name}{i + 1}", 1, port.unit, f"{port.description}, {element} {i + 1}",
+            out += [Variable(f"{port.name}{i + 1}", 1, itf.element_unit(spec, port, i),
+                             f"{port.description}, {element} {i + 1}",
                              member=f"{port.name}[{i}]") for i in range(width)]
     return tuple(out)

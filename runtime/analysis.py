@@ -12,9 +12,9 @@ import casadi as ca
 import numpy as np
 
 from pvfc.modeling.controller import Controller, unpack_parameters
-from pvfc.modeling.fields import field_class
+from pvfc.modeling.fields import path_distance
 from pvfc.modeling.plant import Plant
-from pvfc.modeling.robot import RobotModel
+from pvfc.modeling.robot import robot_model
 from pvfc.modeling.spec import RobotSpec
 from pvfc.modeling.variables import parameter_size, parameter_slices
 
@@ -40,15 +40,16 @@ class Analyzer:
         """(q, dq, p, wall) -> (x[2], E_robot, E_wall, V[m], d): one sample's derived signals."""
         spec, model = self.spec, self.controller.model
         p = ca.SX.sym("p", parameter_size(spec))
-        plant_model = model if self.plant_spec == spec else RobotModel(self.plant_spec)
+        plant_model = model if self.plant_spec == spec else robot_model(self.plant_spec)
         plant = Plant(plant_model)
         par = unpack_parameters(spec, p)
         # the plant's energies at the controller's symbols (same joints, maybe other masses)
         energy = plant.energy(model.q, model.dq, plant.wall)
         V = self.controller.field_function(model.q, p)[0]
-        d, _ = field_class(spec.field.kind).geometry(model.x, par)
+        d = path_distance(spec, model.x, par)
+        # x, y of the task point (a spatial robot's z is its q3)
         return ca.Function(f"{spec.name}_bench_signals", [model.q, model.dq, p, plant.wall],
-                           [model.x, energy[0], energy[1], V, d], ["q", "dq", "p", "wall"],
+                           [model.x[:2], energy[0], energy[1], V, d], ["q", "dq", "p", "wall"],
                            ["x", "E_robot", "E_wall", "V", "path_distance"])
 
     def signals(self, trace: "Trace") -> dict[str, np.ndarray]:

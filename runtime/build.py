@@ -16,7 +16,7 @@ from pvfc.codegen.cbuild import STRICT_FLAGS, BuildOptions, build_shared, compil
 from pvfc.codegen.generate import banner, casadi_sources, render_controller, write_files
 from pvfc.modeling.controller import Controller
 from pvfc.modeling.plant import Plant
-from pvfc.modeling.robot import RobotModel
+from pvfc.modeling.robot import robot_model
 from pvfc.modeling.spec import RobotSpec
 
 
@@ -73,7 +73,7 @@ def plant_library(spec: RobotSpec, build_dir: Path, options: PlantOptions = Plan
     derived signals of runtime.analysis at the plant's true state."""
     from .analysis import Analyzer
 
-    fn = Plant(RobotModel(plant_spec or spec)).rk4_step(options.substeps)
+    fn = Plant(robot_model(plant_spec or spec)).rk4_step(options.substeps)
     signals = Analyzer(spec, plant_spec=plant_spec).signal_function
     source, header = casadi_sources([_renamed(fn, plant_function_name(spec)), signals], f"{spec.name}_plant")
     files = {f"{spec.name}_plant.c": f"/* {banner(spec)} */\n" + source, f"{spec.name}_plant.h": header}

@@ -13,7 +13,7 @@ import numpy as np
 
 from pvfc.modeling import interface as itf
 from pvfc.modeling.plant import Plant
-from pvfc.modeling.robot import RobotModel
+from pvfc.modeling.robot import RobotModel, robot_model
 from pvfc.modeling.spec import RobotSpec
 
 from .build import plant_function_name
@@ -83,7 +83,7 @@ class CasadiPlant(PlantStepper):
 
     def __init__(self, spec: RobotSpec, substeps: int = 1, model: RobotModel | None = None):
         self.spec = spec
-        self.fn = Plant(model or RobotModel(spec)).rk4_step(substeps)
+        self.fn = Plant(model or robot_model(spec)).rk4_step(substeps)
 
     def start(self, x, T_address, h, wall):
         self._x = x

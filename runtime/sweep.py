@@ -66,11 +66,11 @@ def draw_scenario(spec: RobotSpec, base: Scenario, sweep: SweepSpec, seed: int, 
     Starts where V^T M V / 2 >= Ebar (no valid flywheel field) or out of reach are
     redrawn; `field_energy(q) -> float` does that check when given. SpecError when 100 draws find no
     admissible start."""
-    from pvfc.modeling.robot import RobotModel
+    from pvfc.modeling.robot import robot_model
 
     rng = np.random.default_rng(seed)
     q0, _ = base.initial_state(spec)
-    fns = RobotModel(spec).functions()
+    fns = robot_model(spec).functions()
     x0 = np.array(fns["fk"](q0)).ravel()
     gamma = float(rng.uniform(*sweep.gamma))
     k = float(rng.uniform(*sweep.wall_k))

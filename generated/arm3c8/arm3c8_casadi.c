@@ -113,7 +113,7 @@ static const casadi_int casadi_s6[28] =
   1, 0, 1, 0, 1, 2, 0, 1,
   2, 0, 1, 2};
 
-/* arm3c8_pvfc_step_raw:(q[3],dq[3],qf[5],Ef,l_prev[8],T_hold[8],ready,h,p[28])->(T[8],tau[3],gamma,gamma_min,gamma_max,gamma_paper[2],gamma_ball[2],E_aug,E_field,E_flywheel,E_removed,status,qf_next[5],Ef_next,l_next[8]) */
+/* arm3c8_pvfc_step_raw:(q[3],dq[3],qf[5],Ef,l_prev[8],U_prev,T_hold[8],ready,h,p[28])->(T[8],tau[3],gamma,gamma_min,gamma_max,gamma_paper[2],gamma_ball[2],E_aug,E_field,E_flywheel,E_removed,status,qf_next[5],Ef_next,l_next[8],U_next) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -326,13 +326,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a054=(a054<=a002);
   a049=(a049*a054);
   a054=ARM3C8_REAL(9.9999999999999995e-07);
-  a055=arg[8]? arg[8][3] : 0;
+  a055=arg[9]? arg[9][3] : 0;
   a056=(a054<=a055);
   a057=ARM3C8_REAL(1000000.);
   a058=(a055<=a057);
   a056=(a056*a058);
   a058=ARM3C8_REAL(1.0000000000000001e-09);
-  a059=arg[8]? arg[8][2] : 0;
+  a059=arg[9]? arg[9][2] : 0;
   a060=(a058<=a059);
   a061=ARM3C8_REAL(1000000000.);
   a061=(a059<=a061);
@@ -356,17 +356,17 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a049=(a049&&a065);
   a009=(a009*a049);
   a065=ARM3C8_REAL(0.);
-  a066=arg[7]? arg[7][0] : 0;
+  a066=arg[8]? arg[8][0] : 0;
   a067=(a065<=a066);
   a009=(a009*a067);
-  a067=arg[8]? arg[8][22] : 0;
+  a067=arg[9]? arg[9][22] : 0;
   a068=(a066<=a067);
   a009=(a009*a068);
-  a068=arg[8]? arg[8][0] : 0;
+  a068=arg[9]? arg[9][0] : 0;
   a069=(a065<=a068);
   a070=(a068<=a057);
   a069=(a069*a070);
-  a070=arg[8]? arg[8][1] : 0;
+  a070=arg[9]? arg[9][1] : 0;
   a071=(a065<=a070);
   a072=ARM3C8_REAL(1.);
   a073=(a070<=a072);
@@ -374,92 +374,92 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a069=(a069*a071);
   a069=(a069*a060);
   a069=(a069*a056);
-  a056=arg[8]? arg[8][4] : 0;
+  a056=arg[9]? arg[9][4] : 0;
   a060=(a065<=a056);
   a071=(a056<=a057);
   a060=(a060*a071);
   a069=(a069*a060);
-  a071=arg[8]? arg[8][5] : 0;
+  a071=arg[9]? arg[9][5] : 0;
   a073=(a065<=a071);
   a074=(a071<=a057);
   a073=(a073*a074);
   a069=(a069*a073);
-  a074=arg[8]? arg[8][6] : 0;
+  a074=arg[9]? arg[9][6] : 0;
   a075=(a065<=a074);
   a076=(a074<=a057);
   a075=(a075*a076);
   a069=(a069*a075);
-  a076=arg[8]? arg[8][7] : 0;
+  a076=arg[9]? arg[9][7] : 0;
   a077=(a065<=a076);
   a078=(a076<=a057);
   a077=(a077*a078);
   a069=(a069*a077);
-  a078=arg[8]? arg[8][8] : 0;
+  a078=arg[9]? arg[9][8] : 0;
   a079=(a065<=a078);
   a080=(a078<=a057);
   a079=(a079*a080);
   a069=(a069*a079);
-  a080=arg[8]? arg[8][9] : 0;
+  a080=arg[9]? arg[9][9] : 0;
   a081=(a065<=a080);
   a082=(a080<=a057);
   a081=(a081*a082);
   a069=(a069*a081);
-  a082=arg[8]? arg[8][10] : 0;
+  a082=arg[9]? arg[9][10] : 0;
   a083=(a065<=a082);
   a084=(a082<=a057);
   a083=(a083*a084);
   a069=(a069*a083);
-  a084=arg[8]? arg[8][11] : 0;
+  a084=arg[9]? arg[9][11] : 0;
   a085=(a065<=a084);
   a086=(a084<=a057);
   a085=(a085*a086);
   a069=(a069*a085);
-  a086=arg[8]? arg[8][12] : 0;
+  a086=arg[9]? arg[9][12] : 0;
   a087=(a065<=a086);
   a088=(a086<=a057);
   a087=(a087*a088);
   a069=(a069*a087);
-  a088=arg[8]? arg[8][13] : 0;
+  a088=arg[9]? arg[9][13] : 0;
   a089=(a065<=a088);
   a090=(a088<=a057);
   a089=(a089*a090);
   a069=(a069*a089);
-  a090=arg[8]? arg[8][14] : 0;
+  a090=arg[9]? arg[9][14] : 0;
   a091=(a065<=a090);
   a092=(a090<=a057);
   a091=(a091*a092);
   a069=(a069*a091);
-  a092=arg[8]? arg[8][15] : 0;
+  a092=arg[9]? arg[9][15] : 0;
   a093=(a065<=a092);
   a094=(a092<=a057);
   a093=(a093*a094);
   a069=(a069*a093);
-  a094=arg[8]? arg[8][16] : 0;
+  a094=arg[9]? arg[9][16] : 0;
   a095=(a065<=a094);
   a096=(a094<=a057);
   a095=(a095*a096);
   a069=(a069*a095);
-  a096=arg[8]? arg[8][17] : 0;
+  a096=arg[9]? arg[9][17] : 0;
   a097=(a065<=a096);
   a098=(a096<=a057);
   a097=(a097*a098);
   a069=(a069*a097);
-  a098=arg[8]? arg[8][18] : 0;
+  a098=arg[9]? arg[9][18] : 0;
   a099=(a065<=a098);
   a100=(a098<=a057);
   a099=(a099*a100);
   a069=(a069*a099);
-  a100=arg[8]? arg[8][19] : 0;
+  a100=arg[9]? arg[9][19] : 0;
   a101=(a065<=a100);
   a102=(a100<=a057);
   a101=(a101*a102);
   a069=(a069*a101);
-  a102=arg[8]? arg[8][20] : 0;
+  a102=arg[9]? arg[9][20] : 0;
   a103=(a065<=a102);
   a104=(a102<=a072);
   a103=(a103*a104);
   a069=(a069*a103);
-  a103=arg[8]? arg[8][21] : 0;
+  a103=arg[9]? arg[9][21] : 0;
   a104=(a065<=a103);
   a105=(a103<=a072);
   a104=(a104*a105);
@@ -470,27 +470,27 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a104=(a104*a067);
   a069=(a069*a104);
   a104=-ARM3C8_REAL(1000000.);
-  a067=arg[8]? arg[8][23] : 0;
+  a067=arg[9]? arg[9][23] : 0;
   a105=(a104<=a067);
   a106=(a067<=a057);
   a105=(a105*a106);
   a069=(a069*a105);
-  a105=arg[8]? arg[8][24] : 0;
+  a105=arg[9]? arg[9][24] : 0;
   a104=(a104<=a105);
   a106=(a105<=a057);
   a104=(a104*a106);
   a069=(a069*a104);
-  a104=arg[8]? arg[8][25] : 0;
+  a104=arg[9]? arg[9][25] : 0;
   a106=(a058<=a104);
   a107=(a104<=a057);
   a106=(a106*a107);
   a069=(a069*a106);
-  a106=arg[8]? arg[8][26] : 0;
+  a106=arg[9]? arg[9][26] : 0;
   a107=(a058<=a106);
   a108=(a106<=a057);
   a107=(a107*a108);
   a069=(a069*a107);
-  a107=arg[8]? arg[8][27] : 0;
+  a107=arg[9]? arg[9][27] : 0;
   a108=(a054<=a107);
   a109=ARM3C8_REAL(1000.);
   a109=(a107<=a109);
@@ -543,7 +543,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a109=(a109&&a110);
   a069=(a069*a109);
   a009=(a009*a069);
-  a069=arg[6]? arg[6][0] : 0;
+  a069=arg[7]? arg[7][0] : 0;
   a069=(a012<a069);
   a009=(a009*a069);
   a069=ARM3C8_REAL(2.0600000000000001e+00);
@@ -2114,34 +2114,34 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a103=(a103*a180);
   a180=(a190<=a064);
   a103=(a103*a180);
-  a180=arg[5]? arg[5][0] : 0;
+  a180=arg[6]? arg[6][0] : 0;
   a173=casadi_fabs(a180);
   a173=(a173<=a057);
-  a184=arg[5]? arg[5][1] : 0;
+  a184=arg[6]? arg[6][1] : 0;
   a263=casadi_fabs(a184);
   a263=(a263<=a057);
   a173=(a173*a263);
-  a263=arg[5]? arg[5][2] : 0;
+  a263=arg[6]? arg[6][2] : 0;
   a036=casadi_fabs(a263);
   a036=(a036<=a057);
   a173=(a173*a036);
-  a036=arg[5]? arg[5][3] : 0;
+  a036=arg[6]? arg[6][3] : 0;
   a265=casadi_fabs(a036);
   a265=(a265<=a057);
   a173=(a173*a265);
-  a265=arg[5]? arg[5][4] : 0;
+  a265=arg[6]? arg[6][4] : 0;
   a030=casadi_fabs(a265);
   a030=(a030<=a057);
   a173=(a173*a030);
-  a030=arg[5]? arg[5][5] : 0;
+  a030=arg[6]? arg[6][5] : 0;
   a256=casadi_fabs(a030);
   a256=(a256<=a057);
   a173=(a173*a256);
-  a256=arg[5]? arg[5][6] : 0;
+  a256=arg[6]? arg[6][6] : 0;
   a172=casadi_fabs(a256);
   a172=(a172<=a057);
   a173=(a173*a172);
-  a172=arg[5]? arg[5][7] : 0;
+  a172=arg[6]? arg[6][7] : 0;
   a186=casadi_fabs(a172);
   a186=(a186<=a057);
   a173=(a173*a186);
@@ -4528,6 +4528,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a002?a157:0);
   a135=(a135+a002);
   if (res[14]!=0) res[14][7]=a135;
+  if (res[15]!=0) res[15][0]=a065;
   return 0;
 }
 
@@ -4549,13 +4550,13 @@ CASADI_SYMBOL_EXPORT void arm3c8_pvfc_step_raw_incref(void) {
 CASADI_SYMBOL_EXPORT void arm3c8_pvfc_step_raw_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_step_raw_n_in(void) { return 9;}
+CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_step_raw_n_in(void) { return 10;}
 
-CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_step_raw_n_out(void) { return 15;}
+CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_step_raw_n_out(void) { return 16;}
 
 CASADI_SYMBOL_EXPORT casadi_real arm3c8_pvfc_step_raw_default_in(casadi_int i) {
   switch (i) {
-    case 6: return ARM3C8_REAL(1.);
+    case 7: return ARM3C8_REAL(1.);
     default: return 0;
   }
 }
@@ -4567,10 +4568,11 @@ CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_step_raw_name_in(casadi_int i) {
     case 2: return "qf";
     case 3: return "Ef";
     case 4: return "l_prev";
-    case 5: return "T_hold";
-    case 6: return "ready";
-    case 7: return "h";
-    case 8: return "p";
+    case 5: return "U_prev";
+    case 6: return "T_hold";
+    case 7: return "ready";
+    case 8: return "h";
+    case 9: return "p";
     default: return 0;
   }
 }
@@ -4592,6 +4594,7 @@ CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_step_raw_name_out(casadi_int i) {
     case 12: return "qf_next";
     case 13: return "Ef_next";
     case 14: return "l_next";
+    case 15: return "U_next";
     default: return 0;
   }
 }
@@ -4603,10 +4606,11 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_step_raw_sparsity_in(casadi_i
     case 2: return casadi_s1;
     case 3: return casadi_s2;
     case 4: return casadi_s3;
-    case 5: return casadi_s3;
-    case 6: return casadi_s2;
+    case 5: return casadi_s2;
+    case 6: return casadi_s3;
     case 7: return casadi_s2;
-    case 8: return casadi_s4;
+    case 8: return casadi_s2;
+    case 9: return casadi_s4;
     default: return 0;
   }
 }
@@ -4628,27 +4632,28 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_step_raw_sparsity_out(casadi_
     case 12: return casadi_s1;
     case 13: return casadi_s2;
     case 14: return casadi_s3;
+    case 15: return casadi_s2;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_step_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 9;
-  if (sz_res) *sz_res = 15;
+  if (sz_arg) *sz_arg = 10;
+  if (sz_res) *sz_res = 16;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_step_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 9*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 15*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 16*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* arm3c8_pvfc_init_raw:(q[3],dq[3],p[28])->(qf[5],Ef,l_prev[8],T_hold[8],ready,status,E_aug) */
+/* arm3c8_pvfc_init_raw:(q[3],dq[3],p[28])->(qf[5],Ef,l_prev[8],U_prev,T_hold[8],ready,status,E_aug) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -5026,9 +5031,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a57=(a57<=a02);
   a51=(a51*a57);
   a01=(a01*a51);
-  a08=(a08<a09);
-  a09=(a01&&a08);
-  a55=(a09?a55:0);
+  a09=(a08<a09);
+  a51=(a01&&a09);
+  a55=(a51?a55:0);
   if (res[0]!=0) res[0][0]=a55;
   if (res[0]!=0) res[0][1]=a55;
   if (res[0]!=0) res[0][2]=a55;
@@ -5040,9 +5045,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a55=(a55+a07);
   a55=(a55+a07);
   a15=(a15*a55);
-  a15=(a09?a15:0);
-  a09=(a09?a15:0);
-  a15=(a01?a09:0);
+  a15=(a51?a15:0);
+  a51=(a51?a15:0);
+  a15=(a01?a51:0);
   a55=(!a01);
   a07=-ARM3C8_REAL(1.);
   a07=(a55?a07:0);
@@ -5150,6 +5155,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[2]!=0) res[2][6]=a53;
   a28=(a28?a54:0);
   if (res[2]!=0) res[2][7]=a28;
+  if (res[3]!=0) res[3][0]=a08;
   a32=(a33?a32:0);
   a33=(!a33);
   a33=(a33?a16:0);
@@ -5157,83 +5163,83 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a16=(a16+a32);
   a32=ARM3C8_REAL(2.);
   a16=(a16/a32);
-  if (res[3]!=0) res[3][0]=a16;
+  if (res[4]!=0) res[4][0]=a16;
   a34=(a35?a34:0);
   a35=(!a35);
   a35=(a35?a19:0);
   a34=(a34+a35);
   a19=(a19+a34);
   a19=(a19/a32);
-  if (res[3]!=0) res[3][1]=a19;
+  if (res[4]!=0) res[4][1]=a19;
   a36=(a37?a36:0);
   a37=(!a37);
   a37=(a37?a21:0);
   a36=(a36+a37);
   a21=(a21+a36);
   a21=(a21/a32);
-  if (res[3]!=0) res[3][2]=a21;
+  if (res[4]!=0) res[4][2]=a21;
   a38=(a39?a38:0);
   a39=(!a39);
   a39=(a39?a23:0);
   a38=(a38+a39);
   a23=(a23+a38);
   a23=(a23/a32);
-  if (res[3]!=0) res[3][3]=a23;
+  if (res[4]!=0) res[4][3]=a23;
   a40=(a41?a40:0);
   a41=(!a41);
   a41=(a41?a25:0);
   a40=(a40+a41);
   a25=(a25+a40);
   a25=(a25/a32);
-  if (res[3]!=0) res[3][4]=a25;
+  if (res[4]!=0) res[4][4]=a25;
   a42=(a43?a42:0);
   a43=(!a43);
   a43=(a43?a27:0);
   a42=(a42+a43);
   a27=(a27+a42);
   a27=(a27/a32);
-  if (res[3]!=0) res[3][5]=a27;
+  if (res[4]!=0) res[4][5]=a27;
   a44=(a45?a44:0);
   a45=(!a45);
   a45=(a45?a29:0);
   a44=(a44+a45);
   a29=(a29+a44);
   a29=(a29/a32);
-  if (res[3]!=0) res[3][6]=a29;
+  if (res[4]!=0) res[4][6]=a29;
   a46=(a47?a46:0);
   a47=(!a47);
   a47=(a47?a31:0);
   a46=(a46+a47);
   a31=(a31+a46);
   a31=(a31/a32);
-  if (res[3]!=0) res[3][7]=a31;
+  if (res[4]!=0) res[4][7]=a31;
   a13=(a01?a13:0);
-  if (res[4]!=0) res[4][0]=a13;
+  if (res[5]!=0) res[5][0]=a13;
   a13=ARM3C8_REAL(4.);
   a55=(a55?a13:0);
-  a08=(!a08);
-  a08=(a01&&a08);
-  a13=ARM3C8_REAL(16.);
-  a08=(a08?a13:0);
-  a55=(a55+a08);
-  if (res[5]!=0) res[5][0]=a55;
-  a12=(a12+a09);
-  a09=casadi_fabs(a12);
-  a09=(a09<=a02);
-  a55=(a09?a12:0);
   a09=(!a09);
-  a08=(a02<a12);
-  a02=(a08?a02:0);
-  a08=(!a08);
+  a09=(a01&&a09);
+  a13=ARM3C8_REAL(16.);
+  a09=(a09?a13:0);
+  a55=(a55+a09);
+  if (res[6]!=0) res[6][0]=a55;
+  a12=(a12+a51);
+  a51=casadi_fabs(a12);
+  a51=(a51<=a02);
+  a55=(a51?a12:0);
+  a51=(!a51);
+  a09=(a02<a12);
+  a02=(a09?a02:0);
+  a09=(!a09);
   a13=-ARM3C8_REAL(9.9999999999999998e+37);
   a12=(a12<a13);
   a12=(a12?a13:0);
-  a08=(a08?a12:0);
-  a02=(a02+a08);
-  a09=(a09?a02:0);
-  a55=(a55+a09);
+  a09=(a09?a12:0);
+  a02=(a02+a09);
+  a51=(a51?a02:0);
+  a55=(a55+a51);
   a01=(a01?a55:0);
-  if (res[6]!=0) res[6][0]=a01;
+  if (res[7]!=0) res[7][0]=a01;
   return 0;
 }
 
@@ -5257,7 +5263,7 @@ CASADI_SYMBOL_EXPORT void arm3c8_pvfc_init_raw_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_init_raw_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_init_raw_n_out(void) { return 7;}
+CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_init_raw_n_out(void) { return 8;}
 
 CASADI_SYMBOL_EXPORT casadi_real arm3c8_pvfc_init_raw_default_in(casadi_int i) {
   switch (i) {
@@ -5279,10 +5285,11 @@ CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_init_raw_name_out(casadi_int i) {
     case 0: return "qf";
     case 1: return "Ef";
     case 2: return "l_prev";
-    case 3: return "T_hold";
-    case 4: return "ready";
-    case 5: return "status";
-    case 6: return "E_aug";
+    case 3: return "U_prev";
+    case 4: return "T_hold";
+    case 5: return "ready";
+    case 6: return "status";
+    case 7: return "E_aug";
     default: return 0;
   }
 }
@@ -5301,17 +5308,18 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_init_raw_sparsity_out(casadi_
     case 0: return casadi_s1;
     case 1: return casadi_s2;
     case 2: return casadi_s3;
-    case 3: return casadi_s3;
-    case 4: return casadi_s2;
+    case 3: return casadi_s2;
+    case 4: return casadi_s3;
     case 5: return casadi_s2;
     case 6: return casadi_s2;
+    case 7: return casadi_s2;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_init_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3;
-  if (sz_res) *sz_res = 7;
+  if (sz_res) *sz_res = 8;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -5319,7 +5327,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_init_raw_work(casadi_int *sz_arg, casadi_in
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_init_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

@@ -75,10 +75,11 @@ unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
     res[0] = st->qf;
     res[1] = &st->Ef;
     res[2] = st->l_prev;
-    res[3] = st->T_hold;
-    res[4] = &st->ready;
-    res[5] = &status;
-    res[6] = &E_aug;
+    res[3] = &st->U_prev;
+    res[4] = st->T_hold;
+    res[5] = &st->ready;
+    res[6] = &status;
+    res[7] = &E_aug;
     /* also sets the tension to hold before the first valid sample (the middle of the box) and st->ready */
     arm3c8_pvfc_init_raw(arg, res, iw, w, 0);
     (void)E_aug;
@@ -92,6 +93,7 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     casadi_real next_qf[ARM3C8_NF];
     casadi_real next_Ef;
     casadi_real next_l_prev[ARM3C8_NT];
+    casadi_real next_U_prev;
     casadi_int iw[ARM3C8_STEP_IW];
     const casadi_real *arg[arm3c8_pvfc_step_raw_SZ_ARG];
     casadi_real *res[arm3c8_pvfc_step_raw_SZ_RES];
@@ -103,10 +105,11 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     arg[2] = st->qf;
     arg[3] = &st->Ef;
     arg[4] = st->l_prev;
-    arg[5] = st->T_hold;
-    arg[6] = &st->ready;
-    arg[7] = &h;
-    arg[8] = p;
+    arg[5] = &st->U_prev;
+    arg[6] = st->T_hold;
+    arg[7] = &st->ready;
+    arg[8] = &h;
+    arg[9] = p;
     res[0] = out->T;
     res[1] = out->tau;
     res[2] = &out->gamma;
@@ -122,12 +125,14 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     res[12] = next_qf;
     res[13] = &next_Ef;
     res[14] = next_l_prev;
+    res[15] = &next_U_prev;
     arm3c8_pvfc_step_raw(arg, res, iw, w, 0);
     out->status = (unsigned int)status;
     /* the state is written only now: the kernel reads it until it returns */
     for (i = 0; i < ARM3C8_NF; ++i) st->qf[i] = next_qf[i];
     st->Ef = next_Ef;
     for (i = 0; i < ARM3C8_NT; ++i) st->l_prev[i] = next_l_prev[i];
+    st->U_prev = next_U_prev;
     if ((out->status & ARM3C8_STATUS_BAD_SAMPLE) == 0u) {
         for (i = 0; i < ARM3C8_NT; ++i) st->T_hold[i] = out->T[i];
     }

@@ -24,7 +24,7 @@ extern "C" {
 #define ARM3C8_NT 8  /* cables */
 #define ARM3C8_NF 5  /* flywheel axes = NT - NQ */
 #define ARM3C8_NP 28  /* entries of the packed parameter vector */
-#define ARM3C8_SPEC_HASH "ff0a7d2985a12baf77f1acc8ec81b594"
+#define ARM3C8_SPEC_HASH "7eaca35c81574799e1cd428c40211d94"
 #define ARM3C8_GAMMA_UNBOUNDED 1e+30
 #define ARM3C8_OUTPUT_MAX 1e+38  /* |outputs| never exceed it (saturated, flagged INVALID_INPUT) */
 #define ARM3C8_TENSION_MAX 1e+06  /* [N] no limit, held or delivered tension beyond it is valid */
@@ -64,6 +64,7 @@ typedef struct {
     arm3c8_real qf[ARM3C8_NF];  /* flywheel velocity [rad/s] */
     arm3c8_real Ef;  /* flywheel energy booked at the previous sample; < 0: none (restart the books) [J] */
     arm3c8_real l_prev[ARM3C8_NT];  /* cable lengths at the previous sample [m] */
+    arm3c8_real U_prev;  /* potential energy of the robot in gravity at the previous sample (0 without gravity) [J] */
     arm3c8_real T_hold[ARM3C8_NT];  /* last valid tension: held on bad samples, applied since the previous sample [N] */
     arm3c8_real ready;  /* 1 after an init that succeeded; 0 before (a zeroed state) or after a failed init: every step is then INVALID_INPUT and holds a safe tension */
 } arm3c8_state;

@@ -110,7 +110,7 @@ static const casadi_int casadi_s5[19] =
   10, 0, 0, 0, 1, 0, 1, 0,
   1, 0, 1};
 
-/* seed_pvfc_step_raw:(q[2],dq[2],qf[4],Ef,l_prev[6],T_hold[6],ready,h,p[24])->(T[6],tau[2],gamma,gamma_min,gamma_max,gamma_paper[2],gamma_ball[2],E_aug,E_field,E_flywheel,E_removed,status,qf_next[4],Ef_next,l_next[6]) */
+/* seed_pvfc_step_raw:(q[2],dq[2],qf[4],Ef,l_prev[6],U_prev,T_hold[6],ready,h,p[24])->(T[6],tau[2],gamma,gamma_min,gamma_max,gamma_paper[2],gamma_ball[2],E_aug,E_field,E_flywheel,E_removed,status,qf_next[4],Ef_next,l_next[6],U_next) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -209,13 +209,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a031=(a031<=a002);
   a027=(a027*a031);
   a031=SEED_REAL(9.9999999999999995e-07);
-  a032=arg[8]? arg[8][3] : 0;
+  a032=arg[9]? arg[9][3] : 0;
   a033=(a031<=a032);
   a034=SEED_REAL(1000000.);
   a035=(a032<=a034);
   a033=(a033*a035);
   a035=SEED_REAL(1.0000000000000001e-09);
-  a036=arg[8]? arg[8][2] : 0;
+  a036=arg[9]? arg[9][2] : 0;
   a037=(a035<=a036);
   a038=SEED_REAL(1000000000.);
   a038=(a036<=a038);
@@ -237,17 +237,17 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a027=(a027&&a042);
   a007=(a007*a027);
   a042=SEED_REAL(0.);
-  a043=arg[7]? arg[7][0] : 0;
+  a043=arg[8]? arg[8][0] : 0;
   a044=(a042<=a043);
   a007=(a007*a044);
-  a044=arg[8]? arg[8][18] : 0;
+  a044=arg[9]? arg[9][18] : 0;
   a045=(a043<=a044);
   a007=(a007*a045);
-  a045=arg[8]? arg[8][0] : 0;
+  a045=arg[9]? arg[9][0] : 0;
   a046=(a042<=a045);
   a047=(a045<=a034);
   a046=(a046*a047);
-  a047=arg[8]? arg[8][1] : 0;
+  a047=arg[9]? arg[9][1] : 0;
   a048=(a042<=a047);
   a049=SEED_REAL(1.);
   a050=(a047<=a049);
@@ -255,72 +255,72 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a046=(a046*a048);
   a046=(a046*a037);
   a046=(a046*a033);
-  a033=arg[8]? arg[8][4] : 0;
+  a033=arg[9]? arg[9][4] : 0;
   a037=(a042<=a033);
   a048=(a033<=a034);
   a037=(a037*a048);
   a046=(a046*a037);
-  a048=arg[8]? arg[8][5] : 0;
+  a048=arg[9]? arg[9][5] : 0;
   a050=(a042<=a048);
   a051=(a048<=a034);
   a050=(a050*a051);
   a046=(a046*a050);
-  a051=arg[8]? arg[8][6] : 0;
+  a051=arg[9]? arg[9][6] : 0;
   a052=(a042<=a051);
   a053=(a051<=a034);
   a052=(a052*a053);
   a046=(a046*a052);
-  a053=arg[8]? arg[8][7] : 0;
+  a053=arg[9]? arg[9][7] : 0;
   a054=(a042<=a053);
   a055=(a053<=a034);
   a054=(a054*a055);
   a046=(a046*a054);
-  a055=arg[8]? arg[8][8] : 0;
+  a055=arg[9]? arg[9][8] : 0;
   a056=(a042<=a055);
   a057=(a055<=a034);
   a056=(a056*a057);
   a046=(a046*a056);
-  a057=arg[8]? arg[8][9] : 0;
+  a057=arg[9]? arg[9][9] : 0;
   a058=(a042<=a057);
   a059=(a057<=a034);
   a058=(a058*a059);
   a046=(a046*a058);
-  a059=arg[8]? arg[8][10] : 0;
+  a059=arg[9]? arg[9][10] : 0;
   a060=(a042<=a059);
   a061=(a059<=a034);
   a060=(a060*a061);
   a046=(a046*a060);
-  a061=arg[8]? arg[8][11] : 0;
+  a061=arg[9]? arg[9][11] : 0;
   a062=(a042<=a061);
   a063=(a061<=a034);
   a062=(a062*a063);
   a046=(a046*a062);
-  a063=arg[8]? arg[8][12] : 0;
+  a063=arg[9]? arg[9][12] : 0;
   a064=(a042<=a063);
   a065=(a063<=a034);
   a064=(a064*a065);
   a046=(a046*a064);
-  a065=arg[8]? arg[8][13] : 0;
+  a065=arg[9]? arg[9][13] : 0;
   a066=(a042<=a065);
   a067=(a065<=a034);
   a066=(a066*a067);
   a046=(a046*a066);
-  a067=arg[8]? arg[8][14] : 0;
+  a067=arg[9]? arg[9][14] : 0;
   a068=(a042<=a067);
   a069=(a067<=a034);
   a068=(a068*a069);
   a046=(a046*a068);
-  a069=arg[8]? arg[8][15] : 0;
+  a069=arg[9]? arg[9][15] : 0;
   a070=(a042<=a069);
   a071=(a069<=a034);
   a070=(a070*a071);
   a046=(a046*a070);
-  a071=arg[8]? arg[8][16] : 0;
+  a071=arg[9]? arg[9][16] : 0;
   a072=(a042<=a071);
   a073=(a071<=a049);
   a072=(a072*a073);
   a046=(a046*a072);
-  a072=arg[8]? arg[8][17] : 0;
+  a072=arg[9]? arg[9][17] : 0;
   a073=(a042<=a072);
   a074=(a072<=a049);
   a073=(a073*a074);
@@ -331,27 +331,27 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a073=(a073*a044);
   a046=(a046*a073);
   a073=-SEED_REAL(1000000.);
-  a044=arg[8]? arg[8][19] : 0;
+  a044=arg[9]? arg[9][19] : 0;
   a074=(a073<=a044);
   a075=(a044<=a034);
   a074=(a074*a075);
   a046=(a046*a074);
-  a074=arg[8]? arg[8][20] : 0;
+  a074=arg[9]? arg[9][20] : 0;
   a073=(a073<=a074);
   a075=(a074<=a034);
   a073=(a073*a075);
   a046=(a046*a073);
-  a073=arg[8]? arg[8][21] : 0;
+  a073=arg[9]? arg[9][21] : 0;
   a075=(a035<=a073);
   a076=(a073<=a034);
   a075=(a075*a076);
   a046=(a046*a075);
-  a075=arg[8]? arg[8][22] : 0;
+  a075=arg[9]? arg[9][22] : 0;
   a076=(a035<=a075);
   a077=(a075<=a034);
   a076=(a076*a077);
   a046=(a046*a076);
-  a076=arg[8]? arg[8][23] : 0;
+  a076=arg[9]? arg[9][23] : 0;
   a077=(a031<=a076);
   a078=SEED_REAL(1000.);
   a078=(a076<=a078);
@@ -394,7 +394,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a078=(a078&&a079);
   a046=(a046*a078);
   a007=(a007*a046);
-  a046=arg[6]? arg[6][0] : 0;
+  a046=arg[7]? arg[7][0] : 0;
   a046=(a009<a046);
   a007=(a007*a046);
   a046=SEED_REAL(1.3999999999999999e+00);
@@ -832,26 +832,26 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a072=(a072*a110);
   a110=(a111<=a041);
   a072=(a072*a110);
-  a110=arg[5]? arg[5][0] : 0;
+  a110=arg[6]? arg[6][0] : 0;
   a073=casadi_fabs(a110);
   a073=(a073<=a034);
-  a115=arg[5]? arg[5][1] : 0;
+  a115=arg[6]? arg[6][1] : 0;
   a137=casadi_fabs(a115);
   a137=(a137<=a034);
   a073=(a073*a137);
-  a137=arg[5]? arg[5][2] : 0;
+  a137=arg[6]? arg[6][2] : 0;
   a135=casadi_fabs(a137);
   a135=(a135<=a034);
   a073=(a073*a135);
-  a135=arg[5]? arg[5][3] : 0;
+  a135=arg[6]? arg[6][3] : 0;
   a134=casadi_fabs(a135);
   a134=(a134<=a034);
   a073=(a073*a134);
-  a134=arg[5]? arg[5][4] : 0;
+  a134=arg[6]? arg[6][4] : 0;
   a108=casadi_fabs(a134);
   a108=(a108<=a034);
   a073=(a073*a108);
-  a108=arg[5]? arg[5][5] : 0;
+  a108=arg[6]? arg[6][5] : 0;
   a089=casadi_fabs(a108);
   a089=(a089<=a034);
   a073=(a073*a089);
@@ -2461,6 +2461,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a002?a106:0);
   a179=(a179+a002);
   if (res[14]!=0) res[14][5]=a179;
+  if (res[15]!=0) res[15][0]=a042;
   return 0;
 }
 
@@ -2482,13 +2483,13 @@ CASADI_SYMBOL_EXPORT void seed_pvfc_step_raw_incref(void) {
 CASADI_SYMBOL_EXPORT void seed_pvfc_step_raw_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_step_raw_n_in(void) { return 9;}
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_step_raw_n_in(void) { return 10;}
 
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_step_raw_n_out(void) { return 15;}
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_step_raw_n_out(void) { return 16;}
 
 CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_step_raw_default_in(casadi_int i) {
   switch (i) {
-    case 6: return SEED_REAL(1.);
+    case 7: return SEED_REAL(1.);
     default: return 0;
   }
 }
@@ -2500,10 +2501,11 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_step_raw_name_in(casadi_int i) {
     case 2: return "qf";
     case 3: return "Ef";
     case 4: return "l_prev";
-    case 5: return "T_hold";
-    case 6: return "ready";
-    case 7: return "h";
-    case 8: return "p";
+    case 5: return "U_prev";
+    case 6: return "T_hold";
+    case 7: return "ready";
+    case 8: return "h";
+    case 9: return "p";
     default: return 0;
   }
 }
@@ -2525,6 +2527,7 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_step_raw_name_out(casadi_int i) {
     case 12: return "qf_next";
     case 13: return "Ef_next";
     case 14: return "l_next";
+    case 15: return "U_next";
     default: return 0;
   }
 }
@@ -2536,10 +2539,11 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_step_raw_sparsity_in(casadi_int
     case 2: return casadi_s1;
     case 3: return casadi_s2;
     case 4: return casadi_s3;
-    case 5: return casadi_s3;
-    case 6: return casadi_s2;
+    case 5: return casadi_s2;
+    case 6: return casadi_s3;
     case 7: return casadi_s2;
-    case 8: return casadi_s4;
+    case 8: return casadi_s2;
+    case 9: return casadi_s4;
     default: return 0;
   }
 }
@@ -2561,27 +2565,28 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_step_raw_sparsity_out(casadi_in
     case 12: return casadi_s1;
     case 13: return casadi_s2;
     case 14: return casadi_s3;
+    case 15: return casadi_s2;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_step_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 9;
-  if (sz_res) *sz_res = 15;
+  if (sz_arg) *sz_arg = 10;
+  if (sz_res) *sz_res = 16;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_step_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 9*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 15*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 16*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* seed_pvfc_init_raw:(q[2],dq[2],p[24])->(qf[4],Ef,l_prev[6],T_hold[6],ready,status,E_aug) */
+/* seed_pvfc_init_raw:(q[2],dq[2],p[24])->(qf[4],Ef,l_prev[6],U_prev,T_hold[6],ready,status,E_aug) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2825,9 +2830,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a22=(a22<=a02);
   a16=(a16*a22);
   a01=(a01*a16);
-  a06=(a06<a07);
-  a07=(a01&&a06);
-  a15=(a07?a15:0);
+  a07=(a06<a07);
+  a16=(a01&&a07);
+  a15=(a16?a15:0);
   if (res[0]!=0) res[0][0]=a15;
   if (res[0]!=0) res[0][1]=a15;
   if (res[0]!=0) res[0][2]=a15;
@@ -2837,9 +2842,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a13=(a13*a05);
   a13=(a13+a05);
   a08=(a08*a13);
-  a08=(a07?a08:0);
-  a07=(a07?a08:0);
-  a08=(a01?a07:0);
+  a08=(a16?a08:0);
+  a16=(a16?a08:0);
+  a08=(a01?a16:0);
   a13=(!a01);
   a05=-SEED_REAL(1.);
   a05=(a13?a05:0);
@@ -2855,23 +2860,23 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=SEED_MATH(sqrt)(a08);
   a05=(a08<=a02);
   a15=SEED_REAL(5.5000000000000004e-01);
-  a16=(a15*a10);
-  a22=SEED_REAL(4.5000000000000001e-01);
-  a16=(a16-a22);
-  a16=casadi_sq(a16);
-  a22=(a15*a40);
-  a04=-SEED_REAL(2.1499999999999999e+00);
+  a22=(a15*a10);
+  a04=SEED_REAL(4.5000000000000001e-01);
   a22=(a22-a04);
   a22=casadi_sq(a22);
-  a16=(a16+a22);
-  a16=SEED_MATH(sqrt)(a16);
-  a22=(a16<=a02);
-  a05=(a05*a22);
-  a22=-SEED_REAL(3.4999999999999998e-01);
-  a20=(a20-a22);
+  a04=(a15*a40);
+  a12=-SEED_REAL(2.1499999999999999e+00);
+  a04=(a04-a12);
+  a04=casadi_sq(a04);
+  a22=(a22+a04);
+  a22=SEED_MATH(sqrt)(a22);
+  a04=(a22<=a02);
+  a05=(a05*a04);
+  a04=-SEED_REAL(3.4999999999999998e-01);
+  a20=(a20-a04);
   a20=casadi_sq(a20);
-  a22=-SEED_REAL(2.0499999999999998e+00);
-  a24=(a24-a22);
+  a04=-SEED_REAL(2.0499999999999998e+00);
+  a24=(a24-a04);
   a24=casadi_sq(a24);
   a20=(a20+a24);
   a20=SEED_MATH(sqrt)(a20);
@@ -2879,13 +2884,13 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05*a24);
   a24=(a15*a00);
   a24=(a10+a24);
-  a22=SEED_REAL(1.1499999999999999e+00);
-  a24=(a24-a22);
+  a04=SEED_REAL(1.1499999999999999e+00);
+  a24=(a24-a04);
   a24=casadi_sq(a24);
   a15=(a15*a03);
   a15=(a40+a15);
-  a22=SEED_REAL(2.2000000000000002e+00);
-  a15=(a15-a22);
+  a04=SEED_REAL(2.2000000000000002e+00);
+  a15=(a15-a04);
   a15=casadi_sq(a15);
   a24=(a24+a15);
   a24=SEED_MATH(sqrt)(a24);
@@ -2915,8 +2920,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05*a40);
   a08=(a05?a08:0);
   if (res[2]!=0) res[2][0]=a08;
-  a16=(a05?a16:0);
-  if (res[2]!=0) res[2][1]=a16;
+  a22=(a05?a22:0);
+  if (res[2]!=0) res[2][1]=a22;
   a20=(a05?a20:0);
   if (res[2]!=0) res[2][2]=a20;
   a24=(a05?a24:0);
@@ -2925,6 +2930,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[2]!=0) res[2][4]=a00;
   a05=(a05?a10:0);
   if (res[2]!=0) res[2][5]=a05;
+  if (res[3]!=0) res[3][0]=a06;
   a26=(a27?a26:0);
   a27=(!a27);
   a27=(a27?a14:0);
@@ -2932,68 +2938,68 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a14=(a14+a26);
   a26=SEED_REAL(2.);
   a14=(a14/a26);
-  if (res[3]!=0) res[3][0]=a14;
+  if (res[4]!=0) res[4][0]=a14;
   a28=(a29?a28:0);
   a29=(!a29);
   a29=(a29?a17:0);
   a28=(a28+a29);
   a17=(a17+a28);
   a17=(a17/a26);
-  if (res[3]!=0) res[3][1]=a17;
+  if (res[4]!=0) res[4][1]=a17;
   a30=(a31?a30:0);
   a31=(!a31);
   a31=(a31?a19:0);
   a30=(a30+a31);
   a19=(a19+a30);
   a19=(a19/a26);
-  if (res[3]!=0) res[3][2]=a19;
+  if (res[4]!=0) res[4][2]=a19;
   a32=(a33?a32:0);
   a33=(!a33);
   a33=(a33?a21:0);
   a32=(a32+a33);
   a21=(a21+a32);
   a21=(a21/a26);
-  if (res[3]!=0) res[3][3]=a21;
+  if (res[4]!=0) res[4][3]=a21;
   a34=(a35?a34:0);
   a35=(!a35);
   a35=(a35?a23:0);
   a34=(a34+a35);
   a23=(a23+a34);
   a23=(a23/a26);
-  if (res[3]!=0) res[3][4]=a23;
+  if (res[4]!=0) res[4][4]=a23;
   a36=(a37?a36:0);
   a37=(!a37);
   a37=(a37?a25:0);
   a36=(a36+a37);
   a25=(a25+a36);
   a25=(a25/a26);
-  if (res[3]!=0) res[3][5]=a25;
+  if (res[4]!=0) res[4][5]=a25;
   a11=(a01?a11:0);
-  if (res[4]!=0) res[4][0]=a11;
+  if (res[5]!=0) res[5][0]=a11;
   a13=(a13?a18:0);
-  a06=(!a06);
-  a06=(a01&&a06);
-  a18=SEED_REAL(16.);
-  a06=(a06?a18:0);
-  a13=(a13+a06);
-  if (res[5]!=0) res[5][0]=a13;
-  a39=(a39+a07);
-  a07=casadi_fabs(a39);
-  a07=(a07<=a02);
-  a13=(a07?a39:0);
   a07=(!a07);
-  a06=(a02<a39);
-  a02=(a06?a02:0);
-  a06=(!a06);
+  a07=(a01&&a07);
+  a18=SEED_REAL(16.);
+  a07=(a07?a18:0);
+  a13=(a13+a07);
+  if (res[6]!=0) res[6][0]=a13;
+  a39=(a39+a16);
+  a16=casadi_fabs(a39);
+  a16=(a16<=a02);
+  a13=(a16?a39:0);
+  a16=(!a16);
+  a07=(a02<a39);
+  a02=(a07?a02:0);
+  a07=(!a07);
   a18=-SEED_REAL(9.9999999999999998e+37);
   a39=(a39<a18);
   a39=(a39?a18:0);
-  a06=(a06?a39:0);
-  a02=(a02+a06);
-  a07=(a07?a02:0);
-  a13=(a13+a07);
+  a07=(a07?a39:0);
+  a02=(a02+a07);
+  a16=(a16?a02:0);
+  a13=(a13+a16);
   a01=(a01?a13:0);
-  if (res[6]!=0) res[6][0]=a01;
+  if (res[7]!=0) res[7][0]=a01;
   return 0;
 }
 
@@ -3017,7 +3023,7 @@ CASADI_SYMBOL_EXPORT void seed_pvfc_init_raw_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_init_raw_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_init_raw_n_out(void) { return 7;}
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_init_raw_n_out(void) { return 8;}
 
 CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_init_raw_default_in(casadi_int i) {
   switch (i) {
@@ -3039,10 +3045,11 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_init_raw_name_out(casadi_int i) {
     case 0: return "qf";
     case 1: return "Ef";
     case 2: return "l_prev";
-    case 3: return "T_hold";
-    case 4: return "ready";
-    case 5: return "status";
-    case 6: return "E_aug";
+    case 3: return "U_prev";
+    case 4: return "T_hold";
+    case 5: return "ready";
+    case 6: return "status";
+    case 7: return "E_aug";
     default: return 0;
   }
 }
@@ -3061,17 +3068,18 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_init_raw_sparsity_out(casadi_in
     case 0: return casadi_s1;
     case 1: return casadi_s2;
     case 2: return casadi_s3;
-    case 3: return casadi_s3;
-    case 4: return casadi_s2;
+    case 3: return casadi_s2;
+    case 4: return casadi_s3;
     case 5: return casadi_s2;
     case 6: return casadi_s2;
+    case 7: return casadi_s2;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3;
-  if (sz_res) *sz_res = 7;
+  if (sz_res) *sz_res = 8;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -3079,7 +3087,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw_work(casadi_int *sz_arg, casadi_int*
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

@@ -24,7 +24,7 @@ extern "C" {
 #define SEED_NT 6  /* cables */
 #define SEED_NF 4  /* flywheel axes = NT - NQ */
 #define SEED_NP 24  /* entries of the packed parameter vector */
-#define SEED_SPEC_HASH "a86ec0661e8d271fb18a71e009d5409d"
+#define SEED_SPEC_HASH "934011222add528a7ac9aa6af6510b61"
 #define SEED_GAMMA_UNBOUNDED 1e+30
 #define SEED_OUTPUT_MAX 1e+38  /* |outputs| never exceed it (saturated, flagged INVALID_INPUT) */
 #define SEED_TENSION_MAX 1e+06  /* [N] no limit, held or delivered tension beyond it is valid */
@@ -64,6 +64,7 @@ typedef struct {
     seed_real qf[SEED_NF];  /* flywheel velocity [rad/s] */
     seed_real Ef;  /* flywheel energy booked at the previous sample; < 0: none (restart the books) [J] */
     seed_real l_prev[SEED_NT];  /* cable lengths at the previous sample [m] */
+    seed_real U_prev;  /* potential energy of the robot in gravity at the previous sample (0 without gravity) [J] */
     seed_real T_hold[SEED_NT];  /* last valid tension: held on bad samples, applied since the previous sample [N] */
     seed_real ready;  /* 1 after an init that succeeded; 0 before (a zeroed state) or after a failed init: every step is then INVALID_INPUT and holds a safe tension */
 } seed_state;
