@@ -163,11 +163,12 @@ class EnergyBooks:
     qf: ca.SX          # flywheel velocity the law uses at this sample
     E_flywheel: ca.SX  # its energy
     removed: ca.SX     # energy the guard took out (>= 0)
+    added: ca.SX       # energy the refill put in (>= 0)
     excess: ca.SX      # 1 where the flywheel alone could not absorb what had to go (STATUS_ENERGY_EXCESS)
 
 
 def energy_books(model: RobotModel, par: dict[str, ca.SX], qf: ca.SX, Ef: ca.SX, l_prev: ca.SX,
-                 T_hold: ca.SX, U_prev: ca.SX | None = None) -> EnergyBooks:
+                 T_hold: ca.SX, U_prev: ca.SX | None = None, h: ca.SX | None = None) -> EnergyBooks:
     """Flywheel correction at a sample, before the law (module docstring). With both switches off the
     flywheel passes through untouched, so the law is the paper's bit for bit. Books that cannot be
     trusted (Ef < 0 or absurd, a non-finite length, a held tension beyond TENSION_MAX) restart from the
@@ -187,14 +188,22 @@ def energy_books(model: RobotModel, par: dict[str, ca.SX], qf: ca.SX, Ef: ca.SX,
     E_booked = ca.if_else(books_ok, Ef - work, E_pred)
     short = ca.logic_and(books_ok, E_booked < 0.0)   # the cables gave the robot more than the flywheel held
     E_target = ca.fmax(E_booked, 0.0)
+    added = ca.SX(0.0)
+    if h is not None:
+        # bounded refill: at most energy_refill x h back into the flywheel, never above Ebar (valid h only:
+        # an invalid sample is refused anyway)
+        deficit = Ebar - model.kinetic_energy() - E_target
+        budget = par["energy_refill"] * ca.fmin(ca.fmax(h, 0.0), par["h_max"])
+        added = ca.if_else(par["energy_refill"] > 0.0, ca.fmin(ca.fmax(deficit, 0.0), budget), 0.0)
+        E_target = ca.if_else(par["energy_refill"] > 0.0, E_target + added, E_target)
     over = model.kinetic_energy() + E_target - Ebar   # measured augmented energy above the reference
     E_guarded = ca.if_else(guard_on, ca.fmax(E_target - ca.fmax(over, 0.0), 0.0), E_target)
     too_much = ca.logic_and(guard_on, over > E_target)  # the robot alone is above the reference
     scaled = ca.if_else(E_pred > _TINY_ENERGY, qf * ca.sqrt(E_guarded / ca.fmax(E_pred, _TINY_ENERGY)),
                         ca.sqrt(2.0 * E_guarded / (m_f * k)) * ca.DM.ones(k))
-    qf_used = ca.if_else(ca.logic_or(books_ok, guard_on), scaled, qf)
+    qf_used = ca.if_else(ca.logic_or(ca.logic_or(books_ok, guard_on), par["energy_refill"] > 0.0), scaled, qf)
     return EnergyBooks(qf=qf_used, E_flywheel=flywheel_energy(par, qf_used),
-                       removed=E_target - E_guarded, excess=ca.logic_or(short, too_much))
+                       removed=E_target - E_guarded, added=added, excess=ca.logic_or(short, too_much))
 
 
 @dataclass(frozen=True)
@@ -323,7 +332,7 @@ class Controller:
                          h >= 0, h <= par["h_max"], chk.ok, sym["ready"] > 0.5])
 
         # --- energy books and guard, then the law with the corrected flywheel ---------------------
-        books = energy_books(model, par, qf, sym["Ef"], sym["l_prev"], T_hold, sym["U_prev"])
+        books = energy_books(model, par, qf, sym["Ef"], sym["l_prev"], T_hold, sym["U_prev"], h)
         law = pvfc_terms(model, books.qf, par)
         A = model.A
         # under gravity the cables also carry the robot's weight: A T = tau_m + g (zero g: the expressions
@@ -372,6 +381,7 @@ class Controller:
             "E_aug": saturate(law.E_aug), "E_field": saturate(law.E_field),
             "E_flywheel": saturate(ca.if_else(good, books.E_flywheel, flywheel_energy(par, qf_hold))),
             "E_removed": ca.if_else(good, saturate(books.removed), 0.0),
+            "E_added": ca.if_else(good, saturate(books.added), 0.0),
             "status": status, "qf_next": qf_next, "Ef_next": Ef_next, "l_next": l_next,
             "U_next": self._potential_now(),
         }

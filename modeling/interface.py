@@ -71,6 +71,8 @@ STEP_OUTPUTS = (
     Port("E_field", "1", "J", "V^T M V / 2 at the sample; must stay below Ebar"),
     Port("E_flywheel", "1", "J", "flywheel energy at the sample, after the energy guard"),
     Port("E_removed", "1", "J", "energy the guard took out of the flywheel at this sample (>= 0)"),
+    Port("E_added", "1", "J", "energy the refill put into the flywheel at this sample (>= 0; 0 when energy_refill "
+         "= 0)"),
     Port("status", "1", "", "status bits", flags=True),
     Port("qf_next", "nf", "rad/s", "flywheel velocity predicted for the next sample", state="qf"),
     Port("Ef_next", "1", "J", "flywheel energy booked for the next sample (< 0: none)", state="Ef"),

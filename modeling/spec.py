@@ -74,6 +74,7 @@ class ControllerSpec:
     period: float
     energy_guard: bool = True        # cap the augmented energy at Ebar at every sample
     flywheel_update: str = "energy"  # one of FLYWHEEL_UPDATES
+    energy_refill: float = 0.0       # W: bounded refill of the flywheel below Ebar (0: strictly passive)
 
 
 @dataclass(frozen=True)
@@ -259,6 +260,7 @@ def _check_ranges(lim: _Reader, fr: _Reader, cr: _Reader, T_min, T_max, field: F
     check(cr, "gamma", "gamma_nominal", controller.gamma)
     check(cr, "Ebar", "Ebar", controller.Ebar)
     check(cr, "m_f", "m_f", controller.m_f)
+    check(cr, "energy_refill", "energy_refill", controller.energy_refill)
     check(cr, "period", "h_max", H_MAX_FACTOR * controller.period,
           f"{H_MAX_FACTOR:g} x period (the default h_max) ")
 
@@ -340,6 +342,7 @@ def _controller(cr: _Reader) -> ControllerSpec:
         period=cr.number("period", low=0.0, low_open=True, high=0.1),
         energy_guard=cr.boolean("energy_guard", True),
         flywheel_update=cr.string("flywheel_update", "energy", FLYWHEEL_UPDATES),
+        energy_refill=cr.number("energy_refill", 0.0, low=0.0),
     )
     cr.finish()
     return controller

@@ -87,6 +87,7 @@ PARAMETER_RANGES: dict[str, tuple[float, float]] = {
     "energy_guard": (0.0, 1.0),
     "flywheel_update": (0.0, 1.0),
     "h_max": (1e-9, 10.0),
+    "energy_refill": (0.0, 1e6),
     "center_x": FIELD_COORDINATE_RANGE,
     "center_y": FIELD_COORDINATE_RANGE,
     "sigma": FIELD_POSITIVE_RANGE,
@@ -159,6 +160,9 @@ def parameter_variables(spec: RobotSpec) -> tuple[Variable, ...]:
         _parameter("flywheel_update", 1, "", "1: the flywheel books the work the cables did on the robot since the "
                    "previous sample (energy-consistent); 0: explicit Euler (the paper's)",
                    1.0 if c.flywheel_update == "energy" else 0.0, integer=True),
+        _parameter("energy_refill", 1, "W", "largest power the controller may put back into the flywheel while the "
+                   "augmented energy is below Ebar (energy lost to actuator lag, delay or friction); 0: never "
+                   "(strictly passive, the default)", c.energy_refill),
         _parameter("h_max", 1, "s", f"largest valid step size h (default {H_MAX_FACTOR:g} x the spec's period): "
                    "a sample with h outside [0, h_max] is flagged INVALID_INPUT, holds a safe tension and the "
                    "flywheel", H_MAX_FACTOR * c.period),

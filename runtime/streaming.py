@@ -353,6 +353,7 @@ class StreamingMetrics:
         self._contact = ContactRise()
         self._status = BitCounts({"energy_excess_samples": STATUS_ENERGY_EXCESS})
         self._removed_total, self._removed_max = CompensatedSum(), None
+        self._added_total = CompensatedSum()
         self._E_aug0 = self._E_aug_final = self._E_wall_max = None
         self._d0 = None
         self._positions_finite = True
@@ -395,6 +396,9 @@ class StreamingMetrics:
         if t[0] < self._t0 + self.window_seconds:
             first = t < self._t0 + self.window_seconds
             self._first_window_max = _max(self._first_window_max, E[first].max())
+        added = chunk.get("E_added")
+        if added is not None:
+            self._added_total.add(np.asarray(added).sum())
         if removed is not None:
             self._removed_total.add(removed.sum())
             self._removed_max = _max(self._removed_max, removed.max())
@@ -436,5 +440,7 @@ class StreamingMetrics:
         # number of samples with the energy-excess status bit (64) set.
         out["energy_removed_total"] = self._removed_total.value
         out["energy_removed_max"] = float(self._removed_max)
+        # Refill: total energy put back into the flywheel (E_added, J; absent = 0)
+        out["energy_added_total"] = self._added_total.value
         out.update(self._status.result())
         return out

@@ -33,6 +33,7 @@ void arm3c8_params_default(arm3c8_params *par) {
     par->T_max[7] = ARM3C8_REAL(8.0);
     par->energy_guard = 1;
     par->flywheel_update = 1;
+    par->energy_refill = ARM3C8_REAL(0.0);
     par->h_max = ARM3C8_REAL(0.01);
     par->center_x = ARM3C8_REAL(0.8);
     par->center_y = ARM3C8_REAL(0.8);
@@ -52,6 +53,7 @@ static void arm3c8_pack(const arm3c8_params *par, casadi_real p[ARM3C8_NP]) {
     for (i = 0; i < ARM3C8_NT; ++i) p[k++] = (casadi_real)par->T_max[i];
     p[k++] = (casadi_real)par->energy_guard;
     p[k++] = (casadi_real)par->flywheel_update;
+    p[k++] = (casadi_real)par->energy_refill;
     p[k++] = (casadi_real)par->h_max;
     p[k++] = (casadi_real)par->center_x;
     p[k++] = (casadi_real)par->center_y;
@@ -121,11 +123,12 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     res[8] = &out->E_field;
     res[9] = &out->E_flywheel;
     res[10] = &out->E_removed;
-    res[11] = &status;
-    res[12] = next_qf;
-    res[13] = &next_Ef;
-    res[14] = next_l_prev;
-    res[15] = &next_U_prev;
+    res[11] = &out->E_added;
+    res[12] = &status;
+    res[13] = next_qf;
+    res[14] = &next_Ef;
+    res[15] = next_l_prev;
+    res[16] = &next_U_prev;
     arm3c8_pvfc_step_raw(arg, res, iw, w, 0);
     out->status = (unsigned int)status;
     /* the state is written only now: the kernel reads it until it returns */

@@ -23,8 +23,8 @@ extern "C" {
 #define ARM3C8_NQ 3  /* joints */
 #define ARM3C8_NT 8  /* cables */
 #define ARM3C8_NF 5  /* flywheel axes = NT - NQ */
-#define ARM3C8_NP 28  /* entries of the packed parameter vector */
-#define ARM3C8_SPEC_HASH "7eaca35c81574799e1cd428c40211d94"
+#define ARM3C8_NP 29  /* entries of the packed parameter vector */
+#define ARM3C8_SPEC_HASH "e294b8c718d78acfb4ba6176b5ba0f64"
 #define ARM3C8_GAMMA_UNBOUNDED 1e+30
 #define ARM3C8_OUTPUT_MAX 1e+38  /* |outputs| never exceed it (saturated, flagged INVALID_INPUT) */
 #define ARM3C8_TENSION_MAX 1e+06  /* [N] no limit, held or delivered tension beyond it is valid */
@@ -51,6 +51,7 @@ typedef struct {
     arm3c8_real T_max[ARM3C8_NT];  /* upper cable tension limit [N]; valid [0, 1e+06] */
     int energy_guard;  /* 1: the augmented energy at every sample is capped at Ebar (energy above it is taken out of the flywheel); 0: no cap (the paper's law); valid [0, 1] */
     int flywheel_update;  /* 1: the flywheel books the work the cables did on the robot since the previous sample (energy-consistent); 0: explicit Euler (the paper's); valid [0, 1] */
+    arm3c8_real energy_refill;  /* largest power the controller may put back into the flywheel while the augmented energy is below Ebar (energy lost to actuator lag, delay or friction); 0: never (strictly passive, the default) [W]; valid [0, 1e+06] */
     arm3c8_real h_max;  /* largest valid step size h (default 10 x the spec's period): a sample with h outside [0, h_max] is flagged INVALID_INPUT, holds a safe tension and the flywheel [s]; valid [1e-09, 10] */
     arm3c8_real center_x;  /* circle centre, x [m]; valid [-1e+06, 1e+06] */
     arm3c8_real center_y;  /* circle centre, y [m]; valid [-1e+06, 1e+06] */
@@ -84,6 +85,7 @@ typedef struct {
     arm3c8_real E_field;  /* V^T M V / 2 at the sample; must stay below Ebar [J] */
     arm3c8_real E_flywheel;  /* flywheel energy at the sample, after the energy guard [J] */
     arm3c8_real E_removed;  /* energy the guard took out of the flywheel at this sample (>= 0) [J] */
+    arm3c8_real E_added;  /* energy the refill put into the flywheel at this sample (>= 0; 0 when energy_refill = 0) [J] */
     unsigned int status;  /* status bits */
 } arm3c8_output;
 

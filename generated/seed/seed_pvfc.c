@@ -29,6 +29,7 @@ void seed_params_default(seed_params *par) {
     par->T_max[5] = SEED_REAL(5.0);
     par->energy_guard = 1;
     par->flywheel_update = 1;
+    par->energy_refill = SEED_REAL(0.0);
     par->h_max = SEED_REAL(0.01);
     par->center_x = SEED_REAL(0.8);
     par->center_y = SEED_REAL(0.8);
@@ -48,6 +49,7 @@ static void seed_pack(const seed_params *par, casadi_real p[SEED_NP]) {
     for (i = 0; i < SEED_NT; ++i) p[k++] = (casadi_real)par->T_max[i];
     p[k++] = (casadi_real)par->energy_guard;
     p[k++] = (casadi_real)par->flywheel_update;
+    p[k++] = (casadi_real)par->energy_refill;
     p[k++] = (casadi_real)par->h_max;
     p[k++] = (casadi_real)par->center_x;
     p[k++] = (casadi_real)par->center_y;
@@ -117,11 +119,12 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     res[8] = &out->E_field;
     res[9] = &out->E_flywheel;
     res[10] = &out->E_removed;
-    res[11] = &status;
-    res[12] = next_qf;
-    res[13] = &next_Ef;
-    res[14] = next_l_prev;
-    res[15] = &next_U_prev;
+    res[11] = &out->E_added;
+    res[12] = &status;
+    res[13] = next_qf;
+    res[14] = &next_Ef;
+    res[15] = next_l_prev;
+    res[16] = &next_U_prev;
     seed_pvfc_step_raw(arg, res, iw, w, 0);
     out->status = (unsigned int)status;
     /* the state is written only now: the kernel reads it until it returns */

@@ -23,8 +23,8 @@ extern "C" {
 #define SEED_NQ 2  /* joints */
 #define SEED_NT 6  /* cables */
 #define SEED_NF 4  /* flywheel axes = NT - NQ */
-#define SEED_NP 24  /* entries of the packed parameter vector */
-#define SEED_SPEC_HASH "934011222add528a7ac9aa6af6510b61"
+#define SEED_NP 25  /* entries of the packed parameter vector */
+#define SEED_SPEC_HASH "f89e965ee4260ab944e2c5490d280cb3"
 #define SEED_GAMMA_UNBOUNDED 1e+30
 #define SEED_OUTPUT_MAX 1e+38  /* |outputs| never exceed it (saturated, flagged INVALID_INPUT) */
 #define SEED_TENSION_MAX 1e+06  /* [N] no limit, held or delivered tension beyond it is valid */
@@ -51,6 +51,7 @@ typedef struct {
     seed_real T_max[SEED_NT];  /* upper cable tension limit [N]; valid [0, 1e+06] */
     int energy_guard;  /* 1: the augmented energy at every sample is capped at Ebar (energy above it is taken out of the flywheel); 0: no cap (the paper's law); valid [0, 1] */
     int flywheel_update;  /* 1: the flywheel books the work the cables did on the robot since the previous sample (energy-consistent); 0: explicit Euler (the paper's); valid [0, 1] */
+    seed_real energy_refill;  /* largest power the controller may put back into the flywheel while the augmented energy is below Ebar (energy lost to actuator lag, delay or friction); 0: never (strictly passive, the default) [W]; valid [0, 1e+06] */
     seed_real h_max;  /* largest valid step size h (default 10 x the spec's period): a sample with h outside [0, h_max] is flagged INVALID_INPUT, holds a safe tension and the flywheel [s]; valid [1e-09, 10] */
     seed_real center_x;  /* circle centre, x [m]; valid [-1e+06, 1e+06] */
     seed_real center_y;  /* circle centre, y [m]; valid [-1e+06, 1e+06] */
@@ -84,6 +85,7 @@ typedef struct {
     seed_real E_field;  /* V^T M V / 2 at the sample; must stay below Ebar [J] */
     seed_real E_flywheel;  /* flywheel energy at the sample, after the energy guard [J] */
     seed_real E_removed;  /* energy the guard took out of the flywheel at this sample (>= 0) [J] */
+    seed_real E_added;  /* energy the refill put into the flywheel at this sample (>= 0; 0 when energy_refill = 0) [J] */
     unsigned int status;  /* status bits */
 } seed_output;
 
