@@ -44,11 +44,16 @@ NO_WALL = wall_vector(False, (0.0, 0.0), 0.0, 0.0, 0.0)
 
 @dataclass(frozen=True)
 class PlantMismatch:
-    """The plant's links differ from the controller's model: mass and inertia scaled per link."""
+    """The plant's links (or a parallel robot's body) differ from the controller's model: mass and inertia
+    scaled per link (one factor each for the body)."""
     mass_scale: tuple[float, ...]
     inertia_scale: tuple[float, ...]
 
     def apply(self, spec: RobotSpec) -> RobotSpec:
+        if spec.body is not None:
+            body = spec.body
+            return replace(spec, body=replace(body, mass=body.mass * self.mass_scale[0],
+                                              inertia=tuple(v * self.inertia_scale[0] for v in body.inertia)))
         links = tuple(replace(link, mass=link.mass * ms, inertia=link.inertia * js)
                       for link, ms, js in zip(spec.links, self.mass_scale, self.inertia_scale))
         return replace(spec, links=links)
@@ -216,15 +221,16 @@ def _mismatch(r: _Reader, spec: RobotSpec) -> PlantMismatch | None:
     if table is None:
         return None
     pr = _Reader(r.source, r.key("plant"), table)
-    m = spec.nq
+    m = len(spec.links) if not spec.parallel else 1
     ones = [1.0] * m
+    part = "link" if not spec.parallel else "body"
 
     def scales(key: str) -> tuple[float, ...]:
         values = pr.vector(key, m, ones)
         for i, v in enumerate(values):
             if not 0.1 <= v <= 10.0:
-                pr.fail(f"entry {i + 1} must be in [0.1, 10] (a factor on the controller's link {i + 1}), got {v:g}",
-                        key)
+                pr.fail(f"entry {i + 1} must be in [0.1, 10] (a factor on the controller's {part}"
+                        f"{f' {i + 1}' if part == 'link' else ''}), got {v:g}", key)
         return values
 
     out = PlantMismatch(mass_scale=scales("mass_scale"), inertia_scale=scales("inertia_scale"))
@@ -271,7 +277,7 @@ def parse_scenario(name: str, table: Any, spec: RobotSpec, source: str, defaults
         r.fail(f"duration {duration:g} s is {duration / period:.3g} periods of {period:g} s; at most "
                f"{MAX_SAMPLES:.0e} are allowed", "duration")
     sr = _Reader(source, r.key("start"), r.raw("start", {}))
-    position = sr.vector("position", 2, None)
+    position = sr.vector("position", spec.space, None)
     q = sr.vector("q", spec.nq, None)
     dq = sr.vector("dq", spec.nq, None)
     elbow = sr.string("elbow", None, ELBOW_SIGNS) if sr.table.get("elbow") is not None else None

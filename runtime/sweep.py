@@ -48,6 +48,10 @@ def _start_near(spec: RobotSpec, fns: dict, q0: np.ndarray, pos: tuple[float, fl
     from pvfc.modeling.checks import ik_track
     from pvfc.modeling.start import two_link_ik
 
+    if spec.parallel:
+        from pvfc.modeling.start import start_configuration
+
+        return start_configuration(spec, tuple(float(v) for v in pos))
     if spec.nq == 2:
         try:
             return two_link_ik(spec.links[0].length, spec.links[1].length, pos[0], pos[1], spec.start.elbow)
@@ -79,7 +83,7 @@ def draw_scenario(spec: RobotSpec, base: Scenario, sweep: SweepSpec, seed: int, 
     for _ in range(100):
         r = sweep.start_jitter * math.sqrt(rng.uniform())
         phi = rng.uniform(0.0, 2.0 * math.pi)
-        pos = (float(x0[0] + r * math.cos(phi)), float(x0[1] + r * math.sin(phi)))
+        pos = (float(x0[0] + r * math.cos(phi)), float(x0[1] + r * math.sin(phi)), *(float(v) for v in x0[2:]))
         q = _start_near(spec, fns, q0, pos)
         if q is None:
             continue
@@ -91,7 +95,8 @@ def draw_scenario(spec: RobotSpec, base: Scenario, sweep: SweepSpec, seed: int, 
                         f"({x0[0]:.4g}, {x0[1]:.4g}) m; lower sweep.start_jitter")
     # two links: the start is the position (IK at run time, as in a scenario file); more: the joint angles
     # found here, with the drawn position kept for the record
-    candidate = base.with_changes(start_position=pos, start_q=None if spec.nq == 2 else tuple(float(v) for v in q))
+    closed_form = spec.kind == "serial" and spec.nq == 2
+    candidate = base.with_changes(start_position=pos, start_q=None if closed_form else tuple(float(v) for v in q))
     params = dict(base.parameters)
     params["gamma_nominal"] = gamma
     wall = Wall(line=base.wall.line, k=k, d=d) if base.wall is not None else None

@@ -55,7 +55,9 @@ def _no_growth(m, tol):
 def _tracks(m, tol):
     e, lim = m["tracking_error_final"], tol("tracking")
     if not m.get("completed_revolution", False):
-        return e <= lim, f"final distance to the path {e:.3g} m (allowed {lim:.3g}); no full revolution"
+        # a robot that stopped on the path is close to it but does not track it
+        return False, (f"final distance to the path {e:.3g} m (allowed {lim:.3g}), but no full revolution at "
+                       f"the end of the run: the robot stopped, strayed, or the run is shorter than a revolution")
     rms = m["tracking_error_rms_last_revolution"]
     return e <= lim and rms <= lim, (f"final distance to the path {e:.3g} m, RMS over the last revolution "
                                      f"{rms:.3g} m (allowed {lim:.3g})")
@@ -87,8 +89,9 @@ VERDICTS: dict[str, Verdict] = {v.name: v for v in (
             "the first minute by more than the energy-growth tolerance", _no_growth),
     Verdict("gains energy", "the stored energy rises above its start by more than the passivity tolerance "
             "(what a run without the energy books and guard shows)", _gains_energy),
-    Verdict("tracks the path", "final end-effector distance to the path, and its RMS over the last revolution "
-            "when one was completed, within the tracking tolerance", _tracks),
+    Verdict("tracks the path", "a full revolution round the path at the end of the run, and the final "
+            "end-effector distance to the path and its RMS over that revolution within the tracking tolerance",
+            _tracks),
     Verdict("energy conserved", "|stored energy final - initial| within the energy-drift tolerance", _conserved),
     Verdict("gamma adapted", "adaptive mode moved gamma off gamma_nominal at least once", _adapted),
     Verdict("no bad samples", "no sample flagged invalid input, singular A or Ebar too small", _no_bad),

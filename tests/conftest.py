@@ -9,16 +9,18 @@ import pytest
 from pvfc.codegen.cbuild import BuildOptions, build_shared
 from pvfc.codegen.generate import render_controller, write_files
 from pvfc.modeling.controller import Controller
-from pvfc.modeling.spec import load_spec
+from pvfc.modeling.spec import coordinates, load_spec
 from pvfc.modeling.variables import parameter_slices, parameter_vector_default
 
-ROBOTS = ("seed", "arm3c8")
+ROBOTS = ("seed", "arm3c8")  # serial arms, their C committed under generated/
+PARALLEL_ROBOTS = ("pointmass4", "planar4", "spatial8")  # parallel robots under gravity
+ALL_ROBOTS = ROBOTS + PARALLEL_ROBOTS
 REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="session")
 def specs():
-    return {name: load_spec(name) for name in ROBOTS}
+    return {name: load_spec(name) for name in ALL_ROBOTS}
 
 
 @pytest.fixture(scope="session")
@@ -76,13 +78,21 @@ def c_libraries(tmp_path_factory, specs, controllers):
 
 
 def random_states(spec, rng: np.random.Generator, count: int, *, speed: float = 1.0):
-    """Seeded random (q, dq, qf, p) around the spec's workspace: angles anywhere, moderate speeds,
-    parameters perturbed around their defaults (gamma both signs of mode)."""
+    """Seeded random (q, dq, qf, p) around the spec's workspace: angles anywhere (a parallel robot: within
+    0.4 m of its start, angles within 0.6 rad of it), moderate speeds, parameters perturbed around their
+    defaults (gamma both signs of mode)."""
+    from pvfc.modeling.start import start_configuration
+
     p0 = np.array(parameter_vector_default(spec))
     slices = parameter_slices(spec)
     out = []
+    q_start = start_configuration(spec)
+    spread = np.array([0.4 if unit == "m" else 0.6 for _, unit in coordinates(spec)])
     for _ in range(count):
-        q = rng.uniform(-np.pi, np.pi, spec.nq)
+        if spec.parallel:
+            q = q_start + rng.uniform(-1.0, 1.0, spec.nq) * spread
+        else:
+            q = rng.uniform(-np.pi, np.pi, spec.nq)
         dq = rng.normal(0.0, speed, spec.nq)
         qf = rng.normal(0.5, 0.3, spec.nf)
         p = p0.copy()

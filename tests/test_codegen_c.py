@@ -6,7 +6,7 @@ import subprocess
 
 import numpy as np
 import pytest
-from conftest import REPO, ROBOTS, random_states
+from conftest import ALL_ROBOTS, REPO, ROBOTS, random_states
 
 from pvfc.codegen.cbuild import CController
 from pvfc.codegen.generate import render_controller
@@ -29,11 +29,11 @@ def _c_outputs(c: CController) -> dict[str, np.ndarray]:
     return got
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_c_step_equals_casadi_on_random_states(robot, specs, controllers, c_libraries):
     spec, ctl = specs[robot], controllers[robot]
     c = CController(spec, c_libraries[(robot, "double")])
-    lengths = ctl.model.functions()["lengths"]
+    lengths, potential = ctl.model.functions()["lengths"], ctl.model.functions()["potential"]
     slices = parameter_slices(spec)
     rng = np.random.default_rng(20261213)
     worst, statuses, modes = 0.0, set(), set()
@@ -42,16 +42,18 @@ def test_c_step_equals_casadi_on_random_states(robot, specs, controllers, c_libr
         T_hold = rng.uniform(0.0, 5.0, spec.nt)
         # books: the previous sample a little way back along dq, or none (Ef < 0)
         l_prev = np.array(lengths(q - 1e-3 * dq)).ravel()
+        U_prev = float(potential(q - 1e-3 * dq))  # gravity's books (0 without gravity)
         Ef = float(rng.choice([-1.0, rng.uniform(0.0, 2.0)]))
         h = 1e-3
         c.set_parameter_vector(p)
         c.state.qf[:] = list(qf)
         c.state.Ef = Ef
         c.state.l_prev[:] = list(l_prev)
+        c.state.U_prev = U_prev
         c.state.T_hold[:] = list(T_hold)
         c.state.ready = 1.0  # set by hand, not by init: mark it initialised (the reference's default)
         c.step(q, dq, h)
-        ref = _reference(ctl, q=q, dq=dq, qf=qf, Ef=Ef, l_prev=l_prev, T_hold=T_hold, h=h, p=p)
+        ref = _reference(ctl, q=q, dq=dq, qf=qf, Ef=Ef, l_prev=l_prev, U_prev=U_prev, T_hold=T_hold, h=h, p=p)
         got = _c_outputs(c)
         assert set(got) == set(ref)
         for key, value in got.items():
@@ -66,7 +68,7 @@ def test_c_step_equals_casadi_on_random_states(robot, specs, controllers, c_libr
     assert modes == {(0, 0), (0, 1), (1, 0), (1, 1)}, modes
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_c_init_equals_casadi(robot, specs, controllers, c_libraries):
     spec, ctl = specs[robot], controllers[robot]
     c = CController(spec, c_libraries[(robot, "double")])
@@ -100,7 +102,7 @@ def test_every_generated_file_has_the_provenance_header(specs, controllers):
 
 
 @pytest.mark.skipif(shutil.which("nm") is None, reason="binutils nm not installed")
-@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_no_heap_no_stdio_in_the_library(robot, c_libraries):
     undefined = subprocess.run(["nm", "-D", "--undefined-only", str(c_libraries[(robot, "double")])],
                                capture_output=True, text=True, check=True).stdout
@@ -128,7 +130,7 @@ def test_two_controllers_side_by_side_do_not_interfere(seed_spec, c_libraries):
     assert not np.allclose(a.T, b.T)
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_float_build_tracks_double(robot, specs, c_libraries):
     """Single precision on states the controller meets in normal operation (near the start, valid)."""
     spec = specs[robot]
@@ -176,7 +178,7 @@ def test_build_accepts_relative_paths(tmp_path, monkeypatch, seed_spec, seed_con
 HYGIENE = ("-Wdouble-promotion", "-Wconversion", "-Wshadow", "-Wcast-qual")
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
 @pytest.mark.parametrize("precision", ["double", "float"])
 def test_generated_c_is_clean_under_the_embedded_warning_set(robot, precision, c_libraries, tmp_path):
     """Float literals in float builds: nothing promotes to double, no implicit narrowing, no shadowing."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
-from conftest import ROBOTS, random_states
+from conftest import ALL_ROBOTS, random_states
 
 from pvfc.modeling import tension as tn
 from pvfc.modeling.controller import unpack_parameters
@@ -49,7 +49,7 @@ def laws(controllers):
     return {name: law_function(c) for name, c in controllers.items()}
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_law_injects_no_energy_for_any_gamma(robot, specs, laws):
     spec, law = specs[robot], laws[robot]
     rng = np.random.default_rng(1)
@@ -71,7 +71,7 @@ def test_law_injects_no_energy_for_any_gamma(robot, specs, laws):
     assert checked > 50
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_flywheel_field_carries_the_rest_of_ebar(robot, specs, laws):
     spec, law = specs[robot], laws[robot]
     rng = np.random.default_rng(2)
@@ -85,9 +85,10 @@ def test_flywheel_field_carries_the_rest_of_ebar(robot, specs, laws):
     assert checked > 50
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_tensions_realise_the_law_torque(robot, specs, controllers, laws):
     spec, ctl, law = specs[robot], controllers[robot], laws[robot]
+    gravity = ctl.model.functions()["gravity"]
     rng = np.random.default_rng(3)
     checked = 0
     for q, dq, qf, p in random_states(spec, rng, 300):
@@ -97,7 +98,9 @@ def test_tensions_realise_the_law_torque(robot, specs, controllers, laws):
         if int(out["status"][0]) & GOOD_MASK:
             continue
         tau_G, tau_R, _, _, _, _, A, _ = (np.array(v) for v in law(q, dq, qf, p))
-        tau_m = (tau_G + p[0] * tau_R).ravel()[: spec.nq]
+        # under gravity the cables also hold the robot's weight: A T = tau_m + g(q) (g from the model, which
+        # test_dynamics_parallel_sympy checks against an independent derivation)
+        tau_m = (tau_G + p[0] * tau_R).ravel()[: spec.nq] + np.array(gravity(q)).ravel()
         np.testing.assert_allclose(np.array(A) @ out["T"], tau_m, rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(out["tau"], tau_m, rtol=1e-9, atol=1e-9)
         checked += 1
@@ -118,7 +121,7 @@ def _T_at(ctl, q, dq, qf, p, gamma):
     return T0 + gamma * (at(1.0) - T0)
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_gamma_intervals(robot, specs, controllers):
     spec, ctl = specs[robot], controllers[robot]
     T_min, T_max = np.array(spec.T_min), np.array(spec.T_max)
@@ -154,7 +157,7 @@ def test_gamma_intervals(robot, specs, controllers):
     assert nonempty > 30
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_adaptive_mode_never_leaves_the_box_silently(robot, specs, controllers):
     spec, ctl = specs[robot], controllers[robot]
     T_min, T_max = np.array(spec.T_min), np.array(spec.T_max)

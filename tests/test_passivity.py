@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import ROBOTS, random_states
+from conftest import ALL_ROBOTS, random_states
 
 from pvfc.modeling.pvfc_law import pvfc_terms
 from pvfc.modeling.spec import SpecError
@@ -33,7 +33,7 @@ def _with(spec, p, **values):
     return p
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_guard_caps_the_augmented_energy_and_never_adds_any(robot, specs, controllers):
     """On random states (many far above Ebar): E_aug <= Ebar after the guard, E_removed >= 0 is exactly what
     the flywheel lost, bit 64 exactly when the robot alone is above Ebar, finite outputs, the box kept in
@@ -43,7 +43,9 @@ def test_guard_caps_the_augmented_energy_and_never_adds_any(robot, specs, contro
     rng = np.random.default_rng(88)
     sl = parameter_slices(spec)
     seen_excess = seen_cap = 0
-    for q, dq, qf, p in random_states(spec, rng, 600):
+    # speeds that put the robot's kinetic energy around Ebar, above and below (a heavy platform moves slower)
+    speed = 1.0 if spec.body is None else float(np.sqrt(spec.controller.Ebar / spec.body.mass))
+    for q, dq, qf, p in random_states(spec, rng, 600, speed=speed):
         p = _with(spec, p, energy_guard=1, flywheel_update=0)
         out = _step(ctl, q=q, dq=dq, qf=qf, Ef=-1.0, l_prev=np.zeros(spec.nt), T_hold=np.zeros(spec.nt),
                     h=1e-3, p=p)

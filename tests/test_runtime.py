@@ -199,7 +199,8 @@ def test_verdicts_on_metric_values():
                 energy_final=0.995, passivity_margin=0.001, tracking_error_final=1e-4,
                 tension_violates_at_start=False, tension_excess_at_start=0.0, gamma_saturated_samples=0,
                 bad_samples=0, first_contact_time=math.nan, energy_rise_after_contact=0.0, energy_growth=-1e-4,
-                energy_window_first_max=1.001, energy_window_last_max=1.0009)
+                energy_window_first_max=1.001, energy_window_last_max=1.0009, completed_revolution=True,
+                tracking_error_rms_last_revolution=1e-3)
     tol = {"passivity": 2e-3, "tracking": 5e-3, "energy_drift": 1e-2, "energy_growth": 1e-3}.__getitem__
     names = tuple(VERDICTS)
     ok = {r["verdict"]: r["ok"] for r in evaluate(names, base, tol)}
@@ -231,7 +232,9 @@ def test_tensions_inside_needs_no_bad_samples_and_tracking_the_last_revolution()
     assert not row["ok"] and "3 bad samples" in row["detail"]
     # ending on the path is not enough when the last revolution strayed from it
     assert not check("tracks the path", tracking_error_rms_last_revolution=0.02)["ok"]
-    assert check("tracks the path", tracking_error_rms_last_revolution=0.02, completed_revolution=False)["ok"]
+    # nor is ending on the path without going round it: a robot that stopped there does not track it
+    row = check("tracks the path", tracking_error_rms_last_revolution=0.02, completed_revolution=False)
+    assert not row["ok"] and "no full revolution" in row["detail"]
 
 
 def test_all_bad_samples_do_not_count_as_tensions_inside(seed_spec, seed_runner, seed_scenarios):

@@ -1,0 +1,281 @@
+"""Parallel robots under gravity: spec errors, gravity in the law, the energy books with gravity, the bad
+sample's safe tension, the bounded refill, the design check, whole runs and the FMUs of the new kinds.
+
+The model itself (M, C, g, A) is checked against an independent sympy derivation in
+test_dynamics_parallel_sympy.py; the law's energy and interval properties for these robots run in
+test_law.py and test_passivity.py (parametrised over every shipped robot)."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import tomllib
+
+import numpy as np
+import pytest
+from conftest import PARALLEL_ROBOTS, random_states
+
+from pvfc.cli import main
+from pvfc.modeling.checks import design_report, segment_distance
+from pvfc.modeling.controller import Controller
+from pvfc.modeling.plant import Plant
+from pvfc.modeling.spec import SpecError, builtin_spec_path, parse_spec
+from pvfc.modeling.start import start_configuration
+from pvfc.modeling.variables import BAD_SAMPLE_MASK, STATUS_INVALID_INPUT, parameter_slices, parameter_vector_default
+
+
+def _doc(robot: str) -> dict:
+    return tomllib.loads(builtin_spec_path(robot).read_text(encoding="utf-8"))
+
+
+def _parse(doc: dict):
+    return parse_spec(doc, "test.toml")
+
+
+def _step(ctl, **kw):
+    out = ctl.step(**kw)
+    return {k: np.array(v).ravel() for k, v in out.items()}
+
+
+# ---- the spec ------------------------------------------------------------------------------------
+
+def _edited(robot: str, edit) -> dict:
+    doc = _doc(robot)
+    edit(doc)
+    return doc
+
+
+@pytest.mark.parametrize("robot, edit, message", [
+    ("pointmass4", lambda d: d["cable"][0].update(attach=[0.1, 0.0]), "cable[1]: unknown key(s) attach"),
+    ("planar4", lambda d: d["cable"][2].pop("attach"), "cable[3].attach: missing required key"),
+    ("spatial8", lambda d: d["body"].update(inertia=[1.0, 1.0, -1.0]), "body.inertia: must be a positive definite"),
+    ("spatial8", lambda d: d["body"].update(inertia=[1.0, 1.0, 1.0, 2.0, 0.0, 0.0]), "body.inertia: must be a"),
+    ("spatial8", lambda d: d.update(gravity=[0.0, -9.81]), "gravity: must have 3 entries"),
+    ("planar4", lambda d: d.update(cable=d["cable"][:3]), "a planar_platform has 3 degrees of freedom"),
+    ("spatial8", lambda d: d["start"].update(q=[0.3, 0.0, 2.5, 0.0, 1.45, 0.0]), "start.q: beta = q[5] = 1.45"),
+    ("spatial8", lambda d: d["field"].update(orientation=[0.0, -1.5, 0.0]), "field.orientation: beta = -1.5"),
+    ("spatial8", lambda d: d["field"].update(kind="ellipse"), "field.kind: a ellipse is a planar path"),
+    ("spatial8", lambda d: d["field"].update(normal=[0.0, 0.0, 0.0]), "field.normal: must be a non-zero vector"),
+    ("pointmass4", lambda d: d["field"].update(orientation=0.1), "field: unknown key(s) orientation"),
+    ("pointmass4", lambda d: d["body"].update(inertia=0.1), "body: unknown key(s) inertia"),
+    ("planar4", lambda d: d["body"].update(mass=0.0), "body.mass: must be >= 0.001"),
+    ("spatial8", lambda d: d["cable"][1].update(anchor=[4.0, -3.0]), "cable[2].anchor: must have 3 entries"),
+    ("spatial8", lambda d: d.update(kind="hexapod"), "kind: must be one of serial, point_mass"),
+    ("spatial8", lambda d: d["controller"].update(energy_refill=-1.0), "controller.energy_refill: must be >= 0"),
+])
+def test_bad_parallel_specs_name_the_key(robot, edit, message):
+    with pytest.raises(SpecError) as err:
+        _parse(_edited(robot, edit))
+    assert message in str(err.value)
+
+
+def test_a_serial_arm_takes_gravity_in_its_plane_and_refuses_a_body():
+    doc = _doc("seed")
+    doc["gravity"] = [0.0, -9.81]
+    spec = _parse(doc)
+    assert spec.kind == "serial" and spec.has_gravity
+    g = np.array(Controller(spec).model.functions()["gravity"]([0.0, 0.0])).ravel()
+    # both links horizontal along x: torques m g x_com summed outward (link 1: 0.5 + 1.5 m, link 2: 1.5 m)
+    assert g == pytest.approx([9.81 * (0.5 + 1.5), 9.81 * 0.5], rel=1e-12)
+    doc["body"] = {"mass": 1.0}
+    with pytest.raises(SpecError, match="unknown key"):
+        _parse(doc)
+
+
+def test_a_start_position_puts_a_platform_at_the_orientation_target():
+    doc = _doc("spatial8")
+    doc["start"] = {"position": [0.3, 0.0, 2.5]}
+    doc["field"]["orientation"] = [0.1, -0.2, 0.3]
+    q = start_configuration(_parse(doc))
+    assert q == pytest.approx([0.3, 0.0, 2.5, 0.1, -0.2, 0.3])
+
+
+# ---- gravity in the law ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("robot", PARALLEL_ROBOTS)
+def test_gravity_adds_exactly_its_least_squares_tension(robot, specs, controllers):
+    """Fixed gamma: T with gravity minus T of the same robot without gravity is A^+ g(q) (the law's own terms
+    do not depend on gravity), so A T carries the weight on top of the law's torque."""
+    spec, ctl = specs[robot], controllers[robot]
+    flat = Controller(dataclasses.replace(spec, gravity=tuple(0.0 for _ in spec.gravity)))
+    fns = ctl.model.functions()
+    rng = np.random.default_rng(11)
+    checked = 0
+    for q, dq, qf, p in random_states(spec, rng, 100, speed=0.3):
+        p = p.copy()
+        p[1] = 0.0  # fixed gamma
+        kw = dict(q=q, dq=dq, qf=qf, Ef=-1.0, l_prev=np.zeros(spec.nt), T_hold=np.zeros(spec.nt), h=1e-3, p=p)
+        a, b = _step(ctl, **kw), _step(flat, **kw)
+        if (int(a["status"][0]) | int(b["status"][0])) & BAD_SAMPLE_MASK:
+            continue
+        A, g = np.array(fns["structure"](q)), np.array(fns["gravity"](q)).ravel()
+        np.testing.assert_allclose(a["T"] - b["T"], np.linalg.pinv(A) @ g, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(A @ a["T"], A @ b["T"] + g, rtol=1e-9, atol=1e-9)
+        checked += 1
+    assert checked > 50
+
+
+@pytest.mark.parametrize("robot", PARALLEL_ROBOTS)
+def test_the_books_credit_gravity_and_conserve_the_augmented_energy(robot, specs, controllers):
+    """Hold T over one period from a moving state (plant integrated finely): the robot's kinetic energy
+    changes by the cables' work -T.dl plus gravity's -dU, and the books move exactly that out of the flywheel,
+    so kinetic + flywheel energy is conserved to the integrator's accuracy."""
+    spec, ctl = specs[robot], controllers[robot]
+    fns = ctl.model.functions()
+    rk4 = Plant(ctl.model).rk4_step(50)
+    sl = parameter_slices(spec)
+    p = np.array(parameter_vector_default(spec))
+    p[sl["energy_guard"]], p[sl["flywheel_update"]], p[sl["energy_refill"]] = 0.0, 1.0, 0.0
+    rng = np.random.default_rng(12)
+    h = 0.01
+    for q0, dq0, _, _ in random_states(spec, rng, 10, speed=0.3):
+        T = np.array(spec.T_min) + rng.uniform(0.2, 0.8, spec.nt) * (np.array(spec.T_max) - np.array(spec.T_min))
+        q1, dq1 = (np.array(v).ravel() for v in rk4(q0, dq0, T, h, np.zeros(6)))
+        ke = [0.5 * dq @ np.array(fns["mass"](q)) @ dq for q, dq in ((q0, dq0), (q1, dq1))]
+        work = -T @ (np.array(fns["lengths"](q1)).ravel() - np.array(fns["lengths"](q0)).ravel())
+        dU = float(fns["potential"](q1)) - float(fns["potential"](q0))
+        assert ke[1] - ke[0] == pytest.approx(work - dU, abs=1e-9 * max(1.0, abs(work)))
+        Ef = 2.0 * spec.controller.Ebar
+        qf = np.full(spec.nf, np.sqrt(2.0 * Ef / spec.nf))  # m_f = 1: energy Ef
+        out = _step(ctl, q=q1, dq=dq1, qf=qf, Ef=Ef, l_prev=np.array(fns["lengths"](q0)).ravel(),
+                    U_prev=float(fns["potential"](q0)), T_hold=T, h=1e-3, p=p)
+        if int(out["status"][0]) & BAD_SAMPLE_MASK:
+            continue
+        assert out["E_flywheel"][0] == pytest.approx(Ef - (work - dU), rel=1e-12, abs=1e-12)
+        assert ke[1] + out["E_flywheel"][0] == pytest.approx(ke[0] + Ef, abs=1e-9 * max(1.0, abs(work)))
+
+
+@pytest.mark.parametrize("robot", PARALLEL_ROBOTS)
+def test_a_bad_sample_holds_the_weight(robot, specs, controllers):
+    """h outside [0, h_max] is refused: the safe tension is the one nearest the middle of the box that holds
+    the robot against gravity (A T = g), where that lies inside the box."""
+    spec, ctl = specs[robot], controllers[robot]
+    fns = ctl.model.functions()
+    rng = np.random.default_rng(13)
+    held = 0
+    for q, dq, qf, p in random_states(spec, rng, 120, speed=0.3):
+        out = _step(ctl, q=q, dq=dq, qf=qf, Ef=-1.0, l_prev=np.zeros(spec.nt), T_hold=np.zeros(spec.nt),
+                    h=-1.0, p=p)
+        assert int(out["status"][0]) & STATUS_INVALID_INPUT
+        T = out["T"]
+        if np.all(T > np.array(spec.T_min) + 1e-9) and np.all(T < np.array(spec.T_max) - 1e-9):
+            A, g = np.array(fns["structure"](q)), np.array(fns["gravity"](q)).ravel()
+            np.testing.assert_allclose(A @ T, g, rtol=1e-9, atol=1e-9)
+            held += 1
+    assert held > 30
+
+
+@pytest.mark.parametrize("robot", PARALLEL_ROBOTS)
+def test_the_refill_is_bounded_and_never_passes_ebar(robot, specs, controllers):
+    spec, ctl = specs[robot], controllers[robot]
+    mass = ctl.model.functions()["mass"]
+    sl = parameter_slices(spec)
+    rng = np.random.default_rng(14)
+    refilled = 0
+    for q, dq, qf, p in random_states(spec, rng, 300, speed=0.3):
+        p = p.copy()
+        power = float(rng.choice([0.0, rng.uniform(0.0, 50.0)]))
+        p[sl["energy_refill"]] = power
+        qf = qf * float(rng.uniform(0.0, 1.0))
+        h = float(rng.uniform(1e-4, 2e-3))
+        out = _step(ctl, q=q, dq=dq, qf=qf, Ef=-1.0, l_prev=np.zeros(spec.nt), T_hold=np.zeros(spec.nt), h=h, p=p)
+        if int(out["status"][0]) & BAD_SAMPLE_MASK:
+            assert out["E_added"][0] == 0.0
+            continue
+        Ebar, m_f = p[sl["Ebar"]][0], p[sl["m_f"]][0]
+        E_before = 0.5 * dq @ np.array(mass(q)) @ dq + 0.5 * m_f * qf @ qf
+        added = out["E_added"][0]
+        assert 0.0 <= added <= power * h * (1 + 1e-12)
+        expected = min(max(Ebar - E_before, 0.0), power * h)
+        assert added == pytest.approx(expected, rel=1e-9, abs=1e-15)
+        if E_before <= Ebar:
+            assert out["E_aug"][0] <= Ebar * (1 + 1e-12)
+            assert out["E_aug"][0] == pytest.approx(E_before + added, rel=1e-9, abs=1e-12)
+        refilled += added > 0.0
+    assert refilled > 30
+
+
+# ---- the design check ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("robot", PARALLEL_ROBOTS)
+def test_shipped_parallel_robots_pass_their_design_check(robot, specs):
+    report = design_report(specs[robot], path_samples=120, closure_samples=30)
+    assert report.errors == [] and report.wrench_margin_min > 1.0 and report.margin_min > 1.0
+    assert report.path_energy_max < specs[robot].controller.Ebar
+
+
+def test_a_platform_too_heavy_for_its_cables_is_refused_with_where():
+    doc = _doc("spatial8")
+    doc["body"]["mass"] = 60.0  # 589 N of weight on cables of at most 200 N each
+    report = design_report(_parse(doc), path_samples=60, closure_samples=12)
+    (error,) = [e for e in report.errors if "delivers gravity" in e]
+    assert "limits.T_max" in error and "leaves the box by" in error
+    assert report.wrench_margin_min < 0.0
+
+
+def test_planar_crossings_are_one_warning_and_spatial_near_misses_are_named():
+    report = design_report(_parse(_doc("planar4")), path_samples=60, closure_samples=12)
+    assert [w for w in report.warnings if "cross on the path" in w] == [
+        "cable pairs 1-4, 2-3 cross on the path (numbers as in [[cable]]): in a plane they must run in separate "
+        "layers, or they rub"]
+    doc = _doc("spatial8")
+    # cable 2 re-routed to pass 1 mm from cable 1's segment (its anchor mirrored past cable 1's line)
+    doc["cable"][1]["anchor"] = [-4.0, -2.999, 1.0]
+    doc["cable"][1]["attach"] = [-0.65, -0.125, 0.75]
+    report = design_report(_parse(doc), path_samples=60, closure_samples=12)
+    assert any("cables 1 and 2" in w and "m close" in w for w in report.warnings), report.warnings
+
+
+def test_segment_distance_against_sampling():
+    rng = np.random.default_rng(15)
+    s = np.linspace(0.0, 1.0, 401)
+    for dim in (2, 3):
+        for _ in range(40):
+            p0, p1, q0, q1 = rng.normal(size=(4, dim))
+            a = p0 + s[:, None] * (p1 - p0)
+            b = q0 + s[:, None] * (q1 - q0)
+            brute = np.min(np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2))
+            d = segment_distance(p0, p1, q0, q1)
+            assert d <= brute + 1e-12 and d >= brute - 2e-2 * np.linalg.norm(p1 - p0)
+
+
+# ---- whole runs and FMUs ---------------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_spatial_platform_tracks_its_circle_for_a_minute_under_gravity(tmp_path):
+    out = tmp_path / "verify"
+    rc = main(["verify", "--robot", "spatial8", "--scenario", "spatial8_track", "--out", str(out), "--no-csv"])
+    assert rc == 0
+    m = json.loads((out / "summary.json").read_text())["scenarios"]["spatial8_track"]
+    assert m["tracking_error_rms_last_revolution"] <= 1e-3 and m["completed_revolution"]
+    assert 0.0 <= m["tension_min"] and m["tension_max"] <= 200.0 and m["bad_samples"] == 0
+    assert m["passivity_margin"] <= 1e-9
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("version", [2, 3])
+def test_fmus_of_the_spatial_platform_validate_and_hold_it_still(tmp_path, version):
+    """Both FMUs of the 6-DOF robot pass fmpy's validator; the plant FMU, driven by a tension that holds the
+    platform's weight (A T = g), keeps it at rest."""
+    from fmpy.validation import validate_fmu
+    from test_fmu import Slave, joint_names, tension_names
+
+    from pvfc.fmu.build import build_fmu
+    from pvfc.modeling.spec import load_spec
+
+    spec = load_spec("spatial8")
+    paths = {plant: build_fmu(spec, tmp_path, fmi_version=version, plant=plant) for plant in (False, True)}
+    for path in paths.values():
+        assert validate_fmu(str(path)) == []
+    fns = Controller(spec).model.functions()
+    q0 = start_configuration(spec)
+    A, g = np.array(fns["structure"](q0)), np.array(fns["gravity"](q0)).ravel()
+    T0 = (np.array(spec.T_min) + np.array(spec.T_max)) / 2
+    T = T0 + np.linalg.pinv(A) @ (g - A @ T0)
+    plant = Slave(paths[True], "plant")
+    plant.start()
+    for k in range(200):
+        plant.set_real(dict(zip(tension_names(spec), T)))
+        plant.do_step(k * 1e-3, 1e-3)
+    state = np.array(plant.get_real(*joint_names(spec)))
+    plant.free()
+    assert np.max(np.abs(state[:6] - q0)) < 1e-9 and np.max(np.abs(state[6:])) < 1e-8
