@@ -116,6 +116,8 @@ class DesignReport:
     closure_fail: list[tuple[float, ...]] = field(default_factory=list)
     wrench_margin_min: float = math.nan    # gravity plus the field's load: smallest margin along the path [N]
     wrench_margin_at: tuple[float, ...] = ()
+    law_margin_min: float = math.nan       # the law's own tension (T0 + A^+ (tau - A T0)) on the path [N]
+    law_margin_at: tuple[float, ...] = ()
     interference: list[tuple[int, int, float, tuple[float, ...]]] = field(default_factory=list)  # i, j, distance, where
     errors: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
@@ -137,7 +139,9 @@ class DesignReport:
                      f"zero-wrench tension margin {self.margin_min + 0.0:.3f} N")
         if self.wrench_margin_at:
             lines.append(f"  wrench feasibility (gravity + the field's load) along the path: tension margin "
-                         f"{self.wrench_margin_min + 0.0:.3f} N, smallest at {_fmt(self.wrench_margin_at)} m")
+                         f"{self.wrench_margin_min + 0.0:.3f} N, smallest at {_fmt(self.wrench_margin_at)} m; "
+                         f"the law's own tension {self.law_margin_min + 0.0:.3f} N, smallest at "
+                         f"{_fmt(self.law_margin_at)} m")
         lines += [f"  WARNING: {w}" for w in self.warnings]
         lines += [f"  ERROR: {e}" for e in self.errors]
         return "\n".join(lines)
@@ -287,20 +291,35 @@ def _closure(ctx: _Context, path_samples: int, closure_samples: int) -> _Closure
     return _Closure(sig, clo, mar, mar_at, fails)
 
 
-def _wrench(ctx: _Context, controller: Controller, samples: int) -> tuple[float, tuple[float, ...]]:
-    """Smallest margin along the path of a tension in the box that delivers gravity plus the field's load."""
+@dataclass
+class _Wrench:
+    margin: float               # best tension in the box that delivers the load: its smallest distance to a limit
+    at: tuple[float, ...]
+    law_margin: float           # the law's own tension there, T0 + A^+ (tau - A T0): the same distance
+    law_at: tuple[float, ...]
+
+
+def _wrench(ctx: _Context, controller: Controller, samples: int) -> _Wrench:
+    """Along the path: is there a tension in the box that delivers gravity plus the field's load, and does the
+    law's closed-form distribution find one? (On the path the law's R term vanishes, so gamma cannot move it.)"""
     structure, load = ctx.fns["structure"], controller.load_function
     T_min, T_max = np.array(ctx.spec.T_min), np.array(ctx.spec.T_max)
-    worst, at = math.inf, tuple[float, ...]()
+    T0 = (T_min + T_max) / 2.0
+    out = _Wrench(math.inf, (), math.inf, ())
     for idx in np.linspace(0, len(ctx.qs) - 1, samples).astype(int):
         A = np.array(structure(ctx.qs[idx]))
         tau = np.array(load(ctx.qs[idx], ctx.p)).ravel()
         if not (np.all(np.isfinite(A)) and np.all(np.isfinite(tau))):
             continue  # reported by the closure and energy checks
+        where = tuple(float(v) for v in ctx.path[idx])
         margin = wrench_lp(A, tau, T_min, T_max)
-        if margin < worst:
-            worst, at = margin, tuple(float(v) for v in ctx.path[idx])
-    return worst, at
+        if margin < out.margin:
+            out.margin, out.at = margin, where
+        T_law = T0 + np.linalg.pinv(A) @ (tau - A @ T0)
+        law_margin = float(min(np.min(T_law - T_min), np.min(T_max - T_law)))
+        if law_margin < out.law_margin:
+            out.law_margin, out.law_at = law_margin, where
+    return out
 
 
 def _interference(ctx: _Context, samples: int) -> list[tuple[int, int, float, tuple[float, ...]]]:
@@ -340,11 +359,17 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
         where = ", ".join(_fmt(x) for x in cl.fails[:5])
         errors.append(f"wrench closure is lost on the task path at {len(cl.fails)} of {closure_samples} sampled "
                       f"points, e.g. {where} m: move the cable anchors ([[cable]] anchor) or the path ([field])")
-    wrench_min, wrench_at = _wrench(ctx, controller, closure_samples)
-    if not cl.fails and wrench_min < 0.0:
+    wr = _wrench(ctx, controller, closure_samples)
+    if not cl.fails and wr.margin < 0.0:
         errors.append(f"no tension inside [T_min, T_max] delivers gravity plus the field's load near "
-                      f"{_fmt(wrench_at)} m (the best one leaves the box by {-wrench_min:.3g} N): raise "
+                      f"{_fmt(wr.at)} m (the best one leaves the box by {-wr.margin:.3g} N): raise "
                       f"limits.T_max, lower field.speed, or move the path ([field] center) or the anchors")
+    elif not cl.fails and wr.law_margin < 0.0:
+        errors.append(f"the law's tension distribution T0 + A^+ (tau - A T0) leaves [T_min, T_max] by "
+                      f"{-wr.law_margin:.3g} N near {_fmt(wr.law_at)} m although tensions inside exist (margin "
+                      f"{wr.margin:.3g} N): on the path gamma cannot move it, so the controller would clip and "
+                      f"lose the law's torque; move the path towards the middle of the workspace, lighten the "
+                      f"payload, or move the anchors")
     warnings: list[str] = []
     if not cl.fails and cl.margin_min < 0.0:
         warnings.append(f"the zero-wrench tension margin is negative ({cl.margin_min:.3g} N) near "
@@ -367,4 +392,5 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
                         band_inner=inner, band_outer=outer, start_energies=start_energies,
                         sigma_min=cl.sigma_min, closure_min=cl.closure_min, margin_min=cl.margin_min,
                         closure_fail=cl.fails, errors=errors, warnings=warnings,
-                        wrench_margin_min=wrench_min, wrench_margin_at=wrench_at, interference=interference)
+                        wrench_margin_min=wr.margin, wrench_margin_at=wr.at, law_margin_min=wr.law_margin,
+                        law_margin_at=wr.law_at, interference=interference)

@@ -17,11 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .checks import closure_lp, ik_track
+from .checks import closure_lp, ik_track, wrench_lp
 from .controller import Controller
 from .fields import field_class
 from .spec import RobotSpec
-from .start import start_configuration, two_link_ik
+from .start import orientation_target, start_configuration, two_link_ik
 from .variables import parameter_slices, parameter_vector_default
 
 
@@ -45,17 +45,27 @@ class WorkspaceMap:
         return float(np.max(self.gamma_lo)), float(np.min(self.gamma_hi))
 
 
-def _margins(structure, q: np.ndarray, T_min: np.ndarray, T_max: np.ndarray) -> tuple[float, float]:
+def _margins(structure, q: np.ndarray, T_min: np.ndarray, T_max: np.ndarray, gravity=None) -> tuple[float, float]:
+    """(tension margin of holding the robot at rest, smallest singular value of A): at rest the cables deliver
+    nothing (zero wrench) or, under gravity, the weight."""
     A = np.array(structure(q))
     if not np.all(np.isfinite(A)):
         return np.nan, np.nan
-    _, margin = closure_lp(A, T_min, T_max)
+    if gravity is None:
+        _, margin = closure_lp(A, T_min, T_max)
+    else:
+        margin = wrench_lp(A, np.array(gravity(q)).ravel(), T_min, T_max)
     return float(margin), float(np.linalg.svd(A, compute_uv=False)[-1])
 
 
 def _solve(spec: RobotSpec, fk, jac, q_guess: np.ndarray, x: float, y: float) -> np.ndarray | None:
     """Joint angles reaching (x, y): the spec's elbow branch in closed form for 2 links, else damped
-    least squares from the neighbouring solution."""
+    least squares from the neighbouring solution. A parallel robot: its start configuration moved to (x, y)
+    (height and orientation kept)."""
+    if spec.parallel:
+        q = q_guess.copy()
+        q[:2] = (x, y)
+        return q
     if spec.nq == 2:
         try:
             return two_link_ik(spec.links[0].length, spec.links[1].length, x, y, spec.start.elbow)
@@ -72,6 +82,7 @@ def workspace_map(spec: RobotSpec, controller: Controller | None = None, grid: i
     controller = controller or Controller(spec)
     fns = controller.model.functions()
     fk, jac, structure = fns["fk"], fns["jacobian"], fns["structure"]
+    gravity = fns["gravity"] if spec.has_gravity else None
     T_min, T_max = np.array(spec.T_min), np.array(spec.T_max)
     q0 = start_configuration(spec)
     anchors = np.array([c.anchor for c in spec.cables], dtype=float)
@@ -80,7 +91,7 @@ def workspace_map(spec: RobotSpec, controller: Controller | None = None, grid: i
 
     # the grid covers the path, the anchors and the arm's reach
     reach = sum(link.length for link in spec.links)
-    pts = np.vstack([path, anchors, [[-reach, -reach], [reach, reach]]])
+    pts = np.vstack([path[:, :2], anchors[:, :2], [[-reach, -reach], [reach, reach]]])
     lo, hi = pts.min(axis=0) - 0.1, pts.max(axis=0) + 0.1
     xs, ys = np.linspace(lo[0], hi[0], grid), np.linspace(lo[1], hi[1], grid)
     margin = np.full((grid, grid), np.nan)
@@ -94,23 +105,21 @@ def workspace_map(spec: RobotSpec, controller: Controller | None = None, grid: i
                 q = q0.copy()
                 continue  # out of reach: left blank
             q = solved
-            margin[i, j], sigma[i, j] = _margins(structure, q, T_min, T_max)
+            margin[i, j], sigma[i, j] = _margins(structure, q, T_min, T_max, gravity)
 
-    qs = ik_track(fk, jac, q0, np.vstack([np.linspace(x_start, path[0], 20), path]))[20:]
-    path_margin = np.array([_margins(structure, q, T_min, T_max)[0] for q in qs])
+    if spec.parallel:  # the path in the coordinates themselves, at the orientation target
+        qs = np.array([np.concatenate([x, orientation_target(spec)]) for x in path])
+    else:
+        qs = ik_track(fk, jac, q0, np.vstack([np.linspace(x_start, path[0], 20), path]))[20:]
+    path_margin = np.array([_margins(structure, q, T_min, T_max, gravity)[0] for q in qs])
     gamma_lo, gamma_hi = _gamma_along(spec, controller, qs)
 
-    model_points = fns["points"]
-    P = np.array(model_points(q0))
-    attach = []
-    for cable in spec.cables:
-        joint = P[:, cable.link - 1]
-        nxt = P[:, cable.link]
-        direction = (nxt - joint) / np.linalg.norm(nxt - joint)
-        attach.append(joint + cable.attach * direction)
-    return WorkspaceMap(xs=xs, ys=ys, margin=margin, sigma_min=sigma, path=path, path_margin=path_margin,
-                        gamma_lo=gamma_lo, gamma_hi=gamma_hi, anchors=anchors, attachments=np.array(attach),
-                        links=P.T)
+    attach = np.array(fns["attachments"](q0)).T
+    # the arm's joints and tip, or a platform's outline through its attachment points (x, y)
+    P = np.array(fns["points"](q0)).T if not spec.parallel else np.vstack([attach, attach[:1]])
+    return WorkspaceMap(xs=xs, ys=ys, margin=margin, sigma_min=sigma, path=path[:, :2], path_margin=path_margin,
+                        gamma_lo=gamma_lo, gamma_hi=gamma_hi, anchors=anchors[:, :2], attachments=attach[:, :2],
+                        links=P[:, :2])
 
 
 def _gamma_along(spec: RobotSpec, controller: Controller, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

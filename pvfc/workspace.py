@@ -16,6 +16,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plot-format", choices=("png", "svg", "pdf"), default="png")
 
 
+def margin_name(spec) -> str:
+    """What the map shows: the margin of holding the robot at rest (under gravity: holding its weight)."""
+    return "tension margin holding the weight" if spec.has_gravity else "zero-wrench tension margin"
+
+
 def plot(spec, wm, path: Path) -> Path:
     import matplotlib
 
@@ -28,7 +33,7 @@ def plot(spec, wm, path: Path) -> Path:
     X, Y = np.meshgrid(wm.xs, wm.ys)
     levels = np.linspace(0.0, max(float(np.nanmax(wm.margin)), 1e-6), 11)
     cf = ax.contourf(X, Y, np.where(wm.margin > 0, wm.margin, np.nan), levels=levels, cmap="viridis")
-    fig.colorbar(cf, ax=ax, label="zero-wrench tension margin [N]")
+    fig.colorbar(cf, ax=ax, label=f"{margin_name(spec)} [N]")
     if np.nanmin(wm.margin) < 0 < np.nanmax(wm.margin):
         ax.contour(X, Y, wm.margin, levels=[0.0], colors="C3", linewidths=1.5)
     lost = np.where(wm.margin <= 0, 1.0, np.nan)
@@ -40,7 +45,8 @@ def plot(spec, wm, path: Path) -> Path:
     ax.plot(wm.anchors[:, 0], wm.anchors[:, 1], "k^", ms=7, label="cable anchors")
     for i, a in enumerate(wm.anchors):
         ax.annotate(str(i + 1), a, textcoords="offset points", xytext=(4, 4), fontsize=8)
-    ax.plot(wm.links[:, 0], wm.links[:, 1], "o-", color="C1", lw=2, ms=4, label="arm at the start")
+    body = "platform at the start" if spec.parallel else "arm at the start"
+    ax.plot(wm.links[:, 0], wm.links[:, 1], "o-", color="C1", lw=2, ms=4, label=body)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -87,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
                "grid_points_with_closure": int(np.sum(wm.margin > 0)),
                "grid_points_reached": int(np.sum(np.isfinite(wm.margin)))}
     (out / f"{spec.name}_workspace.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    print(f"{spec.name}: zero-wrench tension margin along the path >= {summary['path_margin_min']:.3f} N "
+    print(f"{spec.name}: {margin_name(spec)} along the path >= {summary['path_margin_min']:.3f} N "
           f"(smallest at ({summary['path_margin_argmin'][0]:.3f}, {summary['path_margin_argmin'][1]:.3f}) m); "
           + (f"a fixed gamma in [{lo:.3g}, {hi:.3g}] keeps the box from a start at rest anywhere on the path"
              if lo <= hi else "no fixed gamma keeps the box from every start on the path (gamma_mode = adaptive "

@@ -409,14 +409,26 @@ def default_scenario_path(spec: RobotSpec, robot_arg: str | None) -> Path | None
     return path if path.is_file() else None
 
 
+def lap_time(spec: RobotSpec) -> float:
+    """Seconds for one lap of the path at the field's speed on it (|V| = speed m/s there)."""
+    from pvfc.modeling.fields import field_class
+
+    points = field_class(spec.field.kind).path_points(dict(spec.field.params), 2000)
+    perimeter = float(np.sum(np.linalg.norm(np.diff(np.vstack([points, points[:1]]), axis=0), axis=1)))
+    return perimeter / spec.field.value("speed")
+
+
 def load_scenarios(spec: RobotSpec, path: Path | None) -> ScenarioFile:
     if path is None:
-        # No scenario file: one run of the spec as written, expected to keep the tensions inside
-        # without falling back to the safe tensions of a bad sample.
+        # No scenario file: one run of the spec as written, expected to keep the tensions inside without
+        # falling back to the safe tensions of a bad sample, to stay passive and to track the path, over at
+        # least 10 s and two laps of the path.
+        h = spec.controller.period
+        duration = h * math.ceil(max(10.0, 2.0 * lap_time(spec)) / h - 1e-9)
         s = Scenario(name=f"{spec.name}_default", description="the spec's own parameters and start",
-                     duration=10.0, period=spec.controller.period, parameters=(), start_position=None,
+                     duration=duration, period=h, parameters=(), start_position=None,
                      start_q=None, start_dq=None, wall=None, plant_substeps=1,
-                     expect=("tensions inside limits", "no bad samples"))
+                     expect=("tensions inside limits", "passive", "tracks the path", "no bad samples"))
         return ScenarioFile(source="<spec defaults>", scenarios=(s,), sweep=None)
     path = Path(path)
     try:

@@ -160,7 +160,8 @@ def test_null_pointers_are_refused(seed_spec, c_libraries):
     assert status == 4
     assert c._init(None, None, None, None) == 4
     p = parameter_vector_default(seed_spec)
-    assert len(p) == 4 + 2 * seed_spec.nt + 3 + 5  # ... energy_guard, flywheel_update, h_max, the field's 5
+    # ... energy_guard, flywheel_update, energy_refill, h_max, the field's 5
+    assert len(p) == 4 + 2 * seed_spec.nt + 4 + 5
 
 
 def test_build_accepts_relative_paths(tmp_path, monkeypatch, seed_spec, seed_controller):

@@ -279,3 +279,25 @@ def test_fmus_of_the_spatial_platform_validate_and_hold_it_still(tmp_path, versi
     state = np.array(plant.get_real(*joint_names(spec)))
     plant.free()
     assert np.max(np.abs(state[:6] - q0)) < 1e-9 and np.max(np.abs(state[6:])) < 1e-8
+
+
+def test_workspace_map_of_a_platform_shows_the_margin_of_holding_its_weight():
+    """Under gravity the map's margin is that of a tension in the box with A T = g (at rest), checked at a
+    path point against a linear program written here."""
+    from scipy.optimize import linprog
+
+    from pvfc.modeling.workspace import workspace_map
+
+    spec = _parse(_doc("planar4"))
+    wm = workspace_map(spec, grid=5, path_samples=12)
+    fns = Controller(spec).model.functions()
+    q = np.concatenate([np.array([0.2, 0.0]), [0.0]])  # the path's first point, at the target angle
+    A, g = np.array(fns["structure"](q)), np.array(fns["gravity"](q)).ravel()
+    n = spec.nt
+    # maximise s: A T = g, T_min + s <= T <= T_max - s
+    res = linprog(np.r_[np.zeros(n), -1.0],
+                  A_ub=np.block([[-np.eye(n), np.ones((n, 1))], [np.eye(n), np.ones((n, 1))]]),
+                  b_ub=np.r_[-np.array(spec.T_min), np.array(spec.T_max)],
+                  A_eq=np.c_[A, np.zeros(spec.nq)], b_eq=g, bounds=[(None, None)] * (n + 1))
+    assert wm.path_margin[0] == pytest.approx(-res.fun, abs=1e-6)
+    assert np.all(wm.path_margin > 0) and wm.path.shape[1] == 2 and wm.links.shape == (5, 2)

@@ -247,9 +247,12 @@ def test_all_bad_samples_do_not_count_as_tensions_inside(seed_spec, seed_runner,
     assert not res.passed
 
 
-def test_default_scenario_expects_no_bad_samples(seed_spec):
+def test_default_scenario_expects_tracking_passivity_and_no_bad_samples(seed_spec):
     (s,) = load_scenarios(seed_spec, None).scenarios
-    assert s.expect == ("tensions inside limits", "no bad samples")
+    assert s.expect == ("tensions inside limits", "passive", "tracks the path", "no bad samples")
+    # two laps of the seed's circle (R = 0.5 m at 0.5 m/s: 6.28 s each) are more than the 10-s floor
+    assert s.duration == pytest.approx(2 * 2 * np.pi * 0.5 / 0.5, abs=2e-3)
+    assert abs(s.duration / s.period - round(s.duration / s.period)) < 1e-9
 
 
 # --- the seed scenarios, 10 s each -------------------------------------------------------------
