@@ -1,4 +1,4 @@
-"""`pvfc` command line: generate, fmu, verify, bench, embedded.
+"""`pvfc` command line: generate, fmu, verify, bench, workspace, embedded, import.
 
 Each subcommand lives in its own module with `add_arguments(parser)` and `run(args) -> int`,
 imported only when used so that `pvfc generate` does not pay for matplotlib or fmpy.
@@ -25,6 +25,7 @@ COMMANDS = {
     "bench": ("pvfc.bench.bench", "measure speed and size, write bench.json"),
     "workspace": ("pvfc.workspace", "map wrench closure over the task plane and the gamma range along the path"),
     "embedded": ("pvfc.bench.embedded", "build the Cortex-M4F firmware images: sizes, step stack, heap/stdio check"),
+    "import": ("pvfc.importer", "convert a CASPR single-link model (bodies and cables XML) into a spec"),
 }
 
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_CANNOT_RUN = 0, 1, 2

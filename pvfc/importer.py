@@ -1,0 +1,41 @@
+"""`pvfc import`: convert another toolbox's robot model into a pvfc spec (CASPR: modeling.caspr, docs/caspr.md)."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+FORMATS = ("caspr",)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("format", choices=FORMATS, help="the model's format: caspr (a CASPR single-link model)")
+    p.add_argument("bodies", type=Path, help="the bodies XML file (<model>_bodies.xml)")
+    p.add_argument("cables", type=Path, help="the cables XML file (<model>_cables.xml)")
+    p.add_argument("--cable-set", default=None, metavar="ID",
+                   help="the <cable_set id> to convert (default: the file's default_cable_set, else its first)")
+    p.add_argument("--out", type=Path, required=True, metavar="SPEC.toml", help="the spec file to write")
+
+
+def run(args: argparse.Namespace) -> int:
+    from pvfc.modeling.caspr import EBAR_FACTOR, EBAR_TUBE_FACTOR, convert, write_spec
+    from pvfc.modeling.spec import SpecError
+
+    if args.robot is not None:
+        raise SpecError("pvfc import writes a spec and reads none: --robot does not apply (use --out)")
+    if args.out.is_dir():
+        raise SpecError(f"--out {args.out}: is a directory; give the spec file to write")
+    conv = convert(args.bodies, args.cables, args.cable_set, source=args.out.name)
+    model, cs = conv.model, conv.model.cable_set
+    print(f"{model.bodies_file}: link {model.body.name!r}, joint {model.body.joint} -> kind = {model.kind} "
+          f"({model.nq} degrees of freedom)")
+    print(f"{model.cables_file}: cable set {cs.id!r} ({cs.how}), {model.nt} cables")
+    ch = conv.choice
+    q = ", ".join(f"{v:.3f}" for v in ch.tube.q)
+    print(f"Ebar = {conv.ebar:g} J: the largest field energy in the tube around the path is {ch.tube.energy:.4g} J "
+          f"(at q = ({q})), on the path and at the start {ch.path_energy:.4g} J; "
+          + (f"x {EBAR_TUBE_FACTOR:g} (at least x {EBAR_FACTOR:g} the path's)" if ch.governed_by == "tube"
+             else f"x {EBAR_FACTOR:g} the path's (more than x {EBAR_TUBE_FACTOR:g} the tube's)")
+          + ", rounded up")
+    print(conv.report.text())
+    print(f"wrote {write_spec(conv.text, args.out)}")
+    return 0
