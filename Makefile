@@ -19,6 +19,9 @@ $(VENV)/.installed: pyproject.toml constraints.txt
 
 venv: $(VENV)/.installed
 
+# Parallel robots under gravity: each through the whole chain (generate, both FMUs, verify with its scenarios).
+PARALLEL_ROBOTS := pointmass4 planar4 spatial8
+
 # Regenerate the committed C controllers (generated/<robot>/) from their specs.
 generate: venv
 	$(PVFC) generate --robot seed --out generated/seed
@@ -30,6 +33,12 @@ verify: venv
 	$(PVFC) fmu --robot seed --plant --out $(OUT)/fmu/seed
 	$(PVFC) verify --robot seed --out $(OUT)/verify --fmu $(OUT)/fmu/seed/seed_fmi2.fmu --quiet
 	$(PVFC) verify --robot seed --out $(OUT)/verify-sweep --scenario seed_wall --sweep 32 --seed 0 --no-plots --quiet
+	for r in $(PARALLEL_ROBOTS); do \
+	  $(PVFC) generate --robot $$r --out $(OUT)/generated/$$r && \
+	  $(PVFC) fmu --robot $$r --out $(OUT)/fmu/$$r && \
+	  $(PVFC) fmu --robot $$r --plant --out $(OUT)/fmu/$$r && \
+	  $(PVFC) verify --robot $$r --out $(OUT)/verify-$$r --fmu $(OUT)/fmu/$$r/$${r}_fmi2.fmu --quiet || exit 1; \
+	done
 	$(PVFC) bench --out $(OUT)/bench
 
 lint: venv
