@@ -222,9 +222,9 @@ class ParallelModel(RobotModel):
 
 
 def _inertia(values: tuple[float, ...]) -> list[list[float]]:
-    from .spec import _inertia_tensor
+    from .spec import inertia_tensor
 
-    return _inertia_tensor(values)
+    return inertia_tensor(values)
 
 
 def robot_model(spec: RobotSpec) -> RobotModel:

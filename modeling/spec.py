@@ -372,14 +372,14 @@ def _kind(top: _Reader) -> tuple[str, tuple[float, ...]]:
     return kind, tuple(gravity)
 
 
-def _inertia_tensor(values: tuple[float, ...]) -> list[list[float]]:
+def inertia_tensor(values: tuple[float, ...]) -> list[list[float]]:
     """[[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]] from (Ixx, Iyy, Izz[, Ixy, Ixz, Iyz])."""
     ixx, iyy, izz = values[:3]
     ixy, ixz, iyz = values[3:] if len(values) == 6 else (0.0, 0.0, 0.0)
     return [[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]
 
 
-def _positive_definite(matrix: list[list[float]]) -> bool:
+def positive_definite(matrix: list[list[float]]) -> bool:
     """Sylvester's criterion on a symmetric 3 x 3 matrix."""
     (a, b, c), (_, d, e), (_, _, f) = matrix
     return a > 0.0 and a * d - b * b > 0.0 and (a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d)) > 0.0
@@ -397,7 +397,7 @@ def _body(top: _Reader, kind: str) -> Body:
         value = br.raw("inertia")
         size = len(value) if isinstance(value, list) and len(value) in (3, 6) else 3
         inertia = br.vector("inertia", size)
-        if not _positive_definite(_inertia_tensor(inertia)) or max(abs(v) for v in inertia) > 1e5:
+        if not positive_definite(inertia_tensor(inertia)) or max(abs(v) for v in inertia) > 1e5:
             br.fail(f"must be a positive definite inertia tensor about the COM (Ixx, Iyy, Izz[, Ixy, Ixz, Iyz], "
                     f"entries at most 1e5 kg m^2), got {list(inertia)}", "inertia")
     if kind != "point_mass":

@@ -3,6 +3,7 @@ whose geometry, inertia, limits and start are the XML's, whose structure matrix 
 pass the design check; what pvfc cannot represent is refused naming the element."""
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 import xml.etree.ElementTree as ET
@@ -24,6 +25,7 @@ from pvfc.modeling.caspr import (
     round_up,
     spec_name,
     tube_energy,
+    write_spec,
 )
 from pvfc.modeling.spec import SpecError, load_spec
 
@@ -289,6 +291,21 @@ VARIANTS = {  # (model, file index, old, new, words); old and new may be tuples 
     "point mass apart": ("point", 1, "<location>0.05 0.0 0.0</location>", "<location>0.0 0.0 0.0</location>",
                          ['<cable_ideal name="cable 2"> (cable 2)', "cable 1 at [0.0, 0.0, 0.0]", "meet at one point"]),
     "not XML": ("planar", 1, "</cables>", "</cable>", ["planar4_cables.xml", "not well-formed XML"]),
+    # float() reads these, CASPR (MATLAB) does not
+    "underscore in a number": ("planar", 0, "<mass>5.0</mass>", "<mass>5_0</mass>",
+                               ["<physical>/<mass>", "'5_0' is not a number"]),
+    "non-ASCII digits": ("planar", 0, "<mass>5.0</mass>", "<mass>\u0665</mass>", ["<mass>", "is not a number"]),
+    "NaN inertia": ("spatial", 0, "<Ixx>1.2</Ixx>", "<Ixx>nan</Ixx>", ["<inertia>/<Ixx>", "must be finite", "'nan'"]),
+    "com but no inertia": ("planar", 0, ('<inertia ref="joint">', "</inertia>"), ("<inertia_x>", "</inertia_x>"),
+                           ['<link_rigid num="1" name="Planar test platform">/<physical>', "missing <inertia>"]),
+    "cable set id twice": ("spatial", 1, 'id="joint_ref"', 'id="com_ref"',
+                           ['<cables>/<cable_set id="com_ref"> (cable set 2) attribute id',
+                            "cable set 1 has the same id"]),
+    "cable set without an id": ("spatial", 1, '<cable_set id="joint_ref">', "<cable_set>",
+                                ["<cables>/<cable_set> 2 attribute id", "missing"]),
+    "empty cable set": ("spatial", 1, ('default_cable_set="com_ref"', '<cable_set id="joint_ref">'),
+                        ('default_cable_set="none"', '<cable_set id="none"/><cable_set id="joint_ref">'),
+                        ['<cables>/<cable_set id="none">: 0 cables for the 6 degrees of freedom']),
 }
 
 
@@ -312,6 +329,40 @@ def test_too_few_cables(tmp_path):
     cables.write_text(text[:start] + text[end:])
     with pytest.raises(CasprError, match=r'<cable_set id="original">: 3 cables for the 3 degrees of freedom'):
         read_model(MODELS["planar"][0], cables)
+
+
+def test_control_characters_in_names_stay_out_of_the_toml_syntax(tmp_path):
+    """XML can carry a newline (&#10;) in a cable set's id and a DEL in a cable's name: the id goes into the
+    header comment and the description, the name into its cable's comment; neither may end a comment or
+    put a raw control character into the TOML."""
+    cables = _variant(tmp_path, MODELS["planar"][1], [('default_cable_set="original"', 'default_cable_set="a&#10;b"'),
+                                                      ('id="original"', 'id="a&#10;b"'),
+                                                      ('name="cable 1"', 'name="cable\x7f1"')])
+    model = read_model(MODELS["planar"][0], cables)
+    assert model.cable_set.id == "a\nb" and model.cable_set.cables[0].name == "cable\x7f1"
+    text = render_spec(model, 1.0, version="9.9.9")
+    assert text.splitlines()[0].endswith("(cable set a b) - edit the [field] and [controller] sections")
+    assert '[[cable]]  # "cable\\u007f1", attachment_reference = "com"' in text
+    spec = parse_text(text, "planar.toml")
+    assert "cable set a b" in spec.description and spec.nt == 4
+    assert sorted(tomllib.loads(text)) == sorted(tomllib.loads(render_spec(probe_spec("planar")[0], 1.0)))
+
+
+def test_a_file_name_that_is_not_utf8_is_written(tmp_path):
+    """A file name's undecodable bytes (lone surrogates in Python) cannot be written as UTF-8: they become spaces."""
+    model = probe_spec("planar")[0]
+    model = dataclasses.replace(model, bodies_file="pl\udcffanar4_bodies.xml",
+                                body=dataclasses.replace(model.body, name=""))  # the description names the file
+    text = render_spec(model, 1.0, version="9.9.9")
+    assert text.startswith("# converted by pvfc 9.9.9 from pl anar4_bodies.xml and planar4_cables.xml")
+    assert parse_text(text, "planar.toml").description.startswith("pl anar4_bodies.xml (CASPR PLANAR_XY")
+    assert write_spec(text, tmp_path / "planar.toml").read_text(encoding="utf-8") == text
+
+
+def test_text_that_is_not_toml_is_a_caspr_error():
+    with pytest.raises(CasprError, match=r"x\.toml: the converted text is not valid TOML") as info:
+        parse_text("name = ", "x.toml")
+    assert isinstance(info.value.__cause__, tomllib.TOMLDecodeError)
 
 
 def test_a_missing_file_is_a_caspr_error(tmp_path):
