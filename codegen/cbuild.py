@@ -62,7 +62,8 @@ def build_shared(spec: RobotSpec, src_dir: Path, out: Path, options: BuildOption
 
 
 class CController:
-    """ctypes view of <robot>_pvfc_init / _step; struct layouts come from the variable list."""
+    """ctypes view of <robot>_pvfc_init / _step_all (every output) / _step (the hot path, the diagnostic
+    intervals left empty); struct layouts come from the variable list."""
 
     def __init__(self, spec: RobotSpec, library: Path, use_float: bool = False):
         self.spec = spec
@@ -91,10 +92,12 @@ class CController:
         self._init.argtypes = [ctypes.POINTER(self.State), ctypes.POINTER(self.Params),
                                ctypes.POINTER(real), ctypes.POINTER(real)]
         self._init.restype = ctypes.c_uint
-        self._step = getattr(self.lib, f"{name}_pvfc_step")
-        self._step.argtypes = [ctypes.POINTER(self.State), ctypes.POINTER(self.Params),
-                               ctypes.POINTER(real), ctypes.POINTER(real), real, ctypes.POINTER(self.Output)]
-        self._step.restype = ctypes.c_uint
+        self._step = getattr(self.lib, f"{name}_pvfc_step_all")
+        self._step_lean = getattr(self.lib, f"{name}_pvfc_step")
+        for fn in (self._step, self._step_lean):
+            fn.argtypes = [ctypes.POINTER(self.State), ctypes.POINTER(self.Params),
+                           ctypes.POINTER(real), ctypes.POINTER(real), real, ctypes.POINTER(self.Output)]
+            fn.restype = ctypes.c_uint
         self.params = self.default_params()
         self.state = self.State()
         self.output = self.Output()
@@ -122,10 +125,11 @@ class CController:
         (_qa, qp), (_da, dp) = self._vec(q), self._vec(dq)  # the arrays stay alive through the call
         return int(self._init(ctypes.byref(self.state), ctypes.byref(self.params), qp, dp))
 
-    def step(self, q, dq, h: float) -> int:
+    def step(self, q, dq, h: float, diagnostics: bool = True) -> int:
+        """One sample; diagnostics=False calls the hot path only (gamma_paper, gamma_ball left empty)."""
         (_qa, qp), (_da, dp) = self._vec(q), self._vec(dq)  # the arrays stay alive through the call
-        return int(self._step(ctypes.byref(self.state), ctypes.byref(self.params), qp, dp, h,
-                              ctypes.byref(self.output)))
+        fn = self._step if diagnostics else self._step_lean
+        return int(fn(ctypes.byref(self.state), ctypes.byref(self.params), qp, dp, h, ctypes.byref(self.output)))
 
     @property
     def qf(self) -> np.ndarray:

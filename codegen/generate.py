@@ -166,37 +166,53 @@ def _member(name: str, port: itf.Port, as_name: str | None = None) -> Member:
 def c_interface(name: str) -> dict[str, list]:
     """The C side of modeling.interface: struct members and the kernels' arg/res wiring."""
     NAME = name.upper()
-    direct = {"q": "q", "dq": "dq", "h": "&h", "p": "p"}
+    # what the C API passes for a kernel port that is neither a state nor an output member
+    direct = {"q": "q", "dq": "dq", "h": "&h", "p": "p", "gamma_mm": "&gamma_mm", "need_minimax": "&need",
+              "status_in": "&status_law"}
 
     def ref(prefix: str, member: str, port: itf.Port) -> str:
         return f"&{prefix}{member}" if port.scalar else f"{prefix}{member}"
 
-    step_args = [ref("st->", p.state, p) if p.state else direct[p.name] for p in itf.STEP_INPUTS]
-    temps, step_res = [], []
-    for p in itf.STEP_OUTPUTS:
+    outputs = {p.name for p in itf.output_ports()}
+
+    def args(ports) -> list[str]:
+        return [ref("st->", p.state, p) if p.state else direct.get(p.name) or ref("out->", p.name, p)
+                for p in ports]
+
+    temps, law_res = [], []
+    for p in itf.law_outputs():
         if p.flags:
-            step_res.append("&status")
+            law_res.append("&status")
         elif p.state:
             var = f"next_{p.state}"
             macro = _macro(NAME, p.size)
             temps.append(Temp(var if p.scalar else f"{var}[{macro}]", var, p.state, p.size, macro))
-            step_res.append(f"&{var}" if p.scalar else var)
+            law_res.append(f"&nx->{var}" if p.scalar else f"nx->{var}")
+        elif p.name in outputs:
+            law_res.append(ref("out->", p.name, p))
         else:
-            step_res.append(ref("out->", p.name, p))
+            law_res.append(direct[p.name])
+    safe_res = ["&status" if p.flags else ref("out->", p.name, p) for p in itf.SAFE_OUTPUTS]
     init_args = [direct[p.name] for p in itf.INIT_INPUTS]
     init_res = ["&status" if p.flags else ref("st->", p.state, p) if p.state else f"&{p.name}"
                 for p in itf.INIT_OUTPUTS]
     return dict(state_members=[_member(name, p) for p in itf.STATE],
                 output_members=[_member(name, p) for p in itf.output_ports()],
-                step_args=step_args, step_res=step_res, step_temps=temps, init_args=init_args, init_res=init_res)
+                law_args=args(itf.law_inputs()), law_res=law_res, step_temps=temps,
+                minimax_args=args(itf.MINIMAX_INPUTS), minimax_res=["&gamma_mm"],
+                safe_args=args(itf.SAFE_INPUTS), safe_res=safe_res,
+                diagnostics_args=[("&status" if p.name == "status" else a) for p, a in
+                                  zip(itf.DIAGNOSTICS_INPUTS, args(itf.DIAGNOSTICS_INPUTS))],
+                diagnostics_res=[ref("out->", p.name, p) for p in itf.diagnostics_outputs()],
+                init_args=init_args, init_res=init_res)
 
 
 def render_controller(spec: RobotSpec, controller: Controller | None = None) -> dict[str, str]:
     controller = controller or Controller(spec)
     name = spec.name
-    step, init = controller.step, controller.init
+    k, init = controller.kernels, controller.init
     model_fns = controller.model.functions()
-    kernels = [step, init, model_fns["structure"], model_fns["fk"]]
+    kernels = [k["law"], k["minimax"], k["safe"], k["diagnostics"], init, model_fns["structure"], model_fns["fk"]]
     top = f"/* {banner(spec)} */\n#define {name.upper()}_INTERNAL\n#include \"{name}_pvfc_config.h\"\n"
     source, header = casadi_sources(kernels, f"{name}_casadi")
     source = _precision_neutral_literals(_precision_neutral_math(source, name.upper()), name.upper())
@@ -207,9 +223,10 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         output_max=f"{OUTPUT_MAX:.0e}", tension_max=f"{TENSION_MAX:.0e}",
         flywheel_factor=f"{FLYWHEEL_ENERGY_FACTOR:.0e}",
         h_max_factor=f"{H_MAX_FACTOR:g}",
-        bad_mask=BAD_SAMPLE_MASK, params=_param_views(spec), step=step.name(), init=init.name(),
+        bad_mask=BAD_SAMPLE_MASK, params=_param_views(spec), init=init.name(),
+        law=k["law"].name(), minimax=k["minimax"].name(), safe=k["safe"].name(), diagnostics=k["diagnostics"].name(),
         inputs=input_variables(spec), outputs=output_variables(spec),
-        n_instructions=step.n_instructions(), **c_interface(name),
+        n_instructions={key: f.n_instructions() for key, f in k.items()}, **c_interface(name),
     )
     env = template_env()
     return {

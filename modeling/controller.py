@@ -105,6 +105,12 @@ def saturate(x: ca.SX) -> ca.SX:
                       ca.if_else(x > _FINITE_MAX, _FINITE_MAX, ca.if_else(x < -_FINITE_MAX, -_FINITE_MAX, 0.0)))
 
 
+def _finite_or_zero(x: ca.SX) -> ca.SX:
+    """x where finite (within the finite-check threshold), else 0: cheaper than saturate, for outputs whose
+    non-finite entries carry no meaning."""
+    return ca.if_else(ca.fabs(x) <= _FINITE_MAX, x, 0.0)
+
+
 def _clip(x: ca.SX, lo: ca.SX, hi: ca.SX) -> ca.SX:
     return ca.fmin(ca.fmax(x, lo), hi)
 
@@ -217,22 +223,30 @@ class GammaChoice:
     outside: ca.SX      # 1 where T_law leaves the box by more than the tolerance (fixed mode: bit 32)
 
 
-def _choose_gamma(par: dict[str, ca.SX], tt, box, T0: ca.SX, half: ca.SX, opt: ControllerOptions) -> GammaChoice:
+def _choose_gamma(par: dict[str, ca.SX], tt, box, T0: ca.SX, half: ca.SX, opt: ControllerOptions,
+                  minimax: ca.SX | None = None) -> GammaChoice:
     """Fixed mode: gamma_nominal. Adaptive: gamma_nominal clamped into the box interval intersected with
-    [0, inf), or where that is empty the minimax gamma, the tension then clipped into the box."""
+    [0, inf), or where that is empty the minimax gamma (`minimax`: computed elsewhere), the tension then
+    clipped into the box."""
     T_min, T_max = par["T_min"], par["T_max"]
     gamma_nom = par["gamma_nominal"]
     adaptive = par["gamma_mode"] > 0.5
     lo_plus = ca.fmax(box.lo, 0.0)
     feasible = lo_plus <= box.hi
-    gamma_adapt = ca.if_else(feasible, ca.fmin(ca.fmax(gamma_nom, lo_plus), box.hi),
-                             tn.minimax_gamma(tt.a, tt.b, T0, half, gamma_nom))
+    if minimax is None:
+        minimax = tn.minimax_gamma(tt.a, tt.b, T0, half, gamma_nom)
+    gamma_adapt = ca.if_else(feasible, ca.fmin(ca.fmax(gamma_nom, lo_plus), box.hi), minimax)
     gamma = ca.if_else(adaptive, gamma_adapt, gamma_nom)
     T_law = tt.a + gamma * tt.b
     T_clip = _clip(T_law, T_min, T_max)
     tol = ca.fmin(opt.clip_tol, opt.clip_tol_rel * (T_max - T_min))
     outside = ca.mmax(ca.fabs(T_law - T_clip) - tol) > 0.0
     return GammaChoice(gamma_nom, adaptive, feasible, gamma, T_law, ca.if_else(adaptive, T_clip, T_law), outside)
+
+
+def _bit_set(status: ca.SX, bit: int) -> ca.SX:
+    """1 where `bit` is set in a status word held as a float (an exact small integer)."""
+    return ca.fmod(ca.floor(status / bit), 2.0) > 0.5
 
 
 def _safe_tension(A: ca.SX, tt, chk, q: ca.SX, T0: ca.SX, T_hold: ca.SX, opt: ControllerOptions,
@@ -316,9 +330,18 @@ class Controller:
 
     @cached_property
     def step(self) -> ca.Function:
+        """The whole sample in one Function: the reference the kernels are checked against."""
+        sym = self._symbols(itf.STEP_INPUTS)
+        values = self._sample(sym)
+        return _port_function(f"{self.spec.name}_pvfc_step_raw", itf.STEP_INPUTS, itf.STEP_OUTPUTS, sym, values,
+                              defaults=True)
+
+    def _sample(self, sym: dict[str, ca.SX], split: bool = False) -> dict[str, ca.SX]:
+        """The values of the step's outputs. split: the law kernel's (modeling.interface.law_outputs()): the
+        minimax gamma is the input gamma_mm, a bad sample's safe tension and the diagnostic intervals are
+        left to their own kernels."""
         spec, opt, model = self.spec, self.options, self.model
         m = spec.nq
-        sym = self._symbols(itf.STEP_INPUTS)
         q, dq, qf, T_hold, h, p = (sym[x] for x in ("q", "dq", "qf", "T_hold", "h", "p"))
         par = unpack_parameters(spec, p)
         chk = parameter_checks(spec, p)
@@ -342,7 +365,7 @@ class Controller:
         singular = ca.logic_or(tt.rank_measure < opt.singular_tol, law.jac_measure < opt.jacobian_tol)
         paper, ball, box = _gamma_intervals(tt, T0, T_min, T_max)
 
-        g = _choose_gamma(par, tt, box, T0, half, opt)
+        g = _choose_gamma(par, tt, box, T0, half, opt, sym["gamma_mm"] if split else None)
         gamma_nom, gamma, T_law, T_good = g.nominal, g.gamma, g.T_law, g.T_good
 
         # Explicit Euler on the flywheel with the gamma actually used (the books keep only its direction).
@@ -358,36 +381,85 @@ class Controller:
         bad = ca.logic_not(good)
 
         # --- what the sample delivers: the law's tension, or a safe one ---------------------------
-        T_out = ca.if_else(bad, _safe_tension(A, tt, chk, q, T0, T_hold, opt, gravity), T_good)
-        tau_raw = A @ T_out
-        tau_out = saturate(tau_raw)
-
-        invalid = ca.logic_or(ca.logic_or(ca.logic_not(valid_in), ca.logic_and(law_ok, ca.logic_not(outputs_ok))),
-                              ca.logic_not(all_finite(tau_raw)))
+        refused = ca.logic_or(ca.logic_not(valid_in), ca.logic_and(law_ok, ca.logic_not(outputs_ok)))
+        if split:
+            # a good sample's A T is finite (outputs_ok): the safe kernel adds that check on bad ones
+            T_out, invalid = T_good, refused
+        else:
+            T_out = ca.if_else(bad, _safe_tension(A, tt, chk, q, T0, T_hold, opt, gravity), T_good)
+            invalid = ca.logic_or(refused, ca.logic_not(all_finite(A @ T_out)))
+        tau_out = saturate(A @ T_out)
         status = _status_bits(good=good, g=g, invalid=invalid, valid_in=valid_in, singular=singular,
                               ebar_ok=law.ebar_ok, energy_excess=books.excess)
 
         empty = tn.Interval.empty()
         box_out = box.select(good, empty)
-        paper_out = paper.select(good, empty)
-        ball_out = ball.select(good, empty)
         gamma_out = ca.if_else(good, gamma, ca.if_else(ca.fabs(gamma_nom) <= GAMMA_UNBOUNDED, gamma_nom, 0.0))
 
         qf_hold, qf_next, Ef_next, l_next = _next_state(model, good, qf_ok, qf, qf_euler, books, sym["l_prev"])
 
         values = {
             "T": T_out, "tau": tau_out, "gamma": gamma_out, "gamma_min": box_out.lo, "gamma_max": box_out.hi,
-            "gamma_paper": ca.vertcat(paper_out.lo, paper_out.hi), "gamma_ball": ca.vertcat(ball_out.lo, ball_out.hi),
             "E_aug": saturate(law.E_aug), "E_field": saturate(law.E_field),
             "E_flywheel": saturate(ca.if_else(good, books.E_flywheel, flywheel_energy(par, qf_hold))),
             "E_removed": ca.if_else(good, saturate(books.removed), 0.0),
             "E_added": ca.if_else(good, saturate(books.added), 0.0),
-            "status": status, "qf_next": qf_next, "Ef_next": Ef_next, "l_next": l_next,
-            "U_next": self._potential_now(),
+            "status": status, "T_a": _finite_or_zero(tt.a), "T_b": _finite_or_zero(tt.b),
+            "qf_next": qf_next, "Ef_next": Ef_next, "l_next": l_next, "U_next": self._potential_now(),
         }
+        if split:
+            # a sample refused whatever gamma (bad input, singular, Ebar too small) needs no minimax
+            values["need_minimax"] = _all([g.adaptive, ca.logic_not(g.feasible), valid_in, law_ok])
+        else:
+            paper_out, ball_out = paper.select(good, empty), ball.select(good, empty)
+            values["gamma_paper"] = ca.vertcat(paper_out.lo, paper_out.hi)
+            values["gamma_ball"] = ca.vertcat(ball_out.lo, ball_out.hi)
         values.update(self.extra_step_values(law, books, values))
-        return _port_function(f"{spec.name}_pvfc_step_raw", itf.STEP_INPUTS, itf.STEP_OUTPUTS, sym, values,
-                              defaults=True)
+        return values
+
+    @cached_property
+    def kernels(self) -> dict[str, ca.Function]:
+        """The step as the C API calls it (modeling.interface): "law" every sample; "minimax" when the law
+        asks for it (need_minimax), then "law" again with its gamma; "safe" on a bad sample; "diagnostics"
+        (the paper's and the ball interval) on request. Together they equal `step` bit for bit."""
+        spec = self.spec
+        name = spec.name
+        law_sym = self._symbols(itf.law_inputs())
+        law = _port_function(f"{name}_pvfc_law_raw", itf.law_inputs(), itf.law_outputs(), law_sym,
+                             self._sample(law_sym, split=True), defaults=True)
+
+        sym = self._symbols(itf.MINIMAX_INPUTS + itf.SAFE_INPUTS + itf.DIAGNOSTICS_INPUTS)
+        par = unpack_parameters(spec, sym["p"])
+        T_min, T_max = par["T_min"], par["T_max"]
+        T0, half = (T_min + T_max) / 2.0, (T_max - T_min) / 2.0
+        a, b = sym["T_a"], sym["T_b"]
+        minimax = _port_function(f"{name}_pvfc_minimax_raw", itf.MINIMAX_INPUTS, itf.MINIMAX_OUTPUTS, sym,
+                                 {"gamma_mm": tn.minimax_gamma(a, b, T0, half, par["gamma_nominal"])})
+
+        model, opt = self.model, self.options
+        chk = parameter_checks(spec, sym["p"])
+        # A and A^+ from q, as the law has them (a bad sample is rare: recomputing them keeps the law lean)
+        A = model.A
+        tt = tn.tension_terms(A, ca.SX.zeros(spec.nq), ca.SX.zeros(spec.nq), T0)
+        T_safe = _safe_tension(A, tt, chk, model.q, T0, sym["T_hold"], opt, model.g if spec.has_gravity else None)
+        tau_raw = A @ T_safe
+        newly = ca.logic_and(ca.logic_not(all_finite(tau_raw)),
+                             ca.logic_not(_bit_set(sym["status_in"], STATUS_INVALID_INPUT)))
+        safe = _port_function(f"{name}_pvfc_safe_raw", itf.SAFE_INPUTS, itf.SAFE_OUTPUTS, sym,
+                              {"T": T_safe, "tau": saturate(tau_raw),
+                               "status": sym["status_in"] + ca.if_else(newly, float(STATUS_INVALID_INPUT), 0.0)})
+
+        good = _all([ca.logic_not(_bit_set(sym["status"], bit))
+                     for bit in (STATUS_INVALID_INPUT, STATUS_SINGULAR, STATUS_EBAR_TOO_SMALL)])
+        terms = tn.TensionTerms(a=a, b=b, A_pinv=ca.SX(0), rank_measure=ca.SX(0))
+        paper, ball, _ = _gamma_intervals(terms, T0, T_min, T_max)
+        empty = tn.Interval.empty()
+        paper_out, ball_out = paper.select(good, empty), ball.select(good, empty)
+        diagnostics = _port_function(f"{name}_pvfc_diagnostics_raw", itf.DIAGNOSTICS_INPUTS,
+                                     itf.diagnostics_outputs(), sym,
+                                     {"gamma_paper": ca.vertcat(paper_out.lo, paper_out.hi),
+                                      "gamma_ball": ca.vertcat(ball_out.lo, ball_out.hi)})
+        return {"law": law, "minimax": minimax, "safe": safe, "diagnostics": diagnostics}
 
     def _potential_now(self) -> ca.SX:
         """The robot's potential energy for the books of the next sample (0 where not finite: a bad sample

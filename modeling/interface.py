@@ -74,10 +74,60 @@ STEP_OUTPUTS = (
     Port("E_added", "1", "J", "energy the refill put into the flywheel at this sample (>= 0; 0 when energy_refill "
          "= 0)"),
     Port("status", "1", "", "status bits", flags=True),
+    Port("T_a", "nt", "N", "the law's tensions are T_a + gamma T_b: T_a is the part without R (G, gravity, T0)"),
+    Port("T_b", "nt", "N", "the law's tensions per unit gamma (the R part); T_a, T_b feed the diagnostics"),
     Port("qf_next", "nf", "rad/s", "flywheel velocity predicted for the next sample", state="qf"),
     Port("Ef_next", "1", "J", "flywheel energy booked for the next sample (< 0: none)", state="Ef"),
     Port("l_next", "nt", "m", "cable lengths at this sample", state="l_prev"),
     Port("U_next", "1", "J", "potential energy at this sample", state="U_prev"),
+)
+
+# The step in kernels (Controller.kernels; the C API calls them as the sample requires). The law runs every
+# sample; where adaptive mode finds the box interval empty on a valid sample it asks for the minimax gamma and
+# runs again with it; a bad sample gets the safe tension; the paper's and the ball interval are computed on
+# request. Together they give the outputs of the one-piece step.
+DIAGNOSTIC_OUTPUTS = ("gamma_paper", "gamma_ball")
+GAMMA_MM = Port("gamma_mm", "1", "1", "the minimax gamma, used where adaptive mode finds the box interval empty")
+NEED_MINIMAX = Port("need_minimax", "1", "", "1: adaptive mode and an empty box interval on a valid sample: "
+                    "compute gamma_mm and run the law again")
+
+
+# Read from the step's tables when called, not at import: a port added to STEP_INPUTS or STEP_OUTPUTS reaches
+# the kernels too.
+def law_inputs() -> tuple[Port, ...]:
+    return STEP_INPUTS + (GAMMA_MM,)
+
+
+def law_outputs() -> tuple[Port, ...]:
+    return tuple(p for p in STEP_OUTPUTS if p.name not in DIAGNOSTIC_OUTPUTS) + (NEED_MINIMAX,)
+
+
+def diagnostics_outputs() -> tuple[Port, ...]:
+    return tuple(p for p in STEP_OUTPUTS if p.name in DIAGNOSTIC_OUTPUTS)
+
+
+MINIMAX_INPUTS = (
+    Port("T_a", "nt", "N", "the law's T_a"),
+    Port("T_b", "nt", "N", "the law's T_b"),
+    Port("p", "np", "", "packed parameter vector"),
+)
+MINIMAX_OUTPUTS = (Port("gamma_mm", "1", "1", "the gamma >= 0 minimising the largest limit violation"),)
+SAFE_INPUTS = (
+    Port("q", "nq", "rad", "measured joint angles"),
+    Port("T_hold", "nt", "N", "last valid tension", state="T_hold"),
+    Port("p", "np", "", "packed parameter vector"),
+    Port("status_in", "1", "", "the law's status bits"),
+)
+SAFE_OUTPUTS = (
+    Port("T", "nt", "N", "the safe tension of a bad sample"),
+    Port("tau", "nq", "N.m", "joint torques A T"),
+    Port("status", "1", "", "status bits, INVALID_INPUT added where A T is not finite", flags=True),
+)
+DIAGNOSTICS_INPUTS = (
+    Port("T_a", "nt", "N", "the law's T_a"),
+    Port("T_b", "nt", "N", "the law's T_b"),
+    Port("p", "np", "", "packed parameter vector"),
+    Port("status", "1", "", "the sample's status bits (a bad sample: empty intervals)"),
 )
 
 INIT_INPUTS = (

@@ -237,8 +237,11 @@ class FMUBackend(ControllerBackend):
         for port in itf.output_ports():
             if port.name in ("T", "tau") or port.flags:
                 continue
+            width = port.dim(self.spec)
             if port.size == "2":  # an interval: two FMU scalars <name>_lo, <name>_hi
                 out[port.name] = rec[:, [col[f"{port.name}_lo"], col[f"{port.name}_hi"]]].copy()
+            elif width > 1:  # an array: <name>1 .. <name>n
+                out[port.name] = rec[:, [col[f"{port.name}{i + 1}"] for i in range(width)]].copy()
             else:
                 out[port.name] = rec[:, col[port.name]].copy()
         out["status"] = self._srec[:n_rows].astype(np.int64)

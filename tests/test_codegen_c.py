@@ -39,6 +39,9 @@ def test_c_step_equals_casadi_on_random_states(robot, specs, controllers, c_libr
     worst, statuses, modes = 0.0, set(), set()
     states = random_states(spec, rng, 1200)
     for q, dq, qf, p in states:
+        if rng.uniform() < 0.2:  # a narrow box: adaptive mode often finds its interval empty (the minimax path)
+            p = p.copy()
+            p[slices["T_max"]] = p[slices["T_min"]] + rng.uniform(0.05, 0.5) * (p[slices["T_max"]] - p[slices["T_min"]])
         T_hold = rng.uniform(0.0, 5.0, spec.nt)
         # books: the previous sample a little way back along dq, or none (Ef < 0)
         l_prev = np.array(lengths(q - 1e-3 * dq)).ravel()
@@ -65,6 +68,8 @@ def test_c_step_equals_casadi_on_random_states(robot, specs, controllers, c_libr
     # the random set must exercise the ordinary path, flagged paths (64: the guard emptied the flywheel)
     # and every combination of the guard and the flywheel update
     assert 0 in statuses and len(statuses) > 1 and any(s & 64 for s in statuses), statuses
+    # the kernels' every path: a clipped sample (minimax), bad samples (the safe tension), the guard's bit
+    assert any(s & 2 for s in statuses) and any(s & 28 for s in statuses), statuses
     assert modes == {(0, 0), (0, 1), (1, 0), (1, 1)}, modes
 
 
@@ -209,3 +214,26 @@ def test_two_robots_in_one_translation_unit(c_libraries, tmp_path):
                           capture_output=True, text=True, check=False)
     assert proc.returncode == 0 and not proc.stderr.strip(), proc.stderr[:2000]
     assert subprocess.run([str(exe)], check=False).returncode == 0
+
+
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
+def test_the_hot_path_step_is_step_all_without_the_diagnostics(robot, specs, c_libraries):
+    """<robot>_pvfc_step leaves gamma_paper and gamma_ball empty and is otherwise <robot>_pvfc_step_all, bit for
+    bit, state included."""
+    spec = specs[robot]
+    full, lean = (CController(spec, c_libraries[(robot, "double")]) for _ in range(2))
+    rng = np.random.default_rng(31)
+    for q, dq, qf, p in random_states(spec, rng, 200):
+        for c in (full, lean):
+            c.set_parameter_vector(p)
+            c.state.qf[:] = list(qf)
+            c.state.Ef = -1.0
+            c.state.ready = 1.0
+        s_full, s_lean = full.step(q, dq, 1e-3), lean.step(q, dq, 1e-3, diagnostics=False)
+        assert s_full == s_lean
+        a, b = _c_outputs(full), _c_outputs(lean)
+        for key in a:
+            if key in ("gamma_paper", "gamma_ball"):
+                assert list(b[key]) == [1e30, -1e30]
+            else:
+                assert np.array_equal(a[key], b[key]), key

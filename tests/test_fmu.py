@@ -252,7 +252,8 @@ def test_controller_variables_as_design_section_7(spec, fmus, version):
     # the output ports of modeling.interface, one scalar per entry, in the table's order
     assert outputs == ["T1", "T2", "T3", "T4", "T5", "T6", "tau1", "tau2", "gamma", "gamma_min", "gamma_max",
                        "gamma_paper_lo", "gamma_paper_hi", "gamma_ball_lo", "gamma_ball_hi", "E_aug", "E_field",
-                       "E_flywheel", "E_removed", "E_added", "status"]
+                       "E_flywheel", "E_removed", "E_added", "status",
+                       *[f"T_a{i}" for i in range(1, 7)], *[f"T_b{i}" for i in range(1, 7)]]
     # T_min / T_max: the broadcast scalars, always; the per-cable limits after the other parameters
     assert params == ["gamma_nominal", "gamma_mode", "Ebar", "m_f", "T_min", "T_max", "energy_guard",
                       "flywheel_update", "energy_refill", "h_max", "center_x", "center_y", "radius", "sigma", "speed",

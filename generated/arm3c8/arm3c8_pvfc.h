@@ -87,6 +87,8 @@ typedef struct {
     arm3c8_real E_removed;  /* energy the guard took out of the flywheel at this sample (>= 0) [J] */
     arm3c8_real E_added;  /* energy the refill put into the flywheel at this sample (>= 0; 0 when energy_refill = 0) [J] */
     unsigned int status;  /* status bits */
+    arm3c8_real T_a[ARM3C8_NT];  /* the law's tensions are T_a + gamma T_b: T_a is the part without R (G, gravity, T0) [N] */
+    arm3c8_real T_b[ARM3C8_NT];  /* the law's tensions per unit gamma (the R part); T_a, T_b feed the diagnostics [N] */
 } arm3c8_output;
 
 /* Parameters of arm3c8.toml. */
@@ -106,6 +108,15 @@ unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
 unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
                                   const arm3c8_real q[ARM3C8_NQ], const arm3c8_real dq[ARM3C8_NQ],
                                   arm3c8_real h, arm3c8_output *out);
+
+/* The diagnostic intervals of the sample in *out (out->gamma_paper, out->gamma_ball, from out->T_a, out->T_b
+ * and out->status): arm3c8_pvfc_step leaves them empty ([1e30, -1e30]) to keep the hot path short. */
+void arm3c8_pvfc_diagnostics(const arm3c8_params *par, arm3c8_output *out);
+
+/* arm3c8_pvfc_step, then arm3c8_pvfc_diagnostics: every output filled (the FMU and the bench use it). */
+unsigned int arm3c8_pvfc_step_all(arm3c8_state *st, const arm3c8_params *par,
+                                      const arm3c8_real q[ARM3C8_NQ], const arm3c8_real dq[ARM3C8_NQ],
+                                      arm3c8_real h, arm3c8_output *out);
 
 #ifdef __cplusplus
 }

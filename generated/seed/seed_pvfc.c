@@ -3,11 +3,26 @@
 #include "seed_pvfc.h"
 #include "seed_casadi.h"
 
-/* Zero-length arrays are not C99: every work array gets one spare element. */
-#define SEED_STEP_W (seed_pvfc_step_raw_SZ_W + 1)
-#define SEED_STEP_IW (seed_pvfc_step_raw_SZ_IW + 1)
+/* Zero-length arrays are not C99: every work array gets one spare element. One set of work arrays serves
+ * the step's kernels (law, minimax, safe), each called as the sample requires. */
+#define SEED_MAX2(a, b) ((a) > (b) ? (a) : (b))
+#define SEED_MAX3(a, b, c) SEED_MAX2(SEED_MAX2(a, b), c)
+#define SEED_STEP_W (SEED_MAX3(seed_pvfc_law_raw_SZ_W, seed_pvfc_minimax_raw_SZ_W, seed_pvfc_safe_raw_SZ_W) + 1)
+#define SEED_STEP_IW (SEED_MAX3(seed_pvfc_law_raw_SZ_IW, seed_pvfc_minimax_raw_SZ_IW, seed_pvfc_safe_raw_SZ_IW) + 1)
+#define SEED_STEP_ARG SEED_MAX3(seed_pvfc_law_raw_SZ_ARG, seed_pvfc_minimax_raw_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG)
+#define SEED_STEP_RES SEED_MAX3(seed_pvfc_law_raw_SZ_RES, seed_pvfc_minimax_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES)
 #define SEED_INIT_W (seed_pvfc_init_raw_SZ_W + 1)
 #define SEED_INIT_IW (seed_pvfc_init_raw_SZ_IW + 1)
+#define SEED_DIAG_W (seed_pvfc_diagnostics_raw_SZ_W + 1)
+#define SEED_DIAG_IW (seed_pvfc_diagnostics_raw_SZ_IW + 1)
+
+/* the next state, written by the law kernel and copied into the state once the sample is done */
+typedef struct {
+    casadi_real next_qf[SEED_NF];
+    casadi_real next_Ef;
+    casadi_real next_l_prev[SEED_NT];
+    casadi_real next_U_prev;
+} seed_next;
 
 void seed_params_default(seed_params *par) {
     if (!par) return;
@@ -84,20 +99,13 @@ unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
     return (unsigned int)status;
 }
 
-unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
-                                  const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],
-                                  seed_real h, seed_output *out) {
-    casadi_real p[SEED_NP], status = 0, w[SEED_STEP_W];
-    casadi_real next_qf[SEED_NF];
-    casadi_real next_Ef;
-    casadi_real next_l_prev[SEED_NT];
-    casadi_real next_U_prev;
-    casadi_int iw[SEED_STEP_IW];
-    const casadi_real *arg[seed_pvfc_step_raw_SZ_ARG];
-    casadi_real *res[seed_pvfc_step_raw_SZ_RES];
-    int i;
-    if (!st || !par || !q || !dq || !out) return SEED_STATUS_INVALID_INPUT;
-    seed_pack(par, p);
+static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
+                           const seed_real *q, const seed_real *dq, casadi_real h, casadi_real gamma_mm,
+                           seed_output *out, seed_next *nx, casadi_real *status_out,
+                           casadi_real *need_out, casadi_int *iw, casadi_real *w) {
+    casadi_real status = 0, need = 0;
+    const casadi_real *arg[SEED_STEP_ARG];
+    casadi_real *res[SEED_STEP_RES];
     arg[0] = q;
     arg[1] = dq;
     arg[2] = st->qf;
@@ -108,32 +116,100 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     arg[7] = &st->ready;
     arg[8] = &h;
     arg[9] = p;
+    arg[10] = &gamma_mm;
     res[0] = out->T;
     res[1] = out->tau;
     res[2] = &out->gamma;
     res[3] = &out->gamma_min;
     res[4] = &out->gamma_max;
-    res[5] = out->gamma_paper;
-    res[6] = out->gamma_ball;
-    res[7] = &out->E_aug;
-    res[8] = &out->E_field;
-    res[9] = &out->E_flywheel;
-    res[10] = &out->E_removed;
-    res[11] = &out->E_added;
-    res[12] = &status;
-    res[13] = next_qf;
-    res[14] = &next_Ef;
-    res[15] = next_l_prev;
-    res[16] = &next_U_prev;
-    seed_pvfc_step_raw(arg, res, iw, w, 0);
+    res[5] = &out->E_aug;
+    res[6] = &out->E_field;
+    res[7] = &out->E_flywheel;
+    res[8] = &out->E_removed;
+    res[9] = &out->E_added;
+    res[10] = &status;
+    res[11] = out->T_a;
+    res[12] = out->T_b;
+    res[13] = nx->next_qf;
+    res[14] = &nx->next_Ef;
+    res[15] = nx->next_l_prev;
+    res[16] = &nx->next_U_prev;
+    res[17] = &need;
+    seed_pvfc_law_raw(arg, res, iw, w, 0);
+    *status_out = status;
+    *need_out = need;
+}
+
+unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
+                                  const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],
+                                  seed_real h, seed_output *out) {
+    casadi_real p[SEED_NP], status = 0, status_law = 0, need = 0, gamma_mm = 0, w[SEED_STEP_W];
+    seed_next nx;
+    casadi_int iw[SEED_STEP_IW];
+    const casadi_real *arg[SEED_STEP_ARG];
+    casadi_real *res[SEED_STEP_RES];
+    int i;
+    if (!st || !par || !q || !dq || !out) return SEED_STATUS_INVALID_INPUT;
+    seed_pack(par, p);
+    /* the law, every sample */
+    seed_law(st, p, q, dq, (casadi_real)h, 0, out, &nx, &status, &need, iw, w);
+    if (need > SEED_REAL(0.5)) {
+        /* adaptive mode and an empty box interval: the minimax gamma, then the law with it */
+        arg[0] = out->T_a;
+        arg[1] = out->T_b;
+        arg[2] = p;
+        res[0] = &gamma_mm;
+        seed_pvfc_minimax_raw(arg, res, iw, w, 0);
+        seed_law(st, p, q, dq, (casadi_real)h, gamma_mm, out, &nx, &status, &need, iw, w);
+    }
+    if (((unsigned int)status & SEED_STATUS_BAD_SAMPLE) != 0u) {
+        /* a bad sample: the safe tension */
+        status_law = status;
+        arg[0] = q;
+        arg[1] = st->T_hold;
+        arg[2] = p;
+        arg[3] = &status_law;
+        res[0] = out->T;
+        res[1] = out->tau;
+        res[2] = &status;
+        seed_pvfc_safe_raw(arg, res, iw, w, 0);
+    }
+    /* computed on request: seed_pvfc_diagnostics */
+    out->gamma_paper[0] = out->gamma_ball[0] = SEED_REAL(1e+30);
+    out->gamma_paper[1] = out->gamma_ball[1] = -SEED_REAL(1e+30);
     out->status = (unsigned int)status;
-    /* the state is written only now: the kernel reads it until it returns */
-    for (i = 0; i < SEED_NF; ++i) st->qf[i] = next_qf[i];
-    st->Ef = next_Ef;
-    for (i = 0; i < SEED_NT; ++i) st->l_prev[i] = next_l_prev[i];
-    st->U_prev = next_U_prev;
+    /* the state is written only now: the kernels read it until they return */
+    for (i = 0; i < SEED_NF; ++i) st->qf[i] = nx.next_qf[i];
+    st->Ef = nx.next_Ef;
+    for (i = 0; i < SEED_NT; ++i) st->l_prev[i] = nx.next_l_prev[i];
+    st->U_prev = nx.next_U_prev;
     if ((out->status & SEED_STATUS_BAD_SAMPLE) == 0u) {
         for (i = 0; i < SEED_NT; ++i) st->T_hold[i] = out->T[i];
     }
     return out->status;
+}
+
+void seed_pvfc_diagnostics(const seed_params *par, seed_output *out) {
+    casadi_real p[SEED_NP], status, w[SEED_DIAG_W];
+    casadi_int iw[SEED_DIAG_IW];
+    const casadi_real *arg[seed_pvfc_diagnostics_raw_SZ_ARG];
+    casadi_real *res[seed_pvfc_diagnostics_raw_SZ_RES];
+    if (!par || !out) return;
+    seed_pack(par, p);
+    status = (casadi_real)out->status;
+    arg[0] = out->T_a;
+    arg[1] = out->T_b;
+    arg[2] = p;
+    arg[3] = &status;
+    res[0] = out->gamma_paper;
+    res[1] = out->gamma_ball;
+    seed_pvfc_diagnostics_raw(arg, res, iw, w, 0);
+}
+
+unsigned int seed_pvfc_step_all(seed_state *st, const seed_params *par,
+                                      const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],
+                                      seed_real h, seed_output *out) {
+    unsigned int status = seed_pvfc_step(st, par, q, dq, h, out);
+    if (st && par && q && dq && out) seed_pvfc_diagnostics(par, out);
+    return status;
 }

@@ -87,6 +87,8 @@ typedef struct {
     seed_real E_removed;  /* energy the guard took out of the flywheel at this sample (>= 0) [J] */
     seed_real E_added;  /* energy the refill put into the flywheel at this sample (>= 0; 0 when energy_refill = 0) [J] */
     unsigned int status;  /* status bits */
+    seed_real T_a[SEED_NT];  /* the law's tensions are T_a + gamma T_b: T_a is the part without R (G, gravity, T0) [N] */
+    seed_real T_b[SEED_NT];  /* the law's tensions per unit gamma (the R part); T_a, T_b feed the diagnostics [N] */
 } seed_output;
 
 /* Parameters of seed.toml. */
@@ -106,6 +108,15 @@ unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
 unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
                                   const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],
                                   seed_real h, seed_output *out);
+
+/* The diagnostic intervals of the sample in *out (out->gamma_paper, out->gamma_ball, from out->T_a, out->T_b
+ * and out->status): seed_pvfc_step leaves them empty ([1e30, -1e30]) to keep the hot path short. */
+void seed_pvfc_diagnostics(const seed_params *par, seed_output *out);
+
+/* seed_pvfc_step, then seed_pvfc_diagnostics: every output filled (the FMU and the bench use it). */
+unsigned int seed_pvfc_step_all(seed_state *st, const seed_params *par,
+                                      const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],
+                                      seed_real h, seed_output *out);
 
 #ifdef __cplusplus
 }

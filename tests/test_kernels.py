@@ -1,0 +1,86 @@
+"""The step in kernels (Controller.kernels), composed as the generated C API composes them, against the
+one-piece step: bit for bit on everything but what passes through a kernel boundary as a number (the minimax
+gamma and the diagnostic intervals start from T_a, T_b instead of their symbolic expressions), which stays
+within 1e-12 relative. The C side of the same composition is checked in test_codegen_c."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import ALL_ROBOTS, random_states
+
+from pvfc.modeling.variables import (
+    BAD_SAMPLE_MASK,
+    STATUS_GAMMA_SATURATED,
+    STATUS_TENSION_CLIPPED,
+    parameter_slices,
+)
+
+_THROUGH_NUMBERS = ("gamma_paper", "gamma_ball")
+
+
+def _as_arrays(out) -> dict[str, np.ndarray]:
+    return {k: np.array(v, dtype=float).ravel() for k, v in out.items()}
+
+
+def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
+    """The C API's order: law; minimax and law again when asked; safe on a bad sample; diagnostics."""
+    called = ["law"]
+    out = _as_arrays(kernels["law"](**kw, gamma_mm=0.0))
+    if out["need_minimax"][0] > 0.5:
+        called += ["minimax", "law"]
+        gamma_mm = float(kernels["minimax"](T_a=out["T_a"], T_b=out["T_b"], p=kw["p"])["gamma_mm"])
+        out = _as_arrays(kernels["law"](**kw, gamma_mm=gamma_mm))
+    if int(out["status"][0]) & BAD_SAMPLE_MASK:
+        called.append("safe")
+        safe = _as_arrays(kernels["safe"](q=kw["q"], T_hold=kw["T_hold"], p=kw["p"], status_in=out["status"][0]))
+        out.update(T=safe["T"], tau=safe["tau"], status=safe["status"])
+    out.update(_as_arrays(kernels["diagnostics"](T_a=out["T_a"], T_b=out["T_b"], p=kw["p"],
+                                                 status=out["status"][0])))
+    del out["need_minimax"]
+    return out, called
+
+
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
+def test_kernels_compose_to_the_one_piece_step(robot, specs, controllers):
+    spec, ctl = specs[robot], controllers[robot]
+    fns = ctl.model.functions()
+    sl = parameter_slices(spec)
+    rng = np.random.default_rng(77)
+    paths, statuses, worst = set(), set(), 0.0
+    for q, dq, qf, p in random_states(spec, rng, 600):
+        if rng.uniform() < 0.2:  # a narrow box: adaptive mode often finds its interval empty
+            p = p.copy()
+            p[sl["T_max"]] = p[sl["T_min"]] + rng.uniform(0.05, 0.5) * (p[sl["T_max"]] - p[sl["T_min"]])
+        kw = dict(q=q, dq=dq, qf=qf, Ef=float(rng.choice([-1.0, rng.uniform(0.0, 2.0)])),
+                  l_prev=np.array(fns["lengths"](q - 1e-3 * dq)).ravel(),
+                  U_prev=float(fns["potential"](q - 1e-3 * dq)),
+                  T_hold=rng.uniform(0.0, 5.0, spec.nt), h=float(rng.choice([1e-3, 1e-3, 1e-3, -1.0])), p=p)
+        ref = _as_arrays(ctl.step(**kw))
+        got, called = compose(ctl.kernels, **kw)
+        assert set(got) == set(ref)
+        minimax_path = "minimax" in called
+        for key in ref:
+            if key in _THROUGH_NUMBERS or (minimax_path and key not in ("status",)):
+                err = np.max(np.abs(got[key] - ref[key]) / np.maximum(1.0, np.abs(ref[key])))
+                worst = max(worst, float(err))
+            else:
+                assert np.array_equal(got[key], ref[key], equal_nan=True), (key, got[key], ref[key])
+        assert got["status"][0] == ref["status"][0]
+        paths.add(tuple(called))
+        statuses.add(int(ref["status"][0]))
+        if minimax_path:  # only where adaptive mode found the box interval empty on a valid sample
+            assert p[sl["gamma_mode"]][0] == 1.0
+            assert int(ref["status"][0]) & (STATUS_GAMMA_SATURATED | BAD_SAMPLE_MASK)
+    assert worst <= 1e-12, worst
+    # every path through the kernels was taken, and the minimax one clipped
+    assert {("law",), ("law", "safe"), ("law", "minimax", "law")} <= paths, paths
+    assert any(s & STATUS_TENSION_CLIPPED for s in statuses)
+
+
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
+def test_the_hot_path_kernel_does_not_contain_the_rare_ones(robot, controllers):
+    """The law kernel is the one-piece step minus what only some samples need: smaller by at least the
+    minimax and the safe tension (CasADi counts every instruction it would run)."""
+    k = controllers[robot].kernels
+    one_piece = controllers[robot].step.n_instructions()
+    assert k["law"].n_instructions() + k["minimax"].n_instructions() < one_piece
