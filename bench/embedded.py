@@ -51,9 +51,9 @@ from pvfc.modeling.spec import RobotSpec, load_spec
 from pvfc.paths import output_dir
 
 # Bytes of flash for the Cortex-M4 float image. 40 KiB, not 32: the step in kernels (the law every sample,
-# the minimax gamma and the safe tension only when a sample needs them) costs 3.4 KB of flash more than one
-# kernel (34.4 vs 31.0 KB for the seed) and saves 38 % of the instructions per step on the emulated
-# Cortex-M4 (6,528 vs 10,539); the rare kernels duplicate some of the law's work instead of sharing it.
+# the minimax gamma and the safe tension only when a sample needs them) and fmax/fmin inlined instead of
+# called in libm cost 5.4 KB of flash (36.4 vs 31.0 KB for the seed) and save 52 % of the instructions per
+# step on the emulated Cortex-M4 (5,028 vs 10,539); the rare kernels duplicate some of the law's work.
 TEXT_BUDGET = 40 * 1024
 STACK_BUDGET = 2 * 1024    # bytes of stack for one step, worst call path
 

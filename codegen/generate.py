@@ -124,6 +124,16 @@ def _precision_neutral_math(source: str, prefix: str) -> str:
     return _MATH_CALL.sub(lambda m: f"{prefix}_MATH({m.group(1)})(", source)
 
 
+def _inline_minmax(source: str, prefix: str) -> str:
+    """casadi_fmax/casadi_fmin without a libm call: the step makes hundreds of them, each a call into libm.
+    The expressions keep C99's NaN rule (the other argument) and return y on ties, as glibc's and newlib's
+    fmax/fmin do, so the results are the same bit for bit."""
+    for fn, op in (("fmax", ">"), ("fmin", "<")):
+        source = source.replace(f"return {prefix}_MATH({fn})(x, y);",
+                                f"return (y != y || x {op} y) ? x : y;  /* C99 {fn}: NaN-aware, y on ties */")
+    return source
+
+
 def casadi_sources(functions: list[ca.Function], basename: str) -> tuple[str, str]:
     """C source and header of CasADi's code generator for `functions`, as strings."""
     cg = ca.CodeGenerator(f"{basename}.c", {"casadi_int": "int", "with_header": True, "verbose": False})
@@ -216,6 +226,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     top = f"/* {banner(spec)} */\n#define {name.upper()}_INTERNAL\n#include \"{name}_pvfc_config.h\"\n"
     source, header = casadi_sources(kernels, f"{name}_casadi")
     source = _precision_neutral_literals(_precision_neutral_math(source, name.upper()), name.upper())
+    source = _inline_minmax(source, name.upper())
     ctx = dict(
         banner=banner(spec), name=name, NAME=name.upper(), description=spec.description,
         source=spec.source, nq=spec.nq, nt=spec.nt, nf=spec.nf, np=parameter_size(spec),

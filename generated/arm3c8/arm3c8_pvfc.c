@@ -9,8 +9,11 @@
 #define ARM3C8_MAX3(a, b, c) ARM3C8_MAX2(ARM3C8_MAX2(a, b), c)
 #define ARM3C8_STEP_W (ARM3C8_MAX3(arm3c8_pvfc_law_raw_SZ_W, arm3c8_pvfc_minimax_raw_SZ_W, arm3c8_pvfc_safe_raw_SZ_W) + 1)
 #define ARM3C8_STEP_IW (ARM3C8_MAX3(arm3c8_pvfc_law_raw_SZ_IW, arm3c8_pvfc_minimax_raw_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW) + 1)
-#define ARM3C8_STEP_ARG ARM3C8_MAX3(arm3c8_pvfc_law_raw_SZ_ARG, arm3c8_pvfc_minimax_raw_SZ_ARG, arm3c8_pvfc_safe_raw_SZ_ARG)
-#define ARM3C8_STEP_RES ARM3C8_MAX3(arm3c8_pvfc_law_raw_SZ_RES, arm3c8_pvfc_minimax_raw_SZ_RES, arm3c8_pvfc_safe_raw_SZ_RES)
+#define ARM3C8_LAW_ARG arm3c8_pvfc_law_raw_SZ_ARG
+#define ARM3C8_LAW_RES arm3c8_pvfc_law_raw_SZ_RES
+/* the rare kernels' pointer arrays: the step's own frame stays small */
+#define ARM3C8_RARE_ARG ARM3C8_MAX2(arm3c8_pvfc_minimax_raw_SZ_ARG, arm3c8_pvfc_safe_raw_SZ_ARG)
+#define ARM3C8_RARE_RES ARM3C8_MAX2(arm3c8_pvfc_minimax_raw_SZ_RES, arm3c8_pvfc_safe_raw_SZ_RES)
 #define ARM3C8_INIT_W (arm3c8_pvfc_init_raw_SZ_W + 1)
 #define ARM3C8_INIT_IW (arm3c8_pvfc_init_raw_SZ_IW + 1)
 #define ARM3C8_DIAG_W (arm3c8_pvfc_diagnostics_raw_SZ_W + 1)
@@ -108,8 +111,8 @@ static void arm3c8_law(const arm3c8_state *st, const casadi_real p[ARM3C8_NP],
                            arm3c8_output *out, arm3c8_next *nx, casadi_real *status_out,
                            casadi_real *need_out, casadi_int *iw, casadi_real *w) {
     casadi_real status = 0, need = 0;
-    const casadi_real *arg[ARM3C8_STEP_ARG];
-    casadi_real *res[ARM3C8_STEP_RES];
+    const casadi_real *arg[ARM3C8_LAW_ARG];
+    casadi_real *res[ARM3C8_LAW_RES];
     arg[0] = q;
     arg[1] = dq;
     arg[2] = st->qf;
@@ -150,8 +153,8 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     casadi_real p[ARM3C8_NP], status = 0, status_law = 0, need = 0, gamma_mm = 0, w[ARM3C8_STEP_W];
     arm3c8_next nx;
     casadi_int iw[ARM3C8_STEP_IW];
-    const casadi_real *arg[ARM3C8_STEP_ARG];
-    casadi_real *res[ARM3C8_STEP_RES];
+    const casadi_real *arg[ARM3C8_RARE_ARG];
+    casadi_real *res[ARM3C8_RARE_RES];
     int i;
     if (!st || !par || !q || !dq || !out) return ARM3C8_STATUS_INVALID_INPUT;
     arm3c8_pack(par, p);

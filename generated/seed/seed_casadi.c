@@ -72,7 +72,7 @@ casadi_real casadi_fmax(casadi_real x, casadi_real y) {
 #if __STDC_VERSION__ < 199901L
   return x>y ? x : y;
 #else
-  return SEED_MATH(fmax)(x, y);
+  return (y != y || x > y) ? x : y;  /* C99 fmax: NaN-aware, y on ties */
 #endif
 }
 
@@ -90,7 +90,7 @@ casadi_real casadi_fmin(casadi_real x, casadi_real y) {
 #if __STDC_VERSION__ < 199901L
   return x<y ? x : y;
 #else
-  return SEED_MATH(fmin)(x, y);
+  return (y != y || x < y) ? x : y;  /* C99 fmin: NaN-aware, y on ties */
 #endif
 }
 

@@ -9,8 +9,11 @@
 #define SEED_MAX3(a, b, c) SEED_MAX2(SEED_MAX2(a, b), c)
 #define SEED_STEP_W (SEED_MAX3(seed_pvfc_law_raw_SZ_W, seed_pvfc_minimax_raw_SZ_W, seed_pvfc_safe_raw_SZ_W) + 1)
 #define SEED_STEP_IW (SEED_MAX3(seed_pvfc_law_raw_SZ_IW, seed_pvfc_minimax_raw_SZ_IW, seed_pvfc_safe_raw_SZ_IW) + 1)
-#define SEED_STEP_ARG SEED_MAX3(seed_pvfc_law_raw_SZ_ARG, seed_pvfc_minimax_raw_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG)
-#define SEED_STEP_RES SEED_MAX3(seed_pvfc_law_raw_SZ_RES, seed_pvfc_minimax_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES)
+#define SEED_LAW_ARG seed_pvfc_law_raw_SZ_ARG
+#define SEED_LAW_RES seed_pvfc_law_raw_SZ_RES
+/* the rare kernels' pointer arrays: the step's own frame stays small */
+#define SEED_RARE_ARG SEED_MAX2(seed_pvfc_minimax_raw_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG)
+#define SEED_RARE_RES SEED_MAX2(seed_pvfc_minimax_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES)
 #define SEED_INIT_W (seed_pvfc_init_raw_SZ_W + 1)
 #define SEED_INIT_IW (seed_pvfc_init_raw_SZ_IW + 1)
 #define SEED_DIAG_W (seed_pvfc_diagnostics_raw_SZ_W + 1)
@@ -104,8 +107,8 @@ static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
                            seed_output *out, seed_next *nx, casadi_real *status_out,
                            casadi_real *need_out, casadi_int *iw, casadi_real *w) {
     casadi_real status = 0, need = 0;
-    const casadi_real *arg[SEED_STEP_ARG];
-    casadi_real *res[SEED_STEP_RES];
+    const casadi_real *arg[SEED_LAW_ARG];
+    casadi_real *res[SEED_LAW_RES];
     arg[0] = q;
     arg[1] = dq;
     arg[2] = st->qf;
@@ -146,8 +149,8 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     casadi_real p[SEED_NP], status = 0, status_law = 0, need = 0, gamma_mm = 0, w[SEED_STEP_W];
     seed_next nx;
     casadi_int iw[SEED_STEP_IW];
-    const casadi_real *arg[SEED_STEP_ARG];
-    casadi_real *res[SEED_STEP_RES];
+    const casadi_real *arg[SEED_RARE_ARG];
+    casadi_real *res[SEED_RARE_RES];
     int i;
     if (!st || !par || !q || !dq || !out) return SEED_STATUS_INVALID_INPUT;
     seed_pack(par, p);
