@@ -40,6 +40,7 @@ verify: venv
 	  $(PVFC) verify --robot $$r --out $(OUT)/verify-$$r --fmu $(OUT)/fmu/$$r/$${r}_fmi2.fmu --quiet || exit 1; \
 	done
 	$(PVFC) bench --out $(OUT)/bench
+	$(PVFC) bench --robot arm3c8 --out $(OUT)/bench-arm3c8 --no-cross
 
 lint: venv
 	$(VENV)/bin/ruff check $(LINTED)

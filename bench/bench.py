@@ -57,8 +57,9 @@ from pvfc.paths import output_dir
 
 TIMING_FILES = ["pvfc_robot.h", "pvfc_states.h", "pvfc_timing.c"]
 C_BATCH = 1000
-C_TARGET_NS = 1000.0        # target: c_step_ns <= 1000 on this machine
-QP_RATIO_TARGET = 20.0      # ... and >= 20x below qp_step_ns
+C_TARGET_NS = 250.0         # target: c_step_ns <= 250 on this machine
+QP_RATIO_TARGET = 50.0      # ... and >= 50x below qp_step_ns
+CALLGRIND_TARGET = 1500     # ... and at most 1,500 x86 instructions per step
 
 
 def add_arguments(p) -> None:
@@ -87,6 +88,17 @@ def c_step_timing(harness: Path, states: Path, steps: int, h: float) -> dict:
     return {"c_step_ns": float(fields["median_ns"]), "c_step_min_ns": float(fields["min_ns"]),
             "c_step_max_ns": float(fields["max_ns"]), "c_steps": int(fields["steps"]),
             "c_batches": int(fields["batches"]), "c_batch": C_BATCH}
+
+
+def kernel_instructions(spec: RobotSpec) -> dict:
+    """CasADi scalar instructions of the step's kernels (the law runs every sample; the others only on the
+    samples that need them) and of the one-piece step they replace."""
+    from pvfc.modeling.controller import Controller
+
+    ctl = Controller(spec)
+    out = {name: f.n_instructions() for name, f in ctl.kernels.items()}
+    out["one_piece_step"] = ctl.step.n_instructions()
+    return out
 
 
 def callgrind_instructions(harness: Path, states: Path, h: float, n1: int = 1000, n2: int = 3000) -> dict:
@@ -264,8 +276,14 @@ def format_table(r: dict) -> str:
          f"{_fmt(r['ratios']['qp_direct_over_c'], 'x')} the C step"),
         ("QP vs closed form (inside box)", _sci(r["qp_vs_closed_form_max_abs_T"], " N"),
          f"max |dT| on {r['closed_form_inside_box']} of {r['qp_samples']} samples"),
-        ("callgrind instructions / step", _fmt(r["callgrind_instructions_per_step"], "", 0), "deterministic"),
+        ("callgrind instructions / step", _fmt(r["callgrind_instructions_per_step"], "", 0),
+         f"deterministic; target <= {CALLGRIND_TARGET:,}"),
     ]
+    k = r.get("casadi_instructions") or {}
+    if k:
+        rows.append(("CasADi instructions, law kernel", _fmt(k["law"], "", 0),
+                     f"every sample; minimax {k['minimax']}, safe {k['safe']}, diagnostics {k['diagnostics']} "
+                     f"when needed; one piece {k['one_piece_step']}"))
     for key, label in (("master", "RTF, pvfc verify (FMU ctl, C plant)"),
                        ("master_c", "RTF, verify master (C ctl, C plant)"),
                        ("own_loop", "RTF, ctypes C + CasADi RK4 loop")):
@@ -339,6 +357,7 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
     cg = _try(callgrind_instructions, harness, states, h) if callgrind else {"error": "skipped (--no-callgrind)"}
     result["callgrind_instructions_per_step"] = cg.get("callgrind_instructions_per_step")
     result["callgrind"] = cg
+    result["casadi_instructions"] = kernel_instructions(spec)
 
     rtf = {"own_loop": {"duration_s": duration, "wall_time_s": traj.loop_seconds,
                         "real_time_factor": duration / traj.loop_seconds,
@@ -367,8 +386,10 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
     c = result["c_step_ns"]
     result["ratios"] = {"qp_over_c": result["qp_step_ns"] / c, "qp_direct_over_c": result["qp_quadprog_direct_ns"] / c,
                         "casadi_over_c": result["casadi_python_step_ns"] / c}
-    result["targets"] = {"c_step_ns_le_1000": c <= C_TARGET_NS,
-                         "qp_over_c_ge_20": result["ratios"]["qp_over_c"] >= QP_RATIO_TARGET}
+    calls = result["callgrind_instructions_per_step"]
+    result["targets"] = {"c_step_ns_le_250": c <= C_TARGET_NS,
+                         "qp_over_c_ge_50": result["ratios"]["qp_over_c"] >= QP_RATIO_TARGET,
+                         "callgrind_instructions_le_1500": calls is not None and calls <= CALLGRIND_TARGET}
     (out / "bench.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     return result
 

@@ -43,7 +43,7 @@ def test_bench_json_has_every_figure(bench):
         m4 = bench["cortex_m4"][prec]
         assert all(positive(m4[k]) for k in ("text", "data", "bss", "stack_step")), m4
     assert bench["armhf"]["armhf_double_vs_host_max_abs_T"] <= 1e-12
-    assert set(bench["targets"]) == {"c_step_ns_le_1000", "qp_over_c_ge_20"}
+    assert set(bench["targets"]) == {"c_step_ns_le_250", "qp_over_c_ge_50", "callgrind_instructions_le_1500"}
 
 
 def test_bench_solutions_agree(bench):
