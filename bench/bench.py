@@ -101,15 +101,17 @@ def kernel_instructions(spec: RobotSpec) -> dict:
     return out
 
 
-def callgrind_instructions(harness: Path, states: Path, h: float, n1: int = 1000, n2: int = 3000) -> dict:
-    """Instructions per step: the difference of two callgrind runs cancels start-up and file reading."""
+def callgrind_instructions(harness: Path, states: Path, h: float, n1: int = 1000, n2: int = 3000,
+                           clipped: bool = False) -> dict:
+    """Instructions per step: the difference of two callgrind runs cancels start-up and file reading.
+    clipped: a narrow box in adaptive mode, the step's longest path (law, minimax, law again)."""
     valgrind = require_tool("valgrind")
     counts = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in (n1, n2):
             out_file = Path(tmp, f"callgrind.{n}")
             run_tool([valgrind, "--tool=callgrind", f"--callgrind-out-file={out_file}", str(harness), str(states),
-                 str(n), repr(h), "count"], what="valgrind --tool=callgrind")
+                      str(n), repr(h), "count", *(["clipped"] if clipped else [])], what="valgrind --tool=callgrind")
             m = re.search(r"^(?:summary|totals):\s+(\d+)", out_file.read_text(), re.MULTILINE)
             if not m:
                 raise EmbeddedError(f"no instruction total in {out_file}")
@@ -278,6 +280,8 @@ def format_table(r: dict) -> str:
          f"max |dT| on {r['closed_form_inside_box']} of {r['qp_samples']} samples"),
         ("callgrind instructions / step", _fmt(r["callgrind_instructions_per_step"], "", 0),
          f"deterministic; target <= {CALLGRIND_TARGET:,}"),
+        ("callgrind, every sample clipped", _fmt(r.get("callgrind_instructions_per_step_clipped"), "", 0),
+         "the longest path: law, minimax gamma, law again"),
     ]
     k = r.get("casadi_instructions") or {}
     if k:
@@ -357,6 +361,9 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
     cg = _try(callgrind_instructions, harness, states, h) if callgrind else {"error": "skipped (--no-callgrind)"}
     result["callgrind_instructions_per_step"] = cg.get("callgrind_instructions_per_step")
     result["callgrind"] = cg
+    worst = _try(callgrind_instructions, harness, states, h, 1000, 3000, True) if callgrind else {}
+    # the longest path, for a worst-case budget: every sample clipped (adaptive mode, a box 2 % as wide)
+    result["callgrind_instructions_per_step_clipped"] = worst.get("callgrind_instructions_per_step")
     result["casadi_instructions"] = kernel_instructions(spec)
 
     rtf = {"own_loop": {"duration_s": duration, "wall_time_s": traj.loop_seconds,

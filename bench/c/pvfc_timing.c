@@ -1,8 +1,10 @@
 /* Timing harness for the generated step: cycles through recorded states (re-initialising the flywheel
  * at each wrap, as a fresh run would), times batches of steps with CLOCK_MONOTONIC and prints the
  * median, minimum and maximum per-step time over the batches. With "count" instead of a batch size it
- * runs the same loop without any clock reads, for instruction counting under callgrind.
- * usage: pvfc_timing STATES.bin STEPS H BATCH|count */
+ * runs the same loop without any clock reads, for instruction counting under callgrind. With "clipped"
+ * the box is narrowed to 2 % of its width in adaptive mode, so that nearly every sample finds its box
+ * interval empty and takes the step's longest path (the law, the minimax gamma, the law again).
+ * usage: pvfc_timing STATES.bin STEPS H BATCH|count [clipped] */
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
 #include <stdlib.h>
@@ -32,8 +34,8 @@ int main(int argc, char **argv) {
     pvfc_state st;
     pvfc_output o;
 
-    if (argc != 5) {
-        fprintf(stderr, "usage: %s STATES.bin STEPS H BATCH|count\n", argv[0]);
+    if (argc != 5 && !(argc == 6 && strcmp(argv[5], "clipped") == 0)) {
+        fprintf(stderr, "usage: %s STATES.bin STEPS H BATCH|count [clipped]\n", argv[0]);
         return 2;
     }
     steps = atol(argv[2]);
@@ -62,6 +64,10 @@ int main(int argc, char **argv) {
         }
     }
     pvfc_params_default(&par);
+    if (argc == 6) {
+        par.gamma_mode = 1;
+        for (i = 0; i < PVFC_NT; ++i) par.T_max[i] = par.T_min[i] + (pvfc_real)0.02 * (par.T_max[i] - par.T_min[i]);
+    }
     (void)pvfc_init(&st, &par, q[0], dq[0]);
     /* Warm-up: one pass over the trajectory (caches, branch predictors, CPU clock). */
     if (!count_only) {
