@@ -129,8 +129,11 @@ def _inline_minmax(source: str, prefix: str) -> str:
     The expressions keep C99's NaN rule (the other argument) and return y on ties, as glibc's and newlib's
     fmax/fmin do, so the results are the same bit for bit."""
     for fn, op in (("fmax", ">"), ("fmin", "<")):
-        source = source.replace(f"return {prefix}_MATH({fn})(x, y);",
-                                f"return (y != y || x {op} y) ? x : y;  /* C99 {fn}: NaN-aware, y on ties */")
+        call = f"return {prefix}_MATH({fn})(x, y);"
+        if source.count(call) != 1:  # CasADi's template changed: do not silently keep the libm call
+            raise RuntimeError(f"casadi_{fn} in CasADi's generated code is not `{call}` as expected "
+                               f"({source.count(call)} found); update codegen.generate._inline_minmax")
+        source = source.replace(call, f"return (y != y || x {op} y) ? x : y;  /* C99 {fn}: NaN-aware, y on ties */")
     return source
 
 

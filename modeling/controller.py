@@ -414,7 +414,17 @@ class Controller:
             paper_out, ball_out = paper.select(good, empty), ball.select(good, empty)
             values["gamma_paper"] = ca.vertcat(paper_out.lo, paper_out.hi)
             values["gamma_ball"] = ca.vertcat(ball_out.lo, ball_out.hi)
-        values.update(self.extra_step_values(law, books, values))
+        if split:
+            # a bad sample's safe kernel replaces T, tau and status after the law kernel: a port of the hook
+            # must not be computed from them (its value would be the law's, not the delivered one)
+            shown = {k: v for k, v in values.items() if k not in ("T", "tau", "status")}
+            try:
+                values.update(self.extra_step_values(law, books, shown))
+            except KeyError as exc:
+                raise ValueError(f"an extra step output uses {exc}, which the safe kernel replaces on a bad sample "
+                                 f"after the law kernel; compute it from the law's own terms") from exc
+        else:
+            values.update(self.extra_step_values(law, books, values))
         return values
 
     @cached_property
@@ -469,7 +479,8 @@ class Controller:
 
     def extra_step_values(self, law, books, values: dict[str, ca.SX]) -> dict[str, ca.SX]:
         """Values of step output ports beyond the built-in ones (none): a subclass that adds a port to the
-        interface table gives its expression here."""
+        interface table gives its expression here. For the law kernel `values` lacks T, tau and status, which
+        a bad sample's safe kernel replaces afterwards (using them is refused there)."""
         return {}
 
     @cached_property

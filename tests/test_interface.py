@@ -3,6 +3,7 @@ Function, the C struct and its wiring, the compiled C, the ctypes mirror, the ru
 FMU's variables and modelDescription, the CSV columns)."""
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -87,3 +88,15 @@ def test_the_plant_and_wall_tables_drive_the_plant_fmu_and_the_wall_vector(seed_
     assert [x.name for x in v if x.name in WALL_FMU_NAMES] == list(WALL_FMU_NAMES)
     w = wall_values(Wall(line=(1.0, 1.0, 1.0), k=100.0, d=20.0).vector())
     assert (w["wall_k"], w["wall_d"], w["wall_enabled"]) == (100.0, 20.0, 1.0)
+
+
+def test_an_extra_port_from_the_delivered_tension_is_refused_with_a_reason(monkeypatch, seed_spec):
+    """A port computed from T would carry the law's tension on a bad sample (the safe kernel replaces T after
+    the law kernel): building the kernels says so instead of generating code that disagrees with CasADi."""
+    outputs = list(itf.STEP_OUTPUTS)
+    outputs.insert(itf.index(itf.STEP_OUTPUTS, "status"), EXTRA)
+    monkeypatch.setattr(itf, "STEP_OUTPUTS", tuple(outputs))
+    monkeypatch.setattr(Controller, "extra_step_values",
+                        lambda self, law, books, values: {EXTRA.name: ca.sum1(values["T"])})
+    with pytest.raises(ValueError, match="uses 'T', which the safe kernel replaces"):
+        Controller(seed_spec).kernels
