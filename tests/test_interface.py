@@ -99,4 +99,4 @@ def test_an_extra_port_from_the_delivered_tension_is_refused_with_a_reason(monke
     monkeypatch.setattr(Controller, "extra_step_values",
                         lambda self, law, books, values: {EXTRA.name: ca.sum1(values["T"])})
     with pytest.raises(ValueError, match="uses 'T', which the safe kernel replaces"):
-        Controller(seed_spec).kernels
+        _ = Controller(seed_spec).kernels
