@@ -162,7 +162,7 @@ class CircleField(LevelSetField):
     def path_points(cls, values, count):
         t = -2.0 * math.pi * np.arange(count) / count
         if "center_z" in values:
-            centre, e1, e2 = _plane_basis(values)
+            centre, e1, e2 = plane_basis(values)
             return centre + values["radius"] * (np.cos(t)[:, None] * e1 + np.sin(t)[:, None] * e2)
         return np.column_stack([values["center_x"] + values["radius"] * np.cos(t),
                                 values["center_y"] + values["radius"] * np.sin(t)])
@@ -171,7 +171,7 @@ class CircleField(LevelSetField):
     def path_offset(cls, values, point, offset):
         point = np.asarray(point, dtype=float)
         if "center_z" in values:
-            centre, _, _ = _plane_basis(values)
+            centre, _, _ = plane_basis(values)
             normal = _unit_normal(values)
             e = point - centre
             e = e - np.dot(e, normal) * normal
@@ -239,7 +239,7 @@ def _unit_normal(values: dict[str, float]) -> np.ndarray:
     return n / np.linalg.norm(n)
 
 
-def _plane_basis(values: dict[str, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def plane_basis(values: dict[str, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Centre and an orthonormal basis (e1, e2) of the circle's plane with e1 x e2 = n; e1 is the x axis
     projected into the plane (the y axis where the normal is along x), so a circle in the xy plane starts at
     +x like the planar one and runs clockwise seen from the tip of n."""

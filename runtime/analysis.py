@@ -12,7 +12,7 @@ import casadi as ca
 import numpy as np
 
 from pvfc.modeling.controller import Controller, unpack_parameters
-from pvfc.modeling.fields import path_distance
+from pvfc.modeling.fields import field_params, path_distance, plane_basis
 from pvfc.modeling.plant import Plant
 from pvfc.modeling.robot import robot_model
 from pvfc.modeling.spec import RobotSpec
@@ -85,3 +85,18 @@ class Analyzer:
 
     def value(self, p: np.ndarray, name: str) -> float:
         return float(np.asarray(p)[self.slices[name]][0])
+
+    def revolution_center(self, p: np.ndarray) -> tuple[float, float]:
+        """The centre the laps are counted around, in the coordinates of `revolution_xy`."""
+        return (0.0, 0.0) if self.spec.space == 3 else (self.value(p, "center_x"), self.value(p, "center_y"))
+
+    def revolution_xy(self, p: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Where the laps round the path are counted: the task point's x, y for a planar path; for a circle in
+        space, the reference point's coordinates in the circle's own plane (a vertical circle projects onto a
+        line in x, y, where no lap can be seen)."""
+        if self.spec.space != 3:
+            return x, y
+        values = {fp.name: self.value(p, fp.name) for fp in field_params(self.spec)}
+        centre, e1, e2 = plane_basis(values)
+        e = np.asarray(q, dtype=float)[:, :3] - centre
+        return e @ e1, e @ e2

@@ -94,7 +94,8 @@ class Collector:
         self.removed = float(sig["E_removed_total"][-1])
         if chunk.q_meas is not None:
             sig["q_meas"], sig["dq_meas"] = chunk.q_meas, chunk.dq_meas
-        self.metrics.update(sig)
+        xr, yr = self.analyzer.revolution_xy(self.p, chunk.q, sig["x"], sig["y"])
+        self.metrics.update({**sig, "x": xr, "y": yr})
         k = chunk.k0 + np.arange(chunk.t.size)
         # every stride-th sample, the last, and every sample of the start (the gamma plot's zoom)
         keep = (k % self.stride == 0) | (k == self.n_samples - 1) | (chunk.t <= HEAD_SECONDS + 1e-12)
@@ -214,8 +215,7 @@ class Runner:
         p, wall = scenario.parameter_vector(self.spec), scenario.wall_vector()
         n_samples = scenario.n_steps + 1
         T_min, T_max = a.limits(p)
-        center = (a.value(p, "center_x"), a.value(p, "center_y"))
-        metrics = StreamingMetrics(scenario.period, T_min, T_max, center, a.value(p, "gamma_nominal"))
+        metrics = StreamingMetrics(scenario.period, T_min, T_max, a.revolution_center(p), a.value(p, "gamma_nominal"))
         collector = Collector(a, p, wall, n_samples, record_stride(n_samples, self.options.record_every), metrics)
         rows = min(self.options.chunk, n_samples)
         stepper = self.stepper(scenario, rows)
@@ -236,8 +236,9 @@ class Runner:
         sig = a.signals(trace)
         sig["E_removed_total"] = np.cumsum(sig["E_removed"])
         T_min, T_max = a.limits(trace.p)
-        center = (a.value(trace.p, "center_x"), a.value(trace.p, "center_y"))
-        metrics = compute_metrics(sig, T_min, T_max, center, a.value(trace.p, "gamma_nominal"))
+        xr, yr = a.revolution_xy(trace.p, trace.q, sig["x"], sig["y"])
+        metrics = compute_metrics({**sig, "x": xr, "y": yr}, T_min, T_max, a.revolution_center(trace.p),
+                                  a.value(trace.p, "gamma_nominal"))
         metrics["wall_time"] = trace.wall_time
         metrics["real_time_factor"] = scenario.duration / trace.wall_time if trace.wall_time > 0 else float("inf")
         verdicts = evaluate(scenario.expect, metrics, scenario.tolerance)

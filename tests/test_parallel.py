@@ -301,3 +301,25 @@ def test_workspace_map_of_a_platform_shows_the_margin_of_holding_its_weight():
                   A_eq=np.c_[A, np.zeros(spec.nq)], b_eq=g, bounds=[(None, None)] * (n + 1))
     assert wm.path_margin[0] == pytest.approx(-res.fun, abs=1e-6)
     assert np.all(wm.path_margin > 0) and wm.path.shape[1] == 2 and wm.links.shape == (5, 2)
+
+
+def test_laps_round_a_vertical_circle_are_counted_in_its_own_plane():
+    """A circle with a horizontal normal projects onto a line in x, y; the laps are counted in the circle's
+    plane, so one lap of samples is one revolution (and standing still is none)."""
+    from pvfc.runtime.analysis import Analyzer
+    from pvfc.runtime.streaming import last_revolution
+
+    doc = _doc("spatial8")
+    doc["field"]["normal"] = [1.0, 0.0, 0.0]
+    doc["start"]["q"] = [0.0, 0.3, 2.5, 0.0, 0.0, 0.0]
+    spec = _parse(doc)
+    a = Analyzer(spec)
+    p = np.array(parameter_vector_default(spec))
+    s = np.linspace(0.0, 1.5 * 2 * np.pi, 1501)  # one and a half laps, clockwise seen from +x
+    q = np.zeros((s.size, 6))
+    q[:, 1], q[:, 2] = 0.3 * np.cos(s), 2.5 - 0.3 * np.sin(s)
+    xr, yr = a.revolution_xy(p, q, q[:, 0], q[:, 1])
+    mask, full = last_revolution(xr, yr, a.revolution_center(p))
+    assert full and mask.sum() == pytest.approx(1001, abs=2)  # the last lap: 2/3 of the samples
+    still = np.tile(q[:1], (400, 1)) + np.random.default_rng(3).normal(0.0, 1e-6, (400, 6))
+    assert not last_revolution(*a.revolution_xy(p, still, still[:, 0], still[:, 1]), a.revolution_center(p))[1]
