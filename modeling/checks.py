@@ -118,6 +118,7 @@ class DesignReport:
     wrench_margin_at: tuple[float, ...] = ()
     law_margin_min: float = math.nan       # the law's own tension (T0 + A^+ (tau - A T0)) on the path [N]
     law_margin_at: tuple[float, ...] = ()
+    sampling: float = 0.0                  # h x the fastest rate of the held-tension dynamics on the path
     interference: list[tuple[int, int, float, tuple[float, ...]]] = field(default_factory=list)  # i, j, distance, where
     errors: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
@@ -142,6 +143,8 @@ class DesignReport:
                          f"{self.wrench_margin_min + 0.0:.3f} N, smallest at {_fmt(self.wrench_margin_at)} m; "
                          f"the law's own tension {self.law_margin_min + 0.0:.3f} N, smallest at "
                          f"{_fmt(self.law_margin_at)} m")
+            lines.append(f"  sampling: h x the fastest rate of the held-tension dynamics on the path "
+                         f"{self.sampling:.3g} (warning above {SAMPLING_WARN:g}, error above {SAMPLING_MAX:g})")
         lines += [f"  WARNING: {w}" for w in self.warnings]
         lines += [f"  ERROR: {e}" for e in self.errors]
         return "\n".join(lines)
@@ -236,8 +239,10 @@ def _ebar_band(ctx: _Context, path_samples: int) -> tuple[float, float]:
 StartEnergy = tuple[str, tuple[float, ...], float, float]  # label, position, field energy, Ebar
 
 
-def _starts(ctx: _Context, starts: list[tuple], errors: list[str]) -> list[StartEnergy]:
-    """Each start: every cable of positive length, and its own Ebar above the field energy there."""
+def _starts(ctx: _Context, starts: list[tuple], errors: list[str], warnings: list[str]) -> list[StartEnergy]:
+    """Each start: every cable of positive length, its own Ebar above the field energy there, and (a warning)
+    a field that is not practically zero there."""
+    i_speed = parameter_index(ctx.spec, "speed")
     spec, fk, lengths = ctx.spec, ctx.fns["fk"], ctx.fns["lengths"]
     i_ebar = parameter_index(spec, "Ebar")
     out = []
@@ -258,6 +263,12 @@ def _starts(ctx: _Context, starts: list[tuple], errors: list[str]) -> list[Start
         elif not e < ebar_start:
             errors.append(f"start {label} at {_fmt(pos)} m: Ebar = {ebar_start:g} J is not "
                           f"above the field energy {e:.4g} J there")
+        V = np.array(ctx.field(q, p_start)[0]).ravel()
+        if np.all(np.isfinite(V)) and np.linalg.norm(V) < 1e-3 * float(p_start[i_speed]):
+            # the field fades with the distance to the path: far out of its reach the robot never moves
+            warnings.append(f"start {label} at {_fmt(pos)} m: the field is practically zero there (|V| = "
+                            f"{np.linalg.norm(V):.2g}, speed {float(p_start[i_speed]):g}): the start is out of "
+                            f"the field's reach (field.sigma, field.orientation_sigma), the robot will not move")
     return out
 
 
@@ -291,12 +302,22 @@ def _closure(ctx: _Context, path_samples: int, closure_samples: int) -> _Closure
     return _Closure(sig, clo, mar, mar_at, fails)
 
 
+# h times the fastest rate of the held-tension dynamics (sqrt of the largest |eigenvalue| of
+# M^-1 d(A T - g)/dq): above SAMPLING_WARN the robot moves noticeably within a period (a planar platform of
+# 1e-4 kg m^2 on crossed cables diverged at 0.19, a spatial one of 1e-2 per axis still ran at 0.22); above
+# SAMPLING_MAX no spec tried ran (a spatial platform of 1e-3 per axis: 0.69). The shipped robots: <= 0.022.
+SAMPLING_WARN = 0.05
+SAMPLING_MAX = 0.5
+
+
 @dataclass
 class _Wrench:
     margin: float               # best tension in the box that delivers the load: its smallest distance to a limit
     at: tuple[float, ...]
     law_margin: float           # the law's own tension there, T0 + A^+ (tau - A T0): the same distance
     law_at: tuple[float, ...]
+    sampling: float = 0.0       # the largest h x rate of the held-tension dynamics on the path
+    sampling_at: tuple[float, ...] = ()
 
 
 def _wrench(ctx: _Context, controller: Controller, samples: int) -> _Wrench:
@@ -319,6 +340,13 @@ def _wrench(ctx: _Context, controller: Controller, samples: int) -> _Wrench:
         law_margin = float(min(np.min(T_law - T_min), np.min(T_max - T_law)))
         if law_margin < out.law_margin:
             out.law_margin, out.law_at = law_margin, where
+        K = np.array(ctx.fns["held_stiffness"](ctx.qs[idx], T_law))
+        M = np.array(ctx.fns["mass"](ctx.qs[idx]))
+        with np.errstate(all="ignore"):
+            rate = float(np.sqrt(np.max(np.abs(np.linalg.eigvals(np.linalg.solve(M, K))))))
+        sampling = ctx.spec.controller.period * rate
+        if np.isfinite(sampling) and sampling > out.sampling:
+            out.sampling, out.sampling_at = sampling, where
     return out
 
 
@@ -353,7 +381,9 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
     errors: list[str] = []
     energies, imax = _path_energy(ctx, errors)
     inner, outer = _ebar_band(ctx, path_samples)
-    start_energies = _starts(ctx, starts if starts is not None else [("spec", start_configuration(spec))], errors)
+    warnings: list[str] = []
+    start_energies = _starts(ctx, starts if starts is not None else [("spec", start_configuration(spec))], errors,
+                             warnings)
     cl = _closure(ctx, path_samples, closure_samples)
     if cl.fails:
         where = ", ".join(_fmt(x) for x in cl.fails[:5])
@@ -370,7 +400,17 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
                       f"{wr.margin:.3g} N): on the path gamma cannot move it, so the controller would clip and "
                       f"lose the law's torque; move the path towards the middle of the workspace, lighten the "
                       f"payload, or move the anchors")
-    warnings: list[str] = []
+    h = spec.controller.period
+    if wr.sampling > SAMPLING_MAX:
+        errors.append(f"controller.period = {h:g} s is too long for the held-tension dynamics near "
+                      f"{_fmt(wr.sampling_at)} m: h x their fastest rate is {wr.sampling:.3g} (at most "
+                      f"{SAMPLING_MAX:g}); shorten the period, or check the inertia ([body] inertia) and the "
+                      f"cable layout")
+    if SAMPLING_WARN < wr.sampling <= SAMPLING_MAX:
+        warnings.append(f"h x the fastest rate of the held-tension dynamics is {wr.sampling:.3g} near "
+                        f"{_fmt(wr.sampling_at)} m (above {SAMPLING_WARN:g}): the robot moves noticeably within a "
+                        f"period, and runs above about 0.15 have diverged; shorten the period or check the "
+                        f"inertia ([body] inertia)")
     if not cl.fails and cl.margin_min < 0.0:
         warnings.append(f"the zero-wrench tension margin is negative ({cl.margin_min:.3g} N) near "
                         f"{_fmt(cl.margin_at)} m: no tension inside [T_min, T_max] holds "
@@ -393,4 +433,4 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
                         sigma_min=cl.sigma_min, closure_min=cl.closure_min, margin_min=cl.margin_min,
                         closure_fail=cl.fails, errors=errors, warnings=warnings,
                         wrench_margin_min=wr.margin, wrench_margin_at=wr.at, law_margin_min=wr.law_margin,
-                        law_margin_at=wr.law_at, interference=interference)
+                        law_margin_at=wr.law_at, interference=interference, sampling=wr.sampling)

@@ -61,7 +61,7 @@ STEP_INPUTS = (
 
 STEP_OUTPUTS = (
     Port("T", "nt", "N", "cable tensions for [t, t+h]"),
-    Port("tau", "nq", "N.m", "joint torques A T"),
+    Port("tau", "nq", "N.m", "joint torques A T (a parallel robot: generalised forces, N for positions)"),
     Port("gamma", "1", "1", "gamma used"),
     Port("gamma_min", "1", "1", "exact box interval, lower end (-1e30: unbounded; > gamma_max: empty)"),
     Port("gamma_max", "1", "1", "exact box interval, upper end (+1e30: unbounded)"),

@@ -125,6 +125,13 @@ class RobotModel:
         tr = ca.trace(JJt) / 2.0
         return ca.det(JJt) / ca.fmax(tr * tr, _SING_EPS)
 
+    def _held_stiffness(self) -> ca.Function:
+        """(q, T) -> d(A(q) T - g(q))/dq with T held: how the generalised force of held tensions changes as
+        the robot moves within a period (the design check's sampling check)."""
+        T = ca.SX.sym("T", self.spec.nt)
+        K = ca.jacobian(self.A @ T - self.g, self.q)
+        return ca.Function(f"{self.spec.name}_held_stiffness", [self.q, T], [K], ["q", "T"], ["dF_dq"])
+
     def kinetic_energy(self, dq: ca.SX | None = None) -> ca.SX:
         dq = self.dq if dq is None else dq
         return 0.5 * ca.dot(dq, self.M @ dq)
@@ -144,6 +151,7 @@ class RobotModel:
             "gravity": ca.Function(f"{name}_gravity_force", [q], [self.g], ["q"], ["g"]),
             "attachments": ca.Function(f"{name}_cable_attachments", [q], [ca.horzcat(*self.attachments)],
                                        ["q"], ["P"]),
+            "held_stiffness": self._held_stiffness(),
             "potential": ca.Function(f"{name}_potential_energy", [q], [self.U], ["q"], ["U"]),
         }
 

@@ -324,7 +324,9 @@ def _field(fr: _Reader, kind: str = "serial") -> FieldSpec:
     name = fr.string("kind", choices=tuple(sorted(kinds)))
     space = KIND_SPACE[kind]
     if space not in kinds[name].spaces:
-        fr.fail(f"a {name} is a planar path; a {kind} moves in space: use kind = \"circle\" (with a normal)", "kind")
+        article = "an" if name[0] in "aeiou" else "a"
+        fr.fail(f"{article} {name} is a planar path; a {kind} moves in space: use kind = \"circle\" (with a normal)",
+                "kind")
     params = kinds[name].read_params(fr, space) + read_orientation(fr, kind)
     field = FieldSpec(kind=name, params=params)
     fr.finish()
@@ -385,6 +387,18 @@ def positive_definite(matrix: list[list[float]]) -> bool:
     return a > 0.0 and a * d - b * b > 0.0 and (a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d)) > 0.0
 
 
+def _not_physical(tensor: list[list[float]]) -> str:
+    """Why a positive definite tensor is no rigid body's (its principal moments break the triangle
+    inequality, I1 <= I2 + I3), or ""."""
+    import numpy as np  # local: the spec module stays light for the common path
+
+    moments = sorted(float(v) for v in np.linalg.eigvalsh(np.array(tensor)))
+    if moments[2] > (moments[0] + moments[1]) * (1.0 + 1e-12):
+        return (f"its principal moments {[round(m, 12) for m in moments]} break the triangle inequality "
+                f"(the largest must not exceed the sum of the other two)")
+    return ""
+
+
 def _body(top: _Reader, kind: str) -> Body:
     br = _Reader(top.source, "body", top.raw("body"))
     mass = br.number("mass", low=1e-3, high=1e5)
@@ -395,11 +409,15 @@ def _body(top: _Reader, kind: str) -> Body:
         inertia = (br.number("inertia", low=0.0, low_open=True, high=1e5),)
     elif kind == "spatial_platform":
         value = br.raw("inertia")
-        size = len(value) if isinstance(value, list) and len(value) in (3, 6) else 3
-        inertia = br.vector("inertia", size)
+        if not isinstance(value, list) or len(value) not in (3, 6):
+            br.fail(f"must be 3 numbers (Ixx, Iyy, Izz) or 6 (Ixx, Iyy, Izz, Ixy, Ixz, Iyz), got {value!r}", "inertia")
+        inertia = br.vector("inertia", len(value))
         if not positive_definite(inertia_tensor(inertia)) or max(abs(v) for v in inertia) > 1e5:
             br.fail(f"must be a positive definite inertia tensor about the COM (Ixx, Iyy, Izz[, Ixy, Ixz, Iyz], "
                     f"entries at most 1e5 kg m^2), got {list(inertia)}", "inertia")
+        problem = _not_physical(inertia_tensor(inertia))
+        if problem:
+            br.fail(f"{problem}: no rigid body has the inertia {list(inertia)}", "inertia")
     if kind != "point_mass":
         com = br.vector("com", space, [0.0] * space)
         if math.sqrt(sum(c * c for c in com)) > 1e2:

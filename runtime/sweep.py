@@ -48,10 +48,10 @@ def _start_near(spec: RobotSpec, fns: dict, q0: np.ndarray, pos: tuple[float, fl
     from pvfc.modeling.checks import ik_track
     from pvfc.modeling.start import two_link_ik
 
-    if spec.parallel:
-        from pvfc.modeling.start import start_configuration
-
-        return start_configuration(spec, tuple(float(v) for v in pos))
+    if spec.parallel:  # the base start moved in x, y: its height and orientation kept
+        q = np.array(q0, dtype=float)
+        q[:2] = pos[:2]
+        return q
     if spec.nq == 2:
         try:
             return two_link_ik(spec.links[0].length, spec.links[1].length, pos[0], pos[1], spec.start.elbow)

@@ -53,7 +53,7 @@ def _edited(robot: str, edit) -> dict:
     ("planar4", lambda d: d.update(cable=d["cable"][:3]), "a planar_platform has 3 degrees of freedom"),
     ("spatial8", lambda d: d["start"].update(q=[0.3, 0.0, 2.5, 0.0, 1.45, 0.0]), "start.q: beta = q[5] = 1.45"),
     ("spatial8", lambda d: d["field"].update(orientation=[0.0, -1.5, 0.0]), "field.orientation: beta = -1.5"),
-    ("spatial8", lambda d: d["field"].update(kind="ellipse"), "field.kind: a ellipse is a planar path"),
+    ("spatial8", lambda d: d["field"].update(kind="ellipse"), "field.kind: an ellipse is a planar path"),
     ("spatial8", lambda d: d["field"].update(normal=[0.0, 0.0, 0.0]), "field.normal: must be a non-zero vector"),
     ("pointmass4", lambda d: d["field"].update(orientation=0.1), "field: unknown key(s) orientation"),
     ("pointmass4", lambda d: d["body"].update(inertia=0.1), "body: unknown key(s) inertia"),
@@ -61,6 +61,8 @@ def _edited(robot: str, edit) -> dict:
     ("spatial8", lambda d: d["cable"][1].update(anchor=[4.0, -3.0]), "cable[2].anchor: must have 3 entries"),
     ("spatial8", lambda d: d.update(kind="hexapod"), "kind: must be one of serial, point_mass"),
     ("spatial8", lambda d: d["controller"].update(energy_refill=-1.0), "controller.energy_refill: must be >= 0"),
+    ("spatial8", lambda d: d["body"].update(inertia=[1.0, 1.0, 5.0]), "body.inertia: its principal moments"),
+    ("spatial8", lambda d: d["body"].update(inertia=[1.0, 1.0, 1.0, 0.0]), "body.inertia: must be 3 numbers"),
 ])
 def test_bad_parallel_specs_name_the_key(robot, edit, message):
     with pytest.raises(SpecError) as err:
@@ -323,3 +325,40 @@ def test_laps_round_a_vertical_circle_are_counted_in_its_own_plane():
     assert full and mask.sum() == pytest.approx(1001, abs=2)  # the last lap: 2/3 of the samples
     still = np.tile(q[:1], (400, 1)) + np.random.default_rng(3).normal(0.0, 1e-6, (400, 6))
     assert not last_revolution(*a.revolution_xy(p, still, still[:, 0], still[:, 1]), a.revolution_center(p))[1]
+
+
+def test_a_period_too_long_for_the_held_tension_dynamics_is_refused_and_a_borderline_one_warned():
+    """A platform of tiny rotational inertia on crossed cables turns away between samples faster than the law
+    can follow (it diverged in verify): the design check measures h x the fastest rate of M^-1 d(A T - g)/dq
+    at the law's tensions on the path."""
+    doc = _doc("spatial8")
+    doc["body"]["inertia"] = [1e-3, 1e-3, 1e-3]
+    report = design_report(_parse(doc), path_samples=60, closure_samples=12)
+    assert report.sampling > 0.5 and any("controller.period = 0.001 s is too long" in e for e in report.errors)
+    doc = _doc("planar4")
+    doc["body"]["inertia"] = 1e-3
+    report = design_report(_parse(doc), path_samples=60, closure_samples=12)
+    assert 0.05 < report.sampling < 0.5 and not report.errors
+    assert any("fastest rate of the held-tension dynamics" in w for w in report.warnings)
+    # the shipped robot is far from it; the rate scales with 1/sqrt(inertia), so 100x the inertia is 10x slower
+    shipped = design_report(_parse(_doc("planar4")), path_samples=60, closure_samples=12).sampling
+    assert shipped < 0.05
+
+
+def test_a_start_out_of_the_fields_reach_is_warned():
+    doc = _doc("planar4")
+    doc["start"]["q"] = [0.2, 0.0, 3.0]  # 3 rad off the target angle: exp(-36) of the field is left
+    report = design_report(_parse(doc), path_samples=60, closure_samples=12)
+    assert any("the field is practically zero there" in w for w in report.warnings)
+
+
+def test_scenario_starts_of_a_parallel_robot_are_checked_like_the_specs(tmp_path):
+    from pvfc.runtime.scenario import load_scenarios
+
+    spec = _parse(_doc("spatial8"))
+    path = tmp_path / "s.toml"
+    for start, message in (("q = [0.3, 0.0, 2.5, 0.0, 1.5707, 0.0]", "start.q: beta = q[5] = 1.5707"),
+                           ('position = [0.3, 0.0, 2.5], elbow = "negative"', "start.elbow: elbow is the serial")):
+        path.write_text(f'robot = "spatial8"\n[scenario.a]\nduration = 1.0\nstart = {{ {start} }}\n', encoding="utf-8")
+        with pytest.raises(SpecError, match=message.replace("[", r"\[").replace("]", r"\]")):
+            load_scenarios(spec, path)
