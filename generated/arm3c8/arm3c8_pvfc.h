@@ -75,7 +75,7 @@ typedef struct {
  * unless it is SINGULAR or EBAR_TOO_SMALL, where E_field is not defined). */
 typedef struct {
     arm3c8_real T[ARM3C8_NT];  /* cable tensions for [t, t+h] [N] */
-    arm3c8_real tau[ARM3C8_NQ];  /* joint torques A T [N.m] */
+    arm3c8_real tau[ARM3C8_NQ];  /* joint torques A T (a parallel robot: generalised forces, N for positions) [N.m] */
     arm3c8_real gamma;  /* gamma used [1] */
     arm3c8_real gamma_min;  /* exact box interval, lower end (-1e30: unbounded; > gamma_max: empty) [1] */
     arm3c8_real gamma_max;  /* exact box interval, upper end (+1e30: unbounded) [1] */

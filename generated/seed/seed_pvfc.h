@@ -75,7 +75,7 @@ typedef struct {
  * unless it is SINGULAR or EBAR_TOO_SMALL, where E_field is not defined). */
 typedef struct {
     seed_real T[SEED_NT];  /* cable tensions for [t, t+h] [N] */
-    seed_real tau[SEED_NQ];  /* joint torques A T [N.m] */
+    seed_real tau[SEED_NQ];  /* joint torques A T (a parallel robot: generalised forces, N for positions) [N.m] */
     seed_real gamma;  /* gamma used [1] */
     seed_real gamma_min;  /* exact box interval, lower end (-1e30: unbounded; > gamma_max: empty) [1] */
     seed_real gamma_max;  /* exact box interval, upper end (+1e30: unbounded) [1] */
