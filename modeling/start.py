@@ -18,16 +18,18 @@ def two_link_ik(l1: float, l2: float, x: float, y: float, elbow: str) -> np.ndar
     return np.array([q1, q2])
 
 
-def orientation_target(spec: RobotSpec) -> np.ndarray:
-    """A platform's orientation target from [field] (empty for the other kinds)."""
+def orientation_target(spec: RobotSpec, values: dict[str, float] | None = None) -> np.ndarray:
+    """A platform's orientation target: from `values` (field parameters by name, e.g. a scenario's), else
+    from [field] (empty for the other kinds)."""
     from .fields import ORIENTATION_PARAMS
 
-    values = dict(spec.field.params)
+    values = dict(spec.field.params) if values is None else values
     return np.array([values[fp.name] for fp in ORIENTATION_PARAMS.get(spec.kind, ())], dtype=float)
 
 
 def start_configuration(spec: RobotSpec, position: tuple[float, ...] | None = None,
-                        elbow: str | None = None, where: str = "start.position") -> np.ndarray:
+                        elbow: str | None = None, where: str = "start.position",
+                        field_values: dict[str, float] | None = None) -> np.ndarray:
     """Coordinates of the spec's start (or of `position`: the serial arm's end effector, with the spec's
     elbow branch; a parallel robot's reference point, at the field's orientation target)."""
     if position is None and spec.start.q is not None:
@@ -39,7 +41,7 @@ def start_configuration(spec: RobotSpec, position: tuple[float, ...] | None = No
         if len(pos) != spec.space:
             raise SpecError(f"{spec.source}: {where} = {list(pos)}: needs {spec.space} entries (x, y"
                             f"{', z' if spec.space == 3 else ''})")
-        return np.concatenate([np.asarray(pos, dtype=float), orientation_target(spec)])
+        return np.concatenate([np.asarray(pos, dtype=float), orientation_target(spec, field_values)])
     if spec.nq != 2:
         raise SpecError(f"{spec.source}: {where}: a start position needs inverse kinematics, available for "
                         f"2 links only; this robot has {spec.nq}: give start.q instead")

@@ -31,7 +31,7 @@ class WorkspaceMap:
     ys: np.ndarray          # grid rows [m]
     margin: np.ndarray      # (len(ys), len(xs)) zero-wrench tension margin [N]; NaN out of reach
     sigma_min: np.ndarray   # smallest singular value of A, same shape
-    path: np.ndarray        # (k, 2) path points
+    path: np.ndarray        # (k, 2) path points, (k, 3) for a spatial robot (plotted in x, y)
     path_margin: np.ndarray  # margin along the path [N]
     gamma_lo: np.ndarray    # box interval of gamma along the path (converged state)
     gamma_hi: np.ndarray
@@ -117,7 +117,7 @@ def workspace_map(spec: RobotSpec, controller: Controller | None = None, grid: i
     attach = np.array(fns["attachments"](q0)).T
     # the arm's joints and tip, or a platform's outline through its attachment points (x, y)
     P = np.array(fns["points"](q0)).T if not spec.parallel else np.vstack([attach, attach[:1]])
-    return WorkspaceMap(xs=xs, ys=ys, margin=margin, sigma_min=sigma, path=path[:, :2], path_margin=path_margin,
+    return WorkspaceMap(xs=xs, ys=ys, margin=margin, sigma_min=sigma, path=path, path_margin=path_margin,
                         gamma_lo=gamma_lo, gamma_hi=gamma_hi, anchors=anchors[:, :2], attachments=attach[:, :2],
                         links=P[:, :2])
 

@@ -94,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
                "grid_points_reached": int(np.sum(np.isfinite(wm.margin)))}
     (out / f"{spec.name}_workspace.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     print(f"{spec.name}: {margin_name(spec)} along the path >= {summary['path_margin_min']:.3f} N "
-          f"(smallest at ({summary['path_margin_argmin'][0]:.3f}, {summary['path_margin_argmin'][1]:.3f}) m); "
+          f"(smallest at ({', '.join(f'{v:.3f}' for v in summary['path_margin_argmin'])}) m); "
           + (f"a fixed gamma in [{lo:.3g}, {hi:.3g}] keeps the box from a start at rest anywhere on the path"
              if lo <= hi else "no fixed gamma keeps the box from every start on the path (gamma_mode = adaptive "
              "clamps it)"))

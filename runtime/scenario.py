@@ -107,8 +107,11 @@ class Scenario:
         if self.start_q is not None:
             q = np.array(self.start_q, dtype=float)
         else:
+            # a parallel robot starts at the orientation target this scenario's parameters set
+            p = self.parameter_vector(spec)
+            values = {name: float(p[sl][0]) for name, sl in parameter_slices(spec).items()}
             q = start_configuration(spec, self.start_position, self.start_elbow,
-                                    where=f"scenario.{self.name}.start.position")
+                                    where=f"scenario.{self.name}.start.position", field_values=values)
         if not np.all(np.isfinite(q)):
             raise SpecError(f"scenario.{self.name}.start: non-finite joint angles {list(q)}")
         dq = np.array(self.start_dq, dtype=float) if self.start_dq is not None else np.zeros(spec.nq)

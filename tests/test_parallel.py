@@ -362,3 +362,15 @@ def test_scenario_starts_of_a_parallel_robot_are_checked_like_the_specs(tmp_path
         path.write_text(f'robot = "spatial8"\n[scenario.a]\nduration = 1.0\nstart = {{ {start} }}\n', encoding="utf-8")
         with pytest.raises(SpecError, match=message.replace("[", r"\[").replace("]", r"\]")):
             load_scenarios(spec, path)
+
+
+def test_a_scenario_start_position_takes_the_scenarios_orientation_target(tmp_path):
+    from pvfc.runtime.scenario import load_scenarios
+
+    spec = _parse(_doc("spatial8"))
+    path = tmp_path / "s.toml"
+    path.write_text('robot = "spatial8"\n[scenario.a]\nduration = 1.0\nstart = { position = [0.3, 0.0, 2.5] }\n'
+                    'parameters = { alpha_target = 0.1, gamma_target = -0.2 }\n', encoding="utf-8")
+    (scenario,) = load_scenarios(spec, path).scenarios
+    q, _ = scenario.initial_state(spec)
+    assert q == pytest.approx([0.3, 0.0, 2.5, 0.1, 0.0, -0.2])
