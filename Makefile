@@ -51,7 +51,8 @@ typecheck: venv
 test: venv lint typecheck
 	$(PY) -m pytest -q
 
-# Everything but the tests marked slow (long runs, FMU and cross builds): under 30 s.
+# Everything but the tests marked slow (long runs, FMU and cross builds): about 80 s on 2 cores, most of it
+# building the five robots' C controllers and the sympy oracle once per session.
 test-fast: venv
 	$(PY) -m pytest -q -m "not slow"
 
