@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import NoReturn
 
-from .spec import EULER_BETA_MAX, KIND_SPACE, PARALLEL_DOF, SpecError, inertia_tensor, positive_definite
+from .spec import KIND_SPACE, PARALLEL_DOF, SpecError, euler_beta_problem, inertia_tensor, positive_definite
 
 # CASPR joint type -> pvfc kind
 JOINT_KINDS = {"PLANAR_XY": "planar_platform", "SPATIAL_EULER_XYZ": "spatial_platform", "P_XY": "point_mass"}
@@ -182,9 +182,9 @@ def _joint(link: _Node) -> tuple[str, tuple[float, ...]]:
     if (joint.attr("actuated") or "").strip().lower() == "true":
         joint.fail("an actuated joint: pvfc's robots are driven by their cables only", "actuated")
     q_initial = joint.attr_vector("q_initial", PARALLEL_DOF[JOINT_KINDS[jtype]])
-    if JOINT_KINDS[jtype] == "spatial_platform" and abs(q_initial[4]) > EULER_BETA_MAX:
-        joint.fail(f"beta = {q_initial[4]!r} rad is within {math.pi / 2 - EULER_BETA_MAX:.2f} rad of the XYZ Euler "
-                   f"singularity at +-pi/2; pvfc needs |beta| <= {EULER_BETA_MAX:g} rad at the start", "q_initial")
+    problem = euler_beta_problem(q_initial[4]) if JOINT_KINDS[jtype] == "spatial_platform" else None
+    if problem:
+        joint.fail(f"{problem} at the start", "q_initial")
     return jtype, q_initial
 
 

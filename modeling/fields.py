@@ -279,11 +279,11 @@ def read_orientation(reader: "_Reader", kind: str) -> tuple[tuple[str, float], .
         values: tuple[float, ...] = (reader.number("orientation", 0.0),)
     else:
         values = reader.vector("orientation", len(targets), [0.0] * len(targets))
-    from .spec import EULER_BETA_MAX  # spec imports this module lazily
+    from .spec import euler_beta_problem  # spec imports this module lazily
 
-    if kind == "spatial_platform" and abs(values[1]) > EULER_BETA_MAX:
-        reader.fail(f"beta = {values[1]:g} rad is within {math.pi / 2 - EULER_BETA_MAX:.2f} rad of the XYZ Euler "
-                    f"angles' singularity at +-pi/2 (|beta| <= {EULER_BETA_MAX:g} rad)", "orientation")
+    problem = euler_beta_problem(values[1]) if kind == "spatial_platform" else None
+    if problem:
+        reader.fail(problem, "orientation")
     sigma = reader.number("orientation_sigma", 0.5, low=0.0, low_open=True)
     return tuple((fp.name, v) for fp, v in zip(targets, values)) + ((SIGMA_ROT.name, sigma),)
 

@@ -28,6 +28,14 @@ ORIENTATION_DOF = {"serial": 0, "point_mass": 0, "planar_platform": 1, "spatial_
 EULER_BETA_MAX = 1.3  # rad, about 74.5 degrees
 
 
+def euler_beta_problem(beta: float, label: str = "beta") -> str | None:
+    """Why an XYZ Euler angle beta is refused (too near the singularity at +-pi/2), or None."""
+    if abs(beta) <= EULER_BETA_MAX:
+        return None
+    return (f"{label} = {beta:g} rad is within {math.pi / 2 - EULER_BETA_MAX:.2f} rad of the XYZ Euler angles' "
+            f"singularity at +-pi/2 (|beta| <= {EULER_BETA_MAX:g} rad)")
+
+
 class SpecError(ValueError):
     """A robot specification that cannot be used; the message names the key and the value."""
 
@@ -358,9 +366,9 @@ def _start(sr: _Reader, nq: int, space: int, kind: str) -> StartSpec:
         what = "joint angles" if kind == "serial" else "generalised coordinates"
         point = "end effector" if kind == "serial" else "reference point"
         sr.fail(f"give exactly one of q ({what}) or position (of the {point})")
-    if kind == "spatial_platform" and q is not None and abs(q[4]) > EULER_BETA_MAX:
-        sr.fail(f"beta = q[5] = {q[4]:g} rad is within {math.pi / 2 - EULER_BETA_MAX:.2f} rad of the XYZ Euler "
-                f"angles' singularity at +-pi/2 (|beta| <= {EULER_BETA_MAX:g} rad)", "q")
+    problem = euler_beta_problem(q[4], "beta = q[5]") if kind == "spatial_platform" and q is not None else None
+    if problem:
+        sr.fail(problem, "q")
     sr.finish()
     return StartSpec(q=q, position=position, elbow=elbow)
 

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from pvfc.modeling.plant import wall_vector
-from pvfc.modeling.spec import ELBOW_SIGNS, EULER_BETA_MAX, RobotSpec, SpecError, _Reader, check_limits
+from pvfc.modeling.spec import ELBOW_SIGNS, RobotSpec, SpecError, _Reader, check_limits, euler_beta_problem
 from pvfc.modeling.start import start_configuration
 from pvfc.modeling.variables import parameter_error, parameter_slices, parameter_variables, parameter_vector_default
 
@@ -290,9 +290,9 @@ def parse_scenario(name: str, table: Any, spec: RobotSpec, source: str, defaults
         sr.fail("elbow chooses the inverse-kinematics branch of a start position; with q it means nothing")
     if elbow is not None and spec.parallel:
         sr.fail(f"elbow is the serial arm's inverse-kinematics branch; a {spec.kind} has none", "elbow")
-    if q is not None and spec.kind == "spatial_platform" and abs(q[4]) > EULER_BETA_MAX:
-        sr.fail(f"beta = q[5] = {q[4]:g} rad is within {math.pi / 2 - EULER_BETA_MAX:.2f} rad of the XYZ Euler "
-                f"angles' singularity at +-pi/2 (|beta| <= {EULER_BETA_MAX:g} rad)", "q")
+    problem = euler_beta_problem(q[4], "beta = q[5]") if q is not None and spec.kind == "spatial_platform" else None
+    if problem:
+        sr.fail(problem, "q")
     sr.finish()
     substeps = r.raw("plant_substeps", 1)
     if isinstance(substeps, bool) or not isinstance(substeps, int) or not 1 <= substeps <= MAX_SUBSTEPS:
