@@ -93,11 +93,7 @@ def closure_lp(A: np.ndarray, T_min: np.ndarray, T_max: np.ndarray) -> tuple[flo
     res = linprog(c, A_ub=A_ub, b_ub=np.zeros(n), A_eq=A_eq, b_eq=b_eq,
                   bounds=[(None, None)] * n + [(None, 1.0)], method="highs")
     closure = -res.fun if res.status == 0 else -np.inf
-    A_ub2 = np.vstack([np.hstack([-np.eye(n), np.ones((n, 1))]), np.hstack([np.eye(n), np.ones((n, 1))])])
-    b_ub2 = np.concatenate([-T_min, T_max])
-    res2 = linprog(c, A_ub=A_ub2, b_ub=b_ub2, A_eq=np.hstack([A, np.zeros((m, 1))]), b_eq=np.zeros(m),
-                   bounds=[(None, None)] * (n + 1), method="highs")
-    margin = -res2.fun if res2.status == 0 else -np.inf
+    margin = wrench_lp(A, np.zeros(m), T_min, T_max)
     return float(closure), float(margin)
 
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .checks import closure_lp, ik_track, wrench_lp
+from .checks import ik_track, wrench_lp
 from .controller import Controller
 from .fields import field_class
 from .spec import RobotSpec
@@ -51,10 +51,8 @@ def _margins(structure, q: np.ndarray, T_min: np.ndarray, T_max: np.ndarray, gra
     A = np.array(structure(q))
     if not np.all(np.isfinite(A)):
         return np.nan, np.nan
-    if gravity is None:
-        _, margin = closure_lp(A, T_min, T_max)
-    else:
-        margin = wrench_lp(A, np.array(gravity(q)).ravel(), T_min, T_max)
+    load = np.zeros(A.shape[0]) if gravity is None else np.array(gravity(q)).ravel()
+    margin = wrench_lp(A, load, T_min, T_max)
     return float(margin), float(np.linalg.svd(A, compute_uv=False)[-1])
 
 
