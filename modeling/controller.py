@@ -450,7 +450,8 @@ class Controller:
         chk = parameter_checks(spec, sym["p"])
         # A and A^+ from q, as the law has them (a bad sample is rare: recomputing them keeps the law lean)
         A = model.A
-        tt = tn.tension_terms(A, ca.SX.zeros(spec.nq), ca.SX.zeros(spec.nq), T0)
+        A_pinv, rank = tn.pseudo_inverse(A)
+        tt = tn.TensionTerms(a=ca.SX(0), b=ca.SX(0), A_pinv=A_pinv, rank_measure=rank)
         T_safe = _safe_tension(A, tt, chk, model.q, T0, sym["T_hold"], opt, model.g if spec.has_gravity else None)
         tau_raw = A @ T_safe
         newly = ca.logic_and(ca.logic_not(all_finite(tau_raw)),

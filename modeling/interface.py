@@ -123,10 +123,7 @@ SAFE_OUTPUTS = (
     Port("tau", "nq", "N.m", "joint torques A T"),
     Port("status", "1", "", "status bits, INVALID_INPUT added where A T is not finite", flags=True),
 )
-DIAGNOSTICS_INPUTS = (
-    Port("T_a", "nt", "N", "the law's T_a"),
-    Port("T_b", "nt", "N", "the law's T_b"),
-    Port("p", "np", "", "packed parameter vector"),
+DIAGNOSTICS_INPUTS = MINIMAX_INPUTS + (
     Port("status", "1", "", "the sample's status bits (a bad sample: empty intervals)"),
 )
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
-from .spec import ORIENTATION_DOF, RobotSpec
+from .spec import ORIENTATION_DOF, RobotSpec, inertia_tensor
 
 
 def _rot(theta: ca.SX) -> ca.SX:
@@ -200,7 +200,7 @@ class ParallelModel(RobotModel):
             Jv = ca.jacobian(com_w, q)
             # world angular velocity: skew(w) = R' R^T, R' = sum_i dR/dq_i q'_i; column i of Jw is vee(dR/dq_i R^T)
             Jw = ca.horzcat(*[_vee(ca.jacobian(R, q[i]).reshape((3, 3)) @ R.T) for i in range(6)])
-            I_body = ca.DM(_inertia(body.inertia))
+            I_body = ca.DM(inertia_tensor(body.inertia))
             M = body.mass * (Jv.T @ Jv) + Jw.T @ (R @ I_body @ R.T) @ Jw
         self.R = R
         self.M = ca.simplify(M) if spec.kind != "spatial_platform" else M
@@ -227,12 +227,6 @@ class ParallelModel(RobotModel):
         if self.spec.kind == "spatial_platform":
             return ca.cos(self.q[4]) ** 2
         return ca.SX(1.0)
-
-
-def _inertia(values: tuple[float, ...]) -> list[list[float]]:
-    from .spec import inertia_tensor
-
-    return inertia_tensor(values)
 
 
 def robot_model(spec: RobotSpec) -> RobotModel:
