@@ -60,10 +60,8 @@ def fmus(seed_fmus):
 
 
 @pytest.fixture(scope="module")
-def c_library(spec, tmp_path_factory):
-    src = tmp_path_factory.mktemp("c_controller")
-    write_files(render_controller(spec), src)
-    return build_shared(spec, src, src / f"lib{spec.name}_pvfc.so")
+def c_library(c_libraries):
+    return c_libraries[("seed", "double")]  # built once per session (conftest)
 
 
 @pytest.fixture(scope="module")

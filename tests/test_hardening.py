@@ -68,10 +68,8 @@ def fmus(seed_fmus):
 
 
 @pytest.fixture(scope="module")
-def lib(spec, tmp_path_factory):
-    src = tmp_path_factory.mktemp("hardening_c")
-    write_files(render_controller(spec), src)
-    return build_shared(spec, src, src / "libctl.so")
+def lib(c_libraries):
+    return c_libraries[("seed", "double")]  # built once per session (conftest)
 
 
 def _ctl(spec, lib, dq=(0.3, -0.2)) -> CController:
