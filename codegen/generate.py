@@ -137,6 +137,29 @@ def _inline_minmax(source: str, prefix: str) -> str:
     return source
 
 
+_KERNEL_ENTRY = re.compile(r"CASADI_SYMBOL_EXPORT int (\w+)\(const casadi_real\*\* arg, casadi_real\*\* res, "
+                           r"casadi_int\* iw, casadi_real\* w, int mem\)\{\n  return (casadi_f\d+)\(")
+_ARG_READ = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
+_RES_WRITE = re.compile(r"if \(res\[(\d+)\]!=0\) res\[\1\]")
+
+
+def _without_null_checks(source: str, kernels: list[str]) -> str:
+    """Drop CasADi's per-element NULL tests of arg[i] and res[i] in `kernels`: the C API passes every pointer,
+    and the tests cost a compare and a branch per input read and output written (about 160 x86 instructions
+    of the seed's step). The model functions users call with CasADi's conventions keep them."""
+    bodies = dict((name, fn) for name, fn in _KERNEL_ENTRY.findall(source))
+    for name in kernels:
+        if name not in bodies:  # CasADi's entry points changed: do not silently keep the tests
+            raise RuntimeError(f"no CasADi entry point for kernel {name} in the generated code; update "
+                               f"codegen.generate._without_null_checks")
+        head = f"static int {bodies[name]}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {{"
+        start = source.index(head)
+        end = source.index("\n}\n", start)
+        body = _RES_WRITE.sub(r"res[\1]", _ARG_READ.sub(r"arg[\1][\2]", source[start:end]))
+        source = source[:start] + body + source[end:]
+    return source
+
+
 def casadi_sources(functions: list[ca.Function], basename: str) -> tuple[str, str]:
     """C source and header of CasADi's code generator for `functions`, as strings."""
     cg = ca.CodeGenerator(f"{basename}.c", {"casadi_int": "int", "with_header": True, "verbose": False})
@@ -225,11 +248,13 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     name = spec.name
     k, init = controller.kernels, controller.init
     model_fns = controller.model.functions()
-    kernels = [k["law"], k["minimax"], k["safe"], k["diagnostics"], init, model_fns["structure"], model_fns["fk"]]
+    internal = [k["law"], k["minimax"], k["safe"], k["diagnostics"], init]  # the C API's only
+    kernels = internal + [model_fns["structure"], model_fns["fk"]]
     top = f"/* {banner(spec)} */\n#define {name.upper()}_INTERNAL\n#include \"{name}_pvfc_config.h\"\n"
     source, header = casadi_sources(kernels, f"{name}_casadi")
     source = _precision_neutral_literals(_precision_neutral_math(source, name.upper()), name.upper())
     source = _inline_minmax(source, name.upper())
+    source = _without_null_checks(source, [f.name() for f in internal])
     ctx = dict(
         banner=banner(spec), name=name, NAME=name.upper(), description=spec.description,
         source=spec.source, nq=spec.nq, nt=spec.nt, nf=spec.nf, np=parameter_size(spec),

@@ -101,8 +101,8 @@ def all_within(x: ca.SX, bound: float) -> ca.SX:
 
 def saturate(x: ca.SX) -> ca.SX:
     """x clamped to [-OUTPUT_MAX, OUTPUT_MAX] element by element, NaN -> 0: an output is always a number."""
-    return ca.if_else(ca.fabs(x) <= _FINITE_MAX, x,
-                      ca.if_else(x > _FINITE_MAX, _FINITE_MAX, ca.if_else(x < -_FINITE_MAX, -_FINITE_MAX, 0.0)))
+    # one select: outside, M (x > M) - M (x < -M) is +-M, and 0 for NaN (half the operations of nested selects)
+    return ca.if_else(ca.fabs(x) <= _FINITE_MAX, x, _FINITE_MAX * ((x > _FINITE_MAX) - (x < -_FINITE_MAX)))
 
 
 def _finite_or_zero(x: ca.SX) -> ca.SX:
@@ -291,13 +291,13 @@ def _gamma_intervals(tt, T0: ca.SX, T_min: ca.SX, T_max: ca.SX):
             tn.box_interval(tt.a, tt.b, T_min, T_max))
 
 
-def _next_state(model: RobotModel, good, qf_ok, qf, qf_euler, books: EnergyBooks, l_prev):
+def _next_state(model: RobotModel, good, qf_ok, qf, qf_euler, books: EnergyBooks):
     """(qf held on a bad sample, qf, Ef and l_prev for the next sample). Bad samples hold the flywheel (an
-    implausible one is emptied) and restart the books (the potential energy U_next follows l_next: model.U
-    where finite, else 0)."""
+    implausible one is emptied) and restart the books; the lengths and the potential energy U_next are taken
+    where finite, else 0."""
     qf_hold = ca.if_else(qf_ok, qf, ca.DM.zeros(model.spec.nf))
-    l_next = ca.if_else(all_finite(model.lengths), model.lengths,
-                        ca.if_else(all_finite(l_prev), l_prev, ca.DM.zeros(model.spec.nt)))
+    # where q is not finite the sample is bad and the books restart (Ef_next < 0): l_next is then never read
+    l_next = _finite_or_zero(model.lengths)
     return (qf_hold, ca.if_else(good, qf_euler, qf_hold), ca.if_else(good, books.E_flywheel, -1.0), l_next)
 
 
@@ -396,7 +396,7 @@ class Controller:
         box_out = box.select(good, empty)
         gamma_out = ca.if_else(good, gamma, ca.if_else(ca.fabs(gamma_nom) <= GAMMA_UNBOUNDED, gamma_nom, 0.0))
 
-        qf_hold, qf_next, Ef_next, l_next = _next_state(model, good, qf_ok, qf, qf_euler, books, sym["l_prev"])
+        qf_hold, qf_next, Ef_next, l_next = _next_state(model, good, qf_ok, qf, qf_euler, books)
 
         values = {
             "T": T_out, "tau": tau_out, "gamma": gamma_out, "gamma_min": box_out.lo, "gamma_max": box_out.hi,
