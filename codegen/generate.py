@@ -152,7 +152,8 @@ def _without_null_checks(source: str, kernels: list[str]) -> str:
         if name not in bodies:  # CasADi's entry points changed: do not silently keep the tests
             raise RuntimeError(f"no CasADi entry point for kernel {name} in the generated code; update "
                                f"codegen.generate._without_null_checks")
-        head = f"static int {bodies[name]}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {{"
+        head = (f"static int {bodies[name]}(const casadi_real** arg, casadi_real** res, casadi_int* iw, "
+                f"casadi_real* w, int mem) {{")
         start = source.index(head)
         end = source.index("\n}\n", start)
         body = _RES_WRITE.sub(r"res[\1]", _ARG_READ.sub(r"arg[\1][\2]", source[start:end]))
@@ -248,7 +249,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     name = spec.name
     k, init = controller.kernels, controller.init
     model_fns = controller.model.functions()
-    internal = [k["law"], k["minimax"], k["safe"], k["diagnostics"], init]  # the C API's only
+    internal = [k["law"], k["minimax"], k["safe"], k["diagnostics"], k["params"], init]  # the C API's only
     kernels = internal + [model_fns["structure"], model_fns["fk"]]
     top = f"/* {banner(spec)} */\n#define {name.upper()}_INTERNAL\n#include \"{name}_pvfc_config.h\"\n"
     source, header = casadi_sources(kernels, f"{name}_casadi")
@@ -264,6 +265,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         h_max_factor=f"{H_MAX_FACTOR:g}",
         bad_mask=BAD_SAMPLE_MASK, params=_param_views(spec), init=init.name(),
         law=k["law"].name(), minimax=k["minimax"].name(), safe=k["safe"].name(), diagnostics=k["diagnostics"].name(),
+        params_kernel=k["params"].name(),
         inputs=input_variables(spec), outputs=output_variables(spec),
         n_instructions={key: f.n_instructions() for key, f in k.items()}, **c_interface(name),
     )

@@ -133,6 +133,20 @@ class ParameterChecks:
     hi: ca.SX          # that is known (T_min_i if in range, else 0; T_max_i if in range and above, else lo_i)
 
 
+@dataclass(frozen=True)
+class ParameterFlags:
+    """What the law needs of ParameterChecks, as the params kernel caches it in the state (p_ok)."""
+    ok: ca.SX
+    energy_ok: ca.SX
+
+
+def parameter_flags(spec: RobotSpec, p: ca.SX) -> ca.SX:
+    """p_ok = [ok, energy_ok] of parameter_checks as 0/1. They do not depend on the sign of a zero, so a
+    cache keyed on p compared with == is exact."""
+    chk = parameter_checks(spec, p)
+    return ca.vertcat(ca.if_else(chk.ok, 1.0, 0.0), ca.if_else(chk.energy_ok, 1.0, 0.0))
+
+
 def parameter_checks(spec: RobotSpec, p: ca.SX) -> ParameterChecks:
     par = unpack_parameters(spec, p)
     slices = parameter_slices(spec)
@@ -344,7 +358,8 @@ class Controller:
         m = spec.nq
         q, dq, qf, T_hold, h, p = (sym[x] for x in ("q", "dq", "qf", "T_hold", "h", "p"))
         par = unpack_parameters(spec, p)
-        chk = parameter_checks(spec, p)
+        # split: the checks are the params kernel's, cached in the state (parameter_checks' ok, energy_ok)
+        chk = parameter_checks(spec, p) if not split else ParameterFlags(sym["p_ok"][0] > 0.5, sym["p_ok"][1] > 0.5)
         T_min, T_max = par["T_min"], par["T_max"]
         T0 = (T_min + T_max) / 2.0
         half = (T_max - T_min) / 2.0
@@ -431,7 +446,8 @@ class Controller:
     def kernels(self) -> dict[str, ca.Function]:
         """The step as the C API calls it (modeling.interface): "law" every sample; "minimax" when the law
         asks for it (need_minimax), then "law" again with its gamma; "safe" on a bad sample; "diagnostics"
-        (the paper's and the ball interval) on request. Together they equal `step` bit for bit."""
+        (the paper's and the ball interval) on request; "params" (the parameter checks, p_ok) when the parameters
+        differ from those the state's p_ok belongs to. Together they equal `step` bit for bit."""
         spec = self.spec
         name = spec.name
         law_sym = self._symbols(itf.law_inputs())
@@ -470,7 +486,9 @@ class Controller:
                                      itf.diagnostics_outputs(), sym,
                                      {"gamma_paper": ca.vertcat(paper_out.lo, paper_out.hi),
                                       "gamma_ball": ca.vertcat(ball_out.lo, ball_out.hi)})
-        return {"law": law, "minimax": minimax, "safe": safe, "diagnostics": diagnostics}
+        params = _port_function(f"{name}_pvfc_params_raw", itf.PARAMS_INPUTS, itf.PARAMS_OUTPUTS, sym,
+                                {"p_ok": parameter_flags(spec, sym["p"])})
+        return {"law": law, "minimax": minimax, "safe": safe, "diagnostics": diagnostics, "params": params}
 
     def _potential_now(self) -> ca.SX:
         """The robot's potential energy for the books of the next sample (0 where not finite: a bad sample

@@ -44,6 +44,10 @@ STATE = (
     Port("T_hold", "nt", "N", "last valid tension: held on bad samples, applied since the previous sample"),
     Port("ready", "1", "", "1 after an init that succeeded; 0 before (a zeroed state) or after a failed init: "
          "every step is then INVALID_INPUT and holds a safe tension"),
+    # The parameter checks, cached: a step re-runs them only when the packed parameters differ from p_seen.
+    Port("p_seen", "np", "", "internal: the packed parameters p_ok was computed from (set by init, and by a step "
+         "whose parameters changed)"),
+    Port("p_ok", "2", "", "internal: checks of p_seen: [1 every parameter valid, 1 m_f and Ebar valid]"),
 )
 
 STEP_INPUTS = (
@@ -85,17 +89,21 @@ STEP_OUTPUTS = (
 # The step in kernels (Controller.kernels; the C API calls them as the sample requires). The law runs every
 # sample; where adaptive mode finds the box interval empty on a valid sample it asks for the minimax gamma and
 # runs again with it; a bad sample gets the safe tension; the paper's and the ball interval are computed on
-# request. Together they give the outputs of the one-piece step.
+# request. The parameter checks are the params kernel's: run when the parameters change, cached in the state
+# (p_seen, p_ok) and read by the law. Together they give the outputs of the one-piece step.
 DIAGNOSTIC_OUTPUTS = ("gamma_paper", "gamma_ball")
 GAMMA_MM = Port("gamma_mm", "1", "1", "the minimax gamma, used where adaptive mode finds the box interval empty")
 NEED_MINIMAX = Port("need_minimax", "1", "", "1: adaptive mode and an empty box interval on a valid sample: "
                     "compute gamma_mm and run the law again")
+P_OK = Port("p_ok", "2", "", "the params kernel's checks of p", state="p_ok")
+PARAMS_INPUTS = (Port("p", "np", "", "packed parameter vector"),)
+PARAMS_OUTPUTS = (P_OK,)
 
 
 # Read from the step's tables when called, not at import: a port added to STEP_INPUTS or STEP_OUTPUTS reaches
 # the kernels too.
 def law_inputs() -> tuple[Port, ...]:
-    return STEP_INPUTS + (GAMMA_MM,)
+    return STEP_INPUTS + (GAMMA_MM, P_OK)
 
 
 def law_outputs() -> tuple[Port, ...]:

@@ -12,6 +12,7 @@ from pvfc.modeling.variables import (
     BAD_SAMPLE_MASK,
     STATUS_GAMMA_SATURATED,
     STATUS_TENSION_CLIPPED,
+    parameter_range,
     parameter_slices,
 )
 
@@ -23,13 +24,15 @@ def _as_arrays(out) -> dict[str, np.ndarray]:
 
 
 def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
-    """The C API's order: law; minimax and law again when asked; safe on a bad sample; diagnostics."""
+    """The C API's order: params (its p_ok cached in the state); law; minimax and law again when asked; safe on a
+    bad sample; diagnostics."""
     called = ["law"]
-    out = _as_arrays(kernels["law"](**kw, gamma_mm=0.0))
+    p_ok = np.array(kernels["params"](p=kw["p"])["p_ok"]).ravel()
+    out = _as_arrays(kernels["law"](**kw, gamma_mm=0.0, p_ok=p_ok))
     if out["need_minimax"][0] > 0.5:
         called += ["minimax", "law"]
         gamma_mm = float(kernels["minimax"](T_a=out["T_a"], T_b=out["T_b"], p=kw["p"])["gamma_mm"])
-        out = _as_arrays(kernels["law"](**kw, gamma_mm=gamma_mm))
+        out = _as_arrays(kernels["law"](**kw, gamma_mm=gamma_mm, p_ok=p_ok))
     if int(out["status"][0]) & BAD_SAMPLE_MASK:
         called.append("safe")
         safe = _as_arrays(kernels["safe"](q=kw["q"], T_hold=kw["T_hold"], p=kw["p"], status_in=out["status"][0]))
@@ -84,3 +87,27 @@ def test_the_hot_path_kernel_does_not_contain_the_rare_ones(robot, controllers):
     k = controllers[robot].kernels
     one_piece = controllers[robot].step.n_instructions()
     assert k["law"].n_instructions() + k["minimax"].n_instructions() < one_piece
+
+
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
+def test_parameter_checks_ignore_the_sign_of_zeros(robot, specs, controllers):
+    """The C API caches p_ok keyed on p compared with ==, which does not tell +0 from -0: the checks must not
+    either. Parameters whose range contains 0 are set to +0 or -0 at random, in valid vectors and in vectors
+    made invalid by one entry out of its range."""
+    spec, params = specs[robot], controllers[robot].kernels["params"]
+    zeroable = [i for name, sl in parameter_slices(spec).items() if parameter_range(name)[0] <= 0.0
+                for i in range(sl.start, sl.stop)]
+    rng = np.random.default_rng(5)
+    seen = set()
+    for _, _, _, p in random_states(spec, rng, 200):
+        p = p.copy()
+        if rng.uniform() < 0.3:
+            p[rng.integers(p.size)] = 1e30  # out of every range
+        chosen = [i for i in zeroable if rng.uniform() < 0.15]
+        p[chosen] = 0.0
+        ok = np.array(params(p=p)["p_ok"]).ravel()
+        seen.add(tuple(ok))
+        flipped = p.copy()
+        flipped[chosen] = np.where(rng.uniform(size=len(chosen)) < 0.5, -0.0, 0.0)
+        assert np.array_equal(np.array(params(p=flipped)["p_ok"]).ravel(), ok), (chosen, p)
+    assert {(1.0, 1.0), (0.0, 1.0)} <= seen, seen  # valid vectors and invalid ones were both checked

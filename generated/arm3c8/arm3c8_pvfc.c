@@ -4,18 +4,19 @@
 #include "arm3c8_casadi.h"
 
 /* Zero-length arrays are not C99: every work array gets one spare element. One set of work arrays serves
- * the step's kernels (law, minimax, safe), each called as the sample requires. */
+ * the step's kernels (params, law, minimax, safe), each called as the sample requires. */
 #define ARM3C8_MAX2(a, b) ((a) > (b) ? (a) : (b))
 #define ARM3C8_MAX3(a, b, c) ARM3C8_MAX2(ARM3C8_MAX2(a, b), c)
-#define ARM3C8_STEP_W (ARM3C8_MAX3(arm3c8_pvfc_law_raw_SZ_W, arm3c8_pvfc_minimax_raw_SZ_W, arm3c8_pvfc_safe_raw_SZ_W) + 1)
-#define ARM3C8_STEP_IW (ARM3C8_MAX3(arm3c8_pvfc_law_raw_SZ_IW, arm3c8_pvfc_minimax_raw_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW) + 1)
+#define ARM3C8_MAX4(a, b, c, d) ARM3C8_MAX2(ARM3C8_MAX3(a, b, c), d)
+#define ARM3C8_STEP_W (ARM3C8_MAX4(arm3c8_pvfc_law_raw_SZ_W, arm3c8_pvfc_minimax_raw_SZ_W, arm3c8_pvfc_safe_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W) + 1)
+#define ARM3C8_STEP_IW (ARM3C8_MAX4(arm3c8_pvfc_law_raw_SZ_IW, arm3c8_pvfc_minimax_raw_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW) + 1)
 #define ARM3C8_LAW_ARG arm3c8_pvfc_law_raw_SZ_ARG
 #define ARM3C8_LAW_RES arm3c8_pvfc_law_raw_SZ_RES
 /* the rare kernels' pointer arrays: the step's own frame stays small */
 #define ARM3C8_RARE_ARG ARM3C8_MAX2(arm3c8_pvfc_minimax_raw_SZ_ARG, arm3c8_pvfc_safe_raw_SZ_ARG)
 #define ARM3C8_RARE_RES ARM3C8_MAX2(arm3c8_pvfc_minimax_raw_SZ_RES, arm3c8_pvfc_safe_raw_SZ_RES)
-#define ARM3C8_INIT_W (arm3c8_pvfc_init_raw_SZ_W + 1)
-#define ARM3C8_INIT_IW (arm3c8_pvfc_init_raw_SZ_IW + 1)
+#define ARM3C8_INIT_W (ARM3C8_MAX2(arm3c8_pvfc_init_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W) + 1)
+#define ARM3C8_INIT_IW (ARM3C8_MAX2(arm3c8_pvfc_init_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW) + 1)
 #define ARM3C8_DIAG_W (arm3c8_pvfc_diagnostics_raw_SZ_W + 1)
 #define ARM3C8_DIAG_IW (arm3c8_pvfc_diagnostics_raw_SZ_IW + 1)
 
@@ -81,6 +82,26 @@ static void arm3c8_pack(const arm3c8_params *par, casadi_real p[ARM3C8_NP]) {
     (void)i;
 }
 
+/* The parameter checks (the params kernel) into st->p_ok, when `force` or when the packed parameters differ
+ * from st->p_seen, the ones st->p_ok belongs to. Compared with ==: a NaN parameter is checked (and refused) at
+ * every sample, and +0 and -0, which the checks do not tell apart, share their result. */
+static void arm3c8_check_params(arm3c8_state *st, const casadi_real p[ARM3C8_NP], int force,
+                                    casadi_int *iw, casadi_real *w) {
+    const casadi_real *arg[arm3c8_pvfc_params_raw_SZ_ARG];
+    casadi_real *res[arm3c8_pvfc_params_raw_SZ_RES];
+    int i;
+    if (!force) {
+        for (i = 0; i < ARM3C8_NP; ++i) {
+            if (!(p[i] == st->p_seen[i])) break;
+        }
+        if (i == ARM3C8_NP) return;
+    }
+    arg[0] = p;
+    res[0] = st->p_ok;
+    arm3c8_pvfc_params_raw(arg, res, iw, w, 0);
+    for (i = 0; i < ARM3C8_NP; ++i) st->p_seen[i] = p[i];
+}
+
 unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
                                   const arm3c8_real q[ARM3C8_NQ], const arm3c8_real dq[ARM3C8_NQ]) {
     casadi_real p[ARM3C8_NP], status = 0, E_aug = 0, w[ARM3C8_INIT_W];
@@ -102,6 +123,7 @@ unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
     res[7] = &E_aug;
     /* also sets the tension to hold before the first valid sample (the middle of the box) and st->ready */
     arm3c8_pvfc_init_raw(arg, res, iw, w, 0);
+    arm3c8_check_params(st, p, 1, iw, w);
     (void)E_aug;
     return (unsigned int)status;
 }
@@ -124,6 +146,7 @@ static void arm3c8_law(const arm3c8_state *st, const casadi_real p[ARM3C8_NP],
     arg[8] = &h;
     arg[9] = p;
     arg[10] = &gamma_mm;
+    arg[11] = st->p_ok;
     res[0] = out->T;
     res[1] = out->tau;
     res[2] = &out->gamma;
@@ -158,6 +181,7 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     int i;
     if (!st || !par || !q || !dq || !out) return ARM3C8_STATUS_INVALID_INPUT;
     arm3c8_pack(par, p);
+    arm3c8_check_params(st, p, 0, iw, w);
     /* the law, every sample */
     arm3c8_law(st, p, q, dq, (casadi_real)h, 0, out, &nx, &status, &need, iw, w);
     if (need > ARM3C8_REAL(0.5)) {

@@ -4,18 +4,19 @@
 #include "seed_casadi.h"
 
 /* Zero-length arrays are not C99: every work array gets one spare element. One set of work arrays serves
- * the step's kernels (law, minimax, safe), each called as the sample requires. */
+ * the step's kernels (params, law, minimax, safe), each called as the sample requires. */
 #define SEED_MAX2(a, b) ((a) > (b) ? (a) : (b))
 #define SEED_MAX3(a, b, c) SEED_MAX2(SEED_MAX2(a, b), c)
-#define SEED_STEP_W (SEED_MAX3(seed_pvfc_law_raw_SZ_W, seed_pvfc_minimax_raw_SZ_W, seed_pvfc_safe_raw_SZ_W) + 1)
-#define SEED_STEP_IW (SEED_MAX3(seed_pvfc_law_raw_SZ_IW, seed_pvfc_minimax_raw_SZ_IW, seed_pvfc_safe_raw_SZ_IW) + 1)
+#define SEED_MAX4(a, b, c, d) SEED_MAX2(SEED_MAX3(a, b, c), d)
+#define SEED_STEP_W (SEED_MAX4(seed_pvfc_law_raw_SZ_W, seed_pvfc_minimax_raw_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W) + 1)
+#define SEED_STEP_IW (SEED_MAX4(seed_pvfc_law_raw_SZ_IW, seed_pvfc_minimax_raw_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW) + 1)
 #define SEED_LAW_ARG seed_pvfc_law_raw_SZ_ARG
 #define SEED_LAW_RES seed_pvfc_law_raw_SZ_RES
 /* the rare kernels' pointer arrays: the step's own frame stays small */
 #define SEED_RARE_ARG SEED_MAX2(seed_pvfc_minimax_raw_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG)
 #define SEED_RARE_RES SEED_MAX2(seed_pvfc_minimax_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES)
-#define SEED_INIT_W (seed_pvfc_init_raw_SZ_W + 1)
-#define SEED_INIT_IW (seed_pvfc_init_raw_SZ_IW + 1)
+#define SEED_INIT_W (SEED_MAX2(seed_pvfc_init_raw_SZ_W, seed_pvfc_params_raw_SZ_W) + 1)
+#define SEED_INIT_IW (SEED_MAX2(seed_pvfc_init_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW) + 1)
 #define SEED_DIAG_W (seed_pvfc_diagnostics_raw_SZ_W + 1)
 #define SEED_DIAG_IW (seed_pvfc_diagnostics_raw_SZ_IW + 1)
 
@@ -77,6 +78,26 @@ static void seed_pack(const seed_params *par, casadi_real p[SEED_NP]) {
     (void)i;
 }
 
+/* The parameter checks (the params kernel) into st->p_ok, when `force` or when the packed parameters differ
+ * from st->p_seen, the ones st->p_ok belongs to. Compared with ==: a NaN parameter is checked (and refused) at
+ * every sample, and +0 and -0, which the checks do not tell apart, share their result. */
+static void seed_check_params(seed_state *st, const casadi_real p[SEED_NP], int force,
+                                    casadi_int *iw, casadi_real *w) {
+    const casadi_real *arg[seed_pvfc_params_raw_SZ_ARG];
+    casadi_real *res[seed_pvfc_params_raw_SZ_RES];
+    int i;
+    if (!force) {
+        for (i = 0; i < SEED_NP; ++i) {
+            if (!(p[i] == st->p_seen[i])) break;
+        }
+        if (i == SEED_NP) return;
+    }
+    arg[0] = p;
+    res[0] = st->p_ok;
+    seed_pvfc_params_raw(arg, res, iw, w, 0);
+    for (i = 0; i < SEED_NP; ++i) st->p_seen[i] = p[i];
+}
+
 unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
                                   const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ]) {
     casadi_real p[SEED_NP], status = 0, E_aug = 0, w[SEED_INIT_W];
@@ -98,6 +119,7 @@ unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
     res[7] = &E_aug;
     /* also sets the tension to hold before the first valid sample (the middle of the box) and st->ready */
     seed_pvfc_init_raw(arg, res, iw, w, 0);
+    seed_check_params(st, p, 1, iw, w);
     (void)E_aug;
     return (unsigned int)status;
 }
@@ -120,6 +142,7 @@ static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
     arg[8] = &h;
     arg[9] = p;
     arg[10] = &gamma_mm;
+    arg[11] = st->p_ok;
     res[0] = out->T;
     res[1] = out->tau;
     res[2] = &out->gamma;
@@ -154,6 +177,7 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     int i;
     if (!st || !par || !q || !dq || !out) return SEED_STATUS_INVALID_INPUT;
     seed_pack(par, p);
+    seed_check_params(st, p, 0, iw, w);
     /* the law, every sample */
     seed_law(st, p, q, dq, (casadi_real)h, 0, out, &nx, &status, &need, iw, w);
     if (need > SEED_REAL(0.5)) {
