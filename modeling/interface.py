@@ -45,8 +45,8 @@ STATE = (
     Port("ready", "1", "", "1 after an init that succeeded; 0 before (a zeroed state) or after a failed init: "
          "every step is then INVALID_INPUT and holds a safe tension"),
     # The parameter checks, cached: a step re-runs them only when the packed parameters differ from p_seen.
-    Port("p_seen", "np", "", "internal: the packed parameters p_ok was computed from (set by init, and by a step "
-         "whose parameters changed)"),
+    Port("p_seen", "np", "", "internal: the packed parameters of the last init or step (the kernels read them "
+         "here); p_ok belongs to them"),
     Port("p_ok", "2", "", "internal: checks of p_seen: [1 every parameter valid, 1 m_f and Ebar valid]"),
 )
 

@@ -141,7 +141,7 @@ def test_heap_use_in_the_linked_image_is_reported(seed_spec, files):
     providing _sbrk, so that it links at all) is reported, malloc, free and the heap hooks by name."""
     need("arm-none-eabi-gcc")
     src = files["seed_pvfc.c"]
-    hook = "    seed_pack(par, p);\n    arg[0] = q;\n"
+    hook = "    p = st->p_seen;\n    arg[0] = q;\n"
     assert hook in src
     leaky = dict(files)
     leaky["seed_pvfc.c"] = (src.replace('#include "seed_pvfc.h"',

@@ -82,34 +82,86 @@ static void arm3c8_pack(const arm3c8_params *par, casadi_real p[ARM3C8_NP]) {
     (void)i;
 }
 
-/* The parameter checks (the params kernel) into st->p_ok, when `force` or when the packed parameters differ
- * from st->p_seen, the ones st->p_ok belongs to. Compared with ==: a NaN parameter is checked (and refused) at
- * every sample, and +0 and -0, which the checks do not tell apart, share their result. */
-static void arm3c8_check_params(arm3c8_state *st, const casadi_real p[ARM3C8_NP], int force,
-                                    casadi_int *iw, casadi_real *w) {
+/* The packed parameters into the state (st->p_seen), where the kernels read them; returns 1 where an entry
+ * changed. Compared with ==: a NaN parameter counts as changed at every sample (so it is checked, and refused,
+ * every time), +0 and -0 do not (the checks do not tell them apart); every entry is stored either way. */
+static int arm3c8_repack(const arm3c8_params *par, arm3c8_state *st) {
+    casadi_real x;
+    int i, changed = 0;
+    int k = 0;
+    x = (casadi_real)par->gamma_nominal;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->gamma_mode;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->Ebar;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->m_f;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    for (i = 0; i < ARM3C8_NT; ++i, ++k) {
+        x = (casadi_real)par->T_min[i];
+        changed |= !(x == st->p_seen[k]);
+        st->p_seen[k] = x;
+    }
+    for (i = 0; i < ARM3C8_NT; ++i, ++k) {
+        x = (casadi_real)par->T_max[i];
+        changed |= !(x == st->p_seen[k]);
+        st->p_seen[k] = x;
+    }
+    x = (casadi_real)par->energy_guard;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->flywheel_update;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->energy_refill;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->h_max;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->center_x;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->center_y;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->radius;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->sigma;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->speed;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    (void)i;
+    return changed;
+}
+
+/* The parameter checks of st->p_seen (the params kernel) into st->p_ok. */
+static void arm3c8_check_params(arm3c8_state *st, casadi_int *iw, casadi_real *w) {
     const casadi_real *arg[arm3c8_pvfc_params_raw_SZ_ARG];
     casadi_real *res[arm3c8_pvfc_params_raw_SZ_RES];
-    int i;
-    if (!force) {
-        for (i = 0; i < ARM3C8_NP; ++i) {
-            if (!(p[i] == st->p_seen[i])) break;
-        }
-        if (i == ARM3C8_NP) return;
-    }
-    arg[0] = p;
+    arg[0] = st->p_seen;
     res[0] = st->p_ok;
     arm3c8_pvfc_params_raw(arg, res, iw, w, 0);
-    for (i = 0; i < ARM3C8_NP; ++i) st->p_seen[i] = p[i];
 }
 
 unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
                                   const arm3c8_real q[ARM3C8_NQ], const arm3c8_real dq[ARM3C8_NQ]) {
-    casadi_real p[ARM3C8_NP], status = 0, E_aug = 0, w[ARM3C8_INIT_W];
+    casadi_real status = 0, E_aug = 0, w[ARM3C8_INIT_W];
+    const casadi_real *p;
     casadi_int iw[ARM3C8_INIT_IW];
     const casadi_real *arg[arm3c8_pvfc_init_raw_SZ_ARG];
     casadi_real *res[arm3c8_pvfc_init_raw_SZ_RES];
     if (!st || !par || !q || !dq) return ARM3C8_STATUS_INVALID_INPUT;
-    arm3c8_pack(par, p);
+    (void)arm3c8_repack(par, st);
+    arm3c8_check_params(st, iw, w);
+    p = st->p_seen;
     arg[0] = q;
     arg[1] = dq;
     arg[2] = p;
@@ -123,7 +175,6 @@ unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
     res[7] = &E_aug;
     /* also sets the tension to hold before the first valid sample (the middle of the box) and st->ready */
     arm3c8_pvfc_init_raw(arg, res, iw, w, 0);
-    arm3c8_check_params(st, p, 1, iw, w);
     (void)E_aug;
     return (unsigned int)status;
 }
@@ -173,15 +224,17 @@ static void arm3c8_law(const arm3c8_state *st, const casadi_real p[ARM3C8_NP],
 unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
                                   const arm3c8_real q[ARM3C8_NQ], const arm3c8_real dq[ARM3C8_NQ],
                                   arm3c8_real h, arm3c8_output *out) {
-    casadi_real p[ARM3C8_NP], status = 0, status_law = 0, need = 0, gamma_mm = 0, w[ARM3C8_STEP_W];
+    casadi_real status = 0, status_law = 0, need = 0, gamma_mm = 0, w[ARM3C8_STEP_W];
+    const casadi_real *p;
     arm3c8_next nx;
     casadi_int iw[ARM3C8_STEP_IW];
     const casadi_real *arg[ARM3C8_RARE_ARG];
     casadi_real *res[ARM3C8_RARE_RES];
     int i;
     if (!st || !par || !q || !dq || !out) return ARM3C8_STATUS_INVALID_INPUT;
-    arm3c8_pack(par, p);
-    arm3c8_check_params(st, p, 0, iw, w);
+    /* the parameters' checks run again only where the parameters changed */
+    if (arm3c8_repack(par, st)) arm3c8_check_params(st, iw, w);
+    p = st->p_seen;
     /* the law, every sample */
     arm3c8_law(st, p, q, dq, (casadi_real)h, 0, out, &nx, &status, &need, iw, w);
     if (need > ARM3C8_REAL(0.5)) {

@@ -68,7 +68,7 @@ typedef struct {
     arm3c8_real U_prev;  /* potential energy of the robot in gravity at the previous sample (0 without gravity) [J] */
     arm3c8_real T_hold[ARM3C8_NT];  /* last valid tension: held on bad samples, applied since the previous sample [N] */
     arm3c8_real ready;  /* 1 after an init that succeeded; 0 before (a zeroed state) or after a failed init: every step is then INVALID_INPUT and holds a safe tension */
-    arm3c8_real p_seen[ARM3C8_NP];  /* internal: the packed parameters p_ok was computed from (set by init, and by a step whose parameters changed) */
+    arm3c8_real p_seen[ARM3C8_NP];  /* internal: the packed parameters of the last init or step (the kernels read them here); p_ok belongs to them */
     arm3c8_real p_ok[2];  /* internal: checks of p_seen: [1 every parameter valid, 1 m_f and Ebar valid] */
 } arm3c8_state;
 

@@ -78,34 +78,86 @@ static void seed_pack(const seed_params *par, casadi_real p[SEED_NP]) {
     (void)i;
 }
 
-/* The parameter checks (the params kernel) into st->p_ok, when `force` or when the packed parameters differ
- * from st->p_seen, the ones st->p_ok belongs to. Compared with ==: a NaN parameter is checked (and refused) at
- * every sample, and +0 and -0, which the checks do not tell apart, share their result. */
-static void seed_check_params(seed_state *st, const casadi_real p[SEED_NP], int force,
-                                    casadi_int *iw, casadi_real *w) {
+/* The packed parameters into the state (st->p_seen), where the kernels read them; returns 1 where an entry
+ * changed. Compared with ==: a NaN parameter counts as changed at every sample (so it is checked, and refused,
+ * every time), +0 and -0 do not (the checks do not tell them apart); every entry is stored either way. */
+static int seed_repack(const seed_params *par, seed_state *st) {
+    casadi_real x;
+    int i, changed = 0;
+    int k = 0;
+    x = (casadi_real)par->gamma_nominal;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->gamma_mode;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->Ebar;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->m_f;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    for (i = 0; i < SEED_NT; ++i, ++k) {
+        x = (casadi_real)par->T_min[i];
+        changed |= !(x == st->p_seen[k]);
+        st->p_seen[k] = x;
+    }
+    for (i = 0; i < SEED_NT; ++i, ++k) {
+        x = (casadi_real)par->T_max[i];
+        changed |= !(x == st->p_seen[k]);
+        st->p_seen[k] = x;
+    }
+    x = (casadi_real)par->energy_guard;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->flywheel_update;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->energy_refill;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->h_max;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->center_x;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->center_y;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->radius;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->sigma;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    x = (casadi_real)par->speed;
+    changed |= !(x == st->p_seen[k]);
+    st->p_seen[k++] = x;
+    (void)i;
+    return changed;
+}
+
+/* The parameter checks of st->p_seen (the params kernel) into st->p_ok. */
+static void seed_check_params(seed_state *st, casadi_int *iw, casadi_real *w) {
     const casadi_real *arg[seed_pvfc_params_raw_SZ_ARG];
     casadi_real *res[seed_pvfc_params_raw_SZ_RES];
-    int i;
-    if (!force) {
-        for (i = 0; i < SEED_NP; ++i) {
-            if (!(p[i] == st->p_seen[i])) break;
-        }
-        if (i == SEED_NP) return;
-    }
-    arg[0] = p;
+    arg[0] = st->p_seen;
     res[0] = st->p_ok;
     seed_pvfc_params_raw(arg, res, iw, w, 0);
-    for (i = 0; i < SEED_NP; ++i) st->p_seen[i] = p[i];
 }
 
 unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
                                   const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ]) {
-    casadi_real p[SEED_NP], status = 0, E_aug = 0, w[SEED_INIT_W];
+    casadi_real status = 0, E_aug = 0, w[SEED_INIT_W];
+    const casadi_real *p;
     casadi_int iw[SEED_INIT_IW];
     const casadi_real *arg[seed_pvfc_init_raw_SZ_ARG];
     casadi_real *res[seed_pvfc_init_raw_SZ_RES];
     if (!st || !par || !q || !dq) return SEED_STATUS_INVALID_INPUT;
-    seed_pack(par, p);
+    (void)seed_repack(par, st);
+    seed_check_params(st, iw, w);
+    p = st->p_seen;
     arg[0] = q;
     arg[1] = dq;
     arg[2] = p;
@@ -119,7 +171,6 @@ unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
     res[7] = &E_aug;
     /* also sets the tension to hold before the first valid sample (the middle of the box) and st->ready */
     seed_pvfc_init_raw(arg, res, iw, w, 0);
-    seed_check_params(st, p, 1, iw, w);
     (void)E_aug;
     return (unsigned int)status;
 }
@@ -169,15 +220,17 @@ static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
 unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
                                   const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],
                                   seed_real h, seed_output *out) {
-    casadi_real p[SEED_NP], status = 0, status_law = 0, need = 0, gamma_mm = 0, w[SEED_STEP_W];
+    casadi_real status = 0, status_law = 0, need = 0, gamma_mm = 0, w[SEED_STEP_W];
+    const casadi_real *p;
     seed_next nx;
     casadi_int iw[SEED_STEP_IW];
     const casadi_real *arg[SEED_RARE_ARG];
     casadi_real *res[SEED_RARE_RES];
     int i;
     if (!st || !par || !q || !dq || !out) return SEED_STATUS_INVALID_INPUT;
-    seed_pack(par, p);
-    seed_check_params(st, p, 0, iw, w);
+    /* the parameters' checks run again only where the parameters changed */
+    if (seed_repack(par, st)) seed_check_params(st, iw, w);
+    p = st->p_seen;
     /* the law, every sample */
     seed_law(st, p, q, dq, (casadi_real)h, 0, out, &nx, &status, &need, iw, w);
     if (need > SEED_REAL(0.5)) {
