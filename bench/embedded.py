@@ -64,7 +64,9 @@ FIRMWARE_BOARD = {CORTEX_M4.name: ["board_cortex_m4.c", *M4_STARTUP], ARMHF_LINU
                   HOST.name: ["board_linux.c"]}
 M4_IMAGE_FILES = ["pvfc_robot.h", "m4_image.c"]
 REPLAY_FILES = ["pvfc_robot.h", "pvfc_states.h", "pvfc_replay.c"]
-# sinf, cosf, expf... evaluated in double and rounded: the same single-precision libm on every target
+# sinf, cosf, expf... evaluated in double and rounded: the same single-precision libm on every target. The
+# float build computes sin, cos and exp itself (codegen/templates/float_math.c.j2); with this libm linked in,
+# its replay must not change: the check that no libm function that rounds differently is on its path.
 LIBM_DOUBLE = ("pvfc_libm_double.c",)
 
 # Symbols that mean the image pulls in the heap or stdio (newlib names included: _*_r, _sbrk...).
@@ -500,10 +502,13 @@ def m4_emulation(spec: RobotSpec, files: dict[str, str], traj: Trajectory, cache
     with the x86 build of the same replay and precision (bench/c/pvfc_replay.c), with the instructions per
     step the emulator counts (EMULATION_METHOD).
 
-    The float builds use each target's libm (newlib's sinf/cosf/expf are off by an ulp more often than
-    glibc's), so they differ in the last bits; the float replay is therefore also run with one libm on both
-    sides (LIBM_DOUBLE, "same_libm"), where any difference left is the controller's arithmetic.
-    The float run is the required one: its failure raises; a failed double run is reported as an error."""
+    The float build computes sin, cos and exp itself in IEEE float arithmetic (libm's sinf/cosf/expf round
+    differently on newlib and glibc), so with each target's own libm the two float replays agree bit for
+    bit. The float replay is also run with one libm on both sides (LIBM_DOUBLE, "same_libm"): its
+    "own_libm_bit_identical" says the float replays did not change with it (no libm function that rounds
+    differently from target to target is on the float path); should the targets ever differ again, its
+    figure tells whether libm is the cause. The float run is the required one: its failure raises; a
+    failed double run is reported as an error."""
     qemu = require_qemu_system()
     result: dict = {"emulator": f"{QEMU_SYSTEM_ARM} -M {QEMU_MACHINE} (Cortex-M4 + FPv4-SP, bare metal)",
                     "qemu": qemu_version(qemu), "samples": traj.samples, "method": EMULATION_METHOD}
@@ -533,7 +538,9 @@ def m4_emulation(spec: RobotSpec, files: dict[str, str], traj: Trajectory, cache
             run = emulated_replay(spec, files, True, states, work, cache_dir, timeout, LIBM_DOUBLE)
             same = {"libm": "sinf, cosf, sincosf, expf... as (float)f((double)x) on both targets "
                             "(bench/c/pvfc_libm_double.c)",
-                    **agreement(run["replay"], host, True), "emulation_wall_s": run["emulation_wall_s"]}
+                    **agreement(run["replay"], host, True), "emulation_wall_s": run["emulation_wall_s"],
+                    "own_libm_bit_identical": bool(np.array_equal(run["replay"].T, m4s["float"].T)
+                                                   and np.array_equal(host.T, hosts["float"].T))}
             result["float"]["same_libm"] = same
             result["max_abs_dT_vs_x86_float_same_libm"] = same["max_abs_dT_vs_x86"]
             if "double" in hosts:   # the float build's precision cost on the target

@@ -41,20 +41,22 @@ def emulation(seed_spec, files, short_run):
 
 
 def test_emulated_float_replay_equals_x86_float(emulation, short_run):
-    """With one single-precision libm on both sides the emulated Cortex-M4 computes what x86 computes
-    (to 1e-6 N; it is bit for bit); with each target's own libm (newlib's sinf/cosf/expf vs glibc's) the
-    float builds differ by a few units in the last place, propagated through the flywheel recursion."""
+    """Each target with its own libm (newlib on the emulated Cortex-M4, glibc on x86): the float builds
+    compute the same tensions (bit for bit; asserted to 1e-6 N), because the float build computes sin, cos
+    and exp itself in IEEE float arithmetic. With one shared libm (bench/c/pvfc_libm_double.c, which
+    replaces sinf/cosf/expf) both replays are unchanged: no libm function that rounds differently from
+    target to target is on the float path."""
     f = emulation["float"]
     assert emulation["samples"] == f["samples"] == short_run.samples == 300
-    same = f["same_libm"]
-    assert same["max_abs_dT_vs_x86"] <= 1e-6
-    assert same["max_abs_dtau_vs_x86"] <= 1e-5
-    assert same["status_equal_x86"]
-    assert emulation["max_abs_dT_vs_x86_float_same_libm"] == same["max_abs_dT_vs_x86"]
-    # each target's libm: the figure bench.json reports, a few float ulps of tensions of some newtons
-    assert f["max_abs_dT_vs_x86"] <= 1e-5
+    # each target's libm: the figure bench.json reports
+    assert f["max_abs_dT_vs_x86"] <= 1e-6
+    assert f["max_abs_dtau_vs_x86"] <= 1e-5
     assert f["status_equal_x86"] and f["status_seen"] == 0
     assert emulation["max_abs_dT_vs_x86_float"] == f["max_abs_dT_vs_x86"]
+    same = f["same_libm"]
+    assert same["own_libm_bit_identical"]
+    assert same["max_abs_dT_vs_x86"] == f["max_abs_dT_vs_x86"] and same["status_equal_x86"]
+    assert emulation["max_abs_dT_vs_x86_float_same_libm"] == same["max_abs_dT_vs_x86"]
     # the float build did take effect: it is not the double replay
     assert 0 < f["max_abs_dT_vs_x86_double"] <= 1e-3
 
@@ -100,7 +102,7 @@ def test_another_robot_runs_on_the_emulator(specs, controllers):
     traj = record_closed_loop(spec, host_library(spec, files), duration=0.05)
     r = embedded.m4_emulation(spec, files, traj, precisions=("float",))
     assert r["float"]["samples"] == traj.samples
-    assert r["float"]["same_libm"]["max_abs_dT_vs_x86"] <= 1e-6
+    assert r["float"]["max_abs_dT_vs_x86"] <= 1e-6 and r["float"]["same_libm"]["own_libm_bit_identical"]
     assert r["instructions_per_step_float"] > 0 and "double" not in r
 
 

@@ -3,6 +3,9 @@
  * definitions take the place of the C library's own sinf, cosf, expf... (glibc's are almost always
  * correctly rounded, newlib's are off by one unit in the last place in about one result in ten), so that
  * any remaining difference between the two targets is the controller's arithmetic, not the libraries'.
+ * The generated float build no longer calls sinf, cosf or expf (it has its own, in IEEE float arithmetic):
+ * linked in, these must leave its results unchanged, which
+ * bench/embedded.py's m4_emulation checks ("own_libm_bit_identical").
  * The double functions (glibc's and newlib's) agree to well under half a float ulp, so the rounded results
  * agree except on the rarest ties. The exact functions (sqrtf, fabsf, fminf, fmaxf) are left alone.
  * The calls go through volatile pointers so that the compiler cannot narrow (float)sin((double)x) back

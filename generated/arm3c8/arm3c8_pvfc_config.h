@@ -23,8 +23,16 @@ typedef double arm3c8_real;
 #ifdef ARM3C8_INTERNAL
 #ifdef ARM3C8_USE_FLOAT
 #define casadi_real float
+/* sin, cos, exp: the controller's own, in plain float arithmetic (top of arm3c8_casadi.c), so that every
+ * target computes the same bits; libm's sinf, cosf, expf differ from one C library to the next */
+#define ARM3C8_SIN(x) arm3c8_sinf(x)
+#define ARM3C8_COS(x) arm3c8_cosf(x)
+#define ARM3C8_EXP(x) arm3c8_expf(x)
 #else
 #define casadi_real double
+#define ARM3C8_SIN(x) sin(x)
+#define ARM3C8_COS(x) cos(x)
+#define ARM3C8_EXP(x) exp(x)
 #endif
 #define casadi_int int
 #endif

@@ -23,8 +23,16 @@ typedef double seed_real;
 #ifdef SEED_INTERNAL
 #ifdef SEED_USE_FLOAT
 #define casadi_real float
+/* sin, cos, exp: the controller's own, in plain float arithmetic (top of seed_casadi.c), so that every
+ * target computes the same bits; libm's sinf, cosf, expf differ from one C library to the next */
+#define SEED_SIN(x) seed_sinf(x)
+#define SEED_COS(x) seed_cosf(x)
+#define SEED_EXP(x) seed_expf(x)
 #else
 #define casadi_real double
+#define SEED_SIN(x) sin(x)
+#define SEED_COS(x) cos(x)
+#define SEED_EXP(x) exp(x)
 #endif
 #define casadi_int int
 #endif
