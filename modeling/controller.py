@@ -141,8 +141,8 @@ class ParameterFlags:
 
 
 def parameter_flags(spec: RobotSpec, p: ca.SX) -> ca.SX:
-    """p_ok = [ok, energy_ok] of parameter_checks as 0/1. They do not depend on the sign of a zero, so a
-    cache keyed on p compared with == is exact."""
+    """p_ok = [ok, energy_ok] of parameter_checks as 0/1: what the C API caches in the state, keyed on the bits
+    of p."""
     chk = parameter_checks(spec, p)
     return ca.vertcat(ca.if_else(chk.ok, 1.0, 0.0), ca.if_else(chk.energy_ok, 1.0, 0.0))
 

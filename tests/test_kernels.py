@@ -4,6 +4,8 @@ gamma and the diagnostic intervals start from T_a, T_b instead of their symbolic
 within 1e-12 relative. The C side of the same composition is checked in test_codegen_c."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from conftest import ALL_ROBOTS, random_states
@@ -12,7 +14,6 @@ from pvfc.modeling.variables import (
     BAD_SAMPLE_MASK,
     STATUS_GAMMA_SATURATED,
     STATUS_TENSION_CLIPPED,
-    parameter_range,
     parameter_slices,
 )
 
@@ -89,25 +90,36 @@ def test_the_hot_path_kernel_does_not_contain_the_rare_ones(robot, controllers):
     assert k["law"].n_instructions() + k["minimax"].n_instructions() < one_piece
 
 
-@pytest.mark.parametrize("robot", ALL_ROBOTS)
-def test_parameter_checks_ignore_the_sign_of_zeros(robot, specs, controllers):
-    """The C API caches p_ok keyed on p compared with ==, which does not tell +0 from -0: the checks must not
-    either. Parameters whose range contains 0 are set to +0 or -0 at random, in valid vectors and in vectors
-    made invalid by one entry out of its range."""
-    spec, params = specs[robot], controllers[robot].kernels["params"]
-    zeroable = [i for name, sl in parameter_slices(spec).items() if parameter_range(name)[0] <= 0.0
-                for i in range(sl.start, sl.stop)]
-    rng = np.random.default_rng(5)
-    seen = set()
-    for _, _, _, p in random_states(spec, rng, 200):
-        p = p.copy()
-        if rng.uniform() < 0.3:
-            p[rng.integers(p.size)] = 1e30  # out of every range
-        chosen = [i for i in zeroable if rng.uniform() < 0.15]
-        p[chosen] = 0.0
-        ok = np.array(params(p=p)["p_ok"]).ravel()
-        seen.add(tuple(ok))
-        flipped = p.copy()
-        flipped[chosen] = np.where(rng.uniform(size=len(chosen)) < 0.5, -0.0, 0.0)
-        assert np.array_equal(np.array(params(p=flipped)["p_ok"]).ravel(), ok), (chosen, p)
-    assert {(1.0, 1.0), (0.0, 1.0)} <= seen, seen  # valid vectors and invalid ones were both checked
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_the_c_step_rechecks_parameters_whenever_they_change(precision, specs, c_libraries):
+    """The C API caches the parameter checks in the state (p_seen, p_ok): a parameter made invalid between two
+    steps of one controller is refused at once, a NaN at every step, and a restored one is accepted again;
+    a -0 in place of a +0 changes bits, is re-checked, and stays valid."""
+    from pvfc.codegen.cbuild import CController
+    from pvfc.modeling.start import start_configuration
+    from pvfc.modeling.variables import STATUS_INVALID_INPUT
+
+    spec = specs["seed"]
+    c = CController(spec, c_libraries[("seed", precision)], use_float=precision == "float")
+    q, dq = start_configuration(spec), np.zeros(spec.nq)
+    assert c.init(q, dq) & STATUS_INVALID_INPUT == 0
+    ok = c.default_params()
+
+    def step() -> int:
+        return c.step(q, dq, spec.controller.period)
+
+    assert step() & STATUS_INVALID_INPUT == 0
+    c.params.Ebar = float("nan")
+    assert step() & STATUS_INVALID_INPUT and step() & STATUS_INVALID_INPUT
+    c.params.Ebar = ok.Ebar
+    assert step() & STATUS_INVALID_INPUT == 0
+    c.params.T_max[3] = c.params.T_min[3] - 0.5     # T_max < T_min: an invalid box
+    assert step() & STATUS_INVALID_INPUT
+    c.params.T_max[3] = ok.T_max[3]
+    assert step() & STATUS_INVALID_INPUT == 0
+    c.params.gamma_mode = 7                          # an int parameter out of its range
+    assert step() & STATUS_INVALID_INPUT
+    c.params.gamma_mode = ok.gamma_mode
+    c.params.T_min[0] = -0.0
+    assert step() & STATUS_INVALID_INPUT == 0 and math.copysign(1.0, c.state.p_seen[4]) < 0
+    assert list(c.state.p_ok) == [1.0, 1.0]
