@@ -50,12 +50,12 @@ from pvfc.codegen.generate import render_controller
 from pvfc.modeling.spec import RobotSpec, load_spec
 from pvfc.paths import output_dir
 
-# Bytes of flash for the Cortex-M4 float image. 40 KiB, not 32: the step in kernels (the law every sample,
-# the minimax gamma and the safe tension only when a sample needs them) and fmax/fmin inlined instead of
-# called in libm cost 5.4 KB of flash (36.4 vs 31.0 KB for the seed) and save 52 % of the instructions per
-# step on the emulated Cortex-M4 (5,028 vs 10,539); the rare kernels duplicate some of the law's work.
-TEXT_BUDGET = 40 * 1024
-STACK_BUDGET = 2 * 1024    # bytes of stack for one step, worst call path
+# Bytes of flash and of stack (one step, worst call path) for the Cortex-M4 float image. The float build
+# links no libm transcendental (it has its own sin, cos, exp), whose reduction tables cost about 3 KB of flash
+# and 0.4 KB of stack: the seed's image is 30.8 KB with a 0.9 KB step stack. The 16 KiB would need a
+# law kernel of half its size (13.9 KB alone at -Os).
+TEXT_BUDGET = 32 * 1024
+STACK_BUDGET = 1024
 
 FIRMWARE_DIR = Path(str(package_files("pvfc.bench") / "firmware"))
 FIRMWARE_COMMON = ["firmware.c", "firmware.h", "board.h"]

@@ -42,7 +42,7 @@ def test_cortex_m4_image_is_clean(seed_spec, files, use_float):
 # Measured, reported in bench.json and to the lead: the double build is soft-float on an FPv4-SP core.
 # strict: when the kernels shrink under the budget, this turns into a failure that asks to drop the mark.
 @pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="double on Cortex-M4F is soft-float: ~48 KB text, ~2.6 KB step stack")
+                   reason="double on Cortex-M4F is soft-float: ~59 KB text, ~2.3 KB step stack")
 def test_cortex_m4_double_within_budget(seed_spec, files):
     r = m4(seed_spec, files, False)
     assert r["text"] <= embedded.TEXT_BUDGET and r["stack_step"] <= embedded.STACK_BUDGET
