@@ -471,6 +471,39 @@ def test_mutated_controller_blobs_are_refused_with_a_message(spec, fmus, lib, ve
     s.free()
 
 
+def _fnv1a(data: bytes) -> bytes:
+    h = 14695981039346656037
+    for c in data:
+        h = ((h ^ c) * 1099511628211) & (2 ** 64 - 1)
+    return struct.pack("<Q", h)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_restored_state_does_not_bring_its_own_parameter_checks(spec, fmus, version):
+    """Defect (review): a blob whose parameters were each in range but T_min1 > T_max1, with the state's cached
+    checks (p_ok) saying valid and a correct checksum, was restored and stepped as valid (status 32). The
+    checks are rebuilt on restore: it steps INVALID_INPUT, as an instance given those parameters does."""
+    s = Slave(fmus[(False, version)], "crafted")
+    q0 = start_configuration(spec)
+    t_min = (0.4375, 0.25, 0.125, 0.375, 0.0625, 0.3125)
+    s.start(reals={"q1": q0[0], "q2": q0[1], **{f"T_min{i + 1}": x for i, x in enumerate(t_min)}})
+    s.do_step(0.0, 1e-3)
+    assert s.get_int("status")[0] & STATUS_INVALID_INPUT == 0
+    good = _blob(s)
+    limits = b"".join(_d(x) for x in t_min)  # par.T_min, and the same in the state's packed copy p_seen
+    assert good.count(limits) == 2
+    crafted = _patch(_patch(good, limits, _d(7.0)), limits, _d(7.0))  # T_min1 = 7 > T_max1 = 5
+    assert crafted.count(_d(0.4375)) == 1
+    crafted = _patch(crafted, _d(0.4375), _d(7.0))  # the broadcast scalar T_min: the largest T_min<i>
+    crafted = crafted[:-8] + _fnv1a(crafted[:-8])
+    s.messages.clear()
+    assert _restore_status(s, crafted) == OK, s.messages
+    assert s.get_real("T_min1")[0] == 7.0
+    s.do_step(1e-3, 1e-3)
+    assert s.get_int("status")[0] & STATUS_INVALID_INPUT
+    s.free()
+
+
 @pytest.mark.parametrize("version", [2, 3])
 def test_mutated_plant_blobs_are_refused(spec, fmus, version):
     """Defect: a plant blob with q = inf was restored and returned inf with OK."""

@@ -4,6 +4,7 @@ gamma and the diagnostic intervals start from T_a, T_b instead of their symbolic
 within 1e-12 relative. The C side of the same composition is checked in test_codegen_c."""
 from __future__ import annotations
 
+import ctypes
 import math
 
 import numpy as np
@@ -123,3 +124,15 @@ def test_the_c_step_rechecks_parameters_whenever_they_change(precision, specs, c
     c.params.T_min[0] = -0.0
     assert step() & STATUS_INVALID_INPUT == 0 and math.copysign(1.0, c.state.p_seen[4]) < 0
     assert list(c.state.p_ok) == [1.0, 1.0]
+    # a state whose cache lies (valid p_ok for invalid parameters) is corrected by <robot>_pvfc_check_params,
+    # which returns the verdict
+    check = c.lib.seed_pvfc_check_params
+    check.argtypes = [ctypes.POINTER(c.State), ctypes.POINTER(c.Params)]
+    check.restype = ctypes.c_uint
+    assert check(ctypes.byref(c.state), ctypes.byref(c.params)) == 0
+    c.params.T_max[2] = -1.0
+    assert step() & STATUS_INVALID_INPUT
+    c.state.p_ok[0] = c.state.p_ok[1] = 1.0   # the step would trust this cache: its parameters did not change
+    assert check(ctypes.byref(c.state), ctypes.byref(c.params)) == STATUS_INVALID_INPUT
+    assert list(c.state.p_ok) == [0.0, 1.0] and step() & STATUS_INVALID_INPUT
+    assert check(None, ctypes.byref(c.params)) == STATUS_INVALID_INPUT

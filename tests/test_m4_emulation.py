@@ -42,15 +42,14 @@ def emulation(seed_spec, files, short_run):
 
 def test_emulated_float_replay_equals_x86_float(emulation, short_run):
     """Each target with its own libm (newlib on the emulated Cortex-M4, glibc on x86): the float builds
-    compute the same tensions (bit for bit; asserted to 1e-6 N), because the float build computes sin, cos
+    compute the same tensions bit for bit (the issue's bound is 1e-6 N), because the float build computes sin, cos
     and exp itself in IEEE float arithmetic. With one shared libm (bench/c/pvfc_libm_double.c, which
     replaces sinf/cosf/expf) both replays are unchanged: no libm function that rounds differently from
     target to target is on the float path."""
     f = emulation["float"]
     assert emulation["samples"] == f["samples"] == short_run.samples == 300
     # each target's libm: the figure bench.json reports
-    assert f["max_abs_dT_vs_x86"] <= 1e-6
-    assert f["max_abs_dtau_vs_x86"] <= 1e-5
+    assert f["max_abs_dT_vs_x86"] == 0.0 and f["max_abs_dtau_vs_x86"] == 0.0
     assert f["status_equal_x86"] and f["status_seen"] == 0
     assert emulation["max_abs_dT_vs_x86_float"] == f["max_abs_dT_vs_x86"]
     same = f["same_libm"]

@@ -212,6 +212,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     }
     if (pf_check_state(INST, "fmi2SetFMUstate", (const InstanceState *)FMUstate) != PF_OK) return fmi2Error;
     INST->s = *(const InstanceState *)FMUstate;
+    model_state_restored(INST);
     return fmi2OK;
 }
 

@@ -338,6 +338,7 @@ fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
     }
     if (pf_check_state(INST, "fmi3SetFMUState", (const InstanceState *)FMUState) != PF_OK) return fmi3Error;
     INST->s = *(const InstanceState *)FMUState;
+    model_state_restored(INST);
     return fmi3OK;
 }
 

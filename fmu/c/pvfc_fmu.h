@@ -36,6 +36,7 @@
 #define model_do_step PF_SYM(model_do_step)
 #define model_after_set PF_SYM(model_after_set)
 #define model_check_state PF_SYM(model_check_state)
+#define model_state_restored PF_SYM(model_state_restored)
 #define pf_log PF_SYM(pf_log)
 #define pf_init_instance PF_SYM(pf_init_instance)
 #define pf_set_debug_logging PF_SYM(pf_set_debug_logging)
@@ -125,6 +126,9 @@ PF_INTERNAL PfStatus model_do_step(struct ModelInstance *inst, double h);
 PF_INTERNAL void model_after_set(struct ModelInstance *inst, const VariableInfo *v);
 /* A restored ModelData must be one this model can reach: PF_ERROR, with a message naming the field, if not. */
 PF_INTERNAL PfStatus model_check_state(struct ModelInstance *inst, const char *fn, const ModelData *d);
+/* A checked state was just made the instance's (fmi2SetFMUstate, fmi3SetFMUState): rebuild what the model
+ * caches from it rather than trust the bytes (the controller's parameter checks). */
+PF_INTERNAL void model_state_restored(struct ModelInstance *inst);
 
 /* ---- shared implementation (pvfc_fmu.c) ----------------------------------------------- */
 PF_INTERNAL void pf_log(ModelInstance *inst, PfStatus status, LogCategory cat, const char *fmt, ...)

@@ -305,6 +305,15 @@ void arm3c8_pvfc_diagnostics(const arm3c8_params *par, arm3c8_output *out) {
     arm3c8_pvfc_diagnostics_raw(arg, res, iw, w, 0);
 }
 
+unsigned int arm3c8_pvfc_check_params(arm3c8_state *st, const arm3c8_params *par) {
+    casadi_real w[ARM3C8_MAX2(arm3c8_pvfc_params_raw_SZ_W, 0) + 1];
+    casadi_int iw[ARM3C8_MAX2(arm3c8_pvfc_params_raw_SZ_IW, 0) + 1];
+    if (!st || !par) return ARM3C8_STATUS_INVALID_INPUT;
+    (void)arm3c8_repack(par, st);
+    arm3c8_check_params(st, iw, w);
+    return st->p_ok[0] > ARM3C8_REAL(0.5) ? 0u : ARM3C8_STATUS_INVALID_INPUT;
+}
+
 unsigned int arm3c8_pvfc_step_all(arm3c8_state *st, const arm3c8_params *par,
                                       const arm3c8_real q[ARM3C8_NQ], const arm3c8_real dq[ARM3C8_NQ],
                                       arm3c8_real h, arm3c8_output *out) {

@@ -120,6 +120,13 @@ unsigned int arm3c8_pvfc_step_all(arm3c8_state *st, const arm3c8_params *par,
                                       const arm3c8_real q[ARM3C8_NQ], const arm3c8_real dq[ARM3C8_NQ],
                                       arm3c8_real h, arm3c8_output *out);
 
+/* The parameter checks of *par, now, cached in *st (st->p_seen, st->p_ok): arm3c8_pvfc_step runs them by
+ * itself whenever a parameter changed, trusting the cache otherwise. Call this after writing a state's bytes
+ * that this API did not write (a state read from a file or a network, a deserialized FMU state). Returns 0 if
+ * every parameter is in its range (and T_min[i] < T_max[i]), else ARM3C8_STATUS_INVALID_INPUT; a NULL
+ * pointer returns INVALID_INPUT and writes nothing. */
+unsigned int arm3c8_pvfc_check_params(arm3c8_state *st, const arm3c8_params *par);
+
 #ifdef __cplusplus
 }
 #endif

@@ -301,6 +301,15 @@ void seed_pvfc_diagnostics(const seed_params *par, seed_output *out) {
     seed_pvfc_diagnostics_raw(arg, res, iw, w, 0);
 }
 
+unsigned int seed_pvfc_check_params(seed_state *st, const seed_params *par) {
+    casadi_real w[SEED_MAX2(seed_pvfc_params_raw_SZ_W, 0) + 1];
+    casadi_int iw[SEED_MAX2(seed_pvfc_params_raw_SZ_IW, 0) + 1];
+    if (!st || !par) return SEED_STATUS_INVALID_INPUT;
+    (void)seed_repack(par, st);
+    seed_check_params(st, iw, w);
+    return st->p_ok[0] > SEED_REAL(0.5) ? 0u : SEED_STATUS_INVALID_INPUT;
+}
+
 unsigned int seed_pvfc_step_all(seed_state *st, const seed_params *par,
                                       const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],
                                       seed_real h, seed_output *out) {

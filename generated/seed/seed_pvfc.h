@@ -120,6 +120,13 @@ unsigned int seed_pvfc_step_all(seed_state *st, const seed_params *par,
                                       const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],
                                       seed_real h, seed_output *out);
 
+/* The parameter checks of *par, now, cached in *st (st->p_seen, st->p_ok): seed_pvfc_step runs them by
+ * itself whenever a parameter changed, trusting the cache otherwise. Call this after writing a state's bytes
+ * that this API did not write (a state read from a file or a network, a deserialized FMU state). Returns 0 if
+ * every parameter is in its range (and T_min[i] < T_max[i]), else SEED_STATUS_INVALID_INPUT; a NULL
+ * pointer returns INVALID_INPUT and writes nothing. */
+unsigned int seed_pvfc_check_params(seed_state *st, const seed_params *par);
+
 #ifdef __cplusplus
 }
 #endif
