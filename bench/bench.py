@@ -8,7 +8,8 @@ Figures (bench.json, plus a table on stdout):
   quadprog through qpsolvers (A and tau_m handed to it, so the QP figure leaves out their cost), with its
   agreement with the closed form on the samples where the closed form is inside the box (there, being the
   minimum-norm solution of A T = tau_m, it is the QP optimum);
-- callgrind_instructions_per_step: valgrind's instruction count, (Ir(n2) - Ir(n1)) / (n2 - n1);
+- callgrind_instructions_per_step: valgrind's instruction count, (Ir(n2) - Ir(n1)) / (n2 - n1), and
+  callgrind.callgrind_by_function the same per function (its own instructions: kernels, API glue, libm);
 - real_time_factor: the co-simulation master of `pvfc verify` on the spec's first scenario (its default
   controller FMU, and the generated C through ctypes; compiled C plant), and the Python loop (ctypes
   controller + CasADi RK4 plant) that recorded the states;
@@ -101,12 +102,28 @@ def kernel_instructions(spec: RobotSpec) -> dict:
     return out
 
 
+_ANNOTATE_ROW = re.compile(r"^\s*([\d,]+)\s+\(\s*[\d.]+%\)\s+\S*?:(\S+)")
+
+
+def self_cost_by_function(annotate_output: str) -> dict[str, int]:
+    """{function: its own instructions} from `callgrind_annotate --inclusive=no` (a function listed under
+    several source files, as glibc's are, is summed)."""
+    out: dict[str, int] = {}
+    for line in annotate_output.splitlines():
+        m = _ANNOTATE_ROW.match(line)
+        if m and m.group(2) != "PROGRAM":
+            out[m.group(2)] = out.get(m.group(2), 0) + int(m.group(1).replace(",", ""))
+    return out
+
+
 def callgrind_instructions(harness: Path, states: Path, h: float, n1: int = 1000, n2: int = 3000,
                            clipped: bool = False) -> dict:
-    """Instructions per step: the difference of two callgrind runs cancels start-up and file reading.
+    """Instructions per step: the difference of two callgrind runs cancels start-up and file reading; the
+    same difference per function says where they go (functions of at least 1 instruction per step).
     clipped: a narrow box in adaptive mode, the step's longest path (law, minimax, law again)."""
     valgrind = require_tool("valgrind")
-    counts = []
+    annotate = require_tool("callgrind_annotate")
+    counts, by_function = [], []
     with tempfile.TemporaryDirectory() as tmp:
         for n in (n1, n2):
             out_file = Path(tmp, f"callgrind.{n}")
@@ -116,8 +133,13 @@ def callgrind_instructions(harness: Path, states: Path, h: float, n1: int = 1000
             if not m:
                 raise EmbeddedError(f"no instruction total in {out_file}")
             counts.append(int(m.group(1)))
+            by_function.append(self_cost_by_function(
+                run_tool([annotate, "--inclusive=no", "--threshold=100", str(out_file)], what="callgrind_annotate")))
+    per_step = {fn: (by_function[1].get(fn, 0) - by_function[0].get(fn, 0)) / (n2 - n1) for fn in by_function[1]}
     return {"callgrind_instructions_per_step": (counts[1] - counts[0]) / (n2 - n1),
-            "callgrind_runs": {str(n1): counts[0], str(n2): counts[1]}}
+            "callgrind_runs": {str(n1): counts[0], str(n2): counts[1]},
+            "callgrind_by_function": dict(sorted(((fn, round(x, 1)) for fn, x in per_step.items() if x >= 1.0),
+                                                 key=lambda kv: -kv[1]))}
 
 
 # --- CasADi from Python ----------------------------------------------------------------------------
@@ -283,6 +305,10 @@ def format_table(r: dict) -> str:
         ("callgrind, every sample clipped", _fmt(r.get("callgrind_instructions_per_step_clipped"), "", 0),
          "the longest path: law, minimax gamma, law again"),
     ]
+    by_fn = (r.get("callgrind") or {}).get("callgrind_by_function") or {}
+    if by_fn:
+        top = ", ".join(f"{fn} {x:,.0f}" for fn, x in list(by_fn.items())[:4])
+        rows.append(("callgrind, where they go", f"{len(by_fn)} fns", top[:90]))
     k = r.get("casadi_instructions") or {}
     if k:
         rows.append(("CasADi instructions, law kernel", _fmt(k["law"], "", 0),

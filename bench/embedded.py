@@ -145,6 +145,20 @@ def symbols(target: Target, path: Path) -> set[str]:
     return {line.split()[-1] for line in out.splitlines() if line.strip() and not line.endswith(":")}
 
 
+def largest_symbols(target: Target, path: Path, count: int = 12) -> dict[str, int]:
+    """{symbol: bytes} of the `count` largest code and read-only data symbols of an image (nm -S): where
+    the flash goes. Aliases (libgcc's __aeabi_dadd is __adddf3) are counted once, under one name."""
+    out = run_tool([target.tool("nm"), "-S", "--size-sort", "-r", str(path)], what="nm -S")
+    sizes: dict[str, int] = {}
+    seen: set[str] = set()
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) == 4 and parts[2] in "tTrRW" and parts[0] not in seen:
+            seen.add(parts[0])
+            sizes[parts[3]] = int(parts[1], 16)
+    return dict(sorted(sizes.items(), key=lambda kv: -kv[1])[:count])
+
+
 def forbidden_symbols(target: Target, path: Path) -> list[str]:
     return sorted(symbols(target, path) & FORBIDDEN_SYMBOLS)
 
@@ -281,6 +295,7 @@ def m4_report(spec: RobotSpec, files: dict[str, str], use_float: bool, cache_dir
         "image": image,
         **size,
         "controller_objects_text": kernel_text,
+        "largest_symbols": largest_symbols(CORTEX_M4, fw.executable),
         "stack_step": stack.total,
         "stack": stack.as_dict(),
         "forbidden_symbols": forbidden_symbols(CORTEX_M4, fw.executable),

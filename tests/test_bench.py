@@ -58,6 +58,19 @@ def test_callgrind_counts_grow_with_steps(bench):
     assert runs["3000"] > runs["1000"] > 0
 
 
+def test_the_breakdowns_account_for_the_totals(bench):
+    """Per function, the instructions per step add up to the total (functions below 1 a step are left out),
+    and the law kernel is the largest; on the Cortex-M4 image the largest symbols are the kernels."""
+    by_fn = bench["callgrind"]["callgrind_by_function"]
+    total = bench["callgrind_instructions_per_step"]
+    assert 0.97 * total <= sum(by_fn.values()) <= 1.001 * total, (sum(by_fn.values()), total)
+    assert next(iter(by_fn)) == "seed_pvfc_law_raw" and by_fn["seed_pvfc_law_raw"] > total / 2
+    for prec in ("double", "float"):
+        m4 = bench["cortex_m4"][prec]
+        sizes = m4["largest_symbols"]
+        assert next(iter(sizes)) == "seed_pvfc_law_raw" and sum(sizes.values()) <= m4["text"]
+
+
 @pytest.mark.parametrize("options, message", [
     (["--samples", "0"], "--samples must be >= 1"),
     (["--samples", "-3"], "--samples must be >= 1"),
