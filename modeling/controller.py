@@ -182,6 +182,7 @@ def flywheel_plausible(par: dict[str, ca.SX], qf: ca.SX, energy_ok: ca.SX) -> ca
 class EnergyBooks:
     qf: ca.SX          # flywheel velocity the law uses at this sample
     E_flywheel: ca.SX  # its energy
+    booked: ca.SX      # the flywheel energy the books carry to the next sample (Ef_next of a good sample)
     removed: ca.SX     # energy the guard took out (>= 0)
     added: ca.SX       # energy the refill put in (>= 0)
     excess: ca.SX      # 1 where the flywheel alone could not absorb what had to go (STATUS_ENERGY_EXCESS)
@@ -221,8 +222,14 @@ def energy_books(model: RobotModel, par: dict[str, ca.SX], qf: ca.SX, Ef: ca.SX,
     too_much = ca.logic_and(guard_on, over > E_target)  # the robot alone is above the reference
     scaled = ca.if_else(E_pred > _TINY_ENERGY, qf * ca.sqrt(E_guarded / ca.fmax(E_pred, _TINY_ENERGY)),
                         ca.sqrt(2.0 * E_guarded / (m_f * k)) * ca.DM.ones(k))
-    qf_used = ca.if_else(ca.logic_or(ca.logic_or(books_ok, guard_on), par["energy_refill"] > 0.0), scaled, qf)
-    return EnergyBooks(qf=qf_used, E_flywheel=flywheel_energy(par, qf_used),
+    corrected = ca.logic_or(ca.logic_or(books_ok, guard_on), par["energy_refill"] > 0.0)
+    qf_used = ca.if_else(corrected, scaled, qf)
+    E_used = flywheel_energy(par, qf_used)
+    # The books carry E_guarded itself, not the energy of the rescaled velocity recomputed: in float that
+    # recomputation came out low by about 3.5e-8 J per sample on the seed (measured, half a unit in the last
+    # place), and booking it drained the augmented energy by 12 % an hour. Booked, the rounding of one sample
+    # no longer carries into the next.
+    return EnergyBooks(qf=qf_used, E_flywheel=E_used, booked=ca.if_else(corrected, E_guarded, E_used),
                        removed=E_target - E_guarded, added=added, excess=ca.logic_or(short, too_much))
 
 
@@ -312,7 +319,7 @@ def _next_state(model: RobotModel, good, qf_ok, qf, qf_euler, books: EnergyBooks
     qf_hold = ca.if_else(qf_ok, qf, ca.DM.zeros(model.spec.nf))
     # where q is not finite the sample is bad and the books restart (Ef_next < 0): l_next is then never read
     l_next = _finite_or_zero(model.lengths)
-    return (qf_hold, ca.if_else(good, qf_euler, qf_hold), ca.if_else(good, books.E_flywheel, -1.0), l_next)
+    return (qf_hold, ca.if_else(good, qf_euler, qf_hold), ca.if_else(good, books.booked, -1.0), l_next)
 
 
 def _port_function(name: str, in_ports, out_ports, sym: dict[str, ca.SX], values: dict[str, ca.SX],

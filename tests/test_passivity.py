@@ -251,3 +251,30 @@ def test_sensing_keys_reach_the_scenario(seed_spec):
     plant = sc.plant_spec(seed_spec)
     assert [link.mass for link in plant.links] == pytest.approx([1.1, 0.9])
     assert [link.inertia for link in plant.links] == [link.inertia for link in seed_spec.links]
+
+
+@pytest.mark.parametrize("robot", ["seed", "pointmass4", "spatial8"])
+def test_a_float_controller_keeps_its_augmented_energy(robot, specs, c_libraries):
+    """Single precision, the Cortex-M4 build: a 20 s closed loop (C float controller, RK4 plant in double)
+    keeps E_aug at Ebar within 3e-4 relative (measured: 3.5e-5 pointmass4, 1.2e-4 spatial8). Defect: the books
+    carried the energy of the rescaled flywheel velocity, which float rounding put about 3.5e-8 J low at every
+    sample on the seed: in 60 s the seed lost 2.1e-3 of 1 J, pointmass4 1.4e-3 of 0.5 J, spatial8 6.9e-3 of
+    3 J; 12 % an hour on the seed."""
+    from pvfc.codegen.cbuild import CController
+    from pvfc.modeling.plant import Plant
+    from pvfc.modeling.robot import robot_model
+
+    spec = specs[robot]
+    c = CController(spec, c_libraries[(robot, "float")], use_float=True)
+    rk4 = Plant(robot_model(spec)).rk4_step(1)
+    h = float(spec.controller.period)
+    q, dq = np.array(start_configuration(spec), dtype=float), np.zeros(spec.nq)
+    assert c.init(q, dq) == 0
+    ebar, wall = float(c.params.Ebar), np.zeros(6)
+    worst = 0.0
+    for _ in range(int(round(20.0 / h))):
+        assert c.step(q, dq, h) & BAD_SAMPLE_MASK == 0
+        worst = max(worst, abs(float(c.output.E_aug) - ebar))
+        q_next, dq_next = rk4(q, dq, c.T, h, wall)
+        q, dq = np.asarray(q_next).ravel(), np.asarray(dq_next).ravel()
+    assert worst <= 3e-4 * ebar, (worst, ebar)
