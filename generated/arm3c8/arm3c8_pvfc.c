@@ -17,8 +17,8 @@
 /* the rare kernels' pointer arrays: the step's own frame stays small */
 #define ARM3C8_RARE_ARG ARM3C8_MAX2(arm3c8_pvfc_minimax_raw_SZ_ARG, arm3c8_pvfc_safe_raw_SZ_ARG)
 #define ARM3C8_RARE_RES ARM3C8_MAX2(arm3c8_pvfc_minimax_raw_SZ_RES, arm3c8_pvfc_safe_raw_SZ_RES)
-#define ARM3C8_INIT_W (ARM3C8_MAX2(arm3c8_pvfc_init_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W) + 1)
-#define ARM3C8_INIT_IW (ARM3C8_MAX2(arm3c8_pvfc_init_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW) + 1)
+#define ARM3C8_INIT_W (arm3c8_pvfc_init_raw_SZ_W + 1)
+#define ARM3C8_INIT_IW (arm3c8_pvfc_init_raw_SZ_IW + 1)
 #define ARM3C8_DIAG_W (arm3c8_pvfc_diagnostics_raw_SZ_W + 1)
 #define ARM3C8_DIAG_IW (arm3c8_pvfc_diagnostics_raw_SZ_IW + 1)
 
@@ -63,27 +63,6 @@ void arm3c8_params_default(arm3c8_params *par) {
     par->speed = ARM3C8_REAL(0.3);
 }
 
-static void arm3c8_pack(const arm3c8_params *par, casadi_real p[ARM3C8_NP]) {
-    int i;
-    int k = 0;
-    p[k++] = (casadi_real)par->gamma_nominal;
-    p[k++] = (casadi_real)par->gamma_mode;
-    p[k++] = (casadi_real)par->Ebar;
-    p[k++] = (casadi_real)par->m_f;
-    for (i = 0; i < ARM3C8_NT; ++i) p[k++] = (casadi_real)par->T_min[i];
-    for (i = 0; i < ARM3C8_NT; ++i) p[k++] = (casadi_real)par->T_max[i];
-    p[k++] = (casadi_real)par->energy_guard;
-    p[k++] = (casadi_real)par->flywheel_update;
-    p[k++] = (casadi_real)par->energy_refill;
-    p[k++] = (casadi_real)par->h_max;
-    p[k++] = (casadi_real)par->center_x;
-    p[k++] = (casadi_real)par->center_y;
-    p[k++] = (casadi_real)par->radius;
-    p[k++] = (casadi_real)par->sigma;
-    p[k++] = (casadi_real)par->speed;
-    (void)i;
-}
-
 /* The bits of a real, for an exact comparison (memcpy of a few bytes: compiled to a register move) */
 #ifdef ARM3C8_USE_FLOAT
 typedef uint32_t arm3c8_bits;
@@ -97,62 +76,62 @@ static arm3c8_bits arm3c8_bits_of(casadi_real x) {
     return b;
 }
 
-/* The packed parameters into the state (st->p_seen), where the kernels read them; returns 1 where any bit of
- * them changed, so the cached checks (st->p_ok) always belong to exactly these values. */
-static int arm3c8_repack(const arm3c8_params *par, arm3c8_state *st) {
+/* The packed parameters into p (the step's: st->p_seen, where the kernels read them); returns 1 where any bit
+ * of them changed, so the cached checks (st->p_ok) always belong to exactly these values. */
+static int arm3c8_repack(const arm3c8_params *par, casadi_real p[ARM3C8_NP]) {
     casadi_real x;
     arm3c8_bits diff = 0;
     int i;
     int k = 0;
     x = (casadi_real)par->gamma_nominal;
-    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->gamma_mode;
-    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->Ebar;
-    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->m_f;
-    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(p[k]);
+    p[k++] = x;
     for (i = 0; i < ARM3C8_NT; ++i, ++k) {
         x = (casadi_real)par->T_min[i];
-        diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(st->p_seen[k]);
-        st->p_seen[k] = x;
+        diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(p[k]);
+        p[k] = x;
     }
     for (i = 0; i < ARM3C8_NT; ++i, ++k) {
         x = (casadi_real)par->T_max[i];
-        diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(st->p_seen[k]);
-        st->p_seen[k] = x;
+        diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(p[k]);
+        p[k] = x;
     }
     x = (casadi_real)par->energy_guard;
-    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->flywheel_update;
-    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->energy_refill;
-    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->h_max;
-    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->center_x;
-    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->center_y;
-    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->radius;
-    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->sigma;
-    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->speed;
-    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(p[k]);
+    p[k++] = x;
     (void)i;
     return diff != 0u;
 }
@@ -174,8 +153,7 @@ unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
     const casadi_real *arg[arm3c8_pvfc_init_raw_SZ_ARG];
     casadi_real *res[arm3c8_pvfc_init_raw_SZ_RES];
     if (!st || !par || !q || !dq) return ARM3C8_STATUS_INVALID_INPUT;
-    (void)arm3c8_repack(par, st);
-    arm3c8_check_params(st, iw, w);
+    (void)arm3c8_pvfc_check_params(st, par);
     p = st->p_seen;
     arg[0] = q;
     arg[1] = dq;
@@ -248,7 +226,7 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     int i;
     if (!st || !par || !q || !dq || !out) return ARM3C8_STATUS_INVALID_INPUT;
     /* the parameters' checks run again only where a parameter changed */
-    if (arm3c8_repack(par, st)) arm3c8_check_params(st, iw, w);
+    if (arm3c8_repack(par, st->p_seen)) arm3c8_check_params(st, iw, w);
     p = st->p_seen;
     /* the law, every sample */
     arm3c8_law(st, p, q, dq, (casadi_real)h, 0, out, &nx, &status, &need, iw, w);
@@ -289,12 +267,12 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
 }
 
 void arm3c8_pvfc_diagnostics(const arm3c8_params *par, arm3c8_output *out) {
-    casadi_real p[ARM3C8_NP], status, w[ARM3C8_DIAG_W];
+    casadi_real p[ARM3C8_NP] = {0}, status, w[ARM3C8_DIAG_W];
     casadi_int iw[ARM3C8_DIAG_IW];
     const casadi_real *arg[arm3c8_pvfc_diagnostics_raw_SZ_ARG];
     casadi_real *res[arm3c8_pvfc_diagnostics_raw_SZ_RES];
     if (!par || !out) return;
-    arm3c8_pack(par, p);
+    (void)arm3c8_repack(par, p);
     status = (casadi_real)out->status;
     arg[0] = out->T_a;
     arg[1] = out->T_b;
@@ -306,10 +284,10 @@ void arm3c8_pvfc_diagnostics(const arm3c8_params *par, arm3c8_output *out) {
 }
 
 unsigned int arm3c8_pvfc_check_params(arm3c8_state *st, const arm3c8_params *par) {
-    casadi_real w[ARM3C8_MAX2(arm3c8_pvfc_params_raw_SZ_W, 0) + 1];
-    casadi_int iw[ARM3C8_MAX2(arm3c8_pvfc_params_raw_SZ_IW, 0) + 1];
+    casadi_real w[arm3c8_pvfc_params_raw_SZ_W + 1];
+    casadi_int iw[arm3c8_pvfc_params_raw_SZ_IW + 1];
     if (!st || !par) return ARM3C8_STATUS_INVALID_INPUT;
-    (void)arm3c8_repack(par, st);
+    (void)arm3c8_repack(par, st->p_seen);
     arm3c8_check_params(st, iw, w);
     return st->p_ok[0] > ARM3C8_REAL(0.5) ? 0u : ARM3C8_STATUS_INVALID_INPUT;
 }

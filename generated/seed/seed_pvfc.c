@@ -17,8 +17,8 @@
 /* the rare kernels' pointer arrays: the step's own frame stays small */
 #define SEED_RARE_ARG SEED_MAX2(seed_pvfc_minimax_raw_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG)
 #define SEED_RARE_RES SEED_MAX2(seed_pvfc_minimax_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES)
-#define SEED_INIT_W (SEED_MAX2(seed_pvfc_init_raw_SZ_W, seed_pvfc_params_raw_SZ_W) + 1)
-#define SEED_INIT_IW (SEED_MAX2(seed_pvfc_init_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW) + 1)
+#define SEED_INIT_W (seed_pvfc_init_raw_SZ_W + 1)
+#define SEED_INIT_IW (seed_pvfc_init_raw_SZ_IW + 1)
 #define SEED_DIAG_W (seed_pvfc_diagnostics_raw_SZ_W + 1)
 #define SEED_DIAG_IW (seed_pvfc_diagnostics_raw_SZ_IW + 1)
 
@@ -59,27 +59,6 @@ void seed_params_default(seed_params *par) {
     par->speed = SEED_REAL(0.5);
 }
 
-static void seed_pack(const seed_params *par, casadi_real p[SEED_NP]) {
-    int i;
-    int k = 0;
-    p[k++] = (casadi_real)par->gamma_nominal;
-    p[k++] = (casadi_real)par->gamma_mode;
-    p[k++] = (casadi_real)par->Ebar;
-    p[k++] = (casadi_real)par->m_f;
-    for (i = 0; i < SEED_NT; ++i) p[k++] = (casadi_real)par->T_min[i];
-    for (i = 0; i < SEED_NT; ++i) p[k++] = (casadi_real)par->T_max[i];
-    p[k++] = (casadi_real)par->energy_guard;
-    p[k++] = (casadi_real)par->flywheel_update;
-    p[k++] = (casadi_real)par->energy_refill;
-    p[k++] = (casadi_real)par->h_max;
-    p[k++] = (casadi_real)par->center_x;
-    p[k++] = (casadi_real)par->center_y;
-    p[k++] = (casadi_real)par->radius;
-    p[k++] = (casadi_real)par->sigma;
-    p[k++] = (casadi_real)par->speed;
-    (void)i;
-}
-
 /* The bits of a real, for an exact comparison (memcpy of a few bytes: compiled to a register move) */
 #ifdef SEED_USE_FLOAT
 typedef uint32_t seed_bits;
@@ -93,62 +72,62 @@ static seed_bits seed_bits_of(casadi_real x) {
     return b;
 }
 
-/* The packed parameters into the state (st->p_seen), where the kernels read them; returns 1 where any bit of
- * them changed, so the cached checks (st->p_ok) always belong to exactly these values. */
-static int seed_repack(const seed_params *par, seed_state *st) {
+/* The packed parameters into p (the step's: st->p_seen, where the kernels read them); returns 1 where any bit
+ * of them changed, so the cached checks (st->p_ok) always belong to exactly these values. */
+static int seed_repack(const seed_params *par, casadi_real p[SEED_NP]) {
     casadi_real x;
     seed_bits diff = 0;
     int i;
     int k = 0;
     x = (casadi_real)par->gamma_nominal;
-    diff |= seed_bits_of(x) ^ seed_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->gamma_mode;
-    diff |= seed_bits_of(x) ^ seed_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->Ebar;
-    diff |= seed_bits_of(x) ^ seed_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->m_f;
-    diff |= seed_bits_of(x) ^ seed_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
+    p[k++] = x;
     for (i = 0; i < SEED_NT; ++i, ++k) {
         x = (casadi_real)par->T_min[i];
-        diff |= seed_bits_of(x) ^ seed_bits_of(st->p_seen[k]);
-        st->p_seen[k] = x;
+        diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
+        p[k] = x;
     }
     for (i = 0; i < SEED_NT; ++i, ++k) {
         x = (casadi_real)par->T_max[i];
-        diff |= seed_bits_of(x) ^ seed_bits_of(st->p_seen[k]);
-        st->p_seen[k] = x;
+        diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
+        p[k] = x;
     }
     x = (casadi_real)par->energy_guard;
-    diff |= seed_bits_of(x) ^ seed_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->flywheel_update;
-    diff |= seed_bits_of(x) ^ seed_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->energy_refill;
-    diff |= seed_bits_of(x) ^ seed_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->h_max;
-    diff |= seed_bits_of(x) ^ seed_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->center_x;
-    diff |= seed_bits_of(x) ^ seed_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->center_y;
-    diff |= seed_bits_of(x) ^ seed_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->radius;
-    diff |= seed_bits_of(x) ^ seed_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->sigma;
-    diff |= seed_bits_of(x) ^ seed_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->speed;
-    diff |= seed_bits_of(x) ^ seed_bits_of(st->p_seen[k]);
-    st->p_seen[k++] = x;
+    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
+    p[k++] = x;
     (void)i;
     return diff != 0u;
 }
@@ -170,8 +149,7 @@ unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
     const casadi_real *arg[seed_pvfc_init_raw_SZ_ARG];
     casadi_real *res[seed_pvfc_init_raw_SZ_RES];
     if (!st || !par || !q || !dq) return SEED_STATUS_INVALID_INPUT;
-    (void)seed_repack(par, st);
-    seed_check_params(st, iw, w);
+    (void)seed_pvfc_check_params(st, par);
     p = st->p_seen;
     arg[0] = q;
     arg[1] = dq;
@@ -244,7 +222,7 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     int i;
     if (!st || !par || !q || !dq || !out) return SEED_STATUS_INVALID_INPUT;
     /* the parameters' checks run again only where a parameter changed */
-    if (seed_repack(par, st)) seed_check_params(st, iw, w);
+    if (seed_repack(par, st->p_seen)) seed_check_params(st, iw, w);
     p = st->p_seen;
     /* the law, every sample */
     seed_law(st, p, q, dq, (casadi_real)h, 0, out, &nx, &status, &need, iw, w);
@@ -285,12 +263,12 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
 }
 
 void seed_pvfc_diagnostics(const seed_params *par, seed_output *out) {
-    casadi_real p[SEED_NP], status, w[SEED_DIAG_W];
+    casadi_real p[SEED_NP] = {0}, status, w[SEED_DIAG_W];
     casadi_int iw[SEED_DIAG_IW];
     const casadi_real *arg[seed_pvfc_diagnostics_raw_SZ_ARG];
     casadi_real *res[seed_pvfc_diagnostics_raw_SZ_RES];
     if (!par || !out) return;
-    seed_pack(par, p);
+    (void)seed_repack(par, p);
     status = (casadi_real)out->status;
     arg[0] = out->T_a;
     arg[1] = out->T_b;
@@ -302,10 +280,10 @@ void seed_pvfc_diagnostics(const seed_params *par, seed_output *out) {
 }
 
 unsigned int seed_pvfc_check_params(seed_state *st, const seed_params *par) {
-    casadi_real w[SEED_MAX2(seed_pvfc_params_raw_SZ_W, 0) + 1];
-    casadi_int iw[SEED_MAX2(seed_pvfc_params_raw_SZ_IW, 0) + 1];
+    casadi_real w[seed_pvfc_params_raw_SZ_W + 1];
+    casadi_int iw[seed_pvfc_params_raw_SZ_IW + 1];
     if (!st || !par) return SEED_STATUS_INVALID_INPUT;
-    (void)seed_repack(par, st);
+    (void)seed_repack(par, st->p_seen);
     seed_check_params(st, iw, w);
     return st->p_ok[0] > SEED_REAL(0.5) ? 0u : SEED_STATUS_INVALID_INPUT;
 }
