@@ -188,14 +188,23 @@ class EnergyBooks:
     excess: ca.SX      # 1 where the flywheel alone could not absorb what had to go (STATUS_ENERGY_EXCESS)
 
 
+def with_energy(par: dict[str, ca.SX], qf: ca.SX, E: ca.SX) -> ca.SX:
+    """qf rescaled to hold the flywheel energy E >= 0 (its direction kept; from rest: along Vbar's (1, ..., 1))."""
+    k = qf.numel()
+    E_qf = flywheel_energy(par, qf)
+    return ca.if_else(E_qf > _TINY_ENERGY, qf * ca.sqrt(E / ca.fmax(E_qf, _TINY_ENERGY)),
+                      ca.sqrt(2.0 * E / (par["m_f"] * k)) * ca.DM.ones(k))
+
+
 def energy_books(model: RobotModel, par: dict[str, ca.SX], qf: ca.SX, Ef: ca.SX, l_prev: ca.SX,
-                 T_hold: ca.SX, U_prev: ca.SX | None = None, h: ca.SX | None = None) -> EnergyBooks:
+                 T_hold: ca.SX, U_prev: ca.SX | None = None, h_prev: ca.SX | None = None) -> EnergyBooks:
     """Flywheel correction at a sample, before the law (module docstring). With both switches off the
     flywheel passes through untouched, so the law is the paper's bit for bit. Books that cannot be
     trusted (Ef < 0 or absurd, a non-finite length, a held tension beyond TENSION_MAX) restart from the
-    flywheel's own energy."""
-    k = model.spec.nf
-    m_f, Ebar = par["m_f"], par["Ebar"]
+    flywheel's own energy (which a good sample with the books on leaves equal to the booked energy:
+    _next_state). h_prev, the time since the previous sample, is the refill's budget: the tension of a sample
+    does not depend on the step about to be taken, so an FMU can serve it before doStep."""
+    Ebar = par["Ebar"]
     guard_on = par["energy_guard"] > 0.5
     E_pred = flywheel_energy(par, qf)
     # Work of the tensions held since the previous sample: the power T^T A^T q' = -T^T dl/dt integrates
@@ -210,18 +219,20 @@ def energy_books(model: RobotModel, par: dict[str, ca.SX], qf: ca.SX, Ef: ca.SX,
     short = ca.logic_and(books_ok, E_booked < 0.0)   # the cables gave the robot more than the flywheel held
     E_target = ca.fmax(E_booked, 0.0)
     added = ca.SX(0.0)
-    if h is not None:
-        # bounded refill: at most energy_refill x h back into the flywheel, never above Ebar (valid h only:
-        # an invalid sample is refused anyway)
-        deficit = Ebar - model.kinetic_energy() - E_target
-        budget = par["energy_refill"] * ca.fmin(ca.fmax(h, 0.0), par["h_max"])
+    KE = model.kinetic_energy()
+    if h_prev is not None:
+        # bounded refill: at most energy_refill x (time since the previous sample) back into the flywheel, never
+        # above Ebar (h_prev is written by the step only within [0, h_max])
+        deficit = Ebar - KE - E_target
+        budget = par["energy_refill"] * ca.fmin(ca.fmax(h_prev, 0.0), par["h_max"])
         added = ca.if_else(par["energy_refill"] > 0.0, ca.fmin(ca.fmax(deficit, 0.0), budget), 0.0)
         E_target = ca.if_else(par["energy_refill"] > 0.0, E_target + added, E_target)
-    over = model.kinetic_energy() + E_target - Ebar   # measured augmented energy above the reference
-    E_guarded = ca.if_else(guard_on, ca.fmax(E_target - ca.fmax(over, 0.0), 0.0), E_target)
-    too_much = ca.logic_and(guard_on, over > E_target)  # the robot alone is above the reference
-    scaled = ca.if_else(E_pred > _TINY_ENERGY, qf * ca.sqrt(E_guarded / ca.fmax(E_pred, _TINY_ENERGY)),
-                        ca.sqrt(2.0 * E_guarded / (m_f * k)) * ca.DM.ones(k))
+    # The room the robot leaves below Ebar, taken directly: E_target - (KE + E_target - Ebar) cancels when the
+    # flywheel holds far more than Ebar (float: E_aug 1.00099 J against Ebar = 1 J).
+    room = ca.fmax(Ebar - KE, 0.0)
+    E_guarded = ca.if_else(guard_on, ca.fmin(E_target, room), E_target)
+    too_much = ca.logic_and(guard_on, KE > Ebar)  # the robot alone is above the reference
+    scaled = with_energy(par, qf, E_guarded)
     corrected = ca.logic_or(ca.logic_or(books_ok, guard_on), par["energy_refill"] > 0.0)
     qf_used = ca.if_else(corrected, scaled, qf)
     E_used = flywheel_energy(par, qf_used)
@@ -312,14 +323,21 @@ def _gamma_intervals(tt, T0: ca.SX, T_min: ca.SX, T_max: ca.SX):
             tn.box_interval(tt.a, tt.b, T_min, T_max))
 
 
-def _next_state(model: RobotModel, good, qf_ok, qf, qf_euler, books: EnergyBooks):
+def _next_state(model: RobotModel, par: dict[str, ca.SX], good, qf_ok, qf, qf_euler, books: EnergyBooks):
     """(qf held on a bad sample, qf, Ef and l_prev for the next sample). Bad samples hold the flywheel (an
     implausible one is emptied) and restart the books; the lengths and the potential energy U_next are taken
-    where finite, else 0."""
+    where finite, else 0.
+
+    With the books on, a good sample's next flywheel is the Euler direction with the booked energy: its Euler
+    magnitude is unbooked (any size: the books alone carry the energy), and a bad sample, which restarts the
+    books from the flywheel it holds, would otherwise restart them from that magnitude (639,148 J against
+    Ebar = 3 J seen on a spinning spatial platform)."""
     qf_hold = ca.if_else(qf_ok, qf, ca.DM.zeros(model.spec.nf))
+    books_on = par["flywheel_update"] > 0.5
+    qf_good = ca.if_else(books_on, with_energy(par, qf_euler, ca.fmax(books.booked, 0.0)), qf_euler)
     # where q is not finite the sample is bad and the books restart (Ef_next < 0): l_next is then never read
     l_next = _finite_or_zero(model.lengths)
-    return (qf_hold, ca.if_else(good, qf_euler, qf_hold), ca.if_else(good, books.booked, -1.0), l_next)
+    return (qf_hold, ca.if_else(good, qf_good, qf_hold), ca.if_else(good, books.booked, -1.0), l_next)
 
 
 def _port_function(name: str, in_ports, out_ports, sym: dict[str, ca.SX], values: dict[str, ca.SX],
@@ -377,7 +395,7 @@ class Controller:
                          h >= 0, h <= par["h_max"], chk.ok, sym["ready"] > 0.5])
 
         # --- energy books and guard, then the law with the corrected flywheel ---------------------
-        books = energy_books(model, par, qf, sym["Ef"], sym["l_prev"], T_hold, sym["U_prev"], h)
+        books = energy_books(model, par, qf, sym["Ef"], sym["l_prev"], T_hold, sym["U_prev"], sym["h_prev"])
         law = pvfc_terms(model, books.qf, par)
         A = model.A
         # under gravity the cables also carry the robot's weight: A T = tau_m + g (zero g: the expressions
@@ -418,16 +436,21 @@ class Controller:
         box_out = box.select(good, empty)
         gamma_out = ca.if_else(good, gamma, ca.if_else(ca.fabs(gamma_nom) <= GAMMA_UNBOUNDED, gamma_nom, 0.0))
 
-        qf_hold, qf_next, Ef_next, l_next = _next_state(model, good, qf_ok, qf, qf_euler, books)
+        qf_hold, qf_next, Ef_next, l_next = _next_state(model, par, good, qf_ok, qf, qf_euler, books)
+        # the time to the next sample, its refill budget (0 where h is not a valid step: the sample is refused)
+        h_ok = ca.logic_and(h >= 0, h <= par["h_max"])
 
         values = {
             "T": T_out, "tau": tau_out, "gamma": gamma_out, "gamma_min": box_out.lo, "gamma_max": box_out.hi,
             "E_aug": saturate(law.E_aug), "E_field": saturate(law.E_field),
-            "E_flywheel": saturate(ca.if_else(good, books.E_flywheel, flywheel_energy(par, qf_hold))),
+            # a bad sample's held flywheel has an energy only where m_f is valid (an invalid m_f read -1e38)
+            "E_flywheel": saturate(ca.if_else(good, books.E_flywheel,
+                                              ca.if_else(chk.energy_ok, flywheel_energy(par, qf_hold), 0.0))),
             "E_removed": ca.if_else(good, saturate(books.removed), 0.0),
             "E_added": ca.if_else(good, saturate(books.added), 0.0),
             "status": status, "T_a": _finite_or_zero(tt.a), "T_b": _finite_or_zero(tt.b),
             "qf_next": qf_next, "Ef_next": Ef_next, "l_next": l_next, "U_next": self._potential_now(),
+            "h_next": ca.if_else(h_ok, h, 0.0),
         }
         if split:
             # a sample refused whatever gamma (bad input, singular, Ebar too small) needs no minimax
@@ -530,7 +553,7 @@ class Controller:
         values = {
             "qf": qf, "Ef": ca.if_else(valid, E_fly, -1.0),
             "l_prev": ca.if_else(all_finite(model.lengths), model.lengths, ca.DM.zeros(n)),
-            "U_prev": self._potential_now(),
+            "U_prev": self._potential_now(), "h_prev": ca.SX(0.0),
             "T_hold": (chk.lo + chk.hi) / 2.0, "ready": ca.if_else(valid, 1.0, 0.0),
             "status": status, "E_aug": ca.if_else(valid, saturate(ke + E_fly), 0.0),
         }

@@ -42,6 +42,8 @@ STATE = (
     Port("l_prev", "nt", "m", "cable lengths at the previous sample"),
     Port("U_prev", "1", "J", "potential energy of the robot in gravity at the previous sample (0 without gravity)"),
     Port("T_hold", "nt", "N", "last valid tension: held on bad samples, applied since the previous sample"),
+    Port("h_prev", "1", "s", "time since the previous sample (its step h; 0 after init or an invalid h): the "
+         "refill's budget is energy_refill x h_prev"),
     Port("ready", "1", "", "1 after an init that succeeded; 0 before (a zeroed state) or after a failed init: "
          "every step is then INVALID_INPUT and holds a safe tension"),
     # The parameter checks, cached: a step re-runs them only when the packed parameters differ from p_seen.
@@ -58,6 +60,7 @@ STEP_INPUTS = (
     Port("l_prev", "nt", "m", "cable lengths at the previous sample", state="l_prev"),
     Port("U_prev", "1", "J", "potential energy at the previous sample", state="U_prev"),
     Port("T_hold", "nt", "N", "tension applied since the previous sample", state="T_hold"),
+    Port("h_prev", "1", "s", "time since the previous sample (the refill's budget)", state="h_prev"),
     Port("ready", "1", "", "1: initialised (0: the sample is INVALID_INPUT)", state="ready", default=1.0),
     Port("h", "1", "s", "control period to the next sample (valid: 0 <= h <= h_max)"),
     Port("p", "np", "", "packed parameter vector"),
@@ -84,6 +87,7 @@ STEP_OUTPUTS = (
     Port("Ef_next", "1", "J", "flywheel energy booked for the next sample (< 0: none)", state="Ef"),
     Port("l_next", "nt", "m", "cable lengths at this sample", state="l_prev"),
     Port("U_next", "1", "J", "potential energy at this sample", state="U_prev"),
+    Port("h_next", "1", "s", "this sample's step h where valid, else 0", state="h_prev"),
 )
 
 # The step in kernels (Controller.kernels; the C API calls them as the sample requires). The law runs every
@@ -147,6 +151,7 @@ INIT_OUTPUTS = (
     Port("l_prev", "nt", "m", "cable lengths at the start", state="l_prev"),
     Port("U_prev", "1", "J", "potential energy at the start", state="U_prev"),
     Port("T_hold", "nt", "N", "tension held until the first valid sample: the middle of the box", state="T_hold"),
+    Port("h_prev", "1", "s", "no time has passed: 0", state="h_prev"),
     Port("ready", "1", "", "1 when the init succeeded (no INVALID_INPUT), else 0", state="ready"),
     Port("status", "1", "", "status bits", flags=True),
     Port("E_aug", "1", "J", "augmented kinetic energy at the start"),

@@ -178,8 +178,10 @@ def test_the_refill_is_bounded_and_never_passes_ebar(robot, specs, controllers):
         power = float(rng.choice([0.0, rng.uniform(0.0, 50.0)]))
         p[sl["energy_refill"]] = power
         qf = qf * float(rng.uniform(0.0, 1.0))
-        h = float(rng.uniform(1e-4, 2e-3))
-        out = _step(ctl, q=q, dq=dq, qf=qf, Ef=-1.0, l_prev=np.zeros(spec.nt), T_hold=np.zeros(spec.nt), h=h, p=p)
+        # the budget is the time since the previous sample (h_prev), not the step about to be taken (h)
+        h, h_next = float(rng.uniform(1e-4, 2e-3)), float(rng.uniform(1e-4, 2e-3))
+        out = _step(ctl, q=q, dq=dq, qf=qf, Ef=-1.0, l_prev=np.zeros(spec.nt), T_hold=np.zeros(spec.nt), h=h_next,
+                    h_prev=h, p=p)
         if int(out["status"][0]) & BAD_SAMPLE_MASK:
             assert out["E_added"][0] == 0.0
             continue

@@ -34,8 +34,8 @@ const casadi_int* arm3c8_pvfc_law_raw_sparsity_in(casadi_int i);
 const casadi_int* arm3c8_pvfc_law_raw_sparsity_out(casadi_int i);
 int arm3c8_pvfc_law_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int arm3c8_pvfc_law_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define arm3c8_pvfc_law_raw_SZ_ARG 12
-#define arm3c8_pvfc_law_raw_SZ_RES 18
+#define arm3c8_pvfc_law_raw_SZ_ARG 13
+#define arm3c8_pvfc_law_raw_SZ_RES 19
 #define arm3c8_pvfc_law_raw_SZ_IW 0
 #define arm3c8_pvfc_law_raw_SZ_W 0
 int arm3c8_pvfc_minimax_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -125,7 +125,7 @@ const casadi_int* arm3c8_pvfc_init_raw_sparsity_out(casadi_int i);
 int arm3c8_pvfc_init_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int arm3c8_pvfc_init_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define arm3c8_pvfc_init_raw_SZ_ARG 3
-#define arm3c8_pvfc_init_raw_SZ_RES 8
+#define arm3c8_pvfc_init_raw_SZ_RES 9
 #define arm3c8_pvfc_init_raw_SZ_IW 0
 #define arm3c8_pvfc_init_raw_SZ_W 0
 int arm3c8_structure_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

@@ -28,6 +28,7 @@ typedef struct {
     casadi_real next_Ef;
     casadi_real next_l_prev[ARM3C8_NT];
     casadi_real next_U_prev;
+    casadi_real next_h_prev;
 } arm3c8_next;
 
 void arm3c8_params_default(arm3c8_params *par) {
@@ -163,9 +164,10 @@ unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
     res[2] = st->l_prev;
     res[3] = &st->U_prev;
     res[4] = st->T_hold;
-    res[5] = &st->ready;
-    res[6] = &status;
-    res[7] = &E_aug;
+    res[5] = &st->h_prev;
+    res[6] = &st->ready;
+    res[7] = &status;
+    res[8] = &E_aug;
     /* also sets the tension to hold before the first valid sample (the middle of the box) and st->ready */
     arm3c8_pvfc_init_raw(arg, res, iw, w, 0);
     (void)E_aug;
@@ -186,11 +188,12 @@ static void arm3c8_law(const arm3c8_state *st, const casadi_real p[ARM3C8_NP],
     arg[4] = st->l_prev;
     arg[5] = &st->U_prev;
     arg[6] = st->T_hold;
-    arg[7] = &st->ready;
-    arg[8] = &h;
-    arg[9] = p;
-    arg[10] = &gamma_mm;
-    arg[11] = st->p_ok;
+    arg[7] = &st->h_prev;
+    arg[8] = &st->ready;
+    arg[9] = &h;
+    arg[10] = p;
+    arg[11] = &gamma_mm;
+    arg[12] = st->p_ok;
     res[0] = out->T;
     res[1] = out->tau;
     res[2] = &out->gamma;
@@ -208,7 +211,8 @@ static void arm3c8_law(const arm3c8_state *st, const casadi_real p[ARM3C8_NP],
     res[14] = &nx->next_Ef;
     res[15] = nx->next_l_prev;
     res[16] = &nx->next_U_prev;
-    res[17] = &need;
+    res[17] = &nx->next_h_prev;
+    res[18] = &need;
     arm3c8_pvfc_law_raw(arg, res, iw, w, 0);
     *status_out = status;
     *need_out = need;
@@ -260,6 +264,7 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     st->Ef = nx.next_Ef;
     for (i = 0; i < ARM3C8_NT; ++i) st->l_prev[i] = nx.next_l_prev[i];
     st->U_prev = nx.next_U_prev;
+    st->h_prev = nx.next_h_prev;
     if ((out->status & ARM3C8_STATUS_BAD_SAMPLE) == 0u) {
         for (i = 0; i < ARM3C8_NT; ++i) st->T_hold[i] = out->T[i];
     }

@@ -28,6 +28,7 @@ typedef struct {
     casadi_real next_Ef;
     casadi_real next_l_prev[SEED_NT];
     casadi_real next_U_prev;
+    casadi_real next_h_prev;
 } seed_next;
 
 void seed_params_default(seed_params *par) {
@@ -159,9 +160,10 @@ unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
     res[2] = st->l_prev;
     res[3] = &st->U_prev;
     res[4] = st->T_hold;
-    res[5] = &st->ready;
-    res[6] = &status;
-    res[7] = &E_aug;
+    res[5] = &st->h_prev;
+    res[6] = &st->ready;
+    res[7] = &status;
+    res[8] = &E_aug;
     /* also sets the tension to hold before the first valid sample (the middle of the box) and st->ready */
     seed_pvfc_init_raw(arg, res, iw, w, 0);
     (void)E_aug;
@@ -182,11 +184,12 @@ static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
     arg[4] = st->l_prev;
     arg[5] = &st->U_prev;
     arg[6] = st->T_hold;
-    arg[7] = &st->ready;
-    arg[8] = &h;
-    arg[9] = p;
-    arg[10] = &gamma_mm;
-    arg[11] = st->p_ok;
+    arg[7] = &st->h_prev;
+    arg[8] = &st->ready;
+    arg[9] = &h;
+    arg[10] = p;
+    arg[11] = &gamma_mm;
+    arg[12] = st->p_ok;
     res[0] = out->T;
     res[1] = out->tau;
     res[2] = &out->gamma;
@@ -204,7 +207,8 @@ static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
     res[14] = &nx->next_Ef;
     res[15] = nx->next_l_prev;
     res[16] = &nx->next_U_prev;
-    res[17] = &need;
+    res[17] = &nx->next_h_prev;
+    res[18] = &need;
     seed_pvfc_law_raw(arg, res, iw, w, 0);
     *status_out = status;
     *need_out = need;
@@ -256,6 +260,7 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     st->Ef = nx.next_Ef;
     for (i = 0; i < SEED_NT; ++i) st->l_prev[i] = nx.next_l_prev[i];
     st->U_prev = nx.next_U_prev;
+    st->h_prev = nx.next_h_prev;
     if ((out->status & SEED_STATUS_BAD_SAMPLE) == 0u) {
         for (i = 0; i < SEED_NT; ++i) st->T_hold[i] = out->T[i];
     }

@@ -67,6 +67,7 @@ typedef struct {
     seed_real l_prev[SEED_NT];  /* cable lengths at the previous sample [m] */
     seed_real U_prev;  /* potential energy of the robot in gravity at the previous sample (0 without gravity) [J] */
     seed_real T_hold[SEED_NT];  /* last valid tension: held on bad samples, applied since the previous sample [N] */
+    seed_real h_prev;  /* time since the previous sample (its step h; 0 after init or an invalid h): the refill's budget is energy_refill x h_prev [s] */
     seed_real ready;  /* 1 after an init that succeeded; 0 before (a zeroed state) or after a failed init: every step is then INVALID_INPUT and holds a safe tension */
     seed_real p_seen[SEED_NP];  /* internal: the packed parameters of the last init or step (the kernels read them here); p_ok belongs to them */
     seed_real p_ok[2];  /* internal: checks of p_seen: [1 every parameter valid, 1 m_f and Ebar valid] */
