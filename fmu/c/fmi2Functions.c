@@ -211,8 +211,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
         return fmi2Error;
     }
     if (pf_check_state(INST, "fmi2SetFMUstate", (const InstanceState *)FMUstate) != PF_OK) return fmi2Error;
-    INST->s = *(const InstanceState *)FMUstate;
-    model_state_restored(INST);
+    pf_restore_state(INST, (const InstanceState *)FMUstate);
     return fmi2OK;
 }
 

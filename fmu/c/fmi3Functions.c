@@ -337,8 +337,7 @@ fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
         return fmi3Error;
     }
     if (pf_check_state(INST, "fmi3SetFMUState", (const InstanceState *)FMUState) != PF_OK) return fmi3Error;
-    INST->s = *(const InstanceState *)FMUState;
-    model_state_restored(INST);
+    pf_restore_state(INST, (const InstanceState *)FMUState);
     return fmi3OK;
 }
 

@@ -428,11 +428,12 @@ PfStatus pf_deserialize(ModelInstance *inst, const char *fn, const unsigned char
 PfStatus pf_check_state(ModelInstance *inst, const char *fn, const InstanceState *st) {
     size_t i;
     const unsigned int m = st->mode;
-    if (!(m == MODE_INSTANTIATED || m == MODE_INIT || m == MODE_STEP || m == MODE_TERMINATED) ||
-        (st->dirty != 0 && st->dirty != 1) || (st->initialized != 0 && st->initialized != 1) ||
-        !isfinite(st->time)) {
-        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: serialized state is corrupt (mode %u, time %g)", fn, m,
-               st->time);
+    /* exitInitializationMode sets initialized and enters step mode; only step mode terminates */
+    const int after_init = m == MODE_STEP || m == MODE_TERMINATED;
+    if (!(m == MODE_INSTANTIATED || m == MODE_INIT || after_init) ||
+        (st->dirty != 0 && st->dirty != 1) || st->initialized != after_init || !isfinite(st->time)) {
+        pf_log(inst, PF_ERROR, LOG_STATUS_ERROR, "%s: serialized state is corrupt (mode %u (%s) with initialized = "
+               "%d, time %g)", fn, m, mode_name(m), st->initialized, st->time);
         return PF_ERROR;
     }
     for (i = 1; i < N_VARIABLES; ++i) {
@@ -455,5 +456,11 @@ PfStatus pf_check_state(ModelInstance *inst, const char *fn, const InstanceState
             }
         }
     }
-    return model_check_state(inst, fn, &st->data);
+    return model_check_state(inst, fn, &st->data, m, st->initialized);
+}
+
+void pf_restore_state(ModelInstance *inst, const InstanceState *st) {
+    inst->s = *st;
+    inst->s.dirty = 1;  /* a blob's cached outputs could be forged: the checksum protects against damage only */
+    model_state_restored(inst);
 }

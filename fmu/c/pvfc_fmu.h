@@ -54,6 +54,7 @@
 #define pf_serialized_size PF_SYM(pf_serialized_size)
 #define pf_serialize PF_SYM(pf_serialize)
 #define pf_check_state PF_SYM(pf_check_state)
+#define pf_restore_state PF_SYM(pf_restore_state)
 #define pf_deserialize PF_SYM(pf_deserialize)
 
 /* Same numbering as fmi2Status and fmi3Status (OK .. Fatal). */
@@ -124,8 +125,10 @@ PF_INTERNAL void model_evaluate(struct ModelInstance *inst);
 PF_INTERNAL PfStatus model_do_step(struct ModelInstance *inst, double h);
 /* A variable was just set (broadcasts per-cable limits, for instance). */
 PF_INTERNAL void model_after_set(struct ModelInstance *inst, const VariableInfo *v);
-/* A restored ModelData must be one this model can reach: PF_ERROR, with a message naming the field, if not. */
-PF_INTERNAL PfStatus model_check_state(struct ModelInstance *inst, const char *fn, const ModelData *d);
+/* A restored ModelData must be one this model can reach in this mode (MODE_*; initialized: exitInitializationMode
+ * has run): PF_ERROR, with a message naming the field, if not. */
+PF_INTERNAL PfStatus model_check_state(struct ModelInstance *inst, const char *fn, const ModelData *d,
+                                       unsigned int mode, int initialized);
 /* A checked state was just made the instance's (fmi2SetFMUstate, fmi3SetFMUState): rebuild what the model
  * caches from it rather than trust the bytes (the controller's parameter checks). */
 PF_INTERNAL void model_state_restored(struct ModelInstance *inst);
@@ -163,6 +166,9 @@ PF_INTERNAL void pf_reset(ModelInstance *inst);
 PF_INTERNAL size_t pf_serialized_size(void);
 PF_INTERNAL void pf_serialize(const InstanceState *st, unsigned char *buf);
 PF_INTERNAL PfStatus pf_check_state(ModelInstance *inst, const char *fn, const InstanceState *st);
+/* Make a checked state the instance's: its outputs are recomputed from it at the next read, never served from
+ * the bytes, and what the model caches is rebuilt (model_state_restored). */
+PF_INTERNAL void pf_restore_state(ModelInstance *inst, const InstanceState *st);
 PF_INTERNAL PfStatus pf_deserialize(ModelInstance *inst, const char *fn, const unsigned char *buf, size_t size,
                                     InstanceState *out);
 
