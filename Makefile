@@ -8,7 +8,7 @@ OUT    ?= build
 LINTED := modeling codegen runtime bench fmu pvfc tests
 TYPED  := modeling codegen
 
-.PHONY: venv verify test test-fast lint typecheck generate bench embedded lock clean
+.PHONY: venv verify test test-fast fuzz lint typecheck generate bench embedded lock clean
 
 # constraints.txt pins every dependency: the committed generated/ depends on CasADi's code generator.
 $(VENV)/.installed: pyproject.toml constraints.txt
@@ -55,6 +55,13 @@ test: venv lint typecheck
 # building the five robots' C controllers and the sympy oracle once per session.
 test-fast: venv
 	$(PY) -m pytest -q -m "not slow"
+
+# The C controller's fuzz and closed-loop campaigns (tests/test_fuzz.py) at a size worth a coffee: 200,000
+# random samples per robot and precision, 60 s of closed loop per robot with 1 % bad samples.
+FUZZ_STEPS ?= 200000
+FUZZ_SECONDS ?= 60
+fuzz: venv
+	PVFC_FUZZ_STEPS=$(FUZZ_STEPS) PVFC_FUZZ_SECONDS=$(FUZZ_SECONDS) $(PY) -m pytest -q -s tests/test_fuzz.py
 
 bench: venv
 	$(PVFC) bench --out $(OUT)/bench
