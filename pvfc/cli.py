@@ -28,7 +28,18 @@ COMMANDS = {
     "import": ("pvfc.importer", "convert a CASPR single-link model (bodies and cables XML) into a spec"),
 }
 
+# the commands that read a robot spec (import writes one)
+ROBOT_COMMANDS = ("generate", "fmu", "verify", "bench", "workspace", "embedded")
+
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_CANNOT_RUN = 0, 1, 2
+
+
+def builtin_robots() -> list[str]:
+    """The robot specs shipped in robots/ (their scenario files are not robots)."""
+    from importlib import resources
+
+    return sorted(p.name[:-5] for p in resources.files("pvfc.robots").iterdir()
+                  if p.name.endswith(".toml") and not p.name.endswith("_scenarios.toml"))
 
 
 def _cannot_run_errors() -> tuple[type[BaseException], ...]:
@@ -50,10 +61,12 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pvfc", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"pvfc {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    robots = ", ".join(builtin_robots())
     for name, (module, help_text) in COMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
-        p.add_argument("--robot", default=None, metavar="SPEC",
-                       help="robot spec: a TOML file or a built-in name (seed, arm3c8); default: seed")
+        if name in ROBOT_COMMANDS:
+            p.add_argument("--robot", default=None, metavar="SPEC",
+                           help=f"robot spec: a TOML file or a built-in name ({robots}); default: seed")
         p.set_defaults(_module=module)
         if name in argv:
             importlib.import_module(module).add_arguments(p)

@@ -20,8 +20,6 @@ def run(args: argparse.Namespace) -> int:
     from pvfc.modeling.caspr import EBAR_FACTOR, EBAR_TUBE_FACTOR, convert, write_spec
     from pvfc.modeling.spec import SpecError
 
-    if args.robot is not None:
-        raise SpecError("pvfc import writes a spec and reads none: --robot does not apply (use --out)")
     if args.out.is_dir():
         raise SpecError(f"--out {args.out}: is a directory; give the spec file to write")
     conv = convert(args.bodies, args.cables, args.cable_set, source=args.out.name)

@@ -59,26 +59,33 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def _progress(total: int, desc: str, quiet: bool, unit: str = "step"):
     from tqdm import tqdm
 
-    # delay: only runs longer than a second show a bar; runs of a sweep are counted in whole numbers
-    return tqdm(total=total, desc=desc, unit=unit, unit_scale=unit == "step", delay=1.0, disable=quiet,
-                leave=False, file=sys.stderr)
+    # delay: only runs longer than a second show a bar; runs of a sweep are counted in whole numbers. A bar
+    # only on a terminal: in a log file each redraw would be one more long line.
+    return tqdm(total=total, desc=desc, unit=unit, unit_scale=unit == "step", delay=1.0,
+                disable=quiet or not sys.stderr.isatty(), leave=False, file=sys.stderr)
+
+
+# the results table: (heading, summary key, format); each column as wide as its widest cell
+TABLE_COLUMNS = (("T min", "tension_min", ".4f"), ("T max", "tension_max", ".4f"),
+                 ("viol.", "tension_violations", "d"), ("E init", "energy_initial", ".6f"),
+                 ("E max", "energy_max", ".6f"), ("E final", "energy_final", ".6f"),
+                 ("rise", "passivity_margin", ".2e"), ("track.", "tracking_error_final", ".2e"))
 
 
 def table_text(data: dict) -> str:
-    head = (f"{'scenario':<24} {'T min':>8} {'T max':>8} {'viol.':>6} {'E init':>10} {'E max':>10} "
-            f"{'E final':>10} {'rise':>9} {'track.':>9}  verdict")
-    rows = [head, "-" * len(head)]
-    def f(s: dict, key: str, fmt: str) -> str:
-        # metrics of a diverged run are None in summary.json
-        width = int(fmt.split(".")[0])
-        return format(s[key], fmt) if s[key] is not None else f"{'n/a':>{width}}"
+    def cell(s: dict, key: str, fmt: str) -> str:
+        return format(s[key], fmt) if s[key] is not None else "n/a"  # a diverged run's metrics are None
 
-    for name, s in data["scenarios"].items():
-        rows.append(f"{name:<24} {f(s, 'tension_min', '8.4f')} {f(s, 'tension_max', '8.4f')} "
-                    f"{s['tension_violations']:6d} "
-                    f"{f(s, 'energy_initial', '10.6f')} {f(s, 'energy_max', '10.6f')} {f(s, 'energy_final', '10.6f')} "
-                    f"{f(s, 'passivity_margin', '9.2e')} {f(s, 'tracking_error_final', '9.2e')}  "
-                    f"{'pass' if s['passed'] else 'FAIL'} ({', '.join(s['expect'])})")
+    names = list(data["scenarios"])
+    cells = [[cell(s, key, fmt) for _, key, fmt in TABLE_COLUMNS] for s in data["scenarios"].values()]
+    name_w = max([len("scenario"), *map(len, names)])
+    widths = [max([len(head), *(len(row[j]) for row in cells)]) for j, (head, _, _) in enumerate(TABLE_COLUMNS)]
+    head = " ".join([f"{'scenario':<{name_w}}", *(f"{h:>{w}}" for (h, _, _), w in zip(TABLE_COLUMNS, widths))])
+    head += "  verdict"
+    rows = [head, "-" * len(head)]
+    for name, row, s in zip(names, cells, data["scenarios"].values()):
+        rows.append(" ".join([f"{name:<{name_w}}", *(f"{c:>{w}}" for c, w in zip(row, widths))])
+                    + f"  {'pass' if s['passed'] else 'FAIL'} ({', '.join(s['expect'])})")
     return "\n".join(rows)
 
 
