@@ -1,0 +1,238 @@
+"""Tension distribution over the whole null space of A, as straight-line CasADi SX (issue 17, item 2).
+
+The law's tensions are T = c + N z with c on the paper's line (c = a + gamma b, tension.py) and N a basis
+of null(A): every such T delivers the same wrench A c. Which z keep T inside [T_min, T_max] is a
+polytope question that an LP answers with iterations; here it is answered in closed form, with a
+cost fixed at build time, by cocircuits:
+
+For B (n x s, full column rank) and a support set C of s + 1 cables, the vector y on C with
+y_j = (-1)^pos(j) det(B_{C minus j}) (the generalized cross product of the rows B_C) is orthogonal to
+range(B), so y^T T = y^T c for every T in c + range(B). Conversely these y are the facet normals of the
+zonotope "box projected along range(B)", so
+
+    exists u: T_min <= c + B u <= T_max   <=>   for every C: lo_C <= y_C^T c <= hi_C,
+    lo_C = sum_{i in C} min(y_i T_min_i, y_i T_max_i),  hi_C likewise with max,
+
+exactly, degenerate configurations included (a rank-deficient B_C gives y = 0, a void constraint). For
+B = N (s = r) this is wrench feasibility, A c in A [T_min, T_max] (the hyperplane-shifting method of the
+cable-robot literature), and y can be had from A instead: y = A^T n_S with n_S the generalized cross
+product of the m - 1 columns A_S, S the cables outside C.
+
+No loop count depends on data and nothing iterates; branches are ca.if_else / fmin / fmax selects.
+"""
+from __future__ import annotations
+
+from itertools import combinations
+
+import casadi as ca
+
+from .tension import BIG
+
+_TINY = 1e-30  # as tension.py: also representable in float
+REL_TOL = 1e-10  # distribute's default feasibility tolerance, relative to the tensions' magnitude
+
+
+def _clamp_big(x: ca.SX) -> ca.SX:
+    return ca.fmin(ca.fmax(x, -BIG), BIG)
+
+
+class _Minors:
+    """Memoised minors det(M[rows, cols]) by Laplace expansion along the first column.
+
+    Expansion needs no division or pivoting (so no data-dependent branch), and the memo shares every
+    sub-minor between the support sets: the minors of N[:, k:] are built from those of N[:, k+1:], which
+    are exactly the ones the next coordinate of `distribute` needs."""
+
+    def __init__(self, M: ca.SX) -> None:
+        self.M = M
+        self._memo: dict[tuple[tuple[int, ...], tuple[int, ...]], ca.SX] = {}
+
+    def det(self, rows: tuple[int, ...], cols: tuple[int, ...]) -> ca.SX:
+        if not rows:
+            return ca.SX(1.0)
+        key = (rows, cols)
+        if key not in self._memo:
+            acc = ca.SX(0.0)
+            for t, row in enumerate(rows):
+                term = self.M[row, cols[0]] * self.det(rows[:t] + rows[t + 1:], cols[1:])
+                acc = acc - term if t % 2 else acc + term
+            self._memo[key] = acc
+        return self._memo[key]
+
+
+def _cocircuits_from_basis(minors: _Minors, n: int, cols: tuple[int, ...]) -> list[tuple[tuple[int, ...], list]]:
+    """[(C, y_C)] for every (s+1)-subset C, y orthogonal to the columns `cols` (s of them) of the basis."""
+    out = []
+    for C in combinations(range(n), len(cols) + 1):
+        y = []
+        for t in range(len(C)):
+            d = minors.det(C[:t] + C[t + 1:], cols)
+            y.append(-d if t % 2 else d)
+        out.append((C, y))
+    return out
+
+
+def _cocircuits_from_rows(A: ca.SX) -> list[tuple[tuple[int, ...], list, list | None]]:
+    """The same y for the whole null space, from A: for each (m-1)-subset S, y = A^T n_S on C = not S."""
+    m, n = A.shape
+    minors = _Minors(A.T)  # rows of A.T are cables: det(A.T[S, rows]) expands along the cables of S
+    out = []
+    for S in combinations(range(n), m - 1):
+        n_S = []
+        for t in range(m):
+            d = minors.det(S, tuple(range(t)) + tuple(range(t + 1, m)))
+            n_S.append(-d if t % 2 else d)
+        C = tuple(j for j in range(n) if j not in S)
+        y = [sum((n_S[t] * A[t, j] for t in range(m)), ca.SX(0.0)) for j in C]
+        out.append((C, y, n_S))
+    return out
+
+
+def _offsets(C: tuple[int, ...], y: list, d_min: ca.SX, d_max: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """min and max of y^T (T - x) over the box, from d_min = T_min - x and d_max = T_max - x.
+
+    Summed term by term, so no large sums cancel, and for x inside the box lo <= 0 <= hi holds in
+    floating point too: each d_min_i <= 0 <= d_max_i exactly, so each min is <= 0 and each max >= 0."""
+    lo, hi = ca.SX(0.0), ca.SX(0.0)
+    for i, yi in zip(C, y):
+        u, v = yi * d_min[i], yi * d_max[i]
+        lo, hi = lo + ca.fmin(u, v), hi + ca.fmax(u, v)
+    return lo, hi
+
+
+def _dot(C: tuple[int, ...], y: list, x: ca.SX) -> ca.SX:
+    acc = ca.SX(0.0)
+    for i, yi in zip(C, y):
+        acc = acc + yi * x[i]
+    return acc
+
+
+def _line_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """The t with lo_C <= t beta <= hi_C (lo_C <= hi_C): all or nothing when beta = 0."""
+    nz = ca.fabs(beta) > _TINY
+    bs = ca.if_else(nz, beta, 1.0)
+    u, v = lo_C / bs, hi_C / bs
+    inside = ca.logic_and(lo_C <= 0.0, 0.0 <= hi_C)
+    lo = ca.if_else(nz, ca.fmin(u, v), ca.if_else(inside, -BIG, BIG))
+    hi = ca.if_else(nz, ca.fmax(u, v), ca.if_else(inside, BIG, -BIG))
+    return lo, hi
+
+
+def _intersect(pairs: list[tuple[ca.SX, ca.SX]]) -> tuple[ca.SX, ca.SX]:
+    lo, hi = ca.SX(-BIG), ca.SX(BIG)
+    for lo_C, hi_C in pairs:
+        lo, hi = ca.fmax(lo, lo_C), ca.fmin(hi, hi_C)
+    return _clamp_big(lo), _clamp_big(hi)
+
+
+def null_basis(A: ca.SX, A_pinv: ca.SX) -> ca.SX:
+    """An n x r basis of null(A) with orthonormal columns, by pivoted Cholesky of P = I - A^+ A.
+
+    r = n - m fixed steps; each takes the cable with the largest residual diagonal (the lowest index
+    among ties, by an if_else scan), so every pivot is >= (r - k)/n >= 1/n and no division is by a small
+    number. L L^T = P with P a rank-r projector makes the columns of L orthonormal, so z = 0 is the
+    tension nearest the line point in 2-norm and |z| is in newtons."""
+    m, n = A.shape
+    r = n - m
+    P = ca.SX.zeros(n, n)
+    for i in range(n):  # one triangle: P is symmetric, and exactly so this way
+        for j in range(i, n):
+            P[i, j] = (1.0 if i == j else 0.0) - ca.dot(A_pinv[i, :].T, A[:, j])
+            P[j, i] = P[i, j]
+    diag = [P[i, i] for i in range(n)]
+    cols: list[ca.SX] = []
+    for _ in range(r):
+        dmax = diag[0]
+        for d in diag[1:]:
+            dmax = ca.fmax(dmax, d)
+        # Column of P and entries of the earlier columns at the pivot, selected by a scan from the
+        # bottom so the lowest index with the largest diagonal wins.
+        chosen = [P[:, n - 1]] + [L[n - 1] for L in cols]
+        for i in reversed(range(n - 1)):
+            take = diag[i] >= dmax
+            chosen = [ca.if_else(take, new, old) for new, old in zip([P[:, i]] + [L[i] for L in cols], chosen)]
+        res = chosen[0]
+        for L, L_p in zip(cols, chosen[1:]):
+            res = res - L * L_p
+        L_new = res / ca.sqrt(ca.fmax(dmax, _TINY))
+        cols.append(L_new)
+        diag = [diag[i] - L_new[i] * L_new[i] for i in range(n)]
+    return ca.horzcat(*cols) if cols else ca.SX.zeros(n, 0)
+
+
+def _gamma_from(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
+                A: ca.SX | None) -> tuple[ca.SX, ca.SX]:
+    """gamma_interval with the cocircuits from A when A is given, else from N."""
+    d_min, d_max = T_min - a, T_max - a
+    if A is None:
+        n, r = N.shape
+        cocircuits = [(C, y, None) for C, y in _cocircuits_from_basis(_Minors(N), n, tuple(range(r)))]
+        Ab = None
+    else:
+        cocircuits = _cocircuits_from_rows(A)
+        Ab = A @ b
+    pairs = []
+    for C, y, n_S in cocircuits:
+        lo_C, hi_C = _offsets(C, y, d_min, d_max)
+        beta = _dot(C, y, b) if n_S is None else ca.dot(ca.vertcat(*n_S), Ab)  # n_S^T A b = y^T b
+        pairs.append(_line_interval(beta, lo_C, hi_C))
+    return _intersect(pairs)
+
+
+def gamma_interval(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
+                   A: ca.SX | None = None) -> tuple[ca.SX, ca.SX]:
+    """(lo, hi): the exact set of gamma for which some T in the box has A T = A (a + gamma b).
+
+    One interval per cocircuit of the whole null space (C(n, m - 1) of them), intersected; clamped to
+    +-BIG, empty when lo > hi (tension.py's conventions). With A given, the cocircuits come from A or
+    from N, whichever costs fewer instructions for these sizes: decided at build time on stand-in
+    symbols, since the real N and A are expressions of q whose own cost would be counted too."""
+    if A is not None:
+        n, r = N.shape
+        m = A.shape[0]
+        sym = [ca.SX.sym(name, k) for name, k in (("a", n), ("b", n), ("l", n), ("h", n))]
+        Ns, As = ca.SX.sym("N", n, r), ca.SX.sym("A", m, n)
+        costs = [ca.Function("cost", [*sym, Ns, As], [ca.vertcat(*_gamma_from(sym[0], sym[1], Ns, sym[2], sym[3], X))],
+                             {"allow_free": True}).n_instructions() for X in (None, As)]
+        if costs[0] <= costs[1]:
+            A = None
+    return _gamma_from(a, b, N, T_min, T_max, A)
+
+
+def distribute(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, target: ca.SX | None = None,
+               rel_tol: float | ca.SX = REL_TOL) -> tuple[ca.SX, ca.SX]:
+    """(T, ok): T = c + N z inside the box whenever such a T exists, else the best this greedy gets.
+
+    z is chosen one coordinate at a time: with z_1..z_{k-1} fixed, the exact interval of z_k for which
+    z_{k+1..r} can still complete a tension in the box is the cocircuit condition for B = N[:, k+1:]
+    (the plain per-cable box for k = r); z_k is the point of it nearest the target's coordinate (0
+    without a target, so a c inside the box is returned bit for bit: rounding is monotone, so every
+    interval computed for it contains 0 exactly). The target is a tension; its coordinate is
+    z* = N^T (target - c), the projection onto c + null(A) for orthonormal N (null_basis's).
+
+    T is clipped to the box, which only removes round-off where ok holds. ok: the unclipped T violates
+    the box by at most rel_tol x max(|T_min|, |T_max|, |c|) (in exact arithmetic the same as "every
+    interval is nonempty"; it bounds what the clip changes, so A T = A c to round-off where ok)."""
+    n, r = N.shape
+    minors = _Minors(N)
+    z_star = None if target is None else N.T @ (target - c)
+    cur = c
+    for k in range(r):
+        d_min, d_max = T_min - cur, T_max - cur
+        pairs = []
+        for C, y in _cocircuits_from_basis(minors, n, tuple(range(k + 1, r))):
+            lo_C, hi_C = _offsets(C, y, d_min, d_max)
+            # y^T N_k by Laplace along column k is det(N[C, k:]): the same memoised node
+            beta = minors.det(C, tuple(range(k, r)))
+            pairs.append(_line_interval(beta, lo_C, hi_C))
+        lo, hi = _intersect(pairs)
+        goal = ca.SX(0.0) if z_star is None else z_star[k]
+        z_k = ca.fmin(ca.fmax(goal, lo), hi)
+        cur = cur + N[:, k] * z_k
+    violation = ca.SX(0.0)
+    scale = ca.SX(_TINY)
+    for i in range(n):
+        violation = ca.fmax(violation, ca.fmax(T_min[i] - cur[i], cur[i] - T_max[i]))
+        scale = ca.fmax(scale, ca.fmax(ca.fmax(ca.fabs(T_min[i]), ca.fabs(T_max[i])), ca.fabs(c[i])))
+    T = ca.fmin(ca.fmax(cur, T_min), T_max)
+    return T, violation <= rel_tol * scale
