@@ -32,6 +32,10 @@ _TINY = 1e-30  # as tension.py: also representable in float
 REL_TOL = 1e-10  # distribute's default feasibility tolerance, relative to the tensions' magnitude
 
 
+# A support set C, the y on it, and for cocircuits taken from A the n_S with y = A^T n_S
+Cocircuit = tuple[tuple[int, ...], list[ca.SX], "list[ca.SX] | None"]
+
+
 def _clamp_big(x: ca.SX) -> ca.SX:
     return ca.fmin(ca.fmax(x, -BIG), BIG)
 
@@ -60,7 +64,7 @@ class _Minors:
         return self._memo[key]
 
 
-def _cocircuits_from_basis(minors: _Minors, n: int, cols: tuple[int, ...]) -> list[tuple[tuple[int, ...], list]]:
+def _cocircuits_from_basis(minors: _Minors, n: int, cols: tuple[int, ...]) -> list[tuple[tuple[int, ...], list[ca.SX]]]:
     """[(C, y_C)] for every (s+1)-subset C, y orthogonal to the columns `cols` (s of them) of the basis."""
     out = []
     for C in combinations(range(n), len(cols) + 1):
@@ -72,11 +76,11 @@ def _cocircuits_from_basis(minors: _Minors, n: int, cols: tuple[int, ...]) -> li
     return out
 
 
-def _cocircuits_from_rows(A: ca.SX) -> list[tuple[tuple[int, ...], list, list | None]]:
+def _cocircuits_from_rows(A: ca.SX) -> list[Cocircuit]:
     """The same y for the whole null space, from A: for each (m-1)-subset S, y = A^T n_S on C = not S."""
     m, n = A.shape
     minors = _Minors(A.T)  # rows of A.T are cables: det(A.T[S, rows]) expands along the cables of S
-    out = []
+    out: list[Cocircuit] = []
     for S in combinations(range(n), m - 1):
         n_S = []
         for t in range(m):
@@ -166,8 +170,8 @@ def _gamma_from(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
     d_min, d_max = T_min - a, T_max - a
     if A is None:
         n, r = N.shape
-        cocircuits = [(C, y, None) for C, y in _cocircuits_from_basis(_Minors(N), n, tuple(range(r)))]
-        Ab = None
+        cocircuits: list[Cocircuit] = [(C, y, None) for C, y in _cocircuits_from_basis(_Minors(N), n, tuple(range(r)))]
+        Ab = ca.SX.zeros(0)
     else:
         cocircuits = _cocircuits_from_rows(A)
         Ab = A @ b
