@@ -111,15 +111,42 @@ def _dot(C: tuple[int, ...], y: list, x: ca.SX) -> ca.SX:
     return acc
 
 
-def _line_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX) -> tuple[ca.SX, ca.SX]:
-    """The t with lo_C <= t beta <= hi_C (lo_C <= hi_C): all or nothing when beta = 0."""
+def _line_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, floor: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """The t with lo_C <= t beta <= hi_C (lo_C <= hi_C): all or nothing when beta = 0.
+
+    No constraint when hi_C - lo_C = sum |y_i| (T_max_i - T_min_i) < floor: y is zero to round-off (a
+    rank-deficient support, e.g. two parallel cables, whose minors from N come out as round-off rather
+    than as exact zeros); its bounds would be ratios of round-off."""
+    void = hi_C - lo_C < floor
     nz = ca.fabs(beta) > _TINY
     bs = ca.if_else(nz, beta, 1.0)
     u, v = lo_C / bs, hi_C / bs
-    inside = ca.logic_and(lo_C <= 0.0, 0.0 <= hi_C)
-    lo = ca.if_else(nz, ca.fmin(u, v), ca.if_else(inside, -BIG, BIG))
-    hi = ca.if_else(nz, ca.fmax(u, v), ca.if_else(inside, BIG, -BIG))
+    inside = ca.logic_or(void, ca.logic_and(lo_C <= 0.0, 0.0 <= hi_C))
+    lo = ca.if_else(ca.logic_and(nz, ca.logic_not(void)), ca.fmin(u, v), ca.if_else(inside, -BIG, BIG))
+    hi = ca.if_else(ca.logic_and(nz, ca.logic_not(void)), ca.fmax(u, v), ca.if_else(inside, BIG, -BIG))
     return lo, hi
+
+
+def _z_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, reach: ca.SX, floor: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """The t with lo_C <= t beta <= hi_C, or no constraint when that strip is wider than `reach` or y
+    is zero to round-off (hi_C - lo_C < floor, as in _line_interval).
+
+    A strip that wide cannot decide a choice whose every feasible value is within +-reach/2: either it
+    holds the feasible ones or none exist (the final violation test sees that). What it removes is the
+    case that matters: beta at round-off level (the pivoted basis has exact zeros there) meeting a line
+    point on a limit to round-off, which would otherwise give an arbitrary bound or an empty interval."""
+    spread = hi_C - lo_C
+    relevant = ca.logic_and(spread >= floor, ca.fabs(beta) * reach > spread)
+    bs = ca.if_else(relevant, beta, 1.0)
+    u, v = lo_C / bs, hi_C / bs
+    return ca.if_else(relevant, ca.fmin(u, v), -BIG), ca.if_else(relevant, ca.fmax(u, v), BIG)
+
+
+def _widest(T_min: ca.SX, T_max: ca.SX) -> ca.SX:
+    w = T_max[0] - T_min[0]
+    for i in range(1, T_min.shape[0]):
+        w = ca.fmax(w, T_max[i] - T_min[i])
+    return w
 
 
 def _intersect(pairs: list[tuple[ca.SX, ca.SX]]) -> tuple[ca.SX, ca.SX]:
@@ -165,9 +192,13 @@ def null_basis(A: ca.SX, A_pinv: ca.SX) -> ca.SX:
 
 
 def _gamma_from(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
-                A: ca.SX | None) -> tuple[ca.SX, ca.SX]:
-    """gamma_interval with the cocircuits from A when A is given, else from N."""
+                A: ca.SX | None, rel_tol: float | ca.SX) -> tuple[ca.SX, ca.SX]:
+    """gamma_interval with the cocircuits from A when A is given, else from N.
+
+    From A, degenerate supports give exact zeros (n_S of parallel columns is 0 - 0), so no floor; from
+    the orthonormal N, y = 0 comes out as round-off, and a floor of rel_tol x the widest box keeps it out."""
     d_min, d_max = T_min - a, T_max - a
+    floor = ca.SX(0.0) if A is not None else rel_tol * _widest(T_min, T_max)
     if A is None:
         n, r = N.shape
         cocircuits: list[Cocircuit] = [(C, y, None) for C, y in _cocircuits_from_basis(_Minors(N), n, tuple(range(r)))]
@@ -179,12 +210,12 @@ def _gamma_from(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
     for C, y, n_S in cocircuits:
         lo_C, hi_C = _offsets(C, y, d_min, d_max)
         beta = _dot(C, y, b) if n_S is None else ca.dot(ca.vertcat(*n_S), Ab)  # n_S^T A b = y^T b
-        pairs.append(_line_interval(beta, lo_C, hi_C))
+        pairs.append(_line_interval(beta, lo_C, hi_C, floor))
     return _intersect(pairs)
 
 
 def gamma_interval(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
-                   A: ca.SX | None = None) -> tuple[ca.SX, ca.SX]:
+                   A: ca.SX | None = None, rel_tol: float | ca.SX = REL_TOL) -> tuple[ca.SX, ca.SX]:
     """(lo, hi): the exact set of gamma for which some T in the box has A T = A (a + gamma b).
 
     One interval per cocircuit of the whole null space (C(n, m - 1) of them), intersected; clamped to
@@ -196,11 +227,11 @@ def gamma_interval(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
         m = A.shape[0]
         sym = [ca.SX.sym(name, k) for name, k in (("a", n), ("b", n), ("l", n), ("h", n))]
         Ns, As = ca.SX.sym("N", n, r), ca.SX.sym("A", m, n)
-        costs = [ca.Function("cost", [*sym, Ns, As], [ca.vertcat(*_gamma_from(sym[0], sym[1], Ns, sym[2], sym[3], X))],
-                             {"allow_free": True}).n_instructions() for X in (None, As)]
+        costs = [ca.Function("cost", [*sym, Ns, As], [ca.vertcat(*_gamma_from(
+                     sym[0], sym[1], Ns, sym[2], sym[3], X, rel_tol))]).n_instructions() for X in (None, As)]
         if costs[0] <= costs[1]:
             A = None
-    return _gamma_from(a, b, N, T_min, T_max, A)
+    return _gamma_from(a, b, N, T_min, T_max, A, rel_tol)
 
 
 def distribute(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, target: ca.SX | None = None,
@@ -220,6 +251,12 @@ def distribute(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, target: ca.SX | N
     n, r = N.shape
     minors = _Minors(N)
     z_star = None if target is None else N.T @ (target - c)
+    scale = ca.SX(_TINY)
+    for i in range(n):
+        scale = ca.fmax(scale, ca.fmax(ca.fmax(ca.fabs(T_min[i]), ca.fabs(T_max[i])), ca.fabs(c[i])))
+    # |z| <= |T - c| <= 2 sqrt(n) scale for any T in the box: strips wider than scale / rel_tol never decide
+    reach = scale / rel_tol
+    floor = rel_tol * _widest(T_min, T_max)
     cur = c
     for k in range(r):
         d_min, d_max = T_min - cur, T_max - cur
@@ -228,15 +265,13 @@ def distribute(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, target: ca.SX | N
             lo_C, hi_C = _offsets(C, y, d_min, d_max)
             # y^T N_k by Laplace along column k is det(N[C, k:]): the same memoised node
             beta = minors.det(C, tuple(range(k, r)))
-            pairs.append(_line_interval(beta, lo_C, hi_C))
+            pairs.append(_z_interval(beta, lo_C, hi_C, reach, floor))
         lo, hi = _intersect(pairs)
         goal = ca.SX(0.0) if z_star is None else z_star[k]
         z_k = ca.fmin(ca.fmax(goal, lo), hi)
         cur = cur + N[:, k] * z_k
     violation = ca.SX(0.0)
-    scale = ca.SX(_TINY)
     for i in range(n):
         violation = ca.fmax(violation, ca.fmax(T_min[i] - cur[i], cur[i] - T_max[i]))
-        scale = ca.fmax(scale, ca.fmax(ca.fmax(ca.fabs(T_min[i]), ca.fabs(T_max[i])), ca.fabs(c[i])))
     T = ca.fmin(ca.fmax(cur, T_min), T_max)
     return T, violation <= rel_tol * scale

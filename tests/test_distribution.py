@@ -1,0 +1,322 @@
+"""modeling/distribution.py against scipy's HiGHS LP, on random states of every shipped robot.
+
+The LP is the reference for both questions the step asks: is there a tension in the box that delivers
+the wrench (max t with T_min + t <= T <= T_max - t, A T = A c: feasible iff t > 0), and what is gamma's
+exact interval (min / max gamma with A T - gamma A b = A a, T in the box). States within 1e-9 (relative)
+of the feasibility boundary are ties: counted and skipped, since there the answer is round-off.
+Run with -s to see the figures.
+"""
+from __future__ import annotations
+
+import zlib
+from functools import cache
+
+import casadi as ca
+import numpy as np
+import pytest
+from conftest import ALL_ROBOTS
+from scipy.optimize import linprog
+
+from pvfc.modeling import distribution as ds
+from pvfc.modeling import tension as tn
+from pvfc.modeling.robot import robot_model
+from pvfc.modeling.spec import load_spec
+from pvfc.modeling.start import start_configuration
+
+TIE = 1e-9  # relative margin below which feasibility is a tie
+REL = 1e-9  # required agreement with the LP
+LP_OPTIONS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
+STATES = 150
+
+
+@cache
+def blocks(m: int, n: int) -> ca.Function:
+    """The building blocks on a numeric A, as the controller will chain them."""
+    A = ca.SX.sym("A", m, n)
+    a, b, c, lo, hi, tgt = (ca.SX.sym(s, n) for s in ("a", "b", "c", "lo", "hi", "tgt"))
+    A_pinv, _ = tn.pseudo_inverse(A)
+    N = ds.null_basis(A, A_pinv)
+    g_lo, g_hi = ds.gamma_interval(a, b, N, lo, hi, A=A)
+    g_lo_N, g_hi_N = ds.gamma_interval(a, b, N, lo, hi)
+    T, ok = ds.distribute(c, N, lo, hi)
+    T_t, ok_t = ds.distribute(c, N, lo, hi, target=tgt)
+    return ca.Function("blocks", [A, a, b, c, lo, hi, tgt],
+                       [N, g_lo, g_hi, g_lo_N, g_hi_N, T, ok, T_t, ok_t])
+
+
+def evaluate(A, a, b, c, lo, hi, tgt=None):
+    m, n = A.shape
+    out = blocks(m, n)(A, a, b, c, lo, hi, (lo + hi) / 2 if tgt is None else tgt)
+    N = np.array(out[0])
+    g = [float(v) for v in out[1:5]]
+    return dict(N=N, gamma=(g[0], g[1]), gamma_N=(g[2], g[3]), T=np.array(out[5]).ravel(), ok=bool(out[6]),
+                T_t=np.array(out[7]).ravel(), ok_t=bool(out[8]))
+
+
+@cache
+def robot(name: str):
+    spec = load_spec(name)
+    model = robot_model(spec)
+    return spec, ca.Function("A", [model.q], [model.A]), start_configuration(spec)
+
+
+def lp_margin(A, w, lo, hi) -> float:
+    """max t with A T = w, lo + t <= T <= hi - t (t > 0: a tension strictly inside exists)."""
+    m, n = A.shape
+    cost = np.zeros(n + 1)
+    cost[-1] = -1.0
+    eye = np.eye(n)
+    A_ub = np.block([[-eye, np.ones((n, 1))], [eye, np.ones((n, 1))]])
+    b_ub = np.concatenate([-lo, hi])
+    res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=np.hstack([A, np.zeros((m, 1))]), b_eq=w,
+                  bounds=[(None, None)] * (n + 1), method="highs", options=LP_OPTIONS)
+    assert res.status == 0, res.message
+    return float(res.x[-1])
+
+
+def lp_line_margin(A, a, b, lo, hi) -> float:
+    """The same margin over the whole line: max t with A T - gamma A b = A a."""
+    m, n = A.shape
+    cost = np.zeros(n + 2)
+    cost[-1] = -1.0
+    eye = np.eye(n)
+    A_ub = np.block([[-eye, np.zeros((n, 1)), np.ones((n, 1))], [eye, np.zeros((n, 1)), np.ones((n, 1))]])
+    b_ub = np.concatenate([-lo, hi])
+    A_eq = np.hstack([A, -(A @ b)[:, None], np.zeros((m, 1))])
+    # gamma is bounded so that the LP stays bounded when b = 0 (any gamma then does)
+    res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=A @ a,
+                  bounds=[(None, None)] * n + [(-1e6, 1e6), (None, None)], method="highs", options=LP_OPTIONS)
+    assert res.status == 0, res.message
+    return float(res.x[-1])
+
+
+def lp_gamma(A, a, b, lo, hi) -> tuple[float, float]:
+    """(min gamma, max gamma) over the whole null space; (BIG, -BIG) when empty, +-BIG when unbounded."""
+    m, n = A.shape
+    A_eq = np.hstack([A, -(A @ b)[:, None]])
+    bounds = [(lo[i], hi[i]) for i in range(n)] + [(None, None)]
+    ends = []
+    for sign in (1.0, -1.0):
+        cost = np.zeros(n + 1)
+        cost[-1] = sign
+        res = linprog(cost, A_eq=A_eq, b_eq=A @ a, bounds=bounds, method="highs", options=LP_OPTIONS)
+        if res.status == 2:
+            return ds.BIG, -ds.BIG
+        if res.status == 3:
+            ends.append(-sign * ds.BIG)
+            continue
+        assert res.status == 0, res.message
+        ends.append(float(res.x[-1]))
+    return ends[0], ends[1]
+
+
+def scale_of(lo, hi, c) -> float:
+    return float(max(np.abs(lo).max(), np.abs(hi).max(), np.abs(c).max()))
+
+
+class Tally:
+    def __init__(self) -> None:
+        self.tried = self.ties = self.feasible_lp = self.feasible_step = 0
+        self.gamma_tried = self.gamma_ties = self.gamma_empty = 0
+        self.gamma_diff = self.gamma_diff_N = self.wrench_err = 0.0
+        self.outside = self.outside_feasible = self.inside_exact = 0
+
+    def __str__(self) -> str:
+        return (f"states {self.tried}, ties skipped {self.ties}, feasible by LP {self.feasible_lp}, by distribute "
+                f"{self.feasible_step}; c outside the box {self.outside} (of which feasible {self.outside_feasible}); "
+                f"c inside and returned bit for bit {self.inside_exact}; largest |A T - A c| / (|A| S) "
+                f"{self.wrench_err:.2e}; gamma: {self.gamma_tried} lines, ties {self.gamma_ties}, empty "
+                f"{self.gamma_empty}, largest relative difference to the LP {self.gamma_diff:.2e} (cocircuits "
+                f"from N: {self.gamma_diff_N:.2e})")
+
+
+def check_state(tally: Tally, A, a, b, c, lo, hi) -> None:
+    """One state: distribute's verdict and tension, and gamma's interval, against the LP."""
+    out = evaluate(A, a, b, c, lo, hi)
+    S = scale_of(lo, hi, c)
+    tally.tried += 1
+    inside = bool(np.all(lo <= c) and np.all(c <= hi))
+    if inside:
+        assert np.array_equal(out["T"], c) and out["ok"], (out["T"] - c, out["ok"])
+        tally.inside_exact += 1
+    margin = lp_margin(A, A @ c, lo, hi)
+    if abs(margin) < TIE * S:
+        tally.ties += 1
+    else:
+        feasible = margin > 0
+        tally.feasible_lp += feasible
+        tally.feasible_step += out["ok"]
+        if not inside:
+            tally.outside += 1
+            tally.outside_feasible += feasible
+        assert out["ok"] == feasible, (f"LP margin {margin:.3e} (scale {S:.3g}), distribute says {out['ok']}", tally)
+        T = out["T"]
+        assert np.all(lo <= T) and np.all(T <= hi)
+        if feasible:
+            err = np.abs(A @ T - A @ c).max() / (np.abs(A).sum(axis=1).max() * S)
+            tally.wrench_err = max(tally.wrench_err, err)
+            assert err <= REL, (err, tally)
+            # a target moves the choice, not the verdict
+            assert out["ok_t"] and np.abs(A @ out["T_t"] - A @ c).max() <= REL * np.abs(A).sum(axis=1).max() * S
+    # gamma's interval over the whole null space
+    S_a = scale_of(lo, hi, a)
+    tally.gamma_tried += 1
+    if abs(lp_line_margin(A, a, b, lo, hi)) < TIE * S_a:
+        tally.gamma_ties += 1
+        return
+    ref = lp_gamma(A, a, b, lo, hi)
+    if ref[0] > ref[1]:
+        tally.gamma_empty += 1
+    for key, attr in (("gamma", "gamma_diff"), ("gamma_N", "gamma_diff_N")):
+        got = out[key]
+        if ref[0] > ref[1]:
+            assert got[0] > got[1], (key, got, ref)
+            continue
+        unit = max(abs(ref[0]), abs(ref[1]), S_a / max(np.abs(b).max(), 1e-300))
+        unit = min(unit, ds.BIG)
+        diff = max(abs(got[0] - ref[0]), abs(got[1] - ref[1])) / unit
+        setattr(tally, attr, max(getattr(tally, attr), diff))
+        assert diff <= REL, (key, got, ref, diff, str(tally))
+
+
+def random_box(rng, n, spec_box):
+    if rng.random() < 0.3:
+        return spec_box
+    scale = 10.0 ** rng.uniform(-1, 3)
+    lo = rng.uniform(0.0, 2.0, n) * scale
+    return lo, lo + rng.uniform(0.2, 5.0, n) * scale
+
+
+def random_wrench_state(rng, A, lo, hi):
+    """a, b from a wrench that some tension near the box delivers: inside, on the edge or beyond."""
+    m, n = A.shape
+    T0, half = (lo + hi) / 2, (hi - lo) / 2
+    reach = rng.choice([0.5, 0.9, 1.0, 1.2, 1.6, 3.0])
+    T_star = T0 + half * rng.uniform(-reach, reach, n)
+    if rng.random() < 0.3:  # a corner-ish tension: several cables at a limit
+        T_star = T0 + half * np.sign(rng.normal(size=n)) * reach
+    A_pinv = np.linalg.pinv(A)
+    a = T0 + A_pinv @ (A @ T_star - A @ T0)
+    tau_R = np.zeros(m) if rng.random() < 0.05 else A @ (half * rng.normal(size=n))
+    b = A_pinv @ tau_R
+    return a, b
+
+
+def run_states(rng, A_of, tally: Tally, count: int, spec_box) -> None:
+    for _ in range(count):
+        A = A_of()
+        m, n = A.shape
+        lo, hi = random_box(rng, n, spec_box)
+        a, b = random_wrench_state(rng, A, lo, hi)
+        g = rng.choice([0.0, rng.uniform(-2.0, 2.0)])
+        c = a + g * b
+        if rng.random() < 0.15:  # a tension inside the box, some entries exactly at a limit
+            c = rng.uniform(lo, hi)
+            at = rng.random(n) < 0.2
+            c[at] = np.where(rng.random(at.sum()) < 0.5, lo[at], hi[at])
+        check_state(tally, A, a, b, c, lo, hi)
+
+
+@pytest.mark.parametrize("name", ALL_ROBOTS)
+def test_against_lp(name):
+    spec, A_fun, q0 = robot(name)
+    rng = np.random.default_rng(zlib.crc32(name.encode()))
+    spec_box = (np.array(spec.T_min, dtype=float), np.array(spec.T_max, dtype=float))
+    tally = Tally()
+    run_states(rng, lambda: np.array(A_fun(q0 + 0.05 * rng.normal(size=q0.size))), tally, STATES, spec_box)
+    print(f"\n{name}: {tally}")
+    assert tally.feasible_lp == tally.feasible_step
+    assert tally.outside_feasible > 10 and tally.feasible_lp < tally.tried - tally.ties, str(tally)
+
+
+def degenerate_A(rng, kind: str, m: int, n: int) -> np.ndarray:
+    A = rng.normal(size=(m, n))
+    if kind == "fixed cable":  # the last cable alone acts on the last row: no null-space component
+        A[-1, :] = 0.0
+        A[:, -1] = 0.0
+        A[-1, -1] = rng.uniform(0.5, 2.0)
+    elif kind == "duplicated":
+        A[:, 1] = A[:, 0]
+    elif kind == "opposed":  # an antagonistic pair
+        A[:, 1] = -A[:, 0]
+    elif kind == "slack":  # a cable with no moment arm: e_i is in the null space
+        A[:, 2] = 0.0
+    return A
+
+
+@pytest.mark.parametrize("kind", ["fixed cable", "duplicated", "opposed", "slack"])
+@pytest.mark.parametrize("m,n", [(2, 6), (3, 8), (2, 4), (6, 8)])
+def test_degenerate_against_lp(kind, m, n):
+    rng = np.random.default_rng(zlib.crc32(f"{kind} {m} {n}".encode()))
+    tally = Tally()
+    run_states(rng, lambda: degenerate_A(rng, kind, m, n), tally, 60, (np.zeros(n), np.full(n, 5.0)))
+    print(f"\n{kind} {m}x{n}: {tally}")
+    assert tally.feasible_lp == tally.feasible_step
+    A = degenerate_A(rng, kind, m, n)
+    N = evaluate(A, *(np.zeros(n),) * 3, np.zeros(n), np.ones(n))["N"]
+    # A^+ = A^T (A A^T)^-1 (tension.py) carries cond(A)^2
+    tol = 1e-14 * np.linalg.cond(A) ** 2
+    assert np.abs(A @ N).max() < tol and np.abs(N.T @ N - np.eye(n - m)).max() < tol
+    if kind == "fixed cable":
+        assert np.abs(N[-1]).max() < tol
+
+
+def test_null_basis_ties():
+    """Exactly tied pivots (a symmetric A) still give an orthonormal basis of null(A)."""
+    A = np.array([[1.0, -1.0, 1.0, -1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 1.0, -1.0, -1.0]])
+    N = evaluate(A, *(np.zeros(6),) * 3, np.zeros(6), np.ones(6))["N"]
+    assert np.abs(A @ N).max() < 1e-14 and np.abs(N.T @ N - np.eye(4)).max() < 1e-14
+
+
+@pytest.mark.parametrize("name", ALL_ROBOTS)
+def test_continuity_along_a_path(name):
+    """Along a smooth path of q, with a wrench that a fixed corner-ish tension delivers (so c leaves the box
+    but a tension exists), the returned tension moves by O(step)."""
+    spec, A_fun, q0 = robot(name)
+    rng = np.random.default_rng(7)
+    n = len(spec.T_min)
+    lo, hi = np.array(spec.T_min, dtype=float), np.array(spec.T_max, dtype=float)
+    T0, half = (lo + hi) / 2, (hi - lo) / 2
+    T_star = T0 + half * np.sign(rng.normal(size=n)) * 0.9
+    amp, freq, phase = 0.05, rng.uniform(0.5, 2.0, (3, q0.size)), rng.uniform(0, 2 * np.pi, (3, q0.size))
+    steps = 2000
+    prev = None
+    worst_T = worst_c = 0.0
+    outside = 0
+    for s in np.linspace(0.0, 1.0, steps):
+        q = q0 + amp * np.sin(2 * np.pi * freq * s + phase).sum(axis=0)
+        A = np.array(A_fun(q))
+        c = T0 + np.linalg.pinv(A) @ (A @ T_star - A @ T0)
+        out = evaluate(A, c, np.zeros(n), c, lo, hi)
+        assert out["ok"]
+        outside += not (np.all(lo <= c) and np.all(c <= hi))
+        if prev is not None:
+            worst_T = max(worst_T, np.abs(out["T"] - prev[0]).max())
+            worst_c = max(worst_c, np.abs(c - prev[1]).max())
+        prev = (out["T"], c)
+    print(f"\n{name}: {steps} samples, c outside the box at {outside}; largest step of T {worst_T:.3g} N, "
+          f"of the line point c {worst_c:.3g} N (box width {float((hi - lo).max()):.3g} N)")
+    assert outside > 0
+    assert worst_T <= 20 * worst_c + 1e-12, (worst_T, worst_c)
+
+
+def test_operation_counts():
+    """CasADi instructions of each block for the shipped robots' sizes (inputs as free symbols)."""
+    rows = []
+    for name in ALL_ROBOTS:
+        spec, A_fun, _ = robot(name)
+        m, n = A_fun.size1_out(0), A_fun.size2_out(0)
+        A, A_pinv = ca.SX.sym("A", m, n), ca.SX.sym("Ap", n, m)
+        N = ca.SX.sym("N", n, n - m)
+        a, b, c, lo, hi = (ca.SX.sym(s, n) for s in ("a", "b", "c", "lo", "hi"))
+        counts = (
+            ca.Function("nb", [A, A_pinv], [ds.null_basis(A, A_pinv)]).n_instructions(),
+            ca.Function("gi", [a, b, N, lo, hi, A], [ca.vertcat(*ds.gamma_interval(a, b, N, lo, hi, A=A))],
+                        {"allow_free": True}).n_instructions(),
+            ca.Function("di", [c, N, lo, hi], [ca.vertcat(*ds.distribute(c, N, lo, hi))]).n_instructions(),
+        )
+        rows.append((name, n, m, *counts))
+        assert max(counts) < 20000
+    print("\nrobot n m null_basis gamma_interval distribute")
+    for row in rows:
+        print(" ".join(str(v) for v in row))
