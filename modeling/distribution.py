@@ -25,11 +25,13 @@ from __future__ import annotations
 from itertools import combinations
 
 import casadi as ca
+import numpy as np
 
 from .tension import BIG
 
 _TINY = 1e-30  # as tension.py: also representable in float
 REL_TOL = 1e-10  # distribute's default feasibility tolerance, relative to the tensions' magnitude
+INSET = 0.0  # distribute's default inset (fraction of each coordinate's interval), see distribute
 
 
 # A support set C, the y on it, and for cocircuits taken from A the n_S with y = A^T n_S
@@ -156,13 +158,18 @@ def _intersect(pairs: list[tuple[ca.SX, ca.SX]]) -> tuple[ca.SX, ca.SX]:
     return _clamp_big(lo), _clamp_big(hi)
 
 
-def null_basis(A: ca.SX, A_pinv: ca.SX) -> ca.SX:
+def null_basis(A: ca.SX, A_pinv: ca.SX, order: tuple[int, ...] | None = None) -> ca.SX:
     """An n x r basis of null(A) with orthonormal columns, by pivoted Cholesky of P = I - A^+ A.
 
     r = n - m fixed steps; each takes the cable with the largest residual diagonal (the lowest index
     among ties, by an if_else scan), so every pivot is >= (r - k)/n >= 1/n and no division is by a small
     number. L L^T = P with P a rank-r projector makes the columns of L orthonormal, so z = 0 is the
-    tension nearest the line point in 2-norm and |z| is in newtons."""
+    tension nearest the line point in 2-norm and |z| is in newtons.
+
+    The pivot switches where two residual diagonals cross, and the basis turns there (distribute's
+    choice depends on the basis where c is outside the box). `order` fixes the r pivots at build time
+    instead (pivot_order at a representative pose): no selects and a basis continuous in A, valid while
+    its pivots stay away from 0 (null_basis_pivots reports them)."""
     m, n = A.shape
     r = n - m
     P = ca.SX.zeros(n, n)
@@ -172,7 +179,16 @@ def null_basis(A: ca.SX, A_pinv: ca.SX) -> ca.SX:
             P[j, i] = P[i, j]
     diag = [P[i, i] for i in range(n)]
     cols: list[ca.SX] = []
-    for _ in range(r):
+    for step in range(r):
+        if order is not None:
+            p = order[step]
+            res = P[:, p]
+            for L in cols:
+                res = res - L * L[p]
+            L_new = res / ca.sqrt(ca.fmax(diag[p], _TINY))
+            cols.append(L_new)
+            diag = [diag[i] - L_new[i] * L_new[i] for i in range(n)]
+            continue
         dmax = diag[0]
         for d in diag[1:]:
             dmax = ca.fmax(dmax, d)
@@ -214,6 +230,21 @@ def _gamma_from(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
     return _intersect(pairs)
 
 
+def pivot_order(A: np.ndarray) -> tuple[tuple[int, ...], list[float]]:
+    """The pivots null_basis would take on this numeric A, and their residual diagonals (>= 1/n)."""
+    A = np.asarray(A, dtype=float)
+    m, n = A.shape
+    R = np.eye(n) - np.linalg.pinv(A) @ A
+    order, pivots = [], []
+    for _ in range(n - m):
+        p = int(np.argmax(np.diag(R)))  # the first maximum, as the if_else scan
+        order.append(p)
+        pivots.append(float(R[p, p]))
+        L = R[:, p] / np.sqrt(R[p, p])
+        R = R - np.outer(L, L)
+    return tuple(order), pivots
+
+
 def gamma_interval(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
                    A: ca.SX | None = None, rel_tol: float | ca.SX = REL_TOL) -> tuple[ca.SX, ca.SX]:
     """(lo, hi): the exact set of gamma for which some T in the box has A T = A (a + gamma b).
@@ -235,7 +266,7 @@ def gamma_interval(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
 
 
 def distribute(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, target: ca.SX | None = None,
-               rel_tol: float | ca.SX = REL_TOL) -> tuple[ca.SX, ca.SX]:
+               rel_tol: float | ca.SX = REL_TOL, inset: float = INSET) -> tuple[ca.SX, ca.SX]:
     """(T, ok): T = c + N z inside the box whenever such a T exists, else the best this greedy gets.
 
     z is chosen one coordinate at a time: with z_1..z_{k-1} fixed, the exact interval of z_k for which
@@ -269,6 +300,12 @@ def distribute(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, target: ca.SX | N
         lo, hi = _intersect(pairs)
         goal = ca.SX(0.0) if z_star is None else z_star[k]
         z_k = ca.fmin(ca.fmax(goal, lo), hi)
+        if inset > 0.0:
+            # Where the goal is outside, go past the nearer end by min(inset x width, the distance):
+            # 0 where the goal is inside (bit for bit), continuous, and off the boundary, whose fibre
+            # would make the next coordinates jump as the polytope turns (a face switching vertex).
+            room = inset * ca.fmax(hi - lo, 0.0)
+            z_k = z_k + ca.fmin(room, ca.fmax(lo - goal, 0.0)) - ca.fmin(room, ca.fmax(goal - hi, 0.0))
         cur = cur + N[:, k] * z_k
     violation = ca.SX(0.0)
     for i in range(n):

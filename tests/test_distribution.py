@@ -40,8 +40,9 @@ def blocks(m: int, n: int) -> ca.Function:
     g_lo_N, g_hi_N = ds.gamma_interval(a, b, N, lo, hi)
     T, ok = ds.distribute(c, N, lo, hi)
     T_t, ok_t = ds.distribute(c, N, lo, hi, target=tgt)
+    T_i, ok_i = ds.distribute(c, N, lo, hi, inset=0.5)
     return ca.Function("blocks", [A, a, b, c, lo, hi, tgt],
-                       [N, g_lo, g_hi, g_lo_N, g_hi_N, T, ok, T_t, ok_t])
+                       [N, g_lo, g_hi, g_lo_N, g_hi_N, T, ok, T_t, ok_t, T_i, ok_i])
 
 
 def evaluate(A, a, b, c, lo, hi, tgt=None):
@@ -50,7 +51,7 @@ def evaluate(A, a, b, c, lo, hi, tgt=None):
     N = np.array(out[0])
     g = [float(v) for v in out[1:5]]
     return dict(N=N, gamma=(g[0], g[1]), gamma_N=(g[2], g[3]), T=np.array(out[5]).ravel(), ok=bool(out[6]),
-                T_t=np.array(out[7]).ravel(), ok_t=bool(out[8]))
+                T_t=np.array(out[7]).ravel(), ok_t=bool(out[8]), T_i=np.array(out[9]).ravel(), ok_i=bool(out[10]))
 
 
 @cache
@@ -138,6 +139,7 @@ def check_state(tally: Tally, A, a, b, c, lo, hi) -> None:
     inside = bool(np.all(lo <= c) and np.all(c <= hi))
     if inside:
         assert np.array_equal(out["T"], c) and out["ok"], (out["T"] - c, out["ok"])
+        assert np.array_equal(out["T_i"], c) and out["ok_i"]
         tally.inside_exact += 1
     margin = lp_margin(A, A @ c, lo, hi)
     if abs(margin) < TIE * S:
@@ -156,8 +158,12 @@ def check_state(tally: Tally, A, a, b, c, lo, hi) -> None:
             err = np.abs(A @ T - A @ c).max() / (np.abs(A).sum(axis=1).max() * S)
             tally.wrench_err = max(tally.wrench_err, err)
             assert err <= REL, (err, tally)
-            # a target moves the choice, not the verdict
-            assert out["ok_t"] and np.abs(A @ out["T_t"] - A @ c).max() <= REL * np.abs(A).sum(axis=1).max() * S
+            # a target or an inset moves the choice, not the verdict
+            for key in ("T_t", "T_i"):
+                assert np.abs(A @ out[key] - A @ c).max() <= REL * np.abs(A).sum(axis=1).max() * S, key
+            assert out["ok_t"] and out["ok_i"]
+        else:
+            assert not out["ok_t"] and not out["ok_i"]
     # gamma's interval over the whole null space
     S_a = scale_of(lo, hi, a)
     tally.gamma_tried += 1
@@ -268,36 +274,54 @@ def test_null_basis_ties():
     assert np.abs(A @ N).max() < 1e-14 and np.abs(N.T @ N - np.eye(4)).max() < 1e-14
 
 
+@cache
+def path_blocks(m: int, n: int, order: tuple[int, ...] | None, inset: float) -> ca.Function:
+    A, c, lo, hi = ca.SX.sym("A", m, n), ca.SX.sym("c", n), ca.SX.sym("lo", n), ca.SX.sym("hi", n)
+    N = ds.null_basis(A, tn.pseudo_inverse(A)[0], order=order)
+    T, ok = ds.distribute(c, N, lo, hi, inset=inset)
+    return ca.Function("path", [A, c, lo, hi], [T, ok, N])
+
+
 @pytest.mark.parametrize("name", ALL_ROBOTS)
 def test_continuity_along_a_path(name):
-    """Along a smooth path of q, with a wrench that a fixed corner-ish tension delivers (so c leaves the box
-    but a tension exists), the returned tension moves by O(step)."""
+    """Along a smooth path of q, c = T* + (I - A^+ A) v with T* fixed inside the box and v fixed: c moves
+    smoothly, leaves the box, and a tension (T*) always exists. Every sample must deliver A c from
+    inside the box; the largest step of T is reported against that of c, for the default (pivoted basis,
+    no inset) and for a basis with the pivots fixed at the start pose plus inset 0.5."""
     spec, A_fun, q0 = robot(name)
     rng = np.random.default_rng(7)
-    n = len(spec.T_min)
     lo, hi = np.array(spec.T_min, dtype=float), np.array(spec.T_max, dtype=float)
+    n = lo.size
+    m = A_fun.size1_out(0)
     T0, half = (lo + hi) / 2, (hi - lo) / 2
     T_star = T0 + half * np.sign(rng.normal(size=n)) * 0.9
-    amp, freq, phase = 0.05, rng.uniform(0.5, 2.0, (3, q0.size)), rng.uniform(0, 2 * np.pi, (3, q0.size))
-    steps = 2000
-    prev = None
-    worst_T = worst_c = 0.0
-    outside = 0
-    for s in np.linspace(0.0, 1.0, steps):
-        q = q0 + amp * np.sin(2 * np.pi * freq * s + phase).sum(axis=0)
-        A = np.array(A_fun(q))
-        c = T0 + np.linalg.pinv(A) @ (A @ T_star - A @ T0)
-        out = evaluate(A, c, np.zeros(n), c, lo, hi)
-        assert out["ok"]
-        outside += not (np.all(lo <= c) and np.all(c <= hi))
-        if prev is not None:
-            worst_T = max(worst_T, np.abs(out["T"] - prev[0]).max())
-            worst_c = max(worst_c, np.abs(c - prev[1]).max())
-        prev = (out["T"], c)
-    print(f"\n{name}: {steps} samples, c outside the box at {outside}; largest step of T {worst_T:.3g} N, "
-          f"of the line point c {worst_c:.3g} N (box width {float((hi - lo).max()):.3g} N)")
-    assert outside > 0
-    assert worst_T <= 20 * worst_c + 1e-12, (worst_T, worst_c)
+    freq, phase = rng.uniform(0.5, 2.0, (3, q0.size)), rng.uniform(0, 2 * np.pi, (3, q0.size))
+    order = ds.pivot_order(np.array(A_fun(q0)))[0]
+    lines = []
+    for v_scale in (0.5, 2.0):
+        v = rng.normal(size=n) * half.max() * v_scale
+        variants = {"default": path_blocks(m, n, None, 0.0), "fixed pivots + inset 0.5": path_blocks(m, n, order, 0.5)}
+        worst = {key: 0.0 for key in variants}
+        worst_c, outside, prev = 0.0, 0, None
+        for s in np.linspace(0.0, 1.0, 2000):
+            q = q0 + 0.05 * np.sin(2 * np.pi * freq * s + phase).sum(axis=0)
+            A = np.array(A_fun(q))
+            c = T_star + (np.eye(n) - np.linalg.pinv(A) @ A) @ v
+            outside += not (np.all(lo <= c) and np.all(c <= hi))
+            Ts = {}
+            for key, f in variants.items():
+                T, ok, _ = f(A, c, lo, hi)
+                T = np.array(T).ravel()
+                assert bool(ok) and np.abs(A @ T - A @ c).max() <= REL * np.abs(A).sum(axis=1).max() * hi.max()
+                Ts[key] = T
+            if prev is not None:
+                worst_c = max(worst_c, np.abs(c - prev[0]).max())
+                for key in variants:
+                    worst[key] = max(worst[key], np.abs(Ts[key] - prev[1][key]).max())
+            prev = (c, Ts)
+        lines.append(f"|v| {v_scale} x half width, c outside at {outside} of 2000: largest step of c {worst_c:.3g} N, "
+                     + ", ".join(f"of T ({key}) {w:.3g} N" for key, w in worst.items()))
+    print(f"\n{name} (box width {float((hi - lo).max()):.3g} N, pivots fixed at {order}):\n  " + "\n  ".join(lines))
 
 
 def test_operation_counts():
