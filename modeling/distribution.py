@@ -1,0 +1,314 @@
+"""Tension distribution over the whole null space of A, as straight-line CasADi SX (issue 17, item 2).
+
+The law's tensions are T = c + N z with c on the paper's line (c = a + gamma b, tension.py) and N a basis
+of null(A): every such T delivers the same wrench A c. Which z keep T inside [T_min, T_max] is a
+polytope question that an LP answers with iterations; here it is answered in closed form, with a
+cost fixed at build time, by cocircuits:
+
+For B (n x s, full column rank) and a support set C of s + 1 cables, the vector y on C with
+y_j = (-1)^pos(j) det(B_{C minus j}) (the generalized cross product of the rows B_C) is orthogonal to
+range(B), so y^T T = y^T c for every T in c + range(B). Conversely these y are the facet normals of the
+zonotope "box projected along range(B)", so
+
+    exists u: T_min <= c + B u <= T_max   <=>   for every C: lo_C <= y_C^T c <= hi_C,
+    lo_C = sum_{i in C} min(y_i T_min_i, y_i T_max_i),  hi_C likewise with max,
+
+exactly, degenerate configurations included (a rank-deficient B_C gives y = 0, a void constraint). For
+B = N (s = r) this is wrench feasibility, A c in A [T_min, T_max] (the hyperplane-shifting method of the
+cable-robot literature), and y can be had from A instead: y = A^T n_S with n_S the generalized cross
+product of the m - 1 columns A_S, S the cables outside C.
+
+No loop count depends on data and nothing iterates; branches are ca.if_else / fmin / fmax selects.
+"""
+from __future__ import annotations
+
+from itertools import combinations
+
+import casadi as ca
+import numpy as np
+
+from .tension import BIG
+
+_TINY = 1e-30  # as tension.py: also representable in float
+REL_TOL = 1e-10  # distribute's default feasibility tolerance, relative to the tensions' magnitude
+INSET = 0.0  # distribute's default inset (fraction of each coordinate's interval), see distribute
+
+
+# A support set C, the y on it, and for cocircuits taken from A the n_S with y = A^T n_S
+Cocircuit = tuple[tuple[int, ...], list[ca.SX], "list[ca.SX] | None"]
+
+
+def _clamp_big(x: ca.SX) -> ca.SX:
+    return ca.fmin(ca.fmax(x, -BIG), BIG)
+
+
+class _Minors:
+    """Memoised minors det(M[rows, cols]) by Laplace expansion along the first column.
+
+    Expansion needs no division or pivoting (so no data-dependent branch), and the memo shares every
+    sub-minor between the support sets: the minors of N[:, k:] are built from those of N[:, k+1:], which
+    are exactly the ones the next coordinate of `distribute` needs."""
+
+    def __init__(self, M: ca.SX) -> None:
+        self.M = M
+        self._memo: dict[tuple[tuple[int, ...], tuple[int, ...]], ca.SX] = {}
+
+    def det(self, rows: tuple[int, ...], cols: tuple[int, ...]) -> ca.SX:
+        if not rows:
+            return ca.SX(1.0)
+        key = (rows, cols)
+        if key not in self._memo:
+            acc = ca.SX(0.0)
+            for t, row in enumerate(rows):
+                term = self.M[row, cols[0]] * self.det(rows[:t] + rows[t + 1:], cols[1:])
+                acc = acc - term if t % 2 else acc + term
+            self._memo[key] = acc
+        return self._memo[key]
+
+
+def _cocircuits_from_basis(minors: _Minors, n: int, cols: tuple[int, ...]) -> list[tuple[tuple[int, ...], list[ca.SX]]]:
+    """[(C, y_C)] for every (s+1)-subset C, y orthogonal to the columns `cols` (s of them) of the basis."""
+    out = []
+    for C in combinations(range(n), len(cols) + 1):
+        y = []
+        for t in range(len(C)):
+            d = minors.det(C[:t] + C[t + 1:], cols)
+            y.append(-d if t % 2 else d)
+        out.append((C, y))
+    return out
+
+
+def _cocircuits_from_rows(A: ca.SX) -> list[Cocircuit]:
+    """The same y for the whole null space, from A: for each (m-1)-subset S, y = A^T n_S on C = not S."""
+    m, n = A.shape
+    minors = _Minors(A.T)  # rows of A.T are cables: det(A.T[S, rows]) expands along the cables of S
+    out: list[Cocircuit] = []
+    for S in combinations(range(n), m - 1):
+        n_S = []
+        for t in range(m):
+            d = minors.det(S, tuple(range(t)) + tuple(range(t + 1, m)))
+            n_S.append(-d if t % 2 else d)
+        C = tuple(j for j in range(n) if j not in S)
+        y = [sum((n_S[t] * A[t, j] for t in range(m)), ca.SX(0.0)) for j in C]
+        out.append((C, y, n_S))
+    return out
+
+
+def _offsets(C: tuple[int, ...], y: list, d_min: ca.SX, d_max: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """min and max of y^T (T - x) over the box, from d_min = T_min - x and d_max = T_max - x.
+
+    Summed term by term, so no large sums cancel, and for x inside the box lo <= 0 <= hi holds in
+    floating point too: each d_min_i <= 0 <= d_max_i exactly, so each min is <= 0 and each max >= 0."""
+    lo, hi = ca.SX(0.0), ca.SX(0.0)
+    for i, yi in zip(C, y):
+        u, v = yi * d_min[i], yi * d_max[i]
+        lo, hi = lo + ca.fmin(u, v), hi + ca.fmax(u, v)
+    return lo, hi
+
+
+def _dot(C: tuple[int, ...], y: list, x: ca.SX) -> ca.SX:
+    acc = ca.SX(0.0)
+    for i, yi in zip(C, y):
+        acc = acc + yi * x[i]
+    return acc
+
+
+def _line_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, floor: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """The t with lo_C <= t beta <= hi_C (lo_C <= hi_C): all or nothing when beta = 0.
+
+    No constraint when hi_C - lo_C = sum |y_i| (T_max_i - T_min_i) < floor: y is zero to round-off (a
+    rank-deficient support, e.g. two parallel cables, whose minors from N come out as round-off rather
+    than as exact zeros); its bounds would be ratios of round-off."""
+    void = hi_C - lo_C < floor
+    nz = ca.fabs(beta) > _TINY
+    bs = ca.if_else(nz, beta, 1.0)
+    u, v = lo_C / bs, hi_C / bs
+    inside = ca.logic_or(void, ca.logic_and(lo_C <= 0.0, 0.0 <= hi_C))
+    lo = ca.if_else(ca.logic_and(nz, ca.logic_not(void)), ca.fmin(u, v), ca.if_else(inside, -BIG, BIG))
+    hi = ca.if_else(ca.logic_and(nz, ca.logic_not(void)), ca.fmax(u, v), ca.if_else(inside, BIG, -BIG))
+    return lo, hi
+
+
+def _z_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, reach: ca.SX, floor: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """The t with lo_C <= t beta <= hi_C, or no constraint when that strip is wider than `reach` or y
+    is zero to round-off (hi_C - lo_C < floor, as in _line_interval).
+
+    A strip that wide cannot decide a choice whose every feasible value is within +-reach/2: either it
+    holds the feasible ones or none exist (the final violation test sees that). What it removes is the
+    case that matters: beta at round-off level (the pivoted basis has exact zeros there) meeting a line
+    point on a limit to round-off, which would otherwise give an arbitrary bound or an empty interval."""
+    spread = hi_C - lo_C
+    relevant = ca.logic_and(spread >= floor, ca.fabs(beta) * reach > spread)
+    bs = ca.if_else(relevant, beta, 1.0)
+    u, v = lo_C / bs, hi_C / bs
+    return ca.if_else(relevant, ca.fmin(u, v), -BIG), ca.if_else(relevant, ca.fmax(u, v), BIG)
+
+
+def _widest(T_min: ca.SX, T_max: ca.SX) -> ca.SX:
+    w = T_max[0] - T_min[0]
+    for i in range(1, T_min.shape[0]):
+        w = ca.fmax(w, T_max[i] - T_min[i])
+    return w
+
+
+def _intersect(pairs: list[tuple[ca.SX, ca.SX]]) -> tuple[ca.SX, ca.SX]:
+    lo, hi = ca.SX(-BIG), ca.SX(BIG)
+    for lo_C, hi_C in pairs:
+        lo, hi = ca.fmax(lo, lo_C), ca.fmin(hi, hi_C)
+    return _clamp_big(lo), _clamp_big(hi)
+
+
+def null_basis(A: ca.SX, A_pinv: ca.SX, order: tuple[int, ...] | None = None) -> ca.SX:
+    """An n x r basis of null(A) with orthonormal columns, by pivoted Cholesky of P = I - A^+ A.
+
+    r = n - m fixed steps; each takes the cable with the largest residual diagonal (the lowest index
+    among ties, by an if_else scan), so every pivot is >= (r - k)/n >= 1/n and no division is by a small
+    number. L L^T = P with P a rank-r projector makes the columns of L orthonormal, so z = 0 is the
+    tension nearest the line point in 2-norm and |z| is in newtons.
+
+    The pivot switches where two residual diagonals cross, and the basis turns there (distribute's
+    choice depends on the basis where c is outside the box). `order` fixes the r pivots at build time
+    instead (pivot_order at a representative pose): no selects and a basis continuous in A, valid while
+    its pivots stay away from 0 (null_basis_pivots reports them)."""
+    m, n = A.shape
+    r = n - m
+    P = ca.SX.zeros(n, n)
+    for i in range(n):  # one triangle: P is symmetric, and exactly so this way
+        for j in range(i, n):
+            P[i, j] = (1.0 if i == j else 0.0) - ca.dot(A_pinv[i, :].T, A[:, j])
+            P[j, i] = P[i, j]
+    diag = [P[i, i] for i in range(n)]
+    cols: list[ca.SX] = []
+    for step in range(r):
+        if order is not None:
+            p = order[step]
+            res = P[:, p]
+            for L in cols:
+                res = res - L * L[p]
+            L_new = res / ca.sqrt(ca.fmax(diag[p], _TINY))
+            cols.append(L_new)
+            diag = [diag[i] - L_new[i] * L_new[i] for i in range(n)]
+            continue
+        dmax = diag[0]
+        for d in diag[1:]:
+            dmax = ca.fmax(dmax, d)
+        # Column of P and entries of the earlier columns at the pivot, selected by a scan from the
+        # bottom so the lowest index with the largest diagonal wins.
+        chosen = [P[:, n - 1]] + [L[n - 1] for L in cols]
+        for i in reversed(range(n - 1)):
+            take = diag[i] >= dmax
+            chosen = [ca.if_else(take, new, old) for new, old in zip([P[:, i]] + [L[i] for L in cols], chosen)]
+        res = chosen[0]
+        for L, L_p in zip(cols, chosen[1:]):
+            res = res - L * L_p
+        L_new = res / ca.sqrt(ca.fmax(dmax, _TINY))
+        cols.append(L_new)
+        diag = [diag[i] - L_new[i] * L_new[i] for i in range(n)]
+    return ca.horzcat(*cols) if cols else ca.SX.zeros(n, 0)
+
+
+def _gamma_from(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
+                A: ca.SX | None, rel_tol: float | ca.SX) -> tuple[ca.SX, ca.SX]:
+    """gamma_interval with the cocircuits from A when A is given, else from N.
+
+    From A, degenerate supports give exact zeros (n_S of parallel columns is 0 - 0), so no floor; from
+    the orthonormal N, y = 0 comes out as round-off, and a floor of rel_tol x the widest box keeps it out."""
+    d_min, d_max = T_min - a, T_max - a
+    floor = ca.SX(0.0) if A is not None else rel_tol * _widest(T_min, T_max)
+    if A is None:
+        n, r = N.shape
+        cocircuits: list[Cocircuit] = [(C, y, None) for C, y in _cocircuits_from_basis(_Minors(N), n, tuple(range(r)))]
+        Ab = ca.SX.zeros(0)
+    else:
+        cocircuits = _cocircuits_from_rows(A)
+        Ab = A @ b
+    pairs = []
+    for C, y, n_S in cocircuits:
+        lo_C, hi_C = _offsets(C, y, d_min, d_max)
+        beta = _dot(C, y, b) if n_S is None else ca.dot(ca.vertcat(*n_S), Ab)  # n_S^T A b = y^T b
+        pairs.append(_line_interval(beta, lo_C, hi_C, floor))
+    return _intersect(pairs)
+
+
+def pivot_order(A: np.ndarray) -> tuple[tuple[int, ...], list[float]]:
+    """The pivots null_basis would take on this numeric A, and their residual diagonals (>= 1/n)."""
+    A = np.asarray(A, dtype=float)
+    m, n = A.shape
+    R = np.eye(n) - np.linalg.pinv(A) @ A
+    order, pivots = [], []
+    for _ in range(n - m):
+        p = int(np.argmax(np.diag(R)))  # the first maximum, as the if_else scan
+        order.append(p)
+        pivots.append(float(R[p, p]))
+        L = R[:, p] / np.sqrt(R[p, p])
+        R = R - np.outer(L, L)
+    return tuple(order), pivots
+
+
+def gamma_interval(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
+                   A: ca.SX | None = None, rel_tol: float | ca.SX = REL_TOL) -> tuple[ca.SX, ca.SX]:
+    """(lo, hi): the exact set of gamma for which some T in the box has A T = A (a + gamma b).
+
+    One interval per cocircuit of the whole null space (C(n, m - 1) of them), intersected; clamped to
+    +-BIG, empty when lo > hi (tension.py's conventions). With A given, the cocircuits come from A or
+    from N, whichever costs fewer instructions for these sizes: decided at build time on stand-in
+    symbols, since the real N and A are expressions of q whose own cost would be counted too."""
+    if A is not None:
+        n, r = N.shape
+        m = A.shape[0]
+        sym = [ca.SX.sym(name, k) for name, k in (("a", n), ("b", n), ("l", n), ("h", n))]
+        Ns, As = ca.SX.sym("N", n, r), ca.SX.sym("A", m, n)
+        costs = [ca.Function("cost", [*sym, Ns, As], [ca.vertcat(*_gamma_from(
+                     sym[0], sym[1], Ns, sym[2], sym[3], X, rel_tol))]).n_instructions() for X in (None, As)]
+        if costs[0] <= costs[1]:
+            A = None
+    return _gamma_from(a, b, N, T_min, T_max, A, rel_tol)
+
+
+def distribute(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, target: ca.SX | None = None,
+               rel_tol: float | ca.SX = REL_TOL, inset: float = INSET) -> tuple[ca.SX, ca.SX]:
+    """(T, ok): T = c + N z inside the box whenever such a T exists, else the best this greedy gets.
+
+    z is chosen one coordinate at a time: with z_1..z_{k-1} fixed, the exact interval of z_k for which
+    z_{k+1..r} can still complete a tension in the box is the cocircuit condition for B = N[:, k+1:]
+    (the plain per-cable box for k = r); z_k is the point of it nearest the target's coordinate (0
+    without a target, so a c inside the box is returned bit for bit: rounding is monotone, so every
+    interval computed for it contains 0 exactly). The target is a tension; its coordinate is
+    z* = N^T (target - c), the projection onto c + null(A) for orthonormal N (null_basis's).
+
+    T is clipped to the box, which only removes round-off where ok holds. ok: the unclipped T violates
+    the box by at most rel_tol x max(|T_min|, |T_max|, |c|) (in exact arithmetic the same as "every
+    interval is nonempty"; it bounds what the clip changes, so A T = A c to round-off where ok)."""
+    n, r = N.shape
+    minors = _Minors(N)
+    z_star = None if target is None else N.T @ (target - c)
+    scale = ca.SX(_TINY)
+    for i in range(n):
+        scale = ca.fmax(scale, ca.fmax(ca.fmax(ca.fabs(T_min[i]), ca.fabs(T_max[i])), ca.fabs(c[i])))
+    # |z| <= |T - c| <= 2 sqrt(n) scale for any T in the box: strips wider than scale / rel_tol never decide
+    reach = scale / rel_tol
+    floor = rel_tol * _widest(T_min, T_max)
+    cur = c
+    for k in range(r):
+        d_min, d_max = T_min - cur, T_max - cur
+        pairs = []
+        for C, y in _cocircuits_from_basis(minors, n, tuple(range(k + 1, r))):
+            lo_C, hi_C = _offsets(C, y, d_min, d_max)
+            # y^T N_k by Laplace along column k is det(N[C, k:]): the same memoised node
+            beta = minors.det(C, tuple(range(k, r)))
+            pairs.append(_z_interval(beta, lo_C, hi_C, reach, floor))
+        lo, hi = _intersect(pairs)
+        goal = ca.SX(0.0) if z_star is None else z_star[k]
+        z_k = ca.fmin(ca.fmax(goal, lo), hi)
+        if inset > 0.0:
+            # Where the goal is outside, go past the nearer end by min(inset x width, the distance):
+            # 0 where the goal is inside (bit for bit), continuous, and off the boundary, whose fibre
+            # would make the next coordinates jump as the polytope turns (a face switching vertex).
+            room = inset * ca.fmax(hi - lo, 0.0)
+            z_k = z_k + ca.fmin(room, ca.fmax(lo - goal, 0.0)) - ca.fmin(room, ca.fmax(goal - hi, 0.0))
+        cur = cur + N[:, k] * z_k
+    violation = ca.SX(0.0)
+    for i in range(n):
+        violation = ca.fmax(violation, ca.fmax(T_min[i] - cur[i], cur[i] - T_max[i]))
+    T = ca.fmin(ca.fmax(cur, T_min), T_max)
+    return T, violation <= rel_tol * scale
