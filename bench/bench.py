@@ -58,7 +58,9 @@ from pvfc.paths import output_dir
 
 TIMING_FILES = ["pvfc_robot.h", "pvfc_states.h", "pvfc_timing.c"]
 C_BATCH = 1000
-C_TARGET_NS = 250.0         # target: c_step_ns <= 250 on this machine
+# The project's own goals for the seed (bench.json "targets", README "Benchmark"): not printed beside the
+# figures, where they would read as a verdict on the user's build.
+C_TARGET_NS = 250.0         # c_step_ns <= 250 on this machine
 QP_RATIO_TARGET = 50.0      # ... and >= 50x below qp_step_ns
 CALLGRIND_TARGET = 1500     # ... and at most 1,500 x86 instructions per step
 
@@ -73,6 +75,7 @@ def add_arguments(p) -> None:
     p.add_argument("--no-cross", action="store_true", help="skip the Cortex-M4 and armhf builds")
     p.add_argument("--no-callgrind", action="store_true", help="skip the valgrind instruction count")
     p.add_argument("--no-master", action="store_true", help="skip the `pvfc verify` master's real-time factor")
+    embedded.budget_arguments(p)
 
 
 # --- C timing harness ------------------------------------------------------------------------------
@@ -291,17 +294,17 @@ def emulation_rows(emu: dict) -> list[tuple[str, str, str]]:
 
 def format_table(r: dict) -> str:
     rows = [
-        ("C step (x86 -O2, median)", _fmt(r["c_step_ns"], " ns"), f"target <= {C_TARGET_NS:.0f} ns"),
+        ("C step (x86 -O2, median)", _fmt(r["c_step_ns"], " ns"), f"median of {r['c_steps']:,} calls"),
         ("CasADi Function from Python", _fmt(r["casadi_python_step_ns"], " ns"),
          f"{_fmt(r['ratios']['casadi_over_c'], 'x')} the C step"),
         ("QP per step (quadprog/qpsolvers)", _fmt(r["qp_step_ns"], " ns"),
-         f"{_fmt(r['ratios']['qp_over_c'], 'x')} the C step (target >= {QP_RATIO_TARGET:.0f}x)"),
+         f"{_fmt(r['ratios']['qp_over_c'], 'x')} the C step"),
         ("QP, quadprog called directly", _fmt(r["qp_quadprog_direct_ns"], " ns"),
          f"{_fmt(r['ratios']['qp_direct_over_c'], 'x')} the C step"),
         ("QP vs closed form (inside box)", _sci(r["qp_vs_closed_form_max_abs_T"], " N"),
          f"max |dT| on {r['closed_form_inside_box']} of {r['qp_samples']} samples"),
         ("callgrind instructions / step", _fmt(r["callgrind_instructions_per_step"], "", 0),
-         f"deterministic; target <= {CALLGRIND_TARGET:,}"),
+         "deterministic (valgrind), the ordinary path"),
         ("callgrind, every sample clipped", _fmt(r.get("callgrind_instructions_per_step_clipped"), "", 0),
          "the longest path: law, minimax gamma, law again"),
     ]
@@ -368,8 +371,9 @@ def emulation_report(spec: RobotSpec, files: dict[str, str], traj: Trajectory, c
 
 def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float = 10.0, samples: int | None = None,
               cross: bool = True, callgrind: bool = True, master: bool = True, robot_arg: str | None = None,
-              cache_dir: Path | None = None) -> dict:
+              cache_dir: Path | None = None, budgets: embedded.Budgets | None = None) -> dict:
     check_options(spec, steps, duration, samples)
+    budgets = budgets or embedded.Budgets()
     out = output_dir(out, "--out")
     files = embedded.controller_files(spec)
     lib = host_library(spec, files, cache_dir)
@@ -408,7 +412,8 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
                                  else {"error": "skipped (--no-master)"})
 
     if cross:
-        result["cortex_m4"] = {("float" if f else "double"): _try(embedded.m4_report, spec, files, f, cache_dir)
+        result["cortex_m4"] = {("float" if f else "double"): _try(embedded.m4_report, spec, files, f, cache_dir,
+                                                                    budgets)
                                for f in (False, True)}
         result["armhf"] = _try(embedded.compare_replays, spec, files, traj, cache_dir)
     else:
@@ -449,7 +454,7 @@ def run(args) -> int:
     out = Path(args.out)
     try:
         result = run_bench(spec, out, args.steps, args.duration, args.samples, not args.no_cross,
-                           not args.no_callgrind, not args.no_master, args.robot)
+                           not args.no_callgrind, not args.no_master, args.robot, budgets=embedded.budgets_of(args))
     except ToolMissing:
         raise  # a missing tool: the bench could not run (exit 2, pvfc.cli)
     except (EmbeddedError, subprocess.CalledProcessError) as exc:

@@ -57,6 +57,35 @@ from pvfc.paths import output_dir
 TEXT_BUDGET = 32 * 1024
 STACK_BUDGET = 1024
 
+
+@dataclass(frozen=True)
+class Budgets:
+    """What the user's part can hold: the image's flash (text) and the step's worst-case stack, in bytes.
+    Reported against, never a failure (the soft-float double build is over a small part's flash)."""
+    flash: int = TEXT_BUDGET
+    stack: int = STACK_BUDGET
+
+
+def _bytes(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive number of bytes, got {text!r}")
+    return value
+
+
+def budget_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--flash-budget", type=_bytes, default=TEXT_BUDGET, metavar="BYTES",
+                   help=f"flash the image may use (text), reported against (default {TEXT_BUDGET}: 32 KiB)")
+    p.add_argument("--stack-budget", type=_bytes, default=STACK_BUDGET, metavar="BYTES",
+                   help=f"worst-case stack of one step, reported against (default {STACK_BUDGET}: 1 KiB)")
+
+
+def budgets_of(args: argparse.Namespace) -> Budgets:
+    return Budgets(args.flash_budget, args.stack_budget)
+
 FIRMWARE_DIR = Path(str(package_files("pvfc.bench") / "firmware"))
 FIRMWARE_COMMON = ["firmware.c", "firmware.h", "board.h"]
 M4_STARTUP = ["startup_cortex_m4.c", "cortex_m4.ld"]
@@ -284,8 +313,10 @@ def step_stack(target: Target, result: BuildResult, robot: str) -> StackReport:
     return StackReport(chain, total, su_chain, dynamic)
 
 
-def m4_report(spec: RobotSpec, files: dict[str, str], use_float: bool, cache_dir: Path | None = None) -> dict:
+def m4_report(spec: RobotSpec, files: dict[str, str], use_float: bool, cache_dir: Path | None = None,
+              budgets: Budgets | None = None) -> dict:
     """Sizes, stack and forbidden symbols of the Cortex-M4 firmware image of one precision."""
+    budgets = budgets or Budgets()
     fw, image = build_m4_image(spec, files, use_float, cache_dir)
     size = image_size(CORTEX_M4, fw.executable)
     stack = step_stack(CORTEX_M4, fw, spec.name)
@@ -299,10 +330,10 @@ def m4_report(spec: RobotSpec, files: dict[str, str], use_float: bool, cache_dir
         "stack_step": stack.total,
         "stack": stack.as_dict(),
         "forbidden_symbols": forbidden_symbols(CORTEX_M4, fw.executable),
-        "text_budget": TEXT_BUDGET,
-        "stack_budget": STACK_BUDGET,
-        "text_within_budget": size["text"] <= TEXT_BUDGET,
-        "stack_within_budget": stack.total <= STACK_BUDGET,
+        "text_budget": budgets.flash,
+        "stack_budget": budgets.stack,
+        "text_within_budget": size["text"] <= budgets.flash,
+        "stack_within_budget": stack.total <= budgets.stack,
     }
 
 
@@ -572,26 +603,28 @@ def run_firmware_linux(spec: RobotSpec, files: dict[str, str], iterations: int =
 
 def format_m4(report: dict) -> str:
     st = report["stack"]
-    return (f"Cortex-M4F {report['precision']:6s}: text {report['text']} B (budget {TEXT_BUDGET}), "
+    return (f"Cortex-M4F {report['precision']:6s}: text {report['text']} B (budget {report['text_budget']}), "
             f"data {report['data']} B, bss {report['bss']} B, step stack {report['stack_step']} B "
-            f"(generated {st['generated_code']} + library {st['library']}; budget {STACK_BUDGET}), "
+            f"(generated {st['generated_code']} + library {st['library']}; budget {report['stack_budget']}), "
             f"heap/stdio symbols: {', '.join(report['forbidden_symbols']) or 'none'}")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=None, help="write embedded.json here")
+    budget_arguments(p)
 
 
 def run(args: argparse.Namespace) -> int:
     """Exit status 0: both images built without heap or stdio; 1: a build failed or the image allocates;
     2 (pvfc.cli): the cross toolchain is missing, nothing could be built."""
     spec = load_spec(args.robot)
+    budgets = budgets_of(args)
     files = controller_files(spec)
     report = {}
     for use_float in (False, True):
         key = "float" if use_float else "double"
         try:
-            report[key] = m4_report(spec, files, use_float)
+            report[key] = m4_report(spec, files, use_float, budgets=budgets)
             print(format_m4(report[key]))
         except ToolMissing:
             raise

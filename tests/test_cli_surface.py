@@ -69,3 +69,15 @@ def test_the_results_table_fits_long_names_and_values():
         for end in starts:
             assert row[end - 1] != " ", (row, end)
     assert rows[1].startswith(names[1] + " ") and "n/a" in rows[0]
+
+
+@pytest.mark.parametrize("command", ["embedded", "bench"])
+def test_image_budgets_are_user_options_with_the_documented_defaults(command, capsys):
+    from pvfc.bench import embedded
+
+    args = build_parser([command]).parse_args([command, "--flash-budget", "4096"])
+    assert embedded.budgets_of(args) == embedded.Budgets(flash=4096, stack=1024)
+    assert embedded.budgets_of(build_parser([command]).parse_args([command])) == embedded.Budgets(32768, 1024)
+    with pytest.raises(SystemExit):
+        build_parser([command]).parse_args([command, "--stack-budget", "-1"])
+    assert "must be a positive number of bytes" in capsys.readouterr().err
