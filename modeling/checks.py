@@ -2,12 +2,16 @@
 
 - Ebar: on the task path and at every start point, Ebar must exceed V^T M V / 2, else the flywheel
   field rho_f is imaginary there. Reports the margin and the band around the path in which it holds.
-- Wrench closure: along the task path, A(q) must have full row rank and a strictly positive
-  null-space vector (the cables can hold any wrench with enough pretension). Reports where it fails,
-  the smallest singular value of A, and the zero-wrench tension-distribution margin.
+- Rank: along the task path, A(q) must have full row rank (every direction of generalised force).
+- Wrench closure: a strictly positive null-space vector of A (the cables can hold any wrench with enough
+  pretension). Required only where nothing but the cables holds the robot: where gravity does no work on any
+  motion (g(q) = 0 all along the path; a zero `gravity`). Under gravity a suspended (crane-type) robot never
+  has closure and needs none, gravity being the force its cables pull against: closure is then reported as
+  information. Reports where it is lost, the smallest singular value of A, and the zero-wrench margin.
 - Wrench feasibility: along the path, some tension inside [T_min, T_max] must deliver gravity plus the
   field's dynamic load (the generalised force that follows the field exactly, Controller.load_function).
-  Reports the margin (how far inside the box the best such tension stays) and where it is smallest.
+  Reports the margin (how far inside the box the best such tension stays) and where it is smallest. Under
+  gravity this is what decides whether the cables hold the robot.
 - Cable interference (a warning): the straight cable segments, anchor to attachment, must stay apart
   along the path (planar robots: not cross).
 """
@@ -110,6 +114,8 @@ class DesignReport:
     closure_min: float
     margin_min: float
     closure_fail: list[tuple[float, ...]] = field(default_factory=list)
+    closure_required: bool = True          # False under gravity: closure is information, feasibility decides
+    closure_samples: int = 90              # the points the closure and feasibility checks sample
     wrench_margin_min: float = math.nan    # gravity plus the field's load: smallest margin along the path [N]
     wrench_margin_at: tuple[float, ...] = ()
     law_margin_min: float = math.nan       # the law's own tension (T0 + A^+ (tau - A T0)) on the path [N]
@@ -134,6 +140,11 @@ class DesignReport:
         lines.append(f"  along the path: smallest singular value of A {self.sigma_min:.3f}, "
                      f"wrench-closure measure {self.closure_min + 0.0:.3f} N, "  # + 0.0: no '-0.000'
                      f"zero-wrench tension margin {self.margin_min + 0.0:.3f} N")
+        if not self.closure_required:
+            lost = (f"lost at {len(self.closure_fail)} of {self.closure_samples} sampled points" if self.closure_fail
+                    else "holds at every sampled point")
+            lines.append(f"  wrench closure {lost}: information only, not required under gravity (gravity is the "
+                         f"force the cables pull against); wrench feasibility below decides")
         if self.wrench_margin_at:
             lines.append(f"  wrench feasibility (gravity + the field's load) along the path: tension margin "
                          f"{self.wrench_margin_min + 0.0:.3f} N, smallest at {_fmt(self.wrench_margin_at)} m; "
@@ -274,28 +285,71 @@ class _Closure:
     closure_min: float
     margin_min: float
     margin_at: tuple[float, ...]
-    fails: list[tuple[float, ...]]
+    fails: list[tuple[float, ...]]        # closure lost: rank lost, a non-finite A, or no positive null vector
+    rank_fails: list[tuple[float, ...]] = field(default_factory=list)  # rank lost or a non-finite A only
+
+
+# A has lost a direction of generalised force where sigma_min(A) <= RANK_TOL x sigma_max(A), i.e. where its
+# condition number reaches 1e6. Relative, because A's entries have no common unit (direction cosines in
+# force rows, lever arms in m in moment rows and in a serial arm's): an absolute bound would depend on the
+# robot's size. At cond(A) = 1e6 the law's A^+ already turns double round-off (1e-16) into 1e-10 of the
+# tension, and float round-off (6e-8) into 6e-2: no design should sit there. (The seed: cond(A) <= 3.)
+RANK_TOL = 1e-6
+# The measure of wrench closure is normalised (mean tension 1, see closure_lp): dimensionless; 1e-9 is the
+# LP's round-off, not a unit.
+CLOSURE_TOL = 1e-9
 
 
 def _closure(ctx: _Context, path_samples: int, closure_samples: int) -> _Closure:
     """Along the path: A of full rank with a strictly positive null-space vector, and the zero-wrench margin."""
     structure = ctx.fns["structure"]
     T_min, T_max = np.array(ctx.spec.T_min), np.array(ctx.spec.T_max)
-    sig, clo, mar, fails = np.inf, np.inf, np.inf, []
+    sig, clo, mar = np.inf, np.inf, np.inf
+    fails: list[tuple[float, ...]] = []
+    rank_fails: list[tuple[float, ...]] = []
     mar_at: tuple[float, ...] = (math.nan, math.nan)
     for idx in np.linspace(0, path_samples - 1, closure_samples).astype(int):
         A = np.array(structure(ctx.qs[idx]))
+        where = tuple(float(v) for v in ctx.path[idx])
         if not np.all(np.isfinite(A)):  # a cable of zero length: its direction is undefined
-            fails.append(tuple(ctx.path[idx]))
+            fails.append(where)
+            rank_fails.append(where)
             continue
-        s_min = float(np.linalg.svd(A, compute_uv=False)[-1])
+        sv = np.linalg.svd(A, compute_uv=False)
+        s_min = float(sv[-1])
         closure, margin = closure_lp(A, T_min, T_max)
         if margin < mar:
-            mar_at = tuple(float(v) for v in ctx.path[idx])
+            mar_at = where
         sig, clo, mar = min(sig, s_min), min(clo, closure), min(mar, margin)
-        if s_min < 1e-6 or closure <= 1e-9:
-            fails.append(tuple(ctx.path[idx]))
-    return _Closure(sig, clo, mar, mar_at, fails)
+        rank_lost = not s_min > RANK_TOL * float(sv[0])
+        if rank_lost:
+            rank_fails.append(where)
+        if rank_lost or closure <= CLOSURE_TOL:
+            fails.append(where)
+    return _Closure(sig, clo, mar, mar_at, fails, rank_fails)
+
+
+# Gravity does no work on any motion of the robot when its generalised force g(q) vanishes on the whole path
+# (exactly so for a zero `gravity`, whose g is the constant 0): then nothing but the cables holds the robot
+# and wrench closure is required. Otherwise g(q) is of the order of the weight times a lever arm; what is
+# left of it below GRAVITY_ROUNDOFF x weight x max(1 m, the path's distance from the origin) is round-off.
+GRAVITY_ROUNDOFF = 1e-12
+
+
+def robot_weight(spec: RobotSpec) -> float:
+    """|gravity| times the robot's mass [N] (the body's, or the links' sum)."""
+    mass = spec.body.mass if spec.body is not None else sum(link.mass for link in spec.links)
+    return float(mass * np.linalg.norm(spec.gravity))
+
+
+def _gravity_acts(ctx: _Context) -> bool:
+    """Whether gravity's generalised force g(q) is nonzero somewhere on the path (beyond round-off)."""
+    if not ctx.spec.has_gravity:
+        return False
+    g = ctx.fns["gravity"]
+    largest = max(float(np.linalg.norm(np.array(g(q)).ravel())) for q in ctx.qs)
+    reach = max(1.0, float(np.max(np.linalg.norm(ctx.path, axis=1))))
+    return largest > GRAVITY_ROUNDOFF * robot_weight(ctx.spec) * reach
 
 
 # h times the fastest rate of the held-tension dynamics (sqrt of the largest |eigenvalue| of
@@ -381,16 +435,26 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
     start_energies = _starts(ctx, starts if starts is not None else [("spec", start_configuration(spec))], errors,
                              warnings)
     cl = _closure(ctx, path_samples, closure_samples)
-    if cl.fails:
+    closure_required = not _gravity_acts(ctx)
+    if closure_required and cl.fails:
         where = ", ".join(_fmt(x) for x in cl.fails[:5])
         errors.append(f"wrench closure is lost on the task path at {len(cl.fails)} of {closure_samples} sampled "
                       f"points, e.g. {where} m: move the cable anchors ([[cable]] anchor) or the path ([field])")
+    elif cl.rank_fails:
+        where = ", ".join(_fmt(x) for x in cl.rank_fails[:5])
+        errors.append(f"the structure matrix A loses full row rank (or a cable has zero length) on the task path at "
+                      f"{len(cl.rank_fails)} of {closure_samples} sampled points, e.g. {where} m: the cables cannot "
+                      f"produce every direction of generalised force there; move the cable anchors ([[cable]] "
+                      f"anchor) or the path ([field])")
+    blocked = bool(cl.rank_fails) or (closure_required and bool(cl.fails))
     wr = _wrench(ctx, controller, closure_samples)
-    if not cl.fails and wr.margin < 0.0:
+    if not blocked and wr.margin < 0.0:
+        weight = ("" if closure_required else
+                  f"; the cables must hold the robot's weight, {robot_weight(spec):.4g} N, against gravity")
         errors.append(f"no tension inside [T_min, T_max] delivers gravity plus the field's load near "
-                      f"{_fmt(wr.at)} m (the best one leaves the box by {-wr.margin:.3g} N): raise "
+                      f"{_fmt(wr.at)} m (the best one leaves the box by {-wr.margin:.3g} N{weight}): raise "
                       f"limits.T_max, lower field.speed, or move the path ([field] center) or the anchors")
-    elif not cl.fails and wr.law_margin < 0.0:
+    elif not blocked and wr.law_margin < 0.0:
         errors.append(f"the law's tension distribution T0 + A^+ (tau - A T0) leaves [T_min, T_max] by "
                       f"{-wr.law_margin:.3g} N near {_fmt(wr.law_at)} m although tensions inside exist (margin "
                       f"{wr.margin:.3g} N): on the path gamma cannot move it, so the controller would clip and "
@@ -407,7 +471,7 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
                         f"{_fmt(wr.sampling_at)} m (above {SAMPLING_WARN:g}): the robot moves noticeably within a "
                         f"period, and runs above about 0.15 have diverged; shorten the period or check the "
                         f"inertia ([body] inertia)")
-    if not cl.fails and cl.margin_min < 0.0:
+    if closure_required and not cl.fails and cl.margin_min < 0.0:
         warnings.append(f"the zero-wrench tension margin is negative ({cl.margin_min:.3g} N) near "
                         f"{_fmt(cl.margin_at)} m: no tension inside [T_min, T_max] holds "
                         f"the robot at rest there without gravity, so expect tensions outside the limits; "
@@ -427,6 +491,7 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
                         path_energy_argmax=tuple(float(v) for v in path[imax]),
                         band_inner=inner, band_outer=outer, start_energies=start_energies,
                         sigma_min=cl.sigma_min, closure_min=cl.closure_min, margin_min=cl.margin_min,
-                        closure_fail=cl.fails, errors=errors, warnings=warnings,
+                        closure_fail=cl.fails, closure_required=closure_required,
+                        closure_samples=closure_samples, errors=errors, warnings=warnings,
                         wrench_margin_min=wr.margin, wrench_margin_at=wr.at, law_margin_min=wr.law_margin,
                         law_margin_at=wr.law_at, interference=interference, sampling=wr.sampling)

@@ -59,3 +59,60 @@ def test_closure_lp_on_known_cases():
     # both pull the same way: no closure
     closure, _ = closure_lp(np.array([[1.0, 1.0]]), np.zeros(2), np.full(2, 4.0))
     assert closure <= 1e-9
+
+
+# ---- suspended robots: closure is information under gravity, feasibility decides -------------------------
+
+def _crane(**changes) -> dict:
+    """A 2 kg point mass in a vertical plane hanging from three cables, every anchor above the path: no
+    tension distribution can pull it down, so wrench closure never holds; gravity does."""
+    data = {
+        "name": "crane3", "kind": "point_mass", "gravity": [0.0, -9.81], "body": {"mass": 2.0},
+        "cable": [{"anchor": [-1.0, 1.0]}, {"anchor": [0.0, 1.2]}, {"anchor": [1.0, 1.0]}],
+        "limits": {"T_min": 0.0, "T_max": 20.0},
+        "field": {"kind": "circle", "center": [0.0, 0.1], "radius": 0.3, "sigma": 0.2, "speed": 0.3},
+        "controller": {"m_f": 1.0, "Ebar": 0.5, "gamma": 1.0, "gamma_mode": "adaptive", "period": 0.001},
+        "start": {"q": [0.3, 0.1]},
+    }
+    data.update(changes)
+    return data
+
+
+def test_a_suspended_robot_passes_with_closure_as_information():
+    r = design_report(parse_spec(_crane(), "crane3.toml"), path_samples=72, closure_samples=12)
+    assert not r.errors, r.errors
+    assert not r.closure_required
+    assert len(r.closure_fail) == 12 and r.closure_min < 0.0   # closure lost everywhere: all cables pull up
+    assert r.wrench_margin_min > 5.0                            # 2 kg on three 20 N cables: room to spare
+    text = r.text()
+    assert "wrench closure lost at 12 of 12 sampled points: information only, not required under gravity" in text
+    assert "ERROR" not in text
+    # the zero-wrench margin (holding the robot without gravity) means nothing here: no warning about it
+    assert not any("zero-wrench" in w for w in r.warnings)
+
+
+def test_a_suspended_robot_too_heavy_for_its_cables_is_refused():
+    # three cables of at most 5 N cannot hold 19.62 N
+    r = design_report(parse_spec(_crane(limits={"T_min": 0.0, "T_max": 5.0}), "weak.toml"),
+                      path_samples=72, closure_samples=12)
+    assert len(r.errors) == 1, r.errors
+    assert "no tension inside [T_min, T_max] delivers gravity plus the field's load" in r.errors[0]
+    assert "the cables must hold the robot's weight, 19.62 N, against gravity" in r.errors[0]
+    assert r.wrench_margin_min < 0.0
+    with pytest.raises(DesignError, match="design check failed"):
+        r.raise_if_failed()
+
+
+def test_without_gravity_the_same_robot_needs_closure():
+    r = design_report(parse_spec(_crane(gravity=[0.0, 0.0]), "floating.toml"), path_samples=72,
+                      closure_samples=12)
+    assert r.closure_required
+    assert len(r.errors) == 1 and r.errors[0].startswith("wrench closure is lost on the task path at 12 of 12")
+    assert "information only" not in r.text()
+
+
+def test_a_rank_deficient_structure_matrix_is_refused_under_gravity():
+    # two cables from the same anchor pull along one line: no horizontal force at all
+    cables = [{"anchor": [0.0, 1.2]}, {"anchor": [0.0, 1.2]}, {"anchor": [0.0, 1.2]}]
+    r = design_report(parse_spec(_crane(cable=cables), "line.toml"), path_samples=72, closure_samples=12)
+    assert any(e.startswith("the structure matrix A loses full row rank") for e in r.errors), r.errors
