@@ -26,10 +26,32 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cc", default="cc", help="C compiler for the check (default: cc)")
 
 
-# What the compile check accepts: double must reproduce CasADi to round-off; float to well below
-# the resolution of a cable tension sensor.
-DOUBLE_TOL = 1e-9
-FLOAT_TOL = 1e-3
+# What the compile check accepts, relative to the robot's largest tension limit max(T_max) (its scale in N:
+# round-off grows with the size of the numbers, and the law's tensions are of the order of T_max):
+# - float: FLOAT_TOL x max(T_max). Single precision rounds each operation to u = 2^-24 = 6.0e-8 of its
+#   result; the law kernel is 1,560 (seed) to 7,400 (CASPR's CoGiRo) CasADi operations. Their errors have
+#   random signs (sqrt(7,400) x 6e-8 = 5e-6 is the typical size), and 2e-4 is what 3,300
+#   operations give when every error adds with the same sign. Measured, of max(T_max): 9e-8 (seed), 4e-6
+#   (IPAnema_1 `original`), 1.0e-5 (The_Cable_Robot_Simulator `normal`, T_max = 14 kN, where A T0 adds eight
+#   7.5 kN tensions into a 1 kN weight). 2e-4 of T_max is also below a load cell's resolution (about 0.02 % of
+#   full scale), while a wrong law is off by a share of T itself. The seed (T_max 5 N): 1e-3 N, as before.
+# - double: DOUBLE_TOL x max(T_max). u = 2^-53 = 1.1e-16 over the same 1,560 to 7,400 operations: at most
+#   8e-13; 2e-10 leaves a factor of ~250 for the conditioning of A and such cancellation. The seed: 1e-9 N,
+#   as before. Measured: 0 (the C code runs CasADi's own operations in CasADi's order) for the seed and the
+#   CASPR sets above.
+FLOAT_TOL = 2e-4
+DOUBLE_TOL = 2e-10
+
+
+def tension_scale(spec) -> float:
+    """The robot's scale in newtons, max(T_max): what the compile check's tolerances are relative to."""
+    return float(max(spec.T_max))
+
+
+def compile_tolerances(spec) -> tuple[float, float]:
+    """(double, float): the largest |dT| [N] the compile check accepts between the C step and CasADi's."""
+    scale = tension_scale(spec)
+    return DOUBLE_TOL * scale, FLOAT_TOL * scale
 
 
 class CompileCheckMismatch(BuildError):
@@ -55,12 +77,15 @@ def compile_check(spec, controller: Controller, out: Path, cc: str) -> str:
             c.step(q, dq, h)
             ref = controller.step(q=q, dq=dq, h=h, p=p, **state)
             errors[label] = float(np.max(np.abs(c.T - np.array(ref["T"]).ravel())))
-    if not errors["double"] <= DOUBLE_TOL or not errors["float"] <= FLOAT_TOL:
+    tol_double, tol_float = compile_tolerances(spec)
+    if not errors["double"] <= tol_double or not errors["float"] <= tol_float:
         raise CompileCheckMismatch(f"the compiled controller disagrees with CasADi at the start: max |dT| = "
-                         f"{errors['double']:.3g} N (double, allowed {DOUBLE_TOL:g}), {errors['float']:.3g} N "
-                         f"(float, allowed {FLOAT_TOL:g})")
+                         f"{errors['double']:.3g} N (double, allowed {tol_double:.3g}), {errors['float']:.3g} N "
+                         f"(float, allowed {tol_float:.3g}): the tolerances are {DOUBLE_TOL:g} (double) and "
+                         f"{FLOAT_TOL:g} (float) x max(T_max) = {tension_scale(spec):g} N")
     return (f"compile check: -std=c99 -pedantic -Wall -Wextra -Werror clean (double and float); "
-            f"C vs CasADi max |dT| at the start = {errors['double']:.3g} N (double), {errors['float']:.3g} N (float)")
+            f"C vs CasADi max |dT| at the start = {errors['double']:.3g} N (double, allowed {tol_double:.3g}), "
+            f"{errors['float']:.3g} N (float, allowed {tol_float:.3g})")
 
 
 def run(args: argparse.Namespace) -> int:

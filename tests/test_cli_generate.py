@@ -68,3 +68,40 @@ def test_a_missing_compiler_or_toolchain_exits_2_in_every_command(tmp_path, monk
     monkeypatch.setenv("PATH", str(tmp_path / "empty"))  # no cross toolchain
     assert main(["embedded"]) == 2
     assert "not found on PATH" in capsys.readouterr().err
+
+
+def _scaled_seed(k: float, masses: float = 1.0):
+    """The seed with tension limits k times its own (and, optionally, links `masses` times heavier)."""
+    from dataclasses import replace
+
+    from pvfc.modeling.spec import load_spec
+
+    seed = load_spec(builtin_spec_path("seed"))
+    links = tuple(replace(link, mass=link.mass * masses, inertia=link.inertia * masses) for link in seed.links)
+    return replace(seed, links=links, T_min=tuple(t * k for t in seed.T_min), T_max=tuple(t * k for t in seed.T_max))
+
+
+@pytest.mark.slow  # four builds of the controller (~7 s)
+def test_the_compile_check_tolerance_scales_with_the_tension_limits(tmp_path):
+    """The seed's limits x 1e4 (T_max = 50 kN): float round-off grows with the tensions past an absolute 1e-3 N,
+    but stays far inside 2e-4 x max(T_max) = 10 N; a controller whose C is another robot's still fails."""
+    import re
+
+    import pvfc.codegen.commands as commands
+    from pvfc.codegen.generate import render_controller, write_files
+    from pvfc.modeling.controller import Controller
+
+    spec = _scaled_seed(1e4)
+    assert commands.compile_tolerances(spec) == pytest.approx((1e-5, 10.0))
+    assert commands.compile_tolerances(_scaled_seed(1.0)) == pytest.approx((1e-9, 1e-3))  # the seed: unchanged
+    controller = Controller(spec)
+    write_files(render_controller(spec, controller), tmp_path / "right")
+    line = commands.compile_check(spec, controller, tmp_path / "right", "cc")
+    float_error = float(re.search(r"([0-9.e+-]+) N \(float", line).group(1))
+    assert 1e-3 < float_error < 1.0, line  # the old absolute tolerance would have refused this controller
+    # the C of a robot with 1e4 times heavier links: the law's load differs by thousands of newtons
+    heavy = _scaled_seed(1e4, masses=1e4)
+    write_files(render_controller(heavy, Controller(heavy)), tmp_path / "wrong")
+    rule = r"float, allowed 10\): the tolerances are 2e-10 \(double\) and 0.0002 \(float\) x max\(T_max\) = 50000 N"
+    with pytest.raises(commands.CompileCheckMismatch, match=rule):
+        commands.compile_check(spec, controller, tmp_path / "wrong", "cc")
