@@ -25,7 +25,7 @@ import numpy as np
 from scipy.optimize import linprog
 
 from .controller import Controller
-from .fields import field_class
+from .fields import field_class, path_size
 from .spec import RobotSpec, SpecError
 from .start import orientation_target, start_configuration
 from .variables import parameter_index, parameter_vector_default
@@ -35,8 +35,20 @@ class DesignError(SpecError):
     """The spec is well-formed but the design does not work (Ebar too small, no wrench closure)."""
 
 
-# Cable segments closer than this along the path are reported as interfering [m].
+# Cable segments closer than this along the path are reported as interfering [m] (a warning: a physical
+# clearance of the order of a cable's diameter, which does not grow with the path).
 CABLE_CLEARANCE = 0.005
+
+# Lengths that decide pass or fail scale with the path: LENGTH_TOL x path_size(field) (1e-6 m for the seed's
+# 0.5 m circle, as before the rule). A point the IK reaches is met to 1e-12 m (ik_track's stopping test), one out
+# of reach is missed by its distance to the workspace's edge; a cable is of zero length (its direction, hence A,
+# undefined) below the same bound. 2e-6 of the path is a millionth-scale length that no design sits at.
+LENGTH_TOL = 2e-6
+
+
+def length_tolerance(spec: RobotSpec) -> float:
+    """LENGTH_TOL x the path's size [m]: how far the IK may miss a path point, and the shortest cable."""
+    return LENGTH_TOL * path_size(dict(spec.field.params))
 
 
 def _fmt(point) -> str:
@@ -201,7 +213,7 @@ def _path_energy(ctx: _Context, errors: list[str]) -> tuple[np.ndarray, int]:
     """The path must stay in reach, and Ebar above V^T M V / 2 all along it."""
     fk, path, Ebar = ctx.fns["fk"], ctx.path, ctx.spec.controller.Ebar
     reached = np.array([np.linalg.norm(np.array(fk(q)).ravel() - x) for q, x in zip(ctx.qs, path)])
-    if reached.max() > 1e-6:
+    if reached.max() > length_tolerance(ctx.spec):
         bad = path[int(np.argmax(reached))]
         errors.append(f"the task path leaves the workspace near {_fmt(bad)} m")
     energies = np.array([float(ctx.field(q, ctx.p)[2]) for q in ctx.qs])
@@ -223,6 +235,7 @@ def _ebar_band(ctx: _Context, path_samples: int) -> tuple[float, float]:
     fk = ctx.fns["fk"]
     fcls, values, Ebar = field_class(ctx.spec.field.kind), dict(ctx.spec.field.params), ctx.spec.controller.Ebar
     step, reach = 0.005, 0.5
+    tol = length_tolerance(ctx.spec)
     inner, outer = reach, reach
     for idx in range(0, path_samples, max(1, path_samples // 72)):
         for sign in (-1.0, 1.0):
@@ -231,7 +244,7 @@ def _ebar_band(ctx: _Context, path_samples: int) -> tuple[float, float]:
             for s in np.arange(step, reach + step / 2, step):
                 target = fcls.path_offset(values, ctx.path[idx], sign * s)
                 q = _configuration(ctx, q, target)
-                ok = (np.linalg.norm(np.array(fk(q)).ravel() - target) < 1e-6
+                ok = (np.linalg.norm(np.array(fk(q)).ravel() - target) < tol
                       and float(ctx.field(q, ctx.p)[2]) < Ebar)
                 if not ok:
                     break
@@ -255,7 +268,7 @@ def _starts(ctx: _Context, starts: list[tuple], errors: list[str], warnings: lis
     out = []
     for label, q, *rest in starts:
         l_start = np.array(lengths(q)).ravel()
-        for i in np.nonzero(~(l_start > 1e-6))[0]:  # also NaN
+        for i in np.nonzero(~(l_start > length_tolerance(spec)))[0]:  # also NaN
             errors.append(f"start {label}: cable {i + 1} ([[cable]] {i + 1}, anchor {list(spec.cables[i].anchor)}) "
                           f"has length {l_start[i]:.3g} m there: its direction, hence the structure matrix, is "
                           f"undefined; move the anchor or the start")

@@ -341,3 +341,15 @@ def field_class(kind: str) -> type[LevelSetField]:
         return _KINDS[kind]
     except KeyError as exc:
         raise ValueError(f"unknown field kind {kind!r}; known: {', '.join(sorted(_KINDS))}") from exc
+
+
+# The path size of the reference robot, the seed (a circle of 0.5 m): tolerances in m that scale with the path
+# are written as their value for it times path_size / REFERENCE_PATH_SIZE.
+REFERENCE_PATH_SIZE = 0.5  # m
+
+
+def path_size(values) -> float:
+    """The size of the path [m] from the field's parameter values (a mapping by name): its largest radius
+    (a circle's radius, an ellipse's larger semi-axis)."""
+    radii = [float(v) for k, v in dict(values).items() if k.startswith("radius")]
+    return max(radii) if radii else REFERENCE_PATH_SIZE

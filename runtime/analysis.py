@@ -86,6 +86,10 @@ class Analyzer:
     def value(self, p: np.ndarray, name: str) -> float:
         return float(np.asarray(p)[self.slices[name]][0])
 
+    def values(self, p: np.ndarray) -> dict[str, float]:
+        """Every scalar parameter's value by name (per-cable ones: their first entry)."""
+        return {name: self.value(p, name) for name in self.slices}
+
     def revolution_center(self, p: np.ndarray) -> tuple[float, float]:
         """The centre the laps are counted around, in the coordinates of `revolution_xy`."""
         return (0.0, 0.0) if self.spec.space == 3 else (self.value(p, "center_x"), self.value(p, "center_y"))

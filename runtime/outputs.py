@@ -103,7 +103,7 @@ def scenario_entry(result: ScenarioResult) -> dict[str, Any]:
     entry["description"] = result.scenario.description
     entry["expect"] = list(result.scenario.expect)
     entry["verdicts"] = result.verdicts
-    entry["tolerances"] = {name: result.scenario.tolerance(name) for name in
+    entry["tolerances"] = {name: result.tolerances.get(name, result.scenario.tolerance(name)) for name in
                            ("passivity", "tracking", "energy_drift", "energy_growth")}
     entry["record_every"] = result.record_every
     entry["duration"] = result.scenario.duration

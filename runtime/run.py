@@ -60,6 +60,7 @@ class ScenarioResult:
     wall: np.ndarray
     init_status: int
     record_every: int = 1
+    tolerances: dict[str, float] = field(default_factory=dict)  # the verdicts' tolerances at this run's scale
 
     @property
     def passed(self) -> bool:
@@ -226,9 +227,10 @@ class Runner:
         m = metrics.result()
         m["wall_time"] = wall_time
         m["real_time_factor"] = scenario.duration / wall_time if wall_time > 0 else float("inf")
-        verdicts = evaluate(scenario.expect, m, scenario.tolerance)
+        tolerances = scenario.tolerances_at(a.values(p))
+        verdicts = evaluate(scenario.expect, m, tolerances.__getitem__)
         return ScenarioResult(scenario, collector.signals(), m, verdicts, p, wall, stepper.init_status,
-                              collector.stride)
+                              collector.stride, tolerances)
 
     def evaluate(self, scenario: Scenario, trace: Trace) -> ScenarioResult:
         """Metrics and verdicts of a whole trace in memory (a run of `simulate`)."""
@@ -241,5 +243,7 @@ class Runner:
                                   a.value(trace.p, "gamma_nominal"))
         metrics["wall_time"] = trace.wall_time
         metrics["real_time_factor"] = scenario.duration / trace.wall_time if trace.wall_time > 0 else float("inf")
-        verdicts = evaluate(scenario.expect, metrics, scenario.tolerance)
-        return ScenarioResult(scenario, sig, metrics, verdicts, trace.p, trace.wall, trace.init_status)
+        tolerances = scenario.tolerances_at(a.values(trace.p))
+        verdicts = evaluate(scenario.expect, metrics, tolerances.__getitem__)
+        return ScenarioResult(scenario, sig, metrics, verdicts, trace.p, trace.wall, trace.init_status,
+                              tolerances=tolerances)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import re
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -17,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from pvfc.modeling.fields import REFERENCE_PATH_SIZE, path_size
 from pvfc.modeling.plant import wall_vector
 from pvfc.modeling.spec import ELBOW_SIGNS, RobotSpec, SpecError, _Reader, check_limits, euler_beta_problem
 from pvfc.modeling.start import start_configuration
@@ -90,8 +92,15 @@ class Scenario:
     def n_steps(self) -> int:
         return int(round(self.duration / self.period))
 
-    def tolerance(self, name: str) -> float:
-        return dict(self.tolerances).get(name, DEFAULT_TOLERANCES[name])
+    def tolerance(self, name: str, values: Mapping[str, float] | None = None) -> float:
+        """The scenario's tolerance `name`: its own [tolerances] entry, else the default rule at the scale of
+        the run-time parameter `values` (by name: Ebar and the field's radius; None: the reference scale)."""
+        own = dict(self.tolerances)
+        return own[name] if name in own else default_tolerance(name, values)
+
+    def tolerances_at(self, values: Mapping[str, float]) -> dict[str, float]:
+        """Every tolerance of this scenario for a run with the parameter `values`."""
+        return {name: self.tolerance(name, values) for name in DEFAULT_TOLERANCES}
 
     def wall_vector(self) -> np.ndarray:
         return self.wall.vector() if self.wall else NO_WALL.copy()
@@ -121,13 +130,37 @@ class Scenario:
         return replace(self, **changes)
 
 
+# The verdicts' default tolerances, as rules that scale with the robot: energies [J] with the run's Ebar,
+# distances [m] with its path size (a circle's radius, an ellipse's larger semi-axis). The numbers are the
+# tolerances at the reference scale, Ebar = 1 J and a path of 0.5 m: the seed's, which they leave unchanged.
+# - passivity: 1e-6 x Ebar. The stored energy (robot + flywheel + wall) is a double sum of terms of the order of
+#   Ebar, whose round-off is ~1e-16 of Ebar per sample; the shipped guarded runs rise by at most 9e-16 J of 1 to
+#   3 J. 1e-6 of Ebar is far above that, and what a run gains in error grows with the energy it holds, not in J.
+# - energy_growth: 1e-3 x Ebar, and energy_drift: 1e-2 x Ebar: shares of the energy the run holds.
+# - tracking: 1e-2 x the path size: 1 % of the radius (5 mm of the seed's 0.5 m): the error a field of a
+#   given shape leaves scales with the path it draws.
+# A scenario's own [tolerances] entry is taken as it is, in J or m.
 DEFAULT_TOLERANCES = {
-    "passivity": 1e-6,   # J: largest allowed rise of the stored energy above its start, and above its running
-                         # minimum after a wall contact ("passive")
-    "energy_growth": 1e-3,  # J: max over the last minute above the max over the first ("no energy growth")
-    "tracking": 5e-3,    # m: final distance to the path ("tracks the path")
-    "energy_drift": 1e-2,  # J: |E_final - E_initial| ("energy conserved")
+    "passivity": 1e-6,   # x Ebar / 1 J: largest allowed rise of the stored energy above its start, and above its
+                         # running minimum after a wall contact ("passive")
+    "energy_growth": 1e-3,  # x Ebar / 1 J: max over the last minute above the max over the first ("no energy growth")
+    "tracking": 5e-3,    # x path size / 0.5 m: final distance to the path ("tracks the path")
+    "energy_drift": 1e-2,  # x Ebar / 1 J: |E_final - E_initial| ("energy conserved")
 }
+TOLERANCE_UNITS = {"passivity": "J", "energy_growth": "J", "tracking": "m", "energy_drift": "J"}
+REFERENCE_EBAR = 1.0        # J
+
+
+def default_tolerance(name: str, values: Mapping[str, float] | None = None) -> float:
+    """DEFAULT_TOLERANCES[name] at the scale of the parameter `values` (Ebar, the field's radius); None or a
+    missing value: the reference scale."""
+    base = DEFAULT_TOLERANCES[name]
+    if values is None:
+        return base
+    if TOLERANCE_UNITS[name] == "m":
+        return base * path_size(values) / REFERENCE_PATH_SIZE
+    return base * float(values.get("Ebar", REFERENCE_EBAR)) / REFERENCE_EBAR
+
 
 MAX_SAMPLES = 1e8    # periods per scenario (the master holds ~ 100 bytes per sample in memory)
 MAX_SUBSTEPS = 1000  # RK4 substeps of the plant per control period

@@ -442,3 +442,39 @@ def test_defaults_parameters_merge_entry_by_entry(seed_spec):
     assert dict(a.parameters) == {"gamma_nominal": 3.0, "Ebar": 1.2}  # Ebar kept from the defaults
     assert dict(b.parameters) == {"gamma_nominal": 2.0, "Ebar": 1.2}
     assert a.tolerance("passivity") == 1e-3
+
+
+def test_default_tolerances_scale_with_ebar_and_the_path(seed_spec):
+    """Energies with the run's Ebar, distances with its path's radius; the seed's scale (1 J, 0.5 m) keeps the
+    old numbers, and a scenario's own entry stays as written."""
+    data = {"robot": "seed",
+            "scenario": {"big": {"duration": 0.1, "parameters": {"Ebar": 100.0, "radius": 0.5},
+                                 "expect": ["passive"]},
+                         "own": {"duration": 0.1, "parameters": {"Ebar": 100.0},
+                                 "tolerances": {"passivity": 1e-6}, "expect": ["passive"]}}}
+    sf = parse_scenarios(data, seed_spec, "t.toml")
+    big, own = sf.select(["big"])[0], sf.select(["own"])[0]
+    seed_scale = {"Ebar": 1.0, "radius": 0.5}
+    assert big.tolerances_at(seed_scale) == {"passivity": 1e-6, "energy_growth": 1e-3, "tracking": 5e-3,
+                                             "energy_drift": 1e-2}
+    large = {"Ebar": 100.0, "radius": 5.0}
+    assert big.tolerances_at(large) == pytest.approx({"passivity": 1e-4, "energy_growth": 0.1, "tracking": 5e-2,
+                                                      "energy_drift": 1.0})
+    assert own.tolerance("passivity", large) == 1e-6
+    assert big.tolerance("tracking", {"radius_x": 1.0, "radius_y": 0.25}) == pytest.approx(1e-2)  # larger axis
+    # a rise of 5e-5 J: round-off for a robot holding 100 J, a failure for one holding 1 J
+    metrics = {"passivity_margin": 5e-5, "first_contact_time": math.nan}
+    assert evaluate(("passive",), metrics, big.tolerances_at(large).__getitem__)[0]["ok"]
+    assert not evaluate(("passive",), metrics, big.tolerances_at(seed_scale).__getitem__)[0]["ok"]
+
+
+def test_a_run_reports_the_tolerances_at_its_own_scale(seed_spec, runtime_build_dir):
+    from pvfc.runtime.outputs import scenario_entry
+
+    data = {"robot": "seed", "scenario": {"s": {"duration": 0.01, "parameters": {"Ebar": 2.0, "radius": 0.45},
+                                                "expect": ["no bad samples"]}}}
+    (sc,) = parse_scenarios(data, seed_spec, "t.toml").select(["s"])
+    result = Runner(seed_spec, RunOptions(build_dir=runtime_build_dir)).run(sc)
+    assert result.tolerances["passivity"] == pytest.approx(2e-6)
+    assert result.tolerances["tracking"] == pytest.approx(4.5e-3)
+    assert scenario_entry(result)["tolerances"]["energy_drift"] == pytest.approx(2e-2)
