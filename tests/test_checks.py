@@ -116,3 +116,15 @@ def test_a_rank_deficient_structure_matrix_is_refused_under_gravity():
     cables = [{"anchor": [0.0, 1.2]}, {"anchor": [0.0, 1.2]}, {"anchor": [0.0, 1.2]}]
     r = design_report(parse_spec(_crane(cable=cables), "line.toml"), path_samples=72, closure_samples=12)
     assert any(e.startswith("the structure matrix A loses full row rank") for e in r.errors), r.errors
+
+
+def test_the_documented_suspended_example_is_the_test_s_robot_and_passes():
+    from conftest import REPO
+
+    from pvfc.modeling.spec import load_spec
+
+    spec = load_spec(REPO / "examples" / "suspended" / "crane3.toml")
+    ours = parse_spec(_crane(), "crane3.toml")
+    assert (spec.cables, spec.T_max, spec.gravity, spec.body) == (ours.cables, ours.T_max, ours.gravity, ours.body)
+    r = design_report(spec, path_samples=72, closure_samples=12)
+    assert not r.errors and not r.closure_required
