@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import NoReturn
 
-from .spec import KIND_SPACE, PARALLEL_DOF, SpecError, euler_beta_problem, inertia_tensor, positive_definite
+from .spec import KIND_SPACE, MAX_CABLES, PARALLEL_DOF, SpecError, euler_beta_problem, inertia_tensor, positive_definite
 
 # CASPR joint type -> pvfc kind
 JOINT_KINDS = {"PLANAR_XY": "planar_platform", "SPATIAL_EULER_XYZ": "spatial_platform", "P_XY": "point_mass"}
@@ -368,6 +368,8 @@ def read_cables(path: str | Path, body: CasprBody, cable_set: str | None = None)
     sets = _cable_sets(root)
     chosen, how = _choose_set(root, sets, cable_set)
     set_node = root.sub(chosen, _label(chosen, "id"))
+    if len(set_node.children()) > MAX_CABLES:  # before reading them: the conversion grows with the count
+        set_node.fail(f"{len(set_node.children())} cables: pvfc handles at most {MAX_CABLES} (docs/spec.md)")
     nodes, cables = [], []
     for i, el in enumerate(set_node.children()):
         node = set_node.sub(el, _label(el, "name", suffix=f" (cable {i + 1})"))

@@ -26,6 +26,11 @@ KIND_SPACE = {"serial": 2, "point_mass": 2, "planar_platform": 2, "spatial_platf
 ORIENTATION_DOF = {"serial": 0, "point_mass": 0, "planar_platform": 1, "spatial_platform": 3}
 # XYZ Euler angles are singular at beta = +-pi/2; a start or orientation target with |beta| above this is refused.
 EULER_BETA_MAX = 1.3  # rad, about 74.5 degrees
+# Largest robot a spec may describe. The verification bench's C master and sensing model hold fixed-size
+# arrays of that many cables and joints (runtime/c/pvfc_io.h), and the CasADi model, the generated C and the
+# import's design check grow with the cable count (a 3,004-cable CASPR model ran for minutes in 0.5 GB).
+MAX_CABLES = 64
+MAX_LINKS = 8
 
 
 def euler_beta_problem(beta: float, label: str = "beta") -> str | None:
@@ -223,10 +228,17 @@ class _Reader:
             self.fail(f"unknown key(s) {', '.join(unknown)} (typo?)")
 
 
+_TABLE_LIMITS = {"cable": (MAX_CABLES, "cables"), "link": (MAX_LINKS, "links")}
+
+
 def _tables(reader: _Reader, name: str) -> list[_Reader]:
     value = reader.raw(name)
     if not isinstance(value, list) or not value:
         reader.fail(f"must be a non-empty array of tables ([[{name}]])", name)
+    limit, what = _TABLE_LIMITS.get(name, (None, ""))
+    if limit is not None and len(value) > limit:
+        reader.fail(f"{len(value)} {what}: pvfc handles at most {limit} (the bench's C master and sensing model "
+                    f"hold that many; code generation and the design check grow with the count)", name)
     return [_Reader(reader.source, f"{name}[{i + 1}]", t) for i, t in enumerate(value)]
 
 

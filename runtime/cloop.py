@@ -13,9 +13,9 @@ from .analysis import SIGNAL_LAYOUT
 from .backends import ControllerBackend
 from .build import plant_function_name, signals_function_name
 from .master import Chunk
-from .sensing import IoModel, PvfcIo
+from .sensing import MAX_NQ, MAX_NT, IoModel, PvfcIo
 
-MAX_X = 16  # 2 * PVFC_IO_MAX_NQ
+MAX_X = 2 * MAX_NQ  # PM_MAX_X of pvfc_master.c
 _vp, _int, _dbl, _long, _size = ctypes.c_void_p, ctypes.c_int, ctypes.c_double, ctypes.c_long, ctypes.c_size_t
 
 
@@ -57,8 +57,8 @@ class CLoop:
     def __init__(self, spec: RobotSpec, backend: ControllerBackend, bench_lib: Path, plant_lib: Path,
                  q0, dq0, p, h: float, wall, rows: int, io: IoModel | None = None):
         m, n = spec.nq, spec.nt
-        if 2 * m > MAX_X or n > 16:
-            raise CLoopError(f"the C master handles up to {MAX_X // 2} joints and 16 cables, robot {spec.name!r} "
+        if m > MAX_NQ or n > MAX_NT:  # the spec refuses more (MAX_LINKS, MAX_CABLES): a programming error
+            raise CLoopError(f"the C master handles up to {MAX_NQ} joints and {MAX_NT} cables, robot {spec.name!r} "
                              f"has {m} and {n}")
         self.spec, self.backend, self.io, self.h = spec, backend, io, float(h)
         self.lib = ctypes.CDLL(str(bench_lib))

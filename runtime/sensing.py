@@ -18,7 +18,7 @@ from pvfc.codegen.cbuild import BuildOptions, compile_shared
 from pvfc.runtime.build import _atomic_build, build_key
 
 # mirror pvfc_io.h
-MAX_NQ, MAX_NT, MAX_DELAY = 8, 16, 8
+MAX_NQ, MAX_NT, MAX_DELAY = 8, 64, 8
 C_SOURCES = ("pvfc_io.h", "pvfc_io.c")
 
 

@@ -28,8 +28,8 @@
 
 #include <stdint.h>
 
-#define PVFC_IO_MAX_NQ 8
-#define PVFC_IO_MAX_NT 16
+#define PVFC_IO_MAX_NQ 8   /* the spec's bound on the links of a serial arm (MAX_LINKS); platforms have <= 6 */
+#define PVFC_IO_MAX_NT 64  /* the spec's bound on the cable count (modeling/spec.py MAX_CABLES) */
 #define PVFC_IO_MAX_DELAY 8
 
 typedef struct {
