@@ -7,6 +7,7 @@ hand-written shared FMI layer of fmu/c/, and a small adapter rendered from the v
 from __future__ import annotations
 
 import hashlib
+import re
 import uuid
 from dataclasses import dataclass
 from functools import lru_cache
@@ -53,10 +54,21 @@ class FmuKind:
         return f"{spec.name}_plant" if self.plant else f"{spec.name}_pvfc"
 
 
+def xml_comment(text: str) -> str:
+    """`text` as the body of an XML comment, which must not contain "--" nor end with "-" (a spec file named
+    my--robot.toml), nor hold characters XML cannot (U+FFFD instead)."""
+    text = re.sub("[\x00-\x08\x0b\x0c\x0e-\x1f\ud800-\udfff\ufffe\uffff]", "\ufffd", str(text))
+    while "--" in text:
+        text = text.replace("--", "- -")
+    return text + " " if text.endswith("-") else text
+
+
 def template_env() -> jinja2.Environment:
-    return jinja2.Environment(loader=jinja2.PackageLoader("pvfc.fmu", "templates"),
-                              trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True,
-                              undefined=jinja2.StrictUndefined)
+    env = jinja2.Environment(loader=jinja2.PackageLoader("pvfc.fmu", "templates"),
+                             trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True,
+                             undefined=jinja2.StrictUndefined)
+    env.filters["xml_comment"] = xml_comment
+    return env
 
 
 def shared_c_file(name: str) -> str:

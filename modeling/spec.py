@@ -45,6 +45,20 @@ class SpecError(ValueError):
     """A robot specification that cannot be used; the message names the key and the value."""
 
 
+# Characters XML 1.0 cannot hold at all (not even as a character reference): C0 controls other than tab,
+# newline and carriage return, UTF-16 surrogates, U+FFFE and U+FFFF. The description goes into every
+# modelDescription.xml, the spec's file name into its comments.
+_NOT_XML = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ud800-\udfff\ufffe\uffff]")
+
+
+def printable_name(name: str) -> str:
+    """A file name as it may go into generated text (C and XML comments, CSV headers): bytes that are not
+    UTF-8 (os.fsdecode's lone surrogates), control characters and the characters XML cannot hold become
+    U+FFFD, so that writing the text as UTF-8 never fails and the XML stays well-formed."""
+    text = name.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+    return re.sub("[\x00-\x1f\x7f\ufffe\uffff]", "\ufffd", text)
+
+
 @dataclass(frozen=True)
 class Link:
     length: float
@@ -292,6 +306,10 @@ def _identity(top: _Reader) -> tuple[str, str]:
     description = top.string("description", "")
     if "*/" in description or any(ord(ch) < 32 for ch in description):
         top.fail(f"must be one line without '*/' (it goes into C comments), got {description!r}", "description")
+    bad = _NOT_XML.search(description)
+    if bad:
+        top.fail(f"character U+{ord(bad.group()):04X} at position {bad.start()} cannot be written in XML (the "
+                 f"description goes into the FMUs' modelDescription.xml), got {description!r}", "description")
     return name, description
 
 
@@ -514,7 +532,7 @@ def load_spec(path: str | Path | None = None) -> RobotSpec:
             raise SpecError(f"{p}: cannot read robot spec: {exc.strerror}") from exc
         except UnicodeDecodeError as exc:
             raise SpecError(f"{p}: not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
-        source = p.name
+        source = printable_name(p.name)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -119,3 +119,55 @@ def _write(tmp_path: Path, text: str | bytes, name: str = "spec.toml") -> Path:
     path = tmp_path / name
     path.write_bytes(text if isinstance(text, bytes) else text.encode())
     return path
+
+
+# --- 6: names and descriptions in generated XML ---------------------------------------------------------------
+
+@pytest.mark.parametrize("stem", ["my--robot", "robot--", "a---b"])
+def test_a_spec_file_name_with_double_hyphens_keeps_the_model_description_well_formed(tmp_path, stem):
+    import xml.etree.ElementTree as ET
+
+    from pvfc.codegen.generate import banner
+    from pvfc.fmu.render import render_fmu
+
+    spec = load_spec(_write(tmp_path, SEED, f"{stem}.toml"))
+    for version in (2, 3):
+        files = render_fmu(spec, version)
+        for name in ("modelDescription.xml", "sources/buildDescription.xml"):
+            if name in files:
+                root = ET.fromstring(files[name].encode())  # expat refuses "--" inside a comment
+                assert root.tag in ("fmiModelDescription", "fmiBuildDescription")
+        comment = re.search(r"<!--(.*?)-->", files["modelDescription.xml"]).group(1)
+        # only spaces were added to the banner, and the comment ends before its own "-->"
+        assert comment.replace(" ", "") == banner(spec).replace(" ", "") and f"{stem}.toml" in banner(spec)
+
+
+@pytest.mark.slow
+def test_a_spec_file_name_that_is_not_utf8_generates_utf8_files(tmp_path, capsys):
+    import os
+
+    path = Path(os.fsdecode(str(tmp_path).encode() + b"/robot\xff.toml"))
+    try:
+        path.write_text(SEED, encoding="utf-8")
+    except (OSError, UnicodeEncodeError):
+        pytest.skip("the file system refuses a file name that is not UTF-8")
+    out = tmp_path / "out"
+    assert main(["generate", "--robot", str(path), "--out", str(out), "--no-check"]) == 0
+    _no_traceback(capsys)
+    written = sorted(out.iterdir())
+    assert written
+    for f in written:
+        text = f.read_bytes().decode("utf-8")  # every file is UTF-8
+        assert "\udcff" not in text
+    assert "robot\ufffd.toml" in (out / "seed_pvfc.h").read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("char", ["\ufffe", "\uffff"])
+def test_a_description_with_a_character_xml_cannot_hold_is_refused_naming_the_key(tmp_path, char, capsys):
+    text = SEED.replace('description = "', f'description = "bad {char} ', 1)
+    path = _write(tmp_path, text)
+    with pytest.raises(SpecError, match=rf"spec.toml: description: character U\+{ord(char):04X} at position 4 "
+                                        r"cannot be written in XML"):
+        load_spec(path)
+    assert main(["fmu", "--robot", str(path), "--out", str(tmp_path / "fmu")]) == 2
+    assert "description" in _no_traceback(capsys)
