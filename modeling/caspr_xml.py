@@ -121,6 +121,8 @@ def _root(path: Path) -> _Node:
         raise CasprError(f"{path}: cannot read: {exc.strerror or exc}") from exc
     except ET.ParseError as exc:
         raise CasprError(f"{path.name}: not well-formed XML: {exc}") from exc
+    except (LookupError, ValueError) as exc:  # the XML declaration's encoding: unknown, or multi-byte (expat)
+        raise CasprError(f"{path.name}: the encoding of its XML declaration cannot be read: {exc}") from exc
     root = tree.getroot()
     return _Node(path.name, f"<{root.tag}>", root)
 

@@ -203,7 +203,11 @@ class _Reader:
     def _check_number(self, name: str, value: Any, low, low_open, high) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.fail(f"must be a number, got {value!r}", name)
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:  # a TOML integer beyond 1.8e308
+            digits = len(str(abs(value)))
+            self.fail(f"must be finite, got an integer of {digits} digits (beyond the range of a float)", name)
         if not math.isfinite(value):
             self.fail(f"must be finite, got {value!r}", name)
         if low is not None and (value < low or (low_open and value == low)):
@@ -533,13 +537,26 @@ def load_spec(path: str | Path | None = None) -> RobotSpec:
         except UnicodeDecodeError as exc:
             raise SpecError(f"{p}: not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
         source = printable_name(p.name)
+    return parse_spec(parse_toml(text, source), source)
+
+
+# Python refuses to convert integers of more digits than this (sys.get_int_max_str_digits(), 4300 by default)
+_LONG_INTEGER = re.compile(r"(?<![\w.])[+-]?\d(?:_?\d){4300,}")
+
+
+def parse_toml(text: str, source: str) -> dict[str, Any]:
+    """The TOML document of a spec or scenario file; SpecError naming `source` (and where it can, the line)
+    for anything tomllib refuses, including what it raises besides TOMLDecodeError."""
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"{source}: not valid TOML: {exc}") from exc
     except RecursionError as exc:
         raise SpecError(f"{source}: not valid TOML: nested too deeply") from exc
-    return parse_spec(data, source)
+    except ValueError as exc:  # int() of an integer literal with more than 4300 digits
+        found = _LONG_INTEGER.search(text)
+        where = f" (line {text.count(chr(10), 0, found.start()) + 1})" if found else ""
+        raise SpecError(f"{source}: not valid TOML: an integer of more than 4300 digits{where}: {exc}") from exc
 
 
 def builtin_spec_path(name: str) -> Path:

@@ -41,8 +41,12 @@ class FmuInstance:
             raise FmiError(f"{self.path}: no such FMU file")
         try:
             md = read_model_description(str(self.path))
-        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:  # not a zip, bad modelDescription.xml
+        except (OSError, zipfile.BadZipFile) as exc:  # not a zip, no modelDescription.xml in it
             raise FmiError(f"{self.path}: not a readable FMU: {exc}") from exc
+        except Exception as exc:  # fmpy raises lxml's XMLSyntaxError for a malformed modelDescription.xml, its
+            # ValidationError, KeyError, ValueError and plain Exception for an invalid one
+            raise FmiError(f"{self.path}: not a readable FMU: its modelDescription.xml: "
+                           f"{type(exc).__name__}: {exc}") from exc
         if md.coSimulation is None:
             raise FmiError(f"{self.path}: not a Co-Simulation FMU")
         self.version = 3 if str(md.fmiVersion).startswith("3") else 2

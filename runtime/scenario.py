@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -18,7 +17,15 @@ from typing import Any
 import numpy as np
 
 from pvfc.modeling.plant import wall_vector
-from pvfc.modeling.spec import ELBOW_SIGNS, RobotSpec, SpecError, _Reader, check_limits, euler_beta_problem
+from pvfc.modeling.spec import (
+    ELBOW_SIGNS,
+    RobotSpec,
+    SpecError,
+    _Reader,
+    check_limits,
+    euler_beta_problem,
+    parse_toml,
+)
 from pvfc.modeling.start import start_configuration
 from pvfc.modeling.variables import parameter_error, parameter_slices, parameter_variables, parameter_vector_default
 
@@ -357,7 +364,12 @@ def _sweep(table: Any, source: str, names: list[str]) -> SweepSpec | None:
             r.fail(f"must be [low, high] with 0 <= low <= high, got {[lo, hi]}", key)
         return lo, hi
 
-    out = SweepSpec(base=base, gamma=pair("gamma", (0.5, 1.5)), wall_k=pair("wall_k", (50.0, 200.0)),
+    gamma = pair("gamma", (0.5, 1.5))
+    for end, value in zip(("low", "high"), gamma):
+        problem = parameter_error("gamma_nominal", value)
+        if problem is not None:  # every sample of the sweep would be refused by the controller
+            r.fail(f"the {end} end is a gamma_nominal, which {problem}", "gamma")
+    out = SweepSpec(base=base, gamma=gamma, wall_k=pair("wall_k", (50.0, 200.0)),
                     wall_d=pair("wall_d", (5.0, 40.0)), start_jitter=r.number("start_jitter", 0.03, low=0.0))
     r.finish()
     return out
@@ -445,10 +457,4 @@ def load_scenarios(spec: RobotSpec, path: Path | None) -> ScenarioFile:
         raise SpecError(f"{path}: cannot read scenarios: {exc.strerror}") from exc
     except UnicodeDecodeError as exc:
         raise SpecError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SpecError(f"{path.name}: not valid TOML: {exc}") from exc
-    except RecursionError as exc:
-        raise SpecError(f"{path.name}: not valid TOML: nested too deeply") from exc
-    return parse_scenarios(data, spec, path.name)
+    return parse_scenarios(parse_toml(text, path.name), spec, path.name)

@@ -171,3 +171,75 @@ def test_a_description_with_a_character_xml_cannot_hold_is_refused_naming_the_ke
         load_spec(path)
     assert main(["fmu", "--robot", str(path), "--out", str(tmp_path / "fmu")]) == 2
     assert "description" in _no_traceback(capsys)
+
+
+# --- 7: tracebacks for numbers, encodings, FMUs and sweep ranges -----------------------------------------------
+
+SCENARIOS = (REPO / "robots" / "seed_scenarios.toml").read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("value, message", [
+    ("1" + "0" * 309, r"spec.toml: link\[1\]\.mass: must be finite, got an integer of 310 digits"),
+    ("-" + "9" * 400, r"spec.toml: link\[1\]\.mass: must be finite, got an integer of 400 digits"),
+    ("1" * 5000, r"spec.toml: not valid TOML: an integer of more than 4300 digits \(line \d+\)"),
+])
+def test_a_toml_integer_too_large_for_a_float_is_refused_naming_the_key(tmp_path, value, message, capsys):
+    path = _write(tmp_path, re.sub(r"mass = [0-9.]+", f"mass = {value}", SEED, count=1))
+    with pytest.raises(SpecError, match=message):
+        load_spec(path)
+    assert main(["generate", "--robot", str(path), "--out", str(tmp_path / "g"), "--no-check"]) == 2
+    _no_traceback(capsys)
+
+
+@pytest.mark.parametrize("value, message", [
+    ("1" + "0" * 400, r"scenario.seed_gamma1.duration: must be finite, got an integer of 401 digits"),
+    ("2" * 4400, r"seed_scenarios.toml: not valid TOML: an integer of more than 4300 digits \(line 10\)"),
+])
+def test_a_huge_integer_in_a_scenario_file_is_refused_naming_the_key(tmp_path, value, message):
+    from pvfc.runtime.scenario import load_scenarios
+
+    path = _write(tmp_path, SCENARIOS.replace("duration = 10.0", f"duration = {value}", 1), "seed_scenarios.toml")
+    with pytest.raises(SpecError, match=message):
+        load_scenarios(load_spec("seed"), path)
+
+
+@pytest.mark.parametrize("encoding", ["no-such-encoding", "utf-32", "shift_jis"])
+def test_a_caspr_file_with_an_encoding_expat_cannot_read_is_refused_naming_the_file(tmp_path, encoding, capsys):
+    bodies = tmp_path / "odd_bodies.xml"
+    text = (CASPR / "pointmass4_bodies.xml").read_text(encoding="utf-8")
+    bodies.write_text(text.replace('encoding="utf-8"', f'encoding="{encoding}"', 1), encoding="utf-8")
+    with pytest.raises(CasprError, match=r"odd_bodies.xml: the encoding of its XML declaration cannot be read"):
+        read_model(bodies, CASPR / "pointmass4_cables.xml")
+    assert main(["import", "caspr", str(bodies), str(CASPR / "pointmass4_cables.xml"),
+                 "--out", str(tmp_path / "x.toml")]) == 2
+    assert "odd_bodies.xml" in _no_traceback(capsys) and not (tmp_path / "x.toml").exists()
+
+
+@pytest.mark.parametrize("xml", [
+    '<?xml version="1.0"?><fmiModelDescription fmiVersion="2.0"><oops></fmiModelDescription>',  # not well-formed
+    '<?xml version="1.0"?><fmiModelDescription fmiVersion="2.0" modelName="x"/>',  # well-formed, invalid
+])
+def test_an_fmu_with_a_malformed_model_description_is_refused_naming_the_file(tmp_path, xml, capsys):
+    import zipfile
+
+    fmu = tmp_path / "broken.fmu"
+    with zipfile.ZipFile(fmu, "w") as z:
+        z.writestr("modelDescription.xml", xml)
+    assert main(["verify", "--fmu", str(fmu), "--scenario", "seed_gamma1", "--out", str(tmp_path / "v"),
+                 "--quiet", "--no-plots"]) == 2
+    err = _no_traceback(capsys)
+    assert "broken.fmu: not a readable FMU: its modelDescription.xml" in err
+
+
+@pytest.mark.parametrize("gamma, end", [("[0.5, 2e6]", "high"), ("[1e7, 2e7]", "low")])
+def test_a_sweep_gamma_range_outside_gamma_nominals_is_refused_before_any_run(tmp_path, gamma, end, capsys):
+    from pvfc.runtime.scenario import load_scenarios
+
+    path = _write(tmp_path, SCENARIOS.replace("gamma = [0.5, 1.5]", f"gamma = {gamma}", 1), "seed_scenarios.toml")
+    with pytest.raises(SpecError, match=rf"seed_scenarios.toml: sweep.gamma: the {end} end is a gamma_nominal, "
+                                        r"which must be in \[0, 1e\+06\]"):
+        load_scenarios(load_spec("seed"), path)
+    out = tmp_path / "v"
+    assert main(["verify", "--scenarios", str(path), "--sweep", "2", "--backend", "c", "--out", str(out),
+                 "--quiet", "--no-plots"]) == 2
+    assert "sweep.gamma" in _no_traceback(capsys)
