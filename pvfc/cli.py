@@ -33,11 +33,11 @@ EXIT_OK, EXIT_CHECK_FAILED, EXIT_CANNOT_RUN = 0, 1, 2
 
 def _cannot_run_errors() -> tuple[type[BaseException], ...]:
     """Errors that mean 'could not run' (exit 2), from the modules that define them."""
-    from pvfc.buildcache import CompilerMissing
+    from pvfc.buildcache import CacheError, CompilerMissing
     from pvfc.codegen.cbuild import BuildError
     from pvfc.modeling.spec import SpecError
 
-    errors: list[type[BaseException]] = [SpecError, BuildError, CompilerMissing]
+    errors: list[type[BaseException]] = [SpecError, BuildError, CompilerMissing, CacheError]
     for module, names in (("pvfc.runtime.backends", ("BackendError",)), ("pvfc.runtime.fmi", ("FmiError",)),
                           ("pvfc.bench.embedded_build", ("ToolMissing",))):
         mod = importlib.import_module(module)

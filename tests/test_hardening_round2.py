@@ -243,3 +243,73 @@ def test_a_sweep_gamma_range_outside_gamma_nominals_is_refused_before_any_run(tm
     assert main(["verify", "--scenarios", str(path), "--sweep", "2", "--backend", "c", "--out", str(out),
                  "--quiet", "--no-plots"]) == 2
     assert "sweep.gamma" in _no_traceback(capsys)
+
+
+# --- 8: the build cache -------------------------------------------------------------------------------------
+
+def _load(path: Path) -> None:
+    import ctypes
+
+    ctypes.CDLL(str(path))
+
+
+@pytest.mark.parametrize("damage", ["truncated", "garbage", "emptied"])
+def test_a_damaged_library_in_a_complete_cache_entry_is_rebuilt(tmp_path, damage):
+    from pvfc.runtime.sensing import io_library
+
+    lib = io_library(tmp_path)
+    good = lib.read_bytes()
+    data = {"truncated": good[:len(good) // 3], "garbage": bytes(range(256)) * (len(good) // 256 + 1),
+            "emptied": b""}[damage]
+    lib.write_bytes(data)
+    again = io_library(tmp_path)
+    assert again == lib and again.read_bytes() == good
+    _load(again)
+
+
+def test_a_cache_entry_without_its_completion_marker_is_rebuilt(tmp_path):
+    from pvfc.runtime.sensing import io_library
+
+    lib = io_library(tmp_path)
+    good = lib.read_bytes()
+    (lib.parent / ".complete").unlink()  # a build killed between its files and its marker
+    lib.write_bytes(good[:100])
+    for _ in range(2):  # every later run, not only the next one
+        again = io_library(tmp_path)
+        assert again.read_bytes() == good
+        _load(again)
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # nothing left behind
+
+
+def test_a_build_cache_that_is_a_file_is_refused_naming_it(tmp_path, monkeypatch, capsys):
+    from pvfc.buildcache import CacheError, cached_directory, default_cache_dir
+    from pvfc.runtime.sensing import io_library
+
+    cache = tmp_path / "cache"
+    cache.write_text("not a directory")
+    monkeypatch.setenv("PVFC_BUILD_CACHE", str(cache))
+    with pytest.raises(CacheError, match=rf"\$PVFC_BUILD_CACHE={re.escape(str(cache))}: cannot create a build "
+                                         r"directory in it: it \(or a folder above it\) is not a directory"):
+        io_library(default_cache_dir())
+    with pytest.raises(CacheError, match=r"is not a directory"):
+        cached_directory(cache / "below", "x", lambda work: None)
+    assert main(["verify", "--backend", "c", "--scenario", "seed_gamma1", "--out", str(tmp_path / "v"),
+                 "--quiet", "--no-plots"]) == 2
+    assert f"$PVFC_BUILD_CACHE={cache}" in _no_traceback(capsys)
+
+
+def test_an_entry_that_cannot_be_replaced_is_refused_with_its_path(tmp_path):
+    import os
+
+    from pvfc.buildcache import CacheError, cached_directory
+
+    entry = cached_directory(tmp_path, "e", lambda work: (work / "f").write_text("1"))
+    (entry / "f").write_text("2")  # damaged
+    os.chmod(tmp_path, 0o555)  # the cache's folder is read-only: the entry can be neither moved nor rebuilt
+    try:
+        if os.access(tmp_path, os.W_OK):
+            pytest.skip("running as root: permissions are not enforced")
+        with pytest.raises(CacheError, match=re.escape(str(tmp_path))):
+            cached_directory(tmp_path, "e", lambda work: (work / "f").write_text("1"))
+    finally:
+        os.chmod(tmp_path, 0o755)
