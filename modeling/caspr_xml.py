@@ -12,6 +12,7 @@ import json
 import math
 import re
 import xml.etree.ElementTree as ET
+import xml.parsers.expat as expat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NoReturn
@@ -114,16 +115,64 @@ def _in_plane(node: _Node, point: tuple[float, ...], joint: str, what: str = "")
         node.fail(f"{what}{list(point)}: a {joint} model moves in the plane z = 0, so z must be 0, got {point[2]!r}")
 
 
+_PREDEFINED_ENTITIES = frozenset(("amp", "lt", "gt", "quot", "apos"))
+_ATTRIBUTE = re.compile(r"""([^\s=<>/"']+)\s*=\s*("[^"]*"|'[^']*')""")
+_ENTITY_REF = re.compile(r"&([^#;&\s][^;&\s]*);")
+
+
+def _undefined_entity_in_attribute(data: bytes) -> tuple[int, str, str, str] | None:
+    """(line, element, attribute, entity) of the first reference to an entity that is neither predefined nor
+    declared in the document, inside an attribute value, else None. With an external DTD (CASPR's files name
+    one, which is never read) expat refuses such a reference in element text but drops it silently from an
+    attribute: "0.1 &x; -0.05 0.1" would read as three numbers."""
+    parser = expat.ParserCreate()
+    declared: dict[str, str | None] = {}
+    found: list[tuple[int, str, str, str]] = []
+
+    def known(name: str, seen: frozenset[str]) -> bool:
+        if name in _PREDEFINED_ENTITIES:
+            return True
+        value = declared.get(name)
+        if value is None or name in seen:  # undeclared, external (not read) or recursive
+            return False
+        return all(known(ref, seen | {name}) for ref in _ENTITY_REF.findall(value))
+
+    def entity_decl(name, is_parameter, value, base, system_id, public_id, notation) -> None:
+        if not is_parameter:
+            declared.setdefault(name, value)
+
+    def markup(text: str) -> None:  # the default handler sees each start tag as written
+        if found or not text.startswith("<") or text.startswith(("<!", "<?", "</")):
+            return
+        tag = re.match(r"<([^\s/>]+)", text)
+        for attribute, quoted in _ATTRIBUTE.findall(text):
+            for ref in _ENTITY_REF.findall(quoted):
+                if not known(ref, frozenset()):
+                    found.append((parser.CurrentLineNumber, tag.group(1) if tag else "?", attribute, ref))
+                    return
+
+    parser.EntityDeclHandler = entity_decl
+    parser.DefaultHandler = markup
+    parser.Parse(data, True)
+    return found[0] if found else None
+
+
 def _root(path: Path) -> _Node:
     try:
-        tree = ET.parse(path)
+        data = path.read_bytes()
+        root = ET.fromstring(data)
+        undefined = _undefined_entity_in_attribute(data)
     except OSError as exc:
         raise CasprError(f"{path}: cannot read: {exc.strerror or exc}") from exc
-    except ET.ParseError as exc:
+    except (ET.ParseError, expat.ExpatError) as exc:
         raise CasprError(f"{path.name}: not well-formed XML: {exc}") from exc
     except (LookupError, ValueError) as exc:  # the XML declaration's encoding: unknown, or multi-byte (expat)
         raise CasprError(f"{path.name}: the encoding of its XML declaration cannot be read: {exc}") from exc
-    root = tree.getroot()
+    if undefined is not None:
+        line, tag, attribute, entity = undefined
+        raise CasprError(f"{path.name}: line {line}: <{tag}> attribute {attribute}: undefined entity &{entity}; "
+                         f"(pvfc reads no external DTD, and the value would silently lose it): write the value "
+                         f"itself")
     return _Node(path.name, f"<{root.tag}>", root)
 
 

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 FORMATS = ("caspr",)
@@ -16,6 +17,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, required=True, metavar="SPEC.toml", help="the spec file to write")
 
 
+def same_file(a: Path, b: Path) -> bool:
+    """Whether a and b name one file: the same inode when both exist (a hard link, a symlink, another
+    spelling), else the same resolved path."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist (yet)
+        return a.resolve() == b.resolve()
+
+
 def run(args: argparse.Namespace) -> int:
     from pvfc.modeling.caspr import EBAR_FACTOR, EBAR_TUBE_FACTOR, convert, write_spec
     from pvfc.modeling.spec import SpecError
@@ -24,6 +34,10 @@ def run(args: argparse.Namespace) -> int:
         raise SpecError("pvfc import writes a spec and reads none: --robot does not apply (use --out)")
     if args.out.is_dir():
         raise SpecError(f"--out {args.out}: is a directory; give the spec file to write")
+    for label, path in (("bodies", args.bodies), ("cables", args.cables)):
+        if same_file(args.out, path):
+            raise SpecError(f"--out {args.out}: is the {label} file {path} itself; writing the spec there would "
+                            f"overwrite the CASPR model: give another file")
     conv = convert(args.bodies, args.cables, args.cable_set, source=args.out.name)
     model, cs = conv.model, conv.model.cable_set
     print(f"{model.bodies_file}: link {model.body.name!r}, joint {model.body.joint} -> kind = {model.kind} "

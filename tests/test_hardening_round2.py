@@ -313,3 +313,51 @@ def test_an_entry_that_cannot_be_replaced_is_refused_with_its_path(tmp_path):
             cached_directory(tmp_path, "e", lambda work: (work / "f").write_text("1"))
     finally:
         os.chmod(tmp_path, 0o755)
+
+
+# --- 10: pvfc import onto its own input -------------------------------------------------------------------------
+
+@pytest.mark.parametrize("which", ["bodies", "cables"])
+@pytest.mark.parametrize("spelling", ["same", "dotted", "symlink"])
+def test_pvfc_import_refuses_an_out_that_is_one_of_its_inputs(tmp_path, monkeypatch, which, spelling, capsys):
+    import shutil
+
+    for name in ("pointmass4_bodies.xml", "pointmass4_cables.xml"):
+        shutil.copy(CASPR / name, tmp_path / name)
+    bodies, cables = tmp_path / "pointmass4_bodies.xml", tmp_path / "pointmass4_cables.xml"
+    target = bodies if which == "bodies" else cables
+    before = target.read_bytes()
+    out = {"same": target, "dotted": tmp_path / "." / target.name, "symlink": tmp_path / "link.toml"}[spelling]
+    if spelling == "symlink":
+        out.symlink_to(target)
+    monkeypatch.chdir(tmp_path)
+    assert main(["import", "caspr", str(bodies), "pointmass4_cables.xml", "--out", str(out)]) == 2
+    err = _no_traceback(capsys)
+    assert f"is the {which} file" in err and "overwrite the CASPR model" in err
+    assert target.read_bytes() == before
+
+
+# --- 11: undeclared entities in CASPR attributes ----------------------------------------------------------------
+
+@pytest.mark.parametrize("old, new, attribute", [
+    ('q_initial="0.1 0.05"', 'q_initial="0.1 &x; 0.05"', "q_initial"),
+    ('name="Point mass"', 'name="&x;"', "name"),
+    ('q_initial="0.1 0.05"', "q_initial='0.1 &w; 0.05'", "q_initial"),  # declared, but as an undeclared one
+])
+def test_an_undeclared_entity_inside_a_caspr_attribute_is_refused(tmp_path, old, new, attribute):
+    text = (CASPR / "pointmass4_bodies.xml").read_text(encoding="utf-8")
+    assert 'SYSTEM "' in text  # CASPR's own files name an external DTD, which is never read
+    text = text.replace("bodies.dtd\">", 'bodies.dtd" [<!ENTITY w "&x;">]>', 1).replace(old, new, 1)
+    bodies = _write(tmp_path, text, "ent_bodies.xml")
+    with pytest.raises(CasprError, match=rf"ent_bodies.xml: line \d+: <(joint|link_rigid)> attribute {attribute}: "
+                                         r"undefined entity &[xw];"):
+        read_model(bodies, CASPR / "pointmass4_cables.xml")
+
+
+def test_declared_and_predefined_entities_in_caspr_attributes_still_read(tmp_path):
+    text = (CASPR / "pointmass4_bodies.xml").read_text(encoding="utf-8")
+    text = text.replace("bodies.dtd\">", 'bodies.dtd" [<!ENTITY half "0.05">]>', 1)
+    text = text.replace('q_initial="0.1 0.05"', 'q_initial="0.1 &half;"').replace('name="Point mass"',
+                                                                                  'name="A &amp; B &#67;"')
+    model = read_model(_write(tmp_path, text, "ok_bodies.xml"), CASPR / "pointmass4_cables.xml")
+    assert model.body.q_initial == (0.1, 0.05) and model.body.name == "A & B C"
