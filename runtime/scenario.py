@@ -138,6 +138,10 @@ DEFAULT_TOLERANCES = {
 
 MAX_SAMPLES = 1e8    # periods per scenario (the master holds ~ 100 bytes per sample in memory)
 MAX_SUBSTEPS = 1000  # RK4 substeps of the plant per control period
+# Encoder counts per revolution, when quantised: a resolution 2 pi / counts from 0.063 rad (3.6 degrees; 6.3 cm
+# for a parallel robot's position, quantised the same way) down to 6.3e-12, still far above a double's spacing
+# near a pose of a few rad or m (~1e-15). Coarser rounds the pose away (0.5: every sample is bad).
+COUNTS_PER_REV = (100.0, 1e12)
 
 _SCENARIO_KEYS = ("description", "duration", "period", "parameters", "start", "wall", "plant_substeps",
                   "expect", "tolerances", "sensing", "actuation", "plant", "seed")
@@ -212,7 +216,13 @@ def _sensing(r: _Reader) -> Sensing:
     delay = sr.raw("delay", 0)
     if isinstance(delay, bool) or not isinstance(delay, int) or not 0 <= delay <= MAX_DELAY:
         sr.fail(f"must be a whole number of periods from 0 to {MAX_DELAY}, got {delay!r}", "delay")
-    out = Sensing(counts_per_rev=sr.number("counts_per_rev", 0.0, low=0.0), sigma_q=sr.number("sigma_q", 0.0, low=0.0),
+    counts = sr.number("counts_per_rev", 0.0, low=0.0)
+    if counts != 0.0 and not COUNTS_PER_REV[0] <= counts <= COUNTS_PER_REV[1]:
+        sr.fail(f"must be 0 (no quantisation) or in [{COUNTS_PER_REV[0]:g}, {COUNTS_PER_REV[1]:g}], got {counts:g}: "
+                f"the resolution 2 pi / counts_per_rev = {2.0 * math.pi / counts:.3g} (rad, or m for a position) "
+                + ("is coarser than any encoder's and rounds the measured pose so far that every sample is bad"
+                   if counts < COUNTS_PER_REV[0] else "is below a double's resolution of a pose"), "counts_per_rev")
+    out = Sensing(counts_per_rev=counts, sigma_q=sr.number("sigma_q", 0.0, low=0.0),
                   sigma_dq=sr.number("sigma_dq", 0.0, low=0.0),
                   velocity_bandwidth=sr.number("velocity_bandwidth", 50.0, low=0.0, low_open=True), delay=delay)
     sr.finish()

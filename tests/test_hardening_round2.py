@@ -361,3 +361,27 @@ def test_declared_and_predefined_entities_in_caspr_attributes_still_read(tmp_pat
                                                                                   'name="A &amp; B &#67;"')
     model = read_model(_write(tmp_path, text, "ok_bodies.xml"), CASPR / "pointmass4_cables.xml")
     assert model.body.q_initial == (0.1, 0.05) and model.body.name == "A & B C"
+
+
+# --- 13: counts_per_rev -------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("counts", ["1e-300", "0.5", "99", "1e13"])
+def test_a_counts_per_rev_outside_its_range_is_refused_naming_the_key(tmp_path, counts):
+    from pvfc.runtime.scenario import load_scenarios
+
+    text = SCENARIOS.replace("counts_per_rev = 1048576", f"counts_per_rev = {counts}", 1)
+    assert text != SCENARIOS
+    path = _write(tmp_path, text, "seed_scenarios.toml")
+    with pytest.raises(SpecError, match=r"seed_scenarios.toml: scenario\.\w+\.sensing\.counts_per_rev: must be 0 "
+                                        r"\(no quantisation\) or in \[100, 1e\+12\]"):
+        load_scenarios(load_spec("seed"), path)
+
+
+@pytest.mark.parametrize("counts", ["0", "100", "4096", "1e12"])
+def test_counts_per_rev_in_its_range_is_accepted(tmp_path, counts):
+    from pvfc.runtime.scenario import load_scenarios
+
+    path = _write(tmp_path, SCENARIOS.replace("counts_per_rev = 1048576", f"counts_per_rev = {counts}", 1),
+                  "seed_scenarios.toml")
+    sensing = [s.sensing for s in load_scenarios(load_spec("seed"), path).scenarios if s.sensing.counts_per_rev]
+    assert len(sensing) == (1 if counts == "0" else 2)
