@@ -8,10 +8,14 @@ extreme, counts, first violation time, values at sample 0, final values, the pas
 first energy window, the wall-contact energy rise and the energy-guard totals. They are running
 reductions over the chunks (NaN-propagating like numpy's min/max/argmax on the whole arrays).
 
-Tail metrics: the last revolution (tracking error RMS/max, its duration, completed_revolution), the
-alignment mean/min over it, and the last energy window are computed on the tail buffer, i.e. the last
-`tail_seconds` of t, x, y, path_distance, alignment and E_stored (ceil(tail_seconds / h) + 1 samples),
-NOT on the whole run when the run is longer than the tail. They equal the whole-run values whenever
+Tail metrics: the last revolution (tracking error RMS/max, its duration, completed_revolution) and the
+alignment mean/min over it are computed on the tail buffer, i.e. the last `tail_seconds` of t, x, y,
+path_distance, alignment and E_stored (ceil(tail_seconds / h) + 1 samples, and never more than
+TAIL_MAX_SAMPLES: 120 s at 10 kHz, 58 MB; a faster loop's tail covers 120 s x 1e-4 / h),
+NOT on the whole run when the run is longer than the tail. The last energy window (its max of E_stored)
+is computed on the tail when the tail covers it, else on maxima of blocks of consecutive samples
+(LastWindowMax, at most WINDOW_BLOCKS blocks): then its start is rounded down to a block boundary, so it
+may take in up to one block (window / WINDOW_BLOCKS) more, never less. They equal the whole-run values whenever
 the last revolution fits in the tail; when the path never completes a revolution within the tail, the
 "all samples" fallback of `last_revolution` means all samples of the tail. A non-finite position
 anywhere in the run (also before the tail) still means "no revolution" (a diverged run).
@@ -19,6 +23,7 @@ anywhere in the run (also before the tail) still means "no revolution" (a diverg
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping
 
 import numpy as np
@@ -40,6 +45,10 @@ LIMIT_TOL = CLIP_TOL
 REQUIRED_KEYS = ("t", "T", "E_stored", "E_aug", "E_wall", "x", "y", "path_distance", "alignment", "gamma",
                  "gamma_min", "gamma_max", "gamma_paper", "gamma_ball", "status")
 TAIL_KEYS = ("t", "x", "y", "path_distance", "alignment", "E_stored")
+# Bound of the tail buffer, whatever the period: 120 s at 10 kHz (6 doubles a sample: 58 MB).
+TAIL_MAX_SAMPLES = 1_200_001
+# Blocks the last energy window is kept in when the tail does not cover it.
+WINDOW_BLOCKS = 16384
 
 
 def _max(run, value):
@@ -327,6 +336,44 @@ class TailBuffer:
         return {name: np.concatenate((b[self.head:], b[:self.head])) for name, b in self.buf.items()}
 
 
+class LastWindowMax:
+    """Max of E over the samples with t > t_end - window, in bounded memory: maxima of blocks of `block`
+    consecutive samples (the last `blocks` of them kept). The window's start is rounded down to a block
+    boundary: the max may include up to block - 1 samples before the window, never miss one inside it.
+    NaN-propagating, like ndarray.max()."""
+
+    def __init__(self, h: float, window_seconds: float, blocks: int = WINDOW_BLOCKS):
+        self.window = float(window_seconds)
+        self.block = max(1, math.ceil((math.ceil(window_seconds / h) + 1) / (blocks - 2)))
+        self.done: deque[tuple[float, float]] = deque(maxlen=blocks)  # (t of the block's last sample, max)
+        self.count, self.max, self.t_last = 0, math.nan, math.nan  # the block being filled
+
+    def update(self, t: np.ndarray, E: np.ndarray) -> None:
+        n, i, b = t.size, 0, self.block
+        if self.count:
+            k = min(b - self.count, n)
+            self.max = float(np.max(np.append(E[:k], self.max)))
+            self.count, self.t_last, i = self.count + k, float(t[k - 1]), k
+            if self.count == b:
+                self.done.append((self.t_last, self.max))
+                self.count = 0
+        full = (n - i) // b
+        if full:
+            first = max(0, full - (self.done.maxlen or full))  # older blocks would drop out at once
+            maxima = E[i:i + full * b].reshape(full, b).max(axis=1)[first:]
+            ends = t[i + b - 1:i + full * b:b][first:]
+            self.done.extend(zip(ends.tolist(), maxima.tolist()))
+            i += full * b
+        if i < n:
+            self.count, self.max, self.t_last = n - i, float(E[i:].max()), float(t[-1])
+
+    def result(self) -> float:
+        t_end = self.t_last if self.count else self.done[-1][0]
+        start = t_end - self.window
+        values = [m for end, m in self.done if end > start] + ([self.max] if self.count else [])
+        return float(np.max(np.array(values)))
+
+
 # --- the streaming metrics -------------------------------------------------------------------------
 
 class StreamingMetrics:
@@ -344,8 +391,11 @@ class StreamingMetrics:
             raise ValueError(f"tail_seconds ({tail_seconds}) must cover window_seconds ({window_seconds})")
         self.h, self.center = float(h), (float(center[0]), float(center[1]))
         self.tail_seconds, self.window_seconds = float(tail_seconds), float(window_seconds)
-        capacity = None if math.isinf(tail_seconds) else int(math.ceil(tail_seconds / h)) + 1
+        capacity = None if math.isinf(tail_seconds) else min(int(math.ceil(tail_seconds / h)) + 1, TAIL_MAX_SAMPLES)
         self.tail = TailBuffer(TAIL_KEYS, capacity)
+        # the last energy window from the tail when it holds the whole window, else from block maxima
+        covered = capacity is None or math.ceil(window_seconds / h) + 1 <= capacity
+        self._last_window = None if covered else LastWindowMax(h, window_seconds)
         self.n = 0
         self._tension = TensionStats(T_min, T_max)
         self._energy = EnergyStats()
@@ -407,6 +457,8 @@ class StreamingMetrics:
         if self._positions_finite:
             self._positions_finite = bool(np.all(np.isfinite(c["x"])) and np.all(np.isfinite(c["y"])))
         self.tail.append({k: c[k] for k in TAIL_KEYS})
+        if self._last_window is not None:
+            self._last_window.update(t, E)
         self.n += n
 
     def result(self) -> dict:
@@ -429,7 +481,8 @@ class StreamingMetrics:
         out.update(self._gamma.result())
         # Max of E_stored over the first window (t < t0 + window) and over the last (t > t_end - window,
         # from the tail); growth = last - first. A run shorter than two windows has overlapping windows.
-        last_max = tail["E_stored"][t > t[-1] - self.window_seconds].max()
+        last_max = (tail["E_stored"][t > t[-1] - self.window_seconds].max() if self._last_window is None
+                    else self._last_window.result())
         out["energy_window_first_max"] = float(self._first_window_max)
         out["energy_window_last_max"] = float(last_max)
         out["energy_growth"] = float(last_max - self._first_window_max)

@@ -385,3 +385,65 @@ def test_counts_per_rev_in_its_range_is_accepted(tmp_path, counts):
                   "seed_scenarios.toml")
     sensing = [s.sensing for s in load_scenarios(load_spec("seed"), path).scenarios if s.sensing.counts_per_rev]
     assert len(sensing) == (1 if counts == "0" else 2)
+
+
+# --- 9: the metric tail's memory ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("h", [1e-3, 1e-4, 1e-5, 1e-6, 1e-8])
+def test_the_metric_tail_is_bounded_in_samples_whatever_the_period(h):
+    import numpy as np
+
+    from pvfc.runtime.streaming import StreamingMetrics
+
+    sm = StreamingMetrics(h, np.zeros(3), np.full(3, 5.0), (0.0, 0.0), 1.0)
+    # 120 s of samples where that fits in 1,200,001 (10 kHz), never more: 6 doubles a sample, < 60 MB
+    assert sm.tail_capacity == min(math.ceil(120.0 / h) + 1, 1_200_001)
+    assert sm.tail_capacity * 6 * 8 < 60e6
+
+
+def test_a_count_bounded_tail_keeps_the_memory_bound_and_the_last_energy_window(monkeypatch):
+    import numpy as np
+    from test_streaming import CENTER, T_MAX, T_MIN, chunks, random_signals
+
+    from pvfc.runtime import streaming
+    from pvfc.runtime.metrics import compute_metrics
+
+    monkeypatch.setattr(streaming, "TAIL_MAX_SAMPLES", 1000)  # the bound, scaled down: 10 s of a 100 Hz loop
+    monkeypatch.setattr(streaming, "WINDOW_BLOCKS", 64)
+    rng = np.random.default_rng(18)
+    h, n, window = 0.01, 30000, 60.0  # 300 s; the 120-s tail would be 12,001 samples, the window 6,001
+    sig = random_signals(rng, n, h, period=3.0)
+    sig["E_stored"][n - 5000] = 50.0  # a spike 50 s before the end: inside the last window, outside the tail
+    want = compute_metrics(sig, T_MIN, T_MAX, CENTER, 1.0, window_seconds=window)
+    sm = streaming.StreamingMetrics(h, T_MIN, T_MAX, CENTER, 1.0)
+    for c in chunks(sig, rng, 3000):
+        sm.update(c)
+    got = sm.result()
+    assert sm.tail_capacity == 1000 and sm.tail.nbytes <= 1000 * 6 * 8
+    assert got["energy_window_last_max"] == want["energy_window_last_max"] == 50.0
+    assert got["energy_growth"] == want["energy_growth"]
+    assert got["energy_window_first_max"] == want["energy_window_first_max"]
+    # tracking over the last revolution (3 s) still fits in the 10-s tail: the whole run's answer
+    for key in ("tracking_error_rms_last_revolution", "tracking_error_max_last_revolution", "completed_revolution"):
+        assert got[key] == pytest.approx(want[key], rel=1e-12), key
+
+
+def test_the_last_window_from_block_maxima_never_misses_a_sample_of_the_window():
+    import numpy as np
+
+    from pvfc.runtime.streaming import LastWindowMax
+
+    rng = np.random.default_rng(5)
+    h, window = 0.01, 7.0
+    for trial in range(30):
+        n = int(rng.integers(1, 5000))
+        t, E = np.arange(n) * h, rng.standard_normal(n)
+        acc = LastWindowMax(h, window, blocks=int(rng.integers(3, 40)))
+        i = 0
+        while i < n:
+            j = min(n, i + int(rng.integers(1, 400)))
+            acc.update(t[i:j], E[i:j])
+            i = j
+        inside = E[t > t[-1] - window].max()
+        widened = E[t > t[-1] - window - acc.block * h].max()  # at most one block more
+        assert inside <= acc.result() <= widened, trial
