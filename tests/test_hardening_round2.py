@@ -219,6 +219,7 @@ def test_a_caspr_file_with_an_encoding_expat_cannot_read_is_refused_naming_the_f
     '<?xml version="1.0"?><fmiModelDescription fmiVersion="2.0"><oops></fmiModelDescription>',  # not well-formed
     '<?xml version="1.0"?><fmiModelDescription fmiVersion="2.0" modelName="x"/>',  # well-formed, invalid
 ])
+@pytest.mark.slow
 def test_an_fmu_with_a_malformed_model_description_is_refused_naming_the_file(tmp_path, xml, capsys):
     import zipfile
 
@@ -281,6 +282,7 @@ def test_a_cache_entry_without_its_completion_marker_is_rebuilt(tmp_path):
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # nothing left behind
 
 
+@pytest.mark.slow
 def test_a_build_cache_that_is_a_file_is_refused_naming_it(tmp_path, monkeypatch, capsys):
     from pvfc.buildcache import CacheError, cached_directory, default_cache_dir
     from pvfc.runtime.sensing import io_library
@@ -298,21 +300,27 @@ def test_a_build_cache_that_is_a_file_is_refused_naming_it(tmp_path, monkeypatch
     assert f"$PVFC_BUILD_CACHE={cache}" in _no_traceback(capsys)
 
 
-def test_an_entry_that_cannot_be_replaced_is_refused_with_its_path(tmp_path):
+def test_an_entry_that_cannot_be_replaced_is_refused_with_its_path(tmp_path, monkeypatch):
     import os
 
-    from pvfc.buildcache import CacheError, cached_directory
+    from pvfc import buildcache
 
-    entry = cached_directory(tmp_path, "e", lambda work: (work / "f").write_text("1"))
+    entry = buildcache.cached_directory(tmp_path, "e", lambda work: (work / "f").write_text("1"))
     (entry / "f").write_text("2")  # damaged
-    os.chmod(tmp_path, 0o555)  # the cache's folder is read-only: the entry can be neither moved nor rebuilt
-    try:
-        if os.access(tmp_path, os.W_OK):
-            pytest.skip("running as root: permissions are not enforced")
-        with pytest.raises(CacheError, match=re.escape(str(tmp_path))):
-            cached_directory(tmp_path, "e", lambda work: (work / "f").write_text("1"))
-    finally:
-        os.chmod(tmp_path, 0o755)
+    rename = os.rename
+
+    def refuse(src, dst):  # as a read-only folder or a file held by another user would
+        if Path(src) == entry:
+            raise PermissionError(13, "Permission denied")
+        rename(src, dst)
+
+    monkeypatch.setattr(buildcache.os, "rename", refuse)
+    with pytest.raises(buildcache.CacheError, match=rf"cache entry {re.escape(str(entry))} is damaged \(its files "
+                                                    r"differ .*\) and cannot be replaced: Permission denied"):
+        buildcache.cached_directory(tmp_path, "e", lambda work: (work / "f").write_text("1"))
+    monkeypatch.setattr(buildcache.os, "rename", rename)
+    assert (buildcache.cached_directory(tmp_path, "e", lambda work: (work / "f").write_text("1")) / "f").read_text() \
+        == "1"
 
 
 # --- 10: pvfc import onto its own input -------------------------------------------------------------------------
