@@ -22,10 +22,11 @@ from conftest import REPO
 
 from pvfc.cli import main
 from pvfc.modeling.caspr import CasprError, read_model
-from pvfc.modeling.spec import MAX_CABLES, MAX_LINKS, SpecError, load_spec
+from pvfc.modeling.spec import SpecError, load_spec
 
 CASPR = REPO / "tests" / "data" / "caspr"
 SEED = (REPO / "robots" / "seed.toml").read_text(encoding="utf-8")
+MAX_CABLES, MAX_LINKS = 64, 8  # the documented bounds (docs/spec.md), pvfc.modeling.spec's MAX_CABLES, MAX_LINKS
 
 
 def point_mass_spec(n: int, name: str | None = None) -> str:
@@ -94,9 +95,11 @@ def test_a_serial_arm_with_more_links_than_the_c_master_holds_is_refused(tmp_pat
 
 
 def test_the_c_master_holds_every_robot_the_spec_accepts():
+    from pvfc.modeling import spec
     from pvfc.modeling.spec import PARALLEL_DOF
     from pvfc.runtime import cloop, sensing
 
+    assert (spec.MAX_CABLES, spec.MAX_LINKS) == (MAX_CABLES, MAX_LINKS)
     header = (REPO / "runtime" / "c" / "pvfc_io.h").read_text()
     limits = {m[0]: int(m[1]) for m in re.findall(r"#define PVFC_IO_MAX_(\w+) (\d+)", header)}
     assert limits["NT"] >= MAX_CABLES and sensing.MAX_NT >= MAX_CABLES
@@ -360,9 +363,7 @@ def test_an_undeclared_entity_inside_a_caspr_attribute_is_refused(tmp_path, old,
     with pytest.raises(CasprError, match=rf"ent_bodies.xml: line \d+: <(joint|link_rigid)> attribute {attribute}: "
                                          r"undefined entity &[xw];"):
         read_model(bodies, CASPR / "pointmass4_cables.xml")
-
-
-def test_declared_and_predefined_entities_in_caspr_attributes_still_read(tmp_path):
+    # declared, predefined and character references in attributes still read as written
     text = (CASPR / "pointmass4_bodies.xml").read_text(encoding="utf-8")
     text = text.replace("bodies.dtd\">", 'bodies.dtd" [<!ENTITY half "0.05">]>', 1)
     text = text.replace('q_initial="0.1 0.05"', 'q_initial="0.1 &half;"').replace('name="Point mass"',
@@ -385,28 +386,34 @@ def test_a_counts_per_rev_outside_its_range_is_refused_naming_the_key(tmp_path, 
         load_scenarios(load_spec("seed"), path)
 
 
-@pytest.mark.parametrize("counts", ["0", "100", "4096", "1e12"])
-def test_counts_per_rev_in_its_range_is_accepted(tmp_path, counts):
+def test_counts_per_rev_has_one_valid_range_zero_or_100_to_1e12(tmp_path):
     from pvfc.runtime.scenario import load_scenarios
 
-    path = _write(tmp_path, SCENARIOS.replace("counts_per_rev = 1048576", f"counts_per_rev = {counts}", 1),
-                  "seed_scenarios.toml")
-    sensing = [s.sensing for s in load_scenarios(load_spec("seed"), path).scenarios if s.sensing.counts_per_rev]
-    assert len(sensing) == (1 if counts == "0" else 2)
+    spec = load_spec("seed")
+    for counts, ok in (("0", True), ("100", True), ("4096", True), ("1e12", True), ("99.9", False),
+                       ("1.000001e12", False)):
+        path = _write(tmp_path, SCENARIOS.replace("counts_per_rev = 1048576", f"counts_per_rev = {counts}", 1),
+                      "seed_scenarios.toml")
+        if ok:
+            quantised = [s for s in load_scenarios(spec, path).scenarios if s.sensing.counts_per_rev]
+            assert len(quantised) == (1 if counts == "0" else 2), counts
+        else:
+            with pytest.raises(SpecError, match="counts_per_rev"):
+                load_scenarios(spec, path)
 
 
 # --- 9: the metric tail's memory ------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("h", [1e-3, 1e-4, 1e-5, 1e-6, 1e-8])
-def test_the_metric_tail_is_bounded_in_samples_whatever_the_period(h):
+def test_the_metric_tail_is_bounded_in_samples_whatever_the_period():
     import numpy as np
 
     from pvfc.runtime.streaming import StreamingMetrics
 
-    sm = StreamingMetrics(h, np.zeros(3), np.full(3, 5.0), (0.0, 0.0), 1.0)
-    # 120 s of samples where that fits in 1,200,001 (10 kHz), never more: 6 doubles a sample, < 60 MB
-    assert sm.tail_capacity == min(math.ceil(120.0 / h) + 1, 1_200_001)
-    assert sm.tail_capacity * 6 * 8 < 60e6
+    for h in (1e-3, 1e-4, 1e-5, 1e-6, 1e-8):
+        sm = StreamingMetrics(h, np.zeros(3), np.full(3, 5.0), (0.0, 0.0), 1.0)
+        # 120 s of samples where that fits in 1,200,001 (10 kHz), never more: 6 doubles a sample, < 60 MB
+        assert sm.tail_capacity == min(math.ceil(120.0 / h) + 1, 1_200_001), h
+        assert sm.tail_capacity * 6 * 8 < 60e6, h
 
 
 def test_a_count_bounded_tail_keeps_the_memory_bound_and_the_last_energy_window(monkeypatch):
