@@ -26,6 +26,11 @@ KIND_SPACE = {"serial": 2, "point_mass": 2, "planar_platform": 2, "spatial_platf
 ORIENTATION_DOF = {"serial": 0, "point_mass": 0, "planar_platform": 1, "spatial_platform": 3}
 # XYZ Euler angles are singular at beta = +-pi/2; a start or orientation target with |beta| above this is refused.
 EULER_BETA_MAX = 1.3  # rad, about 74.5 degrees
+# Largest robot a spec may describe. The verification bench's C master and sensing model hold fixed-size
+# arrays of that many cables and joints (runtime/c/pvfc_io.h), and the CasADi model, the generated C and the
+# import's design check grow with the cable count (a 3,004-cable CASPR model ran for minutes in 0.5 GB).
+MAX_CABLES = 64
+MAX_LINKS = 8
 
 
 def euler_beta_problem(beta: float, label: str = "beta") -> str | None:
@@ -38,6 +43,20 @@ def euler_beta_problem(beta: float, label: str = "beta") -> str | None:
 
 class SpecError(ValueError):
     """A robot specification that cannot be used; the message names the key and the value."""
+
+
+# Characters XML 1.0 cannot hold at all (not even as a character reference): C0 controls other than tab,
+# newline and carriage return, UTF-16 surrogates, U+FFFE and U+FFFF. The description goes into every
+# modelDescription.xml, the spec's file name into its comments.
+_NOT_XML = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ud800-\udfff\ufffe\uffff]")
+
+
+def printable_name(name: str) -> str:
+    """A file name as it may go into generated text (C and XML comments, CSV headers): bytes that are not
+    UTF-8 (os.fsdecode's lone surrogates), control characters and the characters XML cannot hold become
+    U+FFFD, so that writing the text as UTF-8 never fails and the XML stays well-formed."""
+    text = name.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+    return re.sub("[\x00-\x1f\x7f\ufffe\uffff]", "\ufffd", text)
 
 
 @dataclass(frozen=True)
@@ -184,7 +203,11 @@ class _Reader:
     def _check_number(self, name: str, value: Any, low, low_open, high) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.fail(f"must be a number, got {value!r}", name)
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:  # a TOML integer beyond 1.8e308
+            digits = len(str(abs(value)))
+            self.fail(f"must be finite, got an integer of {digits} digits (beyond the range of a float)", name)
         if not math.isfinite(value):
             self.fail(f"must be finite, got {value!r}", name)
         if low is not None and (value < low or (low_open and value == low)):
@@ -223,10 +246,17 @@ class _Reader:
             self.fail(f"unknown key(s) {', '.join(unknown)} (typo?)")
 
 
+_TABLE_LIMITS = {"cable": (MAX_CABLES, "cables"), "link": (MAX_LINKS, "links")}
+
+
 def _tables(reader: _Reader, name: str) -> list[_Reader]:
     value = reader.raw(name)
     if not isinstance(value, list) or not value:
         reader.fail(f"must be a non-empty array of tables ([[{name}]])", name)
+    limit, what = _TABLE_LIMITS.get(name, (None, ""))
+    if limit is not None and len(value) > limit:
+        reader.fail(f"{len(value)} {what}: pvfc handles at most {limit} (the bench's C master and sensing model "
+                    f"hold that many; code generation and the design check grow with the count)", name)
     return [_Reader(reader.source, f"{name}[{i + 1}]", t) for i, t in enumerate(value)]
 
 
@@ -280,6 +310,10 @@ def _identity(top: _Reader) -> tuple[str, str]:
     description = top.string("description", "")
     if "*/" in description or any(ord(ch) < 32 for ch in description):
         top.fail(f"must be one line without '*/' (it goes into C comments), got {description!r}", "description")
+    bad = _NOT_XML.search(description)
+    if bad:
+        top.fail(f"character U+{ord(bad.group()):04X} at position {bad.start()} cannot be written in XML (the "
+                 f"description goes into the FMUs' modelDescription.xml), got {description!r}", "description")
     return name, description
 
 
@@ -502,14 +536,27 @@ def load_spec(path: str | Path | None = None) -> RobotSpec:
             raise SpecError(f"{p}: cannot read robot spec: {exc.strerror}") from exc
         except UnicodeDecodeError as exc:
             raise SpecError(f"{p}: not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
-        source = p.name
+        source = printable_name(p.name)
+    return parse_spec(parse_toml(text, source), source)
+
+
+# Python refuses to convert integers of more digits than this (sys.get_int_max_str_digits(), 4300 by default)
+_LONG_INTEGER = re.compile(r"(?<![\w.])[+-]?\d(?:_?\d){4300,}")
+
+
+def parse_toml(text: str, source: str) -> dict[str, Any]:
+    """The TOML document of a spec or scenario file; SpecError naming `source` (and where it can, the line)
+    for anything tomllib refuses, including what it raises besides TOMLDecodeError."""
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"{source}: not valid TOML: {exc}") from exc
     except RecursionError as exc:
         raise SpecError(f"{source}: not valid TOML: nested too deeply") from exc
-    return parse_spec(data, source)
+    except ValueError as exc:  # int() of an integer literal with more than 4300 digits
+        found = _LONG_INTEGER.search(text)
+        where = f" (line {text.count(chr(10), 0, found.start()) + 1})" if found else ""
+        raise SpecError(f"{source}: not valid TOML: an integer of more than 4300 digits{where}: {exc}") from exc
 
 
 def builtin_spec_path(name: str) -> Path:

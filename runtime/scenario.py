@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from importlib import resources
@@ -20,7 +19,15 @@ import numpy as np
 
 from pvfc.modeling.fields import REFERENCE_PATH_SIZE, path_size
 from pvfc.modeling.plant import wall_vector
-from pvfc.modeling.spec import ELBOW_SIGNS, RobotSpec, SpecError, _Reader, check_limits, euler_beta_problem
+from pvfc.modeling.spec import (
+    ELBOW_SIGNS,
+    RobotSpec,
+    SpecError,
+    _Reader,
+    check_limits,
+    euler_beta_problem,
+    parse_toml,
+)
 from pvfc.modeling.start import start_configuration
 from pvfc.modeling.variables import parameter_error, parameter_slices, parameter_variables, parameter_vector_default
 
@@ -164,6 +171,10 @@ def default_tolerance(name: str, values: Mapping[str, float] | None = None) -> f
 
 MAX_SAMPLES = 1e8    # periods per scenario (the master holds ~ 100 bytes per sample in memory)
 MAX_SUBSTEPS = 1000  # RK4 substeps of the plant per control period
+# Encoder counts per revolution, when quantised: a resolution 2 pi / counts from 0.063 rad (3.6 degrees; 6.3 cm
+# for a parallel robot's position, quantised the same way) down to 6.3e-12, still far above a double's spacing
+# near a pose of a few rad or m (~1e-15). Coarser rounds the pose away (0.5: every sample is bad).
+COUNTS_PER_REV = (100.0, 1e12)
 
 _SCENARIO_KEYS = ("description", "duration", "period", "parameters", "start", "wall", "plant_substeps",
                   "expect", "tolerances", "sensing", "actuation", "plant", "seed")
@@ -238,7 +249,13 @@ def _sensing(r: _Reader) -> Sensing:
     delay = sr.raw("delay", 0)
     if isinstance(delay, bool) or not isinstance(delay, int) or not 0 <= delay <= MAX_DELAY:
         sr.fail(f"must be a whole number of periods from 0 to {MAX_DELAY}, got {delay!r}", "delay")
-    out = Sensing(counts_per_rev=sr.number("counts_per_rev", 0.0, low=0.0), sigma_q=sr.number("sigma_q", 0.0, low=0.0),
+    counts = sr.number("counts_per_rev", 0.0, low=0.0)
+    if counts != 0.0 and not COUNTS_PER_REV[0] <= counts <= COUNTS_PER_REV[1]:
+        sr.fail(f"must be 0 (no quantisation) or in [{COUNTS_PER_REV[0]:g}, {COUNTS_PER_REV[1]:g}], got {counts:g}: "
+                f"the resolution 2 pi / counts_per_rev = {2.0 * math.pi / counts:.3g} (rad, or m for a position) "
+                + ("is coarser than any encoder's and rounds the measured pose so far that every sample is bad"
+                   if counts < COUNTS_PER_REV[0] else "is below a double's resolution of a pose"), "counts_per_rev")
+    out = Sensing(counts_per_rev=counts, sigma_q=sr.number("sigma_q", 0.0, low=0.0),
                   sigma_dq=sr.number("sigma_dq", 0.0, low=0.0),
                   velocity_bandwidth=sr.number("velocity_bandwidth", 50.0, low=0.0, low_open=True), delay=delay)
     sr.finish()
@@ -390,7 +407,12 @@ def _sweep(table: Any, source: str, names: list[str]) -> SweepSpec | None:
             r.fail(f"must be [low, high] with 0 <= low <= high, got {[lo, hi]}", key)
         return lo, hi
 
-    out = SweepSpec(base=base, gamma=pair("gamma", (0.5, 1.5)), wall_k=pair("wall_k", (50.0, 200.0)),
+    gamma = pair("gamma", (0.5, 1.5))
+    for end, value in zip(("low", "high"), gamma):
+        problem = parameter_error("gamma_nominal", value)
+        if problem is not None:  # every sample of the sweep would be refused by the controller
+            r.fail(f"the {end} end is a gamma_nominal, which {problem}", "gamma")
+    out = SweepSpec(base=base, gamma=gamma, wall_k=pair("wall_k", (50.0, 200.0)),
                     wall_d=pair("wall_d", (5.0, 40.0)), start_jitter=r.number("start_jitter", 0.03, low=0.0))
     r.finish()
     return out
@@ -478,10 +500,4 @@ def load_scenarios(spec: RobotSpec, path: Path | None) -> ScenarioFile:
         raise SpecError(f"{path}: cannot read scenarios: {exc.strerror}") from exc
     except UnicodeDecodeError as exc:
         raise SpecError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SpecError(f"{path.name}: not valid TOML: {exc}") from exc
-    except RecursionError as exc:
-        raise SpecError(f"{path.name}: not valid TOML: nested too deeply") from exc
-    return parse_scenarios(data, spec, path.name)
+    return parse_scenarios(parse_toml(text, path.name), spec, path.name)
