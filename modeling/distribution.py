@@ -312,3 +312,171 @@ def distribute(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, target: ca.SX | N
         violation = ca.fmax(violation, ca.fmax(T_min[i] - cur[i], cur[i] - T_max[i]))
     T = ca.fmin(ca.fmax(cur, T_min), T_max)
     return T, violation <= rel_tol * scale
+
+
+DET_TOL = 1e-6  # distribute_by_cables' default floor on |det A_B| / prod |A_b| (see there)
+
+
+def cable_order(A: np.ndarray) -> tuple[tuple[int, ...], float]:
+    """A build-time `order` for distribute_by_cables from a representative numeric A (the start pose).
+
+    The basic cables (the last m) are the m columns with the largest |det A_B| / prod_b |A_b|_2 (a
+    product of sines in [0, 1], the quantity distribute_by_cables checks against det_tol; the first
+    such set in lexicographic order among ties); the free cables come first, in index order. Returns
+    the order and that ratio at this A."""
+    A = np.asarray(A, dtype=float)
+    m, n = A.shape
+    norms = np.linalg.norm(A, axis=0)
+    best, best_B = -1.0, tuple(range(n - m, n))
+    for B in combinations(range(n), m):
+        size = float(np.prod(norms[list(B)]))
+        ratio = abs(float(np.linalg.det(A[:, list(B)]))) / size if size > 0.0 else 0.0
+        if ratio > best:
+            best, best_B = ratio, B
+    return tuple(i for i in range(n) if i not in best_B) + best_B, max(best, 0.0)
+
+
+def basic_ratio(A: np.ndarray, order: tuple[int, ...]) -> float:
+    """|det A_B| / prod_b |A_b|_2 for the basic cables of `order` at a numeric A (distribute_by_cables
+    returns ok = 0 where this is below det_tol, c inside the box apart)."""
+    A = np.asarray(A, dtype=float)
+    B = list(order[A.shape[1] - A.shape[0]:])
+    size = float(np.prod(np.linalg.norm(A[:, B], axis=0)))
+    return abs(float(np.linalg.det(A[:, B]))) / size if size > 0.0 else 0.0
+
+
+def distribute_by_cables(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, order: tuple[int, ...],
+                         rel_tol: float | ca.SX = REL_TOL, inset: float = INSET,
+                         det_tol: float = DET_TOL) -> tuple[ca.SX, ca.SX]:
+    """(T, ok) as distribute, working on the cable tensions with cocircuits taken from A (no null basis).
+
+    The free cables order[:r] are fixed one at a time; the last m, B = order[r:], are basic. With
+    d = T - c, the free cables before k fixed at d_j, and R = order after k, a completion d_R in its box
+    with A_R d_R = -sum_j A_j d_j - A_k d_k exists iff that wrench is in the zonotope A_R [box_R]. When
+    A_R has rank m (it holds B) the zonotope's facet normals are among the n_S, S an (m-1)-subset of R
+    (the generalized cross product of the columns A_S), so with y_i = n_S . A_i (0 on S) the test is,
+    for every such S,
+
+        y_k d_k in [-F_S - hi_S, -F_S - lo_S],   F_S = sum_{fixed j} y_j d_j,
+        lo_S = sum_{i in R} min(y_i d_min_i, y_i d_max_i),  hi_S likewise with max,
+
+    exactly. Cable k's interval is its own box intersected with these; d_k is the point of it nearest 0
+    (so a c inside the box gives d = 0 and T = c bit for bit, as in distribute: every term of lo_S is
+    <= 0 and of hi_S >= 0 in floating point too, and F_S = 0). After the r free cables, A_B d_B =
+    -sum_F A_j d_j is solved by Cramer's rule with the same cocircuits: for S = B minus b, n_S is
+    orthogonal to the other basic columns, so d_b = -F_S / y_{S,b} (y_{S,b} = +-det A_B). In exact
+    arithmetic the last step's conditions (S inside B) are exactly "d_B inside its box".
+
+    The remaining boxes do not change from step to step, so each y_{S,i} and each min / max term is
+    built once and the sums over R are suffix sums shared between steps; the minors of n_S are
+    memoised. A constraint is void where its y is zero to round-off (hi_S - lo_S below rel_tol x
+    prod_{s in S} |A_s|_1 x max_i |A_i|_1 x the widest box) or where y_k is so small that the strip is
+    wider than scale / rel_tol in d_k (distribute's reach): it can then only decide in a tie, and a
+    void constraint never makes ok wrong, only the final violation test decides it.
+
+    The risk is B: where det A_B -> 0 along the motion the zonotope of the last cables flattens (its
+    test becomes incomplete) and Cramer's rule divides by ~0. ok is therefore also 0 where
+    |det A_B| < det_tol x prod_b |A_b|_2 (checked on the m Cramer denominators), unless every free
+    d_j is exactly 0 (then d_B = 0 and T = c exactly): choose `order` with cable_order at a
+    representative pose, and fall back to distribute where ok is 0."""
+    m, n = A.shape
+    r = n - m
+    order = tuple(int(i) for i in order)
+    if sorted(order) != list(range(n)):
+        raise ValueError(f"order must be a permutation of range({n}), got {order}")
+    free, basic = order[:r], order[r:]
+    minors = _Minors(A.T)  # rows of A.T are cables
+    d_min, d_max = T_min - c, T_max - c
+    scale = ca.SX(_TINY)
+    for i in range(n):
+        scale = ca.fmax(scale, ca.fmax(ca.fmax(ca.fabs(T_min[i]), ca.fabs(T_max[i])), ca.fabs(c[i])))
+    col1 = [sum((ca.fabs(A[t, i]) for t in range(1, m)), ca.fabs(A[0, i])) for i in range(n)]
+    amax = col1[0]
+    for v in col1[1:]:
+        amax = ca.fmax(amax, v)
+    floor_base = rel_tol * amax * _widest(T_min, T_max)
+
+    n_memo: dict[tuple[int, ...], list[ca.SX]] = {}
+    y_memo: dict[tuple[tuple[int, ...], int], ca.SX] = {}
+    term_memo: dict[tuple[tuple[int, ...], int], tuple[ca.SX, ca.SX]] = {}
+    suffix_memo: dict[tuple[tuple[int, ...], int], tuple[ca.SX, ca.SX]] = {}
+
+    def n_of(S: tuple[int, ...]) -> list[ca.SX]:
+        if S not in n_memo:
+            vec = []
+            for t in range(m):
+                d = minors.det(S, tuple(range(t)) + tuple(range(t + 1, m)))
+                vec.append(-d if t % 2 else d)
+            n_memo[S] = vec
+        return n_memo[S]
+
+    def y_of(S: tuple[int, ...], i: int) -> ca.SX:
+        if (S, i) not in y_memo:
+            n_S = n_of(S)
+            y_memo[(S, i)] = sum((n_S[t] * A[t, i] for t in range(1, m)), n_S[0] * A[0, i])
+        return y_memo[(S, i)]
+
+    def suffix(S: tuple[int, ...], p: int) -> tuple[ca.SX, ca.SX]:
+        """(lo_S, hi_S) over the cables order[p:] outside S, summed from the end of the order."""
+        if p >= n:
+            return ca.SX(0.0), ca.SX(0.0)
+        if (S, p) not in suffix_memo:
+            lo, hi = suffix(S, p + 1)
+            i = order[p]
+            if i not in S:
+                if (S, i) not in term_memo:
+                    y = y_of(S, i)
+                    u, v = y * d_min[i], y * d_max[i]
+                    term_memo[(S, i)] = (ca.fmin(u, v), ca.fmax(u, v))
+                t_lo, t_hi = term_memo[(S, i)]
+                lo, hi = lo + t_lo, hi + t_hi  # SX drops the leading 0 +
+            suffix_memo[(S, p)] = (lo, hi)
+        return suffix_memo[(S, p)]
+
+    def size_of(S: tuple[int, ...]) -> ca.SX:
+        acc = ca.SX(1.0)
+        for s in S:
+            acc = acc * col1[s]
+        return acc
+
+    F: dict[tuple[int, ...], ca.SX] = {}
+    d = [ca.SX(0.0)] * n
+    all_zero = ca.SX(1.0)
+    for k in range(r):
+        cable = free[k]
+        pairs = [(d_min[cable], d_max[cable])]
+        for S in combinations(sorted(order[k + 1:]), m - 1):
+            beta = y_of(S, cable)
+            lo_S, hi_S = suffix(S, k + 1)
+            spread = hi_S - lo_S
+            relevant = ca.logic_and(spread >= floor_base * size_of(S), ca.fabs(beta) * scale > rel_tol * spread)
+            bs = ca.if_else(relevant, beta, 1.0)
+            F_S = F.get(S, ca.SX(0.0))
+            u, v = (-F_S - hi_S) / bs, (-F_S - lo_S) / bs
+            pairs.append((ca.if_else(relevant, ca.fmin(u, v), -BIG), ca.if_else(relevant, ca.fmax(u, v), BIG)))
+        lo, hi = _intersect(pairs)
+        d_k = ca.fmin(ca.fmax(0.0, lo), hi)
+        if inset > 0.0:  # as in distribute: off the boundary where 0 is outside, 0 where inside
+            room = inset * ca.fmax(hi - lo, 0.0)
+            d_k = d_k + ca.fmin(room, ca.fmax(lo, 0.0)) - ca.fmin(room, ca.fmax(-hi, 0.0))
+        d[cable] = d_k
+        all_zero = ca.logic_and(all_zero, d_k == 0.0)
+        for S in combinations(sorted(order[min(k + 2, r):]), m - 1):
+            F[S] = F.get(S, ca.SX(0.0)) + y_of(S, cable) * d_k
+    conditioned = ca.SX(1.0)
+    size2 = ca.SX(1.0)
+    for b in basic:
+        size2 = size2 * sum((A[t, b] * A[t, b] for t in range(1, m)), A[0, b] * A[0, b])
+    for b in basic:
+        S = tuple(sorted(j for j in basic if j != b))
+        den = y_of(S, b)
+        conditioned = ca.logic_and(conditioned, den * den >= det_tol * det_tol * size2)
+        F_S = F.get(S, ca.SX(0.0))
+        d[b] = -F_S / ca.if_else(den != 0.0, den, 1.0)
+    cur = ca.vertcat(*[c[i] + d[i] for i in range(n)])
+    violation = ca.SX(0.0)
+    for i in range(n):
+        violation = ca.fmax(violation, ca.fmax(T_min[i] - cur[i], cur[i] - T_max[i]))
+    T = ca.fmin(ca.fmax(cur, T_min), T_max)
+    ok = ca.logic_and(violation <= rel_tol * scale, ca.logic_or(conditioned, all_zero))
+    return T, ok
