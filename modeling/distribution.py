@@ -362,10 +362,12 @@ def distribute_by_cables(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, order: 
 
     exactly. Cable k's interval is its own box intersected with these; d_k is the point of it nearest 0
     (so a c inside the box gives d = 0 and T = c bit for bit, as in distribute: every term of lo_S is
-    <= 0 and of hi_S >= 0 in floating point too, and F_S = 0). After the r free cables, A_B d_B =
-    -sum_F A_j d_j is solved by Cramer's rule with the same cocircuits: for S = B minus b, n_S is
-    orthogonal to the other basic columns, so d_b = -F_S / y_{S,b} (y_{S,b} = +-det A_B). In exact
-    arithmetic the last step's conditions (S inside B) are exactly "d_B inside its box".
+    <= 0 and of hi_S >= 0 in floating point too, and F_S = 0), or, where round-off has emptied an
+    interval pinned to a point, the end set by the narrower strip (the better conditioned one).
+    After the r free cables, A_B d_B = -sum_F A_j d_j is solved by Cramer's rule with the same
+    cocircuits: for S = B minus b, n_S is orthogonal to the other basic columns, so d_b = -F_S / y_{S,b}
+    (y_{S,b} = +-det A_B). In exact arithmetic the last step's conditions (S inside B) are exactly
+    "d_B inside its box".
 
     The remaining boxes do not change from step to step, so each y_{S,i} and each min / max term is
     built once and the sums over R are suffix sums shared between steps; the minors of n_S are
@@ -444,18 +446,30 @@ def distribute_by_cables(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, order: 
     all_zero = ca.SX(1.0)
     for k in range(r):
         cable = free[k]
-        pairs = [(d_min[cable], d_max[cable])]
+        # The interval, and for each end the width of the strip that set it (0 for the own box, whose
+        # ends are exact). Where the greedy has pinned this cable (an earlier choice at the end of its
+        # interval puts the rest on a vertex) several strips meet at one point, and round-off can empty
+        # the interval; a narrow strip's end is then the accurate one (a strip's ends carry round-off
+        # over |y_k|, its width is spread / |y_k|), and a wide strip's end, taken instead, would pass an
+        # error amplified by y_j / y_k (a cable nearly in the span of A_S) to the next cables.
+        lo, hi = d_min[cable], d_max[cable]
+        w_lo = w_hi = ca.SX(0.0)
         for S in combinations(sorted(order[k + 1:]), m - 1):
             beta = y_of(S, cable)
             lo_S, hi_S = suffix(S, k + 1)
             spread = hi_S - lo_S
-            relevant = ca.logic_and(spread >= floor_base * size_of(S), ca.fabs(beta) * scale > rel_tol * spread)
+            b_abs = ca.fabs(beta)
+            relevant = ca.logic_and(spread >= floor_base * size_of(S), b_abs * scale > rel_tol * spread)
             bs = ca.if_else(relevant, beta, 1.0)
             F_S = F.get(S, ca.SX(0.0))
             u, v = (-F_S - hi_S) / bs, (-F_S - lo_S) / bs
-            pairs.append((ca.if_else(relevant, ca.fmin(u, v), -BIG), ca.if_else(relevant, ca.fmax(u, v), BIG)))
-        lo, hi = _intersect(pairs)
-        d_k = ca.fmin(ca.fmax(0.0, lo), hi)
+            lo_C = ca.if_else(relevant, ca.fmin(u, v), -BIG)
+            hi_C = ca.if_else(relevant, ca.fmax(u, v), BIG)
+            w = v - u  # the strip's width in d_k (either sign of bs)
+            w_lo, lo = ca.if_else(lo_C > lo, w, w_lo), ca.fmax(lo, lo_C)
+            w_hi, hi = ca.if_else(hi_C < hi, w, w_hi), ca.fmin(hi, hi_C)
+        lo, hi = _clamp_big(lo), _clamp_big(hi)
+        d_k = ca.if_else(lo <= hi, ca.fmin(ca.fmax(0.0, lo), hi), ca.if_else(ca.fabs(w_lo) <= ca.fabs(w_hi), lo, hi))
         if inset > 0.0:  # as in distribute: off the boundary where 0 is outside, 0 where inside
             room = inset * ca.fmax(hi - lo, 0.0)
             d_k = d_k + ca.fmin(room, ca.fmax(lo, 0.0)) - ca.fmin(room, ca.fmax(-hi, 0.0))

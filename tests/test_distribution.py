@@ -4,6 +4,8 @@ The LP is the reference for both questions the step asks: is there a tension in 
 the wrench (max t with T_min + t <= T <= T_max - t, A T = A c: feasible iff t > 0), and what is gamma's
 exact interval (min / max gamma with A T - gamma A b = A a, T in the box). States within 1e-9 (relative)
 of the feasibility boundary are ties: counted and skipped, since there the answer is round-off.
+distribute_by_cables (cocircuits from A, basic cables by Cramer's rule) is checked on the same states,
+its order fixed by cable_order at the start pose as a build would.
 Run with -s to see the figures.
 """
 from __future__ import annotations
@@ -43,6 +45,22 @@ def blocks(m: int, n: int) -> ca.Function:
     T_i, ok_i = ds.distribute(c, N, lo, hi, inset=0.5)
     return ca.Function("blocks", [A, a, b, c, lo, hi, tgt],
                        [N, g_lo, g_hi, g_lo_N, g_hi_N, T, ok, T_t, ok_t, T_i, ok_i])
+
+
+@cache
+def cable_blocks(m: int, n: int, order: tuple[int, ...]) -> ca.Function:
+    """distribute_by_cables for one build-time order, without and with inset."""
+    A = ca.SX.sym("A", m, n)
+    c, lo, hi = (ca.SX.sym(s, n) for s in ("c", "lo", "hi"))
+    T, ok = ds.distribute_by_cables(c, A, lo, hi, order)
+    T_i, ok_i = ds.distribute_by_cables(c, A, lo, hi, order, inset=0.5)
+    return ca.Function("cables", [A, c, lo, hi], [T, ok, T_i, ok_i])
+
+
+def evaluate_cables(A, order, c, lo, hi):
+    m, n = A.shape
+    T, ok, T_i, ok_i = cable_blocks(m, n, tuple(order))(A, c, lo, hi)
+    return np.array(T).ravel(), bool(ok), np.array(T_i).ravel(), bool(ok_i)
 
 
 def evaluate(A, a, b, c, lo, hi, tgt=None):
@@ -121,6 +139,8 @@ class Tally:
         self.gamma_tried = self.gamma_ties = self.gamma_empty = 0
         self.gamma_diff = self.gamma_diff_N = self.wrench_err = 0.0
         self.outside = self.outside_feasible = self.inside_exact = 0
+        self.cables_tried = self.cables_feasible = self.cables_inside_exact = 0
+        self.cables_wrench_err, self.cables_ratio = 0.0, 1.0
 
     def __str__(self) -> str:
         return (f"states {self.tried}, ties skipped {self.ties}, feasible by LP {self.feasible_lp}, by distribute "
@@ -128,12 +148,17 @@ class Tally:
                 f"c inside and returned bit for bit {self.inside_exact}; largest |A T - A c| / (|A| S) "
                 f"{self.wrench_err:.2e}; gamma: {self.gamma_tried} lines, ties {self.gamma_ties}, empty "
                 f"{self.gamma_empty}, largest relative difference to the LP {self.gamma_diff:.2e} (cocircuits "
-                f"from N: {self.gamma_diff_N:.2e})")
+                f"from N: {self.gamma_diff_N:.2e})"
+                + (f"; by cables: {self.cables_tried} states, feasible {self.cables_feasible}, c inside bit for bit "
+                   f"{self.cables_inside_exact}, largest |A T - A c| / (|A| S) {self.cables_wrench_err:.2e}, smallest "
+                   f"|det A_B| / prod |A_b| {self.cables_ratio:.3f}" if self.cables_tried else ""))
 
 
-def check_state(tally: Tally, A, a, b, c, lo, hi) -> None:
-    """One state: distribute's verdict and tension, and gamma's interval, against the LP."""
+def check_state(tally: Tally, A, a, b, c, lo, hi, order=None) -> None:
+    """One state: distribute's verdict and tension, and gamma's interval, against the LP; with an order,
+    distribute_by_cables's too."""
     out = evaluate(A, a, b, c, lo, hi)
+    cab = None if order is None else evaluate_cables(A, order, c, lo, hi)
     S = scale_of(lo, hi, c)
     tally.tried += 1
     inside = bool(np.all(lo <= c) and np.all(c <= hi))
@@ -141,6 +166,9 @@ def check_state(tally: Tally, A, a, b, c, lo, hi) -> None:
         assert np.array_equal(out["T"], c) and out["ok"], (out["T"] - c, out["ok"])
         assert np.array_equal(out["T_i"], c) and out["ok_i"]
         tally.inside_exact += 1
+        if cab is not None:
+            assert np.array_equal(cab[0], c) and cab[1] and np.array_equal(cab[2], c) and cab[3], cab
+            tally.cables_inside_exact += 1
     margin = lp_margin(A, A @ c, lo, hi)
     if abs(margin) < TIE * S:
         tally.ties += 1
@@ -164,6 +192,8 @@ def check_state(tally: Tally, A, a, b, c, lo, hi) -> None:
             assert out["ok_t"] and out["ok_i"]
         else:
             assert not out["ok_t"] and not out["ok_i"]
+        if cab is not None:
+            check_cables(tally, A, order, c, lo, hi, feasible, S, cab)
     # gamma's interval over the whole null space
     S_a = scale_of(lo, hi, a)
     tally.gamma_tried += 1
@@ -183,6 +213,22 @@ def check_state(tally: Tally, A, a, b, c, lo, hi) -> None:
         diff = max(abs(got[0] - ref[0]), abs(got[1] - ref[1])) / unit
         setattr(tally, attr, max(getattr(tally, attr), diff))
         assert diff <= REL, (key, got, ref, diff, str(tally))
+
+
+def check_cables(tally: Tally, A, order, c, lo, hi, feasible: bool, S: float, cab) -> None:
+    """distribute_by_cables on a state the LP has decided (no tie): the same verdict, T in the box, A T = A c."""
+    ratio = ds.basic_ratio(A, order)
+    tally.cables_tried += 1
+    tally.cables_feasible += cab[1]
+    tally.cables_ratio = min(tally.cables_ratio, ratio)
+    assert ratio >= ds.DET_TOL, ratio  # the states stay where B is well conditioned
+    for T, ok in (cab[:2], cab[2:]):
+        assert ok == feasible, (f"by cables says {ok}, the LP {feasible}", str(tally))
+        assert np.all(lo <= T) and np.all(T <= hi)
+        if feasible:
+            err = np.abs(A @ T - A @ c).max() / (np.abs(A).sum(axis=1).max() * S)
+            tally.cables_wrench_err = max(tally.cables_wrench_err, err)
+            assert err <= REL, (err, str(tally))
 
 
 def random_box(rng, n, spec_box):
@@ -208,7 +254,8 @@ def random_wrench_state(rng, A, lo, hi):
     return a, b
 
 
-def run_states(rng, A_of, tally: Tally, count: int, spec_box) -> None:
+def run_states(rng, A_of, tally: Tally, count: int, spec_box, order_of=None) -> None:
+    """`order_of(A)`: distribute_by_cables's build-time order for this state (None: not checked)."""
     for _ in range(count):
         A = A_of()
         m, n = A.shape
@@ -220,7 +267,7 @@ def run_states(rng, A_of, tally: Tally, count: int, spec_box) -> None:
             c = rng.uniform(lo, hi)
             at = rng.random(n) < 0.2
             c[at] = np.where(rng.random(at.sum()) < 0.5, lo[at], hi[at])
-        check_state(tally, A, a, b, c, lo, hi)
+        check_state(tally, A, a, b, c, lo, hi, None if order_of is None else order_of(A))
 
 
 @pytest.mark.parametrize("name", ALL_ROBOTS)
@@ -229,9 +276,11 @@ def test_against_lp(name):
     rng = np.random.default_rng(zlib.crc32(name.encode()))
     spec_box = (np.array(spec.T_min, dtype=float), np.array(spec.T_max, dtype=float))
     tally = Tally()
-    run_states(rng, lambda: np.array(A_fun(q0 + 0.05 * rng.normal(size=q0.size))), tally, STATES, spec_box)
-    print(f"\n{name}: {tally}")
-    assert tally.feasible_lp == tally.feasible_step
+    order = ds.cable_order(np.array(A_fun(q0)))[0]
+    run_states(rng, lambda: np.array(A_fun(q0 + 0.05 * rng.normal(size=q0.size))), tally, STATES, spec_box,
+               lambda A: order)
+    print(f"\n{name} (cable order {order}): {tally}")
+    assert tally.feasible_lp == tally.feasible_step == tally.cables_feasible
     assert tally.outside_feasible > 10 and tally.feasible_lp < tally.tried - tally.ties, str(tally)
 
 
@@ -255,9 +304,11 @@ def degenerate_A(rng, kind: str, m: int, n: int) -> np.ndarray:
 def test_degenerate_against_lp(kind, m, n):
     rng = np.random.default_rng(zlib.crc32(f"{kind} {m} {n}".encode()))
     tally = Tally()
-    run_states(rng, lambda: degenerate_A(rng, kind, m, n), tally, 60, (np.zeros(n), np.full(n, 5.0)))
+    # distribute_by_cables with the order cable_order picks at each state's own A
+    run_states(rng, lambda: degenerate_A(rng, kind, m, n), tally, 60, (np.zeros(n), np.full(n, 5.0)),
+               lambda A: ds.cable_order(A)[0])
     print(f"\n{kind} {m}x{n}: {tally}")
-    assert tally.feasible_lp == tally.feasible_step
+    assert tally.feasible_lp == tally.feasible_step == tally.cables_feasible
     A = degenerate_A(rng, kind, m, n)
     N = evaluate(A, *(np.zeros(n),) * 3, np.zeros(n), np.ones(n))["N"]
     # A^+ = A^T (A A^T)^-1 (tension.py) carries cond(A)^2
@@ -287,7 +338,9 @@ def test_continuity_along_a_path(name):
     """Along a smooth path of q, c = T* + (I - A^+ A) v with T* fixed inside the box and v fixed: c moves
     smoothly, leaves the box, and a tension (T*) always exists. Every sample must deliver A c from
     inside the box; the largest step of T is reported against that of c, for the default (pivoted basis,
-    no inset) and for a basis with the pivots fixed at the start pose plus inset 0.5."""
+    no inset), for a basis with the pivots fixed at the start pose plus inset 0.5, and for
+    distribute_by_cables with cable_order's order at the start pose, without and with inset 0.5 (with
+    the smallest |det A_B| / prod |A_b| met on the path)."""
     spec, A_fun, q0 = robot(name)
     rng = np.random.default_rng(7)
     lo, hi = np.array(spec.T_min, dtype=float), np.array(spec.T_max, dtype=float)
@@ -297,15 +350,21 @@ def test_continuity_along_a_path(name):
     T_star = T0 + half * np.sign(rng.normal(size=n)) * 0.9
     freq, phase = rng.uniform(0.5, 2.0, (3, q0.size)), rng.uniform(0, 2 * np.pi, (3, q0.size))
     order = ds.pivot_order(np.array(A_fun(q0)))[0]
+    corder = ds.cable_order(np.array(A_fun(q0)))[0]
+    cables = {key: (lambda A, c, lo, hi, i=i: evaluate_cables(A, corder, c, lo, hi)[2 * i:2 * i + 2] + (None,))
+              for i, key in enumerate(("by cables", "by cables + inset 0.5"))}
+    ratio = 1.0
     lines = []
     for v_scale in (0.5, 2.0):
         v = rng.normal(size=n) * half.max() * v_scale
-        variants = {"default": path_blocks(m, n, None, 0.0), "fixed pivots + inset 0.5": path_blocks(m, n, order, 0.5)}
+        variants = {"default": path_blocks(m, n, None, 0.0), "fixed pivots + inset 0.5": path_blocks(m, n, order, 0.5),
+                    **cables}
         worst = {key: 0.0 for key in variants}
         worst_c, outside, prev = 0.0, 0, None
         for s in np.linspace(0.0, 1.0, 2000):
             q = q0 + 0.05 * np.sin(2 * np.pi * freq * s + phase).sum(axis=0)
             A = np.array(A_fun(q))
+            ratio = min(ratio, ds.basic_ratio(A, corder))
             c = T_star + (np.eye(n) - np.linalg.pinv(A) @ A) @ v
             outside += not (np.all(lo <= c) and np.all(c <= hi))
             Ts = {}
@@ -321,14 +380,15 @@ def test_continuity_along_a_path(name):
             prev = (c, Ts)
         lines.append(f"|v| {v_scale} x half width, c outside at {outside} of 2000: largest step of c {worst_c:.3g} N, "
                      + ", ".join(f"of T ({key}) {w:.3g} N" for key, w in worst.items()))
-    print(f"\n{name} (box width {float((hi - lo).max()):.3g} N, pivots fixed at {order}):\n  " + "\n  ".join(lines))
+    print(f"\n{name} (box width {float((hi - lo).max()):.3g} N, pivots fixed at {order}, cable order {corder}, "
+          f"smallest |det A_B| / prod |A_b| {ratio:.3f}):\n  " + "\n  ".join(lines))
 
 
 def test_operation_counts():
     """CasADi instructions of each block for the shipped robots' sizes (inputs as free symbols)."""
     rows = []
     for name in ALL_ROBOTS:
-        spec, A_fun, _ = robot(name)
+        spec, A_fun, q0 = robot(name)
         m, n = A_fun.size1_out(0), A_fun.size2_out(0)
         A, A_pinv = ca.SX.sym("A", m, n), ca.SX.sym("Ap", n, m)
         N = ca.SX.sym("N", n, n - m)
@@ -338,9 +398,11 @@ def test_operation_counts():
             ca.Function("gi", [a, b, N, lo, hi, A], [ca.vertcat(*ds.gamma_interval(a, b, N, lo, hi, A=A))],
                         {"allow_free": True}).n_instructions(),
             ca.Function("di", [c, N, lo, hi], [ca.vertcat(*ds.distribute(c, N, lo, hi))]).n_instructions(),
+            ca.Function("dc", [c, A, lo, hi], [ca.vertcat(*ds.distribute_by_cables(
+                c, A, lo, hi, ds.cable_order(np.array(A_fun(q0)))[0]))]).n_instructions(),
         )
         rows.append((name, n, m, *counts))
         assert max(counts) < 20000
-    print("\nrobot n m null_basis gamma_interval distribute")
+    print("\nrobot n m null_basis gamma_interval distribute distribute_by_cables")
     for row in rows:
         print(" ".join(str(v) for v in row))
