@@ -406,3 +406,45 @@ def test_operation_counts():
     print("\nrobot n m null_basis gamma_interval distribute distribute_by_cables")
     for row in rows:
         print(" ".join(str(v) for v in row))
+
+
+@pytest.mark.parametrize("m,n", [(2, 6), (3, 8), (2, 4)])
+def test_cables_singular_basis(m, n):
+    """Where det A_B -> 0 distribute_by_cables returns ok = 0 (a caller falls back to distribute), though the
+    LP finds a tension; a c inside the box is still returned bit for bit with ok = 1."""
+    rng = np.random.default_rng(zlib.crc32(f"singular {m} {n}".encode()))
+    lo, hi = np.zeros(n), np.full(n, 5.0)
+    order = tuple(range(n))
+    B = list(order[n - m:])
+    refused = feasible = 0
+    for shrink in (0.0, 1e-12, 1e-9):
+        for _ in range(20):
+            A = rng.normal(size=(m, n))
+            # the last basic column in the span of the other basic ones, up to `shrink`
+            A[:, B[-1]] = A[:, B[:-1]] @ rng.normal(size=m - 1) + shrink * rng.normal(size=m)
+            assert ds.basic_ratio(A, order) < ds.DET_TOL
+            a, _ = random_wrench_state(rng, A, lo, hi)
+            margin = lp_margin(A, A @ a, lo, hi)
+            T, ok, T_i, ok_i = evaluate_cables(A, order, a, lo, hi)
+            inside = bool(np.all(lo <= a) and np.all(a <= hi))
+            if inside:
+                assert ok and ok_i and np.array_equal(T, a) and np.array_equal(T_i, a)
+                continue
+            assert not ok and not ok_i, (shrink, margin)
+            refused += 1
+            feasible += margin > TIE * scale_of(lo, hi, a)
+    c = rng.uniform(lo, hi)
+    assert evaluate_cables(A, order, c, lo, hi)[1]
+    print(f"\n{m}x{n}: singular basis refused {refused} (LP feasible {feasible})")
+    assert feasible > 0
+
+
+def test_cable_order():
+    """cable_order puts the best conditioned m columns last; a bad order is refused."""
+    A = np.array([[1.0, 1.0, 0.0, 0.0, 2.0], [0.0, 1e-3, 1.0, 0.0, 0.0]])
+    order, ratio = ds.cable_order(A)
+    assert order[-2:] in ((0, 2), (2, 4)) and ratio == pytest.approx(1.0)
+    assert ds.basic_ratio(A, order) == pytest.approx(ratio)
+    with pytest.raises(ValueError):
+        ds.distribute_by_cables(ca.SX.sym("c", 5), ca.SX.sym("A", 2, 5), ca.SX.sym("l", 5), ca.SX.sym("h", 5),
+                                (0, 1, 2, 3, 3))
