@@ -224,7 +224,7 @@ def c_interface(name: str) -> dict[str, list]:
     NAME = name.upper()
     # what the C API passes for a kernel port that is neither a state nor an output member
     direct = {"q": "q", "dq": "dq", "h": "&h", "p": "p", "gamma_mm": "&gamma_mm", "need_minimax": "&need",
-              "status_in": "&status_law"}
+              "status_in": "&status_law", "need_distribution": "&need_dist", "dist_tol": "&dist_tol"}
 
     def ref(prefix: str, member: str, port: itf.Port) -> str:
         return f"&{prefix}{member}" if port.scalar else f"{prefix}{member}"
@@ -249,6 +249,7 @@ def c_interface(name: str) -> dict[str, list]:
         else:
             law_res.append(direct[p.name])
     safe_res = ["&status" if p.flags else ref("out->", p.name, p) for p in itf.SAFE_OUTPUTS]
+    distribute_res = ["&status" if p.flags else ref("out->", p.name, p) for p in itf.DISTRIBUTE_OUTPUTS]
     init_args = [direct[p.name] for p in itf.INIT_INPUTS]
     init_res = ["&status" if p.flags else ref("st->", p.state, p) if p.state else f"&{p.name}"
                 for p in itf.INIT_OUTPUTS]
@@ -257,6 +258,7 @@ def c_interface(name: str) -> dict[str, list]:
                 law_args=args(itf.law_inputs()), law_res=law_res, step_temps=temps,
                 minimax_args=args(itf.MINIMAX_INPUTS), minimax_res=["&gamma_mm"],
                 safe_args=args(itf.SAFE_INPUTS), safe_res=safe_res,
+                distribute_args=args(itf.DISTRIBUTE_INPUTS), distribute_res=distribute_res,
                 diagnostics_args=[("&status" if p.name == "status" else a) for p, a in
                                   zip(itf.DIAGNOSTICS_INPUTS, args(itf.DIAGNOSTICS_INPUTS))],
                 diagnostics_res=[ref("out->", p.name, p) for p in itf.diagnostics_outputs()],
@@ -268,7 +270,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     name = spec.name
     k, init = controller.kernels, controller.init
     model_fns = controller.model.functions()
-    internal = [k["law"], k["minimax"], k["safe"], k["diagnostics"], k["params"], init]  # the C API's only
+    internal = [k["law"], k["minimax"], k["safe"], k["diagnostics"], k["params"], k["distribute"], init]  # C API's only
     kernels = internal + [model_fns["structure"], model_fns["fk"]]
     top = f"/* {banner(spec)} */\n#define {name.upper()}_INTERNAL\n#include \"{name}_pvfc_config.h\"\n"
     source, header = casadi_sources(kernels, f"{name}_casadi")
@@ -284,7 +286,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         h_max_factor=f"{H_MAX_FACTOR:g}",
         bad_mask=BAD_SAMPLE_MASK, params=_param_views(spec), init=init.name(),
         law=k["law"].name(), minimax=k["minimax"].name(), safe=k["safe"].name(), diagnostics=k["diagnostics"].name(),
-        params_kernel=k["params"].name(),
+        params_kernel=k["params"].name(), distribute=k["distribute"].name(),
         inputs=input_variables(spec), outputs=output_variables(spec),
         n_instructions={key: f.n_instructions() for key, f in k.items()}, **c_interface(name),
     )

@@ -44,6 +44,9 @@ UNITS: dict[str, dict[str, int]] = {
 ENUMERATIONS: dict[str, tuple[str, tuple[tuple[str, int, str], ...]]] = {
     "gamma_mode": ("GammaMode", (("fixed", 0, "gamma = gamma_nominal (the paper)"),
                                  ("adaptive", 1, "gamma clamped into the box interval"))),
+    "tension_distribution": ("TensionDistribution", (
+        ("paper", 0, "the paper's: one point of the null space (T0 + A^+(tau - A T0) + gamma A^+ tau_R)"),
+        ("null_space", 1, "the whole null space: a tension in the box whenever one delivers the wrench"))),
     "energy_guard": ("EnergyGuard", (("off", 0, "no cap on the augmented energy (the paper)"),
                                      ("on", 1, "augmented energy capped at Ebar at every sample"))),
     "flywheel_update": ("FlywheelUpdate", (("euler", 0, "explicit Euler (the paper)"),

@@ -377,7 +377,7 @@ SAMPLING_MAX = 0.5
 class _Wrench:
     margin: float               # best tension in the box that delivers the load: its smallest distance to a limit
     at: tuple[float, ...]
-    law_margin: float           # the law's own tension there, T0 + A^+ (tau - A T0): the same distance
+    law_margin: float           # the law's own tension there (its distribution of T0 + A^+ (tau - A T0)): the same
     law_at: tuple[float, ...]
     sampling: float = 0.0       # the largest h x rate of the held-tension dynamics on the path
     sampling_at: tuple[float, ...] = ()
@@ -386,7 +386,7 @@ class _Wrench:
 def _wrench(ctx: _Context, controller: Controller, samples: int) -> _Wrench:
     """Along the path: is there a tension in the box that delivers gravity plus the field's load, and does the
     law's closed-form distribution find one? (On the path the law's R term vanishes, so gamma cannot move it.)"""
-    structure, load = ctx.fns["structure"], controller.load_function
+    structure, load, distribution = ctx.fns["structure"], controller.load_function, controller.distribution_function
     T_min, T_max = np.array(ctx.spec.T_min), np.array(ctx.spec.T_max)
     T0 = (T_min + T_max) / 2.0
     out = _Wrench(math.inf, (), math.inf, ())
@@ -399,7 +399,8 @@ def _wrench(ctx: _Context, controller: Controller, samples: int) -> _Wrench:
         margin = wrench_lp(A, tau, T_min, T_max)
         if margin < out.margin:
             out.margin, out.at = margin, where
-        T_law = T0 + np.linalg.pinv(A) @ (tau - A @ T0)
+        # the line's tension, then the law's distribution of it (the whole null space, or the paper's line)
+        T_law = np.array(distribution(ctx.qs[idx], T0 + np.linalg.pinv(A) @ (tau - A @ T0), ctx.p)).ravel()
         law_margin = float(min(np.min(T_law - T_min), np.min(T_max - T_law)))
         if law_margin < out.law_margin:
             out.law_margin, out.law_at = law_margin, where
@@ -468,7 +469,9 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
                       f"{_fmt(wr.at)} m (the best one leaves the box by {-wr.margin:.3g} N{weight}): raise "
                       f"limits.T_max, lower field.speed, or move the path ([field] center) or the anchors")
     elif not blocked and wr.law_margin < 0.0:
-        errors.append(f"the law's tension distribution T0 + A^+ (tau - A T0) leaves [T_min, T_max] by "
+        how = ("T0 + A^+ (tau - A T0) (controller.tension_distribution = \"paper\")"
+               if spec.controller.tension_distribution == "paper" else "over the null space")
+        errors.append(f"the law's tension distribution {how} leaves [T_min, T_max] by "
                       f"{-wr.law_margin:.3g} N near {_fmt(wr.law_at)} m although tensions inside exist (margin "
                       f"{wr.margin:.3g} N): on the path gamma cannot move it, so the controller would clip and "
                       f"lose the law's torque; move the path towards the middle of the workspace, lighten the "

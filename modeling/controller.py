@@ -27,13 +27,16 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import casadi as ca
+import numpy as np
 
+from . import distribution as dist
 from . import interface as itf
 from . import tension as tn
 from .fields import field_class
 from .pvfc_law import pvfc_terms
 from .robot import RobotModel, robot_model
 from .spec import RobotSpec
+from .start import start_configuration
 from .variables import (
     BAD_SAMPLE_MASK,
     CLIP_TOL,
@@ -271,9 +274,60 @@ def _choose_gamma(par: dict[str, ca.SX], tt, box, T0: ca.SX, half: ca.SX, opt: C
     gamma = ca.if_else(adaptive, gamma_adapt, gamma_nom)
     T_law = tt.a + gamma * tt.b
     T_clip = _clip(T_law, T_min, T_max)
+    return GammaChoice(gamma_nom, adaptive, feasible, gamma, T_law, ca.if_else(adaptive, T_clip, T_law),
+                       _outside(T_law, T_min, T_max, opt))
+
+
+def _outside(T: ca.SX, T_min: ca.SX, T_max: ca.SX, opt: ControllerOptions) -> ca.SX:
+    """1 where T leaves the box by more than the clip tolerance (fixed mode's LIMITS_VIOLATED)."""
     tol = ca.fmin(opt.clip_tol, opt.clip_tol_rel * (T_max - T_min))
-    outside = ca.mmax(ca.fabs(T_law - T_clip) - tol) > 0.0
-    return GammaChoice(gamma_nom, adaptive, feasible, gamma, T_law, ca.if_else(adaptive, T_clip, T_law), outside)
+    return ca.mmax(ca.fabs(T - _clip(T, T_min, T_max)) - tol) > 0.0
+
+
+# The distribution's inset: where the line's tension is outside the box, each null-space coordinate goes past
+# the nearer end of its interval by up to half the interval's width (modeling.distribution.distribute): off the
+# faces of the feasible set, whose vertices switch as the robot moves, so the tension stays continuous.
+DIST_INSET = 0.5
+
+
+@dataclass(frozen=True)
+class Distribution:
+    T: ca.SX        # the tension delivered where the law asked for the distribution
+    failed: ca.SX   # 1 where no tension in the box was found to round-off (then clipped or as computed)
+
+
+@dataclass(frozen=True)
+class DistributionPlan:
+    """How the step searches the null space, chosen when the code is generated: by cables (cocircuits of A,
+    the cheaper where m <= r: serial arms with many cables) with the basic cables fixed at the spec's start, or
+    in an orthonormal null-space basis (the cheaper where m > r: platforms) with its pivots fixed there."""
+    by_cables: bool
+    order: tuple[int, ...]
+
+
+def _distribute(A: ca.SX, A_pinv: ca.SX, T_law: ca.SX, T_min: ca.SX, T_max: ca.SX, adaptive: ca.SX, tol: ca.SX,
+                plan: DistributionPlan) -> Distribution:
+    """T_law moved in null(A) into the box (same wrench). Fixed at the spec's start, the cable order or the basis's
+    pivots make the result turn continuously with A. By cables, the basic cables' |det A_B| is checked (ok = 0
+    where it collapses); in a basis, where the fixed pivots collapse (N^T N no longer the identity) the pivoted
+    basis, well conditioned everywhere, takes over."""
+    # success: the clip moved the distributed tension by at most 10 x the tolerance (in exact arithmetic it moves
+    # it not at all): a decision far from round-off, so the kernels and the one-piece step take it alike
+    if plan.by_cables:
+        T_d, ok = dist.distribute_by_cables(T_law, A, T_min, T_max, plan.order, rel_tol=tol, inset=DIST_INSET,
+                                            ok_tol=10.0 * tol)
+        failed = ca.logic_not(ok)
+        return Distribution(ca.if_else(ok, T_d, ca.if_else(adaptive, T_d, T_law)), failed)
+    n = T_law.shape[0]
+    r = n - A.shape[0]
+    N_fixed = dist.null_basis(A, A_pinv, plan.order)
+    gram = N_fixed.T @ N_fixed
+    worst = ca.mmax(ca.fabs(gram - ca.DM.eye(r)))
+    N = ca.if_else(worst <= 1e-3, N_fixed, dist.null_basis(A, A_pinv))
+    T_d, ok = dist.distribute(T_law, N, T_min, T_max, rel_tol=tol, inset=DIST_INSET, ok_tol=10.0 * tol)
+    failed = ca.logic_not(ok)
+    # where it failed: adaptive mode clips the distributed tension, fixed mode delivers the law's as computed
+    return Distribution(ca.if_else(ok, T_d, ca.if_else(adaptive, T_d, T_law)), failed)
 
 
 def _bit_set(status: ca.SX, bit: int) -> ca.SX:
@@ -300,19 +354,22 @@ def _safe_tension(A: ca.SX, tt, chk, q: ca.SX, T0: ca.SX, T_hold: ca.SX, opt: Co
     return ca.if_else(A_usable, T_null, T_fallback)
 
 
-def _status_bits(*, good, g: GammaChoice, invalid, valid_in, singular, ebar_ok, energy_excess) -> ca.SX:
+def _status_bits(*, good, g: GammaChoice, invalid, valid_in, singular, ebar_ok, energy_excess, outside,
+                 clipped) -> ca.SX:
     """The status word. Saturation and clipping follow from the interval, not from comparing numbers: where
-    the box interval is not empty the clip only removes round-off (about 5e-7 N in float at a box edge)."""
+    the box interval is not empty the clip only removes round-off (about 5e-7 N in float at a box edge).
+    outside: the delivered tension leaves the box (fixed mode); clipped: a distribution that failed was clipped
+    (adaptive mode; where the interval is empty the clip is counted here already)."""
     def flag(cond: ca.SX, bit: int) -> ca.SX:
         return ca.if_else(cond, float(bit), 0.0)
 
     infeasible = ca.logic_not(g.feasible)
     return (flag(_all([good, g.adaptive, ca.logic_or(g.gamma != g.nominal, infeasible)]), STATUS_GAMMA_SATURATED)
-            + flag(_all([good, g.adaptive, infeasible]), STATUS_TENSION_CLIPPED)
+            + flag(ca.logic_or(_all([good, g.adaptive, infeasible]), clipped), STATUS_TENSION_CLIPPED)
             + flag(invalid, STATUS_INVALID_INPUT)
             + flag(ca.logic_and(valid_in, singular), STATUS_SINGULAR)
             + flag(_all([valid_in, ca.logic_not(singular), ca.logic_not(ebar_ok)]), STATUS_EBAR_TOO_SMALL)
-            + flag(ca.logic_and(good, ca.logic_and(ca.logic_not(g.adaptive), g.outside)), STATUS_LIMITS_VIOLATED)
+            + flag(ca.logic_and(good, ca.logic_and(ca.logic_not(g.adaptive), outside)), STATUS_LIMITS_VIOLATED)
             + flag(ca.logic_and(good, energy_excess), STATUS_ENERGY_EXCESS))
 
 
@@ -403,7 +460,12 @@ class Controller:
         gravity = model.g if spec.has_gravity else None
         tt = tn.tension_terms(A, law.tau_G[:m] if gravity is None else law.tau_G[:m] + gravity, law.tau_R[:m], T0)
         singular = ca.logic_or(tt.rank_measure < opt.singular_tol, law.jac_measure < opt.jacobian_tol)
-        paper, ball, box = _gamma_intervals(tt, T0, T_min, T_max)
+        paper, ball, line = _gamma_intervals(tt, T0, T_min, T_max)
+        # gamma's box interval: the paper's line (tension_distribution = 0), or exact over the whole null space
+        null_mode = par["tension_distribution"] > 0.5
+        exact = tn.Interval(*dist.gamma_interval(tt.a, tt.b, dist.null_basis(A, tt.A_pinv), T_min, T_max, A=A,
+                                                 rel_tol=sym["dist_tol"]))
+        box = tn.Interval(ca.if_else(null_mode, exact.lo, line.lo), ca.if_else(null_mode, exact.hi, line.hi))
 
         g = _choose_gamma(par, tt, box, T0, half, opt, sym["gamma_mm"] if split else None)
         gamma_nom, gamma, T_law, T_good = g.nominal, g.gamma, g.T_law, g.T_good
@@ -422,15 +484,25 @@ class Controller:
 
         # --- what the sample delivers: the law's tension, or a safe one ---------------------------
         refused = ca.logic_or(ca.logic_not(valid_in), ca.logic_and(law_ok, ca.logic_not(outputs_ok)))
+        # the line's tension leaves the box although a tension inside delivers the wrench: search the null space
+        leaves = ca.mmax(ca.fmax(T_min - T_law, T_law - T_max)) > 0.0
+        need_dist = _all([good, null_mode, leaves, gamma >= exact.lo, gamma <= exact.hi])
         if split:
-            # a good sample's A T is finite (outputs_ok): the safe kernel adds that check on bad ones
+            # a good sample's A T is finite (outputs_ok): the safe kernel adds that check on bad ones; the
+            # distribute kernel replaces T, tau and adds the bits of a failed distribution
             T_out, invalid = T_good, refused
+            outside, clipped = ca.logic_and(g.outside, ca.logic_not(need_dist)), ca.SX(0.0)
         else:
-            T_out = ca.if_else(bad, _safe_tension(A, tt, chk, q, T0, T_hold, opt, gravity), T_good)
+            d = _distribute(A, tt.A_pinv, T_law, T_min, T_max, g.adaptive, sym["dist_tol"], self.distribution_plan)
+            T_sel = ca.if_else(need_dist, d.T, T_good)
+            T_out = ca.if_else(bad, _safe_tension(A, tt, chk, q, T0, T_hold, opt, gravity), T_sel)
             invalid = ca.logic_or(refused, ca.logic_not(all_finite(A @ T_out)))
+            failed = ca.logic_and(need_dist, d.failed)
+            outside = ca.logic_and(g.outside, ca.logic_or(ca.logic_not(need_dist), failed))
+            clipped = ca.logic_and(failed, g.adaptive)
         tau_out = saturate(A @ T_out)
         status = _status_bits(good=good, g=g, invalid=invalid, valid_in=valid_in, singular=singular,
-                              ebar_ok=law.ebar_ok, energy_excess=books.excess)
+                              ebar_ok=law.ebar_ok, energy_excess=books.excess, outside=outside, clipped=clipped)
 
         empty = tn.Interval.empty()
         box_out = box.select(good, empty)
@@ -455,6 +527,7 @@ class Controller:
         if split:
             # a sample refused whatever gamma (bad input, singular, Ebar too small) needs no minimax
             values["need_minimax"] = _all([g.adaptive, ca.logic_not(g.feasible), valid_in, law_ok])
+            values["need_distribution"] = need_dist
         else:
             paper_out, ball_out = paper.select(good, empty), ball.select(good, empty)
             values["gamma_paper"] = ca.vertcat(paper_out.lo, paper_out.hi)
@@ -475,7 +548,9 @@ class Controller:
     @cached_property
     def kernels(self) -> dict[str, ca.Function]:
         """The step as the C API calls it (modeling.interface): "law" every sample; "minimax" when the law
-        asks for it (need_minimax), then "law" again with its gamma; "safe" on a bad sample; "diagnostics"
+        asks for it (need_minimax), then "law" again with its gamma; "distribute" when the law asks for it
+        (need_distribution: the line's tension leaves the box, a tension in it exists); "safe" on a bad sample;
+        "diagnostics"
         (the paper's and the ball interval) on request; "params" (the parameter checks, p_ok) when the parameters
         differ from those the state's p_ok belongs to. Together they equal `step` bit for bit."""
         spec = self.spec
@@ -484,7 +559,7 @@ class Controller:
         law = _port_function(f"{name}_pvfc_law_raw", itf.law_inputs(), itf.law_outputs(), law_sym,
                              self._sample(law_sym, split=True), defaults=True)
 
-        sym = self._symbols(itf.MINIMAX_INPUTS + itf.SAFE_INPUTS + itf.DIAGNOSTICS_INPUTS)
+        sym = self._symbols(itf.MINIMAX_INPUTS + itf.SAFE_INPUTS + itf.DIAGNOSTICS_INPUTS + itf.DISTRIBUTE_INPUTS)
         par = unpack_parameters(spec, sym["p"])
         T_min, T_max = par["T_min"], par["T_max"]
         T0, half = (T_min + T_max) / 2.0, (T_max - T_min) / 2.0
@@ -506,6 +581,16 @@ class Controller:
                               {"T": T_safe, "tau": saturate(tau_raw),
                                "status": sym["status_in"] + ca.if_else(newly, float(STATUS_INVALID_INPUT), 0.0)})
 
+        adaptive = par["gamma_mode"] > 0.5
+        T_law = a + sym["gamma"] * b
+        d = _distribute(A, A_pinv, T_law, T_min, T_max, adaptive, sym["dist_tol"], self.distribution_plan)
+        bits = ca.if_else(adaptive, float(STATUS_TENSION_CLIPPED),
+                          ca.if_else(_outside(T_law, T_min, T_max, opt), float(STATUS_LIMITS_VIOLATED), 0.0))
+        distribute = _port_function(f"{name}_pvfc_distribute_raw", itf.DISTRIBUTE_INPUTS, itf.DISTRIBUTE_OUTPUTS,
+                                    sym, {"T": d.T, "tau": saturate(A @ d.T),
+                                          "status": sym["status_in"] + ca.if_else(d.failed, bits, 0.0)},
+                                    defaults=True)
+
         good = _all([ca.logic_not(_bit_set(sym["status"], bit))
                      for bit in (STATUS_INVALID_INPUT, STATUS_SINGULAR, STATUS_EBAR_TOO_SMALL)])
         terms = tn.TensionTerms(a=a, b=b, A_pinv=ca.SX(0), rank_measure=ca.SX(0))
@@ -518,7 +603,17 @@ class Controller:
                                       "gamma_ball": ca.vertcat(ball_out.lo, ball_out.hi)})
         params = _port_function(f"{name}_pvfc_params_raw", itf.PARAMS_INPUTS, itf.PARAMS_OUTPUTS, sym,
                                 {"p_ok": parameter_flags(spec, sym["p"])})
-        return {"law": law, "minimax": minimax, "safe": safe, "diagnostics": diagnostics, "params": params}
+        return {"law": law, "minimax": minimax, "safe": safe, "diagnostics": diagnostics, "params": params,
+                "distribute": distribute}
+
+    @cached_property
+    def distribution_plan(self) -> DistributionPlan:
+        """By cables where m <= r, else in a basis; the order from A at the spec's start."""
+        A0 = np.array(ca.Function("A", [self.model.q], [self.model.A])(start_configuration(self.spec)), dtype=float)
+        m, n = A0.shape
+        if m <= n - m:
+            return DistributionPlan(True, dist.cable_order(A0)[0])
+        return DistributionPlan(False, dist.pivot_order(A0)[0])
 
     def _potential_now(self) -> ca.SX:
         """The robot's potential energy for the books of the next sample (0 where not finite: a bad sample
@@ -569,6 +664,23 @@ class Controller:
         V_xy = field_class(spec.field.kind).velocity(model.x, par) if not spec.parallel else law.V[:spec.space]
         return ca.Function(f"{spec.name}_field", [model.q, p], [law.V, V_xy, law.E_field],
                            ["q", "p"], ["V", "V_xy", "E_field"])
+
+    @cached_property
+    def distribution_function(self) -> ca.Function:
+        """(q, c, p) -> the tension a good fixed-mode sample delivers for the line's tension c: c itself with the
+        paper's distribution, or where c leaves the box c moved in null(A) into it (the distribute kernel's). For
+        the design check's "law's own tension"."""
+        spec, model = self.spec, self.model
+        p = ca.SX.sym("p", parameter_size(spec))
+        c = ca.SX.sym("c", spec.nt)
+        par = unpack_parameters(spec, p)
+        A = model.A
+        A_pinv, _ = tn.pseudo_inverse(A)
+        T_min, T_max = par["T_min"], par["T_max"]
+        d = _distribute(A, A_pinv, c, T_min, T_max, ca.SX(0.0), ca.SX(itf.DIST_TOL.default), self.distribution_plan)
+        leaves = ca.mmax(ca.fmax(T_min - c, c - T_max)) > 0.0
+        T = ca.if_else(ca.logic_and(par["tension_distribution"] > 0.5, leaves), d.T, c)
+        return ca.Function(f"{spec.name}_tension_distribution", [model.q, c, p], [T], ["q", "c", "p"], ["T"])
 
     @cached_property
     def load_function(self) -> ca.Function:

@@ -258,15 +258,17 @@ def gamma_interval(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
         m = A.shape[0]
         sym = [ca.SX.sym(name, k) for name, k in (("a", n), ("b", n), ("l", n), ("h", n))]
         Ns, As = ca.SX.sym("N", n, r), ca.SX.sym("A", m, n)
+        # the tolerance may be an expression of the caller's inputs: a number stands in for it here
         costs = [ca.Function("cost", [*sym, Ns, As], [ca.vertcat(*_gamma_from(
-                     sym[0], sym[1], Ns, sym[2], sym[3], X, rel_tol))]).n_instructions() for X in (None, As)]
+                     sym[0], sym[1], Ns, sym[2], sym[3], X, REL_TOL))]).n_instructions() for X in (None, As)]
         if costs[0] <= costs[1]:
             A = None
     return _gamma_from(a, b, N, T_min, T_max, A, rel_tol)
 
 
 def distribute(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, target: ca.SX | None = None,
-               rel_tol: float | ca.SX = REL_TOL, inset: float = INSET) -> tuple[ca.SX, ca.SX]:
+               rel_tol: float | ca.SX = REL_TOL, inset: float = INSET,
+               ok_tol: float | ca.SX | None = None) -> tuple[ca.SX, ca.SX]:
     """(T, ok): T = c + N z inside the box whenever such a T exists, else the best this greedy gets.
 
     z is chosen one coordinate at a time: with z_1..z_{k-1} fixed, the exact interval of z_k for which
@@ -311,7 +313,8 @@ def distribute(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, target: ca.SX | N
     for i in range(n):
         violation = ca.fmax(violation, ca.fmax(T_min[i] - cur[i], cur[i] - T_max[i]))
     T = ca.fmin(ca.fmax(cur, T_min), T_max)
-    return T, violation <= rel_tol * scale
+    # ok_tol (default rel_tol): a caller that compares two evaluations of ok wants it far from round-off
+    return T, violation <= (rel_tol if ok_tol is None else ok_tol) * scale
 
 
 DET_TOL = 1e-6  # distribute_by_cables' default floor on |det A_B| / prod |A_b| (see there)
@@ -347,7 +350,7 @@ def basic_ratio(A: np.ndarray, order: tuple[int, ...]) -> float:
 
 def distribute_by_cables(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, order: tuple[int, ...],
                          rel_tol: float | ca.SX = REL_TOL, inset: float = INSET,
-                         det_tol: float = DET_TOL) -> tuple[ca.SX, ca.SX]:
+                         det_tol: float = DET_TOL, ok_tol: float | ca.SX | None = None) -> tuple[ca.SX, ca.SX]:
     """(T, ok) as distribute, working on the cable tensions with cocircuits taken from A (no null basis).
 
     The free cables order[:r] are fixed one at a time; the last m, B = order[r:], are basic. With
@@ -492,5 +495,6 @@ def distribute_by_cables(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, order: 
     for i in range(n):
         violation = ca.fmax(violation, ca.fmax(T_min[i] - cur[i], cur[i] - T_max[i]))
     T = ca.fmin(ca.fmax(cur, T_min), T_max)
-    ok = ca.logic_and(violation <= rel_tol * scale, ca.logic_or(conditioned, all_zero))
+    ok = ca.logic_and(violation <= (rel_tol if ok_tol is None else ok_tol) * scale,
+                      ca.logic_or(conditioned, all_zero))
     return T, ok

@@ -52,6 +52,9 @@ STATE = (
     Port("p_ok", "2", "", "internal: checks of p_seen: [1 every parameter valid, 1 m_f and Ebar valid]"),
 )
 
+# the distribution's round-off tolerance, relative to the tensions: the C API passes the one of its precision
+DIST_TOL = Port("dist_tol", "1", "1", "relative round-off tolerance of the null-space distribution (the C API "
+                "passes 1e-10 in double, 1e-5 in float)", default=1e-10)
 STEP_INPUTS = (
     Port("q", "nq", "rad", "measured joint angles (relative), or a parallel robot's coordinates"),
     Port("dq", "nq", "rad/s", "measured joint velocities (coordinate rates)"),
@@ -64,6 +67,7 @@ STEP_INPUTS = (
     Port("ready", "1", "", "1: initialised (0: the sample is INVALID_INPUT)", state="ready", default=1.0),
     Port("h", "1", "s", "control period to the next sample (valid: 0 <= h <= h_max)"),
     Port("p", "np", "", "packed parameter vector"),
+    DIST_TOL,
 )
 
 STEP_OUTPUTS = (
@@ -99,6 +103,9 @@ DIAGNOSTIC_OUTPUTS = ("gamma_paper", "gamma_ball")
 GAMMA_MM = Port("gamma_mm", "1", "1", "the minimax gamma, used where adaptive mode finds the box interval empty")
 NEED_MINIMAX = Port("need_minimax", "1", "", "1: adaptive mode and an empty box interval on a valid sample: "
                     "compute gamma_mm and run the law again")
+NEED_DISTRIBUTION = Port("need_distribution", "1", "", "1: the whole null space is searched (tension_distribution "
+                         "= 1), the line's tension leaves the box and the wrench is feasible on a valid sample: run "
+                         "the distribute kernel")
 P_OK = Port("p_ok", "2", "", "the params kernel's checks of p", state="p_ok")
 PARAMS_INPUTS = (Port("p", "np", "", "packed parameter vector"),)
 PARAMS_OUTPUTS = (P_OK,)
@@ -111,7 +118,7 @@ def law_inputs() -> tuple[Port, ...]:
 
 
 def law_outputs() -> tuple[Port, ...]:
-    return tuple(p for p in STEP_OUTPUTS if p.name not in DIAGNOSTIC_OUTPUTS) + (NEED_MINIMAX,)
+    return tuple(p for p in STEP_OUTPUTS if p.name not in DIAGNOSTIC_OUTPUTS) + (NEED_MINIMAX, NEED_DISTRIBUTION)
 
 
 def diagnostics_outputs() -> tuple[Port, ...]:
@@ -134,6 +141,22 @@ SAFE_OUTPUTS = (
     Port("T", "nt", "N", "the safe tension of a bad sample"),
     Port("tau", "nq", "N.m", "joint torques A T"),
     Port("status", "1", "", "status bits, INVALID_INPUT added where A T is not finite", flags=True),
+)
+# The distribution over the whole null space (modeling.distribution), run where the law asks for it
+DISTRIBUTE_INPUTS = (
+    Port("q", "nq", "rad", "measured joint angles"),
+    Port("T_a", "nt", "N", "the law's T_a"),
+    Port("T_b", "nt", "N", "the law's T_b"),
+    Port("gamma", "1", "1", "the gamma the law used"),
+    Port("p", "np", "", "packed parameter vector"),
+    Port("status_in", "1", "", "the law's status bits"),
+    DIST_TOL,
+)
+DISTRIBUTE_OUTPUTS = (
+    Port("T", "nt", "N", "a tension in the box delivering the law's wrench (T_a + gamma T_b moved in null(A))"),
+    Port("tau", "nq", "N.m", "joint torques A T"),
+    Port("status", "1", "", "status bits: the law's, with LIMITS_VIOLATED (fixed mode) or TENSION_CLIPPED (adaptive) "
+         "where the distribution failed to round-off", flags=True),
 )
 DIAGNOSTICS_INPUTS = MINIMAX_INPUTS + (
     Port("status", "1", "", "the sample's status bits (a bad sample: empty intervals)"),

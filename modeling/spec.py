@@ -16,6 +16,8 @@ GAMMA_MODES = ("fixed", "adaptive")
 # Flywheel update between samples: "energy" books the cables' work exactly (the default), "euler" is the
 # paper's explicit Euler step.
 FLYWHEEL_UPDATES = ("energy", "euler")
+# the paper's one point of the null space, or the whole null space (modeling.distribution)
+TENSION_DISTRIBUTIONS = ("null_space", "paper")
 ELBOW_SIGNS = ("positive", "negative")
 # Robot kinds (docs/spec.md): the planar serial arm, and parallel robots whose end effector is one body.
 ROBOT_KINDS = ("serial", "point_mass", "planar_platform", "spatial_platform")
@@ -102,6 +104,7 @@ class ControllerSpec:
     energy_guard: bool = True        # cap the augmented energy at Ebar at every sample
     flywheel_update: str = "energy"  # one of FLYWHEEL_UPDATES
     energy_refill: float = 0.0       # W: bounded refill of the flywheel below Ebar (0: strictly passive)
+    tension_distribution: str = "null_space"  # one of TENSION_DISTRIBUTIONS
 
 
 @dataclass(frozen=True)
@@ -387,6 +390,7 @@ def _controller(cr: _Reader) -> ControllerSpec:
         energy_guard=cr.boolean("energy_guard", True),
         flywheel_update=cr.string("flywheel_update", "energy", FLYWHEEL_UPDATES),
         energy_refill=cr.number("energy_refill", 0.0, low=0.0),
+        tension_distribution=cr.string("tension_distribution", "null_space", TENSION_DISTRIBUTIONS),
     )
     cr.finish()
     return controller

@@ -49,6 +49,8 @@ class Wall:
 
 
 NO_WALL = wall_vector(False, (0.0, 0.0), 0.0, 0.0, 0.0)
+# switch parameters a scenario may give by name: the name's index is the C parameter's value
+NAMED_SWITCHES = {"gamma_mode": ("fixed", "adaptive"), "tension_distribution": ("paper", "null_space")}
 
 
 @dataclass(frozen=True)
@@ -189,9 +191,9 @@ def _parameters(r: _Reader, spec: RobotSpec) -> tuple[tuple[str, Any], ...]:
         if name not in variables:
             pr.fail(f"unknown controller parameter; known: {', '.join(variables)}", name)
         v = variables[name]
-        if name == "gamma_mode" and isinstance(table[name], str):
-            mode = pr.string(name, choices=("fixed", "adaptive"))
-            out.append((name, 0.0 if mode == "fixed" else 1.0))
+        if name in NAMED_SWITCHES and isinstance(table[name], str):
+            choices = NAMED_SWITCHES[name]
+            out.append((name, float(choices.index(pr.string(name, choices=choices)))))
         elif v.size > 1 and isinstance(table[name], list):
             out.append((name, pr.vector(name, v.size)))
         else:
@@ -218,7 +220,7 @@ def _check_parameters(pr: _Reader, spec: RobotSpec, over: dict[str, Any]) -> Non
     for name in ("m_f", "Ebar", "sigma", "speed", *field_kinds()[spec.field.kind].positive):
         if name in over and not over[name] > 0.0:
             pr.fail(f"must be > 0, got {over[name]:g}", name)
-    for switch in ("gamma_mode", "energy_guard", "flywheel_update"):
+    for switch in ("gamma_mode", "tension_distribution", "energy_guard", "flywheel_update"):
         if switch in over and over[switch] not in (0.0, 1.0):
             pr.fail(f"must be 0 or 1, got {over[switch]:g}", switch)
     n = spec.nt

@@ -114,7 +114,8 @@ def alignment_metrics(cos: np.ndarray, mask: np.ndarray) -> dict[str, float]:
 
 class TensionStats:
     """Tension min/max, samples with any cable outside [T_min - tol, T_max + tol] (NaN counts as
-    outside), the first such time, and the excess at sample 0 and at its max."""
+    outside), the first such time, the excess at sample 0 and at its max, and the largest change of a cable's
+    tension between consecutive samples (how smooth the distribution is)."""
 
     def __init__(self, T_min, T_max, tol: float = LIMIT_TOL):
         self.lo, self.hi = np.asarray(T_min, dtype=float)[None, :], np.asarray(T_max, dtype=float)[None, :]
@@ -122,8 +123,16 @@ class TensionStats:
         self.min = self.max = self.excess_max = None
         self.excess0 = self.outside0 = None
         self.violations, self.first_violation = 0, math.nan
+        self.last: np.ndarray | None = None
+        self.step_max = 0.0
 
     def update(self, t: np.ndarray, T: np.ndarray) -> None:
+        rows = T if self.last is None else np.vstack([self.last, T])
+        steps = np.abs(np.diff(rows, axis=0))
+        steps = steps[np.isfinite(steps)]  # a diverged run's NaN tensions have no step
+        if steps.size:
+            self.step_max = max(self.step_max, float(steps.max()))
+        self.last = T[-1:].copy()
         over = np.maximum(self.lo - T, T - self.hi)
         excess = over.max(axis=1)
         outside = ~np.all(over <= self.tol, axis=1)  # a NaN tension (diverged run) counts as outside
@@ -144,6 +153,7 @@ class TensionStats:
             "tension_excess_at_start": float(max(self.excess0, 0.0)),
             "tension_excess_max": float(max(self.excess_max, 0.0)),
             "tension_first_violation_time": self.first_violation,
+            "tension_step_max": self.step_max,
         }
 
 

@@ -101,6 +101,7 @@ def random_states(spec, rng: np.random.Generator, count: int, *, speed: float = 
         p[2] = p0[2] * rng.uniform(0.8, 3.0)  # Ebar
         p[slices["energy_guard"]] = float(rng.integers(0, 2))
         p[slices["flywheel_update"]] = float(rng.integers(0, 2))
+        p[slices["tension_distribution"]] = float(rng.random() < 0.75)  # mostly the default, the whole null space
         out.append((q, dq, qf, p))
     return out
 

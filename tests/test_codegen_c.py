@@ -36,18 +36,18 @@ def test_c_step_equals_casadi_on_random_states(robot, specs, controllers, c_libr
     lengths, potential = ctl.model.functions()["lengths"], ctl.model.functions()["potential"]
     slices = parameter_slices(spec)
     rng = np.random.default_rng(20261213)
-    worst, statuses, modes = 0.0, set(), set()
+    worst, statuses, modes, distributed = 0.0, set(), set(), 0
     states = random_states(spec, rng, 1200)
     for q, dq, qf, p in states:
         if rng.uniform() < 0.2:  # a narrow box: adaptive mode often finds its interval empty (the minimax path)
             p = p.copy()
-            p[slices["T_max"]] = p[slices["T_min"]] + rng.uniform(0.05, 0.5) * (p[slices["T_max"]] - p[slices["T_min"]])
+            p[slices["T_max"]] = p[slices["T_min"]] + rng.uniform(0.01, 0.5) * (p[slices["T_max"]] - p[slices["T_min"]])
         T_hold = rng.uniform(0.0, 5.0, spec.nt)
         # books: the previous sample a little way back along dq, or none (Ef < 0)
         l_prev = np.array(lengths(q - 1e-3 * dq)).ravel()
         U_prev = float(potential(q - 1e-3 * dq))  # gravity's books (0 without gravity)
         Ef = float(rng.choice([-1.0, rng.uniform(0.0, 2.0)]))
-        h = 1e-3
+        h = 1e-3 if rng.uniform() > 0.03 else -1.0  # a few invalid steps: the safe kernel's path
         c.set_parameter_vector(p)
         c.state.qf[:] = list(qf)
         c.state.Ef = Ef
@@ -63,6 +63,11 @@ def test_c_step_equals_casadi_on_random_states(robot, specs, controllers, c_libr
             err = np.max(np.abs(value - ref[key]) / np.maximum(1.0, np.abs(ref[key])))
             worst = max(worst, float(err))
         statuses.add(int(got["status"][0]))
+        line = got["T_a"] + got["gamma"][0] * got["T_b"]
+        lo, hi = p[slices["T_min"]], p[slices["T_max"]]
+        if not int(got["status"][0]) & 28 and np.any((line < lo) | (line > hi)) and np.all(
+                (got["T"] >= lo) & (got["T"] <= hi)) and not int(got["status"][0]) & 2:
+            distributed += 1  # the line's tension left the box, the delivered one is inside: the distribute kernel
         modes.add((int(p[slices["energy_guard"]][0]), int(p[slices["flywheel_update"]][0])))
     assert worst <= 1e-12, f"max relative C-vs-CasADi error {worst:.3g}"
     # the random set must exercise the ordinary path, flagged paths (64: the guard emptied the flywheel)
@@ -71,6 +76,7 @@ def test_c_step_equals_casadi_on_random_states(robot, specs, controllers, c_libr
     # the kernels' every path: a clipped sample (minimax), bad samples (the safe tension), the guard's bit
     assert any(s & 2 for s in statuses) and any(s & 28 for s in statuses), statuses
     assert modes == {(0, 0), (0, 1), (1, 0), (1, 1)}, modes
+    assert distributed >= 10, distributed
 
 
 @pytest.mark.parametrize("robot", ALL_ROBOTS)
@@ -165,8 +171,8 @@ def test_null_pointers_are_refused(seed_spec, c_libraries):
     assert status == 4
     assert c._init(None, None, None, None) == 4
     p = parameter_vector_default(seed_spec)
-    # ... energy_guard, flywheel_update, energy_refill, h_max, the field's 5
-    assert len(p) == 4 + 2 * seed_spec.nt + 4 + 5
+    # ... energy_guard, flywheel_update, energy_refill, h_max, tension_distribution, the field's 5
+    assert len(p) == 4 + 2 * seed_spec.nt + 5 + 5
 
 
 def test_build_accepts_relative_paths(tmp_path, monkeypatch, seed_spec, seed_controller):

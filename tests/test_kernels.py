@@ -26,8 +26,8 @@ def _as_arrays(out) -> dict[str, np.ndarray]:
 
 
 def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
-    """The C API's order: params (its p_ok cached in the state); law; minimax and law again when asked; safe on a
-    bad sample; diagnostics."""
+    """The C API's order: params (its p_ok cached in the state); law; minimax and law again when asked; distribute
+    when asked; safe on a bad sample; diagnostics."""
     called = ["law"]
     p_ok = np.array(kernels["params"](p=kw["p"])["p_ok"]).ravel()
     out = _as_arrays(kernels["law"](**kw, gamma_mm=0.0, p_ok=p_ok))
@@ -35,13 +35,18 @@ def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
         called += ["minimax", "law"]
         gamma_mm = float(kernels["minimax"](T_a=out["T_a"], T_b=out["T_b"], p=kw["p"])["gamma_mm"])
         out = _as_arrays(kernels["law"](**kw, gamma_mm=gamma_mm, p_ok=p_ok))
+    if out["need_distribution"][0] > 0.5:
+        called.append("distribute")
+        d = _as_arrays(kernels["distribute"](q=kw["q"], T_a=out["T_a"], T_b=out["T_b"], gamma=out["gamma"][0],
+                                             p=kw["p"], status_in=out["status"][0]))
+        out.update(T=d["T"], tau=d["tau"], status=d["status"])
     if int(out["status"][0]) & BAD_SAMPLE_MASK:
         called.append("safe")
         safe = _as_arrays(kernels["safe"](q=kw["q"], T_hold=kw["T_hold"], p=kw["p"], status_in=out["status"][0]))
         out.update(T=safe["T"], tau=safe["tau"], status=safe["status"])
     out.update(_as_arrays(kernels["diagnostics"](T_a=out["T_a"], T_b=out["T_b"], p=kw["p"],
                                                  status=out["status"][0])))
-    del out["need_minimax"]
+    del out["need_minimax"], out["need_distribution"]
     return out, called
 
 
@@ -78,7 +83,7 @@ def test_kernels_compose_to_the_one_piece_step(robot, specs, controllers):
             assert int(ref["status"][0]) & (STATUS_GAMMA_SATURATED | BAD_SAMPLE_MASK)
     assert worst <= 1e-12, worst
     # every path through the kernels was taken, and the minimax one clipped
-    assert {("law",), ("law", "safe"), ("law", "minimax", "law")} <= paths, paths
+    assert {("law",), ("law", "safe"), ("law", "minimax", "law"), ("law", "distribute")} <= paths, paths
     assert any(s & STATUS_TENSION_CLIPPED for s in statuses)
 
 

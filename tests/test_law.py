@@ -108,11 +108,12 @@ def test_tensions_realise_the_law_torque(robot, specs, controllers, laws):
 
 
 def _T_at(ctl, q, dq, qf, p, gamma):
-    """Fixed-mode T(gamma) = a + gamma b. gamma_nominal < 0 is outside its range (the step refuses it), so
-    negative gammas are reached along the line through T(0) and T(1)."""
+    """Fixed-mode T(gamma) = a + gamma b, the paper's distribution. gamma_nominal < 0 is outside its range (the
+    step refuses it), so negative gammas are reached along the line through T(0) and T(1)."""
     def at(g):
         pg = p.copy()
         pg[0], pg[1] = g, 0.0
+        pg[parameter_slices(ctl.spec)["tension_distribution"]] = 0.0
         return step(ctl, q, dq, qf, pg)["T"]
 
     if gamma >= 0.0:
@@ -129,6 +130,7 @@ def test_gamma_intervals(robot, specs, controllers):
     rng = np.random.default_rng(4)
     nonempty = 0
     for q, dq, qf, p in random_states(spec, rng, 250, speed=0.5):
+        p[parameter_slices(spec)["tension_distribution"]] = 0.0  # the line's intervals (the exact one: below)
         out = step(ctl, q, dq, qf, p)
         if int(out["status"][0]) & GOOD_MASK:
             continue
@@ -175,9 +177,14 @@ def test_adaptive_mode_never_leaves_the_box_silently(robot, specs, controllers):
         seen.add(status)
         g, lo, hi = out["gamma"][0], out["gamma_min"][0], out["gamma_max"][0]
         if not status & STATUS_TENSION_CLIPPED:
-            # not flagged: the law's own tension, with a gamma inside the box interval
+            # not flagged: the law's wrench, with a gamma inside the box interval (the line's own tension, or
+            # with the whole null space one that delivers the same wrench)
             assert lo - 1e-9 <= g <= hi + 1e-9
-            np.testing.assert_allclose(T, _T_at(ctl, q, dq, qf, p, g), atol=1e-9)
+            A = np.array(ctl.model.functions()["structure"](q))
+            line = _T_at(ctl, q, dq, qf, p, g)
+            if p[parameter_slices(spec)["tension_distribution"]][0] == 0.0:
+                np.testing.assert_allclose(T, line, atol=1e-9)
+            np.testing.assert_allclose(A @ T, A @ line, atol=1e-9 * max(1.0, float(np.max(np.abs(A @ line)))))
         if g != p[0]:
             assert status & STATUS_GAMMA_SATURATED
         assert not status & STATUS_LIMITS_VIOLATED
@@ -231,3 +238,77 @@ def test_interval_functions_on_a_hand_made_case():
     assert float(paper.lo) == pytest.approx(-1 / np.sqrt(5)) and float(paper.hi) == pytest.approx(1 / np.sqrt(5))
     empty = tn.box_interval(ca.DM([3.0, 1.0]), ca.DM([0.0, 1.0]), T_min, T_max)
     assert float(empty.lo) > float(empty.hi)
+
+
+def _lp_gamma_interval(A, a, b, T_min, T_max):
+    """min and max gamma (>= -1e6, <= 1e6) with some T in the box and A T = A (a + gamma b), by HiGHS."""
+    from scipy.optimize import linprog
+
+    n = len(a)
+    A_eq = np.hstack([A, -(A @ b)[:, None]])
+    bounds = [(lo, hi) for lo, hi in zip(T_min, T_max)] + [(-1e6, 1e6)]
+    ends = []
+    for sign in (1.0, -1.0):
+        c = np.zeros(n + 1)
+        c[-1] = sign
+        res = linprog(c, A_eq=A_eq, b_eq=A @ a, bounds=bounds, method="highs",
+                      options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10})
+        if res.status == 2:
+            return None
+        ends.append(res.x[-1])
+    return ends[0], ends[1]
+
+
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
+def test_the_exact_gamma_interval_is_the_lps_and_the_step_delivers_inside_it(robot, specs, controllers):
+    """With the whole null space (the default), gamma_min/max is the LP's interval of the gammas whose wrench
+    some tension in the box delivers (1e-9 relative); a fixed gamma inside it gets a tension in the box with that
+    wrench, just outside it a flag (LIMITS_VIOLATED): the step finds a tension exactly when the LP does."""
+    spec, ctl = specs[robot], controllers[robot]
+    sl = parameter_slices(spec)
+    A_of = ctl.model.functions()["structure"]
+    rng = np.random.default_rng(41)
+    checked = inside = ties = 0
+    for q, dq, qf, p in random_states(spec, rng, 150, speed=0.5):
+        p[sl["tension_distribution"]] = 1.0
+        out = step(ctl, q, dq, qf, p)
+        if int(out["status"][0]) & GOOD_MASK:
+            continue
+        A = np.array(A_of(q))
+        T_min, T_max = p[sl["T_min"]], p[sl["T_max"]]
+        lp = _lp_gamma_interval(A, out["T_a"], out["T_b"], T_min, T_max)
+        lo, hi = out["gamma_min"][0], out["gamma_max"][0]
+        if lp is None:
+            assert lo > hi, (lo, hi)
+            continue
+        # relative to gamma's own scale: the gamma that moves a tension across the box
+        T_scale = float(np.max(np.abs(np.concatenate([T_min, T_max, out["T_a"]]))))
+        scale = max(abs(lp[0]), abs(lp[1]), T_scale / max(float(np.max(np.abs(out["T_b"]))), 1e-30))
+        if lp[1] - lp[0] <= 1e-9 * scale:
+            ties += 1  # an interval of one gamma, to round-off: the LP and the step may each see it empty
+            continue
+        for mine, theirs in ((lo, lp[0]), (hi, lp[1])):
+            if abs(theirs) < 1e6 - 1:  # the LP's own bound on gamma is not an end of the interval
+                assert abs(mine - theirs) <= 1e-9 * scale, (lo, hi, lp)
+        checked += 1
+        for g in np.linspace(max(lo, 0.0), min(hi, 50.0), 4):
+            if g > hi:
+                continue
+            pg = p.copy()
+            pg[0], pg[1] = g, 0.0
+            o = step(ctl, q, dq, qf, pg)
+            if int(o["status"][0]) & GOOD_MASK:
+                continue  # refused whatever the tension (an absurd flywheel at this gamma, say)
+            T = o["T"]
+            assert not int(o["status"][0]) & STATUS_LIMITS_VIOLATED, (g, lo, hi, o["status"])
+            assert np.all(T >= T_min) and np.all(T <= T_max), (g, T)
+            w = A @ (o["T_a"] + g * o["T_b"])
+            np.testing.assert_allclose(A @ T, w, atol=1e-9 * max(1.0, float(np.max(np.abs(w)))))
+            inside += 1
+        if hi < 1e6 - 1 and hi + 1e-6 * scale <= 1e6:
+            pg = p.copy()
+            pg[0], pg[1] = hi + 1e-6 * scale, 0.0
+            status = int(step(ctl, q, dq, qf, pg)["status"][0])
+            if pg[0] >= 0 and not status & GOOD_MASK:
+                assert status & STATUS_LIMITS_VIOLATED
+    assert checked > 20 and inside > 40, (checked, inside, ties)

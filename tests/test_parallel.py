@@ -105,6 +105,7 @@ def test_gravity_adds_exactly_its_least_squares_tension(robot, specs, controller
     for q, dq, qf, p in random_states(spec, rng, 100, speed=0.3):
         p = p.copy()
         p[1] = 0.0  # fixed gamma
+        p[parameter_slices(spec)["tension_distribution"]] = 0.0  # the paper's line (the null space may move T)
         kw = dict(q=q, dq=dq, qf=qf, Ef=-1.0, l_prev=np.zeros(spec.nt), T_hold=np.zeros(spec.nt), h=1e-3, p=p)
         a, b = _step(ctl, **kw), _step(flat, **kw)
         if (int(a["status"][0]) | int(b["status"][0])) & BAD_SAMPLE_MASK:
@@ -140,8 +141,8 @@ def test_the_books_credit_gravity_and_conserve_the_augmented_energy(robot, specs
         qf = np.full(spec.nf, np.sqrt(2.0 * Ef / spec.nf))  # m_f = 1: energy Ef
         out = _step(ctl, q=q1, dq=dq1, qf=qf, Ef=Ef, l_prev=np.array(fns["lengths"](q0)).ravel(),
                     U_prev=float(fns["potential"](q0)), T_hold=T, h=1e-3, p=p)
-        if int(out["status"][0]) & BAD_SAMPLE_MASK:
-            continue
+        if int(out["status"][0]) & (BAD_SAMPLE_MASK | 64):
+            continue  # 64: the cables gave the robot more than the flywheel held (emptied, not booked negative)
         assert out["E_flywheel"][0] == pytest.approx(Ef - (work - dU), rel=1e-12, abs=1e-12)
         assert ke[1] + out["E_flywheel"][0] == pytest.approx(ke[0] + Ef, abs=1e-9 * max(1.0, abs(work)))
 

@@ -10,13 +10,14 @@
 #define ARM3C8_MAX2(a, b) ((a) > (b) ? (a) : (b))
 #define ARM3C8_MAX3(a, b, c) ARM3C8_MAX2(ARM3C8_MAX2(a, b), c)
 #define ARM3C8_MAX4(a, b, c, d) ARM3C8_MAX2(ARM3C8_MAX3(a, b, c), d)
-#define ARM3C8_STEP_W (ARM3C8_MAX4(arm3c8_pvfc_law_raw_SZ_W, arm3c8_pvfc_minimax_raw_SZ_W, arm3c8_pvfc_safe_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W) + 1)
-#define ARM3C8_STEP_IW (ARM3C8_MAX4(arm3c8_pvfc_law_raw_SZ_IW, arm3c8_pvfc_minimax_raw_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW) + 1)
+#define ARM3C8_MAX5(a, b, c, d, e) ARM3C8_MAX2(ARM3C8_MAX4(a, b, c, d), e)
+#define ARM3C8_STEP_W (ARM3C8_MAX5(arm3c8_pvfc_law_raw_SZ_W, arm3c8_pvfc_minimax_raw_SZ_W, arm3c8_pvfc_safe_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W, arm3c8_pvfc_distribute_raw_SZ_W) + 1)
+#define ARM3C8_STEP_IW (ARM3C8_MAX5(arm3c8_pvfc_law_raw_SZ_IW, arm3c8_pvfc_minimax_raw_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW, arm3c8_pvfc_distribute_raw_SZ_IW) + 1)
 #define ARM3C8_LAW_ARG arm3c8_pvfc_law_raw_SZ_ARG
 #define ARM3C8_LAW_RES arm3c8_pvfc_law_raw_SZ_RES
 /* the rare kernels' pointer arrays: the step's own frame stays small */
-#define ARM3C8_RARE_ARG ARM3C8_MAX2(arm3c8_pvfc_minimax_raw_SZ_ARG, arm3c8_pvfc_safe_raw_SZ_ARG)
-#define ARM3C8_RARE_RES ARM3C8_MAX2(arm3c8_pvfc_minimax_raw_SZ_RES, arm3c8_pvfc_safe_raw_SZ_RES)
+#define ARM3C8_RARE_ARG ARM3C8_MAX3(arm3c8_pvfc_minimax_raw_SZ_ARG, arm3c8_pvfc_safe_raw_SZ_ARG, arm3c8_pvfc_distribute_raw_SZ_ARG)
+#define ARM3C8_RARE_RES ARM3C8_MAX3(arm3c8_pvfc_minimax_raw_SZ_RES, arm3c8_pvfc_safe_raw_SZ_RES, arm3c8_pvfc_distribute_raw_SZ_RES)
 #define ARM3C8_INIT_W (arm3c8_pvfc_init_raw_SZ_W + 1)
 #define ARM3C8_INIT_IW (arm3c8_pvfc_init_raw_SZ_IW + 1)
 #define ARM3C8_DIAG_W (arm3c8_pvfc_diagnostics_raw_SZ_W + 1)
@@ -57,6 +58,7 @@ void arm3c8_params_default(arm3c8_params *par) {
     par->flywheel_update = 1;
     par->energy_refill = ARM3C8_REAL(0.0);
     par->h_max = ARM3C8_REAL(0.01);
+    par->tension_distribution = 1;
     par->center_x = ARM3C8_REAL(0.8);
     par->center_y = ARM3C8_REAL(0.8);
     par->radius = ARM3C8_REAL(0.25);
@@ -118,6 +120,9 @@ static int arm3c8_repack(const arm3c8_params *par, casadi_real p[ARM3C8_NP]) {
     x = (casadi_real)par->h_max;
     diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(p[k]);
     p[k++] = x;
+    x = (casadi_real)par->tension_distribution;
+    diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->center_x;
     diff |= arm3c8_bits_of(x) ^ arm3c8_bits_of(p[k]);
     p[k++] = x;
@@ -177,8 +182,9 @@ unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
 static void arm3c8_law(const arm3c8_state *st, const casadi_real p[ARM3C8_NP],
                            const arm3c8_real *q, const arm3c8_real *dq, casadi_real h, casadi_real gamma_mm,
                            arm3c8_output *out, arm3c8_next *nx, casadi_real *status_out,
-                           casadi_real *need_out, casadi_int *iw, casadi_real *w) {
-    casadi_real status = 0, need = 0;
+                           casadi_real *need_out, casadi_real *need_dist_out, casadi_int *iw, casadi_real *w) {
+    casadi_real status = 0, need = 0, need_dist = 0;
+    const casadi_real dist_tol = ARM3C8_DIST_TOL;
     const casadi_real *arg[ARM3C8_LAW_ARG];
     casadi_real *res[ARM3C8_LAW_RES];
     arg[0] = q;
@@ -192,8 +198,9 @@ static void arm3c8_law(const arm3c8_state *st, const casadi_real p[ARM3C8_NP],
     arg[8] = &st->ready;
     arg[9] = &h;
     arg[10] = p;
-    arg[11] = &gamma_mm;
-    arg[12] = st->p_ok;
+    arg[11] = &dist_tol;
+    arg[12] = &gamma_mm;
+    arg[13] = st->p_ok;
     res[0] = out->T;
     res[1] = out->tau;
     res[2] = &out->gamma;
@@ -213,15 +220,18 @@ static void arm3c8_law(const arm3c8_state *st, const casadi_real p[ARM3C8_NP],
     res[16] = &nx->next_U_prev;
     res[17] = &nx->next_h_prev;
     res[18] = &need;
+    res[19] = &need_dist;
     arm3c8_pvfc_law_raw(arg, res, iw, w, 0);
     *status_out = status;
     *need_out = need;
+    *need_dist_out = need_dist;
 }
 
 unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
                                   const arm3c8_real q[ARM3C8_NQ], const arm3c8_real dq[ARM3C8_NQ],
                                   arm3c8_real h, arm3c8_output *out) {
-    casadi_real status = 0, status_law = 0, need = 0, gamma_mm = 0, w[ARM3C8_STEP_W];
+    casadi_real status = 0, status_law = 0, need = 0, need_dist = 0, gamma_mm = 0, w[ARM3C8_STEP_W];
+    const casadi_real dist_tol = ARM3C8_DIST_TOL;
     const casadi_real *p;
     arm3c8_next nx;
     casadi_int iw[ARM3C8_STEP_IW];
@@ -233,7 +243,7 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     if (arm3c8_repack(par, st->p_seen)) arm3c8_check_params(st, iw, w);
     p = st->p_seen;
     /* the law, every sample */
-    arm3c8_law(st, p, q, dq, (casadi_real)h, 0, out, &nx, &status, &need, iw, w);
+    arm3c8_law(st, p, q, dq, (casadi_real)h, 0, out, &nx, &status, &need, &need_dist, iw, w);
     if (need > ARM3C8_REAL(0.5)) {
         /* adaptive mode and an empty box interval: the minimax gamma, then the law with it */
         arg[0] = out->T_a;
@@ -241,7 +251,22 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
         arg[2] = p;
         res[0] = &gamma_mm;
         arm3c8_pvfc_minimax_raw(arg, res, iw, w, 0);
-        arm3c8_law(st, p, q, dq, (casadi_real)h, gamma_mm, out, &nx, &status, &need, iw, w);
+        arm3c8_law(st, p, q, dq, (casadi_real)h, gamma_mm, out, &nx, &status, &need, &need_dist, iw, w);
+    }
+    if (need_dist > ARM3C8_REAL(0.5)) {
+        /* the line's tension leaves the box, a tension inside delivers the wrench: search the null space */
+        status_law = status;
+        arg[0] = q;
+        arg[1] = out->T_a;
+        arg[2] = out->T_b;
+        arg[3] = &out->gamma;
+        arg[4] = p;
+        arg[5] = &status_law;
+        arg[6] = &dist_tol;
+        res[0] = out->T;
+        res[1] = out->tau;
+        res[2] = &status;
+        arm3c8_pvfc_distribute_raw(arg, res, iw, w, 0);
     }
     if (((unsigned int)status & ARM3C8_STATUS_BAD_SAMPLE) != 0u) {
         /* a bad sample: the safe tension */

@@ -23,8 +23,8 @@ extern "C" {
 #define ARM3C8_NQ 3  /* joints */
 #define ARM3C8_NT 8  /* cables */
 #define ARM3C8_NF 5  /* flywheel axes = NT - NQ */
-#define ARM3C8_NP 29  /* entries of the packed parameter vector */
-#define ARM3C8_SPEC_HASH "e294b8c718d78acfb4ba6176b5ba0f64"
+#define ARM3C8_NP 30  /* entries of the packed parameter vector */
+#define ARM3C8_SPEC_HASH "0d7c9503d1b0a3313df391ed53c1d415"
 #define ARM3C8_GAMMA_UNBOUNDED 1e+30
 #define ARM3C8_OUTPUT_MAX 1e+38  /* |outputs| never exceed it (saturated, flagged INVALID_INPUT) */
 #define ARM3C8_TENSION_MAX 1e+06  /* [N] no limit, held or delivered tension beyond it is valid */
@@ -53,6 +53,7 @@ typedef struct {
     int flywheel_update;  /* 1: the flywheel books the work the cables did on the robot since the previous sample (energy-consistent); 0: explicit Euler (the paper's); valid [0, 1] */
     arm3c8_real energy_refill;  /* largest power the controller may put back into the flywheel while the augmented energy is below Ebar (energy lost to actuator lag, delay or friction); 0: never (strictly passive, the default) [W]; valid [0, 1e+06] */
     arm3c8_real h_max;  /* largest valid step size h (default 10 x the spec's period): a sample with h outside [0, h_max] is flagged INVALID_INPUT, holds a safe tension and the flywheel [s]; valid [1e-09, 10] */
+    int tension_distribution;  /* 0 the paper's (one point of the null space: T0 + A^+(tau - A T0) + gamma A^+ tau_R), 1 the whole null space: a tension inside the box whenever one delivers the wrench, and gamma's box interval exact over it; valid [0, 1] */
     arm3c8_real center_x;  /* circle centre, x [m]; valid [-1e+06, 1e+06] */
     arm3c8_real center_y;  /* circle centre, y [m]; valid [-1e+06, 1e+06] */
     arm3c8_real radius;  /* circle radius R [m]; valid [1e-09, 1e+06] */

@@ -12,10 +12,13 @@ typedef float arm3c8_real;
 #define ARM3C8_MATH(fn) fn##f
 /* 0.5 -> 0.5f: literals of the working precision (clean under -Wdouble-promotion -Wfloat-conversion) */
 #define ARM3C8_REAL(x) x##f
+/* relative round-off tolerance of the null-space tension distribution in this precision */
+#define ARM3C8_DIST_TOL 1e-5f
 #else
 typedef double arm3c8_real;
 #define ARM3C8_MATH(fn) fn
 #define ARM3C8_REAL(x) x
+#define ARM3C8_DIST_TOL 1e-10
 #endif
 
 /* CasADi's type names, for the generated sources only (ARM3C8_INTERNAL is defined at their top): a

@@ -10,13 +10,14 @@
 #define SEED_MAX2(a, b) ((a) > (b) ? (a) : (b))
 #define SEED_MAX3(a, b, c) SEED_MAX2(SEED_MAX2(a, b), c)
 #define SEED_MAX4(a, b, c, d) SEED_MAX2(SEED_MAX3(a, b, c), d)
-#define SEED_STEP_W (SEED_MAX4(seed_pvfc_law_raw_SZ_W, seed_pvfc_minimax_raw_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W) + 1)
-#define SEED_STEP_IW (SEED_MAX4(seed_pvfc_law_raw_SZ_IW, seed_pvfc_minimax_raw_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW) + 1)
+#define SEED_MAX5(a, b, c, d, e) SEED_MAX2(SEED_MAX4(a, b, c, d), e)
+#define SEED_STEP_W (SEED_MAX5(seed_pvfc_law_raw_SZ_W, seed_pvfc_minimax_raw_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W, seed_pvfc_distribute_raw_SZ_W) + 1)
+#define SEED_STEP_IW (SEED_MAX5(seed_pvfc_law_raw_SZ_IW, seed_pvfc_minimax_raw_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, seed_pvfc_distribute_raw_SZ_IW) + 1)
 #define SEED_LAW_ARG seed_pvfc_law_raw_SZ_ARG
 #define SEED_LAW_RES seed_pvfc_law_raw_SZ_RES
 /* the rare kernels' pointer arrays: the step's own frame stays small */
-#define SEED_RARE_ARG SEED_MAX2(seed_pvfc_minimax_raw_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG)
-#define SEED_RARE_RES SEED_MAX2(seed_pvfc_minimax_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES)
+#define SEED_RARE_ARG SEED_MAX3(seed_pvfc_minimax_raw_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG, seed_pvfc_distribute_raw_SZ_ARG)
+#define SEED_RARE_RES SEED_MAX3(seed_pvfc_minimax_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES, seed_pvfc_distribute_raw_SZ_RES)
 #define SEED_INIT_W (seed_pvfc_init_raw_SZ_W + 1)
 #define SEED_INIT_IW (seed_pvfc_init_raw_SZ_IW + 1)
 #define SEED_DIAG_W (seed_pvfc_diagnostics_raw_SZ_W + 1)
@@ -53,6 +54,7 @@ void seed_params_default(seed_params *par) {
     par->flywheel_update = 1;
     par->energy_refill = SEED_REAL(0.0);
     par->h_max = SEED_REAL(0.01);
+    par->tension_distribution = 1;
     par->center_x = SEED_REAL(0.8);
     par->center_y = SEED_REAL(0.8);
     par->radius = SEED_REAL(0.5);
@@ -114,6 +116,9 @@ static int seed_repack(const seed_params *par, casadi_real p[SEED_NP]) {
     x = (casadi_real)par->h_max;
     diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
     p[k++] = x;
+    x = (casadi_real)par->tension_distribution;
+    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
+    p[k++] = x;
     x = (casadi_real)par->center_x;
     diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
     p[k++] = x;
@@ -173,8 +178,9 @@ unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
 static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
                            const seed_real *q, const seed_real *dq, casadi_real h, casadi_real gamma_mm,
                            seed_output *out, seed_next *nx, casadi_real *status_out,
-                           casadi_real *need_out, casadi_int *iw, casadi_real *w) {
-    casadi_real status = 0, need = 0;
+                           casadi_real *need_out, casadi_real *need_dist_out, casadi_int *iw, casadi_real *w) {
+    casadi_real status = 0, need = 0, need_dist = 0;
+    const casadi_real dist_tol = SEED_DIST_TOL;
     const casadi_real *arg[SEED_LAW_ARG];
     casadi_real *res[SEED_LAW_RES];
     arg[0] = q;
@@ -188,8 +194,9 @@ static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
     arg[8] = &st->ready;
     arg[9] = &h;
     arg[10] = p;
-    arg[11] = &gamma_mm;
-    arg[12] = st->p_ok;
+    arg[11] = &dist_tol;
+    arg[12] = &gamma_mm;
+    arg[13] = st->p_ok;
     res[0] = out->T;
     res[1] = out->tau;
     res[2] = &out->gamma;
@@ -209,15 +216,18 @@ static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
     res[16] = &nx->next_U_prev;
     res[17] = &nx->next_h_prev;
     res[18] = &need;
+    res[19] = &need_dist;
     seed_pvfc_law_raw(arg, res, iw, w, 0);
     *status_out = status;
     *need_out = need;
+    *need_dist_out = need_dist;
 }
 
 unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
                                   const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],
                                   seed_real h, seed_output *out) {
-    casadi_real status = 0, status_law = 0, need = 0, gamma_mm = 0, w[SEED_STEP_W];
+    casadi_real status = 0, status_law = 0, need = 0, need_dist = 0, gamma_mm = 0, w[SEED_STEP_W];
+    const casadi_real dist_tol = SEED_DIST_TOL;
     const casadi_real *p;
     seed_next nx;
     casadi_int iw[SEED_STEP_IW];
@@ -229,7 +239,7 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     if (seed_repack(par, st->p_seen)) seed_check_params(st, iw, w);
     p = st->p_seen;
     /* the law, every sample */
-    seed_law(st, p, q, dq, (casadi_real)h, 0, out, &nx, &status, &need, iw, w);
+    seed_law(st, p, q, dq, (casadi_real)h, 0, out, &nx, &status, &need, &need_dist, iw, w);
     if (need > SEED_REAL(0.5)) {
         /* adaptive mode and an empty box interval: the minimax gamma, then the law with it */
         arg[0] = out->T_a;
@@ -237,7 +247,22 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
         arg[2] = p;
         res[0] = &gamma_mm;
         seed_pvfc_minimax_raw(arg, res, iw, w, 0);
-        seed_law(st, p, q, dq, (casadi_real)h, gamma_mm, out, &nx, &status, &need, iw, w);
+        seed_law(st, p, q, dq, (casadi_real)h, gamma_mm, out, &nx, &status, &need, &need_dist, iw, w);
+    }
+    if (need_dist > SEED_REAL(0.5)) {
+        /* the line's tension leaves the box, a tension inside delivers the wrench: search the null space */
+        status_law = status;
+        arg[0] = q;
+        arg[1] = out->T_a;
+        arg[2] = out->T_b;
+        arg[3] = &out->gamma;
+        arg[4] = p;
+        arg[5] = &status_law;
+        arg[6] = &dist_tol;
+        res[0] = out->T;
+        res[1] = out->tau;
+        res[2] = &status;
+        seed_pvfc_distribute_raw(arg, res, iw, w, 0);
     }
     if (((unsigned int)status & SEED_STATUS_BAD_SAMPLE) != 0u) {
         /* a bad sample: the safe tension */

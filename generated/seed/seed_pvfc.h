@@ -23,8 +23,8 @@ extern "C" {
 #define SEED_NQ 2  /* joints */
 #define SEED_NT 6  /* cables */
 #define SEED_NF 4  /* flywheel axes = NT - NQ */
-#define SEED_NP 25  /* entries of the packed parameter vector */
-#define SEED_SPEC_HASH "f89e965ee4260ab944e2c5490d280cb3"
+#define SEED_NP 26  /* entries of the packed parameter vector */
+#define SEED_SPEC_HASH "26ee398e85dd1eed68e6c47d4337f6d6"
 #define SEED_GAMMA_UNBOUNDED 1e+30
 #define SEED_OUTPUT_MAX 1e+38  /* |outputs| never exceed it (saturated, flagged INVALID_INPUT) */
 #define SEED_TENSION_MAX 1e+06  /* [N] no limit, held or delivered tension beyond it is valid */
@@ -53,6 +53,7 @@ typedef struct {
     int flywheel_update;  /* 1: the flywheel books the work the cables did on the robot since the previous sample (energy-consistent); 0: explicit Euler (the paper's); valid [0, 1] */
     seed_real energy_refill;  /* largest power the controller may put back into the flywheel while the augmented energy is below Ebar (energy lost to actuator lag, delay or friction); 0: never (strictly passive, the default) [W]; valid [0, 1e+06] */
     seed_real h_max;  /* largest valid step size h (default 10 x the spec's period): a sample with h outside [0, h_max] is flagged INVALID_INPUT, holds a safe tension and the flywheel [s]; valid [1e-09, 10] */
+    int tension_distribution;  /* 0 the paper's (one point of the null space: T0 + A^+(tau - A T0) + gamma A^+ tau_R), 1 the whole null space: a tension inside the box whenever one delivers the wrench, and gamma's box interval exact over it; valid [0, 1] */
     seed_real center_x;  /* circle centre, x [m]; valid [-1e+06, 1e+06] */
     seed_real center_y;  /* circle centre, y [m]; valid [-1e+06, 1e+06] */
     seed_real radius;  /* circle radius R [m]; valid [1e-09, 1e+06] */

@@ -12,10 +12,13 @@ typedef float seed_real;
 #define SEED_MATH(fn) fn##f
 /* 0.5 -> 0.5f: literals of the working precision (clean under -Wdouble-promotion -Wfloat-conversion) */
 #define SEED_REAL(x) x##f
+/* relative round-off tolerance of the null-space tension distribution in this precision */
+#define SEED_DIST_TOL 1e-5f
 #else
 typedef double seed_real;
 #define SEED_MATH(fn) fn
 #define SEED_REAL(x) x
+#define SEED_DIST_TOL 1e-10
 #endif
 
 /* CasADi's type names, for the generated sources only (SEED_INTERNAL is defined at their top): a
