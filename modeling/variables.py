@@ -32,13 +32,15 @@ CLIP_TOL_REL = 1e-6    # of the box width
 
 STATUS_BITS = (
     (STATUS_GAMMA_SATURATED, "GAMMA_SATURATED", "adaptive mode moved gamma off gamma_nominal"),
-    (STATUS_TENSION_CLIPPED, "TENSION_CLIPPED", "no gamma >= 0 keeps the box; T was clipped into it"),
+    (STATUS_TENSION_CLIPPED, "TENSION_CLIPPED", "adaptive mode: no gamma >= 0 has a tension in the box (over the "
+     "whole null space, or on the paper's line); T was clipped into it"),
     (STATUS_INVALID_INPUT, "INVALID_INPUT", "NaN/Inf or absurd input or state, a parameter out of its range, "
      "h outside [0, h_max], not initialised, or an output that would not be representable; safe tension held, "
      "flywheel held"),
     (STATUS_SINGULAR, "SINGULAR", "structure matrix A (or task Jacobian J) rank-deficient; safe tension held"),
     (STATUS_EBAR_TOO_SMALL, "EBAR_TOO_SMALL", "Ebar <= V^T M V / 2 here; safe tension held"),
-    (STATUS_LIMITS_VIOLATED, "LIMITS_VIOLATED", "fixed mode: T outside [T_min, T_max] by more than "
+    (STATUS_LIMITS_VIOLATED, "LIMITS_VIOLATED", "fixed mode, no tension in the box delivers gamma_nominal's wrench "
+     "(over the whole null space, or on the paper's line): T outside [T_min, T_max] by more than "
      f"min({CLIP_TOL:g} N, {CLIP_TOL_REL:g} x the box width) (delivered as computed)"),
     (STATUS_ENERGY_EXCESS, "ENERGY_EXCESS", "the robot alone holds more energy than the guard allows (or than the "
      "cables' work left in the flywheel); the flywheel was emptied, the law still runs"),

@@ -32,11 +32,11 @@ extern "C" {
 
 /* status bits returned by seed_pvfc_init / seed_pvfc_step */
 #define SEED_STATUS_GAMMA_SATURATED 1u  /* adaptive mode moved gamma off gamma_nominal */
-#define SEED_STATUS_TENSION_CLIPPED 2u  /* no gamma >= 0 keeps the box; T was clipped into it */
+#define SEED_STATUS_TENSION_CLIPPED 2u  /* adaptive mode: no gamma >= 0 has a tension in the box (over the whole null space, or on the paper's line); T was clipped into it */
 #define SEED_STATUS_INVALID_INPUT 4u  /* NaN/Inf or absurd input or state, a parameter out of its range, h outside [0, h_max], not initialised, or an output that would not be representable; safe tension held, flywheel held */
 #define SEED_STATUS_SINGULAR 8u  /* structure matrix A (or task Jacobian J) rank-deficient; safe tension held */
 #define SEED_STATUS_EBAR_TOO_SMALL 16u  /* Ebar <= V^T M V / 2 here; safe tension held */
-#define SEED_STATUS_LIMITS_VIOLATED 32u  /* fixed mode: T outside [T_min, T_max] by more than min(1e-09 N, 1e-06 x the box width) (delivered as computed) */
+#define SEED_STATUS_LIMITS_VIOLATED 32u  /* fixed mode, no tension in the box delivers gamma_nominal's wrench (over the whole null space, or on the paper's line): T outside [T_min, T_max] by more than min(1e-09 N, 1e-06 x the box width) (delivered as computed) */
 #define SEED_STATUS_ENERGY_EXCESS 64u  /* the robot alone holds more energy than the guard allows (or than the cables' work left in the flywheel); the flywheel was emptied, the law still runs */
 #define SEED_STATUS_BAD_SAMPLE 28u  /* any of these: a safe tension was held */
 
