@@ -5,8 +5,8 @@ PY     := $(VENV)/bin/python
 PVFC   := $(VENV)/bin/pvfc
 OUT    ?= build
 # Python code checked by the linter and the type checker
-LINTED := modeling codegen runtime bench fmu pvfc tests
-TYPED  := modeling codegen
+LINTED := modeling importers codegen runtime bench fmu pvfc tests
+TYPED  := modeling importers codegen
 
 .PHONY: venv verify test test-fast fuzz lint typecheck generate bench embedded lock clean
 

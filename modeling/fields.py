@@ -11,13 +11,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 
-if TYPE_CHECKING:
-    from .spec import _Reader
+from .reader import Reader, euler_beta_problem
 
 # Keeps |e| differentiable at the centre without changing any double result farther than 1e-4 m from it.
 _RHO_EPS2 = 1e-24
@@ -42,7 +40,7 @@ class LevelSetField:
 
     # --- spec reading -------------------------------------------------------------------------
     @classmethod
-    def read_params(cls, reader: "_Reader", space: int = 2) -> tuple[tuple[str, float], ...]:
+    def read_params(cls, reader: Reader, space: int = 2) -> tuple[tuple[str, float], ...]:
         raise NotImplementedError
 
     @classmethod
@@ -270,7 +268,7 @@ def spec_key(name: str) -> str:
     return _SPEC_KEYS.get(name, name)
 
 
-def read_orientation(reader: "_Reader", kind: str) -> tuple[tuple[str, float], ...]:
+def read_orientation(reader: Reader, kind: str) -> tuple[tuple[str, float], ...]:
     """[field] orientation (the target) and orientation_sigma of a platform; nothing for the other kinds."""
     targets = ORIENTATION_PARAMS.get(kind, ())
     if not targets:
@@ -279,8 +277,6 @@ def read_orientation(reader: "_Reader", kind: str) -> tuple[tuple[str, float], .
         values: tuple[float, ...] = (reader.number("orientation", 0.0),)
     else:
         values = reader.vector("orientation", len(targets), [0.0] * len(targets))
-    from .spec import euler_beta_problem  # spec imports this module lazily
-
     problem = euler_beta_problem(values[1]) if kind == "spatial_platform" else None
     if problem:
         reader.fail(problem, "orientation")

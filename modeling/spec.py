@@ -12,6 +12,11 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from .reader import EULER_BETA_MAX as EULER_BETA_MAX  # re-exported: the spec's names
+from .reader import Reader as _Reader
+from .reader import SpecError as SpecError
+from .reader import euler_beta_problem as euler_beta_problem
+
 GAMMA_MODES = ("fixed", "adaptive")
 # Flywheel update between samples: "energy" books the cables' work exactly (the default), "euler" is the
 # paper's explicit Euler step.
@@ -24,25 +29,11 @@ PARALLEL_DOF = {"point_mass": 2, "planar_platform": 3, "spatial_platform": 6}
 KIND_SPACE = {"serial": 2, "point_mass": 2, "planar_platform": 2, "spatial_platform": 3}
 # Orientation coordinates after the position ones: theta (planar), XYZ Euler angles alpha, beta, gamma (spatial).
 ORIENTATION_DOF = {"serial": 0, "point_mass": 0, "planar_platform": 1, "spatial_platform": 3}
-# XYZ Euler angles are singular at beta = +-pi/2; a start or orientation target with |beta| above this is refused.
-EULER_BETA_MAX = 1.3  # rad, about 74.5 degrees
 # Largest robot a spec may describe. The verification bench's C master and sensing model hold fixed-size
 # arrays of that many cables and joints (runtime/c/pvfc_io.h), and the CasADi model, the generated C and the
 # import's design check grow with the cable count (a 3,004-cable CASPR model ran for minutes in 0.5 GB).
 MAX_CABLES = 64
 MAX_LINKS = 8
-
-
-def euler_beta_problem(beta: float, label: str = "beta") -> str | None:
-    """Why an XYZ Euler angle beta is refused (too near the singularity at +-pi/2), or None."""
-    if abs(beta) <= EULER_BETA_MAX:
-        return None
-    return (f"{label} = {beta:g} rad is within {math.pi / 2 - EULER_BETA_MAX:.2f} rad of the XYZ Euler angles' "
-            f"singularity at +-pi/2 (|beta| <= {EULER_BETA_MAX:g} rad)")
-
-
-class SpecError(ValueError):
-    """A robot specification that cannot be used; the message names the key and the value."""
 
 
 # Characters XML 1.0 cannot hold at all (not even as a character reference): C0 controls other than tab,
@@ -169,83 +160,6 @@ def coordinates(spec: RobotSpec) -> tuple[tuple[str, str], ...]:
                  for text, unit in _PARALLEL_COORDINATES[spec.kind])
 
 
-class _Reader:
-    """Typed access to one TOML table that remembers where it is, for error messages."""
-
-    def __init__(self, source: str, where: str, table: Any):
-        self.source = source
-        self.where = where
-        if not isinstance(table, dict):
-            self.fail(f"must be a table, got {table!r}")
-        self.table = table
-        self.used: set[str] = set()
-
-    def key(self, name: str) -> str:
-        return f"{self.where}.{name}" if self.where else name
-
-    def fail(self, message: str, name: str | None = None) -> None:
-        where = self.key(name) if name is not None else (self.where or "<top level>")
-        raise SpecError(f"{self.source}: {where}: {message}")
-
-    def raw(self, name: str, default: Any = ...) -> Any:
-        self.used.add(name)
-        if name not in self.table:
-            if default is ...:
-                self.fail("missing required key", name)
-            return default
-        return self.table[name]
-
-    def number(self, name: str, default: Any = ..., *, low: float | None = None,
-               low_open: bool = False, high: float | None = None) -> float:
-        value = self.raw(name, default)
-        return self._check_number(name, value, low, low_open, high)
-
-    def _check_number(self, name: str, value: Any, low, low_open, high) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            self.fail(f"must be a number, got {value!r}", name)
-        try:
-            value = float(value)
-        except OverflowError:  # a TOML integer beyond 1.8e308
-            digits = len(str(abs(value)))
-            self.fail(f"must be finite, got an integer of {digits} digits (beyond the range of a float)", name)
-        if not math.isfinite(value):
-            self.fail(f"must be finite, got {value!r}", name)
-        if low is not None and (value < low or (low_open and value == low)):
-            self.fail(f"must be {'>' if low_open else '>='} {low:g}, got {value:g}", name)
-        if high is not None and value > high:
-            self.fail(f"must be <= {high:g}, got {value:g}", name)
-        return value
-
-    def vector(self, name: str, size: int | None, default: Any = ...) -> tuple[float, ...]:
-        value = self.raw(name, default)
-        if value is None:
-            return None  # type: ignore[return-value]
-        if not isinstance(value, list):
-            self.fail(f"must be a list of numbers, got {value!r}", name)
-        if size is not None and len(value) != size:
-            self.fail(f"must have {size} entries, got {len(value)} ({value!r})", name)
-        return tuple(self._check_number(f"{name}[{i}]", v, None, False, None) for i, v in enumerate(value))
-
-    def string(self, name: str, default: Any = ..., choices: tuple[str, ...] | None = None) -> str:
-        value = self.raw(name, default)
-        if not isinstance(value, str):
-            self.fail(f"must be a string, got {value!r}", name)
-        if choices is not None and value not in choices:
-            self.fail(f"must be one of {', '.join(choices)}; got {value!r}", name)
-        return value
-
-    def boolean(self, name: str, default: Any = ...) -> bool:
-        value = self.raw(name, default)
-        if not isinstance(value, bool):
-            self.fail(f"must be true or false, got {value!r}", name)
-        return value
-
-    def finish(self) -> None:
-        unknown = sorted(set(self.table) - self.used)
-        if unknown:
-            self.fail(f"unknown key(s) {', '.join(unknown)} (typo?)")
-
-
 _TABLE_LIMITS = {"cable": (MAX_CABLES, "cables"), "link": (MAX_LINKS, "links")}
 
 
@@ -360,7 +274,8 @@ def _cables(top: _Reader, links: list[Link]) -> list[Cable]:
 
 
 def _field(fr: _Reader, kind: str = "serial") -> FieldSpec:
-    from .fields import field_kinds, read_orientation  # local import: fields depends on casadi, spec must not
+    # below spec (fields reads with modeling.reader), imported here only because it needs casadi
+    from .fields import field_kinds, read_orientation
 
     kinds = field_kinds()
     name = fr.string("kind", choices=tuple(sorted(kinds)))

@@ -1,4 +1,4 @@
-"""`pvfc import`: convert another toolbox's robot model into a pvfc spec (CASPR: modeling.caspr, docs/caspr.md)."""
+"""`pvfc import`: convert another toolbox's robot model into a pvfc spec (CASPR: importers.caspr, docs/caspr.md)."""
 from __future__ import annotations
 
 import argparse
@@ -27,7 +27,7 @@ def same_file(a: Path, b: Path) -> bool:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pvfc.modeling.caspr import EBAR_FACTOR, EBAR_TUBE_FACTOR, convert, write_spec
+    from pvfc.importers.caspr import EBAR_FACTOR, EBAR_TUBE_FACTOR, convert, write_spec
     from pvfc.modeling.spec import SpecError
 
     if args.out.is_dir():

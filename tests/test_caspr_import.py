@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from pvfc.cli import main
-from pvfc.modeling.caspr import (
+from pvfc.importers.caspr import (
     CasprError,
     EbarChoice,
     TubeEnergy,

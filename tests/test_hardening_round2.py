@@ -21,7 +21,7 @@ import pytest
 from conftest import REPO
 
 from pvfc.cli import main
-from pvfc.modeling.caspr import CasprError, read_model
+from pvfc.importers.caspr import CasprError, read_model
 from pvfc.modeling.spec import SpecError, load_spec
 
 CASPR = REPO / "tests" / "data" / "caspr"

@@ -17,7 +17,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import NoReturn
 
-from .spec import KIND_SPACE, MAX_CABLES, PARALLEL_DOF, SpecError, euler_beta_problem, inertia_tensor, positive_definite
+from pvfc.modeling.spec import (
+    KIND_SPACE,
+    MAX_CABLES,
+    PARALLEL_DOF,
+    SpecError,
+    euler_beta_problem,
+    inertia_tensor,
+    positive_definite,
+)
 
 # CASPR joint type -> pvfc kind
 JOINT_KINDS = {"PLANAR_XY": "planar_platform", "SPATIAL_EULER_XYZ": "spatial_platform", "P_XY": "point_mass"}

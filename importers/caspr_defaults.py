@@ -12,11 +12,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from pvfc.modeling.spec import RobotSpec
+
 from .caspr_xml import CasprModel
-from .spec import RobotSpec
 
 if TYPE_CHECKING:
-    from .controller import Controller
+    from pvfc.modeling.controller import Controller
 
 RADIUS_FRACTION = 0.05           # circle radius: this fraction of the anchors' bounding box ...
 RADIUS_RANGE = (0.02, 0.5)       # ... clipped to this range, m
@@ -107,9 +108,9 @@ def tube_energy(spec: RobotSpec, controller: Controller | None = None, *, path_p
 
     The field (docs/method.md) decays as exp(-delta^2) away from the path while its pull grows with delta, so
     its energy has a maximum, at about 0.7 sigma (and 0.7 sigma_rot) from the path: the tube holds it."""
-    from .controller import Controller  # local imports: they need casadi, reading does not
-    from .fields import ORIENTATION_PARAMS, SIGMA_ROT, field_class
-    from .variables import parameter_vector_default
+    from pvfc.modeling.controller import Controller  # local imports: they need casadi, reading does not
+    from pvfc.modeling.fields import ORIENTATION_PARAMS, SIGMA_ROT, field_class
+    from pvfc.modeling.variables import parameter_vector_default
 
     if not spec.parallel or spec.field.kind != "circle":
         raise ValueError(f"tube_energy: a parallel robot's circle, got a {spec.kind} with a {spec.field.kind}")

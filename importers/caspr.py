@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from pvfc.modeling.spec import RobotSpec, SpecError, parse_spec
+
 from .caspr_defaults import (
     CONTROLLER_DEFAULTS,
     EBAR_FACTOR,
@@ -47,10 +49,9 @@ from .caspr_xml import (
     read_cables,
     read_model,
 )
-from .spec import RobotSpec, SpecError, parse_spec
 
 if TYPE_CHECKING:
-    from .checks import DesignReport
+    from pvfc.modeling.checks import DesignReport
 
 __all__ = [
     "EBAR_FACTOR", "EBAR_PROBE", "EBAR_TUBE_FACTOR", "GRAVITY", "JOINT_KINDS", "CasprBody", "CasprCable",
@@ -264,8 +265,8 @@ def convert(bodies: str | Path, cables: str | Path, cable_set: str | None = None
     """Read a CASPR model, choose Ebar from the field energy on the path (a first design check) and in the
     tube around it (choose_ebar), and check the result; CasprError (a SpecError) if the model cannot be
     imported or the converted spec fails its design check. Writes nothing."""
-    from .checks import design_report  # local imports: they need casadi, reading does not
-    from .controller import Controller
+    from pvfc.modeling.checks import design_report  # local imports: they need casadi, reading does not
+    from pvfc.modeling.controller import Controller
 
     model = read_model(bodies, cables, cable_set)
     probe = parse_text(render_spec(model, EBAR_PROBE), source)
