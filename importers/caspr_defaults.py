@@ -1,6 +1,7 @@
 """The defaults of a converted CASPR model's [field] and [controller] (docs/caspr.md#the-defaults).
 
-The field is a small circle through the start (field_defaults); Ebar comes from the field energy
+The first guess of the field is a small circle through the start (field_defaults): the probe the importer
+builds the robot's model with before fit.fit_task chooses the circle that fits; Ebar comes from the field energy
 V^T M V / 2 on the path and over a tube around it (tube_energy, choose_ebar), which works for any parallel
 robot's circle, not only a converted one.
 """
@@ -62,7 +63,7 @@ def field_defaults(model: CasprModel) -> FieldDefaults:
     extent = max(max(a[i] for a in anchors) - min(a[i] for a in anchors) for i in range(model.space))
     low, high = RADIUS_RANGE
     radius = float(f"{min(max(RADIUS_FRACTION * extent, low), high):.3g}")  # 3 digits: a default, not data
-    q = model.body.q_initial
+    q = model.q_start
     center = (q[0] - radius,) + tuple(q[1:model.space])
     return FieldDefaults(radius=radius, extent=extent, center=center, sigma=radius,
                          speed=float(f"{SPEED_PER_RADIUS * radius:.3g}"), orientation=tuple(q[model.space:]))

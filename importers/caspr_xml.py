@@ -1,10 +1,12 @@
 """Read a CASPR single-link model (its bodies and cables XML files) into frozen dataclasses (docs/caspr.md).
 
 CASPR's conventions, kept as they are: the generalised coordinates q (PLANAR_XY: x, y, theta about z;
-SPATIAL_EULER_XYZ: x, y, z, alpha, beta, gamma with R = Rx(alpha) Ry(beta) Rz(gamma); P_XY: x, y), R
-mapping body-frame vectors to the base frame, a body point r (relative to the joint frame) at
-r_parent + q_pos + R r. Every refusal is made here: what pvfc cannot represent raises a CasprError that
-names the file, the element and the attribute.
+PLANAR_YZ: y, z, theta about x; PLANAR_XZ: x, z, theta about y; SPATIAL_EULER_XYZ: x, y, z, alpha, beta, gamma
+with R = Rx(alpha) Ry(beta) Rz(gamma); P_XY: x, y), R mapping body-frame vectors to the base frame, a body
+point r (relative to the joint frame) at r_parent + q_pos + R r. The dataclasses hold CASPR's numbers in
+CASPR's base frame; CasprModel gives them in pvfc's, where a planar joint's plane is pvfc's xy plane (PLANES:
+a fixed cyclic permutation of the axes). Every refusal is made here: what pvfc cannot represent raises a
+CasprError that names the file, the element and the attribute.
 """
 from __future__ import annotations
 
@@ -28,13 +30,38 @@ from pvfc.modeling.spec import (
 )
 
 # CASPR joint type -> pvfc kind
-JOINT_KINDS = {"PLANAR_XY": "planar_platform", "SPATIAL_EULER_XYZ": "spatial_platform", "P_XY": "point_mass"}
+JOINT_KINDS = {"PLANAR_XY": "planar_platform", "PLANAR_YZ": "planar_platform", "PLANAR_XZ": "planar_platform",
+               "SPATIAL_EULER_XYZ": "spatial_platform", "P_XY": "point_mass"}
+# pvfc's axes (x, y, z) as CASPR's base axes (0 = x, 1 = y, 2 = z), by joint: the joint's plane becomes pvfc's
+# xy plane and its rotation axis pvfc's z. Each is a cyclic permutation (a rotation of the frame, no mirror),
+# so CASPR's rotation angle theta turns the same way about pvfc's z: theta is kept as it is.
+PLANES = {"PLANAR_XY": (0, 1, 2), "P_XY": (0, 1, 2), "SPATIAL_EULER_XYZ": (0, 1, 2),
+          "PLANAR_YZ": (1, 2, 0),   # pvfc (x, y, z) = CASPR (y, z, x); theta about CASPR's x
+          "PLANAR_XZ": (2, 0, 1)}   # pvfc (x, y, z) = CASPR (z, x, y); theta about CASPR's y
+# The position entries of CASPR's q, as CASPR's base axes (PLANAR_XZ's q = (x, z, theta))
+_Q_AXES = {"PLANAR_XY": (0, 1), "P_XY": (0, 1), "PLANAR_YZ": (1, 2), "PLANAR_XZ": (0, 2),
+           "SPATIAL_EULER_XYZ": (0, 1, 2)}
+AXIS_NAMES = "xyz"
 # Why the other CASPR joint types are refused.
 _REFUSED_JOINTS = {
     "T_XYZ": "a point mass translating in space has no pvfc kind (point_mass is planar: use P_XY)",
-    "PLANAR_XZ": "pvfc's planar kinds move in the xy plane (rotate the model so the plane is xy: PLANAR_XY)",
-    "PLANAR_YZ": "pvfc's planar kinds move in the xy plane (rotate the model so the plane is xy: PLANAR_XY)",
+    "S_EULER_XYZ": "a spherical (orientation-only) platform has no pvfc kind: pvfc's platforms translate, and "
+                   "its fields are paths of a point",
 }
+
+
+def permuted(joint: str, point: tuple[float, ...]) -> tuple[float, float, float]:
+    """A CASPR base-frame (or body-frame) vector in pvfc's axes."""
+    a = PLANES[joint]
+    return (point[a[0]], point[a[1]], point[a[2]])
+
+
+def q_to_pvfc(joint: str, q: tuple[float, ...]) -> tuple[float, ...]:
+    """CASPR's generalised coordinates in pvfc's order: the positions along pvfc's x, y (, z), then the
+    orientation as it is."""
+    axes = _Q_AXES[joint]
+    n = len(axes)
+    return tuple(q[axes.index(a)] for a in PLANES[joint][:n]) + tuple(q[n:])
 _INERTIA_KEYS = ("Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz")
 # A decimal number in ASCII, or a NaN or an infinity (refused as not finite, by name). Python's float() also
 # takes "1_000" and non-ASCII digits, which CASPR (MATLAB) does not read as those numbers.
@@ -118,9 +145,13 @@ def _label(el: ET.Element, *attributes: str, suffix: str = "") -> str:
 
 
 def _in_plane(node: _Node, point: tuple[float, ...], joint: str, what: str = "") -> None:
-    """A planar model lives in the plane z = 0."""
-    if point[2] != 0.0:
-        node.fail(f"{what}{list(point)}: a {joint} model moves in the plane z = 0, so z must be 0, got {point[2]!r}")
+    """A planar model lives in its plane through the origin (PLANAR_XY and P_XY: z = 0; PLANAR_YZ: x = 0;
+    PLANAR_XZ: y = 0)."""
+    axis = PLANES[joint][2]
+    name = AXIS_NAMES[axis]
+    if point[axis] != 0.0:
+        node.fail(f"{what}{list(point)}: a {joint} model moves in the plane {name} = 0, so {name} must be 0, "
+                  f"got {point[axis]!r}")
 
 
 _PREDEFINED_ENTITIES = frozenset(("amp", "lt", "gt", "quot", "apos"))
@@ -255,8 +286,11 @@ def _about_com(values: tuple[float, ...], mass: float, com: tuple[float, ...]) -
     return (g[0][0], g[1][1], g[2][2], g[0][1], g[0][2], g[1][2])
 
 
-def _inertia(physical: _Node, kind: str, mass: float, com: tuple[float, ...]) -> tuple[tuple[float, ...], str]:
-    """(Ixx, Iyy, Izz, Ixy, Ixz, Iyz) about the COM, and the reference as written; () for a point mass."""
+def _inertia(physical: _Node, joint: str, mass: float,
+             com: tuple[float, ...]) -> tuple[tuple[float, ...], str]:
+    """(Ixx, Iyy, Izz, Ixy, Ixz, Iyz) about the COM in CASPR's body axes, and the reference as written; () for
+    a point mass."""
+    kind = JOINT_KINDS[joint]
     if kind == "point_mass":
         return (), ""  # a point mass has no rotational inertia: <inertia> is not read
     node = physical.child("inertia")
@@ -267,8 +301,11 @@ def _inertia(physical: _Node, kind: str, mass: float, com: tuple[float, ...]) ->
     values = tuple(node.child(key).number() for key in _INERTIA_KEYS)
     about_com = values if ref == "com" else _about_com(values, mass, com)
     moved = " (after the parallel-axis theorem)" if ref == "joint" else ""
-    if kind == "planar_platform" and not about_com[2] > 0.0:
-        node.fail(f"Izz about the COM must be > 0 for a rotating platform, got {about_com[2]!r}{moved}")
+    axis = PLANES[joint][2]  # the planar joint's rotation axis
+    if kind == "planar_platform" and not about_com[axis] > 0.0:
+        key = _INERTIA_KEYS[axis]
+        node.fail(f"{key} about the COM must be > 0 for a platform rotating about {AXIS_NAMES[axis]} ({joint}), got "
+                  f"{about_com[axis]!r}{moved}")
     if kind == "spatial_platform" and not positive_definite(inertia_tensor(about_com)):
         node.fail(f"the inertia tensor about the COM (Ixx, Iyy, Izz, Ixy, Ixz, Iyz = {list(about_com)}) is not "
                   f"positive definite{moved}")
@@ -296,7 +333,7 @@ def read_bodies(path: str | Path) -> CasprBody:
         mass_node.fail(f"must be > 0 kg, got {mass!r}")
     com_node = physical.child("com_location")
     cx, cy, cz = com_node.vector(3)
-    inertia, ref = _inertia(physical, kind, mass, (cx, cy, cz))
+    inertia, ref = _inertia(physical, jtype, mass, (cx, cy, cz))
     parent = _parent(link)
     if KIND_SPACE[kind] == 2:
         _in_plane(com_node, (cx, cy, cz), jtype)
@@ -481,12 +518,42 @@ class CasprModel:
         c = self.cable_set.cables[0].attach if self.kind == "point_mass" else (0.0, 0.0, 0.0)
         return tuple(a + b for a, b in zip(p, c))
 
+    @property
+    def axes(self) -> tuple[int, int, int]:
+        """pvfc's axes (x, y, z) as CASPR's base axes (PLANES)."""
+        return PLANES[self.body.joint]
+
+    @property
+    def permuted(self) -> bool:
+        return self.axes != (0, 1, 2)
+
+    @property
+    def q_start(self) -> tuple[float, ...]:
+        """CASPR's q_initial in pvfc's coordinates (q_to_pvfc)."""
+        return q_to_pvfc(self.body.joint, self.body.q_initial)
+
+    @property
+    def com(self) -> tuple[float, ...]:
+        """<com_location> in pvfc's body axes."""
+        return permuted(self.body.joint, self.body.com)[: self.space]
+
+    @property
+    def inertia(self) -> tuple[float, ...]:
+        """pvfc's [body] inertia: planar, the moment about the joint's rotation axis; spatial, all six."""
+        if self.kind == "planar_platform":
+            return (self.body.inertia[self.axes[2]],)
+        return self.body.inertia
+
+    def vector(self, v: tuple[float, ...]) -> tuple[float, ...]:
+        """A CASPR base-frame vector (a gravity, a point) in pvfc's space."""
+        return permuted(self.body.joint, v)[: self.space]
+
     def anchors(self) -> list[tuple[float, ...]]:
         s = self.shift
-        return [tuple(a - b for a, b in zip(c.anchor, s))[: self.space] for c in self.cable_set.cables]
+        return [self.vector(tuple(a - b for a, b in zip(c.anchor, s))) for c in self.cable_set.cables]
 
     def attachments(self) -> list[tuple[float, ...]]:
-        return [c.attach[: self.space] for c in self.cable_set.cables]
+        return [self.vector(c.attach) for c in self.cable_set.cables]
 
 
 def read_model(bodies: str | Path, cables: str | Path, cable_set: str | None = None) -> CasprModel:

@@ -15,6 +15,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cable-set", default=None, metavar="ID",
                    help="the <cable_set id> to convert (default: the file's default_cable_set, else its first)")
     p.add_argument("--out", type=Path, required=True, metavar="SPEC.toml", help="the spec file to write")
+    fit = p.add_argument_group("the task (default: fitted to the robot, docs/caspr.md#the-path)")
+    fit.add_argument("--radius", type=float, default=None, metavar="M",
+                     help="the circle's radius [m] (default: the largest that passes the design check with a margin)")
+    fit.add_argument("--speed", type=float, default=None, metavar="M/S",
+                     help="the speed on the path [m/s] (default: the fastest that passes, at most 1 rad/s, 1 m/s)")
+    fit.add_argument("--period", type=float, default=None, metavar="S",
+                     help="the control period [s] (default: from the sampling check, h x rate <= 0.05, at most "
+                          "0.001)")
+    fit.add_argument("--gravity", type=float, nargs="+", default=None, metavar="G",
+                     help="gravity [m/s^2] in the spec's axes, 2 numbers (planar) or 3 (default: CASPR's, 9.81 along "
+                          "its -z: none in a PLANAR_XY plane)")
+    fit.add_argument("--orientation", type=float, nargs="+", default=None, metavar="RAD",
+                     help="the orientation target [rad]: theta (planar) or the XYZ Euler angles (spatial) (default: "
+                          "the start's)")
 
 
 def same_file(a: Path, b: Path) -> bool:
@@ -36,11 +50,21 @@ def run(args: argparse.Namespace) -> int:
         if same_file(args.out, path):
             raise SpecError(f"--out {args.out}: is the {label} file {path} itself; writing the spec there would "
                             f"overwrite the CASPR model: give another file")
-    conv = convert(args.bodies, args.cables, args.cable_set, source=args.out.name)
+    conv = convert(args.bodies, args.cables, args.cable_set, source=args.out.name, radius=args.radius,
+                   speed=args.speed, period=args.period, gravity=args.gravity, orientation=args.orientation)
     model, cs = conv.model, conv.model.cable_set
     print(f"{model.bodies_file}: link {model.body.name!r}, joint {model.body.joint} -> kind = {model.kind} "
-          f"({model.nq} degrees of freedom)")
+          f"({model.nq} degrees of freedom)" + (" in pvfc's axes (x, y, z) = CASPR's ("
+                                                 + ", ".join("xyz"[a] for a in model.axes) + ")"
+                                                 if model.permuted else ""))
     print(f"{model.cables_file}: cable set {cs.id!r} ({cs.how}), {model.nt} cables")
+    fit = conv.fit
+    print(f"the path, fitted to the robot ({fit.tries} circles checked):")
+    for line in fit.how:
+        print(f"  {line}")
+    print(f"  gravity {list(conv.spec.gravity)} m/s^2" + (" (--gravity)" if args.gravity is not None else "")
+          + f"; on the path: wrench feasibility margin {fit.check.wrench_margin:.4g} N, the law's tension "
+          f"{fit.check.law_margin:.4g} N (the design check below samples it more finely)")
     ch = conv.choice
     q = ", ".join(f"{v:.3f}" for v in ch.tube.q)
     print(f"Ebar = {conv.ebar:g} J: the largest field energy in the tube around the path is {ch.tube.energy:.4g} J "

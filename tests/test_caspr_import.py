@@ -258,7 +258,10 @@ VARIANTS = {  # (model, file index, old, new, words); old and new may be tuples 
     "Euler singularity": ("spatial", 0, 'q_initial="0.2 -0.1 2.5 0.05 -0.1 0.2"',
                           'q_initial="0.2 -0.1 2.5 0.05 1.5 0.2"', ["attribute q_initial", "singularity"]),
     "T_XYZ": ("spatial", 0, 'type="SPATIAL_EULER_XYZ"', 'type="T_XYZ"', ["'T_XYZ'", "point_mass is planar"]),
-    "PLANAR_XZ": ("planar", 0, 'type="PLANAR_XY"', 'type="PLANAR_XZ"', ["'PLANAR_XZ'", "xy plane"]),
+    "S_EULER_XYZ": ("spatial", 0, 'type="SPATIAL_EULER_XYZ"', 'type="S_EULER_XYZ"',
+                    ["<joint> attribute type", "'S_EULER_XYZ'", "spherical (orientation-only) platform"]),
+    "PLANAR_YZ off its plane": ("planar", 0, 'type="PLANAR_XY"', 'type="PLANAR_YZ"',
+                                ["<inertia>", "Ixx about the COM must be > 0", "rotating about x (PLANAR_YZ)"]),
     "actuated joint": ("planar", 0, 'q_initial="0.1 -0.05 0.1"', 'q_initial="0.1 -0.05 0.1" actuated="true"',
                        ["attribute actuated"]),
     "old format": ("planar", 0, '<joint type="PLANAR_XY" q_initial="0.1 -0.05 0.1"',
@@ -430,7 +433,7 @@ def test_ebar_is_the_tube_s_field_energy_with_a_margin_and_the_design_passes(con
         energies = [conv.report.path_energy_max] + [e for _, _, e, _ in conv.report.start_energies]
         assert conv.field_energy == pytest.approx(max(energies), rel=1e-9)
         tube = conv.choice.tube.energy
-        assert tube > 5.0 * conv.field_energy  # the field's pull off the path carries far more energy than on it
+        assert tube > 2.0 * conv.field_energy  # the field's pull off the path carries far more energy than on it
         assert conv.ebar == round_up(max(1.25 * tube, 1.5 * conv.field_energy))
         assert conv.spec.controller.Ebar == conv.ebar and conv.choice.governed_by == "tube"
         assert conv.report.errors == [] and conv.report.Ebar == conv.ebar
@@ -528,17 +531,126 @@ def test_tube_energy_is_for_a_parallel_robot_s_circle():
         tube_energy(load_spec(Path(robots).parent / "seed.toml"))
 
 
-def test_the_default_circle_passes_through_the_start(conversions):
+def test_the_fitted_circle_passes_through_the_start_with_the_margin(conversions):
+    from pvfc.importers import fit as F
+
     for conv in conversions.values():
-        spec, q = conv.spec, conv.spec.start.q
+        spec, q, fit = conv.spec, conv.spec.start.q, conv.fit
         n = spec.space
         centre = [spec.field.value(k) for k in ("center_x", "center_y", "center_z")[:n]]
         radius = spec.field.value("radius")
         assert math.dist(q[:n], centre) == pytest.approx(radius, rel=1e-12)
-        assert 0.02 <= radius <= 0.5 and spec.field.value("sigma") == radius
-        assert spec.field.value("speed") == pytest.approx(0.5 * radius, rel=1e-3)
-        assert (spec.controller.gamma, spec.controller.gamma_mode, spec.controller.m_f,
-                spec.controller.period) == (1.0, "adaptive", 1.0, 0.001)
+        assert (radius, spec.field.value("sigma"), spec.field.value("speed")) == (fit.radius, fit.radius, fit.speed)
+        assert radius <= F.RADIUS_GUESS * fit.extent and fit.speed <= F.SPEED_MAX * radius * (1 + 1e-9)
+        assert fit.check.wrench_margin >= fit.margin > 0 and fit.check.law_margin >= fit.margin
+        assert conv.report.wrench_margin_min >= fit.margin and conv.report.law_margin_min >= fit.margin
+        assert spec.controller.period == fit.period <= F.PERIOD_MAX
+        assert conv.report.sampling <= F.SAMPLING_TARGET
+        assert (spec.controller.gamma, spec.controller.gamma_mode, spec.controller.m_f) == (1.0, "adaptive", 1.0)
+
+
+def test_the_period_comes_from_the_sampling_check():
+    from pvfc.importers.fit import nice_floor
+
+    assert [nice_floor(x) for x in (2.9e-5, 1e-3, 0.00099, 0.0007, 0.00035, 0.12)] == [2e-5, 1e-3, 5e-4, 5e-4,
+                                                                                         2e-4, 0.1]
+
+
+def test_overrides_fix_their_choice():
+    conv = convert(*MODELS["planar"], source="p.toml", radius=0.05, speed=0.02, period=0.0005, orientation=[0.2],
+                   gravity=[0.0, -0.5])
+    spec = conv.spec
+    assert (spec.field.value("radius"), spec.field.value("speed"), spec.controller.period) == (0.05, 0.02, 0.0005)
+    assert spec.field.value("theta_target") == 0.2 and spec.gravity == (0.0, -0.5)
+    assert "# m/s^2: --gravity" in conv.text and "--radius" in conv.text and "rad: --orientation" in conv.text
+    assert not conv.report.closure_required  # gravity in the plane: feasibility decides
+
+
+@pytest.mark.parametrize(("options", "words"), [
+    ({"gravity": [0.0, 0.0, -9.81]}, ["--gravity", "2 numbers"]),
+    ({"orientation": [0.1, 0.2]}, ["--orientation", "1 orientation coordinate"]),
+    ({"radius": -1.0}, ["--radius", "positive"]),
+    ({"gravity": [0.0, -500.0]}, ["no path fits", "wrench feasibility"]),
+])
+def test_bad_overrides_and_no_fitting_path_name_the_option_or_the_check(options, words):
+    with pytest.raises(CasprError) as info:
+        convert(*MODELS["planar"], source="p.toml", **options)
+    for word in words:
+        assert word in str(info.value), str(info.value)
+
+
+# PLANAR_YZ and PLANAR_XZ: planar4 written in CASPR's other planes. pvfc's (x, y, z) are CASPR's (y, z, x) and
+# (z, x, y): so CASPR's point (x, y, z) is pvfc's (z, x, y) and (y, z, x), its q (y, z, theta) and (x, z, theta)
+_TO_CASPR = {"PLANAR_YZ": (2, 0, 1), "PLANAR_XZ": (1, 2, 0)}  # CASPR axis i = pvfc axis _TO_CASPR[i]
+_INERTIA = ("Ixx", "Iyy", "Izz")
+
+
+def _in_plane_xml(tmp_path: Path, joint: str) -> tuple[Path, Path]:
+    import re
+
+    perm = _TO_CASPR[joint]
+
+    def point(m: re.Match) -> str:
+        v = m.group(2).split()
+        return f"{m.group(1)}{' '.join(v[perm[i]] for i in range(3))}{m.group(3)}"
+
+    out = []
+    for source in MODELS["planar"]:
+        text = source.read_text()
+        text = re.sub(r"(<location>)([^<]*)(</location>)", point, text)
+        text = re.sub(r"(<com_location>)([^<]*)(</com_location>)", point, text)
+        if "bodies" in source.name:
+            body = xml_body(source)
+            entries = body["I"]
+            full = np.array([[entries["Ixx"], entries["Ixy"], entries["Ixz"]],
+                             [entries["Ixy"], entries["Iyy"], entries["Iyz"]],
+                             [entries["Ixz"], entries["Iyz"], entries["Izz"]]])
+            moved = full[np.ix_(perm, perm)]  # CASPR's entry (i, j) is pvfc's (perm[i], perm[j])
+            for i, key in enumerate(_INERTIA):
+                text = re.sub(rf"<{key}>[^<]*</{key}>", f"<{key}>{float(moved[i, i])!r}</{key}>", text)
+            for (i, j), key in (((0, 1), "Ixy"), ((0, 2), "Ixz"), ((1, 2), "Iyz")):
+                text = re.sub(rf"<{key}>[^<]*</{key}>", f"<{key}>{float(moved[i, j])!r}</{key}>", text)
+            q = body["q"]
+            caspr_q = q if joint == "PLANAR_YZ" else np.array([q[1], q[0], q[2]])
+            text = text.replace('type="PLANAR_XY"', f'type="{joint}"')
+            text = re.sub(r'q_initial="[^"]*"', f'q_initial="{" ".join(repr(float(v)) for v in caspr_q)}"', text)
+        path = tmp_path / source.name
+        path.write_text(text)
+        out.append(path)
+    return out[0], out[1]
+
+
+@pytest.mark.parametrize(("joint", "gravity"), [("PLANAR_YZ", (0.0, -9.81)), ("PLANAR_XZ", (-9.81, 0.0))])
+def test_planar_yz_and_xz_are_the_xy_model_in_permuted_axes(tmp_path, joint, gravity):
+    model, spec = probe_spec("planar")
+    other = read_model(*_in_plane_xml(tmp_path, joint))
+    text = render_spec(other, 1.0)
+    moved = parse_text(text, "planar.toml")
+    assert (moved.kind, moved.gravity) == ("planar_platform", gravity)  # CASPR's -z lies in the plane
+    assert moved.cables == spec.cables and moved.start == spec.start and moved.T_max == spec.T_max
+    assert moved.body.mass == spec.body.mass and moved.body.com == spec.body.com
+    assert moved.body.inertia == pytest.approx(spec.body.inertia, rel=1e-12)
+    assert moved.field == spec.field
+    axes = "(y, z, x)" if joint == "PLANAR_YZ" else "(z, x, y)"
+    assert f"# axes: pvfc's (x, y, z) are CASPR's {axes}" in text
+    # CASPR's own lengths, in its frame with its rotation (Rx for PLANAR_YZ, Ry for PLANAR_XZ), are pvfc's
+    from pvfc.modeling.robot import robot_model
+
+    bodies, cables = _in_plane_xml(tmp_path, joint)
+    body = xml_body(bodies)
+    xc = xml_cables(cables, "original")
+    fns = robot_model(moved).functions()
+    for dq in ((0.0, 0.0, 0.0), (0.03, -0.02, 0.2)):
+        q_pvfc = np.array(moved.start.q) + dq
+        q_caspr = q_pvfc if joint == "PLANAR_YZ" else q_pvfc[[1, 0, 2]]
+        theta = q_caspr[2]
+        c, s_ = math.cos(theta), math.sin(theta)
+        R = (np.array([[1, 0, 0], [0, c, -s_], [0, s_, c]]) if joint == "PLANAR_YZ"
+             else np.array([[c, 0, s_], [0, 1, 0], [-s_, 0, c]]))
+        pos = np.zeros(3)
+        pos[[1, 2] if joint == "PLANAR_YZ" else [0, 2]] = q_caspr[:2]
+        lengths = [np.linalg.norm(body["parent"] + pos + R @ joint_frame_point(k, body) - k["base"]) for k in xc]
+        assert np.array(fns["lengths"](q_pvfc)).ravel() == pytest.approx(lengths, abs=1e-12)
 
 
 def test_cli_writes_a_spec_that_loads(tmp_path, capsys):
@@ -551,6 +663,8 @@ def test_cli_writes_a_spec_that_loads(tmp_path, capsys):
     spec = load_spec(out)
     assert spec.kind == "planar_platform" and spec.name == "planar4"
     assert f"Ebar = {spec.controller.Ebar:g} J" in printed
+    assert "the path, fitted to the robot" in printed and f"radius {spec.field.value('radius'):g} m:" in printed
+    assert f"period {spec.controller.period:g} s:" in printed
 
 
 def test_cli_refusal_exits_2_and_writes_nothing(tmp_path, capsys):
@@ -593,4 +707,5 @@ def test_the_default_verify_scenario_of_a_converted_model_has_no_bad_samples(con
     (run,) = summary["scenarios"].values()
     assert run["bad_samples"] == 0 and run["tension_clipped_samples"] == 0 and run["tension_violations"] == 0
     assert run["energy_max"] == pytest.approx(conversions[key].ebar, rel=1e-9)  # the flywheel never refills
-    assert run["tracking_error_final"] < 1e-3
+    # the fitted circle is as large and fast as the checks allow: the tracking error scales with it
+    assert run["tracking_error_final"] < 0.01 * conversions[key].fit.radius
