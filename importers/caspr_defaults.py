@@ -1,6 +1,7 @@
 """The defaults of a converted CASPR model's [field] and [controller] (docs/caspr.md#the-defaults).
 
-The field is a small circle through the start (field_defaults); Ebar comes from the field energy
+The first guess of the field is a small circle through the start (field_defaults): the probe the importer
+builds the robot's model with before fit.fit_task chooses the circle that fits; Ebar comes from the field energy
 V^T M V / 2 on the path and over a tube around it (tube_energy, choose_ebar), which works for any parallel
 robot's circle, not only a converted one.
 """
@@ -12,11 +13,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from pvfc.modeling.spec import RobotSpec
+
 from .caspr_xml import CasprModel
-from .spec import RobotSpec
 
 if TYPE_CHECKING:
-    from .controller import Controller
+    from pvfc.modeling.controller import Controller
 
 RADIUS_FRACTION = 0.05           # circle radius: this fraction of the anchors' bounding box ...
 RADIUS_RANGE = (0.02, 0.5)       # ... clipped to this range, m
@@ -61,7 +63,7 @@ def field_defaults(model: CasprModel) -> FieldDefaults:
     extent = max(max(a[i] for a in anchors) - min(a[i] for a in anchors) for i in range(model.space))
     low, high = RADIUS_RANGE
     radius = float(f"{min(max(RADIUS_FRACTION * extent, low), high):.3g}")  # 3 digits: a default, not data
-    q = model.body.q_initial
+    q = model.q_start
     center = (q[0] - radius,) + tuple(q[1:model.space])
     return FieldDefaults(radius=radius, extent=extent, center=center, sigma=radius,
                          speed=float(f"{SPEED_PER_RADIUS * radius:.3g}"), orientation=tuple(q[model.space:]))
@@ -107,9 +109,9 @@ def tube_energy(spec: RobotSpec, controller: Controller | None = None, *, path_p
 
     The field (docs/method.md) decays as exp(-delta^2) away from the path while its pull grows with delta, so
     its energy has a maximum, at about 0.7 sigma (and 0.7 sigma_rot) from the path: the tube holds it."""
-    from .controller import Controller  # local imports: they need casadi, reading does not
-    from .fields import ORIENTATION_PARAMS, SIGMA_ROT, field_class
-    from .variables import parameter_vector_default
+    from pvfc.modeling.controller import Controller  # local imports: they need casadi, reading does not
+    from pvfc.modeling.fields import ORIENTATION_PARAMS, SIGMA_ROT, field_class
+    from pvfc.modeling.variables import parameter_vector_default
 
     if not spec.parallel or spec.field.kind != "circle":
         raise ValueError(f"tube_energy: a parallel robot's circle, got a {spec.kind} with a {spec.field.kind}")
