@@ -4,10 +4,7 @@ scenario, or is refused naming the element; EXPECTED says which, set by set (doc
 
 An entry of EXPECTED is "passes" (import, generate with its compile check, and verify at every expected verdict),
 ("misses", verdicts...) (verify meets every expected verdict but these: a known shortfall, to be fixed and flipped
-to "passes"), or ("refused", words...) (the import stops with a CasprError holding every word). "with null space"
-marks a set expected to pass once the step's tension distribution searches the whole null space (issue 17 item 2): until
-then it is refused by the design check's "law's own tension" and the test expects that refusal; the integrator
-flips NULL_SPACE_DISTRIBUTION to True (or the entry to "passes").
+to "passes"), or ("refused", words...) (the import stops with a CasprError holding every word).
 
 Run one set: pytest tests/test_caspr_library.py -k IPAnema_2; the table of docs/caspr.md: python
 tests/test_caspr_library.py (prints it from measured runs).
@@ -21,9 +18,6 @@ from pathlib import Path
 import pytest
 
 LIBRARY = Path(__file__).resolve().parent / "data" / "caspr-scdm"
-
-# Whether the step's tension distribution searches the whole null space (issue 17 item 2).
-NULL_SPACE_DISTRIBUTION = False
 
 ELASTIC = ("refused", "pvfc's cables are ideal", "<cable_ideal> only")
 SQUARE = ("refused", "6 cables for the 6 degrees of freedom", "more cables than degrees of freedom")
@@ -46,7 +40,8 @@ EXPECTED: dict[tuple[str, str, str], tuple[str, ...] | str] = {
     ("spatial_manipulators/CoGiRo", "CoGiRo", "original"): "passes",
     ("spatial_manipulators/FAST", "FAST", "original"): SQUARE,
     ("spatial_manipulators/IPAnema_1", "IPAnema_1", "original"): "passes",
-    ("spatial_manipulators/IPAnema_1", "IPAnema_1", "IROS_CASPR_2016"): "with null space",
+    # with the paper's distribution the law's own tension left the box by 109 N: the whole null space finds one
+    ("spatial_manipulators/IPAnema_1", "IPAnema_1", "IROS_CASPR_2016"): "passes",
     ("spatial_manipulators/IPAnema_2", "IPAnema_2", "original"): "passes",
     ("spatial_manipulators/IPAnema_2", "IPAnema_2", "IROS_CASPR_2016"): "passes",
     # measured: every verdict but "tracks the path" (4.5 mm from the path, 3.7 mm allowed; with the former small
@@ -60,8 +55,6 @@ EXPECTED: dict[tuple[str, str, str], tuple[str, ...] | str] = {
     ("spherical_manipulators/myorob_shoulder", "Myorob_shoulder", "original"):
         ("refused", "<joint> attribute type", "'S_EULER_XYZ'", "spherical (orientation-only) platform"),
 }
-# Until then, what the design check says of a "with null space" set
-LAW_TENSION_REFUSAL = ("refused", "no path fits", "the law's tension distribution leaves [T_min, T_max]")
 # The short scenario: the spec's own start and parameters, VERIFY_LAPS laps of the path (at least VERIFY_MIN s)
 VERIFY_LAPS = 1.5
 VERIFY_MIN = 3.0
@@ -70,8 +63,6 @@ VERDICTS = ["tensions inside limits", "passive", "tracks the path", "no bad samp
 
 def expected(key) -> tuple[str, ...]:
     e = EXPECTED[key]
-    if e == "with null space":
-        return ("passes",) if NULL_SPACE_DISTRIBUTION else LAW_TENSION_REFUSAL
     return (e,) if isinstance(e, str) else e
 
 
