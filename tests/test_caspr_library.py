@@ -111,7 +111,9 @@ def run_set(key, out: Path, cc_check: bool = True) -> dict:
 @pytest.mark.parametrize("key", list(EXPECTED), ids=["-".join(k[1:]) for k in EXPECTED])
 def test_every_cable_set_passes_or_is_refused_by_name(key, tmp_path, capsys):
     outcome = expected(key)
-    result = run_set(key, tmp_path)
+    # generate without its compile check: verify compiles the same C and runs it (the check is tested on the
+    # shipped robots); it halves the time of the library's 13 passing sets
+    result = run_set(key, tmp_path, cc_check=False)
     capsys.readouterr()
     if outcome[0] == "passes":
         assert result["stage"] == "verify", result.get("error")

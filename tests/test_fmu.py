@@ -254,7 +254,8 @@ def test_controller_variables_as_design_section_7(spec, fmus, version):
                        *[f"T_a{i}" for i in range(1, 7)], *[f"T_b{i}" for i in range(1, 7)]]
     # T_min / T_max: the broadcast scalars, always; the per-cable limits after the other parameters
     assert params == ["gamma_nominal", "gamma_mode", "Ebar", "m_f", "T_min", "T_max", "energy_guard",
-                      "flywheel_update", "energy_refill", "h_max", "center_x", "center_y", "radius", "sigma", "speed",
+                      "flywheel_update", "energy_refill", "h_max", "tension_distribution", "center_x", "center_y",
+                      "radius", "sigma", "speed",
                       *[f"T_min{i}" for i in range(1, 7)], *[f"T_max{i}" for i in range(1, 7)]]
     assert by_name["energy_guard"].start in ("1", 1) and by_name["flywheel_update"].start in ("1", 1)
     units = {n: by_name[n].unit for n in ("q1", "dq1", "T1", "tau1", "E_aug", "Ebar", "m_f", "radius")}
@@ -262,7 +263,8 @@ def test_controller_variables_as_design_section_7(spec, fmus, version):
                      "m_f": "kg", "radius": "m"}
     integer = "Integer" if version == 2 else "Int32"
     assert by_name["status"].type == integer
-    assert {by_name[n].type for n in ("gamma_mode", "energy_guard", "flywheel_update")} == {"Enumeration"}
+    assert {by_name[n].type for n in ("gamma_mode", "energy_guard", "flywheel_update", "tension_distribution")} == {
+        "Enumeration"}
     assert by_name["Ebar"].variability == "fixed" and by_name["gamma_nominal"].variability == "tunable"
     q0 = start_configuration(spec)
     assert float(by_name["q1"].start) == pytest.approx(q0[0], abs=1e-15)

@@ -664,6 +664,7 @@ def test_a_tiny_box_still_reports_a_limit_violation(spec, lib):
     c = _ctl(spec, lib, dq=(0.0, 0.0))
     c.params.T_max[:] = [2.1e-10] * 6
     c.params.gamma_nominal = 0.0
+    c.params.tension_distribution = 0  # the paper's line (the whole null space finds a tension in this box)
     q = np.array([1.47125426, 0.31704293])
     status = c.step(q, np.zeros(2), 1e-3)
     assert c.T.min() < -1e-11  # the law's tension leaves the box ...
