@@ -27,7 +27,6 @@ from pvfc.modeling.variables import (
     STATUS_BITS,
     TENSION_MAX,
     input_variables,
-    output_variables,
     parameter_size,
     parameter_variables,
     parameter_vector_default,
@@ -287,7 +286,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         bad_mask=BAD_SAMPLE_MASK, params=_param_views(spec), init=init.name(),
         law=k["law"].name(), minimax=k["minimax"].name(), safe=k["safe"].name(), diagnostics=k["diagnostics"].name(),
         params_kernel=k["params"].name(), distribute=k["distribute"].name(), gravity=spec.has_gravity,
-        inputs=input_variables(spec), outputs=output_variables(spec),
+        inputs=input_variables(spec), outputs=itf.output_variables(spec),
         n_instructions={key: f.n_instructions() for key, f in k.items()}, **c_interface(name),
     )
     env = template_env()

@@ -12,10 +12,11 @@ import numpy as np
 
 from pvfc.modeling import interface as itf
 from pvfc.modeling.fields import field_class
+from pvfc.modeling.interface import output_variables
 from pvfc.modeling.plant import WALL_PARAMS
 from pvfc.modeling.spec import RobotSpec
 from pvfc.modeling.start import start_configuration
-from pvfc.modeling.variables import input_variables, output_variables, parameter_variables
+from pvfc.modeling.variables import input_variables, parameter_variables
 
 # Fixed parameters define the flywheel's starting energy; changing them mid-run would
 # silently break E_aug = Ebar, so they can only be set before exitInitializationMode.

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .spec import RobotSpec
+from .spec import RobotSpec, coordinates
+from .variables import Variable, parameter_size, status_description
 
 
 @dataclass(frozen=True)
@@ -26,7 +27,6 @@ class Port:
     def dim(self, spec: RobotSpec) -> int:
         sizes = {"nq": spec.nq, "nt": spec.nt, "nf": spec.nf}
         if self.size == "np":
-            from .variables import parameter_size
             return parameter_size(spec)
         return sizes[self.size] if self.size in sizes else int(self.size)
 
@@ -212,8 +212,6 @@ def element_unit(spec: RobotSpec, port: Port, i: int) -> str:
     positions are in m, its forces in N; its angles in rad, its torques in N.m)."""
     if port.size != "nq" or not spec.parallel:
         return port.unit
-    from .spec import coordinates
-
     linear = coordinates(spec)[i][1] == "m"
     return {"rad": "m", "rad/s": "m/s", "N.m": "N"}.get(port.unit, port.unit) if linear else port.unit
 
@@ -236,3 +234,25 @@ def index(ports: tuple[Port, ...], name: str) -> int:
         if p.name == name:
             return i
     raise KeyError(f"no port {name!r}; ports: {', '.join(names(ports))}")
+
+
+def output_variables(spec: RobotSpec) -> tuple[Variable, ...]:
+    """One scalar per entry of every output port of modeling.interface (the FMU's outputs, in the port
+    table's order): arrays as T1..Tn, tau1..taum; intervals as <name>_lo, <name>_hi."""
+    out: list[Variable] = []
+    for port in output_ports():
+        width = port.dim(spec)
+        if port.flags:
+            out.append(Variable(port.name, 1, "", status_description(), integer=True, member=port.name))
+        elif width == 1:
+            out.append(Variable(port.name, 1, port.unit, port.description, member=port.name))
+        elif port.size == "2":
+            for end, label in ((0, "lo"), (1, "hi")):
+                out.append(Variable(f"{port.name}_{label}", 1, port.unit, f"{port.description}, {label} end",
+                                    member=f"{port.name}[{end}]"))
+        else:
+            element = {"nt": "cable", "nq": "joint", "nf": "flywheel axis"}[port.size]
+            out += [Variable(f"{port.name}{i + 1}", 1, element_unit(spec, port, i),
+                             f"{port.description}, {element} {i + 1}",
+                             member=f"{port.name}[{i}]") for i in range(width)]
+    return tuple(out)

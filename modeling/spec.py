@@ -197,7 +197,7 @@ def _check_ranges(lim: _Reader, fr: _Reader, cr: _Reader, T_min, T_max, field: F
                   controller: ControllerSpec) -> None:
     """Every value that becomes a controller parameter must be in that parameter's range
     (modeling.variables.parameter_range): the table the FMU and the C step check too."""
-    from .variables import H_MAX_FACTOR, parameter_error  # local import: variables depends on casadi
+    from .ranges import H_MAX_FACTOR, parameter_error  # below spec: no import cycle
 
     def check(reader: _Reader, key: str, name: str, value: float, what: str = "") -> None:
         problem = parameter_error(name, value)

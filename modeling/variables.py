@@ -12,8 +12,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .fields import all_field_params, field_params
-from .spec import EULER_BETA_MAX, RobotSpec, coordinates
+from .fields import field_params
+from .ranges import FIELD_COORDINATE_RANGE as FIELD_COORDINATE_RANGE  # re-exported: the variable list's names
+from .ranges import FIELD_POSITIVE_RANGE as FIELD_POSITIVE_RANGE
+from .ranges import FLYWHEEL_ENERGY_FACTOR as FLYWHEEL_ENERGY_FACTOR
+from .ranges import H_MAX_FACTOR as H_MAX_FACTOR
+from .ranges import PARAMETER_RANGES as PARAMETER_RANGES
+from .ranges import TENSION_MAX as TENSION_MAX
+from .ranges import parameter_error as parameter_error
+from .ranges import parameter_range
+from .spec import RobotSpec, coordinates
 
 # Status bits of the step function (docs/method.md).
 STATUS_GAMMA_SATURATED = 1
@@ -65,68 +73,6 @@ GAMMA_UNBOUNDED = 1e30
 # would exceed it are saturated here (NaN: 0) and flagged INVALID_INPUT unless the sample is already flagged
 # SINGULAR or EBAR_TOO_SMALL (where the law, and E_field, are not defined).
 OUTPUT_MAX = 1e38
-# Largest cable tension magnitude any limit can describe [N] (the upper end of T_min's and T_max's range).
-# A law tension beyond it (fixed mode, absurd gamma) is refused like a non-finite one.
-TENSION_MAX = 1e6
-# A flywheel holding more than this many times Ebar is absurd (the guard keeps it <= Ebar; without the guard
-# it only drifts by the O(h^2) Euler error): such a state is invalid, a step that would produce one is refused.
-FLYWHEEL_ENERGY_FACTOR = 1e6
-# Default upper end of the valid step size: h_max = H_MAX_FACTOR x the spec's period. A sample asked to
-# hold its tensions longer is flagged INVALID_INPUT with a safe tension, and the flywheel is held.
-H_MAX_FACTOR = 10.0
-
-# [min, max] of every parameter, by name. Field parameters not listed here get FIELD_POSITIVE_RANGE when
-# the field requires them > 0 (and for sigma), FIELD_COORDINATE_RANGE otherwise.
-FIELD_COORDINATE_RANGE = (-1e6, 1e6)
-FIELD_POSITIVE_RANGE = (1e-9, 1e6)
-PARAMETER_RANGES: dict[str, tuple[float, float]] = {
-    "gamma_nominal": (0.0, 1e6),
-    "gamma_mode": (0.0, 1.0),
-    "tension_distribution": (0.0, 1.0),
-    "Ebar": (1e-9, 1e9),
-    "m_f": (1e-6, 1e6),
-    "T_min": (0.0, TENSION_MAX),
-    "T_max": (0.0, TENSION_MAX),
-    "energy_guard": (0.0, 1.0),
-    "flywheel_update": (0.0, 1.0),
-    "h_max": (1e-9, 10.0),
-    "energy_refill": (0.0, 1e6),
-    "center_x": FIELD_COORDINATE_RANGE,
-    "center_y": FIELD_COORDINATE_RANGE,
-    "sigma": FIELD_POSITIVE_RANGE,
-    "speed": (1e-6, 1e3),
-    "theta_target": (-1e3, 1e3),
-    "alpha_target": (-1e3, 1e3),
-    # XYZ Euler angles are singular at beta = +-pi/2: a target near it is refused at run time too
-    "beta_target": (-EULER_BETA_MAX, EULER_BETA_MAX),
-    "gamma_target": (-1e3, 1e3),
-    "sigma_rot": FIELD_POSITIVE_RANGE,
-}
-
-
-def parameter_range(name: str) -> tuple[float, float]:
-    """Valid range [min, max] (inclusive) of controller parameter `name`, whatever the robot.
-
-    Per-cable limits: the range of each entry; T_min_i < T_max_i is required besides (check_limits)."""
-    if name in PARAMETER_RANGES:
-        return PARAMETER_RANGES[name]
-    from .fields import field_kinds
-
-    if name in all_field_params():
-        positive = any(name in cls.positive for cls in field_kinds().values())
-        return FIELD_POSITIVE_RANGE if positive else FIELD_COORDINATE_RANGE
-    raise KeyError(f"no controller parameter {name!r}")
-
-
-def parameter_error(name: str, value: float) -> str | None:
-    """None when `value` is in the range of parameter `name`, else the reason (for error messages)."""
-    lo, hi = parameter_range(name)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not lo <= float(value) <= hi:
-        shown = f"{value:g}" if isinstance(value, (int, float)) and not isinstance(value, bool) else repr(value)
-        return f"must be in [{lo:g}, {hi:g}], got {shown}"
-    return None
-
-
 @dataclass(frozen=True)
 class Variable:
     name: str          # FMU name and C field name
@@ -218,27 +164,3 @@ def input_variables(spec: RobotSpec) -> tuple[Variable, ...]:
     return tuple([Variable(f"q{i + 1}", 1, unit, text) for i, (text, unit) in enumerate(coords)]
                  + [Variable(f"dq{i + 1}", 1, f"{unit}/s", f"joint velocity {i + 1}" if spec.kind == "serial"
                              else f"rate of {text}") for i, (text, unit) in enumerate(coords)])
-
-
-def output_variables(spec: RobotSpec) -> tuple[Variable, ...]:
-    """One scalar per entry of every output port of modeling.interface (the FMU's outputs, in the port
-    table's order): arrays as T1..Tn, tau1..taum; intervals as <name>_lo, <name>_hi."""
-    from . import interface as itf
-
-    out: list[Variable] = []
-    for port in itf.output_ports():
-        width = port.dim(spec)
-        if port.flags:
-            out.append(Variable(port.name, 1, "", status_description(), integer=True, member=port.name))
-        elif width == 1:
-            out.append(Variable(port.name, 1, port.unit, port.description, member=port.name))
-        elif port.size == "2":
-            for end, label in ((0, "lo"), (1, "hi")):
-                out.append(Variable(f"{port.name}_{label}", 1, port.unit, f"{port.description}, {label} end",
-                                    member=f"{port.name}[{end}]"))
-        else:
-            element = {"nt": "cable", "nq": "joint", "nf": "flywheel axis"}[port.size]
-            out += [Variable(f"{port.name}{i + 1}", 1, itf.element_unit(spec, port, i),
-                             f"{port.description}, {element} {i + 1}",
-                             member=f"{port.name}[{i}]") for i in range(width)]
-    return tuple(out)

@@ -17,11 +17,11 @@ import numpy as np
 
 from pvfc.codegen.cbuild import CController
 from pvfc.modeling import interface as itf
+from pvfc.modeling.interface import output_variables
 from pvfc.modeling.spec import RobotSpec
 from pvfc.modeling.variables import (
     STATUS_EBAR_TOO_SMALL,
     STATUS_INVALID_INPUT,
-    output_variables,
     parameter_slices,
     parameter_variables,
 )

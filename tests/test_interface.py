@@ -11,8 +11,8 @@ from pvfc.codegen.cbuild import CController, build_shared
 from pvfc.codegen.generate import render_controller, write_files
 from pvfc.modeling import interface as itf
 from pvfc.modeling.controller import Controller
+from pvfc.modeling.interface import output_variables
 from pvfc.modeling.start import start_configuration
-from pvfc.modeling.variables import output_variables
 
 EXTRA = itf.Port("E_twice", "1", "J", "twice the augmented energy (a port added in a test)")
 
