@@ -19,7 +19,8 @@ import numpy as np
 import pytest
 from conftest import ALL_ROBOTS
 from test_fmu import ERROR, OK, WARNING, Slave
-from test_hardening import _do_step
+from test_hardening import _blob, _d, _do_step, _fnv1a
+from test_hardening import _restore_status as _restore
 
 from pvfc.cli import main
 from pvfc.codegen.cbuild import CController
@@ -146,28 +147,6 @@ def test_the_guard_caps_E_aug_at_Ebar_without_cancellation(robot, precision, spe
 
 # ---- the FMU: outputs from the restored state, reachable mode combinations ---------------------------------
 
-def _blob(s: Slave) -> bytes:
-    if s.version == 2:
-        return bytes(s.fmu.serializeFMUstate(s.fmu.getFMUstate()))
-    return bytes(s.fmu.serializeFMUState(s.fmu.getFMUState()))
-
-
-def _restore(s: Slave, blob: bytes) -> int:
-    def call():
-        if s.version == 2:
-            s.fmu.setFMUstate(s.fmu.deSerializeFMUstate(blob))
-        else:
-            s.fmu.setFMUState(s.fmu.deserializeFMUState(blob))
-    return s.status_of(call)
-
-
-def _fnv1a(data: bytes) -> bytes:
-    h = 14695981039346656037
-    for c in data:
-        h = ((h ^ c) * 1099511628211) & (2 ** 64 - 1)
-    return struct.pack("<Q", h)
-
-
 def _forge(blob: bytes, old: bytes, new: bytes) -> bytes:
     """Replace the last occurrence of `old` (the cached outputs come last in the blob), mark the outputs clean
     (dirty = 0) and recompute the unkeyed checksum, as a forger would."""
@@ -175,10 +154,6 @@ def _forge(blob: bytes, old: bytes, new: bytes) -> bytes:
     body = bytearray(blob[:i] + new + blob[i + len(new):-8])
     struct.pack_into("<i", body, _mode_offset() + 16, 0)
     return bytes(body) + _fnv1a(bytes(body))
-
-
-def _d(x: float) -> bytes:
-    return struct.pack("<d", x)
 
 
 @pytest.mark.parametrize("forged", [-1e30, 5e37, -3.0])
