@@ -212,7 +212,7 @@ def _field(model: CasprModel, f: FieldDefaults, fit: Fit | None, orientation: tu
         if model.space == 3:
             lines.append(f"normal = {_vec(fit.normal)}  # the plane through the start normal to gravity")
         lines += [f"radius = {_num(fit.radius)}  # m: {fit.radius_why}",
-                  f"sigma = {_num(fit.radius)}  # m: the radius",
+                  f"sigma = {_num(fit.sigma)}  # m: a third of the radius (the closer, the tighter it tracks)",
                   f"speed = {_num(fit.speed)}  # m/s on the path ({fit.speed / fit.radius:.3g} rad/s)"]
     if model.kind == "planar_platform":
         lines.append(f"orientation = {_num(target[0])}  # rad: {why_target}'s angle theta")

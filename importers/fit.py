@@ -48,6 +48,10 @@ FIT_KEEP = 0.5             # of the start's own margin
 FIT_SAMPLES = 24           # path points each try checks ...
 VERIFY_SAMPLES = (90, 360)  # ... and a circle that passes, at the design check's own points, before it is chosen
 PERIOD_MAX = 0.001         # s: the shipped robots' 1 kHz
+# The field's width sigma, per radius. The closed loop's steady distance to the path grows about as sigma^2
+# (measured on MACARM's fitted 0.374 m circle: sigma = R 4.5 mm, R/2 1.13 mm, 0.27 R 0.32 mm; "tracks the path"
+# allows 1 % of the radius): a third of the radius tracks, and keeps the field's energy in the tube moderate.
+SIGMA_PER_RADIUS = 1.0 / 3.0
 SAMPLING_TARGET = 0.05     # h x the fastest held-tension rate (the design check warns above it)
 
 
@@ -98,6 +102,11 @@ class Fit:
     radius_why: str
     speed_why: str
     period_why: str
+
+    @property
+    def sigma(self) -> float:
+        """The field's width [m] (SIGMA_PER_RADIUS of the radius)."""
+        return SIGMA_PER_RADIUS * self.radius
 
     @property
     def how(self) -> tuple[str, ...]:
@@ -177,7 +186,7 @@ def _extent(spec: RobotSpec, directions: list[np.ndarray]) -> float:
 def _circle(spec: RobotSpec, start: np.ndarray, direction: np.ndarray, radius: float, speed: float,
             normal: np.ndarray) -> dict[str, float]:
     center = start + radius * direction
-    values = {"radius": radius, "sigma": radius, "speed": speed}
+    values = {"radius": radius, "sigma": SIGMA_PER_RADIUS * radius, "speed": speed}
     for name, v in zip(("center_x", "center_y", "center_z"), center):
         values[name] = float(v)
     for name, v in zip(("normal_x", "normal_y", "normal_z"), normal):

@@ -540,7 +540,8 @@ def test_the_fitted_circle_passes_through_the_start_with_the_margin(conversions)
         centre = [spec.field.value(k) for k in ("center_x", "center_y", "center_z")[:n]]
         radius = spec.field.value("radius")
         assert math.dist(q[:n], centre) == pytest.approx(radius, rel=1e-12)
-        assert (radius, spec.field.value("sigma"), spec.field.value("speed")) == (fit.radius, fit.radius, fit.speed)
+        assert (radius, spec.field.value("speed")) == (fit.radius, fit.speed)
+        assert spec.field.value("sigma") == pytest.approx(F.SIGMA_PER_RADIUS * fit.radius, rel=1e-2)  # 3 digits
         assert radius <= F.RADIUS_GUESS * fit.extent and fit.speed <= F.SPEED_MAX * radius * (1 + 1e-9)
         assert fit.check.wrench_margin >= fit.margin > 0 and fit.check.law_margin >= fit.margin
         assert conv.report.wrench_margin_min >= fit.margin and conv.report.law_margin_min >= fit.margin

@@ -44,9 +44,8 @@ EXPECTED: dict[tuple[str, str, str], tuple[str, ...] | str] = {
     ("spatial_manipulators/IPAnema_1", "IPAnema_1", "IROS_CASPR_2016"): "passes",
     ("spatial_manipulators/IPAnema_2", "IPAnema_2", "original"): "passes",
     ("spatial_manipulators/IPAnema_2", "IPAnema_2", "IROS_CASPR_2016"): "passes",
-    # measured: every verdict but "tracks the path" (4.5 mm from the path, 3.7 mm allowed; with the former small
-    # default circle it passed; at half the speed it is 16 mm)
-    ("spatial_manipulators/MACARM", "MACARM", "original"): ("misses", "tracks the path"),
+    # with the field's width the radius it missed "tracks the path" by 4.5 mm (3.7 mm allowed); a third of it tracks
+    ("spatial_manipulators/MACARM", "MACARM", "original"): "passes",
     ("spatial_manipulators/NIST_ROBOCRANE", "NIST_RoboCrane", "original"): SQUARE,
     # measured: h = 2e-5 s from the sampling check; strays 12.7 mm from the path (2.7 mm allowed)
     ("spatial_manipulators/SEGESTA", "SEGESTA", "original"): ("misses", "tracks the path"),
