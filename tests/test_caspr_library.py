@@ -47,7 +47,8 @@ EXPECTED: dict[tuple[str, str, str], tuple[str, ...] | str] = {
     # with the field's width the radius it missed "tracks the path" by 4.5 mm (3.7 mm allowed); a third of it tracks
     ("spatial_manipulators/MACARM", "MACARM", "original"): "passes",
     ("spatial_manipulators/NIST_ROBOCRANE", "NIST_RoboCrane", "original"): SQUARE,
-    # measured: h = 2e-5 s from the sampling check; strays 12.7 mm from the path (2.7 mm allowed)
+    # measured: h = 2e-5 s from the sampling check; its tensions reach the 5,000 N limit and it does not complete
+    # a revolution in the 1.5 laps of the run (1.6 mm from the path at the end, 2.7 mm allowed)
     ("spatial_manipulators/SEGESTA", "SEGESTA", "original"): ("misses", "tracks the path"),
     ("spatial_manipulators/The_Cable_Robot_Simulator", "The_Cable_Robot_Simulator", "original"): "passes",
     ("spatial_manipulators/The_Cable_Robot_Simulator", "The_Cable_Robot_Simulator", "normal"): "passes",
