@@ -14,7 +14,7 @@ from pvfc.modeling import interface as itf
 from pvfc.modeling.fields import field_class
 from pvfc.modeling.interface import output_variables
 from pvfc.modeling.plant import WALL_PARAMS
-from pvfc.modeling.spec import RobotSpec
+from pvfc.modeling.spec import RobotSpec, coordinates
 from pvfc.modeling.start import start_configuration
 from pvfc.modeling.variables import input_variables, parameter_variables
 
@@ -199,6 +199,12 @@ assert len(WALL_FMU_NAMES) == len(WALL_PARAMS)
 PLANT_MAX_SUBSTEPS = 100000
 
 
+def _coordinate_text(spec: RobotSpec, i: int, rate: bool) -> str:
+    """The words of coordinate i (modeling.spec.coordinates), or of its rate."""
+    text = coordinates(spec)[i][0]
+    return f"rate of {text}" if rate else text
+
+
 def plant_variables(spec: RobotSpec) -> tuple[FmuVariable, ...]:
     """time, inputs T, outputs q, dq, x, y, energies, then wall and start-state parameters."""
     out: list[FmuVariable] = []
@@ -211,7 +217,10 @@ def plant_variables(spec: RobotSpec) -> tuple[FmuVariable, ...]:
             element = {"nt": "cable", "nq": "joint"}.get(port.size, "")
             for i in range(width):
                 name, field = (port.name, port.name) if width == 1 else (f"{port.name}{i + 1}", f"{port.name}[{i}]")
-                desc = port.description if width == 1 else f"{port.description}, {element} {i + 1}"
+                if port.size == "nq":  # each coordinate its own words: an angle, or a platform's position
+                    desc = _coordinate_text(spec, i, rate=port.name == "dq")
+                else:
+                    desc = port.description if width == 1 else f"{port.description}, {element} {i + 1}"
                 _add(out, name=name, type="Real", causality=causality, variability="continuous",
                      unit=itf.element_unit(spec, port, i),
                      description=desc, start=0.0 if causality == "input" else None, field=field)
@@ -231,13 +240,15 @@ def plant_variables(spec: RobotSpec) -> tuple[FmuVariable, ...]:
             _add(out, name=name, type="Real", causality="parameter", variability="tunable", unit=unit,
                  description=desc, start=defaults[name], field=name, min=lo, max=hi)
     q0 = start_configuration(spec)
+    units = [unit for _, unit in coordinates(spec)]
     for i in range(m):
-        _add(out, name=f"q0_{i + 1}", type="Real", causality="parameter", variability="fixed", unit="rad",
-             description=f"start joint angle {i + 1} (default: the start of {spec.source})",
+        _add(out, name=f"q0_{i + 1}", type="Real", causality="parameter", variability="fixed", unit=units[i],
+             description=f"start {_coordinate_text(spec, i, rate=False)} (default: the start of {spec.source})",
              start=float(q0[i]), field=f"q0[{i}]")
     for i in range(m):
-        _add(out, name=f"dq0_{i + 1}", type="Real", causality="parameter", variability="fixed", unit="rad/s",
-             description=f"start joint velocity {i + 1}", start=0.0, field=f"dq0[{i}]")
+        _add(out, name=f"dq0_{i + 1}", type="Real", causality="parameter", variability="fixed",
+             unit=f"{units[i]}/s", description=f"start {_coordinate_text(spec, i, rate=True)}", start=0.0,
+             field=f"dq0[{i}]")
     _add(out, name="substeps", type="Integer", causality="parameter", variability="fixed", unit="",
          description="RK4 steps per communication step", start=1, field="substeps", min=1,
          max=PLANT_MAX_SUBSTEPS)
