@@ -105,8 +105,8 @@ class Fit:
 
     @property
     def sigma(self) -> float:
-        """The field's width [m] (SIGMA_PER_RADIUS of the radius)."""
-        return SIGMA_PER_RADIUS * self.radius
+        """The field's width [m] (SIGMA_PER_RADIUS of the radius, to 3 digits as the spec writes it)."""
+        return _digits(SIGMA_PER_RADIUS * self.radius)
 
     @property
     def how(self) -> tuple[str, ...]:
@@ -186,7 +186,7 @@ def _extent(spec: RobotSpec, directions: list[np.ndarray]) -> float:
 def _circle(spec: RobotSpec, start: np.ndarray, direction: np.ndarray, radius: float, speed: float,
             normal: np.ndarray) -> dict[str, float]:
     center = start + radius * direction
-    values = {"radius": radius, "sigma": SIGMA_PER_RADIUS * radius, "speed": speed}
+    values = {"radius": radius, "sigma": _digits(SIGMA_PER_RADIUS * radius), "speed": speed}
     for name, v in zip(("center_x", "center_y", "center_z"), center):
         values[name] = float(v)
     for name, v in zip(("normal_x", "normal_y", "normal_z"), normal):
