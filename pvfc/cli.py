@@ -26,6 +26,7 @@ COMMANDS = {
     "workspace": ("pvfc.workspace", "map wrench closure over the task plane and the gamma range along the path"),
     "embedded": ("pvfc.bench.embedded", "build the Cortex-M4F firmware images: sizes, step stack, heap/stdio check"),
     "import": ("pvfc.importer", "convert a CASPR single-link model (bodies and cables XML) into a spec"),
+    "example": ("pvfc.examples_cli", "copy an example the docs use (its spec and scenario files) into --out"),
 }
 
 # the commands that read a robot spec (import writes one)

@@ -24,5 +24,6 @@ def test_wheel_builds_cleanly_with_its_data(tmp_path):
     for needed in ("pvfc/bench/firmware/firmware.c", "pvfc/bench/firmware/cortex_m4.ld", "pvfc/bench/c/pvfc_replay.c",
                    "pvfc/runtime/c/pvfc_master.c", "pvfc/runtime/c/pvfc_io.h", "pvfc/runtime/templates/report.md.j2",
                    "pvfc/codegen/templates/api.c.j2", "pvfc/fmu/c/pvfc_fmu.c", "pvfc/robots/seed.toml",
-                   "pvfc/robots/seed_scenarios.toml"):
+                   "pvfc/robots/seed_scenarios.toml", "pvfc/examples/tutorial/my_arm.toml",
+                   "pvfc/examples/tutorial/my_arm_scenarios.toml", "pvfc/examples/suspended/crane3.toml"):
         assert needed in names, needed
