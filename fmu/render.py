@@ -22,7 +22,7 @@ from pvfc.modeling import interface as itf
 from pvfc.modeling.plant import WALL_PARAMS, Plant
 from pvfc.modeling.robot import robot_model
 from pvfc.modeling.spec import RobotSpec
-from pvfc.modeling.variables import STATUS_ALL_BITS, STATUS_BITS
+from pvfc.modeling.variables import STATUS_ALL_BITS, STATUS_BITS, parameter_range
 
 from .variables import ENUMERATIONS, FmuVariable, controller_variables, plant_variables, used_units
 
@@ -127,7 +127,8 @@ def _context(spec: RobotSpec, variables: tuple[FmuVariable, ...], plant: bool) -
         dependency_indices=[v.vr + 1 for v in deps], dependency_vrs=[v.vr for v in deps],
         units=used_units(variables), log_categories=LOG_CATEGORIES, fmi3_types=FMI3_TYPES,
         stop_time=repr(SIM_SECONDS), step_size=repr(spec.controller.period), status_bits=STATUS_BITS,
-        status_all_bits=STATUS_ALL_BITS, tolerance=repr(DEFAULT_TOLERANCE), enum_types=enum_types,
+        status_all_bits=STATUS_ALL_BITS, h_max_limit=repr(parameter_range("h_max")[1]),
+        tolerance=repr(DEFAULT_TOLERANCE), enum_types=enum_types,
         array_params=array_params, out_members=out_members,
         state_scalars=[p.name for p in itf.STATE if p.scalar],
     )

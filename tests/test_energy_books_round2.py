@@ -296,3 +296,17 @@ def test_fmu_and_c_backends_agree_on_a_refill_scenario(tmp_path, runtime_build_d
     for key in ("energy_added_total", "tension_min", "tension_max", "energy_final", "energy_max",
                 "tracking_error_final"):
         assert a[key] == pytest.approx(b[key], rel=1e-12, abs=1e-12), key
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_state_saved_after_h_max_was_lowered_is_restored(seed_spec, seed_fmus, version):
+    """h_max is tunable: a state whose last step was longer than a later, lower h_max is one the FMU reached
+    itself, so it restores (the check is h_max's range, not its current value)."""
+    s = Slave(seed_fmus[(False, version)], "hmax_lowered")
+    q0 = start_configuration(seed_spec)
+    s.start(reals={"q1": q0[0], "q2": q0[1]})
+    s.do_step(0.0, 5e-3)
+    s.set_real({"h_max": 1e-3})
+    blob = _blob(s)
+    assert _restore(s, blob) == OK, s.messages
+    s.free()
