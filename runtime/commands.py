@@ -40,6 +40,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the sweep (default 0)")
     p.add_argument("--sweep-run", type=int, action="append", default=None, metavar="RUN_SEED",
                    help="rerun one sweep run from its seed (as listed in summary.json) with full outputs")
+    p.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="run the sweep's runs on a Dask cluster: a scheduler address (tcp://host:8786), or 'local' "
+                        "for a LocalCluster of --jobs worker processes (needs pvfc[dask])")
     p.add_argument("--jobs", type=int, default=None,
                    help="worker processes for the sweep (default: CPU count; 1 = serial)")
     p.add_argument("--no-plots", action="store_true", help="skip the plots")
@@ -139,6 +142,8 @@ def check_options(args: argparse.Namespace) -> None:
             raise SpecError(f"--sweep-run must be a run seed >= 0 as listed in summary.json, got {seed}")
     if args.jobs is not None and args.jobs < 1:
         raise SpecError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.dask is not None and not args.sweep:
+        raise SpecError("--dask runs a sweep's runs: give --sweep N")
     if args.csv_every is not None and args.csv_every < 1:
         raise SpecError(f"--csv-every must be >= 1, got {args.csv_every}")
     if args.fmu is not None:
@@ -238,9 +243,38 @@ def _run_sweep(spec, sf, selected, options, args) -> dict:
     tasks = sw.plan(spec, base, sf.sweep, args.sweep, args.seed, options)
     jobs = args.jobs or os.cpu_count() or 1
     with _progress(len(tasks), "sweep", args.quiet, unit="run") as bar:
-        if jobs == 1:
+        if args.dask is not None:
+            results = _run_on_dask(args.dask, jobs, tasks, bar.update)
+        elif jobs == 1:
             results = sw.execute(tasks, None, bar.update)
         else:
             with ProcessPoolExecutor(max_workers=jobs) as pool:
                 results = sw.execute(tasks, pool, bar.update)
     return sw.sweep_summary(base, sf.sweep, args.seed, results)
+
+
+DASK_CONNECT_TIMEOUT = 20.0  # s: a scheduler that does not answer by then is an error, not a hang
+
+
+def _run_on_dask(address: str, jobs: int, tasks, progress) -> list:
+    """The runs on a Dask cluster (its client's Executor): merged as the process pool's, by each run's seed."""
+    from . import sweep as sw
+
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError as exc:
+        raise SpecError("--dask needs Dask's distributed scheduler: pip install 'pvfc[dask]'") from exc
+    try:
+        if address == "local":
+            cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None)
+            client = Client(cluster, timeout=DASK_CONNECT_TIMEOUT)
+        else:
+            cluster, client = None, Client(address, timeout=DASK_CONNECT_TIMEOUT)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise SpecError(f"--dask {address}: cannot reach the scheduler ({exc})") from exc
+    try:
+        return sw.execute(tasks, client.get_executor(), progress)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

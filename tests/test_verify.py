@@ -275,3 +275,30 @@ def test_an_override_that_fails_the_design_check_names_the_scenario(tmp_path, ru
     assert _verify(tmp_path / "out", runtime_build_dir, "--scenarios", str(path)) == 2
     err = capsys.readouterr().err
     assert "fast_scenarios.toml: scenario.too_fast:" in err and "seed.toml" not in err
+
+
+def test_a_sweep_on_a_dask_local_cluster_equals_the_process_pool_bit_for_bit(tmp_path, runtime_build_dir):
+    """--dask local (a LocalCluster of --jobs worker processes) gives the process pool's sweep exactly: the same
+    runs, seeds, metrics and worst cases (each run draws from its own seed)."""
+    pytest.importorskip("dask.distributed", reason="pvfc[dask] not installed")
+    path = _scenarios(tmp_path)
+    common = ("--scenarios", str(path), "--scenario", "short_gamma1", "--backend", "c", "--no-plots", "--no-csv",
+              "--sweep", "6", "--seed", "11", "--jobs", "2")
+    assert _verify(tmp_path / "pool", runtime_build_dir, *common) == 0
+    assert _verify(tmp_path / "dask", runtime_build_dir, *common, "--dask", "local") == 0
+    pool, dask = (json.loads((tmp_path / k / "summary.json").read_text())["sweep"] for k in ("pool", "dask"))
+    assert pool["runs"] == dask["runs"] == 6
+    assert pool["worst"] == dask["worst"]
+    assert sorted(pool["runs_detail"], key=lambda r: r["seed"]) == sorted(dask["runs_detail"], key=lambda r: r["seed"])
+
+
+@pytest.mark.parametrize("options, message", [
+    (["--dask", "local"], "--dask runs a sweep's runs: give --sweep N"),
+    (["--sweep", "2", "--dask", "tcp://127.0.0.1:9"], "--dask tcp://127.0.0.1:9: cannot reach the scheduler"),
+])
+def test_dask_options_that_cannot_run_give_exit_status_2(tmp_path, runtime_build_dir, capsys, options, message):
+    pytest.importorskip("dask.distributed", reason="pvfc[dask] not installed")
+    path = _scenarios(tmp_path)
+    assert _verify(tmp_path / "out", runtime_build_dir, "--scenarios", str(path), "--scenario", "short_gamma1",
+                   "--backend", "c", "--no-plots", *options) == 2
+    assert message in capsys.readouterr().err
