@@ -1,4 +1,4 @@
-"""Tension distribution over the whole null space of A, as straight-line CasADi SX (issue 17, item 2).
+"""Tension distribution over the whole null space of A, as straight-line CasADi SX.
 
 The law's tensions are T = c + N z with c on the paper's line (c = a + gamma b, tension.py) and N a basis
 of null(A): every such T delivers the same wrench A c. Which z keep T inside [T_min, T_max] is a

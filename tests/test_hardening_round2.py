@@ -1,4 +1,4 @@
-"""Regression tests for the defects of the second adversarial review (issue 18), items 5-11 and the
+"""Regression tests for the defects of the second adversarial review, items 5-11 and the
 counts_per_rev part of 13. Each test is named after its defect and failed on the code before the fix:
 - 5: a 17-cable spec crashed `pvfc verify` (the C master's fixed arrays); nothing bounded the cable count;
 - 6: file names and descriptions that broke modelDescription.xml or `pvfc generate`;
