@@ -43,6 +43,8 @@ def _outputs(c: CController) -> np.ndarray:
 
 
 @pytest.mark.slow
+# a float build is handed 1e300 on purpose: the cast to float32 overflows to Inf, which the step must refuse
+@pytest.mark.filterwarnings("ignore:overflow encountered in cast:RuntimeWarning")
 @pytest.mark.parametrize("precision", ["double", "float"])
 @pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_fuzz_campaign(robot, precision, specs, c_libraries):
