@@ -86,6 +86,7 @@ def budget_arguments(p: argparse.ArgumentParser) -> None:
 def budgets_of(args: argparse.Namespace) -> Budgets:
     return Budgets(args.flash_budget, args.stack_budget)
 
+
 FIRMWARE_DIR = Path(str(package_files("pvfc.bench") / "firmware"))
 FIRMWARE_COMMON = ["firmware.c", "firmware.h", "board.h"]
 M4_STARTUP = ["startup_cortex_m4.c", "cortex_m4.ld"]

@@ -316,18 +316,19 @@ def _distribute(A: ca.SX, A_pinv: ca.SX, T_law: ca.SX, T_min: ca.SX, T_max: ca.S
     if plan.by_cables:
         T_d, ok = dist.distribute_by_cables(T_law, A, T_min, T_max, plan.order, rel_tol=tol, inset=DIST_INSET,
                                             ok_tol=10.0 * tol)
-        failed = ca.logic_not(ok)
-        return Distribution(ca.if_else(ok, T_d, ca.if_else(adaptive, T_d, T_law)), failed)
-    n = T_law.shape[0]
-    r = n - A.shape[0]
-    N_fixed = dist.null_basis(A, A_pinv, plan.order)
-    gram = N_fixed.T @ N_fixed
-    worst = ca.mmax(ca.fabs(gram - ca.DM.eye(r)))
-    N = ca.if_else(worst <= 1e-3, N_fixed, dist.null_basis(A, A_pinv))
-    T_d, ok = dist.distribute(T_law, N, T_min, T_max, rel_tol=tol, inset=DIST_INSET, ok_tol=10.0 * tol)
-    failed = ca.logic_not(ok)
+    else:
+        r = T_law.shape[0] - A.shape[0]
+        N_fixed = dist.null_basis(A, A_pinv, plan.order)
+        worst = ca.mmax(ca.fabs(N_fixed.T @ N_fixed - ca.DM.eye(r)))
+        N = ca.if_else(worst <= 1e-3, N_fixed, dist.null_basis(A, A_pinv))
+        T_d, ok = dist.distribute(T_law, N, T_min, T_max, rel_tol=tol, inset=DIST_INSET, ok_tol=10.0 * tol)
     # where it failed: adaptive mode clips the distributed tension, fixed mode delivers the law's as computed
-    return Distribution(ca.if_else(ok, T_d, ca.if_else(adaptive, T_d, T_law)), failed)
+    return Distribution(ca.if_else(ok, T_d, ca.if_else(adaptive, T_d, T_law)), ca.logic_not(ok))
+
+
+def _leaves_box(T: ca.SX, T_min: ca.SX, T_max: ca.SX) -> ca.SX:
+    """1 where some cable's T is outside [T_min, T_max] at all (where the distribution is asked for)."""
+    return ca.mmax(ca.fmax(T_min - T, T - T_max)) > 0.0
 
 
 def _bit_set(status: ca.SX, bit: int) -> ca.SX:
@@ -448,8 +449,9 @@ class Controller:
 
         # --- input validation -----------------------------------------------------------------
         qf_ok = flywheel_plausible(par, qf, chk.energy_ok)
+        h_ok = _all([h >= 0, h <= par["h_max"]])  # a valid step; the next sample's refill budget where it is
         valid_in = _all([all_finite(ca.vertcat(q, dq)), all_finite(model.kinetic_energy()), qf_ok,
-                         h >= 0, h <= par["h_max"], chk.ok, sym["ready"] > 0.5])
+                         h_ok, chk.ok, sym["ready"] > 0.5])
 
         # --- energy books and guard, then the law with the corrected flywheel ---------------------
         books = energy_books(model, par, qf, sym["Ef"], sym["l_prev"], T_hold, sym["U_prev"], sym["h_prev"])
@@ -485,8 +487,7 @@ class Controller:
         # --- what the sample delivers: the law's tension, or a safe one ---------------------------
         refused = ca.logic_or(ca.logic_not(valid_in), ca.logic_and(law_ok, ca.logic_not(outputs_ok)))
         # the line's tension leaves the box although a tension inside delivers the wrench: search the null space
-        leaves = ca.mmax(ca.fmax(T_min - T_law, T_law - T_max)) > 0.0
-        need_dist = _all([good, null_mode, leaves, gamma >= exact.lo, gamma <= exact.hi])
+        need_dist = _all([good, null_mode, _leaves_box(T_law, T_min, T_max), gamma >= exact.lo, gamma <= exact.hi])
         if split:
             # a good sample's A T is finite (outputs_ok): the safe kernel adds that check on bad ones; the
             # distribute kernel replaces T, tau and adds the bits of a failed distribution
@@ -509,8 +510,6 @@ class Controller:
         gamma_out = ca.if_else(good, gamma, ca.if_else(ca.fabs(gamma_nom) <= GAMMA_UNBOUNDED, gamma_nom, 0.0))
 
         qf_hold, qf_next, Ef_next, l_next = _next_state(model, par, good, qf_ok, qf, qf_euler, books)
-        # the time to the next sample, its refill budget (0 where h is not a valid step: the sample is refused)
-        h_ok = ca.logic_and(h >= 0, h <= par["h_max"])
 
         values = {
             "T": T_out, "tau": tau_out, "gamma": gamma_out, "gamma_min": box_out.lo, "gamma_max": box_out.hi,
@@ -522,7 +521,7 @@ class Controller:
             "E_added": ca.if_else(good, saturate(books.added), 0.0),
             "status": status, "T_a": _finite_or_zero(tt.a), "T_b": _finite_or_zero(tt.b),
             "qf_next": qf_next, "Ef_next": Ef_next, "l_next": l_next, "U_next": self._potential_now(),
-            "h_next": ca.if_else(h_ok, h, 0.0),
+            "h_next": ca.if_else(h_ok, h, 0.0),  # 0 where h is not a valid step (the sample is refused)
         }
         if split:
             # a sample refused whatever gamma (bad input, singular, Ebar too small) needs no minimax
@@ -678,8 +677,7 @@ class Controller:
         A_pinv, _ = tn.pseudo_inverse(A)
         T_min, T_max = par["T_min"], par["T_max"]
         d = _distribute(A, A_pinv, c, T_min, T_max, ca.SX(0.0), ca.SX(itf.DIST_TOL.default), self.distribution_plan)
-        leaves = ca.mmax(ca.fmax(T_min - c, c - T_max)) > 0.0
-        T = ca.if_else(ca.logic_and(par["tension_distribution"] > 0.5, leaves), d.T, c)
+        T = ca.if_else(ca.logic_and(par["tension_distribution"] > 0.5, _leaves_box(c, T_min, T_max)), d.T, c)
         return ca.Function(f"{spec.name}_tension_distribution", [model.q, c, p], [T], ["q", "c", "p"], ["T"])
 
     @cached_property

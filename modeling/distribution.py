@@ -151,6 +151,32 @@ def _widest(T_min: ca.SX, T_max: ca.SX) -> ca.SX:
     return w
 
 
+def _scale(c: ca.SX, T_min: ca.SX, T_max: ca.SX) -> ca.SX:
+    """The tensions' magnitude, max_i max(|T_min_i|, |T_max_i|, |c_i|): what round-off is relative to."""
+    scale = ca.SX(_TINY)
+    for i in range(c.shape[0]):
+        scale = ca.fmax(scale, ca.fmax(ca.fmax(ca.fabs(T_min[i]), ca.fabs(T_max[i])), ca.fabs(c[i])))
+    return scale
+
+
+def _inset_past(z: ca.SX, lo: ca.SX, hi: ca.SX, goal: ca.SX, inset: float) -> ca.SX:
+    """z (the goal clamped into [lo, hi]) moved past the nearer end by min(inset x width, the goal's distance
+    from it): 0 where the goal is inside (bit for bit), continuous, and off the boundary, whose fibre would make
+    the next coordinates jump as the polytope turns (a face switching vertex)."""
+    if inset <= 0.0:
+        return z
+    room = inset * ca.fmax(hi - lo, 0.0)
+    return z + ca.fmin(room, ca.fmax(lo - goal, 0.0)) - ca.fmin(room, ca.fmax(goal - hi, 0.0))
+
+
+def _into_box(cur: ca.SX, T_min: ca.SX, T_max: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """(cur clipped into the box, the largest amount by which cur left it)."""
+    violation = ca.SX(0.0)
+    for i in range(cur.shape[0]):
+        violation = ca.fmax(violation, ca.fmax(T_min[i] - cur[i], cur[i] - T_max[i]))
+    return ca.fmin(ca.fmax(cur, T_min), T_max), violation
+
+
 def _intersect(pairs: list[tuple[ca.SX, ca.SX]]) -> tuple[ca.SX, ca.SX]:
     lo, hi = ca.SX(-BIG), ca.SX(BIG)
     for lo_C, hi_C in pairs:
@@ -284,9 +310,7 @@ def distribute(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, target: ca.SX | N
     n, r = N.shape
     minors = _Minors(N)
     z_star = None if target is None else N.T @ (target - c)
-    scale = ca.SX(_TINY)
-    for i in range(n):
-        scale = ca.fmax(scale, ca.fmax(ca.fmax(ca.fabs(T_min[i]), ca.fabs(T_max[i])), ca.fabs(c[i])))
+    scale = _scale(c, T_min, T_max)
     # |z| <= |T - c| <= 2 sqrt(n) scale for any T in the box: strips wider than scale / rel_tol never decide
     reach = scale / rel_tol
     floor = rel_tol * _widest(T_min, T_max)
@@ -301,18 +325,9 @@ def distribute(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, target: ca.SX | N
             pairs.append(_z_interval(beta, lo_C, hi_C, reach, floor))
         lo, hi = _intersect(pairs)
         goal = ca.SX(0.0) if z_star is None else z_star[k]
-        z_k = ca.fmin(ca.fmax(goal, lo), hi)
-        if inset > 0.0:
-            # Where the goal is outside, go past the nearer end by min(inset x width, the distance):
-            # 0 where the goal is inside (bit for bit), continuous, and off the boundary, whose fibre
-            # would make the next coordinates jump as the polytope turns (a face switching vertex).
-            room = inset * ca.fmax(hi - lo, 0.0)
-            z_k = z_k + ca.fmin(room, ca.fmax(lo - goal, 0.0)) - ca.fmin(room, ca.fmax(goal - hi, 0.0))
+        z_k = _inset_past(ca.fmin(ca.fmax(goal, lo), hi), lo, hi, goal, inset)
         cur = cur + N[:, k] * z_k
-    violation = ca.SX(0.0)
-    for i in range(n):
-        violation = ca.fmax(violation, ca.fmax(T_min[i] - cur[i], cur[i] - T_max[i]))
-    T = ca.fmin(ca.fmax(cur, T_min), T_max)
+    T, violation = _into_box(cur, T_min, T_max)
     # ok_tol (default rel_tol): a caller that compares two evaluations of ok wants it far from round-off
     return T, violation <= (rel_tol if ok_tol is None else ok_tol) * scale
 
@@ -392,9 +407,7 @@ def distribute_by_cables(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, order: 
     free, basic = order[:r], order[r:]
     minors = _Minors(A.T)  # rows of A.T are cables
     d_min, d_max = T_min - c, T_max - c
-    scale = ca.SX(_TINY)
-    for i in range(n):
-        scale = ca.fmax(scale, ca.fmax(ca.fmax(ca.fabs(T_min[i]), ca.fabs(T_max[i])), ca.fabs(c[i])))
+    scale = _scale(c, T_min, T_max)
     col1 = [sum((ca.fabs(A[t, i]) for t in range(1, m)), ca.fabs(A[0, i])) for i in range(n)]
     amax = col1[0]
     for v in col1[1:]:
@@ -473,9 +486,7 @@ def distribute_by_cables(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, order: 
             w_hi, hi = ca.if_else(hi_C < hi, w, w_hi), ca.fmin(hi, hi_C)
         lo, hi = _clamp_big(lo), _clamp_big(hi)
         d_k = ca.if_else(lo <= hi, ca.fmin(ca.fmax(0.0, lo), hi), ca.if_else(ca.fabs(w_lo) <= ca.fabs(w_hi), lo, hi))
-        if inset > 0.0:  # as in distribute: off the boundary where 0 is outside, 0 where inside
-            room = inset * ca.fmax(hi - lo, 0.0)
-            d_k = d_k + ca.fmin(room, ca.fmax(lo, 0.0)) - ca.fmin(room, ca.fmax(-hi, 0.0))
+        d_k = _inset_past(d_k, lo, hi, ca.SX(0.0), inset)  # as in distribute, the goal 0
         d[cable] = d_k
         all_zero = ca.logic_and(all_zero, d_k == 0.0)
         for S in combinations(sorted(order[min(k + 2, r):]), m - 1):
@@ -490,11 +501,7 @@ def distribute_by_cables(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, order: 
         conditioned = ca.logic_and(conditioned, den * den >= det_tol * det_tol * size2)
         F_S = F.get(S, ca.SX(0.0))
         d[b] = -F_S / ca.if_else(den != 0.0, den, 1.0)
-    cur = ca.vertcat(*[c[i] + d[i] for i in range(n)])
-    violation = ca.SX(0.0)
-    for i in range(n):
-        violation = ca.fmax(violation, ca.fmax(T_min[i] - cur[i], cur[i] - T_max[i]))
-    T = ca.fmin(ca.fmax(cur, T_min), T_max)
+    T, violation = _into_box(ca.vertcat(*[c[i] + d[i] for i in range(n)]), T_min, T_max)
     ok = ca.logic_and(violation <= (rel_tol if ok_tol is None else ok_tol) * scale,
                       ca.logic_or(conditioned, all_zero))
     return T, ok
