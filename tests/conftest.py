@@ -1,4 +1,8 @@
-"""Shared fixtures: specs, CasADi controllers and compiled C, built once per session."""
+"""Shared fixtures: specs, CasADi controllers and compiled C, built once per session.
+
+Under pytest-xdist (`make test` runs two workers) every worker has its own session; the compiled artefacts
+go to one build cache all workers share (pvfc.buildcache: keyed on the sources, the compiler and the flags,
+process-safe), so each is compiled once per run, not once per worker."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -6,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pvfc.buildcache import cached_directory
 from pvfc.codegen.cbuild import BuildOptions, build_shared
 from pvfc.codegen.generate import render_controller, write_files
 from pvfc.modeling.controller import Controller
@@ -38,14 +43,50 @@ def seed_controller(controllers):
     return controllers["seed"]
 
 
-@pytest.fixture(scope="session")
-def seed_fmus(seed_spec, tmp_path_factory):
-    """{(plant, fmi_version): path} of the seed's four FMUs, built once for the FMU test modules."""
-    from pvfc.fmu.build import build_fmu
+def shared_directory(tmp_path_factory, name: str) -> Path:
+    """A directory of this test run that every xdist worker sees (a worker's base temp is a folder of the
+    run's); without xdist, one of the session's."""
+    import os
 
-    out = tmp_path_factory.mktemp("seed_fmus")
-    return {(plant, v): build_fmu(seed_spec, out, fmi_version=v, plant=plant) for plant in (False, True)
-            for v in (2, 3)}
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent
+    path = base / name
+    path.mkdir(exist_ok=True)
+    return path
+
+
+@pytest.fixture(scope="session")
+def build_cache(tmp_path_factory) -> Path:
+    """The run's build cache, shared by the xdist workers."""
+    return shared_directory(tmp_path_factory, "pvfc_build_cache")
+
+
+@pytest.fixture(scope="session")
+def runtime_build_dir(build_cache) -> Path:
+    """The --build-dir of the runtime and CLI tests: one for the whole run, so libraries are built once."""
+    return build_cache
+
+
+@pytest.fixture(scope="session")
+def seed_fmus(seed_spec, build_cache):
+    """{(plant, fmi_version): path} of the seed's four FMUs, built once for the FMU test modules (read
+    only: a test that changes an FMU copies it first)."""
+    from pvfc.buildcache import cache_key
+    from pvfc.fmu.build import build_fmu
+    from pvfc.fmu.render import render_fmu
+
+    fmus = {}
+    for plant in (False, True):
+        for v in (2, 3):
+            key = cache_key(render_fmu(seed_spec, v, plant), "test fmu", Path(__file__).read_text())
+
+            def make(work: Path, plant: bool = plant, v: int = v) -> None:
+                build_fmu(seed_spec, work, fmi_version=v, plant=plant)
+
+            entry = cached_directory(build_cache, f"test_fmu_{key}", make)
+            (fmus[(plant, v)],) = sorted(entry.glob("*.fmu"))
+    return fmus
 
 
 @pytest.fixture(scope="session")
@@ -65,14 +106,23 @@ def need(*tools: str) -> None:
 
 
 @pytest.fixture(scope="session")
-def c_libraries(tmp_path_factory, specs, controllers):
-    """{(robot, precision): path of the shared library built from freshly rendered sources}."""
+def c_libraries(build_cache, specs, controllers):
+    """{(robot, precision): path of the shared library built from freshly rendered sources; (robot, "src"):
+    their directory}. Read only: the entries live in the run's shared build cache."""
+    from pvfc.runtime.build import build_key
+
     libs = {}
     for name, spec in specs.items():
-        src = tmp_path_factory.mktemp(f"gen_{name}")
-        write_files(render_controller(spec, controllers[name]), src)
-        libs[(name, "double")] = build_shared(spec, src, src / "libctl.so")
-        libs[(name, "float")] = build_shared(spec, src, src / "libctl_f.so", BuildOptions(use_float=True))
+        files = render_controller(spec, controllers[name])
+
+        def make(work: Path, spec=spec, files=files) -> None:
+            write_files(files, work)
+            build_shared(spec, work, work / "libctl.so")
+            build_shared(spec, work, work / "libctl_f.so", BuildOptions(use_float=True))
+
+        src = cached_directory(build_cache, f"test_c_{name}_{build_key(files, BuildOptions(), 'test c')}", make)
+        libs[(name, "double")] = src / "libctl.so"
+        libs[(name, "float")] = src / "libctl_f.so"
         libs[(name, "src")] = src
     return libs
 

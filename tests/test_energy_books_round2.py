@@ -27,15 +27,6 @@ from pvfc.codegen.cbuild import CController
 from pvfc.modeling.start import start_configuration
 from pvfc.modeling.variables import BAD_SAMPLE_MASK, STATUS_INVALID_INPUT
 
-
-@pytest.fixture(scope="session")
-def runtime_build_dir(tmp_path_factory):
-    # the session's one directory (test_verify, test_runtime use the same name): libraries are built once
-    path = tmp_path_factory.getbasetemp() / "pvfc_runtime_build"
-    path.mkdir(exist_ok=True)
-    return path
-
-
 EPS = {"double": np.finfo(np.float64).eps, "float": np.finfo(np.float32).eps}
 
 

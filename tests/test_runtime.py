@@ -21,14 +21,6 @@ from pvfc.runtime.verdicts import VERDICTS, evaluate
 
 
 @pytest.fixture(scope="session")
-def runtime_build_dir(tmp_path_factory):
-    # One directory for the whole session (test_verify uses the same name): libraries are built once.
-    path = tmp_path_factory.getbasetemp() / "pvfc_runtime_build"
-    path.mkdir(exist_ok=True)
-    return path
-
-
-@pytest.fixture(scope="session")
 def seed_scenarios(seed_spec):
     return load_scenarios(seed_spec, default_scenario_path(seed_spec, None))
 

@@ -32,13 +32,6 @@ gamma = [0.8, 1.2]
 """
 
 
-@pytest.fixture(scope="session")
-def runtime_build_dir(tmp_path_factory):
-    path = tmp_path_factory.getbasetemp() / "pvfc_runtime_build"  # shared with test_runtime
-    path.mkdir(exist_ok=True)
-    return path
-
-
 def _scenarios(tmp_path: Path, gamma5_expect: str = '"violates at t = 0"') -> Path:
     path = tmp_path / "short_scenarios.toml"
     path.write_text(SHORT.format(gamma5_expect=gamma5_expect), encoding="utf-8")
