@@ -24,7 +24,7 @@ from pvfc.modeling.robot import robot_model
 from pvfc.modeling.spec import RobotSpec
 from pvfc.modeling.variables import STATUS_ALL_BITS, STATUS_BITS, parameter_range
 
-from .variables import ENUMERATIONS, FmuVariable, controller_variables, plant_variables, used_units
+from .variables import ENUMERATIONS, WALL_FMU_NAMES, FmuVariable, controller_variables, plant_variables, used_units
 
 # Bump when the FMU's C layer or layout changes in a way that makes old states/binaries incompatible.
 FMU_FORMAT_VERSION = "2"
@@ -101,6 +101,25 @@ def _plant_sources(spec: RobotSpec) -> tuple[tuple[str, str], ...]:
     return ((f"{base}.c", top + source), (f"{base}.h", top + header))
 
 
+def _plant_wiring(spec: RobotSpec, variables: tuple[FmuVariable, ...]) -> dict:
+    """What the plant's model.h / model.c take from the variable list: the scalar outputs (the task point's
+    position, the energies), the wall parameters' members and the wall vector's entries in WALL_PARAMS order
+    (0.0 for an entry this robot's FMU does not expose: a planar robot's wall_nz)."""
+    by_name = {v.name: v for v in variables}
+    scalar_outputs = [v for v in variables if v.causality == "output" and "[" not in v.field]
+    position = [p.name for p in itf.plant_outputs(spec) if p.name in ("x", "y", "z")]
+    assert position == ["x", "y", "z"][:spec.space], position  # the forward kinematics' entries, in order
+    wall = [by_name[name] for name in WALL_FMU_NAMES if name in by_name]
+    entries = []
+    for name in WALL_FMU_NAMES:
+        v = by_name.get(name)
+        entries.append((name, "0.0" if v is None else f"d->{v.field} ? 1.0 : 0.0" if v.type == "Boolean"
+                        else f"d->{v.field}"))
+    return dict(n_wall=len(WALL_PARAMS), scalar_outputs=scalar_outputs, position=position,
+                wall_members=[v for v in wall if v.type == "Real"], wall_flags=[v for v in wall if v.type == "Boolean"],
+                wall_entries=entries)
+
+
 def _context(spec: RobotSpec, variables: tuple[FmuVariable, ...], plant: bool) -> dict:
     kind = FmuKind(plant)
     inputs = [v for v in variables if v.causality == "input"]
@@ -145,7 +164,7 @@ def render_fmu(spec: RobotSpec, fmi_version: int = 2, plant: bool = False) -> di
         ctx = _context(spec, variables, plant=True)
         base = f"{spec.name}_plant_casadi"
         ctx.update(casadi_base=base, rk4=f"{spec.name}_plant_rk4", energy=f"{spec.name}_plant_energy",
-                   fk=f"{spec.name}_plant_forward_kinematics", n_wall=len(WALL_PARAMS))
+                   fk=f"{spec.name}_plant_forward_kinematics", **_plant_wiring(spec, variables))
         model_h, model_c = "plant_model.h.j2", "plant_model.c.j2"
     else:
         variables = controller_variables(spec)

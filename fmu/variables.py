@@ -180,7 +180,7 @@ def wall_defaults(spec: RobotSpec) -> dict[str, float | bool]:
     """The plant FMU's default wall for this robot's own workspace: the line tangent to the task path on the
     side of the robot's base (joint 1, the origin), normal along base -> path centre, free space on the
     path's side. Enabled, it touches the path without cutting into it: contact only where the arm strays
-    towards the base. Off by default."""
+    towards the base. Off by default. A spatial robot's default is the vertical plane on that line (nz = 0)."""
     fcls = field_class(spec.field.kind)
     values = dict(spec.field.params)
     centre = np.array([values["center_x"], values["center_y"]])
@@ -188,13 +188,18 @@ def wall_defaults(spec: RobotSpec) -> dict[str, float | bool]:
     normal = centre / dist if dist > 0.0 else np.array([1.0, 0.0])
     points = fcls.path_points(values, 20000)[:, :2]  # the wall is vertical: x, y
     offset = float(np.min(points @ normal))  # support line of the sampled path (sampling error < 2e-8 R)
-    return {"wall_enabled": False, "wall_nx": float(normal[0]), "wall_ny": float(normal[1]),
+    return {"wall_enabled": False, "wall_nx": float(normal[0]), "wall_ny": float(normal[1]), "wall_nz": 0.0,
             "wall_offset": offset, "k_e": WALL_STIFFNESS, "d_e": WALL_DAMPING}
 
 
 # FMU names of the CasADi wall vector entries, in the order of pvfc.modeling.plant.WALL_PARAMS.
 WALL_FMU_NAMES = tuple(itf.fmu_name(p) for p in itf.WALL)
 assert len(WALL_FMU_NAMES) == len(WALL_PARAMS)
+
+
+def wall_fmu_names(spec: RobotSpec) -> tuple[str, ...]:
+    """The wall parameters of this robot's plant FMU (a planar robot's has no wall_nz)."""
+    return tuple(itf.fmu_name(p) for p in itf.wall_ports(spec))
 
 PLANT_MAX_SUBSTEPS = 100000
 
@@ -206,12 +211,13 @@ def _coordinate_text(spec: RobotSpec, i: int, rate: bool) -> str:
 
 
 def plant_variables(spec: RobotSpec) -> tuple[FmuVariable, ...]:
-    """time, inputs T, outputs q, dq, x, y, energies, then wall and start-state parameters."""
+    """time, inputs T, outputs q, dq, the task point's x, y (and z in 3-D), energies, then wall and
+    start-state parameters."""
     out: list[FmuVariable] = []
     _time(out)
     m = spec.nq
     # inputs and outputs from the plant's port table: arrays as <name>1..n (C member <name>[i])
-    for causality, ports in (("input", itf.PLANT_INPUTS), ("output", itf.PLANT_OUTPUTS)):
+    for causality, ports in (("input", itf.PLANT_INPUTS), ("output", itf.plant_outputs(spec))):
         for port in ports:
             width = port.dim(spec)
             element = {"nt": "cable", "nq": "joint"}.get(port.size, "")
@@ -225,12 +231,13 @@ def plant_variables(spec: RobotSpec) -> tuple[FmuVariable, ...]:
                      unit=itf.element_unit(spec, port, i),
                      description=desc, start=0.0 if causality == "input" else None, field=field)
     defaults = wall_defaults(spec)
-    placement = (f" (default: the line tangent to the task path of {spec.source} on the side of the base, normal "
-                 f"along base -> path centre: {defaults['wall_nx']:.6g} x + {defaults['wall_ny']:.6g} y = "
+    shape = "line" if spec.space == 2 else "vertical plane on the line"
+    placement = (f" (default: the {shape} tangent to the task path of {spec.source} on the side of the base, "
+                 f"normal along base -> path centre: {defaults['wall_nx']:.6g} x + {defaults['wall_ny']:.6g} y = "
                  f"{defaults['wall_offset']:.6g})")
-    for name in WALL_FMU_NAMES:
+    for name in wall_fmu_names(spec):
         unit, desc = WALL_DESCRIPTIONS[name]
-        if name in ("wall_nx", "wall_ny", "wall_offset"):
+        if name in ("wall_nx", "wall_ny", "wall_nz", "wall_offset"):
             desc += placement
         if name == "wall_enabled":
             _add(out, name=name, type="Boolean", causality="parameter", variability="tunable", unit="",

@@ -23,6 +23,7 @@ class Port:
     flags: bool = False  # bit flags: an unsigned int in C, a float in CasADi
     fmu: str = ""        # the FMU variable's name where it differs from `name`
     default: float = 0.0  # value a CasADi call by name gets when the caller leaves the input out
+    space: int = 2       # the port exists on robots whose space has at least this many dimensions
 
     def dim(self, spec: RobotSpec) -> int:
         sizes = {"nq": spec.nq, "nt": spec.nt, "nf": spec.nf}
@@ -190,21 +191,36 @@ PLANT_INPUTS = (
 PLANT_OUTPUTS = (
     Port("q", "nq", "rad", "joint angle (relative)"),
     Port("dq", "nq", "rad/s", "joint velocity"),
-    Port("x", "1", "m", "end-effector position, x"),
-    Port("y", "1", "m", "end-effector position, y"),
+    Port("x", "1", "m", "task point position, x (an arm's tip, a platform's reference point)"),
+    Port("y", "1", "m", "task point position, y"),
+    Port("z", "1", "m", "task point position, z", space=3),
     Port("E_robot", "1", "J", "kinetic energy of the robot"),
     Port("E_wall", "1", "J", "potential energy stored in the wall"),
 )
+
+
+def plant_outputs(spec: RobotSpec) -> tuple[Port, ...]:
+    """The plant's output ports of this robot: z only in a 3-D space."""
+    return tuple(p for p in PLANT_OUTPUTS if p.space <= spec.space)
+
 
 # The compliant wall: the plant's wall parameter vector, in this order (modeling.plant.wall_vector).
 WALL = (
     Port("wall_enabled", "1", "", "compliant wall on"),
     Port("wall_nx", "1", "1", "wall normal, x (into free space; normalised inside)"),
     Port("wall_ny", "1", "1", "wall normal, y"),
-    Port("wall_offset", "1", "m", "wall line n.x = offset, n the unit normal"),
+    Port("wall_nz", "1", "1", "wall normal, z (a spatial robot's only: a planar robot's wall is a line in x-y)",
+         space=3),
+    Port("wall_offset", "1", "m", "wall boundary n.x = offset (a line, or a plane in 3-D), n the unit normal"),
     Port("wall_k", "1", "N/m", "wall stiffness k_e", fmu="k_e"),
     Port("wall_d", "1", "N.s/m", "wall damping d_e", fmu="d_e"),
 )
+
+
+def wall_ports(spec: RobotSpec) -> tuple[Port, ...]:
+    """The wall parameters this robot's plant FMU exposes (wall_nz only in a 3-D space; the wall vector always
+    holds every entry of WALL, a planar plant ignores wall_nz)."""
+    return tuple(p for p in WALL if p.space <= spec.space)
 
 
 def element_unit(spec: RobotSpec, port: Port, i: int) -> str:

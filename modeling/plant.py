@@ -1,9 +1,11 @@
 """The plant: cable robot dynamics (1) with an optional compliant wall.
 
 M(q) q'' + C(q, q') q' + g(q) = A(q) T + J(q)^T f_wall, integrated by fixed-step RK4 with T held (ZOH); g is
-gravity's generalised force (zero for the seed's horizontal plane). The wall acts on the task point's x, y
-(for a spatial robot: a vertical wall).
-The wall is the half-plane boundary n.x = offset (n a unit normal pointing into free space);
+gravity's generalised force (zero for the seed's horizontal plane). The wall acts on the task point (an
+arm's tip, a platform's reference point, the point mass): a line in x-y for a planar robot (wall_nz is
+ignored there), a plane with a 3-D normal for a spatial one.
+The wall is the boundary n.x = offset of the half-space n.x >= offset (n a unit normal pointing into free
+space);
 penetration delta = offset - n.x > 0 gives a force max(0, k_e delta + d_e delta') along n. The damper
 resists the penetration rate (delta' > 0 going in): with `- d_e delta'`, as it is sometimes written
 when delta is the penetration, the damper would push the arm out on the way back and inject energy.
@@ -21,10 +23,14 @@ from .robot import RobotModel
 WALL_PARAMS = tuple(itf.names(itf.WALL))
 
 
-def wall_vector(enabled: bool, normal: tuple[float, float], offset: float, k: float, d: float) -> np.ndarray:
-    """The plant's wall parameter vector, in the order of WALL_PARAMS (callers use names, not indices)."""
+def wall_vector(enabled: bool, normal: tuple[float, ...], offset: float, k: float, d: float) -> np.ndarray:
+    """The plant's wall parameter vector, in the order of WALL_PARAMS (callers use names, not indices);
+    `normal` has 2 entries (a line: nz = 0) or 3."""
+    if len(normal) not in (2, 3):
+        raise ValueError(f"a wall normal has 2 or 3 entries, got {len(normal)} ({list(normal)})")
+    nz = normal[2] if len(normal) == 3 else 0.0
     values = {"wall_enabled": 1.0 if enabled else 0.0, "wall_nx": normal[0], "wall_ny": normal[1],
-              "wall_offset": offset, "wall_k": k, "wall_d": d}
+              "wall_nz": nz, "wall_offset": offset, "wall_k": k, "wall_d": d}
     return np.array([float(values[name]) for name in WALL_PARAMS])
 
 
@@ -43,17 +49,15 @@ class Plant:
     def _wall_terms(self, q_x: ca.SX, xdot: ca.SX) -> tuple[ca.SX, ca.SX]:
         """(force on the task point, in its space; wall potential)."""
         space = q_x.shape[0]
-        q_x, xdot = q_x[:2], xdot[:2]
         w = dict(zip(WALL_PARAMS, ca.vertsplit(self.wall)))
-        normal = ca.vertcat(w["wall_nx"], w["wall_ny"])
+        # a planar robot's normal is (nx, ny): the same expressions as before wall_nz existed
+        normal = ca.vertcat(*(w[name] for name in ("wall_nx", "wall_ny", "wall_nz")[:space]))
         normal = normal / ca.sqrt(ca.sumsqr(normal))
         delta = w["wall_offset"] - ca.dot(normal, q_x)
         ddelta = -ca.dot(normal, xdot)
         on = ca.logic_and(w["wall_enabled"] > 0.5, delta > 0)
         force = ca.if_else(on, ca.fmax(0.0, w["wall_k"] * delta + w["wall_d"] * ddelta), 0.0) * normal
         potential = ca.if_else(on, 0.5 * w["wall_k"] * delta * delta, 0.0)
-        if space == 3:
-            force = ca.vertcat(force, 0.0)
         return force, potential
 
     @cached_property

@@ -104,20 +104,23 @@ class FMUPlant(PlantStepper):
     """The plant FMU of pvfc.fmu (inputs T, outputs q, dq; wall and start state as parameters)."""
 
     name = "fmu"
-    WALL_NAMES = tuple(itf.fmu_name(p) for p in itf.WALL)
 
     def __init__(self, spec: RobotSpec, fmu_path: Path, substeps: int = 1):
         self.spec = spec
         # the tensions in, the joint state out: the plant's ports by name (modeling.interface)
         self._in = [f"{p.name}{i + 1}" for p in itf.PLANT_INPUTS for i in range(p.dim(spec))]
         self._out = [f"{p.name}{i + 1}" for p in itf.PLANT_OUTPUTS if p.name in ("q", "dq") for i in range(p.dim(spec))]
-        self.fmi = FmuInstance(fmu_path, f"{spec.name}_plant", self._in + self._out + list(self.WALL_NAMES))
+        # the wall vector's entries by FMU name; a planar robot's FMU has no wall_nz (its plant ignores it)
+        self._wall_names = tuple(itf.fmu_name(p) for p in itf.WALL)
+        self._wall_exposed = {itf.fmu_name(p) for p in itf.wall_ports(spec)}
+        self.fmi = FmuInstance(fmu_path, f"{spec.name}_plant", self._in + self._out + [n for n in self._wall_names if n in self._wall_exposed])
         self.substeps = substeps
 
     def start(self, x, T_address, h, wall):
         fmi, m = self.fmi, self.spec.nq
-        for name, value in zip(self.WALL_NAMES, wall):
-            fmi.set_value(name, value)
+        for name, value in zip(self._wall_names, wall, strict=True):
+            if name in self._wall_exposed:
+                fmi.set_value(name, value)
         for i in range(m):
             fmi.set_value(f"q0_{i + 1}", x[i])
             fmi.set_value(f"dq0_{i + 1}", x[m + i])

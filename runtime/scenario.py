@@ -37,15 +37,30 @@ from .verdicts import VERDICTS
 
 @dataclass(frozen=True)
 class Wall:
-    """Contact where a x + b y < c (line = [a, b, c]); stiffness k [N/m], damping d [N s/m]."""
-    line: tuple[float, float, float]
+    """Contact where n.x < offset: a line in x-y (planar robots; on a spatial one a vertical plane) or a plane
+    (spatial robots). `normal` points into free space, 2 or 3 entries, not necessarily unit (the plant
+    normalises it); offset [m] is along the unit normal; stiffness k [N/m], damping d [N s/m]."""
+    normal: tuple[float, ...]
+    offset: float
     k: float
     d: float
 
+    @classmethod
+    def from_line(cls, line: tuple[float, float, float], k: float, d: float) -> "Wall":
+        """The line a x + b y = c, contact where a x + b y < c."""
+        a, b, c = line
+        return cls(normal=(a, b), offset=c / math.hypot(a, b), k=k, d=d)
+
+    @classmethod
+    def from_point(cls, normal: tuple[float, ...], point: tuple[float, ...], k: float, d: float) -> "Wall":
+        """The line or plane through `point` with this normal."""
+        n = np.asarray(normal, dtype=float)
+        return cls(normal=tuple(normal), offset=float(n @ np.asarray(point, dtype=float)) / float(np.linalg.norm(n)),
+                   k=k, d=d)
+
     def vector(self) -> np.ndarray:
         """The plant's wall parameters (modeling.plant.WALL_PARAMS)."""
-        a, b, c = self.line
-        return wall_vector(True, (a, b), c / math.hypot(a, b), self.k, self.d)
+        return wall_vector(True, self.normal, self.offset, self.k, self.d)
 
 
 NO_WALL = wall_vector(False, (0.0, 0.0), 0.0, 0.0, 0.0)
@@ -233,17 +248,53 @@ def _check_parameters(pr: _Reader, spec: RobotSpec, over: dict[str, Any]) -> Non
                  "T_max" if "T_max" in over else "T_min")
 
 
-def _wall(r: _Reader) -> Wall | None:
+def _wall(r: _Reader, spec: RobotSpec) -> Wall | None:
+    """[wall]: `line = [a, b, c]` (a x + b y = c), or `normal` with `point` or `offset` (a line in x-y on a
+    planar robot, a plane on a spatial one); contact on the side the normal points away from."""
     table = r.raw("wall", None)
     if table is None:
         return None
     wr = _Reader(r.source, r.key("wall"), table)
+    if ("line" in table) == ("normal" in table):
+        wr.fail("give either line = [a, b, c] (a x + b y = c) or normal with point or offset")
+    k, d = wr.number("k", low=0.0), wr.number("d", low=0.0)
+    wall = _wall_line(wr, k, d) if "line" in table else _wall_plane(wr, spec, k, d)
+    wr.finish()
+    return wall
+
+
+def _wall_line(wr: _Reader, k: float, d: float) -> Wall:
     line = wr.vector("line", 3)
     if math.hypot(line[0], line[1]) == 0.0:
         wr.fail(f"a x + b y = c needs (a, b) != (0, 0), got {list(line)}", "line")
-    wall = Wall(line=line, k=wr.number("k", low=0.0), d=wr.number("d", low=0.0))
-    wr.finish()
-    return wall
+    for key in ("point", "offset"):
+        if key in wr.table:
+            wr.fail("belongs with normal; line = [a, b, c] places the wall on its own", key)
+    return Wall.from_line(line, k, d)  # type: ignore[arg-type]
+
+
+def _wall_plane(wr: _Reader, spec: RobotSpec, k: float, d: float) -> Wall:
+    space = spec.space
+    normal = wr.vector("normal", None)
+    if len(normal) != space and not (space == 2 and len(normal) == 3):
+        wr.fail(f"must have {space} entries (nx, ny{', nz' if space == 3 else ''}), got {len(normal)} "
+                f"({list(normal)})", "normal")
+    if space == 2 and len(normal) == 3:
+        if normal[2] != 0.0:
+            wr.fail(f"a {spec.kind} robot's wall is a line in x-y: nz must be 0, got {list(normal)}", "normal")
+        normal = normal[:2]
+    if math.sqrt(sum(v * v for v in normal)) == 0.0:
+        wr.fail(f"must be a nonzero vector, got {list(normal)}", "normal")
+    if ("point" in wr.table) == ("offset" in wr.table):
+        wr.fail("with normal, give exactly one of point (on the wall, m) and offset (n.x = offset, n the unit "
+                "normal, m)")
+    if "offset" in wr.table:
+        return Wall(normal=normal, offset=wr.number("offset"), k=k, d=d)
+    point = wr.vector("point", None)
+    if len(point) != space:
+        wr.fail(f"must have {space} entries (x, y{', z' if space == 3 else ''} in m), got {len(point)} "
+                f"({list(point)})", "point")
+    return Wall.from_point(normal, point, k, d)
 
 
 def _sensing(r: _Reader) -> Sensing:
@@ -373,7 +424,7 @@ def parse_scenario(name: str, table: Any, spec: RobotSpec, source: str, defaults
     scenario = Scenario(
         name=name, description=r.string("description", ""), duration=duration, period=period,
         parameters=parameters, start_position=position, start_q=q, start_dq=dq, start_elbow=elbow,
-        wall=_wall(r),
+        wall=_wall(r, spec),
         plant_substeps=substeps, expect=tuple(expect), tolerances=tolerances, sensing=_sensing(r),
         actuation=_actuation(r), mismatch=_mismatch(r, spec), seed=seed)
     r.finish()

@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import math
 from concurrent.futures import Executor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from pvfc.modeling.spec import RobotSpec, SpecError
 
 from .run import Runner, RunOptions
-from .scenario import Scenario, SweepSpec, Wall
+from .scenario import Scenario, SweepSpec
 
 # Worst case of each metric: the largest value ("max") or the smallest ("min").
 WORST = {
@@ -99,7 +99,7 @@ def draw_scenario(spec: RobotSpec, base: Scenario, sweep: SweepSpec, seed: int, 
     candidate = base.with_changes(start_position=pos, start_q=None if closed_form else tuple(float(v) for v in q))
     params = dict(base.parameters)
     params["gamma_nominal"] = gamma
-    wall = Wall(line=base.wall.line, k=k, d=d) if base.wall is not None else None
+    wall = replace(base.wall, k=k, d=d) if base.wall is not None else None
     return candidate.with_changes(name=f"{base.name}_sweep{seed}", parameters=tuple(params.items()), wall=wall)
 
 

@@ -35,15 +35,15 @@ from pvfc.codegen.cbuild import CController, build_shared
 from pvfc.codegen.generate import render_controller, write_files
 from pvfc.fmu.build import FmuBuildOptions, build_fmu, fmu_filename
 from pvfc.fmu.render import instantiation_token, render_fmu
-from pvfc.modeling.plant import Plant
+from pvfc.modeling.plant import Plant, wall_vector
 from pvfc.modeling.robot import RobotModel
 from pvfc.modeling.spec import load_spec
 from pvfc.modeling.start import start_configuration
 from pvfc.modeling.variables import STATUS_INVALID_INPUT, STATUS_LIMITS_VIOLATED
 
 OK, WARNING, ERROR = 0, 1, 3
-SEED_WALL = [1.0, 1.0, 1.0, 1.0 / math.sqrt(2.0), 100.0, 20.0]
-NO_WALL = [0.0] + SEED_WALL[1:]
+SEED_WALL = list(wall_vector(True, (1.0, 1.0), 1.0 / math.sqrt(2.0), 100.0, 20.0))
+NO_WALL = list(wall_vector(False, (1.0, 1.0), 1.0 / math.sqrt(2.0), 100.0, 20.0))
 CLOSED_LOOP_STEPS = 2000  # 2 s of the seed scenario at h = 1 ms
 
 

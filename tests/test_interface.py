@@ -70,24 +70,28 @@ def test_a_port_without_a_value_is_refused(monkeypatch, seed_spec):
         Controller(seed_spec).step  # noqa: B018
 
 
-def test_the_plant_and_wall_tables_drive_the_plant_fmu_and_the_wall_vector(seed_spec):
-    from pvfc.fmu.variables import WALL_FMU_NAMES, plant_variables
+@pytest.mark.parametrize("robot", ["seed", "spatial8"])
+def test_the_plant_and_wall_tables_drive_the_plant_fmu_and_the_wall_vector(robot, specs):
+    from pvfc.fmu.variables import WALL_FMU_NAMES, plant_variables, wall_fmu_names
     from pvfc.modeling.plant import WALL_PARAMS, wall_values
     from pvfc.runtime.scenario import Wall
 
-    v = plant_variables(seed_spec)
+    spec = specs[robot]
+    v = plant_variables(spec)
     expanded = {"input": [], "output": []}
-    for causality, ports in (("input", itf.PLANT_INPUTS), ("output", itf.PLANT_OUTPUTS)):
+    for causality, ports in (("input", itf.PLANT_INPUTS), ("output", itf.plant_outputs(spec))):
         for p in ports:
-            n = p.dim(seed_spec)
+            n = p.dim(spec)
             expanded[causality] += [p.name] if n == 1 else [f"{p.name}{i + 1}" for i in range(n)]
     assert [x.name for x in v if x.causality == "input"] == expanded["input"]
     assert [x.name for x in v if x.causality == "output"] == expanded["output"]
+    assert ("z" in expanded["output"]) == (spec.space == 3)
     assert list(WALL_PARAMS) == itf.names(itf.WALL)
     assert list(WALL_FMU_NAMES) == [itf.fmu_name(p) for p in itf.WALL]
-    assert [x.name for x in v if x.name in WALL_FMU_NAMES] == list(WALL_FMU_NAMES)
-    w = wall_values(Wall(line=(1.0, 1.0, 1.0), k=100.0, d=20.0).vector())
-    assert (w["wall_k"], w["wall_d"], w["wall_enabled"]) == (100.0, 20.0, 1.0)
+    exposed = [x.name for x in v if x.name in WALL_FMU_NAMES]
+    assert exposed == list(wall_fmu_names(spec)) == [n for n in WALL_FMU_NAMES if n != "wall_nz" or spec.space == 3]
+    w = wall_values(Wall.from_line((1.0, 1.0, 1.0), k=100.0, d=20.0).vector())
+    assert (w["wall_k"], w["wall_d"], w["wall_enabled"], w["wall_nz"]) == (100.0, 20.0, 1.0, 0.0)
 
 
 def test_an_extra_port_from_the_delivered_tension_is_refused_with_a_reason(monkeypatch, seed_spec):

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from pvfc.codegen.cbuild import CController
-from pvfc.modeling.plant import Plant
+from pvfc.modeling.plant import Plant, wall_values
 from pvfc.modeling.spec import SpecError
 from pvfc.runtime import metrics as mt
 from pvfc.runtime import sweep as sw
@@ -348,7 +348,9 @@ def test_scenario_file_for_another_robot_is_refused(seed_spec):
 def test_seed_scenarios_ship_the_four_of_the_issue(seed_scenarios):
     assert seed_scenarios.names()[:4] == ["seed_gamma1", "seed_gamma5", "seed_wall", "seed_adaptive_gamma5"]
     wall = seed_scenarios.select(["seed_wall"])[0]
-    assert np.allclose(wall.wall_vector(), [1.0, 1.0, 1.0, 1.0 / math.sqrt(2.0), 100.0, 20.0])
+    assert wall_values(wall.wall_vector()) == pytest.approx(
+        {"wall_enabled": 1.0, "wall_nx": 1.0, "wall_ny": 1.0, "wall_nz": 0.0, "wall_offset": 1.0 / math.sqrt(2.0),
+         "wall_k": 100.0, "wall_d": 20.0})
     assert all(s.duration == 10.0 for s in seed_scenarios.scenarios[:4])
     with pytest.raises(SpecError, match="no scenario 'nope'"):
         seed_scenarios.select(["nope"])
