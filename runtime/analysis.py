@@ -21,8 +21,14 @@ from pvfc.modeling.variables import parameter_size, parameter_slices
 if TYPE_CHECKING:
     from .master import Trace
 
-# The C master records these per sample from the compiled signal function, in this order.
-SIGNAL_LAYOUT = (("x", 2), ("E_robot", 1), ("E_wall", 1), ("V", "nq"), ("path_distance", 1))
+# The C master records these per sample from the compiled signal function, in this order ("space": the task
+# point's position, 2 entries on a planar robot, 3 on a spatial one).
+SIGNAL_LAYOUT = (("x", "space"), ("E_robot", 1), ("E_wall", 1), ("V", "nq"), ("path_distance", 1))
+
+
+def signal_width(spec: RobotSpec, size: int | str) -> int:
+    """Entries of a SIGNAL_LAYOUT signal for this robot."""
+    return spec.nq if size == "nq" else spec.space if size == "space" else int(size)
 
 
 class Analyzer:
@@ -37,7 +43,7 @@ class Analyzer:
 
     @cached_property
     def signal_function(self) -> ca.Function:
-        """(q, dq, p, wall) -> (x[2], E_robot, E_wall, V[m], d): one sample's derived signals."""
+        """(q, dq, p, wall) -> (x[space], E_robot, E_wall, V[m], d): one sample's derived signals."""
         spec, model = self.spec, self.controller.model
         p = ca.SX.sym("p", parameter_size(spec))
         plant_model = model if self.plant_spec == spec else robot_model(self.plant_spec)
@@ -47,9 +53,9 @@ class Analyzer:
         energy = plant.energy(model.q, model.dq, plant.wall)
         V = self.controller.field_function(model.q, p)[0]
         d = path_distance(spec, model.x, par)
-        # x, y of the task point (a spatial robot's z is its q3)
+        # the task point: x, y, and z on a spatial robot
         return ca.Function(f"{spec.name}_bench_signals", [model.q, model.dq, p, plant.wall],
-                           [model.x[:2], energy[0], energy[1], V, d], ["q", "dq", "p", "wall"],
+                           [model.x, energy[0], energy[1], V, d], ["q", "dq", "p", "wall"],
                            ["x", "E_robot", "E_wall", "V", "path_distance"])
 
     def signals(self, trace: "Trace") -> dict[str, np.ndarray]:
@@ -65,7 +71,7 @@ class Analyzer:
 
     @staticmethod
     def assemble(t, q, dq, outputs, x, E_robot, E_wall, V, d) -> dict[str, np.ndarray]:
-        """The signal dict from the per-sample values of the signal function (x: rows of (x, y))."""
+        """The signal dict from the per-sample values of the signal function (x: rows of (x, y) or (x, y, z))."""
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # a diverged run: inf and NaN
             norm = np.linalg.norm(dq, axis=1) * np.linalg.norm(V, axis=1)
             cos = np.where(norm > 1e-12, np.sum(dq * V, axis=1) / np.where(norm > 0, norm, 1.0), np.nan)
@@ -76,6 +82,8 @@ class Analyzer:
             "E_stored": E_robot + E_fly + E_wall,
             "V": V, "path_distance": d.ravel(), "alignment": cos,
         }
+        if x.shape[1] == 3:
+            sig["z"] = x[:, 2]
         for key, value in outputs.items():
             sig.setdefault(key, value)
         return sig

@@ -9,7 +9,7 @@ import numpy as np
 
 from pvfc.modeling.spec import RobotSpec
 
-from .analysis import SIGNAL_LAYOUT
+from .analysis import SIGNAL_LAYOUT, signal_width
 from .backends import ControllerBackend
 from .build import plant_function_name, signals_function_name
 from .master import Chunk
@@ -23,7 +23,7 @@ class PmLoop(ctypes.Structure):
     _fields_ = [
         ("nq", _int), ("nt", _int), ("h", _dbl),
         ("plant", _vp), ("plant_iw", _vp), ("plant_w", _vp), ("wall", _vp),
-        ("signals", _vp), ("signals_iw", _vp), ("signals_w", _vp), ("p", _vp), ("n_sig", _int),
+        ("signals", _vp), ("signals_iw", _vp), ("signals_w", _vp), ("p", _vp), ("n_sig", _int), ("n_pos", _int),
         ("kind", _int), ("step", _vp), ("st", _vp), ("par", _vp), ("out", _vp), ("out_size", _size),
         ("component", _vp), ("set_real", _vp), ("get_real", _vp), ("get_integer", _vp), ("do_step", _vp),
         ("vr_in", _vp), ("vr_out", _vp), ("n_out", _size), ("vr_status", _vp), ("fmi_out", _vp),
@@ -70,7 +70,7 @@ class CLoop:
         if io:
             io.sense(x0, self.x_meas0)
         self.init_status = backend.start(self.x_meas0, np.asarray(p, dtype=float), h, rows)
-        self.n_sig = sum(m if size == "nq" else size for _, size in SIGNAL_LAYOUT)
+        self.n_sig = sum(signal_width(spec, size) for _, size in SIGNAL_LAYOUT)
         self._keep = []  # buffers the C struct points into
 
         def buf(a: np.ndarray) -> int:
@@ -82,6 +82,7 @@ class CLoop:
         L = PmLoop(nq=m, nt=n, h=self.h, plant=plant_fn, plant_iw=buf(plant_iw), plant_w=buf(plant_w),
                    wall=buf(np.ascontiguousarray(wall, dtype=float)), signals=sig_fn, signals_iw=buf(sig_iw),
                    signals_w=buf(sig_w), p=buf(np.ascontiguousarray(p, dtype=float)), n_sig=self.n_sig,
+                   n_pos=signal_width(spec, "space"),
                    k=0, failed_at=-1)
         binding = backend.c_binding()
         for key, value in binding.items():
@@ -114,7 +115,7 @@ class CLoop:
         sig = self.sig_rec[:n]
         raw, col = {}, 0
         for name, size in SIGNAL_LAYOUT:
-            width = m if size == "nq" else size
+            width = signal_width(self.spec, size)
             raw[name] = sig[:, col:col + width].copy() if width > 1 else sig[:, col].copy()
             col += width
         xm = self.xm_rec[:n] if self.io else None

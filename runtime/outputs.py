@@ -40,10 +40,12 @@ def template_env() -> jinja2.Environment:
     return env
 
 
-# Signals of a run that are not controller outputs (runtime.analysis and the collector), in CSV order.
-DERIVED_COLUMNS = (("x", "1", "m"), ("y", "1", "m"), ("E_robot", "1", "J"), ("E_wall", "1", "J"),
+# Signals of a run that are not controller outputs (runtime.analysis and the collector), in CSV order; the
+# task point's z only on a spatial robot (SPATIAL_COLUMNS).
+DERIVED_COLUMNS = (("x", "1", "m"), ("y", "1", "m"), ("z", "1", "m"), ("E_robot", "1", "J"), ("E_wall", "1", "J"),
                    ("E_stored", "1", "J"), ("E_removed_total", "1", "J"), ("path_distance", "1", "m"),
                    ("alignment", "1", "1"))
+SPATIAL_COLUMNS = ("z",)
 
 
 def _names(name: str, width: int) -> list[str]:
@@ -61,7 +63,8 @@ def csv_layout(spec: RobotSpec) -> list[tuple[str, int]]:
     ports = [p for p in itf.output_ports() if not p.flags]
     flags = [p for p in itf.output_ports() if p.flags]
     return ([("t", 1), ("q", spec.nq), ("dq", spec.nq)] + [(p.name, dims[p.size]) for p in ports]
-            + [(name, dims[size]) for name, size, _ in DERIVED_COLUMNS] + [(p.name, 1) for p in flags])
+            + [(name, dims[size]) for name, size, _ in DERIVED_COLUMNS if spec.space == 3 or name not in SPATIAL_COLUMNS]
+            + [(p.name, 1) for p in flags])
 
 
 def csv_columns(spec: RobotSpec) -> list[str]:

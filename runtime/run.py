@@ -70,7 +70,7 @@ class ScenarioResult:
 # Signals kept for CSV and plots (every controller output port, the derived signals, what the sensors
 # gave); the rest of a chunk is only reduced into the metrics.
 def kept_signals() -> tuple[str, ...]:
-    return ("t", "q", "dq", *(p.name for p in itf.output_ports()), "x", "y", "E_robot", "E_wall", "E_stored",
+    return ("t", "q", "dq", *(p.name for p in itf.output_ports()), "x", "y", "z", "E_robot", "E_wall", "E_stored",
             "E_removed_total", "path_distance", "alignment", "V", "q_meas", "dq_meas")
 
 

@@ -42,12 +42,13 @@ typedef struct {
     int *plant_iw;
     double *plant_w;
     const double *wall;
-    /* signals at the true state: (q, dq, p, wall) -> (x[2], E_robot, E_wall, V[nq], d) */
+    /* signals at the true state: (q, dq, p, wall) -> (x[n_pos], E_robot, E_wall, V[nq], d) */
     pm_casadi_fn signals;
     int *signals_iw;
     double *signals_w;
     const double *p;
-    int n_sig;                 /* doubles per signal record: 2 + 1 + 1 + nq + 1 */
+    int n_sig;                 /* doubles per signal record: n_pos + 1 + 1 + nq + 1 */
+    int n_pos;                 /* entries of the task point's position: 2 (planar robot) or 3 (spatial) */
     /* controller */
     int kind;
     pm_step_fn step;           /* kind C: <robot>_pvfc_step */
@@ -128,7 +129,8 @@ static int pm_sample(pm_loop *L, const pm_records *r, long row, double *x_meas, 
     if (r->sig) {
         double *sig = r->sig + (size_t)row * (size_t)L->n_sig;
         arg[0] = L->x; arg[1] = L->x + nq; arg[2] = L->p; arg[3] = L->wall;
-        res[0] = sig; res[1] = sig + 2; res[2] = sig + 3; res[3] = sig + 4; res[4] = sig + 4 + nq;
+        const int np = L->n_pos;
+        res[0] = sig; res[1] = sig + np; res[2] = sig + np + 1; res[3] = sig + np + 2; res[4] = sig + np + 2 + nq;
         if (L->signals(arg, res, L->signals_iw, L->signals_w, 0)) return pm_fail(L, -2);
     }
     return 0;
