@@ -46,7 +46,7 @@ class Wall:
     d: float
 
     @classmethod
-    def from_line(cls, line: tuple[float, float, float], k: float, d: float) -> "Wall":
+    def from_line(cls, line: tuple[float, ...], k: float, d: float) -> "Wall":
         """The line a x + b y = c, contact where a x + b y < c."""
         a, b, c = line
         return cls(normal=(a, b), offset=c / math.hypot(a, b), k=k, d=d)
@@ -270,7 +270,7 @@ def _wall_line(wr: _Reader, k: float, d: float) -> Wall:
     for key in ("point", "offset"):
         if key in wr.table:
             wr.fail("belongs with normal; line = [a, b, c] places the wall on its own", key)
-    return Wall.from_line(line, k, d)  # type: ignore[arg-type]
+    return Wall.from_line(line, k, d)
 
 
 def _wall_plane(wr: _Reader, spec: RobotSpec, k: float, d: float) -> Wall:
@@ -281,7 +281,8 @@ def _wall_plane(wr: _Reader, spec: RobotSpec, k: float, d: float) -> Wall:
                 f"({list(normal)})", "normal")
     if space == 2 and len(normal) == 3:
         if normal[2] != 0.0:
-            wr.fail(f"a {spec.kind} robot's wall is a line in x-y: nz must be 0, got {list(normal)}", "normal")
+            wr.fail(f"robot {spec.name!r} is planar, its wall a line in x-y: nz must be 0, got {list(normal)}",
+                    "normal")
         normal = normal[:2]
     if math.sqrt(sum(v * v for v in normal)) == 0.0:
         wr.fail(f"must be a nonzero vector, got {list(normal)}", "normal")

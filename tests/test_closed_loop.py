@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from pvfc.codegen.cbuild import CController
-from pvfc.modeling.plant import Plant
+from pvfc.modeling.plant import Plant, wall_vector
 from pvfc.modeling.start import start_configuration
 
 H = 1e-3
@@ -16,7 +16,7 @@ def closed_loop(spec, controller, lib, gamma: float, seconds: float):
     c.params.gamma_nominal = gamma
     dyn = Plant(controller.model).dynamics
     fns = controller.model.functions()
-    no_wall = np.array([0.0, 1.0, 1.0, 0.0, 0.0, 0.0])
+    no_wall = wall_vector(False, (1.0, 1.0), 0.0, 0.0, 0.0)
     m = spec.nq
 
     def f(x, T):

@@ -17,7 +17,7 @@ from conftest import PARALLEL_ROBOTS, random_states
 from pvfc.cli import main
 from pvfc.modeling.checks import design_report, segment_distance
 from pvfc.modeling.controller import Controller
-from pvfc.modeling.plant import Plant
+from pvfc.modeling.plant import WALL_PARAMS, Plant
 from pvfc.modeling.spec import SpecError, builtin_spec_path, parse_spec
 from pvfc.modeling.start import start_configuration
 from pvfc.modeling.variables import BAD_SAMPLE_MASK, STATUS_INVALID_INPUT, parameter_slices, parameter_vector_default
@@ -132,7 +132,7 @@ def test_the_books_credit_gravity_and_conserve_the_augmented_energy(robot, specs
     h = 0.01
     for q0, dq0, _, _ in random_states(spec, rng, 10, speed=0.3):
         T = np.array(spec.T_min) + rng.uniform(0.2, 0.8, spec.nt) * (np.array(spec.T_max) - np.array(spec.T_min))
-        q1, dq1 = (np.array(v).ravel() for v in rk4(q0, dq0, T, h, np.zeros(6)))
+        q1, dq1 = (np.array(v).ravel() for v in rk4(q0, dq0, T, h, np.zeros(len(WALL_PARAMS))))
         ke = [0.5 * dq @ np.array(fns["mass"](q)) @ dq for q, dq in ((q0, dq0), (q1, dq1))]
         work = -T @ (np.array(fns["lengths"](q1)).ravel() - np.array(fns["lengths"](q0)).ravel())
         dU = float(fns["potential"](q1)) - float(fns["potential"](q0))

@@ -261,7 +261,7 @@ def test_a_float_controller_keeps_its_augmented_energy(robot, specs, c_libraries
     sample on the seed: in 60 s the seed lost 2.1e-3 of 1 J, pointmass4 1.4e-3 of 0.5 J, spatial8 6.9e-3 of
     3 J; 12 % an hour on the seed."""
     from pvfc.codegen.cbuild import CController
-    from pvfc.modeling.plant import Plant
+    from pvfc.modeling.plant import WALL_PARAMS, Plant
     from pvfc.modeling.robot import robot_model
 
     spec = specs[robot]
@@ -270,7 +270,7 @@ def test_a_float_controller_keeps_its_augmented_energy(robot, specs, c_libraries
     h = float(spec.controller.period)
     q, dq = np.array(start_configuration(spec), dtype=float), np.zeros(spec.nq)
     assert c.init(q, dq) == 0
-    ebar, wall = float(c.params.Ebar), np.zeros(6)
+    ebar, wall = float(c.params.Ebar), np.zeros(len(WALL_PARAMS))
     worst = 0.0
     for _ in range(int(round(20.0 / h))):
         assert c.step(q, dq, h) & BAD_SAMPLE_MASK == 0

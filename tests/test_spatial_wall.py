@@ -3,8 +3,8 @@ scenario syntax, the spatial8_wall scenario's verdicts and the plant FMU's pose 
 from __future__ import annotations
 
 import math
-import zipfile
 import xml.etree.ElementTree as ET
+import zipfile
 
 import casadi as ca
 import numpy as np
@@ -55,7 +55,8 @@ def test_the_plane_walls_force_is_the_spring_damper_law_along_the_3d_normal(spat
         np.testing.assert_allclose(f_wall, f_ref, rtol=1e-12, atol=1e-12)
         assert float(e_wall[0]) == pytest.approx(e_ref, rel=1e-12, abs=1e-15)
         # the force enters the dynamics as the generalised force J^T f = (f, 0, 0, 0) on the reference point
-        ddq_off = np.array(plant.dynamics(q, dq, np.zeros(spec.nt), wall_vector(False, tuple(normal), offset, K, D))[0]).ravel()
+        off = wall_vector(False, tuple(normal), offset, K, D)
+        ddq_off = np.array(plant.dynamics(q, dq, np.zeros(spec.nt), off)[0]).ravel()
         generalised = np.array(mass(q)) @ (ddq - ddq_off)
         np.testing.assert_allclose(generalised, np.concatenate([f_ref, np.zeros(3)]), atol=1e-9)
         touching += bool(np.any(f_ref != 0.0))
@@ -135,7 +136,8 @@ def test_the_scenario_plane_is_placed_by_a_point_or_an_offset(spatial):
 
 @pytest.mark.parametrize(("robot", "wall", "message"), [
     ("seed", {"normal": [1.0, 1.0, 0.5], "point": [0.5, 0.5], "k": K, "d": D},
-     r"scenario\.s\.wall\.normal: a serial robot's wall is a line in x-y: nz must be 0, got \[1\.0, 1\.0, 0\.5\]"),
+     r"scenario\.s\.wall\.normal: robot 'seed' is planar, its wall a line in x-y: nz must be 0, "
+     r"got \[1\.0, 1\.0, 0\.5\]"),
     ("planar4", {"normal": [0.0, 1.0, 1.0], "offset": 0.0, "k": K, "d": D}, r"wall\.normal: .*nz must be 0"),
     ("spatial8", {"normal": [0.0, 0.0, 0.0], "point": [0.0, 0.0, 2.5], "k": K, "d": D},
      r"scenario\.s\.wall\.normal: must be a nonzero vector, got \[0\.0, 0\.0, 0\.0\]"),
@@ -143,7 +145,8 @@ def test_the_scenario_plane_is_placed_by_a_point_or_an_offset(spatial):
     ("spatial8", {"normal": [1.0, 0.0], "offset": 1.0, "k": K, "d": D},
      r"wall\.normal: must have 3 entries \(nx, ny, nz\), got 2"),
     ("spatial8", {"normal": [1.0, 0.0, 0.0], "point": [0.0, 2.5], "k": K, "d": D}, r"wall\.point: must have 3 entries"),
-    ("spatial8", {"normal": [1.0, 0.0, 0.0], "k": K, "d": D}, r"scenario\.s\.wall: with normal, give exactly one of point"),
+    ("spatial8", {"normal": [1.0, 0.0, 0.0], "k": K, "d": D},
+     r"scenario\.s\.wall: with normal, give exactly one of point"),
     ("spatial8", {"normal": [1.0, 0.0, 0.0], "offset": 0.0, "point": [0.0, 0.0, 0.0], "k": K, "d": D},
      r"wall: with normal, give exactly one of point"),
     ("spatial8", {"line": [1.0, 0.0, 0.0], "normal": [1.0, 0.0, 0.0], "k": K, "d": D}, r"wall: give either line"),
