@@ -63,7 +63,8 @@ def csv_layout(spec: RobotSpec) -> list[tuple[str, int]]:
     ports = [p for p in itf.output_ports() if not p.flags]
     flags = [p for p in itf.output_ports() if p.flags]
     return ([("t", 1), ("q", spec.nq), ("dq", spec.nq)] + [(p.name, dims[p.size]) for p in ports]
-            + [(name, dims[size]) for name, size, _ in DERIVED_COLUMNS if spec.space == 3 or name not in SPATIAL_COLUMNS]
+            + [(name, dims[size]) for name, size, _ in DERIVED_COLUMNS
+               if spec.space == 3 or name not in SPATIAL_COLUMNS]
             + [(p.name, 1) for p in flags])
 
 

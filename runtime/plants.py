@@ -113,7 +113,8 @@ class FMUPlant(PlantStepper):
         # the wall vector's entries by FMU name; a planar robot's FMU has no wall_nz (its plant ignores it)
         self._wall_names = tuple(itf.fmu_name(p) for p in itf.WALL)
         self._wall_exposed = {itf.fmu_name(p) for p in itf.wall_ports(spec)}
-        self.fmi = FmuInstance(fmu_path, f"{spec.name}_plant", self._in + self._out + [n for n in self._wall_names if n in self._wall_exposed])
+        wall = [name for name in self._wall_names if name in self._wall_exposed]
+        self.fmi = FmuInstance(fmu_path, f"{spec.name}_plant", self._in + self._out + wall)
         self.substeps = substeps
 
     def start(self, x, T_address, h, wall):
