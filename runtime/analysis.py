@@ -18,6 +18,8 @@ from pvfc.modeling.robot import robot_model
 from pvfc.modeling.spec import RobotSpec
 from pvfc.modeling.variables import parameter_size, parameter_slices
 
+from .orientation import Orientation, orientation_of
+
 if TYPE_CHECKING:
     from .master import Trace
 
@@ -89,6 +91,10 @@ class Analyzer:
     def values(self, p: np.ndarray) -> dict[str, float]:
         """Every scalar parameter's value by name (per-cable ones: their first entry)."""
         return {name: self.value(p, name) for name in self.slices}
+
+    def orientation(self, p: np.ndarray) -> Orientation | None:
+        """The orientation coordinates and target of a platform at the parameters p (None: no orientation)."""
+        return orientation_of(self.spec.kind, self.values(p))
 
     def revolution_center(self, p: np.ndarray) -> tuple[float, float]:
         """The centre the laps are counted around, in the coordinates of `revolution_xy`."""

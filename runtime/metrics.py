@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from .orientation import Orientation
 from .streaming import (
     LIMIT_TOL,
     EnergyStats,
@@ -18,11 +19,12 @@ from .streaming import (
     TensionStats,
     alignment_metrics,
     last_revolution,
+    orientation_metrics,
     revolution_tracking,
 )
 
 __all__ = ["LIMIT_TOL", "compute_metrics", "tension_metrics", "energy_metrics", "last_revolution",
-           "tracking_metrics", "alignment_metrics", "gamma_metrics"]
+           "tracking_metrics", "alignment_metrics", "gamma_metrics", "orientation_metrics"]
 
 
 def tension_metrics(t: np.ndarray, T: np.ndarray, T_min: np.ndarray, T_max: np.ndarray,
@@ -56,11 +58,12 @@ def gamma_metrics(gamma: np.ndarray, box: tuple[np.ndarray, np.ndarray], paper: 
 
 def compute_metrics(sig: dict[str, np.ndarray], T_min: np.ndarray, T_max: np.ndarray,
                     center: tuple[float, float], gamma_nominal: float,
-                    window_seconds: float = 60.0) -> dict[str, float]:
-    """All metrics of a whole run (StreamingMetrics over one chunk; the tail is the whole run)."""
+                    window_seconds: float = 60.0, orientation: Orientation | None = None) -> dict[str, float]:
+    """All metrics of a whole run (StreamingMetrics over one chunk; the tail is the whole run). orientation: a
+    platform's (sig then needs "q"; the result gets the orientation_error_* keys)."""
     t = np.asarray(sig["t"])
     h = float(t[1] - t[0]) if t.size > 1 else 1.0  # only sizes a finite tail: irrelevant here
     acc = StreamingMetrics(h if h > 0 and math.isfinite(h) else 1.0, T_min, T_max, center, gamma_nominal,
-                           tail_seconds=math.inf, window_seconds=window_seconds)
+                           tail_seconds=math.inf, window_seconds=window_seconds, orientation=orientation)
     acc.update(sig)
     return acc.result()

@@ -103,8 +103,9 @@ def scenario_entry(result: ScenarioResult) -> dict[str, Any]:
     entry["description"] = result.scenario.description
     entry["expect"] = list(result.scenario.expect)
     entry["verdicts"] = result.verdicts
-    entry["tolerances"] = {name: result.tolerances.get(name, result.scenario.tolerance(name)) for name in
-                           ("passivity", "tracking", "energy_drift", "energy_growth")}
+    names = ("passivity", "tracking", "energy_drift", "energy_growth") + (
+        ("orientation",) if "orientation_error_final" in m else ())  # only a platform has an orientation
+    entry["tolerances"] = {name: result.tolerances.get(name, result.scenario.tolerance(name)) for name in names}
     entry["record_every"] = result.record_every
     entry["duration"] = result.scenario.duration
     entry["period"] = result.scenario.period
@@ -138,6 +139,7 @@ class _ScenarioView:
         self.passed = entry["passed"]
         self.verdicts = entry["verdicts"]
         self.record_every = entry.get("record_every", 1)
+        self.has_orientation = "orientation_error_final" in entry  # a platform
         self.plots = [(k, Path(p).relative_to(out_dir).as_posix() if Path(p).is_absolute() else Path(p).name)
                       for k, p in plots.items()]
 
@@ -181,7 +183,8 @@ def render_report(spec: RobotSpec, data: dict[str, Any], plots: dict[str, dict[s
                                     if v.get("value") is not None]
     drift_plots = [(kind, Path(p).name) for kind, p in plots.get("energy drift", {}).items()]
     sweep_plot = Path(plots["sweep"]["sweep"]).name if "sweep" in plots else None
-    return template_env().get_template("report.md.j2").render(
+    orientation = any(v.has_orientation for v in views)
+    return template_env().get_template("report.md.j2").render(orientation=orientation,
         banner=data["generator"], robot=spec.name, description=spec.description, backend=data["backend"],
         plant=data["plant"], scenario_source=data["scenario_file"], scenarios=views,
         all_passed=data["all_passed"], sweep=sweep_view, drift_plots=drift_plots, sweep_plot=sweep_plot)

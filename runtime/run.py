@@ -216,7 +216,8 @@ class Runner:
         p, wall = scenario.parameter_vector(self.spec), scenario.wall_vector()
         n_samples = scenario.n_steps + 1
         T_min, T_max = a.limits(p)
-        metrics = StreamingMetrics(scenario.period, T_min, T_max, a.revolution_center(p), a.value(p, "gamma_nominal"))
+        metrics = StreamingMetrics(scenario.period, T_min, T_max, a.revolution_center(p), a.value(p, "gamma_nominal"),
+                                   orientation=a.orientation(p))
         collector = Collector(a, p, wall, n_samples, record_stride(n_samples, self.options.record_every), metrics)
         rows = min(self.options.chunk, n_samples)
         stepper = self.stepper(scenario, rows)
@@ -240,7 +241,7 @@ class Runner:
         T_min, T_max = a.limits(trace.p)
         xr, yr = a.revolution_xy(trace.p, trace.q, sig["x"], sig["y"])
         metrics = compute_metrics({**sig, "x": xr, "y": yr}, T_min, T_max, a.revolution_center(trace.p),
-                                  a.value(trace.p, "gamma_nominal"))
+                                  a.value(trace.p, "gamma_nominal"), orientation=a.orientation(trace.p))
         metrics["wall_time"] = trace.wall_time
         metrics["real_time_factor"] = scenario.duration / trace.wall_time if trace.wall_time > 0 else float("inf")
         tolerances = scenario.tolerances_at(a.values(trace.p))

@@ -155,8 +155,12 @@ DEFAULT_TOLERANCES = {
     "energy_growth": 1e-3,  # x Ebar / 1 J: max over the last minute above the max over the first ("no energy growth")
     "tracking": 5e-3,    # x path size / 0.5 m: final distance to the path ("tracks the path")
     "energy_drift": 1e-2,  # x Ebar / 1 J: |E_final - E_initial| ("energy conserved")
+    # rad, not scaled (an angle has no robot size): a platform's final orientation error and its RMS over the
+    # last revolution ("tracks the path"). 0.01 rad (0.57 deg): the shipped platform runs that track leave at most
+    # 3e-4 rad with ideal sensors and 2.4e-3 rad with noise, lag and delay (docs/verify.md)
+    "orientation": 1e-2,
 }
-TOLERANCE_UNITS = {"passivity": "J", "energy_growth": "J", "tracking": "m", "energy_drift": "J"}
+TOLERANCE_UNITS = {"passivity": "J", "energy_growth": "J", "tracking": "m", "energy_drift": "J", "orientation": "rad"}
 REFERENCE_EBAR = 1.0        # J
 
 
@@ -164,7 +168,7 @@ def default_tolerance(name: str, values: Mapping[str, float] | None = None) -> f
     """DEFAULT_TOLERANCES[name] at the scale of the parameter `values` (Ebar, the field's radius); None or a
     missing value: the reference scale."""
     base = DEFAULT_TOLERANCES[name]
-    if values is None:
+    if values is None or TOLERANCE_UNITS[name] == "rad":  # an angle has no robot scale
         return base
     if TOLERANCE_UNITS[name] == "m":
         return base * path_size(values) / REFERENCE_PATH_SIZE

@@ -8,9 +8,10 @@ extreme, counts, first violation time, values at sample 0, final values, the pas
 first energy window, the wall-contact energy rise and the energy-guard totals. They are running
 reductions over the chunks (NaN-propagating like numpy's min/max/argmax on the whole arrays).
 
-Tail metrics: the last revolution (tracking error RMS/max, its duration, completed_revolution) and the
-alignment mean/min over it are computed on the tail buffer, i.e. the last `tail_seconds` of t, x, y,
-path_distance, alignment and E_stored (ceil(tail_seconds / h) + 1 samples, and never more than
+Tail metrics: the last revolution (tracking error RMS/max, its duration, completed_revolution), the
+alignment mean/min over it and, for a platform, its orientation error RMS/max over it are computed on the tail
+buffer, i.e. the last `tail_seconds` of t, x, y, path_distance, alignment, E_stored (and the orientation
+error) (ceil(tail_seconds / h) + 1 samples, and never more than
 TAIL_MAX_SAMPLES: 120 s at 10 kHz, 58 MB; a faster loop's tail covers 120 s x 1e-4 / h),
 NOT on the whole run when the run is longer than the tail. The last energy window (its max of E_stored)
 is computed on the tail when the tail covers it, else on maxima of blocks of consecutive samples
@@ -37,6 +38,8 @@ from pvfc.modeling.variables import (
     STATUS_TENSION_CLIPPED,
 )
 
+from .orientation import Orientation
+
 # Tension excess (N) that counts as outside the limits rather than round-off: the controller's own
 # per-cable tolerance, min(CLIP_TOL, CLIP_TOL_REL x (T_max_i - T_min_i)) (status bit 32).
 LIMIT_TOL = CLIP_TOL
@@ -45,7 +48,10 @@ LIMIT_TOL = CLIP_TOL
 REQUIRED_KEYS = ("t", "T", "E_stored", "E_aug", "E_wall", "x", "y", "path_distance", "alignment", "gamma",
                  "gamma_min", "gamma_max", "gamma_paper", "gamma_ball", "status")
 TAIL_KEYS = ("t", "x", "y", "path_distance", "alignment", "E_stored")
-# Bound of the tail buffer, whatever the period: 120 s at 10 kHz (6 doubles a sample: 58 MB).
+# A platform's tail also holds its orientation error (from the chunk's q).
+ORIENTATION_TAIL_KEY = "orientation_error"
+# Bound of the tail buffer, whatever the period: 120 s at 10 kHz (6 doubles a sample, 7 for a platform: 58 MB,
+# 67 MB).
 TAIL_MAX_SAMPLES = 1_200_001
 # Blocks the last energy window is kept in when the tail does not cover it.
 WINDOW_BLOCKS = 16384
@@ -107,6 +113,17 @@ def alignment_metrics(cos: np.ndarray, mask: np.ndarray) -> dict[str, float]:
         "alignment_final": float(cos[-1]) if np.isfinite(cos[-1]) else math.nan,
         "alignment_mean_last_revolution": float(sel.mean()) if sel.size else math.nan,
         "alignment_min_last_revolution": float(sel.min()) if sel.size else math.nan,
+    }
+
+
+def orientation_metrics(err: np.ndarray, mask: np.ndarray, err_initial: float) -> dict[str, float]:
+    """Orientation error [rad] at sample 0 and at the end, its RMS and max over `mask` (the last revolution,
+    the samples tracking uses). NaN-propagating: a diverged run's NaN pose gives NaN (null in summary.json)."""
+    sel = err[mask]
+    return {
+        "orientation_error_initial": float(err_initial), "orientation_error_final": float(err[-1]),
+        "orientation_error_rms_last_revolution": float(np.sqrt(np.mean(sel ** 2))),
+        "orientation_error_max_last_revolution": float(sel.max()),
     }
 
 
@@ -389,10 +406,12 @@ class LastWindowMax:
 class StreamingMetrics:
     """Metrics of a run fed as consecutive chunks of samples (see the module docstring for which are over
     the whole run and which over the tail). h: sample period (s), sizes the tail buffer; tail_seconds may
-    be math.inf (keep everything, as compute_metrics does); window_seconds <= tail_seconds."""
+    be math.inf (keep everything, as compute_metrics does); window_seconds <= tail_seconds. orientation: a
+    platform's orientation coordinates and target (runtime/orientation.py): its chunks then need "q", and the
+    result has the orientation_error_* keys; None (serial arms, point masses): no such keys."""
 
     def __init__(self, h: float, T_min, T_max, center: tuple[float, float], gamma_nominal: float,
-                 tail_seconds: float = 120.0, window_seconds: float = 60.0):
+                 tail_seconds: float = 120.0, window_seconds: float = 60.0, orientation: Orientation | None = None):
         if not (h > 0 and math.isfinite(h)):
             raise ValueError(f"sample period h must be positive and finite, got {h}")
         if not window_seconds > 0:
@@ -402,7 +421,10 @@ class StreamingMetrics:
         self.h, self.center = float(h), (float(center[0]), float(center[1]))
         self.tail_seconds, self.window_seconds = float(tail_seconds), float(window_seconds)
         capacity = None if math.isinf(tail_seconds) else min(int(math.ceil(tail_seconds / h)) + 1, TAIL_MAX_SAMPLES)
-        self.tail = TailBuffer(TAIL_KEYS, capacity)
+        self.orientation = orientation
+        self.tail_keys = TAIL_KEYS + ((ORIENTATION_TAIL_KEY,) if orientation is not None else ())
+        self.tail = TailBuffer(self.tail_keys, capacity)
+        self._orientation0 = math.nan
         # the last energy window from the tail when it holds the whole window, else from block maxima
         covered = capacity is None or math.ceil(window_seconds / h) + 1 <= capacity
         self._last_window = None if covered else LastWindowMax(h, window_seconds)
@@ -427,10 +449,11 @@ class StreamingMetrics:
 
     def update(self, chunk: Mapping[str, np.ndarray]) -> None:
         """Feed the next consecutive samples (every key one row per sample; at least one sample)."""
-        missing = [k for k in REQUIRED_KEYS if k not in chunk]
+        required = REQUIRED_KEYS + (("q",) if self.orientation is not None else ())
+        missing = [k for k in required if k not in chunk]
         if missing:
             raise KeyError(f"chunk lacks {', '.join(missing)}")
-        c = {k: np.asarray(chunk[k]) for k in REQUIRED_KEYS}
+        c = {k: np.asarray(chunk[k]) for k in required}
         n = c["t"].shape[0] if c["t"].ndim == 1 else -1
         if n < 1:
             raise ValueError("a chunk needs a 1-D t with at least one sample")
@@ -466,7 +489,12 @@ class StreamingMetrics:
             self._removed_max = _max(self._removed_max, 0.0)
         if self._positions_finite:
             self._positions_finite = bool(np.all(np.isfinite(c["x"])) and np.all(np.isfinite(c["y"])))
-        self.tail.append({k: c[k] for k in TAIL_KEYS})
+        tail = {k: c[k] for k in TAIL_KEYS}
+        if self.orientation is not None:
+            tail[ORIENTATION_TAIL_KEY] = err = self.orientation.error(c["q"])
+            if self.n == 0:
+                self._orientation0 = float(err[0])
+        self.tail.append(tail)
         if self._last_window is not None:
             self._last_window.update(t, E)
         self.n += n
@@ -488,6 +516,8 @@ class StreamingMetrics:
             mask, full = np.ones(t.size, dtype=bool), False
         out.update(revolution_tracking(t, np.abs(tail["path_distance"]), mask, full, self._d0))
         out.update(alignment_metrics(tail["alignment"], mask))
+        if self.orientation is not None:
+            out.update(orientation_metrics(tail[ORIENTATION_TAIL_KEY], mask, self._orientation0))
         out.update(self._gamma.result())
         # Max of E_stored over the first window (t < t0 + window) and over the last (t > t_end - window,
         # from the tail); growth = last - first. A run shorter than two windows has overlapping windows.

@@ -59,8 +59,19 @@ def _tracks(m, tol):
         return False, (f"final distance to the path {e:.3g} m (allowed {lim:.3g}), but no full revolution at "
                        f"the end of the run: the robot stopped, strayed, or the run is shorter than a revolution")
     rms = m["tracking_error_rms_last_revolution"]
-    return e <= lim and rms <= lim, (f"final distance to the path {e:.3g} m, RMS over the last revolution "
-                                     f"{rms:.3g} m (allowed {lim:.3g})")
+    ok = e <= lim and rms <= lim
+    detail = f"final distance to the path {e:.3g} m, RMS over the last revolution {rms:.3g} m (allowed {lim:.3g})"
+    if "orientation_error_final" not in m:  # a serial arm or a point mass: no orientation to hold
+        return ok, detail
+    # a platform tracks the path only at its target orientation (NaN, a diverged pose, fails)
+    a, a_rms, a_lim = m["orientation_error_final"], m["orientation_error_rms_last_revolution"], tol("orientation")
+    a_ok = a is not None and a_rms is not None and a <= a_lim and a_rms <= a_lim
+    return ok and a_ok, (f"{detail}; final orientation error {_num(a)} rad, RMS over the last revolution "
+                         f"{_num(a_rms)} rad (allowed {a_lim:.3g})")
+
+
+def _num(v) -> str:
+    return "n/a" if v is None or not math.isfinite(v) else f"{v:.3g}"
 
 
 def _conserved(m, tol):
@@ -90,7 +101,9 @@ VERDICTS: dict[str, Verdict] = {v.name: v for v in (
     Verdict("gains energy", "the stored energy rises above its start by more than the passivity tolerance "
             "(what a run without the energy books and guard shows)", _gains_energy),
     Verdict("tracks the path", "a full revolution round the path at the end of the run, and the final "
-            "end-effector distance to the path and its RMS over that revolution within the tracking tolerance",
+            "end-effector (reference point) distance to the path and its RMS over that revolution within the tracking "
+            "tolerance; for a platform also its orientation error, final and RMS over that revolution, within the "
+            "orientation tolerance [rad]",
             _tracks),
     Verdict("energy conserved", "|stored energy final - initial| within the energy-drift tolerance", _conserved),
     Verdict("gamma adapted", "adaptive mode moved gamma off gamma_nominal at least once", _adapted),

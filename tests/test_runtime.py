@@ -456,10 +456,10 @@ def test_default_tolerances_scale_with_ebar_and_the_path(seed_spec):
     big, own = sf.select(["big"])[0], sf.select(["own"])[0]
     seed_scale = {"Ebar": 1.0, "radius": 0.5}
     assert big.tolerances_at(seed_scale) == {"passivity": 1e-6, "energy_growth": 1e-3, "tracking": 5e-3,
-                                             "energy_drift": 1e-2}
+                                             "energy_drift": 1e-2, "orientation": 1e-2}
     large = {"Ebar": 100.0, "radius": 5.0}
     assert big.tolerances_at(large) == pytest.approx({"passivity": 1e-4, "energy_growth": 0.1, "tracking": 5e-2,
-                                                      "energy_drift": 1.0})
+                                                      "energy_drift": 1.0, "orientation": 1e-2})  # rad: no scale
     assert own.tolerance("passivity", large) == 1e-6
     assert big.tolerance("tracking", {"radius_x": 1.0, "radius_y": 0.25}) == pytest.approx(1e-2)  # larger axis
     # a rise of 5e-5 J: round-off for a robot holding 100 J, a failure for one holding 1 J
