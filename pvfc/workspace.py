@@ -26,10 +26,11 @@ def plot(spec, wm, path: Path) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib import patheffects
 
     from pvfc.runtime.plots import _save
 
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 5.4), width_ratios=(1.2, 1))
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 6.0), width_ratios=(1.2, 1))
     X, Y = np.meshgrid(wm.xs, wm.ys)
     levels = np.linspace(0.0, max(float(np.nanmax(wm.margin)), 1e-6), 11)
     cf = ax.contourf(X, Y, np.where(wm.margin > 0, wm.margin, np.nan), levels=levels, cmap="viridis")
@@ -39,7 +40,9 @@ def plot(spec, wm, path: Path) -> Path:
     lost = np.where(wm.margin <= 0, 1.0, np.nan)
     ax.contourf(X, Y, lost, levels=[0.5, 1.5], colors=["0.85"])
     closed = np.vstack([wm.path, wm.path[:1]])
-    ax.plot(closed[:, 0], closed[:, 1], "w--", lw=1.5, label="path")
+    # white over the colour map, with a dark outline so its legend entry shows on the legend's white too
+    ax.plot(closed[:, 0], closed[:, 1], "w--", lw=1.5, label="path",
+            path_effects=[patheffects.Stroke(linewidth=3.0, foreground="0.15"), patheffects.Normal()])
     for a, b in zip(wm.anchors, wm.attachments):
         ax.plot([a[0], b[0]], [a[1], b[1]], color="0.3", lw=0.8)
     ax.plot(wm.anchors[:, 0], wm.anchors[:, 1], "k^", ms=7, label="cable anchors")
@@ -51,7 +54,8 @@ def plot(spec, wm, path: Path) -> Path:
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(f"{spec.name}: wrench closure (grey: lost, blank: unreachable)")
-    ax.legend(fontsize=8, loc="upper left")
+    # below the map, not over it: a legend inside would hide an anchor or part of the path
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=3, frameon=False)
     s = np.linspace(0.0, 360.0, wm.path.shape[0], endpoint=False)
     bx.fill_between(s, wm.gamma_lo, wm.gamma_hi, where=wm.gamma_lo <= wm.gamma_hi, color="C0", alpha=0.25,
                     label="exact box interval")
@@ -69,7 +73,7 @@ def plot(spec, wm, path: Path) -> Path:
     bx.set_xlabel("position along the path [deg from its first point]")
     bx.set_ylabel("gamma")
     bx.set_title("gamma inside the box, from rest on the path")
-    bx.legend(fontsize=8, loc="lower left")
+    bx.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, frameon=False)
     fig.tight_layout()
     return _save(fig, path)
 
