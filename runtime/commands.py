@@ -192,7 +192,7 @@ def _run(args: argparse.Namespace) -> int:
         if not args.no_plots:
             T_min, T_max = runner.analyzer.limits(res.p)
             plots[sc.name] = plot_run(spec, sc.name, res.signals, res.p, res.wall, T_min, T_max, out,
-                                      args.plot_format)
+                                      args.plot_format, res.metrics, res.tolerances)
         # the kept samples are written: keep only what the cross-scenario energy plot needs
         res.signals = {key: res.signals[key] for key in ("t", "E_stored", "E_removed_total")}
     if not args.no_plots:
