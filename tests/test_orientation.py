@@ -113,7 +113,10 @@ def test_last_revolution_rms_and_max():
 def test_streamed_in_chunks_equals_the_whole_run(seed):
     rng = np.random.default_rng(seed)
     h, n = 0.05, 2000
-    sig = planar_platform_signals(rng, n, h, lambda t: 0.3 * np.sin(t) * np.exp(-t / 20) + 0.01 * rng.standard_normal(t.size))
+    def error(t):
+        return 0.3 * np.sin(t) * np.exp(-t / 20) + 0.01 * rng.standard_normal(t.size)
+
+    sig = planar_platform_signals(rng, n, h, error)
     o = Orientation("planar_platform", (3.0,))
     want = compute_metrics(sig, T_MIN, T_MAX, CENTER, 1.0, window_seconds=4.0, orientation=o)
     sm = StreamingMetrics(h, T_MIN, T_MAX, CENTER, 1.0, tail_seconds=60.0, window_seconds=4.0, orientation=o)
