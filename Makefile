@@ -48,13 +48,17 @@ lint: venv
 typecheck: venv
 	$(VENV)/bin/mypy $(TYPED)
 
+# pytest-xdist: one worker per core (TEST_JOBS=1 for a serial run); tests sharing a module fixture stay together.
+TEST_JOBS ?= auto
+PYTEST := $(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup
+
 test: venv lint typecheck
-	$(PY) -m pytest -q
+	$(PYTEST)
 
 # Everything but the tests marked slow (long runs, FMU and cross builds): about 80 s on 2 cores, most of it
 # building the five robots' C controllers and the sympy oracle once per session.
 test-fast: venv
-	$(PY) -m pytest -q -m "not slow"
+	$(PYTEST) -m "not slow"
 
 # The C controller's fuzz and closed-loop campaigns (tests/test_fuzz.py) at a size worth a coffee: 200,000
 # random samples per robot and precision, 60 s of closed loop per robot with 1 % bad samples.

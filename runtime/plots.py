@@ -128,6 +128,25 @@ def _wall_line(ax, normal: np.ndarray, offset: float, label: str | None) -> None
     ax.plot(base[0] + s * along[0], base[1] + s * along[1], color="C1", lw=2, label=label)
 
 
+def _wall_trace(ax, wall_nd: tuple[np.ndarray, float], view: tuple[int, int], target: np.ndarray,
+                space: int) -> None:
+    """The wall in a view: its line in the plane, or for a spatial robot the plane's trace in the plane of
+    the projection through the target path's mean of the dropped coordinate (a tilted plane is no line in
+    a projection); nothing where the plane is parallel to the view."""
+    n_hat = wall_nd[0] / np.linalg.norm(wall_nd[0])  # the offset is along the unit normal
+    offset = wall_nd[1]
+    label = "wall"
+    for d in (d for d in range(space) if d not in view):
+        level = float(np.mean(target[:, d]))
+        offset -= n_hat[d] * level
+        if abs(n_hat[d]) > 1e-9:
+            label = f"wall at {_AXES[d]} = {level:.3g} m"
+    in_view = n_hat[list(view)]
+    norm = float(np.linalg.norm(in_view))
+    if norm > 1e-9:
+        _wall_line(ax, in_view, offset / norm, label)
+
+
 def _wall_normal(spec: RobotSpec, wall) -> tuple[np.ndarray, float] | None:
     """(normal in the robot's space, offset) of an enabled wall, None without one."""
     w = wall_values(wall)
@@ -169,11 +188,7 @@ def plot_path(spec: RobotSpec, sig, p, wall, title: str, path: Path) -> Path:
         ax.plot(closed[:, i], closed[:, j], "k--", lw=0.9, zorder=4, label="target path")
         _draw_markers(ax, pts[:, i], pts[:, j])
         if wall_nd is not None:
-            dropped = [d for d in range(spec.space) if d not in (i, j)]
-            # a plane shows as a line in a projection along a direction it contains
-            n_hat = wall_nd[0] / np.linalg.norm(wall_nd[0])  # the offset is along the unit normal
-            if not dropped or abs(n_hat[dropped[0]]) < 1e-9:
-                _wall_line(ax, n_hat[[i, j]], wall_nd[1], "wall")
+            _wall_trace(ax, wall_nd, (i, j), target, spec.space)
         ax.set_xlim(lo[i], hi[i])
         ax.set_ylim(lo[j], hi[j])
         ax.set_aspect("equal")

@@ -171,7 +171,16 @@ _SLOW_TESTS = {"test_guarded_run_never_exceeds_ebar_and_the_papers_law_gains_ene
                "test_tutorial_robot_passes_its_design_check", "test_a_new_port_reaches_every_layer"}
 
 
+def _uses_a_module_fixture(item) -> bool:
+    defs = getattr(getattr(item, "_fixtureinfo", None), "name2fixturedefs", {})
+    return any(fd.scope == "module" for fds in defs.values() for fd in fds)
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.path.name in _SLOW_MODULES or item.originalname in _SLOW_TESTS:
             item.add_marker(pytest.mark.slow)
+        # `--dist loadgroup`: the tests sharing a module-scoped fixture (an FMU, a firmware image, the bench's
+        # run, a sympy oracle) run on one worker, so it is built once; the others go wherever a worker is free
+        if _uses_a_module_fixture(item):
+            item.add_marker(pytest.mark.xdist_group(item.path.stem))

@@ -687,8 +687,14 @@ def test_converted_spatial_model_generates_and_verifies(tmp_path, capsys):
                  "--out", str(spec)]) == 0
     assert main(["generate", "--robot", str(spec), "--out", str(tmp_path / "gen")]) == 0
     assert (tmp_path / "gen" / "spatial8_pvfc.c").exists()
+    # through the default backend, the controller FMU built from the converted spec; a short scenario (the
+    # spec's own 10 s run is test_the_default_verify_scenario_of_a_converted_model_has_no_bad_samples's)
+    (tmp_path / "spatial_scenarios.toml").write_text(
+        'robot = "spatial8"\n\n[scenario.spatial_short]\ndescription = "the converted spec, 0.5 s"\n'
+        'duration = 0.5\nexpect = ["tensions inside limits", "passive", "no bad samples"]\n')
     assert main(["verify", "--robot", str(spec), "--out", str(tmp_path / "verify"), "--quiet", "--no-plots"]) == 0
     assert "all at their expected verdicts" in capsys.readouterr().out
+    assert "spatial_short" in (tmp_path / "verify" / "summary.json").read_text()
 
 
 @pytest.mark.slow
