@@ -1,0 +1,525 @@
+"""Every command output and measured figure quoted in docs/ and README.md is either produced by a test here
+(or elsewhere in tests/) that runs it and compares, or marked illustrative with why (rule: tests/docs_markers.py).
+
+The checking tests run the documented commands as written, from a scratch directory that links the
+repository's examples/ and tests/ data (so paths print as in the docs), and compare with the quoted block:
+words exactly (names, verdicts, the shape of each line), integers exactly (counts of samples, of points),
+other numbers to REL relative (round-off figures below FLOOR are equal), lines that carry machine timings
+ignored. The Python examples of docs/fmu.md and docs/python-api.md run as they are written, with the
+pinned fmpy, and print what the page shows.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from docs_markers import FENCE, MARKER, figures, known_tests, problems  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+PAGES = sorted((ROOT / "docs").glob("*.md")) + [ROOT / "README.md"]
+VENV_BIN = ROOT / ".venv" / "bin"
+THIS = Path(__file__).name
+
+REL = 2e-3     # printed figures have 3 to 6 significant digits: a drift of 0.2 % is a change worth a doc update
+FLOOR = 1e-12  # round-off figures (an energy rise of 1.11e-16 J) differ between compilers: both below is equal
+NUM = re.compile(r"(?<![\w.])[-+]?(?:\d[\d,]*\.?\d*(?:e[-+]?\d+)?|inf|nan)(?![\w])", re.I)
+TIMING = re.compile(r"simulated in .* of loop wall time|^TIME ")
+# pvfc verify's table and verdicts, for pages that leave out the design check before them (and say so)
+VERDICTS_ONLY = re.compile(TIMING.pattern + r"|^design check of |^  ")
+
+
+# ---------------------------------------------------------------------------------------------- the marker rule
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.relative_to(ROOT).as_posix())
+def test_every_output_and_figure_is_marked(page: Path) -> None:
+    msgs = problems(page.relative_to(ROOT).as_posix(), page.read_text(encoding="utf-8"),
+                    known_tests(ROOT / "tests"))
+    assert not msgs, "\n".join(msgs)
+
+
+SYNTHETIC = """# A page
+
+The step takes 0.26 us on this laptop.
+
+<!-- illustrative: one machine -->
+The step takes 0.31 us there.
+
+| robot | margin |
+|---|---|
+| seed | 2.253 N |
+
+<!-- checked: test_docs_outputs.py::test_no_such_test -->
+```
+T in [1.6016, 3.3494] N
+```
+
+```sh
+pvfc generate   # commands need no marker
+```
+
+<!-- illustrative: -->
+```text
+abbreviated
+```
+
+A tolerance of 1e-9 N and a link of 0.6 m are no figures; `0.123 N` in code is none either.
+"""
+
+
+def test_the_marker_check_finds_what_is_missing() -> None:
+    msgs = problems("synthetic.md", SYNTHETIC, {f"{THIS}::test_the_marker_check_finds_what_is_missing"})
+    assert len(msgs) == 4, msgs
+    assert msgs[0].startswith("synthetic.md:3: paragraph (0.26 us) has no <!-- checked")
+    assert msgs[1].startswith("synthetic.md:8: table (2.253 N) has no")
+    assert msgs[2] == ("synthetic.md:13: marker names 'test_docs_outputs.py::test_no_such_test', "
+                       "which is not a test in tests/")
+    assert msgs[3] == "synthetic.md:22: illustrative marker without a test name or a reason"
+
+
+def test_what_counts_as_a_figure() -> None:
+    assert figures("tensions in [2.57, 7.03] N, 2.6e-5 m RMS") == ["2.6e-5"]  # an interval is no figure
+    assert set(figures("~70 us (~240x), 5,300 instructions, 55.0 KB")) == {
+        "~70 us", "~240x", "5,300 instructions", "55.0 KB"}
+    assert figures("the command takes about 3 s") == ["takes about 3 s"]
+    assert figures("field energy 0.0715 J at the start") == ["0.0715 J"]
+    for not_a_figure in ("a tolerance of 1e-9 N", "links of 0.6 m and 0.5 m", "a 10-s run", "T_max = 10 N",
+                         "gravity 9.81 m/s along -z", "`0.602 N` in code", "$0.257 \\times 2$ J",
+                         "600 s with noisy sensors", "1 kHz", "in 600 s"):
+        assert figures(not_a_figure) == [], not_a_figure
+
+
+def test_markers_are_comments_on_their_own_line() -> None:
+    assert MARKER.match("<!-- checked: a.py::test_b, c.py::test_d -->")
+    assert MARKER.match("<!-- illustrative: timings of one machine -->")
+    assert not MARKER.match("text <!-- illustrative: x -->")
+
+
+# ---------------------------------------------------------------------------------------- comparing outputs
+
+@dataclass(frozen=True)
+class Block:
+    """A fenced block of a page: its first line (1-based), info string, body and marker."""
+
+    line: int
+    info: str
+    body: str
+    marker: tuple[str, str] | None  # the one on the line above, if any
+
+
+def blocks(page: Path) -> list[Block]:
+    lines = page.read_text(encoding="utf-8").splitlines()
+    out: list[Block] = []
+    i = 0
+    while i < len(lines):
+        m = FENCE.match(lines[i])
+        if not m:
+            i += 1
+            continue
+        j = i + 1
+        while not (FENCE.match(lines[j]) and lines[j].strip()[0] == m.group("fence")[0]
+                   and not FENCE.match(lines[j]).group("info").strip()):
+            j += 1
+        k = i - 1
+        while k >= 0 and not lines[k].strip():
+            k -= 1
+        mk = MARKER.match(lines[k]) if k >= 0 else None
+        out.append(Block(i + 1, m.group("info").strip(), "\n".join(lines[i + 1:j]),
+                         (mk.group("kind"), mk.group("what")) if mk else None))
+        i = j + 1
+    return out
+
+
+def checked_by(page: Path, test: str) -> list[tuple[str, Block]]:
+    """(the commands of the `sh` block before it, the block) for each block of page whose marker names test."""
+    out = []
+    commands = ""
+    for b in blocks(page):
+        if b.info.split()[:1] in (["sh"], ["bash"]):
+            commands = b.body
+        elif b.marker and b.marker[0] == "checked" and f"{THIS}::{test}" in b.marker[1]:
+            first, _, rest = b.body.partition("\n")
+            if first.startswith("$ "):   # a transcript: the command, then what it prints
+                out.append((first[2:], Block(b.line, b.info, rest, b.marker)))
+            else:
+                out.append((commands, b))
+    assert out, f"{page.name}: no block is marked as checked by {test}"
+    return out
+
+
+def numbers_equal(quoted: str, actual: str) -> bool:
+    if re.fullmatch(r"[-+]?[\d,]+", quoted) and re.fullmatch(r"[-+]?[\d,]+", actual):
+        return quoted.replace(",", "") == actual.replace(",", "")   # counts: exactly
+    a, b = float(quoted.replace(",", "")), float(actual.replace(",", ""))
+    if math.isnan(a) or math.isnan(b):
+        return math.isnan(a) and math.isnan(b)
+    return a == b or (abs(a) < FLOOR and abs(b) < FLOOR) or abs(a - b) <= REL * max(abs(a), abs(b))
+
+
+def line_matches(quoted: str, actual: str) -> bool:
+    """The same words in the same order (whitespace aside), numbers to REL."""
+    q, a = quoted.split(), actual.split()
+    if len(q) != len(a):
+        return False
+    for wq, wa in zip(q, a, strict=True):
+        nq, na = NUM.findall(wq), NUM.findall(wa)
+        if NUM.sub("#", wq) != NUM.sub("#", wa) or len(nq) != len(na):
+            return False
+        if not all(numbers_equal(x, y) for x, y in zip(nq, na, strict=True)):
+            return False
+    return True
+
+
+def compare(quoted: str, actual: str, *, complete: bool = True, ignore: re.Pattern[str] = TIMING) -> list[str]:
+    """What differs between a quoted output and the actual one. A quoted line '...' stands for any lines; an
+    excerpt (complete=False) may leave out lines anywhere. Lines matching ignore are left out of both."""
+    q = [s for s in quoted.splitlines() if s.strip() and not ignore.search(s)]
+    a = [s for s in actual.splitlines() if s.strip() and not ignore.search(s)]
+    problems_: list[str] = []
+    i = 0
+    gap = not complete
+    for line in q:
+        if line.strip() == "...":
+            gap = True
+            continue
+        j = i
+        while j < len(a) and not line_matches(line, a[j]) and gap:
+            j += 1
+        if j < len(a) and line_matches(line, a[j]):
+            i, gap = j + 1, not complete
+            continue
+        near = a[i] if i < len(a) else "<end of output>"
+        problems_.append(f"quoted: {line.strip()}\n  tool:   {near.strip()}")
+        break
+    if not problems_ and complete and i < len(a):
+        problems_.append("the tool prints more lines than quoted:\n  " + "\n  ".join(a[i:]))
+    return problems_
+
+
+def test_compare_can_fail() -> None:
+    assert compare("T in [1.6016, 3.3494] N", "T in [1.6016, 3.3494] N") == []
+    assert compare("T in [1.6016, 3.3494] N", "T in [1.6017, 3.3494] N") == []          # within REL
+    assert compare("T in [1.6016, 3.3494] N", "T in [1.7016, 3.3494] N") != []
+    assert compare("7 samples", "4 samples") != []                                      # counts exactly
+    assert compare("a\nb", "a\nb\nc") != []                                             # a line left out
+    assert compare("a\n...\nc", "a\nb\nc") == []
+    assert compare("rise 1.11e-16", "rise 0.00e+00") == []                              # round-off
+    assert compare("x 1 s simulated in 0.015 s of loop wall time", "") == []            # timings ignored
+
+
+class Shell:
+    """Runs documented commands in a scratch directory that looks like the repository's root to them."""
+
+    def __init__(self, cwd: Path) -> None:
+        self.cwd = cwd
+        for name in ("examples", "tests", ".venv"):
+            if not (cwd / name).exists():
+                (cwd / name).symlink_to(ROOT / name)
+        self.env = {**os.environ, "PATH": f"{VENV_BIN}{os.pathsep}{os.environ.get('PATH', '')}",
+                    "COLUMNS": "200"}
+        self.done: dict[str, tuple[int, str]] = {}
+
+    def run(self, commands: str) -> tuple[int, str]:
+        """Exit status of the last command and stdout + stderr of all, each command run once per session."""
+        if commands not in self.done:
+            script = re.sub(r"\\\n\s*", " ", commands)
+            script = "\n".join(line.split("  #")[0] for line in script.splitlines() if line.strip())
+            proc = subprocess.run(["bash", "-c", script], cwd=self.cwd, env=self.env, capture_output=True,
+                                  text=True, timeout=900)
+            self.done[commands] = (proc.returncode, proc.stdout + proc.stderr)
+        return self.done[commands]
+
+
+@pytest.fixture(scope="module")
+def shell(tmp_path_factory: pytest.TempPathFactory) -> Shell:
+    return Shell(tmp_path_factory.mktemp("docs"))
+
+
+def check_page(shell: Shell, page: str, test: str, *, complete: bool = True, status: int | None = 0,
+               ignore: re.Pattern[str] = TIMING) -> None:
+    """Run the commands before every block of page marked as checked by test and compare with the block."""
+    for commands, block in checked_by(ROOT / page, test):
+        assert commands, f"{page}:{block.line}: no sh block with the command before the output"
+        code, out = shell.run(commands)
+        if status is not None:
+            assert code == status, f"{page}:{block.line}: {commands!r} exited with {code}:\n{out}"
+        diff = compare(block.body, out, complete=complete, ignore=ignore)
+        assert not diff, f"{page}:{block.line}: the quoted output differs from what the tool prints now:\n" \
+                         + "\n".join(diff)
+
+
+def agrees(quoted: str, value: float) -> bool:
+    """A figure quoted in prose is the value rounded to the quoted digits (one unit of the last digit of
+    room, for another compiler's rounding); '2.6e-5', '-0.8', '1,654' are all understood."""
+    text = quoted.replace(",", "")
+    mantissa, _, exponent = text.lower().partition("e")
+    decimals = len(mantissa.partition(".")[2])
+    unit = 10.0 ** (-decimals + (int(exponent) if exponent else 0))
+    return abs(float(text) - value) <= 1.0 * unit + 1e-15
+
+
+def check_phrases(page: str, phrases: dict[str, list[float]]) -> None:
+    """Each phrase is in page as written, and its numbers agree with the values the tool gives now."""
+    text = re.sub(r"\s+", " ", (ROOT / page).read_text(encoding="utf-8"))
+    bad = []
+    for phrase, values in phrases.items():
+        if phrase not in text:
+            bad.append(f"{page}: the phrase {phrase!r} is no longer in the page (update the test with it)")
+            continue
+        quoted = NUM.findall(re.sub(r"\d+-s\b|\$[^$]*\$", "", phrase))
+        assert len(quoted) == len(values), f"{phrase!r}: {quoted} vs {values}"
+        bad += [f"{page}: {phrase!r}: {q} but the tool gives {v:.6g}"
+                for q, v in zip(quoted, values, strict=True) if not agrees(q, v)]
+    assert not bad, "\n".join(bad)
+
+
+def test_agrees() -> None:
+    assert agrees("2.6e-5", 2.574e-5) and agrees("16.35", 16.353) and agrees("1,654", 1654)
+    assert not agrees("7", 4) and not agrees("14.19", 16.35) and not agrees("2.6e-5", 2.9e-5)
+
+
+# ------------------------------------------------------------------------------------------- docs/tutorial.md
+
+TUTORIAL = "docs/tutorial.md"
+
+
+@pytest.mark.slow
+def test_tutorial_generate_output(shell: Shell) -> None:
+    check_page(shell, TUTORIAL, "test_tutorial_generate_output")
+
+
+@pytest.mark.slow
+def test_tutorial_fmu_output(shell: Shell) -> None:
+    check_page(shell, TUTORIAL, "test_tutorial_fmu_output")
+
+
+def tutorial_verify(shell: Shell) -> dict:
+    """summary.json of the tutorial's pvfc verify (the FMUs it verifies built first)."""
+    for commands, _ in checked_by(ROOT / TUTORIAL, "test_tutorial_fmu_output"):
+        assert shell.run(commands)[0] == 0
+    check_page(shell, TUTORIAL, "test_tutorial_verify_output", ignore=VERDICTS_ONLY)
+    return json.loads((shell.cwd / "build/my_arm/verify/summary.json").read_text())["scenarios"]
+
+
+@pytest.mark.slow
+def test_tutorial_verify_output(shell: Shell) -> None:
+    tutorial_verify(shell)
+
+
+@pytest.mark.slow
+def test_tutorial_verify_figures(shell: Shell) -> None:
+    s = tutorial_verify(shell)
+    g1, g20, ad, wall, long_ = (s[f"my_arm_{n}"] for n in ("gamma1", "gamma20", "adaptive_gamma20", "wall", "long"))
+    check_phrases(TUTORIAL, {
+        "tensions in [2.57, 7.03] N": [g1["tension_min"], g1["tension_max"]],
+        "on the circle to 2.6e-5 m RMS": [g1["tracking_error_rms_last_revolution"]],
+        "the exact box interval is $[-8.66, 16.35]$": [],
+        "2.70 N below `T_min`": [g20["tension_excess_at_start"]],
+        "4 samples outside before": [g20["tension_violations"]],
+        "$\\gamma$ to 16.35 for 5 samples": [ad["gamma_used_min"], ad["gamma_saturated_samples"]],
+        "first contact at 2.23 s": [wall["first_contact_time"]],
+        "falls by 16 mJ": [1e3 * (wall["energy_initial"] - wall["energy_final"])],
+        "(-0.8 mJ between": [1e3 * long_["energy_growth"]],
+        "0.7 mJ removed by": [1e3 * long_["energy_removed_total"]],
+        "RMS tracking 2.8e-5 m": [long_["tracking_error_rms_last_revolution"]],
+    })
+    assert [round(x, 2) for x in g20["gamma_box_initial"]] == [-8.66, 16.35]
+
+
+@pytest.mark.slow
+def test_tutorial_design_check_failures(shell: Shell) -> None:
+    (shell.cwd / "build/my_arm").mkdir(parents=True, exist_ok=True)
+    check_page(shell, TUTORIAL, "test_tutorial_design_check_failures", status=2)
+
+
+@pytest.mark.slow
+def test_tutorial_crane_output(shell: Shell) -> None:
+    check_page(shell, TUTORIAL, "test_tutorial_crane_output", complete=False)  # the page quotes two lines
+
+
+@pytest.mark.slow
+def test_tutorial_workspace_output(shell: Shell) -> None:
+    (shell.cwd / "build/my_arm").mkdir(parents=True, exist_ok=True)
+    test_tutorial_design_check_failures(shell)   # writes bad_arm.toml
+    check_page(shell, TUTORIAL, "test_tutorial_workspace_output")
+    code, out = shell.run("pvfc workspace --robot examples/tutorial/my_arm.toml --out build/my_arm/ws")
+    assert code == 0, out
+    margin, lo, hi = (float(x) for x in re.search(
+        r">= ([-\d.]+) N .*gamma in \[([-\d.]+), ([-\d.]+)\]", out).groups())
+    check_phrases(TUTORIAL, {"a margin of at least 1.780 N": [margin], "$\\gamma$ in $[-9.77, 9.47]$": []})
+    assert (lo, hi) == (-9.77, 9.47), out
+
+
+def tutorial_what_if(shell: Shell) -> dict:
+    """summary.json of the what-if scenarios, the scenario file written from the page's TOML block."""
+    toml = next(b.body for b in blocks(ROOT / TUTORIAL) if b.info == "toml" and "[scenario.fast]" in b.body)
+    (shell.cwd / "build/my_arm").mkdir(parents=True, exist_ok=True)
+    (shell.cwd / "build/my_arm/what_if.toml").write_text(toml + "\n")
+    check_page(shell, TUTORIAL, "test_tutorial_what_if_output", status=1,   # 'fast' misses its verdict
+               ignore=VERDICTS_ONLY)
+    return json.loads((shell.cwd / "build/my_arm/what_if/summary.json").read_text())["scenarios"]
+
+
+@pytest.mark.slow
+def test_tutorial_what_if_output(shell: Shell) -> None:
+    s = tutorial_what_if(shell)
+    fast, t15, ad, s08 = (s[n] for n in ("fast", "fast_T15", "fast_adaptive", "speed08"))
+    check_phrases(TUTORIAL, {
+        "the arm needs up to 12.8 N, and 504 of": [fast["tension_max"], fast["tension_violations"]],
+        "fit ([3.50, 13.30] N)": [t15["tension_min"], t15["tension_max"]],
+        "to 0.8: [3.37, 8.69] N": [0.8, s08["tension_min"], s08["tension_max"]],
+        "(556 samples clipped": [ad["tension_clipped_samples"]],
+        "from 2.2e-5 m to 3.0e-4 m": [fast["tracking_error_rms_last_revolution"],
+                                      ad["tracking_error_rms_last_revolution"]],
+    })
+
+
+def tutorial_variant(changes: dict[str, dict], cable3: list[float] | None = None, base: str = "tutorial"):
+    """The tutorial's arm (or the crane) with some tables changed, as a spec."""
+    import tomllib
+
+    from pvfc.modeling.spec import parse_spec
+
+    path = ROOT / ("examples/tutorial/my_arm.toml" if base == "tutorial" else "examples/suspended/crane3.toml")
+    data = tomllib.loads(path.read_text(encoding="utf-8"))
+    for table, entries in changes.items():
+        data[table] = {**data[table], **entries} if isinstance(data.get(table), dict) else entries
+    if cable3 is not None:
+        data["cable"][2]["anchor"] = cable3
+    return parse_spec(data, path.name)
+
+
+def design(spec):  # noqa: ANN001, ANN201 - a RobotSpec in, a DesignReport out
+    from pvfc.modeling.checks import design_report
+
+    return design_report(spec)
+
+
+BAD_ANCHOR = [0.3, 1.2]
+MOVED_PATH = {"field": {"center": [0.62, 0.5], "radius": 0.08, "sigma": 0.08},
+              "start": {"position": [0.674, 0.584], "elbow": "positive"}}
+SMALL_PATH = {"field": {"center": [0.62, 0.5], "radius": 0.06, "sigma": 0.06},
+              "start": {"position": [0.593, 0.517], "elbow": "positive"}}
+
+
+@pytest.mark.slow
+def test_tutorial_design_figures() -> None:
+    arm = design(tutorial_variant({}))
+    low = design(tutorial_variant({"controller": {"Ebar": 0.2}}))
+    closer = design(tutorial_variant({"start": {"position": [0.636, 0.585], "elbow": "positive"}}))
+    slow = design(tutorial_variant({"field": {"speed": 0.3}}))
+    start = arm.start_energies[0][2]
+    crane5 = design(tutorial_variant({"limits": {"T_min": 0.0, "T_max": 5.0}}, base="crane"))
+    best_out = float(re.search(r"leaves the box by ([\d.]+) N", " ".join(crane5.errors)).group(1))
+    check_phrases(TUTORIAL, {
+        "(one revolution in 2.36 s)": [2 * math.pi * 0.15 / 0.4],
+        "stays 1.78 N from both limits, out of at most 4.75 N": [arm.margin_min, (10.0 - 0.5) / 2],
+        "closure holds at every sampled point (0.602 > 0)": [arm.closure_min, 0],
+        "gives the shipped design (closure 0.602 N, margin 1.782 N)": [arm.closure_min, arm.margin_min],
+        "clears the path (0.0715 J)": [low.path_energy_max],
+        "the band has shrunk to 1.5 cm": [100 * min(low.band_inner, low.band_outer)],
+        "the field energy is 0.104 J": [closer.start_energies[0][2]],
+        "at 0.3 it is 0.145 J at the start and 0.040 J on the path": [0.3, slow.start_energies[0][2],
+                                                                       slow.path_energy_max],
+        "$0.257 \\times (1/0.4)^2$ = 1.61 J": [start * (1 / 0.4) ** 2],
+        "leaves the box by 4.84 N; the cables must hold the robot's weight, 19.62 N,": [best_out, 2 * 9.81],
+    })
+    assert 0.2 < start < 0.3 and not arm.errors and low.errors
+
+
+@pytest.mark.slow
+def test_tutorial_fix_figures() -> None:
+    """The fixes of 'Wrench closure is lost': design check figures, then pvfc verify's default scenario."""
+    from pvfc.runtime.run import Runner, RunOptions
+    from pvfc.runtime.scenario import load_scenarios
+
+    specs = {"moved": tutorial_variant(MOVED_PATH, BAD_ANCHOR), "small": tutorial_variant(SMALL_PATH, BAD_ANCHOR),
+             "wide": tutorial_variant({**SMALL_PATH, "limits": {"T_min": 0.0, "T_max": 20.0}}, BAD_ANCHOR),
+             "tmin0": tutorial_variant({**SMALL_PATH, "limits": {"T_min": 0.0, "T_max": 10.0}}, BAD_ANCHOR)}
+    reports = {k: design(s) for k, s in specs.items()}
+    runs = {}
+    for k, spec in specs.items():
+        sc = load_scenarios(spec, None).scenarios[0]
+        runs[k] = Runner(spec, RunOptions(backend="c", plant="c")).run(sc).metrics
+    below0 = runs["tmin0"]["tension_violations"]
+    check_phrases(TUTORIAL, {
+        "passes: closure 0.241 N, margin 0.445 N,": [reports["moved"].closure_min, reports["moved"].margin_min],
+        "keeps the tensions in [0.82, 8.61] N": [runs["moved"]["tension_min"], runs["moved"]["tension_max"]],
+        "closure 0.037 N and a margin of **-0.360 N**": [reports["small"].closure_min, reports["small"].margin_min],
+        "finds 4233 samples outside the box, down to -0.014 N": [runs["small"]["tension_violations"],
+                                                                  runs["small"]["tension_min"]],
+        "has a margin of 0.267 N,": [reports["wide"].margin_min],
+        "passes with tensions in [0.43, 15.24] N": [runs["wide"]["tension_min"], runs["wide"]["tension_max"]],
+        "(margin 0.134 N) still leaves 94 samples below 0": [reports["tmin0"].margin_min, below0, 0],
+    })
+
+
+# --------------------------------------------------------------------------------------------- docs/verify.md
+
+VERIFY = "docs/verify.md"
+
+
+def options_of(command: str) -> set[str]:
+    """The long options of `pvfc <command>`, from its parser."""
+    from pvfc.cli import build_parser
+
+    sub = build_parser([command])._subparsers._group_actions[0].choices[command]  # type: ignore[union-attr]
+    return {o for a in sub._actions for o in a.option_strings if o.startswith("--")} - {"--help"}
+
+
+def test_verify_synopsis() -> None:
+    """The synopsis lists every option of pvfc verify, and no other."""
+    (block,) = [b for _, b in checked_by(ROOT / VERIFY, "test_verify_synopsis")]
+    assert set(re.findall(r"--[a-z][\w-]*", block.body)) == options_of("verify")
+
+
+def test_readme_command_line() -> None:
+    """The README's summary names every command, each with options it has."""
+    from pvfc.cli import COMMANDS
+
+    (block,) = [b for _, b in checked_by(ROOT / "README.md", "test_readme_command_line")]
+    named = re.findall(r"^pvfc (\w+)", block.body, re.M)
+    assert sorted(set(named)) == sorted(COMMANDS)
+    for line in block.body.splitlines():
+        command = line.split()[1]
+        options = set(re.findall(r"--[a-z][\w-]*", line.split("#")[0]))
+        assert options <= options_of(command), f"{line}: {options - options_of(command)}"
+
+
+@pytest.mark.slow
+def test_verify_seed_gamma1_output(shell: Shell) -> None:
+    check_page(shell, VERIFY, "test_verify_seed_gamma1_output")
+    out = shell.cwd / "build/seed_gamma1"
+    header = (out / "seed_gamma1.csv").read_text().splitlines()[1]
+    (csv_block,) = [b for b in blocks(ROOT / VERIFY) if b.body.startswith("t,q1,")]
+    assert csv_block.body == header
+    detail = next(v["detail"] for v in json.loads((out / "summary.json").read_text())["scenarios"]["seed_gamma1"]
+                  ["verdicts"] if v["verdict"] == "tracks the path")
+    page = re.sub(r"\s+", " ", (ROOT / VERIFY).read_text(encoding="utf-8"))
+    quoted = re.search(r'"verdict": "tracks the path", "ok": true, "detail": "([^"]*)"', page).group(1)
+    assert compare(quoted, detail) == []
+
+
+@pytest.mark.slow
+def test_verify_sweep_figures(shell: Shell) -> None:
+    (commands,) = [b.body for b in blocks(ROOT / VERIFY) if "--sweep 32" in b.body and b.info == "sh"]
+    code, out = shell.run(commands)
+    assert code == 0, out
+    sweep = json.loads((shell.cwd / "build/sweep/summary.json").read_text())["sweep"]
+    worst = {k: v["value"] for k, v in sweep["worst"].items()}
+    check_phrases(VERIFY, {
+        "32 runs around `seed_wall`, none missed": [sweep["runs"]],
+        "tensions in [0.922, 3.944] N, largest energy rise 4.4e-16 J, largest final distance 1.03e-2 m":
+            [worst["tension_min"], worst["tension_max"], worst["passivity_margin"], worst["tracking_error_final"]],
+    })
+    assert sweep["failed"] == 0
+    assert f"--sweep-run {sweep['worst']['tension_max']['seed']}` reruns the run with the largest tension" in \
+        (ROOT / VERIFY).read_text()
