@@ -404,9 +404,9 @@ def design(spec):  # noqa: ANN001, ANN201 - a RobotSpec in, a DesignReport out
 
 
 BAD_ANCHOR = [0.3, 1.2]
-MOVED_PATH = {"field": {"center": [0.62, 0.5], "radius": 0.08, "sigma": 0.08},
+MOVED_PATH = {"field": {"center": [0.62, 0.5], "radius": 0.08},
               "start": {"position": [0.674, 0.584], "elbow": "positive"}}
-SMALL_PATH = {"field": {"center": [0.62, 0.5], "radius": 0.06, "sigma": 0.06},
+SMALL_PATH = {"field": {"center": [0.55, 0.45], "radius": 0.06},
               "start": {"position": [0.593, 0.517], "elbow": "positive"}}
 
 
@@ -523,3 +523,240 @@ def test_verify_sweep_figures(shell: Shell) -> None:
     assert sweep["failed"] == 0
     assert f"--sweep-run {sweep['worst']['tension_max']['seed']}` reruns the run with the largest tension" in \
         (ROOT / VERIFY).read_text()
+
+
+# ------------------------------------------------------------------------------------------------ docs/fmu.md
+
+FMU = "docs/fmu.md"
+
+
+def seed_fmus(shell: Shell) -> None:
+    """build/fmu/seed/ as the page's two pvfc fmu commands write it."""
+    check_page(shell, FMU, "test_fmu_cli_output")
+
+
+def python_blocks(page: str) -> list[str]:
+    return [b.body for b in blocks(ROOT / page) if b.info == "python"]
+
+
+def run_python(shell: Shell, source: str, name: str) -> str:
+    """Run a script in the scratch directory with the .venv's Python (the pinned fmpy); its stdout."""
+    script = shell.cwd / name
+    script.write_text(source)
+    proc = subprocess.run([str(VENV_BIN / "python"), script.name], cwd=shell.cwd, env=shell.env,
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, f"{name}:\n{proc.stdout}\n{proc.stderr}"
+    return proc.stdout
+
+
+@pytest.mark.slow
+def test_fmu_cli_output(shell: Shell) -> None:
+    seed_fmus(shell)
+
+
+@pytest.mark.slow
+def test_fmu_python_examples(shell: Shell) -> None:
+    """The closed loop (FMI 2), saving and restoring a state, the FMI 3 controller alone: as written."""
+    seed_fmus(shell)
+    loop, save, fmi3 = python_blocks(FMU)
+    outputs = [b.body for _, b in checked_by(ROOT / FMU, "test_fmu_python_examples")]
+    assert compare(outputs[0], run_python(shell, loop, "fmu_loop.py")) == []
+    # the save/restore lines, on a controller opened and initialised the way the loop opens it
+    restore = loop.split("ctl, cv = open_fmu")[0] + (
+        'ctl, cv = open_fmu("build/fmu/seed/seed_fmi2.fmu", "controller")\n'
+        "ctl.enterInitializationMode()\nctl.exitInitializationMode()\n" + save +
+        '\nctl.setFMUstate(ctl.deSerializeFMUstate(blob))\nprint(len(blob) > 0)\n')
+    assert run_python(shell, restore, "fmu_state.py").split() == ["True"]
+    assert compare(outputs[1], run_python(shell, fmi3, "fmu3.py")) == []
+    quick = 'import fmpy\nprint(len(fmpy.simulate_fmu("build/fmu/seed/seed_fmi3.fmu", stop_time=0.01)))\n'
+    assert run_python(shell, quick, "fmu_quick.py").split() == ["11"]
+
+
+def test_fmpy_names_the_instantiation_token_guid() -> None:
+    """docs/fmu.md: FMU3Slave takes guid=, not instantiationToken= (the pinned fmpy)."""
+    from fmpy.fmi3 import FMU3Slave
+
+    text = re.sub(r"\s+", " ", (ROOT / FMU).read_text(encoding="utf-8"))
+    assert "use `fmpy.fmi3.FMU3Slave` with `guid=md.guid`" in text
+    assert "its constructor takes no `instantiationToken=`" in text
+    with pytest.raises(TypeError, match="instantiationToken"):
+        FMU3Slave(instantiationToken="x", unzipDirectory="/nonexistent", modelIdentifier="m")
+
+
+ERRORS_SCRIPT = '''
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+path = "build/fmu/seed/seed_fmi2.fmu"
+md = read_model_description(path)
+vr = {v.name: v.valueReference for v in md.modelVariables}
+fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName="controller")
+fmu.instantiate(loggingOn=True)
+fmu.setupExperiment(startTime=0.0)
+fmu.enterInitializationMode()
+fmu.exitInitializationMode()
+t = 0.0
+for _ in range(100):
+    fmu.doStep(t, 1e-3)
+    t += 1e-3
+for call in (lambda: fmu.setReal([vr["Ebar"]], [2.0]), lambda: fmu.doStep(0.5, 1e-3)):
+    try:
+        call()
+    except Exception:  # fmpy raises on Error: the message is what matters
+        pass
+'''
+
+
+@pytest.mark.slow
+def test_fmu_error_messages(shell: Shell) -> None:
+    """The two messages: Ebar set in step mode, a step at 0.5 s when the FMU is at 0.1 s."""
+    seed_fmus(shell)
+    (quoted,) = [b.body for _, b in checked_by(ROOT / FMU, "test_fmu_error_messages")]
+    assert compare(quoted, run_python(shell, ERRORS_SCRIPT, "fmu_errors.py"), complete=False) == []
+
+
+# ----------------------------------------------------------------------------------------- docs/python-api.md
+
+PYTHON_API = "docs/python-api.md"
+
+
+def printed_comments(source: str) -> str:
+    """The '# ...' lines right after a print(...) in an example: what the page says it prints."""
+    lines = source.splitlines()
+    out = []
+    for prev, line in zip(lines, lines[1:], strict=False):
+        if "print(" in prev and line.startswith("# "):
+            out.append(line[2:])
+    return "\n".join(out)
+
+
+@pytest.mark.slow
+def test_python_api_examples(shell: Shell, monkeypatch: pytest.MonkeyPatch,
+                             capsys: pytest.CaptureFixture[str]) -> None:
+    """Specs, the controller as CasADi Functions, the closed loop, the parameters: as written, in one session."""
+    spec_block, ctl_block, loop_block, params_block = python_blocks(PYTHON_API)[:4]
+    monkeypatch.chdir(ROOT)   # the page's paths are the repository's
+    ns: dict = {}
+    exec(compile(spec_block, "spec example", "exec"), ns)  # noqa: S102 - the page's own example
+    assert (ns["spec"].nq, ns["spec"].nt, ns["spec"].nf) == (2, 4, 2)
+    for block in (ctl_block, loop_block):
+        capsys.readouterr()
+        exec(compile(block, "example", "exec"), ns)  # noqa: S102
+        printed = capsys.readouterr().out
+        assert compare(printed_comments(block), printed) == [], printed
+    exec(compile(params_block, "parameters", "exec"), ns)  # noqa: S102
+    assert ns["p"][ns["sl"]["gamma_nominal"]] == 2.0
+    # the loop's last sample (t = 0.999 s) is the one pvfc verify writes to its CSV there
+    check_page(shell, VERIFY, "test_verify_seed_gamma1_output")
+    rows = (shell.cwd / "build/seed_gamma1/seed_gamma1.csv").read_text().splitlines()
+    head = rows[1].split(",")
+    row = next(r.split(",") for r in rows[2:] if r.startswith("0.999,"))
+    csv_T = " ".join(f"{float(row[head.index(f'T{i + 1}')]):.4f}" for i in range(6))
+    assert compare(printed_comments(loop_block).split("]")[0].strip("["), csv_T) == []
+
+
+@pytest.mark.slow
+def test_python_api_scenario_examples(shell: Shell) -> None:
+    """The Runner loop over gamma and the process-pool sweep print what the page shows."""
+    runner_block, pool_block = python_blocks(PYTHON_API)[4:6]
+    quoted = [b.body for _, b in checked_by(ROOT / PYTHON_API, "test_python_api_scenario_examples")]
+    assert compare(quoted[0], run_python(shell, runner_block, "api_runner.py")) == []
+    assert compare(quoted[1], run_python(shell, pool_block, "api_pool.py")) == []
+
+
+@pytest.mark.slow
+def test_python_api_dask_example(shell: Shell) -> None:
+    """'Its output is the process pool's above, bit for bit.'"""
+    dask_block = python_blocks(PYTHON_API)[6]
+    (pool_output,) = [b.body for _, b in checked_by(ROOT / PYTHON_API, "test_python_api_scenario_examples")][1:]
+    assert run_python(shell, dask_block, "api_dask.py").strip() == pool_output.strip()
+
+
+# ---------------------------------------------------------------------------------------------- docs/caspr.md
+
+CASPR = "docs/caspr.md"
+
+
+@pytest.mark.slow
+def test_caspr_import_output(shell: Shell) -> None:
+    """The spatial test model's import prints what the page shows, and writes the excerpt's lines."""
+    check_page(shell, CASPR, "test_caspr_import_output")
+    written = (shell.cwd / "build/caspr/spatial8.toml").read_text().splitlines()
+    excerpt = next(b.body for b in blocks(ROOT / CASPR) if b.info == "toml" and 'name = "spatial8"' in b.body)
+    missing = [line for line in excerpt.splitlines() if line.strip() and line not in written]
+    assert not missing, "lines of the page's excerpt the import no longer writes:\n" + "\n".join(missing)
+
+
+def test_caspr_refusal_output(shell: Shell) -> None:
+    check_page(shell, CASPR, "test_caspr_refusal_output", status=2)
+
+
+EBAR_MODELS = {  # the table's first column: (bodies, cables, cable set) under tests/data/caspr-scdm/
+    "IPAnema_1, cable set `original`": ("spatial_manipulators/IPAnema_1/IPAnema_1", "original"),
+    "IPAnema_1, cable set `IROS_CASPR_2016`": ("spatial_manipulators/IPAnema_1/IPAnema_1", "IROS_CASPR_2016"),
+    "KNTU_planar": ("planar_manipulators/KNTU_planar/KNTU_planar", None),
+}
+
+
+@pytest.mark.slow
+def test_caspr_ebar_table() -> None:
+    """The Ebar table: the field energy on the path and in the tube, Ebar and 1.5 x the path's, per model."""
+    from pvfc.importers.caspr import convert
+
+    text = (ROOT / CASPR).read_text(encoding="utf-8")
+    rows = {r.split("|")[1].strip(): r for r in text.splitlines() if r.startswith("| ") and " J |" in r}
+    bad = []
+    energies = {}
+    for name, (stem, cable_set) in EBAR_MODELS.items():
+        base = ROOT / "tests/data/caspr-scdm" / stem
+        cv = convert(f"{base}_bodies.xml", f"{base}_cables.xml", cable_set=cable_set)
+        quoted = NUM.findall(rows[name].split("|", 2)[2].replace("1.5 x", ""))
+        actual = [cv.choice.path_energy, cv.choice.tube.energy, cv.ebar, 1.5 * cv.choice.path_energy]
+        energies[name] = actual
+        bad += [f"{name}: {q} but the import gives {a:.6g}" for q, a in zip(quoted, actual, strict=True)
+                if not agrees(q, a)]
+    assert not bad, "\n".join(bad)
+    iros = energies["IPAnema_1, cable set `IROS_CASPR_2016`"]
+    check_phrases(CASPR, {"(25 kg, cable set `IROS_CASPR_2016`) 2.9 J on the path and 80 J in the tube": [
+        25, iros[0], iros[1]]})
+
+
+def seed_table_rows() -> dict[str, list[str]]:
+    """verify.md's table of the seed's scenarios: {scenario: its cells after the name}."""
+    rows = {}
+    for line in (ROOT / VERIFY).read_text(encoding="utf-8").splitlines():
+        m = re.match(r"^\| `(seed_\w+)`[^|]*\|(.*)\|\s*$", line)
+        if m:
+            rows[m.group(1)] = [c.strip() for c in m.group(2).split("|")]
+    return rows
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(seed_table_rows()))
+def test_verify_seed_scenarios_table(name: str) -> None:
+    """A row of the table: run its scenario (pvfc verify --backend c computes the same metrics) and compare
+    cell by cell at the quoted digits; round-off figures (both below FLOOR) are equal. The long rows are
+    long runs (3600 s, 600 s): minutes on 2 cores."""
+    from pvfc.modeling.spec import load_spec
+    from pvfc.runtime.run import RunOptions, Runner
+    from pvfc.runtime.scenario import default_scenario_path, load_scenarios
+
+    spec = load_spec("seed")
+    (sc,) = load_scenarios(spec, default_scenario_path(spec, "seed")).select([name])
+    res = Runner(spec, RunOptions(backend="c", plant="c", record_every=10 ** 9)).run(sc)
+    m = res.metrics
+    assert res.passed, res.verdicts
+    tensions, outside, rise, tracking, removed = seed_table_rows()[name]
+    actual = [(tensions, [m["tension_min"], m["tension_max"]]), (outside, [m["tension_violations"]]),
+              (rise, [m["passivity_margin"]]), (tracking, [m["tracking_error_rms_last_revolution"]]),
+              (removed, [m["energy_removed_total"]])]
+    if m["tension_first_violation_time"] is not None and "outside the box from" in tensions:
+        actual[0] = (tensions, [m["tension_min"], m["tension_max"], m["tension_first_violation_time"]])
+    bad = []
+    for cell, values in actual:
+        quoted = NUM.findall(cell)
+        assert len(quoted) == len(values), f"{name}: cell {cell!r}"
+        bad += [f"{name}: {cell!r}: {q} but the run gives {v:.6g}" for q, v in zip(quoted, values, strict=True)
+                if not (agrees(q, v) or abs(float(q.replace(",", ""))) < FLOOR and abs(v) < FLOOR)]
+    assert not bad, "\n".join(bad)
