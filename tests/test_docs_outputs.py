@@ -739,7 +739,7 @@ def test_verify_seed_scenarios_table(name: str) -> None:
     cell by cell at the quoted digits; round-off figures (both below FLOOR) are equal. The long rows are
     long runs (3600 s, 600 s): minutes on 2 cores."""
     from pvfc.modeling.spec import load_spec
-    from pvfc.runtime.run import RunOptions, Runner
+    from pvfc.runtime.run import Runner, RunOptions
     from pvfc.runtime.scenario import default_scenario_path, load_scenarios
 
     spec = load_spec("seed")
