@@ -257,13 +257,19 @@ def check_page(shell: Shell, page: str, test: str, *, complete: bool = True, sta
 
 
 def agrees(quoted: str, value: float) -> bool:
-    """A figure quoted in prose is the value rounded to the quoted digits (one unit of the last digit of
-    room, for another compiler's rounding); '2.6e-5', '-0.8', '1,654' are all understood."""
+    """A figure quoted in prose is the value rounded to the quoted digits: a decimal to one unit of its last
+    digit (room for another compiler's rounding), '3100' (about) to half its last non-zero digit's unit, a
+    count ('1,654', '0': the value is a whole number) exactly, another whole number ('16 mJ') to one unit."""
     text = quoted.replace(",", "")
     mantissa, _, exponent = text.lower().partition("e")
-    decimals = len(mantissa.partition(".")[2])
-    unit = 10.0 ** (-decimals + (int(exponent) if exponent else 0))
-    return abs(float(text) - value) <= 1.0 * unit + 1e-15
+    if "." in mantissa or exponent:
+        unit = 10.0 ** (-len(mantissa.partition(".")[2]) + int(exponent or 0))
+        return abs(float(text) - value) <= unit * (1 + 1e-9)
+    digits = mantissa.lstrip("-+")
+    zeros = len(digits) - len(digits.rstrip("0")) if digits.strip("0") else 0
+    if zeros:
+        return abs(float(text) - value) <= 0.5 * 10.0 ** zeros
+    return float(text) == value if float(value).is_integer() else abs(float(text) - value) <= 1.0
 
 
 def check_phrases(page: str, phrases: dict[str, list[float]]) -> None:
@@ -283,7 +289,9 @@ def check_phrases(page: str, phrases: dict[str, list[float]]) -> None:
 
 def test_agrees() -> None:
     assert agrees("2.6e-5", 2.574e-5) and agrees("16.35", 16.353) and agrees("1,654", 1654)
+    assert agrees("3100", 3125.5) and agrees("0", 0.0) and agrees("16", 16.38)
     assert not agrees("7", 4) and not agrees("14.19", 16.35) and not agrees("2.6e-5", 2.9e-5)
+    assert not agrees("3100", 3160.0) and not agrees("0", 1.0)
 
 
 # ------------------------------------------------------------------------------------------- docs/tutorial.md
@@ -454,11 +462,11 @@ def test_tutorial_fix_figures() -> None:
         "passes: closure 0.241 N, margin 0.445 N,": [reports["moved"].closure_min, reports["moved"].margin_min],
         "keeps the tensions in [0.82, 8.61] N": [runs["moved"]["tension_min"], runs["moved"]["tension_max"]],
         "closure 0.037 N and a margin of **-0.360 N**": [reports["small"].closure_min, reports["small"].margin_min],
-        "finds 4233 samples outside the box, down to -0.014 N": [runs["small"]["tension_violations"],
+        "finds 103 samples outside the box, down to -0.014 N": [runs["small"]["tension_violations"],
                                                                   runs["small"]["tension_min"]],
         "has a margin of 0.267 N,": [reports["wide"].margin_min],
         "passes with tensions in [0.43, 15.24] N": [runs["wide"]["tension_min"], runs["wide"]["tension_max"]],
-        "(margin 0.134 N) still leaves 94 samples below 0": [reports["tmin0"].margin_min, below0, 0],
+        "(margin 0.134 N) is enough here: 0 samples leave the box": [reports["tmin0"].margin_min, below0],
     })
 
 
@@ -722,6 +730,28 @@ def test_caspr_ebar_table() -> None:
         25, iros[0], iros[1]]})
 
 
+def unguarded_figures(signals: dict, m: dict) -> None:
+    """passivity.md, method.md and README.md on seed_long_unguarded: the rise at 10 s and 300 s, when the
+    tensions leave the box, when most samples are outside (a 20-s window), when it diverges (100 J)."""
+    import numpy as np
+
+    t, E, T = signals["t"], signals["E_stored"], np.asarray(signals["T"])
+    rise = {s: float(E[np.searchsorted(t, s)] - E[0]) for s in (10.0, 300.0)}
+    outside = ((T < -1e-9) | (T > 5.0 + 1e-9)).any(axis=1)
+    most = next(a for a in range(0, 3600, 20) if outside[(t >= a) & (t < a + 20)].mean() > 0.5)
+    diverged = float(t[np.argmax(E > 100.0)])
+    check_phrases(PASSIVITY, {
+        "it rises by 2.9 mJ in 10 s, 0.1 J in 300 s,": [1e3 * rise[10.0], 10, rise[300.0], 300],
+        "after about 2190 s (in most samples from 2900 s on) and the run diverges after about 3100 s": [
+            m["tension_first_violation_time"], most, diverged],
+        "diverges after ~3100 s (+1.27 J at 1800 s)": [diverged, float(E[np.searchsorted(t, 1800.0)] - E[0]),
+                                                      1800],
+    })
+    check_phrases("docs/method.md", {"gains 2.9 mJ in 10 s at 1 kHz and diverges after about 3100 s": [
+        1e3 * rise[10.0], 10, 1, diverged]})
+    check_phrases("README.md", {"diverges after about 50 minutes at 1 kHz": [diverged / 60, 1]})
+
+
 def seed_table_rows() -> dict[str, list[str]]:
     """verify.md's table of the seed's scenarios: {scenario: its cells after the name}."""
     rows = {}
@@ -744,9 +774,34 @@ def test_verify_seed_scenarios_table(name: str) -> None:
 
     spec = load_spec("seed")
     (sc,) = load_scenarios(spec, default_scenario_path(spec, "seed")).select([name])
-    res = Runner(spec, RunOptions(backend="c", plant="c", record_every=10 ** 9)).run(sc)
+    res = Runner(spec, RunOptions(backend="c", plant="c", record_every=None)).run(sc)
     m = res.metrics
     assert res.passed, res.verdicts
+    if name == "seed_long":       # passivity.md quotes the same hour
+        check_phrases(PASSIVITY, {
+            "over the last revolution 8.7e-6 m (1 ms) and tensions in [1.602, 3.349] N over the whole hour": [
+                m["tracking_error_rms_last_revolution"], 1, m["tension_min"], m["tension_max"]]})
+    if name == "seed_long_unguarded":   # the paper's law: how its energy grows, on three pages
+        unguarded_figures(res.signals, m)
+    if name == "seed_adaptive_gamma5":
+        check_phrases("docs/method.md", {
+            "the box's upper end is 3.462 at the start": [m["gamma_box_initial"][1]],
+            "and reaches 5 once the arm is on the circle; 26 samples saturated, none clipped, tensions in "
+            "[0, 5.00] N": [m["gamma_used_max"], m["gamma_saturated_samples"], m["tension_min"], m["tension_max"]]})
+        assert m["tension_clipped_samples"] == 0
+    if name == "seed_gamma5":
+        check_phrases("docs/method.md", {"(`seed_gamma5`) starts 2.15 N below $T_{\\min}$ and has 22 samples": [
+            m["tension_excess_at_start"], m["tension_violations"]]})
+    if name == "seed_wall":
+        check_phrases("docs/method.md", {
+            "With the correct sign: no rise above 4.4e-16 J, 4.2 % of the energy dissipated in the wall, tensions "
+            "in [1.32, 3.80] N": [m["passivity_margin"], 100 * (1 - m["energy_final"] / m["energy_initial"]),
+                                  m["tension_min"], m["tension_max"]]})
+    if name == "seed_wall_long":
+        dissipated = 1 - m["energy_final"] / m["energy_initial"]
+        check_phrases(PASSIVITY, {
+            "(`seed_wall_long`: at most 5e-14 J above its running minimum over 600 s, with more than 80 % of": [
+                m["energy_rise_after_contact"], 600, 80 if dissipated > 0.8 else 100 * dissipated]})
     tensions, outside, rise, tracking, removed = seed_table_rows()[name]
     actual = [(tensions, [m["tension_min"], m["tension_max"]]), (outside, [m["tension_violations"]]),
               (rise, [m["passivity_margin"]]), (tracking, [m["tracking_error_rms_last_revolution"]]),
@@ -760,3 +815,223 @@ def test_verify_seed_scenarios_table(name: str) -> None:
         bad += [f"{name}: {cell!r}: {q} but the run gives {v:.6g}" for q, v in zip(quoted, values, strict=True)
                 if not (agrees(q, v) or abs(float(q.replace(",", ""))) < FLOOR and abs(v) < FLOOR)]
     assert not bad, "\n".join(bad)
+
+
+# ------------------------------------------------------------------------------------------- docs/parallel.md
+
+PARALLEL = "docs/parallel.md"
+
+
+@pytest.mark.slow
+def test_parallel_design_check_output() -> None:
+    """The spatial8 design check, as pvfc generate and pvfc verify print it."""
+    from pvfc.modeling.spec import load_spec
+
+    (quoted,) = [b.body for _, b in checked_by(ROOT / PARALLEL, "test_parallel_design_check_output")]
+    assert compare(quoted, design(load_spec("spatial8")).text()) == []
+
+
+def parallel_table_rows() -> dict[str, list[str]]:
+    rows = {}
+    for line in (ROOT / PARALLEL).read_text(encoding="utf-8").splitlines():
+        m = re.match(r"^\| `(\w+_(?:track|long|offpath|wall))`[^|]*\|(.*)\|\s*$", line)
+        if m:
+            rows[m.group(1)] = [c.strip() for c in m.group(2).split("|")]
+    return rows
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(parallel_table_rows()))
+def test_parallel_scenarios_table(name: str) -> None:
+    """A row of the table: tensions (the limits in brackets are the spec's), final distance, stored energy."""
+    from pvfc.modeling.spec import load_spec
+    from pvfc.runtime.run import RunOptions, Runner
+    from pvfc.runtime.scenario import default_scenario_path, load_scenarios
+
+    robot = name.split("_")[0]
+    spec = load_spec(robot)
+    (sc,) = load_scenarios(spec, default_scenario_path(spec, robot)).select([name])
+    m = Runner(spec, RunOptions(backend="c", plant="c", record_every=10 ** 9)).run(sc).metrics
+    tensions, distance, energy = parallel_table_rows()[name]
+    pairs = list(zip(NUM.findall(tensions.split("(")[0]), [m["tension_min"], m["tension_max"]], strict=True))
+    if distance != "-":
+        pairs.append((distance, m["tracking_error_final"]))
+    if "falls from" in energy:
+        pairs += list(zip(NUM.findall(energy), [m["energy_initial"], m["energy_final"]], strict=True))
+    else:
+        pairs.append((NUM.findall(energy)[-1], m["passivity_margin"]))
+    bad = [f"{name}: {q} but the run gives {v:.6g}" for q, v in pairs
+           if not (agrees(q, v) or float(q) < FLOOR and abs(v) < FLOOR)]
+    assert not bad, "\n".join(bad)
+
+
+# ------------------------------------------------------------------------------------------ docs/passivity.md
+
+PASSIVITY = "docs/passivity.md"
+
+
+def realistic_rows() -> dict[str, list[str]]:
+    rows = {}
+    for line in (ROOT / PASSIVITY).read_text(encoding="utf-8").splitlines():
+        m = re.match(r"^\| `(seed_\w+)` \|[^|]*\|(.*)\|\s*$", line)
+        if m:
+            rows[m.group(1)] = [c.strip() for c in m.group(2).split("|")]
+    return rows
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(realistic_rows()))
+def test_passivity_realistic_table(name: str) -> None:
+    """A 600-s row: growth, removed, tracking, tensions; then the same run with energy_guard = 0."""
+    from pvfc.modeling.spec import load_spec
+    from pvfc.runtime.run import RunOptions, Runner
+    from pvfc.runtime.scenario import default_scenario_path, load_scenarios
+
+    spec = load_spec("seed")
+    (sc,) = load_scenarios(spec, default_scenario_path(spec, "seed")).select([name])
+    runner = Runner(spec, RunOptions(backend="c", plant="c", record_every=10 ** 9))
+    m = runner.run(sc).metrics
+    growth, removed, tracking, tensions, guard_off = realistic_rows()[name]
+    pairs = [(growth, m["energy_growth"]), (removed, m["energy_removed_total"]),
+             (tracking, m["tracking_error_rms_last_revolution"])]
+    pairs += list(zip(NUM.findall(tensions), [m["tension_min"], m["tension_max"]], strict=True))
+    off = runner.run(sc.with_changes(parameters=(*sc.parameters, ("energy_guard", 0.0))))
+    if guard_off == "diverges":
+        assert not off.passed, f"{name}: the run without the guard passes"
+    else:
+        pairs.append((guard_off, off.metrics["energy_growth"]))
+    bad = [f"{name}: {q} but the run gives {v:.6g}" for q, v in pairs
+           if not (agrees(q, v) or abs(float(q)) < FLOOR and abs(v) < FLOOR)]
+    assert not bad, "\n".join(bad)
+
+
+# ---------------------------------------------------------------------------------------------- docs/c-api.md
+
+C_API = "docs/c-api.md"
+
+
+def test_c_api_minimal_program(tmp_path: Path) -> None:
+    """The minimal program, built as the page says against the committed generated/seed, prints the block."""
+    import shutil
+
+    if shutil.which("cc") is None:
+        pytest.skip("no C compiler")
+    source = next(b.body for b in blocks(ROOT / C_API) if b.info == "c" and "int main(void)" in b.body)
+    (tmp_path / "main.c").write_text(source + "\n")
+    (tmp_path / "generated").symlink_to(ROOT / "generated")
+    ((commands, quoted),) = checked_by(ROOT / C_API, "test_c_api_minimal_program")
+    proc = subprocess.run(["bash", "-c", re.sub(r"\\\n\s*", " ", commands)], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert compare(quoted.body, proc.stdout) == []
+
+
+# ----------------------------------------------------------------------------------------------- docs/spec.md
+
+SPEC = "docs/spec.md"
+
+
+def _set(table: str, key: str, value: object):  # noqa: ANN202 - a change of the seed's TOML document
+    def change(d: dict) -> None:
+        d[table][key] = value
+    return change
+
+
+def _del(table: str, key: str):  # noqa: ANN202
+    def change(d: dict) -> None:
+        del d[table][key]
+    return change
+
+
+def _link(key: str, value: object):  # noqa: ANN202
+    def change(d: dict) -> None:
+        d["link"][0][key] = value
+    return change
+
+
+def _start_both(d: dict) -> None:
+    d["start"]["q"] = [0.0, 1.0]
+
+
+def _two_cables(d: dict) -> None:
+    d["cable"] = d["cable"][:2]
+    d["limits"] = {"T_min": 0.0, "T_max": 5.0}
+
+
+def _cable1_link3(d: dict) -> None:
+    d["cable"][0]["link"] = 3
+
+
+def _point_mass(d: dict) -> None:
+    d["link"][0].update(com=0.0, inertia=0.0)
+
+
+def _ellipse_missing(d: dict) -> None:
+    d["field"] = {"kind": "ellipse", "center": [0.8, 0.8], "radius_y": 0.4, "sigma": 0.3}
+
+
+# the page's messages, in its order, and the variation of seed.toml each comes from
+SPEC_ERRORS = [
+    _set("controller", "gama", 1.0), _del("controller", "Ebar"), lambda d: d.update(name="My-Arm"),
+    _link("com", 1.5), _point_mass, _cable1_link3, _two_cables,
+    _set("limits", "T_min", -1.0), _set("limits", "T_max", [5, 5]), _set("limits", "T_max", 2e6),
+    _set("field", "kind", "square"), _set("field", "speed", 2000.0), _ellipse_missing,
+    _set("controller", "gamma_mode", "auto"), _set("controller", "energy_guard", 1), _start_both,
+]
+
+
+def test_spec_error_messages() -> None:
+    """The page's list of messages, each from its variation of seed.toml."""
+    import tomllib
+
+    from pvfc.modeling.spec import SpecError, parse_spec
+
+    (quoted,) = [b.body for _, b in checked_by(ROOT / SPEC, "test_spec_error_messages")]
+    assert len(quoted.splitlines()) == len(SPEC_ERRORS)
+    for line, change in zip(quoted.splitlines(), SPEC_ERRORS, strict=True):
+        data = tomllib.loads((ROOT / "robots/seed.toml").read_text(encoding="utf-8"))
+        change(data)
+        with pytest.raises(SpecError) as err:
+            parse_spec(data, "seed.toml")
+        assert compare(line, str(err.value).splitlines()[0]) == [], (line, str(err.value))
+
+
+@pytest.mark.slow
+def test_spec_design_check_outputs() -> None:
+    """The seed's design check, crane3's (an excerpt), method.md's figure of the seed's path energy."""
+    from pvfc.modeling.spec import load_spec
+
+    seed = design(load_spec("seed"))
+    quoted = [b.body for _, b in checked_by(ROOT / SPEC, "test_spec_design_check_outputs")]
+    assert compare(quoted[0], seed.text()) == []
+    assert compare(quoted[1], design(load_spec(str(ROOT / "examples/suspended/crane3.toml"))).text()) == []
+    check_phrases("docs/method.md", {"reaches 0.6257 J on the path": [seed.path_energy_max]})
+    crane5 = design(tutorial_variant({"limits": {"T_min": 0.0, "T_max": 5.0}}, base="crane"))
+    best_out = float(re.search(r"leaves the box by ([\d.]+) N", " ".join(crane5.errors)).group(1))
+    crane = design(tutorial_variant({}, base="crane"))
+    check_phrases(SPEC, {
+        "plus the field's load stays 6.85 N inside the box": [crane.wrench_margin_min],
+        "because three 5 N cables cannot hold 19.62 N": [5, 2 * 9.81],
+        "(the best one leaves the box by 4.84 N;": [best_out],
+    })
+
+
+@pytest.mark.slow
+def test_spec_ellipse_figures() -> None:
+    """The ellipse example with the seed's other tables: its path energy, and pvfc verify's tensions."""
+    import tomllib
+
+    from pvfc.modeling.spec import parse_spec
+    from pvfc.runtime.run import RunOptions, Runner
+    from pvfc.runtime.scenario import load_scenarios
+
+    block = next(b.body for b in blocks(ROOT / SPEC) if b.info == "toml" and 'kind = "ellipse"' in b.body)
+    data = tomllib.loads((ROOT / "robots/seed.toml").read_text(encoding="utf-8"))
+    data.update(tomllib.loads(block))
+    spec = parse_spec(data, "seed.toml")
+    sc = load_scenarios(spec, None).scenarios[0]
+    m = Runner(spec, RunOptions(backend="c", plant="c", record_every=10 ** 9)).run(sc).metrics
+    check_phrases(SPEC, {
+        "(field energy at most 0.547 J on the path)": [design(spec).path_energy_max],
+        "(tensions in [1.554, 3.506] N over 10 s)": [m["tension_min"], m["tension_max"], sc.duration],
+    })
