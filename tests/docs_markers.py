@@ -49,6 +49,7 @@ WITH_UNIT = re.compile(r"(?<![\w.])(?P<num>\d[\d,]*(?:\.\d+)?)\s*" + UNIT + r"(?
 NOT_FIGURES: dict[str, str] = {
     "9.81 m": "standard gravity, an input",
     "58 MB": "the streaming tail's size, 1,200,001 samples x 6 doubles: arithmetic on constants",
+    "1e-6, 1e-3, 5e-3, 1e-2": "the seed's tolerances: rules times its Ebar and radius",
     "19.62 N": "the crane's weight, 2 kg x 9.81: an input",
 }
 

@@ -696,6 +696,7 @@ def test_caspr_import_output(shell: Shell) -> None:
     assert not missing, "lines of the page's excerpt the import no longer writes:\n" + "\n".join(missing)
 
 
+@pytest.mark.slow
 def test_caspr_refusal_output(shell: Shell) -> None:
     check_page(shell, CASPR, "test_caspr_refusal_output", status=2)
 
@@ -845,7 +846,7 @@ def parallel_table_rows() -> dict[str, list[str]]:
 def test_parallel_scenarios_table(name: str) -> None:
     """A row of the table: tensions (the limits in brackets are the spec's), final distance, stored energy."""
     from pvfc.modeling.spec import load_spec
-    from pvfc.runtime.run import RunOptions, Runner
+    from pvfc.runtime.run import Runner, RunOptions
     from pvfc.runtime.scenario import default_scenario_path, load_scenarios
 
     robot = name.split("_")[0]
@@ -863,6 +864,11 @@ def test_parallel_scenarios_table(name: str) -> None:
     bad = [f"{name}: {q} but the run gives {v:.6g}" for q, v in pairs
            if not (agrees(q, v) or float(q) < FLOOR and abs(v) < FLOOR)]
     assert not bad, "\n".join(bad)
+    if name == "spatial8_track":   # the README quotes the same run
+        check_phrases("README.md", {
+            "a 60-s run ends 3.8e-6 m from its circle (8.9e-6 m RMS over the last revolution) with tensions in "
+            "[63, 136] N of [0, 200]": [m["tracking_error_final"], m["tracking_error_rms_last_revolution"],
+                                        m["tension_min"], m["tension_max"], 0, 200]})
 
 
 # ------------------------------------------------------------------------------------------ docs/passivity.md
@@ -884,7 +890,7 @@ def realistic_rows() -> dict[str, list[str]]:
 def test_passivity_realistic_table(name: str) -> None:
     """A 600-s row: growth, removed, tracking, tensions; then the same run with energy_guard = 0."""
     from pvfc.modeling.spec import load_spec
-    from pvfc.runtime.run import RunOptions, Runner
+    from pvfc.runtime.run import Runner, RunOptions
     from pvfc.runtime.scenario import default_scenario_path, load_scenarios
 
     spec = load_spec("seed")
@@ -910,6 +916,7 @@ def test_passivity_realistic_table(name: str) -> None:
 C_API = "docs/c-api.md"
 
 
+@pytest.mark.slow
 def test_c_api_minimal_program(tmp_path: Path) -> None:
     """The minimal program, built as the page says against the committed generated/seed, prints the block."""
     import shutil
@@ -1022,7 +1029,7 @@ def test_spec_ellipse_figures() -> None:
     import tomllib
 
     from pvfc.modeling.spec import parse_spec
-    from pvfc.runtime.run import RunOptions, Runner
+    from pvfc.runtime.run import Runner, RunOptions
     from pvfc.runtime.scenario import load_scenarios
 
     block = next(b.body for b in blocks(ROOT / SPEC) if b.info == "toml" and 'kind = "ellipse"' in b.body)
