@@ -506,14 +506,20 @@ def test_readme_command_line() -> None:
 def test_verify_seed_gamma1_output(shell: Shell) -> None:
     check_page(shell, VERIFY, "test_verify_seed_gamma1_output")
     out = shell.cwd / "build/seed_gamma1"
-    header = (out / "seed_gamma1.csv").read_text().splitlines()[1]
-    (csv_block,) = [b for b in blocks(ROOT / VERIFY) if b.body.startswith("t,q1,")]
-    assert csv_block.body == header
     detail = next(v["detail"] for v in json.loads((out / "summary.json").read_text())["scenarios"]["seed_gamma1"]
                   ["verdicts"] if v["verdict"] == "tracks the path")
     page = re.sub(r"\s+", " ", (ROOT / VERIFY).read_text(encoding="utf-8"))
     quoted = re.search(r'"verdict": "tracks the path", "ok": true, "detail": "([^"]*)"', page).group(1)
     assert compare(quoted, detail) == []
+
+
+@pytest.mark.slow
+def test_verify_csv_header(shell: Shell) -> None:
+    """The seed's CSV columns, from the CSV of the page's first command."""
+    check_page(shell, VERIFY, "test_verify_seed_gamma1_output")
+    header = (shell.cwd / "build/seed_gamma1/seed_gamma1.csv").read_text().splitlines()[1]
+    (block,) = [b for _, b in checked_by(ROOT / VERIFY, "test_verify_csv_header")]
+    assert block.body == header
 
 
 @pytest.mark.slow
@@ -714,7 +720,10 @@ def test_caspr_ebar_table() -> None:
     from pvfc.importers.caspr import convert
 
     text = (ROOT / CASPR).read_text(encoding="utf-8")
-    rows = {r.split("|")[1].strip(): r for r in text.splitlines() if r.startswith("| ") and " J |" in r}
+    rows: dict[str, str] = {}
+    for r in text.splitlines():   # the first table naming a model is the Ebar table (the library's comes later)
+        if r.startswith("| ") and " J |" in r:
+            rows.setdefault(r.split("|")[1].strip(), r)
     bad = []
     energies = {}
     for name, (stem, cable_set) in EBAR_MODELS.items():
@@ -731,13 +740,13 @@ def test_caspr_ebar_table() -> None:
         25, iros[0], iros[1]]})
 
 
-def unguarded_figures(signals: dict, m: dict) -> None:
-    """passivity.md, method.md and README.md on seed_long_unguarded: the rise at 10 s and 300 s, when the
-    tensions leave the box, when most samples are outside (a 20-s window), when it diverges (100 J)."""
+def unguarded_figures(signals: dict, m: dict, rise: dict[float, float]) -> None:
+    """passivity.md, method.md and README.md on seed_long_unguarded: the rise in 10 s and 300 s (runs that
+    long), when the tensions leave the box, when most samples are outside (a 20-s window), when it diverges
+    (100 J), the rise at 1800 s (of the thinned signals)."""
     import numpy as np
 
     t, E, T = signals["t"], signals["E_stored"], np.asarray(signals["T"])
-    rise = {s: float(E[np.searchsorted(t, s)] - E[0]) for s in (10.0, 300.0)}
     outside = ((T < -1e-9) | (T > 5.0 + 1e-9)).any(axis=1)
     most = next(a for a in range(0, 3600, 20) if outside[(t >= a) & (t < a + 20)].mean() > 0.5)
     diverged = float(t[np.argmax(E > 100.0)])
@@ -783,7 +792,12 @@ def test_verify_seed_scenarios_table(name: str) -> None:
             "over the last revolution 8.7e-6 m (1 ms) and tensions in [1.602, 3.349] N over the whole hour": [
                 m["tracking_error_rms_last_revolution"], 1, m["tension_min"], m["tension_max"]]})
     if name == "seed_long_unguarded":   # the paper's law: how its energy grows, on three pages
-        unguarded_figures(res.signals, m)
+        runner = Runner(spec, RunOptions(backend="c", plant="c", record_every=10 ** 9))
+        rise = {}
+        for d in (10.0, 300.0):
+            short = runner.run(sc.with_changes(duration=d)).metrics
+            rise[d] = short["energy_final"] - short["energy_initial"]
+        unguarded_figures(res.signals, m, rise)
     if name == "seed_adaptive_gamma5":
         check_phrases("docs/method.md", {
             "the box's upper end is 3.462 at the start": [m["gamma_box_initial"][1]],
