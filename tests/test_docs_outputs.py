@@ -856,24 +856,46 @@ def parallel_table_rows() -> dict[str, list[str]]:
     return rows
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("name", list(parallel_table_rows()))
-def test_parallel_scenarios_table(name: str) -> None:
-    """A row of the table: tensions (the limits in brackets are the spec's), final distance, stored energy."""
+@pytest.fixture(scope="session")
+def shipped_run_metrics(tmp_path_factory: pytest.TempPathFactory):  # noqa: ANN201 - name -> metrics
+    """The metrics of a shipped scenario (C controller, compiled plant), run once per test run: the pages'
+    tables quote the same runs, and the xdist workers share the result (a build cache entry of its own)."""
+    from conftest import shared_directory
+
+    from pvfc.buildcache import cached_directory
     from pvfc.modeling.spec import load_spec
     from pvfc.runtime.run import Runner, RunOptions
     from pvfc.runtime.scenario import default_scenario_path, load_scenarios
 
-    robot = name.split("_")[0]
-    spec = load_spec(robot)
-    (sc,) = load_scenarios(spec, default_scenario_path(spec, robot)).select([name])
-    m = Runner(spec, RunOptions(backend="c", plant="c", record_every=10 ** 9)).run(sc).metrics
+    cache = shared_directory(tmp_path_factory, "shipped_run_metrics")
+
+    def metrics(name: str) -> dict:
+        def run(work: Path) -> None:
+            robot = name.split("_")[0]
+            spec = load_spec(robot)
+            (sc,) = load_scenarios(spec, default_scenario_path(spec, robot)).select([name])
+            m = Runner(spec, RunOptions(backend="c", plant="c", record_every=10 ** 9)).run(sc).metrics
+            (work / "metrics.json").write_text(json.dumps(m, default=float), encoding="utf-8")
+
+        return json.loads((cached_directory(cache, name, run) / "metrics.json").read_text(encoding="utf-8"))
+
+    return metrics
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(parallel_table_rows()))
+def test_parallel_scenarios_table(name: str, shipped_run_metrics) -> None:  # noqa: ANN001
+    """A row of the table: tensions (the limits in brackets are the spec's), final distance, stored energy."""
+    m = shipped_run_metrics(name)
     tensions, distance, energy = parallel_table_rows()[name]
     pairs = list(zip(NUM.findall(tensions.split("(")[0]), [m["tension_min"], m["tension_max"]], strict=True))
     if distance != "-":
         pairs.append((distance, m["tracking_error_final"]))
     if "falls from" in energy:
         pairs += list(zip(NUM.findall(energy), [m["energy_initial"], m["energy_final"]], strict=True))
+    elif "first contact" in energy:  # start, contact time, rise above the running minimum after it, end
+        pairs += list(zip(NUM.findall(energy), [m["energy_initial"], m["first_contact_time"],
+                                                m["energy_rise_after_contact"], m["energy_final"]], strict=True))
     else:
         pairs.append((NUM.findall(energy)[-1], m["passivity_margin"]))
     bad = [f"{name}: {q} but the run gives {v:.6g}" for q, v in pairs
@@ -884,6 +906,36 @@ def test_parallel_scenarios_table(name: str) -> None:
             "a 60-s run ends 3.8e-6 m from its circle (8.9e-6 m RMS over the last revolution) with tensions in "
             "[63, 136] N of [0, 200]": [m["tracking_error_final"], m["tracking_error_rms_last_revolution"],
                                         m["tension_min"], m["tension_max"], 0, 200]})
+
+
+def orientation_rows() -> dict[str, list[str]]:
+    """verify.md's checked orientation table: scenario -> [initial, final, max, RMS] as quoted."""
+    lines = (ROOT / VERIFY).read_text(encoding="utf-8").splitlines()
+    (at,) = [i for i, line in enumerate(lines) if MARKER.match(line) and "test_verify_orientation_table" in line]
+    rows = {}
+    for line in lines[at + 1:]:
+        if not line.startswith("|"):
+            break
+        m = re.match(r"^\| `(\w+)`[^|]*\|(.*)\|\s*$", line)
+        if m:
+            rows[m.group(1)] = [c.strip() for c in m.group(2).split("|")]
+    return rows
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["planar4_track", "planar4_offpath", "spatial8_track", "spatial8_offpath",
+                                  "spatial8_vertical", "spatial8_fixed_gamma"])
+def test_verify_orientation_table(name: str, shipped_run_metrics) -> None:  # noqa: ANN001
+    """A row of verify.md's orientation table: the run's orientation error metrics [rad]."""
+    rows = orientation_rows()
+    assert set(rows) == {"planar4_track", "planar4_offpath", "spatial8_track", "spatial8_offpath",
+                         "spatial8_vertical", "spatial8_fixed_gamma"}, "the parametrisation lists the rows"
+    m = shipped_run_metrics(name)
+    keys = ("orientation_error_initial", "orientation_error_final", "orientation_error_max_last_revolution",
+            "orientation_error_rms_last_revolution")
+    bad = [f"{name}: {key} {q} but the run gives {m[key]:.6g}" for q, key in zip(rows[name], keys, strict=True)
+           if not agrees(q, m[key])]
+    assert not bad, "\n".join(bad)
 
 
 # ------------------------------------------------------------------------------------------ docs/passivity.md

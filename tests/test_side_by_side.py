@@ -7,6 +7,7 @@ the scenario (C controller, compiled plant, the C master loop).
 """
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -17,8 +18,6 @@ from pvfc.modeling.spec import load_spec
 from pvfc.runtime.run import Runner, RunOptions, ScenarioResult
 from pvfc.runtime.scenario import default_scenario_path, load_scenarios
 from pvfc.runtime.sensing import Sensing
-
-pytestmark = pytest.mark.slow
 
 # Measured: the two agree to 4e-14 J and 2e-13 N over 20 s (round-off of two builds of the same C);
 # a master that read the plant a period earlier or later would differ by mJ and tenths of a newton.
@@ -88,10 +87,12 @@ def compare(result: ScenarioResult, run: JacobiRun) -> None:
     np.testing.assert_allclose(run.T_applied[1:], sig["T"][:-1], rtol=0, atol=T_TOL)
 
 
+@pytest.mark.slow
 def test_bench_delay_is_the_jacobi_master(planar4_jacobi):
     compare(bench("planar4", "planar4_side_by_side"), planar4_jacobi)
 
 
+@pytest.mark.slow
 def test_bench_delay_with_refill_is_the_jacobi_master(fmus):
     name = "pointmass4_side_by_side_refill"
     run = jacobi(fmus, "pointmass4", name)
@@ -99,6 +100,7 @@ def test_bench_delay_with_refill_is_the_jacobi_master(fmus):
     assert np.all(np.abs(run.E_aug - 0.5) <= 1e-9), "the refill keeps E_aug at Ebar"
 
 
+@pytest.mark.slow
 def test_jacobi_master_drains_the_stored_energy(planar4_jacobi):
     # more than the 1 % "energy conserved" allows in 20 s, steadily; the tensions stay inside, no bad sample
     E = planar4_jacobi.E_aug
@@ -106,8 +108,14 @@ def test_jacobi_master_drains_the_stored_energy(planar4_jacobi):
     assert E[-1] < 0.99
     assert E[10000] < 0.995 and E[-1] < E[10000]
     assert not planar4_jacobi.status.any()
+    # docs/fmu.md's table quotes this run's E_aug at 20 s (measured in ecospy; the same six digits here)
+    page = (Path(__file__).resolve().parents[1] / "docs" / "fmu.md").read_text(encoding="utf-8")
+    (quoted,) = re.findall(r"^\| `planar4` \| 0 \| 1 \| ([\d.]+) \|", page, re.M)
+    assert planar4_jacobi.t[-1] == pytest.approx(20.0)
+    assert float(quoted) == pytest.approx(E[-1], abs=5e-7), (quoted, E[-1])
 
 
+@pytest.mark.slow
 def test_plant_first_keeps_the_energy(fmus):
     # the same FMUs in sequence (Gauss-Seidel, plant first: pvfc's own master) drain nothing
     run = jacobi(fmus, "planar4", "planar4_side_by_side", plant_first=True, seconds=5.0)
