@@ -4,21 +4,23 @@ loop, FMUs, cross-built images) lives in a directory named by a hash of everythi
 The key covers the source texts, the compiler's resolved path and its full `--version` text, and the
 flags, so a change of any of them builds anew instead of serving a stale artefact. An artefact is built in
 a temporary directory inside the cache and renamed into place with a completion marker, so processes that
-share the cache (a sweep's pool, parallel CI jobs) never see half-written files and build the same key
-at most once each. The marker lists every file of the entry with its sha256 and size, checked at every
+share the cache (a sweep's pool, test workers, parallel CI jobs) never see half-written files; a process
+that finds another building the same entry waits for it (an advisory lock where fcntl exists), so each entry
+is built once. The marker lists every file of the entry with its sha256 and size, checked at every
 use: an entry that never completed, whose files were truncated or overwritten since, or that an older
 pvfc built, is moved aside and rebuilt. A cache that cannot be used (a file, not writable) is a CacheError
 naming its path.
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import os
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 
 _COMPLETE = ".complete"
@@ -126,6 +128,36 @@ def cached_directory(cache_dir: Path, name: str, make: Callable[[Path], None]) -
         return final
     try:
         cache_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _cache_error(cache_dir, exc, "cannot create a build directory in it") from exc
+    with _entry_lock(cache_dir, name):
+        if entry_problem(final) is None:  # a concurrent process built it while this one waited
+            return final
+        return _build_entry(cache_dir, final, make)
+
+
+@contextlib.contextmanager
+def _entry_lock(cache_dir: Path, name: str) -> Iterator[None]:
+    """Processes building the same entry wait for the first one instead of building it twice (an advisory
+    lock on a file beside the entry; without fcntl, or where the lock file cannot be made, no waiting: the
+    build is still atomic)."""
+    try:
+        import fcntl
+        locks = cache_dir / ".locks"  # kept: removing a lock file another process waits on would race
+        locks.mkdir(exist_ok=True)
+        fd = os.open(locks / f"{name}.lock", os.O_CREAT | os.O_RDWR, 0o644)
+    except (ImportError, OSError):
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def _build_entry(cache_dir: Path, final: Path, make: Callable[[Path], None]) -> Path:
+    try:
         work = Path(tempfile.mkdtemp(prefix=".build-", dir=cache_dir))
     except OSError as exc:
         raise _cache_error(cache_dir, exc, "cannot create a build directory in it") from exc

@@ -375,6 +375,14 @@ def test_a_missing_file_is_a_caspr_error(tmp_path):
 
 # --- the converted spec: CASPR's model, and a design that passes --------------------------------------------
 
+def as_read(name: str, cable_set: str | None):
+    """The spec of a model as read, before the task is fitted (no design check): its robot is the
+    converted spec's, which differs only in the field, Ebar and the period."""
+    from pvfc.importers.caspr import EBAR_PROBE, parse_text, read_model, render_spec
+
+    return parse_text(render_spec(read_model(*MODELS[name], cable_set), EBAR_PROBE), f"{name}.toml")
+
+
 @pytest.fixture(scope="module")
 def conversions():
     return {(name, cs): convert(*MODELS[name], cs, source=f"{name}.toml")
@@ -382,14 +390,14 @@ def conversions():
 
 
 @pytest.mark.parametrize("key", [("planar", None), ("spatial", None), ("spatial", "joint_ref"), ("point", None)])
-def test_structure_matrix_and_lengths_are_caspr_s(conversions, key):
+def test_structure_matrix_and_lengths_are_caspr_s(key):
+    from pvfc.importers.caspr import read_model
     from pvfc.modeling.robot import robot_model
 
-    conv = conversions[key]
-    name, _ = key
+    name, cable_set = key
     body = xml_body(MODELS[name][0])
-    cables = xml_cables(MODELS[name][1], conv.model.cable_set.id)
-    fns = robot_model(conv.spec).functions()
+    cables = xml_cables(MODELS[name][1], read_model(*MODELS[name], cable_set).cable_set.id)
+    fns = robot_model(as_read(*key)).functions()
     rng = np.random.default_rng(7)
     for q in [body["q"]] + [body["q"] + rng.uniform(-0.05, 0.05, len(body["q"])) for _ in range(3)]:
         assert np.array(fns["lengths"](q)).ravel() == pytest.approx(caspr_lengths(body, cables, q), abs=1e-12)
@@ -398,14 +406,13 @@ def test_structure_matrix_and_lengths_are_caspr_s(conversions, key):
         assert np.allclose(A, caspr_structure(body, cables, q), atol=1e-7)
 
 
-def test_spatial_mass_matrix_and_gravity_are_caspr_s(conversions):
+def test_spatial_mass_matrix_and_gravity_are_caspr_s():
     """M = m Jv^T Jv + S^T I_G S with CASPR's body-frame angular velocity w = S(q) q' of SPATIAL_EULER_XYZ,
     and g = dU/dq with U = m 9.81 z_G: the inertia's six entries (products included) mean the same."""
     from pvfc.modeling.robot import robot_model
 
-    conv = conversions[("spatial", None)]
     body = xml_body(MODELS["spatial"][0])
-    fns = robot_model(conv.spec).functions()
+    fns = robot_model(as_read("spatial", None)).functions()
     e = body["I"]
     I_G = np.array([[e["Ixx"], e["Ixy"], e["Ixz"]], [e["Ixy"], e["Iyy"], e["Iyz"]], [e["Ixz"], e["Iyz"], e["Izz"]]])
 
@@ -428,6 +435,7 @@ def test_spatial_mass_matrix_and_gravity_are_caspr_s(conversions):
         assert np.allclose(np.array(fns["gravity"](q)).ravel(), grad, atol=1e-6)
 
 
+@pytest.mark.slow  # the conversions fixture fits four models' tasks (about 30 s)
 def test_ebar_is_the_tube_s_field_energy_with_a_margin_and_the_design_passes(conversions):
     for conv in conversions.values():
         energies = [conv.report.path_energy_max] + [e for _, _, e, _ in conv.report.start_energies]
@@ -484,6 +492,7 @@ def _energy(spec):
     return energy
 
 
+@pytest.mark.slow  # the conversions fixture fits four models' tasks (about 30 s)
 @pytest.mark.parametrize("key", [("planar", None), ("spatial", None), ("point", None)])
 def test_ebar_exceeds_the_field_energy_everywhere_in_the_tube(conversions, key):
     """The tube: points of the circle moved by d in [-min(0.9 R, 2 sigma), 2 sigma] along the in-plane normal,
@@ -531,6 +540,7 @@ def test_tube_energy_is_for_a_parallel_robot_s_circle():
         tube_energy(load_spec(Path(robots).parent / "seed.toml"))
 
 
+@pytest.mark.slow  # the conversions fixture fits four models' tasks (about 30 s)
 def test_the_fitted_circle_passes_through_the_start_with_the_margin(conversions):
     from pvfc.importers import fit as F
 

@@ -282,7 +282,8 @@ def test_a_cache_entry_without_its_completion_marker_is_rebuilt(tmp_path):
         again = io_library(tmp_path)
         assert again.read_bytes() == good
         _load(again)
-    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # nothing left behind
+    # nothing left behind: no build or discarded directory (the entries' lock files stay, in .locks)
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".") and p.name != ".locks"] == []
 
 
 @pytest.mark.slow
@@ -462,3 +463,26 @@ def test_the_last_window_from_block_maxima_never_misses_a_sample_of_the_window()
         inside = E[t > t[-1] - window].max()
         widened = E[t > t[-1] - window - acc.block * h].max()  # at most one block more
         assert inside <= acc.result() <= widened, trial
+
+
+def _build_slowly(cache: str, log: str) -> str:
+    from pvfc.buildcache import cached_directory
+
+    def make(work):
+        with open(log, "a", encoding="utf-8") as f:
+            f.write("built\n")
+        time.sleep(0.5)  # long enough for the other process to arrive while this one builds
+        (work / "f").write_text("1")
+
+    return str(cached_directory(Path(cache), "e", make))
+
+
+def test_processes_building_the_same_entry_build_it_once(tmp_path):
+    # xdist workers and a sweep's pool start together: the second waits for the first's build
+    from concurrent.futures import ProcessPoolExecutor
+
+    log = tmp_path / "log"
+    with ProcessPoolExecutor(3) as pool:
+        paths = list(pool.map(_build_slowly, [str(tmp_path / "cache")] * 3, [str(log)] * 3))
+    assert len(set(paths)) == 1 and (Path(paths[0]) / "f").read_text() == "1"
+    assert log.read_text().splitlines() == ["built"]
