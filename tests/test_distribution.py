@@ -300,7 +300,9 @@ def degenerate_A(rng, kind: str, m: int, n: int) -> np.ndarray:
 
 
 @pytest.mark.parametrize("kind", ["fixed cable", "duplicated", "opposed", "slack"])
-@pytest.mark.parametrize("m,n", [(2, 6), (3, 8), (2, 4), (6, 8)])
+# the larger A (CasADi's cost grows with m and n) in the full suite; every kind keeps a fast case
+@pytest.mark.parametrize("m,n", [(2, 6), pytest.param(3, 8, marks=pytest.mark.slow), (2, 4),
+                                 pytest.param(6, 8, marks=pytest.mark.slow)])
 def test_degenerate_against_lp(kind, m, n):
     rng = np.random.default_rng(zlib.crc32(f"{kind} {m} {n}".encode()))
     tally = Tally()
@@ -333,7 +335,8 @@ def path_blocks(m: int, n: int, order: tuple[int, ...] | None, inset: float) -> 
     return ca.Function("path", [A, c, lo, hi], [T, ok, N])
 
 
-@pytest.mark.parametrize("name", ALL_ROBOTS)
+@pytest.mark.parametrize("name", [pytest.param(r, marks=pytest.mark.slow) if r in ("arm3c8", "spatial8") else r
+                                  for r in ALL_ROBOTS])  # both methods keep a fast robot: seed, planar4
 def test_continuity_along_a_path(name):
     """Along a smooth path of q, c = T* + (I - A^+ A) v with T* fixed inside the box and v fixed: c moves
     smoothly, leaves the box, and a tension (T*) always exists. Every sample must deliver A c from
