@@ -109,21 +109,31 @@ def need(*tools: str) -> None:
 def c_libraries(build_cache, specs, controllers):
     """{(robot, precision): path of the shared library built from freshly rendered sources; (robot, "src"):
     their directory}. Read only: the entries live in the run's shared build cache."""
+    import os
+
     from pvfc.runtime.build import build_key
 
-    libs = {}
+    jobs = []
     for name, spec in specs.items():
         files = render_controller(spec, controllers[name])
-
-        def make(work: Path, spec=spec, files=files) -> None:
+        for precision in ("double", "float"):
+            options = BuildOptions(use_float=precision == "float")
+            jobs.append((name, precision, spec, files, options,
+                         f"test_c_{name}_{precision}_{build_key(files, options, 'test c')}"))
+    # one entry per library, and the second xdist worker takes them in the other order: the two workers
+    # build different libraries side by side instead of one waiting for the other's
+    if os.environ.get("PYTEST_XDIST_WORKER", "gw0") != "gw0":
+        jobs.reverse()
+    libs = {}
+    for name, precision, spec, files, options, entry in jobs:
+        def make(work: Path, spec=spec, files=files, options=options) -> None:
             write_files(files, work)
-            build_shared(spec, work, work / "libctl.so")
-            build_shared(spec, work, work / "libctl_f.so", BuildOptions(use_float=True))
+            build_shared(spec, work, work / "libctl.so", options)
 
-        src = cached_directory(build_cache, f"test_c_{name}_{build_key(files, BuildOptions(), 'test c')}", make)
-        libs[(name, "double")] = src / "libctl.so"
-        libs[(name, "float")] = src / "libctl_f.so"
-        libs[(name, "src")] = src
+        directory = cached_directory(build_cache, entry, make)
+        libs[(name, precision)] = directory / "libctl.so"
+        if precision == "double":
+            libs[(name, "src")] = directory
     return libs
 
 
