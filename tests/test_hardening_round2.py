@@ -12,6 +12,7 @@ counts_per_rev part of 13. Each test is named after its defect and failed on the
 """
 from __future__ import annotations
 
+import json
 import math
 import re
 import time
@@ -71,10 +72,15 @@ def _no_traceback(capsys) -> str:
 def test_a_17_cable_spec_runs_through_pvfc_verify(tmp_path, capsys):
     spec = tmp_path / "pm17.toml"
     spec.write_text(point_mass_spec(17))
+    # 2 s are 2,000 samples of 17 cables through both FMUs' boundaries and the master: what the bound is about
+    (tmp_path / "pm17_scenarios.toml").write_text(
+        'robot = "pm17"\n\n[scenario.pm17_short]\ndescription = "17 cables, 2 s"\nduration = 2.0\n'
+        'expect = ["tensions inside limits", "passive", "no bad samples"]\n')
     out = tmp_path / "out"
     assert main(["verify", "--robot", str(spec), "--out", str(out), "--quiet", "--no-plots"]) == 0
     _no_traceback(capsys)
-    assert (out / "summary.json").is_file()
+    run = json.loads((out / "summary.json").read_text(encoding="utf-8"))["scenarios"]["pm17_short"]
+    assert run["tension_violations"] == 0 and run["bad_samples"] == 0
 
 
 def test_a_spec_with_more_cables_than_the_bound_is_refused_naming_the_key(tmp_path, capsys):

@@ -289,8 +289,11 @@ def test_a_sweep_on_a_dask_local_cluster_equals_the_process_pool_bit_for_bit(tmp
     (["--dask", "local"], "--dask runs a sweep's runs: give --sweep N"),
     (["--sweep", "2", "--dask", "tcp://127.0.0.1:9"], "--dask tcp://127.0.0.1:9: cannot reach the scheduler"),
 ])
-def test_dask_options_that_cannot_run_give_exit_status_2(tmp_path, runtime_build_dir, capsys, options, message):
+def test_dask_options_that_cannot_run_give_exit_status_2(tmp_path, runtime_build_dir, capsys, monkeypatch, options,
+                                                         message):
     pytest.importorskip("dask.distributed", reason="pvfc[dask] not installed")
+    # dask retries a refused connection until the timeout: 1 s is as good a proof as the 20 s users get
+    monkeypatch.setattr("pvfc.runtime.commands.DASK_CONNECT_TIMEOUT", 1.0)
     path = _scenarios(tmp_path)
     assert _verify(tmp_path / "out", runtime_build_dir, "--scenarios", str(path), "--scenario", "short_gamma1",
                    "--backend", "c", "--no-plots", *options) == 2
