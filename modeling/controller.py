@@ -305,7 +305,7 @@ class DistributionPlan:
     order: tuple[int, ...]
 
 
-def _distribute(A: ca.SX, A_pinv: ca.SX, T_law: ca.SX, T_min: ca.SX, T_max: ca.SX, adaptive: ca.SX, tol: ca.SX,
+def _distribute(A: ca.SX, tt: tn.TensionTerms, T_law: ca.SX, T_min: ca.SX, T_max: ca.SX, adaptive: ca.SX, tol: ca.SX,
                 plan: DistributionPlan) -> Distribution:
     """T_law moved in null(A) into the box (same wrench). Fixed at the spec's start, the cable order or the basis's
     pivots make the result turn continuously with A. By cables, the basic cables' |det A_B| is checked (ok = 0
@@ -318,9 +318,9 @@ def _distribute(A: ca.SX, A_pinv: ca.SX, T_law: ca.SX, T_min: ca.SX, T_max: ca.S
                                             ok_tol=10.0 * tol)
     else:
         r = T_law.shape[0] - A.shape[0]
-        N_fixed = dist.null_basis(A, A_pinv, plan.order)
+        N_fixed = dist.null_basis(A, tt.A_pinv, plan.order, whitened=tt.W)
         worst = ca.mmax(ca.fabs(N_fixed.T @ N_fixed - ca.DM.eye(r)))
-        N = ca.if_else(worst <= 1e-3, N_fixed, dist.null_basis(A, A_pinv))
+        N = ca.if_else(worst <= 1e-3, N_fixed, dist.null_basis(A, tt.A_pinv, whitened=tt.W))
         T_d, ok = dist.distribute(T_law, N, T_min, T_max, rel_tol=tol, inset=DIST_INSET, ok_tol=10.0 * tol)
     # where it failed: adaptive mode clips the distributed tension, fixed mode delivers the law's as computed
     return Distribution(ca.if_else(ok, T_d, ca.if_else(adaptive, T_d, T_law)), ca.logic_not(ok))
@@ -345,9 +345,9 @@ def _safe_tension(A: ca.SX, tt, chk, q: ca.SX, T0: ca.SX, T_hold: ca.SX, opt: Co
     T_min, never above a valid T_max, never negative."""
     lo, hi = chk.lo, chk.hi
     if gravity is None:
-        T_null = _clip(T0 - tt.A_pinv @ (A @ T0), lo, hi)
+        T_null = _clip(T0 - tt.pinv_times(A, A @ T0), lo, hi)
     else:
-        T_null = _clip(T0 + tt.A_pinv @ (gravity - A @ T0), lo, hi)
+        T_null = _clip(T0 + tt.pinv_times(A, gravity - A @ T0), lo, hi)
     # A depends on q only: a NaN velocity, a bad field parameter or a singular J leave it usable.
     A_usable = _all([all_finite(q), chk.limits_ok, tt.rank_measure >= opt.singular_tol, all_finite(T_null)])
     hold_ok = all_within(T_hold, TENSION_MAX)
@@ -465,8 +465,8 @@ class Controller:
         paper, ball, line = _gamma_intervals(tt, T0, T_min, T_max)
         # gamma's box interval: the paper's line (tension_distribution = 0), or exact over the whole null space
         null_mode = par["tension_distribution"] > 0.5
-        exact = tn.Interval(*dist.gamma_interval(tt.a, tt.b, dist.null_basis(A, tt.A_pinv), T_min, T_max, A=A,
-                                                 rel_tol=sym["dist_tol"]))
+        N = dist.null_basis(A, tt.A_pinv, whitened=tt.W)
+        exact = tn.Interval(*dist.gamma_interval(tt.a, tt.b, N, T_min, T_max, A=A, rel_tol=sym["dist_tol"]))
         box = tn.Interval(ca.if_else(null_mode, exact.lo, line.lo), ca.if_else(null_mode, exact.hi, line.hi))
 
         g = _choose_gamma(par, tt, box, T0, half, opt, sym["gamma_mm"] if split else None)
@@ -494,7 +494,7 @@ class Controller:
             T_out, invalid = T_good, refused
             outside, clipped = ca.logic_and(g.outside, ca.logic_not(need_dist)), ca.SX(0.0)
         else:
-            d = _distribute(A, tt.A_pinv, T_law, T_min, T_max, g.adaptive, sym["dist_tol"], self.distribution_plan)
+            d = _distribute(A, tt, T_law, T_min, T_max, g.adaptive, sym["dist_tol"], self.distribution_plan)
             T_sel = ca.if_else(need_dist, d.T, T_good)
             T_out = ca.if_else(bad, _safe_tension(A, tt, chk, q, T0, T_hold, opt, gravity), T_sel)
             invalid = ca.logic_or(refused, ca.logic_not(all_finite(A @ T_out)))
@@ -570,8 +570,7 @@ class Controller:
         chk = parameter_checks(spec, sym["p"])
         # A and A^+ from q, as the law has them (a bad sample is rare: recomputing them keeps the law lean)
         A = model.A
-        A_pinv, rank = tn.pseudo_inverse(A)
-        tt = tn.TensionTerms(a=ca.SX(0), b=ca.SX(0), A_pinv=A_pinv, rank_measure=rank)
+        tt = tn.structure_terms(A)
         T_safe = _safe_tension(A, tt, chk, model.q, T0, sym["T_hold"], opt, model.g if spec.has_gravity else None)
         tau_raw = A @ T_safe
         newly = ca.logic_and(ca.logic_not(all_finite(tau_raw)),
@@ -582,7 +581,7 @@ class Controller:
 
         adaptive = par["gamma_mode"] > 0.5
         T_law = a + sym["gamma"] * b
-        d = _distribute(A, A_pinv, T_law, T_min, T_max, adaptive, sym["dist_tol"], self.distribution_plan)
+        d = _distribute(A, tt, T_law, T_min, T_max, adaptive, sym["dist_tol"], self.distribution_plan)
         bits = ca.if_else(adaptive, float(STATUS_TENSION_CLIPPED),
                           ca.if_else(_outside(T_law, T_min, T_max, opt), float(STATUS_LIMITS_VIOLATED), 0.0))
         distribute = _port_function(f"{name}_pvfc_distribute_raw", itf.DISTRIBUTE_INPUTS, itf.DISTRIBUTE_OUTPUTS,
@@ -674,9 +673,9 @@ class Controller:
         c = ca.SX.sym("c", spec.nt)
         par = unpack_parameters(spec, p)
         A = model.A
-        A_pinv, _ = tn.pseudo_inverse(A)
         T_min, T_max = par["T_min"], par["T_max"]
-        d = _distribute(A, A_pinv, c, T_min, T_max, ca.SX(0.0), ca.SX(itf.DIST_TOL.default), self.distribution_plan)
+        d = _distribute(A, tn.structure_terms(A), c, T_min, T_max, ca.SX(0.0), ca.SX(itf.DIST_TOL.default),
+                        self.distribution_plan)
         T = ca.if_else(ca.logic_and(par["tension_distribution"] > 0.5, _leaves_box(c, T_min, T_max)), d.T, c)
         return ca.Function(f"{spec.name}_tension_distribution", [model.q, c, p], [T], ["q", "c", "p"], ["T"])
 

@@ -184,8 +184,12 @@ def _intersect(pairs: list[tuple[ca.SX, ca.SX]]) -> tuple[ca.SX, ca.SX]:
     return _clamp_big(lo), _clamp_big(hi)
 
 
-def null_basis(A: ca.SX, A_pinv: ca.SX, order: tuple[int, ...] | None = None) -> ca.SX:
+def null_basis(A: ca.SX, A_pinv: ca.SX | None, order: tuple[int, ...] | None = None,
+               whitened: ca.SX | None = None) -> ca.SX:
     """An n x r basis of null(A) with orthonormal columns, by pivoted Cholesky of P = I - A^+ A.
+
+    whitened: W = L^-1 A with L L^T = A A^T (tension.TensionTerms.W) instead of A^+: P = I - W^T W, the same
+    projector from half the triangular solves.
 
     r = n - m fixed steps; each takes the cable with the largest residual diagonal (the lowest index
     among ties, by an if_else scan), so every pivot is >= (r - k)/n >= 1/n and no division is by a small
@@ -201,7 +205,11 @@ def null_basis(A: ca.SX, A_pinv: ca.SX, order: tuple[int, ...] | None = None) ->
     P = ca.SX.zeros(n, n)
     for i in range(n):  # one triangle: P is symmetric, and exactly so this way
         for j in range(i, n):
-            P[i, j] = (1.0 if i == j else 0.0) - ca.dot(A_pinv[i, :].T, A[:, j])
+            if whitened is not None:
+                P[i, j] = (1.0 if i == j else 0.0) - ca.dot(whitened[:, i], whitened[:, j])
+            else:
+                assert A_pinv is not None, "null_basis needs A_pinv or whitened"
+                P[i, j] = (1.0 if i == j else 0.0) - ca.dot(A_pinv[i, :].T, A[:, j])
             P[j, i] = P[i, j]
     diag = [P[i, i] for i in range(n)]
     cols: list[ca.SX] = []

@@ -26,8 +26,8 @@ def pvfc_terms(model: RobotModel, qf_dot: ca.SX, p: dict[str, ca.SX]) -> LawTerm
     m, k = spec.nq, spec.nf
     V = model.field_velocity(p)
 
-    M = model.M
-    E_field = 0.5 * ca.dot(V, M @ V)
+    MV = model.mass_times(V)
+    E_field = 0.5 * ca.dot(V, MV)
     slack = p["Ebar"] - E_field
     ebar_ok = slack > 0
     # The factor k is missing in the paper's (19); with it Vbar^T Mbar Vbar / 2 = Ebar exactly.
@@ -41,11 +41,11 @@ def pvfc_terms(model: RobotModel, qf_dot: ca.SX, p: dict[str, ca.SX]) -> LawTerm
     qbar_dot = ca.vertcat(model.dq, qf_dot)
 
     def mbar(v: ca.SX) -> ca.SX:  # Mbar v with Mbar = diag(M, m_f I_k), without forming Mbar
-        return ca.vertcat(M @ v[:m], p["m_f"] * v[m:])
+        return ca.vertcat(model.mass_times(v[:m]), p["m_f"] * v[m:])
 
     p_mom = mbar(qbar_dot)                               # p = Mbar qbar'
     P = mbar(Vbar)                                       # P = Mbar Vbar
-    w = mbar(dVbar) + ca.vertcat(model.C @ V, ca.DM.zeros(k))  # w = Mbar dVbar/dt + Cbar Vbar
+    w = mbar(dVbar) + ca.vertcat(model.coriolis_times(V), ca.DM.zeros(k))  # w = Mbar dVbar/dt + Cbar Vbar
 
     # G qbar' and R qbar' without forming the n x n skew matrices.
     P_qd, w_qd, p_qd = ca.dot(P, qbar_dot), ca.dot(w, qbar_dot), ca.dot(p_mom, qbar_dot)

@@ -70,11 +70,15 @@ class RobotModel:
 
         # M(q) = sum_i m_i Jv_i^T Jv_i + I_i Jw_i^T Jw_i
         M = ca.SX.zeros(spec.nq, spec.nq)
+        rows, weights = [], []
         for link, com, th in zip(spec.links, self.coms, self.theta):
             Jv = ca.jacobian(com, q)
             Jw = ca.jacobian(th, q)
             M += link.mass * (Jv.T @ Jv) + link.inertia * (Jw.T @ Jw)
+            rows += [Jv, Jw]
+            weights += [link.mass, link.mass, link.inertia]
         self.M = ca.simplify(M)
+        self._set_twist(ca.vertcat(*rows), ca.DM(ca.diag(ca.DM(weights))))
 
         self.C = christoffel(self.M, q, self.dq)
 
@@ -93,6 +97,60 @@ class RobotModel:
         self._potential(sum((link.mass * com for link, com in zip(spec.links, self.coms)), ca.SX.zeros(2)))
         self.points = ca.horzcat(*self.joints, self.x)
 
+    def _set_twist(self, J: ca.SX, D: ca.DM) -> None:
+        """The kinetic energy as q'^T J(q)^T D J(q) q' / 2 with D constant (the mass matrix M = J^T D J): the
+        stacked velocities of the bodies' centres of mass and their angular velocities (in the body frame for a
+        spatial body) and the masses and inertias. Products with M and the Christoffel C are taken from this
+        factorisation (mass_times, coriolis_times) where that is the cheaper expression."""
+        self.twist_J, self.twist_D = J, D
+        # dJ/dq_k: every derivative of the mass matrix is one of J, contracted (coriolis_times)
+        m = self.q.numel()
+        self._dJ = [ca.reshape(ca.jacobian(ca.vec(J), self.q[k]), J.shape[0], m) for k in range(m)]
+
+    def _factored(self) -> bool:
+        """Whether M v and C(q, q') v from the factorisation cost fewer operations than from M and C (decided
+        once, on the law's pair M V, C V and the momentum M q', with M itself where the field needs it)."""
+        if not hasattr(self, "_use_factored"):
+            v = ca.SX.sym("v", self.q.numel())
+            args = [self.q, self.dq, v]
+            also = [self.M] if self._field_needs_M else []
+            cost = [ca.Function("cost", args, outs, {"cse": True}).n_instructions() for outs in (
+                [self.M @ v, self.M @ self.dq, self.C @ v],
+                [self._mass_factored(v), self._mass_factored(self.dq), self._coriolis_factored(v), *also])]
+            self._use_factored = cost[1] < cost[0]
+        return self._use_factored
+
+    def _mass_factored(self, x: ca.SX) -> ca.SX:
+        J, D = self.twist_J, self.twist_D
+        return J.T @ (D @ (J @ x))
+
+    def _coriolis_factored(self, v: ca.SX) -> ca.SX:
+        """C(q, q') v with C the Christoffel matrix of M = J^T D J, from dJ/dq_k only. With u = J v, w = J q' and
+        H(a, b) = sum_k a_k dJ_k b, the Christoffel formula 1/2 (dM[q'] v + dM[v] q' - grad_q v^T M q') is
+            1/2 (sum_k q'_k dJ_k^T D u + v_k dJ_k^T D w + J^T D (H(q', v) + H(v, q'))
+                 - [w^T D dJ_k v + u^T D dJ_k q']_k)."""
+        J, D, dJ, dq = self.twist_J, self.twist_D, self._dJ, self.dq
+        Du, Dw = D @ (J @ v), D @ (J @ dq)
+        live = [k for k in range(len(dJ)) if dJ[k].nnz()]
+        acc = ca.SX.zeros(J.shape[0])
+        out = ca.SX.zeros(len(dJ))
+        for k in live:
+            acc += dq[k] * (dJ[k] @ v) + v[k] * (dJ[k] @ dq)
+        grad = [ca.SX(0)] * len(dJ)
+        for k in live:
+            grad[k] = ca.dot(Dw, dJ[k] @ v) + ca.dot(Du, dJ[k] @ dq)
+        for k in live:
+            out += dq[k] * (dJ[k].T @ Du) + v[k] * (dJ[k].T @ Dw)
+        return 0.5 * (out + J.T @ (D @ acc) - ca.vertcat(*grad))
+
+    def mass_times(self, x: ca.SX) -> ca.SX:
+        """M(q) x."""
+        return self._mass_factored(x) if self._factored() else self.M @ x
+
+    def coriolis_times(self, v: ca.SX) -> ca.SX:
+        """C(q, q') v, C the Christoffel matrix (the same in exact arithmetic either way)."""
+        return self._coriolis_factored(v) if self._factored() else self.C @ v
+
     def _potential(self, mass_moment: ca.SX) -> None:
         """U = -g . (sum of mass times COM position), and the generalised gravity force g(q) = dU/dq."""
         if self.spec.has_gravity:
@@ -101,6 +159,11 @@ class RobotModel:
         else:  # exactly zero: the zero-gravity law keeps its expressions
             self.U = ca.SX(0)
             self.g = ca.SX.zeros(self.spec.nq)
+
+    @property
+    def _field_needs_M(self) -> bool:
+        """field_velocity solves with M (a redundant serial arm)."""
+        return self.spec.nq > 2
 
     @property
     def rest(self) -> ca.SX:
@@ -134,7 +197,7 @@ class RobotModel:
 
     def kinetic_energy(self, dq: ca.SX | None = None) -> ca.SX:
         dq = self.dq if dq is None else dq
-        return 0.5 * ca.dot(dq, self.M @ dq)
+        return 0.5 * ca.dot(dq, self.mass_times(dq))
 
     # Numeric Functions, handy for checks, plants and tests.
     def functions(self) -> dict[str, ca.Function]:
@@ -187,6 +250,7 @@ class ParallelModel(RobotModel):
             R = ca.SX.eye(2)
             com_w = pos
             M = body.mass * ca.SX.eye(2)
+            twist = (ca.SX.eye(2), body.mass * ca.DM.eye(2))
         elif spec.kind == "planar_platform":
             th = q[2]
             R = ca.vertcat(ca.horzcat(ca.cos(th), -ca.sin(th)), ca.horzcat(ca.sin(th), ca.cos(th)))
@@ -194,6 +258,7 @@ class ParallelModel(RobotModel):
             Jv = ca.jacobian(com_w, q)
             Jw = ca.jacobian(th, q)
             M = body.mass * (Jv.T @ Jv) + body.inertia[0] * (Jw.T @ Jw)
+            twist = (ca.vertcat(Jv, Jw), ca.DM(ca.diag(ca.DM([body.mass, body.mass, body.inertia[0]]))))
         else:
             R = rotation_xyz(q[3:6])
             com_w = pos + R @ ca.DM(body.com)
@@ -202,6 +267,10 @@ class ParallelModel(RobotModel):
             Jw = ca.horzcat(*[_vee(ca.jacobian(R, q[i]).reshape((3, 3)) @ R.T) for i in range(6)])
             I_body = ca.DM(inertia_tensor(body.inertia))
             M = body.mass * (Jv.T @ Jv) + Jw.T @ (R @ I_body @ R.T) @ Jw
+            # the same kinetic energy in the body frame, where the inertia is constant: omega_body = R^T omega
+            Jw_body = ca.horzcat(*[_vee(R.T @ ca.jacobian(R, q[i]).reshape((3, 3))) for i in range(6)])
+            twist = (ca.vertcat(Jv, Jw_body), ca.diagcat(body.mass * ca.DM.eye(3), I_body))
+        self._set_twist(*twist)
         self.R = R
         self.M = ca.simplify(M) if spec.kind != "spatial_platform" else M
         self.C = christoffel(self.M, q, self.dq)
@@ -211,6 +280,10 @@ class ParallelModel(RobotModel):
         self.A = -ca.jacobian(self.lengths, q).T
         self._potential(body.mass * com_w)
         self.points = ca.horzcat(pos, *self.attachments)
+
+    @property
+    def _field_needs_M(self) -> bool:
+        return False
 
     @property
     def rest(self) -> ca.SX:

@@ -42,22 +42,122 @@ class TensionTerms:
     b: ca.SX
     A_pinv: ca.SX
     rank_measure: ca.SX  # det(A A^T) / (tr(A A^T)/m)^m in [0, 1]; 0 when A loses rank
+    W: ca.SX | None = None  # L^-1 A with L L^T = A A^T: I - W^T W projects onto null(A)
+    factor: "SPDFactor | None" = None  # the Cholesky factor of A A^T
+
+    def pinv_times(self, A: ca.SX, x: ca.SX) -> ca.SX:
+        """A^+ x: A^T (A A^T)^-1 x by two triangular solves where the factor is known (no A^+ formed)."""
+        if self.factor is None:
+            return self.A_pinv @ x
+        return A.T @ self.factor.solve(x)
+
+
+class SPDFactor:
+    """Cholesky factor L L^T = S of a symmetric positive definite m x m S, in straight-line SX, and solves with it.
+
+    No pivoting and no data-dependent branch (S = A A^T is SPD wherever A has full row rank; a general solve
+    pivots symbolically and costs about three times as much). A pivot is floored at _TINY: where S loses rank the
+    solves stay finite garbage (the rank measure, det S = prod L_jj^2, flags it) instead of NaN."""
+
+    def __init__(self, S: ca.SX) -> None:
+        m = S.shape[0]
+        self.m = m
+        L = [[ca.SX(0.0)] * m for _ in range(m)]
+        inv = []
+        diag_sq = []
+        for j in range(m):
+            d = S[j, j]
+            for k in range(j):
+                d = d - L[j][k] * L[j][k]
+            d = ca.fmax(d, _TINY)
+            diag_sq.append(d)
+            ljj = ca.sqrt(d)
+            L[j][j] = ljj
+            inv.append(1.0 / ljj)
+            for i in range(j + 1, m):
+                acc = S[i, j]
+                for k in range(j):
+                    acc = acc - L[i][k] * L[j][k]
+                L[i][j] = acc * inv[j]
+        self.L, self.inv, self.diag_sq = L, inv, diag_sq
+
+    def det(self) -> ca.SX:
+        out = self.diag_sq[0]
+        for d in self.diag_sq[1:]:
+            out = out * d
+        return out
+
+    def forward(self, x: ca.SX) -> ca.SX:
+        """L^-1 x."""
+        L, inv = self.L, self.inv
+        y: list[ca.SX] = []
+        for i in range(self.m):
+            acc = x[i]
+            for k in range(i):
+                acc = acc - L[i][k] * y[k]
+            y.append(acc * inv[i])
+        return ca.vertcat(*y)
+
+    def backward(self, y: ca.SX) -> ca.SX:
+        """L^-T y."""
+        L, inv, m = self.L, self.inv, self.m
+        z: list[ca.SX] = [ca.SX(0.0)] * m
+        for i in reversed(range(m)):
+            acc = y[i]
+            for k in range(i + 1, m):
+                acc = acc - L[k][i] * z[k]
+            z[i] = acc * inv[i]
+        return ca.vertcat(*z)
+
+    def solve(self, x: ca.SX) -> ca.SX:
+        """S^-1 x, column by column."""
+        return ca.horzcat(*[self.backward(self.forward(x[:, j])) for j in range(x.shape[1])])
+
+
+def _gram(A: ca.SX) -> ca.SX:
+    """A A^T, one triangle computed (exactly symmetric)."""
+    m = A.shape[0]
+    S = ca.SX.zeros(m, m)
+    for i in range(m):
+        for j in range(i, m):
+            S[i, j] = ca.dot(A[i, :].T, A[j, :].T)
+            S[j, i] = S[i, j]
+    return S
+
+
+def _rank_measure(S: ca.SX, factor: SPDFactor) -> ca.SX:
+    m = S.shape[0]
+    tr = ca.trace(S) / m
+    return factor.det() / ca.fmax(tr ** m, _TINY)
 
 
 def pseudo_inverse(A: ca.SX) -> tuple[ca.SX, ca.SX]:
-    """A^+ = A^T (A A^T)^-1 for a full-row-rank m x n A, and a scale-free rank measure."""
-    m = A.shape[0]
-    S = A @ A.T
-    tr = ca.trace(S) / m
-    measure = ca.det(S) / ca.fmax(tr ** m, _TINY)
-    return ca.solve(S, A).T, measure
+    """A^+ = A^T (A A^T)^-1 for a full-row-rank m x n A, and a scale-free rank measure
+    det(A A^T) / (tr(A A^T)/m)^m (by Cholesky: det = prod L_jj^2)."""
+    S = _gram(A)
+    factor = SPDFactor(S)
+    return factor.solve(A).T, _rank_measure(S, factor)
+
+
+def structure_terms(A: ca.SX, tau_Gm: ca.SX | None = None, tau_Rm: ca.SX | None = None,
+                    T0: ca.SX | None = None) -> TensionTerms:
+    """What the tensions need of A: the Cholesky factor of A A^T, W = L^-1 A, the rank measure, and A^+ as an
+    expression (in a kernel only where an output depends on it); with tau_Gm, tau_Rm, T0 also a and b."""
+    S = _gram(A)
+    factor = SPDFactor(S)
+    W = ca.horzcat(*[factor.forward(A[:, j]) for j in range(A.shape[1])])
+    a: ca.SX = ca.SX(0)
+    b: ca.SX = ca.SX(0)
+    if tau_Gm is not None and tau_Rm is not None and T0 is not None:
+        # a and b by two solves each (A^T (A A^T)^-1 x)
+        a = T0 + A.T @ factor.solve(tau_Gm - A @ T0)
+        b = A.T @ factor.solve(tau_Rm)
+    return TensionTerms(a=a, b=b, A_pinv=factor.solve(A).T, rank_measure=_rank_measure(S, factor), W=W,
+                        factor=factor)
 
 
 def tension_terms(A: ca.SX, tau_Gm: ca.SX, tau_Rm: ca.SX, T0: ca.SX) -> TensionTerms:
-    A_pinv, measure = pseudo_inverse(A)
-    a = T0 + A_pinv @ (tau_Gm - A @ T0)
-    b = A_pinv @ tau_Rm
-    return TensionTerms(a=a, b=b, A_pinv=A_pinv, rank_measure=measure)
+    return structure_terms(A, tau_Gm, tau_Rm, T0)
 
 
 def inscribed_radius(T_min: ca.SX, T_max: ca.SX) -> ca.SX:
