@@ -113,20 +113,32 @@ def _dot(C: tuple[int, ...], y: list, x: ca.SX) -> ca.SX:
     return acc
 
 
-def _line_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, floor: ca.SX) -> tuple[ca.SX, ca.SX]:
-    """The t with lo_C <= t beta <= hi_C (lo_C <= hi_C): all or nothing when beta = 0.
+def _line_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, floor: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """The t with lo_C <= t beta <= hi_C (lo_C <= hi_C): all or nothing when beta = 0, as (lo, hi, blocked):
+    where beta = 0, (-BIG, BIG) and blocked = 1 if 0 is outside [lo_C, hi_C] (no t at all), else 0.
 
     No constraint when hi_C - lo_C = sum |y_i| (T_max_i - T_min_i) < floor: y is zero to round-off (a
     rank-deficient support, e.g. two parallel cables, whose minors from N come out as round-off rather
-    than as exact zeros); its bounds would be ratios of round-off."""
+    than as exact zeros); its bounds would be ratios of round-off.
+
+    "Nothing" is a flag for the caller to or together (_intersect_blocked), not a (BIG, -BIG) pair: intersected,
+    the two give the same interval, and the flag costs one select per support instead of four."""
     void = hi_C - lo_C < floor
-    nz = ca.fabs(beta) > _TINY
-    bs = ca.if_else(nz, beta, 1.0)
+    use = ca.logic_and(ca.fabs(beta) > _TINY, ca.logic_not(void))
+    bs = ca.if_else(use, beta, 1.0)
     u, v = lo_C / bs, hi_C / bs
     inside = ca.logic_or(void, ca.logic_and(lo_C <= 0.0, 0.0 <= hi_C))
-    lo = ca.if_else(ca.logic_and(nz, ca.logic_not(void)), ca.fmin(u, v), ca.if_else(inside, -BIG, BIG))
-    hi = ca.if_else(ca.logic_and(nz, ca.logic_not(void)), ca.fmax(u, v), ca.if_else(inside, BIG, -BIG))
-    return lo, hi
+    return (ca.if_else(use, ca.fmin(u, v), -BIG), ca.if_else(use, ca.fmax(u, v), BIG),
+            ca.logic_and(ca.logic_not(use), ca.logic_not(inside)))
+
+
+def _intersect_blocked(triples: list[tuple[ca.SX, ca.SX, ca.SX]]) -> tuple[ca.SX, ca.SX]:
+    """_intersect of (lo, hi) pairs, empty (BIG, -BIG) where any support is blocked."""
+    lo, hi = _intersect([(t[0], t[1]) for t in triples])
+    blocked = triples[0][2]
+    for t in triples[1:]:
+        blocked = ca.logic_or(blocked, t[2])
+    return ca.if_else(blocked, BIG, lo), ca.if_else(blocked, -BIG, hi)
 
 
 def _z_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, reach: ca.SX, floor: ca.SX) -> tuple[ca.SX, ca.SX]:
@@ -226,12 +238,25 @@ def null_basis(A: ca.SX, A_pinv: ca.SX | None, order: tuple[int, ...] | None = N
         dmax = diag[0]
         for d in diag[1:]:
             dmax = ca.fmax(dmax, d)
-        # Column of P and entries of the earlier columns at the pivot, selected by a scan from the
-        # bottom so the lowest index with the largest diagonal wins.
-        chosen = [P[:, n - 1]] + [L[n - 1] for L in cols]
-        for i in reversed(range(n - 1)):
+        # Column of P and entries of the earlier columns at the pivot: the lowest index with the largest
+        # diagonal, as a one-hot flag per cable (c ? x : 0, summed: exactly the entry, NaN-free elsewhere), half
+        # the selects of a chain of if_else.
+        first, seen = [], ca.SX(0.0)
+        for i in range(n):
             take = diag[i] >= dmax
-            chosen = [ca.if_else(take, new, old) for new, old in zip([P[:, i]] + [L[i] for L in cols], chosen)]
+            first.append(take if i == 0 else ca.logic_and(take, ca.logic_not(seen)))
+            seen = take if i == 0 else ca.logic_or(seen, take)
+        # no diagonal >= dmax (NaN): the last cable, as the scan from the bottom took
+        first[n - 1] = ca.logic_or(first[n - 1], ca.logic_not(seen))
+
+        def pick(values: list[ca.SX]) -> ca.SX:
+            acc = ca.if_else(first[0], values[0], 0.0)
+            for i in range(1, n):
+                acc = acc + ca.if_else(first[i], values[i], 0.0)
+            return acc
+
+        chosen = [ca.vertcat(*[pick([P[j, i] for i in range(n)]) for j in range(n)])]
+        chosen += [pick([L[i] for i in range(n)]) for L in cols]
         res = chosen[0]
         for L, L_p in zip(cols, chosen[1:]):
             res = res - L * L_p
@@ -261,7 +286,7 @@ def _gamma_from(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
         lo_C, hi_C = _offsets(C, y, d_min, d_max)
         beta = _dot(C, y, b) if n_S is None else ca.dot(ca.vertcat(*n_S), Ab)  # n_S^T A b = y^T b
         pairs.append(_line_interval(beta, lo_C, hi_C, floor))
-    return _intersect(pairs)
+    return _intersect_blocked(pairs)
 
 
 def pivot_order(A: np.ndarray) -> tuple[tuple[int, ...], list[float]]:

@@ -27,16 +27,26 @@ def pvfc_terms(model: RobotModel, qf_dot: ca.SX, p: dict[str, ca.SX]) -> LawTerm
     V = model.field_velocity(p)
 
     MV = model.mass_times(V)
+    # rho_f as an expression of a stand-in for E_field, so its rate below is CasADi's derivative of this formula
+    E_sym = ca.SX.sym("E_field")
+    slack_of = p["Ebar"] - E_sym
+    # The factor k is missing in the paper's (19); with it Vbar^T Mbar Vbar / 2 = Ebar exactly.
+    rho_of = ca.sqrt(ca.fmax(slack_of, 0) * 2.0 / (p["m_f"] * k))
     E_field = 0.5 * ca.dot(V, MV)
     slack = p["Ebar"] - E_field
     ebar_ok = slack > 0
-    # The factor k is missing in the paper's (19); with it Vbar^T Mbar Vbar / 2 = Ebar exactly.
-    rho_f = ca.sqrt(ca.fmax(slack, 0) * 2.0 / (p["m_f"] * k))
+    rho_f = ca.substitute(rho_of, E_sym, E_field)
     Vbar = ca.vertcat(V, rho_f * ca.DM.ones(k))
 
-    # dVbar/dt = (dVbar/dq) q': the field is time-invariant and does not depend on the flywheel. A forward
-    # directional derivative, not the full Jacobian times q': 3 % fewer operations for the seed, 15 % for arm3c8.
-    dVbar = ca.jtimes(Vbar, model.q, model.dq)
+    # dV/dt = (dV/dq) q': the field is time-invariant. A forward directional derivative, not the full Jacobian
+    # times q': 3 % fewer operations for the seed, 15 % for arm3c8.
+    dV = ca.jtimes(V, model.q, model.dq)
+    # w_q = M dV/dt + C V, the robot's part of w = Mbar dVbar/dt + Cbar Vbar
+    w_q = model.mass_times(dV) + model.coriolis_times(V)
+    # dE_field/dt = V^T M dV/dt + V^T dM/dt V / 2 = V^T w_q, as dM/dt = C + C^T for the Christoffel C: the rate of
+    # the flywheel's field speed without differentiating M (spatial8: 690 -> about 300 operations for dVbar/dt)
+    dE_field = ca.dot(V, w_q)
+    d_rho = ca.substitute(ca.jtimes(rho_of, E_sym, dE_field), E_sym, E_field)
 
     qbar_dot = ca.vertcat(model.dq, qf_dot)
 
@@ -45,7 +55,7 @@ def pvfc_terms(model: RobotModel, qf_dot: ca.SX, p: dict[str, ca.SX]) -> LawTerm
 
     p_mom = mbar(qbar_dot)                               # p = Mbar qbar'
     P = mbar(Vbar)                                       # P = Mbar Vbar
-    w = mbar(dVbar) + ca.vertcat(model.coriolis_times(V), ca.DM.zeros(k))  # w = Mbar dVbar/dt + Cbar Vbar
+    w = ca.vertcat(w_q, p["m_f"] * d_rho * ca.DM.ones(k))  # w = Mbar dVbar/dt + Cbar Vbar
 
     # G qbar' and R qbar' without forming the n x n skew matrices.
     P_qd, w_qd, p_qd = ca.dot(P, qbar_dot), ca.dot(w, qbar_dot), ca.dot(p_mom, qbar_dot)
