@@ -123,22 +123,24 @@ def _line_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, floor: ca.SX) -> tuple
 
     "Nothing" is a flag for the caller to or together (_intersect_blocked), not a (BIG, -BIG) pair: intersected,
     the two give the same interval, and the flag costs one select per support instead of four."""
-    void = hi_C - lo_C < floor
-    use = ca.logic_and(ca.fabs(beta) > _TINY, ca.logic_not(void))
+    # 0/1 flags combined by products and 1 - x, not && || ! (branches in C: larger code, as controller._all says)
+    live = 1 - (hi_C - lo_C < floor)  # not void (NaN: live, as before)
+    nz = ca.fabs(beta) > _TINY
+    use = nz * live
     bs = ca.if_else(use, beta, 1.0)
     u, v = lo_C / bs, hi_C / bs
-    inside = ca.logic_or(void, ca.logic_and(lo_C <= 0.0, 0.0 <= hi_C))
-    return (ca.if_else(use, ca.fmin(u, v), -BIG), ca.if_else(use, ca.fmax(u, v), BIG),
-            ca.logic_and(ca.logic_not(use), ca.logic_not(inside)))
+    # blocked = not use and not inside = not nz, not void, and 0 outside [lo_C, hi_C]
+    blocked = (1 - nz) * live * (1 - (lo_C <= 0.0) * (0.0 <= hi_C))
+    return ca.if_else(use, ca.fmin(u, v), -BIG), ca.if_else(use, ca.fmax(u, v), BIG), blocked
 
 
 def _intersect_blocked(triples: list[tuple[ca.SX, ca.SX, ca.SX]]) -> tuple[ca.SX, ca.SX]:
     """_intersect of (lo, hi) pairs, empty (BIG, -BIG) where any support is blocked."""
     lo, hi = _intersect([(t[0], t[1]) for t in triples])
-    blocked = triples[0][2]
+    free = 1 - triples[0][2]
     for t in triples[1:]:
-        blocked = ca.logic_or(blocked, t[2])
-    return ca.if_else(blocked, BIG, lo), ca.if_else(blocked, -BIG, hi)
+        free = free * (1 - t[2])
+    return ca.if_else(free, lo, BIG), ca.if_else(free, hi, -BIG)
 
 
 def _z_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, reach: ca.SX, floor: ca.SX) -> tuple[ca.SX, ca.SX]:
@@ -244,10 +246,11 @@ def null_basis(A: ca.SX, A_pinv: ca.SX | None, order: tuple[int, ...] | None = N
         first, seen = [], ca.SX(0.0)
         for i in range(n):
             take = diag[i] >= dmax
-            first.append(take if i == 0 else ca.logic_and(take, ca.logic_not(seen)))
-            seen = take if i == 0 else ca.logic_or(seen, take)
+            # 0/1 products, not && || ! (branches in C)
+            first.append(take if i == 0 else take * (1 - seen))
+            seen = take if i == 0 else seen + take * (1 - seen)
         # no diagonal >= dmax (NaN): the last cable, as the scan from the bottom took
-        first[n - 1] = ca.logic_or(first[n - 1], ca.logic_not(seen))
+        first[n - 1] = first[n - 1] + (1 - seen)
 
         def pick(values: list[ca.SX]) -> ca.SX:
             acc = ca.if_else(first[0], values[0], 0.0)
