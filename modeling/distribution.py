@@ -123,24 +123,23 @@ def _line_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, floor: ca.SX) -> tuple
 
     "Nothing" is a flag for the caller to or together (_intersect_blocked), not a (BIG, -BIG) pair: intersected,
     the two give the same interval, and the flag costs one select per support instead of four."""
-    # 0/1 flags combined by products and 1 - x, not && || ! (branches in C: larger code, as controller._all says)
-    live = 1 - (hi_C - lo_C < floor)  # not void (NaN: live, as before)
+    void = hi_C - lo_C < floor
     nz = ca.fabs(beta) > _TINY
-    use = nz * live
+    use = ca.logic_and(nz, ca.logic_not(void))
     bs = ca.if_else(use, beta, 1.0)
     u, v = lo_C / bs, hi_C / bs
-    # blocked = not use and not inside = not nz, not void, and 0 outside [lo_C, hi_C]
-    blocked = (1 - nz) * live * (1 - (lo_C <= 0.0) * (0.0 <= hi_C))
+    # not use and 0 outside [lo_C, hi_C]: beta = 0, y not void; a product of 0/1 flags (&& || ! are branches in C)
+    blocked = (1 - nz) * (1 - void) * (1 - (lo_C <= 0.0) * (0.0 <= hi_C))
     return ca.if_else(use, ca.fmin(u, v), -BIG), ca.if_else(use, ca.fmax(u, v), BIG), blocked
 
 
 def _intersect_blocked(triples: list[tuple[ca.SX, ca.SX, ca.SX]]) -> tuple[ca.SX, ca.SX]:
     """_intersect of (lo, hi) pairs, empty (BIG, -BIG) where any support is blocked."""
     lo, hi = _intersect([(t[0], t[1]) for t in triples])
-    free = 1 - triples[0][2]
+    blocked = triples[0][2]
     for t in triples[1:]:
-        free = free * (1 - t[2])
-    return ca.if_else(free, lo, BIG), ca.if_else(free, hi, -BIG)
+        blocked = blocked + t[2]  # a count of 0/1 flags: exact
+    return ca.if_else(blocked > 0.5, BIG, lo), ca.if_else(blocked > 0.5, -BIG, hi)
 
 
 def _z_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, reach: ca.SX, floor: ca.SX) -> tuple[ca.SX, ca.SX]:
