@@ -41,6 +41,9 @@ verify: venv
 	done
 	$(PVFC) bench --out $(OUT)/bench
 	$(PVFC) bench --robot arm3c8 --out $(OUT)/bench-arm3c8 --no-cross
+# spatial8's row (the 6-DOF platform, the costliest shipped step): its instruction counts and CasADi operations;
+# no cross builds and no co-simulation master (its hour-long run), which keep make verify within 8 minutes
+	$(PVFC) bench --robot spatial8 --out $(OUT)/bench-spatial8 --no-cross --no-master
 
 lint: venv
 	$(VENV)/bin/ruff check $(LINTED)
