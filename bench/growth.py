@@ -18,6 +18,7 @@ from pathlib import Path
 from pvfc.bench import embedded
 from pvfc.bench.bench import callgrind_instructions, kernel_instructions, timing_harness
 from pvfc.bench.bench_trajectory import host_library, record_closed_loop, write_states
+from pvfc.bench.embedded_build import EmbeddedError
 from pvfc.modeling.spec import load_spec
 
 SHIPPED = ["pointmass4", "planar4", "seed", "arm3c8", "spatial8"]
@@ -36,15 +37,23 @@ def measure(spec_arg: str, out: Path, duration: float) -> dict:
     row["x86_per_step"] = callgrind_instructions(harness, states, traj.h, 200, 600)["callgrind_instructions_per_step"]
     row["x86_longest"] = callgrind_instructions(harness, states, traj.h, 200, 600,
                                                 True)["callgrind_instructions_per_step"]
-    row["m4_float_text"] = embedded.m4_report(spec, files, True)["text"]
+    try:
+        row["m4_float_text"] = embedded.m4_report(spec, files, True)["text"]
+    except EmbeddedError as exc:  # spatial12's law: "conditional branch out of range" (one function too large)
+        row["m4_float_text"] = None
+        row["m4_error"] = str(exc).splitlines()[-1] if str(exc) else type(exc).__name__
     return row
+
+
+def _text(row: dict) -> str:
+    return f"{row['m4_float_text']:,}" if row["m4_float_text"] is not None else "does not build"
 
 
 def table(rows: list[dict]) -> str:
     head = ("| robot | DOF | cables | CasADi ops law / distribute | x86 instr. per step | x86 longest path "
             "| M4F float text [B] |\n|---|---|---|---|---|---|---|")
     lines = [f"| {r['robot']} | {r['dof']} | {r['cables']} | {r['ops_law']:,} / {r['ops_distribute']:,} "
-             f"| {r['x86_per_step']:,.0f} | {r['x86_longest']:,.0f} | {r['m4_float_text']:,} |" for r in rows]
+             f"| {r['x86_per_step']:,.0f} | {r['x86_longest']:,.0f} | {_text(r)} |" for r in rows]
     return "\n".join([head, *lines])
 
 
