@@ -113,20 +113,33 @@ def _dot(C: tuple[int, ...], y: list, x: ca.SX) -> ca.SX:
     return acc
 
 
-def _line_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, floor: ca.SX) -> tuple[ca.SX, ca.SX]:
-    """The t with lo_C <= t beta <= hi_C (lo_C <= hi_C): all or nothing when beta = 0.
+def _line_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, floor: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """The t with lo_C <= t beta <= hi_C (lo_C <= hi_C): all or nothing when beta = 0, as (lo, hi, blocked):
+    where beta = 0, (-BIG, BIG) and blocked = 1 if 0 is outside [lo_C, hi_C] (no t at all), else 0.
 
     No constraint when hi_C - lo_C = sum |y_i| (T_max_i - T_min_i) < floor: y is zero to round-off (a
     rank-deficient support, e.g. two parallel cables, whose minors from N come out as round-off rather
-    than as exact zeros); its bounds would be ratios of round-off."""
+    than as exact zeros); its bounds would be ratios of round-off.
+
+    "Nothing" is a flag for the caller to or together (_intersect_blocked), not a (BIG, -BIG) pair: intersected,
+    the two give the same interval, and the flag costs one select per support instead of four."""
     void = hi_C - lo_C < floor
     nz = ca.fabs(beta) > _TINY
-    bs = ca.if_else(nz, beta, 1.0)
+    use = ca.logic_and(nz, ca.logic_not(void))
+    bs = ca.if_else(use, beta, 1.0)
     u, v = lo_C / bs, hi_C / bs
-    inside = ca.logic_or(void, ca.logic_and(lo_C <= 0.0, 0.0 <= hi_C))
-    lo = ca.if_else(ca.logic_and(nz, ca.logic_not(void)), ca.fmin(u, v), ca.if_else(inside, -BIG, BIG))
-    hi = ca.if_else(ca.logic_and(nz, ca.logic_not(void)), ca.fmax(u, v), ca.if_else(inside, BIG, -BIG))
-    return lo, hi
+    # not use and 0 outside [lo_C, hi_C]: beta = 0, y not void; a product of 0/1 flags (&& || ! are branches in C)
+    blocked = (1 - nz) * (1 - void) * (1 - (lo_C <= 0.0) * (0.0 <= hi_C))
+    return ca.if_else(use, ca.fmin(u, v), -BIG), ca.if_else(use, ca.fmax(u, v), BIG), blocked
+
+
+def _intersect_blocked(triples: list[tuple[ca.SX, ca.SX, ca.SX]]) -> tuple[ca.SX, ca.SX]:
+    """_intersect of (lo, hi) pairs, empty (BIG, -BIG) where any support is blocked."""
+    lo, hi = _intersect([(t[0], t[1]) for t in triples])
+    blocked = triples[0][2]
+    for t in triples[1:]:
+        blocked = blocked + t[2]  # a count of 0/1 flags: exact
+    return ca.if_else(blocked > 0.5, BIG, lo), ca.if_else(blocked > 0.5, -BIG, hi)
 
 
 def _z_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, reach: ca.SX, floor: ca.SX) -> tuple[ca.SX, ca.SX]:
@@ -184,8 +197,12 @@ def _intersect(pairs: list[tuple[ca.SX, ca.SX]]) -> tuple[ca.SX, ca.SX]:
     return _clamp_big(lo), _clamp_big(hi)
 
 
-def null_basis(A: ca.SX, A_pinv: ca.SX, order: tuple[int, ...] | None = None) -> ca.SX:
+def null_basis(A: ca.SX, A_pinv: ca.SX | None, order: tuple[int, ...] | None = None,
+               whitened: ca.SX | None = None) -> ca.SX:
     """An n x r basis of null(A) with orthonormal columns, by pivoted Cholesky of P = I - A^+ A.
+
+    whitened: W = L^-1 A with L L^T = A A^T (tension.TensionTerms.W) instead of A^+: P = I - W^T W, the same
+    projector from half the triangular solves.
 
     r = n - m fixed steps; each takes the cable with the largest residual diagonal (the lowest index
     among ties, by an if_else scan), so every pivot is >= (r - k)/n >= 1/n and no division is by a small
@@ -201,7 +218,11 @@ def null_basis(A: ca.SX, A_pinv: ca.SX, order: tuple[int, ...] | None = None) ->
     P = ca.SX.zeros(n, n)
     for i in range(n):  # one triangle: P is symmetric, and exactly so this way
         for j in range(i, n):
-            P[i, j] = (1.0 if i == j else 0.0) - ca.dot(A_pinv[i, :].T, A[:, j])
+            if whitened is not None:
+                P[i, j] = (1.0 if i == j else 0.0) - ca.dot(whitened[:, i], whitened[:, j])
+            else:
+                assert A_pinv is not None, "null_basis needs A_pinv or whitened"
+                P[i, j] = (1.0 if i == j else 0.0) - ca.dot(A_pinv[i, :].T, A[:, j])
             P[j, i] = P[i, j]
     diag = [P[i, i] for i in range(n)]
     cols: list[ca.SX] = []
@@ -218,12 +239,26 @@ def null_basis(A: ca.SX, A_pinv: ca.SX, order: tuple[int, ...] | None = None) ->
         dmax = diag[0]
         for d in diag[1:]:
             dmax = ca.fmax(dmax, d)
-        # Column of P and entries of the earlier columns at the pivot, selected by a scan from the
-        # bottom so the lowest index with the largest diagonal wins.
-        chosen = [P[:, n - 1]] + [L[n - 1] for L in cols]
-        for i in reversed(range(n - 1)):
+        # Column of P and entries of the earlier columns at the pivot: the lowest index with the largest
+        # diagonal, as a one-hot flag per cable (c ? x : 0, summed: exactly the entry, NaN-free elsewhere), half
+        # the selects of a chain of if_else.
+        first, seen = [], ca.SX(0.0)
+        for i in range(n):
             take = diag[i] >= dmax
-            chosen = [ca.if_else(take, new, old) for new, old in zip([P[:, i]] + [L[i] for L in cols], chosen)]
+            # 0/1 products, not && || ! (branches in C)
+            first.append(take if i == 0 else take * (1 - seen))
+            seen = take if i == 0 else seen + take * (1 - seen)
+        # no diagonal >= dmax (NaN): the last cable, as the scan from the bottom took
+        first[n - 1] = first[n - 1] + (1 - seen)
+
+        def pick(values: list[ca.SX]) -> ca.SX:
+            acc = ca.if_else(first[0], values[0], 0.0)
+            for i in range(1, n):
+                acc = acc + ca.if_else(first[i], values[i], 0.0)
+            return acc
+
+        chosen = [ca.vertcat(*[pick([P[j, i] for i in range(n)]) for j in range(n)])]
+        chosen += [pick([L[i] for i in range(n)]) for L in cols]
         res = chosen[0]
         for L, L_p in zip(cols, chosen[1:]):
             res = res - L * L_p
@@ -253,7 +288,7 @@ def _gamma_from(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
         lo_C, hi_C = _offsets(C, y, d_min, d_max)
         beta = _dot(C, y, b) if n_S is None else ca.dot(ca.vertcat(*n_S), Ab)  # n_S^T A b = y^T b
         pairs.append(_line_interval(beta, lo_C, hi_C, floor))
-    return _intersect(pairs)
+    return _intersect_blocked(pairs)
 
 
 def pivot_order(A: np.ndarray) -> tuple[tuple[int, ...], list[float]]:
