@@ -317,6 +317,12 @@ def gamma_interval(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
     if A is not None:
         n, r = N.shape
         m = A.shape[0]
+        # the minors are r x r from N, (m-1) x (m-1) from A, by Laplace expansion: far from r = m the larger
+        # one is not even built (from N, 17 cables on 3 coordinates took 50 s and was not chosen)
+        if r > m + 1:
+            return _gamma_from(a, b, N, T_min, T_max, A, rel_tol)
+        if m > r + 1:
+            return _gamma_from(a, b, N, T_min, T_max, None, rel_tol)
         sym = [ca.SX.sym(name, k) for name, k in (("a", n), ("b", n), ("l", n), ("h", n))]
         Ns, As = ca.SX.sym("N", n, r), ca.SX.sym("A", m, n)
         # the tolerance may be an expression of the caller's inputs: a number stands in for it here

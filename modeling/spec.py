@@ -36,6 +36,9 @@ ORIENTATION_DOF = {"serial": 0, "point_mass": 0, "planar_platform": 1, "spatial_
 # import's design check grow with the cable count (a 3,004-cable CASPR model ran for minutes in 0.5 GB).
 MAX_CABLES = 64
 MAX_LINKS = 8
+# The generated step's exact tension interval has one support per (dof - 1)-subset of the cables; its code
+# grows with their count (6 DOF, 12 cables: 792 supports, about 100,000 CasADi operations).
+MAX_SUPPORTS = 5000
 
 
 # Characters XML 1.0 cannot hold at all (not even as a character reference): C0 controls other than tab,
@@ -273,7 +276,16 @@ def _cables(top: _Reader, links: list[Link]) -> list[Cable]:
     if len(cables) <= len(links):
         top.fail(f"needs more cables than links (redundant actuation), got {len(cables)} cables "
                  f"for {len(links)} links", "cable")
+    _check_supports(top, len(cables), len(links))
     return cables
+
+
+def _check_supports(top: _Reader, n_cables: int, dof: int) -> None:
+    supports = math.comb(n_cables, dof - 1)
+    if supports > MAX_SUPPORTS:
+        top.fail(f"{n_cables} cables on {dof} degrees of freedom: the exact tension interval of the generated "
+                 f"step has C({n_cables}, {dof - 1}) = {supports:,} supports, and pvfc generates at most "
+                 f"{MAX_SUPPORTS:,} (its code grows with them); use fewer cables", "cable")
 
 
 def _field(fr: _Reader, kind: str = "serial") -> FieldSpec:
@@ -404,6 +416,7 @@ def _parallel_cables(top: _Reader, kind: str) -> list[Cable]:
     if len(cables) <= nq:
         top.fail(f"a {kind} has {nq} degrees of freedom and needs more cables than that (redundant actuation), "
                  f"got {len(cables)}", "cable")
+    _check_supports(top, len(cables), nq)
     return cables
 
 

@@ -18,6 +18,7 @@ import re
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import REPO
 
@@ -492,3 +493,43 @@ def test_processes_building_the_same_entry_build_it_once(tmp_path):
         paths = list(pool.map(_build_slowly, [str(tmp_path / "cache")] * 3, [str(log)] * 3))
     assert len(set(paths)) == 1 and (Path(paths[0]) / "f").read_text() == "1"
     assert log.read_text().splitlines() == ["built"]
+
+
+def test_a_spatial_platform_with_too_many_supports_is_refused_naming_the_key(tmp_path):
+    # 6 DOF: C(n, 5) supports; 16 cables give 4,368 (accepted), 17 give 6,188 (refused), not a generation that
+    # runs for hours
+    from pvfc.modeling.spec import MAX_SUPPORTS
+
+    text = (Path(__file__).resolve().parents[1] / "robots" / "spatial8.toml").read_text(encoding="utf-8")
+    def more(k: int) -> str:
+        return text + "".join(f"\n[[cable]]\nanchor = [{1.0 + 0.01 * i}, 1.0, 3.0]\nattach = [0.1, 0.1, 0.0]\n"
+                              for i in range(k))
+
+    assert load_spec(_write(tmp_path, more(8), "s16.toml")).nt == 16
+    with pytest.raises(SpecError, match=rf"s17.toml: cable: 17 cables on 6 degrees of freedom: the exact tension "
+                                        rf"interval of the generated step has C\(17, 5\) = 6,188 supports, and pvfc "
+                                        rf"generates at most {MAX_SUPPORTS:,}"):
+        load_spec(_write(tmp_path, more(9), "s17.toml"))
+
+
+def test_the_gamma_interval_builds_only_the_cheaper_cocircuits(monkeypatch):
+    # 17 cables on 3 coordinates: 14 x 14 minors of the null basis would take most of a minute to build
+    import casadi as ca
+
+    from pvfc.modeling import distribution as ds
+
+    def never(*args, **kwargs):
+        raise AssertionError("the cocircuits from the null basis were built")
+
+    monkeypatch.setattr(ds, "_cocircuits_from_basis", never)
+    m, n = 3, 17
+    A = ca.SX.sym("A", m, n)
+    N = ca.SX.sym("N", n, n - m)
+    x = [ca.SX.sym(k, n) for k in "ablh"]
+    lo, hi = ds.gamma_interval(x[0], x[1], N, x[2], x[3], A=A)
+    rng = np.random.default_rng(3)
+    An = rng.normal(size=(m, n))
+    a, b = rng.uniform(1.0, 2.0, n), rng.normal(size=n)
+    f = ca.Function("g", [A, x[0], x[1], x[2], x[3]], [lo, hi])
+    g_lo, g_hi = (float(v) for v in f(An, a, b, np.zeros(n), np.full(n, 3.0)))
+    assert g_lo <= 0.0 <= g_hi  # a itself is inside the box
