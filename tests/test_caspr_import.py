@@ -383,10 +383,16 @@ def as_read(name: str, cable_set: str | None):
     return parse_text(render_spec(read_model(*MODELS[name], cable_set), EBAR_PROBE), f"{name}.toml")
 
 
+# The models whose task is fitted here (the spatial model with its joint-referenced cable set; its default set is
+# read in test_structure_matrix_and_lengths_are_caspr_s, and fitted with every set of the CASPR library in
+# tests/test_caspr_library.py)
+CONVERTED = (("planar", None), ("spatial", "joint_ref"), ("point", None))
+
+
 @pytest.fixture(scope="module")
 def conversions():
     return {(name, cs): convert(*MODELS[name], cs, source=f"{name}.toml")
-            for name, cs in (("planar", None), ("spatial", None), ("spatial", "joint_ref"), ("point", None))}
+            for name, cs in CONVERTED}
 
 
 @pytest.mark.parametrize("key", [("planar", None), ("spatial", None), ("spatial", "joint_ref"), ("point", None)])
@@ -493,7 +499,7 @@ def _energy(spec):
 
 
 @pytest.mark.slow  # the conversions fixture fits four models' tasks (about 30 s)
-@pytest.mark.parametrize("key", [("planar", None), ("spatial", None), ("point", None)])
+@pytest.mark.parametrize("key", CONVERTED)
 def test_ebar_exceeds_the_field_energy_everywhere_in_the_tube(conversions, key):
     """The tube: points of the circle moved by d in [-min(0.9 R, 2 sigma), 2 sigma] along the in-plane normal,
     by h in [-2 sigma, 2 sigma] off the plane (spatial), with orientation deviations in [-sigma_rot, sigma_rot]
@@ -691,10 +697,10 @@ def test_cli_refusal_exits_2_and_writes_nothing(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_converted_spatial_model_generates_and_verifies(tmp_path, capsys):
+def test_converted_spatial_model_generates_and_verifies(conversions, tmp_path, capsys):
+    # the text pvfc import caspr writes (test_cli_writes_a_spec_that_loads runs the command itself)
     spec = tmp_path / "spatial.toml"
-    assert main(["import", "caspr", *map(str, MODELS["spatial"]), "--cable-set", "joint_ref",
-                 "--out", str(spec)]) == 0
+    spec.write_text(conversions[("spatial", "joint_ref")].text, encoding="utf-8")
     assert main(["generate", "--robot", str(spec), "--out", str(tmp_path / "gen")]) == 0
     assert (tmp_path / "gen" / "spatial8_pvfc.c").exists()
     # through the default backend, the controller FMU built from the converted spec; a short scenario (the
@@ -708,7 +714,7 @@ def test_converted_spatial_model_generates_and_verifies(tmp_path, capsys):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("key", [("planar", None), ("spatial", None), ("spatial", "joint_ref"), ("point", None)])
+@pytest.mark.parametrize("key", CONVERTED)
 def test_the_default_verify_scenario_of_a_converted_model_has_no_bad_samples(conversions, key, tmp_path, capsys):
     """No <stem>_scenarios.toml next to the spec: verify runs the spec's own start and parameters for 10 s.
     With Ebar from the tube, no sample is short of Ebar, no tension is clipped, and the robot tracks."""
