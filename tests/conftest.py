@@ -182,8 +182,12 @@ _SLOW_TESTS = {"test_guarded_run_never_exceeds_ebar_and_the_papers_law_gains_ene
 
 
 def _uses_a_module_fixture(item) -> bool:
+    """A module-scoped fixture, or a session-scoped one its own module defines (an expensive one kept for the
+    run, which another worker would compute again)."""
     defs = getattr(getattr(item, "_fixtureinfo", None), "name2fixturedefs", {})
-    return any(fd.scope == "module" for fds in defs.values() for fd in fds)
+    here = item.path.name
+    return any(fd.scope == "module" or (fd.scope == "session" and here in (fd.baseid or ""))
+               for fds in defs.values() for fd in fds)
 
 
 def pytest_collection_modifyitems(config, items):

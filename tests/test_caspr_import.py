@@ -389,7 +389,7 @@ def as_read(name: str, cable_set: str | None):
 CONVERTED = (("planar", None), ("spatial", "joint_ref"), ("point", None))
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # kept for the run: the fits take 20 s (conftest groups its tests on one worker)
 def conversions():
     return {(name, cs): convert(*MODELS[name], cs, source=f"{name}.toml")
             for name, cs in CONVERTED}

@@ -196,7 +196,9 @@ def test_bad_option_values_give_exit_status_2_before_any_run(tmp_path, runtime_b
 
 
 
-@pytest.mark.parametrize("version, source_only", [(3, False), (2, True), (3, True)])
+# FMI 2 with a binary is the default backend's, everywhere; FMI 2 without one rebuilds with fmpy in
+# tests/test_fmu.py::test_source_only_fmu_rebuilds_with_fmpy, as FMI 3's does here through pvfc verify
+@pytest.mark.parametrize("version, source_only", [(3, False), (3, True)])
 def test_verify_takes_fmi3_and_source_only_fmus(tmp_path, runtime_build_dir, seed_spec, version, source_only):
     """The controller FMU of either FMI version, also without a binary (built with fmpy's CMake build
     first), gives the numbers of the generated C."""
