@@ -58,8 +58,8 @@ PYTEST := $(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup
 test: venv lint typecheck
 	$(PYTEST)
 
-# Everything but the tests marked slow (long runs, FMU and cross builds): about 80 s on 2 cores, most of it
-# building the five robots' C controllers and the sympy oracle once per session.
+# Everything but the tests marked slow (long runs, FMU and cross builds): 83 s on 2 cores from a clean clone,
+# a third of it building the five robots' C controllers (once per run) and the sympy oracles.
 test-fast: venv
 	$(PYTEST) -m "not slow"
 
