@@ -215,14 +215,16 @@ def null_basis(A: ca.SX, A_pinv: ca.SX | None, order: tuple[int, ...] | None = N
     its pivots stay away from 0 (null_basis_pivots reports them)."""
     m, n = A.shape
     r = n - m
+    if whitened is not None:
+        left, right = whitened.T, whitened  # A^+ A = W^T W
+    elif A_pinv is not None:
+        left, right = A_pinv, A
+    else:
+        raise ValueError("null_basis needs A_pinv or whitened")
     P = ca.SX.zeros(n, n)
     for i in range(n):  # one triangle: P is symmetric, and exactly so this way
         for j in range(i, n):
-            if whitened is not None:
-                P[i, j] = (1.0 if i == j else 0.0) - ca.dot(whitened[:, i], whitened[:, j])
-            else:
-                assert A_pinv is not None, "null_basis needs A_pinv or whitened"
-                P[i, j] = (1.0 if i == j else 0.0) - ca.dot(A_pinv[i, :].T, A[:, j])
+            P[i, j] = (1.0 if i == j else 0.0) - ca.dot(left[i, :].T, right[:, j])
             P[j, i] = P[i, j]
     diag = [P[i, i] for i in range(n)]
     cols: list[ca.SX] = []
@@ -319,17 +321,16 @@ def gamma_interval(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
         m = A.shape[0]
         # the minors are r x r from N, (m-1) x (m-1) from A, by Laplace expansion: far from r = m the larger
         # one is not even built (from N, 17 cables on 3 coordinates took 50 s and was not chosen)
-        if r > m + 1:
-            return _gamma_from(a, b, N, T_min, T_max, A, rel_tol)
         if m > r + 1:
-            return _gamma_from(a, b, N, T_min, T_max, None, rel_tol)
-        sym = [ca.SX.sym(name, k) for name, k in (("a", n), ("b", n), ("l", n), ("h", n))]
-        Ns, As = ca.SX.sym("N", n, r), ca.SX.sym("A", m, n)
-        # the tolerance may be an expression of the caller's inputs: a number stands in for it here
-        costs = [ca.Function("cost", [*sym, Ns, As], [ca.vertcat(*_gamma_from(
-                     sym[0], sym[1], Ns, sym[2], sym[3], X, REL_TOL))]).n_instructions() for X in (None, As)]
-        if costs[0] <= costs[1]:
             A = None
+        elif r <= m + 1:
+            sym = [ca.SX.sym(name, k) for name, k in (("a", n), ("b", n), ("l", n), ("h", n))]
+            Ns, As = ca.SX.sym("N", n, r), ca.SX.sym("A", m, n)
+            # the tolerance may be an expression of the caller's inputs: a number stands in for it here
+            costs = [ca.Function("cost", [*sym, Ns, As], [ca.vertcat(*_gamma_from(
+                         sym[0], sym[1], Ns, sym[2], sym[3], X, REL_TOL))]).n_instructions() for X in (None, As)]
+            if costs[0] <= costs[1]:
+                A = None
     return _gamma_from(a, b, N, T_min, T_max, A, rel_tol)
 
 
