@@ -763,14 +763,24 @@ def unguarded_figures(signals: dict, m: dict, rise: dict[float, float]) -> None:
     check_phrases("README.md", {"diverges after about 50 minutes at 1 kHz": [diverged / 60, 1]})
 
 
-def seed_table_rows() -> dict[str, list[str]]:
-    """verify.md's table of the seed's scenarios: {scenario: its cells after the name}."""
+def page_lines(page: str) -> list[str]:
+    return (ROOT / page).read_text(encoding="utf-8").splitlines()
+
+
+def table_rows(lines: list[str], name: str, skip: str = r"[^|]*") -> dict[str, list[str]]:
+    """{scenario: its cells} of the Markdown table rows whose first cell is a name matching `name` in
+    backticks (then `skip`, the rest of the cells not compared), among `lines`."""
     rows = {}
-    for line in (ROOT / VERIFY).read_text(encoding="utf-8").splitlines():
-        m = re.match(r"^\| `(seed_\w+)`[^|]*\|(.*)\|\s*$", line)
+    for line in lines:
+        m = re.match(rf"^\| `({name})`{skip}\|(.*)\|\s*$", line)
         if m:
             rows[m.group(1)] = [c.strip() for c in m.group(2).split("|")]
     return rows
+
+
+def seed_table_rows() -> dict[str, list[str]]:
+    """verify.md's table of the seed's scenarios: {scenario: its cells after the name}."""
+    return table_rows(page_lines(VERIFY), r"seed_\w+")
 
 
 @pytest.mark.slow
@@ -848,12 +858,7 @@ def test_parallel_design_check_output() -> None:
 
 
 def parallel_table_rows() -> dict[str, list[str]]:
-    rows = {}
-    for line in (ROOT / PARALLEL).read_text(encoding="utf-8").splitlines():
-        m = re.match(r"^\| `(\w+_(?:track|long|offpath|wall))`[^|]*\|(.*)\|\s*$", line)
-        if m:
-            rows[m.group(1)] = [c.strip() for c in m.group(2).split("|")]
-    return rows
+    return table_rows(page_lines(PARALLEL), r"\w+_(?:track|long|offpath|wall)")
 
 
 @pytest.fixture(scope="session")
@@ -910,16 +915,10 @@ def test_parallel_scenarios_table(name: str, shipped_run_metrics) -> None:  # no
 
 def orientation_rows() -> dict[str, list[str]]:
     """verify.md's checked orientation table: scenario -> [initial, final, max, RMS] as quoted."""
-    lines = (ROOT / VERIFY).read_text(encoding="utf-8").splitlines()
+    lines = page_lines(VERIFY)
     (at,) = [i for i, line in enumerate(lines) if MARKER.match(line) and "test_verify_orientation_table" in line]
-    rows = {}
-    for line in lines[at + 1:]:
-        if not line.startswith("|"):
-            break
-        m = re.match(r"^\| `(\w+)`[^|]*\|(.*)\|\s*$", line)
-        if m:
-            rows[m.group(1)] = [c.strip() for c in m.group(2).split("|")]
-    return rows
+    end = next((i for i in range(at + 1, len(lines)) if not lines[i].startswith("|")), len(lines))
+    return table_rows(lines[at + 1:end], r"\w+")
 
 
 @pytest.mark.slow
@@ -944,12 +943,7 @@ PASSIVITY = "docs/passivity.md"
 
 
 def realistic_rows() -> dict[str, list[str]]:
-    rows = {}
-    for line in (ROOT / PASSIVITY).read_text(encoding="utf-8").splitlines():
-        m = re.match(r"^\| `(seed_\w+)` \|[^|]*\|(.*)\|\s*$", line)
-        if m:
-            rows[m.group(1)] = [c.strip() for c in m.group(2).split("|")]
-    return rows
+    return table_rows(page_lines(PASSIVITY), r"seed_\w+", skip=r" \|[^|]*")  # the second cell is words
 
 
 @pytest.mark.slow
