@@ -201,14 +201,6 @@ def _walk_path(spec: RobotSpec, controller: Controller, path_samples: int) -> _C
     return _Context(spec, fns, controller.field_function, np.array(parameter_vector_default(spec)), path, qs)
 
 
-def _configuration(ctx: _Context, q_near: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """The configuration whose task point is `target`: by IK from q_near (serial), at the orientation
-    target (parallel)."""
-    if ctx.spec.parallel:
-        return np.concatenate([target, orientation_target(ctx.spec)])
-    return ik_track(ctx.fns["fk"], ctx.fns["jacobian"], q_near, target[None, :], iters=20)[0]
-
-
 def _path_energy(ctx: _Context, errors: list[str]) -> tuple[np.ndarray, int]:
     """The path must stay in reach, and Ebar above V^T M V / 2 all along it."""
     fk, path, Ebar = ctx.fns["fk"], ctx.path, ctx.spec.controller.Ebar
@@ -235,25 +227,65 @@ def _ebar_band(ctx: _Context, path_samples: int) -> tuple[float, float]:
     fk = ctx.fns["fk"]
     fcls, values, Ebar = field_class(ctx.spec.field.kind), dict(ctx.spec.field.params), ctx.spec.controller.Ebar
     step, reach = 0.005, 0.5
+    offsets = np.arange(step, reach + step / 2, step)
     tol = length_tolerance(ctx.spec)
     inner, outer = reach, reach
-    for idx in range(0, path_samples, max(1, path_samples // 72)):
-        for sign in (-1.0, 1.0):
-            q = ctx.qs[idx]
-            extent = 0.0
-            for s in np.arange(step, reach + step / 2, step):
-                target = fcls.path_offset(values, ctx.path[idx], sign * s)
-                q = _configuration(ctx, q, target)
-                ok = (np.linalg.norm(np.array(fk(q)).ravel() - target) < tol
-                      and float(ctx.field(q, ctx.p)[2]) < Ebar)
-                if not ok:
-                    break
-                extent = s
-            if sign < 0:
-                inner = min(inner, extent)
-            else:
-                outer = min(outer, extent)
+    starts = [(idx, sign) for idx in range(0, path_samples, max(1, path_samples // 72)) for sign in (-1.0, 1.0)]
+    if ctx.spec.parallel:
+        # no IK: every configuration is known up front, so all of them go through one mapped call (the same
+        # numbers as one call each, and the scan's first failure is found afterwards)
+        targets = np.concatenate([fcls.path_offset(values, ctx.path[idx], sign * offsets) for idx, sign in starts])
+        qs = np.hstack([targets, np.tile(orientation_target(ctx.spec), (len(targets), 1))])
+        reached = np.array(fk.map(len(qs))(qs.T)).T
+        energy = np.array(ctx.field.map(len(qs))(qs.T, ctx.p)[2]).ravel()
+        ok = (np.linalg.norm(reached - targets, axis=1) < tol) & (energy < Ebar)
+        scans = ok.reshape(len(starts), len(offsets))
+    else:
+        scans = _serial_scans(ctx, [fcls.path_offset(values, ctx.path[idx], sign * offsets) for idx, sign in starts],
+                              np.array([ctx.qs[idx] for idx, _ in starts]), tol, Ebar)
+    for (_, sign), scan in zip(starts, scans):
+        # the extent is the last offset before the first that fails
+        first_fail = len(offsets) if scan.all() else int(np.argmin(scan))
+        extent = float(offsets[first_fail - 1]) if first_fail > 0 else 0.0
+        if sign < 0:
+            inner = min(inner, extent)
+        else:
+            outer = min(outer, extent)
     return inner, outer
+
+
+def _serial_scans(ctx: _Context, targets: list[np.ndarray], q0: np.ndarray, tol: float, Ebar: float,
+                  iters: int = 20) -> np.ndarray:
+    """(rows, offsets) booleans: along row r, offset k reached by IK continued from offset k - 1 (ik_track's
+    damped least squares, `iters` at most per offset) with Ebar above the field energy there; False from a
+    row's first failure on. All rows advance in lockstep, so each CasADi function is called once per
+    iteration for all of them (mapped: the same numbers as row by row)."""
+    rows, cols = len(targets), len(targets[0])
+    fk, jac = ctx.fns["fk"].map(rows), ctx.fns["jacobian"].map(rows)
+    field = ctx.field.map(rows)
+    q = np.array(q0, dtype=float)
+    dim = targets[0].shape[1]
+    scans = np.zeros((rows, cols), dtype=bool)
+    alive = np.ones(rows, dtype=bool)
+    for k in range(cols):
+        target = np.array([t[k] for t in targets])
+        active = alive.copy()
+        for _ in range(iters):
+            err = target - np.array(fk(q.T)).T
+            active &= ~(np.linalg.norm(err, axis=1) < 1e-12)
+            if not active.any():
+                break
+            J = np.array(jac(q.T)).reshape(dim, rows, -1).transpose(1, 0, 2)
+            JJt = J @ J.transpose(0, 2, 1) + 1e-12 * np.eye(dim)
+            dq = (J.transpose(0, 2, 1) @ np.linalg.solve(JJt, err[:, :, None]))[:, :, 0]
+            q[active] = q[active] + dq[active]
+        reached = np.linalg.norm(np.array(fk(q.T)).T - target, axis=1) < tol
+        energy = np.array(field(q.T, ctx.p)[2]).ravel()
+        alive &= reached & (energy < Ebar)
+        scans[:, k] = alive
+        if not alive.any():
+            break
+    return scans
 
 
 StartEnergy = tuple[str, tuple[float, ...], float, float]  # label, position, field energy, Ebar

@@ -81,8 +81,9 @@ class LevelSetField:
         raise NotImplementedError
 
     @classmethod
-    def path_offset(cls, values: dict[str, float], point: np.ndarray, offset: float) -> np.ndarray:
-        """The point moved by `offset` along the outward normal (for the Ebar band scan)."""
+    def path_offset(cls, values: dict[str, float], point: np.ndarray, offset: float | np.ndarray) -> np.ndarray:
+        """The point moved by `offset` along the outward normal (for the Ebar band scan); for an array of k
+        offsets, the k points (k x dim), each bit for bit the scalar offset's."""
         raise NotImplementedError
 
 
@@ -175,7 +176,7 @@ class CircleField(LevelSetField):
             e = e - np.dot(e, normal) * normal
         else:
             e = point - np.array([values["center_x"], values["center_y"]])
-        return point + offset * e / np.linalg.norm(e)
+        return point + np.multiply.outer(offset, e) / np.linalg.norm(e)
 
 
 class EllipseField(LevelSetField):
@@ -226,7 +227,7 @@ class EllipseField(LevelSetField):
     def path_offset(cls, values, point, offset):
         e = np.asarray(point) - np.array([values["center_x"], values["center_y"]])
         grad = np.array([e[0] / values["radius_x"] ** 2, e[1] / values["radius_y"] ** 2])
-        return point + offset * grad / np.linalg.norm(grad)
+        return point + np.multiply.outer(offset, grad) / np.linalg.norm(grad)
 
 
 _KINDS: dict[str, type[LevelSetField]] = {f.kind: f for f in (CircleField, EllipseField)}
