@@ -42,8 +42,9 @@ class TensionTerms:
     b: ca.SX
     A_pinv: ca.SX
     rank_measure: ca.SX  # det(A A^T) / (tr(A A^T)/m)^m in [0, 1]; 0 when A loses rank
-    W: ca.SX | None = None  # L^-1 A with L L^T = A A^T: I - W^T W projects onto null(A)
-    factor: "SPDFactor | None" = None  # the Cholesky factor of A A^T
+    # (D^-1 V, V) with V = L^-1 A, L D L^T = A A^T: A^+ A = (D^-1 V)^T V, so I - that projects onto null(A)
+    W: tuple[ca.SX, ca.SX] | None = None
+    factor: "SPDFactor | None" = None  # the L D L^T factor of A A^T
 
     def pinv_times(self, A: ca.SX, x: ca.SX) -> ca.SX:
         """A^+ x: A^T (A A^T)^-1 x by two triangular solves where the factor is known (no A^+ formed)."""
@@ -53,65 +54,71 @@ class TensionTerms:
 
 
 class SPDFactor:
-    """Cholesky factor L L^T = S of a symmetric positive definite m x m S, in straight-line SX, and solves with it.
+    """L D L^T = S (L unit lower triangular, D diagonal) of a symmetric positive definite m x m S, in
+    straight-line SX, and solves with it.
 
     No pivoting and no data-dependent branch (S = A A^T is SPD wherever A has full row rank; a general solve
-    pivots symbolically and costs about three times as much). A pivot is floored at _TINY: where S loses rank the
-    solves stay finite garbage (the rank measure, det S = prod L_jj^2, flags it) instead of NaN."""
+    pivots symbolically and costs about three times as much), and no square root (Cholesky's m of them cost a
+    soft-float target hundreds of instructions each). A pivot is floored at _TINY: where S loses rank the
+    solves stay finite garbage (the rank measure, det S = prod D_jj, flags it) instead of NaN."""
 
     def __init__(self, S: ca.SX) -> None:
         m = S.shape[0]
         self.m = m
         L = [[ca.SX(0.0)] * m for _ in range(m)]
+        LD = [[ca.SX(0.0)] * m for _ in range(m)]  # L[i][j] D[j], formed once and shared
         inv = []
-        diag_sq = []
+        diag = []
         for j in range(m):
             d = S[j, j]
             for k in range(j):
-                d = d - L[j][k] * L[j][k]
+                d = d - L[j][k] * LD[j][k]
             d = ca.fmax(d, _TINY)
-            diag_sq.append(d)
-            ljj = ca.sqrt(d)
-            L[j][j] = ljj
-            inv.append(1.0 / ljj)
+            diag.append(d)
+            inv.append(1.0 / d)
             for i in range(j + 1, m):
                 acc = S[i, j]
                 for k in range(j):
-                    acc = acc - L[i][k] * L[j][k]
+                    acc = acc - L[i][k] * LD[j][k]
+                LD[i][j] = acc
                 L[i][j] = acc * inv[j]
-        self.L, self.inv, self.diag_sq = L, inv, diag_sq
+        self.L, self.inv, self.diag = L, inv, diag
 
     def det(self) -> ca.SX:
-        out = self.diag_sq[0]
-        for d in self.diag_sq[1:]:
+        out = self.diag[0]
+        for d in self.diag[1:]:
             out = out * d
         return out
 
     def forward(self, x: ca.SX) -> ca.SX:
         """L^-1 x."""
-        L, inv = self.L, self.inv
+        L = self.L
         y: list[ca.SX] = []
         for i in range(self.m):
             acc = x[i]
             for k in range(i):
                 acc = acc - L[i][k] * y[k]
-            y.append(acc * inv[i])
+            y.append(acc)
         return ca.vertcat(*y)
+
+    def scale(self, y: ca.SX) -> ca.SX:
+        """D^-1 y."""
+        return ca.vertcat(*[y[i] * self.inv[i] for i in range(self.m)])
 
     def backward(self, y: ca.SX) -> ca.SX:
         """L^-T y."""
-        L, inv, m = self.L, self.inv, self.m
+        L, m = self.L, self.m
         z: list[ca.SX] = [ca.SX(0.0)] * m
         for i in reversed(range(m)):
             acc = y[i]
             for k in range(i + 1, m):
                 acc = acc - L[k][i] * z[k]
-            z[i] = acc * inv[i]
+            z[i] = acc
         return ca.vertcat(*z)
 
     def solve(self, x: ca.SX) -> ca.SX:
         """S^-1 x, column by column."""
-        return ca.horzcat(*[self.backward(self.forward(x[:, j])) for j in range(x.shape[1])])
+        return ca.horzcat(*[self.backward(self.scale(self.forward(x[:, j]))) for j in range(x.shape[1])])
 
 
 def _gram(A: ca.SX) -> ca.SX:
@@ -133,7 +140,7 @@ def _rank_measure(S: ca.SX, factor: SPDFactor) -> ca.SX:
 
 def pseudo_inverse(A: ca.SX) -> tuple[ca.SX, ca.SX]:
     """A^+ = A^T (A A^T)^-1 for a full-row-rank m x n A, and a scale-free rank measure
-    det(A A^T) / (tr(A A^T)/m)^m (by Cholesky: det = prod L_jj^2)."""
+    det(A A^T) / (tr(A A^T)/m)^m (by L D L^T: det = prod D_jj)."""
     S = _gram(A)
     factor = SPDFactor(S)
     return factor.solve(A).T, _rank_measure(S, factor)
@@ -141,11 +148,13 @@ def pseudo_inverse(A: ca.SX) -> tuple[ca.SX, ca.SX]:
 
 def structure_terms(A: ca.SX, tau_Gm: ca.SX | None = None, tau_Rm: ca.SX | None = None,
                     T0: ca.SX | None = None) -> TensionTerms:
-    """What the tensions need of A: the Cholesky factor of A A^T, W = L^-1 A, the rank measure, and A^+ as an
-    expression (in a kernel only where an output depends on it); with tau_Gm, tau_Rm, T0 also a and b."""
+    """What the tensions need of A: the L D L^T factor of A A^T, the projector's factors W, the rank measure,
+    and A^+ as an expression (in a kernel only where an output depends on it); with tau_Gm, tau_Rm, T0 also a
+    and b."""
     S = _gram(A)
     factor = SPDFactor(S)
-    W = ca.horzcat(*[factor.forward(A[:, j]) for j in range(A.shape[1])])
+    V = ca.horzcat(*[factor.forward(A[:, j]) for j in range(A.shape[1])])
+    W = (ca.horzcat(*[factor.scale(V[:, j]) for j in range(A.shape[1])]), V)
     a: ca.SX = ca.SX(0)
     b: ca.SX = ca.SX(0)
     if tau_Gm is not None and tau_Rm is not None and T0 is not None:
