@@ -198,11 +198,11 @@ def _intersect(pairs: list[tuple[ca.SX, ca.SX]]) -> tuple[ca.SX, ca.SX]:
 
 
 def null_basis(A: ca.SX, A_pinv: ca.SX | None, order: tuple[int, ...] | None = None,
-               whitened: tuple[ca.SX, ca.SX] | None = None) -> ca.SX:
+               whitened: ca.SX | None = None) -> ca.SX:
     """An n x r basis of null(A) with orthonormal columns, by pivoted Cholesky of P = I - A^+ A.
 
-    whitened: (F, G) with A^+ A = F^T G (tension.TensionTerms.W: F = D^-1 L^-1 A, G = L^-1 A with L D L^T =
-    A A^T) instead of A^+: P = I - F^T G, the same projector from half the triangular solves.
+    whitened: W with A^+ A = W^T W (tension.TensionTerms.W: D^-1/2 L^-1 A with L D L^T = A A^T) instead of
+    A^+: P = I - W^T W, the same projector from half the triangular solves.
 
     r = n - m fixed steps; each takes the cable with the largest residual diagonal (the lowest index
     among ties, by an if_else scan), so every pivot is >= (r - k)/n >= 1/n and no division is by a small
@@ -216,7 +216,7 @@ def null_basis(A: ca.SX, A_pinv: ca.SX | None, order: tuple[int, ...] | None = N
     m, n = A.shape
     r = n - m
     if whitened is not None:
-        left, right = whitened[0].T, whitened[1]  # A^+ A = F^T G
+        left, right = whitened.T, whitened  # A^+ A = W^T W
     elif A_pinv is not None:
         left, right = A_pinv, A
     else:

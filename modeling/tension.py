@@ -42,8 +42,7 @@ class TensionTerms:
     b: ca.SX
     A_pinv: ca.SX
     rank_measure: ca.SX  # det(A A^T) / (tr(A A^T)/m)^m in [0, 1]; 0 when A loses rank
-    # (D^-1 V, V) with V = L^-1 A, L D L^T = A A^T: A^+ A = (D^-1 V)^T V, so I - that projects onto null(A)
-    W: tuple[ca.SX, ca.SX] | None = None
+    W: ca.SX | None = None  # D^-1/2 L^-1 A with L D L^T = A A^T: I - W^T W projects onto null(A)
     factor: "SPDFactor | None" = None  # the L D L^T factor of A A^T
 
     def pinv_times(self, A: ca.SX, x: ca.SX) -> ca.SX:
@@ -148,13 +147,16 @@ def pseudo_inverse(A: ca.SX) -> tuple[ca.SX, ca.SX]:
 
 def structure_terms(A: ca.SX, tau_Gm: ca.SX | None = None, tau_Rm: ca.SX | None = None,
                     T0: ca.SX | None = None) -> TensionTerms:
-    """What the tensions need of A: the L D L^T factor of A A^T, the projector's factors W, the rank measure,
+    """What the tensions need of A: the L D L^T factor of A A^T, the projector's factor W, the rank measure,
     and A^+ as an expression (in a kernel only where an output depends on it); with tau_Gm, tau_Rm, T0 also a
     and b."""
     S = _gram(A)
     factor = SPDFactor(S)
-    V = ca.horzcat(*[factor.forward(A[:, j]) for j in range(A.shape[1])])
-    W = (ca.horzcat(*[factor.scale(V[:, j]) for j in range(A.shape[1])]), V)
+    # W = D^-1/2 L^-1 A: A^+ A = W^T W from one matrix (D^-1 V and V both live in the product cost the x86 step
+    # more spills than its m square roots); a kernel without the null basis computes none of it
+    root = [ca.sqrt(factor.inv[i]) for i in range(factor.m)]
+    W = ca.horzcat(*[ca.vertcat(*[root[i] * v[i] for i in range(factor.m)])
+                     for v in (factor.forward(A[:, j]) for j in range(A.shape[1]))])
     a: ca.SX = ca.SX(0)
     b: ca.SX = ca.SX(0)
     if tau_Gm is not None and tau_Rm is not None and T0 is not None:
