@@ -238,7 +238,7 @@ def _ebar_band(ctx: _Context, path_samples: int) -> tuple[float, float]:
         qs = np.hstack([targets, np.tile(orientation_target(ctx.spec), (len(targets), 1))])
         reached = np.array(fk.map(len(qs))(qs.T)).T
         energy = np.array(ctx.field.map(len(qs))(qs.T, ctx.p)[2]).ravel()
-        ok = (np.linalg.norm(reached - targets, axis=1) < tol) & (energy < Ebar)
+        ok = (_norms(reached - targets) < tol) & (energy < Ebar)
         scans = ok.reshape(len(starts), len(offsets))
     else:
         scans = _serial_scans(ctx, [fcls.path_offset(values, ctx.path[idx], sign * offsets) for idx, sign in starts],
@@ -252,6 +252,12 @@ def _ebar_band(ctx: _Context, path_samples: int) -> tuple[float, float]:
         else:
             outer = min(outer, extent)
     return inner, outer
+
+
+def _norms(rows: np.ndarray) -> np.ndarray:
+    """The 2-norm of each row, bit for bit np.linalg.norm of that row alone (sqrt of its dot product; the axis
+    form of np.linalg.norm sums the squares without fused multiply-adds and can differ in the last bit)."""
+    return np.sqrt(np.vecdot(rows, rows))
 
 
 def _serial_scans(ctx: _Context, targets: list[np.ndarray], q0: np.ndarray, tol: float, Ebar: float,
@@ -272,14 +278,14 @@ def _serial_scans(ctx: _Context, targets: list[np.ndarray], q0: np.ndarray, tol:
         active = alive.copy()
         for _ in range(iters):
             err = target - np.array(fk(q.T)).T
-            active &= ~(np.linalg.norm(err, axis=1) < 1e-12)
+            active &= ~(_norms(err) < 1e-12)
             if not active.any():
                 break
-            J = np.array(jac(q.T)).reshape(dim, rows, -1).transpose(1, 0, 2)
+            # only the rows still iterating: a finished or failed row's configuration is never solved for
+            J = np.array(jac(q.T)).reshape(dim, rows, -1).transpose(1, 0, 2)[active]
             JJt = J @ J.transpose(0, 2, 1) + 1e-12 * np.eye(dim)
-            dq = (J.transpose(0, 2, 1) @ np.linalg.solve(JJt, err[:, :, None]))[:, :, 0]
-            q[active] = q[active] + dq[active]
-        reached = np.linalg.norm(np.array(fk(q.T)).T - target, axis=1) < tol
+            q[active] = q[active] + (J.transpose(0, 2, 1) @ np.linalg.solve(JJt, err[active][:, :, None]))[:, :, 0]
+        reached = _norms(np.array(fk(q.T)).T - target) < tol
         energy = np.array(field(q.T, ctx.p)[2]).ravel()
         alive &= reached & (energy < Ebar)
         scans[:, k] = alive
