@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import linprog
 
+from . import lp
 from .controller import Controller
 from .fields import field_class, path_size
 from .spec import RobotSpec, SpecError
@@ -77,9 +77,8 @@ def wrench_lp(A: np.ndarray, tau: np.ndarray, T_min: np.ndarray, T_max: np.ndarr
     c[-1] = -1.0
     A_ub = np.vstack([np.hstack([-np.eye(n), np.ones((n, 1))]), np.hstack([np.eye(n), np.ones((n, 1))])])
     b_ub = np.concatenate([-T_min, T_max])
-    res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=np.hstack([A, np.zeros((m, 1))]), b_eq=tau,
-                  bounds=[(None, None)] * (n + 1), method="highs")
-    return float(-res.fun) if res.status == 0 else -math.inf
+    free = np.full(n + 1, math.inf)
+    return -lp.minimize(c, A_ub, b_ub, np.hstack([A, np.zeros((m, 1))]), tau, -free, free)
 
 
 def ik_track(fk, jac, q0: np.ndarray, targets: np.ndarray, iters: int = 30) -> np.ndarray:
@@ -106,9 +105,8 @@ def closure_lp(A: np.ndarray, T_min: np.ndarray, T_max: np.ndarray) -> tuple[flo
     A_eq = np.block([[A, np.zeros((m, 1))], [np.ones((1, n)), np.zeros((1, 1))]])
     b_eq = np.concatenate([np.zeros(m), [float(n)]])
     A_ub = np.hstack([-np.eye(n), np.ones((n, 1))])
-    res = linprog(c, A_ub=A_ub, b_ub=np.zeros(n), A_eq=A_eq, b_eq=b_eq,
-                  bounds=[(None, None)] * n + [(None, 1.0)], method="highs")
-    closure = -res.fun if res.status == 0 else -np.inf
+    upper = np.concatenate([np.full(n, math.inf), [1.0]])
+    closure = -lp.minimize(c, A_ub, np.zeros(n), A_eq, b_eq, np.full(n + 1, -math.inf), upper)
     margin = wrench_lp(A, np.zeros(m), T_min, T_max)
     return float(closure), float(margin)
 
