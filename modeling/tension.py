@@ -64,7 +64,8 @@ class SPDFactor:
     def __init__(self, S: ca.SX) -> None:
         m = S.shape[0]
         self.m = m
-        L = [[ca.SX(0.0)] * m for _ in range(m)]
+        # the unit diagonal held explicitly, so L is the factor as a matrix (the solves skip it)
+        L = [[ca.SX(1.0 if i == j else 0.0) for j in range(m)] for i in range(m)]
         LD = [[ca.SX(0.0)] * m for _ in range(m)]  # L[i][j] D[j], formed once and shared
         inv = []
         diag = []
