@@ -460,7 +460,7 @@ class Controller:
         # under gravity the cables also carry the robot's weight: A T = tau_m + g (zero g: the expressions
         # of the zero-gravity law, unchanged)
         gravity = model.g if spec.has_gravity else None
-        tt = tn.tension_terms(A, law.tau_G[:m] if gravity is None else law.tau_G[:m] + gravity, law.tau_R[:m], T0)
+        tt = tn.structure_terms(A, law.tau_G[:m] if gravity is None else law.tau_G[:m] + gravity, law.tau_R[:m], T0)
         singular = ca.logic_or(tt.rank_measure < opt.singular_tol, law.jac_measure < opt.jacobian_tol)
         paper, ball, line = _gamma_intervals(tt, T0, T_min, T_max)
         # gamma's box interval: the paper's line (tension_distribution = 0), or exact over the whole null space

@@ -141,9 +141,8 @@ def _rank_measure(S: ca.SX, factor: SPDFactor) -> ca.SX:
 def pseudo_inverse(A: ca.SX) -> tuple[ca.SX, ca.SX]:
     """A^+ = A^T (A A^T)^-1 for a full-row-rank m x n A, and a scale-free rank measure
     det(A A^T) / (tr(A A^T)/m)^m (by L D L^T: det = prod D_jj)."""
-    S = _gram(A)
-    factor = SPDFactor(S)
-    return factor.solve(A).T, _rank_measure(S, factor)
+    tt = structure_terms(A)
+    return tt.A_pinv, tt.rank_measure
 
 
 def structure_terms(A: ca.SX, tau_Gm: ca.SX | None = None, tau_Rm: ca.SX | None = None,
@@ -167,9 +166,6 @@ def structure_terms(A: ca.SX, tau_Gm: ca.SX | None = None, tau_Rm: ca.SX | None 
     return TensionTerms(a=a, b=b, A_pinv=factor.solve(A).T, rank_measure=_rank_measure(S, factor), W=W,
                         factor=factor)
 
-
-def tension_terms(A: ca.SX, tau_Gm: ca.SX, tau_Rm: ca.SX, T0: ca.SX) -> TensionTerms:
-    return structure_terms(A, tau_Gm, tau_Rm, T0)
 
 
 def inscribed_radius(T_min: ca.SX, T_max: ca.SX) -> ca.SX:
