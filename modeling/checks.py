@@ -234,9 +234,7 @@ def _ebar_band(ctx: _Context, path_samples: int) -> tuple[float, float]:
         # numbers as one call each, and the scan's first failure is found afterwards)
         targets = np.concatenate([fcls.path_offset(values, ctx.path[idx], sign * offsets) for idx, sign in starts])
         qs = np.hstack([targets, np.tile(orientation_target(ctx.spec), (len(targets), 1))])
-        reached = np.array(fk.map(len(qs))(qs.T)).T
-        energy = np.array(ctx.field.map(len(qs))(qs.T, ctx.p)[2]).ravel()
-        ok = (_norms(reached - targets) < tol) & (energy < Ebar)
+        ok = _reached_below_ebar(fk.map(len(qs)), ctx.field.map(len(qs)), ctx.p, qs, targets, tol, Ebar)
         scans = ok.reshape(len(starts), len(offsets))
     else:
         scans = _serial_scans(ctx, [fcls.path_offset(values, ctx.path[idx], sign * offsets) for idx, sign in starts],
@@ -256,6 +254,14 @@ def _norms(rows: np.ndarray) -> np.ndarray:
     """The 2-norm of each row, bit for bit np.linalg.norm of that row alone (sqrt of its dot product; the axis
     form of np.linalg.norm sums the squares without fused multiply-adds and can differ in the last bit)."""
     return np.sqrt(np.vecdot(rows, rows))
+
+
+def _reached_below_ebar(fk: ca.Function, field: ca.Function, p: np.ndarray, qs: np.ndarray, targets: np.ndarray,
+                        tol: float, Ebar: float) -> np.ndarray:
+    """Per row of qs (fk and field mapped over as many): its task point within tol of the target's, and the
+    field energy there below Ebar (NaN: False)."""
+    reached = _norms(np.array(fk(qs.T)).T - targets) < tol
+    return reached & (np.array(field(qs.T, p)[2]).ravel() < Ebar)
 
 
 def _serial_scans(ctx: _Context, targets: list[np.ndarray], q0: np.ndarray, tol: float, Ebar: float,
@@ -283,9 +289,7 @@ def _serial_scans(ctx: _Context, targets: list[np.ndarray], q0: np.ndarray, tol:
             J = np.array(jac(q.T)).reshape(dim, rows, -1).transpose(1, 0, 2)[active]
             JJt = J @ J.transpose(0, 2, 1) + 1e-12 * np.eye(dim)
             q[active] = q[active] + (J.transpose(0, 2, 1) @ np.linalg.solve(JJt, err[active][:, :, None]))[:, :, 0]
-        reached = _norms(np.array(fk(q.T)).T - target) < tol
-        energy = np.array(field(q.T, ctx.p)[2]).ravel()
-        alive &= reached & (energy < Ebar)
+        alive &= _reached_below_ebar(fk, field, ctx.p, q, target, tol, Ebar)
         scans[:, k] = alive
         if not alive.any():
             break
