@@ -46,6 +46,8 @@ class RobotModel:
     spec: RobotSpec
     q: ca.SX = field(init=False)
     dq: ca.SX = field(init=False)
+    # (body inertia, first row) of a body-frame angular velocity in the twist: its gyroscopic moment
+    _gyroscopic: tuple[ca.DM, int] | None = field(init=False, default=None)
 
     def __post_init__(self) -> None:
         m = self.spec.nq
@@ -103,9 +105,6 @@ class RobotModel:
         spatial body) and the masses and inertias. Products with M and the Christoffel C are taken from this
         factorisation (mass_times, coriolis_times) where that is the cheaper expression."""
         self.twist_J, self.twist_D = J, D
-        # dJ/dq_k: every derivative of the mass matrix is one of J, contracted (coriolis_times)
-        m = self.q.numel()
-        self._dJ = [ca.reshape(ca.jacobian(ca.vec(J), self.q[k]), J.shape[0], m) for k in range(m)]
 
     def _factored(self) -> bool:
         """Whether M v and C(q, q') v from the factorisation cost fewer operations than from M and C (decided
@@ -125,23 +124,22 @@ class RobotModel:
         return J.T @ (D @ (J @ x))
 
     def _coriolis_factored(self, v: ca.SX) -> ca.SX:
-        """C(q, q') v with C the Christoffel matrix of M = J^T D J, from dJ/dq_k only. With u = J v, w = J q' and
-        H(a, b) = sum_k a_k dJ_k b, the Christoffel formula 1/2 (dM[q'] v + dM[v] q' - grad_q v^T M q') is
-            1/2 (sum_k q'_k dJ_k^T D u + v_k dJ_k^T D w + J^T D (H(q', v) + H(v, q'))
-                 - [w^T D dJ_k v + u^T D dJ_k q']_k)."""
-        J, D, dJ, dq = self.twist_J, self.twist_D, self._dJ, self.dq
-        Du, Dw = D @ (J @ v), D @ (J @ dq)
-        live = [k for k in range(len(dJ)) if dJ[k].nnz()]
-        acc = ca.SX.zeros(J.shape[0])
-        out = ca.SX.zeros(len(dJ))
-        for k in live:
-            acc += dq[k] * (dJ[k] @ v) + v[k] * (dJ[k] @ dq)
-        grad = [ca.SX(0)] * len(dJ)
-        for k in live:
-            grad[k] = ca.dot(Dw, dJ[k] @ v) + ca.dot(Du, dJ[k] @ dq)
-        for k in live:
-            out += dq[k] * (dJ[k].T @ Du) + v[k] * (dJ[k].T @ Dw)
-        return 0.5 * (out + J.T @ (D @ acc) - ca.vertcat(*grad))
+        """C(q, q') v with C the Christoffel matrix of M = J^T D J, from two directional derivatives of the twist.
+        The Christoffel product is symmetric bilinear in (q', v), and on the diagonal it is the Coriolis force of
+        the bodies' Newton-Euler equations, c(x) = J^T D (dJ/dt along x) x + the gyroscopic moment of the rows in
+        a body frame (Jw_b^T (w x I w), w = Jw_b x). Polarised, c(q', v) = (c(q' + v) - c(q') - c(v)) / 2:
+            J^T D (H(q', v) + H(v, q')) / 2 + Jw_b^T (w_q x I w_v + w_v x I w_q) / 2,  H(a, b) = (dJ/dq . a) b,
+        each H one forward derivative (CasADi's jtimes). Where the rows are world-frame velocities and planar
+        angle rates (serial arms, point masses, planar platforms) there is no gyroscopic moment."""
+        J, D, q, dq = self.twist_J, self.twist_D, self.q, self.dq
+        s = ca.SX.sym("s", q.numel())   # v held constant while differentiating: V(q) enters after
+        out = J.T @ (D @ (ca.jtimes(J @ dq, q, s) + ca.jtimes(J @ s, q, dq)))
+        if self._gyroscopic is not None:
+            inertia, row = self._gyroscopic
+            Jw = J[row:row + 3, :]
+            w_q, w_v = Jw @ dq, Jw @ s
+            out = out + Jw.T @ (ca.cross(w_q, inertia @ w_v) + ca.cross(w_v, inertia @ w_q))
+        return ca.substitute(0.5 * out, s, v)
 
     def mass_times(self, x: ca.SX) -> ca.SX:
         """M(q) x."""
@@ -219,13 +217,33 @@ class RobotModel:
         }
 
 
-def rotation_xyz(a: ca.SX) -> ca.SX:
-    """R = Rx(alpha) Ry(beta) Rz(gamma): XYZ Euler angles, body frame to world."""
+def _rotation_factors_xyz(a: ca.SX) -> list[ca.SX]:
     ca_, sa, cb, sb, cg, sg = ca.cos(a[0]), ca.sin(a[0]), ca.cos(a[1]), ca.sin(a[1]), ca.cos(a[2]), ca.sin(a[2])
     Rx = ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, ca_, -sa), ca.horzcat(0, sa, ca_))
     Ry = ca.vertcat(ca.horzcat(cb, 0, sb), ca.horzcat(0, 1, 0), ca.horzcat(-sb, 0, cb))
     Rz = ca.vertcat(ca.horzcat(cg, -sg, 0), ca.horzcat(sg, cg, 0), ca.horzcat(0, 0, 1))
+    return [Rx, Ry, Rz]
+
+
+def rotation_xyz(a: ca.SX) -> ca.SX:
+    """R = Rx(alpha) Ry(beta) Rz(gamma): XYZ Euler angles, body frame to world."""
+    Rx, Ry, Rz = _rotation_factors_xyz(a)
     return Rx @ Ry @ Rz
+
+
+def angular_jacobians_xyz(a: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """(Jw, Jw_b), 3 x 3: the angular velocity in the world and in the body frame per unit rate of the XYZ Euler
+    angles a. By the product rule on R = R1 R2 R3, R^T R' = sum_k (R_k+1 ... R3)^T (R_k^T R_k') (R_k+1 ... R3) and
+    R' R^T = sum_k (R1 ... R_k-1) (R_k' R_k^T) (R1 ... R_k-1)^T, each factor's own rate CasADi's derivative of that
+    factor: the same matrices as vee(R^T dR/da_k) and vee(dR/da_k R^T), without differentiating through the
+    product (94 -> 19 operations for Jw_b)."""
+    F = _rotation_factors_xyz(a)
+    rate = [ca.jacobian(F[k], a[k]).reshape((3, 3)) for k in range(3)]
+    own_b = [_vee(F[k].T @ rate[k]) for k in range(3)]
+    own_w = [_vee(rate[k] @ F[k].T) for k in range(3)]
+    Jw_b = ca.horzcat((F[1] @ F[2]).T @ own_b[0], F[2].T @ own_b[1], own_b[2])
+    Jw = ca.horzcat(own_w[0], F[0] @ own_w[1], (F[0] @ F[1]) @ own_w[2])
+    return Jw, Jw_b
 
 
 def _vee(S: ca.SX) -> ca.SX:
@@ -246,11 +264,13 @@ class ParallelModel(RobotModel):
         pos = q[:space]
         self.x = pos
         self.J = ca.jacobian(self.x, q)
+        Jpos = ca.jacobian(pos, q)
         if spec.kind == "point_mass":
             R = ca.SX.eye(2)
             com_w = pos
             M = body.mass * ca.SX.eye(2)
             twist = (ca.SX.eye(2), body.mass * ca.DM.eye(2))
+            Jw = None
         elif spec.kind == "planar_platform":
             th = q[2]
             R = ca.vertcat(ca.horzcat(ca.cos(th), -ca.sin(th)), ca.horzcat(ca.sin(th), ca.cos(th)))
@@ -263,23 +283,42 @@ class ParallelModel(RobotModel):
             R = rotation_xyz(q[3:6])
             com_w = pos + R @ ca.DM(body.com)
             Jv = ca.jacobian(com_w, q)
-            # world angular velocity: skew(w) = R' R^T, R' = sum_i dR/dq_i q'_i; column i of Jw is vee(dR/dq_i R^T)
-            Jw = ca.horzcat(*[_vee(ca.jacobian(R, q[i]).reshape((3, 3)) @ R.T) for i in range(6)])
+            # world angular velocity: skew(w) = R' R^T, so column i of Jw is vee(dR/dq_i R^T); in the body frame,
+            # where the inertia is constant, vee(R^T dR/dq_i) (the position columns are zero)
+            Jw_angles, Jw_b_angles = angular_jacobians_xyz(q[3:6])
+            Jw = ca.horzcat(ca.SX.zeros(3, 3), Jw_angles)
+            Jw_body = ca.horzcat(ca.SX.zeros(3, 3), Jw_b_angles)
             I_body = ca.DM(inertia_tensor(body.inertia))
             M = body.mass * (Jv.T @ Jv) + Jw.T @ (R @ I_body @ R.T) @ Jw
-            # the same kinetic energy in the body frame, where the inertia is constant: omega_body = R^T omega
-            Jw_body = ca.horzcat(*[_vee(R.T @ ca.jacobian(R, q[i]).reshape((3, 3))) for i in range(6)])
             twist = (ca.vertcat(Jv, Jw_body), ca.diagcat(body.mass * ca.DM.eye(3), I_body))
+            self._gyroscopic = (I_body, 3)  # body-frame angular velocity rows 3..5 of the twist
         self._set_twist(*twist)
         self.R = R
         self.M = ca.simplify(M) if spec.kind != "spatial_platform" else M
         self.C = christoffel(self.M, q, self.dq)
         self.attachments = [pos + R @ ca.DM(c.point) if c.point else pos for c in spec.cables]
-        self.lengths = ca.vertcat(*[ca.sqrt(ca.sumsqr(p - ca.DM(c.anchor)))
-                                    for p, c in zip(self.attachments, spec.cables)])
-        self.A = -ca.jacobian(self.lengths, q).T
+        d = [p - ca.DM(c.anchor) for p, c in zip(self.attachments, spec.cables)]
+        self.lengths = ca.vertcat(*[ca.sqrt(ca.sumsqr(di)) for di in d])
+        self.A = self._rigid_structure(d, R, Jpos, Jw)
         self._potential(body.mass * com_w)
         self.points = ca.horzcat(pos, *self.attachments)
+
+    def _rigid_structure(self, d: list[ca.SX], R: ca.SX, Jpos: ca.SX, Jw: ca.SX | None) -> ca.SX:
+        """A = -(dl/dq)^T of a rigid body: cable i pulls along u_i = -d_i / l_i at the body point r_i = R c_i, so
+        its column is the wrench (u_i, r_i x u_i) mapped by the body's Jacobians, Jpos^T u_i + Jw^T (r_i x u_i),
+        with Jw the angular velocity's Jacobian (CasADi's, from dR/dq). The same matrix as CasADi's jacobian of
+        the lengths (the point's dp/dq = Jpos - [r_i x] Jw), in about half the operations for a spatial body:
+        differentiating R c_i through the product of three rotations does not see that dR/dq R^T is skew."""
+        cols = []
+        for di, cable in zip(d, self.spec.cables):
+            u = di * (-1.0 / ca.sqrt(ca.sumsqr(di)))
+            col = Jpos.T @ u
+            if cable.point and Jw is not None:
+                r = R @ ca.DM(cable.point)
+                moment = r[0] * u[1] - r[1] * u[0] if r.numel() == 2 else ca.cross(r, u)
+                col = col + Jw.T @ moment
+            cols.append(col)
+        return ca.horzcat(*cols)
 
     @property
     def _field_needs_M(self) -> bool:
