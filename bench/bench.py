@@ -123,7 +123,8 @@ def callgrind_instructions(harness: Path, states: Path, h: float, n1: int = 1000
                            clipped: bool = False) -> dict:
     """Instructions per step: the difference of two callgrind runs cancels start-up and file reading; the
     same difference per function says where they go (functions of at least 1 instruction per step).
-    clipped: a narrow box in adaptive mode, the step's longest path (law, minimax, law again)."""
+    clipped: a narrow box in adaptive mode, the step's longest path (law, the interval kernel, law again, and the
+    distribution where its tension leaves the box)."""
     valgrind = require_tool("valgrind")
     annotate = require_tool("callgrind_annotate")
     counts, by_function = [], []
@@ -306,7 +307,7 @@ def format_table(r: dict) -> str:
         ("callgrind instructions / step", _fmt(r["callgrind_instructions_per_step"], "", 0),
          "deterministic (valgrind), the ordinary path"),
         ("callgrind, every sample clipped", _fmt(r.get("callgrind_instructions_per_step_clipped"), "", 0),
-         "the longest path: law, minimax gamma, law again"),
+         "the longest path: law, interval, law again (+ distribute)"),
     ]
     by_fn = (r.get("callgrind") or {}).get("callgrind_by_function") or {}
     if by_fn:
@@ -315,8 +316,8 @@ def format_table(r: dict) -> str:
     k = r.get("casadi_instructions") or {}
     if k:
         rows.append(("CasADi instructions, law kernel", _fmt(k["law"], "", 0),
-                     f"every sample; minimax {k['minimax']}, safe {k['safe']}, diagnostics {k['diagnostics']} "
-                     f"when needed; one piece {k['one_piece_step']}"))
+                     f"every sample; interval {k['interval']}, minimax {k['minimax']}, distribute "
+                     f"{k['distribute']}, safe {k['safe']} when needed; one piece {k['one_piece_step']}"))
     for key, label in (("master", "RTF, pvfc verify (FMU ctl, C plant)"),
                        ("master_c", "RTF, verify master (C ctl, C plant)"),
                        ("own_loop", "RTF, ctypes C + CasADi RK4 loop")):

@@ -3,11 +3,11 @@
     python -m pvfc.bench.growth [--out DIR] [--duration S] [SPEC ...]
 
 For every robot (default: the shipped ones and examples/growth/spatial12.toml, a synthetic 6-DOF platform with
-12 cables) it prints one markdown row: DOF, cables, the CasADi operations of the law and distribute kernels, the
-x86 instructions per step (callgrind: the ordinary path on a recorded closed-loop run, and the longest, every
-sample clipped) and the Cortex-M4F float image's text. The same measurements as `pvfc bench` (its functions),
-without the timings, the QP and the co-simulation master; a short recorded run (--duration, default 2 s) keeps it
-quick. Writes DIR/growth.json as well.
+12 cables) it prints one markdown row: DOF, cables, the CasADi operations of the law, interval and distribute
+kernels, the x86 instructions per step (callgrind: the ordinary path on a recorded closed-loop run, and the
+longest, every sample clipped) and the Cortex-M4F float image's text. The same measurements as `pvfc bench`
+(its functions), without the timings, the QP and the co-simulation master; a short recorded run (--duration,
+default 2 s) keeps it quick. Writes DIR/growth.json as well.
 """
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ def measure(spec_arg: str, out: Path, duration: float) -> dict:
     files = embedded.controller_files(spec)
     row: dict = {"robot": spec.name, "dof": spec.nq, "cables": spec.nt}
     ops = kernel_instructions(spec)
-    row["ops_law"], row["ops_distribute"] = ops["law"], ops["distribute"]
+    row["ops_law"], row["ops_interval"], row["ops_distribute"] = ops["law"], ops["interval"], ops["distribute"]
     traj = record_closed_loop(spec, host_library(spec, files), duration)
     states = write_states(out / f"{spec.name}_states.bin", traj)
     harness = timing_harness(spec, files)
@@ -50,9 +50,10 @@ def _text(row: dict) -> str:
 
 
 def table(rows: list[dict]) -> str:
-    head = ("| robot | DOF | cables | CasADi ops law / distribute | x86 instr. per step | x86 longest path "
+    head = ("| robot | DOF | cables | CasADi ops law / interval / distribute | x86 instr. per step | x86 longest path "
             "| M4F float text [B] |\n|---|---|---|---|---|---|---|")
-    lines = [f"| {r['robot']} | {r['dof']} | {r['cables']} | {r['ops_law']:,} / {r['ops_distribute']:,} "
+    lines = [f"| {r['robot']} | {r['dof']} | {r['cables']} | {r['ops_law']:,} / {r['ops_interval']:,} / "
+             f"{r['ops_distribute']:,} "
              f"| {r['x86_per_step']:,.0f} | {r['x86_longest']:,.0f} | {_text(r)} |" for r in rows]
     return "\n".join([head, *lines])
 

@@ -126,7 +126,8 @@ class CController:
         return int(self._init(ctypes.byref(self.state), ctypes.byref(self.params), qp, dp))
 
     def step(self, q, dq, h: float, diagnostics: bool = True) -> int:
-        """One sample; diagnostics=False calls the hot path only (gamma_paper, gamma_ball left empty)."""
+        """One sample; diagnostics=False calls the hot path only (gamma_min, gamma_max, gamma_paper, gamma_ball left
+        empty)."""
         (_qa, qp), (_da, dp) = self._vec(q), self._vec(dq)  # the arrays stay alive through the call
         fn = self._step if diagnostics else self._step_lean
         return int(fn(ctypes.byref(self.state), ctypes.byref(self.params), qp, dp, h, ctypes.byref(self.output)))

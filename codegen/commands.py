@@ -98,8 +98,8 @@ def run(args: argparse.Namespace) -> int:
     paths = write_files(render_controller(spec, controller), out)
     print(f"wrote {len(paths)} files to {out}: {', '.join(p.name for p in paths)}")
     counts = ", ".join(f"{k} {f.n_instructions()}" for k, f in controller.kernels.items())
-    print(f"{spec.name} step kernels, CasADi scalar instructions: {counts} (the law every sample; minimax, safe, "
-          f"diagnostics and params when the sample needs them)")
+    print(f"{spec.name} step kernels, CasADi scalar instructions: {counts} (the law every sample; the others when the "
+          f"sample needs them)")
     if not args.no_check:
         try:
             print(compile_check(spec, controller, out, args.cc))

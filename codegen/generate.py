@@ -223,7 +223,8 @@ def c_interface(name: str) -> dict[str, list]:
     NAME = name.upper()
     # what the C API passes for a kernel port that is neither a state nor an output member
     direct = {"q": "q", "dq": "dq", "h": "&h", "p": "p", "gamma_mm": "&gamma_mm", "need_minimax": "&need",
-              "status_in": "&status_law", "need_distribution": "&need_dist", "dist_tol": "&dist_tol"}
+              "status_in": "&status_law", "need_distribution": "&need_dist", "dist_tol": "&dist_tol",
+              "gamma_box": "gamma_box", "box_given": "&box_given", "need_interval": "&need_box"}
 
     def ref(prefix: str, member: str, port: itf.Port) -> str:
         return f"&{prefix}{member}" if port.scalar else f"{prefix}{member}"
@@ -256,6 +257,7 @@ def c_interface(name: str) -> dict[str, list]:
                 output_members=[_member(name, p) for p in itf.output_ports()],
                 law_args=args(itf.law_inputs()), law_res=law_res, step_temps=temps,
                 minimax_args=args(itf.MINIMAX_INPUTS), minimax_res=["&gamma_mm"],
+                interval_args=args(itf.INTERVAL_INPUTS), interval_res=[direct[p.name] for p in itf.INTERVAL_OUTPUTS],
                 safe_args=args(itf.SAFE_INPUTS), safe_res=safe_res,
                 distribute_args=args(itf.DISTRIBUTE_INPUTS), distribute_res=distribute_res,
                 diagnostics_args=[("&status" if p.name == "status" else a) for p, a in
@@ -269,7 +271,8 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     name = spec.name
     k, init = controller.kernels, controller.init
     model_fns = controller.model.functions()
-    internal = [k["law"], k["minimax"], k["safe"], k["diagnostics"], k["params"], k["distribute"], init]  # C API's only
+    internal = [k["law"], k["minimax"], k["interval"], k["safe"], k["diagnostics"], k["params"], k["distribute"],
+                init]  # C API's only
     kernels = internal + [model_fns["structure"], model_fns["fk"]]
     top = f"/* {banner(spec)} */\n#define {name.upper()}_INTERNAL\n#include \"{name}_pvfc_config.h\"\n"
     source, header = casadi_sources(kernels, f"{name}_casadi")
@@ -284,7 +287,8 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         flywheel_factor=f"{FLYWHEEL_ENERGY_FACTOR:.0e}",
         h_max_factor=f"{H_MAX_FACTOR:g}",
         bad_mask=BAD_SAMPLE_MASK, params=_param_views(spec), init=init.name(),
-        law=k["law"].name(), minimax=k["minimax"].name(), safe=k["safe"].name(), diagnostics=k["diagnostics"].name(),
+        law=k["law"].name(), minimax=k["minimax"].name(), interval=k["interval"].name(), safe=k["safe"].name(),
+        diagnostics=k["diagnostics"].name(),
         params_kernel=k["params"].name(), distribute=k["distribute"].name(), gravity=spec.has_gravity,
         inputs=input_variables(spec), outputs=itf.output_variables(spec),
         n_instructions={key: f.n_instructions() for key, f in k.items()}, **c_interface(name),

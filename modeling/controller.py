@@ -252,29 +252,40 @@ class GammaChoice:
     nominal: ca.SX
     adaptive: ca.SX     # 1 in adaptive mode
     feasible: ca.SX     # 1 where some gamma >= 0 keeps every tension in the box
+    inside: ca.SX       # 1 where gamma_nominal >= 0 keeps it (nominal_inside): the interval is not read
     gamma: ca.SX        # the gamma used
     T_law: ca.SX        # a + gamma b
     T_good: ca.SX       # what a good sample delivers: T_law, clipped into the box in adaptive mode
     outside: ca.SX      # 1 where T_law leaves the box by more than the tolerance (fixed mode: bit 32)
 
 
+def nominal_inside(par: dict[str, ca.SX], a: ca.SX, b: ca.SX) -> ca.SX:
+    """1 where adaptive mode keeps gamma_nominal without asking the box interval: gamma_nominal >= 0 and its line
+    tension a + gamma_nominal b in the box, tested on the tension itself (the interval's ends are quotients, and
+    round-off could put gamma_nominal a hair outside them while its tension is inside)."""
+    gamma_nom = par["gamma_nominal"]
+    return ca.logic_and(gamma_nom >= 0.0, ca.logic_not(_leaves_box(a + gamma_nom * b, par["T_min"], par["T_max"])))
+
+
 def _choose_gamma(par: dict[str, ca.SX], tt, box, T0: ca.SX, half: ca.SX, opt: ControllerOptions,
                   minimax: ca.SX | None = None) -> GammaChoice:
-    """Fixed mode: gamma_nominal. Adaptive: gamma_nominal clamped into the box interval intersected with
-    [0, inf), or where that is empty the minimax gamma (`minimax`: computed elsewhere), the tension then
-    clipped into the box."""
+    """Fixed mode: gamma_nominal. Adaptive: gamma_nominal where its line tension is in the box (nominal_inside),
+    else gamma_nominal clamped into the box interval intersected with [0, inf), or where that is empty the
+    minimax gamma (`minimax`: computed elsewhere), the tension then clipped into the box."""
     T_min, T_max = par["T_min"], par["T_max"]
     gamma_nom = par["gamma_nominal"]
     adaptive = par["gamma_mode"] > 0.5
+    inside = nominal_inside(par, tt.a, tt.b)
     lo_plus = ca.fmax(box.lo, 0.0)
-    feasible = lo_plus <= box.hi
+    feasible = ca.logic_or(inside, lo_plus <= box.hi)
     if minimax is None:
         minimax = tn.minimax_gamma(tt.a, tt.b, T0, half, gamma_nom)
-    gamma_adapt = ca.if_else(feasible, ca.fmin(ca.fmax(gamma_nom, lo_plus), box.hi), minimax)
+    gamma_adapt = ca.if_else(inside, gamma_nom,
+                             ca.if_else(feasible, ca.fmin(ca.fmax(gamma_nom, lo_plus), box.hi), minimax))
     gamma = ca.if_else(adaptive, gamma_adapt, gamma_nom)
     T_law = tt.a + gamma * tt.b
     T_clip = _clip(T_law, T_min, T_max)
-    return GammaChoice(gamma_nom, adaptive, feasible, gamma, T_law, ca.if_else(adaptive, T_clip, T_law),
+    return GammaChoice(gamma_nom, adaptive, feasible, inside, gamma, T_law, ca.if_else(adaptive, T_clip, T_law),
                        _outside(T_law, T_min, T_max, opt))
 
 
@@ -374,6 +385,13 @@ def _status_bits(*, good, g: GammaChoice, invalid, valid_in, singular, ebar_ok, 
             + flag(ca.logic_and(good, energy_excess), STATUS_ENERGY_EXCESS))
 
 
+def null_space_interval(A: ca.SX, tt, T_min: ca.SX, T_max: ca.SX, tol: ca.SX) -> tn.Interval:
+    """gamma's exact box interval over the whole null space of A: the gammas for which some tension in the box
+    delivers the wrench of T_a + gamma T_b."""
+    N = dist.null_basis(A, tt.A_pinv, whitened=tt.W)
+    return tn.Interval(*dist.gamma_interval(tt.a, tt.b, N, T_min, T_max, A=A, rel_tol=tol))
+
+
 def _gamma_intervals(tt, T0: ca.SX, T_min: ca.SX, T_max: ca.SX):
     """The paper's eq. (34) interval, the exact inscribed-ball interval and the exact box interval."""
     r = tn.inscribed_radius(T_min, T_max)
@@ -463,10 +481,14 @@ class Controller:
         tt = tn.structure_terms(A, law.tau_G[:m] if gravity is None else law.tau_G[:m] + gravity, law.tau_R[:m], T0)
         singular = ca.logic_or(tt.rank_measure < opt.singular_tol, law.jac_measure < opt.jacobian_tol)
         paper, ball, line = _gamma_intervals(tt, T0, T_min, T_max)
-        # gamma's box interval: the paper's line (tension_distribution = 0), or exact over the whole null space
+        # gamma's box interval: the paper's line (tension_distribution = 0), or exact over the whole null space.
+        # The latter costs more than the rest of the law (a vertex search); the law reads it only in adaptive
+        # mode where gamma_nominal's tension leaves the box, so the split law has it from the interval kernel.
         null_mode = par["tension_distribution"] > 0.5
-        N = dist.null_basis(A, tt.A_pinv, whitened=tt.W)
-        exact = tn.Interval(*dist.gamma_interval(tt.a, tt.b, N, T_min, T_max, A=A, rel_tol=sym["dist_tol"]))
+        if split:
+            exact = tn.Interval(sym["gamma_box"][0], sym["gamma_box"][1])
+        else:
+            exact = null_space_interval(A, tt, T_min, T_max, sym["dist_tol"])
         box = tn.Interval(ca.if_else(null_mode, exact.lo, line.lo), ca.if_else(null_mode, exact.hi, line.hi))
 
         g = _choose_gamma(par, tt, box, T0, half, opt, sym["gamma_mm"] if split else None)
@@ -487,7 +509,10 @@ class Controller:
         # --- what the sample delivers: the law's tension, or a safe one ---------------------------
         refused = ca.logic_or(ca.logic_not(valid_in), ca.logic_and(law_ok, ca.logic_not(outputs_ok)))
         # the line's tension leaves the box although a tension inside delivers the wrench: search the null space
-        need_dist = _all([good, null_mode, _leaves_box(T_law, T_min, T_max), gamma >= exact.lo, gamma <= exact.hi])
+        # (fixed mode: whether some tension in the box exists is the distribution's own finding; adaptive mode
+        # distributes only a gamma inside the interval, not the minimax one)
+        need_dist = _all([good, null_mode, _leaves_box(T_law, T_min, T_max),
+                          ca.logic_or(ca.logic_not(g.adaptive), g.feasible)])
         if split:
             # a good sample's A T is finite (outputs_ok): the safe kernel adds that check on bad ones; the
             # distribute kernel replaces T, tau and adds the bits of a failed distribution
@@ -525,7 +550,11 @@ class Controller:
         }
         if split:
             # a sample refused whatever gamma (bad input, singular, Ebar too small) needs no minimax
-            values["need_minimax"] = _all([g.adaptive, ca.logic_not(g.feasible), valid_in, law_ok])
+            rare = _all([g.adaptive, valid_in, law_ok])
+            given = sym["box_given"] > 0.5
+            # the whole null space: the interval kernel gives the interval and the minimax gamma together
+            values["need_interval"] = _all([rare, null_mode, ca.logic_not(g.inside), ca.logic_not(given)])
+            values["need_minimax"] = _all([rare, ca.logic_not(null_mode), ca.logic_not(g.feasible)])
             values["need_distribution"] = need_dist
         else:
             paper_out, ball_out = paper.select(good, empty), ball.select(good, empty)
@@ -546,19 +575,21 @@ class Controller:
 
     @cached_property
     def kernels(self) -> dict[str, ca.Function]:
-        """The step as the C API calls it (modeling.interface): "law" every sample; "minimax" when the law
-        asks for it (need_minimax), then "law" again with its gamma; "distribute" when the law asks for it
-        (need_distribution: the line's tension leaves the box, a tension in it exists); "safe" on a bad sample;
-        "diagnostics"
-        (the paper's and the ball interval) on request; "params" (the parameter checks, p_ok) when the parameters
-        differ from those the state's p_ok belongs to. Together they equal `step` bit for bit."""
+        """The step as the C API calls it (modeling.interface): "law" every sample; "interval" when the law asks
+        for it (need_interval: gamma's interval over the whole null space and the minimax gamma), then "law" again
+        with them; "minimax" when the law asks for it (need_minimax: the paper's line), then "law" again with its
+        gamma; "distribute" when the law asks for it (need_distribution: the line's tension leaves the box);
+        "safe" on a bad sample; "diagnostics" (the box, the paper's and the ball interval) on request; "params"
+        (the parameter checks, p_ok) when the parameters differ from those the state's p_ok belongs to. Together
+        they equal `step` bit for bit."""
         spec = self.spec
         name = spec.name
         law_sym = self._symbols(itf.law_inputs())
         law = _port_function(f"{name}_pvfc_law_raw", itf.law_inputs(), itf.law_outputs(), law_sym,
                              self._sample(law_sym, split=True), defaults=True)
 
-        sym = self._symbols(itf.MINIMAX_INPUTS + itf.SAFE_INPUTS + itf.DIAGNOSTICS_INPUTS + itf.DISTRIBUTE_INPUTS)
+        sym = self._symbols(itf.MINIMAX_INPUTS + itf.SAFE_INPUTS + itf.DIAGNOSTICS_INPUTS + itf.DISTRIBUTE_INPUTS
+                            + itf.INTERVAL_INPUTS)
         par = unpack_parameters(spec, sym["p"])
         T_min, T_max = par["T_min"], par["T_max"]
         T0, half = (T_min + T_max) / 2.0, (T_max - T_min) / 2.0
@@ -579,6 +610,14 @@ class Controller:
                               {"T": T_safe, "tau": saturate(tau_raw),
                                "status": sym["status_in"] + ca.if_else(newly, float(STATUS_INVALID_INPUT), 0.0)})
 
+        # A^+ and the whitened rows as the law has them, with the law's T_a, T_b
+        terms = tn.TensionTerms(a=a, b=b, A_pinv=tt.A_pinv, rank_measure=tt.rank_measure, W=tt.W)
+        exact = null_space_interval(A, terms, T_min, T_max, sym["dist_tol"])
+        interval = _port_function(f"{name}_pvfc_interval_raw", itf.INTERVAL_INPUTS, itf.INTERVAL_OUTPUTS, sym,
+                                  {"gamma_box": ca.vertcat(exact.lo, exact.hi),
+                                   "gamma_mm": tn.minimax_gamma(a, b, T0, half, par["gamma_nominal"])},
+                                  defaults=True)
+
         adaptive = par["gamma_mode"] > 0.5
         T_law = a + sym["gamma"] * b
         d = _distribute(A, tt, T_law, T_min, T_max, adaptive, sym["dist_tol"], self.distribution_plan)
@@ -591,18 +630,21 @@ class Controller:
 
         good = _all([ca.logic_not(_bit_set(sym["status"], bit))
                      for bit in (STATUS_INVALID_INPUT, STATUS_SINGULAR, STATUS_EBAR_TOO_SMALL)])
-        terms = tn.TensionTerms(a=a, b=b, A_pinv=ca.SX(0), rank_measure=ca.SX(0))
-        paper, ball, _ = _gamma_intervals(terms, T0, T_min, T_max)
+        paper, ball, line = _gamma_intervals(terms, T0, T_min, T_max)
+        null_mode = par["tension_distribution"] > 0.5
+        given = tn.Interval(sym["gamma_box"][0], sym["gamma_box"][1])  # the interval kernel's, not a second copy
+        box = tn.Interval(ca.if_else(null_mode, given.lo, line.lo), ca.if_else(null_mode, given.hi, line.hi))
         empty = tn.Interval.empty()
-        paper_out, ball_out = paper.select(good, empty), ball.select(good, empty)
+        box_out, paper_out, ball_out = box.select(good, empty), paper.select(good, empty), ball.select(good, empty)
         diagnostics = _port_function(f"{name}_pvfc_diagnostics_raw", itf.DIAGNOSTICS_INPUTS,
                                      itf.diagnostics_outputs(), sym,
-                                     {"gamma_paper": ca.vertcat(paper_out.lo, paper_out.hi),
+                                     {"gamma_min": box_out.lo, "gamma_max": box_out.hi,
+                                      "gamma_paper": ca.vertcat(paper_out.lo, paper_out.hi),
                                       "gamma_ball": ca.vertcat(ball_out.lo, ball_out.hi)})
         params = _port_function(f"{name}_pvfc_params_raw", itf.PARAMS_INPUTS, itf.PARAMS_OUTPUTS, sym,
                                 {"p_ok": parameter_flags(spec, sym["p"])})
-        return {"law": law, "minimax": minimax, "safe": safe, "diagnostics": diagnostics, "params": params,
-                "distribute": distribute}
+        return {"law": law, "minimax": minimax, "interval": interval, "safe": safe, "diagnostics": diagnostics,
+                "params": params, "distribute": distribute}
 
     @cached_property
     def distribution_plan(self) -> DistributionPlan:

@@ -96,14 +96,22 @@ STEP_OUTPUTS = (
 )
 
 # The step in kernels (Controller.kernels; the C API calls them as the sample requires). The law runs every
-# sample; where adaptive mode finds the box interval empty on a valid sample it asks for the minimax gamma and
-# runs again with it; a bad sample gets the safe tension; the paper's and the ball interval are computed on
-# request. The parameter checks are the params kernel's: run when the parameters change, cached in the state
-# (p_seen, p_ok) and read by the law. Together they give the outputs of the one-piece step.
-DIAGNOSTIC_OUTPUTS = ("gamma_paper", "gamma_ball")
+# sample. Adaptive mode keeps gamma_nominal wherever its line tension is in the box; elsewhere the law needs the
+# box interval: the paper's line gives it at once, the whole null space asks the interval kernel for it (and for
+# the minimax gamma), then the law runs again with it; with the line's interval empty it asks for the minimax
+# gamma alone. A bad sample gets the safe tension; the box, paper's and ball intervals are computed on request.
+# The parameter checks are the params kernel's: run when the parameters change, cached in the state (p_seen,
+# p_ok) and read by the law. Together they give the outputs of the one-piece step.
+DIAGNOSTIC_OUTPUTS = ("gamma_min", "gamma_max", "gamma_paper", "gamma_ball")
 GAMMA_MM = Port("gamma_mm", "1", "1", "the minimax gamma, used where adaptive mode finds the box interval empty")
+GAMMA_BOX = Port("gamma_box", "2", "1", "gamma's box interval over the whole null space [lo, hi], where the law "
+                 "asked for it (need_interval)")
+BOX_GIVEN = Port("box_given", "1", "", "1: gamma_box and gamma_mm hold the interval kernel's values")
 NEED_MINIMAX = Port("need_minimax", "1", "", "1: adaptive mode and an empty box interval on a valid sample: "
                     "compute gamma_mm and run the law again")
+NEED_INTERVAL = Port("need_interval", "1", "", "1: adaptive mode over the whole null space, gamma_nominal's line "
+                     "tension outside the box on a valid sample: compute gamma_box and gamma_mm (the interval "
+                     "kernel) and run the law again")
 NEED_DISTRIBUTION = Port("need_distribution", "1", "", "1: the whole null space is searched (tension_distribution "
                          "= 1), the line's tension leaves the box and the wrench is feasible on a valid sample: run "
                          "the distribute kernel")
@@ -115,11 +123,12 @@ PARAMS_OUTPUTS = (P_OK,)
 # Read from the step's tables when called, not at import: a port added to STEP_INPUTS or STEP_OUTPUTS reaches
 # the kernels too.
 def law_inputs() -> tuple[Port, ...]:
-    return STEP_INPUTS + (GAMMA_MM, P_OK)
+    return STEP_INPUTS + (GAMMA_MM, GAMMA_BOX, BOX_GIVEN, P_OK)
 
 
 def law_outputs() -> tuple[Port, ...]:
-    return tuple(p for p in STEP_OUTPUTS if p.name not in DIAGNOSTIC_OUTPUTS) + (NEED_MINIMAX, NEED_DISTRIBUTION)
+    return (tuple(p for p in STEP_OUTPUTS if p.name not in DIAGNOSTIC_OUTPUTS)
+            + (NEED_MINIMAX, NEED_INTERVAL, NEED_DISTRIBUTION))
 
 
 def diagnostics_outputs() -> tuple[Port, ...]:
@@ -132,6 +141,15 @@ MINIMAX_INPUTS = (
     Port("p", "np", "", "packed parameter vector"),
 )
 MINIMAX_OUTPUTS = (Port("gamma_mm", "1", "1", "the gamma >= 0 minimising the largest limit violation"),)
+# gamma's box interval over the whole null space (modeling.distribution.gamma_interval), run where the law asks
+INTERVAL_INPUTS = (
+    Port("q", "nq", "rad", "measured joint angles"),
+    Port("T_a", "nt", "N", "the law's T_a"),
+    Port("T_b", "nt", "N", "the law's T_b"),
+    Port("p", "np", "", "packed parameter vector"),
+    DIST_TOL,
+)
+INTERVAL_OUTPUTS = (GAMMA_BOX, MINIMAX_OUTPUTS[0])
 SAFE_INPUTS = (
     Port("q", "nq", "rad", "measured joint angles"),
     Port("T_hold", "nt", "N", "last valid tension", state="T_hold"),
@@ -161,6 +179,7 @@ DISTRIBUTE_OUTPUTS = (
 )
 DIAGNOSTICS_INPUTS = MINIMAX_INPUTS + (
     Port("status", "1", "", "the sample's status bits (a bad sample: empty intervals)"),
+    Port("gamma_box", "2", "1", "the interval kernel's gamma_box at the sample (the whole null space's interval)"),
 )
 
 INIT_INPUTS = (

@@ -224,8 +224,8 @@ def test_two_robots_in_one_translation_unit(c_libraries, tmp_path):
 
 @pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_the_hot_path_step_is_step_all_without_the_diagnostics(robot, specs, c_libraries):
-    """<robot>_pvfc_step leaves gamma_paper and gamma_ball empty and is otherwise <robot>_pvfc_step_all, bit for
-    bit, state included."""
+    """<robot>_pvfc_step leaves the diagnostic intervals (gamma_min, gamma_max, gamma_paper, gamma_ball) empty and
+    is otherwise <robot>_pvfc_step_all, bit for bit, state included."""
     spec = specs[robot]
     full, lean = (CController(spec, c_libraries[(robot, "double")]) for _ in range(2))
     rng = np.random.default_rng(31)
@@ -241,5 +241,7 @@ def test_the_hot_path_step_is_step_all_without_the_diagnostics(robot, specs, c_l
         for key in a:
             if key in ("gamma_paper", "gamma_ball"):
                 assert list(b[key]) == [1e30, -1e30]
+            elif key in ("gamma_min", "gamma_max"):
+                assert list(b[key]) == [1e30 if key == "gamma_min" else -1e30]
             else:
                 assert np.array_equal(a[key], b[key]), key

@@ -18,7 +18,7 @@ from pvfc.modeling.variables import (
     parameter_slices,
 )
 
-_THROUGH_NUMBERS = ("gamma_paper", "gamma_ball")
+_THROUGH_NUMBERS = ("gamma_min", "gamma_max", "gamma_paper", "gamma_ball")
 
 
 def _as_arrays(out) -> dict[str, np.ndarray]:
@@ -26,12 +26,19 @@ def _as_arrays(out) -> dict[str, np.ndarray]:
 
 
 def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
-    """The C API's order: params (its p_ok cached in the state); law; minimax and law again when asked; distribute
-    when asked; safe on a bad sample; diagnostics."""
+    """The C API's order: params (its p_ok cached in the state); law; the interval or minimax and law again when
+    asked; distribute when asked; safe on a bad sample; diagnostics."""
     called = ["law"]
     p_ok = np.array(kernels["params"](p=kw["p"])["p_ok"]).ravel()
     out = _as_arrays(kernels["law"](**kw, gamma_mm=0.0, p_ok=p_ok))
-    if out["need_minimax"][0] > 0.5:
+    assert not (out["need_interval"][0] > 0.5 and out["need_minimax"][0] > 0.5)
+    if out["need_interval"][0] > 0.5:
+        called += ["interval", "law"]
+        box = kernels["interval"](q=kw["q"], T_a=out["T_a"], T_b=out["T_b"], p=kw["p"])
+        out = _as_arrays(kernels["law"](**kw, gamma_mm=box["gamma_mm"], gamma_box=box["gamma_box"], box_given=1.0,
+                                        p_ok=p_ok))
+        assert out["need_interval"][0] == 0.0 and out["need_minimax"][0] == 0.0
+    elif out["need_minimax"][0] > 0.5:
         called += ["minimax", "law"]
         gamma_mm = float(kernels["minimax"](T_a=out["T_a"], T_b=out["T_b"], p=kw["p"])["gamma_mm"])
         out = _as_arrays(kernels["law"](**kw, gamma_mm=gamma_mm, p_ok=p_ok))
@@ -44,9 +51,10 @@ def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
         called.append("safe")
         safe = _as_arrays(kernels["safe"](q=kw["q"], T_hold=kw["T_hold"], p=kw["p"], status_in=out["status"][0]))
         out.update(T=safe["T"], tau=safe["tau"], status=safe["status"])
-    out.update(_as_arrays(kernels["diagnostics"](T_a=out["T_a"], T_b=out["T_b"], p=kw["p"],
-                                                 status=out["status"][0])))
-    del out["need_minimax"], out["need_distribution"]
+    box = kernels["interval"](q=kw["q"], T_a=out["T_a"], T_b=out["T_b"], p=kw["p"])["gamma_box"]
+    out.update(_as_arrays(kernels["diagnostics"](T_a=out["T_a"], T_b=out["T_b"], p=kw["p"], status=out["status"][0],
+                                                 gamma_box=box)))
+    del out["need_minimax"], out["need_interval"], out["need_distribution"]
     return out, called
 
 
@@ -68,7 +76,8 @@ def test_kernels_compose_to_the_one_piece_step(robot, specs, controllers):
         ref = _as_arrays(ctl.step(**kw))
         got, called = compose(ctl.kernels, **kw)
         assert set(got) == set(ref)
-        minimax_path = "minimax" in called
+        # gamma from a kernel boundary (the minimax or the interval kernel): the law's outputs within round-off
+        minimax_path = "minimax" in called or "interval" in called
         for key in ref:
             if key in _THROUGH_NUMBERS or (minimax_path and key not in ("status",)):
                 err = np.max(np.abs(got[key] - ref[key]) / np.maximum(1.0, np.abs(ref[key])))
@@ -78,12 +87,17 @@ def test_kernels_compose_to_the_one_piece_step(robot, specs, controllers):
         assert got["status"][0] == ref["status"][0]
         paths.add(tuple(called))
         statuses.add(int(ref["status"][0]))
-        if minimax_path:  # only where adaptive mode found the box interval empty on a valid sample
+        if minimax_path:  # only in adaptive mode, where gamma_nominal's line tension leaves the box
             assert p[sl["gamma_mode"]][0] == 1.0
+        if "minimax" in called:  # the paper's line, and its interval empty on a valid sample
+            assert p[sl["tension_distribution"]][0] == 0.0
             assert int(ref["status"][0]) & (STATUS_GAMMA_SATURATED | BAD_SAMPLE_MASK)
+        if "interval" in called:
+            assert p[sl["tension_distribution"]][0] == 1.0
     assert worst <= 1e-12, worst
     # every path through the kernels was taken, and the minimax one clipped
-    assert {("law",), ("law", "safe"), ("law", "minimax", "law"), ("law", "distribute")} <= paths, paths
+    assert {("law",), ("law", "safe"), ("law", "minimax", "law"), ("law", "distribute"), ("law", "interval", "law"),
+            ("law", "interval", "law", "distribute")} <= paths, paths
     assert any(s & STATUS_TENSION_CLIPPED for s in statuses)
 
 

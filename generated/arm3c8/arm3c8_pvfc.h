@@ -113,9 +113,12 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
                                   const arm3c8_real q[ARM3C8_NQ], const arm3c8_real dq[ARM3C8_NQ],
                                   arm3c8_real h, arm3c8_output *out);
 
-/* The diagnostic intervals of the sample in *out (out->gamma_paper, out->gamma_ball, from out->T_a, out->T_b
- * and out->status): arm3c8_pvfc_step leaves them empty ([1e30, -1e30]) to keep the hot path short. */
-void arm3c8_pvfc_diagnostics(const arm3c8_params *par, arm3c8_output *out);
+/* The diagnostic intervals of the sample in *out, taken at q (out->gamma_min, out->gamma_max, out->gamma_paper,
+ * out->gamma_ball, from q, out->T_a, out->T_b and out->status): arm3c8_pvfc_step leaves them empty
+ * ([1e30, -1e30]) to keep the hot path short (the box interval over the whole null space costs more than the
+ * law). */
+void arm3c8_pvfc_diagnostics(const arm3c8_params *par, const arm3c8_real q[ARM3C8_NQ],
+                                 arm3c8_output *out);
 
 /* arm3c8_pvfc_step, then arm3c8_pvfc_diagnostics: every output filled (the FMU and the bench use it). */
 unsigned int arm3c8_pvfc_step_all(arm3c8_state *st, const arm3c8_params *par,

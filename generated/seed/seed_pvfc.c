@@ -6,22 +6,24 @@
 #include "seed_casadi.h"
 
 /* Zero-length arrays are not C99: every work array gets one spare element. One set of work arrays serves
- * the step's kernels (params, law, minimax, safe), each called as the sample requires. */
+ * the step's kernels (params, law, interval, minimax, distribute, safe), each called as the sample requires. */
 #define SEED_MAX2(a, b) ((a) > (b) ? (a) : (b))
 #define SEED_MAX3(a, b, c) SEED_MAX2(SEED_MAX2(a, b), c)
 #define SEED_MAX4(a, b, c, d) SEED_MAX2(SEED_MAX3(a, b, c), d)
-#define SEED_MAX5(a, b, c, d, e) SEED_MAX2(SEED_MAX4(a, b, c, d), e)
-#define SEED_STEP_W (SEED_MAX5(seed_pvfc_law_raw_SZ_W, seed_pvfc_minimax_raw_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W, seed_pvfc_distribute_raw_SZ_W) + 1)
-#define SEED_STEP_IW (SEED_MAX5(seed_pvfc_law_raw_SZ_IW, seed_pvfc_minimax_raw_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, seed_pvfc_distribute_raw_SZ_IW) + 1)
+#define SEED_MAX6(a, b, c, d, e, f) SEED_MAX2(SEED_MAX4(a, b, c, d), SEED_MAX2(e, f))
+#define SEED_STEP_W (SEED_MAX6(seed_pvfc_law_raw_SZ_W, seed_pvfc_minimax_raw_SZ_W, seed_pvfc_interval_raw_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W, seed_pvfc_distribute_raw_SZ_W) + 1)
+#define SEED_STEP_IW (SEED_MAX6(seed_pvfc_law_raw_SZ_IW, seed_pvfc_minimax_raw_SZ_IW, seed_pvfc_interval_raw_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, seed_pvfc_distribute_raw_SZ_IW) + 1)
 #define SEED_LAW_ARG seed_pvfc_law_raw_SZ_ARG
 #define SEED_LAW_RES seed_pvfc_law_raw_SZ_RES
 /* the rare kernels' pointer arrays: the step's own frame stays small */
-#define SEED_RARE_ARG SEED_MAX3(seed_pvfc_minimax_raw_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG, seed_pvfc_distribute_raw_SZ_ARG)
-#define SEED_RARE_RES SEED_MAX3(seed_pvfc_minimax_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES, seed_pvfc_distribute_raw_SZ_RES)
+#define SEED_RARE_ARG SEED_MAX4(seed_pvfc_minimax_raw_SZ_ARG, seed_pvfc_interval_raw_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG, seed_pvfc_distribute_raw_SZ_ARG)
+#define SEED_RARE_RES SEED_MAX4(seed_pvfc_minimax_raw_SZ_RES, seed_pvfc_interval_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES, seed_pvfc_distribute_raw_SZ_RES)
 #define SEED_INIT_W (seed_pvfc_init_raw_SZ_W + 1)
 #define SEED_INIT_IW (seed_pvfc_init_raw_SZ_IW + 1)
-#define SEED_DIAG_W (seed_pvfc_diagnostics_raw_SZ_W + 1)
-#define SEED_DIAG_IW (seed_pvfc_diagnostics_raw_SZ_IW + 1)
+#define SEED_DIAG_W (SEED_MAX2(seed_pvfc_diagnostics_raw_SZ_W, seed_pvfc_interval_raw_SZ_W) + 1)
+#define SEED_DIAG_IW (SEED_MAX2(seed_pvfc_diagnostics_raw_SZ_IW, seed_pvfc_interval_raw_SZ_IW) + 1)
+#define SEED_DIAG_ARG SEED_MAX2(seed_pvfc_diagnostics_raw_SZ_ARG, seed_pvfc_interval_raw_SZ_ARG)
+#define SEED_DIAG_RES SEED_MAX2(seed_pvfc_diagnostics_raw_SZ_RES, seed_pvfc_interval_raw_SZ_RES)
 
 /* the next state, written by the law kernel and copied into the state once the sample is done */
 typedef struct {
@@ -175,11 +177,15 @@ unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
     return (unsigned int)status;
 }
 
+/* The law kernel. box_given: gamma_box and gamma_mm hold the interval kernel's values (else gamma_mm the minimax
+ * kernel's, or 0 on the first call). */
 static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
                            const seed_real *q, const seed_real *dq, casadi_real h, casadi_real gamma_mm,
+                           const casadi_real gamma_box[2], casadi_real box_given,
                            seed_output *out, seed_next *nx, casadi_real *status_out,
-                           casadi_real *need_out, casadi_real *need_dist_out, casadi_int *iw, casadi_real *w) {
-    casadi_real status = 0, need = 0, need_dist = 0;
+                           casadi_real *need_out, casadi_real *need_box_out, casadi_real *need_dist_out,
+                           casadi_int *iw, casadi_real *w) {
+    casadi_real status = 0, need = 0, need_box = 0, need_dist = 0;
     const casadi_real dist_tol = SEED_DIST_TOL;
     const casadi_real *arg[SEED_LAW_ARG];
     casadi_real *res[SEED_LAW_RES];
@@ -196,37 +202,40 @@ static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
     arg[10] = p;
     arg[11] = &dist_tol;
     arg[12] = &gamma_mm;
-    arg[13] = st->p_ok;
+    arg[13] = gamma_box;
+    arg[14] = &box_given;
+    arg[15] = st->p_ok;
     res[0] = out->T;
     res[1] = out->tau;
     res[2] = &out->gamma;
-    res[3] = &out->gamma_min;
-    res[4] = &out->gamma_max;
-    res[5] = &out->E_aug;
-    res[6] = &out->E_field;
-    res[7] = &out->E_flywheel;
-    res[8] = &out->E_removed;
-    res[9] = &out->E_added;
-    res[10] = &status;
-    res[11] = out->T_a;
-    res[12] = out->T_b;
-    res[13] = nx->next_qf;
-    res[14] = &nx->next_Ef;
-    res[15] = nx->next_l_prev;
-    res[16] = &nx->next_U_prev;
-    res[17] = &nx->next_h_prev;
-    res[18] = &need;
-    res[19] = &need_dist;
+    res[3] = &out->E_aug;
+    res[4] = &out->E_field;
+    res[5] = &out->E_flywheel;
+    res[6] = &out->E_removed;
+    res[7] = &out->E_added;
+    res[8] = &status;
+    res[9] = out->T_a;
+    res[10] = out->T_b;
+    res[11] = nx->next_qf;
+    res[12] = &nx->next_Ef;
+    res[13] = nx->next_l_prev;
+    res[14] = &nx->next_U_prev;
+    res[15] = &nx->next_h_prev;
+    res[16] = &need;
+    res[17] = &need_box;
+    res[18] = &need_dist;
     seed_pvfc_law_raw(arg, res, iw, w, 0);
     *status_out = status;
     *need_out = need;
+    *need_box_out = need_box;
     *need_dist_out = need_dist;
 }
 
 unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
                                   const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],
                                   seed_real h, seed_output *out) {
-    casadi_real status = 0, status_law = 0, need = 0, need_dist = 0, gamma_mm = 0, w[SEED_STEP_W];
+    casadi_real status = 0, status_law = 0, need = 0, need_box = 0, need_dist = 0, gamma_mm = 0, w[SEED_STEP_W];
+    casadi_real gamma_box[2] = {0, 0};
     const casadi_real dist_tol = SEED_DIST_TOL;
     const casadi_real *p;
     seed_next nx;
@@ -239,15 +248,30 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     if (seed_repack(par, st->p_seen)) seed_check_params(st, iw, w);
     p = st->p_seen;
     /* the law, every sample */
-    seed_law(st, p, q, dq, (casadi_real)h, 0, out, &nx, &status, &need, &need_dist, iw, w);
-    if (need > SEED_REAL(0.5)) {
-        /* adaptive mode and an empty box interval: the minimax gamma, then the law with it */
+    seed_law(st, p, q, dq, (casadi_real)h, 0, gamma_box, 0, out, &nx, &status, &need, &need_box, &need_dist,
+                   iw, w);
+    if (need_box > SEED_REAL(0.5)) {
+        /* adaptive mode over the whole null space, gamma_nominal's line tension outside the box: gamma's interval
+         * and the minimax gamma, then the law with them */
+        arg[0] = q;
+        arg[1] = out->T_a;
+        arg[2] = out->T_b;
+        arg[3] = p;
+        arg[4] = &dist_tol;
+        res[0] = gamma_box;
+        res[1] = &gamma_mm;
+        seed_pvfc_interval_raw(arg, res, iw, w, 0);
+        seed_law(st, p, q, dq, (casadi_real)h, gamma_mm, gamma_box, 1, out, &nx, &status, &need, &need_box,
+                       &need_dist, iw, w);
+    } else if (need > SEED_REAL(0.5)) {
+        /* adaptive mode and the paper's line interval empty: the minimax gamma, then the law with it */
         arg[0] = out->T_a;
         arg[1] = out->T_b;
         arg[2] = p;
         res[0] = &gamma_mm;
         seed_pvfc_minimax_raw(arg, res, iw, w, 0);
-        seed_law(st, p, q, dq, (casadi_real)h, gamma_mm, out, &nx, &status, &need, &need_dist, iw, w);
+        seed_law(st, p, q, dq, (casadi_real)h, gamma_mm, gamma_box, 0, out, &nx, &status, &need, &need_box,
+                       &need_dist, iw, w);
     }
     if (need_dist > SEED_REAL(0.5)) {
         /* the line's tension leaves the box, a tension inside delivers the wrench: search the null space */
@@ -277,8 +301,8 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
         seed_pvfc_safe_raw(arg, res, iw, w, 0);
     }
     /* computed on request: seed_pvfc_diagnostics */
-    out->gamma_paper[0] = out->gamma_ball[0] = SEED_REAL(1e+30);
-    out->gamma_paper[1] = out->gamma_ball[1] = -SEED_REAL(1e+30);
+    out->gamma_min = out->gamma_paper[0] = out->gamma_ball[0] = SEED_REAL(1e+30);
+    out->gamma_max = out->gamma_paper[1] = out->gamma_ball[1] = -SEED_REAL(1e+30);
     out->status = (unsigned int)status;
     /* the state is written only now: the kernels read it until they return */
     for (i = 0; i < SEED_NF; ++i) st->qf[i] = nx.next_qf[i];
@@ -292,20 +316,34 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     return out->status;
 }
 
-void seed_pvfc_diagnostics(const seed_params *par, seed_output *out) {
-    casadi_real p[SEED_NP] = {0}, status, w[SEED_DIAG_W];
+void seed_pvfc_diagnostics(const seed_params *par, const seed_real q[SEED_NQ],
+                                 seed_output *out) {
+    casadi_real p[SEED_NP] = {0}, status, gamma_mm, gamma_box[2], w[SEED_DIAG_W];
+    const casadi_real dist_tol = SEED_DIST_TOL;
     casadi_int iw[SEED_DIAG_IW];
-    const casadi_real *arg[seed_pvfc_diagnostics_raw_SZ_ARG];
-    casadi_real *res[seed_pvfc_diagnostics_raw_SZ_RES];
-    if (!par || !out) return;
+    const casadi_real *arg[SEED_DIAG_ARG];
+    casadi_real *res[SEED_DIAG_RES];
+    if (!par || !q || !out) return;
     (void)seed_repack(par, p);
     status = (casadi_real)out->status;
+    /* the box interval over the whole null space is the interval kernel's (the step's own, when it needs it) */
+    arg[0] = q;
+    arg[1] = out->T_a;
+    arg[2] = out->T_b;
+    arg[3] = p;
+    arg[4] = &dist_tol;
+    res[0] = gamma_box;
+    res[1] = &gamma_mm;
+    seed_pvfc_interval_raw(arg, res, iw, w, 0);
     arg[0] = out->T_a;
     arg[1] = out->T_b;
     arg[2] = p;
     arg[3] = &status;
-    res[0] = out->gamma_paper;
-    res[1] = out->gamma_ball;
+    arg[4] = gamma_box;
+    res[0] = &out->gamma_min;
+    res[1] = &out->gamma_max;
+    res[2] = out->gamma_paper;
+    res[3] = out->gamma_ball;
     seed_pvfc_diagnostics_raw(arg, res, iw, w, 0);
 }
 
@@ -322,6 +360,6 @@ unsigned int seed_pvfc_step_all(seed_state *st, const seed_params *par,
                                       const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],
                                       seed_real h, seed_output *out) {
     unsigned int status = seed_pvfc_step(st, par, q, dq, h, out);
-    if (st && par && q && dq && out) seed_pvfc_diagnostics(par, out);
+    if (st && par && q && dq && out) seed_pvfc_diagnostics(par, q, out);
     return status;
 }

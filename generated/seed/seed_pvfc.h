@@ -113,9 +113,12 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
                                   const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],
                                   seed_real h, seed_output *out);
 
-/* The diagnostic intervals of the sample in *out (out->gamma_paper, out->gamma_ball, from out->T_a, out->T_b
- * and out->status): seed_pvfc_step leaves them empty ([1e30, -1e30]) to keep the hot path short. */
-void seed_pvfc_diagnostics(const seed_params *par, seed_output *out);
+/* The diagnostic intervals of the sample in *out, taken at q (out->gamma_min, out->gamma_max, out->gamma_paper,
+ * out->gamma_ball, from q, out->T_a, out->T_b and out->status): seed_pvfc_step leaves them empty
+ * ([1e30, -1e30]) to keep the hot path short (the box interval over the whole null space costs more than the
+ * law). */
+void seed_pvfc_diagnostics(const seed_params *par, const seed_real q[SEED_NQ],
+                                 seed_output *out);
 
 /* seed_pvfc_step, then seed_pvfc_diagnostics: every output filled (the FMU and the bench use it). */
 unsigned int seed_pvfc_step_all(seed_state *st, const seed_params *par,
