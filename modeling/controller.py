@@ -252,30 +252,32 @@ class GammaChoice:
     nominal: ca.SX
     adaptive: ca.SX     # 1 in adaptive mode
     feasible: ca.SX     # 1 where some gamma >= 0 keeps every tension in the box
-    inside: ca.SX       # 1 where gamma_nominal >= 0 keeps it (nominal_inside): the interval is not read
+    inside: ca.SX       # 1 where gamma_nominal >= 0 is inside the line's interval (nominal_inside): the whole null
+    #                     space's interval is not read
     gamma: ca.SX        # the gamma used
     T_law: ca.SX        # a + gamma b
     T_good: ca.SX       # what a good sample delivers: T_law, clipped into the box in adaptive mode
     outside: ca.SX      # 1 where T_law leaves the box by more than the tolerance (fixed mode: bit 32)
 
 
-def nominal_inside(par: dict[str, ca.SX], a: ca.SX, b: ca.SX) -> ca.SX:
-    """1 where adaptive mode keeps gamma_nominal without asking the box interval: gamma_nominal >= 0 and its line
-    tension a + gamma_nominal b in the box, tested on the tension itself (the interval's ends are quotients, and
-    round-off could put gamma_nominal a hair outside them while its tension is inside)."""
+def nominal_inside(par: dict[str, ca.SX], line: tn.Interval) -> ca.SX:
+    """1 where adaptive mode keeps gamma_nominal without asking the box interval over the whole null space:
+    gamma_nominal >= 0 and inside the paper's line interval, which that interval contains (the line is one of the
+    tensions it searches). Where round-off puts the line's tension a hair outside the box, the distribution
+    moves it back."""
     gamma_nom = par["gamma_nominal"]
-    return ca.logic_and(gamma_nom >= 0.0, ca.logic_not(_leaves_box(a + gamma_nom * b, par["T_min"], par["T_max"])))
+    return _all([gamma_nom >= 0.0, gamma_nom >= line.lo, gamma_nom <= line.hi])
 
 
-def _choose_gamma(par: dict[str, ca.SX], tt, box, T0: ca.SX, half: ca.SX, opt: ControllerOptions,
-                  minimax: ca.SX | None = None) -> GammaChoice:
-    """Fixed mode: gamma_nominal. Adaptive: gamma_nominal where its line tension is in the box (nominal_inside),
-    else gamma_nominal clamped into the box interval intersected with [0, inf), or where that is empty the
-    minimax gamma (`minimax`: computed elsewhere), the tension then clipped into the box."""
+def _choose_gamma(par: dict[str, ca.SX], tt, box, line: tn.Interval, T0: ca.SX, half: ca.SX,
+                  opt: ControllerOptions, minimax: ca.SX | None = None) -> GammaChoice:
+    """Fixed mode: gamma_nominal. Adaptive: gamma_nominal where it is inside the line's interval
+    (nominal_inside), else gamma_nominal clamped into the box interval intersected with [0, inf), or where that
+    is empty the minimax gamma (`minimax`: computed elsewhere), the tension then clipped into the box."""
     T_min, T_max = par["T_min"], par["T_max"]
     gamma_nom = par["gamma_nominal"]
     adaptive = par["gamma_mode"] > 0.5
-    inside = nominal_inside(par, tt.a, tt.b)
+    inside = nominal_inside(par, line)
     lo_plus = ca.fmax(box.lo, 0.0)
     feasible = ca.logic_or(inside, lo_plus <= box.hi)
     if minimax is None:
@@ -289,10 +291,16 @@ def _choose_gamma(par: dict[str, ca.SX], tt, box, T0: ca.SX, half: ca.SX, opt: C
                        _outside(T_law, T_min, T_max, opt))
 
 
+def _excess(T: ca.SX, T_min: ca.SX, T_max: ca.SX) -> ca.SX:
+    """How far each cable's T is outside [T_min, T_max] (negative inside): the distance to the box where
+    positive, shared by _outside and _leaves_box."""
+    return ca.fmax(T_min - T, T - T_max)
+
+
 def _outside(T: ca.SX, T_min: ca.SX, T_max: ca.SX, opt: ControllerOptions) -> ca.SX:
     """1 where T leaves the box by more than the clip tolerance (fixed mode's LIMITS_VIOLATED)."""
     tol = ca.fmin(opt.clip_tol, opt.clip_tol_rel * (T_max - T_min))
-    return ca.mmax(ca.fabs(T - _clip(T, T_min, T_max)) - tol) > 0.0
+    return ca.mmax(_excess(T, T_min, T_max) - tol) > 0.0
 
 
 # The distribution's inset: where the line's tension is outside the box, each null-space coordinate goes past
@@ -339,7 +347,7 @@ def _distribute(A: ca.SX, tt: tn.TensionTerms, T_law: ca.SX, T_min: ca.SX, T_max
 
 def _leaves_box(T: ca.SX, T_min: ca.SX, T_max: ca.SX) -> ca.SX:
     """1 where some cable's T is outside [T_min, T_max] at all (where the distribution is asked for)."""
-    return ca.mmax(ca.fmax(T_min - T, T - T_max)) > 0.0
+    return ca.mmax(_excess(T, T_min, T_max)) > 0.0
 
 
 def _bit_set(status: ca.SX, bit: int) -> ca.SX:
@@ -483,7 +491,7 @@ class Controller:
         paper, ball, line = _gamma_intervals(tt, T0, T_min, T_max)
         # gamma's box interval: the paper's line (tension_distribution = 0), or exact over the whole null space.
         # The latter costs more than the rest of the law (a vertex search); the law reads it only in adaptive
-        # mode where gamma_nominal's tension leaves the box, so the split law has it from the interval kernel.
+        # mode where gamma_nominal is outside the line's interval, so the split law has it from the interval kernel.
         null_mode = par["tension_distribution"] > 0.5
         if split:
             exact = tn.Interval(sym["gamma_box"][0], sym["gamma_box"][1])
@@ -491,7 +499,7 @@ class Controller:
             exact = null_space_interval(A, tt, T_min, T_max, sym["dist_tol"])
         box = tn.Interval(ca.if_else(null_mode, exact.lo, line.lo), ca.if_else(null_mode, exact.hi, line.hi))
 
-        g = _choose_gamma(par, tt, box, T0, half, opt, sym["gamma_mm"] if split else None)
+        g = _choose_gamma(par, tt, box, line, T0, half, opt, sym["gamma_mm"] if split else None)
         gamma_nom, gamma, T_law, T_good = g.nominal, g.gamma, g.T_law, g.T_good
 
         # Explicit Euler on the flywheel with the gamma actually used (the books keep only its direction).
@@ -508,7 +516,7 @@ class Controller:
 
         # --- what the sample delivers: the law's tension, or a safe one ---------------------------
         refused = ca.logic_or(ca.logic_not(valid_in), ca.logic_and(law_ok, ca.logic_not(outputs_ok)))
-        # the line's tension leaves the box although a tension inside delivers the wrench: search the null space
+        # the line's tension leaves the box: search the null space for a tension inside with the same wrench
         # (fixed mode: whether some tension in the box exists is the distribution's own finding; adaptive mode
         # distributes only a gamma inside the interval, not the minimax one)
         need_dist = _all([good, null_mode, _leaves_box(T_law, T_min, T_max),

@@ -104,10 +104,11 @@ def test_kernels_compose_to_the_one_piece_step(robot, specs, controllers):
 @pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_the_hot_path_kernel_does_not_contain_the_rare_ones(robot, controllers):
     """The law kernel is the one-piece step minus what only some samples need: smaller by at least the
-    minimax and the safe tension (CasADi counts every instruction it would run)."""
+    minimax, and by at least the null space's interval (CasADi counts every instruction it would run)."""
     k = controllers[robot].kernels
     one_piece = controllers[robot].step.n_instructions()
     assert k["law"].n_instructions() + k["minimax"].n_instructions() < one_piece
+    assert k["law"].n_instructions() + k["interval"].n_instructions() < one_piece
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])

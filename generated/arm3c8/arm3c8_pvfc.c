@@ -255,8 +255,8 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     arm3c8_law(st, p, q, dq, (casadi_real)h, 0, gamma_box, 0, out, &nx, &status, &need, &need_box, &need_dist,
                    iw, w);
     if (need_box > ARM3C8_REAL(0.5)) {
-        /* adaptive mode over the whole null space, gamma_nominal's line tension outside the box: gamma's interval
-         * and the minimax gamma, then the law with them */
+        /* adaptive mode over the whole null space, gamma_nominal outside the paper's line interval: gamma's
+         * interval and the minimax gamma, then the law with them */
         arg[0] = q;
         arg[1] = out->T_a;
         arg[2] = out->T_b;

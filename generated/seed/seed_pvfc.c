@@ -251,8 +251,8 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     seed_law(st, p, q, dq, (casadi_real)h, 0, gamma_box, 0, out, &nx, &status, &need, &need_box, &need_dist,
                    iw, w);
     if (need_box > SEED_REAL(0.5)) {
-        /* adaptive mode over the whole null space, gamma_nominal's line tension outside the box: gamma's interval
-         * and the minimax gamma, then the law with them */
+        /* adaptive mode over the whole null space, gamma_nominal outside the paper's line interval: gamma's
+         * interval and the minimax gamma, then the law with them */
         arg[0] = q;
         arg[1] = out->T_a;
         arg[2] = out->T_b;
