@@ -99,9 +99,9 @@ STEP_OUTPUTS = (
 # sample. Adaptive mode keeps gamma_nominal wherever it is inside the paper's line interval; elsewhere the law
 # needs the box interval: the paper's line gives it at once, the whole null space asks the interval kernel for
 # it (and for the minimax gamma), then the law runs again with it; with the line's interval empty it asks for
-# the minimax gamma alone. A bad sample gets the safe tension; the box, paper's and ball intervals are computed on request.
-# The parameter checks are the params kernel's: run when the parameters change, cached in the state (p_seen,
-# p_ok) and read by the law. Together they give the outputs of the one-piece step.
+# the minimax gamma alone. A bad sample gets the safe tension; the box, paper's and ball intervals are computed
+# on request. The parameter checks are the params kernel's: run when the parameters change, cached in the state
+# (p_seen, p_ok) and read by the law. Together they give the outputs of the one-piece step.
 DIAGNOSTIC_OUTPUTS = ("gamma_min", "gamma_max", "gamma_paper", "gamma_ball")
 GAMMA_MM = Port("gamma_mm", "1", "1", "the minimax gamma, used where adaptive mode finds the box interval empty")
 GAMMA_BOX = Port("gamma_box", "2", "1", "gamma's box interval over the whole null space [lo, hi], where the law "
