@@ -584,10 +584,10 @@ class Controller:
     @cached_property
     def kernels(self) -> dict[str, ca.Function]:
         """The step as the C API calls it (modeling.interface): "law" every sample; "interval" when the law asks
-        for it (need_interval: gamma's interval over the whole null space and the minimax gamma), then "law" again
-        with them; "minimax" when the law asks for it (need_minimax: the paper's line), then "law" again with its
-        gamma; "distribute" when the law asks for it (need_distribution: the line's tension leaves the box);
-        "safe" on a bad sample; "diagnostics" (the box, the paper's and the ball interval) on request; "params"
+        for it (need_interval: gamma's interval over the whole null space); "minimax" when the law or the interval
+        kernel asks for it (need_minimax: no gamma >= 0 in the interval), then "law" again with them;
+        "distribute" when the law asks for it (need_distribution: the line's tension leaves the box); "safe" on a
+        bad sample; "diagnostics" (the box, the paper's and the ball interval) on request; "params"
         (the parameter checks, p_ok) when the parameters differ from those the state's p_ok belongs to. Together
         they equal `step` bit for bit."""
         spec = self.spec
@@ -623,7 +623,8 @@ class Controller:
         exact = null_space_interval(A, terms, T_min, T_max, sym["dist_tol"])
         interval = _port_function(f"{name}_pvfc_interval_raw", itf.INTERVAL_INPUTS, itf.INTERVAL_OUTPUTS, sym,
                                   {"gamma_box": ca.vertcat(exact.lo, exact.hi),
-                                   "gamma_mm": tn.minimax_gamma(a, b, T0, half, par["gamma_nominal"])},
+                                   # the law's test: where the interval holds no gamma >= 0 it needs the minimax
+                                   "need_minimax": ca.logic_not(ca.fmax(exact.lo, 0.0) <= exact.hi)},
                                   defaults=True)
 
         adaptive = par["gamma_mode"] > 0.5

@@ -98,20 +98,20 @@ STEP_OUTPUTS = (
 # The step in kernels (Controller.kernels; the C API calls them as the sample requires). The law runs every
 # sample. Adaptive mode keeps gamma_nominal wherever it is inside the paper's line interval; elsewhere the law
 # needs the box interval: the paper's line gives it at once, the whole null space asks the interval kernel for
-# it (and for the minimax gamma), then the law runs again with it; with the line's interval empty it asks for
-# the minimax gamma alone. A bad sample gets the safe tension; the box, paper's and ball intervals are computed
-# on request. The parameter checks are the params kernel's: run when the parameters change, cached in the state
-# (p_seen, p_ok) and read by the law. Together they give the outputs of the one-piece step.
+# it; where it holds no gamma >= 0 the minimax gamma follows, then the law runs again with them. A bad sample
+# gets the safe tension; the box, paper's and ball intervals are computed on request. The parameter checks are
+# the params kernel's: run when the parameters change, cached in the state (p_seen, p_ok) and read by the law.
+# Together they give the outputs of the one-piece step.
 DIAGNOSTIC_OUTPUTS = ("gamma_min", "gamma_max", "gamma_paper", "gamma_ball")
 GAMMA_MM = Port("gamma_mm", "1", "1", "the minimax gamma, used where adaptive mode finds the box interval empty")
 GAMMA_BOX = Port("gamma_box", "2", "1", "gamma's box interval over the whole null space [lo, hi], where the law "
                  "asked for it (need_interval)")
-BOX_GIVEN = Port("box_given", "1", "", "1: gamma_box and gamma_mm hold the interval kernel's values")
+BOX_GIVEN = Port("box_given", "1", "", "1: gamma_box holds the interval kernel's value")
 NEED_MINIMAX = Port("need_minimax", "1", "", "1: adaptive mode and an empty box interval on a valid sample: "
                     "compute gamma_mm and run the law again")
 NEED_INTERVAL = Port("need_interval", "1", "", "1: adaptive mode over the whole null space, gamma_nominal outside "
-                     "the paper's line interval on a valid sample: compute gamma_box and gamma_mm (the interval "
-                     "kernel) and run the law again")
+                     "the paper's line interval on a valid sample: compute gamma_box (the interval kernel; the "
+                     "minimax gamma where it asks) and run the law again")
 NEED_DISTRIBUTION = Port("need_distribution", "1", "", "1: the whole null space is searched (tension_distribution "
                          "= 1), the line's tension leaves the box and the wrench is feasible on a valid sample: run "
                          "the distribute kernel")
@@ -149,7 +149,8 @@ INTERVAL_INPUTS = (
     Port("p", "np", "", "packed parameter vector"),
     DIST_TOL,
 )
-INTERVAL_OUTPUTS = (GAMMA_BOX, MINIMAX_OUTPUTS[0])
+INTERVAL_OUTPUTS = (GAMMA_BOX, Port("need_minimax", "1", "", "1: no gamma >= 0 in gamma_box: compute the minimax "
+                                    "gamma (the minimax kernel) before the law runs again"))
 SAFE_INPUTS = (
     Port("q", "nq", "rad", "measured joint angles"),
     Port("T_hold", "nt", "N", "last valid tension", state="T_hold"),

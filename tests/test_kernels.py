@@ -32,16 +32,18 @@ def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
     p_ok = np.array(kernels["params"](p=kw["p"])["p_ok"]).ravel()
     out = _as_arrays(kernels["law"](**kw, gamma_mm=0.0, p_ok=p_ok))
     assert not (out["need_interval"][0] > 0.5 and out["need_minimax"][0] > 0.5)
-    if out["need_interval"][0] > 0.5:
-        called += ["interval", "law"]
+    box_given, need, gamma_box, gamma_mm = out["need_interval"][0], out["need_minimax"][0], np.zeros(2), 0.0
+    if box_given > 0.5:
+        called.append("interval")
         box = kernels["interval"](q=kw["q"], T_a=out["T_a"], T_b=out["T_b"], p=kw["p"])
-        out = _as_arrays(kernels["law"](**kw, gamma_mm=box["gamma_mm"], gamma_box=box["gamma_box"], box_given=1.0,
-                                        p_ok=p_ok))
-        assert out["need_interval"][0] == 0.0 and out["need_minimax"][0] == 0.0
-    elif out["need_minimax"][0] > 0.5:
-        called += ["minimax", "law"]
+        gamma_box, need = np.array(box["gamma_box"]).ravel(), float(box["need_minimax"])
+    if need > 0.5:
+        called.append("minimax")
         gamma_mm = float(kernels["minimax"](T_a=out["T_a"], T_b=out["T_b"], p=kw["p"])["gamma_mm"])
-        out = _as_arrays(kernels["law"](**kw, gamma_mm=gamma_mm, p_ok=p_ok))
+    if box_given > 0.5 or need > 0.5:
+        called.append("law")
+        out = _as_arrays(kernels["law"](**kw, gamma_mm=gamma_mm, gamma_box=gamma_box, box_given=box_given, p_ok=p_ok))
+        assert out["need_interval"][0] == 0.0  # the interval, once given, is not asked for again
     if out["need_distribution"][0] > 0.5:
         called.append("distribute")
         d = _as_arrays(kernels["distribute"](q=kw["q"], T_a=out["T_a"], T_b=out["T_b"], gamma=out["gamma"][0],
@@ -89,15 +91,15 @@ def test_kernels_compose_to_the_one_piece_step(robot, specs, controllers):
         statuses.add(int(ref["status"][0]))
         if minimax_path:  # only in adaptive mode, where gamma_nominal's line tension leaves the box
             assert p[sl["gamma_mode"]][0] == 1.0
-        if "minimax" in called:  # the paper's line, and its interval empty on a valid sample
-            assert p[sl["tension_distribution"]][0] == 0.0
+        if "minimax" in called:  # no gamma >= 0 in the box interval on a valid sample
             assert int(ref["status"][0]) & (STATUS_GAMMA_SATURATED | BAD_SAMPLE_MASK)
         if "interval" in called:
             assert p[sl["tension_distribution"]][0] == 1.0
     assert worst <= 1e-12, worst
     # every path through the kernels was taken, and the minimax one clipped
-    assert {("law",), ("law", "safe"), ("law", "minimax", "law"), ("law", "distribute"), ("law", "interval", "law"),
-            ("law", "interval", "law", "distribute")} <= paths, paths
+    # (a gamma clamped into the null space's interval but outside the line's always leaves the box: distribute)
+    assert {("law",), ("law", "safe"), ("law", "minimax", "law"), ("law", "distribute"),
+            ("law", "interval", "law", "distribute"), ("law", "interval", "minimax", "law")} <= paths, paths
     assert any(s & STATUS_TENSION_CLIPPED for s in statuses)
 
 

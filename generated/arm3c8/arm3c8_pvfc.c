@@ -181,8 +181,8 @@ unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
     return (unsigned int)status;
 }
 
-/* The law kernel. box_given: gamma_box and gamma_mm hold the interval kernel's values (else gamma_mm the minimax
- * kernel's, or 0 on the first call). */
+/* The law kernel. box_given: gamma_box holds the interval kernel's value; gamma_mm: the minimax kernel's, or 0
+ * where it was not asked for. */
 static void arm3c8_law(const arm3c8_state *st, const casadi_real p[ARM3C8_NP],
                            const arm3c8_real *q, const arm3c8_real *dq, casadi_real h, casadi_real gamma_mm,
                            const casadi_real gamma_box[2], casadi_real box_given,
@@ -239,7 +239,7 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
                                   const arm3c8_real q[ARM3C8_NQ], const arm3c8_real dq[ARM3C8_NQ],
                                   arm3c8_real h, arm3c8_output *out) {
     casadi_real status = 0, status_law = 0, need = 0, need_box = 0, need_dist = 0, gamma_mm = 0, w[ARM3C8_STEP_W];
-    casadi_real gamma_box[2] = {0, 0};
+    casadi_real gamma_box[2] = {0, 0}, box_given = 0;
     const casadi_real dist_tol = ARM3C8_DIST_TOL;
     const casadi_real *p;
     arm3c8_next nx;
@@ -254,28 +254,31 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     /* the law, every sample */
     arm3c8_law(st, p, q, dq, (casadi_real)h, 0, gamma_box, 0, out, &nx, &status, &need, &need_box, &need_dist,
                    iw, w);
-    if (need_box > ARM3C8_REAL(0.5)) {
+    box_given = need_box;
+    if (box_given > ARM3C8_REAL(0.5)) {
         /* adaptive mode over the whole null space, gamma_nominal outside the paper's line interval: gamma's
-         * interval and the minimax gamma, then the law with them */
+         * interval (it also says whether that holds a gamma >= 0) */
         arg[0] = q;
         arg[1] = out->T_a;
         arg[2] = out->T_b;
         arg[3] = p;
         arg[4] = &dist_tol;
         res[0] = gamma_box;
-        res[1] = &gamma_mm;
+        res[1] = &need;
         arm3c8_pvfc_interval_raw(arg, res, iw, w, 0);
-        arm3c8_law(st, p, q, dq, (casadi_real)h, gamma_mm, gamma_box, 1, out, &nx, &status, &need, &need_box,
-                       &need_dist, iw, w);
-    } else if (need > ARM3C8_REAL(0.5)) {
-        /* adaptive mode and the paper's line interval empty: the minimax gamma, then the law with it */
+    }
+    if (need > ARM3C8_REAL(0.5)) {
+        /* adaptive mode and no gamma >= 0 in the box interval: the minimax gamma */
         arg[0] = out->T_a;
         arg[1] = out->T_b;
         arg[2] = p;
         res[0] = &gamma_mm;
         arm3c8_pvfc_minimax_raw(arg, res, iw, w, 0);
-        arm3c8_law(st, p, q, dq, (casadi_real)h, gamma_mm, gamma_box, 0, out, &nx, &status, &need, &need_box,
-                       &need_dist, iw, w);
+    }
+    if (box_given > ARM3C8_REAL(0.5) || need > ARM3C8_REAL(0.5)) {
+        /* the law again, with them */
+        arm3c8_law(st, p, q, dq, (casadi_real)h, gamma_mm, gamma_box, box_given, out, &nx, &status, &need,
+                       &need_box, &need_dist, iw, w);
     }
     if (need_dist > ARM3C8_REAL(0.5)) {
         /* the line's tension leaves the box, a tension inside delivers the wrench: search the null space */
@@ -322,7 +325,7 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
 
 void arm3c8_pvfc_diagnostics(const arm3c8_params *par, const arm3c8_real q[ARM3C8_NQ],
                                  arm3c8_output *out) {
-    casadi_real p[ARM3C8_NP] = {0}, status, gamma_mm, gamma_box[2], w[ARM3C8_DIAG_W];
+    casadi_real p[ARM3C8_NP] = {0}, status, need, gamma_box[2], w[ARM3C8_DIAG_W];
     const casadi_real dist_tol = ARM3C8_DIST_TOL;
     casadi_int iw[ARM3C8_DIAG_IW];
     const casadi_real *arg[ARM3C8_DIAG_ARG];
@@ -337,7 +340,7 @@ void arm3c8_pvfc_diagnostics(const arm3c8_params *par, const arm3c8_real q[ARM3C
     arg[3] = p;
     arg[4] = &dist_tol;
     res[0] = gamma_box;
-    res[1] = &gamma_mm;
+    res[1] = &need;
     arm3c8_pvfc_interval_raw(arg, res, iw, w, 0);
     arg[0] = out->T_a;
     arg[1] = out->T_b;

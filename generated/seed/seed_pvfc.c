@@ -177,8 +177,8 @@ unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
     return (unsigned int)status;
 }
 
-/* The law kernel. box_given: gamma_box and gamma_mm hold the interval kernel's values (else gamma_mm the minimax
- * kernel's, or 0 on the first call). */
+/* The law kernel. box_given: gamma_box holds the interval kernel's value; gamma_mm: the minimax kernel's, or 0
+ * where it was not asked for. */
 static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
                            const seed_real *q, const seed_real *dq, casadi_real h, casadi_real gamma_mm,
                            const casadi_real gamma_box[2], casadi_real box_given,
@@ -235,7 +235,7 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
                                   const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],
                                   seed_real h, seed_output *out) {
     casadi_real status = 0, status_law = 0, need = 0, need_box = 0, need_dist = 0, gamma_mm = 0, w[SEED_STEP_W];
-    casadi_real gamma_box[2] = {0, 0};
+    casadi_real gamma_box[2] = {0, 0}, box_given = 0;
     const casadi_real dist_tol = SEED_DIST_TOL;
     const casadi_real *p;
     seed_next nx;
@@ -250,28 +250,31 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     /* the law, every sample */
     seed_law(st, p, q, dq, (casadi_real)h, 0, gamma_box, 0, out, &nx, &status, &need, &need_box, &need_dist,
                    iw, w);
-    if (need_box > SEED_REAL(0.5)) {
+    box_given = need_box;
+    if (box_given > SEED_REAL(0.5)) {
         /* adaptive mode over the whole null space, gamma_nominal outside the paper's line interval: gamma's
-         * interval and the minimax gamma, then the law with them */
+         * interval (it also says whether that holds a gamma >= 0) */
         arg[0] = q;
         arg[1] = out->T_a;
         arg[2] = out->T_b;
         arg[3] = p;
         arg[4] = &dist_tol;
         res[0] = gamma_box;
-        res[1] = &gamma_mm;
+        res[1] = &need;
         seed_pvfc_interval_raw(arg, res, iw, w, 0);
-        seed_law(st, p, q, dq, (casadi_real)h, gamma_mm, gamma_box, 1, out, &nx, &status, &need, &need_box,
-                       &need_dist, iw, w);
-    } else if (need > SEED_REAL(0.5)) {
-        /* adaptive mode and the paper's line interval empty: the minimax gamma, then the law with it */
+    }
+    if (need > SEED_REAL(0.5)) {
+        /* adaptive mode and no gamma >= 0 in the box interval: the minimax gamma */
         arg[0] = out->T_a;
         arg[1] = out->T_b;
         arg[2] = p;
         res[0] = &gamma_mm;
         seed_pvfc_minimax_raw(arg, res, iw, w, 0);
-        seed_law(st, p, q, dq, (casadi_real)h, gamma_mm, gamma_box, 0, out, &nx, &status, &need, &need_box,
-                       &need_dist, iw, w);
+    }
+    if (box_given > SEED_REAL(0.5) || need > SEED_REAL(0.5)) {
+        /* the law again, with them */
+        seed_law(st, p, q, dq, (casadi_real)h, gamma_mm, gamma_box, box_given, out, &nx, &status, &need,
+                       &need_box, &need_dist, iw, w);
     }
     if (need_dist > SEED_REAL(0.5)) {
         /* the line's tension leaves the box, a tension inside delivers the wrench: search the null space */
@@ -318,7 +321,7 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
 
 void seed_pvfc_diagnostics(const seed_params *par, const seed_real q[SEED_NQ],
                                  seed_output *out) {
-    casadi_real p[SEED_NP] = {0}, status, gamma_mm, gamma_box[2], w[SEED_DIAG_W];
+    casadi_real p[SEED_NP] = {0}, status, need, gamma_box[2], w[SEED_DIAG_W];
     const casadi_real dist_tol = SEED_DIST_TOL;
     casadi_int iw[SEED_DIAG_IW];
     const casadi_real *arg[SEED_DIAG_ARG];
@@ -333,7 +336,7 @@ void seed_pvfc_diagnostics(const seed_params *par, const seed_real q[SEED_NQ],
     arg[3] = p;
     arg[4] = &dist_tol;
     res[0] = gamma_box;
-    res[1] = &gamma_mm;
+    res[1] = &need;
     seed_pvfc_interval_raw(arg, res, iw, w, 0);
     arg[0] = out->T_a;
     arg[1] = out->T_b;
