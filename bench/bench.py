@@ -123,8 +123,8 @@ def callgrind_instructions(harness: Path, states: Path, h: float, n1: int = 1000
                            clipped: bool = False) -> dict:
     """Instructions per step: the difference of two callgrind runs cancels start-up and file reading; the
     same difference per function says where they go (functions of at least 1 instruction per step).
-    clipped: a narrow box in adaptive mode, the step's longest path (law, the interval kernel, the minimax,
-    finish, and the distribution where its tension leaves the box)."""
+    clipped: a narrow box in adaptive mode, the step's longest path (law, the interval kernel, law again, and the
+    distribution where its tension leaves the box)."""
     valgrind = require_tool("valgrind")
     annotate = require_tool("callgrind_annotate")
     counts, by_function = [], []
@@ -307,7 +307,7 @@ def format_table(r: dict) -> str:
         ("callgrind instructions / step", _fmt(r["callgrind_instructions_per_step"], "", 0),
          "deterministic (valgrind), the ordinary path"),
         ("callgrind, every sample clipped", _fmt(r.get("callgrind_instructions_per_step_clipped"), "", 0),
-         "the longest path: law, interval, finish (+ distribute)"),
+         "the longest path: law, interval, law again (+ distribute)"),
     ]
     by_fn = (r.get("callgrind") or {}).get("callgrind_by_function") or {}
     if by_fn:

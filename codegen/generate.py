@@ -208,8 +208,6 @@ class Temp:
 
 
 def _macro(NAME: str, size: str) -> str:
-    if size == "carry":
-        return f"{NAME}_NCARRY"
     return f"{NAME}_{size.upper()}" if size in ("nq", "nt", "nf", "np") else size
 
 
@@ -226,7 +224,7 @@ def c_interface(name: str) -> dict[str, list]:
     # what the C API passes for a kernel port that is neither a state nor an output member
     direct = {"q": "q", "dq": "dq", "h": "&h", "p": "p", "gamma_mm": "&gamma_mm", "need_minimax": "&need",
               "status_in": "&status_law", "need_distribution": "&need_dist", "dist_tol": "&dist_tol",
-              "gamma_box": "gamma_box", "box_given": "&box_given", "need_interval": "&need_box", "carry": "carry"}
+              "gamma_box": "gamma_box", "box_given": "&box_given", "need_interval": "&need_box"}
 
     def ref(prefix: str, member: str, port: itf.Port) -> str:
         return f"&{prefix}{member}" if port.scalar else f"{prefix}{member}"
@@ -237,28 +235,19 @@ def c_interface(name: str) -> dict[str, list]:
         return [ref("st->", p.state, p) if p.state else direct.get(p.name) or ref("out->", p.name, p)
                 for p in ports]
 
-    temps: list[Temp] = []
-
-    def results(ports, keep: bool) -> list[str]:
-        """res[i] of the law or the finish kernel: the status, the next state (temporaries), outputs, locals."""
-        res = []
-        for p in ports:
-            if p.flags:
-                res.append("&status")
-            elif p.state:
-                var = f"next_{p.state}"
-                macro = _macro(NAME, p.size)
-                if keep:
-                    temps.append(Temp(var if p.scalar else f"{var}[{macro}]", var, p.state, p.size, macro))
-                res.append(f"&nx->{var}" if p.scalar else f"nx->{var}")
-            elif p.name in outputs:
-                res.append(ref("out->", p.name, p))
-            else:
-                res.append(direct[p.name])
-        return res
-
-    law_res = results(itf.law_outputs(), True)
-    finish_res = results(itf.finish_outputs(), False)
+    temps, law_res = [], []
+    for p in itf.law_outputs():
+        if p.flags:
+            law_res.append("&status")
+        elif p.state:
+            var = f"next_{p.state}"
+            macro = _macro(NAME, p.size)
+            temps.append(Temp(var if p.scalar else f"{var}[{macro}]", var, p.state, p.size, macro))
+            law_res.append(f"&nx->{var}" if p.scalar else f"nx->{var}")
+        elif p.name in outputs:
+            law_res.append(ref("out->", p.name, p))
+        else:
+            law_res.append(direct[p.name])
     safe_res = ["&status" if p.flags else ref("out->", p.name, p) for p in itf.SAFE_OUTPUTS]
     distribute_res = ["&status" if p.flags else ref("out->", p.name, p) for p in itf.DISTRIBUTE_OUTPUTS]
     init_args = [direct[p.name] for p in itf.INIT_INPUTS]
@@ -269,7 +258,6 @@ def c_interface(name: str) -> dict[str, list]:
                 law_args=args(itf.law_inputs()), law_res=law_res, step_temps=temps,
                 minimax_args=args(itf.MINIMAX_INPUTS), minimax_res=["&gamma_mm"],
                 interval_args=args(itf.INTERVAL_INPUTS), interval_res=[direct[p.name] for p in itf.INTERVAL_OUTPUTS],
-                finish_args=args(itf.FINISH_INPUTS), finish_res=finish_res,
                 safe_args=args(itf.SAFE_INPUTS), safe_res=safe_res,
                 distribute_args=args(itf.DISTRIBUTE_INPUTS), distribute_res=distribute_res,
                 diagnostics_args=[("&status" if p.name == "status" else a) for p, a in
@@ -283,8 +271,8 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     name = spec.name
     k, init = controller.kernels, controller.init
     model_fns = controller.model.functions()
-    internal = [k["law"], k["minimax"], k["interval"], k["finish"], k["safe"], k["diagnostics"], k["params"],
-                k["distribute"], init]  # C API's only
+    internal = [k["law"], k["minimax"], k["interval"], k["safe"], k["diagnostics"], k["params"], k["distribute"],
+                init]  # C API's only
     kernels = internal + [model_fns["structure"], model_fns["fk"]]
     top = f"/* {banner(spec)} */\n#define {name.upper()}_INTERNAL\n#include \"{name}_pvfc_config.h\"\n"
     source, header = casadi_sources(kernels, f"{name}_casadi")
@@ -299,8 +287,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         flywheel_factor=f"{FLYWHEEL_ENERGY_FACTOR:.0e}",
         h_max_factor=f"{H_MAX_FACTOR:g}",
         bad_mask=BAD_SAMPLE_MASK, params=_param_views(spec), init=init.name(),
-        law=k["law"].name(), minimax=k["minimax"].name(), interval=k["interval"].name(), finish=k["finish"].name(),
-        ncarry=itf.carry_size(spec), safe=k["safe"].name(),
+        law=k["law"].name(), minimax=k["minimax"].name(), interval=k["interval"].name(), safe=k["safe"].name(),
         diagnostics=k["diagnostics"].name(),
         params_kernel=k["params"].name(), distribute=k["distribute"].name(), gravity=spec.has_gravity,
         inputs=input_variables(spec), outputs=itf.output_variables(spec),

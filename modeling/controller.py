@@ -407,6 +407,23 @@ def _gamma_intervals(tt, T0: ca.SX, T_min: ca.SX, T_max: ca.SX):
             tn.box_interval(tt.a, tt.b, T_min, T_max))
 
 
+def _next_state(model: RobotModel, par: dict[str, ca.SX], good, qf_ok, qf, qf_euler, books: EnergyBooks):
+    """(qf held on a bad sample, qf, Ef and l_prev for the next sample). Bad samples hold the flywheel (an
+    implausible one is emptied) and restart the books; the lengths and the potential energy U_next are taken
+    where finite, else 0.
+
+    With the books on, a good sample's next flywheel is the Euler direction with the booked energy: its Euler
+    magnitude is unbooked (any size: the books alone carry the energy), and a bad sample, which restarts the
+    books from the flywheel it holds, would otherwise restart them from that magnitude (639,148 J against
+    Ebar = 3 J seen on a spinning spatial platform)."""
+    qf_hold = ca.if_else(qf_ok, qf, ca.DM.zeros(model.spec.nf))
+    books_on = par["flywheel_update"] > 0.5
+    qf_good = ca.if_else(books_on, with_energy(par, qf_euler, ca.fmax(books.booked, 0.0)), qf_euler)
+    # where q is not finite the sample is bad and the books restart (Ef_next < 0): l_next is then never read
+    l_next = _finite_or_zero(model.lengths)
+    return (qf_hold, ca.if_else(good, qf_good, qf_hold), ca.if_else(good, books.booked, -1.0), l_next)
+
+
 def _port_function(name: str, in_ports, out_ports, sym: dict[str, ca.SX], values: dict[str, ca.SX],
                    defaults: bool = False) -> ca.Function:
     """The CasADi Function of a port table. The table is read here, not at import: a port added to it
@@ -421,60 +438,6 @@ def _port_function(name: str, in_ports, out_ports, sym: dict[str, ca.SX], values
     if defaults:
         opts["default_in"] = [port.default for port in in_ports]
     return ca.Function(name, [sym[x] for x in inputs], [values[x] for x in outputs], inputs, outputs, opts)
-
-
-@dataclass(frozen=True)
-class Carry:
-    """What gamma's choice and everything after it read of the law's terms: the law kernel writes it (`carry`),
-    the finish kernel reads it (modeling.interface.carry_size entries, in this order)."""
-    a: ca.SX           # T_a as computed (nt)
-    b: ca.SX           # T_b (nt)
-    tau_Gf: ca.SX      # the flywheel rows of G qbar' and R qbar' (nf each)
-    tau_Rf: ca.SX
-    books_qf: ca.SX    # the flywheel velocity the law used (nf)
-    E_books: ca.SX     # its energy
-    booked: ca.SX      # the energy books' values (EnergyBooks)
-    removed: ca.SX
-    added: ca.SX
-    excess: ca.SX
-    valid_in: ca.SX    # 0/1 flags
-    singular: ca.SX
-    ebar_ok: ca.SX
-    qf_ok: ca.SX
-    line_lo: ca.SX     # the paper's line interval
-    line_hi: ca.SX
-
-    def vector(self) -> ca.SX:
-        return ca.vertcat(self.a, self.b, self.tau_Gf, self.tau_Rf, self.books_qf, self.E_books,
-                          self.booked, self.removed, self.added, self.excess, self.valid_in, self.singular,
-                          self.ebar_ok, self.qf_ok, self.line_lo, self.line_hi)
-
-    @staticmethod
-    def from_vector(v: ca.SX, spec: RobotSpec) -> "Carry":
-        n, k = spec.nt, spec.nf
-        assert v.numel() == itf.carry_size(spec), (v.numel(), itf.carry_size(spec))
-        at = [0]
-
-        def take(count: int) -> ca.SX:
-            out = v[at[0]:at[0] + count]
-            at[0] += count
-            return out
-        a, b = take(n), take(n)
-        tau_Gf, tau_Rf, books_qf = take(k), take(k), take(k)
-        s = [take(1) for _ in range(11)]
-        return Carry(a, b, tau_Gf, tau_Rf, books_qf, *s)
-
-
-@dataclass(frozen=True)
-class AfterGamma:
-    choice: GammaChoice
-    good: ca.SX
-    refused: ca.SX
-    need_dist: ca.SX
-    law_ok: ca.SX
-    qf_euler: ca.SX
-    need: dict
-    qf: ca.SX
 
 
 class Controller:
@@ -497,10 +460,9 @@ class Controller:
                               defaults=True)
 
     def _sample(self, sym: dict[str, ca.SX], split: bool = False) -> dict[str, ca.SX]:
-        """The values of the step's outputs. split: the law kernel's (modeling.interface.law_outputs()): gamma's
-        interval over the null space and the minimax gamma are the inputs gamma_box and gamma_mm, a bad sample's
-        safe tension, the distribution and the diagnostic intervals are left to their own kernels, and what the
-        finish kernel needs to redo the part after gamma's choice is the output `carry`."""
+        """The values of the step's outputs. split: the law kernel's (modeling.interface.law_outputs()): the
+        minimax gamma is the input gamma_mm, a bad sample's safe tension and the diagnostic intervals are
+        left to their own kernels."""
         spec, opt, model = self.spec, self.options, self.model
         m = spec.nq
         q, dq, qf, T_hold, h, p = (sym[x] for x in ("q", "dq", "qf", "T_hold", "h", "p"))
@@ -509,6 +471,7 @@ class Controller:
         chk = parameter_checks(spec, p) if not split else ParameterFlags(sym["p_ok"][0] > 0.5, sym["p_ok"][1] > 0.5)
         T_min, T_max = par["T_min"], par["T_max"]
         T0 = (T_min + T_max) / 2.0
+        half = (T_max - T_min) / 2.0
 
         # --- input validation -----------------------------------------------------------------
         qf_ok = flywheel_plausible(par, qf, chk.energy_ok)
@@ -526,132 +489,97 @@ class Controller:
         tt = tn.structure_terms(A, law.tau_G[:m] if gravity is None else law.tau_G[:m] + gravity, law.tau_R[:m], T0)
         singular = ca.logic_or(tt.rank_measure < opt.singular_tol, law.jac_measure < opt.jacobian_tol)
         paper, ball, line = _gamma_intervals(tt, T0, T_min, T_max)
-        pre = Carry(a=tt.a, b=tt.b, tau_Gf=law.tau_G[m:], tau_Rf=law.tau_R[m:], books_qf=books.qf,
-                    E_books=books.E_flywheel, booked=books.booked, removed=books.removed, added=books.added,
-                    excess=books.excess, valid_in=valid_in, singular=singular, ebar_ok=law.ebar_ok, qf_ok=qf_ok,
-                    line_lo=line.lo, line_hi=line.hi)
         # gamma's box interval: the paper's line (tension_distribution = 0), or exact over the whole null space.
         # The latter costs more than the rest of the law (a vertex search); the law reads it only in adaptive
         # mode where gamma_nominal is outside the line's interval, so the split law has it from the interval kernel.
+        null_mode = par["tension_distribution"] > 0.5
         if split:
             exact = tn.Interval(sym["gamma_box"][0], sym["gamma_box"][1])
         else:
             exact = null_space_interval(A, tt, T_min, T_max, sym["dist_tol"])
-        post = self._after_gamma(pre, A, par, chk, qf, h, exact, sym["gamma_mm"] if split else None,
-                                 sym.get("box_given"))
-        g, good = post.choice, post.good
+        box = tn.Interval(ca.if_else(null_mode, exact.lo, line.lo), ca.if_else(null_mode, exact.hi, line.hi))
+
+        g = _choose_gamma(par, tt, box, line, T0, half, opt, sym["gamma_mm"] if split else None)
+        gamma_nom, gamma, T_law, T_good = g.nominal, g.gamma, g.T_law, g.T_good
+
+        # Explicit Euler on the flywheel with the gamma actually used (the books keep only its direction).
+        tau_f = law.tau_G[m:] + gamma * law.tau_R[m:]
+        qf_euler = books.qf + h * tau_f / par["m_f"]
+
+        # A sample whose law gives an absurd tension, torque or flywheel is refused like a bad input.
+        law_ok = ca.logic_and(ca.logic_not(singular), law.ebar_ok)
+        outputs_ok = _all([all_finite(T_law), all_within(T_good, TENSION_MAX), all_finite(A @ T_good),
+                           flywheel_plausible(par, books.qf, chk.energy_ok),
+                           flywheel_plausible(par, qf_euler, chk.energy_ok)])
+        good = _all([valid_in, law_ok, outputs_ok])
+        bad = ca.logic_not(good)
 
         # --- what the sample delivers: the law's tension, or a safe one ---------------------------
+        refused = ca.logic_or(ca.logic_not(valid_in), ca.logic_and(law_ok, ca.logic_not(outputs_ok)))
+        # the line's tension leaves the box: search the null space for a tension inside with the same wrench
+        # (fixed mode: whether some tension in the box exists is the distribution's own finding; adaptive mode
+        # distributes only a gamma inside the interval, not the minimax one)
+        need_dist = _all([good, null_mode, _leaves_box(T_law, T_min, T_max),
+                          ca.logic_or(ca.logic_not(g.adaptive), g.feasible)])
         if split:
             # a good sample's A T is finite (outputs_ok): the safe kernel adds that check on bad ones; the
             # distribute kernel replaces T, tau and adds the bits of a failed distribution
-            T_out, invalid = g.T_good, post.refused
-            outside, clipped = ca.logic_and(g.outside, ca.logic_not(post.need_dist)), ca.SX(0.0)
+            T_out, invalid = T_good, refused
+            outside, clipped = ca.logic_and(g.outside, ca.logic_not(need_dist)), ca.SX(0.0)
         else:
-            d = _distribute(A, tt, g.T_law, T_min, T_max, g.adaptive, sym["dist_tol"], self.distribution_plan)
-            T_sel = ca.if_else(post.need_dist, d.T, g.T_good)
-            T_out = ca.if_else(ca.logic_not(good), _safe_tension(A, tt, chk, q, T0, T_hold, opt, gravity), T_sel)
-            invalid = ca.logic_or(post.refused, ca.logic_not(all_finite(A @ T_out)))
-            failed = ca.logic_and(post.need_dist, d.failed)
-            outside = ca.logic_and(g.outside, ca.logic_or(ca.logic_not(post.need_dist), failed))
+            d = _distribute(A, tt, T_law, T_min, T_max, g.adaptive, sym["dist_tol"], self.distribution_plan)
+            T_sel = ca.if_else(need_dist, d.T, T_good)
+            T_out = ca.if_else(bad, _safe_tension(A, tt, chk, q, T0, T_hold, opt, gravity), T_sel)
+            invalid = ca.logic_or(refused, ca.logic_not(all_finite(A @ T_out)))
+            failed = ca.logic_and(need_dist, d.failed)
+            outside = ca.logic_and(g.outside, ca.logic_or(ca.logic_not(need_dist), failed))
             clipped = ca.logic_and(failed, g.adaptive)
-        values = self._delivered(pre, A, post, par, chk, T_out, invalid, outside, clipped)
+        tau_out = saturate(A @ T_out)
+        status = _status_bits(good=good, g=g, invalid=invalid, valid_in=valid_in, singular=singular,
+                              ebar_ok=law.ebar_ok, energy_excess=books.excess, outside=outside, clipped=clipped)
 
         empty = tn.Interval.empty()
-        values.update({
+        box_out = box.select(good, empty)
+        gamma_out = ca.if_else(good, gamma, ca.if_else(ca.fabs(gamma_nom) <= GAMMA_UNBOUNDED, gamma_nom, 0.0))
+
+        qf_hold, qf_next, Ef_next, l_next = _next_state(model, par, good, qf_ok, qf, qf_euler, books)
+
+        values = {
+            "T": T_out, "tau": tau_out, "gamma": gamma_out, "gamma_min": box_out.lo, "gamma_max": box_out.hi,
             "E_aug": saturate(law.E_aug), "E_field": saturate(law.E_field),
-            "T_a": _finite_or_zero(tt.a), "T_b": _finite_or_zero(tt.b),
-            # where q is not finite the sample is bad and the books restart (Ef_next < 0): l_next is then never read
-            "l_next": _finite_or_zero(model.lengths), "U_next": self._potential_now(),
+            # a bad sample's held flywheel has an energy only where m_f is valid (an invalid m_f read -1e38)
+            "E_flywheel": saturate(ca.if_else(good, books.E_flywheel,
+                                              ca.if_else(chk.energy_ok, flywheel_energy(par, qf_hold), 0.0))),
+            "E_removed": ca.if_else(good, saturate(books.removed), 0.0),
+            "E_added": ca.if_else(good, saturate(books.added), 0.0),
+            "status": status, "T_a": _finite_or_zero(tt.a), "T_b": _finite_or_zero(tt.b),
+            "qf_next": qf_next, "Ef_next": Ef_next, "l_next": l_next, "U_next": self._potential_now(),
             "h_next": ca.if_else(h_ok, h, 0.0),  # 0 where h is not a valid step (the sample is refused)
-        })
+        }
         if split:
-            values["carry"] = pre.vector()
+            # a sample refused whatever gamma (bad input, singular, Ebar too small) needs no minimax
+            rare = _all([g.adaptive, valid_in, law_ok])
+            given = sym["box_given"] > 0.5
+            # the whole null space: the interval kernel gives the interval and the minimax gamma together
+            values["need_interval"] = _all([rare, null_mode, ca.logic_not(g.inside), ca.logic_not(given)])
+            values["need_minimax"] = _all([rare, ca.logic_not(null_mode), ca.logic_not(g.feasible)])
+            values["need_distribution"] = need_dist
         else:
-            null_mode = par["tension_distribution"] > 0.5
-            box = tn.Interval(ca.if_else(null_mode, exact.lo, line.lo), ca.if_else(null_mode, exact.hi, line.hi))
-            box_out, paper_out, ball_out = box.select(good, empty), paper.select(good, empty), ball.select(good, empty)
-            values.update({"gamma_min": box_out.lo, "gamma_max": box_out.hi,
-                           "gamma_paper": ca.vertcat(paper_out.lo, paper_out.hi),
-                           "gamma_ball": ca.vertcat(ball_out.lo, ball_out.hi)})
+            paper_out, ball_out = paper.select(good, empty), ball.select(good, empty)
+            values["gamma_paper"] = ca.vertcat(paper_out.lo, paper_out.hi)
+            values["gamma_ball"] = ca.vertcat(ball_out.lo, ball_out.hi)
         if split:
-            # the safe kernel replaces T, tau and status on a bad sample, the finish kernel what follows gamma's
-            # choice where the interval or the minimax was needed: a port of the hook must not use them
-            replaced = {"T", "tau", "status"} | set(itf.names(itf.finish_outputs()))
-            shown = {k: v for k, v in values.items() if k not in replaced}
+            # a bad sample's safe kernel replaces T, tau and status after the law kernel: a port of the hook
+            # must not be computed from them (its value would be the law's, not the delivered one)
+            shown = {k: v for k, v in values.items() if k not in ("T", "tau", "status")}
             try:
                 values.update(self.extra_step_values(law, books, shown))
             except KeyError as exc:
                 raise ValueError(f"an extra step output uses {exc}, which the safe kernel replaces on a bad sample "
-                                 f"after the law kernel (or the finish kernel after gamma's interval); compute it "
-                                 f"from the law's own terms") from exc
+                                 f"after the law kernel; compute it from the law's own terms") from exc
         else:
             values.update(self.extra_step_values(law, books, values))
         return values
-
-    def _after_gamma(self, pre: "Carry", A: ca.SX, par: dict[str, ca.SX], chk, qf: ca.SX, h: ca.SX, exact: tn.Interval,
-                     minimax: ca.SX | None, box_given: ca.SX | None) -> "AfterGamma":
-        """gamma's choice and what follows from it, from the law's terms before it (`pre`): the same expressions
-        in the law kernel, the finish kernel (pre from the carry) and the one-piece step."""
-        opt = self.options
-        T_min, T_max = par["T_min"], par["T_max"]
-        T0, half = (T_min + T_max) / 2.0, (T_max - T_min) / 2.0
-        line = tn.Interval(pre.line_lo, pre.line_hi)
-        null_mode = par["tension_distribution"] > 0.5
-        box = tn.Interval(ca.if_else(null_mode, exact.lo, line.lo), ca.if_else(null_mode, exact.hi, line.hi))
-        tt = tn.TensionTerms(a=pre.a, b=pre.b, A_pinv=ca.SX(0), rank_measure=ca.SX(0))
-        g = _choose_gamma(par, tt, box, line, T0, half, opt, minimax)
-
-        # Explicit Euler on the flywheel with the gamma actually used (the books keep only its direction).
-        tau_f = pre.tau_Gf + g.gamma * pre.tau_Rf
-        qf_euler = pre.books_qf + h * tau_f / par["m_f"]
-
-        # A sample whose law gives an absurd tension, torque or flywheel is refused like a bad input.
-        law_ok = ca.logic_and(ca.logic_not(pre.singular), pre.ebar_ok)
-        outputs_ok = _all([all_finite(g.T_law), all_within(g.T_good, TENSION_MAX), all_finite(A @ g.T_good),
-                           flywheel_plausible(par, pre.books_qf, chk.energy_ok),
-                           flywheel_plausible(par, qf_euler, chk.energy_ok)])
-        good = _all([pre.valid_in, law_ok, outputs_ok])
-        refused = ca.logic_or(ca.logic_not(pre.valid_in), ca.logic_and(law_ok, ca.logic_not(outputs_ok)))
-        # the line's tension leaves the box: search the null space for a tension inside with the same wrench
-        # (fixed mode: whether some tension in the box exists is the distribution's own finding; adaptive mode
-        # distributes only a gamma inside the interval, not the minimax one)
-        need_dist = _all([good, null_mode, _leaves_box(g.T_law, T_min, T_max),
-                          ca.logic_or(ca.logic_not(g.adaptive), g.feasible)])
-        need: dict[str, ca.SX] = {}
-        if box_given is not None:
-            rare = _all([g.adaptive, pre.valid_in, law_ok])
-            # the whole null space: the interval kernel gives the interval (and says whether it needs the minimax)
-            need["need_interval"] = _all([rare, null_mode, ca.logic_not(g.inside), ca.logic_not(box_given > 0.5)])
-            need["need_minimax"] = _all([rare, ca.logic_not(null_mode), ca.logic_not(g.feasible)])
-        return AfterGamma(choice=g, good=good, refused=refused, need_dist=need_dist, law_ok=law_ok,
-                          qf_euler=qf_euler, need=need, qf=qf)
-
-    def _delivered(self, pre: "Carry", A: ca.SX, post: "AfterGamma", par: dict[str, ca.SX], chk, T_out: ca.SX,
-                   invalid: ca.SX, outside: ca.SX, clipped: ca.SX) -> dict[str, ca.SX]:
-        """The outputs that follow from the delivered tension and gamma's choice (the finish kernel's). Bad samples
-        hold the flywheel (an implausible one is emptied) and restart the books. With the books on, a good
-        sample's next flywheel is the Euler direction with the booked energy: its Euler magnitude is unbooked
-        (any size: the books alone carry the energy), and a bad sample, which restarts the books from the flywheel
-        it holds, would otherwise restart them from that magnitude (639,148 J against Ebar = 3 J seen on a
-        spinning spatial platform)."""
-        g, good = post.choice, post.good
-        status = _status_bits(good=good, g=g, invalid=invalid, valid_in=pre.valid_in, singular=pre.singular,
-                              ebar_ok=pre.ebar_ok, energy_excess=pre.excess, outside=outside, clipped=clipped)
-        gamma_out = ca.if_else(good, g.gamma, ca.if_else(ca.fabs(g.nominal) <= GAMMA_UNBOUNDED, g.nominal, 0.0))
-        qf_hold = ca.if_else(pre.qf_ok, post.qf, ca.DM.zeros(self.spec.nf))
-        books_on = par["flywheel_update"] > 0.5
-        qf_good = ca.if_else(books_on, with_energy(par, post.qf_euler, ca.fmax(pre.booked, 0.0)), post.qf_euler)
-        return {
-            "T": T_out, "tau": saturate(A @ T_out), "gamma": gamma_out,
-            # a bad sample's held flywheel has an energy only where m_f is valid (an invalid m_f read -1e38)
-            "E_flywheel": saturate(ca.if_else(good, pre.E_books,
-                                              ca.if_else(chk.energy_ok, flywheel_energy(par, qf_hold), 0.0))),
-            "E_removed": ca.if_else(good, saturate(pre.removed), 0.0),
-            "E_added": ca.if_else(good, saturate(pre.added), 0.0),
-            "status": status, "qf_next": ca.if_else(good, qf_good, qf_hold),
-            "Ef_next": ca.if_else(good, pre.booked, -1.0), "need_distribution": post.need_dist, **post.need,
-        }
 
     @cached_property
     def kernels(self) -> dict[str, ca.Function]:
@@ -724,20 +652,8 @@ class Controller:
                                       "gamma_ball": ca.vertcat(ball_out.lo, ball_out.hi)})
         params = _port_function(f"{name}_pvfc_params_raw", itf.PARAMS_INPUTS, itf.PARAMS_OUTPUTS, sym,
                                 {"p_ok": parameter_flags(spec, sym["p"])})
-        fsym = self._symbols(itf.FINISH_INPUTS)
-        fpar = unpack_parameters(spec, fsym["p"])
-        fchk = ParameterFlags(fsym["p_ok"][0] > 0.5, fsym["p_ok"][1] > 0.5)
-        carry = Carry.from_vector(fsym["carry"], spec)
-        # A from q as the law has it (the same expressions, so the same bits): cheaper than carrying it on every sample
-        after = self._after_gamma(carry, self.model.A, fpar, fchk, fsym["qf"], fsym["h"],
-                                  tn.Interval(fsym["gamma_box"][0], fsym["gamma_box"][1]), fsym["gamma_mm"],
-                                  fsym["box_given"])
-        g = after.choice
-        finish = _port_function(f"{name}_pvfc_finish_raw", itf.FINISH_INPUTS, itf.finish_outputs(), fsym,
-                                self._delivered(carry, self.model.A, after, fpar, fchk, g.T_good, after.refused,
-                                                ca.logic_and(g.outside, ca.logic_not(after.need_dist)), ca.SX(0.0)))
-        return {"law": law, "minimax": minimax, "interval": interval, "finish": finish, "safe": safe,
-                "diagnostics": diagnostics, "params": params, "distribute": distribute}
+        return {"law": law, "minimax": minimax, "interval": interval, "safe": safe, "diagnostics": diagnostics,
+                "params": params, "distribute": distribute}
 
     @cached_property
     def distribution_plan(self) -> DistributionPlan:

@@ -26,7 +26,7 @@ class Port:
     space: int = 2       # the port exists on robots whose space has at least this many dimensions
 
     def dim(self, spec: RobotSpec) -> int:
-        sizes = {"nq": spec.nq, "nt": spec.nt, "nf": spec.nf, "carry": carry_size(spec)}
+        sizes = {"nq": spec.nq, "nt": spec.nt, "nf": spec.nf}
         if self.size == "np":
             return parameter_size(spec)
         return sizes[self.size] if self.size in sizes else int(self.size)
@@ -34,12 +34,6 @@ class Port:
     @property
     def scalar(self) -> bool:
         return self.size == "1"
-
-
-def carry_size(spec: RobotSpec) -> int:
-    """Entries of the law kernel's `carry` (modeling.controller.Carry): T_a, T_b, three flywheel vectors and eleven
-    scalars."""
-    return 2 * spec.nt + 3 * spec.nf + 11
 
 
 # Controller state, owned by the caller of the C API (one member per port, in this order).
@@ -104,8 +98,7 @@ STEP_OUTPUTS = (
 # The step in kernels (Controller.kernels; the C API calls them as the sample requires). The law runs every
 # sample. Adaptive mode keeps gamma_nominal wherever it is inside the paper's line interval; elsewhere the law
 # needs the box interval: the paper's line gives it at once, the whole null space asks the interval kernel for
-# it; where it holds no gamma >= 0 the minimax gamma follows, then the finish kernel redoes gamma's choice and what
-# follows from the law's carry. A bad sample
+# it; where it holds no gamma >= 0 the minimax gamma follows, then the law runs again with them. A bad sample
 # gets the safe tension; the box, paper's and ball intervals are computed on request. The parameter checks are
 # the params kernel's: run when the parameters change, cached in the state (p_seen, p_ok) and read by the law.
 # Together they give the outputs of the one-piece step.
@@ -115,10 +108,10 @@ GAMMA_BOX = Port("gamma_box", "2", "1", "gamma's box interval over the whole nul
                  "asked for it (need_interval)")
 BOX_GIVEN = Port("box_given", "1", "", "1: gamma_box holds the interval kernel's value")
 NEED_MINIMAX = Port("need_minimax", "1", "", "1: adaptive mode and an empty box interval on a valid sample: "
-                    "compute gamma_mm and run the finish kernel")
+                    "compute gamma_mm and run the law again")
 NEED_INTERVAL = Port("need_interval", "1", "", "1: adaptive mode over the whole null space, gamma_nominal outside "
                      "the paper's line interval on a valid sample: compute gamma_box (the interval kernel; the "
-                     "minimax gamma where it asks) and run the finish kernel")
+                     "minimax gamma where it asks) and run the law again")
 NEED_DISTRIBUTION = Port("need_distribution", "1", "", "1: the whole null space is searched (tension_distribution "
                          "= 1), the line's tension leaves the box and the wrench is feasible on a valid sample: run "
                          "the distribute kernel")
@@ -133,33 +126,9 @@ def law_inputs() -> tuple[Port, ...]:
     return STEP_INPUTS + (GAMMA_MM, GAMMA_BOX, BOX_GIVEN, P_OK)
 
 
-CARRY = Port("carry", "carry", "", "what the part after gamma's choice reads of the law's terms (the finish kernel's "
-             "input)")
-
-
 def law_outputs() -> tuple[Port, ...]:
     return (tuple(p for p in STEP_OUTPUTS if p.name not in DIAGNOSTIC_OUTPUTS)
-            + (NEED_MINIMAX, NEED_INTERVAL, NEED_DISTRIBUTION, CARRY))
-
-
-# The finish kernel: gamma's choice and what follows, from the law's carry, where the interval or the minimax
-# gamma was needed (instead of the whole law again).
-FINISH_INPUTS = (
-    CARRY,
-    Port("q", "nq", "rad", "measured joint angles (A, as the law has it)"),
-    Port("qf", "nf", "rad/s", "flywheel velocity predicted for this sample", state="qf"),
-    Port("h", "1", "s", "control period to the next sample"),
-    Port("p", "np", "", "packed parameter vector"),
-    P_OK,
-    GAMMA_MM,
-    GAMMA_BOX,
-    BOX_GIVEN,
-)
-
-
-def finish_outputs() -> tuple[Port, ...]:
-    wanted = ("T", "tau", "gamma", "E_flywheel", "E_removed", "E_added", "status", "qf_next", "Ef_next")
-    return tuple(p for p in STEP_OUTPUTS if p.name in wanted) + (NEED_DISTRIBUTION,)
+            + (NEED_MINIMAX, NEED_INTERVAL, NEED_DISTRIBUTION))
 
 
 def diagnostics_outputs() -> tuple[Port, ...]:
@@ -181,7 +150,7 @@ INTERVAL_INPUTS = (
     DIST_TOL,
 )
 INTERVAL_OUTPUTS = (GAMMA_BOX, Port("need_minimax", "1", "", "1: no gamma >= 0 in gamma_box: compute the minimax "
-                                    "gamma (the minimax kernel) before the finish kernel"))
+                                    "gamma (the minimax kernel) before the law runs again"))
 SAFE_INPUTS = (
     Port("q", "nq", "rad", "measured joint angles"),
     Port("T_hold", "nt", "N", "last valid tension", state="T_hold"),

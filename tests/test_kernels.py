@@ -26,8 +26,8 @@ def _as_arrays(out) -> dict[str, np.ndarray]:
 
 
 def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
-    """The C API's order: params (its p_ok cached in the state); law; the interval and the minimax when asked, then
-    finish; distribute when asked; safe on a bad sample; diagnostics."""
+    """The C API's order: params (its p_ok cached in the state); law; the interval or minimax and law again when
+    asked; distribute when asked; safe on a bad sample; diagnostics."""
     called = ["law"]
     p_ok = np.array(kernels["params"](p=kw["p"])["p_ok"]).ravel()
     out = _as_arrays(kernels["law"](**kw, gamma_mm=0.0, p_ok=p_ok))
@@ -41,11 +41,9 @@ def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
         called.append("minimax")
         gamma_mm = float(kernels["minimax"](T_a=out["T_a"], T_b=out["T_b"], p=kw["p"])["gamma_mm"])
     if box_given > 0.5 or need > 0.5:
-        # gamma's choice and what follows, from the law's carry (not the whole law again)
-        called.append("finish")
-        out.update(_as_arrays(kernels["finish"](carry=out["carry"], q=kw["q"], qf=kw["qf"], h=kw["h"], p=kw["p"],
-                                                p_ok=p_ok, gamma_mm=gamma_mm, gamma_box=gamma_box,
-                                                box_given=box_given)))
+        called.append("law")
+        out = _as_arrays(kernels["law"](**kw, gamma_mm=gamma_mm, gamma_box=gamma_box, box_given=box_given, p_ok=p_ok))
+        assert out["need_interval"][0] == 0.0  # the interval, once given, is not asked for again
     if out["need_distribution"][0] > 0.5:
         called.append("distribute")
         d = _as_arrays(kernels["distribute"](q=kw["q"], T_a=out["T_a"], T_b=out["T_b"], gamma=out["gamma"][0],
@@ -58,7 +56,7 @@ def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
     box = kernels["interval"](q=kw["q"], T_a=out["T_a"], T_b=out["T_b"], p=kw["p"])["gamma_box"]
     out.update(_as_arrays(kernels["diagnostics"](T_a=out["T_a"], T_b=out["T_b"], p=kw["p"], status=out["status"][0],
                                                  gamma_box=box)))
-    del out["need_minimax"], out["need_interval"], out["need_distribution"], out["carry"]
+    del out["need_minimax"], out["need_interval"], out["need_distribution"]
     return out, called
 
 
@@ -100,8 +98,8 @@ def test_kernels_compose_to_the_one_piece_step(robot, specs, controllers):
     assert worst <= 1e-12, worst
     # every path through the kernels was taken, and the minimax one clipped
     # (a gamma clamped into the null space's interval but outside the line's always leaves the box: distribute)
-    assert {("law",), ("law", "safe"), ("law", "minimax", "finish"), ("law", "distribute"),
-            ("law", "interval", "finish", "distribute"), ("law", "interval", "minimax", "finish")} <= paths, paths
+    assert {("law",), ("law", "safe"), ("law", "minimax", "law"), ("law", "distribute"),
+            ("law", "interval", "law", "distribute"), ("law", "interval", "minimax", "law")} <= paths, paths
     assert any(s & STATUS_TENSION_CLIPPED for s in statuses)
 
 

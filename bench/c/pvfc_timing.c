@@ -3,8 +3,8 @@
  * median, minimum and maximum per-step time over the batches. With "count" instead of a batch size it
  * runs the same loop without any clock reads, for instruction counting under callgrind. With "clipped"
  * the box is narrowed to 2 % of its width in adaptive mode, so that nearly every sample leaves the box at
- * gamma_nominal and takes the step's longest path (the law, the interval kernel or the minimax gamma, the
- * finish kernel, and the distribution where the tension still leaves the box).
+ * gamma_nominal and takes the step's longest path (the law, the interval kernel or the minimax gamma, the law
+ * again, and the distribution where the tension still leaves the box).
  * usage: pvfc_timing STATES.bin STEPS H BATCH|count [clipped] */
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>

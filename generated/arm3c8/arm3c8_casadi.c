@@ -159,7 +159,6 @@ extern "C" {
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
-#define casadi_f10 CASADI_PREFIX(f10)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -178,7 +177,6 @@ extern "C" {
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_s6 CASADI_PREFIX(s6)
-#define casadi_s7 CASADI_PREFIX(s7)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -240,14 +238,13 @@ static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {8, 1, 1};
 static const casadi_int casadi_s4[3] = {30, 1, 1};
 static const casadi_int casadi_s5[3] = {2, 1, 1};
-static const casadi_int casadi_s6[3] = {42, 1, 1};
-static const casadi_int casadi_s7[28] = 
+static const casadi_int casadi_s6[28] = 
   {3, 8, 0, 1, 2, 4, 6, 8,
   11, 14, 17, 0, 0, 0, 1, 0,
   1, 0, 1, 0, 1, 2, 0, 1,
   2, 0, 1, 2};
 
-/* arm3c8_pvfc_law_raw:(q[3],dq[3],qf[5],Ef,l_prev[8],U_prev,T_hold[8],h_prev,ready,h,p[30],dist_tol,gamma_mm,gamma_box[2],box_given,p_ok[2])->(T[8],tau[3],gamma,E_aug,E_field,E_flywheel,E_removed,E_added,status,T_a[8],T_b[8],qf_next[5],Ef_next,l_next[8],U_next,h_next,need_minimax,need_interval,need_distribution,carry[42]) */
+/* arm3c8_pvfc_law_raw:(q[3],dq[3],qf[5],Ef,l_prev[8],U_prev,T_hold[8],h_prev,ready,h,p[30],dist_tol,gamma_mm,gamma_box[2],box_given,p_ok[2])->(T[8],tau[3],gamma,E_aug,E_field,E_flywheel,E_removed,E_added,status,T_a[8],T_b[8],qf_next[5],Ef_next,l_next[8],U_next,h_next,need_minimax,need_interval,need_distribution) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -2206,106 +2203,106 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a192=arg[13][0];
   a192=(a186?a192:0);
   a194=(!a186);
-  a060=(a194?a102:0);
-  a192=(a192+a060);
+  a102=(a194?a102:0);
+  a192=(a192+a102);
   a192=casadi_fmax(a192,a023);
-  a060=arg[13][1];
-  a060=(a186?a060:0);
-  a190=(a194?a078:0);
-  a060=(a060+a190);
-  a190=(a192<=a060);
-  a027=(a027||a190);
+  a102=arg[13][1];
+  a102=(a186?a102:0);
+  a078=(a194?a078:0);
+  a102=(a102+a078);
+  a078=(a192<=a102);
+  a027=(a027||a078);
   a192=casadi_fmax(a064,a192);
-  a192=casadi_fmin(a192,a060);
+  a192=casadi_fmin(a192,a102);
   a192=(a027?a192:0);
-  a060=(!a027);
-  a190=arg[12][0];
-  a190=(a060?a190:0);
-  a192=(a192+a190);
+  a102=(!a027);
+  a078=arg[12][0];
+  a078=(a102?a078:0);
+  a192=(a192+a078);
   a192=(a032?a192:0);
   a035=(a035+a192);
   a035=(a001?a035:0);
   a192=(!a001);
-  a190=(a192?a064:0);
-  a035=(a035+a190);
+  a078=(a192?a064:0);
+  a035=(a035+a078);
   a097=(a035*a097);
   a097=(a004-a097);
-  a190=casadi_fmax(a097,a002);
-  a190=casadi_fmin(a190,a003);
-  a190=(a001?a190:0);
-  a183=(a192?a097:0);
-  a190=(a190+a183);
-  res[0][0]=a190;
+  a078=casadi_fmax(a097,a002);
+  a078=casadi_fmin(a078,a003);
+  a078=(a001?a078:0);
+  a060=(a192?a097:0);
+  a078=(a078+a060);
+  res[0][0]=a078;
   a135=(a035*a135);
   a135=(a012-a135);
-  a183=casadi_fmax(a135,a087);
-  a183=casadi_fmin(a183,a028);
-  a183=(a001?a183:0);
-  a187=(a192?a135:0);
-  a183=(a183+a187);
-  res[0][1]=a183;
+  a060=casadi_fmax(a135,a087);
+  a060=casadi_fmin(a060,a028);
+  a060=(a001?a060:0);
+  a190=(a192?a135:0);
+  a060=(a060+a190);
+  res[0][1]=a060;
   a142=(a035*a142);
   a142=(a063-a142);
-  a187=casadi_fmax(a142,a143);
-  a187=casadi_fmin(a187,a006);
-  a187=(a001?a187:0);
-  a189=(a192?a142:0);
-  a187=(a187+a189);
-  res[0][2]=a187;
+  a190=casadi_fmax(a142,a143);
+  a190=casadi_fmin(a190,a006);
+  a190=(a001?a190:0);
+  a183=(a192?a142:0);
+  a190=(a190+a183);
+  res[0][2]=a190;
   a150=(a035*a150);
   a150=(a099-a150);
-  a189=casadi_fmax(a150,a127);
-  a189=casadi_fmin(a189,a109);
-  a189=(a001?a189:0);
-  a191=(a192?a150:0);
-  a189=(a189+a191);
-  res[0][3]=a189;
+  a183=casadi_fmax(a150,a127);
+  a183=casadi_fmin(a183,a109);
+  a183=(a001?a183:0);
+  a187=(a192?a150:0);
+  a183=(a183+a187);
+  res[0][3]=a183;
   a159=(a035*a159);
   a159=(a067-a159);
-  a191=casadi_fmax(a159,a107);
-  a191=casadi_fmin(a191,a131);
-  a191=(a001?a191:0);
-  a184=(a192?a159:0);
-  a191=(a191+a184);
-  res[0][4]=a191;
+  a187=casadi_fmax(a159,a107);
+  a187=casadi_fmin(a187,a131);
+  a187=(a001?a187:0);
+  a189=(a192?a159:0);
+  a187=(a187+a189);
+  res[0][4]=a187;
   a168=(a035*a168);
   a168=(a044-a168);
-  a184=casadi_fmax(a168,a066);
-  a184=casadi_fmin(a184,a108);
-  a184=(a001?a184:0);
-  a188=(a192?a168:0);
-  a184=(a184+a188);
-  res[0][5]=a184;
+  a189=casadi_fmax(a168,a066);
+  a189=casadi_fmin(a189,a108);
+  a189=(a001?a189:0);
+  a191=(a192?a168:0);
+  a189=(a189+a191);
+  res[0][5]=a189;
   a177=(a035*a177);
   a177=(a140-a177);
-  a188=casadi_fmax(a177,a055);
-  a188=casadi_fmin(a188,a133);
-  a188=(a001?a188:0);
-  a174=(a192?a177:0);
-  a188=(a188+a174);
-  res[0][6]=a188;
+  a191=casadi_fmax(a177,a055);
+  a191=casadi_fmin(a191,a133);
+  a191=(a001?a191:0);
+  a184=(a192?a177:0);
+  a191=(a191+a184);
+  res[0][6]=a191;
   a015=(a035*a015);
   a015=(a062-a015);
-  a174=casadi_fmax(a015,a056);
-  a174=casadi_fmin(a174,a139);
-  a174=(a001?a174:0);
-  a178=(a192?a015:0);
-  a174=(a174+a178);
-  res[0][7]=a174;
-  a011=(a011*a190);
-  a008=(a008*a183);
+  a184=casadi_fmax(a015,a056);
+  a184=casadi_fmin(a184,a139);
+  a184=(a001?a184:0);
+  a188=(a192?a015:0);
+  a184=(a184+a188);
+  res[0][7]=a184;
+  a011=(a011*a078);
+  a008=(a008*a060);
   a011=(a011+a008);
-  a079=(a079*a187);
+  a079=(a079*a190);
   a011=(a011+a079);
-  a047=(a047*a189);
+  a047=(a047*a183);
   a011=(a011+a047);
-  a021=(a021*a191);
+  a021=(a021*a187);
   a011=(a011+a021);
-  a039=(a039*a184);
+  a039=(a039*a189);
   a011=(a011+a039);
-  a013=(a013*a188);
+  a013=(a013*a191);
   a011=(a011+a013);
-  a050=(a050*a174);
+  a050=(a050*a184);
   a011=(a011+a050);
   a050=casadi_fabs(a011);
   a050=(a050<=a081);
@@ -2320,16 +2317,16 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a039=(a039?a021:0);
   a013=(a013+a039);
   res[1][0]=a013;
-  a041=(a041*a187);
-  a084=(a084*a189);
+  a041=(a041*a190);
+  a084=(a084*a183);
   a041=(a041+a084);
-  a082=(a082*a191);
+  a082=(a082*a187);
   a041=(a041+a082);
-  a048=(a048*a184);
+  a048=(a048*a189);
   a041=(a041+a048);
-  a010=(a010*a188);
+  a010=(a010*a191);
   a041=(a041+a010);
-  a038=(a038*a174);
+  a038=(a038*a184);
   a041=(a041+a038);
   a038=casadi_fabs(a041);
   a038=(a038<=a081);
@@ -2343,10 +2340,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a048=(a048?a082:0);
   a010=(a010+a048);
   res[1][1]=a010;
-  a092=(a092*a184);
-  a085=(a085*a188);
+  a092=(a092*a189);
+  a085=(a085*a191);
   a092=(a092+a085);
-  a086=(a086*a174);
+  a086=(a086*a184);
   a092=(a092+a086);
   a086=casadi_fabs(a092);
   a086=(a086<=a081);
@@ -2476,30 +2473,30 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a025=casadi_fabs(a015);
   a025=(a025<=a081);
   a026=(a026*a025);
+  a078=casadi_fabs(a078);
+  a078=(a078<=a095);
+  a060=casadi_fabs(a060);
+  a060=(a060<=a095);
+  a078=(a078*a060);
   a190=casadi_fabs(a190);
   a190=(a190<=a095);
+  a078=(a078*a190);
   a183=casadi_fabs(a183);
   a183=(a183<=a095);
-  a190=(a190*a183);
+  a078=(a078*a183);
   a187=casadi_fabs(a187);
   a187=(a187<=a095);
-  a190=(a190*a187);
+  a078=(a078*a187);
   a189=casadi_fabs(a189);
   a189=(a189<=a095);
-  a190=(a190*a189);
+  a078=(a078*a189);
   a191=casadi_fabs(a191);
   a191=(a191<=a095);
-  a190=(a190*a191);
+  a078=(a078*a191);
   a184=casadi_fabs(a184);
   a184=(a184<=a095);
-  a190=(a190*a184);
-  a188=casadi_fabs(a188);
-  a188=(a188<=a095);
-  a190=(a190*a188);
-  a174=casadi_fabs(a174);
-  a174=(a174<=a095);
-  a190=(a190*a174);
-  a026=(a026*a190);
+  a078=(a078*a184);
+  a026=(a026*a078);
   a050=(a050*a038);
   a050=(a050*a086);
   a026=(a026*a050);
@@ -2538,124 +2535,124 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a122=(a122*a037);
   a037=(a009*a018);
   a037=(a122-a037);
-  a120=(a035*a037);
-  a120=(a059+a120);
-  a120=(a022*a120);
-  a120=(a120/a069);
-  a120=(a112+a120);
-  a089=casadi_fabs(a120);
-  a089=(a089<=a081);
-  a050=(a134*a018);
+  a037=(a035*a037);
+  a037=(a059+a037);
+  a037=(a022*a037);
+  a037=(a037/a069);
+  a037=(a112+a037);
+  a120=casadi_fabs(a037);
+  a120=(a120<=a081);
+  a089=(a134*a018);
+  a089=(a122-a089);
+  a089=(a035*a089);
+  a089=(a059+a089);
+  a089=(a022*a089);
+  a089=(a089/a069);
+  a089=(a070+a089);
+  a050=casadi_fabs(a089);
+  a050=(a050<=a081);
+  a120=(a120*a050);
+  a050=(a129*a018);
   a050=(a122-a050);
-  a038=(a035*a050);
+  a050=(a035*a050);
+  a050=(a059+a050);
+  a050=(a022*a050);
+  a050=(a050/a069);
+  a050=(a042+a050);
+  a038=casadi_fabs(a050);
+  a038=(a038<=a081);
+  a120=(a120*a038);
+  a038=(a104*a018);
+  a038=(a122-a038);
+  a038=(a035*a038);
   a038=(a059+a038);
   a038=(a022*a038);
   a038=(a038/a069);
-  a038=(a070+a038);
-  a190=casadi_fabs(a038);
-  a190=(a190<=a081);
-  a089=(a089*a190);
-  a190=(a129*a018);
-  a190=(a122-a190);
-  a174=(a035*a190);
-  a174=(a059+a174);
-  a174=(a022*a174);
-  a174=(a174/a069);
-  a174=(a042+a174);
-  a095=casadi_fabs(a174);
-  a095=(a095<=a081);
-  a089=(a089*a095);
-  a095=(a104*a018);
-  a095=(a122-a095);
-  a188=(a035*a095);
-  a188=(a059+a188);
-  a188=(a022*a188);
-  a188=(a188/a069);
-  a188=(a111+a188);
-  a184=casadi_fabs(a188);
-  a184=(a184<=a081);
-  a089=(a089*a184);
+  a038=(a111+a038);
+  a078=casadi_fabs(a038);
+  a078=(a078<=a081);
+  a120=(a120*a078);
   a018=(a029*a018);
   a122=(a122-a018);
-  a018=(a035*a122);
-  a018=(a059+a018);
-  a018=(a022*a018);
-  a018=(a018/a069);
-  a018=(a054+a018);
-  a069=casadi_fabs(a018);
+  a122=(a035*a122);
+  a059=(a059+a122);
+  a059=(a022*a059);
+  a059=(a059/a069);
+  a059=(a054+a059);
+  a069=casadi_fabs(a059);
   a069=(a069<=a081);
-  a089=(a089*a069);
-  a069=casadi_sq(a120);
-  a184=casadi_sq(a038);
-  a069=(a069+a184);
-  a184=casadi_sq(a174);
-  a069=(a069+a184);
-  a184=casadi_sq(a188);
-  a069=(a069+a184);
-  a184=casadi_sq(a018);
-  a069=(a069+a184);
+  a120=(a120*a069);
+  a069=casadi_sq(a037);
+  a122=casadi_sq(a089);
+  a069=(a069+a122);
+  a122=casadi_sq(a050);
+  a069=(a069+a122);
+  a122=casadi_sq(a038);
+  a069=(a069+a122);
+  a122=casadi_sq(a059);
+  a069=(a069+a122);
   a057=(a057*a069);
   a113=(a057<=a113);
   a098=(a098||a113);
-  a089=(a089&&a098);
-  a026=(a026*a089);
+  a120=(a120&&a098);
+  a026=(a026*a120);
   a049=(a049*a026);
-  a089=(a049?a035:0);
+  a120=(a049?a035:0);
   a098=(!a049);
   a113=casadi_fabs(a064);
   a113=(a113<=a123);
   a113=(a113?a064:0);
   a113=(a098?a113:0);
-  a089=(a089+a113);
-  res[2][0]=a089;
-  a009=(a112*a009);
-  a117=(a117+a009);
-  a134=(a070*a134);
-  a117=(a117+a134);
-  a129=(a042*a129);
-  a117=(a117+a129);
-  a104=(a111*a104);
-  a117=(a117+a104);
-  a029=(a054*a029);
-  a117=(a117+a029);
+  a120=(a120+a113);
+  res[2][0]=a120;
+  a112=(a112*a009);
+  a117=(a117+a112);
+  a070=(a070*a134);
+  a117=(a117+a070);
+  a042=(a042*a129);
+  a117=(a117+a042);
+  a111=(a111*a104);
+  a117=(a117+a111);
+  a054=(a054*a029);
+  a117=(a117+a054);
   a117=(a000*a117);
-  a029=casadi_fabs(a117);
-  a029=(a029<=a081);
-  a104=(a029?a117:0);
-  a029=(!a029);
-  a129=(a081<a117);
+  a054=casadi_fabs(a117);
+  a054=(a054<=a081);
+  a029=(a054?a117:0);
+  a054=(!a054);
+  a111=(a081<a117);
   a117=(a117<a047);
-  a129=(a129-a117);
-  a129=(a081*a129);
-  a029=(a029?a129:0);
-  a104=(a104+a029);
-  res[3][0]=a104;
-  a104=casadi_fabs(a065);
-  a104=(a104<=a081);
-  a029=(a104?a065:0);
-  a104=(!a104);
-  a129=(a081<a065);
+  a111=(a111-a117);
+  a111=(a081*a111);
+  a054=(a054?a111:0);
+  a029=(a029+a054);
+  res[3][0]=a029;
+  a029=casadi_fabs(a065);
+  a029=(a029<=a081);
+  a054=(a029?a065:0);
+  a029=(!a029);
+  a111=(a081<a065);
   a065=(a065<a047);
-  a129=(a129-a065);
-  a129=(a081*a129);
-  a104=(a104?a129:0);
-  a029=(a029+a104);
-  res[4][0]=a029;
-  a029=(a049?a086:0);
+  a111=(a111-a065);
+  a111=(a081*a111);
+  a029=(a029?a111:0);
+  a054=(a054+a029);
+  res[4][0]=a054;
+  a054=(a049?a086:0);
   a103=(a116?a103:0);
   a103=(a116?a103:0);
   a101=(a101?a103:0);
   a101=(a098?a101:0);
-  a029=(a029+a101);
-  a101=casadi_fabs(a029);
+  a054=(a054+a101);
+  a101=casadi_fabs(a054);
   a101=(a101<=a081);
-  a103=(a101?a029:0);
+  a103=(a101?a054:0);
   a101=(!a101);
-  a104=(a081<a029);
-  a029=(a029<a047);
-  a104=(a104-a029);
-  a104=(a081*a104);
-  a101=(a101?a104:0);
+  a029=(a081<a054);
+  a054=(a054<a047);
+  a029=(a029-a054);
+  a029=(a081*a029);
+  a101=(a101?a029:0);
   a103=(a103+a101);
   res[5][0]=a103;
   a110=(a110-a016);
@@ -2663,11 +2660,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a103=(a103<=a081);
   a101=(a103?a110:0);
   a103=(!a103);
-  a104=(a081<a110);
-  a029=(a110<a047);
-  a104=(a104-a029);
-  a104=(a081*a104);
-  a103=(a103?a104:0);
+  a029=(a081<a110);
+  a110=(a110<a047);
+  a029=(a029-a110);
+  a029=(a081*a029);
+  a103=(a103?a029:0);
   a101=(a101+a103);
   a101=(a049?a101:0);
   res[6][0]=a101;
@@ -2675,20 +2672,20 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a101=(a101<=a081);
   a103=(a101?a077:0);
   a101=(!a101);
-  a104=(a081<a077);
-  a047=(a077<a047);
-  a104=(a104-a047);
-  a104=(a081*a104);
-  a101=(a101?a104:0);
+  a029=(a081<a077);
+  a077=(a077<a047);
+  a029=(a029-a077);
+  a029=(a081*a029);
+  a101=(a101?a029:0);
   a103=(a103+a101);
   a103=(a049?a103:0);
   res[7][0]=a103;
   a103=(a049*a001);
   a035=(a035!=a064);
-  a035=(a035||a060);
+  a035=(a035||a102);
   a035=(a103*a035);
   a035=(a035?a105:0);
-  a103=(a103*a060);
+  a103=(a103*a102);
   a103=(a103||a023);
   a103=(a103?a005:0);
   a035=(a035+a103);
@@ -2699,15 +2696,15 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=ARM3C8_REAL(4.);
   a103=(a103?a026:0);
   a035=(a035+a103);
-  a103=(a007&&a130);
-  a026=ARM3C8_REAL(8.);
-  a103=(a103?a026:0);
-  a035=(a035+a103);
+  a130=(a007&&a130);
+  a103=ARM3C8_REAL(8.);
+  a130=(a130?a103:0);
+  a035=(a035+a130);
   a033=(a007*a033);
-  a103=(!a125);
-  a033=(a033*a103);
-  a103=ARM3C8_REAL(16.);
-  a033=(a033?a103:0);
+  a125=(!a125);
+  a033=(a033*a125);
+  a125=ARM3C8_REAL(16.);
+  a033=(a033?a125:0);
   a035=(a035+a033);
   a033=(a002-a097);
   a097=(a097-a003);
@@ -2798,10 +2795,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a034=(a034<a040);
   a052=(a052&&a034);
   a053=(a053||a052);
-  a052=(a049&&a053);
-  a034=ARM3C8_REAL(64.);
-  a052=(a052?a034:0);
-  a035=(a035+a052);
+  a053=(a049&&a053);
+  a052=ARM3C8_REAL(64.);
+  a053=(a053?a052:0);
+  a035=(a035+a053);
   res[8][0]=a035;
   a035=casadi_fabs(a004);
   a035=(a035<=a081);
@@ -2867,70 +2864,70 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a057=casadi_fmax(a057,a100);
   a057=(a068/a057);
   a057=ARM3C8_MATH(sqrt)(a057);
-  a100=(a120*a057);
+  a100=(a037*a057);
   a100=(a128?a100:0);
-  a016=(!a128);
+  a086=(!a128);
   a068=(ARM3C8_REAL(2.)*a068);
   a068=(a068/a119);
   a068=ARM3C8_MATH(sqrt)(a068);
-  a016=(a016?a068:0);
-  a100=(a100+a016);
+  a086=(a086?a068:0);
+  a100=(a100+a086);
   a100=(a024?a100:0);
   a068=(!a024);
-  a120=(a068?a120:0);
-  a100=(a100+a120);
+  a037=(a068?a037:0);
+  a100=(a100+a037);
   a100=(a049?a100:0);
   a118=(a116?a118:0);
   a118=(a098?a118:0);
   a100=(a100+a118);
   res[11][0]=a100;
-  a100=(a038*a057);
+  a100=(a089*a057);
   a100=(a128?a100:0);
-  a100=(a100+a016);
+  a100=(a100+a086);
   a100=(a024?a100:0);
-  a038=(a068?a038:0);
-  a100=(a100+a038);
+  a089=(a068?a089:0);
+  a100=(a100+a089);
   a100=(a049?a100:0);
   a137=(a116?a137:0);
   a137=(a098?a137:0);
   a100=(a100+a137);
   res[11][1]=a100;
-  a100=(a174*a057);
+  a100=(a050*a057);
   a100=(a128?a100:0);
-  a100=(a100+a016);
+  a100=(a100+a086);
   a100=(a024?a100:0);
-  a174=(a068?a174:0);
-  a100=(a100+a174);
+  a050=(a068?a050:0);
+  a100=(a100+a050);
   a100=(a049?a100:0);
   a030=(a116?a030:0);
   a030=(a098?a030:0);
   a100=(a100+a030);
   res[11][2]=a100;
-  a100=(a188*a057);
+  a100=(a038*a057);
   a100=(a128?a100:0);
-  a100=(a100+a016);
+  a100=(a100+a086);
   a100=(a024?a100:0);
-  a188=(a068?a188:0);
-  a100=(a100+a188);
+  a038=(a068?a038:0);
+  a100=(a100+a038);
   a100=(a049?a100:0);
   a124=(a116?a124:0);
   a124=(a098?a124:0);
   a100=(a100+a124);
   res[11][3]=a100;
-  a057=(a018*a057);
+  a057=(a059*a057);
   a128=(a128?a057:0);
-  a128=(a128+a016);
+  a128=(a128+a086);
   a024=(a024?a128:0);
-  a068=(a068?a018:0);
+  a068=(a068?a059:0);
   a024=(a024+a068);
   a024=(a049?a024:0);
-  a071=(a116?a071:0);
-  a071=(a098?a071:0);
-  a024=(a024+a071);
+  a116=(a116?a071:0);
+  a116=(a098?a116:0);
+  a024=(a024+a116);
   res[11][4]=a024;
   a049=(a049?a051:0);
-  a024=-ARM3C8_REAL(1.);
-  a098=(a098?a024:0);
+  a051=-ARM3C8_REAL(1.);
+  a098=(a098?a051:0);
   a049=(a049+a098);
   res[12][0]=a049;
   a049=(a014<=a081);
@@ -2963,7 +2960,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=(a001*a007);
   a001=(a001*a091);
   a194=(a001*a194);
-  a194=(a194*a060);
+  a194=(a194*a102);
   res[16][0]=a194;
   a001=(a001*a186);
   a001=(a001*a032);
@@ -2973,48 +2970,6 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=(a001*a000);
   res[17][0]=a001;
   res[18][0]=a097;
-  res[19][0]=a004;
-  res[19][1]=a012;
-  res[19][2]=a063;
-  res[19][3]=a099;
-  res[19][4]=a067;
-  res[19][5]=a044;
-  res[19][6]=a140;
-  res[19][7]=a062;
-  res[19][8]=a043;
-  res[19][9]=a106;
-  res[19][10]=a149;
-  res[19][11]=a158;
-  res[19][12]=a167;
-  res[19][13]=a176;
-  res[19][14]=a185;
-  res[19][15]=a080;
-  res[19][16]=a059;
-  res[19][17]=a059;
-  res[19][18]=a059;
-  res[19][19]=a059;
-  res[19][20]=a059;
-  res[19][21]=a037;
-  res[19][22]=a050;
-  res[19][23]=a190;
-  res[19][24]=a095;
-  res[19][25]=a122;
-  res[19][26]=a112;
-  res[19][27]=a070;
-  res[19][28]=a042;
-  res[19][29]=a111;
-  res[19][30]=a054;
-  res[19][31]=a086;
-  res[19][32]=a051;
-  res[19][33]=a110;
-  res[19][34]=a077;
-  res[19][35]=a053;
-  res[19][36]=a007;
-  res[19][37]=a130;
-  res[19][38]=a125;
-  res[19][39]=a116;
-  res[19][40]=a102;
-  res[19][41]=a078;
   return 0;
 }
 
@@ -3038,7 +2993,7 @@ CASADI_SYMBOL_EXPORT void arm3c8_pvfc_law_raw_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_law_raw_n_in(void) { return 16;}
 
-CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_law_raw_n_out(void) { return 20;}
+CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_law_raw_n_out(void) { return 19;}
 
 CASADI_SYMBOL_EXPORT casadi_real arm3c8_pvfc_law_raw_default_in(casadi_int i) {
   switch (i) {
@@ -3091,7 +3046,6 @@ CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_law_raw_name_out(casadi_int i) {
     case 16: return "need_minimax";
     case 17: return "need_interval";
     case 18: return "need_distribution";
-    case 19: return "carry";
     default: return 0;
   }
 }
@@ -3139,14 +3093,13 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_law_raw_sparsity_out(casadi_i
     case 16: return casadi_s2;
     case 17: return casadi_s2;
     case 18: return casadi_s2;
-    case 19: return casadi_s6;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_law_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 16;
-  if (sz_res) *sz_res = 20;
+  if (sz_res) *sz_res = 19;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -3154,7 +3107,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_law_raw_work(casadi_int *sz_arg, casadi_int
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_law_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 16*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 20*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 19*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
@@ -6379,957 +6332,8 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_raw_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* arm3c8_pvfc_finish_raw:(carry[42],q[3],qf[5],h,p[30],p_ok[2],gamma_mm,gamma_box[2],box_given)->(T[8],tau[3],gamma,E_flywheel,E_removed,E_added,status,qf_next[5],Ef_next,need_distribution) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
-  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
-  casadi_real a72, a73;
-  a00=ARM3C8_REAL(5.0000000000000000e-01);
-  a01=arg[4][1];
-  a01=(a00<a01);
-  a02=arg[0][0];
-  a03=ARM3C8_REAL(0.);
-  a04=arg[4][0];
-  a05=(a03<=a04);
-  a06=arg[0][40];
-  a07=(a06<=a04);
-  a05=(a05*a07);
-  a07=arg[0][41];
-  a08=(a04<=a07);
-  a05=(a05*a08);
-  a08=(a05?a04:0);
-  a09=(!a05);
-  a10=arg[4][24];
-  a10=(a00<a10);
-  a11=arg[7][0];
-  a11=(a10?a11:0);
-  a12=(!a10);
-  a06=(a12?a06:0);
-  a11=(a11+a06);
-  a11=casadi_fmax(a11,a03);
-  a06=arg[7][1];
-  a06=(a10?a06:0);
-  a12=(a12?a07:0);
-  a06=(a06+a12);
-  a12=(a11<=a06);
-  a05=(a05||a12);
-  a11=casadi_fmax(a04,a11);
-  a11=casadi_fmin(a11,a06);
-  a11=(a05?a11:0);
-  a06=(!a05);
-  a12=arg[6][0];
-  a12=(a06?a12:0);
-  a11=(a11+a12);
-  a09=(a09?a11:0);
-  a08=(a08+a09);
-  a08=(a01?a08:0);
-  a09=(!a01);
-  a11=(a09?a04:0);
-  a08=(a08+a11);
-  a11=arg[0][8];
-  a11=(a08*a11);
-  a02=(a02+a11);
-  a11=arg[4][4];
-  a12=casadi_fmax(a02,a11);
-  a07=arg[4][12];
-  a12=casadi_fmin(a12,a07);
-  a12=(a01?a12:0);
-  a13=(a09?a02:0);
-  a12=(a12+a13);
-  res[0][0]=a12;
-  a13=arg[0][1];
-  a14=arg[0][9];
-  a14=(a08*a14);
-  a13=(a13+a14);
-  a14=arg[4][5];
-  a15=casadi_fmax(a13,a14);
-  a16=arg[4][13];
-  a15=casadi_fmin(a15,a16);
-  a15=(a01?a15:0);
-  a17=(a09?a13:0);
-  a15=(a15+a17);
-  res[0][1]=a15;
-  a17=arg[0][2];
-  a18=arg[0][10];
-  a18=(a08*a18);
-  a17=(a17+a18);
-  a18=arg[4][6];
-  a19=casadi_fmax(a17,a18);
-  a20=arg[4][14];
-  a19=casadi_fmin(a19,a20);
-  a19=(a01?a19:0);
-  a21=(a09?a17:0);
-  a19=(a19+a21);
-  res[0][2]=a19;
-  a21=arg[0][3];
-  a22=arg[0][11];
-  a22=(a08*a22);
-  a21=(a21+a22);
-  a22=arg[4][7];
-  a23=casadi_fmax(a21,a22);
-  a24=arg[4][15];
-  a23=casadi_fmin(a23,a24);
-  a23=(a01?a23:0);
-  a25=(a09?a21:0);
-  a23=(a23+a25);
-  res[0][3]=a23;
-  a25=arg[0][4];
-  a26=arg[0][12];
-  a26=(a08*a26);
-  a25=(a25+a26);
-  a26=arg[4][8];
-  a27=casadi_fmax(a25,a26);
-  a28=arg[4][16];
-  a27=casadi_fmin(a27,a28);
-  a27=(a01?a27:0);
-  a29=(a09?a25:0);
-  a27=(a27+a29);
-  res[0][4]=a27;
-  a29=arg[0][5];
-  a30=arg[0][13];
-  a30=(a08*a30);
-  a29=(a29+a30);
-  a30=arg[4][9];
-  a31=casadi_fmax(a29,a30);
-  a32=arg[4][17];
-  a31=casadi_fmin(a31,a32);
-  a31=(a01?a31:0);
-  a33=(a09?a29:0);
-  a31=(a31+a33);
-  res[0][5]=a31;
-  a33=arg[0][6];
-  a34=arg[0][14];
-  a34=(a08*a34);
-  a33=(a33+a34);
-  a34=arg[4][10];
-  a35=casadi_fmax(a33,a34);
-  a36=arg[4][18];
-  a35=casadi_fmin(a35,a36);
-  a35=(a01?a35:0);
-  a37=(a09?a33:0);
-  a35=(a35+a37);
-  res[0][6]=a35;
-  a37=arg[0][7];
-  a38=arg[0][15];
-  a38=(a08*a38);
-  a37=(a37+a38);
-  a38=arg[4][11];
-  a39=casadi_fmax(a37,a38);
-  a40=arg[4][19];
-  a39=casadi_fmin(a39,a40);
-  a39=(a01?a39:0);
-  a41=(a09?a37:0);
-  a39=(a39+a41);
-  res[0][7]=a39;
-  a41=ARM3C8_REAL(6.9999999999999996e-01);
-  a42=arg[1][0];
-  a43=ARM3C8_SIN(a42);
-  a44=(a41*a43);
-  a45=ARM3C8_REAL(2.0600000000000001e+00);
-  a45=(a44-a45);
-  a46=(ARM3C8_REAL(2.)*a45);
-  a47=ARM3C8_COS(a42);
-  a41=(a41*a47);
-  a46=(a46*a41);
-  a48=ARM3C8_REAL(2.4300000000000002e+00);
-  a48=(a41-a48);
-  a49=(ARM3C8_REAL(2.)*a48);
-  a49=(a49*a44);
-  a46=(a46-a49);
-  a48=casadi_sq(a48);
-  a45=casadi_sq(a45);
-  a48=(a48+a45);
-  a48=ARM3C8_MATH(sqrt)(a48);
-  a48=(ARM3C8_REAL(2.)*a48);
-  a46=(a46/a48);
-  a46=(a46*a12);
-  a48=ARM3C8_REAL(4.0000000000000002e-01);
-  a43=(a48*a43);
-  a45=ARM3C8_REAL(2.2700000000000000e+00);
-  a45=(a43-a45);
-  a49=(ARM3C8_REAL(2.)*a45);
-  a48=(a48*a47);
-  a49=(a49*a48);
-  a47=-ARM3C8_REAL(9.7999999999999998e-01);
-  a48=(a48-a47);
-  a47=(ARM3C8_REAL(2.)*a48);
-  a47=(a47*a43);
-  a49=(a49-a47);
-  a48=casadi_sq(a48);
-  a45=casadi_sq(a45);
-  a48=(a48+a45);
-  a48=ARM3C8_MATH(sqrt)(a48);
-  a48=(ARM3C8_REAL(2.)*a48);
-  a49=(a49/a48);
-  a49=(a49*a15);
-  a46=(a46+a49);
-  a49=ARM3C8_REAL(5.9999999999999998e-01);
-  a48=arg[1][1];
-  a42=(a42+a48);
-  a48=ARM3C8_SIN(a42);
-  a45=(a49*a48);
-  a47=(a44+a45);
-  a43=-ARM3C8_REAL(9.2000000000000004e-01);
-  a43=(a47-a43);
-  a50=(ARM3C8_REAL(2.)*a43);
-  a51=ARM3C8_COS(a42);
-  a49=(a49*a51);
-  a52=(a41+a49);
-  a53=(a50*a52);
-  a54=-ARM3C8_REAL(4.1999999999999998e-01);
-  a54=(a52-a54);
-  a55=(ARM3C8_REAL(2.)*a54);
-  a56=(a55*a47);
-  a53=(a53-a56);
-  a54=casadi_sq(a54);
-  a43=casadi_sq(a43);
-  a54=(a54+a43);
-  a54=ARM3C8_MATH(sqrt)(a54);
-  a54=(ARM3C8_REAL(2.)*a54);
-  a53=(a53/a54);
-  a53=(a53*a19);
-  a46=(a46+a53);
-  a53=ARM3C8_REAL(2.9999999999999999e-01);
-  a48=(a53*a48);
-  a44=(a44+a48);
-  a43=-ARM3C8_REAL(9.3000000000000005e-01);
-  a43=(a44-a43);
-  a56=(ARM3C8_REAL(2.)*a43);
-  a53=(a53*a51);
-  a41=(a41+a53);
-  a51=(a56*a41);
-  a57=ARM3C8_REAL(2.1800000000000002e+00);
-  a41=(a41-a57);
-  a57=(ARM3C8_REAL(2.)*a41);
-  a44=(a57*a44);
-  a51=(a51-a44);
-  a41=casadi_sq(a41);
-  a43=casadi_sq(a43);
-  a41=(a41+a43);
-  a41=ARM3C8_MATH(sqrt)(a41);
-  a41=(ARM3C8_REAL(2.)*a41);
-  a51=(a51/a41);
-  a51=(a51*a23);
-  a46=(a46+a51);
-  a51=-ARM3C8_REAL(1.0400000000000000e+00);
-  a51=(a47-a51);
-  a43=(ARM3C8_REAL(2.)*a51);
-  a44=(a43*a52);
-  a58=ARM3C8_REAL(1.3899999999999999e+00);
-  a58=(a52-a58);
-  a59=(ARM3C8_REAL(2.)*a58);
-  a60=(a59*a47);
-  a44=(a44-a60);
-  a58=casadi_sq(a58);
-  a51=casadi_sq(a51);
-  a58=(a58+a51);
-  a58=ARM3C8_MATH(sqrt)(a58);
-  a58=(ARM3C8_REAL(2.)*a58);
-  a44=(a44/a58);
-  a44=(a44*a27);
-  a46=(a46+a44);
-  a44=arg[1][2];
-  a42=(a42+a44);
-  a44=ARM3C8_SIN(a42);
-  a51=(a00*a44);
-  a60=(a47+a51);
-  a61=ARM3C8_REAL(2.3999999999999999e-01);
-  a61=(a60-a61);
-  a62=(ARM3C8_REAL(2.)*a61);
-  a42=ARM3C8_COS(a42);
-  a63=(a00*a42);
-  a64=(a52+a63);
-  a65=(a62*a64);
-  a66=-ARM3C8_REAL(9.4999999999999996e-01);
-  a66=(a64-a66);
-  a67=(ARM3C8_REAL(2.)*a66);
-  a68=(a67*a60);
-  a65=(a65-a68);
-  a66=casadi_sq(a66);
-  a61=casadi_sq(a61);
-  a66=(a66+a61);
-  a66=ARM3C8_MATH(sqrt)(a66);
-  a66=(ARM3C8_REAL(2.)*a66);
-  a65=(a65/a66);
-  a65=(a65*a31);
-  a46=(a46+a65);
-  a65=ARM3C8_REAL(6.6000000000000003e-01);
-  a65=(a60-a65);
-  a61=(ARM3C8_REAL(2.)*a65);
-  a68=(a61*a64);
-  a69=ARM3C8_REAL(2.4700000000000002e+00);
-  a64=(a64-a69);
-  a69=(ARM3C8_REAL(2.)*a64);
-  a60=(a69*a60);
-  a68=(a68-a60);
-  a64=casadi_sq(a64);
-  a65=casadi_sq(a65);
-  a64=(a64+a65);
-  a64=ARM3C8_MATH(sqrt)(a64);
-  a64=(ARM3C8_REAL(2.)*a64);
-  a68=(a68/a64);
-  a68=(a68*a35);
-  a46=(a46+a68);
-  a68=ARM3C8_REAL(2.5000000000000000e-01);
-  a44=(a68*a44);
-  a47=(a47+a44);
-  a65=ARM3C8_REAL(2.2799999999999998e+00);
-  a65=(a47-a65);
-  a60=(ARM3C8_REAL(2.)*a65);
-  a68=(a68*a42);
-  a52=(a52+a68);
-  a42=(a60*a52);
-  a70=ARM3C8_REAL(6.3000000000000000e-01);
-  a52=(a52-a70);
-  a70=(ARM3C8_REAL(2.)*a52);
-  a47=(a70*a47);
-  a42=(a42-a47);
-  a52=casadi_sq(a52);
-  a65=casadi_sq(a65);
-  a52=(a52+a65);
-  a52=ARM3C8_MATH(sqrt)(a52);
-  a52=(ARM3C8_REAL(2.)*a52);
-  a42=(a42/a52);
-  a42=(a42*a39);
-  a46=(a46+a42);
-  a42=casadi_fabs(a46);
-  a65=ARM3C8_REAL(9.9999999999999998e+37);
-  a42=(a42<=a65);
-  a46=(-a46);
-  a47=(a42?a46:0);
-  a71=(!a42);
-  a72=(a65<a46);
-  a73=-ARM3C8_REAL(9.9999999999999998e+37);
-  a46=(a46<a73);
-  a72=(a72-a46);
-  a72=(a65*a72);
-  a71=(a71?a72:0);
-  a47=(a47+a71);
-  res[1][0]=a47;
-  a50=(a50*a49);
-  a55=(a55*a45);
-  a50=(a50-a55);
-  a50=(a50/a54);
-  a50=(a50*a19);
-  a56=(a56*a53);
-  a57=(a57*a48);
-  a56=(a56-a57);
-  a56=(a56/a41);
-  a56=(a56*a23);
-  a50=(a50+a56);
-  a43=(a43*a49);
-  a59=(a59*a45);
-  a43=(a43-a59);
-  a43=(a43/a58);
-  a43=(a43*a27);
-  a50=(a50+a43);
-  a43=(a49+a63);
-  a58=(a62*a43);
-  a59=(a45+a51);
-  a56=(a67*a59);
-  a58=(a58-a56);
-  a58=(a58/a66);
-  a58=(a58*a31);
-  a50=(a50+a58);
-  a43=(a61*a43);
-  a59=(a69*a59);
-  a43=(a43-a59);
-  a43=(a43/a64);
-  a43=(a43*a35);
-  a50=(a50+a43);
-  a49=(a49+a68);
-  a49=(a60*a49);
-  a45=(a45+a44);
-  a45=(a70*a45);
-  a49=(a49-a45);
-  a49=(a49/a52);
-  a49=(a49*a39);
-  a50=(a50+a49);
-  a49=casadi_fabs(a50);
-  a49=(a49<=a65);
-  a50=(-a50);
-  a45=(a49?a50:0);
-  a43=(!a49);
-  a59=(a65<a50);
-  a50=(a50<a73);
-  a59=(a59-a50);
-  a59=(a65*a59);
-  a43=(a43?a59:0);
-  a45=(a45+a43);
-  res[1][1]=a45;
-  a62=(a62*a63);
-  a67=(a67*a51);
-  a62=(a62-a67);
-  a62=(a62/a66);
-  a62=(a62*a31);
-  a61=(a61*a63);
-  a69=(a69*a51);
-  a61=(a61-a69);
-  a61=(a61/a64);
-  a61=(a61*a35);
-  a62=(a62+a61);
-  a60=(a60*a68);
-  a70=(a70*a44);
-  a60=(a60-a70);
-  a60=(a60/a52);
-  a60=(a60*a39);
-  a62=(a62+a60);
-  a60=casadi_fabs(a62);
-  a60=(a60<=a65);
-  a62=(-a62);
-  a52=(a60?a62:0);
-  a70=(!a60);
-  a44=(a65<a62);
-  a62=(a62<a73);
-  a44=(a44-a62);
-  a44=(a65*a44);
-  a70=(a70?a44:0);
-  a52=(a52+a70);
-  res[1][2]=a52;
-  a52=arg[0][36];
-  a70=arg[0][37];
-  a44=(!a70);
-  a62=arg[0][38];
-  a68=(a44&&a62);
-  a61=(a52*a68);
-  a64=casadi_fabs(a02);
-  a64=(a64<=a65);
-  a69=casadi_fabs(a13);
-  a69=(a69<=a65);
-  a64=(a64*a69);
-  a69=casadi_fabs(a17);
-  a69=(a69<=a65);
-  a64=(a64*a69);
-  a69=casadi_fabs(a21);
-  a69=(a69<=a65);
-  a64=(a64*a69);
-  a69=casadi_fabs(a25);
-  a69=(a69<=a65);
-  a64=(a64*a69);
-  a69=casadi_fabs(a29);
-  a69=(a69<=a65);
-  a64=(a64*a69);
-  a69=casadi_fabs(a33);
-  a69=(a69<=a65);
-  a64=(a64*a69);
-  a69=casadi_fabs(a37);
-  a69=(a69<=a65);
-  a64=(a64*a69);
-  a12=casadi_fabs(a12);
-  a69=ARM3C8_REAL(1000000.);
-  a12=(a12<=a69);
-  a15=casadi_fabs(a15);
-  a15=(a15<=a69);
-  a12=(a12*a15);
-  a19=casadi_fabs(a19);
-  a19=(a19<=a69);
-  a12=(a12*a19);
-  a23=casadi_fabs(a23);
-  a23=(a23<=a69);
-  a12=(a12*a23);
-  a27=casadi_fabs(a27);
-  a27=(a27<=a69);
-  a12=(a12*a27);
-  a31=casadi_fabs(a31);
-  a31=(a31<=a69);
-  a12=(a12*a31);
-  a35=casadi_fabs(a35);
-  a35=(a35<=a69);
-  a12=(a12*a35);
-  a39=casadi_fabs(a39);
-  a39=(a39<=a69);
-  a12=(a12*a39);
-  a64=(a64*a12);
-  a42=(a42*a49);
-  a42=(a42*a60);
-  a64=(a64*a42);
-  a42=arg[0][26];
-  a60=casadi_fabs(a42);
-  a60=(a60<=a65);
-  a49=arg[0][27];
-  a12=casadi_fabs(a49);
-  a12=(a12<=a65);
-  a60=(a60*a12);
-  a12=arg[0][28];
-  a39=casadi_fabs(a12);
-  a39=(a39<=a65);
-  a60=(a60*a39);
-  a39=arg[0][29];
-  a35=casadi_fabs(a39);
-  a35=(a35<=a65);
-  a60=(a60*a35);
-  a35=arg[0][30];
-  a31=casadi_fabs(a35);
-  a31=(a31<=a65);
-  a60=(a60*a31);
-  a31=arg[5][1];
-  a31=(a00<a31);
-  a27=(!a31);
-  a23=arg[4][3];
-  a19=(a00*a23);
-  a15=casadi_sq(a42);
-  a51=casadi_sq(a49);
-  a15=(a15+a51);
-  a51=casadi_sq(a12);
-  a15=(a15+a51);
-  a51=casadi_sq(a39);
-  a15=(a15+a51);
-  a51=casadi_sq(a35);
-  a15=(a15+a51);
-  a15=(a19*a15);
-  a51=arg[4][2];
-  a69=(a69*a51);
-  a15=(a15<=a69);
-  a15=(a27||a15);
-  a60=(a60&&a15);
-  a64=(a64*a60);
-  a60=arg[3][0];
-  a15=arg[0][16];
-  a51=arg[0][21];
-  a51=(a08*a51);
-  a15=(a15+a51);
-  a15=(a60*a15);
-  a15=(a15/a23);
-  a42=(a42+a15);
-  a15=casadi_fabs(a42);
-  a15=(a15<=a65);
-  a51=arg[0][17];
-  a63=arg[0][22];
-  a63=(a08*a63);
-  a51=(a51+a63);
-  a51=(a60*a51);
-  a51=(a51/a23);
-  a49=(a49+a51);
-  a51=casadi_fabs(a49);
-  a51=(a51<=a65);
-  a15=(a15*a51);
-  a51=arg[0][18];
-  a63=arg[0][23];
-  a63=(a08*a63);
-  a51=(a51+a63);
-  a51=(a60*a51);
-  a51=(a51/a23);
-  a12=(a12+a51);
-  a51=casadi_fabs(a12);
-  a51=(a51<=a65);
-  a15=(a15*a51);
-  a51=arg[0][19];
-  a63=arg[0][24];
-  a63=(a08*a63);
-  a51=(a51+a63);
-  a51=(a60*a51);
-  a51=(a51/a23);
-  a39=(a39+a51);
-  a51=casadi_fabs(a39);
-  a51=(a51<=a65);
-  a15=(a15*a51);
-  a51=arg[0][20];
-  a63=arg[0][25];
-  a63=(a08*a63);
-  a51=(a51+a63);
-  a60=(a60*a51);
-  a60=(a60/a23);
-  a35=(a35+a60);
-  a60=casadi_fabs(a35);
-  a60=(a60<=a65);
-  a15=(a15*a60);
-  a60=casadi_sq(a42);
-  a51=casadi_sq(a49);
-  a60=(a60+a51);
-  a51=casadi_sq(a12);
-  a60=(a60+a51);
-  a51=casadi_sq(a39);
-  a60=(a60+a51);
-  a51=casadi_sq(a35);
-  a60=(a60+a51);
-  a60=(a19*a60);
-  a69=(a60<=a69);
-  a27=(a27||a69);
-  a15=(a15&&a27);
-  a64=(a64*a15);
-  a61=(a61*a64);
-  a15=(a61?a08:0);
-  a27=(!a61);
-  a69=casadi_fabs(a04);
-  a51=ARM3C8_REAL(1.0000000000000000e+30);
-  a69=(a69<=a51);
-  a69=(a69?a04:0);
-  a69=(a27?a69:0);
-  a15=(a15+a69);
-  res[2][0]=a15;
-  a15=arg[0][31];
-  a15=(a61?a15:0);
-  a69=arg[0][39];
-  a51=arg[2][0];
-  a63=casadi_sq(a51);
-  a66=arg[2][1];
-  a67=casadi_sq(a66);
-  a63=(a63+a67);
-  a67=arg[2][2];
-  a45=casadi_sq(a67);
-  a63=(a63+a45);
-  a45=arg[2][3];
-  a43=casadi_sq(a45);
-  a63=(a63+a43);
-  a43=arg[2][4];
-  a59=casadi_sq(a43);
-  a63=(a63+a59);
-  a19=(a19*a63);
-  a19=(a69?a19:0);
-  a19=(a69?a19:0);
-  a31=(a31?a19:0);
-  a31=(a27?a31:0);
-  a15=(a15+a31);
-  a31=casadi_fabs(a15);
-  a31=(a31<=a65);
-  a19=(a31?a15:0);
-  a31=(!a31);
-  a63=(a65<a15);
-  a15=(a15<a73);
-  a63=(a63-a15);
-  a63=(a65*a63);
-  a31=(a31?a63:0);
-  a19=(a19+a31);
-  res[3][0]=a19;
-  a19=arg[0][33];
-  a31=casadi_fabs(a19);
-  a31=(a31<=a65);
-  a63=(a31?a19:0);
-  a31=(!a31);
-  a15=(a65<a19);
-  a19=(a19<a73);
-  a15=(a15-a19);
-  a15=(a65*a15);
-  a31=(a31?a15:0);
-  a63=(a63+a31);
-  a63=(a61?a63:0);
-  res[4][0]=a63;
-  a63=arg[0][34];
-  a31=casadi_fabs(a63);
-  a31=(a31<=a65);
-  a15=(a31?a63:0);
-  a31=(!a31);
-  a19=(a65<a63);
-  a63=(a63<a73);
-  a19=(a19-a63);
-  a65=(a65*a19);
-  a31=(a31?a65:0);
-  a15=(a15+a31);
-  a15=(a61?a15:0);
-  res[5][0]=a15;
-  a01=(a61*a01);
-  a08=(a08!=a04);
-  a08=(a08||a06);
-  a08=(a01*a08);
-  a04=ARM3C8_REAL(1.);
-  a08=(a08?a04:0);
-  a01=(a01*a06);
-  a01=(a01||a03);
-  a06=ARM3C8_REAL(2.);
-  a01=(a01?a06:0);
-  a08=(a08+a01);
-  a01=(!a52);
-  a64=(!a64);
-  a68=(a68&&a64);
-  a01=(a01||a68);
-  a68=ARM3C8_REAL(4.);
-  a01=(a01?a68:0);
-  a08=(a08+a01);
-  a70=(a52&&a70);
-  a01=ARM3C8_REAL(8.);
-  a70=(a70?a01:0);
-  a08=(a08+a70);
-  a52=(a52*a44);
-  a62=(!a62);
-  a52=(a52*a62);
-  a62=ARM3C8_REAL(16.);
-  a52=(a52?a62:0);
-  a08=(a08+a52);
-  a52=(a11-a02);
-  a02=(a02-a07);
-  a52=casadi_fmax(a52,a02);
-  a02=ARM3C8_REAL(1.0000000000000001e-09);
-  a62=ARM3C8_REAL(9.9999999999999995e-07);
-  a07=(a07-a11);
-  a07=(a62*a07);
-  a07=casadi_fmin(a02,a07);
-  a07=(a52-a07);
-  a11=(a14-a13);
-  a13=(a13-a16);
-  a11=casadi_fmax(a11,a13);
-  a16=(a16-a14);
-  a16=(a62*a16);
-  a16=casadi_fmin(a02,a16);
-  a16=(a11-a16);
-  a07=casadi_fmax(a07,a16);
-  a16=(a18-a17);
-  a17=(a17-a20);
-  a16=casadi_fmax(a16,a17);
-  a20=(a20-a18);
-  a20=(a62*a20);
-  a20=casadi_fmin(a02,a20);
-  a20=(a16-a20);
-  a07=casadi_fmax(a07,a20);
-  a20=(a22-a21);
-  a21=(a21-a24);
-  a20=casadi_fmax(a20,a21);
-  a24=(a24-a22);
-  a24=(a62*a24);
-  a24=casadi_fmin(a02,a24);
-  a24=(a20-a24);
-  a07=casadi_fmax(a07,a24);
-  a24=(a26-a25);
-  a25=(a25-a28);
-  a24=casadi_fmax(a24,a25);
-  a28=(a28-a26);
-  a28=(a62*a28);
-  a28=casadi_fmin(a02,a28);
-  a28=(a24-a28);
-  a07=casadi_fmax(a07,a28);
-  a28=(a30-a29);
-  a29=(a29-a32);
-  a28=casadi_fmax(a28,a29);
-  a32=(a32-a30);
-  a32=(a62*a32);
-  a32=casadi_fmin(a02,a32);
-  a32=(a28-a32);
-  a07=casadi_fmax(a07,a32);
-  a32=(a34-a33);
-  a33=(a33-a36);
-  a32=casadi_fmax(a32,a33);
-  a36=(a36-a34);
-  a36=(a62*a36);
-  a36=casadi_fmin(a02,a36);
-  a36=(a32-a36);
-  a07=casadi_fmax(a07,a36);
-  a36=(a38-a37);
-  a37=(a37-a40);
-  a36=casadi_fmax(a36,a37);
-  a40=(a40-a38);
-  a62=(a62*a40);
-  a02=casadi_fmin(a02,a62);
-  a02=(a36-a02);
-  a07=casadi_fmax(a07,a02);
-  a07=(a03<a07);
-  a10=(a61*a10);
-  a52=casadi_fmax(a52,a11);
-  a52=casadi_fmax(a52,a16);
-  a52=casadi_fmax(a52,a20);
-  a52=casadi_fmax(a52,a24);
-  a52=casadi_fmax(a52,a28);
-  a52=casadi_fmax(a52,a32);
-  a52=casadi_fmax(a52,a36);
-  a52=(a03<a52);
-  a10=(a10*a52);
-  a05=(a09||a05);
-  a10=(a10*a05);
-  a05=(!a10);
-  a07=(a07&&a05);
-  a09=(a09&&a07);
-  a09=(a61&&a09);
-  a07=ARM3C8_REAL(32.);
-  a09=(a09?a07:0);
-  a08=(a08+a09);
-  a09=arg[0][35];
-  a09=(a61&&a09);
-  a07=ARM3C8_REAL(64.);
-  a09=(a09?a07:0);
-  a08=(a08+a09);
-  res[6][0]=a08;
-  a08=arg[4][21];
-  a00=(a00<a08);
-  a08=ARM3C8_REAL(1.0000000000000001e-30);
-  a09=(a08<a60);
-  a07=arg[0][32];
-  a03=casadi_fmax(a07,a03);
-  a60=casadi_fmax(a60,a08);
-  a60=(a03/a60);
-  a60=ARM3C8_MATH(sqrt)(a60);
-  a08=(a42*a60);
-  a08=(a09?a08:0);
-  a05=(!a09);
-  a03=(ARM3C8_REAL(2.)*a03);
-  a52=ARM3C8_REAL(5.);
-  a52=(a52*a23);
-  a03=(a03/a52);
-  a03=ARM3C8_MATH(sqrt)(a03);
-  a05=(a05?a03:0);
-  a08=(a08+a05);
-  a08=(a00?a08:0);
-  a03=(!a00);
-  a42=(a03?a42:0);
-  a08=(a08+a42);
-  a08=(a61?a08:0);
-  a51=(a69?a51:0);
-  a51=(a27?a51:0);
-  a08=(a08+a51);
-  res[7][0]=a08;
-  a08=(a49*a60);
-  a08=(a09?a08:0);
-  a08=(a08+a05);
-  a08=(a00?a08:0);
-  a49=(a03?a49:0);
-  a08=(a08+a49);
-  a08=(a61?a08:0);
-  a66=(a69?a66:0);
-  a66=(a27?a66:0);
-  a08=(a08+a66);
-  res[7][1]=a08;
-  a08=(a12*a60);
-  a08=(a09?a08:0);
-  a08=(a08+a05);
-  a08=(a00?a08:0);
-  a12=(a03?a12:0);
-  a08=(a08+a12);
-  a08=(a61?a08:0);
-  a67=(a69?a67:0);
-  a67=(a27?a67:0);
-  a08=(a08+a67);
-  res[7][2]=a08;
-  a08=(a39*a60);
-  a08=(a09?a08:0);
-  a08=(a08+a05);
-  a08=(a00?a08:0);
-  a39=(a03?a39:0);
-  a08=(a08+a39);
-  a08=(a61?a08:0);
-  a45=(a69?a45:0);
-  a45=(a27?a45:0);
-  a08=(a08+a45);
-  res[7][3]=a08;
-  a60=(a35*a60);
-  a09=(a09?a60:0);
-  a09=(a09+a05);
-  a00=(a00?a09:0);
-  a03=(a03?a35:0);
-  a00=(a00+a03);
-  a00=(a61?a00:0);
-  a69=(a69?a43:0);
-  a69=(a27?a69:0);
-  a00=(a00+a69);
-  res[7][4]=a00;
-  a61=(a61?a07:0);
-  a07=-ARM3C8_REAL(1.);
-  a27=(a27?a07:0);
-  a61=(a61+a27);
-  res[8][0]=a61;
-  res[9][0]=a10;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int arm3c8_pvfc_finish_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int arm3c8_pvfc_finish_raw_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void arm3c8_pvfc_finish_raw_release(int mem) {
-  (void)mem;
-}
-
-CASADI_SYMBOL_EXPORT void arm3c8_pvfc_finish_raw_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void arm3c8_pvfc_finish_raw_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_finish_raw_n_in(void) { return 9;}
-
-CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_finish_raw_n_out(void) { return 10;}
-
-CASADI_SYMBOL_EXPORT casadi_real arm3c8_pvfc_finish_raw_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_finish_raw_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "carry";
-    case 1: return "q";
-    case 2: return "qf";
-    case 3: return "h";
-    case 4: return "p";
-    case 5: return "p_ok";
-    case 6: return "gamma_mm";
-    case 7: return "gamma_box";
-    case 8: return "box_given";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_finish_raw_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "T";
-    case 1: return "tau";
-    case 2: return "gamma";
-    case 3: return "E_flywheel";
-    case 4: return "E_removed";
-    case 5: return "E_added";
-    case 6: return "status";
-    case 7: return "qf_next";
-    case 8: return "Ef_next";
-    case 9: return "need_distribution";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_finish_raw_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s6;
-    case 1: return casadi_s0;
-    case 2: return casadi_s1;
-    case 3: return casadi_s2;
-    case 4: return casadi_s4;
-    case 5: return casadi_s5;
-    case 6: return casadi_s2;
-    case 7: return casadi_s5;
-    case 8: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_finish_raw_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s3;
-    case 1: return casadi_s0;
-    case 2: return casadi_s2;
-    case 3: return casadi_s2;
-    case 4: return casadi_s2;
-    case 5: return casadi_s2;
-    case 6: return casadi_s2;
-    case 7: return casadi_s1;
-    case 8: return casadi_s2;
-    case 9: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int arm3c8_pvfc_finish_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 9;
-  if (sz_res) *sz_res = 10;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int arm3c8_pvfc_finish_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 9*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 10*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
 /* arm3c8_pvfc_safe_raw:(q[3],T_hold[8],p[30],status_in)->(T[8],tau[3],status) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -8106,7 +7110,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_safe_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_safe_raw_checkout(void) {
@@ -8188,7 +7192,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_safe_raw_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* arm3c8_pvfc_diagnostics_raw:(T_a[8],T_b[8],p[30],status,gamma_box[2])->(gamma_min,gamma_max,gamma_paper[2],gamma_ball[2]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -8695,7 +7699,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_diagnostics_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_diagnostics_raw_checkout(void) {
@@ -8781,7 +7785,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_diagnostics_raw_work_bytes(casadi_int *sz_a
 }
 
 /* arm3c8_pvfc_params_raw:(p[30])->(p_ok[2]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -9000,7 +8004,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_params_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_params_raw_checkout(void) {
@@ -9072,7 +8076,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_params_raw_work_bytes(casadi_int *sz_arg, c
 }
 
 /* arm3c8_pvfc_distribute_raw:(q[3],T_a[8],T_b[8],gamma,p[30],status_in,dist_tol)->(T[8],tau[3],status) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -12790,7 +11794,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_raw_checkout(void) {
@@ -12879,7 +11883,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_raw_work_bytes(casadi_int *sz_ar
 }
 
 /* arm3c8_pvfc_init_raw:(q[3],dq[3],p[30])->(qf[5],Ef,l_prev[8],U_prev,T_hold[8],h_prev,ready,status,E_aug) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -13435,7 +12439,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_init_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_init_raw_checkout(void) {
@@ -13527,7 +12531,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_init_raw_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* arm3c8_structure_matrix:(q[3])->(A[3x8,17nz]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
@@ -13870,7 +12874,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_structure_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_structure_matrix_checkout(void) {
@@ -13920,7 +12924,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_structure_matrix_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_structure_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -13942,7 +12946,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_structure_matrix_work_bytes(casadi_int *sz_arg, 
 }
 
 /* arm3c8_forward_kinematics:(q[3])->(x[2]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=ARM3C8_REAL(6.9999999999999996e-01);
@@ -13975,7 +12979,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_forward_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_forward_kinematics_checkout(void) {

@@ -6,23 +6,18 @@
 #include "arm3c8_casadi.h"
 
 /* Zero-length arrays are not C99: every work array gets one spare element. One set of work arrays serves
- * the step's kernels (params, law, interval, minimax, finish, distribute, safe), each called as the sample
- * requires. */
+ * the step's kernels (params, law, interval, minimax, distribute, safe), each called as the sample requires. */
 #define ARM3C8_MAX2(a, b) ((a) > (b) ? (a) : (b))
 #define ARM3C8_MAX3(a, b, c) ARM3C8_MAX2(ARM3C8_MAX2(a, b), c)
 #define ARM3C8_MAX4(a, b, c, d) ARM3C8_MAX2(ARM3C8_MAX3(a, b, c), d)
-#define ARM3C8_MAX7(a, b, c, d, e, f, g) ARM3C8_MAX2(ARM3C8_MAX4(a, b, c, d), ARM3C8_MAX3(e, f, g))
-#define ARM3C8_STEP_W (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_W, arm3c8_pvfc_minimax_raw_SZ_W, arm3c8_pvfc_interval_raw_SZ_W, arm3c8_pvfc_finish_raw_SZ_W, arm3c8_pvfc_safe_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W, arm3c8_pvfc_distribute_raw_SZ_W) + 1)
-#define ARM3C8_STEP_IW (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_IW, arm3c8_pvfc_minimax_raw_SZ_IW, arm3c8_pvfc_interval_raw_SZ_IW, arm3c8_pvfc_finish_raw_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW, arm3c8_pvfc_distribute_raw_SZ_IW) + 1)
-/* what the finish kernel reads of the law's terms */
-#define ARM3C8_NCARRY 42
+#define ARM3C8_MAX6(a, b, c, d, e, f) ARM3C8_MAX2(ARM3C8_MAX4(a, b, c, d), ARM3C8_MAX2(e, f))
+#define ARM3C8_STEP_W (ARM3C8_MAX6(arm3c8_pvfc_law_raw_SZ_W, arm3c8_pvfc_minimax_raw_SZ_W, arm3c8_pvfc_interval_raw_SZ_W, arm3c8_pvfc_safe_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W, arm3c8_pvfc_distribute_raw_SZ_W) + 1)
+#define ARM3C8_STEP_IW (ARM3C8_MAX6(arm3c8_pvfc_law_raw_SZ_IW, arm3c8_pvfc_minimax_raw_SZ_IW, arm3c8_pvfc_interval_raw_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW, arm3c8_pvfc_distribute_raw_SZ_IW) + 1)
 #define ARM3C8_LAW_ARG arm3c8_pvfc_law_raw_SZ_ARG
 #define ARM3C8_LAW_RES arm3c8_pvfc_law_raw_SZ_RES
 /* the rare kernels' pointer arrays: the step's own frame stays small */
 #define ARM3C8_RARE_ARG ARM3C8_MAX4(arm3c8_pvfc_minimax_raw_SZ_ARG, arm3c8_pvfc_interval_raw_SZ_ARG, arm3c8_pvfc_safe_raw_SZ_ARG, arm3c8_pvfc_distribute_raw_SZ_ARG)
 #define ARM3C8_RARE_RES ARM3C8_MAX4(arm3c8_pvfc_minimax_raw_SZ_RES, arm3c8_pvfc_interval_raw_SZ_RES, arm3c8_pvfc_safe_raw_SZ_RES, arm3c8_pvfc_distribute_raw_SZ_RES)
-#define ARM3C8_FINISH_ARG arm3c8_pvfc_finish_raw_SZ_ARG
-#define ARM3C8_FINISH_RES arm3c8_pvfc_finish_raw_SZ_RES
 #define ARM3C8_INIT_W (arm3c8_pvfc_init_raw_SZ_W + 1)
 #define ARM3C8_INIT_IW (arm3c8_pvfc_init_raw_SZ_IW + 1)
 #define ARM3C8_DIAG_W (ARM3C8_MAX2(arm3c8_pvfc_diagnostics_raw_SZ_W, arm3c8_pvfc_interval_raw_SZ_W) + 1)
@@ -193,7 +188,7 @@ static void arm3c8_law(const arm3c8_state *st, const casadi_real p[ARM3C8_NP],
                            const casadi_real gamma_box[2], casadi_real box_given,
                            arm3c8_output *out, arm3c8_next *nx, casadi_real *status_out,
                            casadi_real *need_out, casadi_real *need_box_out, casadi_real *need_dist_out,
-                           casadi_real *carry, casadi_int *iw, casadi_real *w) {
+                           casadi_int *iw, casadi_real *w) {
     casadi_real status = 0, need = 0, need_box = 0, need_dist = 0;
     const casadi_real dist_tol = ARM3C8_DIST_TOL;
     const casadi_real *arg[ARM3C8_LAW_ARG];
@@ -233,7 +228,6 @@ static void arm3c8_law(const arm3c8_state *st, const casadi_real p[ARM3C8_NP],
     res[16] = &need;
     res[17] = &need_box;
     res[18] = &need_dist;
-    res[19] = carry;
     arm3c8_pvfc_law_raw(arg, res, iw, w, 0);
     *status_out = status;
     *need_out = need;
@@ -241,45 +235,11 @@ static void arm3c8_law(const arm3c8_state *st, const casadi_real p[ARM3C8_NP],
     *need_dist_out = need_dist;
 }
 
-/* The finish kernel: gamma's choice with the interval or the minimax gamma, and what follows, from the law's
- * carry (the law does not run twice). */
-static void arm3c8_finish(const arm3c8_state *st, const casadi_real p[ARM3C8_NP],
-                              const arm3c8_real *q, casadi_real h, casadi_real gamma_mm,
-                              const casadi_real gamma_box[2], casadi_real box_given, const casadi_real *carry,
-                              arm3c8_output *out, arm3c8_next *nx, casadi_real *status_out,
-                              casadi_real *need_dist_out, casadi_int *iw, casadi_real *w) {
-    casadi_real status = 0, need_dist = 0;
-    const casadi_real *arg[ARM3C8_FINISH_ARG];
-    casadi_real *res[ARM3C8_FINISH_RES];
-    arg[0] = carry;
-    arg[1] = q;
-    arg[2] = st->qf;
-    arg[3] = &h;
-    arg[4] = p;
-    arg[5] = st->p_ok;
-    arg[6] = &gamma_mm;
-    arg[7] = gamma_box;
-    arg[8] = &box_given;
-    res[0] = out->T;
-    res[1] = out->tau;
-    res[2] = &out->gamma;
-    res[3] = &out->E_flywheel;
-    res[4] = &out->E_removed;
-    res[5] = &out->E_added;
-    res[6] = &status;
-    res[7] = nx->next_qf;
-    res[8] = &nx->next_Ef;
-    res[9] = &need_dist;
-    arm3c8_pvfc_finish_raw(arg, res, iw, w, 0);
-    *status_out = status;
-    *need_dist_out = need_dist;
-}
-
 unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
                                   const arm3c8_real q[ARM3C8_NQ], const arm3c8_real dq[ARM3C8_NQ],
                                   arm3c8_real h, arm3c8_output *out) {
     casadi_real status = 0, status_law = 0, need = 0, need_box = 0, need_dist = 0, gamma_mm = 0, w[ARM3C8_STEP_W];
-    casadi_real gamma_box[2] = {0, 0}, box_given = 0, carry[ARM3C8_NCARRY];
+    casadi_real gamma_box[2] = {0, 0}, box_given = 0;
     const casadi_real dist_tol = ARM3C8_DIST_TOL;
     const casadi_real *p;
     arm3c8_next nx;
@@ -293,7 +253,7 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     p = st->p_seen;
     /* the law, every sample */
     arm3c8_law(st, p, q, dq, (casadi_real)h, 0, gamma_box, 0, out, &nx, &status, &need, &need_box, &need_dist,
-                   carry, iw, w);
+                   iw, w);
     box_given = need_box;
     if (box_given > ARM3C8_REAL(0.5)) {
         /* adaptive mode over the whole null space, gamma_nominal outside the paper's line interval: gamma's
@@ -316,9 +276,9 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
         arm3c8_pvfc_minimax_raw(arg, res, iw, w, 0);
     }
     if (box_given > ARM3C8_REAL(0.5) || need > ARM3C8_REAL(0.5)) {
-        /* gamma's choice with them, and what follows */
-        arm3c8_finish(st, p, q, (casadi_real)h, gamma_mm, gamma_box, box_given, carry, out, &nx, &status,
-                          &need_dist, iw, w);
+        /* the law again, with them */
+        arm3c8_law(st, p, q, dq, (casadi_real)h, gamma_mm, gamma_box, box_given, out, &nx, &status, &need,
+                       &need_box, &need_dist, iw, w);
     }
     if (need_dist > ARM3C8_REAL(0.5)) {
         /* the line's tension leaves the box, a tension inside delivers the wrench: search the null space */

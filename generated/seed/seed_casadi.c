@@ -159,7 +159,6 @@ extern "C" {
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
-#define casadi_f10 CASADI_PREFIX(f10)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -177,7 +176,6 @@ extern "C" {
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_s5 CASADI_PREFIX(s5)
-#define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -238,13 +236,12 @@ static const casadi_int casadi_s1[3] = {4, 1, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {6, 1, 1};
 static const casadi_int casadi_s4[3] = {26, 1, 1};
-static const casadi_int casadi_s5[3] = {35, 1, 1};
-static const casadi_int casadi_s6[19] = 
+static const casadi_int casadi_s5[19] = 
   {2, 6, 0, 1, 2, 4, 6, 8,
   10, 0, 0, 0, 1, 0, 1, 0,
   1, 0, 1};
 
-/* seed_pvfc_law_raw:(q[2],dq[2],qf[4],Ef,l_prev[6],U_prev,T_hold[6],h_prev,ready,h,p[26],dist_tol,gamma_mm,gamma_box[2],box_given,p_ok[2])->(T[6],tau[2],gamma,E_aug,E_field,E_flywheel,E_removed,E_added,status,T_a[6],T_b[6],qf_next[4],Ef_next,l_next[6],U_next,h_next,need_minimax,need_interval,need_distribution,carry[35]) */
+/* seed_pvfc_law_raw:(q[2],dq[2],qf[4],Ef,l_prev[6],U_prev,T_hold[6],h_prev,ready,h,p[26],dist_tol,gamma_mm,gamma_box[2],box_given,p_ok[2])->(T[6],tau[2],gamma,E_aug,E_field,E_flywheel,E_removed,E_added,status,T_a[6],T_b[6],qf_next[4],Ef_next,l_next[6],U_next,h_next,need_minimax,need_interval,need_distribution) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -1205,86 +1202,86 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a151=arg[13][0];
   a151=(a149?a151:0);
   a153=(!a149);
-  a103=(a153?a104:0);
-  a151=(a151+a103);
+  a104=(a153?a104:0);
+  a151=(a151+a104);
   a151=casadi_fmax(a151,a035);
-  a103=arg[13][1];
-  a103=(a149?a103:0);
-  a150=(a153?a089:0);
-  a103=(a103+a150);
-  a150=(a151<=a103);
-  a040=(a040||a150);
+  a104=arg[13][1];
+  a104=(a149?a104:0);
+  a089=(a153?a089:0);
+  a104=(a104+a089);
+  a089=(a151<=a104);
+  a040=(a040||a089);
   a151=casadi_fmax(a061,a151);
-  a151=casadi_fmin(a151,a103);
+  a151=casadi_fmin(a151,a104);
   a151=(a040?a151:0);
-  a103=(!a040);
-  a150=arg[12][0];
-  a150=(a103?a150:0);
-  a151=(a151+a150);
+  a104=(!a040);
+  a089=arg[12][0];
+  a089=(a104?a089:0);
+  a151=(a151+a089);
   a151=(a143?a151:0);
   a060=(a060+a151);
   a060=(a001?a060:0);
   a151=(!a001);
-  a150=(a151?a061:0);
-  a060=(a060+a150);
+  a089=(a151?a061:0);
+  a060=(a060+a089);
   a098=(a060*a098);
   a098=(a004-a098);
-  a150=casadi_fmax(a098,a002);
-  a150=casadi_fmin(a150,a003);
-  a150=(a001?a150:0);
-  a140=(a151?a098:0);
-  a150=(a150+a140);
-  res[0][0]=a150;
+  a089=casadi_fmax(a098,a002);
+  a089=casadi_fmin(a089,a003);
+  a089=(a001?a089:0);
+  a103=(a151?a098:0);
+  a089=(a089+a103);
+  res[0][0]=a089;
   a109=(a060*a109);
   a109=(a070-a109);
-  a140=casadi_fmax(a109,a071);
-  a140=casadi_fmin(a140,a073);
-  a140=(a001?a140:0);
-  a144=(a151?a109:0);
-  a140=(a140+a144);
-  res[0][1]=a140;
+  a103=casadi_fmax(a109,a071);
+  a103=casadi_fmin(a103,a073);
+  a103=(a001?a103:0);
+  a150=(a151?a109:0);
+  a103=(a103+a150);
+  res[0][1]=a103;
   a116=(a060*a116);
   a116=(a037-a116);
-  a144=casadi_fmax(a116,a030);
-  a144=casadi_fmin(a144,a036);
-  a144=(a001?a144:0);
-  a146=(a151?a116:0);
-  a144=(a144+a146);
-  res[0][2]=a144;
+  a150=casadi_fmax(a116,a030);
+  a150=casadi_fmin(a150,a036);
+  a150=(a001?a150:0);
+  a140=(a151?a116:0);
+  a150=(a150+a140);
+  res[0][2]=a150;
   a125=(a060*a125);
   a125=(a041-a125);
-  a146=casadi_fmax(a125,a008);
-  a146=casadi_fmin(a146,a045);
-  a146=(a001?a146:0);
-  a148=(a151?a125:0);
-  a146=(a146+a148);
-  res[0][3]=a146;
+  a140=casadi_fmax(a125,a008);
+  a140=casadi_fmin(a140,a045);
+  a140=(a001?a140:0);
+  a144=(a151?a125:0);
+  a140=(a140+a144);
+  res[0][3]=a140;
   a134=(a060*a134);
   a134=(a033-a134);
-  a148=casadi_fmax(a134,a022);
-  a148=casadi_fmin(a148,a028);
-  a148=(a001?a148:0);
-  a141=(a151?a134:0);
-  a148=(a148+a141);
-  res[0][4]=a148;
+  a144=casadi_fmax(a134,a022);
+  a144=casadi_fmin(a144,a028);
+  a144=(a001?a144:0);
+  a146=(a151?a134:0);
+  a144=(a144+a146);
+  res[0][4]=a144;
   a012=(a060*a012);
   a012=(a101-a012);
-  a141=casadi_fmax(a012,a099);
-  a141=casadi_fmin(a141,a100);
-  a141=(a001?a141:0);
-  a145=(a151?a012:0);
-  a141=(a141+a145);
-  res[0][5]=a141;
-  a009=(a009*a150);
-  a074=(a074*a140);
+  a146=casadi_fmax(a012,a099);
+  a146=casadi_fmin(a146,a100);
+  a146=(a001?a146:0);
+  a148=(a151?a012:0);
+  a146=(a146+a148);
+  res[0][5]=a146;
+  a009=(a009*a089);
+  a074=(a074*a103);
   a009=(a009+a074);
-  a020=(a020*a144);
+  a020=(a020*a150);
   a009=(a009+a020);
-  a010=(a010*a146);
+  a010=(a010*a140);
   a009=(a009+a010);
-  a043=(a043*a148);
+  a043=(a043*a144);
   a009=(a009+a043);
-  a031=(a031*a141);
+  a031=(a031*a146);
   a009=(a009+a031);
   a031=casadi_fabs(a009);
   a031=(a031<=a064);
@@ -1299,12 +1296,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a010=(a010?a020:0);
   a043=(a043+a010);
   res[1][0]=a043;
-  a075=(a075*a144);
-  a077=(a077*a146);
+  a075=(a075*a150);
+  a077=(a077*a140);
   a075=(a075+a077);
-  a078=(a078*a148);
+  a078=(a078*a144);
   a075=(a075+a078);
-  a079=(a079*a141);
+  a079=(a079*a146);
   a075=(a075+a079);
   a079=casadi_fabs(a075);
   a079=(a079<=a064);
@@ -1409,24 +1406,24 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a015=casadi_fabs(a012);
   a015=(a015<=a064);
   a021=(a021*a015);
+  a089=casadi_fabs(a089);
+  a089=(a089<=a054);
+  a103=casadi_fabs(a103);
+  a103=(a103<=a054);
+  a089=(a089*a103);
   a150=casadi_fabs(a150);
   a150=(a150<=a054);
+  a089=(a089*a150);
   a140=casadi_fabs(a140);
   a140=(a140<=a054);
-  a150=(a150*a140);
+  a089=(a089*a140);
   a144=casadi_fabs(a144);
   a144=(a144<=a054);
-  a150=(a150*a144);
+  a089=(a089*a144);
   a146=casadi_fabs(a146);
   a146=(a146<=a054);
-  a150=(a150*a146);
-  a148=casadi_fabs(a148);
-  a148=(a148<=a054);
-  a150=(a150*a148);
-  a141=casadi_fabs(a141);
-  a141=(a141<=a054);
-  a150=(a150*a141);
-  a021=(a021*a150);
+  a089=(a089*a146);
+  a021=(a021*a089);
   a031=(a031*a079);
   a021=(a021*a031);
   a031=casadi_fabs(a056);
@@ -1441,16 +1438,16 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a079=(a079<=a064);
   a031=(a031*a079);
   a079=casadi_sq(a056);
-  a150=casadi_sq(a096);
-  a079=(a079+a150);
-  a150=casadi_sq(a097);
-  a079=(a079+a150);
-  a150=casadi_sq(a088);
-  a079=(a079+a150);
+  a089=casadi_sq(a096);
+  a079=(a079+a089);
+  a089=casadi_sq(a097);
+  a079=(a079+a089);
+  a089=casadi_sq(a088);
+  a079=(a079+a089);
   a079=(a082*a079);
-  a150=(a079<=a055);
-  a150=(a014||a150);
-  a031=(a031&&a150);
+  a089=(a079<=a055);
+  a089=(a014||a089);
+  a031=(a031&&a089);
   a021=(a021*a031);
   a039=(a039*a044);
   a080=(a050*a080);
@@ -1459,110 +1456,110 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a050=(a050*a007);
   a007=(a066*a044);
   a007=(a050-a007);
-  a047=(a060*a007);
-  a047=(a039+a047);
-  a047=(a078*a047);
-  a047=(a047/a026);
-  a047=(a056+a047);
-  a080=casadi_fabs(a047);
-  a080=(a080<=a064);
-  a031=(a057*a044);
+  a007=(a060*a007);
+  a007=(a039+a007);
+  a007=(a078*a007);
+  a007=(a007/a026);
+  a007=(a056+a007);
+  a047=casadi_fabs(a007);
+  a047=(a047<=a064);
+  a080=(a057*a044);
+  a080=(a050-a080);
+  a080=(a060*a080);
+  a080=(a039+a080);
+  a080=(a078*a080);
+  a080=(a080/a026);
+  a080=(a096+a080);
+  a031=casadi_fabs(a080);
+  a031=(a031<=a064);
+  a047=(a047*a031);
+  a031=(a059*a044);
   a031=(a050-a031);
-  a150=(a060*a031);
-  a150=(a039+a150);
-  a150=(a078*a150);
-  a150=(a150/a026);
-  a150=(a096+a150);
-  a141=casadi_fabs(a150);
-  a141=(a141<=a064);
-  a080=(a080*a141);
-  a141=(a059*a044);
-  a141=(a050-a141);
-  a054=(a060*a141);
-  a054=(a039+a054);
-  a054=(a078*a054);
-  a054=(a054/a026);
-  a054=(a097+a054);
-  a148=casadi_fabs(a054);
-  a148=(a148<=a064);
-  a080=(a080*a148);
+  a031=(a060*a031);
+  a031=(a039+a031);
+  a031=(a078*a031);
+  a031=(a031/a026);
+  a031=(a097+a031);
+  a089=casadi_fabs(a031);
+  a089=(a089<=a064);
+  a047=(a047*a089);
   a044=(a058*a044);
   a050=(a050-a044);
-  a044=(a060*a050);
-  a044=(a039+a044);
-  a044=(a078*a044);
-  a044=(a044/a026);
-  a044=(a088+a044);
-  a026=casadi_fabs(a044);
+  a050=(a060*a050);
+  a039=(a039+a050);
+  a039=(a078*a039);
+  a039=(a039/a026);
+  a039=(a088+a039);
+  a026=casadi_fabs(a039);
   a026=(a026<=a064);
-  a080=(a080*a026);
-  a026=casadi_sq(a047);
-  a148=casadi_sq(a150);
-  a026=(a026+a148);
-  a148=casadi_sq(a054);
-  a026=(a026+a148);
-  a148=casadi_sq(a044);
-  a026=(a026+a148);
+  a047=(a047*a026);
+  a026=casadi_sq(a007);
+  a050=casadi_sq(a080);
+  a026=(a026+a050);
+  a050=casadi_sq(a031);
+  a026=(a026+a050);
+  a050=casadi_sq(a039);
+  a026=(a026+a050);
   a082=(a082*a026);
   a055=(a082<=a055);
   a014=(a014||a055);
-  a080=(a080&&a014);
-  a021=(a021*a080);
+  a047=(a047&&a014);
+  a021=(a021*a047);
   a094=(a094*a021);
-  a080=(a094?a060:0);
+  a047=(a094?a060:0);
   a014=(!a094);
   a055=casadi_fabs(a061);
   a055=(a055<=a111);
   a055=(a055?a061:0);
   a055=(a014?a055:0);
-  a080=(a080+a055);
-  res[2][0]=a080;
-  a066=(a056*a066);
-  a038=(a038+a066);
-  a057=(a096*a057);
-  a038=(a038+a057);
-  a059=(a097*a059);
-  a038=(a038+a059);
-  a058=(a088*a058);
-  a038=(a038+a058);
+  a047=(a047+a055);
+  res[2][0]=a047;
+  a056=(a056*a066);
+  a038=(a038+a056);
+  a096=(a096*a057);
+  a038=(a038+a096);
+  a097=(a097*a059);
+  a038=(a038+a097);
+  a088=(a088*a058);
+  a038=(a038+a088);
   a038=(a000*a038);
-  a058=casadi_fabs(a038);
-  a058=(a058<=a064);
-  a059=(a058?a038:0);
-  a058=(!a058);
-  a057=(a064<a038);
+  a088=casadi_fabs(a038);
+  a088=(a088<=a064);
+  a058=(a088?a038:0);
+  a088=(!a088);
+  a097=(a064<a038);
   a038=(a038<a074);
-  a057=(a057-a038);
-  a057=(a064*a057);
-  a058=(a058?a057:0);
-  a059=(a059+a058);
-  res[3][0]=a059;
-  a059=casadi_fabs(a042);
-  a059=(a059<=a064);
-  a058=(a059?a042:0);
-  a059=(!a059);
-  a057=(a064<a042);
+  a097=(a097-a038);
+  a097=(a064*a097);
+  a088=(a088?a097:0);
+  a058=(a058+a088);
+  res[3][0]=a058;
+  a058=casadi_fabs(a042);
+  a058=(a058<=a064);
+  a088=(a058?a042:0);
+  a058=(!a058);
+  a097=(a064<a042);
   a042=(a042<a074);
-  a057=(a057-a042);
-  a057=(a064*a057);
-  a059=(a059?a057:0);
-  a058=(a058+a059);
-  res[4][0]=a058;
-  a058=(a094?a079:0);
+  a097=(a097-a042);
+  a097=(a064*a097);
+  a058=(a058?a097:0);
+  a088=(a088+a058);
+  res[4][0]=a088;
+  a088=(a094?a079:0);
   a084=(a034?a084:0);
   a084=(a034?a084:0);
   a032=(a032?a084:0);
   a032=(a014?a032:0);
-  a058=(a058+a032);
-  a032=casadi_fabs(a058);
+  a088=(a088+a032);
+  a032=casadi_fabs(a088);
   a032=(a032<=a064);
-  a084=(a032?a058:0);
+  a084=(a032?a088:0);
   a032=(!a032);
-  a059=(a064<a058);
-  a058=(a058<a074);
-  a059=(a059-a058);
-  a059=(a064*a059);
-  a032=(a032?a059:0);
+  a058=(a064<a088);
+  a088=(a088<a074);
+  a058=(a058-a088);
+  a058=(a064*a058);
+  a032=(a032?a058:0);
   a084=(a084+a032);
   res[5][0]=a084;
   a069=(a069-a091);
@@ -1570,11 +1567,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a084=(a084<=a064);
   a032=(a084?a069:0);
   a084=(!a084);
-  a059=(a064<a069);
-  a058=(a069<a074);
-  a059=(a059-a058);
-  a059=(a064*a059);
-  a084=(a084?a059:0);
+  a058=(a064<a069);
+  a069=(a069<a074);
+  a058=(a058-a069);
+  a058=(a064*a058);
+  a084=(a084?a058:0);
   a032=(a032+a084);
   a032=(a094?a032:0);
   res[6][0]=a032;
@@ -1582,20 +1579,20 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a032=(a032<=a064);
   a084=(a032?a092:0);
   a032=(!a032);
-  a059=(a064<a092);
-  a074=(a092<a074);
-  a059=(a059-a074);
-  a059=(a064*a059);
-  a032=(a032?a059:0);
+  a058=(a064<a092);
+  a092=(a092<a074);
+  a058=(a058-a092);
+  a058=(a064*a058);
+  a032=(a032?a058:0);
   a084=(a084+a032);
   a084=(a094?a084:0);
   res[7][0]=a084;
   a084=(a094*a001);
   a060=(a060!=a061);
-  a060=(a060||a103);
+  a060=(a060||a104);
   a060=(a084*a060);
   a060=(a060?a106:0);
-  a084=(a084*a103);
+  a084=(a084*a104);
   a084=(a084||a035);
   a084=(a084?a005:0);
   a060=(a060+a084);
@@ -1605,15 +1602,15 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a084=(a084||a021);
   a084=(a084?a048:0);
   a060=(a060+a084);
-  a084=(a006&&a102);
-  a048=SEED_REAL(8.);
-  a084=(a084?a048:0);
-  a060=(a060+a084);
+  a102=(a006&&a102);
+  a084=SEED_REAL(8.);
+  a102=(a102?a084:0);
+  a060=(a060+a102);
   a018=(a006*a018);
-  a084=(!a046);
-  a018=(a018*a084);
-  a084=SEED_REAL(16.);
-  a018=(a018?a084:0);
+  a046=(!a046);
+  a018=(a018*a046);
+  a046=SEED_REAL(16.);
+  a018=(a018?a046:0);
   a060=(a060+a018);
   a018=(a002-a098);
   a098=(a098-a003);
@@ -1686,10 +1683,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029<a090);
   a063=(a063&&a029);
   a053=(a053||a063);
-  a063=(a094&&a053);
-  a029=SEED_REAL(64.);
-  a063=(a063?a029:0);
-  a060=(a060+a063);
+  a053=(a094&&a053);
+  a063=SEED_REAL(64.);
+  a053=(a053?a063:0);
+  a060=(a060+a053);
   res[8][0]=a060;
   a060=casadi_fabs(a004);
   a060=(a060<=a064);
@@ -1741,59 +1738,59 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a082=casadi_fmax(a082,a081);
   a082=(a095/a082);
   a082=SEED_MATH(sqrt)(a082);
-  a081=(a047*a082);
+  a081=(a007*a082);
   a081=(a027?a081:0);
-  a091=(!a027);
+  a079=(!a027);
   a095=(SEED_REAL(2.)*a095);
   a095=(a095/a049);
   a095=SEED_MATH(sqrt)(a095);
-  a091=(a091?a095:0);
-  a081=(a081+a091);
+  a079=(a079?a095:0);
+  a081=(a081+a079);
   a081=(a051?a081:0);
   a095=(!a051);
-  a047=(a095?a047:0);
-  a081=(a081+a047);
+  a007=(a095?a007:0);
+  a081=(a081+a007);
   a081=(a094?a081:0);
   a083=(a034?a083:0);
   a083=(a014?a083:0);
   a081=(a081+a083);
   res[11][0]=a081;
-  a081=(a150*a082);
+  a081=(a080*a082);
   a081=(a027?a081:0);
-  a081=(a081+a091);
+  a081=(a081+a079);
   a081=(a051?a081:0);
-  a150=(a095?a150:0);
-  a081=(a081+a150);
+  a080=(a095?a080:0);
+  a081=(a081+a080);
   a081=(a094?a081:0);
   a085=(a034?a085:0);
   a085=(a014?a085:0);
   a081=(a081+a085);
   res[11][1]=a081;
-  a081=(a054*a082);
+  a081=(a031*a082);
   a081=(a027?a081:0);
-  a081=(a081+a091);
+  a081=(a081+a079);
   a081=(a051?a081:0);
-  a054=(a095?a054:0);
-  a081=(a081+a054);
+  a031=(a095?a031:0);
+  a081=(a081+a031);
   a081=(a094?a081:0);
   a086=(a034?a086:0);
   a086=(a014?a086:0);
   a081=(a081+a086);
   res[11][2]=a081;
-  a082=(a044*a082);
+  a082=(a039*a082);
   a027=(a027?a082:0);
-  a027=(a027+a091);
+  a027=(a027+a079);
   a051=(a051?a027:0);
-  a095=(a095?a044:0);
+  a095=(a095?a039:0);
   a051=(a051+a095);
   a051=(a094?a051:0);
-  a087=(a034?a087:0);
-  a087=(a014?a087:0);
-  a051=(a051+a087);
+  a034=(a034?a087:0);
+  a034=(a014?a034:0);
+  a051=(a051+a034);
   res[11][3]=a051;
   a094=(a094?a062:0);
-  a051=-SEED_REAL(1.);
-  a014=(a014?a051:0);
+  a062=-SEED_REAL(1.);
+  a014=(a014?a062:0);
   a094=(a094+a014);
   res[12][0]=a094;
   a094=(a011<=a064);
@@ -1820,7 +1817,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=(a001*a006);
   a001=(a001*a093);
   a153=(a001*a153);
-  a153=(a153*a103);
+  a153=(a153*a104);
   res[16][0]=a153;
   a001=(a001*a149);
   a001=(a001*a143);
@@ -1830,41 +1827,6 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=(a001*a000);
   res[17][0]=a001;
   res[18][0]=a098;
-  res[19][0]=a004;
-  res[19][1]=a070;
-  res[19][2]=a037;
-  res[19][3]=a041;
-  res[19][4]=a033;
-  res[19][5]=a101;
-  res[19][6]=a019;
-  res[19][7]=a115;
-  res[19][8]=a124;
-  res[19][9]=a133;
-  res[19][10]=a142;
-  res[19][11]=a025;
-  res[19][12]=a039;
-  res[19][13]=a039;
-  res[19][14]=a039;
-  res[19][15]=a039;
-  res[19][16]=a007;
-  res[19][17]=a031;
-  res[19][18]=a141;
-  res[19][19]=a050;
-  res[19][20]=a056;
-  res[19][21]=a096;
-  res[19][22]=a097;
-  res[19][23]=a088;
-  res[19][24]=a079;
-  res[19][25]=a062;
-  res[19][26]=a069;
-  res[19][27]=a092;
-  res[19][28]=a053;
-  res[19][29]=a006;
-  res[19][30]=a102;
-  res[19][31]=a046;
-  res[19][32]=a034;
-  res[19][33]=a104;
-  res[19][34]=a089;
   return 0;
 }
 
@@ -1888,7 +1850,7 @@ CASADI_SYMBOL_EXPORT void seed_pvfc_law_raw_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_law_raw_n_in(void) { return 16;}
 
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_law_raw_n_out(void) { return 20;}
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_law_raw_n_out(void) { return 19;}
 
 CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_law_raw_default_in(casadi_int i) {
   switch (i) {
@@ -1941,7 +1903,6 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_law_raw_name_out(casadi_int i) {
     case 16: return "need_minimax";
     case 17: return "need_interval";
     case 18: return "need_distribution";
-    case 19: return "carry";
     default: return 0;
   }
 }
@@ -1989,14 +1950,13 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_law_raw_sparsity_out(casadi_int
     case 16: return casadi_s2;
     case 17: return casadi_s2;
     case 18: return casadi_s2;
-    case 19: return casadi_s5;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_law_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 16;
-  if (sz_res) *sz_res = 20;
+  if (sz_res) *sz_res = 19;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -2004,7 +1964,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_law_raw_work(casadi_int *sz_arg, casadi_int* 
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_law_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 16*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 20*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 19*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
@@ -3201,772 +3161,8 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_interval_raw_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* seed_pvfc_finish_raw:(carry[35],q[2],qf[4],h,p[26],p_ok[2],gamma_mm,gamma_box[2],box_given)->(T[6],tau[2],gamma,E_flywheel,E_removed,E_added,status,qf_next[4],Ef_next,need_distribution) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57;
-  a00=SEED_REAL(5.0000000000000000e-01);
-  a01=arg[4][1];
-  a01=(a00<a01);
-  a02=arg[0][0];
-  a03=SEED_REAL(0.);
-  a04=arg[4][0];
-  a05=(a03<=a04);
-  a06=arg[0][33];
-  a07=(a06<=a04);
-  a05=(a05*a07);
-  a07=arg[0][34];
-  a08=(a04<=a07);
-  a05=(a05*a08);
-  a08=(a05?a04:0);
-  a09=(!a05);
-  a10=arg[4][20];
-  a10=(a00<a10);
-  a11=arg[7][0];
-  a11=(a10?a11:0);
-  a12=(!a10);
-  a06=(a12?a06:0);
-  a11=(a11+a06);
-  a11=casadi_fmax(a11,a03);
-  a06=arg[7][1];
-  a06=(a10?a06:0);
-  a12=(a12?a07:0);
-  a06=(a06+a12);
-  a12=(a11<=a06);
-  a05=(a05||a12);
-  a11=casadi_fmax(a04,a11);
-  a11=casadi_fmin(a11,a06);
-  a11=(a05?a11:0);
-  a06=(!a05);
-  a12=arg[6][0];
-  a12=(a06?a12:0);
-  a11=(a11+a12);
-  a09=(a09?a11:0);
-  a08=(a08+a09);
-  a08=(a01?a08:0);
-  a09=(!a01);
-  a11=(a09?a04:0);
-  a08=(a08+a11);
-  a11=arg[0][6];
-  a11=(a08*a11);
-  a02=(a02+a11);
-  a11=arg[4][4];
-  a12=casadi_fmax(a02,a11);
-  a07=arg[4][10];
-  a12=casadi_fmin(a12,a07);
-  a12=(a01?a12:0);
-  a13=(a09?a02:0);
-  a12=(a12+a13);
-  res[0][0]=a12;
-  a13=arg[0][1];
-  a14=arg[0][7];
-  a14=(a08*a14);
-  a13=(a13+a14);
-  a14=arg[4][5];
-  a15=casadi_fmax(a13,a14);
-  a16=arg[4][11];
-  a15=casadi_fmin(a15,a16);
-  a15=(a01?a15:0);
-  a17=(a09?a13:0);
-  a15=(a15+a17);
-  res[0][1]=a15;
-  a17=arg[0][2];
-  a18=arg[0][8];
-  a18=(a08*a18);
-  a17=(a17+a18);
-  a18=arg[4][6];
-  a19=casadi_fmax(a17,a18);
-  a20=arg[4][12];
-  a19=casadi_fmin(a19,a20);
-  a19=(a01?a19:0);
-  a21=(a09?a17:0);
-  a19=(a19+a21);
-  res[0][2]=a19;
-  a21=arg[0][3];
-  a22=arg[0][9];
-  a22=(a08*a22);
-  a21=(a21+a22);
-  a22=arg[4][7];
-  a23=casadi_fmax(a21,a22);
-  a24=arg[4][13];
-  a23=casadi_fmin(a23,a24);
-  a23=(a01?a23:0);
-  a25=(a09?a21:0);
-  a23=(a23+a25);
-  res[0][3]=a23;
-  a25=arg[0][4];
-  a26=arg[0][10];
-  a26=(a08*a26);
-  a25=(a25+a26);
-  a26=arg[4][8];
-  a27=casadi_fmax(a25,a26);
-  a28=arg[4][14];
-  a27=casadi_fmin(a27,a28);
-  a27=(a01?a27:0);
-  a29=(a09?a25:0);
-  a27=(a27+a29);
-  res[0][4]=a27;
-  a29=arg[0][5];
-  a30=arg[0][11];
-  a30=(a08*a30);
-  a29=(a29+a30);
-  a30=arg[4][9];
-  a31=casadi_fmax(a29,a30);
-  a32=arg[4][15];
-  a31=casadi_fmin(a31,a32);
-  a31=(a01?a31:0);
-  a33=(a09?a29:0);
-  a31=(a31+a33);
-  res[0][5]=a31;
-  a33=arg[1][0];
-  a34=SEED_SIN(a33);
-  a35=SEED_REAL(1.3999999999999999e+00);
-  a35=(a34-a35);
-  a36=(SEED_REAL(2.)*a35);
-  a37=SEED_COS(a33);
-  a36=(a36*a37);
-  a38=SEED_REAL(4.0000000000000002e-01);
-  a38=(a37-a38);
-  a39=(SEED_REAL(2.)*a38);
-  a39=(a39*a34);
-  a36=(a36-a39);
-  a38=casadi_sq(a38);
-  a35=casadi_sq(a35);
-  a38=(a38+a35);
-  a38=SEED_MATH(sqrt)(a38);
-  a38=(SEED_REAL(2.)*a38);
-  a36=(a36/a38);
-  a36=(a36*a12);
-  a38=SEED_REAL(5.5000000000000004e-01);
-  a35=(a38*a34);
-  a39=-SEED_REAL(2.1499999999999999e+00);
-  a39=(a35-a39);
-  a40=(SEED_REAL(2.)*a39);
-  a41=(a38*a37);
-  a40=(a40*a41);
-  a42=SEED_REAL(4.5000000000000001e-01);
-  a41=(a41-a42);
-  a42=(SEED_REAL(2.)*a41);
-  a42=(a42*a35);
-  a40=(a40-a42);
-  a41=casadi_sq(a41);
-  a39=casadi_sq(a39);
-  a41=(a41+a39);
-  a41=SEED_MATH(sqrt)(a41);
-  a41=(SEED_REAL(2.)*a41);
-  a40=(a40/a41);
-  a40=(a40*a15);
-  a36=(a36+a40);
-  a40=arg[1][1];
-  a33=(a33+a40);
-  a40=SEED_SIN(a33);
-  a41=(a00*a40);
-  a39=(a34+a41);
-  a42=-SEED_REAL(2.0499999999999998e+00);
-  a42=(a39-a42);
-  a35=(SEED_REAL(2.)*a42);
-  a33=SEED_COS(a33);
-  a43=(a00*a33);
-  a44=(a37+a43);
-  a45=(a35*a44);
-  a46=-SEED_REAL(3.4999999999999998e-01);
-  a44=(a44-a46);
-  a46=(SEED_REAL(2.)*a44);
-  a39=(a46*a39);
-  a45=(a45-a39);
-  a44=casadi_sq(a44);
-  a42=casadi_sq(a42);
-  a44=(a44+a42);
-  a44=SEED_MATH(sqrt)(a44);
-  a44=(SEED_REAL(2.)*a44);
-  a45=(a45/a44);
-  a45=(a45*a19);
-  a36=(a36+a45);
-  a45=(a38*a40);
-  a42=(a34+a45);
-  a39=SEED_REAL(2.2000000000000002e+00);
-  a39=(a42-a39);
-  a47=(SEED_REAL(2.)*a39);
-  a38=(a38*a33);
-  a48=(a37+a38);
-  a49=(a47*a48);
-  a50=SEED_REAL(1.1499999999999999e+00);
-  a48=(a48-a50);
-  a50=(SEED_REAL(2.)*a48);
-  a42=(a50*a42);
-  a49=(a49-a42);
-  a48=casadi_sq(a48);
-  a39=casadi_sq(a39);
-  a48=(a48+a39);
-  a48=SEED_MATH(sqrt)(a48);
-  a48=(SEED_REAL(2.)*a48);
-  a49=(a49/a48);
-  a49=(a49*a23);
-  a36=(a36+a49);
-  a34=(a34+a40);
-  a49=SEED_REAL(6.5000000000000002e-01);
-  a49=(a34-a49);
-  a39=(SEED_REAL(2.)*a49);
-  a37=(a37+a33);
-  a42=(a39*a37);
-  a51=SEED_REAL(3.6000000000000001e+00);
-  a51=(a37-a51);
-  a52=(SEED_REAL(2.)*a51);
-  a53=(a52*a34);
-  a42=(a42-a53);
-  a51=casadi_sq(a51);
-  a49=casadi_sq(a49);
-  a51=(a51+a49);
-  a51=SEED_MATH(sqrt)(a51);
-  a51=(SEED_REAL(2.)*a51);
-  a42=(a42/a51);
-  a42=(a42*a27);
-  a36=(a36+a42);
-  a42=-SEED_REAL(4.5000000000000001e-01);
-  a42=(a34-a42);
-  a49=(SEED_REAL(2.)*a42);
-  a53=(a49*a37);
-  a54=-SEED_REAL(2.2000000000000002e+00);
-  a37=(a37-a54);
-  a54=(SEED_REAL(2.)*a37);
-  a34=(a54*a34);
-  a53=(a53-a34);
-  a37=casadi_sq(a37);
-  a42=casadi_sq(a42);
-  a37=(a37+a42);
-  a37=SEED_MATH(sqrt)(a37);
-  a37=(SEED_REAL(2.)*a37);
-  a53=(a53/a37);
-  a53=(a53*a31);
-  a36=(a36+a53);
-  a53=casadi_fabs(a36);
-  a42=SEED_REAL(9.9999999999999998e+37);
-  a53=(a53<=a42);
-  a36=(-a36);
-  a34=(a53?a36:0);
-  a55=(!a53);
-  a56=(a42<a36);
-  a57=-SEED_REAL(9.9999999999999998e+37);
-  a36=(a36<a57);
-  a56=(a56-a36);
-  a56=(a42*a56);
-  a55=(a55?a56:0);
-  a34=(a34+a55);
-  res[1][0]=a34;
-  a35=(a35*a43);
-  a46=(a46*a41);
-  a35=(a35-a46);
-  a35=(a35/a44);
-  a35=(a35*a19);
-  a47=(a47*a38);
-  a50=(a50*a45);
-  a47=(a47-a50);
-  a47=(a47/a48);
-  a47=(a47*a23);
-  a35=(a35+a47);
-  a39=(a39*a33);
-  a52=(a52*a40);
-  a39=(a39-a52);
-  a39=(a39/a51);
-  a39=(a39*a27);
-  a35=(a35+a39);
-  a49=(a49*a33);
-  a54=(a54*a40);
-  a49=(a49-a54);
-  a49=(a49/a37);
-  a49=(a49*a31);
-  a35=(a35+a49);
-  a49=casadi_fabs(a35);
-  a49=(a49<=a42);
-  a35=(-a35);
-  a37=(a49?a35:0);
-  a54=(!a49);
-  a40=(a42<a35);
-  a35=(a35<a57);
-  a40=(a40-a35);
-  a40=(a42*a40);
-  a54=(a54?a40:0);
-  a37=(a37+a54);
-  res[1][1]=a37;
-  a37=arg[0][29];
-  a54=arg[0][30];
-  a40=(!a54);
-  a35=arg[0][31];
-  a33=(a40&&a35);
-  a39=(a37*a33);
-  a51=casadi_fabs(a02);
-  a51=(a51<=a42);
-  a52=casadi_fabs(a13);
-  a52=(a52<=a42);
-  a51=(a51*a52);
-  a52=casadi_fabs(a17);
-  a52=(a52<=a42);
-  a51=(a51*a52);
-  a52=casadi_fabs(a21);
-  a52=(a52<=a42);
-  a51=(a51*a52);
-  a52=casadi_fabs(a25);
-  a52=(a52<=a42);
-  a51=(a51*a52);
-  a52=casadi_fabs(a29);
-  a52=(a52<=a42);
-  a51=(a51*a52);
-  a12=casadi_fabs(a12);
-  a52=SEED_REAL(1000000.);
-  a12=(a12<=a52);
-  a15=casadi_fabs(a15);
-  a15=(a15<=a52);
-  a12=(a12*a15);
-  a19=casadi_fabs(a19);
-  a19=(a19<=a52);
-  a12=(a12*a19);
-  a23=casadi_fabs(a23);
-  a23=(a23<=a52);
-  a12=(a12*a23);
-  a27=casadi_fabs(a27);
-  a27=(a27<=a52);
-  a12=(a12*a27);
-  a31=casadi_fabs(a31);
-  a31=(a31<=a52);
-  a12=(a12*a31);
-  a51=(a51*a12);
-  a53=(a53*a49);
-  a51=(a51*a53);
-  a53=arg[0][20];
-  a49=casadi_fabs(a53);
-  a49=(a49<=a42);
-  a12=arg[0][21];
-  a31=casadi_fabs(a12);
-  a31=(a31<=a42);
-  a49=(a49*a31);
-  a31=arg[0][22];
-  a27=casadi_fabs(a31);
-  a27=(a27<=a42);
-  a49=(a49*a27);
-  a27=arg[0][23];
-  a23=casadi_fabs(a27);
-  a23=(a23<=a42);
-  a49=(a49*a23);
-  a23=arg[5][1];
-  a23=(a00<a23);
-  a19=(!a23);
-  a15=arg[4][3];
-  a47=(a00*a15);
-  a48=casadi_sq(a53);
-  a50=casadi_sq(a12);
-  a48=(a48+a50);
-  a50=casadi_sq(a31);
-  a48=(a48+a50);
-  a50=casadi_sq(a27);
-  a48=(a48+a50);
-  a48=(a47*a48);
-  a50=arg[4][2];
-  a52=(a52*a50);
-  a48=(a48<=a52);
-  a48=(a19||a48);
-  a49=(a49&&a48);
-  a51=(a51*a49);
-  a49=arg[3][0];
-  a48=arg[0][12];
-  a50=arg[0][16];
-  a50=(a08*a50);
-  a48=(a48+a50);
-  a48=(a49*a48);
-  a48=(a48/a15);
-  a53=(a53+a48);
-  a48=casadi_fabs(a53);
-  a48=(a48<=a42);
-  a50=arg[0][13];
-  a45=arg[0][17];
-  a45=(a08*a45);
-  a50=(a50+a45);
-  a50=(a49*a50);
-  a50=(a50/a15);
-  a12=(a12+a50);
-  a50=casadi_fabs(a12);
-  a50=(a50<=a42);
-  a48=(a48*a50);
-  a50=arg[0][14];
-  a45=arg[0][18];
-  a45=(a08*a45);
-  a50=(a50+a45);
-  a50=(a49*a50);
-  a50=(a50/a15);
-  a31=(a31+a50);
-  a50=casadi_fabs(a31);
-  a50=(a50<=a42);
-  a48=(a48*a50);
-  a50=arg[0][15];
-  a45=arg[0][19];
-  a45=(a08*a45);
-  a50=(a50+a45);
-  a49=(a49*a50);
-  a49=(a49/a15);
-  a27=(a27+a49);
-  a49=casadi_fabs(a27);
-  a49=(a49<=a42);
-  a48=(a48*a49);
-  a49=casadi_sq(a53);
-  a50=casadi_sq(a12);
-  a49=(a49+a50);
-  a50=casadi_sq(a31);
-  a49=(a49+a50);
-  a50=casadi_sq(a27);
-  a49=(a49+a50);
-  a49=(a47*a49);
-  a52=(a49<=a52);
-  a19=(a19||a52);
-  a48=(a48&&a19);
-  a51=(a51*a48);
-  a39=(a39*a51);
-  a48=(a39?a08:0);
-  a19=(!a39);
-  a52=casadi_fabs(a04);
-  a50=SEED_REAL(1.0000000000000000e+30);
-  a52=(a52<=a50);
-  a52=(a52?a04:0);
-  a52=(a19?a52:0);
-  a48=(a48+a52);
-  res[2][0]=a48;
-  a48=arg[0][24];
-  a48=(a39?a48:0);
-  a52=arg[0][32];
-  a50=arg[2][0];
-  a45=casadi_sq(a50);
-  a38=arg[2][1];
-  a44=casadi_sq(a38);
-  a45=(a45+a44);
-  a44=arg[2][2];
-  a46=casadi_sq(a44);
-  a45=(a45+a46);
-  a46=arg[2][3];
-  a41=casadi_sq(a46);
-  a45=(a45+a41);
-  a47=(a47*a45);
-  a47=(a52?a47:0);
-  a47=(a52?a47:0);
-  a23=(a23?a47:0);
-  a23=(a19?a23:0);
-  a48=(a48+a23);
-  a23=casadi_fabs(a48);
-  a23=(a23<=a42);
-  a47=(a23?a48:0);
-  a23=(!a23);
-  a45=(a42<a48);
-  a48=(a48<a57);
-  a45=(a45-a48);
-  a45=(a42*a45);
-  a23=(a23?a45:0);
-  a47=(a47+a23);
-  res[3][0]=a47;
-  a47=arg[0][26];
-  a23=casadi_fabs(a47);
-  a23=(a23<=a42);
-  a45=(a23?a47:0);
-  a23=(!a23);
-  a48=(a42<a47);
-  a47=(a47<a57);
-  a48=(a48-a47);
-  a48=(a42*a48);
-  a23=(a23?a48:0);
-  a45=(a45+a23);
-  a45=(a39?a45:0);
-  res[4][0]=a45;
-  a45=arg[0][27];
-  a23=casadi_fabs(a45);
-  a23=(a23<=a42);
-  a48=(a23?a45:0);
-  a23=(!a23);
-  a47=(a42<a45);
-  a45=(a45<a57);
-  a47=(a47-a45);
-  a42=(a42*a47);
-  a23=(a23?a42:0);
-  a48=(a48+a23);
-  a48=(a39?a48:0);
-  res[5][0]=a48;
-  a01=(a39*a01);
-  a08=(a08!=a04);
-  a08=(a08||a06);
-  a08=(a01*a08);
-  a04=SEED_REAL(1.);
-  a08=(a08?a04:0);
-  a01=(a01*a06);
-  a01=(a01||a03);
-  a06=SEED_REAL(2.);
-  a01=(a01?a06:0);
-  a08=(a08+a01);
-  a01=(!a37);
-  a51=(!a51);
-  a33=(a33&&a51);
-  a01=(a01||a33);
-  a33=SEED_REAL(4.);
-  a01=(a01?a33:0);
-  a08=(a08+a01);
-  a54=(a37&&a54);
-  a01=SEED_REAL(8.);
-  a54=(a54?a01:0);
-  a08=(a08+a54);
-  a37=(a37*a40);
-  a35=(!a35);
-  a37=(a37*a35);
-  a35=SEED_REAL(16.);
-  a37=(a37?a35:0);
-  a08=(a08+a37);
-  a37=(a11-a02);
-  a02=(a02-a07);
-  a37=casadi_fmax(a37,a02);
-  a02=SEED_REAL(1.0000000000000001e-09);
-  a35=SEED_REAL(9.9999999999999995e-07);
-  a07=(a07-a11);
-  a07=(a35*a07);
-  a07=casadi_fmin(a02,a07);
-  a07=(a37-a07);
-  a11=(a14-a13);
-  a13=(a13-a16);
-  a11=casadi_fmax(a11,a13);
-  a16=(a16-a14);
-  a16=(a35*a16);
-  a16=casadi_fmin(a02,a16);
-  a16=(a11-a16);
-  a07=casadi_fmax(a07,a16);
-  a16=(a18-a17);
-  a17=(a17-a20);
-  a16=casadi_fmax(a16,a17);
-  a20=(a20-a18);
-  a20=(a35*a20);
-  a20=casadi_fmin(a02,a20);
-  a20=(a16-a20);
-  a07=casadi_fmax(a07,a20);
-  a20=(a22-a21);
-  a21=(a21-a24);
-  a20=casadi_fmax(a20,a21);
-  a24=(a24-a22);
-  a24=(a35*a24);
-  a24=casadi_fmin(a02,a24);
-  a24=(a20-a24);
-  a07=casadi_fmax(a07,a24);
-  a24=(a26-a25);
-  a25=(a25-a28);
-  a24=casadi_fmax(a24,a25);
-  a28=(a28-a26);
-  a28=(a35*a28);
-  a28=casadi_fmin(a02,a28);
-  a28=(a24-a28);
-  a07=casadi_fmax(a07,a28);
-  a28=(a30-a29);
-  a29=(a29-a32);
-  a28=casadi_fmax(a28,a29);
-  a32=(a32-a30);
-  a35=(a35*a32);
-  a02=casadi_fmin(a02,a35);
-  a02=(a28-a02);
-  a07=casadi_fmax(a07,a02);
-  a07=(a03<a07);
-  a10=(a39*a10);
-  a37=casadi_fmax(a37,a11);
-  a37=casadi_fmax(a37,a16);
-  a37=casadi_fmax(a37,a20);
-  a37=casadi_fmax(a37,a24);
-  a37=casadi_fmax(a37,a28);
-  a37=(a03<a37);
-  a10=(a10*a37);
-  a05=(a09||a05);
-  a10=(a10*a05);
-  a05=(!a10);
-  a07=(a07&&a05);
-  a09=(a09&&a07);
-  a09=(a39&&a09);
-  a07=SEED_REAL(32.);
-  a09=(a09?a07:0);
-  a08=(a08+a09);
-  a09=arg[0][28];
-  a09=(a39&&a09);
-  a07=SEED_REAL(64.);
-  a09=(a09?a07:0);
-  a08=(a08+a09);
-  res[6][0]=a08;
-  a08=arg[4][17];
-  a00=(a00<a08);
-  a08=SEED_REAL(1.0000000000000001e-30);
-  a09=(a08<a49);
-  a07=arg[0][25];
-  a03=casadi_fmax(a07,a03);
-  a49=casadi_fmax(a49,a08);
-  a49=(a03/a49);
-  a49=SEED_MATH(sqrt)(a49);
-  a08=(a53*a49);
-  a08=(a09?a08:0);
-  a05=(!a09);
-  a03=(SEED_REAL(2.)*a03);
-  a33=(a33*a15);
-  a03=(a03/a33);
-  a03=SEED_MATH(sqrt)(a03);
-  a05=(a05?a03:0);
-  a08=(a08+a05);
-  a08=(a00?a08:0);
-  a03=(!a00);
-  a53=(a03?a53:0);
-  a08=(a08+a53);
-  a08=(a39?a08:0);
-  a50=(a52?a50:0);
-  a50=(a19?a50:0);
-  a08=(a08+a50);
-  res[7][0]=a08;
-  a08=(a12*a49);
-  a08=(a09?a08:0);
-  a08=(a08+a05);
-  a08=(a00?a08:0);
-  a12=(a03?a12:0);
-  a08=(a08+a12);
-  a08=(a39?a08:0);
-  a38=(a52?a38:0);
-  a38=(a19?a38:0);
-  a08=(a08+a38);
-  res[7][1]=a08;
-  a08=(a31*a49);
-  a08=(a09?a08:0);
-  a08=(a08+a05);
-  a08=(a00?a08:0);
-  a31=(a03?a31:0);
-  a08=(a08+a31);
-  a08=(a39?a08:0);
-  a44=(a52?a44:0);
-  a44=(a19?a44:0);
-  a08=(a08+a44);
-  res[7][2]=a08;
-  a49=(a27*a49);
-  a09=(a09?a49:0);
-  a09=(a09+a05);
-  a00=(a00?a09:0);
-  a03=(a03?a27:0);
-  a00=(a00+a03);
-  a00=(a39?a00:0);
-  a52=(a52?a46:0);
-  a52=(a19?a52:0);
-  a00=(a00+a52);
-  res[7][3]=a00;
-  a39=(a39?a07:0);
-  a07=-SEED_REAL(1.);
-  a19=(a19?a07:0);
-  a39=(a39+a19);
-  res[8][0]=a39;
-  res[9][0]=a10;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int seed_pvfc_finish_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int seed_pvfc_finish_raw_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void seed_pvfc_finish_raw_release(int mem) {
-  (void)mem;
-}
-
-CASADI_SYMBOL_EXPORT void seed_pvfc_finish_raw_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void seed_pvfc_finish_raw_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_finish_raw_n_in(void) { return 9;}
-
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_finish_raw_n_out(void) { return 10;}
-
-CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_finish_raw_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* seed_pvfc_finish_raw_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "carry";
-    case 1: return "q";
-    case 2: return "qf";
-    case 3: return "h";
-    case 4: return "p";
-    case 5: return "p_ok";
-    case 6: return "gamma_mm";
-    case 7: return "gamma_box";
-    case 8: return "box_given";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* seed_pvfc_finish_raw_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "T";
-    case 1: return "tau";
-    case 2: return "gamma";
-    case 3: return "E_flywheel";
-    case 4: return "E_removed";
-    case 5: return "E_added";
-    case 6: return "status";
-    case 7: return "qf_next";
-    case 8: return "Ef_next";
-    case 9: return "need_distribution";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_finish_raw_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s0;
-    case 2: return casadi_s1;
-    case 3: return casadi_s2;
-    case 4: return casadi_s4;
-    case 5: return casadi_s0;
-    case 6: return casadi_s2;
-    case 7: return casadi_s0;
-    case 8: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_finish_raw_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s3;
-    case 1: return casadi_s0;
-    case 2: return casadi_s2;
-    case 3: return casadi_s2;
-    case 4: return casadi_s2;
-    case 5: return casadi_s2;
-    case 6: return casadi_s2;
-    case 7: return casadi_s1;
-    case 8: return casadi_s2;
-    case 9: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int seed_pvfc_finish_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 9;
-  if (sz_res) *sz_res = 10;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int seed_pvfc_finish_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 9*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 10*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
 /* seed_pvfc_safe_raw:(q[2],T_hold[6],p[26],status_in)->(T[6],tau[2],status) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4488,7 +3684,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_safe_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_safe_raw_checkout(void) {
@@ -4570,7 +3766,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_safe_raw_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* seed_pvfc_diagnostics_raw:(T_a[6],T_b[6],p[26],status,gamma_box[2])->(gamma_min,gamma_max,gamma_paper[2],gamma_ball[2]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4986,7 +4182,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_diagnostics_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_diagnostics_raw_checkout(void) {
@@ -5072,7 +4268,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_diagnostics_raw_work_bytes(casadi_int *sz_arg
 }
 
 /* seed_pvfc_params_raw:(p[26])->(p_ok[2]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -5260,7 +4456,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_params_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_params_raw_checkout(void) {
@@ -5332,7 +4528,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_params_raw_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* seed_pvfc_distribute_raw:(q[2],T_a[6],T_b[6],gamma,p[26],status_in,dist_tol)->(T[6],tau[2],status) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -6615,7 +5811,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_raw_checkout(void) {
@@ -6704,7 +5900,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_raw_work_bytes(casadi_int *sz_arg,
 }
 
 /* seed_pvfc_init_raw:(q[2],dq[2],p[26])->(qf[4],Ef,l_prev[6],U_prev,T_hold[6],h_prev,ready,status,E_aug) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -7129,7 +6325,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw_checkout(void) {
@@ -7221,7 +6417,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* seed_structure_matrix:(q[2])->(A[2x6,10nz]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
@@ -7420,7 +6616,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_structure_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_structure_matrix_checkout(void) {
@@ -7470,7 +6666,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_structure_matrix_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_structure_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -7492,7 +6688,7 @@ CASADI_SYMBOL_EXPORT int seed_structure_matrix_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* seed_forward_kinematics:(q[2])->(x[2]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3;
   a0=arg[0]? arg[0][0] : 0;
@@ -7510,7 +6706,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_forward_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_forward_kinematics_checkout(void) {

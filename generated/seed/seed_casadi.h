@@ -35,7 +35,7 @@ const casadi_int* seed_pvfc_law_raw_sparsity_out(casadi_int i);
 int seed_pvfc_law_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int seed_pvfc_law_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define seed_pvfc_law_raw_SZ_ARG 16
-#define seed_pvfc_law_raw_SZ_RES 20
+#define seed_pvfc_law_raw_SZ_RES 19
 #define seed_pvfc_law_raw_SZ_IW 0
 #define seed_pvfc_law_raw_SZ_W 0
 int seed_pvfc_minimax_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -74,24 +74,6 @@ int seed_pvfc_interval_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, ca
 #define seed_pvfc_interval_raw_SZ_RES 2
 #define seed_pvfc_interval_raw_SZ_IW 0
 #define seed_pvfc_interval_raw_SZ_W 0
-int seed_pvfc_finish_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int seed_pvfc_finish_raw_checkout(void);
-void seed_pvfc_finish_raw_release(int mem);
-void seed_pvfc_finish_raw_incref(void);
-void seed_pvfc_finish_raw_decref(void);
-casadi_int seed_pvfc_finish_raw_n_in(void);
-casadi_int seed_pvfc_finish_raw_n_out(void);
-casadi_real seed_pvfc_finish_raw_default_in(casadi_int i);
-const char* seed_pvfc_finish_raw_name_in(casadi_int i);
-const char* seed_pvfc_finish_raw_name_out(casadi_int i);
-const casadi_int* seed_pvfc_finish_raw_sparsity_in(casadi_int i);
-const casadi_int* seed_pvfc_finish_raw_sparsity_out(casadi_int i);
-int seed_pvfc_finish_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int seed_pvfc_finish_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define seed_pvfc_finish_raw_SZ_ARG 9
-#define seed_pvfc_finish_raw_SZ_RES 10
-#define seed_pvfc_finish_raw_SZ_IW 0
-#define seed_pvfc_finish_raw_SZ_W 0
 int seed_pvfc_safe_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int seed_pvfc_safe_raw_checkout(void);
 void seed_pvfc_safe_raw_release(int mem);

@@ -6,23 +6,18 @@
 #include "seed_casadi.h"
 
 /* Zero-length arrays are not C99: every work array gets one spare element. One set of work arrays serves
- * the step's kernels (params, law, interval, minimax, finish, distribute, safe), each called as the sample
- * requires. */
+ * the step's kernels (params, law, interval, minimax, distribute, safe), each called as the sample requires. */
 #define SEED_MAX2(a, b) ((a) > (b) ? (a) : (b))
 #define SEED_MAX3(a, b, c) SEED_MAX2(SEED_MAX2(a, b), c)
 #define SEED_MAX4(a, b, c, d) SEED_MAX2(SEED_MAX3(a, b, c), d)
-#define SEED_MAX7(a, b, c, d, e, f, g) SEED_MAX2(SEED_MAX4(a, b, c, d), SEED_MAX3(e, f, g))
-#define SEED_STEP_W (SEED_MAX7(seed_pvfc_law_raw_SZ_W, seed_pvfc_minimax_raw_SZ_W, seed_pvfc_interval_raw_SZ_W, seed_pvfc_finish_raw_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W, seed_pvfc_distribute_raw_SZ_W) + 1)
-#define SEED_STEP_IW (SEED_MAX7(seed_pvfc_law_raw_SZ_IW, seed_pvfc_minimax_raw_SZ_IW, seed_pvfc_interval_raw_SZ_IW, seed_pvfc_finish_raw_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, seed_pvfc_distribute_raw_SZ_IW) + 1)
-/* what the finish kernel reads of the law's terms */
-#define SEED_NCARRY 35
+#define SEED_MAX6(a, b, c, d, e, f) SEED_MAX2(SEED_MAX4(a, b, c, d), SEED_MAX2(e, f))
+#define SEED_STEP_W (SEED_MAX6(seed_pvfc_law_raw_SZ_W, seed_pvfc_minimax_raw_SZ_W, seed_pvfc_interval_raw_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W, seed_pvfc_distribute_raw_SZ_W) + 1)
+#define SEED_STEP_IW (SEED_MAX6(seed_pvfc_law_raw_SZ_IW, seed_pvfc_minimax_raw_SZ_IW, seed_pvfc_interval_raw_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, seed_pvfc_distribute_raw_SZ_IW) + 1)
 #define SEED_LAW_ARG seed_pvfc_law_raw_SZ_ARG
 #define SEED_LAW_RES seed_pvfc_law_raw_SZ_RES
 /* the rare kernels' pointer arrays: the step's own frame stays small */
 #define SEED_RARE_ARG SEED_MAX4(seed_pvfc_minimax_raw_SZ_ARG, seed_pvfc_interval_raw_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG, seed_pvfc_distribute_raw_SZ_ARG)
 #define SEED_RARE_RES SEED_MAX4(seed_pvfc_minimax_raw_SZ_RES, seed_pvfc_interval_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES, seed_pvfc_distribute_raw_SZ_RES)
-#define SEED_FINISH_ARG seed_pvfc_finish_raw_SZ_ARG
-#define SEED_FINISH_RES seed_pvfc_finish_raw_SZ_RES
 #define SEED_INIT_W (seed_pvfc_init_raw_SZ_W + 1)
 #define SEED_INIT_IW (seed_pvfc_init_raw_SZ_IW + 1)
 #define SEED_DIAG_W (SEED_MAX2(seed_pvfc_diagnostics_raw_SZ_W, seed_pvfc_interval_raw_SZ_W) + 1)
@@ -189,7 +184,7 @@ static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
                            const casadi_real gamma_box[2], casadi_real box_given,
                            seed_output *out, seed_next *nx, casadi_real *status_out,
                            casadi_real *need_out, casadi_real *need_box_out, casadi_real *need_dist_out,
-                           casadi_real *carry, casadi_int *iw, casadi_real *w) {
+                           casadi_int *iw, casadi_real *w) {
     casadi_real status = 0, need = 0, need_box = 0, need_dist = 0;
     const casadi_real dist_tol = SEED_DIST_TOL;
     const casadi_real *arg[SEED_LAW_ARG];
@@ -229,7 +224,6 @@ static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
     res[16] = &need;
     res[17] = &need_box;
     res[18] = &need_dist;
-    res[19] = carry;
     seed_pvfc_law_raw(arg, res, iw, w, 0);
     *status_out = status;
     *need_out = need;
@@ -237,45 +231,11 @@ static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
     *need_dist_out = need_dist;
 }
 
-/* The finish kernel: gamma's choice with the interval or the minimax gamma, and what follows, from the law's
- * carry (the law does not run twice). */
-static void seed_finish(const seed_state *st, const casadi_real p[SEED_NP],
-                              const seed_real *q, casadi_real h, casadi_real gamma_mm,
-                              const casadi_real gamma_box[2], casadi_real box_given, const casadi_real *carry,
-                              seed_output *out, seed_next *nx, casadi_real *status_out,
-                              casadi_real *need_dist_out, casadi_int *iw, casadi_real *w) {
-    casadi_real status = 0, need_dist = 0;
-    const casadi_real *arg[SEED_FINISH_ARG];
-    casadi_real *res[SEED_FINISH_RES];
-    arg[0] = carry;
-    arg[1] = q;
-    arg[2] = st->qf;
-    arg[3] = &h;
-    arg[4] = p;
-    arg[5] = st->p_ok;
-    arg[6] = &gamma_mm;
-    arg[7] = gamma_box;
-    arg[8] = &box_given;
-    res[0] = out->T;
-    res[1] = out->tau;
-    res[2] = &out->gamma;
-    res[3] = &out->E_flywheel;
-    res[4] = &out->E_removed;
-    res[5] = &out->E_added;
-    res[6] = &status;
-    res[7] = nx->next_qf;
-    res[8] = &nx->next_Ef;
-    res[9] = &need_dist;
-    seed_pvfc_finish_raw(arg, res, iw, w, 0);
-    *status_out = status;
-    *need_dist_out = need_dist;
-}
-
 unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
                                   const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],
                                   seed_real h, seed_output *out) {
     casadi_real status = 0, status_law = 0, need = 0, need_box = 0, need_dist = 0, gamma_mm = 0, w[SEED_STEP_W];
-    casadi_real gamma_box[2] = {0, 0}, box_given = 0, carry[SEED_NCARRY];
+    casadi_real gamma_box[2] = {0, 0}, box_given = 0;
     const casadi_real dist_tol = SEED_DIST_TOL;
     const casadi_real *p;
     seed_next nx;
@@ -289,7 +249,7 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     p = st->p_seen;
     /* the law, every sample */
     seed_law(st, p, q, dq, (casadi_real)h, 0, gamma_box, 0, out, &nx, &status, &need, &need_box, &need_dist,
-                   carry, iw, w);
+                   iw, w);
     box_given = need_box;
     if (box_given > SEED_REAL(0.5)) {
         /* adaptive mode over the whole null space, gamma_nominal outside the paper's line interval: gamma's
@@ -312,9 +272,9 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
         seed_pvfc_minimax_raw(arg, res, iw, w, 0);
     }
     if (box_given > SEED_REAL(0.5) || need > SEED_REAL(0.5)) {
-        /* gamma's choice with them, and what follows */
-        seed_finish(st, p, q, (casadi_real)h, gamma_mm, gamma_box, box_given, carry, out, &nx, &status,
-                          &need_dist, iw, w);
+        /* the law again, with them */
+        seed_law(st, p, q, dq, (casadi_real)h, gamma_mm, gamma_box, box_given, out, &nx, &status, &need,
+                       &need_box, &need_dist, iw, w);
     }
     if (need_dist > SEED_REAL(0.5)) {
         /* the line's tension leaves the box, a tension inside delivers the wrench: search the null space */
