@@ -23,7 +23,7 @@ flywheel held.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import casadi as ca
@@ -279,7 +279,7 @@ def _choose_gamma(par: dict[str, ca.SX], tt, box, line: tn.Interval, T0: ca.SX, 
     adaptive = par["gamma_mode"] > 0.5
     inside = nominal_inside(par, line)
     lo_plus = ca.fmax(box.lo, 0.0)
-    feasible = ca.logic_or(inside, lo_plus <= box.hi)
+    feasible = ca.logic_or(inside, holds_nonnegative(box))
     if minimax is None:
         minimax = tn.minimax_gamma(tt.a, tt.b, T0, half, gamma_nom)
     gamma_adapt = ca.if_else(inside, gamma_nom,
@@ -289,6 +289,18 @@ def _choose_gamma(par: dict[str, ca.SX], tt, box, line: tn.Interval, T0: ca.SX, 
     T_clip = _clip(T_law, T_min, T_max)
     return GammaChoice(gamma_nom, adaptive, feasible, inside, gamma, T_law, ca.if_else(adaptive, T_clip, T_law),
                        _outside(T_law, T_min, T_max, opt))
+
+
+def holds_nonnegative(box: tn.Interval) -> ca.SX:
+    """1 where the interval holds some gamma >= 0 (adaptive mode's test; NaN: 0)."""
+    return ca.fmax(box.lo, 0.0) <= box.hi
+
+
+def mode_box(par: dict[str, ca.SX], exact: tn.Interval, line: tn.Interval) -> tn.Interval:
+    """gamma's box interval of the parameters' distribution: exact over the whole null space
+    (tension_distribution = 1) or the paper's line."""
+    null_mode = par["tension_distribution"] > 0.5
+    return tn.Interval(ca.if_else(null_mode, exact.lo, line.lo), ca.if_else(null_mode, exact.hi, line.hi))
 
 
 def _excess(T: ca.SX, T_min: ca.SX, T_max: ca.SX) -> ca.SX:
@@ -497,7 +509,7 @@ class Controller:
             exact = tn.Interval(sym["gamma_box"][0], sym["gamma_box"][1])
         else:
             exact = null_space_interval(A, tt, T_min, T_max, sym["dist_tol"])
-        box = tn.Interval(ca.if_else(null_mode, exact.lo, line.lo), ca.if_else(null_mode, exact.hi, line.hi))
+        box = mode_box(par, exact, line)
 
         g = _choose_gamma(par, tt, box, line, T0, half, opt, sym["gamma_mm"] if split else None)
         gamma_nom, gamma, T_law, T_good = g.nominal, g.gamma, g.T_law, g.T_good
@@ -560,7 +572,7 @@ class Controller:
             # a sample refused whatever gamma (bad input, singular, Ebar too small) needs no minimax
             rare = _all([g.adaptive, valid_in, law_ok])
             given = sym["box_given"] > 0.5
-            # the whole null space: the interval kernel gives the interval and the minimax gamma together
+            # the whole null space: the interval kernel gives the interval and says whether the minimax is needed
             values["need_interval"] = _all([rare, null_mode, ca.logic_not(g.inside), ca.logic_not(given)])
             values["need_minimax"] = _all([rare, ca.logic_not(null_mode), ca.logic_not(g.feasible)])
             values["need_distribution"] = need_dist
@@ -619,12 +631,12 @@ class Controller:
                                "status": sym["status_in"] + ca.if_else(newly, float(STATUS_INVALID_INPUT), 0.0)})
 
         # A^+ and the whitened rows as the law has them, with the law's T_a, T_b
-        terms = tn.TensionTerms(a=a, b=b, A_pinv=tt.A_pinv, rank_measure=tt.rank_measure, W=tt.W)
+        terms = replace(tt, a=a, b=b)
         exact = null_space_interval(A, terms, T_min, T_max, sym["dist_tol"])
         interval = _port_function(f"{name}_pvfc_interval_raw", itf.INTERVAL_INPUTS, itf.INTERVAL_OUTPUTS, sym,
                                   {"gamma_box": ca.vertcat(exact.lo, exact.hi),
                                    # the law's test: where the interval holds no gamma >= 0 it needs the minimax
-                                   "need_minimax": ca.logic_not(ca.fmax(exact.lo, 0.0) <= exact.hi)},
+                                   "need_minimax": ca.logic_not(holds_nonnegative(exact))},
                                   defaults=True)
 
         adaptive = par["gamma_mode"] > 0.5
@@ -640,9 +652,8 @@ class Controller:
         good = _all([ca.logic_not(_bit_set(sym["status"], bit))
                      for bit in (STATUS_INVALID_INPUT, STATUS_SINGULAR, STATUS_EBAR_TOO_SMALL)])
         paper, ball, line = _gamma_intervals(terms, T0, T_min, T_max)
-        null_mode = par["tension_distribution"] > 0.5
-        given = tn.Interval(sym["gamma_box"][0], sym["gamma_box"][1])  # the interval kernel's, not a second copy
-        box = tn.Interval(ca.if_else(null_mode, given.lo, line.lo), ca.if_else(null_mode, given.hi, line.hi))
+        # the null space's interval is the interval kernel's, not a second copy
+        box = mode_box(par, tn.Interval(sym["gamma_box"][0], sym["gamma_box"][1]), line)
         empty = tn.Interval.empty()
         box_out, paper_out, ball_out = box.select(good, empty), paper.select(good, empty), ball.select(good, empty)
         diagnostics = _port_function(f"{name}_pvfc_diagnostics_raw", itf.DIAGNOSTICS_INPUTS,

@@ -113,8 +113,8 @@ NEED_INTERVAL = Port("need_interval", "1", "", "1: adaptive mode over the whole 
                      "the paper's line interval on a valid sample: compute gamma_box (the interval kernel; the "
                      "minimax gamma where it asks) and run the law again")
 NEED_DISTRIBUTION = Port("need_distribution", "1", "", "1: the whole null space is searched (tension_distribution "
-                         "= 1), the line's tension leaves the box and the wrench is feasible on a valid sample: run "
-                         "the distribute kernel")
+                         "= 1) and the line's tension leaves the box on a valid sample (adaptive mode: with gamma in "
+                         "the box interval): run the distribute kernel")
 P_OK = Port("p_ok", "2", "", "the params kernel's checks of p", state="p_ok")
 PARAMS_INPUTS = (Port("p", "np", "", "packed parameter vector"),)
 PARAMS_OUTPUTS = (P_OK,)

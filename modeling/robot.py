@@ -264,7 +264,6 @@ class ParallelModel(RobotModel):
         pos = q[:space]
         self.x = pos
         self.J = ca.jacobian(self.x, q)
-        Jpos = ca.jacobian(pos, q)
         if spec.kind == "point_mass":
             R = ca.SX.eye(2)
             com_w = pos
@@ -298,21 +297,23 @@ class ParallelModel(RobotModel):
         self.C = christoffel(self.M, q, self.dq)
         self.attachments = [pos + R @ ca.DM(c.point) if c.point else pos for c in spec.cables]
         d = [p - ca.DM(c.anchor) for p, c in zip(self.attachments, spec.cables)]
-        self.lengths = ca.vertcat(*[ca.sqrt(ca.sumsqr(di)) for di in d])
-        self.A = self._rigid_structure(d, R, Jpos, Jw)
+        lengths = [ca.sqrt(ca.sumsqr(di)) for di in d]
+        self.lengths = ca.vertcat(*lengths)
+        self.A = self._rigid_structure(d, lengths, R, Jw)
         self._potential(body.mass * com_w)
         self.points = ca.horzcat(pos, *self.attachments)
 
-    def _rigid_structure(self, d: list[ca.SX], R: ca.SX, Jpos: ca.SX, Jw: ca.SX | None) -> ca.SX:
+    def _rigid_structure(self, d: list[ca.SX], lengths: list[ca.SX], R: ca.SX, Jw: ca.SX | None) -> ca.SX:
         """A = -(dl/dq)^T of a rigid body: cable i pulls along u_i = -d_i / l_i at the body point r_i = R c_i, so
-        its column is the wrench (u_i, r_i x u_i) mapped by the body's Jacobians, Jpos^T u_i + Jw^T (r_i x u_i),
-        with Jw the angular velocity's Jacobian (CasADi's, from dR/dq). The same matrix as CasADi's jacobian of
-        the lengths (the point's dp/dq = Jpos - [r_i x] Jw), in about half the operations for a spatial body:
-        differentiating R c_i through the product of three rotations does not see that dR/dq R^T is skew."""
+        its column is the wrench (u_i, r_i x u_i) mapped by the body's Jacobians, J^T u_i + Jw^T (r_i x u_i), with
+        J the reference point's and Jw the angular velocity's Jacobian (CasADi's, from dR/dq). The same matrix as
+        CasADi's jacobian of the lengths (the point's dp/dq = J - [r_i x] Jw), in about half the operations for a
+        spatial body: differentiating R c_i through the product of three rotations does not see that dR/dq R^T is
+        skew."""
         cols = []
-        for di, cable in zip(d, self.spec.cables):
-            u = di * (-1.0 / ca.sqrt(ca.sumsqr(di)))
-            col = Jpos.T @ u
+        for di, li, cable in zip(d, lengths, self.spec.cables):
+            u = di * (-1.0 / li)
+            col = self.J.T @ u
             if cable.point and Jw is not None:
                 r = R @ ca.DM(cable.point)
                 moment = r[0] * u[1] - r[1] * u[0] if r.numel() == 2 else ca.cross(r, u)
