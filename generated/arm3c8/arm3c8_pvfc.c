@@ -16,14 +16,12 @@
 #define ARM3C8_LAW_ARG arm3c8_pvfc_law_raw_SZ_ARG
 #define ARM3C8_LAW_RES arm3c8_pvfc_law_raw_SZ_RES
 /* the rare kernels' pointer arrays: the step's own frame stays small */
-#define ARM3C8_RARE_ARG ARM3C8_MAX4(arm3c8_pvfc_minimax_raw_SZ_ARG, arm3c8_pvfc_interval_raw_SZ_ARG, arm3c8_pvfc_safe_raw_SZ_ARG, arm3c8_pvfc_distribute_raw_SZ_ARG)
-#define ARM3C8_RARE_RES ARM3C8_MAX4(arm3c8_pvfc_minimax_raw_SZ_RES, arm3c8_pvfc_interval_raw_SZ_RES, arm3c8_pvfc_safe_raw_SZ_RES, arm3c8_pvfc_distribute_raw_SZ_RES)
+#define ARM3C8_RARE_ARG ARM3C8_MAX3(arm3c8_pvfc_minimax_raw_SZ_ARG, arm3c8_pvfc_safe_raw_SZ_ARG, arm3c8_pvfc_distribute_raw_SZ_ARG)
+#define ARM3C8_RARE_RES ARM3C8_MAX3(arm3c8_pvfc_minimax_raw_SZ_RES, arm3c8_pvfc_safe_raw_SZ_RES, arm3c8_pvfc_distribute_raw_SZ_RES)
 #define ARM3C8_INIT_W (arm3c8_pvfc_init_raw_SZ_W + 1)
 #define ARM3C8_INIT_IW (arm3c8_pvfc_init_raw_SZ_IW + 1)
 #define ARM3C8_DIAG_W (ARM3C8_MAX2(arm3c8_pvfc_diagnostics_raw_SZ_W, arm3c8_pvfc_interval_raw_SZ_W) + 1)
 #define ARM3C8_DIAG_IW (ARM3C8_MAX2(arm3c8_pvfc_diagnostics_raw_SZ_IW, arm3c8_pvfc_interval_raw_SZ_IW) + 1)
-#define ARM3C8_DIAG_ARG ARM3C8_MAX2(arm3c8_pvfc_diagnostics_raw_SZ_ARG, arm3c8_pvfc_interval_raw_SZ_ARG)
-#define ARM3C8_DIAG_RES ARM3C8_MAX2(arm3c8_pvfc_diagnostics_raw_SZ_RES, arm3c8_pvfc_interval_raw_SZ_RES)
 
 /* the next state, written by the law kernel and copied into the state once the sample is done */
 typedef struct {
@@ -235,6 +233,26 @@ static void arm3c8_law(const arm3c8_state *st, const casadi_real p[ARM3C8_NP],
     *need_dist_out = need_dist;
 }
 
+/* The interval kernel: gamma's box interval over the whole null space at q into gamma_box; returns 1 where it holds
+ * no gamma >= 0 (the minimax gamma is then needed). */
+static casadi_real arm3c8_gamma_box(const casadi_real p[ARM3C8_NP], const arm3c8_real *q,
+                                        const arm3c8_output *out, casadi_real gamma_box[2], casadi_int *iw,
+                                        casadi_real *w) {
+    casadi_real need = 0;
+    const casadi_real dist_tol = ARM3C8_DIST_TOL;
+    const casadi_real *arg[arm3c8_pvfc_interval_raw_SZ_ARG];
+    casadi_real *res[arm3c8_pvfc_interval_raw_SZ_RES];
+    arg[0] = q;
+    arg[1] = out->T_a;
+    arg[2] = out->T_b;
+    arg[3] = p;
+    arg[4] = &dist_tol;
+    res[0] = gamma_box;
+    res[1] = &need;
+    arm3c8_pvfc_interval_raw(arg, res, iw, w, 0);
+    return need;
+}
+
 unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
                                   const arm3c8_real q[ARM3C8_NQ], const arm3c8_real dq[ARM3C8_NQ],
                                   arm3c8_real h, arm3c8_output *out) {
@@ -256,16 +274,8 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
                    iw, w);
     box_given = need_box;
     if (box_given > ARM3C8_REAL(0.5)) {
-        /* adaptive mode over the whole null space, gamma_nominal outside the paper's line interval: gamma's
-         * interval (it also says whether that holds a gamma >= 0) */
-        arg[0] = q;
-        arg[1] = out->T_a;
-        arg[2] = out->T_b;
-        arg[3] = p;
-        arg[4] = &dist_tol;
-        res[0] = gamma_box;
-        res[1] = &need;
-        arm3c8_pvfc_interval_raw(arg, res, iw, w, 0);
+        /* adaptive mode over the whole null space, gamma_nominal outside the paper's line interval */
+        need = arm3c8_gamma_box(p, q, out, gamma_box, iw, w);
     }
     if (need > ARM3C8_REAL(0.5)) {
         /* adaptive mode and no gamma >= 0 in the box interval: the minimax gamma */
@@ -325,23 +335,15 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
 
 void arm3c8_pvfc_diagnostics(const arm3c8_params *par, const arm3c8_real q[ARM3C8_NQ],
                                  arm3c8_output *out) {
-    casadi_real p[ARM3C8_NP] = {0}, status, need, gamma_box[2], w[ARM3C8_DIAG_W];
-    const casadi_real dist_tol = ARM3C8_DIST_TOL;
+    casadi_real p[ARM3C8_NP] = {0}, status, gamma_box[2], w[ARM3C8_DIAG_W];
     casadi_int iw[ARM3C8_DIAG_IW];
-    const casadi_real *arg[ARM3C8_DIAG_ARG];
-    casadi_real *res[ARM3C8_DIAG_RES];
+    const casadi_real *arg[arm3c8_pvfc_diagnostics_raw_SZ_ARG];
+    casadi_real *res[arm3c8_pvfc_diagnostics_raw_SZ_RES];
     if (!par || !q || !out) return;
     (void)arm3c8_repack(par, p);
     status = (casadi_real)out->status;
     /* the box interval over the whole null space is the interval kernel's (the step's own, when it needs it) */
-    arg[0] = q;
-    arg[1] = out->T_a;
-    arg[2] = out->T_b;
-    arg[3] = p;
-    arg[4] = &dist_tol;
-    res[0] = gamma_box;
-    res[1] = &need;
-    arm3c8_pvfc_interval_raw(arg, res, iw, w, 0);
+    (void)arm3c8_gamma_box(p, q, out, gamma_box, iw, w);
     arg[0] = out->T_a;
     arg[1] = out->T_b;
     arg[2] = p;

@@ -16,14 +16,12 @@
 #define SEED_LAW_ARG seed_pvfc_law_raw_SZ_ARG
 #define SEED_LAW_RES seed_pvfc_law_raw_SZ_RES
 /* the rare kernels' pointer arrays: the step's own frame stays small */
-#define SEED_RARE_ARG SEED_MAX4(seed_pvfc_minimax_raw_SZ_ARG, seed_pvfc_interval_raw_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG, seed_pvfc_distribute_raw_SZ_ARG)
-#define SEED_RARE_RES SEED_MAX4(seed_pvfc_minimax_raw_SZ_RES, seed_pvfc_interval_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES, seed_pvfc_distribute_raw_SZ_RES)
+#define SEED_RARE_ARG SEED_MAX3(seed_pvfc_minimax_raw_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG, seed_pvfc_distribute_raw_SZ_ARG)
+#define SEED_RARE_RES SEED_MAX3(seed_pvfc_minimax_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES, seed_pvfc_distribute_raw_SZ_RES)
 #define SEED_INIT_W (seed_pvfc_init_raw_SZ_W + 1)
 #define SEED_INIT_IW (seed_pvfc_init_raw_SZ_IW + 1)
 #define SEED_DIAG_W (SEED_MAX2(seed_pvfc_diagnostics_raw_SZ_W, seed_pvfc_interval_raw_SZ_W) + 1)
 #define SEED_DIAG_IW (SEED_MAX2(seed_pvfc_diagnostics_raw_SZ_IW, seed_pvfc_interval_raw_SZ_IW) + 1)
-#define SEED_DIAG_ARG SEED_MAX2(seed_pvfc_diagnostics_raw_SZ_ARG, seed_pvfc_interval_raw_SZ_ARG)
-#define SEED_DIAG_RES SEED_MAX2(seed_pvfc_diagnostics_raw_SZ_RES, seed_pvfc_interval_raw_SZ_RES)
 
 /* the next state, written by the law kernel and copied into the state once the sample is done */
 typedef struct {
@@ -231,6 +229,26 @@ static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
     *need_dist_out = need_dist;
 }
 
+/* The interval kernel: gamma's box interval over the whole null space at q into gamma_box; returns 1 where it holds
+ * no gamma >= 0 (the minimax gamma is then needed). */
+static casadi_real seed_gamma_box(const casadi_real p[SEED_NP], const seed_real *q,
+                                        const seed_output *out, casadi_real gamma_box[2], casadi_int *iw,
+                                        casadi_real *w) {
+    casadi_real need = 0;
+    const casadi_real dist_tol = SEED_DIST_TOL;
+    const casadi_real *arg[seed_pvfc_interval_raw_SZ_ARG];
+    casadi_real *res[seed_pvfc_interval_raw_SZ_RES];
+    arg[0] = q;
+    arg[1] = out->T_a;
+    arg[2] = out->T_b;
+    arg[3] = p;
+    arg[4] = &dist_tol;
+    res[0] = gamma_box;
+    res[1] = &need;
+    seed_pvfc_interval_raw(arg, res, iw, w, 0);
+    return need;
+}
+
 unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
                                   const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],
                                   seed_real h, seed_output *out) {
@@ -252,16 +270,8 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
                    iw, w);
     box_given = need_box;
     if (box_given > SEED_REAL(0.5)) {
-        /* adaptive mode over the whole null space, gamma_nominal outside the paper's line interval: gamma's
-         * interval (it also says whether that holds a gamma >= 0) */
-        arg[0] = q;
-        arg[1] = out->T_a;
-        arg[2] = out->T_b;
-        arg[3] = p;
-        arg[4] = &dist_tol;
-        res[0] = gamma_box;
-        res[1] = &need;
-        seed_pvfc_interval_raw(arg, res, iw, w, 0);
+        /* adaptive mode over the whole null space, gamma_nominal outside the paper's line interval */
+        need = seed_gamma_box(p, q, out, gamma_box, iw, w);
     }
     if (need > SEED_REAL(0.5)) {
         /* adaptive mode and no gamma >= 0 in the box interval: the minimax gamma */
@@ -321,23 +331,15 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
 
 void seed_pvfc_diagnostics(const seed_params *par, const seed_real q[SEED_NQ],
                                  seed_output *out) {
-    casadi_real p[SEED_NP] = {0}, status, need, gamma_box[2], w[SEED_DIAG_W];
-    const casadi_real dist_tol = SEED_DIST_TOL;
+    casadi_real p[SEED_NP] = {0}, status, gamma_box[2], w[SEED_DIAG_W];
     casadi_int iw[SEED_DIAG_IW];
-    const casadi_real *arg[SEED_DIAG_ARG];
-    casadi_real *res[SEED_DIAG_RES];
+    const casadi_real *arg[seed_pvfc_diagnostics_raw_SZ_ARG];
+    casadi_real *res[seed_pvfc_diagnostics_raw_SZ_RES];
     if (!par || !q || !out) return;
     (void)seed_repack(par, p);
     status = (casadi_real)out->status;
     /* the box interval over the whole null space is the interval kernel's (the step's own, when it needs it) */
-    arg[0] = q;
-    arg[1] = out->T_a;
-    arg[2] = out->T_b;
-    arg[3] = p;
-    arg[4] = &dist_tol;
-    res[0] = gamma_box;
-    res[1] = &need;
-    seed_pvfc_interval_raw(arg, res, iw, w, 0);
+    (void)seed_gamma_box(p, q, out, gamma_box, iw, w);
     arg[0] = out->T_a;
     arg[1] = out->T_b;
     arg[2] = p;
