@@ -81,16 +81,22 @@ def wrench_lp(A: np.ndarray, tau: np.ndarray, T_min: np.ndarray, T_max: np.ndarr
     return -lp.minimize(c, A_ub, b_ub, np.hstack([A, np.zeros((m, 1))]), tau, -free, free)
 
 
+# Damped least squares of ik_track and of the band scan's lockstep rows (_serial_scans): the damping added to
+# J J^T and the task error [m] at which a target counts as reached.
+_IK_DAMPING = 1e-12
+_IK_REACHED = 1e-12
+
+
 def ik_track(fk, jac, q0: np.ndarray, targets: np.ndarray, iters: int = 30) -> np.ndarray:
     """Follow `targets` by damped least-squares continuation from q0 (keeps the start's IK branch)."""
     qs, q = [], np.array(q0, dtype=float)
     for target in targets:
         for _ in range(iters):
             err = target - np.array(fk(q)).ravel()
-            if np.linalg.norm(err) < 1e-12:
+            if np.linalg.norm(err) < _IK_REACHED:
                 break
             J = np.array(jac(q))
-            q = q + J.T @ np.linalg.solve(J @ J.T + 1e-12 * np.eye(2), err)
+            q = q + J.T @ np.linalg.solve(J @ J.T + _IK_DAMPING * np.eye(len(err)), err)
         qs.append(q.copy())
     return np.array(qs)
 
@@ -282,12 +288,12 @@ def _serial_scans(ctx: _Context, targets: list[np.ndarray], q0: np.ndarray, tol:
         active = alive.copy()
         for _ in range(iters):
             err = target - np.array(fk(q.T)).T
-            active &= ~(_norms(err) < 1e-12)
+            active &= ~(_norms(err) < _IK_REACHED)
             if not active.any():
                 break
             # only the rows still iterating: a finished or failed row's configuration is never solved for
             J = np.array(jac(q.T)).reshape(dim, rows, -1).transpose(1, 0, 2)[active]
-            JJt = J @ J.transpose(0, 2, 1) + 1e-12 * np.eye(dim)
+            JJt = J @ J.transpose(0, 2, 1) + _IK_DAMPING * np.eye(dim)
             q[active] = q[active] + (J.transpose(0, 2, 1) @ np.linalg.solve(JJt, err[active][:, :, None]))[:, :, 0]
         alive &= _reached_below_ebar(fk, field, ctx.p, q, target, tol, Ebar)
         scans[:, k] = alive
