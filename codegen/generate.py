@@ -256,7 +256,7 @@ def c_interface(name: str) -> dict[str, list]:
     return dict(state_members=[_member(name, p) for p in itf.STATE],
                 output_members=[_member(name, p) for p in itf.output_ports()],
                 law_args=args(itf.law_inputs()), law_res=law_res, step_temps=temps,
-                minimax_args=args(itf.MINIMAX_INPUTS), minimax_res=["&gamma_mm"],
+                minimax_args=args(itf.MINIMAX_INPUTS), minimax_res=[{"gamma_mm": "&gamma_mm", "gamma_box": "line_box"}[p.name] for p in itf.MINIMAX_OUTPUTS],
                 interval_args=args(itf.INTERVAL_INPUTS), interval_res=[direct[p.name] for p in itf.INTERVAL_OUTPUTS],
                 safe_args=args(itf.SAFE_INPUTS), safe_res=safe_res,
                 distribute_args=args(itf.DISTRIBUTE_INPUTS), distribute_res=distribute_res,

@@ -252,32 +252,33 @@ class GammaChoice:
     nominal: ca.SX
     adaptive: ca.SX     # 1 in adaptive mode
     feasible: ca.SX     # 1 where some gamma >= 0 keeps every tension in the box
-    inside: ca.SX       # 1 where gamma_nominal >= 0 is inside the line's interval (nominal_inside): the whole null
-    #                     space's interval is not read
+    inside: ca.SX       # 1 where gamma_nominal >= 0 gives a line tension inside the box (nominal_inside): no box
+    #                     interval is read
     gamma: ca.SX        # the gamma used
     T_law: ca.SX        # a + gamma b
     T_good: ca.SX       # what a good sample delivers: T_law, clipped into the box in adaptive mode
     outside: ca.SX      # 1 where T_law leaves the box by more than the tolerance (fixed mode: bit 32)
 
 
-def nominal_inside(par: dict[str, ca.SX], line: tn.Interval) -> ca.SX:
-    """1 where adaptive mode keeps gamma_nominal without asking the box interval over the whole null space:
-    gamma_nominal >= 0 and inside the paper's line interval, which that interval contains (the line is one of the
-    tensions it searches). Where round-off puts the line's tension a hair outside the box, the distribution
-    moves it back."""
+def nominal_inside(par: dict[str, ca.SX], tt, T_min: ca.SX, T_max: ca.SX) -> ca.SX:
+    """1 where adaptive mode keeps gamma_nominal without asking for a box interval: gamma_nominal >= 0 and its
+    line tension T_a + gamma_nominal T_b inside the box, i.e. gamma_nominal inside the paper's line interval, which
+    the interval over the whole null space contains (the line is one of the tensions it searches). Tested on the
+    tensions, so the law computes no interval at all. Where round-off puts the line's tension a hair outside the
+    box, the interval and the distribution move it back."""
     gamma_nom = par["gamma_nominal"]
-    return _all([gamma_nom >= 0.0, gamma_nom >= line.lo, gamma_nom <= line.hi])
+    return ca.logic_and(gamma_nom >= 0.0, ca.logic_not(_leaves_box(tt.a + gamma_nom * tt.b, T_min, T_max)))
 
 
-def _choose_gamma(par: dict[str, ca.SX], tt, box, line: tn.Interval, T0: ca.SX, half: ca.SX,
+def _choose_gamma(par: dict[str, ca.SX], tt, box, T0: ca.SX, half: ca.SX,
                   opt: ControllerOptions, minimax: ca.SX | None = None) -> GammaChoice:
-    """Fixed mode: gamma_nominal. Adaptive: gamma_nominal where it is inside the line's interval
+    """Fixed mode: gamma_nominal. Adaptive: gamma_nominal where its line tension is inside the box
     (nominal_inside), else gamma_nominal clamped into the box interval intersected with [0, inf), or where that
     is empty the minimax gamma (`minimax`: computed elsewhere), the tension then clipped into the box."""
     T_min, T_max = par["T_min"], par["T_max"]
     gamma_nom = par["gamma_nominal"]
     adaptive = par["gamma_mode"] > 0.5
-    inside = nominal_inside(par, line)
+    inside = nominal_inside(par, tt, T_min, T_max)
     lo_plus = ca.fmax(box.lo, 0.0)
     feasible = ca.logic_or(inside, holds_nonnegative(box))
     if minimax is None:
@@ -500,18 +501,18 @@ class Controller:
         gravity = model.g if spec.has_gravity else None
         tt = tn.structure_terms(A, law.tau_G[:m] if gravity is None else law.tau_G[:m] + gravity, law.tau_R[:m], T0)
         singular = ca.logic_or(tt.rank_measure < opt.singular_tol, law.jac_measure < opt.jacobian_tol)
-        paper, ball, line = _gamma_intervals(tt, T0, T_min, T_max)
         # gamma's box interval: the paper's line (tension_distribution = 0), or exact over the whole null space.
-        # The latter costs more than the rest of the law (a vertex search); the law reads it only in adaptive
-        # mode where gamma_nominal is outside the line's interval, so the split law has it from the interval kernel.
+        # Adaptive mode reads it only where gamma_nominal's line tension leaves the box, so the split law computes
+        # neither: it has the line's from the minimax kernel, the null space's (a vertex search costing more than
+        # the rest of the law) from the interval kernel.
         null_mode = par["tension_distribution"] > 0.5
         if split:
-            exact = tn.Interval(sym["gamma_box"][0], sym["gamma_box"][1])
+            box = tn.Interval(sym["gamma_box"][0], sym["gamma_box"][1])
         else:
-            exact = null_space_interval(A, tt, T_min, T_max, sym["dist_tol"])
-        box = mode_box(par, exact, line)
+            paper, ball, line = _gamma_intervals(tt, T0, T_min, T_max)
+            box = mode_box(par, null_space_interval(A, tt, T_min, T_max, sym["dist_tol"]), line)
 
-        g = _choose_gamma(par, tt, box, line, T0, half, opt, sym["gamma_mm"] if split else None)
+        g = _choose_gamma(par, tt, box, T0, half, opt, sym["gamma_mm"] if split else None)
         gamma_nom, gamma, T_law, T_good = g.nominal, g.gamma, g.T_law, g.T_good
 
         # Explicit Euler on the flywheel with the gamma actually used (the books keep only its direction).
@@ -572,9 +573,11 @@ class Controller:
             # a sample refused whatever gamma (bad input, singular, Ebar too small) needs no minimax
             rare = _all([g.adaptive, valid_in, law_ok])
             given = sym["box_given"] > 0.5
-            # the whole null space: the interval kernel gives the interval and says whether the minimax is needed
-            values["need_interval"] = _all([rare, null_mode, ca.logic_not(g.inside), ca.logic_not(given)])
-            values["need_minimax"] = _all([rare, ca.logic_not(null_mode), ca.logic_not(g.feasible)])
+            asked = _all([rare, ca.logic_not(g.inside), ca.logic_not(given)])
+            # the whole null space: the interval kernel gives the interval and says whether the minimax is needed;
+            # the paper's line: the minimax kernel gives the line's interval and the minimax gamma
+            values["need_interval"] = ca.logic_and(asked, null_mode)
+            values["need_minimax"] = ca.logic_and(asked, ca.logic_not(null_mode))
             values["need_distribution"] = need_dist
         else:
             paper_out, ball_out = paper.select(good, empty), ball.select(good, empty)
@@ -596,8 +599,9 @@ class Controller:
     @cached_property
     def kernels(self) -> dict[str, ca.Function]:
         """The step as the C API calls it (modeling.interface): "law" every sample; "interval" when the law asks
-        for it (need_interval: gamma's interval over the whole null space); "minimax" when the law or the interval
-        kernel asks for it (need_minimax: no gamma >= 0 in the interval), then "law" again with them;
+        for it (need_interval: gamma's interval over the whole null space); "minimax" when the law asks for it
+        (need_minimax: the paper's line, whose interval it gives with the minimax gamma) or the interval kernel does
+        (no gamma >= 0 in the interval), then "law" again with them;
         "distribute" when the law asks for it (need_distribution: the line's tension leaves the box); "safe" on a
         bad sample; "diagnostics" (the box, the paper's and the ball interval) on request; "params"
         (the parameter checks, p_ok) when the parameters differ from those the state's p_ok belongs to. Together
@@ -614,8 +618,10 @@ class Controller:
         T_min, T_max = par["T_min"], par["T_max"]
         T0, half = (T_min + T_max) / 2.0, (T_max - T_min) / 2.0
         a, b = sym["T_a"], sym["T_b"]
+        line = tn.box_interval(a, b, T_min, T_max)
         minimax = _port_function(f"{name}_pvfc_minimax_raw", itf.MINIMAX_INPUTS, itf.MINIMAX_OUTPUTS, sym,
-                                 {"gamma_mm": tn.minimax_gamma(a, b, T0, half, par["gamma_nominal"])})
+                                 {"gamma_mm": tn.minimax_gamma(a, b, T0, half, par["gamma_nominal"]),
+                                  "gamma_box": ca.vertcat(line.lo, line.hi)})
 
         model, opt = self.model, self.options
         chk = parameter_checks(spec, sym["p"])
@@ -651,7 +657,8 @@ class Controller:
 
         good = _all([ca.logic_not(_bit_set(sym["status"], bit))
                      for bit in (STATUS_INVALID_INPUT, STATUS_SINGULAR, STATUS_EBAR_TOO_SMALL)])
-        paper, ball, line = _gamma_intervals(terms, T0, T_min, T_max)
+        r = tn.inscribed_radius(T_min, T_max)
+        paper, ball = tn.paper_interval(a, b, T0, r), tn.ball_interval(a, b, T0, r)
         # the null space's interval is the interval kernel's, not a second copy
         box = mode_box(par, tn.Interval(sym["gamma_box"][0], sym["gamma_box"][1]), line)
         empty = tn.Interval.empty()

@@ -96,21 +96,23 @@ STEP_OUTPUTS = (
 )
 
 # The step in kernels (Controller.kernels; the C API calls them as the sample requires). The law runs every
-# sample. Adaptive mode keeps gamma_nominal wherever it is inside the paper's line interval; elsewhere the law
-# needs the box interval: the paper's line gives it at once, the whole null space asks the interval kernel for
-# it; where it holds no gamma >= 0 the minimax gamma follows, then the law runs again with them. A bad sample
-# gets the safe tension; the box, paper's and ball intervals are computed on request. The parameter checks are
-# the params kernel's: run when the parameters change, cached in the state (p_seen, p_ok) and read by the law.
-# Together they give the outputs of the one-piece step.
+# sample. Adaptive mode keeps gamma_nominal wherever its line tension is inside the box; elsewhere the law needs
+# the box interval: the paper's line asks the minimax kernel for it (with the minimax gamma), the whole null space
+# asks the interval kernel (and, where that holds no gamma >= 0, the minimax kernel for the minimax gamma); the law
+# then runs again with them. A bad sample gets the safe tension; the box, paper's and ball intervals are computed
+# on request. The parameter checks are the params kernel's: run when the parameters change, cached in the state
+# (p_seen, p_ok) and read by the law. Together they give the outputs of the one-piece step.
 DIAGNOSTIC_OUTPUTS = ("gamma_min", "gamma_max", "gamma_paper", "gamma_ball")
 GAMMA_MM = Port("gamma_mm", "1", "1", "the minimax gamma, used where adaptive mode finds the box interval empty")
-GAMMA_BOX = Port("gamma_box", "2", "1", "gamma's box interval over the whole null space [lo, hi], where the law "
-                 "asked for it (need_interval)")
-BOX_GIVEN = Port("box_given", "1", "", "1: gamma_box holds the interval kernel's value")
-NEED_MINIMAX = Port("need_minimax", "1", "", "1: adaptive mode and an empty box interval on a valid sample: "
-                    "compute gamma_mm and run the law again")
-NEED_INTERVAL = Port("need_interval", "1", "", "1: adaptive mode over the whole null space, gamma_nominal outside "
-                     "the paper's line interval on a valid sample: compute gamma_box (the interval kernel; the "
+GAMMA_BOX = Port("gamma_box", "2", "1", "gamma's box interval [lo, hi] where the law asked for it: the paper's "
+                 "line's (need_minimax: the minimax kernel) or over the whole null space (need_interval: the interval "
+                 "kernel)")
+BOX_GIVEN = Port("box_given", "1", "", "1: gamma_box holds the minimax or the interval kernel's value")
+NEED_MINIMAX = Port("need_minimax", "1", "", "1: adaptive mode with the paper's line, gamma_nominal's line tension "
+                    "outside the box on a valid sample: compute the line's gamma_box and gamma_mm (the minimax kernel) "
+                    "and run the law again")
+NEED_INTERVAL = Port("need_interval", "1", "", "1: adaptive mode over the whole null space, gamma_nominal's line "
+                     "tension outside the box on a valid sample: compute gamma_box (the interval kernel; the "
                      "minimax gamma where it asks) and run the law again")
 NEED_DISTRIBUTION = Port("need_distribution", "1", "", "1: the whole null space is searched (tension_distribution "
                          "= 1) and the line's tension leaves the box on a valid sample (adaptive mode: with gamma in "
@@ -140,7 +142,9 @@ MINIMAX_INPUTS = (
     Port("T_b", "nt", "N", "the law's T_b"),
     Port("p", "np", "", "packed parameter vector"),
 )
-MINIMAX_OUTPUTS = (Port("gamma_mm", "1", "1", "the gamma >= 0 minimising the largest limit violation"),)
+MINIMAX_OUTPUTS = (Port("gamma_mm", "1", "1", "the gamma >= 0 minimising the largest limit violation"),
+                   Port("gamma_box", "2", "1", "the paper's line interval of gamma [lo, hi] (read where the law asked: "
+                        "the paper's line; after the interval kernel, the null space's interval stands)"))
 # gamma's box interval over the whole null space (modeling.distribution.gamma_interval), run where the law asks
 INTERVAL_INPUTS = (
     Port("q", "nq", "rad", "measured joint angles"),

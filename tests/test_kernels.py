@@ -32,18 +32,24 @@ def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
     p_ok = np.array(kernels["params"](p=kw["p"])["p_ok"]).ravel()
     out = _as_arrays(kernels["law"](**kw, gamma_mm=0.0, p_ok=p_ok))
     assert not (out["need_interval"][0] > 0.5 and out["need_minimax"][0] > 0.5)
-    box_given, need, gamma_box, gamma_mm = out["need_interval"][0], out["need_minimax"][0], np.zeros(2), 0.0
-    if box_given > 0.5:
+    null_box, need, gamma_box, gamma_mm = out["need_interval"][0], out["need_minimax"][0], np.zeros(2), 0.0
+    # the paper's line: the minimax kernel gives its interval; the whole null space: the interval kernel
+    box_given = max(null_box, need)
+    if null_box > 0.5:
         called.append("interval")
         box = kernels["interval"](q=kw["q"], T_a=out["T_a"], T_b=out["T_b"], p=kw["p"])
         gamma_box, need = np.array(box["gamma_box"]).ravel(), float(box["need_minimax"])
     if need > 0.5:
         called.append("minimax")
-        gamma_mm = float(kernels["minimax"](T_a=out["T_a"], T_b=out["T_b"], p=kw["p"])["gamma_mm"])
-    if box_given > 0.5 or need > 0.5:
+        mm = kernels["minimax"](T_a=out["T_a"], T_b=out["T_b"], p=kw["p"])
+        gamma_mm = float(mm["gamma_mm"])
+        if null_box < 0.5:
+            gamma_box = np.array(mm["gamma_box"]).ravel()
+    if box_given > 0.5:
         called.append("law")
         out = _as_arrays(kernels["law"](**kw, gamma_mm=gamma_mm, gamma_box=gamma_box, box_given=box_given, p_ok=p_ok))
-        assert out["need_interval"][0] == 0.0  # the interval, once given, is not asked for again
+        # the interval, once given, is not asked for again
+        assert out["need_interval"][0] == 0.0 and out["need_minimax"][0] == 0.0
     if out["need_distribution"][0] > 0.5:
         called.append("distribute")
         d = _as_arrays(kernels["distribute"](q=kw["q"], T_a=out["T_a"], T_b=out["T_b"], gamma=out["gamma"][0],
@@ -91,7 +97,7 @@ def test_kernels_compose_to_the_one_piece_step(robot, specs, controllers):
         statuses.add(int(ref["status"][0]))
         if minimax_path:  # only in adaptive mode, where gamma_nominal's line tension leaves the box
             assert p[sl["gamma_mode"]][0] == 1.0
-        if "minimax" in called:  # no gamma >= 0 in the box interval on a valid sample
+        if "minimax" in called:  # the line's interval without gamma_nominal, or no gamma >= 0 in the null space's
             assert int(ref["status"][0]) & (STATUS_GAMMA_SATURATED | BAD_SAMPLE_MASK)
         if "interval" in called:
             assert p[sl["tension_distribution"]][0] == 1.0

@@ -53,7 +53,7 @@ const casadi_int* arm3c8_pvfc_minimax_raw_sparsity_out(casadi_int i);
 int arm3c8_pvfc_minimax_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int arm3c8_pvfc_minimax_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define arm3c8_pvfc_minimax_raw_SZ_ARG 3
-#define arm3c8_pvfc_minimax_raw_SZ_RES 1
+#define arm3c8_pvfc_minimax_raw_SZ_RES 2
 #define arm3c8_pvfc_minimax_raw_SZ_IW 0
 #define arm3c8_pvfc_minimax_raw_SZ_W 0
 int arm3c8_pvfc_interval_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

@@ -179,8 +179,8 @@ unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
     return (unsigned int)status;
 }
 
-/* The law kernel. box_given: gamma_box holds the interval kernel's value; gamma_mm: the minimax kernel's, or 0
- * where it was not asked for. */
+/* The law kernel. box_given: gamma_box holds the minimax kernel's line interval or the interval kernel's; gamma_mm:
+ * the minimax kernel's, or 0 where it was not asked for. */
 static void arm3c8_law(const arm3c8_state *st, const casadi_real p[ARM3C8_NP],
                            const arm3c8_real *q, const arm3c8_real *dq, casadi_real h, casadi_real gamma_mm,
                            const casadi_real gamma_box[2], casadi_real box_given,
@@ -257,7 +257,8 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
                                   const arm3c8_real q[ARM3C8_NQ], const arm3c8_real dq[ARM3C8_NQ],
                                   arm3c8_real h, arm3c8_output *out) {
     casadi_real status = 0, status_law = 0, need = 0, need_box = 0, need_dist = 0, gamma_mm = 0, w[ARM3C8_STEP_W];
-    casadi_real gamma_box[2] = {0, 0}, box_given = 0;
+    /* line_box: where the minimax kernel writes the line's interval (a scratch pair after the interval kernel) */
+    casadi_real gamma_box[2] = {0, 0}, box_given = 0, line_scratch[2], *line_box = gamma_box;
     const casadi_real dist_tol = ARM3C8_DIST_TOL;
     const casadi_real *p;
     arm3c8_next nx;
@@ -272,20 +273,24 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     /* the law, every sample */
     arm3c8_law(st, p, q, dq, (casadi_real)h, 0, gamma_box, 0, out, &nx, &status, &need, &need_box, &need_dist,
                    iw, w);
-    box_given = need_box;
-    if (box_given > ARM3C8_REAL(0.5)) {
-        /* adaptive mode over the whole null space, gamma_nominal outside the paper's line interval */
+    /* adaptive mode, gamma_nominal's line tension outside the box: gamma's box interval */
+    box_given = need_box > ARM3C8_REAL(0.5) || need > ARM3C8_REAL(0.5);
+    if (need_box > ARM3C8_REAL(0.5)) {
+        /* over the whole null space: the interval kernel's, which also says whether the minimax gamma is needed */
         need = arm3c8_gamma_box(p, q, out, gamma_box, iw, w);
+        line_box = line_scratch;
     }
     if (need > ARM3C8_REAL(0.5)) {
-        /* adaptive mode and no gamma >= 0 in the box interval: the minimax gamma */
+        /* the paper's line: its interval and the minimax gamma; after the interval kernel (no gamma >= 0 there)
+         * the minimax gamma alone */
         arg[0] = out->T_a;
         arg[1] = out->T_b;
         arg[2] = p;
         res[0] = &gamma_mm;
+        res[1] = line_box;
         arm3c8_pvfc_minimax_raw(arg, res, iw, w, 0);
     }
-    if (box_given > ARM3C8_REAL(0.5) || need > ARM3C8_REAL(0.5)) {
+    if (box_given > ARM3C8_REAL(0.5)) {
         /* the law again, with them */
         arm3c8_law(st, p, q, dq, (casadi_real)h, gamma_mm, gamma_box, box_given, out, &nx, &status, &need,
                        &need_box, &need_dist, iw, w);

@@ -175,8 +175,8 @@ unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
     return (unsigned int)status;
 }
 
-/* The law kernel. box_given: gamma_box holds the interval kernel's value; gamma_mm: the minimax kernel's, or 0
- * where it was not asked for. */
+/* The law kernel. box_given: gamma_box holds the minimax kernel's line interval or the interval kernel's; gamma_mm:
+ * the minimax kernel's, or 0 where it was not asked for. */
 static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
                            const seed_real *q, const seed_real *dq, casadi_real h, casadi_real gamma_mm,
                            const casadi_real gamma_box[2], casadi_real box_given,
@@ -253,7 +253,8 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
                                   const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],
                                   seed_real h, seed_output *out) {
     casadi_real status = 0, status_law = 0, need = 0, need_box = 0, need_dist = 0, gamma_mm = 0, w[SEED_STEP_W];
-    casadi_real gamma_box[2] = {0, 0}, box_given = 0;
+    /* line_box: where the minimax kernel writes the line's interval (a scratch pair after the interval kernel) */
+    casadi_real gamma_box[2] = {0, 0}, box_given = 0, line_scratch[2], *line_box = gamma_box;
     const casadi_real dist_tol = SEED_DIST_TOL;
     const casadi_real *p;
     seed_next nx;
@@ -268,20 +269,24 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     /* the law, every sample */
     seed_law(st, p, q, dq, (casadi_real)h, 0, gamma_box, 0, out, &nx, &status, &need, &need_box, &need_dist,
                    iw, w);
-    box_given = need_box;
-    if (box_given > SEED_REAL(0.5)) {
-        /* adaptive mode over the whole null space, gamma_nominal outside the paper's line interval */
+    /* adaptive mode, gamma_nominal's line tension outside the box: gamma's box interval */
+    box_given = need_box > SEED_REAL(0.5) || need > SEED_REAL(0.5);
+    if (need_box > SEED_REAL(0.5)) {
+        /* over the whole null space: the interval kernel's, which also says whether the minimax gamma is needed */
         need = seed_gamma_box(p, q, out, gamma_box, iw, w);
+        line_box = line_scratch;
     }
     if (need > SEED_REAL(0.5)) {
-        /* adaptive mode and no gamma >= 0 in the box interval: the minimax gamma */
+        /* the paper's line: its interval and the minimax gamma; after the interval kernel (no gamma >= 0 there)
+         * the minimax gamma alone */
         arg[0] = out->T_a;
         arg[1] = out->T_b;
         arg[2] = p;
         res[0] = &gamma_mm;
+        res[1] = line_box;
         seed_pvfc_minimax_raw(arg, res, iw, w, 0);
     }
-    if (box_given > SEED_REAL(0.5) || need > SEED_REAL(0.5)) {
+    if (box_given > SEED_REAL(0.5)) {
         /* the law again, with them */
         seed_law(st, p, q, dq, (casadi_real)h, gamma_mm, gamma_box, box_given, out, &nx, &status, &need,
                        &need_box, &need_dist, iw, w);
