@@ -113,16 +113,16 @@ def _dot(C: tuple[int, ...], y: list, x: ca.SX) -> ca.SX:
     return acc
 
 
-def _line_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, floor: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
-    """The t with lo_C <= t beta <= hi_C (lo_C <= hi_C): all or nothing when beta = 0, as (lo, hi, blocked):
-    where beta = 0, (-BIG, BIG) and blocked = 1 if 0 is outside [lo_C, hi_C] (no t at all), else 0.
+def _line_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, floor: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """The t with lo_C <= t beta <= hi_C (lo_C <= hi_C): all or nothing when beta = 0: (-BIG, BIG), or where 0 is
+    outside [lo_C, hi_C] (no t at all, "blocked") the upper end -BIG, which _intersect_blocked reads as empty.
 
     No constraint when hi_C - lo_C = sum |y_i| (T_max_i - T_min_i) < floor: y is zero to round-off (a
     rank-deficient support, e.g. two parallel cables, whose minors from N come out as round-off rather
     than as exact zeros); its bounds would be ratios of round-off.
 
-    "Nothing" is a flag for the caller to or together (_intersect_blocked), not a (BIG, -BIG) pair: intersected,
-    the two give the same interval, and the flag costs one select per support instead of four."""
+    "Nothing" is the upper end's fallback BIG - 2 BIG x blocked (exact in float too), not a (BIG, -BIG) pair:
+    intersected, the two give the same interval, and it costs two operations per support instead of four selects."""
     void = hi_C - lo_C < floor
     nz = ca.fabs(beta) > _TINY
     use = ca.logic_and(nz, ca.logic_not(void))
@@ -130,16 +130,21 @@ def _line_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, floor: ca.SX) -> tuple
     u, v = lo_C / bs, hi_C / bs
     # not use and 0 outside [lo_C, hi_C]: beta = 0, y not void; a product of 0/1 flags (&& || ! are branches in C)
     blocked = (1 - nz) * (1 - void) * (1 - (lo_C <= 0.0) * (0.0 <= hi_C))
-    return ca.if_else(use, ca.fmin(u, v), -BIG), ca.if_else(use, ca.fmax(u, v), BIG), blocked
+    return ca.if_else(use, ca.fmin(u, v), -BIG), ca.if_else(use, ca.fmax(u, v), BIG - 2.0 * BIG * blocked)
 
 
-def _intersect_blocked(triples: list[tuple[ca.SX, ca.SX, ca.SX]]) -> tuple[ca.SX, ca.SX]:
-    """_intersect of (lo, hi) pairs, empty (BIG, -BIG) where any support is blocked."""
-    lo, hi = _intersect([(t[0], t[1]) for t in triples])
-    blocked = triples[0][2]
-    for t in triples[1:]:
-        blocked = blocked + t[2]  # a count of 0/1 flags: exact
-    return ca.if_else(blocked > 0.5, BIG, lo), ca.if_else(blocked > 0.5, -BIG, hi)
+def _intersect_blocked(pairs: list[tuple[ca.SX, ca.SX]]) -> tuple[ca.SX, ca.SX]:
+    """_intersect of _line_interval's (lo, hi) pairs, empty (BIG, -BIG) where any support is blocked (hi = -BIG).
+
+    The lower end takes each support's min(lo, hi) (its lo exactly: lo <= hi, or the blocked hi = -BIG, which
+    leaves the lower end as it is) and is formed first, so that each support's upper end is made with it and is all
+    that waits for the second pass: one value per support instead of the four its ends are made from (spatial8's
+    56 cocircuits held 299 values at once, its generated code spilling them to the stack)."""
+    lo, hi = ca.SX(-BIG), ca.SX(BIG)
+    for lo_C, hi_C in pairs:
+        lo, hi = ca.fmax(lo, ca.fmin(lo_C, hi_C)), ca.fmin(hi, hi_C)
+    lo, hi = _clamp_big(lo), _clamp_big(hi)
+    return ca.fmax(lo, ca.if_else(hi <= -BIG, BIG, -BIG)), hi
 
 
 def _z_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, reach: ca.SX, floor: ca.SX) -> tuple[ca.SX, ca.SX]:
@@ -193,7 +198,7 @@ def _into_box(cur: ca.SX, T_min: ca.SX, T_max: ca.SX) -> tuple[ca.SX, ca.SX]:
 def _intersect(pairs: list[tuple[ca.SX, ca.SX]]) -> tuple[ca.SX, ca.SX]:
     lo, hi = ca.SX(-BIG), ca.SX(BIG)
     for lo_C, hi_C in pairs:
-        lo, hi = ca.fmax(lo, lo_C), ca.fmin(hi, hi_C)
+        lo, hi = ca.fmax(lo, ca.fmin(lo_C, hi_C)), ca.fmin(hi, hi_C)
     return _clamp_big(lo), _clamp_big(hi)
 
 
