@@ -250,13 +250,15 @@ def c_interface(name: str) -> dict[str, list]:
             law_res.append(direct[p.name])
     safe_res = ["&status" if p.flags else ref("out->", p.name, p) for p in itf.SAFE_OUTPUTS]
     distribute_res = ["&status" if p.flags else ref("out->", p.name, p) for p in itf.DISTRIBUTE_OUTPUTS]
+    # the line's interval goes to gamma_box, or to a scratch pair after the interval kernel (the step's line_box)
+    minimax_res = [{"gamma_mm": "&gamma_mm", "gamma_box": "line_box"}[p.name] for p in itf.MINIMAX_OUTPUTS]
     init_args = [direct[p.name] for p in itf.INIT_INPUTS]
     init_res = ["&status" if p.flags else ref("st->", p.state, p) if p.state else f"&{p.name}"
                 for p in itf.INIT_OUTPUTS]
     return dict(state_members=[_member(name, p) for p in itf.STATE],
                 output_members=[_member(name, p) for p in itf.output_ports()],
                 law_args=args(itf.law_inputs()), law_res=law_res, step_temps=temps,
-                minimax_args=args(itf.MINIMAX_INPUTS), minimax_res=[{"gamma_mm": "&gamma_mm", "gamma_box": "line_box"}[p.name] for p in itf.MINIMAX_OUTPUTS],
+                minimax_args=args(itf.MINIMAX_INPUTS), minimax_res=minimax_res,
                 interval_args=args(itf.INTERVAL_INPUTS), interval_res=[direct[p.name] for p in itf.INTERVAL_OUTPUTS],
                 safe_args=args(itf.SAFE_INPUTS), safe_res=safe_res,
                 distribute_args=args(itf.DISTRIBUTE_INPUTS), distribute_res=distribute_res,
