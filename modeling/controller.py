@@ -413,11 +413,11 @@ def null_space_interval(A: ca.SX, tt, T_min: ca.SX, T_max: ca.SX, tol: ca.SX) ->
     return tn.Interval(*dist.gamma_interval(tt.a, tt.b, N, T_min, T_max, A=A, rel_tol=tol))
 
 
-def _gamma_intervals(tt, T0: ca.SX, T_min: ca.SX, T_max: ca.SX):
-    """The paper's eq. (34) interval, the exact inscribed-ball interval and the exact box interval."""
+def _gamma_intervals(a: ca.SX, b: ca.SX, T0: ca.SX, T_min: ca.SX, T_max: ca.SX):
+    """The paper's eq. (34) interval, the exact inscribed-ball interval and the exact box interval of the line
+    a + gamma b (the paper's line interval)."""
     r = tn.inscribed_radius(T_min, T_max)
-    return (tn.paper_interval(tt.a, tt.b, T0, r), tn.ball_interval(tt.a, tt.b, T0, r),
-            tn.box_interval(tt.a, tt.b, T_min, T_max))
+    return tn.paper_interval(a, b, T0, r), tn.ball_interval(a, b, T0, r), tn.box_interval(a, b, T_min, T_max)
 
 
 def _next_state(model: RobotModel, par: dict[str, ca.SX], good, qf_ok, qf, qf_euler, books: EnergyBooks):
@@ -509,7 +509,7 @@ class Controller:
         if split:
             box = tn.Interval(sym["gamma_box"][0], sym["gamma_box"][1])
         else:
-            paper, ball, line = _gamma_intervals(tt, T0, T_min, T_max)
+            paper, ball, line = _gamma_intervals(tt.a, tt.b, T0, T_min, T_max)
             box = mode_box(par, null_space_interval(A, tt, T_min, T_max, sym["dist_tol"]), line)
 
         g = _choose_gamma(par, tt, box, T0, half, opt, sym["gamma_mm"] if split else None)
@@ -618,7 +618,8 @@ class Controller:
         T_min, T_max = par["T_min"], par["T_max"]
         T0, half = (T_min + T_max) / 2.0, (T_max - T_min) / 2.0
         a, b = sym["T_a"], sym["T_b"]
-        line = tn.box_interval(a, b, T_min, T_max)
+        # the line's intervals from the law's T_a, T_b: the minimax kernel gives its box interval, the diagnostics all
+        paper, ball, line = _gamma_intervals(a, b, T0, T_min, T_max)
         minimax = _port_function(f"{name}_pvfc_minimax_raw", itf.MINIMAX_INPUTS, itf.MINIMAX_OUTPUTS, sym,
                                  {"gamma_mm": tn.minimax_gamma(a, b, T0, half, par["gamma_nominal"]),
                                   "gamma_box": ca.vertcat(line.lo, line.hi)})
@@ -657,8 +658,6 @@ class Controller:
 
         good = _all([ca.logic_not(_bit_set(sym["status"], bit))
                      for bit in (STATUS_INVALID_INPUT, STATUS_SINGULAR, STATUS_EBAR_TOO_SMALL)])
-        r = tn.inscribed_radius(T_min, T_max)
-        paper, ball = tn.paper_interval(a, b, T0, r), tn.ball_interval(a, b, T0, r)
         # the null space's interval is the interval kernel's, not a second copy
         box = mode_box(par, tn.Interval(sym["gamma_box"][0], sym["gamma_box"][1]), line)
         empty = tn.Interval.empty()
