@@ -93,13 +93,27 @@ def _all(conditions: list[ca.SX]) -> ca.SX:
 
 
 def all_finite(x: ca.SX) -> ca.SX:
-    # Element by element on purpose: fmax/mmax ignore NaN in C99, a comparison does not.
-    return _all([ca.fabs(x[i]) <= _FINITE_MAX for i in range(x.numel())])
+    """1 where every |x_i| <= _FINITE_MAX (NaN: 0), as one comparison of sum_i |x_i|: a NaN or Inf carries into
+    the sum, and a sum of nonnegative numbers rounds monotonically, so sum <= bound implies every |x_i| <= bound
+    (entries each below the bound whose sum is above it, far beyond any physical value, are refused too). Not an
+    fmax chain: fmax ignores NaN in C99, a sum does not. Two operations per entry instead of three."""
+    if x.numel() == 0:
+        return ca.SX(1)
+    acc = ca.fabs(x[0])
+    for i in range(1, x.numel()):
+        acc = acc + ca.fabs(x[i])
+    return acc <= _FINITE_MAX
 
 
 def all_within(x: ca.SX, bound: float) -> ca.SX:
     """1 where every |x_i| <= bound (NaN: 0)."""
     return _all([ca.fabs(x[i]) <= bound for i in range(x.numel())])
+
+
+def largest_within(x: ca.SX, bound: float) -> ca.SX:
+    """1 where max_i |x_i| <= bound, for an x whose NaN another check refuses: fmax ignores a NaN entry (C99),
+    so this is all_within only where x is known to be a number. One operation per entry fewer."""
+    return ca.mmax(ca.fabs(x)) <= bound
 
 
 def saturate(x: ca.SX) -> ca.SX:
@@ -217,7 +231,8 @@ def energy_books(model: RobotModel, par: dict[str, ca.SX], qf: ca.SX, Ef: ca.SX,
         # gravity did -(U(q) - U_prev) on the robot; the law compensates it, so the flywheel is owed it back
         work = work - (model.U - U_prev)
     books_ok = _all([par["flywheel_update"] > 0.5, Ef >= 0.0, Ef <= FLYWHEEL_ENERGY_FACTOR * Ebar,
-                     all_within(T_hold, TENSION_MAX), all_finite(ca.vertcat(l_prev, model.q, work))])
+                     # a NaN T_hold makes the work NaN, which the finite check refuses
+                     largest_within(T_hold, TENSION_MAX), all_finite(ca.vertcat(model.q, l_prev, work))])
     E_booked = ca.if_else(books_ok, Ef - work, E_pred)
     short = ca.logic_and(books_ok, E_booked < 0.0)   # the cables gave the robot more than the flywheel held
     E_target = ca.fmax(E_booked, 0.0)
@@ -271,22 +286,35 @@ def nominal_inside(par: dict[str, ca.SX], tt, T_min: ca.SX, T_max: ca.SX) -> ca.
 
 
 def _choose_gamma(par: dict[str, ca.SX], tt, box, T0: ca.SX, half: ca.SX,
-                  opt: ControllerOptions, minimax: ca.SX | None = None) -> GammaChoice:
+                  opt: ControllerOptions, minimax: ca.SX | None = None, given: ca.SX | None = None) -> GammaChoice:
     """Fixed mode: gamma_nominal. Adaptive: gamma_nominal where its line tension is inside the box
     (nominal_inside), else gamma_nominal clamped into the box interval intersected with [0, inf), or where that
-    is empty the minimax gamma (`minimax`: computed elsewhere), the tension then clipped into the box."""
+    is empty the minimax gamma (`minimax`: computed elsewhere), the tension then clipped into the box.
+
+    given (the split law): 1 where the box and the minimax gamma are given, i.e. the law's second run, which the
+    C API makes only where gamma_nominal's line tension was not inside; 0 on the first run, where gamma is
+    gamma_nominal, so T_law is that line tension and the inside test reads it instead of a second one. Where the
+    first run's tension is not inside, the law runs again: its other values are not used. The gamma and T_law of
+    each run are those of the one-piece step."""
     T_min, T_max = par["T_min"], par["T_max"]
     gamma_nom = par["gamma_nominal"]
     adaptive = par["gamma_mode"] > 0.5
-    inside = nominal_inside(par, tt, T_min, T_max)
     lo_plus = ca.fmax(box.lo, 0.0)
-    feasible = ca.logic_or(inside, holds_nonnegative(box))
     if minimax is None:
         minimax = tn.minimax_gamma(tt.a, tt.b, T0, half, gamma_nom)
-    gamma_adapt = ca.if_else(inside, gamma_nom,
-                             ca.if_else(feasible, ca.fmin(ca.fmax(gamma_nom, lo_plus), box.hi), minimax))
-    gamma = ca.if_else(adaptive, gamma_adapt, gamma_nom)
-    T_law = tt.a + gamma * tt.b
+    clamped = ca.fmin(ca.fmax(gamma_nom, lo_plus), box.hi)
+    if given is None:
+        inside = nominal_inside(par, tt, T_min, T_max)
+        feasible = ca.logic_or(inside, holds_nonnegative(box))
+        gamma_adapt = ca.if_else(inside, gamma_nom, ca.if_else(feasible, clamped, minimax))
+        gamma = ca.if_else(adaptive, gamma_adapt, gamma_nom)
+        T_law = tt.a + gamma * tt.b
+    else:
+        with_box = ca.if_else(holds_nonnegative(box), clamped, minimax)
+        gamma = ca.if_else(ca.logic_and(adaptive, given), with_box, gamma_nom)
+        T_law = tt.a + gamma * tt.b
+        inside = _all([ca.logic_not(given), gamma_nom >= 0.0, ca.logic_not(_leaves_box(T_law, T_min, T_max))])
+        feasible = ca.logic_or(inside, holds_nonnegative(box))
     T_clip = _clip(T_law, T_min, T_max)
     return GammaChoice(gamma_nom, adaptive, feasible, inside, gamma, T_law, ca.if_else(adaptive, T_clip, T_law),
                        _outside(T_law, T_min, T_max, opt))
@@ -489,7 +517,7 @@ class Controller:
         # --- input validation -----------------------------------------------------------------
         qf_ok = flywheel_plausible(par, qf, chk.energy_ok)
         h_ok = _all([h >= 0, h <= par["h_max"]])  # a valid step; the next sample's refill budget where it is
-        valid_in = _all([all_finite(ca.vertcat(q, dq)), all_finite(model.kinetic_energy()), qf_ok,
+        valid_in = _all([all_finite(ca.vertcat(q, dq, model.kinetic_energy())), qf_ok,
                          h_ok, chk.ok, sym["ready"] > 0.5])
 
         # --- energy books and guard, then the law with the corrected flywheel ---------------------
@@ -512,7 +540,8 @@ class Controller:
             paper, ball, line = _gamma_intervals(tt.a, tt.b, T0, T_min, T_max)
             box = mode_box(par, null_space_interval(A, tt, T_min, T_max, sym["dist_tol"]), line)
 
-        g = _choose_gamma(par, tt, box, T0, half, opt, sym["gamma_mm"] if split else None)
+        g = _choose_gamma(par, tt, box, T0, half, opt, sym["gamma_mm"] if split else None,
+                          sym["box_given"] > 0.5 if split else None)
         gamma_nom, gamma, T_law, T_good = g.nominal, g.gamma, g.T_law, g.T_good
 
         # Explicit Euler on the flywheel with the gamma actually used (the books keep only its direction).
@@ -521,7 +550,8 @@ class Controller:
 
         # A sample whose law gives an absurd tension, torque or flywheel is refused like a bad input.
         law_ok = ca.logic_and(ca.logic_not(singular), law.ebar_ok)
-        outputs_ok = _all([all_finite(T_law), all_within(T_good, TENSION_MAX), all_finite(A @ T_good),
+        # T_good is T_law, or T_law clipped into a box the parameter checks found valid: a number where T_law is
+        outputs_ok = _all([all_finite(T_law), largest_within(T_good, TENSION_MAX), all_finite(A @ T_good),
                            flywheel_plausible(par, books.qf, chk.energy_ok),
                            flywheel_plausible(par, qf_euler, chk.energy_ok)])
         good = _all([valid_in, law_ok, outputs_ok])
@@ -547,7 +577,9 @@ class Controller:
             failed = ca.logic_and(need_dist, d.failed)
             outside = ca.logic_and(g.outside, ca.logic_or(ca.logic_not(need_dist), failed))
             clipped = ca.logic_and(failed, g.adaptive)
-        tau_out = saturate(A @ T_out)
+        # split: a good sample's A T_good passed the finite check (saturate would return it as it is), a bad one's
+        # tau is the safe kernel's
+        tau_out = A @ T_out if split else saturate(A @ T_out)
         status = _status_bits(good=good, g=g, invalid=invalid, valid_in=valid_in, singular=singular,
                               ebar_ok=law.ebar_ok, energy_excess=books.excess, outside=outside, clipped=clipped)
 
