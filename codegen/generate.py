@@ -208,7 +208,7 @@ class Temp:
 
 
 def _macro(NAME: str, size: str) -> str:
-    return f"{NAME}_{size.upper()}" if size in ("nq", "nt", "nf", "np") else size
+    return f"{NAME}_{size.upper()}" if size in ("nq", "nt", "nf", "np", "ns") else size
 
 
 def _member(name: str, port: itf.Port, as_name: str | None = None) -> Member:
@@ -224,7 +224,8 @@ def c_interface(name: str) -> dict[str, list]:
     # what the C API passes for a kernel port that is neither a state nor an output member
     direct = {"q": "q", "dq": "dq", "h": "&h", "p": "p", "gamma_mm": "&gamma_mm", "need_minimax": "&need",
               "status_in": "&status_law", "need_distribution": "&need_dist", "dist_tol": "&dist_tol",
-              "gamma_box": "gamma_box", "box_given": "&box_given", "need_interval": "&need_box"}
+              "gamma_box": "gamma_box", "box_given": "&box_given", "need_interval": "&need_box",
+              "structure": "structure"}
 
     def ref(prefix: str, member: str, port: itf.Port) -> str:
         return f"&{prefix}{member}" if port.scalar else f"{prefix}{member}"
@@ -259,6 +260,7 @@ def c_interface(name: str) -> dict[str, list]:
                 output_members=[_member(name, p) for p in itf.output_ports()],
                 law_args=args(itf.law_inputs()), law_res=law_res, step_temps=temps,
                 minimax_args=args(itf.MINIMAX_INPUTS), minimax_res=minimax_res,
+                structure_args=args(itf.STRUCTURE_INPUTS),
                 interval_args=args(itf.INTERVAL_INPUTS), interval_res=[direct[p.name] for p in itf.INTERVAL_OUTPUTS],
                 safe_args=args(itf.SAFE_INPUTS), safe_res=safe_res,
                 distribute_args=args(itf.DISTRIBUTE_INPUTS), distribute_res=distribute_res,
@@ -273,8 +275,8 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     name = spec.name
     k, init = controller.kernels, controller.init
     model_fns = controller.model.functions()
-    internal = [k["law"], k["minimax"], k["interval"], k["safe"], k["diagnostics"], k["params"], k["distribute"],
-                init]  # C API's only
+    internal = [k["law"], k["minimax"], k["structure"], k["interval"], k["safe"], k["diagnostics"], k["params"],
+                k["distribute"], init]  # C API's only
     kernels = internal + [model_fns["structure"], model_fns["fk"]]
     top = f"/* {banner(spec)} */\n#define {name.upper()}_INTERNAL\n#include \"{name}_pvfc_config.h\"\n"
     source, header = casadi_sources(kernels, f"{name}_casadi")
@@ -283,13 +285,14 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     source = _without_null_checks(source, [f.name() for f in internal])
     ctx = dict(
         banner=banner(spec), name=name, NAME=name.upper(), description=spec.description,
-        source=spec.source, nq=spec.nq, nt=spec.nt, nf=spec.nf, np=parameter_size(spec),
+        source=spec.source, nq=spec.nq, nt=spec.nt, nf=spec.nf, np=parameter_size(spec), ns=itf.structure_size(spec),
         spec_hash=spec_hash(spec), unbounded=f"{GAMMA_UNBOUNDED:.0e}", status_bits=STATUS_BITS,
         output_max=f"{OUTPUT_MAX:.0e}", tension_max=f"{TENSION_MAX:.0e}",
         flywheel_factor=f"{FLYWHEEL_ENERGY_FACTOR:.0e}",
         h_max_factor=f"{H_MAX_FACTOR:g}",
         bad_mask=BAD_SAMPLE_MASK, params=_param_views(spec), init=init.name(),
-        law=k["law"].name(), minimax=k["minimax"].name(), interval=k["interval"].name(), safe=k["safe"].name(),
+        law=k["law"].name(), minimax=k["minimax"].name(), structure=k["structure"].name(),
+        interval=k["interval"].name(), safe=k["safe"].name(),
         diagnostics=k["diagnostics"].name(),
         params_kernel=k["params"].name(), distribute=k["distribute"].name(), gravity=spec.has_gravity,
         inputs=input_variables(spec), outputs=itf.output_variables(spec),

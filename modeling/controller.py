@@ -23,7 +23,7 @@ flywheel held.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import cached_property
 
 import casadi as ca
@@ -365,22 +365,35 @@ class DistributionPlan:
     order: tuple[int, ...]
 
 
-def _distribute(A: ca.SX, tt: tn.TensionTerms, T_law: ca.SX, T_min: ca.SX, T_max: ca.SX, adaptive: ca.SX, tol: ca.SX,
+def distribution_basis(A: ca.SX, tt: tn.TensionTerms, plan: DistributionPlan) -> ca.SX | None:
+    """The null-space basis the distribution searches in (None where it goes by cables): fixed at the spec's start,
+    the pivots make it turn continuously with A; where they collapse (N^T N no longer the identity) the pivoted basis,
+    well conditioned everywhere, takes over. The interval over the whole null space reads the same basis (it does
+    not depend on which)."""
+    if plan.by_cables:
+        return None
+    r = A.shape[1] - A.shape[0]
+    N_fixed = dist.null_basis(A, tt.A_pinv, plan.order, whitened=tt.W)
+    worst = ca.mmax(ca.fabs(N_fixed.T @ N_fixed - ca.DM.eye(r)))
+    return ca.if_else(worst <= 1e-3, N_fixed, dist.null_basis(A, tt.A_pinv, whitened=tt.W))
+
+
+def by_cables(m: int, n: int) -> bool:
+    """The distribution goes by cables (cocircuits of A) where m <= r = n - m, else in a null-space basis."""
+    return m <= n - m
+
+
+def _distribute(A: ca.SX, N: ca.SX | None, T_law: ca.SX, T_min: ca.SX, T_max: ca.SX, adaptive: ca.SX, tol: ca.SX,
                 plan: DistributionPlan) -> Distribution:
-    """T_law moved in null(A) into the box (same wrench). Fixed at the spec's start, the cable order or the basis's
-    pivots make the result turn continuously with A. By cables, the basic cables' |det A_B| is checked (ok = 0
-    where it collapses); in a basis, where the fixed pivots collapse (N^T N no longer the identity) the pivoted
-    basis, well conditioned everywhere, takes over."""
+    """T_law moved in null(A) into the box (same wrench): by cables (the basic cables' |det A_B| is checked, ok = 0
+    where it collapses) or in the basis N of distribution_basis."""
     # success: the clip moved the distributed tension by at most 10 x the tolerance (in exact arithmetic it moves
     # it not at all): a decision far from round-off, so the kernels and the one-piece step take it alike
     if plan.by_cables:
         T_d, ok = dist.distribute_by_cables(T_law, A, T_min, T_max, plan.order, rel_tol=tol, inset=DIST_INSET,
                                             ok_tol=10.0 * tol)
     else:
-        r = T_law.shape[0] - A.shape[0]
-        N_fixed = dist.null_basis(A, tt.A_pinv, plan.order, whitened=tt.W)
-        worst = ca.mmax(ca.fabs(N_fixed.T @ N_fixed - ca.DM.eye(r)))
-        N = ca.if_else(worst <= 1e-3, N_fixed, dist.null_basis(A, tt.A_pinv, whitened=tt.W))
+        assert N is not None, "a distribution in a basis needs distribution_basis's N"
         T_d, ok = dist.distribute(T_law, N, T_min, T_max, rel_tol=tol, inset=DIST_INSET, ok_tol=10.0 * tol)
     # where it failed: adaptive mode clips the distributed tension, fixed mode delivers the law's as computed
     return Distribution(ca.if_else(ok, T_d, ca.if_else(adaptive, T_d, T_law)), ca.logic_not(ok))
@@ -434,11 +447,27 @@ def _status_bits(*, good, g: GammaChoice, invalid, valid_in, singular, ebar_ok, 
             + flag(ca.logic_and(good, energy_excess), STATUS_ENERGY_EXCESS))
 
 
-def null_space_interval(A: ca.SX, tt, T_min: ca.SX, T_max: ca.SX, tol: ca.SX) -> tn.Interval:
+def null_space_interval(A: ca.SX, N: ca.SX | None, a: ca.SX, b: ca.SX, T_min: ca.SX, T_max: ca.SX,
+                        tol: ca.SX) -> tn.Interval:
     """gamma's exact box interval over the whole null space of A: the gammas for which some tension in the box
-    delivers the wrench of T_a + gamma T_b."""
-    N = dist.null_basis(A, tt.A_pinv, whitened=tt.W)
-    return tn.Interval(*dist.gamma_interval(tt.a, tt.b, N, T_min, T_max, A=A, rel_tol=tol))
+    delivers the wrench of a + gamma b. N: distribution_basis's (None: by cables), read where the cocircuits come
+    from a basis; without one, the pivoted basis from A."""
+    m, n = A.shape
+    if N is None and not dist.interval_from_rows(m, n):
+        tt = tn.structure_terms(A)
+        N = dist.null_basis(A, tt.A_pinv, whitened=tt.W)
+    return tn.Interval(*dist.gamma_interval(a, b, N, T_min, T_max, A=A, rel_tol=tol))
+
+
+def structure_vector(A: ca.SX, N: ca.SX | None) -> ca.SX:
+    """The structure kernel's output: A and the distribution's basis N (where it has one), column by column; dense,
+    so that the C array holds A's structural zeros too."""
+    return ca.densify(ca.vertcat(ca.vec(A), ca.vec(N)) if N is not None else ca.vec(A))
+
+
+def _unpack_structure(v: ca.SX, m: int, n: int, basis: bool) -> tuple[ca.SX, ca.SX | None]:
+    A = ca.reshape(v[:m * n], m, n)
+    return A, (ca.reshape(v[m * n:], n, n - m) if basis else None)
 
 
 def _gamma_intervals(a: ca.SX, b: ca.SX, T0: ca.SX, T_min: ca.SX, T_max: ca.SX):
@@ -538,7 +567,9 @@ class Controller:
             box = tn.Interval(sym["gamma_box"][0], sym["gamma_box"][1])
         else:
             paper, ball, line = _gamma_intervals(tt.a, tt.b, T0, T_min, T_max)
-            box = mode_box(par, null_space_interval(A, tt, T_min, T_max, sym["dist_tol"]), line)
+            # the basis the structure kernel gives the interval and distribute kernels
+            basis = distribution_basis(A, tt, self.distribution_plan)
+            box = mode_box(par, null_space_interval(A, basis, tt.a, tt.b, T_min, T_max, sym["dist_tol"]), line)
 
         g = _choose_gamma(par, tt, box, T0, half, opt, sym["gamma_mm"] if split else None,
                           sym["box_given"] > 0.5 if split else None)
@@ -570,7 +601,7 @@ class Controller:
             T_out, invalid = T_good, refused
             outside, clipped = ca.logic_and(g.outside, ca.logic_not(need_dist)), ca.SX(0.0)
         else:
-            d = _distribute(A, tt, T_law, T_min, T_max, g.adaptive, sym["dist_tol"], self.distribution_plan)
+            d = _distribute(A, basis, T_law, T_min, T_max, g.adaptive, sym["dist_tol"], self.distribution_plan)
             T_sel = ca.if_else(need_dist, d.T, T_good)
             T_out = ca.if_else(bad, _safe_tension(A, tt, chk, q, T0, T_hold, opt, gravity), T_sel)
             invalid = ca.logic_or(refused, ca.logic_not(all_finite(A @ T_out)))
@@ -669,9 +700,17 @@ class Controller:
                               {"T": T_safe, "tau": saturate(tau_raw),
                                "status": sym["status_in"] + ca.if_else(newly, float(STATUS_INVALID_INPUT), 0.0)})
 
-        # A^+ and the whitened rows as the law has them, with the law's T_a, T_b
-        terms = replace(tt, a=a, b=b)
-        exact = null_space_interval(A, terms, T_min, T_max, sym["dist_tol"])
+        # A and the distribution's basis at q, once per sample for the interval and distribute kernels
+        plan = self.distribution_plan
+        structure = _port_function(f"{name}_pvfc_structure_raw", itf.STRUCTURE_INPUTS, itf.STRUCTURE_OUTPUTS,
+                                   {"q": model.q},
+                                   {"structure": structure_vector(A, distribution_basis(A, tt, plan))})
+        if structure.numel_out(0) != itf.structure_size(spec):  # the C state's scratch is sized from the table
+            raise RuntimeError(f"{name}: the structure kernel gives {structure.numel_out(0)} values, "
+                               f"modeling.interface.structure_size says {itf.structure_size(spec)}")
+        A_s, N_s = _unpack_structure(sym["structure"], spec.nq, spec.nt, not plan.by_cables)
+
+        exact = null_space_interval(A_s, N_s, a, b, T_min, T_max, sym["dist_tol"])
         interval = _port_function(f"{name}_pvfc_interval_raw", itf.INTERVAL_INPUTS, itf.INTERVAL_OUTPUTS, sym,
                                   {"gamma_box": ca.vertcat(exact.lo, exact.hi),
                                    # the law's test: where the interval holds no gamma >= 0 it needs the minimax
@@ -680,11 +719,11 @@ class Controller:
 
         adaptive = par["gamma_mode"] > 0.5
         T_law = a + sym["gamma"] * b
-        d = _distribute(A, tt, T_law, T_min, T_max, adaptive, sym["dist_tol"], self.distribution_plan)
+        d = _distribute(A_s, N_s, T_law, T_min, T_max, adaptive, sym["dist_tol"], plan)
         bits = ca.if_else(adaptive, float(STATUS_TENSION_CLIPPED),
                           ca.if_else(_outside(T_law, T_min, T_max, opt), float(STATUS_LIMITS_VIOLATED), 0.0))
         distribute = _port_function(f"{name}_pvfc_distribute_raw", itf.DISTRIBUTE_INPUTS, itf.DISTRIBUTE_OUTPUTS,
-                                    sym, {"T": d.T, "tau": saturate(A @ d.T),
+                                    sym, {"T": d.T, "tau": saturate(A_s @ d.T),
                                           "status": sym["status_in"] + ca.if_else(d.failed, bits, 0.0)},
                                     defaults=True)
 
@@ -701,15 +740,15 @@ class Controller:
                                       "gamma_ball": ca.vertcat(ball_out.lo, ball_out.hi)})
         params = _port_function(f"{name}_pvfc_params_raw", itf.PARAMS_INPUTS, itf.PARAMS_OUTPUTS, sym,
                                 {"p_ok": parameter_flags(spec, sym["p"])})
-        return {"law": law, "minimax": minimax, "interval": interval, "safe": safe, "diagnostics": diagnostics,
-                "params": params, "distribute": distribute}
+        return {"law": law, "minimax": minimax, "structure": structure, "interval": interval, "safe": safe,
+                "diagnostics": diagnostics, "params": params, "distribute": distribute}
 
     @cached_property
     def distribution_plan(self) -> DistributionPlan:
         """By cables where m <= r, else in a basis; the order from A at the spec's start."""
         A0 = np.array(ca.Function("A", [self.model.q], [self.model.A])(start_configuration(self.spec)), dtype=float)
         m, n = A0.shape
-        if m <= n - m:
+        if by_cables(m, n):
             return DistributionPlan(True, dist.cable_order(A0)[0])
         return DistributionPlan(False, dist.pivot_order(A0)[0])
 
@@ -774,8 +813,9 @@ class Controller:
         par = unpack_parameters(spec, p)
         A = model.A
         T_min, T_max = par["T_min"], par["T_max"]
-        d = _distribute(A, tn.structure_terms(A), c, T_min, T_max, ca.SX(0.0), ca.SX(itf.DIST_TOL.default),
-                        self.distribution_plan)
+        plan = self.distribution_plan
+        d = _distribute(A, distribution_basis(A, tn.structure_terms(A), plan), c, T_min, T_max, ca.SX(0.0),
+                        ca.SX(itf.DIST_TOL.default), plan)
         T = ca.if_else(ca.logic_and(par["tension_distribution"] > 0.5, _leaves_box(c, T_min, T_max)), d.T, c)
         return ca.Function(f"{spec.name}_tension_distribution", [model.q, c, p], [T], ["q", "c", "p"], ["T"])
 

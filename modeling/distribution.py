@@ -22,6 +22,7 @@ No loop count depends on data and nothing iterates; branches are ca.if_else / fm
 """
 from __future__ import annotations
 
+from functools import cache
 from itertools import combinations
 
 import casadi as ca
@@ -275,7 +276,7 @@ def null_basis(A: ca.SX, A_pinv: ca.SX | None, order: tuple[int, ...] | None = N
     return ca.horzcat(*cols) if cols else ca.SX.zeros(n, 0)
 
 
-def _gamma_from(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
+def _gamma_from(a: ca.SX, b: ca.SX, N: ca.SX | None, T_min: ca.SX, T_max: ca.SX,
                 A: ca.SX | None, rel_tol: float | ca.SX) -> tuple[ca.SX, ca.SX]:
     """gamma_interval with the cocircuits from A when A is given, else from N.
 
@@ -284,6 +285,8 @@ def _gamma_from(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
     d_min, d_max = T_min - a, T_max - a
     floor = ca.SX(0.0) if A is not None else rel_tol * _widest(T_min, T_max)
     if A is None:
+        if N is None:
+            raise ValueError("the cocircuits need A or a null-space basis N")
         n, r = N.shape
         cocircuits: list[Cocircuit] = [(C, y, None) for C, y in _cocircuits_from_basis(_Minors(N), n, tuple(range(r)))]
         Ab = ca.SX.zeros(0)
@@ -313,29 +316,37 @@ def pivot_order(A: np.ndarray) -> tuple[tuple[int, ...], list[float]]:
     return tuple(order), pivots
 
 
-def gamma_interval(a: ca.SX, b: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX,
+@cache
+def interval_from_rows(m: int, n: int) -> bool:
+    """Whether gamma_interval takes its cocircuits from A (m x n) rather than from a null-space basis: whichever
+    costs fewer instructions for these sizes, decided on stand-in symbols (the real N and A are expressions of q
+    whose own cost would be counted too). The minors are r x r from N, (m-1) x (m-1) from A, by Laplace
+    expansion: far from r = m the larger one is not even built (from N, 17 cables on 3 coordinates took 50 s and
+    was not chosen)."""
+    r = n - m
+    if m > r + 1:
+        return False
+    if r > m + 1:
+        return True
+    sym = [ca.SX.sym(name, n) for name in ("a", "b", "l", "h")]
+    Ns, As = ca.SX.sym("N", n, r), ca.SX.sym("A", m, n)
+    costs = [ca.Function("cost", [*sym, Ns, As], [ca.vertcat(*_gamma_from(
+                 sym[0], sym[1], Ns, sym[2], sym[3], X, REL_TOL))]).n_instructions() for X in (None, As)]
+    return costs[1] < costs[0]
+
+
+def gamma_interval(a: ca.SX, b: ca.SX, N: ca.SX | None, T_min: ca.SX, T_max: ca.SX,
                    A: ca.SX | None = None, rel_tol: float | ca.SX = REL_TOL) -> tuple[ca.SX, ca.SX]:
     """(lo, hi): the exact set of gamma for which some T in the box has A T = A (a + gamma b).
 
     One interval per cocircuit of the whole null space (C(n, m - 1) of them), intersected; clamped to
     +-BIG, empty when lo > hi (tension.py's conventions). With A given, the cocircuits come from A or
-    from N, whichever costs fewer instructions for these sizes: decided at build time on stand-in
-    symbols, since the real N and A are expressions of q whose own cost would be counted too."""
-    if A is not None:
-        n, r = N.shape
-        m = A.shape[0]
-        # the minors are r x r from N, (m-1) x (m-1) from A, by Laplace expansion: far from r = m the larger
-        # one is not even built (from N, 17 cables on 3 coordinates took 50 s and was not chosen)
-        if m > r + 1:
-            A = None
-        elif r <= m + 1:
-            sym = [ca.SX.sym(name, k) for name, k in (("a", n), ("b", n), ("l", n), ("h", n))]
-            Ns, As = ca.SX.sym("N", n, r), ca.SX.sym("A", m, n)
-            # the tolerance may be an expression of the caller's inputs: a number stands in for it here
-            costs = [ca.Function("cost", [*sym, Ns, As], [ca.vertcat(*_gamma_from(
-                         sym[0], sym[1], Ns, sym[2], sym[3], X, REL_TOL))]).n_instructions() for X in (None, As)]
-            if costs[0] <= costs[1]:
-                A = None
+    from N (any basis of null(A): the interval does not depend on which), as interval_from_rows decides; N may
+    then be None where it decides for A."""
+    if A is not None and not interval_from_rows(A.shape[0], A.shape[1]):
+        A = None
+    if A is None and N is None:
+        raise ValueError("gamma_interval needs a null-space basis N where the cocircuits come from it")
     return _gamma_from(a, b, N, T_min, T_max, A, rel_tol)
 
 

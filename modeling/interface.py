@@ -16,7 +16,7 @@ from .variables import Variable, parameter_size, status_description
 @dataclass(frozen=True)
 class Port:
     name: str
-    size: str            # "nq", "nt", "nf", "np" or a literal count such as "1", "2"
+    size: str            # "nq", "nt", "nf", "np", "ns" (structure_size) or a literal count such as "1", "2"
     unit: str
     description: str
     state: str = ""      # the state member this port reads (inputs) or writes (outputs), if any
@@ -29,11 +29,25 @@ class Port:
         sizes = {"nq": spec.nq, "nt": spec.nt, "nf": spec.nf}
         if self.size == "np":
             return parameter_size(spec)
+        if self.size == "ns":
+            return structure_size(spec)
         return sizes[self.size] if self.size in sizes else int(self.size)
 
     @property
     def scalar(self) -> bool:
         return self.size == "1"
+
+
+def structure_size(spec: RobotSpec) -> int:
+    """Length of the structure kernel's output: A (nq x nt, column by column) and, where the distribution goes in
+    a null-space basis (nq > nt - nq: platforms), that basis N (nt x (nt - nq))."""
+    m, n = spec.nq, spec.nt
+    return m * n + (n * (n - m) if m > n - m else 0)
+
+
+STRUCTURE = Port("structure", "ns", "", "internal: A at q and the distribution's null-space basis (a platform's), "
+                 "made by the structure kernel before the first interval or distribute kernel of a sample, which "
+                 "read it")
 
 
 # Controller state, owned by the caller of the C API (one member per port, in this order).
@@ -51,6 +65,8 @@ STATE = (
     Port("p_seen", "np", "", "internal: the packed parameters of the last init or step (the kernels read them "
          "here); p_ok belongs to them"),
     Port("p_ok", "2", "", "internal: checks of p_seen: [1 every parameter valid, 1 m_f and Ebar valid]"),
+    # scratch, not state: written and read within one step, never read before it is written there
+    Port("structure", "ns", "", STRUCTURE.description),
 )
 
 # the distribution's round-off tolerance, relative to the tensions: the C API passes the one of its precision
@@ -145,9 +161,12 @@ MINIMAX_INPUTS = (
 MINIMAX_OUTPUTS = (Port("gamma_mm", "1", "1", "the gamma >= 0 minimising the largest limit violation"),
                    Port("gamma_box", "2", "1", "the paper's line interval of gamma [lo, hi] (read where the law asked: "
                         "the paper's line; after the interval kernel, the null space's interval stands)"))
+# A and the distribution's basis at q: once per sample, before the first interval or distribute kernel
+STRUCTURE_INPUTS = (Port("q", "nq", "rad", "measured joint angles"),)
+STRUCTURE_OUTPUTS = (STRUCTURE,)
 # gamma's box interval over the whole null space (modeling.distribution.gamma_interval), run where the law asks
 INTERVAL_INPUTS = (
-    Port("q", "nq", "rad", "measured joint angles"),
+    Port("structure", "ns", "", "the structure kernel's A and basis at q"),
     Port("T_a", "nt", "N", "the law's T_a"),
     Port("T_b", "nt", "N", "the law's T_b"),
     Port("p", "np", "", "packed parameter vector"),
@@ -168,7 +187,7 @@ SAFE_OUTPUTS = (
 )
 # The distribution over the whole null space (modeling.distribution), run where the law asks for it
 DISTRIBUTE_INPUTS = (
-    Port("q", "nq", "rad", "measured joint angles"),
+    Port("structure", "ns", "", "the structure kernel's A and basis at q"),
     Port("T_a", "nt", "N", "the law's T_a"),
     Port("T_b", "nt", "N", "the law's T_b"),
     Port("gamma", "1", "1", "the gamma the law used"),

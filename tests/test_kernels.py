@@ -26,9 +26,11 @@ def _as_arrays(out) -> dict[str, np.ndarray]:
 
 
 def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
-    """The C API's order: params (its p_ok cached in the state); law; the interval or minimax and law again when
-    asked; distribute when asked; safe on a bad sample; diagnostics."""
+    """The C API's order: params (its p_ok cached in the state); law; the structure (A and the basis at q) and the
+    interval, or the minimax, and law again when asked; distribute when asked (the structure made for the interval,
+    or made then); safe on a bad sample; diagnostics (with a structure of their own)."""
     called = ["law"]
+    structure = None
     p_ok = np.array(kernels["params"](p=kw["p"])["p_ok"]).ravel()
     out = _as_arrays(kernels["law"](**kw, gamma_mm=0.0, p_ok=p_ok))
     assert not (out["need_interval"][0] > 0.5 and out["need_minimax"][0] > 0.5)
@@ -36,8 +38,9 @@ def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
     # the paper's line: the minimax kernel gives its interval; the whole null space: the interval kernel
     box_given = max(null_box, need)
     if null_box > 0.5:
-        called.append("interval")
-        box = kernels["interval"](q=kw["q"], T_a=out["T_a"], T_b=out["T_b"], p=kw["p"])
+        called += ["structure", "interval"]
+        structure = kernels["structure"](q=kw["q"])["structure"]
+        box = kernels["interval"](structure=structure, T_a=out["T_a"], T_b=out["T_b"], p=kw["p"])
         gamma_box, need = np.array(box["gamma_box"]).ravel(), float(box["need_minimax"])
     if need > 0.5:
         called.append("minimax")
@@ -51,15 +54,19 @@ def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
         # the interval, once given, is not asked for again
         assert out["need_interval"][0] == 0.0 and out["need_minimax"][0] == 0.0
     if out["need_distribution"][0] > 0.5:
+        if structure is None:
+            called.append("structure")
+            structure = kernels["structure"](q=kw["q"])["structure"]
         called.append("distribute")
-        d = _as_arrays(kernels["distribute"](q=kw["q"], T_a=out["T_a"], T_b=out["T_b"], gamma=out["gamma"][0],
+        d = _as_arrays(kernels["distribute"](structure=structure, T_a=out["T_a"], T_b=out["T_b"], gamma=out["gamma"][0],
                                              p=kw["p"], status_in=out["status"][0]))
         out.update(T=d["T"], tau=d["tau"], status=d["status"])
     if int(out["status"][0]) & BAD_SAMPLE_MASK:
         called.append("safe")
         safe = _as_arrays(kernels["safe"](q=kw["q"], T_hold=kw["T_hold"], p=kw["p"], status_in=out["status"][0]))
         out.update(T=safe["T"], tau=safe["tau"], status=safe["status"])
-    box = kernels["interval"](q=kw["q"], T_a=out["T_a"], T_b=out["T_b"], p=kw["p"])["gamma_box"]
+    box = kernels["interval"](structure=kernels["structure"](q=kw["q"])["structure"], T_a=out["T_a"], T_b=out["T_b"],
+                              p=kw["p"])["gamma_box"]
     out.update(_as_arrays(kernels["diagnostics"](T_a=out["T_a"], T_b=out["T_b"], p=kw["p"], status=out["status"][0],
                                                  gamma_box=box)))
     del out["need_minimax"], out["need_interval"], out["need_distribution"]
@@ -104,8 +111,10 @@ def test_kernels_compose_to_the_one_piece_step(robot, specs, controllers):
     assert worst <= 1e-12, worst
     # every path through the kernels was taken, and the minimax one clipped
     # (a gamma clamped into the null space's interval but outside the line's always leaves the box: distribute)
-    assert {("law",), ("law", "safe"), ("law", "minimax", "law"), ("law", "distribute"),
-            ("law", "interval", "law", "distribute"), ("law", "interval", "minimax", "law")} <= paths, paths
+    # (the structure, A and the basis at q, is made once: for the interval kernel, or for distribute without it)
+    assert {("law",), ("law", "safe"), ("law", "minimax", "law"), ("law", "structure", "distribute"),
+            ("law", "structure", "interval", "law", "distribute"),
+            ("law", "structure", "interval", "minimax", "law")} <= paths, paths
     assert any(s & STATUS_TENSION_CLIPPED for s in statuses)
 
 

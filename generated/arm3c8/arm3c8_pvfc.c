@@ -10,9 +10,9 @@
 #define ARM3C8_MAX2(a, b) ((a) > (b) ? (a) : (b))
 #define ARM3C8_MAX3(a, b, c) ARM3C8_MAX2(ARM3C8_MAX2(a, b), c)
 #define ARM3C8_MAX4(a, b, c, d) ARM3C8_MAX2(ARM3C8_MAX3(a, b, c), d)
-#define ARM3C8_MAX6(a, b, c, d, e, f) ARM3C8_MAX2(ARM3C8_MAX4(a, b, c, d), ARM3C8_MAX2(e, f))
-#define ARM3C8_STEP_W (ARM3C8_MAX6(arm3c8_pvfc_law_raw_SZ_W, arm3c8_pvfc_minimax_raw_SZ_W, arm3c8_pvfc_interval_raw_SZ_W, arm3c8_pvfc_safe_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W, arm3c8_pvfc_distribute_raw_SZ_W) + 1)
-#define ARM3C8_STEP_IW (ARM3C8_MAX6(arm3c8_pvfc_law_raw_SZ_IW, arm3c8_pvfc_minimax_raw_SZ_IW, arm3c8_pvfc_interval_raw_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW, arm3c8_pvfc_distribute_raw_SZ_IW) + 1)
+#define ARM3C8_MAX7(a, b, c, d, e, f, g) ARM3C8_MAX2(ARM3C8_MAX4(a, b, c, d), ARM3C8_MAX3(e, f, g))
+#define ARM3C8_STEP_W (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_W, arm3c8_pvfc_minimax_raw_SZ_W, arm3c8_pvfc_structure_raw_SZ_W, arm3c8_pvfc_interval_raw_SZ_W, arm3c8_pvfc_safe_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W, arm3c8_pvfc_distribute_raw_SZ_W) + 1)
+#define ARM3C8_STEP_IW (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_IW, arm3c8_pvfc_minimax_raw_SZ_IW, arm3c8_pvfc_structure_raw_SZ_IW, arm3c8_pvfc_interval_raw_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW, arm3c8_pvfc_distribute_raw_SZ_IW) + 1)
 #define ARM3C8_LAW_ARG arm3c8_pvfc_law_raw_SZ_ARG
 #define ARM3C8_LAW_RES arm3c8_pvfc_law_raw_SZ_RES
 /* the rare kernels' pointer arrays: the step's own frame stays small */
@@ -20,8 +20,8 @@
 #define ARM3C8_RARE_RES ARM3C8_MAX3(arm3c8_pvfc_minimax_raw_SZ_RES, arm3c8_pvfc_safe_raw_SZ_RES, arm3c8_pvfc_distribute_raw_SZ_RES)
 #define ARM3C8_INIT_W (arm3c8_pvfc_init_raw_SZ_W + 1)
 #define ARM3C8_INIT_IW (arm3c8_pvfc_init_raw_SZ_IW + 1)
-#define ARM3C8_DIAG_W (ARM3C8_MAX2(arm3c8_pvfc_diagnostics_raw_SZ_W, arm3c8_pvfc_interval_raw_SZ_W) + 1)
-#define ARM3C8_DIAG_IW (ARM3C8_MAX2(arm3c8_pvfc_diagnostics_raw_SZ_IW, arm3c8_pvfc_interval_raw_SZ_IW) + 1)
+#define ARM3C8_DIAG_W (ARM3C8_MAX3(arm3c8_pvfc_diagnostics_raw_SZ_W, arm3c8_pvfc_structure_raw_SZ_W, arm3c8_pvfc_interval_raw_SZ_W) + 1)
+#define ARM3C8_DIAG_IW (ARM3C8_MAX3(arm3c8_pvfc_diagnostics_raw_SZ_IW, arm3c8_pvfc_structure_raw_SZ_IW, arm3c8_pvfc_interval_raw_SZ_IW) + 1)
 
 /* the next state, written by the law kernel and copied into the state once the sample is done */
 typedef struct {
@@ -233,16 +233,27 @@ static void arm3c8_law(const arm3c8_state *st, const casadi_real p[ARM3C8_NP],
     *need_dist_out = need_dist;
 }
 
-/* The interval kernel: gamma's box interval over the whole null space at q into gamma_box; returns 1 where it holds
- * no gamma >= 0 (the minimax gamma is then needed). */
-static casadi_real arm3c8_gamma_box(const casadi_real p[ARM3C8_NP], const arm3c8_real *q,
+/* The structure kernel: A at q and the distribution's null-space basis, which the interval and distribute kernels
+ * read, into structure. */
+static void arm3c8_structure(const arm3c8_real *q, casadi_real structure[ARM3C8_NS], casadi_int *iw,
+                                 casadi_real *w) {
+    const casadi_real *arg[arm3c8_pvfc_structure_raw_SZ_ARG];
+    casadi_real *res[arm3c8_pvfc_structure_raw_SZ_RES];
+    arg[0] = q;
+    res[0] = structure;
+    arm3c8_pvfc_structure_raw(arg, res, iw, w, 0);
+}
+
+/* The interval kernel: gamma's box interval over the whole null space (A and the basis in structure) into
+ * gamma_box; returns 1 where it holds no gamma >= 0 (the minimax gamma is then needed). */
+static casadi_real arm3c8_gamma_box(const casadi_real p[ARM3C8_NP], const casadi_real *structure,
                                         const arm3c8_output *out, casadi_real gamma_box[2], casadi_int *iw,
                                         casadi_real *w) {
     casadi_real need = 0;
     const casadi_real dist_tol = ARM3C8_DIST_TOL;
     const casadi_real *arg[arm3c8_pvfc_interval_raw_SZ_ARG];
     casadi_real *res[arm3c8_pvfc_interval_raw_SZ_RES];
-    arg[0] = q;
+    arg[0] = structure;
     arg[1] = out->T_a;
     arg[2] = out->T_b;
     arg[3] = p;
@@ -258,15 +269,17 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
                                   arm3c8_real h, arm3c8_output *out) {
     casadi_real status = 0, status_law = 0, need = 0, need_box = 0, need_dist = 0, gamma_mm = 0, w[ARM3C8_STEP_W];
     /* line_box: where the minimax kernel writes the line's interval (a scratch pair after the interval kernel) */
-    casadi_real gamma_box[2] = {0, 0}, box_given = 0, line_scratch[2], *line_box = gamma_box;
+    casadi_real gamma_box[2] = {0, 0}, box_given = 0, line_scratch[2], *line_box = gamma_box, *structure;
     const casadi_real dist_tol = ARM3C8_DIST_TOL;
     const casadi_real *p;
     arm3c8_next nx;
     casadi_int iw[ARM3C8_STEP_IW];
     const casadi_real *arg[ARM3C8_RARE_ARG];
     casadi_real *res[ARM3C8_RARE_RES];
-    int i;
+    int i, have_structure = 0;
     if (!st || !par || !q || !dq || !out) return ARM3C8_STATUS_INVALID_INPUT;
+    /* A and the basis, made where the interval or the distribution first needs them (st is only their room) */
+    structure = st->structure;
     /* the parameters' checks run again only where a parameter changed */
     if (arm3c8_repack(par, st->p_seen)) arm3c8_check_params(st, iw, w);
     p = st->p_seen;
@@ -277,7 +290,9 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     box_given = need_box > ARM3C8_REAL(0.5) || need > ARM3C8_REAL(0.5);
     if (need_box > ARM3C8_REAL(0.5)) {
         /* over the whole null space: the interval kernel's, which also says whether the minimax gamma is needed */
-        need = arm3c8_gamma_box(p, q, out, gamma_box, iw, w);
+        arm3c8_structure(q, structure, iw, w);
+        have_structure = 1;
+        need = arm3c8_gamma_box(p, structure, out, gamma_box, iw, w);
         line_box = line_scratch;
     }
     if (need > ARM3C8_REAL(0.5)) {
@@ -296,9 +311,11 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
                        &need_box, &need_dist, iw, w);
     }
     if (need_dist > ARM3C8_REAL(0.5)) {
-        /* the line's tension leaves the box, a tension inside delivers the wrench: search the null space */
+        /* the line's tension leaves the box, a tension inside delivers the wrench: search the null space (A and
+         * the basis as the interval kernel had them, or made now) */
+        if (!have_structure) arm3c8_structure(q, structure, iw, w);
         status_law = status;
-        arg[0] = q;
+        arg[0] = structure;
         arg[1] = out->T_a;
         arg[2] = out->T_b;
         arg[3] = &out->gamma;
@@ -340,7 +357,7 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
 
 void arm3c8_pvfc_diagnostics(const arm3c8_params *par, const arm3c8_real q[ARM3C8_NQ],
                                  arm3c8_output *out) {
-    casadi_real p[ARM3C8_NP] = {0}, status, gamma_box[2], w[ARM3C8_DIAG_W];
+    casadi_real p[ARM3C8_NP] = {0}, status, gamma_box[2], structure[ARM3C8_NS], w[ARM3C8_DIAG_W];
     casadi_int iw[ARM3C8_DIAG_IW];
     const casadi_real *arg[arm3c8_pvfc_diagnostics_raw_SZ_ARG];
     casadi_real *res[arm3c8_pvfc_diagnostics_raw_SZ_RES];
@@ -348,7 +365,8 @@ void arm3c8_pvfc_diagnostics(const arm3c8_params *par, const arm3c8_real q[ARM3C
     (void)arm3c8_repack(par, p);
     status = (casadi_real)out->status;
     /* the box interval over the whole null space is the interval kernel's (the step's own, when it needs it) */
-    (void)arm3c8_gamma_box(p, q, out, gamma_box, iw, w);
+    arm3c8_structure(q, structure, iw, w);
+    (void)arm3c8_gamma_box(p, structure, out, gamma_box, iw, w);
     arg[0] = out->T_a;
     arg[1] = out->T_b;
     arg[2] = p;

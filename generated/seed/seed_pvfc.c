@@ -10,9 +10,9 @@
 #define SEED_MAX2(a, b) ((a) > (b) ? (a) : (b))
 #define SEED_MAX3(a, b, c) SEED_MAX2(SEED_MAX2(a, b), c)
 #define SEED_MAX4(a, b, c, d) SEED_MAX2(SEED_MAX3(a, b, c), d)
-#define SEED_MAX6(a, b, c, d, e, f) SEED_MAX2(SEED_MAX4(a, b, c, d), SEED_MAX2(e, f))
-#define SEED_STEP_W (SEED_MAX6(seed_pvfc_law_raw_SZ_W, seed_pvfc_minimax_raw_SZ_W, seed_pvfc_interval_raw_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W, seed_pvfc_distribute_raw_SZ_W) + 1)
-#define SEED_STEP_IW (SEED_MAX6(seed_pvfc_law_raw_SZ_IW, seed_pvfc_minimax_raw_SZ_IW, seed_pvfc_interval_raw_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, seed_pvfc_distribute_raw_SZ_IW) + 1)
+#define SEED_MAX7(a, b, c, d, e, f, g) SEED_MAX2(SEED_MAX4(a, b, c, d), SEED_MAX3(e, f, g))
+#define SEED_STEP_W (SEED_MAX7(seed_pvfc_law_raw_SZ_W, seed_pvfc_minimax_raw_SZ_W, seed_pvfc_structure_raw_SZ_W, seed_pvfc_interval_raw_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W, seed_pvfc_distribute_raw_SZ_W) + 1)
+#define SEED_STEP_IW (SEED_MAX7(seed_pvfc_law_raw_SZ_IW, seed_pvfc_minimax_raw_SZ_IW, seed_pvfc_structure_raw_SZ_IW, seed_pvfc_interval_raw_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, seed_pvfc_distribute_raw_SZ_IW) + 1)
 #define SEED_LAW_ARG seed_pvfc_law_raw_SZ_ARG
 #define SEED_LAW_RES seed_pvfc_law_raw_SZ_RES
 /* the rare kernels' pointer arrays: the step's own frame stays small */
@@ -20,8 +20,8 @@
 #define SEED_RARE_RES SEED_MAX3(seed_pvfc_minimax_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES, seed_pvfc_distribute_raw_SZ_RES)
 #define SEED_INIT_W (seed_pvfc_init_raw_SZ_W + 1)
 #define SEED_INIT_IW (seed_pvfc_init_raw_SZ_IW + 1)
-#define SEED_DIAG_W (SEED_MAX2(seed_pvfc_diagnostics_raw_SZ_W, seed_pvfc_interval_raw_SZ_W) + 1)
-#define SEED_DIAG_IW (SEED_MAX2(seed_pvfc_diagnostics_raw_SZ_IW, seed_pvfc_interval_raw_SZ_IW) + 1)
+#define SEED_DIAG_W (SEED_MAX3(seed_pvfc_diagnostics_raw_SZ_W, seed_pvfc_structure_raw_SZ_W, seed_pvfc_interval_raw_SZ_W) + 1)
+#define SEED_DIAG_IW (SEED_MAX3(seed_pvfc_diagnostics_raw_SZ_IW, seed_pvfc_structure_raw_SZ_IW, seed_pvfc_interval_raw_SZ_IW) + 1)
 
 /* the next state, written by the law kernel and copied into the state once the sample is done */
 typedef struct {
@@ -229,16 +229,27 @@ static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
     *need_dist_out = need_dist;
 }
 
-/* The interval kernel: gamma's box interval over the whole null space at q into gamma_box; returns 1 where it holds
- * no gamma >= 0 (the minimax gamma is then needed). */
-static casadi_real seed_gamma_box(const casadi_real p[SEED_NP], const seed_real *q,
+/* The structure kernel: A at q and the distribution's null-space basis, which the interval and distribute kernels
+ * read, into structure. */
+static void seed_structure(const seed_real *q, casadi_real structure[SEED_NS], casadi_int *iw,
+                                 casadi_real *w) {
+    const casadi_real *arg[seed_pvfc_structure_raw_SZ_ARG];
+    casadi_real *res[seed_pvfc_structure_raw_SZ_RES];
+    arg[0] = q;
+    res[0] = structure;
+    seed_pvfc_structure_raw(arg, res, iw, w, 0);
+}
+
+/* The interval kernel: gamma's box interval over the whole null space (A and the basis in structure) into
+ * gamma_box; returns 1 where it holds no gamma >= 0 (the minimax gamma is then needed). */
+static casadi_real seed_gamma_box(const casadi_real p[SEED_NP], const casadi_real *structure,
                                         const seed_output *out, casadi_real gamma_box[2], casadi_int *iw,
                                         casadi_real *w) {
     casadi_real need = 0;
     const casadi_real dist_tol = SEED_DIST_TOL;
     const casadi_real *arg[seed_pvfc_interval_raw_SZ_ARG];
     casadi_real *res[seed_pvfc_interval_raw_SZ_RES];
-    arg[0] = q;
+    arg[0] = structure;
     arg[1] = out->T_a;
     arg[2] = out->T_b;
     arg[3] = p;
@@ -254,15 +265,17 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
                                   seed_real h, seed_output *out) {
     casadi_real status = 0, status_law = 0, need = 0, need_box = 0, need_dist = 0, gamma_mm = 0, w[SEED_STEP_W];
     /* line_box: where the minimax kernel writes the line's interval (a scratch pair after the interval kernel) */
-    casadi_real gamma_box[2] = {0, 0}, box_given = 0, line_scratch[2], *line_box = gamma_box;
+    casadi_real gamma_box[2] = {0, 0}, box_given = 0, line_scratch[2], *line_box = gamma_box, *structure;
     const casadi_real dist_tol = SEED_DIST_TOL;
     const casadi_real *p;
     seed_next nx;
     casadi_int iw[SEED_STEP_IW];
     const casadi_real *arg[SEED_RARE_ARG];
     casadi_real *res[SEED_RARE_RES];
-    int i;
+    int i, have_structure = 0;
     if (!st || !par || !q || !dq || !out) return SEED_STATUS_INVALID_INPUT;
+    /* A and the basis, made where the interval or the distribution first needs them (st is only their room) */
+    structure = st->structure;
     /* the parameters' checks run again only where a parameter changed */
     if (seed_repack(par, st->p_seen)) seed_check_params(st, iw, w);
     p = st->p_seen;
@@ -273,7 +286,9 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     box_given = need_box > SEED_REAL(0.5) || need > SEED_REAL(0.5);
     if (need_box > SEED_REAL(0.5)) {
         /* over the whole null space: the interval kernel's, which also says whether the minimax gamma is needed */
-        need = seed_gamma_box(p, q, out, gamma_box, iw, w);
+        seed_structure(q, structure, iw, w);
+        have_structure = 1;
+        need = seed_gamma_box(p, structure, out, gamma_box, iw, w);
         line_box = line_scratch;
     }
     if (need > SEED_REAL(0.5)) {
@@ -292,9 +307,11 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
                        &need_box, &need_dist, iw, w);
     }
     if (need_dist > SEED_REAL(0.5)) {
-        /* the line's tension leaves the box, a tension inside delivers the wrench: search the null space */
+        /* the line's tension leaves the box, a tension inside delivers the wrench: search the null space (A and
+         * the basis as the interval kernel had them, or made now) */
+        if (!have_structure) seed_structure(q, structure, iw, w);
         status_law = status;
-        arg[0] = q;
+        arg[0] = structure;
         arg[1] = out->T_a;
         arg[2] = out->T_b;
         arg[3] = &out->gamma;
@@ -336,7 +353,7 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
 
 void seed_pvfc_diagnostics(const seed_params *par, const seed_real q[SEED_NQ],
                                  seed_output *out) {
-    casadi_real p[SEED_NP] = {0}, status, gamma_box[2], w[SEED_DIAG_W];
+    casadi_real p[SEED_NP] = {0}, status, gamma_box[2], structure[SEED_NS], w[SEED_DIAG_W];
     casadi_int iw[SEED_DIAG_IW];
     const casadi_real *arg[seed_pvfc_diagnostics_raw_SZ_ARG];
     casadi_real *res[seed_pvfc_diagnostics_raw_SZ_RES];
@@ -344,7 +361,8 @@ void seed_pvfc_diagnostics(const seed_params *par, const seed_real q[SEED_NQ],
     (void)seed_repack(par, p);
     status = (casadi_real)out->status;
     /* the box interval over the whole null space is the interval kernel's (the step's own, when it needs it) */
-    (void)seed_gamma_box(p, q, out, gamma_box, iw, w);
+    seed_structure(q, structure, iw, w);
+    (void)seed_gamma_box(p, structure, out, gamma_box, iw, w);
     arg[0] = out->T_a;
     arg[1] = out->T_b;
     arg[2] = p;
