@@ -119,12 +119,47 @@ def self_cost_by_function(annotate_output: str) -> dict[str, int]:
     return out
 
 
+_NAMED = re.compile(r"^\((\d+)\)(?:\s+(.*))?$")
+
+
+def calls_by_function(callgrind_out: str) -> dict[str, tuple[int, int]]:
+    """{function: (calls, the instructions of those calls, callees included)} from a callgrind output file: the
+    cost line under each `calls=` line is the inclusive cost of those calls (function names may be compressed as
+    "(id) name", later "(id)")."""
+    names: dict[str, str] = {}
+    ir_column = 0
+    out: dict[str, list[int]] = {}
+    callee, pending = None, 0
+    for line in callgrind_out.splitlines():
+        if line.startswith("events:"):
+            ir_column = line.split()[1:].index("Ir")
+        elif line.startswith(("fn=", "cfn=")):
+            spec = line.split("=", 1)[1].strip()
+            m = _NAMED.match(spec)
+            name = spec
+            if m:
+                if m.group(2):
+                    names[m.group(1)] = m.group(2)
+                name = names.get(m.group(1), m.group(1))
+            callee = name if line.startswith("cfn=") else None
+        elif line.startswith("calls="):
+            pending = int(line[6:].split()[0])
+        elif pending and callee is not None and line[:1] in "0123456789+-*":
+            tokens = line.split()
+            entry = out.setdefault(callee, [0, 0])
+            entry[0] += pending
+            entry[1] += int(tokens[1 + ir_column]) if len(tokens) > 1 + ir_column else 0
+            pending = 0
+    return {fn: (c, ir) for fn, (c, ir) in out.items()}
+
+
 def callgrind_instructions(harness: Path, states: Path, h: float, n1: int = 1000, n2: int = 3000,
-                           clipped: bool = False) -> dict:
+                           mode: tuple[str, ...] = ()) -> dict:
     """Instructions per step: the difference of two callgrind runs cancels start-up and file reading; the
-    same difference per function says where they go (functions of at least 1 instruction per step).
-    clipped: a narrow box in adaptive mode, the step's longest path (law, the interval kernel, law again, and the
-    distribution where its tension leaves the box)."""
+    same difference per function says where they go (functions of at least 1 instruction per step), and the
+    longer run's calls what each function costs per call, callees included (callgrind_per_call).
+    mode: the harness's ("clipped", WIDTH) (adaptive mode in a box WIDTH as wide: the rare kernels) or ("bad",)
+    (every sample refused: the safe kernel)."""
     valgrind = require_tool("valgrind")
     annotate = require_tool("callgrind_annotate")
     counts, by_function = [], []
@@ -132,18 +167,58 @@ def callgrind_instructions(harness: Path, states: Path, h: float, n1: int = 1000
         for n in (n1, n2):
             out_file = Path(tmp, f"callgrind.{n}")
             run_tool([valgrind, "--tool=callgrind", f"--callgrind-out-file={out_file}", str(harness), str(states),
-                      str(n), repr(h), "count", *(["clipped"] if clipped else [])], what="valgrind --tool=callgrind")
-            m = re.search(r"^(?:summary|totals):\s+(\d+)", out_file.read_text(), re.MULTILINE)
+                      str(n), repr(h), "count", *mode], what="valgrind --tool=callgrind")
+            text = out_file.read_text()
+            m = re.search(r"^(?:summary|totals):\s+(\d+)", text, re.MULTILINE)
             if not m:
                 raise EmbeddedError(f"no instruction total in {out_file}")
             counts.append(int(m.group(1)))
             by_function.append(self_cost_by_function(
                 run_tool([annotate, "--inclusive=no", "--threshold=100", str(out_file)], what="callgrind_annotate")))
+        calls = calls_by_function(text)
     per_step = {fn: (by_function[1].get(fn, 0) - by_function[0].get(fn, 0)) / (n2 - n1) for fn in by_function[1]}
     return {"callgrind_instructions_per_step": (counts[1] - counts[0]) / (n2 - n1),
             "callgrind_runs": {str(n1): counts[0], str(n2): counts[1]},
             "callgrind_by_function": dict(sorted(((fn, round(x, 1)) for fn, x in per_step.items() if x >= 1.0),
-                                                 key=lambda kv: -kv[1]))}
+                                                 key=lambda kv: -kv[1])),
+            "callgrind_per_call": {fn: round(ir / c, 1) for fn, (c, ir) in sorted(calls.items()) if c > 0},
+            "callgrind_calls": {fn: c for fn, (c, _) in sorted(calls.items())},
+            "callgrind_self": by_function[1]}
+
+
+# The rare paths' boxes: 2 % of the width leaves no gamma >= 0 (the minimax path), 30 % usually one (the
+# distribution's); "bad": every sample refused (the safe kernel's)
+PATH_RUNS = {"clipped": ("clipped", "0.02"), "distributed": ("clipped", "0.3"), "bad": ("bad",)}
+
+
+def longest_path(name: str, runs: dict[str, dict]) -> dict:
+    """The step's longest path, for a worst-case budget, as the sum of what its parts cost per call in the runs
+    (each kernel's code is straight-line, so its cost per call is fixed up to libm): the step's own code and the
+    parameters' compare, the law twice, the structure and the interval kernel, then the minimax gamma and the safe
+    tension of a sample the law refuses after all, or the distribution (a distributed sample is a good one).
+    Parts no run called are named in "missing" and left out."""
+    per_call: dict[str, float] = {}
+    own: list[float] = []
+    for r in runs.values():
+        for fn, x in (r.get("callgrind_per_call") or {}).items():
+            per_call[fn] = max(per_call.get(fn, 0.0), x)
+        steps = (r.get("callgrind_calls") or {}).get(f"{name}_pvfc_step", 0)
+        if steps:
+            own.append(r["callgrind_self"].get(f"{name}_pvfc_step", 0) / steps)
+    parts = {"step": max(own, default=0.0)}
+    # the API's helpers where the compiler kept them (the law's sets up its 35 pointers), else the kernels
+    for key, fns in (("repack", ("repack",)), ("law", ("law", "pvfc_law_raw")), ("structure", ("pvfc_structure_raw",)),
+                     ("interval", ("pvfc_interval_raw",)), ("minimax", ("pvfc_minimax_raw",)),
+                     ("safe", ("pvfc_safe_raw",)), ("distribute", ("pvfc_distribute_raw",))):
+        found = [per_call[f"{name}_{fn}"] for fn in fns if f"{name}_{fn}" in per_call]
+        if found:
+            parts[key] = found[0]
+    missing = [k for k in ("repack", "law", "structure", "interval", "minimax", "safe", "distribute")
+               if k not in parts]
+    g = parts.get
+    total = (parts["step"] + g("repack", 0.0) + 2.0 * g("law", 0.0) + g("structure", 0.0) + g("interval", 0.0)
+             + max(g("minimax", 0.0) + g("safe", 0.0), g("distribute", 0.0)))
+    return {"instructions": round(total), "parts_per_call": parts, "missing": missing}
 
 
 # --- CasADi from Python ----------------------------------------------------------------------------
@@ -307,7 +382,9 @@ def format_table(r: dict) -> str:
         ("callgrind instructions / step", _fmt(r["callgrind_instructions_per_step"], "", 0),
          "deterministic (valgrind), the ordinary path"),
         ("callgrind, every sample clipped", _fmt(r.get("callgrind_instructions_per_step_clipped"), "", 0),
-         "the longest path: law, interval, law again (+ distribute)"),
+         "a box 2 % as wide: law, structure, interval, minimax, law"),
+        ("longest path, per-call sum", _fmt((r.get("longest_path") or {}).get("instructions"), "", 0),
+         "law x2, structure, interval, max(minimax + safe, distribute)"),
     ]
     by_fn = (r.get("callgrind") or {}).get("callgrind_by_function") or {}
     if by_fn:
@@ -392,9 +469,14 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
     cg = _try(callgrind_instructions, harness, states, h) if callgrind else {"error": "skipped (--no-callgrind)"}
     result["callgrind_instructions_per_step"] = cg.get("callgrind_instructions_per_step")
     result["callgrind"] = cg
-    worst = _try(callgrind_instructions, harness, states, h, 1000, 3000, True) if callgrind else {}
-    # the longest path, for a worst-case budget: every sample clipped (adaptive mode, a box 2 % as wide)
-    result["callgrind_instructions_per_step_clipped"] = worst.get("callgrind_instructions_per_step")
+    paths = ({key: _try(callgrind_instructions, harness, states, h, 1000, 3000, mode)
+              for key, mode in PATH_RUNS.items()} if callgrind else {})
+    # every sample in adaptive mode in a box 2 % as wide: law, structure, interval, minimax, law
+    result["callgrind_instructions_per_step_clipped"] = (paths.get("clipped") or {}).get(
+        "callgrind_instructions_per_step")
+    result["callgrind_paths"] = {key: {k: v for k, v in r.items() if k != "callgrind_self"} for key, r in paths.items()}
+    result["longest_path"] = (longest_path(spec.name, {k: r for k, r in paths.items() if "callgrind_per_call" in r})
+                              if paths else {"error": "skipped (--no-callgrind)"})
     result["casadi_instructions"] = kernel_instructions(spec)
 
     rtf = {"own_loop": {"duration_s": duration, "wall_time_s": traj.loop_seconds,

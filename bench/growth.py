@@ -4,8 +4,9 @@
 
 For every robot (default: the shipped ones and examples/growth/spatial12.toml, a synthetic 6-DOF platform with
 12 cables) it prints one markdown row: DOF, cables, the CasADi operations of the law, interval and distribute
-kernels, the x86 instructions per step (callgrind: the ordinary path on a recorded closed-loop run, and the
-longest, every sample clipped) and the Cortex-M4F float image's text. The same measurements as `pvfc bench`
+kernels (with the structure kernel's, which both read), the x86 instructions per step (callgrind: the ordinary
+path on a recorded closed-loop run, and the longest, the per-call sum of pvfc.bench.bench.longest_path) and the
+Cortex-M4F float image's text. The same measurements as `pvfc bench`
 (its functions), without the timings, the QP and the co-simulation master; a short recorded run (--duration,
 default 2 s) keeps it quick. Writes DIR/growth.json as well.
 """
@@ -16,7 +17,7 @@ import json
 from pathlib import Path
 
 from pvfc.bench import embedded
-from pvfc.bench.bench import callgrind_instructions, kernel_instructions, timing_harness
+from pvfc.bench.bench import PATH_RUNS, callgrind_instructions, kernel_instructions, longest_path, timing_harness
 from pvfc.bench.bench_trajectory import host_library, record_closed_loop, write_states
 from pvfc.bench.embedded_build import EmbeddedError
 from pvfc.modeling.spec import load_spec
@@ -30,13 +31,14 @@ def measure(spec_arg: str, out: Path, duration: float) -> dict:
     files = embedded.controller_files(spec)
     row: dict = {"robot": spec.name, "dof": spec.nq, "cables": spec.nt}
     ops = kernel_instructions(spec)
-    row["ops_law"], row["ops_interval"], row["ops_distribute"] = ops["law"], ops["interval"], ops["distribute"]
+    row.update({f"ops_{k}": ops[k] for k in ("law", "structure", "interval", "distribute")})
     traj = record_closed_loop(spec, host_library(spec, files), duration)
     states = write_states(out / f"{spec.name}_states.bin", traj)
     harness = timing_harness(spec, files)
     row["x86_per_step"] = callgrind_instructions(harness, states, traj.h, 200, 600)["callgrind_instructions_per_step"]
-    row["x86_longest"] = callgrind_instructions(harness, states, traj.h, 200, 600,
-                                                True)["callgrind_instructions_per_step"]
+    paths = {key: callgrind_instructions(harness, states, traj.h, 200, 600, mode) for key, mode in PATH_RUNS.items()}
+    longest = longest_path(spec.name, paths)
+    row["x86_longest"], row["x86_longest_missing"] = longest["instructions"], longest["missing"]
     try:
         row["m4_float_text"] = embedded.m4_report(spec, files, True)["text"]
     except EmbeddedError as exc:  # spatial12's law: "conditional branch out of range" (one function too large)
@@ -50,10 +52,10 @@ def _text(row: dict) -> str:
 
 
 def table(rows: list[dict]) -> str:
-    head = ("| robot | DOF | cables | CasADi ops law / interval / distribute | x86 instr. per step | x86 longest path "
-            "| M4F float text [B] |\n|---|---|---|---|---|---|---|")
-    lines = [f"| {r['robot']} | {r['dof']} | {r['cables']} | {r['ops_law']:,} / {r['ops_interval']:,} / "
-             f"{r['ops_distribute']:,} "
+    head = ("| robot | DOF | cables | CasADi ops law / structure / interval / distribute | x86 instr. per step "
+            "| x86 longest path | M4F float text [B] |\n|---|---|---|---|---|---|---|")
+    lines = [f"| {r['robot']} | {r['dof']} | {r['cables']} | {r['ops_law']:,} / {r['ops_structure']:,} / "
+             f"{r['ops_interval']:,} / {r['ops_distribute']:,} "
              f"| {r['x86_per_step']:,.0f} | {r['x86_longest']:,.0f} | {_text(r)} |" for r in rows]
     return "\n".join([head, *lines])
 

@@ -74,6 +74,25 @@ def test_the_breakdowns_account_for_the_totals(bench):
         assert sum(sizes.values()) <= m4["text"]
 
 
+def test_the_longest_path_bounds_every_path_run(bench):
+    """The per-call sum of the longest path has every part (each run called its kernels) and is at least what any
+    run's samples cost on average: the rare paths' runs (a box 2 % and 30 % as wide, every sample refused) and the
+    ordinary one; the runs took the paths they are for."""
+    longest = bench["longest_path"]
+    assert longest["missing"] == [], longest
+    paths = bench["callgrind_paths"]
+    for key, run in paths.items():
+        assert longest["instructions"] >= run["callgrind_instructions_per_step"], (key, longest, run)
+    assert longest["instructions"] >= bench["callgrind_instructions_per_step"]
+    calls = {key: run["callgrind_calls"] for key, run in paths.items()}
+    assert calls["clipped"].get("seed_pvfc_minimax_raw", 0) > 0 and calls["bad"].get("seed_pvfc_safe_raw", 0) > 0
+    assert calls["distributed"].get("seed_pvfc_distribute_raw", 0) > 0
+    # the structure is made once per sample that needs it: never more often than the interval and distribute run
+    for run in calls.values():
+        assert run.get("seed_pvfc_structure_raw", 0) <= (run.get("seed_pvfc_interval_raw", 0)
+                                                         + run.get("seed_pvfc_distribute_raw", 0))
+
+
 @pytest.mark.parametrize("options, message", [
     (["--samples", "0"], "--samples must be >= 1"),
     (["--samples", "-3"], "--samples must be >= 1"),

@@ -2,11 +2,14 @@
  * at each wrap, as a fresh run would), times batches of steps with CLOCK_MONOTONIC and prints the
  * median, minimum and maximum per-step time over the batches. With "count" instead of a batch size it
  * runs the same loop without any clock reads, for instruction counting under callgrind. With "clipped"
- * the box is narrowed to 2 % of its width in adaptive mode, so that nearly every sample leaves the box at
- * gamma_nominal and takes the step's longest path (the law, the interval kernel or the minimax gamma, the law
- * again, and the distribution where the tension still leaves the box).
- * usage: pvfc_timing STATES.bin STEPS H BATCH|count [clipped] */
+ * the box is narrowed in adaptive mode to a fraction of its width (WIDTH, default 0.02), so that nearly every
+ * sample leaves the box at gamma_nominal and takes the step's rare kernels: the law, the structure and the
+ * interval kernel, the minimax gamma where no gamma >= 0 is left (a box that narrow), the law again, and the
+ * distribution where the tension still leaves the box (a wider one). With "bad" every sample's first coordinate
+ * is NaN: the law refuses it and the safe kernel gives the tension.
+ * usage: pvfc_timing STATES.bin STEPS H BATCH|count [clipped [WIDTH] | bad] */
 #define _POSIX_C_SOURCE 199309L
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -27,16 +30,23 @@ static double now_ns(void) {
 }
 
 int main(int argc, char **argv) {
-    double *rows = NULL, *batch_ns = NULL, h, checksum = 0.0;
+    double *rows = NULL, *batch_ns = NULL, h, checksum = 0.0, width = 0.02;
     long n, steps, batch, n_batches, b, s, k = 0;
-    int i, count_only;
+    int i, count_only, clipped, bad;
     pvfc_real (*q)[PVFC_NQ], (*dq)[PVFC_NQ];
     pvfc_params par;
     pvfc_state st;
     pvfc_output o;
 
-    if (argc != 5 && !(argc == 6 && strcmp(argv[5], "clipped") == 0)) {
-        fprintf(stderr, "usage: %s STATES.bin STEPS H BATCH|count [clipped]\n", argv[0]);
+    bad = argc == 6 && strcmp(argv[5], "bad") == 0;
+    clipped = (argc == 6 || argc == 7) && strcmp(argv[5], "clipped") == 0;
+    if (argc != 5 && !clipped && !(bad && argc == 6)) {
+        fprintf(stderr, "usage: %s STATES.bin STEPS H BATCH|count [clipped [WIDTH] | bad]\n", argv[0]);
+        return 2;
+    }
+    if (argc == 7) width = atof(argv[6]);
+    if (!(width > 0.0 && width <= 1.0)) {
+        fprintf(stderr, "WIDTH must be in (0, 1]\n");
         return 2;
     }
     steps = atol(argv[2]);
@@ -63,11 +73,12 @@ int main(int argc, char **argv) {
             q[s][i] = (pvfc_real)rows[s * PVFC_STATE_WIDTH + i];
             dq[s][i] = (pvfc_real)rows[s * PVFC_STATE_WIDTH + PVFC_NQ + i];
         }
+        if (bad) q[s][0] = (pvfc_real)NAN;
     }
     pvfc_params_default(&par);
-    if (argc == 6) {
+    if (clipped) {
         par.gamma_mode = 1;
-        for (i = 0; i < PVFC_NT; ++i) par.T_max[i] = par.T_min[i] + (pvfc_real)0.02 * (par.T_max[i] - par.T_min[i]);
+        for (i = 0; i < PVFC_NT; ++i) par.T_max[i] = par.T_min[i] + (pvfc_real)width * (par.T_max[i] - par.T_min[i]);
     }
     (void)pvfc_init(&st, &par, q[0], dq[0]);
     /* Warm-up: one pass over the trajectory (caches, branch predictors, CPU clock). */
