@@ -97,10 +97,17 @@ def c_step_timing(harness: Path, states: Path, steps: int, h: float) -> dict:
 def kernel_instructions(spec: RobotSpec) -> dict:
     """CasADi scalar instructions of the step's kernels (the law runs every sample; the others only on the
     samples that need them) and of the one-piece step they replace."""
+    from pvfc.modeling import distribution as dist
     from pvfc.modeling.controller import Controller
 
     ctl = Controller(spec)
-    out = {name: f.n_instructions() for name, f in ctl.kernels.items()}
+    k = ctl.kernels
+    out = {name: f.n_instructions() for name, f in k.items()}
+    if "interval_support" in k:
+        # a platform's interval runs in a loop: what one interval executes, the support's code once per support
+        out["interval_unrolled"] = out["interval"]
+        out["interval"] = (out["interval_rows"] + len(dist.supports(spec.nt, spec.nt - spec.nq))
+                           * out["interval_support"] + out["interval_end"])
     out["one_piece_step"] = ctl.step.n_instructions()
     return out
 
@@ -194,21 +201,29 @@ PATH_RUNS = {"clipped": ("clipped", "0.02"), "distributed": ("clipped", "0.3"), 
 def longest_path(name: str, runs: dict[str, dict]) -> dict:
     """The step's longest path, for a worst-case budget, as the sum of what its parts cost per call in the runs
     (each kernel's code is straight-line, so its cost per call is fixed up to libm): the step's own code and the
-    parameters' compare, the law twice, the structure and the interval kernel, then the minimax gamma and the safe
+    parameters' compare, the law twice, the structure and the interval kernel (a platform's: its three kernels, the
+    support's over every support; the loop's own code is the step's), then the minimax gamma and the safe
     tension of a sample the law refuses after all, or the distribution (a distributed sample is a good one).
     Parts no run called are named in "missing" and left out."""
     per_call: dict[str, float] = {}
     own: list[float] = []
+    loop_parts = [f"{name}_pvfc_interval_{part}_raw" for part in ("rows", "support", "end")]
     for r in runs.values():
         for fn, x in (r.get("callgrind_per_call") or {}).items():
             per_call[fn] = max(per_call.get(fn, 0.0), x)
-        steps = (r.get("callgrind_calls") or {}).get(f"{name}_pvfc_step", 0)
+        calls = r.get("callgrind_calls") or {}
+        steps = calls.get(f"{name}_pvfc_step", 0)
         if steps:
             own.append(r["callgrind_self"].get(f"{name}_pvfc_step", 0) / steps)
+        # a platform's interval: its three kernels, the support's once per support, per interval
+        if calls.get(loop_parts[0], 0):
+            whole = sum(r["callgrind_per_call"].get(fn, 0.0) * calls.get(fn, 0) for fn in loop_parts)
+            per_call[f"{name}_pvfc_interval_raw"] = max(per_call.get(f"{name}_pvfc_interval_raw", 0.0),
+                                                        whole / calls[loop_parts[0]])
     parts = {"step": max(own, default=0.0)}
     # the API's helpers where the compiler kept them (the law's sets up its 35 pointers), else the kernels
     for key, fns in (("repack", ("repack",)), ("law", ("law", "pvfc_law_raw")), ("structure", ("pvfc_structure_raw",)),
-                     ("interval", ("pvfc_interval_raw",)), ("minimax", ("pvfc_minimax_raw",)),
+                     ("interval", ("gamma_box", "pvfc_interval_raw")), ("minimax", ("pvfc_minimax_raw",)),
                      ("safe", ("pvfc_safe_raw",)), ("distribute", ("pvfc_distribute_raw",))):
         found = [per_call[f"{name}_{fn}"] for fn in fns if f"{name}_{fn}" in per_call]
         if found:

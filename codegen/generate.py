@@ -6,6 +6,7 @@ no timestamps, no random ids; the spec's content hash goes into the header as <R
 from __future__ import annotations
 
 import hashlib
+import math
 import re
 import tempfile
 from dataclasses import dataclass
@@ -16,7 +17,8 @@ import jinja2
 
 from pvfc import __version__
 from pvfc.modeling import interface as itf
-from pvfc.modeling.controller import Controller
+from pvfc.modeling.controller import Controller, interval_loop
+from pvfc.modeling.distribution import support_minors, supports
 from pvfc.modeling.spec import RobotSpec
 from pvfc.modeling.variables import (
     BAD_SAMPLE_MASK,
@@ -270,13 +272,22 @@ def c_interface(name: str) -> dict[str, list]:
                 init_args=init_args, init_res=init_res)
 
 
+def _support_table(n: int, r: int) -> list[tuple[int, ...]]:
+    """Per support of the interval's loop: the offsets 3 i of its cables' rows, then its minors' indices."""
+    return [tuple(3 * i for i in C) + idx for C, idx in zip(supports(n, r), support_minors(n, r))]
+
+
 def render_controller(spec: RobotSpec, controller: Controller | None = None) -> dict[str, str]:
     controller = controller or Controller(spec)
     name = spec.name
     k, init = controller.kernels, controller.init
     model_fns = controller.model.functions()
-    internal = [k["law"], k["minimax"], k["structure"], k["interval"], k["safe"], k["diagnostics"], k["params"],
+    loop = interval_loop(spec)
+    # a platform's interval: three kernels, the support's run in a loop, instead of one with every support's code
+    interval_parts = ([k["interval_rows"], k["interval_support"], k["interval_end"]] if loop else [k["interval"]])
+    internal = [k["law"], k["minimax"], k["structure"], *interval_parts, k["safe"], k["diagnostics"], k["params"],
                 k["distribute"], init]  # C API's only
+    r = spec.nt - spec.nq
     kernels = internal + [model_fns["structure"], model_fns["fk"]]
     top = f"/* {banner(spec)} */\n#define {name.upper()}_INTERNAL\n#include \"{name}_pvfc_config.h\"\n"
     source, header = casadi_sources(kernels, f"{name}_casadi")
@@ -292,7 +303,11 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         h_max_factor=f"{H_MAX_FACTOR:g}",
         bad_mask=BAD_SAMPLE_MASK, params=_param_views(spec), init=init.name(),
         law=k["law"].name(), minimax=k["minimax"].name(), structure=k["structure"].name(),
-        interval=k["interval"].name(), safe=k["safe"].name(),
+        interval=k["interval"].name(), safe=k["safe"].name(), interval_loop=loop,
+        interval_rows=k["interval_rows"].name() if loop else "", interval_support=k["interval_support"].name() if loop
+        else "", interval_end=k["interval_end"].name() if loop else "", support_size=r + 1,
+        supports=_support_table(spec.nt, r) if loop else [], n_minors=math.comb(spec.nt, r),
+        index_type="unsigned char" if 3 * spec.nt <= 256 and math.comb(spec.nt, r) <= 256 else "unsigned short",
         diagnostics=k["diagnostics"].name(),
         params_kernel=k["params"].name(), distribute=k["distribute"].name(), gravity=spec.has_gravity,
         inputs=input_variables(spec), outputs=itf.output_variables(spec),

@@ -452,11 +452,24 @@ def null_space_interval(A: ca.SX, N: ca.SX | None, a: ca.SX, b: ca.SX, T_min: ca
     """gamma's exact box interval over the whole null space of A: the gammas for which some tension in the box
     delivers the wrench of a + gamma b. N: distribution_basis's (None: by cables), read where the cocircuits come
     from a basis; without one, the pivoted basis from A."""
+    return tn.Interval(*dist.gamma_interval(a, b, interval_basis(A, N), T_min, T_max, A=A, rel_tol=tol))
+
+
+def interval_basis(A: ca.SX, N: ca.SX | None) -> ca.SX | None:
+    """The basis the interval reads where its cocircuits come from one: the distribution's, or (a robot whose
+    distribution goes by cables) the pivoted basis from A; None where they come from A."""
     m, n = A.shape
-    if N is None and not dist.interval_from_rows(m, n):
+    if dist.interval_from_rows(m, n):
+        return None
+    if N is None:
         tt = tn.structure_terms(A)
         N = dist.null_basis(A, tt.A_pinv, whitened=tt.W)
-    return tn.Interval(*dist.gamma_interval(a, b, N, T_min, T_max, A=A, rel_tol=tol))
+    return N
+
+
+def interval_loop(spec: RobotSpec) -> bool:
+    """The C API computes the interval in a loop over the supports (their cocircuits come from a basis)."""
+    return not dist.interval_from_rows(spec.nq, spec.nt)
 
 
 def structure_vector(A: ca.SX, N: ca.SX | None) -> ca.SX:
@@ -717,6 +730,25 @@ class Controller:
                                    "need_minimax": ca.logic_not(holds_nonnegative(exact))},
                                   defaults=True)
 
+        loop = {}
+        if interval_loop(spec):
+            # the same interval in three kernels, the C API running the middle one over the supports
+            R, floor = dist.basis_rows(a, b, T_min, T_max, sym["dist_tol"])
+            basis = interval_basis(A_s, N_s)
+            assert basis is not None, "the interval's loop reads a basis"
+            minors = dist.basis_minors(basis)
+            loop["interval_rows"] = _port_function(f"{name}_pvfc_interval_rows_raw", itf.INTERVAL_INPUTS,
+                                                   itf.INTERVAL_ROWS_OUTPUTS, sym,
+                                                   {"rows": ca.vec(R), "minors": minors, "floor": floor},
+                                                   defaults=True)
+            loop["interval_support"] = dist.support_step(spec.nt - spec.nq, f"{name}_pvfc_interval_support_raw")
+            acc = ca.SX.sym("acc", 2)
+            ends = tn.Interval(*dist.interval_end(acc))
+            loop["interval_end"] = _port_function(f"{name}_pvfc_interval_end_raw", itf.INTERVAL_END_INPUTS,
+                                                  itf.INTERVAL_OUTPUTS, {"acc": acc},
+                                                  {"gamma_box": ca.vertcat(ends.lo, ends.hi),
+                                                   "need_minimax": ca.logic_not(holds_nonnegative(ends))})
+
         adaptive = par["gamma_mode"] > 0.5
         T_law = a + sym["gamma"] * b
         d = _distribute(A_s, N_s, T_law, T_min, T_max, adaptive, sym["dist_tol"], plan)
@@ -741,7 +773,7 @@ class Controller:
         params = _port_function(f"{name}_pvfc_params_raw", itf.PARAMS_INPUTS, itf.PARAMS_OUTPUTS, sym,
                                 {"p_ok": parameter_flags(spec, sym["p"])})
         return {"law": law, "minimax": minimax, "structure": structure, "interval": interval, "safe": safe,
-                "diagnostics": diagnostics, "params": params, "distribute": distribute}
+                "diagnostics": diagnostics, "params": params, "distribute": distribute, **loop}
 
     @cached_property
     def distribution_plan(self) -> DistributionPlan:

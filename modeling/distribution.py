@@ -276,28 +276,89 @@ def null_basis(A: ca.SX, A_pinv: ca.SX | None, order: tuple[int, ...] | None = N
     return ca.horzcat(*cols) if cols else ca.SX.zeros(n, 0)
 
 
+# A cable's row of the interval from a basis: T_min - a, T_max - a and b
+ROW_EXTRA = 3
+
+
+def support_step(r: int, name: str = "support_step") -> ca.Function:
+    """One support's part of gamma's interval from an r-column basis N: (the rows of its r + 1 cables C, as
+    basis_rows has them; det N[C minus C_t, :] for t = 0..r, from basis_minors; the floor; the interval so far
+    [lo, hi]) -> that interval intersected with the support's (_line_interval, as _intersect_blocked takes it).
+
+    The one-piece step calls it support after support (CasADi inlines it); the C API runs the same code in a loop
+    over a table of the supports, so the flash holds one support's code instead of C(n, r + 1) of them, and the
+    values are the same bits either way."""
+    rows = [ca.SX.sym(f"row{t}", ROW_EXTRA) for t in range(r + 1)]
+    minors = [ca.SX.sym(f"minor{t}") for t in range(r + 1)]
+    floor, acc = ca.SX.sym("floor"), ca.SX.sym("acc", 2)
+    C = tuple(range(r + 1))
+    y = [-d if t % 2 else d for t, d in enumerate(minors)]  # the generalized cross product of the rows N_C
+    d_min, d_max, bb = (ca.vertcat(*[row[k] for row in rows]) for k in range(ROW_EXTRA))
+    lo_C, hi_C = _offsets(C, y, d_min, d_max)
+    lo_C, hi_C = _line_interval(_dot(C, y, bb), lo_C, hi_C, floor)
+    out = ca.vertcat(ca.fmax(acc[0], ca.fmin(lo_C, hi_C)), ca.fmin(acc[1], hi_C))
+    names = [f"row{t}" for t in range(r + 1)] + [f"minor{t}" for t in range(r + 1)] + ["floor", "acc"]
+    return ca.Function(name, [*rows, *minors, floor, acc], [out], names, ["acc_next"])
+
+
+def basis_rows(a: ca.SX, b: ca.SX, T_min: ca.SX, T_max: ca.SX, rel_tol: float | ca.SX) -> tuple[ca.SX, ca.SX]:
+    """(R, floor): R's column i is cable i's row [T_min_i - a_i, T_max_i - a_i, b_i] (contiguous in C, which is
+    column-major), floor the round-off level below which a support's y counts as zero (_line_interval: from the
+    orthonormal N a void support's y comes out as round-off, not as exact zeros)."""
+    return ca.horzcat(T_min - a, T_max - a, b).T, rel_tol * _widest(T_min, T_max)
+
+
+def basis_minors(N: ca.SX) -> ca.SX:
+    """det N[S, :] for every r-subset S of the cables (N: n x r), in combinations' order: each is shared by the r + 1
+    supports around it, so they are made once (memoised Laplace expansion, as _Minors)."""
+    n, r = N.shape
+    minors = _Minors(N)
+    return ca.vertcat(*[minors.det(S, tuple(range(r))) for S in combinations(range(n), r)])
+
+
+def supports(n: int, r: int) -> list[tuple[int, ...]]:
+    """The supports of the interval from an r-column basis, in the order of the intersection: the (r+1)-subsets."""
+    return list(combinations(range(n), r + 1))
+
+
+def support_minors(n: int, r: int) -> list[tuple[int, ...]]:
+    """For each support C (supports' order), the index in basis_minors of C minus C_t, t = 0..r."""
+    index = {S: i for i, S in enumerate(combinations(range(n), r))}
+    return [tuple(index[C[:t] + C[t + 1:]] for t in range(r + 1)) for C in supports(n, r)]
+
+
+def interval_end(acc: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """The intersected interval clamped to +-BIG, empty (BIG, -BIG) where a support was blocked (hi = -BIG)."""
+    lo, hi = _clamp_big(acc[0]), _clamp_big(acc[1])
+    return ca.fmax(lo, ca.if_else(hi <= -BIG, BIG, -BIG)), hi
+
+
 def _gamma_from(a: ca.SX, b: ca.SX, N: ca.SX | None, T_min: ca.SX, T_max: ca.SX,
                 A: ca.SX | None, rel_tol: float | ca.SX) -> tuple[ca.SX, ca.SX]:
     """gamma_interval with the cocircuits from A when A is given, else from N.
 
     From A, degenerate supports give exact zeros (n_S of parallel columns is 0 - 0), so no floor; from
-    the orthonormal N, y = 0 comes out as round-off, and a floor of rel_tol x the widest box keeps it out."""
-    d_min, d_max = T_min - a, T_max - a
-    floor = ca.SX(0.0) if A is not None else rel_tol * _widest(T_min, T_max)
+    the orthonormal N, y = 0 comes out as round-off, and a floor of rel_tol x the widest box keeps it out.
+    From N, support by support through support_step (its minors are the support's own, not shared between
+    supports: the loop the C API runs)."""
     if A is None:
         if N is None:
             raise ValueError("the cocircuits need A or a null-space basis N")
         n, r = N.shape
-        cocircuits: list[Cocircuit] = [(C, y, None) for C, y in _cocircuits_from_basis(_Minors(N), n, tuple(range(r)))]
-        Ab = ca.SX.zeros(0)
-    else:
-        cocircuits = _cocircuits_from_rows(A)
-        Ab = A @ b
+        R, floor = basis_rows(a, b, T_min, T_max, rel_tol)
+        M = basis_minors(N)
+        step = support_step(r)
+        acc: ca.SX = ca.vertcat(ca.SX(-BIG), ca.SX(BIG))
+        for C, idx in zip(supports(n, r), support_minors(n, r)):
+            acc = step(*[R[:, i] for i in C], *[M[j] for j in idx], floor, acc)
+        return interval_end(acc)
+    d_min, d_max = T_min - a, T_max - a
+    Ab = A @ b
     pairs = []
-    for C, y, n_S in cocircuits:
+    for C, y, n_S in _cocircuits_from_rows(A):
+        assert n_S is not None  # cocircuits from A carry their n_S
         lo_C, hi_C = _offsets(C, y, d_min, d_max)
-        beta = _dot(C, y, b) if n_S is None else ca.dot(ca.vertcat(*n_S), Ab)  # n_S^T A b = y^T b
-        pairs.append(_line_interval(beta, lo_C, hi_C, floor))
+        pairs.append(_line_interval(ca.dot(ca.vertcat(*n_S), Ab), lo_C, hi_C, ca.SX(0.0)))  # n_S^T A b = y^T b
     return _intersect_blocked(pairs)
 
 

@@ -7,6 +7,7 @@ from these tuples, so a port added or moved here reaches every layer. Python cal
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from .spec import RobotSpec, coordinates
@@ -16,7 +17,7 @@ from .variables import Variable, parameter_size, status_description
 @dataclass(frozen=True)
 class Port:
     name: str
-    size: str            # "nq", "nt", "nf", "np", "ns" (structure_size) or a literal count such as "1", "2"
+    size: str            # "nq", "nt", "nf", "np", "ns" (structure_size), "nr" (3 nt), "nm" (C(nt, nt - nq)), a count
     unit: str
     description: str
     state: str = ""      # the state member this port reads (inputs) or writes (outputs), if any
@@ -31,6 +32,10 @@ class Port:
             return parameter_size(spec)
         if self.size == "ns":
             return structure_size(spec)
+        if self.size == "nr":
+            return spec.nt * 3
+        if self.size == "nm":
+            return math.comb(spec.nt, spec.nt - spec.nq)
         return sizes[self.size] if self.size in sizes else int(self.size)
 
     @property
@@ -172,6 +177,14 @@ INTERVAL_INPUTS = (
     Port("p", "np", "", "packed parameter vector"),
     DIST_TOL,
 )
+# The interval from a basis in a loop (a platform's: the C API runs one support's code over a table of them):
+# the cables' rows, then the support kernel (modeling.distribution.support_step) per support, then the end
+INTERVAL_ROWS_OUTPUTS = (
+    Port("rows", "nr", "", "per cable (contiguous): T_min - T_a, T_max - T_a, T_b"),
+    Port("minors", "nm", "", "det N[S, :] of the basis N for every (nt - nq)-subset S of the cables"),
+    Port("floor", "1", "N", "the round-off level below which a support's y counts as zero"),
+)
+INTERVAL_END_INPUTS = (Port("acc", "2", "1", "gamma's interval intersected over every support [lo, hi]"),)
 INTERVAL_OUTPUTS = (GAMMA_BOX, Port("need_minimax", "1", "", "1: no gamma >= 0 in gamma_box: compute the minimax "
                                     "gamma (the minimax kernel) before the law runs again"))
 SAFE_INPUTS = (

@@ -173,3 +173,43 @@ def test_the_c_step_rechecks_parameters_whenever_they_change(precision, specs, c
     assert check(ctypes.byref(c.state), ctypes.byref(c.params)) == STATUS_INVALID_INPUT
     assert list(c.state.p_ok) == [0.0, 1.0] and step() & STATUS_INVALID_INPUT
     assert check(None, ctypes.byref(c.params)) == STATUS_INVALID_INPUT
+
+
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
+def test_the_interval_loop_is_the_interval_kernel(robot, specs, controllers):
+    """Where the C API computes the interval in a loop (a platform's cocircuits come from a basis), the rows kernel,
+    the support kernel over the supports' table (modeling.distribution.supports, support_minors: the table the C
+    loop is generated from) and the end kernel give the interval kernel's gamma_box and need_minimax bit for bit, on
+    random states and lines of tensions, narrow boxes (empty intervals, blocked supports) included."""
+    from pvfc.modeling import distribution as dist
+    from pvfc.modeling.controller import interval_loop
+
+    spec, ctl = specs[robot], controllers[robot]
+    k = ctl.kernels
+    if not interval_loop(spec):
+        assert "interval_support" not in k  # the straight-line kernel, cocircuits from A
+        return
+    sl = parameter_slices(spec)
+    r = spec.nt - spec.nq
+    rng = np.random.default_rng(5)
+    empty = 0
+    for q, _dq, _qf, p in random_states(spec, rng, 200):
+        if rng.uniform() < 0.3:
+            p = p.copy()
+            p[sl["T_max"]] = p[sl["T_min"]] + rng.uniform(0.01, 0.5) * (p[sl["T_max"]] - p[sl["T_min"]])
+        T_a = rng.uniform(-50.0, 150.0, spec.nt)
+        T_b = rng.normal(0.0, 5.0, spec.nt) * (rng.uniform(size=spec.nt) > 0.1)  # some exact zeros: beta = 0
+        structure = k["structure"](q=q)["structure"]
+        ref = k["interval"](structure=structure, T_a=T_a, T_b=T_b, p=p)
+        parts = k["interval_rows"](structure=structure, T_a=T_a, T_b=T_b, p=p)
+        rows, minors = np.array(parts["rows"]).ravel(), np.array(parts["minors"]).ravel()
+        acc = np.array([-1e30, 1e30])
+        for C, idx in zip(dist.supports(spec.nt, r), dist.support_minors(spec.nt, r)):
+            acc = np.array(k["interval_support"](*[rows[3 * i:3 * i + 3] for i in C], *[minors[j] for j in idx],
+                                                  float(parts["floor"]), acc)).ravel()
+        got = k["interval_end"](acc=acc)
+        box = np.array(got["gamma_box"]).ravel()
+        assert np.array_equal(box, np.array(ref["gamma_box"]).ravel()), (box, ref["gamma_box"])
+        assert float(got["need_minimax"]) == float(ref["need_minimax"])
+        empty += box[0] > box[1]
+    assert 0 < empty < 200, empty

@@ -11,8 +11,12 @@
 #define ARM3C8_MAX3(a, b, c) ARM3C8_MAX2(ARM3C8_MAX2(a, b), c)
 #define ARM3C8_MAX4(a, b, c, d) ARM3C8_MAX2(ARM3C8_MAX3(a, b, c), d)
 #define ARM3C8_MAX7(a, b, c, d, e, f, g) ARM3C8_MAX2(ARM3C8_MAX4(a, b, c, d), ARM3C8_MAX3(e, f, g))
-#define ARM3C8_STEP_W (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_W, arm3c8_pvfc_minimax_raw_SZ_W, arm3c8_pvfc_structure_raw_SZ_W, arm3c8_pvfc_interval_raw_SZ_W, arm3c8_pvfc_safe_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W, arm3c8_pvfc_distribute_raw_SZ_W) + 1)
-#define ARM3C8_STEP_IW (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_IW, arm3c8_pvfc_minimax_raw_SZ_IW, arm3c8_pvfc_structure_raw_SZ_IW, arm3c8_pvfc_interval_raw_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW, arm3c8_pvfc_distribute_raw_SZ_IW) + 1)
+#define ARM3C8_INTERVAL_SZ_W arm3c8_pvfc_interval_raw_SZ_W
+#define ARM3C8_INTERVAL_SZ_IW arm3c8_pvfc_interval_raw_SZ_IW
+#define ARM3C8_INTERVAL_SZ_ARG arm3c8_pvfc_interval_raw_SZ_ARG
+#define ARM3C8_INTERVAL_SZ_RES arm3c8_pvfc_interval_raw_SZ_RES
+#define ARM3C8_STEP_W (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_W, arm3c8_pvfc_minimax_raw_SZ_W, arm3c8_pvfc_structure_raw_SZ_W, ARM3C8_INTERVAL_SZ_W, arm3c8_pvfc_safe_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W, arm3c8_pvfc_distribute_raw_SZ_W) + 1)
+#define ARM3C8_STEP_IW (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_IW, arm3c8_pvfc_minimax_raw_SZ_IW, arm3c8_pvfc_structure_raw_SZ_IW, ARM3C8_INTERVAL_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW, arm3c8_pvfc_distribute_raw_SZ_IW) + 1)
 #define ARM3C8_LAW_ARG arm3c8_pvfc_law_raw_SZ_ARG
 #define ARM3C8_LAW_RES arm3c8_pvfc_law_raw_SZ_RES
 /* the rare kernels' pointer arrays: the step's own frame stays small */
@@ -20,8 +24,8 @@
 #define ARM3C8_RARE_RES ARM3C8_MAX3(arm3c8_pvfc_minimax_raw_SZ_RES, arm3c8_pvfc_safe_raw_SZ_RES, arm3c8_pvfc_distribute_raw_SZ_RES)
 #define ARM3C8_INIT_W (arm3c8_pvfc_init_raw_SZ_W + 1)
 #define ARM3C8_INIT_IW (arm3c8_pvfc_init_raw_SZ_IW + 1)
-#define ARM3C8_DIAG_W (ARM3C8_MAX3(arm3c8_pvfc_diagnostics_raw_SZ_W, arm3c8_pvfc_structure_raw_SZ_W, arm3c8_pvfc_interval_raw_SZ_W) + 1)
-#define ARM3C8_DIAG_IW (ARM3C8_MAX3(arm3c8_pvfc_diagnostics_raw_SZ_IW, arm3c8_pvfc_structure_raw_SZ_IW, arm3c8_pvfc_interval_raw_SZ_IW) + 1)
+#define ARM3C8_DIAG_W (ARM3C8_MAX3(arm3c8_pvfc_diagnostics_raw_SZ_W, arm3c8_pvfc_structure_raw_SZ_W, ARM3C8_INTERVAL_SZ_W) + 1)
+#define ARM3C8_DIAG_IW (ARM3C8_MAX3(arm3c8_pvfc_diagnostics_raw_SZ_IW, arm3c8_pvfc_structure_raw_SZ_IW, ARM3C8_INTERVAL_SZ_IW) + 1)
 
 /* the next state, written by the law kernel and copied into the state once the sample is done */
 typedef struct {

@@ -11,8 +11,12 @@
 #define SEED_MAX3(a, b, c) SEED_MAX2(SEED_MAX2(a, b), c)
 #define SEED_MAX4(a, b, c, d) SEED_MAX2(SEED_MAX3(a, b, c), d)
 #define SEED_MAX7(a, b, c, d, e, f, g) SEED_MAX2(SEED_MAX4(a, b, c, d), SEED_MAX3(e, f, g))
-#define SEED_STEP_W (SEED_MAX7(seed_pvfc_law_raw_SZ_W, seed_pvfc_minimax_raw_SZ_W, seed_pvfc_structure_raw_SZ_W, seed_pvfc_interval_raw_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W, seed_pvfc_distribute_raw_SZ_W) + 1)
-#define SEED_STEP_IW (SEED_MAX7(seed_pvfc_law_raw_SZ_IW, seed_pvfc_minimax_raw_SZ_IW, seed_pvfc_structure_raw_SZ_IW, seed_pvfc_interval_raw_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, seed_pvfc_distribute_raw_SZ_IW) + 1)
+#define SEED_INTERVAL_SZ_W seed_pvfc_interval_raw_SZ_W
+#define SEED_INTERVAL_SZ_IW seed_pvfc_interval_raw_SZ_IW
+#define SEED_INTERVAL_SZ_ARG seed_pvfc_interval_raw_SZ_ARG
+#define SEED_INTERVAL_SZ_RES seed_pvfc_interval_raw_SZ_RES
+#define SEED_STEP_W (SEED_MAX7(seed_pvfc_law_raw_SZ_W, seed_pvfc_minimax_raw_SZ_W, seed_pvfc_structure_raw_SZ_W, SEED_INTERVAL_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W, seed_pvfc_distribute_raw_SZ_W) + 1)
+#define SEED_STEP_IW (SEED_MAX7(seed_pvfc_law_raw_SZ_IW, seed_pvfc_minimax_raw_SZ_IW, seed_pvfc_structure_raw_SZ_IW, SEED_INTERVAL_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, seed_pvfc_distribute_raw_SZ_IW) + 1)
 #define SEED_LAW_ARG seed_pvfc_law_raw_SZ_ARG
 #define SEED_LAW_RES seed_pvfc_law_raw_SZ_RES
 /* the rare kernels' pointer arrays: the step's own frame stays small */
@@ -20,8 +24,8 @@
 #define SEED_RARE_RES SEED_MAX3(seed_pvfc_minimax_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES, seed_pvfc_distribute_raw_SZ_RES)
 #define SEED_INIT_W (seed_pvfc_init_raw_SZ_W + 1)
 #define SEED_INIT_IW (seed_pvfc_init_raw_SZ_IW + 1)
-#define SEED_DIAG_W (SEED_MAX3(seed_pvfc_diagnostics_raw_SZ_W, seed_pvfc_structure_raw_SZ_W, seed_pvfc_interval_raw_SZ_W) + 1)
-#define SEED_DIAG_IW (SEED_MAX3(seed_pvfc_diagnostics_raw_SZ_IW, seed_pvfc_structure_raw_SZ_IW, seed_pvfc_interval_raw_SZ_IW) + 1)
+#define SEED_DIAG_W (SEED_MAX3(seed_pvfc_diagnostics_raw_SZ_W, seed_pvfc_structure_raw_SZ_W, SEED_INTERVAL_SZ_W) + 1)
+#define SEED_DIAG_IW (SEED_MAX3(seed_pvfc_diagnostics_raw_SZ_IW, seed_pvfc_structure_raw_SZ_IW, SEED_INTERVAL_SZ_IW) + 1)
 
 /* the next state, written by the law kernel and copied into the state once the sample is done */
 typedef struct {
