@@ -210,7 +210,7 @@ class Temp:
 
 
 def _macro(NAME: str, size: str) -> str:
-    return f"{NAME}_{size.upper()}" if size in ("nq", "nt", "nf", "np", "ns") else size
+    return f"{NAME}_{size.upper()}" if size in ("nq", "nt", "nf", "np", "ns", "npre") else size
 
 
 def _member(name: str, port: itf.Port, as_name: str | None = None) -> Member:
@@ -297,6 +297,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     ctx = dict(
         banner=banner(spec), name=name, NAME=name.upper(), description=spec.description,
         source=spec.source, nq=spec.nq, nt=spec.nt, nf=spec.nf, np=parameter_size(spec), ns=itf.structure_size(spec),
+        npre=k["params"].numel_out(itf.index(itf.PARAMS_OUTPUTS, "p_pre")),
         spec_hash=spec_hash(spec), unbounded=f"{GAMMA_UNBOUNDED:.0e}", status_bits=STATUS_BITS,
         output_max=f"{OUTPUT_MAX:.0e}", tension_max=f"{TENSION_MAX:.0e}",
         flywheel_factor=f"{FLYWHEEL_ENERGY_FACTOR:.0e}",

@@ -23,6 +23,7 @@ flywheel held.
 """
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -33,6 +34,7 @@ from . import distribution as dist
 from . import interface as itf
 from . import tension as tn
 from .fields import field_class
+from .hoist import hoist
 from .pvfc_law import pvfc_terms
 from .robot import RobotModel, robot_model
 from .spec import RobotSpec
@@ -378,6 +380,22 @@ def distribution_basis(A: ca.SX, tt: tn.TensionTerms, plan: DistributionPlan) ->
     return ca.if_else(worst <= 1e-3, N_fixed, dist.null_basis(A, tt.A_pinv, whitened=tt.W))
 
 
+_PARAMETER_TERMS: dict[str, int] = {}
+
+
+def _spec_key(spec: RobotSpec) -> str:
+    return hashlib.sha256(repr(spec).encode()).hexdigest()
+
+
+def parameter_terms_size(spec: RobotSpec) -> int:
+    """How many parameter-only values the law reads from the state's p_pre (modeling.hoist): known once its
+    kernels are built (kept per spec, so a layer sizing the state after them builds nothing)."""
+    key = _spec_key(spec)
+    if key not in _PARAMETER_TERMS:
+        Controller(spec).kernels  # noqa: B018 (records the count)
+    return _PARAMETER_TERMS[key]
+
+
 def by_cables(m: int, n: int) -> bool:
     """The distribution goes by cables (cocircuits of A) where m <= r = n - m, else in a null-space basis."""
     return m <= n - m
@@ -684,9 +702,15 @@ class Controller:
         they equal `step` bit for bit."""
         spec = self.spec
         name = spec.name
-        law_sym = self._symbols(itf.law_inputs())
+        law_sym = self._symbols(tuple(port for port in itf.law_inputs() if port.name != "p_pre"))
+        law_values = self._sample(law_sym, split=True)
+        # what depends on the parameters alone is the params kernel's, cached in the state (p_pre)
+        out_names = itf.names(itf.law_outputs())
+        terms = hoist([law_values[x] for x in out_names], law_sym["p"])
+        law_sym["p_pre"] = terms.symbol
+        _PARAMETER_TERMS[_spec_key(spec)] = terms.values.numel()
         law = _port_function(f"{name}_pvfc_law_raw", itf.law_inputs(), itf.law_outputs(), law_sym,
-                             self._sample(law_sym, split=True), defaults=True)
+                             dict(zip(out_names, terms.outputs)), defaults=True)
 
         sym = self._symbols(itf.MINIMAX_INPUTS + itf.SAFE_INPUTS + itf.DIAGNOSTICS_INPUTS + itf.DISTRIBUTE_INPUTS
                             + itf.INTERVAL_INPUTS)
@@ -771,7 +795,8 @@ class Controller:
                                       "gamma_paper": ca.vertcat(paper_out.lo, paper_out.hi),
                                       "gamma_ball": ca.vertcat(ball_out.lo, ball_out.hi)})
         params = _port_function(f"{name}_pvfc_params_raw", itf.PARAMS_INPUTS, itf.PARAMS_OUTPUTS, sym,
-                                {"p_ok": parameter_flags(spec, sym["p"])})
+                                {"p_ok": parameter_flags(spec, sym["p"]),
+                                 "p_pre": ca.substitute(terms.values, law_sym["p"], sym["p"])})
         return {"law": law, "minimax": minimax, "structure": structure, "interval": interval, "safe": safe,
                 "diagnostics": diagnostics, "params": params, "distribute": distribute, **loop}
 

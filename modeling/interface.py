@@ -17,7 +17,8 @@ from .variables import Variable, parameter_size, status_description
 @dataclass(frozen=True)
 class Port:
     name: str
-    size: str            # "nq", "nt", "nf", "np", "ns" (structure_size), "nr" (3 nt), "nm" (C(nt, nt - nq)), a count
+    size: str            # "nq", "nt", "nf", "np", "ns" (structure_size), "nr" (3 nt), "nm" (C(nt, nt - nq)), "npre"
+    #                      (the law's parameter-only values: controller.parameter_terms_size) or a count such as "2"
     unit: str
     description: str
     state: str = ""      # the state member this port reads (inputs) or writes (outputs), if any
@@ -32,6 +33,10 @@ class Port:
             return parameter_size(spec)
         if self.size == "ns":
             return structure_size(spec)
+        if self.size == "npre":
+            from .controller import parameter_terms_size  # the law's own count: built from the model
+
+            return parameter_terms_size(spec)
         if self.size == "nr":
             return spec.nt * 3
         if self.size == "nm":
@@ -70,6 +75,8 @@ STATE = (
     Port("p_seen", "np", "", "internal: the packed parameters of the last init or step (the kernels read them "
          "here); p_ok belongs to them"),
     Port("p_ok", "2", "", "internal: checks of p_seen: [1 every parameter valid, 1 m_f and Ebar valid]"),
+    Port("p_pre", "npre", "", "internal: the law's values of p_seen alone (the box's middle, the clip tolerances, "
+         "the field's constants, ...), made with p_ok"),
     # scratch, not state: written and read within one step, never read before it is written there
     Port("structure", "ns", "", STRUCTURE.description),
 )
@@ -139,14 +146,16 @@ NEED_DISTRIBUTION = Port("need_distribution", "1", "", "1: the whole null space 
                          "= 1) and the line's tension leaves the box on a valid sample (adaptive mode: with gamma in "
                          "the box interval): run the distribute kernel")
 P_OK = Port("p_ok", "2", "", "the params kernel's checks of p", state="p_ok")
+P_PRE = Port("p_pre", "npre", "", "the law's values of p alone, made when p changes (modeling.hoist)",
+             state="p_pre")
 PARAMS_INPUTS = (Port("p", "np", "", "packed parameter vector"),)
-PARAMS_OUTPUTS = (P_OK,)
+PARAMS_OUTPUTS = (P_OK, P_PRE)
 
 
 # Read from the step's tables when called, not at import: a port added to STEP_INPUTS or STEP_OUTPUTS reaches
 # the kernels too.
 def law_inputs() -> tuple[Port, ...]:
-    return STEP_INPUTS + (GAMMA_MM, GAMMA_BOX, BOX_GIVEN, P_OK)
+    return STEP_INPUTS + (GAMMA_MM, GAMMA_BOX, BOX_GIVEN, P_OK, P_PRE)
 
 
 def law_outputs() -> tuple[Port, ...]:

@@ -31,8 +31,9 @@ def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
     or made then); safe on a bad sample; diagnostics (with a structure of their own)."""
     called = ["law"]
     structure = None
-    p_ok = np.array(kernels["params"](p=kw["p"])["p_ok"]).ravel()
-    out = _as_arrays(kernels["law"](**kw, gamma_mm=0.0, p_ok=p_ok))
+    params = kernels["params"](p=kw["p"])
+    p_ok, p_pre = np.array(params["p_ok"]).ravel(), np.array(params["p_pre"]).ravel()
+    out = _as_arrays(kernels["law"](**kw, gamma_mm=0.0, p_ok=p_ok, p_pre=p_pre))
     assert not (out["need_interval"][0] > 0.5 and out["need_minimax"][0] > 0.5)
     null_box, need, gamma_box, gamma_mm = out["need_interval"][0], out["need_minimax"][0], np.zeros(2), 0.0
     # the paper's line: the minimax kernel gives its interval; the whole null space: the interval kernel
@@ -50,7 +51,8 @@ def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
             gamma_box = np.array(mm["gamma_box"]).ravel()
     if box_given > 0.5:
         called.append("law")
-        out = _as_arrays(kernels["law"](**kw, gamma_mm=gamma_mm, gamma_box=gamma_box, box_given=box_given, p_ok=p_ok))
+        out = _as_arrays(kernels["law"](**kw, gamma_mm=gamma_mm, gamma_box=gamma_box, box_given=box_given, p_ok=p_ok,
+                                        p_pre=p_pre))
         # the interval, once given, is not asked for again
         assert out["need_interval"][0] == 0.0 and out["need_minimax"][0] == 0.0
     if out["need_distribution"][0] > 0.5:
@@ -213,3 +215,29 @@ def test_the_interval_loop_is_the_interval_kernel(robot, specs, controllers):
         assert float(got["need_minimax"]) == float(ref["need_minimax"])
         empty += box[0] > box[1]
     assert 0 < empty < 200, empty
+
+
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
+def test_the_law_computes_nothing_from_the_parameters_alone(robot, specs, controllers):
+    """Every value of the parameters alone comes from the params kernel (the state's p_pre, made when they
+    change), none is computed per sample: no operation of the law kernel reads only p, p_pre and constants; and
+    with p_pre from the params kernel the law gives the values of the one-piece law (test_kernels_compose... checks
+    every output bit for bit)."""
+    import casadi as ca
+
+    law, params = controllers[robot].kernels["law"], controllers[robot].kernels["params"]
+    assert params.numel_out(1) == law.numel_in(law.index_in("p_pre")) > 0
+    fixed = {law.index_in("p"), law.index_in("p_pre")}
+    from_p: dict[int, bool] = {}  # work slot -> holds a value of p, p_pre and constants only
+    computed = 0
+    for k in range(law.n_instructions()):
+        op, ins, outs = law.instruction_id(k), law.instruction_input(k), law.instruction_output(k)
+        if op == ca.OP_INPUT:
+            from_p[outs[0]] = ins[0] in fixed
+        elif op == ca.OP_CONST:
+            from_p[outs[0]] = True
+        elif op != ca.OP_OUTPUT:
+            only = all(from_p[i] for i in ins if i >= 0)
+            computed += only
+            from_p[outs[0]] = only
+    assert computed == 0, f"{computed} operations of the law read the parameters alone"

@@ -34,7 +34,7 @@ const casadi_int* arm3c8_pvfc_law_raw_sparsity_in(casadi_int i);
 const casadi_int* arm3c8_pvfc_law_raw_sparsity_out(casadi_int i);
 int arm3c8_pvfc_law_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int arm3c8_pvfc_law_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define arm3c8_pvfc_law_raw_SZ_ARG 16
+#define arm3c8_pvfc_law_raw_SZ_ARG 17
 #define arm3c8_pvfc_law_raw_SZ_RES 19
 #define arm3c8_pvfc_law_raw_SZ_IW 0
 #define arm3c8_pvfc_law_raw_SZ_W 0
@@ -143,7 +143,7 @@ const casadi_int* arm3c8_pvfc_params_raw_sparsity_out(casadi_int i);
 int arm3c8_pvfc_params_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int arm3c8_pvfc_params_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define arm3c8_pvfc_params_raw_SZ_ARG 1
-#define arm3c8_pvfc_params_raw_SZ_RES 1
+#define arm3c8_pvfc_params_raw_SZ_RES 2
 #define arm3c8_pvfc_params_raw_SZ_IW 0
 #define arm3c8_pvfc_params_raw_SZ_W 0
 int arm3c8_pvfc_distribute_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

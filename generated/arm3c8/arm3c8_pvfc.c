@@ -146,12 +146,14 @@ static int arm3c8_repack(const arm3c8_params *par, casadi_real p[ARM3C8_NP]) {
     return diff != 0u;
 }
 
-/* The parameter checks of st->p_seen (the params kernel) into st->p_ok. */
+/* The parameter checks of st->p_seen (the params kernel) into st->p_ok, the law's values of them alone into
+ * st->p_pre. */
 static void arm3c8_check_params(arm3c8_state *st, casadi_int *iw, casadi_real *w) {
     const casadi_real *arg[arm3c8_pvfc_params_raw_SZ_ARG];
     casadi_real *res[arm3c8_pvfc_params_raw_SZ_RES];
     arg[0] = st->p_seen;
     res[0] = st->p_ok;
+    res[1] = st->p_pre;
     arm3c8_pvfc_params_raw(arg, res, iw, w, 0);
 }
 
@@ -211,6 +213,7 @@ static void arm3c8_law(const arm3c8_state *st, const casadi_real p[ARM3C8_NP],
     arg[13] = gamma_box;
     arg[14] = &box_given;
     arg[15] = st->p_ok;
+    arg[16] = st->p_pre;
     res[0] = out->T;
     res[1] = out->tau;
     res[2] = &out->gamma;

@@ -24,6 +24,7 @@ extern "C" {
 #define ARM3C8_NT 8  /* cables */
 #define ARM3C8_NF 5  /* flywheel axes = NT - NQ */
 #define ARM3C8_NP 30  /* entries of the packed parameter vector */
+#define ARM3C8_NPRE 50  /* the law's values of the parameters alone, cached in the state (p_pre) */
 #define ARM3C8_NS 24  /* entries of the state's structure scratch: A */
 #define ARM3C8_SPEC_HASH "0d7c9503d1b0a3313df391ed53c1d415"
 #define ARM3C8_GAMMA_UNBOUNDED 1e+30
@@ -73,6 +74,7 @@ typedef struct {
     arm3c8_real ready;  /* 1 after an init that succeeded; 0 before (a zeroed state) or after a failed init: every step is then INVALID_INPUT and holds a safe tension */
     arm3c8_real p_seen[ARM3C8_NP];  /* internal: the packed parameters of the last init or step (the kernels read them here); p_ok belongs to them */
     arm3c8_real p_ok[2];  /* internal: checks of p_seen: [1 every parameter valid, 1 m_f and Ebar valid] */
+    arm3c8_real p_pre[ARM3C8_NPRE];  /* internal: the law's values of p_seen alone (the box's middle, the clip tolerances, the field's constants, ...), made with p_ok */
     arm3c8_real structure[ARM3C8_NS];  /* internal: A at q and the distribution's null-space basis (a platform's), made by the structure kernel before the first interval or distribute kernel of a sample, which read it */
 } arm3c8_state;
 

@@ -142,12 +142,14 @@ static int seed_repack(const seed_params *par, casadi_real p[SEED_NP]) {
     return diff != 0u;
 }
 
-/* The parameter checks of st->p_seen (the params kernel) into st->p_ok. */
+/* The parameter checks of st->p_seen (the params kernel) into st->p_ok, the law's values of them alone into
+ * st->p_pre. */
 static void seed_check_params(seed_state *st, casadi_int *iw, casadi_real *w) {
     const casadi_real *arg[seed_pvfc_params_raw_SZ_ARG];
     casadi_real *res[seed_pvfc_params_raw_SZ_RES];
     arg[0] = st->p_seen;
     res[0] = st->p_ok;
+    res[1] = st->p_pre;
     seed_pvfc_params_raw(arg, res, iw, w, 0);
 }
 
@@ -207,6 +209,7 @@ static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
     arg[13] = gamma_box;
     arg[14] = &box_given;
     arg[15] = st->p_ok;
+    arg[16] = st->p_pre;
     res[0] = out->T;
     res[1] = out->tau;
     res[2] = &out->gamma;

@@ -24,6 +24,7 @@ extern "C" {
 #define SEED_NT 6  /* cables */
 #define SEED_NF 4  /* flywheel axes = NT - NQ */
 #define SEED_NP 26  /* entries of the packed parameter vector */
+#define SEED_NPRE 46  /* the law's values of the parameters alone, cached in the state (p_pre) */
 #define SEED_NS 12  /* entries of the state's structure scratch: A */
 #define SEED_SPEC_HASH "26ee398e85dd1eed68e6c47d4337f6d6"
 #define SEED_GAMMA_UNBOUNDED 1e+30
@@ -73,6 +74,7 @@ typedef struct {
     seed_real ready;  /* 1 after an init that succeeded; 0 before (a zeroed state) or after a failed init: every step is then INVALID_INPUT and holds a safe tension */
     seed_real p_seen[SEED_NP];  /* internal: the packed parameters of the last init or step (the kernels read them here); p_ok belongs to them */
     seed_real p_ok[2];  /* internal: checks of p_seen: [1 every parameter valid, 1 m_f and Ebar valid] */
+    seed_real p_pre[SEED_NPRE];  /* internal: the law's values of p_seen alone (the box's middle, the clip tolerances, the field's constants, ...), made with p_ok */
     seed_real structure[SEED_NS];  /* internal: A at q and the distribution's null-space basis (a platform's), made by the structure kernel before the first interval or distribute kernel of a sample, which read it */
 } seed_state;
 

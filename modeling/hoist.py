@@ -1,0 +1,91 @@
+"""Parameter-only values out of a kernel: what depends on the parameters alone is computed when they change.
+
+The law's expressions contain values of the packed parameters only (the box's middle, the clip tolerance per
+cable, the field's unit normal, 2 Ebar, ...): the same on every sample until a parameter changes. hoist finds
+the largest such subexpressions that the rest of the law reads and replaces them by the entries of a new symbol;
+the params kernel, which runs only when the parameters change, computes them and the C API caches them in the
+state. The operations are the same ones in the same order, so the values are the same bits.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+
+@dataclass(frozen=True)
+class Hoisted:
+    outputs: list[ca.SX]  # the expressions with the parameter-only values read from `symbol`
+    values: ca.SX         # the parameter-only values, as expressions of p (column vector)
+    symbol: ca.SX         # what `outputs` read them from (same length as values)
+
+
+def _nodes(outputs: list[ca.SX]) -> tuple[dict[int, ca.SX], dict[int, list[int]], list[int]]:
+    """Every node under the outputs' entries by its hash, its dependencies' hashes, and the order in which each
+    node comes after its dependencies (an explicit stack: sums over many cables nest deeper than Python recurses)."""
+    nodes: dict[int, ca.SX] = {}
+    deps: dict[int, list[int]] = {}
+    order: list[int] = []
+    for out in outputs:
+        for i in range(out.numel()):
+            stack = [(out[i], False)]
+            while stack:
+                e, expanded = stack.pop()
+                h = e.element_hash()
+                if expanded:
+                    if h not in deps:
+                        deps[h] = [e.dep(k).element_hash() for k in range(e.n_dep())]
+                        order.append(h)
+                    continue
+                if h in nodes:
+                    continue
+                nodes[h] = e
+                stack.append((e, True))
+                stack.extend((e.dep(k), False) for k in range(e.n_dep()))
+    return nodes, deps, order
+
+
+def hoist(outputs: list[ca.SX], p: ca.SX, name: str = "p_pre") -> Hoisted:
+    """The outputs with every largest parameter-only subexpression (an operation on entries of p and constants
+    only, read by an operation that is not, or an output itself) replaced by an entry of a new symbol `name`."""
+    nodes, deps, order = _nodes(outputs)
+    p_entries = {p[i].element_hash() for i in range(p.numel())}
+    only_p: dict[int, bool] = {}
+    for h in order:
+        e = nodes[h]
+        if e.is_symbolic():
+            only_p[h] = h in p_entries
+        elif e.is_constant():
+            only_p[h] = True
+        else:
+            only_p[h] = all(only_p[d] for d in deps[h])
+    read_by_rest: set[int] = set()
+    for h in order:
+        if not only_p[h]:
+            read_by_rest.update(d for d in deps[h] if only_p[d])
+    for out in outputs:
+        read_by_rest.update(out[i].element_hash() for i in range(out.numel())
+                            if only_p[out[i].element_hash()])
+    # an entry of p or a constant is read as it is: operations only (even a single one: reading its value back
+    # costs less than reading its operands and computing it, measured: spatial8's step 6,171 x86 instructions
+    # caching only values of two operations or more, 6,133 caching all)
+    frontier = [h for h in order if h in read_by_rest and nodes[h].n_dep() > 0]
+    symbol = ca.SX.sym(name, len(frontier))
+    rebuilt: dict[int, ca.SX] = {h: symbol[k] for k, h in enumerate(frontier)}
+    for h in order:
+        if h in rebuilt:
+            continue
+        e = nodes[h]
+        if e.n_dep() == 0:
+            rebuilt[h] = e
+        elif e.n_dep() == 1:
+            rebuilt[h] = ca.SX.unary(e.op(), rebuilt[deps[h][0]])
+        else:
+            rebuilt[h] = ca.SX.binary(e.op(), rebuilt[deps[h][0]], rebuilt[deps[h][1]])
+    new_outputs = []
+    for out in outputs:
+        entries = [rebuilt[out[i].element_hash()] for i in range(out.numel())]
+        new_outputs.append(ca.reshape(ca.vertcat(*entries), out.shape[0], out.shape[1]) if entries
+                           else ca.SX.zeros(out.shape))
+    values = ca.vertcat(*[nodes[h] for h in frontier]) if frontier else ca.SX.zeros(0, 1)
+    return Hoisted(new_outputs, values, symbol)
