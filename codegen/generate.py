@@ -224,7 +224,7 @@ def c_interface(name: str) -> dict[str, list]:
     """The C side of modeling.interface: struct members and the kernels' arg/res wiring."""
     NAME = name.upper()
     # what the C API passes for a kernel port that is neither a state nor an output member
-    direct = {"q": "q", "dq": "dq", "h": "&h", "p": "p", "gamma_mm": "&gamma_mm", "need_minimax": "&need",
+    direct = {"q": "q", "dq": "dq", "h": "&h_real", "p": "p", "gamma_mm": "&gamma_mm", "need_minimax": "&need",
               "status_in": "&status_law", "need_distribution": "&need_dist", "dist_tol": "&dist_tol",
               "gamma_box": "gamma_box", "box_given": "&box_given", "need_interval": "&need_box",
               "structure": "structure"}

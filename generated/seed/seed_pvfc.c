@@ -80,66 +80,51 @@ static seed_bits seed_bits_of(casadi_real x) {
 }
 
 /* The packed parameters into p (the step's: st->p_seen, where the kernels read them); returns 1 where any bit
- * of them changed, so the cached checks (st->p_ok) always belong to exactly these values. */
+ * of them changed, so the cached checks (st->p_ok) always belong to exactly these values. Compared first and
+ * written only where they differ: on most samples nothing changed. */
 static int seed_repack(const seed_params *par, casadi_real p[SEED_NP]) {
-    casadi_real x;
     seed_bits diff = 0;
     int i;
     int k = 0;
-    x = (casadi_real)par->gamma_nominal;
-    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
-    p[k++] = x;
-    x = (casadi_real)par->gamma_mode;
-    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
-    p[k++] = x;
-    x = (casadi_real)par->Ebar;
-    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
-    p[k++] = x;
-    x = (casadi_real)par->m_f;
-    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
-    p[k++] = x;
+    diff |= seed_bits_of((casadi_real)par->gamma_nominal) ^ seed_bits_of(p[k++]);
+    diff |= seed_bits_of((casadi_real)par->gamma_mode) ^ seed_bits_of(p[k++]);
+    diff |= seed_bits_of((casadi_real)par->Ebar) ^ seed_bits_of(p[k++]);
+    diff |= seed_bits_of((casadi_real)par->m_f) ^ seed_bits_of(p[k++]);
     for (i = 0; i < SEED_NT; ++i, ++k) {
-        x = (casadi_real)par->T_min[i];
-        diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
-        p[k] = x;
+        diff |= seed_bits_of((casadi_real)par->T_min[i]) ^ seed_bits_of(p[k]);
     }
     for (i = 0; i < SEED_NT; ++i, ++k) {
-        x = (casadi_real)par->T_max[i];
-        diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
-        p[k] = x;
+        diff |= seed_bits_of((casadi_real)par->T_max[i]) ^ seed_bits_of(p[k]);
     }
-    x = (casadi_real)par->energy_guard;
-    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
-    p[k++] = x;
-    x = (casadi_real)par->flywheel_update;
-    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
-    p[k++] = x;
-    x = (casadi_real)par->energy_refill;
-    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
-    p[k++] = x;
-    x = (casadi_real)par->h_max;
-    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
-    p[k++] = x;
-    x = (casadi_real)par->tension_distribution;
-    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
-    p[k++] = x;
-    x = (casadi_real)par->center_x;
-    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
-    p[k++] = x;
-    x = (casadi_real)par->center_y;
-    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
-    p[k++] = x;
-    x = (casadi_real)par->radius;
-    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
-    p[k++] = x;
-    x = (casadi_real)par->sigma;
-    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
-    p[k++] = x;
-    x = (casadi_real)par->speed;
-    diff |= seed_bits_of(x) ^ seed_bits_of(p[k]);
-    p[k++] = x;
-    (void)i;
-    return diff != 0u;
+    diff |= seed_bits_of((casadi_real)par->energy_guard) ^ seed_bits_of(p[k++]);
+    diff |= seed_bits_of((casadi_real)par->flywheel_update) ^ seed_bits_of(p[k++]);
+    diff |= seed_bits_of((casadi_real)par->energy_refill) ^ seed_bits_of(p[k++]);
+    diff |= seed_bits_of((casadi_real)par->h_max) ^ seed_bits_of(p[k++]);
+    diff |= seed_bits_of((casadi_real)par->tension_distribution) ^ seed_bits_of(p[k++]);
+    diff |= seed_bits_of((casadi_real)par->center_x) ^ seed_bits_of(p[k++]);
+    diff |= seed_bits_of((casadi_real)par->center_y) ^ seed_bits_of(p[k++]);
+    diff |= seed_bits_of((casadi_real)par->radius) ^ seed_bits_of(p[k++]);
+    diff |= seed_bits_of((casadi_real)par->sigma) ^ seed_bits_of(p[k++]);
+    diff |= seed_bits_of((casadi_real)par->speed) ^ seed_bits_of(p[k++]);
+    if (diff == 0u) return 0;
+    k = 0;
+    p[k++] = (casadi_real)par->gamma_nominal;
+    p[k++] = (casadi_real)par->gamma_mode;
+    p[k++] = (casadi_real)par->Ebar;
+    p[k++] = (casadi_real)par->m_f;
+    for (i = 0; i < SEED_NT; ++i) p[k++] = (casadi_real)par->T_min[i];
+    for (i = 0; i < SEED_NT; ++i) p[k++] = (casadi_real)par->T_max[i];
+    p[k++] = (casadi_real)par->energy_guard;
+    p[k++] = (casadi_real)par->flywheel_update;
+    p[k++] = (casadi_real)par->energy_refill;
+    p[k++] = (casadi_real)par->h_max;
+    p[k++] = (casadi_real)par->tension_distribution;
+    p[k++] = (casadi_real)par->center_x;
+    p[k++] = (casadi_real)par->center_y;
+    p[k++] = (casadi_real)par->radius;
+    p[k++] = (casadi_real)par->sigma;
+    p[k++] = (casadi_real)par->speed;
+    return 1;
 }
 
 /* The parameter checks of st->p_seen (the params kernel) into st->p_ok, the law's values of them alone into
@@ -181,61 +166,6 @@ unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
     return (unsigned int)status;
 }
 
-/* The law kernel. box_given: gamma_box holds the minimax kernel's line interval or the interval kernel's; gamma_mm:
- * the minimax kernel's, or 0 where it was not asked for. */
-static void seed_law(const seed_state *st, const casadi_real p[SEED_NP],
-                           const seed_real *q, const seed_real *dq, casadi_real h, casadi_real gamma_mm,
-                           const casadi_real gamma_box[2], casadi_real box_given,
-                           seed_output *out, seed_next *nx, casadi_real *status_out,
-                           casadi_real *need_out, casadi_real *need_box_out, casadi_real *need_dist_out,
-                           casadi_int *iw, casadi_real *w) {
-    casadi_real status = 0, need = 0, need_box = 0, need_dist = 0;
-    const casadi_real dist_tol = SEED_DIST_TOL;
-    const casadi_real *arg[SEED_LAW_ARG];
-    casadi_real *res[SEED_LAW_RES];
-    arg[0] = q;
-    arg[1] = dq;
-    arg[2] = st->qf;
-    arg[3] = &st->Ef;
-    arg[4] = st->l_prev;
-    arg[5] = &st->U_prev;
-    arg[6] = st->T_hold;
-    arg[7] = &st->h_prev;
-    arg[8] = &st->ready;
-    arg[9] = &h;
-    arg[10] = p;
-    arg[11] = &dist_tol;
-    arg[12] = &gamma_mm;
-    arg[13] = gamma_box;
-    arg[14] = &box_given;
-    arg[15] = st->p_ok;
-    arg[16] = st->p_pre;
-    res[0] = out->T;
-    res[1] = out->tau;
-    res[2] = &out->gamma;
-    res[3] = &out->E_aug;
-    res[4] = &out->E_field;
-    res[5] = &out->E_flywheel;
-    res[6] = &out->E_removed;
-    res[7] = &out->E_added;
-    res[8] = &status;
-    res[9] = out->T_a;
-    res[10] = out->T_b;
-    res[11] = nx->next_qf;
-    res[12] = &nx->next_Ef;
-    res[13] = nx->next_l_prev;
-    res[14] = &nx->next_U_prev;
-    res[15] = &nx->next_h_prev;
-    res[16] = &need;
-    res[17] = &need_box;
-    res[18] = &need_dist;
-    seed_pvfc_law_raw(arg, res, iw, w, 0);
-    *status_out = status;
-    *need_out = need;
-    *need_box_out = need_box;
-    *need_dist_out = need_dist;
-}
-
 /* The structure kernel: A at q and the distribution's null-space basis, which the interval and distribute kernels
  * read, into structure. */
 static void seed_structure(const seed_real *q, casadi_real structure[SEED_NS], casadi_int *iw,
@@ -273,10 +203,12 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     casadi_real status = 0, status_law = 0, need = 0, need_box = 0, need_dist = 0, gamma_mm = 0, w[SEED_STEP_W];
     /* line_box: where the minimax kernel writes the line's interval (a scratch pair after the interval kernel) */
     casadi_real gamma_box[2] = {0, 0}, box_given = 0, line_scratch[2], *line_box = gamma_box, *structure;
-    const casadi_real dist_tol = SEED_DIST_TOL;
+    const casadi_real dist_tol = SEED_DIST_TOL, h_real = (casadi_real)h;
     const casadi_real *p;
-    seed_next nx;
+    seed_next next, *nx = &next;
     casadi_int iw[SEED_STEP_IW];
+    const casadi_real *law_arg[SEED_LAW_ARG];
+    casadi_real *law_res[SEED_LAW_RES];
     const casadi_real *arg[SEED_RARE_ARG];
     casadi_real *res[SEED_RARE_RES];
     int i, have_structure = 0;
@@ -286,32 +218,68 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     /* the parameters' checks run again only where a parameter changed */
     if (seed_repack(par, st->p_seen)) seed_check_params(st, iw, w);
     p = st->p_seen;
+    /* the law's pointers, once for both of its runs: gamma_mm, gamma_box and box_given are 0 on the first */
+    law_arg[0] = q;
+    law_arg[1] = dq;
+    law_arg[2] = st->qf;
+    law_arg[3] = &st->Ef;
+    law_arg[4] = st->l_prev;
+    law_arg[5] = &st->U_prev;
+    law_arg[6] = st->T_hold;
+    law_arg[7] = &st->h_prev;
+    law_arg[8] = &st->ready;
+    law_arg[9] = &h_real;
+    law_arg[10] = p;
+    law_arg[11] = &dist_tol;
+    law_arg[12] = &gamma_mm;
+    law_arg[13] = gamma_box;
+    law_arg[14] = &box_given;
+    law_arg[15] = st->p_ok;
+    law_arg[16] = st->p_pre;
+    law_res[0] = out->T;
+    law_res[1] = out->tau;
+    law_res[2] = &out->gamma;
+    law_res[3] = &out->E_aug;
+    law_res[4] = &out->E_field;
+    law_res[5] = &out->E_flywheel;
+    law_res[6] = &out->E_removed;
+    law_res[7] = &out->E_added;
+    law_res[8] = &status;
+    law_res[9] = out->T_a;
+    law_res[10] = out->T_b;
+    law_res[11] = nx->next_qf;
+    law_res[12] = &nx->next_Ef;
+    law_res[13] = nx->next_l_prev;
+    law_res[14] = &nx->next_U_prev;
+    law_res[15] = &nx->next_h_prev;
+    law_res[16] = &need;
+    law_res[17] = &need_box;
+    law_res[18] = &need_dist;
     /* the law, every sample */
-    seed_law(st, p, q, dq, (casadi_real)h, 0, gamma_box, 0, out, &nx, &status, &need, &need_box, &need_dist,
-                   iw, w);
-    /* adaptive mode, gamma_nominal's line tension outside the box: gamma's box interval */
-    box_given = need_box > SEED_REAL(0.5) || need > SEED_REAL(0.5);
-    if (need_box > SEED_REAL(0.5)) {
-        /* over the whole null space: the interval kernel's, which also says whether the minimax gamma is needed */
-        seed_structure(q, structure, iw, w);
-        have_structure = 1;
-        need = seed_gamma_box(p, structure, out, gamma_box, iw, w);
-        line_box = line_scratch;
-    }
-    if (need > SEED_REAL(0.5)) {
-        /* the paper's line: its interval and the minimax gamma; after the interval kernel (no gamma >= 0 there)
-         * the minimax gamma alone */
-        arg[0] = out->T_a;
-        arg[1] = out->T_b;
-        arg[2] = p;
-        res[0] = &gamma_mm;
-        res[1] = line_box;
-        seed_pvfc_minimax_raw(arg, res, iw, w, 0);
-    }
-    if (box_given > SEED_REAL(0.5)) {
+    seed_pvfc_law_raw(law_arg, law_res, iw, w, 0);
+    if (need_box > SEED_REAL(0.5) || need > SEED_REAL(0.5)) {
+        /* adaptive mode, gamma_nominal's line tension outside the box: gamma's box interval */
+        box_given = 1;
+        if (need_box > SEED_REAL(0.5)) {
+            /* over the whole null space: the interval kernel's, which also says whether the minimax gamma is
+             * needed */
+            seed_structure(q, structure, iw, w);
+            have_structure = 1;
+            need = seed_gamma_box(p, structure, out, gamma_box, iw, w);
+            line_box = line_scratch;
+        }
+        if (need > SEED_REAL(0.5)) {
+            /* the paper's line: its interval and the minimax gamma; after the interval kernel (no gamma >= 0 there)
+             * the minimax gamma alone */
+            arg[0] = out->T_a;
+            arg[1] = out->T_b;
+            arg[2] = p;
+            res[0] = &gamma_mm;
+            res[1] = line_box;
+            seed_pvfc_minimax_raw(arg, res, iw, w, 0);
+        }
         /* the law again, with them */
-        seed_law(st, p, q, dq, (casadi_real)h, gamma_mm, gamma_box, box_given, out, &nx, &status, &need,
-                       &need_box, &need_dist, iw, w);
+        seed_pvfc_law_raw(law_arg, law_res, iw, w, 0);
     }
     if (need_dist > SEED_REAL(0.5)) {
         /* the line's tension leaves the box, a tension inside delivers the wrench: search the null space (A and
@@ -347,11 +315,11 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     out->gamma_max = out->gamma_paper[1] = out->gamma_ball[1] = -SEED_REAL(1e+30);
     out->status = (unsigned int)status;
     /* the state is written only now: the kernels read it until they return */
-    for (i = 0; i < SEED_NF; ++i) st->qf[i] = nx.next_qf[i];
-    st->Ef = nx.next_Ef;
-    for (i = 0; i < SEED_NT; ++i) st->l_prev[i] = nx.next_l_prev[i];
-    st->U_prev = nx.next_U_prev;
-    st->h_prev = nx.next_h_prev;
+    for (i = 0; i < SEED_NF; ++i) st->qf[i] = nx->next_qf[i];
+    st->Ef = nx->next_Ef;
+    for (i = 0; i < SEED_NT; ++i) st->l_prev[i] = nx->next_l_prev[i];
+    st->U_prev = nx->next_U_prev;
+    st->h_prev = nx->next_h_prev;
     if ((out->status & SEED_STATUS_BAD_SAMPLE) == 0u) {
         for (i = 0; i < SEED_NT; ++i) st->T_hold[i] = out->T[i];
     }
