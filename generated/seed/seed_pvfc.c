@@ -17,11 +17,9 @@
 #define SEED_INTERVAL_SZ_RES seed_pvfc_interval_raw_SZ_RES
 #define SEED_STEP_W (SEED_MAX7(seed_pvfc_law_raw_SZ_W, seed_pvfc_minimax_raw_SZ_W, seed_pvfc_structure_raw_SZ_W, SEED_INTERVAL_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W, seed_pvfc_distribute_raw_SZ_W) + 1)
 #define SEED_STEP_IW (SEED_MAX7(seed_pvfc_law_raw_SZ_IW, seed_pvfc_minimax_raw_SZ_IW, seed_pvfc_structure_raw_SZ_IW, SEED_INTERVAL_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, seed_pvfc_distribute_raw_SZ_IW) + 1)
-#define SEED_LAW_ARG seed_pvfc_law_raw_SZ_ARG
-#define SEED_LAW_RES seed_pvfc_law_raw_SZ_RES
-/* the rare kernels' pointer arrays: the step's own frame stays small */
-#define SEED_RARE_ARG SEED_MAX3(seed_pvfc_minimax_raw_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG, seed_pvfc_distribute_raw_SZ_ARG)
-#define SEED_RARE_RES SEED_MAX3(seed_pvfc_minimax_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES, seed_pvfc_distribute_raw_SZ_RES)
+/* the pointer arrays of the kernels the step calls itself (the structure and interval kernels have their own) */
+#define SEED_STEP_ARG SEED_MAX4(seed_pvfc_law_raw_SZ_ARG, seed_pvfc_minimax_raw_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG, seed_pvfc_distribute_raw_SZ_ARG)
+#define SEED_STEP_RES SEED_MAX4(seed_pvfc_law_raw_SZ_RES, seed_pvfc_minimax_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES, seed_pvfc_distribute_raw_SZ_RES)
 #define SEED_INIT_W (seed_pvfc_init_raw_SZ_W + 1)
 #define SEED_INIT_IW (seed_pvfc_init_raw_SZ_IW + 1)
 #define SEED_DIAG_W (SEED_MAX3(seed_pvfc_diagnostics_raw_SZ_W, seed_pvfc_structure_raw_SZ_W, SEED_INTERVAL_SZ_W) + 1)
@@ -207,10 +205,9 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     const casadi_real *p;
     seed_next next, *nx = &next;
     casadi_int iw[SEED_STEP_IW];
-    const casadi_real *law_arg[SEED_LAW_ARG];
-    casadi_real *law_res[SEED_LAW_RES];
-    const casadi_real *arg[SEED_RARE_ARG];
-    casadi_real *res[SEED_RARE_RES];
+    /* one set of pointer arrays for every kernel the step calls: the law's, set again after the minimax kernel */
+    const casadi_real *arg[SEED_STEP_ARG];
+    casadi_real *res[SEED_STEP_RES];
     int i, have_structure = 0;
     if (!st || !par || !q || !dq || !out) return SEED_STATUS_INVALID_INPUT;
     /* A and the basis, made where the interval or the distribution first needs them (st is only their room) */
@@ -218,45 +215,45 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     /* the parameters' checks run again only where a parameter changed */
     if (seed_repack(par, st->p_seen)) seed_check_params(st, iw, w);
     p = st->p_seen;
-    /* the law's pointers, once for both of its runs: gamma_mm, gamma_box and box_given are 0 on the first */
-    law_arg[0] = q;
-    law_arg[1] = dq;
-    law_arg[2] = st->qf;
-    law_arg[3] = &st->Ef;
-    law_arg[4] = st->l_prev;
-    law_arg[5] = &st->U_prev;
-    law_arg[6] = st->T_hold;
-    law_arg[7] = &st->h_prev;
-    law_arg[8] = &st->ready;
-    law_arg[9] = &h_real;
-    law_arg[10] = p;
-    law_arg[11] = &dist_tol;
-    law_arg[12] = &gamma_mm;
-    law_arg[13] = gamma_box;
-    law_arg[14] = &box_given;
-    law_arg[15] = st->p_ok;
-    law_arg[16] = st->p_pre;
-    law_res[0] = out->T;
-    law_res[1] = out->tau;
-    law_res[2] = &out->gamma;
-    law_res[3] = &out->E_aug;
-    law_res[4] = &out->E_field;
-    law_res[5] = &out->E_flywheel;
-    law_res[6] = &out->E_removed;
-    law_res[7] = &out->E_added;
-    law_res[8] = &status;
-    law_res[9] = out->T_a;
-    law_res[10] = out->T_b;
-    law_res[11] = nx->next_qf;
-    law_res[12] = &nx->next_Ef;
-    law_res[13] = nx->next_l_prev;
-    law_res[14] = &nx->next_U_prev;
-    law_res[15] = &nx->next_h_prev;
-    law_res[16] = &need;
-    law_res[17] = &need_box;
-    law_res[18] = &need_dist;
+    /* the law's pointers (gamma_mm, gamma_box and box_given are 0 on its first run) */
+    arg[0] = q;
+    arg[1] = dq;
+    arg[2] = st->qf;
+    arg[3] = &st->Ef;
+    arg[4] = st->l_prev;
+    arg[5] = &st->U_prev;
+    arg[6] = st->T_hold;
+    arg[7] = &st->h_prev;
+    arg[8] = &st->ready;
+    arg[9] = &h_real;
+    arg[10] = p;
+    arg[11] = &dist_tol;
+    arg[12] = &gamma_mm;
+    arg[13] = gamma_box;
+    arg[14] = &box_given;
+    arg[15] = st->p_ok;
+    arg[16] = st->p_pre;
+    res[0] = out->T;
+    res[1] = out->tau;
+    res[2] = &out->gamma;
+    res[3] = &out->E_aug;
+    res[4] = &out->E_field;
+    res[5] = &out->E_flywheel;
+    res[6] = &out->E_removed;
+    res[7] = &out->E_added;
+    res[8] = &status;
+    res[9] = out->T_a;
+    res[10] = out->T_b;
+    res[11] = nx->next_qf;
+    res[12] = &nx->next_Ef;
+    res[13] = nx->next_l_prev;
+    res[14] = &nx->next_U_prev;
+    res[15] = &nx->next_h_prev;
+    res[16] = &need;
+    res[17] = &need_box;
+    res[18] = &need_dist;
     /* the law, every sample */
-    seed_pvfc_law_raw(law_arg, law_res, iw, w, 0);
+    seed_pvfc_law_raw(arg, res, iw, w, 0);
     if (need_box > SEED_REAL(0.5) || need > SEED_REAL(0.5)) {
         /* adaptive mode, gamma_nominal's line tension outside the box: gamma's box interval */
         box_given = 1;
@@ -277,9 +274,14 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
             res[0] = &gamma_mm;
             res[1] = line_box;
             seed_pvfc_minimax_raw(arg, res, iw, w, 0);
+            arg[0] = q;
+            arg[1] = dq;
+            arg[2] = st->qf;
+            res[0] = out->T;
+            res[1] = out->tau;
         }
         /* the law again, with them */
-        seed_pvfc_law_raw(law_arg, law_res, iw, w, 0);
+        seed_pvfc_law_raw(arg, res, iw, w, 0);
     }
     if (need_dist > SEED_REAL(0.5)) {
         /* the line's tension leaves the box, a tension inside delivers the wrench: search the null space (A and
