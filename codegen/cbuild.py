@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pvfc.modeling import controller as _controller  # noqa: F401 (registers the state's law-derived sizes)
 from pvfc.modeling import interface as itf
 from pvfc.modeling.spec import RobotSpec
 from pvfc.modeling.variables import parameter_slices, parameter_variables

@@ -396,6 +396,9 @@ def parameter_terms_size(spec: RobotSpec) -> int:
     return _PARAMETER_TERMS[key]
 
 
+itf.register_size("npre", parameter_terms_size)
+
+
 def by_cables(m: int, n: int) -> bool:
     """The distribution goes by cables (cocircuits of A) where m <= r = n - m, else in a null-space basis."""
     return m <= n - m

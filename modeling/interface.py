@@ -8,6 +8,7 @@ from these tuples, so a port added or moved here reaches every layer. Python cal
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from .spec import RobotSpec, coordinates
@@ -33,10 +34,11 @@ class Port:
             return parameter_size(spec)
         if self.size == "ns":
             return structure_size(spec)
+        if self.size in _DERIVED_SIZES:
+            return _DERIVED_SIZES[self.size](spec)
         if self.size == "npre":
-            from .controller import parameter_terms_size  # the law's own count: built from the model
-
-            return parameter_terms_size(spec)
+            raise RuntimeError(f"port {self.name}: its size is the law's count of parameter-only values, known once "
+                               f"pvfc.modeling.controller is imported")
         if self.size == "nr":
             return spec.nt * 3
         if self.size == "nm":
@@ -46,6 +48,15 @@ class Port:
     @property
     def scalar(self) -> bool:
         return self.size == "1"
+
+
+# Sizes only a built law knows (its parameter-only values, modeling.hoist): modeling.controller registers them, so
+# that this table stays below it
+_DERIVED_SIZES: dict[str, Callable[[RobotSpec], int]] = {}
+
+
+def register_size(key: str, size: Callable[[RobotSpec], int]) -> None:
+    _DERIVED_SIZES[key] = size
 
 
 def structure_size(spec: RobotSpec) -> int:
