@@ -499,8 +499,16 @@ def structure_vector(A: ca.SX, N: ca.SX | None) -> ca.SX:
     return ca.densify(ca.vertcat(ca.vec(A), ca.vec(N)) if N is not None else ca.vec(A))
 
 
-def _unpack_structure(v: ca.SX, m: int, n: int, basis: bool) -> tuple[ca.SX, ca.SX | None]:
-    A = ca.reshape(v[:m * n], m, n)
+def _unpack_structure(v: ca.SX, A_model: ca.SX, basis: bool) -> tuple[ca.SX, ca.SX | None]:
+    """A and the basis from the structure kernel's output v, A with the model's structural zeros as exact zeros
+    (a serial arm's cable does not reach the joints beyond its link): the kernels that read it fold them away as
+    they did when A came from q."""
+    m, n = A_model.shape
+    A = ca.SX.zeros(m, n)
+    for j in range(n):
+        for i in range(m):
+            if A_model.has_nz(i, j):
+                A[i, j] = v[j * m + i]
     return A, (ca.reshape(v[m * n:], n, n - m) if basis else None)
 
 
@@ -748,7 +756,7 @@ class Controller:
         if structure.numel_out(0) != itf.structure_size(spec):  # the C state's scratch is sized from the table
             raise RuntimeError(f"{name}: the structure kernel gives {structure.numel_out(0)} values, "
                                f"modeling.interface.structure_size says {itf.structure_size(spec)}")
-        A_s, N_s = _unpack_structure(sym["structure"], spec.nq, spec.nt, not plan.by_cables)
+        A_s, N_s = _unpack_structure(sym["structure"], A, not plan.by_cables)
 
         exact = null_space_interval(A_s, N_s, a, b, T_min, T_max, sym["dist_tol"])
         interval = _port_function(f"{name}_pvfc_interval_raw", itf.INTERVAL_INPUTS, itf.INTERVAL_OUTPUTS, sym,
