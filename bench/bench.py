@@ -221,7 +221,7 @@ def longest_path(name: str, runs: dict[str, dict]) -> dict:
             per_call[f"{name}_pvfc_interval_raw"] = max(per_call.get(f"{name}_pvfc_interval_raw", 0.0),
                                                         whole / calls[loop_parts[0]])
     parts = {"step": max(own, default=0.0)}
-    # the API's helpers where the compiler kept them (the law's sets up its 35 pointers), else the kernels
+    # the API's helpers where the compiler kept them, else the kernels
     for key, fns in (("repack", ("repack",)), ("law", ("law", "pvfc_law_raw")), ("structure", ("pvfc_structure_raw",)),
                      ("interval", ("gamma_box", "pvfc_interval_raw")), ("minimax", ("pvfc_minimax_raw",)),
                      ("safe", ("pvfc_safe_raw",)), ("distribute", ("pvfc_distribute_raw",))):

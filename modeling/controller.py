@@ -719,7 +719,11 @@ class Controller:
         out_names = itf.names(itf.law_outputs())
         terms = hoist([law_values[x] for x in out_names], law_sym["p"])
         law_sym["p_pre"] = terms.symbol
-        _PARAMETER_TERMS[_spec_key(spec)] = terms.values.numel()
+        key, count = _spec_key(spec), terms.values.numel()
+        if _PARAMETER_TERMS.setdefault(key, count) != count:  # the state table sizes p_pre by the spec alone
+            raise RuntimeError(f"{name}: these controller options give the law {count} parameter-only values, "
+                               f"another controller of the spec {_PARAMETER_TERMS[key]}; the state's p_pre has one "
+                               f"size")
         law = _port_function(f"{name}_pvfc_law_raw", itf.law_inputs(), itf.law_outputs(), law_sym,
                              dict(zip(out_names, terms.outputs)), defaults=True)
 

@@ -80,8 +80,10 @@ def hoist(outputs: list[ca.SX], p: ca.SX, name: str = "p_pre") -> Hoisted:
             rebuilt[h] = e
         elif e.n_dep() == 1:
             rebuilt[h] = ca.SX.unary(e.op(), rebuilt[deps[h][0]])
-        else:
+        elif e.n_dep() == 2:
             rebuilt[h] = ca.SX.binary(e.op(), rebuilt[deps[h][0]], rebuilt[deps[h][1]])
+        else:  # SX's operations take one or two arguments; anything else would be rebuilt wrong
+            raise ValueError(f"hoist: an operation with {e.n_dep()} arguments (op {e.op()}) cannot be rebuilt")
     new_outputs = []
     for out in outputs:
         entries = [rebuilt[out[i].element_hash()] for i in range(out.numel())]

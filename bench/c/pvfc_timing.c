@@ -5,11 +5,10 @@
  * the box is narrowed in adaptive mode to a fraction of its width (WIDTH, default 0.02), so that nearly every
  * sample leaves the box at gamma_nominal and takes the step's rare kernels: the law, the structure and the
  * interval kernel, the minimax gamma where no gamma >= 0 is left (a box that narrow), the law again, and the
- * distribution where the tension still leaves the box (a wider one). With "bad" every sample's first coordinate
- * is NaN: the law refuses it and the safe kernel gives the tension.
+ * distribution where the tension still leaves the box (a wider one). With "bad" every step is given h = -1: the
+ * law refuses the sample (an invalid step) and the safe kernel gives the tension, at the recorded, finite q.
  * usage: pvfc_timing STATES.bin STEPS H BATCH|count [clipped [WIDTH] | bad] */
 #define _POSIX_C_SOURCE 199309L
-#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -73,7 +72,6 @@ int main(int argc, char **argv) {
             q[s][i] = (pvfc_real)rows[s * PVFC_STATE_WIDTH + i];
             dq[s][i] = (pvfc_real)rows[s * PVFC_STATE_WIDTH + PVFC_NQ + i];
         }
-        if (bad) q[s][0] = (pvfc_real)NAN;
     }
     pvfc_params_default(&par);
     if (clipped) {
@@ -83,13 +81,13 @@ int main(int argc, char **argv) {
     (void)pvfc_init(&st, &par, q[0], dq[0]);
     /* Warm-up: one pass over the trajectory (caches, branch predictors, CPU clock). */
     if (!count_only) {
-        for (s = 0; s < n; ++s) (void)pvfc_step(&st, &par, q[s], dq[s], (pvfc_real)h, &o);
+        for (s = 0; s < n; ++s) (void)pvfc_step(&st, &par, q[s], dq[s], (pvfc_real)(bad ? -1.0 : h), &o);
         (void)pvfc_init(&st, &par, q[0], dq[0]);
     }
     for (b = 0; b < n_batches; ++b) {
         double t0 = count_only ? 0.0 : now_ns();
         for (s = 0; s < batch; ++s) {
-            (void)pvfc_step(&st, &par, q[k], dq[k], (pvfc_real)h, &o);
+            (void)pvfc_step(&st, &par, q[k], dq[k], (pvfc_real)(bad ? -1.0 : h), &o);
             checksum += (double)o.T[0];
             if (++k == n) {
                 k = 0;

@@ -17,6 +17,9 @@
 #define ARM3C8_INTERVAL_SZ_RES arm3c8_pvfc_interval_raw_SZ_RES
 #define ARM3C8_STEP_W (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_W, arm3c8_pvfc_minimax_raw_SZ_W, arm3c8_pvfc_structure_raw_SZ_W, ARM3C8_INTERVAL_SZ_W, arm3c8_pvfc_safe_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W, arm3c8_pvfc_distribute_raw_SZ_W) + 1)
 #define ARM3C8_STEP_IW (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_IW, arm3c8_pvfc_minimax_raw_SZ_IW, arm3c8_pvfc_structure_raw_SZ_IW, ARM3C8_INTERVAL_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW, arm3c8_pvfc_distribute_raw_SZ_IW) + 1)
+/* the minimax kernel uses only its ports' entries of the shared arrays (the step sets the law's again after it) */
+typedef char arm3c8_minimax_arg_check[(arm3c8_pvfc_minimax_raw_SZ_ARG == 3) ? 1 : -1];
+typedef char arm3c8_minimax_res_check[(arm3c8_pvfc_minimax_raw_SZ_RES == 2) ? 1 : -1];
 /* the pointer arrays of the kernels the step calls itself (the structure and interval kernels have their own) */
 #define ARM3C8_STEP_ARG ARM3C8_MAX4(arm3c8_pvfc_law_raw_SZ_ARG, arm3c8_pvfc_minimax_raw_SZ_ARG, arm3c8_pvfc_safe_raw_SZ_ARG, arm3c8_pvfc_distribute_raw_SZ_ARG)
 #define ARM3C8_STEP_RES ARM3C8_MAX4(arm3c8_pvfc_law_raw_SZ_RES, arm3c8_pvfc_minimax_raw_SZ_RES, arm3c8_pvfc_safe_raw_SZ_RES, arm3c8_pvfc_distribute_raw_SZ_RES)

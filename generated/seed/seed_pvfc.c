@@ -17,6 +17,9 @@
 #define SEED_INTERVAL_SZ_RES seed_pvfc_interval_raw_SZ_RES
 #define SEED_STEP_W (SEED_MAX7(seed_pvfc_law_raw_SZ_W, seed_pvfc_minimax_raw_SZ_W, seed_pvfc_structure_raw_SZ_W, SEED_INTERVAL_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W, seed_pvfc_distribute_raw_SZ_W) + 1)
 #define SEED_STEP_IW (SEED_MAX7(seed_pvfc_law_raw_SZ_IW, seed_pvfc_minimax_raw_SZ_IW, seed_pvfc_structure_raw_SZ_IW, SEED_INTERVAL_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, seed_pvfc_distribute_raw_SZ_IW) + 1)
+/* the minimax kernel uses only its ports' entries of the shared arrays (the step sets the law's again after it) */
+typedef char seed_minimax_arg_check[(seed_pvfc_minimax_raw_SZ_ARG == 3) ? 1 : -1];
+typedef char seed_minimax_res_check[(seed_pvfc_minimax_raw_SZ_RES == 2) ? 1 : -1];
 /* the pointer arrays of the kernels the step calls itself (the structure and interval kernels have their own) */
 #define SEED_STEP_ARG SEED_MAX4(seed_pvfc_law_raw_SZ_ARG, seed_pvfc_minimax_raw_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG, seed_pvfc_distribute_raw_SZ_ARG)
 #define SEED_STEP_RES SEED_MAX4(seed_pvfc_law_raw_SZ_RES, seed_pvfc_minimax_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES, seed_pvfc_distribute_raw_SZ_RES)
