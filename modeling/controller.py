@@ -399,11 +399,6 @@ def parameter_terms_size(spec: RobotSpec) -> int:
 itf.register_size("npre", parameter_terms_size)
 
 
-def by_cables(m: int, n: int) -> bool:
-    """The distribution goes by cables (cocircuits of A) where m <= r = n - m, else in a null-space basis."""
-    return m <= n - m
-
-
 def _distribute(A: ca.SX, N: ca.SX | None, T_law: ca.SX, T_min: ca.SX, T_max: ca.SX, adaptive: ca.SX, tol: ca.SX,
                 plan: DistributionPlan) -> Distribution:
     """T_law moved in null(A) into the box (same wrench): by cables (the basic cables' |det A_B| is checked, ok = 0
@@ -820,7 +815,7 @@ class Controller:
         """By cables where m <= r, else in a basis; the order from A at the spec's start."""
         A0 = np.array(ca.Function("A", [self.model.q], [self.model.A])(start_configuration(self.spec)), dtype=float)
         m, n = A0.shape
-        if by_cables(m, n):
+        if dist.by_cables(m, n):
             return DistributionPlan(True, dist.cable_order(A0)[0])
         return DistributionPlan(False, dist.pivot_order(A0)[0])
 

@@ -143,9 +143,8 @@ def _intersect_blocked(pairs: list[tuple[ca.SX, ca.SX]]) -> tuple[ca.SX, ca.SX]:
     56 cocircuits held 299 values at once, its generated code spilling them to the stack)."""
     lo, hi = ca.SX(-BIG), ca.SX(BIG)
     for lo_C, hi_C in pairs:
-        lo, hi = ca.fmax(lo, ca.fmin(lo_C, hi_C)), ca.fmin(hi, hi_C)
-    lo, hi = _clamp_big(lo), _clamp_big(hi)
-    return ca.fmax(lo, ca.if_else(hi <= -BIG, BIG, -BIG)), hi
+        lo, hi = _meet(lo, hi, lo_C, hi_C)
+    return interval_end(ca.vertcat(lo, hi))
 
 
 def _z_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, reach: ca.SX, floor: ca.SX) -> tuple[ca.SX, ca.SX]:
@@ -196,10 +195,16 @@ def _into_box(cur: ca.SX, T_min: ca.SX, T_max: ca.SX) -> tuple[ca.SX, ca.SX]:
     return ca.fmin(ca.fmax(cur, T_min), T_max), violation
 
 
+def _meet(lo: ca.SX, hi: ca.SX, lo_C: ca.SX, hi_C: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """[lo, hi] intersected with a support's [lo_C, hi_C] (lo_C <= hi_C, or a blocked support's hi_C = -BIG): the
+    lower end takes min(lo_C, hi_C), lo_C exactly, so that it is made with the upper end (_intersect_blocked)."""
+    return ca.fmax(lo, ca.fmin(lo_C, hi_C)), ca.fmin(hi, hi_C)
+
+
 def _intersect(pairs: list[tuple[ca.SX, ca.SX]]) -> tuple[ca.SX, ca.SX]:
     lo, hi = ca.SX(-BIG), ca.SX(BIG)
     for lo_C, hi_C in pairs:
-        lo, hi = ca.fmax(lo, ca.fmin(lo_C, hi_C)), ca.fmin(hi, hi_C)
+        lo, hi = _meet(lo, hi, lo_C, hi_C)
     return _clamp_big(lo), _clamp_big(hi)
 
 
@@ -296,7 +301,7 @@ def support_step(r: int, name: str = "support_step") -> ca.Function:
     d_min, d_max, bb = (ca.vertcat(*[row[k] for row in rows]) for k in range(ROW_EXTRA))
     lo_C, hi_C = _offsets(C, y, d_min, d_max)
     lo_C, hi_C = _line_interval(_dot(C, y, bb), lo_C, hi_C, floor)
-    out = ca.vertcat(ca.fmax(acc[0], ca.fmin(lo_C, hi_C)), ca.fmin(acc[1], hi_C))
+    out = ca.vertcat(*_meet(acc[0], acc[1], lo_C, hi_C))
     names = [f"row{t}" for t in range(r + 1)] + [f"minor{t}" for t in range(r + 1)] + ["floor", "acc"]
     return ca.Function(name, [*rows, *minors, floor, acc], [out], names, ["acc_next"])
 
@@ -375,6 +380,11 @@ def pivot_order(A: np.ndarray) -> tuple[tuple[int, ...], list[float]]:
         L = R[:, p] / np.sqrt(R[p, p])
         R = R - np.outer(L, L)
     return tuple(order), pivots
+
+
+def by_cables(m: int, n: int) -> bool:
+    """The distribution goes by cables (cocircuits of A, m x n) where m <= r = n - m, else in a null-space basis."""
+    return m <= n - m
 
 
 @cache

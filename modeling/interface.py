@@ -11,6 +11,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from .distribution import by_cables
 from .spec import RobotSpec, coordinates
 from .variables import Variable, parameter_size, status_description
 
@@ -63,7 +64,7 @@ def structure_size(spec: RobotSpec) -> int:
     """Length of the structure kernel's output: A (nq x nt, column by column) and, where the distribution goes in
     a null-space basis (nq > nt - nq: platforms), that basis N (nt x (nt - nq))."""
     m, n = spec.nq, spec.nt
-    return m * n + (n * (n - m) if m > n - m else 0)
+    return m * n + (0 if by_cables(m, n) else n * (n - m))
 
 
 STRUCTURE = Port("structure", "ns", "", "internal: A at q and the distribution's null-space basis (a platform's), "
@@ -186,12 +187,13 @@ MINIMAX_INPUTS = (
 MINIMAX_OUTPUTS = (Port("gamma_mm", "1", "1", "the gamma >= 0 minimising the largest limit violation"),
                    Port("gamma_box", "2", "1", "the paper's line interval of gamma [lo, hi] (read where the law asked: "
                         "the paper's line; after the interval kernel, the null space's interval stands)"))
+STRUCTURE_IN = Port("structure", "ns", "", "the structure kernel's A and basis at q")
 # A and the distribution's basis at q: once per sample, before the first interval or distribute kernel
 STRUCTURE_INPUTS = (Port("q", "nq", "rad", "measured joint angles"),)
 STRUCTURE_OUTPUTS = (STRUCTURE,)
 # gamma's box interval over the whole null space (modeling.distribution.gamma_interval), run where the law asks
 INTERVAL_INPUTS = (
-    Port("structure", "ns", "", "the structure kernel's A and basis at q"),
+    STRUCTURE_IN,
     Port("T_a", "nt", "N", "the law's T_a"),
     Port("T_b", "nt", "N", "the law's T_b"),
     Port("p", "np", "", "packed parameter vector"),
@@ -220,7 +222,7 @@ SAFE_OUTPUTS = (
 )
 # The distribution over the whole null space (modeling.distribution), run where the law asks for it
 DISTRIBUTE_INPUTS = (
-    Port("structure", "ns", "", "the structure kernel's A and basis at q"),
+    STRUCTURE_IN,
     Port("T_a", "nt", "N", "the law's T_a"),
     Port("T_b", "nt", "N", "the law's T_b"),
     Port("gamma", "1", "1", "the gamma the law used"),

@@ -189,8 +189,8 @@ static casadi_real arm3c8_gamma_box(const casadi_real p[ARM3C8_NP], const casadi
                                         casadi_real *w) {
     casadi_real need = 0;
     const casadi_real dist_tol = ARM3C8_DIST_TOL;
-    const casadi_real *arg[arm3c8_pvfc_interval_raw_SZ_ARG];
-    casadi_real *res[arm3c8_pvfc_interval_raw_SZ_RES];
+    const casadi_real *arg[ARM3C8_INTERVAL_SZ_ARG];
+    casadi_real *res[ARM3C8_INTERVAL_SZ_RES];
     arg[0] = structure;
     arg[1] = out->T_a;
     arg[2] = out->T_b;

@@ -185,8 +185,8 @@ static casadi_real seed_gamma_box(const casadi_real p[SEED_NP], const casadi_rea
                                         casadi_real *w) {
     casadi_real need = 0;
     const casadi_real dist_tol = SEED_DIST_TOL;
-    const casadi_real *arg[seed_pvfc_interval_raw_SZ_ARG];
-    casadi_real *res[seed_pvfc_interval_raw_SZ_RES];
+    const casadi_real *arg[SEED_INTERVAL_SZ_ARG];
+    casadi_real *res[SEED_INTERVAL_SZ_RES];
     arg[0] = structure;
     arg[1] = out->T_a;
     arg[2] = out->T_b;
