@@ -19,7 +19,7 @@ import pytest
 from pvfc.codegen.cbuild import BuildOptions, compile_shared, find_compiler
 from pvfc.codegen.generate import OWN_FLOAT_MATH, float_math_source
 
-SIN_COS_LIMIT = 8192.0          # above it sin and cos reduce with fmodf first
+SIN_COS_LIMIT = 8192.0          # above it sin and cos reduce by an exact remainder first
 EXP_OVERFLOW = np.float32(88.72283172607422)    # the largest float whose exp is finite in float
 EXP_UNDERFLOW = np.float32(-103.97207641601562)  # the smallest float whose exp is not 0 in float
 MAX_ULP = 2
@@ -33,6 +33,8 @@ void t_exp(const float *x, float *y, int n);
 void t_sin(const float *x, float *y, int n) { int i; for (i = 0; i < n; ++i) y[i] = seed_sinf(x[i]); }
 void t_cos(const float *x, float *y, int n) { int i; for (i = 0; i < n; ++i) y[i] = seed_cosf(x[i]); }
 void t_exp(const float *x, float *y, int n) { int i; for (i = 0; i < n; ++i) y[i] = seed_expf(x[i]); }
+void t_wide(const float *x, float *y, int n);
+void t_wide(const float *x, float *y, int n) { int i; for (i = 0; i < n; ++i) y[i] = seed_fm_wide(x[i]); }
 """
 
 
@@ -57,7 +59,7 @@ def fm(seed_sources, tmp_path_factory):
             f(x.ctypes.data_as(ptr), y.ctypes.data_as(ptr), len(x))
             return y
         return call
-    return {fn: wrap(f"t_{fn}") for fn in ("sin", "cos", "exp")}
+    return {fn: wrap(f"t_{fn}") for fn in ("sin", "cos", "exp", "wide")}
 
 
 def ordered(y: np.ndarray) -> np.ndarray:
@@ -156,8 +158,8 @@ def test_special_cases(fm):
     assert ee[2] == np.float32(1e-45) and ee[3] == 0          # 2^-149, the smallest subnormal, then 0
 
 
-def test_large_arguments_are_reduced_by_fmodf_and_refused_from_2_to_the_24(fm):
-    """Above |x| = 8192 sin and cos reduce with fmodf (exact) first: within 3e-7 of the exact value, on every
+def test_large_arguments_are_reduced_exactly_and_refused_from_2_to_the_24(fm):
+    """Above |x| = 8192 sin and cos reduce by an exact remainder first: within 3e-7 of the exact value, on every
     target the same; from 2^24 on (a float angle's resolution is then 2 rad) they are NaN. A reduction that
     dropped the 2pi - C correction would be off by up to 0.47 (n up to 2.7e6 times 1.7e-7)."""
     rng = np.random.default_rng(11)
@@ -174,8 +176,28 @@ def test_large_arguments_are_reduced_by_fmodf_and_refused_from_2_to_the_24(fm):
     assert np.all(ulp_error(fm["sin"](edge), np.sin(edge.astype(np.float64)).astype(np.float32)) <= MAX_ULP)
 
 
+def test_wide_reduction_is_fmodf_exactly(fm):
+    """The wide reduction's integer remainder is fmod(x, C) exactly: its result is, bit for bit, the same float
+    formula run on libm's fmodf (numpy's float32 fmod), over every exponent from 2^13 to 2^24 and both signs,
+    remainders near 0 and near C included. A remainder off by one unit of 2^-21 (a missed subtraction, a dropped
+    fraction bit) changes the result by 5e-7, far more than one ulp of it."""
+    rng = np.random.default_rng(5)
+    c = np.float32(float.fromhex("0x1.921fb6p+2"))
+    mags = np.exp(rng.uniform(np.log(8192.0), np.log(2.0 ** 24), 200000)).astype(np.float32)
+    near = (np.arange(1310, 2670000, 997, dtype=np.float64) * float(c)).astype(np.float32)   # x ~ n C
+    x = np.concatenate([mags, neighbours(near, 2), [np.float32(2.0 ** 24 - 1), np.float32(8192.0009765625)]])
+    x = x[(np.abs(x) > SIN_COS_LIMIT) & (np.abs(x) < 2.0 ** 24)]
+    x = np.concatenate([x, -x]).astype(np.float32)
+    y = np.fmod(x, c)
+    n = (x - y) / c
+    n = (n + np.where(n < 0, np.float32(-0.5), np.float32(0.5))).astype(np.int64).astype(np.float32)
+    ref = (y - n * np.float32(float.fromhex("-0x1.777a5cp-23"))) - n * np.float32(float.fromhex("-0x1.ee59dap-48"))
+    assert ref.dtype == np.float32
+    np.testing.assert_array_equal(fm["wide"](x).view(np.int32), ref.view(np.int32))
+
+
 def test_float_build_calls_no_libm_transcendental(seed_sources, tmp_path):
-    """nm -u of the float kernels: sqrtf, fmodf (floorf, fabsf); no sinf, cosf, expf or sincosf; the double
+    """nm -u of the float kernels: sqrtf, fmodf (the kernels' own: the field's angles) (floorf, fabsf); no sinf, cosf, expf or sincosf; the double
     build still calls libm's sin, cos and exp."""
     for name, text in seed_sources.items():
         (tmp_path / name).write_text(text)
@@ -188,6 +210,8 @@ def test_float_build_calls_no_libm_transcendental(seed_sources, tmp_path):
         nm = subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True, check=True).stdout
         undefined[prec] = {line.split()[-1] for line in nm.splitlines() if line.strip()}
     assert undefined["float"] <= {"sqrtf", "fmodf", "floorf", "fabsf"}, undefined["float"]
+    own = float_math_source("SEED_SIN(a) SEED_COS(b) SEED_EXP(c)", "seed")
+    assert "fmodf(" not in own and "fmod)(" not in own, "the wide reduction calls no fmodf (its frames are stack)"
     assert {"sin", "cos", "exp"} <= undefined["double"]
 
 

@@ -8,8 +8,8 @@
  * tensions of the seed). Accuracy: within 2 units in the last place of the correctly rounded result
  * (measured: 1 ulp; tests/test_float_math.py). sin(-0) = -0; NaN and +-Inf give NaN; exp overflows to +Inf
  * above 88.7228317, gives 0 below -103.972076 and subnormal results in between, rounded once.
- * Above |x| = 8192, where a float angle's resolution is 1e-3 rad or coarser, sin and cos reduce x with fmodf
- * (exact in IEEE arithmetic) first: the result is within 3e-7 of the exact one, still the same bits on every
+ * Above |x| = 8192, where a float angle's resolution is 1e-3 rad or coarser, sin and cos reduce x by an exact
+ * remainder first: the result is within 3e-7 of the exact one, still the same bits on every
  * target. From |x| = 2^24 on (a resolution of 2 rad) they return NaN: the sample is refused as INVALID_INPUT.
  * The bits are the same on every target that evaluates float expressions in float (FLT_EVAL_METHOD 0: SSE,
  * ARM's FPU) and does exactly the operations written: GCC under -std=c99 (-ffp-contract=off); with
@@ -34,14 +34,30 @@ static float arm3c8_fm_reduce(float x, float *lo, unsigned int *quadrant) {
     return hi;
 }
 
-/* 8192 < |x| < 2^24: y = x - n 2pi with |y| < 7. fmodf(x, C) = x - n C exactly (C: 2pi rounded to float,
- * n < 2^22 an integer recovered from (x - fmodf) / C), then n (2pi - C) taken off in two parts. The rounding
- * of that last subtraction, at most 2.4e-7, is what the result may be off by. Larger |x|, Inf, NaN: NaN. */
+/* 8192 < |x| < 2^24: y = x - n 2pi with |y| < 7. First y = fmod(x, C) = x - n C, exactly (C: 2pi rounded to
+ * float, C = MC 2^-21), in integers: |x| = i + f 2^-10 (i, f integers: |x| >= 2^13 has an ulp of at least 2^-10),
+ * so |x| 2^21 = i 2^21 + f 2^11 is reduced mod MC by doubling, with 32-bit unsigned arithmetic only (no fmodf and
+ * its library frames on the stack); the remainder is below 2^24, so y is exact. Then the integer n < 2^22 is
+ * recovered from (x - y) / C and n (2pi - C) taken off in two parts. The rounding of that last subtraction, at
+ * most 2.4e-7, is what the result may be off by. Larger |x|, Inf, NaN: NaN. */
 static float arm3c8_fm_wide(float x) {
     const float c = 0x1.921fb6p+2f;
+    const unsigned long mc = 0xC90FDBul;   /* C 2^21 */
+    const float ax = x < 0.0f ? -x : x;
+    unsigned long i, r;
+    int k;
     float y, n;
-    if (!((x < 0.0f ? -x : x) < 0x1p24f)) return NAN;
-    y = fmodf(x, c);
+    if (!(ax < 0x1p24f)) return NAN;
+    i = (unsigned long)ax;
+    r = i >= mc ? i - mc : i;
+    for (k = 0; k < 21; ++k) {
+        r <<= 1;
+        if (r >= mc) r -= mc;
+    }
+    r += (unsigned long)((ax - (float)i) * 0x1p10f) << 11;
+    if (r >= mc) r -= mc;
+    y = (float)r * 0x1p-21f;
+    if (x < 0.0f) y = -y;
     n = (x - y) / c;
     n = (float)(int)(n + (n < 0.0f ? -0.5f : 0.5f));
     return (y - n * -0x1.777a5cp-23f) - n * -0x1.ee59dap-48f;
