@@ -17,7 +17,7 @@ import jinja2
 
 from pvfc import __version__
 from pvfc.modeling import interface as itf
-from pvfc.modeling.controller import Controller, interval_loop
+from pvfc.modeling.controller import Controller, distribute_loop, interval_loop
 from pvfc.modeling.distribution import support_minors, supports
 from pvfc.modeling.spec import RobotSpec
 from pvfc.modeling.variables import (
@@ -202,9 +202,8 @@ class Member:
 
 @dataclass(frozen=True)
 class Temp:
-    decl: str    # C declaration of the temporary the kernel writes a next-state port into
-    var: str
-    state: str   # state member it is copied into
+    var: str     # the state's scratch member the law writes a next-state port into
+    state: str   # state member it is copied into at the step's end
     size: str
     macro: str
 
@@ -225,7 +224,7 @@ def c_interface(name: str) -> dict[str, list]:
     NAME = name.upper()
     # what the C API passes for a kernel port that is neither a state nor an output member
     direct = {"q": "q", "dq": "dq", "h": "&h_real", "p": "p", "gamma_mm": "&gamma_mm", "need_minimax": "&need",
-              "status_in": "&status_law", "need_distribution": "&need_dist", "dist_tol": "&dist_tol",
+              "status_in": "&status_law", "need_distribution": "&need_dist", "dist_tol": f"&{name}_dist_tol",
               "gamma_box": "gamma_box", "box_given": "&box_given", "need_interval": "&need_box",
               "structure": "structure"}
 
@@ -245,8 +244,8 @@ def c_interface(name: str) -> dict[str, list]:
         elif p.state:
             var = f"next_{p.state}"
             macro = _macro(NAME, p.size)
-            temps.append(Temp(var if p.scalar else f"{var}[{macro}]", var, p.state, p.size, macro))
-            law_res.append(f"&nx->{var}" if p.scalar else f"nx->{var}")
+            temps.append(Temp(var, p.state, p.size, macro))
+            law_res.append(ref("st->", var, p))
         elif p.name in outputs:
             law_res.append(ref("out->", p.name, p))
         else:
@@ -273,8 +272,18 @@ def c_interface(name: str) -> dict[str, list]:
 
 
 def _support_table(n: int, r: int) -> list[tuple[int, ...]]:
-    """Per support of the interval's loop: the offsets 3 i of its cables' rows, then its minors' indices."""
+    """Per support of a loop over the (r+1)-subsets (the interval's; the distribution's first coordinate's with
+    r - 1): the offsets 3 i of its cables' rows, then its minors' indices."""
     return [tuple(3 * i for i in C) + idx for C, idx in zip(supports(n, r), support_minors(n, r))]
+
+
+def _work_size(header: str, function: str) -> int:
+    """The work entries (real and integer) a generated kernel asks of its caller, as its header says (CasADi's
+    C code keeps its temporaries in locals: Function.sz_w counts the numeric evaluator's instead)."""
+    sizes = [re.search(rf"#define {function}_SZ_{kind} (\d+)", header) for kind in ("W", "IW")]
+    if not all(sizes):
+        raise RuntimeError(f"the generated header declares no work sizes for {function}")
+    return sum(int(m.group(1)) for m in sizes)
 
 
 def render_controller(spec: RobotSpec, controller: Controller | None = None) -> dict[str, str]:
@@ -285,8 +294,12 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     loop = interval_loop(spec)
     # a platform's interval: three kernels, the support's run in a loop, instead of one with every support's code
     interval_parts = ([k["interval_rows"], k["interval_support"], k["interval_end"]] if loop else [k["interval"]])
+    # likewise a platform's distribution of r >= 2 coordinates: its first coordinate's supports in a loop
+    dloop = distribute_loop(spec)
+    distribute_parts = ([k["distribute_rows"], k["distribute_support"], k["distribute_end"]] if dloop
+                        else [k["distribute"]])
     internal = [k["law"], k["minimax"], k["structure"], *interval_parts, k["safe"], k["diagnostics"], k["params"],
-                k["distribute"], init]  # C API's only
+                *distribute_parts, init]  # C API's only
     r = spec.nt - spec.nq
     kernels = internal + [model_fns["structure"], model_fns["fk"]]
     top = f"/* {banner(spec)} */\n#define {name.upper()}_INTERNAL\n#include \"{name}_pvfc_config.h\"\n"
@@ -308,11 +321,19 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         interval_rows=k["interval_rows"].name() if loop else "", interval_support=k["interval_support"].name() if loop
         else "", interval_end=k["interval_end"].name() if loop else "", support_size=r + 1,
         supports=_support_table(spec.nt, r) if loop else [], n_minors=math.comb(spec.nt, r),
-        index_type="unsigned char" if 3 * spec.nt <= 256 and math.comb(spec.nt, r) <= 256 else "unsigned short",
+        distribute_loop=dloop, distribute_rows=k["distribute_rows"].name() if dloop else "",
+        distribute_support=k["distribute_support"].name() if dloop else "",
+        distribute_end=k["distribute_end"].name() if dloop else "", first_size=r,
+        first_supports=_support_table(spec.nt, r - 1) if dloop else [],
+        n_first_minors=math.comb(spec.nt, r - 1) if dloop else 0,
+        index_type="unsigned char" if 3 * spec.nt <= 256 and math.comb(spec.nt, r) <= 256
+        and math.comb(spec.nt, r - 1) <= 256 else "unsigned short",
         diagnostics=k["diagnostics"].name(),
         params_kernel=k["params"].name(), distribute=k["distribute"].name(), gravity=spec.has_gravity,
         inputs=input_variables(spec), outputs=itf.output_variables(spec),
         n_instructions={key: f.n_instructions() for key, f in k.items()}, **c_interface(name),
+        step_work=any(_work_size(header, f.name()) for f in (k["law"], k["minimax"], k["structure"], *interval_parts,
+                                                             k["safe"], k["params"], *distribute_parts)),
     )
     env = template_env()
     return {

@@ -400,9 +400,10 @@ itf.register_size("npre", parameter_terms_size)
 
 
 def _distribute(A: ca.SX, N: ca.SX | None, T_law: ca.SX, T_min: ca.SX, T_max: ca.SX, adaptive: ca.SX, tol: ca.SX,
-                plan: DistributionPlan) -> Distribution:
+                plan: DistributionPlan, first: ca.SX | None = None) -> Distribution:
     """T_law moved in null(A) into the box (same wrench): by cables (the basic cables' |det A_B| is checked, ok = 0
-    where it collapses) or in the basis N of distribution_basis."""
+    where it collapses) or in the basis N of distribution_basis (`first`: the first coordinate's interval from
+    the C API's loop, modeling.distribution.distribute)."""
     # success: the clip moved the distributed tension by at most 10 x the tolerance (in exact arithmetic it moves
     # it not at all): a decision far from round-off, so the kernels and the one-piece step take it alike
     if plan.by_cables:
@@ -410,7 +411,8 @@ def _distribute(A: ca.SX, N: ca.SX | None, T_law: ca.SX, T_min: ca.SX, T_max: ca
                                             ok_tol=10.0 * tol)
     else:
         assert N is not None, "a distribution in a basis needs distribution_basis's N"
-        T_d, ok = dist.distribute(T_law, N, T_min, T_max, rel_tol=tol, inset=DIST_INSET, ok_tol=10.0 * tol)
+        T_d, ok = dist.distribute(T_law, N, T_min, T_max, rel_tol=tol, inset=DIST_INSET, ok_tol=10.0 * tol,
+                                  first=first)
     # where it failed: adaptive mode clips the distributed tension, fixed mode delivers the law's as computed
     return Distribution(ca.if_else(ok, T_d, ca.if_else(adaptive, T_d, T_law)), ca.logic_not(ok))
 
@@ -481,6 +483,12 @@ def interval_basis(A: ca.SX, N: ca.SX | None) -> ca.SX | None:
         tt = tn.structure_terms(A)
         N = dist.null_basis(A, tt.A_pinv, whitened=tt.W)
     return N
+
+
+def distribute_loop(spec: RobotSpec) -> bool:
+    """The C API runs the distribution's first coordinate in a loop over its supports (a basis of r >= 2
+    columns)."""
+    return not dist.by_cables(spec.nq, spec.nt) and dist.first_loop(spec.nt, spec.nt - spec.nq)
 
 
 def interval_loop(spec: RobotSpec) -> bool:
@@ -792,6 +800,23 @@ class Controller:
                                     sym, {"T": d.T, "tau": saturate(A_s @ d.T),
                                           "status": sym["status_in"] + ca.if_else(d.failed, bits, 0.0)},
                                     defaults=True)
+        if distribute_loop(spec):
+            # the same distribution in three kernels, the C API running the middle one over the first coordinate's
+            # supports
+            assert N_s is not None, "the distribution's loop reads a basis"
+            r = spec.nt - spec.nq
+            _, reach, floor = dist.distribution_bounds(T_law, T_min, T_max, sym["dist_tol"])
+            loop["distribute_rows"] = _port_function(
+                f"{name}_pvfc_distribute_rows_raw", itf.DISTRIBUTE_INPUTS, itf.DISTRIBUTE_ROWS_OUTPUTS, sym,
+                {"rows": ca.vec(dist.first_rows(T_law, N_s, T_min, T_max)), "minors": dist.first_minors(N_s),
+                 "reach": reach, "floor": floor}, defaults=True)
+            loop["distribute_support"] = dist.first_support_step(r, f"{name}_pvfc_distribute_support_raw")
+            acc = ca.SX.sym("acc", 2)
+            d_end = _distribute(A_s, N_s, T_law, T_min, T_max, adaptive, sym["dist_tol"], plan, first=acc)
+            loop["distribute_end"] = _port_function(
+                f"{name}_pvfc_distribute_end_raw", itf.DISTRIBUTE_END_INPUTS, itf.DISTRIBUTE_OUTPUTS,
+                {**sym, "acc": acc}, {"T": d_end.T, "tau": saturate(A_s @ d_end.T),
+                                      "status": sym["status_in"] + ca.if_else(d_end.failed, bits, 0.0)}, defaults=True)
 
         good = _all([ca.logic_not(_bit_set(sym["status"], bit))
                      for bit in (STATUS_INVALID_INPUT, STATUS_SINGULAR, STATUS_EBAR_TOO_SMALL)])

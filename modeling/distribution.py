@@ -421,9 +421,64 @@ def gamma_interval(a: ca.SX, b: ca.SX, N: ca.SX | None, T_min: ca.SX, T_max: ca.
     return _gamma_from(a, b, N, T_min, T_max, A, rel_tol)
 
 
+def first_support_step(r: int, name: str = "first_support_step") -> ca.Function:
+    """One support's part of the first coordinate's interval in `distribute` (an r-column basis N, r >= 2): (the
+    rows of its r cables C, as first_rows has them: T_min - c, T_max - c, N[:, 0]; det N[C minus C_t, 1:] for
+    t = 0..r-1, from first_minors; reach and floor; the interval so far [lo, hi]) -> that interval intersected
+    with the support's (_z_interval, _meet).
+
+    beta = det N[C, :] is the Laplace expansion along column 0 that _Minors makes, and y the cocircuit of
+    N[:, 1:] on C, so the values are the bits of the straight-line expansion. distribute calls it support after
+    support (CasADi inlines it); the C API runs the same code in a loop over a table of the supports (the flash
+    holds one support's code instead of C(n, r) of them)."""
+    rows = [ca.SX.sym(f"row{t}", ROW_EXTRA) for t in range(r)]
+    minors = [ca.SX.sym(f"minor{t}") for t in range(r)]
+    reach, floor, acc = ca.SX.sym("reach"), ca.SX.sym("floor"), ca.SX.sym("acc", 2)
+    C = tuple(range(r))
+    y = [-d if t % 2 else d for t, d in enumerate(minors)]
+    beta = ca.SX(0.0)
+    for t in range(r):
+        term = rows[t][2] * minors[t]
+        beta = beta - term if t % 2 else beta + term
+    d_min, d_max = (ca.vertcat(*[row[k] for row in rows]) for k in range(2))
+    lo_C, hi_C = _offsets(C, y, d_min, d_max)
+    out = ca.vertcat(*_meet(acc[0], acc[1], *_z_interval(beta, lo_C, hi_C, reach, floor)))
+    names = [f"row{t}" for t in range(r)] + [f"minor{t}" for t in range(r)] + ["reach", "floor", "acc"]
+    return ca.Function(name, [*rows, *minors, reach, floor, acc], [out], names, ["acc_next"])
+
+
+def first_rows(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX) -> ca.SX:
+    """first_support_step's rows: column i is cable i's [T_min_i - c_i, T_max_i - c_i, N_i0] (contiguous in C)."""
+    return ca.horzcat(T_min - c, T_max - c, N[:, 0]).T
+
+
+def _first_minors(minors: _Minors, n: int, r: int) -> ca.SX:
+    """det N[S, 1:] for every (r-1)-subset S of the cables, in combinations' order (support_minors(n, r - 1) indexes
+    them): the y of the first coordinate's supports."""
+    return ca.vertcat(*[minors.det(S, tuple(range(1, r))) for S in combinations(range(n), r - 1)])
+
+
+def first_minors(N: ca.SX) -> ca.SX:
+    n, r = N.shape
+    return _first_minors(_Minors(N), n, r)
+
+
+def distribution_bounds(c: ca.SX, T_min: ca.SX, T_max: ca.SX, rel_tol: float | ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """(scale, reach, floor) of distribute: the tensions' magnitude, the width beyond which a strip cannot decide
+    (|z| <= |T - c| <= 2 sqrt(n) scale for any T in the box) and the round-off level of a support's y."""
+    scale = _scale(c, T_min, T_max)
+    return scale, scale / rel_tol, rel_tol * _widest(T_min, T_max)
+
+
+def first_loop(n: int, r: int) -> bool:
+    """distribute's first coordinate runs over C(n, r) supports in a loop in the C API (r >= 2: for r = 1 it is
+    the plain per-cable box, n short supports)."""
+    return r >= 2
+
+
 def distribute(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, target: ca.SX | None = None,
                rel_tol: float | ca.SX = REL_TOL, inset: float = INSET,
-               ok_tol: float | ca.SX | None = None) -> tuple[ca.SX, ca.SX]:
+               ok_tol: float | ca.SX | None = None, first: ca.SX | None = None) -> tuple[ca.SX, ca.SX]:
     """(T, ok): T = c + N z inside the box whenever such a T exists, else the best this greedy gets.
 
     z is chosen one coordinate at a time: with z_1..z_{k-1} fixed, the exact interval of z_k for which
@@ -435,24 +490,33 @@ def distribute(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, target: ca.SX | N
 
     T is clipped to the box, which only removes round-off where ok holds. ok: the unclipped T violates
     the box by at most rel_tol x max(|T_min|, |T_max|, |c|) (in exact arithmetic the same as "every
-    interval is nonempty"; it bounds what the clip changes, so A T = A c to round-off where ok)."""
+    interval is nonempty"; it bounds what the clip changes, so A T = A c to round-off where ok).
+
+    The first coordinate's interval (first_loop: support by support through first_support_step) may be given as
+    `first`, the intersection [lo, hi] of every support's (the C API's loop), before its clamp to +-BIG."""
     n, r = N.shape
     minors = _Minors(N)
     z_star = None if target is None else N.T @ (target - c)
-    scale = _scale(c, T_min, T_max)
-    # |z| <= |T - c| <= 2 sqrt(n) scale for any T in the box: strips wider than scale / rel_tol never decide
-    reach = scale / rel_tol
-    floor = rel_tol * _widest(T_min, T_max)
+    scale, reach, floor = distribution_bounds(c, T_min, T_max, rel_tol)
     cur = c
     for k in range(r):
         d_min, d_max = T_min - cur, T_max - cur
-        pairs = []
-        for C, y in _cocircuits_from_basis(minors, n, tuple(range(k + 1, r))):
-            lo_C, hi_C = _offsets(C, y, d_min, d_max)
-            # y^T N_k by Laplace along column k is det(N[C, k:]): the same memoised node
-            beta = minors.det(C, tuple(range(k, r)))
-            pairs.append(_z_interval(beta, lo_C, hi_C, reach, floor))
-        lo, hi = _intersect(pairs)
+        if k == 0 and first_loop(n, r):
+            if first is None:
+                R, M = first_rows(c, N, T_min, T_max), _first_minors(minors, n, r)
+                step = first_support_step(r)
+                first = ca.vertcat(ca.SX(-BIG), ca.SX(BIG))
+                for C, idx in zip(supports(n, r - 1), support_minors(n, r - 1)):
+                    first = step(*[R[:, i] for i in C], *[M[j] for j in idx], reach, floor, first)
+            lo, hi = _clamp_big(first[0]), _clamp_big(first[1])
+        else:
+            pairs = []
+            for C, y in _cocircuits_from_basis(minors, n, tuple(range(k + 1, r))):
+                lo_C, hi_C = _offsets(C, y, d_min, d_max)
+                # y^T N_k by Laplace along column k is det(N[C, k:]): the same memoised node
+                beta = minors.det(C, tuple(range(k, r)))
+                pairs.append(_z_interval(beta, lo_C, hi_C, reach, floor))
+            lo, hi = _intersect(pairs)
         goal = ca.SX(0.0) if z_star is None else z_star[k]
         z_k = _inset_past(ca.fmin(ca.fmax(goal, lo), hi), lo, hi, goal, inset)
         cur = cur + N[:, k] * z_k

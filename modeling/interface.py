@@ -19,8 +19,9 @@ from .variables import Variable, parameter_size, status_description
 @dataclass(frozen=True)
 class Port:
     name: str
-    size: str            # "nq", "nt", "nf", "np", "ns" (structure_size), "nr" (3 nt), "nm" (C(nt, nt - nq)), "npre"
-    #                      (the law's parameter-only values: controller.parameter_terms_size) or a count such as "2"
+    size: str            # "nq", "nt", "nf", "np", "ns" (structure_size), "nr" (3 nt), "nm" (C(nt, nt - nq)), "nd"
+    #                      (C(nt, nt - nq - 1)), "npre" (the law's parameter-only values:
+    #                      controller.parameter_terms_size) or a count such as "2"
     unit: str
     description: str
     state: str = ""      # the state member this port reads (inputs) or writes (outputs), if any
@@ -44,6 +45,8 @@ class Port:
             return spec.nt * 3
         if self.size == "nm":
             return math.comb(spec.nt, spec.nt - spec.nq)
+        if self.size == "nd":
+            return math.comb(spec.nt, spec.nt - spec.nq - 1)
         return sizes[self.size] if self.size in sizes else int(self.size)
 
     @property
@@ -72,26 +75,6 @@ STRUCTURE = Port("structure", "ns", "", "internal: A at q and the distribution's
                  "read it")
 
 
-# Controller state, owned by the caller of the C API (one member per port, in this order).
-STATE = (
-    Port("qf", "nf", "rad/s", "flywheel velocity"),
-    Port("Ef", "1", "J", "flywheel energy booked at the previous sample; < 0: none (restart the books)"),
-    Port("l_prev", "nt", "m", "cable lengths at the previous sample"),
-    Port("U_prev", "1", "J", "potential energy of the robot in gravity at the previous sample (0 without gravity)"),
-    Port("T_hold", "nt", "N", "last valid tension: held on bad samples, applied since the previous sample"),
-    Port("h_prev", "1", "s", "time since the previous sample (its step h; 0 after init or an invalid h): the "
-         "refill's budget is energy_refill x h_prev"),
-    Port("ready", "1", "", "1 after an init that succeeded; 0 before (a zeroed state) or after a failed init: "
-         "every step is then INVALID_INPUT and holds a safe tension"),
-    # The parameter checks, cached: a step re-runs them only when the packed parameters differ from p_seen.
-    Port("p_seen", "np", "", "internal: the packed parameters of the last init or step (the kernels read them "
-         "here); p_ok belongs to them"),
-    Port("p_ok", "2", "", "internal: checks of p_seen: [1 every parameter valid, 1 m_f and Ebar valid]"),
-    Port("p_pre", "npre", "", "internal: the law's values of p_seen alone (the box's middle, the clip tolerances, "
-         "the field's constants, ...), made with p_ok"),
-    # scratch, not state: written and read within one step, never read before it is written there
-    Port("structure", "ns", "", STRUCTURE.description),
-)
 
 # the distribution's round-off tolerance, relative to the tensions: the C API passes the one of its precision
 DIST_TOL = Port("dist_tol", "1", "1", "relative round-off tolerance of the null-space distribution (the C API "
@@ -134,6 +117,32 @@ STEP_OUTPUTS = (
     Port("U_next", "1", "J", "potential energy at this sample", state="U_prev"),
     Port("h_next", "1", "s", "this sample's step h where valid, else 0", state="h_prev"),
 )
+
+# Controller state, owned by the caller of the C API (one member per port, in this order).
+_STATE = (
+    Port("qf", "nf", "rad/s", "flywheel velocity"),
+    Port("Ef", "1", "J", "flywheel energy booked at the previous sample; < 0: none (restart the books)"),
+    Port("l_prev", "nt", "m", "cable lengths at the previous sample"),
+    Port("U_prev", "1", "J", "potential energy of the robot in gravity at the previous sample (0 without gravity)"),
+    Port("T_hold", "nt", "N", "last valid tension: held on bad samples, applied since the previous sample"),
+    Port("h_prev", "1", "s", "time since the previous sample (its step h; 0 after init or an invalid h): the "
+         "refill's budget is energy_refill x h_prev"),
+    Port("ready", "1", "", "1 after an init that succeeded; 0 before (a zeroed state) or after a failed init: "
+         "every step is then INVALID_INPUT and holds a safe tension"),
+    # The parameter checks, cached: a step re-runs them only when the packed parameters differ from p_seen.
+    Port("p_seen", "np", "", "internal: the packed parameters of the last init or step (the kernels read them "
+         "here); p_ok belongs to them"),
+    Port("p_ok", "2", "", "internal: checks of p_seen: [1 every parameter valid, 1 m_f and Ebar valid]"),
+    Port("p_pre", "npre", "", "internal: the law's values of p_seen alone (the box's middle, the clip tolerances, "
+         "the field's constants, ...), made with p_ok"),
+    # scratch, not state: written and read within one step, never read before it is written there
+    Port("structure", "ns", "", STRUCTURE.description),
+)
+# scratch too: the law's next state (it may run twice, and reads the state until the step is done), copied into
+# the members above at the step's end; in the state rather than on the step's stack
+NEXT_STATE = tuple(Port(f"next_{p.state}", p.size, p.unit, f"internal scratch: {p.description}, written by the law "
+                        f"and copied into `{p.state}` at the step's end") for p in STEP_OUTPUTS if p.state)
+STATE = _STATE + NEXT_STATE
 
 # The step in kernels (Controller.kernels; the C API calls them as the sample requires). The law runs every
 # sample. Adaptive mode keeps gamma_nominal wherever its line tension is inside the box; elsewhere the law needs
@@ -236,6 +245,16 @@ DISTRIBUTE_OUTPUTS = (
     Port("status", "1", "", "status bits: the law's, with LIMITS_VIOLATED (fixed mode) or TENSION_CLIPPED (adaptive) "
          "where the distribution failed to round-off", flags=True),
 )
+# The distribution's first coordinate in a loop (a basis of r >= 2 columns): the same distribution in three kernels,
+# the C API running the middle one (modeling.distribution.first_support_step) over the supports
+DISTRIBUTE_ROWS_OUTPUTS = (
+    Port("rows", "nr", "", "per cable (contiguous): T_min - T, T_max - T, N[:, 0] (T = T_a + gamma T_b)"),
+    Port("minors", "nd", "", "det N[S, 1:] of the basis N for every (nt - nq - 1)-subset S of the cables"),
+    Port("reach", "1", "N", "the width beyond which a support's strip cannot decide the first coordinate"),
+    Port("floor", "1", "N", "the round-off level below which a support's y counts as zero"),
+)
+DISTRIBUTE_END_INPUTS = DISTRIBUTE_INPUTS + (
+    Port("acc", "2", "1", "the first coordinate's interval intersected over every support [lo, hi]"),)
 DIAGNOSTICS_INPUTS = MINIMAX_INPUTS + (
     Port("status", "1", "", "the sample's status bits (a bad sample: empty intervals)"),
     Port("gamma_box", "2", "1", "the interval kernel's gamma_box at the sample (the whole null space's interval)"),

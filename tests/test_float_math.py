@@ -197,7 +197,8 @@ def test_wide_reduction_is_fmodf_exactly(fm):
 
 
 def test_float_build_calls_no_libm_transcendental(seed_sources, tmp_path):
-    """nm -u of the float kernels: sqrtf, fmodf (the kernels' own: the field's angles) (floorf, fabsf); no sinf, cosf, expf or sincosf; the double
+    """nm -u of the float kernels: sqrtf, fmodf (the kernels' own: the status bit tests) (floorf, fabsf); no sinf,
+    cosf, expf or sincosf, and no fmodf in the float math's own code (the wide reduction); the double
     build still calls libm's sin, cos and exp."""
     for name, text in seed_sources.items():
         (tmp_path / name).write_text(text)

@@ -218,6 +218,46 @@ def test_the_interval_loop_is_the_interval_kernel(robot, specs, controllers):
 
 
 @pytest.mark.parametrize("robot", ALL_ROBOTS)
+def test_the_distribution_loop_is_the_distribute_kernel(robot, specs, controllers):
+    """Where the C API runs the distribution's first coordinate in a loop (a basis of r >= 2 columns), the rows
+    kernel, the support kernel over the first coordinate's supports (supports(n, r - 1), support_minors(n, r - 1):
+    the table the C loop is generated from) and the end kernel give the distribute kernel's T, tau and status bit
+    for bit, on random states and tensions, narrow boxes (failed distributions) and exact zeros included."""
+    from pvfc.modeling import distribution as dist
+    from pvfc.modeling.controller import distribute_loop
+
+    spec, ctl = specs[robot], controllers[robot]
+    k = ctl.kernels
+    if not distribute_loop(spec):
+        assert "distribute_support" not in k  # straight-line: by cables, or a single coordinate
+        return
+    sl = parameter_slices(spec)
+    r = spec.nt - spec.nq
+    rng = np.random.default_rng(6)
+    outcomes = set()
+    for q, _dq, _qf, p in random_states(spec, rng, 200):
+        if rng.uniform() < 0.3:
+            p = p.copy()
+            p[sl["T_max"]] = p[sl["T_min"]] + rng.uniform(0.01, 0.5) * (p[sl["T_max"]] - p[sl["T_min"]])
+        T_a = rng.uniform(-50.0, 150.0, spec.nt) * (rng.uniform(size=spec.nt) > 0.1)
+        T_b = rng.normal(0.0, 5.0, spec.nt) * (rng.uniform(size=spec.nt) > 0.1)
+        args = dict(structure=k["structure"](q=q)["structure"], T_a=T_a, T_b=T_b, gamma=rng.uniform(0.0, 2.0), p=p,
+                    status_in=float(rng.choice([0, 4])))
+        ref = k["distribute"](**args)
+        parts = k["distribute_rows"](**args)
+        rows, minors = np.array(parts["rows"]).ravel(), np.array(parts["minors"]).ravel()
+        acc = np.array([-1e30, 1e30])
+        for C, idx in zip(dist.supports(spec.nt, r - 1), dist.support_minors(spec.nt, r - 1)):
+            acc = np.array(k["distribute_support"](*[rows[3 * i:3 * i + 3] for i in C], *[minors[j] for j in idx],
+                                                    float(parts["reach"]), float(parts["floor"]), acc)).ravel()
+        got = k["distribute_end"](**args, acc=acc)
+        for name in ("T", "tau", "status"):
+            assert np.array_equal(np.array(got[name]), np.array(ref[name])), (name, got[name], ref[name])
+        outcomes.add(float(ref["status"]) - args["status_in"])
+    assert len(outcomes) > 1, outcomes  # distributions that succeeded and ones that failed
+
+
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_the_law_computes_nothing_from_the_parameters_alone(robot, specs, controllers):
     """Every value of the parameters alone comes from the params kernel (the state's p_pre, made when they
     change), none is computed per sample: no operation of the law kernel reads only p, p_pre and constants; and

@@ -15,8 +15,12 @@
 #define ARM3C8_INTERVAL_SZ_IW arm3c8_pvfc_interval_raw_SZ_IW
 #define ARM3C8_INTERVAL_SZ_ARG arm3c8_pvfc_interval_raw_SZ_ARG
 #define ARM3C8_INTERVAL_SZ_RES arm3c8_pvfc_interval_raw_SZ_RES
-#define ARM3C8_STEP_W (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_W, arm3c8_pvfc_minimax_raw_SZ_W, arm3c8_pvfc_structure_raw_SZ_W, ARM3C8_INTERVAL_SZ_W, arm3c8_pvfc_safe_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W, arm3c8_pvfc_distribute_raw_SZ_W) + 1)
-#define ARM3C8_STEP_IW (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_IW, arm3c8_pvfc_minimax_raw_SZ_IW, arm3c8_pvfc_structure_raw_SZ_IW, ARM3C8_INTERVAL_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW, arm3c8_pvfc_distribute_raw_SZ_IW) + 1)
+#define ARM3C8_DISTRIBUTE_SZ_W arm3c8_pvfc_distribute_raw_SZ_W
+#define ARM3C8_DISTRIBUTE_SZ_IW arm3c8_pvfc_distribute_raw_SZ_IW
+#define ARM3C8_STEP_W (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_W, arm3c8_pvfc_minimax_raw_SZ_W, arm3c8_pvfc_structure_raw_SZ_W, ARM3C8_INTERVAL_SZ_W, arm3c8_pvfc_safe_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W, ARM3C8_DISTRIBUTE_SZ_W) + 1)
+#define ARM3C8_STEP_IW (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_IW, arm3c8_pvfc_minimax_raw_SZ_IW, arm3c8_pvfc_structure_raw_SZ_IW, ARM3C8_INTERVAL_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW, ARM3C8_DISTRIBUTE_SZ_IW) + 1)
+/* the step passes no work arrays: its kernels must need none */
+typedef char arm3c8_step_work_check[(ARM3C8_STEP_W == 1 && ARM3C8_STEP_IW == 1) ? 1 : -1];
 /* the minimax kernel uses only its ports' entries of the shared arrays (the step sets the law's again after it) */
 typedef char arm3c8_minimax_arg_check[(arm3c8_pvfc_minimax_raw_SZ_ARG == 3) ? 1 : -1];
 typedef char arm3c8_minimax_res_check[(arm3c8_pvfc_minimax_raw_SZ_RES == 2) ? 1 : -1];
@@ -28,14 +32,8 @@ typedef char arm3c8_minimax_res_check[(arm3c8_pvfc_minimax_raw_SZ_RES == 2) ? 1 
 #define ARM3C8_DIAG_W (ARM3C8_MAX3(arm3c8_pvfc_diagnostics_raw_SZ_W, arm3c8_pvfc_structure_raw_SZ_W, ARM3C8_INTERVAL_SZ_W) + 1)
 #define ARM3C8_DIAG_IW (ARM3C8_MAX3(arm3c8_pvfc_diagnostics_raw_SZ_IW, arm3c8_pvfc_structure_raw_SZ_IW, ARM3C8_INTERVAL_SZ_IW) + 1)
 
-/* the next state, written by the law kernel and copied into the state once the sample is done */
-typedef struct {
-    casadi_real next_qf[ARM3C8_NF];
-    casadi_real next_Ef;
-    casadi_real next_l_prev[ARM3C8_NT];
-    casadi_real next_U_prev;
-    casadi_real next_h_prev;
-} arm3c8_next;
+/* the distribution's round-off tolerance, passed by address: in flash, not on every caller's stack */
+static const casadi_real arm3c8_dist_tol = ARM3C8_DIST_TOL;
 
 void arm3c8_params_default(arm3c8_params *par) {
     if (!par) return;
@@ -188,14 +186,13 @@ static casadi_real arm3c8_gamma_box(const casadi_real p[ARM3C8_NP], const casadi
                                         const arm3c8_output *out, casadi_real gamma_box[2], casadi_int *iw,
                                         casadi_real *w) {
     casadi_real need = 0;
-    const casadi_real dist_tol = ARM3C8_DIST_TOL;
     const casadi_real *arg[ARM3C8_INTERVAL_SZ_ARG];
     casadi_real *res[ARM3C8_INTERVAL_SZ_RES];
     arg[0] = structure;
     arg[1] = out->T_a;
     arg[2] = out->T_b;
     arg[3] = p;
-    arg[4] = &dist_tol;
+    arg[4] = &arm3c8_dist_tol;
     res[0] = gamma_box;
     res[1] = &need;
     arm3c8_pvfc_interval_raw(arg, res, iw, w, 0);
@@ -205,13 +202,14 @@ static casadi_real arm3c8_gamma_box(const casadi_real p[ARM3C8_NP], const casadi
 unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
                                   const arm3c8_real q[ARM3C8_NQ], const arm3c8_real dq[ARM3C8_NQ],
                                   arm3c8_real h, arm3c8_output *out) {
-    casadi_real status = 0, status_law = 0, need = 0, need_box = 0, need_dist = 0, gamma_mm = 0, w[ARM3C8_STEP_W];
+    casadi_real status = 0, status_law = 0, need = 0, need_box = 0, need_dist = 0, gamma_mm = 0;
     /* line_box: where the minimax kernel writes the line's interval (a scratch pair after the interval kernel) */
     casadi_real gamma_box[2] = {0, 0}, box_given = 0, line_scratch[2], *line_box = gamma_box, *structure;
-    const casadi_real dist_tol = ARM3C8_DIST_TOL, h_real = (casadi_real)h;
+    const casadi_real h_real = (casadi_real)h;
     const casadi_real *p;
-    arm3c8_next next, *nx = &next;
-    casadi_int iw[ARM3C8_STEP_IW];
+    /* the kernels use no work arrays (checked below the macros): none on the stack */
+    casadi_real *const w = 0;
+    casadi_int *const iw = 0;
     /* one set of pointer arrays for every kernel the step calls: the law's, set again after the minimax kernel */
     const casadi_real *arg[ARM3C8_STEP_ARG];
     casadi_real *res[ARM3C8_STEP_RES];
@@ -234,7 +232,7 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     arg[8] = &st->ready;
     arg[9] = &h_real;
     arg[10] = p;
-    arg[11] = &dist_tol;
+    arg[11] = &arm3c8_dist_tol;
     arg[12] = &gamma_mm;
     arg[13] = gamma_box;
     arg[14] = &box_given;
@@ -251,11 +249,11 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     res[8] = &status;
     res[9] = out->T_a;
     res[10] = out->T_b;
-    res[11] = nx->next_qf;
-    res[12] = &nx->next_Ef;
-    res[13] = nx->next_l_prev;
-    res[14] = &nx->next_U_prev;
-    res[15] = &nx->next_h_prev;
+    res[11] = st->next_qf;
+    res[12] = &st->next_Ef;
+    res[13] = st->next_l_prev;
+    res[14] = &st->next_U_prev;
+    res[15] = &st->next_h_prev;
     res[16] = &need;
     res[17] = &need_box;
     res[18] = &need_dist;
@@ -301,7 +299,7 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
         arg[3] = &out->gamma;
         arg[4] = p;
         arg[5] = &status_law;
-        arg[6] = &dist_tol;
+        arg[6] = &arm3c8_dist_tol;
         res[0] = out->T;
         res[1] = out->tau;
         res[2] = &status;
@@ -324,11 +322,11 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     out->gamma_max = out->gamma_paper[1] = out->gamma_ball[1] = -ARM3C8_REAL(1e+30);
     out->status = (unsigned int)status;
     /* the state is written only now: the kernels read it until they return */
-    for (i = 0; i < ARM3C8_NF; ++i) st->qf[i] = nx->next_qf[i];
-    st->Ef = nx->next_Ef;
-    for (i = 0; i < ARM3C8_NT; ++i) st->l_prev[i] = nx->next_l_prev[i];
-    st->U_prev = nx->next_U_prev;
-    st->h_prev = nx->next_h_prev;
+    for (i = 0; i < ARM3C8_NF; ++i) st->qf[i] = st->next_qf[i];
+    st->Ef = st->next_Ef;
+    for (i = 0; i < ARM3C8_NT; ++i) st->l_prev[i] = st->next_l_prev[i];
+    st->U_prev = st->next_U_prev;
+    st->h_prev = st->next_h_prev;
     if ((out->status & ARM3C8_STATUS_BAD_SAMPLE) == 0u) {
         for (i = 0; i < ARM3C8_NT; ++i) st->T_hold[i] = out->T[i];
     }
