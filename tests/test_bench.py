@@ -93,6 +93,33 @@ def test_the_longest_path_bounds_every_path_run(bench):
                                                          + run.get("seed_pvfc_distribute_raw", 0))
 
 
+def test_the_longest_path_reads_a_platforms_loops():
+    """A platform's interval and distribution run as three kernels each (the support's once per support) inside the
+    API's helpers: the longest path takes the helper's per-call cost (its loop included) where callgrind kept it,
+    else the three kernels' calls per call of the rows kernel; a part no run called stays "missing"."""
+    from pvfc.bench.bench import longest_path
+
+    def run(per_call: dict, calls: dict) -> dict:
+        return {"callgrind_per_call": per_call, "callgrind_calls": {"p_pvfc_step": 10, **calls},
+                "callgrind_self": {"p_pvfc_step": 1000}}
+
+    kernels = {f"p_pvfc_{k}_raw": 100.0 for k in ("law", "structure", "minimax", "safe")}
+    parts = {"p_pvfc_distribute_rows_raw": 50.0, "p_pvfc_distribute_support_raw": 10.0,
+             "p_pvfc_distribute_end_raw": 200.0, "p_pvfc_interval_rows_raw": 40.0,
+             "p_pvfc_interval_support_raw": 5.0, "p_pvfc_interval_end_raw": 3.0}
+    counts = {"p_pvfc_distribute_rows_raw": 2, "p_pvfc_distribute_support_raw": 56, "p_pvfc_distribute_end_raw": 2,
+              "p_pvfc_interval_rows_raw": 4, "p_pvfc_interval_support_raw": 80, "p_pvfc_interval_end_raw": 4}
+    got = longest_path("p", {"a": run({**kernels, **parts}, counts)})
+    assert got["parts_per_call"]["distribute"] == 50.0 + 28 * 10.0 + 200.0
+    assert got["parts_per_call"]["interval"] == 40.0 + 20 * 5.0 + 3.0
+    assert got["missing"] == ["repack"]
+    helper = longest_path("p", {"a": run({**kernels, **parts, "p_distribute": 600.0}, counts)})
+    assert helper["parts_per_call"]["distribute"] == 600.0
+    assert helper["instructions"] == 100 + 2 * 100 + 100 + 143 + 600
+    none = longest_path("p", {"a": run(kernels, {})})
+    assert none["missing"] == ["repack", "interval", "distribute"]
+
+
 @pytest.mark.parametrize("options, message", [
     (["--samples", "0"], "--samples must be >= 1"),
     (["--samples", "-3"], "--samples must be >= 1"),
