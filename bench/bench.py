@@ -201,14 +201,15 @@ PATH_RUNS = {"clipped": ("clipped", "0.02"), "distributed": ("clipped", "0.3"), 
 def longest_path(name: str, runs: dict[str, dict]) -> dict:
     """The step's longest path, for a worst-case budget, as the sum of what its parts cost per call in the runs
     (each kernel's code is straight-line, so its cost per call is fixed up to libm): the step's own code and the
-    parameters' compare, the law twice, the structure and the interval kernel (a platform's: its three kernels, the
-    support's over every support, or the helper that runs them; the loop's own code is the step's), then the minimax gamma and the safe
-    tension of a sample the law refuses after all, or the distribution (a distributed sample is a good one).
-    Parts no run called are named in "missing" and left out."""
+    parameters' compare, the law twice, the structure and the interval kernel, then the minimax gamma and the safe
+    tension of a sample the law refuses after all, or the distribution (a distributed sample is a good one). A part
+    run as three kernels in a loop (the minimax gamma; a platform's interval and distribution) costs what the API's
+    helper that runs them does, loop included, or where the compiler folded the helper into the step, its kernels'
+    calls per call of the first. Parts no run called are named in "missing" and left out."""
     per_call: dict[str, float] = {}
     own: list[float] = []
-    loops = {kernel: [f"{name}_pvfc_{kernel}_{part}_raw" for part in ("rows", "support", "end")]
-             for kernel in ("interval", "distribute")}
+    loops = {kernel: [f"{name}_pvfc_{kernel}_{part}_raw" for part in ("rows", middle, "end")]
+             for kernel, middle in (("interval", "support"), ("distribute", "support"), ("minimax", "row"))}
     for r in runs.values():
         for fn, x in (r.get("callgrind_per_call") or {}).items():
             per_call[fn] = max(per_call.get(fn, 0.0), x)
@@ -216,7 +217,8 @@ def longest_path(name: str, runs: dict[str, dict]) -> dict:
         steps = calls.get(f"{name}_pvfc_step", 0)
         if steps:
             own.append(r["callgrind_self"].get(f"{name}_pvfc_step", 0) / steps)
-        # a platform's interval (and distribution): three kernels, the support's once per support, per call
+        # the minimax gamma, a platform's interval and distribution: three kernels, the middle one once per cable
+        # or support, per call
         for kernel, loop_parts in loops.items():
             if calls.get(loop_parts[0], 0):
                 whole = sum(r["callgrind_per_call"].get(fn, 0.0) * calls.get(fn, 0) for fn in loop_parts)
@@ -225,7 +227,7 @@ def longest_path(name: str, runs: dict[str, dict]) -> dict:
     parts = {"step": max(own, default=0.0)}
     # the API's helpers where the compiler kept them, else the kernels
     for key, fns in (("repack", ("repack",)), ("law", ("law", "pvfc_law_raw")), ("structure", ("pvfc_structure_raw",)),
-                     ("interval", ("gamma_box", "pvfc_interval_raw")), ("minimax", ("pvfc_minimax_raw",)),
+                     ("interval", ("gamma_box", "pvfc_interval_raw")), ("minimax", ("minimax", "pvfc_minimax_raw")),
                      ("safe", ("pvfc_safe_raw",)), ("distribute", ("distribute", "pvfc_distribute_raw"))):
         found = [per_call[f"{name}_{fn}"] for fn in fns if f"{name}_{fn}" in per_call]
         if found:

@@ -298,7 +298,9 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     dloop = distribute_loop(spec)
     distribute_parts = ([k["distribute_rows"], k["distribute_support"], k["distribute_end"]] if dloop
                         else [k["distribute"]])
-    internal = [k["law"], k["minimax"], k["structure"], *interval_parts, k["safe"], k["diagnostics"], k["params"],
+    # the minimax gamma: the cables' lines, one cable's crossings (run over the cables), the end
+    minimax_parts = [k["minimax_rows"], k["minimax_row"], k["minimax_end"]]
+    internal = [k["law"], *minimax_parts, k["structure"], *interval_parts, k["safe"], k["diagnostics"], k["params"],
                 *distribute_parts, init]  # C API's only
     r = spec.nt - spec.nq
     kernels = internal + [model_fns["structure"], model_fns["fk"]]
@@ -316,7 +318,9 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         flywheel_factor=f"{FLYWHEEL_ENERGY_FACTOR:.0e}",
         h_max_factor=f"{H_MAX_FACTOR:g}",
         bad_mask=BAD_SAMPLE_MASK, params=_param_views(spec), init=init.name(),
-        law=k["law"].name(), minimax=k["minimax"].name(), structure=k["structure"].name(),
+        law=k["law"].name(), minimax=k["minimax"].name(), minimax_rows=k["minimax_rows"].name(),
+        minimax_row=k["minimax_row"].name(),
+        minimax_end=k["minimax_end"].name(), structure=k["structure"].name(),
         interval=k["interval"].name(), safe=k["safe"].name(), interval_loop=loop,
         interval_rows=k["interval_rows"].name() if loop else "", interval_support=k["interval_support"].name() if loop
         else "", interval_end=k["interval_end"].name() if loop else "", support_size=r + 1,
@@ -332,7 +336,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         params_kernel=k["params"].name(), distribute=k["distribute"].name(), gravity=spec.has_gravity,
         inputs=input_variables(spec), outputs=itf.output_variables(spec),
         n_instructions={key: f.n_instructions() for key, f in k.items()}, **c_interface(name),
-        step_work=any(_work_size(header, f.name()) for f in (k["law"], k["minimax"], k["structure"], *interval_parts,
+        step_work=any(_work_size(header, f.name()) for f in (k["law"], *minimax_parts, k["structure"], *interval_parts,
                                                              k["safe"], k["params"], *distribute_parts)),
     )
     env = template_env()

@@ -741,6 +741,17 @@ class Controller:
         minimax = _port_function(f"{name}_pvfc_minimax_raw", itf.MINIMAX_INPUTS, itf.MINIMAX_OUTPUTS, sym,
                                  {"gamma_mm": tn.minimax_gamma(a, b, T0, half, par["gamma_nominal"]),
                                   "gamma_box": ca.vertcat(line.lo, line.hi)})
+        # the same in three kernels, the C API running the middle one over the cables
+        own, v_mm, s_mm, any_active = tn.minimax_lines(a, b, T0, half)
+        acc_mm = ca.SX.sym("acc")
+        loop = {"minimax_rows": _port_function(f"{name}_pvfc_minimax_rows_raw", itf.MINIMAX_INPUTS,
+                                               itf.MINIMAX_ROWS_OUTPUTS, sym,
+                                               {"own": ca.vec(own), "v": v_mm, "s": s_mm}),
+                "minimax_row": tn.minimax_row(spec.nt, f"{name}_pvfc_minimax_row_raw"),
+                "minimax_end": _port_function(f"{name}_pvfc_minimax_end_raw", itf.MINIMAX_END_INPUTS,
+                                              itf.MINIMAX_OUTPUTS, {**sym, "acc": acc_mm},
+                                              {"gamma_mm": tn.minimax_end(acc_mm, any_active, par["gamma_nominal"]),
+                                               "gamma_box": ca.vertcat(line.lo, line.hi)})}
 
         model, opt = self.model, self.options
         chk = parameter_checks(spec, sym["p"])
@@ -772,7 +783,6 @@ class Controller:
                                    "need_minimax": ca.logic_not(holds_nonnegative(exact))},
                                   defaults=True)
 
-        loop = {}
         if interval_loop(spec):
             # the same interval in three kernels, the C API running the middle one over the supports
             R, floor = dist.basis_rows(a, b, T_min, T_max, sym["dist_tol"])

@@ -196,6 +196,13 @@ MINIMAX_INPUTS = (
 MINIMAX_OUTPUTS = (Port("gamma_mm", "1", "1", "the gamma >= 0 minimising the largest limit violation"),
                    Port("gamma_box", "2", "1", "the paper's line interval of gamma [lo, hi] (read where the law asked: "
                         "the paper's line; after the interval kernel, the null space's interval stands)"))
+# The minimax gamma in three kernels, the C API running the middle one (tension.minimax_row) over the cables
+MINIMAX_ROWS_OUTPUTS = (
+    Port("own", "nr", "", "per cable (contiguous): u_i, |T_b_i|, 1 where T_b_i != 0 (the minimax lines)"),
+    Port("v", "nt", "N", "the falling lines' offsets"),
+    Port("s", "nt", "N", "|T_b|, the lines' slopes"),
+)
+MINIMAX_END_INPUTS = MINIMAX_INPUTS + (Port("acc", "1", "1", "the lines' crossing, over every cable"),)
 STRUCTURE_IN = Port("structure", "ns", "", "the structure kernel's A and basis at q")
 # A and the distribution's basis at q: once per sample, before the first interval or distribute kernel
 STRUCTURE_INPUTS = (Port("q", "nq", "rad", "measured joint angles"),)

@@ -218,14 +218,13 @@ def box_interval(a: ca.SX, b: ca.SX, T_min: ca.SX, T_max: ca.SX) -> Interval:
     return Interval(_clamp_big(lo), _clamp_big(hi))
 
 
-def minimax_gamma(a: ca.SX, b: ca.SX, T0: ca.SX, half: ca.SX, fallback: ca.SX) -> ca.SX:
-    """The gamma >= 0 minimising the largest limit violation f(gamma) = max_i |a_i - T0_i + gamma b_i| - half_i.
+# A cable's entries of minimax_lines' `own`: u_i, s_i = |b_i|, active_i
+MINIMAX_OWN = 3
 
-    Cable i contributes one rising line u_i + |b_i| gamma and one falling line v_i - |b_i| gamma
-    (u_i, v_i = +-sign(b_i) d_i - half_i). f is the upper envelope of the rising maximum U and the
-    falling maximum D, so its minimiser is where U meets D: U >= D exactly from
-    gamma_x = min_i max_j (v_j - u_i) / (|b_i| + |b_j|) on. Clamped at 0; cables with b_i = 0 only
-    lift the floor and do not move the minimiser. O(n^2) and exact, no search."""
+
+def minimax_lines(a: ca.SX, b: ca.SX, T0: ca.SX, half: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """minimax_gamma's lines: (own, v, s, any_active), own's column i cable i's [u_i, s_i, active_i] (contiguous
+    in C, which is column-major). An inactive cable's lines sit at -BIG."""
     n = a.shape[0]
     active = [ca.fabs(b[i]) > _TINY for i in range(n)]
     u, v, s = [], [], []
@@ -235,15 +234,47 @@ def minimax_gamma(a: ca.SX, b: ca.SX, T0: ca.SX, half: ca.SX, fallback: ca.SX) -
         u.append(ca.if_else(active[i], sgn * d - half[i], -BIG))
         v.append(ca.if_else(active[i], -sgn * d - half[i], -BIG))
         s.append(ca.fabs(b[i]))
-    # Inactive lines sit at -BIG: as j they give hugely negative crossings (never the max), as i
-    # hugely positive ones (never the min), so no per-pair branch is needed.
-    gamma_x = ca.SX(BIG)
-    for i in range(n):
-        worst_j = ca.SX(-BIG)
-        for j in range(n):
-            worst_j = ca.fmax(worst_j, (v[j] - u[i]) / ca.fmax(s[i] + s[j], _TINY))
-        gamma_x = ca.fmin(gamma_x, ca.if_else(active[i], worst_j, BIG))
     any_active = active[0]
     for c in active[1:]:
         any_active = ca.logic_or(any_active, c)
+    own = ca.horzcat(ca.vertcat(*u), ca.vertcat(*s), ca.vertcat(*active)).T
+    return own, ca.vertcat(*v), ca.vertcat(*s), any_active
+
+
+def minimax_row(n: int, name: str = "minimax_row") -> ca.Function:
+    """One cable i's part of minimax_gamma's crossing: (cable i's [u_i, s_i, active_i], every v_j and s_j, the
+    crossing so far) -> min(so far, max_j (v_j - u_i) / max(s_i + s_j, TINY)), where cable i is active.
+
+    minimax_gamma calls it cable after cable (CasADi inlines it); the C API runs the same code in a loop over the
+    cables, so the flash holds one cable's n pairs instead of all n^2, and the values are the same bits."""
+    own, v, s, acc = ca.SX.sym("own", MINIMAX_OWN), ca.SX.sym("v", n), ca.SX.sym("s", n), ca.SX.sym("acc")
+    worst_j = ca.SX(-BIG)
+    for j in range(n):
+        worst_j = ca.fmax(worst_j, (v[j] - own[0]) / ca.fmax(own[1] + s[j], _TINY))
+    return ca.Function(name, [own, v, s, acc], [ca.fmin(acc, ca.if_else(own[2], worst_j, BIG))],
+                       ["own", "v", "s", "acc"], ["acc_next"])
+
+
+def minimax_end(gamma_x: ca.SX, any_active: ca.SX, fallback: ca.SX) -> ca.SX:
+    """The minimax gamma from the crossing over every cable: clamped at 0 (fallback where no cable has b_i != 0)."""
     return ca.if_else(any_active, ca.fmin(ca.fmax(gamma_x, 0.0), BIG), ca.fmax(fallback, 0.0))
+
+
+def minimax_gamma(a: ca.SX, b: ca.SX, T0: ca.SX, half: ca.SX, fallback: ca.SX) -> ca.SX:
+    """The gamma >= 0 minimising the largest limit violation f(gamma) = max_i |a_i - T0_i + gamma b_i| - half_i.
+
+    Cable i contributes one rising line u_i + |b_i| gamma and one falling line v_i - |b_i| gamma
+    (u_i, v_i = +-sign(b_i) d_i - half_i). f is the upper envelope of the rising maximum U and the
+    falling maximum D, so its minimiser is where U meets D: U >= D exactly from
+    gamma_x = min_i max_j (v_j - u_i) / (|b_i| + |b_j|) on. Clamped at 0; cables with b_i = 0 only
+    lift the floor and do not move the minimiser. O(n^2) and exact, no search; cable by cable through
+    minimax_row (the C API's loop)."""
+    n = a.shape[0]
+    own, v, s, any_active = minimax_lines(a, b, T0, half)
+    # Inactive lines sit at -BIG: as j they give hugely negative crossings (never the max), as i
+    # hugely positive ones (never the min), so no per-pair branch is needed.
+    row = minimax_row(n)
+    gamma_x = ca.SX(BIG)
+    for i in range(n):
+        gamma_x = row(own[:, i], v, s, gamma_x)
+    return minimax_end(gamma_x, any_active, fallback)

@@ -85,7 +85,7 @@ def test_the_longest_path_bounds_every_path_run(bench):
         assert longest["instructions"] >= run["callgrind_instructions_per_step"], (key, longest, run)
     assert longest["instructions"] >= bench["callgrind_instructions_per_step"]
     calls = {key: run["callgrind_calls"] for key, run in paths.items()}
-    assert calls["clipped"].get("seed_pvfc_minimax_raw", 0) > 0 and calls["bad"].get("seed_pvfc_safe_raw", 0) > 0
+    assert calls["clipped"].get("seed_pvfc_minimax_rows_raw", 0) > 0 and calls["bad"].get("seed_pvfc_safe_raw", 0) > 0
     assert calls["distributed"].get("seed_pvfc_distribute_raw", 0) > 0
     # the structure is made once per sample that needs it: never more often than the interval and distribute run
     for run in calls.values():

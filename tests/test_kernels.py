@@ -218,6 +218,31 @@ def test_the_interval_loop_is_the_interval_kernel(robot, specs, controllers):
 
 
 @pytest.mark.parametrize("robot", ALL_ROBOTS)
+def test_the_minimax_loop_is_the_minimax_kernel(robot, specs, controllers):
+    """The C API's minimax gamma: the rows kernel, the row kernel once per cable (in the cables' order, as the C
+    loop runs it) and the end kernel give the minimax kernel's gamma_mm and gamma_box bit for bit, on random lines
+    of tensions with exact zeros in T_b (inactive cables) and all-zero ones (the gamma_nominal fallback)."""
+    spec, ctl = specs[robot], controllers[robot]
+    k = ctl.kernels
+    rng = np.random.default_rng(7)
+    fallbacks = 0
+    for i, (_q, _dq, _qf, p) in enumerate(random_states(spec, rng, 200)):
+        T_a = rng.uniform(-50.0, 150.0, spec.nt)
+        T_b = rng.normal(0.0, 5.0, spec.nt) * (rng.uniform(size=spec.nt) > 0.2) * (i % 40 != 0)
+        ref = k["minimax"](T_a=T_a, T_b=T_b, p=p)
+        lines = k["minimax_rows"](T_a=T_a, T_b=T_b, p=p)
+        own = np.array(lines["own"]).ravel()
+        acc = 1e30
+        for c in range(spec.nt):
+            acc = float(k["minimax_row"](own[3 * c:3 * c + 3], lines["v"], lines["s"], acc))
+        got = k["minimax_end"](T_a=T_a, T_b=T_b, p=p, acc=acc)
+        for name in ("gamma_mm", "gamma_box"):
+            assert np.array_equal(np.array(got[name]), np.array(ref[name])), (name, got[name], ref[name])
+        fallbacks += not np.any(T_b)
+    assert fallbacks == 5
+
+
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_the_distribution_loop_is_the_distribute_kernel(robot, specs, controllers):
     """Where the C API runs the distribution's first coordinate in a loop (a basis of r >= 2 columns), the rows
     kernel, the support kernel over the first coordinate's supports (supports(n, r - 1), support_minors(n, r - 1):

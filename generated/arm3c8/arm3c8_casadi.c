@@ -176,6 +176,8 @@ extern "C" {
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
+#define casadi_f11 CASADI_PREFIX(f11)
+#define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -2799,854 +2801,299 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_law_raw_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* arm3c8_pvfc_minimax_raw:(T_a[8],T_b[8],p[30])->(gamma_mm,gamma_box[2]) */
+/* arm3c8_pvfc_minimax_rows_raw:(T_a[8],T_b[8],p[30])->(own[24],v[8],s[8]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
-  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
-  casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
-  casadi_real a84, a85, a86, a87, a88, a89, a90, a91, a92, a93;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43;
   a00=ARM3C8_REAL(1.0000000000000001e-30);
   a01=arg[1][0];
   a02=casadi_fabs(a01);
   a03=(a00<a02);
-  a04=arg[1][1];
-  a05=casadi_fabs(a04);
-  a06=(a00<a05);
-  a07=(a03||a06);
-  a08=arg[1][2];
-  a09=casadi_fabs(a08);
-  a10=(a00<a09);
-  a07=(a07||a10);
-  a11=arg[1][3];
-  a12=casadi_fabs(a11);
+  a04=ARM3C8_REAL(0.);
+  a01=(a04<=a01);
+  a05=ARM3C8_REAL(1.);
+  a06=(a01?a05:0);
+  a01=(!a01);
+  a07=-ARM3C8_REAL(1.);
+  a01=(a01?a07:0);
+  a06=(a06+a01);
+  a01=arg[0][0];
+  a08=arg[2][4];
+  a09=arg[2][12];
+  a10=(a08+a09);
+  a11=ARM3C8_REAL(2.);
+  a10=(a10/a11);
+  a01=(a01-a10);
+  a06=(a06*a01);
+  a09=(a09-a08);
+  a09=(a09/a11);
+  a08=(a06-a09);
+  a08=(a03?a08:0);
+  a01=(!a03);
+  a10=-ARM3C8_REAL(1.0000000000000000e+30);
+  a01=(a01?a10:0);
+  a08=(a08+a01);
+  res[0][0]=a08;
+  res[0][1]=a02;
+  res[0][2]=a03;
+  a08=arg[1][1];
+  a12=casadi_fabs(a08);
   a13=(a00<a12);
-  a07=(a07||a13);
-  a14=arg[1][4];
-  a15=casadi_fabs(a14);
-  a16=(a00<a15);
-  a07=(a07||a16);
-  a17=arg[1][5];
-  a18=casadi_fabs(a17);
-  a19=(a00<a18);
-  a07=(a07||a19);
-  a20=arg[1][6];
-  a21=casadi_fabs(a20);
-  a22=(a00<a21);
-  a07=(a07||a22);
-  a23=arg[1][7];
-  a24=casadi_fabs(a23);
-  a25=(a00<a24);
-  a07=(a07||a25);
-  a26=ARM3C8_REAL(1.0000000000000000e+30);
-  a27=-ARM3C8_REAL(1.0000000000000000e+30);
-  a28=ARM3C8_REAL(0.);
-  a29=(a28<=a01);
-  a30=ARM3C8_REAL(1.);
-  a31=(a29?a30:0);
-  a29=(!a29);
-  a32=-ARM3C8_REAL(1.);
-  a29=(a29?a32:0);
-  a31=(a31+a29);
-  a29=arg[0][0];
-  a33=arg[2][4];
-  a34=arg[2][12];
-  a35=(a33+a34);
-  a36=ARM3C8_REAL(2.);
-  a35=(a35/a36);
-  a35=(a29-a35);
-  a31=(a31*a35);
-  a35=(a34-a33);
-  a35=(a35/a36);
-  a37=(a31+a35);
-  a37=(-a37);
-  a37=(a03?a37:0);
-  a38=(!a03);
-  a39=(a38?a27:0);
-  a37=(a37+a39);
-  a31=(a31-a35);
-  a31=(a03?a31:0);
-  a31=(a31+a39);
-  a39=(a37-a31);
-  a35=(ARM3C8_REAL(2.)*a02);
-  a35=casadi_fmax(a35,a00);
-  a39=(a39/a35);
-  a39=casadi_fmax(a27,a39);
-  a35=(a28<=a04);
-  a40=(a35?a30:0);
+  a08=(a04<=a08);
+  a14=(a08?a05:0);
+  a08=(!a08);
+  a08=(a08?a07:0);
+  a14=(a14+a08);
+  a08=arg[0][1];
+  a15=arg[2][5];
+  a16=arg[2][13];
+  a17=(a15+a16);
+  a17=(a17/a11);
+  a08=(a08-a17);
+  a14=(a14*a08);
+  a16=(a16-a15);
+  a16=(a16/a11);
+  a15=(a14-a16);
+  a15=(a13?a15:0);
+  a08=(!a13);
+  a08=(a08?a10:0);
+  a15=(a15+a08);
+  res[0][3]=a15;
+  res[0][4]=a12;
+  res[0][5]=a13;
+  a15=arg[1][2];
+  a17=casadi_fabs(a15);
+  a18=(a00<a17);
+  a15=(a04<=a15);
+  a19=(a15?a05:0);
+  a15=(!a15);
+  a15=(a15?a07:0);
+  a19=(a19+a15);
+  a15=arg[0][2];
+  a20=arg[2][6];
+  a21=arg[2][14];
+  a22=(a20+a21);
+  a22=(a22/a11);
+  a15=(a15-a22);
+  a19=(a19*a15);
+  a21=(a21-a20);
+  a21=(a21/a11);
+  a20=(a19-a21);
+  a20=(a18?a20:0);
+  a15=(!a18);
+  a15=(a15?a10:0);
+  a20=(a20+a15);
+  res[0][6]=a20;
+  res[0][7]=a17;
+  res[0][8]=a18;
+  a20=arg[1][3];
+  a22=casadi_fabs(a20);
+  a23=(a00<a22);
+  a20=(a04<=a20);
+  a24=(a20?a05:0);
+  a20=(!a20);
+  a20=(a20?a07:0);
+  a24=(a24+a20);
+  a20=arg[0][3];
+  a25=arg[2][7];
+  a26=arg[2][15];
+  a27=(a25+a26);
+  a27=(a27/a11);
+  a20=(a20-a27);
+  a24=(a24*a20);
+  a26=(a26-a25);
+  a26=(a26/a11);
+  a25=(a24-a26);
+  a25=(a23?a25:0);
+  a20=(!a23);
+  a20=(a20?a10:0);
+  a25=(a25+a20);
+  res[0][9]=a25;
+  res[0][10]=a22;
+  res[0][11]=a23;
+  a25=arg[1][4];
+  a27=casadi_fabs(a25);
+  a28=(a00<a27);
+  a25=(a04<=a25);
+  a29=(a25?a05:0);
+  a25=(!a25);
+  a25=(a25?a07:0);
+  a29=(a29+a25);
+  a25=arg[0][4];
+  a30=arg[2][8];
+  a31=arg[2][16];
+  a32=(a30+a31);
+  a32=(a32/a11);
+  a25=(a25-a32);
+  a29=(a29*a25);
+  a31=(a31-a30);
+  a31=(a31/a11);
+  a30=(a29-a31);
+  a30=(a28?a30:0);
+  a25=(!a28);
+  a25=(a25?a10:0);
+  a30=(a30+a25);
+  res[0][12]=a30;
+  res[0][13]=a27;
+  res[0][14]=a28;
+  a30=arg[1][5];
+  a32=casadi_fabs(a30);
+  a33=(a00<a32);
+  a30=(a04<=a30);
+  a34=(a30?a05:0);
+  a30=(!a30);
+  a30=(a30?a07:0);
+  a34=(a34+a30);
+  a30=arg[0][5];
+  a35=arg[2][9];
+  a36=arg[2][17];
+  a37=(a35+a36);
+  a37=(a37/a11);
+  a30=(a30-a37);
+  a34=(a34*a30);
+  a36=(a36-a35);
+  a36=(a36/a11);
+  a35=(a34-a36);
+  a35=(a33?a35:0);
+  a30=(!a33);
+  a30=(a30?a10:0);
+  a35=(a35+a30);
+  res[0][15]=a35;
+  res[0][16]=a32;
+  res[0][17]=a33;
+  a35=arg[1][6];
+  a37=casadi_fabs(a35);
+  a38=(a00<a37);
+  a35=(a04<=a35);
+  a39=(a35?a05:0);
   a35=(!a35);
-  a35=(a35?a32:0);
+  a35=(a35?a07:0);
+  a39=(a39+a35);
+  a35=arg[0][6];
+  a40=arg[2][10];
+  a41=arg[2][18];
+  a42=(a40+a41);
+  a42=(a42/a11);
+  a35=(a35-a42);
+  a39=(a39*a35);
+  a41=(a41-a40);
+  a41=(a41/a11);
+  a40=(a39-a41);
+  a40=(a38?a40:0);
+  a35=(!a38);
+  a35=(a35?a10:0);
   a40=(a40+a35);
-  a35=arg[0][1];
-  a41=arg[2][5];
-  a42=arg[2][13];
-  a43=(a41+a42);
-  a43=(a43/a36);
-  a43=(a35-a43);
-  a40=(a40*a43);
-  a43=(a42-a41);
-  a43=(a43/a36);
-  a44=(a40+a43);
-  a44=(-a44);
-  a44=(a06?a44:0);
-  a45=(!a06);
-  a46=(a45?a27:0);
-  a44=(a44+a46);
-  a47=(a44-a31);
-  a48=(a02+a05);
-  a48=casadi_fmax(a48,a00);
-  a47=(a47/a48);
-  a39=casadi_fmax(a39,a47);
-  a47=(a28<=a08);
-  a48=(a47?a30:0);
-  a47=(!a47);
-  a47=(a47?a32:0);
-  a48=(a48+a47);
-  a47=arg[0][2];
-  a49=arg[2][6];
-  a50=arg[2][14];
-  a51=(a49+a50);
-  a51=(a51/a36);
-  a51=(a47-a51);
-  a48=(a48*a51);
-  a51=(a50-a49);
-  a51=(a51/a36);
-  a52=(a48+a51);
-  a52=(-a52);
-  a52=(a10?a52:0);
-  a53=(!a10);
-  a54=(a53?a27:0);
-  a52=(a52+a54);
-  a55=(a52-a31);
-  a56=(a02+a09);
-  a56=casadi_fmax(a56,a00);
-  a55=(a55/a56);
-  a39=casadi_fmax(a39,a55);
-  a55=(a28<=a11);
-  a56=(a55?a30:0);
-  a55=(!a55);
-  a55=(a55?a32:0);
-  a56=(a56+a55);
-  a55=arg[0][3];
-  a57=arg[2][7];
-  a58=arg[2][15];
-  a59=(a57+a58);
-  a59=(a59/a36);
-  a59=(a55-a59);
-  a56=(a56*a59);
-  a59=(a58-a57);
-  a59=(a59/a36);
-  a60=(a56+a59);
-  a60=(-a60);
-  a60=(a13?a60:0);
-  a61=(!a13);
-  a62=(a61?a27:0);
-  a60=(a60+a62);
-  a63=(a60-a31);
-  a64=(a02+a12);
-  a64=casadi_fmax(a64,a00);
-  a63=(a63/a64);
-  a39=casadi_fmax(a39,a63);
-  a63=(a28<=a14);
-  a64=(a63?a30:0);
-  a63=(!a63);
-  a63=(a63?a32:0);
-  a64=(a64+a63);
-  a63=arg[0][4];
-  a65=arg[2][8];
-  a66=arg[2][16];
-  a67=(a65+a66);
-  a67=(a67/a36);
-  a67=(a63-a67);
-  a64=(a64*a67);
-  a67=(a66-a65);
-  a67=(a67/a36);
-  a68=(a64+a67);
-  a68=(-a68);
-  a68=(a16?a68:0);
-  a69=(!a16);
-  a70=(a69?a27:0);
-  a68=(a68+a70);
-  a71=(a68-a31);
-  a72=(a02+a15);
-  a72=casadi_fmax(a72,a00);
-  a71=(a71/a72);
-  a39=casadi_fmax(a39,a71);
-  a71=(a28<=a17);
-  a72=(a71?a30:0);
-  a71=(!a71);
-  a71=(a71?a32:0);
-  a72=(a72+a71);
-  a71=arg[0][5];
-  a73=arg[2][9];
-  a74=arg[2][17];
-  a75=(a73+a74);
-  a75=(a75/a36);
-  a75=(a71-a75);
-  a72=(a72*a75);
-  a75=(a74-a73);
-  a75=(a75/a36);
-  a76=(a72+a75);
-  a76=(-a76);
-  a76=(a19?a76:0);
-  a77=(!a19);
-  a78=(a77?a27:0);
-  a76=(a76+a78);
-  a79=(a76-a31);
-  a80=(a02+a18);
-  a80=casadi_fmax(a80,a00);
-  a79=(a79/a80);
-  a39=casadi_fmax(a39,a79);
-  a79=(a28<=a20);
-  a80=(a79?a30:0);
-  a79=(!a79);
-  a79=(a79?a32:0);
-  a80=(a80+a79);
-  a79=arg[0][6];
-  a81=arg[2][10];
-  a82=arg[2][18];
-  a83=(a81+a82);
-  a83=(a83/a36);
-  a83=(a79-a83);
-  a80=(a80*a83);
-  a83=(a82-a81);
-  a83=(a83/a36);
-  a84=(a80+a83);
-  a84=(-a84);
-  a84=(a22?a84:0);
-  a85=(!a22);
-  a86=(a85?a27:0);
-  a84=(a84+a86);
-  a87=(a84-a31);
-  a88=(a02+a21);
-  a88=casadi_fmax(a88,a00);
-  a87=(a87/a88);
-  a39=casadi_fmax(a39,a87);
-  a87=(a28<=a23);
-  a88=(a87?a30:0);
-  a87=(!a87);
-  a87=(a87?a32:0);
-  a88=(a88+a87);
-  a87=arg[0][7];
-  a32=arg[2][11];
-  a89=arg[2][19];
-  a90=(a32+a89);
-  a90=(a90/a36);
-  a90=(a87-a90);
-  a88=(a88*a90);
-  a90=(a89-a32);
-  a90=(a90/a36);
-  a36=(a88+a90);
-  a36=(-a36);
-  a36=(a25?a36:0);
-  a91=(!a25);
-  a92=(a91?a27:0);
-  a36=(a36+a92);
-  a31=(a36-a31);
-  a93=(a02+a24);
-  a93=casadi_fmax(a93,a00);
-  a31=(a31/a93);
-  a39=casadi_fmax(a39,a31);
-  a39=(a03?a39:0);
-  a31=(a38?a26:0);
-  a39=(a39+a31);
-  a39=casadi_fmin(a26,a39);
-  a40=(a40-a43);
-  a40=(a06?a40:0);
-  a40=(a40+a46);
-  a46=(a37-a40);
-  a43=(a05+a02);
-  a43=casadi_fmax(a43,a00);
-  a46=(a46/a43);
-  a46=casadi_fmax(a27,a46);
-  a43=(a44-a40);
-  a31=(ARM3C8_REAL(2.)*a05);
-  a31=casadi_fmax(a31,a00);
-  a43=(a43/a31);
-  a46=casadi_fmax(a46,a43);
-  a43=(a52-a40);
-  a31=(a05+a09);
-  a31=casadi_fmax(a31,a00);
-  a43=(a43/a31);
-  a46=casadi_fmax(a46,a43);
-  a43=(a60-a40);
-  a31=(a05+a12);
-  a31=casadi_fmax(a31,a00);
-  a43=(a43/a31);
-  a46=casadi_fmax(a46,a43);
-  a43=(a68-a40);
-  a31=(a05+a15);
-  a31=casadi_fmax(a31,a00);
-  a43=(a43/a31);
-  a46=casadi_fmax(a46,a43);
-  a43=(a76-a40);
-  a31=(a05+a18);
-  a31=casadi_fmax(a31,a00);
-  a43=(a43/a31);
-  a46=casadi_fmax(a46,a43);
-  a43=(a84-a40);
-  a31=(a05+a21);
-  a31=casadi_fmax(a31,a00);
-  a43=(a43/a31);
-  a46=casadi_fmax(a46,a43);
-  a40=(a36-a40);
-  a43=(a05+a24);
-  a43=casadi_fmax(a43,a00);
-  a40=(a40/a43);
-  a46=casadi_fmax(a46,a40);
-  a46=(a06?a46:0);
-  a40=(a45?a26:0);
-  a46=(a46+a40);
-  a39=casadi_fmin(a39,a46);
-  a48=(a48-a51);
-  a48=(a10?a48:0);
-  a48=(a48+a54);
-  a54=(a37-a48);
-  a51=(a09+a02);
-  a51=casadi_fmax(a51,a00);
-  a54=(a54/a51);
-  a54=casadi_fmax(a27,a54);
-  a51=(a44-a48);
-  a46=(a09+a05);
-  a46=casadi_fmax(a46,a00);
-  a51=(a51/a46);
-  a54=casadi_fmax(a54,a51);
-  a51=(a52-a48);
-  a46=(ARM3C8_REAL(2.)*a09);
-  a46=casadi_fmax(a46,a00);
-  a51=(a51/a46);
-  a54=casadi_fmax(a54,a51);
-  a51=(a60-a48);
-  a46=(a09+a12);
-  a46=casadi_fmax(a46,a00);
-  a51=(a51/a46);
-  a54=casadi_fmax(a54,a51);
-  a51=(a68-a48);
-  a46=(a09+a15);
-  a46=casadi_fmax(a46,a00);
-  a51=(a51/a46);
-  a54=casadi_fmax(a54,a51);
-  a51=(a76-a48);
-  a46=(a09+a18);
-  a46=casadi_fmax(a46,a00);
-  a51=(a51/a46);
-  a54=casadi_fmax(a54,a51);
-  a51=(a84-a48);
-  a46=(a09+a21);
-  a46=casadi_fmax(a46,a00);
-  a51=(a51/a46);
-  a54=casadi_fmax(a54,a51);
-  a48=(a36-a48);
-  a51=(a09+a24);
-  a51=casadi_fmax(a51,a00);
-  a48=(a48/a51);
-  a54=casadi_fmax(a54,a48);
-  a54=(a10?a54:0);
-  a48=(a53?a26:0);
-  a54=(a54+a48);
-  a39=casadi_fmin(a39,a54);
-  a56=(a56-a59);
-  a56=(a13?a56:0);
-  a56=(a56+a62);
-  a62=(a37-a56);
-  a59=(a12+a02);
-  a59=casadi_fmax(a59,a00);
-  a62=(a62/a59);
-  a62=casadi_fmax(a27,a62);
-  a59=(a44-a56);
-  a54=(a12+a05);
-  a54=casadi_fmax(a54,a00);
-  a59=(a59/a54);
-  a62=casadi_fmax(a62,a59);
-  a59=(a52-a56);
-  a54=(a12+a09);
-  a54=casadi_fmax(a54,a00);
-  a59=(a59/a54);
-  a62=casadi_fmax(a62,a59);
-  a59=(a60-a56);
-  a54=(ARM3C8_REAL(2.)*a12);
-  a54=casadi_fmax(a54,a00);
-  a59=(a59/a54);
-  a62=casadi_fmax(a62,a59);
-  a59=(a68-a56);
-  a54=(a12+a15);
-  a54=casadi_fmax(a54,a00);
-  a59=(a59/a54);
-  a62=casadi_fmax(a62,a59);
-  a59=(a76-a56);
-  a54=(a12+a18);
-  a54=casadi_fmax(a54,a00);
-  a59=(a59/a54);
-  a62=casadi_fmax(a62,a59);
-  a59=(a84-a56);
-  a54=(a12+a21);
-  a54=casadi_fmax(a54,a00);
-  a59=(a59/a54);
-  a62=casadi_fmax(a62,a59);
-  a56=(a36-a56);
-  a59=(a12+a24);
-  a59=casadi_fmax(a59,a00);
-  a56=(a56/a59);
-  a62=casadi_fmax(a62,a56);
-  a62=(a13?a62:0);
-  a56=(a61?a26:0);
-  a62=(a62+a56);
-  a39=casadi_fmin(a39,a62);
-  a64=(a64-a67);
-  a64=(a16?a64:0);
-  a64=(a64+a70);
-  a70=(a37-a64);
-  a67=(a15+a02);
-  a67=casadi_fmax(a67,a00);
-  a70=(a70/a67);
-  a70=casadi_fmax(a27,a70);
-  a67=(a44-a64);
-  a62=(a15+a05);
-  a62=casadi_fmax(a62,a00);
-  a67=(a67/a62);
-  a70=casadi_fmax(a70,a67);
-  a67=(a52-a64);
-  a62=(a15+a09);
-  a62=casadi_fmax(a62,a00);
-  a67=(a67/a62);
-  a70=casadi_fmax(a70,a67);
-  a67=(a60-a64);
-  a62=(a15+a12);
-  a62=casadi_fmax(a62,a00);
-  a67=(a67/a62);
-  a70=casadi_fmax(a70,a67);
-  a67=(a68-a64);
-  a62=(ARM3C8_REAL(2.)*a15);
-  a62=casadi_fmax(a62,a00);
-  a67=(a67/a62);
-  a70=casadi_fmax(a70,a67);
-  a67=(a76-a64);
-  a62=(a15+a18);
-  a62=casadi_fmax(a62,a00);
-  a67=(a67/a62);
-  a70=casadi_fmax(a70,a67);
-  a67=(a84-a64);
-  a62=(a15+a21);
-  a62=casadi_fmax(a62,a00);
-  a67=(a67/a62);
-  a70=casadi_fmax(a70,a67);
-  a64=(a36-a64);
-  a67=(a15+a24);
-  a67=casadi_fmax(a67,a00);
-  a64=(a64/a67);
-  a70=casadi_fmax(a70,a64);
-  a70=(a16?a70:0);
-  a64=(a69?a26:0);
-  a70=(a70+a64);
-  a39=casadi_fmin(a39,a70);
-  a72=(a72-a75);
-  a72=(a19?a72:0);
-  a72=(a72+a78);
-  a78=(a37-a72);
-  a75=(a18+a02);
-  a75=casadi_fmax(a75,a00);
-  a78=(a78/a75);
-  a78=casadi_fmax(a27,a78);
-  a75=(a44-a72);
-  a70=(a18+a05);
-  a70=casadi_fmax(a70,a00);
-  a75=(a75/a70);
-  a78=casadi_fmax(a78,a75);
-  a75=(a52-a72);
-  a70=(a18+a09);
-  a70=casadi_fmax(a70,a00);
-  a75=(a75/a70);
-  a78=casadi_fmax(a78,a75);
-  a75=(a60-a72);
-  a70=(a18+a12);
-  a70=casadi_fmax(a70,a00);
-  a75=(a75/a70);
-  a78=casadi_fmax(a78,a75);
-  a75=(a68-a72);
-  a70=(a18+a15);
-  a70=casadi_fmax(a70,a00);
-  a75=(a75/a70);
-  a78=casadi_fmax(a78,a75);
-  a75=(a76-a72);
-  a70=(ARM3C8_REAL(2.)*a18);
-  a70=casadi_fmax(a70,a00);
-  a75=(a75/a70);
-  a78=casadi_fmax(a78,a75);
-  a75=(a84-a72);
-  a70=(a18+a21);
-  a70=casadi_fmax(a70,a00);
-  a75=(a75/a70);
-  a78=casadi_fmax(a78,a75);
-  a72=(a36-a72);
-  a75=(a18+a24);
-  a75=casadi_fmax(a75,a00);
-  a72=(a72/a75);
-  a78=casadi_fmax(a78,a72);
-  a78=(a19?a78:0);
-  a72=(a77?a26:0);
-  a78=(a78+a72);
-  a39=casadi_fmin(a39,a78);
-  a80=(a80-a83);
-  a80=(a22?a80:0);
-  a80=(a80+a86);
-  a86=(a37-a80);
-  a83=(a21+a02);
-  a83=casadi_fmax(a83,a00);
-  a86=(a86/a83);
-  a86=casadi_fmax(a27,a86);
-  a83=(a44-a80);
-  a78=(a21+a05);
-  a78=casadi_fmax(a78,a00);
-  a83=(a83/a78);
-  a86=casadi_fmax(a86,a83);
-  a83=(a52-a80);
-  a78=(a21+a09);
-  a78=casadi_fmax(a78,a00);
-  a83=(a83/a78);
-  a86=casadi_fmax(a86,a83);
-  a83=(a60-a80);
-  a78=(a21+a12);
-  a78=casadi_fmax(a78,a00);
-  a83=(a83/a78);
-  a86=casadi_fmax(a86,a83);
-  a83=(a68-a80);
-  a78=(a21+a15);
-  a78=casadi_fmax(a78,a00);
-  a83=(a83/a78);
-  a86=casadi_fmax(a86,a83);
-  a83=(a76-a80);
-  a78=(a21+a18);
-  a78=casadi_fmax(a78,a00);
-  a83=(a83/a78);
-  a86=casadi_fmax(a86,a83);
-  a83=(a84-a80);
-  a78=(ARM3C8_REAL(2.)*a21);
-  a78=casadi_fmax(a78,a00);
-  a83=(a83/a78);
-  a86=casadi_fmax(a86,a83);
-  a80=(a36-a80);
-  a83=(a21+a24);
-  a83=casadi_fmax(a83,a00);
-  a80=(a80/a83);
-  a86=casadi_fmax(a86,a80);
-  a86=(a22?a86:0);
-  a80=(a85?a26:0);
-  a86=(a86+a80);
-  a39=casadi_fmin(a39,a86);
-  a88=(a88-a90);
-  a88=(a25?a88:0);
-  a88=(a88+a92);
-  a37=(a37-a88);
-  a02=(a24+a02);
-  a02=casadi_fmax(a02,a00);
-  a37=(a37/a02);
-  a37=casadi_fmax(a27,a37);
-  a44=(a44-a88);
-  a05=(a24+a05);
-  a05=casadi_fmax(a05,a00);
-  a44=(a44/a05);
-  a37=casadi_fmax(a37,a44);
-  a52=(a52-a88);
-  a09=(a24+a09);
-  a09=casadi_fmax(a09,a00);
-  a52=(a52/a09);
-  a37=casadi_fmax(a37,a52);
-  a60=(a60-a88);
-  a12=(a24+a12);
-  a12=casadi_fmax(a12,a00);
-  a60=(a60/a12);
-  a37=casadi_fmax(a37,a60);
-  a68=(a68-a88);
-  a15=(a24+a15);
-  a15=casadi_fmax(a15,a00);
-  a68=(a68/a15);
-  a37=casadi_fmax(a37,a68);
-  a76=(a76-a88);
-  a18=(a24+a18);
-  a18=casadi_fmax(a18,a00);
-  a76=(a76/a18);
-  a37=casadi_fmax(a37,a76);
-  a84=(a84-a88);
-  a21=(a24+a21);
-  a21=casadi_fmax(a21,a00);
-  a84=(a84/a21);
-  a37=casadi_fmax(a37,a84);
-  a36=(a36-a88);
-  a24=(ARM3C8_REAL(2.)*a24);
-  a24=casadi_fmax(a24,a00);
-  a36=(a36/a24);
-  a37=casadi_fmax(a37,a36);
-  a37=(a25?a37:0);
-  a36=(a91?a26:0);
-  a37=(a37+a36);
-  a39=casadi_fmin(a39,a37);
-  a39=casadi_fmax(a39,a28);
-  a39=casadi_fmin(a39,a26);
-  a39=(a07?a39:0);
-  a07=(!a07);
-  a37=arg[2][0];
-  a37=casadi_fmax(a37,a28);
-  a07=(a07?a37:0);
-  a39=(a39+a07);
-  res[0][0]=a39;
-  a39=(a33-a29);
-  a01=(a03?a01:0);
-  a07=(a38?a30:0);
-  a01=(a01+a07);
-  a39=(a39/a01);
-  a07=(a34-a29);
-  a07=(a07/a01);
-  a01=casadi_fmin(a39,a07);
-  a01=(a03?a01:0);
-  a33=(a33<=a29);
-  a29=(a29<=a34);
-  a33=(a33&&a29);
-  a29=(a33?a27:0);
-  a34=(!a33);
-  a37=(a34?a26:0);
-  a29=(a29+a37);
-  a29=(a38?a29:0);
-  a01=(a01+a29);
-  a01=casadi_fmax(a27,a01);
-  a29=(a41-a35);
-  a04=(a06?a04:0);
-  a37=(a45?a30:0);
-  a04=(a04+a37);
-  a29=(a29/a04);
-  a37=(a42-a35);
-  a37=(a37/a04);
-  a04=casadi_fmin(a29,a37);
-  a04=(a06?a04:0);
-  a41=(a41<=a35);
-  a35=(a35<=a42);
-  a41=(a41&&a35);
-  a35=(a41?a27:0);
-  a42=(!a41);
-  a28=(a42?a26:0);
-  a35=(a35+a28);
-  a35=(a45?a35:0);
-  a04=(a04+a35);
-  a01=casadi_fmax(a01,a04);
-  a04=(a49-a47);
-  a08=(a10?a08:0);
-  a35=(a53?a30:0);
-  a08=(a08+a35);
-  a04=(a04/a08);
-  a35=(a50-a47);
-  a35=(a35/a08);
-  a08=casadi_fmin(a04,a35);
-  a08=(a10?a08:0);
-  a49=(a49<=a47);
-  a47=(a47<=a50);
-  a49=(a49&&a47);
-  a47=(a49?a27:0);
-  a50=(!a49);
-  a28=(a50?a26:0);
-  a47=(a47+a28);
-  a47=(a53?a47:0);
-  a08=(a08+a47);
-  a01=casadi_fmax(a01,a08);
-  a08=(a57-a55);
-  a11=(a13?a11:0);
-  a47=(a61?a30:0);
-  a11=(a11+a47);
-  a08=(a08/a11);
-  a47=(a58-a55);
-  a47=(a47/a11);
-  a11=casadi_fmin(a08,a47);
-  a11=(a13?a11:0);
-  a57=(a57<=a55);
-  a55=(a55<=a58);
-  a57=(a57&&a55);
-  a55=(a57?a27:0);
-  a58=(!a57);
-  a28=(a58?a26:0);
-  a55=(a55+a28);
-  a55=(a61?a55:0);
-  a11=(a11+a55);
-  a01=casadi_fmax(a01,a11);
-  a11=(a65-a63);
-  a14=(a16?a14:0);
-  a55=(a69?a30:0);
-  a14=(a14+a55);
-  a11=(a11/a14);
-  a55=(a66-a63);
-  a55=(a55/a14);
-  a14=casadi_fmin(a11,a55);
-  a14=(a16?a14:0);
-  a65=(a65<=a63);
-  a63=(a63<=a66);
-  a65=(a65&&a63);
-  a63=(a65?a27:0);
-  a66=(!a65);
-  a28=(a66?a26:0);
-  a63=(a63+a28);
-  a63=(a69?a63:0);
-  a14=(a14+a63);
-  a01=casadi_fmax(a01,a14);
-  a14=(a73-a71);
-  a17=(a19?a17:0);
-  a63=(a77?a30:0);
-  a17=(a17+a63);
-  a14=(a14/a17);
-  a63=(a74-a71);
-  a63=(a63/a17);
-  a17=casadi_fmin(a14,a63);
-  a17=(a19?a17:0);
-  a73=(a73<=a71);
-  a71=(a71<=a74);
-  a73=(a73&&a71);
-  a71=(a73?a27:0);
-  a74=(!a73);
-  a28=(a74?a26:0);
-  a71=(a71+a28);
-  a71=(a77?a71:0);
-  a17=(a17+a71);
-  a01=casadi_fmax(a01,a17);
-  a17=(a81-a79);
-  a20=(a22?a20:0);
-  a71=(a85?a30:0);
-  a20=(a20+a71);
-  a17=(a17/a20);
-  a71=(a82-a79);
-  a71=(a71/a20);
-  a20=casadi_fmin(a17,a71);
-  a20=(a22?a20:0);
-  a81=(a81<=a79);
-  a79=(a79<=a82);
-  a81=(a81&&a79);
-  a79=(a81?a27:0);
-  a82=(!a81);
-  a28=(a82?a26:0);
-  a79=(a79+a28);
-  a79=(a85?a79:0);
-  a20=(a20+a79);
-  a01=casadi_fmax(a01,a20);
-  a20=(a32-a87);
-  a23=(a25?a23:0);
-  a30=(a91?a30:0);
-  a23=(a23+a30);
-  a20=(a20/a23);
-  a30=(a89-a87);
-  a30=(a30/a23);
-  a23=casadi_fmin(a20,a30);
-  a23=(a25?a23:0);
-  a32=(a32<=a87);
-  a87=(a87<=a89);
-  a32=(a32&&a87);
-  a87=(a32?a27:0);
-  a89=(!a32);
-  a79=(a89?a26:0);
-  a87=(a87+a79);
-  a87=(a91?a87:0);
-  a23=(a23+a87);
-  a01=casadi_fmax(a01,a23);
-  a01=casadi_fmax(a01,a27);
-  a01=casadi_fmin(a01,a26);
-  res[1][0]=a01;
-  a39=casadi_fmax(a39,a07);
-  a03=(a03?a39:0);
-  a33=(a33?a26:0);
-  a34=(a34?a27:0);
-  a33=(a33+a34);
-  a38=(a38?a33:0);
-  a03=(a03+a38);
-  a03=casadi_fmin(a26,a03);
-  a29=casadi_fmax(a29,a37);
-  a06=(a06?a29:0);
-  a41=(a41?a26:0);
-  a42=(a42?a27:0);
-  a41=(a41+a42);
-  a45=(a45?a41:0);
-  a06=(a06+a45);
-  a03=casadi_fmin(a03,a06);
-  a04=casadi_fmax(a04,a35);
-  a10=(a10?a04:0);
-  a49=(a49?a26:0);
-  a50=(a50?a27:0);
-  a49=(a49+a50);
-  a53=(a53?a49:0);
-  a10=(a10+a53);
-  a03=casadi_fmin(a03,a10);
-  a08=casadi_fmax(a08,a47);
-  a13=(a13?a08:0);
-  a57=(a57?a26:0);
-  a58=(a58?a27:0);
-  a57=(a57+a58);
-  a61=(a61?a57:0);
-  a13=(a13+a61);
-  a03=casadi_fmin(a03,a13);
-  a11=casadi_fmax(a11,a55);
-  a16=(a16?a11:0);
-  a65=(a65?a26:0);
-  a66=(a66?a27:0);
-  a65=(a65+a66);
-  a69=(a69?a65:0);
-  a16=(a16+a69);
-  a03=casadi_fmin(a03,a16);
-  a14=casadi_fmax(a14,a63);
-  a19=(a19?a14:0);
-  a73=(a73?a26:0);
-  a74=(a74?a27:0);
-  a73=(a73+a74);
-  a77=(a77?a73:0);
-  a19=(a19+a77);
-  a03=casadi_fmin(a03,a19);
-  a17=casadi_fmax(a17,a71);
-  a22=(a22?a17:0);
-  a81=(a81?a26:0);
-  a82=(a82?a27:0);
-  a81=(a81+a82);
-  a85=(a85?a81:0);
-  a22=(a22+a85);
-  a03=casadi_fmin(a03,a22);
-  a20=casadi_fmax(a20,a30);
-  a25=(a25?a20:0);
-  a32=(a32?a26:0);
-  a89=(a89?a27:0);
-  a32=(a32+a89);
-  a91=(a91?a32:0);
-  a25=(a25+a91);
-  a03=casadi_fmin(a03,a25);
-  a03=casadi_fmax(a03,a27);
-  a03=casadi_fmin(a03,a26);
-  res[1][1]=a03;
+  res[0][18]=a40;
+  res[0][19]=a37;
+  res[0][20]=a38;
+  a40=arg[1][7];
+  a42=casadi_fabs(a40);
+  a00=(a00<a42);
+  a04=(a04<=a40);
+  a05=(a04?a05:0);
+  a04=(!a04);
+  a04=(a04?a07:0);
+  a05=(a05+a04);
+  a04=arg[0][7];
+  a07=arg[2][11];
+  a40=arg[2][19];
+  a43=(a07+a40);
+  a43=(a43/a11);
+  a04=(a04-a43);
+  a05=(a05*a04);
+  a40=(a40-a07);
+  a40=(a40/a11);
+  a11=(a05-a40);
+  a11=(a00?a11:0);
+  a07=(!a00);
+  a07=(a07?a10:0);
+  a11=(a11+a07);
+  res[0][21]=a11;
+  res[0][22]=a42;
+  res[0][23]=a00;
+  a06=(a06+a09);
+  a06=(-a06);
+  a03=(a03?a06:0);
+  a03=(a03+a01);
+  res[1][0]=a03;
+  a14=(a14+a16);
+  a14=(-a14);
+  a13=(a13?a14:0);
+  a13=(a13+a08);
+  res[1][1]=a13;
+  a19=(a19+a21);
+  a19=(-a19);
+  a18=(a18?a19:0);
+  a18=(a18+a15);
+  res[1][2]=a18;
+  a24=(a24+a26);
+  a24=(-a24);
+  a23=(a23?a24:0);
+  a23=(a23+a20);
+  res[1][3]=a23;
+  a29=(a29+a31);
+  a29=(-a29);
+  a28=(a28?a29:0);
+  a28=(a28+a25);
+  res[1][4]=a28;
+  a34=(a34+a36);
+  a34=(-a34);
+  a33=(a33?a34:0);
+  a33=(a33+a30);
+  res[1][5]=a33;
+  a39=(a39+a41);
+  a39=(-a39);
+  a38=(a38?a39:0);
+  a38=(a38+a35);
+  res[1][6]=a38;
+  a05=(a05+a40);
+  a05=(-a05);
+  a00=(a00?a05:0);
+  a00=(a00+a07);
+  res[1][7]=a00;
+  res[2][0]=a02;
+  res[2][1]=a12;
+  res[2][2]=a17;
+  res[2][3]=a22;
+  res[2][4]=a27;
+  res[2][5]=a32;
+  res[2][6]=a37;
+  res[2][7]=a42;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f1(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_raw_checkout(void) {
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_rows_raw_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void arm3c8_pvfc_minimax_raw_release(int mem) {
+CASADI_SYMBOL_EXPORT void arm3c8_pvfc_minimax_rows_raw_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void arm3c8_pvfc_minimax_raw_incref(void) {
+CASADI_SYMBOL_EXPORT void arm3c8_pvfc_minimax_rows_raw_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void arm3c8_pvfc_minimax_raw_decref(void) {
+CASADI_SYMBOL_EXPORT void arm3c8_pvfc_minimax_rows_raw_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_minimax_raw_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_minimax_rows_raw_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_minimax_raw_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_minimax_rows_raw_n_out(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_real arm3c8_pvfc_minimax_raw_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real arm3c8_pvfc_minimax_rows_raw_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_minimax_raw_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_minimax_rows_raw_name_in(casadi_int i) {
   switch (i) {
     case 0: return "T_a";
     case 1: return "T_b";
@@ -3655,15 +3102,16 @@ CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_minimax_raw_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_minimax_raw_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_minimax_rows_raw_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "gamma_mm";
-    case 1: return "gamma_box";
+    case 0: return "own";
+    case 1: return "v";
+    case 2: return "s";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_minimax_raw_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_minimax_rows_raw_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     case 1: return casadi_s3;
@@ -3672,7 +3120,553 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_minimax_raw_sparsity_in(casad
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_minimax_raw_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_minimax_rows_raw_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    case 1: return casadi_s3;
+    case 2: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_rows_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 3;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_rows_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* arm3c8_pvfc_minimax_row_raw:(own[3],v[8],s[8],acc)->(acc_next) */
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=arg[3][0];
+  a1=arg[0][2];
+  a2=-ARM3C8_REAL(1.0000000000000000e+30);
+  a3=arg[1][0];
+  a4=arg[0][0];
+  a3=(a3-a4);
+  a5=arg[0][1];
+  a6=arg[2][0];
+  a6=(a5+a6);
+  a7=ARM3C8_REAL(1.0000000000000001e-30);
+  a6=casadi_fmax(a6,a7);
+  a3=(a3/a6);
+  a2=casadi_fmax(a2,a3);
+  a3=arg[1][1];
+  a3=(a3-a4);
+  a6=arg[2][1];
+  a6=(a5+a6);
+  a6=casadi_fmax(a6,a7);
+  a3=(a3/a6);
+  a2=casadi_fmax(a2,a3);
+  a3=arg[1][2];
+  a3=(a3-a4);
+  a6=arg[2][2];
+  a6=(a5+a6);
+  a6=casadi_fmax(a6,a7);
+  a3=(a3/a6);
+  a2=casadi_fmax(a2,a3);
+  a3=arg[1][3];
+  a3=(a3-a4);
+  a6=arg[2][3];
+  a6=(a5+a6);
+  a6=casadi_fmax(a6,a7);
+  a3=(a3/a6);
+  a2=casadi_fmax(a2,a3);
+  a3=arg[1][4];
+  a3=(a3-a4);
+  a6=arg[2][4];
+  a6=(a5+a6);
+  a6=casadi_fmax(a6,a7);
+  a3=(a3/a6);
+  a2=casadi_fmax(a2,a3);
+  a3=arg[1][5];
+  a3=(a3-a4);
+  a6=arg[2][5];
+  a6=(a5+a6);
+  a6=casadi_fmax(a6,a7);
+  a3=(a3/a6);
+  a2=casadi_fmax(a2,a3);
+  a3=arg[1][6];
+  a3=(a3-a4);
+  a6=arg[2][6];
+  a6=(a5+a6);
+  a6=casadi_fmax(a6,a7);
+  a3=(a3/a6);
+  a2=casadi_fmax(a2,a3);
+  a3=arg[1][7];
+  a3=(a3-a4);
+  a4=arg[2][7];
+  a5=(a5+a4);
+  a5=casadi_fmax(a5,a7);
+  a3=(a3/a5);
+  a2=casadi_fmax(a2,a3);
+  a2=(a1?a2:0);
+  a1=(!a1);
+  a3=ARM3C8_REAL(1.0000000000000000e+30);
+  a1=(a1?a3:0);
+  a2=(a2+a1);
+  a0=casadi_fmin(a0,a2);
+  res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_row_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f2(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_row_raw_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void arm3c8_pvfc_minimax_row_raw_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void arm3c8_pvfc_minimax_row_raw_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void arm3c8_pvfc_minimax_row_raw_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_minimax_row_raw_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_minimax_row_raw_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real arm3c8_pvfc_minimax_row_raw_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_minimax_row_raw_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "own";
+    case 1: return "v";
+    case 2: return "s";
+    case 3: return "acc";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_minimax_row_raw_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "acc_next";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_minimax_row_raw_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s3;
+    case 2: return casadi_s3;
+    case 3: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_minimax_row_raw_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_row_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_row_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* arm3c8_pvfc_minimax_end_raw:(T_a[8],T_b[8],p[30],acc)->(gamma_mm,gamma_box[2]) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53;
+  a00=ARM3C8_REAL(1.0000000000000001e-30);
+  a01=arg[1][0];
+  a02=casadi_fabs(a01);
+  a02=(a00<a02);
+  a03=arg[1][1];
+  a04=casadi_fabs(a03);
+  a04=(a00<a04);
+  a05=(a02||a04);
+  a06=arg[1][2];
+  a07=casadi_fabs(a06);
+  a07=(a00<a07);
+  a05=(a05||a07);
+  a08=arg[1][3];
+  a09=casadi_fabs(a08);
+  a09=(a00<a09);
+  a05=(a05||a09);
+  a10=arg[1][4];
+  a11=casadi_fabs(a10);
+  a11=(a00<a11);
+  a05=(a05||a11);
+  a12=arg[1][5];
+  a13=casadi_fabs(a12);
+  a13=(a00<a13);
+  a05=(a05||a13);
+  a14=arg[1][6];
+  a15=casadi_fabs(a14);
+  a15=(a00<a15);
+  a05=(a05||a15);
+  a16=arg[1][7];
+  a17=casadi_fabs(a16);
+  a00=(a00<a17);
+  a05=(a05||a00);
+  a17=arg[3][0];
+  a18=ARM3C8_REAL(0.);
+  a17=casadi_fmax(a17,a18);
+  a19=ARM3C8_REAL(1.0000000000000000e+30);
+  a17=casadi_fmin(a17,a19);
+  a17=(a05?a17:0);
+  a05=(!a05);
+  a20=arg[2][0];
+  a20=casadi_fmax(a20,a18);
+  a05=(a05?a20:0);
+  a17=(a17+a05);
+  res[0][0]=a17;
+  a17=-ARM3C8_REAL(1.0000000000000000e+30);
+  a05=arg[2][4];
+  a20=arg[0][0];
+  a18=(a05-a20);
+  a01=(a02?a01:0);
+  a21=(!a02);
+  a22=ARM3C8_REAL(1.);
+  a23=(a21?a22:0);
+  a01=(a01+a23);
+  a18=(a18/a01);
+  a23=arg[2][12];
+  a24=(a23-a20);
+  a24=(a24/a01);
+  a01=casadi_fmin(a18,a24);
+  a01=(a02?a01:0);
+  a05=(a05<=a20);
+  a20=(a20<=a23);
+  a05=(a05&&a20);
+  a20=(a05?a17:0);
+  a23=(!a05);
+  a25=(a23?a19:0);
+  a20=(a20+a25);
+  a20=(a21?a20:0);
+  a01=(a01+a20);
+  a01=casadi_fmax(a17,a01);
+  a20=arg[2][5];
+  a25=arg[0][1];
+  a26=(a20-a25);
+  a03=(a04?a03:0);
+  a27=(!a04);
+  a28=(a27?a22:0);
+  a03=(a03+a28);
+  a26=(a26/a03);
+  a28=arg[2][13];
+  a29=(a28-a25);
+  a29=(a29/a03);
+  a03=casadi_fmin(a26,a29);
+  a03=(a04?a03:0);
+  a20=(a20<=a25);
+  a25=(a25<=a28);
+  a20=(a20&&a25);
+  a25=(a20?a17:0);
+  a28=(!a20);
+  a30=(a28?a19:0);
+  a25=(a25+a30);
+  a25=(a27?a25:0);
+  a03=(a03+a25);
+  a01=casadi_fmax(a01,a03);
+  a03=arg[2][6];
+  a25=arg[0][2];
+  a30=(a03-a25);
+  a06=(a07?a06:0);
+  a31=(!a07);
+  a32=(a31?a22:0);
+  a06=(a06+a32);
+  a30=(a30/a06);
+  a32=arg[2][14];
+  a33=(a32-a25);
+  a33=(a33/a06);
+  a06=casadi_fmin(a30,a33);
+  a06=(a07?a06:0);
+  a03=(a03<=a25);
+  a25=(a25<=a32);
+  a03=(a03&&a25);
+  a25=(a03?a17:0);
+  a32=(!a03);
+  a34=(a32?a19:0);
+  a25=(a25+a34);
+  a25=(a31?a25:0);
+  a06=(a06+a25);
+  a01=casadi_fmax(a01,a06);
+  a06=arg[2][7];
+  a25=arg[0][3];
+  a34=(a06-a25);
+  a08=(a09?a08:0);
+  a35=(!a09);
+  a36=(a35?a22:0);
+  a08=(a08+a36);
+  a34=(a34/a08);
+  a36=arg[2][15];
+  a37=(a36-a25);
+  a37=(a37/a08);
+  a08=casadi_fmin(a34,a37);
+  a08=(a09?a08:0);
+  a06=(a06<=a25);
+  a25=(a25<=a36);
+  a06=(a06&&a25);
+  a25=(a06?a17:0);
+  a36=(!a06);
+  a38=(a36?a19:0);
+  a25=(a25+a38);
+  a25=(a35?a25:0);
+  a08=(a08+a25);
+  a01=casadi_fmax(a01,a08);
+  a08=arg[2][8];
+  a25=arg[0][4];
+  a38=(a08-a25);
+  a10=(a11?a10:0);
+  a39=(!a11);
+  a40=(a39?a22:0);
+  a10=(a10+a40);
+  a38=(a38/a10);
+  a40=arg[2][16];
+  a41=(a40-a25);
+  a41=(a41/a10);
+  a10=casadi_fmin(a38,a41);
+  a10=(a11?a10:0);
+  a08=(a08<=a25);
+  a25=(a25<=a40);
+  a08=(a08&&a25);
+  a25=(a08?a17:0);
+  a40=(!a08);
+  a42=(a40?a19:0);
+  a25=(a25+a42);
+  a25=(a39?a25:0);
+  a10=(a10+a25);
+  a01=casadi_fmax(a01,a10);
+  a10=arg[2][9];
+  a25=arg[0][5];
+  a42=(a10-a25);
+  a12=(a13?a12:0);
+  a43=(!a13);
+  a44=(a43?a22:0);
+  a12=(a12+a44);
+  a42=(a42/a12);
+  a44=arg[2][17];
+  a45=(a44-a25);
+  a45=(a45/a12);
+  a12=casadi_fmin(a42,a45);
+  a12=(a13?a12:0);
+  a10=(a10<=a25);
+  a25=(a25<=a44);
+  a10=(a10&&a25);
+  a25=(a10?a17:0);
+  a44=(!a10);
+  a46=(a44?a19:0);
+  a25=(a25+a46);
+  a25=(a43?a25:0);
+  a12=(a12+a25);
+  a01=casadi_fmax(a01,a12);
+  a12=arg[2][10];
+  a25=arg[0][6];
+  a46=(a12-a25);
+  a14=(a15?a14:0);
+  a47=(!a15);
+  a48=(a47?a22:0);
+  a14=(a14+a48);
+  a46=(a46/a14);
+  a48=arg[2][18];
+  a49=(a48-a25);
+  a49=(a49/a14);
+  a14=casadi_fmin(a46,a49);
+  a14=(a15?a14:0);
+  a12=(a12<=a25);
+  a25=(a25<=a48);
+  a12=(a12&&a25);
+  a25=(a12?a17:0);
+  a48=(!a12);
+  a50=(a48?a19:0);
+  a25=(a25+a50);
+  a25=(a47?a25:0);
+  a14=(a14+a25);
+  a01=casadi_fmax(a01,a14);
+  a14=arg[2][11];
+  a25=arg[0][7];
+  a50=(a14-a25);
+  a16=(a00?a16:0);
+  a51=(!a00);
+  a22=(a51?a22:0);
+  a16=(a16+a22);
+  a50=(a50/a16);
+  a22=arg[2][19];
+  a52=(a22-a25);
+  a52=(a52/a16);
+  a16=casadi_fmin(a50,a52);
+  a16=(a00?a16:0);
+  a14=(a14<=a25);
+  a25=(a25<=a22);
+  a14=(a14&&a25);
+  a25=(a14?a17:0);
+  a22=(!a14);
+  a53=(a22?a19:0);
+  a25=(a25+a53);
+  a25=(a51?a25:0);
+  a16=(a16+a25);
+  a01=casadi_fmax(a01,a16);
+  a01=casadi_fmax(a01,a17);
+  a01=casadi_fmin(a01,a19);
+  res[1][0]=a01;
+  a18=casadi_fmax(a18,a24);
+  a02=(a02?a18:0);
+  a05=(a05?a19:0);
+  a23=(a23?a17:0);
+  a05=(a05+a23);
+  a21=(a21?a05:0);
+  a02=(a02+a21);
+  a02=casadi_fmin(a19,a02);
+  a26=casadi_fmax(a26,a29);
+  a04=(a04?a26:0);
+  a20=(a20?a19:0);
+  a28=(a28?a17:0);
+  a20=(a20+a28);
+  a27=(a27?a20:0);
+  a04=(a04+a27);
+  a02=casadi_fmin(a02,a04);
+  a30=casadi_fmax(a30,a33);
+  a07=(a07?a30:0);
+  a03=(a03?a19:0);
+  a32=(a32?a17:0);
+  a03=(a03+a32);
+  a31=(a31?a03:0);
+  a07=(a07+a31);
+  a02=casadi_fmin(a02,a07);
+  a34=casadi_fmax(a34,a37);
+  a09=(a09?a34:0);
+  a06=(a06?a19:0);
+  a36=(a36?a17:0);
+  a06=(a06+a36);
+  a35=(a35?a06:0);
+  a09=(a09+a35);
+  a02=casadi_fmin(a02,a09);
+  a38=casadi_fmax(a38,a41);
+  a11=(a11?a38:0);
+  a08=(a08?a19:0);
+  a40=(a40?a17:0);
+  a08=(a08+a40);
+  a39=(a39?a08:0);
+  a11=(a11+a39);
+  a02=casadi_fmin(a02,a11);
+  a42=casadi_fmax(a42,a45);
+  a13=(a13?a42:0);
+  a10=(a10?a19:0);
+  a44=(a44?a17:0);
+  a10=(a10+a44);
+  a43=(a43?a10:0);
+  a13=(a13+a43);
+  a02=casadi_fmin(a02,a13);
+  a46=casadi_fmax(a46,a49);
+  a15=(a15?a46:0);
+  a12=(a12?a19:0);
+  a48=(a48?a17:0);
+  a12=(a12+a48);
+  a47=(a47?a12:0);
+  a15=(a15+a47);
+  a02=casadi_fmin(a02,a15);
+  a50=casadi_fmax(a50,a52);
+  a00=(a00?a50:0);
+  a14=(a14?a19:0);
+  a22=(a22?a17:0);
+  a14=(a14+a22);
+  a51=(a51?a14:0);
+  a00=(a00+a51);
+  a02=casadi_fmin(a02,a00);
+  a02=casadi_fmax(a02,a17);
+  a02=casadi_fmin(a02,a19);
+  res[1][1]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_end_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_end_raw_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void arm3c8_pvfc_minimax_end_raw_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void arm3c8_pvfc_minimax_end_raw_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void arm3c8_pvfc_minimax_end_raw_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_minimax_end_raw_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_minimax_end_raw_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real arm3c8_pvfc_minimax_end_raw_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_minimax_end_raw_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "T_a";
+    case 1: return "T_b";
+    case 2: return "p";
+    case 3: return "acc";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_minimax_end_raw_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "gamma_mm";
+    case 1: return "gamma_box";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_minimax_end_raw_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s3;
+    case 2: return casadi_s4;
+    case 3: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_minimax_end_raw_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s2;
     case 1: return casadi_s5;
@@ -3680,16 +3674,16 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_minimax_raw_sparsity_out(casa
   }
 }
 
-CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3;
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_end_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_end_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
@@ -3697,7 +3691,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_raw_work_bytes(casadi_int *sz_arg, 
 }
 
 /* arm3c8_pvfc_structure_raw:(q[3])->(structure[24]) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
@@ -3944,7 +3938,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_structure_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_structure_raw_checkout(void) {
@@ -4016,7 +4010,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_structure_raw_work_bytes(casadi_int *sz_arg
 }
 
 /* arm3c8_pvfc_interval_raw:(structure[24],T_a[8],T_b[8],p[30],dist_tol)->(gamma_box[2],need_minimax) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -6271,7 +6265,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_raw_checkout(void) {
@@ -6354,7 +6348,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_raw_work_bytes(casadi_int *sz_arg,
 }
 
 /* arm3c8_pvfc_safe_raw:(q[3],T_hold[8],p[30],status_in)->(T[8],tau[3],status) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -7123,7 +7117,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_safe_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_safe_raw_checkout(void) {
@@ -7205,7 +7199,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_safe_raw_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* arm3c8_pvfc_diagnostics_raw:(T_a[8],T_b[8],p[30],status,gamma_box[2])->(gamma_min,gamma_max,gamma_paper[2],gamma_ball[2]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -7712,7 +7706,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_diagnostics_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_diagnostics_raw_checkout(void) {
@@ -7798,7 +7792,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_diagnostics_raw_work_bytes(casadi_int *sz_a
 }
 
 /* arm3c8_pvfc_params_raw:(p[30])->(p_ok[2],p_pre[50]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -8130,7 +8124,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_params_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_params_raw_checkout(void) {
@@ -8204,7 +8198,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_params_raw_work_bytes(casadi_int *sz_arg, c
 }
 
 /* arm3c8_pvfc_distribute_raw:(structure[24],T_a[8],T_b[8],gamma,p[30],status_in,dist_tol)->(T[8],tau[3],status) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -11715,7 +11709,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_raw_checkout(void) {
@@ -11804,7 +11798,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_raw_work_bytes(casadi_int *sz_ar
 }
 
 /* arm3c8_pvfc_init_raw:(q[3],dq[3],p[30])->(qf[5],Ef,l_prev[8],U_prev,T_hold[8],h_prev,ready,status,E_aug) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -12347,7 +12341,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_init_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_init_raw_checkout(void) {
@@ -12439,7 +12433,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_init_raw_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* arm3c8_structure_matrix:(q[3])->(A[3x8,17nz]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
@@ -12782,7 +12776,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_structure_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_structure_matrix_checkout(void) {
@@ -12854,7 +12848,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_structure_matrix_work_bytes(casadi_int *sz_arg, 
 }
 
 /* arm3c8_forward_kinematics:(q[3])->(x[2]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=ARM3C8_REAL(6.9999999999999996e-01);
@@ -12887,7 +12881,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_forward_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_forward_kinematics_checkout(void) {

@@ -17,16 +17,18 @@
 #define ARM3C8_INTERVAL_SZ_RES arm3c8_pvfc_interval_raw_SZ_RES
 #define ARM3C8_DISTRIBUTE_SZ_W arm3c8_pvfc_distribute_raw_SZ_W
 #define ARM3C8_DISTRIBUTE_SZ_IW arm3c8_pvfc_distribute_raw_SZ_IW
-#define ARM3C8_STEP_W (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_W, arm3c8_pvfc_minimax_raw_SZ_W, arm3c8_pvfc_structure_raw_SZ_W, ARM3C8_INTERVAL_SZ_W, arm3c8_pvfc_safe_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W, ARM3C8_DISTRIBUTE_SZ_W) + 1)
-#define ARM3C8_STEP_IW (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_IW, arm3c8_pvfc_minimax_raw_SZ_IW, arm3c8_pvfc_structure_raw_SZ_IW, ARM3C8_INTERVAL_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW, ARM3C8_DISTRIBUTE_SZ_IW) + 1)
+/* the minimax kernels: the cables' lines, one cable's crossings (run over the cables), the end */
+#define ARM3C8_MINIMAX_SZ_W ARM3C8_MAX3(arm3c8_pvfc_minimax_rows_raw_SZ_W, arm3c8_pvfc_minimax_row_raw_SZ_W, arm3c8_pvfc_minimax_end_raw_SZ_W)
+#define ARM3C8_MINIMAX_SZ_IW ARM3C8_MAX3(arm3c8_pvfc_minimax_rows_raw_SZ_IW, arm3c8_pvfc_minimax_row_raw_SZ_IW, arm3c8_pvfc_minimax_end_raw_SZ_IW)
+#define ARM3C8_MINIMAX_SZ_ARG ARM3C8_MAX3(arm3c8_pvfc_minimax_rows_raw_SZ_ARG, arm3c8_pvfc_minimax_row_raw_SZ_ARG, arm3c8_pvfc_minimax_end_raw_SZ_ARG)
+#define ARM3C8_MINIMAX_SZ_RES ARM3C8_MAX3(arm3c8_pvfc_minimax_rows_raw_SZ_RES, arm3c8_pvfc_minimax_row_raw_SZ_RES, arm3c8_pvfc_minimax_end_raw_SZ_RES)
+#define ARM3C8_STEP_W (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_W, ARM3C8_MINIMAX_SZ_W, arm3c8_pvfc_structure_raw_SZ_W, ARM3C8_INTERVAL_SZ_W, arm3c8_pvfc_safe_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W, ARM3C8_DISTRIBUTE_SZ_W) + 1)
+#define ARM3C8_STEP_IW (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_IW, ARM3C8_MINIMAX_SZ_IW, arm3c8_pvfc_structure_raw_SZ_IW, ARM3C8_INTERVAL_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW, ARM3C8_DISTRIBUTE_SZ_IW) + 1)
 /* the step passes no work arrays: its kernels must need none */
 typedef char arm3c8_step_work_check[(ARM3C8_STEP_W == 1 && ARM3C8_STEP_IW == 1) ? 1 : -1];
-/* the minimax kernel uses only its ports' entries of the shared arrays (the step sets the law's again after it) */
-typedef char arm3c8_minimax_arg_check[(arm3c8_pvfc_minimax_raw_SZ_ARG == 3) ? 1 : -1];
-typedef char arm3c8_minimax_res_check[(arm3c8_pvfc_minimax_raw_SZ_RES == 2) ? 1 : -1];
 /* the pointer arrays of the kernels the step calls itself (the structure and interval kernels have their own) */
-#define ARM3C8_STEP_ARG ARM3C8_MAX4(arm3c8_pvfc_law_raw_SZ_ARG, arm3c8_pvfc_minimax_raw_SZ_ARG, arm3c8_pvfc_safe_raw_SZ_ARG, arm3c8_pvfc_distribute_raw_SZ_ARG)
-#define ARM3C8_STEP_RES ARM3C8_MAX4(arm3c8_pvfc_law_raw_SZ_RES, arm3c8_pvfc_minimax_raw_SZ_RES, arm3c8_pvfc_safe_raw_SZ_RES, arm3c8_pvfc_distribute_raw_SZ_RES)
+#define ARM3C8_STEP_ARG ARM3C8_MAX4(arm3c8_pvfc_law_raw_SZ_ARG, arm3c8_pvfc_minimax_rows_raw_SZ_ARG, arm3c8_pvfc_safe_raw_SZ_ARG, arm3c8_pvfc_distribute_raw_SZ_ARG)
+#define ARM3C8_STEP_RES ARM3C8_MAX4(arm3c8_pvfc_law_raw_SZ_RES, arm3c8_pvfc_minimax_end_raw_SZ_RES, arm3c8_pvfc_safe_raw_SZ_RES, arm3c8_pvfc_distribute_raw_SZ_RES)
 #define ARM3C8_INIT_W (arm3c8_pvfc_init_raw_SZ_W + 1)
 #define ARM3C8_INIT_IW (arm3c8_pvfc_init_raw_SZ_IW + 1)
 #define ARM3C8_DIAG_W (ARM3C8_MAX3(arm3c8_pvfc_diagnostics_raw_SZ_W, arm3c8_pvfc_structure_raw_SZ_W, ARM3C8_INTERVAL_SZ_W) + 1)
@@ -199,6 +201,40 @@ static casadi_real arm3c8_gamma_box(const casadi_real p[ARM3C8_NP], const casadi
     return need;
 }
 
+/* The minimax kernels: the cables' lines, the crossing one cable after the other (the same code for each), the
+ * minimax gamma and the line's interval, for the inputs and outputs the step set in mm_arg and mm_res (the
+ * minimax kernel's ports); out of line (GCC and Clang: noinline) so that its arrays are not on the stack of the
+ * step's path through the law. */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+static void arm3c8_minimax(const casadi_real *const *mm_arg, casadi_real *const *mm_res, casadi_int *iw,
+                               casadi_real *w) {
+    casadi_real own[ARM3C8_NT * 3], v[ARM3C8_NT], s[ARM3C8_NT], acc[2];
+    const casadi_real *arg[ARM3C8_MINIMAX_SZ_ARG];
+    casadi_real *res[ARM3C8_MINIMAX_SZ_RES];
+    int i, cur = 0;
+    for (i = 0; i < 3; ++i) arg[i] = mm_arg[i];
+    res[0] = own;
+    res[1] = v;
+    res[2] = s;
+    arm3c8_pvfc_minimax_rows_raw(arg, res, iw, w, 0);
+    acc[0] = ARM3C8_REAL(1e+30);
+    arg[1] = v;
+    arg[2] = s;
+    for (i = 0; i < ARM3C8_NT; ++i) {
+        arg[0] = own + 3 * i;
+        arg[3] = &acc[cur];
+        res[0] = &acc[1 - cur];  /* not in place: a kernel may write an output before it reads every input */
+        arm3c8_pvfc_minimax_row_raw(arg, res, iw, w, 0);
+        cur = 1 - cur;
+    }
+    for (i = 0; i < 3; ++i) arg[i] = mm_arg[i];
+    arg[3] = &acc[cur];
+    for (i = 0; i < 2; ++i) res[i] = mm_res[i];
+    arm3c8_pvfc_minimax_end_raw(arg, res, iw, w, 0);
+}
+
 unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
                                   const arm3c8_real q[ARM3C8_NQ], const arm3c8_real dq[ARM3C8_NQ],
                                   arm3c8_real h, arm3c8_output *out) {
@@ -278,7 +314,7 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
             arg[2] = p;
             res[0] = &gamma_mm;
             res[1] = line_box;
-            arm3c8_pvfc_minimax_raw(arg, res, iw, w, 0);
+            arm3c8_minimax(arg, res, iw, w);
             arg[0] = q;
             arg[1] = dq;
             arg[2] = st->qf;

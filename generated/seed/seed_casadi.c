@@ -176,6 +176,8 @@ extern "C" {
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
+#define casadi_f11 CASADI_PREFIX(f11)
+#define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -195,6 +197,8 @@ extern "C" {
 #define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_s7 CASADI_PREFIX(s7)
+#define casadi_s8 CASADI_PREFIX(s8)
+#define casadi_s9 CASADI_PREFIX(s9)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -256,8 +260,10 @@ static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {6, 1, 1};
 static const casadi_int casadi_s4[3] = {26, 1, 1};
 static const casadi_int casadi_s5[3] = {46, 1, 1};
-static const casadi_int casadi_s6[3] = {12, 1, 1};
-static const casadi_int casadi_s7[19] = 
+static const casadi_int casadi_s6[3] = {18, 1, 1};
+static const casadi_int casadi_s7[3] = {3, 1, 1};
+static const casadi_int casadi_s8[3] = {12, 1, 1};
+static const casadi_int casadi_s9[19] = 
   {2, 6, 0, 1, 2, 4, 6, 8,
   10, 0, 0, 0, 1, 0, 1, 0,
   1, 0, 1};
@@ -1745,596 +1751,236 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_law_raw_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* seed_pvfc_minimax_raw:(T_a[6],T_b[6],p[26])->(gamma_mm,gamma_box[2]) */
+/* seed_pvfc_minimax_rows_raw:(T_a[6],T_b[6],p[26])->(own[18],v[6],s[6]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
-  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33;
   a00=SEED_REAL(1.0000000000000001e-30);
   a01=arg[1][0];
   a02=casadi_fabs(a01);
   a03=(a00<a02);
-  a04=arg[1][1];
-  a05=casadi_fabs(a04);
-  a06=(a00<a05);
-  a07=(a03||a06);
-  a08=arg[1][2];
-  a09=casadi_fabs(a08);
-  a10=(a00<a09);
-  a07=(a07||a10);
-  a11=arg[1][3];
-  a12=casadi_fabs(a11);
+  a04=SEED_REAL(0.);
+  a01=(a04<=a01);
+  a05=SEED_REAL(1.);
+  a06=(a01?a05:0);
+  a01=(!a01);
+  a07=-SEED_REAL(1.);
+  a01=(a01?a07:0);
+  a06=(a06+a01);
+  a01=arg[0][0];
+  a08=arg[2][4];
+  a09=arg[2][10];
+  a10=(a08+a09);
+  a11=SEED_REAL(2.);
+  a10=(a10/a11);
+  a01=(a01-a10);
+  a06=(a06*a01);
+  a09=(a09-a08);
+  a09=(a09/a11);
+  a08=(a06-a09);
+  a08=(a03?a08:0);
+  a01=(!a03);
+  a10=-SEED_REAL(1.0000000000000000e+30);
+  a01=(a01?a10:0);
+  a08=(a08+a01);
+  res[0][0]=a08;
+  res[0][1]=a02;
+  res[0][2]=a03;
+  a08=arg[1][1];
+  a12=casadi_fabs(a08);
   a13=(a00<a12);
-  a07=(a07||a13);
-  a14=arg[1][4];
-  a15=casadi_fabs(a14);
-  a16=(a00<a15);
-  a07=(a07||a16);
-  a17=arg[1][5];
-  a18=casadi_fabs(a17);
-  a19=(a00<a18);
-  a07=(a07||a19);
-  a20=SEED_REAL(1.0000000000000000e+30);
-  a21=-SEED_REAL(1.0000000000000000e+30);
-  a22=SEED_REAL(0.);
-  a23=(a22<=a01);
-  a24=SEED_REAL(1.);
-  a25=(a23?a24:0);
-  a23=(!a23);
-  a26=-SEED_REAL(1.);
-  a23=(a23?a26:0);
-  a25=(a25+a23);
-  a23=arg[0][0];
-  a27=arg[2][4];
-  a28=arg[2][10];
-  a29=(a27+a28);
-  a30=SEED_REAL(2.);
-  a29=(a29/a30);
-  a29=(a23-a29);
-  a25=(a25*a29);
-  a29=(a28-a27);
-  a29=(a29/a30);
-  a31=(a25+a29);
-  a31=(-a31);
-  a31=(a03?a31:0);
-  a32=(!a03);
-  a33=(a32?a21:0);
-  a31=(a31+a33);
-  a25=(a25-a29);
-  a25=(a03?a25:0);
-  a25=(a25+a33);
-  a33=(a31-a25);
-  a29=(SEED_REAL(2.)*a02);
-  a29=casadi_fmax(a29,a00);
-  a33=(a33/a29);
-  a33=casadi_fmax(a21,a33);
-  a29=(a22<=a04);
-  a34=(a29?a24:0);
-  a29=(!a29);
-  a29=(a29?a26:0);
-  a34=(a34+a29);
-  a29=arg[0][1];
-  a35=arg[2][5];
-  a36=arg[2][11];
-  a37=(a35+a36);
-  a37=(a37/a30);
-  a37=(a29-a37);
-  a34=(a34*a37);
-  a37=(a36-a35);
-  a37=(a37/a30);
-  a38=(a34+a37);
-  a38=(-a38);
-  a38=(a06?a38:0);
-  a39=(!a06);
-  a40=(a39?a21:0);
-  a38=(a38+a40);
-  a41=(a38-a25);
-  a42=(a02+a05);
-  a42=casadi_fmax(a42,a00);
-  a41=(a41/a42);
-  a33=casadi_fmax(a33,a41);
-  a41=(a22<=a08);
-  a42=(a41?a24:0);
-  a41=(!a41);
-  a41=(a41?a26:0);
-  a42=(a42+a41);
-  a41=arg[0][2];
-  a43=arg[2][6];
-  a44=arg[2][12];
-  a45=(a43+a44);
-  a45=(a45/a30);
-  a45=(a41-a45);
-  a42=(a42*a45);
-  a45=(a44-a43);
-  a45=(a45/a30);
-  a46=(a42+a45);
-  a46=(-a46);
-  a46=(a10?a46:0);
-  a47=(!a10);
-  a48=(a47?a21:0);
-  a46=(a46+a48);
-  a49=(a46-a25);
-  a50=(a02+a09);
-  a50=casadi_fmax(a50,a00);
-  a49=(a49/a50);
-  a33=casadi_fmax(a33,a49);
-  a49=(a22<=a11);
-  a50=(a49?a24:0);
-  a49=(!a49);
-  a49=(a49?a26:0);
-  a50=(a50+a49);
-  a49=arg[0][3];
-  a51=arg[2][7];
-  a52=arg[2][13];
-  a53=(a51+a52);
-  a53=(a53/a30);
-  a53=(a49-a53);
-  a50=(a50*a53);
-  a53=(a52-a51);
-  a53=(a53/a30);
-  a54=(a50+a53);
-  a54=(-a54);
-  a54=(a13?a54:0);
-  a55=(!a13);
-  a56=(a55?a21:0);
-  a54=(a54+a56);
-  a57=(a54-a25);
-  a58=(a02+a12);
-  a58=casadi_fmax(a58,a00);
-  a57=(a57/a58);
-  a33=casadi_fmax(a33,a57);
-  a57=(a22<=a14);
-  a58=(a57?a24:0);
-  a57=(!a57);
-  a57=(a57?a26:0);
-  a58=(a58+a57);
-  a57=arg[0][4];
-  a59=arg[2][8];
-  a60=arg[2][14];
-  a61=(a59+a60);
-  a61=(a61/a30);
-  a61=(a57-a61);
-  a58=(a58*a61);
-  a61=(a60-a59);
-  a61=(a61/a30);
-  a62=(a58+a61);
-  a62=(-a62);
-  a62=(a16?a62:0);
-  a63=(!a16);
-  a64=(a63?a21:0);
-  a62=(a62+a64);
-  a65=(a62-a25);
-  a66=(a02+a15);
-  a66=casadi_fmax(a66,a00);
-  a65=(a65/a66);
-  a33=casadi_fmax(a33,a65);
-  a65=(a22<=a17);
-  a66=(a65?a24:0);
-  a65=(!a65);
-  a65=(a65?a26:0);
-  a66=(a66+a65);
-  a65=arg[0][5];
-  a26=arg[2][9];
-  a67=arg[2][15];
-  a68=(a26+a67);
-  a68=(a68/a30);
-  a68=(a65-a68);
-  a66=(a66*a68);
-  a68=(a67-a26);
-  a68=(a68/a30);
-  a30=(a66+a68);
-  a30=(-a30);
-  a30=(a19?a30:0);
-  a69=(!a19);
-  a70=(a69?a21:0);
-  a30=(a30+a70);
-  a25=(a30-a25);
-  a71=(a02+a18);
-  a71=casadi_fmax(a71,a00);
-  a25=(a25/a71);
-  a33=casadi_fmax(a33,a25);
-  a33=(a03?a33:0);
-  a25=(a32?a20:0);
-  a33=(a33+a25);
-  a33=casadi_fmin(a20,a33);
-  a34=(a34-a37);
-  a34=(a06?a34:0);
-  a34=(a34+a40);
-  a40=(a31-a34);
-  a37=(a05+a02);
-  a37=casadi_fmax(a37,a00);
-  a40=(a40/a37);
-  a40=casadi_fmax(a21,a40);
-  a37=(a38-a34);
-  a25=(SEED_REAL(2.)*a05);
-  a25=casadi_fmax(a25,a00);
-  a37=(a37/a25);
-  a40=casadi_fmax(a40,a37);
-  a37=(a46-a34);
-  a25=(a05+a09);
-  a25=casadi_fmax(a25,a00);
-  a37=(a37/a25);
-  a40=casadi_fmax(a40,a37);
-  a37=(a54-a34);
-  a25=(a05+a12);
-  a25=casadi_fmax(a25,a00);
-  a37=(a37/a25);
-  a40=casadi_fmax(a40,a37);
-  a37=(a62-a34);
-  a25=(a05+a15);
-  a25=casadi_fmax(a25,a00);
-  a37=(a37/a25);
-  a40=casadi_fmax(a40,a37);
-  a34=(a30-a34);
-  a37=(a05+a18);
-  a37=casadi_fmax(a37,a00);
-  a34=(a34/a37);
-  a40=casadi_fmax(a40,a34);
-  a40=(a06?a40:0);
-  a34=(a39?a20:0);
-  a40=(a40+a34);
-  a33=casadi_fmin(a33,a40);
-  a42=(a42-a45);
-  a42=(a10?a42:0);
-  a42=(a42+a48);
-  a48=(a31-a42);
-  a45=(a09+a02);
-  a45=casadi_fmax(a45,a00);
-  a48=(a48/a45);
-  a48=casadi_fmax(a21,a48);
-  a45=(a38-a42);
-  a40=(a09+a05);
-  a40=casadi_fmax(a40,a00);
-  a45=(a45/a40);
-  a48=casadi_fmax(a48,a45);
-  a45=(a46-a42);
-  a40=(SEED_REAL(2.)*a09);
-  a40=casadi_fmax(a40,a00);
-  a45=(a45/a40);
-  a48=casadi_fmax(a48,a45);
-  a45=(a54-a42);
-  a40=(a09+a12);
-  a40=casadi_fmax(a40,a00);
-  a45=(a45/a40);
-  a48=casadi_fmax(a48,a45);
-  a45=(a62-a42);
-  a40=(a09+a15);
-  a40=casadi_fmax(a40,a00);
-  a45=(a45/a40);
-  a48=casadi_fmax(a48,a45);
-  a42=(a30-a42);
-  a45=(a09+a18);
-  a45=casadi_fmax(a45,a00);
-  a42=(a42/a45);
-  a48=casadi_fmax(a48,a42);
-  a48=(a10?a48:0);
-  a42=(a47?a20:0);
-  a48=(a48+a42);
-  a33=casadi_fmin(a33,a48);
-  a50=(a50-a53);
-  a50=(a13?a50:0);
-  a50=(a50+a56);
-  a56=(a31-a50);
-  a53=(a12+a02);
-  a53=casadi_fmax(a53,a00);
-  a56=(a56/a53);
-  a56=casadi_fmax(a21,a56);
-  a53=(a38-a50);
-  a48=(a12+a05);
-  a48=casadi_fmax(a48,a00);
-  a53=(a53/a48);
-  a56=casadi_fmax(a56,a53);
-  a53=(a46-a50);
-  a48=(a12+a09);
-  a48=casadi_fmax(a48,a00);
-  a53=(a53/a48);
-  a56=casadi_fmax(a56,a53);
-  a53=(a54-a50);
-  a48=(SEED_REAL(2.)*a12);
-  a48=casadi_fmax(a48,a00);
-  a53=(a53/a48);
-  a56=casadi_fmax(a56,a53);
-  a53=(a62-a50);
-  a48=(a12+a15);
-  a48=casadi_fmax(a48,a00);
-  a53=(a53/a48);
-  a56=casadi_fmax(a56,a53);
-  a50=(a30-a50);
-  a53=(a12+a18);
-  a53=casadi_fmax(a53,a00);
-  a50=(a50/a53);
-  a56=casadi_fmax(a56,a50);
-  a56=(a13?a56:0);
-  a50=(a55?a20:0);
-  a56=(a56+a50);
-  a33=casadi_fmin(a33,a56);
-  a58=(a58-a61);
-  a58=(a16?a58:0);
-  a58=(a58+a64);
-  a64=(a31-a58);
-  a61=(a15+a02);
-  a61=casadi_fmax(a61,a00);
-  a64=(a64/a61);
-  a64=casadi_fmax(a21,a64);
-  a61=(a38-a58);
-  a56=(a15+a05);
-  a56=casadi_fmax(a56,a00);
-  a61=(a61/a56);
-  a64=casadi_fmax(a64,a61);
-  a61=(a46-a58);
-  a56=(a15+a09);
-  a56=casadi_fmax(a56,a00);
-  a61=(a61/a56);
-  a64=casadi_fmax(a64,a61);
-  a61=(a54-a58);
-  a56=(a15+a12);
-  a56=casadi_fmax(a56,a00);
-  a61=(a61/a56);
-  a64=casadi_fmax(a64,a61);
-  a61=(a62-a58);
-  a56=(SEED_REAL(2.)*a15);
-  a56=casadi_fmax(a56,a00);
-  a61=(a61/a56);
-  a64=casadi_fmax(a64,a61);
-  a58=(a30-a58);
-  a61=(a15+a18);
-  a61=casadi_fmax(a61,a00);
-  a58=(a58/a61);
-  a64=casadi_fmax(a64,a58);
-  a64=(a16?a64:0);
-  a58=(a63?a20:0);
-  a64=(a64+a58);
-  a33=casadi_fmin(a33,a64);
-  a66=(a66-a68);
-  a66=(a19?a66:0);
-  a66=(a66+a70);
-  a31=(a31-a66);
-  a02=(a18+a02);
-  a02=casadi_fmax(a02,a00);
-  a31=(a31/a02);
-  a31=casadi_fmax(a21,a31);
-  a38=(a38-a66);
-  a05=(a18+a05);
-  a05=casadi_fmax(a05,a00);
-  a38=(a38/a05);
-  a31=casadi_fmax(a31,a38);
-  a46=(a46-a66);
-  a09=(a18+a09);
-  a09=casadi_fmax(a09,a00);
-  a46=(a46/a09);
-  a31=casadi_fmax(a31,a46);
-  a54=(a54-a66);
-  a12=(a18+a12);
-  a12=casadi_fmax(a12,a00);
-  a54=(a54/a12);
-  a31=casadi_fmax(a31,a54);
-  a62=(a62-a66);
-  a15=(a18+a15);
-  a15=casadi_fmax(a15,a00);
-  a62=(a62/a15);
-  a31=casadi_fmax(a31,a62);
-  a30=(a30-a66);
-  a18=(SEED_REAL(2.)*a18);
-  a18=casadi_fmax(a18,a00);
-  a30=(a30/a18);
-  a31=casadi_fmax(a31,a30);
-  a31=(a19?a31:0);
-  a30=(a69?a20:0);
-  a31=(a31+a30);
-  a33=casadi_fmin(a33,a31);
-  a33=casadi_fmax(a33,a22);
-  a33=casadi_fmin(a33,a20);
-  a33=(a07?a33:0);
-  a07=(!a07);
-  a31=arg[2][0];
-  a31=casadi_fmax(a31,a22);
-  a07=(a07?a31:0);
-  a33=(a33+a07);
-  res[0][0]=a33;
-  a33=(a27-a23);
-  a01=(a03?a01:0);
-  a07=(a32?a24:0);
-  a01=(a01+a07);
-  a33=(a33/a01);
-  a07=(a28-a23);
-  a07=(a07/a01);
-  a01=casadi_fmin(a33,a07);
-  a01=(a03?a01:0);
-  a27=(a27<=a23);
-  a23=(a23<=a28);
-  a27=(a27&&a23);
-  a23=(a27?a21:0);
-  a28=(!a27);
-  a31=(a28?a20:0);
-  a23=(a23+a31);
-  a23=(a32?a23:0);
-  a01=(a01+a23);
-  a01=casadi_fmax(a21,a01);
-  a23=(a35-a29);
-  a04=(a06?a04:0);
-  a31=(a39?a24:0);
-  a04=(a04+a31);
-  a23=(a23/a04);
-  a31=(a36-a29);
-  a31=(a31/a04);
-  a04=casadi_fmin(a23,a31);
-  a04=(a06?a04:0);
-  a35=(a35<=a29);
-  a29=(a29<=a36);
-  a35=(a35&&a29);
-  a29=(a35?a21:0);
-  a36=(!a35);
-  a22=(a36?a20:0);
-  a29=(a29+a22);
-  a29=(a39?a29:0);
-  a04=(a04+a29);
-  a01=casadi_fmax(a01,a04);
-  a04=(a43-a41);
-  a08=(a10?a08:0);
-  a29=(a47?a24:0);
-  a08=(a08+a29);
-  a04=(a04/a08);
-  a29=(a44-a41);
-  a29=(a29/a08);
-  a08=casadi_fmin(a04,a29);
-  a08=(a10?a08:0);
-  a43=(a43<=a41);
-  a41=(a41<=a44);
-  a43=(a43&&a41);
-  a41=(a43?a21:0);
-  a44=(!a43);
-  a22=(a44?a20:0);
-  a41=(a41+a22);
-  a41=(a47?a41:0);
-  a08=(a08+a41);
-  a01=casadi_fmax(a01,a08);
-  a08=(a51-a49);
-  a11=(a13?a11:0);
-  a41=(a55?a24:0);
-  a11=(a11+a41);
-  a08=(a08/a11);
-  a41=(a52-a49);
-  a41=(a41/a11);
-  a11=casadi_fmin(a08,a41);
-  a11=(a13?a11:0);
-  a51=(a51<=a49);
-  a49=(a49<=a52);
-  a51=(a51&&a49);
-  a49=(a51?a21:0);
-  a52=(!a51);
-  a22=(a52?a20:0);
-  a49=(a49+a22);
-  a49=(a55?a49:0);
-  a11=(a11+a49);
-  a01=casadi_fmax(a01,a11);
-  a11=(a59-a57);
-  a14=(a16?a14:0);
-  a49=(a63?a24:0);
-  a14=(a14+a49);
-  a11=(a11/a14);
-  a49=(a60-a57);
-  a49=(a49/a14);
-  a14=casadi_fmin(a11,a49);
-  a14=(a16?a14:0);
-  a59=(a59<=a57);
-  a57=(a57<=a60);
-  a59=(a59&&a57);
-  a57=(a59?a21:0);
-  a60=(!a59);
-  a22=(a60?a20:0);
-  a57=(a57+a22);
-  a57=(a63?a57:0);
-  a14=(a14+a57);
-  a01=casadi_fmax(a01,a14);
-  a14=(a26-a65);
-  a17=(a19?a17:0);
-  a24=(a69?a24:0);
-  a17=(a17+a24);
-  a14=(a14/a17);
-  a24=(a67-a65);
-  a24=(a24/a17);
-  a17=casadi_fmin(a14,a24);
-  a17=(a19?a17:0);
-  a26=(a26<=a65);
-  a65=(a65<=a67);
-  a26=(a26&&a65);
-  a65=(a26?a21:0);
-  a67=(!a26);
-  a57=(a67?a20:0);
-  a65=(a65+a57);
-  a65=(a69?a65:0);
-  a17=(a17+a65);
-  a01=casadi_fmax(a01,a17);
-  a01=casadi_fmax(a01,a21);
-  a01=casadi_fmin(a01,a20);
-  res[1][0]=a01;
-  a33=casadi_fmax(a33,a07);
-  a03=(a03?a33:0);
-  a27=(a27?a20:0);
-  a28=(a28?a21:0);
-  a27=(a27+a28);
-  a32=(a32?a27:0);
-  a03=(a03+a32);
-  a03=casadi_fmin(a20,a03);
-  a23=casadi_fmax(a23,a31);
-  a06=(a06?a23:0);
-  a35=(a35?a20:0);
-  a36=(a36?a21:0);
-  a35=(a35+a36);
-  a39=(a39?a35:0);
-  a06=(a06+a39);
-  a03=casadi_fmin(a03,a06);
-  a04=casadi_fmax(a04,a29);
-  a10=(a10?a04:0);
-  a43=(a43?a20:0);
-  a44=(a44?a21:0);
-  a43=(a43+a44);
-  a47=(a47?a43:0);
-  a10=(a10+a47);
-  a03=casadi_fmin(a03,a10);
-  a08=casadi_fmax(a08,a41);
-  a13=(a13?a08:0);
-  a51=(a51?a20:0);
-  a52=(a52?a21:0);
-  a51=(a51+a52);
-  a55=(a55?a51:0);
-  a13=(a13+a55);
-  a03=casadi_fmin(a03,a13);
-  a11=casadi_fmax(a11,a49);
-  a16=(a16?a11:0);
-  a59=(a59?a20:0);
-  a60=(a60?a21:0);
-  a59=(a59+a60);
-  a63=(a63?a59:0);
-  a16=(a16+a63);
-  a03=casadi_fmin(a03,a16);
-  a14=casadi_fmax(a14,a24);
-  a19=(a19?a14:0);
-  a26=(a26?a20:0);
-  a67=(a67?a21:0);
-  a26=(a26+a67);
-  a69=(a69?a26:0);
-  a19=(a19+a69);
-  a03=casadi_fmin(a03,a19);
-  a03=casadi_fmax(a03,a21);
-  a03=casadi_fmin(a03,a20);
-  res[1][1]=a03;
+  a08=(a04<=a08);
+  a14=(a08?a05:0);
+  a08=(!a08);
+  a08=(a08?a07:0);
+  a14=(a14+a08);
+  a08=arg[0][1];
+  a15=arg[2][5];
+  a16=arg[2][11];
+  a17=(a15+a16);
+  a17=(a17/a11);
+  a08=(a08-a17);
+  a14=(a14*a08);
+  a16=(a16-a15);
+  a16=(a16/a11);
+  a15=(a14-a16);
+  a15=(a13?a15:0);
+  a08=(!a13);
+  a08=(a08?a10:0);
+  a15=(a15+a08);
+  res[0][3]=a15;
+  res[0][4]=a12;
+  res[0][5]=a13;
+  a15=arg[1][2];
+  a17=casadi_fabs(a15);
+  a18=(a00<a17);
+  a15=(a04<=a15);
+  a19=(a15?a05:0);
+  a15=(!a15);
+  a15=(a15?a07:0);
+  a19=(a19+a15);
+  a15=arg[0][2];
+  a20=arg[2][6];
+  a21=arg[2][12];
+  a22=(a20+a21);
+  a22=(a22/a11);
+  a15=(a15-a22);
+  a19=(a19*a15);
+  a21=(a21-a20);
+  a21=(a21/a11);
+  a20=(a19-a21);
+  a20=(a18?a20:0);
+  a15=(!a18);
+  a15=(a15?a10:0);
+  a20=(a20+a15);
+  res[0][6]=a20;
+  res[0][7]=a17;
+  res[0][8]=a18;
+  a20=arg[1][3];
+  a22=casadi_fabs(a20);
+  a23=(a00<a22);
+  a20=(a04<=a20);
+  a24=(a20?a05:0);
+  a20=(!a20);
+  a20=(a20?a07:0);
+  a24=(a24+a20);
+  a20=arg[0][3];
+  a25=arg[2][7];
+  a26=arg[2][13];
+  a27=(a25+a26);
+  a27=(a27/a11);
+  a20=(a20-a27);
+  a24=(a24*a20);
+  a26=(a26-a25);
+  a26=(a26/a11);
+  a25=(a24-a26);
+  a25=(a23?a25:0);
+  a20=(!a23);
+  a20=(a20?a10:0);
+  a25=(a25+a20);
+  res[0][9]=a25;
+  res[0][10]=a22;
+  res[0][11]=a23;
+  a25=arg[1][4];
+  a27=casadi_fabs(a25);
+  a28=(a00<a27);
+  a25=(a04<=a25);
+  a29=(a25?a05:0);
+  a25=(!a25);
+  a25=(a25?a07:0);
+  a29=(a29+a25);
+  a25=arg[0][4];
+  a30=arg[2][8];
+  a31=arg[2][14];
+  a32=(a30+a31);
+  a32=(a32/a11);
+  a25=(a25-a32);
+  a29=(a29*a25);
+  a31=(a31-a30);
+  a31=(a31/a11);
+  a30=(a29-a31);
+  a30=(a28?a30:0);
+  a25=(!a28);
+  a25=(a25?a10:0);
+  a30=(a30+a25);
+  res[0][12]=a30;
+  res[0][13]=a27;
+  res[0][14]=a28;
+  a30=arg[1][5];
+  a32=casadi_fabs(a30);
+  a00=(a00<a32);
+  a04=(a04<=a30);
+  a05=(a04?a05:0);
+  a04=(!a04);
+  a04=(a04?a07:0);
+  a05=(a05+a04);
+  a04=arg[0][5];
+  a07=arg[2][9];
+  a30=arg[2][15];
+  a33=(a07+a30);
+  a33=(a33/a11);
+  a04=(a04-a33);
+  a05=(a05*a04);
+  a30=(a30-a07);
+  a30=(a30/a11);
+  a11=(a05-a30);
+  a11=(a00?a11:0);
+  a07=(!a00);
+  a07=(a07?a10:0);
+  a11=(a11+a07);
+  res[0][15]=a11;
+  res[0][16]=a32;
+  res[0][17]=a00;
+  a06=(a06+a09);
+  a06=(-a06);
+  a03=(a03?a06:0);
+  a03=(a03+a01);
+  res[1][0]=a03;
+  a14=(a14+a16);
+  a14=(-a14);
+  a13=(a13?a14:0);
+  a13=(a13+a08);
+  res[1][1]=a13;
+  a19=(a19+a21);
+  a19=(-a19);
+  a18=(a18?a19:0);
+  a18=(a18+a15);
+  res[1][2]=a18;
+  a24=(a24+a26);
+  a24=(-a24);
+  a23=(a23?a24:0);
+  a23=(a23+a20);
+  res[1][3]=a23;
+  a29=(a29+a31);
+  a29=(-a29);
+  a28=(a28?a29:0);
+  a28=(a28+a25);
+  res[1][4]=a28;
+  a05=(a05+a30);
+  a05=(-a05);
+  a00=(a00?a05:0);
+  a00=(a00+a07);
+  res[1][5]=a00;
+  res[2][0]=a02;
+  res[2][1]=a12;
+  res[2][2]=a17;
+  res[2][3]=a22;
+  res[2][4]=a27;
+  res[2][5]=a32;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f1(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_raw_checkout(void) {
+CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_rows_raw_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void seed_pvfc_minimax_raw_release(int mem) {
+CASADI_SYMBOL_EXPORT void seed_pvfc_minimax_rows_raw_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void seed_pvfc_minimax_raw_incref(void) {
+CASADI_SYMBOL_EXPORT void seed_pvfc_minimax_rows_raw_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void seed_pvfc_minimax_raw_decref(void) {
+CASADI_SYMBOL_EXPORT void seed_pvfc_minimax_rows_raw_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_minimax_raw_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_minimax_rows_raw_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_minimax_raw_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_minimax_rows_raw_n_out(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_minimax_raw_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_minimax_rows_raw_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* seed_pvfc_minimax_raw_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_minimax_rows_raw_name_in(casadi_int i) {
   switch (i) {
     case 0: return "T_a";
     case 1: return "T_b";
@@ -2343,15 +1989,16 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_minimax_raw_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* seed_pvfc_minimax_raw_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_minimax_rows_raw_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "gamma_mm";
-    case 1: return "gamma_box";
+    case 0: return "own";
+    case 1: return "v";
+    case 2: return "s";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_raw_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_rows_raw_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     case 1: return casadi_s3;
@@ -2360,7 +2007,468 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_raw_sparsity_in(casadi_
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_raw_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_rows_raw_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s3;
+    case 2: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_rows_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 3;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_rows_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* seed_pvfc_minimax_row_raw:(own[3],v[6],s[6],acc)->(acc_next) */
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=arg[3][0];
+  a1=arg[0][2];
+  a2=-SEED_REAL(1.0000000000000000e+30);
+  a3=arg[1][0];
+  a4=arg[0][0];
+  a3=(a3-a4);
+  a5=arg[0][1];
+  a6=arg[2][0];
+  a6=(a5+a6);
+  a7=SEED_REAL(1.0000000000000001e-30);
+  a6=casadi_fmax(a6,a7);
+  a3=(a3/a6);
+  a2=casadi_fmax(a2,a3);
+  a3=arg[1][1];
+  a3=(a3-a4);
+  a6=arg[2][1];
+  a6=(a5+a6);
+  a6=casadi_fmax(a6,a7);
+  a3=(a3/a6);
+  a2=casadi_fmax(a2,a3);
+  a3=arg[1][2];
+  a3=(a3-a4);
+  a6=arg[2][2];
+  a6=(a5+a6);
+  a6=casadi_fmax(a6,a7);
+  a3=(a3/a6);
+  a2=casadi_fmax(a2,a3);
+  a3=arg[1][3];
+  a3=(a3-a4);
+  a6=arg[2][3];
+  a6=(a5+a6);
+  a6=casadi_fmax(a6,a7);
+  a3=(a3/a6);
+  a2=casadi_fmax(a2,a3);
+  a3=arg[1][4];
+  a3=(a3-a4);
+  a6=arg[2][4];
+  a6=(a5+a6);
+  a6=casadi_fmax(a6,a7);
+  a3=(a3/a6);
+  a2=casadi_fmax(a2,a3);
+  a3=arg[1][5];
+  a3=(a3-a4);
+  a4=arg[2][5];
+  a5=(a5+a4);
+  a5=casadi_fmax(a5,a7);
+  a3=(a3/a5);
+  a2=casadi_fmax(a2,a3);
+  a2=(a1?a2:0);
+  a1=(!a1);
+  a3=SEED_REAL(1.0000000000000000e+30);
+  a1=(a1?a3:0);
+  a2=(a2+a1);
+  a0=casadi_fmin(a0,a2);
+  res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_row_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f2(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_row_raw_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_minimax_row_raw_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_minimax_row_raw_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_minimax_row_raw_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_minimax_row_raw_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_minimax_row_raw_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_minimax_row_raw_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_minimax_row_raw_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "own";
+    case 1: return "v";
+    case 2: return "s";
+    case 3: return "acc";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_minimax_row_raw_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "acc_next";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_row_raw_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    case 1: return casadi_s3;
+    case 2: return casadi_s3;
+    case 3: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_row_raw_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_row_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_row_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* seed_pvfc_minimax_end_raw:(T_a[6],T_b[6],p[26],acc)->(gamma_mm,gamma_box[2]) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41;
+  a00=SEED_REAL(1.0000000000000001e-30);
+  a01=arg[1][0];
+  a02=casadi_fabs(a01);
+  a02=(a00<a02);
+  a03=arg[1][1];
+  a04=casadi_fabs(a03);
+  a04=(a00<a04);
+  a05=(a02||a04);
+  a06=arg[1][2];
+  a07=casadi_fabs(a06);
+  a07=(a00<a07);
+  a05=(a05||a07);
+  a08=arg[1][3];
+  a09=casadi_fabs(a08);
+  a09=(a00<a09);
+  a05=(a05||a09);
+  a10=arg[1][4];
+  a11=casadi_fabs(a10);
+  a11=(a00<a11);
+  a05=(a05||a11);
+  a12=arg[1][5];
+  a13=casadi_fabs(a12);
+  a00=(a00<a13);
+  a05=(a05||a00);
+  a13=arg[3][0];
+  a14=SEED_REAL(0.);
+  a13=casadi_fmax(a13,a14);
+  a15=SEED_REAL(1.0000000000000000e+30);
+  a13=casadi_fmin(a13,a15);
+  a13=(a05?a13:0);
+  a05=(!a05);
+  a16=arg[2][0];
+  a16=casadi_fmax(a16,a14);
+  a05=(a05?a16:0);
+  a13=(a13+a05);
+  res[0][0]=a13;
+  a13=-SEED_REAL(1.0000000000000000e+30);
+  a05=arg[2][4];
+  a16=arg[0][0];
+  a14=(a05-a16);
+  a01=(a02?a01:0);
+  a17=(!a02);
+  a18=SEED_REAL(1.);
+  a19=(a17?a18:0);
+  a01=(a01+a19);
+  a14=(a14/a01);
+  a19=arg[2][10];
+  a20=(a19-a16);
+  a20=(a20/a01);
+  a01=casadi_fmin(a14,a20);
+  a01=(a02?a01:0);
+  a05=(a05<=a16);
+  a16=(a16<=a19);
+  a05=(a05&&a16);
+  a16=(a05?a13:0);
+  a19=(!a05);
+  a21=(a19?a15:0);
+  a16=(a16+a21);
+  a16=(a17?a16:0);
+  a01=(a01+a16);
+  a01=casadi_fmax(a13,a01);
+  a16=arg[2][5];
+  a21=arg[0][1];
+  a22=(a16-a21);
+  a03=(a04?a03:0);
+  a23=(!a04);
+  a24=(a23?a18:0);
+  a03=(a03+a24);
+  a22=(a22/a03);
+  a24=arg[2][11];
+  a25=(a24-a21);
+  a25=(a25/a03);
+  a03=casadi_fmin(a22,a25);
+  a03=(a04?a03:0);
+  a16=(a16<=a21);
+  a21=(a21<=a24);
+  a16=(a16&&a21);
+  a21=(a16?a13:0);
+  a24=(!a16);
+  a26=(a24?a15:0);
+  a21=(a21+a26);
+  a21=(a23?a21:0);
+  a03=(a03+a21);
+  a01=casadi_fmax(a01,a03);
+  a03=arg[2][6];
+  a21=arg[0][2];
+  a26=(a03-a21);
+  a06=(a07?a06:0);
+  a27=(!a07);
+  a28=(a27?a18:0);
+  a06=(a06+a28);
+  a26=(a26/a06);
+  a28=arg[2][12];
+  a29=(a28-a21);
+  a29=(a29/a06);
+  a06=casadi_fmin(a26,a29);
+  a06=(a07?a06:0);
+  a03=(a03<=a21);
+  a21=(a21<=a28);
+  a03=(a03&&a21);
+  a21=(a03?a13:0);
+  a28=(!a03);
+  a30=(a28?a15:0);
+  a21=(a21+a30);
+  a21=(a27?a21:0);
+  a06=(a06+a21);
+  a01=casadi_fmax(a01,a06);
+  a06=arg[2][7];
+  a21=arg[0][3];
+  a30=(a06-a21);
+  a08=(a09?a08:0);
+  a31=(!a09);
+  a32=(a31?a18:0);
+  a08=(a08+a32);
+  a30=(a30/a08);
+  a32=arg[2][13];
+  a33=(a32-a21);
+  a33=(a33/a08);
+  a08=casadi_fmin(a30,a33);
+  a08=(a09?a08:0);
+  a06=(a06<=a21);
+  a21=(a21<=a32);
+  a06=(a06&&a21);
+  a21=(a06?a13:0);
+  a32=(!a06);
+  a34=(a32?a15:0);
+  a21=(a21+a34);
+  a21=(a31?a21:0);
+  a08=(a08+a21);
+  a01=casadi_fmax(a01,a08);
+  a08=arg[2][8];
+  a21=arg[0][4];
+  a34=(a08-a21);
+  a10=(a11?a10:0);
+  a35=(!a11);
+  a36=(a35?a18:0);
+  a10=(a10+a36);
+  a34=(a34/a10);
+  a36=arg[2][14];
+  a37=(a36-a21);
+  a37=(a37/a10);
+  a10=casadi_fmin(a34,a37);
+  a10=(a11?a10:0);
+  a08=(a08<=a21);
+  a21=(a21<=a36);
+  a08=(a08&&a21);
+  a21=(a08?a13:0);
+  a36=(!a08);
+  a38=(a36?a15:0);
+  a21=(a21+a38);
+  a21=(a35?a21:0);
+  a10=(a10+a21);
+  a01=casadi_fmax(a01,a10);
+  a10=arg[2][9];
+  a21=arg[0][5];
+  a38=(a10-a21);
+  a12=(a00?a12:0);
+  a39=(!a00);
+  a18=(a39?a18:0);
+  a12=(a12+a18);
+  a38=(a38/a12);
+  a18=arg[2][15];
+  a40=(a18-a21);
+  a40=(a40/a12);
+  a12=casadi_fmin(a38,a40);
+  a12=(a00?a12:0);
+  a10=(a10<=a21);
+  a21=(a21<=a18);
+  a10=(a10&&a21);
+  a21=(a10?a13:0);
+  a18=(!a10);
+  a41=(a18?a15:0);
+  a21=(a21+a41);
+  a21=(a39?a21:0);
+  a12=(a12+a21);
+  a01=casadi_fmax(a01,a12);
+  a01=casadi_fmax(a01,a13);
+  a01=casadi_fmin(a01,a15);
+  res[1][0]=a01;
+  a14=casadi_fmax(a14,a20);
+  a02=(a02?a14:0);
+  a05=(a05?a15:0);
+  a19=(a19?a13:0);
+  a05=(a05+a19);
+  a17=(a17?a05:0);
+  a02=(a02+a17);
+  a02=casadi_fmin(a15,a02);
+  a22=casadi_fmax(a22,a25);
+  a04=(a04?a22:0);
+  a16=(a16?a15:0);
+  a24=(a24?a13:0);
+  a16=(a16+a24);
+  a23=(a23?a16:0);
+  a04=(a04+a23);
+  a02=casadi_fmin(a02,a04);
+  a26=casadi_fmax(a26,a29);
+  a07=(a07?a26:0);
+  a03=(a03?a15:0);
+  a28=(a28?a13:0);
+  a03=(a03+a28);
+  a27=(a27?a03:0);
+  a07=(a07+a27);
+  a02=casadi_fmin(a02,a07);
+  a30=casadi_fmax(a30,a33);
+  a09=(a09?a30:0);
+  a06=(a06?a15:0);
+  a32=(a32?a13:0);
+  a06=(a06+a32);
+  a31=(a31?a06:0);
+  a09=(a09+a31);
+  a02=casadi_fmin(a02,a09);
+  a34=casadi_fmax(a34,a37);
+  a11=(a11?a34:0);
+  a08=(a08?a15:0);
+  a36=(a36?a13:0);
+  a08=(a08+a36);
+  a35=(a35?a08:0);
+  a11=(a11+a35);
+  a02=casadi_fmin(a02,a11);
+  a38=casadi_fmax(a38,a40);
+  a00=(a00?a38:0);
+  a10=(a10?a15:0);
+  a18=(a18?a13:0);
+  a10=(a10+a18);
+  a39=(a39?a10:0);
+  a00=(a00+a39);
+  a02=casadi_fmin(a02,a00);
+  a02=casadi_fmax(a02,a13);
+  a02=casadi_fmin(a02,a15);
+  res[1][1]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_end_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_end_raw_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_minimax_end_raw_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_minimax_end_raw_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_minimax_end_raw_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_minimax_end_raw_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_minimax_end_raw_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_minimax_end_raw_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_minimax_end_raw_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "T_a";
+    case 1: return "T_b";
+    case 2: return "p";
+    case 3: return "acc";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_minimax_end_raw_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "gamma_mm";
+    case 1: return "gamma_box";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_end_raw_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s3;
+    case 2: return casadi_s4;
+    case 3: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_end_raw_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s2;
     case 1: return casadi_s0;
@@ -2368,16 +2476,16 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_raw_sparsity_out(casadi
   }
 }
 
-CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3;
+CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_end_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_end_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
@@ -2385,7 +2493,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_raw_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* seed_pvfc_structure_raw:(q[2])->(structure[12]) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12;
@@ -2543,7 +2651,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_structure_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_structure_raw_checkout(void) {
@@ -2593,7 +2701,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_structure_raw_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_structure_raw_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -2615,7 +2723,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_structure_raw_work_bytes(casadi_int *sz_arg, 
 }
 
 /* seed_pvfc_interval_raw:(structure[12],T_a[6],T_b[6],p[26],dist_tol)->(gamma_box[2],need_minimax) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -3149,7 +3257,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_interval_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_interval_raw_checkout(void) {
@@ -3198,7 +3306,7 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_interval_raw_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_interval_raw_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s8;
     case 1: return casadi_s3;
     case 2: return casadi_s3;
     case 3: return casadi_s4;
@@ -3232,7 +3340,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_interval_raw_work_bytes(casadi_int *sz_arg, c
 }
 
 /* seed_pvfc_safe_raw:(q[2],T_hold[6],p[26],status_in)->(T[6],tau[2],status) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -3749,7 +3857,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_safe_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_safe_raw_checkout(void) {
@@ -3831,7 +3939,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_safe_raw_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* seed_pvfc_diagnostics_raw:(T_a[6],T_b[6],p[26],status,gamma_box[2])->(gamma_min,gamma_max,gamma_paper[2],gamma_ball[2]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4247,7 +4355,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_diagnostics_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_diagnostics_raw_checkout(void) {
@@ -4333,7 +4441,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_diagnostics_raw_work_bytes(casadi_int *sz_arg
 }
 
 /* seed_pvfc_params_raw:(p[26])->(p_ok[2],p_pre[46]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4620,7 +4728,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_params_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_params_raw_checkout(void) {
@@ -4694,7 +4802,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_params_raw_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* seed_pvfc_distribute_raw:(structure[12],T_a[6],T_b[6],gamma,p[26],status_in,dist_tol)->(T[6],tau[2],status) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -5859,7 +5967,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_raw_checkout(void) {
@@ -5911,7 +6019,7 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_distribute_raw_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_raw_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s8;
     case 1: return casadi_s3;
     case 2: return casadi_s3;
     case 3: return casadi_s2;
@@ -5948,7 +6056,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_raw_work_bytes(casadi_int *sz_arg,
 }
 
 /* seed_pvfc_init_raw:(q[2],dq[2],p[26])->(qf[4],Ef,l_prev[6],U_prev,T_hold[6],h_prev,ready,status,E_aug) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -6364,7 +6472,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw_checkout(void) {
@@ -6456,7 +6564,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* seed_structure_matrix:(q[2])->(A[2x6,10nz]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
@@ -6655,7 +6763,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_structure_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_structure_matrix_checkout(void) {
@@ -6705,7 +6813,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_structure_matrix_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_structure_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -6727,7 +6835,7 @@ CASADI_SYMBOL_EXPORT int seed_structure_matrix_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* seed_forward_kinematics:(q[2])->(x[2]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3;
   a0=arg[0]? arg[0][0] : 0;
@@ -6745,7 +6853,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_forward_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_forward_kinematics_checkout(void) {

@@ -17,16 +17,18 @@
 #define SEED_INTERVAL_SZ_RES seed_pvfc_interval_raw_SZ_RES
 #define SEED_DISTRIBUTE_SZ_W seed_pvfc_distribute_raw_SZ_W
 #define SEED_DISTRIBUTE_SZ_IW seed_pvfc_distribute_raw_SZ_IW
-#define SEED_STEP_W (SEED_MAX7(seed_pvfc_law_raw_SZ_W, seed_pvfc_minimax_raw_SZ_W, seed_pvfc_structure_raw_SZ_W, SEED_INTERVAL_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W, SEED_DISTRIBUTE_SZ_W) + 1)
-#define SEED_STEP_IW (SEED_MAX7(seed_pvfc_law_raw_SZ_IW, seed_pvfc_minimax_raw_SZ_IW, seed_pvfc_structure_raw_SZ_IW, SEED_INTERVAL_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, SEED_DISTRIBUTE_SZ_IW) + 1)
+/* the minimax kernels: the cables' lines, one cable's crossings (run over the cables), the end */
+#define SEED_MINIMAX_SZ_W SEED_MAX3(seed_pvfc_minimax_rows_raw_SZ_W, seed_pvfc_minimax_row_raw_SZ_W, seed_pvfc_minimax_end_raw_SZ_W)
+#define SEED_MINIMAX_SZ_IW SEED_MAX3(seed_pvfc_minimax_rows_raw_SZ_IW, seed_pvfc_minimax_row_raw_SZ_IW, seed_pvfc_minimax_end_raw_SZ_IW)
+#define SEED_MINIMAX_SZ_ARG SEED_MAX3(seed_pvfc_minimax_rows_raw_SZ_ARG, seed_pvfc_minimax_row_raw_SZ_ARG, seed_pvfc_minimax_end_raw_SZ_ARG)
+#define SEED_MINIMAX_SZ_RES SEED_MAX3(seed_pvfc_minimax_rows_raw_SZ_RES, seed_pvfc_minimax_row_raw_SZ_RES, seed_pvfc_minimax_end_raw_SZ_RES)
+#define SEED_STEP_W (SEED_MAX7(seed_pvfc_law_raw_SZ_W, SEED_MINIMAX_SZ_W, seed_pvfc_structure_raw_SZ_W, SEED_INTERVAL_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W, SEED_DISTRIBUTE_SZ_W) + 1)
+#define SEED_STEP_IW (SEED_MAX7(seed_pvfc_law_raw_SZ_IW, SEED_MINIMAX_SZ_IW, seed_pvfc_structure_raw_SZ_IW, SEED_INTERVAL_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, SEED_DISTRIBUTE_SZ_IW) + 1)
 /* the step passes no work arrays: its kernels must need none */
 typedef char seed_step_work_check[(SEED_STEP_W == 1 && SEED_STEP_IW == 1) ? 1 : -1];
-/* the minimax kernel uses only its ports' entries of the shared arrays (the step sets the law's again after it) */
-typedef char seed_minimax_arg_check[(seed_pvfc_minimax_raw_SZ_ARG == 3) ? 1 : -1];
-typedef char seed_minimax_res_check[(seed_pvfc_minimax_raw_SZ_RES == 2) ? 1 : -1];
 /* the pointer arrays of the kernels the step calls itself (the structure and interval kernels have their own) */
-#define SEED_STEP_ARG SEED_MAX4(seed_pvfc_law_raw_SZ_ARG, seed_pvfc_minimax_raw_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG, seed_pvfc_distribute_raw_SZ_ARG)
-#define SEED_STEP_RES SEED_MAX4(seed_pvfc_law_raw_SZ_RES, seed_pvfc_minimax_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES, seed_pvfc_distribute_raw_SZ_RES)
+#define SEED_STEP_ARG SEED_MAX4(seed_pvfc_law_raw_SZ_ARG, seed_pvfc_minimax_rows_raw_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG, seed_pvfc_distribute_raw_SZ_ARG)
+#define SEED_STEP_RES SEED_MAX4(seed_pvfc_law_raw_SZ_RES, seed_pvfc_minimax_end_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES, seed_pvfc_distribute_raw_SZ_RES)
 #define SEED_INIT_W (seed_pvfc_init_raw_SZ_W + 1)
 #define SEED_INIT_IW (seed_pvfc_init_raw_SZ_IW + 1)
 #define SEED_DIAG_W (SEED_MAX3(seed_pvfc_diagnostics_raw_SZ_W, seed_pvfc_structure_raw_SZ_W, SEED_INTERVAL_SZ_W) + 1)
@@ -195,6 +197,40 @@ static casadi_real seed_gamma_box(const casadi_real p[SEED_NP], const casadi_rea
     return need;
 }
 
+/* The minimax kernels: the cables' lines, the crossing one cable after the other (the same code for each), the
+ * minimax gamma and the line's interval, for the inputs and outputs the step set in mm_arg and mm_res (the
+ * minimax kernel's ports); out of line (GCC and Clang: noinline) so that its arrays are not on the stack of the
+ * step's path through the law. */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+static void seed_minimax(const casadi_real *const *mm_arg, casadi_real *const *mm_res, casadi_int *iw,
+                               casadi_real *w) {
+    casadi_real own[SEED_NT * 3], v[SEED_NT], s[SEED_NT], acc[2];
+    const casadi_real *arg[SEED_MINIMAX_SZ_ARG];
+    casadi_real *res[SEED_MINIMAX_SZ_RES];
+    int i, cur = 0;
+    for (i = 0; i < 3; ++i) arg[i] = mm_arg[i];
+    res[0] = own;
+    res[1] = v;
+    res[2] = s;
+    seed_pvfc_minimax_rows_raw(arg, res, iw, w, 0);
+    acc[0] = SEED_REAL(1e+30);
+    arg[1] = v;
+    arg[2] = s;
+    for (i = 0; i < SEED_NT; ++i) {
+        arg[0] = own + 3 * i;
+        arg[3] = &acc[cur];
+        res[0] = &acc[1 - cur];  /* not in place: a kernel may write an output before it reads every input */
+        seed_pvfc_minimax_row_raw(arg, res, iw, w, 0);
+        cur = 1 - cur;
+    }
+    for (i = 0; i < 3; ++i) arg[i] = mm_arg[i];
+    arg[3] = &acc[cur];
+    for (i = 0; i < 2; ++i) res[i] = mm_res[i];
+    seed_pvfc_minimax_end_raw(arg, res, iw, w, 0);
+}
+
 unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
                                   const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],
                                   seed_real h, seed_output *out) {
@@ -274,7 +310,7 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
             arg[2] = p;
             res[0] = &gamma_mm;
             res[1] = line_box;
-            seed_pvfc_minimax_raw(arg, res, iw, w, 0);
+            seed_minimax(arg, res, iw, w);
             arg[0] = q;
             arg[1] = dq;
             arg[2] = st->qf;
