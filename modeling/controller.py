@@ -755,18 +755,9 @@ class Controller:
 
         model, opt = self.model, self.options
         chk = parameter_checks(spec, sym["p"])
-        # A and A^+ from q, as the law has them (a bad sample is rare: recomputing them keeps the law lean)
+        # A and the distribution's basis at q, once per sample for the interval, distribute and safe kernels
         A = model.A
         tt = tn.structure_terms(A)
-        T_safe = _safe_tension(A, tt, chk, model.q, T0, sym["T_hold"], opt, model.g if spec.has_gravity else None)
-        tau_raw = A @ T_safe
-        newly = ca.logic_and(ca.logic_not(all_finite(tau_raw)),
-                             ca.logic_not(_bit_set(sym["status_in"], STATUS_INVALID_INPUT)))
-        safe = _port_function(f"{name}_pvfc_safe_raw", itf.SAFE_INPUTS, itf.SAFE_OUTPUTS, sym,
-                              {"T": T_safe, "tau": saturate(tau_raw),
-                               "status": sym["status_in"] + ca.if_else(newly, float(STATUS_INVALID_INPUT), 0.0)})
-
-        # A and the distribution's basis at q, once per sample for the interval and distribute kernels
         plan = self.distribution_plan
         structure = _port_function(f"{name}_pvfc_structure_raw", itf.STRUCTURE_INPUTS, itf.STRUCTURE_OUTPUTS,
                                    {"q": model.q},
@@ -775,6 +766,17 @@ class Controller:
             raise RuntimeError(f"{name}: the structure kernel gives {structure.numel_out(0)} values, "
                                f"modeling.interface.structure_size says {itf.structure_size(spec)}")
         A_s, N_s = _unpack_structure(sym["structure"], A, not plan.by_cables)
+
+        # a bad sample's tension from the structure kernel's A (the bits of model.A at q) and A^+ made from it
+        tt_s = tn.structure_terms(A_s)
+        T_safe = _safe_tension(A_s, tt_s, chk, model.q, T0, sym["T_hold"], opt,
+                               model.g if spec.has_gravity else None)
+        tau_raw = A_s @ T_safe
+        newly = ca.logic_and(ca.logic_not(all_finite(tau_raw)),
+                             ca.logic_not(_bit_set(sym["status_in"], STATUS_INVALID_INPUT)))
+        safe = _port_function(f"{name}_pvfc_safe_raw", itf.SAFE_INPUTS, itf.SAFE_OUTPUTS, sym,
+                              {"T": T_safe, "tau": saturate(tau_raw),
+                               "status": sym["status_in"] + ca.if_else(newly, float(STATUS_INVALID_INPUT), 0.0)})
 
         exact = null_space_interval(A_s, N_s, a, b, T_min, T_max, sym["dist_tol"])
         interval = _port_function(f"{name}_pvfc_interval_raw", itf.INTERVAL_INPUTS, itf.INTERVAL_OUTPUTS, sym,

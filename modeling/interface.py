@@ -71,8 +71,8 @@ def structure_size(spec: RobotSpec) -> int:
 
 
 STRUCTURE = Port("structure", "ns", "", "internal: A at q and the distribution's null-space basis (a platform's), "
-                 "made by the structure kernel before the first interval or distribute kernel of a sample, which "
-                 "read it")
+                 "made by the structure kernel before the first interval, distribute or safe kernel of a sample, "
+                 "which read it")
 
 
 
@@ -204,7 +204,7 @@ MINIMAX_ROWS_OUTPUTS = (
 )
 MINIMAX_END_INPUTS = MINIMAX_INPUTS + (Port("acc", "1", "1", "the lines' crossing, over every cable"),)
 STRUCTURE_IN = Port("structure", "ns", "", "the structure kernel's A and basis at q")
-# A and the distribution's basis at q: once per sample, before the first interval or distribute kernel
+# A and the distribution's basis at q: once per sample, before the first interval, distribute or safe kernel
 STRUCTURE_INPUTS = (Port("q", "nq", "rad", "measured joint angles"),)
 STRUCTURE_OUTPUTS = (STRUCTURE,)
 # gamma's box interval over the whole null space (modeling.distribution.gamma_interval), run where the law asks
@@ -226,6 +226,7 @@ INTERVAL_END_INPUTS = (Port("acc", "2", "1", "gamma's interval intersected over 
 INTERVAL_OUTPUTS = (GAMMA_BOX, Port("need_minimax", "1", "", "1: no gamma >= 0 in gamma_box: compute the minimax "
                                     "gamma (the minimax kernel) before the law runs again"))
 SAFE_INPUTS = (
+    STRUCTURE_IN,
     Port("q", "nq", "rad", "measured joint angles"),
     Port("T_hold", "nt", "N", "last valid tension", state="T_hold"),
     Port("p", "np", "", "packed parameter vector"),

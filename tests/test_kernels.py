@@ -28,7 +28,7 @@ def _as_arrays(out) -> dict[str, np.ndarray]:
 def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
     """The C API's order: params (its p_ok cached in the state); law; the structure (A and the basis at q) and the
     interval, or the minimax, and law again when asked; distribute when asked (the structure made for the interval,
-    or made then); safe on a bad sample; diagnostics (with a structure of their own)."""
+    or made then); safe on a bad sample (the structure likewise); diagnostics (with a structure of their own)."""
     called = ["law"]
     structure = None
     params = kernels["params"](p=kw["p"])
@@ -64,8 +64,12 @@ def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
                                              p=kw["p"], status_in=out["status"][0]))
         out.update(T=d["T"], tau=d["tau"], status=d["status"])
     if int(out["status"][0]) & BAD_SAMPLE_MASK:
+        if structure is None:
+            called.append("structure")
+            structure = kernels["structure"](q=kw["q"])["structure"]
         called.append("safe")
-        safe = _as_arrays(kernels["safe"](q=kw["q"], T_hold=kw["T_hold"], p=kw["p"], status_in=out["status"][0]))
+        safe = _as_arrays(kernels["safe"](structure=structure, q=kw["q"], T_hold=kw["T_hold"], p=kw["p"],
+                                          status_in=out["status"][0]))
         out.update(T=safe["T"], tau=safe["tau"], status=safe["status"])
     box = kernels["interval"](structure=kernels["structure"](q=kw["q"])["structure"], T_a=out["T_a"], T_b=out["T_b"],
                               p=kw["p"])["gamma_box"]
@@ -113,8 +117,9 @@ def test_kernels_compose_to_the_one_piece_step(robot, specs, controllers):
     assert worst <= 1e-12, worst
     # every path through the kernels was taken, and the minimax one clipped
     # (a gamma clamped into the null space's interval but outside the line's always leaves the box: distribute)
-    # (the structure, A and the basis at q, is made once: for the interval kernel, or for distribute without it)
-    assert {("law",), ("law", "safe"), ("law", "minimax", "law"), ("law", "structure", "distribute"),
+    # (the structure, A and the basis at q, is made once: for the interval kernel, or for distribute or safe without
+    # it)
+    assert {("law",), ("law", "structure", "safe"), ("law", "minimax", "law"), ("law", "structure", "distribute"),
             ("law", "structure", "interval", "law", "distribute"),
             ("law", "structure", "interval", "minimax", "law")} <= paths, paths
     assert any(s & STATUS_TENSION_CLIPPED for s in statuses)

@@ -247,7 +247,8 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     casadi_real *res[SEED_STEP_RES];
     int i, have_structure = 0;
     if (!st || !par || !q || !dq || !out) return SEED_STATUS_INVALID_INPUT;
-    /* A and the basis, made where the interval or the distribution first needs them (st is only their room) */
+    /* A and the basis, made where the interval, the distribution or the safe tension first needs them (st is only
+     * their room) */
     structure = st->structure;
     /* the parameters' checks run again only where a parameter changed */
     if (seed_repack(par, st->p_seen)) seed_check_params(st, iw, w);
@@ -324,6 +325,7 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
         /* the line's tension leaves the box, a tension inside delivers the wrench: search the null space (A and
          * the basis as the interval kernel had them, or made now) */
         if (!have_structure) seed_structure(q, structure, iw, w);
+        have_structure = 1;
         status_law = status;
         arg[0] = structure;
         arg[1] = out->T_a;
@@ -338,12 +340,15 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
         seed_pvfc_distribute_raw(arg, res, iw, w, 0);
     }
     if (((unsigned int)status & SEED_STATUS_BAD_SAMPLE) != 0u) {
-        /* a bad sample: the safe tension */
+        /* a bad sample: the safe tension, from A as the structure kernel makes it (at a q that is not finite too:
+         * the safe kernel then holds a tension) */
+        if (!have_structure) seed_structure(q, structure, iw, w);
         status_law = status;
-        arg[0] = q;
-        arg[1] = st->T_hold;
-        arg[2] = p;
-        arg[3] = &status_law;
+        arg[0] = structure;
+        arg[1] = q;
+        arg[2] = st->T_hold;
+        arg[3] = p;
+        arg[4] = &status_law;
         res[0] = out->T;
         res[1] = out->tau;
         res[2] = &status;
