@@ -254,7 +254,7 @@ def c_interface(name: str) -> dict[str, list]:
     distribute_res = ["&status" if p.flags else ref("out->", p.name, p) for p in itf.DISTRIBUTE_OUTPUTS]
     # the line's interval goes to gamma_box, or to a scratch pair after the interval kernel (the step's line_box)
     minimax_res = [{"gamma_mm": "&gamma_mm", "gamma_box": "line_box"}[p.name] for p in itf.MINIMAX_OUTPUTS]
-    init_args = [direct[p.name] for p in itf.INIT_INPUTS]
+    init_args = [ref("st->", p.state, p) if p.state else direct[p.name] for p in itf.INIT_KERNEL_INPUTS]
     init_res = ["&status" if p.flags else ref("st->", p.state, p) if p.state else f"&{p.name}"
                 for p in itf.INIT_OUTPUTS]
     return dict(state_members=[_member(name, p) for p in itf.STATE],
@@ -289,7 +289,7 @@ def _work_size(header: str, function: str) -> int:
 def render_controller(spec: RobotSpec, controller: Controller | None = None) -> dict[str, str]:
     controller = controller or Controller(spec)
     name = spec.name
-    k, init = controller.kernels, controller.init
+    k, init = controller.kernels, controller.init_kernel
     model_fns = controller.model.functions()
     loop = interval_loop(spec)
     # a platform's interval: three kernels, the support's run in a loop, instead of one with every support's code

@@ -870,9 +870,18 @@ class Controller:
 
     @cached_property
     def init(self) -> ca.Function:
+        return self._init(cached_checks=False)
+
+    @cached_property
+    def init_kernel(self) -> ca.Function:
+        """The C API's init: init with the parameter checks read from the state's p_ok (check_params has just made
+        them) instead of made again; the same values wherever p_ok is the params kernel's for p."""
+        return self._init(cached_checks=True)
+
+    def _init(self, cached_checks: bool) -> ca.Function:
         spec, model = self.spec, self.model
         k, n = spec.nf, spec.nt
-        sym = self._symbols(itf.INIT_INPUTS)
+        sym = self._symbols(itf.INIT_KERNEL_INPUTS if cached_checks else itf.INIT_INPUTS)
         q, dq, p = sym["q"], sym["dq"], sym["p"]
         par = unpack_parameters(spec, p)
         chk = parameter_checks(spec, p)
@@ -881,7 +890,8 @@ class Controller:
         enough = slack > 0
         speed = ca.sqrt(ca.fmax(slack, 0.0) * 2.0 / (par["m_f"] * k))
         # an overflowing speed or energy is an invalid input too, never a non-finite state
-        valid = _all([all_finite(ca.vertcat(q, dq)), chk.ok, all_finite(ca.vertcat(speed, ke))])
+        params_ok = sym["p_ok"][0] > 0.5 if cached_checks else chk.ok
+        valid = _all([all_finite(ca.vertcat(q, dq)), params_ok, all_finite(ca.vertcat(speed, ke))])
         qf = ca.if_else(ca.logic_and(valid, enough), speed * ca.DM.ones(k), ca.DM.zeros(k))
         E_fly = flywheel_energy(par, qf)
         status = (ca.if_else(valid, 0.0, float(STATUS_INVALID_INPUT))
@@ -893,7 +903,8 @@ class Controller:
             "T_hold": (chk.lo + chk.hi) / 2.0, "ready": ca.if_else(valid, 1.0, 0.0),
             "status": status, "E_aug": ca.if_else(valid, saturate(ke + E_fly), 0.0),
         }
-        return _port_function(f"{spec.name}_pvfc_init_raw", itf.INIT_INPUTS, itf.INIT_OUTPUTS, sym, values)
+        inputs = itf.INIT_KERNEL_INPUTS if cached_checks else itf.INIT_INPUTS
+        return _port_function(f"{spec.name}_pvfc_init_raw", inputs, itf.INIT_OUTPUTS, sym, values)
 
     @cached_property
     def field_function(self) -> ca.Function:

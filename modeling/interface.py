@@ -274,6 +274,9 @@ INIT_INPUTS = (
     Port("p", "np", "", "packed parameter vector"),
 )
 
+# the C API's init kernel: check_params has just cached the parameter checks in the state
+INIT_KERNEL_INPUTS = INIT_INPUTS + (P_OK,)
+
 INIT_OUTPUTS = (
     Port("qf", "nf", "rad/s", "flywheel velocity", state="qf"),
     Port("Ef", "1", "J", "flywheel energy", state="Ef"),

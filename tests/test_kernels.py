@@ -223,6 +223,32 @@ def test_the_interval_loop_is_the_interval_kernel(robot, specs, controllers):
 
 
 @pytest.mark.parametrize("robot", ALL_ROBOTS)
+def test_the_init_kernel_reads_the_cached_checks(robot, specs, controllers):
+    """The C API's init kernel takes the parameter checks from the state's p_ok (the params kernel's, made by
+    check_params just before) instead of making them again: with that p_ok it gives init's outputs bit for bit,
+    on random states and parameters, a third of them with one parameter out of its range or NaN."""
+    from pvfc.modeling.variables import parameter_variables
+
+    spec, ctl = specs[robot], controllers[robot]
+    sl = parameter_slices(spec)
+    names = [v.name for v in parameter_variables(spec)]
+    rng = np.random.default_rng(8)
+    refused = 0
+    for q, dq, _qf, p in random_states(spec, rng, 150, speed=0.3):
+        if rng.uniform() < 0.35:
+            p = p.copy()
+            p[sl[names[rng.integers(len(names))]].start] = rng.choice([np.nan, -1e9, 1e9])
+        p_ok = np.array(ctl.kernels["params"](p=p)["p_ok"]).ravel()
+        ref = _as_arrays(ctl.init(q=q, dq=dq, p=p))
+        got = _as_arrays(ctl.init_kernel(q=q, dq=dq, p=p, p_ok=p_ok))
+        assert set(got) == set(ref)
+        for key in ref:
+            assert np.array_equal(got[key], ref[key], equal_nan=True), (key, got[key], ref[key])
+        refused += ref["status"][0] != 0
+    assert refused > 10, refused
+
+
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_the_minimax_loop_is_the_minimax_kernel(robot, specs, controllers):
     """The C API's minimax gamma: the rows kernel, the row kernel once per cable (in the cables' order, as the C
     loop runs it) and the end kernel give the minimax kernel's gamma_mm and gamma_box bit for bit, on random lines

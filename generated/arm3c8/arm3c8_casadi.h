@@ -214,7 +214,7 @@ const casadi_int* arm3c8_pvfc_init_raw_sparsity_in(casadi_int i);
 const casadi_int* arm3c8_pvfc_init_raw_sparsity_out(casadi_int i);
 int arm3c8_pvfc_init_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int arm3c8_pvfc_init_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define arm3c8_pvfc_init_raw_SZ_ARG 3
+#define arm3c8_pvfc_init_raw_SZ_ARG 4
 #define arm3c8_pvfc_init_raw_SZ_RES 9
 #define arm3c8_pvfc_init_raw_SZ_IW 0
 #define arm3c8_pvfc_init_raw_SZ_W 0

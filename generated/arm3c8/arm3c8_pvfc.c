@@ -156,6 +156,7 @@ unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
     arg[0] = q;
     arg[1] = dq;
     arg[2] = p;
+    arg[3] = st->p_ok;
     res[0] = st->qf;
     res[1] = &st->Ef;
     res[2] = st->l_prev;

@@ -214,7 +214,7 @@ const casadi_int* seed_pvfc_init_raw_sparsity_in(casadi_int i);
 const casadi_int* seed_pvfc_init_raw_sparsity_out(casadi_int i);
 int seed_pvfc_init_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int seed_pvfc_init_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define seed_pvfc_init_raw_SZ_ARG 3
+#define seed_pvfc_init_raw_SZ_ARG 4
 #define seed_pvfc_init_raw_SZ_RES 9
 #define seed_pvfc_init_raw_SZ_IW 0
 #define seed_pvfc_init_raw_SZ_W 0

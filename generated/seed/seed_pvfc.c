@@ -152,6 +152,7 @@ unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
     arg[0] = q;
     arg[1] = dq;
     arg[2] = p;
+    arg[3] = st->p_ok;
     res[0] = st->qf;
     res[1] = &st->Ef;
     res[2] = st->l_prev;
