@@ -280,10 +280,13 @@ def _support_table(n: int, r: int) -> list[tuple[int, ...]]:
 def _work_size(header: str, function: str) -> int:
     """The work entries (real and integer) a generated kernel asks of its caller, as its header says (CasADi's
     C code keeps its temporaries in locals: Function.sz_w counts the numeric evaluator's instead)."""
-    sizes = [re.search(rf"#define {function}_SZ_{kind} (\d+)", header) for kind in ("W", "IW")]
-    if not all(sizes):
-        raise RuntimeError(f"the generated header declares no work sizes for {function}")
-    return sum(int(m.group(1)) for m in sizes)
+    total = 0
+    for kind in ("W", "IW"):
+        m = re.search(rf"#define {function}_SZ_{kind} (\d+)", header)
+        if m is None:
+            raise RuntimeError(f"the generated header declares no {kind} work size for {function}")
+        total += int(m.group(1))
+    return total
 
 
 def render_controller(spec: RobotSpec, controller: Controller | None = None) -> dict[str, str]:
