@@ -742,16 +742,20 @@ class Controller:
                                  {"gamma_mm": tn.minimax_gamma(a, b, T0, half, par["gamma_nominal"]),
                                   "gamma_box": ca.vertcat(line.lo, line.hi)})
         # the same in three kernels, the C API running the middle one over the cables
+        # (the middle one also intersects the line's interval, cable by cable)
         own, v_mm, s_mm, any_active = tn.minimax_lines(a, b, T0, half)
-        acc_mm = ca.SX.sym("acc")
+        acc_mm = ca.SX.sym("acc", 3)
         loop = {"minimax_rows": _port_function(f"{name}_pvfc_minimax_rows_raw", itf.MINIMAX_INPUTS,
                                                itf.MINIMAX_ROWS_OUTPUTS, sym,
-                                               {"own": ca.vec(own), "v": v_mm, "s": s_mm}),
-                "minimax_row": tn.minimax_row(spec.nt, f"{name}_pvfc_minimax_row_raw"),
+                                               {"own": ca.vec(tn.cable_rows(own, a, b, T_min, T_max)), "v": v_mm,
+                                                "s": s_mm}),
+                "minimax_row": tn.minimax_cable(spec.nt, f"{name}_pvfc_minimax_row_raw"),
                 "minimax_end": _port_function(f"{name}_pvfc_minimax_end_raw", itf.MINIMAX_END_INPUTS,
                                               itf.MINIMAX_OUTPUTS, {**sym, "acc": acc_mm},
-                                              {"gamma_mm": tn.minimax_end(acc_mm, any_active, par["gamma_nominal"]),
-                                               "gamma_box": ca.vertcat(line.lo, line.hi)})}
+                                              {"gamma_mm": tn.minimax_end(acc_mm[0], any_active,
+                                                                          par["gamma_nominal"]),
+                                               "gamma_box": ca.vertcat(tn.clamp_big(acc_mm[1]),
+                                                                       tn.clamp_big(acc_mm[2]))})}
 
         model, opt = self.model, self.options
         chk = parameter_checks(spec, sym["p"])

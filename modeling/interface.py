@@ -19,9 +19,9 @@ from .variables import Variable, parameter_size, status_description
 @dataclass(frozen=True)
 class Port:
     name: str
-    size: str            # "nq", "nt", "nf", "np", "ns" (structure_size), "nr" (3 nt), "nm" (C(nt, nt - nq)), "nd"
-    #                      (C(nt, nt - nq - 1)), "npre" (the law's parameter-only values:
-    #                      controller.parameter_terms_size) or a count such as "2"
+    size: str            # "nq", "nt", "nf", "np", "ns" (structure_size), "nr" (3 nt), "nc" (7 nt),
+    #                      "nm" (C(nt, nt - nq)), "nd" (C(nt, nt - nq - 1)), "npre" (the law's parameter-only
+    #                      values: controller.parameter_terms_size) or a count such as "2"
     unit: str
     description: str
     state: str = ""      # the state member this port reads (inputs) or writes (outputs), if any
@@ -43,6 +43,8 @@ class Port:
                                f"pvfc.modeling.controller is imported")
         if self.size == "nr":
             return spec.nt * 3
+        if self.size == "nc":
+            return spec.nt * 7
         if self.size == "nm":
             return math.comb(spec.nt, spec.nt - spec.nq)
         if self.size == "nd":
@@ -198,11 +200,13 @@ MINIMAX_OUTPUTS = (Port("gamma_mm", "1", "1", "the gamma >= 0 minimising the lar
                         "the paper's line; after the interval kernel, the null space's interval stands)"))
 # The minimax gamma in three kernels, the C API running the middle one (tension.minimax_row) over the cables
 MINIMAX_ROWS_OUTPUTS = (
-    Port("own", "nr", "", "per cable (contiguous): u_i, |T_b_i|, 1 where T_b_i != 0 (the minimax lines)"),
+    Port("own", "nc", "", "per cable (contiguous): u_i, |T_b_i|, 1 where T_b_i != 0 (the minimax lines), T_a_i, "
+         "T_b_i, T_min_i, T_max_i (the line's interval)"),
     Port("v", "nt", "N", "the falling lines' offsets"),
     Port("s", "nt", "N", "|T_b|, the lines' slopes"),
 )
-MINIMAX_END_INPUTS = MINIMAX_INPUTS + (Port("acc", "1", "1", "the lines' crossing, over every cable"),)
+MINIMAX_END_INPUTS = MINIMAX_INPUTS + (Port("acc", "3", "1", "over every cable: the lines' crossing, the line's "
+                                                 "interval [lo, hi] before its clamp"),)
 STRUCTURE_IN = Port("structure", "ns", "", "the structure kernel's A and basis at q")
 # A and the distribution's basis at q: once per sample, before the first interval, distribute or safe kernel
 STRUCTURE_INPUTS = (Port("q", "nq", "rad", "measured joint angles"),)

@@ -19,6 +19,9 @@ def _clamp_big(x: ca.SX) -> ca.SX:
     return ca.fmin(ca.fmax(x, -BIG), BIG)
 
 
+clamp_big = _clamp_big  # an interval's end as box_interval clamps it, for the kernels that finish one
+
+
 @dataclass(frozen=True)
 class Interval:
     lo: ca.SX
@@ -203,23 +206,30 @@ def ball_interval(a: ca.SX, b: ca.SX, T0: ca.SX, r: ca.SX) -> Interval:
     return quadratic.select(ok, degenerate)
 
 
+def _cable_interval(a_i: ca.SX, b_i: ca.SX, T_min_i: ca.SX, T_max_i: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """The gammas with T_min,i <= a_i + gamma b_i <= T_max,i: all or nothing where b_i = 0."""
+    nz = ca.fabs(b_i) > _TINY
+    bs = ca.if_else(nz, b_i, 1.0)
+    u, v = (T_min_i - a_i) / bs, (T_max_i - a_i) / bs
+    inside = ca.logic_and(a_i >= T_min_i, a_i <= T_max_i)
+    lo_i = ca.if_else(nz, ca.fmin(u, v), ca.if_else(inside, -BIG, BIG))
+    hi_i = ca.if_else(nz, ca.fmax(u, v), ca.if_else(inside, BIG, -BIG))
+    return lo_i, hi_i
+
+
 def box_interval(a: ca.SX, b: ca.SX, T_min: ca.SX, T_max: ca.SX) -> Interval:
     """Intersection of the per-cable intervals of T_min,i <= a_i + gamma b_i <= T_max,i."""
     lo, hi = ca.SX(-BIG), ca.SX(BIG)
     for i in range(a.shape[0]):
-        bi = b[i]
-        nz = ca.fabs(bi) > _TINY
-        bs = ca.if_else(nz, bi, 1.0)
-        u, v = (T_min[i] - a[i]) / bs, (T_max[i] - a[i]) / bs
-        inside = ca.logic_and(a[i] >= T_min[i], a[i] <= T_max[i])
-        lo_i = ca.if_else(nz, ca.fmin(u, v), ca.if_else(inside, -BIG, BIG))
-        hi_i = ca.if_else(nz, ca.fmax(u, v), ca.if_else(inside, BIG, -BIG))
+        lo_i, hi_i = _cable_interval(a[i], b[i], T_min[i], T_max[i])
         lo, hi = ca.fmax(lo, lo_i), ca.fmin(hi, hi_i)
     return Interval(_clamp_big(lo), _clamp_big(hi))
 
 
-# A cable's entries of minimax_lines' `own`: u_i, s_i = |b_i|, active_i
+# A cable's entries of minimax_lines' `own`: u_i, s_i = |b_i|, active_i (minimax_row's), then a_i, b_i, T_min_i,
+# T_max_i (the line's interval, minimax_cable's)
 MINIMAX_OWN = 3
+CABLE_OWN = 7
 
 
 def minimax_lines(a: ca.SX, b: ca.SX, T0: ca.SX, half: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
@@ -253,6 +263,23 @@ def minimax_row(n: int, name: str = "minimax_row") -> ca.Function:
         worst_j = ca.fmax(worst_j, (v[j] - own[0]) / ca.fmax(own[1] + s[j], _TINY))
     return ca.Function(name, [own, v, s, acc], [ca.fmin(acc, ca.if_else(own[2], worst_j, BIG))],
                        ["own", "v", "s", "acc"], ["acc_next"])
+
+
+def minimax_cable(n: int, name: str = "minimax_cable") -> ca.Function:
+    """One cable's part of the minimax kernel: (cable i's [u_i, s_i, active_i, a_i, b_i, T_min_i, T_max_i], every
+    v_j and s_j, [crossing, lo, hi] so far) -> minimax_row's crossing and the line's box interval [lo, hi] (as
+    box_interval intersects it, before its clamp) with cable i's. The C API runs it over the cables, so the flash
+    holds one cable's code of both."""
+    own, v, s, acc = ca.SX.sym("own", CABLE_OWN), ca.SX.sym("v", n), ca.SX.sym("s", n), ca.SX.sym("acc", 3)
+    crossing = minimax_row(n)(own[:MINIMAX_OWN], v, s, acc[0])
+    lo_i, hi_i = _cable_interval(own[3], own[4], own[5], own[6])
+    return ca.Function(name, [own, v, s, acc], [ca.vertcat(crossing, ca.fmax(acc[1], lo_i), ca.fmin(acc[2], hi_i))],
+                       ["own", "v", "s", "acc"], ["acc_next"])
+
+
+def cable_rows(own: ca.SX, a: ca.SX, b: ca.SX, T_min: ca.SX, T_max: ca.SX) -> ca.SX:
+    """minimax_cable's rows: minimax_lines' own with each cable's a_i, b_i, T_min_i, T_max_i below its column."""
+    return ca.vertcat(own, a.T, b.T, T_min.T, T_max.T)
 
 
 def minimax_end(gamma_x: ca.SX, any_active: ca.SX, fallback: ca.SX) -> ca.SX:

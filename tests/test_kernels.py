@@ -251,26 +251,33 @@ def test_the_init_kernel_reads_the_cached_checks(robot, specs, controllers):
 @pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_the_minimax_loop_is_the_minimax_kernel(robot, specs, controllers):
     """The C API's minimax gamma: the rows kernel, the row kernel once per cable (in the cables' order, as the C
-    loop runs it) and the end kernel give the minimax kernel's gamma_mm and gamma_box bit for bit, on random lines
-    of tensions with exact zeros in T_b (inactive cables) and all-zero ones (the gamma_nominal fallback)."""
+    loop runs it: the crossing and the line's interval) and the end kernel give the minimax kernel's gamma_mm and
+    gamma_box bit for bit, on random lines of tensions with exact zeros in T_b (inactive cables), all-zero ones (the
+    gamma_nominal fallback) and narrow boxes (empty line intervals)."""
     spec, ctl = specs[robot], controllers[robot]
     k = ctl.kernels
+    sl = parameter_slices(spec)
     rng = np.random.default_rng(7)
-    fallbacks = 0
+    fallbacks = empty = 0
     for i, (_q, _dq, _qf, p) in enumerate(random_states(spec, rng, 200)):
-        T_a = rng.uniform(-50.0, 150.0, spec.nt)
+        if rng.uniform() < 0.3:
+            p = p.copy()
+            p[sl["T_max"]] = p[sl["T_min"]] + rng.uniform(0.01, 0.5) * (p[sl["T_max"]] - p[sl["T_min"]])
+        # half the lines through the box's middle (a line interval holding 0), half anywhere (mostly empty ones)
+        T_a = (p[sl["T_min"]] + p[sl["T_max"]]) / 2 if i % 2 else rng.uniform(-50.0, 150.0, spec.nt)
         T_b = rng.normal(0.0, 5.0, spec.nt) * (rng.uniform(size=spec.nt) > 0.2) * (i % 40 != 0)
         ref = k["minimax"](T_a=T_a, T_b=T_b, p=p)
         lines = k["minimax_rows"](T_a=T_a, T_b=T_b, p=p)
         own = np.array(lines["own"]).ravel()
-        acc = 1e30
+        acc = np.array([1e30, -1e30, 1e30])
         for c in range(spec.nt):
-            acc = float(k["minimax_row"](own[3 * c:3 * c + 3], lines["v"], lines["s"], acc))
+            acc = np.array(k["minimax_row"](own[7 * c:7 * c + 7], lines["v"], lines["s"], acc)).ravel()
         got = k["minimax_end"](T_a=T_a, T_b=T_b, p=p, acc=acc)
         for name in ("gamma_mm", "gamma_box"):
             assert np.array_equal(np.array(got[name]), np.array(ref[name])), (name, got[name], ref[name])
         fallbacks += not np.any(T_b)
-    assert fallbacks == 5
+        empty += float(np.array(ref["gamma_box"])[0, 0]) > float(np.array(ref["gamma_box"])[1, 0])
+    assert fallbacks == 5 and 0 < empty < 200, (fallbacks, empty)
 
 
 @pytest.mark.parametrize("robot", ALL_ROBOTS)

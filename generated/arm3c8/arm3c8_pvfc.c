@@ -202,16 +202,16 @@ static casadi_real arm3c8_gamma_box(const casadi_real p[ARM3C8_NP], const casadi
     return need;
 }
 
-/* The minimax kernels: the cables' lines, the crossing one cable after the other (the same code for each), the
- * minimax gamma and the line's interval, for the inputs and outputs the step set in mm_arg and mm_res (the
- * minimax kernel's ports); out of line (GCC and Clang: noinline) so that its arrays are not on the stack of the
- * step's path through the law. */
+/* The minimax kernels: the cables' lines, the crossing and the line's interval one cable after the other (the same
+ * code for each), the minimax gamma and the line's interval, for the inputs and outputs the step set in mm_arg and
+ * mm_res (the minimax kernel's ports); out of line (GCC and Clang: noinline) so that its arrays are not on the
+ * stack of the step's path through the law. */
 #if defined(__GNUC__)
 __attribute__((noinline))
 #endif
 static void arm3c8_minimax(const casadi_real *const *mm_arg, casadi_real *const *mm_res, casadi_int *iw,
                                casadi_real *w) {
-    casadi_real own[ARM3C8_NT * 3], v[ARM3C8_NT], s[ARM3C8_NT], acc[2];
+    casadi_real own[ARM3C8_NT * 7], v[ARM3C8_NT], s[ARM3C8_NT], acc[2][3];
     const casadi_real *arg[ARM3C8_MINIMAX_SZ_ARG];
     casadi_real *res[ARM3C8_MINIMAX_SZ_RES];
     int i, cur = 0;
@@ -220,18 +220,20 @@ static void arm3c8_minimax(const casadi_real *const *mm_arg, casadi_real *const 
     res[1] = v;
     res[2] = s;
     arm3c8_pvfc_minimax_rows_raw(arg, res, iw, w, 0);
-    acc[0] = ARM3C8_REAL(1e+30);
+    acc[0][0] = ARM3C8_REAL(1e+30);
+    acc[0][1] = -ARM3C8_REAL(1e+30);
+    acc[0][2] = ARM3C8_REAL(1e+30);
     arg[1] = v;
     arg[2] = s;
     for (i = 0; i < ARM3C8_NT; ++i) {
-        arg[0] = own + 3 * i;
-        arg[3] = &acc[cur];
-        res[0] = &acc[1 - cur];  /* not in place: a kernel may write an output before it reads every input */
+        arg[0] = own + 7 * i;
+        arg[3] = acc[cur];
+        res[0] = acc[1 - cur];  /* not in place: a kernel may write an output before it reads every input */
         arm3c8_pvfc_minimax_row_raw(arg, res, iw, w, 0);
         cur = 1 - cur;
     }
     for (i = 0; i < 3; ++i) arg[i] = mm_arg[i];
-    arg[3] = &acc[cur];
+    arg[3] = acc[cur];
     for (i = 0; i < 2; ++i) res[i] = mm_res[i];
     arm3c8_pvfc_minimax_end_raw(arg, res, iw, w, 0);
 }

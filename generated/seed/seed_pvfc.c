@@ -198,16 +198,16 @@ static casadi_real seed_gamma_box(const casadi_real p[SEED_NP], const casadi_rea
     return need;
 }
 
-/* The minimax kernels: the cables' lines, the crossing one cable after the other (the same code for each), the
- * minimax gamma and the line's interval, for the inputs and outputs the step set in mm_arg and mm_res (the
- * minimax kernel's ports); out of line (GCC and Clang: noinline) so that its arrays are not on the stack of the
- * step's path through the law. */
+/* The minimax kernels: the cables' lines, the crossing and the line's interval one cable after the other (the same
+ * code for each), the minimax gamma and the line's interval, for the inputs and outputs the step set in mm_arg and
+ * mm_res (the minimax kernel's ports); out of line (GCC and Clang: noinline) so that its arrays are not on the
+ * stack of the step's path through the law. */
 #if defined(__GNUC__)
 __attribute__((noinline))
 #endif
 static void seed_minimax(const casadi_real *const *mm_arg, casadi_real *const *mm_res, casadi_int *iw,
                                casadi_real *w) {
-    casadi_real own[SEED_NT * 3], v[SEED_NT], s[SEED_NT], acc[2];
+    casadi_real own[SEED_NT * 7], v[SEED_NT], s[SEED_NT], acc[2][3];
     const casadi_real *arg[SEED_MINIMAX_SZ_ARG];
     casadi_real *res[SEED_MINIMAX_SZ_RES];
     int i, cur = 0;
@@ -216,18 +216,20 @@ static void seed_minimax(const casadi_real *const *mm_arg, casadi_real *const *m
     res[1] = v;
     res[2] = s;
     seed_pvfc_minimax_rows_raw(arg, res, iw, w, 0);
-    acc[0] = SEED_REAL(1e+30);
+    acc[0][0] = SEED_REAL(1e+30);
+    acc[0][1] = -SEED_REAL(1e+30);
+    acc[0][2] = SEED_REAL(1e+30);
     arg[1] = v;
     arg[2] = s;
     for (i = 0; i < SEED_NT; ++i) {
-        arg[0] = own + 3 * i;
-        arg[3] = &acc[cur];
-        res[0] = &acc[1 - cur];  /* not in place: a kernel may write an output before it reads every input */
+        arg[0] = own + 7 * i;
+        arg[3] = acc[cur];
+        res[0] = acc[1 - cur];  /* not in place: a kernel may write an output before it reads every input */
         seed_pvfc_minimax_row_raw(arg, res, iw, w, 0);
         cur = 1 - cur;
     }
     for (i = 0; i < 3; ++i) arg[i] = mm_arg[i];
-    arg[3] = &acc[cur];
+    arg[3] = acc[cur];
     for (i = 0; i < 2; ++i) res[i] = mm_res[i];
     seed_pvfc_minimax_end_raw(arg, res, iw, w, 0);
 }
