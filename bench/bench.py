@@ -103,11 +103,17 @@ def kernel_instructions(spec: RobotSpec) -> dict:
     ctl = Controller(spec)
     k = ctl.kernels
     out = {name: f.n_instructions() for name, f in k.items()}
-    if "interval_support" in k:
-        # a platform's interval runs in a loop: what one interval executes, the support's code once per support
-        out["interval_unrolled"] = out["interval"]
-        out["interval"] = (out["interval_rows"] + len(dist.supports(spec.nt, spec.nt - spec.nq))
-                           * out["interval_support"] + out["interval_end"])
+    r = spec.nt - spec.nq
+    # what a call executes where the C runs a kernel as three, the middle one in a loop: the interval (a
+    # platform's, once per support), the distribution (a platform's first coordinate, once per support), the
+    # minimax gamma (once per cable); "<kernel>_unrolled" keeps the one-piece kernel's count
+    loops = {"interval": ("interval_support", len(dist.supports(spec.nt, r))),
+             "distribute": ("distribute_support", len(dist.supports(spec.nt, r - 1)) if r >= 1 else 0),
+             "minimax": ("minimax_row", spec.nt)}
+    for kernel, (middle, runs) in loops.items():
+        if middle in k:
+            out[f"{kernel}_unrolled"] = out[kernel]
+            out[kernel] = out[f"{kernel}_rows"] + runs * out[middle] + out[f"{kernel}_end"]
     out["one_piece_step"] = ctl.step.n_instructions()
     return out
 
@@ -413,7 +419,8 @@ def format_table(r: dict) -> str:
     if k:
         rows.append(("CasADi instructions, law kernel", _fmt(k["law"], "", 0),
                      f"every sample; interval {k['interval']}, minimax {k['minimax']}, distribute "
-                     f"{k['distribute']}, safe {k['safe']} when needed; one piece {k['one_piece_step']}"))
+                     f"{k['distribute']}, safe {k['safe']} when needed (as executed, loops counted per run); "
+                     f"one piece {k['one_piece_step']}"))
     for key, label in (("master", "RTF, pvfc verify (FMU ctl, C plant)"),
                        ("master_c", "RTF, verify master (C ctl, C plant)"),
                        ("own_loop", "RTF, ctypes C + CasADi RK4 loop")):
