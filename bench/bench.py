@@ -105,10 +105,11 @@ def kernel_instructions(spec: RobotSpec) -> dict:
     out = {name: f.n_instructions() for name, f in k.items()}
     r = spec.nt - spec.nq
     # what a call executes where the C runs a kernel as three, the middle one in a loop: the interval (a
-    # platform's, once per support), the distribution (a platform's first coordinate, once per support), the
+    # platform's, over its supports), the distribution (a platform's first coordinate, over its supports), the
     # minimax gamma (once per cable); "<kernel>_unrolled" keeps the one-piece kernel's count
-    loops = {"interval": ("interval_support", len(dist.supports(spec.nt, r))),
-             "distribute": ("distribute_support", len(dist.supports(spec.nt, r - 1)) if r >= 1 else 0),
+    # (the interval's and the distribution's support kernels take two supports a call)
+    loops = {"interval": ("interval_support", (len(dist.supports(spec.nt, r)) + 1) // 2),
+             "distribute": ("distribute_support", (len(dist.supports(spec.nt, r - 1)) + 1) // 2 if r >= 1 else 0),
              "minimax": ("minimax_row", spec.nt)}
     for kernel, (middle, runs) in loops.items():
         if middle in k:
@@ -204,20 +205,26 @@ def callgrind_instructions(harness: Path, states: Path, h: float, n1: int = 1000
 PATH_RUNS = {"clipped": ("clipped", "0.02"), "distributed": ("clipped", "0.3"), "bad": ("bad",)}
 
 
+_CLONE_SUFFIX = re.compile(r"(\.(constprop|isra|part|cold)\.\d+)+$")
+
+
 def longest_path(name: str, runs: dict[str, dict]) -> dict:
     """The step's longest path, for a worst-case budget, as the sum of what its parts cost per call in the runs
     (each kernel's code is straight-line, so its cost per call is fixed up to libm): the step's own code and the
     parameters' compare, the law twice, the structure and the interval kernel, then the minimax gamma and the safe
     tension of a sample the law refuses after all, or the distribution (a distributed sample is a good one). A part
     run as three kernels in a loop (the minimax gamma; a platform's interval and distribution) costs what the API's
-    helper that runs them does, loop included, or where the compiler folded the helper into the step, its kernels'
-    calls per call of the first. Parts no run called are named in "missing" and left out."""
+    helper that runs them does, loop included (under its name or as a GCC clone of it, name.constprop.0), or where
+    the compiler folded the helper into the step, its kernels' calls per call of the first. Parts no run called are
+    named in "missing" and left out."""
     per_call: dict[str, float] = {}
     own: list[float] = []
     loops = {kernel: [f"{name}_pvfc_{kernel}_{part}_raw" for part in ("rows", middle, "end")]
              for kernel, middle in (("interval", "support"), ("distribute", "support"), ("minimax", "row"))}
     for r in runs.values():
         for fn, x in (r.get("callgrind_per_call") or {}).items():
+            # GCC's specialised copies (seed_minimax.constprop.0: the step passes no work arrays) are the helper
+            fn = _CLONE_SUFFIX.sub("", fn)
             per_call[fn] = max(per_call.get(fn, 0.0), x)
         calls = r.get("callgrind_calls") or {}
         steps = calls.get(f"{name}_pvfc_step", 0)

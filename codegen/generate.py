@@ -18,7 +18,7 @@ import jinja2
 from pvfc import __version__
 from pvfc.modeling import interface as itf
 from pvfc.modeling.controller import Controller, distribute_loop, interval_loop
-from pvfc.modeling.distribution import support_minors, supports
+from pvfc.modeling.distribution import in_pairs, support_minors, supports
 from pvfc.modeling.spec import RobotSpec
 from pvfc.modeling.variables import (
     BAD_SAMPLE_MASK,
@@ -327,11 +327,11 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         interval=k["interval"].name(), safe=k["safe"].name(), interval_loop=loop,
         interval_rows=k["interval_rows"].name() if loop else "", interval_support=k["interval_support"].name() if loop
         else "", interval_end=k["interval_end"].name() if loop else "", support_size=r + 1,
-        supports=_support_table(spec.nt, r) if loop else [], n_minors=math.comb(spec.nt, r),
+        supports=in_pairs(_support_table(spec.nt, r)) if loop else [], n_minors=math.comb(spec.nt, r),
         distribute_loop=dloop, distribute_rows=k["distribute_rows"].name() if dloop else "",
         distribute_support=k["distribute_support"].name() if dloop else "",
         distribute_end=k["distribute_end"].name() if dloop else "", first_size=r,
-        first_supports=_support_table(spec.nt, r - 1) if dloop else [],
+        first_supports=in_pairs(_support_table(spec.nt, r - 1)) if dloop else [],
         n_first_minors=math.comb(spec.nt, r - 1) if dloop else 0,
         index_type="unsigned char" if 3 * spec.nt <= 256 and math.comb(spec.nt, r) <= 256
         and math.comb(spec.nt, r - 1) <= 256 else "unsigned short",

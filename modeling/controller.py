@@ -612,7 +612,7 @@ class Controller:
             box = tn.Interval(sym["gamma_box"][0], sym["gamma_box"][1])
         else:
             paper, ball, line = _gamma_intervals(tt.a, tt.b, T0, T_min, T_max)
-            # the basis the structure kernel gives the interval and distribute kernels
+            # the basis the structure kernel gives the interval and distribute kernels (the safe kernel reads its A)
             basis = distribution_basis(A, tt, self.distribution_plan)
             box = mode_box(par, null_space_interval(A, basis, tt.a, tt.b, T_min, T_max, sym["dist_tol"]), line)
 
@@ -799,7 +799,9 @@ class Controller:
                                                    itf.INTERVAL_ROWS_OUTPUTS, sym,
                                                    {"rows": ca.vec(R), "minors": minors, "floor": floor},
                                                    defaults=True)
-            loop["interval_support"] = dist.support_step(spec.nt - spec.nq, f"{name}_pvfc_interval_support_raw")
+            r = spec.nt - spec.nq
+            loop["interval_support"] = dist.two_supports(dist.support_step(r), 2 * (r + 1),
+                                                         f"{name}_pvfc_interval_support_raw")
             acc = ca.SX.sym("acc", 2)
             ends = tn.Interval(*dist.interval_end(acc))
             loop["interval_end"] = _port_function(f"{name}_pvfc_interval_end_raw", itf.INTERVAL_END_INPUTS,
@@ -826,7 +828,8 @@ class Controller:
                 f"{name}_pvfc_distribute_rows_raw", itf.DISTRIBUTE_INPUTS, itf.DISTRIBUTE_ROWS_OUTPUTS, sym,
                 {"rows": ca.vec(dist.first_rows(T_law, N_s, T_min, T_max)), "minors": dist.first_minors(N_s),
                  "reach": reach, "floor": floor}, defaults=True)
-            loop["distribute_support"] = dist.first_support_step(r, f"{name}_pvfc_distribute_support_raw")
+            loop["distribute_support"] = dist.two_supports(dist.first_support_step(r), 2 * r,
+                                                           f"{name}_pvfc_distribute_support_raw")
             acc = ca.SX.sym("acc", 2)
             d_end = _distribute(A_s, N_s, T_law, T_min, T_max, adaptive, sym["dist_tol"], plan, first=acc)
             loop["distribute_end"] = _port_function(

@@ -306,6 +306,31 @@ def support_step(r: int, name: str = "support_step") -> ca.Function:
     return ca.Function(name, [*rows, *minors, floor, acc], [out], names, ["acc_next"])
 
 
+def two_supports(step: ca.Function, own: int, name: str) -> ca.Function:
+    """`step` (a support's: its `own` first inputs, inputs shared by every support, the interval so far last) run
+    twice, for a first and a second support: (the first's own inputs, the second's, the shared ones, acc) ->
+    step(second, step(first, acc)). The C API's loops call it once per pair of supports, half the calls (and their
+    pointer setting) of one per support; an odd count repeats the last support, which changes nothing (each step
+    intersects: fmax and fmin are idempotent), so the bits are the single step's run over the supports."""
+    n_in = step.n_in()
+    names = [step.name_in(i) for i in range(n_in)]
+    first = [ca.SX.sym(f"{names[i]}_1", *step.size_in(i)) for i in range(own)]
+    second = [ca.SX.sym(f"{names[i]}_2", *step.size_in(i)) for i in range(own)]
+    shared = [ca.SX.sym(names[i], *step.size_in(i)) for i in range(own, n_in - 1)]
+    acc = ca.SX.sym(names[-1], *step.size_in(n_in - 1))
+    out = step(*second, *shared, step(*first, *shared, acc))
+    return ca.Function(name, [*first, *second, *shared, acc], [out],
+                       [f"{x}_1" for x in names[:own]] + [f"{x}_2" for x in names[:own]] + names[own:],
+                       [step.name_out(0)])
+
+
+def in_pairs(table: list[tuple[int, ...]]) -> list[tuple[int, ...]]:
+    """A loop's table of supports as pairs (two_supports): consecutive rows joined, the last repeated where their
+    count is odd."""
+    rows = list(table) + ([table[-1]] if len(table) % 2 else [])
+    return [rows[i] + rows[i + 1] for i in range(0, len(rows), 2)]
+
+
 def basis_rows(a: ca.SX, b: ca.SX, T_min: ca.SX, T_max: ca.SX, rel_tol: float | ca.SX) -> tuple[ca.SX, ca.SX]:
     """(R, floor): R's column i is cable i's row [T_min_i - a_i, T_max_i - a_i, b_i] (contiguous in C, which is
     column-major), floor the round-off level below which a support's y counts as zero (_line_interval: from the

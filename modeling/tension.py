@@ -226,8 +226,8 @@ def box_interval(a: ca.SX, b: ca.SX, T_min: ca.SX, T_max: ca.SX) -> Interval:
     return Interval(_clamp_big(lo), _clamp_big(hi))
 
 
-# A cable's entries of minimax_lines' `own`: u_i, s_i = |b_i|, active_i (minimax_row's), then a_i, b_i, T_min_i,
-# T_max_i (the line's interval, minimax_cable's)
+# A cable's entries of minimax_lines' `own` (minimax_row's): u_i, s_i = |b_i|, active_i; cable_rows adds a_i, b_i,
+# T_min_i, T_max_i below them (the line's interval: minimax_cable's rows)
 MINIMAX_OWN = 3
 CABLE_OWN = 7
 

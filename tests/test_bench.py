@@ -119,6 +119,10 @@ def test_the_longest_path_reads_a_platforms_loops():
     helper = longest_path("p", {"a": run({**kernels, **parts, "p_distribute": 600.0}, counts)})
     assert helper["parts_per_call"]["distribute"] == 600.0
     assert helper["instructions"] == 100 + 2 * 100 + 100 + 143 + 600
+    # GCC's clone of the helper (the step passes constant work pointers) is the helper
+    clone = longest_path("p", {"a": run({**kernels, **parts, "p_distribute.constprop.0": 650.0,
+                                         "p_minimax.isra.0": 120.0}, counts)})
+    assert clone["parts_per_call"]["distribute"] == 650.0 and clone["parts_per_call"]["minimax"] == 120.0
     none = longest_path("p", {"a": run(kernels, {})})
     assert none["missing"] == ["repack", "interval", "distribute"]
 

@@ -185,9 +185,10 @@ def test_the_c_step_rechecks_parameters_whenever_they_change(precision, specs, c
 @pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_the_interval_loop_is_the_interval_kernel(robot, specs, controllers):
     """Where the C API computes the interval in a loop (a platform's cocircuits come from a basis), the rows kernel,
-    the support kernel over the supports' table (modeling.distribution.supports, support_minors: the table the C
-    loop is generated from) and the end kernel give the interval kernel's gamma_box and need_minimax bit for bit, on
-    random states and lines of tensions, narrow boxes (empty intervals, blocked supports) included."""
+    the support kernel over the supports' table in pairs (modeling.distribution.supports, support_minors, in_pairs:
+    the table the C loop is generated from) and the end kernel give the interval kernel's gamma_box and
+    need_minimax bit for bit, on random states and lines of tensions, narrow boxes (empty intervals, blocked
+    supports) included."""
     from pvfc.modeling import distribution as dist
     from pvfc.modeling.controller import interval_loop
 
@@ -211,15 +212,48 @@ def test_the_interval_loop_is_the_interval_kernel(robot, specs, controllers):
         parts = k["interval_rows"](structure=structure, T_a=T_a, T_b=T_b, p=p)
         rows, minors = np.array(parts["rows"]).ravel(), np.array(parts["minors"]).ravel()
         acc = np.array([-1e30, 1e30])
-        for C, idx in zip(dist.supports(spec.nt, r), dist.support_minors(spec.nt, r)):
-            acc = np.array(k["interval_support"](*[rows[3 * i:3 * i + 3] for i in C], *[minors[j] for j in idx],
-                                                  float(parts["floor"]), acc)).ravel()
+        # in pairs, as the C loop runs them (an odd count repeats the last support)
+        table = list(zip(dist.supports(spec.nt, r), dist.support_minors(spec.nt, r)))
+        table += table[-1:] if len(table) % 2 else []
+        for (C1, idx1), (C2, idx2) in zip(table[::2], table[1::2]):
+            own = [a for C, idx in ((C1, idx1), (C2, idx2))
+                   for a in [*[rows[3 * i:3 * i + 3] for i in C], *[minors[j] for j in idx]]]
+            acc = np.array(k["interval_support"](*own, float(parts["floor"]), acc)).ravel()
         got = k["interval_end"](acc=acc)
         box = np.array(got["gamma_box"]).ravel()
         assert np.array_equal(box, np.array(ref["gamma_box"]).ravel()), (box, ref["gamma_box"])
         assert float(got["need_minimax"]) == float(ref["need_minimax"])
         empty += box[0] > box[1]
     assert 0 < empty < 200, empty
+
+
+@pytest.mark.parametrize("n, r", [(7, 3), (9, 3), (8, 2)])
+def test_supports_in_pairs_are_the_supports_one_by_one(n, r):
+    """The loops' pair kernels (distribution.two_supports over in_pairs' table) give the single support step's bits
+    run support by support, where the count is odd too (C(7, 2) = 21 and C(9, 2) = 36 first-coordinate supports,
+    C(7, 4) = 35 interval supports: the last is repeated), on random rows, minors and tight strips."""
+    from pvfc.modeling import distribution as dist
+
+    rng = np.random.default_rng(n * 10 + r)
+    for step, size, m, shared in ((dist.first_support_step(r), r, r - 1, 2), (dist.support_step(r), r + 1, r, 1)):
+        pair = dist.two_supports(step, 2 * size, "pair")
+        table = list(zip(dist.supports(n, m), dist.support_minors(n, m)))
+        paired = dist.in_pairs([tuple(3 * i for i in C) + idx for C, idx in table])  # as the C table: offsets 3 i
+        assert len(paired) == (len(table) + 1) // 2
+        for _ in range(40):
+            rows = rng.normal(0.0, 3.0, 3 * n) * (rng.uniform(size=3 * n) > 0.1)
+            minors = rng.normal(0.0, 1.0, math.comb(n, m)) * (rng.uniform(size=math.comb(n, m)) > 0.1)
+            extra = [float(rng.uniform(1.0, 1e3)), float(rng.uniform(0.0, 1e-3))][-shared:]
+            one = np.array([-1e30, 1e30])
+            for C, idx in table:
+                one = np.array(step(*[rows[3 * i:3 * i + 3] for i in C], *[minors[j] for j in idx], *extra,
+                                    one)).ravel()
+            two = np.array([-1e30, 1e30])
+            for row in paired:
+                args = [rows[row[k]:row[k] + 3] if k % (2 * size) < size else minors[row[k]]
+                        for k in range(4 * size)]
+                two = np.array(pair(*args, *extra, two)).ravel()
+            assert np.array_equal(one, two), (one, two)
 
 
 @pytest.mark.parametrize("robot", ALL_ROBOTS)
@@ -283,9 +317,10 @@ def test_the_minimax_loop_is_the_minimax_kernel(robot, specs, controllers):
 @pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_the_distribution_loop_is_the_distribute_kernel(robot, specs, controllers):
     """Where the C API runs the distribution's first coordinate in a loop (a basis of r >= 2 columns), the rows
-    kernel, the support kernel over the first coordinate's supports (supports(n, r - 1), support_minors(n, r - 1):
-    the table the C loop is generated from) and the end kernel give the distribute kernel's T, tau and status bit
-    for bit, on random states and tensions, narrow boxes (failed distributions) and exact zeros included."""
+    kernel, the support kernel over the first coordinate's supports in pairs (supports(n, r - 1),
+    support_minors(n, r - 1), in_pairs: the table the C loop is generated from) and the end kernel give the
+    distribute kernel's T, tau and status bit for bit, on random states and tensions, narrow boxes (failed
+    distributions) and exact zeros included."""
     from pvfc.modeling import distribution as dist
     from pvfc.modeling.controller import distribute_loop
 
@@ -310,9 +345,13 @@ def test_the_distribution_loop_is_the_distribute_kernel(robot, specs, controller
         parts = k["distribute_rows"](**args)
         rows, minors = np.array(parts["rows"]).ravel(), np.array(parts["minors"]).ravel()
         acc = np.array([-1e30, 1e30])
-        for C, idx in zip(dist.supports(spec.nt, r - 1), dist.support_minors(spec.nt, r - 1)):
-            acc = np.array(k["distribute_support"](*[rows[3 * i:3 * i + 3] for i in C], *[minors[j] for j in idx],
-                                                    float(parts["reach"]), float(parts["floor"]), acc)).ravel()
+        # in pairs, as the C loop runs them (an odd count repeats the last support)
+        table = list(zip(dist.supports(spec.nt, r - 1), dist.support_minors(spec.nt, r - 1)))
+        table += table[-1:] if len(table) % 2 else []
+        for (C1, idx1), (C2, idx2) in zip(table[::2], table[1::2]):
+            own = [a for C, idx in ((C1, idx1), (C2, idx2))
+                   for a in [*[rows[3 * i:3 * i + 3] for i in C], *[minors[j] for j in idx]]]
+            acc = np.array(k["distribute_support"](*own, float(parts["reach"]), float(parts["floor"]), acc)).ravel()
         got = k["distribute_end"](**args, acc=acc)
         for name in ("T", "tau", "status"):
             assert np.array_equal(np.array(got[name]), np.array(ref[name])), (name, got[name], ref[name])

@@ -172,8 +172,8 @@ unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
     return (unsigned int)status;
 }
 
-/* The structure kernel: A at q and the distribution's null-space basis, which the interval and distribute kernels
- * read, into structure. */
+/* The structure kernel: A at q and the distribution's null-space basis, which the interval, distribute and safe
+ * kernels read, into structure. */
 static void arm3c8_structure(const arm3c8_real *q, casadi_real structure[ARM3C8_NS], casadi_int *iw,
                                  casadi_real *w) {
     const casadi_real *arg[arm3c8_pvfc_structure_raw_SZ_ARG];
@@ -204,8 +204,8 @@ static casadi_real arm3c8_gamma_box(const casadi_real p[ARM3C8_NP], const casadi
 
 /* The minimax kernels: the cables' lines, the crossing and the line's interval one cable after the other (the same
  * code for each), the minimax gamma and the line's interval, for the inputs and outputs the step set in mm_arg and
- * mm_res (the minimax kernel's ports); out of line (GCC and Clang: noinline) so that its arrays are not on the
- * stack of the step's path through the law. */
+ * mm_res (the minimax kernel's ports); out of line (GCC and Clang: noinline) so that its arrays are on this path's
+ * stack only, not on the law's (on robots with few joints this path can be the deeper one). */
 #if defined(__GNUC__)
 __attribute__((noinline))
 #endif
