@@ -17,6 +17,8 @@
 #define SEED_INTERVAL_SZ_RES seed_pvfc_interval_raw_SZ_RES
 #define SEED_DISTRIBUTE_SZ_W seed_pvfc_distribute_raw_SZ_W
 #define SEED_DISTRIBUTE_SZ_IW seed_pvfc_distribute_raw_SZ_IW
+#define SEED_DISTRIBUTE_SZ_ARG seed_pvfc_distribute_raw_SZ_ARG
+#define SEED_DISTRIBUTE_SZ_RES seed_pvfc_distribute_raw_SZ_RES
 /* the minimax kernels: the cables' lines, one cable's crossings (run over the cables), the end */
 #define SEED_MINIMAX_SZ_W SEED_MAX3(seed_pvfc_minimax_rows_raw_SZ_W, seed_pvfc_minimax_row_raw_SZ_W, seed_pvfc_minimax_end_raw_SZ_W)
 #define SEED_MINIMAX_SZ_IW SEED_MAX3(seed_pvfc_minimax_rows_raw_SZ_IW, seed_pvfc_minimax_row_raw_SZ_IW, seed_pvfc_minimax_end_raw_SZ_IW)
@@ -26,9 +28,10 @@
 #define SEED_STEP_IW (SEED_MAX7(seed_pvfc_law_raw_SZ_IW, SEED_MINIMAX_SZ_IW, seed_pvfc_structure_raw_SZ_IW, SEED_INTERVAL_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, SEED_DISTRIBUTE_SZ_IW) + 1)
 /* the step passes no work arrays: its kernels must need none */
 typedef char seed_step_work_check[(SEED_STEP_W == 1 && SEED_STEP_IW == 1) ? 1 : -1];
-/* the pointer arrays of the kernels the step calls itself (the structure and interval kernels have their own) */
-#define SEED_STEP_ARG SEED_MAX4(seed_pvfc_law_raw_SZ_ARG, seed_pvfc_minimax_rows_raw_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG, seed_pvfc_distribute_raw_SZ_ARG)
-#define SEED_STEP_RES SEED_MAX4(seed_pvfc_law_raw_SZ_RES, seed_pvfc_minimax_end_raw_SZ_RES, seed_pvfc_safe_raw_SZ_RES, seed_pvfc_distribute_raw_SZ_RES)
+/* the pointer arrays of the kernels the step calls itself (the structure and interval kernels have their own; the
+ * minimax and distribute helpers read the step's entries of their ports) */
+#define SEED_STEP_ARG SEED_MAX4(seed_pvfc_law_raw_SZ_ARG, SEED_MINIMAX_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG, SEED_DISTRIBUTE_SZ_ARG)
+#define SEED_STEP_RES SEED_MAX4(seed_pvfc_law_raw_SZ_RES, SEED_MINIMAX_SZ_RES, seed_pvfc_safe_raw_SZ_RES, SEED_DISTRIBUTE_SZ_RES)
 #define SEED_INIT_W (seed_pvfc_init_raw_SZ_W + 1)
 #define SEED_INIT_IW (seed_pvfc_init_raw_SZ_IW + 1)
 #define SEED_DIAG_W (SEED_MAX3(seed_pvfc_diagnostics_raw_SZ_W, seed_pvfc_structure_raw_SZ_W, SEED_INTERVAL_SZ_W) + 1)
