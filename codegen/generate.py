@@ -5,7 +5,6 @@ no timestamps, no random ids; the spec's content hash goes into the header as <R
 """
 from __future__ import annotations
 
-import hashlib
 import math
 import re
 import tempfile
@@ -19,7 +18,7 @@ from pvfc import __version__
 from pvfc.modeling import interface as itf
 from pvfc.modeling.controller import Controller, distribute_loop, interval_loop
 from pvfc.modeling.distribution import in_pairs, support_minors, supports
-from pvfc.modeling.spec import RobotSpec
+from pvfc.modeling.spec import RobotSpec, spec_digest
 from pvfc.modeling.variables import (
     BAD_SAMPLE_MASK,
     FLYWHEEL_ENERGY_FACTOR,
@@ -62,7 +61,7 @@ def template_env() -> jinja2.Environment:
 
 def spec_hash(spec: RobotSpec) -> str:
     """Content hash of everything the generated code depends on (the parsed spec, not its comments)."""
-    return hashlib.sha256(repr(spec).encode()).hexdigest()[:32]
+    return spec_digest(spec)[:32]
 
 
 def banner(spec: RobotSpec) -> str:

@@ -23,7 +23,6 @@ flywheel held.
 """
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -37,7 +36,7 @@ from .fields import field_class
 from .hoist import hoist
 from .pvfc_law import pvfc_terms
 from .robot import RobotModel, robot_model
-from .spec import RobotSpec
+from .spec import RobotSpec, spec_digest
 from .start import start_configuration
 from .variables import (
     BAD_SAMPLE_MASK,
@@ -383,14 +382,10 @@ def distribution_basis(A: ca.SX, tt: tn.TensionTerms, plan: DistributionPlan) ->
 _PARAMETER_TERMS: dict[str, int] = {}
 
 
-def _spec_key(spec: RobotSpec) -> str:
-    return hashlib.sha256(repr(spec).encode()).hexdigest()
-
-
 def parameter_terms_size(spec: RobotSpec) -> int:
     """How many parameter-only values the law reads from the state's p_pre (modeling.hoist): known once its
     kernels are built (kept per spec, so a layer sizing the state after them builds nothing)."""
-    key = _spec_key(spec)
+    key = spec_digest(spec)
     if key not in _PARAMETER_TERMS:
         Controller(spec).kernels  # noqa: B018 (records the count)
     return _PARAMETER_TERMS[key]
@@ -722,7 +717,7 @@ class Controller:
         out_names = itf.names(itf.law_outputs())
         terms = hoist([law_values[x] for x in out_names], law_sym["p"])
         law_sym["p_pre"] = terms.symbol
-        key, count = _spec_key(spec), terms.values.numel()
+        key, count = spec_digest(spec), terms.values.numel()
         if _PARAMETER_TERMS.setdefault(key, count) != count:  # the state table sizes p_pre by the spec alone
             raise RuntimeError(f"{name}: these controller options give the law {count} parameter-only values, "
                                f"another controller of the spec {_PARAMETER_TERMS[key]}; the state's p_pre has one "

@@ -28,7 +28,7 @@ from itertools import combinations
 import casadi as ca
 import numpy as np
 
-from .tension import BIG
+from .tension import BIG, clamp_big
 
 _TINY = 1e-30  # as tension.py: also representable in float
 REL_TOL = 1e-10  # distribute's default feasibility tolerance, relative to the tensions' magnitude
@@ -37,10 +37,6 @@ INSET = 0.0  # distribute's default inset (fraction of each coordinate's interva
 
 # A support set C, the y on it, and for cocircuits taken from A the n_S with y = A^T n_S
 Cocircuit = tuple[tuple[int, ...], list[ca.SX], "list[ca.SX] | None"]
-
-
-def _clamp_big(x: ca.SX) -> ca.SX:
-    return ca.fmin(ca.fmax(x, -BIG), BIG)
 
 
 class _Minors:
@@ -205,7 +201,7 @@ def _intersect(pairs: list[tuple[ca.SX, ca.SX]]) -> tuple[ca.SX, ca.SX]:
     lo, hi = ca.SX(-BIG), ca.SX(BIG)
     for lo_C, hi_C in pairs:
         lo, hi = _meet(lo, hi, lo_C, hi_C)
-    return _clamp_big(lo), _clamp_big(hi)
+    return clamp_big(lo), clamp_big(hi)
 
 
 def null_basis(A: ca.SX, A_pinv: ca.SX | None, order: tuple[int, ...] | None = None,
@@ -359,7 +355,7 @@ def support_minors(n: int, r: int) -> list[tuple[int, ...]]:
 
 def interval_end(acc: ca.SX) -> tuple[ca.SX, ca.SX]:
     """The intersected interval clamped to +-BIG, empty (BIG, -BIG) where a support was blocked (hi = -BIG)."""
-    lo, hi = _clamp_big(acc[0]), _clamp_big(acc[1])
+    lo, hi = clamp_big(acc[0]), clamp_big(acc[1])
     return ca.fmax(lo, ca.if_else(hi <= -BIG, BIG, -BIG)), hi
 
 
@@ -533,7 +529,7 @@ def distribute(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, target: ca.SX | N
                 first = ca.vertcat(ca.SX(-BIG), ca.SX(BIG))
                 for C, idx in zip(supports(n, r - 1), support_minors(n, r - 1)):
                     first = step(*[R[:, i] for i in C], *[M[j] for j in idx], reach, floor, first)
-            lo, hi = _clamp_big(first[0]), _clamp_big(first[1])
+            lo, hi = clamp_big(first[0]), clamp_big(first[1])
         else:
             pairs = []
             for C, y in _cocircuits_from_basis(minors, n, tuple(range(k + 1, r))):
@@ -702,7 +698,7 @@ def distribute_by_cables(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, order: 
             w = v - u  # the strip's width in d_k (either sign of bs)
             w_lo, lo = ca.if_else(lo_C > lo, w, w_lo), ca.fmax(lo, lo_C)
             w_hi, hi = ca.if_else(hi_C < hi, w, w_hi), ca.fmin(hi, hi_C)
-        lo, hi = _clamp_big(lo), _clamp_big(hi)
+        lo, hi = clamp_big(lo), clamp_big(hi)
         d_k = ca.if_else(lo <= hi, ca.fmin(ca.fmax(0.0, lo), hi), ca.if_else(ca.fabs(w_lo) <= ca.fabs(w_hi), lo, hi))
         d_k = _inset_past(d_k, lo, hi, ca.SX(0.0), inset)  # as in distribute, the goal 0
         d[cable] = d_k

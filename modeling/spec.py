@@ -4,6 +4,7 @@ Every error names the file, the TOML key (with its index for arrays of tables) a
 """
 from __future__ import annotations
 
+import hashlib
 import math
 import re
 import tomllib
@@ -156,6 +157,11 @@ _PARALLEL_COORDINATES = {
     "spatial_platform": (("x", "m"), ("y", "m"), ("z", "m"), ("XYZ Euler angle alpha", "rad"),
                          ("XYZ Euler angle beta", "rad"), ("XYZ Euler angle gamma", "rad")),
 }
+
+
+def spec_digest(spec: RobotSpec) -> str:
+    """SHA-256 (hex) of the parsed spec, not of its file's comments: what everything built from it depends on."""
+    return hashlib.sha256(repr(spec).encode()).hexdigest()
 
 
 def coordinates(spec: RobotSpec) -> tuple[tuple[str, str], ...]:

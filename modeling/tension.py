@@ -15,11 +15,9 @@ BIG = GAMMA_UNBOUNDED
 _TINY = 1e-30  # also representable in float
 
 
-def _clamp_big(x: ca.SX) -> ca.SX:
+def clamp_big(x: ca.SX) -> ca.SX:
+    """An interval's end clamped to +-BIG, as every interval of this module and of modeling.distribution ends."""
     return ca.fmin(ca.fmax(x, -BIG), BIG)
-
-
-clamp_big = _clamp_big  # an interval's end as box_interval clamps it, for the kernels that finish one
 
 
 @dataclass(frozen=True)
@@ -185,7 +183,7 @@ def paper_interval(a: ca.SX, b: ca.SX, T0: ca.SX, r: ca.SX) -> Interval:
     nw = ca.norm_2(b)
     ok = nw > _TINY
     nws = ca.if_else(ok, nw, 1.0)
-    bounded = Interval(_clamp_big((nv - r) / nws), _clamp_big((nv + r) / nws))
+    bounded = Interval(clamp_big((nv - r) / nws), clamp_big((nv + r) / nws))
     degenerate = Interval.everything().select(nv <= r, Interval.empty())
     return bounded.select(ok, degenerate)
 
@@ -200,7 +198,7 @@ def ball_interval(a: ca.SX, b: ca.SX, T0: ca.SX, r: ca.SX) -> Interval:
     ok = bb > _TINY
     bbs = ca.if_else(ok, bb, 1.0)
     root = ca.sqrt(ca.fmax(disc, 0.0))
-    roots = Interval(_clamp_big((-bd - root) / bbs), _clamp_big((-bd + root) / bbs))
+    roots = Interval(clamp_big((-bd - root) / bbs), clamp_big((-bd + root) / bbs))
     quadratic = roots.select(disc >= 0, Interval.empty())
     degenerate = Interval.everything().select(dd <= r * r, Interval.empty())
     return quadratic.select(ok, degenerate)
@@ -223,7 +221,7 @@ def box_interval(a: ca.SX, b: ca.SX, T_min: ca.SX, T_max: ca.SX) -> Interval:
     for i in range(a.shape[0]):
         lo_i, hi_i = _cable_interval(a[i], b[i], T_min[i], T_max[i])
         lo, hi = ca.fmax(lo, lo_i), ca.fmin(hi, hi_i)
-    return Interval(_clamp_big(lo), _clamp_big(hi))
+    return Interval(clamp_big(lo), clamp_big(hi))
 
 
 # A cable's entries of minimax_lines' `own` (minimax_row's): u_i, s_i = |b_i|, active_i; cable_rows adds a_i, b_i,
