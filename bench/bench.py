@@ -94,6 +94,11 @@ def c_step_timing(harness: Path, states: Path, steps: int, h: float) -> dict:
             "c_batches": int(fields["batches"]), "c_batch": C_BATCH}
 
 
+# The kernels the C API runs as three, a rows kernel, a middle one in a loop and an end kernel (the Controller's
+# "<kernel>_rows", "_<middle>", "_end"): the middle one's name
+LOOPED = {"interval": "support", "distribute": "support", "minimax": "row"}
+
+
 def kernel_instructions(spec: RobotSpec) -> dict:
     """CasADi scalar instructions of the step's kernels (the law runs every sample; the others only on the
     samples that need them) and of the one-piece step they replace."""
@@ -108,13 +113,12 @@ def kernel_instructions(spec: RobotSpec) -> dict:
     # platform's, over its supports), the distribution (a platform's first coordinate, over its supports), the
     # minimax gamma (once per cable); "<kernel>_unrolled" keeps the one-piece kernel's count
     # (the interval's and the distribution's support kernels take two supports a call)
-    loops = {"interval": ("interval_support", (len(dist.supports(spec.nt, r)) + 1) // 2),
-             "distribute": ("distribute_support", (len(dist.supports(spec.nt, r - 1)) + 1) // 2 if r >= 1 else 0),
-             "minimax": ("minimax_row", spec.nt)}
-    for kernel, (middle, runs) in loops.items():
-        if middle in k:
+    runs = {"interval": (len(dist.supports(spec.nt, r)) + 1) // 2,
+            "distribute": (len(dist.supports(spec.nt, r - 1)) + 1) // 2 if r >= 1 else 0, "minimax": spec.nt}
+    for kernel, middle in LOOPED.items():
+        if f"{kernel}_{middle}" in k:
             out[f"{kernel}_unrolled"] = out[kernel]
-            out[kernel] = out[f"{kernel}_rows"] + runs * out[middle] + out[f"{kernel}_end"]
+            out[kernel] = out[f"{kernel}_rows"] + runs[kernel] * out[f"{kernel}_{middle}"] + out[f"{kernel}_end"]
     out["one_piece_step"] = ctl.step.n_instructions()
     return out
 
@@ -220,7 +224,7 @@ def longest_path(name: str, runs: dict[str, dict]) -> dict:
     per_call: dict[str, float] = {}
     own: list[float] = []
     loops = {kernel: [f"{name}_pvfc_{kernel}_{part}_raw" for part in ("rows", middle, "end")]
-             for kernel, middle in (("interval", "support"), ("distribute", "support"), ("minimax", "row"))}
+             for kernel, middle in LOOPED.items()}
     for r in runs.values():
         for fn, x in (r.get("callgrind_per_call") or {}).items():
             # GCC's specialised copies (seed_minimax.constprop.0: the step passes no work arrays) are the helper

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from conftest import ALL_ROBOTS, random_states
 
+from pvfc.modeling.distribution import support_minors, supports
 from pvfc.modeling.variables import (
     BAD_SAMPLE_MASK,
     STATUS_GAMMA_SATURATED,
@@ -182,6 +183,17 @@ def test_the_c_step_rechecks_parameters_whenever_they_change(precision, specs, c
     assert check(None, ctypes.byref(c.params)) == STATUS_INVALID_INPUT
 
 
+def _pair_inputs(n: int, m: int, rows: np.ndarray, minors: np.ndarray):
+    """A pair kernel's own inputs, pair after pair, as the C loop sets them from the supports C of the (m+1)-subsets
+    (distribution.supports, support_minors): each support's cables' rows of 3 and its minors, an odd count
+    repeating the last support. Built here from the subsets, not from in_pairs' table."""
+    table = list(zip(supports(n, m), support_minors(n, m)))
+    table += table[-1:] if len(table) % 2 else []
+    for (C1, idx1), (C2, idx2) in zip(table[::2], table[1::2]):
+        yield [a for C, idx in ((C1, idx1), (C2, idx2))
+               for a in [*[rows[3 * i:3 * i + 3] for i in C], *[minors[j] for j in idx]]]
+
+
 @pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_the_interval_loop_is_the_interval_kernel(robot, specs, controllers):
     """Where the C API computes the interval in a loop (a platform's cocircuits come from a basis), the rows kernel,
@@ -189,7 +201,6 @@ def test_the_interval_loop_is_the_interval_kernel(robot, specs, controllers):
     the table the C loop is generated from) and the end kernel give the interval kernel's gamma_box and
     need_minimax bit for bit, on random states and lines of tensions, narrow boxes (empty intervals, blocked
     supports) included."""
-    from pvfc.modeling import distribution as dist
     from pvfc.modeling.controller import interval_loop
 
     spec, ctl = specs[robot], controllers[robot]
@@ -212,12 +223,7 @@ def test_the_interval_loop_is_the_interval_kernel(robot, specs, controllers):
         parts = k["interval_rows"](structure=structure, T_a=T_a, T_b=T_b, p=p)
         rows, minors = np.array(parts["rows"]).ravel(), np.array(parts["minors"]).ravel()
         acc = np.array([-1e30, 1e30])
-        # in pairs, as the C loop runs them (an odd count repeats the last support)
-        table = list(zip(dist.supports(spec.nt, r), dist.support_minors(spec.nt, r)))
-        table += table[-1:] if len(table) % 2 else []
-        for (C1, idx1), (C2, idx2) in zip(table[::2], table[1::2]):
-            own = [a for C, idx in ((C1, idx1), (C2, idx2))
-                   for a in [*[rows[3 * i:3 * i + 3] for i in C], *[minors[j] for j in idx]]]
+        for own in _pair_inputs(spec.nt, r, rows, minors):
             acc = np.array(k["interval_support"](*own, float(parts["floor"]), acc)).ravel()
         got = k["interval_end"](acc=acc)
         box = np.array(got["gamma_box"]).ravel()
@@ -321,7 +327,6 @@ def test_the_distribution_loop_is_the_distribute_kernel(robot, specs, controller
     support_minors(n, r - 1), in_pairs: the table the C loop is generated from) and the end kernel give the
     distribute kernel's T, tau and status bit for bit, on random states and tensions, narrow boxes (failed
     distributions) and exact zeros included."""
-    from pvfc.modeling import distribution as dist
     from pvfc.modeling.controller import distribute_loop
 
     spec, ctl = specs[robot], controllers[robot]
@@ -345,12 +350,7 @@ def test_the_distribution_loop_is_the_distribute_kernel(robot, specs, controller
         parts = k["distribute_rows"](**args)
         rows, minors = np.array(parts["rows"]).ravel(), np.array(parts["minors"]).ravel()
         acc = np.array([-1e30, 1e30])
-        # in pairs, as the C loop runs them (an odd count repeats the last support)
-        table = list(zip(dist.supports(spec.nt, r - 1), dist.support_minors(spec.nt, r - 1)))
-        table += table[-1:] if len(table) % 2 else []
-        for (C1, idx1), (C2, idx2) in zip(table[::2], table[1::2]):
-            own = [a for C, idx in ((C1, idx1), (C2, idx2))
-                   for a in [*[rows[3 * i:3 * i + 3] for i in C], *[minors[j] for j in idx]]]
+        for own in _pair_inputs(spec.nt, r - 1, rows, minors):
             acc = np.array(k["distribute_support"](*own, float(parts["reach"]), float(parts["floor"]), acc)).ravel()
         got = k["distribute_end"](**args, acc=acc)
         for name in ("T", "tau", "status"):
