@@ -96,29 +96,26 @@ def c_step_timing(harness: Path, states: Path, steps: int, h: float) -> dict:
 
 # The kernels the C API runs as three, a rows kernel, a middle one in a loop and an end kernel (the Controller's
 # "<kernel>_rows", "_<middle>", "_end"): the middle one's name
-LOOPED = {"interval": "support", "distribute": "support", "minimax": "row"}
+LOOPED = {"interval": ("support",), "distribute": ("support", "choose"), "minimax": ("row",)}
 
 
 def kernel_instructions(spec: RobotSpec) -> dict:
     """CasADi scalar instructions of the step's kernels (the law runs every sample; the others only on the
     samples that need them) and of the one-piece step they replace."""
-    from pvfc.modeling import distribution as dist
     from pvfc.modeling.controller import Controller
 
     ctl = Controller(spec)
     k = ctl.kernels
     out = {name: f.n_instructions() for name, f in k.items()}
-    r = spec.nt - spec.nq
-    # what a call executes where the C runs a kernel as three, the middle one in a loop: the interval (a
-    # platform's, over its supports), the distribution (a platform's first coordinate, over its supports), the
-    # minimax gamma (once per cable); "<kernel>_unrolled" keeps the one-piece kernel's count
-    # (the interval's and the distribution's support kernels take two supports a call)
-    runs = {"interval": (len(dist.supports(spec.nt, r)) + 1) // 2,
-            "distribute": (len(dist.supports(spec.nt, r - 1)) + 1) // 2 if r >= 1 else 0, "minimax": spec.nt}
-    for kernel, middle in LOOPED.items():
-        if f"{kernel}_{middle}" in k:
+    # what a call executes where the C runs a kernel as three or four, the middle ones in a loop (the interval over
+    # its supports, the distribution over a platform's first coordinate's or an arm's free cables' supports, the
+    # minimax gamma once per cable; Controller.loop_runs); "<kernel>_unrolled" keeps the one-piece kernel's count
+    for kernel, middles in LOOPED.items():
+        runs = ctl.loop_runs.get(kernel, {})
+        if runs:
             out[f"{kernel}_unrolled"] = out[kernel]
-            out[kernel] = out[f"{kernel}_rows"] + runs[kernel] * out[f"{kernel}_{middle}"] + out[f"{kernel}_end"]
+            out[kernel] = (out[f"{kernel}_rows"] + out[f"{kernel}_end"]
+                           + sum(runs[part] * out[f"{kernel}_{part}"] for part in middles if part in runs))
     out["one_piece_step"] = ctl.step.n_instructions()
     return out
 
@@ -223,8 +220,8 @@ def longest_path(name: str, runs: dict[str, dict]) -> dict:
     named in "missing" and left out."""
     per_call: dict[str, float] = {}
     own: list[float] = []
-    loops = {kernel: [f"{name}_pvfc_{kernel}_{part}_raw" for part in ("rows", middle, "end")]
-             for kernel, middle in LOOPED.items()}
+    loops = {kernel: [f"{name}_pvfc_{kernel}_{part}_raw" for part in ("rows", *middles, "end")]
+             for kernel, middles in LOOPED.items()}
     for r in runs.values():
         for fn, x in (r.get("callgrind_per_call") or {}).items():
             # GCC's specialised copies (seed_minimax.constprop.0: the step passes no work arrays) are the helper

@@ -16,8 +16,15 @@ import jinja2
 
 from pvfc import __version__
 from pvfc.modeling import interface as itf
-from pvfc.modeling.controller import Controller, distribute_loop, interval_loop
-from pvfc.modeling.distribution import in_pairs, support_minors, supports
+from pvfc.modeling.controller import Controller, distribute_from_A, distribute_loop, interval_from_A, interval_loop
+from pvfc.modeling.distribution import (
+    BY_CABLES_ROW,
+    by_cables_groups,
+    cable_supports,
+    in_pairs,
+    support_minors,
+    supports,
+)
 from pvfc.modeling.spec import RobotSpec, spec_digest
 from pvfc.modeling.variables import (
     BAD_SAMPLE_MASK,
@@ -276,6 +283,26 @@ def _support_table(n: int, r: int) -> list[tuple[int, ...]]:
     return [tuple(3 * i for i in C) + idx for C, idx in zip(supports(n, r), support_minors(n, r))]
 
 
+def _by_cables_tables(order: tuple[int, ...], m: int) -> tuple[list[tuple[int, ...]], list[int], list[int]]:
+    """The distribution by cables' loop: its supports in pairs, free cable after free cable (an odd count repeating
+    the cable's last), as the offsets (4 + m) i of their cables' rows; each free cable's first pair (and one past
+    the last); each free cable's row offset."""
+    w = BY_CABLES_ROW + m
+    pairs: list[tuple[int, ...]] = []
+    groups, cables = [0], []
+    for cable, group in by_cables_groups(order, m):
+        pairs += in_pairs([tuple(w * i for i in support) for support in group])
+        groups.append(len(pairs))
+        cables.append(w * cable)
+    return pairs, groups, cables
+
+
+def _cable_support_table(n: int, m: int) -> list[tuple[int, ...]]:
+    """Per support of the interval's loop with its cocircuits from A: the offsets (2 + m) i of the rows of its m - 1
+    cables S, then of the cables outside S."""
+    return [tuple((2 + m) * i for i in cables) for cables in cable_supports(n, m)]
+
+
 def _work_size(header: str, function: str) -> int:
     """The work entries (real and integer) a generated kernel asks of its caller, as its header says (CasADi's
     C code keeps its temporaries in locals: Function.sz_w counts the numeric evaluator's instead)."""
@@ -293,13 +320,20 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     name = spec.name
     k, init = controller.kernels, controller.init_kernel
     model_fns = controller.model.functions()
+    # the interval: three kernels, the support's run in a loop, instead of one with every support's code (where the
+    # supports' minors are not worth sharing: interval_loop)
     loop = interval_loop(spec)
-    # a platform's interval: three kernels, the support's run in a loop, instead of one with every support's code
-    interval_parts = ([k["interval_rows"], k["interval_support"], k["interval_end"]] if loop else [k["interval"]])
+    interval_parts = [k["interval_rows"], k["interval_support"], k["interval_end"]] if loop else [k["interval"]]
+    cables = interval_from_A(spec)
+    # a support's rows (and minors) in the table: from A, its n cables' rows; from a basis, r + 1 rows and minors
+    interval_table = (_cable_support_table(spec.nt, spec.nq) if cables else _support_table(spec.nt, spec.nt - spec.nq))
     # likewise a platform's distribution of r >= 2 coordinates: its first coordinate's supports in a loop
-    dloop = distribute_loop(spec)
-    distribute_parts = ([k["distribute_rows"], k["distribute_support"], k["distribute_end"]] if dloop
+    dloop, dcables = distribute_loop(spec), distribute_from_A(spec)
+    distribute_parts = ([k["distribute_rows"], k["distribute_support"], k["distribute_choose"], k["distribute_end"]]
+                        if dcables else [k["distribute_rows"], k["distribute_support"], k["distribute_end"]] if dloop
                         else [k["distribute"]])
+    dist_supports, dist_groups, dist_cables = (_by_cables_tables(controller.distribution_plan.order, spec.nq)
+                                               if dcables else ([], [], []))
     # the minimax gamma: the cables' lines, one cable's crossings (run over the cables), the end
     minimax_parts = [k["minimax_rows"], k["minimax_row"], k["minimax_end"]]
     internal = [k["law"], *minimax_parts, k["structure"], *interval_parts, k["safe"], k["diagnostics"], k["params"],
@@ -323,17 +357,21 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         law=k["law"].name(), minimax=k["minimax"].name(), minimax_rows=k["minimax_rows"].name(),
         minimax_row=k["minimax_row"].name(),
         minimax_end=k["minimax_end"].name(), structure=k["structure"].name(),
-        interval=k["interval"].name(), safe=k["safe"].name(), interval_loop=loop,
+        interval=k["interval"].name(), safe=k["safe"].name(), interval_loop=loop, interval_cables=cables,
         interval_rows=k["interval_rows"].name() if loop else "", interval_support=k["interval_support"].name() if loop
-        else "", interval_end=k["interval_end"].name() if loop else "", support_size=r + 1,
-        supports=in_pairs(_support_table(spec.nt, r)) if loop else [], n_minors=math.comb(spec.nt, r),
+        else "", interval_end=k["interval_end"].name() if loop else "", support_rows=spec.nt if cables else r + 1,
+        support_minors=0 if cables else r + 1, row_width=2 + spec.nq if cables else 3,
+        supports=in_pairs(interval_table) if loop else [], n_minors=math.comb(spec.nt, r),
         distribute_loop=dloop, distribute_rows=k["distribute_rows"].name() if dloop else "",
         distribute_support=k["distribute_support"].name() if dloop else "",
         distribute_end=k["distribute_end"].name() if dloop else "", first_size=r,
-        first_supports=in_pairs(_support_table(spec.nt, r - 1)) if dloop else [],
-        n_first_minors=math.comb(spec.nt, r - 1) if dloop else 0,
-        index_type="unsigned char" if 3 * spec.nt <= 256 and math.comb(spec.nt, r) <= 256
-        and math.comb(spec.nt, r - 1) <= 256 else "unsigned short",
+        first_supports=in_pairs(_support_table(spec.nt, r - 1)) if dloop and not dcables else [],
+        n_first_minors=math.comb(spec.nt, r - 1) if dloop and not dcables else 0,
+        distribute_cables=dcables, distribute_choose=k["distribute_choose"].name() if dcables else "",
+        dist_row_width=BY_CABLES_ROW + spec.nq, dist_supports=dist_supports, dist_groups=dist_groups,
+        dist_cables=dist_cables,
+        index_type="unsigned char" if (BY_CABLES_ROW + spec.nq) * spec.nt <= 256 and math.comb(spec.nt, r) <= 256
+        and math.comb(spec.nt, r - 1) <= 256 and len(dist_supports) <= 255 else "unsigned short",
         diagnostics=k["diagnostics"].name(),
         params_kernel=k["params"].name(), distribute=k["distribute"].name(), gravity=spec.has_gravity,
         inputs=input_variables(spec), outputs=itf.output_variables(spec),

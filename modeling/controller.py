@@ -395,15 +395,17 @@ itf.register_size("npre", parameter_terms_size)
 
 
 def _distribute(A: ca.SX, N: ca.SX | None, T_law: ca.SX, T_min: ca.SX, T_max: ca.SX, adaptive: ca.SX, tol: ca.SX,
-                plan: DistributionPlan, first: ca.SX | None = None) -> Distribution:
+                plan: DistributionPlan, first: ca.SX | None = None,
+                done: tuple[ca.SX, ca.SX, ca.SX] | None = None) -> Distribution:
     """T_law moved in null(A) into the box (same wrench): by cables (the basic cables' |det A_B| is checked, ok = 0
-    where it collapses) or in the basis N of distribution_basis (`first`: the first coordinate's interval from
-    the C API's loop, modeling.distribution.distribute)."""
+    where it collapses; `done`: the free cables fixed by the C API's loop, modeling.distribution.distribute_by_cables)
+    or in the basis N of distribution_basis (`first`: the first coordinate's interval from the C API's loop,
+    modeling.distribution.distribute)."""
     # success: the clip moved the distributed tension by at most 10 x the tolerance (in exact arithmetic it moves
     # it not at all): a decision far from round-off, so the kernels and the one-piece step take it alike
     if plan.by_cables:
         T_d, ok = dist.distribute_by_cables(T_law, A, T_min, T_max, plan.order, rel_tol=tol, inset=DIST_INSET,
-                                            ok_tol=10.0 * tol)
+                                            ok_tol=10.0 * tol, done=done)
     else:
         assert N is not None, "a distribution in a basis needs distribution_basis's N"
         T_d, ok = dist.distribute(T_law, N, T_min, T_max, rel_tol=tol, inset=DIST_INSET, ok_tol=10.0 * tol,
@@ -480,15 +482,31 @@ def interval_basis(A: ca.SX, N: ca.SX | None) -> ca.SX | None:
     return N
 
 
+def distribute_from_A(spec: RobotSpec) -> bool:
+    """The distribution goes by cables (a serial arm's, cocircuits from A) in a loop: the C API runs each free
+    cable's supports (modeling.distribution.by_cables_step), then fixes the cable (by_cables_choose); for m <= 3
+    (distribution.loops_from_A), else it is one straight-line kernel."""
+    return dist.by_cables(spec.nq, spec.nt) and dist.loops_from_A(spec.nq)
+
+
 def distribute_loop(spec: RobotSpec) -> bool:
-    """The C API runs the distribution's first coordinate in a loop over its supports (a basis of r >= 2
-    columns)."""
-    return not dist.by_cables(spec.nq, spec.nt) and dist.first_loop(spec.nt, spec.nt - spec.nq)
+    """The C API runs the distribution in a loop over its supports: by cables (distribute_from_A), or in a basis of
+    r >= 2 columns its first coordinate's."""
+    if dist.by_cables(spec.nq, spec.nt):
+        return distribute_from_A(spec)
+    return dist.first_loop(spec.nt, spec.nt - spec.nq)
+
+
+def interval_from_A(spec: RobotSpec) -> bool:
+    """The interval's cocircuits come from A's columns (a serial arm's: cable_support_step), else from a basis
+    (support_step)."""
+    return dist.interval_from_rows(spec.nq, spec.nt)
 
 
 def interval_loop(spec: RobotSpec) -> bool:
-    """The C API computes the interval in a loop over the supports (their cocircuits come from a basis)."""
-    return not dist.interval_from_rows(spec.nq, spec.nt)
+    """The C API runs the interval over a table of its supports: from a basis, or from A where its supports are
+    built one by one (distribution.loops_from_A); else it is one straight-line kernel."""
+    return not interval_from_A(spec) or dist.loops_from_A(spec.nq)
 
 
 def structure_vector(A: ca.SX, N: ca.SX | None) -> ca.SX:
@@ -784,19 +802,27 @@ class Controller:
                                    "need_minimax": ca.logic_not(holds_nonnegative(exact))},
                                   defaults=True)
 
-        if interval_loop(spec):
-            # the same interval in three kernels, the C API running the middle one over the supports
+        # where the C API loops (interval_loop): the same interval in three kernels, the middle one run over the
+        # supports, their cocircuits from A's columns (an arm's, interval_from_A) or from a basis
+        if interval_loop(spec) and interval_from_A(spec):
+            R, Ab = dist.cable_rows(a, b, T_min, T_max, A_s)
+            loop["interval_rows"] = _port_function(f"{name}_pvfc_interval_rows_raw", itf.INTERVAL_INPUTS,
+                                                   itf.INTERVAL_CABLE_ROWS_OUTPUTS, sym,
+                                                   {"rows": ca.vec(R), "Ab": Ab}, defaults=True)
+            loop["interval_support"] = dist.two_supports(dist.cable_support_step(spec.nq, spec.nt), spec.nt,
+                                                         f"{name}_pvfc_interval_support_raw")
+        elif interval_loop(spec):
             R, floor = dist.basis_rows(a, b, T_min, T_max, sym["dist_tol"])
             basis = interval_basis(A_s, N_s)
-            assert basis is not None, "the interval's loop reads a basis"
-            minors = dist.basis_minors(basis)
+            assert basis is not None, "the interval's loop from a basis reads one"
             loop["interval_rows"] = _port_function(f"{name}_pvfc_interval_rows_raw", itf.INTERVAL_INPUTS,
                                                    itf.INTERVAL_ROWS_OUTPUTS, sym,
-                                                   {"rows": ca.vec(R), "minors": minors, "floor": floor},
-                                                   defaults=True)
+                                                   {"rows": ca.vec(R), "minors": dist.basis_minors(basis),
+                                                    "floor": floor}, defaults=True)
             r = spec.nt - spec.nq
             loop["interval_support"] = dist.two_supports(dist.support_step(r), 2 * (r + 1),
                                                          f"{name}_pvfc_interval_support_raw")
+        if interval_loop(spec):
             acc = ca.SX.sym("acc", 2)
             ends = tn.Interval(*dist.interval_end(acc))
             loop["interval_end"] = _port_function(f"{name}_pvfc_interval_end_raw", itf.INTERVAL_END_INPUTS,
@@ -813,7 +839,27 @@ class Controller:
                                     sym, {"T": d.T, "tau": saturate(A_s @ d.T),
                                           "status": sym["status_in"] + ca.if_else(d.failed, bits, 0.0)},
                                     defaults=True)
-        if distribute_loop(spec):
+        if distribute_from_A(spec):
+            # the same distribution in four kernels, the C API running the support kernel over each free cable's
+            # supports and the choose kernel after them
+            m, n = spec.nq, spec.nt
+            loop["distribute_rows"] = _port_function(
+                f"{name}_pvfc_distribute_rows_raw", itf.DISTRIBUTE_INPUTS, itf.DISTRIBUTE_CABLE_ROWS_OUTPUTS, sym,
+                {"rows": ca.vec(dist.by_cables_rows(T_law, A_s, T_min, T_max)),
+                 "bounds": dist.by_cables_bounds(T_law, A_s, T_min, T_max, sym["dist_tol"])}, defaults=True)
+            loop["distribute_support"] = dist.two_supports(dist.by_cables_step(m, n), n,
+                                                           f"{name}_pvfc_distribute_support_raw")
+            loop["distribute_choose"] = dist.by_cables_choose(m, DIST_INSET, f"{name}_pvfc_distribute_choose_raw")
+            w = dist.BY_CABLES_ROW + m
+            rows, bounds, W = ca.SX.sym("rows", w * n), ca.SX.sym("bounds", 3), ca.SX.sym("W", m)
+            d_end = _distribute(A_s, N_s, T_law, T_min, T_max, adaptive, sym["dist_tol"], plan,
+                                done=(ca.reshape(rows, w, n), bounds, W))
+            loop["distribute_end"] = _port_function(
+                f"{name}_pvfc_distribute_end_raw", itf.DISTRIBUTE_CABLE_END_INPUTS, itf.DISTRIBUTE_OUTPUTS,
+                {**sym, "rows": rows, "bounds": bounds, "W": W},
+                {"T": d_end.T, "tau": saturate(A_s @ d_end.T),
+                 "status": sym["status_in"] + ca.if_else(d_end.failed, bits, 0.0)}, defaults=True)
+        elif distribute_loop(spec):
             # the same distribution in three kernels, the C API running the middle one over the first coordinate's
             # supports
             assert N_s is not None, "the distribution's loop reads a basis"
@@ -848,6 +894,24 @@ class Controller:
                                  "p_pre": ca.substitute(terms.values, law_sym["p"], sym["p"])})
         return {"law": law, "minimax": minimax, "structure": structure, "interval": interval, "safe": safe,
                 "diagnostics": diagnostics, "params": params, "distribute": distribute, **loop}
+
+    @cached_property
+    def loop_runs(self) -> dict[str, dict[str, int]]:
+        """How often one call of a kernel the C API runs in a loop calls each of its middle kernels (the rows of
+        its tables: the support kernels take two supports a call)."""
+        spec = self.spec
+        m, n = spec.nq, spec.nt
+        r = n - m
+        supports = dist.cable_supports(n, m) if interval_from_A(spec) else dist.supports(n, r)
+        out = {"minimax": {"row": n}}
+        if interval_loop(spec):
+            out["interval"] = {"support": (len(supports) + 1) // 2}
+        if distribute_from_A(spec):
+            groups = dist.by_cables_groups(self.distribution_plan.order, m)
+            out["distribute"] = {"support": sum((len(group) + 1) // 2 for _, group in groups), "choose": r}
+        elif distribute_loop(spec):
+            out["distribute"] = {"support": (len(dist.supports(n, r - 1)) + 1) // 2}
+        return out
 
     @cached_property
     def distribution_plan(self) -> DistributionPlan:

@@ -112,7 +112,8 @@ def _dot(C: tuple[int, ...], y: list, x: ca.SX) -> ca.SX:
 
 def _line_interval(beta: ca.SX, lo_C: ca.SX, hi_C: ca.SX, floor: ca.SX) -> tuple[ca.SX, ca.SX]:
     """The t with lo_C <= t beta <= hi_C (lo_C <= hi_C): all or nothing when beta = 0: (-BIG, BIG), or where 0 is
-    outside [lo_C, hi_C] (no t at all, "blocked") the upper end -BIG, which _intersect_blocked reads as empty.
+    outside [lo_C, hi_C] (no t at all, "blocked") the upper end -BIG, which interval_end (and
+    _intersect_blocked) reads as empty.
 
     No constraint when hi_C - lo_C = sum |y_i| (T_max_i - T_min_i) < floor: y is zero to round-off (a
     rank-deficient support, e.g. two parallel cables, whose minors from N come out as round-off rather
@@ -193,7 +194,8 @@ def _into_box(cur: ca.SX, T_min: ca.SX, T_max: ca.SX) -> tuple[ca.SX, ca.SX]:
 
 def _meet(lo: ca.SX, hi: ca.SX, lo_C: ca.SX, hi_C: ca.SX) -> tuple[ca.SX, ca.SX]:
     """[lo, hi] intersected with a support's [lo_C, hi_C] (lo_C <= hi_C, or a blocked support's hi_C = -BIG): the
-    lower end takes min(lo_C, hi_C), lo_C exactly, so that it is made with the upper end (_intersect_blocked)."""
+    lower end takes min(lo_C, hi_C) (lo_C exactly, or where blocked -BIG, which leaves it as it is), so that each
+    support's ends are made together and only the interval so far waits between supports."""
     return ca.fmax(lo, ca.fmin(lo_C, hi_C)), ca.fmin(hi, hi_C)
 
 
@@ -284,7 +286,7 @@ ROW_EXTRA = 3
 def support_step(r: int, name: str = "support_step") -> ca.Function:
     """One support's part of gamma's interval from an r-column basis N: (the rows of its r + 1 cables C, as
     basis_rows has them; det N[C minus C_t, :] for t = 0..r, from basis_minors; the floor; the interval so far
-    [lo, hi]) -> that interval intersected with the support's (_line_interval, as _intersect_blocked takes it).
+    [lo, hi]) -> that interval intersected with the support's (_line_interval, _meet).
 
     The one-piece step calls it support after support (CasADi inlines it); the C API runs the same code in a loop
     over a table of the supports, so the flash holds one support's code instead of C(n, r + 1) of them, and the
@@ -318,6 +320,49 @@ def two_supports(step: ca.Function, own: int, name: str) -> ca.Function:
     return ca.Function(name, [*first, *second, *shared, acc], [out],
                        [f"{x}_1" for x in names[:own]] + [f"{x}_2" for x in names[:own]] + names[own:],
                        [step.name_out(0)])
+
+
+def loops_from_A(m: int) -> bool:
+    """Whether the cocircuits from A (m x n: the interval of gamma_interval, distribute_by_cables) are built support
+    by support, as the C API's loops run them: n_S of m - 1 columns is a sign change (m = 2) or a cross product
+    (m = 3) per support; for more coordinates its minors are worth sharing between the supports, which only the
+    straight-line code does (spatial12's distribution: 5.5 times the operations support by support)."""
+    return m <= 3
+
+
+def cable_support_step(m: int, n: int, name: str = "cable_support_step") -> ca.Function:
+    """One support's part of gamma's interval with its cocircuit from A (m x n, interval_from_rows): (the rows of
+    the m - 1 cables S, then of the n - m + 1 cables C outside S, as cable_rows has them; A b; the interval so far
+    [lo, hi]) -> that interval intersected with the support's.
+
+    n_S is the generalized cross product of the columns A_S (the minors _Minors makes of A^T) and y_j = n_S . A_j
+    on C, so the values are the bits of the straight-line cocircuits; a degenerate support's y is an exact zero
+    (n_S of parallel columns is 0 - 0), so no floor. The C API runs it in a loop over a table of the supports, as
+    support_step's."""
+    rows = [ca.SX.sym(f"row{t}", 2 + m) for t in range(n)]
+    Ab, acc = ca.SX.sym("Ab", m), ca.SX.sym("acc", 2)
+    n_S = _cross(rows[:m - 1], m, 2)
+    own = rows[m - 1:]
+    y = [sum((n_S[t] * row[2 + t] for t in range(m)), ca.SX(0.0)) for row in own]
+    d_min, d_max = ca.vertcat(*[row[0] for row in own]), ca.vertcat(*[row[1] for row in own])
+    lo_C, hi_C = _offsets(tuple(range(len(own))), y, d_min, d_max)
+    # n_S^T A b = y^T b
+    lo_C, hi_C = _line_interval(ca.dot(ca.vertcat(*n_S), Ab), lo_C, hi_C, ca.SX(0.0))
+    out = ca.vertcat(*_meet(acc[0], acc[1], lo_C, hi_C))
+    names = [f"row{t}" for t in range(n)] + ["Ab", "acc"]
+    return ca.Function(name, [*rows, Ab, acc], [out], names, ["acc_next"])
+
+
+def cable_rows(a: ca.SX, b: ca.SX, T_min: ca.SX, T_max: ca.SX, A: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """(R, A b): R's column i is cable i's row [T_min_i - a_i, T_max_i - a_i, A[:, i]] (contiguous in C, which is
+    column-major), what cable_support_step reads."""
+    return ca.vertcat((T_min - a).T, (T_max - a).T, A), A @ b
+
+
+def cable_supports(n: int, m: int) -> list[tuple[int, ...]]:
+    """The supports of the interval from A, in the order of the intersection: for each (m-1)-subset S of the
+    cables, S and then the cables outside it."""
+    return [S + tuple(j for j in range(n) if j not in S) for S in combinations(range(n), m - 1)]
 
 
 def in_pairs(table: list[tuple[int, ...]]) -> list[tuple[int, ...]]:
@@ -365,8 +410,9 @@ def _gamma_from(a: ca.SX, b: ca.SX, N: ca.SX | None, T_min: ca.SX, T_max: ca.SX,
 
     From A, degenerate supports give exact zeros (n_S of parallel columns is 0 - 0), so no floor; from
     the orthonormal N, y = 0 comes out as round-off, and a floor of rel_tol x the widest box keeps it out.
-    From N, support by support through support_step (its minors are the support's own, not shared between
-    supports: the loop the C API runs)."""
+    From N support by support through support_step (its minors are the support's own, not shared between
+    supports: the loop the C API runs); from A likewise through cable_support_step where loops_from_A, else in
+    straight-line code that shares the minors of A between the supports."""
     if A is None:
         if N is None:
             raise ValueError("the cocircuits need A or a null-space basis N")
@@ -378,6 +424,15 @@ def _gamma_from(a: ca.SX, b: ca.SX, N: ca.SX | None, T_min: ca.SX, T_max: ca.SX,
         for C, idx in zip(supports(n, r), support_minors(n, r)):
             acc = step(*[R[:, i] for i in C], *[M[j] for j in idx], floor, acc)
         return interval_end(acc)
+    m, n = A.shape
+    if loops_from_A(m):
+        R, Ab = cable_rows(a, b, T_min, T_max, A)
+        cable_step = cable_support_step(m, n)
+        acc = ca.vertcat(ca.SX(-BIG), ca.SX(BIG))
+        for cables in cable_supports(n, m):
+            acc = cable_step(*[R[:, i] for i in cables], Ab, acc)
+        return interval_end(acc)
+    # straight-line, the minors shared between the supports
     d_min, d_max = T_min - a, T_max - a
     Ab = A @ b
     pairs = []
@@ -579,7 +634,8 @@ def basic_ratio(A: np.ndarray, order: tuple[int, ...]) -> float:
 
 def distribute_by_cables(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, order: tuple[int, ...],
                          rel_tol: float | ca.SX = REL_TOL, inset: float = INSET,
-                         det_tol: float = DET_TOL, ok_tol: float | ca.SX | None = None) -> tuple[ca.SX, ca.SX]:
+                         det_tol: float = DET_TOL, ok_tol: float | ca.SX | None = None,
+                         done: tuple[ca.SX, ca.SX, ca.SX] | None = None) -> tuple[ca.SX, ca.SX]:
     """(T, ok) as distribute, working on the cable tensions with cocircuits taken from A (no null basis).
 
     The free cables order[:r] are fixed one at a time; the last m, B = order[r:], are basic. With
@@ -601,9 +657,12 @@ def distribute_by_cables(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, order: 
     (y_{S,b} = +-det A_B). In exact arithmetic the last step's conditions (S inside B) are exactly
     "d_B inside its box".
 
-    The remaining boxes do not change from step to step, so each y_{S,i} and each min / max term is
-    built once and the sums over R are suffix sums shared between steps; the minors of n_S are
-    memoised. A constraint is void where its y is zero to round-off (hi_S - lo_S below rel_tol x
+    For m <= 3 (loops_from_A) each (cable, S) is one by_cables_step on the cables' rows (by_cables_groups
+    lists them), each free cable then fixed by by_cables_choose, the basic ones by by_cables_end: the loop
+    the C API runs over a table of the supports, so the flash holds one support's code (the values are the
+    same bits either way); F_S is n_S . W, W the wrench sum_j A_j d_j of the cables fixed so far. For more
+    coordinates the straight-line code shares the minors and the sums between supports
+    (_by_cables_shared). A constraint is void where its y is zero to round-off (hi_S - lo_S below rel_tol x
     prod_{s in S} |A_s|_1 x max_i |A_i|_1 x the widest box) or where y_k is so small that the strip is
     wider than scale / rel_tol in d_k (distribute's reach): it can then only decide in a tie, and a
     void constraint never makes ok wrong, only the final violation test decides it.
@@ -612,12 +671,184 @@ def distribute_by_cables(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, order: 
     test becomes incomplete) and Cramer's rule divides by ~0. ok is therefore also 0 where
     |det A_B| < det_tol x prod_b |A_b|_2 (checked on the m Cramer denominators), unless every free
     d_j is exactly 0 (then d_B = 0 and T = c exactly): choose `order` with cable_order at a
-    representative pose, and fall back to distribute where ok is 0."""
+    representative pose, and fall back to distribute where ok is 0.
+
+    `done`: the rows with every free cable fixed, the bounds and W (the C API's loop), for the basic cables only."""
     m, n = A.shape
-    r = n - m
     order = tuple(int(i) for i in order)
     if sorted(order) != list(range(n)):
         raise ValueError(f"order must be a permutation of range({n}), got {order}")
+    if done is None and not loops_from_A(m):
+        return _by_cables_shared(c, A, T_min, T_max, order, rel_tol, inset, det_tol, ok_tol)
+    if done is None:
+        R = by_cables_rows(c, A, T_min, T_max)
+        bounds = by_cables_bounds(c, A, T_min, T_max, rel_tol)
+        step, choose = by_cables_step(m, n), by_cables_choose(m, inset)
+        W = ca.SX.zeros(m)
+        for cable, group in by_cables_groups(order, m):
+            acc = ca.vertcat(R[0, cable], R[1, cable], ca.SX(0.0), ca.SX(0.0))
+            for cables in group:
+                acc = step(*[R[:, i] for i in cables], bounds, W, acc)
+            fixed, W = choose(R[:, cable], acc, W)
+            R[:BY_CABLES_OWN, cable] = fixed
+    else:
+        R, bounds, W = done
+    return by_cables_end(c, A, T_min, T_max, R, bounds, W, order, det_tol,
+                         rel_tol if ok_tol is None else ok_tol)
+
+
+# A cable's row in the loop of distribute_by_cables (column-major, contiguous in C): d_min, d_max (both 0 once the
+# cable is fixed), d (its move once fixed, 0 before), |A_i|_1, then A's column A_i; the first BY_CABLES_OWN are the
+# ones fixing the cable writes
+BY_CABLES_OWN = 3
+BY_CABLES_ROW = 4
+
+
+def by_cables_rows(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX) -> ca.SX:
+    """The cables' rows before any is fixed: [T_min_i - c_i, T_max_i - c_i, 0, |A_i|_1, A_i] in column i."""
+    m, n = A.shape
+    col1 = [sum((ca.fabs(A[t, i]) for t in range(1, m)), ca.fabs(A[0, i])) for i in range(n)]
+    return ca.vertcat((T_min - c).T, (T_max - c).T, ca.SX.zeros(1, n), ca.horzcat(*col1), A)
+
+
+def by_cables_bounds(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, rel_tol: float | ca.SX) -> ca.SX:
+    """[scale, floor, rel_tol]: the tensions' magnitude (_scale), the round-off level of a y's strip before the
+    support's size (rel_tol x max_i |A_i|_1 x the widest box) and the tolerance."""
+    m, n = A.shape
+    col1 = [sum((ca.fabs(A[t, i]) for t in range(1, m)), ca.fabs(A[0, i])) for i in range(n)]
+    amax = col1[0]
+    for v in col1[1:]:
+        amax = ca.fmax(amax, v)
+    return ca.vertcat(_scale(c, T_min, T_max), rel_tol * amax * _widest(T_min, T_max), rel_tol)
+
+
+def by_cables_groups(order: tuple[int, ...], m: int) -> list[tuple[int, list[tuple[int, ...]]]]:
+    """For each free cable order[k] (k < r, in order): the cable and its supports, each the cables whose rows
+    by_cables_step reads: the cable, an (m-1)-subset S of the cables after it in the order, then the other n - m
+    cables from the end of the order (the remaining ones' terms are summed from the end; a fixed one adds zeros)."""
+    n = len(order)
+    out = []
+    for k in range(n - m):
+        cable = order[k]
+        group = []
+        for S in combinations(sorted(order[k + 1:]), m - 1):
+            group.append((cable, *S, *[j for j in reversed(order) if j != cable and j not in S]))
+        out.append((cable, group))
+    return out
+
+
+def _cross(rows: list[ca.SX], m: int, at: int) -> list[ca.SX]:
+    """n_S, the generalized cross product of the m - 1 columns A_S held in the rows from entry `at` on (the minors
+    _Minors makes of A^T, as the cocircuits from A have them)."""
+    minors = _Minors(ca.horzcat(*[row[at:] for row in rows]).T)  # its rows are the cables of S
+    n_S = []
+    for t in range(m):
+        d = minors.det(tuple(range(m - 1)), tuple(range(t)) + tuple(range(t + 1, m)))
+        n_S.append(-d if t % 2 else d)
+    return n_S
+
+
+def _n_dot(n_S: list[ca.SX], x) -> ca.SX:
+    m = len(n_S)
+    return sum((n_S[t] * x[t] for t in range(1, m)), n_S[0] * x[0])
+
+
+def by_cables_step(m: int, n: int, name: str = "by_cables_step") -> ca.Function:
+    """One support of distribute_by_cables' free cable: (the rows of the cable, of S (m - 1 cables) and of the
+    n - m others, as by_cables_groups orders them; [scale, floor, rel_tol]; W, the wrench sum_j A_j d_j of the
+    cables fixed so far; [lo, hi, w_lo, w_hi] so far) -> the cable's interval intersected with the support's strip,
+    and for each end the width of the strip that set it.
+
+    With n_S the generalized cross product of A_S and y_i = n_S . A_i, the strip is y_k d_k in
+    [-F_S - hi_S, -F_S - lo_S], F_S = sum y_j d_j over the fixed cables = n_S . W, lo_S, hi_S the sums of
+    min/max(y_i d_min_i, y_i d_max_i) over the remaining ones (a fixed cable's row holds d_min = d_max = 0: its
+    terms are exact zeros). Void where y is zero to round-off (the spread below floor x prod_{s in S} |A_s|_1) or
+    the strip is wider than scale / rel_tol in d_k."""
+    rows = [ca.SX.sym(f"row{t}", BY_CABLES_ROW + m) for t in range(n)]
+    bounds, W, acc = ca.SX.sym("bounds", 3), ca.SX.sym("W", m), ca.SX.sym("acc", 4)
+    scale, floor_base, rel_tol = bounds[0], bounds[1], bounds[2]
+    own, S_rows, others = rows[0], rows[1:m], rows[m:]
+    n_S = _cross(S_rows, m, BY_CABLES_ROW)
+    lo_S, hi_S = ca.SX(0.0), ca.SX(0.0)
+    for row in others:
+        y = _n_dot(n_S, row[BY_CABLES_ROW:])
+        u, v = y * row[0], y * row[1]
+        lo_S, hi_S = lo_S + ca.fmin(u, v), hi_S + ca.fmax(u, v)
+    size = ca.SX(1.0)
+    for row in S_rows:
+        size = size * row[BY_CABLES_OWN]
+    beta, F_S = _n_dot(n_S, own[BY_CABLES_ROW:]), _n_dot(n_S, W)
+    spread = hi_S - lo_S
+    relevant = ca.logic_and(spread >= floor_base * size, ca.fabs(beta) * scale > rel_tol * spread)
+    bs = ca.if_else(relevant, beta, 1.0)
+    u, v = (-F_S - hi_S) / bs, (-F_S - lo_S) / bs
+    lo_C = ca.if_else(relevant, ca.fmin(u, v), -BIG)
+    hi_C = ca.if_else(relevant, ca.fmax(u, v), BIG)
+    w = v - u  # the strip's width in d_k (either sign of bs)
+    lo, hi, w_lo, w_hi = acc[0], acc[1], acc[2], acc[3]
+    out = ca.vertcat(ca.fmax(lo, lo_C), ca.fmin(hi, hi_C),
+                     ca.if_else(lo_C > lo, w, w_lo), ca.if_else(hi_C < hi, w, w_hi))
+    names = [f"row{t}" for t in range(n)] + ["bounds", "W", "acc"]
+    return ca.Function(name, [*rows, bounds, W, acc], [out], names, ["acc_next"])
+
+
+def by_cables_choose(m: int, inset: float, name: str = "by_cables_choose") -> ca.Function:
+    """A free cable fixed from its interval (by_cables_step over its supports; the own box where none cut it):
+    (its row, [lo, hi, w_lo, w_hi], W) -> (the first BY_CABLES_OWN entries of its row, [0, 0, d_k]; W + A_k d_k).
+
+    d_k is the point of the interval nearest 0 (a line tension inside the box is delivered as it is), or where
+    round-off has emptied an interval pinned to a point, the end set by the narrower strip: a strip's ends carry
+    round-off over |y_k|, its width is spread / |y_k|, and a wide strip's end, taken instead, would pass an error
+    amplified by y_j / y_k (a cable nearly in the span of A_S) to the next cables. Then moved past the nearer end
+    by `inset` (_inset_past, the goal 0)."""
+    row, acc, W = ca.SX.sym("row", BY_CABLES_ROW + m), ca.SX.sym("acc", 4), ca.SX.sym("W", m)
+    lo, hi = clamp_big(acc[0]), clamp_big(acc[1])
+    d_k = ca.if_else(lo <= hi, ca.fmin(ca.fmax(0.0, lo), hi), ca.if_else(ca.fabs(acc[2]) <= ca.fabs(acc[3]), lo, hi))
+    d_k = _inset_past(d_k, lo, hi, ca.SX(0.0), inset)
+    return ca.Function(name, [row, acc, W], [ca.vertcat(ca.SX(0.0), ca.SX(0.0), d_k), W + row[BY_CABLES_ROW:] * d_k],
+                       ["row", "acc", "W"], ["fixed", "W_next"])
+
+
+def by_cables_end(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, R: ca.SX, bounds: ca.SX, W: ca.SX,
+                  order: tuple[int, ...], det_tol: float, ok_tol: float | ca.SX) -> tuple[ca.SX, ca.SX]:
+    """(T, ok) of distribute_by_cables from the free cables' d (row 2 of R) and W = sum_free A_j d_j, the basic
+    cables by Cramer's rule: for S = B minus b, n_S is orthogonal to the other basic columns, so
+    d_b = -n_S . W / y_{S,b}."""
+    m, n = A.shape
+    r = n - m
+    free, basic = order[:r], order[r:]
+    minors = _Minors(A.T)  # rows of A.T are cables
+    d = [ca.SX(0.0)] * n
+    all_zero = ca.SX(1.0)
+    for j in free:
+        d[j] = R[2, j]
+        all_zero = ca.logic_and(all_zero, d[j] == 0.0)
+    conditioned = ca.SX(1.0)
+    size2 = ca.SX(1.0)
+    for b in basic:
+        size2 = size2 * sum((A[t, b] * A[t, b] for t in range(1, m)), A[0, b] * A[0, b])
+    for b in basic:
+        S = tuple(sorted(j for j in basic if j != b))
+        n_S = []
+        for t in range(m):
+            det = minors.det(S, tuple(range(t)) + tuple(range(t + 1, m)))
+            n_S.append(-det if t % 2 else det)
+        den = _n_dot(n_S, A[:, b])
+        conditioned = ca.logic_and(conditioned, den * den >= det_tol * det_tol * size2)
+        d[b] = -_n_dot(n_S, W) / ca.if_else(den != 0.0, den, 1.0)
+    T, violation = _into_box(ca.vertcat(*[c[i] + d[i] for i in range(n)]), T_min, T_max)
+    ok = ca.logic_and(violation <= ok_tol * bounds[0], ca.logic_or(conditioned, all_zero))
+    return T, ok
+
+
+def _by_cables_shared(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, order: tuple[int, ...],
+                      rel_tol: float | ca.SX, inset: float, det_tol: float,
+                      ok_tol: float | ca.SX | None) -> tuple[ca.SX, ca.SX]:
+    """distribute_by_cables in straight-line code for m > 3 (loops_from_A): each y_{S,i} and min / max term built
+    once and the sums over the remaining cables as suffix sums shared between the free cables' steps, the minors
+    of n_S memoised; the same strips, F_S summed as y_j d_j."""
+    m, n = A.shape
+    r = n - m
     free, basic = order[:r], order[r:]
     minors = _Minors(A.T)  # rows of A.T are cables
     d_min, d_max = T_min - c, T_max - c

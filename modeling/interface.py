@@ -20,8 +20,9 @@ from .variables import Variable, parameter_size, status_description
 class Port:
     name: str
     size: str            # "nq", "nt", "nf", "np", "ns" (structure_size), "nr" (3 nt), "nc" (7 nt),
-    #                      "nm" (C(nt, nt - nq)), "nd" (C(nt, nt - nq - 1)), "npre" (the law's parameter-only
-    #                      values: controller.parameter_terms_size) or a count such as "2"
+    #                      "na" ((2 + nq) nt), "nx" ((4 + nq) nt), "nm" (C(nt, nt - nq)), "nd" (C(nt, nt - nq - 1)),
+    #                      "npre" (the law's parameter-only values: controller.parameter_terms_size) or a count
+    #                      such as "2"
     unit: str
     description: str
     state: str = ""      # the state member this port reads (inputs) or writes (outputs), if any
@@ -45,6 +46,10 @@ class Port:
             return spec.nt * 3
         if self.size == "nc":
             return spec.nt * 7
+        if self.size == "na":
+            return spec.nt * (2 + spec.nq)
+        if self.size == "nx":
+            return spec.nt * (4 + spec.nq)
         if self.size == "nm":
             return math.comb(spec.nt, spec.nt - spec.nq)
         if self.size == "nd":
@@ -226,6 +231,11 @@ INTERVAL_ROWS_OUTPUTS = (
     Port("minors", "nm", "", "det N[S, :] of the basis N for every (nt - nq)-subset S of the cables"),
     Port("floor", "1", "N", "the round-off level below which a support's y counts as zero"),
 )
+# ... or from A's columns in a loop (a serial arm's: modeling.distribution.cable_support_step per support)
+INTERVAL_CABLE_ROWS_OUTPUTS = (
+    Port("rows", "na", "", "per cable (contiguous): T_min - T_a, T_max - T_a, A's column"),
+    Port("Ab", "nq", "", "A T_b"),
+)
 INTERVAL_END_INPUTS = (Port("acc", "2", "1", "gamma's interval intersected over every support [lo, hi]"),)
 INTERVAL_OUTPUTS = (GAMMA_BOX, Port("need_minimax", "1", "", "1: no gamma >= 0 in gamma_box: compute the minimax "
                                     "gamma (the minimax kernel) before the law runs again"))
@@ -267,6 +277,17 @@ DISTRIBUTE_ROWS_OUTPUTS = (
 )
 DISTRIBUTE_END_INPUTS = DISTRIBUTE_INPUTS + (
     Port("acc", "2", "1", "the first coordinate's interval intersected over every support [lo, hi]"),)
+# The distribution by cables in a loop (a serial arm's): the cables' rows, the support kernel
+# (modeling.distribution.by_cables_step) over each free cable's supports and the choose kernel after them, the end
+BOUNDS = Port("bounds", "3", "", "the tensions' magnitude, the round-off floor of a support's strip, the tolerance")
+DISTRIBUTE_CABLE_ROWS_OUTPUTS = (
+    Port("rows", "nx", "", "per cable (contiguous): T_min - T, T_max - T, 0, |A_i|_1, A's column A_i "
+         "(T = T_a + gamma T_b)"),
+    BOUNDS,
+)
+DISTRIBUTE_CABLE_END_INPUTS = DISTRIBUTE_INPUTS + (
+    Port("rows", "nx", "", "the rows with every free cable fixed: 0, 0, its move d"), BOUNDS,
+    Port("W", "nq", "N", "the free cables' wrench: sum of A_i d_i"))
 DIAGNOSTICS_INPUTS = MINIMAX_INPUTS + (
     Port("status", "1", "", "the sample's status bits (a bad sample: empty intervals)"),
     Port("gamma_box", "2", "1", "the interval kernel's gamma_box at the sample (the whole null space's interval)"),

@@ -86,12 +86,13 @@ def test_the_longest_path_bounds_every_path_run(bench):
     assert longest["instructions"] >= bench["callgrind_instructions_per_step"]
     calls = {key: run["callgrind_calls"] for key, run in paths.items()}
     assert calls["clipped"].get("seed_pvfc_minimax_rows_raw", 0) > 0 and calls["bad"].get("seed_pvfc_safe_raw", 0) > 0
-    assert calls["distributed"].get("seed_pvfc_distribute_raw", 0) > 0
+    # the interval and the distribution run as loops: their rows kernel once per call
+    assert calls["distributed"].get("seed_pvfc_distribute_rows_raw", 0) > 0
     # the structure is made once per sample that needs it: never more often than the interval, distribute and
     # safe kernels run, and for every safe tension (the bad run's samples need nothing else)
     for run in calls.values():
-        assert run.get("seed_pvfc_structure_raw", 0) <= (run.get("seed_pvfc_interval_raw", 0)
-                                                         + run.get("seed_pvfc_distribute_raw", 0)
+        assert run.get("seed_pvfc_structure_raw", 0) <= (run.get("seed_pvfc_interval_rows_raw", 0)
+                                                         + run.get("seed_pvfc_distribute_rows_raw", 0)
                                                          + run.get("seed_pvfc_safe_raw", 0))
     assert calls["bad"]["seed_pvfc_structure_raw"] == calls["bad"]["seed_pvfc_safe_raw"]
 

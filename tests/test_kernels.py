@@ -5,6 +5,7 @@ within 1e-12 relative. The C side of the same composition is checked in test_cod
 from __future__ import annotations
 
 import ctypes
+import itertools
 import math
 
 import numpy as np
@@ -194,20 +195,27 @@ def _pair_inputs(n: int, m: int, rows: np.ndarray, minors: np.ndarray):
                for a in [*[rows[3 * i:3 * i + 3] for i in C], *[minors[j] for j in idx]]]
 
 
+def _cable_pair_inputs(n: int, m: int, rows: np.ndarray):
+    """The same for the interval's supports from A: for each (m-1)-subset S of the cables (in combinations' order),
+    the rows of 2 + m of S's cables, then of the cables outside S."""
+    w = 2 + m
+    table = [S + tuple(j for j in range(n) if j not in S) for S in itertools.combinations(range(n), m - 1)]
+    table += table[-1:] if len(table) % 2 else []
+    for first, second in zip(table[::2], table[1::2]):
+        yield [rows[w * i:w * i + w] for i in first + second]
+
+
 @pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_the_interval_loop_is_the_interval_kernel(robot, specs, controllers):
-    """Where the C API computes the interval in a loop (a platform's cocircuits come from a basis), the rows kernel,
-    the support kernel over the supports' table in pairs (modeling.distribution.supports, support_minors, in_pairs:
-    the table the C loop is generated from) and the end kernel give the interval kernel's gamma_box and
-    need_minimax bit for bit, on random states and lines of tensions, narrow boxes (empty intervals, blocked
+    """The C API computes the interval in a loop: the rows kernel, the support kernel over the supports' table in
+    pairs (a platform's cocircuits from a basis: modeling.distribution.supports, support_minors; an arm's from A's
+    columns: one support per (nq - 1)-subset of the cables) and the end kernel give the interval kernel's gamma_box
+    and need_minimax bit for bit, on random states and lines of tensions, narrow boxes (empty intervals, blocked
     supports) included."""
-    from pvfc.modeling.controller import interval_loop
+    from pvfc.modeling.controller import interval_from_A
 
     spec, ctl = specs[robot], controllers[robot]
     k = ctl.kernels
-    if not interval_loop(spec):
-        assert "interval_support" not in k  # the straight-line kernel, cocircuits from A
-        return
     sl = parameter_slices(spec)
     r = spec.nt - spec.nq
     rng = np.random.default_rng(5)
@@ -221,10 +229,14 @@ def test_the_interval_loop_is_the_interval_kernel(robot, specs, controllers):
         structure = k["structure"](q=q)["structure"]
         ref = k["interval"](structure=structure, T_a=T_a, T_b=T_b, p=p)
         parts = k["interval_rows"](structure=structure, T_a=T_a, T_b=T_b, p=p)
-        rows, minors = np.array(parts["rows"]).ravel(), np.array(parts["minors"]).ravel()
+        rows = np.array(parts["rows"]).ravel()
         acc = np.array([-1e30, 1e30])
-        for own in _pair_inputs(spec.nt, r, rows, minors):
-            acc = np.array(k["interval_support"](*own, float(parts["floor"]), acc)).ravel()
+        if interval_from_A(spec):
+            for own in _cable_pair_inputs(spec.nt, spec.nq, rows):
+                acc = np.array(k["interval_support"](*own, parts["Ab"], acc)).ravel()
+        else:
+            for own in _pair_inputs(spec.nt, r, rows, np.array(parts["minors"]).ravel()):
+                acc = np.array(k["interval_support"](*own, float(parts["floor"]), acc)).ravel()
         got = k["interval_end"](acc=acc)
         box = np.array(got["gamma_box"]).ravel()
         assert np.array_equal(box, np.array(ref["gamma_box"]).ravel()), (box, ref["gamma_box"])
@@ -320,19 +332,42 @@ def test_the_minimax_loop_is_the_minimax_kernel(robot, specs, controllers):
     assert fallbacks == 5 and 0 < empty < 200, (fallbacks, empty)
 
 
+def _by_cables_loop(spec, ctl, args: dict, rows: np.ndarray, bounds):
+    """The distribution by cables as the C loop runs it, its tables built here from the order (not from
+    by_cables_groups)."""
+    k, m, n = ctl.kernels, spec.nq, spec.nt
+    order, w = ctl.distribution_plan.order, 4 + m
+    W = np.zeros(m)
+    for pos, cable in enumerate(order[:n - m]):
+        own = rows[w * cable:w * cable + w]
+        acc = np.array([own[0], own[1], 0.0, 0.0])
+        group = [(cable, *S, *[j for j in order[::-1] if j != cable and j not in S])
+                 for S in itertools.combinations(sorted(order[pos + 1:]), m - 1)]
+        group += group[-1:] if len(group) % 2 else []
+        for first, second in zip(group[::2], group[1::2]):
+            acc = np.array(k["distribute_support"](*[rows[w * i:w * i + w] for i in first + second], bounds, W,
+                                                   acc)).ravel()
+        fixed, W = (np.array(x).ravel() for x in k["distribute_choose"](own, acc, W))
+        rows[w * cable:w * cable + 3] = fixed
+    return k["distribute_end"](**args, rows=rows, bounds=bounds, W=W)
+
+
 @pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_the_distribution_loop_is_the_distribute_kernel(robot, specs, controllers):
-    """Where the C API runs the distribution's first coordinate in a loop (a basis of r >= 2 columns), the rows
-    kernel, the support kernel over the first coordinate's supports in pairs (supports(n, r - 1),
-    support_minors(n, r - 1), in_pairs: the table the C loop is generated from) and the end kernel give the
-    distribute kernel's T, tau and status bit for bit, on random states and tensions, narrow boxes (failed
-    distributions) and exact zeros included."""
-    from pvfc.modeling.controller import distribute_loop
+    """Where the C API runs the distribution in a loop, its kernels as the C composes them give the distribute
+    kernel's T, tau and status bit for bit, on random states and tensions, narrow boxes (failed distributions) and
+    exact zeros included: in a basis of r >= 2 columns the rows kernel, the support kernel over the first
+    coordinate's supports in pairs (supports(n, r - 1), support_minors(n, r - 1), in_pairs: the table the C loop is
+    generated from) and the end kernel; by cables (a serial arm's) the rows kernel, for each free cable of the
+    build-time order the support kernel over its supports in pairs (the cable, each (nq - 1)-subset S of the cables
+    after it, every other cable from the end of the order) and the choose kernel, whose values replace the first
+    three of the cable's row and the wrench W of the cables fixed so far, then the end kernel."""
+    from pvfc.modeling.controller import distribute_from_A, distribute_loop
 
     spec, ctl = specs[robot], controllers[robot]
     k = ctl.kernels
     if not distribute_loop(spec):
-        assert "distribute_support" not in k  # straight-line: by cables, or a single coordinate
+        assert "distribute_support" not in k  # straight-line: a single coordinate
         return
     sl = parameter_slices(spec)
     r = spec.nt - spec.nq
@@ -348,11 +383,15 @@ def test_the_distribution_loop_is_the_distribute_kernel(robot, specs, controller
                     status_in=float(rng.choice([0, 4])))
         ref = k["distribute"](**args)
         parts = k["distribute_rows"](**args)
-        rows, minors = np.array(parts["rows"]).ravel(), np.array(parts["minors"]).ravel()
-        acc = np.array([-1e30, 1e30])
-        for own in _pair_inputs(spec.nt, r - 1, rows, minors):
-            acc = np.array(k["distribute_support"](*own, float(parts["reach"]), float(parts["floor"]), acc)).ravel()
-        got = k["distribute_end"](**args, acc=acc)
+        if distribute_from_A(spec):
+            got = _by_cables_loop(spec, ctl, args, np.array(parts["rows"]).ravel(), parts["bounds"])
+        else:
+            rows, minors = np.array(parts["rows"]).ravel(), np.array(parts["minors"]).ravel()
+            acc = np.array([-1e30, 1e30])
+            for own in _pair_inputs(spec.nt, r - 1, rows, minors):
+                acc = np.array(k["distribute_support"](*own, float(parts["reach"]), float(parts["floor"]),
+                                                       acc)).ravel()
+            got = k["distribute_end"](**args, acc=acc)
         for name in ("T", "tau", "status"):
             assert np.array_equal(np.array(got[name]), np.array(ref[name])), (name, got[name], ref[name])
         outcomes.add(float(ref["status"]) - args["status_in"])

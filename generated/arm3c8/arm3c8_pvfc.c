@@ -11,14 +11,17 @@
 #define ARM3C8_MAX3(a, b, c) ARM3C8_MAX2(ARM3C8_MAX2(a, b), c)
 #define ARM3C8_MAX4(a, b, c, d) ARM3C8_MAX2(ARM3C8_MAX3(a, b, c), d)
 #define ARM3C8_MAX7(a, b, c, d, e, f, g) ARM3C8_MAX2(ARM3C8_MAX4(a, b, c, d), ARM3C8_MAX3(e, f, g))
-#define ARM3C8_INTERVAL_SZ_W arm3c8_pvfc_interval_raw_SZ_W
-#define ARM3C8_INTERVAL_SZ_IW arm3c8_pvfc_interval_raw_SZ_IW
-#define ARM3C8_INTERVAL_SZ_ARG arm3c8_pvfc_interval_raw_SZ_ARG
-#define ARM3C8_INTERVAL_SZ_RES arm3c8_pvfc_interval_raw_SZ_RES
-#define ARM3C8_DISTRIBUTE_SZ_W arm3c8_pvfc_distribute_raw_SZ_W
-#define ARM3C8_DISTRIBUTE_SZ_IW arm3c8_pvfc_distribute_raw_SZ_IW
-#define ARM3C8_DISTRIBUTE_SZ_ARG arm3c8_pvfc_distribute_raw_SZ_ARG
-#define ARM3C8_DISTRIBUTE_SZ_RES arm3c8_pvfc_distribute_raw_SZ_RES
+/* the interval's kernels: the cables' rows, one support (run over the table of supports), the end */
+#define ARM3C8_INTERVAL_SZ_W ARM3C8_MAX3(arm3c8_pvfc_interval_rows_raw_SZ_W, arm3c8_pvfc_interval_support_raw_SZ_W, arm3c8_pvfc_interval_end_raw_SZ_W)
+#define ARM3C8_INTERVAL_SZ_IW ARM3C8_MAX3(arm3c8_pvfc_interval_rows_raw_SZ_IW, arm3c8_pvfc_interval_support_raw_SZ_IW, arm3c8_pvfc_interval_end_raw_SZ_IW)
+#define ARM3C8_INTERVAL_SZ_ARG ARM3C8_MAX3(arm3c8_pvfc_interval_rows_raw_SZ_ARG, arm3c8_pvfc_interval_support_raw_SZ_ARG, arm3c8_pvfc_interval_end_raw_SZ_ARG)
+#define ARM3C8_INTERVAL_SZ_RES ARM3C8_MAX3(arm3c8_pvfc_interval_rows_raw_SZ_RES, arm3c8_pvfc_interval_support_raw_SZ_RES, arm3c8_pvfc_interval_end_raw_SZ_RES)
+/* the distribution's kernels: the cables' rows, one support of a free cable (run over the table), the cable's choice,
+ * the end */
+#define ARM3C8_DISTRIBUTE_SZ_W ARM3C8_MAX4(arm3c8_pvfc_distribute_rows_raw_SZ_W, arm3c8_pvfc_distribute_support_raw_SZ_W, arm3c8_pvfc_distribute_choose_raw_SZ_W, arm3c8_pvfc_distribute_end_raw_SZ_W)
+#define ARM3C8_DISTRIBUTE_SZ_IW ARM3C8_MAX4(arm3c8_pvfc_distribute_rows_raw_SZ_IW, arm3c8_pvfc_distribute_support_raw_SZ_IW, arm3c8_pvfc_distribute_choose_raw_SZ_IW, arm3c8_pvfc_distribute_end_raw_SZ_IW)
+#define ARM3C8_DISTRIBUTE_SZ_ARG ARM3C8_MAX4(arm3c8_pvfc_distribute_rows_raw_SZ_ARG, arm3c8_pvfc_distribute_support_raw_SZ_ARG, arm3c8_pvfc_distribute_choose_raw_SZ_ARG, arm3c8_pvfc_distribute_end_raw_SZ_ARG)
+#define ARM3C8_DISTRIBUTE_SZ_RES ARM3C8_MAX4(arm3c8_pvfc_distribute_rows_raw_SZ_RES, arm3c8_pvfc_distribute_support_raw_SZ_RES, arm3c8_pvfc_distribute_choose_raw_SZ_RES, arm3c8_pvfc_distribute_end_raw_SZ_RES)
 /* the minimax kernels: the cables' lines, one cable's crossings (run over the cables), the end */
 #define ARM3C8_MINIMAX_SZ_W ARM3C8_MAX3(arm3c8_pvfc_minimax_rows_raw_SZ_W, arm3c8_pvfc_minimax_row_raw_SZ_W, arm3c8_pvfc_minimax_end_raw_SZ_W)
 #define ARM3C8_MINIMAX_SZ_IW ARM3C8_MAX3(arm3c8_pvfc_minimax_rows_raw_SZ_IW, arm3c8_pvfc_minimax_row_raw_SZ_IW, arm3c8_pvfc_minimax_end_raw_SZ_IW)
@@ -186,22 +189,75 @@ static void arm3c8_structure(const arm3c8_real *q, casadi_real structure[ARM3C8_
     arm3c8_pvfc_structure_raw(arg, res, iw, w, 0);
 }
 
-/* The interval kernel: gamma's box interval over the whole null space (A and the basis in structure) into
- * gamma_box; returns 1 where it holds no gamma >= 0 (the minimax gamma is then needed). */
+/* The supports of gamma's interval in pairs, in the order of the intersection (an odd count repeats the last): for
+ * each (nq - 1)-subset S of the cables, the offsets 5 i of the rows of S's cables i in the rows kernel's rows, then
+ * of the cables outside S; then the same for the pair's second support */
+static const unsigned char arm3c8_supports[14][16] = {
+    {0, 5, 10, 15, 20, 25, 30, 35, 0, 10, 5, 15, 20, 25, 30, 35},
+    {0, 15, 5, 10, 20, 25, 30, 35, 0, 20, 5, 10, 15, 25, 30, 35},
+    {0, 25, 5, 10, 15, 20, 30, 35, 0, 30, 5, 10, 15, 20, 25, 35},
+    {0, 35, 5, 10, 15, 20, 25, 30, 5, 10, 0, 15, 20, 25, 30, 35},
+    {5, 15, 0, 10, 20, 25, 30, 35, 5, 20, 0, 10, 15, 25, 30, 35},
+    {5, 25, 0, 10, 15, 20, 30, 35, 5, 30, 0, 10, 15, 20, 25, 35},
+    {5, 35, 0, 10, 15, 20, 25, 30, 10, 15, 0, 5, 20, 25, 30, 35},
+    {10, 20, 0, 5, 15, 25, 30, 35, 10, 25, 0, 5, 15, 20, 30, 35},
+    {10, 30, 0, 5, 15, 20, 25, 35, 10, 35, 0, 5, 15, 20, 25, 30},
+    {15, 20, 0, 5, 10, 25, 30, 35, 15, 25, 0, 5, 10, 20, 30, 35},
+    {15, 30, 0, 5, 10, 20, 25, 35, 15, 35, 0, 5, 10, 20, 25, 30},
+    {20, 25, 0, 5, 10, 15, 30, 35, 20, 30, 0, 5, 10, 15, 25, 35},
+    {20, 35, 0, 5, 10, 15, 25, 30, 25, 30, 0, 5, 10, 15, 20, 35},
+    {25, 35, 0, 5, 10, 15, 20, 30, 30, 35, 0, 5, 10, 15, 20, 25}
+};
+
+/* The interval kernels: gamma's box interval over the whole null space (A and a platform's basis in structure)
+ * into gamma_box, one support after the other (the same code for each, on its cables' rows); returns 1
+ * where it holds no gamma >= 0 (the minimax gamma is then needed). */
 static casadi_real arm3c8_gamma_box(const casadi_real p[ARM3C8_NP], const casadi_real *structure,
                                         const arm3c8_output *out, casadi_real gamma_box[2], casadi_int *iw,
                                         casadi_real *w) {
-    casadi_real need = 0;
+    casadi_real need = 0, rows[ARM3C8_NT * 5], Ab[ARM3C8_NQ], acc[2][2];
     const casadi_real *arg[ARM3C8_INTERVAL_SZ_ARG];
     casadi_real *res[ARM3C8_INTERVAL_SZ_RES];
+    int s, cur = 0;
     arg[0] = structure;
     arg[1] = out->T_a;
     arg[2] = out->T_b;
     arg[3] = p;
     arg[4] = &arm3c8_dist_tol;
+    res[0] = rows;
+    res[1] = Ab;
+    arm3c8_pvfc_interval_rows_raw(arg, res, iw, w, 0);
+    acc[0][0] = -ARM3C8_REAL(1e+30);
+    acc[0][1] = ARM3C8_REAL(1e+30);
+    arg[16] = Ab;
+    for (s = 0; s < 14; ++s) {
+        const unsigned char *c = arm3c8_supports[s];
+        arg[0] = rows + c[0];
+        arg[1] = rows + c[1];
+        arg[2] = rows + c[2];
+        arg[3] = rows + c[3];
+        arg[4] = rows + c[4];
+        arg[5] = rows + c[5];
+        arg[6] = rows + c[6];
+        arg[7] = rows + c[7];
+        arg[8] = rows + c[8];
+        arg[9] = rows + c[9];
+        arg[10] = rows + c[10];
+        arg[11] = rows + c[11];
+        arg[12] = rows + c[12];
+        arg[13] = rows + c[13];
+        arg[14] = rows + c[14];
+        arg[15] = rows + c[15];
+        arg[17] = acc[cur];
+        res[0] = acc[1 - cur];  /* not in place: a kernel may write an output before it reads every input */
+        arm3c8_pvfc_interval_support_raw(arg, res, iw, w, 0);
+        cur = 1 - cur;
+    }
+    arg[0] = acc[cur];
     res[0] = gamma_box;
     res[1] = &need;
-    arm3c8_pvfc_interval_raw(arg, res, iw, w, 0);
+    arm3c8_pvfc_interval_end_raw(arg, res, iw, w, 0);
+    (void)out;
     return need;
 }
 
@@ -239,6 +295,114 @@ static void arm3c8_minimax(const casadi_real *const *mm_arg, casadi_real *const 
     arg[3] = acc[cur];
     for (i = 0; i < 2; ++i) res[i] = mm_res[i];
     arm3c8_pvfc_minimax_end_raw(arg, res, iw, w, 0);
+}
+
+/* The supports of the distribution's free cables in pairs, cable after cable (an odd count repeats the cable's last):
+ * for each, the offsets 7 i of the rows of the cable, of an (nq - 1)-subset S of the cables after it in the
+ * order and of every other cable from the end of the order; then the pair's second. arm3c8_dist_groups[k] is
+ * the first pair of the k-th free cable, arm3c8_dist_cables[k] the offset of its row. */
+static const unsigned char arm3c8_dist_supports[29][16] = {
+    {0, 7, 14, 35, 28, 49, 42, 21, 0, 7, 21, 35, 28, 14, 49, 42},
+    {0, 7, 28, 35, 14, 49, 42, 21, 0, 7, 35, 28, 14, 49, 42, 21},
+    {0, 7, 42, 35, 28, 14, 49, 21, 0, 7, 49, 35, 28, 14, 42, 21},
+    {0, 14, 21, 35, 28, 49, 42, 7, 0, 14, 28, 35, 49, 42, 21, 7},
+    {0, 14, 35, 28, 49, 42, 21, 7, 0, 14, 42, 35, 28, 49, 21, 7},
+    {0, 14, 49, 35, 28, 42, 21, 7, 0, 21, 28, 35, 14, 49, 42, 7},
+    {0, 21, 35, 28, 14, 49, 42, 7, 0, 21, 42, 35, 28, 14, 49, 7},
+    {0, 21, 49, 35, 28, 14, 42, 7, 0, 28, 35, 14, 49, 42, 21, 7},
+    {0, 28, 42, 35, 14, 49, 21, 7, 0, 28, 49, 35, 14, 42, 21, 7},
+    {0, 35, 42, 28, 14, 49, 21, 7, 0, 35, 49, 28, 14, 42, 21, 7},
+    {0, 42, 49, 35, 28, 14, 21, 7, 0, 42, 49, 35, 28, 14, 21, 7},
+    {7, 14, 21, 35, 28, 49, 42, 0, 7, 14, 28, 35, 49, 42, 21, 0},
+    {7, 14, 35, 28, 49, 42, 21, 0, 7, 14, 42, 35, 28, 49, 21, 0},
+    {7, 14, 49, 35, 28, 42, 21, 0, 7, 21, 28, 35, 14, 49, 42, 0},
+    {7, 21, 35, 28, 14, 49, 42, 0, 7, 21, 42, 35, 28, 14, 49, 0},
+    {7, 21, 49, 35, 28, 14, 42, 0, 7, 28, 35, 14, 49, 42, 21, 0},
+    {7, 28, 42, 35, 14, 49, 21, 0, 7, 28, 49, 35, 14, 42, 21, 0},
+    {7, 35, 42, 28, 14, 49, 21, 0, 7, 35, 49, 28, 14, 42, 21, 0},
+    {7, 42, 49, 35, 28, 14, 21, 0, 7, 42, 49, 35, 28, 14, 21, 0},
+    {21, 14, 28, 35, 49, 42, 7, 0, 21, 14, 35, 28, 49, 42, 7, 0},
+    {21, 14, 42, 35, 28, 49, 7, 0, 21, 14, 49, 35, 28, 42, 7, 0},
+    {21, 28, 35, 14, 49, 42, 7, 0, 21, 28, 42, 35, 14, 49, 7, 0},
+    {21, 28, 49, 35, 14, 42, 7, 0, 21, 35, 42, 28, 14, 49, 7, 0},
+    {21, 35, 49, 28, 14, 42, 7, 0, 21, 42, 49, 35, 28, 14, 7, 0},
+    {42, 14, 28, 35, 49, 21, 7, 0, 42, 14, 35, 28, 49, 21, 7, 0},
+    {42, 14, 49, 35, 28, 21, 7, 0, 42, 28, 35, 14, 49, 21, 7, 0},
+    {42, 28, 49, 35, 14, 21, 7, 0, 42, 35, 49, 28, 14, 21, 7, 0},
+    {49, 14, 28, 35, 42, 21, 7, 0, 49, 14, 35, 28, 42, 21, 7, 0},
+    {49, 28, 35, 14, 42, 21, 7, 0, 49, 28, 35, 14, 42, 21, 7, 0}
+};
+static const unsigned char arm3c8_dist_groups[6] = {0, 11, 19, 24, 27, 29};
+static const unsigned char arm3c8_dist_cables[5] = {0, 7, 21, 42, 49};
+
+/* The distribute kernels: the cables' rows; for each free cable its interval one support after the other (the same
+ * code for each) and its choice, written into its row; then the basic cables and the rest of the distribution, for
+ * the inputs and outputs the step set in dist_arg and dist_res (the distribute kernel's ports); out of line (GCC
+ * and Clang: noinline) so that its arrays are not on the stack of the step's path through the law. */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+static void arm3c8_distribute(const casadi_real *const *dist_arg, casadi_real *const *dist_res, casadi_int *iw,
+                                   casadi_real *w) {
+    casadi_real rows[ARM3C8_NT * 7], bounds[3], W[ARM3C8_NQ], W_next[ARM3C8_NQ], acc[2][4], fixed[3];
+    casadi_real *own;
+    const casadi_real *arg[ARM3C8_DISTRIBUTE_SZ_ARG];
+    casadi_real *res[ARM3C8_DISTRIBUTE_SZ_RES];
+    int i, k, s, cur;
+    for (i = 0; i < 7; ++i) arg[i] = dist_arg[i];
+    res[0] = rows;
+    res[1] = bounds;
+    arm3c8_pvfc_distribute_rows_raw(arg, res, iw, w, 0);
+    for (i = 0; i < ARM3C8_NQ; ++i) W[i] = 0;  /* the wrench of the cables fixed so far */
+    for (k = 0; k < 5; ++k) {
+        /* the cable's own box, cut by each support's strip */
+        own = rows + arm3c8_dist_cables[k];
+        acc[0][0] = own[0];
+        acc[0][1] = own[1];
+        acc[0][2] = 0;
+        acc[0][3] = 0;
+        cur = 0;
+        arg[16] = bounds;
+        arg[17] = W;
+        for (s = arm3c8_dist_groups[k]; s < arm3c8_dist_groups[k + 1]; ++s) {
+            const unsigned char *c = arm3c8_dist_supports[s];
+            arg[0] = rows + c[0];
+            arg[1] = rows + c[1];
+            arg[2] = rows + c[2];
+            arg[3] = rows + c[3];
+            arg[4] = rows + c[4];
+            arg[5] = rows + c[5];
+            arg[6] = rows + c[6];
+            arg[7] = rows + c[7];
+            arg[8] = rows + c[8];
+            arg[9] = rows + c[9];
+            arg[10] = rows + c[10];
+            arg[11] = rows + c[11];
+            arg[12] = rows + c[12];
+            arg[13] = rows + c[13];
+            arg[14] = rows + c[14];
+            arg[15] = rows + c[15];
+            arg[18] = acc[cur];
+            res[0] = acc[1 - cur];  /* not in place: a kernel may write an output before it reads every input */
+            arm3c8_pvfc_distribute_support_raw(arg, res, iw, w, 0);
+            cur = 1 - cur;
+        }
+        arg[0] = own;
+        arg[1] = acc[cur];
+        arg[2] = W;
+        res[0] = fixed;
+        res[1] = W_next;
+        arm3c8_pvfc_distribute_choose_raw(arg, res, iw, w, 0);
+        /* fixed: its move d, its box no longer a term of the others' strips, its wrench in W */
+        for (i = 0; i < 3; ++i) own[i] = fixed[i];
+        for (i = 0; i < ARM3C8_NQ; ++i) W[i] = W_next[i];
+    }
+    for (i = 0; i < 7; ++i) arg[i] = dist_arg[i];
+    arg[7] = rows;
+    arg[8] = bounds;
+    arg[9] = W;
+    for (i = 0; i < 3; ++i) res[i] = dist_res[i];
+    arm3c8_pvfc_distribute_end_raw(arg, res, iw, w, 0);
 }
 
 unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
@@ -347,7 +511,7 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
         res[0] = out->T;
         res[1] = out->tau;
         res[2] = &status;
-        arm3c8_pvfc_distribute_raw(arg, res, iw, w, 0);
+        arm3c8_distribute(arg, res, iw, w);
     }
     if (((unsigned int)status & ARM3C8_STATUS_BAD_SAMPLE) != 0u) {
         /* a bad sample: the safe tension, from A as the structure kernel makes it (at a q that is not finite too:

@@ -178,6 +178,11 @@ extern "C" {
 #define casadi_f10 CASADI_PREFIX(f10)
 #define casadi_f11 CASADI_PREFIX(f11)
 #define casadi_f12 CASADI_PREFIX(f12)
+#define casadi_f13 CASADI_PREFIX(f13)
+#define casadi_f14 CASADI_PREFIX(f14)
+#define casadi_f15 CASADI_PREFIX(f15)
+#define casadi_f16 CASADI_PREFIX(f16)
+#define casadi_f17 CASADI_PREFIX(f17)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -192,6 +197,8 @@ extern "C" {
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
+#define casadi_s11 CASADI_PREFIX(s11)
+#define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -265,7 +272,9 @@ static const casadi_int casadi_s6[3] = {42, 1, 1};
 static const casadi_int casadi_s7[3] = {7, 1, 1};
 static const casadi_int casadi_s8[3] = {3, 1, 1};
 static const casadi_int casadi_s9[3] = {12, 1, 1};
-static const casadi_int casadi_s10[19] = 
+static const casadi_int casadi_s10[3] = {24, 1, 1};
+static const casadi_int casadi_s11[3] = {36, 1, 1};
+static const casadi_int casadi_s12[19] = 
   {2, 6, 0, 1, 2, 4, 6, 8,
   10, 0, 0, 0, 1, 0, 1, 0,
   1, 0, 1};
@@ -2602,570 +2611,134 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_structure_raw_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* seed_pvfc_interval_raw:(structure[12],T_a[6],T_b[6],p[26],dist_tol)->(gamma_box[2],need_minimax) */
+/* seed_pvfc_interval_rows_raw:(structure[12],T_a[6],T_b[6],p[26],dist_tol)->(rows[24],Ab[2]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  a00=-SEED_REAL(1.0000000000000000e+30);
-  a01=SEED_REAL(1.0000000000000001e-30);
-  a02=arg[0][0];
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
+  a00=arg[3][4];
+  a01=arg[1][0];
+  a00=(a00-a01);
+  res[0][0]=a00;
+  a00=arg[3][10];
+  a00=(a00-a01);
+  res[0][1]=a00;
+  a00=arg[0][0];
+  res[0][2]=a00;
+  a01=SEED_REAL(0.);
+  res[0][3]=a01;
+  a02=arg[3][5];
+  a03=arg[1][1];
+  a02=(a02-a03);
+  res[0][4]=a02;
+  a02=arg[3][11];
+  a02=(a02-a03);
+  res[0][5]=a02;
+  a02=arg[0][2];
+  res[0][6]=a02;
+  res[0][7]=a01;
+  a01=arg[3][6];
+  a03=arg[1][2];
+  a01=(a01-a03);
+  res[0][8]=a01;
+  a01=arg[3][12];
+  a01=(a01-a03);
+  res[0][9]=a01;
+  a01=arg[0][4];
+  res[0][10]=a01;
   a03=arg[0][5];
-  a04=arg[2][2];
-  a05=(a03*a04);
-  a06=arg[0][7];
-  a07=arg[2][3];
-  a08=(a06*a07);
-  a05=(a05+a08);
-  a08=arg[0][9];
-  a09=arg[2][4];
-  a10=(a08*a09);
-  a05=(a05+a10);
-  a10=arg[0][11];
-  a11=arg[2][5];
-  a12=(a10*a11);
-  a05=(a05+a12);
-  a12=(a02*a05);
-  a13=casadi_fabs(a12);
-  a13=(a01<a13);
-  a14=(a02*a03);
-  a15=arg[3][6];
-  a16=arg[1][2];
-  a15=(a15-a16);
-  a17=(a14*a15);
-  a17=(-a17);
-  a18=arg[3][12];
-  a18=(a18-a16);
-  a14=(a14*a18);
-  a14=(-a14);
-  a16=casadi_fmax(a17,a14);
-  a19=(a02*a06);
-  a20=arg[3][7];
-  a21=arg[1][3];
-  a20=(a20-a21);
-  a22=(a19*a20);
-  a22=(-a22);
-  a23=arg[3][13];
-  a23=(a23-a21);
-  a19=(a19*a23);
-  a19=(-a19);
-  a21=casadi_fmax(a22,a19);
-  a16=(a16+a21);
-  a21=(a02*a08);
-  a24=arg[3][8];
-  a25=arg[1][4];
-  a24=(a24-a25);
-  a26=(a21*a24);
-  a26=(-a26);
-  a27=arg[3][14];
-  a27=(a27-a25);
-  a21=(a21*a27);
-  a21=(-a21);
-  a25=casadi_fmax(a26,a21);
-  a16=(a16+a25);
-  a25=(a02*a10);
-  a28=arg[3][9];
-  a29=arg[1][5];
-  a28=(a28-a29);
-  a30=(a25*a28);
-  a30=(-a30);
-  a31=arg[3][15];
-  a31=(a31-a29);
-  a25=(a25*a31);
-  a25=(-a25);
-  a29=casadi_fmax(a30,a25);
-  a16=(a16+a29);
-  a17=casadi_fmin(a17,a14);
-  a22=casadi_fmin(a22,a19);
-  a17=(a17+a22);
-  a26=casadi_fmin(a26,a21);
-  a17=(a17+a26);
-  a30=casadi_fmin(a30,a25);
-  a17=(a17+a30);
-  a30=(a16-a17);
-  a25=SEED_REAL(0.);
-  a30=(a30<a25);
-  a26=(!a30);
-  a26=(a13&&a26);
-  a12=(-a12);
-  a12=(a26?a12:0);
-  a21=(!a26);
-  a22=SEED_REAL(1.);
-  a19=(a21?a22:0);
-  a12=(a12+a19);
-  a19=(a17/a12);
-  a12=(a16/a12);
-  a14=casadi_fmin(a19,a12);
-  a14=(a26?a14:0);
-  a29=(a21?a00:0);
-  a14=(a14+a29);
-  a19=casadi_fmax(a19,a12);
-  a26=(a26?a19:0);
-  a19=SEED_REAL(1.0000000000000000e+30);
-  a12=SEED_REAL(2.0000000000000000e+30);
-  a13=(a22-a13);
-  a30=(a22-a30);
-  a13=(a13*a30);
-  a17=(a17<=a25);
-  a16=(a25<=a16);
-  a17=(a17*a16);
-  a17=(a22-a17);
-  a13=(a13*a17);
-  a13=(a12*a13);
-  a13=(a19-a13);
-  a21=(a21?a13:0);
-  a26=(a26+a21);
-  a14=casadi_fmin(a14,a26);
-  a14=casadi_fmax(a00,a14);
-  a21=arg[0][2];
-  a13=(a21*a05);
-  a17=casadi_fabs(a13);
-  a17=(a01<a17);
-  a16=(a21*a03);
-  a30=(a16*a15);
-  a30=(-a30);
-  a16=(a16*a18);
-  a16=(-a16);
-  a29=casadi_fmax(a30,a16);
-  a32=(a21*a06);
-  a33=(a32*a20);
-  a33=(-a33);
-  a32=(a32*a23);
-  a32=(-a32);
-  a34=casadi_fmax(a33,a32);
-  a29=(a29+a34);
-  a34=(a21*a08);
-  a35=(a34*a24);
-  a35=(-a35);
-  a34=(a34*a27);
-  a34=(-a34);
-  a36=casadi_fmax(a35,a34);
-  a29=(a29+a36);
-  a36=(a21*a10);
-  a37=(a36*a28);
-  a37=(-a37);
-  a36=(a36*a31);
-  a36=(-a36);
-  a38=casadi_fmax(a37,a36);
-  a29=(a29+a38);
-  a30=casadi_fmin(a30,a16);
-  a33=casadi_fmin(a33,a32);
-  a30=(a30+a33);
-  a35=casadi_fmin(a35,a34);
-  a30=(a30+a35);
-  a37=casadi_fmin(a37,a36);
-  a30=(a30+a37);
-  a37=(a29-a30);
-  a37=(a37<a25);
-  a36=(!a37);
-  a36=(a17&&a36);
-  a13=(-a13);
-  a13=(a36?a13:0);
-  a35=(!a36);
-  a34=(a35?a22:0);
-  a13=(a13+a34);
-  a34=(a30/a13);
-  a13=(a29/a13);
-  a33=casadi_fmin(a34,a13);
-  a33=(a36?a33:0);
-  a32=(a35?a00:0);
-  a33=(a33+a32);
-  a34=casadi_fmax(a34,a13);
-  a36=(a36?a34:0);
-  a17=(a22-a17);
-  a37=(a22-a37);
-  a17=(a17*a37);
-  a30=(a30<=a25);
-  a29=(a25<=a29);
-  a30=(a30*a29);
-  a30=(a22-a30);
-  a17=(a17*a30);
-  a17=(a12*a17);
-  a17=(a19-a17);
-  a35=(a35?a17:0);
-  a36=(a36+a35);
-  a33=casadi_fmin(a33,a36);
-  a14=casadi_fmax(a14,a33);
-  a33=arg[2][0];
-  a33=(a02*a33);
-  a35=arg[2][1];
-  a35=(a21*a35);
-  a33=(a33+a35);
-  a35=arg[0][4];
-  a04=(a35*a04);
-  a33=(a33+a04);
+  res[0][11]=a03;
+  a04=arg[3][7];
+  a05=arg[1][3];
+  a04=(a04-a05);
+  res[0][12]=a04;
+  a04=arg[3][13];
+  a04=(a04-a05);
+  res[0][13]=a04;
   a04=arg[0][6];
-  a07=(a04*a07);
-  a33=(a33+a07);
-  a07=arg[0][8];
-  a09=(a07*a09);
-  a33=(a33+a09);
-  a09=arg[0][10];
-  a11=(a09*a11);
-  a33=(a33+a11);
-  a11=(a03*a33);
-  a17=(a35*a05);
-  a11=(a11-a17);
-  a17=casadi_fabs(a11);
-  a17=(a01<a17);
-  a30=(a03*a02);
-  a29=arg[3][4];
-  a37=arg[1][0];
-  a29=(a29-a37);
-  a34=(a30*a29);
-  a13=arg[3][10];
-  a13=(a13-a37);
-  a30=(a30*a13);
-  a37=casadi_fmax(a34,a30);
-  a32=(a03*a21);
-  a16=arg[3][5];
-  a38=arg[1][1];
-  a16=(a16-a38);
-  a39=(a32*a16);
-  a40=arg[3][11];
-  a40=(a40-a38);
-  a32=(a32*a40);
-  a38=casadi_fmax(a39,a32);
-  a37=(a37+a38);
-  a38=(a03*a04);
-  a41=(a35*a06);
-  a38=(a38-a41);
-  a41=(a38*a20);
-  a38=(a38*a23);
-  a42=casadi_fmax(a41,a38);
-  a37=(a37+a42);
-  a42=(a03*a07);
-  a43=(a35*a08);
-  a42=(a42-a43);
-  a43=(a42*a24);
-  a42=(a42*a27);
-  a44=casadi_fmax(a43,a42);
-  a37=(a37+a44);
-  a44=(a03*a09);
-  a45=(a35*a10);
-  a44=(a44-a45);
-  a45=(a44*a28);
-  a44=(a44*a31);
-  a46=casadi_fmax(a45,a44);
-  a37=(a37+a46);
-  a34=casadi_fmin(a34,a30);
-  a39=casadi_fmin(a39,a32);
-  a34=(a34+a39);
-  a41=casadi_fmin(a41,a38);
-  a34=(a34+a41);
-  a43=casadi_fmin(a43,a42);
-  a34=(a34+a43);
-  a45=casadi_fmin(a45,a44);
-  a34=(a34+a45);
-  a45=(a37-a34);
-  a45=(a45<a25);
-  a44=(!a45);
-  a44=(a17&&a44);
-  a11=(a44?a11:0);
-  a43=(!a44);
-  a42=(a43?a22:0);
-  a11=(a11+a42);
-  a42=(a34/a11);
-  a11=(a37/a11);
-  a41=casadi_fmin(a42,a11);
-  a41=(a44?a41:0);
-  a38=(a43?a00:0);
-  a41=(a41+a38);
-  a42=casadi_fmax(a42,a11);
-  a44=(a44?a42:0);
-  a17=(a22-a17);
-  a45=(a22-a45);
-  a17=(a17*a45);
-  a34=(a34<=a25);
-  a37=(a25<=a37);
-  a34=(a34*a37);
-  a34=(a22-a34);
-  a17=(a17*a34);
-  a17=(a12*a17);
-  a17=(a19-a17);
-  a43=(a43?a17:0);
-  a44=(a44+a43);
-  a41=casadi_fmin(a41,a44);
-  a14=casadi_fmax(a14,a41);
-  a41=(a06*a33);
-  a43=(a04*a05);
-  a41=(a41-a43);
-  a43=casadi_fabs(a41);
-  a43=(a01<a43);
-  a17=(a06*a02);
-  a34=(a17*a29);
-  a17=(a17*a13);
-  a37=casadi_fmax(a34,a17);
-  a45=(a06*a21);
-  a42=(a45*a16);
-  a45=(a45*a40);
-  a11=casadi_fmax(a42,a45);
-  a37=(a37+a11);
-  a11=(a06*a35);
-  a38=(a04*a03);
-  a11=(a11-a38);
-  a38=(a11*a15);
-  a11=(a11*a18);
-  a39=casadi_fmax(a38,a11);
-  a37=(a37+a39);
-  a39=(a06*a07);
-  a32=(a04*a08);
-  a39=(a39-a32);
-  a32=(a39*a24);
-  a39=(a39*a27);
-  a30=casadi_fmax(a32,a39);
-  a37=(a37+a30);
-  a30=(a06*a09);
-  a46=(a04*a10);
-  a30=(a30-a46);
-  a46=(a30*a28);
-  a30=(a30*a31);
-  a47=casadi_fmax(a46,a30);
-  a37=(a37+a47);
-  a34=casadi_fmin(a34,a17);
-  a42=casadi_fmin(a42,a45);
-  a34=(a34+a42);
-  a38=casadi_fmin(a38,a11);
-  a34=(a34+a38);
-  a32=casadi_fmin(a32,a39);
-  a34=(a34+a32);
-  a46=casadi_fmin(a46,a30);
-  a34=(a34+a46);
-  a46=(a37-a34);
-  a46=(a46<a25);
-  a30=(!a46);
-  a30=(a43&&a30);
-  a41=(a30?a41:0);
-  a32=(!a30);
-  a39=(a32?a22:0);
-  a41=(a41+a39);
-  a39=(a34/a41);
-  a41=(a37/a41);
-  a38=casadi_fmin(a39,a41);
-  a38=(a30?a38:0);
-  a11=(a32?a00:0);
-  a38=(a38+a11);
-  a39=casadi_fmax(a39,a41);
-  a30=(a30?a39:0);
-  a43=(a22-a43);
-  a46=(a22-a46);
-  a43=(a43*a46);
-  a34=(a34<=a25);
-  a37=(a25<=a37);
-  a34=(a34*a37);
-  a34=(a22-a34);
-  a43=(a43*a34);
-  a43=(a12*a43);
-  a43=(a19-a43);
-  a32=(a32?a43:0);
-  a30=(a30+a32);
-  a38=casadi_fmin(a38,a30);
-  a14=casadi_fmax(a14,a38);
-  a38=(a08*a33);
-  a32=(a07*a05);
-  a38=(a38-a32);
-  a32=casadi_fabs(a38);
-  a32=(a01<a32);
-  a43=(a08*a02);
-  a34=(a43*a29);
-  a43=(a43*a13);
-  a37=casadi_fmax(a34,a43);
-  a46=(a08*a21);
-  a39=(a46*a16);
-  a46=(a46*a40);
-  a41=casadi_fmax(a39,a46);
-  a37=(a37+a41);
-  a41=(a08*a35);
-  a11=(a07*a03);
-  a41=(a41-a11);
-  a11=(a41*a15);
-  a41=(a41*a18);
-  a42=casadi_fmax(a11,a41);
-  a37=(a37+a42);
-  a42=(a08*a04);
-  a45=(a07*a06);
-  a42=(a42-a45);
-  a45=(a42*a20);
-  a42=(a42*a23);
-  a17=casadi_fmax(a45,a42);
-  a37=(a37+a17);
-  a17=(a08*a09);
-  a47=(a07*a10);
-  a17=(a17-a47);
-  a28=(a17*a28);
-  a17=(a17*a31);
-  a31=casadi_fmax(a28,a17);
-  a37=(a37+a31);
-  a34=casadi_fmin(a34,a43);
-  a39=casadi_fmin(a39,a46);
-  a34=(a34+a39);
-  a11=casadi_fmin(a11,a41);
-  a34=(a34+a11);
-  a45=casadi_fmin(a45,a42);
-  a34=(a34+a45);
-  a28=casadi_fmin(a28,a17);
-  a34=(a34+a28);
-  a28=(a37-a34);
-  a28=(a28<a25);
-  a17=(!a28);
-  a17=(a32&&a17);
-  a38=(a17?a38:0);
-  a45=(!a17);
-  a42=(a45?a22:0);
-  a38=(a38+a42);
-  a42=(a34/a38);
-  a38=(a37/a38);
-  a11=casadi_fmin(a42,a38);
-  a11=(a17?a11:0);
-  a41=(a45?a00:0);
-  a11=(a11+a41);
-  a42=casadi_fmax(a42,a38);
-  a17=(a17?a42:0);
-  a32=(a22-a32);
-  a28=(a22-a28);
-  a32=(a32*a28);
-  a34=(a34<=a25);
-  a37=(a25<=a37);
-  a34=(a34*a37);
-  a34=(a22-a34);
-  a32=(a32*a34);
-  a32=(a12*a32);
-  a32=(a19-a32);
-  a45=(a45?a32:0);
-  a17=(a17+a45);
-  a11=casadi_fmin(a11,a17);
-  a14=casadi_fmax(a14,a11);
-  a33=(a10*a33);
-  a05=(a09*a05);
-  a33=(a33-a05);
-  a05=casadi_fabs(a33);
-  a01=(a01<a05);
-  a02=(a10*a02);
-  a29=(a02*a29);
-  a02=(a02*a13);
-  a13=casadi_fmax(a29,a02);
-  a21=(a10*a21);
-  a16=(a21*a16);
-  a21=(a21*a40);
-  a40=casadi_fmax(a16,a21);
-  a13=(a13+a40);
-  a35=(a10*a35);
-  a03=(a09*a03);
-  a35=(a35-a03);
-  a15=(a35*a15);
-  a35=(a35*a18);
-  a18=casadi_fmax(a15,a35);
-  a13=(a13+a18);
-  a04=(a10*a04);
-  a06=(a09*a06);
-  a04=(a04-a06);
-  a20=(a04*a20);
-  a04=(a04*a23);
-  a23=casadi_fmax(a20,a04);
-  a13=(a13+a23);
-  a10=(a10*a07);
-  a09=(a09*a08);
-  a10=(a10-a09);
-  a24=(a10*a24);
-  a10=(a10*a27);
-  a27=casadi_fmax(a24,a10);
-  a13=(a13+a27);
-  a29=casadi_fmin(a29,a02);
-  a16=casadi_fmin(a16,a21);
-  a29=(a29+a16);
-  a15=casadi_fmin(a15,a35);
-  a29=(a29+a15);
-  a20=casadi_fmin(a20,a04);
-  a29=(a29+a20);
-  a24=casadi_fmin(a24,a10);
-  a29=(a29+a24);
-  a24=(a13-a29);
-  a24=(a24<a25);
-  a10=(!a24);
-  a10=(a01&&a10);
-  a33=(a10?a33:0);
-  a20=(!a10);
-  a04=(a20?a22:0);
-  a33=(a33+a04);
-  a04=(a29/a33);
-  a33=(a13/a33);
-  a15=casadi_fmin(a04,a33);
-  a15=(a10?a15:0);
-  a35=(a20?a00:0);
-  a15=(a15+a35);
-  a04=casadi_fmax(a04,a33);
-  a10=(a10?a04:0);
-  a01=(a22-a01);
-  a24=(a22-a24);
-  a01=(a01*a24);
-  a29=(a29<=a25);
-  a13=(a25<=a13);
-  a29=(a29*a13);
-  a22=(a22-a29);
-  a01=(a01*a22);
-  a12=(a12*a01);
-  a12=(a19-a12);
-  a20=(a20?a12:0);
-  a10=(a10+a20);
-  a15=casadi_fmin(a15,a10);
-  a14=casadi_fmax(a14,a15);
-  a14=casadi_fmax(a14,a00);
-  a14=casadi_fmin(a14,a19);
-  a26=casadi_fmin(a19,a26);
-  a26=casadi_fmin(a26,a36);
-  a26=casadi_fmin(a26,a44);
-  a26=casadi_fmin(a26,a30);
-  a26=casadi_fmin(a26,a17);
-  a26=casadi_fmin(a26,a10);
-  a26=casadi_fmax(a26,a00);
-  a26=casadi_fmin(a26,a19);
-  a10=(a26<=a00);
-  a19=(a10?a19:0);
-  a10=(!a10);
-  a10=(a10?a00:0);
-  a19=(a19+a10);
-  a14=casadi_fmax(a14,a19);
-  res[0][0]=a14;
-  res[0][1]=a26;
-  a14=casadi_fmax(a14,a25);
-  a14=(a14<=a26);
-  a14=(!a14);
-  res[1][0]=a14;
+  res[0][14]=a04;
+  a05=arg[0][7];
+  res[0][15]=a05;
+  a06=arg[3][8];
+  a07=arg[1][4];
+  a06=(a06-a07);
+  res[0][16]=a06;
+  a06=arg[3][14];
+  a06=(a06-a07);
+  res[0][17]=a06;
+  a06=arg[0][8];
+  res[0][18]=a06;
+  a07=arg[0][9];
+  res[0][19]=a07;
+  a08=arg[3][9];
+  a09=arg[1][5];
+  a08=(a08-a09);
+  res[0][20]=a08;
+  a08=arg[3][15];
+  a08=(a08-a09);
+  res[0][21]=a08;
+  a08=arg[0][10];
+  res[0][22]=a08;
+  a09=arg[0][11];
+  res[0][23]=a09;
+  a10=arg[2][0];
+  a00=(a00*a10);
+  a10=arg[2][1];
+  a02=(a02*a10);
+  a00=(a00+a02);
+  a02=arg[2][2];
+  a01=(a01*a02);
+  a00=(a00+a01);
+  a01=arg[2][3];
+  a04=(a04*a01);
+  a00=(a00+a04);
+  a04=arg[2][4];
+  a06=(a06*a04);
+  a00=(a00+a06);
+  a06=arg[2][5];
+  a08=(a08*a06);
+  a00=(a00+a08);
+  res[1][0]=a00;
+  a03=(a03*a02);
+  a05=(a05*a01);
+  a03=(a03+a05);
+  a07=(a07*a04);
+  a03=(a03+a07);
+  a09=(a09*a06);
+  a03=(a03+a09);
+  res[1][1]=a03;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int seed_pvfc_interval_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int seed_pvfc_interval_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f5(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int seed_pvfc_interval_raw_checkout(void) {
+CASADI_SYMBOL_EXPORT int seed_pvfc_interval_rows_raw_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void seed_pvfc_interval_raw_release(int mem) {
+CASADI_SYMBOL_EXPORT void seed_pvfc_interval_rows_raw_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void seed_pvfc_interval_raw_incref(void) {
+CASADI_SYMBOL_EXPORT void seed_pvfc_interval_rows_raw_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void seed_pvfc_interval_raw_decref(void) {
+CASADI_SYMBOL_EXPORT void seed_pvfc_interval_rows_raw_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_interval_raw_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_interval_rows_raw_n_in(void) { return 5;}
 
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_interval_raw_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_interval_rows_raw_n_out(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_interval_raw_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_interval_rows_raw_default_in(casadi_int i) {
   switch (i) {
     case 4: return SEED_REAL(1.0000000000000000e-10);
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* seed_pvfc_interval_raw_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_interval_rows_raw_name_in(casadi_int i) {
   switch (i) {
     case 0: return "structure";
     case 1: return "T_a";
@@ -3176,15 +2749,15 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_interval_raw_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* seed_pvfc_interval_raw_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_interval_rows_raw_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "gamma_box";
-    case 1: return "need_minimax";
+    case 0: return "rows";
+    case 1: return "Ab";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_interval_raw_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_interval_rows_raw_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s9;
     case 1: return casadi_s3;
@@ -3195,15 +2768,15 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_interval_raw_sparsity_in(casadi
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_interval_raw_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_interval_rows_raw_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s2;
+    case 0: return casadi_s10;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int seed_pvfc_interval_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int seed_pvfc_interval_rows_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
@@ -3211,7 +2784,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_interval_raw_work(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int seed_pvfc_interval_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int seed_pvfc_interval_rows_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -3219,8 +2792,434 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_interval_raw_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* seed_pvfc_safe_raw:(structure[12],q[2],T_hold[6],p[26],status_in)->(T[6],tau[2],status) */
+/* seed_pvfc_interval_support_raw:(row0_1[4],row1_1[4],row2_1[4],row3_1[4],row4_1[4],row5_1[4],row0_2[4],row1_2[4],row2_2[4],row3_2[4],row4_2[4],row5_2[4],Ab[2],acc[2])->(acc_next[2]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20;
+  a00=arg[13][0];
+  a01=SEED_REAL(1.0000000000000001e-30);
+  a02=arg[0][3];
+  a03=arg[12][0];
+  a04=(a02*a03);
+  a05=arg[0][2];
+  a06=arg[12][1];
+  a07=(a05*a06);
+  a04=(a04-a07);
+  a07=casadi_fabs(a04);
+  a07=(a01<a07);
+  a08=arg[1][2];
+  a08=(a02*a08);
+  a09=arg[1][3];
+  a09=(a05*a09);
+  a08=(a08-a09);
+  a09=arg[1][0];
+  a09=(a08*a09);
+  a10=arg[1][1];
+  a08=(a08*a10);
+  a10=casadi_fmax(a09,a08);
+  a11=arg[2][2];
+  a11=(a02*a11);
+  a12=arg[2][3];
+  a12=(a05*a12);
+  a11=(a11-a12);
+  a12=arg[2][0];
+  a12=(a11*a12);
+  a13=arg[2][1];
+  a11=(a11*a13);
+  a13=casadi_fmax(a12,a11);
+  a10=(a10+a13);
+  a13=arg[3][2];
+  a13=(a02*a13);
+  a14=arg[3][3];
+  a14=(a05*a14);
+  a13=(a13-a14);
+  a14=arg[3][0];
+  a14=(a13*a14);
+  a15=arg[3][1];
+  a13=(a13*a15);
+  a15=casadi_fmax(a14,a13);
+  a10=(a10+a15);
+  a15=arg[4][2];
+  a15=(a02*a15);
+  a16=arg[4][3];
+  a16=(a05*a16);
+  a15=(a15-a16);
+  a16=arg[4][0];
+  a16=(a15*a16);
+  a17=arg[4][1];
+  a15=(a15*a17);
+  a17=casadi_fmax(a16,a15);
+  a10=(a10+a17);
+  a17=arg[5][2];
+  a02=(a02*a17);
+  a17=arg[5][3];
+  a05=(a05*a17);
+  a02=(a02-a05);
+  a05=arg[5][0];
+  a05=(a02*a05);
+  a17=arg[5][1];
+  a02=(a02*a17);
+  a17=casadi_fmax(a05,a02);
+  a10=(a10+a17);
+  a09=casadi_fmin(a09,a08);
+  a12=casadi_fmin(a12,a11);
+  a09=(a09+a12);
+  a14=casadi_fmin(a14,a13);
+  a09=(a09+a14);
+  a16=casadi_fmin(a16,a15);
+  a09=(a09+a16);
+  a05=casadi_fmin(a05,a02);
+  a09=(a09+a05);
+  a05=(a10-a09);
+  a02=SEED_REAL(0.);
+  a05=(a05<a02);
+  a16=(!a05);
+  a16=(a07&&a16);
+  a04=(a16?a04:0);
+  a15=(!a16);
+  a14=SEED_REAL(1.);
+  a15=(a15?a14:0);
+  a04=(a04+a15);
+  a15=(a09/a04);
+  a04=(a10/a04);
+  a13=casadi_fmin(a15,a04);
+  a13=(a16?a13:0);
+  a12=(!a16);
+  a11=-SEED_REAL(1.0000000000000000e+30);
+  a12=(a12?a11:0);
+  a13=(a13+a12);
+  a15=casadi_fmax(a15,a04);
+  a15=(a16?a15:0);
+  a16=(!a16);
+  a04=SEED_REAL(1.0000000000000000e+30);
+  a12=SEED_REAL(2.0000000000000000e+30);
+  a07=(a14-a07);
+  a05=(a14-a05);
+  a07=(a07*a05);
+  a09=(a09<=a02);
+  a10=(a02<=a10);
+  a09=(a09*a10);
+  a09=(a14-a09);
+  a07=(a07*a09);
+  a07=(a12*a07);
+  a07=(a04-a07);
+  a16=(a16?a07:0);
+  a15=(a15+a16);
+  a13=casadi_fmin(a13,a15);
+  a00=casadi_fmax(a00,a13);
+  a13=arg[6][3];
+  a03=(a13*a03);
+  a16=arg[6][2];
+  a06=(a16*a06);
+  a03=(a03-a06);
+  a06=casadi_fabs(a03);
+  a01=(a01<a06);
+  a06=arg[7][2];
+  a06=(a13*a06);
+  a07=arg[7][3];
+  a07=(a16*a07);
+  a06=(a06-a07);
+  a07=arg[7][0];
+  a07=(a06*a07);
+  a09=arg[7][1];
+  a06=(a06*a09);
+  a09=casadi_fmax(a07,a06);
+  a10=arg[8][2];
+  a10=(a13*a10);
+  a05=arg[8][3];
+  a05=(a16*a05);
+  a10=(a10-a05);
+  a05=arg[8][0];
+  a05=(a10*a05);
+  a08=arg[8][1];
+  a10=(a10*a08);
+  a08=casadi_fmax(a05,a10);
+  a09=(a09+a08);
+  a08=arg[9][2];
+  a08=(a13*a08);
+  a17=arg[9][3];
+  a17=(a16*a17);
+  a08=(a08-a17);
+  a17=arg[9][0];
+  a17=(a08*a17);
+  a18=arg[9][1];
+  a08=(a08*a18);
+  a18=casadi_fmax(a17,a08);
+  a09=(a09+a18);
+  a18=arg[10][2];
+  a18=(a13*a18);
+  a19=arg[10][3];
+  a19=(a16*a19);
+  a18=(a18-a19);
+  a19=arg[10][0];
+  a19=(a18*a19);
+  a20=arg[10][1];
+  a18=(a18*a20);
+  a20=casadi_fmax(a19,a18);
+  a09=(a09+a20);
+  a20=arg[11][2];
+  a13=(a13*a20);
+  a20=arg[11][3];
+  a16=(a16*a20);
+  a13=(a13-a16);
+  a16=arg[11][0];
+  a16=(a13*a16);
+  a20=arg[11][1];
+  a13=(a13*a20);
+  a20=casadi_fmax(a16,a13);
+  a09=(a09+a20);
+  a07=casadi_fmin(a07,a06);
+  a05=casadi_fmin(a05,a10);
+  a07=(a07+a05);
+  a17=casadi_fmin(a17,a08);
+  a07=(a07+a17);
+  a19=casadi_fmin(a19,a18);
+  a07=(a07+a19);
+  a16=casadi_fmin(a16,a13);
+  a07=(a07+a16);
+  a16=(a09-a07);
+  a16=(a16<a02);
+  a13=(!a16);
+  a13=(a01&&a13);
+  a03=(a13?a03:0);
+  a19=(!a13);
+  a19=(a19?a14:0);
+  a03=(a03+a19);
+  a19=(a07/a03);
+  a03=(a09/a03);
+  a18=casadi_fmin(a19,a03);
+  a18=(a13?a18:0);
+  a17=(!a13);
+  a17=(a17?a11:0);
+  a18=(a18+a17);
+  a19=casadi_fmax(a19,a03);
+  a19=(a13?a19:0);
+  a13=(!a13);
+  a01=(a14-a01);
+  a16=(a14-a16);
+  a01=(a01*a16);
+  a07=(a07<=a02);
+  a02=(a02<=a09);
+  a07=(a07*a02);
+  a14=(a14-a07);
+  a01=(a01*a14);
+  a12=(a12*a01);
+  a04=(a04-a12);
+  a13=(a13?a04:0);
+  a19=(a19+a13);
+  a18=casadi_fmin(a18,a19);
+  a00=casadi_fmax(a00,a18);
+  res[0][0]=a00;
+  a00=arg[13][1];
+  a00=casadi_fmin(a00,a15);
+  a00=casadi_fmin(a00,a19);
+  res[0][1]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_interval_support_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f6(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_interval_support_raw_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_interval_support_raw_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_interval_support_raw_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_interval_support_raw_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_interval_support_raw_n_in(void) { return 14;}
+
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_interval_support_raw_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_interval_support_raw_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_interval_support_raw_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "row0_1";
+    case 1: return "row1_1";
+    case 2: return "row2_1";
+    case 3: return "row3_1";
+    case 4: return "row4_1";
+    case 5: return "row5_1";
+    case 6: return "row0_2";
+    case 7: return "row1_2";
+    case 8: return "row2_2";
+    case 9: return "row3_2";
+    case 10: return "row4_2";
+    case 11: return "row5_2";
+    case 12: return "Ab";
+    case 13: return "acc";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_interval_support_raw_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "acc_next";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_interval_support_raw_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s1;
+    case 2: return casadi_s1;
+    case 3: return casadi_s1;
+    case 4: return casadi_s1;
+    case 5: return casadi_s1;
+    case 6: return casadi_s1;
+    case 7: return casadi_s1;
+    case 8: return casadi_s1;
+    case 9: return casadi_s1;
+    case 10: return casadi_s1;
+    case 11: return casadi_s1;
+    case 12: return casadi_s0;
+    case 13: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_interval_support_raw_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_interval_support_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 14;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_interval_support_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 14*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* seed_pvfc_interval_end_raw:(acc[2])->(gamma_box[2],need_minimax) */
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[0][0];
+  a1=-SEED_REAL(1.0000000000000000e+30);
+  a0=casadi_fmax(a0,a1);
+  a2=SEED_REAL(1.0000000000000000e+30);
+  a0=casadi_fmin(a0,a2);
+  a3=arg[0][1];
+  a3=casadi_fmax(a3,a1);
+  a3=casadi_fmin(a3,a2);
+  a4=(a3<=a1);
+  a2=(a4?a2:0);
+  a4=(!a4);
+  a4=(a4?a1:0);
+  a2=(a2+a4);
+  a0=casadi_fmax(a0,a2);
+  res[0][0]=a0;
+  res[0][1]=a3;
+  a2=SEED_REAL(0.);
+  a0=casadi_fmax(a0,a2);
+  a0=(a0<=a3);
+  a0=(!a0);
+  res[1][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_interval_end_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f7(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_interval_end_raw_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_interval_end_raw_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_interval_end_raw_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_interval_end_raw_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_interval_end_raw_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_interval_end_raw_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_interval_end_raw_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_interval_end_raw_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "acc";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_interval_end_raw_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "gamma_box";
+    case 1: return "need_minimax";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_interval_end_raw_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_interval_end_raw_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_interval_end_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_interval_end_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* seed_pvfc_safe_raw:(structure[12],q[2],T_hold[6],p[26],status_in)->(T[6],tau[2],status) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -3620,7 +3619,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_safe_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_safe_raw_checkout(void) {
@@ -3704,7 +3703,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_safe_raw_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* seed_pvfc_diagnostics_raw:(T_a[6],T_b[6],p[26],status,gamma_box[2])->(gamma_min,gamma_max,gamma_paper[2],gamma_ball[2]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4120,7 +4119,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_diagnostics_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_diagnostics_raw_checkout(void) {
@@ -4206,7 +4205,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_diagnostics_raw_work_bytes(casadi_int *sz_arg
 }
 
 /* seed_pvfc_params_raw:(p[26])->(p_ok[2],p_pre[46]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4493,7 +4492,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_params_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_params_raw_checkout(void) {
@@ -4566,1201 +4565,214 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_params_raw_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* seed_pvfc_distribute_raw:(structure[12],T_a[6],T_b[6],gamma,p[26],status_in,dist_tol)->(T[6],tau[2],status) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* seed_pvfc_distribute_rows_raw:(structure[12],T_a[6],T_b[6],gamma,p[26],status_in,dist_tol)->(rows[36],bounds[3]) */
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
-  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
-  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
-  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
-  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
-  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
-  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
-  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
-  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
-  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
-  casadi_real a108, a109, a110, a111, a112, a113, a114, a115, a116, a117, a118, a119;
-  casadi_real a120, a121, a122, a123, a124, a125, a126;
-  a000=SEED_REAL(0.);
-  a001=arg[4][4];
-  a002=arg[1][0];
-  a003=arg[3][0];
-  a004=arg[2][0];
-  a004=(a003*a004);
-  a002=(a002+a004);
-  a004=(a001-a002);
-  a005=arg[6][0];
-  a006=arg[0][0];
-  a007=casadi_fabs(a006);
-  a008=arg[0][2];
-  a009=casadi_fabs(a008);
-  a007=casadi_fmax(a007,a009);
-  a010=arg[0][4];
-  a011=casadi_fabs(a010);
-  a012=arg[0][5];
-  a013=casadi_fabs(a012);
-  a011=(a011+a013);
-  a007=casadi_fmax(a007,a011);
-  a013=arg[0][6];
-  a014=casadi_fabs(a013);
-  a015=arg[0][7];
-  a016=casadi_fabs(a015);
-  a014=(a014+a016);
-  a007=casadi_fmax(a007,a014);
-  a016=arg[0][8];
-  a017=casadi_fabs(a016);
-  a018=arg[0][9];
-  a019=casadi_fabs(a018);
-  a017=(a017+a019);
-  a007=casadi_fmax(a007,a017);
-  a019=arg[0][10];
-  a020=casadi_fabs(a019);
-  a021=arg[0][11];
-  a022=casadi_fabs(a021);
-  a020=(a020+a022);
-  a007=casadi_fmax(a007,a020);
-  a007=(a005*a007);
-  a022=arg[4][10];
-  a023=(a022-a001);
-  a024=arg[4][11];
-  a025=arg[4][5];
-  a026=(a024-a025);
-  a027=casadi_fmax(a023,a026);
-  a028=arg[4][12];
-  a029=arg[4][6];
-  a030=(a028-a029);
-  a027=casadi_fmax(a027,a030);
-  a031=arg[4][13];
-  a032=arg[4][7];
-  a033=(a031-a032);
-  a027=casadi_fmax(a027,a033);
-  a034=arg[4][14];
-  a035=arg[4][8];
-  a036=(a034-a035);
-  a027=casadi_fmax(a027,a036);
-  a037=arg[4][15];
-  a038=arg[4][9];
-  a039=(a037-a038);
-  a027=casadi_fmax(a027,a039);
-  a007=(a007*a027);
-  a009=(a007*a009);
-  a027=(a008*a021);
-  a040=arg[1][5];
-  a041=arg[2][5];
-  a041=(a003*a041);
-  a040=(a040+a041);
-  a041=(a038-a040);
-  a042=(a027*a041);
-  a042=(-a042);
-  a043=(a037-a040);
-  a027=(a027*a043);
-  a027=(-a027);
-  a044=casadi_fmax(a042,a027);
-  a045=(a008*a012);
-  a046=arg[1][2];
-  a047=arg[2][2];
-  a047=(a003*a047);
-  a046=(a046+a047);
-  a047=(a029-a046);
-  a048=(a045*a047);
-  a048=(-a048);
-  a049=(a028-a046);
-  a045=(a045*a049);
-  a045=(-a045);
-  a050=casadi_fmax(a048,a045);
-  a044=(a044+a050);
-  a050=(a008*a018);
-  a051=arg[1][4];
-  a052=arg[2][4];
-  a052=(a003*a052);
-  a051=(a051+a052);
-  a052=(a035-a051);
-  a053=(a050*a052);
-  a053=(-a053);
-  a054=(a034-a051);
-  a050=(a050*a054);
-  a050=(-a050);
-  a055=casadi_fmax(a053,a050);
-  a044=(a044+a055);
-  a055=(a008*a015);
-  a056=arg[1][3];
-  a057=arg[2][3];
-  a057=(a003*a057);
-  a056=(a056+a057);
-  a057=(a032-a056);
-  a058=(a055*a057);
-  a058=(-a058);
-  a059=(a031-a056);
-  a055=(a055*a059);
-  a055=(-a055);
-  a060=casadi_fmax(a058,a055);
-  a044=(a044+a060);
-  a042=casadi_fmin(a042,a027);
-  a048=casadi_fmin(a048,a045);
-  a042=(a042+a048);
-  a053=casadi_fmin(a053,a050);
-  a042=(a042+a053);
-  a058=casadi_fmin(a058,a055);
-  a042=(a042+a058);
-  a058=(a044-a042);
-  a009=(a009<=a058);
-  a058=(a005*a058);
-  a058=(a058<a000);
-  a009=(a009&&a058);
-  a058=(!a009);
-  a055=SEED_REAL(1.);
-  a053=(a058?a055:0);
-  a044=(a044/a053);
-  a050=(-a044);
-  a042=(a042/a053);
-  a053=(-a042);
-  a048=casadi_fmin(a050,a053);
-  a048=(a009?a048:0);
-  a045=-SEED_REAL(1.0000000000000000e+30);
-  a027=(a058?a045:0);
-  a048=(a048+a027);
-  a027=casadi_fmax(a004,a048);
-  a011=(a007*a011);
-  a060=(a012*a019);
-  a061=(a010*a021);
-  a060=(a060-a061);
-  a061=(a060*a041);
-  a062=(a060*a043);
-  a063=casadi_fmax(a061,a062);
-  a064=(a012*a016);
-  a065=(a010*a018);
-  a064=(a064-a065);
-  a065=(a064*a052);
-  a066=(a064*a054);
-  a067=casadi_fmax(a065,a066);
-  a067=(a063+a067);
-  a068=(a012*a013);
-  a069=(a010*a015);
-  a068=(a068-a069);
-  a069=(a068*a057);
-  a070=(a068*a059);
-  a071=casadi_fmax(a069,a070);
-  a071=(a067+a071);
-  a072=(a012*a008);
-  a073=arg[1][1];
-  a074=arg[2][1];
-  a003=(a003*a074);
-  a073=(a073+a003);
-  a003=(a025-a073);
-  a074=(a072*a003);
-  a075=(a024-a073);
-  a076=(a072*a075);
-  a077=casadi_fmax(a074,a076);
-  a077=(a071+a077);
-  a061=casadi_fmin(a061,a062);
-  a065=casadi_fmin(a065,a066);
-  a065=(a061+a065);
-  a069=casadi_fmin(a069,a070);
-  a069=(a065+a069);
-  a074=casadi_fmin(a074,a076);
-  a074=(a069+a074);
-  a076=(a077-a074);
-  a070=(a011<=a076);
-  a076=(a005*a076);
-  a066=(a012*a006);
-  a062=casadi_fabs(a066);
-  a078=SEED_REAL(1.0000000000000001e-30);
-  a079=casadi_fabs(a001);
-  a080=casadi_fabs(a022);
-  a079=casadi_fmax(a079,a080);
-  a080=casadi_fabs(a002);
-  a079=casadi_fmax(a079,a080);
-  a078=casadi_fmax(a078,a079);
-  a079=casadi_fabs(a025);
-  a080=casadi_fabs(a024);
-  a079=casadi_fmax(a079,a080);
-  a080=casadi_fabs(a073);
-  a079=casadi_fmax(a079,a080);
-  a078=casadi_fmax(a078,a079);
-  a079=casadi_fabs(a029);
-  a080=casadi_fabs(a028);
-  a079=casadi_fmax(a079,a080);
-  a080=casadi_fabs(a046);
-  a079=casadi_fmax(a079,a080);
-  a078=casadi_fmax(a078,a079);
-  a079=casadi_fabs(a032);
-  a080=casadi_fabs(a031);
-  a079=casadi_fmax(a079,a080);
-  a080=casadi_fabs(a056);
-  a079=casadi_fmax(a079,a080);
-  a078=casadi_fmax(a078,a079);
-  a079=casadi_fabs(a035);
-  a080=casadi_fabs(a034);
-  a079=casadi_fmax(a079,a080);
-  a080=casadi_fabs(a051);
-  a079=casadi_fmax(a079,a080);
-  a078=casadi_fmax(a078,a079);
-  a079=casadi_fabs(a038);
-  a080=casadi_fabs(a037);
-  a079=casadi_fmax(a079,a080);
-  a080=casadi_fabs(a040);
-  a079=casadi_fmax(a079,a080);
-  a078=casadi_fmax(a078,a079);
-  a062=(a062*a078);
-  a076=(a076<a062);
-  a070=(a070&&a076);
-  a076=(a070?a066:0);
-  a062=(!a070);
-  a079=(a062?a055:0);
-  a076=(a076+a079);
-  a077=(a077/a076);
-  a079=(-a077);
-  a074=(a074/a076);
-  a076=(-a074);
-  a080=casadi_fmin(a079,a076);
-  a080=(a070?a080:0);
-  a081=(a062?a045:0);
-  a080=(a080+a081);
-  a081=casadi_fmax(a027,a080);
-  a014=(a007*a014);
-  a082=(a015*a019);
-  a083=(a013*a021);
-  a082=(a082-a083);
-  a083=(a082*a041);
-  a082=(a082*a043);
-  a084=casadi_fmax(a083,a082);
-  a085=(a015*a010);
-  a086=(a013*a012);
-  a085=(a085-a086);
-  a086=(a085*a047);
-  a085=(a085*a049);
-  a087=casadi_fmax(a086,a085);
-  a084=(a084+a087);
-  a087=(a015*a016);
-  a088=(a013*a018);
-  a087=(a087-a088);
-  a088=(a087*a052);
-  a087=(a087*a054);
-  a089=casadi_fmax(a088,a087);
-  a084=(a084+a089);
-  a089=(a015*a008);
-  a090=(a089*a003);
-  a091=(a089*a075);
-  a092=casadi_fmax(a090,a091);
-  a092=(a084+a092);
-  a083=casadi_fmin(a083,a082);
-  a086=casadi_fmin(a086,a085);
-  a083=(a083+a086);
-  a088=casadi_fmin(a088,a087);
-  a083=(a083+a088);
-  a090=casadi_fmin(a090,a091);
-  a090=(a083+a090);
-  a091=(a092-a090);
-  a088=(a014<=a091);
-  a091=(a005*a091);
-  a087=(a015*a006);
-  a086=casadi_fabs(a087);
-  a086=(a086*a078);
-  a091=(a091<a086);
-  a088=(a088&&a091);
-  a091=(a088?a087:0);
-  a086=(!a088);
-  a085=(a086?a055:0);
-  a091=(a091+a085);
-  a092=(a092/a091);
-  a085=(-a092);
-  a090=(a090/a091);
-  a091=(-a090);
-  a082=casadi_fmin(a085,a091);
-  a082=(a088?a082:0);
-  a093=(a086?a045:0);
-  a082=(a082+a093);
-  a093=casadi_fmax(a081,a082);
-  a017=(a007*a017);
-  a094=(a018*a019);
-  a095=(a016*a021);
-  a094=(a094-a095);
-  a095=(a094*a041);
-  a094=(a094*a043);
-  a043=casadi_fmax(a095,a094);
-  a096=(a018*a010);
-  a097=(a016*a012);
-  a096=(a096-a097);
-  a097=(a096*a047);
-  a096=(a096*a049);
-  a098=casadi_fmax(a097,a096);
-  a043=(a043+a098);
-  a098=(a018*a013);
-  a099=(a016*a015);
-  a098=(a098-a099);
-  a099=(a098*a057);
-  a100=(a098*a059);
-  a101=casadi_fmax(a099,a100);
-  a101=(a043+a101);
-  a102=(a018*a008);
-  a103=(a102*a003);
-  a104=(a102*a075);
-  a105=casadi_fmax(a103,a104);
-  a105=(a101+a105);
-  a095=casadi_fmin(a095,a094);
-  a097=casadi_fmin(a097,a096);
-  a095=(a095+a097);
-  a099=casadi_fmin(a099,a100);
-  a099=(a095+a099);
-  a103=casadi_fmin(a103,a104);
-  a103=(a099+a103);
-  a104=(a105-a103);
-  a100=(a017<=a104);
-  a104=(a005*a104);
-  a097=(a018*a006);
-  a096=casadi_fabs(a097);
-  a096=(a096*a078);
-  a104=(a104<a096);
-  a100=(a100&&a104);
-  a104=(a100?a097:0);
-  a096=(!a100);
-  a094=(a096?a055:0);
-  a104=(a104+a094);
-  a105=(a105/a104);
-  a094=(-a105);
-  a103=(a103/a104);
-  a104=(-a103);
-  a106=casadi_fmin(a094,a104);
-  a106=(a100?a106:0);
-  a107=(a096?a045:0);
-  a106=(a106+a107);
-  a107=casadi_fmax(a093,a106);
-  a007=(a007*a020);
-  a020=(a021*a010);
-  a108=(a019*a012);
-  a020=(a020-a108);
-  a108=(a020*a047);
-  a049=(a020*a049);
-  a109=casadi_fmax(a108,a049);
-  a110=(a021*a016);
-  a111=(a019*a018);
-  a110=(a110-a111);
-  a111=(a110*a052);
-  a112=(a110*a054);
-  a113=casadi_fmax(a111,a112);
-  a113=(a109+a113);
-  a114=(a021*a013);
-  a115=(a019*a015);
-  a114=(a114-a115);
-  a115=(a114*a057);
-  a116=(a114*a059);
-  a117=casadi_fmax(a115,a116);
-  a117=(a113+a117);
-  a118=(a021*a008);
-  a119=(a118*a003);
-  a120=(a118*a075);
-  a121=casadi_fmax(a119,a120);
-  a121=(a117+a121);
-  a108=casadi_fmin(a108,a049);
-  a111=casadi_fmin(a111,a112);
-  a111=(a108+a111);
-  a115=casadi_fmin(a115,a116);
-  a115=(a111+a115);
-  a119=casadi_fmin(a119,a120);
-  a119=(a115+a119);
-  a120=(a121-a119);
-  a116=(a007<=a120);
-  a120=(a005*a120);
-  a112=(a021*a006);
-  a049=casadi_fabs(a112);
-  a049=(a049*a078);
-  a120=(a120<a049);
-  a116=(a116&&a120);
-  a120=(a116?a112:0);
-  a049=(!a116);
-  a122=(a049?a055:0);
-  a120=(a120+a122);
-  a121=(a121/a120);
-  a122=(-a121);
-  a119=(a119/a120);
-  a120=(-a119);
-  a123=casadi_fmin(a122,a120);
-  a123=(a116?a123:0);
-  a124=(a049?a045:0);
-  a123=(a123+a124);
-  a124=casadi_fmax(a107,a123);
-  a124=casadi_fmax(a124,a045);
-  a125=SEED_REAL(1.0000000000000000e+30);
-  a124=casadi_fmin(a124,a125);
-  a126=(a022-a002);
-  a050=casadi_fmax(a050,a053);
-  a009=(a009?a050:0);
-  a058=(a058?a125:0);
-  a009=(a009+a058);
-  a058=casadi_fmin(a126,a009);
-  a079=casadi_fmax(a079,a076);
-  a070=(a070?a079:0);
-  a062=(a062?a125:0);
-  a070=(a070+a062);
-  a062=casadi_fmin(a058,a070);
-  a085=casadi_fmax(a085,a091);
-  a088=(a088?a085:0);
-  a086=(a086?a125:0);
-  a088=(a088+a086);
-  a086=casadi_fmin(a062,a088);
-  a094=casadi_fmax(a094,a104);
-  a100=(a100?a094:0);
-  a096=(a096?a125:0);
-  a100=(a100+a096);
-  a096=casadi_fmin(a086,a100);
-  a122=casadi_fmax(a122,a120);
-  a116=(a116?a122:0);
-  a049=(a049?a125:0);
-  a116=(a116+a049);
-  a049=casadi_fmin(a096,a116);
-  a049=casadi_fmax(a049,a045);
-  a049=casadi_fmin(a049,a125);
-  a122=(a124<=a049);
-  a120=casadi_fmax(a000,a124);
-  a120=casadi_fmin(a120,a049);
-  a120=(a122?a120:0);
-  a122=(!a122);
-  a107=(a107<a123);
-  a121=(a121-a119);
-  a119=(a107?a121:0);
-  a107=(!a107);
-  a093=(a093<a106);
-  a105=(a105-a103);
-  a103=(a093?a105:0);
-  a093=(!a093);
-  a081=(a081<a082);
-  a092=(a092-a090);
-  a090=(a081?a092:0);
-  a081=(!a081);
-  a027=(a027<a080);
-  a077=(a077-a074);
-  a074=(a027?a077:0);
-  a027=(!a027);
-  a048=(a004<a048);
-  a044=(a044-a042);
-  a048=(a048?a044:0);
-  a027=(a027?a048:0);
-  a074=(a074+a027);
-  a081=(a081?a074:0);
-  a090=(a090+a081);
-  a093=(a093?a090:0);
-  a103=(a103+a093);
-  a107=(a107?a103:0);
-  a119=(a119+a107);
-  a119=casadi_fabs(a119);
-  a116=(a116<a096);
-  a121=(a116?a121:0);
-  a116=(!a116);
-  a100=(a100<a086);
-  a105=(a100?a105:0);
-  a100=(!a100);
-  a088=(a088<a062);
-  a092=(a088?a092:0);
-  a088=(!a088);
-  a070=(a070<a058);
-  a077=(a070?a077:0);
-  a070=(!a070);
-  a009=(a009<a126);
-  a009=(a009?a044:0);
-  a070=(a070?a009:0);
-  a077=(a077+a070);
-  a088=(a088?a077:0);
-  a092=(a092+a088);
-  a100=(a100?a092:0);
-  a105=(a105+a100);
-  a116=(a116?a105:0);
-  a121=(a121+a116);
-  a121=casadi_fabs(a121);
-  a119=(a119<=a121);
-  a121=(a119?a124:0);
-  a119=(!a119);
-  a119=(a119?a049:0);
-  a121=(a121+a119);
-  a122=(a122?a121:0);
-  a120=(a120+a122);
-  a122=SEED_REAL(5.0000000000000000e-01);
-  a121=(a049-a124);
-  a121=casadi_fmax(a121,a000);
-  a121=(a122*a121);
-  a124=casadi_fmax(a124,a000);
-  a124=casadi_fmin(a121,a124);
-  a120=(a120+a124);
-  a049=(-a049);
-  a049=casadi_fmax(a049,a000);
-  a121=casadi_fmin(a121,a049);
-  a120=(a120-a121);
-  a121=(a002+a120);
-  a049=(a001-a121);
-  a124=(a121-a022);
-  a049=casadi_fmax(a049,a124);
-  a049=casadi_fmax(a000,a049);
-  a124=(a071-a069);
-  a119=(a011<=a124);
-  a124=(a005*a124);
-  a116=casadi_fabs(a072);
-  a116=(a116*a078);
-  a124=(a124<a116);
-  a119=(a119&&a124);
-  a066=(a066*a120);
-  a071=(a066+a071);
-  a124=(a119?a072:0);
-  a116=(!a119);
-  a105=(a116?a055:0);
-  a124=(a124+a105);
-  a071=(a071/a124);
-  a105=(-a071);
-  a069=(a066+a069);
-  a069=(a069/a124);
-  a124=(-a069);
-  a100=casadi_fmin(a105,a124);
-  a100=(a119?a100:0);
-  a092=(a116?a045:0);
-  a100=(a100+a092);
-  a092=casadi_fmax(a003,a100);
-  a088=(a084-a083);
-  a014=(a014<=a088);
-  a088=(a005*a088);
-  a077=casadi_fabs(a089);
-  a077=(a077*a078);
-  a088=(a088<a077);
-  a014=(a014&&a088);
-  a087=(a087*a120);
-  a084=(a087+a084);
-  a089=(a014?a089:0);
-  a088=(!a014);
-  a077=(a088?a055:0);
-  a089=(a089+a077);
-  a084=(a084/a089);
-  a077=(-a084);
-  a087=(a087+a083);
-  a087=(a087/a089);
-  a089=(-a087);
-  a083=casadi_fmin(a077,a089);
-  a083=(a014?a083:0);
-  a070=(a088?a045:0);
-  a083=(a083+a070);
-  a070=casadi_fmax(a092,a083);
-  a009=(a101-a099);
-  a044=(a017<=a009);
-  a009=(a005*a009);
-  a126=casadi_fabs(a102);
-  a126=(a126*a078);
-  a009=(a009<a126);
-  a044=(a044&&a009);
-  a097=(a097*a120);
-  a101=(a097+a101);
-  a009=(a044?a102:0);
-  a126=(!a044);
-  a058=(a126?a055:0);
-  a009=(a009+a058);
-  a101=(a101/a009);
-  a058=(-a101);
-  a099=(a097+a099);
-  a099=(a099/a009);
-  a009=(-a099);
-  a062=casadi_fmin(a058,a009);
-  a062=(a044?a062:0);
-  a086=(a126?a045:0);
-  a062=(a062+a086);
-  a086=casadi_fmax(a070,a062);
-  a096=(a117-a115);
-  a107=(a007<=a096);
-  a096=(a005*a096);
-  a103=casadi_fabs(a118);
-  a103=(a103*a078);
-  a096=(a096<a103);
-  a107=(a107&&a096);
-  a112=(a112*a120);
-  a117=(a112+a117);
-  a096=(a107?a118:0);
-  a103=(!a107);
-  a093=(a103?a055:0);
-  a096=(a096+a093);
-  a117=(a117/a096);
-  a093=(-a117);
-  a115=(a112+a115);
-  a115=(a115/a096);
-  a096=(-a115);
-  a090=casadi_fmin(a093,a096);
-  a090=(a107?a090:0);
-  a081=(a103?a045:0);
-  a090=(a090+a081);
-  a081=casadi_fmax(a086,a090);
-  a081=casadi_fmax(a081,a045);
-  a081=casadi_fmin(a081,a125);
-  a105=casadi_fmax(a105,a124);
-  a119=(a119?a105:0);
-  a116=(a116?a125:0);
-  a119=(a119+a116);
-  a116=casadi_fmin(a075,a119);
-  a077=casadi_fmax(a077,a089);
-  a014=(a014?a077:0);
-  a088=(a088?a125:0);
-  a014=(a014+a088);
-  a088=casadi_fmin(a116,a014);
-  a058=casadi_fmax(a058,a009);
-  a044=(a044?a058:0);
-  a126=(a126?a125:0);
-  a044=(a044+a126);
-  a126=casadi_fmin(a088,a044);
-  a093=casadi_fmax(a093,a096);
-  a107=(a107?a093:0);
-  a103=(a103?a125:0);
-  a107=(a107+a103);
-  a103=casadi_fmin(a126,a107);
-  a103=casadi_fmax(a103,a045);
-  a103=casadi_fmin(a103,a125);
-  a093=(a081<=a103);
-  a096=casadi_fmax(a000,a081);
-  a096=casadi_fmin(a096,a103);
-  a096=(a093?a096:0);
-  a093=(!a093);
-  a086=(a086<a090);
-  a117=(a117-a115);
-  a115=(a086?a117:0);
-  a086=(!a086);
-  a070=(a070<a062);
-  a101=(a101-a099);
-  a099=(a070?a101:0);
-  a070=(!a070);
-  a092=(a092<a083);
-  a084=(a084-a087);
-  a087=(a092?a084:0);
-  a092=(!a092);
-  a100=(a003<a100);
-  a071=(a071-a069);
-  a100=(a100?a071:0);
-  a092=(a092?a100:0);
-  a087=(a087+a092);
-  a070=(a070?a087:0);
-  a099=(a099+a070);
-  a086=(a086?a099:0);
-  a115=(a115+a086);
-  a115=casadi_fabs(a115);
-  a107=(a107<a126);
-  a117=(a107?a117:0);
-  a107=(!a107);
-  a044=(a044<a088);
-  a101=(a044?a101:0);
-  a044=(!a044);
-  a014=(a014<a116);
-  a084=(a014?a084:0);
-  a014=(!a014);
-  a119=(a119<a075);
-  a119=(a119?a071:0);
-  a014=(a014?a119:0);
-  a084=(a084+a014);
-  a044=(a044?a084:0);
-  a101=(a101+a044);
-  a107=(a107?a101:0);
-  a117=(a117+a107);
-  a117=casadi_fabs(a117);
-  a115=(a115<=a117);
-  a117=(a115?a081:0);
-  a115=(!a115);
-  a115=(a115?a103:0);
-  a117=(a117+a115);
-  a093=(a093?a117:0);
-  a096=(a096+a093);
-  a093=(a103-a081);
-  a093=casadi_fmax(a093,a000);
-  a093=(a122*a093);
-  a081=casadi_fmax(a081,a000);
-  a081=casadi_fmin(a093,a081);
-  a096=(a096+a081);
-  a103=(-a103);
-  a103=casadi_fmax(a103,a000);
-  a093=casadi_fmin(a093,a103);
-  a096=(a096-a093);
-  a093=(a073+a096);
-  a103=(a025-a093);
-  a081=(a093-a024);
-  a103=casadi_fmax(a103,a081);
-  a049=casadi_fmax(a049,a103);
-  a118=(a118*a096);
-  a112=(a112+a118);
-  a118=(a067-a065);
-  a103=(a011<=a118);
-  a118=(a005*a118);
-  a081=casadi_fabs(a068);
-  a081=(a081*a078);
-  a118=(a118<a081);
-  a103=(a103&&a118);
-  a072=(a072*a096);
-  a066=(a066+a072);
-  a067=(a066+a067);
-  a072=(a103?a068:0);
-  a118=(!a103);
-  a081=(a118?a055:0);
-  a072=(a072+a081);
-  a067=(a067/a072);
-  a081=(-a067);
-  a065=(a066+a065);
-  a065=(a065/a072);
-  a072=(-a065);
-  a117=casadi_fmin(a081,a072);
-  a117=(a103?a117:0);
-  a115=(a118?a045:0);
-  a117=(a117+a115);
-  a115=casadi_fmax(a057,a117);
-  a107=(a043-a095);
-  a017=(a017<=a107);
-  a107=(a005*a107);
-  a101=casadi_fabs(a098);
-  a101=(a101*a078);
-  a107=(a107<a101);
-  a017=(a017&&a107);
-  a102=(a102*a096);
-  a097=(a097+a102);
-  a043=(a097+a043);
-  a098=(a017?a098:0);
-  a102=(!a017);
-  a107=(a102?a055:0);
-  a098=(a098+a107);
-  a043=(a043/a098);
-  a107=(-a043);
-  a097=(a097+a095);
-  a097=(a097/a098);
-  a098=(-a097);
-  a095=casadi_fmin(a107,a098);
-  a095=(a017?a095:0);
-  a101=(a102?a045:0);
-  a095=(a095+a101);
-  a101=casadi_fmax(a115,a095);
-  a044=(a113-a111);
-  a084=(a007<=a044);
-  a044=(a005*a044);
-  a014=casadi_fabs(a114);
-  a014=(a014*a078);
-  a044=(a044<a014);
-  a084=(a084&&a044);
-  a113=(a112+a113);
-  a044=(a084?a114:0);
-  a014=(!a084);
-  a119=(a014?a055:0);
-  a044=(a044+a119);
-  a113=(a113/a044);
-  a119=(-a113);
-  a111=(a112+a111);
-  a111=(a111/a044);
-  a044=(-a111);
-  a071=casadi_fmin(a119,a044);
-  a071=(a084?a071:0);
-  a075=(a014?a045:0);
-  a071=(a071+a075);
-  a075=casadi_fmax(a101,a071);
-  a075=casadi_fmax(a075,a045);
-  a075=casadi_fmin(a075,a125);
-  a081=casadi_fmax(a081,a072);
-  a103=(a103?a081:0);
-  a118=(a118?a125:0);
-  a103=(a103+a118);
-  a118=casadi_fmin(a059,a103);
-  a107=casadi_fmax(a107,a098);
-  a017=(a017?a107:0);
-  a102=(a102?a125:0);
-  a017=(a017+a102);
-  a102=casadi_fmin(a118,a017);
-  a119=casadi_fmax(a119,a044);
-  a084=(a084?a119:0);
-  a014=(a014?a125:0);
-  a084=(a084+a014);
-  a014=casadi_fmin(a102,a084);
-  a014=casadi_fmax(a014,a045);
-  a014=casadi_fmin(a014,a125);
-  a119=(a075<=a014);
-  a044=casadi_fmax(a000,a075);
-  a044=casadi_fmin(a044,a014);
-  a044=(a119?a044:0);
-  a119=(!a119);
-  a101=(a101<a071);
-  a113=(a113-a111);
-  a111=(a101?a113:0);
-  a101=(!a101);
-  a115=(a115<a095);
-  a043=(a043-a097);
-  a097=(a115?a043:0);
-  a115=(!a115);
-  a117=(a057<a117);
-  a067=(a067-a065);
-  a117=(a117?a067:0);
-  a115=(a115?a117:0);
-  a097=(a097+a115);
-  a101=(a101?a097:0);
-  a111=(a111+a101);
-  a111=casadi_fabs(a111);
-  a084=(a084<a102);
-  a113=(a084?a113:0);
-  a084=(!a084);
-  a017=(a017<a118);
-  a043=(a017?a043:0);
-  a017=(!a017);
-  a103=(a103<a059);
-  a103=(a103?a067:0);
-  a017=(a017?a103:0);
-  a043=(a043+a017);
-  a084=(a084?a043:0);
-  a113=(a113+a084);
-  a113=casadi_fabs(a113);
-  a111=(a111<=a113);
-  a113=(a111?a075:0);
-  a111=(!a111);
-  a111=(a111?a014:0);
-  a113=(a113+a111);
-  a119=(a119?a113:0);
-  a044=(a044+a119);
-  a119=(a014-a075);
-  a119=casadi_fmax(a119,a000);
-  a119=(a122*a119);
-  a075=casadi_fmax(a075,a000);
-  a075=casadi_fmin(a119,a075);
-  a044=(a044+a075);
-  a014=(-a014);
-  a014=casadi_fmax(a014,a000);
-  a119=casadi_fmin(a119,a014);
-  a044=(a044-a119);
-  a114=(a114*a044);
-  a112=(a112+a114);
-  a114=(a063-a061);
-  a011=(a011<=a114);
-  a114=(a005*a114);
-  a119=casadi_fabs(a064);
-  a119=(a119*a078);
-  a114=(a114<a119);
-  a011=(a011&&a114);
-  a068=(a068*a044);
-  a066=(a066+a068);
-  a063=(a066+a063);
-  a068=(a011?a064:0);
-  a114=(!a011);
-  a119=(a114?a055:0);
-  a068=(a068+a119);
-  a063=(a063/a068);
-  a119=(-a063);
-  a061=(a066+a061);
-  a061=(a061/a068);
-  a068=(-a061);
-  a014=casadi_fmin(a119,a068);
-  a014=(a011?a014:0);
-  a075=(a114?a045:0);
-  a014=(a014+a075);
-  a075=casadi_fmax(a052,a014);
-  a113=(a109-a108);
-  a007=(a007<=a113);
-  a113=(a005*a113);
-  a111=casadi_fabs(a110);
-  a111=(a111*a078);
-  a113=(a113<a111);
-  a007=(a007&&a113);
-  a109=(a112+a109);
-  a113=(a007?a110:0);
-  a111=(!a007);
-  a084=(a111?a055:0);
-  a113=(a113+a084);
-  a109=(a109/a113);
-  a084=(-a109);
-  a108=(a112+a108);
-  a108=(a108/a113);
-  a113=(-a108);
-  a043=casadi_fmin(a084,a113);
-  a043=(a007?a043:0);
-  a017=(a111?a045:0);
-  a043=(a043+a017);
-  a017=casadi_fmax(a075,a043);
-  a017=casadi_fmax(a017,a045);
-  a017=casadi_fmin(a017,a125);
-  a119=casadi_fmax(a119,a068);
-  a011=(a011?a119:0);
-  a114=(a114?a125:0);
-  a011=(a011+a114);
-  a114=casadi_fmin(a054,a011);
-  a084=casadi_fmax(a084,a113);
-  a007=(a007?a084:0);
-  a111=(a111?a125:0);
-  a007=(a007+a111);
-  a111=casadi_fmin(a114,a007);
-  a111=casadi_fmax(a111,a045);
-  a111=casadi_fmin(a111,a125);
-  a125=(a017<=a111);
-  a045=casadi_fmax(a000,a017);
-  a045=casadi_fmin(a045,a111);
-  a045=(a125?a045:0);
-  a125=(!a125);
-  a075=(a075<a043);
-  a109=(a109-a108);
-  a108=(a075?a109:0);
-  a075=(!a075);
-  a014=(a052<a014);
-  a063=(a063-a061);
-  a014=(a014?a063:0);
-  a075=(a075?a014:0);
-  a108=(a108+a075);
-  a108=casadi_fabs(a108);
-  a007=(a007<a114);
-  a109=(a007?a109:0);
-  a007=(!a007);
-  a011=(a011<a054);
-  a011=(a011?a063:0);
-  a007=(a007?a011:0);
-  a109=(a109+a007);
-  a109=casadi_fabs(a109);
-  a108=(a108<=a109);
-  a109=(a108?a017:0);
-  a108=(!a108);
-  a108=(a108?a111:0);
-  a109=(a109+a108);
-  a125=(a125?a109:0);
-  a045=(a045+a125);
-  a125=(a111-a017);
-  a125=casadi_fmax(a125,a000);
-  a125=(a122*a125);
-  a017=casadi_fmax(a017,a000);
-  a017=casadi_fmin(a125,a017);
-  a045=(a045+a017);
-  a111=(-a111);
-  a111=casadi_fmax(a111,a000);
-  a125=casadi_fmin(a125,a111);
-  a045=(a045-a125);
-  a110=(a110*a045);
-  a112=(a112+a110);
-  a110=(a020!=a000);
-  a125=(a110?a020:0);
-  a110=(!a110);
-  a110=(a110?a055:0);
-  a125=(a125+a110);
-  a112=(a112/a125);
-  a112=(a046-a112);
-  a125=(a029-a112);
-  a110=(a112-a028);
-  a125=casadi_fmax(a125,a110);
-  a049=casadi_fmax(a049,a125);
-  a125=(a056+a044);
-  a110=(a032-a125);
-  a111=(a125-a031);
-  a110=casadi_fmax(a110,a111);
-  a049=casadi_fmax(a049,a110);
-  a110=(a051+a045);
-  a111=(a035-a110);
-  a017=(a110-a034);
-  a111=casadi_fmax(a111,a017);
-  a049=casadi_fmax(a049,a111);
-  a064=(a064*a045);
-  a066=(a066+a064);
-  a064=(a060!=a000);
-  a111=(a064?a060:0);
-  a064=(!a064);
-  a064=(a064?a055:0);
-  a111=(a111+a064);
-  a066=(a066/a111);
-  a066=(a040-a066);
-  a111=(a038-a066);
-  a064=(a066-a037);
-  a111=casadi_fmax(a111,a064);
-  a049=casadi_fmax(a049,a111);
-  a111=SEED_REAL(10.);
-  a111=(a111*a005);
-  a111=(a111*a078);
-  a049=(a049<=a111);
-  a111=SEED_REAL(9.9999999999999998e-13);
-  a078=casadi_sq(a010);
-  a005=casadi_sq(a012);
-  a078=(a078+a005);
-  a005=casadi_sq(a019);
-  a064=casadi_sq(a021);
-  a005=(a005+a064);
-  a078=(a078*a005);
-  a111=(a111*a078);
-  a020=casadi_sq(a020);
-  a020=(a111<=a020);
-  a020=(a055&&a020);
-  a060=casadi_sq(a060);
-  a111=(a111<=a060);
-  a020=(a020&&a111);
-  a120=(a120==a000);
-  a055=(a055&&a120);
-  a096=(a096==a000);
-  a055=(a055&&a096);
-  a044=(a044==a000);
-  a055=(a055&&a044);
-  a045=(a045==a000);
-  a055=(a055&&a045);
-  a020=(a020||a055);
-  a049=(a049&&a020);
-  a121=casadi_fmax(a121,a001);
-  a121=casadi_fmin(a121,a022);
-  a001=(a049?a121:0);
-  a020=(!a049);
-  a055=arg[4][1];
-  a122=(a122<a055);
-  a121=(a122?a121:0);
-  a055=(!a122);
-  a045=(a055?a002:0);
-  a121=(a121+a045);
-  a121=(a020?a121:0);
-  a001=(a001+a121);
-  res[0][0]=a001;
-  a093=casadi_fmax(a093,a025);
-  a093=casadi_fmin(a093,a024);
-  a025=(a049?a093:0);
-  a093=(a122?a093:0);
-  a121=(a055?a073:0);
-  a093=(a093+a121);
-  a093=(a020?a093:0);
-  a025=(a025+a093);
-  res[0][1]=a025;
-  a112=casadi_fmax(a112,a029);
-  a112=casadi_fmin(a112,a028);
-  a029=(a049?a112:0);
-  a112=(a122?a112:0);
-  a093=(a055?a046:0);
-  a112=(a112+a093);
-  a112=(a020?a112:0);
-  a029=(a029+a112);
-  res[0][2]=a029;
-  a125=casadi_fmax(a125,a032);
-  a125=casadi_fmin(a125,a031);
-  a032=(a049?a125:0);
-  a125=(a122?a125:0);
-  a112=(a055?a056:0);
-  a125=(a125+a112);
-  a125=(a020?a125:0);
-  a032=(a032+a125);
-  res[0][3]=a032;
-  a110=casadi_fmax(a110,a035);
-  a110=casadi_fmin(a110,a034);
-  a035=(a049?a110:0);
-  a110=(a122?a110:0);
-  a125=(a055?a051:0);
-  a110=(a110+a125);
-  a110=(a020?a110:0);
-  a035=(a035+a110);
-  res[0][4]=a035;
-  a066=casadi_fmax(a066,a038);
-  a066=casadi_fmin(a066,a037);
-  a049=(a049?a066:0);
-  a066=(a122?a066:0);
-  a038=(a055?a040:0);
-  a066=(a066+a038);
-  a066=(a020?a066:0);
-  a049=(a049+a066);
-  res[0][5]=a049;
-  a006=(a006*a001);
-  a008=(a008*a025);
-  a006=(a006+a008);
-  a010=(a010*a029);
-  a006=(a006+a010);
-  a013=(a013*a032);
-  a006=(a006+a013);
-  a016=(a016*a035);
-  a006=(a006+a016);
-  a019=(a019*a049);
-  a006=(a006+a019);
-  a019=casadi_fabs(a006);
-  a016=SEED_REAL(9.9999999999999998e+37);
-  a019=(a019<=a016);
-  a013=(a019?a006:0);
-  a019=(!a019);
-  a010=(a016<a006);
-  a008=-SEED_REAL(9.9999999999999998e+37);
-  a006=(a006<a008);
-  a010=(a010-a006);
-  a010=(a016*a010);
-  a019=(a019?a010:0);
-  a013=(a013+a019);
-  res[1][0]=a013;
-  a012=(a012*a029);
-  a015=(a015*a032);
-  a012=(a012+a015);
-  a018=(a018*a035);
-  a012=(a012+a018);
-  a021=(a021*a049);
-  a012=(a012+a021);
-  a021=casadi_fabs(a012);
-  a021=(a021<=a016);
-  a049=(a021?a012:0);
-  a021=(!a021);
-  a018=(a016<a012);
-  a012=(a012<a008);
-  a018=(a018-a012);
-  a016=(a016*a018);
-  a021=(a021?a016:0);
-  a049=(a049+a021);
-  res[1][1]=a049;
-  a049=arg[5][0];
-  a021=SEED_REAL(2.);
-  a122=(a122?a021:0);
-  a002=(a002-a022);
-  a004=casadi_fmax(a004,a002);
-  a002=SEED_REAL(1.0000000000000001e-09);
-  a022=SEED_REAL(9.9999999999999995e-07);
-  a023=(a022*a023);
-  a023=casadi_fmin(a002,a023);
-  a004=(a004-a023);
-  a073=(a073-a024);
-  a003=casadi_fmax(a003,a073);
-  a026=(a022*a026);
-  a026=casadi_fmin(a002,a026);
-  a003=(a003-a026);
-  a004=casadi_fmax(a004,a003);
-  a046=(a046-a028);
-  a047=casadi_fmax(a047,a046);
-  a030=(a022*a030);
-  a030=casadi_fmin(a002,a030);
-  a047=(a047-a030);
-  a004=casadi_fmax(a004,a047);
-  a056=(a056-a031);
-  a057=casadi_fmax(a057,a056);
-  a033=(a022*a033);
-  a033=casadi_fmin(a002,a033);
-  a057=(a057-a033);
-  a004=casadi_fmax(a004,a057);
-  a051=(a051-a034);
-  a052=casadi_fmax(a052,a051);
-  a036=(a022*a036);
-  a036=casadi_fmin(a002,a036);
-  a052=(a052-a036);
-  a004=casadi_fmax(a004,a052);
-  a040=(a040-a037);
-  a041=casadi_fmax(a041,a040);
-  a022=(a022*a039);
-  a002=casadi_fmin(a002,a022);
-  a041=(a041-a002);
-  a004=casadi_fmax(a004,a041);
-  a000=(a000<a004);
-  a004=SEED_REAL(32.);
-  a000=(a000?a004:0);
-  a055=(a055?a000:0);
-  a122=(a122+a055);
-  a020=(a020?a122:0);
-  a049=(a049+a020);
-  res[2][0]=a049;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26;
+  a00=arg[4][4];
+  a01=arg[1][0];
+  a02=arg[3][0];
+  a03=arg[2][0];
+  a03=(a02*a03);
+  a01=(a01+a03);
+  a03=(a00-a01);
+  res[0][0]=a03;
+  a03=arg[4][10];
+  a04=(a03-a01);
+  res[0][1]=a04;
+  a04=SEED_REAL(0.);
+  res[0][2]=a04;
+  a05=arg[0][0];
+  a06=casadi_fabs(a05);
+  res[0][3]=a06;
+  res[0][4]=a05;
+  res[0][5]=a04;
+  a05=arg[4][5];
+  a07=arg[1][1];
+  a08=arg[2][1];
+  a08=(a02*a08);
+  a07=(a07+a08);
+  a08=(a05-a07);
+  res[0][6]=a08;
+  a08=arg[4][11];
+  a09=(a08-a07);
+  res[0][7]=a09;
+  res[0][8]=a04;
+  a09=arg[0][2];
+  a10=casadi_fabs(a09);
+  res[0][9]=a10;
+  res[0][10]=a09;
+  res[0][11]=a04;
+  a09=arg[4][6];
+  a11=arg[1][2];
+  a12=arg[2][2];
+  a12=(a02*a12);
+  a11=(a11+a12);
+  a12=(a09-a11);
+  res[0][12]=a12;
+  a12=arg[4][12];
+  a13=(a12-a11);
+  res[0][13]=a13;
+  res[0][14]=a04;
+  a13=arg[0][4];
+  a14=casadi_fabs(a13);
+  a15=arg[0][5];
+  a16=casadi_fabs(a15);
+  a14=(a14+a16);
+  res[0][15]=a14;
+  res[0][16]=a13;
+  res[0][17]=a15;
+  a15=arg[4][7];
+  a13=arg[1][3];
+  a16=arg[2][3];
+  a16=(a02*a16);
+  a13=(a13+a16);
+  a16=(a15-a13);
+  res[0][18]=a16;
+  a16=arg[4][13];
+  a17=(a16-a13);
+  res[0][19]=a17;
+  res[0][20]=a04;
+  a17=arg[0][6];
+  a18=casadi_fabs(a17);
+  a19=arg[0][7];
+  a20=casadi_fabs(a19);
+  a18=(a18+a20);
+  res[0][21]=a18;
+  res[0][22]=a17;
+  res[0][23]=a19;
+  a19=arg[4][8];
+  a17=arg[1][4];
+  a20=arg[2][4];
+  a20=(a02*a20);
+  a17=(a17+a20);
+  a20=(a19-a17);
+  res[0][24]=a20;
+  a20=arg[4][14];
+  a21=(a20-a17);
+  res[0][25]=a21;
+  res[0][26]=a04;
+  a21=arg[0][8];
+  a22=casadi_fabs(a21);
+  a23=arg[0][9];
+  a24=casadi_fabs(a23);
+  a22=(a22+a24);
+  res[0][27]=a22;
+  res[0][28]=a21;
+  res[0][29]=a23;
+  a23=arg[4][9];
+  a21=arg[1][5];
+  a24=arg[2][5];
+  a02=(a02*a24);
+  a21=(a21+a02);
+  a02=(a23-a21);
+  res[0][30]=a02;
+  a02=arg[4][15];
+  a24=(a02-a21);
+  res[0][31]=a24;
+  res[0][32]=a04;
+  a04=arg[0][10];
+  a24=casadi_fabs(a04);
+  a25=arg[0][11];
+  a26=casadi_fabs(a25);
+  a24=(a24+a26);
+  res[0][33]=a24;
+  res[0][34]=a04;
+  res[0][35]=a25;
+  a25=SEED_REAL(1.0000000000000001e-30);
+  a04=casadi_fabs(a00);
+  a26=casadi_fabs(a03);
+  a04=casadi_fmax(a04,a26);
+  a01=casadi_fabs(a01);
+  a04=casadi_fmax(a04,a01);
+  a25=casadi_fmax(a25,a04);
+  a04=casadi_fabs(a05);
+  a01=casadi_fabs(a08);
+  a04=casadi_fmax(a04,a01);
+  a07=casadi_fabs(a07);
+  a04=casadi_fmax(a04,a07);
+  a25=casadi_fmax(a25,a04);
+  a04=casadi_fabs(a09);
+  a07=casadi_fabs(a12);
+  a04=casadi_fmax(a04,a07);
+  a11=casadi_fabs(a11);
+  a04=casadi_fmax(a04,a11);
+  a25=casadi_fmax(a25,a04);
+  a04=casadi_fabs(a15);
+  a11=casadi_fabs(a16);
+  a04=casadi_fmax(a04,a11);
+  a13=casadi_fabs(a13);
+  a04=casadi_fmax(a04,a13);
+  a25=casadi_fmax(a25,a04);
+  a04=casadi_fabs(a19);
+  a13=casadi_fabs(a20);
+  a04=casadi_fmax(a04,a13);
+  a17=casadi_fabs(a17);
+  a04=casadi_fmax(a04,a17);
+  a25=casadi_fmax(a25,a04);
+  a04=casadi_fabs(a23);
+  a17=casadi_fabs(a02);
+  a04=casadi_fmax(a04,a17);
+  a21=casadi_fabs(a21);
+  a04=casadi_fmax(a04,a21);
+  a25=casadi_fmax(a25,a04);
+  res[1][0]=a25;
+  a25=arg[6][0];
+  a06=casadi_fmax(a06,a10);
+  a06=casadi_fmax(a06,a14);
+  a06=casadi_fmax(a06,a18);
+  a06=casadi_fmax(a06,a22);
+  a06=casadi_fmax(a06,a24);
+  a06=(a25*a06);
+  a03=(a03-a00);
+  a08=(a08-a05);
+  a03=casadi_fmax(a03,a08);
+  a12=(a12-a09);
+  a03=casadi_fmax(a03,a12);
+  a16=(a16-a15);
+  a03=casadi_fmax(a03,a16);
+  a20=(a20-a19);
+  a03=casadi_fmax(a03,a20);
+  a02=(a02-a23);
+  a03=casadi_fmax(a03,a02);
+  a06=(a06*a03);
+  res[1][1]=a06;
+  res[1][2]=a25;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_raw_checkout(void) {
+CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_rows_raw_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void seed_pvfc_distribute_raw_release(int mem) {
+CASADI_SYMBOL_EXPORT void seed_pvfc_distribute_rows_raw_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void seed_pvfc_distribute_raw_incref(void) {
+CASADI_SYMBOL_EXPORT void seed_pvfc_distribute_rows_raw_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void seed_pvfc_distribute_raw_decref(void) {
+CASADI_SYMBOL_EXPORT void seed_pvfc_distribute_rows_raw_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_distribute_raw_n_in(void) { return 7;}
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_distribute_rows_raw_n_in(void) { return 7;}
 
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_distribute_raw_n_out(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_distribute_rows_raw_n_out(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_distribute_raw_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_distribute_rows_raw_default_in(casadi_int i) {
   switch (i) {
     case 6: return SEED_REAL(1.0000000000000000e-10);
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* seed_pvfc_distribute_raw_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_distribute_rows_raw_name_in(casadi_int i) {
   switch (i) {
     case 0: return "structure";
     case 1: return "T_a";
@@ -5773,16 +4785,15 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_distribute_raw_name_in(casadi_int i) 
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* seed_pvfc_distribute_raw_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_distribute_rows_raw_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "T";
-    case 1: return "tau";
-    case 2: return "status";
+    case 0: return "rows";
+    case 1: return "bounds";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_raw_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_rows_raw_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s9;
     case 1: return casadi_s3;
@@ -5795,7 +4806,875 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_raw_sparsity_in(casa
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_raw_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_rows_raw_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    case 1: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_rows_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_rows_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* seed_pvfc_distribute_support_raw:(row0_1[6],row1_1[6],row2_1[6],row3_1[6],row4_1[6],row5_1[6],row0_2[6],row1_2[6],row2_2[6],row3_2[6],row4_2[6],row5_2[6],bounds[3],W[2],acc[4])->(acc_next[4]) */
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26;
+  a00=arg[14][0];
+  a01=arg[12][1];
+  a02=arg[1][3];
+  a02=(a01*a02);
+  a03=arg[1][5];
+  a04=arg[2][4];
+  a04=(a03*a04);
+  a05=arg[1][4];
+  a06=arg[2][5];
+  a06=(a05*a06);
+  a04=(a04-a06);
+  a06=arg[2][0];
+  a06=(a04*a06);
+  a07=arg[2][1];
+  a04=(a04*a07);
+  a07=casadi_fmax(a06,a04);
+  a08=arg[3][4];
+  a08=(a03*a08);
+  a09=arg[3][5];
+  a09=(a05*a09);
+  a08=(a08-a09);
+  a09=arg[3][0];
+  a09=(a08*a09);
+  a10=arg[3][1];
+  a08=(a08*a10);
+  a10=casadi_fmax(a09,a08);
+  a07=(a07+a10);
+  a10=arg[4][4];
+  a10=(a03*a10);
+  a11=arg[4][5];
+  a11=(a05*a11);
+  a10=(a10-a11);
+  a11=arg[4][0];
+  a11=(a10*a11);
+  a12=arg[4][1];
+  a10=(a10*a12);
+  a12=casadi_fmax(a11,a10);
+  a07=(a07+a12);
+  a12=arg[5][4];
+  a12=(a03*a12);
+  a13=arg[5][5];
+  a13=(a05*a13);
+  a12=(a12-a13);
+  a13=arg[5][0];
+  a13=(a12*a13);
+  a14=arg[5][1];
+  a12=(a12*a14);
+  a14=casadi_fmax(a13,a12);
+  a07=(a07+a14);
+  a06=casadi_fmin(a06,a04);
+  a09=casadi_fmin(a09,a08);
+  a06=(a06+a09);
+  a11=casadi_fmin(a11,a10);
+  a06=(a06+a11);
+  a13=casadi_fmin(a13,a12);
+  a06=(a06+a13);
+  a13=(a07-a06);
+  a02=(a02<=a13);
+  a12=arg[12][2];
+  a13=(a12*a13);
+  a11=arg[0][4];
+  a11=(a03*a11);
+  a10=arg[0][5];
+  a10=(a05*a10);
+  a11=(a11-a10);
+  a10=casadi_fabs(a11);
+  a09=arg[12][0];
+  a10=(a10*a09);
+  a13=(a13<a10);
+  a02=(a02&&a13);
+  a13=arg[13][0];
+  a03=(a03*a13);
+  a10=arg[13][1];
+  a05=(a05*a10);
+  a03=(a03-a05);
+  a07=(a03+a07);
+  a11=(a02?a11:0);
+  a05=(!a02);
+  a08=SEED_REAL(1.);
+  a05=(a05?a08:0);
+  a11=(a11+a05);
+  a07=(a07/a11);
+  a05=(-a07);
+  a03=(a03+a06);
+  a03=(a03/a11);
+  a11=(-a03);
+  a06=casadi_fmin(a05,a11);
+  a06=(a02?a06:0);
+  a04=(!a02);
+  a14=-SEED_REAL(1.0000000000000000e+30);
+  a04=(a04?a14:0);
+  a06=(a06+a04);
+  a04=casadi_fmax(a00,a06);
+  a15=arg[7][3];
+  a01=(a01*a15);
+  a15=arg[7][5];
+  a16=arg[8][4];
+  a16=(a15*a16);
+  a17=arg[7][4];
+  a18=arg[8][5];
+  a18=(a17*a18);
+  a16=(a16-a18);
+  a18=arg[8][0];
+  a18=(a16*a18);
+  a19=arg[8][1];
+  a16=(a16*a19);
+  a19=casadi_fmax(a18,a16);
+  a20=arg[9][4];
+  a20=(a15*a20);
+  a21=arg[9][5];
+  a21=(a17*a21);
+  a20=(a20-a21);
+  a21=arg[9][0];
+  a21=(a20*a21);
+  a22=arg[9][1];
+  a20=(a20*a22);
+  a22=casadi_fmax(a21,a20);
+  a19=(a19+a22);
+  a22=arg[10][4];
+  a22=(a15*a22);
+  a23=arg[10][5];
+  a23=(a17*a23);
+  a22=(a22-a23);
+  a23=arg[10][0];
+  a23=(a22*a23);
+  a24=arg[10][1];
+  a22=(a22*a24);
+  a24=casadi_fmax(a23,a22);
+  a19=(a19+a24);
+  a24=arg[11][4];
+  a24=(a15*a24);
+  a25=arg[11][5];
+  a25=(a17*a25);
+  a24=(a24-a25);
+  a25=arg[11][0];
+  a25=(a24*a25);
+  a26=arg[11][1];
+  a24=(a24*a26);
+  a26=casadi_fmax(a25,a24);
+  a19=(a19+a26);
+  a18=casadi_fmin(a18,a16);
+  a21=casadi_fmin(a21,a20);
+  a18=(a18+a21);
+  a23=casadi_fmin(a23,a22);
+  a18=(a18+a23);
+  a25=casadi_fmin(a25,a24);
+  a18=(a18+a25);
+  a25=(a19-a18);
+  a01=(a01<=a25);
+  a12=(a12*a25);
+  a25=arg[6][4];
+  a25=(a15*a25);
+  a24=arg[6][5];
+  a24=(a17*a24);
+  a25=(a25-a24);
+  a24=casadi_fabs(a25);
+  a24=(a24*a09);
+  a12=(a12<a24);
+  a01=(a01&&a12);
+  a15=(a15*a13);
+  a17=(a17*a10);
+  a15=(a15-a17);
+  a19=(a15+a19);
+  a25=(a01?a25:0);
+  a17=(!a01);
+  a17=(a17?a08:0);
+  a25=(a25+a17);
+  a19=(a19/a25);
+  a17=(-a19);
+  a15=(a15+a18);
+  a15=(a15/a25);
+  a25=(-a15);
+  a18=casadi_fmin(a17,a25);
+  a18=(a01?a18:0);
+  a08=(!a01);
+  a08=(a08?a14:0);
+  a18=(a18+a08);
+  a08=casadi_fmax(a04,a18);
+  res[0][0]=a08;
+  a08=arg[14][1];
+  a05=casadi_fmax(a05,a11);
+  a05=(a02?a05:0);
+  a02=(!a02);
+  a11=SEED_REAL(1.0000000000000000e+30);
+  a02=(a02?a11:0);
+  a05=(a05+a02);
+  a02=casadi_fmin(a08,a05);
+  a17=casadi_fmax(a17,a25);
+  a17=(a01?a17:0);
+  a01=(!a01);
+  a01=(a01?a11:0);
+  a17=(a17+a01);
+  a01=casadi_fmin(a02,a17);
+  res[0][1]=a01;
+  a04=(a04<a18);
+  a19=(a19-a15);
+  a15=(a04?a19:0);
+  a04=(!a04);
+  a00=(a00<a06);
+  a07=(a07-a03);
+  a03=(a00?a07:0);
+  a00=(!a00);
+  a06=arg[14][2];
+  a00=(a00?a06:0);
+  a03=(a03+a00);
+  a04=(a04?a03:0);
+  a15=(a15+a04);
+  res[0][2]=a15;
+  a17=(a17<a02);
+  a19=(a17?a19:0);
+  a17=(!a17);
+  a05=(a05<a08);
+  a07=(a05?a07:0);
+  a05=(!a05);
+  a08=arg[14][3];
+  a05=(a05?a08:0);
+  a07=(a07+a05);
+  a17=(a17?a07:0);
+  a19=(a19+a17);
+  res[0][3]=a19;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_support_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f12(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_support_raw_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_distribute_support_raw_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_distribute_support_raw_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_distribute_support_raw_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_distribute_support_raw_n_in(void) { return 15;}
+
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_distribute_support_raw_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_distribute_support_raw_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_distribute_support_raw_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "row0_1";
+    case 1: return "row1_1";
+    case 2: return "row2_1";
+    case 3: return "row3_1";
+    case 4: return "row4_1";
+    case 5: return "row5_1";
+    case 6: return "row0_2";
+    case 7: return "row1_2";
+    case 8: return "row2_2";
+    case 9: return "row3_2";
+    case 10: return "row4_2";
+    case 11: return "row5_2";
+    case 12: return "bounds";
+    case 13: return "W";
+    case 14: return "acc";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_distribute_support_raw_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "acc_next";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_support_raw_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s3;
+    case 2: return casadi_s3;
+    case 3: return casadi_s3;
+    case 4: return casadi_s3;
+    case 5: return casadi_s3;
+    case 6: return casadi_s3;
+    case 7: return casadi_s3;
+    case 8: return casadi_s3;
+    case 9: return casadi_s3;
+    case 10: return casadi_s3;
+    case 11: return casadi_s3;
+    case 12: return casadi_s8;
+    case 13: return casadi_s0;
+    case 14: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_support_raw_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_support_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 15;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_support_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 15*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* seed_pvfc_distribute_choose_raw:(row[6],acc[4],W[2])->(fixed[3],W_next[2]) */
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  a0=SEED_REAL(0.);
+  res[0][0]=a0;
+  res[0][1]=a0;
+  a1=arg[1][0];
+  a2=-SEED_REAL(1.0000000000000000e+30);
+  a1=casadi_fmax(a1,a2);
+  a3=SEED_REAL(1.0000000000000000e+30);
+  a1=casadi_fmin(a1,a3);
+  a4=arg[1][1];
+  a4=casadi_fmax(a4,a2);
+  a4=casadi_fmin(a4,a3);
+  a3=(a1<=a4);
+  a2=casadi_fmax(a0,a1);
+  a2=casadi_fmin(a2,a4);
+  a2=(a3?a2:0);
+  a3=(!a3);
+  a5=arg[1][2];
+  a5=casadi_fabs(a5);
+  a6=arg[1][3];
+  a6=casadi_fabs(a6);
+  a5=(a5<=a6);
+  a6=(a5?a1:0);
+  a5=(!a5);
+  a5=(a5?a4:0);
+  a6=(a6+a5);
+  a3=(a3?a6:0);
+  a2=(a2+a3);
+  a3=SEED_REAL(5.0000000000000000e-01);
+  a6=(a4-a1);
+  a6=casadi_fmax(a6,a0);
+  a3=(a3*a6);
+  a1=casadi_fmax(a1,a0);
+  a1=casadi_fmin(a3,a1);
+  a2=(a2+a1);
+  a4=(-a4);
+  a4=casadi_fmax(a4,a0);
+  a3=casadi_fmin(a3,a4);
+  a2=(a2-a3);
+  res[0][2]=a2;
+  a3=arg[2][0];
+  a4=arg[0][4];
+  a4=(a4*a2);
+  a3=(a3+a4);
+  res[1][0]=a3;
+  a3=arg[2][1];
+  a4=arg[0][5];
+  a4=(a4*a2);
+  a3=(a3+a4);
+  res[1][1]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_choose_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f13(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_choose_raw_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_distribute_choose_raw_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_distribute_choose_raw_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_distribute_choose_raw_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_distribute_choose_raw_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_distribute_choose_raw_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_distribute_choose_raw_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_distribute_choose_raw_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "row";
+    case 1: return "acc";
+    case 2: return "W";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_distribute_choose_raw_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "fixed";
+    case 1: return "W_next";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_choose_raw_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_choose_raw_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_choose_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_choose_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* seed_pvfc_distribute_end_raw:(structure[12],T_a[6],T_b[6],gamma,p[26],status_in,dist_tol,rows[36],bounds[3],W[2])->(T[6],tau[2],status) */
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40;
+  a00=SEED_REAL(0.);
+  a01=arg[4][4];
+  a02=arg[1][0];
+  a03=arg[3][0];
+  a04=arg[2][0];
+  a04=(a03*a04);
+  a02=(a02+a04);
+  a04=arg[7][2];
+  a05=(a02+a04);
+  a06=(a01-a05);
+  a07=arg[4][10];
+  a08=(a05-a07);
+  a06=casadi_fmax(a06,a08);
+  a06=casadi_fmax(a00,a06);
+  a08=arg[4][5];
+  a09=arg[1][1];
+  a10=arg[2][1];
+  a10=(a03*a10);
+  a09=(a09+a10);
+  a10=arg[7][8];
+  a11=(a09+a10);
+  a12=(a08-a11);
+  a13=arg[4][11];
+  a14=(a11-a13);
+  a12=casadi_fmax(a12,a14);
+  a06=casadi_fmax(a06,a12);
+  a12=arg[4][6];
+  a14=arg[1][2];
+  a15=arg[2][2];
+  a15=(a03*a15);
+  a14=(a14+a15);
+  a15=arg[0][11];
+  a16=arg[9][0];
+  a17=(a15*a16);
+  a18=arg[0][10];
+  a19=arg[9][1];
+  a20=(a18*a19);
+  a17=(a17-a20);
+  a20=arg[0][4];
+  a21=(a15*a20);
+  a22=arg[0][5];
+  a23=(a18*a22);
+  a21=(a21-a23);
+  a23=(a21!=a00);
+  a24=(a23?a21:0);
+  a23=(!a23);
+  a25=SEED_REAL(1.);
+  a23=(a23?a25:0);
+  a24=(a24+a23);
+  a17=(a17/a24);
+  a17=(a14-a17);
+  a24=(a12-a17);
+  a23=arg[4][12];
+  a26=(a17-a23);
+  a24=casadi_fmax(a24,a26);
+  a06=casadi_fmax(a06,a24);
+  a24=arg[4][7];
+  a26=arg[1][3];
+  a27=arg[2][3];
+  a27=(a03*a27);
+  a26=(a26+a27);
+  a27=arg[7][20];
+  a28=(a26+a27);
+  a29=(a24-a28);
+  a30=arg[4][13];
+  a31=(a28-a30);
+  a29=casadi_fmax(a29,a31);
+  a06=casadi_fmax(a06,a29);
+  a29=arg[4][8];
+  a31=arg[1][4];
+  a32=arg[2][4];
+  a32=(a03*a32);
+  a31=(a31+a32);
+  a32=arg[7][26];
+  a33=(a31+a32);
+  a34=(a29-a33);
+  a35=arg[4][14];
+  a36=(a33-a35);
+  a34=casadi_fmax(a34,a36);
+  a06=casadi_fmax(a06,a34);
+  a34=arg[4][9];
+  a36=arg[1][5];
+  a37=arg[2][5];
+  a03=(a03*a37);
+  a36=(a36+a03);
+  a16=(a22*a16);
+  a19=(a20*a19);
+  a16=(a16-a19);
+  a19=(a22*a18);
+  a03=(a20*a15);
+  a19=(a19-a03);
+  a03=(a19!=a00);
+  a37=(a03?a19:0);
+  a03=(!a03);
+  a03=(a03?a25:0);
+  a37=(a37+a03);
+  a16=(a16/a37);
+  a16=(a36-a16);
+  a37=(a34-a16);
+  a03=arg[4][15];
+  a38=(a16-a03);
+  a37=casadi_fmax(a37,a38);
+  a06=casadi_fmax(a06,a37);
+  a37=SEED_REAL(10.);
+  a38=arg[6][0];
+  a37=(a37*a38);
+  a38=arg[8][0];
+  a37=(a37*a38);
+  a06=(a06<=a37);
+  a37=SEED_REAL(9.9999999999999998e-13);
+  a38=casadi_sq(a20);
+  a39=casadi_sq(a22);
+  a38=(a38+a39);
+  a39=casadi_sq(a18);
+  a40=casadi_sq(a15);
+  a39=(a39+a40);
+  a38=(a38*a39);
+  a37=(a37*a38);
+  a21=casadi_sq(a21);
+  a21=(a37<=a21);
+  a21=(a25&&a21);
+  a19=casadi_sq(a19);
+  a37=(a37<=a19);
+  a21=(a21&&a37);
+  a04=(a04==a00);
+  a25=(a25&&a04);
+  a10=(a10==a00);
+  a25=(a25&&a10);
+  a27=(a27==a00);
+  a25=(a25&&a27);
+  a32=(a32==a00);
+  a25=(a25&&a32);
+  a21=(a21||a25);
+  a06=(a06&&a21);
+  a05=casadi_fmax(a05,a01);
+  a05=casadi_fmin(a05,a07);
+  a21=(a06?a05:0);
+  a25=(!a06);
+  a32=SEED_REAL(5.0000000000000000e-01);
+  a27=arg[4][1];
+  a32=(a32<a27);
+  a05=(a32?a05:0);
+  a27=(!a32);
+  a10=(a27?a02:0);
+  a05=(a05+a10);
+  a05=(a25?a05:0);
+  a21=(a21+a05);
+  res[0][0]=a21;
+  a11=casadi_fmax(a11,a08);
+  a11=casadi_fmin(a11,a13);
+  a05=(a06?a11:0);
+  a11=(a32?a11:0);
+  a10=(a27?a09:0);
+  a11=(a11+a10);
+  a11=(a25?a11:0);
+  a05=(a05+a11);
+  res[0][1]=a05;
+  a17=casadi_fmax(a17,a12);
+  a17=casadi_fmin(a17,a23);
+  a11=(a06?a17:0);
+  a17=(a32?a17:0);
+  a10=(a27?a14:0);
+  a17=(a17+a10);
+  a17=(a25?a17:0);
+  a11=(a11+a17);
+  res[0][2]=a11;
+  a28=casadi_fmax(a28,a24);
+  a28=casadi_fmin(a28,a30);
+  a17=(a06?a28:0);
+  a28=(a32?a28:0);
+  a10=(a27?a26:0);
+  a28=(a28+a10);
+  a28=(a25?a28:0);
+  a17=(a17+a28);
+  res[0][3]=a17;
+  a33=casadi_fmax(a33,a29);
+  a33=casadi_fmin(a33,a35);
+  a28=(a06?a33:0);
+  a33=(a32?a33:0);
+  a10=(a27?a31:0);
+  a33=(a33+a10);
+  a33=(a25?a33:0);
+  a28=(a28+a33);
+  res[0][4]=a28;
+  a16=casadi_fmax(a16,a34);
+  a16=casadi_fmin(a16,a03);
+  a06=(a06?a16:0);
+  a16=(a32?a16:0);
+  a33=(a27?a36:0);
+  a16=(a16+a33);
+  a16=(a25?a16:0);
+  a06=(a06+a16);
+  res[0][5]=a06;
+  a16=arg[0][0];
+  a16=(a16*a21);
+  a21=arg[0][2];
+  a21=(a21*a05);
+  a16=(a16+a21);
+  a20=(a20*a11);
+  a16=(a16+a20);
+  a20=arg[0][6];
+  a20=(a20*a17);
+  a16=(a16+a20);
+  a20=arg[0][8];
+  a20=(a20*a28);
+  a16=(a16+a20);
+  a18=(a18*a06);
+  a16=(a16+a18);
+  a18=casadi_fabs(a16);
+  a20=SEED_REAL(9.9999999999999998e+37);
+  a18=(a18<=a20);
+  a21=(a18?a16:0);
+  a18=(!a18);
+  a05=(a20<a16);
+  a33=-SEED_REAL(9.9999999999999998e+37);
+  a16=(a16<a33);
+  a05=(a05-a16);
+  a05=(a20*a05);
+  a18=(a18?a05:0);
+  a21=(a21+a18);
+  res[1][0]=a21;
+  a22=(a22*a11);
+  a11=arg[0][7];
+  a11=(a11*a17);
+  a22=(a22+a11);
+  a11=arg[0][9];
+  a11=(a11*a28);
+  a22=(a22+a11);
+  a15=(a15*a06);
+  a22=(a22+a15);
+  a15=casadi_fabs(a22);
+  a15=(a15<=a20);
+  a06=(a15?a22:0);
+  a15=(!a15);
+  a11=(a20<a22);
+  a22=(a22<a33);
+  a11=(a11-a22);
+  a20=(a20*a11);
+  a15=(a15?a20:0);
+  a06=(a06+a15);
+  res[1][1]=a06;
+  a06=arg[5][0];
+  a15=SEED_REAL(2.);
+  a32=(a32?a15:0);
+  a15=(a01-a02);
+  a02=(a02-a07);
+  a15=casadi_fmax(a15,a02);
+  a02=SEED_REAL(1.0000000000000001e-09);
+  a20=SEED_REAL(9.9999999999999995e-07);
+  a07=(a07-a01);
+  a07=(a20*a07);
+  a07=casadi_fmin(a02,a07);
+  a15=(a15-a07);
+  a07=(a08-a09);
+  a09=(a09-a13);
+  a07=casadi_fmax(a07,a09);
+  a13=(a13-a08);
+  a13=(a20*a13);
+  a13=casadi_fmin(a02,a13);
+  a07=(a07-a13);
+  a15=casadi_fmax(a15,a07);
+  a07=(a12-a14);
+  a14=(a14-a23);
+  a07=casadi_fmax(a07,a14);
+  a23=(a23-a12);
+  a23=(a20*a23);
+  a23=casadi_fmin(a02,a23);
+  a07=(a07-a23);
+  a15=casadi_fmax(a15,a07);
+  a07=(a24-a26);
+  a26=(a26-a30);
+  a07=casadi_fmax(a07,a26);
+  a30=(a30-a24);
+  a30=(a20*a30);
+  a30=casadi_fmin(a02,a30);
+  a07=(a07-a30);
+  a15=casadi_fmax(a15,a07);
+  a07=(a29-a31);
+  a31=(a31-a35);
+  a07=casadi_fmax(a07,a31);
+  a35=(a35-a29);
+  a35=(a20*a35);
+  a35=casadi_fmin(a02,a35);
+  a07=(a07-a35);
+  a15=casadi_fmax(a15,a07);
+  a07=(a34-a36);
+  a36=(a36-a03);
+  a07=casadi_fmax(a07,a36);
+  a03=(a03-a34);
+  a20=(a20*a03);
+  a02=casadi_fmin(a02,a20);
+  a07=(a07-a02);
+  a15=casadi_fmax(a15,a07);
+  a00=(a00<a15);
+  a15=SEED_REAL(32.);
+  a00=(a00?a15:0);
+  a27=(a27?a00:0);
+  a32=(a32+a27);
+  a25=(a25?a32:0);
+  a06=(a06+a25);
+  res[2][0]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_end_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f14(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_end_raw_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_distribute_end_raw_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_distribute_end_raw_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_distribute_end_raw_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_distribute_end_raw_n_in(void) { return 10;}
+
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_distribute_end_raw_n_out(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_distribute_end_raw_default_in(casadi_int i) {
+  switch (i) {
+    case 6: return SEED_REAL(1.0000000000000000e-10);
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_distribute_end_raw_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "structure";
+    case 1: return "T_a";
+    case 2: return "T_b";
+    case 3: return "gamma";
+    case 4: return "p";
+    case 5: return "status_in";
+    case 6: return "dist_tol";
+    case 7: return "rows";
+    case 8: return "bounds";
+    case 9: return "W";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_distribute_end_raw_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "T";
+    case 1: return "tau";
+    case 2: return "status";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_end_raw_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    case 1: return casadi_s3;
+    case 2: return casadi_s3;
+    case 3: return casadi_s2;
+    case 4: return casadi_s4;
+    case 5: return casadi_s2;
+    case 6: return casadi_s2;
+    case 7: return casadi_s11;
+    case 8: return casadi_s8;
+    case 9: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_end_raw_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     case 1: return casadi_s0;
@@ -5804,16 +5683,16 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_raw_sparsity_out(cas
   }
 }
 
-CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 7;
+CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_end_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_end_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
@@ -5821,7 +5700,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_raw_work_bytes(casadi_int *sz_arg,
 }
 
 /* seed_pvfc_init_raw:(q[2],dq[2],p[26],p_ok[2])->(qf[4],Ef,l_prev[6],U_prev,T_hold[6],h_prev,ready,status,E_aug) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18;
@@ -6134,7 +6013,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw_checkout(void) {
@@ -6228,7 +6107,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* seed_structure_matrix:(q[2])->(A[2x6,10nz]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
@@ -6427,7 +6306,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_structure_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_structure_matrix_checkout(void) {
@@ -6477,7 +6356,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_structure_matrix_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_structure_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -6499,7 +6378,7 @@ CASADI_SYMBOL_EXPORT int seed_structure_matrix_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* seed_forward_kinematics:(q[2])->(x[2]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3;
   a0=arg[0]? arg[0][0] : 0;
@@ -6517,7 +6396,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_forward_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_forward_kinematics_checkout(void) {

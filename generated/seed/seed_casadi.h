@@ -110,24 +110,60 @@ int seed_pvfc_structure_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define seed_pvfc_structure_raw_SZ_RES 1
 #define seed_pvfc_structure_raw_SZ_IW 0
 #define seed_pvfc_structure_raw_SZ_W 0
-int seed_pvfc_interval_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int seed_pvfc_interval_raw_checkout(void);
-void seed_pvfc_interval_raw_release(int mem);
-void seed_pvfc_interval_raw_incref(void);
-void seed_pvfc_interval_raw_decref(void);
-casadi_int seed_pvfc_interval_raw_n_in(void);
-casadi_int seed_pvfc_interval_raw_n_out(void);
-casadi_real seed_pvfc_interval_raw_default_in(casadi_int i);
-const char* seed_pvfc_interval_raw_name_in(casadi_int i);
-const char* seed_pvfc_interval_raw_name_out(casadi_int i);
-const casadi_int* seed_pvfc_interval_raw_sparsity_in(casadi_int i);
-const casadi_int* seed_pvfc_interval_raw_sparsity_out(casadi_int i);
-int seed_pvfc_interval_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int seed_pvfc_interval_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define seed_pvfc_interval_raw_SZ_ARG 5
-#define seed_pvfc_interval_raw_SZ_RES 2
-#define seed_pvfc_interval_raw_SZ_IW 0
-#define seed_pvfc_interval_raw_SZ_W 0
+int seed_pvfc_interval_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int seed_pvfc_interval_rows_raw_checkout(void);
+void seed_pvfc_interval_rows_raw_release(int mem);
+void seed_pvfc_interval_rows_raw_incref(void);
+void seed_pvfc_interval_rows_raw_decref(void);
+casadi_int seed_pvfc_interval_rows_raw_n_in(void);
+casadi_int seed_pvfc_interval_rows_raw_n_out(void);
+casadi_real seed_pvfc_interval_rows_raw_default_in(casadi_int i);
+const char* seed_pvfc_interval_rows_raw_name_in(casadi_int i);
+const char* seed_pvfc_interval_rows_raw_name_out(casadi_int i);
+const casadi_int* seed_pvfc_interval_rows_raw_sparsity_in(casadi_int i);
+const casadi_int* seed_pvfc_interval_rows_raw_sparsity_out(casadi_int i);
+int seed_pvfc_interval_rows_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int seed_pvfc_interval_rows_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define seed_pvfc_interval_rows_raw_SZ_ARG 5
+#define seed_pvfc_interval_rows_raw_SZ_RES 2
+#define seed_pvfc_interval_rows_raw_SZ_IW 0
+#define seed_pvfc_interval_rows_raw_SZ_W 0
+int seed_pvfc_interval_support_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int seed_pvfc_interval_support_raw_checkout(void);
+void seed_pvfc_interval_support_raw_release(int mem);
+void seed_pvfc_interval_support_raw_incref(void);
+void seed_pvfc_interval_support_raw_decref(void);
+casadi_int seed_pvfc_interval_support_raw_n_in(void);
+casadi_int seed_pvfc_interval_support_raw_n_out(void);
+casadi_real seed_pvfc_interval_support_raw_default_in(casadi_int i);
+const char* seed_pvfc_interval_support_raw_name_in(casadi_int i);
+const char* seed_pvfc_interval_support_raw_name_out(casadi_int i);
+const casadi_int* seed_pvfc_interval_support_raw_sparsity_in(casadi_int i);
+const casadi_int* seed_pvfc_interval_support_raw_sparsity_out(casadi_int i);
+int seed_pvfc_interval_support_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int seed_pvfc_interval_support_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define seed_pvfc_interval_support_raw_SZ_ARG 14
+#define seed_pvfc_interval_support_raw_SZ_RES 1
+#define seed_pvfc_interval_support_raw_SZ_IW 0
+#define seed_pvfc_interval_support_raw_SZ_W 0
+int seed_pvfc_interval_end_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int seed_pvfc_interval_end_raw_checkout(void);
+void seed_pvfc_interval_end_raw_release(int mem);
+void seed_pvfc_interval_end_raw_incref(void);
+void seed_pvfc_interval_end_raw_decref(void);
+casadi_int seed_pvfc_interval_end_raw_n_in(void);
+casadi_int seed_pvfc_interval_end_raw_n_out(void);
+casadi_real seed_pvfc_interval_end_raw_default_in(casadi_int i);
+const char* seed_pvfc_interval_end_raw_name_in(casadi_int i);
+const char* seed_pvfc_interval_end_raw_name_out(casadi_int i);
+const casadi_int* seed_pvfc_interval_end_raw_sparsity_in(casadi_int i);
+const casadi_int* seed_pvfc_interval_end_raw_sparsity_out(casadi_int i);
+int seed_pvfc_interval_end_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int seed_pvfc_interval_end_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define seed_pvfc_interval_end_raw_SZ_ARG 1
+#define seed_pvfc_interval_end_raw_SZ_RES 2
+#define seed_pvfc_interval_end_raw_SZ_IW 0
+#define seed_pvfc_interval_end_raw_SZ_W 0
 int seed_pvfc_safe_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int seed_pvfc_safe_raw_checkout(void);
 void seed_pvfc_safe_raw_release(int mem);
@@ -182,24 +218,78 @@ int seed_pvfc_params_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define seed_pvfc_params_raw_SZ_RES 2
 #define seed_pvfc_params_raw_SZ_IW 0
 #define seed_pvfc_params_raw_SZ_W 0
-int seed_pvfc_distribute_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int seed_pvfc_distribute_raw_checkout(void);
-void seed_pvfc_distribute_raw_release(int mem);
-void seed_pvfc_distribute_raw_incref(void);
-void seed_pvfc_distribute_raw_decref(void);
-casadi_int seed_pvfc_distribute_raw_n_in(void);
-casadi_int seed_pvfc_distribute_raw_n_out(void);
-casadi_real seed_pvfc_distribute_raw_default_in(casadi_int i);
-const char* seed_pvfc_distribute_raw_name_in(casadi_int i);
-const char* seed_pvfc_distribute_raw_name_out(casadi_int i);
-const casadi_int* seed_pvfc_distribute_raw_sparsity_in(casadi_int i);
-const casadi_int* seed_pvfc_distribute_raw_sparsity_out(casadi_int i);
-int seed_pvfc_distribute_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int seed_pvfc_distribute_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define seed_pvfc_distribute_raw_SZ_ARG 7
-#define seed_pvfc_distribute_raw_SZ_RES 3
-#define seed_pvfc_distribute_raw_SZ_IW 0
-#define seed_pvfc_distribute_raw_SZ_W 0
+int seed_pvfc_distribute_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int seed_pvfc_distribute_rows_raw_checkout(void);
+void seed_pvfc_distribute_rows_raw_release(int mem);
+void seed_pvfc_distribute_rows_raw_incref(void);
+void seed_pvfc_distribute_rows_raw_decref(void);
+casadi_int seed_pvfc_distribute_rows_raw_n_in(void);
+casadi_int seed_pvfc_distribute_rows_raw_n_out(void);
+casadi_real seed_pvfc_distribute_rows_raw_default_in(casadi_int i);
+const char* seed_pvfc_distribute_rows_raw_name_in(casadi_int i);
+const char* seed_pvfc_distribute_rows_raw_name_out(casadi_int i);
+const casadi_int* seed_pvfc_distribute_rows_raw_sparsity_in(casadi_int i);
+const casadi_int* seed_pvfc_distribute_rows_raw_sparsity_out(casadi_int i);
+int seed_pvfc_distribute_rows_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int seed_pvfc_distribute_rows_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define seed_pvfc_distribute_rows_raw_SZ_ARG 7
+#define seed_pvfc_distribute_rows_raw_SZ_RES 2
+#define seed_pvfc_distribute_rows_raw_SZ_IW 0
+#define seed_pvfc_distribute_rows_raw_SZ_W 0
+int seed_pvfc_distribute_support_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int seed_pvfc_distribute_support_raw_checkout(void);
+void seed_pvfc_distribute_support_raw_release(int mem);
+void seed_pvfc_distribute_support_raw_incref(void);
+void seed_pvfc_distribute_support_raw_decref(void);
+casadi_int seed_pvfc_distribute_support_raw_n_in(void);
+casadi_int seed_pvfc_distribute_support_raw_n_out(void);
+casadi_real seed_pvfc_distribute_support_raw_default_in(casadi_int i);
+const char* seed_pvfc_distribute_support_raw_name_in(casadi_int i);
+const char* seed_pvfc_distribute_support_raw_name_out(casadi_int i);
+const casadi_int* seed_pvfc_distribute_support_raw_sparsity_in(casadi_int i);
+const casadi_int* seed_pvfc_distribute_support_raw_sparsity_out(casadi_int i);
+int seed_pvfc_distribute_support_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int seed_pvfc_distribute_support_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define seed_pvfc_distribute_support_raw_SZ_ARG 15
+#define seed_pvfc_distribute_support_raw_SZ_RES 1
+#define seed_pvfc_distribute_support_raw_SZ_IW 0
+#define seed_pvfc_distribute_support_raw_SZ_W 0
+int seed_pvfc_distribute_choose_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int seed_pvfc_distribute_choose_raw_checkout(void);
+void seed_pvfc_distribute_choose_raw_release(int mem);
+void seed_pvfc_distribute_choose_raw_incref(void);
+void seed_pvfc_distribute_choose_raw_decref(void);
+casadi_int seed_pvfc_distribute_choose_raw_n_in(void);
+casadi_int seed_pvfc_distribute_choose_raw_n_out(void);
+casadi_real seed_pvfc_distribute_choose_raw_default_in(casadi_int i);
+const char* seed_pvfc_distribute_choose_raw_name_in(casadi_int i);
+const char* seed_pvfc_distribute_choose_raw_name_out(casadi_int i);
+const casadi_int* seed_pvfc_distribute_choose_raw_sparsity_in(casadi_int i);
+const casadi_int* seed_pvfc_distribute_choose_raw_sparsity_out(casadi_int i);
+int seed_pvfc_distribute_choose_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int seed_pvfc_distribute_choose_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define seed_pvfc_distribute_choose_raw_SZ_ARG 3
+#define seed_pvfc_distribute_choose_raw_SZ_RES 2
+#define seed_pvfc_distribute_choose_raw_SZ_IW 0
+#define seed_pvfc_distribute_choose_raw_SZ_W 0
+int seed_pvfc_distribute_end_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int seed_pvfc_distribute_end_raw_checkout(void);
+void seed_pvfc_distribute_end_raw_release(int mem);
+void seed_pvfc_distribute_end_raw_incref(void);
+void seed_pvfc_distribute_end_raw_decref(void);
+casadi_int seed_pvfc_distribute_end_raw_n_in(void);
+casadi_int seed_pvfc_distribute_end_raw_n_out(void);
+casadi_real seed_pvfc_distribute_end_raw_default_in(casadi_int i);
+const char* seed_pvfc_distribute_end_raw_name_in(casadi_int i);
+const char* seed_pvfc_distribute_end_raw_name_out(casadi_int i);
+const casadi_int* seed_pvfc_distribute_end_raw_sparsity_in(casadi_int i);
+const casadi_int* seed_pvfc_distribute_end_raw_sparsity_out(casadi_int i);
+int seed_pvfc_distribute_end_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int seed_pvfc_distribute_end_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define seed_pvfc_distribute_end_raw_SZ_ARG 10
+#define seed_pvfc_distribute_end_raw_SZ_RES 3
+#define seed_pvfc_distribute_end_raw_SZ_IW 0
+#define seed_pvfc_distribute_end_raw_SZ_W 0
 int seed_pvfc_init_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int seed_pvfc_init_raw_checkout(void);
 void seed_pvfc_init_raw_release(int mem);

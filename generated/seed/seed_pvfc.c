@@ -11,14 +11,17 @@
 #define SEED_MAX3(a, b, c) SEED_MAX2(SEED_MAX2(a, b), c)
 #define SEED_MAX4(a, b, c, d) SEED_MAX2(SEED_MAX3(a, b, c), d)
 #define SEED_MAX7(a, b, c, d, e, f, g) SEED_MAX2(SEED_MAX4(a, b, c, d), SEED_MAX3(e, f, g))
-#define SEED_INTERVAL_SZ_W seed_pvfc_interval_raw_SZ_W
-#define SEED_INTERVAL_SZ_IW seed_pvfc_interval_raw_SZ_IW
-#define SEED_INTERVAL_SZ_ARG seed_pvfc_interval_raw_SZ_ARG
-#define SEED_INTERVAL_SZ_RES seed_pvfc_interval_raw_SZ_RES
-#define SEED_DISTRIBUTE_SZ_W seed_pvfc_distribute_raw_SZ_W
-#define SEED_DISTRIBUTE_SZ_IW seed_pvfc_distribute_raw_SZ_IW
-#define SEED_DISTRIBUTE_SZ_ARG seed_pvfc_distribute_raw_SZ_ARG
-#define SEED_DISTRIBUTE_SZ_RES seed_pvfc_distribute_raw_SZ_RES
+/* the interval's kernels: the cables' rows, one support (run over the table of supports), the end */
+#define SEED_INTERVAL_SZ_W SEED_MAX3(seed_pvfc_interval_rows_raw_SZ_W, seed_pvfc_interval_support_raw_SZ_W, seed_pvfc_interval_end_raw_SZ_W)
+#define SEED_INTERVAL_SZ_IW SEED_MAX3(seed_pvfc_interval_rows_raw_SZ_IW, seed_pvfc_interval_support_raw_SZ_IW, seed_pvfc_interval_end_raw_SZ_IW)
+#define SEED_INTERVAL_SZ_ARG SEED_MAX3(seed_pvfc_interval_rows_raw_SZ_ARG, seed_pvfc_interval_support_raw_SZ_ARG, seed_pvfc_interval_end_raw_SZ_ARG)
+#define SEED_INTERVAL_SZ_RES SEED_MAX3(seed_pvfc_interval_rows_raw_SZ_RES, seed_pvfc_interval_support_raw_SZ_RES, seed_pvfc_interval_end_raw_SZ_RES)
+/* the distribution's kernels: the cables' rows, one support of a free cable (run over the table), the cable's choice,
+ * the end */
+#define SEED_DISTRIBUTE_SZ_W SEED_MAX4(seed_pvfc_distribute_rows_raw_SZ_W, seed_pvfc_distribute_support_raw_SZ_W, seed_pvfc_distribute_choose_raw_SZ_W, seed_pvfc_distribute_end_raw_SZ_W)
+#define SEED_DISTRIBUTE_SZ_IW SEED_MAX4(seed_pvfc_distribute_rows_raw_SZ_IW, seed_pvfc_distribute_support_raw_SZ_IW, seed_pvfc_distribute_choose_raw_SZ_IW, seed_pvfc_distribute_end_raw_SZ_IW)
+#define SEED_DISTRIBUTE_SZ_ARG SEED_MAX4(seed_pvfc_distribute_rows_raw_SZ_ARG, seed_pvfc_distribute_support_raw_SZ_ARG, seed_pvfc_distribute_choose_raw_SZ_ARG, seed_pvfc_distribute_end_raw_SZ_ARG)
+#define SEED_DISTRIBUTE_SZ_RES SEED_MAX4(seed_pvfc_distribute_rows_raw_SZ_RES, seed_pvfc_distribute_support_raw_SZ_RES, seed_pvfc_distribute_choose_raw_SZ_RES, seed_pvfc_distribute_end_raw_SZ_RES)
 /* the minimax kernels: the cables' lines, one cable's crossings (run over the cables), the end */
 #define SEED_MINIMAX_SZ_W SEED_MAX3(seed_pvfc_minimax_rows_raw_SZ_W, seed_pvfc_minimax_row_raw_SZ_W, seed_pvfc_minimax_end_raw_SZ_W)
 #define SEED_MINIMAX_SZ_IW SEED_MAX3(seed_pvfc_minimax_rows_raw_SZ_IW, seed_pvfc_minimax_row_raw_SZ_IW, seed_pvfc_minimax_end_raw_SZ_IW)
@@ -182,22 +185,60 @@ static void seed_structure(const seed_real *q, casadi_real structure[SEED_NS], c
     seed_pvfc_structure_raw(arg, res, iw, w, 0);
 }
 
-/* The interval kernel: gamma's box interval over the whole null space (A and the basis in structure) into
- * gamma_box; returns 1 where it holds no gamma >= 0 (the minimax gamma is then needed). */
+/* The supports of gamma's interval in pairs, in the order of the intersection (an odd count repeats the last): for
+ * each (nq - 1)-subset S of the cables, the offsets 4 i of the rows of S's cables i in the rows kernel's rows, then
+ * of the cables outside S; then the same for the pair's second support */
+static const unsigned char seed_supports[3][12] = {
+    {0, 4, 8, 12, 16, 20, 4, 0, 8, 12, 16, 20},
+    {8, 0, 4, 12, 16, 20, 12, 0, 4, 8, 16, 20},
+    {16, 0, 4, 8, 12, 20, 20, 0, 4, 8, 12, 16}
+};
+
+/* The interval kernels: gamma's box interval over the whole null space (A and a platform's basis in structure)
+ * into gamma_box, one support after the other (the same code for each, on its cables' rows); returns 1
+ * where it holds no gamma >= 0 (the minimax gamma is then needed). */
 static casadi_real seed_gamma_box(const casadi_real p[SEED_NP], const casadi_real *structure,
                                         const seed_output *out, casadi_real gamma_box[2], casadi_int *iw,
                                         casadi_real *w) {
-    casadi_real need = 0;
+    casadi_real need = 0, rows[SEED_NT * 4], Ab[SEED_NQ], acc[2][2];
     const casadi_real *arg[SEED_INTERVAL_SZ_ARG];
     casadi_real *res[SEED_INTERVAL_SZ_RES];
+    int s, cur = 0;
     arg[0] = structure;
     arg[1] = out->T_a;
     arg[2] = out->T_b;
     arg[3] = p;
     arg[4] = &seed_dist_tol;
+    res[0] = rows;
+    res[1] = Ab;
+    seed_pvfc_interval_rows_raw(arg, res, iw, w, 0);
+    acc[0][0] = -SEED_REAL(1e+30);
+    acc[0][1] = SEED_REAL(1e+30);
+    arg[12] = Ab;
+    for (s = 0; s < 3; ++s) {
+        const unsigned char *c = seed_supports[s];
+        arg[0] = rows + c[0];
+        arg[1] = rows + c[1];
+        arg[2] = rows + c[2];
+        arg[3] = rows + c[3];
+        arg[4] = rows + c[4];
+        arg[5] = rows + c[5];
+        arg[6] = rows + c[6];
+        arg[7] = rows + c[7];
+        arg[8] = rows + c[8];
+        arg[9] = rows + c[9];
+        arg[10] = rows + c[10];
+        arg[11] = rows + c[11];
+        arg[13] = acc[cur];
+        res[0] = acc[1 - cur];  /* not in place: a kernel may write an output before it reads every input */
+        seed_pvfc_interval_support_raw(arg, res, iw, w, 0);
+        cur = 1 - cur;
+    }
+    arg[0] = acc[cur];
     res[0] = gamma_box;
     res[1] = &need;
-    seed_pvfc_interval_raw(arg, res, iw, w, 0);
+    seed_pvfc_interval_end_raw(arg, res, iw, w, 0);
+    (void)out;
     return need;
 }
 
@@ -235,6 +276,89 @@ static void seed_minimax(const casadi_real *const *mm_arg, casadi_real *const *m
     arg[3] = acc[cur];
     for (i = 0; i < 2; ++i) res[i] = mm_res[i];
     seed_pvfc_minimax_end_raw(arg, res, iw, w, 0);
+}
+
+/* The supports of the distribution's free cables in pairs, cable after cable (an odd count repeats the cable's last):
+ * for each, the offsets 6 i of the rows of the cable, of an (nq - 1)-subset S of the cables after it in the
+ * order and of every other cable from the end of the order; then the pair's second. seed_dist_groups[k] is
+ * the first pair of the k-th free cable, seed_dist_cables[k] the offset of its row. */
+static const unsigned char seed_dist_supports[8][12] = {
+    {0, 6, 30, 12, 24, 18, 0, 12, 30, 24, 18, 6},
+    {0, 18, 30, 12, 24, 6, 0, 24, 30, 12, 18, 6},
+    {0, 30, 12, 24, 18, 6, 0, 30, 12, 24, 18, 6},
+    {6, 12, 30, 24, 18, 0, 6, 18, 30, 12, 24, 0},
+    {6, 24, 30, 12, 18, 0, 6, 30, 12, 24, 18, 0},
+    {18, 12, 30, 24, 6, 0, 18, 24, 30, 12, 6, 0},
+    {18, 30, 12, 24, 6, 0, 18, 30, 12, 24, 6, 0},
+    {24, 12, 30, 18, 6, 0, 24, 30, 12, 18, 6, 0}
+};
+static const unsigned char seed_dist_groups[5] = {0, 3, 5, 7, 8};
+static const unsigned char seed_dist_cables[4] = {0, 6, 18, 24};
+
+/* The distribute kernels: the cables' rows; for each free cable its interval one support after the other (the same
+ * code for each) and its choice, written into its row; then the basic cables and the rest of the distribution, for
+ * the inputs and outputs the step set in dist_arg and dist_res (the distribute kernel's ports); out of line (GCC
+ * and Clang: noinline) so that its arrays are not on the stack of the step's path through the law. */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+static void seed_distribute(const casadi_real *const *dist_arg, casadi_real *const *dist_res, casadi_int *iw,
+                                   casadi_real *w) {
+    casadi_real rows[SEED_NT * 6], bounds[3], W[SEED_NQ], W_next[SEED_NQ], acc[2][4], fixed[3];
+    casadi_real *own;
+    const casadi_real *arg[SEED_DISTRIBUTE_SZ_ARG];
+    casadi_real *res[SEED_DISTRIBUTE_SZ_RES];
+    int i, k, s, cur;
+    for (i = 0; i < 7; ++i) arg[i] = dist_arg[i];
+    res[0] = rows;
+    res[1] = bounds;
+    seed_pvfc_distribute_rows_raw(arg, res, iw, w, 0);
+    for (i = 0; i < SEED_NQ; ++i) W[i] = 0;  /* the wrench of the cables fixed so far */
+    for (k = 0; k < 4; ++k) {
+        /* the cable's own box, cut by each support's strip */
+        own = rows + seed_dist_cables[k];
+        acc[0][0] = own[0];
+        acc[0][1] = own[1];
+        acc[0][2] = 0;
+        acc[0][3] = 0;
+        cur = 0;
+        arg[12] = bounds;
+        arg[13] = W;
+        for (s = seed_dist_groups[k]; s < seed_dist_groups[k + 1]; ++s) {
+            const unsigned char *c = seed_dist_supports[s];
+            arg[0] = rows + c[0];
+            arg[1] = rows + c[1];
+            arg[2] = rows + c[2];
+            arg[3] = rows + c[3];
+            arg[4] = rows + c[4];
+            arg[5] = rows + c[5];
+            arg[6] = rows + c[6];
+            arg[7] = rows + c[7];
+            arg[8] = rows + c[8];
+            arg[9] = rows + c[9];
+            arg[10] = rows + c[10];
+            arg[11] = rows + c[11];
+            arg[14] = acc[cur];
+            res[0] = acc[1 - cur];  /* not in place: a kernel may write an output before it reads every input */
+            seed_pvfc_distribute_support_raw(arg, res, iw, w, 0);
+            cur = 1 - cur;
+        }
+        arg[0] = own;
+        arg[1] = acc[cur];
+        arg[2] = W;
+        res[0] = fixed;
+        res[1] = W_next;
+        seed_pvfc_distribute_choose_raw(arg, res, iw, w, 0);
+        /* fixed: its move d, its box no longer a term of the others' strips, its wrench in W */
+        for (i = 0; i < 3; ++i) own[i] = fixed[i];
+        for (i = 0; i < SEED_NQ; ++i) W[i] = W_next[i];
+    }
+    for (i = 0; i < 7; ++i) arg[i] = dist_arg[i];
+    arg[7] = rows;
+    arg[8] = bounds;
+    arg[9] = W;
+    for (i = 0; i < 3; ++i) res[i] = dist_res[i];
+    seed_pvfc_distribute_end_raw(arg, res, iw, w, 0);
 }
 
 unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
@@ -343,7 +467,7 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
         res[0] = out->T;
         res[1] = out->tau;
         res[2] = &status;
-        seed_pvfc_distribute_raw(arg, res, iw, w, 0);
+        seed_distribute(arg, res, iw, w);
     }
     if (((unsigned int)status & SEED_STATUS_BAD_SAMPLE) != 0u) {
         /* a bad sample: the safe tension, from A as the structure kernel makes it (at a q that is not finite too:
