@@ -395,12 +395,12 @@ itf.register_size("npre", parameter_terms_size)
 
 
 def _distribute(A: ca.SX, N: ca.SX | None, T_law: ca.SX, T_min: ca.SX, T_max: ca.SX, adaptive: ca.SX, tol: ca.SX,
-                plan: DistributionPlan, first: ca.SX | None = None,
+                plan: DistributionPlan, first: tuple[ca.SX, ca.SX] | None = None,
                 done: tuple[ca.SX, ca.SX, ca.SX] | None = None) -> Distribution:
     """T_law moved in null(A) into the box (same wrench): by cables (the basic cables' |det A_B| is checked, ok = 0
     where it collapses; `done`: the free cables fixed by the C API's loop, modeling.distribution.distribute_by_cables)
-    or in the basis N of distribution_basis (`first`: the first coordinate's interval from the C API's loop,
-    modeling.distribution.distribute)."""
+    or in the basis N of distribution_basis (`first`: the first coordinate's interval from the C API's loop and the
+    bounds it used, modeling.distribution.distribute)."""
     # success: the clip moved the distributed tension by at most 10 x the tolerance (in exact arithmetic it moves
     # it not at all): a decision far from round-off, so the kernels and the one-piece step take it alike
     if plan.by_cables:
@@ -409,9 +409,10 @@ def _distribute(A: ca.SX, N: ca.SX | None, T_law: ca.SX, T_min: ca.SX, T_max: ca
     else:
         assert N is not None, "a distribution in a basis needs distribution_basis's N"
         T_d, ok = dist.distribute(T_law, N, T_min, T_max, rel_tol=tol, inset=DIST_INSET, ok_tol=10.0 * tol,
-                                  first=first)
+                                  first=None if first is None else first[0],
+                                  bounds=None if first is None else first[1])
     # where it failed: adaptive mode clips the distributed tension, fixed mode delivers the law's as computed
-    return Distribution(ca.if_else(ok, T_d, ca.if_else(adaptive, T_d, T_law)), ca.logic_not(ok))
+    return Distribution(ca.if_else(ca.logic_or(ok, adaptive), T_d, T_law), ca.logic_not(ok))
 
 
 def _leaves_box(T: ca.SX, T_min: ca.SX, T_max: ca.SX) -> ca.SX:
@@ -424,20 +425,36 @@ def _bit_set(status: ca.SX, bit: int) -> ca.SX:
     return ca.fmod(ca.floor(status / bit), 2.0) > 0.5
 
 
+def structure_extra(A: ca.SX, tt: tn.TensionTerms, gravity: ca.SX | None) -> ca.SX:
+    """What a platform's structure holds after A and the basis N: the rank measure of A and, under gravity, A^+ g,
+    the safe tension's terms (with them and N the safe kernel needs no factor of A A^T of its own)."""
+    return ca.vertcat(tt.rank_measure, *([tt.pinv_times(A, gravity)] if gravity is not None else []))
+
+
 def _safe_tension(A: ca.SX, tt, chk, q: ca.SX, T0: ca.SX, T_hold: ca.SX, opt: ControllerOptions,
-                  gravity: ca.SX | None = None) -> ca.SX:
+                  gravity: ca.SX | None = None, basis: tuple[ca.SX, ca.SX] | None = None) -> ca.SX:
     """The tension of a bad sample. Preferred: T0 projected onto the null space of A (zero joint torque;
     under gravity, the tension closest to T0 that holds the robot's weight, A T = g), clipped into the box.
     Where A is unusable: the last valid tension, else the middle of the box, clipped.
     With invalid limits the box is the part of them that is valid (parameter_checks): never below a valid
-    T_min, never above a valid T_max, never negative."""
+    T_min, never above a valid T_max, never negative.
+
+    basis: a platform's (N, structure_extra): the projection onto span(N) = null(A), N (N^T N)^-1 N^T T0 (the
+    r x r N^T N, not the m x m A A^T, and exact where N is orthonormal only to 1e-3), plus A^+ g."""
     lo, hi = chk.lo, chk.hi
-    if gravity is None:
+    if basis is not None:
+        N, extra = basis
+        T_proj = N @ tn.SPDFactor(N.T @ N).solve(N.T @ T0)
+        T_null = _clip(T_proj if gravity is None else T_proj + extra[1:], lo, hi)
+        rank_measure = extra[0]
+    elif gravity is None:
         T_null = _clip(T0 - tt.pinv_times(A, A @ T0), lo, hi)
+        rank_measure = tt.rank_measure
     else:
         T_null = _clip(T0 + tt.pinv_times(A, gravity - A @ T0), lo, hi)
+        rank_measure = tt.rank_measure
     # A depends on q only: a NaN velocity, a bad field parameter or a singular J leave it usable.
-    A_usable = _all([all_finite(q), chk.limits_ok, tt.rank_measure >= opt.singular_tol, all_finite(T_null)])
+    A_usable = _all([all_finite(q), chk.limits_ok, rank_measure >= opt.singular_tol, all_finite(T_null)])
     hold_ok = all_within(T_hold, TENSION_MAX)
     T_fallback = _clip(ca.if_else(hold_ok, T_hold, (lo + hi) / 2.0), lo, hi)
     return ca.if_else(A_usable, T_null, T_fallback)
@@ -509,23 +526,26 @@ def interval_loop(spec: RobotSpec) -> bool:
     return not interval_from_A(spec) or dist.loops_from_A(spec.nq)
 
 
-def structure_vector(A: ca.SX, N: ca.SX | None) -> ca.SX:
-    """The structure kernel's output: A and the distribution's basis N (where it has one), column by column; dense,
-    so that the C array holds A's structural zeros too."""
-    return ca.densify(ca.vertcat(ca.vec(A), ca.vec(N)) if N is not None else ca.vec(A))
+def structure_vector(A: ca.SX, basis: tuple[ca.SX, ca.SX] | None) -> ca.SX:
+    """The structure kernel's output: A and, where the distribution has a basis, (N, structure_extra), column by
+    column; dense, so that the C array holds A's structural zeros too."""
+    return ca.densify(ca.vertcat(ca.vec(A), ca.vec(basis[0]), basis[1]) if basis is not None else ca.vec(A))
 
 
-def _unpack_structure(v: ca.SX, A_model: ca.SX, basis: bool) -> tuple[ca.SX, ca.SX | None]:
-    """A and the basis from the structure kernel's output v, A with the model's structural zeros as exact zeros
-    (a serial arm's cable does not reach the joints beyond its link): the kernels that read it fold them away as
-    they did when A came from q."""
+def _unpack_structure(v: ca.SX, A_model: ca.SX, basis: bool) -> tuple[ca.SX, ca.SX | None, ca.SX | None]:
+    """A, the basis and structure_extra from the structure kernel's output v, A with the model's structural zeros
+    as exact zeros (a serial arm's cable does not reach the joints beyond its link): the kernels that read it fold
+    them away as they did when A came from q."""
     m, n = A_model.shape
     A = ca.SX.zeros(m, n)
     for j in range(n):
         for i in range(m):
             if A_model.has_nz(i, j):
                 A[i, j] = v[j * m + i]
-    return A, (ca.reshape(v[m * n:], n, n - m) if basis else None)
+    if not basis:
+        return A, None, None
+    r = n - m
+    return A, ca.reshape(v[m * n:m * n + n * r], n, r), v[m * n + n * r:]
 
 
 def _gamma_intervals(a: ca.SX, b: ca.SX, T0: ca.SX, T_min: ca.SX, T_max: ca.SX):
@@ -661,7 +681,8 @@ class Controller:
         else:
             d = _distribute(A, basis, T_law, T_min, T_max, g.adaptive, sym["dist_tol"], self.distribution_plan)
             T_sel = ca.if_else(need_dist, d.T, T_good)
-            T_out = ca.if_else(bad, _safe_tension(A, tt, chk, q, T0, T_hold, opt, gravity), T_sel)
+            safe_basis = None if basis is None else (basis, structure_extra(A, tt, gravity))
+            T_out = ca.if_else(bad, _safe_tension(A, tt, chk, q, T0, T_hold, opt, gravity, safe_basis), T_sel)
             invalid = ca.logic_or(refused, ca.logic_not(all_finite(A @ T_out)))
             failed = ca.logic_and(need_dist, d.failed)
             outside = ca.logic_and(g.outside, ca.logic_or(ca.logic_not(need_dist), failed))
@@ -776,18 +797,22 @@ class Controller:
         A = model.A
         tt = tn.structure_terms(A)
         plan = self.distribution_plan
+        gravity = model.g if spec.has_gravity else None
+        N = distribution_basis(A, tt, plan)
         structure = _port_function(f"{name}_pvfc_structure_raw", itf.STRUCTURE_INPUTS, itf.STRUCTURE_OUTPUTS,
                                    {"q": model.q},
-                                   {"structure": structure_vector(A, distribution_basis(A, tt, plan))})
+                                   {"structure": structure_vector(A, None if N is None
+                                                                  else (N, structure_extra(A, tt, gravity)))})
         if structure.numel_out(0) != itf.structure_size(spec):  # the C state's scratch is sized from the table
             raise RuntimeError(f"{name}: the structure kernel gives {structure.numel_out(0)} values, "
                                f"modeling.interface.structure_size says {itf.structure_size(spec)}")
-        A_s, N_s = _unpack_structure(sym["structure"], A, not plan.by_cables)
+        A_s, N_s, extra_s = _unpack_structure(sym["structure"], A, not plan.by_cables)
 
-        # a bad sample's tension from the structure kernel's A (the bits of model.A at q) and A^+ made from it
+        # a bad sample's tension from the structure kernel's A (the bits of model.A at q) and A^+ made from it, or
+        # a platform's from its basis and extra terms
         tt_s = tn.structure_terms(A_s)
-        T_safe = _safe_tension(A_s, tt_s, chk, model.q, T0, sym["T_hold"], opt,
-                               model.g if spec.has_gravity else None)
+        T_safe = _safe_tension(A_s, tt_s, chk, model.q, T0, sym["T_hold"], opt, gravity,
+                               (N_s, extra_s) if N_s is not None and extra_s is not None else None)
         tau_raw = A_s @ T_safe
         newly = ca.logic_and(ca.logic_not(all_finite(tau_raw)),
                              ca.logic_not(_bit_set(sym["status_in"], STATUS_INVALID_INPUT)))
@@ -843,10 +868,11 @@ class Controller:
             # the same distribution in four kernels, the C API running the support kernel over each free cable's
             # supports and the choose kernel after them
             m, n = spec.nq, spec.nt
+            R = dist.by_cables_rows(T_law, A_s, T_min, T_max)
             loop["distribute_rows"] = _port_function(
                 f"{name}_pvfc_distribute_rows_raw", itf.DISTRIBUTE_INPUTS, itf.DISTRIBUTE_CABLE_ROWS_OUTPUTS, sym,
-                {"rows": ca.vec(dist.by_cables_rows(T_law, A_s, T_min, T_max)),
-                 "bounds": dist.by_cables_bounds(T_law, A_s, T_min, T_max, sym["dist_tol"])}, defaults=True)
+                {"rows": ca.vec(R), "bounds": dist.by_cables_bounds(T_law, R, T_min, T_max, sym["dist_tol"])},
+                defaults=True)
             loop["distribute_support"] = dist.two_supports(dist.by_cables_step(m, n), n,
                                                            f"{name}_pvfc_distribute_support_raw")
             loop["distribute_choose"] = dist.by_cables_choose(m, DIST_INSET, f"{name}_pvfc_distribute_choose_raw")
@@ -864,18 +890,18 @@ class Controller:
             # supports
             assert N_s is not None, "the distribution's loop reads a basis"
             r = spec.nt - spec.nq
-            _, reach, floor = dist.distribution_bounds(T_law, T_min, T_max, sym["dist_tol"])
+            scale, reach, floor = dist.distribution_bounds(T_law, T_min, T_max, sym["dist_tol"])
             loop["distribute_rows"] = _port_function(
                 f"{name}_pvfc_distribute_rows_raw", itf.DISTRIBUTE_INPUTS, itf.DISTRIBUTE_ROWS_OUTPUTS, sym,
                 {"rows": ca.vec(dist.first_rows(T_law, N_s, T_min, T_max)), "minors": dist.first_minors(N_s),
-                 "reach": reach, "floor": floor}, defaults=True)
+                 "bounds": ca.vertcat(reach, floor, scale)}, defaults=True)
             loop["distribute_support"] = dist.two_supports(dist.first_support_step(r), 2 * r,
                                                            f"{name}_pvfc_distribute_support_raw")
-            acc = ca.SX.sym("acc", 2)
-            d_end = _distribute(A_s, N_s, T_law, T_min, T_max, adaptive, sym["dist_tol"], plan, first=acc)
+            acc, bounds = ca.SX.sym("acc", 2), ca.SX.sym("bounds", 3)
+            d_end = _distribute(A_s, N_s, T_law, T_min, T_max, adaptive, sym["dist_tol"], plan, first=(acc, bounds))
             loop["distribute_end"] = _port_function(
                 f"{name}_pvfc_distribute_end_raw", itf.DISTRIBUTE_END_INPUTS, itf.DISTRIBUTE_OUTPUTS,
-                {**sym, "acc": acc}, {"T": d_end.T, "tau": saturate(A_s @ d_end.T),
+                {**sym, "acc": acc, "bounds": bounds}, {"T": d_end.T, "tau": saturate(A_s @ d_end.T),
                                       "status": sym["status_in"] + ca.if_else(d_end.failed, bits, 0.0)}, defaults=True)
 
         good = _all([ca.logic_not(_bit_set(sym["status"], bit))

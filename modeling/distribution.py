@@ -554,7 +554,8 @@ def first_loop(n: int, r: int) -> bool:
 
 def distribute(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, target: ca.SX | None = None,
                rel_tol: float | ca.SX = REL_TOL, inset: float = INSET,
-               ok_tol: float | ca.SX | None = None, first: ca.SX | None = None) -> tuple[ca.SX, ca.SX]:
+               ok_tol: float | ca.SX | None = None, first: ca.SX | None = None,
+               bounds: ca.SX | None = None) -> tuple[ca.SX, ca.SX]:
     """(T, ok): T = c + N z inside the box whenever such a T exists, else the best this greedy gets.
 
     z is chosen one coordinate at a time: with z_1..z_{k-1} fixed, the exact interval of z_k for which
@@ -569,11 +570,15 @@ def distribute(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, target: ca.SX | N
     interval is nonempty"; it bounds what the clip changes, so A T = A c to round-off where ok).
 
     The first coordinate's interval (first_loop: support by support through first_support_step) may be given as
-    `first`, the intersection [lo, hi] of every support's (the C API's loop), before its clamp to +-BIG."""
+    `first`, the intersection [lo, hi] of every support's (the C API's loop), before its clamp to +-BIG, with
+    `bounds`, distribution_bounds' [reach, floor, scale] as the loop had them."""
     n, r = N.shape
     minors = _Minors(N)
     z_star = None if target is None else N.T @ (target - c)
-    scale, reach, floor = distribution_bounds(c, T_min, T_max, rel_tol)
+    if bounds is None:
+        scale, reach, floor = distribution_bounds(c, T_min, T_max, rel_tol)
+    else:
+        reach, floor, scale = bounds[0], bounds[1], bounds[2]
     cur = c
     for k in range(r):
         d_min, d_max = T_min - cur, T_max - cur
@@ -682,7 +687,7 @@ def distribute_by_cables(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, order: 
         return _by_cables_shared(c, A, T_min, T_max, order, rel_tol, inset, det_tol, ok_tol)
     if done is None:
         R = by_cables_rows(c, A, T_min, T_max)
-        bounds = by_cables_bounds(c, A, T_min, T_max, rel_tol)
+        bounds = by_cables_bounds(c, R, T_min, T_max, rel_tol)
         step, choose = by_cables_step(m, n), by_cables_choose(m, inset)
         W = ca.SX.zeros(m)
         for cable, group in by_cables_groups(order, m):
@@ -711,14 +716,12 @@ def by_cables_rows(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX) -> ca.SX:
     return ca.vertcat((T_min - c).T, (T_max - c).T, ca.SX.zeros(1, n), ca.horzcat(*col1), A)
 
 
-def by_cables_bounds(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, rel_tol: float | ca.SX) -> ca.SX:
+def by_cables_bounds(c: ca.SX, R: ca.SX, T_min: ca.SX, T_max: ca.SX, rel_tol: float | ca.SX) -> ca.SX:
     """[scale, floor, rel_tol]: the tensions' magnitude (_scale), the round-off level of a y's strip before the
-    support's size (rel_tol x max_i |A_i|_1 x the widest box) and the tolerance."""
-    m, n = A.shape
-    col1 = [sum((ca.fabs(A[t, i]) for t in range(1, m)), ca.fabs(A[0, i])) for i in range(n)]
-    amax = col1[0]
-    for v in col1[1:]:
-        amax = ca.fmax(amax, v)
+    support's size (rel_tol x max_i |A_i|_1 x the widest box, the |A_i|_1 from the rows R) and the tolerance."""
+    amax = R[BY_CABLES_OWN, 0]
+    for i in range(1, R.shape[1]):
+        amax = ca.fmax(amax, R[BY_CABLES_OWN, i])
     return ca.vertcat(_scale(c, T_min, T_max), rel_tol * amax * _widest(T_min, T_max), rel_tol)
 
 

@@ -72,14 +72,15 @@ def register_size(key: str, size: Callable[[RobotSpec], int]) -> None:
 
 def structure_size(spec: RobotSpec) -> int:
     """Length of the structure kernel's output: A (nq x nt, column by column) and, where the distribution goes in
-    a null-space basis (nq > nt - nq: platforms), that basis N (nt x (nt - nq))."""
+    a null-space basis (nq > nt - nq: platforms), that basis N (nt x (nt - nq)), A's rank measure and, under
+    gravity, A^+ g (the safe tension's terms: controller.structure_extra)."""
     m, n = spec.nq, spec.nt
-    return m * n + (0 if by_cables(m, n) else n * (n - m))
+    return m * n + (0 if by_cables(m, n) else n * (n - m) + 1 + (n if spec.has_gravity else 0))
 
 
-STRUCTURE = Port("structure", "ns", "", "internal: A at q and the distribution's null-space basis (a platform's), "
-                 "made by the structure kernel before the first interval, distribute or safe kernel of a sample, "
-                 "which read it")
+STRUCTURE = Port("structure", "ns", "", "internal: A at q and a platform's null-space basis, rank measure and "
+                 "A^+ g, made by the structure kernel before the first interval, distribute or safe kernel of a "
+                 "sample, which read it")
 
 
 
@@ -272,11 +273,13 @@ DISTRIBUTE_OUTPUTS = (
 DISTRIBUTE_ROWS_OUTPUTS = (
     Port("rows", "nr", "", "per cable (contiguous): T_min - T, T_max - T, N[:, 0] (T = T_a + gamma T_b)"),
     Port("minors", "nd", "", "det N[S, 1:] of the basis N for every (nt - nq - 1)-subset S of the cables"),
-    Port("reach", "1", "N", "the width beyond which a support's strip cannot decide the first coordinate"),
-    Port("floor", "1", "N", "the round-off level below which a support's y counts as zero"),
+    Port("bounds", "3", "", "reach (the width beyond which a support's strip cannot decide the first "
+         "coordinate), floor (the round-off level below which a support's y counts as zero), the tensions' "
+         "magnitude"),
 )
 DISTRIBUTE_END_INPUTS = DISTRIBUTE_INPUTS + (
-    Port("acc", "2", "1", "the first coordinate's interval intersected over every support [lo, hi]"),)
+    Port("acc", "2", "1", "the first coordinate's interval intersected over every support [lo, hi]"),
+    DISTRIBUTE_ROWS_OUTPUTS[-1])
 # The distribution by cables in a loop (a serial arm's): the cables' rows, the support kernel
 # (modeling.distribution.by_cables_step) over each free cable's supports and the choose kernel after them, the end
 BOUNDS = Port("bounds", "3", "", "the tensions' magnitude, the round-off floor of a support's strip, the tolerance")

@@ -388,10 +388,10 @@ def test_the_distribution_loop_is_the_distribute_kernel(robot, specs, controller
         else:
             rows, minors = np.array(parts["rows"]).ravel(), np.array(parts["minors"]).ravel()
             acc = np.array([-1e30, 1e30])
+            bounds = np.array(parts["bounds"]).ravel()  # reach, floor, scale
             for own in _pair_inputs(spec.nt, r - 1, rows, minors):
-                acc = np.array(k["distribute_support"](*own, float(parts["reach"]), float(parts["floor"]),
-                                                       acc)).ravel()
-            got = k["distribute_end"](**args, acc=acc)
+                acc = np.array(k["distribute_support"](*own, bounds[0], bounds[1], acc)).ravel()
+            got = k["distribute_end"](**args, acc=acc, bounds=bounds)
         for name in ("T", "tau", "status"):
             assert np.array_equal(np.array(got[name]), np.array(ref[name])), (name, got[name], ref[name])
         outcomes.add(float(ref["status"]) - args["status_in"])

@@ -150,9 +150,10 @@ def test_the_books_credit_gravity_and_conserve_the_augmented_energy(robot, specs
 @pytest.mark.parametrize("robot", PARALLEL_ROBOTS)
 def test_a_bad_sample_holds_the_weight(robot, specs, controllers):
     """h outside [0, h_max] is refused: the safe tension is the one nearest the middle of the box that holds
-    the robot against gravity (A T = g), where that lies inside the box."""
+    the robot against gravity (A T = g), where that lies inside the box: numpy's T0 + A^+ (g - A T0)."""
     spec, ctl = specs[robot], controllers[robot]
     fns = ctl.model.functions()
+    sl = parameter_slices(spec)
     rng = np.random.default_rng(13)
     held = 0
     for q, dq, qf, p in random_states(spec, rng, 120, speed=0.3):
@@ -160,9 +161,12 @@ def test_a_bad_sample_holds_the_weight(robot, specs, controllers):
                     h=-1.0, p=p)
         assert int(out["status"][0]) & STATUS_INVALID_INPUT
         T = out["T"]
-        if np.all(T > np.array(spec.T_min) + 1e-9) and np.all(T < np.array(spec.T_max) - 1e-9):
+        T_min, T_max = p[sl["T_min"]], p[sl["T_max"]]
+        if np.all(T > T_min + 1e-9) and np.all(T < T_max - 1e-9):
             A, g = np.array(fns["structure"](q)), np.array(fns["gravity"](q)).ravel()
             np.testing.assert_allclose(A @ T, g, rtol=1e-9, atol=1e-9)
+            T0 = (T_min + T_max) / 2
+            np.testing.assert_allclose(T, T0 + np.linalg.pinv(A) @ (g - A @ T0), rtol=1e-9, atol=1e-9 * np.max(T_max))
             held += 1
     assert held > 30
 
