@@ -425,10 +425,14 @@ def _bit_set(status: ca.SX, bit: int) -> ca.SX:
     return ca.fmod(ca.floor(status / bit), 2.0) > 0.5
 
 
-def structure_extra(A: ca.SX, tt: tn.TensionTerms, gravity: ca.SX | None) -> ca.SX:
-    """What a platform's structure holds after A and the basis N: the rank measure of A and, under gravity, A^+ g,
-    the safe tension's terms (with them and N the safe kernel needs no factor of A A^T of its own)."""
-    return ca.vertcat(tt.rank_measure, *([tt.pinv_times(A, gravity)] if gravity is not None else []))
+def safe_basis(N: ca.SX | None, A: ca.SX, tt: tn.TensionTerms,
+               gravity: ca.SX | None) -> tuple[ca.SX, ca.SX] | None:
+    """A platform's basis N with what its structure holds after it: the rank measure of A and, under gravity,
+    A^+ g, the safe tension's terms (with them and N the safe kernel needs no factor of A A^T of its own); None
+    where the distribution has no basis."""
+    if N is None:
+        return None
+    return N, ca.vertcat(tt.rank_measure, *([tt.pinv_times(A, gravity)] if gravity is not None else []))
 
 
 def _safe_tension(A: ca.SX, tt, chk, q: ca.SX, T0: ca.SX, T_hold: ca.SX, opt: ControllerOptions,
@@ -439,9 +443,10 @@ def _safe_tension(A: ca.SX, tt, chk, q: ca.SX, T0: ca.SX, T_hold: ca.SX, opt: Co
     With invalid limits the box is the part of them that is valid (parameter_checks): never below a valid
     T_min, never above a valid T_max, never negative.
 
-    basis: a platform's (N, structure_extra): the projection onto span(N) = null(A), N (N^T N)^-1 N^T T0 (the
+    basis: a platform's safe_basis: the projection onto span(N) = null(A), N (N^T N)^-1 N^T T0 (the
     r x r N^T N, not the m x m A A^T, and exact where N is orthonormal only to 1e-3), plus A^+ g."""
     lo, hi = chk.lo, chk.hi
+    rank_measure = tt.rank_measure
     if basis is not None:
         N, extra = basis
         T_proj = N @ tn.SPDFactor(N.T @ N).solve(N.T @ T0)
@@ -449,10 +454,8 @@ def _safe_tension(A: ca.SX, tt, chk, q: ca.SX, T0: ca.SX, T_hold: ca.SX, opt: Co
         rank_measure = extra[0]
     elif gravity is None:
         T_null = _clip(T0 - tt.pinv_times(A, A @ T0), lo, hi)
-        rank_measure = tt.rank_measure
     else:
         T_null = _clip(T0 + tt.pinv_times(A, gravity - A @ T0), lo, hi)
-        rank_measure = tt.rank_measure
     # A depends on q only: a NaN velocity, a bad field parameter or a singular J leave it usable.
     A_usable = _all([all_finite(q), chk.limits_ok, rank_measure >= opt.singular_tol, all_finite(T_null)])
     hold_ok = all_within(T_hold, TENSION_MAX)
@@ -527,15 +530,15 @@ def interval_loop(spec: RobotSpec) -> bool:
 
 
 def structure_vector(A: ca.SX, basis: tuple[ca.SX, ca.SX] | None) -> ca.SX:
-    """The structure kernel's output: A and, where the distribution has a basis, (N, structure_extra), column by
-    column; dense, so that the C array holds A's structural zeros too."""
+    """The structure kernel's output: A and, where the distribution has a basis, its safe_basis, column by column;
+    dense, so that the C array holds A's structural zeros too."""
     return ca.densify(ca.vertcat(ca.vec(A), ca.vec(basis[0]), basis[1]) if basis is not None else ca.vec(A))
 
 
 def _unpack_structure(v: ca.SX, A_model: ca.SX, basis: bool) -> tuple[ca.SX, ca.SX | None, ca.SX | None]:
-    """A, the basis and structure_extra from the structure kernel's output v, A with the model's structural zeros
-    as exact zeros (a serial arm's cable does not reach the joints beyond its link): the kernels that read it fold
-    them away as they did when A came from q."""
+    """A, the basis and its safe-tension terms (safe_basis) from the structure kernel's output v, A with the
+    model's structural zeros as exact zeros (a serial arm's cable does not reach the joints beyond its link): the
+    kernels that read it fold them away as they did when A came from q."""
     m, n = A_model.shape
     A = ca.SX.zeros(m, n)
     for j in range(n):
@@ -645,7 +648,7 @@ class Controller:
             box = tn.Interval(sym["gamma_box"][0], sym["gamma_box"][1])
         else:
             paper, ball, line = _gamma_intervals(tt.a, tt.b, T0, T_min, T_max)
-            # the basis the structure kernel gives the interval and distribute kernels (the safe kernel reads its A)
+            # the basis the structure kernel gives the interval, distribute and safe kernels
             basis = distribution_basis(A, tt, self.distribution_plan)
             box = mode_box(par, null_space_interval(A, basis, tt.a, tt.b, T_min, T_max, sym["dist_tol"]), line)
 
@@ -681,8 +684,8 @@ class Controller:
         else:
             d = _distribute(A, basis, T_law, T_min, T_max, g.adaptive, sym["dist_tol"], self.distribution_plan)
             T_sel = ca.if_else(need_dist, d.T, T_good)
-            safe_basis = None if basis is None else (basis, structure_extra(A, tt, gravity))
-            T_out = ca.if_else(bad, _safe_tension(A, tt, chk, q, T0, T_hold, opt, gravity, safe_basis), T_sel)
+            T_out = ca.if_else(bad, _safe_tension(A, tt, chk, q, T0, T_hold, opt, gravity,
+                                                  safe_basis(basis, A, tt, gravity)), T_sel)
             invalid = ca.logic_or(refused, ca.logic_not(all_finite(A @ T_out)))
             failed = ca.logic_and(need_dist, d.failed)
             outside = ca.logic_and(g.outside, ca.logic_or(ca.logic_not(need_dist), failed))
@@ -801,8 +804,7 @@ class Controller:
         N = distribution_basis(A, tt, plan)
         structure = _port_function(f"{name}_pvfc_structure_raw", itf.STRUCTURE_INPUTS, itf.STRUCTURE_OUTPUTS,
                                    {"q": model.q},
-                                   {"structure": structure_vector(A, None if N is None
-                                                                  else (N, structure_extra(A, tt, gravity)))})
+                                   {"structure": structure_vector(A, safe_basis(N, A, tt, gravity))})
         if structure.numel_out(0) != itf.structure_size(spec):  # the C state's scratch is sized from the table
             raise RuntimeError(f"{name}: the structure kernel gives {structure.numel_out(0)} values, "
                                f"modeling.interface.structure_size says {itf.structure_size(spec)}")
@@ -829,25 +831,25 @@ class Controller:
 
         # where the C API loops (interval_loop): the same interval in three kernels, the middle one run over the
         # supports, their cocircuits from A's columns (an arm's, interval_from_A) or from a basis
-        if interval_loop(spec) and interval_from_A(spec):
-            R, Ab = dist.cable_rows(a, b, T_min, T_max, A_s)
-            loop["interval_rows"] = _port_function(f"{name}_pvfc_interval_rows_raw", itf.INTERVAL_INPUTS,
-                                                   itf.INTERVAL_CABLE_ROWS_OUTPUTS, sym,
-                                                   {"rows": ca.vec(R), "Ab": Ab}, defaults=True)
-            loop["interval_support"] = dist.two_supports(dist.cable_support_step(spec.nq, spec.nt), spec.nt,
-                                                         f"{name}_pvfc_interval_support_raw")
-        elif interval_loop(spec):
-            R, floor = dist.basis_rows(a, b, T_min, T_max, sym["dist_tol"])
-            basis = interval_basis(A_s, N_s)
-            assert basis is not None, "the interval's loop from a basis reads one"
-            loop["interval_rows"] = _port_function(f"{name}_pvfc_interval_rows_raw", itf.INTERVAL_INPUTS,
-                                                   itf.INTERVAL_ROWS_OUTPUTS, sym,
-                                                   {"rows": ca.vec(R), "minors": dist.basis_minors(basis),
-                                                    "floor": floor}, defaults=True)
-            r = spec.nt - spec.nq
-            loop["interval_support"] = dist.two_supports(dist.support_step(r), 2 * (r + 1),
-                                                         f"{name}_pvfc_interval_support_raw")
         if interval_loop(spec):
+            if interval_from_A(spec):
+                R, Ab = dist.cable_rows(a, b, T_min, T_max, A_s)
+                loop["interval_rows"] = _port_function(f"{name}_pvfc_interval_rows_raw", itf.INTERVAL_INPUTS,
+                                                       itf.INTERVAL_CABLE_ROWS_OUTPUTS, sym,
+                                                       {"rows": ca.vec(R), "Ab": Ab}, defaults=True)
+                loop["interval_support"] = dist.two_supports(dist.cable_support_step(spec.nq, spec.nt), spec.nt,
+                                                             f"{name}_pvfc_interval_support_raw")
+            else:
+                R, floor = dist.basis_rows(a, b, T_min, T_max, sym["dist_tol"])
+                basis = interval_basis(A_s, N_s)
+                assert basis is not None, "the interval's loop from a basis reads one"
+                loop["interval_rows"] = _port_function(f"{name}_pvfc_interval_rows_raw", itf.INTERVAL_INPUTS,
+                                                       itf.INTERVAL_ROWS_OUTPUTS, sym,
+                                                       {"rows": ca.vec(R), "minors": dist.basis_minors(basis),
+                                                        "floor": floor}, defaults=True)
+                r = spec.nt - spec.nq
+                loop["interval_support"] = dist.two_supports(dist.support_step(r), 2 * (r + 1),
+                                                             f"{name}_pvfc_interval_support_raw")
             acc = ca.SX.sym("acc", 2)
             ends = tn.Interval(*dist.interval_end(acc))
             loop["interval_end"] = _port_function(f"{name}_pvfc_interval_end_raw", itf.INTERVAL_END_INPUTS,
@@ -931,12 +933,12 @@ class Controller:
         supports = dist.cable_supports(n, m) if interval_from_A(spec) else dist.supports(n, r)
         out = {"minimax": {"row": n}}
         if interval_loop(spec):
-            out["interval"] = {"support": (len(supports) + 1) // 2}
+            out["interval"] = {"support": len(dist.in_pairs(supports))}
         if distribute_from_A(spec):
             groups = dist.by_cables_groups(self.distribution_plan.order, m)
-            out["distribute"] = {"support": sum((len(group) + 1) // 2 for _, group in groups), "choose": r}
+            out["distribute"] = {"support": sum(len(dist.in_pairs(group)) for _, group in groups), "choose": r}
         elif distribute_loop(spec):
-            out["distribute"] = {"support": (len(dist.supports(n, r - 1)) + 1) // 2}
+            out["distribute"] = {"support": len(dist.in_pairs(dist.supports(n, r - 1)))}
         return out
 
     @cached_property

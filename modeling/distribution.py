@@ -75,16 +75,23 @@ def _cocircuits_from_basis(minors: _Minors, n: int, cols: tuple[int, ...]) -> li
     return out
 
 
+def _cross_of(minors: _Minors, S: tuple[int, ...], m: int) -> list[ca.SX]:
+    """n_S, the generalized cross product of the m - 1 columns of A that the rows S of `minors` (of A^T, or of
+    rows holding those columns) are: n_S[t] = (-1)^t det of those columns without coordinate t."""
+    n_S = []
+    for t in range(m):
+        d = minors.det(S, tuple(range(t)) + tuple(range(t + 1, m)))
+        n_S.append(-d if t % 2 else d)
+    return n_S
+
+
 def _cocircuits_from_rows(A: ca.SX) -> list[Cocircuit]:
     """The same y for the whole null space, from A: for each (m-1)-subset S, y = A^T n_S on C = not S."""
     m, n = A.shape
     minors = _Minors(A.T)  # rows of A.T are cables: det(A.T[S, rows]) expands along the cables of S
     out: list[Cocircuit] = []
     for S in combinations(range(n), m - 1):
-        n_S = []
-        for t in range(m):
-            d = minors.det(S, tuple(range(t)) + tuple(range(t + 1, m)))
-            n_S.append(-d if t % 2 else d)
+        n_S = _cross_of(minors, S, m)
         C = tuple(j for j in range(n) if j not in S)
         y = [sum((n_S[t] * A[t, j] for t in range(m)), ca.SX(0.0)) for j in C]
         out.append((C, y, n_S))
@@ -709,10 +716,16 @@ BY_CABLES_OWN = 3
 BY_CABLES_ROW = 4
 
 
+def _col1(A: ca.SX) -> list[ca.SX]:
+    """|A_i|_1 of each column."""
+    m, n = A.shape
+    return [sum((ca.fabs(A[t, i]) for t in range(1, m)), ca.fabs(A[0, i])) for i in range(n)]
+
+
 def by_cables_rows(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX) -> ca.SX:
     """The cables' rows before any is fixed: [T_min_i - c_i, T_max_i - c_i, 0, |A_i|_1, A_i] in column i."""
-    m, n = A.shape
-    col1 = [sum((ca.fabs(A[t, i]) for t in range(1, m)), ca.fabs(A[0, i])) for i in range(n)]
+    n = A.shape[1]
+    col1 = _col1(A)
     return ca.vertcat((T_min - c).T, (T_max - c).T, ca.SX.zeros(1, n), ca.horzcat(*col1), A)
 
 
@@ -743,12 +756,7 @@ def by_cables_groups(order: tuple[int, ...], m: int) -> list[tuple[int, list[tup
 def _cross(rows: list[ca.SX], m: int, at: int) -> list[ca.SX]:
     """n_S, the generalized cross product of the m - 1 columns A_S held in the rows from entry `at` on (the minors
     _Minors makes of A^T, as the cocircuits from A have them)."""
-    minors = _Minors(ca.horzcat(*[row[at:] for row in rows]).T)  # its rows are the cables of S
-    n_S = []
-    for t in range(m):
-        d = minors.det(tuple(range(m - 1)), tuple(range(t)) + tuple(range(t + 1, m)))
-        n_S.append(-d if t % 2 else d)
-    return n_S
+    return _cross_of(_Minors(ca.horzcat(*[row[at:] for row in rows]).T), tuple(range(m - 1)), m)
 
 
 def _n_dot(n_S: list[ca.SX], x) -> ca.SX:
@@ -780,7 +788,17 @@ def by_cables_step(m: int, n: int, name: str = "by_cables_step") -> ca.Function:
     size = ca.SX(1.0)
     for row in S_rows:
         size = size * row[BY_CABLES_OWN]
-    beta, F_S = _n_dot(n_S, own[BY_CABLES_ROW:]), _n_dot(n_S, W)
+    out = ca.vertcat(*_strip((acc[0], acc[1], acc[2], acc[3]), _n_dot(n_S, own[BY_CABLES_ROW:]), lo_S, hi_S,
+                             _n_dot(n_S, W), size, scale, floor_base, rel_tol))
+    names = [f"row{t}" for t in range(n)] + ["bounds", "W", "acc"]
+    return ca.Function(name, [*rows, bounds, W, acc], [out], names, ["acc_next"])
+
+
+def _strip(acc: tuple[ca.SX, ca.SX, ca.SX, ca.SX], beta: ca.SX, lo_S: ca.SX, hi_S: ca.SX, F_S: ca.SX, size: ca.SX,
+           scale: ca.SX, floor_base: ca.SX, rel_tol: float | ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """The free cable's [lo, hi] and the widths of the strips that set its ends (acc), cut by one support's strip
+    beta d_k in [-F_S - hi_S, -F_S - lo_S]; void where y is zero to round-off (the spread below floor_base x size)
+    or the strip is wider than scale / rel_tol in d_k."""
     spread = hi_S - lo_S
     relevant = ca.logic_and(spread >= floor_base * size, ca.fabs(beta) * scale > rel_tol * spread)
     bs = ca.if_else(relevant, beta, 1.0)
@@ -788,11 +806,15 @@ def by_cables_step(m: int, n: int, name: str = "by_cables_step") -> ca.Function:
     lo_C = ca.if_else(relevant, ca.fmin(u, v), -BIG)
     hi_C = ca.if_else(relevant, ca.fmax(u, v), BIG)
     w = v - u  # the strip's width in d_k (either sign of bs)
-    lo, hi, w_lo, w_hi = acc[0], acc[1], acc[2], acc[3]
-    out = ca.vertcat(ca.fmax(lo, lo_C), ca.fmin(hi, hi_C),
-                     ca.if_else(lo_C > lo, w, w_lo), ca.if_else(hi_C < hi, w, w_hi))
-    names = [f"row{t}" for t in range(n)] + ["bounds", "W", "acc"]
-    return ca.Function(name, [*rows, bounds, W, acc], [out], names, ["acc_next"])
+    lo, hi, w_lo, w_hi = acc
+    return ca.fmax(lo, lo_C), ca.fmin(hi, hi_C), ca.if_else(lo_C > lo, w, w_lo), ca.if_else(hi_C < hi, w, w_hi)
+
+
+def _fix(lo: ca.SX, hi: ca.SX, w_lo: ca.SX, w_hi: ca.SX, inset: float) -> ca.SX:
+    """A free cable's d_k from its interval (by_cables_choose says why this point)."""
+    lo, hi = clamp_big(lo), clamp_big(hi)
+    d_k = ca.if_else(lo <= hi, ca.fmin(ca.fmax(0.0, lo), hi), ca.if_else(ca.fabs(w_lo) <= ca.fabs(w_hi), lo, hi))
+    return _inset_past(d_k, lo, hi, ca.SX(0.0), inset)  # as in distribute, the goal 0
 
 
 def by_cables_choose(m: int, inset: float, name: str = "by_cables_choose") -> ca.Function:
@@ -805,9 +827,7 @@ def by_cables_choose(m: int, inset: float, name: str = "by_cables_choose") -> ca
     amplified by y_j / y_k (a cable nearly in the span of A_S) to the next cables. Then moved past the nearer end
     by `inset` (_inset_past, the goal 0)."""
     row, acc, W = ca.SX.sym("row", BY_CABLES_ROW + m), ca.SX.sym("acc", 4), ca.SX.sym("W", m)
-    lo, hi = clamp_big(acc[0]), clamp_big(acc[1])
-    d_k = ca.if_else(lo <= hi, ca.fmin(ca.fmax(0.0, lo), hi), ca.if_else(ca.fabs(acc[2]) <= ca.fabs(acc[3]), lo, hi))
-    d_k = _inset_past(d_k, lo, hi, ca.SX(0.0), inset)
+    d_k = _fix(acc[0], acc[1], acc[2], acc[3], inset)
     return ca.Function(name, [row, acc, W], [ca.vertcat(ca.SX(0.0), ca.SX(0.0), d_k), W + row[BY_CABLES_ROW:] * d_k],
                        ["row", "acc", "W"], ["fixed", "W_next"])
 
@@ -818,30 +838,38 @@ def by_cables_end(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, R: ca.SX, boun
     cables by Cramer's rule: for S = B minus b, n_S is orthogonal to the other basic columns, so
     d_b = -n_S . W / y_{S,b}."""
     m, n = A.shape
-    r = n - m
-    free, basic = order[:r], order[r:]
+    free = order[:n - m]
     minors = _Minors(A.T)  # rows of A.T are cables
     d = [ca.SX(0.0)] * n
     all_zero = ca.SX(1.0)
     for j in free:
         d[j] = R[2, j]
         all_zero = ca.logic_and(all_zero, d[j] == 0.0)
+    return _basic_cables(c, A, T_min, T_max, d, order, lambda S, i: _n_dot(_cross_of(minors, S, m), A[:, i]),
+                         lambda S: _n_dot(_cross_of(minors, S, m), W), all_zero, det_tol, ok_tol, bounds[0])
+
+
+def _basic_cables(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, d: list[ca.SX], order: tuple[int, ...],
+                  y_of, F_of, all_zero: ca.SX, det_tol: float, ok_tol: float | ca.SX,
+                  scale: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """(T, ok) of distribute_by_cables from the free cables' d: each basic cable b by Cramer's rule with S = B
+    minus b (n_S is orthogonal to the other basic columns), d_b = -F_S / y_{S,b}; y_of(S, i) and F_of(S) as the
+    caller has them. ok: T's clip moved it by at most ok_tol x scale, and |det A_B| is not below
+    det_tol x prod_b |A_b|_2 (checked on the m Cramer denominators) unless every free d is exactly 0."""
+    m, n = A.shape
+    basic = order[n - m:]
     conditioned = ca.SX(1.0)
     size2 = ca.SX(1.0)
     for b in basic:
         size2 = size2 * sum((A[t, b] * A[t, b] for t in range(1, m)), A[0, b] * A[0, b])
+    d = list(d)
     for b in basic:
         S = tuple(sorted(j for j in basic if j != b))
-        n_S = []
-        for t in range(m):
-            det = minors.det(S, tuple(range(t)) + tuple(range(t + 1, m)))
-            n_S.append(-det if t % 2 else det)
-        den = _n_dot(n_S, A[:, b])
+        den = y_of(S, b)
         conditioned = ca.logic_and(conditioned, den * den >= det_tol * det_tol * size2)
-        d[b] = -_n_dot(n_S, W) / ca.if_else(den != 0.0, den, 1.0)
+        d[b] = -F_of(S) / ca.if_else(den != 0.0, den, 1.0)
     T, violation = _into_box(ca.vertcat(*[c[i] + d[i] for i in range(n)]), T_min, T_max)
-    ok = ca.logic_and(violation <= ok_tol * bounds[0], ca.logic_or(conditioned, all_zero))
-    return T, ok
+    return T, ca.logic_and(violation <= ok_tol * scale, ca.logic_or(conditioned, all_zero))
 
 
 def _by_cables_shared(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, order: tuple[int, ...],
@@ -852,11 +880,11 @@ def _by_cables_shared(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, order: tup
     of n_S memoised; the same strips, F_S summed as y_j d_j."""
     m, n = A.shape
     r = n - m
-    free, basic = order[:r], order[r:]
+    free = order[:r]
     minors = _Minors(A.T)  # rows of A.T are cables
     d_min, d_max = T_min - c, T_max - c
     scale = _scale(c, T_min, T_max)
-    col1 = [sum((ca.fabs(A[t, i]) for t in range(1, m)), ca.fabs(A[0, i])) for i in range(n)]
+    col1 = _col1(A)
     amax = col1[0]
     for v in col1[1:]:
         amax = ca.fmax(amax, v)
@@ -869,11 +897,7 @@ def _by_cables_shared(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, order: tup
 
     def n_of(S: tuple[int, ...]) -> list[ca.SX]:
         if S not in n_memo:
-            vec = []
-            for t in range(m):
-                d = minors.det(S, tuple(range(t)) + tuple(range(t + 1, m)))
-                vec.append(-d if t % 2 else d)
-            n_memo[S] = vec
+            n_memo[S] = _cross_of(minors, S, m)
         return n_memo[S]
 
     def y_of(S: tuple[int, ...], i: int) -> ca.SX:
@@ -916,40 +940,15 @@ def _by_cables_shared(c: ca.SX, A: ca.SX, T_min: ca.SX, T_max: ca.SX, order: tup
         # the interval; a narrow strip's end is then the accurate one (a strip's ends carry round-off
         # over |y_k|, its width is spread / |y_k|), and a wide strip's end, taken instead, would pass an
         # error amplified by y_j / y_k (a cable nearly in the span of A_S) to the next cables.
-        lo, hi = d_min[cable], d_max[cable]
-        w_lo = w_hi = ca.SX(0.0)
+        acc = (d_min[cable], d_max[cable], ca.SX(0.0), ca.SX(0.0))
         for S in combinations(sorted(order[k + 1:]), m - 1):
-            beta = y_of(S, cable)
             lo_S, hi_S = suffix(S, k + 1)
-            spread = hi_S - lo_S
-            b_abs = ca.fabs(beta)
-            relevant = ca.logic_and(spread >= floor_base * size_of(S), b_abs * scale > rel_tol * spread)
-            bs = ca.if_else(relevant, beta, 1.0)
-            F_S = F.get(S, ca.SX(0.0))
-            u, v = (-F_S - hi_S) / bs, (-F_S - lo_S) / bs
-            lo_C = ca.if_else(relevant, ca.fmin(u, v), -BIG)
-            hi_C = ca.if_else(relevant, ca.fmax(u, v), BIG)
-            w = v - u  # the strip's width in d_k (either sign of bs)
-            w_lo, lo = ca.if_else(lo_C > lo, w, w_lo), ca.fmax(lo, lo_C)
-            w_hi, hi = ca.if_else(hi_C < hi, w, w_hi), ca.fmin(hi, hi_C)
-        lo, hi = clamp_big(lo), clamp_big(hi)
-        d_k = ca.if_else(lo <= hi, ca.fmin(ca.fmax(0.0, lo), hi), ca.if_else(ca.fabs(w_lo) <= ca.fabs(w_hi), lo, hi))
-        d_k = _inset_past(d_k, lo, hi, ca.SX(0.0), inset)  # as in distribute, the goal 0
+            acc = _strip(acc, y_of(S, cable), lo_S, hi_S, F.get(S, ca.SX(0.0)), size_of(S), scale, floor_base,
+                         rel_tol)
+        d_k = _fix(*acc, inset)
         d[cable] = d_k
         all_zero = ca.logic_and(all_zero, d_k == 0.0)
         for S in combinations(sorted(order[min(k + 2, r):]), m - 1):
             F[S] = F.get(S, ca.SX(0.0)) + y_of(S, cable) * d_k
-    conditioned = ca.SX(1.0)
-    size2 = ca.SX(1.0)
-    for b in basic:
-        size2 = size2 * sum((A[t, b] * A[t, b] for t in range(1, m)), A[0, b] * A[0, b])
-    for b in basic:
-        S = tuple(sorted(j for j in basic if j != b))
-        den = y_of(S, b)
-        conditioned = ca.logic_and(conditioned, den * den >= det_tol * det_tol * size2)
-        F_S = F.get(S, ca.SX(0.0))
-        d[b] = -F_S / ca.if_else(den != 0.0, den, 1.0)
-    T, violation = _into_box(ca.vertcat(*[c[i] + d[i] for i in range(n)]), T_min, T_max)
-    ok = ca.logic_and(violation <= (rel_tol if ok_tol is None else ok_tol) * scale,
-                      ca.logic_or(conditioned, all_zero))
-    return T, ok
+    return _basic_cables(c, A, T_min, T_max, d, order, y_of, lambda S: F.get(S, ca.SX(0.0)), all_zero, det_tol,
+                         rel_tol if ok_tol is None else ok_tol, scale)

@@ -184,13 +184,18 @@ def test_the_c_step_rechecks_parameters_whenever_they_change(precision, specs, c
     assert check(None, ctypes.byref(c.params)) == STATUS_INVALID_INPUT
 
 
+def _in_twos(table: list) -> list[tuple]:
+    """The C loops' pairs of a table's rows: consecutive rows together, the last repeated where their count is odd
+    (written here, not taken from distribution.in_pairs)."""
+    table = list(table) + (list(table[-1:]) if len(table) % 2 else [])
+    return list(zip(table[::2], table[1::2]))
+
+
 def _pair_inputs(n: int, m: int, rows: np.ndarray, minors: np.ndarray):
     """A pair kernel's own inputs, pair after pair, as the C loop sets them from the supports C of the (m+1)-subsets
     (distribution.supports, support_minors): each support's cables' rows of 3 and its minors, an odd count
     repeating the last support. Built here from the subsets, not from in_pairs' table."""
-    table = list(zip(supports(n, m), support_minors(n, m)))
-    table += table[-1:] if len(table) % 2 else []
-    for (C1, idx1), (C2, idx2) in zip(table[::2], table[1::2]):
+    for (C1, idx1), (C2, idx2) in _in_twos(list(zip(supports(n, m), support_minors(n, m)))):
         yield [a for C, idx in ((C1, idx1), (C2, idx2))
                for a in [*[rows[3 * i:3 * i + 3] for i in C], *[minors[j] for j in idx]]]
 
@@ -200,8 +205,7 @@ def _cable_pair_inputs(n: int, m: int, rows: np.ndarray):
     the rows of 2 + m of S's cables, then of the cables outside S."""
     w = 2 + m
     table = [S + tuple(j for j in range(n) if j not in S) for S in itertools.combinations(range(n), m - 1)]
-    table += table[-1:] if len(table) % 2 else []
-    for first, second in zip(table[::2], table[1::2]):
+    for first, second in _in_twos(table):
         yield [rows[w * i:w * i + w] for i in first + second]
 
 
@@ -343,8 +347,7 @@ def _by_cables_loop(spec, ctl, args: dict, rows: np.ndarray, bounds):
         acc = np.array([own[0], own[1], 0.0, 0.0])
         group = [(cable, *S, *[j for j in order[::-1] if j != cable and j not in S])
                  for S in itertools.combinations(sorted(order[pos + 1:]), m - 1)]
-        group += group[-1:] if len(group) % 2 else []
-        for first, second in zip(group[::2], group[1::2]):
+        for first, second in _in_twos(group):
             acc = np.array(k["distribute_support"](*[rows[w * i:w * i + w] for i in first + second], bounds, W,
                                                    acc)).ravel()
         fixed, W = (np.array(x).ravel() for x in k["distribute_choose"](own, acc, W))

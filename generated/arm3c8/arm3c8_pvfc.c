@@ -354,6 +354,9 @@ static void arm3c8_distribute(const casadi_real *const *dist_arg, casadi_real *c
     res[1] = bounds;
     arm3c8_pvfc_distribute_rows_raw(arg, res, iw, w, 0);
     for (i = 0; i < ARM3C8_NQ; ++i) W[i] = 0;  /* the wrench of the cables fixed so far */
+    /* the supports' shared inputs (the choose kernel sets only arg[0..2]) */
+    arg[16] = bounds;
+    arg[17] = W;
     for (k = 0; k < 5; ++k) {
         /* the cable's own box, cut by each support's strip */
         own = rows + arm3c8_dist_cables[k];
@@ -362,8 +365,6 @@ static void arm3c8_distribute(const casadi_real *const *dist_arg, casadi_real *c
         acc[0][2] = 0;
         acc[0][3] = 0;
         cur = 0;
-        arg[16] = bounds;
-        arg[17] = W;
         for (s = arm3c8_dist_groups[k]; s < arm3c8_dist_groups[k + 1]; ++s) {
             const unsigned char *c = arm3c8_dist_supports[s];
             arg[0] = rows + c[0];

@@ -314,6 +314,9 @@ static void seed_distribute(const casadi_real *const *dist_arg, casadi_real *con
     res[1] = bounds;
     seed_pvfc_distribute_rows_raw(arg, res, iw, w, 0);
     for (i = 0; i < SEED_NQ; ++i) W[i] = 0;  /* the wrench of the cables fixed so far */
+    /* the supports' shared inputs (the choose kernel sets only arg[0..2]) */
+    arg[12] = bounds;
+    arg[13] = W;
     for (k = 0; k < 4; ++k) {
         /* the cable's own box, cut by each support's strip */
         own = rows + seed_dist_cables[k];
@@ -322,8 +325,6 @@ static void seed_distribute(const casadi_real *const *dist_arg, casadi_real *con
         acc[0][2] = 0;
         acc[0][3] = 0;
         cur = 0;
-        arg[12] = bounds;
-        arg[13] = W;
         for (s = seed_dist_groups[k]; s < seed_dist_groups[k + 1]; ++s) {
             const unsigned char *c = seed_dist_supports[s];
             arg[0] = rows + c[0];
