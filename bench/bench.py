@@ -173,8 +173,8 @@ def callgrind_instructions(harness: Path, states: Path, h: float, n1: int = 1000
     """Instructions per step: the difference of two callgrind runs cancels start-up and file reading; the
     same difference per function says where they go (functions of at least 1 instruction per step), and the
     longer run's calls what each function costs per call, callees included (callgrind_per_call).
-    mode: the harness's ("clipped", WIDTH) (adaptive mode in a box WIDTH as wide: the rare kernels) or ("bad",)
-    (every sample refused: the safe kernel)."""
+    mode: the harness's ("clipped", WIDTH) (adaptive mode in a box WIDTH as wide: the rare kernels), ("clipped",
+    WIDTH, "line") (the same with the paper's distribution) or ("bad",) (every sample refused: the safe kernel)."""
     valgrind = require_tool("valgrind")
     annotate = require_tool("callgrind_annotate")
     counts, by_function = [], []
@@ -202,8 +202,11 @@ def callgrind_instructions(harness: Path, states: Path, h: float, n1: int = 1000
 
 
 # The rare paths' boxes: 2 % of the width leaves no gamma >= 0 (the minimax path), 30 % usually one (the
-# distribution's); "bad": every sample refused (the safe kernel's)
-PATH_RUNS = {"clipped": ("clipped", "0.02"), "distributed": ("clipped", "0.3"), "bad": ("bad",)}
+# distribution's); "clipped_line": the 2 % box with the paper's distribution (tension_distribution = 0: the law, the
+# minimax gamma, the law again, the rare path before the whole null space was searched); "bad": every sample refused
+# (the safe kernel's)
+PATH_RUNS = {"clipped": ("clipped", "0.02"), "clipped_line": ("clipped", "0.02", "line"),
+             "distributed": ("clipped", "0.3"), "bad": ("bad",)}
 
 
 _CLONE_SUFFIX = re.compile(r"(\.(constprop|isra|part|cold)\.\d+)+$")
@@ -416,6 +419,8 @@ def format_table(r: dict) -> str:
          "deterministic (valgrind), the ordinary path"),
         ("callgrind, every sample clipped", _fmt(r.get("callgrind_instructions_per_step_clipped"), "", 0),
          "a box 2 % as wide: law, structure, interval, minimax, law"),
+        ("callgrind, clipped, the paper's line", _fmt(r.get("callgrind_instructions_per_step_clipped_line"), "", 0),
+         "the same box, tension_distribution = 0: law, minimax, law"),
         ("longest path, per-call sum", _fmt((r.get("longest_path") or {}).get("instructions"), "", 0),
          "law x2, structure, interval, max(minimax + safe, distribute)"),
     ]
@@ -507,6 +512,9 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
               for key, mode in PATH_RUNS.items()} if callgrind else {})
     # every sample in adaptive mode in a box 2 % as wide: law, structure, interval, minimax, law
     result["callgrind_instructions_per_step_clipped"] = (paths.get("clipped") or {}).get(
+        "callgrind_instructions_per_step")
+    # the same box with the paper's distribution: law, minimax, law
+    result["callgrind_instructions_per_step_clipped_line"] = (paths.get("clipped_line") or {}).get(
         "callgrind_instructions_per_step")
     result["callgrind_paths"] = {key: {k: v for k, v in r.items() if k != "callgrind_self"} for key, r in paths.items()}
     result["longest_path"] = (longest_path(spec.name, {k: r for k, r in paths.items() if "callgrind_per_call" in r})

@@ -86,6 +86,9 @@ def test_the_longest_path_bounds_every_path_run(bench):
     assert longest["instructions"] >= bench["callgrind_instructions_per_step"]
     calls = {key: run["callgrind_calls"] for key, run in paths.items()}
     assert calls["clipped"].get("seed_pvfc_minimax_rows_raw", 0) > 0 and calls["bad"].get("seed_pvfc_safe_raw", 0) > 0
+    # the paper's line: the minimax gamma and no interval over the null space
+    line = calls["clipped_line"]
+    assert line.get("seed_pvfc_minimax_rows_raw", 0) > 0 and line.get("seed_pvfc_interval_rows_raw", 0) == 0
     # the interval and the distribution run as loops: their rows kernel once per call
     assert calls["distributed"].get("seed_pvfc_distribute_rows_raw", 0) > 0
     # the structure is made once per sample that needs it: never more often than the interval, distribute and

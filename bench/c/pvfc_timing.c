@@ -5,9 +5,12 @@
  * the box is narrowed in adaptive mode to a fraction of its width (WIDTH, default 0.02), so that nearly every
  * sample leaves the box at gamma_nominal and takes the step's rare kernels: the law, the structure and the
  * interval kernel, the minimax gamma where no gamma >= 0 is left (a box that narrow), the law again, and the
- * distribution where the tension still leaves the box (a wider one). With "bad" every step is given h = -1: the
- * law refuses the sample (an invalid step) and the safe kernel gives the tension, at the recorded, finite q.
- * usage: pvfc_timing STATES.bin STEPS H BATCH|count [clipped [WIDTH] | bad] */
+ * distribution where the tension still leaves the box (a wider one). "clipped WIDTH line" does the same with the
+ * paper's distribution (tension_distribution = 0: one point of the null space, no interval over it), the rare
+ * path as it was before the whole null space: the law, the minimax gamma, the law again. With "bad" every step is
+ * given h = -1: the law refuses the sample (an invalid step) and the safe kernel gives the tension, at the
+ * recorded, finite q.
+ * usage: pvfc_timing STATES.bin STEPS H BATCH|count [clipped [WIDTH [line]] | bad] */
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
 #include <stdlib.h>
@@ -31,19 +34,20 @@ static double now_ns(void) {
 int main(int argc, char **argv) {
     double *rows = NULL, *batch_ns = NULL, h, checksum = 0.0, width = 0.02;
     long n, steps, batch, n_batches, b, s, k = 0;
-    int i, count_only, clipped, bad;
+    int i, count_only, clipped, bad, line;
     pvfc_real (*q)[PVFC_NQ], (*dq)[PVFC_NQ];
     pvfc_params par;
     pvfc_state st;
     pvfc_output o;
 
     bad = argc == 6 && strcmp(argv[5], "bad") == 0;
-    clipped = (argc == 6 || argc == 7) && strcmp(argv[5], "clipped") == 0;
-    if (argc != 5 && !clipped && !(bad && argc == 6)) {
-        fprintf(stderr, "usage: %s STATES.bin STEPS H BATCH|count [clipped [WIDTH] | bad]\n", argv[0]);
+    clipped = argc >= 6 && argc <= 8 && strcmp(argv[5], "clipped") == 0;
+    line = clipped && argc == 8 && strcmp(argv[7], "line") == 0;
+    if ((argc != 5 && !clipped && !(bad && argc == 6)) || (clipped && argc == 8 && !line)) {
+        fprintf(stderr, "usage: %s STATES.bin STEPS H BATCH|count [clipped [WIDTH [line]] | bad]\n", argv[0]);
         return 2;
     }
-    if (argc == 7) width = atof(argv[6]);
+    if (argc >= 7) width = atof(argv[6]);
     if (!(width > 0.0 && width <= 1.0)) {
         fprintf(stderr, "WIDTH must be in (0, 1]\n");
         return 2;
@@ -76,6 +80,7 @@ int main(int argc, char **argv) {
     pvfc_params_default(&par);
     if (clipped) {
         par.gamma_mode = 1;
+        if (line) par.tension_distribution = 0;
         for (i = 0; i < PVFC_NT; ++i) par.T_max[i] = par.T_min[i] + (pvfc_real)width * (par.T_max[i] - par.T_min[i]);
     }
     (void)pvfc_init(&st, &par, q[0], dq[0]);
