@@ -171,14 +171,39 @@ class RobotModel:
     def field_velocity(self, p: dict[str, ca.SX]) -> ca.SX:
         """The desired velocity V(q) in joint space: J^-1 V_xy (m = 2), or the inertia-weighted
         (kinetic-energy-minimising) pseudo-inverse M^-1 J^T (J M^-1 J^T)^-1 V_xy for m > 2."""
-        from .fields import field_class
+        return self.field_momentum_rate(p)[0]
 
+    def field_momentum_rate(self, p: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
+        """(V, M dV/dt along q'), the rate from the factors of V's own solves, differentiating J V = V_xy: for
+        m = 2, V = J^-1 V_xy and J dV/dt = V_xy' - J' V; for m > 2, V = Y lam with Y = M^-1 J^T and
+        (J Y) lam = V_xy, both solves by one L D L^T factor of M and the 2 x 2 J Y's, and from M Y = J^T
+            M dV/dt = J'^T lam + J^T lam' - M' V,  J dV/dt = V_xy' - J' V
+        (lam' from the second, no product with M), with J' = dJ/dt, M' V = d(M v)/dt at v = V held and
+        V_xy' = dV_xy/dt CasADi's directional derivatives. CasADi's derivative of V itself differentiates
+        through the symbolic solves (seed: 143 operations for V and its rate against 121 this way; arm3c8: 725
+        against 461, and M dV/dt without M's product)."""
+        from .fields import field_class
+        from .tension import SPDFactor
+
+        q, dq = self.q, self.dq
         V_xy = field_class(self.spec.field.kind).velocity(self.x, p)
         J = self.J
+        V_xy_dot = ca.jtimes(V_xy, q, dq)
+        J_dot = ca.jtimes(J, q, dq)
         if self.spec.nq == 2:
-            return ca.solve(J, V_xy)
-        Minv_Jt = ca.solve(self.M, J.T)
-        return Minv_Jt @ ca.solve(J @ Minv_Jt, V_xy)
+            V = ca.solve(J, V_xy)
+            return V, self.mass_times(ca.solve(J, V_xy_dot - J_dot @ V))
+        M_f = SPDFactor(self.M)
+        Y = M_f.solve(J.T)
+        G = SPDFactor(J @ Y)
+        lam = G.solve(V_xy)
+        V = Y @ lam
+        v = ca.SX.sym("v", self.spec.nq)  # V held while differentiating M v
+        M_dot_V = ca.substitute(ca.jtimes(self.mass_times(v), q, dq), v, V)
+        # dV/dt = r + Y lam' with r = M^-1 (J'^T lam - M' V)
+        r = M_f.solve(J_dot.T @ lam - M_dot_V)
+        lam_dot = G.solve(V_xy_dot - J_dot @ V - J @ r)
+        return V, J_dot.T @ lam + J.T @ lam_dot - M_dot_V
 
     def singularity_measure(self) -> ca.SX:
         """det(J J^T) / (tr(J J^T)/2)^2: 0 where the task Jacobian loses rank, 1 at best."""
@@ -333,6 +358,11 @@ class ParallelModel(RobotModel):
         from .fields import configuration_velocity
 
         return configuration_velocity(self.spec, self.x, self.rest, p)
+
+    def field_momentum_rate(self, p: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
+        """(V, M dV/dt along q'): CasADi's forward derivative of the field (no solve in it)."""
+        V = self.field_velocity(p)
+        return V, self.mass_times(ca.jtimes(V, self.q, self.dq))
 
     def singularity_measure(self) -> ca.SX:
         """cos(beta)^2 for XYZ Euler angles (0 at gimbal lock, where M is singular); 1 for the planar kinds,
