@@ -24,7 +24,11 @@ class LawTerms:
 def pvfc_terms(model: RobotModel, qf_dot: ca.SX, p: dict[str, ca.SX]) -> LawTerms:
     spec = model.spec
     m, k = spec.nq, spec.nf
-    V, M_dV = model.field_momentum_rate(p)
+    # w_q = M dV/dt + C V, the robot's part of w = Mbar dVbar/dt + Cbar Vbar, is the model's: dV/dt = (dV/dq) q' (the
+    # field is time-invariant) a forward directional derivative, not the full Jacobian times q' (3 % fewer operations
+    # for the seed, 15 % for arm3c8), or for an arm from the factors of V's own solves; M dV/dt and C V from the
+    # factorisation in one product
+    V, w_q = model.field_force(p)
 
     MV = model.mass_times(V)
     # rho_f as an expression of a stand-in for E_field, so its rate below is CasADi's derivative of this formula
@@ -38,11 +42,6 @@ def pvfc_terms(model: RobotModel, qf_dot: ca.SX, p: dict[str, ca.SX]) -> LawTerm
     rho_f = ca.substitute(rho_of, E_sym, E_field)
     Vbar = ca.vertcat(V, rho_f * ca.DM.ones(k))
 
-    # M dV/dt, dV/dt = (dV/dq) q' (the field is time-invariant), is the model's: a forward directional derivative, not
-    # the full Jacobian times q' (3 % fewer operations for the seed, 15 % for arm3c8), or for an arm from the factors
-    # of V's own solves
-    # w_q = M dV/dt + C V, the robot's part of w = Mbar dVbar/dt + Cbar Vbar
-    w_q = M_dV + model.coriolis_times(V)
     # dE_field/dt = V^T M dV/dt + V^T dM/dt V / 2 = V^T w_q, as dM/dt = C + C^T for the Christoffel C: the rate of
     # the flywheel's field speed without differentiating M (spatial8: 690 -> about 300 operations for dVbar/dt)
     dE_field = ca.dot(V, w_q)

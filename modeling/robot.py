@@ -123,8 +123,9 @@ class RobotModel:
         J, D = self.twist_J, self.twist_D
         return J.T @ (D @ (J @ x))
 
-    def _coriolis_factored(self, v: ca.SX) -> ca.SX:
-        """C(q, q') v with C the Christoffel matrix of M = J^T D J, from two directional derivatives of the twist.
+    def _coriolis_factored(self, v: ca.SX, rate: ca.SX | None = None) -> ca.SX:
+        """C(q, q') v with C the Christoffel matrix of M = J^T D J, from two directional derivatives of the twist
+        (with `rate`, M rate + C(q, q') v, one product with J^T D for both).
         The Christoffel product is symmetric bilinear in (q', v), and on the diagonal it is the Coriolis force of
         the bodies' Newton-Euler equations, c(x) = J^T D (dJ/dt along x) x + the gyroscopic moment of the rows in
         a body frame (Jw_b^T (w x I w), w = Jw_b x). Polarised, c(q', v) = (c(q' + v) - c(q') - c(v)) / 2:
@@ -133,13 +134,16 @@ class RobotModel:
         angle rates (serial arms, point masses, planar platforms) there is no gyroscopic moment."""
         J, D, q, dq = self.twist_J, self.twist_D, self.q, self.dq
         s = ca.SX.sym("s", q.numel())   # v held constant while differentiating: V(q) enters after
-        out = J.T @ (D @ (ca.jtimes(J @ dq, q, s) + ca.jtimes(J @ s, q, dq)))
+        twist = ca.jtimes(J @ dq, q, s) + ca.jtimes(J @ s, q, dq)
+        gyro = ca.SX.zeros(q.numel())
         if self._gyroscopic is not None:
             inertia, row = self._gyroscopic
             Jw = J[row:row + 3, :]
             w_q, w_v = Jw @ dq, Jw @ s
-            out = out + Jw.T @ (ca.cross(w_q, inertia @ w_v) + ca.cross(w_v, inertia @ w_q))
-        return ca.substitute(0.5 * out, s, v)
+            gyro = Jw.T @ (ca.cross(w_q, inertia @ w_v) + ca.cross(w_v, inertia @ w_q))
+        if rate is None:
+            return ca.substitute(0.5 * (J.T @ (D @ twist) + gyro), s, v)
+        return ca.substitute(J.T @ (D @ (J @ rate + 0.5 * twist)) + 0.5 * gyro, s, v)
 
     def mass_times(self, x: ca.SX) -> ca.SX:
         """M(q) x."""
@@ -148,6 +152,10 @@ class RobotModel:
     def coriolis_times(self, v: ca.SX) -> ca.SX:
         """C(q, q') v, C the Christoffel matrix (the same in exact arithmetic either way)."""
         return self._coriolis_factored(v) if self._factored() else self.C @ v
+
+    def force_times(self, rate: ca.SX, v: ca.SX) -> ca.SX:
+        """M(q) rate + C(q, q') v: from the factorisation one product with J^T D for both."""
+        return self._coriolis_factored(v, rate) if self._factored() else self.M @ rate + self.C @ v
 
     def _potential(self, mass_moment: ca.SX) -> None:
         """U = -g . (sum of mass times COM position), and the generalised gravity force g(q) = dU/dq."""
@@ -171,12 +179,12 @@ class RobotModel:
     def field_velocity(self, p: dict[str, ca.SX]) -> ca.SX:
         """The desired velocity V(q) in joint space: J^-1 V_xy (m = 2), or the inertia-weighted
         (kinetic-energy-minimising) pseudo-inverse M^-1 J^T (J M^-1 J^T)^-1 V_xy for m > 2."""
-        return self.field_momentum_rate(p)[0]
+        return self.field_force(p)[0]
 
-    def field_momentum_rate(self, p: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
-        """(V, M dV/dt along q'), the rate from the factors of V's own solves, differentiating J V = V_xy: for
-        m = 2, V = J^-1 V_xy and J dV/dt = V_xy' - J' V; for m > 2, V = Y lam with Y = M^-1 J^T and
-        (J Y) lam = V_xy, both solves by one L D L^T factor of M and the 2 x 2 J Y's, and from M Y = J^T
+    def field_force(self, p: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
+        """(V, M dV/dt + C(q, q') V along q'), the rate from the factors of V's own solves, differentiating
+        J V = V_xy: for m = 2, V = J^-1 V_xy and J dV/dt = V_xy' - J' V; for m > 2, V = Y lam with Y = M^-1 J^T
+        and (J Y) lam = V_xy, both solves by one L D L^T factor of M and the 2 x 2 J Y's, and from M Y = J^T
             M dV/dt = J'^T lam + J^T lam' - M' V,  J dV/dt = V_xy' - J' V
         (lam' from the second, no product with M), with J' = dJ/dt, M' V = d(M v)/dt at v = V held and
         V_xy' = dV_xy/dt CasADi's directional derivatives. CasADi's derivative of V itself differentiates
@@ -192,7 +200,7 @@ class RobotModel:
         J_dot = ca.jtimes(J, q, dq)
         if self.spec.nq == 2:
             V = ca.solve(J, V_xy)
-            return V, self.mass_times(ca.solve(J, V_xy_dot - J_dot @ V))
+            return V, self.force_times(ca.solve(J, V_xy_dot - J_dot @ V), V)
         M_f = SPDFactor(self.M)
         Y = M_f.solve(J.T)
         G = SPDFactor(J @ Y)
@@ -203,7 +211,7 @@ class RobotModel:
         # dV/dt = r + Y lam' with r = M^-1 (J'^T lam - M' V)
         r = M_f.solve(J_dot.T @ lam - M_dot_V)
         lam_dot = G.solve(V_xy_dot - J_dot @ V - J @ r)
-        return V, J_dot.T @ lam + J.T @ lam_dot - M_dot_V
+        return V, J_dot.T @ lam + J.T @ lam_dot - M_dot_V + self.coriolis_times(V)
 
     def singularity_measure(self) -> ca.SX:
         """det(J J^T) / (tr(J J^T)/2)^2: 0 where the task Jacobian loses rank, 1 at best."""
@@ -359,10 +367,10 @@ class ParallelModel(RobotModel):
 
         return configuration_velocity(self.spec, self.x, self.rest, p)
 
-    def field_momentum_rate(self, p: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
-        """(V, M dV/dt along q'): CasADi's forward derivative of the field (no solve in it)."""
+    def field_force(self, p: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
+        """(V, M dV/dt + C(q, q') V along q'), dV/dt CasADi's forward derivative of the field (no solve in it)."""
         V = self.field_velocity(p)
-        return V, self.mass_times(ca.jtimes(V, self.q, self.dq))
+        return V, self.force_times(ca.jtimes(V, self.q, self.dq), V)
 
     def singularity_measure(self) -> ca.SX:
         """cos(beta)^2 for XYZ Euler angles (0 at gimbal lock, where M is singular); 1 for the planar kinds,

@@ -42,11 +42,12 @@ def _four_link_arm():
 
 
 @pytest.mark.parametrize("name", [*ROBOTS, "arm4c8"])
-def test_the_fields_momentum_rate_is_m_times_casadis_derivative_of_v(name):
-    """M dV/dt of the law (modeling.robot.field_momentum_rate: for an arm from the factors of V's own solves, for
-    a platform CasADi's forward derivative) against M(q) times CasADi's forward derivative of V along q', which
-    differentiates through V's solves, at random states of each robot; an arm's V against its definition
-    J^-1 V_xy or M^-1 J^T (J M^-1 J^T)^-1 V_xy by numpy."""
+def test_the_fields_force_is_m_times_casadis_derivative_of_v_plus_c_v(name):
+    """M dV/dt + C(q, q') V of the law (modeling.robot.field_force: for an arm from the factors of V's own solves,
+    for a platform CasADi's forward derivative, M and C from the factorisation in one product) against M(q) times
+    CasADi's forward derivative of V along q', which differentiates through V's solves, plus the Christoffel
+    matrix of M times V, at random states of each robot; an arm's V against its definition J^-1 V_xy or
+    M^-1 J^T (J M^-1 J^T)^-1 V_xy by numpy."""
     from modeling.controller import unpack_parameters
     from modeling.fields import field_class
     from modeling.variables import parameter_size, parameter_vector_default
@@ -55,18 +56,18 @@ def test_the_fields_momentum_rate_is_m_times_casadis_derivative_of_v(name):
     model = robot_model(spec)
     p = ca.SX.sym("p", parameter_size(spec))
     par = unpack_parameters(spec, p)
-    V, M_dV = model.field_momentum_rate(par)
-    ref = model.M @ ca.jtimes(V, model.q, model.dq)
+    V, w_q = model.field_force(par)
+    ref = model.M @ ca.jtimes(V, model.q, model.dq) + model.C @ V
     serial = spec.kind == "serial"
     V_xy = field_class(spec.field.kind).velocity(model.x, par) if serial else ca.SX(0)
-    f = ca.Function("f", [model.q, model.dq, p], [V, M_dV, ref, model.J, model.M, V_xy])
+    f = ca.Function("f", [model.q, model.dq, p], [V, w_q, ref, model.J, model.M, V_xy])
     pv = np.array(parameter_vector_default(spec))
     rng = np.random.default_rng(7)
     m = spec.nq
     for _ in range(200):
         q, dq = rng.uniform(-1.5, 1.5, m), rng.normal(size=m)
-        V_n, M_dV_n, ref_n, J, M, V_xy = (np.array(x) for x in f(q, dq, pv))
-        assert np.max(np.abs(M_dV_n - ref_n)) <= 1e-10 * (1.0 + np.max(np.abs(ref_n))), (q, dq)
+        V_n, w_n, ref_n, J, M, V_xy = (np.array(x) for x in f(q, dq, pv))
+        assert np.max(np.abs(w_n - ref_n)) <= 1e-10 * (1.0 + np.max(np.abs(ref_n))), (q, dq)
         if serial:
             Y = np.linalg.solve(M, J.T)
             want = np.linalg.solve(J, V_xy) if m == 2 else Y @ np.linalg.solve(J @ Y, V_xy)
