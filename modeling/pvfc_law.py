@@ -24,10 +24,9 @@ class LawTerms:
 def pvfc_terms(model: RobotModel, qf_dot: ca.SX, p: dict[str, ca.SX]) -> LawTerms:
     spec = model.spec
     m, k = spec.nq, spec.nf
-    # w_q = M dV/dt + C V, the robot's part of w = Mbar dVbar/dt + Cbar Vbar, is the model's: dV/dt = (dV/dq) q' (the
-    # field is time-invariant) a forward directional derivative, not the full Jacobian times q' (3 % fewer operations
-    # for the seed, 15 % for arm3c8), or for an arm from the factors of V's own solves; M dV/dt and C V from the
-    # factorisation in one product
+    # w_q = M dV/dt + C V, the robot's part of w = Mbar dVbar/dt + Cbar Vbar, is the model's (RobotModel.field_force):
+    # along q' (the field is time-invariant), for a platform by a forward directional derivative of V, for an arm
+    # from the factors of V's own solves; where M is factored, M dV/dt and C V in one product with J^T D
     V, w_q = model.field_force(p)
 
     MV = model.mass_times(V)

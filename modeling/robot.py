@@ -108,7 +108,8 @@ class RobotModel:
 
     def _factored(self) -> bool:
         """Whether M v and C(q, q') v from the factorisation cost fewer operations than from M and C (decided
-        once, on the law's pair M V, C V and the momentum M q', with M itself where the field needs it)."""
+        once, on the law's pair M V, C V and the momentum M q', with M itself where the field needs it; force_times
+        and a redundant arm's M' V follow the same choice)."""
         if not hasattr(self, "_use_factored"):
             v = ca.SX.sym("v", self.q.numel())
             args = [self.q, self.dq, v]

@@ -27,32 +27,42 @@ def test_factored_mass_and_coriolis_products_match_the_christoffel_matrix(name):
             assert np.max(np.abs(a - b)) <= 1e-12 * (1.0 + np.max(np.abs(a)))
 
 
-def _four_link_arm():
-    """arm3c8 with a fourth link (m = 4, a task of 2: a null space of 2 in the field's pseudo-inverse)."""
+def _variant(name: str):
+    """arm4c8: arm3c8 with a fourth link (m = 4, a task of 2: a null space of 2 in the field's pseudo-inverse);
+    spatial8_aniso: spatial8 with a body inertia of three different axes (a gyroscopic moment); my_arm: the
+    tutorial's two-link arm, whose M and C come from the factorisation."""
     import tomllib
 
     from modeling.spec import parse_spec
 
-    data = tomllib.loads(builtin_spec_path("arm3c8").read_text())
-    data["name"] = "arm4c8"
-    data["link"].append({"length": 0.3, "mass": 0.4, "com": 0.15, "inertia": 0.01})
-    data["cable"][-1]["link"] = 4
-    data["start"]["q"] = [*data["start"]["q"], 0.3]
-    return parse_spec(data, "arm4c8.toml")
+    if name == "my_arm":
+        return load_spec(builtin_spec_path("seed").parents[1] / "examples" / "tutorial" / "my_arm.toml")
+    base = "arm3c8" if name == "arm4c8" else "spatial8"
+    data = tomllib.loads(builtin_spec_path(base).read_text())
+    data["name"] = name
+    if name == "arm4c8":
+        data["link"].append({"length": 0.3, "mass": 0.4, "com": 0.15, "inertia": 0.01})
+        data["cable"][-1]["link"] = 4
+        data["start"]["q"] = [*data["start"]["q"], 0.3]
+    else:
+        data["body"]["inertia"] = [0.8, 1.3, 1.9]
+    return parse_spec(data, f"{name}.toml")
 
 
-@pytest.mark.parametrize("name", [*ROBOTS, "arm4c8"])
+@pytest.mark.parametrize("name", [*ROBOTS, "arm4c8", "spatial8_aniso", "my_arm"])
 def test_the_fields_force_is_m_times_casadis_derivative_of_v_plus_c_v(name):
     """M dV/dt + C(q, q') V of the law (modeling.robot.field_force: for an arm from the factors of V's own solves,
-    for a platform CasADi's forward derivative, M and C from the factorisation in one product) against M(q) times
-    CasADi's forward derivative of V along q', which differentiates through V's solves, plus the Christoffel
-    matrix of M times V, at random states of each robot; an arm's V against its definition J^-1 V_xy or
-    M^-1 J^T (J M^-1 J^T)^-1 V_xy by numpy."""
+    for a platform CasADi's forward derivative, M dV/dt and C V from the factorisation in one product where the
+    robot is factored) against M(q) times CasADi's forward derivative of V along q', which differentiates through
+    V's solves, plus the Christoffel matrix of M times V, at random states near each robot's start (where the
+    field is not negligible: a platform's attraction decays away from its path); an arm's V against its
+    definition J^-1 V_xy or M^-1 J^T (J M^-1 J^T)^-1 V_xy by numpy."""
     from modeling.controller import unpack_parameters
     from modeling.fields import field_class
+    from modeling.start import start_configuration
     from modeling.variables import parameter_size, parameter_vector_default
 
-    spec = _four_link_arm() if name == "arm4c8" else load_spec(builtin_spec_path(name))
+    spec = _variant(name) if name in ("arm4c8", "spatial8_aniso", "my_arm") else load_spec(builtin_spec_path(name))
     model = robot_model(spec)
     p = ca.SX.sym("p", parameter_size(spec))
     par = unpack_parameters(spec, p)
@@ -64,11 +74,14 @@ def test_the_fields_force_is_m_times_casadis_derivative_of_v_plus_c_v(name):
     pv = np.array(parameter_vector_default(spec))
     rng = np.random.default_rng(7)
     m = spec.nq
+    q0 = np.array(start_configuration(spec)).ravel()
     for _ in range(200):
-        q, dq = rng.uniform(-1.5, 1.5, m), rng.normal(size=m)
+        q, dq = q0 + rng.normal(0.0, 0.1, m), rng.normal(size=m)
         V_n, w_n, ref_n, J, M, V_xy = (np.array(x) for x in f(q, dq, pv))
-        assert np.max(np.abs(w_n - ref_n)) <= 1e-10 * (1.0 + np.max(np.abs(ref_n))), (q, dq)
+        scale = np.max(np.abs(ref_n))
+        assert scale > 1e-6, (q, dq)  # the field is not negligible there
+        assert np.max(np.abs(w_n - ref_n)) <= 1e-10 * scale, (q, dq)
         if serial:
             Y = np.linalg.solve(M, J.T)
             want = np.linalg.solve(J, V_xy) if m == 2 else Y @ np.linalg.solve(J @ Y, V_xy)
-            assert np.max(np.abs(V_n - want)) <= 1e-10 * (1.0 + np.max(np.abs(want))), (q, dq)
+            assert np.max(np.abs(V_n - want)) <= 1e-10 * np.max(np.abs(want)), (q, dq)
