@@ -177,13 +177,10 @@ class RobotModel:
         """Coordinates besides the task point (a platform's orientation); none for the serial arm."""
         return ca.SX.zeros(0)
 
-    def field_velocity(self, p: dict[str, ca.SX]) -> ca.SX:
-        """The desired velocity V(q) in joint space: J^-1 V_xy (m = 2), or the inertia-weighted
-        (kinetic-energy-minimising) pseudo-inverse M^-1 J^T (J M^-1 J^T)^-1 V_xy for m > 2."""
-        return self.field_force(p)[0]
-
     def field_force(self, p: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
-        """(V, M dV/dt + C(q, q') V along q'), the rate from the factors of V's own solves, differentiating
+        """(V, M dV/dt + C(q, q') V along q'): the desired velocity V(q) in joint space, J^-1 V_xy (m = 2) or the
+        inertia-weighted (kinetic-energy-minimising) pseudo-inverse M^-1 J^T (J M^-1 J^T)^-1 V_xy (m > 2), and
+        the law's force term, the rate from the factors of V's own solves, differentiating
         J V = V_xy: for m = 2, V = J^-1 V_xy and J dV/dt = V_xy' - J' V; for m > 2, V = Y lam with Y = M^-1 J^T
         and (J Y) lam = V_xy, both solves by one L D L^T factor of M and the 2 x 2 J Y's, and from M Y = J^T
             M dV/dt = J'^T lam + J^T lam' - M' V,  J dV/dt = V_xy' - J' V
@@ -363,14 +360,11 @@ class ParallelModel(RobotModel):
     def rest(self) -> ca.SX:
         return self.q[self.spec.space:self.spec.space + ORIENTATION_DOF[self.spec.kind]]
 
-    def field_velocity(self, p: dict[str, ca.SX]) -> ca.SX:
-        from .fields import configuration_velocity
-
-        return configuration_velocity(self.spec, self.x, self.rest, p)
-
     def field_force(self, p: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
         """(V, M dV/dt + C(q, q') V along q'), dV/dt CasADi's forward derivative of the field (no solve in it)."""
-        V = self.field_velocity(p)
+        from .fields import configuration_velocity
+
+        V = configuration_velocity(self.spec, self.x, self.rest, p)
         return V, self.force_times(ca.jtimes(V, self.q, self.dq), V)
 
     def singularity_measure(self) -> ca.SX:
