@@ -112,7 +112,7 @@ def kernel_instructions(spec: RobotSpec) -> dict:
     # minimax gamma once per cable; Controller.loop_runs); "<kernel>_unrolled" keeps the one-piece kernel's count
     for kernel, middles in LOOPED.items():
         runs = ctl.loop_runs.get(kernel, {})
-        if runs:
+        if runs and kernel in out:  # a build without the null-space search has no interval or distribute kernel
             out[f"{kernel}_unrolled"] = out[kernel]
             out[kernel] = (out[f"{kernel}_rows"] + out[f"{kernel}_end"]
                            + sum(runs[part] * out[f"{kernel}_{part}"] for part in middles if part in runs))
@@ -212,7 +212,7 @@ PATH_RUNS = {"clipped": ("clipped", "0.02"), "clipped_line": ("clipped", "0.02",
 _CLONE_SUFFIX = re.compile(r"(\.(constprop|isra|part|cold)\.\d+)+$")
 
 
-def longest_path(name: str, runs: dict[str, dict]) -> dict:
+def longest_path(name: str, runs: dict[str, dict], search: bool = True) -> dict:
     """The step's longest path, for a worst-case budget, as the sum of what its parts cost per call in the runs
     (each kernel's code is straight-line, so its cost per call is fixed up to libm): the step's own code and the
     parameters' compare, the law twice, the structure and the interval kernel, then the minimax gamma and the safe
@@ -220,7 +220,8 @@ def longest_path(name: str, runs: dict[str, dict]) -> dict:
     run as three kernels in a loop (the minimax gamma; a platform's interval and distribution) costs what the API's
     helper that runs them does, loop included (under its name or as a GCC clone of it, name.constprop.0), or where
     the compiler folded the helper into the step, its kernels' calls per call of the first. Parts no run called are
-    named in "missing" and left out."""
+    named in "missing" and left out. search: False for a build without the null-space search (no structure
+    kernel before the minimax, no interval or distribution kernel to miss)."""
     per_call: dict[str, float] = {}
     own: list[float] = []
     loops = {kernel: [f"{name}_pvfc_{kernel}_{part}_raw" for part in ("rows", *middles, "end")]
@@ -250,7 +251,7 @@ def longest_path(name: str, runs: dict[str, dict]) -> dict:
         if found:
             parts[key] = found[0]
     missing = [k for k in ("repack", "law", "structure", "interval", "minimax", "safe", "distribute")
-               if k not in parts]
+               if k not in parts and (search or k not in ("interval", "distribute"))]
     g = parts.get
     total = (parts["step"] + g("repack", 0.0) + 2.0 * g("law", 0.0) + g("structure", 0.0) + g("interval", 0.0)
              + max(g("minimax", 0.0) + g("safe", 0.0), g("distribute", 0.0)))
@@ -418,7 +419,8 @@ def format_table(r: dict) -> str:
         ("callgrind instructions / step", _fmt(r["callgrind_instructions_per_step"], "", 0),
          "deterministic (valgrind), the ordinary path"),
         ("callgrind, every sample clipped", _fmt(r.get("callgrind_instructions_per_step_clipped"), "", 0),
-         "a box 2 % as wide: law, structure, interval, minimax, law"),
+         "a box 2 % as wide: law, structure, interval, minimax, law" if r.get("null_space_search", True)
+         else "a box 2 % as wide: law, minimax, law (built without the null-space search)"),
         ("callgrind, clipped, the paper's line", _fmt(r.get("callgrind_instructions_per_step_clipped_line"), "", 0),
          "the same box, tension_distribution = 0: law, minimax, law"),
         ("longest path, per-call sum", _fmt((r.get("longest_path") or {}).get("instructions"), "", 0),
@@ -430,9 +432,10 @@ def format_table(r: dict) -> str:
         rows.append(("callgrind, where they go", f"{len(by_fn)} fns", top[:90]))
     k = r.get("casadi_instructions") or {}
     if k:
+        rare = (f"interval {k['interval']}, minimax {k['minimax']}, distribute {k['distribute']}"
+                if "interval" in k else f"minimax {k['minimax']}")
         rows.append(("CasADi instructions, law kernel", _fmt(k["law"], "", 0),
-                     f"every sample; interval {k['interval']}, minimax {k['minimax']}, distribute "
-                     f"{k['distribute']}, safe {k['safe']} when needed (as executed, loops counted per run); "
+                     f"every sample; {rare}, safe {k['safe']} when needed (as executed, loops counted per run); "
                      f"one piece {k['one_piece_step']}"))
     for key, label in (("master", "RTF, pvfc verify (FMU ctl, C plant)"),
                        ("master_c", "RTF, verify master (C ctl, C plant)"),
@@ -517,8 +520,10 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
     result["callgrind_instructions_per_step_clipped_line"] = (paths.get("clipped_line") or {}).get(
         "callgrind_instructions_per_step")
     result["callgrind_paths"] = {key: {k: v for k, v in r.items() if k != "callgrind_self"} for key, r in paths.items()}
-    result["longest_path"] = (longest_path(spec.name, {k: r for k, r in paths.items() if "callgrind_per_call" in r})
-                              if paths else {"error": "skipped (--no-callgrind)"})
+    search = spec.controller.null_space_search
+    result["null_space_search"] = search
+    result["longest_path"] = (longest_path(spec.name, {k: r for k, r in paths.items() if "callgrind_per_call" in r},
+                                           search) if paths else {"error": "skipped (--no-callgrind)"})
     result["casadi_instructions"] = kernel_instructions(spec)
 
     rtf = {"own_loop": {"duration_s": duration, "wall_time_s": traj.loop_seconds,

@@ -31,13 +31,13 @@ def measure(spec_arg: str, out: Path, duration: float) -> dict:
     files = embedded.controller_files(spec)
     row: dict = {"robot": spec.name, "dof": spec.nq, "cables": spec.nt}
     ops = kernel_instructions(spec)
-    row.update({f"ops_{k}": ops[k] for k in ("law", "structure", "interval", "distribute")})
+    row.update({f"ops_{k}": ops.get(k, 0) for k in ("law", "structure", "interval", "distribute")})
     traj = record_closed_loop(spec, host_library(spec, files), duration)
     states = write_states(out / f"{spec.name}_states.bin", traj)
     harness = timing_harness(spec, files)
     row["x86_per_step"] = callgrind_instructions(harness, states, traj.h, 200, 600)["callgrind_instructions_per_step"]
     paths = {key: callgrind_instructions(harness, states, traj.h, 200, 600, mode) for key, mode in PATH_RUNS.items()}
-    longest = longest_path(spec.name, paths)
+    longest = longest_path(spec.name, paths, spec.controller.null_space_search)
     row["x86_longest"], row["x86_longest_missing"] = longest["instructions"], longest["missing"]
     try:
         row["m4_float_text"] = embedded.m4_report(spec, files, True)["text"]

@@ -320,18 +320,21 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     name = spec.name
     k, init = controller.kernels, controller.init_kernel
     model_fns = controller.model.functions()
+    # controller.tension_distribution = "paper_only": no interval or distribute kernels (nor their tables)
+    search = spec.controller.null_space_search
     # the interval: three kernels, the support's run in a loop, instead of one with every support's code (where the
     # supports' minors are not worth sharing: interval_loop)
-    loop = interval_loop(spec)
-    interval_parts = [k["interval_rows"], k["interval_support"], k["interval_end"]] if loop else [k["interval"]]
+    loop = search and interval_loop(spec)
+    interval_parts = ([k["interval_rows"], k["interval_support"], k["interval_end"]] if loop else [k["interval"]]
+                      if search else [])
     cables = interval_from_A(spec)
     # a support's rows (and minors) in the table: from A, its n cables' rows; from a basis, r + 1 rows and minors
     interval_table = (_cable_support_table(spec.nt, spec.nq) if cables else _support_table(spec.nt, spec.nt - spec.nq))
     # likewise a platform's distribution of r >= 2 coordinates: its first coordinate's supports in a loop
-    dloop, dcables = distribute_loop(spec), distribute_from_A(spec)
+    dloop, dcables = search and distribute_loop(spec), search and distribute_from_A(spec)
     distribute_parts = ([k["distribute_rows"], k["distribute_support"], k["distribute_choose"], k["distribute_end"]]
                         if dcables else [k["distribute_rows"], k["distribute_support"], k["distribute_end"]] if dloop
-                        else [k["distribute"]])
+                        else [k["distribute"]] if search else [])
     dist_supports, dist_groups, dist_cables = (_by_cables_tables(controller.distribution_plan.order, spec.nq)
                                                if dcables else ([], [], []))
     # the minimax gamma: the cables' lines, one cable's crossings (run over the cables), the end
@@ -357,7 +360,8 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         law=k["law"].name(), minimax=k["minimax"].name(), minimax_rows=k["minimax_rows"].name(),
         minimax_row=k["minimax_row"].name(),
         minimax_end=k["minimax_end"].name(), structure=k["structure"].name(),
-        interval=k["interval"].name(), safe=k["safe"].name(), interval_loop=loop, interval_cables=cables,
+        search=search, interval=k["interval"].name() if search else "", safe=k["safe"].name(), interval_loop=loop,
+        interval_cables=cables,
         interval_rows=k["interval_rows"].name() if loop else "", interval_support=k["interval_support"].name() if loop
         else "", interval_end=k["interval_end"].name() if loop else "", support_rows=spec.nt if cables else r + 1,
         support_minors=0 if cables else r + 1, row_width=2 + spec.nq if cables else 3,
@@ -373,7 +377,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         index_type="unsigned char" if (BY_CABLES_ROW + spec.nq) * spec.nt <= 256 and math.comb(spec.nt, r) <= 256
         and math.comb(spec.nt, r - 1) <= 256 and len(dist_supports) <= 255 else "unsigned short",
         diagnostics=k["diagnostics"].name(),
-        params_kernel=k["params"].name(), distribute=k["distribute"].name(), gravity=spec.has_gravity,
+        params_kernel=k["params"].name(), distribute=k["distribute"].name() if search else "", gravity=spec.has_gravity,
         inputs=input_variables(spec), outputs=itf.output_variables(spec),
         n_instructions={key: f.n_instructions() for key, f in k.items()}, **c_interface(name),
         step_work=any(_work_size(header, f.name()) for f in (k["law"], *minimax_parts, k["structure"], *interval_parts,

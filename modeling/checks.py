@@ -515,8 +515,8 @@ def design_report(spec: RobotSpec, controller: Controller | None = None, *,
                       f"{_fmt(wr.at)} m (the best one leaves the box by {-wr.margin:.3g} N{weight}): raise "
                       f"limits.T_max, lower field.speed, or move the path ([field] center) or the anchors")
     elif not blocked and wr.law_margin < 0.0:
-        how = ("T0 + A^+ (tau - A T0) (controller.tension_distribution = \"paper\")"
-               if spec.controller.tension_distribution == "paper" else "over the null space")
+        how = (f"T0 + A^+ (tau - A T0) (controller.tension_distribution = \"{spec.controller.tension_distribution}\")"
+               if spec.controller.paper_distribution else "over the null space")
         errors.append(f"the law's tension distribution {how} leaves [T_min, T_max] by "
                       f"{-wr.law_margin:.3g} N near {_fmt(wr.law_at)} m although tensions inside exist (margin "
                       f"{wr.margin:.3g} N): on the path gamma cannot move it, so the controller would clip and "

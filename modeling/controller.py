@@ -326,10 +326,18 @@ def holds_nonnegative(box: tn.Interval) -> ca.SX:
     return ca.fmax(box.lo, 0.0) <= box.hi
 
 
-def mode_box(par: dict[str, ca.SX], exact: tn.Interval, line: tn.Interval) -> tn.Interval:
+def null_space_mode(par: dict[str, ca.SX]) -> ca.SX | None:
+    """1 where the parameters ask for the whole null space (tension_distribution = 1); None where the controller
+    is built without the search (controller.tension_distribution = "paper_only": no such parameter)."""
+    return par["tension_distribution"] > 0.5 if "tension_distribution" in par else None
+
+
+def mode_box(par: dict[str, ca.SX], exact: tn.Interval | None, line: tn.Interval) -> tn.Interval:
     """gamma's box interval of the parameters' distribution: exact over the whole null space
-    (tension_distribution = 1) or the paper's line."""
-    null_mode = par["tension_distribution"] > 0.5
+    (tension_distribution = 1) or the paper's line (the only one without the search)."""
+    null_mode = null_space_mode(par)
+    if null_mode is None or exact is None:
+        return line
     return tn.Interval(ca.if_else(null_mode, exact.lo, line.lo), ca.if_else(null_mode, exact.hi, line.hi))
 
 
@@ -643,14 +651,15 @@ class Controller:
         # Adaptive mode reads it only where gamma_nominal's line tension leaves the box, so the split law computes
         # neither: it has the line's from the minimax kernel, the null space's (a vertex search costing more than
         # the rest of the law) from the interval kernel.
-        null_mode = par["tension_distribution"] > 0.5
+        null_mode = null_space_mode(par)
         if split:
             box = tn.Interval(sym["gamma_box"][0], sym["gamma_box"][1])
         else:
             paper, ball, line = _gamma_intervals(tt.a, tt.b, T0, T_min, T_max)
             # the basis the structure kernel gives the interval, distribute and safe kernels
-            basis = distribution_basis(A, tt, self.distribution_plan)
-            box = mode_box(par, null_space_interval(A, basis, tt.a, tt.b, T_min, T_max, sym["dist_tol"]), line)
+            basis = distribution_basis(A, tt, self.distribution_plan) if null_mode is not None else None
+            box = mode_box(par, null_space_interval(A, basis, tt.a, tt.b, T_min, T_max, sym["dist_tol"])
+                           if null_mode is not None else None, line)
 
         g = _choose_gamma(par, tt, box, T0, half, opt, sym["gamma_mm"] if split else None,
                           sym["box_given"] > 0.5 if split else None)
@@ -674,21 +683,25 @@ class Controller:
         # the line's tension leaves the box: search the null space for a tension inside with the same wrench
         # (fixed mode: whether some tension in the box exists is the distribution's own finding; adaptive mode
         # distributes only a gamma inside the interval, not the minimax one)
-        need_dist = _all([good, null_mode, _leaves_box(T_law, T_min, T_max),
-                          ca.logic_or(ca.logic_not(g.adaptive), g.feasible)])
+        need_dist = (_all([good, null_mode, _leaves_box(T_law, T_min, T_max),
+                           ca.logic_or(ca.logic_not(g.adaptive), g.feasible)])
+                     if null_mode is not None else ca.SX(0.0))
         if split:
             # a good sample's A T is finite (outputs_ok): the safe kernel adds that check on bad ones; the
             # distribute kernel replaces T, tau and adds the bits of a failed distribution
             T_out, invalid = T_good, refused
             outside, clipped = ca.logic_and(g.outside, ca.logic_not(need_dist)), ca.SX(0.0)
         else:
-            d = _distribute(A, basis, T_law, T_min, T_max, g.adaptive, sym["dist_tol"], self.distribution_plan)
-            T_sel = ca.if_else(need_dist, d.T, T_good)
+            if null_mode is not None:
+                d = _distribute(A, basis, T_law, T_min, T_max, g.adaptive, sym["dist_tol"], self.distribution_plan)
+                T_sel = ca.if_else(need_dist, d.T, T_good)
+                failed = ca.logic_and(need_dist, d.failed)
+                outside = ca.logic_and(g.outside, ca.logic_or(ca.logic_not(need_dist), failed))
+            else:
+                T_sel, failed, outside = T_good, ca.SX(0.0), g.outside
             T_out = ca.if_else(bad, _safe_tension(A, tt, chk, q, T0, T_hold, opt, gravity,
                                                   safe_basis(basis, A, tt, gravity)), T_sel)
             invalid = ca.logic_or(refused, ca.logic_not(all_finite(A @ T_out)))
-            failed = ca.logic_and(need_dist, d.failed)
-            outside = ca.logic_and(g.outside, ca.logic_or(ca.logic_not(need_dist), failed))
             clipped = ca.logic_and(failed, g.adaptive)
         # split: a good sample's A T_good passed the finite check (saturate would return it as it is), a bad one's
         # tau is the safe kernel's
@@ -721,8 +734,8 @@ class Controller:
             asked = _all([rare, ca.logic_not(g.inside), ca.logic_not(given)])
             # the whole null space: the interval kernel gives the interval and says whether the minimax is needed;
             # the paper's line: the minimax kernel gives the line's interval and the minimax gamma
-            values["need_interval"] = ca.logic_and(asked, null_mode)
-            values["need_minimax"] = ca.logic_and(asked, ca.logic_not(null_mode))
+            values["need_interval"] = ca.logic_and(asked, null_mode) if null_mode is not None else ca.SX(0.0)
+            values["need_minimax"] = ca.logic_and(asked, ca.logic_not(null_mode)) if null_mode is not None else asked
             values["need_distribution"] = need_dist
         else:
             paper_out, ball_out = paper.select(good, empty), ball.select(good, empty)
@@ -801,14 +814,16 @@ class Controller:
         tt = tn.structure_terms(A)
         plan = self.distribution_plan
         gravity = model.g if spec.has_gravity else None
-        N = distribution_basis(A, tt, plan)
+        search = spec.controller.null_space_search
+        # without the search the structure is A alone: the safe tension is then made from A, as an arm's is
+        N = distribution_basis(A, tt, plan) if search else None
         structure = _port_function(f"{name}_pvfc_structure_raw", itf.STRUCTURE_INPUTS, itf.STRUCTURE_OUTPUTS,
                                    {"q": model.q},
                                    {"structure": structure_vector(A, safe_basis(N, A, tt, gravity))})
         if structure.numel_out(0) != itf.structure_size(spec):  # the C state's scratch is sized from the table
             raise RuntimeError(f"{name}: the structure kernel gives {structure.numel_out(0)} values, "
                                f"modeling.interface.structure_size says {itf.structure_size(spec)}")
-        A_s, N_s, extra_s = _unpack_structure(sym["structure"], A, not plan.by_cables)
+        A_s, N_s, extra_s = _unpack_structure(sym["structure"], A, N is not None)
 
         # a bad sample's tension from the structure kernel's A (the bits of model.A at q) and A^+ made from it, or
         # a platform's from its basis and extra terms
@@ -821,6 +836,25 @@ class Controller:
         safe = _port_function(f"{name}_pvfc_safe_raw", itf.SAFE_INPUTS, itf.SAFE_OUTPUTS, sym,
                               {"T": T_safe, "tau": saturate(tau_raw),
                                "status": sym["status_in"] + ca.if_else(newly, float(STATUS_INVALID_INPUT), 0.0)})
+
+        good = _all([ca.logic_not(_bit_set(sym["status"], bit))
+                     for bit in (STATUS_INVALID_INPUT, STATUS_SINGULAR, STATUS_EBAR_TOO_SMALL)])
+        # the null space's interval is the interval kernel's, not a second copy
+        box = mode_box(par, tn.Interval(sym["gamma_box"][0], sym["gamma_box"][1]), line)
+        empty = tn.Interval.empty()
+        box_out, paper_out, ball_out = box.select(good, empty), paper.select(good, empty), ball.select(good, empty)
+        diagnostics = _port_function(f"{name}_pvfc_diagnostics_raw", itf.DIAGNOSTICS_INPUTS,
+                                     itf.diagnostics_outputs(), sym,
+                                     {"gamma_min": box_out.lo, "gamma_max": box_out.hi,
+                                      "gamma_paper": ca.vertcat(paper_out.lo, paper_out.hi),
+                                      "gamma_ball": ca.vertcat(ball_out.lo, ball_out.hi)})
+        params = _port_function(f"{name}_pvfc_params_raw", itf.PARAMS_INPUTS, itf.PARAMS_OUTPUTS, sym,
+                                {"p_ok": parameter_flags(spec, sym["p"]),
+                                 "p_pre": ca.substitute(terms.values, law_sym["p"], sym["p"])})
+        common = {"law": law, "minimax": minimax, "structure": structure, "safe": safe, "diagnostics": diagnostics,
+                  "params": params, **loop}
+        if not search:
+            return common
 
         exact = null_space_interval(A_s, N_s, a, b, T_min, T_max, sym["dist_tol"])
         interval = _port_function(f"{name}_pvfc_interval_raw", itf.INTERVAL_INPUTS, itf.INTERVAL_OUTPUTS, sym,
@@ -905,23 +939,9 @@ class Controller:
                 f"{name}_pvfc_distribute_end_raw", itf.DISTRIBUTE_END_INPUTS, itf.DISTRIBUTE_OUTPUTS,
                 {**sym, "acc": acc, "bounds": bounds}, {"T": d_end.T, "tau": saturate(A_s @ d_end.T),
                                       "status": sym["status_in"] + ca.if_else(d_end.failed, bits, 0.0)}, defaults=True)
-
-        good = _all([ca.logic_not(_bit_set(sym["status"], bit))
-                     for bit in (STATUS_INVALID_INPUT, STATUS_SINGULAR, STATUS_EBAR_TOO_SMALL)])
-        # the null space's interval is the interval kernel's, not a second copy
-        box = mode_box(par, tn.Interval(sym["gamma_box"][0], sym["gamma_box"][1]), line)
-        empty = tn.Interval.empty()
-        box_out, paper_out, ball_out = box.select(good, empty), paper.select(good, empty), ball.select(good, empty)
-        diagnostics = _port_function(f"{name}_pvfc_diagnostics_raw", itf.DIAGNOSTICS_INPUTS,
-                                     itf.diagnostics_outputs(), sym,
-                                     {"gamma_min": box_out.lo, "gamma_max": box_out.hi,
-                                      "gamma_paper": ca.vertcat(paper_out.lo, paper_out.hi),
-                                      "gamma_ball": ca.vertcat(ball_out.lo, ball_out.hi)})
-        params = _port_function(f"{name}_pvfc_params_raw", itf.PARAMS_INPUTS, itf.PARAMS_OUTPUTS, sym,
-                                {"p_ok": parameter_flags(spec, sym["p"]),
-                                 "p_pre": ca.substitute(terms.values, law_sym["p"], sym["p"])})
-        return {"law": law, "minimax": minimax, "structure": structure, "interval": interval, "safe": safe,
-                "diagnostics": diagnostics, "params": params, "distribute": distribute, **loop}
+        made = {**common, "interval": interval, "distribute": distribute, **loop}
+        return {k: made[k] for k in ("law", "minimax", "structure", "interval", "safe", "diagnostics", "params",
+                                     "distribute", *loop)}
 
     @cached_property
     def loop_runs(self) -> dict[str, dict[str, int]]:
@@ -1025,7 +1045,8 @@ class Controller:
         plan = self.distribution_plan
         d = _distribute(A, distribution_basis(A, tn.structure_terms(A), plan), c, T_min, T_max, ca.SX(0.0),
                         ca.SX(itf.DIST_TOL.default), plan)
-        T = ca.if_else(ca.logic_and(par["tension_distribution"] > 0.5, _leaves_box(c, T_min, T_max)), d.T, c)
+        null_mode = null_space_mode(par)
+        T = c if null_mode is None else ca.if_else(ca.logic_and(null_mode, _leaves_box(c, T_min, T_max)), d.T, c)
         return ca.Function(f"{spec.name}_tension_distribution", [model.q, c, p], [T], ["q", "c", "p"], ["T"])
 
     @cached_property

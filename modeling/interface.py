@@ -73,9 +73,11 @@ def register_size(key: str, size: Callable[[RobotSpec], int]) -> None:
 def structure_size(spec: RobotSpec) -> int:
     """Length of the structure kernel's output: A (nq x nt, column by column) and, where the distribution goes in
     a null-space basis (nq > nt - nq: platforms), that basis N (nt x (nt - nq)), A's rank measure and, under
-    gravity, A^+ g (the safe tension's terms: controller.safe_basis)."""
+    gravity, A^+ g (the safe tension's terms: controller.safe_basis). Without the search
+    (controller.tension_distribution = "paper_only") A alone."""
     m, n = spec.nq, spec.nt
-    return m * n + (0 if by_cables(m, n) else n * (n - m) + 1 + (n if spec.has_gravity else 0))
+    basis = spec.controller.null_space_search and not by_cables(m, n)
+    return m * n + (n * (n - m) + 1 + (n if spec.has_gravity else 0) if basis else 0)
 
 
 STRUCTURE = Port("structure", "ns", "", "internal: A at q and a platform's null-space basis, rank measure and "

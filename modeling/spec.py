@@ -23,7 +23,7 @@ GAMMA_MODES = ("fixed", "adaptive")
 # paper's explicit Euler step.
 FLYWHEEL_UPDATES = ("energy", "euler")
 # the paper's one point of the null space, or the whole null space (modeling.distribution)
-TENSION_DISTRIBUTIONS = ("null_space", "paper")
+TENSION_DISTRIBUTIONS = ("null_space", "paper", "paper_only")
 ELBOW_SIGNS = ("positive", "negative")
 # Robot kinds (docs/spec.md): the planar serial arm, and parallel robots whose end effector is one body.
 ROBOT_KINDS = ("serial", "point_mass", "planar_platform", "spatial_platform")
@@ -100,6 +100,17 @@ class ControllerSpec:
     flywheel_update: str = "energy"  # one of FLYWHEEL_UPDATES
     energy_refill: float = 0.0       # W: bounded refill of the flywheel below Ebar (0: strictly passive)
     tension_distribution: str = "null_space"  # one of TENSION_DISTRIBUTIONS
+
+    @property
+    def null_space_search(self) -> bool:
+        """The generated code holds the search over the whole null space (the interval and distribution
+        kernels, a run-time tension_distribution switch); "paper_only" leaves it out for a smaller image."""
+        return self.tension_distribution != "paper_only"
+
+    @property
+    def paper_distribution(self) -> bool:
+        """The controller starts with the paper's distribution (tension_distribution = 0, or no switch)."""
+        return self.tension_distribution != "null_space"
 
 
 @dataclass(frozen=True)

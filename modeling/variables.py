@@ -115,11 +115,12 @@ def parameter_variables(spec: RobotSpec) -> tuple[Variable, ...]:
         _parameter("h_max", 1, "s", f"largest valid step size h (default {H_MAX_FACTOR:g} x the spec's period): "
                    "a sample with h outside [0, h_max] is flagged INVALID_INPUT, holds a safe tension and the "
                    "flywheel", H_MAX_FACTOR * c.period),
-        _parameter("tension_distribution", 1, "", "0 the paper's (one point of the null space: T0 + A^+(tau - A T0) "
-                   "+ gamma A^+ tau_R), 1 the whole null space: a tension inside the box whenever one delivers the "
-                   "wrench, and gamma's box interval exact over it", 0.0 if c.tension_distribution == "paper" else 1.0,
-                   integer=True),
     ]
+    if c.null_space_search:  # "paper_only": the generated code has no search, so no switch for it
+        common.append(_parameter("tension_distribution", 1, "", "0 the paper's (one point of the null space: "
+                                 "T0 + A^+(tau - A T0) + gamma A^+ tau_R), 1 the whole null space: a tension inside "
+                                 "the box whenever one delivers the wrench, and gamma's box interval exact over it",
+                                 0.0 if c.paper_distribution else 1.0, integer=True))
     values = dict(spec.field.params)
     common += [_parameter(fp.name, 1, fp.unit, fp.description, values[fp.name]) for fp in field_params(spec)]
     return tuple(common)

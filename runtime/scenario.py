@@ -207,6 +207,10 @@ def _parameters(r: _Reader, spec: RobotSpec) -> tuple[tuple[str, Any], ...]:
     out = []
     variables = {v.name: v for v in parameter_variables(spec)}
     for name in table:
+        if name == "tension_distribution" and not spec.controller.null_space_search:
+            pr.fail(f"{spec.name} is built without the search over the null space (its spec's "
+                    f"controller.tension_distribution = \"paper_only\"): the paper's distribution only, no switch",
+                    name)
         if name not in variables:
             pr.fail(f"unknown controller parameter; known: {', '.join(variables)}", name)
         v = variables[name]

@@ -5,6 +5,7 @@ go to one build cache all workers share (pvfc.buildcache: keyed on the sources, 
 process-safe), so each is compiled once per run, not once per worker."""
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -20,12 +21,23 @@ from pvfc.modeling.variables import parameter_slices, parameter_vector_default
 ROBOTS = ("seed", "arm3c8")  # serial arms, their C committed under generated/
 PARALLEL_ROBOTS = ("pointmass4", "planar4", "spatial8")  # parallel robots under gravity
 ALL_ROBOTS = ROBOTS + PARALLEL_ROBOTS
+# shipped robots built without the null-space search (controller.tension_distribution = "paper_only"), under
+# their own names: the C and kernel tests that hold for every build run on them too
+PAPER_ONLY_ROBOTS = {"seed_paper": "seed", "spatial8_paper": "spatial8"}
+BUILDS = ALL_ROBOTS + tuple(PAPER_ONLY_ROBOTS)
 REPO = Path(__file__).resolve().parents[1]
+
+
+def paper_only(name: str, base: str):
+    """The shipped robot `base` as the spec with tension_distribution = "paper_only" would read, named `name`."""
+    spec = load_spec(base)
+    return replace(spec, name=name, controller=replace(spec.controller, tension_distribution="paper_only"))
 
 
 @pytest.fixture(scope="session")
 def specs():
-    return {name: load_spec(name) for name in ALL_ROBOTS}
+    return {**{name: load_spec(name) for name in ALL_ROBOTS},
+            **{name: paper_only(name, base) for name, base in PAPER_ONLY_ROBOTS.items()}}
 
 
 @pytest.fixture(scope="session")
@@ -161,7 +173,9 @@ def random_states(spec, rng: np.random.Generator, count: int, *, speed: float = 
         p[2] = p0[2] * rng.uniform(0.8, 3.0)  # Ebar
         p[slices["energy_guard"]] = float(rng.integers(0, 2))
         p[slices["flywheel_update"]] = float(rng.integers(0, 2))
-        p[slices["tension_distribution"]] = float(rng.random() < 0.75)  # mostly the default, the whole null space
+        null_space = float(rng.random() < 0.75)  # mostly the default, the whole null space
+        if "tension_distribution" in slices:  # not in a build without the search ("paper_only")
+            p[slices["tension_distribution"]] = null_space
         out.append((q, dq, qf, p))
     return out
 

@@ -6,7 +6,7 @@ import subprocess
 
 import numpy as np
 import pytest
-from conftest import ALL_ROBOTS, REPO, ROBOTS, random_states
+from conftest import BUILDS, REPO, ROBOTS, random_states
 
 from pvfc.codegen.cbuild import CController
 from pvfc.codegen.generate import render_controller
@@ -29,14 +29,14 @@ def _c_outputs(c: CController) -> dict[str, np.ndarray]:
     return got
 
 
-@pytest.mark.parametrize("robot", ALL_ROBOTS)
+@pytest.mark.parametrize("robot", BUILDS)
 def test_c_step_equals_casadi_on_random_states(robot, specs, controllers, c_libraries):
     spec, ctl = specs[robot], controllers[robot]
     c = CController(spec, c_libraries[(robot, "double")])
     lengths, potential = ctl.model.functions()["lengths"], ctl.model.functions()["potential"]
     slices = parameter_slices(spec)
     rng = np.random.default_rng(20261213)
-    worst, statuses, modes, distributed = 0.0, set(), set(), 0
+    worst, statuses, modes, distributed, moved = 0.0, set(), set(), 0, 0
     states = random_states(spec, rng, 1200)
     for q, dq, qf, p in states:
         if rng.uniform() < 0.2:  # a narrow box: adaptive mode often finds its interval empty (the minimax path)
@@ -68,6 +68,9 @@ def test_c_step_equals_casadi_on_random_states(robot, specs, controllers, c_libr
         if not int(got["status"][0]) & 28 and np.any((line < lo) | (line > hi)) and np.all(
                 (got["T"] >= lo) & (got["T"] <= hi)) and not int(got["status"][0]) & 2:
             distributed += 1  # the line's tension left the box, the delivered one is inside: the distribute kernel
+        if not int(got["status"][0]) & 28 and min(np.max(np.abs(got["T"] - line)),
+                                                  np.max(np.abs(got["T"] - np.clip(line, lo, hi)))) > 1e-9:
+            moved += 1  # a good sample's tension is neither the line's nor the line's clipped into the box
         modes.add((int(p[slices["energy_guard"]][0]), int(p[slices["flywheel_update"]][0])))
     assert worst <= 1e-12, f"max relative C-vs-CasADi error {worst:.3g}"
     # the random set must exercise the ordinary path, flagged paths (64: the guard emptied the flywheel)
@@ -76,10 +79,15 @@ def test_c_step_equals_casadi_on_random_states(robot, specs, controllers, c_libr
     # the kernels' every path: a clipped sample (minimax), bad samples (the safe tension), the guard's bit
     assert any(s & 2 for s in statuses) and any(s & 28 for s in statuses), statuses
     assert modes == {(0, 0), (0, 1), (1, 0), (1, 1)}, modes
-    assert distributed >= 10, distributed
+    # the null-space search moves a line tension that leaves the box into it; a build without it never moves one
+    # off the line (it delivers the line's tension, clipped in adaptive mode or within round-off of the box)
+    if spec.controller.null_space_search:
+        assert distributed >= 10 and moved >= 10, (distributed, moved)
+    else:
+        assert moved == 0, moved
 
 
-@pytest.mark.parametrize("robot", ALL_ROBOTS)
+@pytest.mark.parametrize("robot", BUILDS)
 def test_c_init_equals_casadi(robot, specs, controllers, c_libraries):
     spec, ctl = specs[robot], controllers[robot]
     c = CController(spec, c_libraries[(robot, "double")])
@@ -113,7 +121,7 @@ def test_every_generated_file_has_the_provenance_header(specs, controllers):
 
 
 @pytest.mark.skipif(shutil.which("nm") is None, reason="binutils nm not installed")
-@pytest.mark.parametrize("robot", ALL_ROBOTS)
+@pytest.mark.parametrize("robot", BUILDS)
 def test_no_heap_no_stdio_in_the_library(robot, c_libraries):
     undefined = subprocess.run(["nm", "-D", "--undefined-only", str(c_libraries[(robot, "double")])],
                                capture_output=True, text=True, check=True).stdout
@@ -141,7 +149,7 @@ def test_two_controllers_side_by_side_do_not_interfere(seed_spec, c_libraries):
     assert not np.allclose(a.T, b.T)
 
 
-@pytest.mark.parametrize("robot", ALL_ROBOTS)
+@pytest.mark.parametrize("robot", BUILDS)
 def test_float_build_tracks_double(robot, specs, c_libraries):
     """Single precision on states the controller meets in normal operation (near the start, valid)."""
     spec = specs[robot]
@@ -190,7 +198,7 @@ def test_build_accepts_relative_paths(tmp_path, monkeypatch, seed_spec, seed_con
 HYGIENE = ("-Wdouble-promotion", "-Wconversion", "-Wshadow", "-Wcast-qual")
 
 
-@pytest.mark.parametrize("robot", ALL_ROBOTS)
+@pytest.mark.parametrize("robot", BUILDS)
 @pytest.mark.parametrize("precision", ["double", "float"])
 def test_generated_c_is_clean_under_the_embedded_warning_set(robot, precision, c_libraries, tmp_path):
     """Float literals in float builds: nothing promotes to double, no implicit narrowing, no shadowing."""
@@ -222,7 +230,7 @@ def test_two_robots_in_one_translation_unit(c_libraries, tmp_path):
     assert subprocess.run([str(exe)], check=False).returncode == 0
 
 
-@pytest.mark.parametrize("robot", ALL_ROBOTS)
+@pytest.mark.parametrize("robot", BUILDS)
 def test_the_hot_path_step_is_step_all_without_the_diagnostics(robot, specs, c_libraries):
     """<robot>_pvfc_step leaves the diagnostic intervals (gamma_min, gamma_max, gamma_paper, gamma_ball) empty and
     is otherwise <robot>_pvfc_step_all, bit for bit, state included."""

@@ -142,6 +142,26 @@ def test_cortex_m4_minimal_image_for_another_robot(specs, controllers):
     assert r["stack"]["chain"][0]["function"] == "arm3c8_pvfc_step"
 
 
+# The spatial platform built without the null-space search (tension_distribution = "paper_only"): the image for a
+# part that cannot hold the search (with it: about 68 KB float, 134 KB double); measured 43.9 KB and 90.5 KB.
+PAPER_ONLY_FLASH = {True: 48 * 1024, False: 96 * 1024}
+
+
+@pytest.mark.parametrize("use_float", [True, False], ids=["float", "double"])
+def test_a_platform_without_the_search_fits_its_budget(specs, controllers, use_float):
+    need("arm-none-eabi-gcc")
+    spec, full = specs["spatial8_paper"], specs["spatial8"]
+    r = embedded.m4_report(spec, {k: v for k, v in render_controller(spec, controllers["spatial8_paper"]).items()
+                                  if k.endswith((".c", ".h"))}, use_float=use_float)
+    with_search = embedded.m4_report(full, {k: v for k, v in render_controller(full, controllers["spatial8"]).items()
+                                            if k.endswith((".c", ".h"))}, use_float=use_float)
+    assert r["forbidden_symbols"] == [] and r["stack"]["dynamic"] == []
+    assert r["text"] <= PAPER_ONLY_FLASH[use_float], r["text"]
+    assert r["text"] < with_search["text"]
+    if use_float:
+        assert r["stack_step"] <= 1024, r["stack_step"]
+
+
 def test_heap_use_in_the_linked_image_is_reported(seed_spec, files):
     """The forbidden-symbol check runs on the linked image: a controller that allocates (with a board
     providing _sbrk, so that it links at all) is reported, malloc, free and the heap hooks by name."""

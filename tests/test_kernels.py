@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import ALL_ROBOTS, random_states
+from conftest import ALL_ROBOTS, BUILDS, random_states
 
 from pvfc.modeling.distribution import support_minors, supports
 from pvfc.modeling.variables import (
@@ -73,15 +73,17 @@ def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
         safe = _as_arrays(kernels["safe"](structure=structure, q=kw["q"], T_hold=kw["T_hold"], p=kw["p"],
                                           status_in=out["status"][0]))
         out.update(T=safe["T"], tau=safe["tau"], status=safe["status"])
-    box = kernels["interval"](structure=kernels["structure"](q=kw["q"])["structure"], T_a=out["T_a"], T_b=out["T_b"],
-                              p=kw["p"])["gamma_box"]
+    # the diagnostics' null-space interval: the interval kernel's (a build without the search has none; its
+    # diagnostics kernel reads the line's)
+    box = (kernels["interval"](structure=kernels["structure"](q=kw["q"])["structure"], T_a=out["T_a"], T_b=out["T_b"],
+                               p=kw["p"])["gamma_box"] if "interval" in kernels else np.zeros(2))
     out.update(_as_arrays(kernels["diagnostics"](T_a=out["T_a"], T_b=out["T_b"], p=kw["p"], status=out["status"][0],
                                                  gamma_box=box)))
     del out["need_minimax"], out["need_interval"], out["need_distribution"]
     return out, called
 
 
-@pytest.mark.parametrize("robot", ALL_ROBOTS)
+@pytest.mark.parametrize("robot", BUILDS)
 def test_kernels_compose_to_the_one_piece_step(robot, specs, controllers):
     spec, ctl = specs[robot], controllers[robot]
     fns = ctl.model.functions()
@@ -117,6 +119,13 @@ def test_kernels_compose_to_the_one_piece_step(robot, specs, controllers):
         if "interval" in called:
             assert p[sl["tension_distribution"]][0] == 1.0
     assert worst <= 1e-12, worst
+    if not spec.controller.null_space_search:
+        # built without the search: no interval or distribute kernel to call, the paper's line's paths only
+        assert "interval" not in ctl.kernels and "distribute" not in ctl.kernels
+        assert {("law",), ("law", "structure", "safe"), ("law", "minimax", "law")} <= paths, paths
+        assert all(set(c) <= {"law", "minimax", "structure", "safe"} for c in paths), paths
+        assert any(s & STATUS_TENSION_CLIPPED for s in statuses)
+        return
     # every path through the kernels was taken, and the minimax one clipped
     # (a gamma clamped into the null space's interval but outside the line's always leaves the box: distribute)
     # (the structure, A and the basis at q, is made once: for the interval kernel, or for distribute or safe without

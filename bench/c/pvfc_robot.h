@@ -17,6 +17,7 @@ typedef PVFC_SYM(_output) pvfc_output;
 
 #define PVFC_NQ PVFC_MACRO(_NQ)
 #define PVFC_NT PVFC_MACRO(_NT)
+#define PVFC_NULL_SPACE_SEARCH PVFC_MACRO(_NULL_SPACE_SEARCH)
 #define pvfc_params_default PVFC_SYM(_params_default)
 #define pvfc_init PVFC_SYM(_pvfc_init)
 #define pvfc_step PVFC_SYM(_pvfc_step)

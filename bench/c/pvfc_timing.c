@@ -7,7 +7,8 @@
  * interval kernel, the minimax gamma where no gamma >= 0 is left (a box that narrow), the law again, and the
  * distribution where the tension still leaves the box (a wider one). "clipped WIDTH line" does the same with the
  * paper's distribution (tension_distribution = 0: one point of the null space, no interval over it), the rare
- * path as it was before the whole null space: the law, the minimax gamma, the law again. With "bad" every step is
+ * path as it was before the whole null space: the law, the minimax gamma, the law again (a build without the
+ * search, PVFC_NULL_SPACE_SEARCH 0, takes that path with or without "line"). With "bad" every step is
  * given h = -1: the law refuses the sample (an invalid step) and the safe kernel gives the tension, at the
  * recorded, finite q.
  * usage: pvfc_timing STATES.bin STEPS H BATCH|count [clipped [WIDTH [line]] | bad] */
@@ -80,7 +81,9 @@ int main(int argc, char **argv) {
     pvfc_params_default(&par);
     if (clipped) {
         par.gamma_mode = 1;
+#if PVFC_NULL_SPACE_SEARCH
         if (line) par.tension_distribution = 0;
+#endif
         for (i = 0; i < PVFC_NT; ++i) par.T_max[i] = par.T_min[i] + (pvfc_real)width * (par.T_max[i] - par.T_min[i]);
     }
     (void)pvfc_init(&st, &par, q[0], dq[0]);

@@ -26,6 +26,9 @@ extern "C" {
 #define ARM3C8_NP 30  /* entries of the packed parameter vector */
 #define ARM3C8_NPRE 50  /* the law's values of the parameters alone, cached in the state (p_pre) */
 #define ARM3C8_NS 24  /* entries of the state's structure scratch: A */
+/* 1: the search over the whole null space is built in (the tension_distribution parameter); 0: the paper's
+ * distribution only (the spec's tension_distribution = "paper_only") */
+#define ARM3C8_NULL_SPACE_SEARCH 1
 #define ARM3C8_SPEC_HASH "0d7c9503d1b0a3313df391ed53c1d415"
 #define ARM3C8_GAMMA_UNBOUNDED 1e+30
 #define ARM3C8_OUTPUT_MAX 1e+38  /* |outputs| never exceed it (saturated, flagged INVALID_INPUT) */

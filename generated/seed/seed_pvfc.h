@@ -26,6 +26,9 @@ extern "C" {
 #define SEED_NP 26  /* entries of the packed parameter vector */
 #define SEED_NPRE 46  /* the law's values of the parameters alone, cached in the state (p_pre) */
 #define SEED_NS 12  /* entries of the state's structure scratch: A */
+/* 1: the search over the whole null space is built in (the tension_distribution parameter); 0: the paper's
+ * distribution only (the spec's tension_distribution = "paper_only") */
+#define SEED_NULL_SPACE_SEARCH 1
 #define SEED_SPEC_HASH "26ee398e85dd1eed68e6c47d4337f6d6"
 #define SEED_GAMMA_UNBOUNDED 1e+30
 #define SEED_OUTPUT_MAX 1e+38  /* |outputs| never exceed it (saturated, flagged INVALID_INPUT) */
