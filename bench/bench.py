@@ -203,7 +203,7 @@ def callgrind_instructions(harness: Path, states: Path, h: float, n1: int = 1000
 
 # The rare paths' boxes: 2 % of the width leaves no gamma >= 0 (the minimax path), 30 % usually one (the
 # distribution's); "clipped_line": the 2 % box with the paper's distribution (tension_distribution = 0: the law, the
-# minimax gamma, the law again, the rare path before the whole null space was searched); "bad": every sample refused
+# minimax gamma, the finish kernel, the rare path before the whole null space was searched); "bad": every sample refused
 # (the safe kernel's)
 PATH_RUNS = {"clipped": ("clipped", "0.02"), "clipped_line": ("clipped", "0.02", "line"),
              "distributed": ("clipped", "0.3"), "bad": ("bad",)}
@@ -215,8 +215,10 @@ _CLONE_SUFFIX = re.compile(r"(\.(constprop|isra|part|cold)\.\d+)+$")
 def longest_path(name: str, runs: dict[str, dict], search: bool = True) -> dict:
     """The step's longest path, for a worst-case budget, as the sum of what its parts cost per call in the runs
     (each kernel's code is straight-line, so its cost per call is fixed up to libm): the step's own code and the
-    parameters' compare, the law twice, the structure and the interval kernel, then the minimax gamma and the safe
-    tension of a sample the law refuses after all, or the distribution (a distributed sample is a good one). A part
+    parameters' compare, the law and its finish kernel (the gamma-dependent part once gamma is known), the structure
+    and the interval kernel, then the minimax gamma and the safe tension of a sample refused after all, or the
+    distribution (a distributed sample is a good one); on the paper's line the matrix kernel (A for the finish
+    kernel) instead of the interval. A part
     run as three kernels in a loop (the minimax gamma; a platform's interval and distribution) costs what the API's
     helper that runs them does, loop included (under its name or as a GCC clone of it, name.constprop.0), or where
     the compiler folded the helper into the step, its kernels' calls per call of the first. Parts no run called are
@@ -244,17 +246,27 @@ def longest_path(name: str, runs: dict[str, dict], search: bool = True) -> dict:
                 per_call[key] = max(per_call.get(key, 0.0), whole / calls[loop_parts[0]])
     parts = {"step": max(own, default=0.0)}
     # the API's helpers where the compiler kept them, else the kernels
-    for key, fns in (("repack", ("repack",)), ("law", ("law", "pvfc_law_raw")), ("structure", ("pvfc_structure_raw",)),
+    for key, fns in (("repack", ("repack",)), ("law", ("law", "pvfc_law_raw")), ("finish", ("pvfc_finish_raw",)),
+                     ("structure", ("pvfc_structure_raw",)), ("matrix", ("matrix", "pvfc_matrix_raw")),
                      ("interval", ("gamma_box", "pvfc_interval_raw")), ("minimax", ("minimax", "pvfc_minimax_raw")),
                      ("safe", ("pvfc_safe_raw",)), ("distribute", ("distribute", "pvfc_distribute_raw"))):
         found = [per_call[f"{name}_{fn}"] for fn in fns if f"{name}_{fn}" in per_call]
         if found:
             parts[key] = found[0]
-    missing = [k for k in ("repack", "law", "structure", "interval", "minimax", "safe", "distribute")
-               if k not in parts and (search or k not in ("interval", "distribute"))]
+    every = ("repack", "law", "finish", "structure", "matrix", "interval", "minimax", "safe", "distribute")
+    missing = [k for k in every
+               if k not in parts and (search or k not in ("interval", "distribute", "matrix"))]
     g = parts.get
-    total = (parts["step"] + g("repack", 0.0) + 2.0 * g("law", 0.0) + g("structure", 0.0) + g("interval", 0.0)
-             + max(g("minimax", 0.0) + g("safe", 0.0), g("distribute", 0.0)))
+    law, structure, rare = g("law", 0.0), g("structure", 0.0), g("minimax", 0.0) + g("safe", 0.0)
+    if search:
+        # over the whole null space: the structure and interval kernels, then the minimax gamma and the safe tension,
+        # or the distribution; on the paper's line: the minimax gamma, the matrix kernel for the finish kernel's A,
+        # then the structure kernel for the safe tension
+        between = max(structure + g("interval", 0.0) + max(rare, g("distribute", 0.0)), rare + g("matrix", 0.0)
+                      + structure)
+    else:
+        between = rare + structure  # the structure kernel (A alone) for the finish kernel and the safe one
+    total = parts["step"] + g("repack", 0.0) + law + g("finish", 0.0) + between
     return {"instructions": round(total), "parts_per_call": parts, "missing": missing}
 
 
@@ -419,12 +431,12 @@ def format_table(r: dict) -> str:
         ("callgrind instructions / step", _fmt(r["callgrind_instructions_per_step"], "", 0),
          "deterministic (valgrind), the ordinary path"),
         ("callgrind, every sample clipped", _fmt(r.get("callgrind_instructions_per_step_clipped"), "", 0),
-         "a box 2 % as wide: law, structure, interval, minimax, law" if r.get("null_space_search", True)
-         else "a box 2 % as wide: law, minimax, law (built without the null-space search)"),
+         "a box 2 % as wide: law, structure, interval, minimax, finish" if r.get("null_space_search", True)
+         else "a box 2 % as wide: law, minimax, structure, finish (built without the null-space search)"),
         ("callgrind, clipped, the paper's line", _fmt(r.get("callgrind_instructions_per_step_clipped_line"), "", 0),
-         "the same box, tension_distribution = 0: law, minimax, law"),
+         "the same box, tension_distribution = 0: law, minimax, matrix, finish"),
         ("longest path, per-call sum", _fmt((r.get("longest_path") or {}).get("instructions"), "", 0),
-         "law x2, structure, interval, max(minimax + safe, distribute)"),
+         "law, finish, structure, interval, max(minimax + safe, distribute)"),
     ]
     by_fn = (r.get("callgrind") or {}).get("callgrind_by_function") or {}
     if by_fn:
@@ -516,7 +528,7 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
     # every sample in adaptive mode in a box 2 % as wide: law, structure, interval, minimax, law
     result["callgrind_instructions_per_step_clipped"] = (paths.get("clipped") or {}).get(
         "callgrind_instructions_per_step")
-    # the same box with the paper's distribution: law, minimax, law
+    # the same box with the paper's distribution: law, minimax, matrix, finish
     result["callgrind_instructions_per_step_clipped_line"] = (paths.get("clipped_line") or {}).get(
         "callgrind_instructions_per_step")
     result["callgrind_paths"] = {key: {k: v for k, v in r.items() if k != "callgrind_self"} for key, r in paths.items()}

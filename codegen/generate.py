@@ -215,7 +215,7 @@ class Temp:
 
 
 def _macro(NAME: str, size: str) -> str:
-    return f"{NAME}_{size.upper()}" if size in ("nq", "nt", "nf", "np", "ns", "npre") else size
+    return f"{NAME}_{size.upper()}" if size in ("nq", "nt", "nf", "np", "ns", "npre", "ntail") else size
 
 
 def _member(name: str, port: itf.Port, as_name: str | None = None) -> Member:
@@ -225,14 +225,16 @@ def _member(name: str, port: itf.Port, as_name: str | None = None) -> Member:
     return Member(f"{ctype} {field}{dims}", port.unit, port.description)
 
 
-def c_interface(name: str) -> dict[str, list]:
-    """The C side of modeling.interface: struct members and the kernels' arg/res wiring."""
+def c_interface(name: str, finish_outputs: tuple[str, ...] = (),
+                finish_inputs: tuple[str, ...] = ()) -> dict[str, list]:
+    """The C side of modeling.interface: struct members and the kernels' arg/res wiring (finish_outputs: the finish
+    kernel's outputs, the law's gamma-dependent ones, written where the law writes them)."""
     NAME = name.upper()
     # what the C API passes for a kernel port that is neither a state nor an output member
     direct = {"q": "q", "dq": "dq", "h": "&h_real", "p": "p", "gamma_mm": "&gamma_mm", "need_minimax": "&need",
               "status_in": "&status_law", "need_distribution": "&need_dist", "dist_tol": f"&{name}_dist_tol",
-              "gamma_box": "gamma_box", "box_given": "&box_given", "need_interval": "&need_box",
-              "structure": "structure"}
+              "gamma_box": "gamma_box", "need_interval": "&need_box",
+              "structure": "structure", "tail": "st->tail", "matrix": "structure"}
 
     def ref(prefix: str, member: str, port: itf.Port) -> str:
         return f"&{prefix}{member}" if port.scalar else f"{prefix}{member}"
@@ -256,6 +258,8 @@ def c_interface(name: str) -> dict[str, list]:
             law_res.append(ref("out->", p.name, p))
         else:
             law_res.append(direct[p.name])
+    law_dest = dict(zip(itf.names(itf.law_outputs()), law_res))
+    finish_res = [law_dest[p.name] for p in itf.finish_outputs(finish_outputs)]
     safe_res = ["&status" if p.flags else ref("out->", p.name, p) for p in itf.SAFE_OUTPUTS]
     distribute_res = ["&status" if p.flags else ref("out->", p.name, p) for p in itf.DISTRIBUTE_OUTPUTS]
     # the line's interval goes to gamma_box, or to a scratch pair after the interval kernel (the step's line_box)
@@ -266,6 +270,8 @@ def c_interface(name: str) -> dict[str, list]:
     return dict(state_members=[_member(name, p) for p in itf.STATE],
                 output_members=[_member(name, p) for p in itf.output_ports()],
                 law_args=args(itf.law_inputs()), law_res=law_res, step_temps=temps,
+                finish_args=args(tuple(p for p in itf.finish_inputs() if p.name in finish_inputs)),
+                finish_res=finish_res,
                 minimax_args=args(itf.MINIMAX_INPUTS), minimax_res=minimax_res,
                 structure_args=args(itf.STRUCTURE_INPUTS),
                 interval_args=args(itf.INTERVAL_INPUTS), interval_res=[direct[p.name] for p in itf.INTERVAL_OUTPUTS],
@@ -339,8 +345,10 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
                                                if dcables else ([], [], []))
     # the minimax gamma: the cables' lines, one cable's crossings (run over the cables), the end
     minimax_parts = [k["minimax_rows"], k["minimax_row"], k["minimax_end"]]
-    internal = [k["law"], *minimax_parts, k["structure"], *interval_parts, k["safe"], k["diagnostics"], k["params"],
-                *distribute_parts, init]  # C API's only
+    # the finish kernel reads A from the structure array: the structure kernel's without the search (A alone), else
+    # the matrix kernel's where the structure kernel (A and the basis) has not run
+    internal = [k["law"], k["finish"], *minimax_parts, k["structure"], *([k["matrix"]] if search else []),
+                *interval_parts, k["safe"], k["diagnostics"], k["params"], *distribute_parts, init]  # C API's only
     r = spec.nt - spec.nq
     kernels = internal + [model_fns["structure"], model_fns["fk"]]
     top = f"/* {banner(spec)} */\n#define {name.upper()}_INTERNAL\n#include \"{name}_pvfc_config.h\"\n"
@@ -352,6 +360,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         banner=banner(spec), name=name, NAME=name.upper(), description=spec.description,
         source=spec.source, nq=spec.nq, nt=spec.nt, nf=spec.nf, np=parameter_size(spec), ns=itf.structure_size(spec),
         npre=k["params"].numel_out(itf.index(itf.PARAMS_OUTPUTS, "p_pre")),
+        ntail=k["law"].numel_out(itf.index(itf.law_outputs(), "tail")),
         spec_hash=spec_hash(spec), unbounded=f"{GAMMA_UNBOUNDED:.0e}", status_bits=STATUS_BITS,
         output_max=f"{OUTPUT_MAX:.0e}", tension_max=f"{TENSION_MAX:.0e}",
         flywheel_factor=f"{FLYWHEEL_ENERGY_FACTOR:.0e}",
@@ -379,8 +388,11 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         diagnostics=k["diagnostics"].name(),
         params_kernel=k["params"].name(), distribute=k["distribute"].name() if search else "", gravity=spec.has_gravity,
         inputs=input_variables(spec), outputs=itf.output_variables(spec),
-        n_instructions={key: f.n_instructions() for key, f in k.items()}, **c_interface(name),
-        step_work=any(_work_size(header, f.name()) for f in (k["law"], *minimax_parts, k["structure"], *interval_parts,
+        n_instructions={key: f.n_instructions() for key, f in k.items()},
+        **c_interface(name, tuple(k["finish"].name_out()), tuple(k["finish"].name_in())),
+        finish=k["finish"].name(), matrix=k["matrix"].name() if search else k["structure"].name(),
+        step_work=any(_work_size(header, f.name()) for f in (k["law"], k["finish"], *minimax_parts, k["structure"],
+                                                             *([k["matrix"]] if search else []), *interval_parts,
                                                              k["safe"], k["params"], *distribute_parts)),
     )
     env = template_env()

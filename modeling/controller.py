@@ -38,6 +38,7 @@ from .pvfc_law import pvfc_terms
 from .robot import RobotModel, robot_model
 from .spec import RobotSpec, spec_digest
 from .start import start_configuration
+from .tail import specialise, split_tail
 from .variables import (
     BAD_SAMPLE_MASK,
     CLIP_TOL,
@@ -292,8 +293,9 @@ def _choose_gamma(par: dict[str, ca.SX], tt, box, T0: ca.SX, half: ca.SX,
     (nominal_inside), else gamma_nominal clamped into the box interval intersected with [0, inf), or where that
     is empty the minimax gamma (`minimax`: computed elsewhere), the tension then clipped into the box.
 
-    given (the split law): 1 where the box and the minimax gamma are given, i.e. the law's second run, which the
-    C API makes only where gamma_nominal's line tension was not inside; 0 on the first run, where gamma is
+    given (the split law): 1 where the box and the minimax gamma are given, i.e. the law's second run (the finish
+    kernel's part of it), which the C API makes only where gamma_nominal's line tension was not inside; 0 on the
+    first run, where gamma is
     gamma_nominal, so T_law is that line tension and the inside test reads it instead of a second one. Where the
     first run's tension is not inside, the law runs again: its other values are not used. The gamma and T_law of
     each run are those of the one-piece step."""
@@ -388,6 +390,7 @@ def distribution_basis(A: ca.SX, tt: tn.TensionTerms, plan: DistributionPlan) ->
 
 
 _PARAMETER_TERMS: dict[str, int] = {}
+_TAIL_SIZES: dict[str, int] = {}
 
 
 def parameter_terms_size(spec: RobotSpec) -> int:
@@ -400,6 +403,18 @@ def parameter_terms_size(spec: RobotSpec) -> int:
 
 
 itf.register_size("npre", parameter_terms_size)
+
+
+def tail_size(spec: RobotSpec) -> int:
+    """How many values of the law's first part its gamma-dependent part reads (modeling.tail): the state's tail,
+    known once the kernels are built (kept per spec)."""
+    key = spec_digest(spec)
+    if key not in _TAIL_SIZES:
+        Controller(spec).kernels  # noqa: B018 (records the count)
+    return _TAIL_SIZES[key]
+
+
+itf.register_size("ntail", tail_size)
 
 
 def _distribute(A: ca.SX, N: ca.SX | None, T_law: ca.SX, T_min: ca.SX, T_max: ca.SX, adaptive: ca.SX, tol: ca.SX,
@@ -767,18 +782,51 @@ class Controller:
         spec = self.spec
         name = spec.name
         law_sym = self._symbols(tuple(port for port in itf.law_inputs() if port.name != "p_pre"))
-        law_values = self._sample(law_sym, split=True)
-        # what depends on the parameters alone is the params kernel's, cached in the state (p_pre)
-        out_names = itf.names(itf.law_outputs())
-        terms = hoist([law_values[x] for x in out_names], law_sym["p"])
+        given = self._symbols((itf.GAMMA_MM, itf.GAMMA_BOX))
+        box_given = ca.SX.sym("box_given")
+        out_names = [x for x in itf.names(itf.law_outputs()) if x != "tail"]
+        sample = self._sample({**law_sym, **given, "box_given": box_given}, split=True)
+        sample = {x: sample[x] for x in out_names}
+        # the law's first run (no box given: gamma_nominal) and its run with the box given (the C API's second run
+        # on the rare path), sharing every node that does not depend on the box
+        late = ca.vertcat(given["gamma_mm"], given["gamma_box"], box_given)
+        law_values = specialise(sample, late, ca.DM.zeros(4))
+        second = specialise(sample, box_given, ca.DM.ones(1))
+        # the second run's gamma-dependent part from what it reads of the rest (the tail, which the first run gives
+        # too): the finish kernel, which replaces the second run
+        tail = split_tail(second, ca.vertcat(given["gamma_mm"], given["gamma_box"]), law_sym["p"], self.model.A)
+        law_values["tail"] = tail.values
+        inputs = [port for port in itf.law_inputs() if port.name != "p_pre"] + [itf.GAMMA_MM, itf.GAMMA_BOX]
+        self._second_run = _port_function(f"{name}_pvfc_law_given_raw", tuple(inputs),
+                                          itf.finish_outputs(tail.outputs), {**law_sym, **given}, second,
+                                          defaults=True)
+        finish_names = itf.names(itf.finish_outputs(tail.outputs))
+        # what depends on the parameters alone is the params kernel's, cached in the state (p_pre): one table for
+        # the law and the finish kernel
+        out_names.append("tail")
+        terms = hoist([law_values[x] for x in out_names] + [tail.outputs[x] for x in finish_names], law_sym["p"])
         law_sym["p_pre"] = terms.symbol
         key, count = spec_digest(spec), terms.values.numel()
         if _PARAMETER_TERMS.setdefault(key, count) != count:  # the state table sizes p_pre by the spec alone
             raise RuntimeError(f"{name}: these controller options give the law {count} parameter-only values, "
                                f"another controller of the spec {_PARAMETER_TERMS[key]}; the state's p_pre has one "
                                f"size")
+        if _TAIL_SIZES.setdefault(key, tail.values.numel()) != tail.values.numel():
+            raise RuntimeError(f"{name}: these controller options give the law a tail of {tail.values.numel()} "
+                               f"values, another controller of the spec {_TAIL_SIZES[key]}; the state's tail has one "
+                               f"size")
         law = _port_function(f"{name}_pvfc_law_raw", itf.law_inputs(), itf.law_outputs(), law_sym,
-                             dict(zip(out_names, terms.outputs)), defaults=True)
+                             dict(zip(out_names, terms.outputs[:len(out_names)])), defaults=True)
+        finish_sym = {**law_sym, **given, "tail": tail.symbol, "matrix": tail.matrix}
+        finish_values = dict(zip(finish_names, terms.outputs[len(out_names):]))
+        # the law's inputs the finish kernel reads, and no others: the C step's pointer array is sized by the kernel
+        # with the most
+        read = ca.vertcat(*finish_values.values())
+        finish_in = tuple(port for port in itf.finish_inputs()
+                          if port.name in ("gamma_mm", "gamma_box", "tail", "matrix")
+                          or ca.depends_on(read, finish_sym[port.name]))
+        finish = _port_function(f"{name}_pvfc_finish_raw", finish_in, itf.finish_outputs(finish_names), finish_sym,
+                                finish_values, defaults=True)
 
         sym = self._symbols(itf.MINIMAX_INPUTS + itf.SAFE_INPUTS + itf.DIAGNOSTICS_INPUTS + itf.DISTRIBUTE_INPUTS
                             + itf.INTERVAL_INPUTS)
@@ -851,8 +899,8 @@ class Controller:
         params = _port_function(f"{name}_pvfc_params_raw", itf.PARAMS_INPUTS, itf.PARAMS_OUTPUTS, sym,
                                 {"p_ok": parameter_flags(spec, sym["p"]),
                                  "p_pre": ca.substitute(terms.values, law_sym["p"], sym["p"])})
-        common = {"law": law, "minimax": minimax, "structure": structure, "safe": safe, "diagnostics": diagnostics,
-                  "params": params, **loop}
+        common = {"law": law, "finish": finish, "minimax": minimax, "structure": structure, "safe": safe,
+                  "diagnostics": diagnostics, "params": params, **loop}
         if not search:
             return common
 
@@ -940,8 +988,18 @@ class Controller:
                 {**sym, "acc": acc, "bounds": bounds}, {"T": d_end.T, "tau": saturate(A_s @ d_end.T),
                                       "status": sym["status_in"] + ca.if_else(d_end.failed, bits, 0.0)}, defaults=True)
         made = {**common, "interval": interval, "distribute": distribute, **loop}
-        return {k: made[k] for k in ("law", "minimax", "structure", "interval", "safe", "diagnostics", "params",
-                                     "distribute", *loop)}
+        # A alone, for the finish kernel on the paper's line (the structure kernel's is A and the basis)
+        made["matrix"] = _port_function(f"{name}_pvfc_matrix_raw", itf.STRUCTURE_INPUTS, itf.MATRIX_OUTPUTS,
+                                        {"q": model.q}, {"matrix": structure_vector(A, None)})
+        return {k: made[k] for k in ("law", "finish", "minimax", "structure", "matrix", "interval", "safe",
+                                     "diagnostics", "params", "distribute", *loop)}
+
+    @property
+    def second_run(self) -> ca.Function:
+        """The law with gamma_mm and gamma_box given, the box given: what the finish kernel's outputs are, bit for bit
+        (the law's inputs without p_pre, the parameter-only values computed from p). For the tests."""
+        self.kernels  # noqa: B018 (made with them)
+        return self._second_run
 
     @cached_property
     def loop_runs(self) -> dict[str, dict[str, int]]:

@@ -8,6 +8,7 @@ state. The operations are the same ones in the same order, so the values are the
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -20,7 +21,7 @@ class Hoisted:
     symbol: ca.SX         # what `outputs` read them from (same length as values)
 
 
-def _nodes(outputs: list[ca.SX]) -> tuple[dict[int, ca.SX], dict[int, list[int]], list[int]]:
+def graph_nodes(outputs: list[ca.SX]) -> tuple[dict[int, ca.SX], dict[int, list[int]], list[int]]:
     """Every node under the outputs' entries by its hash, its dependencies' hashes, and the order in which each
     node comes after its dependencies (an explicit stack: sums over many cables nest deeper than Python recurses)."""
     nodes: dict[int, ca.SX] = {}
@@ -45,10 +46,30 @@ def _nodes(outputs: list[ca.SX]) -> tuple[dict[int, ca.SX], dict[int, list[int]]
     return nodes, deps, order
 
 
+def rebuild(nodes: dict[int, ca.SX], deps: dict[int, list[int]], order: list[int], given: dict[int, ca.SX],
+            keep: Callable[[int], bool] = lambda h: False) -> dict[int, ca.SX]:
+    """Every node (graph_nodes) as an expression in which the nodes of `given` are replaced by their values: the
+    same operation on its rebuilt arguments, or the node itself where it is a leaf or `keep` says so."""
+    rebuilt = dict(given)
+    for h in order:
+        if h in rebuilt:
+            continue
+        e = nodes[h]
+        if e.n_dep() == 0 or keep(h):
+            rebuilt[h] = e
+        elif e.n_dep() == 1:
+            rebuilt[h] = ca.SX.unary(e.op(), rebuilt[deps[h][0]])
+        elif e.n_dep() == 2:
+            rebuilt[h] = ca.SX.binary(e.op(), rebuilt[deps[h][0]], rebuilt[deps[h][1]])
+        else:  # SX's operations take one or two arguments; anything else would be rebuilt wrong
+            raise ValueError(f"an operation with {e.n_dep()} arguments (op {e.op()}) cannot be rebuilt")
+    return rebuilt
+
+
 def hoist(outputs: list[ca.SX], p: ca.SX, name: str = "p_pre") -> Hoisted:
     """The outputs with every largest parameter-only subexpression (an operation on entries of p and constants
     only, read by an operation that is not, or an output itself) replaced by an entry of a new symbol `name`."""
-    nodes, deps, order = _nodes(outputs)
+    nodes, deps, order = graph_nodes(outputs)
     p_entries = {p[i].element_hash() for i in range(p.numel())}
     only_p: dict[int, bool] = {}
     for h in order:
@@ -71,19 +92,7 @@ def hoist(outputs: list[ca.SX], p: ca.SX, name: str = "p_pre") -> Hoisted:
     # caching only values of two operations or more, 6,133 caching all)
     frontier = [h for h in order if h in read_by_rest and nodes[h].n_dep() > 0]
     symbol = ca.SX.sym(name, len(frontier))
-    rebuilt: dict[int, ca.SX] = {h: symbol[k] for k, h in enumerate(frontier)}
-    for h in order:
-        if h in rebuilt:
-            continue
-        e = nodes[h]
-        if e.n_dep() == 0:
-            rebuilt[h] = e
-        elif e.n_dep() == 1:
-            rebuilt[h] = ca.SX.unary(e.op(), rebuilt[deps[h][0]])
-        elif e.n_dep() == 2:
-            rebuilt[h] = ca.SX.binary(e.op(), rebuilt[deps[h][0]], rebuilt[deps[h][1]])
-        else:  # SX's operations take one or two arguments; anything else would be rebuilt wrong
-            raise ValueError(f"hoist: an operation with {e.n_dep()} arguments (op {e.op()}) cannot be rebuilt")
+    rebuilt = rebuild(nodes, deps, order, {h: symbol[k] for k, h in enumerate(frontier)})
     new_outputs = []
     for out in outputs:
         entries = [rebuilt[out[i].element_hash()] for i in range(out.numel())]

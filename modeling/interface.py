@@ -21,7 +21,8 @@ class Port:
     name: str
     size: str            # "nq", "nt", "nf", "np", "ns" (structure_size), "nr" (3 nt), "nc" (7 nt),
     #                      "na" ((2 + nq) nt), "nx" ((4 + nq) nt), "nm" (C(nt, nt - nq)), "nd" (C(nt, nt - nq - 1)),
-    #                      "npre" (the law's parameter-only values: controller.parameter_terms_size) or a count
+    #                      "npre" (the law's parameter-only values: controller.parameter_terms_size), "ntail" (what
+    #                      the law's gamma-dependent part reads: controller.tail_size), "nk" (nq nt) or a count
     #                      such as "2"
     unit: str
     description: str
@@ -42,6 +43,8 @@ class Port:
         if self.size == "npre":
             raise RuntimeError(f"port {self.name}: its size is the law's count of parameter-only values, known once "
                                f"pvfc.modeling.controller is imported")
+        if self.size == "nk":
+            return spec.nq * spec.nt
         if self.size == "nr":
             return spec.nt * 3
         if self.size == "nc":
@@ -147,6 +150,8 @@ _STATE = (
          "the field's constants, ...), made with p_ok"),
     # scratch, not state: written and read within one step, never read before it is written there
     Port("structure", "ns", "", STRUCTURE.description),
+    Port("tail", "ntail", "", "internal scratch: the law's values that its gamma-dependent part reads, written by "
+         "the law on every sample and read by the finish kernel on the rare path"),
 )
 # scratch too: the law's next state (it may run twice, and reads the state until the step is done), copied into
 # the members above at the step's end; in the state rather than on the step's stack
@@ -166,13 +171,12 @@ GAMMA_MM = Port("gamma_mm", "1", "1", "the minimax gamma, used where adaptive mo
 GAMMA_BOX = Port("gamma_box", "2", "1", "gamma's box interval [lo, hi] where the law asked for it: the paper's "
                  "line's (need_minimax: the minimax kernel) or over the whole null space (need_interval: the interval "
                  "kernel)")
-BOX_GIVEN = Port("box_given", "1", "", "1: gamma_box holds the minimax or the interval kernel's value")
 NEED_MINIMAX = Port("need_minimax", "1", "", "1: adaptive mode with the paper's line, gamma_nominal's line tension "
                     "outside the box on a valid sample: compute the line's gamma_box and gamma_mm (the minimax kernel) "
-                    "and run the law again")
+                    "and run the finish kernel")
 NEED_INTERVAL = Port("need_interval", "1", "", "1: adaptive mode over the whole null space, gamma_nominal's line "
                      "tension outside the box on a valid sample: compute gamma_box (the interval kernel; the "
-                     "minimax gamma where it asks) and run the law again")
+                     "minimax gamma where it asks) and run the finish kernel")
 NEED_DISTRIBUTION = Port("need_distribution", "1", "", "1: the whole null space is searched (tension_distribution "
                          "= 1) and the line's tension leaves the box on a valid sample (adaptive mode: with gamma in "
                          "the box interval): run the distribute kernel")
@@ -186,12 +190,29 @@ PARAMS_OUTPUTS = (P_OK, P_PRE)
 # Read from the step's tables when called, not at import: a port added to STEP_INPUTS or STEP_OUTPUTS reaches
 # the kernels too.
 def law_inputs() -> tuple[Port, ...]:
-    return STEP_INPUTS + (GAMMA_MM, GAMMA_BOX, BOX_GIVEN, P_OK, P_PRE)
+    return STEP_INPUTS + (P_OK, P_PRE)
 
 
 def law_outputs() -> tuple[Port, ...]:
     return (tuple(p for p in STEP_OUTPUTS if p.name not in DIAGNOSTIC_OUTPUTS)
-            + (NEED_MINIMAX, NEED_INTERVAL, NEED_DISTRIBUTION))
+            + (NEED_MINIMAX, NEED_INTERVAL, NEED_DISTRIBUTION, TAIL))
+
+
+# The finish kernel (modeling.tail): the law's gamma-dependent outputs once gamma_mm and gamma_box are known, from the
+# law's inputs, its tail and A, instead of a second run of the law
+TAIL = Port("tail", "ntail", "", "the law's values that its gamma-dependent part reads (the finish kernel's)")
+MATRIX = Port("matrix", "nk", "", "A at q, column by column (the structure array's first nq nt entries, as the "
+              "structure or the matrix kernel makes them)")
+MATRIX_OUTPUTS = (Port("matrix", "nk", "", "A at q, column by column"),)
+
+
+def finish_inputs() -> tuple[Port, ...]:
+    return law_inputs() + (GAMMA_MM, GAMMA_BOX, Port("tail", "ntail", "", TAIL.description, state="tail"), MATRIX)
+
+
+def finish_outputs(names) -> tuple[Port, ...]:
+    """The law's outputs among `names` (the gamma-dependent ones, modeling.tail.split_tail), in the law's order."""
+    return tuple(p for p in law_outputs() if p.name in names)
 
 
 def diagnostics_outputs() -> tuple[Port, ...]:
@@ -241,7 +262,7 @@ INTERVAL_CABLE_ROWS_OUTPUTS = (
 )
 INTERVAL_END_INPUTS = (Port("acc", "2", "1", "gamma's interval intersected over every support [lo, hi]"),)
 INTERVAL_OUTPUTS = (GAMMA_BOX, Port("need_minimax", "1", "", "1: no gamma >= 0 in gamma_box: compute the minimax "
-                                    "gamma (the minimax kernel) before the law runs again"))
+                                    "gamma (the minimax kernel) before the finish kernel runs"))
 SAFE_INPUTS = (
     STRUCTURE_IN,
     Port("q", "nq", "rad", "measured joint angles"),

@@ -89,6 +89,10 @@ def test_the_longest_path_bounds_every_path_run(bench):
     # the paper's line: the minimax gamma and no interval over the null space
     line = calls["clipped_line"]
     assert line.get("seed_pvfc_minimax_rows_raw", 0) > 0 and line.get("seed_pvfc_interval_rows_raw", 0) == 0
+    # the law once a sample: the rare path's second half is the finish kernel, its A from the matrix kernel
+    for run in calls.values():
+        assert run.get("seed_pvfc_law_raw", 0) == run["seed_pvfc_step"], run
+    assert 0 < line["seed_pvfc_finish_raw"] == line["seed_pvfc_matrix_raw"] == line["seed_pvfc_minimax_rows_raw"]
     # the interval and the distribution run as loops: their rows kernel once per call
     assert calls["distributed"].get("seed_pvfc_distribute_rows_raw", 0) > 0
     # the structure is made once per sample that needs it: never more often than the interval, distribute and
@@ -110,7 +114,7 @@ def test_the_longest_path_reads_a_platforms_loops():
         return {"callgrind_per_call": per_call, "callgrind_calls": {"p_pvfc_step": 10, **calls},
                 "callgrind_self": {"p_pvfc_step": 1000}}
 
-    kernels = {f"p_pvfc_{k}_raw": 100.0 for k in ("law", "structure", "minimax", "safe")}
+    kernels = {f"p_pvfc_{k}_raw": 100.0 for k in ("law", "finish", "structure", "matrix", "minimax", "safe")}
     parts = {"p_pvfc_distribute_rows_raw": 50.0, "p_pvfc_distribute_support_raw": 10.0,
              "p_pvfc_distribute_end_raw": 200.0, "p_pvfc_interval_rows_raw": 40.0,
              "p_pvfc_interval_support_raw": 5.0, "p_pvfc_interval_end_raw": 3.0}
@@ -122,7 +126,9 @@ def test_the_longest_path_reads_a_platforms_loops():
     assert got["missing"] == ["repack"]
     helper = longest_path("p", {"a": run({**kernels, **parts, "p_distribute": 600.0}, counts)})
     assert helper["parts_per_call"]["distribute"] == 600.0
-    assert helper["instructions"] == 100 + 2 * 100 + 100 + 143 + 600
+    # the step, the law and its finish kernel, then the structure, the interval and the distribution (longer than the
+    # paper's line: the minimax gamma, the matrix and the structure kernel, the safe tension)
+    assert helper["instructions"] == 100 + 100 + 100 + 100 + 143 + 600
     # GCC's clone of the helper (the step passes constant work pointers) is the helper
     clone = longest_path("p", {"a": run({**kernels, **parts, "p_distribute.constprop.0": 650.0,
                                          "p_minimax.isra.0": 120.0}, counts)})

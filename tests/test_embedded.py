@@ -143,7 +143,7 @@ def test_cortex_m4_minimal_image_for_another_robot(specs, controllers):
 
 
 # The spatial platform built without the null-space search (tension_distribution = "paper_only"): the image for a
-# part that cannot hold the search (with it: about 68 KB float, 134 KB double); measured 43.9 KB and 90.5 KB.
+# part that cannot hold the search (with it: about 75 KB float, 146 KB double); measured 48.1 KB and 97.0 KB.
 PAPER_ONLY_FLASH = {True: 48 * 1024, False: 96 * 1024}
 
 

@@ -29,17 +29,20 @@ def _as_arrays(out) -> dict[str, np.ndarray]:
 
 def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
     """The C API's order: params (its p_ok cached in the state); law; the structure (A and the basis at q) and the
-    interval, or the minimax, and law again when asked; distribute when asked (the structure made for the interval,
-    or made then); safe on a bad sample (the structure likewise); diagnostics (with a structure of their own)."""
+    interval, or the minimax, and the finish kernel (the law's gamma-dependent part with them, from the law's tail
+    and A: the structure kernel's, or the matrix kernel's where the structure was not made) when asked; distribute
+    when asked (the structure made for the interval, or made then); safe on a bad sample (the structure likewise);
+    diagnostics (with a structure of their own)."""
     called = ["law"]
     structure = None
     params = kernels["params"](p=kw["p"])
     p_ok, p_pre = np.array(params["p_ok"]).ravel(), np.array(params["p_pre"]).ravel()
-    out = _as_arrays(kernels["law"](**kw, gamma_mm=0.0, p_ok=p_ok, p_pre=p_pre))
+    out = _as_arrays(kernels["law"](**kw, p_ok=p_ok, p_pre=p_pre))
     assert not (out["need_interval"][0] > 0.5 and out["need_minimax"][0] > 0.5)
     null_box, need, gamma_box, gamma_mm = out["need_interval"][0], out["need_minimax"][0], np.zeros(2), 0.0
     # the paper's line: the minimax kernel gives its interval; the whole null space: the interval kernel
     box_given = max(null_box, need)
+    tail = out.pop("tail")
     if null_box > 0.5:
         called += ["structure", "interval"]
         structure = kernels["structure"](q=kw["q"])["structure"]
@@ -52,11 +55,19 @@ def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
         if null_box < 0.5:
             gamma_box = np.array(mm["gamma_box"]).ravel()
     if box_given > 0.5:
-        called.append("law")
-        out = _as_arrays(kernels["law"](**kw, gamma_mm=gamma_mm, gamma_box=gamma_box, box_given=box_given, p_ok=p_ok,
-                                        p_pre=p_pre))
-        # the interval, once given, is not asked for again
-        assert out["need_interval"][0] == 0.0 and out["need_minimax"][0] == 0.0
+        if structure is None:  # A for the finish kernel: the structure kernel's without the search, else A alone
+            matrix = "matrix" if "matrix" in kernels else "structure"
+            called.append(matrix)
+            A = np.array(kernels[matrix](q=kw["q"])[matrix]).ravel()
+            if matrix == "structure":  # A alone: the safe kernel's too
+                structure = A
+        else:
+            A = np.array(structure).ravel()
+        called.append("finish")
+        finish = kernels["finish"]
+        given = {**kw, "gamma_mm": gamma_mm, "gamma_box": gamma_box, "p_ok": p_ok, "p_pre": p_pre, "tail": tail,
+                 "matrix": A[:finish.numel_in("matrix")]}
+        out.update(_as_arrays(finish(**{x: given[x] for x in finish.name_in()})))
     if out["need_distribution"][0] > 0.5:
         if structure is None:
             called.append("structure")
@@ -122,17 +133,17 @@ def test_kernels_compose_to_the_one_piece_step(robot, specs, controllers):
     if not spec.controller.null_space_search:
         # built without the search: no interval or distribute kernel to call, the paper's line's paths only
         assert "interval" not in ctl.kernels and "distribute" not in ctl.kernels
-        assert {("law",), ("law", "structure", "safe"), ("law", "minimax", "law")} <= paths, paths
-        assert all(set(c) <= {"law", "minimax", "structure", "safe"} for c in paths), paths
+        assert {("law",), ("law", "structure", "safe"), ("law", "minimax", "structure", "finish")} <= paths, paths
+        assert all(set(c) <= {"law", "minimax", "structure", "finish", "safe"} for c in paths), paths
         assert any(s & STATUS_TENSION_CLIPPED for s in statuses)
         return
     # every path through the kernels was taken, and the minimax one clipped
     # (a gamma clamped into the null space's interval but outside the line's always leaves the box: distribute)
     # (the structure, A and the basis at q, is made once: for the interval kernel, or for distribute or safe without
     # it)
-    assert {("law",), ("law", "structure", "safe"), ("law", "minimax", "law"), ("law", "structure", "distribute"),
-            ("law", "structure", "interval", "law", "distribute"),
-            ("law", "structure", "interval", "minimax", "law")} <= paths, paths
+    assert {("law",), ("law", "structure", "safe"), ("law", "minimax", "matrix", "finish"),
+            ("law", "structure", "distribute"), ("law", "structure", "interval", "finish", "distribute"),
+            ("law", "structure", "interval", "minimax", "finish")} <= paths, paths
     assert any(s & STATUS_TENSION_CLIPPED for s in statuses)
 
 
@@ -434,3 +445,35 @@ def test_the_law_computes_nothing_from_the_parameters_alone(robot, specs, contro
             computed += only
             from_p[outs[0]] = only
     assert computed == 0, f"{computed} operations of the law read the parameters alone"
+
+
+@pytest.mark.parametrize("robot", BUILDS)
+def test_the_finish_kernel_is_the_law_with_the_box_given(robot, specs, controllers):
+    """The finish kernel, from the law's tail and A as the structure (or matrix) kernel makes it, gives the bits of
+    the law run with gamma_mm and gamma_box given (what the C API ran as the law's second run), on every sample,
+    rare or not, and with any given gamma."""
+    spec, ctl = specs[robot], controllers[robot]
+    k, second = ctl.kernels, ctl.second_run
+    fns = ctl.model.functions()
+    matrix = "matrix" if "matrix" in k else "structure"
+    rng = np.random.default_rng(11)
+    compared = 0
+    for q, dq, qf, p in random_states(spec, rng, 300):
+        kw = dict(q=q, dq=dq, qf=qf, Ef=float(rng.choice([-1.0, rng.uniform(0.0, 2.0)])),
+                  l_prev=np.array(fns["lengths"](q - 1e-3 * dq)).ravel(), U_prev=float(fns["potential"](q - 1e-3 * dq)),
+                  T_hold=rng.uniform(0.0, 5.0, spec.nt), h=float(rng.choice([1e-3, 1e-3, 1e-3, -1.0])), p=p)
+        params = k["params"](p=p)
+        p_ok, p_pre = np.array(params["p_ok"]).ravel(), np.array(params["p_pre"]).ravel()
+        gamma_mm, lo = float(rng.uniform(0.0, 4.0)), float(rng.uniform(-2.0, 2.0))
+        gamma_box = np.array([lo, lo + rng.choice([-0.5, 1.0, 3.0])])  # empty or not
+        tail = np.array(k["law"](**kw, p_ok=p_ok, p_pre=p_pre)["tail"]).ravel()
+        A = np.array(k[matrix](q=q)[matrix]).ravel()[:k["finish"].numel_in("matrix")]
+        given = {**kw, "p_ok": p_ok, "p_pre": p_pre, "gamma_mm": gamma_mm, "gamma_box": gamma_box, "tail": tail,
+                 "matrix": A}
+        got = _as_arrays(k["finish"](**{x: given[x] for x in k["finish"].name_in()}))
+        ref = _as_arrays(second(**kw, p_ok=p_ok, gamma_mm=gamma_mm, gamma_box=gamma_box))
+        assert set(got) == set(ref) and {"T", "gamma", "status", "qf_next"} <= set(got)
+        for key in ref:
+            assert np.array_equal(got[key], ref[key], equal_nan=True), (key, got[key], ref[key])
+        compared += 1
+    assert compared == 300

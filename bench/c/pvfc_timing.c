@@ -4,10 +4,10 @@
  * runs the same loop without any clock reads, for instruction counting under callgrind. With "clipped"
  * the box is narrowed in adaptive mode to a fraction of its width (WIDTH, default 0.02), so that nearly every
  * sample leaves the box at gamma_nominal and takes the step's rare kernels: the law, the structure and the
- * interval kernel, the minimax gamma where no gamma >= 0 is left (a box that narrow), the law again, and the
+ * interval kernel, the minimax gamma where no gamma >= 0 is left (a box that narrow), the finish kernel, and the
  * distribution where the tension still leaves the box (a wider one). "clipped WIDTH line" does the same with the
  * paper's distribution (tension_distribution = 0: one point of the null space, no interval over it), the rare
- * path as it was before the whole null space: the law, the minimax gamma, the law again (a build without the
+ * path as it was before the whole null space: the law, the minimax gamma, the finish kernel (a build without the
  * search, PVFC_NULL_SPACE_SEARCH 0, takes that path with or without "line"). With "bad" every step is
  * given h = -1: the law refuses the sample (an invalid step) and the safe kernel gives the tension, at the
  * recorded, finite q.

@@ -183,6 +183,8 @@ extern "C" {
 #define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f17 CASADI_PREFIX(f17)
+#define casadi_f18 CASADI_PREFIX(f18)
+#define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -199,6 +201,7 @@ extern "C" {
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
+#define casadi_s13 CASADI_PREFIX(s13)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -268,19 +271,20 @@ static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {8, 1, 1};
 static const casadi_int casadi_s4[3] = {30, 1, 1};
 static const casadi_int casadi_s5[3] = {2, 1, 1};
-static const casadi_int casadi_s6[3] = {50, 1, 1};
-static const casadi_int casadi_s7[3] = {56, 1, 1};
-static const casadi_int casadi_s8[3] = {7, 1, 1};
-static const casadi_int casadi_s9[3] = {24, 1, 1};
-static const casadi_int casadi_s10[3] = {40, 1, 1};
-static const casadi_int casadi_s11[3] = {4, 1, 1};
-static const casadi_int casadi_s12[28] = 
+static const casadi_int casadi_s6[3] = {52, 1, 1};
+static const casadi_int casadi_s7[3] = {50, 1, 1};
+static const casadi_int casadi_s8[3] = {24, 1, 1};
+static const casadi_int casadi_s9[3] = {56, 1, 1};
+static const casadi_int casadi_s10[3] = {7, 1, 1};
+static const casadi_int casadi_s11[3] = {40, 1, 1};
+static const casadi_int casadi_s12[3] = {4, 1, 1};
+static const casadi_int casadi_s13[28] = 
   {3, 8, 0, 1, 2, 4, 6, 8,
   11, 14, 17, 0, 0, 0, 1, 0,
   1, 0, 1, 0, 1, 2, 0, 1,
   2, 0, 1, 2};
 
-/* arm3c8_pvfc_law_raw:(q[3],dq[3],qf[5],Ef,l_prev[8],U_prev,T_hold[8],h_prev,ready,h,p[30],dist_tol,gamma_mm,gamma_box[2],box_given,p_ok[2],p_pre[50])->(T[8],tau[3],gamma,E_aug,E_field,E_flywheel,E_removed,E_added,status,T_a[8],T_b[8],qf_next[5],Ef_next,l_next[8],U_next,h_next,need_minimax,need_interval,need_distribution) */
+/* arm3c8_pvfc_law_raw:(q[3],dq[3],qf[5],Ef,l_prev[8],U_prev,T_hold[8],h_prev,ready,h,p[30],dist_tol,p_ok[2],p_pre[52])->(T[8],tau[3],gamma,E_aug,E_field,E_flywheel,E_removed,E_added,status,T_a[8],T_b[8],qf_next[5],Ef_next,l_next[8],U_next,h_next,need_minimax,need_interval,need_distribution,tail[50]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -294,9 +298,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
   casadi_real a108, a109, a110, a111, a112, a113, a114, a115, a116, a117, a118, a119;
   casadi_real a120, a121, a122, a123, a124, a125, a126, a127, a128, a129, a130, a131;
-  casadi_real a132, a133, a134, a135, a136, a137, a138;
-  a000=arg[16][13];
-  a001=arg[16][21];
+  casadi_real a132, a133, a134, a135;
+  a000=arg[13][22];
+  a001=arg[13][20];
   a002=ARM3C8_REAL(6.9999999999999996e-01);
   a003=arg[0][0];
   a004=ARM3C8_SIN(a003);
@@ -363,7 +367,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a043=arg[10][27];
   a043=(a037-a043);
   a044=(ARM3C8_REAL(2.)*a043);
-  a045=arg[16][12];
+  a045=arg[13][12];
   a046=(a044/a045);
   a043=casadi_sq(a043);
   a043=(a043/a045);
@@ -871,15 +875,15 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a099=ARM3C8_REAL(0.);
   a046=casadi_fmax(a037,a099);
   a046=(ARM3C8_REAL(2.)*a046);
-  a094=arg[16][11];
+  a094=arg[13][11];
   a046=(a046/a094);
   a046=ARM3C8_MATH(sqrt)(a046);
   a108=(a100*a046);
-  a058=arg[16][3];
+  a058=arg[13][3];
   a016=arg[3][0];
   a025=(a099<=a016);
   a058=(a058*a025);
-  a025=arg[16][2];
+  a025=arg[13][2];
   a025=(a016<=a025);
   a058=(a058*a025);
   a025=arg[6][0];
@@ -1024,11 +1028,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a067=ARM3C8_REAL(9.9999999999999998e+37);
   a014=(a014<=a067);
   a058=(a058*a014);
-  a014=arg[16][1];
+  a014=arg[13][1];
   a050=(a058||a014);
-  a055=arg[16][0];
+  a055=arg[13][0];
   a050=(a050||a055);
-  a055=arg[16][10];
+  a055=arg[13][10];
   a071=arg[2][0];
   a107=casadi_sq(a071);
   a106=arg[2][1];
@@ -1045,16 +1049,16 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a107=(a107+a093);
   a055=(a055*a107);
   a093=(a069<a055);
-  a082=arg[16][6];
+  a082=arg[13][6];
   a016=(a016+a025);
   a016=(a058?a016:0);
   a025=(!a058);
-  a090=arg[16][5];
+  a090=arg[13][5];
   a090=(a090*a107);
   a025=(a025?a090:0);
   a016=(a016+a025);
   a025=casadi_fmax(a016,a099);
-  a090=arg[16][8];
+  a090=arg[13][8];
   a019=(a066*a006);
   a066=(a066*a019);
   a019=(a068*a006);
@@ -1126,13 +1130,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a090=(a090?a085:0);
   a085=(a025+a090);
   a082=(a082?a085:0);
-  a085=arg[16][7];
+  a085=arg[13][7];
   a085=(a085?a025:0);
   a082=(a082+a085);
   a013=casadi_fmax(a013,a099);
   a013=casadi_fmin(a082,a013);
   a013=(a014?a013:0);
-  a085=arg[16][9];
+  a085=arg[13][9];
   a085=(a085?a082:0);
   a013=(a013+a085);
   a055=casadi_fmax(a055,a069);
@@ -1142,7 +1146,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a085=(a093?a085:0);
   a025=(!a093);
   a052=(ARM3C8_REAL(2.)*a013);
-  a068=arg[16][4];
+  a068=arg[13][4];
   a052=(a052/a068);
   a052=ARM3C8_MATH(sqrt)(a052);
   a025=(a025?a052:0);
@@ -1243,7 +1247,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a055=(a055+a046);
   a046=(a081*a055);
   a025=(a025-a046);
-  a046=arg[16][22];
+  a046=arg[13][21];
   a025=(a025/a046);
   a094=(a007*a001);
   a004=(ARM3C8_REAL(2.)*a004);
@@ -1253,7 +1257,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a004=(a004-a043);
   a043=(ARM3C8_REAL(2.)*a045);
   a004=(a004/a043);
-  a043=arg[16][20];
+  a043=arg[13][19];
   a023=(a004*a043);
   a094=(a094+a023);
   a044=(ARM3C8_REAL(2.)*a044);
@@ -1263,7 +1267,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a023=(a023-a008);
   a008=(ARM3C8_REAL(2.)*a105);
   a023=(a023/a008);
-  a074=arg[16][19];
+  a074=arg[13][18];
   a079=(a023*a074);
   a094=(a094+a079);
   a047=(ARM3C8_REAL(2.)*a047);
@@ -1273,7 +1277,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a009=(a009-a005);
   a005=(ARM3C8_REAL(2.)*a073);
   a009=(a009/a005);
-  a079=arg[16][18];
+  a079=arg[13][17];
   a077=(a009*a079);
   a094=(a094+a077);
   a095=(ARM3C8_REAL(2.)*a095);
@@ -1283,7 +1287,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a033=(a033-a039);
   a039=(ARM3C8_REAL(2.)*a030);
   a033=(a033/a039);
-  a077=arg[16][17];
+  a077=arg[13][16];
   a075=(a033*a077);
   a094=(a094+a075);
   a036=(ARM3C8_REAL(2.)*a036);
@@ -1293,7 +1297,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a075=(a075-a002);
   a002=(ARM3C8_REAL(2.)*a029);
   a075=(a075/a002);
-  a102=arg[16][16];
+  a102=arg[13][15];
   a080=(a075*a102);
   a094=(a094+a080);
   a078=(ARM3C8_REAL(2.)*a078);
@@ -1303,7 +1307,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a080=(a080-a031);
   a031=(ARM3C8_REAL(2.)*a020);
   a080=(a080/a031);
-  a084=arg[16][15];
+  a084=arg[13][14];
   a086=(a080*a084);
   a094=(a094+a086);
   a070=(ARM3C8_REAL(2.)*a070);
@@ -1313,7 +1317,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a064=(a064-a061);
   a061=(ARM3C8_REAL(2.)*a048);
   a064=(a064/a061);
-  a086=arg[16][14];
+  a086=arg[13][13];
   a042=(a064*a086);
   a094=(a094+a042);
   a025=(a025+a094);
@@ -1462,45 +1466,27 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a089=(a089-a002);
   a002=(a007*a089);
   a001=(a001-a002);
-  a002=arg[14][0];
-  a002=(a022<a002);
-  a025=(a000&&a002);
-  a059=arg[13][0];
-  a059=casadi_fmax(a059,a099);
-  a062=arg[13][1];
-  a031=(a059<=a062);
-  a087=arg[10][0];
-  a059=casadi_fmax(a087,a059);
-  a059=casadi_fmin(a059,a062);
-  a059=(a031?a059:0);
-  a062=(!a031);
-  a098=arg[12][0];
-  a062=(a062?a098:0);
-  a059=(a059+a062);
-  a059=(a025?a059:0);
-  a025=(!a025);
-  a025=(a025?a087:0);
-  a059=(a059+a025);
+  a002=arg[10][0];
   a025=(a066*a006);
-  a062=(a057*a017);
+  a059=(a057*a017);
+  a025=(a025+a059);
+  a059=(a018*a026);
+  a025=(a025+a059);
+  a059=(a100*a085);
+  a062=(a059*a085);
   a025=(a025+a062);
-  a062=(a018*a026);
-  a025=(a025+a062);
-  a062=(a100*a085);
-  a098=(a062*a085);
+  a062=(a100*a068);
+  a031=(a062*a068);
+  a025=(a025+a031);
+  a031=(a100*a012);
+  a087=(a031*a012);
+  a025=(a025+a087);
+  a087=(a100*a088);
+  a098=(a087*a088);
   a025=(a025+a098);
-  a098=(a100*a068);
-  a015=(a098*a068);
+  a098=(a100*a093);
+  a015=(a098*a093);
   a025=(a025+a015);
-  a015=(a100*a012);
-  a054=(a015*a012);
-  a025=(a025+a054);
-  a054=(a100*a088);
-  a056=(a054*a088);
-  a025=(a025+a056);
-  a056=(a100*a093);
-  a024=(a056*a093);
-  a025=(a025+a024);
   a081=(a081*a025);
   a066=(a066*a103);
   a081=(a081-a066);
@@ -1526,123 +1512,123 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a096=(a096*a104);
   a066=(a066-a096);
   a096=(a007*a066);
-  a060=(a059*a096);
+  a060=(a002*a096);
   a060=(a001-a060);
   a008=arg[10][4];
   a097=casadi_fmax(a060,a008);
   a081=arg[10][12];
   a097=casadi_fmin(a097,a081);
   a097=(a000?a097:0);
-  a018=arg[16][23];
-  a024=(a018?a060:0);
-  a097=(a097+a024);
+  a018=arg[13][23];
+  a015=(a018?a060:0);
+  a097=(a097+a015);
   res[0][0]=a097;
-  a024=(a004*a089);
-  a043=(a043-a024);
-  a024=(a004*a066);
-  a083=(a059*a024);
-  a083=(a043-a083);
-  a110=arg[10][5];
-  a111=casadi_fmax(a083,a110);
-  a112=arg[10][13];
-  a111=casadi_fmin(a111,a112);
-  a111=(a000?a111:0);
-  a113=(a018?a083:0);
-  a111=(a111+a113);
-  res[0][1]=a111;
-  a113=(a023*a089);
-  a114=(a044*a005);
-  a113=(a113+a114);
-  a074=(a074-a113);
-  a113=(a023*a066);
-  a114=(a044*a057);
-  a113=(a113+a114);
-  a114=(a059*a113);
-  a114=(a074-a114);
-  a115=arg[10][6];
-  a116=casadi_fmax(a114,a115);
-  a117=arg[10][14];
-  a116=casadi_fmin(a116,a117);
-  a116=(a000?a116:0);
-  a118=(a018?a114:0);
-  a116=(a116+a118);
-  res[0][2]=a116;
-  a118=(a009*a089);
-  a119=(a047*a005);
-  a118=(a118+a119);
-  a079=(a079-a118);
-  a118=(a009*a066);
-  a119=(a047*a057);
-  a118=(a118+a119);
-  a119=(a059*a118);
-  a119=(a079-a119);
-  a120=arg[10][7];
-  a121=casadi_fmax(a119,a120);
-  a122=arg[10][15];
-  a121=casadi_fmin(a121,a122);
-  a121=(a000?a121:0);
-  a123=(a018?a119:0);
-  a121=(a121+a123);
-  res[0][3]=a121;
-  a123=(a033*a089);
-  a124=(a095*a005);
-  a123=(a123+a124);
-  a077=(a077-a123);
-  a123=(a033*a066);
-  a124=(a095*a057);
-  a123=(a123+a124);
-  a124=(a059*a123);
-  a124=(a077-a124);
-  a125=arg[10][8];
-  a126=casadi_fmax(a124,a125);
-  a127=arg[10][16];
-  a126=casadi_fmin(a126,a127);
-  a126=(a000?a126:0);
-  a128=(a018?a124:0);
-  a126=(a126+a128);
-  res[0][4]=a126;
-  a128=(a075*a089);
-  a129=(a039*a005);
-  a128=(a128+a129);
-  a129=(a036*a049);
-  a128=(a128+a129);
-  a102=(a102-a128);
-  a128=(a075*a066);
-  a129=(a039*a057);
-  a128=(a128+a129);
-  a129=(a036*a104);
-  a128=(a128+a129);
-  a129=(a059*a128);
-  a129=(a102-a129);
-  a130=arg[10][9];
-  a131=casadi_fmax(a129,a130);
-  a132=arg[10][17];
-  a131=casadi_fmin(a131,a132);
-  a131=(a000?a131:0);
-  a133=(a018?a129:0);
-  a131=(a131+a133);
-  res[0][5]=a131;
-  a133=(a080*a089);
-  a134=(a053*a005);
-  a133=(a133+a134);
-  a134=(a078*a049);
-  a133=(a133+a134);
-  a084=(a084-a133);
-  a133=(a080*a066);
-  a134=(a053*a057);
-  a133=(a133+a134);
-  a134=(a078*a104);
-  a133=(a133+a134);
-  a134=(a059*a133);
-  a134=(a084-a134);
-  a135=arg[10][10];
-  a136=casadi_fmax(a134,a135);
-  a137=arg[10][18];
-  a136=casadi_fmin(a136,a137);
-  a136=(a000?a136:0);
-  a138=(a018?a134:0);
-  a136=(a136+a138);
-  res[0][6]=a136;
+  a015=(a004*a089);
+  a043=(a043-a015);
+  a015=(a004*a066);
+  a054=(a002*a015);
+  a054=(a043-a054);
+  a056=arg[10][5];
+  a024=casadi_fmax(a054,a056);
+  a083=arg[10][13];
+  a024=casadi_fmin(a024,a083);
+  a024=(a000?a024:0);
+  a110=(a018?a054:0);
+  a024=(a024+a110);
+  res[0][1]=a024;
+  a110=(a023*a089);
+  a111=(a044*a005);
+  a110=(a110+a111);
+  a074=(a074-a110);
+  a110=(a023*a066);
+  a111=(a044*a057);
+  a110=(a110+a111);
+  a111=(a002*a110);
+  a111=(a074-a111);
+  a112=arg[10][6];
+  a113=casadi_fmax(a111,a112);
+  a114=arg[10][14];
+  a113=casadi_fmin(a113,a114);
+  a113=(a000?a113:0);
+  a115=(a018?a111:0);
+  a113=(a113+a115);
+  res[0][2]=a113;
+  a115=(a009*a089);
+  a116=(a047*a005);
+  a115=(a115+a116);
+  a079=(a079-a115);
+  a115=(a009*a066);
+  a116=(a047*a057);
+  a115=(a115+a116);
+  a116=(a002*a115);
+  a116=(a079-a116);
+  a117=arg[10][7];
+  a118=casadi_fmax(a116,a117);
+  a119=arg[10][15];
+  a118=casadi_fmin(a118,a119);
+  a118=(a000?a118:0);
+  a120=(a018?a116:0);
+  a118=(a118+a120);
+  res[0][3]=a118;
+  a120=(a033*a089);
+  a121=(a095*a005);
+  a120=(a120+a121);
+  a077=(a077-a120);
+  a120=(a033*a066);
+  a121=(a095*a057);
+  a120=(a120+a121);
+  a121=(a002*a120);
+  a121=(a077-a121);
+  a122=arg[10][8];
+  a123=casadi_fmax(a121,a122);
+  a124=arg[10][16];
+  a123=casadi_fmin(a123,a124);
+  a123=(a000?a123:0);
+  a125=(a018?a121:0);
+  a123=(a123+a125);
+  res[0][4]=a123;
+  a125=(a075*a089);
+  a126=(a039*a005);
+  a125=(a125+a126);
+  a126=(a036*a049);
+  a125=(a125+a126);
+  a102=(a102-a125);
+  a125=(a075*a066);
+  a126=(a039*a057);
+  a125=(a125+a126);
+  a126=(a036*a104);
+  a125=(a125+a126);
+  a126=(a002*a125);
+  a126=(a102-a126);
+  a127=arg[10][9];
+  a128=casadi_fmax(a126,a127);
+  a129=arg[10][17];
+  a128=casadi_fmin(a128,a129);
+  a128=(a000?a128:0);
+  a130=(a018?a126:0);
+  a128=(a128+a130);
+  res[0][5]=a128;
+  a130=(a080*a089);
+  a131=(a053*a005);
+  a130=(a130+a131);
+  a131=(a078*a049);
+  a130=(a130+a131);
+  a084=(a084-a130);
+  a130=(a080*a066);
+  a131=(a053*a057);
+  a130=(a130+a131);
+  a131=(a078*a104);
+  a130=(a130+a131);
+  a131=(a002*a130);
+  a131=(a084-a131);
+  a132=arg[10][10];
+  a133=casadi_fmax(a131,a132);
+  a134=arg[10][18];
+  a133=casadi_fmin(a133,a134);
+  a133=(a000?a133:0);
+  a135=(a018?a131:0);
+  a133=(a133+a135);
+  res[0][6]=a133;
   a089=(a064*a089);
   a005=(a063*a005);
   a089=(a089+a005);
@@ -1654,7 +1640,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a066=(a066+a057);
   a104=(a070*a104);
   a066=(a066+a104);
-  a104=(a059*a066);
+  a104=(a002*a066);
   a104=(a086-a104);
   a057=arg[10][11];
   a089=casadi_fmax(a104,a057);
@@ -1665,37 +1651,37 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a089=(a089+a018);
   res[0][7]=a089;
   a007=(a007*a097);
-  a004=(a004*a111);
+  a004=(a004*a024);
   a007=(a007+a004);
-  a023=(a023*a116);
+  a023=(a023*a113);
   a007=(a007+a023);
-  a009=(a009*a121);
+  a009=(a009*a118);
   a007=(a007+a009);
-  a033=(a033*a126);
+  a033=(a033*a123);
   a007=(a007+a033);
-  a075=(a075*a131);
+  a075=(a075*a128);
   a007=(a007+a075);
-  a080=(a080*a136);
+  a080=(a080*a133);
   a007=(a007+a080);
   a064=(a064*a089);
   a007=(a007+a064);
   a064=(-a007);
   res[1][0]=a064;
-  a044=(a044*a116);
-  a047=(a047*a121);
+  a044=(a044*a113);
+  a047=(a047*a118);
   a044=(a044+a047);
-  a095=(a095*a126);
+  a095=(a095*a123);
   a044=(a044+a095);
-  a039=(a039*a131);
+  a039=(a039*a128);
   a044=(a044+a039);
-  a053=(a053*a136);
+  a053=(a053*a133);
   a044=(a044+a053);
   a063=(a063*a089);
   a044=(a044+a063);
   a063=(-a044);
   res[1][1]=a063;
-  a036=(a036*a131);
-  a078=(a078*a136);
+  a036=(a036*a128);
+  a078=(a078*a133);
   a036=(a036+a078);
   a070=(a070*a089);
   a036=(a036+a070);
@@ -1720,12 +1706,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a017=casadi_fabs(a092);
   a026=(a026+a017);
   a026=(a026<=a067);
-  a017=arg[15][1];
+  a017=arg[12][1];
   a017=(a022<a017);
   a006=(!a017);
-  a070=arg[16][30];
+  a070=arg[13][30];
   a070=(a070*a107);
-  a078=arg[16][29];
+  a078=arg[13][29];
   a070=(a070<=a078);
   a070=(a006||a070);
   a026=(a026&&a070);
@@ -1735,7 +1721,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a019=(a070<=a019);
   a078=(a078*a019);
   a003=(a003*a078);
-  a019=arg[15][0];
+  a019=arg[12][0];
   a019=(a022<a019);
   a003=(a003*a019);
   a019=arg[8][0];
@@ -1790,34 +1776,34 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a094=(a038&&a037);
   a061=(a003*a094);
   a035=casadi_fabs(a060);
-  a034=casadi_fabs(a083);
+  a034=casadi_fabs(a054);
   a035=(a035+a034);
-  a034=casadi_fabs(a114);
+  a034=casadi_fabs(a111);
   a035=(a035+a034);
-  a034=casadi_fabs(a119);
+  a034=casadi_fabs(a116);
   a035=(a035+a034);
-  a034=casadi_fabs(a124);
+  a034=casadi_fabs(a121);
   a035=(a035+a034);
-  a034=casadi_fabs(a129);
+  a034=casadi_fabs(a126);
   a035=(a035+a034);
-  a034=casadi_fabs(a134);
+  a034=casadi_fabs(a131);
   a035=(a035+a034);
   a034=casadi_fabs(a104);
   a035=(a035+a034);
   a035=(a035<=a067);
   a097=casadi_fabs(a097);
-  a111=casadi_fabs(a111);
-  a097=casadi_fmax(a097,a111);
-  a116=casadi_fabs(a116);
-  a097=casadi_fmax(a097,a116);
-  a121=casadi_fabs(a121);
-  a097=casadi_fmax(a097,a121);
-  a126=casadi_fabs(a126);
-  a097=casadi_fmax(a097,a126);
-  a131=casadi_fabs(a131);
-  a097=casadi_fmax(a097,a131);
-  a136=casadi_fabs(a136);
-  a097=casadi_fmax(a097,a136);
+  a024=casadi_fabs(a024);
+  a097=casadi_fmax(a097,a024);
+  a113=casadi_fabs(a113);
+  a097=casadi_fmax(a097,a113);
+  a118=casadi_fabs(a118);
+  a097=casadi_fmax(a097,a118);
+  a123=casadi_fabs(a123);
+  a097=casadi_fmax(a097,a123);
+  a128=casadi_fabs(a128);
+  a097=casadi_fmax(a097,a128);
+  a133=casadi_fabs(a133);
+  a097=casadi_fmax(a097,a133);
   a089=casadi_fabs(a089);
   a097=casadi_fmax(a097,a089);
   a097=(a097<=a028);
@@ -1839,7 +1825,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a036=casadi_fabs(a093);
   a007=(a007+a036);
   a007=(a007<=a067);
-  a036=arg[16][28];
+  a036=arg[13][28];
   a044=casadi_sq(a085);
   a097=casadi_sq(a068);
   a044=(a044+a097);
@@ -1850,7 +1836,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a097=casadi_sq(a093);
   a044=(a044+a097);
   a036=(a036*a044);
-  a097=arg[16][27];
+  a097=arg[13][27];
   a036=(a036<=a097);
   a036=(a006||a036);
   a007=(a007&&a036);
@@ -1860,439 +1846,436 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a011=(a011-a055);
   a011=(a011/a046);
   a108=(a108*a025);
-  a025=(a062*a103);
+  a025=(a059*a103);
   a025=(a108-a025);
-  a025=(a059*a025);
-  a025=(a011+a025);
-  a025=(a070*a025);
-  a025=(a025/a100);
-  a025=(a085+a025);
-  a046=casadi_fabs(a025);
-  a055=(a098*a103);
-  a055=(a108-a055);
-  a055=(a059*a055);
-  a055=(a011+a055);
-  a055=(a070*a055);
-  a055=(a055/a100);
-  a055=(a068+a055);
-  a007=casadi_fabs(a055);
-  a046=(a046+a007);
-  a007=(a015*a103);
-  a007=(a108-a007);
-  a007=(a059*a007);
-  a007=(a011+a007);
-  a007=(a070*a007);
-  a007=(a007/a100);
-  a007=(a012+a007);
-  a036=casadi_fabs(a007);
-  a046=(a046+a036);
-  a036=(a054*a103);
+  a046=(a002*a025);
+  a046=(a011+a046);
+  a046=(a070*a046);
+  a046=(a046/a100);
+  a046=(a085+a046);
+  a055=casadi_fabs(a046);
+  a036=(a062*a103);
   a036=(a108-a036);
-  a036=(a059*a036);
-  a036=(a011+a036);
-  a036=(a070*a036);
-  a036=(a036/a100);
-  a036=(a088+a036);
-  a097=casadi_fabs(a036);
-  a046=(a046+a097);
-  a103=(a056*a103);
+  a097=(a002*a036);
+  a097=(a011+a097);
+  a097=(a070*a097);
+  a097=(a097/a100);
+  a097=(a068+a097);
+  a028=casadi_fabs(a097);
+  a055=(a055+a028);
+  a028=(a031*a103);
+  a028=(a108-a028);
+  a089=(a002*a028);
+  a089=(a011+a089);
+  a089=(a070*a089);
+  a089=(a089/a100);
+  a089=(a012+a089);
+  a133=casadi_fabs(a089);
+  a055=(a055+a133);
+  a133=(a087*a103);
+  a133=(a108-a133);
+  a128=(a002*a133);
+  a128=(a011+a128);
+  a128=(a070*a128);
+  a128=(a128/a100);
+  a128=(a088+a128);
+  a123=casadi_fabs(a128);
+  a055=(a055+a123);
+  a103=(a098*a103);
   a108=(a108-a103);
-  a108=(a059*a108);
-  a011=(a011+a108);
-  a011=(a070*a011);
-  a011=(a011/a100);
-  a011=(a093+a011);
-  a100=casadi_fabs(a011);
-  a046=(a046+a100);
-  a046=(a046<=a067);
-  a100=arg[16][26];
-  a108=casadi_sq(a025);
-  a103=casadi_sq(a055);
-  a108=(a108+a103);
-  a103=casadi_sq(a007);
-  a108=(a108+a103);
-  a103=casadi_sq(a036);
-  a108=(a108+a103);
-  a103=casadi_sq(a011);
-  a108=(a108+a103);
-  a100=(a100*a108);
-  a103=arg[16][25];
-  a100=(a100<=a103);
+  a103=(a002*a108);
+  a103=(a011+a103);
+  a103=(a070*a103);
+  a103=(a103/a100);
+  a103=(a093+a103);
+  a100=casadi_fabs(a103);
+  a055=(a055+a100);
+  a055=(a055<=a067);
+  a100=arg[13][26];
+  a123=casadi_sq(a046);
+  a118=casadi_sq(a097);
+  a123=(a123+a118);
+  a118=casadi_sq(a089);
+  a123=(a123+a118);
+  a118=casadi_sq(a128);
+  a123=(a123+a118);
+  a118=casadi_sq(a103);
+  a123=(a123+a118);
+  a100=(a100*a123);
+  a118=arg[13][25];
+  a100=(a100<=a118);
   a006=(a006||a100);
-  a046=(a046&&a006);
-  a035=(a035*a046);
-  a061=(a061*a035);
-  a046=(a061?a059:0);
-  a006=(!a061);
-  a100=arg[16][24];
+  a055=(a055&&a006);
+  a035=(a035*a055);
+  a055=(a061*a035);
+  a002=(a055?a002:0);
+  a006=(!a055);
+  a100=arg[13][24];
   a100=(a006?a100:0);
-  a046=(a046+a100);
-  res[2][0]=a046;
-  a085=(a085*a062);
-  a027=(a027+a085);
-  a068=(a068*a098);
-  a027=(a027+a068);
-  a012=(a012*a015);
-  a027=(a027+a012);
-  a088=(a088*a054);
-  a027=(a027+a088);
-  a093=(a093*a056);
-  a027=(a027+a093);
+  a002=(a002+a100);
+  res[2][0]=a002;
+  a059=(a085*a059);
+  a027=(a027+a059);
+  a062=(a068*a062);
+  a027=(a027+a062);
+  a031=(a012*a031);
+  a027=(a027+a031);
+  a087=(a088*a087);
+  a027=(a027+a087);
+  a098=(a093*a098);
+  a027=(a027+a098);
   a022=(a022*a027);
   a027=casadi_fabs(a022);
   a027=(a027<=a067);
-  a093=(a027?a022:0);
+  a098=(a027?a022:0);
   a027=(!a027);
-  a056=(a067<a022);
-  a088=-ARM3C8_REAL(9.9999999999999998e+37);
-  a022=(a022<a088);
-  a056=(a056-a022);
-  a056=(a067*a056);
-  a027=(a027?a056:0);
-  a093=(a093+a027);
-  res[3][0]=a093;
-  a093=casadi_fabs(a065);
-  a093=(a093<=a067);
-  a027=(a093?a065:0);
-  a093=(!a093);
-  a056=(a067<a065);
-  a065=(a065<a088);
-  a056=(a056-a065);
-  a056=(a067*a056);
-  a093=(a093?a056:0);
-  a027=(a027+a093);
+  a087=(a067<a022);
+  a031=-ARM3C8_REAL(9.9999999999999998e+37);
+  a022=(a022<a031);
+  a087=(a087-a022);
+  a087=(a067*a087);
+  a027=(a027?a087:0);
+  a098=(a098+a027);
+  res[3][0]=a098;
+  a098=casadi_fabs(a065);
+  a098=(a098<=a067);
+  a027=(a098?a065:0);
+  a098=(!a098);
+  a087=(a067<a065);
+  a065=(a065<a031);
+  a087=(a087-a065);
+  a087=(a067*a087);
+  a098=(a098?a087:0);
+  a027=(a027+a098);
   res[4][0]=a027;
-  a027=arg[16][32];
+  a027=arg[13][32];
   a027=(a027*a044);
-  a044=(a061?a027:0);
-  a093=arg[16][31];
-  a093=(a093*a107);
-  a093=(a026?a093:0);
-  a093=(a026?a093:0);
-  a017=(a017?a093:0);
-  a017=(a006?a017:0);
-  a044=(a044+a017);
-  a017=casadi_fabs(a044);
-  a017=(a017<=a067);
-  a093=(a017?a044:0);
-  a017=(!a017);
-  a107=(a067<a044);
-  a044=(a044<a088);
-  a107=(a107-a044);
-  a107=(a067*a107);
-  a017=(a017?a107:0);
-  a093=(a093+a017);
-  res[5][0]=a093;
+  a044=(a055?a027:0);
+  a098=arg[13][31];
+  a098=(a098*a107);
+  a098=(a026?a098:0);
+  a098=(a026?a098:0);
+  a017=(a017?a098:0);
+  a098=(a006?a017:0);
+  a044=(a044+a098);
+  a098=casadi_fabs(a044);
+  a098=(a098<=a067);
+  a107=(a098?a044:0);
+  a098=(!a098);
+  a087=(a067<a044);
+  a044=(a044<a031);
+  a087=(a087-a044);
+  a087=(a067*a087);
+  a098=(a098?a087:0);
+  a107=(a107+a098);
+  res[5][0]=a107;
   a082=(a082-a013);
-  a093=casadi_fabs(a082);
-  a093=(a093<=a067);
-  a017=(a093?a082:0);
-  a093=(!a093);
-  a107=(a067<a082);
-  a082=(a082<a088);
-  a107=(a107-a082);
-  a107=(a067*a107);
-  a093=(a093?a107:0);
-  a017=(a017+a093);
-  a017=(a061?a017:0);
-  res[6][0]=a017;
-  a017=casadi_fabs(a090);
-  a017=(a017<=a067);
-  a093=(a017?a090:0);
-  a017=(!a017);
-  a107=(a067<a090);
-  a090=(a090<a088);
-  a107=(a107-a090);
-  a107=(a067*a107);
-  a017=(a017?a107:0);
-  a093=(a093+a017);
-  a093=(a061?a093:0);
-  res[7][0]=a093;
-  a093=(a061*a000);
-  a059=(a059!=a087);
-  a002=(!a002);
-  a087=arg[16][33];
-  a087=(a002*a087);
+  a107=casadi_fabs(a082);
+  a107=(a107<=a067);
+  a098=(a107?a082:0);
+  a107=(!a107);
+  a087=(a067<a082);
+  a082=(a082<a031);
+  a087=(a087-a082);
+  a087=(a067*a087);
+  a107=(a107?a087:0);
+  a098=(a098+a107);
+  a107=(a055?a098:0);
+  res[6][0]=a107;
+  a107=casadi_fabs(a090);
+  a107=(a107<=a067);
+  a087=(a107?a090:0);
+  a107=(!a107);
+  a082=(a067<a090);
+  a090=(a090<a031);
+  a082=(a082-a090);
+  a082=(a067*a082);
+  a107=(a107?a082:0);
+  a087=(a087+a107);
+  a107=(a055?a087:0);
+  res[7][0]=a107;
+  a107=(a055*a000);
+  a082=arg[13][33];
   a008=(a008-a060);
   a060=(a060-a081);
   a008=casadi_fmax(a008,a060);
-  a110=(a110-a083);
-  a083=(a083-a112);
-  a110=casadi_fmax(a110,a083);
-  a083=casadi_fmax(a008,a110);
-  a115=(a115-a114);
-  a114=(a114-a117);
-  a115=casadi_fmax(a115,a114);
-  a083=casadi_fmax(a083,a115);
-  a120=(a120-a119);
-  a119=(a119-a122);
-  a120=casadi_fmax(a120,a119);
-  a083=casadi_fmax(a083,a120);
-  a125=(a125-a124);
-  a124=(a124-a127);
-  a125=casadi_fmax(a125,a124);
-  a083=casadi_fmax(a083,a125);
-  a130=(a130-a129);
-  a129=(a129-a132);
-  a130=casadi_fmax(a130,a129);
-  a083=casadi_fmax(a083,a130);
-  a135=(a135-a134);
-  a134=(a134-a137);
-  a135=casadi_fmax(a135,a134);
-  a083=casadi_fmax(a083,a135);
+  a056=(a056-a054);
+  a054=(a054-a083);
+  a056=casadi_fmax(a056,a054);
+  a054=casadi_fmax(a008,a056);
+  a112=(a112-a111);
+  a111=(a111-a114);
+  a112=casadi_fmax(a112,a111);
+  a054=casadi_fmax(a054,a112);
+  a117=(a117-a116);
+  a116=(a116-a119);
+  a117=casadi_fmax(a117,a116);
+  a054=casadi_fmax(a054,a117);
+  a122=(a122-a121);
+  a121=(a121-a124);
+  a122=casadi_fmax(a122,a121);
+  a054=casadi_fmax(a054,a122);
+  a127=(a127-a126);
+  a126=(a126-a129);
+  a127=casadi_fmax(a127,a126);
+  a054=casadi_fmax(a054,a127);
+  a132=(a132-a131);
+  a131=(a131-a134);
+  a132=casadi_fmax(a132,a131);
+  a054=casadi_fmax(a054,a132);
   a057=(a057-a104);
   a104=(a104-a049);
   a057=casadi_fmax(a057,a104);
-  a083=casadi_fmax(a083,a057);
-  a083=(a099<a083);
-  a104=(!a083);
-  a087=(a087*a104);
-  a031=(a087||a031);
-  a104=(!a031);
-  a059=(a059||a104);
-  a059=(a093*a059);
-  a049=ARM3C8_REAL(1.);
-  a059=(a059?a049:0);
-  a093=(a093*a104);
-  a093=(a093||a099);
-  a093=(a093?a109:0);
-  a059=(a059+a093);
-  a093=(!a003);
+  a054=casadi_fmax(a054,a057);
+  a054=(a099<a054);
+  a104=(!a054);
+  a082=(a082*a104);
+  a104=ARM3C8_REAL(1.);
+  a049=(a082||a104);
+  a131=(!a049);
+  a134=(a099||a131);
+  a134=(a107*a134);
+  a134=(a134?a104:0);
+  a107=(a107*a131);
+  a107=(a107||a099);
+  a107=(a107?a109:0);
+  a134=(a134+a107);
+  a107=(!a003);
   a035=(!a035);
   a035=(a094&&a035);
-  a093=(a093||a035);
-  a035=ARM3C8_REAL(4.);
-  a093=(a093?a035:0);
-  a059=(a059+a093);
+  a035=(a107||a035);
+  a109=ARM3C8_REAL(4.);
+  a035=(a035?a109:0);
+  a134=(a134+a035);
   a042=(a003&&a042);
-  a093=ARM3C8_REAL(8.);
-  a042=(a042?a093:0);
-  a059=(a059+a042);
+  a035=ARM3C8_REAL(8.);
+  a042=(a042?a035:0);
+  a134=(a134+a042);
   a038=(a003*a038);
   a037=(!a037);
   a038=(a038*a037);
   a037=ARM3C8_REAL(16.);
   a038=(a038?a037:0);
-  a059=(a059+a038);
-  a038=arg[16][44];
-  a037=arg[16][43];
-  a008=(a008-a037);
-  a037=arg[16][42];
-  a110=(a110-a037);
-  a008=casadi_fmax(a008,a110);
-  a110=arg[16][41];
-  a115=(a115-a110);
-  a008=casadi_fmax(a008,a115);
-  a115=arg[16][40];
-  a120=(a120-a115);
-  a008=casadi_fmax(a008,a120);
-  a120=arg[16][39];
-  a125=(a125-a120);
-  a008=casadi_fmax(a008,a125);
-  a125=arg[16][38];
-  a130=(a130-a125);
-  a008=casadi_fmax(a008,a130);
-  a130=arg[16][37];
-  a135=(a135-a130);
-  a008=casadi_fmax(a008,a135);
-  a135=arg[16][36];
-  a057=(a057-a135);
+  a134=(a134+a038);
+  a037=arg[13][44];
+  a035=arg[13][43];
+  a008=(a008-a035);
+  a035=arg[13][42];
+  a056=(a056-a035);
+  a008=casadi_fmax(a008,a056);
+  a056=arg[13][41];
+  a112=(a112-a056);
+  a008=casadi_fmax(a008,a112);
+  a112=arg[13][40];
+  a117=(a117-a112);
+  a008=casadi_fmax(a008,a117);
+  a117=arg[13][39];
+  a122=(a122-a117);
+  a008=casadi_fmax(a008,a122);
+  a122=arg[13][38];
+  a127=(a127-a122);
+  a008=casadi_fmax(a008,a127);
+  a127=arg[13][37];
+  a132=(a132-a127);
+  a008=casadi_fmax(a008,a132);
+  a132=arg[13][36];
+  a057=(a057-a132);
   a008=casadi_fmax(a008,a057);
   a008=(a099<a008);
-  a057=arg[16][35];
-  a135=(a061*a057);
-  a135=(a135*a083);
-  a083=arg[16][34];
-  a083=(a083||a031);
-  a135=(a135*a083);
-  a083=(!a135);
-  a008=(a008&&a083);
-  a038=(a038&&a008);
-  a038=(a061&&a038);
+  a057=arg[13][35];
+  a132=(a055*a057);
+  a132=(a132*a054);
+  a054=arg[13][34];
+  a054=(a054||a049);
+  a132=(a132*a054);
+  a054=(!a132);
+  a008=(a008&&a054);
+  a037=(a037&&a008);
+  a037=(a055&&a037);
   a008=ARM3C8_REAL(32.);
-  a038=(a038?a008:0);
-  a059=(a059+a038);
+  a037=(a037?a008:0);
+  a134=(a134+a037);
   a016=(a016<a099);
   a058=(a058&&a016);
   a101=(a101<a076);
   a014=(a014&&a101);
   a058=(a058||a014);
-  a058=(a061&&a058);
-  a014=ARM3C8_REAL(64.);
-  a058=(a058?a014:0);
-  a059=(a059+a058);
-  res[8][0]=a059;
-  a059=casadi_fabs(a001);
-  a059=(a059<=a067);
-  a059=(a059?a001:0);
-  res[9][0]=a059;
-  a059=casadi_fabs(a043);
-  a059=(a059<=a067);
-  a059=(a059?a043:0);
-  res[9][1]=a059;
-  a059=casadi_fabs(a074);
-  a059=(a059<=a067);
-  a059=(a059?a074:0);
-  res[9][2]=a059;
-  a059=casadi_fabs(a079);
-  a059=(a059<=a067);
-  a059=(a059?a079:0);
-  res[9][3]=a059;
-  a059=casadi_fabs(a077);
-  a059=(a059<=a067);
-  a059=(a059?a077:0);
-  res[9][4]=a059;
-  a059=casadi_fabs(a102);
-  a059=(a059<=a067);
-  a059=(a059?a102:0);
-  res[9][5]=a059;
-  a059=casadi_fabs(a084);
-  a059=(a059<=a067);
-  a059=(a059?a084:0);
-  res[9][6]=a059;
-  a059=casadi_fabs(a086);
-  a059=(a059<=a067);
-  a059=(a059?a086:0);
-  res[9][7]=a059;
-  a059=casadi_fabs(a096);
-  a059=(a059<=a067);
-  a096=(-a096);
-  a059=(a059?a096:0);
-  res[10][0]=a059;
-  a059=casadi_fabs(a024);
-  a059=(a059<=a067);
-  a024=(-a024);
-  a059=(a059?a024:0);
-  res[10][1]=a059;
-  a059=casadi_fabs(a113);
-  a059=(a059<=a067);
-  a113=(-a113);
-  a059=(a059?a113:0);
-  res[10][2]=a059;
-  a059=casadi_fabs(a118);
-  a059=(a059<=a067);
-  a118=(-a118);
-  a059=(a059?a118:0);
-  res[10][3]=a059;
-  a059=casadi_fabs(a123);
-  a059=(a059<=a067);
-  a123=(-a123);
-  a059=(a059?a123:0);
-  res[10][4]=a059;
-  a059=casadi_fabs(a128);
-  a059=(a059<=a067);
-  a128=(-a128);
-  a059=(a059?a128:0);
-  res[10][5]=a059;
-  a059=casadi_fabs(a133);
-  a059=(a059<=a067);
-  a133=(-a133);
-  a059=(a059?a133:0);
-  res[10][6]=a059;
-  a059=casadi_fabs(a066);
-  a059=(a059<=a067);
-  a066=(-a066);
-  a059=(a059?a066:0);
-  res[10][7]=a059;
-  a059=arg[16][45];
-  a066=arg[16][48];
-  a066=(a066*a108);
-  a108=(a069<a066);
+  a014=(a055&&a058);
+  a101=ARM3C8_REAL(64.);
+  a014=(a014?a101:0);
+  a134=(a134+a014);
+  res[8][0]=a134;
+  a134=casadi_fabs(a001);
+  a134=(a134<=a067);
+  a134=(a134?a001:0);
+  res[9][0]=a134;
+  a134=casadi_fabs(a043);
+  a134=(a134<=a067);
+  a134=(a134?a043:0);
+  res[9][1]=a134;
+  a134=casadi_fabs(a074);
+  a134=(a134<=a067);
+  a134=(a134?a074:0);
+  res[9][2]=a134;
+  a134=casadi_fabs(a079);
+  a134=(a134<=a067);
+  a134=(a134?a079:0);
+  res[9][3]=a134;
+  a134=casadi_fabs(a077);
+  a134=(a134<=a067);
+  a134=(a134?a077:0);
+  res[9][4]=a134;
+  a134=casadi_fabs(a102);
+  a134=(a134<=a067);
+  a134=(a134?a102:0);
+  res[9][5]=a134;
+  a134=casadi_fabs(a084);
+  a134=(a134<=a067);
+  a134=(a134?a084:0);
+  res[9][6]=a134;
+  a134=casadi_fabs(a086);
+  a134=(a134<=a067);
+  a134=(a134?a086:0);
+  res[9][7]=a134;
+  a134=casadi_fabs(a096);
+  a134=(a134<=a067);
+  a014=(-a096);
+  a134=(a134?a014:0);
+  res[10][0]=a134;
+  a134=casadi_fabs(a015);
+  a134=(a134<=a067);
+  a014=(-a015);
+  a134=(a134?a014:0);
+  res[10][1]=a134;
+  a134=casadi_fabs(a110);
+  a134=(a134<=a067);
+  a014=(-a110);
+  a134=(a134?a014:0);
+  res[10][2]=a134;
+  a134=casadi_fabs(a115);
+  a134=(a134<=a067);
+  a014=(-a115);
+  a134=(a134?a014:0);
+  res[10][3]=a134;
+  a134=casadi_fabs(a120);
+  a134=(a134<=a067);
+  a014=(-a120);
+  a134=(a134?a014:0);
+  res[10][4]=a134;
+  a134=casadi_fabs(a125);
+  a134=(a134<=a067);
+  a014=(-a125);
+  a134=(a134?a014:0);
+  res[10][5]=a134;
+  a134=casadi_fabs(a130);
+  a134=(a134<=a067);
+  a014=(-a130);
+  a134=(a134?a014:0);
+  res[10][6]=a134;
+  a134=casadi_fabs(a066);
+  a134=(a134<=a067);
+  a014=(-a066);
+  a134=(a134?a014:0);
+  res[10][7]=a134;
+  a134=arg[13][45];
+  a014=arg[13][48];
+  a014=(a014*a123);
+  a123=(a069<a014);
   a050=(a050?a013:0);
   a052=(a052?a027:0);
   a050=(a050+a052);
   a052=casadi_fmax(a050,a099);
-  a066=casadi_fmax(a066,a069);
-  a066=(a052/a066);
-  a066=ARM3C8_MATH(sqrt)(a066);
-  a069=(a025*a066);
-  a069=(a108?a069:0);
-  a027=(!a108);
-  a052=(ARM3C8_REAL(2.)*a052);
-  a013=arg[16][47];
-  a052=(a052/a013);
-  a052=ARM3C8_MATH(sqrt)(a052);
-  a027=(a027?a052:0);
-  a069=(a069+a027);
-  a069=(a059?a069:0);
-  a052=arg[16][46];
-  a025=(a052?a025:0);
-  a069=(a069+a025);
-  a069=(a061?a069:0);
+  a014=casadi_fmax(a014,a069);
+  a014=(a052/a014);
+  a014=ARM3C8_MATH(sqrt)(a014);
+  a069=(a046*a014);
+  a069=(a123?a069:0);
+  a013=(!a123);
+  a101=(ARM3C8_REAL(2.)*a052);
+  a076=arg[13][47];
+  a101=(a101/a076);
+  a101=ARM3C8_MATH(sqrt)(a101);
+  a013=(a013?a101:0);
+  a069=(a069+a013);
+  a069=(a134?a069:0);
+  a076=arg[13][46];
+  a046=(a076?a046:0);
+  a069=(a069+a046);
+  a069=(a055?a069:0);
   a071=(a026?a071:0);
-  a071=(a006?a071:0);
-  a069=(a069+a071);
+  a046=(a006?a071:0);
+  a069=(a069+a046);
   res[11][0]=a069;
-  a069=(a055*a066);
-  a069=(a108?a069:0);
-  a069=(a069+a027);
-  a069=(a059?a069:0);
-  a055=(a052?a055:0);
-  a069=(a069+a055);
-  a069=(a061?a069:0);
+  a069=(a097*a014);
+  a069=(a123?a069:0);
+  a069=(a069+a013);
+  a069=(a134?a069:0);
+  a097=(a076?a097:0);
+  a069=(a069+a097);
+  a069=(a055?a069:0);
   a106=(a026?a106:0);
-  a106=(a006?a106:0);
-  a069=(a069+a106);
+  a097=(a006?a106:0);
+  a069=(a069+a097);
   res[11][1]=a069;
-  a069=(a007*a066);
-  a069=(a108?a069:0);
-  a069=(a069+a027);
-  a069=(a059?a069:0);
-  a007=(a052?a007:0);
-  a069=(a069+a007);
-  a069=(a061?a069:0);
+  a069=(a089*a014);
+  a069=(a123?a069:0);
+  a069=(a069+a013);
+  a069=(a134?a069:0);
+  a089=(a076?a089:0);
+  a069=(a069+a089);
+  a069=(a055?a069:0);
   a021=(a026?a021:0);
-  a021=(a006?a021:0);
-  a069=(a069+a021);
+  a089=(a006?a021:0);
+  a069=(a069+a089);
   res[11][2]=a069;
-  a069=(a036*a066);
-  a069=(a108?a069:0);
-  a069=(a069+a027);
-  a069=(a059?a069:0);
-  a036=(a052?a036:0);
-  a069=(a069+a036);
-  a069=(a061?a069:0);
+  a069=(a128*a014);
+  a069=(a123?a069:0);
+  a069=(a069+a013);
+  a069=(a134?a069:0);
+  a128=(a076?a128:0);
+  a069=(a069+a128);
+  a069=(a055?a069:0);
   a091=(a026?a091:0);
-  a091=(a006?a091:0);
-  a069=(a069+a091);
+  a128=(a006?a091:0);
+  a069=(a069+a128);
   res[11][3]=a069;
-  a066=(a011*a066);
-  a108=(a108?a066:0);
-  a108=(a108+a027);
-  a059=(a059?a108:0);
-  a052=(a052?a011:0);
-  a059=(a059+a052);
-  a059=(a061?a059:0);
+  a014=(a103*a014);
+  a123=(a123?a014:0);
+  a123=(a123+a013);
+  a134=(a134?a123:0);
+  a076=(a076?a103:0);
+  a134=(a134+a076);
+  a134=(a055?a134:0);
   a026=(a026?a092:0);
-  a026=(a006?a026:0);
-  a059=(a059+a026);
-  res[11][4]=a059;
-  a061=(a061?a050:0);
-  a050=-ARM3C8_REAL(1.);
-  a006=(a006?a050:0);
-  a061=(a061+a006);
-  res[12][0]=a061;
-  a061=(a010<=a067);
-  a061=(a061?a010:0);
-  res[13][0]=a061;
-  a061=(a045<=a067);
-  a061=(a061?a045:0);
-  res[13][1]=a061;
-  a061=(a105<=a067);
-  a061=(a061?a105:0);
-  res[13][2]=a061;
-  a061=(a073<=a067);
-  a061=(a061?a073:0);
-  res[13][3]=a061;
-  a061=(a030<=a067);
-  a061=(a061?a030:0);
-  res[13][4]=a061;
-  a061=(a029<=a067);
-  a061=(a061?a029:0);
-  res[13][5]=a061;
-  a061=(a020<=a067);
-  a061=(a061?a020:0);
-  res[13][6]=a061;
+  a092=(a006?a026:0);
+  a134=(a134+a092);
+  res[11][4]=a134;
+  a055=(a055?a050:0);
+  a134=-ARM3C8_REAL(1.);
+  a006=(a006?a134:0);
+  a055=(a055+a006);
+  res[12][0]=a055;
+  a055=(a010<=a067);
+  a055=(a055?a010:0);
+  res[13][0]=a055;
+  a055=(a045<=a067);
+  a055=(a055?a045:0);
+  res[13][1]=a055;
+  a055=(a105<=a067);
+  a055=(a055?a105:0);
+  res[13][2]=a055;
+  a055=(a073<=a067);
+  a055=(a055?a073:0);
+  res[13][3]=a055;
+  a055=(a030<=a067);
+  a055=(a055?a030:0);
+  res[13][4]=a055;
+  a055=(a029<=a067);
+  a055=(a055?a029:0);
+  res[13][5]=a055;
+  a055=(a020<=a067);
+  a055=(a055?a020:0);
+  res[13][6]=a055;
   a067=(a048<=a067);
   a067=(a067?a048:0);
   res[13][7]=a067;
@@ -2301,15 +2284,64 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   res[15][0]=a078;
   a000=(a000*a003);
   a000=(a000*a094);
-  a087=(!a087);
-  a000=(a000*a087);
-  a000=(a000*a002);
-  a002=arg[16][49];
-  a002=(a000&&a002);
-  res[16][0]=a002;
+  a082=(!a082);
+  a000=(a000*a082);
+  a082=arg[13][49];
+  a082=(a000&&a082);
+  res[16][0]=a082;
   a000=(a000&&a057);
   res[17][0]=a000;
-  res[18][0]=a135;
+  res[18][0]=a132;
+  res[19][0]=a096;
+  res[19][1]=a001;
+  res[19][2]=a015;
+  res[19][3]=a043;
+  res[19][4]=a110;
+  res[19][5]=a074;
+  res[19][6]=a115;
+  res[19][7]=a079;
+  res[19][8]=a120;
+  res[19][9]=a077;
+  res[19][10]=a125;
+  res[19][11]=a102;
+  res[19][12]=a130;
+  res[19][13]=a084;
+  res[19][14]=a066;
+  res[19][15]=a086;
+  res[19][16]=a108;
+  res[19][17]=a011;
+  res[19][18]=a093;
+  res[19][19]=a133;
+  res[19][20]=a011;
+  res[19][21]=a088;
+  res[19][22]=a028;
+  res[19][23]=a011;
+  res[19][24]=a012;
+  res[19][25]=a036;
+  res[19][26]=a011;
+  res[19][27]=a068;
+  res[19][28]=a025;
+  res[19][29]=a011;
+  res[19][30]=a085;
+  res[19][31]=a007;
+  res[19][32]=a061;
+  res[19][33]=a017;
+  res[19][34]=a027;
+  res[19][35]=a098;
+  res[19][36]=a087;
+  res[19][37]=a058;
+  res[19][38]=a094;
+  res[19][39]=a107;
+  res[19][40]=a042;
+  res[19][41]=a038;
+  res[19][42]=a071;
+  res[19][43]=a101;
+  res[19][44]=a052;
+  res[19][45]=a106;
+  res[19][46]=a021;
+  res[19][47]=a091;
+  res[19][48]=a026;
+  res[19][49]=a050;
   return 0;
 }
 
@@ -2331,9 +2363,9 @@ CASADI_SYMBOL_EXPORT void arm3c8_pvfc_law_raw_incref(void) {
 CASADI_SYMBOL_EXPORT void arm3c8_pvfc_law_raw_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_law_raw_n_in(void) { return 17;}
+CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_law_raw_n_in(void) { return 14;}
 
-CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_law_raw_n_out(void) { return 19;}
+CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_law_raw_n_out(void) { return 20;}
 
 CASADI_SYMBOL_EXPORT casadi_real arm3c8_pvfc_law_raw_default_in(casadi_int i) {
   switch (i) {
@@ -2357,11 +2389,8 @@ CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_law_raw_name_in(casadi_int i) {
     case 9: return "h";
     case 10: return "p";
     case 11: return "dist_tol";
-    case 12: return "gamma_mm";
-    case 13: return "gamma_box";
-    case 14: return "box_given";
-    case 15: return "p_ok";
-    case 16: return "p_pre";
+    case 12: return "p_ok";
+    case 13: return "p_pre";
     default: return 0;
   }
 }
@@ -2387,6 +2416,7 @@ CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_law_raw_name_out(casadi_int i) {
     case 16: return "need_minimax";
     case 17: return "need_interval";
     case 18: return "need_distribution";
+    case 19: return "tail";
     default: return 0;
   }
 }
@@ -2405,11 +2435,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_law_raw_sparsity_in(casadi_in
     case 9: return casadi_s2;
     case 10: return casadi_s4;
     case 11: return casadi_s2;
-    case 12: return casadi_s2;
-    case 13: return casadi_s5;
-    case 14: return casadi_s2;
-    case 15: return casadi_s5;
-    case 16: return casadi_s6;
+    case 12: return casadi_s5;
+    case 13: return casadi_s6;
     default: return 0;
   }
 }
@@ -2435,28 +2462,632 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_law_raw_sparsity_out(casadi_i
     case 16: return casadi_s2;
     case 17: return casadi_s2;
     case 18: return casadi_s2;
+    case 19: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_law_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17;
-  if (sz_res) *sz_res = 19;
+  if (sz_arg) *sz_arg = 14;
+  if (sz_res) *sz_res = 20;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_law_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 19*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 14*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 20*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* arm3c8_pvfc_finish_raw:(h,p[30],p_ok[2],p_pre[52],gamma_mm,gamma_box[2],tail[50],matrix[24])->(T[8],tau[3],gamma,E_flywheel,E_removed,E_added,status,qf_next[5],Ef_next,need_distribution) */
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43;
+  a00=arg[3][22];
+  a01=arg[6][1];
+  a02=arg[3][50];
+  a03=arg[5][0];
+  a04=ARM3C8_REAL(0.);
+  a03=casadi_fmax(a03,a04);
+  a05=arg[5][1];
+  a06=(a03<=a05);
+  a07=arg[1][0];
+  a03=casadi_fmax(a07,a03);
+  a03=casadi_fmin(a03,a05);
+  a03=(a06?a03:0);
+  a05=(!a06);
+  a08=arg[4][0];
+  a05=(a05?a08:0);
+  a03=(a03+a05);
+  a02=(a02?a03:0);
+  a03=arg[3][51];
+  a02=(a02+a03);
+  a03=arg[6][0];
+  a03=(a02*a03);
+  a01=(a01-a03);
+  a03=arg[1][4];
+  a05=casadi_fmax(a01,a03);
+  a08=arg[1][12];
+  a05=casadi_fmin(a05,a08);
+  a05=(a00?a05:0);
+  a09=arg[3][23];
+  a10=(a09?a01:0);
+  a05=(a05+a10);
+  res[0][0]=a05;
+  a10=arg[6][3];
+  a11=arg[6][2];
+  a11=(a02*a11);
+  a10=(a10-a11);
+  a11=arg[1][5];
+  a12=casadi_fmax(a10,a11);
+  a13=arg[1][13];
+  a12=casadi_fmin(a12,a13);
+  a12=(a00?a12:0);
+  a14=(a09?a10:0);
+  a12=(a12+a14);
+  res[0][1]=a12;
+  a14=arg[6][5];
+  a15=arg[6][4];
+  a15=(a02*a15);
+  a14=(a14-a15);
+  a15=arg[1][6];
+  a16=casadi_fmax(a14,a15);
+  a17=arg[1][14];
+  a16=casadi_fmin(a16,a17);
+  a16=(a00?a16:0);
+  a18=(a09?a14:0);
+  a16=(a16+a18);
+  res[0][2]=a16;
+  a18=arg[6][7];
+  a19=arg[6][6];
+  a19=(a02*a19);
+  a18=(a18-a19);
+  a19=arg[1][7];
+  a20=casadi_fmax(a18,a19);
+  a21=arg[1][15];
+  a20=casadi_fmin(a20,a21);
+  a20=(a00?a20:0);
+  a22=(a09?a18:0);
+  a20=(a20+a22);
+  res[0][3]=a20;
+  a22=arg[6][9];
+  a23=arg[6][8];
+  a23=(a02*a23);
+  a22=(a22-a23);
+  a23=arg[1][8];
+  a24=casadi_fmax(a22,a23);
+  a25=arg[1][16];
+  a24=casadi_fmin(a24,a25);
+  a24=(a00?a24:0);
+  a26=(a09?a22:0);
+  a24=(a24+a26);
+  res[0][4]=a24;
+  a26=arg[6][11];
+  a27=arg[6][10];
+  a27=(a02*a27);
+  a26=(a26-a27);
+  a27=arg[1][9];
+  a28=casadi_fmax(a26,a27);
+  a29=arg[1][17];
+  a28=casadi_fmin(a28,a29);
+  a28=(a00?a28:0);
+  a30=(a09?a26:0);
+  a28=(a28+a30);
+  res[0][5]=a28;
+  a30=arg[6][13];
+  a31=arg[6][12];
+  a31=(a02*a31);
+  a30=(a30-a31);
+  a31=arg[1][10];
+  a32=casadi_fmax(a30,a31);
+  a33=arg[1][18];
+  a32=casadi_fmin(a32,a33);
+  a32=(a00?a32:0);
+  a34=(a09?a30:0);
+  a32=(a32+a34);
+  res[0][6]=a32;
+  a34=arg[6][15];
+  a35=arg[6][14];
+  a35=(a02*a35);
+  a34=(a34-a35);
+  a35=arg[1][11];
+  a36=casadi_fmax(a34,a35);
+  a37=arg[1][19];
+  a36=casadi_fmin(a36,a37);
+  a36=(a00?a36:0);
+  a09=(a09?a34:0);
+  a36=(a36+a09);
+  res[0][7]=a36;
+  a09=arg[7][0];
+  a09=(a09*a05);
+  a38=arg[7][3];
+  a38=(a38*a12);
+  a09=(a09+a38);
+  a38=arg[7][6];
+  a38=(a38*a16);
+  a09=(a09+a38);
+  a38=arg[7][9];
+  a38=(a38*a20);
+  a09=(a09+a38);
+  a38=arg[7][12];
+  a38=(a38*a24);
+  a09=(a09+a38);
+  a38=arg[7][15];
+  a38=(a38*a28);
+  a09=(a09+a38);
+  a38=arg[7][18];
+  a38=(a38*a32);
+  a09=(a09+a38);
+  a38=arg[7][21];
+  a38=(a38*a36);
+  a09=(a09+a38);
+  res[1][0]=a09;
+  a38=arg[7][7];
+  a38=(a38*a16);
+  a39=arg[7][10];
+  a39=(a39*a20);
+  a38=(a38+a39);
+  a39=arg[7][13];
+  a39=(a39*a24);
+  a38=(a38+a39);
+  a39=arg[7][16];
+  a39=(a39*a28);
+  a38=(a38+a39);
+  a39=arg[7][19];
+  a39=(a39*a32);
+  a38=(a38+a39);
+  a39=arg[7][22];
+  a39=(a39*a36);
+  a38=(a38+a39);
+  res[1][1]=a38;
+  a39=arg[7][17];
+  a39=(a39*a28);
+  a40=arg[7][20];
+  a40=(a40*a32);
+  a39=(a39+a40);
+  a40=arg[7][23];
+  a40=(a40*a36);
+  a39=(a39+a40);
+  res[1][2]=a39;
+  a40=arg[6][32];
+  a41=casadi_fabs(a01);
+  a42=casadi_fabs(a10);
+  a41=(a41+a42);
+  a42=casadi_fabs(a14);
+  a41=(a41+a42);
+  a42=casadi_fabs(a18);
+  a41=(a41+a42);
+  a42=casadi_fabs(a22);
+  a41=(a41+a42);
+  a42=casadi_fabs(a26);
+  a41=(a41+a42);
+  a42=casadi_fabs(a30);
+  a41=(a41+a42);
+  a42=casadi_fabs(a34);
+  a41=(a41+a42);
+  a42=ARM3C8_REAL(9.9999999999999998e+37);
+  a41=(a41<=a42);
+  a05=casadi_fabs(a05);
+  a12=casadi_fabs(a12);
+  a05=casadi_fmax(a05,a12);
+  a16=casadi_fabs(a16);
+  a05=casadi_fmax(a05,a16);
+  a20=casadi_fabs(a20);
+  a05=casadi_fmax(a05,a20);
+  a24=casadi_fabs(a24);
+  a05=casadi_fmax(a05,a24);
+  a28=casadi_fabs(a28);
+  a05=casadi_fmax(a05,a28);
+  a32=casadi_fabs(a32);
+  a05=casadi_fmax(a05,a32);
+  a36=casadi_fabs(a36);
+  a05=casadi_fmax(a05,a36);
+  a36=ARM3C8_REAL(1000000.);
+  a05=(a05<=a36);
+  a41=(a41*a05);
+  a09=casadi_fabs(a09);
+  a38=casadi_fabs(a38);
+  a09=(a09+a38);
+  a39=casadi_fabs(a39);
+  a09=(a09+a39);
+  a09=(a09<=a42);
+  a41=(a41*a09);
+  a09=arg[6][31];
+  a41=(a41*a09);
+  a09=arg[6][30];
+  a39=arg[0][0];
+  a38=arg[6][29];
+  a05=arg[6][28];
+  a05=(a02*a05);
+  a38=(a38+a05);
+  a38=(a39*a38);
+  a05=arg[1][3];
+  a38=(a38/a05);
+  a09=(a09+a38);
+  a38=casadi_fabs(a09);
+  a36=arg[6][27];
+  a32=arg[6][26];
+  a28=arg[6][25];
+  a28=(a02*a28);
+  a32=(a32+a28);
+  a32=(a39*a32);
+  a32=(a32/a05);
+  a36=(a36+a32);
+  a32=casadi_fabs(a36);
+  a38=(a38+a32);
+  a32=arg[6][24];
+  a28=arg[6][23];
+  a24=arg[6][22];
+  a24=(a02*a24);
+  a28=(a28+a24);
+  a28=(a39*a28);
+  a28=(a28/a05);
+  a32=(a32+a28);
+  a28=casadi_fabs(a32);
+  a38=(a38+a28);
+  a28=arg[6][21];
+  a24=arg[6][20];
+  a20=arg[6][19];
+  a20=(a02*a20);
+  a24=(a24+a20);
+  a24=(a39*a24);
+  a24=(a24/a05);
+  a28=(a28+a24);
+  a24=casadi_fabs(a28);
+  a38=(a38+a24);
+  a24=arg[6][18];
+  a20=arg[6][17];
+  a16=arg[6][16];
+  a16=(a02*a16);
+  a20=(a20+a16);
+  a39=(a39*a20);
+  a39=(a39/a05);
+  a24=(a24+a39);
+  a39=casadi_fabs(a24);
+  a38=(a38+a39);
+  a38=(a38<=a42);
+  a39=ARM3C8_REAL(5.0000000000000000e-01);
+  a05=arg[2][1];
+  a39=(a39<a05);
+  a39=(!a39);
+  a05=arg[3][26];
+  a20=casadi_sq(a09);
+  a16=casadi_sq(a36);
+  a20=(a20+a16);
+  a16=casadi_sq(a32);
+  a20=(a20+a16);
+  a16=casadi_sq(a28);
+  a20=(a20+a16);
+  a16=casadi_sq(a24);
+  a20=(a20+a16);
+  a05=(a05*a20);
+  a16=arg[3][25];
+  a05=(a05<=a16);
+  a39=(a39||a05);
+  a38=(a38&&a39);
+  a41=(a41*a38);
+  a40=(a40*a41);
+  a38=(a40?a02:0);
+  a39=(!a40);
+  a05=arg[3][24];
+  a05=(a39?a05:0);
+  a38=(a38+a05);
+  res[2][0]=a38;
+  a38=arg[6][34];
+  a38=(a40?a38:0);
+  a05=arg[6][33];
+  a05=(a39?a05:0);
+  a38=(a38+a05);
+  a05=casadi_fabs(a38);
+  a05=(a05<=a42);
+  a16=(a05?a38:0);
+  a05=(!a05);
+  a12=(a42<a38);
+  a43=-ARM3C8_REAL(9.9999999999999998e+37);
+  a38=(a38<a43);
+  a12=(a12-a38);
+  a42=(a42*a12);
+  a05=(a05?a42:0);
+  a16=(a16+a05);
+  res[3][0]=a16;
+  a16=arg[6][35];
+  a16=(a40?a16:0);
+  res[4][0]=a16;
+  a16=arg[6][36];
+  a16=(a40?a16:0);
+  res[5][0]=a16;
+  a00=(a40*a00);
+  a02=(a02!=a07);
+  a06=(a04||a06);
+  a07=(!a06);
+  a02=(a02||a07);
+  a02=(a00*a02);
+  a16=ARM3C8_REAL(1.);
+  a02=(a02?a16:0);
+  a00=(a00*a07);
+  a00=(a00||a04);
+  a07=ARM3C8_REAL(2.);
+  a00=(a00?a07:0);
+  a02=(a02+a00);
+  a00=arg[6][39];
+  a07=arg[6][38];
+  a41=(!a41);
+  a07=(a07&&a41);
+  a00=(a00||a07);
+  a07=ARM3C8_REAL(4.);
+  a00=(a00?a07:0);
+  a02=(a02+a00);
+  a00=arg[6][40];
+  a02=(a02+a00);
+  a00=arg[6][41];
+  a02=(a02+a00);
+  a00=arg[3][44];
+  a03=(a03-a01);
+  a01=(a01-a08);
+  a03=casadi_fmax(a03,a01);
+  a01=arg[3][43];
+  a01=(a03-a01);
+  a11=(a11-a10);
+  a10=(a10-a13);
+  a11=casadi_fmax(a11,a10);
+  a10=arg[3][42];
+  a10=(a11-a10);
+  a01=casadi_fmax(a01,a10);
+  a15=(a15-a14);
+  a14=(a14-a17);
+  a15=casadi_fmax(a15,a14);
+  a14=arg[3][41];
+  a14=(a15-a14);
+  a01=casadi_fmax(a01,a14);
+  a19=(a19-a18);
+  a18=(a18-a21);
+  a19=casadi_fmax(a19,a18);
+  a18=arg[3][40];
+  a18=(a19-a18);
+  a01=casadi_fmax(a01,a18);
+  a23=(a23-a22);
+  a22=(a22-a25);
+  a23=casadi_fmax(a23,a22);
+  a22=arg[3][39];
+  a22=(a23-a22);
+  a01=casadi_fmax(a01,a22);
+  a27=(a27-a26);
+  a26=(a26-a29);
+  a27=casadi_fmax(a27,a26);
+  a26=arg[3][38];
+  a26=(a27-a26);
+  a01=casadi_fmax(a01,a26);
+  a31=(a31-a30);
+  a30=(a30-a33);
+  a31=casadi_fmax(a31,a30);
+  a30=arg[3][37];
+  a30=(a31-a30);
+  a01=casadi_fmax(a01,a30);
+  a35=(a35-a34);
+  a34=(a34-a37);
+  a35=casadi_fmax(a35,a34);
+  a34=arg[3][36];
+  a34=(a35-a34);
+  a01=casadi_fmax(a01,a34);
+  a01=(a04<a01);
+  a34=arg[3][35];
+  a34=(a40*a34);
+  a03=casadi_fmax(a03,a11);
+  a03=casadi_fmax(a03,a15);
+  a03=casadi_fmax(a03,a19);
+  a03=casadi_fmax(a03,a23);
+  a03=casadi_fmax(a03,a27);
+  a03=casadi_fmax(a03,a31);
+  a03=casadi_fmax(a03,a35);
+  a04=(a04<a03);
+  a34=(a34*a04);
+  a04=arg[3][34];
+  a04=(a04||a06);
+  a34=(a34*a04);
+  a04=(!a34);
+  a01=(a01&&a04);
+  a00=(a00&&a01);
+  a00=(a40&&a00);
+  a01=ARM3C8_REAL(32.);
+  a00=(a00?a01:0);
+  a02=(a02+a00);
+  a00=arg[6][37];
+  a00=(a40&&a00);
+  a01=ARM3C8_REAL(64.);
+  a00=(a00?a01:0);
+  a02=(a02+a00);
+  res[6][0]=a02;
+  a02=arg[3][45];
+  a00=ARM3C8_REAL(1.0000000000000001e-30);
+  a01=arg[3][48];
+  a01=(a01*a20);
+  a20=(a00<a01);
+  a04=arg[6][44];
+  a01=casadi_fmax(a01,a00);
+  a04=(a04/a01);
+  a04=ARM3C8_MATH(sqrt)(a04);
+  a01=(a09*a04);
+  a01=(a20?a01:0);
+  a00=(!a20);
+  a06=arg[6][43];
+  a00=(a00?a06:0);
+  a01=(a01+a00);
+  a01=(a02?a01:0);
+  a06=arg[3][46];
+  a09=(a06?a09:0);
+  a01=(a01+a09);
+  a01=(a40?a01:0);
+  a09=arg[6][42];
+  a09=(a39?a09:0);
+  a01=(a01+a09);
+  res[7][0]=a01;
+  a01=(a36*a04);
+  a01=(a20?a01:0);
+  a01=(a01+a00);
+  a01=(a02?a01:0);
+  a36=(a06?a36:0);
+  a01=(a01+a36);
+  a01=(a40?a01:0);
+  a36=arg[6][45];
+  a36=(a39?a36:0);
+  a01=(a01+a36);
+  res[7][1]=a01;
+  a01=(a32*a04);
+  a01=(a20?a01:0);
+  a01=(a01+a00);
+  a01=(a02?a01:0);
+  a32=(a06?a32:0);
+  a01=(a01+a32);
+  a01=(a40?a01:0);
+  a32=arg[6][46];
+  a32=(a39?a32:0);
+  a01=(a01+a32);
+  res[7][2]=a01;
+  a01=(a28*a04);
+  a01=(a20?a01:0);
+  a01=(a01+a00);
+  a01=(a02?a01:0);
+  a28=(a06?a28:0);
+  a01=(a01+a28);
+  a01=(a40?a01:0);
+  a28=arg[6][47];
+  a28=(a39?a28:0);
+  a01=(a01+a28);
+  res[7][3]=a01;
+  a04=(a24*a04);
+  a20=(a20?a04:0);
+  a20=(a20+a00);
+  a02=(a02?a20:0);
+  a06=(a06?a24:0);
+  a02=(a02+a06);
+  a02=(a40?a02:0);
+  a06=arg[6][48];
+  a06=(a39?a06:0);
+  a02=(a02+a06);
+  res[7][4]=a02;
+  a02=arg[6][49];
+  a40=(a40?a02:0);
+  a02=-ARM3C8_REAL(1.);
+  a39=(a39?a02:0);
+  a40=(a40+a39);
+  res[8][0]=a40;
+  res[9][0]=a34;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_finish_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f1(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_finish_raw_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void arm3c8_pvfc_finish_raw_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void arm3c8_pvfc_finish_raw_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void arm3c8_pvfc_finish_raw_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_finish_raw_n_in(void) { return 8;}
+
+CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_finish_raw_n_out(void) { return 10;}
+
+CASADI_SYMBOL_EXPORT casadi_real arm3c8_pvfc_finish_raw_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_finish_raw_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "h";
+    case 1: return "p";
+    case 2: return "p_ok";
+    case 3: return "p_pre";
+    case 4: return "gamma_mm";
+    case 5: return "gamma_box";
+    case 6: return "tail";
+    case 7: return "matrix";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_finish_raw_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "T";
+    case 1: return "tau";
+    case 2: return "gamma";
+    case 3: return "E_flywheel";
+    case 4: return "E_removed";
+    case 5: return "E_added";
+    case 6: return "status";
+    case 7: return "qf_next";
+    case 8: return "Ef_next";
+    case 9: return "need_distribution";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_finish_raw_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s4;
+    case 2: return casadi_s5;
+    case 3: return casadi_s6;
+    case 4: return casadi_s2;
+    case 5: return casadi_s5;
+    case 6: return casadi_s7;
+    case 7: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_finish_raw_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s0;
+    case 2: return casadi_s2;
+    case 3: return casadi_s2;
+    case 4: return casadi_s2;
+    case 5: return casadi_s2;
+    case 6: return casadi_s2;
+    case 7: return casadi_s1;
+    case 8: return casadi_s2;
+    case 9: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_finish_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8;
+  if (sz_res) *sz_res = 10;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_finish_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 10*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
 /* arm3c8_pvfc_minimax_rows_raw:(T_a[8],T_b[8],p[30])->(own[56],v[8],s[8]) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -2752,7 +3383,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
+  return casadi_f2(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_rows_raw_checkout(void) {
@@ -2808,7 +3439,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_minimax_rows_raw_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_minimax_rows_raw_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s9;
     case 1: return casadi_s3;
     case 2: return casadi_s3;
     default: return 0;
@@ -2832,7 +3463,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_rows_raw_work_bytes(casadi_int *sz_
 }
 
 /* arm3c8_pvfc_minimax_row_raw:(own[7],v[8],s[8],acc[3])->(acc_next[3]) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=arg[3][0];
@@ -2950,7 +3581,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_row_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_row_raw_checkout(void) {
@@ -2996,7 +3627,7 @@ CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_minimax_row_raw_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_minimax_row_raw_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s10;
     case 1: return casadi_s3;
     case 2: return casadi_s3;
     case 3: return casadi_s0;
@@ -3028,7 +3659,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_row_raw_work_bytes(casadi_int *sz_a
 }
 
 /* arm3c8_pvfc_minimax_end_raw:(T_a[8],T_b[8],p[30],acc[3])->(gamma_mm,gamma_box[2]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
   a0=ARM3C8_REAL(1.0000000000000001e-30);
@@ -3088,7 +3719,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_end_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_end_raw_checkout(void) {
@@ -3168,7 +3799,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_minimax_end_raw_work_bytes(casadi_int *sz_a
 }
 
 /* arm3c8_pvfc_structure_raw:(q[3])->(structure[24]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
@@ -3415,7 +4046,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_structure_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_structure_raw_checkout(void) {
@@ -3465,7 +4096,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_structure_raw_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_structure_raw_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -3486,8 +4117,327 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_structure_raw_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
+/* arm3c8_pvfc_matrix_raw:(q[3])->(matrix[24]) */
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=ARM3C8_REAL(6.9999999999999996e-01);
+  a01=arg[0][0];
+  a02=ARM3C8_SIN(a01);
+  a03=(a00*a02);
+  a04=ARM3C8_REAL(2.0600000000000001e+00);
+  a04=(a03-a04);
+  a05=(ARM3C8_REAL(2.)*a04);
+  a06=ARM3C8_COS(a01);
+  a00=(a00*a06);
+  a05=(a05*a00);
+  a07=ARM3C8_REAL(2.4300000000000002e+00);
+  a07=(a00-a07);
+  a08=(ARM3C8_REAL(2.)*a07);
+  a08=(a08*a03);
+  a05=(a05-a08);
+  a07=casadi_sq(a07);
+  a04=casadi_sq(a04);
+  a07=(a07+a04);
+  a07=ARM3C8_MATH(sqrt)(a07);
+  a07=(ARM3C8_REAL(2.)*a07);
+  a05=(a05/a07);
+  a05=(-a05);
+  res[0][0]=a05;
+  a05=ARM3C8_REAL(0.);
+  res[0][1]=a05;
+  res[0][2]=a05;
+  a07=ARM3C8_REAL(4.0000000000000002e-01);
+  a02=(a07*a02);
+  a04=ARM3C8_REAL(2.2700000000000000e+00);
+  a04=(a02-a04);
+  a08=(ARM3C8_REAL(2.)*a04);
+  a07=(a07*a06);
+  a08=(a08*a07);
+  a06=-ARM3C8_REAL(9.7999999999999998e-01);
+  a07=(a07-a06);
+  a06=(ARM3C8_REAL(2.)*a07);
+  a06=(a06*a02);
+  a08=(a08-a06);
+  a07=casadi_sq(a07);
+  a04=casadi_sq(a04);
+  a07=(a07+a04);
+  a07=ARM3C8_MATH(sqrt)(a07);
+  a07=(ARM3C8_REAL(2.)*a07);
+  a08=(a08/a07);
+  a08=(-a08);
+  res[0][3]=a08;
+  res[0][4]=a05;
+  res[0][5]=a05;
+  a08=ARM3C8_REAL(5.9999999999999998e-01);
+  a07=arg[0][1];
+  a01=(a01+a07);
+  a07=ARM3C8_SIN(a01);
+  a04=(a08*a07);
+  a06=(a03+a04);
+  a02=-ARM3C8_REAL(9.2000000000000004e-01);
+  a02=(a06-a02);
+  a09=(ARM3C8_REAL(2.)*a02);
+  a10=ARM3C8_COS(a01);
+  a08=(a08*a10);
+  a11=(a00+a08);
+  a12=(a09*a11);
+  a13=-ARM3C8_REAL(4.1999999999999998e-01);
+  a13=(a11-a13);
+  a14=(ARM3C8_REAL(2.)*a13);
+  a15=(a14*a06);
+  a12=(a12-a15);
+  a13=casadi_sq(a13);
+  a02=casadi_sq(a02);
+  a13=(a13+a02);
+  a13=ARM3C8_MATH(sqrt)(a13);
+  a13=(ARM3C8_REAL(2.)*a13);
+  a12=(a12/a13);
+  a12=(-a12);
+  res[0][6]=a12;
+  a09=(a09*a08);
+  a14=(a14*a04);
+  a09=(a09-a14);
+  a09=(a09/a13);
+  a09=(-a09);
+  res[0][7]=a09;
+  res[0][8]=a05;
+  a09=ARM3C8_REAL(2.9999999999999999e-01);
+  a07=(a09*a07);
+  a03=(a03+a07);
+  a13=-ARM3C8_REAL(9.3000000000000005e-01);
+  a13=(a03-a13);
+  a14=(ARM3C8_REAL(2.)*a13);
+  a09=(a09*a10);
+  a00=(a00+a09);
+  a10=(a14*a00);
+  a12=ARM3C8_REAL(2.1800000000000002e+00);
+  a00=(a00-a12);
+  a12=(ARM3C8_REAL(2.)*a00);
+  a03=(a12*a03);
+  a10=(a10-a03);
+  a00=casadi_sq(a00);
+  a13=casadi_sq(a13);
+  a00=(a00+a13);
+  a00=ARM3C8_MATH(sqrt)(a00);
+  a00=(ARM3C8_REAL(2.)*a00);
+  a10=(a10/a00);
+  a10=(-a10);
+  res[0][9]=a10;
+  a14=(a14*a09);
+  a12=(a12*a07);
+  a14=(a14-a12);
+  a14=(a14/a00);
+  a14=(-a14);
+  res[0][10]=a14;
+  res[0][11]=a05;
+  a14=-ARM3C8_REAL(1.0400000000000000e+00);
+  a14=(a06-a14);
+  a00=(ARM3C8_REAL(2.)*a14);
+  a12=(a00*a11);
+  a07=ARM3C8_REAL(1.3899999999999999e+00);
+  a07=(a11-a07);
+  a09=(ARM3C8_REAL(2.)*a07);
+  a10=(a09*a06);
+  a12=(a12-a10);
+  a07=casadi_sq(a07);
+  a14=casadi_sq(a14);
+  a07=(a07+a14);
+  a07=ARM3C8_MATH(sqrt)(a07);
+  a07=(ARM3C8_REAL(2.)*a07);
+  a12=(a12/a07);
+  a12=(-a12);
+  res[0][12]=a12;
+  a00=(a00*a08);
+  a09=(a09*a04);
+  a00=(a00-a09);
+  a00=(a00/a07);
+  a00=(-a00);
+  res[0][13]=a00;
+  res[0][14]=a05;
+  a05=ARM3C8_REAL(5.0000000000000000e-01);
+  a00=arg[0][2];
+  a01=(a01+a00);
+  a00=ARM3C8_SIN(a01);
+  a07=(a05*a00);
+  a09=(a06+a07);
+  a12=ARM3C8_REAL(2.3999999999999999e-01);
+  a12=(a09-a12);
+  a14=(ARM3C8_REAL(2.)*a12);
+  a01=ARM3C8_COS(a01);
+  a05=(a05*a01);
+  a10=(a11+a05);
+  a13=(a14*a10);
+  a03=-ARM3C8_REAL(9.4999999999999996e-01);
+  a03=(a10-a03);
+  a02=(ARM3C8_REAL(2.)*a03);
+  a15=(a02*a09);
+  a13=(a13-a15);
+  a03=casadi_sq(a03);
+  a12=casadi_sq(a12);
+  a03=(a03+a12);
+  a03=ARM3C8_MATH(sqrt)(a03);
+  a03=(ARM3C8_REAL(2.)*a03);
+  a13=(a13/a03);
+  a13=(-a13);
+  res[0][15]=a13;
+  a13=(a08+a05);
+  a12=(a14*a13);
+  a15=(a04+a07);
+  a16=(a02*a15);
+  a12=(a12-a16);
+  a12=(a12/a03);
+  a12=(-a12);
+  res[0][16]=a12;
+  a14=(a14*a05);
+  a02=(a02*a07);
+  a14=(a14-a02);
+  a14=(a14/a03);
+  a14=(-a14);
+  res[0][17]=a14;
+  a14=ARM3C8_REAL(6.6000000000000003e-01);
+  a14=(a09-a14);
+  a03=(ARM3C8_REAL(2.)*a14);
+  a02=(a03*a10);
+  a12=ARM3C8_REAL(2.4700000000000002e+00);
+  a10=(a10-a12);
+  a12=(ARM3C8_REAL(2.)*a10);
+  a09=(a12*a09);
+  a02=(a02-a09);
+  a10=casadi_sq(a10);
+  a14=casadi_sq(a14);
+  a10=(a10+a14);
+  a10=ARM3C8_MATH(sqrt)(a10);
+  a10=(ARM3C8_REAL(2.)*a10);
+  a02=(a02/a10);
+  a02=(-a02);
+  res[0][18]=a02;
+  a13=(a03*a13);
+  a15=(a12*a15);
+  a13=(a13-a15);
+  a13=(a13/a10);
+  a13=(-a13);
+  res[0][19]=a13;
+  a03=(a03*a05);
+  a12=(a12*a07);
+  a03=(a03-a12);
+  a03=(a03/a10);
+  a03=(-a03);
+  res[0][20]=a03;
+  a03=ARM3C8_REAL(2.5000000000000000e-01);
+  a00=(a03*a00);
+  a06=(a06+a00);
+  a10=ARM3C8_REAL(2.2799999999999998e+00);
+  a10=(a06-a10);
+  a12=(ARM3C8_REAL(2.)*a10);
+  a03=(a03*a01);
+  a11=(a11+a03);
+  a01=(a12*a11);
+  a07=ARM3C8_REAL(6.3000000000000000e-01);
+  a11=(a11-a07);
+  a07=(ARM3C8_REAL(2.)*a11);
+  a06=(a07*a06);
+  a01=(a01-a06);
+  a11=casadi_sq(a11);
+  a10=casadi_sq(a10);
+  a11=(a11+a10);
+  a11=ARM3C8_MATH(sqrt)(a11);
+  a11=(ARM3C8_REAL(2.)*a11);
+  a01=(a01/a11);
+  a01=(-a01);
+  res[0][21]=a01;
+  a08=(a08+a03);
+  a08=(a12*a08);
+  a04=(a04+a00);
+  a04=(a07*a04);
+  a08=(a08-a04);
+  a08=(a08/a11);
+  a08=(-a08);
+  res[0][22]=a08;
+  a12=(a12*a03);
+  a07=(a07*a00);
+  a12=(a12-a07);
+  a12=(a12/a11);
+  a12=(-a12);
+  res[0][23]=a12;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_matrix_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f6(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_matrix_raw_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void arm3c8_pvfc_matrix_raw_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void arm3c8_pvfc_matrix_raw_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void arm3c8_pvfc_matrix_raw_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_matrix_raw_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_matrix_raw_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real arm3c8_pvfc_matrix_raw_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_matrix_raw_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_matrix_raw_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "matrix";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_matrix_raw_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_matrix_raw_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_matrix_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int arm3c8_pvfc_matrix_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* arm3c8_pvfc_interval_rows_raw:(structure[24],T_a[8],T_b[8],p[30],dist_tol)->(rows[40],Ab[3]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
@@ -3635,7 +4585,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_rows_raw_checkout(void) {
@@ -3684,7 +4634,7 @@ CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_interval_rows_raw_name_out(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_interval_rows_raw_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s8;
     case 1: return casadi_s3;
     case 2: return casadi_s3;
     case 3: return casadi_s4;
@@ -3695,7 +4645,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_interval_rows_raw_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_interval_rows_raw_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -3718,7 +4668,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_rows_raw_work_bytes(casadi_int *sz
 }
 
 /* arm3c8_pvfc_interval_support_raw:(row0_1[5],row1_1[5],row2_1[5],row3_1[5],row4_1[5],row5_1[5],row6_1[5],row7_1[5],row0_2[5],row1_2[5],row2_2[5],row3_2[5],row4_2[5],row5_2[5],row6_2[5],row7_2[5],Ab[3],acc[2])->(acc_next[2]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4037,7 +4987,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_support_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_support_raw_checkout(void) {
@@ -4143,7 +5093,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_support_raw_work_bytes(casadi_int 
 }
 
 /* arm3c8_pvfc_interval_end_raw:(acc[2])->(gamma_box[2],need_minimax) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
   a0=arg[0][0];
@@ -4171,7 +5121,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_end_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_end_raw_checkout(void) {
@@ -4245,7 +5195,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_end_raw_work_bytes(casadi_int *sz_
 }
 
 /* arm3c8_pvfc_safe_raw:(structure[24],q[3],T_hold[8],p[30],status_in)->(T[8],tau[3],status) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4834,7 +5784,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_safe_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_safe_raw_checkout(void) {
@@ -4883,7 +5833,7 @@ CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_safe_raw_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_safe_raw_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s8;
     case 1: return casadi_s0;
     case 2: return casadi_s3;
     case 3: return casadi_s4;
@@ -4918,7 +5868,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_safe_raw_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* arm3c8_pvfc_diagnostics_raw:(T_a[8],T_b[8],p[30],status,gamma_box[2])->(gamma_min,gamma_max,gamma_paper[2],gamma_ball[2]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -5425,7 +6375,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_diagnostics_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_diagnostics_raw_checkout(void) {
@@ -5510,8 +6460,8 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_diagnostics_raw_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* arm3c8_pvfc_params_raw:(p[30])->(p_ok[2],p_pre[50]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* arm3c8_pvfc_params_raw:(p[30])->(p_ok[2],p_pre[52]) */
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -5742,8 +6692,8 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a47*a11);
   res[1][5]=a11;
   res[1][6]=a00;
-  a07=(!a00);
-  res[1][7]=a07;
+  a09=(!a00);
+  res[1][7]=a09;
   res[1][8]=a00;
   a45=(!a45);
   res[1][9]=a45;
@@ -5751,42 +6701,42 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   res[1][11]=a12;
   a51=casadi_sq(a51);
   res[1][12]=a51;
-  a05=(a47<a05);
-  res[1][13]=a05;
   a51=(a27+a43);
   a45=ARM3C8_REAL(2.);
   a51=(a51/a45);
-  res[1][14]=a51;
+  res[1][13]=a51;
   a51=(a25+a41);
   a51=(a51/a45);
-  res[1][15]=a51;
+  res[1][14]=a51;
   a51=(a23+a39);
   a51=(a51/a45);
-  res[1][16]=a51;
+  res[1][15]=a51;
   a51=(a21+a37);
   a51=(a51/a45);
-  res[1][17]=a51;
+  res[1][16]=a51;
   a51=(a19+a35);
   a51=(a51/a45);
-  res[1][18]=a51;
+  res[1][17]=a51;
   a51=(a17+a33);
   a51=(a51/a45);
-  res[1][19]=a51;
+  res[1][18]=a51;
   a51=(a15+a31);
   a51=(a51/a45);
-  res[1][20]=a51;
+  res[1][19]=a51;
   a51=(a13+a29);
   a51=(a51/a45);
-  res[1][21]=a51;
+  res[1][20]=a51;
   a08=(ARM3C8_REAL(2.)*a08);
-  res[1][22]=a08;
-  a05=(!a05);
-  res[1][23]=a05;
-  a08=casadi_fabs(a01);
-  a51=ARM3C8_REAL(1.0000000000000000e+30);
-  a08=(a08<=a51);
-  a08=(a08?a01:0);
-  res[1][24]=a08;
+  res[1][21]=a08;
+  a05=(a47<a05);
+  res[1][22]=a05;
+  a08=(!a05);
+  res[1][23]=a08;
+  a51=casadi_fabs(a01);
+  a45=ARM3C8_REAL(1.0000000000000000e+30);
+  a51=(a51<=a45);
+  a51=(a51?a01:0);
+  res[1][24]=a51;
   res[1][25]=a03;
   res[1][26]=a11;
   res[1][27]=a03;
@@ -5796,7 +6746,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   res[1][31]=a11;
   res[1][32]=a11;
   res[1][33]=a02;
-  res[1][34]=a05;
+  res[1][34]=a08;
   a47=(a47<a49);
   res[1][35]=a47;
   a43=(a43-a27);
@@ -5831,7 +6781,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=(a10*a29);
   a06=casadi_fmin(a06,a10);
   res[1][43]=a06;
-  res[1][44]=a05;
+  res[1][44]=a08;
   res[1][45]=a46;
   a46=(!a46);
   res[1][46]=a46;
@@ -5839,11 +6789,16 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   res[1][48]=a11;
   a47=(!a47);
   res[1][49]=a47;
+  a05=(a05&&a07);
+  res[1][50]=a05;
+  a05=(!a05);
+  a05=(a05?a01:0);
+  res[1][51]=a05;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_params_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_params_raw_checkout(void) {
@@ -5917,7 +6872,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_params_raw_work_bytes(casadi_int *sz_arg, c
 }
 
 /* arm3c8_pvfc_distribute_rows_raw:(structure[24],T_a[8],T_b[8],gamma,p[30],status_in,dist_tol)->(rows[56],bounds[3]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -6168,7 +7123,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_rows_raw_checkout(void) {
@@ -6219,7 +7174,7 @@ CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_distribute_rows_raw_name_out(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_distribute_rows_raw_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s8;
     case 1: return casadi_s3;
     case 2: return casadi_s3;
     case 3: return casadi_s2;
@@ -6232,7 +7187,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_distribute_rows_raw_sparsity_
 
 CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_distribute_rows_raw_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s9;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -6255,7 +7210,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_rows_raw_work_bytes(casadi_int *
 }
 
 /* arm3c8_pvfc_distribute_support_raw:(row0_1[7],row1_1[7],row2_1[7],row3_1[7],row4_1[7],row5_1[7],row6_1[7],row7_1[7],row0_2[7],row1_2[7],row2_2[7],row3_2[7],row4_2[7],row5_2[7],row6_2[7],row7_2[7],bounds[3],W[3],acc[4])->(acc_next[4]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -6581,7 +7536,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_support_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_support_raw_checkout(void) {
@@ -6642,32 +7597,32 @@ CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_distribute_support_raw_name_out(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_distribute_support_raw_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s8;
-    case 2: return casadi_s8;
-    case 3: return casadi_s8;
-    case 4: return casadi_s8;
-    case 5: return casadi_s8;
-    case 6: return casadi_s8;
-    case 7: return casadi_s8;
-    case 8: return casadi_s8;
-    case 9: return casadi_s8;
-    case 10: return casadi_s8;
-    case 11: return casadi_s8;
-    case 12: return casadi_s8;
-    case 13: return casadi_s8;
-    case 14: return casadi_s8;
-    case 15: return casadi_s8;
+    case 0: return casadi_s10;
+    case 1: return casadi_s10;
+    case 2: return casadi_s10;
+    case 3: return casadi_s10;
+    case 4: return casadi_s10;
+    case 5: return casadi_s10;
+    case 6: return casadi_s10;
+    case 7: return casadi_s10;
+    case 8: return casadi_s10;
+    case 9: return casadi_s10;
+    case 10: return casadi_s10;
+    case 11: return casadi_s10;
+    case 12: return casadi_s10;
+    case 13: return casadi_s10;
+    case 14: return casadi_s10;
+    case 15: return casadi_s10;
     case 16: return casadi_s0;
     case 17: return casadi_s0;
-    case 18: return casadi_s11;
+    case 18: return casadi_s12;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_distribute_support_raw_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -6689,7 +7644,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_support_raw_work_bytes(casadi_in
 }
 
 /* arm3c8_pvfc_distribute_choose_raw:(row[7],acc[4],W[3])->(fixed[3],W_next[3]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=ARM3C8_REAL(0.);
@@ -6750,7 +7705,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_choose_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_choose_raw_checkout(void) {
@@ -6796,8 +7751,8 @@ CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_distribute_choose_raw_name_out(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_distribute_choose_raw_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s11;
+    case 0: return casadi_s10;
+    case 1: return casadi_s12;
     case 2: return casadi_s0;
     default: return 0;
   }
@@ -6828,7 +7783,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_choose_raw_work_bytes(casadi_int
 }
 
 /* arm3c8_pvfc_distribute_end_raw:(structure[24],T_a[8],T_b[8],gamma,p[30],status_in,dist_tol,rows[56],bounds[3],W[3])->(T[8],tau[3],status) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -7243,7 +8198,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_end_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_end_raw_checkout(void) {
@@ -7298,14 +8253,14 @@ CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_distribute_end_raw_name_out(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_distribute_end_raw_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s8;
     case 1: return casadi_s3;
     case 2: return casadi_s3;
     case 3: return casadi_s2;
     case 4: return casadi_s4;
     case 5: return casadi_s2;
     case 6: return casadi_s2;
-    case 7: return casadi_s7;
+    case 7: return casadi_s9;
     case 8: return casadi_s0;
     case 9: return casadi_s0;
     default: return 0;
@@ -7338,7 +8293,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_end_raw_work_bytes(casadi_int *s
 }
 
 /* arm3c8_pvfc_init_raw:(q[3],dq[3],p[30],p_ok[2])->(qf[5],Ef,l_prev[8],U_prev,T_hold[8],h_prev,ready,status,E_aug) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -7769,7 +8724,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_init_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_init_raw_checkout(void) {
@@ -7863,7 +8818,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_init_raw_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* arm3c8_structure_matrix:(q[3])->(A[3x8,17nz]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
@@ -8206,7 +9161,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_structure_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_structure_matrix_checkout(void) {
@@ -8256,7 +9211,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_structure_matrix_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_structure_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -8278,7 +9233,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_structure_matrix_work_bytes(casadi_int *sz_arg, 
 }
 
 /* arm3c8_forward_kinematics:(q[3])->(x[2]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=ARM3C8_REAL(6.9999999999999996e-01);
@@ -8311,7 +9266,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_forward_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_forward_kinematics_checkout(void) {

@@ -27,14 +27,14 @@
 #define ARM3C8_MINIMAX_SZ_IW ARM3C8_MAX3(arm3c8_pvfc_minimax_rows_raw_SZ_IW, arm3c8_pvfc_minimax_row_raw_SZ_IW, arm3c8_pvfc_minimax_end_raw_SZ_IW)
 #define ARM3C8_MINIMAX_SZ_ARG ARM3C8_MAX3(arm3c8_pvfc_minimax_rows_raw_SZ_ARG, arm3c8_pvfc_minimax_row_raw_SZ_ARG, arm3c8_pvfc_minimax_end_raw_SZ_ARG)
 #define ARM3C8_MINIMAX_SZ_RES ARM3C8_MAX3(arm3c8_pvfc_minimax_rows_raw_SZ_RES, arm3c8_pvfc_minimax_row_raw_SZ_RES, arm3c8_pvfc_minimax_end_raw_SZ_RES)
-#define ARM3C8_STEP_W (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_W, ARM3C8_MINIMAX_SZ_W, arm3c8_pvfc_structure_raw_SZ_W, ARM3C8_INTERVAL_SZ_W, arm3c8_pvfc_safe_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W, ARM3C8_DISTRIBUTE_SZ_W) + 1)
-#define ARM3C8_STEP_IW (ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_IW, ARM3C8_MINIMAX_SZ_IW, arm3c8_pvfc_structure_raw_SZ_IW, ARM3C8_INTERVAL_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW, ARM3C8_DISTRIBUTE_SZ_IW) + 1)
+#define ARM3C8_STEP_W (ARM3C8_MAX2(ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_W, ARM3C8_MINIMAX_SZ_W, arm3c8_pvfc_structure_raw_SZ_W, ARM3C8_INTERVAL_SZ_W, arm3c8_pvfc_safe_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W, ARM3C8_DISTRIBUTE_SZ_W), ARM3C8_MAX2(arm3c8_pvfc_finish_raw_SZ_W, arm3c8_pvfc_matrix_raw_SZ_W)) + 1)
+#define ARM3C8_STEP_IW (ARM3C8_MAX2(ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_IW, ARM3C8_MINIMAX_SZ_IW, arm3c8_pvfc_structure_raw_SZ_IW, ARM3C8_INTERVAL_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW, ARM3C8_DISTRIBUTE_SZ_IW), ARM3C8_MAX2(arm3c8_pvfc_finish_raw_SZ_IW, arm3c8_pvfc_matrix_raw_SZ_IW)) + 1)
 /* the step passes no work arrays: its kernels must need none */
 typedef char arm3c8_step_work_check[(ARM3C8_STEP_W == 1 && ARM3C8_STEP_IW == 1) ? 1 : -1];
 /* the pointer arrays of the kernels the step calls itself (the structure and interval kernels have their own; the
  * minimax and distribute helpers read the step's entries of their ports) */
-#define ARM3C8_STEP_ARG ARM3C8_MAX4(arm3c8_pvfc_law_raw_SZ_ARG, ARM3C8_MINIMAX_SZ_ARG, arm3c8_pvfc_safe_raw_SZ_ARG, ARM3C8_DISTRIBUTE_SZ_ARG)
-#define ARM3C8_STEP_RES ARM3C8_MAX4(arm3c8_pvfc_law_raw_SZ_RES, ARM3C8_MINIMAX_SZ_RES, arm3c8_pvfc_safe_raw_SZ_RES, ARM3C8_DISTRIBUTE_SZ_RES)
+#define ARM3C8_STEP_ARG ARM3C8_MAX2(ARM3C8_MAX4(arm3c8_pvfc_law_raw_SZ_ARG, ARM3C8_MINIMAX_SZ_ARG, arm3c8_pvfc_safe_raw_SZ_ARG, ARM3C8_DISTRIBUTE_SZ_ARG), arm3c8_pvfc_finish_raw_SZ_ARG)
+#define ARM3C8_STEP_RES ARM3C8_MAX2(ARM3C8_MAX4(arm3c8_pvfc_law_raw_SZ_RES, ARM3C8_MINIMAX_SZ_RES, arm3c8_pvfc_safe_raw_SZ_RES, ARM3C8_DISTRIBUTE_SZ_RES), arm3c8_pvfc_finish_raw_SZ_RES)
 #define ARM3C8_INIT_W (arm3c8_pvfc_init_raw_SZ_W + 1)
 #define ARM3C8_INIT_IW (arm3c8_pvfc_init_raw_SZ_IW + 1)
 #define ARM3C8_DIAG_W (ARM3C8_MAX3(arm3c8_pvfc_diagnostics_raw_SZ_W, arm3c8_pvfc_structure_raw_SZ_W, ARM3C8_INTERVAL_SZ_W) + 1)
@@ -187,6 +187,17 @@ static void arm3c8_structure(const arm3c8_real *q, casadi_real structure[ARM3C8_
     arg[0] = q;
     res[0] = structure;
     arm3c8_pvfc_structure_raw(arg, res, iw, w, 0);
+}
+
+/* The matrix kernel: A at q alone into structure's first NQ x NT entries, where the finish kernel reads it (the
+ * structure kernel, A with the basis, had no reason to run). */
+static void arm3c8_matrix(const arm3c8_real *q, casadi_real structure[ARM3C8_NS], casadi_int *iw,
+                              casadi_real *w) {
+    const casadi_real *arg[arm3c8_pvfc_matrix_raw_SZ_ARG];
+    casadi_real *res[arm3c8_pvfc_matrix_raw_SZ_RES];
+    arg[0] = q;
+    res[0] = structure;
+    arm3c8_pvfc_matrix_raw(arg, res, iw, w, 0);
 }
 
 /* The supports of gamma's interval in pairs, in the order of the intersection (an odd count repeats the last): for
@@ -411,7 +422,7 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
                                   arm3c8_real h, arm3c8_output *out) {
     casadi_real status = 0, status_law = 0, need = 0, need_box = 0, need_dist = 0, gamma_mm = 0;
     /* line_box: where the minimax kernel writes the line's interval (a scratch pair after the interval kernel) */
-    casadi_real gamma_box[2] = {0, 0}, box_given = 0, line_scratch[2], *line_box = gamma_box, *structure;
+    casadi_real gamma_box[2] = {0, 0}, line_scratch[2], *line_box = gamma_box, *structure;
     const casadi_real h_real = (casadi_real)h;
     const casadi_real *p;
     /* the kernels use no work arrays (checked below the macros): none on the stack */
@@ -428,7 +439,7 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     /* the parameters' checks run again only where a parameter changed */
     if (arm3c8_repack(par, st->p_seen)) arm3c8_check_params(st, iw, w);
     p = st->p_seen;
-    /* the law's pointers (gamma_mm, gamma_box and box_given are 0 on its first run) */
+    /* the law's pointers */
     arg[0] = q;
     arg[1] = dq;
     arg[2] = st->qf;
@@ -441,11 +452,8 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     arg[9] = &h_real;
     arg[10] = p;
     arg[11] = &arm3c8_dist_tol;
-    arg[12] = &gamma_mm;
-    arg[13] = gamma_box;
-    arg[14] = &box_given;
-    arg[15] = st->p_ok;
-    arg[16] = st->p_pre;
+    arg[12] = st->p_ok;
+    arg[13] = st->p_pre;
     res[0] = out->T;
     res[1] = out->tau;
     res[2] = &out->gamma;
@@ -465,11 +473,11 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
     res[16] = &need;
     res[17] = &need_box;
     res[18] = &need_dist;
+    res[19] = st->tail;
     /* the law, every sample */
     arm3c8_pvfc_law_raw(arg, res, iw, w, 0);
     if (need_box > ARM3C8_REAL(0.5) || need > ARM3C8_REAL(0.5)) {
         /* adaptive mode, gamma_nominal's line tension outside the box: gamma's box interval */
-        box_given = 1;
         if (need_box > ARM3C8_REAL(0.5)) {
             /* over the whole null space: the interval kernel's, which also says whether the minimax gamma is
              * needed */
@@ -487,14 +495,29 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
             res[0] = &gamma_mm;
             res[1] = line_box;
             arm3c8_minimax(arg, res, iw, w);
-            arg[0] = q;
-            arg[1] = dq;
-            arg[2] = st->qf;
-            res[0] = out->T;
-            res[1] = out->tau;
         }
-        /* the law again, with them */
-        arm3c8_pvfc_law_raw(arg, res, iw, w, 0);
+        /* the law's gamma-dependent part with them, from its tail (st->tail) and A: the finish kernel, the bits of
+         * a second run of the law */
+        if (!have_structure) arm3c8_matrix(q, structure, iw, w);
+        arg[0] = &h_real;
+        arg[1] = p;
+        arg[2] = st->p_ok;
+        arg[3] = st->p_pre;
+        arg[4] = &gamma_mm;
+        arg[5] = gamma_box;
+        arg[6] = st->tail;
+        arg[7] = structure;
+        res[0] = out->T;
+        res[1] = out->tau;
+        res[2] = &out->gamma;
+        res[3] = &out->E_flywheel;
+        res[4] = &out->E_removed;
+        res[5] = &out->E_added;
+        res[6] = &status;
+        res[7] = st->next_qf;
+        res[8] = &st->next_Ef;
+        res[9] = &need_dist;
+        arm3c8_pvfc_finish_raw(arg, res, iw, w, 0);
     }
     if (need_dist > ARM3C8_REAL(0.5)) {
         /* the line's tension leaves the box, a tension inside delivers the wrench: search the null space (A and

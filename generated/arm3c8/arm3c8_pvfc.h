@@ -24,7 +24,8 @@ extern "C" {
 #define ARM3C8_NT 8  /* cables */
 #define ARM3C8_NF 5  /* flywheel axes = NT - NQ */
 #define ARM3C8_NP 30  /* entries of the packed parameter vector */
-#define ARM3C8_NPRE 50  /* the law's values of the parameters alone, cached in the state (p_pre) */
+#define ARM3C8_NPRE 52  /* the law's values of the parameters alone, cached in the state (p_pre) */
+#define ARM3C8_NTAIL 50  /* the law's values its gamma-dependent part reads (the state's tail scratch) */
 #define ARM3C8_NS 24  /* entries of the state's structure scratch: A */
 /* 1: the search over the whole null space is built in (the tension_distribution parameter); 0: the paper's
  * distribution only (the spec's tension_distribution = "paper_only") */
@@ -79,6 +80,7 @@ typedef struct {
     arm3c8_real p_ok[2];  /* internal: checks of p_seen: [1 every parameter valid, 1 m_f and Ebar valid] */
     arm3c8_real p_pre[ARM3C8_NPRE];  /* internal: the law's values of p_seen alone (the box's middle, the clip tolerances, the field's constants, ...), made with p_ok */
     arm3c8_real structure[ARM3C8_NS];  /* internal: A at q and a platform's null-space basis, rank measure and A^+ g, made by the structure kernel before the first interval, distribute or safe kernel of a sample, which read it */
+    arm3c8_real tail[ARM3C8_NTAIL];  /* internal scratch: the law's values that its gamma-dependent part reads, written by the law on every sample and read by the finish kernel on the rare path */
     arm3c8_real next_qf[ARM3C8_NF];  /* internal scratch: flywheel velocity predicted for the next sample, written by the law and copied into `qf` at the step's end [rad/s] */
     arm3c8_real next_Ef;  /* internal scratch: flywheel energy booked for the next sample (< 0: none), written by the law and copied into `Ef` at the step's end [J] */
     arm3c8_real next_l_prev[ARM3C8_NT];  /* internal scratch: cable lengths at this sample, written by the law and copied into `l_prev` at the step's end [m] */

@@ -183,6 +183,8 @@ extern "C" {
 #define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f17 CASADI_PREFIX(f17)
+#define casadi_f18 CASADI_PREFIX(f18)
+#define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -199,6 +201,7 @@ extern "C" {
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
+#define casadi_s13 CASADI_PREFIX(s13)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -267,19 +270,20 @@ static const casadi_int casadi_s1[3] = {4, 1, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {6, 1, 1};
 static const casadi_int casadi_s4[3] = {26, 1, 1};
-static const casadi_int casadi_s5[3] = {46, 1, 1};
-static const casadi_int casadi_s6[3] = {42, 1, 1};
-static const casadi_int casadi_s7[3] = {7, 1, 1};
-static const casadi_int casadi_s8[3] = {3, 1, 1};
-static const casadi_int casadi_s9[3] = {12, 1, 1};
-static const casadi_int casadi_s10[3] = {24, 1, 1};
-static const casadi_int casadi_s11[3] = {36, 1, 1};
-static const casadi_int casadi_s12[19] = 
+static const casadi_int casadi_s5[3] = {48, 1, 1};
+static const casadi_int casadi_s6[3] = {38, 1, 1};
+static const casadi_int casadi_s7[3] = {12, 1, 1};
+static const casadi_int casadi_s8[3] = {42, 1, 1};
+static const casadi_int casadi_s9[3] = {7, 1, 1};
+static const casadi_int casadi_s10[3] = {3, 1, 1};
+static const casadi_int casadi_s11[3] = {24, 1, 1};
+static const casadi_int casadi_s12[3] = {36, 1, 1};
+static const casadi_int casadi_s13[19] = 
   {2, 6, 0, 1, 2, 4, 6, 8,
   10, 0, 0, 0, 1, 0, 1, 0,
   1, 0, 1};
 
-/* seed_pvfc_law_raw:(q[2],dq[2],qf[4],Ef,l_prev[6],U_prev,T_hold[6],h_prev,ready,h,p[26],dist_tol,gamma_mm,gamma_box[2],box_given,p_ok[2],p_pre[46])->(T[6],tau[2],gamma,E_aug,E_field,E_flywheel,E_removed,E_added,status,T_a[6],T_b[6],qf_next[4],Ef_next,l_next[6],U_next,h_next,need_minimax,need_interval,need_distribution) */
+/* seed_pvfc_law_raw:(q[2],dq[2],qf[4],Ef,l_prev[6],U_prev,T_hold[6],h_prev,ready,h,p[26],dist_tol,p_ok[2],p_pre[48])->(T[6],tau[2],gamma,E_aug,E_field,E_flywheel,E_removed,E_added,status,T_a[6],T_b[6],qf_next[4],Ef_next,l_next[6],U_next,h_next,need_minimax,need_interval,need_distribution,tail[38]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -290,9 +294,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
   casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
   casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
-  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
-  a000=arg[16][13];
-  a001=arg[16][19];
+  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104;
+  a000=arg[13][20];
+  a001=arg[13][18];
   a002=arg[0][0];
   a003=SEED_SIN(a002);
   a004=SEED_REAL(1.3999999999999999e+00);
@@ -351,7 +355,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=arg[10][23];
   a026=(a024-a026);
   a027=casadi_sq(a026);
-  a028=arg[16][12];
+  a028=arg[13][12];
   a027=(a027/a028);
   a027=(-a027);
   a027=SEED_EXP(a027);
@@ -522,15 +526,15 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a043=SEED_REAL(0.);
   a044=casadi_fmax(a028,a043);
   a044=(SEED_REAL(2.)*a044);
-  a045=arg[16][11];
+  a045=arg[13][11];
   a044=(a044/a045);
   a044=SEED_MATH(sqrt)(a044);
   a046=(a035*a044);
-  a047=arg[16][3];
+  a047=arg[13][3];
   a048=arg[3][0];
   a049=(a043<=a048);
   a047=(a047*a049);
-  a049=arg[16][2];
+  a049=arg[13][2];
   a049=(a048<=a049);
   a047=(a047*a049);
   a049=arg[6][0];
@@ -643,12 +647,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a055=SEED_REAL(9.9999999999999998e+37);
   a050=(a050<=a055);
   a047=(a047*a050);
-  a050=arg[16][1];
+  a050=arg[13][1];
   a061=(a047||a050);
-  a072=arg[16][0];
+  a072=arg[13][0];
   a061=(a061||a072);
   a072=SEED_REAL(1.0000000000000001e-30);
-  a073=arg[16][10];
+  a073=arg[13][10];
   a074=arg[2][0];
   a075=casadi_sq(a074);
   a076=arg[2][1];
@@ -662,16 +666,16 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a075=(a075+a079);
   a073=(a073*a075);
   a079=(a072<a073);
-  a080=arg[16][6];
+  a080=arg[13][6];
   a048=(a048+a049);
   a048=(a047?a048:0);
   a049=(!a047);
-  a081=arg[16][5];
+  a081=arg[13][5];
   a081=(a081*a075);
   a049=(a049?a081:0);
   a048=(a048+a049);
   a049=casadi_fmax(a048,a043);
-  a081=arg[16][8];
+  a081=arg[13][8];
   a009=(a009*a029);
   a022=(a022*a031);
   a009=(a009+a022);
@@ -695,13 +699,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a081=(a081?a085:0);
   a085=(a049+a081);
   a080=(a080?a085:0);
-  a085=arg[16][7];
+  a085=arg[13][7];
   a085=(a085?a049:0);
   a080=(a080+a085);
   a084=casadi_fmax(a084,a043);
   a084=casadi_fmin(a080,a084);
   a084=(a050?a084:0);
-  a085=arg[16][9];
+  a085=arg[13][9];
   a085=(a085?a080:0);
   a084=(a084+a085);
   a073=casadi_fmax(a073,a072);
@@ -711,7 +715,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a085=(a079?a085:0);
   a049=(!a079);
   a086=(SEED_REAL(2.)*a084);
-  a087=arg[16][4];
+  a087=arg[13][4];
   a086=(a086/a087);
   a086=SEED_MATH(sqrt)(a086);
   a049=(a049?a086:0);
@@ -796,7 +800,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a073=(a073+a044);
   a044=(a010*a073);
   a049=(a049-a044);
-  a044=arg[16][20];
+  a044=arg[13][19];
   a049=(a049/a044);
   a045=(a005*a001);
   a066=(SEED_REAL(2.)*a066);
@@ -806,7 +810,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a066=(a066-a063);
   a063=(SEED_REAL(2.)*a064);
   a066=(a066/a063);
-  a063=arg[16][18];
+  a063=arg[13][17];
   a065=(a066*a063);
   a045=(a045+a065);
   a067=(SEED_REAL(2.)*a067);
@@ -816,7 +820,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a017=(a017-a015);
   a015=(SEED_REAL(2.)*a057);
   a017=(a017/a015);
-  a065=arg[16][17];
+  a065=arg[13][16];
   a062=(a017*a065);
   a045=(a045+a062);
   a069=(SEED_REAL(2.)*a069);
@@ -826,7 +830,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a006=(a006-a003);
   a003=(SEED_REAL(2.)*a068);
   a006=(a006/a003);
-  a062=arg[16][16];
+  a062=arg[13][15];
   a024=(a006*a062);
   a045=(a045+a024);
   a070=(SEED_REAL(2.)*a070);
@@ -836,7 +840,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a024=(a024-a041);
   a041=(SEED_REAL(2.)*a059);
   a024=(a024/a041);
-  a025=arg[16][15];
+  a025=arg[13][14];
   a034=(a024*a025);
   a045=(a045+a034);
   a071=(SEED_REAL(2.)*a071);
@@ -846,7 +850,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a034=(a034-a008);
   a008=(SEED_REAL(2.)*a060);
   a034=(a034/a008);
-  a040=arg[16][14];
+  a040=arg[13][13];
   a038=(a034*a040);
   a045=(a045+a038);
   a049=(a049+a045);
@@ -916,40 +920,22 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a027=(a027-a054);
   a054=(a005*a027);
   a001=(a001-a054);
-  a054=arg[14][0];
-  a054=(a004<a054);
-  a041=(a000&&a054);
-  a053=arg[13][0];
-  a053=casadi_fmax(a053,a043);
-  a003=arg[13][1];
-  a058=(a053<=a003);
-  a011=arg[10][0];
-  a053=casadi_fmax(a011,a053);
-  a053=casadi_fmin(a053,a003);
-  a053=(a058?a053:0);
-  a003=(!a058);
-  a052=arg[12][0];
-  a003=(a003?a052:0);
-  a053=(a053+a003);
-  a053=(a041?a053:0);
-  a041=(!a041);
-  a041=(a041?a011:0);
-  a053=(a053+a041);
+  a054=arg[10][0];
   a041=(a009*a029);
-  a003=(a082*a031);
+  a053=(a082*a031);
+  a041=(a041+a053);
+  a053=(a035*a085);
+  a003=(a053*a085);
   a041=(a041+a003);
-  a003=(a035*a085);
-  a052=(a003*a085);
+  a003=(a035*a087);
+  a058=(a003*a087);
+  a041=(a041+a058);
+  a058=(a035*a089);
+  a011=(a058*a089);
+  a041=(a041+a011);
+  a011=(a035*a079);
+  a052=(a011*a079);
   a041=(a041+a052);
-  a052=(a035*a087);
-  a051=(a052*a087);
-  a041=(a041+a051);
-  a051=(a035*a089);
-  a014=(a051*a089);
-  a041=(a041+a014);
-  a014=(a035*a079);
-  a016=(a014*a079);
-  a041=(a041+a016);
   a010=(a010*a041);
   a009=(a009*a036);
   a010=(a010-a009);
@@ -963,81 +949,81 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a008=(a008*a039);
   a009=(a009-a008);
   a008=(a005*a009);
-  a010=(a053*a008);
+  a010=(a054*a008);
   a010=(a001-a010);
   a082=arg[10][4];
-  a016=casadi_fmax(a010,a082);
-  a037=arg[10][10];
-  a016=casadi_fmin(a016,a037);
-  a016=(a000?a016:0);
-  a023=arg[16][21];
-  a032=(a023?a010:0);
-  a016=(a016+a032);
-  res[0][0]=a016;
-  a032=(a066*a027);
-  a063=(a063-a032);
-  a032=(a066*a009);
-  a019=(a053*a032);
-  a019=(a063-a019);
-  a021=arg[10][5];
-  a090=casadi_fmax(a019,a021);
-  a091=arg[10][11];
-  a090=casadi_fmin(a090,a091);
-  a090=(a000?a090:0);
-  a092=(a023?a019:0);
-  a090=(a090+a092);
-  res[0][1]=a090;
-  a092=(a017*a027);
-  a093=(a067*a026);
-  a092=(a092+a093);
-  a065=(a065-a092);
-  a092=(a017*a009);
-  a093=(a067*a039);
-  a092=(a092+a093);
-  a093=(a053*a092);
-  a093=(a065-a093);
-  a094=arg[10][6];
-  a095=casadi_fmax(a093,a094);
-  a096=arg[10][12];
-  a095=casadi_fmin(a095,a096);
-  a095=(a000?a095:0);
-  a097=(a023?a093:0);
-  a095=(a095+a097);
-  res[0][2]=a095;
-  a097=(a006*a027);
-  a098=(a069*a026);
-  a097=(a097+a098);
-  a062=(a062-a097);
-  a097=(a006*a009);
-  a098=(a069*a039);
-  a097=(a097+a098);
-  a098=(a053*a097);
-  a098=(a062-a098);
-  a099=arg[10][7];
-  a100=casadi_fmax(a098,a099);
-  a101=arg[10][13];
-  a100=casadi_fmin(a100,a101);
-  a100=(a000?a100:0);
-  a102=(a023?a098:0);
-  a100=(a100+a102);
-  res[0][3]=a100;
-  a102=(a024*a027);
-  a103=(a070*a026);
-  a102=(a102+a103);
-  a025=(a025-a102);
-  a102=(a024*a009);
-  a103=(a070*a039);
-  a102=(a102+a103);
-  a103=(a053*a102);
-  a103=(a025-a103);
-  a104=arg[10][8];
-  a105=casadi_fmax(a103,a104);
-  a106=arg[10][14];
-  a105=casadi_fmin(a105,a106);
-  a105=(a000?a105:0);
-  a107=(a023?a103:0);
-  a105=(a105+a107);
-  res[0][4]=a105;
+  a052=casadi_fmax(a010,a082);
+  a051=arg[10][10];
+  a052=casadi_fmin(a052,a051);
+  a052=(a000?a052:0);
+  a014=arg[13][21];
+  a016=(a014?a010:0);
+  a052=(a052+a016);
+  res[0][0]=a052;
+  a016=(a066*a027);
+  a063=(a063-a016);
+  a016=(a066*a009);
+  a037=(a054*a016);
+  a037=(a063-a037);
+  a023=arg[10][5];
+  a032=casadi_fmax(a037,a023);
+  a019=arg[10][11];
+  a032=casadi_fmin(a032,a019);
+  a032=(a000?a032:0);
+  a021=(a014?a037:0);
+  a032=(a032+a021);
+  res[0][1]=a032;
+  a021=(a017*a027);
+  a090=(a067*a026);
+  a021=(a021+a090);
+  a065=(a065-a021);
+  a021=(a017*a009);
+  a090=(a067*a039);
+  a021=(a021+a090);
+  a090=(a054*a021);
+  a090=(a065-a090);
+  a091=arg[10][6];
+  a092=casadi_fmax(a090,a091);
+  a093=arg[10][12];
+  a092=casadi_fmin(a092,a093);
+  a092=(a000?a092:0);
+  a094=(a014?a090:0);
+  a092=(a092+a094);
+  res[0][2]=a092;
+  a094=(a006*a027);
+  a095=(a069*a026);
+  a094=(a094+a095);
+  a062=(a062-a094);
+  a094=(a006*a009);
+  a095=(a069*a039);
+  a094=(a094+a095);
+  a095=(a054*a094);
+  a095=(a062-a095);
+  a096=arg[10][7];
+  a097=casadi_fmax(a095,a096);
+  a098=arg[10][13];
+  a097=casadi_fmin(a097,a098);
+  a097=(a000?a097:0);
+  a099=(a014?a095:0);
+  a097=(a097+a099);
+  res[0][3]=a097;
+  a099=(a024*a027);
+  a100=(a070*a026);
+  a099=(a099+a100);
+  a025=(a025-a099);
+  a099=(a024*a009);
+  a100=(a070*a039);
+  a099=(a099+a100);
+  a100=(a054*a099);
+  a100=(a025-a100);
+  a101=arg[10][8];
+  a102=casadi_fmax(a100,a101);
+  a103=arg[10][14];
+  a102=casadi_fmin(a102,a103);
+  a102=(a000?a102:0);
+  a104=(a014?a100:0);
+  a102=(a102+a104);
+  res[0][4]=a102;
   a027=(a034*a027);
   a026=(a071*a026);
   a027=(a027+a026);
@@ -1045,33 +1031,33 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a009=(a034*a009);
   a039=(a071*a039);
   a009=(a009+a039);
-  a039=(a053*a009);
+  a039=(a054*a009);
   a039=(a040-a039);
   a027=arg[10][9];
   a026=casadi_fmax(a039,a027);
-  a107=arg[10][15];
-  a026=casadi_fmin(a026,a107);
+  a104=arg[10][15];
+  a026=casadi_fmin(a026,a104);
   a026=(a000?a026:0);
-  a023=(a023?a039:0);
-  a026=(a026+a023);
+  a014=(a014?a039:0);
+  a026=(a026+a014);
   res[0][5]=a026;
-  a005=(a005*a016);
-  a066=(a066*a090);
+  a005=(a005*a052);
+  a066=(a066*a032);
   a005=(a005+a066);
-  a017=(a017*a095);
+  a017=(a017*a092);
   a005=(a005+a017);
-  a006=(a006*a100);
+  a006=(a006*a097);
   a005=(a005+a006);
-  a024=(a024*a105);
+  a024=(a024*a102);
   a005=(a005+a024);
   a034=(a034*a026);
   a005=(a005+a034);
   a034=(-a005);
   res[1][0]=a034;
-  a067=(a067*a095);
-  a069=(a069*a100);
+  a067=(a067*a092);
+  a069=(a069*a097);
   a067=(a067+a069);
-  a070=(a070*a105);
+  a070=(a070*a102);
   a067=(a067+a070);
   a071=(a071*a026);
   a067=(a067+a071);
@@ -1092,12 +1078,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=casadi_fabs(a078);
   a031=(a031+a029);
   a031=(a031<=a055);
-  a029=arg[15][1];
+  a029=arg[12][1];
   a029=(a004<a029);
   a071=(!a029);
-  a070=arg[16][28];
+  a070=arg[13][28];
   a070=(a070*a075);
-  a069=arg[16][27];
+  a069=arg[13][27];
   a070=(a070<=a069);
   a070=(a071||a070);
   a031=(a031&&a070);
@@ -1107,7 +1093,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a088=(a070<=a088);
   a069=(a069*a088);
   a002=(a002*a069);
-  a088=arg[15][0];
+  a088=arg[12][0];
   a088=(a004<a088);
   a002=(a002*a088);
   a088=arg[8][0];
@@ -1150,30 +1136,30 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a045=(a088&&a028);
   a015=(a002*a045);
   a034=casadi_fabs(a010);
-  a018=casadi_fabs(a019);
+  a018=casadi_fabs(a037);
   a034=(a034+a018);
-  a018=casadi_fabs(a093);
+  a018=casadi_fabs(a090);
   a034=(a034+a018);
-  a018=casadi_fabs(a098);
+  a018=casadi_fabs(a095);
   a034=(a034+a018);
-  a018=casadi_fabs(a103);
+  a018=casadi_fabs(a100);
   a034=(a034+a018);
   a018=casadi_fabs(a039);
   a034=(a034+a018);
   a034=(a034<=a055);
-  a016=casadi_fabs(a016);
-  a090=casadi_fabs(a090);
-  a016=casadi_fmax(a016,a090);
-  a095=casadi_fabs(a095);
-  a016=casadi_fmax(a016,a095);
-  a100=casadi_fabs(a100);
-  a016=casadi_fmax(a016,a100);
-  a105=casadi_fabs(a105);
-  a016=casadi_fmax(a016,a105);
+  a052=casadi_fabs(a052);
+  a032=casadi_fabs(a032);
+  a052=casadi_fmax(a052,a032);
+  a092=casadi_fabs(a092);
+  a052=casadi_fmax(a052,a092);
+  a097=casadi_fabs(a097);
+  a052=casadi_fmax(a052,a097);
+  a102=casadi_fabs(a102);
+  a052=casadi_fmax(a052,a102);
   a026=casadi_fabs(a026);
-  a016=casadi_fmax(a016,a026);
-  a016=(a016<=a056);
-  a034=(a034*a016);
+  a052=casadi_fmax(a052,a026);
+  a052=(a052<=a056);
+  a034=(a034*a052);
   a005=casadi_fabs(a005);
   a067=casadi_fabs(a067);
   a005=(a005+a067);
@@ -1187,16 +1173,16 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a067=casadi_fabs(a079);
   a005=(a005+a067);
   a005=(a005<=a055);
-  a067=arg[16][26];
-  a016=casadi_sq(a085);
+  a067=arg[13][26];
+  a052=casadi_sq(a085);
   a056=casadi_sq(a087);
-  a016=(a016+a056);
+  a052=(a052+a056);
   a056=casadi_sq(a089);
-  a016=(a016+a056);
+  a052=(a052+a056);
   a056=casadi_sq(a079);
-  a016=(a016+a056);
-  a067=(a067*a016);
-  a056=arg[16][25];
+  a052=(a052+a056);
+  a067=(a067*a052);
+  a056=arg[13][25];
   a067=(a067<=a056);
   a067=(a071||a067);
   a005=(a005&&a067);
@@ -1206,377 +1192,374 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a042=(a042-a073);
   a042=(a042/a044);
   a046=(a046*a041);
-  a041=(a003*a036);
+  a041=(a053*a036);
   a041=(a046-a041);
-  a041=(a053*a041);
-  a041=(a042+a041);
-  a041=(a070*a041);
-  a041=(a041/a035);
-  a041=(a085+a041);
-  a044=casadi_fabs(a041);
-  a073=(a052*a036);
-  a073=(a046-a073);
-  a073=(a053*a073);
-  a073=(a042+a073);
-  a073=(a070*a073);
-  a073=(a073/a035);
-  a073=(a087+a073);
-  a005=casadi_fabs(a073);
-  a044=(a044+a005);
-  a005=(a051*a036);
-  a005=(a046-a005);
-  a005=(a053*a005);
-  a005=(a042+a005);
-  a005=(a070*a005);
-  a005=(a005/a035);
-  a005=(a089+a005);
-  a067=casadi_fabs(a005);
-  a044=(a044+a067);
-  a036=(a014*a036);
+  a044=(a054*a041);
+  a044=(a042+a044);
+  a044=(a070*a044);
+  a044=(a044/a035);
+  a044=(a085+a044);
+  a073=casadi_fabs(a044);
+  a067=(a003*a036);
+  a067=(a046-a067);
+  a056=(a054*a067);
+  a056=(a042+a056);
+  a056=(a070*a056);
+  a056=(a056/a035);
+  a056=(a087+a056);
+  a026=casadi_fabs(a056);
+  a073=(a073+a026);
+  a026=(a058*a036);
+  a026=(a046-a026);
+  a102=(a054*a026);
+  a102=(a042+a102);
+  a102=(a070*a102);
+  a102=(a102/a035);
+  a102=(a089+a102);
+  a097=casadi_fabs(a102);
+  a073=(a073+a097);
+  a036=(a011*a036);
   a046=(a046-a036);
-  a046=(a053*a046);
-  a042=(a042+a046);
-  a042=(a070*a042);
-  a042=(a042/a035);
-  a042=(a079+a042);
-  a035=casadi_fabs(a042);
-  a044=(a044+a035);
-  a044=(a044<=a055);
-  a035=arg[16][24];
-  a046=casadi_sq(a041);
-  a036=casadi_sq(a073);
-  a046=(a046+a036);
-  a036=casadi_sq(a005);
-  a046=(a046+a036);
-  a036=casadi_sq(a042);
-  a046=(a046+a036);
-  a035=(a035*a046);
-  a036=arg[16][23];
-  a035=(a035<=a036);
+  a036=(a054*a046);
+  a036=(a042+a036);
+  a036=(a070*a036);
+  a036=(a036/a035);
+  a036=(a079+a036);
+  a035=casadi_fabs(a036);
+  a073=(a073+a035);
+  a073=(a073<=a055);
+  a035=arg[13][24];
+  a097=casadi_sq(a044);
+  a092=casadi_sq(a056);
+  a097=(a097+a092);
+  a092=casadi_sq(a102);
+  a097=(a097+a092);
+  a092=casadi_sq(a036);
+  a097=(a097+a092);
+  a035=(a035*a097);
+  a092=arg[13][23];
+  a035=(a035<=a092);
   a071=(a071||a035);
-  a044=(a044&&a071);
-  a034=(a034*a044);
-  a015=(a015*a034);
-  a044=(a015?a053:0);
-  a071=(!a015);
-  a035=arg[16][22];
+  a073=(a073&&a071);
+  a034=(a034*a073);
+  a073=(a015*a034);
+  a054=(a073?a054:0);
+  a071=(!a073);
+  a035=arg[13][22];
   a035=(a071?a035:0);
-  a044=(a044+a035);
-  res[2][0]=a044;
-  a085=(a085*a003);
-  a022=(a022+a085);
-  a087=(a087*a052);
-  a022=(a022+a087);
-  a089=(a089*a051);
-  a022=(a022+a089);
-  a079=(a079*a014);
-  a022=(a022+a079);
+  a054=(a054+a035);
+  res[2][0]=a054;
+  a053=(a085*a053);
+  a022=(a022+a053);
+  a003=(a087*a003);
+  a022=(a022+a003);
+  a058=(a089*a058);
+  a022=(a022+a058);
+  a011=(a079*a011);
+  a022=(a022+a011);
   a004=(a004*a022);
   a022=casadi_fabs(a004);
   a022=(a022<=a055);
-  a079=(a022?a004:0);
+  a011=(a022?a004:0);
   a022=(!a022);
-  a014=(a055<a004);
-  a089=-SEED_REAL(9.9999999999999998e+37);
-  a004=(a004<a089);
-  a014=(a014-a004);
-  a014=(a055*a014);
-  a022=(a022?a014:0);
-  a079=(a079+a022);
-  res[3][0]=a079;
-  a079=casadi_fabs(a033);
-  a079=(a079<=a055);
-  a022=(a079?a033:0);
-  a079=(!a079);
-  a014=(a055<a033);
-  a033=(a033<a089);
-  a014=(a014-a033);
-  a014=(a055*a014);
-  a079=(a079?a014:0);
-  a022=(a022+a079);
+  a058=(a055<a004);
+  a003=-SEED_REAL(9.9999999999999998e+37);
+  a004=(a004<a003);
+  a058=(a058-a004);
+  a058=(a055*a058);
+  a022=(a022?a058:0);
+  a011=(a011+a022);
+  res[3][0]=a011;
+  a011=casadi_fabs(a033);
+  a011=(a011<=a055);
+  a022=(a011?a033:0);
+  a011=(!a011);
+  a058=(a055<a033);
+  a033=(a033<a003);
+  a058=(a058-a033);
+  a058=(a055*a058);
+  a011=(a011?a058:0);
+  a022=(a022+a011);
   res[4][0]=a022;
-  a022=arg[16][30];
-  a022=(a022*a016);
-  a016=(a015?a022:0);
-  a079=arg[16][29];
-  a079=(a079*a075);
-  a079=(a031?a079:0);
-  a079=(a031?a079:0);
-  a029=(a029?a079:0);
-  a029=(a071?a029:0);
-  a016=(a016+a029);
-  a029=casadi_fabs(a016);
-  a029=(a029<=a055);
-  a079=(a029?a016:0);
-  a029=(!a029);
-  a075=(a055<a016);
-  a016=(a016<a089);
-  a075=(a075-a016);
-  a075=(a055*a075);
-  a029=(a029?a075:0);
-  a079=(a079+a029);
-  res[5][0]=a079;
+  a022=arg[13][30];
+  a022=(a022*a052);
+  a052=(a073?a022:0);
+  a011=arg[13][29];
+  a011=(a011*a075);
+  a011=(a031?a011:0);
+  a011=(a031?a011:0);
+  a029=(a029?a011:0);
+  a011=(a071?a029:0);
+  a052=(a052+a011);
+  a011=casadi_fabs(a052);
+  a011=(a011<=a055);
+  a075=(a011?a052:0);
+  a011=(!a011);
+  a058=(a055<a052);
+  a052=(a052<a003);
+  a058=(a058-a052);
+  a058=(a055*a058);
+  a011=(a011?a058:0);
+  a075=(a075+a011);
+  res[5][0]=a075;
   a080=(a080-a084);
-  a079=casadi_fabs(a080);
-  a079=(a079<=a055);
-  a029=(a079?a080:0);
-  a079=(!a079);
-  a075=(a055<a080);
-  a080=(a080<a089);
-  a075=(a075-a080);
-  a075=(a055*a075);
-  a079=(a079?a075:0);
-  a029=(a029+a079);
-  a029=(a015?a029:0);
-  res[6][0]=a029;
-  a029=casadi_fabs(a081);
-  a029=(a029<=a055);
-  a079=(a029?a081:0);
-  a029=(!a029);
-  a075=(a055<a081);
-  a081=(a081<a089);
-  a075=(a075-a081);
-  a075=(a055*a075);
-  a029=(a029?a075:0);
-  a079=(a079+a029);
-  a079=(a015?a079:0);
-  res[7][0]=a079;
-  a079=(a015*a000);
-  a053=(a053!=a011);
-  a054=(!a054);
-  a011=arg[16][31];
-  a011=(a054*a011);
+  a075=casadi_fabs(a080);
+  a075=(a075<=a055);
+  a011=(a075?a080:0);
+  a075=(!a075);
+  a058=(a055<a080);
+  a080=(a080<a003);
+  a058=(a058-a080);
+  a058=(a055*a058);
+  a075=(a075?a058:0);
+  a011=(a011+a075);
+  a075=(a073?a011:0);
+  res[6][0]=a075;
+  a075=casadi_fabs(a081);
+  a075=(a075<=a055);
+  a058=(a075?a081:0);
+  a075=(!a075);
+  a080=(a055<a081);
+  a081=(a081<a003);
+  a080=(a080-a081);
+  a080=(a055*a080);
+  a075=(a075?a080:0);
+  a058=(a058+a075);
+  a075=(a073?a058:0);
+  res[7][0]=a075;
+  a075=(a073*a000);
+  a080=arg[13][31];
   a082=(a082-a010);
-  a010=(a010-a037);
+  a010=(a010-a051);
   a082=casadi_fmax(a082,a010);
-  a021=(a021-a019);
-  a019=(a019-a091);
-  a021=casadi_fmax(a021,a019);
-  a019=casadi_fmax(a082,a021);
-  a094=(a094-a093);
-  a093=(a093-a096);
-  a094=casadi_fmax(a094,a093);
-  a019=casadi_fmax(a019,a094);
-  a099=(a099-a098);
-  a098=(a098-a101);
-  a099=casadi_fmax(a099,a098);
-  a019=casadi_fmax(a019,a099);
-  a104=(a104-a103);
-  a103=(a103-a106);
-  a104=casadi_fmax(a104,a103);
-  a019=casadi_fmax(a019,a104);
+  a023=(a023-a037);
+  a037=(a037-a019);
+  a023=casadi_fmax(a023,a037);
+  a037=casadi_fmax(a082,a023);
+  a091=(a091-a090);
+  a090=(a090-a093);
+  a091=casadi_fmax(a091,a090);
+  a037=casadi_fmax(a037,a091);
+  a096=(a096-a095);
+  a095=(a095-a098);
+  a096=casadi_fmax(a096,a095);
+  a037=casadi_fmax(a037,a096);
+  a101=(a101-a100);
+  a100=(a100-a103);
+  a101=casadi_fmax(a101,a100);
+  a037=casadi_fmax(a037,a101);
   a027=(a027-a039);
-  a039=(a039-a107);
+  a039=(a039-a104);
   a027=casadi_fmax(a027,a039);
-  a019=casadi_fmax(a019,a027);
-  a019=(a043<a019);
-  a039=(!a019);
-  a011=(a011*a039);
-  a058=(a011||a058);
-  a039=(!a058);
-  a053=(a053||a039);
-  a053=(a079*a053);
-  a107=SEED_REAL(1.);
-  a053=(a053?a107:0);
-  a079=(a079*a039);
-  a079=(a079||a043);
-  a079=(a079?a049:0);
-  a053=(a053+a079);
-  a079=(!a002);
+  a037=casadi_fmax(a037,a027);
+  a037=(a043<a037);
+  a039=(!a037);
+  a080=(a080*a039);
+  a039=SEED_REAL(1.);
+  a104=(a080||a039);
+  a100=(!a104);
+  a103=(a043||a100);
+  a103=(a075*a103);
+  a103=(a103?a039:0);
+  a075=(a075*a100);
+  a075=(a075||a043);
+  a075=(a075?a049:0);
+  a103=(a103+a075);
+  a075=(!a002);
   a034=(!a034);
   a034=(a045&&a034);
-  a079=(a079||a034);
-  a034=SEED_REAL(4.);
-  a079=(a079?a034:0);
-  a053=(a053+a079);
+  a034=(a075||a034);
+  a049=SEED_REAL(4.);
+  a034=(a034?a049:0);
+  a103=(a103+a034);
   a038=(a002&&a038);
-  a079=SEED_REAL(8.);
-  a038=(a038?a079:0);
-  a053=(a053+a038);
+  a034=SEED_REAL(8.);
+  a038=(a038?a034:0);
+  a103=(a103+a038);
   a088=(a002*a088);
   a028=(!a028);
   a088=(a088*a028);
   a028=SEED_REAL(16.);
   a088=(a088?a028:0);
-  a053=(a053+a088);
-  a088=arg[16][40];
-  a028=arg[16][39];
-  a082=(a082-a028);
-  a028=arg[16][38];
-  a021=(a021-a028);
-  a082=casadi_fmax(a082,a021);
-  a021=arg[16][37];
-  a094=(a094-a021);
-  a082=casadi_fmax(a082,a094);
-  a094=arg[16][36];
-  a099=(a099-a094);
-  a082=casadi_fmax(a082,a099);
-  a099=arg[16][35];
-  a104=(a104-a099);
-  a082=casadi_fmax(a082,a104);
-  a104=arg[16][34];
-  a027=(a027-a104);
+  a103=(a103+a088);
+  a028=arg[13][40];
+  a034=arg[13][39];
+  a082=(a082-a034);
+  a034=arg[13][38];
+  a023=(a023-a034);
+  a082=casadi_fmax(a082,a023);
+  a023=arg[13][37];
+  a091=(a091-a023);
+  a082=casadi_fmax(a082,a091);
+  a091=arg[13][36];
+  a096=(a096-a091);
+  a082=casadi_fmax(a082,a096);
+  a096=arg[13][35];
+  a101=(a101-a096);
+  a082=casadi_fmax(a082,a101);
+  a101=arg[13][34];
+  a027=(a027-a101);
   a082=casadi_fmax(a082,a027);
   a082=(a043<a082);
-  a027=arg[16][33];
-  a104=(a015*a027);
-  a104=(a104*a019);
-  a019=arg[16][32];
-  a019=(a019||a058);
-  a104=(a104*a019);
-  a019=(!a104);
-  a082=(a082&&a019);
-  a088=(a088&&a082);
-  a088=(a015&&a088);
+  a027=arg[13][33];
+  a101=(a073*a027);
+  a101=(a101*a037);
+  a037=arg[13][32];
+  a037=(a037||a104);
+  a101=(a101*a037);
+  a037=(!a101);
+  a082=(a082&&a037);
+  a028=(a028&&a082);
+  a028=(a073&&a028);
   a082=SEED_REAL(32.);
-  a088=(a088?a082:0);
-  a053=(a053+a088);
+  a028=(a028?a082:0);
+  a103=(a103+a028);
   a048=(a048<a043);
   a047=(a047&&a048);
   a030=(a030<a083);
   a050=(a050&&a030);
   a047=(a047||a050);
-  a047=(a015&&a047);
-  a050=SEED_REAL(64.);
-  a047=(a047?a050:0);
-  a053=(a053+a047);
-  res[8][0]=a053;
-  a053=casadi_fabs(a001);
-  a053=(a053<=a055);
-  a053=(a053?a001:0);
-  res[9][0]=a053;
-  a053=casadi_fabs(a063);
-  a053=(a053<=a055);
-  a053=(a053?a063:0);
-  res[9][1]=a053;
-  a053=casadi_fabs(a065);
-  a053=(a053<=a055);
-  a053=(a053?a065:0);
-  res[9][2]=a053;
-  a053=casadi_fabs(a062);
-  a053=(a053<=a055);
-  a053=(a053?a062:0);
-  res[9][3]=a053;
-  a053=casadi_fabs(a025);
-  a053=(a053<=a055);
-  a053=(a053?a025:0);
-  res[9][4]=a053;
-  a053=casadi_fabs(a040);
-  a053=(a053<=a055);
-  a053=(a053?a040:0);
-  res[9][5]=a053;
-  a053=casadi_fabs(a008);
-  a053=(a053<=a055);
-  a008=(-a008);
-  a053=(a053?a008:0);
-  res[10][0]=a053;
-  a053=casadi_fabs(a032);
-  a053=(a053<=a055);
-  a032=(-a032);
-  a053=(a053?a032:0);
-  res[10][1]=a053;
-  a053=casadi_fabs(a092);
-  a053=(a053<=a055);
-  a092=(-a092);
-  a053=(a053?a092:0);
-  res[10][2]=a053;
-  a053=casadi_fabs(a097);
-  a053=(a053<=a055);
-  a097=(-a097);
-  a053=(a053?a097:0);
-  res[10][3]=a053;
-  a053=casadi_fabs(a102);
-  a053=(a053<=a055);
-  a102=(-a102);
-  a053=(a053?a102:0);
-  res[10][4]=a053;
-  a053=casadi_fabs(a009);
-  a053=(a053<=a055);
-  a009=(-a009);
-  a053=(a053?a009:0);
-  res[10][5]=a053;
-  a053=arg[16][41];
-  a009=arg[16][44];
-  a009=(a009*a046);
-  a046=(a072<a009);
+  a050=(a073&&a047);
+  a030=SEED_REAL(64.);
+  a050=(a050?a030:0);
+  a103=(a103+a050);
+  res[8][0]=a103;
+  a103=casadi_fabs(a001);
+  a103=(a103<=a055);
+  a103=(a103?a001:0);
+  res[9][0]=a103;
+  a103=casadi_fabs(a063);
+  a103=(a103<=a055);
+  a103=(a103?a063:0);
+  res[9][1]=a103;
+  a103=casadi_fabs(a065);
+  a103=(a103<=a055);
+  a103=(a103?a065:0);
+  res[9][2]=a103;
+  a103=casadi_fabs(a062);
+  a103=(a103<=a055);
+  a103=(a103?a062:0);
+  res[9][3]=a103;
+  a103=casadi_fabs(a025);
+  a103=(a103<=a055);
+  a103=(a103?a025:0);
+  res[9][4]=a103;
+  a103=casadi_fabs(a040);
+  a103=(a103<=a055);
+  a103=(a103?a040:0);
+  res[9][5]=a103;
+  a103=casadi_fabs(a008);
+  a103=(a103<=a055);
+  a050=(-a008);
+  a103=(a103?a050:0);
+  res[10][0]=a103;
+  a103=casadi_fabs(a016);
+  a103=(a103<=a055);
+  a050=(-a016);
+  a103=(a103?a050:0);
+  res[10][1]=a103;
+  a103=casadi_fabs(a021);
+  a103=(a103<=a055);
+  a050=(-a021);
+  a103=(a103?a050:0);
+  res[10][2]=a103;
+  a103=casadi_fabs(a094);
+  a103=(a103<=a055);
+  a050=(-a094);
+  a103=(a103?a050:0);
+  res[10][3]=a103;
+  a103=casadi_fabs(a099);
+  a103=(a103<=a055);
+  a050=(-a099);
+  a103=(a103?a050:0);
+  res[10][4]=a103;
+  a103=casadi_fabs(a009);
+  a103=(a103<=a055);
+  a050=(-a009);
+  a103=(a103?a050:0);
+  res[10][5]=a103;
+  a103=arg[13][41];
+  a050=arg[13][44];
+  a050=(a050*a097);
+  a097=(a072<a050);
   a061=(a061?a084:0);
   a086=(a086?a022:0);
   a061=(a061+a086);
   a086=casadi_fmax(a061,a043);
-  a009=casadi_fmax(a009,a072);
-  a009=(a086/a009);
-  a009=SEED_MATH(sqrt)(a009);
-  a072=(a041*a009);
-  a072=(a046?a072:0);
-  a022=(!a046);
-  a086=(SEED_REAL(2.)*a086);
-  a084=arg[16][43];
-  a086=(a086/a084);
-  a086=SEED_MATH(sqrt)(a086);
-  a022=(a022?a086:0);
-  a072=(a072+a022);
-  a072=(a053?a072:0);
-  a086=arg[16][42];
-  a041=(a086?a041:0);
-  a072=(a072+a041);
-  a072=(a015?a072:0);
+  a050=casadi_fmax(a050,a072);
+  a050=(a086/a050);
+  a050=SEED_MATH(sqrt)(a050);
+  a072=(a044*a050);
+  a072=(a097?a072:0);
+  a084=(!a097);
+  a030=(SEED_REAL(2.)*a086);
+  a083=arg[13][43];
+  a030=(a030/a083);
+  a030=SEED_MATH(sqrt)(a030);
+  a084=(a084?a030:0);
+  a072=(a072+a084);
+  a072=(a103?a072:0);
+  a083=arg[13][42];
+  a044=(a083?a044:0);
+  a072=(a072+a044);
+  a072=(a073?a072:0);
   a074=(a031?a074:0);
   a074=(a071?a074:0);
   a072=(a072+a074);
   res[11][0]=a072;
-  a072=(a073*a009);
-  a072=(a046?a072:0);
-  a072=(a072+a022);
-  a072=(a053?a072:0);
-  a073=(a086?a073:0);
-  a072=(a072+a073);
-  a072=(a015?a072:0);
+  a072=(a056*a050);
+  a072=(a097?a072:0);
+  a072=(a072+a084);
+  a072=(a103?a072:0);
+  a056=(a083?a056:0);
+  a072=(a072+a056);
+  a072=(a073?a072:0);
   a076=(a031?a076:0);
   a076=(a071?a076:0);
   a072=(a072+a076);
   res[11][1]=a072;
-  a072=(a005*a009);
-  a072=(a046?a072:0);
-  a072=(a072+a022);
-  a072=(a053?a072:0);
-  a005=(a086?a005:0);
-  a072=(a072+a005);
-  a072=(a015?a072:0);
+  a072=(a102*a050);
+  a072=(a097?a072:0);
+  a072=(a072+a084);
+  a072=(a103?a072:0);
+  a102=(a083?a102:0);
+  a072=(a072+a102);
+  a072=(a073?a072:0);
   a077=(a031?a077:0);
   a077=(a071?a077:0);
   a072=(a072+a077);
   res[11][2]=a072;
-  a009=(a042*a009);
-  a046=(a046?a009:0);
-  a046=(a046+a022);
-  a053=(a053?a046:0);
-  a086=(a086?a042:0);
-  a053=(a053+a086);
-  a053=(a015?a053:0);
+  a050=(a036*a050);
+  a097=(a097?a050:0);
+  a097=(a097+a084);
+  a103=(a103?a097:0);
+  a083=(a083?a036:0);
+  a103=(a103+a083);
+  a103=(a073?a103:0);
   a031=(a031?a078:0);
   a031=(a071?a031:0);
-  a053=(a053+a031);
-  res[11][3]=a053;
-  a015=(a015?a061:0);
-  a061=-SEED_REAL(1.);
-  a071=(a071?a061:0);
-  a015=(a015+a071);
-  res[12][0]=a015;
-  a015=(a007<=a055);
-  a015=(a015?a007:0);
-  res[13][0]=a015;
-  a015=(a064<=a055);
-  a015=(a015?a064:0);
-  res[13][1]=a015;
-  a015=(a057<=a055);
-  a015=(a015?a057:0);
-  res[13][2]=a015;
-  a015=(a068<=a055);
-  a015=(a015?a068:0);
-  res[13][3]=a015;
-  a015=(a059<=a055);
-  a015=(a015?a059:0);
-  res[13][4]=a015;
+  a103=(a103+a031);
+  res[11][3]=a103;
+  a073=(a073?a061:0);
+  a103=-SEED_REAL(1.);
+  a071=(a071?a103:0);
+  a073=(a073+a071);
+  res[12][0]=a073;
+  a073=(a007<=a055);
+  a073=(a073?a007:0);
+  res[13][0]=a073;
+  a073=(a064<=a055);
+  a073=(a073?a064:0);
+  res[13][1]=a073;
+  a073=(a057<=a055);
+  a073=(a073?a057:0);
+  res[13][2]=a073;
+  a073=(a068<=a055);
+  a073=(a073?a068:0);
+  res[13][3]=a073;
+  a073=(a059<=a055);
+  a073=(a073?a059:0);
+  res[13][4]=a073;
   a055=(a060<=a055);
   a055=(a055?a060:0);
   res[13][5]=a055;
@@ -1585,15 +1568,52 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   res[15][0]=a069;
   a000=(a000*a002);
   a000=(a000*a045);
-  a011=(!a011);
-  a000=(a000*a011);
-  a000=(a000*a054);
-  a054=arg[16][45];
-  a054=(a000&&a054);
-  res[16][0]=a054;
+  a080=(!a080);
+  a000=(a000*a080);
+  a080=arg[13][45];
+  a080=(a000&&a080);
+  res[16][0]=a080;
   a000=(a000&&a027);
   res[17][0]=a000;
-  res[18][0]=a104;
+  res[18][0]=a101;
+  res[19][0]=a008;
+  res[19][1]=a001;
+  res[19][2]=a016;
+  res[19][3]=a063;
+  res[19][4]=a021;
+  res[19][5]=a065;
+  res[19][6]=a094;
+  res[19][7]=a062;
+  res[19][8]=a099;
+  res[19][9]=a025;
+  res[19][10]=a009;
+  res[19][11]=a040;
+  res[19][12]=a046;
+  res[19][13]=a042;
+  res[19][14]=a079;
+  res[19][15]=a026;
+  res[19][16]=a042;
+  res[19][17]=a089;
+  res[19][18]=a067;
+  res[19][19]=a042;
+  res[19][20]=a087;
+  res[19][21]=a041;
+  res[19][22]=a042;
+  res[19][23]=a085;
+  res[19][24]=a005;
+  res[19][25]=a015;
+  res[19][26]=a029;
+  res[19][27]=a022;
+  res[19][28]=a011;
+  res[19][29]=a058;
+  res[19][30]=a047;
+  res[19][31]=a045;
+  res[19][32]=a075;
+  res[19][33]=a038;
+  res[19][34]=a088;
+  res[19][35]=a030;
+  res[19][36]=a086;
+  res[19][37]=a061;
   return 0;
 }
 
@@ -1615,9 +1635,9 @@ CASADI_SYMBOL_EXPORT void seed_pvfc_law_raw_incref(void) {
 CASADI_SYMBOL_EXPORT void seed_pvfc_law_raw_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_law_raw_n_in(void) { return 17;}
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_law_raw_n_in(void) { return 14;}
 
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_law_raw_n_out(void) { return 19;}
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_law_raw_n_out(void) { return 20;}
 
 CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_law_raw_default_in(casadi_int i) {
   switch (i) {
@@ -1641,11 +1661,8 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_law_raw_name_in(casadi_int i) {
     case 9: return "h";
     case 10: return "p";
     case 11: return "dist_tol";
-    case 12: return "gamma_mm";
-    case 13: return "gamma_box";
-    case 14: return "box_given";
-    case 15: return "p_ok";
-    case 16: return "p_pre";
+    case 12: return "p_ok";
+    case 13: return "p_pre";
     default: return 0;
   }
 }
@@ -1671,6 +1688,7 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_law_raw_name_out(casadi_int i) {
     case 16: return "need_minimax";
     case 17: return "need_interval";
     case 18: return "need_distribution";
+    case 19: return "tail";
     default: return 0;
   }
 }
@@ -1689,11 +1707,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_law_raw_sparsity_in(casadi_int 
     case 9: return casadi_s2;
     case 10: return casadi_s4;
     case 11: return casadi_s2;
-    case 12: return casadi_s2;
-    case 13: return casadi_s0;
-    case 14: return casadi_s2;
-    case 15: return casadi_s0;
-    case 16: return casadi_s5;
+    case 12: return casadi_s0;
+    case 13: return casadi_s5;
     default: return 0;
   }
 }
@@ -1719,28 +1734,567 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_law_raw_sparsity_out(casadi_int
     case 16: return casadi_s2;
     case 17: return casadi_s2;
     case 18: return casadi_s2;
+    case 19: return casadi_s6;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_law_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17;
-  if (sz_res) *sz_res = 19;
+  if (sz_arg) *sz_arg = 14;
+  if (sz_res) *sz_res = 20;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_law_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 19*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 14*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 20*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* seed_pvfc_finish_raw:(qf[4],h,p[26],p_ok[2],p_pre[48],gamma_mm,gamma_box[2],tail[38],matrix[12])->(T[6],tau[2],gamma,E_flywheel,E_removed,E_added,status,qf_next[4],Ef_next,need_distribution) */
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37;
+  a00=arg[4][20];
+  a01=arg[7][1];
+  a02=arg[4][46];
+  a03=arg[6][0];
+  a04=SEED_REAL(0.);
+  a03=casadi_fmax(a03,a04);
+  a05=arg[6][1];
+  a06=(a03<=a05);
+  a07=arg[2][0];
+  a03=casadi_fmax(a07,a03);
+  a03=casadi_fmin(a03,a05);
+  a03=(a06?a03:0);
+  a05=(!a06);
+  a08=arg[5][0];
+  a05=(a05?a08:0);
+  a03=(a03+a05);
+  a02=(a02?a03:0);
+  a03=arg[4][47];
+  a02=(a02+a03);
+  a03=arg[7][0];
+  a03=(a02*a03);
+  a01=(a01-a03);
+  a03=arg[2][4];
+  a05=casadi_fmax(a01,a03);
+  a08=arg[2][10];
+  a05=casadi_fmin(a05,a08);
+  a05=(a00?a05:0);
+  a09=arg[4][21];
+  a10=(a09?a01:0);
+  a05=(a05+a10);
+  res[0][0]=a05;
+  a10=arg[7][3];
+  a11=arg[7][2];
+  a11=(a02*a11);
+  a10=(a10-a11);
+  a11=arg[2][5];
+  a12=casadi_fmax(a10,a11);
+  a13=arg[2][11];
+  a12=casadi_fmin(a12,a13);
+  a12=(a00?a12:0);
+  a14=(a09?a10:0);
+  a12=(a12+a14);
+  res[0][1]=a12;
+  a14=arg[7][5];
+  a15=arg[7][4];
+  a15=(a02*a15);
+  a14=(a14-a15);
+  a15=arg[2][6];
+  a16=casadi_fmax(a14,a15);
+  a17=arg[2][12];
+  a16=casadi_fmin(a16,a17);
+  a16=(a00?a16:0);
+  a18=(a09?a14:0);
+  a16=(a16+a18);
+  res[0][2]=a16;
+  a18=arg[7][7];
+  a19=arg[7][6];
+  a19=(a02*a19);
+  a18=(a18-a19);
+  a19=arg[2][7];
+  a20=casadi_fmax(a18,a19);
+  a21=arg[2][13];
+  a20=casadi_fmin(a20,a21);
+  a20=(a00?a20:0);
+  a22=(a09?a18:0);
+  a20=(a20+a22);
+  res[0][3]=a20;
+  a22=arg[7][9];
+  a23=arg[7][8];
+  a23=(a02*a23);
+  a22=(a22-a23);
+  a23=arg[2][8];
+  a24=casadi_fmax(a22,a23);
+  a25=arg[2][14];
+  a24=casadi_fmin(a24,a25);
+  a24=(a00?a24:0);
+  a26=(a09?a22:0);
+  a24=(a24+a26);
+  res[0][4]=a24;
+  a26=arg[7][11];
+  a27=arg[7][10];
+  a27=(a02*a27);
+  a26=(a26-a27);
+  a27=arg[2][9];
+  a28=casadi_fmax(a26,a27);
+  a29=arg[2][15];
+  a28=casadi_fmin(a28,a29);
+  a28=(a00?a28:0);
+  a09=(a09?a26:0);
+  a28=(a28+a09);
+  res[0][5]=a28;
+  a09=arg[8][0];
+  a09=(a09*a05);
+  a30=arg[8][2];
+  a30=(a30*a12);
+  a09=(a09+a30);
+  a30=arg[8][4];
+  a30=(a30*a16);
+  a09=(a09+a30);
+  a30=arg[8][6];
+  a30=(a30*a20);
+  a09=(a09+a30);
+  a30=arg[8][8];
+  a30=(a30*a24);
+  a09=(a09+a30);
+  a30=arg[8][10];
+  a30=(a30*a28);
+  a09=(a09+a30);
+  res[1][0]=a09;
+  a30=arg[8][5];
+  a30=(a30*a16);
+  a31=arg[8][7];
+  a31=(a31*a20);
+  a30=(a30+a31);
+  a31=arg[8][9];
+  a31=(a31*a24);
+  a30=(a30+a31);
+  a31=arg[8][11];
+  a31=(a31*a28);
+  a30=(a30+a31);
+  res[1][1]=a30;
+  a31=arg[7][25];
+  a32=casadi_fabs(a01);
+  a33=casadi_fabs(a10);
+  a32=(a32+a33);
+  a33=casadi_fabs(a14);
+  a32=(a32+a33);
+  a33=casadi_fabs(a18);
+  a32=(a32+a33);
+  a33=casadi_fabs(a22);
+  a32=(a32+a33);
+  a33=casadi_fabs(a26);
+  a32=(a32+a33);
+  a33=SEED_REAL(9.9999999999999998e+37);
+  a32=(a32<=a33);
+  a05=casadi_fabs(a05);
+  a12=casadi_fabs(a12);
+  a05=casadi_fmax(a05,a12);
+  a16=casadi_fabs(a16);
+  a05=casadi_fmax(a05,a16);
+  a20=casadi_fabs(a20);
+  a05=casadi_fmax(a05,a20);
+  a24=casadi_fabs(a24);
+  a05=casadi_fmax(a05,a24);
+  a28=casadi_fabs(a28);
+  a05=casadi_fmax(a05,a28);
+  a28=SEED_REAL(1000000.);
+  a05=(a05<=a28);
+  a32=(a32*a05);
+  a09=casadi_fabs(a09);
+  a30=casadi_fabs(a30);
+  a09=(a09+a30);
+  a09=(a09<=a33);
+  a32=(a32*a09);
+  a09=arg[7][24];
+  a32=(a32*a09);
+  a09=arg[7][23];
+  a30=arg[1][0];
+  a05=arg[7][22];
+  a28=arg[7][21];
+  a28=(a02*a28);
+  a05=(a05+a28);
+  a05=(a30*a05);
+  a28=arg[2][3];
+  a05=(a05/a28);
+  a09=(a09+a05);
+  a05=casadi_fabs(a09);
+  a24=arg[7][20];
+  a20=arg[7][19];
+  a16=arg[7][18];
+  a16=(a02*a16);
+  a20=(a20+a16);
+  a20=(a30*a20);
+  a20=(a20/a28);
+  a24=(a24+a20);
+  a20=casadi_fabs(a24);
+  a05=(a05+a20);
+  a20=arg[7][17];
+  a16=arg[7][16];
+  a12=arg[7][15];
+  a12=(a02*a12);
+  a16=(a16+a12);
+  a16=(a30*a16);
+  a16=(a16/a28);
+  a20=(a20+a16);
+  a16=casadi_fabs(a20);
+  a05=(a05+a16);
+  a16=arg[7][14];
+  a12=arg[7][13];
+  a34=arg[7][12];
+  a34=(a02*a34);
+  a12=(a12+a34);
+  a30=(a30*a12);
+  a30=(a30/a28);
+  a16=(a16+a30);
+  a30=casadi_fabs(a16);
+  a05=(a05+a30);
+  a05=(a05<=a33);
+  a30=SEED_REAL(5.0000000000000000e-01);
+  a28=arg[3][1];
+  a30=(a30<a28);
+  a30=(!a30);
+  a28=arg[4][24];
+  a12=casadi_sq(a09);
+  a34=casadi_sq(a24);
+  a12=(a12+a34);
+  a34=casadi_sq(a20);
+  a12=(a12+a34);
+  a34=casadi_sq(a16);
+  a12=(a12+a34);
+  a28=(a28*a12);
+  a34=arg[4][23];
+  a28=(a28<=a34);
+  a28=(a30||a28);
+  a05=(a05&&a28);
+  a32=(a32*a05);
+  a31=(a31*a32);
+  a05=(a31?a02:0);
+  a28=(!a31);
+  a34=arg[4][22];
+  a34=(a28?a34:0);
+  a05=(a05+a34);
+  res[2][0]=a05;
+  a05=arg[7][27];
+  a05=(a31?a05:0);
+  a34=arg[7][26];
+  a34=(a28?a34:0);
+  a05=(a05+a34);
+  a34=casadi_fabs(a05);
+  a34=(a34<=a33);
+  a35=(a34?a05:0);
+  a34=(!a34);
+  a36=(a33<a05);
+  a37=-SEED_REAL(9.9999999999999998e+37);
+  a05=(a05<a37);
+  a36=(a36-a05);
+  a36=(a33*a36);
+  a34=(a34?a36:0);
+  a35=(a35+a34);
+  res[3][0]=a35;
+  a35=arg[7][28];
+  a35=(a31?a35:0);
+  res[4][0]=a35;
+  a35=arg[7][29];
+  a35=(a31?a35:0);
+  res[5][0]=a35;
+  a00=(a31*a00);
+  a02=(a02!=a07);
+  a06=(a04||a06);
+  a07=(!a06);
+  a02=(a02||a07);
+  a02=(a00*a02);
+  a35=SEED_REAL(1.);
+  a02=(a02?a35:0);
+  a00=(a00*a07);
+  a00=(a00||a04);
+  a07=SEED_REAL(2.);
+  a00=(a00?a07:0);
+  a02=(a02+a00);
+  a00=arg[7][32];
+  a07=arg[7][31];
+  a32=(!a32);
+  a07=(a07&&a32);
+  a00=(a00||a07);
+  a07=SEED_REAL(4.);
+  a00=(a00?a07:0);
+  a02=(a02+a00);
+  a00=arg[7][33];
+  a02=(a02+a00);
+  a00=arg[7][34];
+  a02=(a02+a00);
+  a00=arg[4][40];
+  a03=(a03-a01);
+  a01=(a01-a08);
+  a03=casadi_fmax(a03,a01);
+  a01=arg[4][39];
+  a01=(a03-a01);
+  a11=(a11-a10);
+  a10=(a10-a13);
+  a11=casadi_fmax(a11,a10);
+  a10=arg[4][38];
+  a10=(a11-a10);
+  a01=casadi_fmax(a01,a10);
+  a15=(a15-a14);
+  a14=(a14-a17);
+  a15=casadi_fmax(a15,a14);
+  a14=arg[4][37];
+  a14=(a15-a14);
+  a01=casadi_fmax(a01,a14);
+  a19=(a19-a18);
+  a18=(a18-a21);
+  a19=casadi_fmax(a19,a18);
+  a18=arg[4][36];
+  a18=(a19-a18);
+  a01=casadi_fmax(a01,a18);
+  a23=(a23-a22);
+  a22=(a22-a25);
+  a23=casadi_fmax(a23,a22);
+  a22=arg[4][35];
+  a22=(a23-a22);
+  a01=casadi_fmax(a01,a22);
+  a27=(a27-a26);
+  a26=(a26-a29);
+  a27=casadi_fmax(a27,a26);
+  a26=arg[4][34];
+  a26=(a27-a26);
+  a01=casadi_fmax(a01,a26);
+  a01=(a04<a01);
+  a26=arg[4][33];
+  a26=(a31*a26);
+  a03=casadi_fmax(a03,a11);
+  a03=casadi_fmax(a03,a15);
+  a03=casadi_fmax(a03,a19);
+  a03=casadi_fmax(a03,a23);
+  a03=casadi_fmax(a03,a27);
+  a04=(a04<a03);
+  a26=(a26*a04);
+  a04=arg[4][32];
+  a04=(a04||a06);
+  a26=(a26*a04);
+  a04=(!a26);
+  a01=(a01&&a04);
+  a00=(a00&&a01);
+  a00=(a31&&a00);
+  a01=SEED_REAL(32.);
+  a00=(a00?a01:0);
+  a02=(a02+a00);
+  a00=arg[7][30];
+  a00=(a31&&a00);
+  a01=SEED_REAL(64.);
+  a00=(a00?a01:0);
+  a02=(a02+a00);
+  res[6][0]=a02;
+  a02=arg[4][41];
+  a00=SEED_REAL(1.0000000000000001e-30);
+  a01=arg[4][44];
+  a01=(a01*a12);
+  a12=(a00<a01);
+  a04=arg[7][36];
+  a01=casadi_fmax(a01,a00);
+  a04=(a04/a01);
+  a04=SEED_MATH(sqrt)(a04);
+  a01=(a09*a04);
+  a01=(a12?a01:0);
+  a00=(!a12);
+  a06=arg[7][35];
+  a00=(a00?a06:0);
+  a01=(a01+a00);
+  a01=(a02?a01:0);
+  a06=arg[4][42];
+  a09=(a06?a09:0);
+  a01=(a01+a09);
+  a01=(a31?a01:0);
+  a09=arg[0][0];
+  a03=casadi_fabs(a09);
+  a27=arg[0][1];
+  a23=casadi_fabs(a27);
+  a03=(a03+a23);
+  a23=arg[0][2];
+  a19=casadi_fabs(a23);
+  a03=(a03+a19);
+  a19=arg[0][3];
+  a15=casadi_fabs(a19);
+  a03=(a03+a15);
+  a03=(a03<=a33);
+  a33=arg[4][28];
+  a15=casadi_sq(a09);
+  a11=casadi_sq(a27);
+  a15=(a15+a11);
+  a11=casadi_sq(a23);
+  a15=(a15+a11);
+  a11=casadi_sq(a19);
+  a15=(a15+a11);
+  a33=(a33*a15);
+  a15=arg[4][27];
+  a33=(a33<=a15);
+  a30=(a30||a33);
+  a03=(a03&&a30);
+  a09=(a03?a09:0);
+  a09=(a28?a09:0);
+  a01=(a01+a09);
+  res[7][0]=a01;
+  a01=(a24*a04);
+  a01=(a12?a01:0);
+  a01=(a01+a00);
+  a01=(a02?a01:0);
+  a24=(a06?a24:0);
+  a01=(a01+a24);
+  a01=(a31?a01:0);
+  a27=(a03?a27:0);
+  a27=(a28?a27:0);
+  a01=(a01+a27);
+  res[7][1]=a01;
+  a01=(a20*a04);
+  a01=(a12?a01:0);
+  a01=(a01+a00);
+  a01=(a02?a01:0);
+  a20=(a06?a20:0);
+  a01=(a01+a20);
+  a01=(a31?a01:0);
+  a23=(a03?a23:0);
+  a23=(a28?a23:0);
+  a01=(a01+a23);
+  res[7][2]=a01;
+  a04=(a16*a04);
+  a12=(a12?a04:0);
+  a12=(a12+a00);
+  a02=(a02?a12:0);
+  a06=(a06?a16:0);
+  a02=(a02+a06);
+  a02=(a31?a02:0);
+  a03=(a03?a19:0);
+  a03=(a28?a03:0);
+  a02=(a02+a03);
+  res[7][3]=a02;
+  a02=arg[7][37];
+  a31=(a31?a02:0);
+  a02=-SEED_REAL(1.);
+  a28=(a28?a02:0);
+  a31=(a31+a28);
+  res[8][0]=a31;
+  res[9][0]=a26;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_finish_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f1(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_finish_raw_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_finish_raw_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_finish_raw_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_finish_raw_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_finish_raw_n_in(void) { return 9;}
+
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_finish_raw_n_out(void) { return 10;}
+
+CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_finish_raw_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_finish_raw_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "qf";
+    case 1: return "h";
+    case 2: return "p";
+    case 3: return "p_ok";
+    case 4: return "p_pre";
+    case 5: return "gamma_mm";
+    case 6: return "gamma_box";
+    case 7: return "tail";
+    case 8: return "matrix";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_finish_raw_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "T";
+    case 1: return "tau";
+    case 2: return "gamma";
+    case 3: return "E_flywheel";
+    case 4: return "E_removed";
+    case 5: return "E_added";
+    case 6: return "status";
+    case 7: return "qf_next";
+    case 8: return "Ef_next";
+    case 9: return "need_distribution";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_finish_raw_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s2;
+    case 2: return casadi_s4;
+    case 3: return casadi_s0;
+    case 4: return casadi_s5;
+    case 5: return casadi_s2;
+    case 6: return casadi_s0;
+    case 7: return casadi_s6;
+    case 8: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_finish_raw_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s0;
+    case 2: return casadi_s2;
+    case 3: return casadi_s2;
+    case 4: return casadi_s2;
+    case 5: return casadi_s2;
+    case 6: return casadi_s2;
+    case 7: return casadi_s1;
+    case 8: return casadi_s2;
+    case 9: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_finish_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 9;
+  if (sz_res) *sz_res = 10;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_finish_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 9*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 10*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
 /* seed_pvfc_minimax_rows_raw:(T_a[6],T_b[6],p[26])->(own[42],v[6],s[6]) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -1965,7 +2519,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
+  return casadi_f2(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_rows_raw_checkout(void) {
@@ -2021,7 +2575,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_rows_raw_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_rows_raw_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s8;
     case 1: return casadi_s3;
     case 2: return casadi_s3;
     default: return 0;
@@ -2045,7 +2599,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_rows_raw_work_bytes(casadi_int *sz_ar
 }
 
 /* seed_pvfc_minimax_row_raw:(own[7],v[6],s[6],acc[3])->(acc_next[3]) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=arg[3][0];
@@ -2149,7 +2703,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_row_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_row_raw_checkout(void) {
@@ -2195,17 +2749,17 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_minimax_row_raw_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_row_raw_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s9;
     case 1: return casadi_s3;
     case 2: return casadi_s3;
-    case 3: return casadi_s8;
+    case 3: return casadi_s10;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_row_raw_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -2227,7 +2781,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_row_raw_work_bytes(casadi_int *sz_arg
 }
 
 /* seed_pvfc_minimax_end_raw:(T_a[6],T_b[6],p[26],acc[3])->(gamma_mm,gamma_box[2]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
   a0=SEED_REAL(1.0000000000000001e-30);
@@ -2279,7 +2833,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_end_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_end_raw_checkout(void) {
@@ -2329,7 +2883,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_end_raw_sparsity_in(cas
     case 0: return casadi_s3;
     case 1: return casadi_s3;
     case 2: return casadi_s4;
-    case 3: return casadi_s8;
+    case 3: return casadi_s10;
     default: return 0;
   }
 }
@@ -2359,7 +2913,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_end_raw_work_bytes(casadi_int *sz_arg
 }
 
 /* seed_pvfc_structure_raw:(q[2])->(structure[12]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12;
@@ -2517,7 +3071,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_structure_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_structure_raw_checkout(void) {
@@ -2567,7 +3121,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_structure_raw_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_structure_raw_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -2588,8 +3142,238 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_structure_raw_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
+/* seed_pvfc_matrix_raw:(q[2])->(matrix[12]) */
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12;
+  a00=arg[0][0];
+  a01=SEED_SIN(a00);
+  a02=SEED_REAL(1.3999999999999999e+00);
+  a02=(a01-a02);
+  a03=(SEED_REAL(2.)*a02);
+  a04=SEED_COS(a00);
+  a03=(a03*a04);
+  a05=SEED_REAL(4.0000000000000002e-01);
+  a05=(a04-a05);
+  a06=(SEED_REAL(2.)*a05);
+  a06=(a06*a01);
+  a03=(a03-a06);
+  a05=casadi_sq(a05);
+  a02=casadi_sq(a02);
+  a05=(a05+a02);
+  a05=SEED_MATH(sqrt)(a05);
+  a05=(SEED_REAL(2.)*a05);
+  a03=(a03/a05);
+  a03=(-a03);
+  res[0][0]=a03;
+  a03=SEED_REAL(0.);
+  res[0][1]=a03;
+  a05=SEED_REAL(5.5000000000000004e-01);
+  a02=(a05*a01);
+  a06=-SEED_REAL(2.1499999999999999e+00);
+  a06=(a02-a06);
+  a07=(SEED_REAL(2.)*a06);
+  a08=(a05*a04);
+  a07=(a07*a08);
+  a09=SEED_REAL(4.5000000000000001e-01);
+  a08=(a08-a09);
+  a09=(SEED_REAL(2.)*a08);
+  a09=(a09*a02);
+  a07=(a07-a09);
+  a08=casadi_sq(a08);
+  a06=casadi_sq(a06);
+  a08=(a08+a06);
+  a08=SEED_MATH(sqrt)(a08);
+  a08=(SEED_REAL(2.)*a08);
+  a07=(a07/a08);
+  a07=(-a07);
+  res[0][2]=a07;
+  res[0][3]=a03;
+  a03=SEED_REAL(5.0000000000000000e-01);
+  a07=arg[0][1];
+  a00=(a00+a07);
+  a07=SEED_SIN(a00);
+  a08=(a03*a07);
+  a06=(a01+a08);
+  a09=-SEED_REAL(2.0499999999999998e+00);
+  a09=(a06-a09);
+  a02=(SEED_REAL(2.)*a09);
+  a00=SEED_COS(a00);
+  a03=(a03*a00);
+  a10=(a04+a03);
+  a11=(a02*a10);
+  a12=-SEED_REAL(3.4999999999999998e-01);
+  a10=(a10-a12);
+  a12=(SEED_REAL(2.)*a10);
+  a06=(a12*a06);
+  a11=(a11-a06);
+  a10=casadi_sq(a10);
+  a09=casadi_sq(a09);
+  a10=(a10+a09);
+  a10=SEED_MATH(sqrt)(a10);
+  a10=(SEED_REAL(2.)*a10);
+  a11=(a11/a10);
+  a11=(-a11);
+  res[0][4]=a11;
+  a02=(a02*a03);
+  a12=(a12*a08);
+  a02=(a02-a12);
+  a02=(a02/a10);
+  a02=(-a02);
+  res[0][5]=a02;
+  a02=(a05*a07);
+  a10=(a01+a02);
+  a12=SEED_REAL(2.2000000000000002e+00);
+  a12=(a10-a12);
+  a08=(SEED_REAL(2.)*a12);
+  a05=(a05*a00);
+  a03=(a04+a05);
+  a11=(a08*a03);
+  a09=SEED_REAL(1.1499999999999999e+00);
+  a03=(a03-a09);
+  a09=(SEED_REAL(2.)*a03);
+  a10=(a09*a10);
+  a11=(a11-a10);
+  a03=casadi_sq(a03);
+  a12=casadi_sq(a12);
+  a03=(a03+a12);
+  a03=SEED_MATH(sqrt)(a03);
+  a03=(SEED_REAL(2.)*a03);
+  a11=(a11/a03);
+  a11=(-a11);
+  res[0][6]=a11;
+  a08=(a08*a05);
+  a09=(a09*a02);
+  a08=(a08-a09);
+  a08=(a08/a03);
+  a08=(-a08);
+  res[0][7]=a08;
+  a01=(a01+a07);
+  a08=SEED_REAL(6.5000000000000002e-01);
+  a08=(a01-a08);
+  a03=(SEED_REAL(2.)*a08);
+  a04=(a04+a00);
+  a09=(a03*a04);
+  a02=SEED_REAL(3.6000000000000001e+00);
+  a02=(a04-a02);
+  a05=(SEED_REAL(2.)*a02);
+  a11=(a05*a01);
+  a09=(a09-a11);
+  a02=casadi_sq(a02);
+  a08=casadi_sq(a08);
+  a02=(a02+a08);
+  a02=SEED_MATH(sqrt)(a02);
+  a02=(SEED_REAL(2.)*a02);
+  a09=(a09/a02);
+  a09=(-a09);
+  res[0][8]=a09;
+  a03=(a03*a00);
+  a05=(a05*a07);
+  a03=(a03-a05);
+  a03=(a03/a02);
+  a03=(-a03);
+  res[0][9]=a03;
+  a03=-SEED_REAL(4.5000000000000001e-01);
+  a03=(a01-a03);
+  a02=(SEED_REAL(2.)*a03);
+  a05=(a02*a04);
+  a09=-SEED_REAL(2.2000000000000002e+00);
+  a04=(a04-a09);
+  a09=(SEED_REAL(2.)*a04);
+  a01=(a09*a01);
+  a05=(a05-a01);
+  a04=casadi_sq(a04);
+  a03=casadi_sq(a03);
+  a04=(a04+a03);
+  a04=SEED_MATH(sqrt)(a04);
+  a04=(SEED_REAL(2.)*a04);
+  a05=(a05/a04);
+  a05=(-a05);
+  res[0][10]=a05;
+  a02=(a02*a00);
+  a09=(a09*a07);
+  a02=(a02-a09);
+  a02=(a02/a04);
+  a02=(-a02);
+  res[0][11]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_matrix_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f6(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_matrix_raw_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_matrix_raw_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_matrix_raw_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void seed_pvfc_matrix_raw_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_matrix_raw_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_matrix_raw_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_matrix_raw_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_matrix_raw_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_matrix_raw_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "matrix";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_matrix_raw_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_matrix_raw_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_matrix_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int seed_pvfc_matrix_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* seed_pvfc_interval_rows_raw:(structure[12],T_a[6],T_b[6],p[26],dist_tol)->(rows[24],Ab[2]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=arg[3][4];
@@ -2687,7 +3471,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_interval_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_interval_rows_raw_checkout(void) {
@@ -2736,7 +3520,7 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_interval_rows_raw_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_interval_rows_raw_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s7;
     case 1: return casadi_s3;
     case 2: return casadi_s3;
     case 3: return casadi_s4;
@@ -2747,7 +3531,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_interval_rows_raw_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_interval_rows_raw_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2770,7 +3554,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_interval_rows_raw_work_bytes(casadi_int *sz_a
 }
 
 /* seed_pvfc_interval_support_raw:(row0_1[4],row1_1[4],row2_1[4],row3_1[4],row4_1[4],row5_1[4],row0_2[4],row1_2[4],row2_2[4],row3_2[4],row4_2[4],row5_2[4],Ab[2],acc[2])->(acc_next[2]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20;
@@ -2996,7 +3780,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_interval_support_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_interval_support_raw_checkout(void) {
@@ -3094,7 +3878,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_interval_support_raw_work_bytes(casadi_int *s
 }
 
 /* seed_pvfc_interval_end_raw:(acc[2])->(gamma_box[2],need_minimax) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
   a0=arg[0][0];
@@ -3122,7 +3906,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_interval_end_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_interval_end_raw_checkout(void) {
@@ -3196,7 +3980,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_interval_end_raw_work_bytes(casadi_int *sz_ar
 }
 
 /* seed_pvfc_safe_raw:(structure[12],q[2],T_hold[6],p[26],status_in)->(T[6],tau[2],status) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -3596,7 +4380,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_safe_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_safe_raw_checkout(void) {
@@ -3645,7 +4429,7 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_safe_raw_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_safe_raw_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s7;
     case 1: return casadi_s0;
     case 2: return casadi_s3;
     case 3: return casadi_s4;
@@ -3680,7 +4464,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_safe_raw_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* seed_pvfc_diagnostics_raw:(T_a[6],T_b[6],p[26],status,gamma_box[2])->(gamma_min,gamma_max,gamma_paper[2],gamma_ball[2]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4096,7 +4880,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_diagnostics_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_diagnostics_raw_checkout(void) {
@@ -4181,8 +4965,8 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_diagnostics_raw_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* seed_pvfc_params_raw:(p[26])->(p_ok[2],p_pre[46]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* seed_pvfc_params_raw:(p[26])->(p_ok[2],p_pre[48]) */
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4382,8 +5166,8 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a39*a11);
   res[1][5]=a11;
   res[1][6]=a00;
-  a07=(!a00);
-  res[1][7]=a07;
+  a09=(!a00);
+  res[1][7]=a09;
   res[1][8]=a00;
   a37=(!a37);
   res[1][9]=a37;
@@ -4391,36 +5175,36 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   res[1][11]=a12;
   a43=casadi_sq(a43);
   res[1][12]=a43;
-  a05=(a39<a05);
-  res[1][13]=a05;
   a43=(a23+a35);
   a37=SEED_REAL(2.);
   a43=(a43/a37);
-  res[1][14]=a43;
+  res[1][13]=a43;
   a43=(a21+a33);
   a43=(a43/a37);
-  res[1][15]=a43;
+  res[1][14]=a43;
   a43=(a19+a31);
   a43=(a43/a37);
-  res[1][16]=a43;
+  res[1][15]=a43;
   a43=(a17+a29);
   a43=(a43/a37);
-  res[1][17]=a43;
+  res[1][16]=a43;
   a43=(a15+a27);
   a43=(a43/a37);
-  res[1][18]=a43;
+  res[1][17]=a43;
   a43=(a13+a25);
   a43=(a43/a37);
-  res[1][19]=a43;
+  res[1][18]=a43;
   a08=(SEED_REAL(2.)*a08);
-  res[1][20]=a08;
-  a05=(!a05);
-  res[1][21]=a05;
-  a08=casadi_fabs(a01);
-  a43=SEED_REAL(1.0000000000000000e+30);
-  a08=(a08<=a43);
-  a08=(a08?a01:0);
-  res[1][22]=a08;
+  res[1][19]=a08;
+  a05=(a39<a05);
+  res[1][20]=a05;
+  a08=(!a05);
+  res[1][21]=a08;
+  a43=casadi_fabs(a01);
+  a37=SEED_REAL(1.0000000000000000e+30);
+  a43=(a43<=a37);
+  a43=(a43?a01:0);
+  res[1][22]=a43;
   res[1][23]=a03;
   res[1][24]=a11;
   res[1][25]=a03;
@@ -4430,7 +5214,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   res[1][29]=a11;
   res[1][30]=a11;
   res[1][31]=a02;
-  res[1][32]=a05;
+  res[1][32]=a08;
   a39=(a39<a41);
   res[1][33]=a39;
   a35=(a35-a23);
@@ -4457,7 +5241,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=(a10*a25);
   a06=casadi_fmin(a06,a10);
   res[1][39]=a06;
-  res[1][40]=a05;
+  res[1][40]=a08;
   res[1][41]=a38;
   a38=(!a38);
   res[1][42]=a38;
@@ -4465,11 +5249,16 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   res[1][44]=a11;
   a39=(!a39);
   res[1][45]=a39;
+  a05=(a05&&a07);
+  res[1][46]=a05;
+  a05=(!a05);
+  a05=(a05?a01:0);
+  res[1][47]=a05;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_params_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_params_raw_checkout(void) {
@@ -4543,7 +5332,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_params_raw_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* seed_pvfc_distribute_rows_raw:(structure[12],T_a[6],T_b[6],gamma,p[26],status_in,dist_tol)->(rows[36],bounds[3]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4721,7 +5510,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_rows_raw_checkout(void) {
@@ -4772,7 +5561,7 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_distribute_rows_raw_name_out(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_rows_raw_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s7;
     case 1: return casadi_s3;
     case 2: return casadi_s3;
     case 3: return casadi_s2;
@@ -4785,8 +5574,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_rows_raw_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_rows_raw_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
-    case 1: return casadi_s8;
+    case 0: return casadi_s12;
+    case 1: return casadi_s10;
     default: return 0;
   }
 }
@@ -4808,7 +5597,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_rows_raw_work_bytes(casadi_int *sz
 }
 
 /* seed_pvfc_distribute_support_raw:(row0_1[6],row1_1[6],row2_1[6],row3_1[6],row4_1[6],row5_1[6],row0_2[6],row1_2[6],row2_2[6],row3_2[6],row4_2[6],row5_2[6],bounds[3],W[2],acc[4])->(acc_next[4]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -5037,7 +5826,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_support_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_support_raw_checkout(void) {
@@ -5106,7 +5895,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_support_raw_sparsity
     case 9: return casadi_s3;
     case 10: return casadi_s3;
     case 11: return casadi_s3;
-    case 12: return casadi_s8;
+    case 12: return casadi_s10;
     case 13: return casadi_s0;
     case 14: return casadi_s1;
     default: return 0;
@@ -5137,7 +5926,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_support_raw_work_bytes(casadi_int 
 }
 
 /* seed_pvfc_distribute_choose_raw:(row[6],acc[4],W[2])->(fixed[3],W_next[2]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=SEED_REAL(0.);
@@ -5193,7 +5982,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_choose_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_choose_raw_checkout(void) {
@@ -5248,7 +6037,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_choose_raw_sparsity_
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_choose_raw_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s10;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -5271,7 +6060,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_choose_raw_work_bytes(casadi_int *
 }
 
 /* seed_pvfc_distribute_end_raw:(structure[12],T_a[6],T_b[6],gamma,p[26],status_in,dist_tol,rows[36],bounds[3],W[2])->(T[6],tau[2],status) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -5566,7 +6355,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_end_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_end_raw_checkout(void) {
@@ -5621,15 +6410,15 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_distribute_end_raw_name_out(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_end_raw_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s7;
     case 1: return casadi_s3;
     case 2: return casadi_s3;
     case 3: return casadi_s2;
     case 4: return casadi_s4;
     case 5: return casadi_s2;
     case 6: return casadi_s2;
-    case 7: return casadi_s11;
-    case 8: return casadi_s8;
+    case 7: return casadi_s12;
+    case 8: return casadi_s10;
     case 9: return casadi_s0;
     default: return 0;
   }
@@ -5661,7 +6450,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_end_raw_work_bytes(casadi_int *sz_
 }
 
 /* seed_pvfc_init_raw:(q[2],dq[2],p[26],p_ok[2])->(qf[4],Ef,l_prev[6],U_prev,T_hold[6],h_prev,ready,status,E_aug) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18;
@@ -5974,7 +6763,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw_checkout(void) {
@@ -6068,7 +6857,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* seed_structure_matrix:(q[2])->(A[2x6,10nz]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
@@ -6267,7 +7056,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_structure_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_structure_matrix_checkout(void) {
@@ -6317,7 +7106,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_structure_matrix_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_structure_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -6339,7 +7128,7 @@ CASADI_SYMBOL_EXPORT int seed_structure_matrix_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* seed_forward_kinematics:(q[2])->(x[2]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3;
   a0=arg[0]? arg[0][0] : 0;
@@ -6357,7 +7146,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_forward_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_forward_kinematics_checkout(void) {

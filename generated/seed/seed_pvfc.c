@@ -27,14 +27,14 @@
 #define SEED_MINIMAX_SZ_IW SEED_MAX3(seed_pvfc_minimax_rows_raw_SZ_IW, seed_pvfc_minimax_row_raw_SZ_IW, seed_pvfc_minimax_end_raw_SZ_IW)
 #define SEED_MINIMAX_SZ_ARG SEED_MAX3(seed_pvfc_minimax_rows_raw_SZ_ARG, seed_pvfc_minimax_row_raw_SZ_ARG, seed_pvfc_minimax_end_raw_SZ_ARG)
 #define SEED_MINIMAX_SZ_RES SEED_MAX3(seed_pvfc_minimax_rows_raw_SZ_RES, seed_pvfc_minimax_row_raw_SZ_RES, seed_pvfc_minimax_end_raw_SZ_RES)
-#define SEED_STEP_W (SEED_MAX7(seed_pvfc_law_raw_SZ_W, SEED_MINIMAX_SZ_W, seed_pvfc_structure_raw_SZ_W, SEED_INTERVAL_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W, SEED_DISTRIBUTE_SZ_W) + 1)
-#define SEED_STEP_IW (SEED_MAX7(seed_pvfc_law_raw_SZ_IW, SEED_MINIMAX_SZ_IW, seed_pvfc_structure_raw_SZ_IW, SEED_INTERVAL_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, SEED_DISTRIBUTE_SZ_IW) + 1)
+#define SEED_STEP_W (SEED_MAX2(SEED_MAX7(seed_pvfc_law_raw_SZ_W, SEED_MINIMAX_SZ_W, seed_pvfc_structure_raw_SZ_W, SEED_INTERVAL_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W, SEED_DISTRIBUTE_SZ_W), SEED_MAX2(seed_pvfc_finish_raw_SZ_W, seed_pvfc_matrix_raw_SZ_W)) + 1)
+#define SEED_STEP_IW (SEED_MAX2(SEED_MAX7(seed_pvfc_law_raw_SZ_IW, SEED_MINIMAX_SZ_IW, seed_pvfc_structure_raw_SZ_IW, SEED_INTERVAL_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, SEED_DISTRIBUTE_SZ_IW), SEED_MAX2(seed_pvfc_finish_raw_SZ_IW, seed_pvfc_matrix_raw_SZ_IW)) + 1)
 /* the step passes no work arrays: its kernels must need none */
 typedef char seed_step_work_check[(SEED_STEP_W == 1 && SEED_STEP_IW == 1) ? 1 : -1];
 /* the pointer arrays of the kernels the step calls itself (the structure and interval kernels have their own; the
  * minimax and distribute helpers read the step's entries of their ports) */
-#define SEED_STEP_ARG SEED_MAX4(seed_pvfc_law_raw_SZ_ARG, SEED_MINIMAX_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG, SEED_DISTRIBUTE_SZ_ARG)
-#define SEED_STEP_RES SEED_MAX4(seed_pvfc_law_raw_SZ_RES, SEED_MINIMAX_SZ_RES, seed_pvfc_safe_raw_SZ_RES, SEED_DISTRIBUTE_SZ_RES)
+#define SEED_STEP_ARG SEED_MAX2(SEED_MAX4(seed_pvfc_law_raw_SZ_ARG, SEED_MINIMAX_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG, SEED_DISTRIBUTE_SZ_ARG), seed_pvfc_finish_raw_SZ_ARG)
+#define SEED_STEP_RES SEED_MAX2(SEED_MAX4(seed_pvfc_law_raw_SZ_RES, SEED_MINIMAX_SZ_RES, seed_pvfc_safe_raw_SZ_RES, SEED_DISTRIBUTE_SZ_RES), seed_pvfc_finish_raw_SZ_RES)
 #define SEED_INIT_W (seed_pvfc_init_raw_SZ_W + 1)
 #define SEED_INIT_IW (seed_pvfc_init_raw_SZ_IW + 1)
 #define SEED_DIAG_W (SEED_MAX3(seed_pvfc_diagnostics_raw_SZ_W, seed_pvfc_structure_raw_SZ_W, SEED_INTERVAL_SZ_W) + 1)
@@ -183,6 +183,17 @@ static void seed_structure(const seed_real *q, casadi_real structure[SEED_NS], c
     arg[0] = q;
     res[0] = structure;
     seed_pvfc_structure_raw(arg, res, iw, w, 0);
+}
+
+/* The matrix kernel: A at q alone into structure's first NQ x NT entries, where the finish kernel reads it (the
+ * structure kernel, A with the basis, had no reason to run). */
+static void seed_matrix(const seed_real *q, casadi_real structure[SEED_NS], casadi_int *iw,
+                              casadi_real *w) {
+    const casadi_real *arg[seed_pvfc_matrix_raw_SZ_ARG];
+    casadi_real *res[seed_pvfc_matrix_raw_SZ_RES];
+    arg[0] = q;
+    res[0] = structure;
+    seed_pvfc_matrix_raw(arg, res, iw, w, 0);
 }
 
 /* The supports of gamma's interval in pairs, in the order of the intersection (an odd count repeats the last): for
@@ -367,7 +378,7 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
                                   seed_real h, seed_output *out) {
     casadi_real status = 0, status_law = 0, need = 0, need_box = 0, need_dist = 0, gamma_mm = 0;
     /* line_box: where the minimax kernel writes the line's interval (a scratch pair after the interval kernel) */
-    casadi_real gamma_box[2] = {0, 0}, box_given = 0, line_scratch[2], *line_box = gamma_box, *structure;
+    casadi_real gamma_box[2] = {0, 0}, line_scratch[2], *line_box = gamma_box, *structure;
     const casadi_real h_real = (casadi_real)h;
     const casadi_real *p;
     /* the kernels use no work arrays (checked below the macros): none on the stack */
@@ -384,7 +395,7 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     /* the parameters' checks run again only where a parameter changed */
     if (seed_repack(par, st->p_seen)) seed_check_params(st, iw, w);
     p = st->p_seen;
-    /* the law's pointers (gamma_mm, gamma_box and box_given are 0 on its first run) */
+    /* the law's pointers */
     arg[0] = q;
     arg[1] = dq;
     arg[2] = st->qf;
@@ -397,11 +408,8 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     arg[9] = &h_real;
     arg[10] = p;
     arg[11] = &seed_dist_tol;
-    arg[12] = &gamma_mm;
-    arg[13] = gamma_box;
-    arg[14] = &box_given;
-    arg[15] = st->p_ok;
-    arg[16] = st->p_pre;
+    arg[12] = st->p_ok;
+    arg[13] = st->p_pre;
     res[0] = out->T;
     res[1] = out->tau;
     res[2] = &out->gamma;
@@ -421,11 +429,11 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     res[16] = &need;
     res[17] = &need_box;
     res[18] = &need_dist;
+    res[19] = st->tail;
     /* the law, every sample */
     seed_pvfc_law_raw(arg, res, iw, w, 0);
     if (need_box > SEED_REAL(0.5) || need > SEED_REAL(0.5)) {
         /* adaptive mode, gamma_nominal's line tension outside the box: gamma's box interval */
-        box_given = 1;
         if (need_box > SEED_REAL(0.5)) {
             /* over the whole null space: the interval kernel's, which also says whether the minimax gamma is
              * needed */
@@ -443,14 +451,30 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
             res[0] = &gamma_mm;
             res[1] = line_box;
             seed_minimax(arg, res, iw, w);
-            arg[0] = q;
-            arg[1] = dq;
-            arg[2] = st->qf;
-            res[0] = out->T;
-            res[1] = out->tau;
         }
-        /* the law again, with them */
-        seed_pvfc_law_raw(arg, res, iw, w, 0);
+        /* the law's gamma-dependent part with them, from its tail (st->tail) and A: the finish kernel, the bits of
+         * a second run of the law */
+        if (!have_structure) seed_matrix(q, structure, iw, w);
+        arg[0] = st->qf;
+        arg[1] = &h_real;
+        arg[2] = p;
+        arg[3] = st->p_ok;
+        arg[4] = st->p_pre;
+        arg[5] = &gamma_mm;
+        arg[6] = gamma_box;
+        arg[7] = st->tail;
+        arg[8] = structure;
+        res[0] = out->T;
+        res[1] = out->tau;
+        res[2] = &out->gamma;
+        res[3] = &out->E_flywheel;
+        res[4] = &out->E_removed;
+        res[5] = &out->E_added;
+        res[6] = &status;
+        res[7] = st->next_qf;
+        res[8] = &st->next_Ef;
+        res[9] = &need_dist;
+        seed_pvfc_finish_raw(arg, res, iw, w, 0);
     }
     if (need_dist > SEED_REAL(0.5)) {
         /* the line's tension leaves the box, a tension inside delivers the wrench: search the null space (A and
