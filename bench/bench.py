@@ -525,7 +525,7 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
     result["callgrind"] = cg
     paths = ({key: _try(callgrind_instructions, harness, states, h, 1000, 3000, mode)
               for key, mode in PATH_RUNS.items()} if callgrind else {})
-    # every sample in adaptive mode in a box 2 % as wide: law, structure, interval, minimax, law
+    # every sample in adaptive mode in a box 2 % as wide: law, structure, interval, minimax, finish
     result["callgrind_instructions_per_step_clipped"] = (paths.get("clipped") or {}).get(
         "callgrind_instructions_per_step")
     # the same box with the paper's distribution: law, minimax, matrix, finish

@@ -774,11 +774,13 @@ class Controller:
         """The step as the C API calls it (modeling.interface): "law" every sample; "interval" when the law asks
         for it (need_interval: gamma's interval over the whole null space); "minimax" when the law asks for it
         (need_minimax: the paper's line, whose interval it gives with the minimax gamma) or the interval kernel does
-        (no gamma >= 0 in the interval), then "law" again with them;
+        (no gamma >= 0 in the interval), then "finish" with them (the law's gamma-dependent part from the law's tail
+        and A: the structure kernel's, or where it did not run "matrix", A alone; modeling.tail);
         "distribute" when the law asks for it (need_distribution: the line's tension leaves the box); "safe" on a
         bad sample; "diagnostics" (the box, the paper's and the ball interval) on request; "params"
         (the parameter checks, p_ok) when the parameters differ from those the state's p_ok belongs to. Together
-        they equal `step` bit for bit."""
+        they equal `step` bit for bit off the rare path, to round-off on it (gamma passes a kernel boundary as a
+        number)."""
         spec = self.spec
         name = spec.name
         law_sym = self._symbols(tuple(port for port in itf.law_inputs() if port.name != "p_pre"))
@@ -797,9 +799,9 @@ class Controller:
         tail = split_tail(second, ca.vertcat(given["gamma_mm"], given["gamma_box"]), law_sym["p"], self.model.A)
         law_values["tail"] = tail.values
         inputs = [port for port in itf.law_inputs() if port.name != "p_pre"] + [itf.GAMMA_MM, itf.GAMMA_BOX]
-        self._second_run = _port_function(f"{name}_pvfc_law_given_raw", tuple(inputs),
-                                          itf.finish_outputs(tail.outputs), {**law_sym, **given}, second,
-                                          defaults=True)
+        self._unspecialised = _port_function(f"{name}_pvfc_law_any_raw", (*inputs, itf.Port("box_given", "1", "", "")),
+                                             itf.law_outputs()[:-1], {**law_sym, **given, "box_given": box_given},
+                                             sample, defaults=True)
         finish_names = itf.names(itf.finish_outputs(tail.outputs))
         # what depends on the parameters alone is the params kernel's, cached in the state (p_pre): one table for
         # the law and the finish kernel
@@ -995,11 +997,13 @@ class Controller:
                                      "diagnostics", "params", "distribute", *loop)}
 
     @property
-    def second_run(self) -> ca.Function:
-        """The law with gamma_mm and gamma_box given, the box given: what the finish kernel's outputs are, bit for bit
-        (the law's inputs without p_pre, the parameter-only values computed from p). For the tests."""
+    def unspecialised_law(self) -> ca.Function:
+        """The law before it is specialised to its two runs: gamma_mm, gamma_box and box_given are inputs (the law's
+        inputs without p_pre: the parameter-only values computed from p). What the C API's law computed with
+        box_given = 0 (first run) or 1 (second run) at run time; the law and the finish kernel are checked against
+        it. For the tests."""
         self.kernels  # noqa: B018 (made with them)
-        return self._second_run
+        return self._unspecialised
 
     @cached_property
     def loop_runs(self) -> dict[str, dict[str, int]]:

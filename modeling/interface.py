@@ -83,9 +83,10 @@ def structure_size(spec: RobotSpec) -> int:
     return m * n + (n * (n - m) + 1 + (n if spec.has_gravity else 0) if basis else 0)
 
 
-STRUCTURE = Port("structure", "ns", "", "internal: A at q and a platform's null-space basis, rank measure and "
-                 "A^+ g, made by the structure kernel before the first interval, distribute or safe kernel of a "
-                 "sample, which read it")
+STRUCTURE = Port("structure", "ns", "", "internal: A at q and (a platform's, with the null-space search) its "
+                 "null-space basis, rank measure and A^+ g, made by the structure kernel before the first interval, "
+                 "distribute, finish or safe kernel of a sample, which read it (the finish kernel, A alone: the "
+                 "matrix kernel's where the structure kernel had no reason to run)")
 
 
 
@@ -153,8 +154,8 @@ _STATE = (
     Port("tail", "ntail", "", "internal scratch: the law's values that its gamma-dependent part reads, written by "
          "the law on every sample and read by the finish kernel on the rare path"),
 )
-# scratch too: the law's next state (it may run twice, and reads the state until the step is done), copied into
-# the members above at the step's end; in the state rather than on the step's stack
+# scratch too: the law's next state (the finish kernel after it reads the state until the step is done), copied
+# into the members above at the step's end; in the state rather than on the step's stack
 NEXT_STATE = tuple(Port(f"next_{p.state}", p.size, p.unit, f"internal scratch: {p.description}, written by the law "
                         f"and copied into `{p.state}` at the step's end") for p in STEP_OUTPUTS if p.state)
 STATE = _STATE + NEXT_STATE
@@ -162,10 +163,11 @@ STATE = _STATE + NEXT_STATE
 # The step in kernels (Controller.kernels; the C API calls them as the sample requires). The law runs every
 # sample. Adaptive mode keeps gamma_nominal wherever its line tension is inside the box; elsewhere the law needs
 # the box interval: the paper's line asks the minimax kernel for it (with the minimax gamma), the whole null space
-# asks the interval kernel (and, where that holds no gamma >= 0, the minimax kernel for the minimax gamma); the law
-# then runs again with them. A bad sample gets the safe tension; the box, paper's and ball intervals are computed
-# on request. The parameter checks are the params kernel's: run when the parameters change, cached in the state
-# (p_seen, p_ok) and read by the law. Together they give the outputs of the one-piece step.
+# asks the interval kernel (and, where that holds no gamma >= 0, the minimax kernel for the minimax gamma); the
+# finish kernel then gives the law's gamma-dependent part with them (modeling.tail). A bad sample gets the safe
+# tension; the box, paper's and ball intervals are computed on request. The parameter checks are the params
+# kernel's: run when the parameters change, cached in the state (p_seen, p_ok) and read by the law. Together they
+# give the outputs of the one-piece step.
 DIAGNOSTIC_OUTPUTS = ("gamma_min", "gamma_max", "gamma_paper", "gamma_ball")
 GAMMA_MM = Port("gamma_mm", "1", "1", "the minimax gamma, used where adaptive mode finds the box interval empty")
 GAMMA_BOX = Port("gamma_box", "2", "1", "gamma's box interval [lo, hi] where the law asked for it: the paper's "

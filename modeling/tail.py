@@ -5,9 +5,16 @@ with gamma_mm and gamma_box given; most of the law (the dynamics, A, the tension
 not depend on them. split_tail cuts the law's expressions at the values the gamma-dependent part reads: the law
 gives them as one more output (the tail, a state scratch), and the finish kernel computes the gamma-dependent
 outputs from them instead of the second run. The operations are the same ones in the same order, so the finish
-kernel's outputs are the second run's bits. A's entries are not stored: the finish kernel reads them from the
-structure array as the structure (or matrix) kernel makes them, the same bits. Values of the parameters alone and
-the law's inputs are read as the law reads them.
+kernel's outputs are the second run's bits, but for one thing: where the law reads -A (an arm's A = -dl/dq^T) the
+finish kernel reads A negated, and SX simplifies the double negation, so a torque that is exactly zero may come out
+as +0 where the second run gives -0. A's entries are not stored: the finish kernel reads them from the structure
+array as the structure (or matrix) kernel makes them, the same bits. Values of the parameters alone and the law's
+inputs are read as the law reads them.
+
+specialise makes the law's first run and the second from one expression by substituting constants, and SX folds
+what they decide (0 * x -> 0, x + 0 -> x): not IEEE's arithmetic where x is not finite, so the kernels are checked
+against the unspecialised law evaluated with those values at run time, non-finite inputs included
+(tests/test_kernels.py).
 """
 from __future__ import annotations
 
@@ -60,7 +67,7 @@ def specialise(outputs: dict[str, ca.SX], symbols: ca.SX, values: ca.SX | ca.DM)
 
 
 def split_tail(outputs: dict[str, ca.SX], later: ca.SX, p: ca.SX, A: ca.SX) -> Tail:
-    """The outputs that depend on an entry of `later` (gamma_mm, gamma_box, box_given), rebuilt on the values of the
+    """The outputs that depend on an entry of `later` (gamma_mm, gamma_box), rebuilt on the values of the
     rest of the law they read: an operation that does not depend on `later` or on p alone (the params kernel's), read
     by one that does. A (the model's structure matrix, the same nodes the law reads) is read from `matrix` instead,
     column by column as the structure kernel lays it out."""

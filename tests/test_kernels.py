@@ -447,33 +447,73 @@ def test_the_law_computes_nothing_from_the_parameters_alone(robot, specs, contro
     assert computed == 0, f"{computed} operations of the law read the parameters alone"
 
 
+def _law_inputs(spec, fns, rng, q, dq, qf, p, wild: bool) -> dict:
+    """The law's inputs at a random state; wild: one of them made NaN, +-Inf, huge or -0 (where SX's folding of
+    constants could part from IEEE arithmetic)."""
+    kw = dict(q=q, dq=dq, qf=qf, Ef=float(rng.choice([-1.0, rng.uniform(0.0, 2.0)])),
+              l_prev=np.array(fns["lengths"](q - 1e-3 * dq)).ravel(), U_prev=float(fns["potential"](q - 1e-3 * dq)),
+              T_hold=rng.uniform(0.0, 5.0, spec.nt), h=float(rng.choice([1e-3, 1e-3, 1e-3, -1.0])), p=p.copy())
+    if wild:
+        key = str(rng.choice(["q", "dq", "qf", "T_hold", "l_prev", "p", "h", "Ef"]))
+        value = float(rng.choice([np.nan, np.inf, -np.inf, 1e300, -0.0]))
+        if np.ndim(kw[key]) == 0:
+            kw[key] = value
+        else:
+            kw[key] = np.array(kw[key], dtype=float)
+            kw[key][rng.integers(0, kw[key].size)] = value
+    return kw
+
+
+def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and bool(np.all((a.view(np.uint64) == b.view(np.uint64)) | (np.isnan(a) & np.isnan(b))))
+
+
+@pytest.mark.parametrize("robot", BUILDS)
+def test_the_law_is_the_unspecialised_law_without_the_box(robot, specs, controllers):
+    """The law kernel, specialised to its first run with constants (SX folds them), gives the bits the law with
+    gamma_mm, gamma_box and box_given as inputs gives at run time with 0: the sign of zero included, with NaN, Inf
+    and huge values in the inputs too."""
+    spec, ctl = specs[robot], controllers[robot]
+    k, raw = ctl.kernels, ctl.unspecialised_law
+    fns = ctl.model.functions()
+    rng = np.random.default_rng(12)
+    for n, (q, dq, qf, p) in enumerate(random_states(spec, rng, 300)):
+        kw = _law_inputs(spec, fns, rng, q, dq, qf, p, wild=n % 2 == 1)
+        params = k["params"](p=kw["p"])
+        p_ok, p_pre = np.array(params["p_ok"]).ravel(), np.array(params["p_pre"]).ravel()
+        got = _as_arrays(k["law"](**kw, p_ok=p_ok, p_pre=p_pre))
+        ref = _as_arrays(raw(**kw, p_ok=p_ok, gamma_mm=0.0, gamma_box=np.zeros(2), box_given=0.0))
+        del got["tail"]
+        assert set(got) == set(ref)
+        for key in ref:
+            assert _same_bits(got[key], ref[key]), (n, key, got[key], ref[key])
+
+
 @pytest.mark.parametrize("robot", BUILDS)
 def test_the_finish_kernel_is_the_law_with_the_box_given(robot, specs, controllers):
-    """The finish kernel, from the law's tail and A as the structure (or matrix) kernel makes it, gives the bits of
-    the law run with gamma_mm and gamma_box given (what the C API ran as the law's second run), on every sample,
-    rare or not, and with any given gamma."""
+    """The finish kernel, from the law's tail and A as the structure (or matrix) kernel makes it, gives the values of
+    the law run with gamma_mm and gamma_box given (what the C API ran as the law's second run), bit for bit but for
+    the sign of an exactly zero torque where the law reads -A (modeling.tail), on every sample, rare or not, with any
+    given gamma, and with NaN, Inf and huge values in the inputs. A from the matrix kernel and from the structure
+    kernel's array (the interval's path), which begins with the same A."""
     spec, ctl = specs[robot], controllers[robot]
-    k, second = ctl.kernels, ctl.second_run
+    k, raw = ctl.kernels, ctl.unspecialised_law
     fns = ctl.model.functions()
-    matrix = "matrix" if "matrix" in k else "structure"
     rng = np.random.default_rng(11)
-    compared = 0
-    for q, dq, qf, p in random_states(spec, rng, 300):
-        kw = dict(q=q, dq=dq, qf=qf, Ef=float(rng.choice([-1.0, rng.uniform(0.0, 2.0)])),
-                  l_prev=np.array(fns["lengths"](q - 1e-3 * dq)).ravel(), U_prev=float(fns["potential"](q - 1e-3 * dq)),
-                  T_hold=rng.uniform(0.0, 5.0, spec.nt), h=float(rng.choice([1e-3, 1e-3, 1e-3, -1.0])), p=p)
-        params = k["params"](p=p)
+    names = k["finish"].name_out()
+    for n, (q, dq, qf, p) in enumerate(random_states(spec, rng, 300)):
+        kw = _law_inputs(spec, fns, rng, q, dq, qf, p, wild=n % 3 == 2)
+        params = k["params"](p=kw["p"])
         p_ok, p_pre = np.array(params["p_ok"]).ravel(), np.array(params["p_pre"]).ravel()
         gamma_mm, lo = float(rng.uniform(0.0, 4.0)), float(rng.uniform(-2.0, 2.0))
         gamma_box = np.array([lo, lo + rng.choice([-0.5, 1.0, 3.0])])  # empty or not
         tail = np.array(k["law"](**kw, p_ok=p_ok, p_pre=p_pre)["tail"]).ravel()
-        A = np.array(k[matrix](q=q)[matrix]).ravel()[:k["finish"].numel_in("matrix")]
+        source = "matrix" if "matrix" in k and n % 2 == 0 else "structure"
+        A = np.array(k[source](q=kw["q"])[source]).ravel()[:k["finish"].numel_in("matrix")]
         given = {**kw, "p_ok": p_ok, "p_pre": p_pre, "gamma_mm": gamma_mm, "gamma_box": gamma_box, "tail": tail,
                  "matrix": A}
         got = _as_arrays(k["finish"](**{x: given[x] for x in k["finish"].name_in()}))
-        ref = _as_arrays(second(**kw, p_ok=p_ok, gamma_mm=gamma_mm, gamma_box=gamma_box))
-        assert set(got) == set(ref) and {"T", "gamma", "status", "qf_next"} <= set(got)
-        for key in ref:
-            assert np.array_equal(got[key], ref[key], equal_nan=True), (key, got[key], ref[key])
-        compared += 1
-    assert compared == 300
+        ref = _as_arrays(raw(**kw, p_ok=p_ok, gamma_mm=gamma_mm, gamma_box=gamma_box, box_given=1.0))
+        assert {"T", "gamma", "status", "qf_next"} <= set(got) <= set(ref)
+        for key in names:
+            assert np.array_equal(got[key], ref[key], equal_nan=True), (n, key, got[key], ref[key])

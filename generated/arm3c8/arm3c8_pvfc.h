@@ -79,7 +79,7 @@ typedef struct {
     arm3c8_real p_seen[ARM3C8_NP];  /* internal: the packed parameters of the last init or step (the kernels read them here); p_ok belongs to them */
     arm3c8_real p_ok[2];  /* internal: checks of p_seen: [1 every parameter valid, 1 m_f and Ebar valid] */
     arm3c8_real p_pre[ARM3C8_NPRE];  /* internal: the law's values of p_seen alone (the box's middle, the clip tolerances, the field's constants, ...), made with p_ok */
-    arm3c8_real structure[ARM3C8_NS];  /* internal: A at q and a platform's null-space basis, rank measure and A^+ g, made by the structure kernel before the first interval, distribute or safe kernel of a sample, which read it */
+    arm3c8_real structure[ARM3C8_NS];  /* internal: A at q and (a platform's, with the null-space search) its null-space basis, rank measure and A^+ g, made by the structure kernel before the first interval, distribute, finish or safe kernel of a sample, which read it (the finish kernel, A alone: the matrix kernel's where the structure kernel had no reason to run) */
     arm3c8_real tail[ARM3C8_NTAIL];  /* internal scratch: the law's values that its gamma-dependent part reads, written by the law on every sample and read by the finish kernel on the rare path */
     arm3c8_real next_qf[ARM3C8_NF];  /* internal scratch: flywheel velocity predicted for the next sample, written by the law and copied into `qf` at the step's end [rad/s] */
     arm3c8_real next_Ef;  /* internal scratch: flywheel energy booked for the next sample (< 0: none), written by the law and copied into `Ef` at the step's end [J] */

@@ -384,7 +384,7 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
     /* the kernels use no work arrays (checked below the macros): none on the stack */
     casadi_real *const w = 0;
     casadi_int *const iw = 0;
-    /* one set of pointer arrays for every kernel the step calls: the law's, set again after the minimax kernel */
+    /* one set of pointer arrays for every kernel the step calls, each setting the entries it reads */
     const casadi_real *arg[SEED_STEP_ARG];
     casadi_real *res[SEED_STEP_RES];
     int i, have_structure = 0;

@@ -79,7 +79,7 @@ typedef struct {
     seed_real p_seen[SEED_NP];  /* internal: the packed parameters of the last init or step (the kernels read them here); p_ok belongs to them */
     seed_real p_ok[2];  /* internal: checks of p_seen: [1 every parameter valid, 1 m_f and Ebar valid] */
     seed_real p_pre[SEED_NPRE];  /* internal: the law's values of p_seen alone (the box's middle, the clip tolerances, the field's constants, ...), made with p_ok */
-    seed_real structure[SEED_NS];  /* internal: A at q and a platform's null-space basis, rank measure and A^+ g, made by the structure kernel before the first interval, distribute or safe kernel of a sample, which read it */
+    seed_real structure[SEED_NS];  /* internal: A at q and (a platform's, with the null-space search) its null-space basis, rank measure and A^+ g, made by the structure kernel before the first interval, distribute, finish or safe kernel of a sample, which read it (the finish kernel, A alone: the matrix kernel's where the structure kernel had no reason to run) */
     seed_real tail[SEED_NTAIL];  /* internal scratch: the law's values that its gamma-dependent part reads, written by the law on every sample and read by the finish kernel on the rare path */
     seed_real next_qf[SEED_NF];  /* internal scratch: flywheel velocity predicted for the next sample, written by the law and copied into `qf` at the step's end [rad/s] */
     seed_real next_Ef;  /* internal scratch: flywheel energy booked for the next sample (< 0: none), written by the law and copied into `Ef` at the step's end [J] */
