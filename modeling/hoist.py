@@ -46,6 +46,35 @@ def graph_nodes(outputs: list[ca.SX]) -> tuple[dict[int, ca.SX], dict[int, list[
     return nodes, deps, order
 
 
+def entries_of(x: ca.SX) -> set[int]:
+    """The hashes of the entries of a symbol (or any SX)."""
+    return {x[i].element_hash() for i in range(x.numel())}
+
+
+def reads_any(deps: dict[int, list[int]], order: list[int], entries: set[int]) -> dict[int, bool]:
+    """Per node (graph_nodes): whether it depends on any of `entries` (symbols' hashes)."""
+    out: dict[int, bool] = {}
+    for h in order:
+        out[h] = h in entries or any(out[d] for d in deps[h])
+    return out
+
+
+def reads_only(nodes: dict[int, ca.SX], deps: dict[int, list[int]], order: list[int],
+               entries: set[int]) -> dict[int, bool]:
+    """Per node (graph_nodes): whether it depends on nothing but `entries` (symbols' hashes) and constants."""
+    out: dict[int, bool] = {}
+    for h in order:
+        e = nodes[h]
+        out[h] = h in entries if e.is_symbolic() else e.is_constant() or all(out[d] for d in deps[h])
+    return out
+
+
+def rebuilt_expression(x: ca.SX, rebuilt: dict[int, ca.SX]) -> ca.SX:
+    """x with each entry replaced by its rebuilt node (rebuild), in x's shape."""
+    entries = [rebuilt[x[i].element_hash()] for i in range(x.numel())]
+    return ca.reshape(ca.vertcat(*entries), x.shape[0], x.shape[1]) if entries else ca.SX.zeros(x.shape)
+
+
 def rebuild(nodes: dict[int, ca.SX], deps: dict[int, list[int]], order: list[int], given: dict[int, ca.SX],
             keep: Callable[[int], bool] = lambda h: False) -> dict[int, ca.SX]:
     """Every node (graph_nodes) as an expression in which the nodes of `given` are replaced by their values: the
@@ -70,16 +99,7 @@ def hoist(outputs: list[ca.SX], p: ca.SX, name: str = "p_pre") -> Hoisted:
     """The outputs with every largest parameter-only subexpression (an operation on entries of p and constants
     only, read by an operation that is not, or an output itself) replaced by an entry of a new symbol `name`."""
     nodes, deps, order = graph_nodes(outputs)
-    p_entries = {p[i].element_hash() for i in range(p.numel())}
-    only_p: dict[int, bool] = {}
-    for h in order:
-        e = nodes[h]
-        if e.is_symbolic():
-            only_p[h] = h in p_entries
-        elif e.is_constant():
-            only_p[h] = True
-        else:
-            only_p[h] = all(only_p[d] for d in deps[h])
+    only_p = reads_only(nodes, deps, order, entries_of(p))
     read_by_rest: set[int] = set()
     for h in order:
         if not only_p[h]:
@@ -93,10 +113,6 @@ def hoist(outputs: list[ca.SX], p: ca.SX, name: str = "p_pre") -> Hoisted:
     frontier = [h for h in order if h in read_by_rest and nodes[h].n_dep() > 0]
     symbol = ca.SX.sym(name, len(frontier))
     rebuilt = rebuild(nodes, deps, order, {h: symbol[k] for k, h in enumerate(frontier)})
-    new_outputs = []
-    for out in outputs:
-        entries = [rebuilt[out[i].element_hash()] for i in range(out.numel())]
-        new_outputs.append(ca.reshape(ca.vertcat(*entries), out.shape[0], out.shape[1]) if entries
-                           else ca.SX.zeros(out.shape))
+    new_outputs = [rebuilt_expression(out, rebuilt) for out in outputs]
     values = ca.vertcat(*[nodes[h] for h in frontier]) if frontier else ca.SX.zeros(0, 1)
     return Hoisted(new_outputs, values, symbol)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from .hoist import graph_nodes, rebuild
+from .hoist import entries_of, graph_nodes, reads_any, reads_only, rebuild, rebuilt_expression
 
 
 @dataclass(frozen=True)
@@ -58,12 +58,9 @@ def specialise(outputs: dict[str, ca.SX], symbols: ca.SX, values: ca.SX | ca.DM)
     nodes, deps, order = graph_nodes([outputs[k] for k in names])
     values = ca.SX(values)
     given = {symbols[i].element_hash(): values[i] for i in range(symbols.numel())}
-    depends: dict[int, bool] = {}
-    for h in order:
-        depends[h] = h in given or any(depends[d] for d in deps[h])
+    depends = reads_any(deps, order, set(given))
     rebuilt = rebuild(nodes, deps, order, given, keep=lambda h: not depends[h])
-    return {k: ca.reshape(ca.vertcat(*[rebuilt[outputs[k][i].element_hash()] for i in range(outputs[k].numel())]),
-                          outputs[k].shape[0], outputs[k].shape[1]) for k in names}
+    return {k: rebuilt_expression(outputs[k], rebuilt) for k in names}
 
 
 def split_tail(outputs: dict[str, ca.SX], later: ca.SX, p: ca.SX, A: ca.SX) -> Tail:
@@ -73,19 +70,8 @@ def split_tail(outputs: dict[str, ca.SX], later: ca.SX, p: ca.SX, A: ca.SX) -> T
     column by column as the structure kernel lays it out."""
     names = list(outputs)
     nodes, deps, order = graph_nodes([outputs[k] for k in names])
-    later_entries = {later[i].element_hash() for i in range(later.numel())}
-    p_entries = {p[i].element_hash() for i in range(p.numel())}
-    gamma: dict[int, bool] = {}
-    only_p: dict[int, bool] = {}
-    for h in order:
-        e = nodes[h]
-        if e.is_symbolic():
-            gamma[h], only_p[h] = h in later_entries, h in p_entries
-        elif e.is_constant():
-            gamma[h], only_p[h] = False, True
-        else:
-            gamma[h] = any(gamma[d] for d in deps[h])
-            only_p[h] = all(only_p[d] for d in deps[h])
+    gamma = reads_any(deps, order, entries_of(later))
+    only_p = reads_only(nodes, deps, order, entries_of(p))
     finish = [k for k in names if any(gamma[outputs[k][i].element_hash()] for i in range(outputs[k].numel()))]
     m, n = A.shape
     matrix = ca.SX.sym("structure", m * n)
@@ -127,7 +113,6 @@ def split_tail(outputs: dict[str, ca.SX], later: ca.SX, p: ca.SX, A: ca.SX) -> T
     symbol = ca.SX.sym("tail", len(stored))
     given = {**in_matrix, **{h: symbol[k] for k, h in enumerate(stored)}}
     rebuilt = rebuild(nodes, deps, order, given, keep=lambda h: not gamma[h] and h not in given and h not in again)
-    finished = {k: ca.reshape(ca.vertcat(*[rebuilt[outputs[k][i].element_hash()] for i in range(outputs[k].numel())]),
-                              outputs[k].shape[0], outputs[k].shape[1]) for k in finish}
+    finished = {k: rebuilt_expression(outputs[k], rebuilt) for k in finish}
     values = ca.vertcat(*[nodes[h] for h in stored]) if stored else ca.SX.zeros(0, 1)
     return Tail(finished, values, symbol, matrix)
