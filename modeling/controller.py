@@ -389,31 +389,40 @@ def distribution_basis(A: ca.SX, tt: tn.TensionTerms, plan: DistributionPlan) ->
     return ca.if_else(worst <= 1e-3, N_fixed, dist.null_basis(A, tt.A_pinv, whitened=tt.W))
 
 
-_PARAMETER_TERMS: dict[str, int] = {}
-_TAIL_SIZES: dict[str, int] = {}
+# Sizes of state members only the built kernels know, per spec and size key: "npre" (the parameter-only values the
+# law and the finish kernel read from p_pre: modeling.hoist), "ntail" (the values of the law's first part its
+# gamma-dependent part reads: modeling.tail)
+_BUILT_SIZES: dict[tuple[str, str], int] = {}
+
+
+def _built_size(spec: RobotSpec, size: str) -> int:
+    """A size `size` of the state's members: known once the kernels are built (kept per spec, so a layer sizing
+    the state after them builds nothing)."""
+    key = (spec_digest(spec), size)
+    if key not in _BUILT_SIZES:
+        Controller(spec).kernels  # noqa: B018 (records the sizes)
+    return _BUILT_SIZES[key]
+
+
+def _record_size(spec: RobotSpec, size: str, count: int, what: str, member: str) -> None:
+    """Record a built kernel's size `size`: the state table has one per spec, whatever the controller's options."""
+    key = (spec_digest(spec), size)
+    if _BUILT_SIZES.setdefault(key, count) != count:
+        raise RuntimeError(f"{spec.name}: these controller options give the law {count} {what}, another controller "
+                           f"of the spec {_BUILT_SIZES[key]}; the state's {member} has one size")
 
 
 def parameter_terms_size(spec: RobotSpec) -> int:
-    """How many parameter-only values the law reads from the state's p_pre (modeling.hoist): known once its
-    kernels are built (kept per spec, so a layer sizing the state after them builds nothing)."""
-    key = spec_digest(spec)
-    if key not in _PARAMETER_TERMS:
-        Controller(spec).kernels  # noqa: B018 (records the count)
-    return _PARAMETER_TERMS[key]
-
-
-itf.register_size("npre", parameter_terms_size)
+    """How many parameter-only values the law reads from the state's p_pre (modeling.hoist)."""
+    return _built_size(spec, "npre")
 
 
 def tail_size(spec: RobotSpec) -> int:
-    """How many values of the law's first part its gamma-dependent part reads (modeling.tail): the state's tail,
-    known once the kernels are built (kept per spec)."""
-    key = spec_digest(spec)
-    if key not in _TAIL_SIZES:
-        Controller(spec).kernels  # noqa: B018 (records the count)
-    return _TAIL_SIZES[key]
+    """How many values of the law's first part its gamma-dependent part reads (modeling.tail): the state's tail."""
+    return _built_size(spec, "ntail")
 
 
+itf.register_size("npre", parameter_terms_size)
 itf.register_size("ntail", tail_size)
 
 
@@ -808,15 +817,8 @@ class Controller:
         out_names.append("tail")
         terms = hoist([law_values[x] for x in out_names] + [tail.outputs[x] for x in finish_names], law_sym["p"])
         law_sym["p_pre"] = terms.symbol
-        key, count = spec_digest(spec), terms.values.numel()
-        if _PARAMETER_TERMS.setdefault(key, count) != count:  # the state table sizes p_pre by the spec alone
-            raise RuntimeError(f"{name}: these controller options give the law {count} parameter-only values, "
-                               f"another controller of the spec {_PARAMETER_TERMS[key]}; the state's p_pre has one "
-                               f"size")
-        if _TAIL_SIZES.setdefault(key, tail.values.numel()) != tail.values.numel():
-            raise RuntimeError(f"{name}: these controller options give the law a tail of {tail.values.numel()} "
-                               f"values, another controller of the spec {_TAIL_SIZES[key]}; the state's tail has one "
-                               f"size")
+        _record_size(spec, "npre", terms.values.numel(), "parameter-only values", "p_pre")
+        _record_size(spec, "ntail", tail.values.numel(), "values in its tail", "tail")
         law = _port_function(f"{name}_pvfc_law_raw", itf.law_inputs(), itf.law_outputs(), law_sym,
                              dict(zip(out_names, terms.outputs[:len(out_names)])), defaults=True)
         finish_sym = {**law_sym, **given, "tail": tail.symbol, "matrix": tail.matrix}
