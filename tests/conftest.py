@@ -180,6 +180,24 @@ def random_states(spec, rng: np.random.Generator, count: int, *, speed: float = 
     return out
 
 
+def step_inputs(spec, fns, rng: np.random.Generator, q, dq, qf, p, wild: bool = False) -> dict:
+    """The step's inputs at a random state (q, dq, qf, p from random_states; fns: the model's functions): the books
+    a little way back along dq or none, a random held tension and a few invalid steps; wild: one input made NaN,
+    +-Inf, huge or -0 (where SX's folding of constants could part from IEEE arithmetic)."""
+    kw = dict(q=q, dq=dq, qf=qf, Ef=float(rng.choice([-1.0, rng.uniform(0.0, 2.0)])),
+              l_prev=np.array(fns["lengths"](q - 1e-3 * dq)).ravel(), U_prev=float(fns["potential"](q - 1e-3 * dq)),
+              T_hold=rng.uniform(0.0, 5.0, spec.nt), h=float(rng.choice([1e-3, 1e-3, 1e-3, -1.0])), p=p.copy())
+    if wild:
+        key = str(rng.choice(["q", "dq", "qf", "T_hold", "l_prev", "p", "h", "Ef"]))
+        value = float(rng.choice([np.nan, np.inf, -np.inf, 1e300, -0.0]))
+        if np.ndim(kw[key]) == 0:
+            kw[key] = value
+        else:
+            kw[key] = np.array(kw[key], dtype=float)
+            kw[key][rng.integers(0, kw[key].size)] = value
+    return kw
+
+
 # `make test-fast` (-m "not slow") skips these: modules that build FMUs, firmware images or run the CLI end to
 # end, and single tests of more than about a second (long closed-loop runs, whole design checks).
 _SLOW_MODULES = {"test_fmu.py", "test_fmu_cli.py", "test_verify.py", "test_embedded.py", "test_bench.py",

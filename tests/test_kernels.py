@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import ALL_ROBOTS, BUILDS, random_states
+from conftest import ALL_ROBOTS, BUILDS, random_states, step_inputs
 
 from pvfc.modeling.distribution import support_minors, supports
 from pvfc.modeling.variables import (
@@ -105,10 +105,7 @@ def test_kernels_compose_to_the_one_piece_step(robot, specs, controllers):
         if rng.uniform() < 0.2:  # a narrow box: adaptive mode often finds its interval empty
             p = p.copy()
             p[sl["T_max"]] = p[sl["T_min"]] + rng.uniform(0.05, 0.5) * (p[sl["T_max"]] - p[sl["T_min"]])
-        kw = dict(q=q, dq=dq, qf=qf, Ef=float(rng.choice([-1.0, rng.uniform(0.0, 2.0)])),
-                  l_prev=np.array(fns["lengths"](q - 1e-3 * dq)).ravel(),
-                  U_prev=float(fns["potential"](q - 1e-3 * dq)),
-                  T_hold=rng.uniform(0.0, 5.0, spec.nt), h=float(rng.choice([1e-3, 1e-3, 1e-3, -1.0])), p=p)
+        kw = step_inputs(spec, fns, rng, q, dq, qf, p)
         ref = _as_arrays(ctl.step(**kw))
         got, called = compose(ctl.kernels, **kw)
         assert set(got) == set(ref)
@@ -447,23 +444,6 @@ def test_the_law_computes_nothing_from_the_parameters_alone(robot, specs, contro
     assert computed == 0, f"{computed} operations of the law read the parameters alone"
 
 
-def _law_inputs(spec, fns, rng, q, dq, qf, p, wild: bool) -> dict:
-    """The law's inputs at a random state; wild: one of them made NaN, +-Inf, huge or -0 (where SX's folding of
-    constants could part from IEEE arithmetic)."""
-    kw = dict(q=q, dq=dq, qf=qf, Ef=float(rng.choice([-1.0, rng.uniform(0.0, 2.0)])),
-              l_prev=np.array(fns["lengths"](q - 1e-3 * dq)).ravel(), U_prev=float(fns["potential"](q - 1e-3 * dq)),
-              T_hold=rng.uniform(0.0, 5.0, spec.nt), h=float(rng.choice([1e-3, 1e-3, 1e-3, -1.0])), p=p.copy())
-    if wild:
-        key = str(rng.choice(["q", "dq", "qf", "T_hold", "l_prev", "p", "h", "Ef"]))
-        value = float(rng.choice([np.nan, np.inf, -np.inf, 1e300, -0.0]))
-        if np.ndim(kw[key]) == 0:
-            kw[key] = value
-        else:
-            kw[key] = np.array(kw[key], dtype=float)
-            kw[key][rng.integers(0, kw[key].size)] = value
-    return kw
-
-
 def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
     return a.shape == b.shape and bool(np.all((a.view(np.uint64) == b.view(np.uint64)) | (np.isnan(a) & np.isnan(b))))
 
@@ -478,7 +458,7 @@ def test_the_law_is_the_unspecialised_law_without_the_box(robot, specs, controll
     fns = ctl.model.functions()
     rng = np.random.default_rng(12)
     for n, (q, dq, qf, p) in enumerate(random_states(spec, rng, 300)):
-        kw = _law_inputs(spec, fns, rng, q, dq, qf, p, wild=n % 2 == 1)
+        kw = step_inputs(spec, fns, rng, q, dq, qf, p, wild=n % 2 == 1)
         params = k["params"](p=kw["p"])
         p_ok, p_pre = np.array(params["p_ok"]).ravel(), np.array(params["p_pre"]).ravel()
         got = _as_arrays(k["law"](**kw, p_ok=p_ok, p_pre=p_pre))
@@ -502,7 +482,7 @@ def test_the_finish_kernel_is_the_law_with_the_box_given(robot, specs, controlle
     rng = np.random.default_rng(11)
     names = k["finish"].name_out()
     for n, (q, dq, qf, p) in enumerate(random_states(spec, rng, 300)):
-        kw = _law_inputs(spec, fns, rng, q, dq, qf, p, wild=n % 3 == 2)
+        kw = step_inputs(spec, fns, rng, q, dq, qf, p, wild=n % 3 == 2)
         params = k["params"](p=kw["p"])
         p_ok, p_pre = np.array(params["p_ok"]).ravel(), np.array(params["p_pre"]).ravel()
         gamma_mm, lo = float(rng.uniform(0.0, 4.0)), float(rng.uniform(-2.0, 2.0))

@@ -7,7 +7,7 @@ import tomllib
 
 import numpy as np
 import pytest
-from conftest import PAPER_ONLY_ROBOTS, random_states
+from conftest import PAPER_ONLY_ROBOTS, random_states, step_inputs
 
 from pvfc.codegen.generate import render_controller
 from pvfc.fmu.render import render_fmu
@@ -58,9 +58,8 @@ def test_the_step_is_the_search_builds_with_the_papers_distribution(robot, specs
         if rng.uniform() < 0.3:  # a narrow box: the line's tension leaves it (the minimax path, the clip)
             p = p.copy()
             p[sl["T_max"]] = p[sl["T_min"]] + rng.uniform(0.02, 0.5) * (p[sl["T_max"]] - p[sl["T_min"]])
-        kw = dict(q=q, dq=dq, qf=qf, Ef=float(rng.choice([-1.0, rng.uniform(0.0, 2.0)])),
-                  l_prev=np.array(fns["lengths"](q - 1e-3 * dq)).ravel(), U_prev=float(fns["potential"](q - 1e-3 * dq)),
-                  T_hold=rng.uniform(0.0, 5.0, spec.nt), h=float(rng.choice([1e-3, 1e-3, 1e-3, -1.0])))
+        kw = step_inputs(spec, fns, rng, q, dq, qf, p)
+        del kw["p"]
         got = {k: np.array(v, dtype=float).ravel() for k, v in ctl.step(**kw, p=p).items()}
         ref = {k: np.array(v, dtype=float).ravel() for k, v in full.step(**kw, p=np.insert(p, at, 0.0)).items()}
         assert set(got) == set(ref)
