@@ -50,7 +50,7 @@ from pvfc.bench.embedded_build import (
 )
 from pvfc.bench.embedded_build import run as run_tool
 from pvfc.buildcache import default_cache_dir
-from pvfc.modeling.controller import Controller
+from pvfc.modeling.controller import Controller, matrix_kernel
 from pvfc.modeling.robot import robot_model
 from pvfc.modeling.spec import RobotSpec, SpecError, load_spec
 from pvfc.modeling.variables import BAD_SAMPLE_MASK, parameter_vector_default
@@ -212,7 +212,7 @@ PATH_RUNS = {"clipped": ("clipped", "0.02"), "clipped_line": ("clipped", "0.02",
 _CLONE_SUFFIX = re.compile(r"(\.(constprop|isra|part|cold)\.\d+)+$")
 
 
-def longest_path(name: str, runs: dict[str, dict], search: bool = True) -> dict:
+def longest_path(name: str, runs: dict[str, dict], search: bool = True, matrix: bool = True) -> dict:
     """The step's longest path, for a worst-case budget, as the sum of what its parts cost per call in the runs
     (each kernel's code is straight-line, so its cost per call is fixed up to libm): the step's own code and the
     parameters' compare, the law and its finish kernel (the gamma-dependent part once gamma is known), the structure
@@ -223,7 +223,8 @@ def longest_path(name: str, runs: dict[str, dict], search: bool = True) -> dict:
     helper that runs them does, loop included (under its name or as a GCC clone of it, name.constprop.0), or where
     the compiler folded the helper into the step, its kernels' calls per call of the first. Parts no run called are
     named in "missing" and left out. search: False for a build without the null-space search (no structure
-    kernel before the minimax, no interval or distribution kernel to miss)."""
+    kernel before the minimax, no interval or distribution kernel to miss). matrix: False where no matrix kernel
+    is built (controller.matrix_kernel: the structure is A alone and gives the finish kernel its A)."""
     per_call: dict[str, float] = {}
     own: list[float] = []
     loops = {kernel: [f"{name}_pvfc_{kernel}_{part}_raw" for part in ("rows", *middles, "end")]
@@ -255,17 +256,15 @@ def longest_path(name: str, runs: dict[str, dict], search: bool = True) -> dict:
             parts[key] = found[0]
     every = ("repack", "law", "finish", "structure", "matrix", "interval", "minimax", "safe", "distribute")
     missing = [k for k in every
-               if k not in parts and (search or k not in ("interval", "distribute", "matrix"))]
+               if k not in parts and (search or k not in ("interval", "distribute")) and (matrix or k != "matrix")]
     g = parts.get
     law, structure, rare = g("law", 0.0), g("structure", 0.0), g("minimax", 0.0) + g("safe", 0.0)
-    if search:
-        # over the whole null space: the structure and interval kernels, then the minimax gamma and the safe tension,
-        # or the distribution; on the paper's line: the minimax gamma, the matrix kernel for the finish kernel's A,
-        # then the structure kernel for the safe tension
-        between = max(structure + g("interval", 0.0) + max(rare, g("distribute", 0.0)), rare + g("matrix", 0.0)
-                      + structure)
-    else:
-        between = rare + structure  # the structure kernel (A alone) for the finish kernel and the safe one
+    # the paper's line: the minimax gamma, the matrix kernel for the finish kernel's A, then the structure kernel for
+    # the safe tension; without a matrix kernel the structure kernel (A alone) for both
+    line = rare + (g("matrix", 0.0) if matrix else 0.0) + structure
+    # over the whole null space: the structure and interval kernels, then the minimax gamma and the safe tension, or
+    # the distribution
+    between = max(structure + g("interval", 0.0) + max(rare, g("distribute", 0.0)), line) if search else line
     total = parts["step"] + g("repack", 0.0) + law + g("finish", 0.0) + between
     return {"instructions": round(total), "parts_per_call": parts, "missing": missing}
 
@@ -535,7 +534,8 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
     search = spec.controller.null_space_search
     result["null_space_search"] = search
     result["longest_path"] = (longest_path(spec.name, {k: r for k, r in paths.items() if "callgrind_per_call" in r},
-                                           search) if paths else {"error": "skipped (--no-callgrind)"})
+                                           search, matrix_kernel(spec))
+                              if paths else {"error": "skipped (--no-callgrind)"})
     result["casadi_instructions"] = kernel_instructions(spec)
 
     rtf = {"own_loop": {"duration_s": duration, "wall_time_s": traj.loop_seconds,

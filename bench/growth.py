@@ -20,6 +20,7 @@ from pvfc.bench import embedded
 from pvfc.bench.bench import PATH_RUNS, callgrind_instructions, kernel_instructions, longest_path, timing_harness
 from pvfc.bench.bench_trajectory import host_library, record_closed_loop, write_states
 from pvfc.bench.embedded_build import EmbeddedError
+from pvfc.modeling.controller import matrix_kernel
 from pvfc.modeling.spec import load_spec
 
 SHIPPED = ["pointmass4", "planar4", "seed", "arm3c8", "spatial8"]
@@ -37,7 +38,7 @@ def measure(spec_arg: str, out: Path, duration: float) -> dict:
     harness = timing_harness(spec, files)
     row["x86_per_step"] = callgrind_instructions(harness, states, traj.h, 200, 600)["callgrind_instructions_per_step"]
     paths = {key: callgrind_instructions(harness, states, traj.h, 200, 600, mode) for key, mode in PATH_RUNS.items()}
-    longest = longest_path(spec.name, paths, spec.controller.null_space_search)
+    longest = longest_path(spec.name, paths, spec.controller.null_space_search, matrix_kernel(spec))
     row["x86_longest"], row["x86_longest_missing"] = longest["instructions"], longest["missing"]
     try:
         row["m4_float_text"] = embedded.m4_report(spec, files, True)["text"]

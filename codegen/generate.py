@@ -215,6 +215,8 @@ class Temp:
 
 
 def _macro(NAME: str, size: str) -> str:
+    if size == "nb":  # the cached box: lo, hi, a flag
+        return f"(2 * {NAME}_NT + 1)"
     return f"{NAME}_{size.upper()}" if size in ("nq", "nt", "nf", "np", "ns", "npre", "ntail") else size
 
 
@@ -280,7 +282,8 @@ def c_interface(name: str, finish_outputs: tuple[str, ...] = (),
                 diagnostics_args=[("&status" if p.name == "status" else a) for p, a in
                                   zip(itf.DIAGNOSTICS_INPUTS, args(itf.DIAGNOSTICS_INPUTS))],
                 diagnostics_res=[ref("out->", p.name, p) for p in itf.diagnostics_outputs()],
-                init_args=init_args, init_res=init_res)
+                init_args=init_args, init_res=init_res,
+                params_res=[ref("st->", p.state, p) for p in itf.PARAMS_OUTPUTS])
 
 
 def _support_table(n: int, r: int) -> list[tuple[int, ...]]:
@@ -345,9 +348,11 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
                                                if dcables else ([], [], []))
     # the minimax gamma: the cables' lines, one cable's crossings (run over the cables), the end
     minimax_parts = [k["minimax_rows"], k["minimax_row"], k["minimax_end"]]
-    # the finish kernel reads A from the structure array: the structure kernel's without the search (A alone), else
-    # the matrix kernel's where the structure kernel (A and the basis) has not run
-    internal = [k["law"], k["finish"], *minimax_parts, k["structure"], *([k["matrix"]] if search else []),
+    # the finish kernel reads A from the structure array: the structure kernel's where that is A alone (without the
+    # search, or a distribution by cables), else the matrix kernel's where the structure kernel (A and the basis)
+    # has not run
+    matrix = [k["matrix"]] if "matrix" in k else []
+    internal = [k["law"], k["finish"], *minimax_parts, k["structure"], *matrix,
                 *interval_parts, k["safe"], k["diagnostics"], k["params"], *distribute_parts, init]  # C API's only
     r = spec.nt - spec.nq
     kernels = internal + [model_fns["structure"], model_fns["fk"]]
@@ -390,9 +395,9 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         inputs=input_variables(spec), outputs=itf.output_variables(spec),
         n_instructions={key: f.n_instructions() for key, f in k.items()},
         **c_interface(name, tuple(k["finish"].name_out()), tuple(k["finish"].name_in())),
-        finish=k["finish"].name(), matrix=k["matrix"].name() if search else k["structure"].name(),
+        finish=k["finish"].name(), matrix=(matrix or [k["structure"]])[0].name(), matrix_kernel=bool(matrix),
         step_work=any(_work_size(header, f.name()) for f in (k["law"], k["finish"], *minimax_parts, k["structure"],
-                                                             *([k["matrix"]] if search else []), *interval_parts,
+                                                             *matrix, *interval_parts,
                                                              k["safe"], k["params"], *distribute_parts)),
     )
     env = template_env()

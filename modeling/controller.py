@@ -166,6 +166,19 @@ def parameter_flags(spec: RobotSpec, p: ca.SX) -> ca.SX:
     return ca.vertcat(ca.if_else(chk.ok, 1.0, 0.0), ca.if_else(chk.energy_ok, 1.0, 0.0))
 
 
+def parameter_box(spec: RobotSpec, p: ca.SX) -> ca.SX:
+    """p_box = [lo; hi; limits_ok as 0/1] of parameter_checks: cached in the state with p_ok, so that the safe and
+    the init kernel read the box instead of checking every limit again."""
+    chk = parameter_checks(spec, p)
+    return ca.vertcat(chk.lo, chk.hi, ca.if_else(chk.limits_ok, 1.0, 0.0))
+
+
+def cached_box(spec: RobotSpec, p_box: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """(lo, hi, limits_ok) of parameter_checks from the state's p_box (parameter_box): the same values."""
+    n = spec.nt
+    return p_box[:n], p_box[n:2 * n], p_box[2 * n] > 0.5
+
+
 def parameter_checks(spec: RobotSpec, p: ca.SX) -> ParameterChecks:
     par = unpack_parameters(spec, p)
     slices = parameter_slices(spec)
@@ -534,6 +547,13 @@ def interval_basis(A: ca.SX, N: ca.SX | None) -> ca.SX | None:
     return N
 
 
+def matrix_kernel(spec: RobotSpec) -> bool:
+    """A kernel making A alone beside the structure kernel, for the finish kernel on the paper's line: where the
+    structure holds a null-space basis too (a platform's distribution with the search); elsewhere the structure is
+    A alone and serves the finish kernel."""
+    return spec.controller.null_space_search and not dist.by_cables(spec.nq, spec.nt)
+
+
 def distribute_from_A(spec: RobotSpec) -> bool:
     """The distribution goes by cables (a serial arm's, cocircuits from A) in a loop: the C API runs each free
     cable's supports (modeling.distribution.by_cables_step), then fixes the cable (by_cables_choose); for m <= 3
@@ -860,7 +880,6 @@ class Controller:
                                                                        tn.clamp_big(acc_mm[2]))})}
 
         model, opt = self.model, self.options
-        chk = parameter_checks(spec, sym["p"])
         # A and the distribution's basis at q, once per sample for the interval, distribute and safe kernels
         A = model.A
         tt = tn.structure_terms(A)
@@ -880,7 +899,10 @@ class Controller:
         # a bad sample's tension from the structure kernel's A (the bits of model.A at q) and A^+ made from it, or
         # a platform's from its basis and extra terms
         tt_s = tn.structure_terms(A_s)
-        T_safe = _safe_tension(A_s, tt_s, chk, model.q, T0, sym["T_hold"], opt, gravity,
+        # the box as the params kernel cached it (p_box), not checked again
+        lo, hi, limits_ok = cached_box(spec, sym["p_box"])
+        T_safe = _safe_tension(A_s, tt_s, ParameterChecks(ok=ca.SX(1.0), energy_ok=ca.SX(1.0), limits_ok=limits_ok,
+                                                          lo=lo, hi=hi), model.q, T0, sym["T_hold"], opt, gravity,
                                (N_s, extra_s) if N_s is not None and extra_s is not None else None)
         tau_raw = A_s @ T_safe
         newly = ca.logic_and(ca.logic_not(all_finite(tau_raw)),
@@ -901,7 +923,7 @@ class Controller:
                                       "gamma_paper": ca.vertcat(paper_out.lo, paper_out.hi),
                                       "gamma_ball": ca.vertcat(ball_out.lo, ball_out.hi)})
         params = _port_function(f"{name}_pvfc_params_raw", itf.PARAMS_INPUTS, itf.PARAMS_OUTPUTS, sym,
-                                {"p_ok": parameter_flags(spec, sym["p"]),
+                                {"p_ok": parameter_flags(spec, sym["p"]), "p_box": parameter_box(spec, sym["p"]),
                                  "p_pre": ca.substitute(terms.values, law_sym["p"], sym["p"])})
         common = {"law": law, "finish": finish, "minimax": minimax, "structure": structure, "safe": safe,
                   "diagnostics": diagnostics, "params": params, **loop}
@@ -992,11 +1014,14 @@ class Controller:
                 {**sym, "acc": acc, "bounds": bounds}, {"T": d_end.T, "tau": saturate(A_s @ d_end.T),
                                       "status": sym["status_in"] + ca.if_else(d_end.failed, bits, 0.0)}, defaults=True)
         made = {**common, "interval": interval, "distribute": distribute, **loop}
-        # A alone, for the finish kernel on the paper's line (the structure kernel's is A and the basis)
-        made["matrix"] = _port_function(f"{name}_pvfc_matrix_raw", itf.STRUCTURE_INPUTS, itf.MATRIX_OUTPUTS,
-                                        {"q": model.q}, {"matrix": structure_vector(A, None)})
+        if matrix_kernel(spec):
+            assert N is not None, "a matrix kernel beside a structure kernel that is A alone"
+            # A alone, for the finish kernel on the paper's line (this structure kernel's is A and the basis; where
+            # the distribution goes by cables the structure is A alone and serves the finish kernel too)
+            made["matrix"] = _port_function(f"{name}_pvfc_matrix_raw", itf.STRUCTURE_INPUTS, itf.MATRIX_OUTPUTS,
+                                            {"q": model.q}, {"matrix": structure_vector(A, None)})
         return {k: made[k] for k in ("law", "finish", "minimax", "structure", "matrix", "interval", "safe",
-                                     "diagnostics", "params", "distribute", *loop)}
+                                     "diagnostics", "params", "distribute", *loop) if k in made}
 
     @property
     def unspecialised_law(self) -> ca.Function:
@@ -1069,6 +1094,7 @@ class Controller:
         speed = ca.sqrt(ca.fmax(slack, 0.0) * 2.0 / (par["m_f"] * k))
         # an overflowing speed or energy is an invalid input too, never a non-finite state
         params_ok = sym["p_ok"][0] > 0.5 if cached_checks else chk.ok
+        lo, hi = cached_box(spec, sym["p_box"])[:2] if cached_checks else (chk.lo, chk.hi)
         valid = _all([all_finite(ca.vertcat(q, dq)), params_ok, all_finite(ca.vertcat(speed, ke))])
         qf = ca.if_else(ca.logic_and(valid, enough), speed * ca.DM.ones(k), ca.DM.zeros(k))
         E_fly = flywheel_energy(par, qf)
@@ -1078,7 +1104,7 @@ class Controller:
             "qf": qf, "Ef": ca.if_else(valid, E_fly, -1.0),
             "l_prev": ca.if_else(all_finite(model.lengths), model.lengths, ca.DM.zeros(n)),
             "U_prev": self._potential_now(), "h_prev": ca.SX(0.0),
-            "T_hold": (chk.lo + chk.hi) / 2.0, "ready": ca.if_else(valid, 1.0, 0.0),
+            "T_hold": (lo + hi) / 2.0, "ready": ca.if_else(valid, 1.0, 0.0),
             "status": status, "E_aug": ca.if_else(valid, saturate(ke + E_fly), 0.0),
         }
         inputs = itf.INIT_KERNEL_INPUTS if cached_checks else itf.INIT_INPUTS

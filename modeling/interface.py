@@ -22,8 +22,8 @@ class Port:
     size: str            # "nq", "nt", "nf", "np", "ns" (structure_size), "nr" (3 nt), "nc" (7 nt),
     #                      "na" ((2 + nq) nt), "nx" ((4 + nq) nt), "nm" (C(nt, nt - nq)), "nd" (C(nt, nt - nq - 1)),
     #                      "npre" (the law's parameter-only values: controller.parameter_terms_size), "ntail" (what
-    #                      the law's gamma-dependent part reads: controller.tail_size), "nk" (nq nt) or a count
-    #                      such as "2"
+    #                      the law's gamma-dependent part reads: controller.tail_size), "nk" (nq nt), "nb"
+    #                      (2 nt + 1: the cached box, P_BOX) or a count such as "2"
     unit: str
     description: str
     state: str = ""      # the state member this port reads (inputs) or writes (outputs), if any
@@ -45,6 +45,8 @@ class Port:
                                f"pvfc.modeling.controller is imported")
         if self.size == "nk":
             return spec.nq * spec.nt
+        if self.size == "nb":
+            return 2 * spec.nt + 1
         if self.size == "nr":
             return spec.nt * 3
         if self.size == "nc":
@@ -85,8 +87,8 @@ def structure_size(spec: RobotSpec) -> int:
 
 STRUCTURE = Port("structure", "ns", "", "internal: A at q and (a platform's, with the null-space search) its "
                  "null-space basis, rank measure and A^+ g, made by the structure kernel before the first interval, "
-                 "distribute, finish or safe kernel of a sample, which read it (the finish kernel, A alone: the "
-                 "matrix kernel's where the structure kernel had no reason to run)")
+                 "distribute, finish or safe kernel of a sample, which read it (the finish kernel, A alone: where the "
+                 "structure holds a basis, the matrix kernel's if the structure kernel had no reason to run)")
 
 
 
@@ -149,6 +151,9 @@ _STATE = (
     Port("p_ok", "2", "", "internal: checks of p_seen: [1 every parameter valid, 1 m_f and Ebar valid]"),
     Port("p_pre", "npre", "", "internal: the law's values of p_seen alone (the box's middle, the clip tolerances, "
          "the field's constants, ...), made with p_ok"),
+    Port("p_box", "nb", "N", "internal: the box a safe tension stays in, from p_seen, made with p_ok: lo (T_min_i "
+         "where in range, else 0), hi (T_max_i where in range and above lo_i, else lo_i), then 1 where every limit "
+         "is valid"),
     # scratch, not state: written and read within one step, never read before it is written there
     Port("structure", "ns", "", STRUCTURE.description),
     Port("tail", "ntail", "", "internal scratch: the law's values that its gamma-dependent part reads, written by "
@@ -185,8 +190,12 @@ NEED_DISTRIBUTION = Port("need_distribution", "1", "", "1: the whole null space 
 P_OK = Port("p_ok", "2", "", "the params kernel's checks of p", state="p_ok")
 P_PRE = Port("p_pre", "npre", "", "the law's values of p alone, made when p changes (modeling.hoist)",
              state="p_pre")
+# what the safe tension (and init's held tension) need of the checks: made by the params kernel with p_ok rather than
+# by each kernel from p
+P_BOX = Port("p_box", "nb", "N", "the params kernel's box of p: lo, hi, 1 where every limit is valid",
+             state="p_box")
 PARAMS_INPUTS = (Port("p", "np", "", "packed parameter vector"),)
-PARAMS_OUTPUTS = (P_OK, P_PRE)
+PARAMS_OUTPUTS = (P_OK, P_PRE, P_BOX)
 
 
 # Read from the step's tables when called, not at import: a port added to STEP_INPUTS or STEP_OUTPUTS reaches
@@ -271,6 +280,7 @@ SAFE_INPUTS = (
     Port("T_hold", "nt", "N", "last valid tension", state="T_hold"),
     Port("p", "np", "", "packed parameter vector"),
     Port("status_in", "1", "", "the law's status bits"),
+    P_BOX,
 )
 SAFE_OUTPUTS = (
     Port("T", "nt", "N", "the safe tension of a bad sample"),
@@ -328,7 +338,7 @@ INIT_INPUTS = (
 )
 
 # the C API's init kernel: check_params has just cached the parameter checks in the state
-INIT_KERNEL_INPUTS = INIT_INPUTS + (P_OK,)
+INIT_KERNEL_INPUTS = INIT_INPUTS + (P_OK, P_BOX)
 
 INIT_OUTPUTS = (
     Port("qf", "nf", "rad/s", "flywheel velocity", state="qf"),

@@ -89,17 +89,20 @@ def test_the_longest_path_bounds_every_path_run(bench):
     # the paper's line: the minimax gamma and no interval over the null space
     line = calls["clipped_line"]
     assert line.get("seed_pvfc_minimax_rows_raw", 0) > 0 and line.get("seed_pvfc_interval_rows_raw", 0) == 0
-    # the law once a sample: the rare path's second half is the finish kernel, its A from the matrix kernel
+    # the law once a sample: the rare path's second half is the finish kernel, its A from the structure kernel (the
+    # seed's distribution goes by cables: its structure is A alone, and no matrix kernel is built)
     for run in calls.values():
         assert run.get("seed_pvfc_law_raw", 0) == run["seed_pvfc_step"], run
-    assert 0 < line["seed_pvfc_finish_raw"] == line["seed_pvfc_matrix_raw"] == line["seed_pvfc_minimax_rows_raw"]
+    assert 0 < line["seed_pvfc_finish_raw"] == line["seed_pvfc_structure_raw"] == line["seed_pvfc_minimax_rows_raw"]
+    assert all("seed_pvfc_matrix_raw" not in run for run in calls.values())
     # the interval and the distribution run as loops: their rows kernel once per call
     assert calls["distributed"].get("seed_pvfc_distribute_rows_raw", 0) > 0
-    # the structure is made once per sample that needs it: never more often than the interval, distribute and
-    # safe kernels run, and for every safe tension (the bad run's samples need nothing else)
+    # the structure is made once per sample that needs it: never more often than the interval, distribute, finish
+    # (its A) and safe kernels run, and for every safe tension (the bad run's samples need nothing else)
     for run in calls.values():
         assert run.get("seed_pvfc_structure_raw", 0) <= (run.get("seed_pvfc_interval_rows_raw", 0)
                                                          + run.get("seed_pvfc_distribute_rows_raw", 0)
+                                                         + run.get("seed_pvfc_finish_raw", 0)
                                                          + run.get("seed_pvfc_safe_raw", 0))
     assert calls["bad"]["seed_pvfc_structure_raw"] == calls["bad"]["seed_pvfc_safe_raw"]
 
@@ -135,6 +138,13 @@ def test_the_longest_path_reads_a_platforms_loops():
     assert clone["parts_per_call"]["distribute"] == 650.0 and clone["parts_per_call"]["minimax"] == 120.0
     none = longest_path("p", {"a": run(kernels, {})})
     assert none["missing"] == ["repack", "interval", "distribute"]
+    # without a matrix kernel (a structure of A alone) the paper's line takes the structure kernel once, for both
+    arm = {k: v for k, v in kernels.items() if k != "p_pvfc_matrix_raw"}
+    alone = longest_path("p", {"a": run({**arm, **parts, "p_distribute": 10.0}, counts)}, matrix=False)
+    assert alone["missing"] == ["repack"]
+    assert alone["instructions"] == 100 + 100 + 100 + max(100 + 143 + max(200, 10), 200 + 100)
+    with_matrix = longest_path("p", {"a": run({**kernels, **parts, "p_distribute": 10.0}, counts)})
+    assert with_matrix["instructions"] == 100 + 100 + 100 + max(100 + 143 + max(200, 10), 200 + 100 + 100)
 
 
 @pytest.mark.parametrize("options, message", [

@@ -581,7 +581,7 @@ def test_fmu_python_examples(shell: Shell) -> None:
         "ctl.enterInitializationMode()\nctl.exitInitializationMode()\n" + save +
         '\nctl.setFMUstate(ctl.deSerializeFMUstate(blob))\nprint(len(blob))\n')
     size = int(run_python(shell, restore, "fmu_state.py"))
-    check_phrases(FMU, {"blob (1,912 bytes for the seed's controller)": [size]})
+    check_phrases(FMU, {"blob (2,016 bytes for the seed's controller)": [size]})
     assert compare(outputs[1], run_python(shell, fmi3, "fmu3.py")) == []
     quick = 'import fmpy\nprint(len(fmpy.simulate_fmu("build/fmu/seed/seed_fmi3.fmu", stop_time=0.01)))\n'
     assert run_python(shell, quick, "fmu_quick.py").split() == ["11"]

@@ -490,9 +490,12 @@ def test_a_restored_state_does_not_bring_its_own_parameter_checks(spec, fmus, ve
     s.do_step(0.0, 1e-3)
     assert s.get_int("status")[0] & STATUS_INVALID_INPUT == 0
     good = _blob(s)
-    limits = b"".join(_d(x) for x in t_min)  # par.T_min, and the same in the state's packed copy p_seen
-    assert good.count(limits) == 2
-    crafted = _patch(_patch(good, limits, _d(7.0)), limits, _d(7.0))  # T_min1 = 7 > T_max1 = 5
+    # par.T_min, the same in the state's packed copy p_seen and in its cached box p_box (lo = T_min where valid)
+    limits = b"".join(_d(x) for x in t_min)
+    assert good.count(limits) == 3
+    crafted = good
+    for _ in range(3):
+        crafted = _patch(crafted, limits, _d(7.0))  # T_min1 = 7 > T_max1 = 5, the cached box's lo1 too
     assert crafted.count(_d(0.4375)) == 1
     crafted = _patch(crafted, _d(0.4375), _d(7.0))  # the broadcast scalar T_min: the largest T_min<i>
     crafted = crafted[:-8] + _fnv1a(crafted[:-8])

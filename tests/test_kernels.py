@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from conftest import ALL_ROBOTS, BUILDS, random_states, step_inputs
 
+from pvfc.modeling import interface as itf
 from pvfc.modeling.distribution import support_minors, supports
 from pvfc.modeling.variables import (
     BAD_SAMPLE_MASK,
@@ -37,6 +38,7 @@ def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
     structure = None
     params = kernels["params"](p=kw["p"])
     p_ok, p_pre = np.array(params["p_ok"]).ravel(), np.array(params["p_pre"]).ravel()
+    p_box = np.array(params["p_box"]).ravel()
     out = _as_arrays(kernels["law"](**kw, p_ok=p_ok, p_pre=p_pre))
     assert not (out["need_interval"][0] > 0.5 and out["need_minimax"][0] > 0.5)
     null_box, need, gamma_box, gamma_mm = out["need_interval"][0], out["need_minimax"][0], np.zeros(2), 0.0
@@ -82,7 +84,7 @@ def compose(kernels, **kw) -> tuple[dict[str, np.ndarray], list[str]]:
             structure = kernels["structure"](q=kw["q"])["structure"]
         called.append("safe")
         safe = _as_arrays(kernels["safe"](structure=structure, q=kw["q"], T_hold=kw["T_hold"], p=kw["p"],
-                                          status_in=out["status"][0]))
+                                          status_in=out["status"][0], p_box=p_box))
         out.update(T=safe["T"], tau=safe["tau"], status=safe["status"])
     # the diagnostics' null-space interval: the interval kernel's (a build without the search has none; its
     # diagnostics kernel reads the line's)
@@ -137,8 +139,10 @@ def test_kernels_compose_to_the_one_piece_step(robot, specs, controllers):
     # every path through the kernels was taken, and the minimax one clipped
     # (a gamma clamped into the null space's interval but outside the line's always leaves the box: distribute)
     # (the structure, A and the basis at q, is made once: for the interval kernel, or for distribute or safe without
-    # it)
-    assert {("law",), ("law", "structure", "safe"), ("law", "minimax", "matrix", "finish"),
+    # it; the paper's line takes A alone from the matrix kernel, or where the structure is A alone from it)
+    line_A = "matrix" if "matrix" in ctl.kernels else "structure"
+    assert ("matrix" in ctl.kernels) == (itf.structure_size(spec) > spec.nq * spec.nt)
+    assert {("law",), ("law", "structure", "safe"), ("law", "minimax", line_A, "finish"),
             ("law", "structure", "distribute"), ("law", "structure", "interval", "finish", "distribute"),
             ("law", "structure", "interval", "minimax", "finish")} <= paths, paths
     assert any(s & STATUS_TENSION_CLIPPED for s in statuses)
@@ -297,8 +301,8 @@ def test_supports_in_pairs_are_the_supports_one_by_one(n, r):
 
 @pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_the_init_kernel_reads_the_cached_checks(robot, specs, controllers):
-    """The C API's init kernel takes the parameter checks from the state's p_ok (the params kernel's, made by
-    check_params just before) instead of making them again: with that p_ok it gives init's outputs bit for bit,
+    """The C API's init kernel takes the parameter checks from the state's p_ok and p_box (the params kernel's,
+    made by check_params just before) instead of making them again: with them it gives init's outputs bit for bit,
     on random states and parameters, a third of them with one parameter out of its range or NaN."""
     from pvfc.modeling.variables import parameter_variables
 
@@ -311,9 +315,10 @@ def test_the_init_kernel_reads_the_cached_checks(robot, specs, controllers):
         if rng.uniform() < 0.35:
             p = p.copy()
             p[sl[names[rng.integers(len(names))]].start] = rng.choice([np.nan, -1e9, 1e9])
-        p_ok = np.array(ctl.kernels["params"](p=p)["p_ok"]).ravel()
+        checks = ctl.kernels["params"](p=p)
+        p_ok, p_box = (np.array(checks[x]).ravel() for x in ("p_ok", "p_box"))
         ref = _as_arrays(ctl.init(q=q, dq=dq, p=p))
-        got = _as_arrays(ctl.init_kernel(q=q, dq=dq, p=p, p_ok=p_ok))
+        got = _as_arrays(ctl.init_kernel(q=q, dq=dq, p=p, p_ok=p_ok, p_box=p_box))
         assert set(got) == set(ref)
         for key in ref:
             assert np.array_equal(got[key], ref[key], equal_nan=True), (key, got[key], ref[key])

@@ -184,7 +184,6 @@ extern "C" {
 #define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f17 CASADI_PREFIX(f17)
 #define casadi_f18 CASADI_PREFIX(f18)
-#define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -202,6 +201,7 @@ extern "C" {
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s13 CASADI_PREFIX(s13)
+#define casadi_s14 CASADI_PREFIX(s14)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -277,8 +277,9 @@ static const casadi_int casadi_s8[3] = {24, 1, 1};
 static const casadi_int casadi_s9[3] = {56, 1, 1};
 static const casadi_int casadi_s10[3] = {7, 1, 1};
 static const casadi_int casadi_s11[3] = {40, 1, 1};
-static const casadi_int casadi_s12[3] = {4, 1, 1};
-static const casadi_int casadi_s13[28] = 
+static const casadi_int casadi_s12[3] = {17, 1, 1};
+static const casadi_int casadi_s13[3] = {4, 1, 1};
+static const casadi_int casadi_s14[28] = 
   {3, 8, 0, 1, 2, 4, 6, 8,
   11, 14, 17, 0, 0, 0, 1, 0,
   1, 0, 1, 0, 1, 2, 0, 1,
@@ -4117,327 +4118,8 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_structure_raw_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* arm3c8_pvfc_matrix_raw:(q[3])->(matrix[24]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16;
-  a00=ARM3C8_REAL(6.9999999999999996e-01);
-  a01=arg[0][0];
-  a02=ARM3C8_SIN(a01);
-  a03=(a00*a02);
-  a04=ARM3C8_REAL(2.0600000000000001e+00);
-  a04=(a03-a04);
-  a05=(ARM3C8_REAL(2.)*a04);
-  a06=ARM3C8_COS(a01);
-  a00=(a00*a06);
-  a05=(a05*a00);
-  a07=ARM3C8_REAL(2.4300000000000002e+00);
-  a07=(a00-a07);
-  a08=(ARM3C8_REAL(2.)*a07);
-  a08=(a08*a03);
-  a05=(a05-a08);
-  a07=casadi_sq(a07);
-  a04=casadi_sq(a04);
-  a07=(a07+a04);
-  a07=ARM3C8_MATH(sqrt)(a07);
-  a07=(ARM3C8_REAL(2.)*a07);
-  a05=(a05/a07);
-  a05=(-a05);
-  res[0][0]=a05;
-  a05=ARM3C8_REAL(0.);
-  res[0][1]=a05;
-  res[0][2]=a05;
-  a07=ARM3C8_REAL(4.0000000000000002e-01);
-  a02=(a07*a02);
-  a04=ARM3C8_REAL(2.2700000000000000e+00);
-  a04=(a02-a04);
-  a08=(ARM3C8_REAL(2.)*a04);
-  a07=(a07*a06);
-  a08=(a08*a07);
-  a06=-ARM3C8_REAL(9.7999999999999998e-01);
-  a07=(a07-a06);
-  a06=(ARM3C8_REAL(2.)*a07);
-  a06=(a06*a02);
-  a08=(a08-a06);
-  a07=casadi_sq(a07);
-  a04=casadi_sq(a04);
-  a07=(a07+a04);
-  a07=ARM3C8_MATH(sqrt)(a07);
-  a07=(ARM3C8_REAL(2.)*a07);
-  a08=(a08/a07);
-  a08=(-a08);
-  res[0][3]=a08;
-  res[0][4]=a05;
-  res[0][5]=a05;
-  a08=ARM3C8_REAL(5.9999999999999998e-01);
-  a07=arg[0][1];
-  a01=(a01+a07);
-  a07=ARM3C8_SIN(a01);
-  a04=(a08*a07);
-  a06=(a03+a04);
-  a02=-ARM3C8_REAL(9.2000000000000004e-01);
-  a02=(a06-a02);
-  a09=(ARM3C8_REAL(2.)*a02);
-  a10=ARM3C8_COS(a01);
-  a08=(a08*a10);
-  a11=(a00+a08);
-  a12=(a09*a11);
-  a13=-ARM3C8_REAL(4.1999999999999998e-01);
-  a13=(a11-a13);
-  a14=(ARM3C8_REAL(2.)*a13);
-  a15=(a14*a06);
-  a12=(a12-a15);
-  a13=casadi_sq(a13);
-  a02=casadi_sq(a02);
-  a13=(a13+a02);
-  a13=ARM3C8_MATH(sqrt)(a13);
-  a13=(ARM3C8_REAL(2.)*a13);
-  a12=(a12/a13);
-  a12=(-a12);
-  res[0][6]=a12;
-  a09=(a09*a08);
-  a14=(a14*a04);
-  a09=(a09-a14);
-  a09=(a09/a13);
-  a09=(-a09);
-  res[0][7]=a09;
-  res[0][8]=a05;
-  a09=ARM3C8_REAL(2.9999999999999999e-01);
-  a07=(a09*a07);
-  a03=(a03+a07);
-  a13=-ARM3C8_REAL(9.3000000000000005e-01);
-  a13=(a03-a13);
-  a14=(ARM3C8_REAL(2.)*a13);
-  a09=(a09*a10);
-  a00=(a00+a09);
-  a10=(a14*a00);
-  a12=ARM3C8_REAL(2.1800000000000002e+00);
-  a00=(a00-a12);
-  a12=(ARM3C8_REAL(2.)*a00);
-  a03=(a12*a03);
-  a10=(a10-a03);
-  a00=casadi_sq(a00);
-  a13=casadi_sq(a13);
-  a00=(a00+a13);
-  a00=ARM3C8_MATH(sqrt)(a00);
-  a00=(ARM3C8_REAL(2.)*a00);
-  a10=(a10/a00);
-  a10=(-a10);
-  res[0][9]=a10;
-  a14=(a14*a09);
-  a12=(a12*a07);
-  a14=(a14-a12);
-  a14=(a14/a00);
-  a14=(-a14);
-  res[0][10]=a14;
-  res[0][11]=a05;
-  a14=-ARM3C8_REAL(1.0400000000000000e+00);
-  a14=(a06-a14);
-  a00=(ARM3C8_REAL(2.)*a14);
-  a12=(a00*a11);
-  a07=ARM3C8_REAL(1.3899999999999999e+00);
-  a07=(a11-a07);
-  a09=(ARM3C8_REAL(2.)*a07);
-  a10=(a09*a06);
-  a12=(a12-a10);
-  a07=casadi_sq(a07);
-  a14=casadi_sq(a14);
-  a07=(a07+a14);
-  a07=ARM3C8_MATH(sqrt)(a07);
-  a07=(ARM3C8_REAL(2.)*a07);
-  a12=(a12/a07);
-  a12=(-a12);
-  res[0][12]=a12;
-  a00=(a00*a08);
-  a09=(a09*a04);
-  a00=(a00-a09);
-  a00=(a00/a07);
-  a00=(-a00);
-  res[0][13]=a00;
-  res[0][14]=a05;
-  a05=ARM3C8_REAL(5.0000000000000000e-01);
-  a00=arg[0][2];
-  a01=(a01+a00);
-  a00=ARM3C8_SIN(a01);
-  a07=(a05*a00);
-  a09=(a06+a07);
-  a12=ARM3C8_REAL(2.3999999999999999e-01);
-  a12=(a09-a12);
-  a14=(ARM3C8_REAL(2.)*a12);
-  a01=ARM3C8_COS(a01);
-  a05=(a05*a01);
-  a10=(a11+a05);
-  a13=(a14*a10);
-  a03=-ARM3C8_REAL(9.4999999999999996e-01);
-  a03=(a10-a03);
-  a02=(ARM3C8_REAL(2.)*a03);
-  a15=(a02*a09);
-  a13=(a13-a15);
-  a03=casadi_sq(a03);
-  a12=casadi_sq(a12);
-  a03=(a03+a12);
-  a03=ARM3C8_MATH(sqrt)(a03);
-  a03=(ARM3C8_REAL(2.)*a03);
-  a13=(a13/a03);
-  a13=(-a13);
-  res[0][15]=a13;
-  a13=(a08+a05);
-  a12=(a14*a13);
-  a15=(a04+a07);
-  a16=(a02*a15);
-  a12=(a12-a16);
-  a12=(a12/a03);
-  a12=(-a12);
-  res[0][16]=a12;
-  a14=(a14*a05);
-  a02=(a02*a07);
-  a14=(a14-a02);
-  a14=(a14/a03);
-  a14=(-a14);
-  res[0][17]=a14;
-  a14=ARM3C8_REAL(6.6000000000000003e-01);
-  a14=(a09-a14);
-  a03=(ARM3C8_REAL(2.)*a14);
-  a02=(a03*a10);
-  a12=ARM3C8_REAL(2.4700000000000002e+00);
-  a10=(a10-a12);
-  a12=(ARM3C8_REAL(2.)*a10);
-  a09=(a12*a09);
-  a02=(a02-a09);
-  a10=casadi_sq(a10);
-  a14=casadi_sq(a14);
-  a10=(a10+a14);
-  a10=ARM3C8_MATH(sqrt)(a10);
-  a10=(ARM3C8_REAL(2.)*a10);
-  a02=(a02/a10);
-  a02=(-a02);
-  res[0][18]=a02;
-  a13=(a03*a13);
-  a15=(a12*a15);
-  a13=(a13-a15);
-  a13=(a13/a10);
-  a13=(-a13);
-  res[0][19]=a13;
-  a03=(a03*a05);
-  a12=(a12*a07);
-  a03=(a03-a12);
-  a03=(a03/a10);
-  a03=(-a03);
-  res[0][20]=a03;
-  a03=ARM3C8_REAL(2.5000000000000000e-01);
-  a00=(a03*a00);
-  a06=(a06+a00);
-  a10=ARM3C8_REAL(2.2799999999999998e+00);
-  a10=(a06-a10);
-  a12=(ARM3C8_REAL(2.)*a10);
-  a03=(a03*a01);
-  a11=(a11+a03);
-  a01=(a12*a11);
-  a07=ARM3C8_REAL(6.3000000000000000e-01);
-  a11=(a11-a07);
-  a07=(ARM3C8_REAL(2.)*a11);
-  a06=(a07*a06);
-  a01=(a01-a06);
-  a11=casadi_sq(a11);
-  a10=casadi_sq(a10);
-  a11=(a11+a10);
-  a11=ARM3C8_MATH(sqrt)(a11);
-  a11=(ARM3C8_REAL(2.)*a11);
-  a01=(a01/a11);
-  a01=(-a01);
-  res[0][21]=a01;
-  a08=(a08+a03);
-  a08=(a12*a08);
-  a04=(a04+a00);
-  a04=(a07*a04);
-  a08=(a08-a04);
-  a08=(a08/a11);
-  a08=(-a08);
-  res[0][22]=a08;
-  a12=(a12*a03);
-  a07=(a07*a00);
-  a12=(a12-a07);
-  a12=(a12/a11);
-  a12=(-a12);
-  res[0][23]=a12;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int arm3c8_pvfc_matrix_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int arm3c8_pvfc_matrix_raw_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void arm3c8_pvfc_matrix_raw_release(int mem) {
-  (void)mem;
-}
-
-CASADI_SYMBOL_EXPORT void arm3c8_pvfc_matrix_raw_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void arm3c8_pvfc_matrix_raw_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_matrix_raw_n_in(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_matrix_raw_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real arm3c8_pvfc_matrix_raw_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_matrix_raw_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "q";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_matrix_raw_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "matrix";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_matrix_raw_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_matrix_raw_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s8;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int arm3c8_pvfc_matrix_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1;
-  if (sz_res) *sz_res = 1;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int arm3c8_pvfc_matrix_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
 /* arm3c8_pvfc_interval_rows_raw:(structure[24],T_a[8],T_b[8],p[30],dist_tol)->(rows[40],Ab[3]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
@@ -4585,7 +4267,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_rows_raw_checkout(void) {
@@ -4668,7 +4350,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_rows_raw_work_bytes(casadi_int *sz
 }
 
 /* arm3c8_pvfc_interval_support_raw:(row0_1[5],row1_1[5],row2_1[5],row3_1[5],row4_1[5],row5_1[5],row6_1[5],row7_1[5],row0_2[5],row1_2[5],row2_2[5],row3_2[5],row4_2[5],row5_2[5],row6_2[5],row7_2[5],Ab[3],acc[2])->(acc_next[2]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4987,7 +4669,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_support_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_support_raw_checkout(void) {
@@ -5093,7 +4775,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_support_raw_work_bytes(casadi_int 
 }
 
 /* arm3c8_pvfc_interval_end_raw:(acc[2])->(gamma_box[2],need_minimax) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
   a0=arg[0][0];
@@ -5121,7 +4803,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_end_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_end_raw_checkout(void) {
@@ -5194,15 +4876,14 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_interval_end_raw_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* arm3c8_pvfc_safe_raw:(structure[24],q[3],T_hold[8],p[30],status_in)->(T[8],tau[3],status) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* arm3c8_pvfc_safe_raw:(structure[24],q[3],T_hold[8],p[30],status_in,p_box[17])->(T[8],tau[3],status) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
-  casadi_real a60, a61, a62, a63, a64, a65;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56;
   a00=arg[1][0];
   a00=casadi_fabs(a00);
   a01=arg[1][1];
@@ -5213,578 +4894,476 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a00=(a00+a01);
   a01=ARM3C8_REAL(9.9999999999999998e+37);
   a00=(a00<=a01);
-  a02=ARM3C8_REAL(0.);
+  a02=ARM3C8_REAL(5.0000000000000000e-01);
+  a03=arg[5][16];
+  a03=(a02<a03);
+  a00=(a00*a03);
+  a03=ARM3C8_REAL(1.0000000000000000e-08);
+  a04=arg[0][0];
+  a05=casadi_sq(a04);
+  a06=arg[0][3];
+  a07=casadi_sq(a06);
+  a05=(a05+a07);
+  a07=arg[0][6];
+  a08=casadi_sq(a07);
+  a05=(a05+a08);
+  a08=arg[0][9];
+  a09=casadi_sq(a08);
+  a05=(a05+a09);
+  a09=arg[0][12];
+  a10=casadi_sq(a09);
+  a05=(a05+a10);
+  a10=arg[0][15];
+  a11=casadi_sq(a10);
+  a05=(a05+a11);
+  a11=arg[0][18];
+  a12=casadi_sq(a11);
+  a05=(a05+a12);
+  a12=arg[0][21];
+  a13=casadi_sq(a12);
+  a05=(a05+a13);
+  a13=ARM3C8_REAL(1.0000000000000001e-30);
+  a14=casadi_fmax(a05,a13);
+  a15=arg[0][7];
+  a16=casadi_sq(a15);
+  a17=arg[0][10];
+  a18=casadi_sq(a17);
+  a16=(a16+a18);
+  a18=arg[0][13];
+  a19=casadi_sq(a18);
+  a16=(a16+a19);
+  a19=arg[0][16];
+  a20=casadi_sq(a19);
+  a16=(a16+a20);
+  a20=arg[0][19];
+  a21=casadi_sq(a20);
+  a16=(a16+a21);
+  a21=arg[0][22];
+  a22=casadi_sq(a21);
+  a16=(a16+a22);
+  a22=(a07*a15);
+  a23=(a08*a17);
+  a22=(a22+a23);
+  a23=(a09*a18);
+  a22=(a22+a23);
+  a23=(a10*a19);
+  a22=(a22+a23);
+  a23=(a11*a20);
+  a22=(a22+a23);
+  a23=(a12*a21);
+  a22=(a22+a23);
+  a23=(a22/a14);
+  a24=(a23*a22);
+  a24=(a16-a24);
+  a24=casadi_fmax(a24,a13);
+  a25=(a14*a24);
+  a26=arg[0][17];
+  a27=casadi_sq(a26);
+  a28=arg[0][20];
+  a29=casadi_sq(a28);
+  a27=(a27+a29);
+  a29=arg[0][23];
+  a30=casadi_sq(a29);
+  a27=(a27+a30);
+  a30=(a10*a26);
+  a31=(a11*a28);
+  a30=(a30+a31);
+  a31=(a12*a29);
+  a30=(a30+a31);
+  a31=(a30/a14);
+  a30=(a31*a30);
+  a30=(a27-a30);
+  a32=(a19*a26);
+  a33=(a20*a28);
+  a32=(a32+a33);
+  a33=(a21*a29);
+  a32=(a32+a33);
+  a22=(a31*a22);
+  a32=(a32-a22);
+  a22=(a32/a24);
+  a32=(a22*a32);
+  a30=(a30-a32);
+  a30=casadi_fmax(a30,a13);
+  a25=(a25*a30);
+  a05=(a05+a16);
+  a05=(a05+a27);
+  a27=ARM3C8_REAL(3.);
+  a05=(a05/a27);
+  a27=casadi_sq(a05);
+  a05=(a05*a27);
+  a05=casadi_fmax(a05,a13);
+  a25=(a25/a05);
+  a03=(a03<=a25);
+  a00=(a00*a03);
   a03=arg[3][4];
-  a04=(a02<=a03);
-  a05=ARM3C8_REAL(1000000.);
-  a06=(a03<=a05);
-  a04=(a04*a06);
-  a06=arg[3][12];
-  a07=(a02<=a06);
-  a08=(a06<=a05);
-  a07=(a07*a08);
-  a08=(a04?a03:0);
-  a09=(a08<a06);
-  a07=(a07*a09);
-  a04=(a04*a07);
-  a09=arg[3][5];
-  a10=(a02<=a09);
-  a11=(a09<=a05);
-  a10=(a10*a11);
-  a04=(a04*a10);
-  a11=arg[3][13];
-  a12=(a02<=a11);
-  a13=(a11<=a05);
-  a12=(a12*a13);
-  a10=(a10?a09:0);
-  a13=(a10<a11);
-  a12=(a12*a13);
-  a04=(a04*a12);
-  a13=arg[3][6];
-  a14=(a02<=a13);
-  a15=(a13<=a05);
-  a14=(a14*a15);
-  a04=(a04*a14);
-  a15=arg[3][14];
-  a16=(a02<=a15);
-  a17=(a15<=a05);
-  a16=(a16*a17);
-  a14=(a14?a13:0);
-  a17=(a14<a15);
-  a16=(a16*a17);
-  a04=(a04*a16);
-  a17=arg[3][7];
-  a18=(a02<=a17);
-  a19=(a17<=a05);
-  a18=(a18*a19);
-  a04=(a04*a18);
-  a19=arg[3][15];
-  a20=(a02<=a19);
-  a21=(a19<=a05);
-  a20=(a20*a21);
-  a18=(a18?a17:0);
-  a21=(a18<a19);
-  a20=(a20*a21);
-  a04=(a04*a20);
-  a21=arg[3][8];
-  a22=(a02<=a21);
-  a23=(a21<=a05);
-  a22=(a22*a23);
-  a04=(a04*a22);
-  a23=arg[3][16];
-  a24=(a02<=a23);
-  a25=(a23<=a05);
-  a24=(a24*a25);
-  a22=(a22?a21:0);
-  a25=(a22<a23);
-  a24=(a24*a25);
-  a04=(a04*a24);
-  a25=arg[3][9];
-  a26=(a02<=a25);
-  a27=(a25<=a05);
-  a26=(a26*a27);
-  a04=(a04*a26);
-  a27=arg[3][17];
-  a28=(a02<=a27);
-  a29=(a27<=a05);
-  a28=(a28*a29);
-  a26=(a26?a25:0);
-  a29=(a26<a27);
-  a28=(a28*a29);
-  a04=(a04*a28);
-  a29=arg[3][10];
-  a30=(a02<=a29);
-  a31=(a29<=a05);
-  a30=(a30*a31);
-  a04=(a04*a30);
-  a31=arg[3][18];
-  a32=(a02<=a31);
-  a33=(a31<=a05);
-  a32=(a32*a33);
-  a30=(a30?a29:0);
-  a33=(a30<a31);
-  a32=(a32*a33);
-  a04=(a04*a32);
-  a33=arg[3][11];
-  a34=(a02<=a33);
-  a35=(a33<=a05);
-  a34=(a34*a35);
-  a04=(a04*a34);
-  a35=arg[3][19];
-  a02=(a02<=a35);
-  a36=(a35<=a05);
-  a02=(a02*a36);
-  a34=(a34?a33:0);
-  a36=(a34<a35);
-  a02=(a02*a36);
-  a04=(a04*a02);
-  a00=(a00*a04);
-  a04=ARM3C8_REAL(1.0000000000000000e-08);
-  a36=arg[0][0];
-  a37=casadi_sq(a36);
-  a38=arg[0][3];
-  a39=casadi_sq(a38);
-  a37=(a37+a39);
-  a39=arg[0][6];
-  a40=casadi_sq(a39);
-  a37=(a37+a40);
-  a40=arg[0][9];
-  a41=casadi_sq(a40);
-  a37=(a37+a41);
-  a41=arg[0][12];
-  a42=casadi_sq(a41);
-  a37=(a37+a42);
-  a42=arg[0][15];
-  a43=casadi_sq(a42);
-  a37=(a37+a43);
-  a43=arg[0][18];
-  a44=casadi_sq(a43);
-  a37=(a37+a44);
-  a44=arg[0][21];
-  a45=casadi_sq(a44);
-  a37=(a37+a45);
-  a45=ARM3C8_REAL(1.0000000000000001e-30);
-  a46=casadi_fmax(a37,a45);
-  a47=arg[0][7];
-  a48=casadi_sq(a47);
-  a49=arg[0][10];
-  a50=casadi_sq(a49);
-  a48=(a48+a50);
-  a50=arg[0][13];
-  a51=casadi_sq(a50);
-  a48=(a48+a51);
-  a51=arg[0][16];
-  a52=casadi_sq(a51);
-  a48=(a48+a52);
-  a52=arg[0][19];
-  a53=casadi_sq(a52);
-  a48=(a48+a53);
-  a53=arg[0][22];
-  a54=casadi_sq(a53);
-  a48=(a48+a54);
-  a54=(a39*a47);
-  a55=(a40*a49);
-  a54=(a54+a55);
-  a55=(a41*a50);
-  a54=(a54+a55);
-  a55=(a42*a51);
-  a54=(a54+a55);
-  a55=(a43*a52);
-  a54=(a54+a55);
-  a55=(a44*a53);
-  a54=(a54+a55);
-  a55=(a54/a46);
-  a56=(a55*a54);
-  a56=(a48-a56);
-  a56=casadi_fmax(a56,a45);
-  a57=(a46*a56);
-  a58=arg[0][17];
-  a59=casadi_sq(a58);
-  a60=arg[0][20];
-  a61=casadi_sq(a60);
-  a59=(a59+a61);
-  a61=arg[0][23];
-  a62=casadi_sq(a61);
-  a59=(a59+a62);
-  a62=(a42*a58);
-  a63=(a43*a60);
-  a62=(a62+a63);
-  a63=(a44*a61);
-  a62=(a62+a63);
-  a63=(a62/a46);
-  a62=(a63*a62);
-  a62=(a59-a62);
-  a64=(a51*a58);
-  a65=(a52*a60);
-  a64=(a64+a65);
-  a65=(a53*a61);
-  a64=(a64+a65);
-  a54=(a63*a54);
-  a64=(a64-a54);
-  a54=(a64/a56);
-  a64=(a54*a64);
-  a62=(a62-a64);
-  a62=casadi_fmax(a62,a45);
-  a57=(a57*a62);
-  a37=(a37+a48);
-  a37=(a37+a59);
-  a59=ARM3C8_REAL(3.);
-  a37=(a37/a59);
-  a59=casadi_sq(a37);
-  a37=(a37*a59);
-  a37=casadi_fmax(a37,a45);
-  a57=(a57/a37);
-  a04=(a04<=a57);
-  a00=(a00*a04);
-  a03=(a03+a06);
-  a04=ARM3C8_REAL(2.);
-  a03=(a03/a04);
-  a57=(a36*a03);
-  a09=(a09+a11);
-  a09=(a09/a04);
-  a37=(a38*a09);
-  a57=(a57+a37);
-  a13=(a13+a15);
-  a13=(a13/a04);
-  a37=(a39*a13);
-  a57=(a57+a37);
-  a17=(a17+a19);
-  a17=(a17/a04);
-  a37=(a40*a17);
-  a57=(a57+a37);
-  a21=(a21+a23);
-  a21=(a21/a04);
-  a37=(a41*a21);
-  a57=(a57+a37);
-  a25=(a25+a27);
-  a25=(a25/a04);
-  a37=(a42*a25);
-  a57=(a57+a37);
-  a29=(a29+a31);
-  a29=(a29/a04);
-  a37=(a43*a29);
-  a57=(a57+a37);
-  a33=(a33+a35);
-  a33=(a33/a04);
-  a37=(a44*a33);
-  a57=(a57+a37);
-  a46=(a57/a46);
-  a37=(a47*a13);
-  a45=(a49*a17);
-  a37=(a37+a45);
-  a45=(a50*a21);
-  a37=(a37+a45);
-  a45=(a51*a25);
-  a37=(a37+a45);
-  a45=(a52*a29);
-  a37=(a37+a45);
-  a45=(a53*a33);
-  a37=(a37+a45);
-  a45=(a55*a57);
-  a37=(a37-a45);
-  a56=(a37/a56);
-  a45=(a58*a25);
-  a59=(a60*a29);
-  a45=(a45+a59);
-  a59=(a61*a33);
-  a45=(a45+a59);
-  a57=(a63*a57);
-  a45=(a45-a57);
-  a37=(a54*a37);
-  a45=(a45-a37);
-  a45=(a45/a62);
-  a54=(a54*a45);
-  a56=(a56-a54);
-  a55=(a55*a56);
-  a46=(a46-a55);
-  a63=(a63*a45);
-  a46=(a46-a63);
-  a63=(a36*a46);
-  a03=(a03-a63);
-  a03=casadi_fmax(a03,a08);
-  a06=(a07?a06:0);
-  a07=(!a07);
-  a07=(a07?a08:0);
-  a06=(a06+a07);
-  a03=casadi_fmin(a03,a06);
-  a07=casadi_fabs(a03);
-  a63=(a38*a46);
-  a09=(a09-a63);
-  a09=casadi_fmax(a09,a10);
-  a11=(a12?a11:0);
-  a12=(!a12);
-  a12=(a12?a10:0);
-  a11=(a11+a12);
-  a09=casadi_fmin(a09,a11);
-  a12=casadi_fabs(a09);
-  a07=(a07+a12);
-  a12=(a39*a46);
-  a63=(a47*a56);
-  a12=(a12+a63);
-  a13=(a13-a12);
-  a13=casadi_fmax(a13,a14);
-  a15=(a16?a15:0);
-  a16=(!a16);
-  a16=(a16?a14:0);
-  a15=(a15+a16);
-  a13=casadi_fmin(a13,a15);
-  a16=casadi_fabs(a13);
-  a07=(a07+a16);
-  a16=(a40*a46);
-  a12=(a49*a56);
-  a16=(a16+a12);
-  a17=(a17-a16);
-  a17=casadi_fmax(a17,a18);
-  a19=(a20?a19:0);
+  a25=arg[3][12];
+  a03=(a03+a25);
+  a25=ARM3C8_REAL(2.);
+  a03=(a03/a25);
+  a05=(a04*a03);
+  a13=arg[3][5];
+  a27=arg[3][13];
+  a13=(a13+a27);
+  a13=(a13/a25);
+  a27=(a06*a13);
+  a05=(a05+a27);
+  a27=arg[3][6];
+  a16=arg[3][14];
+  a27=(a27+a16);
+  a27=(a27/a25);
+  a16=(a07*a27);
+  a05=(a05+a16);
+  a16=arg[3][7];
+  a32=arg[3][15];
+  a16=(a16+a32);
+  a16=(a16/a25);
+  a32=(a08*a16);
+  a05=(a05+a32);
+  a32=arg[3][8];
+  a33=arg[3][16];
+  a32=(a32+a33);
+  a32=(a32/a25);
+  a33=(a09*a32);
+  a05=(a05+a33);
+  a33=arg[3][9];
+  a34=arg[3][17];
+  a33=(a33+a34);
+  a33=(a33/a25);
+  a34=(a10*a33);
+  a05=(a05+a34);
+  a34=arg[3][10];
+  a35=arg[3][18];
+  a34=(a34+a35);
+  a34=(a34/a25);
+  a35=(a11*a34);
+  a05=(a05+a35);
+  a35=arg[3][11];
+  a36=arg[3][19];
+  a35=(a35+a36);
+  a35=(a35/a25);
+  a36=(a12*a35);
+  a05=(a05+a36);
+  a14=(a05/a14);
+  a36=(a15*a27);
+  a37=(a17*a16);
+  a36=(a36+a37);
+  a37=(a18*a32);
+  a36=(a36+a37);
+  a37=(a19*a33);
+  a36=(a36+a37);
+  a37=(a20*a34);
+  a36=(a36+a37);
+  a37=(a21*a35);
+  a36=(a36+a37);
+  a37=(a23*a05);
+  a36=(a36-a37);
+  a24=(a36/a24);
+  a37=(a26*a33);
+  a38=(a28*a34);
+  a37=(a37+a38);
+  a38=(a29*a35);
+  a37=(a37+a38);
+  a05=(a31*a05);
+  a37=(a37-a05);
+  a36=(a22*a36);
+  a37=(a37-a36);
+  a37=(a37/a30);
+  a22=(a22*a37);
+  a24=(a24-a22);
+  a23=(a23*a24);
+  a14=(a14-a23);
+  a31=(a31*a37);
+  a14=(a14-a31);
+  a31=(a04*a14);
+  a03=(a03-a31);
+  a31=arg[5][0];
+  a03=casadi_fmax(a03,a31);
+  a23=arg[5][8];
+  a03=casadi_fmin(a03,a23);
+  a22=casadi_fabs(a03);
+  a30=(a06*a14);
+  a13=(a13-a30);
+  a30=arg[5][1];
+  a13=casadi_fmax(a13,a30);
+  a36=arg[5][9];
+  a13=casadi_fmin(a13,a36);
+  a05=casadi_fabs(a13);
+  a22=(a22+a05);
+  a05=(a07*a14);
+  a38=(a15*a24);
+  a05=(a05+a38);
+  a27=(a27-a05);
+  a05=arg[5][2];
+  a27=casadi_fmax(a27,a05);
+  a38=arg[5][10];
+  a27=casadi_fmin(a27,a38);
+  a39=casadi_fabs(a27);
+  a22=(a22+a39);
+  a39=(a08*a14);
+  a40=(a17*a24);
+  a39=(a39+a40);
+  a16=(a16-a39);
+  a39=arg[5][3];
+  a16=casadi_fmax(a16,a39);
+  a40=arg[5][11];
+  a16=casadi_fmin(a16,a40);
+  a41=casadi_fabs(a16);
+  a22=(a22+a41);
+  a41=(a09*a14);
+  a42=(a18*a24);
+  a41=(a41+a42);
+  a32=(a32-a41);
+  a41=arg[5][4];
+  a32=casadi_fmax(a32,a41);
+  a42=arg[5][12];
+  a32=casadi_fmin(a32,a42);
+  a43=casadi_fabs(a32);
+  a22=(a22+a43);
+  a43=(a10*a14);
+  a44=(a19*a24);
+  a43=(a43+a44);
+  a44=(a26*a37);
+  a43=(a43+a44);
+  a33=(a33-a43);
+  a43=arg[5][5];
+  a33=casadi_fmax(a33,a43);
+  a44=arg[5][13];
+  a33=casadi_fmin(a33,a44);
+  a45=casadi_fabs(a33);
+  a22=(a22+a45);
+  a45=(a11*a14);
+  a46=(a20*a24);
+  a45=(a45+a46);
+  a46=(a28*a37);
+  a45=(a45+a46);
+  a34=(a34-a45);
+  a45=arg[5][6];
+  a34=casadi_fmax(a34,a45);
+  a46=arg[5][14];
+  a34=casadi_fmin(a34,a46);
+  a47=casadi_fabs(a34);
+  a22=(a22+a47);
+  a14=(a12*a14);
+  a24=(a21*a24);
+  a14=(a14+a24);
+  a37=(a29*a37);
+  a14=(a14+a37);
+  a35=(a35-a14);
+  a14=arg[5][7];
+  a35=casadi_fmax(a35,a14);
+  a37=arg[5][15];
+  a35=casadi_fmin(a35,a37);
+  a24=casadi_fabs(a35);
+  a22=(a22+a24);
+  a22=(a22<=a01);
+  a00=(a00*a22);
+  a03=(a00?a03:0);
+  a22=(!a00);
+  a24=arg[2][0];
+  a47=casadi_fabs(a24);
+  a48=ARM3C8_REAL(1000000.);
+  a47=(a47<=a48);
+  a49=arg[2][1];
+  a50=casadi_fabs(a49);
+  a50=(a50<=a48);
+  a47=(a47*a50);
+  a50=arg[2][2];
+  a51=casadi_fabs(a50);
+  a51=(a51<=a48);
+  a47=(a47*a51);
+  a51=arg[2][3];
+  a52=casadi_fabs(a51);
+  a52=(a52<=a48);
+  a47=(a47*a52);
+  a52=arg[2][4];
+  a53=casadi_fabs(a52);
+  a53=(a53<=a48);
+  a47=(a47*a53);
+  a53=arg[2][5];
+  a54=casadi_fabs(a53);
+  a54=(a54<=a48);
+  a47=(a47*a54);
+  a54=arg[2][6];
+  a55=casadi_fabs(a54);
+  a55=(a55<=a48);
+  a47=(a47*a55);
+  a55=arg[2][7];
+  a56=casadi_fabs(a55);
+  a56=(a56<=a48);
+  a47=(a47*a56);
+  a24=(a47?a24:0);
+  a56=(!a47);
+  a48=(a31+a23);
+  a48=(a48/a25);
+  a48=(a56?a48:0);
+  a24=(a24+a48);
+  a24=casadi_fmax(a24,a31);
+  a24=casadi_fmin(a24,a23);
+  a24=(a22?a24:0);
+  a03=(a03+a24);
+  res[0][0]=a03;
+  a13=(a00?a13:0);
+  a49=(a47?a49:0);
+  a24=(a30+a36);
+  a24=(a24/a25);
+  a24=(a56?a24:0);
+  a49=(a49+a24);
+  a49=casadi_fmax(a49,a30);
+  a49=casadi_fmin(a49,a36);
+  a49=(a22?a49:0);
+  a13=(a13+a49);
+  res[0][1]=a13;
+  a27=(a00?a27:0);
+  a50=(a47?a50:0);
+  a49=(a05+a38);
+  a49=(a49/a25);
+  a49=(a56?a49:0);
+  a50=(a50+a49);
+  a50=casadi_fmax(a50,a05);
+  a50=casadi_fmin(a50,a38);
+  a50=(a22?a50:0);
+  a27=(a27+a50);
+  res[0][2]=a27;
+  a16=(a00?a16:0);
+  a51=(a47?a51:0);
+  a50=(a39+a40);
+  a50=(a50/a25);
+  a50=(a56?a50:0);
+  a51=(a51+a50);
+  a51=casadi_fmax(a51,a39);
+  a51=casadi_fmin(a51,a40);
+  a51=(a22?a51:0);
+  a16=(a16+a51);
+  res[0][3]=a16;
+  a32=(a00?a32:0);
+  a52=(a47?a52:0);
+  a51=(a41+a42);
+  a51=(a51/a25);
+  a51=(a56?a51:0);
+  a52=(a52+a51);
+  a52=casadi_fmax(a52,a41);
+  a52=casadi_fmin(a52,a42);
+  a52=(a22?a52:0);
+  a32=(a32+a52);
+  res[0][4]=a32;
+  a33=(a00?a33:0);
+  a53=(a47?a53:0);
+  a52=(a43+a44);
+  a52=(a52/a25);
+  a52=(a56?a52:0);
+  a53=(a53+a52);
+  a53=casadi_fmax(a53,a43);
+  a53=casadi_fmin(a53,a44);
+  a53=(a22?a53:0);
+  a33=(a33+a53);
+  res[0][5]=a33;
+  a34=(a00?a34:0);
+  a54=(a47?a54:0);
+  a53=(a45+a46);
+  a53=(a53/a25);
+  a53=(a56?a53:0);
+  a54=(a54+a53);
+  a54=casadi_fmax(a54,a45);
+  a54=casadi_fmin(a54,a46);
+  a54=(a22?a54:0);
+  a34=(a34+a54);
+  res[0][6]=a34;
+  a00=(a00?a35:0);
+  a47=(a47?a55:0);
+  a55=(a14+a37);
+  a55=(a55/a25);
+  a56=(a56?a55:0);
+  a47=(a47+a56);
+  a47=casadi_fmax(a47,a14);
+  a47=casadi_fmin(a47,a37);
+  a22=(a22?a47:0);
+  a00=(a00+a22);
+  res[0][7]=a00;
+  a04=(a04*a03);
+  a06=(a06*a13);
+  a04=(a04+a06);
+  a07=(a07*a27);
+  a04=(a04+a07);
+  a08=(a08*a16);
+  a04=(a04+a08);
+  a09=(a09*a32);
+  a04=(a04+a09);
+  a10=(a10*a33);
+  a04=(a04+a10);
+  a11=(a11*a34);
+  a04=(a04+a11);
+  a12=(a12*a00);
+  a04=(a04+a12);
+  a12=casadi_fabs(a04);
+  a11=(a12<=a01);
+  a10=(a11?a04:0);
+  a11=(!a11);
+  a09=(a01<a04);
+  a08=-ARM3C8_REAL(9.9999999999999998e+37);
+  a04=(a04<a08);
+  a09=(a09-a04);
+  a09=(a01*a09);
+  a11=(a11?a09:0);
+  a10=(a10+a11);
+  res[1][0]=a10;
+  a15=(a15*a27);
+  a17=(a17*a16);
+  a15=(a15+a17);
+  a18=(a18*a32);
+  a15=(a15+a18);
+  a19=(a19*a33);
+  a15=(a15+a19);
+  a20=(a20*a34);
+  a15=(a15+a20);
+  a21=(a21*a00);
+  a15=(a15+a21);
+  a21=casadi_fabs(a15);
+  a20=(a21<=a01);
+  a19=(a20?a15:0);
   a20=(!a20);
+  a18=(a01<a15);
+  a15=(a15<a08);
+  a18=(a18-a15);
+  a18=(a01*a18);
   a20=(a20?a18:0);
   a19=(a19+a20);
-  a17=casadi_fmin(a17,a19);
-  a20=casadi_fabs(a17);
-  a07=(a07+a20);
-  a20=(a41*a46);
-  a16=(a50*a56);
-  a20=(a20+a16);
-  a21=(a21-a20);
-  a21=casadi_fmax(a21,a22);
-  a23=(a24?a23:0);
-  a24=(!a24);
-  a24=(a24?a22:0);
-  a23=(a23+a24);
-  a21=casadi_fmin(a21,a23);
-  a24=casadi_fabs(a21);
-  a07=(a07+a24);
-  a24=(a42*a46);
-  a20=(a51*a56);
-  a24=(a24+a20);
-  a20=(a58*a45);
-  a24=(a24+a20);
-  a25=(a25-a24);
-  a25=casadi_fmax(a25,a26);
-  a27=(a28?a27:0);
-  a28=(!a28);
-  a28=(a28?a26:0);
-  a27=(a27+a28);
-  a25=casadi_fmin(a25,a27);
-  a28=casadi_fabs(a25);
-  a07=(a07+a28);
-  a28=(a43*a46);
-  a24=(a52*a56);
-  a28=(a28+a24);
-  a24=(a60*a45);
-  a28=(a28+a24);
-  a29=(a29-a28);
-  a29=casadi_fmax(a29,a30);
-  a31=(a32?a31:0);
-  a32=(!a32);
-  a32=(a32?a30:0);
-  a31=(a31+a32);
-  a29=casadi_fmin(a29,a31);
-  a32=casadi_fabs(a29);
-  a07=(a07+a32);
-  a46=(a44*a46);
-  a56=(a53*a56);
-  a46=(a46+a56);
-  a45=(a61*a45);
-  a46=(a46+a45);
-  a33=(a33-a46);
-  a33=casadi_fmax(a33,a34);
-  a35=(a02?a35:0);
-  a02=(!a02);
-  a02=(a02?a34:0);
-  a35=(a35+a02);
-  a33=casadi_fmin(a33,a35);
-  a02=casadi_fabs(a33);
-  a07=(a07+a02);
-  a07=(a07<=a01);
-  a00=(a00*a07);
-  a03=(a00?a03:0);
-  a07=(!a00);
-  a02=arg[2][0];
-  a46=casadi_fabs(a02);
-  a46=(a46<=a05);
-  a45=arg[2][1];
-  a56=casadi_fabs(a45);
-  a56=(a56<=a05);
-  a46=(a46*a56);
-  a56=arg[2][2];
-  a32=casadi_fabs(a56);
-  a32=(a32<=a05);
-  a46=(a46*a32);
-  a32=arg[2][3];
-  a28=casadi_fabs(a32);
-  a28=(a28<=a05);
-  a46=(a46*a28);
-  a28=arg[2][4];
-  a24=casadi_fabs(a28);
-  a24=(a24<=a05);
-  a46=(a46*a24);
-  a24=arg[2][5];
-  a20=casadi_fabs(a24);
-  a20=(a20<=a05);
-  a46=(a46*a20);
-  a20=arg[2][6];
-  a16=casadi_fabs(a20);
-  a16=(a16<=a05);
-  a46=(a46*a16);
-  a16=arg[2][7];
-  a12=casadi_fabs(a16);
-  a12=(a12<=a05);
-  a46=(a46*a12);
-  a02=(a46?a02:0);
-  a12=(!a46);
-  a05=(a08+a06);
-  a05=(a05/a04);
-  a05=(a12?a05:0);
-  a02=(a02+a05);
-  a02=casadi_fmax(a02,a08);
-  a02=casadi_fmin(a02,a06);
-  a02=(a07?a02:0);
-  a03=(a03+a02);
-  res[0][0]=a03;
-  a09=(a00?a09:0);
-  a45=(a46?a45:0);
-  a02=(a10+a11);
-  a02=(a02/a04);
-  a02=(a12?a02:0);
-  a45=(a45+a02);
-  a45=casadi_fmax(a45,a10);
-  a45=casadi_fmin(a45,a11);
-  a45=(a07?a45:0);
-  a09=(a09+a45);
-  res[0][1]=a09;
-  a13=(a00?a13:0);
-  a56=(a46?a56:0);
-  a45=(a14+a15);
-  a45=(a45/a04);
-  a45=(a12?a45:0);
-  a56=(a56+a45);
-  a56=casadi_fmax(a56,a14);
-  a56=casadi_fmin(a56,a15);
-  a56=(a07?a56:0);
-  a13=(a13+a56);
-  res[0][2]=a13;
-  a17=(a00?a17:0);
-  a32=(a46?a32:0);
-  a56=(a18+a19);
-  a56=(a56/a04);
-  a56=(a12?a56:0);
-  a32=(a32+a56);
-  a32=casadi_fmax(a32,a18);
-  a32=casadi_fmin(a32,a19);
-  a32=(a07?a32:0);
-  a17=(a17+a32);
-  res[0][3]=a17;
-  a21=(a00?a21:0);
-  a28=(a46?a28:0);
-  a32=(a22+a23);
-  a32=(a32/a04);
-  a32=(a12?a32:0);
-  a28=(a28+a32);
-  a28=casadi_fmax(a28,a22);
-  a28=casadi_fmin(a28,a23);
-  a28=(a07?a28:0);
-  a21=(a21+a28);
-  res[0][4]=a21;
-  a25=(a00?a25:0);
-  a24=(a46?a24:0);
-  a28=(a26+a27);
-  a28=(a28/a04);
-  a28=(a12?a28:0);
-  a24=(a24+a28);
-  a24=casadi_fmax(a24,a26);
-  a24=casadi_fmin(a24,a27);
-  a24=(a07?a24:0);
-  a25=(a25+a24);
-  res[0][5]=a25;
-  a29=(a00?a29:0);
-  a20=(a46?a20:0);
-  a24=(a30+a31);
-  a24=(a24/a04);
-  a24=(a12?a24:0);
-  a20=(a20+a24);
-  a20=casadi_fmax(a20,a30);
-  a20=casadi_fmin(a20,a31);
-  a20=(a07?a20:0);
-  a29=(a29+a20);
-  res[0][6]=a29;
-  a00=(a00?a33:0);
-  a46=(a46?a16:0);
-  a16=(a34+a35);
-  a16=(a16/a04);
-  a12=(a12?a16:0);
-  a46=(a46+a12);
-  a46=casadi_fmax(a46,a34);
-  a46=casadi_fmin(a46,a35);
-  a07=(a07?a46:0);
-  a00=(a00+a07);
-  res[0][7]=a00;
-  a36=(a36*a03);
-  a38=(a38*a09);
-  a36=(a36+a38);
-  a39=(a39*a13);
-  a36=(a36+a39);
-  a40=(a40*a17);
-  a36=(a36+a40);
-  a41=(a41*a21);
-  a36=(a36+a41);
-  a42=(a42*a25);
-  a36=(a36+a42);
-  a43=(a43*a29);
-  a36=(a36+a43);
-  a44=(a44*a00);
-  a36=(a36+a44);
-  a44=casadi_fabs(a36);
-  a43=(a44<=a01);
-  a42=(a43?a36:0);
-  a43=(!a43);
-  a41=(a01<a36);
-  a40=-ARM3C8_REAL(9.9999999999999998e+37);
-  a36=(a36<a40);
-  a41=(a41-a36);
-  a41=(a01*a41);
-  a43=(a43?a41:0);
-  a42=(a42+a43);
-  res[1][0]=a42;
-  a47=(a47*a13);
-  a49=(a49*a17);
-  a47=(a47+a49);
-  a50=(a50*a21);
-  a47=(a47+a50);
-  a51=(a51*a25);
-  a47=(a47+a51);
-  a52=(a52*a29);
-  a47=(a47+a52);
-  a53=(a53*a00);
-  a47=(a47+a53);
-  a53=casadi_fabs(a47);
-  a52=(a53<=a01);
-  a51=(a52?a47:0);
-  a52=(!a52);
-  a50=(a01<a47);
-  a47=(a47<a40);
-  a50=(a50-a47);
-  a50=(a01*a50);
-  a52=(a52?a50:0);
-  a51=(a51+a52);
-  res[1][1]=a51;
-  a58=(a58*a25);
-  a60=(a60*a29);
-  a58=(a58+a60);
-  a61=(a61*a00);
-  a58=(a58+a61);
-  a61=casadi_fabs(a58);
-  a00=(a61<=a01);
-  a60=(a00?a58:0);
+  res[1][1]=a19;
+  a26=(a26*a33);
+  a28=(a28*a34);
+  a26=(a26+a28);
+  a29=(a29*a00);
+  a26=(a26+a29);
+  a29=casadi_fabs(a26);
+  a00=(a29<=a01);
+  a28=(a00?a26:0);
   a00=(!a00);
-  a29=(a01<a58);
-  a58=(a58<a40);
-  a29=(a29-a58);
-  a29=(a01*a29);
-  a00=(a00?a29:0);
-  a60=(a60+a00);
-  res[1][2]=a60;
-  a60=arg[4][0];
-  a44=(a44+a53);
-  a44=(a44+a61);
-  a44=(a44<=a01);
-  a44=(!a44);
-  a01=ARM3C8_REAL(5.0000000000000000e-01);
-  a61=ARM3C8_REAL(4.);
-  a53=(a60/a61);
-  a53=ARM3C8_MATH(floor)(a53);
-  a53=ARM3C8_MATH(fmod)(a53,a04);
-  a01=(a01<a53);
-  a01=(!a01);
-  a44=(a44&&a01);
-  a44=(a44?a61:0);
-  a60=(a60+a44);
-  res[2][0]=a60;
+  a34=(a01<a26);
+  a26=(a26<a08);
+  a34=(a34-a26);
+  a34=(a01*a34);
+  a00=(a00?a34:0);
+  a28=(a28+a00);
+  res[1][2]=a28;
+  a28=arg[4][0];
+  a12=(a12+a21);
+  a12=(a12+a29);
+  a12=(a12<=a01);
+  a12=(!a12);
+  a01=ARM3C8_REAL(4.);
+  a29=(a28/a01);
+  a29=ARM3C8_MATH(floor)(a29);
+  a29=ARM3C8_MATH(fmod)(a29,a25);
+  a02=(a02<a29);
+  a02=(!a02);
+  a12=(a12&&a02);
+  a12=(a12?a01:0);
+  a28=(a28+a12);
+  res[2][0]=a28;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_safe_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_safe_raw_checkout(void) {
@@ -5801,7 +5380,7 @@ CASADI_SYMBOL_EXPORT void arm3c8_pvfc_safe_raw_incref(void) {
 CASADI_SYMBOL_EXPORT void arm3c8_pvfc_safe_raw_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_safe_raw_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_safe_raw_n_in(void) { return 6;}
 
 CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_safe_raw_n_out(void) { return 3;}
 
@@ -5818,6 +5397,7 @@ CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_safe_raw_name_in(casadi_int i) {
     case 2: return "T_hold";
     case 3: return "p";
     case 4: return "status_in";
+    case 5: return "p_box";
     default: return 0;
   }
 }
@@ -5838,6 +5418,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_safe_raw_sparsity_in(casadi_i
     case 2: return casadi_s3;
     case 3: return casadi_s4;
     case 4: return casadi_s2;
+    case 5: return casadi_s12;
     default: return 0;
   }
 }
@@ -5852,7 +5433,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_safe_raw_sparsity_out(casadi_
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_safe_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 5;
+  if (sz_arg) *sz_arg = 6;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -5860,7 +5441,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_safe_raw_work(casadi_int *sz_arg, casadi_in
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_safe_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
@@ -5868,7 +5449,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_safe_raw_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* arm3c8_pvfc_diagnostics_raw:(T_a[8],T_b[8],p[30],status,gamma_box[2])->(gamma_min,gamma_max,gamma_paper[2],gamma_ball[2]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -6375,7 +5956,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_diagnostics_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_diagnostics_raw_checkout(void) {
@@ -6460,8 +6041,8 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_diagnostics_raw_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* arm3c8_pvfc_params_raw:(p[30])->(p_ok[2],p_pre[52]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* arm3c8_pvfc_params_raw:(p[30])->(p_ok[2],p_pre[52],p_box[17]) */
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -6627,51 +6208,51 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a52=(a52*a53);
   a04=(a04*a52);
   a52=(a14?a13:0);
-  a52=(a52<a29);
-  a30=(a30*a52);
+  a53=(a52<a29);
+  a30=(a30*a53);
   a14=(a14*a30);
   a14=(a14*a16);
   a16=(a16?a15:0);
-  a16=(a16<a31);
-  a32=(a32*a16);
+  a53=(a16<a31);
+  a32=(a32*a53);
   a14=(a14*a32);
   a14=(a14*a18);
   a18=(a18?a17:0);
-  a18=(a18<a33);
-  a34=(a34*a18);
+  a53=(a18<a33);
+  a34=(a34*a53);
   a14=(a14*a34);
   a14=(a14*a20);
   a20=(a20?a19:0);
-  a20=(a20<a35);
-  a36=(a36*a20);
+  a53=(a20<a35);
+  a36=(a36*a53);
   a14=(a14*a36);
   a14=(a14*a22);
   a22=(a22?a21:0);
-  a22=(a22<a37);
-  a38=(a38*a22);
+  a53=(a22<a37);
+  a38=(a38*a53);
   a14=(a14*a38);
   a14=(a14*a24);
   a24=(a24?a23:0);
-  a24=(a24<a39);
-  a40=(a40*a24);
+  a53=(a24<a39);
+  a40=(a40*a53);
   a14=(a14*a40);
   a14=(a14*a26);
   a26=(a26?a25:0);
-  a26=(a26<a41);
-  a42=(a42*a26);
+  a53=(a26<a41);
+  a42=(a42*a53);
   a14=(a14*a42);
   a14=(a14*a28);
   a28=(a28?a27:0);
-  a28=(a28<a43);
-  a44=(a44*a28);
+  a53=(a28<a43);
+  a44=(a44*a53);
   a14=(a14*a44);
   a04=(a04*a14);
-  a14=(a00<a51);
+  a53=(a00<a51);
   a50=(a00<=a50);
-  a14=(a14&&a50);
+  a53=(a53&&a50);
   a48=(a00<a48);
-  a14=(a14&&a48);
-  a04=(a04*a14);
+  a53=(a53&&a48);
+  a04=(a04*a53);
   a04=(a04?a07:0);
   res[0][0]=a04;
   a12=(a12*a09);
@@ -6749,36 +6330,36 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   res[1][34]=a08;
   a47=(a47<a49);
   res[1][35]=a47;
-  a43=(a43-a27);
-  a43=(a10*a43);
-  a43=casadi_fmin(a06,a43);
-  res[1][36]=a43;
-  a41=(a41-a25);
-  a41=(a10*a41);
-  a41=casadi_fmin(a06,a41);
-  res[1][37]=a41;
-  a39=(a39-a23);
-  a39=(a10*a39);
-  a39=casadi_fmin(a06,a39);
-  res[1][38]=a39;
-  a37=(a37-a21);
-  a37=(a10*a37);
-  a37=casadi_fmin(a06,a37);
-  res[1][39]=a37;
-  a35=(a35-a19);
-  a35=(a10*a35);
-  a35=casadi_fmin(a06,a35);
-  res[1][40]=a35;
-  a33=(a33-a17);
-  a33=(a10*a33);
-  a33=casadi_fmin(a06,a33);
-  res[1][41]=a33;
-  a31=(a31-a15);
-  a31=(a10*a31);
-  a31=casadi_fmin(a06,a31);
-  res[1][42]=a31;
-  a29=(a29-a13);
-  a10=(a10*a29);
+  a27=(a43-a27);
+  a27=(a10*a27);
+  a27=casadi_fmin(a06,a27);
+  res[1][36]=a27;
+  a25=(a41-a25);
+  a25=(a10*a25);
+  a25=casadi_fmin(a06,a25);
+  res[1][37]=a25;
+  a23=(a39-a23);
+  a23=(a10*a23);
+  a23=casadi_fmin(a06,a23);
+  res[1][38]=a23;
+  a21=(a37-a21);
+  a21=(a10*a21);
+  a21=casadi_fmin(a06,a21);
+  res[1][39]=a21;
+  a19=(a35-a19);
+  a19=(a10*a19);
+  a19=casadi_fmin(a06,a19);
+  res[1][40]=a19;
+  a17=(a33-a17);
+  a17=(a10*a17);
+  a17=casadi_fmin(a06,a17);
+  res[1][41]=a17;
+  a15=(a31-a15);
+  a15=(a10*a15);
+  a15=casadi_fmin(a06,a15);
+  res[1][42]=a15;
+  a13=(a29-a13);
+  a10=(a10*a13);
   a06=casadi_fmin(a06,a10);
   res[1][43]=a06;
   res[1][44]=a08;
@@ -6794,11 +6375,61 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a05=(!a05);
   a05=(a05?a01:0);
   res[1][51]=a05;
+  res[2][0]=a52;
+  res[2][1]=a16;
+  res[2][2]=a18;
+  res[2][3]=a20;
+  res[2][4]=a22;
+  res[2][5]=a24;
+  res[2][6]=a26;
+  res[2][7]=a28;
+  a29=(a30?a29:0);
+  a30=(!a30);
+  a30=(a30?a52:0);
+  a29=(a29+a30);
+  res[2][8]=a29;
+  a31=(a32?a31:0);
+  a32=(!a32);
+  a32=(a32?a16:0);
+  a31=(a31+a32);
+  res[2][9]=a31;
+  a33=(a34?a33:0);
+  a34=(!a34);
+  a34=(a34?a18:0);
+  a33=(a33+a34);
+  res[2][10]=a33;
+  a35=(a36?a35:0);
+  a36=(!a36);
+  a36=(a36?a20:0);
+  a35=(a35+a36);
+  res[2][11]=a35;
+  a37=(a38?a37:0);
+  a38=(!a38);
+  a38=(a38?a22:0);
+  a37=(a37+a38);
+  res[2][12]=a37;
+  a39=(a40?a39:0);
+  a40=(!a40);
+  a40=(a40?a24:0);
+  a39=(a39+a40);
+  res[2][13]=a39;
+  a41=(a42?a41:0);
+  a42=(!a42);
+  a42=(a42?a26:0);
+  a41=(a41+a42);
+  res[2][14]=a41;
+  a43=(a44?a43:0);
+  a44=(!a44);
+  a44=(a44?a28:0);
+  a43=(a43+a44);
+  res[2][15]=a43;
+  a14=(a14?a07:0);
+  res[2][16]=a14;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_params_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_params_raw_checkout(void) {
@@ -6817,7 +6448,7 @@ CASADI_SYMBOL_EXPORT void arm3c8_pvfc_params_raw_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_params_raw_n_in(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_params_raw_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_params_raw_n_out(void) { return 3;}
 
 CASADI_SYMBOL_EXPORT casadi_real arm3c8_pvfc_params_raw_default_in(casadi_int i) {
   switch (i) {
@@ -6836,6 +6467,7 @@ CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_params_raw_name_out(casadi_int i) {
   switch (i) {
     case 0: return "p_ok";
     case 1: return "p_pre";
+    case 2: return "p_box";
     default: return 0;
   }
 }
@@ -6851,13 +6483,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_params_raw_sparsity_out(casad
   switch (i) {
     case 0: return casadi_s5;
     case 1: return casadi_s6;
+    case 2: return casadi_s12;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_params_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 1;
-  if (sz_res) *sz_res = 2;
+  if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -6865,14 +6498,14 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_params_raw_work(casadi_int *sz_arg, casadi_
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_params_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
 /* arm3c8_pvfc_distribute_rows_raw:(structure[24],T_a[8],T_b[8],gamma,p[30],status_in,dist_tol)->(rows[56],bounds[3]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -7123,7 +6756,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_rows_raw_checkout(void) {
@@ -7210,7 +6843,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_rows_raw_work_bytes(casadi_int *
 }
 
 /* arm3c8_pvfc_distribute_support_raw:(row0_1[7],row1_1[7],row2_1[7],row3_1[7],row4_1[7],row5_1[7],row6_1[7],row7_1[7],row0_2[7],row1_2[7],row2_2[7],row3_2[7],row4_2[7],row5_2[7],row6_2[7],row7_2[7],bounds[3],W[3],acc[4])->(acc_next[4]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -7536,7 +7169,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_support_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_support_raw_checkout(void) {
@@ -7615,14 +7248,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_distribute_support_raw_sparsi
     case 15: return casadi_s10;
     case 16: return casadi_s0;
     case 17: return casadi_s0;
-    case 18: return casadi_s12;
+    case 18: return casadi_s13;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_distribute_support_raw_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -7644,7 +7277,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_support_raw_work_bytes(casadi_in
 }
 
 /* arm3c8_pvfc_distribute_choose_raw:(row[7],acc[4],W[3])->(fixed[3],W_next[3]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=ARM3C8_REAL(0.);
@@ -7705,7 +7338,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_choose_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_choose_raw_checkout(void) {
@@ -7752,7 +7385,7 @@ CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_distribute_choose_raw_name_out(casa
 CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_distribute_choose_raw_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s10;
-    case 1: return casadi_s12;
+    case 1: return casadi_s13;
     case 2: return casadi_s0;
     default: return 0;
   }
@@ -7783,7 +7416,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_choose_raw_work_bytes(casadi_int
 }
 
 /* arm3c8_pvfc_distribute_end_raw:(structure[24],T_a[8],T_b[8],gamma,p[30],status_in,dist_tol,rows[56],bounds[3],W[3])->(T[8],tau[3],status) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -8198,7 +7831,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_end_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_end_raw_checkout(void) {
@@ -8292,8 +7925,8 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_distribute_end_raw_work_bytes(casadi_int *s
   return 0;
 }
 
-/* arm3c8_pvfc_init_raw:(q[3],dq[3],p[30],p_ok[2])->(qf[5],Ef,l_prev[8],U_prev,T_hold[8],h_prev,ready,status,E_aug) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* arm3c8_pvfc_init_raw:(q[3],dq[3],p[30],p_ok[2],p_box[17])->(qf[5],Ef,l_prev[8],U_prev,T_hold[8],h_prev,ready,status,E_aug) */
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -8548,152 +8181,47 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=(a14?a31:0);
   res[2][7]=a14;
   res[3][0]=a06;
-  a14=arg[2][4];
-  a31=(a06<=a14);
-  a30=ARM3C8_REAL(1000000.);
-  a00=(a14<=a30);
-  a31=(a31*a00);
-  a31=(a31?a14:0);
-  a14=arg[2][12];
-  a00=(a06<=a14);
-  a17=(a14<=a30);
-  a00=(a00*a17);
-  a17=(a31<a14);
-  a00=(a00*a17);
-  a14=(a00?a14:0);
-  a00=(!a00);
-  a00=(a00?a31:0);
-  a14=(a14+a00);
-  a31=(a31+a14);
-  a14=ARM3C8_REAL(2.);
-  a31=(a31/a14);
-  res[4][0]=a31;
-  a31=arg[2][5];
-  a00=(a06<=a31);
-  a17=(a31<=a30);
-  a00=(a00*a17);
-  a00=(a00?a31:0);
-  a31=arg[2][13];
-  a17=(a06<=a31);
-  a21=(a31<=a30);
-  a17=(a17*a21);
-  a21=(a00<a31);
-  a17=(a17*a21);
-  a31=(a17?a31:0);
-  a17=(!a17);
-  a17=(a17?a00:0);
-  a31=(a31+a17);
-  a00=(a00+a31);
-  a00=(a00/a14);
-  res[4][1]=a00;
-  a00=arg[2][6];
-  a31=(a06<=a00);
-  a17=(a00<=a30);
-  a31=(a31*a17);
-  a31=(a31?a00:0);
-  a00=arg[2][14];
-  a17=(a06<=a00);
-  a21=(a00<=a30);
-  a17=(a17*a21);
-  a21=(a31<a00);
-  a17=(a17*a21);
-  a00=(a17?a00:0);
-  a17=(!a17);
-  a17=(a17?a31:0);
-  a00=(a00+a17);
-  a31=(a31+a00);
-  a31=(a31/a14);
-  res[4][2]=a31;
-  a31=arg[2][7];
-  a00=(a06<=a31);
-  a17=(a31<=a30);
-  a00=(a00*a17);
-  a00=(a00?a31:0);
-  a31=arg[2][15];
-  a17=(a06<=a31);
-  a21=(a31<=a30);
-  a17=(a17*a21);
-  a21=(a00<a31);
-  a17=(a17*a21);
-  a31=(a17?a31:0);
-  a17=(!a17);
-  a17=(a17?a00:0);
-  a31=(a31+a17);
-  a00=(a00+a31);
-  a00=(a00/a14);
-  res[4][3]=a00;
-  a00=arg[2][8];
-  a31=(a06<=a00);
-  a17=(a00<=a30);
-  a31=(a31*a17);
-  a31=(a31?a00:0);
-  a00=arg[2][16];
-  a17=(a06<=a00);
-  a21=(a00<=a30);
-  a17=(a17*a21);
-  a21=(a31<a00);
-  a17=(a17*a21);
-  a00=(a17?a00:0);
-  a17=(!a17);
-  a17=(a17?a31:0);
-  a00=(a00+a17);
-  a31=(a31+a00);
-  a31=(a31/a14);
-  res[4][4]=a31;
-  a31=arg[2][9];
-  a00=(a06<=a31);
-  a17=(a31<=a30);
-  a00=(a00*a17);
-  a00=(a00?a31:0);
-  a31=arg[2][17];
-  a17=(a06<=a31);
-  a21=(a31<=a30);
-  a17=(a17*a21);
-  a21=(a00<a31);
-  a17=(a17*a21);
-  a31=(a17?a31:0);
-  a17=(!a17);
-  a17=(a17?a00:0);
-  a31=(a31+a17);
-  a00=(a00+a31);
-  a00=(a00/a14);
-  res[4][5]=a00;
-  a00=arg[2][10];
-  a31=(a06<=a00);
-  a17=(a00<=a30);
-  a31=(a31*a17);
-  a31=(a31?a00:0);
-  a00=arg[2][18];
-  a17=(a06<=a00);
-  a21=(a00<=a30);
-  a17=(a17*a21);
-  a21=(a31<a00);
-  a17=(a17*a21);
-  a00=(a17?a00:0);
-  a17=(!a17);
-  a17=(a17?a31:0);
-  a00=(a00+a17);
-  a31=(a31+a00);
-  a31=(a31/a14);
-  res[4][6]=a31;
-  a31=arg[2][11];
-  a00=(a06<=a31);
-  a17=(a31<=a30);
-  a00=(a00*a17);
-  a00=(a00?a31:0);
-  a31=arg[2][19];
-  a17=(a06<=a31);
-  a30=(a31<=a30);
-  a17=(a17*a30);
-  a30=(a00<a31);
-  a17=(a17*a30);
-  a31=(a17?a31:0);
-  a17=(!a17);
-  a17=(a17?a00:0);
-  a31=(a31+a17);
-  a00=(a00+a31);
-  a00=(a00/a14);
-  res[4][7]=a00;
+  a14=arg[4][0];
+  a31=arg[4][8];
+  a14=(a14+a31);
+  a31=ARM3C8_REAL(2.);
+  a14=(a14/a31);
+  res[4][0]=a14;
+  a14=arg[4][1];
+  a30=arg[4][9];
+  a14=(a14+a30);
+  a14=(a14/a31);
+  res[4][1]=a14;
+  a14=arg[4][2];
+  a30=arg[4][10];
+  a14=(a14+a30);
+  a14=(a14/a31);
+  res[4][2]=a14;
+  a14=arg[4][3];
+  a30=arg[4][11];
+  a14=(a14+a30);
+  a14=(a14/a31);
+  res[4][3]=a14;
+  a14=arg[4][4];
+  a30=arg[4][12];
+  a14=(a14+a30);
+  a14=(a14/a31);
+  res[4][4]=a14;
+  a14=arg[4][5];
+  a30=arg[4][13];
+  a14=(a14+a30);
+  a14=(a14/a31);
+  res[4][5]=a14;
+  a14=arg[4][6];
+  a30=arg[4][14];
+  a14=(a14+a30);
+  a14=(a14/a31);
+  res[4][6]=a14;
+  a14=arg[4][7];
+  a30=arg[4][15];
+  a14=(a14+a30);
+  a14=(a14/a31);
+  res[4][7]=a14;
   res[5][0]=a06;
   a06=ARM3C8_REAL(1.);
   a06=(a01?a06:0);
@@ -8724,7 +8252,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_init_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_init_raw_checkout(void) {
@@ -8741,7 +8269,7 @@ CASADI_SYMBOL_EXPORT void arm3c8_pvfc_init_raw_incref(void) {
 CASADI_SYMBOL_EXPORT void arm3c8_pvfc_init_raw_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_init_raw_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_init_raw_n_in(void) { return 5;}
 
 CASADI_SYMBOL_EXPORT casadi_int arm3c8_pvfc_init_raw_n_out(void) { return 9;}
 
@@ -8757,6 +8285,7 @@ CASADI_SYMBOL_EXPORT const char* arm3c8_pvfc_init_raw_name_in(casadi_int i) {
     case 1: return "dq";
     case 2: return "p";
     case 3: return "p_ok";
+    case 4: return "p_box";
     default: return 0;
   }
 }
@@ -8782,6 +8311,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_init_raw_sparsity_in(casadi_i
     case 1: return casadi_s0;
     case 2: return casadi_s4;
     case 3: return casadi_s5;
+    case 4: return casadi_s12;
     default: return 0;
   }
 }
@@ -8802,7 +8332,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_pvfc_init_raw_sparsity_out(casadi_
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_init_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4;
+  if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 9;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -8810,7 +8340,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_init_raw_work(casadi_int *sz_arg, casadi_in
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_pvfc_init_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 9*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
@@ -8818,7 +8348,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_pvfc_init_raw_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* arm3c8_structure_matrix:(q[3])->(A[3x8,17nz]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
@@ -9161,7 +8691,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_structure_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_structure_matrix_checkout(void) {
@@ -9211,7 +8741,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_structure_matrix_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* arm3c8_structure_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -9233,7 +8763,7 @@ CASADI_SYMBOL_EXPORT int arm3c8_structure_matrix_work_bytes(casadi_int *sz_arg, 
 }
 
 /* arm3c8_forward_kinematics:(q[3])->(x[2]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=ARM3C8_REAL(6.9999999999999996e-01);
@@ -9266,7 +8796,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_forward_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int arm3c8_forward_kinematics_checkout(void) {

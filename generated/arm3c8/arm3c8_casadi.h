@@ -128,24 +128,6 @@ int arm3c8_pvfc_structure_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 #define arm3c8_pvfc_structure_raw_SZ_RES 1
 #define arm3c8_pvfc_structure_raw_SZ_IW 0
 #define arm3c8_pvfc_structure_raw_SZ_W 0
-int arm3c8_pvfc_matrix_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int arm3c8_pvfc_matrix_raw_checkout(void);
-void arm3c8_pvfc_matrix_raw_release(int mem);
-void arm3c8_pvfc_matrix_raw_incref(void);
-void arm3c8_pvfc_matrix_raw_decref(void);
-casadi_int arm3c8_pvfc_matrix_raw_n_in(void);
-casadi_int arm3c8_pvfc_matrix_raw_n_out(void);
-casadi_real arm3c8_pvfc_matrix_raw_default_in(casadi_int i);
-const char* arm3c8_pvfc_matrix_raw_name_in(casadi_int i);
-const char* arm3c8_pvfc_matrix_raw_name_out(casadi_int i);
-const casadi_int* arm3c8_pvfc_matrix_raw_sparsity_in(casadi_int i);
-const casadi_int* arm3c8_pvfc_matrix_raw_sparsity_out(casadi_int i);
-int arm3c8_pvfc_matrix_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int arm3c8_pvfc_matrix_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define arm3c8_pvfc_matrix_raw_SZ_ARG 1
-#define arm3c8_pvfc_matrix_raw_SZ_RES 1
-#define arm3c8_pvfc_matrix_raw_SZ_IW 0
-#define arm3c8_pvfc_matrix_raw_SZ_W 0
 int arm3c8_pvfc_interval_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int arm3c8_pvfc_interval_rows_raw_checkout(void);
 void arm3c8_pvfc_interval_rows_raw_release(int mem);
@@ -214,7 +196,7 @@ const casadi_int* arm3c8_pvfc_safe_raw_sparsity_in(casadi_int i);
 const casadi_int* arm3c8_pvfc_safe_raw_sparsity_out(casadi_int i);
 int arm3c8_pvfc_safe_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int arm3c8_pvfc_safe_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define arm3c8_pvfc_safe_raw_SZ_ARG 5
+#define arm3c8_pvfc_safe_raw_SZ_ARG 6
 #define arm3c8_pvfc_safe_raw_SZ_RES 3
 #define arm3c8_pvfc_safe_raw_SZ_IW 0
 #define arm3c8_pvfc_safe_raw_SZ_W 0
@@ -251,7 +233,7 @@ const casadi_int* arm3c8_pvfc_params_raw_sparsity_out(casadi_int i);
 int arm3c8_pvfc_params_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int arm3c8_pvfc_params_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define arm3c8_pvfc_params_raw_SZ_ARG 1
-#define arm3c8_pvfc_params_raw_SZ_RES 2
+#define arm3c8_pvfc_params_raw_SZ_RES 3
 #define arm3c8_pvfc_params_raw_SZ_IW 0
 #define arm3c8_pvfc_params_raw_SZ_W 0
 int arm3c8_pvfc_distribute_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -340,7 +322,7 @@ const casadi_int* arm3c8_pvfc_init_raw_sparsity_in(casadi_int i);
 const casadi_int* arm3c8_pvfc_init_raw_sparsity_out(casadi_int i);
 int arm3c8_pvfc_init_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int arm3c8_pvfc_init_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define arm3c8_pvfc_init_raw_SZ_ARG 4
+#define arm3c8_pvfc_init_raw_SZ_ARG 5
 #define arm3c8_pvfc_init_raw_SZ_RES 9
 #define arm3c8_pvfc_init_raw_SZ_IW 0
 #define arm3c8_pvfc_init_raw_SZ_W 0

@@ -27,8 +27,8 @@
 #define ARM3C8_MINIMAX_SZ_IW ARM3C8_MAX3(arm3c8_pvfc_minimax_rows_raw_SZ_IW, arm3c8_pvfc_minimax_row_raw_SZ_IW, arm3c8_pvfc_minimax_end_raw_SZ_IW)
 #define ARM3C8_MINIMAX_SZ_ARG ARM3C8_MAX3(arm3c8_pvfc_minimax_rows_raw_SZ_ARG, arm3c8_pvfc_minimax_row_raw_SZ_ARG, arm3c8_pvfc_minimax_end_raw_SZ_ARG)
 #define ARM3C8_MINIMAX_SZ_RES ARM3C8_MAX3(arm3c8_pvfc_minimax_rows_raw_SZ_RES, arm3c8_pvfc_minimax_row_raw_SZ_RES, arm3c8_pvfc_minimax_end_raw_SZ_RES)
-#define ARM3C8_STEP_W (ARM3C8_MAX2(ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_W, ARM3C8_MINIMAX_SZ_W, arm3c8_pvfc_structure_raw_SZ_W, ARM3C8_INTERVAL_SZ_W, arm3c8_pvfc_safe_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W, ARM3C8_DISTRIBUTE_SZ_W), ARM3C8_MAX2(arm3c8_pvfc_finish_raw_SZ_W, arm3c8_pvfc_matrix_raw_SZ_W)) + 1)
-#define ARM3C8_STEP_IW (ARM3C8_MAX2(ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_IW, ARM3C8_MINIMAX_SZ_IW, arm3c8_pvfc_structure_raw_SZ_IW, ARM3C8_INTERVAL_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW, ARM3C8_DISTRIBUTE_SZ_IW), ARM3C8_MAX2(arm3c8_pvfc_finish_raw_SZ_IW, arm3c8_pvfc_matrix_raw_SZ_IW)) + 1)
+#define ARM3C8_STEP_W (ARM3C8_MAX2(ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_W, ARM3C8_MINIMAX_SZ_W, arm3c8_pvfc_structure_raw_SZ_W, ARM3C8_INTERVAL_SZ_W, arm3c8_pvfc_safe_raw_SZ_W, arm3c8_pvfc_params_raw_SZ_W, ARM3C8_DISTRIBUTE_SZ_W), ARM3C8_MAX2(arm3c8_pvfc_finish_raw_SZ_W, arm3c8_pvfc_structure_raw_SZ_W)) + 1)
+#define ARM3C8_STEP_IW (ARM3C8_MAX2(ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_IW, ARM3C8_MINIMAX_SZ_IW, arm3c8_pvfc_structure_raw_SZ_IW, ARM3C8_INTERVAL_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW, ARM3C8_DISTRIBUTE_SZ_IW), ARM3C8_MAX2(arm3c8_pvfc_finish_raw_SZ_IW, arm3c8_pvfc_structure_raw_SZ_IW)) + 1)
 /* the step passes no work arrays: its kernels must need none */
 typedef char arm3c8_step_work_check[(ARM3C8_STEP_W == 1 && ARM3C8_STEP_IW == 1) ? 1 : -1];
 /* the pointer arrays of the kernels the step calls itself (the structure and interval kernels have their own; the
@@ -139,13 +139,14 @@ static int arm3c8_repack(const arm3c8_params *par, casadi_real p[ARM3C8_NP]) {
 }
 
 /* The parameter checks of st->p_seen (the params kernel) into st->p_ok, the law's values of them alone into
- * st->p_pre. */
+ * st->p_pre, the box a safe tension stays in into st->p_box. */
 static void arm3c8_check_params(arm3c8_state *st, casadi_int *iw, casadi_real *w) {
     const casadi_real *arg[arm3c8_pvfc_params_raw_SZ_ARG];
     casadi_real *res[arm3c8_pvfc_params_raw_SZ_RES];
     arg[0] = st->p_seen;
     res[0] = st->p_ok;
     res[1] = st->p_pre;
+    res[2] = st->p_box;
     arm3c8_pvfc_params_raw(arg, res, iw, w, 0);
 }
 
@@ -163,6 +164,7 @@ unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
     arg[1] = dq;
     arg[2] = p;
     arg[3] = st->p_ok;
+    arg[4] = st->p_box;
     res[0] = st->qf;
     res[1] = &st->Ef;
     res[2] = st->l_prev;
@@ -178,8 +180,7 @@ unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
     return (unsigned int)status;
 }
 
-/* The structure kernel: A at q and the distribution's null-space basis, which the interval, distribute and safe
- * kernels read, into structure. */
+/* The structure kernel: A at q, which the interval, distribute, finish and safe kernels read, into structure. */
 static void arm3c8_structure(const arm3c8_real *q, casadi_real structure[ARM3C8_NS], casadi_int *iw,
                                  casadi_real *w) {
     const casadi_real *arg[arm3c8_pvfc_structure_raw_SZ_ARG];
@@ -187,17 +188,6 @@ static void arm3c8_structure(const arm3c8_real *q, casadi_real structure[ARM3C8_
     arg[0] = q;
     res[0] = structure;
     arm3c8_pvfc_structure_raw(arg, res, iw, w, 0);
-}
-
-/* The matrix kernel: A at q alone into structure's first NQ x NT entries, where the finish kernel reads it (the
- * structure kernel, A with the basis, had no reason to run). */
-static void arm3c8_matrix(const arm3c8_real *q, casadi_real structure[ARM3C8_NS], casadi_int *iw,
-                              casadi_real *w) {
-    const casadi_real *arg[arm3c8_pvfc_matrix_raw_SZ_ARG];
-    casadi_real *res[arm3c8_pvfc_matrix_raw_SZ_RES];
-    arg[0] = q;
-    res[0] = structure;
-    arm3c8_pvfc_matrix_raw(arg, res, iw, w, 0);
 }
 
 /* The supports of gamma's interval in pairs, in the order of the intersection (an odd count repeats the last): for
@@ -498,7 +488,8 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
         }
         /* the law's gamma-dependent part with them, from its tail (st->tail) and A: the finish kernel, the bits of
          * a second run of the law */
-        if (!have_structure) arm3c8_matrix(q, structure, iw, w);
+        if (!have_structure) arm3c8_structure(q, structure, iw, w);
+        have_structure = 1;
         arg[0] = &h_real;
         arg[1] = p;
         arg[2] = st->p_ok;
@@ -547,6 +538,7 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
         arg[2] = st->T_hold;
         arg[3] = p;
         arg[4] = &status_law;
+        arg[5] = st->p_box;
         res[0] = out->T;
         res[1] = out->tau;
         res[2] = &status;

@@ -184,7 +184,6 @@ extern "C" {
 #define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f17 CASADI_PREFIX(f17)
 #define casadi_f18 CASADI_PREFIX(f18)
-#define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -202,6 +201,7 @@ extern "C" {
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s13 CASADI_PREFIX(s13)
+#define casadi_s14 CASADI_PREFIX(s14)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -277,8 +277,9 @@ static const casadi_int casadi_s8[3] = {42, 1, 1};
 static const casadi_int casadi_s9[3] = {7, 1, 1};
 static const casadi_int casadi_s10[3] = {3, 1, 1};
 static const casadi_int casadi_s11[3] = {24, 1, 1};
-static const casadi_int casadi_s12[3] = {36, 1, 1};
-static const casadi_int casadi_s13[19] = 
+static const casadi_int casadi_s12[3] = {13, 1, 1};
+static const casadi_int casadi_s13[3] = {36, 1, 1};
+static const casadi_int casadi_s14[19] = 
   {2, 6, 0, 1, 2, 4, 6, 8,
   10, 0, 0, 0, 1, 0, 1, 0,
   1, 0, 1};
@@ -3142,238 +3143,8 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_structure_raw_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* seed_pvfc_matrix_raw:(q[2])->(matrix[12]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12;
-  a00=arg[0][0];
-  a01=SEED_SIN(a00);
-  a02=SEED_REAL(1.3999999999999999e+00);
-  a02=(a01-a02);
-  a03=(SEED_REAL(2.)*a02);
-  a04=SEED_COS(a00);
-  a03=(a03*a04);
-  a05=SEED_REAL(4.0000000000000002e-01);
-  a05=(a04-a05);
-  a06=(SEED_REAL(2.)*a05);
-  a06=(a06*a01);
-  a03=(a03-a06);
-  a05=casadi_sq(a05);
-  a02=casadi_sq(a02);
-  a05=(a05+a02);
-  a05=SEED_MATH(sqrt)(a05);
-  a05=(SEED_REAL(2.)*a05);
-  a03=(a03/a05);
-  a03=(-a03);
-  res[0][0]=a03;
-  a03=SEED_REAL(0.);
-  res[0][1]=a03;
-  a05=SEED_REAL(5.5000000000000004e-01);
-  a02=(a05*a01);
-  a06=-SEED_REAL(2.1499999999999999e+00);
-  a06=(a02-a06);
-  a07=(SEED_REAL(2.)*a06);
-  a08=(a05*a04);
-  a07=(a07*a08);
-  a09=SEED_REAL(4.5000000000000001e-01);
-  a08=(a08-a09);
-  a09=(SEED_REAL(2.)*a08);
-  a09=(a09*a02);
-  a07=(a07-a09);
-  a08=casadi_sq(a08);
-  a06=casadi_sq(a06);
-  a08=(a08+a06);
-  a08=SEED_MATH(sqrt)(a08);
-  a08=(SEED_REAL(2.)*a08);
-  a07=(a07/a08);
-  a07=(-a07);
-  res[0][2]=a07;
-  res[0][3]=a03;
-  a03=SEED_REAL(5.0000000000000000e-01);
-  a07=arg[0][1];
-  a00=(a00+a07);
-  a07=SEED_SIN(a00);
-  a08=(a03*a07);
-  a06=(a01+a08);
-  a09=-SEED_REAL(2.0499999999999998e+00);
-  a09=(a06-a09);
-  a02=(SEED_REAL(2.)*a09);
-  a00=SEED_COS(a00);
-  a03=(a03*a00);
-  a10=(a04+a03);
-  a11=(a02*a10);
-  a12=-SEED_REAL(3.4999999999999998e-01);
-  a10=(a10-a12);
-  a12=(SEED_REAL(2.)*a10);
-  a06=(a12*a06);
-  a11=(a11-a06);
-  a10=casadi_sq(a10);
-  a09=casadi_sq(a09);
-  a10=(a10+a09);
-  a10=SEED_MATH(sqrt)(a10);
-  a10=(SEED_REAL(2.)*a10);
-  a11=(a11/a10);
-  a11=(-a11);
-  res[0][4]=a11;
-  a02=(a02*a03);
-  a12=(a12*a08);
-  a02=(a02-a12);
-  a02=(a02/a10);
-  a02=(-a02);
-  res[0][5]=a02;
-  a02=(a05*a07);
-  a10=(a01+a02);
-  a12=SEED_REAL(2.2000000000000002e+00);
-  a12=(a10-a12);
-  a08=(SEED_REAL(2.)*a12);
-  a05=(a05*a00);
-  a03=(a04+a05);
-  a11=(a08*a03);
-  a09=SEED_REAL(1.1499999999999999e+00);
-  a03=(a03-a09);
-  a09=(SEED_REAL(2.)*a03);
-  a10=(a09*a10);
-  a11=(a11-a10);
-  a03=casadi_sq(a03);
-  a12=casadi_sq(a12);
-  a03=(a03+a12);
-  a03=SEED_MATH(sqrt)(a03);
-  a03=(SEED_REAL(2.)*a03);
-  a11=(a11/a03);
-  a11=(-a11);
-  res[0][6]=a11;
-  a08=(a08*a05);
-  a09=(a09*a02);
-  a08=(a08-a09);
-  a08=(a08/a03);
-  a08=(-a08);
-  res[0][7]=a08;
-  a01=(a01+a07);
-  a08=SEED_REAL(6.5000000000000002e-01);
-  a08=(a01-a08);
-  a03=(SEED_REAL(2.)*a08);
-  a04=(a04+a00);
-  a09=(a03*a04);
-  a02=SEED_REAL(3.6000000000000001e+00);
-  a02=(a04-a02);
-  a05=(SEED_REAL(2.)*a02);
-  a11=(a05*a01);
-  a09=(a09-a11);
-  a02=casadi_sq(a02);
-  a08=casadi_sq(a08);
-  a02=(a02+a08);
-  a02=SEED_MATH(sqrt)(a02);
-  a02=(SEED_REAL(2.)*a02);
-  a09=(a09/a02);
-  a09=(-a09);
-  res[0][8]=a09;
-  a03=(a03*a00);
-  a05=(a05*a07);
-  a03=(a03-a05);
-  a03=(a03/a02);
-  a03=(-a03);
-  res[0][9]=a03;
-  a03=-SEED_REAL(4.5000000000000001e-01);
-  a03=(a01-a03);
-  a02=(SEED_REAL(2.)*a03);
-  a05=(a02*a04);
-  a09=-SEED_REAL(2.2000000000000002e+00);
-  a04=(a04-a09);
-  a09=(SEED_REAL(2.)*a04);
-  a01=(a09*a01);
-  a05=(a05-a01);
-  a04=casadi_sq(a04);
-  a03=casadi_sq(a03);
-  a04=(a04+a03);
-  a04=SEED_MATH(sqrt)(a04);
-  a04=(SEED_REAL(2.)*a04);
-  a05=(a05/a04);
-  a05=(-a05);
-  res[0][10]=a05;
-  a02=(a02*a00);
-  a09=(a09*a07);
-  a02=(a02-a09);
-  a02=(a02/a04);
-  a02=(-a02);
-  res[0][11]=a02;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int seed_pvfc_matrix_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int seed_pvfc_matrix_raw_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void seed_pvfc_matrix_raw_release(int mem) {
-  (void)mem;
-}
-
-CASADI_SYMBOL_EXPORT void seed_pvfc_matrix_raw_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void seed_pvfc_matrix_raw_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_matrix_raw_n_in(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_matrix_raw_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_matrix_raw_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* seed_pvfc_matrix_raw_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "q";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* seed_pvfc_matrix_raw_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "matrix";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_matrix_raw_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_matrix_raw_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s7;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int seed_pvfc_matrix_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1;
-  if (sz_res) *sz_res = 1;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int seed_pvfc_matrix_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
 /* seed_pvfc_interval_rows_raw:(structure[12],T_a[6],T_b[6],p[26],dist_tol)->(rows[24],Ab[2]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=arg[3][4];
@@ -3471,7 +3242,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_interval_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_interval_rows_raw_checkout(void) {
@@ -3554,7 +3325,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_interval_rows_raw_work_bytes(casadi_int *sz_a
 }
 
 /* seed_pvfc_interval_support_raw:(row0_1[4],row1_1[4],row2_1[4],row3_1[4],row4_1[4],row5_1[4],row0_2[4],row1_2[4],row2_2[4],row3_2[4],row4_2[4],row5_2[4],Ab[2],acc[2])->(acc_next[2]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20;
@@ -3780,7 +3551,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_interval_support_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_interval_support_raw_checkout(void) {
@@ -3878,7 +3649,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_interval_support_raw_work_bytes(casadi_int *s
 }
 
 /* seed_pvfc_interval_end_raw:(acc[2])->(gamma_box[2],need_minimax) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
   a0=arg[0][0];
@@ -3906,7 +3677,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_interval_end_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_interval_end_raw_checkout(void) {
@@ -3979,13 +3750,13 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_interval_end_raw_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* seed_pvfc_safe_raw:(structure[12],q[2],T_hold[6],p[26],status_in)->(T[6],tau[2],status) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* seed_pvfc_safe_raw:(structure[12],q[2],T_hold[6],p[26],status_in,p_box[13])->(T[6],tau[2],status) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44;
+  casadi_real a36, a37, a38, a39, a40, a41;
   a00=arg[1][0];
   a00=casadi_fabs(a00);
   a01=arg[1][1];
@@ -3993,394 +3764,318 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a00=(a00+a01);
   a01=SEED_REAL(9.9999999999999998e+37);
   a00=(a00<=a01);
-  a02=SEED_REAL(0.);
+  a02=SEED_REAL(5.0000000000000000e-01);
+  a03=arg[5][12];
+  a03=(a02<a03);
+  a00=(a00*a03);
+  a03=SEED_REAL(1.0000000000000000e-08);
+  a04=arg[0][0];
+  a05=casadi_sq(a04);
+  a06=arg[0][2];
+  a07=casadi_sq(a06);
+  a05=(a05+a07);
+  a07=arg[0][4];
+  a08=casadi_sq(a07);
+  a05=(a05+a08);
+  a08=arg[0][6];
+  a09=casadi_sq(a08);
+  a05=(a05+a09);
+  a09=arg[0][8];
+  a10=casadi_sq(a09);
+  a05=(a05+a10);
+  a10=arg[0][10];
+  a11=casadi_sq(a10);
+  a05=(a05+a11);
+  a11=SEED_REAL(1.0000000000000001e-30);
+  a12=casadi_fmax(a05,a11);
+  a13=arg[0][5];
+  a14=casadi_sq(a13);
+  a15=arg[0][7];
+  a16=casadi_sq(a15);
+  a14=(a14+a16);
+  a16=arg[0][9];
+  a17=casadi_sq(a16);
+  a14=(a14+a17);
+  a17=arg[0][11];
+  a18=casadi_sq(a17);
+  a14=(a14+a18);
+  a18=(a07*a13);
+  a19=(a08*a15);
+  a18=(a18+a19);
+  a19=(a09*a16);
+  a18=(a18+a19);
+  a19=(a10*a17);
+  a18=(a18+a19);
+  a19=(a18/a12);
+  a18=(a19*a18);
+  a18=(a14-a18);
+  a18=casadi_fmax(a18,a11);
+  a20=(a12*a18);
+  a05=(a05+a14);
+  a14=SEED_REAL(2.);
+  a05=(a05/a14);
+  a05=casadi_sq(a05);
+  a05=casadi_fmax(a05,a11);
+  a20=(a20/a05);
+  a03=(a03<=a20);
+  a00=(a00*a03);
   a03=arg[3][4];
-  a04=(a02<=a03);
-  a05=SEED_REAL(1000000.);
-  a06=(a03<=a05);
-  a04=(a04*a06);
-  a06=arg[3][10];
-  a07=(a02<=a06);
-  a08=(a06<=a05);
-  a07=(a07*a08);
-  a08=(a04?a03:0);
-  a09=(a08<a06);
-  a07=(a07*a09);
-  a04=(a04*a07);
-  a09=arg[3][5];
-  a10=(a02<=a09);
-  a11=(a09<=a05);
-  a10=(a10*a11);
-  a04=(a04*a10);
+  a20=arg[3][10];
+  a03=(a03+a20);
+  a03=(a03/a14);
+  a20=(a04*a03);
+  a05=arg[3][5];
   a11=arg[3][11];
-  a12=(a02<=a11);
-  a13=(a11<=a05);
-  a12=(a12*a13);
-  a10=(a10?a09:0);
-  a13=(a10<a11);
-  a12=(a12*a13);
-  a04=(a04*a12);
-  a13=arg[3][6];
-  a14=(a02<=a13);
-  a15=(a13<=a05);
-  a14=(a14*a15);
-  a04=(a04*a14);
-  a15=arg[3][12];
-  a16=(a02<=a15);
-  a17=(a15<=a05);
-  a16=(a16*a17);
-  a14=(a14?a13:0);
-  a17=(a14<a15);
-  a16=(a16*a17);
-  a04=(a04*a16);
-  a17=arg[3][7];
-  a18=(a02<=a17);
-  a19=(a17<=a05);
-  a18=(a18*a19);
-  a04=(a04*a18);
-  a19=arg[3][13];
-  a20=(a02<=a19);
-  a21=(a19<=a05);
-  a20=(a20*a21);
-  a18=(a18?a17:0);
-  a21=(a18<a19);
-  a20=(a20*a21);
-  a04=(a04*a20);
-  a21=arg[3][8];
-  a22=(a02<=a21);
-  a23=(a21<=a05);
-  a22=(a22*a23);
-  a04=(a04*a22);
+  a05=(a05+a11);
+  a05=(a05/a14);
+  a11=(a06*a05);
+  a20=(a20+a11);
+  a11=arg[3][6];
+  a21=arg[3][12];
+  a11=(a11+a21);
+  a11=(a11/a14);
+  a21=(a07*a11);
+  a20=(a20+a21);
+  a21=arg[3][7];
+  a22=arg[3][13];
+  a21=(a21+a22);
+  a21=(a21/a14);
+  a22=(a08*a21);
+  a20=(a20+a22);
+  a22=arg[3][8];
   a23=arg[3][14];
-  a24=(a02<=a23);
-  a25=(a23<=a05);
-  a24=(a24*a25);
-  a22=(a22?a21:0);
-  a25=(a22<a23);
-  a24=(a24*a25);
-  a04=(a04*a24);
-  a25=arg[3][9];
-  a26=(a02<=a25);
-  a27=(a25<=a05);
-  a26=(a26*a27);
-  a04=(a04*a26);
-  a27=arg[3][15];
-  a02=(a02<=a27);
-  a28=(a27<=a05);
-  a02=(a02*a28);
-  a26=(a26?a25:0);
-  a28=(a26<a27);
-  a02=(a02*a28);
-  a04=(a04*a02);
-  a00=(a00*a04);
-  a04=SEED_REAL(1.0000000000000000e-08);
-  a28=arg[0][0];
-  a29=casadi_sq(a28);
-  a30=arg[0][2];
-  a31=casadi_sq(a30);
-  a29=(a29+a31);
-  a31=arg[0][4];
-  a32=casadi_sq(a31);
-  a29=(a29+a32);
-  a32=arg[0][6];
-  a33=casadi_sq(a32);
-  a29=(a29+a33);
-  a33=arg[0][8];
-  a34=casadi_sq(a33);
-  a29=(a29+a34);
-  a34=arg[0][10];
-  a35=casadi_sq(a34);
-  a29=(a29+a35);
-  a35=SEED_REAL(1.0000000000000001e-30);
-  a36=casadi_fmax(a29,a35);
-  a37=arg[0][5];
-  a38=casadi_sq(a37);
-  a39=arg[0][7];
-  a40=casadi_sq(a39);
-  a38=(a38+a40);
-  a40=arg[0][9];
-  a41=casadi_sq(a40);
-  a38=(a38+a41);
-  a41=arg[0][11];
-  a42=casadi_sq(a41);
-  a38=(a38+a42);
-  a42=(a31*a37);
-  a43=(a32*a39);
-  a42=(a42+a43);
-  a43=(a33*a40);
-  a42=(a42+a43);
-  a43=(a34*a41);
-  a42=(a42+a43);
-  a43=(a42/a36);
-  a42=(a43*a42);
-  a42=(a38-a42);
-  a42=casadi_fmax(a42,a35);
-  a44=(a36*a42);
-  a29=(a29+a38);
-  a38=SEED_REAL(2.);
-  a29=(a29/a38);
-  a29=casadi_sq(a29);
-  a29=casadi_fmax(a29,a35);
-  a44=(a44/a29);
-  a04=(a04<=a44);
-  a00=(a00*a04);
-  a03=(a03+a06);
-  a03=(a03/a38);
-  a04=(a28*a03);
-  a09=(a09+a11);
-  a09=(a09/a38);
-  a44=(a30*a09);
-  a04=(a04+a44);
-  a13=(a13+a15);
-  a13=(a13/a38);
-  a44=(a31*a13);
-  a04=(a04+a44);
-  a17=(a17+a19);
-  a17=(a17/a38);
-  a44=(a32*a17);
-  a04=(a04+a44);
-  a21=(a21+a23);
-  a21=(a21/a38);
-  a44=(a33*a21);
-  a04=(a04+a44);
-  a25=(a25+a27);
-  a25=(a25/a38);
-  a44=(a34*a25);
-  a04=(a04+a44);
-  a36=(a04/a36);
-  a44=(a37*a13);
-  a29=(a39*a17);
-  a44=(a44+a29);
-  a29=(a40*a21);
-  a44=(a44+a29);
-  a29=(a41*a25);
-  a44=(a44+a29);
-  a04=(a43*a04);
-  a44=(a44-a04);
-  a44=(a44/a42);
-  a43=(a43*a44);
-  a36=(a36-a43);
-  a43=(a28*a36);
-  a03=(a03-a43);
-  a03=casadi_fmax(a03,a08);
-  a06=(a07?a06:0);
-  a07=(!a07);
-  a07=(a07?a08:0);
-  a06=(a06+a07);
-  a03=casadi_fmin(a03,a06);
-  a07=casadi_fabs(a03);
-  a43=(a30*a36);
-  a09=(a09-a43);
-  a09=casadi_fmax(a09,a10);
-  a11=(a12?a11:0);
-  a12=(!a12);
-  a12=(a12?a10:0);
-  a11=(a11+a12);
-  a09=casadi_fmin(a09,a11);
-  a12=casadi_fabs(a09);
-  a07=(a07+a12);
-  a12=(a31*a36);
-  a43=(a37*a44);
-  a12=(a12+a43);
-  a13=(a13-a12);
-  a13=casadi_fmax(a13,a14);
-  a15=(a16?a15:0);
-  a16=(!a16);
-  a16=(a16?a14:0);
-  a15=(a15+a16);
-  a13=casadi_fmin(a13,a15);
-  a16=casadi_fabs(a13);
-  a07=(a07+a16);
-  a16=(a32*a36);
-  a12=(a39*a44);
-  a16=(a16+a12);
-  a17=(a17-a16);
-  a17=casadi_fmax(a17,a18);
-  a19=(a20?a19:0);
-  a20=(!a20);
-  a20=(a20?a18:0);
-  a19=(a19+a20);
-  a17=casadi_fmin(a17,a19);
-  a20=casadi_fabs(a17);
-  a07=(a07+a20);
-  a20=(a33*a36);
-  a16=(a40*a44);
-  a20=(a20+a16);
-  a21=(a21-a20);
-  a21=casadi_fmax(a21,a22);
-  a23=(a24?a23:0);
-  a24=(!a24);
-  a24=(a24?a22:0);
+  a22=(a22+a23);
+  a22=(a22/a14);
+  a23=(a09*a22);
+  a20=(a20+a23);
+  a23=arg[3][9];
+  a24=arg[3][15];
   a23=(a23+a24);
-  a21=casadi_fmin(a21,a23);
-  a24=casadi_fabs(a21);
-  a07=(a07+a24);
-  a36=(a34*a36);
-  a44=(a41*a44);
-  a36=(a36+a44);
-  a25=(a25-a36);
-  a25=casadi_fmax(a25,a26);
-  a27=(a02?a27:0);
-  a02=(!a02);
-  a02=(a02?a26:0);
-  a27=(a27+a02);
-  a25=casadi_fmin(a25,a27);
-  a02=casadi_fabs(a25);
-  a07=(a07+a02);
-  a07=(a07<=a01);
-  a00=(a00*a07);
-  a03=(a00?a03:0);
-  a07=(!a00);
-  a02=arg[2][0];
-  a36=casadi_fabs(a02);
-  a36=(a36<=a05);
-  a44=arg[2][1];
-  a24=casadi_fabs(a44);
-  a24=(a24<=a05);
-  a36=(a36*a24);
-  a24=arg[2][2];
-  a20=casadi_fabs(a24);
-  a20=(a20<=a05);
-  a36=(a36*a20);
-  a20=arg[2][3];
-  a16=casadi_fabs(a20);
-  a16=(a16<=a05);
-  a36=(a36*a16);
-  a16=arg[2][4];
-  a12=casadi_fabs(a16);
-  a12=(a12<=a05);
-  a36=(a36*a12);
-  a12=arg[2][5];
-  a43=casadi_fabs(a12);
-  a43=(a43<=a05);
-  a36=(a36*a43);
-  a02=(a36?a02:0);
-  a43=(!a36);
-  a05=(a08+a06);
-  a05=(a05/a38);
-  a05=(a43?a05:0);
-  a02=(a02+a05);
-  a02=casadi_fmax(a02,a08);
-  a02=casadi_fmin(a02,a06);
-  a02=(a07?a02:0);
-  a03=(a03+a02);
-  res[0][0]=a03;
-  a09=(a00?a09:0);
-  a44=(a36?a44:0);
-  a02=(a10+a11);
-  a02=(a02/a38);
-  a02=(a43?a02:0);
-  a44=(a44+a02);
-  a44=casadi_fmax(a44,a10);
-  a44=casadi_fmin(a44,a11);
-  a44=(a07?a44:0);
-  a09=(a09+a44);
-  res[0][1]=a09;
-  a13=(a00?a13:0);
-  a24=(a36?a24:0);
-  a44=(a14+a15);
-  a44=(a44/a38);
-  a44=(a43?a44:0);
-  a24=(a24+a44);
-  a24=casadi_fmax(a24,a14);
-  a24=casadi_fmin(a24,a15);
-  a24=(a07?a24:0);
-  a13=(a13+a24);
-  res[0][2]=a13;
-  a17=(a00?a17:0);
-  a20=(a36?a20:0);
-  a24=(a18+a19);
-  a24=(a24/a38);
-  a24=(a43?a24:0);
+  a23=(a23/a14);
+  a24=(a10*a23);
   a20=(a20+a24);
-  a20=casadi_fmax(a20,a18);
-  a20=casadi_fmin(a20,a19);
-  a20=(a07?a20:0);
-  a17=(a17+a20);
-  res[0][3]=a17;
+  a12=(a20/a12);
+  a24=(a13*a11);
+  a25=(a15*a21);
+  a24=(a24+a25);
+  a25=(a16*a22);
+  a24=(a24+a25);
+  a25=(a17*a23);
+  a24=(a24+a25);
+  a20=(a19*a20);
+  a24=(a24-a20);
+  a24=(a24/a18);
+  a19=(a19*a24);
+  a12=(a12-a19);
+  a19=(a04*a12);
+  a03=(a03-a19);
+  a19=arg[5][0];
+  a03=casadi_fmax(a03,a19);
+  a18=arg[5][6];
+  a03=casadi_fmin(a03,a18);
+  a20=casadi_fabs(a03);
+  a25=(a06*a12);
+  a05=(a05-a25);
+  a25=arg[5][1];
+  a05=casadi_fmax(a05,a25);
+  a26=arg[5][7];
+  a05=casadi_fmin(a05,a26);
+  a27=casadi_fabs(a05);
+  a20=(a20+a27);
+  a27=(a07*a12);
+  a28=(a13*a24);
+  a27=(a27+a28);
+  a11=(a11-a27);
+  a27=arg[5][2];
+  a11=casadi_fmax(a11,a27);
+  a28=arg[5][8];
+  a11=casadi_fmin(a11,a28);
+  a29=casadi_fabs(a11);
+  a20=(a20+a29);
+  a29=(a08*a12);
+  a30=(a15*a24);
+  a29=(a29+a30);
+  a21=(a21-a29);
+  a29=arg[5][3];
+  a21=casadi_fmax(a21,a29);
+  a30=arg[5][9];
+  a21=casadi_fmin(a21,a30);
+  a31=casadi_fabs(a21);
+  a20=(a20+a31);
+  a31=(a09*a12);
+  a32=(a16*a24);
+  a31=(a31+a32);
+  a22=(a22-a31);
+  a31=arg[5][4];
+  a22=casadi_fmax(a22,a31);
+  a32=arg[5][10];
+  a22=casadi_fmin(a22,a32);
+  a33=casadi_fabs(a22);
+  a20=(a20+a33);
+  a12=(a10*a12);
+  a24=(a17*a24);
+  a12=(a12+a24);
+  a23=(a23-a12);
+  a12=arg[5][5];
+  a23=casadi_fmax(a23,a12);
+  a24=arg[5][11];
+  a23=casadi_fmin(a23,a24);
+  a33=casadi_fabs(a23);
+  a20=(a20+a33);
+  a20=(a20<=a01);
+  a00=(a00*a20);
+  a03=(a00?a03:0);
+  a20=(!a00);
+  a33=arg[2][0];
+  a34=casadi_fabs(a33);
+  a35=SEED_REAL(1000000.);
+  a34=(a34<=a35);
+  a36=arg[2][1];
+  a37=casadi_fabs(a36);
+  a37=(a37<=a35);
+  a34=(a34*a37);
+  a37=arg[2][2];
+  a38=casadi_fabs(a37);
+  a38=(a38<=a35);
+  a34=(a34*a38);
+  a38=arg[2][3];
+  a39=casadi_fabs(a38);
+  a39=(a39<=a35);
+  a34=(a34*a39);
+  a39=arg[2][4];
+  a40=casadi_fabs(a39);
+  a40=(a40<=a35);
+  a34=(a34*a40);
+  a40=arg[2][5];
+  a41=casadi_fabs(a40);
+  a41=(a41<=a35);
+  a34=(a34*a41);
+  a33=(a34?a33:0);
+  a41=(!a34);
+  a35=(a19+a18);
+  a35=(a35/a14);
+  a35=(a41?a35:0);
+  a33=(a33+a35);
+  a33=casadi_fmax(a33,a19);
+  a33=casadi_fmin(a33,a18);
+  a33=(a20?a33:0);
+  a03=(a03+a33);
+  res[0][0]=a03;
+  a05=(a00?a05:0);
+  a36=(a34?a36:0);
+  a33=(a25+a26);
+  a33=(a33/a14);
+  a33=(a41?a33:0);
+  a36=(a36+a33);
+  a36=casadi_fmax(a36,a25);
+  a36=casadi_fmin(a36,a26);
+  a36=(a20?a36:0);
+  a05=(a05+a36);
+  res[0][1]=a05;
+  a11=(a00?a11:0);
+  a37=(a34?a37:0);
+  a36=(a27+a28);
+  a36=(a36/a14);
+  a36=(a41?a36:0);
+  a37=(a37+a36);
+  a37=casadi_fmax(a37,a27);
+  a37=casadi_fmin(a37,a28);
+  a37=(a20?a37:0);
+  a11=(a11+a37);
+  res[0][2]=a11;
   a21=(a00?a21:0);
-  a16=(a36?a16:0);
-  a20=(a22+a23);
-  a20=(a20/a38);
-  a20=(a43?a20:0);
-  a16=(a16+a20);
-  a16=casadi_fmax(a16,a22);
-  a16=casadi_fmin(a16,a23);
-  a16=(a07?a16:0);
-  a21=(a21+a16);
-  res[0][4]=a21;
-  a00=(a00?a25:0);
-  a36=(a36?a12:0);
-  a12=(a26+a27);
-  a12=(a12/a38);
-  a43=(a43?a12:0);
-  a36=(a36+a43);
-  a36=casadi_fmax(a36,a26);
-  a36=casadi_fmin(a36,a27);
-  a07=(a07?a36:0);
-  a00=(a00+a07);
-  res[0][5]=a00;
-  a28=(a28*a03);
-  a30=(a30*a09);
-  a28=(a28+a30);
-  a31=(a31*a13);
-  a28=(a28+a31);
-  a32=(a32*a17);
-  a28=(a28+a32);
-  a33=(a33*a21);
-  a28=(a28+a33);
-  a34=(a34*a00);
-  a28=(a28+a34);
-  a34=casadi_fabs(a28);
-  a33=(a34<=a01);
-  a32=(a33?a28:0);
-  a33=(!a33);
-  a31=(a01<a28);
-  a30=-SEED_REAL(9.9999999999999998e+37);
-  a28=(a28<a30);
-  a31=(a31-a28);
-  a31=(a01*a31);
-  a33=(a33?a31:0);
-  a32=(a32+a33);
-  res[1][0]=a32;
-  a37=(a37*a13);
-  a39=(a39*a17);
-  a37=(a37+a39);
-  a40=(a40*a21);
-  a37=(a37+a40);
-  a41=(a41*a00);
-  a37=(a37+a41);
-  a41=casadi_fabs(a37);
-  a00=(a41<=a01);
-  a40=(a00?a37:0);
-  a00=(!a00);
-  a21=(a01<a37);
-  a37=(a37<a30);
-  a21=(a21-a37);
-  a21=(a01*a21);
-  a00=(a00?a21:0);
-  a40=(a40+a00);
-  res[1][1]=a40;
-  a40=arg[4][0];
+  a38=(a34?a38:0);
+  a37=(a29+a30);
+  a37=(a37/a14);
+  a37=(a41?a37:0);
+  a38=(a38+a37);
+  a38=casadi_fmax(a38,a29);
+  a38=casadi_fmin(a38,a30);
+  a38=(a20?a38:0);
+  a21=(a21+a38);
+  res[0][3]=a21;
+  a22=(a00?a22:0);
+  a39=(a34?a39:0);
+  a38=(a31+a32);
+  a38=(a38/a14);
+  a38=(a41?a38:0);
+  a39=(a39+a38);
+  a39=casadi_fmax(a39,a31);
+  a39=casadi_fmin(a39,a32);
+  a39=(a20?a39:0);
+  a22=(a22+a39);
+  res[0][4]=a22;
+  a00=(a00?a23:0);
+  a34=(a34?a40:0);
+  a40=(a12+a24);
+  a40=(a40/a14);
+  a41=(a41?a40:0);
   a34=(a34+a41);
-  a34=(a34<=a01);
-  a34=(!a34);
-  a01=SEED_REAL(5.0000000000000000e-01);
-  a41=SEED_REAL(4.);
-  a00=(a40/a41);
-  a00=SEED_MATH(floor)(a00);
-  a00=SEED_MATH(fmod)(a00,a38);
-  a01=(a01<a00);
-  a01=(!a01);
-  a34=(a34&&a01);
-  a34=(a34?a41:0);
-  a40=(a40+a34);
-  res[2][0]=a40;
+  a34=casadi_fmax(a34,a12);
+  a34=casadi_fmin(a34,a24);
+  a20=(a20?a34:0);
+  a00=(a00+a20);
+  res[0][5]=a00;
+  a04=(a04*a03);
+  a06=(a06*a05);
+  a04=(a04+a06);
+  a07=(a07*a11);
+  a04=(a04+a07);
+  a08=(a08*a21);
+  a04=(a04+a08);
+  a09=(a09*a22);
+  a04=(a04+a09);
+  a10=(a10*a00);
+  a04=(a04+a10);
+  a10=casadi_fabs(a04);
+  a09=(a10<=a01);
+  a08=(a09?a04:0);
+  a09=(!a09);
+  a07=(a01<a04);
+  a06=-SEED_REAL(9.9999999999999998e+37);
+  a04=(a04<a06);
+  a07=(a07-a04);
+  a07=(a01*a07);
+  a09=(a09?a07:0);
+  a08=(a08+a09);
+  res[1][0]=a08;
+  a13=(a13*a11);
+  a15=(a15*a21);
+  a13=(a13+a15);
+  a16=(a16*a22);
+  a13=(a13+a16);
+  a17=(a17*a00);
+  a13=(a13+a17);
+  a17=casadi_fabs(a13);
+  a00=(a17<=a01);
+  a16=(a00?a13:0);
+  a00=(!a00);
+  a22=(a01<a13);
+  a13=(a13<a06);
+  a22=(a22-a13);
+  a22=(a01*a22);
+  a00=(a00?a22:0);
+  a16=(a16+a00);
+  res[1][1]=a16;
+  a16=arg[4][0];
+  a10=(a10+a17);
+  a10=(a10<=a01);
+  a10=(!a10);
+  a01=SEED_REAL(4.);
+  a17=(a16/a01);
+  a17=SEED_MATH(floor)(a17);
+  a17=SEED_MATH(fmod)(a17,a14);
+  a02=(a02<a17);
+  a02=(!a02);
+  a10=(a10&&a02);
+  a10=(a10?a01:0);
+  a16=(a16+a10);
+  res[2][0]=a16;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_safe_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_safe_raw_checkout(void) {
@@ -4397,7 +4092,7 @@ CASADI_SYMBOL_EXPORT void seed_pvfc_safe_raw_incref(void) {
 CASADI_SYMBOL_EXPORT void seed_pvfc_safe_raw_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_safe_raw_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_safe_raw_n_in(void) { return 6;}
 
 CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_safe_raw_n_out(void) { return 3;}
 
@@ -4414,6 +4109,7 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_safe_raw_name_in(casadi_int i) {
     case 2: return "T_hold";
     case 3: return "p";
     case 4: return "status_in";
+    case 5: return "p_box";
     default: return 0;
   }
 }
@@ -4434,6 +4130,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_safe_raw_sparsity_in(casadi_int
     case 2: return casadi_s3;
     case 3: return casadi_s4;
     case 4: return casadi_s2;
+    case 5: return casadi_s12;
     default: return 0;
   }
 }
@@ -4448,7 +4145,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_safe_raw_sparsity_out(casadi_in
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_safe_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 5;
+  if (sz_arg) *sz_arg = 6;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -4456,7 +4153,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_safe_raw_work(casadi_int *sz_arg, casadi_int*
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_safe_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
@@ -4464,7 +4161,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_safe_raw_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* seed_pvfc_diagnostics_raw:(T_a[6],T_b[6],p[26],status,gamma_box[2])->(gamma_min,gamma_max,gamma_paper[2],gamma_ball[2]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4880,7 +4577,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_diagnostics_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_diagnostics_raw_checkout(void) {
@@ -4965,8 +4662,8 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_diagnostics_raw_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* seed_pvfc_params_raw:(p[26])->(p_ok[2],p_pre[48]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* seed_pvfc_params_raw:(p[26])->(p_ok[2],p_pre[48],p_box[13]) */
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -5111,41 +4808,41 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a44=(a44*a45);
   a04=(a04*a44);
   a44=(a14?a13:0);
-  a44=(a44<a25);
-  a26=(a26*a44);
+  a45=(a44<a25);
+  a26=(a26*a45);
   a14=(a14*a26);
   a14=(a14*a16);
   a16=(a16?a15:0);
-  a16=(a16<a27);
-  a28=(a28*a16);
+  a45=(a16<a27);
+  a28=(a28*a45);
   a14=(a14*a28);
   a14=(a14*a18);
   a18=(a18?a17:0);
-  a18=(a18<a29);
-  a30=(a30*a18);
+  a45=(a18<a29);
+  a30=(a30*a45);
   a14=(a14*a30);
   a14=(a14*a20);
   a20=(a20?a19:0);
-  a20=(a20<a31);
-  a32=(a32*a20);
+  a45=(a20<a31);
+  a32=(a32*a45);
   a14=(a14*a32);
   a14=(a14*a22);
   a22=(a22?a21:0);
-  a22=(a22<a33);
-  a34=(a34*a22);
+  a45=(a22<a33);
+  a34=(a34*a45);
   a14=(a14*a34);
   a14=(a14*a24);
   a24=(a24?a23:0);
-  a24=(a24<a35);
-  a36=(a36*a24);
+  a45=(a24<a35);
+  a36=(a36*a45);
   a14=(a14*a36);
   a04=(a04*a14);
-  a14=(a00<a43);
+  a45=(a00<a43);
   a42=(a00<=a42);
-  a14=(a14&&a42);
+  a45=(a45&&a42);
   a40=(a00<a40);
-  a14=(a14&&a40);
-  a04=(a04*a14);
+  a45=(a45&&a40);
+  a04=(a04*a45);
   a04=(a04?a07:0);
   res[0][0]=a04;
   a12=(a12*a09);
@@ -5217,28 +4914,28 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   res[1][32]=a08;
   a39=(a39<a41);
   res[1][33]=a39;
-  a35=(a35-a23);
-  a35=(a10*a35);
-  a35=casadi_fmin(a06,a35);
-  res[1][34]=a35;
-  a33=(a33-a21);
-  a33=(a10*a33);
-  a33=casadi_fmin(a06,a33);
-  res[1][35]=a33;
-  a31=(a31-a19);
-  a31=(a10*a31);
-  a31=casadi_fmin(a06,a31);
-  res[1][36]=a31;
-  a29=(a29-a17);
-  a29=(a10*a29);
-  a29=casadi_fmin(a06,a29);
-  res[1][37]=a29;
-  a27=(a27-a15);
-  a27=(a10*a27);
-  a27=casadi_fmin(a06,a27);
-  res[1][38]=a27;
-  a25=(a25-a13);
-  a10=(a10*a25);
+  a23=(a35-a23);
+  a23=(a10*a23);
+  a23=casadi_fmin(a06,a23);
+  res[1][34]=a23;
+  a21=(a33-a21);
+  a21=(a10*a21);
+  a21=casadi_fmin(a06,a21);
+  res[1][35]=a21;
+  a19=(a31-a19);
+  a19=(a10*a19);
+  a19=casadi_fmin(a06,a19);
+  res[1][36]=a19;
+  a17=(a29-a17);
+  a17=(a10*a17);
+  a17=casadi_fmin(a06,a17);
+  res[1][37]=a17;
+  a15=(a27-a15);
+  a15=(a10*a15);
+  a15=casadi_fmin(a06,a15);
+  res[1][38]=a15;
+  a13=(a25-a13);
+  a10=(a10*a13);
   a06=casadi_fmin(a06,a10);
   res[1][39]=a06;
   res[1][40]=a08;
@@ -5254,11 +4951,49 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a05=(!a05);
   a05=(a05?a01:0);
   res[1][47]=a05;
+  res[2][0]=a44;
+  res[2][1]=a16;
+  res[2][2]=a18;
+  res[2][3]=a20;
+  res[2][4]=a22;
+  res[2][5]=a24;
+  a25=(a26?a25:0);
+  a26=(!a26);
+  a26=(a26?a44:0);
+  a25=(a25+a26);
+  res[2][6]=a25;
+  a27=(a28?a27:0);
+  a28=(!a28);
+  a28=(a28?a16:0);
+  a27=(a27+a28);
+  res[2][7]=a27;
+  a29=(a30?a29:0);
+  a30=(!a30);
+  a30=(a30?a18:0);
+  a29=(a29+a30);
+  res[2][8]=a29;
+  a31=(a32?a31:0);
+  a32=(!a32);
+  a32=(a32?a20:0);
+  a31=(a31+a32);
+  res[2][9]=a31;
+  a33=(a34?a33:0);
+  a34=(!a34);
+  a34=(a34?a22:0);
+  a33=(a33+a34);
+  res[2][10]=a33;
+  a35=(a36?a35:0);
+  a36=(!a36);
+  a36=(a36?a24:0);
+  a35=(a35+a36);
+  res[2][11]=a35;
+  a14=(a14?a07:0);
+  res[2][12]=a14;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_params_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_params_raw_checkout(void) {
@@ -5277,7 +5012,7 @@ CASADI_SYMBOL_EXPORT void seed_pvfc_params_raw_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_params_raw_n_in(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_params_raw_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_params_raw_n_out(void) { return 3;}
 
 CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_params_raw_default_in(casadi_int i) {
   switch (i) {
@@ -5296,6 +5031,7 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_params_raw_name_out(casadi_int i) {
   switch (i) {
     case 0: return "p_ok";
     case 1: return "p_pre";
+    case 2: return "p_box";
     default: return 0;
   }
 }
@@ -5311,13 +5047,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_params_raw_sparsity_out(casadi_
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s5;
+    case 2: return casadi_s12;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_params_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 1;
-  if (sz_res) *sz_res = 2;
+  if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -5325,14 +5062,14 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_params_raw_work(casadi_int *sz_arg, casadi_in
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_params_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
 /* seed_pvfc_distribute_rows_raw:(structure[12],T_a[6],T_b[6],gamma,p[26],status_in,dist_tol)->(rows[36],bounds[3]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -5510,7 +5247,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_rows_raw_checkout(void) {
@@ -5574,7 +5311,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_rows_raw_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_rows_raw_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     case 1: return casadi_s10;
     default: return 0;
   }
@@ -5597,7 +5334,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_rows_raw_work_bytes(casadi_int *sz
 }
 
 /* seed_pvfc_distribute_support_raw:(row0_1[6],row1_1[6],row2_1[6],row3_1[6],row4_1[6],row5_1[6],row0_2[6],row1_2[6],row2_2[6],row3_2[6],row4_2[6],row5_2[6],bounds[3],W[2],acc[4])->(acc_next[4]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -5826,7 +5563,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_support_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_support_raw_checkout(void) {
@@ -5926,7 +5663,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_support_raw_work_bytes(casadi_int 
 }
 
 /* seed_pvfc_distribute_choose_raw:(row[6],acc[4],W[2])->(fixed[3],W_next[2]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=SEED_REAL(0.);
@@ -5982,7 +5719,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_choose_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_choose_raw_checkout(void) {
@@ -6060,7 +5797,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_choose_raw_work_bytes(casadi_int *
 }
 
 /* seed_pvfc_distribute_end_raw:(structure[12],T_a[6],T_b[6],gamma,p[26],status_in,dist_tol,rows[36],bounds[3],W[2])->(T[6],tau[2],status) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -6355,7 +6092,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_end_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_end_raw_checkout(void) {
@@ -6417,7 +6154,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_end_raw_sparsity_in(
     case 4: return casadi_s4;
     case 5: return casadi_s2;
     case 6: return casadi_s2;
-    case 7: return casadi_s12;
+    case 7: return casadi_s13;
     case 8: return casadi_s10;
     case 9: return casadi_s0;
     default: return 0;
@@ -6449,8 +6186,8 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_distribute_end_raw_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* seed_pvfc_init_raw:(q[2],dq[2],p[26],p_ok[2])->(qf[4],Ef,l_prev[6],U_prev,T_hold[6],h_prev,ready,status,E_aug) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* seed_pvfc_init_raw:(q[2],dq[2],p[26],p_ok[2],p_box[13])->(qf[4],Ef,l_prev[6],U_prev,T_hold[6],h_prev,ready,status,E_aug) */
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18;
@@ -6624,116 +6361,37 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a17=(a17?a10:0);
   res[2][5]=a17;
   res[3][0]=a04;
-  a17=arg[2][4];
-  a10=(a04<=a17);
-  a00=SEED_REAL(1000000.);
-  a12=(a17<=a00);
-  a10=(a10*a12);
-  a10=(a10?a17:0);
-  a17=arg[2][10];
-  a12=(a04<=a17);
-  a14=(a17<=a00);
-  a12=(a12*a14);
-  a14=(a10<a17);
-  a12=(a12*a14);
-  a17=(a12?a17:0);
-  a12=(!a12);
-  a12=(a12?a10:0);
-  a17=(a17+a12);
-  a10=(a10+a17);
-  a17=SEED_REAL(2.);
-  a10=(a10/a17);
-  res[4][0]=a10;
-  a10=arg[2][5];
-  a12=(a04<=a10);
-  a14=(a10<=a00);
-  a12=(a12*a14);
-  a12=(a12?a10:0);
-  a10=arg[2][11];
-  a14=(a04<=a10);
-  a13=(a10<=a00);
-  a14=(a14*a13);
-  a13=(a12<a10);
-  a14=(a14*a13);
-  a10=(a14?a10:0);
-  a14=(!a14);
-  a14=(a14?a12:0);
-  a10=(a10+a14);
-  a12=(a12+a10);
-  a12=(a12/a17);
-  res[4][1]=a12;
-  a12=arg[2][6];
-  a10=(a04<=a12);
-  a14=(a12<=a00);
-  a10=(a10*a14);
-  a10=(a10?a12:0);
-  a12=arg[2][12];
-  a14=(a04<=a12);
-  a13=(a12<=a00);
-  a14=(a14*a13);
-  a13=(a10<a12);
-  a14=(a14*a13);
-  a12=(a14?a12:0);
-  a14=(!a14);
-  a14=(a14?a10:0);
-  a12=(a12+a14);
-  a10=(a10+a12);
-  a10=(a10/a17);
-  res[4][2]=a10;
-  a10=arg[2][7];
-  a12=(a04<=a10);
-  a14=(a10<=a00);
-  a12=(a12*a14);
-  a12=(a12?a10:0);
-  a10=arg[2][13];
-  a14=(a04<=a10);
-  a13=(a10<=a00);
-  a14=(a14*a13);
-  a13=(a12<a10);
-  a14=(a14*a13);
-  a10=(a14?a10:0);
-  a14=(!a14);
-  a14=(a14?a12:0);
-  a10=(a10+a14);
-  a12=(a12+a10);
-  a12=(a12/a17);
-  res[4][3]=a12;
-  a12=arg[2][8];
-  a10=(a04<=a12);
-  a14=(a12<=a00);
-  a10=(a10*a14);
-  a10=(a10?a12:0);
-  a12=arg[2][14];
-  a14=(a04<=a12);
-  a13=(a12<=a00);
-  a14=(a14*a13);
-  a13=(a10<a12);
-  a14=(a14*a13);
-  a12=(a14?a12:0);
-  a14=(!a14);
-  a14=(a14?a10:0);
-  a12=(a12+a14);
-  a10=(a10+a12);
-  a10=(a10/a17);
-  res[4][4]=a10;
-  a10=arg[2][9];
-  a12=(a04<=a10);
-  a14=(a10<=a00);
-  a12=(a12*a14);
-  a12=(a12?a10:0);
-  a10=arg[2][15];
-  a14=(a04<=a10);
-  a00=(a10<=a00);
-  a14=(a14*a00);
-  a00=(a12<a10);
-  a14=(a14*a00);
-  a10=(a14?a10:0);
-  a14=(!a14);
-  a14=(a14?a12:0);
-  a10=(a10+a14);
-  a12=(a12+a10);
-  a12=(a12/a17);
-  res[4][5]=a12;
+  a17=arg[4][0];
+  a10=arg[4][6];
+  a17=(a17+a10);
+  a10=SEED_REAL(2.);
+  a17=(a17/a10);
+  res[4][0]=a17;
+  a17=arg[4][1];
+  a00=arg[4][7];
+  a17=(a17+a00);
+  a17=(a17/a10);
+  res[4][1]=a17;
+  a17=arg[4][2];
+  a00=arg[4][8];
+  a17=(a17+a00);
+  a17=(a17/a10);
+  res[4][2]=a17;
+  a17=arg[4][3];
+  a00=arg[4][9];
+  a17=(a17+a00);
+  a17=(a17/a10);
+  res[4][3]=a17;
+  a17=arg[4][4];
+  a00=arg[4][10];
+  a17=(a17+a00);
+  a17=(a17/a10);
+  res[4][4]=a17;
+  a17=arg[4][5];
+  a00=arg[4][11];
+  a17=(a17+a00);
+  a17=(a17/a10);
+  res[4][5]=a17;
   res[5][0]=a04;
   a04=SEED_REAL(1.);
   a04=(a01?a04:0);
@@ -6763,7 +6421,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw_checkout(void) {
@@ -6780,7 +6438,7 @@ CASADI_SYMBOL_EXPORT void seed_pvfc_init_raw_incref(void) {
 CASADI_SYMBOL_EXPORT void seed_pvfc_init_raw_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_init_raw_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_init_raw_n_in(void) { return 5;}
 
 CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_init_raw_n_out(void) { return 9;}
 
@@ -6796,6 +6454,7 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_init_raw_name_in(casadi_int i) {
     case 1: return "dq";
     case 2: return "p";
     case 3: return "p_ok";
+    case 4: return "p_box";
     default: return 0;
   }
 }
@@ -6821,6 +6480,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_init_raw_sparsity_in(casadi_int
     case 1: return casadi_s0;
     case 2: return casadi_s4;
     case 3: return casadi_s0;
+    case 4: return casadi_s12;
     default: return 0;
   }
 }
@@ -6841,7 +6501,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_init_raw_sparsity_out(casadi_in
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4;
+  if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 9;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -6849,7 +6509,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw_work(casadi_int *sz_arg, casadi_int*
 }
 
 CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 9*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
@@ -6857,7 +6517,7 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_init_raw_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* seed_structure_matrix:(q[2])->(A[2x6,10nz]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
@@ -7056,7 +6716,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_structure_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_structure_matrix_checkout(void) {
@@ -7106,7 +6766,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_structure_matrix_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_structure_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -7128,7 +6788,7 @@ CASADI_SYMBOL_EXPORT int seed_structure_matrix_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* seed_forward_kinematics:(q[2])->(x[2]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3;
   a0=arg[0]? arg[0][0] : 0;
@@ -7146,7 +6806,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int seed_forward_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int seed_forward_kinematics_checkout(void) {

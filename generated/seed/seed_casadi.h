@@ -128,24 +128,6 @@ int seed_pvfc_structure_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define seed_pvfc_structure_raw_SZ_RES 1
 #define seed_pvfc_structure_raw_SZ_IW 0
 #define seed_pvfc_structure_raw_SZ_W 0
-int seed_pvfc_matrix_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int seed_pvfc_matrix_raw_checkout(void);
-void seed_pvfc_matrix_raw_release(int mem);
-void seed_pvfc_matrix_raw_incref(void);
-void seed_pvfc_matrix_raw_decref(void);
-casadi_int seed_pvfc_matrix_raw_n_in(void);
-casadi_int seed_pvfc_matrix_raw_n_out(void);
-casadi_real seed_pvfc_matrix_raw_default_in(casadi_int i);
-const char* seed_pvfc_matrix_raw_name_in(casadi_int i);
-const char* seed_pvfc_matrix_raw_name_out(casadi_int i);
-const casadi_int* seed_pvfc_matrix_raw_sparsity_in(casadi_int i);
-const casadi_int* seed_pvfc_matrix_raw_sparsity_out(casadi_int i);
-int seed_pvfc_matrix_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int seed_pvfc_matrix_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define seed_pvfc_matrix_raw_SZ_ARG 1
-#define seed_pvfc_matrix_raw_SZ_RES 1
-#define seed_pvfc_matrix_raw_SZ_IW 0
-#define seed_pvfc_matrix_raw_SZ_W 0
 int seed_pvfc_interval_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int seed_pvfc_interval_rows_raw_checkout(void);
 void seed_pvfc_interval_rows_raw_release(int mem);
@@ -214,7 +196,7 @@ const casadi_int* seed_pvfc_safe_raw_sparsity_in(casadi_int i);
 const casadi_int* seed_pvfc_safe_raw_sparsity_out(casadi_int i);
 int seed_pvfc_safe_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int seed_pvfc_safe_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define seed_pvfc_safe_raw_SZ_ARG 5
+#define seed_pvfc_safe_raw_SZ_ARG 6
 #define seed_pvfc_safe_raw_SZ_RES 3
 #define seed_pvfc_safe_raw_SZ_IW 0
 #define seed_pvfc_safe_raw_SZ_W 0
@@ -251,7 +233,7 @@ const casadi_int* seed_pvfc_params_raw_sparsity_out(casadi_int i);
 int seed_pvfc_params_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int seed_pvfc_params_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define seed_pvfc_params_raw_SZ_ARG 1
-#define seed_pvfc_params_raw_SZ_RES 2
+#define seed_pvfc_params_raw_SZ_RES 3
 #define seed_pvfc_params_raw_SZ_IW 0
 #define seed_pvfc_params_raw_SZ_W 0
 int seed_pvfc_distribute_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -340,7 +322,7 @@ const casadi_int* seed_pvfc_init_raw_sparsity_in(casadi_int i);
 const casadi_int* seed_pvfc_init_raw_sparsity_out(casadi_int i);
 int seed_pvfc_init_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int seed_pvfc_init_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define seed_pvfc_init_raw_SZ_ARG 4
+#define seed_pvfc_init_raw_SZ_ARG 5
 #define seed_pvfc_init_raw_SZ_RES 9
 #define seed_pvfc_init_raw_SZ_IW 0
 #define seed_pvfc_init_raw_SZ_W 0

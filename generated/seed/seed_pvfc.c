@@ -27,8 +27,8 @@
 #define SEED_MINIMAX_SZ_IW SEED_MAX3(seed_pvfc_minimax_rows_raw_SZ_IW, seed_pvfc_minimax_row_raw_SZ_IW, seed_pvfc_minimax_end_raw_SZ_IW)
 #define SEED_MINIMAX_SZ_ARG SEED_MAX3(seed_pvfc_minimax_rows_raw_SZ_ARG, seed_pvfc_minimax_row_raw_SZ_ARG, seed_pvfc_minimax_end_raw_SZ_ARG)
 #define SEED_MINIMAX_SZ_RES SEED_MAX3(seed_pvfc_minimax_rows_raw_SZ_RES, seed_pvfc_minimax_row_raw_SZ_RES, seed_pvfc_minimax_end_raw_SZ_RES)
-#define SEED_STEP_W (SEED_MAX2(SEED_MAX7(seed_pvfc_law_raw_SZ_W, SEED_MINIMAX_SZ_W, seed_pvfc_structure_raw_SZ_W, SEED_INTERVAL_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W, SEED_DISTRIBUTE_SZ_W), SEED_MAX2(seed_pvfc_finish_raw_SZ_W, seed_pvfc_matrix_raw_SZ_W)) + 1)
-#define SEED_STEP_IW (SEED_MAX2(SEED_MAX7(seed_pvfc_law_raw_SZ_IW, SEED_MINIMAX_SZ_IW, seed_pvfc_structure_raw_SZ_IW, SEED_INTERVAL_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, SEED_DISTRIBUTE_SZ_IW), SEED_MAX2(seed_pvfc_finish_raw_SZ_IW, seed_pvfc_matrix_raw_SZ_IW)) + 1)
+#define SEED_STEP_W (SEED_MAX2(SEED_MAX7(seed_pvfc_law_raw_SZ_W, SEED_MINIMAX_SZ_W, seed_pvfc_structure_raw_SZ_W, SEED_INTERVAL_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W, SEED_DISTRIBUTE_SZ_W), SEED_MAX2(seed_pvfc_finish_raw_SZ_W, seed_pvfc_structure_raw_SZ_W)) + 1)
+#define SEED_STEP_IW (SEED_MAX2(SEED_MAX7(seed_pvfc_law_raw_SZ_IW, SEED_MINIMAX_SZ_IW, seed_pvfc_structure_raw_SZ_IW, SEED_INTERVAL_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, SEED_DISTRIBUTE_SZ_IW), SEED_MAX2(seed_pvfc_finish_raw_SZ_IW, seed_pvfc_structure_raw_SZ_IW)) + 1)
 /* the step passes no work arrays: its kernels must need none */
 typedef char seed_step_work_check[(SEED_STEP_W == 1 && SEED_STEP_IW == 1) ? 1 : -1];
 /* the pointer arrays of the kernels the step calls itself (the structure and interval kernels have their own; the
@@ -135,13 +135,14 @@ static int seed_repack(const seed_params *par, casadi_real p[SEED_NP]) {
 }
 
 /* The parameter checks of st->p_seen (the params kernel) into st->p_ok, the law's values of them alone into
- * st->p_pre. */
+ * st->p_pre, the box a safe tension stays in into st->p_box. */
 static void seed_check_params(seed_state *st, casadi_int *iw, casadi_real *w) {
     const casadi_real *arg[seed_pvfc_params_raw_SZ_ARG];
     casadi_real *res[seed_pvfc_params_raw_SZ_RES];
     arg[0] = st->p_seen;
     res[0] = st->p_ok;
     res[1] = st->p_pre;
+    res[2] = st->p_box;
     seed_pvfc_params_raw(arg, res, iw, w, 0);
 }
 
@@ -159,6 +160,7 @@ unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
     arg[1] = dq;
     arg[2] = p;
     arg[3] = st->p_ok;
+    arg[4] = st->p_box;
     res[0] = st->qf;
     res[1] = &st->Ef;
     res[2] = st->l_prev;
@@ -174,8 +176,7 @@ unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
     return (unsigned int)status;
 }
 
-/* The structure kernel: A at q and the distribution's null-space basis, which the interval, distribute and safe
- * kernels read, into structure. */
+/* The structure kernel: A at q, which the interval, distribute, finish and safe kernels read, into structure. */
 static void seed_structure(const seed_real *q, casadi_real structure[SEED_NS], casadi_int *iw,
                                  casadi_real *w) {
     const casadi_real *arg[seed_pvfc_structure_raw_SZ_ARG];
@@ -183,17 +184,6 @@ static void seed_structure(const seed_real *q, casadi_real structure[SEED_NS], c
     arg[0] = q;
     res[0] = structure;
     seed_pvfc_structure_raw(arg, res, iw, w, 0);
-}
-
-/* The matrix kernel: A at q alone into structure's first NQ x NT entries, where the finish kernel reads it (the
- * structure kernel, A with the basis, had no reason to run). */
-static void seed_matrix(const seed_real *q, casadi_real structure[SEED_NS], casadi_int *iw,
-                              casadi_real *w) {
-    const casadi_real *arg[seed_pvfc_matrix_raw_SZ_ARG];
-    casadi_real *res[seed_pvfc_matrix_raw_SZ_RES];
-    arg[0] = q;
-    res[0] = structure;
-    seed_pvfc_matrix_raw(arg, res, iw, w, 0);
 }
 
 /* The supports of gamma's interval in pairs, in the order of the intersection (an odd count repeats the last): for
@@ -454,7 +444,8 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
         }
         /* the law's gamma-dependent part with them, from its tail (st->tail) and A: the finish kernel, the bits of
          * a second run of the law */
-        if (!have_structure) seed_matrix(q, structure, iw, w);
+        if (!have_structure) seed_structure(q, structure, iw, w);
+        have_structure = 1;
         arg[0] = st->qf;
         arg[1] = &h_real;
         arg[2] = p;
@@ -504,6 +495,7 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
         arg[2] = st->T_hold;
         arg[3] = p;
         arg[4] = &status_law;
+        arg[5] = st->p_box;
         res[0] = out->T;
         res[1] = out->tau;
         res[2] = &status;
