@@ -248,12 +248,15 @@ def longest_path(name: str, runs: dict[str, dict], search: bool = True, matrix: 
     parts = {"step": max(own, default=0.0)}
     # the API's helpers where the compiler kept them, else the kernels
     for key, fns in (("repack", ("repack",)), ("law", ("law", "pvfc_law_raw")), ("finish", ("pvfc_finish_raw",)),
-                     ("structure", ("pvfc_structure_raw",)), ("matrix", ("matrix", "pvfc_matrix_raw")),
+                     ("structure", ("structure", "pvfc_structure_raw")), ("matrix", ("matrix", "pvfc_matrix_raw")),
                      ("interval", ("gamma_box", "pvfc_interval_raw")), ("minimax", ("minimax", "pvfc_minimax_raw")),
                      ("safe", ("pvfc_safe_raw",)), ("distribute", ("distribute", "pvfc_distribute_raw"))):
         found = [per_call[f"{name}_{fn}"] for fn in fns if f"{name}_{fn}" in per_call]
         if found:
             parts[key] = found[0]
+    # a platform's structure where the compiler folded its helper into the callers: A, then the basis from it
+    if "structure" not in parts and f"{name}_pvfc_basis_raw" in per_call and "matrix" in parts:
+        parts["structure"] = parts["matrix"] + per_call[f"{name}_pvfc_basis_raw"]
     every = ("repack", "law", "finish", "structure", "matrix", "interval", "minimax", "safe", "distribute")
     missing = [k for k in every
                if k not in parts and (search or k not in ("interval", "distribute")) and (matrix or k != "matrix")]

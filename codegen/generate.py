@@ -275,7 +275,7 @@ def c_interface(name: str, finish_outputs: tuple[str, ...] = (),
                 finish_args=args(tuple(p for p in itf.finish_inputs() if p.name in finish_inputs)),
                 finish_res=finish_res,
                 minimax_args=args(itf.MINIMAX_INPUTS), minimax_res=minimax_res,
-                structure_args=args(itf.STRUCTURE_INPUTS),
+                structure_args=args(itf.STRUCTURE_INPUTS), basis_args=args(itf.BASIS_INPUTS),
                 interval_args=args(itf.INTERVAL_INPUTS), interval_res=[direct[p.name] for p in itf.INTERVAL_OUTPUTS],
                 safe_args=args(itf.SAFE_INPUTS), safe_res=safe_res,
                 distribute_args=args(itf.DISTRIBUTE_INPUTS), distribute_res=distribute_res,
@@ -351,8 +351,9 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     # the finish kernel reads A from the structure array: the structure kernel's where that is A alone (without the
     # search, or a distribution by cables), else the matrix kernel's where the structure kernel (A and the basis)
     # has not run
-    matrix = [k["matrix"]] if "matrix" in k else []
-    internal = [k["law"], k["finish"], *minimax_parts, k["structure"], *matrix,
+    # a platform's structure in C: the matrix kernel, then the basis kernel from its A (no structure kernel of its own)
+    matrix = [k["matrix"], k["basis"]] if "matrix" in k else [k["structure"]]
+    internal = [k["law"], k["finish"], *minimax_parts, *matrix,
                 *interval_parts, k["safe"], k["diagnostics"], k["params"], *distribute_parts, init]  # C API's only
     r = spec.nt - spec.nq
     kernels = internal + [model_fns["structure"], model_fns["fk"]]
@@ -395,9 +396,9 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         inputs=input_variables(spec), outputs=itf.output_variables(spec),
         n_instructions={key: f.n_instructions() for key, f in k.items()},
         **c_interface(name, tuple(k["finish"].name_out()), tuple(k["finish"].name_in())),
-        finish=k["finish"].name(), matrix=(matrix or [k["structure"]])[0].name(), matrix_kernel=bool(matrix),
-        step_work=any(_work_size(header, f.name()) for f in (k["law"], k["finish"], *minimax_parts, k["structure"],
-                                                             *matrix, *interval_parts,
+        finish=k["finish"].name(), matrix=matrix[0].name(), basis=k["basis"].name() if "basis" in k else "",
+        step_work=any(_work_size(header, f.name()) for f in (k["law"], k["finish"], *minimax_parts, *matrix,
+                                                             *interval_parts,
                                                              k["safe"], k["params"], *distribute_parts)),
     )
     env = template_env()

@@ -888,9 +888,25 @@ class Controller:
         search = spec.controller.null_space_search
         # without the search the structure is A alone: the safe tension is then made from A, as an arm's is
         N = distribution_basis(A, tt, plan) if search else None
-        structure = _port_function(f"{name}_pvfc_structure_raw", itf.STRUCTURE_INPUTS, itf.STRUCTURE_OUTPUTS,
-                                   {"q": model.q},
-                                   {"structure": structure_vector(A, safe_basis(N, A, tt, gravity))})
+        matrix_fn = _port_function(f"{name}_pvfc_matrix_raw", itf.STRUCTURE_INPUTS, itf.MATRIX_OUTPUTS,
+                                   {"q": model.q}, {"matrix": structure_vector(A, None)})
+        if matrix_kernel(spec):
+            # A platform's structure in two kernels: A (the matrix kernel, which alone serves the finish kernel on
+            # the paper's line), then the basis and the safe tension's terms from that A (the basis kernel): A's
+            # code once in the image. The structure is their composition, the values the C step makes.
+            A_sym = ca.SX.sym("matrix", spec.nq * spec.nt)
+            A_in = _unpack_structure(A_sym, A, False)[0]
+            tt_in = tn.structure_terms(A_in)
+            extra = structure_vector(A_in, safe_basis(distribution_basis(A_in, tt_in, plan), A_in, tt_in, gravity))
+            basis_fn = _port_function(f"{name}_pvfc_basis_raw", itf.BASIS_INPUTS, itf.BASIS_OUTPUTS,
+                                      {"q": model.q, "matrix": A_sym}, {"basis": extra[spec.nq * spec.nt:]})
+            A_q = matrix_fn(model.q)
+            structure = ca.Function(f"{name}_pvfc_structure_raw", [model.q],
+                                    [ca.vertcat(A_q, basis_fn(model.q, A_q))], ["q"], ["structure"], {"cse": True})
+        else:
+            structure = _port_function(f"{name}_pvfc_structure_raw", itf.STRUCTURE_INPUTS, itf.STRUCTURE_OUTPUTS,
+                                       {"q": model.q},
+                                       {"structure": structure_vector(A, safe_basis(N, A, tt, gravity))})
         if structure.numel_out(0) != itf.structure_size(spec):  # the C state's scratch is sized from the table
             raise RuntimeError(f"{name}: the structure kernel gives {structure.numel_out(0)} values, "
                                f"modeling.interface.structure_size says {itf.structure_size(spec)}")
@@ -1016,11 +1032,10 @@ class Controller:
         made = {**common, "interval": interval, "distribute": distribute, **loop}
         if matrix_kernel(spec):
             assert N is not None, "a matrix kernel beside a structure kernel that is A alone"
-            # A alone, for the finish kernel on the paper's line (this structure kernel's is A and the basis; where
-            # the distribution goes by cables the structure is A alone and serves the finish kernel too)
-            made["matrix"] = _port_function(f"{name}_pvfc_matrix_raw", itf.STRUCTURE_INPUTS, itf.MATRIX_OUTPUTS,
-                                            {"q": model.q}, {"matrix": structure_vector(A, None)})
-        return {k: made[k] for k in ("law", "finish", "minimax", "structure", "matrix", "interval", "safe",
+            # A alone, for the finish kernel on the paper's line, and the rest of the structure from it (where the
+            # distribution goes by cables the structure is A alone and serves the finish kernel too)
+            made["matrix"], made["basis"] = matrix_fn, basis_fn
+        return {k: made[k] for k in ("law", "finish", "minimax", "structure", "matrix", "basis", "interval", "safe",
                                      "diagnostics", "params", "distribute", *loop) if k in made}
 
     @property

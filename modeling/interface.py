@@ -23,7 +23,8 @@ class Port:
     #                      "na" ((2 + nq) nt), "nx" ((4 + nq) nt), "nm" (C(nt, nt - nq)), "nd" (C(nt, nt - nq - 1)),
     #                      "npre" (the law's parameter-only values: controller.parameter_terms_size), "ntail" (what
     #                      the law's gamma-dependent part reads: controller.tail_size), "nk" (nq nt), "nb"
-    #                      (2 nt + 1: the cached box, P_BOX) or a count such as "2"
+    #                      (2 nt + 1: the cached box, P_BOX), "nz" (ns - nq nt: the structure after A) or a count
+    #                      such as "2"
     unit: str
     description: str
     state: str = ""      # the state member this port reads (inputs) or writes (outputs), if any
@@ -47,6 +48,8 @@ class Port:
             return spec.nq * spec.nt
         if self.size == "nb":
             return 2 * spec.nt + 1
+        if self.size == "nz":
+            return structure_size(spec) - spec.nq * spec.nt
         if self.size == "nr":
             return spec.nt * 3
         if self.size == "nc":
@@ -251,6 +254,13 @@ STRUCTURE_IN = Port("structure", "ns", "", "the structure kernel's A and basis a
 # A and the distribution's basis at q: once per sample, before the first interval, distribute or safe kernel
 STRUCTURE_INPUTS = (Port("q", "nq", "rad", "measured joint angles"),)
 STRUCTURE_OUTPUTS = (STRUCTURE,)
+# a platform's structure in C: A (the matrix kernel), then the rest from it (the basis kernel, into the structure
+# array after A)
+BASIS_INPUTS = (Port("q", "nq", "rad", "measured joint angles"),
+                Port("matrix", "nk", "", "A at q, column by column (the matrix kernel's: the structure array's first "
+                     "nq nt entries)"))
+BASIS_OUTPUTS = (Port("basis", "nz", "", "the structure array after A: the distribution's null-space basis, A's rank "
+                      "measure and, under gravity, A^+ g"),)
 # gamma's box interval over the whole null space (modeling.distribution.gamma_interval), run where the law asks
 INTERVAL_INPUTS = (
     STRUCTURE_IN,

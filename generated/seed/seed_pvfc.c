@@ -27,18 +27,22 @@
 #define SEED_MINIMAX_SZ_IW SEED_MAX3(seed_pvfc_minimax_rows_raw_SZ_IW, seed_pvfc_minimax_row_raw_SZ_IW, seed_pvfc_minimax_end_raw_SZ_IW)
 #define SEED_MINIMAX_SZ_ARG SEED_MAX3(seed_pvfc_minimax_rows_raw_SZ_ARG, seed_pvfc_minimax_row_raw_SZ_ARG, seed_pvfc_minimax_end_raw_SZ_ARG)
 #define SEED_MINIMAX_SZ_RES SEED_MAX3(seed_pvfc_minimax_rows_raw_SZ_RES, seed_pvfc_minimax_row_raw_SZ_RES, seed_pvfc_minimax_end_raw_SZ_RES)
-#define SEED_STEP_W (SEED_MAX2(SEED_MAX7(seed_pvfc_law_raw_SZ_W, SEED_MINIMAX_SZ_W, seed_pvfc_structure_raw_SZ_W, SEED_INTERVAL_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W, SEED_DISTRIBUTE_SZ_W), SEED_MAX2(seed_pvfc_finish_raw_SZ_W, seed_pvfc_structure_raw_SZ_W)) + 1)
-#define SEED_STEP_IW (SEED_MAX2(SEED_MAX7(seed_pvfc_law_raw_SZ_IW, SEED_MINIMAX_SZ_IW, seed_pvfc_structure_raw_SZ_IW, SEED_INTERVAL_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, SEED_DISTRIBUTE_SZ_IW), SEED_MAX2(seed_pvfc_finish_raw_SZ_IW, seed_pvfc_structure_raw_SZ_IW)) + 1)
+#define SEED_STRUCTURE_SZ_W seed_pvfc_structure_raw_SZ_W
+#define SEED_STRUCTURE_SZ_IW seed_pvfc_structure_raw_SZ_IW
+#define SEED_STRUCTURE_SZ_ARG seed_pvfc_structure_raw_SZ_ARG
+#define SEED_STRUCTURE_SZ_RES seed_pvfc_structure_raw_SZ_RES
+#define SEED_STEP_W (SEED_MAX2(SEED_MAX7(seed_pvfc_law_raw_SZ_W, SEED_MINIMAX_SZ_W, SEED_STRUCTURE_SZ_W, SEED_INTERVAL_SZ_W, seed_pvfc_safe_raw_SZ_W, seed_pvfc_params_raw_SZ_W, SEED_DISTRIBUTE_SZ_W), SEED_MAX2(seed_pvfc_finish_raw_SZ_W, seed_pvfc_structure_raw_SZ_W)) + 1)
+#define SEED_STEP_IW (SEED_MAX2(SEED_MAX7(seed_pvfc_law_raw_SZ_IW, SEED_MINIMAX_SZ_IW, SEED_STRUCTURE_SZ_IW, SEED_INTERVAL_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, SEED_DISTRIBUTE_SZ_IW), SEED_MAX2(seed_pvfc_finish_raw_SZ_IW, seed_pvfc_structure_raw_SZ_IW)) + 1)
 /* the step passes no work arrays: its kernels must need none */
 typedef char seed_step_work_check[(SEED_STEP_W == 1 && SEED_STEP_IW == 1) ? 1 : -1];
-/* the pointer arrays of the kernels the step calls itself (the structure and interval kernels have their own; the
+/* the pointer arrays of the kernels the step calls itself (the structure and interval helpers have their own; the
  * minimax and distribute helpers read the step's entries of their ports) */
-#define SEED_STEP_ARG SEED_MAX2(SEED_MAX4(seed_pvfc_law_raw_SZ_ARG, SEED_MINIMAX_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG, SEED_DISTRIBUTE_SZ_ARG), seed_pvfc_finish_raw_SZ_ARG)
-#define SEED_STEP_RES SEED_MAX2(SEED_MAX4(seed_pvfc_law_raw_SZ_RES, SEED_MINIMAX_SZ_RES, seed_pvfc_safe_raw_SZ_RES, SEED_DISTRIBUTE_SZ_RES), seed_pvfc_finish_raw_SZ_RES)
+#define SEED_STEP_ARG SEED_MAX3(SEED_MAX4(seed_pvfc_law_raw_SZ_ARG, SEED_MINIMAX_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG, SEED_DISTRIBUTE_SZ_ARG), seed_pvfc_finish_raw_SZ_ARG, SEED_STRUCTURE_SZ_ARG)
+#define SEED_STEP_RES SEED_MAX3(SEED_MAX4(seed_pvfc_law_raw_SZ_RES, SEED_MINIMAX_SZ_RES, seed_pvfc_safe_raw_SZ_RES, SEED_DISTRIBUTE_SZ_RES), seed_pvfc_finish_raw_SZ_RES, SEED_STRUCTURE_SZ_RES)
 #define SEED_INIT_W (seed_pvfc_init_raw_SZ_W + 1)
 #define SEED_INIT_IW (seed_pvfc_init_raw_SZ_IW + 1)
-#define SEED_DIAG_W (SEED_MAX3(seed_pvfc_diagnostics_raw_SZ_W, seed_pvfc_structure_raw_SZ_W, SEED_INTERVAL_SZ_W) + 1)
-#define SEED_DIAG_IW (SEED_MAX3(seed_pvfc_diagnostics_raw_SZ_IW, seed_pvfc_structure_raw_SZ_IW, SEED_INTERVAL_SZ_IW) + 1)
+#define SEED_DIAG_W (SEED_MAX3(seed_pvfc_diagnostics_raw_SZ_W, SEED_STRUCTURE_SZ_W, SEED_INTERVAL_SZ_W) + 1)
+#define SEED_DIAG_IW (SEED_MAX3(seed_pvfc_diagnostics_raw_SZ_IW, SEED_STRUCTURE_SZ_IW, SEED_INTERVAL_SZ_IW) + 1)
 
 /* the distribution's round-off tolerance, passed by address: in flash, not on every caller's stack */
 static const casadi_real seed_dist_tol = SEED_DIST_TOL;
