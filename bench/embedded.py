@@ -610,6 +610,19 @@ def format_m4(report: dict) -> str:
             f"heap/stdio symbols: {', '.join(report['forbidden_symbols']) or 'none'}")
 
 
+def flash_hint(spec: RobotSpec, report: dict) -> str | None:
+    """What to try where an image is over the flash budget and holds the search over the whole null space: the
+    build without it (the search's interval and distribution kernels and a platform's basis are a large part of the
+    image). None where every image fits, or the build has no search."""
+    over = [k for k, r in report.items() if "text" in r and not r["text_within_budget"]]
+    if not over or not spec.controller.null_space_search:
+        return None
+    return (f"note: the {' and '.join(over)} image{'s are' if len(over) > 1 else ' is'} over the flash budget and "
+            f"hold{'' if len(over) > 1 else 's'} the search over the whole null space; tension_distribution = "
+            f"\"paper_only\" under [controller] builds the paper's distribution alone, without it (docs/c-api.md, "
+            f"\"A smaller image: the paper's distribution only\")")
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=None, help="write embedded.json here")
     budget_arguments(p)
@@ -632,6 +645,9 @@ def run(args: argparse.Namespace) -> int:
         except EmbeddedError as exc:
             report[key] = {"error": str(exc)}
             print(f"Cortex-M4F {key}: build failed:\n{exc}", file=sys.stderr)
+    hint = flash_hint(spec, report)
+    if hint:
+        print(hint)
     if args.out:
         out = output_dir(args.out, "--out")
         (out / "embedded.json").write_text(json.dumps(report, indent=2) + "\n")

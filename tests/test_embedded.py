@@ -180,3 +180,20 @@ def test_heap_use_in_the_linked_image_is_reported(seed_spec, files):
     report = embedded.m4_report(seed_spec, leaky, use_float=True)
     assert {"malloc", "_sbrk"} <= set(report["forbidden_symbols"])
     assert embedded.m4_report(seed_spec, files, use_float=True)["forbidden_symbols"] == []
+
+
+def test_an_image_over_its_flash_budget_points_to_the_build_without_the_search(specs):
+    """pvfc embedded names the build without the null-space search where an image holding it is over the flash
+    budget, and says nothing where every image fits or there is no search to leave out."""
+    def report(text: int, budget: int) -> dict:
+        return {"text": text, "text_budget": budget, "text_within_budget": text <= budget}
+
+    over = {"double": report(137_000, 96 * 1024), "float": report(70_000, 96 * 1024)}
+    hint = embedded.flash_hint(specs["spatial8"], over)
+    assert hint is not None and "the double image is over" in hint and 'tension_distribution = "paper_only"' in hint
+    assert "float" not in hint.split("over")[0]
+    both = embedded.flash_hint(specs["spatial8"], {k: report(200_000, 32 * 1024) for k in ("double", "float")})
+    assert both is not None and "the double and float images are over" in both
+    assert embedded.flash_hint(specs["spatial8"], {k: report(10_000, 32 * 1024) for k in ("double", "float")}) is None
+    assert embedded.flash_hint(specs["spatial8_paper"], over) is None  # nothing left to leave out
+    assert embedded.flash_hint(specs["spatial8"], {"double": {"error": "build failed"}}) is None
