@@ -436,7 +436,7 @@ def format_table(r: dict) -> str:
          "a box 2 % as wide: law, structure, interval, minimax, finish" if r.get("null_space_search", True)
          else "a box 2 % as wide: law, minimax, structure, finish (built without the null-space search)"),
         ("callgrind, clipped, the paper's line", _fmt(r.get("callgrind_instructions_per_step_clipped_line"), "", 0),
-         "the same box, tension_distribution = 0: law, minimax, matrix, finish"),
+         "the same box, tension_distribution = 0: law, minimax, A, finish"),
         ("longest path, per-call sum", _fmt((r.get("longest_path") or {}).get("instructions"), "", 0),
          "law, finish, structure, interval, max(minimax + safe, distribute)"),
     ]
@@ -530,7 +530,7 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
     # every sample in adaptive mode in a box 2 % as wide: law, structure, interval, minimax, finish
     result["callgrind_instructions_per_step_clipped"] = (paths.get("clipped") or {}).get(
         "callgrind_instructions_per_step")
-    # the same box with the paper's distribution: law, minimax, matrix, finish
+    # the same box with the paper's distribution: law, minimax, A (matrix or structure kernel), finish
     result["callgrind_instructions_per_step_clipped_line"] = (paths.get("clipped_line") or {}).get(
         "callgrind_instructions_per_step")
     result["callgrind_paths"] = {key: {k: v for k, v in r.items() if k != "callgrind_self"} for key, r in paths.items()}

@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import re
 import subprocess
@@ -610,17 +611,30 @@ def format_m4(report: dict) -> str:
             f"heap/stdio symbols: {', '.join(report['forbidden_symbols']) or 'none'}")
 
 
-def flash_hint(spec: RobotSpec, report: dict) -> str | None:
-    """What to try where an image is over the flash budget and holds the search over the whole null space: the
-    build without it (the search's interval and distribution kernels and a platform's basis are a large part of the
-    image). None where every image fits, or the build has no search."""
+def without_search(spec: RobotSpec) -> RobotSpec:
+    """The same robot built without the search over the whole null space (tension_distribution = "paper_only")."""
+    return dataclasses.replace(spec, controller=dataclasses.replace(spec.controller,
+                                                                    tension_distribution="paper_only"))
+
+
+def flash_hint(spec: RobotSpec, report: dict, smaller: dict[str, int]) -> str | None:
+    """A note where an image is over the flash budget and holds the search over the whole null space: the text of
+    the same image without it (`smaller`: precision -> bytes, measured) against the same budget. None where every
+    image fits or the build has no search."""
     over = [k for k, r in report.items() if "text" in r and not r["text_within_budget"]]
     if not over or not spec.controller.null_space_search:
         return None
-    return (f"note: the {' and '.join(over)} image{'s are' if len(over) > 1 else ' is'} over the flash budget and "
-            f"hold{'' if len(over) > 1 else 's'} the search over the whole null space; tension_distribution = "
-            f"\"paper_only\" under [controller] builds the paper's distribution alone, without it (docs/c-api.md, "
-            f"\"A smaller image: the paper's distribution only\")")
+    parts = []
+    for key in over:
+        r, text = report[key], smaller.get(key)
+        if text is None:
+            parts.append(f"{key} not measured")
+        else:
+            fits = "within the budget" if text <= r["text_budget"] else "over it too"
+            parts.append(f"{key} {text} B, {fits}")
+    return (f"note: over the flash budget with the search over the whole null space; tension_distribution = "
+            f"\"paper_only\" under [controller] builds the paper's distribution alone: {'; '.join(parts)} "
+            f"(docs/c-api.md, \"A smaller image: the paper's distribution only\")")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -645,9 +659,20 @@ def run(args: argparse.Namespace) -> int:
         except EmbeddedError as exc:
             report[key] = {"error": str(exc)}
             print(f"Cortex-M4F {key}: build failed:\n{exc}", file=sys.stderr)
-    hint = flash_hint(spec, report)
-    if hint:
-        print(hint)
+    over = [k for k, r in report.items() if "text" in r and not r["text_within_budget"]]
+    if over and spec.controller.null_space_search:
+        # what the build without the search would need: measured, not guessed (it may not fit either)
+        paper = without_search(spec)
+        paper_files = controller_files(paper)
+        smaller = {}
+        for key in over:
+            try:
+                smaller[key] = m4_report(paper, paper_files, key == "float", budgets=budgets)["text"]
+            except EmbeddedError:  # its figure is left out; the images above are the report
+                continue
+        hint = flash_hint(spec, report, smaller)
+        if hint:
+            print(hint)
     if args.out:
         out = output_dir(args.out, "--out")
         (out / "embedded.json").write_text(json.dumps(report, indent=2) + "\n")

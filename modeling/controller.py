@@ -467,7 +467,11 @@ def _leaves_box(T: ca.SX, T_min: ca.SX, T_max: ca.SX) -> ca.SX:
 
 def _bit_set(status: ca.SX, bit: int) -> ca.SX:
     """1 where `bit` is set in a status word held as a float (an exact small integer)."""
-    return ca.fmod(ca.floor(status / bit), 2.0) > 0.5
+    # k - 2 floor(k / 2), not fmod: exact for these small integers (a power-of-two division, floors, a doubling) and
+    # a few operations where libm's fmod is a call of dozens of instructions on the safe tension's path; NaN and
+    # Inf give NaN, never a set bit, as fmod did
+    k = ca.floor(status / bit)
+    return k - 2.0 * ca.floor(k / 2.0) > 0.5
 
 
 def safe_basis(N: ca.SX | None, A: ca.SX, tt: tn.TensionTerms,
@@ -581,10 +585,13 @@ def interval_loop(spec: RobotSpec) -> bool:
     return not interval_from_A(spec) or dist.loops_from_A(spec.nq)
 
 
-def structure_vector(A: ca.SX, basis: tuple[ca.SX, ca.SX] | None) -> ca.SX:
+def structure_vector(A: ca.SX, basis: tuple[ca.SX, ca.SX] | None, gravity: ca.SX | None = None) -> ca.SX:
     """The structure kernel's output: A and, where the distribution has a basis, its safe_basis, column by column;
-    dense, so that the C array holds A's structural zeros too."""
-    return ca.densify(ca.vertcat(ca.vec(A), ca.vec(basis[0]), basis[1]) if basis is not None else ca.vec(A))
+    without one, under gravity, the gravity force g at q (the safe tension's, which otherwise would evaluate the
+    trigonometry A has just been made from again); dense, so that the C array holds A's structural zeros too."""
+    if basis is not None:
+        return ca.densify(ca.vertcat(ca.vec(A), ca.vec(basis[0]), basis[1]))
+    return ca.densify(ca.vertcat(ca.vec(A), gravity) if gravity is not None else ca.vec(A))
 
 
 def _unpack_structure(v: ca.SX, A_model: ca.SX, basis: bool) -> tuple[ca.SX, ca.SX | None, ca.SX | None]:
@@ -597,8 +604,8 @@ def _unpack_structure(v: ca.SX, A_model: ca.SX, basis: bool) -> tuple[ca.SX, ca.
         for i in range(m):
             if A_model.has_nz(i, j):
                 A[i, j] = v[j * m + i]
-    if not basis:
-        return A, None, None
+    if not basis:  # g at q after A under gravity, else nothing
+        return A, None, v[m * n:] if v.numel() > m * n else None
     r = n - m
     return A, ca.reshape(v[m * n:m * n + n * r], n, r), v[m * n + n * r:]
 
@@ -906,7 +913,7 @@ class Controller:
         else:
             structure = _port_function(f"{name}_pvfc_structure_raw", itf.STRUCTURE_INPUTS, itf.STRUCTURE_OUTPUTS,
                                        {"q": model.q},
-                                       {"structure": structure_vector(A, safe_basis(N, A, tt, gravity))})
+                                       {"structure": structure_vector(A, safe_basis(N, A, tt, gravity), gravity)})
         if structure.numel_out(0) != itf.structure_size(spec):  # the C state's scratch is sized from the table
             raise RuntimeError(f"{name}: the structure kernel gives {structure.numel_out(0)} values, "
                                f"modeling.interface.structure_size says {itf.structure_size(spec)}")
@@ -917,8 +924,10 @@ class Controller:
         tt_s = tn.structure_terms(A_s)
         # the box as the params kernel cached it (p_box), not checked again
         lo, hi, limits_ok = cached_box(spec, sym["p_box"])
+        # without a basis, g at q from the structure too (gravity: the structure kernel's, or None)
+        gravity_s = gravity if N_s is not None else extra_s
         T_safe = _safe_tension(A_s, tt_s, ParameterChecks(ok=ca.SX(1.0), energy_ok=ca.SX(1.0), limits_ok=limits_ok,
-                                                          lo=lo, hi=hi), model.q, T0, sym["T_hold"], opt, gravity,
+                                                          lo=lo, hi=hi), model.q, T0, sym["T_hold"], opt, gravity_s,
                                (N_s, extra_s) if N_s is not None and extra_s is not None else None)
         tau_raw = A_s @ T_safe
         newly = ca.logic_and(ca.logic_not(all_finite(tau_raw)),

@@ -81,15 +81,20 @@ def register_size(key: str, size: Callable[[RobotSpec], int]) -> None:
 def structure_size(spec: RobotSpec) -> int:
     """Length of the structure kernel's output: A (nq x nt, column by column) and, where the distribution goes in
     a null-space basis (nq > nt - nq: platforms), that basis N (nt x (nt - nq)), A's rank measure and, under
-    gravity, A^+ g (the safe tension's terms: controller.safe_basis). Without the search
-    (controller.tension_distribution = "paper_only") A alone."""
+    gravity, A^+ g (the safe tension's terms: controller.safe_basis); without a basis (an arm's distribution by
+    cables, or controller.tension_distribution = "paper_only") A alone and, under gravity, the gravity force g at q
+    (nq: the safe tension's too, controller.structure_vector)."""
     m, n = spec.nq, spec.nt
     basis = spec.controller.null_space_search and not by_cables(m, n)
-    return m * n + (n * (n - m) + 1 + (n if spec.has_gravity else 0) if basis else 0)
+    if not basis:
+        return m * n + (m if spec.has_gravity else 0)
+    return m * n + n * (n - m) + 1 + (n if spec.has_gravity else 0)
 
 
 STRUCTURE = Port("structure", "ns", "", "internal: A at q and (a platform's, with the null-space search) its "
-                 "null-space basis, rank measure and A^+ g, made by the structure kernel before the first interval, "
+                 "null-space basis, rank measure and A^+ g, or (without a basis, under gravity) g at q, made by the "
+                 "structure kernel (a platform's in C: the matrix kernel, then the basis kernel) before the first "
+                 "interval, "
                  "distribute, finish or safe kernel of a sample, which read it (the finish kernel, A alone: where the "
                  "structure holds a basis, the matrix kernel's if the structure kernel had no reason to run)")
 

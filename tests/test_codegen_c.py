@@ -88,6 +88,51 @@ def test_c_step_equals_casadi_on_random_states(robot, specs, controllers, c_libr
 
 
 @pytest.mark.parametrize("robot", BUILDS)
+def test_c_step_with_invalid_tension_limits_equals_casadi(robot, specs, controllers, c_libraries):
+    """Tension limits made invalid (T_min > T_max, NaN, +-1e9, negative) on one cable, then valid again, in one C
+    controller whose parameters change from step to step: the safe tension stays in the box the params kernel
+    cached for the current limits (p_box), as CasADi's one-piece step computes it, to 1e-12."""
+    spec, ctl = specs[robot], controllers[robot]
+    c = CController(spec, c_libraries[(robot, "double")])
+    lengths = ctl.model.functions()["lengths"]
+    sl = parameter_slices(spec)
+    rng = np.random.default_rng(20261221)
+    worst, refused, kept = 0.0, 0, 0
+    for k, (q, dq, qf, p) in enumerate(random_states(spec, rng, 240)):
+        p = p.copy()
+        broken = k % 3 != 2  # every third sample valid again: the cached box must follow
+        if broken:
+            i = int(rng.integers(spec.nt))
+            if rng.uniform() < 0.4:
+                p[sl["T_min"].start + i] = p[sl["T_max"].start + i] + rng.uniform(0.1, 2.0)
+            else:
+                key = "T_min" if rng.uniform() < 0.5 else "T_max"
+                p[sl[key].start + i] = rng.choice([np.nan, 1e9, -1e9, -1.0])
+        T_hold = rng.uniform(0.0, 5.0, spec.nt)
+        l_prev = np.array(lengths(q - 1e-3 * dq)).ravel()
+        c.set_parameter_vector(p)
+        c.state.qf[:] = list(qf)
+        c.state.Ef = -1.0
+        c.state.l_prev[:] = list(l_prev)
+        c.state.U_prev = 0.0
+        c.state.T_hold[:] = list(T_hold)
+        c.state.ready = 1.0
+        c.step(q, dq, 1e-3)
+        ref = _reference(ctl, q=q, dq=dq, qf=qf, Ef=-1.0, l_prev=l_prev, U_prev=0.0, T_hold=T_hold, h=1e-3, p=p)
+        got = _c_outputs(c)
+        for key, value in got.items():
+            both_nan = np.isnan(value) & np.isnan(ref[key])
+            err = np.where(both_nan, 0.0, np.abs(value - ref[key]) / np.maximum(1.0, np.abs(ref[key])))
+            worst = max(worst, float(np.max(err)))
+        if broken and int(got["status"][0]) & 4:
+            refused += 1
+            assert np.all(np.isfinite(got["T"])) and np.all(got["T"] >= 0.0), got["T"]
+        kept += not broken and not int(got["status"][0]) & 4
+    assert worst <= 1e-12, f"max relative C-vs-CasADi error {worst:.3g}"
+    assert refused >= 100 and kept >= 40, (refused, kept)
+
+
+@pytest.mark.parametrize("robot", BUILDS)
 def test_c_init_equals_casadi(robot, specs, controllers, c_libraries):
     spec, ctl = specs[robot], controllers[robot]
     c = CController(spec, c_libraries[(robot, "double")])

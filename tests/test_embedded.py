@@ -48,9 +48,9 @@ def test_cortex_m4_double_within_budget(seed_spec, files):
     assert r["text"] <= embedded.TEXT_BUDGET and r["stack_step"] <= embedded.STACK_BUDGET
 
 
-# The seed's float image with the tension distribution over the whole null space: 55.0 KB of flash and 1,152 B of
-# step stack (measured), over the default budgets of a 32 KiB part (reported OVER by pvfc embedded); it must fit
-# a 64 KiB part with 1.5 KiB of stack for the step.
+# The seed's float image with the tension distribution over the whole null space: 38.3 KB of flash and 768 B of
+# step stack (measured), over the default flash budget of a 32 KiB part (reported OVER by pvfc embedded); it must
+# fit a 64 KiB part with 1.5 KiB of stack for the step.
 SEED_FLOAT_FLASH, SEED_FLOAT_STACK = 64 * 1024, 1536
 
 
@@ -143,7 +143,7 @@ def test_cortex_m4_minimal_image_for_another_robot(specs, controllers):
 
 
 # The spatial platform built without the null-space search (tension_distribution = "paper_only"): the image for a
-# part that cannot hold the search (with it: about 75 KB float, 146 KB double); measured 48.1 KB and 97.0 KB.
+# part that cannot hold the search (with it: about 71 KB float, 137 KB double); measured 45.9 KB and 93.6 KB.
 PAPER_ONLY_FLASH = {True: 48 * 1024, False: 96 * 1024}
 
 
@@ -184,16 +184,21 @@ def test_heap_use_in_the_linked_image_is_reported(seed_spec, files):
 
 def test_an_image_over_its_flash_budget_points_to_the_build_without_the_search(specs):
     """pvfc embedded names the build without the null-space search where an image holding it is over the flash
-    budget, and says nothing where every image fits or there is no search to leave out."""
+    budget, with that build's measured text against the same budget, and says nothing where every image fits or
+    there is no search to leave out."""
     def report(text: int, budget: int) -> dict:
         return {"text": text, "text_budget": budget, "text_within_budget": text <= budget}
 
     over = {"double": report(137_000, 96 * 1024), "float": report(70_000, 96 * 1024)}
-    hint = embedded.flash_hint(specs["spatial8"], over)
-    assert hint is not None and "the double image is over" in hint and 'tension_distribution = "paper_only"' in hint
-    assert "float" not in hint.split("over")[0]
-    both = embedded.flash_hint(specs["spatial8"], {k: report(200_000, 32 * 1024) for k in ("double", "float")})
-    assert both is not None and "the double and float images are over" in both
-    assert embedded.flash_hint(specs["spatial8"], {k: report(10_000, 32 * 1024) for k in ("double", "float")}) is None
-    assert embedded.flash_hint(specs["spatial8_paper"], over) is None  # nothing left to leave out
-    assert embedded.flash_hint(specs["spatial8"], {"double": {"error": "build failed"}}) is None
+    hint = embedded.flash_hint(specs["spatial8"], over, {"double": 93_000})
+    assert hint is not None and 'tension_distribution = "paper_only"' in hint
+    assert "double 93000 B, within the budget" in hint and "float" not in hint
+    both = embedded.flash_hint(specs["spatial8"], {k: report(200_000, 32 * 1024) for k in ("double", "float")},
+                               {"double": 93_000})
+    assert both is not None and "double 93000 B, over it too" in both and "float not measured" in both
+    fits = {k: report(10_000, 32 * 1024) for k in ("double", "float")}
+    assert embedded.flash_hint(specs["spatial8"], fits, {}) is None
+    assert embedded.flash_hint(specs["spatial8_paper"], over, {}) is None  # nothing left to leave out
+    assert embedded.flash_hint(specs["spatial8"], {"double": {"error": "build failed"}}, {}) is None
+    paper = embedded.without_search(specs["spatial8"])
+    assert not paper.controller.null_space_search and paper.name == "spatial8"

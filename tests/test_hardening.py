@@ -508,6 +508,35 @@ def test_a_restored_state_does_not_bring_its_own_parameter_checks(spec, fmus, ve
 
 
 @pytest.mark.parametrize("version", [2, 3])
+def test_a_restored_state_does_not_bring_its_own_safe_box(spec, fmus, version):
+    """The box a safe tension stays in is cached in the state (p_box) beside the checks: a blob whose copy of it
+    alone was raised above every limit (checksum correct) is restored with the box rebuilt from its parameters, so a
+    bad sample's tension is the one the untouched blob gives, below that forged floor."""
+    s = Slave(fmus[(False, version)], "safebox")
+    q0 = start_configuration(spec)
+    t_min = (0.4375, 0.25, 0.125, 0.375, 0.0625, 0.3125)
+    s.start(reals={"q1": q0[0], "q2": q0[1], **{f"T_min{i + 1}": x for i, x in enumerate(t_min)}})
+    s.do_step(0.0, 1e-3)
+    good = _blob(s)
+    limits = b"".join(_d(x) for x in t_min)
+    assert good.count(limits) == 3  # par.T_min, p_seen, p_box's lower ends
+    crafted = _patch(good, limits, b"".join(_d(4.5) for _ in t_min), occurrence=2)
+    crafted = crafted[:-8] + _fnv1a(crafted[:-8])
+
+    def bad_sample_tension(blob: bytes) -> np.ndarray:
+        assert _restore_status(s, blob) == OK, s.messages
+        s.set_real({"q1": float("nan")})
+        s.do_step(1e-3, 1e-3)
+        assert s.get_int("status")[0] & STATUS_INVALID_INPUT
+        return np.array(s.get_real(*[f"T{i}" for i in range(1, 7)]))
+
+    forged, untouched = bad_sample_tension(crafted), bad_sample_tension(good)
+    assert np.all(forged < 4.5), forged
+    assert np.array_equal(forged, untouched)
+    s.free()
+
+
+@pytest.mark.parametrize("version", [2, 3])
 def test_mutated_plant_blobs_are_refused(spec, fmus, version):
     """Defect: a plant blob with q = inf was restored and returned inf with OK."""
     s = Slave(fmus[(True, version)], "plantblob")

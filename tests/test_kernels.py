@@ -141,7 +141,8 @@ def test_kernels_compose_to_the_one_piece_step(robot, specs, controllers):
     # (the structure, A and the basis at q, is made once: for the interval kernel, or for distribute or safe without
     # it; the paper's line takes A alone from the matrix kernel, or where the structure is A alone from it)
     line_A = "matrix" if "matrix" in ctl.kernels else "structure"
-    assert ("matrix" in ctl.kernels) == (itf.structure_size(spec) > spec.nq * spec.nt)
+    basis = itf.structure_size(spec) > spec.nq * spec.nt + (spec.nq if spec.has_gravity else 0)
+    assert ("matrix" in ctl.kernels) == basis
     assert {("law",), ("law", "structure", "safe"), ("law", "minimax", line_A, "finish"),
             ("law", "structure", "distribute"), ("law", "structure", "interval", "finish", "distribute"),
             ("law", "structure", "interval", "minimax", "finish")} <= paths, paths
@@ -502,3 +503,29 @@ def test_the_finish_kernel_is_the_law_with_the_box_given(robot, specs, controlle
         assert {"T", "gamma", "status", "qf_next"} <= set(got) <= set(ref)
         for key in names:
             assert np.array_equal(got[key], ref[key], equal_nan=True), (n, key, got[key], ref[key])
+
+
+@pytest.mark.parametrize("precision", [np.float64, np.float32])
+def test_a_status_bit_is_read_exactly_in_both_precisions(precision):
+    """The kernels read a status bit from the status word held as a float (floor and a doubling, no fmod): every
+    word of the status bits and every bit agree with the integer test, in double and in float arithmetic (the C
+    float build's); NaN and Inf set no bit."""
+    import casadi as ca
+
+    from pvfc.modeling.controller import _bit_set
+    from pvfc.modeling.variables import STATUS_ALL_BITS, STATUS_BITS
+
+    x = ca.SX.sym("status")
+    bits = [bit for bit, _, _ in STATUS_BITS]
+    f = ca.Function("bits", [x], [ca.vertcat(*[_bit_set(x, bit) for bit in bits])])
+    words = list(range(STATUS_ALL_BITS + 1))
+    for word in words:
+        got = np.array(f(float(precision(word)))).ravel()
+        assert list(got) == [float(word & bit != 0) for bit in bits], word
+    for odd in (np.nan, np.inf, -np.inf):
+        assert not np.array(f(odd)).any(), odd
+    # the same operations in the working precision, as the float build's C evaluates them
+    for word in words:
+        for bit in bits:
+            k = np.floor(precision(word) / precision(bit))
+            assert (k - precision(2.0) * np.floor(k / precision(2.0)) > 0.5) == bool(word & bit), (word, bit)

@@ -22,8 +22,8 @@ from pvfc.runtime.scenario import parse_scenarios
 def test_nothing_generated_names_the_search(robot, specs, controllers):
     spec = specs[robot]
     assert "tension_distribution" not in {v.name for v in parameter_variables(spec)}
-    # the structure is A alone: a platform's safe tension is made from A, as an arm's is
-    assert itf.structure_size(spec) == spec.nq * spec.nt
+    # the structure is A alone (and under gravity g at q): a platform's safe tension is made from A, as an arm's is
+    assert itf.structure_size(spec) == spec.nq * spec.nt + (spec.nq if spec.has_gravity else 0)
     kernels = controllers[robot].kernels
     assert not [k for k in kernels if k.startswith(("interval", "distribute"))], sorted(kernels)
     files = render_controller(spec, controllers[robot])

@@ -35,7 +35,8 @@
 #define ARM3C8_STEP_IW (ARM3C8_MAX2(ARM3C8_MAX7(arm3c8_pvfc_law_raw_SZ_IW, ARM3C8_MINIMAX_SZ_IW, ARM3C8_STRUCTURE_SZ_IW, ARM3C8_INTERVAL_SZ_IW, arm3c8_pvfc_safe_raw_SZ_IW, arm3c8_pvfc_params_raw_SZ_IW, ARM3C8_DISTRIBUTE_SZ_IW), ARM3C8_MAX2(arm3c8_pvfc_finish_raw_SZ_IW, arm3c8_pvfc_structure_raw_SZ_IW)) + 1)
 /* the step passes no work arrays: its kernels must need none */
 typedef char arm3c8_step_work_check[(ARM3C8_STEP_W == 1 && ARM3C8_STEP_IW == 1) ? 1 : -1];
-/* the pointer arrays of the kernels the step calls itself (the structure and interval helpers have their own; the
+/* the pointer arrays of the kernels the step calls itself, a platform's basis kernel among them (the structure
+ * kernel's and the interval's helpers have their own; the
  * minimax and distribute helpers read the step's entries of their ports) */
 #define ARM3C8_STEP_ARG ARM3C8_MAX3(ARM3C8_MAX4(arm3c8_pvfc_law_raw_SZ_ARG, ARM3C8_MINIMAX_SZ_ARG, arm3c8_pvfc_safe_raw_SZ_ARG, ARM3C8_DISTRIBUTE_SZ_ARG), arm3c8_pvfc_finish_raw_SZ_ARG, ARM3C8_STRUCTURE_SZ_ARG)
 #define ARM3C8_STEP_RES ARM3C8_MAX3(ARM3C8_MAX4(arm3c8_pvfc_law_raw_SZ_RES, ARM3C8_MINIMAX_SZ_RES, arm3c8_pvfc_safe_raw_SZ_RES, ARM3C8_DISTRIBUTE_SZ_RES), arm3c8_pvfc_finish_raw_SZ_RES, ARM3C8_STRUCTURE_SZ_RES)

@@ -35,7 +35,8 @@
 #define SEED_STEP_IW (SEED_MAX2(SEED_MAX7(seed_pvfc_law_raw_SZ_IW, SEED_MINIMAX_SZ_IW, SEED_STRUCTURE_SZ_IW, SEED_INTERVAL_SZ_IW, seed_pvfc_safe_raw_SZ_IW, seed_pvfc_params_raw_SZ_IW, SEED_DISTRIBUTE_SZ_IW), SEED_MAX2(seed_pvfc_finish_raw_SZ_IW, seed_pvfc_structure_raw_SZ_IW)) + 1)
 /* the step passes no work arrays: its kernels must need none */
 typedef char seed_step_work_check[(SEED_STEP_W == 1 && SEED_STEP_IW == 1) ? 1 : -1];
-/* the pointer arrays of the kernels the step calls itself (the structure and interval helpers have their own; the
+/* the pointer arrays of the kernels the step calls itself, a platform's basis kernel among them (the structure
+ * kernel's and the interval's helpers have their own; the
  * minimax and distribute helpers read the step's entries of their ports) */
 #define SEED_STEP_ARG SEED_MAX3(SEED_MAX4(seed_pvfc_law_raw_SZ_ARG, SEED_MINIMAX_SZ_ARG, seed_pvfc_safe_raw_SZ_ARG, SEED_DISTRIBUTE_SZ_ARG), seed_pvfc_finish_raw_SZ_ARG, SEED_STRUCTURE_SZ_ARG)
 #define SEED_STEP_RES SEED_MAX3(SEED_MAX4(seed_pvfc_law_raw_SZ_RES, SEED_MINIMAX_SZ_RES, seed_pvfc_safe_raw_SZ_RES, SEED_DISTRIBUTE_SZ_RES), seed_pvfc_finish_raw_SZ_RES, SEED_STRUCTURE_SZ_RES)

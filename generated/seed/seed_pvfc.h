@@ -80,7 +80,7 @@ typedef struct {
     seed_real p_ok[2];  /* internal: checks of p_seen: [1 every parameter valid, 1 m_f and Ebar valid] */
     seed_real p_pre[SEED_NPRE];  /* internal: the law's values of p_seen alone (the box's middle, the clip tolerances, the field's constants, ...), made with p_ok */
     seed_real p_box[(2 * SEED_NT + 1)];  /* internal: the box a safe tension stays in, from p_seen, made with p_ok: lo (T_min_i where in range, else 0), hi (T_max_i where in range and above lo_i, else lo_i), then 1 where every limit is valid [N] */
-    seed_real structure[SEED_NS];  /* internal: A at q and (a platform's, with the null-space search) its null-space basis, rank measure and A^+ g, made by the structure kernel before the first interval, distribute, finish or safe kernel of a sample, which read it (the finish kernel, A alone: where the structure holds a basis, the matrix kernel's if the structure kernel had no reason to run) */
+    seed_real structure[SEED_NS];  /* internal: A at q and (a platform's, with the null-space search) its null-space basis, rank measure and A^+ g, or (without a basis, under gravity) g at q, made by the structure kernel (a platform's in C: the matrix kernel, then the basis kernel) before the first interval, distribute, finish or safe kernel of a sample, which read it (the finish kernel, A alone: where the structure holds a basis, the matrix kernel's if the structure kernel had no reason to run) */
     seed_real tail[SEED_NTAIL];  /* internal scratch: the law's values that its gamma-dependent part reads, written by the law on every sample and read by the finish kernel on the rare path */
     seed_real next_qf[SEED_NF];  /* internal scratch: flywheel velocity predicted for the next sample, written by the law and copied into `qf` at the step's end [rad/s] */
     seed_real next_Ef;  /* internal scratch: flywheel energy booked for the next sample (< 0: none), written by the law and copied into `Ef` at the step's end [J] */
@@ -140,7 +140,7 @@ unsigned int seed_pvfc_step_all(seed_state *st, const seed_params *par,
                                       const seed_real q[SEED_NQ], const seed_real dq[SEED_NQ],
                                       seed_real h, seed_output *out);
 
-/* The parameter checks of *par, now, cached in *st (st->p_seen, st->p_ok): seed_pvfc_step runs them by
+/* The parameter checks of *par, now, cached in *st (st->p_seen, st->p_ok, st->p_pre, st->p_box): seed_pvfc_step runs them by
  * itself whenever a parameter changed, trusting the cache otherwise. Call this after writing a state's bytes
  * that this API did not write (a state read from a file or a network, a deserialized FMU state). Returns 0 if
  * every parameter is in its range (and T_min[i] < T_max[i]), else SEED_STATUS_INVALID_INPUT; a NULL
