@@ -893,7 +893,8 @@ class Controller:
         plan = self.distribution_plan
         gravity = model.g if spec.has_gravity else None
         search = spec.controller.null_space_search
-        # without the search the structure is A alone: the safe tension is then made from A, as an arm's is
+        # without the search the structure is A alone (under gravity with g at q): the safe tension is then made
+        # from A, as an arm's is
         N = distribution_basis(A, tt, plan) if search else None
         matrix_fn = _port_function(f"{name}_pvfc_matrix_raw", itf.STRUCTURE_INPUTS, itf.MATRIX_OUTPUTS,
                                    {"q": model.q}, {"matrix": structure_vector(A, None)})
