@@ -42,13 +42,13 @@ def test_cortex_m4_image_is_clean(seed_spec, files, use_float):
 # Measured, reported in bench.json and to the lead: the double build is soft-float on an FPv4-SP core.
 # strict: when the kernels shrink under the budget, this turns into a failure that asks to drop the mark.
 @pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="double on Cortex-M4F is soft-float: ~59 KB text, ~2.3 KB step stack")
+                   reason="double on Cortex-M4F is soft-float: ~70 KB text, ~2.0 KB step stack")
 def test_cortex_m4_double_within_budget(seed_spec, files):
     r = m4(seed_spec, files, False)
     assert r["text"] <= embedded.TEXT_BUDGET and r["stack_step"] <= embedded.STACK_BUDGET
 
 
-# The seed's float image with the tension distribution over the whole null space: 38.3 KB of flash and 768 B of
+# The seed's float image with the tension distribution over the whole null space: 37.8 KB of flash and 768 B of
 # step stack (measured), over the default flash budget of a 32 KiB part (reported OVER by pvfc embedded); it must
 # fit a 64 KiB part with 1.5 KiB of stack for the step.
 SEED_FLOAT_FLASH, SEED_FLOAT_STACK = 64 * 1024, 1536
@@ -143,7 +143,7 @@ def test_cortex_m4_minimal_image_for_another_robot(specs, controllers):
 
 
 # The spatial platform built without the null-space search (tension_distribution = "paper_only"): the image for a
-# part that cannot hold the search (with it: about 71 KB float, 137 KB double); measured 45.9 KB and 93.6 KB.
+# part that cannot hold the search (with it: about 70 KB float, 137 KB double); measured 45.4 KB and 92.8 KB.
 PAPER_ONLY_FLASH = {True: 48 * 1024, False: 96 * 1024}
 
 
