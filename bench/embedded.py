@@ -617,11 +617,16 @@ def without_search(spec: RobotSpec) -> RobotSpec:
                                                                     tension_distribution="paper_only"))
 
 
+def over_budget(report: dict) -> list[str]:
+    """The precisions whose image was built and is over its flash budget."""
+    return [k for k, r in report.items() if "text" in r and not r["text_within_budget"]]
+
+
 def flash_hint(spec: RobotSpec, report: dict, smaller: dict[str, int]) -> str | None:
     """A note where an image is over the flash budget and holds the search over the whole null space: the text of
     the same image without it (`smaller`: precision -> bytes, measured) against the same budget. None where every
     image fits or the build has no search."""
-    over = [k for k, r in report.items() if "text" in r and not r["text_within_budget"]]
+    over = over_budget(report)
     if not over or not spec.controller.null_space_search:
         return None
     parts = []
@@ -659,7 +664,7 @@ def run(args: argparse.Namespace) -> int:
         except EmbeddedError as exc:
             report[key] = {"error": str(exc)}
             print(f"Cortex-M4F {key}: build failed:\n{exc}", file=sys.stderr)
-    over = [k for k, r in report.items() if "text" in r and not r["text_within_budget"]]
+    over = over_budget(report)
     if over and spec.controller.null_space_search:
         # what the build without the search would need: measured, not guessed (it may not fit either)
         paper = without_search(spec)

@@ -484,8 +484,9 @@ def safe_basis(N: ca.SX | None, A: ca.SX, tt: tn.TensionTerms,
     return N, ca.vertcat(tt.rank_measure, *([tt.pinv_times(A, gravity)] if gravity is not None else []))
 
 
-def _safe_tension(A: ca.SX, tt, chk, q: ca.SX, T0: ca.SX, T_hold: ca.SX, opt: ControllerOptions,
-                  gravity: ca.SX | None = None, basis: tuple[ca.SX, ca.SX] | None = None) -> ca.SX:
+def _safe_tension(A: ca.SX, tt, box: tuple[ca.SX, ca.SX, ca.SX], q: ca.SX, T0: ca.SX, T_hold: ca.SX,
+                  opt: ControllerOptions, gravity: ca.SX | None = None,
+                  basis: tuple[ca.SX, ca.SX] | None = None) -> ca.SX:
     """The tension of a bad sample. Preferred: T0 projected onto the null space of A (zero joint torque;
     under gravity, the tension closest to T0 that holds the robot's weight, A T = g), clipped into the box.
     Where A is unusable: the last valid tension, else the middle of the box, clipped.
@@ -493,8 +494,10 @@ def _safe_tension(A: ca.SX, tt, chk, q: ca.SX, T0: ca.SX, T_hold: ca.SX, opt: Co
     T_min, never above a valid T_max, never negative.
 
     basis: a platform's safe_basis: the projection onto span(N) = null(A), N (N^T N)^-1 N^T T0 (the
-    r x r N^T N, not the m x m A A^T, and exact where N is orthonormal only to 1e-3), plus A^+ g."""
-    lo, hi = chk.lo, chk.hi
+    r x r N^T N, not the m x m A A^T, and exact where N is orthonormal only to 1e-3), plus A^+ g.
+
+    box: (lo, hi, limits_ok) of parameter_checks, or as the params kernel cached them (cached_box)."""
+    lo, hi, limits_ok = box
     rank_measure = tt.rank_measure
     if basis is not None:
         N, extra = basis
@@ -506,7 +509,7 @@ def _safe_tension(A: ca.SX, tt, chk, q: ca.SX, T0: ca.SX, T_hold: ca.SX, opt: Co
     else:
         T_null = _clip(T0 + tt.pinv_times(A, gravity - A @ T0), lo, hi)
     # A depends on q only: a NaN velocity, a bad field parameter or a singular J leave it usable.
-    A_usable = _all([all_finite(q), chk.limits_ok, rank_measure >= opt.singular_tol, all_finite(T_null)])
+    A_usable = _all([all_finite(q), limits_ok, rank_measure >= opt.singular_tol, all_finite(T_null)])
     hold_ok = all_within(T_hold, TENSION_MAX)
     T_fallback = _clip(ca.if_else(hold_ok, T_hold, (lo + hi) / 2.0), lo, hi)
     return ca.if_else(A_usable, T_null, T_fallback)
@@ -750,7 +753,8 @@ class Controller:
                 outside = ca.logic_and(g.outside, ca.logic_or(ca.logic_not(need_dist), failed))
             else:
                 T_sel, failed, outside = T_good, ca.SX(0.0), g.outside
-            T_out = ca.if_else(bad, _safe_tension(A, tt, chk, q, T0, T_hold, opt, gravity,
+            assert isinstance(chk, ParameterChecks), "the one-piece step checks the parameters itself"
+            T_out = ca.if_else(bad, _safe_tension(A, tt, (chk.lo, chk.hi, chk.limits_ok), q, T0, T_hold, opt, gravity,
                                                   safe_basis(basis, A, tt, gravity)), T_sel)
             invalid = ca.logic_or(refused, ca.logic_not(all_finite(A @ T_out)))
             clipped = ca.logic_and(failed, g.adaptive)
@@ -889,16 +893,15 @@ class Controller:
         model, opt = self.model, self.options
         # A and the distribution's basis at q, once per sample for the interval, distribute and safe kernels
         A = model.A
-        tt = tn.structure_terms(A)
         plan = self.distribution_plan
         gravity = model.g if spec.has_gravity else None
         search = spec.controller.null_space_search
-        # without the search the structure is A alone (under gravity with g at q): the safe tension is then made
-        # from A, as an arm's is
-        N = distribution_basis(A, tt, plan) if search else None
+        # without a basis (no search, or an arm's distribution by cables) the structure is A alone (under gravity
+        # with g at q): the safe tension is then made from A
+        has_basis = matrix_kernel(spec)
         matrix_fn = _port_function(f"{name}_pvfc_matrix_raw", itf.STRUCTURE_INPUTS, itf.MATRIX_OUTPUTS,
                                    {"q": model.q}, {"matrix": structure_vector(A, None)})
-        if matrix_kernel(spec):
+        if has_basis:
             # A platform's structure in two kernels: A (the matrix kernel, which alone serves the finish kernel on
             # the paper's line), then the basis and the safe tension's terms from that A (the basis kernel): A's
             # code once in the image. The structure is their composition, the values the C step makes.
@@ -913,22 +916,19 @@ class Controller:
                                     [ca.vertcat(A_q, basis_fn(model.q, A_q))], ["q"], ["structure"], {"cse": True})
         else:
             structure = _port_function(f"{name}_pvfc_structure_raw", itf.STRUCTURE_INPUTS, itf.STRUCTURE_OUTPUTS,
-                                       {"q": model.q},
-                                       {"structure": structure_vector(A, safe_basis(N, A, tt, gravity), gravity)})
+                                       {"q": model.q}, {"structure": structure_vector(A, None, gravity)})
         if structure.numel_out(0) != itf.structure_size(spec):  # the C state's scratch is sized from the table
             raise RuntimeError(f"{name}: the structure kernel gives {structure.numel_out(0)} values, "
                                f"modeling.interface.structure_size says {itf.structure_size(spec)}")
-        A_s, N_s, extra_s = _unpack_structure(sym["structure"], A, N is not None)
+        A_s, N_s, extra_s = _unpack_structure(sym["structure"], A, has_basis)
 
         # a bad sample's tension from the structure kernel's A (the bits of model.A at q) and A^+ made from it, or
         # a platform's from its basis and extra terms
         tt_s = tn.structure_terms(A_s)
-        # the box as the params kernel cached it (p_box), not checked again
-        lo, hi, limits_ok = cached_box(spec, sym["p_box"])
-        # without a basis, g at q from the structure too (gravity: the structure kernel's, or None)
+        # the box as the params kernel cached it (p_box), not checked again; without a basis, g at q from the
+        # structure too (gravity: the structure kernel's, or None)
         gravity_s = gravity if N_s is not None else extra_s
-        T_safe = _safe_tension(A_s, tt_s, ParameterChecks(ok=ca.SX(1.0), energy_ok=ca.SX(1.0), limits_ok=limits_ok,
-                                                          lo=lo, hi=hi), model.q, T0, sym["T_hold"], opt, gravity_s,
+        T_safe = _safe_tension(A_s, tt_s, cached_box(spec, sym["p_box"]), model.q, T0, sym["T_hold"], opt, gravity_s,
                                (N_s, extra_s) if N_s is not None and extra_s is not None else None)
         tau_raw = A_s @ T_safe
         newly = ca.logic_and(ca.logic_not(all_finite(tau_raw)),
@@ -1040,8 +1040,7 @@ class Controller:
                 {**sym, "acc": acc, "bounds": bounds}, {"T": d_end.T, "tau": saturate(A_s @ d_end.T),
                                       "status": sym["status_in"] + ca.if_else(d_end.failed, bits, 0.0)}, defaults=True)
         made = {**common, "interval": interval, "distribute": distribute, **loop}
-        if matrix_kernel(spec):
-            assert N is not None, "a matrix kernel beside a structure kernel that is A alone"
+        if has_basis:
             # A alone, for the finish kernel on the paper's line, and the rest of the structure from it (where the
             # distribution goes by cables the structure is A alone and serves the finish kernel too)
             made["matrix"], made["basis"] = matrix_fn, basis_fn

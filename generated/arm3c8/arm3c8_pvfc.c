@@ -185,7 +185,7 @@ unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
     return (unsigned int)status;
 }
 
-/* The structure kernel: A at q, which the interval, distribute, finish and safe kernels read, into structure. */
+/* The structure kernel: A at q into structure, which the interval, distribute, finish and safe kernels read. */
 static void arm3c8_structure(const arm3c8_real *q, casadi_real structure[ARM3C8_NS], casadi_int *iw,
                                  casadi_real *w) {
     const casadi_real *arg[arm3c8_pvfc_structure_raw_SZ_ARG];

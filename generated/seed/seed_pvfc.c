@@ -181,7 +181,7 @@ unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
     return (unsigned int)status;
 }
 
-/* The structure kernel: A at q, which the interval, distribute, finish and safe kernels read, into structure. */
+/* The structure kernel: A at q into structure, which the interval, distribute, finish and safe kernels read. */
 static void seed_structure(const seed_real *q, casadi_real structure[SEED_NS], casadi_int *iw,
                                  casadi_real *w) {
     const casadi_real *arg[seed_pvfc_structure_raw_SZ_ARG];
