@@ -116,6 +116,12 @@ def kernel_instructions(spec: RobotSpec) -> dict:
             out[f"{kernel}_unrolled"] = out[kernel]
             out[kernel] = (out[f"{kernel}_rows"] + out[f"{kernel}_end"]
                            + sum(runs[part] * out[f"{kernel}_{part}"] for part in middles if part in runs))
+    # a platform's structure in C: A, the basis kernel, then its column kernel once per column and the pivot kernel
+    # once (the pass at the fixed pivots; where they collapse a second pass runs r columns and r pivots more)
+    if "basis_column" in out:
+        out["structure_unrolled"] = out["structure"]
+        out["structure"] = (out["matrix"] + out["basis"] + (spec.nt - spec.nq) * out["basis_column"]
+                            + out["basis_pivot"])
     out["one_piece_step"] = ctl.step.n_instructions()
     return out
 
@@ -212,6 +218,25 @@ PATH_RUNS = {"clipped": ("clipped", "0.02"), "clipped_line": ("clipped", "0.02",
 _CLONE_SUFFIX = re.compile(r"(\.(constprop|isra|part|cold)\.\d+)+$")
 
 
+def _basis_second_pass(name: str, runs: dict[str, dict]) -> float:
+    """What a platform's basis helper adds where the fixed pivots' basis is not orthonormal and it makes the basis
+    again at chosen pivots (no bench run need reach it): r more column kernels, r more pivot kernels and its own
+    loop once more, r the columns a call made in the runs (at least one pass each). 0 without the helper's kernels."""
+    column, pivot, helper = (f"{name}_pvfc_basis_column_raw", f"{name}_pvfc_basis_pivot_raw", f"{name}_basis")
+    extra = 0.0
+    for r in runs.values():
+        calls = {_CLONE_SUFFIX.sub("", fn): c for fn, c in (r.get("callgrind_calls") or {}).items()}
+        per = {_CLONE_SUFFIX.sub("", fn): x for fn, x in (r.get("callgrind_per_call") or {}).items()}
+        own = {_CLONE_SUFFIX.sub("", fn): x for fn, x in (r.get("callgrind_self") or {}).items()}
+        made = calls.get(helper) or calls.get(pivot, 0)  # the helper's calls (inlined: one pivot kernel a pass)
+        if not made or not calls.get(column):
+            continue
+        columns = round(calls[column] / made)
+        loop = own.get(helper, 0.0) / calls[helper] if calls.get(helper) else 0.0
+        extra = max(extra, columns * (per.get(column, 0.0) + per.get(pivot, 0.0)) + loop)
+    return extra
+
+
 def longest_path(name: str, runs: dict[str, dict], search: bool = True, matrix: bool = True) -> dict:
     """The step's longest path, for a worst-case budget, as the sum of what its parts cost per call in the runs
     (each kernel's code is straight-line, so its cost per call is fixed up to libm): the step's own code and the
@@ -221,7 +246,8 @@ def longest_path(name: str, runs: dict[str, dict], search: bool = True, matrix: 
     kernel) instead of the interval. A part
     run as three kernels in a loop (the minimax gamma; a platform's interval and distribution) costs what the API's
     helper that runs them does, loop included (under its name or as a GCC clone of it, name.constprop.0), or where
-    the compiler folded the helper into the step, its kernels' calls per call of the first. Parts no run called are
+    the compiler folded the helper into the step, its kernels' calls per call of the first. A platform's structure
+    includes its basis helper's second pass (_basis_second_pass), which the runs need not reach. Parts no run called are
     named in "missing" and left out. search: False for a build without the null-space search (no structure
     kernel before the minimax, no interval or distribution kernel to miss). matrix: False where no matrix kernel
     is built (controller.matrix_kernel: the structure is A alone and gives the finish kernel its A)."""
@@ -254,9 +280,12 @@ def longest_path(name: str, runs: dict[str, dict], search: bool = True, matrix: 
         found = [per_call[f"{name}_{fn}"] for fn in fns if f"{name}_{fn}" in per_call]
         if found:
             parts[key] = found[0]
-    # a platform's structure where the compiler folded its helper into the callers: A, then the basis from it
-    if "structure" not in parts and f"{name}_pvfc_basis_raw" in per_call and "matrix" in parts:
-        parts["structure"] = parts["matrix"] + per_call[f"{name}_pvfc_basis_raw"]
+    # a platform's structure where the compiler folded its helper into the callers: A, then the basis from it (the
+    # basis helper, its column loop included)
+    if "structure" not in parts and f"{name}_basis" in per_call and "matrix" in parts:
+        parts["structure"] = parts["matrix"] + per_call[f"{name}_basis"]
+    if "structure" in parts:
+        parts["structure"] += _basis_second_pass(name, runs)
     every = ("repack", "law", "finish", "structure", "matrix", "interval", "minimax", "safe", "distribute")
     missing = [k for k in every
                if k not in parts and (search or k not in ("interval", "distribute")) and (matrix or k != "matrix")]

@@ -217,7 +217,7 @@ class Temp:
 def _macro(NAME: str, size: str) -> str:
     if size == "nb":  # the cached box: lo, hi, a flag
         return f"(2 * {NAME}_NT + 1)"
-    return f"{NAME}_{size.upper()}" if size in ("nq", "nt", "nf", "np", "ns", "npre", "ntail") else size
+    return f"{NAME}_{size.upper()}" if size in ("nq", "nt", "nf", "np", "ns", "nsw", "npre", "ntail") else size
 
 
 def _member(name: str, port: itf.Port, as_name: str | None = None) -> Member:
@@ -352,7 +352,8 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     # search, or a distribution by cables), else the matrix kernel's where the structure kernel (A and the basis)
     # has not run
     # a platform's structure in C: the matrix kernel, then the basis kernel from its A (no structure kernel of its own)
-    matrix = [k["matrix"], k["basis"]] if "matrix" in k else [k["structure"]]
+    matrix = ([k["matrix"], k["basis"], k["basis_column"], k["basis_pivot"]] if "matrix" in k
+              else [k["structure"]])
     internal = [k["law"], k["finish"], *minimax_parts, *matrix,
                 *interval_parts, k["safe"], k["diagnostics"], k["params"], *distribute_parts, init]  # C API's only
     r = spec.nt - spec.nq
@@ -365,6 +366,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     ctx = dict(
         banner=banner(spec), name=name, NAME=name.upper(), description=spec.description,
         source=spec.source, nq=spec.nq, nt=spec.nt, nf=spec.nf, np=parameter_size(spec), ns=itf.structure_size(spec),
+        nsw=itf.structure_size(spec) + itf.basis_work_size(spec),
         npre=k["params"].numel_out(itf.index(itf.PARAMS_OUTPUTS, "p_pre")),
         ntail=k["law"].numel_out(itf.index(itf.law_outputs(), "tail")),
         spec_hash=spec_hash(spec), unbounded=f"{GAMMA_UNBOUNDED:.0e}", status_bits=STATUS_BITS,
@@ -397,6 +399,9 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         n_instructions={key: f.n_instructions() for key, f in k.items()},
         **c_interface(name, tuple(k["finish"].name_out()), tuple(k["finish"].name_in())),
         finish=k["finish"].name(), matrix=matrix[0].name(), basis=k["basis"].name() if "basis" in k else "",
+        basis_column=k["basis_column"].name() if "basis" in k else "",
+        basis_pivot=k["basis_pivot"].name() if "basis" in k else "",
+        basis_order=list(controller.distribution_plan.order) if "basis" in k else [],
         step_work=any(_work_size(header, f.name()) for f in (k["law"], k["finish"], *minimax_parts, *matrix,
                                                              *interval_parts,
                                                              k["safe"], k["params"], *distribute_parts)),

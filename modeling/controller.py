@@ -396,10 +396,8 @@ def distribution_basis(A: ca.SX, tt: tn.TensionTerms, plan: DistributionPlan) ->
     not depend on which)."""
     if plan.by_cables:
         return None
-    r = A.shape[1] - A.shape[0]
     N_fixed = dist.null_basis(A, tt.A_pinv, plan.order, whitened=tt.W)
-    worst = ca.mmax(ca.fabs(N_fixed.T @ N_fixed - ca.DM.eye(r)))
-    return ca.if_else(worst <= 1e-3, N_fixed, dist.null_basis(A, tt.A_pinv, whitened=tt.W))
+    return ca.if_else(dist.basis_ok(N_fixed), N_fixed, dist.null_basis(A, tt.A_pinv, whitened=tt.W))
 
 
 # Sizes of state members only the built kernels know, per spec and size key: "npre" (the parameter-only values the
@@ -902,18 +900,27 @@ class Controller:
         matrix_fn = _port_function(f"{name}_pvfc_matrix_raw", itf.STRUCTURE_INPUTS, itf.MATRIX_OUTPUTS,
                                    {"q": model.q}, {"matrix": structure_vector(A, None)})
         if has_basis:
-            # A platform's structure in two kernels: A (the matrix kernel, which alone serves the finish kernel on
-            # the paper's line), then the basis and the safe tension's terms from that A (the basis kernel): A's
-            # code once in the image. The structure is their composition, the values the C step makes.
+            # A platform's structure: A (the matrix kernel, which alone serves the finish kernel on the paper's
+            # line), then from that A the basis kernel's W, P's diagonal and the safe tension's terms, and the basis a
+            # column at a time (basis_column, the same code for each column, at the fixed pivots and where they
+            # collapse at basis_pivot's): null_basis's arithmetic without its picks over the cables, A's code once in
+            # the image. The structure is the same in one graph (distribution_basis), the values the C step makes.
             A_sym = ca.SX.sym("matrix", spec.nq * spec.nt)
             A_in = _unpack_structure(A_sym, A, False)[0]
             tt_in = tn.structure_terms(A_in)
             extra = structure_vector(A_in, safe_basis(distribution_basis(A_in, tt_in, plan), A_in, tt_in, gravity))
+            nk, nn = spec.nq * spec.nt, spec.nt * (spec.nt - spec.nq)
+            assert tt_in.W is not None, "structure_terms makes W"
             basis_fn = _port_function(f"{name}_pvfc_basis_raw", itf.BASIS_INPUTS, itf.BASIS_OUTPUTS,
-                                      {"q": model.q, "matrix": A_sym}, {"basis": extra[spec.nq * spec.nt:]})
+                                      {"q": model.q, "matrix": A_sym},
+                                      {"terms": extra[nk + nn:], "W": ca.vec(tt_in.W),
+                                       "diag": ca.vertcat(*dist.basis_diagonal(tt_in.W))})
+            whole = ca.Function("basis_whole", [model.q, A_sym], [extra[nk:]], {"cse": True})
             A_q = matrix_fn(model.q)
             structure = ca.Function(f"{name}_pvfc_structure_raw", [model.q],
-                                    [ca.vertcat(A_q, basis_fn(model.q, A_q))], ["q"], ["structure"], {"cse": True})
+                                    [ca.vertcat(A_q, whole(model.q, A_q))], ["q"], ["structure"], {"cse": True})
+            column_fn = dist.basis_column_step(spec.nq, spec.nt, f"{name}_pvfc_basis_column_raw")
+            pivot_fn = dist.basis_pivot_step(spec.nt, spec.nt - spec.nq, f"{name}_pvfc_basis_pivot_raw")
         else:
             structure = _port_function(f"{name}_pvfc_structure_raw", itf.STRUCTURE_INPUTS, itf.STRUCTURE_OUTPUTS,
                                        {"q": model.q}, {"structure": structure_vector(A, None, gravity)})
@@ -1044,8 +1051,10 @@ class Controller:
             # A alone, for the finish kernel on the paper's line, and the rest of the structure from it (where the
             # distribution goes by cables the structure is A alone and serves the finish kernel too)
             made["matrix"], made["basis"] = matrix_fn, basis_fn
-        return {k: made[k] for k in ("law", "finish", "minimax", "structure", "matrix", "basis", "interval", "safe",
-                                     "diagnostics", "params", "distribute", *loop) if k in made}
+            made["basis_column"], made["basis_pivot"] = column_fn, pivot_fn
+        return {k: made[k] for k in ("law", "finish", "minimax", "structure", "matrix", "basis", "basis_column",
+                                     "basis_pivot", "interval", "safe", "diagnostics", "params", "distribute", *loop)
+                if k in made}
 
     @property
     def unspecialised_law(self) -> ca.Function:

@@ -213,6 +213,24 @@ def _intersect(pairs: list[tuple[ca.SX, ca.SX]]) -> tuple[ca.SX, ca.SX]:
     return clamp_big(lo), clamp_big(hi)
 
 
+def _pivot(diag: list[ca.SX]) -> tuple[ca.SX, list[ca.SX]]:
+    """null_basis's pivot: the largest residual diagonal and, per cable, 1 for the lowest index holding it (0
+    elsewhere); where no diagonal is >= it (NaN) the last cable."""
+    n = len(diag)
+    dmax = diag[0]
+    for d in diag[1:]:
+        dmax = ca.fmax(dmax, d)
+    first, seen = [], ca.SX(0.0)
+    for i in range(n):
+        take = diag[i] >= dmax
+        # 0/1 products, not && || ! (branches in C)
+        first.append(take if i == 0 else take * (1 - seen))
+        seen = take if i == 0 else seen + take * (1 - seen)
+    # no diagonal >= dmax (NaN): the last cable, as the scan from the bottom took
+    first[n - 1] = first[n - 1] + (1 - seen)
+    return dmax, first
+
+
 def null_basis(A: ca.SX, A_pinv: ca.SX | None, order: tuple[int, ...] | None = None,
                whitened: ca.SX | None = None) -> ca.SX:
     """An n x r basis of null(A) with orthonormal columns, by pivoted Cholesky of P = I - A^+ A.
@@ -254,21 +272,10 @@ def null_basis(A: ca.SX, A_pinv: ca.SX | None, order: tuple[int, ...] | None = N
             cols.append(L_new)
             diag = [diag[i] - L_new[i] * L_new[i] for i in range(n)]
             continue
-        dmax = diag[0]
-        for d in diag[1:]:
-            dmax = ca.fmax(dmax, d)
-        # Column of P and entries of the earlier columns at the pivot: the lowest index with the largest
-        # diagonal, as a one-hot flag per cable (c ? x : 0, summed: exactly the entry, NaN-free elsewhere), half
-        # the selects of a chain of if_else.
-        first, seen = [], ca.SX(0.0)
-        for i in range(n):
-            take = diag[i] >= dmax
-            # 0/1 products, not && || ! (branches in C)
-            first.append(take if i == 0 else take * (1 - seen))
-            seen = take if i == 0 else seen + take * (1 - seen)
-        # no diagonal >= dmax (NaN): the last cable, as the scan from the bottom took
-        first[n - 1] = first[n - 1] + (1 - seen)
+        dmax, first = _pivot(diag)
 
+        # Column of P and entries of the earlier columns at the pivot, by the one-hot flags (c ? x : 0, summed:
+        # exactly the entry, NaN-free elsewhere), half the selects of a chain of if_else.
         def pick(values: list[ca.SX]) -> ca.SX:
             acc = ca.if_else(first[0], values[0], 0.0)
             for i in range(1, n):
@@ -284,6 +291,83 @@ def null_basis(A: ca.SX, A_pinv: ca.SX | None, order: tuple[int, ...] | None = N
         cols.append(L_new)
         diag = [diag[i] - L_new[i] * L_new[i] for i in range(n)]
     return ca.horzcat(*cols) if cols else ca.SX.zeros(n, 0)
+
+
+BASIS_OK_TOL = 1e-3  # the fixed pivots' basis is used while max |N^T N - I| stays below this
+
+
+def basis_ok(N: ca.SX) -> ca.SX:
+    """1 where the fixed pivots' basis N is orthonormal to BASIS_OK_TOL (NaN: 0), else the pivoted one is used."""
+    r = N.shape[1]
+    return ca.mmax(ca.fabs(N.T @ N - ca.DM.eye(r))) <= BASIS_OK_TOL
+
+
+def basis_diagonal(W: ca.SX) -> list[ca.SX]:
+    """The diagonal of P = I - W^T W, as null_basis forms it."""
+    return [1.0 - ca.dot(W[:, i], W[:, i]) for i in range(W.shape[1])]
+
+
+def basis_column_step(m: int, n: int, name: str = "basis_column") -> ca.Function:
+    """One column of null_basis's factor from W (m x n, A^+ A = W^T W) at a pivot p the C API chooses, the same code
+    for every column and both pivot rules: the r columns at the build-time pivots, then where they collapsed
+    (basis_pivot_step's ok = 0) r more at the largest residual diagonal's. Inputs: W; its column p (w_p: a pointer
+    into W); p; the residual diagonal the column is divided by (d_p: diag[p] at a fixed pivot, basis_pivot_step's
+    dmax at a chosen one); the residual diagonal; the basis so far (n x r, its columns from this one on zero: a zero
+    column subtracts an exact zero) and its row p (Lp). Outputs: the column and the residual diagonal after it.
+
+    null_basis's arithmetic: P's column p is e_p - W^T w_p, the dot products null_basis forms (to the sign of an
+    exact zero), and no pick over the cables (the pointer is the pick)."""
+    r = n - m
+    W, w_p = ca.SX.sym("W", m * n), ca.SX.sym("w_p", m)
+    p, d_p = ca.SX.sym("p"), ca.SX.sym("d_p")
+    diag, L, Lp = ca.SX.sym("diag", n), ca.SX.sym("L", n * r), ca.SX.sym("Lp", r)
+    Wm, Lm = ca.reshape(W, m, n), ca.reshape(L, n, r)
+    res = ca.vertcat(*[(p == i) - ca.dot(Wm[:, i], w_p) for i in range(n)])
+    for j in range(r):
+        res = res - Lm[:, j] * Lp[j]
+    col = res / ca.sqrt(ca.fmax(d_p, _TINY))
+    after = ca.vertcat(*[diag[i] - col[i] * col[i] for i in range(n)])
+    return ca.Function(name, [W, w_p, p, d_p, diag, L, Lp], [col, after],
+                       ["W", "w_p", "p", "d_p", "diag", "L", "Lp"], ["column", "diag_next"], {"cse": True})
+
+
+def basis_pivot_step(n: int, r: int, name: str = "basis_pivot") -> ca.Function:
+    """null_basis's pivot rule on a residual diagonal (n): the pivot p (the lowest index of the largest diagonal;
+    NaN everywhere: the last cable), that diagonal dmax; and basis_ok of the basis N (n x r) given with it (the fixed
+    pivots' basis, once it is made; zeros elsewhere, whose ok the C API does not read)."""
+    diag, N = ca.SX.sym("diag", n), ca.SX.sym("N", n * r)
+    dmax, first = _pivot([diag[i] for i in range(n)])
+    p = first[1] if n > 1 else ca.SX(0.0)
+    for i in range(2, n):
+        p = p + first[i] * float(i)
+    return ca.Function(name, [diag, N], [p, dmax, basis_ok(ca.reshape(N, n, r))], ["diag", "N"],
+                       ["p", "dmax", "ok"], {"cse": True})
+
+
+def basis_from_steps(W: np.ndarray, order: tuple[int, ...], column: ca.Function, pivot: ca.Function) -> np.ndarray:
+    """The basis as the C API makes it from W with basis_column_step and basis_pivot_step (numeric: the reference
+    for its loop, and for tests): the fixed pivots, then where their basis is not orthonormal the chosen ones."""
+    W = np.asarray(W, dtype=float)
+    m, n = W.shape
+    r = n - m
+    Ws = ca.SX.sym("W", m, n)
+    d0 = np.array(ca.Function("d0", [Ws], [ca.vertcat(*basis_diagonal(Ws))])(W)).ravel()
+    N = np.zeros((n, r))
+    for fixed in (True, False):
+        N[:] = 0.0
+        diag = d0
+        for k in range(r):
+            if fixed:
+                p, d_p = order[k], diag[order[k]]
+            else:
+                out = pivot(diag, np.zeros(n * r))
+                p, d_p = int(float(out[0])), float(out[1])
+            col, diag = (np.array(x).ravel() for x in column(W.ravel(order="F"), W[:, p], float(p), d_p, diag,
+                                                                N.ravel(order="F"), N[p, :]))
+            N[:, k] = col
+        if fixed and float(pivot(d0, N.ravel(order="F"))[2]) > 0.5:
+            break
+    return N
 
 
 # A cable's row of the interval from a basis: T_min - a, T_max - a and b

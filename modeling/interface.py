@@ -23,8 +23,9 @@ class Port:
     #                      "na" ((2 + nq) nt), "nx" ((4 + nq) nt), "nm" (C(nt, nt - nq)), "nd" (C(nt, nt - nq - 1)),
     #                      "npre" (the law's parameter-only values: controller.parameter_terms_size), "ntail" (what
     #                      the law's gamma-dependent part reads: controller.tail_size), "nk" (nq nt), "nb"
-    #                      (2 nt + 1: the cached box, P_BOX), "nz" (ns - nq nt: the structure after A) or a count
-    #                      such as "2"
+    #                      (2 nt + 1: the cached box, P_BOX), "nz" (ns - nq nt: the structure after A), "ny" (nz -
+    #                      nt (nt - nq): the structure after A and the basis), "nsw" (ns + basis_work_size: the state's
+    #                      structure array) or a count such as "2"
     unit: str
     description: str
     state: str = ""      # the state member this port reads (inputs) or writes (outputs), if any
@@ -50,6 +51,10 @@ class Port:
             return 2 * spec.nt + 1
         if self.size == "nz":
             return structure_size(spec) - spec.nq * spec.nt
+        if self.size == "ny":
+            return structure_size(spec) - spec.nq * spec.nt - spec.nt * (spec.nt - spec.nq)
+        if self.size == "nsw":
+            return structure_size(spec) + basis_work_size(spec)
         if self.size == "nr":
             return spec.nt * 3
         if self.size == "nc":
@@ -91,9 +96,18 @@ def structure_size(spec: RobotSpec) -> int:
     return m * n + n * (n - m) + 1 + (n if spec.has_gravity else 0)
 
 
+def basis_work_size(spec: RobotSpec) -> int:
+    """Entries of the state's structure array after the structure, where the C API makes a platform's basis a column
+    at a time: W (nq x nt) and three residual diagonals (the first, then two in turn); 0 without a basis."""
+    m, n = spec.nq, spec.nt
+    if not (spec.controller.null_space_search and not by_cables(m, n)):
+        return 0
+    return m * n + 3 * n
+
+
 STRUCTURE = Port("structure", "ns", "", "internal: A at q and (a platform's, with the null-space search) its "
                  "null-space basis, rank measure and A^+ g, or (without a basis, under gravity) g at q, made by the "
-                 "structure kernel (a platform's in C: the matrix kernel, then the basis kernel) before the first "
+                 "structure kernel (a platform's in C: the matrix kernel, then the basis helper) before the first "
                  "interval, "
                  "distribute, finish or safe kernel of a sample, which read it (the finish kernel, A alone: where the "
                  "structure holds a basis, the matrix kernel's if the structure kernel had no reason to run)")
@@ -163,7 +177,8 @@ _STATE = (
          "where in range, else 0), hi (T_max_i where in range and above lo_i, else lo_i), then 1 where every limit "
          "is valid"),
     # scratch, not state: written and read within one step, never read before it is written there
-    Port("structure", "ns", "", STRUCTURE.description),
+    Port("structure", "nsw", "", STRUCTURE.description + "; after it, where the basis helper makes a platform's "
+         "basis a column at a time, the basis kernel's W and the residual diagonals"),
     Port("tail", "ntail", "", "internal scratch: the law's values that its gamma-dependent part reads, written by "
          "the law on every sample and read by the finish kernel on the rare path"),
 )
@@ -264,8 +279,12 @@ STRUCTURE_OUTPUTS = (STRUCTURE,)
 BASIS_INPUTS = (Port("q", "nq", "rad", "measured joint angles"),
                 Port("matrix", "nk", "", "A at q, column by column (the matrix kernel's: the structure array's first "
                      "nq nt entries)"))
-BASIS_OUTPUTS = (Port("basis", "nz", "", "the structure array after A: the distribution's null-space basis, A's rank "
-                      "measure and, under gravity, A^+ g"),)
+BASIS_OUTPUTS = (Port("terms", "ny", "", "the structure array after A and the basis: A's rank measure and, under "
+                      "gravity, A^+ g (the safe tension's terms)"),
+                 Port("W", "nk", "", "W = D^-1/2 L^-1 A (L D L^T = A A^T, A^+ A = W^T W), column by column: the "
+                      "basis's columns are made from it (the structure array's work, after the structure)"),
+                 Port("diag", "nt", "", "the diagonal of P = I - W^T W, the first residual diagonal of the basis's "
+                      "columns"))
 # gamma's box interval over the whole null space (modeling.distribution.gamma_interval), run where the law asks
 INTERVAL_INPUTS = (
     STRUCTURE_IN,

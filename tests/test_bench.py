@@ -145,6 +145,21 @@ def test_the_longest_path_reads_a_platforms_loops():
     assert alone["instructions"] == 100 + 100 + 100 + max(100 + 143 + max(200, 10), 200 + 100)
     with_matrix = longest_path("p", {"a": run({**kernels, **parts, "p_distribute": 10.0}, counts)})
     assert with_matrix["instructions"] == 100 + 100 + 100 + max(100 + 143 + max(200, 10), 200 + 100 + 100)
+    # a platform's structure where the step calls the matrix kernel and the basis helper (its column loop inside)
+    # itself: A, then the helper; without the helper's figure the structure is missing, not A alone
+    platform = {k: v for k, v in kernels.items() if k != "p_pvfc_structure_raw"}
+    folded = longest_path("p", {"a": run({**platform, **parts, "p_basis": 70.0, "p_distribute": 10.0}, counts)})
+    assert folded["parts_per_call"]["structure"] == 100.0 + 70.0 and folded["missing"] == ["repack"]
+    unread = longest_path("p", {"a": run({**platform, **parts, "p_distribute": 10.0}, counts)})
+    assert unread["missing"] == ["repack", "structure"]
+    # the helper's second pass (the fixed pivots' basis not orthonormal), which the runs need not reach, is counted:
+    # r more columns and pivots (r = 2 columns a call here) and the helper's own loop (40 / 4 a call) once more
+    looped = run({**platform, **parts, "p_basis": 70.0, "p_distribute": 10.0, "p_pvfc_basis_column_raw": 20.0,
+                  "p_pvfc_basis_pivot_raw": 10.0},
+                 {**counts, "p_basis": 4, "p_pvfc_basis_column_raw": 8, "p_pvfc_basis_pivot_raw": 4})
+    looped["callgrind_self"]["p_basis"] = 40
+    worst = longest_path("p", {"a": looped})
+    assert worst["parts_per_call"]["structure"] == 100.0 + 70.0 + 2 * (20.0 + 10.0) + 10.0
 
 
 @pytest.mark.parametrize("options, message", [

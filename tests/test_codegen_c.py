@@ -298,3 +298,63 @@ def test_the_hot_path_step_is_step_all_without_the_diagnostics(robot, specs, c_l
                 assert list(b[key]) == [1e30 if key == "gamma_min" else -1e30]
             else:
                 assert np.array_equal(a[key], b[key]), key
+
+
+# The platform's basis in C: the basis kernel, then a column at a time at the fixed pivots and, where their basis is
+# not orthonormal, at the largest residual diagonal's (the basis helper's second pass, which random states rarely
+# reach: A is given here with a fixed pivot's cable in A's row space, so that pass runs on every third draw)
+BASIS_HARNESS = """#include "{name}_pvfc.c"
+void {name}_test_basis(const {name}_real *q, casadi_real *structure);
+void {name}_test_basis(const {name}_real *q, casadi_real *structure) {{
+    casadi_int iw[{NAME}_STEP_IW];
+    casadi_real w[{NAME}_STEP_W];
+    {name}_basis(q, structure, iw, w);
+}}
+"""
+
+
+def test_the_c_basis_equals_the_one_graph_basis_at_fixed_and_chosen_pivots(specs, controllers, c_libraries,
+                                                                               tmp_path):
+    import ctypes
+
+    import casadi as ca
+
+    from pvfc.codegen.cbuild import compile_shared
+    from pvfc.modeling import controller as ctl_mod
+    from pvfc.modeling import tension as tn
+
+    spec, ctl = specs["spatial8"], controllers["spatial8"]
+    m, n, r = spec.nq, spec.nt, spec.nt - spec.nq
+    nk, ns = m * n, itf.structure_size(spec)
+    src = c_libraries[("spatial8", "src")]
+    (tmp_path / "harness.c").write_text(BASIS_HARNESS.format(name="spatial8", NAME="SPATIAL8"), encoding="utf-8")
+    lib = ctypes.CDLL(str(compile_shared(["harness.c", str(src / "spatial8_casadi.c")], tmp_path / "libbasis.so",
+                                         tmp_path, "the basis harness", flags=("-I", str(src)))))
+    # the reference: A's basis and the safe tension's terms in one graph (distribution_basis, safe_basis), as the
+    # structure kernel composes them for the kernels' CasADi step
+    A = ca.SX.sym("A", m, n)
+    tt = tn.structure_terms(A)
+    N = ctl_mod.distribution_basis(A, tt, ctl.distribution_plan)
+    extra = ctl_mod.structure_vector(A, ctl_mod.safe_basis(N, A, tt, ctl.model.g))
+    ref = ca.Function("ref", [ctl.model.q, A], [extra[nk:], ca.vertcat(*[1.0 - ca.dot(tt.W[:, i], tt.W[:, i])
+                                                                        for i in range(n)])])
+    order = ctl.distribution_plan.order
+    rng = np.random.default_rng(20261221)
+    q = np.asarray(start_configuration(spec), dtype=float)
+    worst, collapsed = 0.0, 0
+    for trial in range(300):
+        An = rng.normal(size=(m, n))
+        if trial % 3 == 0:  # cable order[0] along a row of A: its residual diagonal is 0, its column of P too
+            An[0, :] = 0.0
+            An[0, order[0]] = 1.0
+        want, d0 = (np.array(x).ravel() for x in ref(q, An))
+        collapsed += bool(d0[order[0]] < 1e-9)
+        structure = (ctypes.c_double * itf.Port("s", "nsw", "", "").dim(spec))()
+        structure[:nk] = list(An.ravel(order="F"))
+        lib.spatial8_test_basis((ctypes.c_double * m)(*q), structure)
+        got = np.array(structure[nk:ns])
+        worst = max(worst, float(np.max(np.abs(got - want))))
+        Nc = got[:n * r].reshape((n, r), order="F")
+        assert np.allclose(Nc.T @ Nc, np.eye(r), atol=1e-9) and np.allclose(An @ Nc, 0.0, atol=1e-9), trial
+    assert collapsed == 100, collapsed
+    assert worst <= 1e-12, worst

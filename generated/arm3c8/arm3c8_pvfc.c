@@ -186,7 +186,7 @@ unsigned int arm3c8_pvfc_init(arm3c8_state *st, const arm3c8_params *par,
 }
 
 /* The structure kernel: A at q into structure, which the interval, distribute, finish and safe kernels read. */
-static void arm3c8_structure(const arm3c8_real *q, casadi_real structure[ARM3C8_NS], casadi_int *iw,
+static void arm3c8_structure(const arm3c8_real *q, casadi_real structure[ARM3C8_NSW], casadi_int *iw,
                                  casadi_real *w) {
     const casadi_real *arg[arm3c8_pvfc_structure_raw_SZ_ARG];
     casadi_real *res[arm3c8_pvfc_structure_raw_SZ_RES];
@@ -567,7 +567,7 @@ unsigned int arm3c8_pvfc_step(arm3c8_state *st, const arm3c8_params *par,
 
 void arm3c8_pvfc_diagnostics(const arm3c8_params *par, const arm3c8_real q[ARM3C8_NQ],
                                  arm3c8_output *out) {
-    casadi_real p[ARM3C8_NP] = {0}, status, gamma_box[2], structure[ARM3C8_NS], w[ARM3C8_DIAG_W];
+    casadi_real p[ARM3C8_NP] = {0}, status, gamma_box[2], structure[ARM3C8_NSW], w[ARM3C8_DIAG_W];
     casadi_int iw[ARM3C8_DIAG_IW];
     const casadi_real *arg[arm3c8_pvfc_diagnostics_raw_SZ_ARG];
     casadi_real *res[arm3c8_pvfc_diagnostics_raw_SZ_RES];

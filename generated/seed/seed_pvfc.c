@@ -182,7 +182,7 @@ unsigned int seed_pvfc_init(seed_state *st, const seed_params *par,
 }
 
 /* The structure kernel: A at q into structure, which the interval, distribute, finish and safe kernels read. */
-static void seed_structure(const seed_real *q, casadi_real structure[SEED_NS], casadi_int *iw,
+static void seed_structure(const seed_real *q, casadi_real structure[SEED_NSW], casadi_int *iw,
                                  casadi_real *w) {
     const casadi_real *arg[seed_pvfc_structure_raw_SZ_ARG];
     casadi_real *res[seed_pvfc_structure_raw_SZ_RES];
@@ -524,7 +524,7 @@ unsigned int seed_pvfc_step(seed_state *st, const seed_params *par,
 
 void seed_pvfc_diagnostics(const seed_params *par, const seed_real q[SEED_NQ],
                                  seed_output *out) {
-    casadi_real p[SEED_NP] = {0}, status, gamma_box[2], structure[SEED_NS], w[SEED_DIAG_W];
+    casadi_real p[SEED_NP] = {0}, status, gamma_box[2], structure[SEED_NSW], w[SEED_DIAG_W];
     casadi_int iw[SEED_DIAG_IW];
     const casadi_real *arg[seed_pvfc_diagnostics_raw_SZ_ARG];
     casadi_real *res[seed_pvfc_diagnostics_raw_SZ_RES];

@@ -26,7 +26,8 @@ extern "C" {
 #define SEED_NP 26  /* entries of the packed parameter vector */
 #define SEED_NPRE 48  /* the law's values of the parameters alone, cached in the state (p_pre) */
 #define SEED_NTAIL 38  /* the law's values its gamma-dependent part reads (the state's tail scratch) */
-#define SEED_NS 12  /* entries of the state's structure scratch: A */
+#define SEED_NS 12  /* entries of the structure the kernels read: A */
+#define SEED_NSW 12  /* entries of the state's structure scratch: the structure */
 /* 1: the search over the whole null space is built in (the tension_distribution parameter); 0: the paper's
  * distribution only (the spec's tension_distribution = "paper_only") */
 #define SEED_NULL_SPACE_SEARCH 1
@@ -80,7 +81,7 @@ typedef struct {
     seed_real p_ok[2];  /* internal: checks of p_seen: [1 every parameter valid, 1 m_f and Ebar valid] */
     seed_real p_pre[SEED_NPRE];  /* internal: the law's values of p_seen alone (the box's middle, the clip tolerances, the field's constants, ...), made with p_ok */
     seed_real p_box[(2 * SEED_NT + 1)];  /* internal: the box a safe tension stays in, from p_seen, made with p_ok: lo (T_min_i where in range, else 0), hi (T_max_i where in range and above lo_i, else lo_i), then 1 where every limit is valid [N] */
-    seed_real structure[SEED_NS];  /* internal: A at q and (a platform's, with the null-space search) its null-space basis, rank measure and A^+ g, or (without a basis, under gravity) g at q, made by the structure kernel (a platform's in C: the matrix kernel, then the basis kernel) before the first interval, distribute, finish or safe kernel of a sample, which read it (the finish kernel, A alone: where the structure holds a basis, the matrix kernel's if the structure kernel had no reason to run) */
+    seed_real structure[SEED_NSW];  /* internal: A at q and (a platform's, with the null-space search) its null-space basis, rank measure and A^+ g, or (without a basis, under gravity) g at q, made by the structure kernel (a platform's in C: the matrix kernel, then the basis helper) before the first interval, distribute, finish or safe kernel of a sample, which read it (the finish kernel, A alone: where the structure holds a basis, the matrix kernel's if the structure kernel had no reason to run); after it, where the basis helper makes a platform's basis a column at a time, the basis kernel's W and the residual diagonals */
     seed_real tail[SEED_NTAIL];  /* internal scratch: the law's values that its gamma-dependent part reads, written by the law on every sample and read by the finish kernel on the rare path */
     seed_real next_qf[SEED_NF];  /* internal scratch: flywheel velocity predicted for the next sample, written by the law and copied into `qf` at the step's end [rad/s] */
     seed_real next_Ef;  /* internal scratch: flywheel energy booked for the next sample (< 0: none), written by the law and copied into `Ef` at the step's end [J] */
