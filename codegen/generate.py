@@ -351,7 +351,8 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     # the finish kernel reads A from the structure array: the structure kernel's where that is A alone (without the
     # search, or a distribution by cables), else the matrix kernel's where the structure kernel (A and the basis)
     # has not run
-    # a platform's structure in C: the matrix kernel, then the basis kernel from its A (no structure kernel of its own)
+    # a platform's structure in C: the matrix kernel, then the basis helper's kernels from its A (no structure kernel
+    # of its own)
     matrix = ([k["matrix"], k["basis"], k["basis_column"], k["basis_pivot"]] if "matrix" in k
               else [k["structure"]])
     internal = [k["law"], k["finish"], *minimax_parts, *matrix,

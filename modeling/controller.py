@@ -556,7 +556,7 @@ def matrix_kernel(spec: RobotSpec) -> bool:
     """A kernel making A alone beside the structure kernel, for the finish kernel on the paper's line: where the
     structure holds a null-space basis too (a platform's distribution with the search); elsewhere the structure is
     A alone and serves the finish kernel."""
-    return spec.controller.null_space_search and not dist.by_cables(spec.nq, spec.nt)
+    return itf.has_basis(spec)
 
 
 def distribute_from_A(spec: RobotSpec) -> bool:

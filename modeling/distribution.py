@@ -334,7 +334,7 @@ def basis_column_step(m: int, n: int, name: str = "basis_column") -> ca.Function
 def basis_pivot_step(n: int, r: int, name: str = "basis_pivot") -> ca.Function:
     """null_basis's pivot rule on a residual diagonal (n): the pivot p (the lowest index of the largest diagonal;
     NaN everywhere: the last cable), that diagonal dmax; and basis_ok of the basis N (n x r) given with it (the fixed
-    pivots' basis, once it is made; zeros elsewhere, whose ok the C API does not read)."""
+    pivots' basis, once it is made; in the second pass whatever N then holds, whose ok the C API does not read)."""
     diag, N = ca.SX.sym("diag", n), ca.SX.sym("N", n * r)
     dmax, first = _pivot([diag[i] for i in range(n)])
     p = first[1] if n > 1 else ca.SX(0.0)
@@ -342,32 +342,6 @@ def basis_pivot_step(n: int, r: int, name: str = "basis_pivot") -> ca.Function:
         p = p + first[i] * float(i)
     return ca.Function(name, [diag, N], [p, dmax, basis_ok(ca.reshape(N, n, r))], ["diag", "N"],
                        ["p", "dmax", "ok"], {"cse": True})
-
-
-def basis_from_steps(W: np.ndarray, order: tuple[int, ...], column: ca.Function, pivot: ca.Function) -> np.ndarray:
-    """The basis as the C API makes it from W with basis_column_step and basis_pivot_step (numeric: the reference
-    for its loop, and for tests): the fixed pivots, then where their basis is not orthonormal the chosen ones."""
-    W = np.asarray(W, dtype=float)
-    m, n = W.shape
-    r = n - m
-    Ws = ca.SX.sym("W", m, n)
-    d0 = np.array(ca.Function("d0", [Ws], [ca.vertcat(*basis_diagonal(Ws))])(W)).ravel()
-    N = np.zeros((n, r))
-    for fixed in (True, False):
-        N[:] = 0.0
-        diag = d0
-        for k in range(r):
-            if fixed:
-                p, d_p = order[k], diag[order[k]]
-            else:
-                out = pivot(diag, np.zeros(n * r))
-                p, d_p = int(float(out[0])), float(out[1])
-            col, diag = (np.array(x).ravel() for x in column(W.ravel(order="F"), W[:, p], float(p), d_p, diag,
-                                                                N.ravel(order="F"), N[p, :]))
-            N[:, k] = col
-        if fixed and float(pivot(d0, N.ravel(order="F"))[2]) > 0.5:
-            break
-    return N
 
 
 # A cable's row of the interval from a basis: T_min - a, T_max - a and b

@@ -90,19 +90,21 @@ def structure_size(spec: RobotSpec) -> int:
     cables, or controller.tension_distribution = "paper_only") A alone and, under gravity, the gravity force g at q
     (nq: the safe tension's too, controller.structure_vector)."""
     m, n = spec.nq, spec.nt
-    basis = spec.controller.null_space_search and not by_cables(m, n)
-    if not basis:
+    if not has_basis(spec):
         return m * n + (m if spec.has_gravity else 0)
     return m * n + n * (n - m) + 1 + (n if spec.has_gravity else 0)
+
+
+def has_basis(spec: RobotSpec) -> bool:
+    """The structure holds a null-space basis: a platform's distribution with the search (nq > nt - nq; an arm's
+    goes by cables, a build without the search has none)."""
+    return spec.controller.null_space_search and not by_cables(spec.nq, spec.nt)
 
 
 def basis_work_size(spec: RobotSpec) -> int:
     """Entries of the state's structure array after the structure, where the C API makes a platform's basis a column
     at a time: W (nq x nt) and three residual diagonals (the first, then two in turn); 0 without a basis."""
-    m, n = spec.nq, spec.nt
-    if not (spec.controller.null_space_search and not by_cables(m, n)):
-        return 0
-    return m * n + 3 * n
+    return spec.nq * spec.nt + 3 * spec.nt if has_basis(spec) else 0
 
 
 STRUCTURE = Port("structure", "ns", "", "internal: A at q and (a platform's, with the null-space search) its "

@@ -321,6 +321,7 @@ def test_the_c_basis_equals_the_one_graph_basis_at_fixed_and_chosen_pivots(specs
 
     from pvfc.codegen.cbuild import compile_shared
     from pvfc.modeling import controller as ctl_mod
+    from pvfc.modeling import distribution as ds
     from pvfc.modeling import tension as tn
 
     spec, ctl = specs["spatial8"], controllers["spatial8"]
@@ -336,8 +337,7 @@ def test_the_c_basis_equals_the_one_graph_basis_at_fixed_and_chosen_pivots(specs
     tt = tn.structure_terms(A)
     N = ctl_mod.distribution_basis(A, tt, ctl.distribution_plan)
     extra = ctl_mod.structure_vector(A, ctl_mod.safe_basis(N, A, tt, ctl.model.g))
-    ref = ca.Function("ref", [ctl.model.q, A], [extra[nk:], ca.vertcat(*[1.0 - ca.dot(tt.W[:, i], tt.W[:, i])
-                                                                        for i in range(n)])])
+    ref = ca.Function("ref", [ctl.model.q, A], [extra[nk:], ca.vertcat(*ds.basis_diagonal(tt.W))])
     order = ctl.distribution_plan.order
     rng = np.random.default_rng(20261221)
     q = np.asarray(start_configuration(spec), dtype=float)
