@@ -169,22 +169,60 @@ _ARG_READ = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
 _RES_WRITE = re.compile(r"if \(res\[(\d+)\]!=0\) res\[\1\]")
 
 
-def _without_null_checks(source: str, kernels: list[str]) -> str:
-    """Drop CasADi's per-element NULL tests of arg[i] and res[i] in `kernels`: the C API passes every pointer,
-    and the tests cost a compare and a branch per input read and output written (about 160 x86 instructions
-    of the seed's step). The model functions users call with CasADi's conventions keep them."""
+def _rewrite_bodies(source: str, kernels: list[str], rewrite, who: str) -> str:
+    """`source` with the body of each kernel in `kernels` (CasADi's static casadi_f<i> behind the entry point of
+    that name) replaced by rewrite(body)."""
     bodies = dict((name, fn) for name, fn in _KERNEL_ENTRY.findall(source))
     for name in kernels:
-        if name not in bodies:  # CasADi's entry points changed: do not silently keep the tests
+        if name not in bodies:  # CasADi's entry points changed: do not silently skip the rewrite
             raise RuntimeError(f"no CasADi entry point for kernel {name} in the generated code; update "
-                               f"codegen.generate._without_null_checks")
+                               f"codegen.generate.{who}")
         head = (f"static int {bodies[name]}(const casadi_real** arg, casadi_real** res, casadi_int* iw, "
                 f"casadi_real* w, int mem) {{")
         start = source.index(head)
         end = source.index("\n}\n", start)
-        body = _RES_WRITE.sub(r"res[\1]", _ARG_READ.sub(r"arg[\1][\2]", source[start:end]))
-        source = source[:start] + body + source[end:]
+        source = source[:start] + rewrite(source[start:end]) + source[end:]
     return source
+
+
+def _without_null_checks(source: str, kernels: list[str]) -> str:
+    """Drop CasADi's per-element NULL tests of arg[i] and res[i] in `kernels`: the C API passes every pointer,
+    and the tests cost a compare and a branch per input read and output written (about 160 x86 instructions
+    of the seed's step). The model functions users call with CasADi's conventions keep them."""
+    return _rewrite_bodies(source, kernels,
+                           lambda body: _RES_WRITE.sub(r"res[\1]", _ARG_READ.sub(r"arg[\1][\2]", body)),
+                           "_without_null_checks")
+
+
+_MINMAX_CALL = re.compile(r"\bcasadi_(fmin|fmax)\(")
+
+
+def _minmax_out_of_line(source: str, prefix: str, kernels: list[str]) -> str:
+    """In `kernels`, casadi_fmin/casadi_fmax through wrappers that a build for size (-Os, -Oz: __OPTIMIZE_SIZE__)
+    keeps out of line. gcc -Os inlines the NaN-aware compare at each of the hundreds of sites, about 16 bytes of
+    Thumb-2 each where the call is 4 to 8; at -O2 the wrappers inline and the code is what it was. The law, run
+    every sample, is not among `kernels`: its time counts more than its bytes."""
+    source = _rewrite_bodies(source, kernels, lambda body: _MINMAX_CALL.sub(r"casadi_\1_call(", body),
+                             "_minmax_out_of_line")
+    used = [fn for fn in ("fmin", "fmax") if f"casadi_{fn}_call(" in source]
+    if not used:
+        return source
+    ends = []
+    for fn in used:
+        anchor = f"casadi_real casadi_{fn}(casadi_real x, casadi_real y) {{"
+        if source.count(anchor) != 1:  # CasADi's template changed: do not silently leave the wrappers out
+            raise RuntimeError(f"casadi_{fn} in CasADi's generated code does not start `{anchor}`; update "
+                               f"codegen.generate._minmax_out_of_line")
+        ends.append(source.index("\n}\n", source.index(anchor)) + 3)
+    wrappers = "".join(f"static {prefix}_OUT_OF_LINE casadi_real casadi_{fn}_call(casadi_real x, casadi_real y) "
+                       f"{{ return casadi_{fn}(x, y); }}\n" for fn in used)
+    at = max(ends)  # after both definitions
+    return (source[:at] + "\n/* The kernels other than the law call casadi_fmin and casadi_fmax through these, out of line "
+            "where the code is built for\n * size (-Os, -Oz): inline, each NaN-aware compare takes more flash than "
+            "its call. The law, run every sample,\n * keeps them inline. */\n#if defined(__GNUC__) && "
+            "defined(__OPTIMIZE_SIZE__)\n"
+            f"#define {prefix}_OUT_OF_LINE __attribute__((noinline))\n#else\n#define {prefix}_OUT_OF_LINE\n#endif\n"
+            + wrappers + source[at:])
 
 
 def casadi_sources(functions: list[ca.Function], basename: str) -> tuple[str, str]:
@@ -364,6 +402,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     source = _precision_neutral_literals(_precision_neutral_math(source, name.upper()), name.upper())
     source = _inline_minmax(source, name.upper())
     source = _without_null_checks(source, [f.name() for f in internal])
+    source = _minmax_out_of_line(source, name.upper(), [f.name() for f in internal if f is not k["law"]])
     ctx = dict(
         banner=banner(spec), name=name, NAME=name.upper(), description=spec.description,
         source=spec.source, nq=spec.nq, nt=spec.nt, nf=spec.nf, np=parameter_size(spec), ns=itf.structure_size(spec),

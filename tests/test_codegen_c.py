@@ -1,6 +1,7 @@
 """Generated C against the CasADi Functions it was generated from."""
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 
@@ -8,11 +9,13 @@ import numpy as np
 import pytest
 from conftest import BUILDS, REPO, ROBOTS, random_states
 
-from pvfc.codegen.cbuild import CController
-from pvfc.codegen.generate import render_controller
+from pvfc.buildcache import cached_directory
+from pvfc.codegen.cbuild import BuildOptions, CController, build_shared
+from pvfc.codegen.generate import render_controller, write_files
 from pvfc.modeling import interface as itf
 from pvfc.modeling.start import start_configuration
 from pvfc.modeling.variables import parameter_slices, parameter_vector_default
+from pvfc.runtime.build import build_key
 
 
 def _reference(controller, **inputs):
@@ -31,8 +34,42 @@ def _c_outputs(c: CController) -> dict[str, np.ndarray]:
 
 @pytest.mark.parametrize("robot", BUILDS)
 def test_c_step_equals_casadi_on_random_states(robot, specs, controllers, c_libraries):
-    spec, ctl = specs[robot], controllers[robot]
-    c = CController(spec, c_libraries[(robot, "double")])
+    _step_equals_casadi_on_random_states(specs[robot], controllers[robot], c_libraries[(robot, "double")])
+
+
+@pytest.mark.skipif(shutil.which("nm") is None, reason="binutils nm not installed")
+def test_a_build_for_size_keeps_minmax_out_of_line_and_equals_casadi(specs, controllers, build_cache, c_libraries):
+    """-Os (__OPTIMIZE_SIZE__): the kernels other than the law call fmin and fmax out of line (the flash a
+    Cortex-M image saves), the law keeps them inline, and the step is CasADi's on the random states as at -O2;
+    at -O2 the wrappers are inlined away."""
+    spec, ctl = specs["seed"], controllers["seed"]
+    files = render_controller(spec, ctl)
+    source = files["seed_casadi.c"]
+    # the law's body: CasADi's static function behind the law's entry point
+    entry = re.search(r"int seed_pvfc_law_raw\(const casadi_real\*\* arg.*\n  return (casadi_f\d+)\(", source)
+    start = source.index(f"static int {entry.group(1)}(")
+    law = source[start:source.index("\n}\n", start)]
+    assert "casadi_fmin(" in law and "_call(" not in law
+    assert source.count("casadi_fmin_call(") > 10 and source.count("casadi_fmax_call(") > 10
+    size = BuildOptions(opt="-Os")
+
+    def make(work):
+        write_files(files, work)
+        build_shared(spec, work, work / "libctl.so", size)
+    libs = {"-Os": cached_directory(build_cache, f"test_c_seed_Os_{build_key(files, size, 'test c')}", make)
+            / "libctl.so", "-O2": c_libraries[("seed", "double")]}
+
+    def wrappers(lib) -> set[str]:
+        out = subprocess.run(["nm", str(lib)], check=True, capture_output=True, text=True).stdout
+        return {fn for fn in ("fmin", "fmax") for line in out.splitlines()
+                if line.split()[-1].startswith(f"casadi_{fn}_call")}
+    assert wrappers(libs["-Os"]) == {"fmin", "fmax"}
+    assert wrappers(libs["-O2"]) == set()
+    _step_equals_casadi_on_random_states(spec, ctl, libs["-Os"])
+
+
+def _step_equals_casadi_on_random_states(spec, ctl, lib) -> None:
+    c = CController(spec, lib)
     lengths, potential = ctl.model.functions()["lengths"], ctl.model.functions()["potential"]
     slices = parameter_slices(spec)
     rng = np.random.default_rng(20261213)
