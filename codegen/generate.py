@@ -217,10 +217,10 @@ def _minmax_out_of_line(source: str, prefix: str, kernels: list[str]) -> str:
     wrappers = "".join(f"static {prefix}_OUT_OF_LINE casadi_real casadi_{fn}_call(casadi_real x, casadi_real y) "
                        f"{{ return casadi_{fn}(x, y); }}\n" for fn in used)
     at = max(ends)  # after both definitions
-    return (source[:at] + "\n/* The kernels other than the law call casadi_fmin and casadi_fmax through these, out of line "
-            "where the code is built for\n * size (-Os, -Oz): inline, each NaN-aware compare takes more flash than "
-            "its call. The law, run every sample,\n * keeps them inline. */\n#if defined(__GNUC__) && "
-            "defined(__OPTIMIZE_SIZE__)\n"
+    note = ("\n/* The kernels other than the law call casadi_fmin and casadi_fmax through these, out of line where "
+            "the code is built for\n * size (-Os, -Oz): inline, each NaN-aware compare takes more flash than its "
+            "call. The law, run every sample,\n * keeps them inline. */\n")
+    return (source[:at] + note + "#if defined(__GNUC__) && defined(__OPTIMIZE_SIZE__)\n"
             f"#define {prefix}_OUT_OF_LINE __attribute__((noinline))\n#else\n#define {prefix}_OUT_OF_LINE\n#endif\n"
             + wrappers + source[at:])
 
