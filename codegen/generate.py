@@ -195,31 +195,38 @@ def _without_null_checks(source: str, kernels: list[str]) -> str:
 
 
 _MINMAX_CALL = re.compile(r"\bcasadi_(fmin|fmax)\(")
+# CasADi's comparisons of two locals, a value 1 or 0: a compare, a flag transfer and an int-to-float conversion inline
+_COMPARE = re.compile(r"=\((a\d+)(<=|<)(a\d+)\);")
+_COMPARE_NAME = {"<": "lt", "<=": "le"}
 
 
-def _minmax_out_of_line(source: str, prefix: str, kernels: list[str]) -> str:
-    """In `kernels`, casadi_fmin/casadi_fmax through wrappers that a build for size (-Os, -Oz: __OPTIMIZE_SIZE__)
-    keeps out of line. gcc -Os inlines the NaN-aware compare at each of the hundreds of sites, about 16 bytes of
-    Thumb-2 each where the call is 4 to 8; at -O2 the wrappers inline and the code is what it was. The law, run
-    every sample, is not among `kernels`: its time counts more than its bytes."""
-    source = _rewrite_bodies(source, kernels, lambda body: _MINMAX_CALL.sub(r"casadi_\1_call(", body),
-                             "_minmax_out_of_line")
-    used = [fn for fn in ("fmin", "fmax") if f"casadi_{fn}_call(" in source]
+def _out_of_line(source: str, prefix: str, kernels: list[str]) -> str:
+    """In `kernels`, casadi_fmin, casadi_fmax and the comparisons x < y, x <= y through wrappers that a build for size
+    (-Os, -Oz: __OPTIMIZE_SIZE__) keeps out of line. gcc -Os inlines them at each of the hundreds of sites (the
+    NaN-aware fmin about 16 bytes of Thumb-2, a comparison about 14, two soft-float calls each in double) where the
+    call is 4 to 8; at -O2 the wrappers inline and the code is what it was. The law, run every sample, is not among
+    `kernels`: its time counts more than its bytes. A wrapper computes what the site did, so the values are the
+    same bits."""
+    def rewrite(body: str) -> str:
+        body = _MINMAX_CALL.sub(r"casadi_\1_call(", body)
+        return _COMPARE.sub(lambda m: f"=casadi_{_COMPARE_NAME[m.group(2)]}_call({m.group(1)},{m.group(3)});", body)
+
+    source = _rewrite_bodies(source, kernels, rewrite, "_out_of_line")
+    bodies = {"fmin": "casadi_fmin(x, y)", "fmax": "casadi_fmax(x, y)", "lt": "x < y", "le": "x <= y"}
+    used = [fn for fn in bodies if f"casadi_{fn}_call(" in source]
     if not used:
         return source
-    ends = []
-    for fn in used:
-        anchor = f"casadi_real casadi_{fn}(casadi_real x, casadi_real y) {{"
-        if source.count(anchor) != 1:  # CasADi's template changed: do not silently leave the wrappers out
-            raise RuntimeError(f"casadi_{fn} in CasADi's generated code does not start `{anchor}`; update "
-                               f"codegen.generate._minmax_out_of_line")
-        ends.append(source.index("\n}\n", source.index(anchor)) + 3)
+    # after CasADi's helpers (casadi_fmin, casadi_fmax), before its first function
+    at = source.find("\nstatic int casadi_f")
+    if at < 0 or any(source.find(f"casadi_real casadi_{fn}(casadi_real x, casadi_real y) {{") > at
+                     for fn in ("fmin", "fmax") if fn in used):
+        raise RuntimeError("CasADi's generated code no longer defines its helpers before its functions; update "
+                           "codegen.generate._out_of_line")
+    note = ("\n/* The kernels other than the law call casadi_fmin, casadi_fmax and their comparisons through these, "
+            "out of line where the\n * code is built for size (-Os, -Oz): inline, each takes more flash than its call. "
+            "The law, run every sample,\n * keeps them inline. */\n")
     wrappers = "".join(f"static {prefix}_OUT_OF_LINE casadi_real casadi_{fn}_call(casadi_real x, casadi_real y) "
-                       f"{{ return casadi_{fn}(x, y); }}\n" for fn in used)
-    at = max(ends)  # after both definitions
-    note = ("\n/* The kernels other than the law call casadi_fmin and casadi_fmax through these, out of line where "
-            "the code is built for\n * size (-Os, -Oz): inline, each NaN-aware compare takes more flash than its "
-            "call. The law, run every sample,\n * keeps them inline. */\n")
+                       f"{{ return {bodies[fn]}; }}\n" for fn in used)
     return (source[:at] + note + "#if defined(__GNUC__) && defined(__OPTIMIZE_SIZE__)\n"
             f"#define {prefix}_OUT_OF_LINE __attribute__((noinline))\n#else\n#define {prefix}_OUT_OF_LINE\n#endif\n"
             + wrappers + source[at:])
@@ -402,7 +409,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     source = _precision_neutral_literals(_precision_neutral_math(source, name.upper()), name.upper())
     source = _inline_minmax(source, name.upper())
     source = _without_null_checks(source, [f.name() for f in internal])
-    source = _minmax_out_of_line(source, name.upper(), [f.name() for f in internal if f is not k["law"]])
+    source = _out_of_line(source, name.upper(), [f.name() for f in internal if f is not k["law"]])
     ctx = dict(
         banner=banner(spec), name=name, NAME=name.upper(), description=spec.description,
         source=spec.source, nq=spec.nq, nt=spec.nt, nf=spec.nf, np=parameter_size(spec), ns=itf.structure_size(spec),

@@ -39,9 +39,9 @@ def test_c_step_equals_casadi_on_random_states(robot, specs, controllers, c_libr
 
 @pytest.mark.skipif(shutil.which("nm") is None, reason="binutils nm not installed")
 def test_a_build_for_size_keeps_minmax_out_of_line_and_equals_casadi(specs, controllers, build_cache, c_libraries):
-    """-Os (__OPTIMIZE_SIZE__): the kernels other than the law call fmin and fmax out of line (the flash a
-    Cortex-M image saves), the law keeps them inline, and the step is CasADi's on the random states as at -O2;
-    at -O2 the wrappers are inlined away."""
+    """-Os (__OPTIMIZE_SIZE__): the kernels other than the law call fmin, fmax and their comparisons out of line
+    (the flash a Cortex-M image saves), the law keeps them inline, and the step is CasADi's on the random states as
+    at -O2; at -O2 the wrappers are inlined away."""
     spec, ctl = specs["seed"], controllers["seed"]
     files = render_controller(spec, ctl)
     source = files["seed_casadi.c"]
@@ -49,8 +49,9 @@ def test_a_build_for_size_keeps_minmax_out_of_line_and_equals_casadi(specs, cont
     entry = re.search(r"int seed_pvfc_law_raw\(const casadi_real\*\* arg.*\n  return (casadi_f\d+)\(", source)
     start = source.index(f"static int {entry.group(1)}(")
     law = source[start:source.index("\n}\n", start)]
-    assert "casadi_fmin(" in law and "_call(" not in law
-    assert source.count("casadi_fmin_call(") > 10 and source.count("casadi_fmax_call(") > 10
+    assert "casadi_fmin(" in law and re.search(r"=\(a\d+<=?a\d+\);", law) and "_call(" not in law
+    helpers = {"fmin", "fmax", "lt", "le"}
+    assert all(source.count(f"casadi_{fn}_call(") > 10 for fn in helpers)
     size = BuildOptions(opt="-Os")
 
     def make(work):
@@ -61,9 +62,8 @@ def test_a_build_for_size_keeps_minmax_out_of_line_and_equals_casadi(specs, cont
 
     def wrappers(lib) -> set[str]:
         out = subprocess.run(["nm", str(lib)], check=True, capture_output=True, text=True).stdout
-        return {fn for fn in ("fmin", "fmax") for line in out.splitlines()
-                if line.split()[-1].startswith(f"casadi_{fn}_call")}
-    assert wrappers(libs["-Os"]) == {"fmin", "fmax"}
+        return {fn for fn in helpers for line in out.splitlines() if line.split()[-1].startswith(f"casadi_{fn}_call")}
+    assert wrappers(libs["-Os"]) == helpers
     assert wrappers(libs["-O2"]) == set()
     _step_equals_casadi_on_random_states(spec, ctl, libs["-Os"])
 
