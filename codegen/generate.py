@@ -281,7 +281,7 @@ def c_interface(name: str, finish_outputs: tuple[str, ...] = (),
     direct = {"q": "q", "dq": "dq", "h": "&h_real", "p": "p", "gamma_mm": "&gamma_mm", "need_minimax": "&need",
               "status_in": "&status_law", "need_distribution": "&need_dist", "dist_tol": f"&{name}_dist_tol",
               "gamma_box": "gamma_box", "need_interval": "&need_box",
-              "structure": "structure", "tail": "st->tail", "matrix": "structure"}
+              "structure": "structure", "tail": "st->tail", "matrix": "structure", "gram": "gram"}
 
     def ref(prefix: str, member: str, port: itf.Port) -> str:
         return f"&{prefix}{member}" if port.scalar else f"{prefix}{member}"
@@ -398,8 +398,8 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     # has not run
     # a platform's structure in C: the matrix kernel, then the basis helper's kernels from its A (no structure kernel
     # of its own)
-    matrix = ([k["matrix"], k["basis"], k["basis_column"], k["basis_pivot"]] if "matrix" in k
-              else [k["structure"]])
+    matrix = ([k["matrix"], k["basis_gram"], k["basis"], k["basis_whiten"], k["basis_column"], k["basis_pivot"]]
+              if "matrix" in k else [k["structure"]])
     internal = [k["law"], k["finish"], *minimax_parts, *matrix,
                 *interval_parts, k["safe"], k["diagnostics"], k["params"], *distribute_parts, init]  # C API's only
     r = spec.nt - spec.nq
@@ -447,6 +447,9 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         **c_interface(name, tuple(k["finish"].name_out()), tuple(k["finish"].name_in())),
         finish=k["finish"].name(), matrix=matrix[0].name(), basis=k["basis"].name() if "basis" in k else "",
         basis_column=k["basis_column"].name() if "basis" in k else "",
+        basis_gram=k["basis_gram"].name() if "basis" in k else "",
+        basis_whiten=k["basis_whiten"].name() if "basis" in k else "",
+        gram_size=spec.nq * (spec.nq + 1) // 2,
         basis_pivot=k["basis_pivot"].name() if "basis" in k else "",
         basis_order=list(controller.distribution_plan.order) if "basis" in k else [],
         step_work=any(_work_size(header, f.name()) for f in (k["law"], k["finish"], *minimax_parts, *matrix,

@@ -27,7 +27,7 @@ from pvfc.modeling.variables import STATUS_ALL_BITS, STATUS_BITS, parameter_rang
 from .variables import ENUMERATIONS, WALL_FMU_NAMES, FmuVariable, controller_variables, plant_variables, used_units
 
 # Bump when the FMU's C layer or layout changes in a way that makes old states/binaries incompatible.
-FMU_FORMAT_VERSION = "5"
+FMU_FORMAT_VERSION = "6"
 SHARED_C = ("pvfc_fmu.h", "pvfc_fmu.c")
 FMI_LAYER = {2: "fmi2Functions.c", 3: "fmi3Functions.c"}
 LOG_CATEGORIES = (

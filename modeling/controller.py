@@ -479,7 +479,12 @@ def safe_basis(N: ca.SX | None, A: ca.SX, tt: tn.TensionTerms,
     where the distribution has no basis."""
     if N is None:
         return None
-    return N, ca.vertcat(tt.rank_measure, *([tt.pinv_times(A, gravity)] if gravity is not None else []))
+    return N, safe_terms(A, tt, gravity)
+
+
+def safe_terms(A: ca.SX, tt: tn.TensionTerms, gravity: ca.SX | None) -> ca.SX:
+    """safe_basis' terms: the rank measure of A and, under gravity, A^+ g."""
+    return ca.vertcat(tt.rank_measure, *([tt.pinv_times(A, gravity)] if gravity is not None else []))
 
 
 def _safe_tension(A: ca.SX, tt, box: tuple[ca.SX, ca.SX, ca.SX], q: ca.SX, T0: ca.SX, T_hold: ca.SX,
@@ -907,14 +912,21 @@ class Controller:
             # the image. The structure is the same in one graph (distribution_basis), the values the C step makes.
             A_sym = ca.SX.sym("matrix", spec.nq * spec.nt)
             A_in = _unpack_structure(A_sym, A, False)[0]
-            tt_in = tn.structure_terms(A_in)
+            m = spec.nq
+            # A A^T one cable at a time (gram), then its factor and the safe tension's terms (basis), then W and P's
+            # diagonal one cable at a time (whiten): the code of one cable once in the image, not n times
+            gram_fn = tn.gram_step(m, f"{name}_pvfc_basis_gram_raw")
+            whiten_fn = tn.whiten_step(m, f"{name}_pvfc_basis_whiten_raw")
+            tt_in = tn.structure_terms(A_in, S=tn.gram_by_cables(A_in, gram_fn))
             extra = structure_vector(A_in, safe_basis(distribution_basis(A_in, tt_in, plan), A_in, tt_in, gravity))
-            nk, nn = spec.nq * spec.nt, spec.nt * (spec.nt - spec.nq)
-            assert tt_in.W is not None, "structure_terms makes W"
+            nk = spec.nq * spec.nt
+            S_sym = ca.SX.sym("gram", m * (m + 1) // 2)
+            tt_S = tn.structure_terms(A_in, S=tn.gram_unpacked(S_sym, m))
+            assert tt_S.factor is not None, "structure_terms makes the factor"
             basis_fn = _port_function(f"{name}_pvfc_basis_raw", itf.BASIS_INPUTS, itf.BASIS_OUTPUTS,
-                                      {"q": model.q, "matrix": A_sym},
-                                      {"terms": extra[nk + nn:], "W": ca.vec(tt_in.W),
-                                       "diag": ca.vertcat(*dist.basis_diagonal(tt_in.W))})
+                                      {"q": model.q, "matrix": A_sym, "gram": S_sym},
+                                      {"terms": safe_terms(A_in, tt_S, gravity),
+                                       "factor": tn.factor_packed(tt_S.factor)})
             whole = ca.Function("basis_whole", [model.q, A_sym], [extra[nk:]], {"cse": True})
             A_q = matrix_fn(model.q)
             structure = ca.Function(f"{name}_pvfc_structure_raw", [model.q],
@@ -1052,8 +1064,10 @@ class Controller:
             # distribution goes by cables the structure is A alone and serves the finish kernel too)
             made["matrix"], made["basis"] = matrix_fn, basis_fn
             made["basis_column"], made["basis_pivot"] = column_fn, pivot_fn
-        return {k: made[k] for k in ("law", "finish", "minimax", "structure", "matrix", "basis", "basis_column",
-                                     "basis_pivot", "interval", "safe", "diagnostics", "params", "distribute", *loop)
+            made["basis_gram"], made["basis_whiten"] = gram_fn, whiten_fn
+        return {k: made[k] for k in ("law", "finish", "minimax", "structure", "matrix", "basis_gram", "basis",
+                                     "basis_whiten", "basis_column", "basis_pivot", "interval", "safe", "diagnostics",
+                                     "params", "distribute", *loop)
                 if k in made}
 
     @property

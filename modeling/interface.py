@@ -25,7 +25,7 @@ class Port:
     #                      the law's gamma-dependent part reads: controller.tail_size), "nk" (nq nt), "nb"
     #                      (2 nt + 1: the cached box, P_BOX), "nz" (ns - nq nt: the structure after A), "ny" (nz -
     #                      nt (nt - nq): the structure after A and the basis), "nsw" (ns + basis_work_size: the state's
-    #                      structure array) or a count such as "2"
+    #                      structure array), "ng" (nq (nq + 1) / 2: A A^T's triangle) or a count such as "2"
     unit: str
     description: str
     state: str = ""      # the state member this port reads (inputs) or writes (outputs), if any
@@ -55,6 +55,8 @@ class Port:
             return structure_size(spec) - spec.nq * spec.nt - spec.nt * (spec.nt - spec.nq)
         if self.size == "nsw":
             return structure_size(spec) + basis_work_size(spec)
+        if self.size == "ng":
+            return spec.nq * (spec.nq + 1) // 2
         if self.size == "nr":
             return spec.nt * 3
         if self.size == "nc":
@@ -103,8 +105,9 @@ def has_basis(spec: RobotSpec) -> bool:
 
 def basis_work_size(spec: RobotSpec) -> int:
     """Entries of the state's structure array after the structure, where the C API makes a platform's basis a column
-    at a time: W (nq x nt) and three residual diagonals (the first, then two in turn); 0 without a basis."""
-    return spec.nq * spec.nt + 3 * spec.nt if has_basis(spec) else 0
+    at a time: W (nq x nt; before it, A A^T summed cable by cable in its place), three residual diagonals (the first,
+    then two in turn) and the factor whiten_step reads (nq (nq + 1) / 2); 0 without a basis."""
+    return spec.nq * spec.nt + 3 * spec.nt + spec.nq * (spec.nq + 1) // 2 if has_basis(spec) else 0
 
 
 STRUCTURE = Port("structure", "ns", "", "internal: A at q and (a platform's, with the null-space search) its "
@@ -180,7 +183,7 @@ _STATE = (
          "is valid"),
     # scratch, not state: written and read within one step, never read before it is written there
     Port("structure", "nsw", "", STRUCTURE.description + "; after it, where the basis helper makes a platform's "
-         "basis a column at a time, the basis kernel's W and the residual diagonals"),
+         "basis a column at a time, W (A A^T before it), the residual diagonals and the factor of A A^T"),
     Port("tail", "ntail", "", "internal scratch: the law's values that its gamma-dependent part reads, written by "
          "the law on every sample and read by the finish kernel on the rare path"),
 )
@@ -280,13 +283,14 @@ STRUCTURE_OUTPUTS = (STRUCTURE,)
 # array after A)
 BASIS_INPUTS = (Port("q", "nq", "rad", "measured joint angles"),
                 Port("matrix", "nk", "", "A at q, column by column (the matrix kernel's: the structure array's first "
-                     "nq nt entries)"))
+                     "nq nt entries)"),
+                Port("gram", "ng", "", "A A^T's upper triangle row by row, summed one cable at a time (the gram "
+                     "kernel's, modeling.tension.gram_step)"))
 BASIS_OUTPUTS = (Port("terms", "ny", "", "the structure array after A and the basis: A's rank measure and, under "
                       "gravity, A^+ g (the safe tension's terms)"),
-                 Port("W", "nk", "", "W = D^-1/2 L^-1 A (L D L^T = A A^T, A^+ A = W^T W), column by column: the "
-                      "basis's columns are made from it (the structure array's work, after the structure)"),
-                 Port("diag", "nt", "", "the diagonal of P = I - W^T W, the first residual diagonal of the basis's "
-                      "columns"))
+                 Port("factor", "ng", "", "L's entries below the diagonal row by row, then D^-1/2 (L D L^T = A A^T): "
+                      "the whiten kernel makes W = D^-1/2 L^-1 A and P's diagonal from it a cable at a time (the "
+                      "structure array's work, after the residual diagonals)"))
 # gamma's box interval over the whole null space (modeling.distribution.gamma_interval), run where the law asks
 INTERVAL_INPUTS = (
     STRUCTURE_IN,

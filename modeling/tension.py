@@ -133,6 +133,72 @@ def _gram(A: ca.SX) -> ca.SX:
     return S
 
 
+def whitening_roots(factor: SPDFactor) -> list[ca.SX]:
+    """D^-1/2, W's row scales."""
+    return [ca.sqrt(factor.inv[i]) for i in range(factor.m)]
+
+
+def gram_pairs(m: int) -> list[tuple[int, int]]:
+    """A A^T's upper triangle, row by row: the entries _gram forms, as gram_step packs them."""
+    return [(i, j) for i in range(m) for j in range(i, m)]
+
+
+def gram_step(m: int, name: str = "gram_step") -> ca.Function:
+    """One cable's part of A A^T: (S, a) -> S + a a^T for a column a of A, S packed as gram_pairs. The C API runs it
+    over the cables (the flash holds one cable's m (m + 1) / 2 products, not n times as many); gram_by_cables calls it
+    the same way, so the graph and the C make the same sums."""
+    pairs = gram_pairs(m)
+    S, a = ca.SX.sym("S", len(pairs)), ca.SX.sym("a", m)
+    return ca.Function(name, [S, a], [ca.vertcat(*[S[k] + a[i] * a[j] for k, (i, j) in enumerate(pairs)])],
+                       ["S", "a"], ["S_next"], {"cse": True})
+
+
+def gram_by_cables(A: ca.SX, step: ca.Function | None = None) -> ca.SX:
+    """A A^T (m x m, exactly symmetric) as gram_step sums it, cable after cable from 0."""
+    m, n = A.shape
+    step = gram_step(m) if step is None else step
+    packed = ca.SX.zeros(len(gram_pairs(m)))
+    for j in range(n):
+        packed = step(packed, A[:, j])
+    return gram_unpacked(packed, m)
+
+
+def gram_unpacked(packed: ca.SX, m: int) -> ca.SX:
+    """The m x m symmetric matrix of gram_pairs' packing."""
+    S = ca.SX.zeros(m, m)
+    for k, (i, j) in enumerate(gram_pairs(m)):
+        S[i, j] = packed[k]
+        S[j, i] = packed[k]
+    return S
+
+
+def factor_packed(factor: SPDFactor) -> ca.SX:
+    """What whiten_step needs of the factor: L's entries below the diagonal row by row, then D^-1/2 (m (m + 1) / 2
+    values, as many as gram_step's S)."""
+    m = factor.m
+    return ca.vertcat(*[factor.L[i][k] for i in range(m) for k in range(i)], *whitening_roots(factor))
+
+
+def whiten_step(m: int, name: str = "whiten_step") -> ca.Function:
+    """One cable's column of W = D^-1/2 L^-1 A and P's diagonal entry 1 - |w|^2 (P = I - W^T W): (factor_packed's
+    values, A's column a) -> (w, d). structure_terms' arithmetic (factor.forward, then the row scales) and
+    distribution.basis_diagonal's: the C API runs it over the cables, the graph forms the same expressions."""
+    F, a = ca.SX.sym("F", m * (m + 1) // 2), ca.SX.sym("a", m)
+    below = m * (m - 1) // 2
+    rows, at = [], 0
+    for i in range(m):
+        rows.append([F[at + k] for k in range(i)])
+        at += i
+    y: list[ca.SX] = []
+    for i in range(m):
+        acc = a[i]
+        for k in range(i):
+            acc = acc - rows[i][k] * y[k]
+        y.append(acc)
+    w = ca.vertcat(*[F[below + i] * y[i] for i in range(m)])
+    return ca.Function(name, [F, a], [w, 1.0 - ca.dot(w, w)], ["F", "a"], ["w", "d"], {"cse": True})
+
+
 def _rank_measure(S: ca.SX, factor: SPDFactor) -> ca.SX:
     m = S.shape[0]
     tr = ca.trace(S) / m
@@ -147,15 +213,15 @@ def pseudo_inverse(A: ca.SX) -> tuple[ca.SX, ca.SX]:
 
 
 def structure_terms(A: ca.SX, tau_Gm: ca.SX | None = None, tau_Rm: ca.SX | None = None,
-                    T0: ca.SX | None = None) -> TensionTerms:
+                    T0: ca.SX | None = None, S: ca.SX | None = None) -> TensionTerms:
     """What the tensions need of A: the L D L^T factor of A A^T, the projector's factor W, the rank measure,
     and A^+ as an expression (in a kernel only where an output depends on it); with tau_Gm, tau_Rm, T0 also a
-    and b."""
-    S = _gram(A)
+    and b. S: A A^T as the caller made it (gram_by_cables), else _gram's."""
+    S = _gram(A) if S is None else S
     factor = SPDFactor(S)
     # W = D^-1/2 L^-1 A: A^+ A = W^T W from one matrix (D^-1 V and V both live in the product cost the x86 step
     # more spills than its m square roots); a kernel without the null basis computes none of it
-    root = [ca.sqrt(factor.inv[i]) for i in range(factor.m)]
+    root = whitening_roots(factor)
     W = ca.horzcat(*[ca.vertcat(*[root[i] * v[i] for i in range(factor.m)])
                      for v in (factor.forward(A[:, j]) for j in range(A.shape[1]))])
     a: ca.SX = ca.SX(0)

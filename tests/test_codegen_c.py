@@ -337,9 +337,10 @@ def test_the_hot_path_step_is_step_all_without_the_diagnostics(robot, specs, c_l
                 assert np.array_equal(a[key], b[key]), key
 
 
-# The platform's basis in C: the basis kernel, then a column at a time at the fixed pivots and, where their basis is
-# not orthonormal, at the largest residual diagonal's (the basis helper's second pass, which random states rarely
-# reach: A is given here with a fixed pivot's cable in A's row space, so that pass runs on every third draw)
+# The platform's basis in C: A A^T a cable at a time, the basis kernel, W a cable at a time, then the basis a column
+# at a time at the fixed pivots and, where their basis is not orthonormal, at the largest residual diagonal's (the
+# basis helper's second pass, which random states rarely reach: A is given here with a fixed pivot's cable in A's row
+# space, so that pass runs on every third draw)
 BASIS_HARNESS = """#include "{name}_pvfc.c"
 void {name}_test_basis(const {name}_real *q, casadi_real *structure);
 void {name}_test_basis(const {name}_real *q, casadi_real *structure) {{
@@ -371,7 +372,7 @@ def test_the_c_basis_equals_the_one_graph_basis_at_fixed_and_chosen_pivots(specs
     # the reference: A's basis and the safe tension's terms in one graph (distribution_basis, safe_basis), as the
     # structure kernel composes them for the kernels' CasADi step
     A = ca.SX.sym("A", m, n)
-    tt = tn.structure_terms(A)
+    tt = tn.structure_terms(A, S=tn.gram_by_cables(A))
     N = ctl_mod.distribution_basis(A, tt, ctl.distribution_plan)
     extra = ctl_mod.structure_vector(A, ctl_mod.safe_basis(N, A, tt, ctl.model.g))
     ref = ca.Function("ref", [ctl.model.q, A], [extra[nk:], ca.vertcat(*ds.basis_diagonal(tt.W))])
