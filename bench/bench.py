@@ -96,7 +96,7 @@ def c_step_timing(harness: Path, states: Path, steps: int, h: float) -> dict:
 
 # The kernels the C API runs as three, a rows kernel, a middle one in a loop and an end kernel (the Controller's
 # "<kernel>_rows", "_<middle>", "_end"): the middle one's name
-LOOPED = {"interval": ("support",), "distribute": ("support", "choose"), "minimax": ("row",)}
+LOOPED = {"interval": ("support",), "distribute": ("support", "choose", "mid", "last"), "minimax": ("row",)}
 
 
 def kernel_instructions(spec: RobotSpec) -> dict:

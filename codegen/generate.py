@@ -387,7 +387,8 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     # likewise a platform's distribution of r >= 2 coordinates: its first coordinate's supports in a loop
     dloop, dcables = search and distribute_loop(spec), search and distribute_from_A(spec)
     distribute_parts = ([k["distribute_rows"], k["distribute_support"], k["distribute_choose"], k["distribute_end"]]
-                        if dcables else [k["distribute_rows"], k["distribute_support"], k["distribute_end"]] if dloop
+                        if dcables else [k["distribute_rows"], k["distribute_support"], k["distribute_mid"],
+                                         k["distribute_last"], k["distribute_end"]] if dloop
                         else [k["distribute"]] if search else [])
     dist_supports, dist_groups, dist_cables = (_by_cables_tables(controller.distribution_plan.order, spec.nq)
                                                if dcables else ([], [], []))
@@ -433,6 +434,8 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         distribute_loop=dloop, distribute_rows=k["distribute_rows"].name() if dloop else "",
         distribute_support=k["distribute_support"].name() if dloop else "",
         distribute_end=k["distribute_end"].name() if dloop else "", first_size=r,
+        distribute_mid=k["distribute_mid"].name() if dloop and not dcables else "",
+        distribute_last=k["distribute_last"].name() if dloop and not dcables else "",
         first_supports=in_pairs(_support_table(spec.nt, r - 1)) if dloop and not dcables else [],
         n_first_minors=math.comb(spec.nt, r - 1) if dloop and not dcables else 0,
         distribute_cables=dcables, distribute_choose=k["distribute_choose"].name() if dcables else "",

@@ -439,11 +439,13 @@ itf.register_size("ntail", tail_size)
 
 def _distribute(A: ca.SX, N: ca.SX | None, T_law: ca.SX, T_min: ca.SX, T_max: ca.SX, adaptive: ca.SX, tol: ca.SX,
                 plan: DistributionPlan, first: tuple[ca.SX, ca.SX] | None = None,
-                done: tuple[ca.SX, ca.SX, ca.SX] | None = None) -> Distribution:
+                done: tuple[ca.SX, ca.SX, ca.SX] | None = None,
+                last: tuple[ca.SX, ca.SX] | None = None) -> Distribution:
     """T_law moved in null(A) into the box (same wrench): by cables (the basic cables' |det A_B| is checked, ok = 0
     where it collapses; `done`: the free cables fixed by the C API's loop, modeling.distribution.distribute_by_cables)
     or in the basis N of distribution_basis (`first`: the first coordinate's interval from the C API's loop and the
-    bounds it used, modeling.distribution.distribute)."""
+    bounds it used; `last`: the last coordinate's interval from its loop over the cables and the tension before it,
+    where first's interval is not read again; modeling.distribution.distribute)."""
     # success: the clip moved the distributed tension by at most 10 x the tolerance (in exact arithmetic it moves
     # it not at all): a decision far from round-off, so the kernels and the one-piece step take it alike
     if plan.by_cables:
@@ -453,7 +455,7 @@ def _distribute(A: ca.SX, N: ca.SX | None, T_law: ca.SX, T_min: ca.SX, T_max: ca
         assert N is not None, "a distribution in a basis needs distribution_basis's N"
         T_d, ok = dist.distribute(T_law, N, T_min, T_max, rel_tol=tol, inset=DIST_INSET, ok_tol=10.0 * tol,
                                   first=None if first is None else first[0],
-                                  bounds=None if first is None else first[1])
+                                  bounds=None if first is None else first[1], last=last)
     # where it failed: adaptive mode clips the distributed tension, fixed mode delivers the law's as computed
     return Distribution(ca.if_else(ca.logic_or(ok, adaptive), T_d, T_law), ca.logic_not(ok))
 
@@ -1052,12 +1054,23 @@ class Controller:
                  "bounds": ca.vertcat(reach, floor, scale)}, defaults=True)
             loop["distribute_support"] = dist.two_supports(dist.first_support_step(r), 2 * r,
                                                            f"{name}_pvfc_distribute_support_raw")
+            # then the coordinates before the last, the last one's interval cable by cable (the C API's loop over
+            # the cables, one a call: a cable's code is small, its flash more than its call) and the end
             acc, bounds = ca.SX.sym("acc", 2), ca.SX.sym("bounds", 3)
-            d_end = _distribute(A_s, N_s, T_law, T_min, T_max, adaptive, sym["dist_tol"], plan, first=(acc, bounds))
+            cur = dist.distribute_before_last(T_law, N_s, T_min, T_max, acc, bounds, DIST_INSET)
+            loop["distribute_mid"] = _port_function(
+                f"{name}_pvfc_distribute_mid_raw", itf.DISTRIBUTE_MID_INPUTS, itf.DISTRIBUTE_MID_OUTPUTS,
+                {**sym, "acc": acc, "bounds": bounds},
+                {"rows": ca.vec(dist.last_rows(cur, N_s, T_min, T_max)), "cur": cur}, defaults=True)
+            loop["distribute_last"] = dist.last_support_step(f"{name}_pvfc_distribute_last_raw")
+            last, cur_in = ca.SX.sym("last", 2), ca.SX.sym("cur", spec.nt)
+            d_end = _distribute(A_s, N_s, T_law, T_min, T_max, adaptive, sym["dist_tol"], plan, first=(acc, bounds),
+                                last=(last, cur_in))
             loop["distribute_end"] = _port_function(
                 f"{name}_pvfc_distribute_end_raw", itf.DISTRIBUTE_END_INPUTS, itf.DISTRIBUTE_OUTPUTS,
-                {**sym, "acc": acc, "bounds": bounds}, {"T": d_end.T, "tau": saturate(A_s @ d_end.T),
-                                      "status": sym["status_in"] + ca.if_else(d_end.failed, bits, 0.0)}, defaults=True)
+                {**sym, "bounds": bounds, "last": last, "cur": cur_in},
+                {"T": d_end.T, "tau": saturate(A_s @ d_end.T),
+                 "status": sym["status_in"] + ca.if_else(d_end.failed, bits, 0.0)}, defaults=True)
         made = {**common, "interval": interval, "distribute": distribute, **loop}
         if has_basis:
             # A alone, for the finish kernel on the paper's line, and the rest of the structure from it (where the
@@ -1094,7 +1107,7 @@ class Controller:
             groups = dist.by_cables_groups(self.distribution_plan.order, m)
             out["distribute"] = {"support": sum(len(dist.in_pairs(group)) for _, group in groups), "choose": r}
         elif distribute_loop(spec):
-            out["distribute"] = {"support": len(dist.in_pairs(dist.supports(n, r - 1)))}
+            out["distribute"] = {"support": len(dist.in_pairs(dist.supports(n, r - 1))), "mid": 1, "last": n}
         return out
 
     @cached_property

@@ -617,10 +617,29 @@ def first_loop(n: int, r: int) -> bool:
     return r >= 2
 
 
+def last_support_step(name: str = "last_support_step") -> ca.Function:
+    """One cable's part of the last coordinate's interval in `distribute` (an r-column basis, r >= 2: with the
+    coordinates before it fixed, the plain per-cable box): (the cable's row as last_rows has it: T_min_i - cur_i,
+    T_max_i - cur_i, N_i,r-1; reach and floor; the interval so far [lo, hi]) -> that interval intersected with the
+    cable's (_z_interval, _meet). The cocircuit of no columns on one cable is y = [1] and beta its N entry: the
+    straight-line expansion's expressions, so distribute (which calls it cable after cable) and the C API's loop over
+    the cables make the same bits, and the flash holds one cable's code instead of n."""
+    row, reach, floor, acc = ca.SX.sym("row", ROW_EXTRA), ca.SX.sym("reach"), ca.SX.sym("floor"), ca.SX.sym("acc", 2)
+    lo_C, hi_C = _offsets((0,), [ca.SX(1.0)], row[0:1], row[1:2])
+    out = ca.vertcat(*_meet(acc[0], acc[1], *_z_interval(row[2], lo_C, hi_C, reach, floor)))
+    return ca.Function(name, [row, reach, floor, acc], [out], ["row", "reach", "floor", "acc"], ["acc_next"])
+
+
+def last_rows(cur: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX) -> ca.SX:
+    """last_support_step's rows: column i is cable i's [T_min_i - cur_i, T_max_i - cur_i, N_i,r-1] (contiguous in
+    C), cur the tension after every coordinate but the last."""
+    return ca.horzcat(T_min - cur, T_max - cur, N[:, N.shape[1] - 1]).T
+
+
 def distribute(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, target: ca.SX | None = None,
                rel_tol: float | ca.SX = REL_TOL, inset: float = INSET,
                ok_tol: float | ca.SX | None = None, first: ca.SX | None = None,
-               bounds: ca.SX | None = None) -> tuple[ca.SX, ca.SX]:
+               bounds: ca.SX | None = None, last: tuple[ca.SX, ca.SX] | None = None) -> tuple[ca.SX, ca.SX]:
     """(T, ok): T = c + N z inside the box whenever such a T exists, else the best this greedy gets.
 
     z is chosen one coordinate at a time: with z_1..z_{k-1} fixed, the exact interval of z_k for which
@@ -634,41 +653,85 @@ def distribute(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, target: ca.SX | N
     the box by at most rel_tol x max(|T_min|, |T_max|, |c|) (in exact arithmetic the same as "every
     interval is nonempty"; it bounds what the clip changes, so A T = A c to round-off where ok).
 
-    The first coordinate's interval (first_loop: support by support through first_support_step) may be given as
-    `first`, the intersection [lo, hi] of every support's (the C API's loop), before its clamp to +-BIG, with
-    `bounds`, distribution_bounds' [reach, floor, scale] as the loop had them."""
+    With r >= 2 (first_loop) the first coordinate's interval goes support by support through first_support_step
+    and the last one's cable by cable through last_support_step, as the C API's loops run them. The first may be
+    given as `first`, the intersection [lo, hi] of every support's (the C API's loop), before its clamp to +-BIG,
+    with `bounds`, distribution_bounds' [reach, floor, scale] as the loop had them; `last` = (the last coordinate's
+    interval from the loop over the cables, before its clamp; the tension after every coordinate but the last, as
+    distribute_before_last made it) takes the step from there, with `bounds`."""
     n, r = N.shape
-    minors = _Minors(N)
     z_star = None if target is None else N.T @ (target - c)
     if bounds is None:
         scale, reach, floor = distribution_bounds(c, T_min, T_max, rel_tol)
     else:
         reach, floor, scale = bounds[0], bounds[1], bounds[2]
-    cur = c
-    for k in range(r):
-        d_min, d_max = T_min - cur, T_max - cur
+    walk = _Walk(c, N, T_min, T_max, z_star, reach, floor, inset, first)
+    if last is None:
+        cur = walk.run(range(r))
+    else:
+        cur = walk.coordinate(r - 1, last[1], last[0])
+    T, violation = _into_box(cur, T_min, T_max)
+    # ok_tol (default rel_tol): a caller that compares two evaluations of ok wants it far from round-off
+    return T, violation <= (rel_tol if ok_tol is None else ok_tol) * scale
+
+
+def distribute_before_last(c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, first: ca.SX, bounds: ca.SX,
+                           inset: float = INSET) -> ca.SX:
+    """distribute's tension after every coordinate but the last (r >= 2), from the first's interval `first` and
+    `bounds` as distribute takes them: the C API's kernel between its loop over the first coordinate's supports and
+    its loop over the cables for the last (last_rows of it)."""
+    r = N.shape[1]
+    walk = _Walk(c, N, T_min, T_max, None, bounds[0], bounds[1], inset, first)
+    return walk.run(range(r - 1))
+
+
+class _Walk:
+    """distribute's coordinates, one after the other."""
+
+    def __init__(self, c: ca.SX, N: ca.SX, T_min: ca.SX, T_max: ca.SX, z_star: ca.SX | None, reach: ca.SX,
+                 floor: ca.SX, inset: float, first: ca.SX | None) -> None:
+        self.c, self.N, self.T_min, self.T_max, self.z_star = c, N, T_min, T_max, z_star
+        self.reach, self.floor, self.inset, self.first = reach, floor, inset, first
+        self.minors = _Minors(N)
+
+    def run(self, ks: range) -> ca.SX:
+        cur = self.c
+        for k in ks:
+            cur = self.coordinate(k, cur)
+        return cur
+
+    def coordinate(self, k: int, cur: ca.SX, last: ca.SX | None = None) -> ca.SX:
+        """cur with coordinate k chosen (`last`: the last coordinate's interval as the C API's loop made it)."""
+        N, T_min, T_max, reach, floor = self.N, self.T_min, self.T_max, self.reach, self.floor
+        n, r = N.shape
         if k == 0 and first_loop(n, r):
-            if first is None:
-                R, M = first_rows(c, N, T_min, T_max), _first_minors(minors, n, r)
+            if self.first is None:
+                R, M = first_rows(self.c, N, T_min, T_max), _first_minors(self.minors, n, r)
                 step = first_support_step(r)
                 first = ca.vertcat(ca.SX(-BIG), ca.SX(BIG))
                 for C, idx in zip(supports(n, r - 1), support_minors(n, r - 1)):
                     first = step(*[R[:, i] for i in C], *[M[j] for j in idx], reach, floor, first)
-            lo, hi = clamp_big(first[0]), clamp_big(first[1])
+                self.first = first
+            lo, hi = clamp_big(self.first[0]), clamp_big(self.first[1])
+        elif k == r - 1 and first_loop(n, r):
+            if last is None:
+                rows, step = last_rows(cur, N, T_min, T_max), last_support_step()
+                last = ca.vertcat(ca.SX(-BIG), ca.SX(BIG))
+                for i in range(n):
+                    last = step(rows[:, i], reach, floor, last)
+            lo, hi = clamp_big(last[0]), clamp_big(last[1])
         else:
+            d_min, d_max = T_min - cur, T_max - cur
             pairs = []
-            for C, y in _cocircuits_from_basis(minors, n, tuple(range(k + 1, r))):
+            for C, y in _cocircuits_from_basis(self.minors, n, tuple(range(k + 1, r))):
                 lo_C, hi_C = _offsets(C, y, d_min, d_max)
                 # y^T N_k by Laplace along column k is det(N[C, k:]): the same memoised node
-                beta = minors.det(C, tuple(range(k, r)))
+                beta = self.minors.det(C, tuple(range(k, r)))
                 pairs.append(_z_interval(beta, lo_C, hi_C, reach, floor))
             lo, hi = _intersect(pairs)
-        goal = ca.SX(0.0) if z_star is None else z_star[k]
-        z_k = _inset_past(ca.fmin(ca.fmax(goal, lo), hi), lo, hi, goal, inset)
-        cur = cur + N[:, k] * z_k
-    T, violation = _into_box(cur, T_min, T_max)
-    # ok_tol (default rel_tol): a caller that compares two evaluations of ok wants it far from round-off
-    return T, violation <= (rel_tol if ok_tol is None else ok_tol) * scale
+        goal = ca.SX(0.0) if self.z_star is None else self.z_star[k]
+        z_k = _inset_past(ca.fmin(ca.fmax(goal, lo), hi), lo, hi, goal, self.inset)
+        return cur + N[:, k] * z_k
 
 
 DET_TOL = 1e-6  # distribute_by_cables' default floor on |det A_B| / prod |A_b| (see there)

@@ -352,9 +352,20 @@ DISTRIBUTE_ROWS_OUTPUTS = (
          "coordinate), floor (the round-off level below which a support's y counts as zero), the tensions' "
          "magnitude"),
 )
-DISTRIBUTE_END_INPUTS = DISTRIBUTE_INPUTS + (
+DISTRIBUTE_MID_INPUTS = DISTRIBUTE_INPUTS + (
     Port("acc", "2", "1", "the first coordinate's interval intersected over every support [lo, hi]"),
     DISTRIBUTE_ROWS_OUTPUTS[-1])
+# ... and its last coordinate in a loop over the cables (modeling.distribution.last_support_step) between a kernel
+# that makes the coordinates before it and the end
+DISTRIBUTE_MID_OUTPUTS = (
+    Port("rows", "nr", "", "per cable (contiguous): T_min - T, T_max - T, N[:, r - 1] (T the tension after every "
+         "coordinate but the last)"),
+    Port("cur", "nt", "N", "the tension after every coordinate but the last"),
+)
+DISTRIBUTE_END_INPUTS = DISTRIBUTE_INPUTS + (
+    DISTRIBUTE_ROWS_OUTPUTS[-1],
+    Port("last", "2", "1", "the last coordinate's interval intersected over every cable [lo, hi]"),
+    DISTRIBUTE_MID_OUTPUTS[-1])
 # The distribution by cables in a loop (a serial arm's): the cables' rows, the support kernel
 # (modeling.distribution.by_cables_step) over each free cable's supports and the choose kernel after them, the end
 BOUNDS = Port("bounds", "3", "", "the tensions' magnitude, the round-off floor of a support's strip, the tolerance")

@@ -384,7 +384,8 @@ def test_the_distribution_loop_is_the_distribute_kernel(robot, specs, controller
     kernel's T, tau and status bit for bit, on random states and tensions, narrow boxes (failed distributions) and
     exact zeros included: in a basis of r >= 2 columns the rows kernel, the support kernel over the first
     coordinate's supports in pairs (supports(n, r - 1), support_minors(n, r - 1), in_pairs: the table the C loop is
-    generated from) and the end kernel; by cables (a serial arm's) the rows kernel, for each free cable of the
+    generated from), the mid kernel (the coordinates before the last), the last one's kernel over the cables and the
+    end kernel; by cables (a serial arm's) the rows kernel, for each free cable of the
     build-time order the support kernel over its supports in pairs (the cable, each (nq - 1)-subset S of the cables
     after it, every other cable from the end of the order) and the choose kernel, whose values replace the first
     three of the cable's row and the wrench W of the cables fixed so far, then the end kernel."""
@@ -417,7 +418,11 @@ def test_the_distribution_loop_is_the_distribute_kernel(robot, specs, controller
             bounds = np.array(parts["bounds"]).ravel()  # reach, floor, scale
             for own in _pair_inputs(spec.nt, r - 1, rows, minors):
                 acc = np.array(k["distribute_support"](*own, bounds[0], bounds[1], acc)).ravel()
-            got = k["distribute_end"](**args, acc=acc, bounds=bounds)
+            mid = k["distribute_mid"](**args, acc=acc, bounds=bounds)
+            last_rows, last = np.array(mid["rows"]).ravel(), np.array([-1e30, 1e30])
+            for i in range(spec.nt):  # the last coordinate one cable at a time, as the C loop runs it
+                last = np.array(k["distribute_last"](last_rows[3 * i:3 * i + 3], bounds[0], bounds[1], last)).ravel()
+            got = k["distribute_end"](**args, bounds=bounds, last=last, cur=mid["cur"])
         for name in ("T", "tau", "status"):
             assert np.array_equal(np.array(got[name]), np.array(ref[name])), (name, got[name], ref[name])
         outcomes.add(float(ref["status"]) - args["status_in"])
