@@ -116,10 +116,13 @@ def kernel_instructions(spec: RobotSpec) -> dict:
             out[f"{kernel}_unrolled"] = out[kernel]
             out[kernel] = (out[f"{kernel}_rows"] + out[f"{kernel}_end"]
                            + sum(runs[part] * out[f"{kernel}_{part}"] for part in middles if part in runs))
-    # a platform's structure in C: A, A A^T a cable at a time, the basis kernel, W a cable at a time, then the column
-    # kernel once per column and the pivot kernel once (the pass at the fixed pivots; where they collapse a second
+    # a platform's structure in C: A, A A^T and W a cable at a time around the basis kernel, then the column kernel
+    # once per column and the pivot kernel once (the pass at the fixed pivots; where they collapse a second
     # pass runs r columns and r pivots more)
     if "basis_column" in out:
+        # A in C: the pose kernel, then the column kernel once per cable
+        out["matrix_unrolled"] = out["matrix"]
+        out["matrix"] = out["pose"] + spec.nt * out["cable_column"]
         out["structure_unrolled"] = out["structure"]
         out["structure"] = (out["matrix"] + spec.nt * (out["basis_gram"] + out["basis_whiten"]) + out["basis"]
                             + (spec.nt - spec.nq) * out["basis_column"] + out["basis_pivot"])

@@ -259,6 +259,16 @@ class Temp:
     macro: str
 
 
+def _cable_geometry(spec: RobotSpec, NAME: str) -> list[list[str]]:
+    """Each cable's body point (0 where it is attached at the reference point) and anchor, as C literals of the
+    working precision: CasADi's 17 significant digits, so that the table holds the constants the straight-line code
+    would."""
+    def literal(x: float) -> str:
+        text = f"{x:.16e}"
+        return f"-{NAME}_REAL({text[1:]})" if text.startswith("-") else f"{NAME}_REAL({text})"
+    return [[literal(float(x)) for x in (*(c.point or (0.0,) * spec.space), *c.anchor)] for c in spec.cables]
+
+
 def _macro(NAME: str, size: str) -> str:
     if size == "nb":  # the cached box: lo, hi, a flag
         return f"(2 * {NAME}_NT + 1)"
@@ -399,8 +409,8 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     # has not run
     # a platform's structure in C: the matrix kernel, then the basis helper's kernels from its A (no structure kernel
     # of its own)
-    matrix = ([k["matrix"], k["basis_gram"], k["basis"], k["basis_whiten"], k["basis_column"], k["basis_pivot"]]
-              if "matrix" in k else [k["structure"]])
+    matrix = ([k["pose"], k["cable_column"], k["basis_gram"], k["basis"], k["basis_whiten"], k["basis_column"],
+               k["basis_pivot"]] if "matrix" in k else [k["structure"]])
     internal = [k["law"], k["finish"], *minimax_parts, *matrix,
                 *interval_parts, k["safe"], k["diagnostics"], k["params"], *distribute_parts, init]  # C API's only
     r = spec.nt - spec.nq
@@ -448,7 +458,12 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         inputs=input_variables(spec), outputs=itf.output_variables(spec),
         n_instructions={key: f.n_instructions() for key, f in k.items()},
         **c_interface(name, tuple(k["finish"].name_out()), tuple(k["finish"].name_in())),
-        finish=k["finish"].name(), matrix=matrix[0].name(), basis=k["basis"].name() if "basis" in k else "",
+        finish=k["finish"].name(), basis=k["basis"].name() if "basis" in k else "",
+        # the kernel (or, a platform's A a cable at a time, the kernels' size macros) of A at q
+        matrix=f"{name.upper()}_MATRIX" if "matrix" in k else matrix[0].name(),
+        pose=k["pose"].name() if "matrix" in k else "", pose_size=k["pose"].numel_out(0) if "matrix" in k else 0,
+        cable_column=k["cable_column"].name() if "matrix" in k else "", space=spec.space,
+        cable_geometry=_cable_geometry(spec, name.upper()) if "matrix" in k else [],
         basis_column=k["basis_column"].name() if "basis" in k else "",
         basis_gram=k["basis_gram"].name() if "basis" in k else "",
         basis_whiten=k["basis_whiten"].name() if "basis" in k else "",

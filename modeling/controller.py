@@ -35,7 +35,7 @@ from . import tension as tn
 from .fields import field_class
 from .hoist import hoist
 from .pvfc_law import pvfc_terms
-from .robot import RobotModel, robot_model
+from .robot import ParallelModel, RobotModel, robot_model
 from .spec import RobotSpec, spec_digest
 from .start import start_configuration
 from .tail import specialise, split_tail
@@ -1078,7 +1078,14 @@ class Controller:
             made["matrix"], made["basis"] = matrix_fn, basis_fn
             made["basis_column"], made["basis_pivot"] = column_fn, pivot_fn
             made["basis_gram"], made["basis_whiten"] = gram_fn, whiten_fn
-        return {k: made[k] for k in ("law", "finish", "minimax", "structure", "matrix", "basis_gram", "basis",
+            # A itself in C: what a cable's column needs of q once (pose), then one cable's column over the spec's
+            # table of body points and anchors (cable_column)
+            assert isinstance(model, ParallelModel), "a structure with a basis is a platform's"
+            made["pose"] = ca.Function(f"{name}_pvfc_pose_raw", [model.q], [model.pose_terms()], ["q"], ["pose"],
+                                       {"cse": True})
+            made["cable_column"] = model.cable_column_step(f"{name}_pvfc_cable_column_raw")
+        return {k: made[k] for k in ("law", "finish", "minimax", "structure", "matrix", "pose", "cable_column",
+                                     "basis_gram", "basis",
                                      "basis_whiten", "basis_column", "basis_pivot", "interval", "safe", "diagnostics",
                                      "params", "distribute", *loop)
                 if k in made}

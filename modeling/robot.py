@@ -330,27 +330,49 @@ class ParallelModel(RobotModel):
         d = [p - ca.DM(c.anchor) for p, c in zip(self.attachments, spec.cables)]
         lengths = [ca.sqrt(ca.sumsqr(di)) for di in d]
         self.lengths = ca.vertcat(*lengths)
-        self.A = self._rigid_structure(d, lengths, R, Jw)
+        self._pose = (pos, R, Jw)
+        self.A = ca.horzcat(*[self._cable_column(di, li, R, Jw, ca.DM(c.point) if c.point else None)
+                              for di, li, c in zip(d, lengths, spec.cables)])
         self._potential(body.mass * com_w)
         self.points = ca.horzcat(pos, *self.attachments)
 
-    def _rigid_structure(self, d: list[ca.SX], lengths: list[ca.SX], R: ca.SX, Jw: ca.SX | None) -> ca.SX:
-        """A = -(dl/dq)^T of a rigid body: cable i pulls along u_i = -d_i / l_i at the body point r_i = R c_i, so
-        its column is the wrench (u_i, r_i x u_i) mapped by the body's Jacobians, J^T u_i + Jw^T (r_i x u_i), with
+    def _cable_column(self, d: ca.SX, length: ca.SX, R: ca.SX, Jw: ca.SX | None, point: ca.SX | ca.DM | None) -> ca.SX:
+        """A cable's column of A = -(dl/dq)^T of a rigid body: the cable pulls along u = -d / l at the body point
+        r = R c, so its column is the wrench (u, r x u) mapped by the body's Jacobians, J^T u + Jw^T (r x u), with
         J the reference point's and Jw the angular velocity's Jacobian (CasADi's, from dR/dq). The same matrix as
-        CasADi's jacobian of the lengths (the point's dp/dq = J - [r_i x] Jw), in about half the operations for a
-        spatial body: differentiating R c_i through the product of three rotations does not see that dR/dq R^T is
-        skew."""
-        cols = []
-        for di, li, cable in zip(d, lengths, self.spec.cables):
-            u = di * (-1.0 / li)
-            col = self.J.T @ u
-            if cable.point and Jw is not None:
-                r = R @ ca.DM(cable.point)
-                moment = r[0] * u[1] - r[1] * u[0] if r.numel() == 2 else ca.cross(r, u)
-                col = col + Jw.T @ moment
-            cols.append(col)
-        return ca.horzcat(*cols)
+        CasADi's jacobian of the lengths (the point's dp/dq = J - [r x] Jw), in about half the operations for a
+        spatial body: differentiating R c through the product of three rotations does not see that dR/dq R^T is
+        skew. point: c (None: the cable is attached at the reference point)."""
+        u = d * (-1.0 / length)
+        col = self.J.T @ u
+        if point is not None and Jw is not None:
+            r = R @ point
+            moment = r[0] * u[1] - r[1] * u[0] if r.numel() == 2 else ca.cross(r, u)
+            col = col + Jw.T @ moment
+        return col
+
+    def pose_terms(self) -> ca.SX:
+        """What a cable's column of A needs of q (cable_column_step): the reference point, R and Jw, column by
+        column; dense (Jw's structural zeros held too), so that the C array holds every entry where the step reads
+        it."""
+        pos, R, Jw = self._pose
+        return ca.densify(ca.vertcat(pos, ca.vec(R), *([ca.vec(Jw)] if Jw is not None else [])))
+
+    def cable_column_step(self, name: str = "cable_column") -> ca.Function:
+        """(pose_terms at q, a cable's body point c and anchor) -> its column of A: the model's column
+        (_cable_column) with the cable's geometry as inputs, so that one cable's code runs over a table of them (a
+        cable attached at the reference point: c = 0, whose moment is an exact zero)."""
+        pos, R, Jw = self._pose
+        space = pos.numel()
+        pose = ca.SX.sym("pose", self.pose_terms().numel())
+        pos_s = pose[:space]
+        R_s = ca.reshape(pose[space:space + space * space], space, space)
+        Jw_s = (ca.reshape(pose[space + space * space:], Jw.shape[0], Jw.shape[1]) if Jw is not None else None)
+        point, anchor = ca.SX.sym("point", space), ca.SX.sym("anchor", space)
+        d = pos_s + R_s @ point - anchor
+        col = self._cable_column(d, ca.sqrt(ca.sumsqr(d)), R_s, Jw_s, point)
+        return ca.Function(name, [pose, point, anchor], [ca.densify(col)], ["pose", "point", "anchor"], ["column"],
+                           {"cse": True})
 
     @property
     def _field_needs_M(self) -> bool:

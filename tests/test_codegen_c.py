@@ -396,3 +396,44 @@ def test_the_c_basis_equals_the_one_graph_basis_at_fixed_and_chosen_pivots(specs
         assert np.allclose(Nc.T @ Nc, np.eye(r), atol=1e-9) and np.allclose(An @ Nc, 0.0, atol=1e-9), trial
     assert collapsed == 100, collapsed
     assert worst <= 1e-12, worst
+
+
+# A platform's A in C: the pose kernel, then one cable's column kernel over the spec's table of body points and anchors
+MATRIX_HARNESS = """#include "{name}_pvfc.c"
+void {name}_test_matrix(const {name}_real *q, casadi_real *structure);
+void {name}_test_matrix(const {name}_real *q, casadi_real *structure) {{
+    casadi_int iw[{NAME}_STEP_IW];
+    casadi_real w[{NAME}_STEP_W];
+    {name}_matrix(q, structure, iw, w);
+}}
+"""
+
+
+@pytest.mark.parametrize("robot", ["planar4", "spatial8"])
+def test_the_c_matrix_a_cable_at_a_time_equals_the_models_A(robot, specs, controllers, c_libraries, tmp_path):
+    """The matrix helper's A (a cable's column kernel over the geometry table) is the model's A on random poses,
+    angles far from the start included, to round-off (the table holds the constants the straight-line A folds)."""
+    import ctypes
+
+    import casadi as ca
+
+    from pvfc.codegen.cbuild import compile_shared
+
+    spec, ctl = specs[robot], controllers[robot]
+    assert "cable_column" in ctl.kernels
+    src = c_libraries[(robot, "src")]
+    (tmp_path / "harness.c").write_text(MATRIX_HARNESS.format(name=robot, NAME=robot.upper()), encoding="utf-8")
+    lib = ctypes.CDLL(str(compile_shared(["harness.c", str(src / f"{robot}_casadi.c")], tmp_path / "libmatrix.so",
+                                         tmp_path, "the matrix harness", flags=("-I", str(src)))))
+    A_fn = ca.Function("A", [ctl.model.q], [ctl.model.A])
+    rng = np.random.default_rng(20261221)
+    q0 = np.asarray(start_configuration(spec), dtype=float)
+    m, n = spec.nq, spec.nt
+    worst = 0.0
+    for _ in range(200):
+        q = q0 + rng.normal(scale=0.5, size=m)
+        structure = (ctypes.c_double * itf.Port("s", "nsw", "", "").dim(spec))()
+        lib.__getattr__(f"{robot}_test_matrix")((ctypes.c_double * m)(*q), structure)
+        got = np.array(structure[:m * n]).reshape((m, n), order="F")
+        worst = max(worst, float(np.max(np.abs(got - np.array(A_fn(q))))))
+    assert worst <= 1e-14, worst
