@@ -18,6 +18,10 @@ from pvfc.codegen.cbuild import STRICT_FLAGS
 # per-function stack figures (.su files).
 COMMON_FLAGS = (*STRICT_FLAGS, "-fstack-usage", "-ffunction-sections", "-fdata-sections")
 CORTEX_M4_FLAGS = ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16")
+# The generated code never reads errno, so this changes no result; without it gcc follows each single-precision
+# square root on the FPU with a library call that would set errno for a negative argument (1.5 KB of spatial8's
+# float image). Part of the flags the firmware example documents (bench/firmware/README.md).
+CORTEX_M4_MATH_FLAGS = ("-fno-math-errno",)
 
 BENCH_C_DIR = Path(__file__).resolve().parent / "c"
 
@@ -46,7 +50,7 @@ class Target:
 
 
 # Bare metal: no start files (the firmware brings its vector table), newlib nano for libm's needs.
-CORTEX_M4 = Target("cortex-m4", "arm-none-eabi-gcc", CORTEX_M4_FLAGS,
+CORTEX_M4 = Target("cortex-m4", "arm-none-eabi-gcc", (*CORTEX_M4_FLAGS, *CORTEX_M4_MATH_FLAGS),
                    ("-nostartfiles", "--specs=nano.specs", "-Wl,--gc-sections"),
                    ("-lm",), "arm-none-eabi-", opt="-Os")
 # armhf Linux, static so that qemu-arm runs it without an ARM sysroot.

@@ -195,24 +195,32 @@ def _without_null_checks(source: str, kernels: list[str]) -> str:
 
 
 _MINMAX_CALL = re.compile(r"\bcasadi_(fmin|fmax)\(")
-# CasADi's comparisons of two locals, a value 1 or 0: a compare, a flag transfer and an int-to-float conversion inline
-_COMPARE = re.compile(r"=\((a\d+)(<=|<)(a\d+)\);")
-_COMPARE_NAME = {"<": "lt", "<=": "le"}
+# CasADi's comparisons and logical and/or of two locals, a value 1 or 0: a compare (two for and/or), a flag transfer
+# and an int-to-float conversion inline
+_LOGIC = re.compile(r"=\((a\d+)(<=|<|&&|\|\|)(a\d+)\);")
+_LOGIC_NAME = {"<": "lt", "<=": "le", "&&": "and", "||": "or"}
 
 
-def _out_of_line(source: str, prefix: str, kernels: list[str]) -> str:
-    """In `kernels`, casadi_fmin, casadi_fmax and the comparisons x < y, x <= y through wrappers that a build for size
-    (-Os, -Oz: __OPTIMIZE_SIZE__) keeps out of line. gcc -Os inlines them at each of the hundreds of sites (the
-    NaN-aware fmin about 16 bytes of Thumb-2, a comparison about 14, two soft-float calls each in double) where the
-    call is 4 to 8; at -O2 the wrappers inline and the code is what it was. The law, run every sample, is not among
-    `kernels`: its time counts more than its bytes. A wrapper computes what the site did, so the values are the
-    same bits."""
-    def rewrite(body: str) -> str:
+def _out_of_line(source: str, prefix: str, kernels: list[str], hot: str) -> str:
+    """In `kernels`, casadi_fmin and casadi_fmax, and outside the `hot` kernel (the law, run every sample) the
+    comparisons x < y, x <= y and x && y, x || y, through wrappers that a build for size (-Os, -Oz:
+    __OPTIMIZE_SIZE__) keeps out of line. gcc -Os inlines them at each of the hundreds of sites (the NaN-aware fmin
+    about 16 bytes of Thumb-2, a comparison about 14, two soft-float calls each in double) where the call is 4 to 8;
+    at -O2 the wrappers inline and the code is what it was. The law keeps its comparisons inline: its calls of fmin
+    and fmax already cost a Cortex-M4 about 200 instructions a sample (spatial8), and its comparisons would save
+    little flash. A wrapper computes what the site did, so the values are the same bits."""
+    def rewrite(body: str, logic: bool) -> str:
         body = _MINMAX_CALL.sub(r"casadi_\1_call(", body)
-        return _COMPARE.sub(lambda m: f"=casadi_{_COMPARE_NAME[m.group(2)]}_call({m.group(1)},{m.group(3)});", body)
+        if not logic:
+            return body
+        return _LOGIC.sub(lambda m: f"=casadi_{_LOGIC_NAME[m.group(2)]}_call({m.group(1)},{m.group(3)});", body)
 
-    source = _rewrite_bodies(source, kernels, rewrite, "_out_of_line")
-    bodies = {"fmin": "casadi_fmin(x, y)", "fmax": "casadi_fmax(x, y)", "lt": "x < y", "le": "x <= y"}
+    source = _rewrite_bodies(source, [k for k in kernels if k != hot], lambda body: rewrite(body, True),
+                             "_out_of_line")
+    source = _rewrite_bodies(source, [k for k in kernels if k == hot], lambda body: rewrite(body, False),
+                             "_out_of_line")
+    bodies = {"fmin": "casadi_fmin(x, y)", "fmax": "casadi_fmax(x, y)", "lt": "x < y", "le": "x <= y",
+              "and": "x && y", "or": "x || y"}
     used = [fn for fn in bodies if f"casadi_{fn}_call(" in source]
     if not used:
         return source
@@ -222,9 +230,9 @@ def _out_of_line(source: str, prefix: str, kernels: list[str]) -> str:
                      for fn in ("fmin", "fmax") if fn in used):
         raise RuntimeError("CasADi's generated code no longer defines its helpers before its functions; update "
                            "codegen.generate._out_of_line")
-    note = ("\n/* The kernels other than the law call casadi_fmin, casadi_fmax and their comparisons through these, "
-            "out of line where the\n * code is built for size (-Os, -Oz): inline, each takes more flash than its call. "
-            "The law, run every sample,\n * keeps them inline. */\n")
+    note = ("\n/* The kernels call casadi_fmin, casadi_fmax and (but the law, run every sample) their comparisons "
+            "through these, out of\n * line where the code is built for size (-Os, -Oz): inline, each takes more "
+            "flash than its call. */\n")
     wrappers = "".join(f"static {prefix}_OUT_OF_LINE casadi_real casadi_{fn}_call(casadi_real x, casadi_real y) "
                        f"{{ return {bodies[fn]}; }}\n" for fn in used)
     return (source[:at] + note + "#if defined(__GNUC__) && defined(__OPTIMIZE_SIZE__)\n"
@@ -420,7 +428,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     source = _precision_neutral_literals(_precision_neutral_math(source, name.upper()), name.upper())
     source = _inline_minmax(source, name.upper())
     source = _without_null_checks(source, [f.name() for f in internal])
-    source = _out_of_line(source, name.upper(), [f.name() for f in internal if f is not k["law"]])
+    source = _out_of_line(source, name.upper(), [f.name() for f in internal], k["law"].name())
     ctx = dict(
         banner=banner(spec), name=name, NAME=name.upper(), description=spec.description,
         source=spec.source, nq=spec.nq, nt=spec.nt, nf=spec.nf, np=parameter_size(spec), ns=itf.structure_size(spec),

@@ -39,9 +39,9 @@ def test_c_step_equals_casadi_on_random_states(robot, specs, controllers, c_libr
 
 @pytest.mark.skipif(shutil.which("nm") is None, reason="binutils nm not installed")
 def test_a_build_for_size_keeps_minmax_out_of_line_and_equals_casadi(specs, controllers, build_cache, c_libraries):
-    """-Os (__OPTIMIZE_SIZE__): the kernels other than the law call fmin, fmax and their comparisons out of line
-    (the flash a Cortex-M image saves), the law keeps them inline, and the step is CasADi's on the random states as
-    at -O2; at -O2 the wrappers are inlined away."""
+    """-Os (__OPTIMIZE_SIZE__): the kernels call fmin and fmax out of line and, but the law, their comparisons and
+    logical and/or too (the flash a Cortex-M image saves), and the step is CasADi's on the random states as at -O2;
+    at -O2 the wrappers are inlined away."""
     spec, ctl = specs["seed"], controllers["seed"]
     files = render_controller(spec, ctl)
     source = files["seed_casadi.c"]
@@ -49,8 +49,9 @@ def test_a_build_for_size_keeps_minmax_out_of_line_and_equals_casadi(specs, cont
     entry = re.search(r"int seed_pvfc_law_raw\(const casadi_real\*\* arg.*\n  return (casadi_f\d+)\(", source)
     start = source.index(f"static int {entry.group(1)}(")
     law = source[start:source.index("\n}\n", start)]
-    assert "casadi_fmin(" in law and re.search(r"=\(a\d+<=?a\d+\);", law) and "_call(" not in law
-    helpers = {"fmin", "fmax", "lt", "le"}
+    assert "casadi_fmin_call(" in law and "casadi_fmin(" not in law
+    assert re.search(r"=\(a\d+<=?a\d+\);", law) and not re.search(r"casadi_(lt|le|and|or)_call\(", law)
+    helpers = {"fmin", "fmax", "lt", "le", "and", "or"}
     assert all(source.count(f"casadi_{fn}_call(") > 10 for fn in helpers)
     size = BuildOptions(opt="-Os")
 

@@ -48,16 +48,13 @@ def test_cortex_m4_double_within_budget(seed_spec, files):
     assert r["text"] <= embedded.TEXT_BUDGET and r["stack_step"] <= embedded.STACK_BUDGET
 
 
-# The seed's float image with the tension distribution over the whole null space: 37.8 KB of flash and 768 B of
-# step stack (measured), over the default flash budget of a 32 KiB part (reported OVER by pvfc embedded); it must
-# fit a 64 KiB part with 1.5 KiB of stack for the step.
-SEED_FLOAT_FLASH, SEED_FLOAT_STACK = 64 * 1024, 1536
-
-
-def test_cortex_m4_float_fits_a_64_kib_part(seed_spec, files):
+# The seed's float image with the tension distribution over the whole null space: 31.2 KB of flash and 776 B of
+# step stack (measured); it must fit pvfc embedded's default budgets, those of a 32 KiB part with 1 KiB of stack for
+# the step.
+def test_cortex_m4_float_fits_a_32_kib_part(seed_spec, files):
     r = m4(seed_spec, files, True)
-    assert r["text"] <= SEED_FLOAT_FLASH
-    assert r["stack_step"] <= SEED_FLOAT_STACK
+    assert r["text"] <= embedded.TEXT_BUDGET
+    assert r["stack_step"] <= embedded.STACK_BUDGET
 
 
 def test_forbidden_symbol_check_finds_heap_and_stdio(tmp_path):

@@ -285,9 +285,8 @@ static const casadi_int casadi_s14[19] =
   1, 0, 1};
 
 /* seed_pvfc_law_raw:(q[2],dq[2],qf[4],Ef,l_prev[6],U_prev,T_hold[6],h_prev,ready,h,p[26],dist_tol,p_ok[2],p_pre[48])->(T[6],tau[2],gamma,E_aug,E_field,E_flywheel,E_removed,E_added,status,T_a[6],T_b[6],qf_next[4],Ef_next,l_next[6],U_next,h_next,need_minimax,need_interval,need_distribution,tail[38]) */
-/* The kernels other than the law call casadi_fmin, casadi_fmax and their comparisons through these, out of line where the
- * code is built for size (-Os, -Oz): inline, each takes more flash than its call. The law, run every sample,
- * keeps them inline. */
+/* The kernels call casadi_fmin, casadi_fmax and (but the law, run every sample) their comparisons through these, out of
+ * line where the code is built for size (-Os, -Oz): inline, each takes more flash than its call. */
 #if defined(__GNUC__) && defined(__OPTIMIZE_SIZE__)
 #define SEED_OUT_OF_LINE __attribute__((noinline))
 #else
@@ -297,6 +296,8 @@ static SEED_OUT_OF_LINE casadi_real casadi_fmin_call(casadi_real x, casadi_real 
 static SEED_OUT_OF_LINE casadi_real casadi_fmax_call(casadi_real x, casadi_real y) { return casadi_fmax(x, y); }
 static SEED_OUT_OF_LINE casadi_real casadi_lt_call(casadi_real x, casadi_real y) { return x < y; }
 static SEED_OUT_OF_LINE casadi_real casadi_le_call(casadi_real x, casadi_real y) { return x <= y; }
+static SEED_OUT_OF_LINE casadi_real casadi_and_call(casadi_real x, casadi_real y) { return x && y; }
+static SEED_OUT_OF_LINE casadi_real casadi_or_call(casadi_real x, casadi_real y) { return x || y; }
 
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
@@ -538,7 +539,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a033=(a004*a033);
   a028=(a030-a033);
   a043=SEED_REAL(0.);
-  a044=casadi_fmax(a028,a043);
+  a044=casadi_fmax_call(a028,a043);
   a044=(SEED_REAL(2.)*a044);
   a045=arg[13][11];
   a044=(a044/a045);
@@ -555,19 +556,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a050=casadi_fabs(a049);
   a051=arg[6][1];
   a052=casadi_fabs(a051);
-  a050=casadi_fmax(a050,a052);
+  a050=casadi_fmax_call(a050,a052);
   a052=arg[6][2];
   a053=casadi_fabs(a052);
-  a050=casadi_fmax(a050,a053);
+  a050=casadi_fmax_call(a050,a053);
   a053=arg[6][3];
   a054=casadi_fabs(a053);
-  a050=casadi_fmax(a050,a054);
+  a050=casadi_fmax_call(a050,a054);
   a054=arg[6][4];
   a055=casadi_fabs(a054);
-  a050=casadi_fmax(a050,a055);
+  a050=casadi_fmax_call(a050,a055);
   a055=arg[6][5];
   a056=casadi_fabs(a055);
-  a050=casadi_fmax(a050,a056);
+  a050=casadi_fmax_call(a050,a056);
   a056=SEED_REAL(1000000.);
   a050=(a050<=a056);
   a047=(a047*a050);
@@ -688,7 +689,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a081=(a081*a075);
   a049=(a049?a081:0);
   a048=(a048+a049);
-  a049=casadi_fmax(a048,a043);
+  a049=casadi_fmax_call(a048,a043);
   a081=arg[13][8];
   a009=(a009*a029);
   a022=(a022*a031);
@@ -702,27 +703,27 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a083=(a004*a022);
   a084=(a030-a083);
   a085=(a084-a049);
-  a085=casadi_fmax(a085,a043);
+  a085=casadi_fmax_call(a085,a043);
   a086=arg[10][18];
   a087=arg[7][0];
-  a087=casadi_fmax(a087,a043);
+  a087=casadi_fmax_call(a087,a043);
   a088=arg[10][19];
-  a087=casadi_fmin(a087,a088);
+  a087=casadi_fmin_call(a087,a088);
   a086=(a086*a087);
-  a085=casadi_fmin(a085,a086);
+  a085=casadi_fmin_call(a085,a086);
   a081=(a081?a085:0);
   a085=(a049+a081);
   a080=(a080?a085:0);
   a085=arg[13][7];
   a085=(a085?a049:0);
   a080=(a080+a085);
-  a084=casadi_fmax(a084,a043);
-  a084=casadi_fmin(a080,a084);
+  a084=casadi_fmax_call(a084,a043);
+  a084=casadi_fmin_call(a080,a084);
   a084=(a050?a084:0);
   a085=arg[13][9];
   a085=(a085?a080:0);
   a084=(a084+a085);
-  a073=casadi_fmax(a073,a072);
+  a073=casadi_fmax_call(a073,a072);
   a073=(a084/a073);
   a073=SEED_MATH(sqrt)(a073);
   a085=(a074*a073);
@@ -879,7 +880,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a045=(a045+a038);
   a038=casadi_sq(a034);
   a045=(a045+a038);
-  a038=casadi_fmax(a045,a072);
+  a038=casadi_fmax_call(a045,a072);
   a027=(a049/a038);
   a067=(a067*a016);
   a051=(a051*a014);
@@ -928,7 +929,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a049=(a049+a054);
   a015=(a008*a015);
   a015=(a049-a015);
-  a015=casadi_fmax(a015,a072);
+  a015=casadi_fmax_call(a015,a072);
   a026=(a026/a015);
   a054=(a008*a026);
   a027=(a027-a054);
@@ -966,9 +967,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a010=(a054*a008);
   a010=(a001-a010);
   a082=arg[10][4];
-  a052=casadi_fmax(a010,a082);
+  a052=casadi_fmax_call(a010,a082);
   a051=arg[10][10];
-  a052=casadi_fmin(a052,a051);
+  a052=casadi_fmin_call(a052,a051);
   a052=(a000?a052:0);
   a014=arg[13][21];
   a016=(a014?a010:0);
@@ -980,9 +981,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a037=(a054*a016);
   a037=(a063-a037);
   a023=arg[10][5];
-  a032=casadi_fmax(a037,a023);
+  a032=casadi_fmax_call(a037,a023);
   a019=arg[10][11];
-  a032=casadi_fmin(a032,a019);
+  a032=casadi_fmin_call(a032,a019);
   a032=(a000?a032:0);
   a021=(a014?a037:0);
   a032=(a032+a021);
@@ -997,9 +998,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a090=(a054*a021);
   a090=(a065-a090);
   a091=arg[10][6];
-  a092=casadi_fmax(a090,a091);
+  a092=casadi_fmax_call(a090,a091);
   a093=arg[10][12];
-  a092=casadi_fmin(a092,a093);
+  a092=casadi_fmin_call(a092,a093);
   a092=(a000?a092:0);
   a094=(a014?a090:0);
   a092=(a092+a094);
@@ -1014,9 +1015,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a095=(a054*a094);
   a095=(a062-a095);
   a096=arg[10][7];
-  a097=casadi_fmax(a095,a096);
+  a097=casadi_fmax_call(a095,a096);
   a098=arg[10][13];
-  a097=casadi_fmin(a097,a098);
+  a097=casadi_fmin_call(a097,a098);
   a097=(a000?a097:0);
   a099=(a014?a095:0);
   a097=(a097+a099);
@@ -1031,9 +1032,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a100=(a054*a099);
   a100=(a025-a100);
   a101=arg[10][8];
-  a102=casadi_fmax(a100,a101);
+  a102=casadi_fmax_call(a100,a101);
   a103=arg[10][14];
-  a102=casadi_fmin(a102,a103);
+  a102=casadi_fmin_call(a102,a103);
   a102=(a000?a102:0);
   a104=(a014?a100:0);
   a102=(a102+a104);
@@ -1048,9 +1049,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a039=(a054*a009);
   a039=(a040-a039);
   a027=arg[10][9];
-  a026=casadi_fmax(a039,a027);
+  a026=casadi_fmax_call(a039,a027);
   a104=arg[10][15];
-  a026=casadi_fmin(a026,a104);
+  a026=casadi_fmin_call(a026,a104);
   a026=(a000?a026:0);
   a014=(a014?a039:0);
   a026=(a026+a014);
@@ -1118,7 +1119,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a049=SEED_REAL(2.);
   a045=(a045/a049);
   a045=casadi_sq(a045);
-  a045=casadi_fmax(a045,a072);
+  a045=casadi_fmax_call(a045,a072);
   a038=(a038/a045);
   a045=SEED_REAL(1.0000000000000000e-08);
   a038=(a038<a045);
@@ -1140,7 +1141,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a045=(a045+a015);
   a045=(a045/a049);
   a045=casadi_sq(a045);
-  a045=casadi_fmax(a045,a072);
+  a045=casadi_fmax_call(a045,a072);
   a088=(a088/a045);
   a045=SEED_REAL(9.9999999999999995e-07);
   a088=(a088<a045);
@@ -1163,15 +1164,15 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a034=(a034<=a055);
   a052=casadi_fabs(a052);
   a032=casadi_fabs(a032);
-  a052=casadi_fmax(a052,a032);
+  a052=casadi_fmax_call(a052,a032);
   a092=casadi_fabs(a092);
-  a052=casadi_fmax(a052,a092);
+  a052=casadi_fmax_call(a052,a092);
   a097=casadi_fabs(a097);
-  a052=casadi_fmax(a052,a097);
+  a052=casadi_fmax_call(a052,a097);
   a102=casadi_fabs(a102);
-  a052=casadi_fmax(a052,a102);
+  a052=casadi_fmax_call(a052,a102);
   a026=casadi_fabs(a026);
-  a052=casadi_fmax(a052,a026);
+  a052=casadi_fmax_call(a052,a026);
   a052=(a052<=a056);
   a034=(a034*a052);
   a005=casadi_fabs(a005);
@@ -1345,27 +1346,27 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a080=arg[13][31];
   a082=(a082-a010);
   a010=(a010-a051);
-  a082=casadi_fmax(a082,a010);
+  a082=casadi_fmax_call(a082,a010);
   a023=(a023-a037);
   a037=(a037-a019);
-  a023=casadi_fmax(a023,a037);
-  a037=casadi_fmax(a082,a023);
+  a023=casadi_fmax_call(a023,a037);
+  a037=casadi_fmax_call(a082,a023);
   a091=(a091-a090);
   a090=(a090-a093);
-  a091=casadi_fmax(a091,a090);
-  a037=casadi_fmax(a037,a091);
+  a091=casadi_fmax_call(a091,a090);
+  a037=casadi_fmax_call(a037,a091);
   a096=(a096-a095);
   a095=(a095-a098);
-  a096=casadi_fmax(a096,a095);
-  a037=casadi_fmax(a037,a096);
+  a096=casadi_fmax_call(a096,a095);
+  a037=casadi_fmax_call(a037,a096);
   a101=(a101-a100);
   a100=(a100-a103);
-  a101=casadi_fmax(a101,a100);
-  a037=casadi_fmax(a037,a101);
+  a101=casadi_fmax_call(a101,a100);
+  a037=casadi_fmax_call(a037,a101);
   a027=(a027-a039);
   a039=(a039-a104);
-  a027=casadi_fmax(a027,a039);
-  a037=casadi_fmax(a037,a027);
+  a027=casadi_fmax_call(a027,a039);
+  a037=casadi_fmax_call(a037,a027);
   a037=(a043<a037);
   a039=(!a037);
   a080=(a080*a039);
@@ -1401,19 +1402,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a082=(a082-a034);
   a034=arg[13][38];
   a023=(a023-a034);
-  a082=casadi_fmax(a082,a023);
+  a082=casadi_fmax_call(a082,a023);
   a023=arg[13][37];
   a091=(a091-a023);
-  a082=casadi_fmax(a082,a091);
+  a082=casadi_fmax_call(a082,a091);
   a091=arg[13][36];
   a096=(a096-a091);
-  a082=casadi_fmax(a082,a096);
+  a082=casadi_fmax_call(a082,a096);
   a096=arg[13][35];
   a101=(a101-a096);
-  a082=casadi_fmax(a082,a101);
+  a082=casadi_fmax_call(a082,a101);
   a101=arg[13][34];
   a027=(a027-a101);
-  a082=casadi_fmax(a082,a027);
+  a082=casadi_fmax_call(a082,a027);
   a082=(a043<a082);
   a027=arg[13][33];
   a101=(a073*a027);
@@ -1499,8 +1500,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a061=(a061?a084:0);
   a086=(a086?a022:0);
   a061=(a061+a086);
-  a086=casadi_fmax(a061,a043);
-  a050=casadi_fmax(a050,a072);
+  a086=casadi_fmax_call(a061,a043);
+  a050=casadi_fmax_call(a050,a072);
   a050=(a086/a050);
   a050=SEED_MATH(sqrt)(a050);
   a072=(a044*a050);
@@ -1989,8 +1990,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=(a28*a12);
   a34=arg[4][23];
   a28=casadi_le_call(a28,a34);
-  a28=(a30||a28);
-  a05=(a05&&a28);
+  a28=casadi_or_call(a30,a28);
+  a05=casadi_and_call(a05,a28);
   a32=(a32*a05);
   a31=(a31*a32);
   a05=(a31?a02:0);
@@ -2024,22 +2025,22 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   res[5][0]=a35;
   a00=(a31*a00);
   a02=(a02!=a07);
-  a06=(a04||a06);
+  a06=casadi_or_call(a04,a06);
   a07=(!a06);
-  a02=(a02||a07);
+  a02=casadi_or_call(a02,a07);
   a02=(a00*a02);
   a35=SEED_REAL(1.);
   a02=(a02?a35:0);
   a00=(a00*a07);
-  a00=(a00||a04);
+  a00=casadi_or_call(a00,a04);
   a07=SEED_REAL(2.);
   a00=(a00?a07:0);
   a02=(a02+a00);
   a00=arg[7][32];
   a07=arg[7][31];
   a32=(!a32);
-  a07=(a07&&a32);
-  a00=(a00||a07);
+  a07=casadi_and_call(a07,a32);
+  a00=casadi_or_call(a00,a07);
   a07=SEED_REAL(4.);
   a00=(a00?a07:0);
   a02=(a02+a00);
@@ -2094,17 +2095,17 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=casadi_lt_call(a04,a03);
   a26=(a26*a04);
   a04=arg[4][32];
-  a04=(a04||a06);
+  a04=casadi_or_call(a04,a06);
   a26=(a26*a04);
   a04=(!a26);
-  a01=(a01&&a04);
-  a00=(a00&&a01);
-  a00=(a31&&a00);
+  a01=casadi_and_call(a01,a04);
+  a00=casadi_and_call(a00,a01);
+  a00=casadi_and_call(a31,a00);
   a01=SEED_REAL(32.);
   a00=(a00?a01:0);
   a02=(a02+a00);
   a00=arg[7][30];
-  a00=(a31&&a00);
+  a00=casadi_and_call(a31,a00);
   a01=SEED_REAL(64.);
   a00=(a00?a01:0);
   a02=(a02+a00);
@@ -2152,8 +2153,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a33=(a33*a15);
   a15=arg[4][27];
   a33=casadi_le_call(a33,a15);
-  a30=(a30||a33);
-  a03=(a03&&a30);
+  a30=casadi_or_call(a30,a33);
+  a03=casadi_and_call(a03,a30);
   a09=(a03?a09:0);
   a09=(a28?a09:0);
   a01=(a01+a09);
@@ -2692,7 +2693,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(!a07);
   a01=casadi_le_call(a01,a05);
   a05=casadi_le_call(a05,a08);
-  a01=(a01&&a05);
+  a01=casadi_and_call(a01,a05);
   a05=(a01?a02:0);
   a08=(!a01);
   a08=(a08?a06:0);
@@ -2805,23 +2806,23 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=arg[1][1];
   a2=casadi_fabs(a2);
   a2=casadi_lt_call(a0,a2);
-  a1=(a1||a2);
+  a1=casadi_or_call(a1,a2);
   a2=arg[1][2];
   a2=casadi_fabs(a2);
   a2=casadi_lt_call(a0,a2);
-  a1=(a1||a2);
+  a1=casadi_or_call(a1,a2);
   a2=arg[1][3];
   a2=casadi_fabs(a2);
   a2=casadi_lt_call(a0,a2);
-  a1=(a1||a2);
+  a1=casadi_or_call(a1,a2);
   a2=arg[1][4];
   a2=casadi_fabs(a2);
   a2=casadi_lt_call(a0,a2);
-  a1=(a1||a2);
+  a1=casadi_or_call(a1,a2);
   a2=arg[1][5];
   a2=casadi_fabs(a2);
   a0=casadi_lt_call(a0,a2);
-  a1=(a1||a0);
+  a1=casadi_or_call(a1,a0);
   a0=arg[3][0];
   a2=SEED_REAL(0.);
   a0=casadi_fmax_call(a0,a2);
@@ -3420,7 +3421,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=SEED_REAL(0.);
   a05=casadi_lt_call(a05,a02);
   a16=(!a05);
-  a16=(a07&&a16);
+  a16=casadi_and_call(a07,a16);
   a04=(a16?a04:0);
   a15=(!a16);
   a14=SEED_REAL(1.);
@@ -3526,7 +3527,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a16=(a09-a07);
   a16=casadi_lt_call(a16,a02);
   a13=(!a16);
-  a13=(a01&&a13);
+  a13=casadi_and_call(a01,a13);
   a03=(a13?a03:0);
   a19=(!a13);
   a19=(a19?a14:0);
@@ -4083,7 +4084,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=(a17-a14);
   a02=casadi_lt_call(a02,a17);
   a02=(!a02);
-  a10=(a10&&a02);
+  a10=casadi_and_call(a10,a02);
   a10=(a10?a01:0);
   a16=(a16+a10);
   res[2][0]=a16;
@@ -4244,7 +4245,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a08?a12:0);
   a17=casadi_le_call(a09,a10);
   a18=casadi_le_call(a10,a15);
-  a17=(a17&&a18);
+  a17=casadi_and_call(a17,a18);
   a18=(a17?a05:0);
   a19=(!a17);
   a20=SEED_REAL(1.0000000000000000e+30);
@@ -4271,7 +4272,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a25=(a21?a25:0);
   a29=casadi_le_call(a22,a23);
   a30=casadi_le_call(a23,a27);
-  a29=(a29&&a30);
+  a29=casadi_and_call(a29,a30);
   a30=(a29?a05:0);
   a31=(!a29);
   a32=(a31?a20:0);
@@ -4297,7 +4298,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a35=(a30?a35:0);
   a39=casadi_le_call(a32,a33);
   a40=casadi_le_call(a33,a37);
-  a39=(a39&&a40);
+  a39=casadi_and_call(a39,a40);
   a40=(a39?a05:0);
   a41=(!a39);
   a42=(a41?a20:0);
@@ -4323,7 +4324,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a45=(a40?a45:0);
   a49=casadi_le_call(a42,a43);
   a50=casadi_le_call(a43,a47);
-  a49=(a49&&a50);
+  a49=casadi_and_call(a49,a50);
   a50=(a49?a05:0);
   a51=(!a49);
   a52=(a51?a20:0);
@@ -4349,7 +4350,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a55=(a50?a55:0);
   a59=casadi_le_call(a52,a53);
   a60=casadi_le_call(a53,a57);
-  a59=(a59&&a60);
+  a59=casadi_and_call(a59,a60);
   a60=(a59?a05:0);
   a61=(!a59);
   a62=(a61?a20:0);
@@ -4375,7 +4376,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a65=(a60?a65:0);
   a69=casadi_le_call(a62,a63);
   a70=casadi_le_call(a63,a67);
-  a69=(a69&&a70);
+  a69=casadi_and_call(a69,a70);
   a70=(a69?a05:0);
   a71=(!a69);
   a72=(a71?a20:0);
@@ -4864,9 +4865,9 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a04=(a04*a14);
   a45=casadi_lt_call(a00,a43);
   a42=casadi_le_call(a00,a42);
-  a45=(a45&&a42);
+  a45=casadi_and_call(a45,a42);
   a40=casadi_lt_call(a00,a40);
-  a45=(a45&&a40);
+  a45=casadi_and_call(a45,a40);
   a04=(a04*a45);
   a04=(a04?a07:0);
   res[0][0]=a04;
@@ -4971,7 +4972,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   res[1][44]=a11;
   a39=(!a39);
   res[1][45]=a39;
-  a05=(a05&&a07);
+  a05=casadi_and_call(a05,a07);
   res[1][46]=a05;
   a05=(!a05);
   a05=(a05?a01:0);
@@ -5433,7 +5434,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a09=arg[12][0];
   a10=(a10*a09);
   a13=casadi_lt_call(a13,a10);
-  a02=(a02&&a13);
+  a02=casadi_and_call(a02,a13);
   a13=arg[13][0];
   a03=(a03*a13);
   a10=arg[13][1];
@@ -5522,7 +5523,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a24=casadi_fabs(a25);
   a24=(a24*a09);
   a12=casadi_lt_call(a12,a24);
-  a01=(a01&&a12);
+  a01=casadi_and_call(a01,a12);
   a15=(a15*a13);
   a17=(a17*a10);
   a15=(a15-a17);
@@ -5948,24 +5949,24 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a37=(a37*a38);
   a21=casadi_sq(a21);
   a21=casadi_le_call(a37,a21);
-  a21=(a25&&a21);
+  a21=casadi_and_call(a25,a21);
   a19=casadi_sq(a19);
   a37=casadi_le_call(a37,a19);
-  a21=(a21&&a37);
+  a21=casadi_and_call(a21,a37);
   a04=(a04==a00);
-  a25=(a25&&a04);
+  a25=casadi_and_call(a25,a04);
   a10=(a10==a00);
-  a25=(a25&&a10);
+  a25=casadi_and_call(a25,a10);
   a27=(a27==a00);
-  a25=(a25&&a27);
+  a25=casadi_and_call(a25,a27);
   a32=(a32==a00);
-  a25=(a25&&a32);
-  a21=(a21||a25);
-  a06=(a06&&a21);
+  a25=casadi_and_call(a25,a32);
+  a21=casadi_or_call(a21,a25);
+  a06=casadi_and_call(a06,a21);
   a21=SEED_REAL(5.0000000000000000e-01);
   a25=arg[4][1];
   a21=casadi_lt_call(a21,a25);
-  a25=(a06||a21);
+  a25=casadi_or_call(a06,a21);
   a05=casadi_fmax_call(a05,a01);
   a05=casadi_fmin_call(a05,a07);
   a05=(a25?a05:0);
@@ -6291,7 +6292,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a03=casadi_le_call(a03,a05);
   a01=(a01*a03);
   a07=casadi_lt_call(a04,a07);
-  a03=(a01&&a07);
+  a03=casadi_and_call(a01,a07);
   a13=(a03?a13:0);
   res[0][0]=a13;
   res[0][1]=a13;
@@ -6423,7 +6424,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   res[6][0]=a04;
   a16=(a16?a11:0);
   a07=(!a07);
-  a07=(a01&&a07);
+  a07=casadi_and_call(a01,a07);
   a11=SEED_REAL(16.);
   a07=(a07?a11:0);
   a16=(a16+a07);
