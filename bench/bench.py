@@ -96,7 +96,7 @@ def c_step_timing(harness: Path, states: Path, steps: int, h: float) -> dict:
 
 # The kernels the C API runs as three, a rows kernel, a middle one in a loop and an end kernel (the Controller's
 # "<kernel>_rows", "_<middle>", "_end"): the middle one's name
-LOOPED = {"interval": ("support",), "distribute": ("support", "choose", "mid", "last"), "minimax": ("row",)}
+LOOPED = {"interval": ("support",), "distribute": ("support", "choose", "mid", "last"), "minimax": ("line", "row")}
 
 
 def kernel_instructions(spec: RobotSpec) -> dict:
@@ -114,7 +114,9 @@ def kernel_instructions(spec: RobotSpec) -> dict:
         runs = ctl.loop_runs.get(kernel, {})
         if runs and kernel in out:  # a build without the null-space search has no interval or distribute kernel
             out[f"{kernel}_unrolled"] = out[kernel]
-            out[kernel] = (out[f"{kernel}_rows"] + out[f"{kernel}_end"]
+            # (the minimax gamma's rows in C one cable at a time: its line kernel, not the rows kernel)
+            rows = 0 if "line" in runs else out[f"{kernel}_rows"]
+            out[kernel] = (rows + out[f"{kernel}_end"]
                            + sum(runs[part] * out[f"{kernel}_{part}"] for part in middles if part in runs))
     # a platform's structure in C: A, A A^T and W a cable at a time around the basis kernel, then the column kernel
     # once per column and the pivot kernel once (the pass at the fixed pivots; where they collapse a second
@@ -268,13 +270,13 @@ def longest_path(name: str, runs: dict[str, dict], search: bool = True, matrix: 
         steps = calls.get(f"{name}_pvfc_step", 0)
         if steps:
             own.append(r["callgrind_self"].get(f"{name}_pvfc_step", 0) / steps)
-        # the minimax gamma, a platform's interval and distribution: three kernels, the middle one once per cable
-        # or support, per call
+        # the minimax gamma, a platform's interval and distribution: a rows kernel (the minimax gamma's in C: its line
+        # kernel once per cable), the middle ones once per cable or support, the end kernel once per call
         for kernel, loop_parts in loops.items():
-            if calls.get(loop_parts[0], 0):
+            if calls.get(loop_parts[-1], 0):
                 whole = sum(r["callgrind_per_call"].get(fn, 0.0) * calls.get(fn, 0) for fn in loop_parts)
                 key = f"{name}_pvfc_{kernel}_raw"
-                per_call[key] = max(per_call.get(key, 0.0), whole / calls[loop_parts[0]])
+                per_call[key] = max(per_call.get(key, 0.0), whole / calls[loop_parts[-1]])
     parts = {"step": max(own, default=0.0)}
     # the API's helpers where the compiler kept them, else the kernels
     for key, fns in (("repack", ("repack",)), ("law", ("law", "pvfc_law_raw")), ("finish", ("pvfc_finish_raw",)),

@@ -36,6 +36,7 @@ from pvfc.modeling.variables import (
     TENSION_MAX,
     input_variables,
     parameter_size,
+    parameter_slices,
     parameter_variables,
     parameter_vector_default,
 )
@@ -411,7 +412,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     dist_supports, dist_groups, dist_cables = (_by_cables_tables(controller.distribution_plan.order, spec.nq)
                                                if dcables else ([], [], []))
     # the minimax gamma: the cables' lines, one cable's crossings (run over the cables), the end
-    minimax_parts = [k["minimax_rows"], k["minimax_row"], k["minimax_end"]]
+    minimax_parts = [k["minimax_line"], k["minimax_row"], k["minimax_end"]]
     # the finish kernel reads A from the structure array: the structure kernel's where that is A alone (without the
     # search, or a distribution by cables), else the matrix kernel's where the structure kernel (A and the basis)
     # has not run
@@ -440,7 +441,8 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         flywheel_factor=f"{FLYWHEEL_ENERGY_FACTOR:.0e}",
         h_max_factor=f"{H_MAX_FACTOR:g}",
         bad_mask=BAD_SAMPLE_MASK, params=_param_views(spec), init=init.name(),
-        law=k["law"].name(), minimax=k["minimax"].name(), minimax_rows=k["minimax_rows"].name(),
+        law=k["law"].name(), minimax=k["minimax"].name(), minimax_line=k["minimax_line"].name(),
+        t_min_at=parameter_slices(spec)["T_min"].start, t_max_at=parameter_slices(spec)["T_max"].start,
         minimax_row=k["minimax_row"].name(),
         minimax_end=k["minimax_end"].name(), structure=k["structure"].name(),
         search=search, interval=k["interval"].name() if search else "", safe=k["safe"].name(), interval_loop=loop,

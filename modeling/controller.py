@@ -883,7 +883,9 @@ class Controller:
         # (the middle one also intersects the line's interval, cable by cable)
         own, v_mm, s_mm, any_active = tn.minimax_lines(a, b, T0, half)
         acc_mm = ca.SX.sym("acc", 3)
-        loop = {"minimax_rows": _port_function(f"{name}_pvfc_minimax_rows_raw", itf.MINIMAX_INPUTS,
+        # (in C the rows one cable at a time: minimax_line over the cables)
+        loop = {"minimax_line": tn.minimax_line(f"{name}_pvfc_minimax_line_raw"),
+                "minimax_rows": _port_function(f"{name}_pvfc_minimax_rows_raw", itf.MINIMAX_INPUTS,
                                                itf.MINIMAX_ROWS_OUTPUTS, sym,
                                                {"own": ca.vec(tn.cable_rows(own, a, b, T_min, T_max)), "v": v_mm,
                                                 "s": s_mm}),
@@ -1107,7 +1109,7 @@ class Controller:
         m, n = spec.nq, spec.nt
         r = n - m
         supports = dist.cable_supports(n, m) if interval_from_A(spec) else dist.supports(n, r)
-        out = {"minimax": {"row": n}}
+        out = {"minimax": {"row": n, "line": n}}
         if interval_loop(spec):
             out["interval"] = {"support": len(dist.in_pairs(supports))}
         if distribute_from_A(spec):

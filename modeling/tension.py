@@ -296,18 +296,37 @@ MINIMAX_OWN = 3
 CABLE_OWN = 7
 
 
+def _cable_lines(a_i: ca.SX, b_i: ca.SX, T0_i: ca.SX, half_i: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """Cable i's minimax lines: (u_i, v_i, s_i, active_i); an inactive cable's lines sit at -BIG."""
+    active = ca.fabs(b_i) > _TINY
+    d = a_i - T0_i
+    sgn = ca.if_else(b_i >= 0, 1.0, -1.0)
+    return (ca.if_else(active, sgn * d - half_i, -BIG), ca.if_else(active, -sgn * d - half_i, -BIG), ca.fabs(b_i),
+            active)
+
+
+def minimax_line(name: str = "minimax_line") -> ca.Function:
+    """One cable's column of the minimax kernels' rows (minimax_lines' own with the cable's a_i, b_i, T_min_i,
+    T_max_i below it: cable_rows) and its v_i, s_i, from (a_i, b_i, T_min_i, T_max_i): the C API runs it over the
+    cables (the flash holds one cable's code, not n), with minimax_lines' arithmetic (T0 and half as the minimax
+    kernel forms them), so the values are the same bits."""
+    a, b, lo, hi = ca.SX.sym("a"), ca.SX.sym("b"), ca.SX.sym("T_min"), ca.SX.sym("T_max")
+    u, v, s, active = _cable_lines(a, b, (lo + hi) / 2.0, (hi - lo) / 2.0)
+    return ca.Function(name, [a, b, lo, hi], [ca.vertcat(u, s, active, a, b, lo, hi), v, s],
+                       ["a", "b", "T_min", "T_max"], ["own", "v", "s"])
+
+
 def minimax_lines(a: ca.SX, b: ca.SX, T0: ca.SX, half: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     """minimax_gamma's lines: (own, v, s, any_active), own's column i cable i's [u_i, s_i, active_i] (contiguous
     in C, which is column-major). An inactive cable's lines sit at -BIG."""
     n = a.shape[0]
-    active = [ca.fabs(b[i]) > _TINY for i in range(n)]
-    u, v, s = [], [], []
+    u: list[ca.SX] = []
+    v: list[ca.SX] = []
+    s: list[ca.SX] = []
+    active: list[ca.SX] = []
     for i in range(n):
-        d = a[i] - T0[i]
-        sgn = ca.if_else(b[i] >= 0, 1.0, -1.0)
-        u.append(ca.if_else(active[i], sgn * d - half[i], -BIG))
-        v.append(ca.if_else(active[i], -sgn * d - half[i], -BIG))
-        s.append(ca.fabs(b[i]))
+        for out, x in zip((u, v, s, active), _cable_lines(a[i], b[i], T0[i], half[i])):
+            out.append(x)
     any_active = active[0]
     for c in active[1:]:
         any_active = ca.logic_or(any_active, c)

@@ -85,15 +85,16 @@ def test_the_longest_path_bounds_every_path_run(bench):
         assert longest["instructions"] >= run["callgrind_instructions_per_step"], (key, longest, run)
     assert longest["instructions"] >= bench["callgrind_instructions_per_step"]
     calls = {key: run["callgrind_calls"] for key, run in paths.items()}
-    assert calls["clipped"].get("seed_pvfc_minimax_rows_raw", 0) > 0 and calls["bad"].get("seed_pvfc_safe_raw", 0) > 0
+    assert calls["clipped"].get("seed_pvfc_minimax_line_raw", 0) > 0 and calls["bad"].get("seed_pvfc_safe_raw", 0) > 0
     # the paper's line: the minimax gamma and no interval over the null space
     line = calls["clipped_line"]
-    assert line.get("seed_pvfc_minimax_rows_raw", 0) > 0 and line.get("seed_pvfc_interval_rows_raw", 0) == 0
+    assert line.get("seed_pvfc_minimax_line_raw", 0) > 0 and line.get("seed_pvfc_interval_rows_raw", 0) == 0
     # the law once a sample: the rare path's second half is the finish kernel, its A from the structure kernel (the
     # seed's distribution goes by cables: its structure is A alone, and no matrix kernel is built)
     for run in calls.values():
         assert run.get("seed_pvfc_law_raw", 0) == run["seed_pvfc_step"], run
-    assert 0 < line["seed_pvfc_finish_raw"] == line["seed_pvfc_structure_raw"] == line["seed_pvfc_minimax_rows_raw"]
+    assert 0 < line["seed_pvfc_finish_raw"] == line["seed_pvfc_structure_raw"] == line["seed_pvfc_minimax_end_raw"]
+    assert line["seed_pvfc_minimax_line_raw"] == 6 * line["seed_pvfc_minimax_end_raw"]  # one line kernel per cable
     assert all("seed_pvfc_matrix_raw" not in run for run in calls.values())
     # the interval and the distribution run as loops: their rows kernel once per call
     assert calls["distributed"].get("seed_pvfc_distribute_rows_raw", 0) > 0

@@ -22,11 +22,11 @@
 #define ARM3C8_DISTRIBUTE_SZ_IW ARM3C8_MAX4(arm3c8_pvfc_distribute_rows_raw_SZ_IW, arm3c8_pvfc_distribute_support_raw_SZ_IW, arm3c8_pvfc_distribute_choose_raw_SZ_IW, arm3c8_pvfc_distribute_end_raw_SZ_IW)
 #define ARM3C8_DISTRIBUTE_SZ_ARG ARM3C8_MAX4(arm3c8_pvfc_distribute_rows_raw_SZ_ARG, arm3c8_pvfc_distribute_support_raw_SZ_ARG, arm3c8_pvfc_distribute_choose_raw_SZ_ARG, arm3c8_pvfc_distribute_end_raw_SZ_ARG)
 #define ARM3C8_DISTRIBUTE_SZ_RES ARM3C8_MAX4(arm3c8_pvfc_distribute_rows_raw_SZ_RES, arm3c8_pvfc_distribute_support_raw_SZ_RES, arm3c8_pvfc_distribute_choose_raw_SZ_RES, arm3c8_pvfc_distribute_end_raw_SZ_RES)
-/* the minimax kernels: the cables' lines, one cable's crossings (run over the cables), the end */
-#define ARM3C8_MINIMAX_SZ_W ARM3C8_MAX3(arm3c8_pvfc_minimax_rows_raw_SZ_W, arm3c8_pvfc_minimax_row_raw_SZ_W, arm3c8_pvfc_minimax_end_raw_SZ_W)
-#define ARM3C8_MINIMAX_SZ_IW ARM3C8_MAX3(arm3c8_pvfc_minimax_rows_raw_SZ_IW, arm3c8_pvfc_minimax_row_raw_SZ_IW, arm3c8_pvfc_minimax_end_raw_SZ_IW)
-#define ARM3C8_MINIMAX_SZ_ARG ARM3C8_MAX3(arm3c8_pvfc_minimax_rows_raw_SZ_ARG, arm3c8_pvfc_minimax_row_raw_SZ_ARG, arm3c8_pvfc_minimax_end_raw_SZ_ARG)
-#define ARM3C8_MINIMAX_SZ_RES ARM3C8_MAX3(arm3c8_pvfc_minimax_rows_raw_SZ_RES, arm3c8_pvfc_minimax_row_raw_SZ_RES, arm3c8_pvfc_minimax_end_raw_SZ_RES)
+/* the minimax kernels: one cable's lines, one cable's crossings (each run over the cables), the end */
+#define ARM3C8_MINIMAX_SZ_W ARM3C8_MAX3(arm3c8_pvfc_minimax_line_raw_SZ_W, arm3c8_pvfc_minimax_row_raw_SZ_W, arm3c8_pvfc_minimax_end_raw_SZ_W)
+#define ARM3C8_MINIMAX_SZ_IW ARM3C8_MAX3(arm3c8_pvfc_minimax_line_raw_SZ_IW, arm3c8_pvfc_minimax_row_raw_SZ_IW, arm3c8_pvfc_minimax_end_raw_SZ_IW)
+#define ARM3C8_MINIMAX_SZ_ARG ARM3C8_MAX3(arm3c8_pvfc_minimax_line_raw_SZ_ARG, arm3c8_pvfc_minimax_row_raw_SZ_ARG, arm3c8_pvfc_minimax_end_raw_SZ_ARG)
+#define ARM3C8_MINIMAX_SZ_RES ARM3C8_MAX3(arm3c8_pvfc_minimax_line_raw_SZ_RES, arm3c8_pvfc_minimax_row_raw_SZ_RES, arm3c8_pvfc_minimax_end_raw_SZ_RES)
 #define ARM3C8_STRUCTURE_SZ_W arm3c8_pvfc_structure_raw_SZ_W
 #define ARM3C8_STRUCTURE_SZ_IW arm3c8_pvfc_structure_raw_SZ_IW
 #define ARM3C8_STRUCTURE_SZ_ARG arm3c8_pvfc_structure_raw_SZ_ARG
@@ -267,8 +267,8 @@ static casadi_real arm3c8_gamma_box(const casadi_real p[ARM3C8_NP], const casadi
     return need;
 }
 
-/* The minimax kernels: the cables' lines, the crossing and the line's interval one cable after the other (the same
- * code for each), the minimax gamma and the line's interval, for the inputs and outputs the step set in mm_arg and
+/* The minimax kernels: each cable's lines, then the crossing and the line's interval one cable after the other (the
+ * same code for each, in both loops), the minimax gamma and the line's interval, for the inputs and outputs the step set in mm_arg and
  * mm_res (the minimax kernel's ports); out of line (GCC and Clang: noinline) so that its arrays are on this path's
  * stack only, not on the law's (on robots with few joints this path can be the deeper one). */
 #if defined(__GNUC__)
@@ -280,11 +280,17 @@ static void arm3c8_minimax(const casadi_real *const *mm_arg, casadi_real *const 
     const casadi_real *arg[ARM3C8_MINIMAX_SZ_ARG];
     casadi_real *res[ARM3C8_MINIMAX_SZ_RES];
     int i, cur = 0;
-    for (i = 0; i < 3; ++i) arg[i] = mm_arg[i];
-    res[0] = own;
-    res[1] = v;
-    res[2] = s;
-    arm3c8_pvfc_minimax_rows_raw(arg, res, iw, w, 0);
+    /* each cable's lines and row from its T_a, T_b, T_min and T_max (in the packed parameters) */
+    for (i = 0; i < ARM3C8_NT; ++i) {
+        arg[0] = mm_arg[0] + i;
+        arg[1] = mm_arg[1] + i;
+        arg[2] = mm_arg[2] + 4 + i;
+        arg[3] = mm_arg[2] + 12 + i;
+        res[0] = own + 7 * i;
+        res[1] = v + i;
+        res[2] = s + i;
+        arm3c8_pvfc_minimax_line_raw(arg, res, iw, w, 0);
+    }
     acc[0][0] = ARM3C8_REAL(1e+30);
     acc[0][1] = -ARM3C8_REAL(1e+30);
     acc[0][2] = ARM3C8_REAL(1e+30);

@@ -201,7 +201,6 @@ extern "C" {
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s13 CASADI_PREFIX(s13)
-#define casadi_s14 CASADI_PREFIX(s14)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -273,13 +272,12 @@ static const casadi_int casadi_s4[3] = {26, 1, 1};
 static const casadi_int casadi_s5[3] = {48, 1, 1};
 static const casadi_int casadi_s6[3] = {38, 1, 1};
 static const casadi_int casadi_s7[3] = {12, 1, 1};
-static const casadi_int casadi_s8[3] = {42, 1, 1};
-static const casadi_int casadi_s9[3] = {7, 1, 1};
-static const casadi_int casadi_s10[3] = {3, 1, 1};
-static const casadi_int casadi_s11[3] = {24, 1, 1};
-static const casadi_int casadi_s12[3] = {13, 1, 1};
-static const casadi_int casadi_s13[3] = {36, 1, 1};
-static const casadi_int casadi_s14[19] = 
+static const casadi_int casadi_s8[3] = {7, 1, 1};
+static const casadi_int casadi_s9[3] = {3, 1, 1};
+static const casadi_int casadi_s10[3] = {24, 1, 1};
+static const casadi_int casadi_s11[3] = {13, 1, 1};
+static const casadi_int casadi_s12[3] = {36, 1, 1};
+static const casadi_int casadi_s13[19] = 
   {2, 6, 0, 1, 2, 4, 6, 8,
   10, 0, 0, 0, 1, 0, 1, 0,
   1, 0, 1};
@@ -2308,269 +2306,97 @@ CASADI_SYMBOL_EXPORT int seed_pvfc_finish_raw_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* seed_pvfc_minimax_rows_raw:(T_a[6],T_b[6],p[26])->(own[42],v[6],s[6]) */
+/* seed_pvfc_minimax_line_raw:(a,b,T_min,T_max)->(own[7],v,s) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=SEED_REAL(1.0000000000000001e-30);
   a01=arg[1][0];
   a02=casadi_fabs(a01);
-  a03=casadi_lt_call(a00,a02);
-  a04=SEED_REAL(0.);
-  a05=casadi_le_call(a04,a01);
-  a06=SEED_REAL(1.);
-  a07=(a05?a06:0);
-  a05=(!a05);
-  a08=-SEED_REAL(1.);
-  a05=(a05?a08:0);
-  a07=(a07+a05);
-  a05=arg[0][0];
-  a09=arg[2][4];
-  a10=arg[2][10];
-  a11=(a09+a10);
-  a12=SEED_REAL(2.);
-  a11=(a11/a12);
-  a11=(a05-a11);
-  a07=(a07*a11);
-  a11=(a10-a09);
-  a11=(a11/a12);
-  a13=(a07-a11);
-  a13=(a03?a13:0);
-  a14=(!a03);
-  a15=-SEED_REAL(1.0000000000000000e+30);
-  a14=(a14?a15:0);
-  a13=(a13+a14);
-  res[0][0]=a13;
-  res[0][1]=a02;
-  res[0][2]=a03;
-  res[0][3]=a05;
+  a00=casadi_lt_call(a00,a02);
+  a02=SEED_REAL(0.);
+  a02=casadi_le_call(a02,a01);
+  a03=SEED_REAL(1.);
+  a03=(a02?a03:0);
+  a02=(!a02);
+  a04=-SEED_REAL(1.);
+  a02=(a02?a04:0);
+  a03=(a03+a02);
+  a02=arg[0][0];
+  a04=arg[2][0];
+  a05=arg[3][0];
+  a06=(a04+a05);
+  a07=SEED_REAL(2.);
+  a06=(a06/a07);
+  a06=(a02-a06);
+  a08=(a03*a06);
+  a09=(a05-a04);
+  a09=(a09/a07);
+  a08=(a08-a09);
+  a08=(a00?a08:0);
+  a07=(!a00);
+  a10=-SEED_REAL(1.0000000000000000e+30);
+  a07=(a07?a10:0);
+  a08=(a08+a07);
+  res[0][0]=a08;
+  a08=casadi_fabs(a01);
+  res[0][1]=a08;
+  res[0][2]=a00;
+  res[0][3]=a02;
   res[0][4]=a01;
-  res[0][5]=a09;
-  res[0][6]=a10;
-  a10=arg[1][1];
-  a09=casadi_fabs(a10);
-  a01=casadi_lt_call(a00,a09);
-  a05=casadi_le_call(a04,a10);
-  a13=(a05?a06:0);
-  a05=(!a05);
-  a05=(a05?a08:0);
-  a13=(a13+a05);
-  a05=arg[0][1];
-  a16=arg[2][5];
-  a17=arg[2][11];
-  a18=(a16+a17);
-  a18=(a18/a12);
-  a18=(a05-a18);
-  a13=(a13*a18);
-  a18=(a17-a16);
-  a18=(a18/a12);
-  a19=(a13-a18);
-  a19=(a01?a19:0);
-  a20=(!a01);
-  a20=(a20?a15:0);
-  a19=(a19+a20);
-  res[0][7]=a19;
-  res[0][8]=a09;
-  res[0][9]=a01;
-  res[0][10]=a05;
-  res[0][11]=a10;
-  res[0][12]=a16;
-  res[0][13]=a17;
-  a17=arg[1][2];
-  a16=casadi_fabs(a17);
-  a10=casadi_lt_call(a00,a16);
-  a05=casadi_le_call(a04,a17);
-  a19=(a05?a06:0);
-  a05=(!a05);
-  a05=(a05?a08:0);
-  a19=(a19+a05);
-  a05=arg[0][2];
-  a21=arg[2][6];
-  a22=arg[2][12];
-  a23=(a21+a22);
-  a23=(a23/a12);
-  a23=(a05-a23);
-  a19=(a19*a23);
-  a23=(a22-a21);
-  a23=(a23/a12);
-  a24=(a19-a23);
-  a24=(a10?a24:0);
-  a25=(!a10);
-  a25=(a25?a15:0);
-  a24=(a24+a25);
-  res[0][14]=a24;
-  res[0][15]=a16;
-  res[0][16]=a10;
-  res[0][17]=a05;
-  res[0][18]=a17;
-  res[0][19]=a21;
-  res[0][20]=a22;
-  a22=arg[1][3];
-  a21=casadi_fabs(a22);
-  a17=casadi_lt_call(a00,a21);
-  a05=casadi_le_call(a04,a22);
-  a24=(a05?a06:0);
-  a05=(!a05);
-  a05=(a05?a08:0);
-  a24=(a24+a05);
-  a05=arg[0][3];
-  a26=arg[2][7];
-  a27=arg[2][13];
-  a28=(a26+a27);
-  a28=(a28/a12);
-  a28=(a05-a28);
-  a24=(a24*a28);
-  a28=(a27-a26);
-  a28=(a28/a12);
-  a29=(a24-a28);
-  a29=(a17?a29:0);
-  a30=(!a17);
-  a30=(a30?a15:0);
-  a29=(a29+a30);
-  res[0][21]=a29;
-  res[0][22]=a21;
-  res[0][23]=a17;
-  res[0][24]=a05;
-  res[0][25]=a22;
-  res[0][26]=a26;
-  res[0][27]=a27;
-  a27=arg[1][4];
-  a26=casadi_fabs(a27);
-  a22=casadi_lt_call(a00,a26);
-  a05=casadi_le_call(a04,a27);
-  a29=(a05?a06:0);
-  a05=(!a05);
-  a05=(a05?a08:0);
-  a29=(a29+a05);
-  a05=arg[0][4];
-  a31=arg[2][8];
-  a32=arg[2][14];
-  a33=(a31+a32);
-  a33=(a33/a12);
-  a33=(a05-a33);
-  a29=(a29*a33);
-  a33=(a32-a31);
-  a33=(a33/a12);
-  a34=(a29-a33);
-  a34=(a22?a34:0);
-  a35=(!a22);
-  a35=(a35?a15:0);
-  a34=(a34+a35);
-  res[0][28]=a34;
-  res[0][29]=a26;
-  res[0][30]=a22;
-  res[0][31]=a05;
-  res[0][32]=a27;
-  res[0][33]=a31;
-  res[0][34]=a32;
-  a32=arg[1][5];
-  a31=casadi_fabs(a32);
-  a00=casadi_lt_call(a00,a31);
-  a04=casadi_le_call(a04,a32);
-  a06=(a04?a06:0);
-  a04=(!a04);
-  a04=(a04?a08:0);
-  a06=(a06+a04);
-  a04=arg[0][5];
-  a08=arg[2][9];
-  a27=arg[2][15];
-  a05=(a08+a27);
-  a05=(a05/a12);
-  a05=(a04-a05);
-  a06=(a06*a05);
-  a05=(a27-a08);
-  a05=(a05/a12);
-  a12=(a06-a05);
-  a12=(a00?a12:0);
-  a34=(!a00);
-  a34=(a34?a15:0);
-  a12=(a12+a34);
-  res[0][35]=a12;
-  res[0][36]=a31;
-  res[0][37]=a00;
-  res[0][38]=a04;
-  res[0][39]=a32;
-  res[0][40]=a08;
-  res[0][41]=a27;
-  a07=(a07+a11);
-  a07=(-a07);
-  a03=(a03?a07:0);
-  a03=(a03+a14);
+  res[0][5]=a04;
+  res[0][6]=a05;
+  a03=(a03*a06);
+  a03=(a03+a09);
+  a03=(-a03);
+  a03=(a00?a03:0);
+  a00=(!a00);
+  a00=(a00?a10:0);
+  a03=(a03+a00);
   res[1][0]=a03;
-  a13=(a13+a18);
-  a13=(-a13);
-  a01=(a01?a13:0);
-  a01=(a01+a20);
-  res[1][1]=a01;
-  a19=(a19+a23);
-  a19=(-a19);
-  a10=(a10?a19:0);
-  a10=(a10+a25);
-  res[1][2]=a10;
-  a24=(a24+a28);
-  a24=(-a24);
-  a17=(a17?a24:0);
-  a17=(a17+a30);
-  res[1][3]=a17;
-  a29=(a29+a33);
-  a29=(-a29);
-  a22=(a22?a29:0);
-  a22=(a22+a35);
-  res[1][4]=a22;
-  a06=(a06+a05);
-  a06=(-a06);
-  a00=(a00?a06:0);
-  a00=(a00+a34);
-  res[1][5]=a00;
-  res[2][0]=a02;
-  res[2][1]=a09;
-  res[2][2]=a16;
-  res[2][3]=a21;
-  res[2][4]=a26;
-  res[2][5]=a31;
+  res[2][0]=a08;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_line_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f2(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_rows_raw_checkout(void) {
+CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_line_raw_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void seed_pvfc_minimax_rows_raw_release(int mem) {
+CASADI_SYMBOL_EXPORT void seed_pvfc_minimax_line_raw_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void seed_pvfc_minimax_rows_raw_incref(void) {
+CASADI_SYMBOL_EXPORT void seed_pvfc_minimax_line_raw_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void seed_pvfc_minimax_rows_raw_decref(void) {
+CASADI_SYMBOL_EXPORT void seed_pvfc_minimax_line_raw_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_minimax_rows_raw_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_minimax_line_raw_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_minimax_rows_raw_n_out(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int seed_pvfc_minimax_line_raw_n_out(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_minimax_rows_raw_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real seed_pvfc_minimax_line_raw_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* seed_pvfc_minimax_rows_raw_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_minimax_line_raw_name_in(casadi_int i) {
   switch (i) {
-    case 0: return "T_a";
-    case 1: return "T_b";
-    case 2: return "p";
+    case 0: return "a";
+    case 1: return "b";
+    case 2: return "T_min";
+    case 3: return "T_max";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* seed_pvfc_minimax_rows_raw_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* seed_pvfc_minimax_line_raw_name_out(casadi_int i) {
   switch (i) {
     case 0: return "own";
     case 1: return "v";
@@ -2579,34 +2405,35 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_minimax_rows_raw_name_out(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_rows_raw_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_line_raw_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
-    case 1: return casadi_s3;
-    case 2: return casadi_s4;
+    case 0: return casadi_s2;
+    case 1: return casadi_s2;
+    case 2: return casadi_s2;
+    case 3: return casadi_s2;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_rows_raw_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_line_raw_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s8;
-    case 1: return casadi_s3;
-    case 2: return casadi_s3;
+    case 1: return casadi_s2;
+    case 2: return casadi_s2;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_rows_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3;
+CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_line_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_rows_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+CASADI_SYMBOL_EXPORT int seed_pvfc_minimax_line_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
@@ -2764,17 +2591,17 @@ CASADI_SYMBOL_EXPORT const char* seed_pvfc_minimax_row_raw_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_row_raw_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s8;
     case 1: return casadi_s3;
     case 2: return casadi_s3;
-    case 3: return casadi_s10;
+    case 3: return casadi_s9;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_row_raw_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -2898,7 +2725,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_minimax_end_raw_sparsity_in(cas
     case 0: return casadi_s3;
     case 1: return casadi_s3;
     case 2: return casadi_s4;
-    case 3: return casadi_s10;
+    case 3: return casadi_s9;
     default: return 0;
   }
 }
@@ -3316,7 +3143,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_interval_rows_raw_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_interval_rows_raw_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s10;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -4147,7 +3974,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_safe_raw_sparsity_in(casadi_int
     case 2: return casadi_s3;
     case 3: return casadi_s4;
     case 4: return casadi_s2;
-    case 5: return casadi_s12;
+    case 5: return casadi_s11;
     default: return 0;
   }
 }
@@ -5073,7 +4900,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_params_raw_sparsity_out(casadi_
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s5;
-    case 2: return casadi_s12;
+    case 2: return casadi_s11;
     default: return 0;
   }
 }
@@ -5337,8 +5164,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_rows_raw_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_rows_raw_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
-    case 1: return casadi_s10;
+    case 0: return casadi_s12;
+    case 1: return casadi_s9;
     default: return 0;
   }
 }
@@ -5658,7 +5485,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_support_raw_sparsity
     case 9: return casadi_s3;
     case 10: return casadi_s3;
     case 11: return casadi_s3;
-    case 12: return casadi_s10;
+    case 12: return casadi_s9;
     case 13: return casadi_s0;
     case 14: return casadi_s1;
     default: return 0;
@@ -5800,7 +5627,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_choose_raw_sparsity_
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_choose_raw_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s9;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -6180,8 +6007,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_distribute_end_raw_sparsity_in(
     case 4: return casadi_s4;
     case 5: return casadi_s2;
     case 6: return casadi_s2;
-    case 7: return casadi_s13;
-    case 8: return casadi_s10;
+    case 7: return casadi_s12;
+    case 8: return casadi_s9;
     case 9: return casadi_s0;
     default: return 0;
   }
@@ -6506,7 +6333,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_pvfc_init_raw_sparsity_in(casadi_int
     case 1: return casadi_s0;
     case 2: return casadi_s4;
     case 3: return casadi_s0;
-    case 4: return casadi_s12;
+    case 4: return casadi_s11;
     default: return 0;
   }
 }
@@ -6792,7 +6619,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* seed_structure_matrix_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* seed_structure_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }

@@ -56,24 +56,24 @@ int seed_pvfc_finish_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define seed_pvfc_finish_raw_SZ_RES 10
 #define seed_pvfc_finish_raw_SZ_IW 0
 #define seed_pvfc_finish_raw_SZ_W 0
-int seed_pvfc_minimax_rows_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int seed_pvfc_minimax_rows_raw_checkout(void);
-void seed_pvfc_minimax_rows_raw_release(int mem);
-void seed_pvfc_minimax_rows_raw_incref(void);
-void seed_pvfc_minimax_rows_raw_decref(void);
-casadi_int seed_pvfc_minimax_rows_raw_n_in(void);
-casadi_int seed_pvfc_minimax_rows_raw_n_out(void);
-casadi_real seed_pvfc_minimax_rows_raw_default_in(casadi_int i);
-const char* seed_pvfc_minimax_rows_raw_name_in(casadi_int i);
-const char* seed_pvfc_minimax_rows_raw_name_out(casadi_int i);
-const casadi_int* seed_pvfc_minimax_rows_raw_sparsity_in(casadi_int i);
-const casadi_int* seed_pvfc_minimax_rows_raw_sparsity_out(casadi_int i);
-int seed_pvfc_minimax_rows_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int seed_pvfc_minimax_rows_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define seed_pvfc_minimax_rows_raw_SZ_ARG 3
-#define seed_pvfc_minimax_rows_raw_SZ_RES 3
-#define seed_pvfc_minimax_rows_raw_SZ_IW 0
-#define seed_pvfc_minimax_rows_raw_SZ_W 0
+int seed_pvfc_minimax_line_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int seed_pvfc_minimax_line_raw_checkout(void);
+void seed_pvfc_minimax_line_raw_release(int mem);
+void seed_pvfc_minimax_line_raw_incref(void);
+void seed_pvfc_minimax_line_raw_decref(void);
+casadi_int seed_pvfc_minimax_line_raw_n_in(void);
+casadi_int seed_pvfc_minimax_line_raw_n_out(void);
+casadi_real seed_pvfc_minimax_line_raw_default_in(casadi_int i);
+const char* seed_pvfc_minimax_line_raw_name_in(casadi_int i);
+const char* seed_pvfc_minimax_line_raw_name_out(casadi_int i);
+const casadi_int* seed_pvfc_minimax_line_raw_sparsity_in(casadi_int i);
+const casadi_int* seed_pvfc_minimax_line_raw_sparsity_out(casadi_int i);
+int seed_pvfc_minimax_line_raw_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int seed_pvfc_minimax_line_raw_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define seed_pvfc_minimax_line_raw_SZ_ARG 4
+#define seed_pvfc_minimax_line_raw_SZ_RES 3
+#define seed_pvfc_minimax_line_raw_SZ_IW 0
+#define seed_pvfc_minimax_line_raw_SZ_W 0
 int seed_pvfc_minimax_row_raw(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int seed_pvfc_minimax_row_raw_checkout(void);
 void seed_pvfc_minimax_row_raw_release(int mem);
