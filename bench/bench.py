@@ -122,9 +122,9 @@ def kernel_instructions(spec: RobotSpec) -> dict:
     # once per column and the pivot kernel once (the pass at the fixed pivots; where they collapse a second
     # pass runs r columns and r pivots more)
     if "basis_column" in out:
-        # A in C: the pose kernel, then the column kernel once per cable
-        out["matrix_unrolled"] = out["matrix"]
-        out["matrix"] = out["pose"] + spec.nt * out["cable_column"]
+        if "pose" in out:  # a platform's A in C: the pose kernel, then the column kernel once per cable
+            out["matrix_unrolled"] = out["matrix"]
+            out["matrix"] = out["pose"] + spec.nt * out["cable_column"]
         out["structure_unrolled"] = out["structure"]
         out["structure"] = (out["matrix"] + spec.nt * (out["basis_gram"] + out["basis_whiten"]) + out["basis"]
                             + (spec.nt - spec.nq) * out["basis_column"] + out["basis_pivot"])

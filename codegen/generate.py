@@ -418,8 +418,9 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     # has not run
     # a platform's structure in C: the matrix kernel, then the basis helper's kernels from its A (no structure kernel
     # of its own)
-    matrix = ([k["pose"], k["cable_column"], k["basis_gram"], k["basis"], k["basis_whiten"], k["basis_column"],
-               k["basis_pivot"]] if "matrix" in k else [k["structure"]])
+    by_cable = [k["pose"], k["cable_column"]] if "pose" in k else [k["matrix"]] if "matrix" in k else []
+    matrix = ([*by_cable, k["basis_gram"], k["basis"], k["basis_whiten"], k["basis_column"], k["basis_pivot"]]
+              if "matrix" in k else [k["structure"]])
     internal = [k["law"], k["finish"], *minimax_parts, *matrix,
                 *interval_parts, k["safe"], k["diagnostics"], k["params"], *distribute_parts, init]  # C API's only
     r = spec.nt - spec.nq
@@ -470,10 +471,10 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         **c_interface(name, tuple(k["finish"].name_out()), tuple(k["finish"].name_in())),
         finish=k["finish"].name(), basis=k["basis"].name() if "basis" in k else "",
         # the kernel (or, a platform's A a cable at a time, the kernels' size macros) of A at q
-        matrix=f"{name.upper()}_MATRIX" if "matrix" in k else matrix[0].name(),
-        pose=k["pose"].name() if "matrix" in k else "", pose_size=k["pose"].numel_out(0) if "matrix" in k else 0,
-        cable_column=k["cable_column"].name() if "matrix" in k else "", space=spec.space,
-        cable_geometry=_cable_geometry(spec, name.upper()) if "matrix" in k else [],
+        matrix=f"{name.upper()}_MATRIX" if "pose" in k else matrix[0].name(),
+        pose=k["pose"].name() if "pose" in k else "", pose_size=k["pose"].numel_out(0) if "pose" in k else 0,
+        cable_column=k["cable_column"].name() if "pose" in k else "", space=spec.space,
+        cable_geometry=_cable_geometry(spec, name.upper()) if "pose" in k else [],
         basis_column=k["basis_column"].name() if "basis" in k else "",
         basis_gram=k["basis_gram"].name() if "basis" in k else "",
         basis_whiten=k["basis_whiten"].name() if "basis" in k else "",

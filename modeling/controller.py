@@ -1080,12 +1080,13 @@ class Controller:
             made["matrix"], made["basis"] = matrix_fn, basis_fn
             made["basis_column"], made["basis_pivot"] = column_fn, pivot_fn
             made["basis_gram"], made["basis_whiten"] = gram_fn, whiten_fn
-            # A itself in C: what a cable's column needs of q once (pose), then one cable's column over the spec's
-            # table of body points and anchors (cable_column)
-            assert isinstance(model, ParallelModel), "a structure with a basis is a platform's"
-            made["pose"] = ca.Function(f"{name}_pvfc_pose_raw", [model.q], [model.pose_terms()], ["q"], ["pose"],
-                                       {"cse": True})
-            made["cable_column"] = model.cable_column_step(f"{name}_pvfc_cable_column_raw")
+            # a platform's A in C: what a cable's column needs of q once (pose), then one cable's column over the
+            # spec's table of body points and anchors (cable_column); a serial arm's (more cables than joints but
+            # fewer than twice as many) stays the matrix kernel
+            if isinstance(model, ParallelModel):
+                made["pose"] = ca.Function(f"{name}_pvfc_pose_raw", [model.q], [model.pose_terms()], ["q"],
+                                           ["pose"], {"cse": True})
+                made["cable_column"] = model.cable_column_step(f"{name}_pvfc_cable_column_raw")
         return {k: made[k] for k in ("law", "finish", "minimax", "structure", "matrix", "pose", "cable_column",
                                      "basis_gram", "basis",
                                      "basis_whiten", "basis_column", "basis_pivot", "interval", "safe", "diagnostics",

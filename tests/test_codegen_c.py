@@ -38,15 +38,17 @@ def test_c_step_equals_casadi_on_random_states(robot, specs, controllers, c_libr
 
 
 @pytest.mark.skipif(shutil.which("nm") is None, reason="binutils nm not installed")
-def test_a_build_for_size_keeps_minmax_out_of_line_and_equals_casadi(specs, controllers, build_cache, c_libraries):
+@pytest.mark.parametrize("robot", ["seed", "spatial8"])
+def test_a_build_for_size_keeps_minmax_out_of_line_and_equals_casadi(robot, specs, controllers, build_cache,
+                                                                     c_libraries):
     """-Os (__OPTIMIZE_SIZE__): the kernels call fmin and fmax out of line and, but the law, their comparisons and
     logical and/or too (the flash a Cortex-M image saves), and the step is CasADi's on the random states as at -O2;
     at -O2 the wrappers are inlined away."""
-    spec, ctl = specs["seed"], controllers["seed"]
+    spec, ctl = specs[robot], controllers[robot]
     files = render_controller(spec, ctl)
-    source = files["seed_casadi.c"]
+    source = files[f"{robot}_casadi.c"]
     # the law's body: CasADi's static function behind the law's entry point
-    entry = re.search(r"int seed_pvfc_law_raw\(const casadi_real\*\* arg.*\n  return (casadi_f\d+)\(", source)
+    entry = re.search(rf"int {robot}_pvfc_law_raw\(const casadi_real\*\* arg.*\n  return (casadi_f\d+)\(", source)
     start = source.index(f"static int {entry.group(1)}(")
     law = source[start:source.index("\n}\n", start)]
     assert "casadi_fmin_call(" in law and "casadi_fmin(" not in law
@@ -58,8 +60,8 @@ def test_a_build_for_size_keeps_minmax_out_of_line_and_equals_casadi(specs, cont
     def make(work):
         write_files(files, work)
         build_shared(spec, work, work / "libctl.so", size)
-    libs = {"-Os": cached_directory(build_cache, f"test_c_seed_Os_{build_key(files, size, 'test c')}", make)
-            / "libctl.so", "-O2": c_libraries[("seed", "double")]}
+    libs = {"-Os": cached_directory(build_cache, f"test_c_{robot}_Os_{build_key(files, size, 'test c')}", make)
+            / "libctl.so", "-O2": c_libraries[(robot, "double")]}
 
     def wrappers(lib) -> set[str]:
         out = subprocess.run(["nm", str(lib)], check=True, capture_output=True, text=True).stdout
@@ -438,3 +440,25 @@ def test_the_c_matrix_a_cable_at_a_time_equals_the_models_A(robot, specs, contro
         got = np.array(structure[:m * n]).reshape((m, n), order="F")
         worst = max(worst, float(np.max(np.abs(got - np.array(A_fn(q))))))
     assert worst <= 1e-14, worst
+
+
+def test_a_serial_arm_whose_structure_holds_a_basis_equals_casadi(build_cache, tmp_path):
+    """A serial arm with more cables than joints but fewer than twice as many (3 joints, 5 cables) distributes in a
+    basis, as a platform does, with its A from the matrix kernel (no per-cable geometry): it generates, compiles
+    and its C step is CasADi's on the random states."""
+    from pvfc.modeling import interface as itf_mod
+    from pvfc.modeling.controller import Controller
+    from pvfc.modeling.spec import load_spec
+
+    spec = load_spec(REPO / "tests" / "data" / "specs" / "arm3c5.toml")
+    assert spec.kind == "serial" and itf_mod.has_basis(spec)
+    ctl = Controller(spec)
+    assert "matrix" in ctl.kernels and "pose" not in ctl.kernels
+    files = render_controller(spec, ctl)
+    options = BuildOptions()
+
+    def make(work):
+        write_files(files, work)
+        build_shared(spec, work, work / "libctl.so", options)
+    lib = cached_directory(build_cache, f"test_c_arm3c5_{build_key(files, options, 'test c')}", make) / "libctl.so"
+    _step_equals_casadi_on_random_states(spec, ctl, lib)
