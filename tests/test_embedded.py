@@ -48,7 +48,7 @@ def test_cortex_m4_double_within_budget(seed_spec, files):
     assert r["text"] <= embedded.TEXT_BUDGET and r["stack_step"] <= embedded.STACK_BUDGET
 
 
-# The seed's float image with the tension distribution over the whole null space: 31.2 KB of flash and 776 B of
+# The seed's float image with the tension distribution over the whole null space: 30.2 KB of flash and 776 B of
 # step stack (measured); it must fit pvfc embedded's default budgets, those of a 32 KiB part with 1 KiB of stack for
 # the step.
 def test_cortex_m4_float_fits_a_32_kib_part(seed_spec, files):
