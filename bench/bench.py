@@ -94,8 +94,8 @@ def c_step_timing(harness: Path, states: Path, steps: int, h: float) -> dict:
             "c_batches": int(fields["batches"]), "c_batch": C_BATCH}
 
 
-# The kernels the C API runs as three, a rows kernel, a middle one in a loop and an end kernel (the Controller's
-# "<kernel>_rows", "_<middle>", "_end"): the middle one's name
+# The kernels the C API runs as a rows kernel, middle ones (most in loops) and an end kernel (the Controller's
+# "<kernel>_rows", "_<middle>", "_end"; the minimax gamma makes its rows in a loop, its line kernel): the middle ones
 LOOPED = {"interval": ("support",), "distribute": ("support", "choose", "mid", "last"), "minimax": ("line", "row")}
 
 
@@ -114,9 +114,8 @@ def kernel_instructions(spec: RobotSpec) -> dict:
         runs = ctl.loop_runs.get(kernel, {})
         if runs and kernel in out:  # a build without the null-space search has no interval or distribute kernel
             out[f"{kernel}_unrolled"] = out[kernel]
-            # (the minimax gamma's rows in C one cable at a time: its line kernel, not the rows kernel)
-            rows = 0 if "line" in runs else out[f"{kernel}_rows"]
-            out[kernel] = (rows + out[f"{kernel}_end"]
+            # (a loop that makes its rows in the loop, the minimax gamma's line kernel, has no rows kernel)
+            out[kernel] = (out.get(f"{kernel}_rows", 0) + out[f"{kernel}_end"]
                            + sum(runs[part] * out[f"{kernel}_{part}"] for part in middles if part in runs))
     # a platform's structure in C: A, A A^T and W a cable at a time around the basis kernel, then the column kernel
     # once per column and the pivot kernel once (the pass at the fixed pivots; where they collapse a second

@@ -26,6 +26,7 @@ from pvfc.modeling.distribution import (
     supports,
 )
 from pvfc.modeling.spec import RobotSpec, spec_digest
+from pvfc.modeling.tension import gram_size
 from pvfc.modeling.variables import (
     BAD_SAMPLE_MASK,
     FLYWHEEL_ENERGY_FACTOR,
@@ -478,7 +479,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         basis_column=k["basis_column"].name() if "basis" in k else "",
         basis_gram=k["basis_gram"].name() if "basis" in k else "",
         basis_whiten=k["basis_whiten"].name() if "basis" in k else "",
-        gram_size=spec.nq * (spec.nq + 1) // 2,
+        gram_size=gram_size(spec.nq),
         basis_pivot=k["basis_pivot"].name() if "basis" in k else "",
         basis_order=list(controller.distribution_plan.order) if "basis" in k else [],
         step_work=any(_work_size(header, f.name()) for f in (k["law"], k["finish"], *minimax_parts, *matrix,

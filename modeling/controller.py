@@ -879,16 +879,11 @@ class Controller:
         minimax = _port_function(f"{name}_pvfc_minimax_raw", itf.MINIMAX_INPUTS, itf.MINIMAX_OUTPUTS, sym,
                                  {"gamma_mm": tn.minimax_gamma(a, b, T0, half, par["gamma_nominal"]),
                                   "gamma_box": ca.vertcat(line.lo, line.hi)})
-        # the same in three kernels, the C API running the middle one over the cables
-        # (the middle one also intersects the line's interval, cable by cable)
-        own, v_mm, s_mm, any_active = tn.minimax_lines(a, b, T0, half)
+        # the same in three kernels, the C API running the first two over the cables: each cable's lines and row,
+        # then its crossings (which also intersect the line's interval, cable by cable), then the end
+        any_active = tn.minimax_lines(a, b, T0, half)[3]
         acc_mm = ca.SX.sym("acc", 3)
-        # (in C the rows one cable at a time: minimax_line over the cables)
         loop = {"minimax_line": tn.minimax_line(f"{name}_pvfc_minimax_line_raw"),
-                "minimax_rows": _port_function(f"{name}_pvfc_minimax_rows_raw", itf.MINIMAX_INPUTS,
-                                               itf.MINIMAX_ROWS_OUTPUTS, sym,
-                                               {"own": ca.vec(tn.cable_rows(own, a, b, T_min, T_max)), "v": v_mm,
-                                                "s": s_mm}),
                 "minimax_row": tn.minimax_cable(spec.nt, f"{name}_pvfc_minimax_row_raw"),
                 "minimax_end": _port_function(f"{name}_pvfc_minimax_end_raw", itf.MINIMAX_END_INPUTS,
                                               itf.MINIMAX_OUTPUTS, {**sym, "acc": acc_mm},
@@ -924,7 +919,7 @@ class Controller:
             tt_in = tn.structure_terms(A_in, S=tn.gram_by_cables(A_in, gram_fn))
             extra = structure_vector(A_in, safe_basis(distribution_basis(A_in, tt_in, plan), A_in, tt_in, gravity))
             nk = spec.nq * spec.nt
-            S_sym = ca.SX.sym("gram", m * (m + 1) // 2)
+            S_sym = ca.SX.sym("gram", tn.gram_size(m))
             tt_S = tn.structure_terms(A_in, S=tn.gram_unpacked(S_sym, m))
             assert tt_S.factor is not None, "structure_terms makes the factor"
             basis_fn = _port_function(f"{name}_pvfc_basis_raw", itf.BASIS_INPUTS, itf.BASIS_OUTPUTS,

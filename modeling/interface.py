@@ -13,13 +13,14 @@ from dataclasses import dataclass
 
 from .distribution import by_cables
 from .spec import RobotSpec, coordinates
+from .tension import gram_size
 from .variables import Variable, parameter_size, status_description
 
 
 @dataclass(frozen=True)
 class Port:
     name: str
-    size: str            # "nq", "nt", "nf", "np", "ns" (structure_size), "nr" (3 nt), "nc" (7 nt),
+    size: str            # "nq", "nt", "nf", "np", "ns" (structure_size), "nr" (3 nt),
     #                      "na" ((2 + nq) nt), "nx" ((4 + nq) nt), "nm" (C(nt, nt - nq)), "nd" (C(nt, nt - nq - 1)),
     #                      "npre" (the law's parameter-only values: controller.parameter_terms_size), "ntail" (what
     #                      the law's gamma-dependent part reads: controller.tail_size), "nk" (nq nt), "nb"
@@ -56,11 +57,9 @@ class Port:
         if self.size == "nsw":
             return structure_size(spec) + basis_work_size(spec)
         if self.size == "ng":
-            return spec.nq * (spec.nq + 1) // 2
+            return gram_size(spec.nq)
         if self.size == "nr":
             return spec.nt * 3
-        if self.size == "nc":
-            return spec.nt * 7
         if self.size == "na":
             return spec.nt * (2 + spec.nq)
         if self.size == "nx":
@@ -107,7 +106,7 @@ def basis_work_size(spec: RobotSpec) -> int:
     """Entries of the state's structure array after the structure, where the C API makes a platform's basis a column
     at a time: W (nq x nt; before it, A A^T summed cable by cable in its place), three residual diagonals (the first,
     then two in turn) and the factor whiten_step reads (nq (nq + 1) / 2); 0 without a basis."""
-    return spec.nq * spec.nt + 3 * spec.nt + spec.nq * (spec.nq + 1) // 2 if has_basis(spec) else 0
+    return spec.nq * spec.nt + 3 * spec.nt + gram_size(spec.nq) if has_basis(spec) else 0
 
 
 STRUCTURE = Port("structure", "ns", "", "internal: A at q and (a platform's, with the null-space search) its "
@@ -266,13 +265,8 @@ MINIMAX_INPUTS = (
 MINIMAX_OUTPUTS = (Port("gamma_mm", "1", "1", "the gamma >= 0 minimising the largest limit violation"),
                    Port("gamma_box", "2", "1", "the paper's line interval of gamma [lo, hi] (read where the law asked: "
                         "the paper's line; after the interval kernel, the null space's interval stands)"))
-# The minimax gamma in three kernels, the C API running the middle one (tension.minimax_row) over the cables
-MINIMAX_ROWS_OUTPUTS = (
-    Port("own", "nc", "", "per cable (contiguous): u_i, |T_b_i|, 1 where T_b_i != 0 (the minimax lines), T_a_i, "
-         "T_b_i, T_min_i, T_max_i (the line's interval)"),
-    Port("v", "nt", "N", "the falling lines' offsets"),
-    Port("s", "nt", "N", "|T_b|, the lines' slopes"),
-)
+# The minimax gamma in three kernels, the C API running the first two (tension.minimax_line, tension.minimax_cable)
+# over the cables
 MINIMAX_END_INPUTS = MINIMAX_INPUTS + (Port("acc", "3", "1", "over every cable: the lines' crossing, the line's "
                                                  "interval [lo, hi] before its clamp"),)
 STRUCTURE_IN = Port("structure", "ns", "", "the structure kernel's A and basis at q")

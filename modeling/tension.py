@@ -138,6 +138,11 @@ def whitening_roots(factor: SPDFactor) -> list[ca.SX]:
     return [ca.sqrt(factor.inv[i]) for i in range(factor.m)]
 
 
+def gram_size(m: int) -> int:
+    """Entries of A A^T's packed triangle (gram_pairs), as many as factor_packed's."""
+    return m * (m + 1) // 2
+
+
 def gram_pairs(m: int) -> list[tuple[int, int]]:
     """A A^T's upper triangle, row by row: the entries _gram forms, as gram_step packs them."""
     return [(i, j) for i in range(m) for j in range(i, m)]
@@ -183,7 +188,7 @@ def whiten_step(m: int, name: str = "whiten_step") -> ca.Function:
     """One cable's column of W = D^-1/2 L^-1 A and P's diagonal entry 1 - |w|^2 (P = I - W^T W): (factor_packed's
     values, A's column a) -> (w, d). structure_terms' arithmetic (factor.forward, then the row scales) and
     distribution.basis_diagonal's: the C API runs it over the cables, the graph forms the same expressions."""
-    F, a = ca.SX.sym("F", m * (m + 1) // 2), ca.SX.sym("a", m)
+    F, a = ca.SX.sym("F", gram_size(m)), ca.SX.sym("a", m)
     below = m * (m - 1) // 2
     rows, at = [], 0
     for i in range(m):
@@ -290,7 +295,7 @@ def box_interval(a: ca.SX, b: ca.SX, T_min: ca.SX, T_max: ca.SX) -> Interval:
     return Interval(clamp_big(lo), clamp_big(hi))
 
 
-# A cable's entries of minimax_lines' `own` (minimax_row's): u_i, s_i = |b_i|, active_i; cable_rows adds a_i, b_i,
+# A cable's entries of minimax_lines' `own` (minimax_row's): u_i, s_i = |b_i|, active_i; minimax_line adds a_i, b_i,
 # T_min_i, T_max_i below them (the line's interval: minimax_cable's rows)
 MINIMAX_OWN = 3
 CABLE_OWN = 7
@@ -307,7 +312,7 @@ def _cable_lines(a_i: ca.SX, b_i: ca.SX, T0_i: ca.SX, half_i: ca.SX) -> tuple[ca
 
 def minimax_line(name: str = "minimax_line") -> ca.Function:
     """One cable's column of the minimax kernels' rows (minimax_lines' own with the cable's a_i, b_i, T_min_i,
-    T_max_i below it: cable_rows) and its v_i, s_i, from (a_i, b_i, T_min_i, T_max_i): the C API runs it over the
+    T_max_i below it, CABLE_OWN values) and its v_i, s_i, from (a_i, b_i, T_min_i, T_max_i): the C API runs it over the
     cables (the flash holds one cable's code, not n), with minimax_lines' arithmetic (T0 and half as the minimax
     kernel forms them), so the values are the same bits."""
     a, b, lo, hi = ca.SX.sym("a"), ca.SX.sym("b"), ca.SX.sym("T_min"), ca.SX.sym("T_max")
@@ -358,11 +363,6 @@ def minimax_cable(n: int, name: str = "minimax_cable") -> ca.Function:
     lo_i, hi_i = _cable_interval(own[3], own[4], own[5], own[6])
     return ca.Function(name, [own, v, s, acc], [ca.vertcat(crossing, ca.fmax(acc[1], lo_i), ca.fmin(acc[2], hi_i))],
                        ["own", "v", "s", "acc"], ["acc_next"])
-
-
-def cable_rows(own: ca.SX, a: ca.SX, b: ca.SX, T_min: ca.SX, T_max: ca.SX) -> ca.SX:
-    """minimax_cable's rows: minimax_lines' own with each cable's a_i, b_i, T_min_i, T_max_i below its column."""
-    return ca.vertcat(own, a.T, b.T, T_min.T, T_max.T)
 
 
 def minimax_end(gamma_x: ca.SX, any_active: ca.SX, fallback: ca.SX) -> ca.SX:

@@ -340,18 +340,35 @@ def test_the_hot_path_step_is_step_all_without_the_diagnostics(robot, specs, c_l
                 assert np.array_equal(a[key], b[key]), key
 
 
+# One of the C API's static helpers of q and the state's structure array (<robot>_<helper>), exported for a test
+HELPER_HARNESS = """#include "{name}_pvfc.c"
+void {name}_test_{helper}(const {name}_real *q, casadi_real *structure);
+void {name}_test_{helper}(const {name}_real *q, casadi_real *structure) {{
+    casadi_int iw[{NAME}_STEP_IW];
+    casadi_real w[{NAME}_STEP_W];
+    {name}_{helper}(q, structure, iw, w);
+}}
+"""
+
+
+def _helper(robot: str, helper: str, c_libraries, tmp_path):
+    """<robot>_<helper>(q, structure) of the generated C, callable with ctypes arrays."""
+    import ctypes
+
+    from pvfc.codegen.cbuild import compile_shared
+
+    src = c_libraries[(robot, "src")]
+    harness = tmp_path / f"harness_{helper}.c"
+    harness.write_text(HELPER_HARNESS.format(name=robot, NAME=robot.upper(), helper=helper), encoding="utf-8")
+    lib = ctypes.CDLL(str(compile_shared([harness.name, str(src / f"{robot}_casadi.c")], tmp_path / f"lib{helper}.so",
+                                         tmp_path, f"the {helper} harness", flags=("-I", str(src)))))
+    return getattr(lib, f"{robot}_test_{helper}")
+
+
 # The platform's basis in C: A A^T a cable at a time, the basis kernel, W a cable at a time, then the basis a column
 # at a time at the fixed pivots and, where their basis is not orthonormal, at the largest residual diagonal's (the
 # basis helper's second pass, which random states rarely reach: A is given here with a fixed pivot's cable in A's row
 # space, so that pass runs on every third draw)
-BASIS_HARNESS = """#include "{name}_pvfc.c"
-void {name}_test_basis(const {name}_real *q, casadi_real *structure);
-void {name}_test_basis(const {name}_real *q, casadi_real *structure) {{
-    casadi_int iw[{NAME}_STEP_IW];
-    casadi_real w[{NAME}_STEP_W];
-    {name}_basis(q, structure, iw, w);
-}}
-"""
 
 
 def test_the_c_basis_equals_the_one_graph_basis_at_fixed_and_chosen_pivots(specs, controllers, c_libraries,
@@ -360,7 +377,6 @@ def test_the_c_basis_equals_the_one_graph_basis_at_fixed_and_chosen_pivots(specs
 
     import casadi as ca
 
-    from pvfc.codegen.cbuild import compile_shared
     from pvfc.modeling import controller as ctl_mod
     from pvfc.modeling import distribution as ds
     from pvfc.modeling import tension as tn
@@ -368,10 +384,7 @@ def test_the_c_basis_equals_the_one_graph_basis_at_fixed_and_chosen_pivots(specs
     spec, ctl = specs["spatial8"], controllers["spatial8"]
     m, n, r = spec.nq, spec.nt, spec.nt - spec.nq
     nk, ns = m * n, itf.structure_size(spec)
-    src = c_libraries[("spatial8", "src")]
-    (tmp_path / "harness.c").write_text(BASIS_HARNESS.format(name="spatial8", NAME="SPATIAL8"), encoding="utf-8")
-    lib = ctypes.CDLL(str(compile_shared(["harness.c", str(src / "spatial8_casadi.c")], tmp_path / "libbasis.so",
-                                         tmp_path, "the basis harness", flags=("-I", str(src)))))
+    basis = _helper("spatial8", "basis", c_libraries, tmp_path)
     # the reference: A's basis and the safe tension's terms in one graph (distribution_basis, safe_basis), as the
     # structure kernel composes them for the kernels' CasADi step
     A = ca.SX.sym("A", m, n)
@@ -392,7 +405,7 @@ def test_the_c_basis_equals_the_one_graph_basis_at_fixed_and_chosen_pivots(specs
         collapsed += bool(d0[order[0]] < 1e-9)
         structure = (ctypes.c_double * itf.Port("s", "nsw", "", "").dim(spec))()
         structure[:nk] = list(An.ravel(order="F"))
-        lib.spatial8_test_basis((ctypes.c_double * m)(*q), structure)
+        basis((ctypes.c_double * m)(*q), structure)
         got = np.array(structure[nk:ns])
         worst = max(worst, float(np.max(np.abs(got - want))))
         Nc = got[:n * r].reshape((n, r), order="F")
@@ -402,16 +415,6 @@ def test_the_c_basis_equals_the_one_graph_basis_at_fixed_and_chosen_pivots(specs
 
 
 # A platform's A in C: the pose kernel, then one cable's column kernel over the spec's table of body points and anchors
-MATRIX_HARNESS = """#include "{name}_pvfc.c"
-void {name}_test_matrix(const {name}_real *q, casadi_real *structure);
-void {name}_test_matrix(const {name}_real *q, casadi_real *structure) {{
-    casadi_int iw[{NAME}_STEP_IW];
-    casadi_real w[{NAME}_STEP_W];
-    {name}_matrix(q, structure, iw, w);
-}}
-"""
-
-
 @pytest.mark.parametrize("robot", ["planar4", "spatial8"])
 def test_the_c_matrix_a_cable_at_a_time_equals_the_models_A(robot, specs, controllers, c_libraries, tmp_path):
     """The matrix helper's A (a cable's column kernel over the geometry table) is the model's A on random poses,
@@ -420,14 +423,9 @@ def test_the_c_matrix_a_cable_at_a_time_equals_the_models_A(robot, specs, contro
 
     import casadi as ca
 
-    from pvfc.codegen.cbuild import compile_shared
-
     spec, ctl = specs[robot], controllers[robot]
     assert "cable_column" in ctl.kernels
-    src = c_libraries[(robot, "src")]
-    (tmp_path / "harness.c").write_text(MATRIX_HARNESS.format(name=robot, NAME=robot.upper()), encoding="utf-8")
-    lib = ctypes.CDLL(str(compile_shared(["harness.c", str(src / f"{robot}_casadi.c")], tmp_path / "libmatrix.so",
-                                         tmp_path, "the matrix harness", flags=("-I", str(src)))))
+    matrix = _helper(robot, "matrix", c_libraries, tmp_path)
     A_fn = ca.Function("A", [ctl.model.q], [ctl.model.A])
     rng = np.random.default_rng(20261221)
     q0 = np.asarray(start_configuration(spec), dtype=float)
@@ -436,7 +434,7 @@ def test_the_c_matrix_a_cable_at_a_time_equals_the_models_A(robot, specs, contro
     for _ in range(200):
         q = q0 + rng.normal(scale=0.5, size=m)
         structure = (ctypes.c_double * itf.Port("s", "nsw", "", "").dim(spec))()
-        lib.__getattr__(f"{robot}_test_matrix")((ctypes.c_double * m)(*q), structure)
+        matrix((ctypes.c_double * m)(*q), structure)
         got = np.array(structure[:m * n]).reshape((m, n), order="F")
         worst = max(worst, float(np.max(np.abs(got - np.array(A_fn(q))))))
     assert worst <= 1e-14, worst

@@ -329,9 +329,9 @@ def test_the_init_kernel_reads_the_cached_checks(robot, specs, controllers):
 
 @pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_the_minimax_loop_is_the_minimax_kernel(robot, specs, controllers):
-    """The C API's minimax gamma: the rows (in C the line kernel once per cable, whose values are checked against the
-    rows kernel's bit for bit), the row kernel once per cable (in the cables' order, as the C loop runs it: the
-    crossing and the line's interval) and the end kernel give the minimax kernel's gamma_mm and
+    """The C API's minimax gamma: the line kernel once per cable (its lines and row), the row kernel once per cable
+    (in the cables' order, as the C loop runs it: the crossing and the line's interval) and the end kernel give the
+    minimax kernel's gamma_mm and
     gamma_box bit for bit, on random lines of tensions with exact zeros in T_b (inactive cables), all-zero ones (the
     gamma_nominal fallback) and narrow boxes (empty line intervals)."""
     spec, ctl = specs[robot], controllers[robot]
@@ -347,18 +347,14 @@ def test_the_minimax_loop_is_the_minimax_kernel(robot, specs, controllers):
         T_a = (p[sl["T_min"]] + p[sl["T_max"]]) / 2 if i % 2 else rng.uniform(-50.0, 150.0, spec.nt)
         T_b = rng.normal(0.0, 5.0, spec.nt) * (rng.uniform(size=spec.nt) > 0.2) * (i % 40 != 0)
         ref = k["minimax"](T_a=T_a, T_b=T_b, p=p)
-        lines = k["minimax_rows"](T_a=T_a, T_b=T_b, p=p)
-        own = np.array(lines["own"]).ravel()
-        # the C's rows, one cable at a time: the rows kernel's bits
+        # the rows one cable at a time, each from the cable's T_a, T_b, T_min, T_max, as the C loop reads them
         T_min, T_max = p[sl["T_min"]], p[sl["T_max"]]
-        for c in range(spec.nt):
-            one = k["minimax_line"](a=T_a[c], b=T_b[c], T_min=T_min[c], T_max=T_max[c])
-            assert _same_bits(np.array(one["own"]).ravel(), own[7 * c:7 * c + 7]), c
-            assert _same_bits(np.array(one["v"]).ravel(), np.array(lines["v"]).ravel()[c:c + 1]), c
-            assert _same_bits(np.array(one["s"]).ravel(), np.array(lines["s"]).ravel()[c:c + 1]), c
+        lines = [k["minimax_line"](a=T_a[c], b=T_b[c], T_min=T_min[c], T_max=T_max[c]) for c in range(spec.nt)]
+        own = np.concatenate([np.array(one["own"]).ravel() for one in lines])
+        v, s = (np.array([float(one[x]) for one in lines]) for x in ("v", "s"))
         acc = np.array([1e30, -1e30, 1e30])
         for c in range(spec.nt):
-            acc = np.array(k["minimax_row"](own[7 * c:7 * c + 7], lines["v"], lines["s"], acc)).ravel()
+            acc = np.array(k["minimax_row"](own[7 * c:7 * c + 7], v, s, acc)).ravel()
         got = k["minimax_end"](T_a=T_a, T_b=T_b, p=p, acc=acc)
         for name in ("gamma_mm", "gamma_box"):
             assert np.array_equal(np.array(got[name]), np.array(ref[name])), (name, got[name], ref[name])
