@@ -141,7 +141,10 @@ def robot_defines(robot: str) -> tuple[str, ...]:
 
 
 def float_define(robot: str, use_float: bool) -> tuple[str, ...]:
-    return (f"-D{robot.upper()}_USE_FLOAT",) if use_float else ()
+    """The precision's macro; the double builds have the controller's own sin, cos and exp too (<ROBOT>_OWN_MATH,
+    as the float builds always do), so that every target's build computes the same bits and the images hold no
+    libm argument reduction."""
+    return (f"-D{robot.upper()}_USE_FLOAT",) if use_float else (f"-D{robot.upper()}_OWN_MATH",)
 
 
 def run(cmd: list[str], cwd: Path | None = None, what: str = "") -> str:

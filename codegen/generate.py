@@ -125,31 +125,34 @@ def _precision_neutral_literals(source: str, prefix: str) -> str:
     return "".join(out)
 
 
-# The transcendental functions the float build computes itself (templates/float_math.c.j2): libm's sinf,
-# cosf and expf round differently on different targets. They are the only ones CasADi emits for our robots.
-OWN_FLOAT_MATH = ("sin", "cos", "exp")
+# The transcendental functions the controller computes itself, in both precisions (templates/float_math.c.j2,
+# templates/double_math.c.j2): libm's round differently on different targets, and a small target's libm
+# brings kilobytes of argument reduction. They are the only ones CasADi emits for our robots.
+OWN_MATH = ("sin", "cos", "exp")
 
 
 def _precision_neutral_math(source: str, prefix: str) -> str:
     """Route libm calls through <PREFIX>_MATH(f), which is f (double) or f##f (float, e.g. sqrtf), and sin,
-    cos, exp through <PREFIX>_SIN(x), _COS(x), _EXP(x): libm's in double, the controller's own in float.
+    cos, exp through <PREFIX>_SIN(x), _COS(x), _EXP(x): the controller's own, in either precision.
 
     <tgmath.h> would do this too, but newlib (Cortex-M) lacks the complex long-double functions it
     references, so the mapping is made explicit instead."""
     def call(m: re.Match[str]) -> str:
         fn = m.group(1)
-        return f"{prefix}_{fn.upper()}(" if fn in OWN_FLOAT_MATH else f"{prefix}_MATH({fn})("
+        return f"{prefix}_{fn.upper()}(" if fn in OWN_MATH else f"{prefix}_MATH({fn})("
     return _MATH_CALL.sub(call, source)
 
 
-def float_math_source(source: str, name: str) -> str:
-    """The float build's own sin, cos, exp (those of OWN_FLOAT_MATH that `source` calls), as C text that
-    compiles only with <NAME>_USE_FLOAT; empty if the source calls none of them."""
+def own_math_source(source: str, name: str) -> str:
+    """The controller's own sin, cos, exp (those of OWN_MATH that `source` calls) as C text: the float ones
+    under <NAME>_USE_FLOAT, the double ones otherwise; empty if the source calls none of them."""
     NAME = name.upper()
-    used = {fn: f"{NAME}_{fn.upper()}(" in source for fn in OWN_FLOAT_MATH}
+    used = {fn: f"{NAME}_{fn.upper()}(" in source for fn in OWN_MATH}
     if not any(used.values()):
         return ""
-    return template_env().get_template("float_math.c.j2").render(name=name, NAME=NAME, **used)
+    env = template_env()
+    return "".join(env.get_template(t).render(name=name, NAME=NAME, **used)
+                   for t in ("float_math.c.j2", "double_math.c.j2"))
 
 
 def _inline_minmax(source: str, prefix: str) -> str:
@@ -491,7 +494,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
         f"{name}_pvfc_config.h": env.get_template("config.h.j2").render(ctx),
         f"{name}_pvfc.h": env.get_template("api.h.j2").render(ctx),
         f"{name}_pvfc.c": env.get_template("api.c.j2").render(ctx),
-        f"{name}_casadi.c": top + float_math_source(source, name) + source,
+        f"{name}_casadi.c": top + own_math_source(source, name) + source,
         f"{name}_casadi.h": top + header,
         "API.md": env.get_template("API.md.j2").render(ctx),
     }

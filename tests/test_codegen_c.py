@@ -71,7 +71,34 @@ def test_a_build_for_size_keeps_minmax_out_of_line_and_equals_casadi(robot, spec
     _step_equals_casadi_on_random_states(spec, ctl, libs["-Os"])
 
 
-def _step_equals_casadi_on_random_states(spec, ctl, lib) -> None:
+@pytest.mark.parametrize("robot", ["seed", "arm3c8", "spatial8"])
+def test_the_own_math_double_build_follows_casadi(robot, specs, controllers, build_cache):
+    """<ROBOT>_OWN_MATH: the controller's own sin, cos and exp in double, within 1 ulp of libm's (the C library's,
+    which CasADi evaluates with) but not always its bits. On the random states most steps are still within 1e-12
+    of CasADi; where a last bit moves a decision (a rank or guard threshold met almost exactly) the step takes
+    the other branch. Measured: seed 100 % within 1e-12; arm3c8 99.33 %, 3 of 1,200 statuses other; spatial8
+    99.75 % (the gamma interval's ends, 6e-12), statuses equal."""
+    spec, ctl = specs[robot], controllers[robot]
+    files = render_controller(spec, ctl)
+    own = BuildOptions(extra=(f"-D{robot.upper()}_OWN_MATH",))
+
+    def make(work):
+        write_files(files, work)
+        build_shared(spec, work, work / "libctl.so", own)
+    lib = cached_directory(build_cache, f"test_c_{robot}_own_math_{build_key(files, own, 'test c')}", make)
+    errors: list[tuple[float, bool]] = []
+    _step_equals_casadi_on_random_states(spec, ctl, lib / "libctl.so", errors)
+    err = np.array([e for e, _ in errors])
+    same_status = np.mean([s for _, s in errors])
+    summary = (f"{robot}: {np.mean(err <= 1e-12):.2%} of {err.size} states within 1e-12, median {np.median(err):.2g}, "
+               f"statuses equal {same_status:.2%}")
+    print(summary)
+    assert np.mean(err <= 1e-12) >= 0.98 and np.median(err) <= 1e-14 and same_status >= 0.99, summary
+
+
+def _step_equals_casadi_on_random_states(spec, ctl, lib, errors: list[tuple[float, bool]] | None = None) -> None:
+    """errors: given, each state's largest relative error and whether its status equals the reference's are
+    appended to it instead of the 1e-12 bound being asserted."""
     c = CController(spec, lib)
     lengths, potential = ctl.model.functions()["lengths"], ctl.model.functions()["potential"]
     slices = parameter_slices(spec)
@@ -99,9 +126,12 @@ def _step_equals_casadi_on_random_states(spec, ctl, lib) -> None:
         ref = _reference(ctl, q=q, dq=dq, qf=qf, Ef=Ef, l_prev=l_prev, U_prev=U_prev, T_hold=T_hold, h=h, p=p)
         got = _c_outputs(c)
         assert set(got) == set(ref)
-        for key, value in got.items():
-            err = np.max(np.abs(value - ref[key]) / np.maximum(1.0, np.abs(ref[key])))
-            worst = max(worst, float(err))
+        state_worst = max(float(np.max(np.abs(value - ref[key]) / np.maximum(1.0, np.abs(ref[key]))))
+                          for key, value in got.items())
+        if errors is not None:
+            errors.append((state_worst, bool(got["status"][0] == ref["status"][0])))
+        else:
+            worst = max(worst, state_worst)
         statuses.add(int(got["status"][0]))
         line = got["T_a"] + got["gamma"][0] * got["T_b"]
         lo, hi = p[slices["T_min"]], p[slices["T_max"]]

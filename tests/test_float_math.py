@@ -1,6 +1,6 @@
 """The float build's own sin, cos and exp (codegen/templates/float_math.c.j2, generated into
 <robot>_casadi.c): within 2 ulp of the correctly rounded value (3e-7 absolute for sin and cos beyond 8192),
-IEEE special cases, no libm transcendental, and nothing of it in the double build.
+IEEE special cases, and no fmodf of its own.
 
 The reference is numpy's double-precision function rounded to float32: correctly rounded except where the
 exact value lies within a double's error of a float midpoint (about one argument in 2^28), which costs at
@@ -10,14 +10,14 @@ ranges (|x| <= 8192 for sin and cos, [-104, 104] for exp) measured at most 1 ulp
 from __future__ import annotations
 
 import ctypes
-import subprocess
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from pvfc.codegen.cbuild import BuildOptions, compile_shared, find_compiler
-from pvfc.codegen.generate import OWN_FLOAT_MATH, float_math_source
+from pvfc.codegen.cbuild import BuildOptions, compile_shared
+from pvfc.codegen.generate import OWN_MATH, own_math_source
 
 SIN_COS_LIMIT = 8192.0          # above it sin and cos reduce by an exact remainder first
 EXP_OVERFLOW = np.float32(88.72283172607422)    # the largest float whose exp is finite in float
@@ -196,34 +196,23 @@ def test_wide_reduction_is_fmodf_exactly(fm):
     np.testing.assert_array_equal(fm["wide"](x).view(np.int32), ref.view(np.int32))
 
 
-def test_float_build_calls_no_libm_transcendental(seed_sources, tmp_path):
-    """nm -u of the float kernels: sqrtf, fmodf (the kernels' own: the status bit tests) (floorf, fabsf); no sinf,
-    cosf, expf or sincosf, and no fmodf in the float math's own code (the wide reduction); the double
-    build still calls libm's sin, cos and exp."""
-    for name, text in seed_sources.items():
-        (tmp_path / name).write_text(text)
-    cc = find_compiler("cc")
-    undefined = {}
-    for prec, defines in (("float", ["-DSEED_USE_FLOAT"]), ("double", [])):
-        obj = tmp_path / f"k_{prec}.o"
-        subprocess.run([cc, "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", *EMBEDDED_WARNINGS, "-O2",
-                        *defines, "-c", "seed_casadi.c", "-o", str(obj)], cwd=tmp_path, check=True)
-        nm = subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True, check=True).stdout
-        undefined[prec] = {line.split()[-1] for line in nm.splitlines() if line.strip()}
-    assert undefined["float"] <= {"sqrtf", "fmodf", "floorf", "fabsf"}, undefined["float"]
-    own = float_math_source("SEED_SIN(a) SEED_COS(b) SEED_EXP(c)", "seed")
-    assert "fmodf(" not in own and "fmod)(" not in own, "the wide reduction calls no fmodf (its frames are stack)"
-    assert {"sin", "cos", "exp"} <= undefined["double"]
+def test_the_wide_reduction_calls_no_fmodf():
+    """The float math's own code calls no fmodf (its library frames are stack); tests/test_double_math.py checks
+    that the kernels of either precision call no libm transcendental."""
+    own = re.sub(r"/\*.*?\*/", "", own_math_source("SEED_SIN(a) SEED_COS(b) SEED_EXP(c)", "seed"), flags=re.S)
+    assert "fmod" not in own
 
 
 def test_only_the_functions_the_kernels_call_are_generated():
     """static functions nobody calls would warn (-Wunused-function): pointmass4's kernels call exp only."""
-    only_exp = float_math_source("a = POINTMASS4_EXP(b);", "pointmass4")
+    only_exp = own_math_source("a = POINTMASS4_EXP(b);", "pointmass4")
     assert "static float pointmass4_expf" in only_exp and "pointmass4_sinf" not in only_exp
     assert "fm_reduce" not in only_exp and only_exp.startswith("#ifdef POINTMASS4_USE_FLOAT")
-    assert float_math_source("a = sqrt(b);", "x") == ""
-    both = float_math_source("SEED_SIN(a) SEED_COS(b) SEED_EXP(c)", "seed")
-    assert all(f"static float seed_{fn}f(float x)" in both for fn in OWN_FLOAT_MATH)
+    assert "static double pointmass4_exp(double x)" in only_exp and "dm_reduce" not in only_exp
+    assert own_math_source("a = sqrt(b);", "x") == ""
+    both = own_math_source("SEED_SIN(a) SEED_COS(b) SEED_EXP(c)", "seed")
+    assert all(f"static float seed_{fn}f(float x)" in both for fn in OWN_MATH)
+    assert all(f"static double seed_{fn}(double x)" in both for fn in OWN_MATH)
 
 
 def test_the_template_constants_are_the_fit_scripts_output():

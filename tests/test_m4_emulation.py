@@ -61,10 +61,12 @@ def test_emulated_float_replay_equals_x86_float(emulation, short_run):
 
 
 def test_emulated_double_replay_equals_x86_double(emulation):
-    """Soft-float double on the Cortex-M4: IEEE arithmetic, so only libm's last bits differ from x86."""
+    """Soft-float double on the Cortex-M4 (newlib) against SSE2 on x86 (glibc): IEEE arithmetic, and sin, cos and
+    exp the controller's own in plain double arithmetic (no libm function that rounds differently from target to
+    target), so the tensions are the same bits."""
     d = emulation["double"]
-    assert d["max_abs_dT_vs_x86"] <= 1e-12
-    assert d["max_abs_dtau_vs_x86"] <= 1e-12
+    assert d["max_abs_dT_vs_x86"] == 0.0
+    assert d["max_abs_dtau_vs_x86"] == 0.0
     assert d["status_equal_x86"]
     assert d["image"]["text"] > emulation["float"]["image"]["text"]
 

@@ -142,6 +142,164 @@ static float arm3c8_expf(float x) {
     return p * arm3c8_fm_exp2i(k);
 }
 #endif
+#if !defined(ARM3C8_USE_FLOAT) && defined(ARM3C8_OWN_MATH)
+/* The double build's own sin, cos and exp, with ARM3C8_OWN_MATH defined (ARM3C8_SIN, ARM3C8_COS,
+ * ARM3C8_EXP in the config header), in plain IEEE double arithmetic, so that every target computes the same
+ * bits (newlib's sin and glibc's differ in the last bit now and then) and a small target links none of libm's
+ * transcendental functions: on a Cortex-M4, newlib's sin, cos and exp with their argument reduction
+ * (__kernel_rem_pio2 and its tables) are 6.5 KB of flash and 0.8 KB of stack. Without the macro the double
+ * build calls libm's, as CasADi's own evaluation does. Accuracy: within 2 units in the last place of the
+ * correctly rounded result (measured: 1 ulp; tests/test_double_math.py). sin(-0) = -0; NaN and +-Inf give NaN; exp overflows
+ * to +Inf above 709.782712893384, gives 0 below -745.133219101941 and subnormal results in between, rounded
+ * once. Above |x| = 2^19, sin and cos reduce x by an exact remainder of 2pi rounded to double first (in 64-bit
+ * integer arithmetic): the result is within 1e-15 of the exact one, where the angle itself is resolved to
+ * 1e-10 rad or coarser. From |x| = 2^53 on (a resolution of 2 rad) they return NaN: the sample is refused as
+ * INVALID_INPUT. The bits are the same on every target whose double arithmetic is IEEE binary64 without
+ * extended intermediates (FLT_EVAL_METHOD 0: SSE2, AArch64, soft-float ARM) and that does exactly the
+ * operations written: GCC under -std=c99 (-ffp-contract=off); -ffp-contract=fast or -ffast-math may fuse
+ * a * b + c into one FMA where the target has it.
+ * The constants come from codegen/double_math_fit.py: Chebyshev fits rounded to double, pi/2 and ln 2 in
+ * parts with few significant bits so that k * part is exact. */
+
+/* Cody-Waite reduction: x = k pi/2 + hi + lo, |hi| <= pi/4 (a little more at ties), for |x| <= 2^19
+ * (|k| < 2^19). The first part of pi/2 has 33 significant bits, so k p1 is exact, and so is x - k p1.
+ * Mostly one more part, the rest of pi/2 to 86 bits, suffices: kept when hi has lost fewer than 16 bits
+ * against x, the rounding error of that subtraction (a Fast2Sum) goes into lo and what is left of pi/2
+ * weighs less than 2^-70 hi. Closer to a multiple of pi/2, pi/2 is taken in four parts, 152 bits (the next
+ * two with 33 bits, k * part exact, each subtraction a 2Sum whose error goes into lo with the last part, a
+ * Fast2Sum normalising hi + lo): no double in range is so close to a multiple of pi/2 that this loses
+ * accuracy. */
+static double arm3c8_dm_reduce(double x, double *lo, unsigned int *quadrant) {
+    const double fk = x * 0x1.45f306dc9c883p-1;  /* 2/pi */
+    const int k = (int)(fk + (fk < 0.0 ? -0.5 : 0.5));
+    const double kf = (double)k;
+    const double r = x - kf * 0x1.921fb544p+0;
+    const double t = kf * 0x1.0b4611a626331p-34;
+    double hi = r - t;
+    *quadrant = (unsigned int)k & 3u;
+    if ((hi < 0.0 ? -hi : hi) >= (x < 0.0 ? -x : x) * 0x1p-16) {
+        *lo = (r - hi) - t;
+    } else {
+        const double t1 = kf * 0x1.0b4611a6p-34;
+        const double h1 = r - t1;
+        const double b1 = h1 - r;
+        const double t2 = kf * 0x1.3198a2ep-69;
+        const double h2 = h1 - t2;
+        const double b2 = h2 - h1;
+        const double l = ((((r - (h1 - b1)) - (t1 + b1)) + ((h1 - (h2 - b2)) - (t2 + b2)))
+                          - kf * 0x1.b839a252049c1p-104);
+        hi = h2 + l;
+        *lo = l - (hi - h2);
+    }
+    return hi;
+}
+
+/* 2^19 < |x| < 2^53: y = |x| - n 2pi with -0.6 < y < 6.3. First |x| - n C exactly (C: 2pi rounded to double,
+ * 0x1.921fb54442d18p+2 = MC 2^-50), in integers: |x| = i + f (i an integer below 2^53, f a multiple of 2^-33, since |x| > 2^19
+ * has an ulp of at least 2^-33), so |x| 2^50 = i 2^50 + f 2^50 is reduced mod MC by doubling, with the
+ * quotient n counted on the way; the remainder is below 2^53, so it converts exactly. Then n (2pi - C) is
+ * taken off in two parts. The rounding of that last subtraction, at most 4.5e-16, is what the result may be
+ * off by. */
+static double arm3c8_dm_wide(double ax) {
+    const unsigned long long mc = 0x1921fb54442d18ull;   /* C 2^50 */
+    const unsigned long long i = (unsigned long long)ax;
+    unsigned long long r = i, n = 0u;
+    double nf;
+    int k;
+    if (r >= mc) {
+        r -= mc;
+        n = 1u;
+    }
+    for (k = 0; k < 50; ++k) {
+        r <<= 1;
+        n <<= 1;
+        if (r >= mc) {
+            r -= mc;
+            n |= 1u;
+        }
+    }
+    r += (unsigned long long)((ax - (double)i) * 0x1p50);
+    if (r >= mc) {
+        r -= mc;
+        ++n;
+    }
+    nf = (double)n;
+    return ((double)r * 0x1p-50 - nf * 0x1.1a62633145c07p-52) - nf * -0x1.f1976b7ed8fbcp-108;
+}
+
+/* sin(hi + lo) on the reduced interval: hi + hi^3 (s0 + s1 z + ... + s5 z^5) + lo (1 - z/2), z = hi^2 */
+static double arm3c8_dm_sin_kernel(double hi, double lo) {
+    const double z = hi * hi;
+    const double p = -0x1.5555555555555p-3 + z * (0x1.1111111110babp-7 + z * (-0x1.a01a019e820acp-13
+        + z * (0x1.71de37946eb45p-19 + z * (-0x1.ae6008d0f052p-26 + z * 0x1.5e0a4fb47ace3p-33))));
+    return hi + ((hi * z) * p + lo * (1.0 - 0.5 * z));
+}
+
+/* cos(hi + lo): w = 1 - z/2 plus its rounding error, z^2 (c0 + c1 z + ... + c5 z^5) and -hi lo */
+static double arm3c8_dm_cos_kernel(double hi, double lo) {
+    const double z = hi * hi;
+    const double hz = 0.5 * z;
+    const double w = 1.0 - hz;
+    const double p = 0x1.5555555555555p-5 + z * (-0x1.6c16c16c16963p-10 + z * (0x1.a01a019f4ddfdp-16
+        + z * (-0x1.27e4fa16cc1bcp-22 + z * (0x1.1eeb67d014ecep-29 + z * -0x1.907cd8f26aa3fp-37))));
+    return w + (((1.0 - w) - hz) + ((z * z) * p - hi * lo));
+}
+
+/* sin x (shift 0) or cos x = sin(x + pi/2) (shift 1): the quadrant of the reduced argument, plus the shift,
+ * picks the kernel and the sign */
+static double arm3c8_dm_sin_cos(double x, unsigned int shift) {
+    const double ax = x < 0.0 ? -x : x;
+    double hi = x, lo = 0.0;
+    unsigned int quadrant = 0u;
+    if (shift == 0u && ax < 0x1p-26) return x;  /* sin x rounds to x: keeps -0, subnormals */
+    if (!(ax <= 0x1.921fb54442d18p-1)) {         /* |x| > pi/4 */
+        if (!(ax <= 0x1p19)) {
+            if (!(ax < 0x1p53)) return NAN;  /* Inf, NaN, an angle resolved to 2 rad or coarser */
+            hi = arm3c8_dm_wide(ax);
+            x = x < 0.0 ? -hi : hi;
+        }
+        hi = arm3c8_dm_reduce(x, &lo, &quadrant);
+    }
+    switch ((quadrant + shift) & 3u) {
+    case 0u: return arm3c8_dm_sin_kernel(hi, lo);
+    case 1u: return arm3c8_dm_cos_kernel(hi, lo);
+    case 2u: return -arm3c8_dm_sin_kernel(hi, lo);
+    default: return -arm3c8_dm_cos_kernel(hi, lo);
+    }
+}
+
+static double arm3c8_sin(double x) { return arm3c8_dm_sin_cos(x, 0u); }
+
+static double arm3c8_cos(double x) { return arm3c8_dm_sin_cos(x, 1u); }
+
+/* 2^n for -1022 <= n <= 1023, from its bits: C99 reads a union's other member as that type's bits */
+static double arm3c8_dm_exp2i(int n) {
+    union { double d; unsigned long long u; } v;
+    v.u = (unsigned long long)(n + 1023) << 52;
+    return v.d;
+}
+
+/* exp x = 2^k exp r, x = k ln 2 + r, |r| <= ln(2)/2 (a little more at ties); ln 2 in two parts, the first
+ * with 29 significant bits (|k| <= 1075). exp r = 1 + r + r^2 (e0 + e1 r + ... + e9 r^9). */
+static double arm3c8_exp(double x) {
+    double fk, kf, r, p;
+    int k;
+    if (x != x) return x + x;                      /* NaN */
+    if (x > 0x1.62e42fefa39efp+9) return HUGE_VAL;   /* exp(x) rounds to +Inf above 709.782712893384 */
+    if (x < -0x1.74910d52d3051p+9) return 0.0;       /* and to 0 below -745.133219101941 */
+    fk = x * 0x1.71547652b82fep+0;                 /* 1/ln 2 */
+    k = (int)(fk + (fk < 0.0 ? -0.5 : 0.5));
+    kf = (double)k;
+    r = (x - kf * 0x1.62e42ffp-1) - kf * -0x1.718432a1b0e26p-35;
+    p = 1.0 + (r + (r * r) * (0x1.0000000000001p-1 + r * (0x1.5555555555556p-3 + r * (0x1.5555555553d4fp-5
+        + r * (0x1.11111111109adp-7 + r * (0x1.6c16c17893833p-10 + r * (0x1.a01a01a7c8d47p-13
+        + r * (0x1.a019b8ef67c6cp-16 + r * (0x1.71de0d9c145dp-19 + r * (0x1.2891a8c1d838dp-22
+        + r * 0x1.af38d53857513p-26))))))))));
+    if (k > 1023) return (p * arm3c8_dm_exp2i(k - 1)) * 2.0;          /* may overflow to +Inf */
+    if (k < -1022) return (p * arm3c8_dm_exp2i(k + 54)) * 0x1p-54;    /* subnormal: rounded once */
+    return p * arm3c8_dm_exp2i(k);
+}
+#endif
 /* This file was automatically generated by CasADi 3.8.2.
  *  It consists of: 
  *   1) content generated by CasADi runtime: not copyrighted
