@@ -5,13 +5,15 @@ Cross tools are installed by .ci/run; without them these tests skip with the mis
 """
 from __future__ import annotations
 
+import subprocess
+
 import numpy as np
 import pytest
 from conftest import need
 
 from pvfc.bench import embedded
-from pvfc.bench.bench_trajectory import host_library, record_closed_loop
-from pvfc.bench.embedded_build import CORTEX_M4, BuildRequest, build
+from pvfc.bench.bench_trajectory import host_library, record_closed_loop, write_states
+from pvfc.bench.embedded_build import CORTEX_M4, HOST, BuildRequest, build
 from pvfc.codegen.cbuild import CController
 from pvfc.codegen.generate import render_controller
 from pvfc.modeling.start import start_configuration
@@ -79,11 +81,29 @@ def replays(seed_spec, files, short_run):
 
 
 def test_armhf_double_equals_host(replays, short_run):
+    """Both replays have the controller's own sin, cos and exp (<ROBOT>_OWN_MATH, as pvfc embedded builds the
+    double ones) and hardware double arithmetic: the same bits. The host replay against the ctypes run of the
+    default build (libm's sin, cos, exp): round-off."""
     assert replays["samples"] == short_run.samples == 300
     assert replays["host_vs_ctypes_max_abs_T"] <= 1e-12
-    assert replays["armhf_double_vs_host_max_abs_T"] <= 1e-12
-    assert replays["armhf_double_vs_host_max_abs_tau"] <= 1e-12
+    assert replays["armhf_double_vs_host_max_abs_T"] == 0.0
+    assert replays["armhf_double_vs_host_max_abs_tau"] == 0.0
     assert replays["armhf_double_status_equal"]
+
+
+@pytest.mark.parametrize("use_float", [False, True], ids=["double", "float"])
+def test_the_replay_reads_no_uninitialised_memory(seed_spec, files, short_run, use_float, tmp_path):
+    """valgrind's memcheck on the x86 replay, whose state starts as uninitialised stack (as a firmware's may):
+    no read of an undefined value decides a branch or reaches the output file. pvfc_init once compared the
+    state's parameter copy before it held any."""
+    need("valgrind", "cc")
+    exe = embedded.build_replay(seed_spec, files, HOST, use_float).executable
+    states = write_states(tmp_path / "states.bin", short_run)
+    proc = subprocess.run(["valgrind", "--error-exitcode=9", "--track-origins=yes", str(exe), str(states),
+                           str(tmp_path / "out.bin"), repr(float(seed_spec.controller.period))],
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "ERROR SUMMARY: 0 errors" in proc.stderr
 
 
 def test_float_error_against_double(replays):

@@ -95,9 +95,31 @@ static arm3c8_bits arm3c8_bits_of(casadi_real x) {
     return b;
 }
 
-/* The packed parameters into p (the step's: st->p_seen, where the kernels read them); returns 1 where any bit
- * of them changed, so the cached checks (st->p_ok) always belong to exactly these values. Compared first and
- * written only where they differ: on most samples nothing changed. */
+/* The packed parameters into p (the step's: st->p_seen, where the kernels read them). */
+static void arm3c8_pack(const arm3c8_params *par, casadi_real p[ARM3C8_NP]) {
+    int i;
+    int k = 0;
+    p[k++] = (casadi_real)par->gamma_nominal;
+    p[k++] = (casadi_real)par->gamma_mode;
+    p[k++] = (casadi_real)par->Ebar;
+    p[k++] = (casadi_real)par->m_f;
+    for (i = 0; i < ARM3C8_NT; ++i) p[k++] = (casadi_real)par->T_min[i];
+    for (i = 0; i < ARM3C8_NT; ++i) p[k++] = (casadi_real)par->T_max[i];
+    p[k++] = (casadi_real)par->energy_guard;
+    p[k++] = (casadi_real)par->flywheel_update;
+    p[k++] = (casadi_real)par->energy_refill;
+    p[k++] = (casadi_real)par->h_max;
+    p[k++] = (casadi_real)par->tension_distribution;
+    p[k++] = (casadi_real)par->center_x;
+    p[k++] = (casadi_real)par->center_y;
+    p[k++] = (casadi_real)par->radius;
+    p[k++] = (casadi_real)par->sigma;
+    p[k++] = (casadi_real)par->speed;
+}
+
+/* pack where any bit of the packed parameters changed, returning 1 then, so that the cached checks (st->p_ok)
+ * always belong to exactly these values. Compared first and written only where they differ: on most samples
+ * nothing changed. p must hold packed parameters already (pvfc_init's, pvfc_check_params'). */
 static int arm3c8_repack(const arm3c8_params *par, casadi_real p[ARM3C8_NP]) {
     arm3c8_bits diff = 0;
     int i;
@@ -123,23 +145,7 @@ static int arm3c8_repack(const arm3c8_params *par, casadi_real p[ARM3C8_NP]) {
     diff |= arm3c8_bits_of((casadi_real)par->sigma) ^ arm3c8_bits_of(p[k++]);
     diff |= arm3c8_bits_of((casadi_real)par->speed) ^ arm3c8_bits_of(p[k++]);
     if (diff == 0u) return 0;
-    k = 0;
-    p[k++] = (casadi_real)par->gamma_nominal;
-    p[k++] = (casadi_real)par->gamma_mode;
-    p[k++] = (casadi_real)par->Ebar;
-    p[k++] = (casadi_real)par->m_f;
-    for (i = 0; i < ARM3C8_NT; ++i) p[k++] = (casadi_real)par->T_min[i];
-    for (i = 0; i < ARM3C8_NT; ++i) p[k++] = (casadi_real)par->T_max[i];
-    p[k++] = (casadi_real)par->energy_guard;
-    p[k++] = (casadi_real)par->flywheel_update;
-    p[k++] = (casadi_real)par->energy_refill;
-    p[k++] = (casadi_real)par->h_max;
-    p[k++] = (casadi_real)par->tension_distribution;
-    p[k++] = (casadi_real)par->center_x;
-    p[k++] = (casadi_real)par->center_y;
-    p[k++] = (casadi_real)par->radius;
-    p[k++] = (casadi_real)par->sigma;
-    p[k++] = (casadi_real)par->speed;
+    arm3c8_pack(par, p);
     return 1;
 }
 
@@ -578,7 +584,7 @@ void arm3c8_pvfc_diagnostics(const arm3c8_params *par, const arm3c8_real q[ARM3C
     const casadi_real *arg[arm3c8_pvfc_diagnostics_raw_SZ_ARG];
     casadi_real *res[arm3c8_pvfc_diagnostics_raw_SZ_RES];
     if (!par || !q || !out) return;
-    (void)arm3c8_repack(par, p);
+    arm3c8_pack(par, p);
     status = (casadi_real)out->status;
     /* the box interval over the whole null space is the interval kernel's (the step's own, when it needs it) */
     arm3c8_structure(q, structure, iw, w);
@@ -599,7 +605,8 @@ unsigned int arm3c8_pvfc_check_params(arm3c8_state *st, const arm3c8_params *par
     casadi_real w[arm3c8_pvfc_params_raw_SZ_W + 1];
     casadi_int iw[arm3c8_pvfc_params_raw_SZ_IW + 1];
     if (!st || !par) return ARM3C8_STATUS_INVALID_INPUT;
-    (void)arm3c8_repack(par, st->p_seen);
+    /* written whole: on a fresh state st->p_seen holds no parameters yet (repack would compare garbage) */
+    arm3c8_pack(par, st->p_seen);
     arm3c8_check_params(st, iw, w);
     return st->p_ok[0] > ARM3C8_REAL(0.5) ? 0u : ARM3C8_STATUS_INVALID_INPUT;
 }

@@ -91,9 +91,31 @@ static seed_bits seed_bits_of(casadi_real x) {
     return b;
 }
 
-/* The packed parameters into p (the step's: st->p_seen, where the kernels read them); returns 1 where any bit
- * of them changed, so the cached checks (st->p_ok) always belong to exactly these values. Compared first and
- * written only where they differ: on most samples nothing changed. */
+/* The packed parameters into p (the step's: st->p_seen, where the kernels read them). */
+static void seed_pack(const seed_params *par, casadi_real p[SEED_NP]) {
+    int i;
+    int k = 0;
+    p[k++] = (casadi_real)par->gamma_nominal;
+    p[k++] = (casadi_real)par->gamma_mode;
+    p[k++] = (casadi_real)par->Ebar;
+    p[k++] = (casadi_real)par->m_f;
+    for (i = 0; i < SEED_NT; ++i) p[k++] = (casadi_real)par->T_min[i];
+    for (i = 0; i < SEED_NT; ++i) p[k++] = (casadi_real)par->T_max[i];
+    p[k++] = (casadi_real)par->energy_guard;
+    p[k++] = (casadi_real)par->flywheel_update;
+    p[k++] = (casadi_real)par->energy_refill;
+    p[k++] = (casadi_real)par->h_max;
+    p[k++] = (casadi_real)par->tension_distribution;
+    p[k++] = (casadi_real)par->center_x;
+    p[k++] = (casadi_real)par->center_y;
+    p[k++] = (casadi_real)par->radius;
+    p[k++] = (casadi_real)par->sigma;
+    p[k++] = (casadi_real)par->speed;
+}
+
+/* pack where any bit of the packed parameters changed, returning 1 then, so that the cached checks (st->p_ok)
+ * always belong to exactly these values. Compared first and written only where they differ: on most samples
+ * nothing changed. p must hold packed parameters already (pvfc_init's, pvfc_check_params'). */
 static int seed_repack(const seed_params *par, casadi_real p[SEED_NP]) {
     seed_bits diff = 0;
     int i;
@@ -119,23 +141,7 @@ static int seed_repack(const seed_params *par, casadi_real p[SEED_NP]) {
     diff |= seed_bits_of((casadi_real)par->sigma) ^ seed_bits_of(p[k++]);
     diff |= seed_bits_of((casadi_real)par->speed) ^ seed_bits_of(p[k++]);
     if (diff == 0u) return 0;
-    k = 0;
-    p[k++] = (casadi_real)par->gamma_nominal;
-    p[k++] = (casadi_real)par->gamma_mode;
-    p[k++] = (casadi_real)par->Ebar;
-    p[k++] = (casadi_real)par->m_f;
-    for (i = 0; i < SEED_NT; ++i) p[k++] = (casadi_real)par->T_min[i];
-    for (i = 0; i < SEED_NT; ++i) p[k++] = (casadi_real)par->T_max[i];
-    p[k++] = (casadi_real)par->energy_guard;
-    p[k++] = (casadi_real)par->flywheel_update;
-    p[k++] = (casadi_real)par->energy_refill;
-    p[k++] = (casadi_real)par->h_max;
-    p[k++] = (casadi_real)par->tension_distribution;
-    p[k++] = (casadi_real)par->center_x;
-    p[k++] = (casadi_real)par->center_y;
-    p[k++] = (casadi_real)par->radius;
-    p[k++] = (casadi_real)par->sigma;
-    p[k++] = (casadi_real)par->speed;
+    seed_pack(par, p);
     return 1;
 }
 
@@ -535,7 +541,7 @@ void seed_pvfc_diagnostics(const seed_params *par, const seed_real q[SEED_NQ],
     const casadi_real *arg[seed_pvfc_diagnostics_raw_SZ_ARG];
     casadi_real *res[seed_pvfc_diagnostics_raw_SZ_RES];
     if (!par || !q || !out) return;
-    (void)seed_repack(par, p);
+    seed_pack(par, p);
     status = (casadi_real)out->status;
     /* the box interval over the whole null space is the interval kernel's (the step's own, when it needs it) */
     seed_structure(q, structure, iw, w);
@@ -556,7 +562,8 @@ unsigned int seed_pvfc_check_params(seed_state *st, const seed_params *par) {
     casadi_real w[seed_pvfc_params_raw_SZ_W + 1];
     casadi_int iw[seed_pvfc_params_raw_SZ_IW + 1];
     if (!st || !par) return SEED_STATUS_INVALID_INPUT;
-    (void)seed_repack(par, st->p_seen);
+    /* written whole: on a fresh state st->p_seen holds no parameters yet (repack would compare garbage) */
+    seed_pack(par, st->p_seen);
     seed_check_params(st, iw, w);
     return st->p_ok[0] > SEED_REAL(0.5) ? 0u : SEED_STATUS_INVALID_INPUT;
 }
