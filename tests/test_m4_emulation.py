@@ -61,12 +61,15 @@ def test_emulated_float_replay_equals_x86_float(emulation, short_run):
 
 
 def test_emulated_double_replay_equals_x86_double(emulation):
-    """Soft-float double on the Cortex-M4 (newlib) against SSE2 on x86 (glibc): IEEE arithmetic, and sin, cos and
-    exp the controller's own in plain double arithmetic (no libm function that rounds differently from target to
-    target), so the tensions are the same bits."""
+    """Soft-float double on the Cortex-M4 against SSE2 on x86, both with the controller's own sin, cos and exp
+    (<ROBOT>_OWN_MATH, as pvfc embedded builds them): IEEE arithmetic, so the tensions agree to round-off. Not
+    always bit for bit: the soft-float subtraction as it runs here (libgcc's __aeabi_dsub under QEMU) rounds
+    1 - 0x1.176ac65d85487p-33 to 0x1.fffffffee8953p-1 where IEEE 754 gives ...954p-1, and the seed's exp meets
+    such a sum (the recorded 10-s run: 282 of 10,000 samples differ, by up to 8.9e-16 N; armhf with its
+    hardware double equals x86 on every sample)."""
     d = emulation["double"]
-    assert d["max_abs_dT_vs_x86"] == 0.0
-    assert d["max_abs_dtau_vs_x86"] == 0.0
+    assert d["max_abs_dT_vs_x86"] <= 1e-12
+    assert d["max_abs_dtau_vs_x86"] <= 1e-12
     assert d["status_equal_x86"]
     assert d["image"]["text"] > emulation["float"]["image"]["text"]
 
