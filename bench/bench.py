@@ -291,7 +291,9 @@ def longest_path(name: str, runs: dict[str, dict], search: bool = True, matrix: 
         parts["structure"] = parts["matrix"] + per_call[f"{name}_basis"]
     if "structure" in parts:
         parts["structure"] += _basis_second_pass(name, runs)
-    every = ("repack", "law", "finish", "structure", "matrix", "interval", "minimax", "safe", "distribute")
+    # the parameters' compare (repack) is the step's own where gcc inlines it into the step, as it does for the
+    # seed: then no function of that name ran and its instructions are in parts["step"]
+    every = ("law", "finish", "structure", "matrix", "interval", "minimax", "safe", "distribute")
     missing = [k for k in every
                if k not in parts and (search or k not in ("interval", "distribute")) and (matrix or k != "matrix")]
     g = parts.get

@@ -127,7 +127,7 @@ def test_the_longest_path_reads_a_platforms_loops():
     got = longest_path("p", {"a": run({**kernels, **parts}, counts)})
     assert got["parts_per_call"]["distribute"] == 50.0 + 28 * 10.0 + 200.0
     assert got["parts_per_call"]["interval"] == 40.0 + 20 * 5.0 + 3.0
-    assert got["missing"] == ["repack"]
+    assert got["missing"] == []     # no repack function: gcc inlined the parameters' compare into the step
     helper = longest_path("p", {"a": run({**kernels, **parts, "p_distribute": 600.0}, counts)})
     assert helper["parts_per_call"]["distribute"] == 600.0
     # the step, the law and its finish kernel, then the structure, the interval and the distribution (longer than the
@@ -138,11 +138,11 @@ def test_the_longest_path_reads_a_platforms_loops():
                                          "p_minimax.isra.0": 120.0}, counts)})
     assert clone["parts_per_call"]["distribute"] == 650.0 and clone["parts_per_call"]["minimax"] == 120.0
     none = longest_path("p", {"a": run(kernels, {})})
-    assert none["missing"] == ["repack", "interval", "distribute"]
+    assert none["missing"] == ["interval", "distribute"]
     # without a matrix kernel (a structure of A alone) the paper's line takes the structure kernel once, for both
     arm = {k: v for k, v in kernels.items() if k != "p_pvfc_matrix_raw"}
     alone = longest_path("p", {"a": run({**arm, **parts, "p_distribute": 10.0}, counts)}, matrix=False)
-    assert alone["missing"] == ["repack"]
+    assert alone["missing"] == []
     assert alone["instructions"] == 100 + 100 + 100 + max(100 + 143 + max(200, 10), 200 + 100)
     with_matrix = longest_path("p", {"a": run({**kernels, **parts, "p_distribute": 10.0}, counts)})
     assert with_matrix["instructions"] == 100 + 100 + 100 + max(100 + 143 + max(200, 10), 200 + 100 + 100)
@@ -150,9 +150,9 @@ def test_the_longest_path_reads_a_platforms_loops():
     # itself: A, then the helper; without the helper's figure the structure is missing, not A alone
     platform = {k: v for k, v in kernels.items() if k != "p_pvfc_structure_raw"}
     folded = longest_path("p", {"a": run({**platform, **parts, "p_basis": 70.0, "p_distribute": 10.0}, counts)})
-    assert folded["parts_per_call"]["structure"] == 100.0 + 70.0 and folded["missing"] == ["repack"]
+    assert folded["parts_per_call"]["structure"] == 100.0 + 70.0 and folded["missing"] == []
     unread = longest_path("p", {"a": run({**platform, **parts, "p_distribute": 10.0}, counts)})
-    assert unread["missing"] == ["repack", "structure"]
+    assert unread["missing"] == ["structure"]
     # the helper's second pass (the fixed pivots' basis not orthonormal), which the runs need not reach, is counted:
     # r more columns and pivots (r = 2 columns a call here) and the helper's own loop (40 / 4 a call) once more
     looped = run({**platform, **parts, "p_basis": 70.0, "p_distribute": 10.0, "p_pvfc_basis_column_raw": 20.0,
