@@ -133,7 +133,8 @@ OWN_MATH = ("sin", "cos", "exp")
 
 def _precision_neutral_math(source: str, prefix: str) -> str:
     """Route libm calls through <PREFIX>_MATH(f), which is f (double) or f##f (float, e.g. sqrtf), and sin,
-    cos, exp through <PREFIX>_SIN(x), _COS(x), _EXP(x): the controller's own, in either precision.
+    cos, exp through <PREFIX>_SIN(x), _COS(x), _EXP(x): the controller's own in float, and in double with
+    <PREFIX>_OWN_MATH (libm's without it).
 
     <tgmath.h> would do this too, but newlib (Cortex-M) lacks the complex long-double functions it
     references, so the mapping is made explicit instead."""

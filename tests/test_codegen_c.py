@@ -86,6 +86,10 @@ def test_the_own_math_double_build_follows_casadi(robot, specs, controllers, bui
         write_files(files, work)
         build_shared(spec, work, work / "libctl.so", own)
     lib = cached_directory(build_cache, f"test_c_{robot}_own_math_{build_key(files, own, 'test c')}", make)
+    if shutil.which("nm"):   # the macro took effect: libm's sin, cos and exp are not called
+        undefined = subprocess.run(["nm", "-u", str(lib / "libctl.so")], check=True, capture_output=True,
+                                   text=True).stdout.split()
+        assert not {"sin", "cos", "sincos", "exp"} & set(undefined), undefined
     errors: list[tuple[float, bool]] = []
     _step_equals_casadi_on_random_states(spec, ctl, lib / "libctl.so", errors)
     err = np.array([e for e, _ in errors])

@@ -111,8 +111,15 @@ def exp_arguments() -> np.ndarray:
 
 
 def correctly_rounded(fn, x: np.ndarray) -> np.ndarray:
+    """fn(x) rounded once to double; a subnormal result straight to the grid of 2^-1074 (float() of an mpf would
+    round to 53 bits first, then again)."""
+    tiny, grid = mp.mpf(2) ** -1022, mp.mpf(2) ** 1074
     with mp.workprec(200):
-        return np.array([float(getattr(mp, fn)(mp.mpf(float(v)))) for v in x])
+        out = []
+        for v in x:
+            r = getattr(mp, fn)(mp.mpf(float(v)))
+            out.append(float(mp.nint(r * grid) / grid) if abs(r) < tiny else float(r))
+        return np.array(out)
 
 
 @pytest.mark.parametrize("fn", ["sin", "cos"])
@@ -142,6 +149,7 @@ def test_exp_within_1_ulp_including_subnormal_results_and_overflow(dm):
     np.testing.assert_array_equal(np.isinf(got), x > EXP_OVERFLOW)
     np.testing.assert_array_equal(got == 0, x < EXP_UNDERFLOW)
     sample = np.concatenate([x[np.random.default_rng(4).integers(0, x.size, 15_000)],
+                             np.random.default_rng(5).uniform(-745.13, -708.4, 5_000),   # subnormal results
                              neighbours(np.array([EXP_OVERFLOW, EXP_UNDERFLOW]), 3)])
     exact = ulp_error(dm["exp"](sample), correctly_rounded("exp", sample))
     assert exact.max() <= MAX_ULP, f"exp({sample[np.argmax(exact)]!r}) {exact.max()} ulp from the exact value"

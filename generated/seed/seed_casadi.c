@@ -7,7 +7,8 @@
  * and expf round differently from one C library to the next (newlib against glibc: a few 1e-6 N in the
  * tensions of the seed). Accuracy: within 2 units in the last place of the correctly rounded result
  * (measured: 1 ulp; tests/test_float_math.py). sin(-0) = -0; NaN and +-Inf give NaN; exp overflows to +Inf
- * above 88.7228317, gives 0 below -103.972076 and subnormal results in between, rounded once.
+ * above 88.7228317, gives 0 below -103.972076 and subnormal results in between (rounded twice there: p, then
+ * its scaling).
  * Above |x| = 8192, where a float angle's resolution is 1e-3 rad or coarser, sin and cos reduce x by an exact
  * remainder first: the result is within 3e-7 of the exact one, still the same bits on every
  * target. From |x| = 2^24 on (a resolution of 2 rad) they return NaN: the sample is refused as INVALID_INPUT.
@@ -138,37 +139,39 @@ static float seed_expf(float x) {
     p = 1.0f + (r + (r * r) * (0x1p-1f + r * (0x1.555554p-3f + r * (0x1.5554e8p-5f + r * (0x1.11131p-7f
         + r * (0x1.6d4ccap-10f + r * 0x1.9df74ep-13f))))));
     if (k > 127) return (p * seed_fm_exp2i(k - 1)) * 2.0f;          /* may overflow to +Inf */
-    if (k < -126) return (p * seed_fm_exp2i(k + 64)) * 0x1p-64f;    /* subnormal: rounded once */
+    if (k < -126) return (p * seed_fm_exp2i(k + 64)) * 0x1p-64f;    /* subnormal: p's rounding, then this */
     return p * seed_fm_exp2i(k);
 }
 #endif
 #if !defined(SEED_USE_FLOAT) && defined(SEED_OWN_MATH)
 /* The double build's own sin, cos and exp, with SEED_OWN_MATH defined (SEED_SIN, SEED_COS,
- * SEED_EXP in the config header), in plain IEEE double arithmetic, so that every target computes the same
- * bits (newlib's sin and glibc's differ in the last bit now and then) and a small target links none of libm's
+ * SEED_EXP in the config header), in plain IEEE double arithmetic, so that targets compute the same bits
+ * (newlib's sin and glibc's differ in the last bit now and then) and a small target links none of libm's
  * transcendental functions: on a Cortex-M4, newlib's sin, cos and exp with their argument reduction
  * (__kernel_rem_pio2 and its tables) are 6.5 KB of flash and 0.8 KB of stack. Without the macro the double
  * build calls libm's, as CasADi's own evaluation does. Accuracy: within 2 units in the last place of the
- * correctly rounded result (measured: 1 ulp; tests/test_double_math.py). sin(-0) = -0; NaN and +-Inf give NaN; exp overflows
- * to +Inf above 709.782712893384, gives 0 below -745.133219101941 and subnormal results in between, rounded
- * once. Above |x| = 2^19, sin and cos reduce x by an exact remainder of 2pi rounded to double first (in 64-bit
- * integer arithmetic): the result is within 1e-15 of the exact one, where the angle itself is resolved to
- * 1e-10 rad or coarser. From |x| = 2^53 on (a resolution of 2 rad) they return NaN: the sample is refused as
- * INVALID_INPUT. The bits are the same on every target whose double arithmetic is IEEE binary64 without
- * extended intermediates (FLT_EVAL_METHOD 0: SSE2, AArch64, soft-float ARM) and that does exactly the
- * operations written: GCC under -std=c99 (-ffp-contract=off); -ffp-contract=fast or -ffast-math may fuse
- * a * b + c into one FMA where the target has it.
+ * correctly rounded result (measured: 1 ulp; tests/test_double_math.py). sin(-0) = -0; NaN and +-Inf give
+ * NaN; exp overflows to +Inf above 709.782712893384, gives 0 below -745.133219101941 and subnormal results in
+ * between (rounded twice there: p, then its scaling; still within 1 ulp). Above |x| = 2^19, sin and cos
+ * reduce x by an exact remainder of 2pi rounded to double first (in 64-bit integer arithmetic): the result is
+ * within 1e-15 of the exact one, where the angle itself is resolved to 1e-10 rad or coarser. From |x| = 2^53
+ * on (a resolution of 2 rad) they return NaN: the sample is refused as INVALID_INPUT.
+ * The bits are the same on every target whose double arithmetic is IEEE binary64 without extended
+ * intermediates (FLT_EVAL_METHOD 0: SSE2, AArch64, ARM's double FPU) and that does exactly the operations
+ * written: GCC under -std=c99 (-ffp-contract=off); -ffp-contract=fast or -ffast-math may fuse a * b + c into
+ * one FMA where the target has it. Soft-float ARM not always: libgcc's subtraction, as QEMU runs it, rounds
+ * 1 - 0x1.176ac65d85487p-33 to 0x1.fffffffee8953p-1, one ulp below IEEE 754's.
  * The constants come from codegen/double_math_fit.py: Chebyshev fits rounded to double, pi/2 and ln 2 in
  * parts with few significant bits so that k * part is exact. */
 
 /* Cody-Waite reduction: x = k pi/2 + hi + lo, |hi| <= pi/4 (a little more at ties), for |x| <= 2^19
- * (|k| < 2^19). The first part of pi/2 has 33 significant bits, so k p1 is exact, and so is x - k p1.
- * Mostly one more part, the rest of pi/2 to 86 bits, suffices: kept when hi has lost fewer than 16 bits
- * against x, the rounding error of that subtraction (a Fast2Sum) goes into lo and what is left of pi/2
- * weighs less than 2^-70 hi. Closer to a multiple of pi/2, pi/2 is taken in four parts, 152 bits (the next
- * two with 33 bits, k * part exact, each subtraction a 2Sum whose error goes into lo with the last part, a
- * Fast2Sum normalising hi + lo): no double in range is so close to a multiple of pi/2 that this loses
- * accuracy. */
+ * (|k| < 2^19). The first part of pi/2 has at most 33 significant bits (31), so k p1 is exact, and so is
+ * x - k p1. Mostly one more part, the rest of pi/2 to 86 bits, suffices: kept when hi has lost fewer than 16
+ * bits against x, the rounding error of that subtraction (a Fast2Sum) goes into lo and what is left of pi/2
+ * weighs less than 2^-70 hi (never from |x| = 2^16 pi/4 on, where |hi| cannot reach 2^-16 |x|). Closer to a
+ * multiple of pi/2, pi/2 is taken in four parts, 152 bits (the next two with at most 33 bits, k * part exact,
+ * each subtraction a 2Sum whose error goes into lo with the last part, a Fast2Sum normalising hi + lo): no
+ * double in range is so close to a multiple of pi/2 that this loses accuracy. */
 static double seed_dm_reduce(double x, double *lo, unsigned int *quadrant) {
     const double fk = x * 0x1.45f306dc9c883p-1;  /* 2/pi */
     const int k = (int)(fk + (fk < 0.0 ? -0.5 : 0.5));
@@ -195,11 +198,11 @@ static double seed_dm_reduce(double x, double *lo, unsigned int *quadrant) {
 }
 
 /* 2^19 < |x| < 2^53: y = |x| - n 2pi with -0.6 < y < 6.3. First |x| - n C exactly (C: 2pi rounded to double,
- * 0x1.921fb54442d18p+2 = MC 2^-50), in integers: |x| = i + f (i an integer below 2^53, f a multiple of 2^-33, since |x| > 2^19
- * has an ulp of at least 2^-33), so |x| 2^50 = i 2^50 + f 2^50 is reduced mod MC by doubling, with the
- * quotient n counted on the way; the remainder is below 2^53, so it converts exactly. Then n (2pi - C) is
- * taken off in two parts. The rounding of that last subtraction, at most 4.5e-16, is what the result may be
- * off by. */
+ * 0x1.921fb54442d18p+2 = MC 2^-50), in integers: |x| = i + f (i an integer below 2^53, f a multiple of 2^-33,
+ * since |x| > 2^19 has an ulp of at least 2^-33), so |x| 2^50 = i 2^50 + f 2^50 is reduced mod MC by
+ * doubling, with the quotient n counted on the way; the remainder is below 2^53, so it converts exactly. Then
+ * n (2pi - C) is taken off in two parts. The roundings of that last subtraction (at most 4.5e-16) and of
+ * n d1 (3e-17) are what the result may be off by. */
 static double seed_dm_wide(double ax) {
     const unsigned long long mc = 0x1921fb54442d18ull;   /* C 2^50 */
     const unsigned long long i = (unsigned long long)ax;
@@ -296,7 +299,7 @@ static double seed_exp(double x) {
         + r * (0x1.a019b8ef67c6cp-16 + r * (0x1.71de0d9c145dp-19 + r * (0x1.2891a8c1d838dp-22
         + r * 0x1.af38d53857513p-26))))))))));
     if (k > 1023) return (p * seed_dm_exp2i(k - 1)) * 2.0;          /* may overflow to +Inf */
-    if (k < -1022) return (p * seed_dm_exp2i(k + 54)) * 0x1p-54;    /* subnormal: rounded once */
+    if (k < -1022) return (p * seed_dm_exp2i(k + 54)) * 0x1p-54;    /* subnormal: p's rounding, then this */
     return p * seed_dm_exp2i(k);
 }
 #endif
