@@ -41,7 +41,7 @@ from pvfc.bench.embedded_build import (
     ToolMissing,
     bench_c_files,
     build,
-    float_define,
+    precision_defines,
     read_files,
     require_tool,
     robot_defines,
@@ -131,7 +131,7 @@ def build_firmware(spec: RobotSpec, files: dict[str, str], target: Target, use_f
         raise EmbeddedError(f"the firmware example is written for the seed robot's API, not {spec.name!r}")
     extra = ("-T", "cortex_m4.ld") if target is CORTEX_M4 else ()
     req = BuildRequest(target, tuple(sorted({**files, **firmware_files(target)}.items())),
-                       float_define(spec.name, use_float), link="firmware.elf", link_flags=extra)
+                       precision_defines(spec.name, use_float), link="firmware.elf", link_flags=extra)
     return build(req, cache_dir)
 
 
@@ -143,7 +143,7 @@ def build_m4_image(spec: RobotSpec, files: dict[str, str], use_float: bool,
         return build_firmware(spec, files, CORTEX_M4, use_float, cache_dir), "bench/firmware"
     sources = {**files, **bench_c_files(M4_IMAGE_FILES), **_example_files(M4_STARTUP)}
     req = BuildRequest(CORTEX_M4, tuple(sorted(sources.items())),
-                       (*robot_defines(spec.name), *float_define(spec.name, use_float)), link="firmware.elf",
+                       (*robot_defines(spec.name), *precision_defines(spec.name, use_float)), link="firmware.elf",
                        link_flags=("-T", "cortex_m4.ld"))
     return build(req, cache_dir), "bench/c/m4_image.c + bench/firmware start-up"
 
@@ -152,13 +152,13 @@ def build_replay(spec: RobotSpec, files: dict[str, str], target: Target, use_flo
                  cache_dir: Path | None = None, extra: tuple[str, ...] = ()) -> BuildResult:
     """bench/c/pvfc_replay.c + the controller (+ `extra` bench/c files, e.g. LIBM_DOUBLE) for `target`."""
     req = BuildRequest(target, tuple(sorted({**files, **bench_c_files([*REPLAY_FILES, *extra])}.items())),
-                       (*robot_defines(spec.name), *float_define(spec.name, use_float)), link="pvfc_replay")
+                       (*robot_defines(spec.name), *precision_defines(spec.name, use_float)), link="pvfc_replay")
     return build(req, cache_dir)
 
 
 def build_objects(spec: RobotSpec, files: dict[str, str], target: Target, use_float: bool,
                   cache_dir: Path | None = None) -> BuildResult:
-    return build(BuildRequest(target, tuple(sorted(files.items())), float_define(spec.name, use_float)), cache_dir)
+    return build(BuildRequest(target, tuple(sorted(files.items())), precision_defines(spec.name, use_float)), cache_dir)
 
 
 # --- sizes, symbols, stack -------------------------------------------------------------------------
@@ -420,7 +420,7 @@ def build_m4_qemu_replay(spec: RobotSpec, files: dict[str, str], use_float: bool
                          cache_dir: Path | None = None, extra: tuple[str, ...] = ()) -> BuildResult:
     """bench/c/m4_qemu_replay.c + the controller (+ `extra` bench/c files), for any robot (the period is
     compiled in)."""
-    defines = (*robot_defines(spec.name), *float_define(spec.name, use_float),
+    defines = (*robot_defines(spec.name), *precision_defines(spec.name, use_float),
                f"-DPVFC_REPLAY_H={float(spec.controller.period)!r}")
     return build_m4_qemu_image({**files, **bench_c_files([*M4_QEMU_REPLAY, *extra])}, defines, cache_dir,
                                "m4_qemu_replay.elf")

@@ -140,7 +140,7 @@ def robot_defines(robot: str) -> tuple[str, ...]:
     return (f"-DPVFC_ROBOT={robot}", f"-DPVFC_ROBOT_UPPER={robot.upper()}", f'-DPVFC_HEADER="{robot}_pvfc.h"')
 
 
-def float_define(robot: str, use_float: bool) -> tuple[str, ...]:
+def precision_defines(robot: str, use_float: bool) -> tuple[str, ...]:
     """The precision's macro; the double builds have the controller's own sin, cos and exp too (<ROBOT>_OWN_MATH,
     as the float builds always do), so that every target's build computes the same bits and the images hold no
     libm argument reduction."""

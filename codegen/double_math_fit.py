@@ -18,6 +18,9 @@ from collections.abc import Callable
 
 import mpmath as mp
 
+from pvfc.codegen.float_math_fit import hex_literal as c_literal
+from pvfc.codegen.float_math_fit import split as split_float
+
 PREC = 200
 SIN_COS_REDUCED = "1.0005"   # the reduced interval: pi/4 times this (k may be off by one at ties)
 TERMS = {"sin": 6, "cos": 6, "exp": 10}
@@ -25,12 +28,7 @@ TERMS = {"sin": 6, "cos": 6, "exp": 10}
 
 def split(value: mp.mpf, bits: tuple[int, ...]) -> list[float]:
     """value as a sum of doubles with the given numbers of significant bits (the last: a whole double)."""
-    parts, rest = [], mp.mpf(value)
-    for b in bits:
-        e = int(mp.floor(mp.log(abs(rest), 2))) + 1 - b
-        parts.append(float(mp.nint(rest / mp.mpf(2) ** e) * mp.mpf(2) ** e))
-        rest -= mp.mpf(parts[-1])
-    return parts
+    return split_float(value, bits, to=float)
 
 
 def _fit(g: Callable[[mp.mpf], mp.mpf], a: mp.mpf, b: mp.mpf, n: int) -> list[float]:
@@ -85,16 +83,11 @@ def coefficients() -> dict[str, list[float]]:
         }
 
 
-def c_literal(v: float) -> str:
-    """A double as a C99 hexadecimal floating literal: 0x1.5555555555555p-3."""
-    mantissa, exponent = float(v).hex().split("p")
-    return f"{mantissa.rstrip('0').rstrip('.')}p{exponent}"
-
-
 def main() -> None:
-    for name, values in coefficients().items():
+    constants = coefficients()
+    for name, values in constants.items():
         print(f"{name:8s}", "  ".join(c_literal(v) for v in values))
-    print(f"{'2pi*2^50':8s}", f"{int(coefficients()['2pi'][0] * 2 ** 50):#x}ull")
+    print(f"{'2pi*2^50':8s}", f"{int(constants['2pi'][0] * 2 ** 50):#x}ull")
 
 
 if __name__ == "__main__":

@@ -20,13 +20,18 @@ SIN_COS_REDUCED = float(mp.pi / 4) * 1.0005   # |r| after the reduction, with ro
 EXP_REDUCED = float(mp.log(2) / 2) * 1.0005
 
 
-def split(value: mp.mpf, bits: tuple[int, ...]) -> list[float]:
-    """value as a sum of floats with the given numbers of significant bits (the last: a whole float)."""
+def to_float32(v: float) -> float:
+    return float(np.float32(v))
+
+
+def split(value: mp.mpf, bits: tuple[int, ...], to: Callable[[float], float] = to_float32) -> list[float]:
+    """value as a sum of floats (`to`: of doubles, with float) with the given numbers of significant bits (the
+    last: a whole one)."""
     parts, rest = [], mp.mpf(value)
     for b in bits:
         e = int(mp.floor(mp.log(abs(rest), 2))) + 1 - b
         part = mp.nint(rest / mp.mpf(2) ** e) * mp.mpf(2) ** e
-        parts.append(float(np.float32(float(part))))
+        parts.append(to(float(part)))
         rest -= mp.mpf(parts[-1])
     return parts
 
@@ -77,10 +82,15 @@ def coefficients() -> dict[str, list[float]]:
             "2pi": [two_pi], "2pi-c": split(2 * mp.pi - mp.mpf(two_pi), (24, 24))}
 
 
+def hex_literal(v: float) -> str:
+    """A double as a C99 hexadecimal floating literal: 0x1.5555555555555p-3."""
+    mantissa, exponent = float(v).hex().split("p")
+    return f"{mantissa.rstrip('0').rstrip('.')}p{exponent}"
+
+
 def c_literal(v: float) -> str:
     """A float as a C99 hexadecimal float literal with the f suffix: 0x1.555556p-3f."""
-    mantissa, exponent = float(v).hex().split("p")
-    return f"{mantissa.rstrip('0').rstrip('.')}p{exponent}f"
+    return hex_literal(v) + "f"
 
 
 def main() -> None:

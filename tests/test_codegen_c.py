@@ -55,13 +55,8 @@ def test_a_build_for_size_keeps_minmax_out_of_line_and_equals_casadi(robot, spec
     assert re.search(r"=\(a\d+<=?a\d+\);", law) and not re.search(r"casadi_(lt|le|and|or)_call\(", law)
     helpers = {"fmin", "fmax", "lt", "le", "and", "or"}
     assert all(source.count(f"casadi_{fn}_call(") > 10 for fn in helpers)
-    size = BuildOptions(opt="-Os")
-
-    def make(work):
-        write_files(files, work)
-        build_shared(spec, work, work / "libctl.so", size)
-    libs = {"-Os": cached_directory(build_cache, f"test_c_{robot}_Os_{build_key(files, size, 'test c')}", make)
-            / "libctl.so", "-O2": c_libraries[(robot, "double")]}
+    libs = {"-Os": _library(build_cache, spec, files, BuildOptions(opt="-Os"), "Os"),
+            "-O2": c_libraries[(robot, "double")]}
 
     def wrappers(lib) -> set[str]:
         out = subprocess.run(["nm", str(lib)], check=True, capture_output=True, text=True).stdout
@@ -80,24 +75,27 @@ def test_the_own_math_double_build_follows_casadi(robot, specs, controllers, bui
     99.75 % (the gamma interval's ends, 6e-12), statuses equal."""
     spec, ctl = specs[robot], controllers[robot]
     files = render_controller(spec, ctl)
-    own = BuildOptions(extra=(f"-D{robot.upper()}_OWN_MATH",))
-
-    def make(work):
-        write_files(files, work)
-        build_shared(spec, work, work / "libctl.so", own)
-    lib = cached_directory(build_cache, f"test_c_{robot}_own_math_{build_key(files, own, 'test c')}", make)
+    lib = _library(build_cache, spec, files, BuildOptions(extra=(f"-D{robot.upper()}_OWN_MATH",)), "own_math")
     if shutil.which("nm"):   # the macro took effect: libm's sin, cos and exp are not called
-        undefined = subprocess.run(["nm", "-u", str(lib / "libctl.so")], check=True, capture_output=True,
-                                   text=True).stdout.split()
+        undefined = subprocess.run(["nm", "-u", str(lib)], check=True, capture_output=True, text=True).stdout.split()
         assert not {"sin", "cos", "sincos", "exp"} & set(undefined), undefined
     errors: list[tuple[float, bool]] = []
-    _step_equals_casadi_on_random_states(spec, ctl, lib / "libctl.so", errors)
+    _step_equals_casadi_on_random_states(spec, ctl, lib, errors)
     err = np.array([e for e, _ in errors])
     same_status = np.mean([s for _, s in errors])
     summary = (f"{robot}: {np.mean(err <= 1e-12):.2%} of {err.size} states within 1e-12, median {np.median(err):.2g}, "
                f"statuses equal {same_status:.2%}")
     print(summary)
     assert np.mean(err <= 1e-12) >= 0.98 and np.median(err) <= 1e-14 and same_status >= 0.99, summary
+
+
+def _library(build_cache, spec, files: dict[str, str], options: BuildOptions, tag: str):
+    """The controller's shared library built from `files` with `options`, in the run's build cache."""
+    def make(work):
+        write_files(files, work)
+        build_shared(spec, work, work / "libctl.so", options)
+    return cached_directory(build_cache, f"test_c_{spec.name}_{tag}_{build_key(files, options, 'test c')}",
+                            make) / "libctl.so"
 
 
 def _step_equals_casadi_on_random_states(spec, ctl, lib, errors: list[tuple[float, bool]] | None = None) -> None:
@@ -486,11 +484,5 @@ def test_a_serial_arm_whose_structure_holds_a_basis_equals_casadi(build_cache, t
     assert spec.kind == "serial" and itf_mod.has_basis(spec)
     ctl = Controller(spec)
     assert "matrix" in ctl.kernels and "pose" not in ctl.kernels
-    files = render_controller(spec, ctl)
-    options = BuildOptions()
-
-    def make(work):
-        write_files(files, work)
-        build_shared(spec, work, work / "libctl.so", options)
-    lib = cached_directory(build_cache, f"test_c_arm3c5_{build_key(files, options, 'test c')}", make) / "libctl.so"
+    lib = _library(build_cache, spec, render_controller(spec, ctl), BuildOptions(), "arm3c5")
     _step_equals_casadi_on_random_states(spec, ctl, lib)

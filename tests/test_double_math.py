@@ -10,7 +10,6 @@ mpmath's for each of the three, and from glibc's.
 """
 from __future__ import annotations
 
-import ctypes
 import math
 import subprocess
 from fractions import Fraction
@@ -18,8 +17,9 @@ from fractions import Fraction
 import mpmath as mp
 import numpy as np
 import pytest
+from own_math import EMBEDDED_WARNINGS, c_functions, neighbours, ulp_error
 
-from pvfc.codegen.cbuild import BuildOptions, compile_shared, find_compiler
+from pvfc.codegen.cbuild import find_compiler
 
 MEDIUM = 2.0 ** 19              # above it sin and cos reduce by an exact remainder of 2pi first
 REFUSED = 2.0 ** 53             # from here on they are NaN
@@ -27,7 +27,6 @@ EXP_OVERFLOW = float.fromhex("0x1.62e42fefa39efp+9")     # the largest double wh
 EXP_UNDERFLOW = -float.fromhex("0x1.74910d52d3051p+9")   # the smallest double whose exp is not 0
 TWO_PI_C = float.fromhex("0x1.921fb54442d18p+2")         # 2pi rounded to double
 MAX_ULP = 1
-EMBEDDED_WARNINGS = ("-Wdouble-promotion", "-Wconversion", "-Wshadow", "-Wcast-qual")
 FUNCTIONS = ("sin", "cos", "exp", "dm_wide")
 
 WRAPPER = "#define SEED_OWN_MATH\n#include <math.h>\n#include \"seed_casadi.c\"\n" + "".join(
@@ -42,46 +41,10 @@ WRAPPER = "#define SEED_OWN_MATH\n#include <math.h>\n#include \"seed_casadi.c\"\
 @pytest.fixture(scope="module")
 def dm(seed_sources, tmp_path_factory):
     """{name: f(float64 array) -> float64 array}: ours (sin, cos, exp, dm_wide) and libm's (libm_sin, ...)."""
-    d = tmp_path_factory.mktemp("double_math")
-    for name, text in seed_sources.items():
-        (d / name).write_text(text)
-    (d / "t_double_math.c").write_text(WRAPPER)
-    lib = ctypes.CDLL(str(compile_shared(["t_double_math.c"], d / "libdm.so", d, "the double math test",
-                                         BuildOptions(), ("-I.", *EMBEDDED_WARNINGS))))
-    ptr = ctypes.POINTER(ctypes.c_double)
-
-    def wrap(symbol):
-        f = getattr(lib, symbol)
-        f.argtypes, f.restype = [ptr, ptr, ctypes.c_int], None
-
-        def call(x):
-            x = np.ascontiguousarray(x, dtype=np.float64)
-            y = np.empty_like(x)
-            f(x.ctypes.data_as(ptr), y.ctypes.data_as(ptr), len(x))
-            return y
-        return call
-    out = {fn: wrap(f"t_{fn}") for fn in FUNCTIONS}
-    out.update({f"libm_{fn}": wrap(f"libm_{fn}") for fn in ("sin", "cos", "exp")})
-    return out
-
-
-def ordered(y: np.ndarray) -> np.ndarray:
-    """float64 -> int64 that counts doubles: the difference of two is their distance in ulps (-0 == +0)."""
-    i = np.asarray(y, dtype=np.float64).view(np.int64)
-    return np.where(i < 0, -(i & 0x7FFFFFFFFFFFFFFF), i)
-
-
-def ulp_error(got: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    return np.abs(ordered(got) - ordered(ref))
-
-
-def neighbours(x: np.ndarray, n: int = 3) -> np.ndarray:
-    """x and the n doubles on each side of every element."""
-    out, lo, hi = [x], x.copy(), x.copy()
-    for _ in range(n):
-        lo, hi = np.nextafter(lo, -np.inf), np.nextafter(hi, np.inf)
-        out += [lo, hi]
-    return np.concatenate(out)
+    symbols = [f"t_{fn}" for fn in FUNCTIONS] + [f"libm_{fn}" for fn in ("sin", "cos", "exp")]
+    fns = c_functions(seed_sources, tmp_path_factory.mktemp("double_math"), WRAPPER, symbols, np.float64,
+                      "the double math test")
+    return {symbol.removeprefix("t_"): f for symbol, f in fns.items()}
 
 
 def sin_cos_arguments() -> np.ndarray:

@@ -9,21 +9,19 @@ ranges (|x| <= 8192 for sin and cos, [-104, 104] for exp) measured at most 1 ulp
 """
 from __future__ import annotations
 
-import ctypes
 import re
 from pathlib import Path
 
 import numpy as np
 import pytest
+from own_math import c_functions, neighbours, ulp_error
 
-from pvfc.codegen.cbuild import BuildOptions, compile_shared
 from pvfc.codegen.generate import OWN_MATH, own_math_source
 
 SIN_COS_LIMIT = 8192.0          # above it sin and cos reduce by an exact remainder first
 EXP_OVERFLOW = np.float32(88.72283172607422)    # the largest float whose exp is finite in float
 EXP_UNDERFLOW = np.float32(-103.97207641601562)  # the smallest float whose exp is not 0 in float
 MAX_ULP = 2
-EMBEDDED_WARNINGS = ("-Wdouble-promotion", "-Wconversion", "-Wshadow", "-Wcast-qual")
 
 WRAPPER = """#define SEED_USE_FLOAT
 #include "seed_casadi.c"
@@ -41,44 +39,9 @@ void t_wide(const float *x, float *y, int n) { int i; for (i = 0; i < n; ++i) y[
 @pytest.fixture(scope="module")
 def fm(seed_sources, tmp_path_factory):
     """{name: f(float32 array) -> float32 array} of the generated float functions."""
-    d = tmp_path_factory.mktemp("float_math")
-    for name, text in seed_sources.items():
-        (d / name).write_text(text)
-    (d / "t_float_math.c").write_text(WRAPPER)
-    lib = ctypes.CDLL(str(compile_shared(["t_float_math.c"], d / "libfm.so", d, "the float math test",
-                                         BuildOptions(), ("-I.", *EMBEDDED_WARNINGS))))
-    ptr = ctypes.POINTER(ctypes.c_float)
-
-    def wrap(fn):
-        f = getattr(lib, fn)
-        f.argtypes, f.restype = [ptr, ptr, ctypes.c_int], None
-
-        def call(x):
-            x = np.ascontiguousarray(x, dtype=np.float32)
-            y = np.empty_like(x)
-            f(x.ctypes.data_as(ptr), y.ctypes.data_as(ptr), len(x))
-            return y
-        return call
-    return {fn: wrap(f"t_{fn}") for fn in ("sin", "cos", "exp", "wide")}
-
-
-def ordered(y: np.ndarray) -> np.ndarray:
-    """float32 -> int64 that counts floats: the difference of two is their distance in ulps (-0 == +0)."""
-    i = y.view(np.int32).astype(np.int64)
-    return np.where(i < 0, -(i & 0x7FFFFFFF), i)
-
-
-def ulp_error(got: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    return np.abs(ordered(got) - ordered(ref))
-
-
-def neighbours(x: np.ndarray, n: int = 3) -> np.ndarray:
-    """x and the n floats on each side of every element."""
-    out, lo, hi = [x], x.copy(), x.copy()
-    for _ in range(n):
-        lo, hi = np.nextafter(lo, np.float32(-np.inf)), np.nextafter(hi, np.float32(np.inf))
-        out += [lo, hi]
-    return np.concatenate(out)
+    fns = c_functions(seed_sources, tmp_path_factory.mktemp("float_math"), WRAPPER,
+                      [f"t_{fn}" for fn in ("sin", "cos", "exp", "wide")], np.float32, "the float math test")
+    return {symbol[2:]: f for symbol, f in fns.items()}
 
 
 def sin_cos_arguments() -> np.ndarray:

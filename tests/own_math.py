@@ -1,0 +1,63 @@
+"""What tests/test_float_math.py and tests/test_double_math.py share: the generated functions called from a test
+library over numpy arrays, and distances in units in the last place of either precision."""
+from __future__ import annotations
+
+import ctypes
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from pvfc.codegen.cbuild import BuildOptions, compile_shared
+
+EMBEDDED_WARNINGS = ("-Wdouble-promotion", "-Wconversion", "-Wshadow", "-Wcast-qual")
+_BITS = {np.dtype(np.float32): (np.int32, 0x7FFFFFFF), np.dtype(np.float64): (np.int64, 0x7FFFFFFFFFFFFFFF)}
+_CTYPE = {np.dtype(np.float32): ctypes.c_float, np.dtype(np.float64): ctypes.c_double}
+
+
+def c_functions(sources: dict[str, str], directory: Path, wrapper: str, symbols: list[str], dtype,
+                what: str) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
+    """{symbol: f(array) -> array} for the `symbols` of `wrapper` (C: void symbol(const T *x, T *y, int n)),
+    compiled with the controller's `sources` under the embedded warning set."""
+    dtype = np.dtype(dtype)
+    for name, text in sources.items():
+        (directory / name).write_text(text)
+    (directory / "wrapper.c").write_text(wrapper)
+    lib = ctypes.CDLL(str(compile_shared(["wrapper.c"], directory / "lib.so", directory, what, BuildOptions(),
+                                         ("-I.", *EMBEDDED_WARNINGS))))
+    ptr = ctypes.POINTER(_CTYPE[dtype])
+
+    def wrap(symbol: str) -> Callable[[np.ndarray], np.ndarray]:
+        f = getattr(lib, symbol)
+        f.argtypes, f.restype = [ptr, ptr, ctypes.c_int], None
+
+        def call(x: np.ndarray) -> np.ndarray:
+            x = np.ascontiguousarray(x, dtype=dtype)
+            y = np.empty_like(x)
+            f(x.ctypes.data_as(ptr), y.ctypes.data_as(ptr), len(x))
+            return y
+        return call
+    return {symbol: wrap(symbol) for symbol in symbols}
+
+
+def ordered(y: np.ndarray) -> np.ndarray:
+    """float32 or float64 -> int64 that counts the values of that precision: the difference of two is their
+    distance in ulps (-0 == +0)."""
+    y = np.asarray(y)
+    signed, magnitude = _BITS[y.dtype]
+    i = y.view(signed).astype(np.int64)
+    return np.where(i < 0, -(i & magnitude), i)
+
+
+def ulp_error(got: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    return np.abs(ordered(got) - ordered(ref))
+
+
+def neighbours(x: np.ndarray, n: int = 3) -> np.ndarray:
+    """x and the n values of its precision on each side of every element."""
+    inf = np.array(np.inf, dtype=x.dtype)
+    out, lo, hi = [x], x.copy(), x.copy()
+    for _ in range(n):
+        lo, hi = np.nextafter(lo, -inf), np.nextafter(hi, inf)
+        out += [lo, hi]
+    return np.concatenate(out)
