@@ -43,7 +43,33 @@ def test_bench_json_has_every_figure(bench):
         m4 = bench["cortex_m4"][prec]
         assert all(positive(m4[k]) for k in ("text", "data", "bss", "stack_step")), m4
     assert bench["armhf"]["armhf_double_vs_host_max_abs_T"] <= 1e-12
-    assert set(bench["targets"]) == {"c_step_ns_le_250", "qp_over_c_ge_50", "callgrind_instructions_le_1500"}
+    rounds = bench["timing_rounds"]
+    assert rounds["rounds"] == 10 and bench["c_steps"] == 10 * 2000
+    for key in ("c_step_ns", "qp_step_ns", "qp_quadprog_direct_ns", "qp_over_c", "qp_direct_over_c"):
+        assert len(rounds[key]) == 10 and all(positive(v) for v in rounds[key]), key
+    # each round's ratio is its own QP median over its own C median
+    ratios = rounds["qp_direct_over_c"]
+    for r in range(10):
+        assert ratios[r] == pytest.approx(rounds["qp_quadprog_direct_ns"][r] / rounds["c_step_ns"][r])
+    assert min(ratios) <= bench["ratios"]["qp_direct_over_c"] <= max(ratios)
+
+
+def test_bench_targets_read_the_figures(bench):
+    # the seed's goals, each against the figure bench.json holds elsewhere
+    t = bench["targets"]
+    assert set(t) == {"law_operations", "instructions_per_step", "instructions_clipped_line", "qp_direct_over_c",
+                      "qp_over_c", "m4_float_instructions_per_step", "m4_float_text", "m4_float_stack",
+                      "m4_double_text"}
+    assert t["law_operations"]["value"] == bench["casadi_instructions"]["law"]
+    assert t["instructions_per_step"]["value"] == bench["callgrind_instructions_per_step"]
+    assert t["m4_float_text"]["value"] == bench["cortex_m4"]["float"]["text"]
+    assert t["qp_direct_over_c"]["value"] == bench["ratios"]["qp_direct_over_c"]
+    for name, entry in t.items():
+        op, goal = entry["goal"].split()
+        if entry["value"] is None:
+            assert entry["met"] is None, name
+        else:
+            assert entry["met"] == (entry["value"] <= float(goal) if op == "<=" else entry["value"] >= float(goal))
 
 
 def test_bench_solutions_agree(bench):
