@@ -61,3 +61,25 @@ def neighbours(x: np.ndarray, n: int = 3) -> np.ndarray:
         lo, hi = np.nextafter(lo, -inf), np.nextafter(hi, inf)
         out += [lo, hi]
     return np.concatenate(out)
+
+
+def misplaced_constants(template: str, coefficients: dict[str, list[float]],
+                        c_literal: Callable[[float], str]) -> list[str]:
+    """The fit script's constants that the template lacks or holds out of the script's order (a polynomial's
+    coefficients lowest degree first, a split constant's parts leading part first), each as "name: literal"."""
+    out = []
+    for name, values in coefficients.items():
+        at = -1
+        for v in values:
+            literal = c_literal(v)
+            at = template.find(literal, at + 1)
+            if at < 0:
+                out.append(f"{name}: {literal}")
+                break
+    return out
+
+
+def swapped(template: str, first: str, second: str) -> str:
+    """The template with two literals' places exchanged (the order check must see it)."""
+    mark = "\0"
+    return template.replace(first, mark).replace(second, first).replace(mark, second)

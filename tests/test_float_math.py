@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from own_math import c_functions, neighbours, ulp_error
+from own_math import c_functions, misplaced_constants, neighbours, swapped, ulp_error
 
 from pvfc.codegen.generate import OWN_MATH, own_math_source
 
@@ -184,6 +184,8 @@ def test_the_template_constants_are_the_fit_scripts_output():
     from pvfc.codegen.float_math_fit import c_literal, coefficients
 
     template = (Path(pvfc.codegen.__file__).parent / "templates" / "float_math.c.j2").read_text()
-    missing = [f"{name} {c_literal(v)}" for name, values in coefficients().items() for v in values
-               if c_literal(v) not in template]
-    assert not missing
+    made = coefficients()
+    assert not misplaced_constants(template, made, c_literal)
+    # the check sees two coefficients exchanged
+    sin = [c_literal(v) for v in made["sin"]]
+    assert misplaced_constants(swapped(template, sin[0], sin[1]), made, c_literal)
