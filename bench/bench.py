@@ -57,7 +57,7 @@ from pvfc.bench.embedded_build import run as run_tool
 from pvfc.buildcache import default_cache_dir
 from pvfc.modeling.controller import Controller, matrix_kernel
 from pvfc.modeling.robot import robot_model
-from pvfc.modeling.spec import RobotSpec, SpecError, load_spec
+from pvfc.modeling.spec import BUILTIN_ROBOTS, RobotSpec, SpecError, load_spec
 from pvfc.modeling.variables import BAD_SAMPLE_MASK, parameter_vector_default
 from pvfc.paths import output_dir
 
@@ -82,6 +82,11 @@ GOALS: dict[str, tuple[tuple[str, str, float], ...]] = {
 }
 
 
+def is_shipped(spec: RobotSpec) -> bool:
+    """Whether the spec is one of the package's robots exactly as shipped."""
+    return spec.name in BUILTIN_ROBOTS and spec == load_spec(spec.name)
+
+
 def _figure(result: dict, name: str) -> float | None:
     """A goal's figure in the bench result (None where that part did not run)."""
     m4 = result.get("cortex_m4") or {}
@@ -100,11 +105,12 @@ def _figure(result: dict, name: str) -> float | None:
     return where[name]
 
 
-def targets(result: dict) -> dict:
-    """{figure: {"goal": "<= 6000", "value": measured or None, "met": bool or None}} for a shipped robot's goals
-    ({} for any other robot: the goals are the project's, not a user's)."""
+def targets(result: dict, shipped: bool) -> dict:
+    """{figure: {"goal": "<= 6000", "value": measured or None, "met": bool or None}} of a shipped robot's goals;
+    {} for any other robot (shipped: the spec is one of the package's robots as shipped, not a copy that changed
+    it under its name: the goals are the project's, not a user's)."""
     out = {}
-    for name, op, goal in GOALS.get(result["robot"], ()):
+    for name, op, goal in (GOALS.get(result["robot"], ()) if shipped else ()):
         value = _figure(result, name)
         met = None if value is None else (value <= goal if op == "<=" else value >= goal)
         out[name] = {"goal": f"{op} {goal:g}", "value": value, "met": met}
@@ -132,8 +138,9 @@ def timing_harness(spec: RobotSpec, files: dict[str, str], cache_dir: Path | Non
     return build(req, cache_dir).executable
 
 
-def c_step_timing(harness: Path, states: Path, steps: int, h: float) -> dict:
-    out = run_tool([str(harness), str(states), str(steps), repr(h), str(C_BATCH)], what="C timing harness")
+def c_step_timing(harness: Path, states: Path, steps: int, h: float, start: int = 0) -> dict:
+    """The harness's timing of `steps` steps in batches of C_BATCH, from the recorded sample `start` on."""
+    out = run_tool([str(harness), str(states), str(steps), repr(h), f"{C_BATCH},{start}"], what="C timing harness")
     fields = dict(zip(out.split()[::2], out.split()[1::2]))
     return {"c_step_ns": float(fields["median_ns"]), "c_step_min_ns": float(fields["min_ns"]),
             "c_step_max_ns": float(fields["max_ns"]), "c_steps": int(fields["steps"]),
@@ -384,31 +391,25 @@ def casadi_python_timing(spec: RobotSpec, traj: Trajectory) -> dict:
 
 @dataclass(frozen=True)
 class QPProblems:
-    """The tension QP of every sample, min 1/2 |T - T0|^2 s.t. A(q) T = tau_m, T_min <= T <= T_max, in the forms
-    qpsolvers and quadprog take (built once, outside the timings)."""
+    """The tension QP of every sample, min 1/2 |T - T0|^2 s.t. A(q) T = tau_m, T_min <= T <= T_max: A(q) and tau_m
+    per sample (evaluated once, outside the timings), the box and its middle."""
     T0: np.ndarray
     T_min: np.ndarray
     T_max: np.ndarray
     A: list[np.ndarray]
     tau: list[np.ndarray]
-    C: list[np.ndarray]   # quadprog's: equalities first, then the box as C^T x >= b
-    b: list[np.ndarray]
 
 
 def qp_problems(spec: RobotSpec, traj: Trajectory) -> QPProblems:
     structure = robot_model(spec).functions()["structure"]
     T_min, T_max = np.asarray(spec.T_min, dtype=float), np.asarray(spec.T_max, dtype=float)
-    n = spec.nt
-    A_all, tau_all, C_all, b_all = [], [], [], []
+    A_all, tau_all = [], []
     for k in range(traj.samples):
         A = np.asarray(structure(traj.q[k]))
-        # tau_m = A T of the closed form: exact in fixed mode when nothing was clipped (status 0).
-        tau = A @ traj.T[k]
         A_all.append(A)
-        tau_all.append(tau)
-        C_all.append(np.vstack([A, np.eye(n), -np.eye(n)]).T)
-        b_all.append(np.concatenate([tau, T_min, -T_max]))
-    return QPProblems((T_min + T_max) / 2, T_min, T_max, A_all, tau_all, C_all, b_all)
+        # tau_m = A T of the closed form: exact in fixed mode when nothing was clipped (status 0).
+        tau_all.append(A @ traj.T[k])
+    return QPProblems((T_min + T_max) / 2, T_min, T_max, A_all, tau_all)
 
 
 def _qp_solvers():
@@ -423,17 +424,22 @@ def _qp_solvers():
 def time_qp(pr: QPProblems, ks: range, times: np.ndarray, direct_times: np.ndarray, T_qp: np.ndarray) -> None:
     """Solve the samples ks through qpsolvers and straight into quadprog, writing their times and solutions."""
     quadprog, solve_qp = _qp_solvers()
-    P = np.eye(pr.T0.shape[0])
+    n = pr.T0.shape[0]
+    P, box = np.eye(n), np.vstack([np.eye(n), -np.eye(n)])
+    b_box = np.concatenate([pr.T_min, -pr.T_max])
     clock = time.perf_counter_ns
     for k in ks:
+        A, tau = pr.A[k], pr.tau[k]
         t0 = clock()
-        sol = solve_qp(P, -pr.T0, A=pr.A[k], b=pr.tau[k], lb=pr.T_min, ub=pr.T_max, solver="quadprog")
+        sol = solve_qp(P, -pr.T0, A=A, b=tau, lb=pr.T_min, ub=pr.T_max, solver="quadprog")
         times[k] = clock() - t0
         if sol is not None:
             T_qp[k] = sol
+        # the same problem straight into quadprog: equalities first, then the box as C^T x >= b (made untimed)
+        C, b = np.vstack([A, box]).T, np.concatenate([tau, b_box])
         t0 = clock()
         try:
-            quadprog.solve_qp(P, pr.T0, pr.C[k], pr.b[k], pr.A[k].shape[0])
+            quadprog.solve_qp(P, pr.T0, C, b, A.shape[0])
         except ValueError:      # quadprog's "constraints are inconsistent": no feasible T here
             pass
         direct_times[k] = clock() - t0
@@ -444,12 +450,15 @@ def time_qp(pr: QPProblems, ks: range, times: np.ndarray, direct_times: np.ndarr
 TIMING_ROUNDS = 10
 
 
-def interleaved_timing(harness: Path, states: Path, steps: int, h: float, spec: RobotSpec, traj: Trajectory,
-                       rounds: int = TIMING_ROUNDS) -> dict:
-    """The C step's time (rounds of steps / rounds timed steps) and the QP's (each round every rounds-th sample),
-    alternating, and the QP over C ratios as the median over the rounds of each round's ratio of medians."""
+def interleaved_timing(harness: Path, states: Path, recorded: int, steps: int, h: float, spec: RobotSpec,
+                       traj: Trajectory, rounds: int = TIMING_ROUNDS) -> dict:
+    """The C step's time and the QP's, alternating in up to `rounds` rounds, and the QP over C ratios as the median
+    over the rounds of each round's ratio of medians. The steps' whole batches are shared out between the rounds,
+    round r starting at the r-th part of the `recorded` samples of the states file (so the rounds together cover
+    it, as one long run did); round r solves the QP of every rounds-th sample of traj from the r-th."""
     _qp_solvers()  # before any timing: a missing solver is an error, not a partial result
-    rounds = max(1, min(rounds, steps // C_BATCH, traj.samples))
+    batches = steps // C_BATCH
+    rounds = max(1, min(rounds, batches, traj.samples))
     pr = qp_problems(spec, traj)
     n = spec.nt
     times, direct_times = np.empty(traj.samples), np.empty(traj.samples)
@@ -457,7 +466,8 @@ def interleaved_timing(harness: Path, states: Path, steps: int, h: float, spec: 
     per_round: dict[str, list[float]] = {"c_step_ns": [], "qp_step_ns": [], "qp_quadprog_direct_ns": []}
     c_runs = []
     for r in range(rounds):
-        c = c_step_timing(harness, states, steps // rounds, h)
+        own = batches // rounds + (1 if r < batches % rounds else 0)
+        c = c_step_timing(harness, states, own * C_BATCH, h, start=(r * recorded) // rounds)
         c_runs.append(c)
         ks = range(r, traj.samples, rounds)
         time_qp(pr, ks, times, direct_times, T_qp)
@@ -665,7 +675,7 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
     harness = timing_harness(spec, files, cache_dir)
     result: dict = {"pvfc_version": __version__, "robot": spec.name, "h": h, "samples": traj.samples,
                     "states_file": states.name, "machine": platform.machine(), "python": platform.python_version()}
-    timing = interleaved_timing(harness, states, steps, h, spec, sub)
+    timing = interleaved_timing(harness, states, traj.samples, steps, h, spec, sub)
     result.update({k: v for k, v in timing.items() if k != "timing_rounds"})
     result.update(casadi_python_timing(spec, sub))
     cg = _try(callgrind_instructions, harness, states, h) if callgrind else {"error": "skipped (--no-callgrind)"}
@@ -718,7 +728,7 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
     result["ratios"] = {"qp_over_c": float(np.median(rounds["qp_over_c"])),
                         "qp_direct_over_c": float(np.median(rounds["qp_direct_over_c"])),
                         "casadi_over_c": result["casadi_python_step_ns"] / c}
-    result["targets"] = targets(result)
+    result["targets"] = targets(result, is_shipped(spec))
     (out / "bench.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     return result
 

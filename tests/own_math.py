@@ -65,15 +65,16 @@ def neighbours(x: np.ndarray, n: int = 3) -> np.ndarray:
 
 def misplaced_constants(template: str, coefficients: dict[str, list[float]],
                         c_literal: Callable[[float], str]) -> list[str]:
-    """The fit script's constants that the template lacks or holds out of the script's order (a polynomial's
-    coefficients lowest degree first, a split constant's parts leading part first), each as "name: literal"."""
+    """The fit script's constants that the template lacks, holds more than once (the order would then be
+    ambiguous) or holds out of the script's order (a polynomial's coefficients lowest degree first, a split
+    constant's parts leading part first), each as "name: literal"."""
     out = []
     for name, values in coefficients.items():
         at = -1
         for v in values:
             literal = c_literal(v)
             at = template.find(literal, at + 1)
-            if at < 0:
+            if at < 0 or template.count(literal) != 1:
                 out.append(f"{name}: {literal}")
                 break
     return out

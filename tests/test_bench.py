@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+import statistics
 
 import pytest
 
@@ -47,11 +48,11 @@ def test_bench_json_has_every_figure(bench):
     assert rounds["rounds"] == 10 and bench["c_steps"] == 10 * 2000
     for key in ("c_step_ns", "qp_step_ns", "qp_quadprog_direct_ns", "qp_over_c", "qp_direct_over_c"):
         assert len(rounds[key]) == 10 and all(positive(v) for v in rounds[key]), key
-    # each round's ratio is its own QP median over its own C median
-    ratios = rounds["qp_direct_over_c"]
-    for r in range(10):
-        assert ratios[r] == pytest.approx(rounds["qp_quadprog_direct_ns"][r] / rounds["c_step_ns"][r])
-    assert min(ratios) <= bench["ratios"]["qp_direct_over_c"] <= max(ratios)
+    # each round's ratio is its own QP median over its own C median, the reported ratio their median
+    for ratio, qp in (("qp_direct_over_c", "qp_quadprog_direct_ns"), ("qp_over_c", "qp_step_ns")):
+        assert rounds[ratio] == pytest.approx([a / c for a, c in zip(rounds[qp], rounds["c_step_ns"])]), ratio
+        assert bench["ratios"][ratio] == statistics.median(rounds[ratio]), ratio
+    assert bench["c_step_ns"] == statistics.median(rounds["c_step_ns"])
 
 
 def test_bench_targets_read_the_figures(bench):
@@ -202,3 +203,22 @@ def test_bad_option_values_give_exit_status_2_before_any_work(tmp_path, capsys, 
     assert main(["bench", "--out", str(out), "--no-cross", "--no-callgrind", "--no-master", *options]) == 2
     assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_targets_judge_each_goal_and_only_a_shipped_robot():
+    from pvfc.bench.bench import GOALS, targets
+
+    figures = {"robot": "spatial8", "casadi_instructions": {"law": 3000}, "callgrind_instructions_per_step": 6000.5,
+               "callgrind_instructions_per_step_clipped_line": None, "ratios": {"qp_direct_over_c": 10.0},
+               "cortex_m4": {"float": {"text": 48 * 1024, "stack_step": 1025}, "double": {"error": "skipped"}},
+               "qemu_mps2_an386_cortex_m4": {"error": "skipped"}}
+    t = targets(figures, shipped=True)
+    assert set(t) == {name for name, _, _ in GOALS["spatial8"]}
+    assert t["law_operations"] == {"goal": "<= 3000", "value": 3000, "met": True}  # at the goal: met
+    assert t["instructions_per_step"]["met"] is False
+    assert t["qp_direct_over_c"]["met"] is True and t["m4_float_text"]["met"] is True
+    assert t["m4_float_stack"]["met"] is False
+    for absent in ("instructions_clipped_line", "m4_double_text", "m4_float_instructions_per_step"):
+        assert t[absent] == {"goal": t[absent]["goal"], "value": None, "met": None}, absent
+    assert targets(figures, shipped=False) == {}
+    assert targets({**figures, "robot": "my_platform"}, shipped=True) == {}

@@ -1,7 +1,9 @@
 /* Timing harness for the generated step: cycles through recorded states (re-initialising the flywheel
  * at each wrap, as a fresh run would), times batches of steps with CLOCK_MONOTONIC and prints the
  * median, minimum and maximum per-step time over the batches. With "count" instead of a batch size it
- * runs the same loop without any clock reads, for instruction counting under callgrind. With "clipped"
+ * runs the same loop without any clock reads, for instruction counting under callgrind. BATCH,START (a
+ * batch size, a comma and a sample index) starts the timed loop at that recorded sample instead of the first, so
+ * that several short runs together cover a long recording. With "clipped"
  * the box is narrowed in adaptive mode to a fraction of its width (WIDTH, default 0.02), so that nearly every
  * sample leaves the box at gamma_nominal and takes the step's rare kernels: the law, the structure and the
  * interval kernel, the minimax gamma where no gamma >= 0 is left (a box that narrow), the finish kernel, and the
@@ -34,7 +36,8 @@ static double now_ns(void) {
 
 int main(int argc, char **argv) {
     double *rows = NULL, *batch_ns = NULL, h, checksum = 0.0, width = 0.02;
-    long n, steps, batch, n_batches, b, s, k = 0;
+    long n, steps, batch, n_batches, b, s, k = 0, start = 0;
+    char *end = NULL;
     int i, count_only, clipped, bad, line;
     pvfc_real (*q)[PVFC_NQ], (*dq)[PVFC_NQ];
     pvfc_params par;
@@ -45,7 +48,7 @@ int main(int argc, char **argv) {
     clipped = argc >= 6 && argc <= 8 && strcmp(argv[5], "clipped") == 0;
     line = clipped && argc == 8 && strcmp(argv[7], "line") == 0;
     if ((argc != 5 && !clipped && !(bad && argc == 6)) || (clipped && argc == 8 && !line)) {
-        fprintf(stderr, "usage: %s STATES.bin STEPS H BATCH|count [clipped [WIDTH [line]] | bad]\n", argv[0]);
+        fprintf(stderr, "usage: %s STATES.bin STEPS H BATCH[,START]|count [clipped [WIDTH [line]] | bad]\n", argv[0]);
         return 2;
     }
     if (argc >= 7) width = atof(argv[6]);
@@ -56,9 +59,15 @@ int main(int argc, char **argv) {
     steps = atol(argv[2]);
     h = atof(argv[3]);
     count_only = strcmp(argv[4], "count") == 0;
-    batch = count_only ? (steps > 0 ? steps : 1) : atol(argv[4]);
-    if (steps < 0 || batch <= 0) {
-        fprintf(stderr, "STEPS must be >= 0 and BATCH > 0\n");
+    if (count_only) {
+        batch = steps > 0 ? steps : 1;
+    } else {
+        batch = strtol(argv[4], &end, 10);
+        if (*end == ',') start = strtol(end + 1, &end, 10);
+        if (*end != '\0') batch = 0;
+    }
+    if (steps < 0 || batch <= 0 || start < 0) {
+        fprintf(stderr, "STEPS must be >= 0, BATCH > 0 and START >= 0\n");
         return 2;
     }
     n = pvfc_read_states(argv[1], PVFC_STATE_WIDTH, &rows);
@@ -90,7 +99,8 @@ int main(int argc, char **argv) {
     /* Warm-up: one pass over the trajectory (caches, branch predictors, CPU clock). */
     if (!count_only) {
         for (s = 0; s < n; ++s) (void)pvfc_step(&st, &par, q[s], dq[s], (pvfc_real)(bad ? -1.0 : h), &o);
-        (void)pvfc_init(&st, &par, q[0], dq[0]);
+        k = start % n;
+        (void)pvfc_init(&st, &par, q[k], dq[k]);
     }
     for (b = 0; b < n_batches; ++b) {
         double t0 = count_only ? 0.0 : now_ns();
