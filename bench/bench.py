@@ -3,7 +3,8 @@
 Figures (bench.json, plus a table on stdout):
 - c_step_ns: median per-step time of the generated C (x86, -O2) in a C timing harness (bench/c/pvfc_timing.c),
   batches of 1000 steps timed with CLOCK_MONOTONIC after a warm-up pass; the median over rounds that alternate
-  with the QP's timing (timing_rounds), so that the ratios compare times taken under the same load;
+  with the QP's timing (timing_rounds), so that the ratios compare times taken under the same load, and (where the
+  platform sets CPU affinity) this process and the harness on one CPU (timing_cpu) for the C, QP and CasADi timings;
 - casadi_python_step_ns: the same controller as a CasADi Function called from Python, median per call;
 - qp_step_ns: the tension problem min |T - T0|^2 s.t. A T = tau_m, T_min <= T <= T_max solved per sample by
   quadprog through qpsolvers (A and tau_m handed to it, so the QP figure leaves out their cost), with its
@@ -28,6 +29,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import platform
 import re
 import resource
@@ -35,6 +37,8 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -457,6 +461,30 @@ def interleaved_timing(harness: Path, states: Path, recorded: int, steps: int, h
     round r starting at the r-th part of the `recorded` samples of the states file (so the rounds together cover
     it, as one long run did); round r solves the QP of every rounds-th sample of traj from the r-th."""
     _qp_solvers()  # before any timing: a missing solver is an error, not a partial result
+    return _interleaved(harness, states, recorded, steps, h, spec, traj, rounds)
+
+
+@contextmanager
+def one_cpu() -> Iterator[int | None]:
+    """This process (and the timing harness it starts, which inherits the mask) on one CPU, for the timings: the C
+    harness, a process of its own, could otherwise run on another core than the QP, and what else runs there slows
+    only one of them (in one run without this arm3c8's C step took 1,055 ns against its usual 580 while its QP took
+    its usual time: 14x instead of 25x). Where the platform has no CPU affinity, as it is (yields None, else the
+    CPU)."""
+    if not (hasattr(os, "sched_getaffinity") and hasattr(os, "sched_setaffinity")):
+        yield None
+        return
+    before = os.sched_getaffinity(0)
+    cpu = min(before)
+    os.sched_setaffinity(0, {cpu})
+    try:
+        yield cpu
+    finally:
+        os.sched_setaffinity(0, before)
+
+
+def _interleaved(harness: Path, states: Path, recorded: int, steps: int, h: float, spec: RobotSpec,
+                 traj: Trajectory, rounds: int) -> dict:
     batches = steps // C_BATCH
     rounds = max(1, min(rounds, batches, traj.samples))
     pr = qp_problems(spec, traj)
@@ -675,9 +703,11 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
     harness = timing_harness(spec, files, cache_dir)
     result: dict = {"pvfc_version": __version__, "robot": spec.name, "h": h, "samples": traj.samples,
                     "states_file": states.name, "machine": platform.machine(), "python": platform.python_version()}
-    timing = interleaved_timing(harness, states, traj.samples, steps, h, spec, sub)
-    result.update({k: v for k, v in timing.items() if k != "timing_rounds"})
-    result.update(casadi_python_timing(spec, sub))
+    with one_cpu() as cpu:  # the C harness, the QP and the CasADi Function timed on the same core
+        result["timing_cpu"] = cpu
+        timing = interleaved_timing(harness, states, traj.samples, steps, h, spec, sub)
+        result.update({k: v for k, v in timing.items() if k != "timing_rounds"})
+        result.update(casadi_python_timing(spec, sub))
     cg = _try(callgrind_instructions, harness, states, h) if callgrind else {"error": "skipped (--no-callgrind)"}
     result["callgrind_instructions_per_step"] = cg.get("callgrind_instructions_per_step")
     result["callgrind"] = cg

@@ -44,6 +44,7 @@ def test_bench_json_has_every_figure(bench):
         m4 = bench["cortex_m4"][prec]
         assert all(positive(m4[k]) for k in ("text", "data", "bss", "stack_step")), m4
     assert bench["armhf"]["armhf_double_vs_host_max_abs_T"] <= 1e-12
+    assert bench["timing_cpu"] is None or bench["timing_cpu"] >= 0
     rounds = bench["timing_rounds"]
     assert rounds["rounds"] == 10 and bench["c_steps"] == 10 * 2000
     for key in ("c_step_ns", "qp_step_ns", "qp_quadprog_direct_ns", "qp_over_c", "qp_direct_over_c"):
@@ -222,3 +223,16 @@ def test_targets_judge_each_goal_and_only_a_shipped_robot():
         assert t[absent] == {"goal": t[absent]["goal"], "value": None, "met": None}, absent
     assert targets(figures, shipped=False) == {}
     assert targets({**figures, "robot": "my_platform"}, shipped=True) == {}
+
+
+def test_one_cpu_pins_the_timings_and_restores_the_mask():
+    import os
+
+    from pvfc.bench.bench import one_cpu
+
+    if not hasattr(os, "sched_getaffinity"):
+        pytest.skip("no CPU affinity on this platform")
+    before = os.sched_getaffinity(0)
+    with one_cpu() as cpu:
+        assert os.sched_getaffinity(0) == {cpu} and cpu in before
+    assert os.sched_getaffinity(0) == before
