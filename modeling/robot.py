@@ -84,17 +84,22 @@ class RobotModel:
 
         self.C = christoffel(self.M, q, self.dq)
 
-        # Cables: l_i = |p_i(q) - a_i|, A = -(dl/dq)^T (m x n)
-        lengths = []
+        # Cables: l_i = |p_i(q) - a_i|, A = -(dl/dq)^T (m x n): column i is (dp_i/dq)^T u_i with u_i = -d_i / l_i,
+        # the pull along the cable (dl/dp = d / l), the point's Jacobian CasADi's. The lengths' jacobian gives the
+        # same matrix with a division by 2 l_i per joint; here one reciprocal per cable, shared by its components
+        # (-1 / l is a division CasADi keeps as one: d * (1 / l) it would turn back into d / l).
+        lengths, columns = [], []
         self.attachments = []
         for cable in spec.cables:
             k = cable.link - 1
             p = self.joints[k] + cable.attach * _rot(self.theta[k])
             self.attachments.append(p)
             d = p - ca.DM(cable.anchor)
-            lengths.append(ca.sqrt(ca.sumsqr(d)))
+            length = ca.sqrt(ca.sumsqr(d))
+            lengths.append(length)
+            columns.append(ca.jacobian(p, q).T @ (d * (-1.0 / length)))
         self.lengths = ca.vertcat(*lengths)
-        self.A = -ca.jacobian(self.lengths, q).T
+        self.A = ca.horzcat(*columns)
         # gravity in the arm's plane: U = -sum_i m_i g . com_i
         self._potential(sum((link.mass * com for link, com in zip(spec.links, self.coms)), ca.SX.zeros(2)))
         self.points = ca.horzcat(*self.joints, self.x)

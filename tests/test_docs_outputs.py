@@ -384,7 +384,7 @@ def test_tutorial_what_if_output(shell: Shell) -> None:
         "the arm needs up to 12.8 N, and 504 of": [fast["tension_max"], fast["tension_violations"]],
         "fit ([3.50, 13.30] N)": [t15["tension_min"], t15["tension_max"]],
         "to 0.8: [3.37, 8.69] N": [0.8, s08["tension_min"], s08["tension_max"]],
-        "(556 samples clipped": [ad["tension_clipped_samples"]],
+        "(555 samples clipped": [ad["tension_clipped_samples"]],
         "from 2.2e-5 m to 3.0e-4 m": [fast["tracking_error_rms_last_revolution"],
                                       ad["tracking_error_rms_last_revolution"]],
     })
