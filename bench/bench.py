@@ -469,14 +469,18 @@ def one_cpu() -> Iterator[int | None]:
     """This process (and the timing harness it starts, which inherits the mask) on one CPU, for the timings: the C
     harness, a process of its own, could otherwise run on another core than the QP, and what else runs there slows
     only one of them (in one run without this arm3c8's C step took 1,055 ns against its usual 580 while its QP took
-    its usual time: 14x instead of 25x). Where the platform has no CPU affinity, as it is (yields None, else the
-    CPU)."""
+    its usual time: 14x instead of 25x). Where the platform has no CPU affinity or refuses
+    to set it, as it is (yields None, else the CPU)."""
     if not (hasattr(os, "sched_getaffinity") and hasattr(os, "sched_setaffinity")):
         yield None
         return
     before = os.sched_getaffinity(0)
     cpu = min(before)
-    os.sched_setaffinity(0, {cpu})
+    try:
+        os.sched_setaffinity(0, {cpu})
+    except OSError:  # a sandbox that refuses affinity: timed as it is
+        yield None
+        return
     try:
         yield cpu
     finally:

@@ -236,3 +236,19 @@ def test_one_cpu_pins_the_timings_and_restores_the_mask():
     with one_cpu() as cpu:
         assert os.sched_getaffinity(0) == {cpu} and cpu in before
     assert os.sched_getaffinity(0) == before
+
+
+def test_one_cpu_times_as_it_is_where_affinity_is_refused(monkeypatch):
+    import os
+
+    from pvfc.bench.bench import one_cpu
+
+    if not hasattr(os, "sched_getaffinity"):
+        pytest.skip("no CPU affinity on this platform")
+    before = os.sched_getaffinity(0)
+
+    def refuse(pid, mask):
+        raise PermissionError(1, "Operation not permitted")
+    monkeypatch.setattr(os, "sched_setaffinity", refuse)
+    with one_cpu() as cpu:
+        assert cpu is None and os.sched_getaffinity(0) == before
