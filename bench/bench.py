@@ -425,9 +425,11 @@ def _qp_solvers():
     return quadprog, solve_qp
 
 
-def time_qp(pr: QPProblems, ks: range, times: np.ndarray, direct_times: np.ndarray, T_qp: np.ndarray) -> None:
-    """Solve the samples ks through qpsolvers and straight into quadprog, writing their times and solutions."""
-    quadprog, solve_qp = _qp_solvers()
+def time_qp(pr: QPProblems, ks: range, times: np.ndarray, direct_times: np.ndarray, T_qp: np.ndarray,
+            solvers: tuple) -> None:
+    """Solve the samples ks through qpsolvers and straight into quadprog (solvers: _qp_solvers' pair), writing their
+    times and solutions."""
+    quadprog, solve_qp = solvers
     n = pr.T0.shape[0]
     P, box = np.eye(n), np.vstack([np.eye(n), -np.eye(n)])
     b_box = np.concatenate([pr.T_min, -pr.T_max])
@@ -460,8 +462,38 @@ def interleaved_timing(harness: Path, states: Path, recorded: int, steps: int, h
     over the rounds of each round's ratio of medians. The steps' whole batches are shared out between the rounds,
     round r starting at the r-th part of the `recorded` samples of the states file (so the rounds together cover
     it, as one long run did); round r solves the QP of every rounds-th sample of traj from the r-th."""
-    _qp_solvers()  # before any timing: a missing solver is an error, not a partial result
-    return _interleaved(harness, states, recorded, steps, h, spec, traj, rounds)
+    solvers = _qp_solvers()  # before any timing: a missing solver is an error, not a partial result
+    batches = steps // C_BATCH
+    rounds = max(1, min(rounds, batches, traj.samples))
+    pr = qp_problems(spec, traj)
+    n = spec.nt
+    times, direct_times = np.empty(traj.samples), np.empty(traj.samples)
+    T_qp = np.full((traj.samples, n), np.nan)
+    per_round: dict[str, list[float]] = {"c_step_ns": [], "qp_step_ns": [], "qp_quadprog_direct_ns": []}
+    c_runs = []
+    for r in range(rounds):
+        own = batches // rounds + (1 if r < batches % rounds else 0)
+        c = c_step_timing(harness, states, own * C_BATCH, h, start=(r * recorded) // rounds)
+        c_runs.append(c)
+        time_qp(pr, range(r, traj.samples, rounds), times, direct_times, T_qp, solvers)
+        per_round["c_step_ns"].append(c["c_step_ns"])
+        per_round["qp_step_ns"].append(float(np.median(times[r::rounds])))
+        per_round["qp_quadprog_direct_ns"].append(float(np.median(direct_times[r::rounds])))
+    c_med = np.asarray(per_round["c_step_ns"])
+    per_round["qp_over_c"] = list(np.asarray(per_round["qp_step_ns"]) / c_med)
+    per_round["qp_direct_over_c"] = list(np.asarray(per_round["qp_quadprog_direct_ns"]) / c_med)
+    inside = np.all((traj.T >= pr.T_min) & (traj.T <= pr.T_max), axis=1) & (traj.status == 0)
+    solved = ~np.isnan(T_qp[:, 0])
+    both = inside & solved
+    agree = float(np.max(np.abs(T_qp[both] - traj.T[both]))) if both.any() else None
+    return {"c_step_ns": float(np.median(c_med)), "c_step_min_ns": min(c["c_step_min_ns"] for c in c_runs),
+            "c_step_max_ns": max(c["c_step_max_ns"] for c in c_runs), "c_steps": sum(c["c_steps"] for c in c_runs),
+            "c_batches": sum(c["c_batches"] for c in c_runs), "c_batch": C_BATCH,
+            "qp_step_ns": float(np.median(times)), "qp_quadprog_direct_ns": float(np.median(direct_times)),
+            "qp_solver": "quadprog via qpsolvers", "qp_samples": traj.samples,
+            "qp_solved": int(solved.sum()), "closed_form_inside_box": int(inside.sum()),
+            "qp_vs_closed_form_max_abs_T": agree,
+            "timing_rounds": {"rounds": rounds, **{k: [float(x) for x in v] for k, v in per_round.items()}}}
 
 
 @contextmanager
@@ -485,42 +517,6 @@ def one_cpu() -> Iterator[int | None]:
         yield cpu
     finally:
         os.sched_setaffinity(0, before)
-
-
-def _interleaved(harness: Path, states: Path, recorded: int, steps: int, h: float, spec: RobotSpec,
-                 traj: Trajectory, rounds: int) -> dict:
-    batches = steps // C_BATCH
-    rounds = max(1, min(rounds, batches, traj.samples))
-    pr = qp_problems(spec, traj)
-    n = spec.nt
-    times, direct_times = np.empty(traj.samples), np.empty(traj.samples)
-    T_qp = np.full((traj.samples, n), np.nan)
-    per_round: dict[str, list[float]] = {"c_step_ns": [], "qp_step_ns": [], "qp_quadprog_direct_ns": []}
-    c_runs = []
-    for r in range(rounds):
-        own = batches // rounds + (1 if r < batches % rounds else 0)
-        c = c_step_timing(harness, states, own * C_BATCH, h, start=(r * recorded) // rounds)
-        c_runs.append(c)
-        ks = range(r, traj.samples, rounds)
-        time_qp(pr, ks, times, direct_times, T_qp)
-        per_round["c_step_ns"].append(c["c_step_ns"])
-        per_round["qp_step_ns"].append(float(np.median(times[ks.start::rounds])))
-        per_round["qp_quadprog_direct_ns"].append(float(np.median(direct_times[ks.start::rounds])))
-    c_med = np.asarray(per_round["c_step_ns"])
-    per_round["qp_over_c"] = list(np.asarray(per_round["qp_step_ns"]) / c_med)
-    per_round["qp_direct_over_c"] = list(np.asarray(per_round["qp_quadprog_direct_ns"]) / c_med)
-    inside = np.all((traj.T >= pr.T_min) & (traj.T <= pr.T_max), axis=1) & (traj.status == 0)
-    solved = ~np.isnan(T_qp[:, 0])
-    both = inside & solved
-    agree = float(np.max(np.abs(T_qp[both] - traj.T[both]))) if both.any() else None
-    return {"c_step_ns": float(np.median(c_med)), "c_step_min_ns": min(c["c_step_min_ns"] for c in c_runs),
-            "c_step_max_ns": max(c["c_step_max_ns"] for c in c_runs), "c_steps": sum(c["c_steps"] for c in c_runs),
-            "c_batches": sum(c["c_batches"] for c in c_runs), "c_batch": C_BATCH,
-            "qp_step_ns": float(np.median(times)), "qp_quadprog_direct_ns": float(np.median(direct_times)),
-            "qp_solver": "quadprog via qpsolvers", "qp_samples": traj.samples,
-            "qp_solved": int(solved.sum()), "closed_form_inside_box": int(inside.sum()),
-            "qp_vs_closed_form_max_abs_T": agree,
-            "timing_rounds": {"rounds": rounds, **{k: [float(x) for x in v] for k, v in per_round.items()}}}
 
 
 # --- real-time factors -------------------------------------------------------------------------------
@@ -709,8 +705,7 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
                     "states_file": states.name, "machine": platform.machine(), "python": platform.python_version()}
     with one_cpu() as cpu:  # the C harness, the QP and the CasADi Function timed on the same core
         result["timing_cpu"] = cpu
-        timing = interleaved_timing(harness, states, traj.samples, steps, h, spec, sub)
-        result.update({k: v for k, v in timing.items() if k != "timing_rounds"})
+        result.update(interleaved_timing(harness, states, traj.samples, steps, h, spec, sub))
         result.update(casadi_python_timing(spec, sub))
     cg = _try(callgrind_instructions, harness, states, h) if callgrind else {"error": "skipped (--no-callgrind)"}
     result["callgrind_instructions_per_step"] = cg.get("callgrind_instructions_per_step")
@@ -757,8 +752,7 @@ def run_bench(spec: RobotSpec, out: Path, steps: int = 200_000, duration: float 
     result[embedded.EMULATION_KEY] = emulation_report(spec, files, traj, cache_dir, cross)
 
     c = result["c_step_ns"]
-    rounds = timing["timing_rounds"]
-    result["timing_rounds"] = rounds
+    rounds = result["timing_rounds"]
     result["ratios"] = {"qp_over_c": float(np.median(rounds["qp_over_c"])),
                         "qp_direct_over_c": float(np.median(rounds["qp_direct_over_c"])),
                         "casadi_over_c": result["casadi_python_step_ns"] / c}
