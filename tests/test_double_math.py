@@ -17,7 +17,7 @@ from fractions import Fraction
 import mpmath as mp
 import numpy as np
 import pytest
-from own_math import EMBEDDED_WARNINGS, c_functions, misplaced_constants, neighbours, swapped, ulp_error
+from own_math import EMBEDDED_WARNINGS, c_functions, checked_template_constants, neighbours, ulp_error
 
 from pvfc.codegen.cbuild import find_compiler
 
@@ -205,12 +205,8 @@ def test_the_template_constants_are_the_fit_scripts_output():
     from pathlib import Path
 
     import pvfc.codegen
-    from pvfc.codegen.double_math_fit import c_literal, coefficients
+    from pvfc.codegen import double_math_fit
 
+    made = checked_template_constants("double_math.c.j2", double_math_fit)
     template = (Path(pvfc.codegen.__file__).parent / "templates" / "double_math.c.j2").read_text()
-    made = coefficients()
-    assert not misplaced_constants(template, made, c_literal)
-    # the check sees two coefficients exchanged
-    sin = [c_literal(v) for v in made["sin"]]
-    assert misplaced_constants(swapped(template, sin[0], sin[1]), made, c_literal)
-    assert f"{int(coefficients()['2pi'][0] * 2 ** 50):#x}ull" in template
+    assert f"{int(made['2pi'][0] * 2 ** 50):#x}ull" in template

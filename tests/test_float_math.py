@@ -10,11 +10,10 @@ ranges (|x| <= 8192 for sin and cos, [-104, 104] for exp) measured at most 1 ulp
 from __future__ import annotations
 
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
-from own_math import c_functions, misplaced_constants, neighbours, swapped, ulp_error
+from own_math import c_functions, checked_template_constants, neighbours, ulp_error
 
 from pvfc.codegen.generate import OWN_MATH, own_math_source
 
@@ -180,12 +179,6 @@ def test_only_the_functions_the_kernels_call_are_generated():
 
 def test_the_template_constants_are_the_fit_scripts_output():
     """codegen/float_math_fit.py makes every polynomial coefficient and reduction constant of the template."""
-    import pvfc.codegen
-    from pvfc.codegen.float_math_fit import c_literal, coefficients
+    from pvfc.codegen import float_math_fit
 
-    template = (Path(pvfc.codegen.__file__).parent / "templates" / "float_math.c.j2").read_text()
-    made = coefficients()
-    assert not misplaced_constants(template, made, c_literal)
-    # the check sees two coefficients exchanged
-    sin = [c_literal(v) for v in made["sin"]]
-    assert misplaced_constants(swapped(template, sin[0], sin[1]), made, c_literal)
+    checked_template_constants("float_math.c.j2", float_math_fit)
