@@ -24,6 +24,13 @@ def _rot(theta: ca.SX) -> ca.SX:
 _SING_EPS = 1e-30  # also representable in float
 
 
+def _pull(d: ca.SX, length: ca.SX) -> ca.SX:
+    """The unit vector u = -d / l along which a cable pulls its point (d = point - anchor, l = |d| = dl/dp . d), with
+    one reciprocal shared by the components: -1 / l stays a single division, where d * (1 / l) CasADi would turn
+    back into a division per component."""
+    return d * (-1.0 / length)
+
+
 def christoffel(M: ca.SX, q: ca.SX, dq: ca.SX) -> ca.SX:
     """C_ij = sum_k 0.5 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) dq_k, the factorisation that makes
     dM/dt - 2C skew-symmetric (needed by the passivity argument)."""
@@ -84,10 +91,9 @@ class RobotModel:
 
         self.C = christoffel(self.M, q, self.dq)
 
-        # Cables: l_i = |p_i(q) - a_i|, A = -(dl/dq)^T (m x n): column i is (dp_i/dq)^T u_i with u_i = -d_i / l_i,
-        # the pull along the cable (dl/dp = d / l), the point's Jacobian CasADi's. The lengths' jacobian gives the
-        # same matrix with a division by 2 l_i per joint; here one reciprocal per cable, shared by its components
-        # (-1 / l is a division CasADi keeps as one: d * (1 / l) it would turn back into d / l).
+        # Cables: l_i = |p_i(q) - a_i|, A = -(dl/dq)^T (m x n): column i is (dp_i/dq)^T u_i with u_i the pull (_pull),
+        # the point's Jacobian CasADi's. The lengths' jacobian gives the same matrix with a division by 2 l_i per
+        # joint.
         lengths, columns = [], []
         self.attachments = []
         for cable in spec.cables:
@@ -97,7 +103,7 @@ class RobotModel:
             d = p - ca.DM(cable.anchor)
             length = ca.sqrt(ca.sumsqr(d))
             lengths.append(length)
-            columns.append(ca.jacobian(p, q).T @ (d * (-1.0 / length)))
+            columns.append(ca.jacobian(p, q).T @ _pull(d, length))
         self.lengths = ca.vertcat(*lengths)
         self.A = ca.horzcat(*columns)
         # gravity in the arm's plane: U = -sum_i m_i g . com_i
@@ -348,7 +354,7 @@ class ParallelModel(RobotModel):
         CasADi's jacobian of the lengths (the point's dp/dq = J - [r x] Jw), in about half the operations for a
         spatial body: differentiating R c through the product of three rotations does not see that dR/dq R^T is
         skew. point: c (None: the cable is attached at the reference point)."""
-        u = d * (-1.0 / length)
+        u = _pull(d, length)
         col = self.J.T @ u
         if point is not None and Jw is not None:
             r = R @ point
