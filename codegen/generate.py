@@ -15,6 +15,7 @@ import casadi as ca
 import jinja2
 
 from pvfc import __version__
+from pvfc.codegen import schedule
 from pvfc.modeling import interface as itf
 from pvfc.modeling.controller import Controller, distribute_from_A, distribute_loop, interval_from_A, interval_loop
 from pvfc.modeling.distribution import (
@@ -436,6 +437,7 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     source = _inline_minmax(source, name.upper())
     source = _without_null_checks(source, [f.name() for f in internal])
     source = _out_of_line(source, name.upper(), [f.name() for f in internal], k["law"].name())
+    source = _rewrite_bodies(source, [f.name() for f in internal], schedule.reorder, "render_controller")
     ctx = dict(
         banner=banner(spec), name=name, NAME=name.upper(), description=spec.description,
         source=spec.source, nq=spec.nq, nt=spec.nt, nf=spec.nf, np=parameter_size(spec), ns=itf.structure_size(spec),
