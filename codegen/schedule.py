@@ -18,6 +18,7 @@ reads of the inputs past writes of the outputs and back, which CasADi's own orde
 a kernel an output that overlaps one of its inputs."""
 from __future__ import annotations
 
+import heapq
 import re
 from dataclasses import dataclass
 
@@ -86,31 +87,53 @@ def _users(stmts: list[Statement]) -> list[list[int]]:
 
 
 def list_schedule(stmts: list[Statement]) -> list[int]:
-    """Constants, then the rest greedily (see the module's docstring): statement indices in their new order."""
+    """Constants, then the rest greedily (see the module's docstring): statement indices in their new order.
+
+    A ready statement's key only grows (an operand's last use but one is placed, so it ends one more life), so a
+    heap with an entry pushed at each growth, and stale entries skipped, gives the same choice as scanning every
+    ready statement, in O(n log n)."""
     users = _users(stmts)
     const = [s.constant for s in stmts]
     order = [i for i in range(len(stmts)) if const[i]]
     pos = {i: k for k, i in enumerate(order)}
     waiting = [len({o for o in s.operands if not const[o]}) for s in stmts]  # operands not yet computed
     uses_left = [len(u) for u in users]
-    ready = {i for i in range(len(stmts)) if not const[i] and waiting[i] == 0}
-    while ready:
-        def key(i: int) -> tuple[int, float, int]:
-            s = stmts[i]
-            ends = sum(1 for o in set(s.operands) if uses_left[o] == 1 and not const[o])
-            starts = 1 if s.target is None and users[i] else 0
-            recent = sum(pos[o] for o in s.operands) / len(s.operands) if s.operands else -1.0
-            return ends - starts, recent, -i
-        best = max(ready, key=key)
-        ready.remove(best)
+    placed = [False] * len(stmts)
+
+    def key(i: int) -> tuple[int, float, int]:
+        s = stmts[i]
+        ends = sum(1 for o in set(s.operands) if uses_left[o] == 1 and not const[o])
+        starts = 1 if s.target is None and users[i] else 0
+        recent = sum(pos[o] for o in s.operands) / len(s.operands) if s.operands else -1.0
+        return ends - starts, recent, -i
+
+    heap: list[tuple[tuple[int, float, int], int]] = []
+
+    def push(i: int) -> None:
+        k = key(i)
+        heapq.heappush(heap, ((-k[0], -k[1], -k[2]), i))
+
+    for i in range(len(stmts)):
+        if not const[i] and waiting[i] == 0:
+            push(i)
+    while heap:
+        neg, best = heapq.heappop(heap)
+        if placed[best] or (-neg[0], -neg[1], -neg[2]) != key(best):
+            continue  # placed already, or an entry from before its key grew
+        placed[best] = True
         pos[best] = len(order)
         order.append(best)
         for o in set(stmts[best].operands):
             uses_left[o] -= 1
+            if uses_left[o] == 1 and not const[o]:
+                # its one user left now ends its life: that user's key grew
+                last = next(u for u in users[o] if not placed[u])
+                if waiting[last] == 0:
+                    push(last)
         for u in users[best]:
             waiting[u] -= 1
             if waiting[u] == 0:
-                ready.add(u)
+                push(u)
     if len(order) != len(stmts):
         raise RuntimeError(f"schedule placed {len(order)} of {len(stmts)} statements: the body has a cycle")
     return order
@@ -121,18 +144,21 @@ def sink(stmts: list[Statement], order: list[int], passes: int = 4) -> list[int]
     read at or after that point (so no operand lives longer)."""
     users = _users(stmts)
     order = list(order)
+    pos = {x: k for k, x in enumerate(order)}
     for _ in range(passes):
         moved = False
         for i in reversed(list(order)):
             if stmts[i].target is not None or not users[i]:
                 continue
-            pos = {x: k for k, x in enumerate(order)}
             first = min(pos[u] for u in users[i])
-            if first == pos[i] + 1:
+            at = pos[i]
+            if first == at + 1:
                 continue
             if all(any(pos[u] >= first for u in users[o] if u != i) for o in set(stmts[i].operands)):
-                order.remove(i)
-                order.insert(first - 1, i)  # the first user moved up by one with the removal
+                order.insert(first, i)
+                del order[at]
+                for k in range(at, first):  # the statements between moved up by one
+                    pos[order[k]] = k
                 moved = True
         if not moved:
             break
