@@ -12,6 +12,10 @@ of the statements whose operands are computed, the one that ends the most values
 and among those the one whose operands were computed most recently. A last pass moves each value down to just
 before its first use where that lengthens no operand's life.
 
+Bodies of more than MAX_STATEMENTS statements keep CasADi's order: arm-none-eabi-gcc -Os took over twenty minutes on
+a 12-cable platform's reordered 28,000-statement kernel, where its whole file in CasADi's order takes 83 s (and such
+kernels are straight-line code of the rare paths, the distribution and the interval, of a robot that large).
+
 A body is reordered only if every line has the form CasADi writes (declarations, `aN=expr;`, `res[i][j]=aN;`,
 `return 0;`); any other (a loop, a call writing into the work vector) leaves it as it is. The reordering moves
 reads of the inputs past writes of the outputs and back, which CasADi's own order does too: the C API never passes
@@ -29,6 +33,7 @@ _LOCAL = re.compile(r"\ba\d+\b")
 _HEAD = re.compile(r"^static int casadi_f\d+\(.*\) \{$")
 _VOID = "  (void)arg; (void)res; (void)iw; (void)w; (void)mem;"
 _DECL_ROW = 12  # names per declaration line, as CasADi writes them
+MAX_STATEMENTS = 5000  # the shipped robots' largest kernel body: 2,727 (spatial8's law)
 
 
 @dataclass(frozen=True)
@@ -197,9 +202,10 @@ def emit(signature: str, stmts: list[Statement], order: list[int]) -> str:
 
 def reorder(body: str) -> str:
     """A kernel's body (from its signature line to its `return 0;`) with its statements in the order of
-    list_schedule and sink; the body unchanged if it is not of the form parse() reads."""
+    list_schedule and sink; the body unchanged if it is not of the form parse() reads or holds more than
+    MAX_STATEMENTS statements."""
     parsed = parse(body)
-    if parsed is None:
+    if parsed is None or len(parsed[1]) > MAX_STATEMENTS:
         return body
     signature, stmts = parsed
     return emit(signature, stmts, sink(stmts, list_schedule(stmts)))

@@ -96,3 +96,16 @@ def test_values_are_computed_before_use_and_each_local_is_declared():
     declared = set(re.findall(r"\ba\d+\b", "".join(line for line in out.split("\n") if "casadi_real a" in line)))
     used = set(re.findall(r"\ba\d+\b", out)) - declared
     assert not used, f"undeclared locals {used}"
+
+
+def test_a_body_above_the_size_limit_keeps_casadi_order():
+    head = ("static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, "
+            "int mem) {\n  (void)arg; (void)res; (void)iw; (void)w; (void)mem;\n  casadi_real a0, a1;\n")
+    # loads first, then their uses: the schedule would interleave them
+    def body(n: int) -> str:
+        loads = "".join(f"  a{i}=arg[0][{i}];\n" for i in range(n))
+        stores = "".join(f"  res[0][{i}]=a{i};\n" for i in range(n))
+        return head + loads + stores + "  return 0;"
+    small, large = body(10), body(schedule.MAX_STATEMENTS // 2 + 1)
+    assert schedule.reorder(small) != small
+    assert schedule.reorder(large) == large
