@@ -435,9 +435,10 @@ def render_controller(spec: RobotSpec, controller: Controller | None = None) -> 
     source, header = casadi_sources(kernels, f"{name}_casadi")
     source = _precision_neutral_literals(_precision_neutral_math(source, name.upper()), name.upper())
     source = _inline_minmax(source, name.upper())
-    source = _without_null_checks(source, [f.name() for f in internal])
-    source = _out_of_line(source, name.upper(), [f.name() for f in internal], k["law"].name())
-    source = _rewrite_bodies(source, [f.name() for f in internal], schedule.reorder, "render_controller")
+    internal_names = [f.name() for f in internal]
+    source = _without_null_checks(source, internal_names)
+    source = _out_of_line(source, name.upper(), internal_names, k["law"].name())
+    source = _rewrite_bodies(source, internal_names, schedule.reorder, "render_controller")
     ctx = dict(
         banner=banner(spec), name=name, NAME=name.upper(), description=spec.description,
         source=spec.source, nq=spec.nq, nt=spec.nt, nf=spec.nf, np=parameter_size(spec), ns=itf.structure_size(spec),

@@ -86,10 +86,10 @@ def swapped(template: str, first: str, second: str) -> str:
     return template.replace(first, mark).replace(second, first).replace(mark, second)
 
 
-def checked_template_constants(template: str, fit) -> dict[str, list[float]]:
+def checked_template_constants(template: str, fit) -> tuple[dict[str, list[float]], str]:
     """Assert that the fit script `fit` (its coefficients() and c_literal) made the constants of the codegen template
     `template` (a file name), each once and in the script's order, and that the check sees two of sin's coefficients
-    exchanged; returns the script's constants."""
+    exchanged; returns the script's constants and the template's text."""
     import pvfc.codegen
 
     text = (Path(pvfc.codegen.__file__).parent / "templates" / template).read_text()
@@ -97,4 +97,4 @@ def checked_template_constants(template: str, fit) -> dict[str, list[float]]:
     assert not misplaced_constants(text, made, fit.c_literal)
     sin = [fit.c_literal(v) for v in made["sin"]]
     assert misplaced_constants(swapped(text, sin[0], sin[1]), made, fit.c_literal)
-    return made
+    return made, text

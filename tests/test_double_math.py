@@ -202,11 +202,7 @@ def test_no_libm_transcendental_with_the_own_math(seed_sources, tmp_path):
 
 def test_the_template_constants_are_the_fit_scripts_output():
     """codegen/double_math_fit.py makes every polynomial coefficient and reduction constant of the template."""
-    from pathlib import Path
-
-    import pvfc.codegen
     from pvfc.codegen import double_math_fit
 
-    made = checked_template_constants("double_math.c.j2", double_math_fit)
-    template = (Path(pvfc.codegen.__file__).parent / "templates" / "double_math.c.j2").read_text()
+    made, template = checked_template_constants("double_math.c.j2", double_math_fit)
     assert f"{int(made['2pi'][0] * 2 ** 50):#x}ull" in template
